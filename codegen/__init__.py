@@ -1,0 +1,4 @@
+"""casadi.Function -> C source -> compiled shared library (cached) -> loaded back; embedded bundle.
+
+Imports ``symbolic`` only.
+"""

@@ -1,0 +1,85 @@
+"""The ``fnnsmc-cg`` command line: ``check``, ``codegen``, ``simulate``, ``linearize``, ``paper``.
+
+Each sub-command's work lives in its own module (``checks``, ``bundle``, ``simulate``,
+``linearize``, ``paper``); this module only parses arguments and turns the toolkit's errors into
+one line on stderr with exit code 2 (no traceback).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from symbolic.errors import CompilerError, ConfigError, ModelError
+
+__all__ = ["main", "build_parser"]
+
+#: sub-command -> (module, handler function)
+_HANDLERS = {
+    "check": ("fnnsmc_cg.checks", "cli_check"),
+    "codegen": ("fnnsmc_cg.bundle", "cli_codegen"),
+    "simulate": ("fnnsmc_cg.simulate", "cli_simulate"),
+    "linearize": ("fnnsmc_cg.linearize", "cli_linearize"),
+    "paper": ("fnnsmc_cg.paper", "cli_paper"),
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, no usage dump
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(2)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="fnnsmc-cg", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    c = sub.add_parser("check", help="machine-check the model properties, the printed equations and the Lyapunov proof")
+    c.add_argument("--model", default="paper", help="model name (default: paper); see --list-models")
+    c.add_argument("--json", metavar="FILE", help="write the results as JSON")
+    c.add_argument("--samples", type=int, default=None, help="sample count for sampled checks")
+    c.add_argument("--list-models", action="store_true", help="list the model names and exit")
+
+    g = sub.add_parser("codegen", help="write the embedded C bundle")
+    g.add_argument("--preset", default="paper", help="controller preset (default: paper)")
+    g.add_argument("--precision", choices=("double", "float"), default="double")
+    g.add_argument("--out", required=True, metavar="DIR", help="output directory")
+
+    s = sub.add_parser("simulate", help="closed-loop simulation of one controller in one scenario")
+    s.add_argument("--controller", required=True, help="pid, af, fnnsmc, smc or ct")
+    s.add_argument("--scenario", required=True, help="nominal, payload, disturbance, or a TOML file")
+    s.add_argument("--backend", choices=("c", "vm", "numpy"), default="c")
+    s.add_argument("--duration", type=float, default=None, help="seconds (default: the scenario's)")
+    s.add_argument("--json", metavar="FILE")
+    s.add_argument("--csv", metavar="FILE")
+    s.add_argument("--plot", metavar="FILE")
+
+    lz = sub.add_parser("linearize", help="linearised closed-loop analysis with python-control")
+    lz.add_argument("--controller", default="pid", help="pid or fnnsmc (default: pid)")
+    lz.add_argument("--at", default=None, metavar="q1,q2,...", help="operating point [rad] (default: zeros)")
+    lz.add_argument("--friction", choices=("smooth", "none"), default="smooth")
+    lz.add_argument("--discrete", action="store_true", help="the sampled loop at the controller's Ts")
+    lz.add_argument("--json", metavar="FILE")
+    lz.add_argument("--plot", metavar="DIR")
+
+    pp = sub.add_parser("paper", help="the main job: checks, code generation, the paper's comparison and report")
+    pp.add_argument("--out", default="paper_out", metavar="DIR", help="output directory (default: paper_out)")
+    pp.add_argument("--backend", choices=("c", "vm", "numpy"), default="c")
+    pp.add_argument("--duration", type=float, default=None, help="seconds per run (default: 10)")
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    module, func = _HANDLERS[args.command]
+    try:
+        handler = getattr(importlib.import_module(module), func)
+        return int(handler(args) or 0)
+    except (ModelError, ConfigError, CompilerError, FileNotFoundError, IsADirectoryError, PermissionError) as err:
+        msg = str(err).replace("\n", " | ")
+        sys.stderr.write(f"fnnsmc-cg {args.command}: error: {msg}\n")
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,191 @@
+"""The one controller step signature, and the PID baseline as its simplest instance.
+
+Every controller is a discrete-time step at sample time ``Ts``::
+
+    step(t, q, qdot, q_des, qdot_des, qddot_des, state) -> (tau, state_next, log)
+
+``state`` is a flat vector (integrators, adaptive parameters, ...) whose layout is given by
+``Controller.state_names``; ``log`` is a flat vector of logged signals named by
+``Controller.log_names``.  The step is a ``casadi.Function`` named ``<name>_step`` with exactly those
+input and output names, so the symbolic Function, the compiled C and a NumPy reference can be
+swapped for each other.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence
+
+import casadi as ca
+import numpy as np
+
+from .errors import ConfigError, check_finite, check_positive, check_vector
+
+__all__ = [
+    "STEP_INPUTS",
+    "STEP_OUTPUTS",
+    "Controller",
+    "StepSymbols",
+    "step_symbols",
+    "make_controller",
+    "PIDGains",
+    "pid_controller",
+]
+
+STEP_INPUTS = ("t", "q", "qdot", "q_des", "qdot_des", "qddot_des", "state")
+STEP_OUTPUTS = ("tau", "state_next", "log")
+
+
+@dataclass(frozen=True, eq=False)
+class Controller:
+    """A built controller: its step Function and the metadata to use it.
+
+    Attributes
+    ----------
+    name : str
+        Prefix of the C symbols (``<name>_step``).
+    kind : str
+        ``"pid"``, ``"fnnsmc"``, ``"af"``, ``"smc"``, ``"ct"``.
+    n : int
+        Number of joints.
+    Ts : float
+        Sample time [s].
+    step : casadi.Function
+        The step, inputs ``STEP_INPUTS``, outputs ``STEP_OUTPUTS``.
+    x0 : numpy.ndarray
+        Initial state, shape (n_state,).
+    state_names, log_names : tuple of str
+        Names of the state and log entries.
+    params : mapping
+        The parameters the step was built with (for reports).
+    """
+
+    name: str
+    kind: str
+    n: int
+    Ts: float
+    step: ca.Function
+    x0: np.ndarray
+    state_names: tuple
+    log_names: tuple
+    params: Mapping = field(default_factory=dict)
+
+    @property
+    def n_state(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def n_log(self) -> int:
+        return len(self.log_names)
+
+    def state_slice(self, prefix: str) -> slice:
+        """The slice of the state whose names start with ``prefix`` (e.g. ``"W["``)."""
+        idx = [i for i, s in enumerate(self.state_names) if s.startswith(prefix)]
+        if not idx:
+            raise ConfigError(f"prefix: no state entry of {self.name} starts with {prefix!r}")
+        return slice(idx[0], idx[-1] + 1)
+
+    def log_index(self, name: str) -> int:
+        try:
+            return self.log_names.index(name)
+        except ValueError:
+            raise ConfigError(f"name: expected one of {', '.join(self.log_names)}, got {name!r}") from None
+
+
+@dataclass(frozen=True, eq=False)
+class StepSymbols:
+    """The SX symbols of the step's inputs, created once per controller."""
+
+    t: ca.SX
+    q: ca.SX
+    qdot: ca.SX
+    q_des: ca.SX
+    qdot_des: ca.SX
+    qddot_des: ca.SX
+    state: ca.SX
+
+    def inputs(self) -> list:
+        return [self.t, self.q, self.qdot, self.q_des, self.qdot_des, self.qddot_des, self.state]
+
+
+def step_symbols(n: int, n_state: int) -> StepSymbols:
+    """Fresh SX symbols for a step with ``n`` joints and ``n_state`` state entries."""
+    return StepSymbols(ca.SX.sym("t"), ca.SX.sym("q", n), ca.SX.sym("qdot", n), ca.SX.sym("q_des", n),
+                       ca.SX.sym("qdot_des", n), ca.SX.sym("qddot_des", n), ca.SX.sym("state", n_state))
+
+
+def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_next: ca.SX, log: ca.SX,
+                    x0: Sequence[float], state_names: Sequence[str], log_names: Sequence[str], Ts: float,
+                    params: Mapping | None = None) -> Controller:
+    """Wrap the step expressions into a :class:`Controller` and check their shapes."""
+    n = sym.q.shape[0]
+    if not isinstance(name, str) or not name.isidentifier():
+        raise ConfigError(f"name: expected a C identifier, got {name!r}")
+    x0 = check_vector("x0", x0, len(state_names), ConfigError)
+    if tau.shape != (n, 1):
+        raise ConfigError(f"tau: expected shape ({n}, 1), got {tau.shape}")
+    if state_next.shape != (len(state_names), 1):
+        raise ConfigError(f"state_next: expected shape ({len(state_names)}, 1), got {state_next.shape}")
+    if log.shape != (len(log_names), 1):
+        raise ConfigError(f"log: expected shape ({len(log_names)}, 1), got {log.shape}")
+    f = ca.Function(f"{name}_step", sym.inputs(), [tau, state_next, log], list(STEP_INPUTS), list(STEP_OUTPUTS))
+    return Controller(name=name, kind=kind, n=n, Ts=float(Ts), step=f, x0=np.asarray(x0, float),
+                      state_names=tuple(state_names), log_names=tuple(log_names), params=dict(params or {}))
+
+
+# ---------------------------------------------------------------------------------------------
+# PID baseline (Section IV.A)
+
+@dataclass(frozen=True)
+class PIDGains:
+    """Gains of ``tau = Kp e + Ki int(e) dt + Kd edot`` (Section IV.A), diagonal.
+
+    Attributes
+    ----------
+    Kp : tuple of float
+        Proportional gains [N m/rad], >= 0.
+    Ki : tuple of float
+        Integral gains [N m/(rad s)], >= 0.
+    Kd : tuple of float
+        Derivative gains [N m s/rad], >= 0.
+    Ts : float
+        Sample time [s], > 0.
+    """
+
+    Kp: tuple
+    Ki: tuple
+    Kd: tuple
+    Ts: float
+
+    def __post_init__(self):
+        kp = check_finite("Kp", self.Kp, ConfigError)
+        n = kp.size
+        for gname in ("Kp", "Ki", "Kd"):
+            v = check_vector(gname, getattr(self, gname), n, ConfigError)
+            if np.any(v < 0):
+                raise ConfigError(f"{gname}: expected gains >= 0, got {v.tolist()}")
+            object.__setattr__(self, gname, tuple(map(float, v)))
+        object.__setattr__(self, "Ts", float(check_positive("Ts", self.Ts, ConfigError)))
+
+    @property
+    def n(self) -> int:
+        return len(self.Kp)
+
+
+def pid_controller(gains: PIDGains, name: str = "pid") -> Controller:
+    """PID of Section IV.A: ``tau = Kp e + Ki int(e) + Kd edot`` with ``e = q_des - q`` (eq. 12).
+
+    Discretisation: the integral is the state ``z`` with forward Euler ``z_{k+1} = z_k + Ts e_k``
+    and ``tau_k`` uses ``z_k``; ``edot = qdot_des - qdot`` uses the measured velocity (no filter).
+    Log: ``e[i]``, ``edot[i]``.
+    """
+    n = gains.n
+    sym = step_symbols(n, n)
+    e = sym.q_des - sym.q
+    edot = sym.qdot_des - sym.qdot
+    z = sym.state
+    tau = ca.DM(gains.Kp) * e + ca.DM(gains.Ki) * z + ca.DM(gains.Kd) * edot
+    z_next = z + gains.Ts * e
+    names = [f"int_e[{i}]" for i in range(n)]
+    log_names = [f"e[{i}]" for i in range(n)] + [f"edot[{i}]" for i in range(n)]
+    return make_controller(name, "pid", sym, tau, z_next, ca.vertcat(e, edot), np.zeros(n), names, log_names,
+                           gains.Ts, {"Kp": gains.Kp, "Ki": gains.Ki, "Kd": gains.Kd, "Ts": gains.Ts})

@@ -1,0 +1,106 @@
+"""Exception classes and the one validation helper every public entry point uses.
+
+All errors subclass a builtin so callers can catch them generically; each message names the
+argument, what was expected and what was given (the CLI prints ``str(err)`` on one line and exits
+with code 2).
+"""
+from __future__ import annotations
+
+import math
+from numbers import Real
+
+import numpy as np
+
+__all__ = [
+    "ModelError",
+    "ConfigError",
+    "CompilerError",
+    "check_positive",
+    "check_nonnegative",
+    "check_finite",
+    "check_vector",
+    "check_matrix",
+    "check_choice",
+    "check_int",
+]
+
+
+class ModelError(ValueError):
+    """Invalid robot-model input (masses, lengths, shapes, model names)."""
+
+
+class ConfigError(ValueError):
+    """Invalid controller, scenario, simulation or CLI configuration."""
+
+
+class CompilerError(RuntimeError):
+    """The C compiler is missing or failed; the message carries the compiler's own output."""
+
+
+def _fmt(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def check_finite(name: str, value, exc: type[Exception] = ModelError) -> np.ndarray:
+    """Return ``value`` as a float array, raising ``exc`` if it is not numeric or not finite."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise exc(f"{name}: expected a real number or array of real numbers, got {_fmt(value)}") from None
+    if not np.all(np.isfinite(arr)):
+        raise exc(f"{name}: expected finite values (no NaN or inf), got {_fmt(value)}")
+    return arr
+
+
+def check_positive(name: str, value, exc: type[Exception] = ModelError) -> np.ndarray:
+    """Finite and strictly positive (element-wise)."""
+    arr = check_finite(name, value, exc)
+    if not np.all(arr > 0):
+        raise exc(f"{name}: expected values > 0, got {_fmt(value)}")
+    return arr
+
+
+def check_nonnegative(name: str, value, exc: type[Exception] = ModelError) -> np.ndarray:
+    """Finite and >= 0 (element-wise)."""
+    arr = check_finite(name, value, exc)
+    if not np.all(arr >= 0):
+        raise exc(f"{name}: expected values >= 0, got {_fmt(value)}")
+    return arr
+
+
+def check_vector(name: str, value, n: int | None = None, exc: type[Exception] = ModelError) -> np.ndarray:
+    """A finite 1-D vector, of length ``n`` when given (a scalar is not silently broadcast)."""
+    arr = check_finite(name, value, exc)
+    if arr.ndim != 1 or (n is not None and arr.shape[0] != n):
+        want = f"shape ({n},)" if n is not None else "a 1-D vector"
+        raise exc(f"{name}: expected {want}, got shape {arr.shape}")
+    return arr
+
+
+def check_matrix(name: str, value, shape: tuple[int, int], exc: type[Exception] = ModelError) -> np.ndarray:
+    """A finite 2-D array of the given shape."""
+    arr = check_finite(name, value, exc)
+    if arr.shape != tuple(shape):
+        raise exc(f"{name}: expected shape {tuple(shape)}, got shape {arr.shape}")
+    return arr
+
+
+def check_choice(name: str, value, choices, exc: type[Exception] = ConfigError):
+    """``value`` must be one of ``choices``."""
+    choices = tuple(choices)
+    if value not in choices:
+        raise exc(f"{name}: expected one of {', '.join(map(str, choices))}, got {_fmt(value)}")
+    return value
+
+
+def check_int(name: str, value, minimum: int = 1, exc: type[Exception] = ConfigError) -> int:
+    """An integer >= ``minimum`` (bools and floats are rejected, not truncated)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        if isinstance(value, Real) and not isinstance(value, bool) and math.isfinite(value) and float(value).is_integer():
+            value = int(value)
+        else:
+            raise exc(f"{name}: expected an integer >= {minimum}, got {_fmt(value)}")
+    if value < minimum:
+        raise exc(f"{name}: expected an integer >= {minimum}, got {value}")
+    return int(value)
