@@ -1,0 +1,457 @@
+"""Exact linearisation of the plant (1) and of a controller step, by CasADi Jacobians.
+
+Plant, eq. (1) in state form, ``x = [q; qdot]``::
+
+    xdot = f(x, tau, De) = [qdot; M(q)^-1 (tau - De - C(q, qdot) qdot - G(q) - F(qdot))]
+
+linearised about ``(x*, tau*, De*)``::
+
+    d(dx)/dt = A dx + B dtau + E dDe,   A = df/dx,  B = df/dtau,  E = df/dDe = -B
+
+with ``A``, ``B``, ``E`` the symbolic Jacobians of :attr:`RobotModel.forward` (``casadi.jacobian``,
+no finite differences), evaluated at the point.  The usual operating point is an equilibrium
+``q = q*, qdot = 0, tau* = G(q*) + F(0)``; :func:`linearize_plant_along` gives the sequence of
+frozen-time models along a reference trajectory (``tau*`` from the inverse dynamics).
+
+Friction.  The paper's Coulomb model ``Fc sign(qdot)`` is not differentiable at ``qdot = 0``, so
+the plant must use the smooth model ``Fc tanh(qdot / width)`` (``RobotModel.with_friction("tanh")``)
+or none; a model with sign friction is rejected.  The tanh model's slope at ``qdot = 0`` is
+``Fc / width`` [N m s/rad], a large viscous-like damping (0.8 / 0.01 = 80 and 0.5 / 0.01 = 50 for
+the paper arm with the default width 0.01 rad/s), which vanishes as soon as ``|qdot| >> width``.
+
+Controller.  Every controller is the discrete step ``(tau_k, p_{k+1}) = step(t_k, q_k, qdot_k,
+ref_k, p_k)``.  :func:`linearize_controller` differentiates the step Function itself (the symbolic
+torque as implemented) with respect to ``q``, ``qdot``, the reference and the *dynamic* part ``z``
+of the controller state (integrators: PID ``int_e``, FNN-SMC ``sigma``); the other state entries
+(FNN weights ``W``, centres ``delta``, widths ``rho``) are frozen at given values.  Because every
+controller-internal ODE is discretised by forward Euler (``p_{k+1} = p_k + Ts pdot``), the
+continuous-time rate is exactly ``zdot = (z_{k+1} - z_k) / Ts``.  Non-smooth elements of the
+torque are linearised by CasADi's derivative rules: ``d sign(x)/dx = 0`` (a relay is dropped),
+``sqrt(s^T s + eps^2)`` is smooth (its gain at ``s = 0`` is kept), saturations have slope 1 inside.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+
+from .controller import Controller
+from .errors import ConfigError, ModelError, check_finite, check_vector
+from .robot import RobotModel
+
+__all__ = [
+    "PlantLinearization",
+    "ControllerLinearization",
+    "plant_jacobian_function",
+    "controller_jacobian_function",
+    "equilibrium_torque",
+    "linearize_plant",
+    "linearize_plant_along",
+    "linearize_controller",
+    "dynamic_state_indices",
+    "controller_equilibrium",
+    "FROZEN_PREFIXES",
+]
+
+#: State entries frozen (not linearised as states) by default: the FNN's adaptive parameters.
+FROZEN_PREFIXES = ("W[", "delta[", "rho[")
+
+
+# ---------------------------------------------------------------------------------------------
+# plant
+
+@dataclass(frozen=True, eq=False)
+class PlantLinearization:
+    """The plant (1) linearised at one point: ``d(dx)/dt = A dx + B dtau + E dDe``.
+
+    Attributes
+    ----------
+    A : numpy.ndarray, shape (2n, 2n)
+        ``df/dx`` with ``x = [q; qdot]`` [1/s and 1/s^2 blocks].
+    B : numpy.ndarray, shape (2n, n)
+        ``df/dtau`` = ``[0; M(q)^-1]`` [1/(kg m^2)].
+    E : numpy.ndarray, shape (2n, n)
+        ``df/dDe`` = ``-B`` (the disturbance enters as ``tau - De``).
+    q, qdot, tau, De : numpy.ndarray, shape (n,)
+        The operating point [rad, rad/s, N m, N m].
+    qddot : numpy.ndarray, shape (n,)
+        ``forward(q, qdot, tau, De)`` at the point (0 at an equilibrium) [rad/s^2].
+    friction : str
+        The plant's friction model (``"tanh"`` or ``"none"``).
+    friction_width : float or None
+        Velocity scale of the tanh model [rad/s], None without friction.
+    friction_slope : numpy.ndarray, shape (n,)
+        ``dF_i/dqdot_i`` at the point [N m s/rad] (``Fc / width`` at ``qdot = 0`` for tanh).
+    t : float or None
+        Time on the reference trajectory [s], None for an equilibrium.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    E: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    tau: np.ndarray
+    De: np.ndarray
+    qddot: np.ndarray
+    friction: str
+    friction_width: float | None
+    friction_slope: np.ndarray
+    t: float | None = None
+
+    @property
+    def n(self) -> int:
+        return self.q.size
+
+
+def _check_smooth(model: RobotModel) -> None:
+    if not isinstance(model, RobotModel):
+        raise ModelError(f"model: expected a RobotModel, got {type(model).__name__}")
+    if model.friction.model == "sign":
+        raise ModelError(
+            "model.friction: the sign (Coulomb) friction model is not differentiable at qdot = 0; "
+            "linearise model.with_friction('tanh') (smooth) or model.with_friction('none'), got 'sign'")
+
+
+def plant_jacobian_function(model: RobotModel) -> ca.Function:
+    """The exact Jacobians of the plant's state derivative as one Function.
+
+    Parameters
+    ----------
+    model : RobotModel
+        With friction ``"tanh"`` or ``"none"`` (``"sign"`` raises).
+
+    Returns
+    -------
+    casadi.Function
+        ``<name>_plant_jacobians(q, qdot, tau, De) -> (xdot, A, B, E, dF)``, with ``xdot``
+        (2n, 1), ``A`` (2n, 2n), ``B`` and ``E`` (2n, n), ``dF = dF/dqdot`` (n, n).
+
+    Raises
+    ------
+    ModelError
+        Not a RobotModel, or a model with sign friction.
+    """
+    _check_smooth(model)
+    n = model.n
+    q, qdot = ca.SX.sym("q", n), ca.SX.sym("qdot", n)
+    tau, de = ca.SX.sym("tau", n), ca.SX.sym("De", n)
+    qddot = model.forward(q, qdot, tau, de)
+    x = ca.vertcat(q, qdot)
+    xdot = ca.vertcat(qdot, qddot)
+    dF = ca.jacobian(model.F(qdot), qdot)
+    return ca.Function(f"{model.name}_plant_jacobians", [q, qdot, tau, de],
+                       [xdot, ca.jacobian(xdot, x), ca.jacobian(xdot, tau), ca.jacobian(xdot, de), dF],
+                       ["q", "qdot", "tau", "De"], ["xdot", "A", "B", "E", "dF"])
+
+
+def equilibrium_torque(model: RobotModel, q) -> np.ndarray:
+    """``tau* = G(q*) + F(0)``: the torque that holds the arm at rest at ``q*`` (De = 0) [N m]."""
+    q = check_vector("q", q, model.n, ModelError)
+    return (np.asarray(model.G(q)).ravel() + np.asarray(model.F(np.zeros(model.n))).ravel())
+
+
+def _friction_info(model: RobotModel):
+    if model.friction.model == "none":
+        return "none", None
+    return model.friction.model, model.friction.width
+
+
+def linearize_plant(model: RobotModel, q, qdot=None, tau=None, De=None) -> PlantLinearization:
+    """Linearise the plant (1) at one point by exact Jacobians.
+
+    Parameters
+    ----------
+    model : RobotModel
+        Friction ``"tanh"`` (smooth, slope ``Fc / width`` at ``qdot = 0``) or ``"none"``.
+    q : array_like, shape (n,)
+        Joint positions [rad].
+    qdot : array_like, shape (n,), optional
+        Joint velocities [rad/s] (default 0).
+    tau : array_like, shape (n,), optional
+        Torques [N m] (default: the equilibrium torque ``G(q) + F(0)`` when ``qdot = 0``;
+        required when ``qdot`` is not zero, see :func:`linearize_plant_along`).
+    De : array_like, shape (n,), optional
+        Disturbance [N m] (default 0).
+
+    Returns
+    -------
+    PlantLinearization
+
+    Raises
+    ------
+    ModelError
+        Sign friction, wrong shapes, non-finite values, or ``tau`` missing while ``qdot != 0``.
+    """
+    _check_smooth(model)
+    n = model.n
+    q = check_vector("q", q, n, ModelError)
+    qdot = np.zeros(n) if qdot is None else check_vector("qdot", qdot, n, ModelError)
+    De = np.zeros(n) if De is None else check_vector("De", De, n, ModelError)
+    if tau is None:
+        if np.any(qdot != 0):
+            raise ModelError("tau: expected the torque at a moving operating point (qdot != 0), got None")
+        tau = equilibrium_torque(model, q) + De
+    tau = check_vector("tau", tau, n, ModelError)
+    xdot, A, B, E, dF = plant_jacobian_function(model)(q, qdot, tau, De)
+    fr, width = _friction_info(model)
+    return PlantLinearization(A=np.array(A), B=np.array(B), E=np.array(E), q=q, qdot=qdot, tau=tau, De=De,
+                              qddot=np.array(xdot).ravel()[n:], friction=fr, friction_width=width,
+                              friction_slope=np.diag(np.array(dF)).copy())
+
+
+def linearize_plant_along(model: RobotModel, t, q, qdot, qddot) -> tuple:
+    """Frozen-time linear models along a reference trajectory.
+
+    At each sample ``k`` the plant is linearised about ``(q_k, qdot_k)`` with the torque that
+    realises the reference, ``tau_k = inverse(q_k, qdot_k, qddot_k, 0)`` (so ``qddot`` at the point
+    equals the reference's).  The Jacobians do not depend on ``De`` (it enters additively).
+
+    Parameters
+    ----------
+    model : RobotModel
+        Friction ``"tanh"`` or ``"none"``.
+    t : array_like, shape (K,)
+        Sample times [s].
+    q, qdot, qddot : array_like, shape (K, n)
+        Reference positions [rad], velocities [rad/s], accelerations [rad/s^2].
+
+    Returns
+    -------
+    tuple of PlantLinearization
+        One per sample, with ``t`` set.
+    """
+    _check_smooth(model)
+    n = model.n
+    t = check_finite("t", t, ModelError).ravel()
+    arrs = []
+    for name, v in (("q", q), ("qdot", qdot), ("qddot", qddot)):
+        a = check_finite(name, v, ModelError)
+        if a.shape != (t.size, n):
+            raise ModelError(f"{name}: expected shape ({t.size}, {n}), got shape {a.shape}")
+        arrs.append(a)
+    q, qdot, qddot = arrs
+    K = t.size
+    tau = np.array(model.inverse.map(K)(q.T, qdot.T, qddot.T, np.zeros((n, K)))).T.reshape(K, n)
+    jac = plant_jacobian_function(model).map(K)
+    xdot, A, B, E, dF = (np.array(v) for v in jac(q.T, qdot.T, tau.T, np.zeros((n, K))))
+    fr, width = _friction_info(model)
+    out = []
+    for k in range(K):
+        sl2, sl1 = slice(2 * n * k, 2 * n * (k + 1)), slice(n * k, n * (k + 1))
+        out.append(PlantLinearization(A=A[:, sl2].copy(), B=B[:, sl1].copy(), E=E[:, sl1].copy(), q=q[k].copy(),
+                                      qdot=qdot[k].copy(), tau=tau[k].copy(), De=np.zeros(n),
+                                      qddot=xdot[n:, k].copy(), friction=fr, friction_width=width,
+                                      friction_slope=np.diag(dF[:, sl1]).copy(), t=float(t[k])))
+    return tuple(out)
+
+
+# ---------------------------------------------------------------------------------------------
+# controller
+
+def dynamic_state_indices(controller: Controller, frozen_prefixes: Sequence[str] = FROZEN_PREFIXES) -> tuple:
+    """Indices of the controller state entries kept as linear states (all but the frozen ones)."""
+    if not isinstance(controller, Controller):
+        raise ConfigError(f"controller: expected a Controller, got {type(controller).__name__}")
+    prefixes = tuple(frozen_prefixes)
+    return tuple(i for i, s in enumerate(controller.state_names) if not s.startswith(prefixes))
+
+
+@dataclass(frozen=True, eq=False)
+class ControllerLinearization:
+    """A controller step linearised at one point, as implemented (discrete, at ``Ts``).
+
+    Discrete form (``z`` the dynamic state entries, ``y = [q; qdot]``, ``r = [q_des; qdot_des;
+    qddot_des]``, deviations from the point)::
+
+        dtau_k    = Dy dy_k + Dz dz_k + Dr dr_k
+        dz_{k+1}  = Fy dy_k + Fz dz_k + Fr dr_k
+
+    Continuous-time rates (forward Euler, exact): ``zdot = (Fy dy + (Fz - I) dz + Fr dr) / Ts``.
+
+    Attributes
+    ----------
+    Dy, Dz, Dr : numpy.ndarray
+        Torque Jacobians, shapes (n, 2n), (n, nz), (n, 3n).
+    Fy, Fz, Fr : numpy.ndarray
+        Next-state Jacobians of the dynamic entries, shapes (nz, 2n), (nz, nz), (nz, 3n).
+    Ry : numpy.ndarray, shape (n_log, 2n)
+        Jacobian of the log vector with respect to ``y`` (e.g. the robust term ``tau_s``).
+    dynamic : tuple of int
+        Indices of the dynamic entries in the controller state.
+    state_names : tuple of str
+        Their names.
+    state : numpy.ndarray
+        The full controller state at the point (frozen entries included).
+    tau : numpy.ndarray, shape (n,)
+        The torque at the point [N m].
+    rate : numpy.ndarray, shape (nz,)
+        ``(z_{k+1} - z_k) / Ts`` at the point (0 at an equilibrium).
+    Ts : float
+        The controller's sample time [s].
+    log_names : tuple of str
+    """
+
+    Dy: np.ndarray
+    Dz: np.ndarray
+    Dr: np.ndarray
+    Fy: np.ndarray
+    Fz: np.ndarray
+    Fr: np.ndarray
+    Ry: np.ndarray
+    dynamic: tuple
+    state_names: tuple
+    state: np.ndarray
+    tau: np.ndarray
+    rate: np.ndarray
+    Ts: float
+    log_names: tuple
+
+    @property
+    def nz(self) -> int:
+        return len(self.dynamic)
+
+    def continuous(self) -> tuple:
+        """``(Ac, By, Cz, Dy)``: ``zdot = Ac z + By y``, ``tau = Cz z + Dy y`` (reference fixed)."""
+        Ac = (self.Fz - np.eye(self.nz)) / self.Ts
+        return Ac, self.Fy / self.Ts, self.Dz, self.Dy
+
+    def discrete(self, Ts: float | None = None) -> tuple:
+        """``(Ad, By, Cz, Dy)`` of the sampled controller at ``Ts`` (default: its own).
+
+        For another ``Ts`` the Euler step is redone with the same rate: ``z_{k+1} = z_k + Ts zdot``.
+        """
+        if Ts is None:
+            return self.Fz, self.Fy, self.Dz, self.Dy
+        Ac, By, Cz, Dy = self.continuous()
+        return np.eye(self.nz) + Ts * Ac, Ts * By, Cz, Dy
+
+
+def controller_jacobian_function(controller: Controller, dynamic: Sequence[int] | None = None) -> ca.Function:
+    """Jacobians of a controller step with respect to ``y = [q; qdot]``, ``z`` and the reference.
+
+    Returns
+    -------
+    casadi.Function
+        ``<name>_step_jacobians(t, q, qdot, q_des, qdot_des, qddot_des, state) -> (tau, z_next,
+        Dy, Dz, Dr, Fy, Fz, Fr, Ry)``; ``z`` = the state entries listed in ``dynamic`` (default:
+        :func:`dynamic_state_indices`).
+    """
+    idx = dynamic_state_indices(controller) if dynamic is None else tuple(int(i) for i in dynamic)
+    if any(i < 0 or i >= controller.n_state for i in idx):
+        raise ConfigError(f"dynamic: expected state indices in [0, {controller.n_state}), got {list(idx)}")
+    n = controller.n
+    t = ca.SX.sym("t")
+    q, qdot = ca.SX.sym("q", n), ca.SX.sym("qdot", n)
+    qd, qdd, qddd = ca.SX.sym("q_des", n), ca.SX.sym("qdot_des", n), ca.SX.sym("qddot_des", n)
+    frozen = ca.SX.sym("state", controller.n_state)
+    z = ca.SX.sym("z", len(idx))
+    state = ca.SX(frozen)
+    for k, i in enumerate(idx):
+        state[i] = z[k]
+    tau, state_next, log = controller.step(t, q, qdot, qd, qdd, qddd, state)
+    z_next = ca.vertcat(*[state_next[i] for i in idx]) if idx else ca.SX.zeros(0, 1)
+    y = ca.vertcat(q, qdot)
+    r = ca.vertcat(qd, qdd, qddd)
+    outs = [tau, z_next, ca.jacobian(tau, y), ca.jacobian(tau, z), ca.jacobian(tau, r),
+            ca.jacobian(z_next, y), ca.jacobian(z_next, z), ca.jacobian(z_next, r), ca.jacobian(log, y)]
+    f = ca.Function(f"{controller.name}_step_jacobians_inner", [t, q, qdot, qd, qdd, qddd, frozen, z], outs)
+    # substitute z from the state vector so the caller passes one state
+    st = ca.SX.sym("state", controller.n_state)
+    zs = ca.vertcat(*[st[i] for i in idx]) if idx else ca.SX.zeros(0, 1)
+    res = f(t, q, qdot, qd, qdd, qddd, st, zs)
+    return ca.Function(f"{controller.name}_step_jacobians", [t, q, qdot, qd, qdd, qddd, st], res,
+                       ["t", "q", "qdot", "q_des", "qdot_des", "qddot_des", "state"],
+                       ["tau", "z_next", "Dy", "Dz", "Dr", "Fy", "Fz", "Fr", "Ry"])
+
+
+def linearize_controller(controller: Controller, q, qdot=None, q_des=None, qdot_des=None, qddot_des=None,
+                         state=None, *, t: float = 0.0, dynamic: Sequence[int] | None = None
+                         ) -> ControllerLinearization:
+    """Linearise a controller step at one point (the symbolic torque as implemented).
+
+    Parameters
+    ----------
+    controller : Controller
+    q, qdot : array_like, shape (n,)
+        Measured joint positions [rad] and velocities [rad/s] (``qdot`` default 0).
+    q_des, qdot_des, qddot_des : array_like, shape (n,), optional
+        The reference at the point (default: ``q_des = q``, ``qdot_des = qdot``, ``qddot_des = 0``:
+        regulation, zero tracking error).
+    state : array_like, shape (n_state,), optional
+        The controller state; the frozen entries (FNN ``W``, ``delta``, ``rho``) keep these values
+        (default ``controller.x0``: the preset's initial values).
+    t : float
+        Time [s] (only for time-dependent steps).
+    dynamic : sequence of int, optional
+        Indices of the state entries kept as linear states (default :func:`dynamic_state_indices`).
+
+    Returns
+    -------
+    ControllerLinearization
+    """
+    if not isinstance(controller, Controller):
+        raise ConfigError(f"controller: expected a Controller, got {type(controller).__name__}")
+    n = controller.n
+    q = check_vector("q", q, n, ConfigError)
+    qdot = np.zeros(n) if qdot is None else check_vector("qdot", qdot, n, ConfigError)
+    q_des = q if q_des is None else check_vector("q_des", q_des, n, ConfigError)
+    qdot_des = qdot if qdot_des is None else check_vector("qdot_des", qdot_des, n, ConfigError)
+    qddot_des = np.zeros(n) if qddot_des is None else check_vector("qddot_des", qddot_des, n, ConfigError)
+    state = controller.x0 if state is None else check_vector("state", state, controller.n_state, ConfigError)
+    idx = dynamic_state_indices(controller) if dynamic is None else tuple(int(i) for i in dynamic)
+    f = controller_jacobian_function(controller, idx)
+    tau, z_next, Dy, Dz, Dr, Fy, Fz, Fr, Ry = (np.array(v) for v in
+                                               f(float(t), q, qdot, q_des, qdot_des, qddot_des, state))
+    z = np.asarray(state, float)[list(idx)]
+    shape2 = lambda a, r, c: a.reshape(r, c)  # noqa: E731  (CasADi returns empty matrices as 0x0)
+    nz = len(idx)
+    return ControllerLinearization(
+        Dy=shape2(Dy, n, 2 * n), Dz=shape2(Dz, n, nz), Dr=shape2(Dr, n, 3 * n), Fy=shape2(Fy, nz, 2 * n),
+        Fz=shape2(Fz, nz, nz), Fr=shape2(Fr, nz, 3 * n), Ry=shape2(Ry, controller.n_log, 2 * n), dynamic=idx,
+        state_names=tuple(controller.state_names[i] for i in idx), state=np.array(state, float),
+        tau=tau.ravel(), rate=(z_next.ravel() - z) / controller.Ts, Ts=controller.Ts,
+        log_names=tuple(controller.log_names))
+
+
+def controller_equilibrium(controller: Controller, tau_star, q, qdot=None, state=None, *,
+                           dynamic: Sequence[int] | None = None, tol: float = 1e-10, max_iter: int = 20
+                           ) -> np.ndarray:
+    """The controller state whose torque at ``(q, qdot)`` (zero tracking error) is ``tau_star``.
+
+    Solves ``tau(q, qdot, ref = (q, qdot, 0), z) = tau_star`` for the dynamic entries ``z``
+    (PID: ``Ki z = tau*``; FNN-SMC: ``P sigma = tau* - (the rest of (17))``) by Newton steps with
+    ``dtau/dz`` (least squares when it is not square); the frozen entries keep their values.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_state,)
+        The full state with the equilibrium ``z``.
+
+    Raises
+    ------
+    ConfigError
+        No solution: the torque does not reach ``tau_star`` through ``z`` (residual reported).
+    """
+    n = controller.n
+    tau_star = check_vector("tau_star", tau_star, n, ConfigError)
+    state = np.array(controller.x0 if state is None else check_vector("state", state, controller.n_state,
+                                                                      ConfigError), float)
+    idx = dynamic_state_indices(controller) if dynamic is None else tuple(int(i) for i in dynamic)
+    qdot = np.zeros(n) if qdot is None else check_vector("qdot", qdot, n, ConfigError)
+    f = controller_jacobian_function(controller, idx)
+    scale = max(1.0, float(np.abs(tau_star).max()))
+    res = np.inf
+    for _ in range(max_iter):
+        out = f(0.0, q, qdot, q, qdot, np.zeros(n), state)
+        tau, Dz = np.array(out[0]).ravel(), np.array(out[3]).reshape(n, len(idx))
+        r = tau_star - tau
+        res = float(np.abs(r).max())
+        if res <= tol * scale:
+            return state
+        dz = np.linalg.lstsq(Dz, r, rcond=None)[0] if idx else np.zeros(0)
+        state[list(idx)] += dz
+    raise ConfigError(f"tau_star: the controller state cannot reach the equilibrium torque {tau_star.tolist()} "
+                      f"(residual {res:.3g} N m after {max_iter} Newton steps)")
