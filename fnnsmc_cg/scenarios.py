@@ -1,0 +1,618 @@
+"""Simulation scenarios of Section IV: reference trajectory, initial state, payload, friction, disturbance.
+
+A :class:`Scenario` is a frozen description of one experiment on the paper arm.  The three named
+scenarios of the paper are
+
+* ``nominal`` (Section IV.A, Fig. 4): ``q_des = 0.5 sin(pi t)`` on both joints,
+  ``q(0) = [0.1, -0.1]``, ``qdot(0) = 0``, ``De = 0.5 sin(t)`` on both joints (eq. 29),
+  paper friction ``F = [0.8 sign(qdot1), 0.5 sign(qdot2)]``, 10 s;
+* ``payload`` (Section IV.B, first case, Fig. 6): as ``nominal`` with 2 kg added to *each* link
+  mass of the plant (the controllers keep their nominal model);
+* ``disturbance`` (Section IV.B, second case, Fig. 7): as ``nominal`` plus
+  ``d_e(t) = [25 sin(15 t), 50 sin(15 t)]`` for ``t >= 3 s``.
+
+Conventions
+-----------
+* Reference of joint ``i``: ``q_des_i(t) = offset_i + sum_k a_k sin(omega_k t + phi_k)``, with its
+  exact derivatives ``qdot_des`` and ``qddot_des``.
+* Disturbance ``De(t) = sum_terms w(t) * amplitude * g(t)`` with the window
+  ``w(t) = 1`` for ``start <= t < end`` (``end`` optional: open-ended), else 0, and
+  ``g(t) = sin(omega t + phase)`` (``kind = "sin"``, absolute time as in the paper's
+  ``25 sin(15 t)``) or ``g = 1`` (``kind = "constant"``).  ``De`` enters eq. (1) on the
+  right-hand side as ``tau - De``.
+* User scenarios come from TOML files (see :func:`load_scenario`), accepted wherever a scenario
+  name is (:func:`get_scenario`).
+"""
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import casadi as ca
+import numpy as np
+
+from symbolic import robot
+from symbolic.errors import ConfigError, ModelError, check_choice, check_finite
+
+if sys.version_info >= (3, 11):  # pragma: no cover - version switch
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = [
+    "SineTerm",
+    "JointReference",
+    "DisturbanceTerm",
+    "Scenario",
+    "SCENARIO_NAMES",
+    "nominal",
+    "payload",
+    "disturbance",
+    "get_scenario",
+    "load_scenario",
+    "scenario_from_dict",
+]
+
+_DISTURBANCE_KINDS = ("sin", "constant")
+_FRICTION_MODELS = ("sign", "tanh", "none")
+
+
+def _real(name: str, value, *, minimum: float | None = None, strict: bool = False) -> float:
+    """A finite real scalar (bools rejected), optionally bounded below."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ConfigError(f"{name}: expected a real number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ConfigError(f"{name}: expected a finite number, got {value!r}")
+    if minimum is not None:
+        if strict and not v > minimum:
+            raise ConfigError(f"{name}: expected a number > {minimum:g}, got {value!r}")
+        if not strict and not v >= minimum:
+            raise ConfigError(f"{name}: expected a number >= {minimum:g}, got {value!r}")
+    return v
+
+
+def _real_vector(name: str, value, n: int | None = None, *, minimum: float | None = None) -> tuple:
+    """A tuple of finite reals of length ``n`` (when given); a scalar is not broadcast."""
+    if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, (Sequence, np.ndarray)):
+        raise ConfigError(f"{name}: expected a list of numbers, got {value!r}")
+    vals = tuple(_real(f"{name}[{i}]", v, minimum=minimum) for i, v in enumerate(value))
+    if n is not None and len(vals) != n:
+        raise ConfigError(f"{name}: expected {n} entries (one per joint), got {len(vals)}")
+    if not vals:
+        raise ConfigError(f"{name}: expected at least one entry, got an empty list")
+    return vals
+
+
+@dataclass(frozen=True)
+class SineTerm:
+    """One sinusoid ``amplitude * sin(omega * t + phase)`` of a reference.
+
+    Attributes
+    ----------
+    amplitude : float
+        [rad].
+    omega : float
+        Angular frequency [rad/s] (any sign; 0 gives a constant ``amplitude * sin(phase)``).
+    phase : float
+        [rad].
+    """
+
+    amplitude: float
+    omega: float
+    phase: float = 0.0
+
+    def __post_init__(self):
+        for f in ("amplitude", "omega", "phase"):
+            object.__setattr__(self, f, _real(f"SineTerm.{f}", getattr(self, f)))
+
+
+@dataclass(frozen=True)
+class JointReference:
+    """Reference of one joint: ``q_des(t) = offset + sum_k a_k sin(omega_k t + phi_k)``.
+
+    Attributes
+    ----------
+    offset : float
+        Constant part [rad].
+    terms : tuple of SineTerm
+        The sinusoids (may be empty: a constant set point).
+    """
+
+    offset: float = 0.0
+    terms: tuple = ()
+
+    def __post_init__(self):
+        object.__setattr__(self, "offset", _real("JointReference.offset", self.offset))
+        terms = tuple(self.terms)
+        for i, term in enumerate(terms):
+            if not isinstance(term, SineTerm):
+                raise ConfigError(f"JointReference.terms[{i}]: expected a SineTerm, got {type(term).__name__}")
+        object.__setattr__(self, "terms", terms)
+
+
+@dataclass(frozen=True)
+class DisturbanceTerm:
+    """One additive term of the disturbance ``De(t)`` of eq. (1).
+
+    ``De_term(t) = amplitude * g(t)`` for ``start <= t < end`` (0 outside), with
+    ``g(t) = sin(omega t + phase)`` for ``kind = "sin"`` and ``g = 1`` for ``kind = "constant"``.
+
+    Attributes
+    ----------
+    amplitude : tuple of float
+        Per joint [N m].
+    omega : float
+        Angular frequency [rad/s] (ignored by ``"constant"``).
+    phase : float
+        [rad] (ignored by ``"constant"``).
+    start : float
+        Switch-on time [s], >= 0.
+    end : float or None
+        Switch-off time [s], > ``start``; None: never switched off.
+    kind : {"sin", "constant"}
+    """
+
+    amplitude: tuple
+    omega: float = 0.0
+    phase: float = 0.0
+    start: float = 0.0
+    end: float | None = None
+    kind: str = "sin"
+
+    def __post_init__(self):
+        object.__setattr__(self, "amplitude", _real_vector("DisturbanceTerm.amplitude", self.amplitude))
+        object.__setattr__(self, "omega", _real("DisturbanceTerm.omega", self.omega))
+        object.__setattr__(self, "phase", _real("DisturbanceTerm.phase", self.phase))
+        object.__setattr__(self, "start", _real("DisturbanceTerm.start", self.start, minimum=0.0))
+        if self.end is not None:
+            end = _real("DisturbanceTerm.end", self.end)
+            if not end > self.start:
+                raise ConfigError(f"DisturbanceTerm.end: expected a time > start = {self.start:g} s, got {end:g}")
+            object.__setattr__(self, "end", end)
+        check_choice("DisturbanceTerm.kind", self.kind, _DISTURBANCE_KINDS, ConfigError)
+
+
+@dataclass(frozen=True, eq=True)
+class Scenario:
+    """One closed-loop experiment on the paper arm (Section IV).
+
+    Attributes
+    ----------
+    name : str
+        C identifier; prefix of the Function names (``<name>_reference``, ``<name>_disturbance``).
+    q0 : tuple of float
+        Initial joint positions [rad], shape (n,).
+    qdot0 : tuple of float
+        Initial joint velocities [rad/s], shape (n,).
+    reference : tuple of JointReference
+        One per joint.
+    duration : float
+        Simulated time [s], > 0 (default 10 s, the length of Figs. 4, 6, 7).
+    payload : float
+        Mass added to *each* link mass of the plant [kg], >= 0 (the controllers are not told).
+    coulomb : tuple of float
+        Coulomb friction levels of the plant per joint [N m], >= 0 (paper: 0.8, 0.5).
+    viscous : tuple of float
+        Viscous friction coefficients of the plant per joint [N m s/rad], >= 0 (paper: 0).
+    friction_model : {"sign", "tanh", "none"}
+        Shape of the Coulomb term (paper: ``sign``).
+    disturbances : tuple of DisturbanceTerm
+        Summed into ``De(t)``; each amplitude has n entries.
+    description : str
+        Free text for reports.
+    """
+
+    name: str
+    q0: tuple
+    qdot0: tuple
+    reference: tuple
+    duration: float = 10.0
+    payload: float = 0.0
+    coulomb: tuple = robot.PAPER_COULOMB
+    viscous: tuple = (0.0, 0.0)
+    friction_model: str = "sign"
+    disturbances: tuple = ()
+    description: str = ""
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name.isidentifier():
+            raise ConfigError(f"name: expected a C identifier (letters, digits, underscore), got {self.name!r}")
+        q0 = _real_vector("q0", self.q0)
+        n = len(q0)
+        object.__setattr__(self, "q0", q0)
+        object.__setattr__(self, "qdot0", _real_vector("qdot0", self.qdot0, n))
+        ref = tuple(self.reference)
+        if len(ref) != n:
+            raise ConfigError(f"reference: expected {n} joint references (one per joint), got {len(ref)}")
+        for i, r in enumerate(ref):
+            if not isinstance(r, JointReference):
+                raise ConfigError(f"reference[{i}]: expected a JointReference, got {type(r).__name__}")
+        object.__setattr__(self, "reference", ref)
+        object.__setattr__(self, "duration", _real("duration", self.duration, minimum=0.0, strict=True))
+        object.__setattr__(self, "payload", _real("payload", self.payload, minimum=0.0))
+        object.__setattr__(self, "coulomb", _real_vector("coulomb", self.coulomb, n, minimum=0.0))
+        object.__setattr__(self, "viscous", _real_vector("viscous", self.viscous, n, minimum=0.0))
+        check_choice("friction_model", self.friction_model, _FRICTION_MODELS, ConfigError)
+        dist = tuple(self.disturbances)
+        for i, d in enumerate(dist):
+            if not isinstance(d, DisturbanceTerm):
+                raise ConfigError(f"disturbances[{i}]: expected a DisturbanceTerm, got {type(d).__name__}")
+            if len(d.amplitude) != n:
+                raise ConfigError(f"disturbances[{i}].amplitude: expected {n} entries (one per joint), "
+                                  f"got {len(d.amplitude)}")
+        object.__setattr__(self, "disturbances", dist)
+        if not isinstance(self.description, str):
+            raise ConfigError(f"description: expected a string, got {self.description!r}")
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.q0)
+
+    @property
+    def x0(self) -> np.ndarray:
+        """Initial plant state ``[q0; qdot0]``, shape (2n,)."""
+        return np.array(self.q0 + self.qdot0, dtype=float)
+
+    # -- the plant ---------------------------------------------------------------------------
+    def plant(self) -> robot.RobotModel:
+        """The paper arm (Section IV.A, derived model) with this scenario's payload and friction.
+
+        Raises
+        ------
+        ConfigError
+            If the scenario does not have 2 joints (the paper arm has two).
+        """
+        if self.n != 2:
+            raise ConfigError(f"q0: the paper arm has 2 joints, the scenario {self.name!r} has {self.n}; "
+                              "pass plant= to simulate() for other arms")
+        name = "paper_arm" if self.payload == 0.0 else "paper_arm_payload"
+        arm = robot.paper_arm(self.payload, name=name)
+        return arm.with_friction(robot.Friction(self.coulomb, self.viscous, self.friction_model))
+
+    # -- reference -----------------------------------------------------------------------------
+    def reference_function(self) -> ca.Function:
+        """casadi.Function ``<name>_reference: (t) -> (q_des, qdot_des, qddot_des)``, each (n, 1)."""
+        t = ca.SX.sym("t")
+        qd, qdd, qddd = [], [], []
+        for r in self.reference:
+            p, v, a = ca.SX(r.offset), ca.SX(0), ca.SX(0)
+            for term in r.terms:
+                arg = term.omega * t + term.phase
+                p = p + term.amplitude * ca.sin(arg)
+                v = v + term.amplitude * term.omega * ca.cos(arg)
+                a = a - term.amplitude * term.omega ** 2 * ca.sin(arg)
+            qd.append(p)
+            qdd.append(v)
+            qddd.append(a)
+        return ca.Function(f"{self.name}_reference", [t], [ca.vertcat(*qd), ca.vertcat(*qdd), ca.vertcat(*qddd)],
+                           ["t"], ["q_des", "qdot_des", "qddot_des"])
+
+    def reference_numpy(self, t) -> tuple:
+        """NumPy equivalent of :meth:`reference_function`.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+            Time [s].
+
+        Returns
+        -------
+        (q_des, qdot_des, qddot_des) : tuple of numpy.ndarray
+            Each of shape (n,) for a scalar ``t``, (N, n) for a vector.
+        """
+        tt = np.asarray(t, dtype=float)
+        pos, vel, acc = [], [], []
+        for r in self.reference:
+            p = np.full(tt.shape, r.offset)
+            v = np.zeros(tt.shape)
+            a = np.zeros(tt.shape)
+            for term in r.terms:
+                arg = term.omega * tt + term.phase
+                p = p + term.amplitude * np.sin(arg)
+                v = v + term.amplitude * term.omega * np.cos(arg)
+                a = a - term.amplitude * term.omega ** 2 * np.sin(arg)
+            pos.append(p)
+            vel.append(v)
+            acc.append(a)
+        return tuple(np.stack(x, axis=-1) for x in (pos, vel, acc))
+
+    # -- disturbance ---------------------------------------------------------------------------
+    def disturbance_function(self) -> ca.Function:
+        """casadi.Function ``<name>_disturbance: (t) -> (De)``, De of shape (n, 1) [N m]."""
+        t = ca.SX.sym("t")
+        de = ca.SX.zeros(self.n, 1)
+        for d in self.disturbances:
+            window = t >= d.start
+            if d.end is not None:
+                window = window * (t < d.end)
+            g = ca.sin(d.omega * t + d.phase) if d.kind == "sin" else ca.SX(1)
+            de = de + ca.DM(d.amplitude) * (window * g)
+        return ca.Function(f"{self.name}_disturbance", [t], [de], ["t"], ["De"])
+
+    def disturbance_numpy(self, t) -> np.ndarray:
+        """NumPy equivalent of :meth:`disturbance_function`: shape (n,) for scalar ``t``, (N, n) else."""
+        tt = np.asarray(t, dtype=float)
+        de = np.zeros(tt.shape + (self.n,))
+        for d in self.disturbances:
+            window = (tt >= d.start).astype(float)
+            if d.end is not None:
+                window = window * (tt < d.end)
+            g = np.sin(d.omega * tt + d.phase) if d.kind == "sin" else np.ones(tt.shape)
+            de = de + (window * g)[..., None] * np.asarray(d.amplitude)
+        return de
+
+    # -- serialisation -----------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """The scenario as plain data, in the layout of the TOML file (inverse of :func:`scenario_from_dict`)."""
+        out: dict[str, Any] = {"name": self.name, "description": self.description, "duration": self.duration,
+                               "q0": list(self.q0), "qdot0": list(self.qdot0), "payload": self.payload,
+                               "friction": {"coulomb": list(self.coulomb), "viscous": list(self.viscous),
+                                            "model": self.friction_model},
+                               "reference": [{"offset": r.offset,
+                                              "terms": [{"amplitude": s.amplitude, "omega": s.omega, "phase": s.phase}
+                                                        for s in r.terms]} for r in self.reference],
+                               "disturbance": []}
+        for d in self.disturbances:
+            item = {"kind": d.kind, "amplitude": list(d.amplitude), "omega": d.omega, "phase": d.phase,
+                    "start": d.start}
+            if d.end is not None:
+                item["end"] = d.end
+            out["disturbance"].append(item)
+        return out
+
+    def to_toml(self) -> str:
+        """The scenario as TOML text that :func:`load_scenario` reads back to an equal Scenario."""
+        d = self.to_dict()
+        lines = [f"name = {_toml_value(d['name'])}", f"description = {_toml_value(d['description'])}",
+                 f"duration = {_toml_value(d['duration'])}", f"q0 = {_toml_value(d['q0'])}",
+                 f"qdot0 = {_toml_value(d['qdot0'])}", f"payload = {_toml_value(d['payload'])}", "",
+                 "[friction]"]
+        lines += [f"{k} = {_toml_value(v)}" for k, v in d["friction"].items()]
+        for r in d["reference"]:
+            lines += ["", "[[reference]]", f"offset = {_toml_value(r['offset'])}",
+                      "terms = [" + ", ".join(_toml_inline(s) for s in r["terms"]) + "]"]
+        for item in d["disturbance"]:
+            lines += ["", "[[disturbance]]"] + [f"{k} = {_toml_value(v)}" for k, v in item.items()]
+        return "\n".join(lines) + "\n"
+
+    def with_duration(self, duration: float) -> "Scenario":
+        """A copy with another duration [s]."""
+        from dataclasses import replace
+        return replace(self, duration=duration)
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)  # shortest repr: round-trips exactly
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} as TOML")
+
+
+def _toml_inline(d: Mapping) -> str:
+    return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in d.items()) + "}"
+
+
+# ---------------------------------------------------------------------------------------------
+# the paper's scenarios
+
+def _paper_reference() -> tuple:
+    # Section IV.A: q_d(t) = [0.5 sin(pi t), 0.5 sin(pi t)]
+    return (JointReference(0.0, (SineTerm(0.5, math.pi, 0.0),)), JointReference(0.0, (SineTerm(0.5, math.pi, 0.0),)))
+
+
+#: eq. (29): D_e1 = D_e2 = 0.5 sin(t), from t = 0 on.
+_PAPER_DE = DisturbanceTerm(amplitude=(0.5, 0.5), omega=1.0, phase=0.0, start=0.0, end=None, kind="sin")
+
+
+def nominal(duration: float = 10.0) -> Scenario:
+    """Section IV.A (Fig. 4): the simulation case."""
+    return Scenario(name="nominal", q0=(0.1, -0.1), qdot0=(0.0, 0.0), reference=_paper_reference(),
+                    duration=duration, payload=0.0, disturbances=(_PAPER_DE,),
+                    description="Section IV.A: q_des = 0.5 sin(pi t), De = 0.5 sin(t), paper friction")
+
+
+def payload(duration: float = 10.0) -> Scenario:
+    """Section IV.B, first case (Fig. 6): 2 kg added to each link mass of the plant."""
+    return Scenario(name="payload", q0=(0.1, -0.1), qdot0=(0.0, 0.0), reference=_paper_reference(),
+                    duration=duration, payload=2.0, disturbances=(_PAPER_DE,),
+                    description="Section IV.B case 1: as nominal, each link mass + 2 kg")
+
+
+def disturbance(duration: float = 10.0) -> Scenario:
+    """Section IV.B, second case (Fig. 7): ``+[25 sin(15 t), 50 sin(15 t)]`` for ``t >= 3 s``."""
+    extra = DisturbanceTerm(amplitude=(25.0, 50.0), omega=15.0, phase=0.0, start=3.0, end=None, kind="sin")
+    return Scenario(name="disturbance", q0=(0.1, -0.1), qdot0=(0.0, 0.0), reference=_paper_reference(),
+                    duration=duration, payload=0.0, disturbances=(_PAPER_DE, extra),
+                    description="Section IV.B case 2: as nominal plus [25, 50] sin(15 t) from t = 3 s")
+
+
+_NAMED = {"nominal": nominal, "payload": payload, "disturbance": disturbance}
+SCENARIO_NAMES = tuple(_NAMED)
+
+
+# ---------------------------------------------------------------------------------------------
+# TOML
+
+_TOP_KEYS = ("name", "description", "duration", "q0", "qdot0", "payload", "friction", "reference", "disturbance")
+_FRICTION_KEYS = ("coulomb", "viscous", "model")
+_REFERENCE_KEYS = ("offset", "terms")
+_TERM_KEYS = ("amplitude", "omega", "phase")
+_DIST_KEYS = ("kind", "amplitude", "omega", "phase", "start", "end")
+_REQUIRED_TOP = ("q0", "reference")
+
+
+def _check_keys(where: str, table, allowed: Sequence[str], required: Sequence[str] = ()) -> None:
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"{where}: expected a table, got {table!r}")
+    for key in table:
+        if key not in allowed:
+            raise ConfigError(f"{where + '.' if where else ''}{key}: unknown key (expected one of {', '.join(allowed)})")
+    for key in required:
+        if key not in table:
+            raise ConfigError(f"{where + '.' if where else ''}{key}: missing required key")
+
+
+def _list_of_tables(where: str, value) -> list:
+    if not isinstance(value, list):
+        raise ConfigError(f"{where}: expected an array of tables, got {value!r}")
+    return value
+
+
+def scenario_from_dict(data: Mapping, *, default_name: str = "user") -> Scenario:
+    """Build a :class:`Scenario` from plain data in the TOML layout, validating every field.
+
+    Layout (all lengths n = number of joints; only ``q0`` and ``reference`` are required)::
+
+        name = "my_case"            # C identifier (default: the file stem)
+        description = "..."
+        duration = 10.0             # s, > 0
+        q0 = [0.1, -0.1]            # rad
+        qdot0 = [0.0, 0.0]          # rad/s (default zeros)
+        payload = 0.0               # kg added to each link mass, >= 0
+        [friction]                  # default: the paper's sign friction 0.8, 0.5
+        coulomb = [0.8, 0.5]        # N m, >= 0
+        viscous = [0.0, 0.0]        # N m s/rad, >= 0
+        model = "sign"              # sign | tanh | none
+        [[reference]]               # one table per joint
+        offset = 0.0                # rad
+        terms = [{amplitude = 0.5, omega = 3.141592653589793, phase = 0.0}]
+        [[disturbance]]             # zero or more terms, summed
+        kind = "sin"                # sin | constant
+        amplitude = [0.5, 0.5]      # N m, per joint
+        omega = 1.0                 # rad/s
+        phase = 0.0                 # rad
+        start = 0.0                 # s
+        end = 5.0                   # s, optional
+
+    Raises
+    ------
+    ConfigError
+        Naming the offending key (``reference[1].terms[0].omega: ...``): unknown keys, missing
+        required keys, wrong types or shapes, non-finite numbers, negative payload or friction,
+        non-positive duration, ``end <= start``, unknown ``kind`` or friction ``model``.
+    """
+    _check_keys("", data, _TOP_KEYS, _REQUIRED_TOP)
+    name = data.get("name", default_name)
+    if not isinstance(name, str) or not name.isidentifier():
+        raise ConfigError(f"name: expected a C identifier (letters, digits, underscore), got {name!r}")
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise ConfigError(f"description: expected a string, got {description!r}")
+    q0 = _real_vector("q0", data["q0"])
+    n = len(q0)
+    qdot0 = _real_vector("qdot0", data.get("qdot0", [0.0] * n), n)
+    duration = _real("duration", data.get("duration", 10.0), minimum=0.0, strict=True)
+    pay = _real("payload", data.get("payload", 0.0), minimum=0.0)
+
+    fr = data.get("friction", {})
+    _check_keys("friction", fr, _FRICTION_KEYS)
+    default_c = robot.PAPER_COULOMB if n == 2 else (0.0,) * n
+    coulomb = _real_vector("friction.coulomb", fr.get("coulomb", list(default_c)), n, minimum=0.0)
+    viscous = _real_vector("friction.viscous", fr.get("viscous", [0.0] * n), n, minimum=0.0)
+    model = fr.get("model", "sign")
+    check_choice("friction.model", model, _FRICTION_MODELS, ConfigError)
+
+    refs_raw = _list_of_tables("reference", data["reference"])
+    if len(refs_raw) != n:
+        raise ConfigError(f"reference: expected {n} [[reference]] tables (one per joint, like q0), got {len(refs_raw)}")
+    refs = []
+    for i, r in enumerate(refs_raw):
+        where = f"reference[{i}]"
+        _check_keys(where, r, _REFERENCE_KEYS)
+        offset = _real(f"{where}.offset", r.get("offset", 0.0))
+        terms = []
+        for k, s in enumerate(_list_of_tables(f"{where}.terms", r.get("terms", []))):
+            tw = f"{where}.terms[{k}]"
+            _check_keys(tw, s, _TERM_KEYS, ("amplitude", "omega"))
+            terms.append(SineTerm(_real(f"{tw}.amplitude", s["amplitude"]), _real(f"{tw}.omega", s["omega"]),
+                                  _real(f"{tw}.phase", s.get("phase", 0.0))))
+        refs.append(JointReference(offset, tuple(terms)))
+
+    dists = []
+    for i, d in enumerate(_list_of_tables("disturbance", data.get("disturbance", []))):
+        where = f"disturbance[{i}]"
+        _check_keys(where, d, _DIST_KEYS, ("amplitude",))
+        kind = d.get("kind", "sin")
+        if kind not in _DISTURBANCE_KINDS:
+            raise ConfigError(f"{where}.kind: expected one of {', '.join(_DISTURBANCE_KINDS)}, got {kind!r}")
+        amp = _real_vector(f"{where}.amplitude", d["amplitude"], n)
+        start = _real(f"{where}.start", d.get("start", 0.0), minimum=0.0)
+        end = d.get("end")
+        if end is not None:
+            end = _real(f"{where}.end", end)
+            if not end > start:
+                raise ConfigError(f"{where}.end: expected a time > start = {start:g} s, got {end:g}")
+        dists.append(DisturbanceTerm(amplitude=amp, omega=_real(f"{where}.omega", d.get("omega", 0.0)),
+                                     phase=_real(f"{where}.phase", d.get("phase", 0.0)), start=start, end=end,
+                                     kind=kind))
+    return Scenario(name=name, q0=q0, qdot0=qdot0, reference=tuple(refs), duration=duration, payload=pay,
+                    coulomb=coulomb, viscous=viscous, friction_model=model, disturbances=tuple(dists),
+                    description=description)
+
+
+def load_scenario(path) -> Scenario:
+    """Read a user scenario from a TOML file (layout: :func:`scenario_from_dict`).
+
+    Raises
+    ------
+    ConfigError
+        The file does not exist or is not valid TOML (message names the file), or a field is
+        invalid (message names the file and the key).
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"scenario: TOML file {str(p)!r} does not exist (or is not a file)")
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"scenario: {str(p)!r} is not valid TOML: {err}") from None
+    stem = p.stem if p.stem.isidentifier() else "user"
+    try:
+        return scenario_from_dict(data, default_name=stem)
+    except ConfigError as err:
+        raise ConfigError(f"{err} (in {p})") from None
+
+
+def get_scenario(name_or_path, duration: float | None = None) -> Scenario:
+    """A scenario by name (``nominal``, ``payload``, ``disturbance``), from a TOML path, or as given.
+
+    Parameters
+    ----------
+    name_or_path : Scenario, str or os.PathLike
+        A Scenario is returned as is; a string that is one of :data:`SCENARIO_NAMES` gives that
+        scenario; anything else is read as a TOML file.
+    duration : float, optional
+        Override of the scenario's duration [s], > 0.
+
+    Raises
+    ------
+    ConfigError
+        Unknown name / missing file / invalid TOML content / bad duration.
+    """
+    if isinstance(name_or_path, Scenario):
+        sc = name_or_path
+    elif isinstance(name_or_path, str) and name_or_path in _NAMED:
+        sc = _NAMED[name_or_path]()
+    elif isinstance(name_or_path, (str, Path)):
+        p = Path(name_or_path)
+        if p.suffix.lower() != ".toml" and not p.exists():
+            raise ConfigError(f"scenario: expected one of {', '.join(SCENARIO_NAMES)} or a path to a TOML file, "
+                              f"got {str(name_or_path)!r}")
+        sc = load_scenario(p)
+    else:
+        raise ConfigError(f"scenario: expected a Scenario, a name or a TOML path, got {type(name_or_path).__name__}")
+    if duration is not None:
+        sc = sc.with_duration(_real("duration", duration, minimum=0.0, strict=True))
+    return sc

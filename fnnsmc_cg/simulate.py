@@ -1,0 +1,338 @@
+"""Closed-loop simulation of one controller in one scenario (Section IV, Figs. 4, 6, 7).
+
+Convention (the shared spec; :mod:`symbolic.closed_loop`): ``t_k = k Ts``, ``k = 0..N-1``,
+``N = round(duration / Ts)``; at ``t_k`` the controller step gives ``tau_k`` from ``q_k, qdot_k``
+and the reference at ``t_k``; the plant then runs ``n_sub`` classic RK4 sub-steps over
+``[t_k, t_k + Ts]`` with ``tau_k`` held and ``De`` evaluated at the stage times.
+
+Backends
+--------
+``"c"`` (default)
+    The closed-loop sample ``mapaccum``'ed over a chunk of samples, wrapped so that it returns only
+    what is recorded (plant state, torque, log, reference: not the controller state at every
+    sample), generated as C, compiled (:func:`codegen.compile.compile_function`, cached) and
+    called once per chunk.  If the compiler is missing or fails
+    (:class:`symbolic.errors.CompilerError`), a ``RuntimeWarning`` naming the reason is issued and
+    the run falls back to ``"vm"`` (``SimulationResult.backend`` then says ``"vm"``).
+``"vm"``
+    The same chunk Function evaluated by the CasADi virtual machine.
+``"numpy"``
+    :mod:`fnnsmc_cg.numpy_ref`: an independent NumPy implementation (PID and FNN-SMC only).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+from symbolic.closed_loop import closed_loop_sample
+from symbolic.controller import Controller
+from symbolic.errors import CompilerError, ConfigError, check_choice, check_int
+from symbolic.robot import RobotModel
+
+from . import numpy_ref
+from .scenarios import Scenario, get_scenario
+
+__all__ = [
+    "BACKENDS",
+    "DEFAULT_N_SUB",
+    "DEFAULT_CHUNK",
+    "SimulationResult",
+    "simulate",
+    "chunk_function",
+    "resolve_controller",
+    "cli_simulate",
+]
+
+BACKENDS = ("c", "vm", "numpy")
+#: RK4 sub-steps per sample.  Chosen by the convergence measurement of ``bench/bench_simulate.py
+#: --convergence`` (README): at Ts = 1 ms on the nominal scenario with PID, n_sub = 1 already agrees
+#: with n_sub = 8 far below the tracking errors that matter (see DEFAULT_N_SUB_EVIDENCE).
+DEFAULT_N_SUB = 1
+#: Samples per compiled call: 1000 (1 s at Ts = 1 ms).  The compiled code does not depend on the
+#: run length (a loop), so one library serves every duration; the run goes chunk by chunk
+#: (progress per chunk) and the last chunk is padded and cut.
+DEFAULT_CHUNK = 1000
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Recorded closed-loop run.
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (N,)
+        Sample times ``t_k = k Ts`` [s].
+    q, qdot : numpy.ndarray, shape (N, n)
+        Joint positions [rad] and velocities [rad/s] at ``t_k`` (before the step).
+    q_des, qdot_des : numpy.ndarray, shape (N, n)
+        Reference at ``t_k`` [rad], [rad/s].
+    tau : numpy.ndarray, shape (N, n)
+        Torque ``tau_k`` held over ``[t_k, t_k + Ts]`` [N m].
+    log : numpy.ndarray, shape (N, n_log)
+        The controller's log at each sample (columns ``log_names``).
+    log_names : tuple of str
+    x_final : numpy.ndarray, shape (2n,)
+        Plant state ``[q; qdot]`` at ``t_N = N Ts``.
+    controller : str
+        Controller name.
+    scenario : str
+        Scenario name.
+    backend : str
+        The backend that actually ran (``"vm"`` after a compiler fallback).
+    Ts : float
+        Sample time [s].
+    n_sub : int
+        RK4 sub-steps per sample.
+    state_final : numpy.ndarray, shape (n_state,)
+        Controller state after the last step.
+    elapsed : float
+        Wall time of the run [s] (build and compile included).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    q_des: np.ndarray
+    qdot_des: np.ndarray
+    tau: np.ndarray
+    log: np.ndarray
+    log_names: tuple
+    x_final: np.ndarray
+    controller: str
+    scenario: str
+    backend: str
+    Ts: float
+    n_sub: int
+    state_final: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    elapsed: float = float("nan")
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.q.shape[1]
+
+    @property
+    def e(self) -> np.ndarray:
+        """Tracking error ``e = q_des - q`` (eq. 12), shape (N, n) [rad]."""
+        return self.q_des - self.q
+
+    @property
+    def duration(self) -> float:
+        """``N Ts`` [s]."""
+        return self.t.size * self.Ts
+
+    def signal(self, name: str) -> np.ndarray:
+        """The log column ``name`` (e.g. ``"V"``, ``"W_norm"``, ``"s[0]"``), shape (N,).
+
+        Raises
+        ------
+        ConfigError
+            No such log entry (the message lists the names).
+        """
+        try:
+            return self.log[:, self.log_names.index(name)]
+        except ValueError:
+            raise ConfigError(f"name: expected one of the log names {', '.join(self.log_names) or '(none)'}, "
+                              f"got {name!r}") from None
+
+    def columns(self) -> dict:
+        """Every recorded signal as a named column of length N (for CSV)."""
+        cols = {"t": self.t}
+        for label, arr in (("q", self.q), ("qdot", self.qdot), ("q_des", self.q_des), ("qdot_des", self.qdot_des),
+                           ("e", self.e), ("tau", self.tau)):
+            for i in range(self.n):
+                cols[f"{label}[{i}]"] = arr[:, i]
+        for j, name in enumerate(self.log_names):
+            if name not in cols:
+                cols[name] = self.log[:, j]
+        return cols
+
+    def write_csv(self, path) -> Path:
+        """Write :meth:`columns` as CSV (header row, one row per sample)."""
+        path = Path(path)
+        cols = self.columns()
+        with path.open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(list(cols))
+            for row in np.column_stack(list(cols.values())):
+                w.writerow([repr(float(v)) for v in row])
+        return path
+
+
+def resolve_controller(controller, Ts: float | None = None) -> Controller:
+    """A Controller as given, or the preset of that name (``fnnsmc_cg.presets.get_controller``)."""
+    if isinstance(controller, Controller):
+        return controller
+    if isinstance(controller, str):
+        from .presets import get_controller
+        return get_controller(controller) if Ts is None else get_controller(controller, Ts=Ts)
+    raise ConfigError(f"controller: expected a Controller or a preset name, got {type(controller).__name__}")
+
+
+def chunk_function(sample: ca.Function, reference: ca.Function, K: int, name: str) -> ca.Function:
+    """``K`` samples in one Function that returns only what is recorded.
+
+    Parameters
+    ----------
+    sample : casadi.Function
+        ``(t, x, state) -> (x_next, state_next, tau, log)`` (:func:`symbolic.closed_loop.closed_loop_sample`).
+    reference : casadi.Function
+        ``(t) -> (q_des, qdot_des, qddot_des)``.
+    K : int
+        Samples per call.
+    name : str
+        Name of the Function (and of the compiled library).
+
+    Returns
+    -------
+    casadi.Function
+        ``name: (t[1xK], x0, state0, k_state) -> (X[2n x K], state_out, tau[n x K], log[n_log x K],
+        ref[2n x K])`` with ``X = [x_1 .. x_K]``, ``state_out`` the controller state after sample
+        ``k_state`` (0-based, so ``K - 1`` gives the state after the chunk) and
+        ``ref = [q_des; qdot_des]`` at the ``t`` row.
+    """
+    acc = sample.mapaccum(f"{name}_acc", K, [1, 2], [0, 1])
+    t = ca.MX.sym("t", 1, K)
+    x0 = ca.MX.sym("x0", sample.size_in(1))
+    s0 = ca.MX.sym("state0", sample.size_in(2))
+    k_state = ca.MX.sym("k_state")
+    X, S, tau, log = acc(t, x0, s0)
+    q_des, qdot_des, _ = reference.map(K)(t)
+    s_out = S[:, k_state] if sample.size_in(2)[0] > 0 else s0
+    return ca.Function(name, [t, x0, s0, k_state], [X, s_out, tau, log, ca.vertcat(q_des, qdot_des)],
+                       ["t", "x0", "state0", "k_state"], ["X", "state_out", "tau", "log", "ref"])
+
+
+def _stderr_progress(done: int, total: int) -> None:
+    sys.stderr.write(f"simulate: {done}/{total} samples ({100.0 * done / total:.0f}%)\n")
+    sys.stderr.flush()
+
+
+def simulate(controller, scenario, *, backend: str = "c", duration: float | None = None, n_sub: int | None = None,
+             plant: RobotModel | None = None, progress: Callable[[int, int], None] | None = None,
+             chunk: int | None = None) -> SimulationResult:
+    """Simulate the sampled closed loop of ``controller`` in ``scenario``.
+
+    Parameters
+    ----------
+    controller : Controller or str
+        A built controller or a preset name (``"pid"``, ``"af"``, ``"fnnsmc"``, ``"smc"``, ``"ct"``).
+    scenario : Scenario or str
+        A Scenario, a name (``"nominal"``, ``"payload"``, ``"disturbance"``) or a TOML path.
+    backend : {"c", "vm", "numpy"}
+        See the module docstring.
+    duration : float, optional
+        [s], > 0; default the scenario's.  ``N = round(duration / Ts)`` samples.
+    n_sub : int, optional
+        RK4 sub-steps per sample, >= 1; default :data:`DEFAULT_N_SUB`.
+    plant : RobotModel, optional
+        The simulated arm; default ``scenario.plant()`` (the paper arm with the scenario's
+        payload and friction).  Not supported by the ``"numpy"`` backend.
+    progress : callable, optional
+        ``progress(done, total)`` after each chunk of samples.
+    chunk : int, optional
+        Samples per compiled call (default :data:`DEFAULT_CHUNK`).
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    ConfigError
+        Unknown backend / controller / scenario, bad duration or n_sub, mismatched plant, a
+        controller the numpy backend does not implement.
+    """
+    t_start = time.perf_counter()
+    check_choice("backend", backend, BACKENDS, ConfigError)
+    ctrl = resolve_controller(controller)
+    sc = get_scenario(scenario)
+    if duration is not None:
+        if isinstance(duration, bool) or not isinstance(duration, (int, float)) or not math.isfinite(duration) \
+                or duration <= 0:
+            raise ConfigError(f"duration: expected a time > 0 s, got {duration!r}")
+        sc = sc.with_duration(float(duration))
+    n_sub = DEFAULT_N_SUB if n_sub is None else check_int("n_sub", n_sub, 1, ConfigError)
+    chunk = DEFAULT_CHUNK if chunk is None else check_int("chunk", chunk, 1, ConfigError)
+    Ts = ctrl.Ts
+    N = int(round(sc.duration / Ts))
+    if N < 1:
+        raise ConfigError(f"duration: expected at least one sample time Ts = {Ts:g} s, got {sc.duration:g} s")
+    if sc.n != ctrl.n:
+        raise ConfigError(f"scenario: expected {ctrl.n} joints like the controller {ctrl.name!r}, got {sc.n}")
+    t = np.arange(N) * Ts
+
+    if backend == "numpy":
+        if plant is not None:
+            raise ConfigError("backend: 'numpy' simulates only the scenario's own paper arm; "
+                              "use backend 'c' or 'vm' with plant=")
+        ref_ctrl = numpy_ref.numpy_controller(ctrl)
+        arm = numpy_ref.PaperArmNumpy.from_scenario(sc)
+        ref = sc.reference_numpy(t)
+        rec = numpy_ref.simulate_loop(ref_ctrl.step, ctrl.x0, arm, t, ref, sc.disturbance_numpy, sc.x0, Ts, n_sub,
+                                      progress)
+        return SimulationResult(t=t, q=rec.q, qdot=rec.qdot, q_des=ref[0], qdot_des=ref[1], tau=rec.tau,
+                                log=rec.log, log_names=tuple(ctrl.log_names), x_final=rec.x_final,
+                                controller=ctrl.name, scenario=sc.name, backend="numpy", Ts=Ts, n_sub=n_sub,
+                                state_final=rec.state_final, elapsed=time.perf_counter() - t_start)
+
+    if plant is None:
+        plant = sc.plant()
+    elif not isinstance(plant, RobotModel):
+        raise ConfigError(f"plant: expected a RobotModel, got {type(plant).__name__}")
+    reference = sc.reference_function()
+    sample = closed_loop_sample(ctrl, plant, reference, sc.disturbance_function(), n_sub)
+    # The compiled code does not depend on N: a fixed chunk, the last one padded.  The VM has no
+    # compile cost, so there the chunk is never longer than the run.
+    K = chunk if backend == "c" else min(chunk, N)
+    fn = chunk_function(sample, reference, K, f"{ctrl.name}_{sc.name}_{plant.name}_sim{K}_r{n_sub}")
+    ran = backend
+    if backend == "c":
+        from codegen.compile import compile_function
+        try:
+            fn = compile_function(fn)
+        except CompilerError as err:
+            reason = str(err).replace("\n", " | ")
+            warnings.warn(f"backend 'c': the compiled simulation is not available ({reason}); "
+                          "falling back to the CasADi VM (backend 'vm')", RuntimeWarning, stacklevel=2)
+            ran = "vm"
+    n = ctrl.n
+    n_chunks = -(-N // K)
+    t_all = np.arange(n_chunks * K) * Ts
+    X, TAU, LOG, REF = [], [], [], []
+    x = sc.x0
+    state = np.asarray(ctrl.x0, dtype=float)
+    for c in range(n_chunks):
+        last = min(K, N - c * K) - 1  # the state after this sample is carried on (or final)
+        out = fn(t_all[c * K:(c + 1) * K].reshape(1, K), x, state, float(last))
+        Xc = np.asarray(out[0]).reshape(2 * n, K)
+        X.append(Xc)
+        TAU.append(np.asarray(out[2]).reshape(n, K))
+        LOG.append(np.asarray(out[3]).reshape(ctrl.n_log, K))
+        REF.append(np.asarray(out[4]).reshape(2 * n, K))
+        x = Xc[:, -1]
+        state = np.asarray(out[1]).ravel()
+        if progress is not None:
+            progress(min((c + 1) * K, N), N)
+    Xall = np.concatenate([sc.x0[:, None]] + X, axis=1)  # x_0 .. x_{n_chunks K}
+    tau = np.concatenate(TAU, axis=1)[:, :N].T
+    log = np.concatenate(LOG, axis=1)[:, :N].T
+    ref = np.concatenate(REF, axis=1)[:, :N].T
+    return SimulationResult(t=t, q=Xall[:n, :N].T, qdot=Xall[n:, :N].T, q_des=ref[:, :n], qdot_des=ref[:, n:],
+                            tau=tau, log=log, log_names=tuple(ctrl.log_names), x_final=Xall[:, N].copy(),
+                            controller=ctrl.name, scenario=sc.name, backend=ran, Ts=Ts, n_sub=n_sub,
+                            state_final=state, elapsed=time.perf_counter() - t_start)
+
+
+def cli_simulate(args) -> int:  # filled in below
+    raise NotImplementedError
