@@ -135,10 +135,120 @@ class PIDNumpy:
 
 
 class FNNSMCNumpy:
-    """Placeholder until the FNN-SMC conventions are fixed by ``symbolic/fnnsmc.py``."""
+    """The FNN-SMC of Section III.B written from the paper and the shared conventions.
 
-    def __init__(self, params: Mapping, Ts: float):  # pragma: no cover - replaced below
-        raise ConfigError("backend: the numpy FNN-SMC reference is not available yet")
+    At sample k, with ``e = q_des - q`` (12), ``edot = qdot_des - qdot``, ``s = edot + Lambda e`` (13):
+
+    * FNN input ``x``: the signals named in ``inputs`` stacked (paper: ``x = s``);
+      memberships (6) ``mu[i, j] = exp(-(x_i - delta[i, j])^2 / rho[i, j]^2)``; rules (7)
+      ``r_k = prod_i wr[i, k] mu[i, j_i(k)]`` over the multi-indices of
+      ``itertools.product(range(m), repeat=n_in)`` ("grid") or ``j_i = k`` ("paper"); ``f_hat = W r`` (9), (18);
+    * ``||s||_eps = sqrt(s^T s + eps^2)``; robust term (20) ``tau_s = +/- gamma eta s/||s||_eps + Ks sgn(s)``
+      (``+`` corrected, ``-`` printed), ``eta = (alpha_w^2 + alpha_delta^2 + alpha_rho^2) / 4``;
+    * torque (17) ``tau = tau_s + Kp s + f_hat + P sigma + F_R(qdot) + G_R(q) - M_R Lambda qdot - C_R Lambda q``
+      with the nominal model = the paper arm without payload (:class:`PaperArmNumpy` defaults);
+    * adaptive laws (22), shape-corrected: ``Wdot = Theta_w (s r^T - gamma ||s||_eps W)``,
+      ``deltadot = -gamma Theta_delta ||s||_eps delta``, ``rhodot = -gamma Theta_rho ||s||_eps rho``,
+      ``sigmadot = s``; forward Euler, then ``W`` scaled back to ``||W||_F <= alpha_w``, ``delta``
+      clamped to its box, ``rho >= rho_min``;
+    * log ``e, s, tau_s, f_hat, V = 1/2 s^T M_R s + 1/2 sigma^T P sigma, W_norm = ||W_k||_F``.
+
+    Parameters
+    ----------
+    params : mapping
+        ``Controller.params`` of an FNN-SMC (gains, ``inputs``, ``m``, ``structure``, ``N``; the
+        rule weights are taken as ones unless ``params["rule_weights"]`` says otherwise).
+    Ts : float
+        Sample time [s].
+    x0 : array_like
+        The controller's initial state ``[sigma, W, delta, rho]`` (row-major).
+    """
+
+    def __init__(self, params: Mapping, Ts: float, x0):
+        p = dict(params)
+        model = p.get("model", "paper_arm")
+        if model != "paper_arm":
+            raise ConfigError(f"backend: the numpy FNN-SMC knows only the nominal model 'paper_arm', "
+                              f"got {model!r}; use backend 'c' or 'vm'")
+        self.nominal = PaperArmNumpy()
+        self.Lambda = np.asarray(p["Lambda"], float)
+        self.n = n = self.Lambda.size
+        self.Kp, self.Ks, self.P = (np.asarray(p[k], float) for k in ("Kp", "Ks", "P"))
+        for k in ("Theta_w", "Theta_delta", "Theta_rho", "gamma", "alpha_w", "alpha_delta", "alpha_rho",
+                  "rho_min", "eps", "phi"):
+            setattr(self, k, float(p[k]))
+        self.eta = (self.alpha_w ** 2 + self.alpha_delta ** 2 + self.alpha_rho ** 2) / 4.0
+        self.Ts = float(Ts)
+        self.robust_sign = {"corrected": 1.0, "printed": -1.0}[p.get("robust_term", "corrected")]
+        self.sgn = p.get("sgn", "sign")
+        self.inputs = tuple(p.get("inputs", ("s",)))
+        self.m = int(p["m"])
+        self.n_in = len(self.inputs) * n
+        structure = p.get("structure", "grid")
+        if structure == "grid":
+            self.rule_idx = np.array(list(itertools.product(range(self.m), repeat=self.n_in)), dtype=int)
+        else:
+            self.rule_idx = np.array([[k] * self.n_in for k in range(self.m)], dtype=int)
+        self.N = self.rule_idx.shape[0]
+        wr = p.get("rule_weights")
+        self.wr = np.ones((self.n_in, self.N)) if wr is None else np.asarray(wr, float)
+        self.delta_lo = np.broadcast_to(np.asarray(p["delta_min"], float), (self.n_in,))[:, None]
+        self.delta_hi = np.broadcast_to(np.asarray(p["delta_max"], float), (self.n_in,))[:, None]
+        self.x0 = np.asarray(x0, float)
+        self.n_state = n + n * self.N + 2 * self.n_in * self.m
+        if self.x0.shape != (self.n_state,):
+            raise ConfigError(f"x0: expected shape ({self.n_state},) for the FNN-SMC state, got {self.x0.shape}")
+        self.log_names = (tuple(f"e[{i}]" for i in range(n)) + tuple(f"s[{i}]" for i in range(n))
+                          + tuple(f"tau_s[{i}]" for i in range(n)) + tuple(f"f_hat[{i}]" for i in range(n))
+                          + ("V", "W_norm"))
+
+    def unpack(self, state):
+        """``sigma (n,), W (n, N), delta (n_in, m), rho (n_in, m)`` from the flat state."""
+        n, N, ni, m = self.n, self.N, self.n_in, self.m
+        o = n
+        W = state[o:o + n * N].reshape(n, N)
+        o += n * N
+        delta = state[o:o + ni * m].reshape(ni, m)
+        o += ni * m
+        rho = state[o:o + ni * m].reshape(ni, m)
+        return state[:n], W, delta, rho
+
+    def _sgn(self, s):
+        if self.sgn == "sign":
+            return np.sign(s)
+        if self.sgn == "sat":
+            return np.clip(s / self.phi, -1.0, 1.0)
+        return np.tanh(s / self.phi)
+
+    def step(self, t, q, qdot, q_des, qdot_des, qddot_des, state):
+        sigma, W, delta, rho = self.unpack(state)
+        e = q_des - q                                            # (12)
+        edot = qdot_des - qdot
+        s = edot + self.Lambda * e                               # (13)
+        signals = {"e": e, "edot": edot, "s": s, "q": q, "qdot": qdot, "q_des": q_des, "qdot_des": qdot_des,
+                   "qddot_des": qddot_des}
+        x = np.concatenate([signals[name] for name in self.inputs])
+        mu = np.exp(-(x[:, None] - delta) ** 2 / rho ** 2)      # (6), (n_in, m)
+        picked = mu[np.arange(self.n_in)[None, :], self.rule_idx]   # (N, n_in): mu[i, j_i(k)]
+        r = np.prod(self.wr.T * picked, axis=1)                  # (7), (N,)
+        f_hat = W @ r                                            # (9), (18)
+        s_norm = math.sqrt(float(s @ s) + self.eps ** 2)
+        tau_s = self.robust_sign * self.gamma * self.eta * s / s_norm + self.Ks * self._sgn(s)   # (20)
+        arm = self.nominal
+        M_R = arm.M(q)
+        nominal = arm.F(qdot) + arm.G(q) - M_R @ (self.Lambda * qdot) - arm.C(q, qdot) @ (self.Lambda * q)
+        tau = tau_s + self.Kp * s + f_hat + self.P * sigma + nominal   # (17)
+        V = 0.5 * s @ M_R @ s + 0.5 * sigma @ (self.P * sigma)
+        W_norm = math.sqrt(float(np.sum(W * W)))
+        # (22), shape-corrected, forward Euler, then the projection
+        Ts, g = self.Ts, self.gamma
+        W_new = W + Ts * self.Theta_w * (np.outer(s, r) - g * s_norm * W)
+        W_new = W_new * (self.alpha_w / math.sqrt(max(float(np.sum(W_new * W_new)), self.alpha_w ** 2)))
+        d_new = np.clip(delta + Ts * (-g * self.Theta_delta * s_norm * delta), self.delta_lo, self.delta_hi)
+        r_new = np.maximum(rho + Ts * (-g * self.Theta_rho * s_norm * rho), self.rho_min)
+        state_next = np.concatenate([sigma + Ts * s, W_new.ravel(), d_new.ravel(), r_new.ravel()])
+        log = np.concatenate([e, s, tau_s, f_hat, [V, W_norm]])
+        return tau, state_next, log
 
 
 def numpy_controller(controller):
@@ -154,7 +264,7 @@ def numpy_controller(controller):
         p = controller.params
         return PIDNumpy(p["Kp"], p["Ki"], p["Kd"], p["Ts"])
     if kind == "fnnsmc":
-        return FNNSMCNumpy(controller.params, controller.Ts)
+        return FNNSMCNumpy(controller.params, controller.Ts, controller.x0)
     raise ConfigError(f"backend: 'numpy' implements only the controllers {', '.join(NUMPY_KINDS)}, "
                       f"got controller kind {kind!r}; use backend 'c' or 'vm'")
 

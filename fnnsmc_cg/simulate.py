@@ -50,6 +50,7 @@ __all__ = [
     "simulate",
     "chunk_function",
     "resolve_controller",
+    "metrics_table",
     "cli_simulate",
 ]
 
@@ -213,11 +214,6 @@ def chunk_function(sample: ca.Function, reference: ca.Function, K: int, name: st
                        ["t", "x0", "state0", "k_state"], ["X", "state_out", "tau", "log", "ref"])
 
 
-def _stderr_progress(done: int, total: int) -> None:
-    sys.stderr.write(f"simulate: {done}/{total} samples ({100.0 * done / total:.0f}%)\n")
-    sys.stderr.flush()
-
-
 def simulate(controller, scenario, *, backend: str = "c", duration: float | None = None, n_sub: int | None = None,
              plant: RobotModel | None = None, progress: Callable[[int, int], None] | None = None,
              chunk: int | None = None) -> SimulationResult:
@@ -334,5 +330,76 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
                             state_final=state, elapsed=time.perf_counter() - t_start)
 
 
-def cli_simulate(args) -> int:  # filled in below
-    raise NotImplementedError
+class _ProgressLine:
+    """A progress line on stderr per chunk, once the run has taken more than ``after`` seconds."""
+
+    def __init__(self, after: float = 2.0, stream=None):
+        self.after = after
+        self.stream = stream
+        self.t0 = time.perf_counter()
+
+    def __call__(self, done: int, total: int) -> None:
+        if time.perf_counter() - self.t0 >= self.after:
+            stream = self.stream if self.stream is not None else sys.stderr
+            stream.write(f"simulate: {done}/{total} samples ({100.0 * done / total:.0f}%)\n")
+            stream.flush()
+
+
+def _disturbance_windows(scenario: Scenario) -> list:
+    """``(start, None)`` for every disturbance switched on after t = 0 (e.g. the 3 s of Fig. 7)."""
+    starts = sorted({d.start for d in scenario.disturbances if d.start > 0.0})
+    return [(s, None) for s in starts]
+
+
+def metrics_table(metrics, names=None) -> str:
+    """A short fixed-width table: one row per metric, one column per joint."""
+    d = metrics.to_dict()
+    names = names or list(d)
+    n = len(next(iter(d.values())))
+    head = f"{'metric':<22}" + "".join(f"{'joint ' + str(j + 1):>14}" for j in range(n))
+    rows = [head, "-" * len(head)]
+    for name in names:
+        cells = "".join(f"{'never' if v is None else format(v, '.6g'):>14}" for v in d[name])
+        rows.append(f"{name:<22}{cells}")
+    return "\n".join(rows)
+
+
+def cli_simulate(args) -> int:
+    """``fnnsmc-cg simulate``: run one controller in one scenario, print metrics, write JSON/CSV/PNG.
+
+    ``args``: ``controller`` (pid, af, fnnsmc, smc, ct), ``scenario`` (name or TOML path),
+    ``backend`` (c, vm, numpy), ``duration`` (s or None), ``json``, ``csv``, ``plot`` (paths or None).
+    The JSON holds ``controller``, ``scenario``, ``backend`` (the one that ran), ``Ts``, ``n_sub``,
+    ``duration``, ``metrics`` (metric name -> per-joint list), ``metric_settings`` and
+    ``windows`` (metrics after each disturbance switch-on time, e.g. 3 s).
+    """
+    from .metrics import compute_metrics
+
+    from .presets import get_controller
+
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise ConfigError(f"duration: expected a time > 0 s, got {args.duration!r}")
+    ctrl = get_controller(args.controller)
+    sc = get_scenario(args.scenario)
+    res = simulate(ctrl, sc, backend=args.backend, duration=args.duration, progress=_ProgressLine())
+    met = compute_metrics(res)
+    windows = [(w, compute_metrics(res, window=w)) for w in _disturbance_windows(sc) if w[0] < res.duration]
+    print(f"{args.controller} ({res.controller}) in {res.scenario}: backend {res.backend}, "
+          f"{res.t.size} samples of Ts = {res.Ts:g} s, n_sub = {res.n_sub}, {res.elapsed:.2f} s wall")
+    print(metrics_table(met, ["rms_error", "max_error_last_half", "settling_time", "rms_torque", "max_torque",
+                              "chattering_index", "hf_energy_fraction"]))
+    for w, m in windows:
+        print(f"after t = {w[0]:g} s: rms_error " + ", ".join(f"{v:.6g}" for v in m.rms_error)
+              + "; max_error " + ", ".join(f"{v:.6g}" for v in m.max_error))
+    if args.json:
+        doc = {"controller": args.controller, "controller_name": res.controller, "scenario": res.scenario,
+               "backend": res.backend, "Ts": res.Ts, "n_sub": res.n_sub, "duration": res.duration,
+               "samples": int(res.t.size), "metrics": met.to_dict(), "metric_settings": met.settings(),
+               "windows": [{"window": [w[0], w[1]], "metrics": m.to_dict()} for w, m in windows]}
+        Path(args.json).write_text(json.dumps(doc, indent=2) + "\n")
+    if args.csv:
+        res.write_csv(args.csv)
+    if args.plot:
+        from .plots import plot_comparison, save_png
+        save_png(plot_comparison([res]), args.plot)
+    return 0

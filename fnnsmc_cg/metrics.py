@@ -1,0 +1,228 @@
+"""Tracking and control-effort metrics of a closed-loop run, per joint.
+
+Every metric is computed per joint from the recorded samples ``k = 0..N-1`` at ``t_k = k Ts``
+(the tracking error ``e_k = q_des(t_k) - q_k`` of eq. (12) and the torque ``tau_k``, which is
+held constant over ``[t_k, t_k + Ts]``), over the whole run unless a window is given.  With a
+window ``[t_a, t_b)`` only the samples with ``t_a <= t_k < t_b`` count (times stay absolute).
+
+Definitions (``K`` = the set of samples counted, ``|K|`` their number):
+
+``rms_error`` [rad]
+    ``sqrt(mean_K e_k^2)``.
+``iae`` [rad s]
+    Integral of absolute error, ``sum_K |e_k| Ts`` (rectangle rule on the sampling grid).
+``itae`` [rad s^2]
+    Integral of time-weighted absolute error, ``sum_K t_k |e_k| Ts`` (absolute time ``t_k``).
+``max_error`` [rad]
+    ``max_K |e_k|``.
+``max_error_last_half`` [rad]
+    ``max |e_k|`` over the samples of K in the second half of its time span
+    (``t_k >= (t_first + t_last + Ts) / 2``): the steady-state error once transients are over.
+``settling_time`` [s]
+    The first ``t_k`` in K after which ``|e|`` stays strictly below ``band`` until the end of K
+    (``band`` default :data:`DEFAULT_BAND` = 0.01 rad); ``t_first`` if it never leaves the band;
+    ``inf`` when the last sample is outside the band (written as ``null`` by :meth:`Metrics.to_dict`).
+``rms_torque`` [N m]
+    ``sqrt(mean_K tau_k^2)``.
+``max_torque`` [N m]
+    ``max_K |tau_k|``.
+``control_energy`` [N^2 m^2 s]
+    ``integral tau^2 dt = sum_K tau_k^2 Ts``; exact for the zero-order-held torque (not a
+    mechanical energy: the usual quadratic control-effort measure).
+``chattering_index`` [N m per sample]
+    ``mean |tau_k - tau_{k-1}|`` over the consecutive pairs inside K: the average torque jump
+    per sample; a smooth torque gives O(Ts * |dtau/dt|), switching gives O(switching amplitude).
+``hf_energy_fraction`` [-]
+    Fraction of the torque's energy (its mean removed) at frequencies above ``cutoff_hz``
+    (default :data:`DEFAULT_CUTOFF_HZ` = 20 Hz): ``sum_{f > fc} |X_f|^2 / sum_{f > 0} |X_f|^2`` of
+    the one-sided FFT ``X`` (``numpy.fft.rfft``) of ``tau_k - mean(tau)``; 0 for a constant torque.
+    20 Hz lies well above every deliberate signal of the scenarios (reference 0.5 Hz, the
+    disturbances 0.16 Hz and 2.4 Hz, and their first harmonics) and well below the Nyquist
+    frequency 500 Hz at Ts = 1 ms, where sample-rate switching (chattering) puts its energy.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from symbolic.errors import ConfigError, check_finite
+
+__all__ = [
+    "DEFAULT_BAND",
+    "DEFAULT_CUTOFF_HZ",
+    "METRIC_NAMES",
+    "Metrics",
+    "compute_metrics",
+    "metrics_from_signals",
+    "settling_time",
+    "hf_energy_fraction",
+]
+
+#: Settling band [rad]: 0.01 rad = 0.57 deg, 2 % of the 0.5 rad reference amplitude.
+DEFAULT_BAND = 0.01
+#: High-frequency cut-off [Hz] of ``hf_energy_fraction`` (see the module docstring).
+DEFAULT_CUTOFF_HZ = 20.0
+
+METRIC_NAMES = ("rms_error", "iae", "itae", "max_error", "max_error_last_half", "settling_time",
+                "rms_torque", "max_torque", "control_energy", "chattering_index", "hf_energy_fraction")
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Per-joint metrics of one run (see the module docstring for each definition).
+
+    Attributes
+    ----------
+    rms_error, iae, itae, max_error, max_error_last_half, settling_time, rms_torque, max_torque,
+    control_energy, chattering_index, hf_energy_fraction : tuple of float
+        One entry per joint; ``settling_time`` may be ``inf`` (never settled).
+    window : tuple of (float, float or None)
+        The time window ``[t_a, t_b)`` [s] the metrics were computed over (``t_b`` None: to the end).
+    band : float
+        Settling band [rad].
+    cutoff_hz : float
+        Cut-off of ``hf_energy_fraction`` [Hz].
+    """
+
+    rms_error: tuple
+    iae: tuple
+    itae: tuple
+    max_error: tuple
+    max_error_last_half: tuple
+    settling_time: tuple
+    rms_torque: tuple
+    max_torque: tuple
+    control_energy: tuple
+    chattering_index: tuple
+    hf_energy_fraction: tuple
+    window: tuple = (0.0, None)
+    band: float = DEFAULT_BAND
+    cutoff_hz: float = DEFAULT_CUTOFF_HZ
+
+    def to_dict(self) -> dict:
+        """``{metric name: [value per joint]}``, JSON-safe (non-finite values become None)."""
+        return {name: [float(v) if math.isfinite(v) else None for v in getattr(self, name)]
+                for name in METRIC_NAMES}
+
+    def settings(self) -> dict:
+        """The settings the metrics were computed with (JSON-safe)."""
+        return {"window": list(self.window), "band": self.band, "cutoff_hz": self.cutoff_hz}
+
+
+def settling_time(t: np.ndarray, e: np.ndarray, band: float) -> float:
+    """First ``t_k`` after which ``|e|`` stays below ``band`` to the end; ``inf`` if the last sample is outside.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (N,)
+    e : numpy.ndarray, shape (N,)
+    band : float, > 0
+    """
+    outside = np.flatnonzero(np.abs(e) >= band)
+    if outside.size == 0:
+        return float(t[0])
+    last = outside[-1]
+    return float(t[last + 1]) if last + 1 < t.size else math.inf
+
+
+def hf_energy_fraction(x: np.ndarray, Ts: float, cutoff_hz: float) -> float:
+    """Fraction of the energy of ``x - mean(x)`` above ``cutoff_hz`` (one-sided ``rfft``); 0 if constant."""
+    x = np.asarray(x, dtype=float)
+    X = np.fft.rfft(x - x.mean())
+    f = np.fft.rfftfreq(x.size, Ts)
+    p = np.abs(X) ** 2
+    total = p[f > 0].sum()
+    if total <= 0.0 or not math.isfinite(total):
+        return 0.0 if total == 0.0 else math.nan
+    return float(p[f > cutoff_hz].sum() / total)
+
+
+def metrics_from_signals(t, e, tau, Ts: float, *, band: float = DEFAULT_BAND, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+                         window: tuple | None = None) -> Metrics:
+    """Metrics of sampled signals.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Sample times [s], uniformly spaced by ``Ts``.
+    e : array_like, shape (N, n)
+        Tracking error [rad].
+    tau : array_like, shape (N, n)
+        Torque [N m].
+    Ts : float
+        Sample time [s], > 0.
+    band : float
+        Settling band [rad], > 0.
+    cutoff_hz : float
+        Cut-off frequency [Hz], > 0.
+    window : (t_a, t_b) or None
+        Count only ``t_a <= t_k < t_b`` (``t_b`` None: to the end).
+
+    Raises
+    ------
+    ConfigError
+        Bad shapes, non-positive Ts/band/cutoff, a window without samples.
+    """
+    t = check_finite("t", t, ConfigError)
+    e = np.asarray(e, dtype=float)
+    tau = np.asarray(tau, dtype=float)
+    if e.ndim == 1:
+        e = e[:, None]
+    if tau.ndim == 1:
+        tau = tau[:, None]
+    if t.ndim != 1 or e.shape[0] != t.size or tau.shape != e.shape:
+        raise ConfigError(f"e: expected e and tau of shape ({t.size}, n) like t, got {e.shape} and {tau.shape}")
+    for name, v in (("Ts", Ts), ("band", band), ("cutoff_hz", cutoff_hz)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            raise ConfigError(f"{name}: expected a number > 0, got {v!r}")
+    if window is None:
+        win = (float(t[0]) if t.size else 0.0, None)
+        mask = np.ones(t.size, dtype=bool)
+    else:
+        if not isinstance(window, (tuple, list)) or len(window) != 2:
+            raise ConfigError(f"window: expected (t_start, t_end or None), got {window!r}")
+        a, b = window
+        mask = t >= a
+        if b is not None:
+            if not b > a:
+                raise ConfigError(f"window: expected t_end > t_start, got {window!r}")
+            mask &= t < b
+        win = (float(a), None if b is None else float(b))
+    if not mask.any():
+        raise ConfigError(f"window: expected at least one sample in {list(win)}, got none")
+    tw, ew, uw = t[mask], e[mask], tau[mask]
+    ae = np.abs(ew)
+    half = (tw[0] + tw[-1] + Ts) / 2.0
+    last_half = tw >= half
+    if not last_half.any():
+        last_half[-1] = True
+    n = ew.shape[1]
+    du = np.abs(np.diff(uw, axis=0))
+    vals = dict(
+        rms_error=np.sqrt(np.mean(ew ** 2, axis=0)),
+        iae=ae.sum(axis=0) * Ts,
+        itae=(tw[:, None] * ae).sum(axis=0) * Ts,
+        max_error=ae.max(axis=0),
+        max_error_last_half=ae[last_half].max(axis=0),
+        settling_time=np.array([settling_time(tw, ew[:, j], band) for j in range(n)]),
+        rms_torque=np.sqrt(np.mean(uw ** 2, axis=0)),
+        max_torque=np.abs(uw).max(axis=0),
+        control_energy=(uw ** 2).sum(axis=0) * Ts,
+        chattering_index=du.mean(axis=0) if du.shape[0] else np.zeros(n),
+        hf_energy_fraction=np.array([hf_energy_fraction(uw[:, j], Ts, cutoff_hz) for j in range(n)]),
+    )
+    return Metrics(**{k: tuple(float(x) for x in v) for k, v in vals.items()}, window=win, band=float(band),
+                   cutoff_hz=float(cutoff_hz))
+
+
+def compute_metrics(result, *, band: float = DEFAULT_BAND, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+                    window: tuple | None = None) -> Metrics:
+    """Metrics of a :class:`fnnsmc_cg.simulate.SimulationResult` (``e = q_des - q``, ``tau``).
+
+    For the disturbance scenario, ``window=(3.0, None)`` gives the metrics after the disturbance
+    is switched on.
+    """
+    return metrics_from_signals(result.t, result.q_des - result.q, result.tau, result.Ts, band=band,
+                                cutoff_hz=cutoff_hz, window=window)

@@ -1,0 +1,186 @@
+"""Figures in the manner of Figs. 4, 6, 7 (positions, tracking errors, torques per joint, several
+controllers overlaid) and the FNN-SMC internals V(t) and ||W||(t).
+
+Figures are built with :class:`matplotlib.figure.Figure` directly (no pyplot, no window, any
+backend-free PNG via Agg).  Axes-level functions take ``ax=None`` and return the list of artists
+they drew; figure-level functions take ``fig=None`` and return the Figure.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+from matplotlib.figure import Figure
+
+from symbolic.errors import ConfigError
+
+__all__ = [
+    "plot_positions",
+    "plot_errors",
+    "plot_torques",
+    "plot_comparison",
+    "plot_lyapunov",
+    "plot_weight_norm",
+    "plot_fnnsmc_internals",
+    "save_png",
+]
+
+
+def _results(results) -> list:
+    seq = [results] if hasattr(results, "q") else list(results)
+    if not seq:
+        raise ConfigError("results: expected at least one SimulationResult, got none")
+    return seq
+
+
+def _ax(ax):
+    if ax is None:
+        fig = Figure(figsize=(6.4, 3.2))
+        ax = fig.add_subplot(1, 1, 1)
+    return ax
+
+
+def _check_joint(results, joint: int) -> None:
+    n = results[0].q.shape[1]
+    if isinstance(joint, bool) or not isinstance(joint, int) or not 0 <= joint < n:
+        raise ConfigError(f"joint: expected an integer in 0..{n - 1}, got {joint!r}")
+
+
+def _label(r) -> str:
+    return r.controller
+
+
+def plot_positions(results, joint: int = 0, ax=None) -> list:
+    """``q_joint(t)`` of each result and the reference ``q_des`` (dashed, from the first result).
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+        The reference first, then one line per result.
+    """
+    results = _results(results)
+    _check_joint(results, joint)
+    ax = _ax(ax)
+    r0 = results[0]
+    lines = ax.plot(r0.t, r0.q_des[:, joint], "k--", lw=1.0, label="reference")
+    for r in results:
+        lines += ax.plot(r.t, r.q[:, joint], lw=1.0, label=_label(r))
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(f"q{joint + 1} [rad]")
+    ax.legend(loc="best", fontsize="small")
+    ax.grid(True, alpha=0.3)
+    return lines
+
+
+def plot_errors(results, joint: int = 0, ax=None) -> list:
+    """Tracking error ``e = q_des - q`` (eq. 12) of each result; returns one Line2D per result."""
+    results = _results(results)
+    _check_joint(results, joint)
+    ax = _ax(ax)
+    lines = []
+    for r in results:
+        lines += ax.plot(r.t, r.q_des[:, joint] - r.q[:, joint], lw=1.0, label=_label(r))
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(f"e{joint + 1} [rad]")
+    ax.legend(loc="best", fontsize="small")
+    ax.grid(True, alpha=0.3)
+    return lines
+
+
+def plot_torques(results, joint: int = 0, ax=None) -> list:
+    """Torque ``tau_joint`` of each result as a zero-order-hold staircase; one Line2D per result."""
+    results = _results(results)
+    _check_joint(results, joint)
+    ax = _ax(ax)
+    lines = []
+    for r in results:
+        lines += ax.step(r.t, r.tau[:, joint], where="post", lw=0.8, label=_label(r))
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(f"tau{joint + 1} [N m]")
+    ax.legend(loc="best", fontsize="small")
+    ax.grid(True, alpha=0.3)
+    return lines
+
+
+def plot_comparison(results, fig=None, title: str | None = None) -> Figure:
+    """Figs. 4, 6, 7: rows position / error / torque, one column per joint, controllers overlaid.
+
+    Parameters
+    ----------
+    results : SimulationResult or sequence of them
+        Same scenario and joint count (not enforced: each is drawn on its own time axis).
+    fig : matplotlib.figure.Figure, optional
+        Drawn into (cleared first); default a new 3 x n figure.
+    title : str, optional
+        Default ``"<scenario>"`` of the first result.
+    """
+    results = _results(results)
+    n = results[0].q.shape[1]
+    if fig is None:
+        fig = Figure(figsize=(5.0 * n, 8.0), layout="constrained")
+    else:
+        fig.clear()
+    axes = fig.subplots(3, n, sharex=True, squeeze=False)
+    for j in range(n):
+        plot_positions(results, j, axes[0][j])
+        plot_errors(results, j, axes[1][j])
+        plot_torques(results, j, axes[2][j])
+        axes[0][j].set_title(f"joint {j + 1}")
+    fig.suptitle(title if title is not None else f"scenario: {results[0].scenario}")
+    return fig
+
+
+def _log_line(results, name: str, ax, ylabel: str, logy: bool) -> list:
+    results = _results(results)
+    ax = _ax(ax)
+    lines = []
+    for r in results:
+        y = r.signal(name)
+        lines += ax.plot(r.t, y, lw=1.0, label=_label(r))
+    if logy:
+        ax.set_yscale("symlog", linthresh=1e-6)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(ylabel)
+    ax.legend(loc="best", fontsize="small")
+    ax.grid(True, alpha=0.3)
+    return lines
+
+
+def plot_lyapunov(results, ax=None, logy: bool = True) -> list:
+    """``V(t) = 1/2 s^T M_R s + 1/2 sigma^T P sigma`` (log entry ``"V"``) of FNN-SMC results.
+
+    Raises
+    ------
+    ConfigError
+        A result without a ``"V"`` log entry (not an FNN-SMC run).
+    """
+    return _log_line(results, "V", ax, "V [J]", logy)
+
+
+def plot_weight_norm(results, ax=None) -> list:
+    """``||W||_F(t)`` (log entry ``"W_norm"``) of FNN-SMC results; one Line2D per result."""
+    return _log_line(results, "W_norm", ax, "||W||_F [N m]", False)
+
+
+def plot_fnnsmc_internals(results, fig=None) -> Figure:
+    """Two stacked axes: V(t) and ||W||(t)."""
+    if fig is None:
+        fig = Figure(figsize=(6.4, 5.0), layout="constrained")
+    else:
+        fig.clear()
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    plot_lyapunov(results, ax1)
+    plot_weight_norm(results, ax2)
+    return fig
+
+
+def save_png(fig: Figure, path, dpi: int = 120) -> Path:
+    """Write ``fig`` as PNG to ``path`` (parent directories created); returns the path."""
+    if not isinstance(fig, Figure):
+        raise ConfigError(f"fig: expected a matplotlib Figure, got {type(fig).__name__}")
+    path = Path(path)
+    if path.suffix.lower() != ".png":
+        raise ConfigError(f"path: expected a file name ending in .png, got {str(path)!r}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi, format="png")
+    return path
