@@ -2,3 +2,26 @@
 
 Imports ``symbolic`` only.
 """
+from .bundle import PRECISIONS, Bundle, bundle_sources, kernel_function, write_bundle
+from .compile import (
+    DEFAULT_FLAGS,
+    STRICT_FLAGS,
+    cache_key,
+    compile_function,
+    compile_library,
+    compiler_available,
+    compiler_version,
+    default_cache_dir,
+    find_compiler,
+    generate_files,
+    generate_source,
+    resolve_flags,
+)
+from .precision import to_single_precision
+
+__all__ = [
+    "DEFAULT_FLAGS", "STRICT_FLAGS", "cache_key", "compile_function", "compile_library", "compiler_available",
+    "compiler_version", "default_cache_dir", "find_compiler", "generate_files", "generate_source", "resolve_flags",
+    "to_single_precision",
+    "PRECISIONS", "Bundle", "bundle_sources", "kernel_function", "write_bundle",
+]

@@ -1,0 +1,368 @@
+"""casadi.Function -> C source -> shared library (cached) -> casadi.Function loaded back.
+
+Three layers, each usable alone:
+
+* :func:`generate_source` - the C text of a Function (CasADi's ``CodeGenerator``), post-processed
+  so that it compiles clean under ``-Wall -Wextra -Werror`` (CasADi leaves the ``iw``/``w``/``mem``
+  parameters of its kernels unused) and, for ``real="float"``, so that it really computes in single
+  precision (:func:`codegen.precision.to_single_precision`).
+* :func:`compile_library` - compile a C source into a shared library in the per-user cache,
+  keyed by a hash of the source, the compiler (resolved path and ``--version``) and the flags; the
+  library is built into a temporary file inside the cache directory and moved into place with
+  ``os.replace``, so two processes building the same key at once both succeed and a reader never
+  sees a half-written library.
+* :func:`compile_function` - both, then ``casadi.external(f.name(), path)``.
+
+Configuration (argument > environment > default):
+
+=================  ==========================  ===========================================
+what               environment variable        default
+=================  ==========================  ===========================================
+compiler           ``FNNSMC_CC``               ``cc``, else ``gcc``
+flags              ``FNNSMC_CFLAGS`` (shell    :data:`DEFAULT_FLAGS` (chosen by
+                   words)                      ``bench/bench_codegen.py``)
+cache directory    ``FNNSMC_CACHE_DIR``        ``$XDG_CACHE_HOME/fnnsmc-cg``, else
+                                               ``~/.cache/fnnsmc-cg``
+=================  ==========================  ===========================================
+
+``-fPIC -shared`` and ``-lm`` are always added (they make it a loadable library).  A missing
+compiler or a failing compile raises :class:`symbolic.errors.CompilerError` carrying the
+compiler's own message; :func:`compiler_available` lets a caller (the simulator) decide to fall
+back to the CasADi VM before trying.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+
+from symbolic.errors import CompilerError, ConfigError, check_choice
+
+__all__ = [
+    "DEFAULT_FLAGS",
+    "STRICT_FLAGS",
+    "CC_ENV",
+    "CFLAGS_ENV",
+    "CACHE_ENV",
+    "find_compiler",
+    "compiler_version",
+    "compiler_available",
+    "resolve_flags",
+    "default_cache_dir",
+    "generate_source",
+    "generate_files",
+    "compile_library",
+    "compile_function",
+    "cache_key",
+]
+
+#: Optimisation flags used when neither ``flags=`` nor ``FNNSMC_CFLAGS`` is given.  ``-O1``:
+#: measured with ``bench/bench_codegen.py`` (README "Compiler flags"): on the FNN-SMC step and
+#: the closed-loop ``mapaccum`` it runs as fast as ``-O2``/``-O3`` (within the run-to-run noise)
+#: and compiles in about half the time of ``-O2``/``-O3``; ``-O0`` is several times slower to run.
+DEFAULT_FLAGS = ("-O1",)
+#: The warnings-as-errors set every generated source must pass (the round-trip tests use it).
+STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror")
+CC_ENV = "FNNSMC_CC"
+CFLAGS_ENV = "FNNSMC_CFLAGS"
+CACHE_ENV = "FNNSMC_CACHE_DIR"
+
+_LIB_FLAGS = ("-fPIC", "-shared")
+_LIBS = ("-lm",)
+_LIB_SUFFIX = ".dylib" if sys.platform == "darwin" else ".so"
+_VERSION_CACHE: dict[tuple, str] = {}
+
+
+# ---------------------------------------------------------------------------------------------
+# compiler, flags, cache directory
+
+def find_compiler(compiler: str | os.PathLike | None = None) -> str:
+    """Resolve the C compiler to an absolute path.
+
+    Parameters
+    ----------
+    compiler : str or path-like, optional
+        A command name looked up on ``PATH`` or a path.  Default: ``$FNNSMC_CC``, else ``cc``,
+        else ``gcc``.
+
+    Returns
+    -------
+    str
+        The absolute path of an executable file.
+
+    Raises
+    ------
+    CompilerError
+        No such executable.
+    """
+    if compiler is None:
+        compiler = os.environ.get(CC_ENV) or None
+    if compiler is None:
+        for cand in ("cc", "gcc"):
+            path = shutil.which(cand)
+            if path:
+                return os.path.abspath(path)
+        raise CompilerError(f"compiler: no C compiler found (tried cc, gcc on PATH; set {CC_ENV} or pass compiler=)")
+    if not isinstance(compiler, (str, os.PathLike)) or not str(compiler):
+        raise CompilerError(f"compiler: expected a command name or a path, got {compiler!r}")
+    path = shutil.which(str(compiler))
+    if path is None:
+        raise CompilerError(f"compiler: {str(compiler)!r} is not an executable file or a command on PATH")
+    return os.path.abspath(path)
+
+
+def compiler_version(compiler: str | os.PathLike | None = None) -> str:
+    """First line of ``<compiler> --version`` (memoised per path, size and mtime).
+
+    Raises
+    ------
+    CompilerError
+        The compiler cannot be run or rejects ``--version``.
+    """
+    path = find_compiler(compiler)
+    st = os.stat(path)
+    memo = (path, st.st_size, st.st_mtime_ns)
+    if memo not in _VERSION_CACHE:
+        out = _run([path, "--version"], cwd=os.path.dirname(path) or ".", what=f"{path} --version")
+        lines = out.strip().splitlines()
+        _VERSION_CACHE[memo] = lines[0] if lines else ""
+    return _VERSION_CACHE[memo]
+
+
+def compiler_available(compiler: str | os.PathLike | None = None) -> bool:
+    """True if the compiler resolves and answers ``--version`` (does not compile anything)."""
+    try:
+        compiler_version(compiler)
+    except CompilerError:
+        return False
+    return True
+
+
+def resolve_flags(flags=None) -> tuple[str, ...]:
+    """The compile flags: ``flags`` if given, else ``$FNNSMC_CFLAGS`` (shell words), else :data:`DEFAULT_FLAGS`.
+
+    Raises
+    ------
+    ConfigError
+        ``flags`` is a bare string or holds non-strings (give a sequence of separate words).
+    """
+    if flags is None:
+        env = os.environ.get(CFLAGS_ENV)
+        return tuple(shlex.split(env)) if env is not None else DEFAULT_FLAGS
+    if isinstance(flags, (str, bytes)):
+        raise ConfigError(f"flags: expected a sequence of separate words like ['-O2', '-Wall'], got the string {flags!r}")
+    flags = tuple(flags)
+    if not all(isinstance(x, str) for x in flags):
+        raise ConfigError(f"flags: expected strings, got {flags!r}")
+    return flags
+
+
+def default_cache_dir() -> Path:
+    """``$FNNSMC_CACHE_DIR``, else ``$XDG_CACHE_HOME/fnnsmc-cg``, else ``~/.cache/fnnsmc-cg``."""
+    env = os.environ.get(CACHE_ENV)
+    if env:
+        return Path(env)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg) if xdg else Path.home() / ".cache"
+    return base / "fnnsmc-cg"
+
+
+def _run(cmd: list, *, cwd, what: str) -> str:
+    try:
+        proc = subprocess.run(cmd, check=True, cwd=cwd, capture_output=True, text=True)
+    except FileNotFoundError as err:
+        raise CompilerError(f"compiler: cannot run {cmd[0]!r}: {err.strerror}") from None
+    except PermissionError as err:
+        raise CompilerError(f"compiler: cannot run {cmd[0]!r}: {err.strerror}") from None
+    except OSError as err:
+        raise CompilerError(f"compiler: cannot run {cmd[0]!r}: {err}") from None
+    except subprocess.CalledProcessError as err:
+        msg = (err.stderr or "").strip() or (err.stdout or "").strip() or "(no output)"
+        raise CompilerError(f"{what} failed with exit code {err.returncode}:\n{msg}") from None
+    return proc.stdout + proc.stderr
+
+
+# ---------------------------------------------------------------------------------------------
+# source generation
+
+_KERNEL_SIG = re.compile(
+    r"^((?:static )?int \w+\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, "
+    r"casadi_real\* w, int mem\) ?\{)$", re.M)
+_RELEASE_SIG = re.compile(r"^((?:\w+ )*void \w+_release\(int mem\) ?\{)$", re.M)
+
+
+def _warning_clean(src: str) -> str:
+    """Mark CasADi's possibly-unused kernel parameters as used (``-Wunused-parameter``)."""
+    src = _KERNEL_SIG.sub(r"\1\n  (void)arg; (void)res; (void)iw; (void)w; (void)mem;", src)
+    return _RELEASE_SIG.sub(r"\1\n  (void)mem;", src)
+
+
+def _codegen_options(real: str, int_type: str | None, header: bool) -> dict:
+    check_choice("real", real, ("double", "float"), ConfigError)
+    opts = {"verbose": False, "with_header": bool(header), "casadi_real": real}
+    if int_type is not None:
+        check_choice("int_type", int_type, ("int", "long int", "long long int"), ConfigError)
+        opts["casadi_int"] = int_type
+    return opts
+
+
+def _check_function(f) -> None:
+    if not isinstance(f, ca.Function):
+        raise ConfigError(f"f: expected a casadi.Function, got {type(f).__name__}")
+
+
+def _postprocess(text: str, real: str) -> str:
+    text = _warning_clean(text)
+    if real == "float":
+        from .precision import to_single_precision
+        text = to_single_precision(text)
+    return text
+
+
+def generate_source(f: ca.Function, *, real: str = "double", int_type: str | None = None) -> str:
+    """The C source of ``f`` (one translation unit, no header), post-processed.
+
+    Parameters
+    ----------
+    f : casadi.Function
+        Any Function CasADi can generate code for.
+    real : {"double", "float"}
+        ``casadi_real``; ``"float"`` also rewrites literals and math calls to single precision.
+    int_type : str, optional
+        ``casadi_int`` (``"int"`` for embedded use); default CasADi's own (``long long int``),
+        which :func:`casadi.external` requires.
+
+    Returns
+    -------
+    str
+        Deterministic text (CasADi writes no timestamps or paths); the internal symbols are
+        prefixed with ``f.name()``.
+    """
+    _check_function(f)
+    cg = ca.CodeGenerator(f"{f.name()}.c", _codegen_options(real, int_type, False))
+    cg.add(f)
+    return _postprocess(cg.dump(), real)
+
+
+def generate_files(functions, name: str, *, real: str = "double", int_type: str | None = None) -> dict[str, str]:
+    """C source and header for several Functions in one unit: ``{"<name>.c": ..., "<name>.h": ...}``.
+
+    The header declares each Function's CasADi entry point and its work sizes
+    (``<f>_SZ_ARG``, ``<f>_SZ_RES``, ``<f>_SZ_IW``, ``<f>_SZ_W``).
+    """
+    if not isinstance(name, str) or not name.isidentifier():
+        raise ConfigError(f"name: expected a C identifier, got {name!r}")
+    functions = list(functions)
+    if not functions:
+        raise ConfigError("functions: expected at least one casadi.Function, got none")
+    for f in functions:
+        _check_function(f)
+    cg = ca.CodeGenerator(name, _codegen_options(real, int_type, True))
+    for f in functions:
+        cg.add(f)
+    with tempfile.TemporaryDirectory(prefix="fnnsmc-cg-gen-") as tmp:
+        cg.generate(tmp + os.sep)
+        out = {}
+        for suffix in (".c", ".h"):
+            text = Path(tmp, name + suffix).read_text()
+            out[name + suffix] = _postprocess(text, real)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# compilation and the cache
+
+def cache_key(source: str, compiler_path: str, version: str, flags) -> str:
+    """Hex digest identifying one build: source, compiler path and version, and all flags."""
+    blob = json.dumps({"source": hashlib.sha256(source.encode()).hexdigest(), "compiler": compiler_path,
+                       "version": version, "flags": list(flags), "lib": list(_LIB_FLAGS + _LIBS),
+                       "platform": sys.platform}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:32]
+
+
+def compile_library(source: str, name: str, *, compiler=None, flags=None, cache_dir=None) -> Path:
+    """Compile ``source`` to a shared library in the cache (or return the cached one).
+
+    Parameters
+    ----------
+    source : str
+        C source text.
+    name : str
+        Stem of the library file (``<name>_<key>.so``); a C identifier.
+    compiler, flags, cache_dir
+        See the module docstring for their defaults and environment overrides.
+
+    Returns
+    -------
+    pathlib.Path
+        The library.  Its source is kept beside it as ``<name>_<key>.c``.
+
+    Raises
+    ------
+    CompilerError
+        The compiler is missing or fails (the message holds its output).
+    """
+    if not isinstance(source, str):
+        raise ConfigError(f"source: expected C source text (str), got {type(source).__name__}")
+    if not isinstance(name, str) or not name.isidentifier():
+        raise ConfigError(f"name: expected a C identifier, got {name!r}")
+    cc = find_compiler(compiler)
+    version = compiler_version(cc)
+    flags = resolve_flags(flags)
+    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    cache.mkdir(parents=True, exist_ok=True)
+    key = cache_key(source, cc, version, flags)
+    lib = cache / f"{name}_{key}{_LIB_SUFFIX}"
+    if lib.is_file():
+        return lib
+    fd, tmp_src = tempfile.mkstemp(prefix=f".{name}_", suffix=".c", dir=cache)
+    tmp_lib = tmp_src[:-2] + _LIB_SUFFIX
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(source)
+        cmd = [cc, *flags, *_LIB_FLAGS, os.path.basename(tmp_src), "-o", os.path.basename(tmp_lib), *_LIBS]
+        _run(cmd, cwd=cache, what=f"compiling {name} with {shlex.join([cc, *flags])}")
+        os.replace(tmp_src, cache / f"{name}_{key}.c")
+        os.replace(tmp_lib, lib)
+    finally:
+        for leftover in (tmp_src, tmp_lib):
+            if os.path.exists(leftover):
+                os.unlink(leftover)
+    return lib
+
+
+def compile_function(f: ca.Function, *, compiler=None, flags=None, cache_dir=None) -> ca.Function:
+    """Generate C for ``f``, compile it (cached) and load it back with ``casadi.external``.
+
+    Parameters
+    ----------
+    f : casadi.Function
+    compiler : str or path-like, optional
+        Default ``$FNNSMC_CC``, else ``cc``/``gcc``.
+    flags : sequence of str, optional
+        Default ``$FNNSMC_CFLAGS``, else :data:`DEFAULT_FLAGS`.
+    cache_dir : path-like, optional
+        Default :func:`default_cache_dir`.
+
+    Returns
+    -------
+    casadi.Function
+        Same name, inputs and outputs as ``f``, evaluated by the compiled code.
+
+    Raises
+    ------
+    CompilerError
+        The compiler is missing or fails.
+    """
+    _check_function(f)
+    lib = compile_library(generate_source(f), f.name(), compiler=compiler, flags=flags, cache_dir=cache_dir)
+    return ca.external(f.name(), str(lib))
