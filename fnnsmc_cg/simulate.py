@@ -55,9 +55,11 @@ __all__ = [
 ]
 
 BACKENDS = ("c", "vm", "numpy")
-#: RK4 sub-steps per sample.  Chosen by the convergence measurement of ``bench/bench_simulate.py
-#: --convergence`` (README): at Ts = 1 ms on the nominal scenario with PID, n_sub = 1 already agrees
-#: with n_sub = 8 far below the tracking errors that matter (see DEFAULT_N_SUB_EVIDENCE).
+#: RK4 sub-steps per sample.  Chosen by ``python bench/bench_simulate.py --convergence`` (README):
+#: at Ts = 1 ms on the nominal scenario, max |q(n_sub) - q(8)| over 10 s is 1.4e-6 rad for PID
+#: with n_sub = 1 (7.5e-7 with 2, 2.8e-7 with 4) and 1.2e-5 rad for the FNN-SMC: the sign friction's
+#: discontinuity limits RK4 to first order (without friction n_sub = 1 is already within 1.2e-11
+#: rad), so more sub-steps buy little, and 1e-5 rad is 1000 times below the 0.01 rad settling band.
 DEFAULT_N_SUB = 1
 #: Samples per compiled call: 1000 (1 s at Ts = 1 ms).  The compiled code does not depend on the
 #: run length (a loop), so one library serves every duration; the run goes chunk by chunk
@@ -97,7 +99,9 @@ class SimulationResult:
     state_final : numpy.ndarray, shape (n_state,)
         Controller state after the last step.
     elapsed : float
-        Wall time of the run [s] (build and compile included).
+        Wall time of the whole call [s] (building and compiling included).
+    loop_time : float
+        Wall time of the sample loop alone [s] (the compiled / VM / NumPy evaluation).
     """
 
     t: np.ndarray
@@ -116,6 +120,7 @@ class SimulationResult:
     n_sub: int
     state_final: np.ndarray = field(default_factory=lambda: np.zeros(0))
     elapsed: float = float("nan")
+    loop_time: float = float("nan")
 
     @property
     def n(self) -> int:
@@ -275,12 +280,14 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
         ref_ctrl = numpy_ref.numpy_controller(ctrl)
         arm = numpy_ref.PaperArmNumpy.from_scenario(sc)
         ref = sc.reference_numpy(t)
+        t_loop = time.perf_counter()
         rec = numpy_ref.simulate_loop(ref_ctrl.step, ctrl.x0, arm, t, ref, sc.disturbance_numpy, sc.x0, Ts, n_sub,
                                       progress)
         return SimulationResult(t=t, q=rec.q, qdot=rec.qdot, q_des=ref[0], qdot_des=ref[1], tau=rec.tau,
                                 log=rec.log, log_names=tuple(ctrl.log_names), x_final=rec.x_final,
                                 controller=ctrl.name, scenario=sc.name, backend="numpy", Ts=Ts, n_sub=n_sub,
-                                state_final=rec.state_final, elapsed=time.perf_counter() - t_start)
+                                state_final=rec.state_final, elapsed=time.perf_counter() - t_start,
+                                loop_time=time.perf_counter() - t_loop)
 
     if plant is None:
         plant = sc.plant()
@@ -308,6 +315,7 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
     X, TAU, LOG, REF = [], [], [], []
     x = sc.x0
     state = np.asarray(ctrl.x0, dtype=float)
+    t_loop = time.perf_counter()
     for c in range(n_chunks):
         last = min(K, N - c * K) - 1  # the state after this sample is carried on (or final)
         out = fn(t_all[c * K:(c + 1) * K].reshape(1, K), x, state, float(last))
@@ -320,6 +328,7 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
         state = np.asarray(out[1]).ravel()
         if progress is not None:
             progress(min((c + 1) * K, N), N)
+    loop_time = time.perf_counter() - t_loop
     Xall = np.concatenate([sc.x0[:, None]] + X, axis=1)  # x_0 .. x_{n_chunks K}
     tau = np.concatenate(TAU, axis=1)[:, :N].T
     log = np.concatenate(LOG, axis=1)[:, :N].T
@@ -327,7 +336,7 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
     return SimulationResult(t=t, q=Xall[:n, :N].T, qdot=Xall[n:, :N].T, q_des=ref[:, :n], qdot_des=ref[:, n:],
                             tau=tau, log=log, log_names=tuple(ctrl.log_names), x_final=Xall[:, N].copy(),
                             controller=ctrl.name, scenario=sc.name, backend=ran, Ts=Ts, n_sub=n_sub,
-                            state_final=state, elapsed=time.perf_counter() - t_start)
+                            state_final=state, elapsed=time.perf_counter() - t_start, loop_time=loop_time)
 
 
 class _ProgressLine:

@@ -1,0 +1,109 @@
+"""Benchmarks of the simulator: RK4 sub-step convergence, and the speed of each backend side by side.
+
+Usage::
+
+    python bench/bench_simulate.py                 # both parts
+    python bench/bench_simulate.py --convergence   # n_sub = 1, 2, 4, 8 on nominal with PID (and FNN-SMC)
+    python bench/bench_simulate.py --speed         # c / vm / numpy wall time, 10 s runs, ratios
+
+Convergence: max over the run and the joints of |q(n_sub) - q(n_sub = 8)| (and of the torque),
+Ts = 1 ms, nominal scenario.  Speed: the best of ``--repeat`` runs of a whole 10 s simulation
+(for "c" the library is compiled once before the timing, so the number is the cached run; the
+first, compiling run is reported separately).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from fnnsmc_cg.presets import get_controller  # noqa: E402
+from fnnsmc_cg.simulate import simulate  # noqa: E402
+from symbolic.errors import ConfigError  # noqa: E402
+
+
+def _controllers(names):
+    out = []
+    for name in names:
+        try:
+            out.append((name, get_controller(name)))
+        except ConfigError as err:
+            print(f"# {name}: skipped ({err})")
+    return out
+
+
+def convergence(names, backend: str) -> None:
+    print(f"## RK4 sub-step convergence (nominal, Ts = 1 ms, 10 s, backend {backend})")
+    print("| controller | n_sub | max abs q - q(8) [rad] | max abs qdot - qdot(8) [rad/s] | max abs tau - tau(8) [N m] |")
+    print("|---|---|---|---|---|")
+    for name, ctrl in _controllers(names):
+        runs = {k: simulate(ctrl, "nominal", backend=backend, n_sub=k) for k in (1, 2, 4, 8)}
+        ref = runs[8]
+        for k in (1, 2, 4):
+            r = runs[k]
+            print(f"| {name} | {k} | {np.abs(r.q - ref.q).max():.3e} | {np.abs(r.qdot - ref.qdot).max():.3e} | "
+                  f"{np.abs(r.tau - ref.tau).max():.3e} |")
+
+
+def speed(names, repeat: int, duration: float) -> None:
+    N = int(round(duration / 1e-3))
+    print(f"## Backend speed (nominal, {duration:g} s = {N} samples at Ts = 1 ms, n_sub default, best of {repeat})")
+    print("whole call = simulate() wall time (build + compile lookup + loop); loop = the sample loop alone.")
+    print("| controller | c first call (compiles) [s] | c call [s] | vm call [s] | numpy call [s] | "
+          "c loop [us/sample] | vm loop [us/sample] | numpy loop [us/sample] | loop vm/c | loop numpy/c |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for name, ctrl in _controllers(names):
+        t0 = time.perf_counter()
+        first = simulate(ctrl, "nominal", backend="c", duration=duration)
+        t_first = time.perf_counter() - t0
+        call, loop = {}, {}
+        for backend in ("c", "vm", "numpy"):
+            calls, loops = [], []
+            for _ in range(repeat):
+                t0 = time.perf_counter()
+                try:
+                    r = simulate(ctrl, "nominal", backend=backend, duration=duration)
+                except ConfigError:
+                    break
+                calls.append(time.perf_counter() - t0)
+                loops.append(r.loop_time)
+                if backend == "c" and r.backend != "c":
+                    raise SystemExit("backend c fell back to vm: no compiler; the speed table would be wrong")
+            call[backend] = min(calls) if calls else None
+            loop[backend] = min(loops) / N * 1e6 if loops else None
+
+        def fmt(x, spec=".3f"):
+            return "n/a" if x is None else format(x, spec)
+
+        def ratio(x):
+            return "n/a" if x is None else f"{x / loop['c']:.1f}"
+        print(f"| {name} | {t_first:.3f} ({first.backend}) | {fmt(call['c'])} | {fmt(call['vm'])} | "
+              f"{fmt(call['numpy'])} | {fmt(loop['c'], '.2f')} | {fmt(loop['vm'], '.2f')} | "
+              f"{fmt(loop['numpy'], '.1f')} | {ratio(loop['vm'])} | {ratio(loop['numpy'])} |")
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--convergence", action="store_true")
+    p.add_argument("--speed", action="store_true")
+    p.add_argument("--controllers", default="pid,fnnsmc", help="comma-separated preset names")
+    p.add_argument("--backend", default="vm", help="backend of the convergence runs (default vm)")
+    p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--duration", type=float, default=10.0, help="seconds per speed run (default 10)")
+    a = p.parse_args(argv)
+    names = [x for x in a.controllers.split(",") if x]
+    both = not (a.convergence or a.speed)
+    if a.convergence or both:
+        convergence(names, a.backend)
+    if a.speed or both:
+        speed(names, a.repeat, a.duration)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
