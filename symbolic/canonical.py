@@ -1,0 +1,562 @@
+"""An exact canonical form for CasADi SX expressions that are trigonometric polynomials.
+
+``casadi.simplify`` does not prove trigonometric identities (it leaves ``sin^2 + cos^2`` alone), so
+the exact property checks (Property 2, eq. 3; printed-vs-derived comparison of Section IV.A)
+need a normal form of their own.  :func:`to_poly` interprets the instruction list of a scalar SX
+expression as a polynomial with exact rational coefficients (``fractions.Fraction``; every IEEE
+double is a dyadic rational, so ``Fraction(float)`` is exact) in the variables
+
+* for each symbol listed in ``angles``: ``q_i`` itself, ``c_i = cos(q_i)`` and ``s_i = sin(q_i)``;
+* every other symbol (velocities, parameters, ...) as a plain polynomial variable.
+
+``sin`` / ``cos`` of an argument that is an integer linear combination of angle symbols plus a
+constant are expanded by the addition formulas; ``s_i^2`` is rewritten as ``1 - c_i^2`` so each
+monomial has ``s_i`` to the power 0 or 1.  Since ``q_i`` is transcendental over the ring of
+trigonometric polynomials in ``q_i`` and ``sin^2 + cos^2 = 1`` generates every algebraic relation
+between ``cos q_i`` and ``sin q_i``, the resulting monomials are linearly independent functions:
+the form is canonical and an expression is identically zero if and only if its form is empty.
+
+Exactness caveat for constant offsets: ``cos``/``sin`` of a constant offset ``c0`` (e.g. a DH joint
+offset ``q + pi/2``) are exact ``0``/``+1``/``-1`` when ``c0`` is within ``1e-12`` of a multiple of
+``pi/2`` (the float ``pi/2`` is not exactly ``pi/2``: this snaps it); any other offset contributes
+``Fraction(math.cos(c0))`` / ``Fraction(math.sin(c0))``, the exact value of the *rounded* double,
+so identities that rely on other offsets hold only up to that rounding.  Every other constant is
+taken as the exact value of its double.
+
+Supported operations: ``+ - *``, negation, ``sq``, ``twice``, division by a non-zero constant,
+integer powers >= 0 (``constpow``/``pow`` with a constant exponent), ``sin``/``cos`` as above.
+Anything else (``sign``, ``sqrt``, ``tanh``, division by a non-constant, ...) raises
+:class:`NotPolynomial` naming the operation.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from fractions import Fraction
+from typing import Iterator, Sequence
+
+import casadi as ca
+
+__all__ = ["NotPolynomial", "Poly", "to_poly", "to_polys", "is_zero"]
+
+
+class NotPolynomial(ValueError):
+    """The expression is not a trigonometric polynomial in the sense of :func:`to_poly`."""
+
+
+# op code -> name, for messages
+_OP_NAMES = {getattr(ca, n): n[3:].lower() for n in dir(ca) if n.startswith("OP_")}
+
+_B = 16                      # bits per exponent field of a packed monomial
+_FIELD = (1 << _B) - 1
+_MAX_DEGREE = (1 << (_B - 1)) - 1  # a total-degree bound below this keeps every field in range
+_MAX_POW = 1000
+_HALF_PI = math.pi / 2
+_SNAP = 1e-12
+
+
+class Poly(Mapping):
+    """A canonical trigonometric polynomial: mapping monomial -> exact coefficient.
+
+    Keys are tuples of non-negative integer exponents aligned with :attr:`variables` (names
+    such as ``"q_0"``, ``"cos(q_0)"``, ``"sin(q_0)"``, ``"qdot_1"``); values are
+    ``fractions.Fraction``.  Exponents of ``sin(q_i)`` are 0 or 1 (``sin^2 = 1 - cos^2`` applied),
+    zero coefficients are never stored, so the zero polynomial is the empty mapping.
+    """
+
+    __slots__ = ("variables", "_packed", "_terms")
+
+    def __init__(self, variables: Sequence[str], packed: dict):
+        self.variables = tuple(variables)
+        self._packed = packed
+        self._terms = None
+
+    def _unpacked(self) -> dict:
+        if self._terms is None:
+            nv = len(self.variables)
+            self._terms = {tuple((m >> (_B * v)) & _FIELD for v in range(nv)): c for m, c in self._packed.items()}
+        return self._terms
+
+    def __getitem__(self, key):
+        return self._unpacked()[key]
+
+    def __iter__(self) -> Iterator[tuple]:
+        return iter(self._unpacked())
+
+    def __len__(self) -> int:
+        return len(self._packed)
+
+    @property
+    def n_terms(self) -> int:
+        """Number of monomials with a non-zero coefficient."""
+        return len(self._packed)
+
+    def is_zero(self) -> bool:
+        """True when the polynomial is identically zero (no terms)."""
+        return not self._packed
+
+    def max_abs_coeff(self) -> Fraction:
+        """Largest coefficient magnitude (0 for the zero polynomial)."""
+        return max((abs(c) for c in self._packed.values()), default=Fraction(0))
+
+    def degree(self, variable: str) -> int:
+        """Highest exponent of ``variable`` over the terms (0 for the zero polynomial)."""
+        v = self.variables.index(variable)
+        return max(((m >> (_B * v)) & _FIELD for m in self._packed), default=0)
+
+    def used_variables(self) -> tuple:
+        """Names of the variables that occur with a non-zero exponent."""
+        acc = 0
+        for m in self._packed:
+            acc |= m
+        return tuple(name for v, name in enumerate(self.variables) if (acc >> (_B * v)) & _FIELD)
+
+    def __eq__(self, other):
+        if isinstance(other, Poly):
+            return self.variables == other.variables and self._packed == other._packed
+        return NotImplemented
+
+    __hash__ = None
+
+    def __repr__(self) -> str:
+        return f"Poly({self})"
+
+    def __str__(self) -> str:
+        if not self._packed:
+            return "0"
+        parts = []
+        for key in sorted(self._unpacked(), reverse=True):
+            c = self._terms[key]
+            factors = [name if e == 1 else f"{name}^{e}" for name, e in zip(self.variables, key) if e]
+            mag = abs(c)
+            num = str(mag) if mag.denominator == 1 else f"{float(mag):.15g}"
+            if factors and mag == 1:
+                body = "*".join(factors)
+            else:
+                body = "*".join([num] + factors)
+            parts.append(("- " if c < 0 else "+ ") + body)
+        text = " ".join(parts)
+        return text[2:] if text.startswith("+ ") else "-" + text[2:]
+
+
+# ---------------------------------------------------------------------------------------------
+# the interpreter
+
+class _Lin:
+    """An affine combination of angle symbols: sum_k a[k] q_k + const (exact)."""
+
+    __slots__ = ("a", "const")
+
+    def __init__(self, a: dict, const: Fraction):
+        self.a = a
+        self.const = const
+
+
+class _Ctx:
+    """Variable layout and caches for one interpretation."""
+
+    def __init__(self, n_angles: int, n_other: int):
+        self.na = n_angles
+        self.q_unit = [1 << (_B * (3 * k)) for k in range(n_angles)]
+        self.c_unit = [1 << (_B * (3 * k + 1)) for k in range(n_angles)]
+        self.s_unit = [1 << (_B * (3 * k + 2)) for k in range(n_angles)]
+        self.p_unit = [1 << (_B * (3 * n_angles + j)) for j in range(n_other)]
+        self.s_high = sum(2 * u for u in self.s_unit)
+        self.trig_cache: dict = {}
+        self.multiple_cache: dict = {}
+
+    # -- polynomial arithmetic on packed polys (nums: dict monomial -> int, den: int > 0) ---
+    def _reduce_into(self, out: dict, m: int, c: int) -> None:
+        """Add c * monomial m to out, rewriting s_k^2 = 1 - c_k^2 where an s exponent is 2."""
+        hi = m & self.s_high
+        if not hi:
+            v = out.get(m)
+            if v is None:
+                out[m] = c
+            else:
+                v += c
+                if v:
+                    out[m] = v
+                else:
+                    del out[m]
+            return
+        bit = hi & -hi               # the "2" bit of one s field (= 2 * s_unit)
+        base = m - bit               # s exponent 2 -> 0
+        c_unit = bit >> (_B + 1)     # unit of the matching cos field (one field below)
+        self._reduce_into(out, base, c)
+        self._reduce_into(out, base + 2 * c_unit, -c)
+
+    def mul(self, p: tuple, r: tuple) -> tuple:
+        pn, rn = p[0], r[0]
+        if not pn or not rn:
+            return _ZERO
+        if len(pn) < len(rn):
+            pn, rn = rn, pn
+        out: dict = {}
+        s_high = self.s_high
+        get = out.get
+        reduce_into = self._reduce_into
+        for m2, c2 in rn.items():
+            for m1, c1 in pn.items():
+                m = m1 + m2
+                if m & s_high:
+                    reduce_into(out, m, c1 * c2)
+                else:
+                    v = get(m)
+                    if v is None:
+                        out[m] = c1 * c2
+                    else:
+                        v += c1 * c2
+                        if v:
+                            out[m] = v
+                        else:
+                            del out[m]
+        return _normal(out, p[1] * r[1])
+
+    @staticmethod
+    def add(p: tuple, r: tuple, sign: int = 1) -> tuple:
+        if not r[0]:
+            return p
+        if not p[0]:
+            return r if sign > 0 else (_scale_nums(r[0], -1), r[1])
+        pd, rd = p[1], r[1]
+        if pd == rd:
+            out, fr = dict(p[0]), sign
+        else:
+            lcm = pd * rd // math.gcd(pd, rd)
+            fp, fr = lcm // pd, sign * (lcm // rd)
+            out = _scale_nums(p[0], fp) if fp != 1 else dict(p[0])
+            pd = lcm
+        get = out.get
+        for m, c in r[0].items():
+            v = get(m)
+            if v is None:
+                out[m] = c * fr
+            else:
+                v += c * fr
+                if v:
+                    out[m] = v
+                else:
+                    del out[m]
+        return _normal(out, pd)
+
+    @staticmethod
+    def scale(p: tuple, k) -> tuple:
+        k = Fraction(k)
+        if not k or not p[0]:
+            return _ZERO
+        return _normal(_scale_nums(p[0], k.numerator), p[1] * k.denominator)
+
+    # -- trigonometric expansion -------------------------------------------------------------
+    def _multiple(self, k: int, n: int) -> tuple:
+        """(cos(n q_k), sin(n q_k)) as packed polys, n >= 0."""
+        key = (k, n)
+        hit = self.multiple_cache.get(key)
+        if hit is not None:
+            return hit
+        if n == 0:
+            res = (_ONE, _ZERO)
+        else:
+            cp, sp = self._multiple(k, n - 1)
+            c1 = ({self.c_unit[k]: 1}, 1)
+            s1 = ({self.s_unit[k]: 1}, 1)
+            res = (self.add(self.mul(cp, c1), self.mul(sp, s1), -1),
+                   self.add(self.mul(sp, c1), self.mul(cp, s1)))
+        self.multiple_cache[key] = res
+        return res
+
+    def trig(self, lin: _Lin, op: str) -> dict:
+        key = (tuple(sorted(lin.a.items())), lin.const)
+        hit = self.trig_cache.get(key)
+        if hit is None:
+            cos_acc, sin_acc = _const_trig(lin.const)
+            for k, a in sorted(lin.a.items()):
+                if a.denominator != 1:
+                    raise NotPolynomial(
+                        f"cos/sin argument: expected an integer combination of the angles, got coefficient {a} "
+                        f"on angle {k}")
+                n = int(a)
+                cn, sn = self._multiple(k, abs(n))
+                if n < 0:
+                    sn = self.scale(sn, -1)
+                cos_acc, sin_acc = (self.add(self.mul(cos_acc, cn), self.mul(sin_acc, sn), -1),
+                                    self.add(self.mul(sin_acc, cn), self.mul(cos_acc, sn)))
+            hit = (cos_acc, sin_acc)
+            self.trig_cache[key] = hit
+        return hit[0] if op == "cos" else hit[1]
+
+    def lin_to_poly(self, lin: _Lin) -> tuple:
+        out = {self.q_unit[k]: a for k, a in lin.a.items() if a}
+        if lin.const:
+            out[0] = lin.const
+        return _from_fractions(out)
+
+
+_ZERO = ({}, 1)
+_ONE = ({0: 1}, 1)
+
+
+def _scale_nums(nums: dict, k: int) -> dict:
+    return {m: c * k for m, c in nums.items()}
+
+
+def _normal(nums: dict, den: int) -> tuple:
+    """(nums, den) with gcd(den, all nums) = 1 (the zero polynomial is ({}, 1))."""
+    if not nums:
+        return _ZERO
+    if den == 1:
+        return nums, 1
+    g = math.gcd(den, *nums.values())
+    if g == 1:
+        return nums, den
+    return {m: c // g for m, c in nums.items()}, den // g
+
+
+def _from_fractions(coeffs: dict) -> tuple:
+    if not coeffs:
+        return _ZERO
+    den = math.lcm(*(c.denominator for c in coeffs.values()))
+    return _normal({m: int(c * den) for m, c in coeffs.items()}, den)
+
+
+def _to_fractions(p: tuple) -> dict:
+    nums, den = p
+    return {m: Fraction(c, den) for m, c in nums.items()}
+
+
+def _const_trig(c0: Fraction) -> tuple:
+    """(cos c0, sin c0) as constant packed polys; exact at multiples of pi/2 (within 1e-12)."""
+    x = float(c0)
+    k = round(x / _HALF_PI)
+    if abs(x - k * _HALF_PI) <= _SNAP:
+        cv, sv = ((1, 0), (0, 1), (-1, 0), (0, -1))[k % 4]
+        return _from_fractions({0: Fraction(cv)} if cv else {}), _from_fractions({0: Fraction(sv)} if sv else {})
+    cv, sv = Fraction(math.cos(x)), Fraction(math.sin(x))
+    return _from_fractions({0: cv} if cv else {}), _from_fractions({0: sv} if sv else {})
+
+
+def _constant_of(v) -> Fraction | None:
+    """The value of a constant work value, else None."""
+    if isinstance(v, _Lin):
+        return v.const if not any(v.a.values()) else None
+    nums, den = v[0]
+    if not nums:
+        return Fraction(0)
+    if len(nums) == 1 and 0 in nums:
+        return Fraction(nums[0], den)
+    return None
+
+
+def _symbols(angles) -> list:
+    if angles is None:
+        return []
+    if isinstance(angles, ca.SX):
+        elems = [angles[i] for i in range(angles.numel())]
+    else:
+        try:
+            elems = list(angles)
+        except TypeError:
+            raise ValueError(f"angles: expected a casadi.SX vector or a sequence of SX symbols, "
+                             f"got {type(angles).__name__}") from None
+        flat = []
+        for e in elems:
+            if not isinstance(e, ca.SX):
+                raise ValueError(f"angles: expected casadi.SX symbols, got an element of type {type(e).__name__}")
+            flat.extend(e[i] for i in range(e.numel()))
+        elems = flat
+    seen = set()
+    for e in elems:
+        if not e.is_symbolic():
+            raise ValueError(f"angles: expected symbolic primitives, got the expression {e}")
+        h = e.element_hash()
+        if h in seen:
+            raise ValueError(f"angles: expected distinct symbols, got {e.name()} twice")
+        seen.add(h)
+    return elems
+
+
+def _as_sx(expr) -> ca.SX:
+    if isinstance(expr, ca.SX):
+        return expr
+    if isinstance(expr, (ca.DM, int, float)) or hasattr(expr, "__array__"):
+        try:
+            return ca.SX(ca.DM(expr))
+        except (NotImplementedError, RuntimeError, TypeError):
+            pass
+    raise ValueError(f"expr: expected a casadi.SX expression (or a constant), got {type(expr).__name__}")
+
+
+def to_polys(expr, angles=None) -> list:
+    """Canonical forms of every entry of an SX matrix, sharing work between entries.
+
+    Parameters
+    ----------
+    expr : casadi.SX, shape (r, c)
+        The expressions (structural zeros are zero polynomials).
+    angles : casadi.SX vector or sequence of SX symbols, optional
+        The symbols to treat as angles (``q_i``, ``cos q_i``, ``sin q_i`` variables).
+
+    Returns
+    -------
+    list of list of Poly
+        ``out[i][j]`` is the canonical form of ``expr[i, j]``.
+
+    Raises
+    ------
+    NotPolynomial
+        An entry uses an operation outside the supported set (named in the message).
+    ValueError
+        ``expr`` is not an SX expression, or ``angles`` are not distinct SX symbols.
+    """
+    expr = _as_sx(expr)
+    ang = _symbols(angles)
+    ang_hash = {a.element_hash() for a in ang}
+    others = [s for s in ca.symvar(expr) if s.element_hash() not in ang_hash]
+    names = []
+    for a in ang:
+        names += [a.name(), f"cos({a.name()})", f"sin({a.name()})"]
+    names += [s.name() for s in others]
+    rows, cols = expr.shape
+    outs = [expr[i, j] for i in range(rows) for j in range(cols)]
+    f = ca.Function("canonical", ang + others, outs)
+    ctx = _Ctx(len(ang), len(others))
+    na = len(ang)
+    results = [None] * len(outs)
+    work: dict = {}
+    one = Fraction(1)
+
+    def poly(v):
+        return ctx.lin_to_poly(v) if isinstance(v, _Lin) else v[0]
+
+    def deg(v):
+        return 1 if isinstance(v, _Lin) else v[1]
+
+    for k in range(f.n_instructions()):
+        op = f.instruction_id(k)
+        iin = f.instruction_input(k)
+        iout = f.instruction_output(k)
+        if op == ca.OP_CONST:
+            value = f.instruction_constant(k)
+            if not math.isfinite(value):
+                raise NotPolynomial(f"const: expected a finite constant, got {value}")
+            work[iout[0]] = _Lin({}, Fraction(value))
+        elif op == ca.OP_INPUT:
+            j = iin[0]
+            work[iout[0]] = _Lin({j: one}, Fraction(0)) if j < na else (({ctx.p_unit[j - na]: 1}, 1), 1)
+        elif op == ca.OP_OUTPUT:
+            results[iout[0]] = poly(work[iin[0]])
+        elif op in (ca.OP_ADD, ca.OP_SUB):
+            x, y = work[iin[0]], work[iin[1]]
+            sign = 1 if op == ca.OP_ADD else -1
+            if isinstance(x, _Lin) and isinstance(y, _Lin):
+                a = dict(x.a)
+                for j, c in y.a.items():
+                    a[j] = a.get(j, 0) + sign * c
+                work[iout[0]] = _Lin({j: c for j, c in a.items() if c}, x.const + sign * y.const)
+            else:
+                work[iout[0]] = (ctx.add(poly(x), poly(y), sign), max(deg(x), deg(y)))
+        elif op == ca.OP_NEG:
+            x = work[iin[0]]
+            if isinstance(x, _Lin):
+                work[iout[0]] = _Lin({j: -c for j, c in x.a.items()}, -x.const)
+            else:
+                work[iout[0]] = (ctx.scale(x[0], -1), x[1])
+        elif op == ca.OP_TWICE:
+            x = work[iin[0]]
+            if isinstance(x, _Lin):
+                work[iout[0]] = _Lin({j: 2 * c for j, c in x.a.items()}, 2 * x.const)
+            else:
+                work[iout[0]] = (ctx.scale(x[0], 2), x[1])
+        elif op in (ca.OP_MUL, ca.OP_SQ):
+            x = work[iin[0]]
+            y = x if op == ca.OP_SQ else work[iin[1]]
+            cx, cy = _constant_of(x), _constant_of(y)
+            if cx is not None and isinstance(y, _Lin):
+                work[iout[0]] = _Lin({j: cx * c for j, c in y.a.items() if cx * c}, cx * y.const)
+            elif cy is not None and isinstance(x, _Lin):
+                work[iout[0]] = _Lin({j: cy * c for j, c in x.a.items() if cy * c}, cy * x.const)
+            elif cx is not None:
+                work[iout[0]] = (ctx.scale(poly(y), cx), deg(y))
+            elif cy is not None:
+                work[iout[0]] = (ctx.scale(poly(x), cy), deg(x))
+            else:
+                d = deg(x) + deg(y)
+                if d > _MAX_DEGREE:
+                    raise NotPolynomial(f"{_OP_NAMES[op]}: degree {d} exceeds the supported {_MAX_DEGREE}")
+                work[iout[0]] = (ctx.mul(poly(x), poly(y)), d)
+        elif op in (ca.OP_DIV, ca.OP_INV):
+            x = work[iin[0]] if op == ca.OP_DIV else _Lin({}, one)
+            y = work[iin[1]] if op == ca.OP_DIV else work[iin[0]]
+            cy = _constant_of(y)
+            if cy is None:
+                raise NotPolynomial(f"{_OP_NAMES[op]}: division by a non-constant expression is not polynomial")
+            if cy == 0:
+                raise NotPolynomial(f"{_OP_NAMES[op]}: division by the constant zero")
+            inv = 1 / cy
+            if isinstance(x, _Lin):
+                work[iout[0]] = _Lin({j: c * inv for j, c in x.a.items()}, x.const * inv)
+            else:
+                work[iout[0]] = (ctx.scale(x[0], inv), x[1])
+        elif op in (ca.OP_CONSTPOW, ca.OP_POW):
+            x, y = work[iin[0]], work[iin[1]]
+            e = _constant_of(y)
+            if e is None or e.denominator != 1 or e < 0:
+                raise NotPolynomial(f"{_OP_NAMES[op]}: expected a constant integer exponent >= 0, "
+                                    f"got {'a non-constant exponent' if e is None else e}")
+            e = int(e)
+            if e > _MAX_POW or deg(x) * e > _MAX_DEGREE:
+                raise NotPolynomial(f"{_OP_NAMES[op]}: exponent {e} too large for the canonical form")
+            base = poly(x)
+            acc = _ONE
+            while e:
+                if e & 1:
+                    acc = ctx.mul(acc, base)
+                e >>= 1
+                if e:
+                    base = ctx.mul(base, base)
+            work[iout[0]] = (acc, deg(x) * int(_constant_of(y)))
+        elif op in (ca.OP_SIN, ca.OP_COS):
+            x = work[iin[0]]
+            name = "sin" if op == ca.OP_SIN else "cos"
+            if not isinstance(x, _Lin):
+                raise NotPolynomial(f"{name}: the argument is not an affine combination of the angle symbols "
+                                    f"(angles={[a.name() for a in ang]})")
+            work[iout[0]] = (ctx.trig(x, name), sum(abs(int(a)) for a in x.a.values()))
+        else:
+            raise NotPolynomial(f"{_OP_NAMES.get(op, op)}: operation not supported by the canonical form")
+    flat = [Poly(names, _to_fractions(p)) for p in results]
+    return [[flat[i * cols + j] for j in range(cols)] for i in range(rows)]
+
+
+def to_poly(expr, angles=None) -> Poly:
+    """Canonical form of a scalar SX expression.
+
+    Parameters
+    ----------
+    expr : casadi.SX, shape (1, 1)
+    angles : casadi.SX vector or sequence of SX symbols, optional
+        Symbols whose ``sin``/``cos`` are expanded (joint angles).
+
+    Returns
+    -------
+    Poly
+
+    Raises
+    ------
+    NotPolynomial
+        The expression uses an unsupported operation (named in the message).
+    ValueError
+        ``expr`` is not a scalar.
+    """
+    sx = _as_sx(expr)
+    if sx.shape != (1, 1):
+        raise ValueError(f"expr: expected a scalar (1, 1) expression, got shape {sx.shape}")
+    return to_polys(sx, angles)[0][0]
+
+
+def is_zero(expr, angles=None) -> bool:
+    """True when ``expr`` (every entry of a matrix) is identically zero as a trig polynomial.
+
+    Raises :class:`NotPolynomial` when the canonical form does not apply.
+    """
+    return all(p.is_zero() for row in to_polys(expr, angles) for p in row)
