@@ -1,0 +1,106 @@
+"""The NumPy reference (plant, PID, FNN-SMC) against the symbolic Functions at random points."""
+import numpy as np
+import pytest
+
+from fnnsmc_cg import numpy_ref, presets
+from fnnsmc_cg.scenarios import nominal, payload
+from symbolic import robot
+from symbolic.controller import PIDGains, pid_controller
+from symbolic.errors import ConfigError
+
+# Plant: 1e-12 relative. Both sides are a few dozen double operations on O(1..100) numbers
+# (the 2x2 solve is conditioned ~10 at these masses), so they agree to a few ulps; a wrong sign,
+# mass or length shows at O(1).
+PLANT_RTOL, PLANT_ATOL = 1e-12, 1e-12
+# Controller steps: 1e-10 absolute on torques up to ~1e3 N m and states up to ~1e2: the FNN path
+# sums 25 products of exponentials and the nominal-model terms; round-off is ~1e-13, a wrong
+# term or index is >= 1e-3.
+STEP_RTOL, STEP_ATOL = 1e-10, 1e-10
+
+
+@pytest.mark.parametrize("sc", [nominal(), payload()], ids=["nominal", "payload"])
+def test_plant_closed_forms_match_symbolic(sc):
+    arm = sc.plant()
+    ref = numpy_ref.PaperArmNumpy.from_scenario(sc)
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        q, qd, tau, de = rng.uniform(-np.pi, np.pi, 2), rng.uniform(-3, 3, 2), rng.uniform(-50, 50, 2), \
+            rng.uniform(-5, 5, 2)
+        np.testing.assert_allclose(ref.M(q), np.array(arm.M(q)), rtol=PLANT_RTOL, atol=PLANT_ATOL)
+        np.testing.assert_allclose(ref.C(q, qd), np.array(arm.C(q, qd)), rtol=PLANT_RTOL, atol=PLANT_ATOL)
+        np.testing.assert_allclose(ref.G(q), np.array(arm.G(q)).ravel(), rtol=PLANT_RTOL, atol=PLANT_ATOL)
+        np.testing.assert_allclose(ref.F(qd), np.array(arm.F(qd)).ravel(), rtol=PLANT_RTOL, atol=PLANT_ATOL)
+        np.testing.assert_allclose(ref.forward(q, qd, tau, de), np.array(arm.forward(q, qd, tau, de)).ravel(),
+                                   rtol=PLANT_RTOL, atol=PLANT_ATOL)
+
+
+def test_plant_gravity_is_the_corrected_one():
+    # q1 from the horizontal: at q = (pi/2, 0) the arm points straight up -> no gravity torque;
+    # the printed G1 (cos(q2)) would give (m1 + m2) l1 g = 24 N m there.
+    np.testing.assert_allclose(numpy_ref.PaperArmNumpy().G([np.pi / 2, 0.0]), [0.0, 0.0], atol=1e-14)
+    np.testing.assert_allclose(numpy_ref.PaperArmNumpy().G([0.0, 0.0]), [3 * 0.8 * 10 + 10, 10.0], rtol=1e-15)
+
+
+def _random_step_inputs(rng, n_state):
+    return (rng.uniform(0, 10), rng.uniform(-1, 1, 2), rng.uniform(-2, 2, 2), rng.uniform(-1, 1, 2),
+            rng.uniform(-2, 2, 2), rng.uniform(-5, 5, 2))
+
+
+def _compare_steps(ctrl, states, rng):
+    ref = numpy_ref.numpy_controller(ctrl)
+    for state in states:
+        t, q, qd, qdes, qddes, qdddes = _random_step_inputs(rng, ctrl.n_state)
+        tau, sn, log = (np.array(v).ravel() for v in ctrl.step(t, q, qd, qdes, qddes, qdddes, state))
+        tau_r, sn_r, log_r = ref.step(t, q, qd, qdes, qddes, qdddes, np.asarray(state, float))
+        np.testing.assert_allclose(tau_r, tau, rtol=STEP_RTOL, atol=STEP_ATOL)
+        np.testing.assert_allclose(sn_r, sn, rtol=STEP_RTOL, atol=STEP_ATOL)
+        np.testing.assert_allclose(log_r, log, rtol=STEP_RTOL, atol=STEP_ATOL)
+    assert tuple(ref.log_names) == tuple(ctrl.log_names)
+
+
+def test_pid_step_matches_symbolic():
+    ctrl = pid_controller(PIDGains(Kp=(70, 50), Ki=(0.5, 0.3), Kd=(500, 350), Ts=2e-3))
+    rng = np.random.default_rng(4)
+    _compare_steps(ctrl, [rng.uniform(-1, 1, 2) for _ in range(20)], rng)
+
+
+def _fnnsmc_variants():
+    yield "preset", presets.get_controller("fnnsmc")
+    yield "printed_sat", presets.paper_fnnsmc(robust_term="printed", sgn="sat")
+    yield "paper_structure", presets.paper_fnnsmc(network=presets.paper_fnnsmc_network(structure="paper"))
+    yield "inputs_e_edot_tanh", presets.paper_fnnsmc(
+        network=presets.paper_fnnsmc_network(inputs=("e", "edot"), ranges={"e": 0.5, "edot": 2.0}, m=3), sgn="tanh")
+
+
+@pytest.mark.parametrize("variant", list(_fnnsmc_variants()), ids=lambda v: v[0])
+def test_fnnsmc_step_matches_symbolic(variant):
+    _, ctrl = variant
+    p = ctrl.params
+    rng = np.random.default_rng(5)
+    ref = numpy_ref.numpy_controller(ctrl)
+    states = [ctrl.x0]
+    for scale in (0.1, 3.0):   # 3.0 pushes W outside ||W|| <= alpha_w and delta outside its box: projection active
+        for _ in range(10):
+            sigma = rng.uniform(-0.5, 0.5, ctrl.n)
+            W = rng.normal(0, scale * p["alpha_w"] / np.sqrt(ref.N * ctrl.n), (ctrl.n, ref.N))
+            delta = ref.unpack(ctrl.x0)[2] * rng.uniform(0.5, 1.0 + scale, (ref.n_in, ref.m))
+            rho = ref.unpack(ctrl.x0)[3] * rng.uniform(0.05 if scale > 1 else 0.5, 1.5, (ref.n_in, ref.m))
+            states.append(np.concatenate([sigma, W.ravel(), delta.ravel(), rho.ravel()]))
+    # the projection branches really are exercised by some of the states
+    unpacked = [ref.unpack(x) for x in states]
+    assert any(np.linalg.norm(W) > p["alpha_w"] for _, W, _, _ in unpacked)
+    assert any(np.any(d > ref.delta_hi) for _, _, d, _ in unpacked)
+    assert any(np.any(r < p["rho_min"]) for _, _, _, r in unpacked)
+    _compare_steps(ctrl, states, rng)
+
+
+@pytest.mark.parametrize("name", ["smc", "ct", "af"])
+def test_other_controllers_refused_naming_backend(name):
+    with pytest.raises(ConfigError, match=r"backend: 'numpy' implements only the controllers pid, fnnsmc"):
+        numpy_ref.numpy_controller(presets.get_controller(name))
+
+
+def test_fnnsmc_with_another_nominal_model_refused():
+    ctrl = presets.paper_fnnsmc(model=robot.paper_arm(0.5, name="other_arm"))
+    with pytest.raises(ConfigError, match=r"backend: the numpy FNN-SMC knows only the nominal model 'paper_arm'"):
+        numpy_ref.numpy_controller(ctrl)

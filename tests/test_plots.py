@@ -1,0 +1,70 @@
+"""Plots: what they draw and return (Agg only, no windows)."""
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+from fnnsmc_cg import plots
+from fnnsmc_cg.simulate import simulate
+from symbolic.errors import ConfigError
+
+
+@pytest.fixture(scope="module")
+def results():
+    return [simulate(c, "disturbance", backend="vm", duration=0.3) for c in ("pid", "fnnsmc")]
+
+
+@pytest.mark.parametrize("func", [plots.plot_positions, plots.plot_errors, plots.plot_torques])
+@pytest.mark.parametrize("joint", [0, 1])
+def test_axes_functions_draw_one_line_per_result(results, func, joint):
+    lines = func(results, joint)
+    extra = 1 if func is plots.plot_positions else 0          # the reference
+    assert len(lines) == len(results) + extra
+    ax = lines[0].axes
+    assert all(line.axes is ax for line in lines)
+    labels = [line.get_label() for line in lines]
+    assert labels[extra:] == [r.controller for r in results]
+    # the data drawn are the recorded signals
+    y = {plots.plot_positions: results[1].q, plots.plot_errors: results[1].q_des - results[1].q,
+         plots.plot_torques: results[1].tau}[func][:, joint]
+    np.testing.assert_array_equal(lines[-1].get_ydata(), y)
+
+
+def test_given_axes_are_used(results):
+    fig = Figure()
+    ax = fig.add_subplot(1, 1, 1)
+    lines = plots.plot_torques(results[0], 1, ax=ax)
+    assert lines[0].axes is ax and len(ax.lines) == 1
+
+
+def test_comparison_figure_layout(results):
+    fig = plots.plot_comparison(results, title="Fig. 7")
+    assert isinstance(fig, Figure)
+    axes = fig.get_axes()
+    assert len(axes) == 6                                    # 3 rows x 2 joints
+    assert [len(a.lines) for a in axes] == [3, 3, 2, 2, 2, 2]  # subplots in row-major order
+    assert fig._suptitle.get_text() == "Fig. 7"
+    again = plots.plot_comparison(results[:1], fig=fig)
+    assert again is fig and len(fig.get_axes()) == 6 and len(fig.get_axes()[0].lines) == 2
+
+
+def test_fnnsmc_internals(results, tmp_path):
+    lines = plots.plot_lyapunov(results[1])
+    np.testing.assert_array_equal(lines[0].get_ydata(), results[1].signal("V"))
+    wl = plots.plot_weight_norm(results[1])
+    np.testing.assert_array_equal(wl[0].get_ydata(), results[1].signal("W_norm"))
+    fig = plots.plot_fnnsmc_internals([results[1]])
+    assert len(fig.get_axes()) == 2
+    path = plots.save_png(fig, tmp_path / "sub" / "fnnsmc.png")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda r: plots.plot_lyapunov(r[0]), r"name: expected one of the log names"),  # PID has no V
+    (lambda r: plots.plot_positions(r, 2), r"joint: expected an integer in 0..1"),
+    (lambda r: plots.plot_errors([], 0), r"results: expected at least one SimulationResult"),
+    (lambda r: plots.save_png(plots.plot_comparison(r), "out.pdf"), r"path: expected a file name ending in .png"),
+    (lambda r: plots.save_png("not a figure", "x.png"), r"fig: expected a matplotlib Figure"),
+])
+def test_bad_input(results, call, match):
+    with pytest.raises(ConfigError, match=match):
+        call(results)
