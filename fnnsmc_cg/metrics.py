@@ -43,7 +43,7 @@ Definitions (``K`` = the set of samples counted, ``|K|`` their number):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass
 
 import numpy as np
 

@@ -8,7 +8,6 @@ they drew; figure-level functions take ``fig=None`` and return the Figure.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
 
 from matplotlib.figure import Figure
 

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -35,7 +35,7 @@ import casadi as ca
 import numpy as np
 
 from symbolic import robot
-from symbolic.errors import ConfigError, ModelError, check_choice, check_finite
+from symbolic.errors import ConfigError, check_choice
 
 if sys.version_info >= (3, 11):  # pragma: no cover - version switch
     import tomllib
@@ -382,7 +382,6 @@ class Scenario:
 
     def with_duration(self, duration: float) -> "Scenario":
         """A copy with another duration [s]."""
-        from dataclasses import replace
         return replace(self, duration=duration)
 
 

@@ -242,6 +242,18 @@ def test_cli_bad_input_exit_2_one_line(argv, match, capsys):
     assert err.count("\n") == 1 and match in err and err.startswith("fnnsmc-cg simulate: error:")
 
 
+def test_progress_per_chunk():
+    calls = []
+    simulate("pid", "nominal", backend="vm", duration=0.25, chunk=100, progress=lambda d, n: calls.append((d, n)))
+    assert calls == [(100, 250), (200, 250), (250, 250)]
+    import io
+
+    from fnnsmc_cg.simulate import _ProgressLine
+    buf = io.StringIO()
+    simulate("pid", "nominal", backend="vm", duration=0.2, chunk=100, progress=_ProgressLine(after=0.0, stream=buf))
+    assert buf.getvalue().splitlines() == ["simulate: 100/200 samples (50%)", "simulate: 200/200 samples (100%)"]
+
+
 def test_result_type_fields():
     r = simulate("pid", "nominal", backend="vm", duration=0.01)
     assert isinstance(r, SimulationResult)
