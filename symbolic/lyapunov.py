@@ -1,0 +1,1529 @@
+"""Machine check of the Lyapunov proof of Theorem 1 (Section III.B, eqs. (12)-(28)).
+
+The proof is rebuilt symbolically (CasADi SX) and every step is checked as an *exact polynomial
+identity* with the canonical form of :mod:`symbolic.canonical`, plus named sign facts:
+
+* the closed loop (14), (15), (21) from the plant (1) and the control law (17);
+* ``V`` of (23) and its time derivative by the chain rule, compared with (24) and (25);
+* Property 2 (``Mdot - 2C`` skew) in (25), on free symbols and on the derived paper arm;
+* the cancellations that the adaptive laws (22) (shape-corrected) and the integral term buy;
+* the inequalities of (26)-(28): the trace (Cauchy-Schwarz) inequality, the completion of squares
+  and the domination of ``De + xi`` by ``Ks sgn(s)``;
+* the final claim ``Vdot <= -s^T Kp s`` with the robust term (20) as printed and corrected.
+
+Sizes and symbols
+-----------------
+``n = 2`` joints, ``N = 3`` rules, ``n_in = 2`` FNN inputs with ``m = 3`` memberships each (small
+concrete sizes; every *entry* is a free symbol, so the identities hold for all values).  ``M``
+(symmetric), ``Mdot`` (symmetric), ``C``, ``P`` (symmetric), ``Kp`` (diagonal), ``Lambda``
+(diagonal), ``G``, ``F``, the nominal model ``M_R, C_R, G_R, F_R``, the optimal parameters
+``W*, delta*, rho*``, the approximation error ``xi``, the disturbance ``De`` and the rule vector
+``r`` are free symbols; ``Theta_*`` and ``gamma`` are free positive scalars (the paper's
+"diagonal" ``Theta``'s are all ``10 I``, and ``1/(2 Theta_w)`` in (23) only parses for a scalar).
+
+The non-polynomial atoms are fresh symbols with their defining relations as side conditions:
+``ns = ||s||`` (``ns^2 = s^T s``, ``ns >= 0``), ``ins = 1/||s||`` (``ins ns = 1``), ``sgn_i``
+with ``s_i sgn_i = a_i = |s_i|`` (``a_i >= 0``, ``a_i^2 = s_i^2``), ``iTheta = 1/Theta``
+(``iTheta Theta = 1``), the norms ``||x~||``, ``||x*||``, ``||De||``, ``||xi||`` (squares equal
+to the sums of squares, non-negative), and ``sdot`` with the closed-loop relation
+``M sdot = (21)``.  An identity ``E = 0`` "modulo the relations" is certified by explicit
+cofactors: ``E - sum_k c_k g_k`` is the zero polynomial (a relation ``inv * base = 1`` is
+eliminated by the substitution ``inv = 1/base``, see :func:`identity_holds`).  Each inequality
+step is an identity plus named elementary facts (a square is >= 0, a norm is >= 0, sqrt is
+monotone, the hypotheses ``||W*|| <= alpha_w``, ``||De|| <= d_e``, ``||xi|| <= xi_0``,
+``Ks >= d_e + xi_0``).
+
+The final claims are checked twice: as a chain ``Vdot + s^T Kp s = sum of terms`` (an exact
+identity) whose terms are each ``= 0`` or ``<= 0`` by a step above, and by a search for
+counterexamples over the bounded sets (:func:`search_counterexample`: random samples, then
+projected gradient ascent from the best ones) on the *real* derived paper arm, where
+``Vdot`` is evaluated from the same symbolic derivation with ``||s||``, ``sign``, ``1/Theta`` and
+the arm's ``M(q)``, ``C(q, qdot)``, ``Mdot(q, qdot)`` substituted.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Iterable, Mapping, Sequence
+
+import casadi as ca
+import numpy as np
+
+from .canonical import NotPolynomial, is_zero as _canonical_is_zero
+from .checkresult import CheckResult
+from .errors import ConfigError, check_int, check_nonnegative, check_positive, check_vector
+from .robot import RobotModel, paper_arm
+
+__all__ = [
+    "PARAMS",
+    "VARIANTS",
+    "LyapunovSymbols",
+    "lyapunov_symbols",
+    "LyapunovBounds",
+    "SearchResult",
+    "identity_holds",
+    "eta_expr",
+    "robust_term",
+    "adaptive_laws",
+    "closed_loop_rhs",
+    "lyapunov_function",
+    "lyapunov_derivative",
+    "vdot_margin",
+    "vdot_margin_function",
+    "check_error_dynamics",
+    "check_estimate_equations",
+    "check_derivative",
+    "check_vdot",
+    "check_skew",
+    "check_skew_paper_arm",
+    "check_integral_cancels",
+    "check_adaptive_cancellations",
+    "check_law_shapes",
+    "check_unit_vector",
+    "check_completion_of_squares",
+    "check_trace_inequality",
+    "check_robust_domination",
+    "check_rule_mismatch",
+    "check_paper_gains",
+    "search_counterexample",
+    "check_final_claim",
+    "lyapunov_checks",
+]
+
+#: The three adaptive parameter groups of (22) / (23).
+PARAMS = ("W", "delta", "rho")
+#: Robust terms (20): "printed" (minus sign, as printed), "corrected" (plus sign), "eps" (plus sign
+#: with the toolkit's ``||s||_eps = sqrt(s^T s + eps^2)`` in (20) and (22)).
+VARIANTS = ("printed", "corrected", "eps")
+
+#: Section IV.A: Ks = diag[0.09, 0.09]; gamma = 0.001; Theta = 10; Kp = diag[50, 50].
+PAPER_KS = 0.09
+PAPER_GAMMA = 1e-3
+PAPER_THETA = 10.0
+PAPER_KP = (50.0, 50.0)
+#: Section IV.A, eq. (29): De1 = De2 = 0.5 sin(t).
+PAPER_DE_AMPLITUDE = 0.5
+
+#: A sampled value of ``Vdot + s^T Kp s`` counts as a counterexample only above this [W]: the
+#: float64 evaluation of the few hundred operations on O(1..100) numbers errs by < 1e-12.
+CEX_MARGIN = 1e-9
+
+
+# ---------------------------------------------------------------------------------------------
+# symbols
+
+def _sym_symmetric(name: str, n: int) -> tuple:
+    """An (n, n) symmetric SX matrix whose (i, j) and (j, i) entries are the same symbol."""
+    v = ca.SX.sym(name, n * (n + 1) // 2)
+    M = ca.SX(n, n)
+    k = 0
+    for i in range(n):
+        for j in range(i, n):
+            M[i, j] = v[k]
+            M[j, i] = v[k]
+            k += 1
+    return M, v
+
+
+@dataclass(frozen=True, eq=False)
+class LyapunovSymbols:
+    """The free symbols of the proof (all casadi.SX).
+
+    Attributes
+    ----------
+    n, n_rules, n_in, n_mf : int
+        Joints, rules N, FNN inputs, memberships per input.
+    s, sigma, sdot : (n, 1)
+        Sliding variable (13), ``sigma = int s dt`` and the symbol standing for ``ds/dt``.
+    s_norm, s_norm_inv : scalar
+        ``||s||`` and ``1/||s||`` (relations ``s_norm^2 = s^T s``, ``s_norm_inv s_norm = 1``).
+    s_norm_eps, s_norm_eps_inv, eps : scalar
+        ``||s||_eps = sqrt(s^T s + eps^2)``, its inverse, ``eps``.
+    sgn, s_abs : (n, 1)
+        ``sign(s)`` and ``|s|`` (relations ``s_i sgn_i = |s_i|``, ``|s_i|^2 = s_i^2``).
+    hat, star, hat_dot : dict of str -> SX
+        ``W-hat`` (n, N), ``delta-hat``, ``rho-hat`` (n_in, m); the optimal values ``W*``,
+        ``delta*``, ``rho*``; generic symbols for the rates ``d/dt hat``.
+    theta, theta_inv, alpha, tilde_norm, star_norm : dict of str -> SX scalar
+        ``Theta_x``, ``1/Theta_x``, the bounds ``alpha_x`` of Assumption 1, ``||x~||_F``,
+        ``||x*||_F``.
+    r, r_star : (N, 1)
+        Rule outputs (7) at the estimated and at the optimal centres/widths.
+    xi, De : (n, 1)
+        Approximation error (10) and disturbance (1); ``xi_norm``, ``De_norm`` their norms.
+    d_e, xi_0, Ks, gamma : scalar
+        Bounds (5), (11), switching gain of (20), gain of (20)/(22).
+    M, Mdot, C : (n, n)
+        Inertia (symmetric), its time derivative (symmetric), Coriolis matrix; ``m_vec``,
+        ``mdot_vec`` the independent entries of ``M`` and ``Mdot``.
+    Kp, P, Lambda : (n, n)
+        Diagonal, symmetric, diagonal gains; ``P_vec`` the independent entries of ``P``.
+    q, qdot, qddot, q_des, qdot_des, qddot_des, tau, tau_s, G, F : (n, 1)
+        Plant-level symbols for (1), (14)-(17), (21) (``tau_s`` a generic robust term).
+    M_R, C_R, G_R, F_R
+        The nominal model of (16)-(17) (``M_R`` symmetric).
+    """
+
+    n: int
+    n_rules: int
+    n_in: int
+    n_mf: int
+    s: ca.SX
+    sigma: ca.SX
+    sdot: ca.SX
+    s_norm: ca.SX
+    s_norm_inv: ca.SX
+    s_norm_eps: ca.SX
+    s_norm_eps_inv: ca.SX
+    eps: ca.SX
+    sgn: ca.SX
+    s_abs: ca.SX
+    hat: dict
+    star: dict
+    hat_dot: dict
+    theta: dict
+    theta_inv: dict
+    alpha: dict
+    tilde_norm: dict
+    star_norm: dict
+    r: ca.SX
+    r_star: ca.SX
+    xi: ca.SX
+    De: ca.SX
+    xi_norm: ca.SX
+    De_norm: ca.SX
+    d_e: ca.SX
+    xi_0: ca.SX
+    Ks: ca.SX
+    gamma: ca.SX
+    M: ca.SX
+    Mdot: ca.SX
+    C: ca.SX
+    m_vec: ca.SX
+    mdot_vec: ca.SX
+    Kp: ca.SX
+    P: ca.SX
+    P_vec: ca.SX
+    Lambda: ca.SX
+    q: ca.SX
+    qdot: ca.SX
+    qddot: ca.SX
+    q_des: ca.SX
+    qdot_des: ca.SX
+    qddot_des: ca.SX
+    tau: ca.SX
+    tau_s: ca.SX
+    G: ca.SX
+    F: ca.SX
+    M_R: ca.SX
+    C_R: ca.SX
+    G_R: ca.SX
+    F_R: ca.SX
+    shapes: dict = field(default_factory=dict)
+
+    def tilde(self, name: str) -> ca.SX:
+        """``x~ = x* - x-hat`` (the paper's convention below (19) and (23))."""
+        return self.star[name] - self.hat[name]
+
+
+def lyapunov_symbols(n: int = 2, n_rules: int = 3, n_in: int = 2, n_mf: int = 3) -> LyapunovSymbols:
+    """Create the free symbols of the proof.
+
+    Parameters
+    ----------
+    n : int
+        Joints (>= 1; the paper: 2).
+    n_rules : int
+        Rules N (>= 1).
+    n_in, n_mf : int
+        FNN inputs and memberships per input: ``delta``, ``rho`` are (n_in, n_mf).
+
+    Returns
+    -------
+    LyapunovSymbols
+
+    Raises
+    ------
+    ConfigError
+        A size is not an integer >= 1.
+    """
+    n = check_int("n", n, 1)
+    N = check_int("n_rules", n_rules, 1)
+    n_in = check_int("n_in", n_in, 1)
+    m = check_int("n_mf", n_mf, 1)
+    sx = ca.SX.sym
+    shapes = {"W": (n, N), "delta": (n_in, m), "rho": (n_in, m)}
+    M, m_vec = _sym_symmetric("M", n)
+    Mdot, mdot_vec = _sym_symmetric("Mdot", n)
+    P, P_vec = _sym_symmetric("P", n)
+    M_R, _ = _sym_symmetric("M_R", n)
+    return LyapunovSymbols(
+        n=n, n_rules=N, n_in=n_in, n_mf=m,
+        s=sx("s", n), sigma=sx("sigma", n), sdot=sx("sdot", n),
+        s_norm=sx("ns"), s_norm_inv=sx("ins"), s_norm_eps=sx("ns_eps"), s_norm_eps_inv=sx("ins_eps"),
+        eps=sx("eps"), sgn=sx("sgn", n), s_abs=sx("abs_s", n),
+        hat={k: sx(f"{k}_hat", *shp) for k, shp in shapes.items()},
+        star={k: sx(f"{k}_star", *shp) for k, shp in shapes.items()},
+        hat_dot={k: sx(f"{k}_hat_dot", *shp) for k, shp in shapes.items()},
+        theta={k: sx(f"Theta_{k}") for k in PARAMS},
+        theta_inv={k: sx(f"iTheta_{k}") for k in PARAMS},
+        alpha={k: sx(f"alpha_{k}") for k in PARAMS},
+        tilde_norm={k: sx(f"n_{k}_tilde") for k in PARAMS},
+        star_norm={k: sx(f"n_{k}_star") for k in PARAMS},
+        r=sx("r", N), r_star=sx("r_star", N), xi=sx("xi", n), De=sx("De", n),
+        xi_norm=sx("n_xi"), De_norm=sx("n_De"), d_e=sx("d_e"), xi_0=sx("xi_0"), Ks=sx("Ks"), gamma=sx("gamma"),
+        M=M, Mdot=Mdot, C=sx("C", n, n), m_vec=m_vec, mdot_vec=mdot_vec,
+        Kp=ca.diag(sx("Kp", n)), P=P, P_vec=P_vec, Lambda=ca.diag(sx("Lambda", n)),
+        q=sx("q", n), qdot=sx("qdot", n), qddot=sx("qddot", n), q_des=sx("q_des", n), qdot_des=sx("qdot_des", n),
+        qddot_des=sx("qddot_des", n), tau=sx("tau", n), tau_s=sx("tau_s", n), G=sx("G", n), F=sx("F", n),
+        M_R=M_R, C_R=sx("C_R", n, n), G_R=sx("G_R", n), F_R=sx("F_R", n), shapes=shapes)
+
+
+def _check_symbols(sym) -> LyapunovSymbols:
+    if sym is None:
+        return lyapunov_symbols()
+    if not isinstance(sym, LyapunovSymbols):
+        raise ConfigError(f"sym: expected LyapunovSymbols (from lyapunov_symbols()), got {type(sym).__name__}")
+    return sym
+
+
+def _check_variant(variant: str) -> str:
+    if variant not in VARIANTS:
+        raise ConfigError(f"variant: expected one of {', '.join(VARIANTS)}, got {variant!r}")
+    return variant
+
+
+# ---------------------------------------------------------------------------------------------
+# exact identities modulo side relations
+
+def _dot(a, b) -> ca.SX:
+    """Frobenius inner product ``tr(a^T b)`` (vectors: ``a^T b``)."""
+    return ca.dot(ca.SX(a), ca.SX(b))
+
+
+def is_zero(expr, angles=None) -> bool:
+    """:func:`symbolic.canonical.is_zero` on the densified expression (structural zeros made explicit)."""
+    return bool(_canonical_is_zero(ca.densify(ca.SX(expr)), angles))
+
+
+def identity_holds(expr, relations: Iterable = (), inverses: Iterable = (), angles=None) -> bool:
+    """Exact test of ``expr == 0`` modulo side relations, with certificate cofactors.
+
+    Parameters
+    ----------
+    expr : casadi.SX
+        The claimed identity ``expr = 0`` (every entry of a matrix).
+    relations : iterable of (g, c)
+        Side relations ``g = 0`` with cofactors ``c`` (the shape of ``g``, or a scalar multiplying
+        every entry): for a scalar ``expr`` the test is on ``expr - sum <c, g>``; for a matrix
+        ``expr`` each ``g`` has its shape and ``c * g`` is subtracted entry-wise.  A ``True`` answer
+        is a certificate that (each entry of) ``expr`` lies in the ideal generated by the ``g``'s.
+    inverses : iterable of (inv, base)
+        Relations ``inv * base = 1`` between two symbols.  The expression (after the
+        cofactors) must be affine in ``inv``: ``E = E0 + inv E1``; then ``E`` is in the ideal of
+        ``inv base - 1`` iff ``base E0 + E1`` is the zero polynomial (substitute ``inv = 1/base``
+        and clear the denominator; ``base`` is not a zero divisor).
+    angles : SX, optional
+        Angle symbols for the trigonometric canonical form.
+
+    Returns
+    -------
+    bool
+        True when the reduced expression is the zero (trigonometric) polynomial.
+
+    Raises
+    ------
+    NotPolynomial
+        The reduced expression is not a polynomial (an atom was not replaced by a symbol).
+    """
+    E = ca.SX(expr)
+    for g, c in relations:
+        g, c = ca.SX(g), ca.SX(c)
+        if c.shape == (1, 1) and g.shape != (1, 1):
+            c = c * ca.SX.ones(*g.shape)
+        if c.shape != g.shape:
+            raise ConfigError(f"relations: cofactor shape {c.shape} does not match relation shape {g.shape}")
+        if E.shape == (1, 1):
+            E = E - ca.dot(c, g)
+        elif E.shape == g.shape:
+            E = E - c * g
+        else:
+            raise ConfigError(f"relations: relation shape {g.shape} fits neither a scalar nor the identity's "
+                              f"shape {E.shape}")
+    for inv, base in inverses:
+        E1 = ca.jacobian(ca.vec(E), inv)
+        if not is_zero(ca.jacobian(E1, inv), angles):
+            return False
+        E0 = ca.substitute(E, inv, ca.SX(0))
+        E = base * E0 + ca.reshape(E1, *E.shape)
+    return bool(is_zero(E, angles))
+
+
+def _witness(expr, *, seed: int = 0, tries: int = 20, low: int = -3, high: int = 3) -> dict:
+    """A point of small integers where ``expr`` (scalar or entries) is non-zero, or {} if none found.
+
+    Integer points keep the evaluation of a polynomial with dyadic coefficients exact in float64.
+    """
+    E = ca.vec(ca.SX(expr))
+    syms = ca.symvar(E)
+    f = ca.Function("witness", syms, [E])
+    rng = np.random.default_rng(seed)
+    for _ in range(tries):
+        vals = [float(v) for v in rng.integers(low, high + 1, len(syms))]
+        res = np.array(f(*vals)).ravel()
+        if np.any(res != 0):
+            return {"point": {s.name(): v for s, v in zip(syms, vals)}, "residual": res.tolist()}
+    return {}
+
+
+def _result(name, ok, detail, figures=None, counterexample=None, method="exact", samples=None) -> CheckResult:
+    return CheckResult(name=name, holds=bool(ok), method=method, samples=samples, figures=dict(figures or {}),
+                       counterexample=counterexample, detail=detail)
+
+
+def _exact(name: str, expr, detail_ok: str, detail_fail: str, *, relations=(), inverses=(), angles=None,
+           figures=None) -> CheckResult:
+    """An identity step: holds when ``expr = 0`` modulo the relations (see :func:`identity_holds`)."""
+    try:
+        ok = identity_holds(expr, relations, inverses, angles)
+    except NotPolynomial as err:
+        return _result(name, False, f"{detail_fail} (not polynomial: {err})", figures)
+    return _result(name, ok, detail_ok if ok else detail_fail, figures)
+
+
+def _exact_all(name: str, items, detail_ok: str, detail_fail: str, *, inverses=(), angles=None,
+               figures=None) -> CheckResult:
+    """Several identities ``(expr, relations)``, each modulo its own relations; holds when all do."""
+    failed = []
+    try:
+        for i, (expr, rels) in enumerate(items):
+            if not identity_holds(expr, rels, inverses, angles):
+                failed.append(i)
+    except NotPolynomial as err:
+        return _result(name, False, f"{detail_fail} (not polynomial: {err})", figures)
+    figs = dict(figures or {})
+    figs["identities"] = len(items)
+    if failed:
+        figs["failed_identities"] = failed
+    return _result(name, not failed, detail_ok if not failed else detail_fail, figs)
+
+
+def _misprint(name: str, residual, detail: str, figures=None, *, seed: int = 0) -> CheckResult:
+    """A printed form: holds when ``residual`` (printed minus derived) is the zero polynomial.
+
+    When it is not, the counterexample is an integer point where the residual is non-zero.
+    """
+    ok = bool(is_zero(residual))
+    cex = None if ok else _witness(residual, seed=seed)
+    return _result(name, ok, ("As printed, it agrees with the derivation. " if ok else "Misprint: ") + detail,
+                   figures, cex)
+
+
+# ---------------------------------------------------------------------------------------------
+# the controller, the closed loop and V
+
+def eta_expr(sym: LyapunovSymbols) -> ca.SX:
+    """``eta_alpha = (alpha_w^2 + alpha_delta^2 + alpha_rho^2) / 4`` of (20)."""
+    return sum((sym.alpha[k] ** 2 for k in PARAMS), ca.SX(0)) / 4
+
+
+def _norm_and_inverse(sym: LyapunovSymbols, variant: str) -> tuple:
+    return (sym.s_norm_eps, sym.s_norm_eps_inv) if variant == "eps" else (sym.s_norm, sym.s_norm_inv)
+
+
+def robust_term(sym: LyapunovSymbols, variant: str = "corrected") -> ca.SX:
+    """The robust term (20): ``tau_s = -/+ gamma eta s / ||s|| + Ks sgn(s)``.
+
+    Parameters
+    ----------
+    sym : LyapunovSymbols
+    variant : {"printed", "corrected", "eps"}
+        ``"printed"``: minus sign, exactly as printed in (20); ``"corrected"``: plus sign;
+        ``"eps"``: plus sign with ``1/||s||_eps``.
+
+    Returns
+    -------
+    casadi.SX, shape (n, 1)
+    """
+    _check_variant(variant)
+    _, inv = _norm_and_inverse(sym, variant)
+    sign = -1 if variant == "printed" else 1
+    return sign * sym.gamma * eta_expr(sym) * sym.s * inv + sym.Ks * sym.sgn
+
+
+def adaptive_laws(sym: LyapunovSymbols, variant: str = "corrected") -> dict:
+    """The adaptive laws (22), shape-corrected, and ``sigmadot = s``.
+
+    ``W-hat-dot = Theta_w (s r^T - gamma ||s|| W-hat)`` (the printed ``Theta_w r s^T`` is N x n),
+    ``delta-hat-dot = -gamma Theta_delta ||s|| delta-hat``,
+    ``rho-hat-dot = -gamma Theta_rho ||s|| rho-hat``; ``||s||`` is ``||s||_eps`` for ``"eps"``.
+
+    Returns
+    -------
+    dict
+        Keys ``"W"``, ``"delta"``, ``"rho"``, ``"sigma"``.
+    """
+    _check_variant(variant)
+    ns, _ = _norm_and_inverse(sym, variant)
+    g = sym.gamma
+    return {
+        "W": sym.theta["W"] * (ca.mtimes(sym.s, sym.r.T) - g * ns * sym.hat["W"]),
+        "delta": -g * sym.theta["delta"] * ns * sym.hat["delta"],
+        "rho": -g * sym.theta["rho"] * ns * sym.hat["rho"],
+        "sigma": sym.s,
+    }
+
+
+def closed_loop_rhs(sym: LyapunovSymbols, tau_s=None) -> ca.SX:
+    """Right-hand side of (21): ``M sdot = W~ r - (Kp + C) s - tau_s - P sigma + De + xi``.
+
+    ``tau_s`` defaults to the generic symbol ``sym.tau_s``.
+    """
+    tau_s = sym.tau_s if tau_s is None else tau_s
+    return (ca.mtimes(sym.tilde("W"), sym.r) - ca.mtimes(sym.Kp + sym.C, sym.s) - tau_s
+            - ca.mtimes(sym.P, sym.sigma) + sym.De + sym.xi)
+
+
+def lyapunov_function(sym: LyapunovSymbols) -> ca.SX:
+    """``V`` of (23), with the scalars ``1/Theta_x`` as the symbols ``iTheta_x``.
+
+    ``V = 1/2 s^T M s + 1/2 sigma^T P sigma + sum_x 1/(2 Theta_x) tr(x~^T x~)``.
+    """
+    V = 0.5 * ca.mtimes([sym.s.T, sym.M, sym.s]) + 0.5 * ca.mtimes([sym.sigma.T, sym.P, sym.sigma])
+    for k in PARAMS:
+        V = V + 0.5 * sym.theta_inv[k] * _dot(sym.tilde(k), sym.tilde(k))
+    return V
+
+
+def _raw_derivative(sym: LyapunovSymbols, rates: Mapping) -> ca.SX:
+    """dV/dt by the chain rule: state ``[s, sigma, x-hat]`` with rates ``[sdot, s, rates]``, plus M."""
+    V = lyapunov_function(sym)
+    z = ca.vertcat(sym.s, sym.sigma, *[ca.vec(sym.hat[k]) for k in PARAMS])
+    zdot = ca.vertcat(sym.sdot, sym.s, *[ca.vec(ca.SX(rates[k])) for k in PARAMS])
+    return ca.jtimes(V, z, zdot) + ca.jtimes(V, sym.m_vec, sym.mdot_vec)
+
+
+def lyapunov_derivative(sym: LyapunovSymbols, variant: str | None = "corrected", *, rates: Mapping | None = None,
+                        tau_s=None) -> ca.SX:
+    """``dV/dt`` of (23) along the closed loop (21), as a polynomial free of ``sdot``.
+
+    The chain rule gives ``dV/dt`` in terms of the symbol ``sdot``; along (21) the relation
+    ``g = M sdot - rhs(21) = 0`` holds, so ``dV/dt - s^T g`` equals ``dV/dt`` on trajectories and
+    no longer depends on ``sdot`` (checked in :func:`check_vdot`).
+
+    Parameters
+    ----------
+    sym : LyapunovSymbols
+    variant : {"printed", "corrected", "eps"} or None
+        Robust term (20) and norm in (22); None: the generic symbols ``tau_s`` and the generic
+        rates ``hat_dot`` (unless ``rates``/``tau_s`` are given).
+    rates : mapping, optional
+        The parameter rates (default: the laws (22) of ``variant``).
+    tau_s : SX, optional
+        The robust term (default: (20) of ``variant``).
+
+    Returns
+    -------
+    casadi.SX scalar
+    """
+    if variant is not None:
+        _check_variant(variant)
+    if rates is None:
+        rates = sym.hat_dot if variant is None else adaptive_laws(sym, variant)
+    if tau_s is None:
+        tau_s = sym.tau_s if variant is None else robust_term(sym, variant)
+    g = ca.mtimes(sym.M, sym.sdot) - closed_loop_rhs(sym, tau_s)
+    return _raw_derivative(sym, rates) - ca.dot(sym.s, g)
+
+
+def vdot_margin(sym: LyapunovSymbols, variant: str = "corrected") -> ca.SX:
+    """``Vdot + s^T Kp s`` along the closed loop: Theorem 1 claims it is <= 0."""
+    return lyapunov_derivative(sym, variant) + ca.mtimes([sym.s.T, sym.Kp, sym.s])
+
+
+# ---------------------------------------------------------------------------------------------
+# bounds for the numeric search
+
+@dataclass(frozen=True)
+class LyapunovBounds:
+    """The bounded sets of Theorem 1 and the gains, for the counterexample search.
+
+    Attributes
+    ----------
+    alpha_w, alpha_delta, alpha_rho : float
+        Assumption 1: ``||W*||_F <= alpha_w`` [N m], ``||delta*||_F <= alpha_delta``,
+        ``||rho*||_F <= alpha_rho`` [units of the FNN input]; > 0.
+    d_e : float
+        Property 4, (5): ``||De|| <= d_e`` [N m], >= 0 (default: the paper's ``0.5 sqrt 2``).
+    xi_0 : float
+        (11): ``||xi|| <= xi_0`` [N m], >= 0.
+    gamma, theta_w, theta_delta, theta_rho : float
+        (20), (22) gains, > 0 (default: the paper's 0.001 and 10).
+    Kp, P : tuple of float, shape (2,)
+        Diagonal gains of (17) (they do not enter ``Vdot + s^T Kp s``), > 0.
+    eps : float
+        ``||s||_eps`` regularisation of the ``"eps"`` variant [rad/s], > 0.
+    s_max : float
+        Radius of the ball of ``s`` searched [rad/s], > 0 (``Vdot + s^T Kp s`` is positively
+        homogeneous of degree 1 in ``s`` for the exact-norm variants).
+    hat_factor : float
+        The estimates are searched in the balls ``||x-hat||_F <= hat_factor * alpha_x``, > 0.
+    qdot_max : float
+        Joint velocities searched in ``[-qdot_max, qdot_max]`` [rad/s], > 0 (angles: a full turn).
+
+    ``Ks = d_e + xi_0`` (the paper's definition below (20)).  The defaults for ``alpha_*``,
+    ``xi_0`` and ``eps`` are assumptions of this check (the paper gives none); the claims are for
+    any positive bounds.
+    """
+
+    alpha_w: float = 2.0
+    alpha_delta: float = 1.0
+    alpha_rho: float = 1.0
+    d_e: float = PAPER_DE_AMPLITUDE * math.sqrt(2.0)
+    xi_0: float = 0.1
+    gamma: float = PAPER_GAMMA
+    theta_w: float = PAPER_THETA
+    theta_delta: float = PAPER_THETA
+    theta_rho: float = PAPER_THETA
+    Kp: tuple = PAPER_KP
+    P: tuple = (1.0, 1.0)
+    eps: float = 1e-3
+    s_max: float = 1.0
+    hat_factor: float = 2.0
+    qdot_max: float = 2.0
+
+    def __post_init__(self):
+        for name in ("alpha_w", "alpha_delta", "alpha_rho", "gamma", "theta_w", "theta_delta", "theta_rho",
+                     "eps", "s_max", "hat_factor", "qdot_max"):
+            v = check_positive(name, getattr(self, name), ConfigError)
+            if v.ndim != 0:
+                raise ConfigError(f"{name}: expected a scalar, got shape {v.shape}")
+            object.__setattr__(self, name, float(v))
+        for name in ("d_e", "xi_0"):
+            v = check_nonnegative(name, getattr(self, name), ConfigError)
+            if v.ndim != 0:
+                raise ConfigError(f"{name}: expected a scalar, got shape {v.shape}")
+            object.__setattr__(self, name, float(v))
+        for name in ("Kp", "P"):
+            v = check_vector(name, getattr(self, name), 2, ConfigError)
+            check_positive(name, v, ConfigError)
+            object.__setattr__(self, name, tuple(map(float, v)))
+
+    @property
+    def Ks(self) -> float:
+        """``Ks = d_e + xi_0`` [N m]."""
+        return self.d_e + self.xi_0
+
+    @property
+    def eta(self) -> float:
+        """``eta_alpha`` of (20)."""
+        return (self.alpha_w ** 2 + self.alpha_delta ** 2 + self.alpha_rho ** 2) / 4.0
+
+    def to_dict(self) -> dict:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()} | {"Ks": self.Ks}
+
+
+# ---------------------------------------------------------------------------------------------
+# steps: the closed loop (14), (15), (21)
+
+def _plant_level(sym: LyapunovSymbols) -> dict:
+    """e, s, sdot as expressions of the plant symbols, and the relation of (1)."""
+    lam = sym.Lambda
+    e = sym.q_des - sym.q                                            # (12)
+    edot = sym.qdot_des - sym.qdot
+    s = edot + ca.mtimes(lam, e)                                     # (13)
+    sdot = sym.qddot_des - sym.qddot + ca.mtimes(lam, edot)
+    plant = (ca.mtimes(sym.M, sym.qddot) + ca.mtimes(sym.C, sym.qdot) + sym.G + sym.F - sym.tau + sym.De)  # (1)
+    return {"e": e, "s": s, "sdot": sdot, "plant": plant}
+
+
+def check_error_dynamics(sym: LyapunovSymbols | None = None) -> list:
+    """(14), (15), (21): the error dynamics from the plant (1) and the control law (17).
+
+    Returns
+    -------
+    list of CheckResult
+        ``lyapunov_step:error_dynamics_14`` (14) along (1); ``lyapunov_step:error_dynamics_21``
+        (17) into (14) gives the second line of (21) when ``f - f_hat = W~ r + xi``, with
+        ``f = M qdd_d + (M Lambda + C) qd_d + C Lambda q_d + (F - F_R) + (G - G_R)
+        - (M - M_R) Lambda qdot - (C - C_R) Lambda q`` (= (16) for an exact nominal model);
+        ``printed_eq:15`` (15) with ``f`` of (16); ``printed_eq:21`` the first line of (21).
+    """
+    sym = _check_symbols(sym)
+    p = _plant_level(sym)
+    M, C, lam = sym.M, sym.C, sym.Lambda
+    s, sdot, plant = p["s"], p["sdot"], p["plant"]
+    qd, qdd_d, qdd_des = sym.q_des, sym.qdot_des, sym.qddot_des
+    rhs14 = (ca.mtimes(M, qdd_des) + ca.mtimes(ca.mtimes(M, lam) + C, qdd_d) + ca.mtimes(ca.mtimes(C, lam), qd)
+             + sym.F + sym.G - ca.mtimes(ca.mtimes(M, lam), sym.qdot) - ca.mtimes(ca.mtimes(C, lam), sym.q)
+             - sym.tau + sym.De)
+    out = [_exact("lyapunov_step:error_dynamics_14", ca.mtimes(M, sdot) + ca.mtimes(C, s) - rhs14,
+                  "(14) holds along the plant (1): M sdot + C s equals its right-hand side, exactly, modulo "
+                  "the relation (1) (M, C, G, F, Lambda free symbols).",
+                  "(14) does not follow from (1).", relations=[(plant, -1)])]
+    # (17) into (14) -> (21), with f - f_hat = W~ r + xi
+    f_hat = ca.mtimes(sym.hat["W"], sym.r)                                                   # (18) corrected
+    comp_R = sym.F_R + sym.G_R - ca.mtimes(ca.mtimes(sym.M_R, lam), sym.qdot) - ca.mtimes(ca.mtimes(sym.C_R, lam), sym.q)
+    tau17 = sym.tau_s + ca.mtimes(sym.Kp, s) + f_hat + ca.mtimes(sym.P, sym.sigma) + comp_R  # (17)
+    f = (ca.mtimes(M, qdd_des) + ca.mtimes(ca.mtimes(M, lam) + C, qdd_d) + ca.mtimes(ca.mtimes(C, lam), qd)
+         + (sym.F - sym.F_R) + (sym.G - sym.G_R) - ca.mtimes(ca.mtimes(M - sym.M_R, lam), sym.qdot)
+         - ca.mtimes(ca.mtimes(C - sym.C_R, lam), sym.q))
+    approx = f - ca.mtimes(sym.star["W"], sym.r) - sym.xi                                     # (10): f = W* r + xi
+    plant17 = ca.substitute(plant, sym.tau, tau17)
+    rhs21 = (ca.mtimes(sym.tilde("W"), sym.r) - ca.mtimes(sym.Kp + C, s) - sym.tau_s - ca.mtimes(sym.P, sym.sigma)
+             + sym.De + sym.xi)
+    out.append(_exact(
+        "lyapunov_step:error_dynamics_21", ca.mtimes(M, sdot) - rhs21,
+        "Substituting (17) into the plant (1) gives M sdot = W~ r - (Kp + C) s - tau_s - P int(s) + De + xi "
+        "(second line of (21)) exactly, modulo (1) and f - f_hat = W~ r + xi, for the lumped "
+        "f = M qdd_d + (M Lambda + C) qd_d + C Lambda q_d + (F - F_R) + (G - G_R) - (M - M_R) Lambda qdot "
+        "- (C - C_R) Lambda q, which is (16) when the nominal model is exact.",
+        "(21) does not follow from (1) and (17).", relations=[(plant17, -1), (approx, 1)]))
+    # printed (15) with f of (16) and an exact nominal model
+    f16 = ca.mtimes(M, qdd_des) + ca.mtimes(ca.mtimes(M, lam) + C, qdd_d) + ca.mtimes(ca.mtimes(C, lam), qd)
+    # residual of (15) after using (1): (M sdot from (1)) - (f16 - tau + De - C s)
+    msdot = rhs14 - ca.mtimes(C, s)   # = M sdot along (1)
+    res15 = (f16 - sym.tau + sym.De - ca.mtimes(C, s)) - msdot
+    out.append(_misprint(
+        "printed_eq:15", res15,
+        "(15) M sdot = f(x) - tau + De - C s with f of (16) misses F + G - M Lambda qdot - C Lambda q "
+        "(printed minus derived = -(F + G - M Lambda qdot - C Lambda q)); these are the terms the model "
+        "compensation F + G_R - M_R Lambda qdot - C_R Lambda q of (17) cancels, so (15) holds only with tau "
+        "read as tau minus that compensation. The toolkit lumps them into f (see error_dynamics_21).",
+        {"missing_terms": "F + G - M Lambda qdot - C Lambda q"}))
+    # printed first line of (21): "... + D_e Cs" read as "+ De + C s"
+    line1_printed = f - (sym.tau_s + ca.mtimes(sym.Kp, s) + f_hat + ca.mtimes(sym.P, sym.sigma)) + sym.De + ca.mtimes(C, s)
+    line1_derived = f - (sym.tau_s + ca.mtimes(sym.Kp, s) + f_hat + ca.mtimes(sym.P, sym.sigma)) + sym.De - ca.mtimes(C, s)
+    ok_derived = identity_holds(ca.mtimes(M, sdot) - line1_derived, relations=[(plant17, -1)])
+    out.append(_misprint(
+        "printed_eq:21", line1_printed - line1_derived,
+        "the first line of (21) prints '+ D_e Cs': the operator before C s is missing; the derivation gives "
+        "'+ De - C s' (printed '+ C s' minus derived = 2 C s). The second line of (21) is right "
+        f"(error_dynamics_21); the corrected first line {'holds' if ok_derived else 'FAILS'} exactly along (1).",
+        {"first_line_corrected_holds": ok_derived}))
+    return out
+
+
+def check_estimate_equations(sym: LyapunovSymbols | None = None) -> list:
+    """(18), (19): the estimate ``f_hat`` and the estimation error.
+
+    Returns
+    -------
+    list of CheckResult
+        ``printed_eq:18`` (``f_hat = W~ r`` as printed; ``W-hat r`` is meant) and ``printed_eq:19``
+        (``f* - f_hat = W~ r + xi`` as printed; ``f - f_hat`` is meant).
+    """
+    sym = _check_symbols(sym)
+    Wt, Wh, Ws, r, xi = sym.tilde("W"), sym.hat["W"], sym.star["W"], sym.r, sym.xi
+    f = ca.mtimes(Ws, r) + xi                      # (10) with the proof's fixed r
+    f_star = ca.mtimes(Ws, r)
+    target = ca.mtimes(Wt, r) + xi                 # right-hand side of (19)
+    res18 = (f - ca.mtimes(Wt, r)) - target        # (19) with f_hat = W~ r as printed in (18)
+    res19 = (f_star - ca.mtimes(Wh, r)) - target   # (19) as printed: f* - f_hat
+    ok_corr = bool(is_zero((f - ca.mtimes(Wh, r)) - target))
+    return [
+        _misprint("printed_eq:18", res18,
+                  "(18) prints f_hat = W~ r (W-tilde); with it f - f_hat = (2 W-hat - W*) r + xi, not W~ r + xi "
+                  f"as (19)/(21) need. With f_hat = W-hat r the identity f - f_hat = W~ r + xi "
+                  f"{'holds' if ok_corr else 'FAILS'} exactly.", {"corrected_holds": ok_corr}),
+        _misprint("printed_eq:19", res19,
+                  "(19) prints f~ = f* - f_hat = W~ r + xi; since f* = W* r, f* - f_hat = W~ r exactly (no xi): "
+                  "the left side must be f - f_hat (f = f* + xi, (10)); printed minus derived = -xi.",
+                  {"corrected_holds": ok_corr}),
+    ]
+
+
+# ---------------------------------------------------------------------------------------------
+# steps: V and its derivative (23)-(25)
+
+def check_derivative(sym: LyapunovSymbols | None = None) -> CheckResult:
+    """(24): the chain-rule derivative of (23) equals the printed (24).
+
+    ``dV/dt = s^T M sdot + 1/2 s^T Mdot s + s^T P sigma + sum_x 1/Theta_x tr(x~^T x~dot)`` with
+    ``x~dot = -x-hat-dot`` (generic rates; needs ``M`` and ``P`` symmetric).
+    """
+    sym = _check_symbols(sym)
+    raw = _raw_derivative(sym, sym.hat_dot)
+    s = sym.s
+    printed = (ca.mtimes([s.T, sym.M, sym.sdot]) + 0.5 * ca.mtimes([s.T, sym.Mdot, s])
+               + ca.mtimes([s.T, sym.P, sym.sigma]))
+    for k in PARAMS:
+        printed = printed + sym.theta_inv[k] * _dot(sym.tilde(k), -sym.hat_dot[k])
+    return _exact("lyapunov_step:derivative_24", raw - printed,
+                  "The time derivative of V (23) by the chain rule (state s, int(s), W-hat, delta-hat, rho-hat "
+                  "with generic rates, and M(t)) equals the printed (24) exactly (M, P symmetric, W* etc. "
+                  "constant, x~dot = -x-hat-dot).", "The derivative of (23) differs from the printed (24).")
+
+
+def check_vdot(sym: LyapunovSymbols | None = None) -> list:
+    """(25): Vdot along the closed loop (21), and the printed signs of its trace terms.
+
+    Returns
+    -------
+    list of CheckResult
+        ``lyapunov_step:vdot_25`` (``Vdot = -s^T Kp s + 1/2 s^T (Mdot - 2C) s - s^T tau_s + s^T (De +
+        xi) + s^T W~ r - sum_x 1/Theta_x tr(x~^T x-hat-dot)``, generic tau_s and rates, and free of
+        ``sdot``) and ``printed_eq:25`` (the printed ``- 1/Theta tr(x~^T x~dot)``).
+    """
+    sym = _check_symbols(sym)
+    s = sym.s
+    vd = lyapunov_derivative(sym, None)
+    common = (-ca.mtimes([s.T, sym.Kp, s]) + 0.5 * ca.mtimes([s.T, sym.Mdot - 2 * sym.C, s])
+              - ca.dot(s, sym.tau_s) + ca.dot(s, sym.De + sym.xi) + ca.mtimes([s.T, sym.tilde("W"), sym.r]))
+    derived = common
+    printed = common
+    for k in PARAMS:
+        derived = derived - sym.theta_inv[k] * _dot(sym.tilde(k), sym.hat_dot[k])
+        printed = printed - sym.theta_inv[k] * _dot(sym.tilde(k), -sym.hat_dot[k])   # "- tr(x~^T x~dot)"
+    free_of_sdot = bool(is_zero(ca.jacobian(vd, sym.sdot)))
+    r1 = _exact("lyapunov_step:vdot_25", vd - derived,
+                "Substituting (21) into (24) (relation M sdot = rhs(21), cofactor s) gives exactly "
+                "Vdot = -s^T Kp s + 1/2 s^T (Mdot - 2C) s - s^T tau_s + s^T (De + xi) + s^T W~ r "
+                "- sum_x tr(x~^T x-hat-dot)/Theta_x, free of sdot.",
+                "Vdot along (21) differs from the derived (25).", figures={"free_of_sdot": free_of_sdot})
+    if not free_of_sdot:
+        r1 = _result(r1.name, False, "Vdot along (21) still depends on sdot.", r1.figures)
+    r2 = _misprint("printed_eq:25", printed - derived,
+                   "(25) prints '- 1/Theta_w tr(W~^T W~dot)' (and the same for delta, rho) right after "
+                   "'since W~dot = -W-hat-dot'; (24) gives + tr(W~^T W~dot)/Theta_w = - tr(W~^T W-hat-dot)/Theta_w: "
+                   "the dot must sit on the hat (printed minus derived = 2 sum tr(x~^T x-hat-dot)/Theta_x). "
+                   "The rest of (25) is right (vdot_25); (26) then proceeds with the hat form.")
+    return [r1, r2]
+
+
+def check_skew(sym: LyapunovSymbols | None = None) -> CheckResult:
+    """Property 2 in (25): ``1/2 s^T (Mdot - 2C) s = 0`` on free symbols.
+
+    Hypothesis: ``Mdot = C + C^T`` (for symmetric ``M`` this is equivalent to ``Mdot - 2C``
+    skew-symmetric, eq. (3)); entered as the relation ``Mdot - C - C^T = 0`` with cofactor
+    ``1/2 s s^T``.
+    """
+    sym = _check_symbols(sym)
+    s = sym.s
+    term = 0.5 * ca.mtimes([s.T, sym.Mdot - 2 * sym.C, s])
+    rel = sym.Mdot - sym.C - sym.C.T
+    return _exact("lyapunov_step:skew_free", term,
+                  "1/2 s^T (Mdot - 2C) s = 0 exactly for free M, C, given Property 2 as Mdot = C + C^T "
+                  "(equivalent to (3) for symmetric M).",
+                  "1/2 s^T (Mdot - 2C) s does not vanish under Mdot = C + C^T.",
+                  relations=[(rel, 0.5 * ca.mtimes(s, s.T))])
+
+
+def check_skew_paper_arm(model: RobotModel | None = None) -> CheckResult:
+    """Property 2 in (25) on a real model: ``x^T (Mdot(q, qdot) - 2 C(q, qdot)) x = 0``.
+
+    Exact in the trigonometric canonical form (angles ``q``), for the derived paper arm by
+    default (:func:`symbolic.robot.paper_arm`); also checks ``Mdot = C + C^T`` entry-wise.
+    """
+    model = paper_arm() if model is None else model
+    if not isinstance(model, RobotModel):
+        raise ConfigError(f"model: expected a symbolic.robot.RobotModel, got {type(model).__name__}")
+    x = ca.SX.sym("x", model.n)
+    N = model.Mdot_expr - 2 * model.C_expr
+    quad = ca.mtimes([x.T, N, x])
+    try:
+        ok_quad = bool(is_zero(quad, model.q))
+        ok_sym = bool(is_zero(model.Mdot_expr - model.C_expr - model.C_expr.T, model.q))
+    except NotPolynomial as err:
+        return _result("lyapunov_step:skew_paper_arm", False, f"Not a trigonometric polynomial: {err}")
+    ok = ok_quad and ok_sym
+    cex = None
+    if not ok:
+        f = ca.Function("skew", [model.q, model.qdot, x], [quad])
+        rng = np.random.default_rng(0)
+        q, qd, xv = rng.uniform(-np.pi, np.pi, model.n), rng.uniform(-2, 2, model.n), rng.normal(size=model.n)
+        cex = {"q": q.tolist(), "qdot": qd.tolist(), "x": xv.tolist(), "xT_N_x": float(f(q, qd, xv))}
+    return _result("lyapunov_step:skew_paper_arm", ok,
+                   f"On {model.name} (derived, {model.n} joints): x^T (Mdot - 2C) x = 0 "
+                   f"{'and Mdot = C + C^T hold exactly' if ok else 'FAILS'} (trig canonical form in q).",
+                   {"quadratic_form_zero": ok_quad, "Mdot_equals_C_plus_CT": ok_sym, "model": model.name}, cex)
+
+
+def check_integral_cancels(sym: LyapunovSymbols | None = None) -> CheckResult:
+    """The ``P int(s)`` terms of (24) and (21) cancel: Vdot along (21) does not depend on P."""
+    sym = _check_symbols(sym)
+    vd = lyapunov_derivative(sym, None)
+    return _exact("lyapunov_step:integral_cancels", ca.jacobian(vd, sym.P_vec),
+                  "s^T P int(s) from (24) cancels -s^T P int(s) from (21): Vdot along the closed loop does not "
+                  "depend on P at all (exact, P symmetric).",
+                  "Vdot along (21) still depends on P.")
+
+
+def check_adaptive_cancellations(sym: LyapunovSymbols | None = None) -> list:
+    """(22) in (25)-(26): the W law cancels ``s^T W~ r``; the leakage laws give the trace terms.
+
+    Returns
+    -------
+    list of CheckResult
+        ``lyapunov_step:W_cancels``: ``s^T W~ r - tr(W~^T W-hat-dot)/Theta_w = gamma ||s|| tr(W~^T
+        W-hat)``; ``lyapunov_step:leakage_laws``: ``- tr(x~^T x-hat-dot)/Theta_x = gamma ||s||
+        tr(x~^T x-hat) = gamma ||s|| tr(x~^T (x* - x~))`` for delta, rho (and W's leakage part);
+        ``printed_eq:26`` (the printed ``tr(W~^T (gamma ||s|| W~))``).  All modulo ``iTheta Theta = 1``.
+    """
+    sym = _check_symbols(sym)
+    laws = adaptive_laws(sym, "corrected")
+    s, ns, g = sym.s, sym.s_norm, sym.gamma
+    Wt = sym.tilde("W")
+    inv_w = [(sym.theta_inv["W"], sym.theta["W"])]
+    lhs_w = ca.mtimes([s.T, Wt, sym.r]) - sym.theta_inv["W"] * _dot(Wt, laws["W"])
+    r_w = _exact("lyapunov_step:W_cancels", lhs_w - g * ns * _dot(Wt, sym.hat["W"]),
+                 "With W-hat-dot = Theta_w (s r^T - gamma ||s|| W-hat): s^T W~ r - tr(W~^T W-hat-dot)/Theta_w "
+                 "= gamma ||s|| tr(W~^T W-hat) exactly (mod Theta_w iTheta_w = 1): the s^T W~ r term cancels.",
+                 "The W law does not cancel s^T W~ r.", inverses=inv_w)
+    exprs, invs = [], []
+    for k in ("delta", "rho"):
+        xt = sym.tilde(k)
+        lhs = -sym.theta_inv[k] * _dot(xt, laws[k])
+        exprs += [lhs - g * ns * _dot(xt, sym.hat[k]), lhs - g * ns * _dot(xt, sym.star[k] - xt)]
+        invs.append((sym.theta_inv[k], sym.theta[k]))
+    lhs_w2 = lhs_w - g * ns * _dot(Wt, sym.star["W"] - Wt)
+    r_l = _exact("lyapunov_step:leakage_laws", ca.vertcat(*exprs, lhs_w2),
+                 "-tr(delta~^T delta-hat-dot)/Theta_delta = gamma ||s|| tr(delta~^T delta-hat) = gamma ||s|| "
+                 "tr(delta~^T (delta* - delta~)), the same for rho and for W's leakage: the third form of (26), "
+                 "exactly (mod Theta iTheta = 1).", "The leakage laws do not give the trace terms of (26).",
+                 inverses=invs + inv_w)
+    printed = sum((g * ns * _dot(sym.tilde(k), sym.tilde(k)) for k in PARAMS), ca.SX(0))
+    derived = sum((g * ns * _dot(sym.tilde(k), sym.hat[k]) for k in PARAMS), ca.SX(0))
+    r_p = _misprint("printed_eq:26", printed - derived,
+                    "the first two lines of (26) write tr(W~^T (gamma ||s|| W~)) (and delta~, rho~): the leakage "
+                    "laws give tr(W~^T (gamma ||s|| W-hat)); the third line tr(W~^T (W* - W~)) is right "
+                    "(leakage_laws). With the printed (20) the '+ gamma ||s|| eta' of (26) is consistent; it is "
+                    "what breaks (28).")
+    return [r_w, r_l, r_p]
+
+
+def check_law_shapes(sym: LyapunovSymbols | None = None) -> CheckResult:
+    """``printed_eq:22``: the shape of ``Theta_w r s^T`` against ``W`` (n x N)."""
+    sym = _check_symbols(sym)
+    printed_term = sym.theta["W"] * ca.mtimes(sym.r, sym.s.T)
+    W_shape = tuple(sym.hat["W"].shape)
+    p_shape = tuple(printed_term.shape)
+    corrected_shape = tuple(ca.mtimes(sym.s, sym.r.T).shape)
+    ok = p_shape == W_shape
+    return _result("printed_eq:22", ok,
+                   ("" if ok else "Misprint: ") + f"(22) prints W-hat-dot = -gamma Theta_w ||s|| W-hat + Theta_w r s^T; "
+                   f"r s^T is {p_shape[0]} x {p_shape[1]} while W is {W_shape[0]} x {W_shape[1]} (n x N, (9)): the "
+                   f"law needs s r^T ({corrected_shape[0]} x {corrected_shape[1]}), which is what cancels s^T W~ r "
+                   "(W_cancels). (With W stored as N x n and f_hat = W^T r the printed form would fit.)",
+                   {"W_shape": list(W_shape), "r_sT_shape": list(p_shape), "s_rT_shape": list(corrected_shape)},
+                   None if ok else {"n": sym.n, "N": sym.n_rules})
+
+
+# ---------------------------------------------------------------------------------------------
+# steps: the inequalities (26)-(28)
+
+def check_unit_vector(sym: LyapunovSymbols | None = None) -> CheckResult:
+    """``s^T (s/||s||) = ||s||`` and ``s^T s/||s||_eps = ||s||_eps - eps^2/||s||_eps``.
+
+    Relations ``ns^2 = s^T s``, ``ins ns = 1``, ``ns_eps^2 = s^T s + eps^2``, ``ins_eps ns_eps = 1``
+    with explicit cofactors.
+    """
+    sym = _check_symbols(sym)
+    s, ns, ins = sym.s, sym.s_norm, sym.s_norm_inv
+    ne, ie, eps = sym.s_norm_eps, sym.s_norm_eps_inv, sym.eps
+    sts = ca.dot(s, s)
+    # s^T s ins - ns = -ins (ns^2 - s^T s) + ns (ins ns - 1)
+    # s^T s ie - (ne - eps^2 ie) = -ie (ne^2 - s^T s - eps^2) + ne (ie ne - 1)
+    return _exact_all("lyapunov_step:s_unit", [
+        (sts * ins - ns, [(ns ** 2 - sts, -ins), (ins * ns - 1, ns)]),
+        (sts * ie - (ne - eps ** 2 * ie), [(ne ** 2 - sts - eps ** 2, -ie), (ie * ne - 1, ne)]),
+    ], "s^T s/||s|| = ||s|| and s^T s/||s||_eps = ||s||_eps - eps^2/||s||_eps exactly, modulo the definitions of "
+       "the norms (explicit cofactors).", "The unit-vector identity fails.")
+
+
+def check_completion_of_squares(sym: LyapunovSymbols | None = None) -> list:
+    """(28): ``x (alpha - x) - alpha^2/4 = -(x - alpha/2)^2``; and the printed ``+ alpha^2/4``.
+
+    Returns
+    -------
+    list of CheckResult
+        ``lyapunov_step:completion_of_squares`` and ``printed_eq:28``.
+    """
+    sym = _check_symbols(sym)
+    x, a = sym.tilde_norm["W"], sym.alpha["W"]
+    ok = _exact("lyapunov_step:completion_of_squares", x * (a - x) - a ** 2 / 4 + (x - a / 2) ** 2,
+                "x (alpha - x) - alpha^2/4 = -(x - alpha/2)^2 exactly, so each bracket of (28) is <= 0 "
+                "once eta = sum alpha^2/4 is SUBTRACTED.", "The completion of squares fails.")
+    # printed (28): -s^T Kp s + gamma||s|| sum alpha^2/4 + gamma||s|| sum x(alpha - x) <= -s^T Kp s - gamma||s|| sum (x - alpha/2)^2
+    lhs = x * (a - x) + a ** 2 / 4
+    rhs = -(x - a / 2) ** 2
+    pr = _misprint("printed_eq:28", lhs - rhs,
+                   "(28) passes from gamma||s|| [eta + sum ||x~|| (alpha_x - ||x~||)] to -gamma||s|| sum "
+                   "(||x~|| - alpha_x/2)^2, but x (alpha - x) + alpha^2/4 = -(x - alpha/2)^2 + alpha^2/2: the step "
+                   "needs -eta, i.e. tau_s with +gamma eta s/||s|| (lyapunov_corrected_robust_term); with the "
+                   "printed (20) the left side exceeds the right by gamma ||s|| sum alpha_x^2/2 = 2 gamma ||s|| eta.",
+                   {"printed_minus_claimed": "alpha^2/2 per parameter group"})
+    return [ok, pr]
+
+
+def _lagrange(a: ca.SX, b: ca.SX) -> ca.SX:
+    """``(a^T a)(b^T b) - (a^T b)^2 - 1/2 sum_ij (a_i b_j - a_j b_i)^2`` (Lagrange's identity: = 0)."""
+    a, b = ca.vec(a), ca.vec(b)
+    d = a.numel()
+    sq = sum(((a[i] * b[j] - a[j] * b[i]) ** 2 for i in range(d) for j in range(d)), ca.SX(0))
+    return ca.dot(a, a) * ca.dot(b, b) - ca.dot(a, b) ** 2 - 0.5 * sq
+
+
+def check_trace_inequality(sym: LyapunovSymbols | None = None) -> CheckResult:
+    """``tr(x~^T (x* - x~)) <= ||x~|| ||x*|| - ||x~||^2 <= ||x~|| (alpha_x - ||x~||)`` for W, delta, rho.
+
+    Proof by identity plus known inequalities (not sampled):
+
+    1. Lagrange's identity ``||a||^2 ||b||^2 - (a^T b)^2 = 1/2 sum_ij (a_i b_j - a_j b_i)^2 >= 0``
+       (exact; ``a = vec x~``, ``b = vec x*``), hence, sqrt being monotone, ``tr(x~^T x*) <=
+       ||x~|| ||x*||`` (Cauchy-Schwarz);
+    2. ``tr(x~^T (x* - x~)) - (||x~|| alpha - ||x~||^2) = (tr(x~^T x*) - ||x~|| ||x*||)
+       + ||x~|| (||x*|| - alpha)`` (exact, modulo ``||x~||^2 = tr(x~^T x~)``); the first bracket
+       is <= 0 by 1., the second since ``||x~|| >= 0`` and ``||x*|| <= alpha`` (Assumption 1).
+    """
+    sym = _check_symbols(sym)
+    items = []
+    for k in PARAMS:
+        xt, xs = sym.tilde(k), sym.star[k]
+        nt, nst, a = sym.tilde_norm[k], sym.star_norm[k], sym.alpha[k]
+        items.append((_lagrange(xt, xs), []))
+        dec = (_dot(xt, xs) - nt * nst) + nt * (nst - a)
+        items.append((_dot(xt, xs - xt) - (nt * a - nt ** 2) - dec, [(nt ** 2 - _dot(xt, xt), 1)]))
+    return _exact_all("lyapunov_step:trace_inequality", items,
+                      "tr(x~^T (x* - x~)) <= ||x~|| ||x*|| - ||x~||^2 <= ||x~|| (alpha_x - ||x~||) for x = W, delta, "
+                      "rho: proof by identity + known inequality (Lagrange's identity, exact, gives Cauchy-Schwarz; "
+                      "the remainder splits exactly into (tr(x~^T x*) - ||x~|| ||x*||) + ||x~|| (||x*|| - alpha_x), "
+                      "each <= 0 by Cauchy-Schwarz and Assumption 1).", "The trace inequality decomposition fails.")
+
+
+def check_robust_domination(sym: LyapunovSymbols | None = None) -> CheckResult:
+    """(26)-(27): ``s^T Ks sgn(s) >= s^T (De + xi)`` when ``Ks >= d_e + xi_0``.
+
+    Exact decomposition, modulo ``s_i sgn_i = |s_i|``::
+
+        Ks s^T sgn(s) - s^T (De + xi) = (Ks - d_e - xi_0) ||s||_1 + (d_e + xi_0)(||s||_1 - ||s||)
+            + (d_e - ||De||) ||s|| + (xi_0 - ||xi||) ||s|| + (||De|| ||s|| - s^T De) + (||xi|| ||s|| - s^T xi)
+
+    every bracket >= 0: the hypotheses, ``||s||_1 >= ||s||_2`` (from the exact identity
+    ``||s||_1^2 - ||s||^2 = 2 sum_{i<j} |s_i| |s_j|`` modulo ``|s_i|^2 = s_i^2``,
+    ``ns^2 = s^T s``), and Cauchy-Schwarz (Lagrange's identity for ``s``, ``De`` and ``s``, ``xi``).
+    """
+    sym = _check_symbols(sym)
+    s, ns, a = sym.s, sym.s_norm, sym.s_abs
+    n1 = ca.sum1(a)
+    Ks, de, x0, nD, nX = sym.Ks, sym.d_e, sym.xi_0, sym.De_norm, sym.xi_norm
+    E = Ks * ca.dot(s, sym.sgn) - ca.dot(s, sym.De + sym.xi)
+    D = ((Ks - de - x0) * n1 + (de + x0) * (n1 - ns) + (de - nD) * ns + (x0 - nX) * ns
+         + (nD * ns - ca.dot(s, sym.De)) + (nX * ns - ca.dot(s, sym.xi)))
+    n = sym.n
+    cross = sum((2 * a[i] * a[j] for i in range(n) for j in range(i + 1, n)), ca.SX(0))
+    items = [
+        # E - D = Ks sum_i (s_i sgn_i - |s_i|)
+        (E - D, [(s * sym.sgn - a, Ks)]),
+        # ||s||_1^2 - ||s||^2 - 2 sum_{i<j} |s_i||s_j| = sum_i (|s_i|^2 - s_i^2) - (ns^2 - s^T s)
+        (n1 ** 2 - ns ** 2 - cross, [(a ** 2 - s ** 2, 1), (ns ** 2 - ca.dot(s, s), -1)]),
+        (_lagrange(s, sym.De), []),
+        (_lagrange(s, sym.xi), []),
+    ]
+    return _exact_all("lyapunov_step:Ks_dominates", items,
+                      "Ks s^T sgn(s) = Ks ||s||_1 >= Ks ||s||_2 >= (d_e + xi_0) ||s|| >= s^T (De + xi) when "
+                      "Ks >= d_e + xi_0, ||De|| <= d_e, ||xi|| <= xi_0: exact decomposition into non-negative "
+                      "brackets (hypotheses, ||s||_1 >= ||s||_2 by an exact identity, Cauchy-Schwarz by Lagrange's "
+                      "identity); this is (27).", "The domination decomposition fails.")
+
+
+def check_rule_mismatch(sym: LyapunovSymbols | None = None) -> list:
+    """The gap: ``f* = W* r(x, delta*, rho*)`` but ``f_hat = W-hat r(x, delta-hat, rho-hat)``.
+
+    The proof writes one ``r`` for both.  The toolkit absorbs the mismatch into the approximation
+    error: ``f - f_hat = W~ r-hat + xi'`` with ``xi' = xi + W* (r* - r-hat)`` (exact), and
+    ``||W* (r* - r-hat)|| <= ||W*||_F ||r* - r-hat|| <= alpha_w sqrt(N)`` because
+    ``0 <= r_k <= 1`` (memberships in (0, 1], rule weights 1): exact identities (Lagrange per row
+    of ``W*``; ``N - ||d||^2 = sum_k (1 - d_k)(1 + d_k)`` with ``1 - d_k = (1 - r*_k) + r-hat_k >= 0``,
+    ``1 + d_k = r*_k + (1 - r-hat_k) >= 0``).  So (11) must hold with ``xi_0 + alpha_w sqrt(N)``
+    in place of ``xi_0`` (and ``Ks`` accordingly); the looser ``2 alpha_w sqrt(N)`` (triangle
+    inequality on ``||r*|| + ||r-hat||``) is also valid.
+
+    Returns
+    -------
+    list of CheckResult
+        ``printed_gap:r_fixed`` (holds=False: the printed proof has this gap) and
+        ``lyapunov_step:r_mismatch_absorbed``.
+    """
+    sym = _check_symbols(sym)
+    Ws, Wh, Wt = sym.star["W"], sym.hat["W"], sym.tilde("W")
+    rs, rh = sym.r_star, sym.r
+    f = ca.mtimes(Ws, rs) + sym.xi
+    f_hat = ca.mtimes(Wh, rh)
+    d = rs - rh
+    N = sym.n_rules
+    ident = (f - f_hat) - (ca.mtimes(Wt, rh) + sym.xi + ca.mtimes(Ws, d))
+    # ||W*||_F^2 ||d||^2 - ||W* d||^2 = sum_i Lagrange(w_i, d) >= 0
+    rows = [Ws[i, :].T for i in range(sym.n)]
+    e_sub = (ca.dot(ca.vec(Ws), ca.vec(Ws)) * ca.dot(d, d) - ca.dot(ca.mtimes(Ws, d), ca.mtimes(Ws, d))
+             - sum((ca.dot(w, w) * ca.dot(d, d) - ca.dot(w, d) ** 2 for w in rows), ca.SX(0)))
+    lag = ca.vertcat(*[_lagrange(w, d) for w in rows])
+    e_box = (N - ca.dot(d, d)) - sum(((1 - rs[k] + rh[k]) * (rs[k] + 1 - rh[k]) for k in range(N)), ca.SX(0))
+    ok = identity_holds(ca.vertcat(ident, e_sub, lag, e_box))
+    gap_residual = ca.mtimes(Ws, rs) - f_hat - ca.mtimes(Wt, rh)    # f* - f_hat - W~ r-hat = W* (r* - r-hat)
+    figures = {"bound": "||W*(r* - r_hat)|| <= alpha_w * sqrt(N)", "N_here": N, "sqrt_N_paper_grid_25": 5.0}
+    return [
+        _result("printed_gap:r_fixed", False,
+                "Proof gap: (19)-(21) use one r for f* = W* r(x, delta*, rho*) and f_hat = W-hat r(x, delta-hat, "
+                "rho-hat); delta and rho enter r nonlinearly and their laws (22) are pure leakage, so f - f_hat = "
+                "W~ r-hat + xi + W*(r* - r-hat): the last term is not in the printed xi (see r_mismatch_absorbed).",
+                figures, _witness(gap_residual)),
+        _result("lyapunov_step:r_mismatch_absorbed", ok,
+                ("f - f_hat = W~ r-hat + xi' with xi' = xi + W*(r* - r-hat) exactly, and ||W*(r* - r-hat)|| <= "
+                 "alpha_w sqrt(N) for r, r* in [0, 1]^N (exact identities + Cauchy-Schwarz): the toolkit reads "
+                 "(11) as ||xi'|| <= xi_0 with this mismatch included." if ok else
+                 "The mismatch identity or its bound fails."), figures),
+    ]
+
+
+def check_paper_gains(d_e: float | None = None, xi_0: float = 0.0) -> CheckResult:
+    """``printed_eq:Ks_gain``: the paper's ``Ks = 0.09`` against ``Ks >= d_e + xi_0``.
+
+    ``d_e = sup_t ||0.5 sin(t) [1, 1]|| = 0.5 sqrt(2)`` (attained at ``t = pi/2``), eq. (29) and
+    Section IV.A; also the per-joint bound 0.5 (a component-wise argument needs ``Ks_i >= |De_i|``).
+    """
+    if d_e is None:
+        t = math.pi / 2
+        De = [PAPER_DE_AMPLITUDE * math.sin(t)] * 2
+        d_e = math.hypot(*De)
+    else:
+        d_e = float(check_nonnegative("d_e", d_e, ConfigError))
+        t, De = None, None
+    xi_0 = float(check_nonnegative("xi_0", xi_0, ConfigError))
+    ok = PAPER_KS >= d_e + xi_0
+    return _result("printed_eq:Ks_gain", ok,
+                   ("" if ok else "Inconsistent gain: ") + f"the paper's Ks = {PAPER_KS} (Section IV.A) but its "
+                   f"disturbance De = 0.5 sin(t) [1, 1] has d_e = sup ||De|| = {d_e:.4f} (per joint 0.5), so "
+                   f"Ks >= d_e + xi_0 (below (20), needed in (27)) fails for the paper's own gains even with xi_0 = "
+                   f"{xi_0}.", {"Ks": PAPER_KS, "d_e": d_e, "d_e_per_joint": PAPER_DE_AMPLITUDE, "xi_0": xi_0,
+                                "Ks_required": d_e + xi_0},
+                   None if ok else ({"t": t, "De": De, "norm_De": d_e} if t is not None else {"d_e": d_e}))
+
+
+# ---------------------------------------------------------------------------------------------
+# the final claim: chain of terms
+
+def _chain_terms(sym: LyapunovSymbols, variant: str) -> list:
+    """The terms of ``Vdot + s^T Kp s`` with the step that gives each one's sign.
+
+    Returns a list of (label, expr, sign, step) with sign "== 0" or "<= 0".
+    """
+    s = sym.s
+    ns, ins = _norm_and_inverse(sym, variant)
+    g, eta = sym.gamma, eta_expr(sym)
+    terms = [("skew", 0.5 * ca.mtimes([s.T, sym.Mdot - 2 * sym.C, s]), "== 0", "lyapunov_step:skew_free")]
+    for k in PARAMS:
+        xt, nt, a = sym.tilde(k), sym.tilde_norm[k], sym.alpha[k]
+        terms.append((f"trace_{k}", g * ns * (_dot(xt, sym.star[k] - xt) - (nt * a - nt ** 2)), "<= 0",
+                      "lyapunov_step:trace_inequality"))
+        terms.append((f"square_{k}", -g * ns * (nt - a / 2) ** 2, "<= 0", "lyapunov_step:completion_of_squares"))
+    sts = ca.dot(s, s)
+    if variant == "eps":
+        terms.append(("unit_eps", g * eta * (ns - (sts + sym.eps ** 2) * ins), "== 0", "lyapunov_step:s_unit"))
+    else:
+        sign = 1 if variant == "printed" else -1
+        terms.append(("unit", sign * g * eta * (sts * ins - ns), "== 0", "lyapunov_step:s_unit"))
+    terms.append(("robust", -(sym.Ks * ca.dot(s, sym.sgn) - ca.dot(s, sym.De + sym.xi)), "<= 0",
+                  "lyapunov_step:Ks_dominates"))
+    return terms
+
+
+def _chain_remainder(sym: LyapunovSymbols, variant: str) -> tuple:
+    """What is left of ``Vdot + s^T Kp s`` after the signed terms (exact), and its description."""
+    g, eta = sym.gamma, eta_expr(sym)
+    if variant == "printed":
+        return 2 * g * eta * sym.s_norm, "+2 gamma eta ||s|| (> 0 for s != 0)"
+    if variant == "eps":
+        return g * eta * sym.eps ** 2 * sym.s_norm_eps_inv, "+gamma eta eps^2/||s||_eps (<= gamma eta eps)"
+    return ca.SX(0), "0"
+
+
+def _chain_holds(sym: LyapunovSymbols, variant: str) -> bool:
+    T = vdot_margin(sym, variant)
+    total = sum((t[1] for t in _chain_terms(sym, variant)), ca.SX(0)) + _chain_remainder(sym, variant)[0]
+    inv = [(sym.theta_inv[k], sym.theta[k]) for k in PARAMS]
+    return identity_holds(T - total, inverses=inv)
+
+
+# ---------------------------------------------------------------------------------------------
+# numeric search over the bounded sets, on the real arm
+
+_BLOCKS = ("q", "qdot", "s", "sigma", "W_hat", "W_star", "delta_hat", "delta_star", "rho_hat", "rho_star", "r",
+           "De", "xi")
+
+
+def _layout(sym: LyapunovSymbols) -> dict:
+    n, N = sym.n, sym.n_rules
+    sizes = {"q": n, "qdot": n, "s": n, "sigma": n, "r": N, "De": n, "xi": n}
+    for k in PARAMS:
+        rows, cols = sym.shapes[k]
+        sizes[f"{k}_hat"] = sizes[f"{k}_star"] = rows * cols
+    out, off = {}, 0
+    for b in _BLOCKS:
+        out[b] = slice(off, off + sizes[b])
+        off += sizes[b]
+    return out
+
+
+def vdot_margin_function(variant: str = "corrected", *, model: RobotModel | None = None,
+                         sym: LyapunovSymbols | None = None) -> ca.Function:
+    """``Vdot + s^T Kp s`` of the symbolic derivation as a numeric Function on a real model.
+
+    The fresh symbols are replaced by what they stand for: ``||s||``, ``1/||s||`` (or the
+    ``eps`` versions), ``sign(s)``, ``1/Theta``, ``Ks = d_e + xi_0``; ``M``, ``C``, ``Mdot`` by the
+    model's ``M(q)``, ``C(q, qdot)``, ``Mdot(q, qdot)`` (default: the derived paper arm).
+
+    Returns
+    -------
+    casadi.Function
+        ``lyapunov_<variant>_margin(z, p) -> margin``; ``z`` stacks the blocks ``q, qdot, s, sigma,
+        W_hat, W_star, delta_hat, delta_star, rho_hat, rho_star, r, De, xi`` (matrices
+        column-major), ``p = [gamma, Theta_w, Theta_delta, Theta_rho, alpha_w, alpha_delta,
+        alpha_rho, d_e, xi_0, Kp (n), P (n), eps]``.
+    """
+    _check_variant(variant)
+    sym = _check_symbols(sym)
+    model = paper_arm() if model is None else model
+    if not isinstance(model, RobotModel) or model.n != sym.n:
+        raise ConfigError(f"model: expected a {sym.n}-joint RobotModel, got {model!r}")
+    lay = _layout(sym)
+    nz = max(sl.stop for sl in lay.values())
+    z = ca.SX.sym("z", nz)
+    p = ca.SX.sym("p", 10 + 2 * sym.n)
+    n = sym.n
+    blk = {b: z[lay[b]] for b in _BLOCKS}
+    q, qd, s = blk["q"], blk["qdot"], blk["s"]
+    M = ca.substitute(model.M_expr, ca.vertcat(model.q, model.qdot), ca.vertcat(q, qd))
+    C = ca.substitute(model.C_expr, ca.vertcat(model.q, model.qdot), ca.vertcat(q, qd))
+    Md = ca.substitute(model.Mdot_expr, ca.vertcat(model.q, model.qdot), ca.vertcat(q, qd))
+    gamma, th = p[0], {"W": p[1], "delta": p[2], "rho": p[3]}
+    al = {"W": p[4], "delta": p[5], "rho": p[6]}
+    d_e, xi_0, kp, pp, eps = p[7], p[8], p[9:9 + n], p[9 + n:9 + 2 * n], p[9 + 2 * n]
+    ns = ca.norm_2(s)
+    ne = ca.sqrt(ca.dot(s, s) + eps ** 2)
+    T = vdot_margin(sym, variant)
+    old, new = [], []
+
+    def put(a, b):
+        old.append(ca.vec(ca.SX(a)))
+        new.append(ca.vec(ca.SX(b)))
+
+    put(sym.s, s)
+    put(sym.sigma, blk["sigma"])
+    for k in PARAMS:
+        rows, cols = sym.shapes[k]
+        put(sym.hat[k], ca.reshape(blk[f"{k}_hat"], rows, cols))
+        put(sym.star[k], ca.reshape(blk[f"{k}_star"], rows, cols))
+        put(sym.theta[k], th[k])
+        put(sym.theta_inv[k], 1 / th[k])
+        put(sym.alpha[k], al[k])
+    put(sym.r, blk["r"])
+    put(sym.De, blk["De"])
+    put(sym.xi, blk["xi"])
+    put(sym.s_norm, ns)
+    put(sym.s_norm_inv, 1 / ns)
+    put(sym.s_norm_eps, ne)
+    put(sym.s_norm_eps_inv, 1 / ne)
+    put(sym.eps, eps)
+    put(sym.sgn, ca.sign(s))
+    put(sym.Ks, d_e + xi_0)
+    put(sym.gamma, gamma)
+    put(sym.m_vec, ca.vertcat(*[M[i, j] for i in range(n) for j in range(i, n)]))
+    put(sym.mdot_vec, ca.vertcat(*[Md[i, j] for i in range(n) for j in range(i, n)]))
+    put(sym.C, C)
+    put(ca.diag(sym.Kp), kp)
+    put(sym.P_vec, ca.vertcat(*[(pp[i] if i == j else 0) for i in range(n) for j in range(i, n)]))
+    put(sym.sdot, ca.SX.zeros(n, 1))      # the margin is free of sdot (check_vdot)
+    Tn = ca.substitute([T], [ca.vertcat(*old)], [ca.vertcat(*new)])[0]
+    left = [v.name() for v in ca.symvar(Tn) if v.name() not in ("z", "p") and not v.name().startswith(("z_", "p_"))]
+    if left:
+        raise ConfigError(f"internal: symbols left in the margin: {left}")
+    return ca.Function(f"lyapunov_{variant}_margin", [z, p], [Tn], ["z", "p"], ["margin"])
+
+
+def _param_vector(b: LyapunovBounds) -> np.ndarray:
+    return np.array([b.gamma, b.theta_w, b.theta_delta, b.theta_rho, b.alpha_w, b.alpha_delta, b.alpha_rho,
+                     b.d_e, b.xi_0, *b.Kp, *b.P, b.eps], float)
+
+
+def _ball(rng, dim: int, count: int, radius: float) -> np.ndarray:
+    u = rng.normal(size=(dim, count))
+    u /= np.linalg.norm(u, axis=0, keepdims=True)
+    return u * radius * rng.uniform(0, 1, count) ** (1.0 / dim)
+
+
+def _project_ball(x: np.ndarray, radius: float) -> np.ndarray:
+    nrm = np.linalg.norm(x)
+    return x if nrm <= radius else x * (radius / nrm)
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """Outcome of :func:`search_counterexample`.
+
+    Attributes
+    ----------
+    variant : str
+    max_margin : float
+        Largest ``Vdot + s^T Kp s`` found [W].
+    point : dict
+        The maximiser, block by block (``q``, ``qdot``, ``s``, ``sigma``, ``W_hat`` (n x N),
+        ``W_star``, ``delta_hat``, ``delta_star``, ``rho_hat``, ``rho_star`` (n_in x m), ``r``,
+        ``De``, ``xi``) as nested lists.
+    random_samples, ascent_evaluations : int
+        Points drawn uniformly in the bounded sets, and evaluations spent in the ascent.
+    bounds : LyapunovBounds
+    """
+
+    variant: str
+    max_margin: float
+    point: dict
+    random_samples: int
+    ascent_evaluations: int
+    bounds: LyapunovBounds
+
+    @property
+    def samples(self) -> int:
+        return self.random_samples + self.ascent_evaluations
+
+
+def search_counterexample(variant: str, bounds: LyapunovBounds | None = None, samples: int = 4000, *,
+                          starts: int = 4, iterations: int = 200, seed: int = 0,
+                          model: RobotModel | None = None, sym: LyapunovSymbols | None = None) -> SearchResult:
+    """Search the bounded sets of Theorem 1 for a point with ``Vdot + s^T Kp s > 0``.
+
+    ``samples`` points are drawn uniformly: ``||s|| = s_max`` (``||s|| <= s_max`` for ``"eps"``), ``||x*||_F <= alpha_x``,
+    ``||x-hat||_F <= hat_factor alpha_x``, ``||De|| <= d_e``, ``||xi|| <= xi_0``, ``r in [0, 1]^N``,
+    ``q`` a full turn, ``|qdot_i| <= qdot_max``, ``|sigma_i| <= 1``; from the ``starts`` best ones a
+    projected gradient ascent with step adaptation (grow 1.5x on success, halve on failure) runs
+    for at most ``iterations`` sweeps; each sweep takes one gradient and tries a step along it block
+    by block (``s``, ``W_hat``, ``De``, ...), each block with its own step length.  The margin is evaluated by :func:`vdot_margin_function`.
+
+    Returns
+    -------
+    SearchResult
+    """
+    _check_variant(variant)
+    bounds = LyapunovBounds() if bounds is None else bounds
+    if not isinstance(bounds, LyapunovBounds):
+        raise ConfigError(f"bounds: expected LyapunovBounds, got {type(bounds).__name__}")
+    samples = check_int("samples", samples, 1)
+    starts = check_int("starts", starts, 1)
+    iterations = check_int("iterations", iterations, 0)
+    sym = _check_symbols(sym)
+    f = vdot_margin_function(variant, model=model, sym=sym)
+    lay = _layout(sym)
+    nz = f.size1_in(0)
+    pvec = _param_vector(bounds)
+    radius = {"s": bounds.s_max, "De": bounds.d_e, "xi": bounds.xi_0}
+    al = {"W": bounds.alpha_w, "delta": bounds.alpha_delta, "rho": bounds.alpha_rho}
+    for k in PARAMS:
+        radius[f"{k}_star"] = al[k]
+        radius[f"{k}_hat"] = bounds.hat_factor * al[k]
+    rng = np.random.default_rng(seed)
+    Z = np.zeros((nz, samples))
+    Z[lay["q"]] = rng.uniform(-np.pi, np.pi, (sym.n, samples))
+    Z[lay["qdot"]] = rng.uniform(-bounds.qdot_max, bounds.qdot_max, (sym.n, samples))
+    Z[lay["sigma"]] = rng.uniform(-1, 1, (sym.n, samples))
+    Z[lay["r"]] = rng.uniform(0, 1, (sym.n_rules, samples))
+    for b, rad in radius.items():
+        sl = lay[b]
+        Z[sl] = _ball(rng, sl.stop - sl.start, samples, rad)
+    # exact-norm variants: the margin is positively homogeneous of degree 1 in s (every term has one
+    # factor s or ||s||; the quadratic 1/2 s^T (Mdot - 2C) s vanishes), so its sign is decided on the
+    # sphere ||s|| = s_max; the eps variant is searched in the ball (its remainder peaks near s = 0).
+    s_min = bounds.s_max if variant != "eps" else 1e-6 * bounds.s_max
+    ns = np.linalg.norm(Z[lay["s"]], axis=0)
+    if variant != "eps":
+        Z[lay["s"]] *= s_min / ns
+    else:
+        Z[lay["s"]] *= np.maximum(1.0, s_min / np.maximum(ns, 1e-300))
+
+    def project(x):
+        x = x.copy()
+        for b, rad in radius.items():
+            x[lay[b]] = _project_ball(x[lay[b]], rad)
+        sv = x[lay["s"]]
+        nsv = np.linalg.norm(sv)
+        if nsv < s_min or (variant != "eps" and nsv != s_min):
+            x[lay["s"]] = sv * (s_min / nsv) if nsv > 0 else np.r_[s_min, np.zeros(sym.n - 1)]
+        x[lay["r"]] = np.clip(x[lay["r"]], 0.0, 1.0)
+        x[lay["qdot"]] = np.clip(x[lay["qdot"]], -bounds.qdot_max, bounds.qdot_max)
+        x[lay["sigma"]] = np.clip(x[lay["sigma"]], -1.0, 1.0)
+        return x
+
+    P = np.tile(pvec[:, None], (1, samples))
+    vals = np.array(f.map(samples)(Z, P)).ravel()
+    z_sym = ca.MX.sym("z", nz)
+    grad = ca.Function("grad", [z_sym], [ca.gradient(f(z_sym, ca.DM(pvec)), z_sym)])
+    fun = lambda x: float(f(x, pvec))  # noqa: E731
+    scale = {b: radius.get(b, 1.0) for b in _BLOCKS}
+    scale.update(q=np.pi, qdot=bounds.qdot_max, r=1.0, sigma=1.0)
+    order = np.argsort(vals)[::-1][:starts]
+    best_v, best_x = float(vals[order[0]]), Z[:, order[0]].copy()
+    evals = 0
+    for idx in order:
+        x = Z[:, idx].copy()
+        fx = float(vals[idx])
+        h = {b: 0.1 * scale[b] for b in _BLOCKS}
+        for _ in range(iterations):
+            gvec = np.array(grad(x)).ravel()
+            evals += 1
+            moved = False
+            for b in _BLOCKS:
+                gb = gvec[lay[b]]
+                gn = np.linalg.norm(gb)
+                if gn == 0 or h[b] < 1e-13 * scale[b]:
+                    continue
+                y = x.copy()
+                y[lay[b]] += h[b] * gb / gn
+                y = project(y)
+                fy = fun(y)
+                evals += 1
+                if fy > fx:
+                    x, fx, moved = y, fy, True
+                    h[b] *= 1.5
+                else:
+                    h[b] *= 0.5
+            if not moved and all(h[b] < 1e-13 * scale[b] for b in _BLOCKS):
+                break
+        if fx > best_v:
+            best_v, best_x = fx, x
+    point = {}
+    for b in _BLOCKS:
+        v = best_x[lay[b]]
+        key = b.replace("_hat", "").replace("_star", "")
+        if key in sym.shapes:
+            rows, cols = sym.shapes[key]
+            v = v.reshape(cols, rows).T       # z stores matrices column-major
+        point[b] = v.tolist()
+    return SearchResult(variant, best_v, point, samples, evals, bounds)
+
+
+def point_vector(point: Mapping, sym: LyapunovSymbols | None = None) -> np.ndarray:
+    """The ``z`` vector of :func:`vdot_margin_function` from a :attr:`SearchResult.point`."""
+    sym = _check_symbols(sym)
+    lay = _layout(sym)
+    z = np.zeros(max(sl.stop for sl in lay.values()))
+    for b in _BLOCKS:
+        z[lay[b]] = np.asarray(point[b], float).T.ravel()
+    return z
+
+
+# ---------------------------------------------------------------------------------------------
+# the final claims
+
+_FINAL_NAMES = {"printed": "lyapunov_printed_robust_term", "corrected": "lyapunov_corrected_robust_term",
+                "eps": "lyapunov_eps_robust_term"}
+
+
+def check_final_claim(variant: str, bounds: LyapunovBounds | None = None, samples: int | None = None, *,
+                      seed: int = 0, sym: LyapunovSymbols | None = None) -> CheckResult:
+    """Theorem 1's claim ``Vdot <= -s^T Kp s`` (28) with the robust term (20) of ``variant``.
+
+    First the exact chain ``Vdot + s^T Kp s = sum of signed terms + remainder`` (identity modulo
+    ``Theta iTheta = 1``; terms from :func:`_chain_terms`, each signed by a step); then the search
+    of :func:`search_counterexample`.
+
+    * ``"corrected"``: remainder 0, so the claim holds (method "exact"); the search must find no
+      margin above :data:`CEX_MARGIN` (a consistency check, figures).
+    * ``"printed"``: remainder ``+2 gamma eta ||s||``: the chain does not close; the claim is
+      decided by the search (method "sampled"); a counterexample is a point with margin
+      > :data:`CEX_MARGIN`.
+    * ``"eps"``: the toolkit's ``||s||_eps``: remainder ``gamma eta eps^2/||s||_eps <= gamma eta
+      eps``; the result holds for the weaker claim ``Vdot <= -s^T Kp s + gamma eta eps`` (uniform
+      ultimate boundedness; the strict claim is not made).
+    """
+    _check_variant(variant)
+    sym = _check_symbols(sym)
+    bounds = LyapunovBounds() if bounds is None else bounds
+    samples = 4000 if samples is None else check_int("samples", samples, 1)
+    name = _FINAL_NAMES[variant]
+    chain_ok = _chain_holds(sym, variant)
+    rem_desc = _chain_remainder(sym, variant)[1]
+    terms = [{"term": t[0], "sign": t[2], "by": t[3]} for t in _chain_terms(sym, variant)]
+    res = search_counterexample(variant, bounds, samples, seed=seed, sym=sym)
+    figures = {"chain_identity_exact": chain_ok, "remainder": rem_desc, "terms": terms,
+               "search_max_margin": res.max_margin, "search_random_samples": res.random_samples,
+               "search_ascent_evaluations": res.ascent_evaluations, "cex_margin": CEX_MARGIN,
+               "bounds": bounds.to_dict(), "sizes": {"n": sym.n, "N": sym.n_rules, "n_in": sym.n_in, "m": sym.n_mf}}
+    if variant == "corrected":
+        ok = chain_ok and res.max_margin <= CEX_MARGIN
+        detail = ("With tau_s = +gamma eta s/||s|| + Ks sgn(s): Vdot + s^T Kp s = 1/2 s^T (Mdot - 2C) s "
+                  "+ sum_x gamma||s|| [tr(x~^T(x* - x~)) - ||x~||(alpha_x - ||x~||)] - sum_x gamma||s|| "
+                  "(||x~|| - alpha_x/2)^2 - [Ks s^T sgn(s) - s^T (De + xi)] + gamma eta (||s|| - s^T s/||s||) exactly "
+                  "(mod Theta iTheta = 1), each term = 0 or <= 0 by the steps named in figures.terms: Vdot <= -s^T Kp s "
+                  f"holds. The search ({res.samples} evaluations on the paper arm) found max margin "
+                  f"{res.max_margin:.3e} <= {CEX_MARGIN}.")
+        if not chain_ok:
+            detail = "The chain identity for the corrected robust term does not close."
+        return _result(name, ok, detail, figures, None, "exact")
+    if variant == "eps":
+        ok = chain_ok
+        ge = bounds.gamma * bounds.eta * bounds.eps
+        figures["gamma_eta_eps"] = ge
+        figures["search_max_margin_minus_gamma_eta_eps"] = res.max_margin - ge
+        ok = ok and res.max_margin - ge <= CEX_MARGIN
+        detail = ("With the toolkit's ||s||_eps in (20) and (22): Vdot + s^T Kp s = (terms <= 0) + gamma eta eps^2/"
+                  "||s||_eps exactly, so Vdot <= -s^T Kp s + gamma eta eps (= "
+                  f"{ge:.3e} W for these bounds): uniform ultimate boundedness, not the asymptotic claim. Search "
+                  f"({res.samples} evaluations) max margin {res.max_margin:.3e}.")
+        return _result(name, ok, detail, figures, None, "exact")
+    # printed
+    found = res.max_margin > CEX_MARGIN
+    cex = None
+    if found:
+        cex = dict(res.point)
+        cex["margin_Vdot_plus_sT_Kp_s"] = res.max_margin
+        cex["params"] = bounds.to_dict()
+    detail = ("With tau_s EXACTLY as printed in (20) (-gamma eta s/||s|| + Ks sgn(s)), -s^T tau_s contributes "
+              "+gamma eta ||s||, which adds to the trace terms instead of cancelling them: the exact chain leaves "
+              f"Vdot + s^T Kp s = (terms <= 0) {rem_desc} ({'identity exact' if chain_ok else 'identity FAILED'}), "
+              "so the completion of squares in (28) fails. ")
+    if found:
+        detail += (f"Counterexample found by the search ({res.random_samples} random samples + "
+                   f"{res.ascent_evaluations} ascent evaluations, paper arm): Vdot + s^T Kp s = {res.max_margin:.4e} > 0 "
+                   "at the point in counterexample.")
+    else:
+        detail += f"The search found no margin above {CEX_MARGIN} (max {res.max_margin:.3e})."
+    return _result(name, not found, detail, figures, cex, "sampled", res.samples)
+
+
+def lyapunov_checks(bounds: LyapunovBounds | None = None, samples: int | None = None, *, seed: int = 0) -> list:
+    """Every step of the Lyapunov proof (Section III.B) and every printed equation it relies on.
+
+    Parameters
+    ----------
+    bounds : LyapunovBounds, optional
+        Bounded sets and gains for the counterexample searches (default ``LyapunovBounds()``).
+    samples : int, optional
+        Random samples per search (default 4000).
+    seed : int
+
+    Returns
+    -------
+    list of CheckResult
+        ``lyapunov_step:*`` (each step, exact), ``lyapunov_printed_robust_term`` (holds=False with a
+        counterexample), ``lyapunov_corrected_robust_term``, ``lyapunov_eps_robust_term``,
+        ``printed_eq:*`` and ``printed_gap:r_fixed``.
+    """
+    sym = lyapunov_symbols()
+    out = []
+    out += check_error_dynamics(sym)
+    out += check_estimate_equations(sym)
+    out.append(check_derivative(sym))
+    out += check_vdot(sym)
+    out.append(check_skew(sym))
+    out.append(check_skew_paper_arm())
+    out.append(check_integral_cancels(sym))
+    out += check_adaptive_cancellations(sym)
+    out.append(check_law_shapes(sym))
+    out.append(check_unit_vector(sym))
+    out += check_completion_of_squares(sym)
+    out.append(check_trace_inequality(sym))
+    out.append(check_robust_domination(sym))
+    out += check_rule_mismatch(sym)
+    out.append(check_paper_gains())
+    for variant in ("corrected", "printed", "eps"):
+        out.append(check_final_claim(variant, bounds, samples, seed=seed, sym=sym))
+    return out
