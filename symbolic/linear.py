@@ -31,6 +31,7 @@ torque are linearised by CasADi's derivative rules: ``d sign(x)/dx = 0`` (a rela
 """
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -329,8 +330,14 @@ class ControllerLinearization:
         return np.eye(self.nz) + Ts * Ac, Ts * By, Cz, Dy
 
 
+#: controller -> {dynamic indices: Jacobian Function}; building it differentiates the whole step.
+_JACOBIAN_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
 def controller_jacobian_function(controller: Controller, dynamic: Sequence[int] | None = None) -> ca.Function:
     """Jacobians of a controller step with respect to ``y = [q; qdot]``, ``z`` and the reference.
+
+    Built once per controller and set of dynamic indices (cached).
 
     Returns
     -------
@@ -342,6 +349,13 @@ def controller_jacobian_function(controller: Controller, dynamic: Sequence[int] 
     idx = dynamic_state_indices(controller) if dynamic is None else tuple(int(i) for i in dynamic)
     if any(i < 0 or i >= controller.n_state for i in idx):
         raise ConfigError(f"dynamic: expected state indices in [0, {controller.n_state}), got {list(idx)}")
+    cache = _JACOBIAN_CACHE.setdefault(controller, {})
+    if idx not in cache:
+        cache[idx] = _controller_jacobian_function(controller, idx)
+    return cache[idx]
+
+
+def _controller_jacobian_function(controller: Controller, idx: tuple) -> ca.Function:
     n = controller.n
     t = ca.SX.sym("t")
     q, qdot = ca.SX.sym("q", n), ca.SX.sym("qdot", n)
