@@ -1,0 +1,292 @@
+"""The embedded C bundle in generated/: reproducible, warning-free, heap- and global-free, float really
+float, and its C-only closed loop equal to the Python simulation."""
+from __future__ import annotations
+
+import shutil
+import subprocess
+import textwrap
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from codegen.bundle import bundle_sources
+from codegen.precision import MATH_FUNCTIONS
+from fnnsmc_cg import presets
+from fnnsmc_cg.bundle import BUNDLE_PRESETS, CHECKED_IN, build_bundle, preset_controller
+from fnnsmc_cg.cli import main as cli_main
+from fnnsmc_cg.scenarios import get_scenario
+from fnnsmc_cg.simulate import simulate
+from symbolic.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parents[1]
+GENERATED = ROOT / "generated"
+CC = shutil.which("gcc") or shutil.which("cc")
+pytestmark = pytest.mark.skipif(CC is None or shutil.which("make") is None, reason="needs a C compiler and make")
+STRICT = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wdouble-promotion", "-Werror"]
+IDS = [f"{p}-{r}" for p, r in CHECKED_IN]
+
+
+def _read_csv(path: Path):
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    rows = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:] if not ln.startswith("#")])
+    final = [ln for ln in lines if ln.startswith("# x_final")]
+    return header, rows, np.array([float(v) for v in final[0].split(",")[1:]])
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """Each checked-in bundle copied to a tmp dir, built by its Makefile (strict flags) and run."""
+    out = {}
+    for preset, precision in CHECKED_IN:
+        d = tmp_path_factory.mktemp(f"{preset}-{precision}")
+        shutil.copytree(GENERATED / preset / precision, d, dirs_exist_ok=True)
+        subprocess.run(["make", "--no-print-directory", f"CC={CC}"], check=True, cwd=d, capture_output=True)
+        subprocess.run(["build/sim", "build/trajectory.csv"], check=True, cwd=d, capture_output=True)
+        out[(preset, precision)] = d
+    return out
+
+
+@pytest.mark.parametrize("preset,precision", CHECKED_IN, ids=IDS)
+def test_regenerated_bundle_is_byte_identical(preset, precision, tmp_path, capsys):
+    rc = cli_main(["codegen", "--preset", preset, "--precision", precision, "--out", str(tmp_path / "b")])
+    assert rc == 0
+    checked = GENERATED / preset / precision
+    new = sorted(p.name for p in (tmp_path / "b").iterdir())
+    assert new == sorted(p.name for p in checked.iterdir())
+    for name in new:
+        assert (tmp_path / "b" / name).read_bytes() == (checked / name).read_bytes(), \
+            f"generated/{preset}/{precision}/{name} is stale: run fnnsmc-cg codegen --preset {preset} " \
+            f"--precision {precision} --out generated/{preset}/{precision}"
+    text = "".join((checked / n).read_text() for n in new)
+    assert str(ROOT) not in text and "/tmp/" not in text and str(Path.home()) + "/" not in text
+
+
+@pytest.mark.parametrize("preset", ["paper", "pid"])
+def test_c_closed_loop_equals_python_simulation(preset, built):
+    """main.c (double) vs simulate(..., backend="vm"): every recorded column and the final state.
+
+    Tolerance atol = rtol = 1e-9: both evaluate the same IEEE-754 double operations in the same
+    order (main.c's RK4 mirrors symbolic.closed_loop.rk4_hold term by term, the plant, reference and
+    disturbance are the same generated expressions, the same glibc libm); measured difference 0.0.
+    The margin covers a platform that contracts a*b+c into FMA: a rounding-level difference that
+    the sign() friction and sliding terms can amplify along 10^4 samples, but not to 1e-9 here.
+    """
+    header, rows, x_final = _read_csv(built[(preset, "double")] / "build" / "trajectory.csv")
+    res = simulate(BUNDLE_PRESETS[preset], "nominal", backend="vm")
+    py = np.column_stack([res.t, res.q, res.qdot, res.q_des, res.qdot_des, res.tau, res.log])
+    assert rows.shape == py.shape
+    assert header[-len(res.log_names):] == list(res.log_names)
+    np.testing.assert_allclose(rows, py, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(x_final, res.x_final, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("preset", ["paper", "pid"])
+def test_float_trajectory_drift(preset, built):
+    """The float build really computes in float (it differs from double) and stays close.
+
+    Bounds: |q_float - q_double| <= 1e-4 rad, |tau| drift <= 0.5 N m.  Measured (paper): 4.9e-6 rad,
+    6.4e-4 rad/s, 0.033 N m (the switching terms sgn(s) and the plant's sign friction turn
+    float-rounding differences of s near 0 into torque steps of Ks = 0.09 N m for a sample); a float
+    that secretly computed in double would show a drift of 0 (checked) or 1e-9.
+    """
+    _, d, xd = _read_csv(built[(preset, "double")] / "build" / "trajectory.csv")
+    _, f, xf = _read_csv(built[(preset, "float")] / "build" / "trajectory.csv")
+    assert d.shape == f.shape
+    dq = np.abs(f[:, 1:3] - d[:, 1:3]).max()
+    dtau = np.abs(f[:, 9:11] - d[:, 9:11]).max()
+    assert 1e-8 < dq < 1e-4, dq
+    assert dtau < 0.5, dtau
+    np.testing.assert_allclose(xf[:2], xd[:2], atol=1e-4, rtol=0)  # final positions [rad], as above
+
+
+def _objects(bundle: Path, tmp: Path, flags):
+    objs = []
+    for c in sorted(bundle.glob("*.c")):
+        if c.name in ("arm_stub.c",):
+            continue
+        o = tmp / (c.stem + ".o")
+        subprocess.run([CC, *flags, "-c", str(c), "-o", str(o)], check=True, cwd=bundle, capture_output=True)
+        objs.append(o)
+    return objs
+
+
+def _nm(obj: Path, *extra) -> list[tuple[str, str]]:
+    out = subprocess.run(["nm", *extra, str(obj)], check=True, cwd=obj.parent, capture_output=True, text=True).stdout
+    return [(ln.split()[-2], ln.split()[-1]) for ln in out.splitlines() if ln.strip()]
+
+
+@pytest.mark.parametrize("preset", ["paper", "pid"])
+def test_float_objects_call_no_double_math(preset, tmp_path):
+    bundle = GENERATED / preset / "float"
+    for o in _objects(bundle, tmp_path, STRICT):
+        undefined = {name for _, name in _nm(o, "-u")}
+        assert not undefined & set(MATH_FUNCTIONS), (o.name, undefined & set(MATH_FUNCTIONS))
+    double = {name for o in _objects(GENERATED / preset / "double", tmp_path, STRICT) for _, name in _nm(o, "-u")}
+    if preset == "paper":  # the check can fail: the double build does call sin/exp/sqrt
+        assert {"exp", "sqrt"} <= double
+
+
+@pytest.mark.parametrize("preset,precision", CHECKED_IN, ids=IDS)
+def test_controller_has_no_heap_io_or_mutable_globals(preset, precision, tmp_path):
+    bundle = GENERATED / preset / precision
+    ctrl = preset_controller(preset).name
+    srcs = [bundle / f"{ctrl}.c", bundle / f"{ctrl}_kernel.c"]
+    text = "\n".join(s.read_text() for s in srcs)
+    for word in ("malloc", "calloc", "realloc", "free(", "printf", "FILE", "stdio.h"):
+        assert word not in text, word
+    for src in srcs:
+        o = tmp_path / (src.stem + ".o")
+        subprocess.run([CC, *STRICT, "-c", src.name, "-o", str(o)], check=True, cwd=bundle, capture_output=True)
+        kinds = {kind for kind, _ in _nm(o, "--defined-only")}
+        # T/t code, R/r read-only data (CasADi's static const tables, the initial state); no
+        # B/b/D/d/C/G/g/S/s (bss, data, common, small data) = no mutable global or static state
+        assert kinds <= set("TtRr"), (src.name, kinds)
+
+
+STATUS_HARNESS = textwrap.dedent("""\
+    #include <math.h>
+    #include <stdio.h>
+    #include <string.h>
+    #include "@C@.h"
+    static void fill(@C@_in *in) {
+        int i;
+        in->t = 0.25f;
+        for (i = 0; i < @U@_N; ++i) {
+            in->q[i] = 0.1f; in->qdot[i] = -0.2f; in->q_des[i] = 0.3f; in->qdot_des[i] = 0.1f; in->qddot_des[i] = 0;
+        }
+    }
+    static int zero_tau(const @C@_out *out) {
+        int i;
+        for (i = 0; i < @U@_N; ++i) if (out->tau[i] != 0) return 0;
+        return 1;
+    }
+    int main(void) {
+        @C@_state st, copy;
+        @C@_in in;
+        @C@_out out;
+        int s;
+        @C@_init(&st);
+        fill(&in);
+        s = @C@_step(&in, &st, &out);
+        if (s != @U@_OK) { printf("ok step: %d\\n", s); return 1; }
+        memcpy(&copy, &st, sizeof st);
+        in.qdot[1] = (@C@_real)NAN;
+        s = @C@_step(&in, &st, &out);
+        if (s != @U@_ERR_INPUT || !zero_tau(&out) || memcmp(&copy, &st, sizeof st) != 0) { printf("nan: %d\\n", s); return 1; }
+        fill(&in);
+        in.q[0] = (@C@_real)INFINITY;
+        s = @C@_step(&in, &st, &out);
+        if (s != @U@_ERR_INPUT) { printf("inf: %d\\n", s); return 1; }
+        fill(&in);
+        in.q[0] = @BIG@;  /* finite, but the torque overflows */
+        s = @C@_step(&in, &st, &out);
+        if (s != @U@_ERR_OUTPUT || !zero_tau(&out) || memcmp(&copy, &st, sizeof st) != 0) { printf("overflow: %d\\n", s); return 1; }
+        st.x[0] = (@C@_real)NAN;
+        fill(&in);
+        s = @C@_step(&in, &st, &out);
+        if (s != @U@_ERR_INPUT) { printf("nan state: %d\\n", s); return 1; }
+        printf("statuses ok\\n");
+        return 0;
+    }
+    """)
+
+
+@pytest.mark.parametrize("preset,precision", CHECKED_IN, ids=IDS)
+def test_step_status_codes(preset, precision, tmp_path):
+    """OK, then NaN/inf input -> 1 with tau = 0 and the state untouched; overflowing output -> 2."""
+    ctrl = preset_controller(preset).name
+    big = "3e38f" if precision == "float" else "1e308"
+    src = STATUS_HARNESS.replace("@C@", ctrl).replace("@U@", ctrl.upper()).replace("@BIG@", big)
+    if precision == "double":
+        src = src.replace("0.25f", "0.25").replace("0.1f", "0.1").replace("-0.2f", "-0.2").replace("0.3f", "0.3")
+    (tmp_path / "status.c").write_text(src)
+    bundle = GENERATED / preset / precision
+    exe = tmp_path / "status"
+    subprocess.run([CC, "-std=c99", "-O1", "-Wall", "-Wextra", "-Werror", "-I", str(bundle), "status.c",
+                    str(bundle / f"{ctrl}.c"), str(bundle / f"{ctrl}_kernel.c"), "-o", str(exe), "-lm"],
+                   check=True, cwd=tmp_path, capture_output=True)
+    out = subprocess.run([str(exe)], cwd=tmp_path, capture_output=True, text=True)
+    assert out.returncode == 0 and "statuses ok" in out.stdout, out.stdout
+
+
+def test_header_documents_sizes_and_layout():
+    c = preset_controller("paper")
+    h = (GENERATED / "paper" / "double" / f"{c.name}.h").read_text()
+    U = c.name.upper()
+    assert f"#define {U}_N_STATE {c.n_state} " in h and f"#define {U}_N_LOG {c.n_log} " in h
+    assert f"#define {U}_N {c.n} " in h
+    for name in (c.state_names[0], c.state_names[-1], *c.log_names):
+        assert name in h
+    for group in ("SIGMA", "W", "DELTA", "RHO"):
+        assert f"#define {U}_STATE_{group} {c.state_slice(group.lower() + '[' if group != 'W' else 'W[').start}" in h
+
+
+def test_sim_arguments(built):
+    d = built[("pid", "double")]
+    ok = subprocess.run(["build/sim", "build/short.csv", "0.5"], cwd=d, capture_output=True, text=True)
+    assert ok.returncode == 0
+    _, rows, _ = _read_csv(d / "build" / "short.csv")
+    assert rows.shape[0] == 500
+    bad = subprocess.run(["build/sim", "build/x.csv", "-1"], cwd=d, capture_output=True, text=True)
+    assert bad.returncode == 2 and "DURATION_S: expected a number > 0" in bad.stderr
+    bad = subprocess.run(["build/sim", str(d / "no" / "dir" / "x.csv")], cwd=d, capture_output=True, text=True)
+    assert bad.returncode == 2 and "cannot open" in bad.stderr
+
+
+def test_sanitizers_clean(built):
+    """ASan + UBSan over the whole 10 s closed loop of the paper bundle (double and float)."""
+    for precision in ("double", "float"):
+        d = built[("paper", precision)]
+        subprocess.run(["make", "--no-print-directory", f"CC={CC}", "sanitize"], check=True, cwd=d,
+                       capture_output=True)
+        _, rows, _ = _read_csv(d / "build" / "trajectory-asan.csv")
+        _, ref, _ = _read_csv(d / "build" / "trajectory.csv")
+        np.testing.assert_allclose(rows, ref, rtol=0, atol=1e-12 if precision == "double" else 1e-3)
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")
+def test_valgrind_clean(built):
+    """memcheck over 0.2 s of the paper closed loop: no invalid access, no uninitialised use, no leak."""
+    d = built[("paper", "double")]
+    out = subprocess.run(["valgrind", "--error-exitcode=99", "--leak-check=full", "--errors-for-leak-kinds=all",
+                          "build/sim", "build/vg.csv", "0.2"], cwd=d, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "ERROR SUMMARY: 0 errors" in out.stderr
+
+
+def test_cli_codegen_errors(tmp_path, capsys):
+    assert cli_main(["codegen", "--preset", "bogus", "--out", str(tmp_path)]) == 2
+    assert "preset: expected one of paper" in capsys.readouterr().err
+    f = tmp_path / "file"
+    f.write_text("x")
+    assert cli_main(["codegen", "--preset", "pid", "--out", str(f)]) == 2
+    assert "out: expected a directory" in capsys.readouterr().err
+
+
+def test_bundle_sources_bad_inputs():
+    sc = get_scenario("nominal")
+    c = presets.get_controller("pid")
+    args = (c, sc.plant(), sc.reference_function(), sc.disturbance_function())
+    kw = dict(q0=sc.q0, qdot0=sc.qdot0, duration=1.0, n_sub=1)
+    with pytest.raises(ConfigError, match="precision: expected one of double, float"):
+        bundle_sources(*args, **kw, precision="half")
+    with pytest.raises(ConfigError, match="n_sub: expected an integer >= 1"):
+        bundle_sources(*args, **dict(kw, n_sub=0))
+    with pytest.raises(ConfigError, match="duration: expected values > 0"):
+        bundle_sources(*args, **dict(kw, duration=0.0))
+    with pytest.raises(ConfigError, match=r"q0: expected shape \(2,\)"):
+        bundle_sources(*args, **dict(kw, q0=(0.1,)))
+    with pytest.raises(ConfigError, match="controller: expected a Controller"):
+        bundle_sources("pid", *args[1:], **kw)
+    with pytest.raises(ConfigError, match="plant: expected 2 joints"):
+        bundle_sources(c, presets.get_model("planar3"), *args[2:], **kw)
+    t = ca.SX.sym("t")
+    with pytest.raises(ConfigError, match="reference: expected"):
+        bundle_sources(c, args[1], ca.Function("r", [t], [t]), args[3], **kw)
+    with pytest.raises(ConfigError, match="scenario: expected a C identifier"):
+        bundle_sources(*args, **kw, scenario="no good")
+    with pytest.raises(ConfigError, match="precision: expected one of"):
+        build_bundle("pid", "quad")
