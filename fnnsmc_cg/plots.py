@@ -86,8 +86,11 @@ def plot_errors(results, joint: int = 0, ax=None) -> list:
     return lines
 
 
-def plot_torques(results, joint: int = 0, ax=None) -> list:
-    """Torque ``tau_joint`` of each result as a zero-order-hold staircase; one Line2D per result."""
+def plot_torques(results, joint: int = 0, ax=None, ylim: tuple | None = None) -> list:
+    """Torque ``tau_joint`` of each result as a zero-order-hold staircase; one Line2D per result.
+
+    ``ylim`` (N m) fixes the vertical range, e.g. to look past the PID's initial ``Kd qdot_des(0)`` spike.
+    """
     results = _results(results)
     _check_joint(results, joint)
     ax = _ax(ax)
@@ -96,12 +99,16 @@ def plot_torques(results, joint: int = 0, ax=None) -> list:
         lines += ax.step(r.t, r.tau[:, joint], where="post", lw=0.8, label=_label(r))
     ax.set_xlabel("t [s]")
     ax.set_ylabel(f"tau{joint + 1} [N m]")
+    if ylim is not None:
+        if not isinstance(ylim, (tuple, list)) or len(ylim) != 2 or not ylim[0] < ylim[1]:
+            raise ConfigError(f"ylim: expected (low, high) with low < high, got {ylim!r}")
+        ax.set_ylim(*ylim)
     ax.legend(loc="best", fontsize="small")
     ax.grid(True, alpha=0.3)
     return lines
 
 
-def plot_comparison(results, fig=None, title: str | None = None) -> Figure:
+def plot_comparison(results, fig=None, title: str | None = None, torque_ylim: tuple | None = None) -> Figure:
     """Figs. 4, 6, 7: rows position / error / torque, one column per joint, controllers overlaid.
 
     Parameters
@@ -112,6 +119,8 @@ def plot_comparison(results, fig=None, title: str | None = None) -> Figure:
         Drawn into (cleared first); default a new 3 x n figure.
     title : str, optional
         Default ``"<scenario>"`` of the first result.
+    torque_ylim : (low, high), optional
+        Vertical range of the torque row [N m] (default: automatic).
     """
     results = _results(results)
     n = results[0].q.shape[1]
@@ -123,7 +132,7 @@ def plot_comparison(results, fig=None, title: str | None = None) -> Figure:
     for j in range(n):
         plot_positions(results, j, axes[0][j])
         plot_errors(results, j, axes[1][j])
-        plot_torques(results, j, axes[2][j])
+        plot_torques(results, j, axes[2][j], ylim=torque_ylim)
         axes[0][j].set_title(f"joint {j + 1}")
     fig.suptitle(title if title is not None else f"scenario: {results[0].scenario}")
     return fig

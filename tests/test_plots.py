@@ -47,6 +47,13 @@ def test_comparison_figure_layout(results):
     assert again is fig and len(fig.get_axes()) == 6 and len(fig.get_axes()[0].lines) == 2
 
 
+def test_torque_ylim(results):
+    fig = plots.plot_comparison(results, torque_ylim=(-100.0, 150.0))
+    assert fig.get_axes()[4].get_ylim() == (-100.0, 150.0)
+    with pytest.raises(ConfigError, match=r"ylim: expected \(low, high\) with low < high"):
+        plots.plot_torques(results, 0, ylim=(5.0, 1.0))
+
+
 def test_fnnsmc_internals(results, tmp_path):
     lines = plots.plot_lyapunov(results[1])
     np.testing.assert_array_equal(lines[0].get_ydata(), results[1].signal("V"))
