@@ -248,7 +248,8 @@ def check_inertia(model: RobotModel, samples: int | None = None, *, seed: int = 
       eigenvalues move by at most ``delta = ||M(q) - M(q_grid)||_F <= sqrt(sum_ij (sum_k L_ijk h/2)^2)``
       with ``L_ijk`` a bound of ``|dM_ij/dq_k|`` read off the canonical form, so
       ``m1 >= m1_lower = grid min - delta`` and ``m2 <= m2_upper = grid max + delta`` rigorously
-      (up to the eigen-solver's rounding, ~1e-15 relative);
+      (up to the eigen-solver's rounding, ~1e-15 relative); positive definiteness is certified
+      when ``m1_lower > 0`` (figure ``positive_definite_certified``);
     * otherwise ``samples`` uniform random points on the torus plus local refinement of the
       extreme ones (no certificate).
 
@@ -263,7 +264,8 @@ def check_inertia(model: RobotModel, samples: int | None = None, *, seed: int = 
     Returns
     -------
     CheckResult
-        ``"P1_inertia"``, figures ``m1``, ``m2`` (extreme eigenvalues found), ``m1_lower`` and
+        ``"P1_inertia"``; ``holds`` when M is symmetric and positive definite at every point
+        evaluated (a sampled check).  Figures ``m1``, ``m2`` (extreme eigenvalues found), ``m1_lower`` and
         ``m2_upper`` (certified, when a certificate exists), ``symmetric``, ``condition``.
     """
     model = _check_model(model)
@@ -310,9 +312,8 @@ def check_inertia(model: RobotModel, samples: int | None = None, *, seed: int = 
         margin = 1e-12 * max(abs(m2), 1.0)
         figures.update(m1_lower=float(lmin.min()) - delta - margin, m2_upper=float(lmax.max()) + delta + margin,
                        lipschitz_delta=delta, grid_spacing=h, dependent_angles=[model.q[k].name() for k in dep])
-        pd_ok = figures["m1_lower"] > 0
-    else:
-        pd_ok = m1 > 0
+        figures["positive_definite_certified"] = bool(figures["m1_lower"] > 0)
+    pd_ok = m1 > 0
     holds = bool(sym_ok and pd_ok)
     cex = None
     if not sym_ok:
@@ -326,7 +327,14 @@ def check_inertia(model: RobotModel, samples: int | None = None, *, seed: int = 
         bound = f"m1 in [{figures['m1_lower']:.6g}, {m1:.6g}], m2 in [{m2:.6g}, {figures['m2_upper']:.6g}]"
     else:
         bound = f"m1 = {m1:.6g}, m2 = {m2:.6g} (extremes found)"
-    detail = f"M {sym_text}; {bound}; {'positive definite' if pd_ok else 'NOT shown positive definite'}; {how}."
+    if not pd_ok:
+        pd_text = "NOT positive definite"
+    elif certified:
+        pd_text = ("positive definite (certified)" if figures["positive_definite_certified"] else
+                   "positive definite at the grid, not certified (grid too coarse for the Lipschitz bound)")
+    else:
+        pd_text = "positive definite at the samples"
+    detail = f"M {sym_text}; {bound}; {pd_text}; {how}."
     return CheckResult("P1_inertia", holds, "sampled", int(pts.shape[1]), _jsonable(figures), cex, detail)
 
 
@@ -455,12 +463,14 @@ def check_skew_symmetry(model: RobotModel, C=None, samples: int | None = None, *
     holds = bool(skew_ok and cor_ok)
 
     def say(ok, exact, what):
-        how = "exactly (canonical form)" if exact else f"at {samples} samples"
-        if ok:
-            rounding = " up to float rounding of the constants" if exact and not figures.get(
-                "skew_exactly_zero" if what == "skew" else "coriolis_exactly_zero", True) else ""
-            return f"{'Mdot - 2C is skew-symmetric' if what == 'skew' else 'C qdot equals the derived Coriolis vector'} {how}{rounding}"
-        return f"{'Mdot - 2C is NOT skew-symmetric' if what == 'skew' else 'C qdot differs from the derived Coriolis vector'} ({how})"
+        if exact:
+            rounded = not figures.get(f"{what}_exactly_zero", True)
+            how = "exactly (canonical form" + (", up to float rounding of the constants)" if rounded and ok else ")")
+        else:
+            how = f"at {samples} samples"
+        if what == "skew":
+            return f"Mdot - 2C {'is' if ok else 'is NOT'} skew-symmetric, {how}"
+        return f"C qdot {'equals' if ok else 'differs from'} the Coriolis vector derived from M, {how}"
 
     detail = f"For {label}: {say(skew_ok, skew_exact, 'skew')}; {say(cor_ok, cor_exact, 'coriolis')}."
     return CheckResult("P2_skew_symmetry", holds, method, n_samples, _jsonable(figures), cex, detail)
@@ -680,7 +690,7 @@ def compare_printed(printed: RobotModel, derived: RobotModel, samples: int | Non
                 best2, xb, _ = _refine(vals ** 2, pts, _objective(diff[i, j] ** 2, ca.vertcat(q, qd), -box, box),
                                        project=lambda x: np.concatenate([_wrap(x[:n]), x[n:]]))
                 best = math.sqrt(best2)
-                pv, rv, dv = (float(v[i, j]) for v in fd(xb[:n], xb[n:]))
+                dv, pv, rv = (float(v[i, j]) for v in fd(xb[:n], xb[n:]))
                 uses_qdot = label == "C"
                 cex = _point(derived, q=xb[:n], qdot=xb[n:] if uses_qdot else None, printed=pv, derived=rv,
                              difference=dv)

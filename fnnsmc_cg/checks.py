@@ -1,0 +1,176 @@
+"""``fnnsmc-cg check``: machine-check a model's properties (Section II, eqs. 2-5) and the printed model.
+
+:func:`run_checks` runs P1-P3 (:func:`symbolic.properties.check_model`) on a named model; for the
+paper model it adds the result providers listed in :data:`EXTRA_CHECKS` (the printed-vs-derived
+comparison of Section IV.A and Property 4 for the paper's two disturbances).  Adding a further
+list of results for a model (e.g. the Lyapunov proof steps) is one line in :data:`EXTRA_CHECKS`.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Callable, Sequence
+
+from symbolic import robot
+from symbolic.checkresult import CheckResult
+from symbolic.errors import ConfigError, check_int
+from symbolic.properties import check_disturbance, check_model, compare_printed
+
+from . import scenarios
+from .presets import MODEL_NAMES, get_model
+
+__all__ = ["EXTRA_CHECKS", "run_checks", "format_table", "write_json", "cli_check"]
+
+
+def _paper_printed(samples):
+    """Section IV.A: the printed M, C, G against the derivation (Table I, no payload)."""
+    return compare_printed(robot.paper_arm_printed(), robot.paper_arm(), samples)
+
+
+def _paper_disturbances(samples):
+    """Property 4, eq. (5), for eq. (29) and for the second experiment of Section IV.B.
+
+    The nominal ``De = 0.5 sin(t)`` is 2 pi-periodic: ``t in [0, 2 pi]`` covers all t.  The
+    experiment adds ``[25, 50] sin(15 t)`` from ``t = 3 s``; the sum is 2 pi-periodic after the
+    switch, so ``t in [0, 3 + 2 pi]`` covers all t >= 0.
+    """
+    return [
+        check_disturbance(scenarios.nominal().disturbance_function(), (0.0, 2 * math.pi), samples,
+                          name="P4_disturbance_bound"),
+        check_disturbance(scenarios.disturbance().disturbance_function(), (0.0, 3.0 + 2 * math.pi), samples,
+                          name="P4_disturbance_bound:experiment2"),
+    ]
+
+
+#: model name -> result providers ``(samples) -> list[CheckResult]`` run after P1-P3.
+#: (to add the Lyapunov proof for the paper model, append ``lambda samples: lyapunov_checks()``.)
+EXTRA_CHECKS: dict[str, list[Callable]] = {
+    "paper": [_paper_printed, _paper_disturbances],
+}
+
+
+def run_checks(model_name: str = "paper", samples: int | None = None) -> list:
+    """Run every check for a named model.
+
+    Parameters
+    ----------
+    model_name : str
+        One of :data:`fnnsmc_cg.presets.MODEL_NAMES`.
+    samples : int, optional
+        Sample count of the sampled checks (None: each check's default).
+
+    Returns
+    -------
+    list of CheckResult
+        P1_inertia, P2_skew_symmetry, P3_bounds (and ``printed_vs_derived:*`` for a printed
+        model), then the :data:`EXTRA_CHECKS` of the model.
+
+    Raises
+    ------
+    ModelError
+        Unknown model name.
+    ConfigError
+        ``samples`` not an integer >= 1.
+    """
+    model = get_model(model_name)
+    if samples is not None:
+        samples = check_int("samples", samples, 1, ConfigError)
+    results = list(check_model(model, samples))
+    for provider in EXTRA_CHECKS.get(model_name, ()):
+        results.extend(provider(samples))
+    return results
+
+
+_SUMMARY_KEYS = {
+    "P1_inertia": ("m1", "m2", "m1_lower", "m2_upper"),
+    "P2_skew_symmetry": ("skew_symmetric", "coriolis_vector_matches", "max_abs_N_plus_NT"),
+    "P3_bounds": ("C_k", "G_k", "F_k", "F_0"),
+}
+
+
+def _fmt(v) -> str:
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
+
+
+def _summary(r: CheckResult) -> str:
+    f = r.figures
+    if r.name.startswith("P4_disturbance_bound"):
+        keys = ("d_e",)
+    elif r.name.startswith("printed_vs_derived:"):
+        if r.holds:
+            return "matches the derivation"
+        return f"printed - derived = {f.get('difference', '?')}; max |diff| = {_fmt(f.get('max_abs_difference'))}"
+    else:
+        keys = _SUMMARY_KEYS.get(r.name, tuple(f)[:3])
+    return ", ".join(f"{k} = {_fmt(f[k])}" for k in keys if k in f)
+
+
+def format_table(results: Sequence[CheckResult]) -> str:
+    """A plain-text table: check, holds, method, samples, main figures; then the failures' details."""
+    rows = [("check", "holds", "method", "samples", "figures")]
+    for r in results:
+        rows.append((r.name, "yes" if r.holds else "NO", r.method, "-" if r.samples is None else str(r.samples),
+                     _summary(r)))
+    widths = [max(len(row[i]) for row in rows) for i in range(4)]
+    lines = []
+    for k, row in enumerate(rows):
+        lines.append("  ".join(c.ljust(w) for c, w in zip(row[:4], widths)) + "  " + row[4])
+        if k == 0:
+            lines.append("  ".join("-" * w for w in widths) + "  " + "-" * 7)
+    failed = [r for r in results if not r.holds]
+    lines.append("")
+    lines.append(f"{len(results) - len(failed)} of {len(results)} checks hold.")
+    for r in failed:
+        lines.append(f"{r.name}: {r.detail}")
+        if r.counterexample:
+            lines.append(f"  counterexample: {json.dumps(_plain(r.counterexample))}")
+    return "\n".join(lines)
+
+
+def _plain(x):
+    """JSON-serialisable copy (numpy scalars/arrays to Python numbers/lists; non-finite floats to str)."""
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if hasattr(x, "tolist"):          # numpy arrays and scalars
+        return _plain(x.tolist())
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
+    return x
+
+
+def write_json(results: Sequence[CheckResult], path) -> Path:
+    """Write ``{"results": [{"name", "holds", "method", "samples", "figures", "counterexample", "detail"}]}``.
+
+    Returns the path written.
+    """
+    keys = ("name", "holds", "method", "samples", "figures", "counterexample", "detail")
+    data = {"results": [{k: _plain(getattr(r, k)) for k in keys} for r in results]}
+    path = Path(path)
+    path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
+    return path
+
+
+def cli_check(args) -> int:
+    """``fnnsmc-cg check [--model NAME] [--json FILE] [--samples N] [--list-models]``.
+
+    Prints the table to stdout (``--list-models``: the model names, one a line).  Returns 0
+    whenever the checks ran, also when some do not hold: a failing check (e.g. the printed G1 of
+    Section IV.A) is a finding reported in the table and the JSON, not an error.  Bad arguments
+    (unknown model, bad sample count) raise the toolkit's errors, which the CLI turns into one
+    stderr line and exit code 2.
+    """
+    if args.list_models:
+        print("\n".join(MODEL_NAMES))
+        return 0
+    results = run_checks(args.model, args.samples)
+    print(format_table(results))
+    if args.json:
+        write_json(results, args.json)
+    return 0

@@ -1,0 +1,85 @@
+"""``fnnsmc-cg check``: table, JSON, model listing and bad input (fnnsmc_cg.checks via fnnsmc_cg.cli)."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from fnnsmc_cg import checks
+from fnnsmc_cg.cli import main
+from fnnsmc_cg.presets import MODEL_NAMES
+from symbolic.checkresult import CheckResult
+
+KEYS = {"name", "holds", "method", "samples", "figures", "counterexample", "detail"}
+PAPER_NAMES = (["P1_inertia", "P2_skew_symmetry", "P3_bounds"]
+               + [f"printed_vs_derived:{m}[{i},{j}]" for m in "MC" for i in range(2) for j in range(2)]
+               + ["printed_vs_derived:G[0]", "printed_vs_derived:G[1]",
+                  "P4_disturbance_bound", "P4_disturbance_bound:experiment2"])
+
+
+def test_paper_table_and_json(capsys, tmp_path):
+    paper_json = tmp_path / "paper.json"
+    rc = main(["check", "--json", str(paper_json)])
+    out, err = capsys.readouterr()
+    assert rc == 0 and err == ""      # a failing printed entry is a finding, not an error
+    lines = out.splitlines()
+    assert lines[0].split()[:5] == ["check", "holds", "method", "samples", "figures"]
+    for name in PAPER_NAMES:
+        assert any(line.startswith(name + " ") for line in lines), name
+    g_row = next(line for line in lines if line.startswith("printed_vs_derived:G[0] "))
+    assert g_row.split()[1] == "NO"
+    assert "counterexample:" in out
+    data = json.loads(paper_json.read_text())
+    assert list(data) == ["results"]
+    assert all(set(r) == KEYS for r in data["results"])
+    names = [r["name"] for r in data["results"]]
+    assert names[:len(PAPER_NAMES)] == PAPER_NAMES   # the Lyapunov results may follow
+    by = {r["name"]: r for r in data["results"]}
+    assert [n for n in PAPER_NAMES if not by[n]["holds"]] == ["printed_vs_derived:G[0]"]
+    # hand value of eq. (5) for eq. (29): ||0.5 sin(t) [1, 1]|| <= 0.5 sqrt(2)
+    np.testing.assert_allclose(by["P4_disturbance_bound"]["figures"]["d_e"], 0.5 * math.sqrt(2), rtol=1e-12)
+    # the experiment's bound: at least the 25/50 amplitudes' norm minus the nominal part
+    assert by["P4_disturbance_bound:experiment2"]["figures"]["d_e"] >= math.hypot(25, 50) - 0.5 * math.sqrt(2)
+    assert by["P2_skew_symmetry"]["method"] == "exact" and by["P2_skew_symmetry"]["samples"] is None
+
+
+def test_json_is_plain_for_numpy_values(tmp_path):
+    r = CheckResult("x", True, "sampled", 3, {"a": np.float64(1.5), "b": np.arange(2), "c": np.bool_(True)},
+                    {"q": np.array([0.1, 0.2])}, "d")
+    path = checks.write_json([r], tmp_path / "x.json")
+    data = json.loads(path.read_text())
+    assert data == {"results": [{"name": "x", "holds": True, "method": "sampled", "samples": 3,
+                                 "figures": {"a": 1.5, "b": [0, 1], "c": True}, "counterexample": {"q": [0.1, 0.2]},
+                                 "detail": "d"}]}
+
+
+@pytest.mark.parametrize("model", ["paper_printed", "planar3_rod"])
+def test_other_models(capsys, model):
+    rc = main(["check", "--model", model, "--samples", "200"])
+    out, _ = capsys.readouterr()
+    assert rc == 0 and "P2_skew_symmetry" in out
+    assert ("printed_vs_derived:G[0]" in out) == (model == "paper_printed")
+    assert "P4_disturbance_bound" not in out
+
+
+def test_list_models(capsys):
+    assert main(["check", "--list-models"]) == 0
+    assert capsys.readouterr().out.splitlines() == list(MODEL_NAMES)
+
+
+@pytest.mark.parametrize("argv, word", [
+    (["check", "--model", "nope"], "model"),
+    (["check", "--samples", "0"], "samples"),
+])
+def test_bad_input_exit_2(capsys, argv, word):
+    assert main(argv) == 2
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert len(err.strip().splitlines()) == 1 and word in err and "error" in err
+
+
+def test_extra_checks_are_one_line_to_add(monkeypatch):
+    extra = CheckResult("lyapunov_step:demo", True, "exact")
+    monkeypatch.setitem(checks.EXTRA_CHECKS, "paper_printed", [lambda samples: [extra]])
+    names = [r.name for r in checks.run_checks("paper_printed", samples=64)]
+    assert names[-1] == "lyapunov_step:demo"

@@ -1,0 +1,271 @@
+"""Property checks of Section II (eqs. 2-5) and the printed-vs-derived comparison (symbolic.properties)."""
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from symbolic import properties as P
+from symbolic import robot
+from symbolic.errors import ConfigError, ModelError
+
+MASSES, LENGTHS, GRAV = robot.PAPER_MASSES, robot.PAPER_LENGTHS, robot.PAPER_GRAVITY
+
+ARMS = {
+    "paper": robot.paper_arm,
+    "planar3_point": lambda: robot.planar_arm([1.5, 1.0, 0.5], [0.6, 0.5, 0.3], link="point"),
+    "planar3_rod": lambda: robot.planar_arm([1.5, 1.0, 0.5], [0.6, 0.5, 0.3], link="rod"),
+    "puma560": robot.puma560,
+}
+
+
+@pytest.fixture(scope="module")
+def puma():
+    return robot.puma560()
+
+
+# ---------------------------------------------------------------------------------------------
+# P2
+
+@pytest.mark.parametrize("name", list(ARMS))
+def test_skew_symmetry_exact_for_derived_models(name):
+    r = P.check_skew_symmetry(ARMS[name]())
+    assert r.name == "P2_skew_symmetry" and r.holds and r.method == "exact"
+    assert r.figures["skew_exactly_zero"] is True        # N + N^T reduces to exactly zero
+    assert r.figures["coriolis_vector_matches"] is True
+    assert r.counterexample is None
+
+
+def _bad_C(arm, k):
+    """C + k [[qd2, -qd1], [0, 0]]: the extra term annihilates qdot but is not skew."""
+    qd = arm.qdot
+    K = ca.blockcat([[qd[1], -qd[0]], [0, 0]])
+    return ca.Function("C_bad", [arm.q, qd], [arm.C_expr + k * K])
+
+
+def closed_form_N(qv, qdv, Cv, payload=0.0):
+    """Mdot - 2C for the two-link arm from the hand-written M (independent of the model code)."""
+    m2, l1, l2 = MASSES[1] + payload, LENGTHS[0], LENGTHS[1]
+    dh = -m2 * l1 * l2 * np.sin(qv[1]) * qdv[1]       # d/dt (m2 l1 l2 cos q2)
+    Mdot = np.array([[2 * dh, dh], [dh, 0.0]])
+    return Mdot - 2 * Cv
+
+
+@pytest.mark.parametrize("k", [0.7, -3.0])
+def test_bad_C_breaks_skew_symmetry_but_not_the_coriolis_vector(k):
+    arm = robot.paper_arm()
+    Cb = _bad_C(arm, k)
+    r = P.check_skew_symmetry(arm, Cb)
+    assert not r.holds and r.method == "exact"
+    assert r.figures["skew_symmetric"] is False and r.figures["coriolis_vector_matches"] is True
+    cex = r.counterexample
+    qv, qdv, xv = (np.array(cex[key]) for key in ("q", "qdot", "x"))
+    N = closed_form_N(qv, qdv, np.array(Cb(qv, qdv)))
+    # x^T N x recomputed independently; 1e-12: a few double operations on O(10) numbers
+    np.testing.assert_allclose(xv @ N @ xv, cex["xT_N_x"], rtol=1e-12, atol=1e-12)
+    assert abs(cex["xT_N_x"]) > 1e-3                  # a genuine counterexample, not rounding
+    # the extra term really leaves C qdot unchanged at that point
+    np.testing.assert_allclose(np.array(Cb(qv, qdv)) @ qdv, np.array(arm.C(qv, qdv)) @ qdv, rtol=1e-12, atol=1e-12)
+
+
+def test_skew_but_wrong_coriolis_vector_is_caught():
+    arm = robot.paper_arm()
+    S = ca.DM([[0.0, 1.0], [-1.0, 0.0]])               # skew: keeps eq. (3), changes C qdot
+    r = P.check_skew_symmetry(arm, arm.C_expr + S)
+    assert not r.holds
+    assert r.figures["skew_symmetric"] is True and r.figures["coriolis_vector_matches"] is False
+    assert set(r.counterexample) >= {"q", "qdot", "C_qdot", "derived_coriolis_vector"}
+
+
+def test_sampled_fallback_when_C_is_not_polynomial():
+    arm = robot.paper_arm()
+    qd = arm.qdot
+    # numerically the model's C, but written with exp of a velocity: no canonical form
+    one = ca.exp(qd[0]) * ca.exp(-qd[0])
+    C_np = ca.Function("C_np", [arm.q, qd], [arm.C_expr * one])
+    r = P.check_skew_symmetry(arm, C_np, samples=256)
+    assert r.holds and r.method == "sampled" and r.samples == 256
+    bad = ca.Function("C_np_bad", [arm.q, qd], [_bad_C(arm, 0.5)(arm.q, qd) * one])
+    r = P.check_skew_symmetry(arm, bad, samples=256)
+    assert not r.holds and r.method == "sampled" and r.figures["max_abs_N_plus_NT"] > 0.1
+    assert r.figures["coriolis_vector_matches"] is True
+
+
+def test_skew_symmetry_of_the_printed_model_own_C():
+    r = P.check_skew_symmetry(robot.paper_arm_printed())
+    assert r.holds and r.method == "exact"
+
+
+# ---------------------------------------------------------------------------------------------
+# printed vs derived
+
+@pytest.mark.parametrize("payload", [0.0, 2.0])
+def test_printed_model_finding(payload):
+    results = P.compare_printed(robot.paper_arm_printed(payload), robot.paper_arm(payload))
+    names = [r.name for r in results]
+    assert names == ([f"printed_vs_derived:M[{i},{j}]" for i in range(2) for j in range(2)]
+                     + [f"printed_vs_derived:C[{i},{j}]" for i in range(2) for j in range(2)]
+                     + ["printed_vs_derived:G[0]", "printed_vs_derived:G[1]"])
+    failing = [r.name for r in results if not r.holds]
+    assert failing == ["printed_vs_derived:G[0]"]
+    g1 = results[8]
+    assert g1.method == "exact" and "cos(q_0)" in g1.figures["difference"] and "cos(q_1)" in g1.figures["difference"]
+    # hand: printed - derived = (m1 + m2) l1 g (cos q2 - cos q1), largest magnitude 2 (m1 + m2) l1 g
+    a = (MASSES[0] + MASSES[1] + 2 * payload) * LENGTHS[0] * GRAV
+    qv = np.array(g1.counterexample["q"])
+    np.testing.assert_allclose(g1.counterexample["difference"], a * (np.cos(qv[1]) - np.cos(qv[0])),
+                               rtol=1e-12, atol=1e-12)   # a few double operations
+    # 1e-9: the refined maximiser sits at q1 = 0, q2 = pi up to the optimiser's tolerance
+    np.testing.assert_allclose(g1.figures["max_abs_difference"], 2 * a, rtol=1e-9)
+
+
+def test_compare_printed_detects_a_wrong_inertia_entry():
+    good = robot.paper_arm_printed()
+    wrong_M = good.M_expr + ca.blockcat([[0, 0], [0, 0.1 * ca.cos(good.q[1])]])
+    wrong = robot.RobotModel(name="wrong", n=2, q=good.q, qdot=good.qdot, M_expr=wrong_M, C_expr=good.C_expr,
+                             G_expr=good.G_expr, friction=good.friction, kind="printed")
+    results = {r.name: r for r in P.compare_printed(wrong, robot.paper_arm())}
+    assert not results["printed_vs_derived:M[1,1]"].holds
+    np.testing.assert_allclose(results["printed_vs_derived:M[1,1]"].figures["max_abs_difference"], 0.1, rtol=1e-9)
+    assert results["printed_vs_derived:M[0,0]"].holds
+
+
+def test_check_model_of_printed_model_includes_the_comparison():
+    names = [r.name for r in P.check_model(robot.paper_arm_printed(), samples=256)]
+    assert names[:3] == ["P1_inertia", "P2_skew_symmetry", "P3_bounds"]
+    assert "printed_vs_derived:G[0]" in names and len(names) == 13
+
+
+# ---------------------------------------------------------------------------------------------
+# P1
+
+def paper_eigen_extremes(payload, n_grid=200001):
+    """Closed-form eigenvalues of the two-link M over c2 = cos(q2) in [-1, 1]."""
+    m1, m2 = MASSES[0] + payload, MASSES[1] + payload
+    l1, l2 = LENGTHS
+    c2 = np.linspace(-1.0, 1.0, n_grid)
+    a = (m1 + m2) * l1 ** 2 + m2 * l2 ** 2 + 2 * m2 * l1 * l2 * c2
+    b = m2 * l2 ** 2 + m2 * l1 * l2 * c2
+    d = m2 * l2 ** 2
+    half_tr, det = (a + d) / 2, a * d - b ** 2
+    disc = np.sqrt(half_tr ** 2 - det)
+    return (half_tr - disc).min(), (half_tr + disc).max()
+
+
+@pytest.mark.parametrize("payload", [0.0, 2.0])
+@pytest.mark.parametrize("samples", [16, 4096])
+def test_inertia_bounds_against_closed_form(payload, samples):
+    r = P.check_inertia(robot.paper_arm(payload), samples=samples)
+    true_m1, true_m2 = paper_eigen_extremes(payload)
+    f = r.figures
+    assert r.holds and f["symmetric"] and f["symmetry_method"] == "exact"
+    # PD is certified when the grid is fine enough: m1_lower > 0 (not with 16 points, delta ~ 0.4)
+    assert f["positive_definite_certified"] == (f["m1_lower"] > 0) == (samples == 4096)
+    assert f["dependent_angles"] == ["q_1"] and r.samples == samples
+    # the certificate brackets the true extremes, however coarse the grid
+    assert f["m1_lower"] <= true_m1 <= f["m1"] + 1e-12
+    assert f["m2"] - 1e-12 <= true_m2 <= f["m2_upper"]
+    # 1e-9: the refinement converges to the extremes (at q2 = 0); the closed-form grid contains c2 = 1
+    np.testing.assert_allclose([f["m1"], f["m2"]], [true_m1, true_m2], rtol=1e-9)
+
+
+def test_inertia_sampled_for_six_joints(puma):
+    r = P.check_inertia(puma, samples=512)
+    assert r.holds and "no certificate" in r.detail and "m1_lower" not in r.figures
+    assert 0 < r.figures["m1"] < r.figures["m2"]
+
+
+def test_inertia_not_positive_definite_is_caught():
+    arm = robot.paper_arm()
+    neg = robot.RobotModel(name="neg", n=2, q=arm.q, qdot=arm.qdot, M_expr=arm.M_expr - 0.5 * ca.DM.eye(2),
+                           C_expr=arm.C_expr, G_expr=arm.G_expr, friction=arm.friction)
+    r = P.check_inertia(neg, samples=256)
+    assert not r.holds and r.counterexample["min_eigenvalue"] < 0
+    qv = np.array(r.counterexample["q"])
+    np.testing.assert_allclose(np.linalg.eigvalsh(np.array(neg.M(qv)))[0], r.counterexample["min_eigenvalue"],
+                               rtol=1e-9)
+
+
+# ---------------------------------------------------------------------------------------------
+# P3, P4
+
+def test_bounds_of_the_paper_arm_against_hand_values():
+    r = P.check_bounds(robot.paper_arm())
+    m1, m2 = MASSES
+    l1, l2 = LENGTHS
+    # G = [(m1+m2) l1 g c1 + m2 l2 g c12, m2 l2 g c12]; c1 and c12 range independently over [-1, 1],
+    # ||G||^2 is largest at c1 = c12 = 1: G_k^2 = ((m1+m2) l1 g + m2 l2 g)^2 + (m2 l2 g)^2
+    G_k = math.hypot((m1 + m2) * l1 * GRAV + m2 * l2 * GRAV, m2 * l2 * GRAV)
+    # C qdot = m2 l1 l2 sin(q2) [-(2 a b + b^2), a^2] for qdot = (a, b) = (cos phi, sin phi)
+    phi = np.linspace(0, 2 * np.pi, 1_000_001)
+    a, b = np.cos(phi), np.sin(phi)
+    C_k = m2 * l1 * l2 * np.sqrt((2 * a * b + b ** 2) ** 2 + a ** 4).max()
+    f = r.figures
+    assert r.holds and f["C_qdot_homogeneous_degree2"] and f["homogeneity_method"] == "exact"
+    np.testing.assert_allclose(f["G_k"], G_k, rtol=1e-12)    # maximiser q = 0 found exactly
+    assert f["G_k"] <= f["G_k_upper"]
+    # 1e-9: the phi grid resolves the maximum to ~1e-11, the refinement to the optimiser's tolerance
+    np.testing.assert_allclose(f["C_k"], C_k, rtol=1e-9)
+    assert f["F_k"] == 0.0
+    np.testing.assert_allclose(f["F_0"], math.hypot(*robot.PAPER_COULOMB), rtol=1e-15)
+
+
+def test_friction_bounds_with_viscous_terms():
+    fr = robot.Friction((1.0, 2.0), (0.3, 0.7), "tanh")
+    r = P.check_bounds(robot.planar_arm([1, 1], [1, 1], friction=fr), samples=256)
+    assert r.holds
+    np.testing.assert_allclose([r.figures["F_k"], r.figures["F_0"]], [0.7, math.sqrt(5.0)], rtol=1e-15)
+    assert r.figures["friction_bound_max_slack"] <= 0
+
+
+def test_bounds_puma(puma):
+    r = P.check_bounds(puma, samples=512)
+    assert r.holds and r.figures["C_k"] > 0 and r.figures["G_k"] > 0 and "G_k_upper" not in r.figures
+
+
+def _de(expr_of_t):
+    t = ca.SX.sym("t")
+    return ca.Function("De", [t], [expr_of_t(t)])
+
+
+def test_disturbance_bound_paper():
+    r = P.check_disturbance(_de(lambda t: ca.vertcat(0.5 * ca.sin(t), 0.5 * ca.sin(t))), (0, 2 * np.pi))
+    assert r.name == "P4_disturbance_bound" and r.holds and r.method == "sampled"
+    np.testing.assert_allclose(r.figures["d_e"], 0.5 * math.sqrt(2), rtol=1e-12)  # max at t = pi/2 (or 3pi/2)
+
+
+def test_disturbance_bound_experiment():
+    r = P.check_disturbance(_de(lambda t: ca.vertcat(0.5 * ca.sin(t) + 25 * ca.sin(15 * t),
+                                                    0.5 * ca.sin(t) + 50 * ca.sin(15 * t))),
+                            (0, 2 * np.pi), samples=2001, name="P4_disturbance_bound:x")
+    t = np.linspace(0, 2 * np.pi, 2_000_001)
+    ref = np.hypot(0.5 * np.sin(t) + 25 * np.sin(15 * t), 0.5 * np.sin(t) + 50 * np.sin(15 * t)).max()
+    assert r.name == "P4_disturbance_bound:x"
+    # 1e-9: the dense grid resolves the smooth maximum to ~1e-10 relative
+    np.testing.assert_allclose(r.figures["d_e"], ref, rtol=1e-9)
+    assert r.figures["d_e"] >= ref - 1e-12
+
+
+# ---------------------------------------------------------------------------------------------
+# bad input
+
+def test_bad_inputs():
+    arm = robot.paper_arm()
+    with pytest.raises(ModelError, match="model: expected a symbolic.robot.RobotModel"):
+        P.check_inertia("paper")
+    with pytest.raises(ConfigError, match="samples: expected an integer >= 1"):
+        P.check_bounds(arm, samples=0)
+    with pytest.raises(ModelError, match=r"C: expected an \(2, 2\) SX matrix"):
+        P.check_skew_symmetry(arm, ca.SX.zeros(3, 3))
+    with pytest.raises(ModelError, match="C: expected a casadi.Function"):
+        P.check_skew_symmetry(arm, arm.G)
+    with pytest.raises(ModelError, match="C: expected None, an SX matrix"):
+        P.check_skew_symmetry(arm, np.zeros((2, 2)))
+    with pytest.raises(ModelError, match="derived: expected a model with 2 joints"):
+        P.compare_printed(robot.paper_arm_printed(), robot.puma560())
+    with pytest.raises(ConfigError, match="disturbance: expected a casadi.Function"):
+        P.check_disturbance(lambda t: t, (0, 1))
+    with pytest.raises(ConfigError, match="disturbance: expected one scalar input"):
+        P.check_disturbance(arm.G, (0, 1))
+    with pytest.raises(ConfigError, match="t_range: expected"):
+        P.check_disturbance(_de(lambda t: ca.sin(t)), (1, 0))
