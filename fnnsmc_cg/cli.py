@@ -64,7 +64,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     pp = sub.add_parser("paper", help="the main job: checks, code generation, the paper's comparison and report")
     pp.add_argument("--out", default="paper_out", metavar="DIR", help="output directory (default: paper_out)")
-    pp.add_argument("--backend", choices=("c", "vm", "numpy"), default="c")
+    pp.add_argument("--backend", choices=("c", "vm"), default="c",
+                    help="simulation backend (numpy implements only PID and FNN-SMC, so it is not offered here)")
     pp.add_argument("--duration", type=float, default=None, help="seconds per run (default: 10)")
     return p
 

@@ -1,0 +1,365 @@
+"""``fnnsmc-cg paper``: the main job - checks, code generation, the paper's comparison and its report.
+
+Runs, in order:
+
+1. the machine checks of ``fnnsmc-cg check`` on the paper arm (properties, printed-vs-derived,
+   Lyapunov proof) -> ``checks.json``;
+2. code generation: the embedded bundle of the paper preset (``c/``) and, through the ``"c"``
+   simulation backend, the compiled closed loops (cached: a second run compiles nothing);
+3. PID, AF, FNN-SMC and the SMC ablation (FNN off) in the ``nominal``, ``payload`` and
+   ``disturbance`` scenarios (Section IV, Figs. 4, 6, 7) -> ``metrics.csv``, ``metrics.json``,
+   ``fig_<scenario>.png``, ``fig_fnnsmc_internals.png``;
+4. the linearised analysis (python-control) -> a report section;
+5. ``report.md``: every claim of the paper, the numbers, and whether it holds under the stated
+   parameters.  A claim that does not reproduce is reported as not reproduced.
+
+Each claim's test is fixed in :data:`CLAIMS` before any number is seen; the thresholds
+("significantly" = at least a factor 2) are stated in the report.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from symbolic.errors import ConfigError
+
+from .metrics import METRIC_NAMES, Metrics, compute_metrics
+
+__all__ = ["SCENARIOS", "CONTROLLERS", "COMPARED", "Claim", "PaperRun", "run_paper", "evaluate_claims",
+           "cli_paper"]
+
+SCENARIOS = ("nominal", "payload", "disturbance")
+#: Every controller run in every scenario; the paper compares the first three, SMC is the ablation.
+CONTROLLERS = ("pid", "af", "fnnsmc", "smc")
+COMPARED = ("pid", "af", "fnnsmc")
+LABELS = {"pid": "PID", "af": "AF", "fnnsmc": "FNN-SMC", "smc": "SMC (FNN off)", "ct": "computed torque"}
+#: The disturbance of the second experiment is switched on at 3 s.
+T_SWITCH = 3.0
+#: "significantly better" is read as at least this factor on the error norm.
+SIGNIFICANT = 2.0
+#: Chattering counts as removed when the torque's energy above the cut-off is below this fraction.
+HF_CHATTER_LIMIT = 0.01
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper, how it was tested and what was found."""
+
+    key: str
+    source: str
+    text: str
+    test: str
+    holds: bool
+    numbers: str
+
+
+@dataclass
+class PaperRun:
+    """Everything ``fnnsmc-cg paper`` produced (paths are inside ``out``)."""
+
+    out: Path
+    results: dict = field(default_factory=dict)      # (scenario, controller) -> SimulationResult
+    metrics: dict = field(default_factory=dict)      # (scenario, controller, window) -> Metrics
+    checks: list = field(default_factory=list)
+    claims: list = field(default_factory=list)
+    timings: dict = field(default_factory=dict)
+    files: list = field(default_factory=list)
+
+
+def _norm_rms(m: Metrics) -> float:
+    """RMS of ||e||_2 over the joints: sqrt(sum_j rms_j^2) [rad]."""
+    return float(math.sqrt(sum(v * v for v in m.rms_error)))
+
+
+def _fmt(x: float, unit: str = "") -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "never"
+    return f"{x:.4g}{unit}"
+
+
+def _joints(values, unit="") -> str:
+    return " / ".join(_fmt(v, unit) for v in values)
+
+
+def evaluate_claims(metrics: dict, checks: list) -> list:
+    """Test each claim of the paper against the measured metrics (keys as in :class:`PaperRun`)."""
+    M = metrics
+    whole = None
+    after = (T_SWITCH, None)
+    claims = []
+
+    def m(sc, c, w=whole):
+        return M[(sc, c, w)]
+
+    # C1: faster convergence (nominal, Fig. 4)
+    st = {c: m("nominal", c).settling_time for c in COMPARED}
+    ok = all(st["fnnsmc"][j] < min(st["pid"][j], st["af"][j]) for j in range(len(st["fnnsmc"])))
+    claims.append(Claim(
+        "faster_convergence", "Sec. IV.A, Fig. 4",
+        "converges to the desired trajectory more quickly than PID and AF",
+        f"settling time (|e| stays below {m('nominal', 'fnnsmc').band:g} rad) of FNN-SMC smaller than both on every joint",
+        ok, "; ".join(f"{LABELS[c]} {_joints(st[c], ' s')}" for c in COMPARED)))
+    # C2: better tracking (nominal)
+    rms = {c: m("nominal", c).rms_error for c in COMPARED}
+    ok = all(rms["fnnsmc"][j] < min(rms["pid"][j], rms["af"][j]) for j in range(len(rms["fnnsmc"])))
+    claims.append(Claim(
+        "better_tracking", "Sec. IV.A, Fig. 4", "achieves tracking performance better than PID and AF",
+        "RMS tracking error of FNN-SMC smaller than both on every joint (nominal, 10 s)",
+        ok, "; ".join(f"{LABELS[c]} {_joints(rms[c], ' rad')}" for c in COMPARED)))
+    # C3: payload, tracking error norm significantly better
+    nr = {c: _norm_rms(m("payload", c)) for c in COMPARED}
+    ok = all(nr["fnnsmc"] * SIGNIFICANT <= nr[c] for c in ("pid", "af"))
+    claims.append(Claim(
+        "payload_tracking", "Sec. IV.B, Fig. 6",
+        "+2 kg payload: responses and tracking error norm significantly better than PID and AF",
+        f"RMS of ||e|| of FNN-SMC at least {SIGNIFICANT:g}x smaller than PID's and AF's",
+        ok, "; ".join(f"{LABELS[c]} {_fmt(nr[c], ' rad')}" for c in COMPARED)
+        + f" (ratios PID/FNN-SMC {nr['pid'] / nr['fnnsmc']:.3g}, AF/FNN-SMC {nr['af'] / nr['fnnsmc']:.3g})"))
+    # C4: payload, smaller and smoother torques
+    rt = {c: m("payload", c).rms_torque for c in COMPARED}
+    ch = {c: m("payload", c).chattering_index for c in COMPARED}
+    n = len(rt["fnnsmc"])
+    less = all(rt["fnnsmc"][j] < min(rt["pid"][j], rt["af"][j]) for j in range(n))
+    smoother = all(ch["fnnsmc"][j] < min(ch["pid"][j], ch["af"][j]) for j in range(n))
+    claims.append(Claim(
+        "payload_torques", "Sec. IV.B, Fig. 6",
+        "+2 kg payload: control torques less and smoother than PID and AF",
+        "RMS torque (less) and chattering index mean|tau_k - tau_k-1| (smoother) of FNN-SMC below both on every joint",
+        less and smoother,
+        f"RMS torque [N m] " + "; ".join(f"{LABELS[c]} {_joints(rt[c])}" for c in COMPARED)
+        + f" -> less: {'yes' if less else 'no'}; chattering index [N m/sample] "
+        + "; ".join(f"{LABELS[c]} {_joints(ch[c])}" for c in COMPARED)
+        + f" -> smoother: {'yes' if smoother else 'no'}"))
+    # C5: disturbance, PID seriously affected, FNN-SMC only slightly
+    d = {}
+    for c in COMPARED:
+        nom, dis = _norm_rms(m("nominal", c, after)), _norm_rms(m("disturbance", c, after))
+        d[c] = (nom, dis, dis - nom)
+    ok = d["fnnsmc"][2] < d["pid"][2]
+    claims.append(Claim(
+        "disturbance_sensitivity", "Sec. IV.B, Fig. 7",
+        "disturbance after 3 s: PID seriously affected, FNN-SMC only slightly",
+        f"increase of the RMS of ||e|| over t >= {T_SWITCH:g} s from the nominal to the disturbance run "
+        "smaller for FNN-SMC than for PID",
+        ok, "; ".join(f"{LABELS[c]} {_fmt(d[c][0], ' rad')} -> {_fmt(d[c][1], ' rad')} "
+                      f"(+{_fmt(d[c][2], ' rad')}, x{d[c][1] / d[c][0]:.3g})" for c in COMPARED)))
+    # C6: disturbance, better than PID and AF
+    ok = all(d["fnnsmc"][1] < d[c][1] for c in ("pid", "af"))
+    claims.append(Claim(
+        "disturbance_tracking", "Sec. IV.B, Fig. 7",
+        "under the disturbance, control performance and robustness better than PID and AF",
+        f"RMS of ||e|| over t >= {T_SWITCH:g} s of FNN-SMC smaller than PID's and AF's",
+        ok, "; ".join(f"{LABELS[c]} {_fmt(d[c][1], ' rad')}" for c in COMPARED)))
+    # C7: chattering removed
+    hf = {sc: m(sc, "fnnsmc").hf_energy_fraction for sc in SCENARIOS}
+    chf = {sc: m(sc, "fnnsmc").chattering_index for sc in SCENARIOS}
+    chs = {sc: m(sc, "smc").chattering_index for sc in SCENARIOS}
+    low = all(v < HF_CHATTER_LIMIT for sc in SCENARIOS for v in hf[sc])
+    vs_smc = all(chf[sc][j] <= chs[sc][j] for sc in SCENARIOS for j in range(n))
+    cut = m("nominal", "fnnsmc").cutoff_hz
+    claims.append(Claim(
+        "chattering_removed", "Abstract, Sec. V",
+        "the FNN removes the chattering of the SMC control effort",
+        f"FNN-SMC torque energy above {cut:g} Hz below {HF_CHATTER_LIMIT:.0%} on every joint in every scenario, "
+        "and its chattering index not above the SMC ablation's (FNN off)",
+        low and vs_smc,
+        "HF energy fraction " + "; ".join(f"{sc} {_joints(hf[sc])}" for sc in SCENARIOS)
+        + "; chattering index FNN-SMC vs SMC " + "; ".join(f"{sc} {_joints(chf[sc])} vs {_joints(chs[sc])}"
+                                                          for sc in SCENARIOS)))
+    # C8: the stability proof
+    by = {r.name: r for r in checks}
+    pr, co = by.get("lyapunov_printed_robust_term"), by.get("lyapunov_corrected_robust_term")
+    if pr is not None and co is not None:
+        claims.append(Claim(
+            "lyapunov_proof", "Theorem 1, eqs. (23)-(28)",
+            "with the robust term (20) and the laws (22), Vdot <= -s^T Kp s (stability, convergence)",
+            "machine check of the final inequality with the robust term as printed and corrected",
+            bool(pr.holds), f"as printed: {'holds' if pr.holds else 'fails'} ({pr.detail}); "
+            f"corrected sign: {'holds' if co.holds else 'fails'} ({co.detail})"))
+    ks = by.get("printed_eq:Ks_bound") or next((r for r in checks if "Ks" in r.name), None)
+    if ks is not None:
+        claims.append(Claim(
+            "gain_condition", "eq. (20), Sec. IV.A", "K_s = d_e + xi_0 with the paper's K_s = 0.09",
+            "K_s >= bound of ||De|| for the simulated De = 0.5 sin t on both joints",
+            bool(ks.holds), ks.detail))
+    return claims
+
+
+def _write_metrics(run: PaperRun) -> None:
+    rows = []
+    doc = {}
+    for (sc, c, w), met in run.metrics.items():
+        wname = "whole" if w is None else f"t>={w[0]:g}"
+        d = met.to_dict()
+        doc.setdefault(sc, {}).setdefault(c, {})[wname] = d
+        for name in METRIC_NAMES:
+            for j, v in enumerate(d[name]):
+                rows.append([sc, c, wname, name, j + 1, "" if v is None else repr(v)])
+    p = run.out / "metrics.csv"
+    with p.open("w", newline="") as fh:
+        wr = csv.writer(fh)
+        wr.writerow(["scenario", "controller", "window", "metric", "joint", "value"])
+        wr.writerows(rows)
+    run.files.append(p)
+    p = run.out / "metrics.json"
+    p.write_text(json.dumps({"metrics": doc, "settings": next(iter(run.metrics.values())).settings()},
+                            indent=2) + "\n")
+    run.files.append(p)
+
+
+def _metrics_table(run: PaperRun, scenario: str, window=None) -> str:
+    cols = ("rms_error", "max_error_last_half", "settling_time", "rms_torque", "max_torque", "chattering_index",
+            "hf_energy_fraction")
+    head = "| controller | " + " | ".join(cols) + " |"
+    lines = [head, "|" + "---|" * (len(cols) + 1)]
+    for c in CONTROLLERS:
+        met = run.metrics[(scenario, c, window)]
+        lines.append(f"| {LABELS[c]} | " + " | ".join(_joints(getattr(met, k)) for k in cols) + " |")
+    return "\n".join(lines)
+
+
+def _report(run: PaperRun, lin_section: str | None, bundle_note: str) -> str:
+    from .presets import TS
+    out = ["# fnnsmc-cg paper: reproduction report", "",
+           "Generated by `fnnsmc-cg paper`. Every number below was measured by this run; the claim tests "
+           "were fixed in `fnnsmc_cg/paper.py` before the runs.", "",
+           f"Sample time Ts = {TS:g} s, RK4 plant with zero-order-held torque; values per joint are "
+           "`joint 1 / joint 2`.", "", "## Claims of the paper", "",
+           "| claim | source | test | holds | numbers |", "|---|---|---|---|---|"]
+    for cl in run.claims:
+        out.append(f"| {cl.text} | {cl.source} | {cl.test} | {'**yes**' if cl.holds else '**no** (not reproduced)'} "
+                   f"| {cl.numbers} |")
+    out += ["", f"{sum(c.holds for c in run.claims)} of {len(run.claims)} claims hold under the stated parameters.",
+            ""]
+    for sc in SCENARIOS:
+        out += [f"## Scenario `{sc}`", "", _metrics_table(run, sc), ""]
+        if sc == "disturbance":
+            out += [f"After the disturbance is switched on (t >= {T_SWITCH:g} s):", "",
+                    _metrics_table(run, sc, (T_SWITCH, None)), ""]
+        out += [f"![{sc}](fig_{sc}.png)", ""]
+    out += ["## FNN-SMC internals", "", "V(t) = 1/2 s^T M_R s + 1/2 sigma^T P sigma (the computable part of "
+            "eq. 23) and ||W||_F(t):", "", "![internals](fig_fnnsmc_internals.png)", ""]
+    failed = [r for r in run.checks if not r.holds]
+    out += ["## Machine checks", "",
+            f"{len(run.checks)} checks ran (`checks.json`); {len(failed)} did not hold:", ""]
+    for r in failed:
+        out.append(f"- `{r.name}` ({r.method}): {r.detail}")
+    out.append("")
+    if lin_section:
+        out += ["## Linearised analysis (python-control)", "", lin_section, ""]
+    out += ["## Generated code", "", bundle_note, "", "## Timings", ""]
+    out += [f"- {k}: {v:.2f} s" for k, v in run.timings.items()]
+    out.append("")
+    return "\n".join(out)
+
+
+def run_paper(out="paper_out", *, backend: str = "c", duration: float | None = None,
+              log: Callable[[str], None] | None = None) -> PaperRun:
+    """Run the whole job into the directory ``out`` (created); see the module docstring.
+
+    Raises
+    ------
+    ConfigError
+        ``out`` exists and is not a directory, bad backend or duration.
+    """
+    from .checks import format_table, run_checks, write_json
+    from .plots import plot_comparison, plot_fnnsmc_internals, save_png
+    from .simulate import simulate
+
+    log = log or (lambda msg: None)
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"out: expected a directory, got the file {str(out)!r}")
+    out.mkdir(parents=True, exist_ok=True)
+    run = PaperRun(out=out)
+    t_all = time.perf_counter()
+
+    t0 = time.perf_counter()
+    log("checks: properties, printed equations, Lyapunov proof ...")
+    run.checks = run_checks("paper")
+    run.files.append(write_json(run.checks, out / "checks.json"))
+    (out / "checks.txt").write_text(format_table(run.checks) + "\n")
+    run.timings["checks"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    log("codegen: embedded bundle of the paper preset ...")
+    bundle_note = _write_bundle(out / "c")
+    run.timings["codegen (bundle)"] = time.perf_counter() - t0
+
+    for sc in SCENARIOS:
+        for c in CONTROLLERS:
+            t0 = time.perf_counter()
+            res = simulate(c, sc, backend=backend, duration=duration)
+            run.results[(sc, c)] = res
+            run.metrics[(sc, c, None)] = compute_metrics(res)
+            if res.duration > T_SWITCH:
+                run.metrics[(sc, c, (T_SWITCH, None))] = compute_metrics(res, window=(T_SWITCH, None))
+            run.timings[f"simulate {c} {sc} ({res.backend})"] = time.perf_counter() - t0
+            log(f"simulate: {LABELS[c]:>14} in {sc:<11} backend {res.backend}: "
+                f"{time.perf_counter() - t0:.2f} s")
+    _write_metrics(run)
+    for sc in SCENARIOS:
+        fig = plot_comparison([run.results[(sc, c)] for c in COMPARED],
+                              title=f"{sc}: PID, AF and FNN-SMC (cf. Figs. 4, 6, 7)")
+        run.files.append(save_png(fig, out / f"fig_{sc}.png"))
+    fig = plot_fnnsmc_internals([run.results[(sc, "fnnsmc")] for sc in SCENARIOS])
+    run.files.append(save_png(fig, out / "fig_fnnsmc_internals.png"))
+
+    if all((sc, c, (T_SWITCH, None)) in run.metrics for sc in SCENARIOS for c in CONTROLLERS):
+        run.claims = evaluate_claims(run.metrics, run.checks)
+    else:
+        raise ConfigError(f"duration: expected more than {T_SWITCH:g} s so the disturbance experiment "
+                          f"can be evaluated, got {duration!r}")
+
+    t0 = time.perf_counter()
+    log("linearize: python-control analysis ...")
+    lin_section = _linear_section(run)
+    run.timings["linearize"] = time.perf_counter() - t0
+    run.timings["total"] = time.perf_counter() - t_all
+
+    p = out / "report.md"
+    p.write_text(_report(run, lin_section, bundle_note))
+    run.files.append(p)
+    p = out / "claims.json"
+    p.write_text(json.dumps({"claims": [c.__dict__ for c in run.claims]}, indent=2) + "\n")
+    run.files.append(p)
+    return run
+
+
+def _write_bundle(where: Path) -> str:
+    from .bundle import build_bundle
+    bundle = build_bundle("paper", "double")
+    paths = bundle.write(where)
+    return (f"The embedded bundle of the paper preset ({bundle.controller}, double) was written to `c/` "
+            f"({len(paths)} files; `make -C c` builds the closed-loop example). The checked-in copy is "
+            "`generated/paper/`.")
+
+
+def _linear_section(run: PaperRun) -> str | None:
+    from .linearize import linearization_report_section
+    return linearization_report_section(run)
+
+
+def cli_paper(args) -> int:
+    """``fnnsmc-cg paper [--out DIR] [--backend c|vm|numpy] [--duration S]``."""
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > T_SWITCH):
+        raise ConfigError(f"duration: expected a time > {T_SWITCH:g} s, got {args.duration!r}")
+
+    def log(msg):
+        sys.stderr.write(f"paper: {msg}\n")
+        sys.stderr.flush()
+
+    run = run_paper(args.out, backend=args.backend, duration=args.duration, log=log)
+    print(f"wrote {len(run.files)} files to {run.out} in {run.timings['total']:.1f} s")
+    for cl in run.claims:
+        print(f"  {'HOLDS ' if cl.holds else 'NOT REPRODUCED'}  {cl.text}")
+    print(f"report: {run.out / 'report.md'}")
+    return 0
