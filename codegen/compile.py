@@ -65,10 +65,12 @@ __all__ = [
     "cache_key",
 ]
 
-#: Optimisation flags used when neither ``flags=`` nor ``FNNSMC_CFLAGS`` is given.  ``-O1``:
-#: measured with ``bench/bench_codegen.py`` (README "Compiler flags"): on the FNN-SMC step and
-#: the closed-loop ``mapaccum`` it runs as fast as ``-O2``/``-O3`` (within the run-to-run noise)
-#: and compiles in about half the time of ``-O2``/``-O3``; ``-O0`` is several times slower to run.
+#: Optimisation flags used when neither ``flags=`` nor ``FNNSMC_CFLAGS`` is given.  ``-O1``,
+#: measured with ``bench/bench_codegen.py --repeat 21`` (gcc 12, 2 cores): on the FNN-SMC step
+#: and on the simulator's 1000-sample closed-loop chunk, ``-O2``/``-O3`` run only 4-13 % faster
+#: (0.50/0.49 vs 0.56 us per step, 1.11/1.08 vs 1.15 us per sample) but compile 1.5-1.8 times
+#: longer (0.37-0.42 s vs 0.24 s); a 10 s simulation runs 10^4 samples (about 10 ms), so the
+#: compile dominates.  ``-O0`` runs 2.4-2.7 times slower.  The embedded Makefile uses -O2.
 DEFAULT_FLAGS = ("-O1",)
 #: The warnings-as-errors set every generated source must pass (the round-trip tests use it).
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror")

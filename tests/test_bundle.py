@@ -85,12 +85,16 @@ def test_c_closed_loop_equals_python_simulation(preset, built):
 
 @pytest.mark.parametrize("preset", ["paper", "pid"])
 def test_float_trajectory_drift(preset, built):
-    """The float build really computes in float (it differs from double) and stays close.
+    """The float build differs from the double one, and stays close to it.
 
-    Bounds: |q_float - q_double| <= 1e-4 rad, |tau| drift <= 0.5 N m.  Measured (paper): 4.9e-6 rad,
-    6.4e-4 rad/s, 0.033 N m (the switching terms sgn(s) and the plant's sign friction turn
-    float-rounding differences of s near 0 into torque steps of Ks = 0.09 N m for a sample); a float
-    that secretly computed in double would show a drift of 0 (checked) or 1e-9.
+    Bounds: |q_float - q_double| <= 1e-4 rad, |tau| drift <= 0.5 N m.  Measured over the 10 s
+    nominal run: paper 1.3e-6 rad, 4.9e-6 rad/s, 1.8e-3 N m; pid 1.5e-6 rad, 2.1e-3 N m (float
+    epsilon 6e-8 times the O(10) gains and O(100) N m torques, plus the switching terms sgn(s) and
+    the plant's sign friction, which can turn a rounding difference of s or qdot near 0 into a
+    torque step of Ks = 0.09 N m for a sample: hence the wide tau bound); the bounds leave a factor
+    of about 80 on q.  The lower bound checks that the float bundle is not the double one; that it
+    computes in float is checked by its -Wdouble-promotion -Werror build, by nm (no double libm
+    routine) and on the Cortex-M4F by the absence of soft-double helpers (test_cross).
     """
     _, d, xd = _read_csv(built[(preset, "double")] / "build" / "trajectory.csv")
     _, f, xf = _read_csv(built[(preset, "float")] / "build" / "trajectory.csv")
