@@ -57,7 +57,7 @@ __all__ = [
 BACKENDS = ("c", "vm", "numpy")
 #: RK4 sub-steps per sample.  Chosen by ``python bench/bench_simulate.py --convergence`` (README):
 #: at Ts = 1 ms on the nominal scenario, max |q(n_sub) - q(8)| over 10 s is 1.4e-6 rad for PID
-#: with n_sub = 1 (7.5e-7 with 2, 2.8e-7 with 4) and 1.2e-5 rad for the FNN-SMC: the sign friction's
+#: with n_sub = 1 (7.5e-7 with 2, 2.8e-7 with 4) and about 1e-5 rad for the FNN-SMC: the sign friction's
 #: discontinuity limits RK4 to first order (without friction n_sub = 1 is already within 1.2e-11
 #: rad), so more sub-steps buy little, and 1e-5 rad is 1000 times below the 0.01 rad settling band.
 DEFAULT_N_SUB = 1
@@ -311,32 +311,44 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
             ran = "vm"
     n = ctrl.n
     n_chunks = -(-N // K)
-    t_all = np.arange(n_chunks * K) * Ts
-    X, TAU, LOG, REF = [], [], [], []
-    x = sc.x0
-    state = np.asarray(ctrl.x0, dtype=float)
+    M = n_chunks * K
+    t_all = np.arange(M) * Ts
+    # Outputs are written in place by Function.buffer(): a (rows, K) column-major chunk output is
+    # exactly a C-contiguous (K, rows) block of these (M, rows) arrays, so no conversion per chunk.
+    X = np.empty((M + 1, 2 * n))          # x_0 .. x_M
+    X[0] = sc.x0
+    tau = np.empty((M, n))
+    log = np.empty((M, ctrl.n_log))
+    ref = np.empty((M, 2 * n))
+    x_in = np.empty(2 * n)
+    state = np.array(ctrl.x0, dtype=float)
+    state_out = np.empty(ctrl.n_state)
+    k_state = np.empty(1)
+    buf, f_eval = fn.buffer()
+    buf.set_arg(1, memoryview(x_in))
+    buf.set_arg(2, memoryview(state))
+    buf.set_arg(3, memoryview(k_state))
+    buf.set_res(1, memoryview(state_out))
     t_loop = time.perf_counter()
     for c in range(n_chunks):
-        last = min(K, N - c * K) - 1  # the state after this sample is carried on (or final)
-        out = fn(t_all[c * K:(c + 1) * K].reshape(1, K), x, state, float(last))
-        Xc = np.asarray(out[0]).reshape(2 * n, K)
-        X.append(Xc)
-        TAU.append(np.asarray(out[2]).reshape(n, K))
-        LOG.append(np.asarray(out[3]).reshape(ctrl.n_log, K))
-        REF.append(np.asarray(out[4]).reshape(2 * n, K))
-        x = Xc[:, -1]
-        state = np.asarray(out[1]).ravel()
+        a, b = c * K, (c + 1) * K
+        x_in[:] = X[a]
+        k_state[0] = min(K, N - a) - 1      # the controller state after this sample is carried on (or final)
+        buf.set_arg(0, memoryview(t_all[a:b]))
+        buf.set_res(0, memoryview(X[a + 1:b + 1]))
+        buf.set_res(2, memoryview(tau[a:b]))
+        buf.set_res(3, memoryview(log[a:b]))
+        buf.set_res(4, memoryview(ref[a:b]))
+        f_eval()
+        state[:] = state_out
         if progress is not None:
-            progress(min((c + 1) * K, N), N)
+            progress(min(b, N), N)
     loop_time = time.perf_counter() - t_loop
-    Xall = np.concatenate([sc.x0[:, None]] + X, axis=1)  # x_0 .. x_{n_chunks K}
-    tau = np.concatenate(TAU, axis=1)[:, :N].T
-    log = np.concatenate(LOG, axis=1)[:, :N].T
-    ref = np.concatenate(REF, axis=1)[:, :N].T
-    return SimulationResult(t=t, q=Xall[:n, :N].T, qdot=Xall[n:, :N].T, q_des=ref[:, :n], qdot_des=ref[:, n:],
-                            tau=tau, log=log, log_names=tuple(ctrl.log_names), x_final=Xall[:, N].copy(),
-                            controller=ctrl.name, scenario=sc.name, backend=ran, Ts=Ts, n_sub=n_sub,
-                            state_final=state, elapsed=time.perf_counter() - t_start, loop_time=loop_time)
+    return SimulationResult(t=t, q=X[:N, :n].copy(), qdot=X[:N, n:].copy(), q_des=ref[:N, :n].copy(),
+                            qdot_des=ref[:N, n:].copy(), tau=tau[:N].copy(), log=log[:N].copy(),
+                            log_names=tuple(ctrl.log_names), x_final=X[N].copy(), controller=ctrl.name,
+                            scenario=sc.name, backend=ran, Ts=Ts, n_sub=n_sub, state_final=state.copy(),
+                            elapsed=time.perf_counter() - t_start, loop_time=loop_time)
 
 
 class _ProgressLine:
