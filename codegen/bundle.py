@@ -58,7 +58,7 @@ def c_literal(value: float, precision: str) -> str:
 
 
 def _render(name: str, values: Mapping[str, object]) -> str:
-    text = resources.files("codegen").joinpath("templates", name).read_text()
+    text = resources.files("codegen").joinpath("templates").joinpath(name).read_text()
 
     def sub(m: re.Match) -> str:
         key = m.group(1)

@@ -311,7 +311,8 @@ def compile_library(source: str, name: str, *, compiler=None, flags=None, cache_
     Raises
     ------
     CompilerError
-        The compiler is missing or fails (the message holds its output).
+        The compiler is missing or fails (the message holds its output), or the cache directory
+        cannot be written.
     """
     if not isinstance(source, str):
         raise ConfigError(f"source: expected C source text (str), got {type(source).__name__}")
@@ -321,12 +322,16 @@ def compile_library(source: str, name: str, *, compiler=None, flags=None, cache_
     version = compiler_version(cc)
     flags = resolve_flags(flags)
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    cache.mkdir(parents=True, exist_ok=True)
     key = cache_key(source, cc, version, flags)
     lib = cache / f"{name}_{key}{_LIB_SUFFIX}"
     if lib.is_file():
         return lib
-    fd, tmp_src = tempfile.mkstemp(prefix=f".{name}_", suffix=".c", dir=cache)
+    try:
+        cache.mkdir(parents=True, exist_ok=True)
+        fd, tmp_src = tempfile.mkstemp(prefix=f".{name}_", suffix=".c", dir=cache)
+    except OSError as err:
+        raise CompilerError(f"cache_dir: cannot write the library cache {str(cache)!r} ({err.strerror or err}); "
+                            f"set {CACHE_ENV} or pass cache_dir=") from None
     tmp_lib = tmp_src[:-2] + _LIB_SUFFIX
     try:
         with os.fdopen(fd, "w") as fh:

@@ -275,6 +275,13 @@ def test_broken_source_shows_the_compiler_message(tmp_path):
         cg.compile_library("int f(void) { return x; }\n", "broken", cache_dir=tmp_path)
 
 
+def test_unwritable_cache_raises_compiler_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    with pytest.raises(CompilerError, match="cache_dir: cannot write the library cache"):
+        cg.compile_function(presets.get_controller("pid").step, cache_dir=blocker / "cache")
+
+
 def test_bad_arguments():
     with pytest.raises(ConfigError, match="f: expected a casadi.Function"):
         cg.compile_function("paper_pid_step")
