@@ -86,6 +86,9 @@ __all__ = [
     "check_rule_mismatch",
     "check_paper_gains",
     "search_counterexample",
+    "point_vector",
+    "CEX_MARGIN",
+    "chain_holds",
     "check_final_claim",
     "lyapunov_checks",
 ]
@@ -620,7 +623,13 @@ class LyapunovBounds:
         return (self.alpha_w ** 2 + self.alpha_delta ** 2 + self.alpha_rho ** 2) / 4.0
 
     def to_dict(self) -> dict:
+        """The fields and ``Ks`` as plain JSON-serialisable values."""
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()} | {"Ks": self.Ks}
+
+    def param_vector(self) -> np.ndarray:
+        """The ``p`` input of :func:`vdot_margin_function`."""
+        return np.array([self.gamma, self.theta_w, self.theta_delta, self.theta_rho, self.alpha_w, self.alpha_delta,
+                         self.alpha_rho, self.d_e, self.xi_0, *self.Kp, *self.P, self.eps], float)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1138,7 +1147,16 @@ def _chain_remainder(sym: LyapunovSymbols, variant: str) -> tuple:
     return ca.SX(0), "0"
 
 
-def _chain_holds(sym: LyapunovSymbols, variant: str) -> bool:
+def chain_holds(sym: LyapunovSymbols, variant: str) -> bool:
+    """Exact identity ``Vdot + s^T Kp s = sum of the signed terms + remainder`` for ``variant``.
+
+    The terms (each ``= 0`` or ``<= 0`` by a named step) and the remainder (0 for
+    ``"corrected"``, ``+2 gamma eta ||s||`` for ``"printed"``, ``gamma eta eps^2/||s||_eps`` for
+    ``"eps"``) are listed in the figures of :func:`check_final_claim`; the identity is taken
+    modulo ``Theta_x iTheta_x = 1``.
+    """
+    sym = _check_symbols(sym)
+    _check_variant(variant)
     T = vdot_margin(sym, variant)
     total = sum((t[1] for t in _chain_terms(sym, variant)), ca.SX(0)) + _chain_remainder(sym, variant)[0]
     inv = [(sym.theta_inv[k], sym.theta[k]) for k in PARAMS]
@@ -1241,11 +1259,6 @@ def vdot_margin_function(variant: str = "corrected", *, model: RobotModel | None
     return ca.Function(f"lyapunov_{variant}_margin", [z, p], [Tn], ["z", "p"], ["margin"])
 
 
-def _param_vector(b: LyapunovBounds) -> np.ndarray:
-    return np.array([b.gamma, b.theta_w, b.theta_delta, b.theta_rho, b.alpha_w, b.alpha_delta, b.alpha_rho,
-                     b.d_e, b.xi_0, *b.Kp, *b.P, b.eps], float)
-
-
 def _ball(rng, dim: int, count: int, radius: float) -> np.ndarray:
     u = rng.normal(size=(dim, count))
     u /= np.linalg.norm(u, axis=0, keepdims=True)
@@ -1314,7 +1327,7 @@ def search_counterexample(variant: str, bounds: LyapunovBounds | None = None, sa
     f = vdot_margin_function(variant, model=model, sym=sym)
     lay = _layout(sym)
     nz = f.size1_in(0)
-    pvec = _param_vector(bounds)
+    pvec = bounds.param_vector()
     radius = {"s": bounds.s_max, "De": bounds.d_e, "xi": bounds.xi_0}
     al = {"W": bounds.alpha_w, "delta": bounds.alpha_delta, "rho": bounds.alpha_rho}
     for k in PARAMS:
@@ -1439,7 +1452,7 @@ def check_final_claim(variant: str, bounds: LyapunovBounds | None = None, sample
     bounds = LyapunovBounds() if bounds is None else bounds
     samples = 4000 if samples is None else check_int("samples", samples, 1)
     name = _FINAL_NAMES[variant]
-    chain_ok = _chain_holds(sym, variant)
+    chain_ok = chain_holds(sym, variant)
     rem_desc = _chain_remainder(sym, variant)[1]
     terms = [{"term": t[0], "sign": t[2], "by": t[3]} for t in _chain_terms(sym, variant)]
     res = search_counterexample(variant, bounds, samples, seed=seed, sym=sym)
