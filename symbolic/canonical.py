@@ -421,7 +421,7 @@ def to_polys(expr, angles=None) -> list:
     f = ca.Function("canonical", ang + others, outs)
     ctx = _Ctx(len(ang), len(others))
     na = len(ang)
-    results = [None] * len(outs)
+    results = [_ZERO] * len(outs)   # a structurally zero output has no OUTPUT instruction
     work: dict = {}
     one = Fraction(1)
 

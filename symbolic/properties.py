@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from fractions import Fraction
-from typing import Callable, Sequence
+from typing import Sequence
 
 import casadi as ca
 import numpy as np
@@ -699,7 +699,8 @@ def compare_printed(printed: RobotModel, derived: RobotModel, samples: int | Non
                 results.append(CheckResult(
                     name, False, method, samples, _jsonable(figures), cex,
                     f"Printed {entry} differs from the derivation{diff_text}; the largest |difference| found is "
-                    f"{best:.6g} over {samples} samples + refinement."))
+                    f"{best:.6g} over {samples} samples + refinement (indices and symbols 0-based: G[0] is the "
+                    f"paper's G1, q_0 its q1)."))
     return results
 
 

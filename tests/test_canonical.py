@@ -107,6 +107,10 @@ def test_matrix_is_zero_means_every_entry():
     assert is_zero(m, q)
     assert not is_zero(ca.vertcat(m, s(q[0])), q)
     assert to_polys(ca.horzcat(ca.SX(2), x), None)[0][1].used_variables() == ("x",)
+    sparse = ca.SX(2, 2)          # structural zeros have no output instruction
+    sparse[0, 1] = x
+    assert [[str(p) for p in row] for row in to_polys(sparse)] == [["0", "x"], ["0", "0"]]
+    assert is_zero(ca.SX(3, 1))
 
 
 @pytest.mark.parametrize("expr, match", [
