@@ -969,12 +969,18 @@ def plot_bode(loop: LinearLoop, joint: int, ax=None, Ts: float | None = None):
 
 
 def plot_nyquist(loop: LinearLoop, joint: int, ax=None, Ts: float | None = None):
-    """Nyquist plot of ``L_joint``."""
+    """Nyquist plot of ``L_joint``.
+
+    The encirclement warning of ``control.nyquist_plot`` is switched off: ``L`` has open-loop
+    poles on the stability boundary (the plant's and the controller's integrators) that the
+    eigenvalue solver puts at +-1e-14 off it, which breaks python-control's count; closed-loop
+    stability is decided from the closed-loop poles instead.
+    """
     L = broken_loop(loop, joint, Ts)
     if ax is None:
         _fig, axs = _new_axes()
         ax = axs[0, 0]
-    cp = control.nyquist_plot(L, ax=ax)
+    cp = control.nyquist_plot(L, ax=ax, warn_encirclements=False)
     ax.set_title(f"{loop.controller}: Nyquist, loop broken at tau[{joint}]")
     return cp
 
