@@ -44,12 +44,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Iterable, Mapping, Sequence
+from typing import Iterable, Mapping
 
 import casadi as ca
 import numpy as np
 
-from .canonical import NotPolynomial, is_zero as _canonical_is_zero
+from .canonical import NotPolynomial, is_zero
 from .checkresult import CheckResult
 from .errors import ConfigError, check_int, check_nonnegative, check_positive, check_vector
 from .robot import RobotModel, paper_arm
@@ -302,11 +302,6 @@ def _check_variant(variant: str) -> str:
 def _dot(a, b) -> ca.SX:
     """Frobenius inner product ``tr(a^T b)`` (vectors: ``a^T b``)."""
     return ca.dot(ca.SX(a), ca.SX(b))
-
-
-def is_zero(expr, angles=None) -> bool:
-    """:func:`symbolic.canonical.is_zero` on the densified expression (structural zeros made explicit)."""
-    return bool(_canonical_is_zero(ca.densify(ca.SX(expr)), angles))
 
 
 def identity_holds(expr, relations: Iterable = (), inverses: Iterable = (), angles=None) -> bool:
@@ -563,7 +558,7 @@ class LyapunovBounds:
     gamma, theta_w, theta_delta, theta_rho : float
         (20), (22) gains, > 0 (default: the paper's 0.001 and 10).
     Kp, P : tuple of float, shape (2,)
-        Diagonal gains of (17) (they do not enter ``Vdot + s^T Kp s``), > 0.
+        Diagonal gains of (17) (they do not enter ``Vdot + s^T Kp s``), ``Kp > 0``, ``P >= 0``.
     eps : float
         ``||s||_eps`` regularisation of the ``"eps"`` variant [rad/s], > 0.
     s_max : float
@@ -607,9 +602,9 @@ class LyapunovBounds:
             if v.ndim != 0:
                 raise ConfigError(f"{name}: expected a scalar, got shape {v.shape}")
             object.__setattr__(self, name, float(v))
-        for name in ("Kp", "P"):
+        for name, check in (("Kp", check_positive), ("P", check_nonnegative)):
             v = check_vector(name, getattr(self, name), 2, ConfigError)
-            check_positive(name, v, ConfigError)
+            check(name, v, ConfigError)
             object.__setattr__(self, name, tuple(map(float, v)))
 
     @property
@@ -621,6 +616,26 @@ class LyapunovBounds:
     def eta(self) -> float:
         """``eta_alpha`` of (20)."""
         return (self.alpha_w ** 2 + self.alpha_delta ** 2 + self.alpha_rho ** 2) / 4.0
+
+    @classmethod
+    def from_gains(cls, gains, d_e: float | None = None, xi_0: float = 0.1, **overrides) -> "LyapunovBounds":
+        """The bounds of a :class:`symbolic.fnnsmc.FNNSMCGains` (2 joints).
+
+        ``alpha_*``, ``gamma``, ``Theta_*``, ``Kp``, ``P`` and ``eps`` come from ``gains``;
+        ``d_e`` (default: the paper's ``0.5 sqrt 2``) and ``xi_0`` are the theorem's bounds (the
+        gains' own ``Ks`` is not used: the theorem takes ``Ks = d_e + xi_0``).
+        """
+        from .fnnsmc import FNNSMCGains
+
+        if not isinstance(gains, FNNSMCGains):
+            raise ConfigError(f"gains: expected symbolic.fnnsmc.FNNSMCGains, got {type(gains).__name__}")
+        fields = dict(alpha_w=gains.alpha_w, alpha_delta=gains.alpha_delta, alpha_rho=gains.alpha_rho,
+                      gamma=gains.gamma, theta_w=gains.Theta_w, theta_delta=gains.Theta_delta,
+                      theta_rho=gains.Theta_rho, Kp=gains.Kp, P=gains.P,
+                      eps=gains.eps, xi_0=xi_0)
+        if d_e is not None:
+            fields["d_e"] = d_e
+        return cls(**(fields | overrides))
 
     def to_dict(self) -> dict:
         """The fields and ``Ks`` as plain JSON-serialisable values."""
@@ -732,8 +747,8 @@ def check_estimate_equations(sym: LyapunovSymbols | None = None) -> list:
     ok_corr = bool(is_zero((f - ca.mtimes(Wh, r)) - target))
     return [
         _misprint("printed_eq:18", res18,
-                  "(18) prints f_hat = W~ r (W-tilde); with it f - f_hat = (2 W-hat - W*) r + xi, not W~ r + xi "
-                  f"as (19)/(21) need. With f_hat = W-hat r the identity f - f_hat = W~ r + xi "
+                  "(18) prints f_hat = W~ r (W-tilde); with it f - f_hat = W-hat r + xi, not W~ r + xi as (19)/(21) "
+                  "need (printed minus derived = (2 W-hat - W*) r). With f_hat = W-hat r the identity f - f_hat = W~ r + xi "
                   f"{'holds' if ok_corr else 'FAILS'} exactly.", {"corrected_holds": ok_corr}),
         _misprint("printed_eq:19", res19,
                   "(19) prints f~ = f* - f_hat = W~ r + xi; since f* = W* r, f* - f_hat = W~ r exactly (no xi): "
@@ -1086,7 +1101,7 @@ def check_rule_mismatch(sym: LyapunovSymbols | None = None) -> list:
 
 
 def check_paper_gains(d_e: float | None = None, xi_0: float = 0.0) -> CheckResult:
-    """``printed_eq:Ks_gain``: the paper's ``Ks = 0.09`` against ``Ks >= d_e + xi_0``.
+    """``printed_eq:Ks_bound``: the paper's ``Ks = 0.09`` against ``Ks >= d_e + xi_0``.
 
     ``d_e = sup_t ||0.5 sin(t) [1, 1]|| = 0.5 sqrt(2)`` (attained at ``t = pi/2``), eq. (29) and
     Section IV.A; also the per-joint bound 0.5 (a component-wise argument needs ``Ks_i >= |De_i|``).
@@ -1100,7 +1115,7 @@ def check_paper_gains(d_e: float | None = None, xi_0: float = 0.0) -> CheckResul
         t, De = None, None
     xi_0 = float(check_nonnegative("xi_0", xi_0, ConfigError))
     ok = PAPER_KS >= d_e + xi_0
-    return _result("printed_eq:Ks_gain", ok,
+    return _result("printed_eq:Ks_bound", ok,
                    ("" if ok else "Inconsistent gain: ") + f"the paper's Ks = {PAPER_KS} (Section IV.A) but its "
                    f"disturbance De = 0.5 sin(t) [1, 1] has d_e = sup ||De|| = {d_e:.4f} (per joint 0.5), so "
                    f"Ks >= d_e + xi_0 (below (20), needed in (27)) fails for the paper's own gains even with xi_0 = "
@@ -1305,12 +1320,14 @@ def search_counterexample(variant: str, bounds: LyapunovBounds | None = None, sa
                           model: RobotModel | None = None, sym: LyapunovSymbols | None = None) -> SearchResult:
     """Search the bounded sets of Theorem 1 for a point with ``Vdot + s^T Kp s > 0``.
 
-    ``samples`` points are drawn uniformly: ``||s|| = s_max`` (``||s|| <= s_max`` for ``"eps"``), ``||x*||_F <= alpha_x``,
-    ``||x-hat||_F <= hat_factor alpha_x``, ``||De|| <= d_e``, ``||xi|| <= xi_0``, ``r in [0, 1]^N``,
-    ``q`` a full turn, ``|qdot_i| <= qdot_max``, ``|sigma_i| <= 1``; from the ``starts`` best ones a
-    projected gradient ascent with step adaptation (grow 1.5x on success, halve on failure) runs
-    for at most ``iterations`` sweeps; each sweep takes one gradient and tries a step along it block
-    by block (``s``, ``W_hat``, ``De``, ...), each block with its own step length.  The margin is evaluated by :func:`vdot_margin_function`.
+    ``samples`` points are drawn uniformly: ``||s|| = s_max`` (``||s|| <= s_max`` for ``"eps"``),
+    ``||x*||_F <= alpha_x``, ``||x-hat||_F <= hat_factor alpha_x``, ``||De|| <= d_e``,
+    ``||xi|| <= xi_0``, ``r in [0, 1]^N``, ``q`` a full turn, ``|qdot_i| <= qdot_max``,
+    ``|sigma_i| <= 1``.  From the ``starts`` best ones a projected gradient ascent runs for at most
+    ``iterations`` sweeps: each sweep takes one gradient and tries a step along it block by block
+    (``s``, ``W_hat``, ``De``, ...), each block with its own step length (x1.5 on success, x0.5 on
+    failure; a step is kept only if it raises the margin).  The margin is evaluated by
+    :func:`vdot_margin_function` on ``model`` (default: the derived paper arm).
 
     Returns
     -------

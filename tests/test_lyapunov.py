@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from symbolic import lyapunov as L
+from symbolic.canonical import is_zero
 from symbolic.errors import ConfigError
 from symbolic.robot import paper_arm, paper_arm_printed, planar_arm
 
@@ -34,7 +35,7 @@ STEP_NAMES = [
     "lyapunov_step:Ks_dominates", "lyapunov_step:r_mismatch_absorbed",
 ]
 MISPRINTS = ["printed_eq:15", "printed_eq:18", "printed_eq:19", "printed_eq:21", "printed_eq:22",
-             "printed_eq:25", "printed_eq:26", "printed_eq:28", "printed_eq:Ks_gain", "printed_gap:r_fixed"]
+             "printed_eq:25", "printed_eq:26", "printed_eq:28", "printed_eq:Ks_bound", "printed_gap:r_fixed"]
 
 
 @pytest.fixture(scope="module")
@@ -193,13 +194,13 @@ def test_printed_minus_corrected_margin_is_2_gamma_eta_norm(sym):
 
 def test_vdot_is_free_of_sdot_and_P(sym):
     vd = L.lyapunov_derivative(sym, "corrected")
-    assert L.is_zero(ca.jacobian(vd, sym.sdot))
-    assert L.is_zero(ca.jacobian(vd, sym.P_vec))
+    assert is_zero(ca.jacobian(vd, sym.sdot))
+    assert is_zero(ca.jacobian(vd, sym.P_vec))
     # without the W law's s r^T the r-dependence stays
     rates = dict(L.adaptive_laws(sym, "corrected"))
     rates["W"] = -sym.gamma * sym.theta["W"] * sym.s_norm * sym.hat["W"]
     vd2 = L.lyapunov_derivative(sym, "corrected", rates=rates)
-    assert not L.is_zero(ca.jacobian(vd2, sym.r))
+    assert not is_zero(ca.jacobian(vd2, sym.r))
 
 
 @pytest.mark.parametrize("model", [paper_arm(), paper_arm(payload=2.0), paper_arm_printed(),
@@ -272,7 +273,7 @@ def test_printed_22_shapes(results, sym):
 
 
 def test_paper_Ks_below_de(results):
-    r = results["printed_eq:Ks_gain"]
+    r = results["printed_eq:Ks_bound"]
     t = np.linspace(0, 10, 100001)
     de = np.max(np.hypot(0.5 * np.sin(t), 0.5 * np.sin(t)))
     # the grid on [0, 10] reaches |sin t| = 1 to within 1e-9
@@ -369,6 +370,21 @@ def test_final_claims_other_bounds(bounds, sym):
     assert c.holds and c.figures["search_max_margin"] <= L.CEX_MARGIN
 
 
+def test_final_claims_with_the_paper_preset(sym):
+    """The paper preset's numbers (alpha_w = 100, ...): the printed sign still fails, the corrected holds."""
+    from fnnsmc_cg.presets import paper_fnnsmc_gains
+
+    b = L.LyapunovBounds.from_gains(paper_fnnsmc_gains())
+    assert b.alpha_w == paper_fnnsmc_gains().alpha_w
+    p = L.check_final_claim("printed", b, samples=300, sym=sym)
+    m = margin_numpy(p.counterexample, b, "printed")
+    assert not p.holds and m > L.CEX_MARGIN
+    # here the printed margin reaches 2 gamma eta s_max (the chain's remainder) up to 1e-6 relative
+    np.testing.assert_allclose(m, 2 * b.gamma * b.eta * b.s_max, rtol=1e-6)
+    c = L.check_final_claim("corrected", b, samples=300, sym=sym)
+    assert c.holds
+
+
 def test_corrected_and_eps_final_results(results):
     c = results["lyapunov_corrected_robust_term"]
     assert c.holds and c.method == "exact" and c.figures["chain_identity_exact"]
@@ -405,5 +421,7 @@ def test_bad_inputs(sym):
         L.check_skew("sym")
     with pytest.raises(ConfigError, match="d_e: expected values >= 0"):
         L.check_paper_gains(d_e=-1.0)
+    with pytest.raises(ConfigError, match="gains: expected symbolic.fnnsmc.FNNSMCGains"):
+        L.LyapunovBounds.from_gains({"alpha_w": 1.0})
     with pytest.raises(ConfigError, match="relations: cofactor shape"):
         L.identity_holds(sym.s[0], [(sym.s, ca.SX.ones(3, 1))])
