@@ -17,6 +17,7 @@ from .compile import (
     generate_source,
     resolve_flags,
 )
+from .cross import CrossReport, arm_toolchain_available, cross_build, install_arm_toolchain
 from .precision import to_single_precision
 
 __all__ = [
@@ -24,4 +25,5 @@ __all__ = [
     "compiler_version", "default_cache_dir", "find_compiler", "generate_files", "generate_source", "resolve_flags",
     "to_single_precision",
     "PRECISIONS", "Bundle", "bundle_sources", "kernel_function", "write_bundle",
+    "CrossReport", "arm_toolchain_available", "cross_build", "install_arm_toolchain",
 ]

@@ -6,6 +6,9 @@ FNN-SMC.  The checked-in bundles live in ``generated/<preset>/<precision>/`` and
 byte for byte by::
 
     fnnsmc-cg codegen --preset paper --precision double --out generated/paper/double
+
+and all of them (after a change of a preset or of the symbolic controller) by
+``python -m fnnsmc_cg.bundle [ROOT]`` (default ROOT: ``generated``).
 """
 from __future__ import annotations
 
@@ -18,7 +21,8 @@ from . import presets
 from .scenarios import get_scenario
 from .simulate import DEFAULT_N_SUB
 
-__all__ = ["BUNDLE_PRESETS", "BUNDLE_SCENARIO", "CHECKED_IN", "preset_controller", "build_bundle", "cli_codegen"]
+__all__ = ["BUNDLE_PRESETS", "BUNDLE_SCENARIO", "CHECKED_IN", "preset_controller", "build_bundle", "regenerate",
+           "cli_codegen"]
 
 #: Bundle preset -> controller preset.
 BUNDLE_PRESETS = {"paper": "fnnsmc", **{name: name for name in presets.CONTROLLER_NAMES}}
@@ -51,6 +55,14 @@ def build_bundle(preset: str = "paper", precision: str = "double") -> Bundle:
                           origin=f"fnnsmc-cg codegen --preset {preset} --precision {precision}")
 
 
+def regenerate(root="generated") -> list[Path]:
+    """Rewrite every checked-in bundle (:data:`CHECKED_IN`) under ``root``; returns the paths written."""
+    written = []
+    for preset, precision in CHECKED_IN:
+        written += build_bundle(preset, precision).write(Path(root) / preset / precision)
+    return written
+
+
 def cli_codegen(args) -> int:
     """``fnnsmc-cg codegen --preset NAME --precision double|float --out DIR``."""
     bundle = build_bundle(args.preset, args.precision)
@@ -58,3 +70,10 @@ def cli_codegen(args) -> int:
     print(f"wrote {len(paths)} files of the {args.preset} bundle ({bundle.controller}, {args.precision}) "
           f"to {args.out}")
     return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import sys
+
+    paths = regenerate(sys.argv[1] if len(sys.argv) > 1 else "generated")
+    print(f"wrote {len(paths)} files")

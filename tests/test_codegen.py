@@ -222,6 +222,16 @@ def test_two_processes_build_the_same_key_at_once(tmp_path):
     assert len(libs) == 2 and libs[0].endswith(".c") and libs[1].endswith(".so"), libs  # one key, no temporaries
 
 
+def test_cache_key_covers_source_compiler_version_and_flags():
+    base = ("int x;", "/usr/bin/gcc", "gcc (Debian 12.2.0) 12.2.0", ("-O1",))
+    k = cg.cache_key(*base)
+    assert k == cg.cache_key(*base)
+    for i, other in enumerate(("int y;", "/usr/bin/cc", "gcc (Debian 13.1.0) 13.1.0", ("-O2",))):
+        changed = list(base)
+        changed[i] = other
+        assert cg.cache_key(*changed) != k, i
+
+
 def test_environment_overrides(tmp_path, monkeypatch):
     monkeypatch.delenv(cg.CACHE_ENV, raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
