@@ -5,6 +5,7 @@ Usage::
     python bench/bench_simulate.py                 # both parts
     python bench/bench_simulate.py --convergence   # n_sub = 1, 2, 4, 8 on nominal with PID (and FNN-SMC)
     python bench/bench_simulate.py --speed         # c / vm / numpy wall time, 10 s runs, ratios
+    python bench/bench_simulate.py --agreement     # max |q| / |tau| differences between the backends
 
 Convergence: max over the run and the joints of |q(n_sub) - q(n_sub = 8)| (and of the torque),
 Ts = 1 ms, nominal scenario.  Speed: the best of ``--repeat`` runs of a whole 10 s simulation
@@ -87,21 +88,46 @@ def speed(names, repeat: int, duration: float) -> None:
               f"{fmt(loop['numpy'], '.1f')} | {ratio(loop['vm'])} | {ratio(loop['numpy'])} |")
 
 
+def agreement(names, scenarios) -> None:
+    print("## Backend agreement (10 s runs): max over samples and joints of |q_a - q_b| [rad], |tau_a - tau_b| [N m]")
+    print("| controller | scenario | vm-c q | vm-numpy q | c-numpy q | vm-c tau | vm-numpy tau | c-numpy tau |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name, ctrl in _controllers(names):
+        for sc in scenarios:
+            r = {}
+            for b in ("vm", "c", "numpy"):
+                try:
+                    r[b] = simulate(ctrl, sc, backend=b)
+                except ConfigError:
+                    r[b] = None
+
+            def d(a, b, f):
+                if r[a] is None or r[b] is None:
+                    return "n/a"
+                return f"{np.abs(getattr(r[a], f) - getattr(r[b], f)).max():.1e}"
+            pairs = (("vm", "c"), ("vm", "numpy"), ("c", "numpy"))
+            print(f"| {name} | {sc} | " + " | ".join(d(a, b, "q") for a, b in pairs) + " | "
+                  + " | ".join(d(a, b, "tau") for a, b in pairs) + " |")
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--convergence", action="store_true")
     p.add_argument("--speed", action="store_true")
+    p.add_argument("--agreement", action="store_true", help="max |q| and |tau| differences between backends")
     p.add_argument("--controllers", default="pid,fnnsmc", help="comma-separated preset names")
     p.add_argument("--backend", default="vm", help="backend of the convergence runs (default vm)")
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--duration", type=float, default=10.0, help="seconds per speed run (default 10)")
     a = p.parse_args(argv)
     names = [x for x in a.controllers.split(",") if x]
-    both = not (a.convergence or a.speed)
+    both = not (a.convergence or a.speed or a.agreement)
     if a.convergence or both:
         convergence(names, a.backend)
     if a.speed or both:
         speed(names, a.repeat, a.duration)
+    if a.agreement or both:
+        agreement(names, ("nominal", "payload", "disturbance"))
     return 0
 
 

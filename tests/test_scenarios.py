@@ -178,6 +178,13 @@ def test_good_toml_loads(tmp_path):
     ('end = 4.0', 'end = 0.0', r"disturbance\[0\].end: expected a time > start"),
     ('end = 4.0', 'stop = 4.0', r"disturbance\[0\].stop: unknown key"),
     ('omega = 1.0\nstart', 'omega = true\nstart', r"disturbance\[0\].omega: expected a real number"),
+    ('omega = 1.0\nstart', 'omega = 1.0\nphase = "late"\nstart', r"disturbance\[0\].phase: expected a real number"),
+    ('amplitude = [0.5, 0.5]', 'amplitude = 0.5', r"disturbance\[0\].amplitude: expected a list of numbers"),
+    ('omega = 3.0, phase = 0.0}', 'omega = 3.0, phase = inf}', r"reference\[0\].terms\[0\].phase: expected a finite"),
+    ('terms = [{amplitude = 0.5, omega = 3.0}]', 'terms = {amplitude = 0.5, omega = 3.0}',
+     r"reference\[1\].terms: expected an array of tables"),
+    ('terms = [{amplitude = 0.5, omega = 3.0}]', 'terms = [0.5]', r"reference\[1\].terms\[0\]: expected a table"),
+    ('name = "good"', 'name = "good"\ndescription = 3', r"description: expected a string"),
 ])
 def test_bad_toml_field_names_the_field(tmp_path, old, new, match):
     assert old in _GOOD
@@ -185,6 +192,19 @@ def test_bad_toml_field_names_the_field(tmp_path, old, new, match):
     p.write_text(_GOOD.replace(old, new, 1))
     with pytest.raises(ConfigError, match=match):
         S.get_scenario(p)
+
+
+@pytest.mark.parametrize("key, value, match", [
+    ("friction", 0.8, r"friction: expected a table"),
+    ("reference", 1, r"reference: expected an array of tables"),
+    ("disturbance", [1.0], r"disturbance\[0\]: expected a table"),
+    ("reference", [{"offset": 0.0}, 2.0], r"reference\[1\]: expected a table"),
+])
+def test_bad_table_types(key, value, match):
+    # (not expressible next to the other tables of one TOML file: checked on the parsed data)
+    data = {"q0": [0.0, 0.0], "reference": [{}, {}]} | {key: value}
+    with pytest.raises(ConfigError, match=match):
+        S.scenario_from_dict(data)
 
 
 def test_reference_count_must_match_joints(tmp_path):
