@@ -99,13 +99,14 @@ PARAMS = ("W", "delta", "rho")
 #: with the toolkit's ``||s||_eps = sqrt(s^T s + eps^2)`` in (20) and (22)).
 VARIANTS = ("printed", "corrected", "eps")
 
-#: Section IV.A: Ks = diag[0.09, 0.09]; gamma = 0.001; Theta = 10; Kp = diag[50, 50].
-PAPER_KS = 0.09
-PAPER_GAMMA = 1e-3
-PAPER_THETA = 10.0
-PAPER_KP = (50.0, 50.0)
+#: Section IV.A: Ks = diag[0.09, 0.09]; gamma = 0.001; Theta = 10; Kp = diag[50, 50] (the same numbers as
+#: fnnsmc_cg.presets, which symbolic may not import).
+_PAPER_KS = 0.09
+_PAPER_GAMMA = 1e-3
+_PAPER_THETA = 10.0
+_PAPER_KP = (50.0, 50.0)
 #: Section IV.A, eq. (29): De1 = De2 = 0.5 sin(t).
-PAPER_DE_AMPLITUDE = 0.5
+_PAPER_DE_AMPLITUDE = 0.5
 
 #: A sampled value of ``Vdot + s^T Kp s`` counts as a counterexample only above this [W]: the
 #: float64 evaluation of the few hundred operations on O(1..100) numbers errs by < 1e-12.
@@ -577,13 +578,13 @@ class LyapunovBounds:
     alpha_w: float = 2.0
     alpha_delta: float = 1.0
     alpha_rho: float = 1.0
-    d_e: float = PAPER_DE_AMPLITUDE * math.sqrt(2.0)
+    d_e: float = _PAPER_DE_AMPLITUDE * math.sqrt(2.0)
     xi_0: float = 0.1
-    gamma: float = PAPER_GAMMA
-    theta_w: float = PAPER_THETA
-    theta_delta: float = PAPER_THETA
-    theta_rho: float = PAPER_THETA
-    Kp: tuple = PAPER_KP
+    gamma: float = _PAPER_GAMMA
+    theta_w: float = _PAPER_THETA
+    theta_delta: float = _PAPER_THETA
+    theta_rho: float = _PAPER_THETA
+    Kp: tuple = _PAPER_KP
     P: tuple = (1.0, 1.0)
     eps: float = 1e-3
     s_max: float = 1.0
@@ -1108,18 +1109,18 @@ def check_paper_gains(d_e: float | None = None, xi_0: float = 0.0) -> CheckResul
     """
     if d_e is None:
         t = math.pi / 2
-        De = [PAPER_DE_AMPLITUDE * math.sin(t)] * 2
+        De = [_PAPER_DE_AMPLITUDE * math.sin(t)] * 2
         d_e = math.hypot(*De)
     else:
         d_e = float(check_nonnegative("d_e", d_e, ConfigError))
         t, De = None, None
     xi_0 = float(check_nonnegative("xi_0", xi_0, ConfigError))
-    ok = PAPER_KS >= d_e + xi_0
+    ok = _PAPER_KS >= d_e + xi_0
     return _result("printed_eq:Ks_bound", ok,
-                   ("" if ok else "Inconsistent gain: ") + f"the paper's Ks = {PAPER_KS} (Section IV.A) but its "
+                   ("" if ok else "Inconsistent gain: ") + f"the paper's Ks = {_PAPER_KS} (Section IV.A) but its "
                    f"disturbance De = 0.5 sin(t) [1, 1] has d_e = sup ||De|| = {d_e:.4f} (per joint 0.5), so "
                    f"Ks >= d_e + xi_0 (below (20), needed in (27)) fails for the paper's own gains even with xi_0 = "
-                   f"{xi_0}.", {"Ks": PAPER_KS, "d_e": d_e, "d_e_per_joint": PAPER_DE_AMPLITUDE, "xi_0": xi_0,
+                   f"{xi_0}.", {"Ks": _PAPER_KS, "d_e": d_e, "d_e_per_joint": _PAPER_DE_AMPLITUDE, "xi_0": xi_0,
                                 "Ks_required": d_e + xi_0},
                    None if ok else ({"t": t, "De": De, "norm_De": d_e} if t is not None else {"d_e": d_e}))
 
