@@ -13,17 +13,29 @@ import pytest
 
 from codegen.cross import arm_toolchain_available, cross_build
 from fnnsmc_cg.bundle import CHECKED_IN, preset_controller
+from symbolic.errors import CompilerError, ConfigError
 
 GENERATED = Path(__file__).resolve().parents[1] / "generated"
 
-pytestmark = [
-    pytest.mark.cross,
-    pytest.mark.skipif(not arm_toolchain_available() or shutil.which("make") is None,
-                       reason="arm-none-eabi-gcc not found: install it with `make -C generated/paper/float "
-                              "arm-toolchain` (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi, as root)"),
-]
+needs_arm = pytest.mark.skipif(
+    not arm_toolchain_available() or shutil.which("make") is None,
+    reason="arm-none-eabi-gcc not found: install it with `make -C generated/paper/float arm-toolchain` "
+           "(apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi, as root)")
 
 
+def test_missing_toolchain_is_a_clear_compiler_error(tmp_path, monkeypatch):
+    monkeypatch.setenv("PATH", str(tmp_path))  # nothing on PATH
+    with pytest.raises(CompilerError, match="arm-none-eabi-gcc: not found on PATH; install it with `make -C"):
+        cross_build(GENERATED / "pid" / "float", tmp_path)
+
+
+def test_not_a_bundle(tmp_path):
+    with pytest.raises(ConfigError, match="bundle_dir: expected a bundle directory"):
+        cross_build(tmp_path)
+
+
+@pytest.mark.cross
+@needs_arm
 @pytest.mark.parametrize("preset,precision", CHECKED_IN, ids=[f"{p}-{r}" for p, r in CHECKED_IN])
 def test_cortex_m4f_build(preset, precision, tmp_path):
     ctrl = preset_controller(preset).name
