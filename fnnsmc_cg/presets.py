@@ -2,15 +2,21 @@
 
 Models (``get_model``) and controller presets (``get_controller``).  Numbers the paper does not
 give are module constants marked ASSUMPTION and listed in the README's "Assumptions and
-corrections" table.
+corrections" table; each says which measurement chose it (``bench/tune_*.py``).
 """
 from __future__ import annotations
 
+import inspect
 from typing import Callable
 
+import numpy as np
+
 from symbolic import robot
+from symbolic.baselines import AFGains, CTGains, af_controller, ct_controller, smc_controller
 from symbolic.controller import Controller, PIDGains, pid_controller
 from symbolic.errors import ConfigError, ModelError, check_choice
+from symbolic.fnn import FNNConfig, evenly_spaced_centres, widths_for_overlap
+from symbolic.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller
 
 __all__ = [
     "TS",
@@ -18,7 +24,13 @@ __all__ = [
     "MODEL_NAMES",
     "get_model",
     "paper_pid",
+    "LAMBDA", "KP", "KS", "THETA_W", "THETA_DELTA", "THETA_RHO", "GAMMA",
+    "FNN_INPUTS", "FNN_M", "FNN_STRUCTURE", "FNN_S_RANGE", "FNN_OVERLAP",
+    "P", "ALPHA_W", "RHO_MIN_FRACTION", "EPS", "PHI",
+    "paper_fnnsmc_network", "paper_fnnsmc_gains", "paper_fnnsmc", "paper_smc",
+    "AF_PARAMS", "paper_af", "CT_PARAMS", "paper_ct",
     "CONTROLLER_NAMES",
+    "VARIANT_NAMES",
     "get_controller",
 ]
 
@@ -47,20 +59,207 @@ def get_model(name: str) -> robot.RobotModel:
     return _MODELS[name]()
 
 
-def paper_pid(Ts: float = TS) -> Controller:
+def paper_pid(Ts: float = TS, name: str = "paper_pid") -> Controller:
     """The PID of Section IV.A."""
-    return pid_controller(PIDGains(Ts=Ts, **PID_GAINS), name="paper_pid")
+    return pid_controller(PIDGains(Ts=Ts, **PID_GAINS), name=name)
+
+
+# ---------------------------------------------------------------------------------------------
+# FNN-SMC: numbers the paper gives (Section IV.A)
+
+#: Section IV.A: lambda = diag[5, 5] (eq. 13) [1/s].
+LAMBDA = (5.0, 5.0)
+#: Section IV.A: K_P = diag[50, 50] (eq. 17) [N m s/rad].
+KP = (50.0, 50.0)
+#: Section IV.A: K_S = diag[0.09, 0.09] (eq. 20) [N m].
+KS = (0.09, 0.09)
+#: Section IV.A: theta_w = theta_delta = theta_rho = 10 (eq. 22).
+THETA_W = 10.0
+THETA_DELTA = 10.0
+THETA_RHO = 10.0
+#: Section IV.A: gamma = 0.001 (eqs. 20, 22; lambda_w = lambda_delta = lambda_rho = gamma, Theorem 1).
+GAMMA = 0.001
+
+# ---------------------------------------------------------------------------------------------
+# FNN-SMC: numbers the paper leaves open (ASSUMPTIONS, measured by bench/tune_fnnsmc.py)
+
+# Selection rule of every measured ASSUMPTION (bench/tune_common.py): minimise the nominal RMS
+# tracking error subject to, in all three scenarios, mean |tau_{k+1} - tau_k| <= 0.5 N m per
+# sample and peak |tau| <= the PID preset's nominal peak (869, 555) N m.  Numbers quoted below:
+# /tmp/venv/bin/python bench/tune_fnnsmc.py (nominal-scenario RMS error per joint [rad]).
+
+#: ASSUMPTION: FNN input x = s (n_in = 2): the shared spec's paper preset; the paper's f(x) (16)
+#: does not say what x is, and Fig. 2 feeds the FNN from the sliding surface.  Measured: (s, q_des)
+#: and (q_des, qdot_des) (625 rules) do no better (RMS [0.0239, 0.0160] and [0.0239, 0.0160]).
+FNN_INPUTS = ("s",)
+#: ASSUMPTION: m = 5 Gaussian memberships per input and grid rules, N = 25 (shared spec).  Measured
+#: flat: m = 3 / 5 / 7 and the "paper" structure all give RMS [0.0237-0.0238, 0.0160].
+FNN_M = 5
+FNN_STRUCTURE = "grid"
+#: ASSUMPTION: initial centres of each s_i evenly spaced over [-2, 2] rad/s: the span covers
+#: s(0) = [1.07, 2.07] of the nominal scenario.  Measured flat: half-spans 0.5 / 1 / 2 / 4 give
+#: RMS [0.0237-0.0238, 0.0160].
+FNN_S_RANGE = 2.0
+#: ASSUMPTION: initial widths make neighbouring memberships cross at 0.5 (widths_for_overlap).
+FNN_OVERLAP = 0.5
+#: ASSUMPTION: P = diag[1000, 1000] [N m/rad] (the paper only says "P is positive definite").
+#: Measured: P = 10 / 100 / 300 / 1000 / 2000 give RMS [0.108, 0.052] / [0.106, 0.051] /
+#: [0.068, 0.034] / [0.0237, 0.0160] / [0.0143, 0.0125]; P >= 2000 chatters with the payload
+#: (mean |dtau| 0.66 N m/sample at 2000, 9.3 at 10^4), so the rule picks 1000.
+P = (1000.0, 1000.0)
+#: ASSUMPTION: alpha_w = 100 N m, the bound of Assumption 1 and the projection radius of W.
+#: Measured: ||W||_F peaks at 1.9 / 10.3 / 12.2 N m (nominal / payload / disturbance), so the
+#: projection never acts; alpha_w enters tau_s through eta = alpha^2/4 terms: alpha_w = 300 chatters
+#: (mean |dtau| up to 11.9 N m/sample), 10 and 30 track slightly worse ([0.0241, 0.0161]).
+ALPHA_W = 100.0
+#: ASSUMPTION: rho_min = 0.1 x the initial width (0.060 rad/s).  Measured: the widths only shrink
+#: under (22), from 0.600 to >= 0.573 rad/s in every scenario, so rho_min never acts.
+RHO_MIN_FRACTION = 0.1
+#: ASSUMPTION: ||s||_eps = sqrt(s^T s + eps^2) with eps = 0.01 rad/s.  Measured: eps = 1e-4 / 1e-3
+#: / 1e-2 / 1e-1 give the same RMS (to 3 digits) and mean |dtau| [0.18, 0.19] / [0.17, 0.18] /
+#: [0.085, 0.043] / [0.085, 0.042] N m per sample: 0.01 is the smallest without that chatter.
+EPS = 1e-2
+#: ASSUMPTION: boundary-layer width for sgn = "sat" | "tanh" [rad/s] (the preset uses the paper's
+#: "sign"; with Ks = 0.09 N m the switching term is small: sat/tanh change RMS by < 0.1 %).
+PHI = 0.05
+
+
+def paper_fnnsmc_network(*, s_range: float = FNN_S_RANGE, m: int = FNN_M, structure: str = FNN_STRUCTURE,
+                         overlap: float = FNN_OVERLAP, inputs=FNN_INPUTS, ranges=None, n: int = 2) -> FNNSMCNetwork:
+    """The FNN of the paper preset: Gaussian memberships evenly spaced, W0 = 0.
+
+    Parameters
+    ----------
+    s_range : float
+        Centres of every ``s_i`` input over ``[-s_range, s_range]`` [rad/s].
+    m, structure, overlap
+        See :class:`symbolic.fnn.FNNConfig`, :func:`symbolic.fnn.widths_for_overlap`.
+    inputs : tuple of str
+        FNN input signals (:data:`symbolic.fnnsmc.SIGNALS`).
+    ranges : mapping, optional
+        Half-span of the centres for each input signal other than ``s`` (required for them).
+    n : int
+        Number of joints.
+    """
+    inputs = (inputs,) if isinstance(inputs, str) else tuple(inputs)
+    spans = {"s": float(s_range)} | dict(ranges or {})
+    for sig in inputs:
+        if sig not in spans:
+            raise ConfigError(f"ranges: expected a centre half-span for the FNN input {sig!r}, got none")
+    half = np.repeat([spans[sig] for sig in inputs], n)
+    centres = evenly_spaced_centres(-half, half, m)
+    widths = widths_for_overlap(centres, overlap) if m > 1 else np.ones_like(centres) * half[:, None]
+    cfg = FNNConfig(n_in=len(inputs) * n, n_out=n, m=m, structure=structure)
+    return FNNSMCNetwork(fnn=cfg, delta0=centres, rho0=widths, inputs=inputs)
+
+
+def paper_fnnsmc_gains(network: FNNSMCNetwork | None = None, Ts: float = TS, **overrides) -> FNNSMCGains:
+    """The gains of the paper preset; ``overrides`` replace any FNNSMCGains field.
+
+    Derived (not free) choices: ``alpha_delta = ||delta0||_F`` and ``alpha_rho = ||rho0||_F``
+    (the smallest bounds that hold for the initial parameters, which (22) only shrinks), the centre
+    box = the initial span of each input, ``rho_min = RHO_MIN_FRACTION * min(rho0)``.
+    """
+    network = paper_fnnsmc_network() if network is None else network
+    d0, r0 = np.array(network.delta0), np.array(network.rho0)
+    base = dict(Lambda=LAMBDA, Kp=KP, Ks=KS, P=P, Theta_w=THETA_W, Theta_delta=THETA_DELTA, Theta_rho=THETA_RHO,
+                gamma=GAMMA, alpha_w=ALPHA_W, alpha_delta=float(np.linalg.norm(d0)),
+                alpha_rho=float(np.linalg.norm(r0)), rho_min=RHO_MIN_FRACTION * float(r0.min()),
+                delta_min=tuple(d0.min(axis=1)), delta_max=tuple(d0.max(axis=1)), eps=EPS, phi=PHI, Ts=Ts,
+                robust_term="corrected", sgn="sign")
+    unknown = set(overrides) - set(base)
+    if unknown:
+        raise ConfigError(f"overrides: expected FNNSMCGains fields ({', '.join(base)}), got {sorted(unknown)}")
+    return FNNSMCGains(**(base | overrides))
+
+
+def paper_fnnsmc(Ts: float = TS, *, robust_term: str = "corrected", sgn: str = "sign", model=None,
+                 name: str = "paper_fnnsmc", network: FNNSMCNetwork | None = None, **overrides) -> Controller:
+    """The FNN-SMC of Section III with the Section IV.A gains (``robust_term="printed"``: eq. 20 as printed)."""
+    network = paper_fnnsmc_network() if network is None else network
+    gains = paper_fnnsmc_gains(network, Ts, robust_term=robust_term, sgn=sgn, **overrides)
+    return fnnsmc_controller(gains, network, model=model, name=name)
+
+
+def paper_smc(Ts: float = TS, *, robust_term: str = "corrected", sgn: str = "sign", model=None,
+              name: str = "paper_smc", **overrides) -> Controller:
+    """Ablation: the paper FNN-SMC with the FNN switched off (same gains, same eta)."""
+    gains = paper_fnnsmc_gains(paper_fnnsmc_network(), Ts, robust_term=robust_term, sgn=sgn, **overrides)
+    return smc_controller(gains, model=model, name=name)
+
+
+# ---------------------------------------------------------------------------------------------
+# AF and CT comparison controllers: the paper gives no numbers (ASSUMPTIONS, bench/tune_af.py,
+# bench/tune_ct.py)
+
+#: ASSUMPTION (all of it): the AF of [9]/[22] is not specified in the paper.  Lambda as FNN-SMC
+#: (same sliding surface); every other entry is the coordinate-wise optimum of the selection rule
+#: found by ``bench/tune_af.py --descend`` (a pass over all parameters changes nothing).  Nominal
+#: RMS [0.0043, 0.0108] rad.  Notable: theta_max = 150 N m bounds the torque (100 cannot hold the
+#: payload: RMS 0.55 rad; 1000 chatters); gamma = 1e5 chatters with the payload; k_s >= 400 all
+#: saturate at theta_max (ties); k_sdot = 0 (the sdot input only shapes the rule base).
+AF_PARAMS = dict(Lambda=LAMBDA, m=5, s_range=(1.0, 1.0), sdot_range=(5.0, 5.0), k_s=(400.0, 400.0),
+                 k_sdot=(0.0, 0.0), gamma=(50000.0, 50000.0), theta_max=(150.0, 150.0), T_f=0.2)
+
+
+def paper_af(Ts: float = TS, name: str = "paper_af", **overrides) -> Controller:
+    """Adaptive fuzzy sliding-mode control (:func:`symbolic.baselines.af_controller`) with AF_PARAMS."""
+    return af_controller(AFGains(Ts=Ts, **(AF_PARAMS | overrides)), name=name)
+
+
+#: ASSUMPTION: computed torque outer loop Kp = w^2, Kd = 2 w (critically damped), Ki = 0, w = 80 rad/s
+#: by the selection rule (bench/tune_ct.py): w = 5 / 10 / 20 / 40 / 80 give nominal RMS
+#: [0.012, 0.046] / [0.0058, 0.020] / [0.0056, 0.011] / [0.0048, 0.0065] / [0.0037, 0.0043] rad;
+#: w = 160 needs 3748 N m at t = 0 (above the PID's 869).
+CT_PARAMS = dict(Kp=(6400.0, 6400.0), Kd=(160.0, 160.0), Ki=(0.0, 0.0))
+
+
+def paper_ct(Ts: float = TS, *, model=None, name: str = "paper_ct", **overrides) -> Controller:
+    """Computed torque with the nominal (derived, payload-free) paper arm."""
+    return ct_controller(CTGains(Ts=Ts, **(CT_PARAMS | overrides)), model=model, name=name)
+
+
+def _fnnsmc_printed(Ts: float = TS, **kw) -> Controller:
+    kw.setdefault("name", "paper_fnnsmc_printed")
+    return paper_fnnsmc(Ts, robust_term="printed", **kw)
 
 
 _CONTROLLERS: dict[str, Callable[..., Controller]] = {
     "pid": paper_pid,
+    "af": paper_af,
+    "fnnsmc": paper_fnnsmc,
+    "smc": paper_smc,
+    "ct": paper_ct,
+    "fnnsmc_printed": _fnnsmc_printed,
 }
+#: The five controllers of the comparison.
 CONTROLLER_NAMES = ("pid", "af", "fnnsmc", "smc", "ct")
+#: Further presets get_controller accepts: the FNN-SMC with eq. (20) exactly as printed.
+VARIANT_NAMES = ("fnnsmc_printed",)
 
 
-def get_controller(name: str, Ts: float = TS) -> Controller:
-    """Build the paper preset of the named controller (one of ``CONTROLLER_NAMES``)."""
-    check_choice("controller", name, CONTROLLER_NAMES, ConfigError)
-    if name not in _CONTROLLERS:
-        raise ConfigError(f"controller: {name!r} is not built yet")
-    return _CONTROLLERS[name](Ts=Ts)
+def get_controller(name: str, /, Ts: float = TS, **options) -> Controller:
+    """Build the paper preset of the named controller.
+
+    Parameters
+    ----------
+    name : str
+        One of ``CONTROLLER_NAMES`` or ``VARIANT_NAMES``.
+    Ts : float
+        Sample time [s].
+    **options
+        Passed to the preset builder, e.g. ``robust_term="printed"`` or ``sgn="tanh"`` for
+        ``"fnnsmc"``/``"smc"``, ``name=`` for any.
+
+    Raises
+    ------
+    ConfigError
+        Unknown name or option.
+    """
+    check_choice("controller", name, CONTROLLER_NAMES + VARIANT_NAMES, ConfigError)
+    builder = _CONTROLLERS[name]
+    try:
+        inspect.signature(builder).bind(Ts=Ts, **options)
+    except TypeError as err:
+        raise ConfigError(f"options: the {name!r} preset does not take {sorted(options)} ({err})") from None
+    return builder(Ts=Ts, **options)

@@ -1,0 +1,313 @@
+"""Comparison controllers with the common step signature: adaptive fuzzy SMC, plain SMC, computed torque.
+
+* :func:`af_controller` - adaptive fuzzy sliding-mode control ("AF", the paper's comparison [9],
+  [22], given there without equations);
+* :func:`smc_controller` - the FNN-SMC with its FNN switched off (``W = 0``, no adaptation): the
+  ablation that shows what the FNN adds;
+* :func:`ct_controller` - computed torque with the nominal model, a model-based reference.
+
+All three follow the shared discretisation: ``tau_k`` uses the state ``x_k``; internal ODEs are
+stepped by forward Euler, ``x_{k+1} = Proj(x_k + Ts xdot_k)``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .controller import Controller, make_controller, step_symbols
+from .errors import ConfigError, check_int, check_nonnegative, check_positive, check_vector
+from .fnn import evenly_spaced_centres, widths_for_overlap
+from .fnnsmc import FNNSMCGains, build_sliding_controller, from_rowmajor, rowmajor
+from .robot import RobotModel, paper_arm
+
+__all__ = [
+    "AFGains",
+    "af_basis_expr",
+    "af_initial_consequents",
+    "af_controller",
+    "smc_controller",
+    "CTGains",
+    "ct_controller",
+]
+
+
+def _pos_vector(name, value, n=None):
+    v = check_positive(name, value, ConfigError)
+    if v.ndim != 1 or v.size == 0 or (n is not None and v.size != n):
+        want = f"shape ({n},)" if n is not None else "a 1-D sequence (one entry per joint)"
+        raise ConfigError(f"{name}: expected {want}, got shape {v.shape}")
+    return tuple(map(float, v))
+
+
+def _pos_scalar(name, value):
+    v = check_positive(name, value, ConfigError)
+    if v.ndim != 0:
+        raise ConfigError(f"{name}: expected a scalar, got shape {v.shape}")
+    return float(v)
+
+
+# ---------------------------------------------------------------------------------------------
+# adaptive fuzzy sliding-mode control
+
+@dataclass(frozen=True)
+class AFGains:
+    """Parameters of the adaptive fuzzy sliding-mode controller (:func:`af_controller`).
+
+    Attributes
+    ----------
+    Lambda : tuple of float, shape (n,)
+        Sliding-surface slopes ``s = edot + Lambda e`` [1/s], > 0.
+    m : int
+        Gaussian memberships per fuzzy input (``m * m`` rules per joint), >= 2.
+    s_range : tuple of float, shape (n,)
+        Membership centres of ``s_i`` evenly spaced over ``[-s_range_i, s_range_i]`` [rad/s], > 0.
+    sdot_range : tuple of float, shape (n,)
+        Membership centres of ``sdot_i`` over ``[-sdot_range_i, sdot_range_i]`` [rad/s^2], > 0.
+    k_s : tuple of float, shape (n,)
+        Slope in ``s`` of the initial rule table (reaching condition) [N m s/rad], >= 0.
+    k_sdot : tuple of float, shape (n,)
+        Slope in ``sdot`` of the initial rule table [N m s^2/rad], >= 0.
+    gamma : tuple of float, shape (n,)
+        Adaptation rates of the consequents [N m / rad], > 0.
+    theta_max : tuple of float, shape (n,)
+        Box projection ``|theta_i,l| <= theta_max_i`` of every consequent [N m], > 0.
+    T_f : float
+        Time constant of the filtered derivative of ``s`` [s], > 0 and ``>= Ts`` (forward Euler of
+        the filter is then monotone).
+    Ts : float
+        Sample time [s], > 0.
+    overlap : float
+        Neighbouring memberships cross at this level, in (0, 1).
+    """
+
+    Lambda: tuple
+    m: int
+    s_range: tuple
+    sdot_range: tuple
+    k_s: tuple
+    k_sdot: tuple
+    gamma: tuple
+    theta_max: tuple
+    T_f: float
+    Ts: float
+    overlap: float = 0.5
+
+    def __post_init__(self):
+        lam = _pos_vector("Lambda", self.Lambda)
+        n = len(lam)
+        object.__setattr__(self, "Lambda", lam)
+        object.__setattr__(self, "m", check_int("m", self.m, 2))
+        for vname in ("s_range", "sdot_range", "gamma", "theta_max"):
+            object.__setattr__(self, vname, _pos_vector(vname, getattr(self, vname), n))
+        for vname in ("k_s", "k_sdot"):
+            v = check_vector(vname, getattr(self, vname), n, ConfigError)
+            check_nonnegative(vname, v, ConfigError)
+            object.__setattr__(self, vname, tuple(map(float, v)))
+        object.__setattr__(self, "Ts", _pos_scalar("Ts", self.Ts))
+        object.__setattr__(self, "T_f", _pos_scalar("T_f", self.T_f))
+        if self.T_f < self.Ts:
+            raise ConfigError(f"T_f: expected a filter time constant >= Ts = {self.Ts}, got {self.T_f}")
+        ov = _pos_scalar("overlap", self.overlap)
+        if not ov < 1.0:
+            raise ConfigError(f"overlap: expected a value in (0, 1), got {self.overlap!r}")
+        object.__setattr__(self, "overlap", ov)
+
+    @property
+    def n(self) -> int:
+        return len(self.Lambda)
+
+    @property
+    def n_rules(self) -> int:
+        return self.m * self.m
+
+
+def _af_sets(gains: AFGains, i: int):
+    cs = evenly_spaced_centres(-gains.s_range[i], gains.s_range[i], gains.m)[0]
+    cd = evenly_spaced_centres(-gains.sdot_range[i], gains.sdot_range[i], gains.m)[0]
+    ws = widths_for_overlap(cs[None, :], gains.overlap)[0]
+    wd = widths_for_overlap(cd[None, :], gains.overlap)[0]
+    return cs, ws, cd, wd
+
+
+def af_basis_expr(gains: AFGains, i: int, s_i, sdot_i) -> ca.SX:
+    """Normalised fuzzy basis functions of joint ``i``: ``xi_l = mu_j(s_i) mu_k(sdot_i) / sum``.
+
+    Rule ``l = j * m + k`` (the ``s`` membership varies slowest).  Each input is first clamped to
+    the span of its centres (outside it the fuzzy system keeps its edge value, and the Gaussians
+    cannot underflow to 0/0).
+    """
+    cs, ws, cd, wd = _af_sets(gains, i)
+    xs = ca.fmin(ca.fmax(s_i, float(cs[0])), float(cs[-1]))
+    xd = ca.fmin(ca.fmax(sdot_i, float(cd[0])), float(cd[-1]))
+    mus = [ca.exp(-((xs - c) ** 2) / w ** 2) for c, w in zip(cs, ws)]
+    mud = [ca.exp(-((xd - c) ** 2) / w ** 2) for c, w in zip(cd, wd)]
+    den = ca.sum1(ca.vertcat(*mus)) * ca.sum1(ca.vertcat(*mud))
+    return ca.vertcat(*[mus[j] * mud[k] for j in range(gains.m) for k in range(gains.m)]) / den
+
+
+def af_initial_consequents(gains: AFGains) -> np.ndarray:
+    """Initial rule table from the sliding-mode reaching condition, shape (n, m*m).
+
+    ``theta0[i, j*m + k] = k_s[i] c^s_j + k_sdot[i] c^sdot_k`` clipped to ``theta_max``: a rule
+    whose premise has ``s`` (or ``sdot``) positive outputs a positive torque, which drives
+    ``s sdot < 0`` since ``M sdot = ... - tau``.
+    """
+    rows = []
+    for i in range(gains.n):
+        cs, _, cd, _ = _af_sets(gains, i)
+        table = gains.k_s[i] * cs[:, None] + gains.k_sdot[i] * cd[None, :]
+        rows.append(np.clip(table.ravel(), -gains.theta_max[i], gains.theta_max[i]))
+    return np.stack(rows)
+
+
+def af_controller(gains: AFGains, name: str = "af") -> Controller:
+    """Adaptive fuzzy sliding-mode control (AF), one fuzzy system per joint on ``(s_i, sdot_i)``.
+
+    The paper compares with "adaptive fuzzy (AF) control [9]" / "[22]" without giving its
+    equations; its summary of [22] (a fuzzy approximator fed by the sliding variable and its
+    derivative, rules initialised from the reaching condition) is the scheme of
+
+        Y. Guo and P.-Y. Woo, "An adaptive fuzzy sliding mode controller for robotic
+        manipulators," IEEE Transactions on Systems, Man, and Cybernetics - Part A: Systems and
+        Humans, vol. 33, no. 2, pp. 149-159, 2003,
+
+    with the direct adaptive fuzzy law and fuzzy basis functions of
+
+        L.-X. Wang, "Stable adaptive fuzzy control of nonlinear systems," IEEE Transactions on
+        Fuzzy Systems, vol. 1, no. 2, pp. 146-155, 1993.
+
+    The equations below are the standard Lyapunov design of that family, written here from
+    those principles (the cited texts were not available to check term by term)::
+
+        s_i    = edot_i + Lambda_i e_i
+        tau_i  = theta_i^T xi_i(s_i, sdot_i)                  (fuzzy controller, m*m rules)
+        theta_i_dot = gamma_i s_i xi_i(s_i, sdot_i)           (from V = 1/2 s^T M s
+                                                               + sum_i |theta*_i - theta_i|^2 / (2 gamma_i))
+        theta_i_{k+1} = clamp(theta_i_k + Ts theta_i_dot, -theta_max_i, theta_max_i)
+
+    ``xi_i`` are normalised Gaussian basis functions (:func:`af_basis_expr`); the initial table
+    comes from the reaching condition (:func:`af_initial_consequents`).  ``sdot`` is not measured:
+    it is the filtered derivative ``sdot_hat = (s - z) / T_f``, ``z_dot = sdot_hat``
+    (``s p / (T_f p + 1)``), forward Euler ``z_{k+1} = z_k + Ts (s_k - z_k) / T_f``, with
+    ``z`` set to ``s_0`` at the first sample (the flag ``z_init`` in the state) so the filter
+    starts without a spike.
+
+    State: ``z[i]``, ``z_init``, ``theta[i,l]`` row-major.  Log: ``e[i], s[i], sdot_hat[i], theta_norm``.
+    """
+    if not isinstance(gains, AFGains):
+        raise ConfigError(f"gains: expected an AFGains, got {type(gains).__name__}")
+    n, L = gains.n, gains.n_rules
+    names = ([f"z[{i}]" for i in range(n)] + ["z_init"]
+             + [f"theta[{i},{l}]" for i in range(n) for l in range(L)])
+    sym = step_symbols(n, len(names))
+    z = sym.state[0:n]
+    flag = sym.state[n]
+    theta = from_rowmajor(sym.state[n + 1:], n, L)
+    e = sym.q_des - sym.q
+    s = (sym.qdot_des - sym.qdot) + ca.DM(gains.Lambda) * e
+    z_eff = ca.if_else(flag > 0.5, z, s)
+    sdot = (s - z_eff) / gains.T_f
+    taus, theta_next = [], []
+    tmax = ca.DM(gains.theta_max)
+    for i in range(n):
+        xi = af_basis_expr(gains, i, s[i], sdot[i])
+        th = theta[i, :].T
+        taus.append(ca.dot(th, xi))
+        raw = th + gains.Ts * gains.gamma[i] * s[i] * xi
+        theta_next.append(ca.fmin(ca.fmax(raw, -tmax[i]), tmax[i]).T)
+    tau = ca.vertcat(*taus)
+    z_next = z_eff + gains.Ts * sdot
+    state_next = ca.vertcat(z_next, ca.SX(1.0), rowmajor(ca.vertcat(*theta_next)))
+    log = ca.vertcat(e, s, sdot, ca.sqrt(ca.sumsqr(theta)))
+    log_names = ([f"e[{i}]" for i in range(n)] + [f"s[{i}]" for i in range(n)]
+                 + [f"sdot_hat[{i}]" for i in range(n)] + ["theta_norm"])
+    x0 = np.concatenate([np.zeros(n + 1), af_initial_consequents(gains).ravel()])
+    params = {k: getattr(gains, k) for k in gains.__dataclass_fields__}
+    return make_controller(name, "af", sym, tau, state_next, log, x0, names, log_names, gains.Ts, params)
+
+
+# ---------------------------------------------------------------------------------------------
+# plain SMC (FNN-SMC ablation)
+
+def smc_controller(gains: FNNSMCGains, model: RobotModel | None = None, name: str = "smc") -> Controller:
+    """The FNN-SMC law (17), (20) with the FNN switched off: ``f_hat = W r = 0``, no adaptation.
+
+    Same gains, nominal terms, robust term (including ``gamma eta s/||s||_eps``) and integral of
+    ``s`` as :func:`symbolic.fnnsmc.fnnsmc_controller`; the state is ``sigma[i]`` only and the log
+    has the FNN-SMC names (``f_hat`` and ``W_norm`` are 0), so the two can be plotted together.
+    """
+    return build_sliding_controller(gains, None, model, name, "smc")
+
+
+# ---------------------------------------------------------------------------------------------
+# computed torque
+
+@dataclass(frozen=True)
+class CTGains:
+    """Gains of the computed-torque law (:func:`ct_controller`), diagonal.
+
+    Attributes
+    ----------
+    Kp : tuple of float, shape (n,)
+        Position gains [1/s^2], >= 0.
+    Kd : tuple of float, shape (n,)
+        Velocity gains [1/s], >= 0.
+    Ki : tuple of float, shape (n,), optional
+        Integral gains [1/s^3], >= 0 (default zeros: the plain PD outer loop).
+    Ts : float
+        Sample time [s], > 0.
+    """
+
+    Kp: tuple
+    Kd: tuple
+    Ts: float
+    Ki: tuple | None = None
+
+    def __post_init__(self):
+        kp = check_nonnegative("Kp", self.Kp, ConfigError)
+        if kp.ndim != 1 or kp.size == 0:
+            raise ConfigError(f"Kp: expected a 1-D sequence (one gain per joint), got shape {kp.shape}")
+        n = kp.size
+        ki = np.zeros(n) if self.Ki is None else self.Ki
+        for gname, val in (("Kp", kp), ("Kd", self.Kd), ("Ki", ki)):
+            v = check_vector(gname, val, n, ConfigError)
+            check_nonnegative(gname, v, ConfigError)
+            object.__setattr__(self, gname, tuple(map(float, v)))
+        object.__setattr__(self, "Ts", _pos_scalar("Ts", self.Ts))
+
+    @property
+    def n(self) -> int:
+        return len(self.Kp)
+
+
+def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "ct") -> Controller:
+    """Computed torque with the nominal model::
+
+        tau = M_R(q) (qddot_des + Kd edot + Kp e + Ki z) + C_R(q, qdot) qdot + G_R(q) + F_R(qdot),
+        z_{k+1} = z_k + Ts e_k   (z = int e dt; Ki = 0 in the preset)
+
+    ``model`` defaults to the derived paper arm with sign friction.  State ``int_e[i]`` (kept even
+    when ``Ki = 0`` so the state is never empty); log ``e[i]``, ``edot[i]``.
+    """
+    if not isinstance(gains, CTGains):
+        raise ConfigError(f"gains: expected a CTGains, got {type(gains).__name__}")
+    model = paper_arm() if model is None else model
+    if not isinstance(model, RobotModel):
+        raise ConfigError(f"model: expected a RobotModel, got {type(model).__name__}")
+    n = gains.n
+    if model.n != n:
+        raise ConfigError(f"model: expected a {n}-joint model (len(gains.Kp) = {n}), got {model.n} joints")
+    sym = step_symbols(n, n)
+    e = sym.q_des - sym.q
+    edot = sym.qdot_des - sym.qdot
+    z = sym.state
+    v = sym.qddot_des + ca.DM(gains.Kd) * edot + ca.DM(gains.Kp) * e + ca.DM(gains.Ki) * z
+    tau = ca.mtimes(model.M(sym.q), v) + ca.mtimes(model.C(sym.q, sym.qdot), sym.qdot) + model.G(sym.q) \
+        + model.F(sym.qdot)
+    names = [f"int_e[{i}]" for i in range(n)]
+    log_names = [f"e[{i}]" for i in range(n)] + [f"edot[{i}]" for i in range(n)]
+    params = {"Kp": gains.Kp, "Kd": gains.Kd, "Ki": gains.Ki, "Ts": gains.Ts, "model": model.name}
+    return make_controller(name, "ct", sym, tau, z + gains.Ts * e, ca.vertcat(e, edot), np.zeros(n), names,
+                           log_names, gains.Ts, params)

@@ -1,0 +1,595 @@
+"""Robust adaptive FNN sliding-mode control (FNN-SMC), Section III.B, eqs. (12)-(22), in CasADi SX.
+
+Continuous-time law (n joints, nominal model ``M_R, C_R, G_R, F_R``)::
+
+    e = q_des - q                                                            (12)
+    s = edot + Lambda e,  edot = qdot_des - qdot                              (13)
+    tau = tau_s + Kp s + f_hat + P sigma + F_R(qdot) + G_R(q)
+          - M_R(q) Lambda qdot - C_R(q, qdot) Lambda q,   sigma = int s dt    (17)
+    f_hat = W r(x)                                                  (18), (9)
+    tau_s = +gamma eta s / ||s|| + Ks sgn(s)          ("corrected", default)
+    tau_s = -gamma eta s / ||s|| + Ks sgn(s)          ("printed", eq. 20 as printed)
+    eta = (alpha_w^2 + alpha_delta^2 + alpha_rho^2) / 4                       (20)
+    Wdot     = Theta_w (s r^T - gamma ||s|| W)                                (22), shape-corrected
+    deltadot = -gamma Theta_delta ||s|| delta                                 (22)
+    rhodot   = -gamma Theta_rho ||s|| rho                                     (22)
+    sigmadot = s
+
+Corrections and choices (the README's assumptions table lists them):
+
+* (18) prints ``W-tilde r``; the estimate is ``W-hat r`` (the paper's own (19) subtracts it).
+* (22) prints ``Theta_w r s^T`` (N x n) for the derivative of ``W`` (n x N); the transpose
+  ``s r^T`` is what makes ``s^T W-tilde r - tr(W-tilde^T W-tilde-dot / Theta_w)`` cancel in (25).
+* The sign of the ``gamma eta s/||s||`` term: with the printed minus, ``-s^T tau_s`` adds
+  ``+gamma eta ||s||`` to Vdot, which is exactly what (28) needs to *remove* the ``eta`` left by
+  completing the square; ``"corrected"`` uses the plus sign that makes (26)-(28) hold.
+* ``||s||`` is evaluated as the safe norm ``||s||_eps = sqrt(s^T s + eps^2)`` both in ``s/||s||``
+  (finite at ``s = 0``) and in the leakage terms of (22) (so the whole step is differentiable at
+  ``s = 0``); it differs from ``||s||`` by at most ``eps``.
+* ``sgn`` is ``sign`` (the paper), or a boundary layer of width ``phi``: ``sat(s/phi)`` or
+  ``tanh(s/phi)``.
+* ``Theta_*`` are scalars (the paper's "diagonal matrices" are all ``10 I``).
+
+Discretisation (shared convention): ``tau_k`` uses the parameters ``p_k``; then forward Euler
+``p_{k+1} = Proj(p_k + Ts pdot_k)`` with the projection ``||W||_F <= alpha_w`` (radial scaling),
+``delta`` clamped to the box ``[delta_min, delta_max]``, ``rho >= rho_min``; ``sigma`` is not
+projected.
+
+State layout: ``[sigma[0..n-1], W[i,k] row-major, delta[i,j] row-major, rho[i,j] row-major]``.
+Log: ``e[i], s[i], tau_s[i], f_hat[i], V, W_norm`` with ``V = 1/2 s^T M_R s + 1/2 sigma^T P sigma``
+(the first two terms of (23)) and ``W_norm = ||W_k||_F``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .controller import Controller, make_controller, step_symbols
+from .errors import ConfigError, check_choice, check_finite, check_nonnegative, check_positive, check_vector
+from .fnn import FNNConfig, membership_expr, output_expr, rules_expr
+from .robot import RobotModel, paper_arm
+
+__all__ = [
+    "SIGNALS",
+    "ROBUST_TERMS",
+    "SGN_MODES",
+    "FNNSMCGains",
+    "FNNSMCNetwork",
+    "FNNSMCTerms",
+    "FNNSMCUpdate",
+    "sgn_expr",
+    "safe_norm",
+    "fnn_input_expr",
+    "fnnsmc_torque_expr",
+    "fnnsmc_update_expr",
+    "fnnsmc_torque_function",
+    "fnnsmc_state_names",
+    "fnnsmc_log_names",
+    "fnnsmc_controller",
+    "build_sliding_controller",
+    "rowmajor",
+    "from_rowmajor",
+]
+
+#: The signals an FNN input can be built from (each an n-vector), eqs. (12)-(13) and the references.
+SIGNALS = ("e", "edot", "s", "q", "qdot", "q_des", "qdot_des", "qddot_des")
+ROBUST_TERMS = ("corrected", "printed")
+SGN_MODES = ("sign", "sat", "tanh")
+
+
+def _scalar_pos(name, value):
+    v = check_positive(name, value, ConfigError)
+    if v.ndim != 0:
+        raise ConfigError(f"{name}: expected a scalar, got shape {v.shape}")
+    return float(v)
+
+
+def _box_bound(name, value) -> tuple:
+    arr = np.atleast_1d(check_finite(name, value, ConfigError))
+    if arr.ndim != 1 or arr.size == 0:
+        raise ConfigError(f"{name}: expected a scalar or a 1-D sequence (one bound per FNN input), "
+                          f"got shape {np.shape(value)}")
+    return tuple(map(float, arr))
+
+
+@dataclass(frozen=True)
+class FNNSMCGains:
+    """Gains and discretisation of the FNN-SMC law (17), (20), (22).
+
+    Attributes
+    ----------
+    Lambda : tuple of float, shape (n,)
+        Sliding-surface slopes (13), diagonal [1/s], > 0.
+    Kp : tuple of float, shape (n,)
+        Gain on ``s`` in (17), diagonal [N m s/rad], > 0.
+    Ks : tuple of float, shape (n,)
+        Switching gain ``K_s = d_e + xi_0`` of (20), diagonal [N m], >= 0.
+    P : tuple of float, shape (n,)
+        Gain on ``sigma = int s dt`` in (17), diagonal [N m/rad], >= 0 (the paper asks > 0;
+        0 switches the integral term off).
+    Theta_w, Theta_delta, Theta_rho : float
+        Adaptation gains of (22) (scalar multiples of the identity), > 0 [Theta_w: 1/s per
+        (rad/s) of s; the others 1/(rad/s)].
+    gamma : float
+        ``lambda_w = lambda_delta = lambda_rho = gamma`` of (22) and the gain of (20), > 0.
+    alpha_w : float
+        Bound of Assumption 1 on ``||W*||_F`` [N m], > 0; also the projection radius of W.
+    alpha_delta, alpha_rho : float
+        Bounds of Assumption 1 on ``||delta*||_F`` and ``||rho*||_F`` [units of the FNN input], > 0;
+        they enter (20) through ``eta``.
+    rho_min : float
+        Lower clamp of every width [units of the FNN input], > 0.
+    delta_min, delta_max : float or tuple of float
+        Box of the centres, one bound for all FNN inputs or one per input [units of the input];
+        ``delta_min < delta_max``.
+    eps : float
+        Regularisation of ``||s||_eps = sqrt(s^T s + eps^2)`` [rad/s], > 0.
+    phi : float
+        Boundary-layer width of ``sgn = "sat" | "tanh"`` [rad/s], > 0 (unused with ``"sign"``).
+    Ts : float
+        Sample time [s], > 0.
+    robust_term : {"corrected", "printed"}
+        Sign of the ``gamma eta s/||s||`` term of (20), see the module docstring.
+    sgn : {"sign", "sat", "tanh"}
+        The switching function of (20).
+    """
+
+    Lambda: tuple
+    Kp: tuple
+    Ks: tuple
+    P: tuple
+    Theta_w: float
+    Theta_delta: float
+    Theta_rho: float
+    gamma: float
+    alpha_w: float
+    alpha_delta: float
+    alpha_rho: float
+    rho_min: float
+    delta_min: object
+    delta_max: object
+    eps: float
+    phi: float
+    Ts: float
+    robust_term: str = "corrected"
+    sgn: str = "sign"
+
+    def __post_init__(self):
+        lam = check_positive("Lambda", self.Lambda, ConfigError)
+        if lam.ndim != 1 or lam.size == 0:
+            raise ConfigError(f"Lambda: expected a 1-D sequence (one slope per joint), got shape {lam.shape}")
+        n = lam.size
+        object.__setattr__(self, "Lambda", tuple(map(float, lam)))
+        for gname, positive in (("Kp", True), ("Ks", False), ("P", False)):
+            v = check_vector(gname, getattr(self, gname), n, ConfigError)
+            (check_positive if positive else check_nonnegative)(gname, v, ConfigError)
+            object.__setattr__(self, gname, tuple(map(float, v)))
+        for sname in ("Theta_w", "Theta_delta", "Theta_rho", "gamma", "alpha_w", "alpha_delta", "alpha_rho",
+                      "rho_min", "eps", "phi", "Ts"):
+            object.__setattr__(self, sname, _scalar_pos(sname, getattr(self, sname)))
+        lo = _box_bound("delta_min", self.delta_min)
+        hi = _box_bound("delta_max", self.delta_max)
+        if len(lo) != len(hi) and 1 not in (len(lo), len(hi)):
+            raise ConfigError(f"delta_max: expected {len(lo)} bounds like delta_min (or one), got {len(hi)}")
+        if not np.all(np.asarray(lo) < np.asarray(hi)):
+            raise ConfigError(f"delta_max: expected delta_max > delta_min, got delta_min={list(lo)}, "
+                              f"delta_max={list(hi)}")
+        object.__setattr__(self, "delta_min", lo)
+        object.__setattr__(self, "delta_max", hi)
+        check_choice("robust_term", self.robust_term, ROBUST_TERMS, ConfigError)
+        check_choice("sgn", self.sgn, SGN_MODES, ConfigError)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.Lambda)
+
+    @property
+    def eta(self) -> float:
+        """``eta_alpha = (alpha_w^2 + alpha_delta^2 + alpha_rho^2) / 4`` of (20)."""
+        return (self.alpha_w ** 2 + self.alpha_delta ** 2 + self.alpha_rho ** 2) / 4.0
+
+    def delta_box(self, n_in: int) -> tuple[np.ndarray, np.ndarray]:
+        """The centre box as two (n_in,) arrays; raises ConfigError if the lengths do not fit."""
+        out = []
+        for bname, b in (("delta_min", self.delta_min), ("delta_max", self.delta_max)):
+            if len(b) not in (1, n_in):
+                raise ConfigError(f"{bname}: expected 1 or {n_in} bounds (one per FNN input), got {len(b)}")
+            out.append(np.broadcast_to(np.asarray(b, float), (n_in,)).copy())
+        return out[0], out[1]
+
+
+@dataclass(frozen=True)
+class FNNSMCNetwork:
+    """The FNN of an FNN-SMC: its structure, its inputs and its initial parameters.
+
+    Attributes
+    ----------
+    fnn : FNNConfig
+        Structure; ``fnn.n_out`` = number of joints, ``fnn.n_in = len(inputs) * n_out``.
+    delta0 : nested tuple, shape (n_in, m)
+        Initial centres [units of the input].
+    rho0 : nested tuple, shape (n_in, m)
+        Initial widths [units of the input], > 0.
+    inputs : tuple of str
+        The signals stacked into ``x`` in this order, each an n-vector, from ``SIGNALS``
+        (the paper: ``("s",)``).
+    W0 : nested tuple, shape (n_out, N), or None
+        Initial output weights [N m]; None means zeros.
+    """
+
+    fnn: FNNConfig
+    delta0: tuple
+    rho0: tuple
+    inputs: tuple = ("s",)
+    W0: tuple | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.fnn, FNNConfig):
+            raise ConfigError(f"fnn: expected an FNNConfig, got {type(self.fnn).__name__}")
+        inputs = (self.inputs,) if isinstance(self.inputs, str) else tuple(self.inputs)
+        if not inputs:
+            raise ConfigError("inputs: expected at least one signal, got an empty sequence")
+        for sig in inputs:
+            check_choice("inputs", sig, SIGNALS, ConfigError)
+        if len(set(inputs)) != len(inputs):
+            raise ConfigError(f"inputs: expected distinct signals, got {list(inputs)}")
+        object.__setattr__(self, "inputs", inputs)
+        cfg = self.fnn
+        if cfg.n_in != len(inputs) * cfg.n_out:
+            raise ConfigError(f"fnn: expected n_in = len(inputs) * n_out = {len(inputs)} * {cfg.n_out} = "
+                              f"{len(inputs) * cfg.n_out}, got n_in = {cfg.n_in}")
+        d0 = check_finite("delta0", self.delta0, ConfigError)
+        if d0.shape != (cfg.n_in, cfg.m):
+            raise ConfigError(f"delta0: expected shape ({cfg.n_in}, {cfg.m}) (n_in, m), got shape {d0.shape}")
+        r0 = check_positive("rho0", self.rho0, ConfigError)
+        if r0.shape != (cfg.n_in, cfg.m):
+            raise ConfigError(f"rho0: expected shape ({cfg.n_in}, {cfg.m}) (n_in, m), got shape {r0.shape}")
+        object.__setattr__(self, "delta0", tuple(tuple(map(float, row)) for row in d0))
+        object.__setattr__(self, "rho0", tuple(tuple(map(float, row)) for row in r0))
+        if self.W0 is not None:
+            w0 = check_finite("W0", self.W0, ConfigError)
+            if w0.shape != (cfg.n_out, cfg.N):
+                raise ConfigError(f"W0: expected shape ({cfg.n_out}, {cfg.N}) (n_out, N), got shape {w0.shape}")
+            object.__setattr__(self, "W0", tuple(tuple(map(float, row)) for row in w0))
+
+    def W0_array(self) -> np.ndarray:
+        cfg = self.fnn
+        return np.zeros((cfg.n_out, cfg.N)) if self.W0 is None else np.array(self.W0, float)
+
+
+# ---------------------------------------------------------------------------------------------
+# expression builders
+
+def rowmajor(A) -> ca.SX:
+    """Flatten a matrix row by row (``A[0, :], A[1, :], ...``) into a column."""
+    return ca.vec(A.T)
+
+
+def from_rowmajor(v, rows: int, cols: int) -> ca.SX:
+    """Inverse of :func:`rowmajor`."""
+    return ca.reshape(v, cols, rows).T
+
+
+def safe_norm(s, eps: float) -> ca.SX:
+    """``||s||_eps = sqrt(s^T s + eps^2)``: positive and differentiable everywhere."""
+    return ca.sqrt(ca.sumsqr(s) + eps ** 2)
+
+
+def sgn_expr(s, mode: str, phi: float) -> ca.SX:
+    """The switching function of (20): ``sign(s)``, ``sat(s/phi)`` or ``tanh(s/phi)`` element-wise."""
+    check_choice("sgn", mode, SGN_MODES, ConfigError)
+    if mode == "sign":
+        return ca.sign(s)
+    if mode == "sat":
+        return ca.fmin(1.0, ca.fmax(-1.0, s / phi))
+    return ca.tanh(s / phi)
+
+
+def fnn_input_expr(inputs, signals: dict) -> ca.SX:
+    """Stack the named signals (each an (n, 1) SX) into the FNN input ``x``."""
+    return ca.vertcat(*[signals[sig] for sig in inputs])
+
+
+@dataclass(frozen=True, eq=False)
+class FNNSMCTerms:
+    """Every intermediate of the FNN-SMC torque at one sample (all casadi.SX).
+
+    Attributes
+    ----------
+    e, edot, s : (n, 1)
+        Tracking error (12), its derivative and the sliding variable (13) [rad, rad/s, rad/s].
+    x : (n_in, 1) or None
+        FNN input (None without an FNN).
+    mu : (n_in, m) or None ; r : (N, 1) or None
+        Memberships (6) and rules (7).
+    f_hat : (n, 1)
+        ``W r`` (18) [N m] (zeros without an FNN).
+    s_norm : scalar
+        ``||s||_eps``.
+    tau_s : (n, 1)
+        Robust term (20) [N m].
+    nominal : (n, 1)
+        ``F_R(qdot) + G_R(q) - M_R Lambda qdot - C_R Lambda q`` [N m].
+    tau : (n, 1)
+        The torque (17) [N m].
+    M_R : (n, n)
+        Nominal inertia at q.
+    V : scalar
+        ``1/2 s^T M_R s + 1/2 sigma^T P sigma`` [J].
+    """
+
+    e: ca.SX
+    edot: ca.SX
+    s: ca.SX
+    x: ca.SX | None
+    mu: ca.SX | None
+    r: ca.SX | None
+    f_hat: ca.SX
+    s_norm: ca.SX
+    tau_s: ca.SX
+    nominal: ca.SX
+    tau: ca.SX
+    M_R: ca.SX
+    V: ca.SX
+
+
+def _check_col(name, v, n):
+    if tuple(v.shape) != (n, 1):
+        raise ConfigError(f"{name}: expected shape ({n}, 1), got shape {tuple(v.shape)}")
+
+
+def fnnsmc_torque_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, q, qdot, q_des, qdot_des, qddot_des,
+                       sigma, W=None, delta=None, rho=None, *, model: RobotModel | None = None) -> FNNSMCTerms:
+    """The FNN-SMC torque (17) with (12), (13), (18), (20) as SX expressions of its arguments.
+
+    The adaptive parameters are plain arguments, so they can be symbols (the step), numbers
+    (frozen, for linearisation) or anything in between.
+
+    Parameters
+    ----------
+    gains : FNNSMCGains
+    network : FNNSMCNetwork or None
+        None switches the FNN off (``f_hat = 0``; ``W``, ``delta``, ``rho`` are then ignored).
+    q, qdot, q_des, qdot_des, qddot_des : casadi.SX, shape (n, 1)
+        Joint state [rad, rad/s] and reference [rad, rad/s, rad/s^2].
+    sigma : casadi.SX, shape (n, 1)
+        ``int s dt`` [rad].
+    W : casadi.SX or DM, shape (n, N)
+    delta, rho : casadi.SX or DM, shape (n_in, m)
+    model : RobotModel, optional
+        The nominal model ``M_R, C_R, G_R, F_R`` (default: the derived paper arm,
+        ``paper_arm()``, with sign friction).
+
+    Returns
+    -------
+    FNNSMCTerms
+
+    Raises
+    ------
+    ConfigError
+        Mismatched joint counts or shapes.
+    """
+    model = paper_arm() if model is None else model
+    if not isinstance(model, RobotModel):
+        raise ConfigError(f"model: expected a RobotModel, got {type(model).__name__}")
+    n = gains.n
+    if model.n != n:
+        raise ConfigError(f"model: expected a {n}-joint model (len(gains.Lambda) = {n}), got {model.n} joints")
+    for vname, v in (("q", q), ("qdot", qdot), ("q_des", q_des), ("qdot_des", qdot_des),
+                     ("qddot_des", qddot_des), ("sigma", sigma)):
+        _check_col(vname, v, n)
+    lam = ca.DM(gains.Lambda)
+    e = q_des - q                                    # (12)
+    edot = qdot_des - qdot
+    s = edot + lam * e                               # (13)
+    if network is not None:
+        cfg = network.fnn
+        if cfg.n_out != n:
+            raise ConfigError(f"network: expected an FNN with n_out = {n} outputs, got n_out = {cfg.n_out}")
+        for pname, p, shape in (("W", W, (n, cfg.N)), ("delta", delta, (cfg.n_in, cfg.m)),
+                                ("rho", rho, (cfg.n_in, cfg.m))):
+            if p is None or tuple(p.shape) != shape:
+                raise ConfigError(f"{pname}: expected shape {shape}, got "
+                                  f"{'None' if p is None else tuple(p.shape)}")
+        signals = {"e": e, "edot": edot, "s": s, "q": q, "qdot": qdot, "q_des": q_des, "qdot_des": qdot_des,
+                   "qddot_des": qddot_des}
+        x = fnn_input_expr(network.inputs, signals)
+        mu = membership_expr(cfg, x, ca.SX(delta), ca.SX(rho))   # (6)
+        r = rules_expr(cfg, mu)                                   # (7)
+        f_hat = output_expr(ca.SX(W), r)                          # (18) with W-hat, (9)
+    else:
+        x = mu = r = None
+        f_hat = ca.SX.zeros(n, 1)
+    s_norm = safe_norm(s, gains.eps)
+    unit = s / s_norm
+    sign_robust = 1.0 if gains.robust_term == "corrected" else -1.0
+    tau_s = sign_robust * gains.gamma * gains.eta * unit + ca.DM(gains.Ks) * sgn_expr(s, gains.sgn, gains.phi)  # (20)
+    M_R = model.M(q)
+    C_R = model.C(q, qdot)
+    nominal = model.F(qdot) + model.G(q) - ca.mtimes(M_R, lam * qdot) - ca.mtimes(C_R, lam * q)
+    tau = tau_s + ca.DM(gains.Kp) * s + f_hat + ca.DM(gains.P) * sigma + nominal      # (17)
+    V = 0.5 * ca.mtimes([s.T, M_R, s]) + 0.5 * ca.dot(sigma, ca.DM(gains.P) * sigma)
+    return FNNSMCTerms(e=e, edot=edot, s=s, x=x, mu=mu, r=r, f_hat=f_hat, s_norm=s_norm, tau_s=tau_s,
+                       nominal=nominal, tau=tau, M_R=M_R, V=V)
+
+
+@dataclass(frozen=True, eq=False)
+class FNNSMCUpdate:
+    """The adaptive laws (22) and their projected forward-Euler step (all casadi.SX).
+
+    ``W_dot``, ``delta_dot``, ``rho_dot`` and the ``*_next`` W/delta/rho entries are None without an FNN.
+    """
+
+    sigma_dot: ca.SX
+    W_dot: ca.SX | None
+    delta_dot: ca.SX | None
+    rho_dot: ca.SX | None
+    sigma_next: ca.SX
+    W_next: ca.SX | None
+    delta_next: ca.SX | None
+    rho_next: ca.SX | None
+
+
+def fnnsmc_update_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, terms: FNNSMCTerms, sigma,
+                       W=None, delta=None, rho=None) -> FNNSMCUpdate:
+    """The adaptive laws (22), shape-corrected, and ``p_{k+1} = Proj(p_k + Ts pdot_k)``.
+
+    Parameters
+    ----------
+    gains : FNNSMCGains
+    network : FNNSMCNetwork or None
+    terms : FNNSMCTerms
+        From :func:`fnnsmc_torque_expr` at the same (sigma, W, delta, rho).
+    sigma, W, delta, rho
+        The parameters at sample k (as given to :func:`fnnsmc_torque_expr`).
+
+    Returns
+    -------
+    FNNSMCUpdate
+    """
+    s, sn, Ts, g = terms.s, terms.s_norm, gains.Ts, gains.gamma
+    sigma_dot = s
+    sigma_next = sigma + Ts * sigma_dot
+    if network is None:
+        return FNNSMCUpdate(sigma_dot, None, None, None, sigma_next, None, None, None)
+    W, delta, rho = ca.SX(W), ca.SX(delta), ca.SX(rho)
+    W_dot = gains.Theta_w * (ca.mtimes(s, terms.r.T) - g * sn * W)
+    delta_dot = -g * gains.Theta_delta * sn * delta
+    rho_dot = -g * gains.Theta_rho * sn * rho
+    W_raw = W + Ts * W_dot
+    # ||W||_F <= alpha_w by radial scaling; sqrt(fmax(.)) keeps the step differentiable at W = 0
+    scale = gains.alpha_w / ca.sqrt(ca.fmax(ca.sumsqr(W_raw), gains.alpha_w ** 2))
+    W_next = scale * W_raw
+    lo, hi = gains.delta_box(network.fnn.n_in)
+    m = network.fnn.m
+    delta_next = ca.fmin(ca.fmax(delta + Ts * delta_dot, ca.repmat(ca.DM(lo), 1, m)), ca.repmat(ca.DM(hi), 1, m))
+    rho_next = ca.fmax(rho + Ts * rho_dot, gains.rho_min)
+    return FNNSMCUpdate(sigma_dot, W_dot, delta_dot, rho_dot, sigma_next, W_next, delta_next, rho_next)
+
+
+def fnnsmc_torque_function(gains: FNNSMCGains, network: FNNSMCNetwork, model: RobotModel | None = None,
+                           name: str = "fnnsmc") -> ca.Function:
+    """``<name>_torque(q, qdot, q_des, qdot_des, qddot_des, sigma, W, delta, rho) -> (tau, s, tau_s, f_hat)``.
+
+    The law (17) with the adaptive parameters as inputs (freeze them to linearise).
+    """
+    if not isinstance(name, str) or not name.isidentifier():
+        raise ConfigError(f"name: expected a C identifier, got {name!r}")
+    n, cfg = gains.n, network.fnn
+    q, qdot, qd, qdd, qddd, sigma = (ca.SX.sym(nm, n) for nm in ("q", "qdot", "q_des", "qdot_des", "qddot_des",
+                                                                 "sigma"))
+    W = ca.SX.sym("W", n, cfg.N)
+    delta = ca.SX.sym("delta", cfg.n_in, cfg.m)
+    rho = ca.SX.sym("rho", cfg.n_in, cfg.m)
+    t = fnnsmc_torque_expr(gains, network, q, qdot, qd, qdd, qddd, sigma, W, delta, rho, model=model)
+    return ca.Function(f"{name}_torque", [q, qdot, qd, qdd, qddd, sigma, W, delta, rho],
+                       [t.tau, t.s, t.tau_s, t.f_hat],
+                       ["q", "qdot", "q_des", "qdot_des", "qddot_des", "sigma", "W", "delta", "rho"],
+                       ["tau", "s", "tau_s", "f_hat"])
+
+
+def fnnsmc_state_names(n: int, network: FNNSMCNetwork | None) -> list:
+    """``sigma[i]``, then ``W[i,k]``, ``delta[i,j]``, ``rho[i,j]`` row-major (no FNN: sigma only)."""
+    names = [f"sigma[{i}]" for i in range(n)]
+    if network is not None:
+        cfg = network.fnn
+        names += [f"W[{i},{k}]" for i in range(cfg.n_out) for k in range(cfg.N)]
+        names += [f"delta[{i},{j}]" for i in range(cfg.n_in) for j in range(cfg.m)]
+        names += [f"rho[{i},{j}]" for i in range(cfg.n_in) for j in range(cfg.m)]
+    return names
+
+
+def fnnsmc_log_names(n: int) -> list:
+    """``e[i], s[i], tau_s[i], f_hat[i]`` (i = 0..n-1), then ``V`` and ``W_norm``."""
+    return ([f"e[{i}]" for i in range(n)] + [f"s[{i}]" for i in range(n)] + [f"tau_s[{i}]" for i in range(n)]
+            + [f"f_hat[{i}]" for i in range(n)] + ["V", "W_norm"])
+
+
+def _gains_params(gains: FNNSMCGains) -> dict:
+    return {k: getattr(gains, k) for k in gains.__dataclass_fields__} | {"eta": gains.eta}
+
+
+def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, model: RobotModel | None,
+                             name: str, kind: str) -> Controller:
+    """The FNN-SMC step (``network`` given) or its FNN-free ablation (``network=None``)."""
+    if not isinstance(gains, FNNSMCGains):
+        raise ConfigError(f"gains: expected an FNNSMCGains, got {type(gains).__name__}")
+    if network is not None and not isinstance(network, FNNSMCNetwork):
+        raise ConfigError(f"network: expected an FNNSMCNetwork, got {type(network).__name__}")
+    model = paper_arm() if model is None else model
+    n = gains.n
+    names = fnnsmc_state_names(n, network)
+    sym = step_symbols(n, len(names))
+    sigma = sym.state[0:n]
+    W = delta = rho = None
+    x0 = [np.zeros(n)]
+    if network is not None:
+        cfg = network.fnn
+        if cfg.n_out != n:
+            raise ConfigError(f"network: expected an FNN with n_out = {n} outputs, got n_out = {cfg.n_out}")
+        lo, hi = gains.delta_box(cfg.n_in)
+        d0, r0, w0 = np.array(network.delta0), np.array(network.rho0), network.W0_array()
+        if np.any(d0 < lo[:, None]) or np.any(d0 > hi[:, None]):
+            raise ConfigError(f"delta0: expected centres inside the box [delta_min, delta_max] = "
+                              f"[{lo.tolist()}, {hi.tolist()}], got {d0.tolist()}")
+        if np.any(r0 < gains.rho_min):
+            raise ConfigError(f"rho0: expected widths >= rho_min = {gains.rho_min}, got {r0.tolist()}")
+        if np.linalg.norm(w0) > gains.alpha_w:
+            raise ConfigError(f"W0: expected ||W0||_F <= alpha_w = {gains.alpha_w}, got {np.linalg.norm(w0)}")
+        o = n
+        W = from_rowmajor(sym.state[o:o + n * cfg.N], n, cfg.N)
+        o += n * cfg.N
+        delta = from_rowmajor(sym.state[o:o + cfg.n_in * cfg.m], cfg.n_in, cfg.m)
+        o += cfg.n_in * cfg.m
+        rho = from_rowmajor(sym.state[o:o + cfg.n_in * cfg.m], cfg.n_in, cfg.m)
+        x0 += [w0.ravel(), d0.ravel(), r0.ravel()]
+    terms = fnnsmc_torque_expr(gains, network, sym.q, sym.qdot, sym.q_des, sym.qdot_des, sym.qddot_des, sigma,
+                               W, delta, rho, model=model)
+    up = fnnsmc_update_expr(gains, network, terms, sigma, W, delta, rho)
+    if network is None:
+        state_next = up.sigma_next
+        w_norm = ca.SX(0)
+    else:
+        state_next = ca.vertcat(up.sigma_next, rowmajor(up.W_next), rowmajor(up.delta_next), rowmajor(up.rho_next))
+        w_norm = ca.sqrt(ca.sumsqr(W))
+    log = ca.vertcat(terms.e, terms.s, terms.tau_s, terms.f_hat, terms.V, w_norm)
+    params = _gains_params(gains) | {"model": model.name}
+    if network is not None:
+        params |= {"inputs": network.inputs, "m": network.fnn.m, "structure": network.fnn.structure,
+                   "N": network.fnn.N, "rule_weights": network.fnn.rule_weights, "delta0": network.delta0,
+                   "rho0": network.rho0}
+    return make_controller(name, kind, sym, terms.tau, state_next, log, np.concatenate(x0), names,
+                           fnnsmc_log_names(n), gains.Ts, params)
+
+
+def fnnsmc_controller(gains: FNNSMCGains, network: FNNSMCNetwork, model: RobotModel | None = None,
+                      name: str = "fnnsmc") -> Controller:
+    """The FNN-SMC of Section III as one discrete step (see the module docstring).
+
+    Parameters
+    ----------
+    gains : FNNSMCGains
+    network : FNNSMCNetwork
+    model : RobotModel, optional
+        Nominal model of (17) (default ``paper_arm()``, the derived arm with sign friction).
+    name : str
+        C identifier; the step is ``<name>_step``.
+
+    Returns
+    -------
+    Controller
+        ``kind = "fnnsmc"``, state and log as in the module docstring, ``x0`` =
+        ``[0, W0, delta0, rho0]``.
+
+    Raises
+    ------
+    ConfigError
+        Mismatched sizes, initial parameters outside the projection set, bad name.
+    """
+    if network is None:
+        raise ConfigError("network: expected an FNNSMCNetwork, got None (use baselines.smc_controller "
+                          "for the FNN-free ablation)")
+    return build_sliding_controller(gains, network, model, name, "fnnsmc")
