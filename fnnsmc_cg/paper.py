@@ -184,7 +184,7 @@ def evaluate_claims(metrics: dict, checks: list) -> list:
             "machine check of the final inequality with the robust term as printed and corrected",
             bool(pr.holds), f"as printed: {'holds' if pr.holds else 'fails'} ({pr.detail}); "
             f"corrected sign: {'holds' if co.holds else 'fails'} ({co.detail})"))
-    ks = by.get("printed_eq:Ks_bound") or next((r for r in checks if "Ks" in r.name), None)
+    ks = by.get("printed_eq:Ks_bound")
     if ks is not None:
         claims.append(Claim(
             "gain_condition", "eq. (20), Sec. IV.A", "K_s = d_e + xi_0 with the paper's K_s = 0.09",
