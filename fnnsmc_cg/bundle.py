@@ -64,11 +64,23 @@ def regenerate(root="generated") -> list[Path]:
 
 
 def cli_codegen(args) -> int:
-    """``fnnsmc-cg codegen --preset NAME --precision double|float --out DIR``."""
-    bundle = build_bundle(args.preset, args.precision)
+    """``fnnsmc-cg codegen [--preset NAME] [--precision double|float] --out DIR``.
+
+    With neither ``--preset`` nor ``--precision``, every checked-in bundle is written under
+    ``DIR/<preset>/<precision>/``, so ``--out DIR`` reproduces ``generated/`` as a whole; with
+    either, one bundle (``--preset`` default ``paper``, ``--precision`` default ``double``) is
+    written flat into ``DIR``.
+    """
+    if args.preset is None and args.precision is None:
+        paths = regenerate(args.out)
+        print(f"wrote {len(paths)} files of the bundles "
+              + ", ".join(f"{p}/{q}" for p, q in CHECKED_IN) + f" to {args.out}")
+        return 0
+    preset = args.preset or "paper"
+    precision = args.precision or "double"
+    bundle = build_bundle(preset, precision)
     paths = bundle.write(Path(args.out))
-    print(f"wrote {len(paths)} files of the {args.preset} bundle ({bundle.controller}, {args.precision}) "
-          f"to {args.out}")
+    print(f"wrote {len(paths)} files of the {preset} bundle ({bundle.controller}, {precision}) to {args.out}")
     return 0
 
 

@@ -41,8 +41,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--list-models", action="store_true", help="list the model names and exit")
 
     g = sub.add_parser("codegen", help="write the embedded C bundle")
-    g.add_argument("--preset", default="paper", help="controller preset (default: paper)")
-    g.add_argument("--precision", choices=("double", "float"), default="double")
+    g.add_argument("--preset", default=None,
+                   help="bundle preset: paper (the FNN-SMC), pid, af, fnnsmc, smc, ct (default: every checked-in bundle)")
+    g.add_argument("--precision", choices=("double", "float"), default=None,
+                   help="default: double for one --preset, both for the checked-in set")
     g.add_argument("--out", required=True, metavar="DIR", help="output directory")
 
     s = sub.add_parser("simulate", help="closed-loop simulation of one controller in one scenario")
