@@ -37,7 +37,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
-import casadi as ca
 import control
 import numpy as np
 
@@ -66,6 +65,8 @@ __all__ = [
     "JointMargins",
     "Sensitivity",
     "DisturbancePrediction",
+    "TrajectorySpread",
+    "trajectory_spread",
     "closed_loop_poles",
     "damping",
     "broken_loop",
@@ -97,7 +98,6 @@ ROBUST_CHOICES = ("keep", "drop")
 #: Section IV.B, second experimental case: d_e(t) = [25 sin(15 t), 50 sin(15 t)] for t >= 3 s.
 DISTURBANCE_OMEGA = 15.0
 DISTURBANCE_AMPLITUDE = (25.0, 50.0)
-DISTURBANCE_START = 3.0
 
 _FRICTION_MODEL = {"smooth": "tanh", "none": "none"}
 
@@ -214,7 +214,8 @@ def linear_plant_along(model: RobotModel, times, scenario="nominal", *, outputs:
     t = check_finite("times", times, ConfigError).ravel()
     qd, qdd, qddd = sc.reference_numpy(t)
     lins = linear.linearize_plant_along(model, t, qd, qdd, qddd)
-    return tuple(plant_ss(l_, outputs=outputs, disturbance=disturbance, name=f"plant_t{k}") for k, l_ in enumerate(lins))
+    return tuple(plant_ss(lin, outputs=outputs, disturbance=disturbance, name=f"plant_t{k}")
+                 for k, lin in enumerate(lins))
 
 
 def controller_ss(lin: linear.ControllerLinearization, *, Ts: float | None = None, name: str = "ctrl"
@@ -344,7 +345,8 @@ def _equilibrium_on_reference(ctrl_obj, pl, ref, state):
         r = pl.tau - np.array(out[0]).ravel()
         if np.abs(r).max() <= 1e-10 * max(1.0, np.abs(pl.tau).max()):
             break
-        st[list(idx)] += np.linalg.lstsq(np.array(out[3]).reshape(n, len(idx)), r, rcond=None)[0]
+        Dz = np.array(out[3]).reshape(n, len(idx))
+        st[list(idx)] += np.linalg.solve(Dz, r) if Dz.shape[0] == Dz.shape[1] else np.linalg.lstsq(Dz, r, rcond=None)[0]
     return st
 
 
@@ -611,7 +613,8 @@ def joint_margins(loop: LinearLoop, Ts: float | None = None) -> tuple:
             dmin = float(np.min(np.where(dm < 0, 0.0, dm)))
         else:
             dmin = float("inf")
-        out.append(JointMargins(joint=j, gain_margin=gsel, gain_margin_upper=float(up.min()) if up.size else float("inf"),
+        out.append(JointMargins(joint=j, gain_margin=gsel,
+                                gain_margin_upper=float(up.min()) if up.size else float("inf"),
                                 gain_margin_lower=float(lo.max()) if lo.size else 0.0, phase_margin_deg=pmin,
                                 delay_margin_s=dmin, w_gain_crossover=tuple(map(float, np.sort(wgc))),
                                 w_phase_crossover=tuple(map(float, np.sort(wpc)))))
@@ -670,34 +673,61 @@ def discrete_loop(loop: LinearLoop, Ts: float | None = None) -> control.StateSpa
     return _closed(P, K, loop.n, name="closed_d")
 
 
-def spectral_radius(loop: LinearLoop, Ts: float) -> float:
-    """Largest |eigenvalue| of the discrete closed loop at ``Ts`` (< 1: stable)."""
-    Ts = float(check_positive("Ts", Ts, ConfigError))
+def _zoh(loop: LinearLoop, Ts: float):
+    """``(Ad, Bd)`` of the plant (torque inputs) by zero-order hold at ``Ts`` (``control.c2d``)."""
     n = loop.n
     Pd = control.c2d(control.ss(loop.plant.A, loop.plant.B[:, :n], np.eye(2 * n), 0), Ts, "zoh")
+    return np.asarray(Pd.A), np.asarray(Pd.B)
+
+
+def _rho(loop: LinearLoop, Ad: np.ndarray, Bd: np.ndarray, Ts: float) -> float:
     Ak, By, Cz, Dy = loop.ctrl_lin.discrete(None if Ts == loop.ctrl_lin.Ts else Ts)
-    Ad, Bd = np.asarray(Pd.A), np.asarray(Pd.B)
     A = np.block([[Ad + Bd @ Dy, Bd @ Cz], [By, Ak]])
     return float(np.max(np.abs(np.linalg.eigvals(A))))
 
 
-def max_stable_Ts(loop: LinearLoop, *, Ts_min: float = 1e-5, Ts_max: float = 1.0, n_scan: int = 121,
+def spectral_radius(loop: LinearLoop, Ts: float) -> float:
+    """Largest |eigenvalue| of the discrete closed loop at ``Ts`` (< 1: stable).
+
+    ``[[Ad + Bd Dy, Bd Cz], [By, Az]]``: the ZOH plant with the sampled controller, ``tau_k`` from
+    the state at ``t_k`` (no extra delay) and forward-Euler integrators at ``Ts``.
+    """
+    Ts = float(check_positive("Ts", Ts, ConfigError))
+    return _rho(loop, *_zoh(loop, Ts), Ts)
+
+
+def max_stable_Ts(loop: LinearLoop, *, Ts_min: float = 1e-5, Ts_max: float = 1.0, per_octave: int = 8,
                   rtol: float = 1e-4) -> float:
     """The largest ``Ts`` such that the sampled loop is stable for every sample time in ``[Ts_min, Ts]``.
 
-    A log-spaced scan of ``n_scan`` points finds the first unstable sample time (spectral radius
-    >= 1); bisection between it and the last stable one refines the boundary to ``rtol``.
-    Returns ``Ts_max`` when no scanned point is unstable and 0.0 when ``Ts_min`` already is.
+    Scan: ``per_octave`` log-spaced sample times per factor 2 from ``Ts_min`` to ``Ts_max``; the ZOH
+    plant at ``2 T`` is obtained from the one at ``T`` by squaring ``[[Ad, Bd], [0, I]]`` (exact, and
+    far cheaper than a matrix exponential per point).  The first scanned time with spectral radius
+    >= 1 and the last stable one bracket the boundary, which bisection (on ``control.c2d``) refines
+    to ``rtol``.  Returns ``Ts_max`` when no scanned point is unstable and 0.0 when ``Ts_min``
+    already is.
     """
-    grid = np.geomspace(Ts_min, Ts_max, n_scan)
+    Ts_min = float(check_positive("Ts_min", Ts_min, ConfigError))
+    Ts_max = float(check_positive("Ts_max", Ts_max, ConfigError))
+    m, nu = 2 * loop.n, loop.n
+    pts = []
+    for j in range(per_octave):
+        T = Ts_min * 2.0 ** (j / per_octave)
+        Ad, Bd = _zoh(loop, T)
+        aug = np.block([[Ad, Bd], [np.zeros((nu, m)), np.eye(nu)]])
+        while T <= Ts_max * (1 + 1e-12):
+            pts.append((T, aug[:m, :m].copy(), aug[:m, m:].copy()))
+            aug = aug @ aug
+            T *= 2.0
+    pts.sort(key=lambda p: p[0])
     lo = 0.0
-    for Ts in grid:
-        if spectral_radius(loop, Ts) >= 1.0:
-            hi = float(Ts)
+    for T, Ad, Bd in pts:
+        if _rho(loop, Ad, Bd, T) >= 1.0:
+            hi = T
             break
-        lo = float(Ts)
+        lo = T
     else:
-        return float(Ts_max)
+        return Ts_max
     if lo == 0.0:
         return 0.0
     while hi - lo > rtol * lo:
@@ -807,6 +837,45 @@ class DisturbancePrediction:
                 "predicted": lst(self.predicted), "predicted_discrete": lst(self.predicted_discrete),
                 "spread_min": lst(self.spread_min), "spread_max": lst(self.spread_max),
                 "simulated": lst(self.simulated), "ratio": lst(self.ratio), "fit_window": list(self.fit_window)}
+
+
+@dataclass(frozen=True, eq=False)
+class TrajectorySpread:
+    """Frozen-time closed loops along the reference: how much the linear picture moves.
+
+    Attributes
+    ----------
+    times : numpy.ndarray, shape (K,)
+        Sample times on the reference [s].
+    slowest_pole : numpy.ndarray, shape (K,)
+        Largest real part of the closed-loop poles at each time [rad/s] (frozen-time; not a
+        stability proof for the time-varying loop).
+    fastest_pole : numpy.ndarray, shape (K,)
+        Smallest real part [rad/s].
+    max_stable_Ts : numpy.ndarray, shape (K,)
+        :func:`max_stable_Ts` of each frozen-time loop [s].
+    friction_slope : numpy.ndarray, shape (K, n)
+        The plant's friction slope at each point [N m s/rad].
+    """
+
+    times: np.ndarray
+    slowest_pole: np.ndarray
+    fastest_pole: np.ndarray
+    max_stable_Ts: np.ndarray
+    friction_slope: np.ndarray
+
+
+def trajectory_spread(controller="pid", friction: str = "smooth", *, times=None, robust: str = "keep", state=None,
+                      scenario="nominal") -> TrajectorySpread:
+    """Poles and largest stable Ts of the frozen-time loops along the reference (default 8 times
+    over one 2 s period, the velocity reversals t = 0.5 s and 1.5 s included)."""
+    t = np.arange(8) * 0.25 if times is None else check_finite("times", times, ConfigError).ravel()
+    loops = linearize_loop_along(controller, t, friction, scenario=scenario, robust=robust, state=state)
+    poles = [closed_loop_poles(lp) for lp in loops]
+    return TrajectorySpread(times=t, slowest_pole=np.array([p.real.max() for p in poles]),
+                            fastest_pole=np.array([p.real.min() for p in poles]),
+                            max_stable_Ts=np.array([max_stable_Ts(lp, rtol=1e-3) for lp in loops]),
+                            friction_slope=np.array([lp.plant_lin.friction_slope for lp in loops]))
 
 
 #: Frequencies fitted along with 15 rad/s: the reference's pi rad/s and its harmonics (friction
@@ -1136,7 +1205,7 @@ def _default_simulate(name: str):
 
 
 def linearization_report_section(*, controllers: Sequence[str] = CONTROLLER_CHOICES, at=None,
-                                 friction: str = "smooth", simulations: Mapping | None = None,
+                                 frictions: Sequence[str] = FRICTION_CHOICES, simulations: Mapping | None = None,
                                  simulate: Callable | None = None, plot_dir=None, heading: str = "##") -> str:
     """The markdown section of the ``fnnsmc-cg paper`` report on the linearised loops.
 
@@ -1145,8 +1214,9 @@ def linearization_report_section(*, controllers: Sequence[str] = CONTROLLER_CHOI
     controllers : sequence of {"pid", "fnnsmc"}
     at : array_like, optional
         Operating point (default zeros, the mean configuration of ``0.5 sin(pi t)``).
-    friction : {"smooth", "none"}
-        Friction of the stability table (the disturbance table shows both).
+    frictions : sequence of {"smooth", "none"}
+        Plant friction models of the tables (the first one also for the spread along the reference
+        and the plots).
     simulations : mapping, optional
         Controller preset name -> nonlinear run of the ``disturbance`` scenario (``t``, ``q``,
         ``q_des``, and ``state_final`` for the learned FNN parameters); missing ones are run with
@@ -1162,96 +1232,109 @@ def linearization_report_section(*, controllers: Sequence[str] = CONTROLLER_CHOI
     Returns
     -------
     str
-        Markdown: a stability table (poles, per-joint margins, Ms, Mt, largest stable Ts) and the
-        disturbance table (linear prediction at q*, its spread along the reference, and the
-        nonlinear simulation).
+        Markdown: the stability table (poles, per-joint margins, Ms, Mt, largest stable Ts), the
+        same along the reference, and the disturbance table (linear prediction at q*, its spread
+        along the reference, the nonlinear simulation, their ratio).
     """
     simulate = _default_simulate if simulate is None else simulate
-    check_choice("friction", friction, FRICTION_CHOICES, ConfigError)
+    frictions = tuple(frictions)
+    if not frictions:
+        raise ConfigError("frictions: expected at least one of smooth, none, got an empty sequence")
+    for fr in frictions:
+        check_choice("frictions", fr, FRICTION_CHOICES, ConfigError)
     sims = dict(simulations or {})
     q = parse_at(at) if (at is None or isinstance(at, str)) else check_vector("at", at, 2, ConfigError)
-    fr0 = presets.get_model("paper").friction
+    fc = presets.get_model("paper").friction.coulomb
     width = plant_model("smooth").friction.width
-    lines = [f"{heading} Linearised closed loops (python-control)", ""]
-    lines += [
-        f"Exact CasADi Jacobians of the plant (1) and of each controller step as implemented, at rest at "
-        f"q* = [{', '.join(f'{v:g}' for v in q)}] rad (the mean of q_des = 0.5 sin(pi t); regulation, "
-        "q_des = q*; integrators at their equilibrium). Coulomb friction is not differentiable at rest: "
-        + (f"the stability table uses Fc tanh(qdot/{width:g}), slope {fr0.coulomb[0] / width:g} and "
-           f"{fr0.coulomb[1] / width:g} N m s/rad at rest (a damping that vanishes once |qdot| >> {width:g} rad/s)"
-           if friction == "smooth" else "the stability table drops it")
-        + ". FNN-SMC: W, delta, rho frozen (initial preset values unless marked 'learned': the values at the "
-        "end of the disturbance run); Ks sgn(s) has zero derivative and drops out; 'keep' keeps the slope "
-        "gamma eta / eps of gamma eta s/||s||_eps at s = 0 (small-signal, |s| << eps), 'drop' removes tau_s "
-        "(large-signal, |s| >> eps, where the term saturates at gamma eta). Sampled loop: ZOH plant, controller "
-        "as implemented (tau_k from the state at t_k, forward-Euler integrators); 'max stable Ts' from a "
-        "scan and bisection on the spectral radius. Margins: loop broken at each joint's torque input with "
-        "the other loop closed (GM up / down: factors by which the loop gain may rise / fall); Ms, Mt: peaks "
-        "of the largest singular values of the input sensitivity and complementary sensitivity.",
-        "",
-        "| controller | model | slowest pole [rad/s] | fastest pole [rad/s] | min damping | joint | GM up [dB] "
-        "| GM down [dB] | PM [deg] | delay margin [s] | crossover [rad/s] | Ms | Mt | max stable Ts [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    rows = []
+    stab, spread, dist, plots = [], [], [], []
     for name in controllers:
         ctrl_obj = _get_controller(name)
+        robust_term = _has_robust_log(ctrl_obj)
         if name not in sims:
             sims[name] = simulate(name)
         learned = getattr(sims[name], "state_final", None)
-        variants = [("keep", None, "")]
-        if _has_robust_log(ctrl_obj):
-            variants = [("keep", None, ""), ("drop", None, "")]
-            if learned is not None and np.size(learned) == ctrl_obj.n_state:
-                variants.append(("drop", np.asarray(learned, float), ", learned"))
-        for robust, state, tag in variants:
-            loop = linearize_loop(ctrl_obj, q, friction, state=state, robust=robust)
-            p = closed_loop_poles(loop)
-            zmin = min(z for _, _, z in damping(loop))
-            sens = sensitivity(loop)
-            mts = max_stable_Ts(loop)
-            model = f"{friction}" + (f", {robust}" if _has_robust_log(ctrl_obj) else "") + tag
-            for m in joint_margins(loop):
-                up = "inf" if not math.isfinite(m.gain_margin_upper) else f"{JointMargins._db(m.gain_margin_upper):+.3g}"
-                lo = "none" if m.gain_margin_lower == 0 else f"{JointMargins._db(m.gain_margin_lower):+.3g}"
-                wc = ", ".join(f"{w:.4g}" for w in m.w_gain_crossover) or "-"
-                first = m.joint == 0
-                head = (f"{name} | {model} | {p.real.max():.4g} | {p.real.min():.4g} | {zmin:.3g}" if first
-                        else " | | | | ")
-                tail = f"{sens.Ms:.3g} | {sens.Mt:.3g} | {mts:.4g}" if first else " | | "
-                lines.append(f"| {head} | {m.joint} | {up} | {lo} | {m.phase_margin_deg:.4g} | "
-                             f"{m.delay_margin_s:.3g} | {wc} | {tail} |")
-            if plot_dir is not None and robust == "keep" and state is None:
-                paths = save_plots(loop, plot_dir)
-                rows.append(f"Plots ({name}): " + ", ".join(f"[{pp.name}]({pp.name})" for pp in paths))
+        learned = np.asarray(learned, float) if learned is not None and np.size(learned) == ctrl_obj.n_state else None
+        variants = [("keep", None)]
+        if robust_term:
+            variants += [("drop", None)] + ([("drop", learned)] if learned is not None else [])
+        for fr in frictions:
+            for robust, state in variants:
+                model = fr + (f", {robust}" if robust_term else "") + (", learned" if state is not None else "")
+                loop = linearize_loop(ctrl_obj, q, fr, state=state, robust=robust)
+                p = closed_loop_poles(loop)
+                zmin = min(z for _, _, z in damping(loop))
+                sens = sensitivity(loop)
+                mts = max_stable_Ts(loop)
+                for m in joint_margins(loop):
+                    up = ("inf" if not math.isfinite(m.gain_margin_upper)
+                          else f"{JointMargins._db(m.gain_margin_upper):+.3g}")
+                    lo = "none" if m.gain_margin_lower == 0 else f"{JointMargins._db(m.gain_margin_lower):+.3g}"
+                    wc = ", ".join(f"{w:.4g}" for w in m.w_gain_crossover) or "-"
+                    head = (f"{name} | {model} | {p.real.max():.4g} | {p.real.min():.4g} | {zmin:.3g}"
+                            if m.joint == 0 else " | | | | ")
+                    tail = f"{sens.Ms:.3g} | {sens.Mt:.3g} | {mts:.4g}" if m.joint == 0 else " | | "
+                    stab.append(f"| {head} | {m.joint} | {up} | {lo} | {m.phase_margin_deg:.4g} | "
+                                f"{m.delay_margin_s:.3g} | {wc} | {tail} |")
+                if fr == frictions[0]:
+                    sp = trajectory_spread(ctrl_obj, fr, robust=robust, state=state)
+                    spread.append(f"| {name} | {model} | {sp.slowest_pole.min():.4g} .. {sp.slowest_pole.max():.4g} | "
+                                  f"{sp.fastest_pole.min():.4g} .. {sp.fastest_pole.max():.4g} | "
+                                  f"{sp.max_stable_Ts.min():.4g} .. {sp.max_stable_Ts.max():.4g} |")
+                    if plot_dir is not None and robust == "keep":
+                        paths = save_plots(loop, plot_dir)
+                        plots.append(f"Plots ({name}, {model}): "
+                                     + ", ".join(f"[{pp.name}]({pp.name})" for pp in paths) + "  ")
         for fr in ("none", "smooth"):
             preds = [predict_disturbance(ctrl_obj, at=q, friction=fr, simulation=sims[name])]
-            if _has_robust_log(ctrl_obj):
+            if robust_term:
                 preds.append(predict_disturbance(ctrl_obj, at=q, friction=fr, simulation=sims[name], robust="keep"))
-                if learned is not None and np.size(learned) == ctrl_obj.n_state:
+                if learned is not None:
                     preds.append(predict_disturbance(ctrl_obj, at=q, friction=fr, simulation=sims[name],
                                                      state=learned))
             for pr in preds:
-                model = fr + (f", {pr.robust}" if _has_robust_log(ctrl_obj) else "") \
-                    + (", learned" if pr.frozen == "given" else "")
+                model = fr + (f", {pr.robust}" if robust_term else "") + (", learned" if pr.frozen == "given" else "")
                 for i in range(len(pr.predicted)):
                     sim = "-" if pr.simulated is None else f"{pr.simulated[i]:.4g}"
                     rat = "-" if pr.simulated is None else f"{pr.ratio[i]:.3g}"
-                    rows.append(f"| {name} | {model} | {i} | {pr.predicted[i]:.4g} | {pr.predicted_discrete[i]:.4g} | "
+                    dist.append(f"| {name} | {model} | {i} | {pr.predicted[i]:.4g} | {pr.predicted_discrete[i]:.4g} | "
                                 f"{pr.spread_min[i]:.4g} .. {pr.spread_max[i]:.4g} | {sim} | {rat} |")
-    plots = [r for r in rows if r.startswith("Plots")]
-    table = [r for r in rows if not r.startswith("Plots")]
+    lines = [
+        f"{heading} Linearised closed loops (python-control)", "",
+        "Exact CasADi Jacobians of the plant (1) and of each controller step as implemented, at rest at "
+        f"q* = [{', '.join(f'{v:g}' for v in q)}] rad (the mean of q_des = 0.5 sin(pi t); regulation, q_des = q*; "
+        "integrators at their equilibrium). Coulomb friction is not differentiable at rest: 'smooth' replaces "
+        f"Fc sign(qdot) by Fc tanh(qdot/{width:g}), whose slope at rest is {fc[0] / width:g} and {fc[1] / width:g} "
+        f"N m s/rad (a damping that vanishes once |qdot| >> {width:g} rad/s); 'none' drops it. FNN-SMC: W, delta, rho "
+        "frozen at the preset's initial values ('learned': at the end of the disturbance run); Ks sgn(s) has zero "
+        "derivative and drops out; 'keep' keeps the slope gamma eta / eps of gamma eta s/||s||_eps at s = 0 "
+        "(small-signal model, valid for |s| << eps), 'drop' removes tau_s (large-signal model, |s| >> eps, where "
+        "the term saturates at gamma eta). Margins: loop broken at each joint's torque input, the other loop "
+        "closed; GM up / down: factors by which that loop gain may rise / fall; delay margin = PM / crossover. "
+        "Ms, Mt: peaks of the largest singular value of the input sensitivity and complementary sensitivity. "
+        "Max stable Ts: sampled loop (ZOH plant, controller as implemented: tau_k from the state at t_k, "
+        "forward-Euler integrators), scan and bisection on the spectral radius.", "",
+        "| controller | model | slowest pole [rad/s] | fastest pole [rad/s] | min damping | joint | GM up [dB] "
+        "| GM down [dB] | PM [deg] | delay margin [s] | crossover [rad/s] | Ms | Mt | max stable Ts [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        *stab, "",
+        f"The same loops ({frictions[0]} friction) frozen at 8 points of one period of the reference (plant "
+        "linearised about (q_des, qdot_des)(t) with the inverse-dynamics torque, controller on the reference "
+        "with zero error; at the velocity reversals t = 0.5 s, 1.5 s the tanh slope is Fc/width, elsewhere ~0):",
+        "",
+        "| controller | model | slowest pole [rad/s] | fastest pole [rad/s] | max stable Ts [s] |",
+        "|---|---|---|---|---|", *spread, "",
+    ]
     if plots:
-        lines += [""] + [r + "  " for r in plots]
-    lines += ["", f"Tracking-error amplitude at {DISTURBANCE_OMEGA:g} rad/s under De = "
-              f"{list(DISTURBANCE_AMPLITUDE)} sin({DISTURBANCE_OMEGA:g} t) from 3 s (Section IV.B, second case): "
-              "|H(j15) d| of the linear closed loop De -> e at q* (continuous, and sampled at Ts), its range over "
-              "40 frozen-time models along q_des(t) over one period, and the nonlinear simulation (least-squares "
-              "fit of the 15 rad/s component of e = q_des - q over t in [5 s, end], with pi-harmonics, 1 rad/s, "
-              "offset and trend fitted alongside). 'none' is the better friction model here: the arm moves, "
-              "and a moving Coulomb contact has no slope.", "",
-              "| controller | model | joint | predicted [rad] | sampled [rad] | along q_des [rad] | simulated [rad] "
-              "| simulated / predicted |", "|---|---|---|---|---|---|---|---|"]
-    lines += table
-    lines.append("")
+        lines += plots + [""]
+    lines += [
+        f"Tracking-error amplitude at {DISTURBANCE_OMEGA:g} rad/s under De = {list(DISTURBANCE_AMPLITUDE)} "
+        f"sin({DISTURBANCE_OMEGA:g} t) from 3 s (Section IV.B, second case): |H(j15) d| of the linear closed loop "
+        "De -> e at q* (continuous, and sampled at Ts), its range over 40 frozen-time models along one period "
+        "of q_des(t), and the nonlinear simulation (least-squares fit of the 15 rad/s component of e = q_des - q "
+        "over t in [5 s, end], with the pi-harmonics, 1 rad/s, offset and trend fitted alongside). The FNN-SMC "
+        "default is 'drop' because the predicted |s| = |(j15 + Lambda) e| is far above eps. 'none' is the "
+        "better friction model here: the arm moves, and a sliding Coulomb contact has no slope.", "",
+        "| controller | model | joint | predicted [rad] | sampled [rad] | along q_des [rad] | simulated [rad] "
+        "| simulated / predicted |", "|---|---|---|---|---|---|---|---|", *dist, "",
+    ]
     return "\n".join(lines)

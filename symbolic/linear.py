@@ -465,7 +465,12 @@ def controller_equilibrium(controller: Controller, tau_star, q, qdot=None, state
         res = float(np.abs(r).max())
         if res <= tol * scale:
             return state
-        dz = np.linalg.lstsq(Dz, r, rcond=None)[0] if idx else np.zeros(0)
+        if not idx:
+            dz = np.zeros(0)
+        elif Dz.shape[0] == Dz.shape[1]:
+            dz = np.linalg.solve(Dz, r)
+        else:
+            dz = np.linalg.lstsq(Dz, r, rcond=None)[0]
         state[list(idx)] += dz
     raise ConfigError(f"tau_star: the controller state cannot reach the equilibrium torque {tau_star.tolist()} "
                       f"(residual {res:.3g} N m after {max_iter} Newton steps)")

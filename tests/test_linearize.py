@@ -22,8 +22,9 @@ def _models():
     return {
         "paper_tanh": robot.paper_arm().with_friction("tanh"),
         "paper_none": robot.paper_arm().with_friction("none"),
-        "planar3_rod_tanh": robot.planar_arm([1.5, 1.0, 0.5], [0.6, 0.5, 0.3], link="rod",
-                                             friction=robot.Friction((0.3, 0.2, 0.1), (0.05, 0.05, 0.05), "tanh", 0.05)),
+        "planar3_rod_tanh": robot.planar_arm(
+            [1.5, 1.0, 0.5], [0.6, 0.5, 0.3], link="rod",
+            friction=robot.Friction((0.3, 0.2, 0.1), (0.05, 0.05, 0.05), "tanh", 0.05)),
     }
 
 
@@ -130,8 +131,8 @@ def test_pid_poles_match_hand_derivation(at, friction):
 def test_pid_integrator_equilibrium_is_G_over_Ki():
     q = np.array([0.3, -0.2])
     loop = L.linearize_loop("pid", q, "none")
-    _, _ = _hand_M_dG(q)
-    G_hand = np.array([(M1 + M2) * L1 * G * np.cos(q[0]) + M2 * L2 * G * np.cos(q.sum()), M2 * L2 * G * np.cos(q.sum())])
+    G_hand = np.array([(M1 + M2) * L1 * G * np.cos(q[0]) + M2 * L2 * G * np.cos(q.sum()),
+                       M2 * L2 * G * np.cos(q.sum())])
     z = loop.ctrl_lin.state[list(loop.ctrl_lin.dynamic)]
     np.testing.assert_allclose(z, G_hand / np.array(presets.PID_GAINS["Ki"]), rtol=1e-10)  # Newton to 1e-10
 
@@ -400,3 +401,5 @@ def test_report_section_has_both_numbers(disturbance_runs):
     assert md.startswith("## Linearised closed loops")
     assert "| pid | none | 0 |" in md and "| fnnsmc | none, drop, learned | 1 |" in md
     assert "max stable Ts" in md and "tanh(qdot/0.01)" in md
+    assert "| pid | smooth | -0.00" in md and "| fnnsmc | none, drop |" in md  # both frictions, both models
+    assert "frozen at 8 points of one period" in md
