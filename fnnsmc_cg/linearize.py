@@ -1025,15 +1025,25 @@ def _new_axes(nrows: int = 1, ncols: int = 1, figsize=(6.4, 4.8)):
 
 
 def plot_bode(loop: LinearLoop, joint: int, ax=None, Ts: float | None = None):
-    """Bode plot of :func:`broken_loop` ``L_joint`` with its margins; ``ax``: 2 axes (mag, phase)."""
+    """Bode plot of :func:`broken_loop` ``L_joint``; ``ax``: 2 axes (magnitude, phase).
+
+    python-control draws the crossover markers; the title gives the margins of
+    :func:`joint_margins` (python-control's own title misses a phase crossover exactly at the
+    Nyquist frequency of a sampled loop).
+    """
     L = broken_loop(loop, joint, Ts)
     if ax is None:
         _fig, axs = _new_axes(2, 1)
         ax = axs
     ax = np.asarray(ax).reshape(2, 1)
-    hi = 1e5 if Ts is None else 0.99 * math.pi / Ts
-    cp = control.bode_plot(L, np.logspace(-3, math.log10(hi), 800), ax=ax, display_margins=True,
-                           title=f"{loop.controller}: loop broken at tau[{joint}]")
+    hi = 1e5 if Ts is None else math.pi / Ts
+    cp = control.bode_plot(L, np.logspace(-3, math.log10(hi), 800), ax=ax, display_margins=True)
+    m = joint_margins(loop, Ts)[joint]
+    up = "inf" if not math.isfinite(m.gain_margin_upper) else f"{JointMargins._db(m.gain_margin_upper):+.3g} dB"
+    lo = "" if m.gain_margin_lower == 0 else f", down {JointMargins._db(m.gain_margin_lower):+.3g} dB"
+    ax[0, 0].set_title(f"GM up {up}{lo}, PM {m.phase_margin_deg:.4g} deg (at {m.w_gain_crossover[0]:.4g} rad/s), "
+                       f"DM {m.delay_margin_s:.3g} s" if m.w_gain_crossover else f"GM up {up}{lo}", fontsize=9)
+    cp.set_plot_title(f"{loop.controller} ({'Ts = %g s' % Ts if Ts else 'continuous'}), loop broken at tau[{joint}]")
     return cp
 
 
