@@ -28,6 +28,13 @@ Discrete time.  The sampled loop is the plant discretised by zero-order hold at 
 ``t_k`` (no extra delay), forward-Euler integrators ``z_{k+1} = z_k + Ts zdot_k``.  The largest
 stable ``Ts`` is found by a log-spaced scan and bisection on the spectral radius of the discrete
 closed loop.
+
+Checked against the nonlinear simulation (:func:`predict_disturbance`): the 15 rad/s tracking-error
+amplitude of Section IV.B's second case, ``|H(j15) d|`` from ``De`` to ``e`` at the mean
+configuration (and over frozen-time models along ``q_des = 0.5 sin(pi t)``), next to the 15 rad/s
+component fitted to ``e`` of ``fnnsmc_cg.simulate.simulate(name, "disturbance")``.  The FNN-SMC
+needs the large-signal model there (``robust="drop"``): the disturbance drives ``|s|`` far above
+``eps``, where ``gamma eta s / ||s||_eps`` saturates and its small-signal slope does not apply.
 """
 from __future__ import annotations
 
@@ -317,8 +324,8 @@ def _build_loop(ctrl_obj: Controller, model: RobotModel, pl: linear.PlantLineari
                 state, frozen: str, robust: str, t: float | None, ref) -> LinearLoop:
     n = model.n
     q_des, qdot_des, qddot_des = ref
-    st = linear.controller_equilibrium(ctrl_obj, pl.tau, pl.q, pl.qdot, state=state) if t is None else \
-        _equilibrium_on_reference(ctrl_obj, pl, ref, state)
+    st = linear.controller_equilibrium(ctrl_obj, pl.tau, pl.q, pl.qdot, state=state, q_des=q_des,
+                                       qdot_des=qdot_des, qddot_des=qddot_des, t=0.0 if t is None else t)
     cl = linear.linearize_controller(ctrl_obj, pl.q, pl.qdot, q_des, qdot_des, qddot_des, st,
                                      t=0.0 if t is None else t)
     if robust == "drop":
@@ -332,22 +339,6 @@ def _build_loop(ctrl_obj: Controller, model: RobotModel, pl: linear.PlantLineari
     return LinearLoop(controller=ctrl_obj.name, kind=ctrl_obj.kind, n=n, Ts=ctrl_obj.Ts, operating_point=pl.q.copy(),
                       friction=friction, plant_lin=pl, ctrl_lin=cl, plant=P, ctrl=K, closed=_closed(P, K, n),
                       frozen=frozen, robust=robust, t=t, notes=tuple(notes))
-
-
-def _equilibrium_on_reference(ctrl_obj, pl, ref, state):
-    """Controller state whose torque on the reference (zero error) equals the inverse-dynamics torque."""
-    n = pl.n
-    idx = linear.dynamic_state_indices(ctrl_obj)
-    f = linear.controller_jacobian_function(ctrl_obj, idx)
-    st = np.array(ctrl_obj.x0 if state is None else state, float)
-    for _ in range(20):
-        out = f(0.0, pl.q, pl.qdot, ref[0], ref[1], ref[2], st)
-        r = pl.tau - np.array(out[0]).ravel()
-        if np.abs(r).max() <= 1e-10 * max(1.0, np.abs(pl.tau).max()):
-            break
-        Dz = np.array(out[3]).reshape(n, len(idx))
-        st[list(idx)] += np.linalg.solve(Dz, r) if Dz.shape[0] == Dz.shape[1] else np.linalg.lstsq(Dz, r, rcond=None)[0]
-    return st
 
 
 def linearize_loop(controller="pid", at=None, friction: str = "smooth", *, model: RobotModel | None = None,

@@ -431,11 +431,13 @@ def linearize_controller(controller: Controller, q, qdot=None, q_des=None, qdot_
 
 
 def controller_equilibrium(controller: Controller, tau_star, q, qdot=None, state=None, *,
+                           q_des=None, qdot_des=None, qddot_des=None, t: float = 0.0,
                            dynamic: Sequence[int] | None = None, tol: float = 1e-10, max_iter: int = 20
                            ) -> np.ndarray:
-    """The controller state whose torque at ``(q, qdot)`` (zero tracking error) is ``tau_star``.
+    """The controller state whose torque at ``(q, qdot)`` and the reference is ``tau_star``.
 
-    Solves ``tau(q, qdot, ref = (q, qdot, 0), z) = tau_star`` for the dynamic entries ``z``
+    The reference defaults to zero tracking error, ``(q_des, qdot_des, qddot_des) = (q, qdot, 0)``.
+    Solves ``tau(q, qdot, ref, z) = tau_star`` for the dynamic entries ``z``
     (PID: ``Ki z = tau*``; FNN-SMC: ``P sigma = tau* - (the rest of (17))``) by Newton steps with
     ``dtau/dz`` (least squares when it is not square); the frozen entries keep their values.
 
@@ -454,12 +456,16 @@ def controller_equilibrium(controller: Controller, tau_star, q, qdot=None, state
     state = np.array(controller.x0 if state is None else check_vector("state", state, controller.n_state,
                                                                       ConfigError), float)
     idx = dynamic_state_indices(controller) if dynamic is None else tuple(int(i) for i in dynamic)
+    q = check_vector("q", q, n, ConfigError)
     qdot = np.zeros(n) if qdot is None else check_vector("qdot", qdot, n, ConfigError)
+    q_des = q if q_des is None else check_vector("q_des", q_des, n, ConfigError)
+    qdot_des = qdot if qdot_des is None else check_vector("qdot_des", qdot_des, n, ConfigError)
+    qddot_des = np.zeros(n) if qddot_des is None else check_vector("qddot_des", qddot_des, n, ConfigError)
     f = controller_jacobian_function(controller, idx)
     scale = max(1.0, float(np.abs(tau_star).max()))
     res = np.inf
     for _ in range(max_iter):
-        out = f(0.0, q, qdot, q, qdot, np.zeros(n), state)
+        out = f(float(t), q, qdot, q_des, qdot_des, qddot_des, state)
         tau, Dz = np.array(out[0]).ravel(), np.array(out[3]).reshape(n, len(idx))
         r = tau_star - tau
         res = float(np.abs(r).max())
