@@ -48,7 +48,9 @@ def main(argv=None):
     for rnd in range(1, 6):
         changed = False
         for key in keys:
-            chosen = sweep(f"pass {rnd}: sweep {key} around {base}", candidates(key, base), args.scenarios.split(","))
+            cur = base[key] if key in _SCALARS else base[key][0]
+            chosen = sweep(f"pass {rnd}: sweep {key} around {base}", candidates(key, base), args.scenarios.split(","),
+                           current=f"{key}={cur:g}")
             if chosen is None:
                 continue
             v = _value(key, type(CANDIDATES[key][0])(chosen.split("=", 1)[1]))

@@ -7,7 +7,9 @@ candidates, the others held at the preset values:
     subject to, in every scenario (nominal, payload, disturbance):
       (a) no chattering: mean |tau_{k+1} - tau_k| <= DTAU_MAX per joint, and
       (b) peak |tau_i| <= the PID preset's peak on the nominal scenario (the paper's own
-          baseline needs that much torque, so the paper's actuators deliver it).
+          baseline needs that much torque, so the paper's actuators deliver it);
+    candidates within TIE (1 %) of the best score are ties, resolved in favour of the current
+    preset value (so a flat parameter keeps its spec/preset value).
 
 Runs use ``fnnsmc_cg.simulate.simulate`` with the compiled C backend (Ts = 1 ms, 10 s, RK4 n_sub = 1).
 """
@@ -21,12 +23,14 @@ import numpy as np
 from fnnsmc_cg import presets
 from fnnsmc_cg.simulate import simulate
 
-__all__ = ["SCENARIOS", "DTAU_MAX", "metrics", "pid_peak", "fmt", "sweep"]
+__all__ = ["SCENARIOS", "DTAU_MAX", "TIE", "metrics", "pid_peak", "fmt", "sweep"]
 
 SCENARIOS = ("nominal", "payload", "disturbance")
 #: (a): 0.5 N m per 1 ms sample; the smooth controllers here stay below 0.5 and the chattering
 #: ones measured are at 1 to 260 N m per sample.
 DTAU_MAX = 0.5
+#: Relative score difference below which two candidates tie.
+TIE = 0.01
 
 
 def metrics(res, ctrl) -> dict:
@@ -66,11 +70,14 @@ def fmt(v) -> str:
     return str(v)
 
 
-def sweep(title: str, candidates, scenarios=SCENARIOS) -> str | None:
-    """Run every (label, build) candidate in every scenario, print a table, return the chosen label."""
+def sweep(title: str, candidates, scenarios=SCENARIOS, current: str | None = None) -> str | None:
+    """Run every (label, build) candidate in every scenario, print a table, return the chosen label.
+
+    ``current`` is the label of the preset value: it is kept when its score ties with the best.
+    """
     print(f"--- {title}")
     peak = np.asarray(pid_peak())
-    best, best_score = None, np.inf
+    scores = {}
     for label, build in candidates:
         ok, score = True, np.inf
         for sc in scenarios:
@@ -85,8 +92,15 @@ def sweep(title: str, candidates, scenarios=SCENARIOS) -> str | None:
             cols = "  ".join(f"{k}={fmt(v)}" for k, v in m.items())
             print(f"  {label:<32s} {sc:<12s} {'ok ' if ok_sc else 'OUT'} {cols}  ({time.perf_counter() - t0:.1f} s)",
                   flush=True)
-        if ok and score < best_score:
-            best, best_score = label, score
-    print(f"  => chosen: {best} (nominal mean RMS {best_score:.5g} rad; rule: min nominal RMS subject to "
-          f"dtau <= {DTAU_MAX} and max|tau| <= PID peak {fmt(peak)} in every scenario)", flush=True)
+        if ok:
+            scores[label] = score
+    if not scores:
+        print("  => chosen: none (no candidate satisfies the constraints)", flush=True)
+        return None
+    best = min(scores, key=scores.get)
+    if current in scores and scores[current] <= (1 + TIE) * scores[best]:
+        best = current
+    print(f"  => chosen: {best} (nominal mean RMS {scores[best]:.5g} rad; rule: min nominal RMS subject to "
+          f"dtau <= {DTAU_MAX} and max|tau| <= PID peak {fmt(peak)} in every scenario, ties within "
+          f"{100 * TIE:g} % keep the preset {current})", flush=True)
     return best

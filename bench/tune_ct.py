@@ -20,7 +20,7 @@ def main(argv=None):
     sweep("sweep w (Kp = w^2, Kd = 2 w, Ki = 0)",
           [(f"w={w:g}", lambda w=w: presets.paper_ct(Kp=(w * w,) * 2, Kd=(2 * w,) * 2)) for w in (5.0, 10.0, 20.0,
                                                                                                   40.0, 80.0, 160.0)],
-          args.scenarios.split(","))
+          args.scenarios.split(","), current=f"w={presets.CT_PARAMS['Kd'][0] / 2:g}")
 
 
 if __name__ == "__main__":

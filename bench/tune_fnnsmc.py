@@ -46,6 +46,12 @@ SWEEPS = {
 }
 #: Sweeps of fixed choices (spec or paper), run for information only.
 INFO = ("m", "structure", "inputs", "robust", "ablation")
+#: The label of the preset value in each sweep (kept on ties).
+CURRENT = {"P": f"P={presets.P[0]:g}", "alpha_w": f"alpha_w={presets.ALPHA_W:g}", "eps": f"eps={presets.EPS:g}",
+           "s_range": f"s_range={presets.FNN_S_RANGE:g}", "m": f"m={presets.FNN_M}",
+           "structure": f"structure={presets.FNN_STRUCTURE}", "inputs": "inputs=s", "robust": "corrected,sign",
+           "ablation": "fnnsmc (preset)",
+           "rho_min": f"rho_min={presets.RHO_MIN_FRACTION * presets.paper_fnnsmc_network().rho0[0][0]:.2g}"}
 
 
 def main(argv=None):
@@ -55,7 +61,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     for key in args.only.split(","):
         title = f"sweep {key} (others at the preset){'  [information: fixed by spec/paper]' if key in INFO else ''}"
-        sweep(title, SWEEPS[key], args.scenarios.split(","))
+        sweep(title, SWEEPS[key], args.scenarios.split(","), current=CURRENT.get(key))
 
 
 if __name__ == "__main__":

@@ -85,7 +85,8 @@ GAMMA = 0.001
 
 # Selection rule of every measured ASSUMPTION (bench/tune_common.py): minimise the nominal RMS
 # tracking error subject to, in all three scenarios, mean |tau_{k+1} - tau_k| <= 0.5 N m per
-# sample and peak |tau| <= the PID preset's nominal peak (869, 555) N m.  Numbers quoted below:
+# sample and peak |tau| <= the PID preset's nominal peak (869, 555) N m; candidates within 1 % of
+# the best are ties and keep the spec/preset value.  Numbers quoted below:
 # /tmp/venv/bin/python bench/tune_fnnsmc.py (nominal-scenario RMS error per joint [rad]).
 
 #: ASSUMPTION: FNN input x = s (n_in = 2): the shared spec's paper preset; the paper's f(x) (16)
