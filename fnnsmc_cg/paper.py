@@ -343,9 +343,10 @@ def _write_bundle(where: Path) -> str:
             "`generated/paper/`.")
 
 
-def _linear_section(run: PaperRun) -> str | None:
+def _linear_section(run: PaperRun) -> str:
     from .linearize import linearization_report_section
-    return linearization_report_section(run)
+    sims = {c: run.results[("disturbance", c)] for c in ("pid", "fnnsmc")}
+    return linearization_report_section(simulations=sims, plot_dir=run.out / "linear", heading="###")
 
 
 def cli_paper(args) -> int:
