@@ -43,10 +43,20 @@ def _paper_disturbances(samples):
     ]
 
 
+def _paper_lyapunov(samples):
+    """Eqs. (23)-(28): every step of the proof, both forms of the robust term (20), and the printed
+    equations the proof relies on, with the bounds of the paper preset (alpha_w, gamma, Theta, Kp,
+    P, eps of ``fnnsmc_cg.presets``; d_e of the paper's De = 0.5 sin t)."""
+    from symbolic.lyapunov import LyapunovBounds, lyapunov_checks
+
+    from .presets import paper_fnnsmc_gains
+
+    return lyapunov_checks(LyapunovBounds.from_gains(paper_fnnsmc_gains()), samples=samples)
+
+
 #: model name -> result providers ``(samples) -> list[CheckResult]`` run after P1-P3.
-#: (to add the Lyapunov proof for the paper model, append ``lambda samples: lyapunov_checks()``.)
 EXTRA_CHECKS: dict[str, list[Callable]] = {
-    "paper": [_paper_printed, _paper_disturbances],
+    "paper": [_paper_printed, _paper_disturbances, _paper_lyapunov],
 }
 
 
