@@ -13,7 +13,7 @@ Runs, in order:
 5. ``report.md``: every claim of the paper, the numbers, and whether it holds under the stated
    parameters.  A claim that does not reproduce is reported as not reproduced.
 
-Each claim's test is fixed in :data:`CLAIMS` before any number is seen; the thresholds
+Each claim's test is fixed in :func:`evaluate_claims` before any number is seen; the thresholds
 ("significantly" = at least a factor 2) are stated in the report.
 """
 from __future__ import annotations
@@ -45,20 +45,36 @@ LABELS = {"pid": "PID", "af": "AF", "fnnsmc": "FNN-SMC", "smc": "SMC (FNN off)",
 T_SWITCH = 3.0
 #: "significantly better" is read as at least this factor on the error norm.
 SIGNIFICANT = 2.0
+#: The learning-rate study: Theta_w of eq. (22) (the paper's value is 10).
+THETA_W_STUDY = (10.0, 100.0, 1000.0, 10000.0)
 #: Chattering counts as removed when the torque's energy above the cut-off is below this fraction.
 HF_CHATTER_LIMIT = 0.01
 
 
 @dataclass(frozen=True)
 class Claim:
-    """One claim of the paper, how it was tested and what was found."""
+    """One claim of the paper, how it was tested and what was found.
+
+    ``verdicts`` maps what FNN-SMC is compared with (``"PID"``, ``"AF"``, ...) to whether the claim
+    holds against it; ``holds`` is True only when it holds against all of them.  The PID of the
+    paper is fully specified (Section IV.A); the AF is not (no equations, no gains), so a verdict
+    against AF is a verdict against this toolkit's AF (README), not against the paper's.
+    """
 
     key: str
     source: str
     text: str
     test: str
-    holds: bool
+    verdicts: dict
     numbers: str
+
+    @property
+    def holds(self) -> bool:
+        return all(self.verdicts.values())
+
+    def to_dict(self) -> dict:
+        return {"key": self.key, "source": self.source, "text": self.text, "test": self.test,
+                "verdicts": dict(self.verdicts), "holds": self.holds, "numbers": self.numbers}
 
 
 @dataclass
@@ -70,6 +86,7 @@ class PaperRun:
     metrics: dict = field(default_factory=dict)      # (scenario, controller, window) -> Metrics
     checks: list = field(default_factory=list)
     claims: list = field(default_factory=list)
+    sensitivity: list = field(default_factory=list)  # rows of the learning-rate study
     timings: dict = field(default_factory=dict)
     files: list = field(default_factory=list)
 
@@ -89,108 +106,175 @@ def _joints(values, unit="") -> str:
     return " / ".join(_fmt(v, unit) for v in values)
 
 
+def _better_every_joint(fnn, other) -> bool:
+    return all(a < b for a, b in zip(fnn, other))
+
+
 def evaluate_claims(metrics: dict, checks: list) -> list:
     """Test each claim of the paper against the measured metrics (keys as in :class:`PaperRun`)."""
-    M = metrics
-    whole = None
     after = (T_SWITCH, None)
+    base = ("pid", "af")
     claims = []
 
-    def m(sc, c, w=whole):
-        return M[(sc, c, w)]
+    def m(sc, c, w=None):
+        return metrics[(sc, c, w)]
+
+    def per_joint(sc, attr, w=None):
+        return {c: getattr(m(sc, c, w), attr) for c in COMPARED + ("smc",)}
 
     # C1: faster convergence (nominal, Fig. 4)
-    st = {c: m("nominal", c).settling_time for c in COMPARED}
-    ok = all(st["fnnsmc"][j] < min(st["pid"][j], st["af"][j]) for j in range(len(st["fnnsmc"])))
+    st = per_joint("nominal", "settling_time")
     claims.append(Claim(
         "faster_convergence", "Sec. IV.A, Fig. 4",
         "converges to the desired trajectory more quickly than PID and AF",
-        f"settling time (|e| stays below {m('nominal', 'fnnsmc').band:g} rad) of FNN-SMC smaller than both on every joint",
-        ok, "; ".join(f"{LABELS[c]} {_joints(st[c], ' s')}" for c in COMPARED)))
+        f"settling time (|e| stays below {m('nominal', 'fnnsmc').band:g} rad to the end) of FNN-SMC smaller "
+        "on every joint",
+        {LABELS[c]: _better_every_joint(st["fnnsmc"], st[c]) for c in base},
+        "; ".join(f"{LABELS[c]} {_joints(st[c], ' s')}" for c in COMPARED)))
     # C2: better tracking (nominal)
-    rms = {c: m("nominal", c).rms_error for c in COMPARED}
-    ok = all(rms["fnnsmc"][j] < min(rms["pid"][j], rms["af"][j]) for j in range(len(rms["fnnsmc"])))
+    rms = per_joint("nominal", "rms_error")
     claims.append(Claim(
         "better_tracking", "Sec. IV.A, Fig. 4", "achieves tracking performance better than PID and AF",
-        "RMS tracking error of FNN-SMC smaller than both on every joint (nominal, 10 s)",
-        ok, "; ".join(f"{LABELS[c]} {_joints(rms[c], ' rad')}" for c in COMPARED)))
+        "RMS tracking error of FNN-SMC smaller on every joint (nominal, whole run)",
+        {LABELS[c]: _better_every_joint(rms["fnnsmc"], rms[c]) for c in base},
+        "; ".join(f"{LABELS[c]} {_joints(rms[c], ' rad')}" for c in COMPARED)))
     # C3: payload, tracking error norm significantly better
     nr = {c: _norm_rms(m("payload", c)) for c in COMPARED}
-    ok = all(nr["fnnsmc"] * SIGNIFICANT <= nr[c] for c in ("pid", "af"))
     claims.append(Claim(
         "payload_tracking", "Sec. IV.B, Fig. 6",
         "+2 kg payload: responses and tracking error norm significantly better than PID and AF",
-        f"RMS of ||e|| of FNN-SMC at least {SIGNIFICANT:g}x smaller than PID's and AF's",
-        ok, "; ".join(f"{LABELS[c]} {_fmt(nr[c], ' rad')}" for c in COMPARED)
-        + f" (ratios PID/FNN-SMC {nr['pid'] / nr['fnnsmc']:.3g}, AF/FNN-SMC {nr['af'] / nr['fnnsmc']:.3g})"))
+        f"RMS of ||e|| of FNN-SMC at least {SIGNIFICANT:g}x smaller",
+        {LABELS[c]: nr["fnnsmc"] * SIGNIFICANT <= nr[c] for c in base},
+        "; ".join(f"{LABELS[c]} {_fmt(nr[c], ' rad')}" for c in COMPARED)
+        + "; ratios " + ", ".join(f"{LABELS[c]}/FNN-SMC {nr[c] / nr['fnnsmc']:.3g}" for c in base)))
     # C4: payload, smaller and smoother torques
-    rt = {c: m("payload", c).rms_torque for c in COMPARED}
-    ch = {c: m("payload", c).chattering_index for c in COMPARED}
-    n = len(rt["fnnsmc"])
-    less = all(rt["fnnsmc"][j] < min(rt["pid"][j], rt["af"][j]) for j in range(n))
-    smoother = all(ch["fnnsmc"][j] < min(ch["pid"][j], ch["af"][j]) for j in range(n))
+    rt = per_joint("payload", "rms_torque")
+    ch = per_joint("payload", "chattering_index")
     claims.append(Claim(
         "payload_torques", "Sec. IV.B, Fig. 6",
         "+2 kg payload: control torques less and smoother than PID and AF",
-        "RMS torque (less) and chattering index mean|tau_k - tau_k-1| (smoother) of FNN-SMC below both on every joint",
-        less and smoother,
-        f"RMS torque [N m] " + "; ".join(f"{LABELS[c]} {_joints(rt[c])}" for c in COMPARED)
-        + f" -> less: {'yes' if less else 'no'}; chattering index [N m/sample] "
-        + "; ".join(f"{LABELS[c]} {_joints(ch[c])}" for c in COMPARED)
-        + f" -> smoother: {'yes' if smoother else 'no'}"))
+        "RMS torque (less) and chattering index mean|tau_k - tau_k-1| (smoother) of FNN-SMC both smaller on "
+        "every joint",
+        {LABELS[c]: _better_every_joint(rt["fnnsmc"], rt[c]) and _better_every_joint(ch["fnnsmc"], ch[c])
+         for c in base},
+        "RMS torque [N m] " + "; ".join(f"{LABELS[c]} {_joints(rt[c])}" for c in COMPARED)
+        + "; chattering index [N m/sample] " + "; ".join(f"{LABELS[c]} {_joints(ch[c])}" for c in COMPARED)))
     # C5: disturbance, PID seriously affected, FNN-SMC only slightly
     d = {}
     for c in COMPARED:
         nom, dis = _norm_rms(m("nominal", c, after)), _norm_rms(m("disturbance", c, after))
         d[c] = (nom, dis, dis - nom)
-    ok = d["fnnsmc"][2] < d["pid"][2]
     claims.append(Claim(
         "disturbance_sensitivity", "Sec. IV.B, Fig. 7",
         "disturbance after 3 s: PID seriously affected, FNN-SMC only slightly",
         f"increase of the RMS of ||e|| over t >= {T_SWITCH:g} s from the nominal to the disturbance run "
         "smaller for FNN-SMC than for PID",
-        ok, "; ".join(f"{LABELS[c]} {_fmt(d[c][0], ' rad')} -> {_fmt(d[c][1], ' rad')} "
-                      f"(+{_fmt(d[c][2], ' rad')}, x{d[c][1] / d[c][0]:.3g})" for c in COMPARED)))
+        {"PID": d["fnnsmc"][2] < d["pid"][2]},
+        "; ".join(f"{LABELS[c]} {_fmt(d[c][0], ' rad')} -> {_fmt(d[c][1], ' rad')} "
+                  f"(+{_fmt(d[c][2], ' rad')}, x{d[c][1] / d[c][0]:.3g})" for c in COMPARED)))
     # C6: disturbance, better than PID and AF
-    ok = all(d["fnnsmc"][1] < d[c][1] for c in ("pid", "af"))
     claims.append(Claim(
         "disturbance_tracking", "Sec. IV.B, Fig. 7",
         "under the disturbance, control performance and robustness better than PID and AF",
-        f"RMS of ||e|| over t >= {T_SWITCH:g} s of FNN-SMC smaller than PID's and AF's",
-        ok, "; ".join(f"{LABELS[c]} {_fmt(d[c][1], ' rad')}" for c in COMPARED)))
+        f"RMS of ||e|| over t >= {T_SWITCH:g} s of FNN-SMC smaller",
+        {LABELS[c]: d["fnnsmc"][1] < d[c][1] for c in base},
+        "; ".join(f"{LABELS[c]} {_fmt(d[c][1], ' rad')}" for c in COMPARED)))
     # C7: chattering removed
     hf = {sc: m(sc, "fnnsmc").hf_energy_fraction for sc in SCENARIOS}
     chf = {sc: m(sc, "fnnsmc").chattering_index for sc in SCENARIOS}
     chs = {sc: m(sc, "smc").chattering_index for sc in SCENARIOS}
-    low = all(v < HF_CHATTER_LIMIT for sc in SCENARIOS for v in hf[sc])
-    vs_smc = all(chf[sc][j] <= chs[sc][j] for sc in SCENARIOS for j in range(n))
     cut = m("nominal", "fnnsmc").cutoff_hz
     claims.append(Claim(
         "chattering_removed", "Abstract, Sec. V",
         "the FNN removes the chattering of the SMC control effort",
-        f"FNN-SMC torque energy above {cut:g} Hz below {HF_CHATTER_LIMIT:.0%} on every joint in every scenario, "
-        "and its chattering index not above the SMC ablation's (FNN off)",
-        low and vs_smc,
+        f"(a) FNN-SMC torque energy above {cut:g} Hz below {HF_CHATTER_LIMIT:.0%} on every joint in every "
+        "scenario; (b) its chattering index below the SMC ablation's (FNN off) on every joint in every scenario",
+        {f"(a) HF energy < {HF_CHATTER_LIMIT:.0%}": all(v < HF_CHATTER_LIMIT for sc in SCENARIOS for v in hf[sc]),
+         "(b) vs SMC (FNN off)": all(_better_every_joint(chf[sc], chs[sc]) for sc in SCENARIOS)},
         "HF energy fraction " + "; ".join(f"{sc} {_joints(hf[sc])}" for sc in SCENARIOS)
         + "; chattering index FNN-SMC vs SMC " + "; ".join(f"{sc} {_joints(chf[sc])} vs {_joints(chs[sc])}"
                                                           for sc in SCENARIOS)))
-    # C8: the stability proof
+    # C8: the stability proof, and the gain condition it needs
     by = {r.name: r for r in checks}
     pr, co = by.get("lyapunov_printed_robust_term"), by.get("lyapunov_corrected_robust_term")
     if pr is not None and co is not None:
         claims.append(Claim(
             "lyapunov_proof", "Theorem 1, eqs. (23)-(28)",
             "with the robust term (20) and the laws (22), Vdot <= -s^T Kp s (stability, convergence)",
-            "machine check of the final inequality with the robust term as printed and corrected",
-            bool(pr.holds), f"as printed: {'holds' if pr.holds else 'fails'} ({pr.detail}); "
-            f"corrected sign: {'holds' if co.holds else 'fails'} ({co.detail})"))
+            "machine check of the final inequality with the robust term as printed (the claim) and with the "
+            "sign corrected (for comparison)",
+            {"(20) as printed": bool(pr.holds)},
+            f"as printed: {'holds' if pr.holds else 'fails'} ({pr.method}); corrected sign: "
+            f"{'holds' if co.holds else 'fails'} ({co.method}); see the machine checks below"))
     ks = by.get("printed_eq:Ks_bound")
     if ks is not None:
         claims.append(Claim(
-            "gain_condition", "eq. (20), Sec. IV.A", "K_s = d_e + xi_0 with the paper's K_s = 0.09",
-            "K_s >= bound of ||De|| for the simulated De = 0.5 sin t on both joints",
-            bool(ks.holds), ks.detail))
+            "gain_condition", "eq. (20), Sec. IV.A", "K_s = d_e + xi_0, with the paper's K_s = 0.09",
+            "K_s >= sup ||De|| for the simulated De = 0.5 sin t on both joints",
+            {"paper gains": bool(ks.holds)}, ks.detail))
     return claims
+
+
+#: The torque axis of the comparison figures is scaled to the torques after this time [s], so the
+#: PID's start-up spike (Kd qdot_des(0) = 500 * 0.5 pi = 785 N m) does not flatten the rest.
+T_SKIP_PLOT = 0.05
+
+
+def _torque_range(results) -> tuple:
+    vals = np.concatenate([r.tau[r.t >= T_SKIP_PLOT].ravel() for r in results])
+    lo, hi = float(vals.min()), float(vals.max())
+    pad = 0.1 * (hi - lo or 1.0)
+    return lo - pad, hi + pad
+
+
+def learning_rate_study(thetas=THETA_W_STUDY, *, backend: str = "c", duration: float | None = None,
+                        known: dict | None = None) -> list:
+    """FNN-SMC with the weight-learning rate Theta_w of eq. (22) varied, all else the preset.
+
+    Returns one row per Theta_w: ``{"theta_w", "nominal_rms", "payload_rms", "disturbance_rms_after",
+    "max_W_norm", "chattering_nominal"}`` (per-joint tuples; RMS in rad, ||W||_F in N m).  ``known``
+    maps Theta_w to already-run ``{scenario: SimulationResult}`` (the preset's own runs).
+    """
+    from . import presets
+    from .simulate import simulate
+
+    rows = []
+    for th in thetas:
+        runs = dict((known or {}).get(float(th), {}))
+        if len(runs) < len(SCENARIOS):
+            ctrl = presets.paper_fnnsmc(Theta_w=float(th), name="paper_fnnsmc_study")
+            for sc in SCENARIOS:
+                if sc not in runs:
+                    runs[sc] = simulate(ctrl, sc, backend=backend, duration=duration)
+        rows.append({
+            "theta_w": float(th),
+            "nominal_rms": compute_metrics(runs["nominal"]).rms_error,
+            "payload_rms": compute_metrics(runs["payload"]).rms_error,
+            "disturbance_rms_after": compute_metrics(runs["disturbance"], window=(T_SWITCH, None)).rms_error,
+            "max_W_norm": tuple(float(np.max(runs[sc].signal("W_norm"))) for sc in SCENARIOS),
+            "chattering_nominal": compute_metrics(runs["nominal"]).chattering_index,
+        })
+    return rows
+
+
+def _study_table(run: PaperRun) -> str:
+    from .presets import ALPHA_W, THETA_W
+    lines = ["| controller | nominal RMS e [rad] | payload RMS e [rad] | disturbance RMS e, t >= 3 s [rad] | "
+             "max ||W||_F nominal / payload / disturbance [N m] | chattering index nominal [N m/sample] |",
+             "|---|---|---|---|---|---|"]
+    for row in run.sensitivity:
+        tag = " (paper)" if row["theta_w"] == THETA_W else ""
+        lines.append(f"| FNN-SMC, Theta_w = {row['theta_w']:g}{tag} | {_joints(row['nominal_rms'])} | "
+                     f"{_joints(row['payload_rms'])} | {_joints(row['disturbance_rms_after'])} | "
+                     f"{_joints(row['max_W_norm'])} | {_joints(row['chattering_nominal'])} |")
+    for c in ("smc", "af", "pid"):
+        lines.append(f"| {LABELS[c]} | {_joints(run.metrics[('nominal', c, None)].rms_error)} | "
+                     f"{_joints(run.metrics[('payload', c, None)].rms_error)} | "
+                     f"{_joints(run.metrics[('disturbance', c, (T_SWITCH, None))].rms_error)} | - | "
+                     f"{_joints(run.metrics[('nominal', c, None)].chattering_index)} |")
+    return (f"Only Theta_w changes (alpha_w = {ALPHA_W:g} N m still bounds ||W||_F by projection). This is "
+            "a measurement of how much the FNN can contribute, not a retuning: the claims above use the "
+            "paper's Theta_w.\n\n" + "\n".join(lines))
 
 
 def _write_metrics(run: PaperRun) -> None:
@@ -235,8 +319,9 @@ def _report(run: PaperRun, lin_section: str | None, bundle_note: str) -> str:
            "`joint 1 / joint 2`.", "", "## Claims of the paper", "",
            "| claim | source | test | holds | numbers |", "|---|---|---|---|---|"]
     for cl in run.claims:
-        out.append(f"| {cl.text} | {cl.source} | {cl.test} | {'**yes**' if cl.holds else '**no** (not reproduced)'} "
-                   f"| {cl.numbers} |")
+        verdict = "; ".join(f"{k}: {'yes' if v else '**no**'}" for k, v in cl.verdicts.items())
+        out.append(f"| {cl.text} | {cl.source} | {cl.test} | {'**holds**' if cl.holds else '**not reproduced**'} "
+                   f"({verdict}) | {cl.numbers} |")
     out += ["", f"{sum(c.holds for c in run.claims)} of {len(run.claims)} claims hold under the stated parameters.",
             ""]
     for sc in SCENARIOS:
@@ -245,6 +330,7 @@ def _report(run: PaperRun, lin_section: str | None, bundle_note: str) -> str:
             out += [f"After the disturbance is switched on (t >= {T_SWITCH:g} s):", "",
                     _metrics_table(run, sc, (T_SWITCH, None)), ""]
         out += [f"![{sc}](fig_{sc}.png)", ""]
+    out += ["## How much does the FNN contribute? (learning rate of eq. 22)", "", _study_table(run), ""]
     out += ["## FNN-SMC internals", "", "V(t) = 1/2 s^T M_R s + 1/2 sigma^T P sigma (the computable part of "
             "eq. 23) and ||W||_F(t):", "", "![internals](fig_fnnsmc_internals.png)", ""]
     failed = [r for r in run.checks if not r.holds]
@@ -307,11 +393,21 @@ def run_paper(out="paper_out", *, backend: str = "c", duration: float | None = N
                 f"{time.perf_counter() - t0:.2f} s")
     _write_metrics(run)
     for sc in SCENARIOS:
-        fig = plot_comparison([run.results[(sc, c)] for c in COMPARED],
-                              title=f"{sc}: PID, AF and FNN-SMC (cf. Figs. 4, 6, 7)")
+        shown = [run.results[(sc, c)] for c in COMPARED]
+        fig = plot_comparison(shown, torque_ylim=_torque_range(shown),
+                              title=f"{sc}: PID, AF and FNN-SMC (cf. Figs. 4, 6, 7); torque axis from "
+                                    f"t >= {T_SKIP_PLOT:g} s (PID's Kd qdot_des(0) spike clipped)")
         run.files.append(save_png(fig, out / f"fig_{sc}.png"))
     fig = plot_fnnsmc_internals([run.results[(sc, "fnnsmc")] for sc in SCENARIOS])
     run.files.append(save_png(fig, out / "fig_fnnsmc_internals.png"))
+
+    t0 = time.perf_counter()
+    log("study: FNN-SMC learning rate Theta_w ...")
+    from .presets import THETA_W
+    run.sensitivity = learning_rate_study(
+        backend=backend, duration=duration,
+        known={THETA_W: {sc: run.results[(sc, "fnnsmc")] for sc in SCENARIOS}})
+    run.timings["learning-rate study"] = time.perf_counter() - t0
 
     if all((sc, c, (T_SWITCH, None)) in run.metrics for sc in SCENARIOS for c in CONTROLLERS):
         run.claims = evaluate_claims(run.metrics, run.checks)
@@ -329,7 +425,7 @@ def run_paper(out="paper_out", *, backend: str = "c", duration: float | None = N
     p.write_text(_report(run, lin_section, bundle_note))
     run.files.append(p)
     p = out / "claims.json"
-    p.write_text(json.dumps({"claims": [c.__dict__ for c in run.claims]}, indent=2) + "\n")
+    p.write_text(json.dumps({"claims": [c.to_dict() for c in run.claims]}, indent=2) + "\n")
     run.files.append(p)
     return run
 
@@ -361,6 +457,7 @@ def cli_paper(args) -> int:
     run = run_paper(args.out, backend=args.backend, duration=args.duration, log=log)
     print(f"wrote {len(run.files)} files to {run.out} in {run.timings['total']:.1f} s")
     for cl in run.claims:
-        print(f"  {'HOLDS ' if cl.holds else 'NOT REPRODUCED'}  {cl.text}")
+        verdict = ", ".join(f"{k}: {'yes' if v else 'no'}" for k, v in cl.verdicts.items())
+        print(f"  {'holds         ' if cl.holds else 'not reproduced'}  {cl.text} ({verdict})")
     print(f"report: {run.out / 'report.md'}")
     return 0

@@ -45,8 +45,12 @@ def _check_joint(results, joint: int) -> None:
         raise ConfigError(f"joint: expected an integer in 0..{n - 1}, got {joint!r}")
 
 
-def _label(r) -> str:
-    return r.controller
+def _labels(results) -> list:
+    """Legend labels: the controller names, or the scenarios when one controller is shown several times."""
+    names = [r.controller for r in results]
+    if len(set(names)) < len(names):
+        return [f"{r.controller} ({r.scenario})" for r in results]
+    return names
 
 
 def plot_positions(results, joint: int = 0, ax=None) -> list:
@@ -62,8 +66,8 @@ def plot_positions(results, joint: int = 0, ax=None) -> list:
     ax = _ax(ax)
     r0 = results[0]
     lines = ax.plot(r0.t, r0.q_des[:, joint], "k--", lw=1.0, label="reference")
-    for r in results:
-        lines += ax.plot(r.t, r.q[:, joint], lw=1.0, label=_label(r))
+    for r, lab in zip(results, _labels(results)):
+        lines += ax.plot(r.t, r.q[:, joint], lw=1.0, label=lab)
     ax.set_xlabel("t [s]")
     ax.set_ylabel(f"q{joint + 1} [rad]")
     ax.legend(loc="best", fontsize="small")
@@ -77,8 +81,8 @@ def plot_errors(results, joint: int = 0, ax=None) -> list:
     _check_joint(results, joint)
     ax = _ax(ax)
     lines = []
-    for r in results:
-        lines += ax.plot(r.t, r.q_des[:, joint] - r.q[:, joint], lw=1.0, label=_label(r))
+    for r, lab in zip(results, _labels(results)):
+        lines += ax.plot(r.t, r.q_des[:, joint] - r.q[:, joint], lw=1.0, label=lab)
     ax.set_xlabel("t [s]")
     ax.set_ylabel(f"e{joint + 1} [rad]")
     ax.legend(loc="best", fontsize="small")
@@ -95,8 +99,8 @@ def plot_torques(results, joint: int = 0, ax=None, ylim: tuple | None = None) ->
     _check_joint(results, joint)
     ax = _ax(ax)
     lines = []
-    for r in results:
-        lines += ax.step(r.t, r.tau[:, joint], where="post", lw=0.8, label=_label(r))
+    for r, lab in zip(results, _labels(results)):
+        lines += ax.step(r.t, r.tau[:, joint], where="post", lw=0.8, label=lab)
     ax.set_xlabel("t [s]")
     ax.set_ylabel(f"tau{joint + 1} [N m]")
     if ylim is not None:
@@ -142,9 +146,9 @@ def _log_line(results, name: str, ax, ylabel: str, logy: bool) -> list:
     results = _results(results)
     ax = _ax(ax)
     lines = []
-    for r in results:
+    for r, lab in zip(results, _labels(results)):
         y = r.signal(name)
-        lines += ax.plot(r.t, y, lw=1.0, label=_label(r))
+        lines += ax.plot(r.t, y, lw=1.0, label=lab)
     if logy:
         ax.set_yscale("symlog", linthresh=1e-6)
     ax.set_xlabel("t [s]")
