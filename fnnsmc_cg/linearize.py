@@ -904,7 +904,8 @@ def predict_disturbance(controller="pid", *, at=None, friction: str = "none", ro
         A nonlinear run of the ``disturbance`` scenario (e.g. ``fnnsmc_cg.simulate.simulate(...)``);
         its ``e = q_des - q`` gives ``simulated`` by :func:`sinusoid_amplitude`.
     t_fit : (float, float or None)
-        Fit window [s] (default from 5 s, 2 s after the disturbance starts, to the end).
+        Fit window [s] (default from 5 s, 2 s after the disturbance starts, to the end; for a run
+        ending before 5.5 s, the second half of the time after the switch-on at 3 s).
     state : array_like, optional
         Controller state for the frozen FNN parameters (default the preset's initial values; e.g.
         ``simulation.state_final`` for the learned ones).
@@ -930,7 +931,13 @@ def predict_disturbance(controller="pid", *, at=None, friction: str = "none", ro
     t_end = t_fit[1]
     if simulation is not None:
         e = np.asarray(simulation.q_des) - np.asarray(simulation.q)
-        sim = sinusoid_amplitude(simulation.t, e, DISTURBANCE_OMEGA, t_start=t_fit[0], t_end=t_fit[1],
+        t_last = float(np.asarray(simulation.t)[-1])
+        t_start = t_fit[0]
+        if t_start > t_last - 0.5:
+            # a short run (e.g. `fnnsmc-cg paper --duration 4`): fit over the second half of what
+            # follows the switch-on at 3 s instead of failing
+            t_start = 3.0 + 0.5 * max(t_last - 3.0, 0.0)
+        sim = sinusoid_amplitude(simulation.t, e, DISTURBANCE_OMEGA, t_start=t_start, t_end=t_fit[1],
                                  nuisance=_NUISANCE)
         if t_end is None:
             t_end = float(np.asarray(simulation.t)[-1])
