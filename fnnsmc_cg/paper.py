@@ -455,7 +455,8 @@ def cli_paper(args) -> int:
         sys.stderr.flush()
 
     run = run_paper(args.out, backend=args.backend, duration=args.duration, log=log)
-    print(f"wrote {len(run.files)} files to {run.out} in {run.timings['total']:.1f} s")
+    n_files = sum(1 for p in Path(run.out).rglob("*") if p.is_file())
+    print(f"wrote {n_files} files to {run.out} in {run.timings['total']:.1f} s")
     for cl in run.claims:
         verdict = ", ".join(f"{k}: {'yes' if v else 'no'}" for k, v in cl.verdicts.items())
         print(f"  {'holds         ' if cl.holds else 'not reproduced'}  {cl.text} ({verdict})")
