@@ -310,6 +310,20 @@ def _metrics_table(run: PaperRun, scenario: str, window=None) -> str:
     return "\n".join(lines)
 
 
+def _controller_params() -> dict:
+    from .presets import get_controller
+    skip = {"delta0", "rho0", "rule_weights", "model", "Ts"}
+    return {c: {k: v for k, v in get_controller(c).params.items() if k not in skip} for c in CONTROLLERS}
+
+
+def _param(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    if isinstance(v, tuple) and all(isinstance(x, (int, float)) for x in v):
+        return "(" + ", ".join(f"{x:.6g}" for x in v) + ")"
+    return str(v)
+
+
 def _report(run: PaperRun, lin_section: str | None, bundle_note: str) -> str:
     from .presets import TS
     out = ["# fnnsmc-cg paper: reproduction report", "",
@@ -317,6 +331,12 @@ def _report(run: PaperRun, lin_section: str | None, bundle_note: str) -> str:
            "were fixed in `fnnsmc_cg/paper.py` before the runs.", "",
            f"Sample time Ts = {TS:g} s, RK4 plant with zero-order-held torque; values per joint are "
            "`joint 1 / joint 2`.", "", "## Claims of the paper", "",
+           "How to read the verdicts: each comparative claim is judged separately against each controller the "
+           "paper compares with. The PID is fully specified by the paper (Section IV.A), so a verdict against PID "
+           "tests the paper. The paper gives neither equations nor gains for its AF; the AF here is this "
+           "toolkit's (README, assumptions row 28), its open parameters chosen by the same selection rule as the "
+           "FNN-SMC's open parameters, so a verdict against AF tests the claim against that AF only. "
+           "'SMC (FNN off)' is the FNN-SMC with W = 0 and no adaptation: the ablation that isolates the FNN.", "",
            "| claim | source | test | holds | numbers |", "|---|---|---|---|---|"]
     for cl in run.claims:
         verdict = "; ".join(f"{k}: {'yes' if v else '**no**'}" for k, v in cl.verdicts.items())
@@ -330,6 +350,11 @@ def _report(run: PaperRun, lin_section: str | None, bundle_note: str) -> str:
             out += [f"After the disturbance is switched on (t >= {T_SWITCH:g} s):", "",
                     _metrics_table(run, sc, (T_SWITCH, None)), ""]
         out += [f"![{sc}](fig_{sc}.png)", ""]
+    out += ["## Parameters", "", "Every number below is the preset's (`fnnsmc_cg/presets.py`); the README's "
+            "\"Assumptions and corrections\" table says where each one comes from.", ""]
+    out += [f"- {LABELS[c]}: " + ", ".join(f"{k} = {_param(v)}" for k, v in params.items())
+            for c, params in _controller_params().items()]
+    out.append("")
     out += ["## How much does the FNN contribute? (learning rate of eq. 22)", "", _study_table(run), ""]
     out += ["## FNN-SMC internals", "", "V(t) = 1/2 s^T M_R s + 1/2 sigma^T P sigma (the computable part of "
             "eq. 23) and ||W||_F(t):", "", "![internals](fig_fnnsmc_internals.png)", ""]
