@@ -36,7 +36,7 @@ from typing import Mapping, Sequence
 import casadi as ca
 
 from symbolic.controller import STEP_INPUTS, STEP_OUTPUTS, Controller
-from symbolic.errors import ConfigError, check_choice, check_int, check_positive, check_vector
+from symbolic.errors import ConfigError, check_c_name, check_choice, check_int, check_positive, check_vector
 from symbolic.robot import RobotModel
 
 from .compile import generate_files
@@ -221,8 +221,7 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     qdot0 = check_vector("qdot0", qdot0, n, ConfigError)
     duration = float(check_positive("duration", duration, ConfigError))
     n_sub = check_int("n_sub", n_sub, 1, ConfigError)
-    if not isinstance(scenario, str) or not scenario.isidentifier():
-        raise ConfigError(f"scenario: expected a C identifier, got {scenario!r}")
+    check_c_name("scenario", scenario, ConfigError)
 
     ctrl = controller.name
     CTRL = ctrl.upper()

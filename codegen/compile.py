@@ -45,7 +45,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from symbolic.errors import CompilerError, ConfigError, check_choice
+from symbolic.errors import CompilerError, ConfigError, check_c_name, check_choice
 
 __all__ = [
     "DEFAULT_FLAGS",
@@ -261,8 +261,7 @@ def generate_files(functions, name: str, *, real: str = "double", int_type: str 
     The header declares each Function's CasADi entry point and its work sizes
     (``<f>_SZ_ARG``, ``<f>_SZ_RES``, ``<f>_SZ_IW``, ``<f>_SZ_W``).
     """
-    if not isinstance(name, str) or not name.isidentifier():
-        raise ConfigError(f"name: expected a C identifier, got {name!r}")
+    check_c_name("name", name, ConfigError)
     functions = list(functions)
     if not functions:
         raise ConfigError("functions: expected at least one casadi.Function, got none")
@@ -316,8 +315,7 @@ def compile_library(source: str, name: str, *, compiler=None, flags=None, cache_
     """
     if not isinstance(source, str):
         raise ConfigError(f"source: expected C source text (str), got {type(source).__name__}")
-    if not isinstance(name, str) or not name.isidentifier():
-        raise ConfigError(f"name: expected a C identifier, got {name!r}")
+    check_c_name("name", name, ConfigError)
     cc = find_compiler(compiler)
     version = compiler_version(cc)
     flags = resolve_flags(flags)

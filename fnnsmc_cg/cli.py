@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+from pathlib import Path
 
 from symbolic.errors import CompilerError, ConfigError, ModelError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "check_output_path"]
 
 #: sub-command -> (module, handler function)
 _HANDLERS = {
@@ -22,6 +24,49 @@ _HANDLERS = {
     "linearize": ("fnnsmc_cg.linearize", "cli_linearize"),
     "paper": ("fnnsmc_cg.paper", "cli_paper"),
 }
+
+
+#: sub-command -> {option: "file" | "dir"}: output paths checked before any work is done.
+_OUTPUTS = {
+    "check": {"json": "file"},
+    "simulate": {"json": "file", "csv": "file", "plot": "file"},
+    "linearize": {"json": "file", "plot": "dir"},
+    "codegen": {"out": "dir"},
+    "paper": {"out": "dir"},
+}
+
+
+def check_output_path(option: str, path, kind: str) -> Path:
+    """An output path the command can write: a file in an existing, writable directory, or a
+    directory that exists or can be created (its nearest existing ancestor is a writable directory).
+
+    Raises
+    ------
+    ConfigError
+        Naming ``--<option>`` and what is wrong with the path.
+    """
+    flag = f"--{option}"
+    if not isinstance(path, (str, os.PathLike)) or str(path) == "":
+        raise ConfigError(f"{flag}: expected a non-empty path, got {path!r}")
+    p = Path(path)
+    if kind == "file":
+        if p.is_dir():
+            raise ConfigError(f"{flag}: expected a file path, got the directory {str(p)!r}")
+        parent = p.parent
+        if not parent.is_dir():
+            why = "does not exist" if not parent.exists() else "is not a directory"
+            raise ConfigError(f"{flag}: expected a file in an existing directory, but {str(parent)!r} {why}")
+        if not os.access(parent, os.W_OK):
+            raise ConfigError(f"{flag}: cannot write into the directory {str(parent)!r}")
+        return p
+    if p.exists() and not p.is_dir():
+        raise ConfigError(f"{flag}: expected a directory, got the file {str(p)!r}")
+    anc = p if p.exists() else next((a for a in p.absolute().parents if a.exists()), None)
+    if anc is None or not anc.is_dir():
+        raise ConfigError(f"{flag}: cannot create the directory {str(p)!r}: {str(anc)!r} is not a directory")
+    if not os.access(anc, os.W_OK):
+        raise ConfigError(f"{flag}: cannot write into the directory {str(anc)!r}")
+    return p
 
 
 class _Parser(argparse.ArgumentParser):
@@ -76,11 +121,19 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     module, func = _HANDLERS[args.command]
     try:
+        for option, kind in _OUTPUTS.get(args.command, {}).items():
+            if getattr(args, option, None) is not None:
+                check_output_path(option, getattr(args, option), kind)
         handler = getattr(importlib.import_module(module), func)
         return int(handler(args) or 0)
-    except (ModelError, ConfigError, CompilerError, FileNotFoundError, IsADirectoryError, PermissionError) as err:
+    except (ModelError, ConfigError, CompilerError) as err:
         msg = str(err).replace("\n", " | ")
         sys.stderr.write(f"fnnsmc-cg {args.command}: error: {msg}\n")
+        return 2
+    except OSError as err:  # a file the command reads or writes: name it, one line
+        what = err.strerror or str(err)
+        where = f": {err.filename!r}" if err.filename else ""
+        sys.stderr.write(f"fnnsmc-cg {args.command}: error: {what}{where}\n")
         return 2
 
 

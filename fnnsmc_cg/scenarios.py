@@ -35,7 +35,7 @@ import casadi as ca
 import numpy as np
 
 from symbolic import robot
-from symbolic.errors import ConfigError, check_choice
+from symbolic.errors import ConfigError, check_c_name, check_choice, is_c_name
 
 if sys.version_info >= (3, 11):  # pragma: no cover - version switch
     import tomllib
@@ -219,8 +219,7 @@ class Scenario:
     description: str = ""
 
     def __post_init__(self):
-        if not isinstance(self.name, str) or not self.name.isidentifier():
-            raise ConfigError(f"name: expected a C identifier (letters, digits, underscore), got {self.name!r}")
+        check_c_name("name", self.name, ConfigError)
         q0 = _real_vector("q0", self.q0)
         n = len(q0)
         object.__setattr__(self, "q0", q0)
@@ -504,8 +503,7 @@ def scenario_from_dict(data: Mapping, *, default_name: str = "user") -> Scenario
     """
     _check_keys("", data, _TOP_KEYS, _REQUIRED_TOP)
     name = data.get("name", default_name)
-    if not isinstance(name, str) or not name.isidentifier():
-        raise ConfigError(f"name: expected a C identifier (letters, digits, underscore), got {name!r}")
+    check_c_name("name", name, ConfigError)
     description = data.get("description", "")
     if not isinstance(description, str):
         raise ConfigError(f"description: expected a string, got {description!r}")
@@ -577,7 +575,12 @@ def load_scenario(path) -> Scenario:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"scenario: {str(p)!r} is not valid TOML: {err}") from None
-    stem = p.stem if p.stem.isidentifier() else "user"
+    except UnicodeDecodeError as err:
+        raise ConfigError(f"scenario: {str(p)!r} is not UTF-8 text, so not a TOML file ({err.reason} at byte "
+                          f"{err.start})") from None
+    except OSError as err:
+        raise ConfigError(f"scenario: cannot read {str(p)!r}: {err.strerror or err}") from None
+    stem = p.stem if is_c_name(p.stem) else "user"
     try:
         return scenario_from_dict(data, default_name=stem)
     except ConfigError as err:

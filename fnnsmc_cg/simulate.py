@@ -46,6 +46,7 @@ __all__ = [
     "BACKENDS",
     "DEFAULT_N_SUB",
     "DEFAULT_CHUNK",
+    "MAX_SAMPLES",
     "SimulationResult",
     "simulate",
     "chunk_function",
@@ -65,6 +66,8 @@ DEFAULT_N_SUB = 1
 #: run length (a loop), so one library serves every duration; the run goes chunk by chunk
 #: (progress per chunk) and the last chunk is padded and cut.
 DEFAULT_CHUNK = 1000
+#: Longest run [samples]: the recorded signals take about 300 bytes per sample (3 GB at 1e7).
+MAX_SAMPLES = 10_000_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -269,6 +272,9 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
     N = int(round(sc.duration / Ts))
     if N < 1:
         raise ConfigError(f"duration: expected at least one sample time Ts = {Ts:g} s, got {sc.duration:g} s")
+    if N > MAX_SAMPLES:
+        raise ConfigError(f"duration: expected at most {MAX_SAMPLES:.0e} samples ({MAX_SAMPLES * Ts:g} s at "
+                          f"Ts = {Ts:g} s; the result is kept in memory), got {sc.duration:g} s = {N} samples")
     if sc.n != ctrl.n:
         raise ConfigError(f"scenario: expected {ctrl.n} joints like the controller {ctrl.name!r}, got {sc.n}")
     t = np.arange(N) * Ts

@@ -18,7 +18,7 @@ from typing import Mapping, Sequence
 import casadi as ca
 import numpy as np
 
-from .errors import ConfigError, check_finite, check_positive, check_vector
+from .errors import ConfigError, check_c_name, check_finite, check_positive, check_vector
 
 __all__ = [
     "STEP_INPUTS",
@@ -118,8 +118,7 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
                     params: Mapping | None = None) -> Controller:
     """Wrap the step expressions into a :class:`Controller` and check their shapes."""
     n = sym.q.shape[0]
-    if not isinstance(name, str) or not name.isidentifier():
-        raise ConfigError(f"name: expected a C identifier, got {name!r}")
+    check_c_name("name", name, ConfigError)
     x0 = check_vector("x0", x0, len(state_names), ConfigError)
     if tau.shape != (n, 1):
         raise ConfigError(f"tau: expected shape ({n}, 1), got {tau.shape}")

@@ -7,6 +7,7 @@ with code 2).
 from __future__ import annotations
 
 import math
+import re
 from numbers import Real
 
 import numpy as np
@@ -22,6 +23,8 @@ __all__ = [
     "check_matrix",
     "check_choice",
     "check_int",
+    "check_c_name",
+    "is_c_name",
 ]
 
 
@@ -104,3 +107,22 @@ def check_int(name: str, value, minimum: int = 1, exc: type[Exception] = ConfigE
     if value < minimum:
         raise exc(f"{name}: expected an integer >= {minimum}, got {value}")
     return int(value)
+
+
+#: CasADi's Function-name grammar, which is also a C identifier: an ASCII letter, then letters,
+#: digits and single (non-consecutive, non-trailing) underscores.  No trailing underscore because
+#: the toolkit appends ``_<quantity>`` to every name (``<name>_step``).
+_C_NAME = re.compile(r"[A-Za-z][A-Za-z0-9]*(?:_[A-Za-z0-9]+)*")
+
+
+def is_c_name(value) -> bool:
+    """Whether ``value`` is a valid name for generated Functions and C symbols."""
+    return isinstance(value, str) and _C_NAME.fullmatch(value) is not None
+
+
+def check_c_name(name: str, value, exc: type[Exception] = ConfigError) -> str:
+    """``value`` must be a name CasADi and C accept (see :data:`_C_NAME`)."""
+    if not is_c_name(value):
+        raise exc(f"{name}: expected a name of ASCII letters, digits and single underscores, starting with a "
+                  f"letter and not ending with an underscore (it prefixes C symbols), got {_fmt(value)}")
+    return value

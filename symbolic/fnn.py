@@ -31,7 +31,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from .errors import ConfigError, check_choice, check_finite, check_int, check_positive
+from .errors import ConfigError, check_c_name, check_choice, check_finite, check_int, check_positive
 
 __all__ = [
     "STRUCTURES",
@@ -222,8 +222,7 @@ def fnn_functions(config: FNNConfig, name: str = "fnn") -> FNNFunctions:
     """
     if not isinstance(config, FNNConfig):
         raise ConfigError(f"config: expected an FNNConfig, got {type(config).__name__}")
-    if not isinstance(name, str) or not name.isidentifier():
-        raise ConfigError(f"name: expected a C identifier, got {name!r}")
+    check_c_name("name", name, ConfigError)
     x = ca.SX.sym("x", config.n_in)
     W = ca.SX.sym("W", config.n_out, config.N)
     delta = ca.SX.sym("delta", config.n_in, config.m)

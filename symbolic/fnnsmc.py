@@ -47,7 +47,7 @@ import casadi as ca
 import numpy as np
 
 from .controller import Controller, make_controller, step_symbols
-from .errors import ConfigError, check_choice, check_finite, check_nonnegative, check_positive, check_vector
+from .errors import ConfigError, check_c_name, check_choice, check_finite, check_nonnegative, check_positive, check_vector
 from .fnn import FNNConfig, membership_expr, output_expr, rules_expr
 from .robot import RobotModel, paper_arm
 
@@ -476,8 +476,7 @@ def fnnsmc_torque_function(gains: FNNSMCGains, network: FNNSMCNetwork, model: Ro
 
     The law (17) with the adaptive parameters as inputs (freeze them to linearise).
     """
-    if not isinstance(name, str) or not name.isidentifier():
-        raise ConfigError(f"name: expected a C identifier, got {name!r}")
+    check_c_name("name", name, ConfigError)
     n, cfg = gains.n, network.fnn
     q, qdot, qd, qdd, qddd, sigma = (ca.SX.sym(nm, n) for nm in ("q", "qdot", "q_des", "qdot_des", "qddot_des",
                                                                  "sigma"))

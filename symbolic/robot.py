@@ -26,7 +26,7 @@ from typing import Mapping, Sequence
 import casadi as ca
 import numpy as np
 
-from .errors import ModelError, check_choice, check_finite, check_matrix, check_nonnegative, check_positive, check_vector
+from .errors import ModelError, check_c_name, check_choice, check_finite, check_matrix, check_nonnegative, check_positive, check_vector
 
 __all__ = [
     "Friction",
@@ -288,9 +288,7 @@ def _friction_arg(friction, n: int) -> Friction:
 
 
 def _check_name(name: str) -> str:
-    if not isinstance(name, str) or not name.isidentifier():
-        raise ModelError(f"name: expected a C identifier (letters, digits, underscore), got {name!r}")
-    return name
+    return check_c_name("name", name, ModelError)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -290,7 +290,7 @@ def test_bundle_sources_bad_inputs():
     t = ca.SX.sym("t")
     with pytest.raises(ConfigError, match="reference: expected"):
         bundle_sources(c, args[1], ca.Function("r", [t], [t]), args[3], **kw)
-    with pytest.raises(ConfigError, match="scenario: expected a C identifier"):
+    with pytest.raises(ConfigError, match="scenario: expected a name of ASCII letters"):
         bundle_sources(*args, **kw, scenario="no good")
     with pytest.raises(ConfigError, match="precision: expected one of"):
         build_bundle("pid", "quad")

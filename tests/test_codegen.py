@@ -301,7 +301,7 @@ def test_bad_arguments():
         cg.resolve_flags(["-O2", 3])
     with pytest.raises(ConfigError, match="real: expected one of double, float"):
         cg.generate_source(presets.get_controller("pid").step, real="long double")
-    with pytest.raises(ConfigError, match="name: expected a C identifier"):
+    with pytest.raises(ConfigError, match="name: expected a name of ASCII letters"):
         cg.compile_library("int x;", "not a name")
     with pytest.raises(ConfigError, match="source: expected C source text"):
         cg.compile_library(b"int x;", "x")

@@ -68,3 +68,15 @@ def test_dh_link_bad_input():
         robot.DHLink(0, 1, 0, 1.0, com=(0, 0))
     with pytest.raises(ModelError, match="payload: expected values >= 0"):
         robot.paper_arm(payload=-1)
+
+
+@pytest.mark.parametrize("name", ["my__arm", "_arm", "arm_", "café", "1arm", "", None])
+def test_names_follow_casadi_grammar(name):
+    # CasADi rejects consecutive, leading and trailing underscores and non-ASCII letters
+    with pytest.raises(ModelError, match="name: expected a name of ASCII letters"):
+        robot.planar_arm([1.0], [1.0], name=name)
+
+
+def test_valid_names_build_functions():
+    for name in ("arm", "arm_2", "A1_b2_c3"):
+        assert robot.planar_arm([1.0], [1.0], name=name).forward.name() == f"{name}_forward"

@@ -156,7 +156,7 @@ def test_good_toml_loads(tmp_path):
     ('payload = 1.0', 'paylod = 1.0', r"paylod: unknown key"),
     ('duration = 5.0', 'duration = 0.0', r"duration: expected a number > 0"),
     ('duration = 5.0', 'duration = -2.0', r"duration: expected a number > 0"),
-    ('name = "good"', 'name = "not an id"', r"name: expected a C identifier"),
+    ('name = "good"', 'name = "not an id"', r"name: expected a name of ASCII letters"),
     ('q0 = [0.1, -0.1]', 'q0 = 0.1', r"q0: expected a list of numbers"),
     ('q0 = [0.1, -0.1]', 'q0 = [0.1, nan]', r"q0\[1\]: expected a finite number"),
     ('qdot0 = [0.0, 0.0]', 'qdot0 = [0.0]', r"qdot0: expected 2 entries"),
@@ -270,3 +270,22 @@ def test_duration_override_and_three_joint_plant_refused():
                     coulomb=(0, 0, 0), viscous=(0, 0, 0))
     with pytest.raises(ConfigError, match=r"q0: the paper arm has 2 joints"):
         sc.plant()
+
+
+def test_toml_names_follow_casadi_grammar(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(_GOOD.replace('name = "good"', 'name = "my__case"', 1))
+    with pytest.raises(ConfigError, match="name: expected a name of ASCII letters"):
+        S.get_scenario(bad)
+    # a file stem CasADi would reject falls back to "user" instead of crashing later
+    stem = tmp_path / "my__file.toml"
+    stem.write_text(_GOOD.replace('name = "good"\n', "", 1))
+    assert "name = " not in stem.read_text().split("[")[0]
+    assert S.get_scenario(stem).name == "user"
+
+
+def test_binary_file_is_a_config_error(tmp_path):
+    p = tmp_path / "binary.toml"
+    p.write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(ConfigError, match="is not UTF-8 text"):
+        S.get_scenario(p)

@@ -258,3 +258,8 @@ def test_result_type_fields():
     r = simulate("pid", "nominal", backend="vm", duration=0.01)
     assert isinstance(r, SimulationResult)
     assert r.tau.shape == (10, 2) and r.log.shape == (10, 4) and r.x_final.shape == (4,)
+
+
+def test_duration_cap_is_a_config_error():
+    with pytest.raises(ConfigError, match="duration: expected at most 1e\\+07 samples"):
+        simulate("pid", "nominal", backend="vm", duration=1e9)
