@@ -1214,7 +1214,8 @@ def _default_simulate(name: str):
 
 def linearization_report_section(*, controllers: Sequence[str] = CONTROLLER_CHOICES, at=None,
                                  frictions: Sequence[str] = FRICTION_CHOICES, simulations: Mapping | None = None,
-                                 simulate: Callable | None = None, plot_dir=None, heading: str = "##") -> str:
+                                 simulate: Callable | None = None, plot_dir=None, heading: str = "##",
+                                 link_prefix: str = "") -> str:
     """The markdown section of the ``fnnsmc-cg paper`` report on the linearised loops.
 
     Parameters
@@ -1236,6 +1237,9 @@ def linearization_report_section(*, controllers: Sequence[str] = CONTROLLER_CHOI
         Where to write the plots (:func:`save_plots`); they are linked by file name.
     heading : str
         Markdown heading prefix of the section.
+    link_prefix : str
+        Prepended to each plot's file name in the links (e.g. ``"linear/"`` when the report sits one
+        directory above ``plot_dir``).
 
     Returns
     -------
@@ -1291,7 +1295,7 @@ def linearization_report_section(*, controllers: Sequence[str] = CONTROLLER_CHOI
                     if plot_dir is not None and robust == "keep":
                         paths = save_plots(loop, plot_dir)
                         plots.append(f"Plots ({name}, {model}): "
-                                     + ", ".join(f"[{pp.name}]({pp.name})" for pp in paths) + "  ")
+                                     + ", ".join(f"[{pp.name}]({link_prefix}{pp.name})" for pp in paths) + "  ")
         for fr in ("none", "smooth"):
             preds = [predict_disturbance(ctrl_obj, at=q, friction=fr, simulation=sims[name])]
             if robust_term:

@@ -20,8 +20,10 @@ Definitions (``K`` = the set of samples counted, ``|K|`` their number):
     (``t_k >= (t_first + t_last + Ts) / 2``): the steady-state error once transients are over.
 ``settling_time`` [s]
     The first ``t_k`` in K after which ``|e|`` stays strictly below ``band`` until the end of K
-    (``band`` default :data:`DEFAULT_BAND` = 0.01 rad); ``t_first`` if it never leaves the band;
-    ``inf`` when the last sample is outside the band (written as ``null`` by :meth:`Metrics.to_dict`).
+    (``band`` default :data:`DEFAULT_BAND` = 0.01 rad), for at least ``hold`` (default
+    :data:`DEFAULT_HOLD` = 1 s); ``t_first`` if it never leaves the band; ``inf`` when the last
+    sample is outside the band or the error stays inside for less than ``hold`` at the end
+    (written as ``null`` by :meth:`Metrics.to_dict`).
 ``rms_torque`` [N m]
     ``sqrt(mean_K tau_k^2)``.
 ``max_torque`` [N m]
@@ -52,6 +54,7 @@ from symbolic.errors import ConfigError, check_finite
 __all__ = [
     "DEFAULT_BAND",
     "DEFAULT_CUTOFF_HZ",
+    "DEFAULT_HOLD",
     "METRIC_NAMES",
     "Metrics",
     "compute_metrics",
@@ -62,6 +65,10 @@ __all__ = [
 
 #: Settling band [rad]: 0.01 rad = 0.57 deg, 2 % of the 0.5 rad reference amplitude.
 DEFAULT_BAND = 0.01
+#: Minimum time inside the band [s] for a settling time: half a period of the paper's 0.5 Hz
+#: reference, far longer than a zero crossing of an oscillating error, so that an error that only
+#: dips into the band at the end of a run does not count as settled.
+DEFAULT_HOLD = 1.0
 #: High-frequency cut-off [Hz] of ``hf_energy_fraction`` (see the module docstring).
 DEFAULT_CUTOFF_HZ = 20.0
 
@@ -84,6 +91,8 @@ class Metrics:
         Settling band [rad].
     cutoff_hz : float
         Cut-off of ``hf_energy_fraction`` [Hz].
+    hold : float
+        Minimum time inside the band for ``settling_time`` [s].
     """
 
     rms_error: tuple
@@ -100,6 +109,7 @@ class Metrics:
     window: tuple = (0.0, None)
     band: float = DEFAULT_BAND
     cutoff_hz: float = DEFAULT_CUTOFF_HZ
+    hold: float = DEFAULT_HOLD
 
     def to_dict(self) -> dict:
         """``{metric name: [value per joint]}``, JSON-safe (non-finite values become None)."""
@@ -108,23 +118,35 @@ class Metrics:
 
     def settings(self) -> dict:
         """The settings the metrics were computed with (JSON-safe)."""
-        return {"window": list(self.window), "band": self.band, "cutoff_hz": self.cutoff_hz}
+        return {"window": list(self.window), "band": self.band, "cutoff_hz": self.cutoff_hz, "hold": self.hold}
 
 
-def settling_time(t: np.ndarray, e: np.ndarray, band: float) -> float:
-    """First ``t_k`` after which ``|e|`` stays below ``band`` to the end; ``inf`` if the last sample is outside.
+def settling_time(t: np.ndarray, e: np.ndarray, band: float, hold: float = 0.0, Ts: float | None = None) -> float:
+    """First ``t_k`` after which ``|e|`` stays below ``band`` to the end, for at least ``hold`` seconds.
+
+    ``inf`` if the last sample is outside the band, or if the error entered the band for the last
+    time less than ``hold`` before the end (a dip into the band at the end of a run is not settling).
 
     Parameters
     ----------
     t : numpy.ndarray, shape (N,)
     e : numpy.ndarray, shape (N,)
     band : float, > 0
+    hold : float, >= 0
+        Minimum time inside the band [s], counted in samples of ``Ts``.
+    Ts : float, optional
+        Sample time [s] (default: ``t[1] - t[0]``, or 0 for a single sample).
     """
     outside = np.flatnonzero(np.abs(e) >= band)
-    if outside.size == 0:
-        return float(t[0])
-    last = outside[-1]
-    return float(t[last + 1]) if last + 1 < t.size else math.inf
+    first_in = 0 if outside.size == 0 else outside[-1] + 1
+    if first_in >= t.size:
+        return math.inf
+    if Ts is None:
+        Ts = float(t[1] - t[0]) if t.size > 1 else 0.0
+    # samples inside the band times Ts, with a relative slack against rounding of the count
+    if (t.size - first_in) * Ts < hold * (1.0 - 1e-9):
+        return math.inf
+    return float(t[first_in])
 
 
 def hf_energy_fraction(x: np.ndarray, Ts: float, cutoff_hz: float) -> float:
@@ -140,7 +162,7 @@ def hf_energy_fraction(x: np.ndarray, Ts: float, cutoff_hz: float) -> float:
 
 
 def metrics_from_signals(t, e, tau, Ts: float, *, band: float = DEFAULT_BAND, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
-                         window: tuple | None = None) -> Metrics:
+                         window: tuple | None = None, hold: float = DEFAULT_HOLD) -> Metrics:
     """Metrics of sampled signals.
 
     Parameters
@@ -159,6 +181,8 @@ def metrics_from_signals(t, e, tau, Ts: float, *, band: float = DEFAULT_BAND, cu
         Cut-off frequency [Hz], > 0.
     window : (t_a, t_b) or None
         Count only ``t_a <= t_k < t_b`` (``t_b`` None: to the end).
+    hold : float
+        Minimum time inside the band for ``settling_time`` [s], >= 0.
 
     Raises
     ------
@@ -177,6 +201,8 @@ def metrics_from_signals(t, e, tau, Ts: float, *, band: float = DEFAULT_BAND, cu
     for name, v in (("Ts", Ts), ("band", band), ("cutoff_hz", cutoff_hz)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
             raise ConfigError(f"{name}: expected a number > 0, got {v!r}")
+    if isinstance(hold, bool) or not isinstance(hold, (int, float)) or not math.isfinite(hold) or hold < 0:
+        raise ConfigError(f"hold: expected a number >= 0, got {hold!r}")
     if window is None:
         win = (float(t[0]) if t.size else 0.0, None)
         mask = np.ones(t.size, dtype=bool)
@@ -206,7 +232,7 @@ def metrics_from_signals(t, e, tau, Ts: float, *, band: float = DEFAULT_BAND, cu
         itae=(tw[:, None] * ae).sum(axis=0) * Ts,
         max_error=ae.max(axis=0),
         max_error_last_half=ae[last_half].max(axis=0),
-        settling_time=np.array([settling_time(tw, ew[:, j], band) for j in range(n)]),
+        settling_time=np.array([settling_time(tw, ew[:, j], band, hold, Ts) for j in range(n)]),
         rms_torque=np.sqrt(np.mean(uw ** 2, axis=0)),
         max_torque=np.abs(uw).max(axis=0),
         control_energy=(uw ** 2).sum(axis=0) * Ts,
@@ -214,15 +240,15 @@ def metrics_from_signals(t, e, tau, Ts: float, *, band: float = DEFAULT_BAND, cu
         hf_energy_fraction=np.array([hf_energy_fraction(uw[:, j], Ts, cutoff_hz) for j in range(n)]),
     )
     return Metrics(**{k: tuple(float(x) for x in v) for k, v in vals.items()}, window=win, band=float(band),
-                   cutoff_hz=float(cutoff_hz))
+                   cutoff_hz=float(cutoff_hz), hold=float(hold))
 
 
 def compute_metrics(result, *, band: float = DEFAULT_BAND, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
-                    window: tuple | None = None) -> Metrics:
+                    window: tuple | None = None, hold: float = DEFAULT_HOLD) -> Metrics:
     """Metrics of a :class:`fnnsmc_cg.simulate.SimulationResult` (``e = q_des - q``, ``tau``).
 
     For the disturbance scenario, ``window=(3.0, None)`` gives the metrics after the disturbance
     is switched on.
     """
     return metrics_from_signals(result.t, result.q_des - result.q, result.tau, result.Ts, band=band,
-                                cutoff_hz=cutoff_hz, window=window)
+                                cutoff_hz=cutoff_hz, window=window, hold=hold)

@@ -45,6 +45,8 @@ LABELS = {"pid": "PID", "af": "AF", "fnnsmc": "FNN-SMC", "smc": "SMC (FNN off)",
 T_SWITCH = 3.0
 #: "significantly better" is read as at least this factor on the error norm.
 SIGNIFICANT = 2.0
+#: "effectively improves" is read as an RMS error at most this fraction of the FNN-off ablation's.
+EFFECTIVE = 0.9
 #: The learning-rate study: Theta_w of eq. (22) (the paper's value is 10).
 THETA_W_STUDY = (10.0, 100.0, 1000.0, 10000.0)
 #: Chattering counts as removed when the torque's energy above the cut-off is below this fraction.
@@ -131,6 +133,14 @@ def evaluate_claims(metrics: dict, checks: list) -> list:
         "on every joint",
         {LABELS[c]: _better_every_joint(st["fnnsmc"], st[c]) for c in base},
         "; ".join(f"{LABELS[c]} {_joints(st[c], ' s')}" for c in COMPARED)))
+    # C1b: the adaptation weights improve the closed loop (the FNN against its own ablation)
+    abl = {sc: (_norm_rms(m(sc, "fnnsmc")), _norm_rms(m(sc, "smc"))) for sc in SCENARIOS}
+    claims.append(Claim(
+        "adaptation_improves", "Sec. IV.A",
+        "the scheme with adaptation weights effectively improves the performance of the closed loop",
+        f"RMS of ||e|| of FNN-SMC at least {1 - EFFECTIVE:.0%} below the SMC ablation's (FNN off) in every scenario",
+        {"SMC (FNN off)": all(f <= EFFECTIVE * a for f, a in abl.values())},
+        "; ".join(f"{sc} {_fmt(f, ' rad')} vs {_fmt(a, ' rad')} ({(a - f) / a:+.1%})" for sc, (f, a) in abl.items())))
     # C2: better tracking (nominal)
     rms = per_joint("nominal", "rms_error")
     claims.append(Claim(
@@ -467,7 +477,8 @@ def _write_bundle(where: Path) -> str:
 def _linear_section(run: PaperRun) -> str:
     from .linearize import linearization_report_section
     sims = {c: run.results[("disturbance", c)] for c in ("pid", "fnnsmc")}
-    return linearization_report_section(simulations=sims, plot_dir=run.out / "linear", heading="###")
+    return linearization_report_section(simulations=sims, plot_dir=run.out / "linear", heading="###",
+                                        link_prefix="linear/")
 
 
 def cli_paper(args) -> int:

@@ -54,6 +54,20 @@ def test_settling_time_exponential_never_and_always():
     assert m.settling_time == (0.0, 0.0)
 
 
+def test_settling_needs_the_hold_time():
+    # |e| enters the band only 17 ms before the end: no settling with the 1 s hold, settled without
+    e = _two(np.where(T < T[-1] - 0.017, 0.05, 0.001), np.where(T < 2.0, 0.05, 0.001))
+    m = metrics_from_signals(T, e, np.zeros((N, 2)), TS, band=0.01)
+    assert m.settling_time[0] == math.inf
+    assert m.settling_time[1] == pytest.approx(2.0, abs=TS)  # 2 s inside the band >= 1 s
+    m0 = metrics_from_signals(T, e, np.zeros((N, 2)), TS, band=0.01, hold=0.0)
+    assert m0.settling_time[0] == pytest.approx(T[-1] - 0.017, abs=1.5 * TS)
+    m3 = metrics_from_signals(T, e, np.zeros((N, 2)), TS, band=0.01, hold=2.5)
+    assert m3.settling_time == (math.inf, math.inf)
+    with pytest.raises(ConfigError, match="hold: expected a number >= 0"):
+        metrics_from_signals(T, e, np.zeros((N, 2)), TS, hold=-1.0)
+
+
 def test_max_error_last_half_on_a_ramp():
     e = _two(1.0 - T / 4.0, T)
     m = metrics_from_signals(T, e, np.zeros((N, 2)), TS)

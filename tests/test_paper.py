@@ -50,6 +50,27 @@ def test_claims_split_by_baseline():
     assert by["chattering_removed"].verdicts["(b) vs SMC (FNN off)"] is False
 
 
+def test_ties_and_never_are_not_better():
+    # equal errors, and "never settles" against "never settles", are no evidence of "better"/"faster"
+    t = _table({"pid": 0.1, "af": 0.1, "fnnsmc": 0.1, "smc": 0.1})
+    for key in list(t):
+        if key[1] in ("pid", "fnnsmc") and key[0] == "nominal":
+            t[key] = _metrics(0.1, settling_time=float("inf"), hf_energy_fraction=1e-4)
+    by = {c.key: c for c in paper.evaluate_claims(t, CHECKS)}
+    assert by["faster_convergence"].verdicts["PID"] is False
+    assert by["better_tracking"].verdicts == {"PID": False, "AF": False}
+    assert by["adaptation_improves"].holds is False
+    assert by["chattering_removed"].verdicts["(b) vs SMC (FNN off)"] is False
+
+
+def test_adaptation_threshold():
+    # 5 % better than the ablation is not "effectively" (10 %) better; 20 % is
+    by = {c.key: c for c in paper.evaluate_claims(_table({"pid": 1.0, "af": 1.0, "fnnsmc": 0.095, "smc": 0.1}), CHECKS)}
+    assert not by["adaptation_improves"].holds
+    by = {c.key: c for c in paper.evaluate_claims(_table({"pid": 1.0, "af": 1.0, "fnnsmc": 0.08, "smc": 0.1}), CHECKS)}
+    assert by["adaptation_improves"].holds
+
+
 def test_significance_threshold():
     # a factor of 1.5 is better but not "significantly" (factor 2) better
     claims = paper.evaluate_claims(_table({"pid": 0.15, "af": 0.15, "fnnsmc": 0.1, "smc": 0.2}), CHECKS)
@@ -67,8 +88,8 @@ def test_paper_end_to_end(tmp_path):
         assert (out / name).is_file(), name
     claims = json.loads((out / "claims.json").read_text())["claims"]
     keys = {c["key"] for c in claims}
-    assert {"faster_convergence", "payload_torques", "disturbance_sensitivity", "chattering_removed",
-            "lyapunov_proof"} <= keys
+    assert {"faster_convergence", "adaptation_improves", "payload_torques", "disturbance_sensitivity",
+            "chattering_removed", "lyapunov_proof"} <= keys
     assert all(isinstance(c["holds"], bool) and c["verdicts"] for c in claims)
     rows = list(csv.DictReader((out / "metrics.csv").open()))
     # 3 scenarios x 4 controllers x 2 windows (whole run, t >= 3 s) x metrics x 2 joints
@@ -77,6 +98,9 @@ def test_paper_end_to_end(tmp_path):
     assert "## Claims of the paper" in report and "learning rate" in report
     assert report.count("not reproduced") + report.count("**holds**") >= len(claims)
     assert "lyapunov_printed_robust_term" in report  # the failing proof step is listed
+    import re
+    for link in re.findall(r"\]\(([^)]+\.png)\)", report):  # every linked figure exists
+        assert (out / link).is_file(), link
 
 
 def test_paper_bad_duration(capsys):
