@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from fnnsmc_cg import numpy_ref, presets
-from fnnsmc_cg.scenarios import nominal, payload
+from fnnsmc_cg.scenarios import nominal, payload, scenario_from_dict
 from symbolic import robot
 from symbolic.controller import PIDGains, pid_controller
 from symbolic.errors import ConfigError
@@ -18,7 +18,21 @@ PLANT_RTOL, PLANT_ATOL = 1e-12, 1e-12
 STEP_RTOL, STEP_ATOL = 1e-10, 1e-10
 
 
-@pytest.mark.parametrize("sc", [nominal(), payload()], ids=["nominal", "payload"])
+def _user_scenario():
+    """Smooth (tanh) plus viscous friction, a payload, a phased two-term reference and a windowed
+    constant disturbance: every scenario feature the two paper cases leave at their defaults."""
+    return scenario_from_dict({
+        "name": "user_tanh", "duration": 1.0, "q0": [0.2, -0.3], "qdot0": [0.1, 0.0], "payload": 0.5,
+        "friction": {"coulomb": [0.6, 0.4], "viscous": [0.3, 0.2], "model": "tanh"},
+        "reference": [{"offset": 0.1, "terms": [{"amplitude": 0.4, "omega": 2.0, "phase": 0.3},
+                                                  {"amplitude": 0.1, "omega": 7.0}]},
+                      {"terms": [{"amplitude": 0.3, "omega": 3.0, "phase": -0.5}]}],
+        "disturbance": [{"kind": "constant", "amplitude": [2.0, -1.0], "start": 0.3, "end": 0.7},
+                        {"kind": "sin", "amplitude": [1.0, 0.5], "omega": 9.0, "phase": 0.2}],
+    })
+
+
+@pytest.mark.parametrize("sc", [nominal(), payload(), _user_scenario()], ids=["nominal", "payload", "user_tanh"])
 def test_plant_closed_forms_match_symbolic(sc):
     arm = sc.plant()
     ref = numpy_ref.PaperArmNumpy.from_scenario(sc)
@@ -104,3 +118,15 @@ def test_fnnsmc_with_another_nominal_model_refused():
     ctrl = presets.paper_fnnsmc(model=robot.paper_arm(0.5, name="other_arm"))
     with pytest.raises(ConfigError, match=r"backend: the numpy FNN-SMC knows only the nominal model 'paper_arm'"):
         numpy_ref.numpy_controller(ctrl)
+
+
+@pytest.mark.parametrize("controller", ["pid", "fnnsmc"])
+def test_backends_agree_on_a_user_scenario(controller):
+    # the whole loop on the user scenario, NumPy against the CasADi VM; tolerance as in
+    # test_simulate's backend agreement (the same operations up to rounding, 1000 samples)
+    from fnnsmc_cg.simulate import simulate
+    sc = _user_scenario()
+    a = simulate(controller, sc, backend="numpy")
+    b = simulate(controller, sc, backend="vm")
+    np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(a.tau, b.tau, rtol=0, atol=1e-7)
