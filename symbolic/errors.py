@@ -19,6 +19,7 @@ __all__ = [
     "check_positive",
     "check_nonnegative",
     "check_finite",
+    "check_scalar",
     "check_vector",
     "check_matrix",
     "check_choice",
@@ -45,12 +46,65 @@ def _fmt(value) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
+def _has_non_number(value) -> bool:
+    """Whether a (nested) list/tuple holds a bool, a string or None (NumPy would convert them silently)."""
+    stack = [value]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, (list, tuple)):
+            stack.extend(item)
+        elif item is None or isinstance(item, (bool, np.bool_, str, bytes)):
+            return True
+        elif isinstance(item, np.ndarray) and item.dtype.kind in "bSUO":
+            if item.dtype.kind != "O":
+                return True
+            stack.extend(item.ravel().tolist())
+    return False
+
+
 def check_finite(name: str, value, exc: type[Exception] = ModelError) -> np.ndarray:
-    """Return ``value`` as a float array, raising ``exc`` if it is not numeric or not finite."""
+    """Return ``value`` as a float array, raising ``exc`` if it is not numeric or not finite.
+
+    Parameters
+    ----------
+    name : str
+        Argument name for the message.
+    value : real number or (nested) sequence / array of real numbers
+        Integers and floats (and object arrays of numbers that convert cleanly to float) are
+        accepted; bools (``True`` would silently mean 1), strings (``"0.001"``), ``None`` (NaN
+        after conversion), complex numbers and ragged sequences are rejected.
+    exc : exception class
+        Raised on bad input (default :class:`ModelError`).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``value`` as a float array of the same shape.
+
+    Raises
+    ------
+    exc
+        Non-numeric, bool, string or non-finite values.
+    """
+    bad = exc(f"{name}: expected a real number or array of real numbers (not bool, str or None), got {_fmt(value)}")
     try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise exc(f"{name}: expected a real number or array of real numbers, got {_fmt(value)}") from None
+        raw = np.asarray(value)
+    except (TypeError, ValueError):     # ragged nested sequences
+        raise bad from None
+    kind = raw.dtype.kind
+    if kind == "O":
+        if _has_non_number(raw.ravel().tolist()):
+            raise bad
+        try:
+            arr = raw.astype(float)
+        except (TypeError, ValueError):
+            raise bad from None
+    elif kind in "iuf":
+        if isinstance(value, (list, tuple)) and _has_non_number(value):
+            raise bad
+        arr = raw.astype(float, copy=False)
+    else:                               # 'b' bool, 'U'/'S' strings, 'c' complex, 'M'/'m' dates, 'V'
+        raise bad
     if not np.all(np.isfinite(arr)):
         raise exc(f"{name}: expected finite values (no NaN or inf), got {_fmt(value)}")
     return arr
@@ -70,6 +124,39 @@ def check_nonnegative(name: str, value, exc: type[Exception] = ModelError) -> np
     if not np.all(arr >= 0):
         raise exc(f"{name}: expected values >= 0, got {_fmt(value)}")
     return arr
+
+
+def check_scalar(name: str, value, exc: type[Exception] = ModelError, bound: str | None = None) -> float:
+    """A single finite real number (a 1-element list is not a scalar), optionally bounded.
+
+    Parameters
+    ----------
+    name : str
+        Argument name for the message.
+    value : real number
+    exc : exception class
+    bound : {None, "positive", "nonnegative"}
+        Also require ``value > 0`` or ``value >= 0``.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    exc
+        Non-numeric, bool, string, non-finite, non-scalar or out-of-bound values.
+    """
+    arr = check_finite(name, value, exc)
+    if arr.ndim != 0:
+        raise exc(f"{name}: expected a scalar (a single real number), got shape {arr.shape}: {_fmt(value)}")
+    if bound == "positive" and not arr > 0:
+        raise exc(f"{name}: expected values > 0, got {_fmt(value)}")
+    if bound == "nonnegative" and not arr >= 0:
+        raise exc(f"{name}: expected values >= 0, got {_fmt(value)}")
+    if bound not in (None, "positive", "nonnegative"):
+        raise ValueError(f"bound: expected None, 'positive' or 'nonnegative', got {bound!r}")
+    return float(arr)
 
 
 def check_vector(name: str, value, n: int | None = None, exc: type[Exception] = ModelError) -> np.ndarray:

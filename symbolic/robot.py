@@ -26,7 +26,8 @@ from typing import Mapping, Sequence
 import casadi as ca
 import numpy as np
 
-from .errors import ModelError, check_c_name, check_choice, check_finite, check_matrix, check_nonnegative, check_positive, check_vector
+from .errors import (ModelError, check_c_name, check_choice, check_finite, check_matrix, check_nonnegative, check_positive,
+                     check_scalar, check_vector)
 
 __all__ = [
     "Friction",
@@ -77,22 +78,50 @@ class Friction:
 
     def __post_init__(self):
         c = check_nonnegative("friction.coulomb", self.coulomb)
+        if c.ndim != 1:
+            raise ModelError(f"friction.coulomb: expected a 1-D sequence (one level per joint), got shape {c.shape}")
         v = check_nonnegative("friction.viscous", self.viscous)
-        if c.ndim != 1 or v.shape != c.shape:
+        if v.ndim != 1:
+            raise ModelError(f"friction.viscous: expected a 1-D sequence (one coefficient per joint), "
+                             f"got shape {v.shape}")
+        if v.shape != c.shape:
             raise ModelError(
                 f"friction.viscous: expected shape {c.shape} like friction.coulomb, got shape {v.shape}")
         check_choice("friction.model", self.model, _FRICTION_MODELS, ModelError)
-        check_positive("friction.width", self.width)
+        width = check_scalar("friction.width", self.width, ModelError, "positive")
         object.__setattr__(self, "coulomb", tuple(float(x) for x in c))
         object.__setattr__(self, "viscous", tuple(float(x) for x in v))
-        object.__setattr__(self, "width", float(self.width))
+        object.__setattr__(self, "width", width)
 
     @classmethod
     def zero(cls, n: int) -> "Friction":
+        """No friction on ``n`` joints.
+
+        Parameters
+        ----------
+        n : int
+            Number of joints.
+
+        Returns
+        -------
+        Friction
+            Zero levels, ``model="none"``.
+        """
         return cls((0.0,) * n, (0.0,) * n, "none")
 
     def expr(self, qdot: ca.SX) -> ca.SX:
-        """F(qdot) as an SX column of the length of ``coulomb``."""
+        """F(qdot) as an SX column of the length of ``coulomb``.
+
+        Parameters
+        ----------
+        qdot : casadi.SX, shape (n, 1)
+            Joint velocities [rad/s].
+
+        Returns
+        -------
+        casadi.SX, shape (n, 1)
+            Friction torques [N m].
+        """
         n = len(self.coulomb)
         if self.model == "none":
             return ca.SX.zeros(n, 1)
@@ -146,10 +175,28 @@ class RobotModel:
         return self.friction.expr(self.qdot)
 
     def with_friction(self, friction: Friction | str) -> "RobotModel":
-        """The same arm with another friction model (``"sign"``, ``"tanh"``, ``"none"`` or a Friction)."""
+        """The same arm with another friction model.
+
+        Parameters
+        ----------
+        friction : {"sign", "tanh", "none"} or Friction
+            A model name keeps the Coulomb/viscous levels; a Friction replaces them.
+
+        Returns
+        -------
+        RobotModel
+
+        Raises
+        ------
+        ModelError
+            Unknown model name, not a Friction, or a Friction with the wrong number of joints.
+        """
         if isinstance(friction, str):
             check_choice("friction", friction, _FRICTION_MODELS, ModelError)
             friction = replace(self.friction, model=friction)
+        elif not isinstance(friction, Friction):
+            raise ModelError(f"friction: expected one of {', '.join(_FRICTION_MODELS)} or a Friction, "
+                             f"got {type(friction).__name__}")
         return replace(self, friction=friction)
 
     # -- named Functions -------------------------------------------------------------------
@@ -283,6 +330,14 @@ def _friction_arg(friction, n: int) -> Friction:
     if isinstance(friction, Friction):
         return friction
     if isinstance(friction, Mapping):
+        fields = ("coulomb", "viscous", "model", "width")
+        unknown = sorted(str(k) for k in friction if k not in fields)
+        if unknown:
+            raise ModelError(f"friction: expected fields among {', '.join(fields)}, got unknown field(s) "
+                             f"{', '.join(unknown)}")
+        missing = [k for k in ("coulomb", "viscous") if k not in friction]
+        if missing:
+            raise ModelError(f"friction: expected the fields coulomb and viscous, missing {', '.join(missing)}")
         return Friction(**friction)
     raise ModelError(f"friction: expected a Friction, a mapping of its fields or None, got {type(friction).__name__}")
 
@@ -372,7 +427,7 @@ def paper_arm(payload: float = 0.0, *, friction: str = "sign", name: str = "pape
     name : str
         Prefix of the Function names.
     """
-    p = float(check_nonnegative("payload", payload))
+    p = check_scalar("payload", payload, ModelError, "nonnegative")
     check_choice("friction", friction, _FRICTION_MODELS, ModelError)
     masses = tuple(mi + p for mi in PAPER_MASSES)
     model = planar_arm(masses, PAPER_LENGTHS, gravity=(0.0, -PAPER_GRAVITY), link="point",
@@ -387,7 +442,7 @@ def paper_arm_printed(payload: float = 0.0, *, friction: str = "sign", name: str
     Kept only to be compared with :func:`paper_arm` (``symbolic.properties``); note the printed
     ``G1`` uses ``cos(q2)`` where the derivation gives ``cos(q1)``.
     """
-    p = float(check_nonnegative("payload", payload))
+    p = check_scalar("payload", payload, ModelError, "nonnegative")
     check_choice("friction", friction, _FRICTION_MODELS, ModelError)
     m1, m2 = (mi + p for mi in PAPER_MASSES)
     l1, l2 = PAPER_LENGTHS
@@ -449,7 +504,7 @@ class DHLink:
             if v.ndim != 0:
                 raise ModelError(f"DHLink.{fname}: expected a scalar, got shape {v.shape}")
             object.__setattr__(self, fname, float(v))
-        object.__setattr__(self, "mass", float(check_nonnegative("DHLink.mass", self.mass)))
+        object.__setattr__(self, "mass", check_scalar("DHLink.mass", self.mass, ModelError, "nonnegative"))
         com = check_vector("DHLink.com", self.com, 3)
         inertia = check_finite("DHLink.inertia", self.inertia)
         if inertia.shape == (3,):
@@ -494,12 +549,21 @@ def dh_arm(links: Sequence[DHLink], gravity: Sequence[float] = (0.0, 0.0, -9.81)
         ``M = sum_i m_i Jv_i^T Jv_i + Jw_i^T R_i I_i R_i^T Jw_i`` (Hessian of the kinetic energy),
         C from Christoffel symbols, G = dP/dq with ``P = -sum_i m_i gravity . p_ci``.
     """
-    links = list(links)
+    try:
+        links = list(links)
+    except TypeError:
+        raise ModelError(f"links: expected a sequence of DHLink, got {type(links).__name__}") from None
     if not links:
         raise ModelError("links: expected at least one DHLink, got an empty sequence")
     for i, lk in enumerate(links):
         if not isinstance(lk, DHLink):
             raise ModelError(f"links[{i}]: expected a DHLink, got {type(lk).__name__}")
+    moving = [lk.mass > 0 or any(any(row) for row in lk.inertia) for lk in links]
+    if not moving[-1]:
+        i = next(k for k in range(len(links)) if not any(moving[k:]))
+        raise ModelError(f"links[{i}]: expected mass or inertia on link {i} or a later link; with zero mass and "
+                         f"zero inertia on links {i}..{len(links) - 1} the joints from {i} on move no mass or "
+                         f"inertia, so M(q) is singular")
     g = check_vector("gravity", gravity, 3)
     _check_name(name)
     n = len(links)
@@ -528,7 +592,15 @@ def dh_arm(links: Sequence[DHLink], gravity: Sequence[float] = (0.0, 0.0, -9.81)
             Iw = ca.mtimes(ca.mtimes(R, inertia), R.T)
             Mk = Mk + ca.mtimes(ca.mtimes(Jw.T, Iw), Jw)
     params = {"links": tuple(links), "gravity": tuple(map(float, g))}
-    return _from_energies(name, q, qdot, Mk, V, fr, params)
+    model = _from_energies(name, q, qdot, Mk, V, fr, params)
+    # a structurally singular M (e.g. a point mass on its own joint axis) is singular at every q, so one
+    # generic configuration finds it; a regular arm is singular there only with probability 0
+    q_probe = 0.1 + 0.7 * np.sqrt(np.arange(2, n + 2))
+    eig = np.linalg.eigvalsh(np.array(model.M(q_probe)))
+    if not eig.min() > 1e-12 * max(float(np.abs(eig).max()), 1e-300):
+        raise ModelError(f"links: expected a positive definite M(q), got eigenvalues {eig.tolist()} at the generic "
+                         f"configuration q = {np.round(q_probe, 4).tolist()}: some joint moves no mass or inertia")
+    return model
 
 
 def puma560(*, friction: Friction | Mapping | None = None, name: str = "puma560") -> RobotModel:
