@@ -37,11 +37,25 @@ from typing import Iterator, Sequence
 
 import casadi as ca
 
-__all__ = ["NotPolynomial", "Poly", "to_poly", "to_polys", "is_zero"]
+__all__ = ["NotPolynomial", "BudgetExceeded", "DEFAULT_MAX_TERMS", "WORK_PER_TERM", "Poly", "to_poly", "to_polys", "is_zero"]
+
+#: Default work budget of :func:`to_polys`: the largest number of terms any intermediate polynomial
+#: may have.  The property checks of the paper arm, the 3-link planar arms and the Puma 560 need at
+#: most 1232 terms (Puma 560, Property 2) and 3.8e5 term multiplications; a general 4-joint DH arm
+#: needs 6105 terms for Property 2, a general 5- or 6-joint arm far more.
+DEFAULT_MAX_TERMS = 3000
+#: With a budget of ``max_terms``, at most ``WORK_PER_TERM * max_terms`` term multiplications
+#: (summed over all products) are done before :class:`BudgetExceeded`: 3e6 at the default, about
+#: 3-4 s of pure Python, so no single call runs much longer than that.
+WORK_PER_TERM = 1000
 
 
 class NotPolynomial(ValueError):
     """The expression is not a trigonometric polynomial in the sense of :func:`to_poly`."""
+
+
+class BudgetExceeded(NotPolynomial):
+    """The expression may be a trigonometric polynomial, but its canonical form exceeds ``max_terms``."""
 
 
 # op code -> name, for messages
@@ -155,8 +169,10 @@ class _Lin:
 class _Ctx:
     """Variable layout and caches for one interpretation."""
 
-    def __init__(self, n_angles: int, n_other: int):
+    def __init__(self, n_angles: int, n_other: int, max_terms: int | None = None):
         self.na = n_angles
+        self.max_terms = max_terms
+        self.work_left = None if max_terms is None else WORK_PER_TERM * max_terms
         self.q_unit = [1 << (_B * (3 * k)) for k in range(n_angles)]
         self.c_unit = [1 << (_B * (3 * k + 1)) for k in range(n_angles)]
         self.s_unit = [1 << (_B * (3 * k + 2)) for k in range(n_angles)]
@@ -166,6 +182,12 @@ class _Ctx:
         self.multiple_cache: dict = {}
 
     # -- polynomial arithmetic on packed polys (nums: dict monomial -> int, den: int > 0) ---
+    def _budget(self, nums: dict) -> None:
+        if self.max_terms is not None and len(nums) > self.max_terms:
+            raise BudgetExceeded(
+                f"work budget: an intermediate polynomial has more than {self.max_terms} terms "
+                f"(max_terms = {self.max_terms}); the canonical form is too large for this expression")
+
     def _reduce_into(self, out: dict, m: int, c: int) -> None:
         """Add c * monomial m to out, rewriting s_k^2 = 1 - c_k^2 where an s exponent is 2."""
         hi = m & self.s_high
@@ -192,11 +214,19 @@ class _Ctx:
             return _ZERO
         if len(pn) < len(rn):
             pn, rn = rn, pn
+        if self.work_left is not None:
+            self.work_left -= len(pn) * len(rn)
+            if self.work_left < 0:
+                raise BudgetExceeded(
+                    f"work budget: more than {WORK_PER_TERM * self.max_terms} term multiplications "
+                    f"(max_terms = {self.max_terms}); the canonical form is too large for this expression")
         out: dict = {}
         s_high = self.s_high
         get = out.get
         reduce_into = self._reduce_into
+        budget = self._budget
         for m2, c2 in rn.items():
+            budget(out)
             for m1, c1 in pn.items():
                 m = m1 + m2
                 if m & s_high:
@@ -211,10 +241,10 @@ class _Ctx:
                             out[m] = v
                         else:
                             del out[m]
+        budget(out)
         return _normal(out, p[1] * r[1])
 
-    @staticmethod
-    def add(p: tuple, r: tuple, sign: int = 1) -> tuple:
+    def add(self, p: tuple, r: tuple, sign: int = 1) -> tuple:
         if not r[0]:
             return p
         if not p[0]:
@@ -238,6 +268,7 @@ class _Ctx:
                     out[m] = v
                 else:
                     del out[m]
+        self._budget(out)
         return _normal(out, pd)
 
     @staticmethod
@@ -386,7 +417,15 @@ def _as_sx(expr) -> ca.SX:
     raise ValueError(f"expr: expected a casadi.SX expression (or a constant), got {type(expr).__name__}")
 
 
-def to_polys(expr, angles=None) -> list:
+def _check_budget(max_terms):
+    if max_terms is None:
+        return None
+    if isinstance(max_terms, bool) or not isinstance(max_terms, int) or max_terms < 1:
+        raise ValueError(f"max_terms: expected an integer >= 1 or None, got {max_terms!r}")
+    return max_terms
+
+
+def to_polys(expr, angles=None, *, max_terms: int | None = DEFAULT_MAX_TERMS) -> list:
     """Canonical forms of every entry of an SX matrix, sharing work between entries.
 
     Parameters
@@ -395,6 +434,12 @@ def to_polys(expr, angles=None) -> list:
         The expressions (structural zeros are zero polynomials).
     angles : casadi.SX vector or sequence of SX symbols, optional
         The symbols to treat as angles (``q_i``, ``cos q_i``, ``sin q_i`` variables).
+    max_terms : int or None
+        Work budget: :class:`BudgetExceeded` is raised as soon as an intermediate polynomial has
+        more than this many terms, or the products done so far exceed
+        ``WORK_PER_TERM * max_terms`` term multiplications (default :data:`DEFAULT_MAX_TERMS`;
+        None: no limit, which for a general 6-joint arm can take more than 20 minutes and
+        gigabytes of memory).
 
     Returns
     -------
@@ -405,9 +450,13 @@ def to_polys(expr, angles=None) -> list:
     ------
     NotPolynomial
         An entry uses an operation outside the supported set (named in the message).
+    BudgetExceeded
+        (a NotPolynomial) an intermediate polynomial exceeds ``max_terms``.
     ValueError
-        ``expr`` is not an SX expression, or ``angles`` are not distinct SX symbols.
+        ``expr`` is not an SX expression, ``angles`` are not distinct SX symbols, or ``max_terms``
+        is not an integer >= 1 or None.
     """
+    max_terms = _check_budget(max_terms)
     expr = _as_sx(expr)
     ang = _symbols(angles)
     ang_hash = {a.element_hash() for a in ang}
@@ -419,7 +468,7 @@ def to_polys(expr, angles=None) -> list:
     rows, cols = expr.shape
     outs = [expr[i, j] for i in range(rows) for j in range(cols)]
     f = ca.Function("canonical", ang + others, outs)
-    ctx = _Ctx(len(ang), len(others))
+    ctx = _Ctx(len(ang), len(others), max_terms)
     na = len(ang)
     results = [_ZERO] * len(outs)   # a structurally zero output has no OUTPUT instruction
     work: dict = {}
@@ -528,7 +577,7 @@ def to_polys(expr, angles=None) -> list:
     return [[flat[i * cols + j] for j in range(cols)] for i in range(rows)]
 
 
-def to_poly(expr, angles=None) -> Poly:
+def to_poly(expr, angles=None, *, max_terms: int | None = DEFAULT_MAX_TERMS) -> Poly:
     """Canonical form of a scalar SX expression.
 
     Parameters
@@ -536,6 +585,8 @@ def to_poly(expr, angles=None) -> Poly:
     expr : casadi.SX, shape (1, 1)
     angles : casadi.SX vector or sequence of SX symbols, optional
         Symbols whose ``sin``/``cos`` are expanded (joint angles).
+    max_terms : int or None
+        Work budget, as in :func:`to_polys`.
 
     Returns
     -------
@@ -544,19 +595,21 @@ def to_poly(expr, angles=None) -> Poly:
     Raises
     ------
     NotPolynomial
-        The expression uses an unsupported operation (named in the message).
+        The expression uses an unsupported operation (named in the message), or
+        (:class:`BudgetExceeded`) an intermediate polynomial exceeds ``max_terms``.
     ValueError
         ``expr`` is not a scalar.
     """
     sx = _as_sx(expr)
     if sx.shape != (1, 1):
         raise ValueError(f"expr: expected a scalar (1, 1) expression, got shape {sx.shape}")
-    return to_polys(sx, angles)[0][0]
+    return to_polys(sx, angles, max_terms=max_terms)[0][0]
 
 
-def is_zero(expr, angles=None) -> bool:
+def is_zero(expr, angles=None, *, max_terms: int | None = DEFAULT_MAX_TERMS) -> bool:
     """True when ``expr`` (every entry of a matrix) is identically zero as a trig polynomial.
 
-    Raises :class:`NotPolynomial` when the canonical form does not apply.
+    Raises :class:`NotPolynomial` when the canonical form does not apply, and
+    :class:`BudgetExceeded` when an intermediate polynomial exceeds ``max_terms``.
     """
-    return all(p.is_zero() for row in to_polys(expr, angles) for p in row)
+    return all(p.is_zero() for row in to_polys(expr, angles, max_terms=max_terms) for p in row)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from symbolic import robot
-from symbolic.canonical import NotPolynomial, Poly, is_zero, to_poly, to_polys
+from symbolic.canonical import WORK_PER_TERM, BudgetExceeded, NotPolynomial, Poly, is_zero, to_poly, to_polys
 
 q = ca.SX.sym("q", 3)
 qd = ca.SX.sym("qd", 2)
@@ -151,3 +151,34 @@ def test_constants():
     assert str(to_poly(ca.SX(2.5))) == "2.5"
     assert to_poly(3.0).is_zero() is False
     assert to_poly(ca.DM(0)).is_zero()
+
+
+# ---------------------------------------------------------------------------------------------
+# work budget
+
+def test_budget_on_terms():
+    big = ca.constpow(sum(c(q[i]) + s(q[i]) for i in range(3)) + qd[0] + qd[1], 6)
+    full = to_poly(big, q, max_terms=None)
+    assert full.n_terms > 100
+    assert to_poly(big, q, max_terms=full.n_terms * 4) == full     # a budget that fits changes nothing
+    with pytest.raises(BudgetExceeded, match="more than 50 terms"):
+        to_poly(big, q, max_terms=50)
+    with pytest.raises(BudgetExceeded, match="more than 50 terms"):
+        is_zero(big - 1, q, max_terms=50)
+    with pytest.raises(NotPolynomial, match="max_terms = 50"):   # a BudgetExceeded is a NotPolynomial
+        to_polys(ca.vertcat(big, x), q, max_terms=50)
+
+
+def test_budget_on_work():
+    # 1000 products of 2-term polynomials (4 term multiplications each) whose sum stays at 2 terms:
+    # the term budget never fires, the cumulative work budget (WORK_PER_TERM * max_terms) does
+    expr = sum((c(q[0]) + s(q[0])) * (c(q[0]) - s(q[0])) * (i + 1) for i in range(1000))
+    with pytest.raises(BudgetExceeded, match=f"more than {WORK_PER_TERM * 3} term multiplications"):
+        to_poly(expr, q, max_terms=3)
+    assert to_poly(expr, q, max_terms=4000 // WORK_PER_TERM + 1).n_terms == 2
+
+
+@pytest.mark.parametrize("bad", [0, -1, 2.5, True, "10"])
+def test_budget_bad_argument(bad):
+    with pytest.raises(ValueError, match="max_terms: expected an integer >= 1 or None"):
+        to_poly(q[0], q, max_terms=bad)
