@@ -116,11 +116,20 @@ class AFGains:
 
     @property
     def n(self) -> int:
+        """Number of joints."""
         return len(self.Lambda)
 
     @property
     def n_rules(self) -> int:
+        """Rules per joint, ``m * m``."""
         return self.m * self.m
+
+
+def _check_af_joint(gains, i) -> None:
+    if not isinstance(gains, AFGains):
+        raise ConfigError(f"gains: expected an AFGains, got {type(gains).__name__}")
+    if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < gains.n:
+        raise ConfigError(f"i: expected a joint index in 0..{gains.n - 1}, got {i!r}")
 
 
 def _af_sets(gains: AFGains, i: int):
@@ -137,7 +146,28 @@ def af_basis_expr(gains: AFGains, i: int, s_i, sdot_i) -> ca.SX:
     Rule ``l = j * m + k`` (the ``s`` membership varies slowest).  Each input is first clamped to
     the span of its centres (outside it the fuzzy system keeps its edge value, and the Gaussians
     cannot underflow to 0/0).
+
+    Parameters
+    ----------
+    gains : AFGains
+    i : int
+        Joint index, ``0 <= i < gains.n``.
+    s_i : casadi.SX, scalar
+        Sliding variable of joint ``i`` [rad/s].
+    sdot_i : casadi.SX, scalar
+        Its (filtered) derivative [rad/s^2].
+
+    Returns
+    -------
+    casadi.SX, shape (m * m, 1)
+        Basis values in [0, 1] summing to 1.
+
+    Raises
+    ------
+    ConfigError
+        ``gains`` is not an AFGains or ``i`` is out of range.
     """
+    _check_af_joint(gains, i)
     cs, ws, cd, wd = _af_sets(gains, i)
     xs = ca.fmin(ca.fmax(s_i, float(cs[0])), float(cs[-1]))
     xd = ca.fmin(ca.fmax(sdot_i, float(cd[0])), float(cd[-1]))
@@ -153,7 +183,23 @@ def af_initial_consequents(gains: AFGains) -> np.ndarray:
     ``theta0[i, j*m + k] = k_s[i] c^s_j + k_sdot[i] c^sdot_k`` clipped to ``theta_max``: a rule
     whose premise has ``s`` (or ``sdot``) positive outputs a positive torque, which drives
     ``s sdot < 0`` since ``M sdot = ... - tau``.
+
+    Parameters
+    ----------
+    gains : AFGains
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, m * m)
+        Initial consequents [N m], row ``i`` for joint ``i``, rule ``l = j * m + k``.
+
+    Raises
+    ------
+    ConfigError
+        ``gains`` is not an AFGains.
     """
+    if not isinstance(gains, AFGains):
+        raise ConfigError(f"gains: expected an AFGains, got {type(gains).__name__}")
     rows = []
     for i in range(gains.n):
         cs, _, cd, _ = _af_sets(gains, i)
@@ -195,6 +241,24 @@ def af_controller(gains: AFGains, name: str = "af") -> Controller:
     starts without a spike.
 
     State: ``z[i]``, ``z_init``, ``theta[i,l]`` row-major.  Log: ``e[i], s[i], sdot_hat[i], theta_norm``.
+
+    Parameters
+    ----------
+    gains : AFGains
+        ``n = len(gains.Lambda)`` joints.
+    name : str
+        C-identifier prefix; the step is ``<name>_step``.
+
+    Returns
+    -------
+    Controller
+        ``kind = "af"``; state of length ``n + 1 + n m^2`` (``z`` [rad/s], flag, ``theta`` [N m]);
+        ``x0 = [0, 0, theta0]`` (:func:`af_initial_consequents`); ``tau`` (n,) [N m].
+
+    Raises
+    ------
+    ConfigError
+        ``gains`` is not an AFGains or ``name`` is not a valid name.
     """
     if not isinstance(gains, AFGains):
         raise ConfigError(f"gains: expected an AFGains, got {type(gains).__name__}")
@@ -237,6 +301,27 @@ def smc_controller(gains: FNNSMCGains, model: RobotModel | None = None, name: st
     Same gains, nominal terms, robust term (including ``gamma eta s/||s||_eps``) and integral of
     ``s`` as :func:`symbolic.fnnsmc.fnnsmc_controller`; the state is ``sigma[i]`` only and the log
     has the FNN-SMC names (``f_hat`` and ``W_norm`` are 0), so the two can be plotted together.
+
+    Parameters
+    ----------
+    gains : FNNSMCGains
+        The FNN-SMC gains (the adaptation and projection fields are unused).
+    model : RobotModel, optional
+        Nominal model of (17) (default ``paper_arm()``, sign friction).
+    name : str
+        C-identifier prefix; the step is ``<name>_step``.
+
+    Returns
+    -------
+    Controller
+        ``kind = "smc"``; state ``sigma[i]`` (n,) [rad], ``x0 = 0``; log as
+        :func:`symbolic.fnnsmc.fnnsmc_log_names`; ``tau`` (n,) [N m].
+
+    Raises
+    ------
+    ConfigError
+        ``gains`` is not an FNNSMCGains, ``model`` is not a RobotModel or has another joint count,
+        bad ``name``.
     """
     return build_sliding_controller(gains, None, model, name, "smc")
 
@@ -279,6 +364,7 @@ class CTGains:
 
     @property
     def n(self) -> int:
+        """Number of joints."""
         return len(self.Kp)
 
 
@@ -290,6 +376,26 @@ def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "
 
     ``model`` defaults to the derived paper arm with sign friction.  State ``int_e[i]`` (kept even
     when ``Ki = 0`` so the state is never empty); log ``e[i]``, ``edot[i]``.
+
+    Parameters
+    ----------
+    gains : CTGains
+        Outer-loop gains; ``n = len(gains.Kp)`` joints.
+    model : RobotModel, optional
+        The nominal model ``M_R, C_R, G_R, F_R`` (default ``paper_arm()``).
+    name : str
+        C-identifier prefix; the step is ``<name>_step``.
+
+    Returns
+    -------
+    Controller
+        ``kind = "ct"``; state ``int_e[i]`` (n,) [rad s], ``x0 = 0``; log ``e[i]`` [rad],
+        ``edot[i]`` [rad/s]; ``tau`` (n,) [N m].
+
+    Raises
+    ------
+    ConfigError
+        ``gains`` is not a CTGains, ``model`` is not a RobotModel or has another joint count, bad ``name``.
     """
     if not isinstance(gains, CTGains):
         raise ConfigError(f"gains: expected a CTGains, got {type(gains).__name__}")

@@ -18,7 +18,7 @@ from typing import Mapping, Sequence
 import casadi as ca
 import numpy as np
 
-from .errors import ConfigError, check_c_name, check_finite, check_positive, check_vector
+from .errors import ConfigError, check_c_name, check_finite, check_scalar, check_vector
 
 __all__ = [
     "STEP_INPUTS",
@@ -78,13 +78,44 @@ class Controller:
         return len(self.log_names)
 
     def state_slice(self, prefix: str) -> slice:
-        """The slice of the state whose names start with ``prefix`` (e.g. ``"W["``)."""
+        """The slice of the state whose names start with ``prefix`` (e.g. ``"W["``).
+
+        Parameters
+        ----------
+        prefix : str
+
+        Returns
+        -------
+        slice
+            From the first to the last matching entry of ``state_names``.
+
+        Raises
+        ------
+        ConfigError
+            No state entry starts with ``prefix``.
+        """
         idx = [i for i, s in enumerate(self.state_names) if s.startswith(prefix)]
         if not idx:
             raise ConfigError(f"prefix: no state entry of {self.name} starts with {prefix!r}")
         return slice(idx[0], idx[-1] + 1)
 
     def log_index(self, name: str) -> int:
+        """The column of the log entry ``name``.
+
+        Parameters
+        ----------
+        name : str
+            One of ``log_names``.
+
+        Returns
+        -------
+        int
+
+        Raises
+        ------
+        ConfigError
+            ``name`` is not a log entry.
+        """
         try:
             return self.log_names.index(name)
         except ValueError:
@@ -108,7 +139,21 @@ class StepSymbols:
 
 
 def step_symbols(n: int, n_state: int) -> StepSymbols:
-    """Fresh SX symbols for a step with ``n`` joints and ``n_state`` state entries."""
+    """Fresh SX symbols for a step with ``n`` joints and ``n_state`` state entries.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints, >= 1.
+    n_state : int
+        Length of the controller state, >= 0.
+
+    Returns
+    -------
+    StepSymbols
+        ``t`` (1, 1) [s]; ``q, qdot, q_des, qdot_des, qddot_des`` (n, 1) [rad, rad/s, rad/s^2];
+        ``state`` (n_state, 1).
+    """
     return StepSymbols(ca.SX.sym("t"), ca.SX.sym("q", n), ca.SX.sym("qdot", n), ca.SX.sym("q_des", n),
                        ca.SX.sym("qdot_des", n), ca.SX.sym("qddot_des", n), ca.SX.sym("state", n_state))
 
@@ -116,7 +161,38 @@ def step_symbols(n: int, n_state: int) -> StepSymbols:
 def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_next: ca.SX, log: ca.SX,
                     x0: Sequence[float], state_names: Sequence[str], log_names: Sequence[str], Ts: float,
                     params: Mapping | None = None) -> Controller:
-    """Wrap the step expressions into a :class:`Controller` and check their shapes."""
+    """Wrap the step expressions into a :class:`Controller` and check their shapes.
+
+    Parameters
+    ----------
+    name : str
+        C-identifier prefix; the Function is ``<name>_step``.
+    kind : str
+        Controller family (``"pid"``, ``"fnnsmc"``, ...).
+    sym : StepSymbols
+        The input symbols the expressions use (:func:`step_symbols`).
+    tau : casadi.SX, shape (n, 1)
+        Torque [N m].
+    state_next : casadi.SX, shape (n_state, 1)
+    log : casadi.SX, shape (n_log, 1)
+    x0 : sequence of float, shape (n_state,)
+        Initial state.
+    state_names, log_names : sequence of str
+        Names of the state and log entries (their lengths fix n_state and n_log).
+    Ts : float
+        Sample time [s].
+    params : mapping, optional
+        Parameters for reports.
+
+    Returns
+    -------
+    Controller
+
+    Raises
+    ------
+    ConfigError
+        Bad name, or shapes of ``tau``, ``state_next``, ``log``, ``x0`` that do not match.
+    """
     n = sym.q.shape[0]
     check_c_name("name", name, ConfigError)
     x0 = check_vector("x0", x0, len(state_names), ConfigError)
@@ -157,16 +233,19 @@ class PIDGains:
 
     def __post_init__(self):
         kp = check_finite("Kp", self.Kp, ConfigError)
+        if kp.ndim != 1 or kp.size == 0:
+            raise ConfigError(f"Kp: expected a 1-D sequence (one gain per joint), got shape {kp.shape}")
         n = kp.size
         for gname in ("Kp", "Ki", "Kd"):
             v = check_vector(gname, getattr(self, gname), n, ConfigError)
             if np.any(v < 0):
                 raise ConfigError(f"{gname}: expected gains >= 0, got {v.tolist()}")
             object.__setattr__(self, gname, tuple(map(float, v)))
-        object.__setattr__(self, "Ts", float(check_positive("Ts", self.Ts, ConfigError)))
+        object.__setattr__(self, "Ts", check_scalar("Ts", self.Ts, ConfigError, "positive"))
 
     @property
     def n(self) -> int:
+        """Number of joints."""
         return len(self.Kp)
 
 
@@ -175,8 +254,27 @@ def pid_controller(gains: PIDGains, name: str = "pid") -> Controller:
 
     Discretisation: the integral is the state ``z`` with forward Euler ``z_{k+1} = z_k + Ts e_k``
     and ``tau_k`` uses ``z_k``; ``edot = qdot_des - qdot`` uses the measured velocity (no filter).
-    Log: ``e[i]``, ``edot[i]``.
+
+    Parameters
+    ----------
+    gains : PIDGains
+        Diagonal gains and sample time; ``n = len(gains.Kp)`` joints.
+    name : str
+        C-identifier prefix; the step is ``<name>_step``.
+
+    Returns
+    -------
+    Controller
+        ``kind = "pid"``; state ``int_e[i]`` (n entries, [rad s], ``x0 = 0``); log ``e[i]`` [rad],
+        ``edot[i]`` [rad/s]; ``tau`` (n,) [N m].
+
+    Raises
+    ------
+    ConfigError
+        ``gains`` is not a PIDGains or ``name`` is not a valid name.
     """
+    if not isinstance(gains, PIDGains):
+        raise ConfigError(f"gains: expected a PIDGains, got {type(gains).__name__}")
     n = gains.n
     sym = step_symbols(n, n)
     e = sym.q_des - sym.q

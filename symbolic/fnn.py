@@ -31,7 +31,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from .errors import ConfigError, check_c_name, check_choice, check_finite, check_int, check_positive
+from .errors import ConfigError, check_c_name, check_choice, check_finite, check_int, check_scalar
 
 __all__ = [
     "STRUCTURES",
@@ -105,13 +105,32 @@ class FNNConfig:
         return tuple((k,) * self.n_in for k in range(self.m))
 
     def weights_array(self) -> np.ndarray:
-        """The rule weights ``wr`` as an (n_in, N) float array (ones when not given)."""
+        """The rule weights ``wr`` of eq. (7).
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_in, N)
+            Dimensionless weights (ones when ``rule_weights`` is None).
+        """
         if self.rule_weights is None:
             return np.ones((self.n_in, self.N))
         return np.array(self.rule_weights, dtype=float)
 
     def check_parameters(self, W=None, delta=None, rho=None) -> None:
-        """Raise ConfigError unless the given numeric parameters have this FNN's shapes."""
+        """Raise ConfigError unless the given numeric parameters have this FNN's shapes.
+
+        Parameters
+        ----------
+        W : array_like, shape (n_out, N), optional
+            Output weights [units of the output].
+        delta, rho : array_like, shape (n_in, m), optional
+            Centres and widths [units of the input]; widths must be non-zero.
+
+        Raises
+        ------
+        ConfigError
+            Non-numeric or non-finite entries, wrong shapes, a zero width.
+        """
         for pname, value, shape in (("W", W, (self.n_out, self.N)), ("delta", delta, (self.n_in, self.m)),
                                     ("rho", rho, (self.n_in, self.m))):
             if value is None:
@@ -141,6 +160,12 @@ def membership_expr(config: FNNConfig, x, delta, rho) -> ca.SX:
     Returns
     -------
     casadi.SX, shape (n_in, m)
+        Membership values in (0, 1].
+
+    Raises
+    ------
+    ConfigError
+        Wrong shapes.
     """
     _check_sx("x", x, (config.n_in, 1))
     _check_sx("delta", delta, (config.n_in, config.m))
@@ -160,6 +185,11 @@ def rules_expr(config: FNNConfig, mu) -> ca.SX:
     Returns
     -------
     casadi.SX, shape (N, 1)
+
+    Raises
+    ------
+    ConfigError
+        ``mu`` has the wrong shape.
     """
     _check_sx("mu", mu, (config.n_in, config.m))
     wr = config.weights_array()
@@ -174,7 +204,24 @@ def rules_expr(config: FNNConfig, mu) -> ca.SX:
 
 
 def output_expr(W, r) -> ca.SX:
-    """Layer 4, eqs. (8)-(9): ``f = W r`` (W of shape (n_out, N), r of shape (N, 1))."""
+    """Layer 4, eqs. (8)-(9): ``f = W r``.
+
+    Parameters
+    ----------
+    W : casadi.SX, shape (n_out, N)
+        Output weights [units of the output].
+    r : casadi.SX, shape (N, 1)
+        Rule activations (dimensionless).
+
+    Returns
+    -------
+    casadi.SX, shape (n_out, 1)
+
+    Raises
+    ------
+    ConfigError
+        ``W`` and ``r`` do not multiply.
+    """
     if W.shape[1] != r.shape[0] or r.shape[1] != 1:
         raise ConfigError(f"W: expected shape (n_out, {r.shape[0]}) to multiply r of shape {r.shape}, "
                           f"got shape {W.shape}")
@@ -307,7 +354,7 @@ def widths_for_overlap(centres, overlap: float = 0.5) -> np.ndarray:
         raise ConfigError(f"centres: expected shape (n_in, m) with m >= 2, got shape {c.shape}")
     if not np.all(np.diff(c, axis=1) > 0):
         raise ConfigError(f"centres: expected strictly increasing centres along each row, got {c.tolist()}")
-    ov = float(check_positive("overlap", overlap, ConfigError))
+    ov = check_scalar("overlap", overlap, ConfigError, "positive")
     if not ov < 1.0:
         raise ConfigError(f"overlap: expected a value in (0, 1), got {overlap!r}")
     spacing = (c[:, -1] - c[:, 0]) / (c.shape[1] - 1)

@@ -192,7 +192,23 @@ class FNNSMCGains:
         return (self.alpha_w ** 2 + self.alpha_delta ** 2 + self.alpha_rho ** 2) / 4.0
 
     def delta_box(self, n_in: int) -> tuple[np.ndarray, np.ndarray]:
-        """The centre box as two (n_in,) arrays; raises ConfigError if the lengths do not fit."""
+        """The centre box ``[delta_min, delta_max]`` broadcast to every FNN input.
+
+        Parameters
+        ----------
+        n_in : int
+            Number of FNN inputs.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``(lo, hi)``, each of shape (n_in,) [units of the input].
+
+        Raises
+        ------
+        ConfigError
+            ``delta_min`` / ``delta_max`` have neither 1 nor ``n_in`` entries.
+        """
         out = []
         for bname, b in (("delta_min", self.delta_min), ("delta_max", self.delta_max)):
             if len(b) not in (1, n_in):
@@ -256,6 +272,13 @@ class FNNSMCNetwork:
             object.__setattr__(self, "W0", tuple(tuple(map(float, row)) for row in w0))
 
     def W0_array(self) -> np.ndarray:
+        """The initial output weights.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_out, N)
+            ``W0`` [N m], zeros when it is None.
+        """
         cfg = self.fnn
         return np.zeros((cfg.n_out, cfg.N)) if self.W0 is None else np.array(self.W0, float)
 
@@ -264,22 +287,73 @@ class FNNSMCNetwork:
 # expression builders
 
 def rowmajor(A) -> ca.SX:
-    """Flatten a matrix row by row (``A[0, :], A[1, :], ...``) into a column."""
+    """Flatten a matrix row by row (``A[0, :], A[1, :], ...``) into a column.
+
+    Parameters
+    ----------
+    A : casadi.SX or DM, shape (rows, cols)
+
+    Returns
+    -------
+    casadi.SX, shape (rows * cols, 1)
+    """
     return ca.vec(A.T)
 
 
 def from_rowmajor(v, rows: int, cols: int) -> ca.SX:
-    """Inverse of :func:`rowmajor`."""
+    """Inverse of :func:`rowmajor`.
+
+    Parameters
+    ----------
+    v : casadi.SX, shape (rows * cols, 1)
+    rows, cols : int
+
+    Returns
+    -------
+    casadi.SX, shape (rows, cols)
+    """
     return ca.reshape(v, cols, rows).T
 
 
 def safe_norm(s, eps: float) -> ca.SX:
-    """``||s||_eps = sqrt(s^T s + eps^2)``: positive and differentiable everywhere."""
+    """``||s||_eps = sqrt(s^T s + eps^2)``: positive and differentiable everywhere.
+
+    Parameters
+    ----------
+    s : casadi.SX, shape (n, 1)
+        Sliding variable (13) [rad/s].
+    eps : float
+        Regularisation [rad/s], > 0.
+
+    Returns
+    -------
+    casadi.SX, scalar
+        [rad/s]; ``||s|| <= ||s||_eps <= ||s|| + eps``.
+    """
     return ca.sqrt(ca.sumsqr(s) + eps ** 2)
 
 
 def sgn_expr(s, mode: str, phi: float) -> ca.SX:
-    """The switching function of (20): ``sign(s)``, ``sat(s/phi)`` or ``tanh(s/phi)`` element-wise."""
+    """The switching function of (20): ``sign(s)``, ``sat(s/phi)`` or ``tanh(s/phi)`` element-wise.
+
+    Parameters
+    ----------
+    s : casadi.SX, shape (n, 1)
+        Sliding variable [rad/s].
+    mode : {"sign", "sat", "tanh"}
+    phi : float
+        Boundary-layer width [rad/s], > 0 (unused with ``"sign"``).
+
+    Returns
+    -------
+    casadi.SX, shape (n, 1)
+        Values in [-1, 1].
+
+    Raises
+    ------
+    ConfigError
+        Unknown ``mode``.
+    """
     check_choice("sgn", mode, SGN_MODES, ConfigError)
     if mode == "sign":
         return ca.sign(s)
@@ -289,7 +363,27 @@ def sgn_expr(s, mode: str, phi: float) -> ca.SX:
 
 
 def fnn_input_expr(inputs, signals: dict) -> ca.SX:
-    """Stack the named signals (each an (n, 1) SX) into the FNN input ``x``."""
+    """Stack the named signals into the FNN input ``x``.
+
+    Parameters
+    ----------
+    inputs : sequence of str
+        Signal names from :data:`SIGNALS`, in stacking order.
+    signals : dict of str to casadi.SX
+        Each signal an (n, 1) column.
+
+    Returns
+    -------
+    casadi.SX, shape (len(inputs) * n, 1)
+
+    Raises
+    ------
+    ConfigError
+        A name in ``inputs`` is not in ``signals``.
+    """
+    missing = [sig for sig in inputs if sig not in signals]
+    if missing:
+        raise ConfigError(f"inputs: expected signals among {', '.join(signals)}, got {missing}")
     return ca.vertcat(*[signals[sig] for sig in inputs])
 
 
@@ -372,6 +466,10 @@ def fnnsmc_torque_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, q, qdo
     ConfigError
         Mismatched joint counts or shapes.
     """
+    if not isinstance(gains, FNNSMCGains):
+        raise ConfigError(f"gains: expected an FNNSMCGains, got {type(gains).__name__}")
+    if network is not None and not isinstance(network, FNNSMCNetwork):
+        raise ConfigError(f"network: expected an FNNSMCNetwork or None, got {type(network).__name__}")
     model = paper_arm() if model is None else model
     if not isinstance(model, RobotModel):
         raise ConfigError(f"model: expected a RobotModel, got {type(model).__name__}")
@@ -449,6 +547,7 @@ def fnnsmc_update_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, terms:
     Returns
     -------
     FNNSMCUpdate
+        The derivatives (22) and the projected next values, same shapes as the parameters.
     """
     s, sn, Ts, g = terms.s, terms.s_norm, gains.Ts, gains.gamma
     sigma_dot = s
@@ -475,7 +574,32 @@ def fnnsmc_torque_function(gains: FNNSMCGains, network: FNNSMCNetwork, model: Ro
     """``<name>_torque(q, qdot, q_des, qdot_des, qddot_des, sigma, W, delta, rho) -> (tau, s, tau_s, f_hat)``.
 
     The law (17) with the adaptive parameters as inputs (freeze them to linearise).
+
+    Parameters
+    ----------
+    gains : FNNSMCGains
+    network : FNNSMCNetwork
+        Gives the shapes of W (n, N), delta and rho (n_in, m).
+    model : RobotModel, optional
+        Nominal model (default ``paper_arm()``).
+    name : str
+        C-identifier prefix.
+
+    Returns
+    -------
+    casadi.Function
+        Inputs as named above (q, qdot, q_des, qdot_des, qddot_des, sigma: (n, 1) [rad, rad/s,
+        rad/s^2, rad]); outputs ``tau`` [N m], ``s`` [rad/s], ``tau_s`` [N m], ``f_hat`` [N m], each (n, 1).
+
+    Raises
+    ------
+    ConfigError
+        Wrong argument types, mismatched joint counts, bad name.
     """
+    if not isinstance(gains, FNNSMCGains):
+        raise ConfigError(f"gains: expected an FNNSMCGains, got {type(gains).__name__}")
+    if not isinstance(network, FNNSMCNetwork):
+        raise ConfigError(f"network: expected an FNNSMCNetwork, got {type(network).__name__}")
     check_c_name("name", name, ConfigError)
     n, cfg = gains.n, network.fnn
     q, qdot, qd, qdd, qddd, sigma = (ca.SX.sym(nm, n) for nm in ("q", "qdot", "q_des", "qdot_des", "qddot_des",
@@ -491,7 +615,19 @@ def fnnsmc_torque_function(gains: FNNSMCGains, network: FNNSMCNetwork, model: Ro
 
 
 def fnnsmc_state_names(n: int, network: FNNSMCNetwork | None) -> list:
-    """``sigma[i]``, then ``W[i,k]``, ``delta[i,j]``, ``rho[i,j]`` row-major (no FNN: sigma only)."""
+    """``sigma[i]``, then ``W[i,k]``, ``delta[i,j]``, ``rho[i,j]`` row-major (no FNN: sigma only).
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    network : FNNSMCNetwork or None
+
+    Returns
+    -------
+    list of str
+        ``n + n N + 2 n_in m`` names (``n`` without a network).
+    """
     names = [f"sigma[{i}]" for i in range(n)]
     if network is not None:
         cfg = network.fnn
@@ -502,7 +638,18 @@ def fnnsmc_state_names(n: int, network: FNNSMCNetwork | None) -> list:
 
 
 def fnnsmc_log_names(n: int) -> list:
-    """``e[i], s[i], tau_s[i], f_hat[i]`` (i = 0..n-1), then ``V`` and ``W_norm``."""
+    """``e[i], s[i], tau_s[i], f_hat[i]`` (i = 0..n-1), then ``V`` and ``W_norm``.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    list of str
+        ``4 n + 2`` names.
+    """
     return ([f"e[{i}]" for i in range(n)] + [f"s[{i}]" for i in range(n)] + [f"tau_s[{i}]" for i in range(n)]
             + [f"f_hat[{i}]" for i in range(n)] + ["V", "W_norm"])
 
@@ -513,7 +660,29 @@ def _gains_params(gains: FNNSMCGains) -> dict:
 
 def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, model: RobotModel | None,
                              name: str, kind: str) -> Controller:
-    """The FNN-SMC step (``network`` given) or its FNN-free ablation (``network=None``)."""
+    """The FNN-SMC step (``network`` given) or its FNN-free ablation (``network=None``).
+
+    Parameters
+    ----------
+    gains : FNNSMCGains
+    network : FNNSMCNetwork or None
+    model : RobotModel or None
+        Nominal model (None: ``paper_arm()``).
+    name : str
+        C-identifier prefix.
+    kind : str
+        ``Controller.kind`` (``"fnnsmc"`` or ``"smc"``).
+
+    Returns
+    -------
+    Controller
+        State and log as in the module docstring.
+
+    Raises
+    ------
+    ConfigError
+        Wrong argument types, mismatched sizes, initial parameters outside the projection set.
+    """
     if not isinstance(gains, FNNSMCGains):
         raise ConfigError(f"gains: expected an FNNSMCGains, got {type(gains).__name__}")
     if network is not None and not isinstance(network, FNNSMCNetwork):
