@@ -7,14 +7,14 @@ corrections" table; each says which measurement chose it (``bench/tune_*.py``).
 from __future__ import annotations
 
 import inspect
-from typing import Callable
+from typing import Callable, Mapping
 
 import numpy as np
 
 from symbolic import robot
 from symbolic.baselines import AFGains, CTGains, af_controller, ct_controller, smc_controller
 from symbolic.controller import Controller, PIDGains, pid_controller
-from symbolic.errors import ConfigError, ModelError, check_choice
+from symbolic.errors import ConfigError, ModelError, check_choice, check_int, check_scalar
 from symbolic.fnn import FNNConfig, evenly_spaced_centres, widths_for_overlap
 from symbolic.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller
 
@@ -54,13 +54,46 @@ MODEL_NAMES = tuple(_MODELS)
 
 
 def get_model(name: str) -> robot.RobotModel:
-    """Build the named model (one of ``MODEL_NAMES``)."""
+    """Build the named model.
+
+    Parameters
+    ----------
+    name : str
+        One of ``MODEL_NAMES``.
+
+    Returns
+    -------
+    RobotModel
+
+    Raises
+    ------
+    ModelError
+        Unknown name.
+    """
     check_choice("model", name, MODEL_NAMES, ModelError)
     return _MODELS[name]()
 
 
 def paper_pid(Ts: float = TS, name: str = "paper_pid") -> Controller:
-    """The PID of Section IV.A."""
+    """The PID of Section IV.A (``PID_GAINS``).
+
+    Parameters
+    ----------
+    Ts : float
+        Sample time [s], > 0.
+    name : str
+        C-identifier prefix; the step is ``<name>_step``.
+
+    Returns
+    -------
+    Controller
+        See :func:`symbolic.controller.pid_controller`.
+
+    Raises
+    ------
+    ConfigError
+        Bad ``Ts`` or ``name``.
+    """
     return pid_controller(PIDGains(Ts=Ts, **PID_GAINS), name=name)
 
 
@@ -140,13 +173,37 @@ def paper_fnnsmc_network(*, s_range: float = FNN_S_RANGE, m: int = FNN_M, struct
     ranges : mapping, optional
         Half-span of the centres for each input signal other than ``s`` (required for them).
     n : int
-        Number of joints.
+        Number of joints, >= 1.
+
+    Returns
+    -------
+    FNNSMCNetwork
+        ``n_in = len(inputs) * n`` inputs, ``m`` memberships each, ``W0 = None`` (zeros).
+
+    Raises
+    ------
+    ConfigError
+        Non-positive or non-scalar half-spans, a missing half-span, bad ``m``, ``n``, ``structure``,
+        ``overlap`` or ``inputs``.
     """
-    inputs = (inputs,) if isinstance(inputs, str) else tuple(inputs)
-    spans = {"s": float(s_range)} | dict(ranges or {})
+    n = check_int("n", n, 1)
+    if isinstance(inputs, str):
+        inputs = (inputs,)
+    try:
+        inputs = tuple(inputs)
+    except TypeError:
+        raise ConfigError(f"inputs: expected a signal name or a sequence of them, got {type(inputs).__name__}") from None
+    if ranges is not None and not isinstance(ranges, Mapping):
+        raise ConfigError(f"ranges: expected a mapping of signal name to half-span, got {type(ranges).__name__}")
+    spans = {"s": check_scalar("s_range", s_range, ConfigError, "positive")}
+    for sig, span in (ranges or {}).items():
+        spans[sig] = check_scalar(f"ranges[{sig!r}]", span, ConfigError, "positive")
     for sig in inputs:
+        if not isinstance(sig, str):
+            raise ConfigError(f"inputs: expected signal names (str), got {sig!r}")
         if sig not in spans:
             raise ConfigError(f"ranges: expected a centre half-span for the FNN input {sig!r}, got none")
+    m = check_int("m", m, 1)
     half = np.repeat([spans[sig] for sig in inputs], n)
     centres = evenly_spaced_centres(-half, half, m)
     widths = widths_for_overlap(centres, overlap) if m > 1 else np.ones_like(centres) * half[:, None]
@@ -160,9 +217,37 @@ def paper_fnnsmc_gains(network: FNNSMCNetwork | None = None, Ts: float = TS, **o
     Derived (not free) choices: ``alpha_delta = ||delta0||_F`` and ``alpha_rho = ||rho0||_F``
     (the smallest bounds that hold for the initial parameters, which (22) only shrinks), the centre
     box = the initial span of each input, ``rho_min = RHO_MIN_FRACTION * min(rho0)``.
+
+    Parameters
+    ----------
+    network : FNNSMCNetwork, optional
+        The FNN the derived fields come from (default :func:`paper_fnnsmc_network`).
+    Ts : float
+        Sample time [s], > 0.
+    **overrides
+        Any :class:`symbolic.fnnsmc.FNNSMCGains` field (units as documented there).
+
+    Returns
+    -------
+    FNNSMCGains
+
+    Raises
+    ------
+    ConfigError
+        Unknown override, bad values, a network that is not an FNNSMCNetwork, or one whose initial
+        centres give a degenerate derived field (``m = 1``: all centres 0) that is not overridden.
     """
     network = paper_fnnsmc_network() if network is None else network
+    if not isinstance(network, FNNSMCNetwork):
+        raise ConfigError(f"network: expected an FNNSMCNetwork, got {type(network).__name__}")
     d0, r0 = np.array(network.delta0), np.array(network.rho0)
+    degenerate = [k for k, bad in (("alpha_delta", not np.linalg.norm(d0) > 0),
+                                   ("delta_min/delta_max", np.any(d0.min(axis=1) >= d0.max(axis=1))))
+                  if bad and not set(k.split("/")) <= set(overrides)]
+    if degenerate:
+        raise ConfigError(f"m: the preset derives alpha_delta = ||delta0||_F and the centre box from the spread of "
+                          f"the initial centres, which m = {network.fnn.m} leaves degenerate "
+                          f"({', '.join(degenerate)}); use m >= 2 or pass {' and '.join(degenerate)} explicitly")
     base = dict(Lambda=LAMBDA, Kp=KP, Ks=KS, P=P, Theta_w=THETA_W, Theta_delta=THETA_DELTA, Theta_rho=THETA_RHO,
                 gamma=GAMMA, alpha_w=ALPHA_W, alpha_delta=float(np.linalg.norm(d0)),
                 alpha_rho=float(np.linalg.norm(r0)), rho_min=RHO_MIN_FRACTION * float(r0.min()),
@@ -176,7 +261,35 @@ def paper_fnnsmc_gains(network: FNNSMCNetwork | None = None, Ts: float = TS, **o
 
 def paper_fnnsmc(Ts: float = TS, *, robust_term: str = "corrected", sgn: str = "sign", model=None,
                  name: str = "paper_fnnsmc", network: FNNSMCNetwork | None = None, **overrides) -> Controller:
-    """The FNN-SMC of Section III with the Section IV.A gains (``robust_term="printed"``: eq. 20 as printed)."""
+    """The FNN-SMC of Section III with the Section IV.A gains.
+
+    Parameters
+    ----------
+    Ts : float
+        Sample time [s], > 0.
+    robust_term : {"corrected", "printed"}
+        Sign of the ``gamma eta s/||s||`` term of eq. (20) (``"printed"``: as printed).
+    sgn : {"sign", "sat", "tanh"}
+        Switching function of (20).
+    model : RobotModel, optional
+        Nominal model of (17) (default ``paper_arm()``).
+    name : str
+        C-identifier prefix.
+    network : FNNSMCNetwork, optional
+        Default :func:`paper_fnnsmc_network`.
+    **overrides
+        FNNSMCGains fields (see :func:`paper_fnnsmc_gains`).
+
+    Returns
+    -------
+    Controller
+        See :func:`symbolic.fnnsmc.fnnsmc_controller`.
+
+    Raises
+    ------
+    ConfigError
+        Bad values, unknown overrides, mismatched model or network.
+    """
     network = paper_fnnsmc_network() if network is None else network
     gains = paper_fnnsmc_gains(network, Ts, robust_term=robust_term, sgn=sgn, **overrides)
     return fnnsmc_controller(gains, network, model=model, name=name)
@@ -184,7 +297,23 @@ def paper_fnnsmc(Ts: float = TS, *, robust_term: str = "corrected", sgn: str = "
 
 def paper_smc(Ts: float = TS, *, robust_term: str = "corrected", sgn: str = "sign", model=None,
               name: str = "paper_smc", **overrides) -> Controller:
-    """Ablation: the paper FNN-SMC with the FNN switched off (same gains, same eta)."""
+    """Ablation: the paper FNN-SMC with the FNN switched off (same gains, same eta).
+
+    Parameters
+    ----------
+    Ts, robust_term, sgn, model, name, **overrides
+        As :func:`paper_fnnsmc`.
+
+    Returns
+    -------
+    Controller
+        See :func:`symbolic.baselines.smc_controller`.
+
+    Raises
+    ------
+    ConfigError
+        Bad values, unknown overrides, mismatched model.
+    """
     gains = paper_fnnsmc_gains(paper_fnnsmc_network(), Ts, robust_term=robust_term, sgn=sgn, **overrides)
     return smc_controller(gains, model=model, name=name)
 
@@ -204,7 +333,29 @@ AF_PARAMS = dict(Lambda=LAMBDA, m=5, s_range=(1.0, 1.0), sdot_range=(5.0, 5.0), 
 
 
 def paper_af(Ts: float = TS, name: str = "paper_af", **overrides) -> Controller:
-    """Adaptive fuzzy sliding-mode control (:func:`symbolic.baselines.af_controller`) with AF_PARAMS."""
+    """Adaptive fuzzy sliding-mode control (:func:`symbolic.baselines.af_controller`) with AF_PARAMS.
+
+    Parameters
+    ----------
+    Ts : float
+        Sample time [s], > 0.
+    name : str
+        C-identifier prefix.
+    **overrides
+        :class:`symbolic.baselines.AFGains` fields replacing AF_PARAMS entries.
+
+    Returns
+    -------
+    Controller
+
+    Raises
+    ------
+    ConfigError
+        Bad values or unknown fields.
+    """
+    unknown = set(overrides) - set(AF_PARAMS) - {"overlap"}
+    if unknown:
+        raise ConfigError(f"overrides: expected AFGains fields ({', '.join(AF_PARAMS)}, overlap), got {sorted(unknown)}")
     return af_controller(AFGains(Ts=Ts, **(AF_PARAMS | overrides)), name=name)
 
 
@@ -216,7 +367,31 @@ CT_PARAMS = dict(Kp=(6400.0, 6400.0), Kd=(160.0, 160.0), Ki=(0.0, 0.0))
 
 
 def paper_ct(Ts: float = TS, *, model=None, name: str = "paper_ct", **overrides) -> Controller:
-    """Computed torque with the nominal (derived, payload-free) paper arm."""
+    """Computed torque with the nominal (derived, payload-free) paper arm.
+
+    Parameters
+    ----------
+    Ts : float
+        Sample time [s], > 0.
+    model : RobotModel, optional
+        Nominal model (default ``paper_arm()``).
+    name : str
+        C-identifier prefix.
+    **overrides
+        :class:`symbolic.baselines.CTGains` fields (``Kp``, ``Kd``, ``Ki``) replacing CT_PARAMS.
+
+    Returns
+    -------
+    Controller
+
+    Raises
+    ------
+    ConfigError
+        Bad values, unknown fields, mismatched model.
+    """
+    unknown = set(overrides) - set(CT_PARAMS)
+    if unknown:
+        raise ConfigError(f"overrides: expected CTGains fields ({', '.join(CT_PARAMS)}), got {sorted(unknown)}")
     return ct_controller(CTGains(Ts=Ts, **(CT_PARAMS | overrides)), model=model, name=name)
 
 
@@ -251,6 +426,11 @@ def get_controller(name: str, /, Ts: float = TS, **options) -> Controller:
     **options
         Passed to the preset builder, e.g. ``robust_term="printed"`` or ``sgn="tanh"`` for
         ``"fnnsmc"``/``"smc"``, ``name=`` for any.
+
+    Returns
+    -------
+    Controller
+        Named ``paper_<name>`` unless ``name=`` is given.
 
     Raises
     ------
