@@ -421,3 +421,30 @@ def test_ct_gains_bad_inputs(kw, match):
 def test_ct_build_bad_inputs(build, match):
     with pytest.raises(ConfigError, match=match):
         build()
+
+
+@pytest.mark.parametrize("build,match", [
+    # numeric strings and bools used to be converted silently ("0.001" -> 1 ms, True -> 1 s)
+    (lambda: PIDGains((1.0,), (1.0,), (1.0,), Ts=True), "^Ts: expected a real number"),
+    (lambda: PIDGains((1.0,), (1.0,), (1.0,), Ts="0.001"), "^Ts: expected a real number"),
+    (lambda: PIDGains((1.0,), (1.0,), (1.0,), Ts=[1e-3]), r"^Ts: expected a scalar"),
+    (lambda: PIDGains((), (), (), Ts=1e-3), r"^Kp: expected a 1-D sequence"),
+    (lambda: PIDGains(1.0, 1.0, 1.0, Ts=1e-3), r"^Kp: expected a 1-D sequence .*shape \(\)"),
+    (lambda: PIDGains((1.0, True), (1.0, 1.0), (1.0, 1.0), Ts=1e-3), "^Kp: expected a real number"),
+    (lambda: PIDGains((1.0,), (-1.0,), (1.0,), Ts=1e-3), "^Ki: expected gains >= 0"),
+    (lambda: pid_controller("gains"), "^gains: expected a PIDGains, got str"),
+    (lambda: gains(Lambda=(True, True)), "^Lambda: expected a real number"),
+    (lambda: gains(Ts="0.001"), "^Ts: expected a real number"),
+    (lambda: gains(gamma=None), "^gamma: expected a real number"),
+    (lambda: AFGains(**(AF_BASE | {"m": True})), "^m: expected an integer >= 2"),
+    (lambda: AFGains(**(AF_BASE | {"T_f": "0.2"})), "^T_f: expected a real number"),
+    (lambda: CTGains(Kp=(1.0, 1.0), Kd=None, Ts=1e-3), "^Kd: expected a real number"),
+    (lambda: CTGains(Kp=(1.0, 1.0), Kd=(1.0, 1.0), Ts=[1e-3]), "^Ts: expected a scalar"),
+    (lambda: fnnsmc_torque_function(gains(), None), "^network: expected an FNNSMCNetwork, got NoneType"),
+    (lambda: fnnsmc_torque_expr("g", None, *(ca.SX.sym("a", 2) for _ in range(6))), "^gains: expected an FNNSMCGains"),
+    (lambda: af_initial_consequents("g"), "^gains: expected an AFGains"),
+])
+def test_bad_inputs_are_one_line_config_errors(build, match):
+    with pytest.raises(ConfigError, match=match) as info:
+        build()
+    assert "\n" not in str(info.value)

@@ -133,3 +133,17 @@ def test_max_rules_is_a_limit_not_a_typo():
 def test_helper_bad_inputs(call, match):
     with pytest.raises(ConfigError, match=match):
         call()
+
+
+@pytest.mark.parametrize("call,match", [
+    (lambda: widths_for_overlap([[0.0, 1.0]], [0.5]), r"^overlap: expected a scalar"),
+    (lambda: widths_for_overlap([[0.0, 1.0]], "0.5"), "^overlap: expected a real number"),
+    (lambda: widths_for_overlap([[0.0, "1"]], 0.5), "^centres: expected a real number"),
+    (lambda: evenly_spaced_centres("0", 1.0, 3), "^lo: expected a real number"),
+    (lambda: evenly_spaced_centres(0.0, True, 3), "^hi: expected a real number"),
+    (lambda: FNNConfig(1, 1, 2, rule_weights=[[True, True]]), "^rule_weights: expected a real number"),
+    (lambda: FNNConfig(1, 1, 2).check_parameters(delta=[["a", "b"]]), "^delta: expected a real number"),
+])
+def test_helper_rejects_strings_bools_and_lists_for_scalars(call, match):
+    with pytest.raises(ConfigError, match=match):
+        call()

@@ -86,3 +86,42 @@ def test_models_build(name):
 def test_bad_inputs(call, exc, match):
     with pytest.raises(exc, match=match):
         call()
+
+
+@pytest.mark.parametrize("call,exc,match", [
+    (lambda: presets.paper_fnnsmc_network(n=0), ConfigError, "^n: expected an integer >= 1, got 0"),
+    (lambda: presets.paper_fnnsmc_network(n=True), ConfigError, "^n: expected an integer"),
+    (lambda: presets.paper_fnnsmc_network(s_range="x"), ConfigError, "^s_range: expected a real number"),
+    (lambda: presets.paper_fnnsmc_network(s_range=-1.0), ConfigError, "^s_range: expected values > 0"),
+    (lambda: presets.paper_fnnsmc_network(s_range=[2.0]), ConfigError, "^s_range: expected a scalar"),
+    (lambda: presets.paper_fnnsmc_network(m=0), ConfigError, "^m: expected an integer >= 1"),
+    (lambda: presets.paper_fnnsmc_network(inputs=None), ConfigError, "^inputs: expected a signal name"),
+    (lambda: presets.paper_fnnsmc_network(inputs=[1]), ConfigError, "^inputs: expected signal names"),
+    (lambda: presets.paper_fnnsmc_network(inputs=("s", "e"), ranges=[1.0]), ConfigError,
+     "^ranges: expected a mapping"),
+    (lambda: presets.paper_fnnsmc_network(inputs=("s", "e"), ranges={"e": "x"}), ConfigError,
+     r"^ranges\['e'\]: expected a real number"),
+    (lambda: presets.paper_fnnsmc_network(inputs=("s", "e"), ranges={"e": 0.0}), ConfigError,
+     r"^ranges\['e'\]: expected values > 0"),
+    # m = 1 puts the single centre at 0: the derived alpha_delta and centre box degenerate; blame m
+    (lambda: presets.paper_fnnsmc(network=presets.paper_fnnsmc_network(m=1)), ConfigError, "^m: .*m = 1"),
+    (lambda: presets.paper_fnnsmc_gains(network=5), ConfigError, "^network: expected an FNNSMCNetwork"),
+    (lambda: presets.paper_fnnsmc_gains(Ts="0.001"), ConfigError, "^Ts: expected a real number"),
+    (lambda: presets.paper_fnnsmc_gains(Ts=True), ConfigError, "^Ts: expected a real number"),
+    (lambda: presets.paper_fnnsmc_gains(Lambda=(True, True)), ConfigError, "^Lambda: expected a real number"),
+    (lambda: presets.paper_pid(Ts=[1e-3]), ConfigError, "^Ts: expected a scalar"),
+    (lambda: presets.paper_af(theta=1.0), ConfigError, "^overrides: expected AFGains fields"),
+    (lambda: presets.paper_ct(Kv=(1.0, 1.0)), ConfigError, "^overrides: expected CTGains fields"),
+    (lambda: presets.get_controller("af", kappa=1.0), ConfigError, "^overrides"),
+    (lambda: presets.get_model(None), ModelError, "^model: expected one of"),
+])
+def test_bad_inputs_name_the_argument(call, exc, match):
+    with pytest.raises(exc, match=match):
+        call()
+
+
+def test_single_membership_works_with_explicit_bounds():
+    # m = 1 is usable once the fields the preset would derive from the centres' spread are given
+    net = presets.paper_fnnsmc_network(m=1)
+    ctrl = presets.paper_fnnsmc(network=net, alpha_delta=1.0, delta_min=-1.0, delta_max=1.0)
+    assert ctrl.params["N"] == 1 and ctrl.params["alpha_delta"] == 1.0
