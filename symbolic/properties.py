@@ -34,6 +34,9 @@ __all__ = [
     "COEFF_RTOL",
     "check_inertia",
     "check_skew_symmetry",
+    "christoffel_lemma",
+    "LINK_POINTS",
+    "LINK_RTOL",
     "check_bounds",
     "check_disturbance",
     "compare_printed",
@@ -240,8 +243,9 @@ def _point(model: RobotModel, q=None, qdot=None, **extra) -> dict:
 def check_inertia(model: RobotModel, samples: int | None = None, *, seed: int = 0) -> CheckResult:
     """Property 1, eq. (2): M symmetric positive definite with bounds ``m1 <= eig(M(q)) <= m2``.
 
-    Symmetry is exact (canonical forms of ``M[i, j]`` and ``M[j, i]`` equal) when ``M`` is a trig
-    polynomial, else sampled.  ``m1 = min_q lambda_min(M(q))``, ``m2 = max_q lambda_max(M(q))``:
+    Symmetry is exact when ``M`` is a trig polynomial within the canonical budget (canonical
+    forms of ``M[i, j]`` and ``M[j, i]`` equal) or when every ``M[j, i]`` is the same SX node as
+    ``M[i, j]`` (as :mod:`symbolic.robot` builds derived models), else sampled.  ``m1 = min_q lambda_min(M(q))``, ``m2 = max_q lambda_max(M(q))``:
 
     * when ``M`` depends on at most 3 angles only through cos/sin, a regular grid over those
       angles (about ``samples`` points) with a Lipschitz certificate: by Weyl's inequality the
@@ -265,7 +269,8 @@ def check_inertia(model: RobotModel, samples: int | None = None, *, seed: int = 
     -------
     CheckResult
         ``"P1_inertia"``; ``holds`` when M is symmetric and positive definite at every point
-        evaluated (a sampled check).  Figures ``m1``, ``m2`` (extreme eigenvalues found), ``m1_lower`` and
+        evaluated (a sampled check); the detail says whether positive definiteness is certified
+        by the Lipschitz bound (figure ``positive_definite_certified``) or only sampled.  Figures ``m1``, ``m2`` (extreme eigenvalues found), ``m1_lower`` and
         ``m2_upper`` (certified, when a certificate exists), ``symmetric``, ``condition``.
     """
     model = _check_model(model)
@@ -280,6 +285,8 @@ def check_inertia(model: RobotModel, samples: int | None = None, *, seed: int = 
         dep = _periodic_dependence(_flat(MP), model)
     except NotPolynomial:
         MP, sym_exact, sym_ok, dep = None, False, None, None
+        if _structurally_symmetric(model.M_expr):   # M[j, i] the same SX node as M[i, j]
+            sym_exact, sym_ok = True, True
     certified = dep is not None and len(dep) <= 3
     if certified:
         pts, h = _grid(dep, n, samples)
@@ -289,7 +296,7 @@ def check_inertia(model: RobotModel, samples: int | None = None, *, seed: int = 
                f"(eigenvalues within delta = {delta:.3g} of the grid)")
     else:
         pts, delta = _torus(rng, n, samples), None
-        how = f"{samples} random points on the torus + local refinement (no certificate)"
+        how = f"{samples} random points on the torus + local refinement (no Lipschitz certificate)"
     Ms = _eval_matrices(Mf, [pts])
     if not sym_exact:
         asym = np.abs(Ms - Ms.transpose(0, 2, 1)).max()
@@ -313,6 +320,8 @@ def check_inertia(model: RobotModel, samples: int | None = None, *, seed: int = 
         figures.update(m1_lower=float(lmin.min()) - delta - margin, m2_upper=float(lmax.max()) + delta + margin,
                        lipschitz_delta=delta, grid_spacing=h, dependent_angles=[model.q[k].name() for k in dep])
         figures["positive_definite_certified"] = bool(figures["m1_lower"] > 0)
+    else:
+        figures["positive_definite_certified"] = False
     pd_ok = m1 > 0
     holds = bool(sym_ok and pd_ok)
     cex = None
@@ -321,19 +330,27 @@ def check_inertia(model: RobotModel, samples: int | None = None, *, seed: int = 
         cex = _point(model, q=pts[:, k], M=Ms[k])
     elif not pd_ok:
         cex = _point(model, q=x1, min_eigenvalue=m1)
-    sym_text = ("exactly symmetric" if sym_ok else "NOT symmetric") if sym_exact else \
-        ("symmetric at the samples" if sym_ok else "NOT symmetric at a sample")
+    if sym_exact:
+        sym_text = ("exactly symmetric (" + ("trig canonical form" if MP is not None else
+                                             "structurally identical entries") + ")") if sym_ok else \
+            "NOT symmetric (exact: the canonical forms of M[i, j] and M[j, i] differ)"
+    else:
+        sym_text = ("symmetric at the samples (uncertified)" if sym_ok else
+                    "NOT symmetric at a sample (M[i, j] != M[j, i], see the counterexample)")
     if certified:
         bound = f"m1 in [{figures['m1_lower']:.6g}, {m1:.6g}], m2 in [{m2:.6g}, {figures['m2_upper']:.6g}]"
     else:
-        bound = f"m1 = {m1:.6g}, m2 = {m2:.6g} (extremes found)"
+        bound = (f"m1 = {m1:.6g}, m2 = {m2:.6g} (extremes found, uncertified: the true minimum can be below m1 "
+                 f"and the true maximum above m2)")
     if not pd_ok:
         pd_text = "NOT positive definite"
     elif certified:
-        pd_text = ("positive definite (certified)" if figures["positive_definite_certified"] else
-                   "positive definite at the grid, not certified (grid too coarse for the Lipschitz bound)")
+        pd_text = ("positive definiteness certified by the Lipschitz bound (m1_lower > 0)"
+                   if figures["positive_definite_certified"] else
+                   "positive definite at the grid, NOT certified (m1_lower <= 0: grid too coarse for the Lipschitz "
+                   "bound)")
     else:
-        pd_text = "positive definite at the samples"
+        pd_text = "positive definiteness only sampled, not certified"
     detail = f"M {sym_text}; {bound}; {pd_text}; {how}."
     return CheckResult("P1_inertia", holds, "sampled", int(pts.shape[1]), _jsonable(figures), cex, detail)
 
@@ -349,26 +366,174 @@ def _coriolis_vector(model: RobotModel) -> ca.SX:
 
 
 def _user_C(model: RobotModel, C):
-    """(C as SX in the model's symbols or None, numeric batch evaluator (q, qdot) -> (N, n, n), label)."""
+    """(C as SX in the model's symbols or None, numeric batch evaluator (q, qdot) -> (N, n, n), label).
+
+    Raises ModelError (one line) for anything that is not an (n, n) SX expression of the model's
+    ``q``/``qdot`` or a Function ``(q (n, 1), qdot (n, 1)) -> (n, n)`` without free symbols.
+    """
     n = model.n
     if C is None:
         return model.C_expr, model.C, "the model's own C"
+    expected = (f"C: expected a casadi.Function (q, qdot) -> ({n}, {n}) or an SX expression of model.q and "
+                f"model.qdot, got")
+    allowed = {model.q[i].element_hash() for i in range(n)} | {model.qdot[i].element_hash() for i in range(n)}
+
+    def foreign(expr) -> list:
+        return sorted(v.name() for v in ca.symvar(expr) if v.element_hash() not in allowed)
+
     if isinstance(C, ca.SX):
         if C.shape != (n, n):
-            raise ModelError(f"C: expected an ({n}, {n}) SX matrix, got shape {C.shape}")
+            raise ModelError(f"{expected} an SX matrix of shape {C.shape}")
+        bad = foreign(C)
+        if bad:
+            raise ModelError(f"{expected} an SX expression of other symbols {bad}")
         return C, ca.Function("user_C", [model.q, model.qdot], [C]), "the given C expression"
     if isinstance(C, ca.Function):
         if C.n_in() != 2 or C.n_out() < 1 or C.size_in(0) != (n, 1) or C.size_in(1) != (n, 1) \
                 or C.size_out(0) != (n, n):
-            raise ModelError(f"C: expected a casadi.Function (q ({n},1), qdot ({n},1)) -> C ({n},{n}), got "
-                             f"inputs {[C.size_in(i) for i in range(C.n_in())]} and outputs "
+            raise ModelError(f"{expected} a Function {C.name()} with inputs "
+                             f"{[C.size_in(i) for i in range(C.n_in())]} and outputs "
                              f"{[C.size_out(i) for i in range(C.n_out())]}")
+        if C.has_free():
+            raise ModelError(f"{expected} a Function {C.name()} with free symbols {list(C.get_free())}")
         try:
             expr = C(model.q, model.qdot)
         except (NotImplementedError, RuntimeError, TypeError):
             expr = None  # e.g. an MX or external Function: numeric only
+        if expr is not None:
+            bad = foreign(expr)
+            if bad:
+                raise ModelError(f"{expected} a Function {C.name()} whose output uses other symbols {bad}")
         return expr, C, f"the Function {C.name()}"
-    raise ModelError(f"C: expected None, an SX matrix or a casadi.Function (q, qdot) -> C, got {type(C).__name__}")
+    raise ModelError(f"{expected} {type(C).__name__}")
+
+
+#: Random points at which the structural proof of Property 2 checks ``C = Christoffel(M)``.
+LINK_POINTS = 32
+#: Relative tolerance of that check: two evaluations of the same Christoffel formula through
+#: different derivative code (reverse-mode gradients vs a forward Jacobian) agree to ~1e-15.
+LINK_RTOL = 1e-12
+
+
+def _structurally_symmetric(M: ca.SX) -> bool:
+    """True when every ``M[j, i]`` is the very same SX node as ``M[i, j]`` (or both are zero)."""
+    n = M.shape[0]
+    for i in range(n):
+        for j in range(i + 1, n):
+            a, b = M[i, j], M[j, i]
+            if not (ca.is_equal(a, b, 0) or (a.is_zero() and b.is_zero())):
+                return False
+    return True
+
+
+def _exact_symmetry(M: ca.SX, q: ca.SX):
+    """How M is proven symmetric ("structurally identical entries" / "trig canonical form"),
+    False when it is proven NOT symmetric, None when neither proof applies within the budget."""
+    if _structurally_symmetric(M):
+        return "structurally identical entries"
+    try:
+        zero = all(p.is_zero() for p in _flat(to_polys(ca.vec(M - M.T), q)))
+    except NotPolynomial:
+        return None
+    return "trig canonical form" if zero else False
+
+
+def _christoffel_symbol(d, i: int, j: int, k: int):
+    """c_ijk = 1/2 (d_ijk + d_ikj - d_jki), the formula of :func:`symbolic.robot.christoffel_C`."""
+    return 0.5 * (d[(i, j, k)] + d[(i, k, j)] - d[(j, k, i)])
+
+
+def christoffel_lemma(n: int) -> dict:
+    """Prove exactly, for any ``n``, the algebra behind Property 2 for a Christoffel C.
+
+    Over free symbols ``d_ijk = d_jik`` (standing for ``dM_ij/dq_k`` of a symmetric M) and
+    ``u`` (standing for ``qdot``), with ``Mdot_ij = sum_k d_ijk u_k`` and
+    ``C_ij = sum_k 1/2 (d_ijk + d_ikj - d_jki) u_k`` (the formula of
+    :func:`symbolic.robot.christoffel_C`):
+
+    * ``(Mdot - 2C) + (Mdot - 2C)^T == 0`` identically (eq. 3), and
+    * ``C u == Mdot u - 1/2 d(u^T M u)/dq`` with ``d(u^T M u)/dq_i = sum_jk d_jki u_j u_k``.
+
+    Both are reduced to canonical polynomial form (:mod:`symbolic.canonical`, no angles: the
+    polynomials have at most ``3 n^2`` terms per entry).
+
+    Returns
+    -------
+    dict
+        ``skew`` and ``coriolis`` (bool: the identity holds exactly), ``symbols`` (number of free
+        symbols).
+    """
+    n = check_int("n", n, 1, ModelError)
+    d = {}
+    syms = []
+    for i in range(n):
+        for j in range(i, n):
+            for k in range(n):
+                v = ca.SX.sym(f"d_{i}_{j}_{k}")
+                syms.append(v)
+                d[(i, j, k)] = d[(j, i, k)] = v
+    u = ca.SX.sym("u", n)
+    Md = ca.SX.zeros(n, n)
+    C = ca.SX.zeros(n, n)
+    for i in range(n):
+        for j in range(n):
+            Md[i, j] = sum((d[(i, j, k)] * u[k] for k in range(n)), ca.SX(0))
+            C[i, j] = sum((_christoffel_symbol(d, i, j, k) * u[k] for k in range(n)), ca.SX(0))
+    N = Md - 2 * C
+    grad = ca.vertcat(*[sum((d[(j, k, i)] * u[j] * u[k] for j in range(n) for k in range(n)), ca.SX(0))
+                        for i in range(n)])
+    h = ca.mtimes(Md, u) - 0.5 * grad
+    skew = _flat(to_polys(ca.vec(N + N.T), None))
+    cor = _flat(to_polys(ca.mtimes(C, u) - h, None))
+    return {"skew": all(p.is_zero() for p in skew), "coriolis": all(p.is_zero() for p in cor),
+            "symbols": len(syms) + n}
+
+
+def _christoffel_link(model: RobotModel, rng, points: int = LINK_POINTS) -> tuple:
+    """(max relative deviation, points): the model's C against the Christoffel symbols of its M.
+
+    Independent of :func:`symbolic.robot.christoffel_C`: a fresh ``casadi.jacobian`` of
+    ``vec(M)`` gives ``d_ijk = dM_ij/dq_k`` numerically (DM evaluation at each point) and the
+    Christoffel formula is applied in NumPy; the model's ``C`` Function is evaluated at the same
+    random ``(q, qdot)``.
+    """
+    n = model.n
+    J = ca.Function("dM_dq", [model.q], [ca.jacobian(ca.vec(model.M_expr), model.q)])
+    worst = 0.0
+    for _ in range(points):
+        qv = rng.uniform(-np.pi, np.pi, n)
+        uv = rng.uniform(-2.0, 2.0, n)
+        Jv = np.array(J(ca.DM(qv)))                      # row i + n j, column k (vec is column-major)
+        dv = Jv.reshape(n, n, n, order="F")              # dv[i, j, k] = dM_ij / dq_k
+        # c_ijk = 1/2 (d_ijk + d_ikj - d_jki)
+        c3 = 0.5 * (dv + np.einsum("ikj->ijk", dv) - np.einsum("jki->ijk", dv))
+        ref = np.einsum("ijk,k->ij", c3, uv)
+        got = np.array(model.C(ca.DM(qv), ca.DM(uv)))
+        scale = max(float(np.abs(ref).max()), float(np.abs(got).max()))
+        if scale > 0:                                    # scale 0: both exactly zero
+            worst = max(worst, float(np.abs(got - ref).max()) / scale)
+    return worst, points
+
+
+def _structural_proof(model: RobotModel, seed: int) -> tuple:
+    """Structural exact proof of Property 2 for a derived model: (ok, figures, text or reason)."""
+    figures: dict = {}
+    sym = _exact_symmetry(model.M_expr, model.q)
+    figures["M_symmetry_proof"] = sym if sym else ("NOT symmetric" if sym is False else "unproven")
+    if not sym:
+        return False, figures, ("M is not symmetric" if sym is False else
+                                "the symmetry of M could not be proven within the canonical budget")
+    lemma = christoffel_lemma(model.n)
+    figures.update(lemma_skew=lemma["skew"], lemma_coriolis=lemma["coriolis"], lemma_symbols=lemma["symbols"])
+    if not (lemma["skew"] and lemma["coriolis"]):
+        return False, figures, "the Christoffel lemma failed"       # cannot happen: the algebra is exact
+    dev, k = _christoffel_link(model, np.random.default_rng(seed + 1))
+    figures.update(link_points=k, link_max_rel_error=dev)
+    if not dev <= LINK_RTOL:
+        return False, figures, (f"the model's C differs from the Christoffel symbols of its M "
+                                f"(relative deviation {dev:.3g} at {k} points)")
+    return True, figures, (f"structural: Christoffel lemma exact over free symbols + C = Christoffel(M) checked at "
+                           f"{k} points (max relative deviation {dev:.2g}), M symmetric ({sym})")
 
 
 def check_skew_symmetry(model: RobotModel, C=None, samples: int | None = None, *, seed: int = 0) -> CheckResult:
@@ -377,7 +542,18 @@ def check_skew_symmetry(model: RobotModel, C=None, samples: int | None = None, *
     Besides skew-symmetry, ``C qdot`` is compared with the Coriolis/centripetal vector derived from
     ``M`` alone, ``h = Mdot qdot - 1/2 d(qdot^T M qdot)/dq``, so a ``C`` that gives the right
     ``C qdot`` but breaks eq. (3) is told apart from a wrong ``C qdot``.  The check holds when
-    both do.
+    both do.  Proofs, in order:
+
+    1. the trig canonical form of ``N + N^T`` and ``C qdot - h`` (:mod:`symbolic.canonical`),
+       within its work budget (enough for the paper arm, planar 3-link arms, the Puma 560);
+    2. for the model's own C of a ``kind == "derived"`` model whose canonical form exceeds the
+       budget (e.g. a general 6-joint DH arm): structural, for any n - :func:`christoffel_lemma`
+       proves exactly that a Christoffel C of a symmetric M satisfies both identities, M is
+       proven symmetric (identical SX nodes, or canonical form), and the model's C is checked to
+       equal the Christoffel symbols of its M (independent Jacobian) at ``LINK_POINTS`` random
+       points to ``LINK_RTOL`` relative;
+    3. otherwise sampled: ``samples`` random points, uncertified (a violation confined between
+       the samples can be missed).
 
     Parameters
     ----------
@@ -392,22 +568,28 @@ def check_skew_symmetry(model: RobotModel, C=None, samples: int | None = None, *
     Returns
     -------
     CheckResult
-        ``"P2_skew_symmetry"``; method ``"exact"`` when both comparisons reduced in canonical
-        form.  Figures: ``skew_symmetric``, ``coriolis_vector_matches``, the methods, the
+        ``"P2_skew_symmetry"``; method ``"exact"`` when proof 1 or 2 applies (figure ``proof``
+        names it).  Figures: ``skew_symmetric``, ``coriolis_vector_matches``, the methods, the
         largest sampled residual ``max_abs_N_plus_NT`` (when sampled) and the canonical
         coefficient differences.  On failure the counterexample gives ``q``, ``qdot``, the vector
         ``x`` (eigenvector of the symmetric part of N) and ``xT_N_x``.
+
+    Raises
+    ------
+    ModelError
+        ``C`` is not an (n, n) SX expression of ``model.q``/``model.qdot`` or a Function
+        ``(q, qdot) -> (n, n)`` without free symbols.
     """
     model = _check_model(model)
     samples = _samples(samples)
     n = model.n
     C_sym, C_fun, label = _user_C(model, C)
-    Mdot_f = ca.Function("Mdot", [model.q, model.qdot], [model.Mdot_expr])
-    h_expr = _coriolis_vector(model)
-    h_f = ca.Function("h", [model.q, model.qdot], [h_expr])
     figures: dict = {}
     skew_exact = cor_exact = False
     skew_ok = cor_ok = None
+    proof = None
+    structural_text = None
+    h_expr = _coriolis_vector(model)
     if C_sym is not None:
         N = model.Mdot_expr - 2 * C_sym
         parts = [ca.vec(N + N.T), ca.vec(N), ca.mtimes(C_sym, model.qdot) - h_expr, h_expr]
@@ -422,12 +604,24 @@ def check_skew_symmetry(model: RobotModel, C=None, samples: int | None = None, *
             ex, ok, md, sc = _coeff_verdict(DP, HP)
             cor_exact, cor_ok = True, ok
             figures.update(coriolis_max_coeff=md, coriolis_exactly_zero=ex)
+            proof = "trig canonical form"
         except NotPolynomial as err:
             figures["canonical_failed"] = str(err)
+    if proof is None and C is None and model.kind == "derived":
+        ok, sf, text = _structural_proof(model, seed)
+        figures.update(sf)
+        if ok:
+            skew_exact = cor_exact = skew_ok = cor_ok = True
+            proof, structural_text = "structural", text
+        else:
+            figures["structural_failed"] = text
+    figures["proof"] = proof
     need_samples = not (skew_exact and cor_exact) or not skew_ok or not cor_ok
     cex = None
     n_samples = None
     if need_samples:
+        Mdot_f = ca.Function("Mdot", [model.q, model.qdot], [model.Mdot_expr])
+        h_f = ca.Function("h", [model.q, model.qdot], [h_expr])
         rng = np.random.default_rng(seed)
         Q, QD = _torus(rng, n, samples), rng.uniform(-2.0, 2.0, (n, samples))
         Md = _eval_matrices(Mdot_f, [Q, QD])
@@ -463,17 +657,27 @@ def check_skew_symmetry(model: RobotModel, C=None, samples: int | None = None, *
     holds = bool(skew_ok and cor_ok)
 
     def say(ok, exact, what):
-        if exact:
+        if exact and proof == "structural":
+            how = "exactly"
+        elif exact:
             rounded = not figures.get(f"{what}_exactly_zero", True)
-            how = "exactly (canonical form" + (", up to float rounding of the constants)" if rounded and ok else ")")
+            how = "exactly (trig canonical form" + (", up to float rounding of the constants)" if rounded and ok else ")")
         else:
-            how = f"at {samples} samples"
+            r = figures["max_abs_N_plus_NT" if what == "skew" else "max_coriolis_residual"]
+            how = (f"uncertified sampled check: {samples} points, max residual {r:.3g}; a violation confined "
+                   f"between samples can be missed")
         if what == "skew":
             return f"Mdot - 2C {'is' if ok else 'is NOT'} skew-symmetric, {how}"
         return f"C qdot {'equals' if ok else 'differs from'} the Coriolis vector derived from M, {how}"
 
-    detail = f"For {label}: {say(skew_ok, skew_exact, 'skew')}; {say(cor_ok, cor_exact, 'coriolis')}."
-    return CheckResult("P2_skew_symmetry", holds, method, n_samples, _jsonable(figures), cex, detail)
+    detail = f"For {label}: {say(skew_ok, skew_exact, 'skew')}; {say(cor_ok, cor_exact, 'coriolis')}"
+    if structural_text:
+        detail += f" ({structural_text})"
+    elif "canonical_failed" in figures and method == "sampled":
+        detail += f" (no exact proof: {figures['canonical_failed']}" + (
+            f"; structural proof not available: {figures['structural_failed']})" if "structural_failed" in figures
+            else ")")
+    return CheckResult("P2_skew_symmetry", holds, method, n_samples, _jsonable(figures), cex, detail + ".")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -484,16 +688,19 @@ def check_bounds(model: RobotModel, samples: int | None = None, *, seed: int = 0
 
     * ``C_k = sup ||C(q, u) u||`` over q on the torus and unit u: valid because ``C qdot`` is
       homogeneous of degree 2 in ``qdot`` (checked exactly in canonical form when possible, else
-      at the samples); random points + local refinement (a lower estimate of the supremum).
-    * ``G_k = sup_q ||G(q)||``: grid + Lipschitz certificate (``G_k_upper``) when G depends on at
-      most 3 angles through cos/sin, else random + refinement.
+      at the samples); random points + local refinement: the figure is the largest value found,
+      a lower estimate of the supremum (no certificate, figure ``C_k_certified`` False).
+    * ``G_k = sup_q ||G(q)||``: the largest value found (a lower estimate); a grid + Lipschitz
+      certificate gives the upper bound ``G_k_upper`` (``G_k_certified``) when G depends on at
+      most 3 angles through cos/sin, else random + refinement only.
     * ``F_k = max viscous coefficient``, ``F_0 = ||Fc||`` for the sign/tanh friction models
       (``|sign|, |tanh| <= 1``; 0 for no friction), confirmed at the samples.
 
     Returns
     -------
     CheckResult
-        ``"P3_bounds"``, figures ``C_k``, ``G_k``, ``F_k``, ``F_0`` (and ``G_k_upper``).
+        ``"P3_bounds"``, figures ``C_k``, ``G_k``, ``F_k``, ``F_0``, ``C_k_certified``,
+        ``G_k_certified`` (and ``G_k_upper``).
     """
     model = _check_model(model)
     samples = _samples(samples)
@@ -559,9 +766,13 @@ def check_bounds(model: RobotModel, samples: int | None = None, *, seed: int = 0
     elif not f_ok:
         k = int(np.argmax(fv - (F_k * np.linalg.norm(QD, axis=0) + F_0)))
         cex = _point(model, qdot=QD[:, k], F_norm=float(fv[k]))
-    g_how = (f"G_k from a {pts.shape[1]}-point grid, certified G_k <= {figures['G_k_upper']:.6g}" if certified
-             else f"G_k from {samples} random points + refinement")
-    detail = (f"C_k = {C_k:.6g} (sup over {samples} random q and unit qdot + refinement; C qdot "
+    figures.update(C_k_certified=False, G_k_certified=bool(certified))
+    g_how = (f"the largest value found on a {pts.shape[1]}-point grid + refinement, a lower estimate of "
+             f"sup ||G||; certified upper bound G_k <= {figures['G_k_upper']:.6g} (Lipschitz)" if certified
+             else f"the largest value found over {samples} random points + refinement: a lower estimate of "
+                  f"sup ||G||, no certificate")
+    detail = (f"C_k = {C_k:.6g} (the largest value found over {samples} random q and unit qdot + refinement: "
+              f"a lower estimate of the supremum, no certificate; C qdot "
               f"{'is' if homogeneous else 'is NOT'} homogeneous of degree 2, {hom_method}), G_k = {G_k:.6g} "
               f"({g_how}), F_k = {F_k:.6g}, F_0 = {F_0:.6g} (from the {fr.model} friction model).")
     return CheckResult("P3_bounds", holds, "sampled", int(samples + pts.shape[1]), _jsonable(figures), cex, detail)

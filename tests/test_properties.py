@@ -171,7 +171,9 @@ def test_inertia_bounds_against_closed_form(payload, samples):
 
 def test_inertia_sampled_for_six_joints(puma):
     r = P.check_inertia(puma, samples=512)
-    assert r.holds and "no certificate" in r.detail and "m1_lower" not in r.figures
+    assert r.holds and "no Lipschitz certificate" in r.detail and "m1_lower" not in r.figures
+    assert "positive definiteness only sampled, not certified" in r.detail
+    assert r.figures["positive_definite_certified"] is False
     assert 0 < r.figures["m1"] < r.figures["m2"]
 
 
@@ -255,12 +257,6 @@ def test_bad_inputs():
         P.check_inertia("paper")
     with pytest.raises(ConfigError, match="samples: expected an integer >= 1"):
         P.check_bounds(arm, samples=0)
-    with pytest.raises(ModelError, match=r"C: expected an \(2, 2\) SX matrix"):
-        P.check_skew_symmetry(arm, ca.SX.zeros(3, 3))
-    with pytest.raises(ModelError, match="C: expected a casadi.Function"):
-        P.check_skew_symmetry(arm, arm.G)
-    with pytest.raises(ModelError, match="C: expected None, an SX matrix"):
-        P.check_skew_symmetry(arm, np.zeros((2, 2)))
     with pytest.raises(ModelError, match="derived: expected a model with 2 joints"):
         P.compare_printed(robot.paper_arm_printed(), robot.puma560())
     with pytest.raises(ConfigError, match="disturbance: expected a casadi.Function"):
@@ -269,3 +265,25 @@ def test_bad_inputs():
         P.check_disturbance(arm.G, (0, 1))
     with pytest.raises(ConfigError, match="t_range: expected"):
         P.check_disturbance(_de(lambda t: ca.sin(t)), (1, 0))
+
+
+_C_EXPECTED = r"C: expected a casadi.Function \(q, qdot\) -> \(2, 2\) or an SX expression of model.q and model.qdot, got "
+_z = ca.SX.sym("z", 2)
+
+
+@pytest.mark.parametrize("make_C, got", [
+    (lambda arm: ca.SX.zeros(3, 3), r"an SX matrix of shape \(3, 3\)"),
+    (lambda arm: ca.SX.eye(2) * _z[0], r"an SX expression of other symbols \['z_0'\]"),
+    (lambda arm: arm.C_expr + ca.SX.eye(2) * ca.SX.sym("q", 2)[0], r"an SX expression of other symbols \['q_0'\]"),  # same name, other node
+    (lambda arm: arm.G, r"a Function paper_arm_G with inputs \[\(2, 1\)\]"),
+    (lambda arm: ca.Function("Cz", [arm.q, arm.qdot], [ca.SX.eye(2) * _z[1]], {"allow_free": True}),
+     r"a Function Cz with free symbols \['z_1'\]"),
+    (lambda arm: ca.Function("Ct", [arm.qdot.T, arm.q], [arm.C_expr]), r"a Function Ct with inputs \[\(1, 2\), \(2, 1\)\]"),
+    (lambda arm: np.zeros((2, 2)), "ndarray"),
+], ids=["shape", "foreign_sx", "same_name_other_symbol", "function_shape", "free_function", "transposed_input",
+        "ndarray"])
+def test_bad_C_is_one_line_model_error(make_C, got):
+    arm = robot.paper_arm()
+    with pytest.raises(ModelError, match=_C_EXPECTED + got) as info:
+        P.check_skew_symmetry(arm, make_C(arm), samples=16)
+    assert "\n" not in str(info.value)
