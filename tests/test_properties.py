@@ -1,5 +1,6 @@
 """Property checks of Section II (eqs. 2-5) and the printed-vs-derived comparison (symbolic.properties)."""
 import math
+import time
 
 import casadi as ca
 import numpy as np
@@ -287,3 +288,137 @@ def test_bad_C_is_one_line_model_error(make_C, got):
     with pytest.raises(ModelError, match=_C_EXPECTED + got) as info:
         P.check_skew_symmetry(arm, make_C(arm), samples=16)
     assert "\n" not in str(info.value)
+
+
+# ---------------------------------------------------------------------------------------------
+# P2 beyond the canonical budget: the structural proof
+
+def general_dh_arm(n=6):
+    """A general DH arm: non-special twists and offsets, full (non-diagonal) inertia tensors."""
+    twists = [0.3, -1.1, 0.7, 0.5, -0.4, 1.2]
+    offsets = [0.2, -0.5, 0.1, 0.3, -0.2, 0.4]
+    links = []
+    for i in range(n):
+        inertia = ((0.05 + 0.01 * i, 0.002, -0.001), (0.002, 0.04 + 0.01 * i, 0.003), (-0.001, 0.003, 0.03 + 0.005 * i))
+        links.append(robot.DHLink(0.1 * (i + 1), 0.3 - 0.03 * i, twists[i], 2.0 - 0.2 * i, (0.05, -0.02, 0.03),
+                                  inertia, offsets[i]))
+    return robot.dh_arm(links, name=f"general{n}")
+
+
+@pytest.fixture(scope="module")
+def general6():
+    return general_dh_arm(6)
+
+
+def test_structural_proof_for_a_general_six_joint_arm():
+    t0 = time.perf_counter()
+    arm = general_dh_arm(6)
+    r = P.check_skew_symmetry(arm)
+    elapsed = time.perf_counter() - t0
+    assert r.holds and r.method == "exact" and r.samples is None and r.counterexample is None
+    f = r.figures
+    assert f["proof"] == "structural" and "work budget" in f["canonical_failed"]
+    assert f["lemma_skew"] and f["lemma_coriolis"] and f["M_symmetry_proof"] == "structurally identical entries"
+    assert f["link_points"] == P.LINK_POINTS and f["link_max_rel_error"] <= P.LINK_RTOL
+    assert "structural: Christoffel lemma exact over free symbols + C = Christoffel(M) checked at 32 points" in r.detail
+    assert elapsed < 30.0, elapsed      # measured 0.2 s; without the budget this ran > 20 min
+
+
+def test_trig_canonical_form_is_used_first():
+    r = P.check_skew_symmetry(robot.puma560())
+    assert r.method == "exact" and r.figures["proof"] == "trig canonical form" and "trig canonical form" in r.detail
+
+
+@pytest.mark.parametrize("n", [1, 2, 6])
+def test_christoffel_lemma(n):
+    lemma = P.christoffel_lemma(n)
+    assert lemma["skew"] and lemma["coriolis"]
+    assert lemma["symbols"] == n * n * (n + 1) // 2 + n      # d_ijk = d_jik shared, plus u
+
+
+def test_a_wrong_christoffel_formula_fails_the_lemma(monkeypatch, general6):
+    # d_jki -> d_ijk in c_ijk: the lemma must catch it, and P2 then falls back to (passing) samples
+    monkeypatch.setattr(P, "_christoffel_symbol", lambda d, i, j, k: 0.5 * (d[(i, j, k)] + d[(i, k, j)] - d[(i, j, k)]))
+    lemma = P.christoffel_lemma(3)
+    assert not lemma["skew"]
+    r = P.check_skew_symmetry(general6, samples=64)
+    assert r.method == "sampled" and r.figures["proof"] is None
+    assert "Christoffel lemma failed" in r.figures["structural_failed"]
+
+
+def test_derived_kind_with_a_wrong_C_is_not_proven(general6):
+    arm = general6
+    qd = arm.qdot
+    K = ca.SX.zeros(6, 6)
+    K[0, 1], K[1, 0] = 0.3 * qd[2], 0.3 * qd[2]              # symmetric: breaks eq. (3)
+    bad = robot.RobotModel(name="bad", n=6, q=arm.q, qdot=qd, M_expr=arm.M_expr, C_expr=arm.C_expr + K,
+                           G_expr=arm.G_expr, friction=arm.friction, kind="derived")
+    r = P.check_skew_symmetry(bad, samples=64)
+    assert not r.holds and r.method == "sampled" and r.figures["skew_symmetric"] is False
+    assert "differs from the Christoffel symbols" in r.figures["structural_failed"]
+    assert r.figures["link_max_rel_error"] > 1e-3
+
+
+def test_asymmetric_derived_kind_M_blocks_the_structural_proof(general6):
+    arm = general6
+    M = ca.SX(arm.M_expr)
+    M[0, 1] = M[0, 1] + 1e-3 * ca.cos(arm.q[3])               # no longer the node of M[1, 0]
+    bad = robot.RobotModel(name="asym", n=6, q=arm.q, qdot=arm.qdot, M_expr=M, C_expr=arm.C_expr,
+                           G_expr=arm.G_expr, friction=arm.friction, kind="derived")
+    r = P.check_skew_symmetry(bad, samples=64)
+    assert r.method == "sampled" and r.figures["M_symmetry_proof"] in ("unproven", "NOT symmetric")
+
+
+def test_sampled_P2_says_it_is_uncertified():
+    # breaks eq. (3) only on |q2| < 1e-4: invisible to random samples, and the detail says so
+    arm = robot.paper_arm()
+    qd = arm.qdot
+    K = ca.blockcat([[qd[1], -qd[0]], [0, 0]])
+    narrow = ca.if_else(ca.fabs(arm.q[1]) < 1e-4, 1.0, 0.0)
+    r = P.check_skew_symmetry(arm, arm.C_expr + narrow * K, samples=256)
+    assert r.method == "sampled" and r.holds         # the documented limitation of a sampled check
+    res = r.figures["max_abs_N_plus_NT"]
+    assert (f"uncertified sampled check: 256 points, max residual {res:.3g}; a violation confined between "
+            f"samples can be missed") in r.detail
+    assert "no exact proof" in r.detail
+    # at q2 = 0 the violation is real
+    N = closed_form_N(np.array([0.3, 0.0]), np.array([1.0, 0.5]),
+                      np.array(ca.Function("Cn", [arm.q, qd], [arm.C_expr + narrow * K])([0.3, 0.0], [1.0, 0.5])))
+    assert np.abs(N + N.T).max() > 0.5
+
+
+def test_P3_says_its_constants_are_lower_estimates():
+    r = P.check_bounds(robot.paper_arm(), samples=256)
+    assert "C_k" in r.detail and r.detail.count("a lower estimate of") == 2
+    assert r.figures["C_k_certified"] is False and r.figures["G_k_certified"] is True
+    assert "certified upper bound G_k <=" in r.detail
+
+
+# ---------------------------------------------------------------------------------------------
+# P1: an asymmetric M
+
+def _asymmetric_printed(polynomial: bool):
+    arm = robot.paper_arm_printed()
+    bump = 0.3 * ca.cos(arm.q[1]) if polynomial else 0.3 * ca.exp(ca.sin(arm.q[1]))   # exp: no canonical form
+    M = ca.SX(arm.M_expr)
+    M[0, 1] = M[0, 1] + bump
+    return robot.RobotModel(name="asym", n=2, q=arm.q, qdot=arm.qdot, M_expr=M, C_expr=arm.C_expr,
+                            G_expr=arm.G_expr, friction=arm.friction, kind="printed")
+
+
+@pytest.mark.parametrize("polynomial, method", [(True, "exact"), (False, "sampled")])
+def test_asymmetric_M_fails_P1(polynomial, method):
+    model = _asymmetric_printed(polynomial)
+    r = P.check_inertia(model, samples=256)
+    assert not r.holds and r.figures["symmetric"] is False and r.figures["symmetry_method"] == method
+    assert "M NOT symmetric" in r.detail
+    Mc = np.array(r.counterexample["M"])
+    assert abs(Mc[0, 1] - Mc[1, 0]) > 0.1          # the sampled point shows the asymmetry (|bump| >= 0.3 * e^-1)
+    # the symmetric part is positive definite: the failure is the asymmetry alone
+    assert r.figures["m1"] > 0
+
+
+def test_P1_symmetry_is_exact_beyond_the_canonical_budget(general6):
+    r = P.check_inertia(general6, samples=256)
+    assert r.holds and r.figures["symmetry_method"] == "exact"
+    assert "exactly symmetric (structurally identical entries)" in r.detail
