@@ -20,7 +20,7 @@ from symbolic.properties import check_disturbance, check_model, compare_printed
 from . import scenarios
 from .presets import MODEL_NAMES, get_model
 
-__all__ = ["EXTRA_CHECKS", "run_checks", "format_table", "write_json", "cli_check"]
+__all__ = ["EXTRA_CHECKS", "FIGURES_WIDTH", "run_checks", "format_table", "write_json", "cli_check"]
 
 
 def _paper_printed(samples):
@@ -120,12 +120,24 @@ def _summary(r: CheckResult) -> str:
     return ", ".join(f"{k} = {_fmt(f[k])}" for k in keys if k in f)
 
 
+#: Longest figures cell of the table [characters]; longer summaries end in "..." (the JSON keeps everything).
+FIGURES_WIDTH = 100
+
+
+def _cap(text: str, width: int = FIGURES_WIDTH) -> str:
+    return text if len(text) <= width else text[:width - 3] + "..."
+
+
 def format_table(results: Sequence[CheckResult]) -> str:
-    """A plain-text table: check, holds, method, samples, main figures; then the failures' details."""
+    """A plain-text table: check, holds, method, samples, main figures; then the failures' details.
+
+    The figures cell is cut to :data:`FIGURES_WIDTH` characters (ending in "..."); the JSON of
+    :func:`write_json` keeps every figure.
+    """
     rows = [("check", "holds", "method", "samples", "figures")]
     for r in results:
         rows.append((r.name, "yes" if r.holds else "NO", r.method, "-" if r.samples is None else str(r.samples),
-                     _summary(r)))
+                     _cap(_summary(r))))
     widths = [max(len(row[i]) for row in rows) for i in range(4)]
     lines = []
     for k, row in enumerate(rows):

@@ -83,3 +83,25 @@ def test_extra_checks_are_one_line_to_add(monkeypatch):
     monkeypatch.setitem(checks.EXTRA_CHECKS, "paper_printed", [lambda samples: [extra]])
     names = [r.name for r in checks.run_checks("paper_printed", samples=64)]
     assert names[-1] == "lyapunov_step:demo"
+
+
+def test_figures_cell_is_capped():
+    long = CheckResult("lyapunov_step:long", True, "exact", None, {"terms": list(range(400))}, None, "d")
+    short = CheckResult("P3_bounds", True, "sampled", 10, {"C_k": 1.5, "G_k": 2.0}, None, "d")
+    lines = checks.format_table([long, short]).splitlines()
+    row = next(line for line in lines if line.startswith("lyapunov_step:long "))
+    cell = row[lines[0].index("figures"):]
+    assert len(cell) == checks.FIGURES_WIDTH and cell.endswith("...") and cell.startswith("terms = [0, 1, 2")
+    assert next(line for line in lines if line.startswith("P3_bounds ")).endswith("C_k = 1.5, G_k = 2")  # short: whole
+
+
+def test_paper_table_lines_are_bounded(capsys, tmp_path):
+    path = tmp_path / "p.json"
+    assert main(["check", "--samples", "64", "--json", str(path)]) == 0
+    out = capsys.readouterr().out
+    table = out.split("\n\n")[0].splitlines()
+    name_w = max(len(line.split()[0]) for line in table[2:])
+    assert max(len(line) for line in table) <= name_w + 40 + checks.FIGURES_WIDTH
+    # the JSON keeps the whole figures
+    data = json.loads(path.read_text())
+    assert max(len(json.dumps(r["figures"])) for r in data["results"]) > checks.FIGURES_WIDTH
