@@ -13,8 +13,12 @@ canonical difference whose coefficients are all below ``COEFF_RTOL`` times the c
 the compared expressions is reported as holding "up to float rounding of the constants" (a
 model typed in with float constants, e.g. ``(m1 + m2) * l1**2``, differs from a derivation in
 the last bit of a coefficient); the figures then carry the largest coefficient difference.
-Sampled checks draw reproducible points (``seed``), refine the worst ones with a local
-maximisation (CasADi's Ipopt), and say in ``detail`` whether a Lipschitz certificate backs the bound.
+The canonical form has a work budget (:data:`symbolic.canonical.DEFAULT_MAX_TERMS`); beyond it
+Property 2 of a derived model is proven structurally (:func:`christoffel_lemma` exactly over
+free symbols, plus ``C = Christoffel(M)`` at random points) and M's symmetry from identical SX
+nodes.  Sampled checks draw reproducible points (``seed``), refine the worst ones with a local
+maximisation (CasADi's Ipopt), and say in ``detail`` whether a Lipschitz certificate backs the
+bound or the result is uncertified.
 """
 from __future__ import annotations
 
