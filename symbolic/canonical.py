@@ -37,17 +37,17 @@ from typing import Iterator, Sequence
 
 import casadi as ca
 
-__all__ = ["NotPolynomial", "BudgetExceeded", "DEFAULT_MAX_TERMS", "WORK_PER_TERM", "Poly", "to_poly", "to_polys", "is_zero"]
+__all__ = ["NotPolynomial", "BudgetExceeded", "DEFAULT_MAX_TERMS", "DEFAULT_MAX_WORK", "Poly", "to_poly", "to_polys", "is_zero"]
 
-#: Default work budget of :func:`to_polys`: the largest number of terms any intermediate polynomial
-#: may have.  The property checks of the paper arm, the 3-link planar arms and the Puma 560 need at
-#: most 1232 terms (Puma 560, Property 2) and 3.8e5 term multiplications; a general 4-joint DH arm
-#: needs 6105 terms for Property 2, a general 5- or 6-joint arm far more.
-DEFAULT_MAX_TERMS = 3000
-#: With a budget of ``max_terms``, at most ``WORK_PER_TERM * max_terms`` term multiplications
-#: (summed over all products) are done before :class:`BudgetExceeded`: 3e6 at the default, about
-#: 3-4 s of pure Python, so no single call runs much longer than that.
-WORK_PER_TERM = 1000
+#: Default budget of :func:`to_polys` on the size of any intermediate polynomial [terms].  The
+#: property checks of the paper arm, the 3-link planar arms and the Puma 560 need at most 1232
+#: terms (Puma 560, Property 2), the Lyapunov steps of :mod:`symbolic.lyapunov` up to 6275; a
+#: general 4-joint DH arm needs 6105 terms for Property 2, a general 6-joint arm far more.
+DEFAULT_MAX_TERMS = 20000
+#: Default budget on the work [term multiplications, summed over all products of one call]: 2e6
+#: is about 2-3 s of pure Python.  The Puma 560's Property 2 needs 3.8e5, a general 4-joint DH
+#: arm 4.5e6, the Lyapunov steps at most 5.2e4.
+DEFAULT_MAX_WORK = 2_000_000
 
 
 class NotPolynomial(ValueError):
@@ -169,10 +169,11 @@ class _Lin:
 class _Ctx:
     """Variable layout and caches for one interpretation."""
 
-    def __init__(self, n_angles: int, n_other: int, max_terms: int | None = None):
+    def __init__(self, n_angles: int, n_other: int, max_terms: int | None = None, max_work: int | None = None):
         self.na = n_angles
         self.max_terms = max_terms
-        self.work_left = None if max_terms is None else WORK_PER_TERM * max_terms
+        self.max_work = max_work
+        self.work_left = max_work
         self.q_unit = [1 << (_B * (3 * k)) for k in range(n_angles)]
         self.c_unit = [1 << (_B * (3 * k + 1)) for k in range(n_angles)]
         self.s_unit = [1 << (_B * (3 * k + 2)) for k in range(n_angles)]
@@ -218,8 +219,8 @@ class _Ctx:
             self.work_left -= len(pn) * len(rn)
             if self.work_left < 0:
                 raise BudgetExceeded(
-                    f"work budget: more than {WORK_PER_TERM * self.max_terms} term multiplications "
-                    f"(max_terms = {self.max_terms}); the canonical form is too large for this expression")
+                    f"work budget: more than {self.max_work} term multiplications (max_work = {self.max_work}); "
+                    f"the canonical form is too large for this expression")
         out: dict = {}
         s_high = self.s_high
         get = out.get
@@ -417,15 +418,16 @@ def _as_sx(expr) -> ca.SX:
     raise ValueError(f"expr: expected a casadi.SX expression (or a constant), got {type(expr).__name__}")
 
 
-def _check_budget(max_terms):
-    if max_terms is None:
+def _check_budget(name: str, value):
+    if value is None:
         return None
-    if isinstance(max_terms, bool) or not isinstance(max_terms, int) or max_terms < 1:
-        raise ValueError(f"max_terms: expected an integer >= 1 or None, got {max_terms!r}")
-    return max_terms
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"{name}: expected an integer >= 1 or None, got {value!r}")
+    return value
 
 
-def to_polys(expr, angles=None, *, max_terms: int | None = DEFAULT_MAX_TERMS) -> list:
+def to_polys(expr, angles=None, *, max_terms: int | None = DEFAULT_MAX_TERMS,
+             max_work: int | None = DEFAULT_MAX_WORK) -> list:
     """Canonical forms of every entry of an SX matrix, sharing work between entries.
 
     Parameters
@@ -435,11 +437,12 @@ def to_polys(expr, angles=None, *, max_terms: int | None = DEFAULT_MAX_TERMS) ->
     angles : casadi.SX vector or sequence of SX symbols, optional
         The symbols to treat as angles (``q_i``, ``cos q_i``, ``sin q_i`` variables).
     max_terms : int or None
-        Work budget: :class:`BudgetExceeded` is raised as soon as an intermediate polynomial has
-        more than this many terms, or the products done so far exceed
-        ``WORK_PER_TERM * max_terms`` term multiplications (default :data:`DEFAULT_MAX_TERMS`;
-        None: no limit, which for a general 6-joint arm can take more than 20 minutes and
-        gigabytes of memory).
+        Budget: :class:`BudgetExceeded` is raised as soon as an intermediate polynomial has more
+        than this many terms (default :data:`DEFAULT_MAX_TERMS`; None: no limit).
+    max_work : int or None
+        Budget: :class:`BudgetExceeded` is raised as soon as the products done so far exceed this
+        many term multiplications (default :data:`DEFAULT_MAX_WORK`, a few seconds; None: no
+        limit, which for a general 6-joint arm can take more than 20 minutes and gigabytes).
 
     Returns
     -------
@@ -451,12 +454,14 @@ def to_polys(expr, angles=None, *, max_terms: int | None = DEFAULT_MAX_TERMS) ->
     NotPolynomial
         An entry uses an operation outside the supported set (named in the message).
     BudgetExceeded
-        (a NotPolynomial) an intermediate polynomial exceeds ``max_terms``.
+        (a NotPolynomial) an intermediate polynomial exceeds ``max_terms`` or the work exceeds
+        ``max_work``.
     ValueError
-        ``expr`` is not an SX expression, ``angles`` are not distinct SX symbols, or ``max_terms``
-        is not an integer >= 1 or None.
+        ``expr`` is not an SX expression, ``angles`` are not distinct SX symbols, or a budget is
+        not an integer >= 1 or None.
     """
-    max_terms = _check_budget(max_terms)
+    max_terms = _check_budget("max_terms", max_terms)
+    max_work = _check_budget("max_work", max_work)
     expr = _as_sx(expr)
     ang = _symbols(angles)
     ang_hash = {a.element_hash() for a in ang}
@@ -468,7 +473,7 @@ def to_polys(expr, angles=None, *, max_terms: int | None = DEFAULT_MAX_TERMS) ->
     rows, cols = expr.shape
     outs = [expr[i, j] for i in range(rows) for j in range(cols)]
     f = ca.Function("canonical", ang + others, outs)
-    ctx = _Ctx(len(ang), len(others), max_terms)
+    ctx = _Ctx(len(ang), len(others), max_terms, max_work)
     na = len(ang)
     results = [_ZERO] * len(outs)   # a structurally zero output has no OUTPUT instruction
     work: dict = {}
@@ -577,7 +582,8 @@ def to_polys(expr, angles=None, *, max_terms: int | None = DEFAULT_MAX_TERMS) ->
     return [[flat[i * cols + j] for j in range(cols)] for i in range(rows)]
 
 
-def to_poly(expr, angles=None, *, max_terms: int | None = DEFAULT_MAX_TERMS) -> Poly:
+def to_poly(expr, angles=None, *, max_terms: int | None = DEFAULT_MAX_TERMS,
+            max_work: int | None = DEFAULT_MAX_WORK) -> Poly:
     """Canonical form of a scalar SX expression.
 
     Parameters
@@ -585,8 +591,8 @@ def to_poly(expr, angles=None, *, max_terms: int | None = DEFAULT_MAX_TERMS) -> 
     expr : casadi.SX, shape (1, 1)
     angles : casadi.SX vector or sequence of SX symbols, optional
         Symbols whose ``sin``/``cos`` are expanded (joint angles).
-    max_terms : int or None
-        Work budget, as in :func:`to_polys`.
+    max_terms, max_work : int or None
+        Budgets, as in :func:`to_polys`.
 
     Returns
     -------
@@ -596,20 +602,22 @@ def to_poly(expr, angles=None, *, max_terms: int | None = DEFAULT_MAX_TERMS) -> 
     ------
     NotPolynomial
         The expression uses an unsupported operation (named in the message), or
-        (:class:`BudgetExceeded`) an intermediate polynomial exceeds ``max_terms``.
+        (:class:`BudgetExceeded`) the canonical form exceeds a budget.
     ValueError
         ``expr`` is not a scalar.
     """
     sx = _as_sx(expr)
     if sx.shape != (1, 1):
         raise ValueError(f"expr: expected a scalar (1, 1) expression, got shape {sx.shape}")
-    return to_polys(sx, angles, max_terms=max_terms)[0][0]
+    return to_polys(sx, angles, max_terms=max_terms, max_work=max_work)[0][0]
 
 
-def is_zero(expr, angles=None, *, max_terms: int | None = DEFAULT_MAX_TERMS) -> bool:
+def is_zero(expr, angles=None, *, max_terms: int | None = DEFAULT_MAX_TERMS,
+            max_work: int | None = DEFAULT_MAX_WORK) -> bool:
     """True when ``expr`` (every entry of a matrix) is identically zero as a trig polynomial.
 
     Raises :class:`NotPolynomial` when the canonical form does not apply, and
-    :class:`BudgetExceeded` when an intermediate polynomial exceeds ``max_terms``.
+    :class:`BudgetExceeded` when it exceeds ``max_terms`` or ``max_work`` (see :func:`to_polys`).
     """
-    return all(p.is_zero() for row in to_polys(expr, angles, max_terms=max_terms) for p in row)
+    return all(p.is_zero() for row in to_polys(expr, angles, max_terms=max_terms, max_work=max_work)
+               for p in row)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from symbolic import robot
-from symbolic.canonical import WORK_PER_TERM, BudgetExceeded, NotPolynomial, Poly, is_zero, to_poly, to_polys
+from symbolic.canonical import DEFAULT_MAX_TERMS, DEFAULT_MAX_WORK, BudgetExceeded, NotPolynomial, Poly, is_zero, to_poly, to_polys
 
 q = ca.SX.sym("q", 3)
 qd = ca.SX.sym("qd", 2)
@@ -171,14 +171,17 @@ def test_budget_on_terms():
 
 def test_budget_on_work():
     # 1000 products of 2-term polynomials (4 term multiplications each) whose sum stays at 2 terms:
-    # the term budget never fires, the cumulative work budget (WORK_PER_TERM * max_terms) does
+    # the term budget never fires, the cumulative work budget does
     expr = sum((c(q[0]) + s(q[0])) * (c(q[0]) - s(q[0])) * (i + 1) for i in range(1000))
-    with pytest.raises(BudgetExceeded, match=f"more than {WORK_PER_TERM * 3} term multiplications"):
-        to_poly(expr, q, max_terms=3)
-    assert to_poly(expr, q, max_terms=4000 // WORK_PER_TERM + 1).n_terms == 2
+    with pytest.raises(BudgetExceeded, match="more than 3000 term multiplications"):
+        to_poly(expr, q, max_terms=3, max_work=3000)
+    assert to_poly(expr, q, max_terms=3, max_work=5000).n_terms == 2
+    assert to_poly(expr, q).n_terms == 2               # defaults
+    assert DEFAULT_MAX_WORK >= 1_000_000 and DEFAULT_MAX_TERMS >= 10_000
 
 
 @pytest.mark.parametrize("bad", [0, -1, 2.5, True, "10"])
-def test_budget_bad_argument(bad):
-    with pytest.raises(ValueError, match="max_terms: expected an integer >= 1 or None"):
-        to_poly(q[0], q, max_terms=bad)
+@pytest.mark.parametrize("which", ["max_terms", "max_work"])
+def test_budget_bad_argument(bad, which):
+    with pytest.raises(ValueError, match=f"{which}: expected an integer >= 1 or None"):
+        to_poly(q[0], q, **{which: bad})
