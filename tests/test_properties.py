@@ -321,7 +321,7 @@ def test_structural_proof_for_a_general_six_joint_arm():
     assert f["lemma_skew"] and f["lemma_coriolis"] and f["M_symmetry_proof"] == "structurally identical entries"
     assert f["link_points"] == P.LINK_POINTS and f["link_max_rel_error"] <= P.LINK_RTOL
     assert "structural: Christoffel lemma exact over free symbols + C = Christoffel(M) checked at 32 points" in r.detail
-    assert elapsed < 30.0, elapsed      # measured 0.2 s; without the budget this ran > 20 min
+    assert elapsed < 30.0, elapsed      # measured 2.8 s (2.5 s of it the canonical attempt); unbudgeted: > 20 min
 
 
 def test_trig_canonical_form_is_used_first():
