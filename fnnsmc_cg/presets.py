@@ -35,7 +35,9 @@ __all__ = [
 ]
 
 #: ASSUMPTION: controller sample time [s]; the paper gives none.  1 kHz is a common joint-servo
-#: rate and the linearised PID loop of Section IV.A stays stable with margin there (issue 6).
+#: rate; the linearised sampled loops are stable there, the PID's with little margin: largest
+#: stable Ts 1.31 ms for the PID (its Kd = 500 makes the loop fast) and 1.63 ms for the FNN-SMC
+#: (``fnnsmc-cg linearize --controller pid|fnnsmc``).
 TS = 1e-3
 
 #: Section IV.A: Kp = diag[70, 50], Ki = diag[0.5, 0.3], Kd = diag[500, 350].
