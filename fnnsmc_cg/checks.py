@@ -128,6 +128,10 @@ def _cap(text: str, width: int = FIGURES_WIDTH) -> str:
     return text if len(text) <= width else text[:width - 3] + "..."
 
 
+#: Characters of a counterexample printed under the table (the JSON keeps it whole).
+COUNTEREXAMPLE_WIDTH = 300
+
+
 def format_table(results: Sequence[CheckResult]) -> str:
     """A plain-text table: check, holds, method, samples, main figures; then the failures' details.
 
@@ -150,7 +154,10 @@ def format_table(results: Sequence[CheckResult]) -> str:
     for r in failed:
         lines.append(f"{r.name}: {r.detail}")
         if r.counterexample:
-            lines.append(f"  counterexample: {json.dumps(_plain(r.counterexample))}")
+            point = json.dumps(_plain(r.counterexample))
+            if len(point) > COUNTEREXAMPLE_WIDTH:
+                point = point[:COUNTEREXAMPLE_WIDTH - 3] + "... (the whole point is in --json)"
+            lines.append(f"  counterexample: {point}")
     return "\n".join(lines)
 
 

@@ -105,3 +105,12 @@ def test_paper_table_lines_are_bounded(capsys, tmp_path):
     # the JSON keeps the whole figures
     data = json.loads(path.read_text())
     assert max(len(json.dumps(r["figures"])) for r in data["results"]) > checks.FIGURES_WIDTH
+
+
+def test_table_caps_long_counterexamples():
+    from fnnsmc_cg.checks import COUNTEREXAMPLE_WIDTH, format_table
+    from symbolic.checkresult import CheckResult
+    r = CheckResult("x", False, "sampled", 1, counterexample={"point": list(range(500))}, detail="d")
+    line = [ln for ln in format_table([r]).splitlines() if ln.startswith("  counterexample:")][0]
+    assert line.endswith("(the whole point is in --json)")
+    assert len(line) < COUNTEREXAMPLE_WIDTH + 60
