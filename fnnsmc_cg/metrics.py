@@ -112,12 +112,25 @@ class Metrics:
     hold: float = DEFAULT_HOLD
 
     def to_dict(self) -> dict:
-        """``{metric name: [value per joint]}``, JSON-safe (non-finite values become None)."""
+        """``{metric name: [value per joint]}``, JSON-safe (non-finite values become None).
+
+        Returns
+        -------
+        dict of str to list of (float or None)
+            One key per name of :data:`METRIC_NAMES`, each a list with one entry per joint in the
+            metric's unit (see the module docstring); ``inf``/``nan`` become None.
+        """
         return {name: [float(v) if math.isfinite(v) else None for v in getattr(self, name)]
                 for name in METRIC_NAMES}
 
     def settings(self) -> dict:
-        """The settings the metrics were computed with (JSON-safe)."""
+        """The settings the metrics were computed with (JSON-safe).
+
+        Returns
+        -------
+        dict
+            ``{"window": [t_a, t_b or None] [s], "band": [rad], "cutoff_hz": [Hz], "hold": [s]}``.
+        """
         return {"window": list(self.window), "band": self.band, "cutoff_hz": self.cutoff_hz, "hold": self.hold}
 
 
@@ -130,12 +143,20 @@ def settling_time(t: np.ndarray, e: np.ndarray, band: float, hold: float = 0.0, 
     Parameters
     ----------
     t : numpy.ndarray, shape (N,)
+        Sample times [s], uniformly spaced.
     e : numpy.ndarray, shape (N,)
+        Tracking error of one joint [rad] (eq. (12), ``e = q_d - q``).
     band : float, > 0
+        Settling band [rad]; inside means ``|e_k| < band``.
     hold : float, >= 0
         Minimum time inside the band [s], counted in samples of ``Ts``.
     Ts : float, optional
         Sample time [s] (default: ``t[1] - t[0]``, or 0 for a single sample).
+
+    Returns
+    -------
+    float
+        The settling time [s] (an entry of ``t``), or ``math.inf`` if the run never settles.
     """
     outside = np.flatnonzero(np.abs(e) >= band)
     first_in = 0 if outside.size == 0 else outside[-1] + 1
@@ -150,7 +171,23 @@ def settling_time(t: np.ndarray, e: np.ndarray, band: float, hold: float = 0.0, 
 
 
 def hf_energy_fraction(x: np.ndarray, Ts: float, cutoff_hz: float) -> float:
-    """Fraction of the energy of ``x - mean(x)`` above ``cutoff_hz`` (one-sided ``rfft``); 0 if constant."""
+    """Fraction of the energy of ``x - mean(x)`` above ``cutoff_hz`` (one-sided ``rfft``); 0 if constant.
+
+    Parameters
+    ----------
+    x : array_like, shape (N,)
+        Sampled signal (typically one joint's torque [N m]; any unit, the result is a ratio).
+    Ts : float
+        Sample time [s], > 0.
+    cutoff_hz : float
+        Cut-off frequency [Hz]; bins with ``f > cutoff_hz`` count as high-frequency.
+
+    Returns
+    -------
+    float
+        ``sum_{f > cutoff} |X_f|^2 / sum_{f > 0} |X_f|^2`` in [0, 1] [-]; 0.0 for a constant
+        signal, ``nan`` if the total energy is not finite.
+    """
     x = np.asarray(x, dtype=float)
     X = np.fft.rfft(x - x.mean())
     f = np.fft.rfftfreq(x.size, Ts)
@@ -183,6 +220,11 @@ def metrics_from_signals(t, e, tau, Ts: float, *, band: float = DEFAULT_BAND, cu
         Count only ``t_a <= t_k < t_b`` (``t_b`` None: to the end).
     hold : float
         Minimum time inside the band for ``settling_time`` [s], >= 0.
+
+    Returns
+    -------
+    Metrics
+        One value per joint for every metric of :data:`METRIC_NAMES`, with the settings used.
 
     Raises
     ------
@@ -249,6 +291,29 @@ def compute_metrics(result, *, band: float = DEFAULT_BAND, cutoff_hz: float = DE
 
     For the disturbance scenario, ``window=(3.0, None)`` gives the metrics after the disturbance
     is switched on.
+
+    Parameters
+    ----------
+    result : fnnsmc_cg.simulate.SimulationResult
+        A closed-loop run: ``t`` (N,) [s], ``q``, ``q_des`` (N, n) [rad], ``tau`` (N, n) [N m], ``Ts`` [s].
+    band : float
+        Settling band [rad], > 0.
+    cutoff_hz : float
+        Cut-off frequency of ``hf_energy_fraction`` [Hz], > 0.
+    window : (t_a, t_b) or None
+        Count only ``t_a <= t_k < t_b`` [s] (``t_b`` None: to the end; None: the whole run).
+    hold : float
+        Minimum time inside the band for ``settling_time`` [s], >= 0.
+
+    Returns
+    -------
+    Metrics
+        The per-joint metrics of the run (see :func:`metrics_from_signals`).
+
+    Raises
+    ------
+    ConfigError
+        As :func:`metrics_from_signals`: bad shapes, non-positive band/cutoff, a window without samples.
     """
     return metrics_from_signals(result.t, result.q_des - result.q, result.tau, result.Ts, band=band,
                                 cutoff_hz=cutoff_hz, window=window, hold=hold)
