@@ -125,6 +125,17 @@ def find_compiler(compiler: str | os.PathLike | None = None) -> str:
 def compiler_version(compiler: str | os.PathLike | None = None) -> str:
     """First line of ``<compiler> --version`` (memoised per path, size and mtime).
 
+    Parameters
+    ----------
+    compiler : str or path-like, optional
+        A command name looked up on ``PATH`` or a path, resolved by :func:`find_compiler`.
+        Default: ``$FNNSMC_CC``, else ``cc``, else ``gcc``.
+
+    Returns
+    -------
+    str
+        The first line of the compiler's ``--version`` output (empty if it printed nothing).
+
     Raises
     ------
     CompilerError
@@ -141,7 +152,20 @@ def compiler_version(compiler: str | os.PathLike | None = None) -> str:
 
 
 def compiler_available(compiler: str | os.PathLike | None = None) -> bool:
-    """True if the compiler resolves and answers ``--version`` (does not compile anything)."""
+    """True if the compiler resolves and answers ``--version`` (does not compile anything).
+
+    Parameters
+    ----------
+    compiler : str or path-like, optional
+        A command name looked up on ``PATH`` or a path.  Default: ``$FNNSMC_CC``, else ``cc``,
+        else ``gcc``.
+
+    Returns
+    -------
+    bool
+        ``True`` if :func:`compiler_version` succeeds, ``False`` if it raises
+        :class:`~symbolic.errors.CompilerError` (never raises itself).
+    """
     try:
         compiler_version(compiler)
     except CompilerError:
@@ -151,6 +175,17 @@ def compiler_available(compiler: str | os.PathLike | None = None) -> bool:
 
 def resolve_flags(flags=None) -> tuple[str, ...]:
     """The compile flags: ``flags`` if given, else ``$FNNSMC_CFLAGS`` (shell words), else :data:`DEFAULT_FLAGS`.
+
+    Parameters
+    ----------
+    flags : sequence of str, optional
+        Separate compiler words such as ``["-O2", "-Wall"]``; ``None`` selects the environment
+        variable or the default.
+
+    Returns
+    -------
+    tuple of str
+        The optimisation/warning flags (without the always-added ``-fPIC -shared`` and ``-lm``).
 
     Raises
     ------
@@ -169,7 +204,14 @@ def resolve_flags(flags=None) -> tuple[str, ...]:
 
 
 def default_cache_dir() -> Path:
-    """``$FNNSMC_CACHE_DIR``, else ``$XDG_CACHE_HOME/fnnsmc-cg``, else ``~/.cache/fnnsmc-cg``."""
+    """``$FNNSMC_CACHE_DIR``, else ``$XDG_CACHE_HOME/fnnsmc-cg``, else ``~/.cache/fnnsmc-cg``.
+
+    Returns
+    -------
+    pathlib.Path
+        The per-user library cache directory (not created here; :func:`compile_library` creates
+        it on first use).
+    """
     env = os.environ.get(CACHE_ENV)
     if env:
         return Path(env)
@@ -248,6 +290,11 @@ def generate_source(f: ca.Function, *, real: str = "double", int_type: str | Non
     str
         Deterministic text (CasADi writes no timestamps or paths); the internal symbols are
         prefixed with ``f.name()``.
+
+    Raises
+    ------
+    ConfigError
+        ``f`` is not a ``casadi.Function``, or ``real``/``int_type`` is not one of the choices.
     """
     _check_function(f)
     cg = ca.CodeGenerator(f"{f.name()}.c", _codegen_options(real, int_type, False))
@@ -260,6 +307,29 @@ def generate_files(functions, name: str, *, real: str = "double", int_type: str 
 
     The header declares each Function's CasADi entry point and its work sizes
     (``<f>_SZ_ARG``, ``<f>_SZ_RES``, ``<f>_SZ_IW``, ``<f>_SZ_W``).
+
+    Parameters
+    ----------
+    functions : iterable of casadi.Function
+        The Functions to put in the unit (at least one), in the order they are emitted.
+    name : str
+        Stem of the two files; a C identifier.
+    real : {"double", "float"}
+        ``casadi_real``; ``"float"`` also rewrites literals and math calls to single precision.
+    int_type : {"int", "long int", "long long int"}, optional
+        ``casadi_int``; default CasADi's own (``long long int``).
+
+    Returns
+    -------
+    dict of str to str
+        ``{"<name>.c": source text, "<name>.h": header text}``, both post-processed like
+        :func:`generate_source` (deterministic).
+
+    Raises
+    ------
+    ConfigError
+        ``name`` is not a C identifier, ``functions`` is empty or holds something that is not a
+        ``casadi.Function``, or ``real``/``int_type`` is not one of the choices.
     """
     check_c_name("name", name, ConfigError)
     functions = list(functions)
@@ -283,7 +353,25 @@ def generate_files(functions, name: str, *, real: str = "double", int_type: str 
 # compilation and the cache
 
 def cache_key(source: str, compiler_path: str, version: str, flags) -> str:
-    """Hex digest identifying one build: source, compiler path and version, and all flags."""
+    """Hex digest identifying one build: source, compiler path and version, and all flags.
+
+    Parameters
+    ----------
+    source : str
+        C source text (hashed with SHA-256).
+    compiler_path : str
+        Absolute path of the compiler (as from :func:`find_compiler`).
+    version : str
+        The compiler's version line (as from :func:`compiler_version`).
+    flags : sequence of str
+        The resolved compile flags (as from :func:`resolve_flags`); the always-added library
+        flags and the platform are included too.
+
+    Returns
+    -------
+    str
+        32 lowercase hex digits (a truncated SHA-256), used in the library's file name.
+    """
     blob = json.dumps({"source": hashlib.sha256(source.encode()).hexdigest(), "compiler": compiler_path,
                        "version": version, "flags": list(flags), "lib": list(_LIB_FLAGS + _LIBS),
                        "platform": sys.platform}, sort_keys=True)
@@ -312,6 +400,8 @@ def compile_library(source: str, name: str, *, compiler=None, flags=None, cache_
     CompilerError
         The compiler is missing or fails (the message holds its output), or the cache directory
         cannot be written.
+    ConfigError
+        ``source`` is not a str, ``name`` is not a C identifier, or ``flags`` is malformed.
     """
     if not isinstance(source, str):
         raise ConfigError(f"source: expected C source text (str), got {type(source).__name__}")
@@ -351,6 +441,7 @@ def compile_function(f: ca.Function, *, compiler=None, flags=None, cache_dir=Non
     Parameters
     ----------
     f : casadi.Function
+        The Function to compile; its name becomes the library stem and the external's name.
     compiler : str or path-like, optional
         Default ``$FNNSMC_CC``, else ``cc``/``gcc``.
     flags : sequence of str, optional
@@ -367,6 +458,8 @@ def compile_function(f: ca.Function, *, compiler=None, flags=None, cache_dir=Non
     ------
     CompilerError
         The compiler is missing or fails.
+    ConfigError
+        ``f`` is not a ``casadi.Function`` or ``flags`` is malformed.
     """
     _check_function(f)
     lib = compile_library(generate_source(f), f.name(), compiler=compiler, flags=flags, cache_dir=cache_dir)
