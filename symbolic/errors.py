@@ -111,7 +111,27 @@ def check_finite(name: str, value, exc: type[Exception] = ModelError) -> np.ndar
 
 
 def check_positive(name: str, value, exc: type[Exception] = ModelError) -> np.ndarray:
-    """Finite and strictly positive (element-wise)."""
+    """Return ``value`` as a float array, raising ``exc`` unless it is finite and strictly positive (element-wise).
+
+    Parameters
+    ----------
+    name : str
+        Argument name for the message.
+    value : real number or (nested) sequence / array of real numbers
+        Same acceptance rules as :func:`check_finite`.
+    exc : exception class
+        Raised on bad input (default :class:`ModelError`).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``value`` as a float array of the same shape.
+
+    Raises
+    ------
+    exc
+        Non-numeric, bool, string or non-finite values, or any element ``<= 0``.
+    """
     arr = check_finite(name, value, exc)
     if not np.all(arr > 0):
         raise exc(f"{name}: expected values > 0, got {_fmt(value)}")
@@ -119,7 +139,27 @@ def check_positive(name: str, value, exc: type[Exception] = ModelError) -> np.nd
 
 
 def check_nonnegative(name: str, value, exc: type[Exception] = ModelError) -> np.ndarray:
-    """Finite and >= 0 (element-wise)."""
+    """Return ``value`` as a float array, raising ``exc`` unless it is finite and >= 0 (element-wise).
+
+    Parameters
+    ----------
+    name : str
+        Argument name for the message.
+    value : real number or (nested) sequence / array of real numbers
+        Same acceptance rules as :func:`check_finite`.
+    exc : exception class
+        Raised on bad input (default :class:`ModelError`).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``value`` as a float array of the same shape.
+
+    Raises
+    ------
+    exc
+        Non-numeric, bool, string or non-finite values, or any element ``< 0``.
+    """
     arr = check_finite(name, value, exc)
     if not np.all(arr >= 0):
         raise exc(f"{name}: expected values >= 0, got {_fmt(value)}")
@@ -134,18 +174,23 @@ def check_scalar(name: str, value, exc: type[Exception] = ModelError, bound: str
     name : str
         Argument name for the message.
     value : real number
+        Same acceptance rules as :func:`check_finite`; must be 0-D.
     exc : exception class
+        Raised on bad input (default :class:`ModelError`).
     bound : {None, "positive", "nonnegative"}
         Also require ``value > 0`` or ``value >= 0``.
 
     Returns
     -------
     float
+        ``value`` as a Python float.
 
     Raises
     ------
     exc
         Non-numeric, bool, string, non-finite, non-scalar or out-of-bound values.
+    ValueError
+        ``bound`` is not one of the three accepted values (a programming error, checked after ``value``).
     """
     arr = check_finite(name, value, exc)
     if arr.ndim != 0:
@@ -160,7 +205,29 @@ def check_scalar(name: str, value, exc: type[Exception] = ModelError, bound: str
 
 
 def check_vector(name: str, value, n: int | None = None, exc: type[Exception] = ModelError) -> np.ndarray:
-    """A finite 1-D vector, of length ``n`` when given (a scalar is not silently broadcast)."""
+    """A finite 1-D vector, of length ``n`` when given (a scalar is not silently broadcast).
+
+    Parameters
+    ----------
+    name : str
+        Argument name for the message.
+    value : sequence / array of real numbers
+        Same acceptance rules as :func:`check_finite`; must be 1-D.
+    n : int or None
+        Required length; ``None`` accepts any length.
+    exc : exception class
+        Raised on bad input (default :class:`ModelError`).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        ``value`` as a float vector.
+
+    Raises
+    ------
+    exc
+        Non-numeric or non-finite values, ``value`` not 1-D, or of a length other than ``n``.
+    """
     arr = check_finite(name, value, exc)
     if arr.ndim != 1 or (n is not None and arr.shape[0] != n):
         want = f"shape ({n},)" if n is not None else "a 1-D vector"
@@ -169,7 +236,29 @@ def check_vector(name: str, value, n: int | None = None, exc: type[Exception] = 
 
 
 def check_matrix(name: str, value, shape: tuple[int, int], exc: type[Exception] = ModelError) -> np.ndarray:
-    """A finite 2-D array of the given shape."""
+    """A finite 2-D array of the given shape.
+
+    Parameters
+    ----------
+    name : str
+        Argument name for the message.
+    value : nested sequence / array of real numbers
+        Same acceptance rules as :func:`check_finite`.
+    shape : tuple of int
+        Required shape ``(rows, cols)``.
+    exc : exception class
+        Raised on bad input (default :class:`ModelError`).
+
+    Returns
+    -------
+    numpy.ndarray, shape ``shape``
+        ``value`` as a float array.
+
+    Raises
+    ------
+    exc
+        Non-numeric or non-finite values, or a shape other than ``shape``.
+    """
     arr = check_finite(name, value, exc)
     if arr.shape != tuple(shape):
         raise exc(f"{name}: expected shape {tuple(shape)}, got shape {arr.shape}")
@@ -177,7 +266,29 @@ def check_matrix(name: str, value, shape: tuple[int, int], exc: type[Exception] 
 
 
 def check_choice(name: str, value, choices, exc: type[Exception] = ConfigError):
-    """``value`` must be one of ``choices``."""
+    """``value`` must be one of ``choices``.
+
+    Parameters
+    ----------
+    name : str
+        Argument name for the message.
+    value : object
+        The value to check (compared with ``in``).
+    choices : iterable
+        The allowed values (listed in the message).
+    exc : exception class
+        Raised on bad input (default :class:`ConfigError`).
+
+    Returns
+    -------
+    object
+        ``value`` unchanged.
+
+    Raises
+    ------
+    exc
+        ``value`` is not in ``choices``.
+    """
     choices = tuple(choices)
     if value not in choices:
         raise exc(f"{name}: expected one of {', '.join(map(str, choices))}, got {_fmt(value)}")
@@ -185,7 +296,31 @@ def check_choice(name: str, value, choices, exc: type[Exception] = ConfigError):
 
 
 def check_int(name: str, value, minimum: int = 1, exc: type[Exception] = ConfigError) -> int:
-    """An integer >= ``minimum`` (bools and floats are rejected, not truncated)."""
+    """An integer >= ``minimum`` (bools and non-integral floats are rejected, not truncated).
+
+    A finite float with an integral value (``3.0``) is accepted and converted to ``int``.
+
+    Parameters
+    ----------
+    name : str
+        Argument name for the message.
+    value : int
+        The value to check; ``int``, ``numpy.integer`` or an integral finite real number.
+    minimum : int
+        Smallest accepted value (default 1).
+    exc : exception class
+        Raised on bad input (default :class:`ConfigError`).
+
+    Returns
+    -------
+    int
+        ``value`` as a Python ``int``.
+
+    Raises
+    ------
+    exc
+        ``value`` is a bool, not a real number, non-integral, non-finite, or ``< minimum``.
+    """
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         if isinstance(value, Real) and not isinstance(value, bool) and math.isfinite(value) and float(value).is_integer():
             value = int(value)
@@ -203,12 +338,44 @@ _C_NAME = re.compile(r"[A-Za-z][A-Za-z0-9]*(?:_[A-Za-z0-9]+)*")
 
 
 def is_c_name(value) -> bool:
-    """Whether ``value`` is a valid name for generated Functions and C symbols."""
+    """Whether ``value`` is a valid name for generated Functions and C symbols.
+
+    Parameters
+    ----------
+    value : object
+        Candidate name; anything that is not a ``str`` gives ``False``.
+
+    Returns
+    -------
+    bool
+        ``True`` if ``value`` matches :data:`_C_NAME` (ASCII letter first, then letters, digits and
+        single, non-trailing underscores).
+    """
     return isinstance(value, str) and _C_NAME.fullmatch(value) is not None
 
 
 def check_c_name(name: str, value, exc: type[Exception] = ConfigError) -> str:
-    """``value`` must be a name CasADi and C accept (see :data:`_C_NAME`)."""
+    """``value`` must be a name CasADi and C accept (see :data:`_C_NAME`).
+
+    Parameters
+    ----------
+    name : str
+        Argument name for the message.
+    value : str
+        The candidate name.
+    exc : exception class
+        Raised on bad input (default :class:`ConfigError`).
+
+    Returns
+    -------
+    str
+        ``value`` unchanged.
+
+    Raises
+    ------
+    exc
+        ``value`` is not a string or does not match :data:`_C_NAME`.
+    """
     if not is_c_name(value):
         raise exc(f"{name}: expected a name of ASCII letters, digits and single underscores, starting with a "
                   f"letter and not ending with an underscore (it prefixes C symbols), got {_fmt(value)}")
