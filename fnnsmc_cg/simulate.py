@@ -127,21 +127,49 @@ class SimulationResult:
 
     @property
     def n(self) -> int:
-        """Number of joints."""
+        """Number of joints.
+
+        Returns
+        -------
+        int
+            ``n``, the second dimension of ``q``.
+        """
         return self.q.shape[1]
 
     @property
     def e(self) -> np.ndarray:
-        """Tracking error ``e = q_des - q`` (eq. 12), shape (N, n) [rad]."""
+        """Tracking error ``e = q_des - q`` (eq. 12), shape (N, n) [rad].
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, n)
+            ``q_des - q`` at every sample [rad] (a new array).
+        """
         return self.q_des - self.q
 
     @property
     def duration(self) -> float:
-        """``N Ts`` [s]."""
+        """``N Ts`` [s].
+
+        Returns
+        -------
+        float
+            Length of the recorded run, ``N Ts`` [s].
+        """
         return self.t.size * self.Ts
 
     def signal(self, name: str) -> np.ndarray:
         """The log column ``name`` (e.g. ``"V"``, ``"W_norm"``, ``"s[0]"``), shape (N,).
+
+        Parameters
+        ----------
+        name : str
+            One of ``log_names``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N,)
+            That column of ``log`` (a view), in the unit of the logged quantity.
 
         Raises
         ------
@@ -155,7 +183,15 @@ class SimulationResult:
                               f"got {name!r}") from None
 
     def columns(self) -> dict:
-        """Every recorded signal as a named column of length N (for CSV)."""
+        """Every recorded signal as a named column of length N (for CSV).
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``"t"`` [s], then ``q[i]`` [rad], ``qdot[i]`` [rad/s], ``q_des[i]`` [rad],
+            ``qdot_des[i]`` [rad/s], ``e[i]`` [rad], ``tau[i]`` [N m] per joint ``i``, then every log
+            column whose name is not already taken; each of shape (N,).
+        """
         cols = {"t": self.t}
         for label, arr in (("q", self.q), ("qdot", self.qdot), ("q_des", self.q_des), ("qdot_des", self.qdot_des),
                            ("e", self.e), ("tau", self.tau)):
@@ -167,7 +203,18 @@ class SimulationResult:
         return cols
 
     def write_csv(self, path) -> Path:
-        """Write :meth:`columns` as CSV (header row, one row per sample)."""
+        """Write :meth:`columns` as CSV (header row, one row per sample).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The CSV file to (over)write.
+
+        Returns
+        -------
+        pathlib.Path
+            ``path``, as a Path.
+        """
         path = Path(path)
         cols = self.columns()
         with path.open("w", newline="") as fh:
@@ -179,7 +226,27 @@ class SimulationResult:
 
 
 def resolve_controller(controller, Ts: float | None = None) -> Controller:
-    """A Controller as given, or the preset of that name (``fnnsmc_cg.presets.get_controller``)."""
+    """A Controller as given, or the preset of that name (``fnnsmc_cg.presets.get_controller``).
+
+    Parameters
+    ----------
+    controller : Controller or str
+        A built controller (returned unchanged) or a preset name (``"pid"``, ``"af"``, ``"fnnsmc"``,
+        ``"smc"``, ``"ct"``).
+    Ts : float, optional
+        Sample time [s] for a preset (default: the preset's own); ignored for a Controller.
+
+    Returns
+    -------
+    Controller
+        The controller to simulate.
+
+    Raises
+    ------
+    ConfigError
+        ``controller`` is neither a Controller nor a str, or (from ``get_controller``) an unknown
+        preset name or a bad ``Ts``.
+    """
     if isinstance(controller, Controller):
         return controller
     if isinstance(controller, str):
@@ -250,6 +317,8 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
     Returns
     -------
     SimulationResult
+        The recorded run: ``N`` samples of ``q``, ``qdot``, ``q_des``, ``qdot_des`` [rad], [rad/s],
+        ``tau`` [N m] and the controller log, the final states, and the backend that actually ran.
 
     Raises
     ------
@@ -379,7 +448,21 @@ def _disturbance_windows(scenario: Scenario) -> list:
 
 
 def metrics_table(metrics, names=None) -> str:
-    """A short fixed-width table: one row per metric, one column per joint."""
+    """A short fixed-width table: one row per metric, one column per joint.
+
+    Parameters
+    ----------
+    metrics : fnnsmc_cg.metrics.Metrics
+        The metrics to show (non-finite values, e.g. a settling time of ``inf``, print as ``never``).
+    names : sequence of str, optional
+        The metrics to show, in order (default: all of :data:`fnnsmc_cg.metrics.METRIC_NAMES`).
+
+    Returns
+    -------
+    str
+        The table: a header, a rule, one row per name (values with 6 significant digits, in each
+        metric's unit), lines joined by newlines, no trailing newline.
+    """
     d = metrics.to_dict()
     names = names or list(d)
     n = len(next(iter(d.values())))
@@ -399,6 +482,22 @@ def cli_simulate(args) -> int:
     The JSON holds ``controller``, ``scenario``, ``backend`` (the one that ran), ``Ts``, ``n_sub``,
     ``duration``, ``metrics`` (metric name -> per-joint list), ``metric_settings`` and
     ``windows`` (metrics after each disturbance switch-on time, e.g. 3 s).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments above.
+
+    Returns
+    -------
+    int
+        Exit code, 0 on success.
+
+    Raises
+    ------
+    ConfigError
+        A non-finite or non-positive ``duration``, an unknown controller or scenario, or any
+        other bad input of :func:`simulate` (the CLI turns it into one stderr line, exit code 2).
     """
     from .metrics import compute_metrics
 
