@@ -48,7 +48,25 @@ _TEMPLATE = re.compile(r"\{\{(\w+)\}\}")
 
 
 def c_literal(value: float, precision: str) -> str:
-    """A C floating literal for ``value``: shortest round-trip decimal, ``f`` suffix for float."""
+    """A C floating literal for ``value``: shortest round-trip decimal, ``f`` suffix for float.
+
+    Parameters
+    ----------
+    value : float
+        A finite real number (anything ``float()`` accepts).
+    precision : {"double", "float"}
+        ``"float"`` appends the ``f`` suffix; any other value writes a double literal.
+
+    Returns
+    -------
+    str
+        The literal, always with a ``.`` or an exponent (``1`` -> ``"1.0"``/``"1.0f"``).
+
+    Raises
+    ------
+    ConfigError
+        ``value`` is infinite or NaN.
+    """
     text = repr(float(value))
     if text in ("inf", "-inf", "nan"):
         raise ConfigError(f"value: expected a finite number for a C literal, got {text}")
@@ -74,6 +92,16 @@ def kernel_function(controller: Controller) -> ca.Function:
 
     An SX step is rebuilt on its own input symbols (the generated body is identical to the
     step's); any other Function is wrapped.
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller whose ``step`` Function is renamed.
+
+    Returns
+    -------
+    casadi.Function
+        Named ``<controller.name>_kernel``, with the step's input and output names and shapes.
     """
     f = controller.step
     name = f"{controller.name}_kernel"
@@ -138,6 +166,7 @@ class Bundle:
     controller : str
         Controller name, the prefix of the API symbols.
     precision : {"double", "float"}
+        ``casadi_real`` of the generated code.
     files : mapping of str to str
         File name -> content, in the order written.
     """
@@ -147,7 +176,24 @@ class Bundle:
     files: Mapping[str, str]
 
     def write(self, out_dir) -> list[Path]:
-        """Write the files into ``out_dir`` (created if needed); returns the paths written."""
+        """Write the files into ``out_dir`` (created if needed); returns the paths written.
+
+        Parameters
+        ----------
+        out_dir : str or path-like
+            Target directory; created with its parents if missing.  Existing files of the same
+            names are overwritten (with ``\\n`` line endings).
+
+        Returns
+        -------
+        list of pathlib.Path
+            The files written, in the order of :attr:`files`.
+
+        Raises
+        ------
+        ConfigError
+            ``out_dir`` exists and is not a directory.
+        """
         out = Path(out_dir)
         if out.exists() and not out.is_dir():
             raise ConfigError(f"out: expected a directory, got the file {str(out)!r}")
@@ -189,14 +235,16 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     n_sub : int
         RK4 sub-steps per sample, >= 1.
     precision : {"double", "float"}
+        ``casadi_real`` of every generated file (``"float"``: single-precision literals and math).
     scenario : str
-        Scenario name written in the comments.
+        Scenario name written in the comments; a C identifier.
     origin : str
         What generated the bundle (e.g. the CLI command), written in each file's banner.
 
     Returns
     -------
     Bundle
+        The file names and contents (deterministic: regenerating gives identical text).
 
     Raises
     ------
@@ -263,5 +311,30 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
 
 def write_bundle(out_dir, controller: Controller, plant: RobotModel, reference: ca.Function,
                  disturbance: ca.Function, **options) -> list[Path]:
-    """:func:`bundle_sources` then :meth:`Bundle.write` into ``out_dir``; returns the paths."""
+    """:func:`bundle_sources` then :meth:`Bundle.write` into ``out_dir``; returns the paths.
+
+    Parameters
+    ----------
+    out_dir : str or path-like
+        Target directory (created if needed).
+    controller : Controller
+        The controller to generate.
+    plant : RobotModel
+        The simulated arm.
+    reference, disturbance : casadi.Function
+        ``(t) -> (q_des, qdot_des, qddot_des)`` and ``(t) -> (De)``, each output (n, 1).
+    **options
+        The keyword arguments of :func:`bundle_sources` (``q0``, ``qdot0``, ``duration``,
+        ``n_sub``, ``precision``, ``scenario``, ``origin``).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+
+    Raises
+    ------
+    ConfigError
+        As :func:`bundle_sources` and :meth:`Bundle.write`.
+    """
     return bundle_sources(controller, plant, reference, disturbance, **options).write(out_dir)
