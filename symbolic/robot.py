@@ -172,6 +172,13 @@ class RobotModel:
     # -- symbolic pieces -------------------------------------------------------------------
     @cached_property
     def F_expr(self) -> ca.SX:
+        """Friction torques ``F(qdot)`` of eq. (1) as an SX expression in :attr:`qdot`.
+
+        Returns
+        -------
+        casadi.SX, shape (n, 1)
+            ``friction.expr(qdot)`` [N m].
+        """
         return self.friction.expr(self.qdot)
 
     def with_friction(self, friction: Friction | str) -> "RobotModel":
@@ -202,23 +209,62 @@ class RobotModel:
     # -- named Functions -------------------------------------------------------------------
     @cached_property
     def M(self) -> ca.Function:
+        """The inertia matrix ``M(q)`` of eq. (1) as the Function ``<name>_M``.
+
+        Returns
+        -------
+        casadi.Function
+            ``M(q) -> M``: input ``q`` (n, 1) [rad], output (n, n) [kg m^2], symmetric positive
+            definite (Property 1, eq. 2).
+        """
         return ca.Function(f"{self.name}_M", [self.q], [self.M_expr], ["q"], ["M"])
 
     @cached_property
     def C(self) -> ca.Function:
+        """The Coriolis/centripetal matrix ``C(q, qdot)`` of eq. (1) as the Function ``<name>_C``.
+
+        Returns
+        -------
+        casadi.Function
+            ``C(q, qdot) -> C``: inputs ``q`` (n, 1) [rad] and ``qdot`` (n, 1) [rad/s], output (n, n)
+            [kg m^2/s]; for a derived model ``Mdot - 2C`` is skew-symmetric (Property 2, eq. 3).
+        """
         return ca.Function(f"{self.name}_C", [self.q, self.qdot], [self.C_expr], ["q", "qdot"], ["C"])
 
     @cached_property
     def G(self) -> ca.Function:
+        """The gravity vector ``G(q)`` of eq. (1) as the Function ``<name>_G``.
+
+        Returns
+        -------
+        casadi.Function
+            ``G(q) -> G``: input ``q`` (n, 1) [rad], output (n, 1) [N m].
+        """
         return ca.Function(f"{self.name}_G", [self.q], [self.G_expr], ["q"], ["G"])
 
     @cached_property
     def F(self) -> ca.Function:
+        """The friction vector ``F(qdot)`` of eq. (1) as the Function ``<name>_F``.
+
+        Returns
+        -------
+        casadi.Function
+            ``F(qdot) -> F``: input ``qdot`` (n, 1) [rad/s], output (n, 1) [N m].
+        """
         return ca.Function(f"{self.name}_F", [self.qdot], [self.F_expr], ["qdot"], ["F"])
 
     @cached_property
     def forward(self) -> ca.Function:
-        """qddot = M^-1 (tau - De - C qdot - G - F), eq. (1) solved for the acceleration."""
+        """qddot = M^-1 (tau - De - C qdot - G - F), eq. (1) solved for the acceleration.
+
+        The linear solve is symbolic (closed form for n <= 2, LDL^T otherwise, valid by Property 1).
+
+        Returns
+        -------
+        casadi.Function
+            ``<name>_forward(q, qdot, tau, De) -> qddot``: inputs ``q`` [rad], ``qdot`` [rad/s],
+            ``tau`` [N m] and ``De`` [N m], each (n, 1); output ``qddot`` (n, 1) [rad/s^2].
+        """
         tau = ca.SX.sym("tau", self.n)
         de = ca.SX.sym("De", self.n)
         rhs = tau - de - ca.mtimes(self.C_expr, self.qdot) - self.G_expr - self.F_expr
@@ -228,7 +274,14 @@ class RobotModel:
 
     @cached_property
     def inverse(self) -> ca.Function:
-        """tau = M qddot + C qdot + G + F + De, eq. (1) solved for the torque."""
+        """tau = M qddot + C qdot + G + F + De, eq. (1) solved for the torque.
+
+        Returns
+        -------
+        casadi.Function
+            ``<name>_inverse(q, qdot, qddot, De) -> tau``: inputs ``q`` [rad], ``qdot`` [rad/s],
+            ``qddot`` [rad/s^2] and ``De`` [N m], each (n, 1); output ``tau`` (n, 1) [N m].
+        """
         qddot = ca.SX.sym("qddot", self.n)
         de = ca.SX.sym("De", self.n)
         tau = ca.mtimes(self.M_expr, qddot) + ca.mtimes(self.C_expr, self.qdot) + self.G_expr + self.F_expr + de
@@ -237,11 +290,24 @@ class RobotModel:
 
     @cached_property
     def Mdot_expr(self) -> ca.SX:
-        """dM/dt = sum_k dM/dq_k qdot_k."""
+        """dM/dt = sum_k dM/dq_k qdot_k.
+
+        Returns
+        -------
+        casadi.SX, shape (n, n)
+            Time derivative of :attr:`M_expr` along ``qdot`` [kg m^2/s], in the symbols :attr:`q` and
+            :attr:`qdot` (the ``Mdot`` of Property 2, eq. 3).
+        """
         return _time_derivative(self.M_expr, self.q, self.qdot)
 
     def functions(self) -> dict[str, ca.Function]:
-        """All named Functions of the model, keyed by quantity."""
+        """All named Functions of the model, keyed by quantity.
+
+        Returns
+        -------
+        dict of str to casadi.Function
+            Keys ``"M"``, ``"C"``, ``"G"``, ``"F"``, ``"forward"``, ``"inverse"``.
+        """
         return {"M": self.M, "C": self.C, "G": self.G, "F": self.F,
                 "forward": self.forward, "inverse": self.inverse}
 
@@ -300,6 +366,20 @@ def christoffel_C(M: ca.SX, q: ca.SX, qdot: ca.SX) -> ca.SX:
     """C_ij = sum_k c_ijk qdot_k with c_ijk = 1/2 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i).
 
     With this C, ``Mdot - 2C`` is skew-symmetric (Property 2, eq. 3).
+
+    Parameters
+    ----------
+    M : casadi.SX, shape (n, n)
+        Symmetric inertia matrix [kg m^2], an expression in ``q``.
+    q : casadi.SX, shape (n, 1)
+        Joint-position symbols [rad] ``M`` depends on.
+    qdot : casadi.SX, shape (n, 1)
+        Joint-velocity symbols [rad/s].
+
+    Returns
+    -------
+    casadi.SX, shape (n, n)
+        The Coriolis/centripetal matrix of eq. (1) [kg m^2/s].
     """
     n = M.shape[0]
     D = {}
@@ -426,6 +506,17 @@ def paper_arm(payload: float = 0.0, *, friction: str = "sign", name: str = "pape
         version for linearisation.
     name : str
         Prefix of the Function names.
+
+    Returns
+    -------
+    RobotModel
+        A derived 2-joint model of eq. (1) (C from Christoffel symbols, so Property 2 holds);
+        ``parameters["payload"]`` records ``payload``.
+
+    Raises
+    ------
+    ModelError
+        Negative or non-finite ``payload``, unknown ``friction``, or ``name`` not a valid C name.
     """
     p = check_scalar("payload", payload, ModelError, "nonnegative")
     check_choice("friction", friction, _FRICTION_MODELS, ModelError)
@@ -441,6 +532,25 @@ def paper_arm_printed(payload: float = 0.0, *, friction: str = "sign", name: str
 
     Kept only to be compared with :func:`paper_arm` (``symbolic.properties``); note the printed
     ``G1`` uses ``cos(q2)`` where the derivation gives ``cos(q1)``.
+
+    Parameters
+    ----------
+    payload : float
+        Mass added to *each* link [kg], >= 0.
+    friction : {"sign", "tanh", "none"}
+        Friction model with the printed Coulomb levels (0.8, 0.5) [N m].
+    name : str
+        Prefix of the Function names.
+
+    Returns
+    -------
+    RobotModel
+        A 2-joint model with ``kind="printed"``.
+
+    Raises
+    ------
+    ModelError
+        Negative or non-finite ``payload``, unknown ``friction``, or ``name`` not a valid C name.
     """
     p = check_scalar("payload", payload, ModelError, "nonnegative")
     check_choice("friction", friction, _FRICTION_MODELS, ModelError)
@@ -538,16 +648,26 @@ def dh_arm(links: Sequence[DHLink], gravity: Sequence[float] = (0.0, 0.0, -9.81)
     Parameters
     ----------
     links : sequence of DHLink, length n
+        The links from base to tool; at least one, and the last must carry mass or inertia.
     gravity : sequence of float, shape (3,)
         Gravity vector in the base frame [m/s^2].
     friction : Friction, mapping or None
+        Joint friction (None: no friction).
     name : str
+        Prefix of the Function names.
 
     Returns
     -------
     RobotModel
         ``M = sum_i m_i Jv_i^T Jv_i + Jw_i^T R_i I_i R_i^T Jw_i`` (Hessian of the kinetic energy),
         C from Christoffel symbols, G = dP/dq with ``P = -sum_i m_i gravity . p_ci``.
+
+    Raises
+    ------
+    ModelError
+        ``links`` empty, not a sequence or holding a non-DHLink; trailing links without mass or inertia
+        or an ``M(q)`` not positive definite at a generic configuration; bad ``gravity``, ``friction``
+        or ``name``.
     """
     try:
         links = list(links)
@@ -608,6 +728,23 @@ def puma560(*, friction: Friction | Mapping | None = None, name: str = "puma560"
 
     A 6-joint reference arm for tests and benchmarks (link 1 is massless with a rotor inertia,
     as in that model).
+
+    Parameters
+    ----------
+    friction : Friction, mapping or None
+        Joint friction for the 6 joints (None: no friction).
+    name : str
+        Prefix of the Function names.
+
+    Returns
+    -------
+    RobotModel
+        The derived 6-joint model (gravity ``(0, 0, -9.81)`` m/s^2 in the base frame).
+
+    Raises
+    ------
+    ModelError
+        Bad ``friction`` (wrong type, unknown fields or not 6 joints) or ``name`` not a valid C name.
     """
     pi2 = np.pi / 2
     links = [
