@@ -63,12 +63,24 @@ class CrossReport:
 
 
 def arm_toolchain_available() -> bool:
-    """True if ``arm-none-eabi-gcc`` and ``arm-none-eabi-size`` are on PATH."""
+    """True if ``arm-none-eabi-gcc`` and ``arm-none-eabi-size`` are on PATH.
+
+    Returns
+    -------
+    bool
+        Whether both tools resolve with :func:`shutil.which` (nothing is run).
+    """
     return shutil.which(ARM_CC) is not None and shutil.which("arm-none-eabi-size") is not None
 
 
 def install_arm_toolchain() -> None:
     """``apt-get update && apt-get install -y gcc-arm-none-eabi libnewlib-arm-none-eabi`` (root only).
+
+    Does nothing when :func:`arm_toolchain_available` is already true.
+
+    Returns
+    -------
+    None
 
     Raises
     ------
@@ -107,10 +119,18 @@ def cross_build(bundle_dir, build_dir=None) -> CrossReport:
     build_dir : path-like, optional
         Where the objects go (default: a temporary directory, removed afterwards).
 
+    Returns
+    -------
+    CrossReport
+        Section sizes [bytes] per object and ELF, stack frames [bytes] per function, undefined
+        symbols per controller object, and the step's own stack depth [bytes].
+
     Raises
     ------
     CompilerError
         The toolchain is missing or the build fails (with the compiler's message).
+    ConfigError
+        ``bundle_dir`` does not hold exactly one ``<ctrl>_kernel.c``.
     """
     bundle_dir = Path(bundle_dir).resolve()
     ctrl = _controller_name(bundle_dir)
@@ -156,7 +176,27 @@ def cross_build(bundle_dir, build_dir=None) -> CrossReport:
 
 
 def main(argv=None) -> int:
-    """``python -m codegen.cross BUNDLE_DIR [--install]``: print the sizes and the step's stack."""
+    """``python -m codegen.cross BUNDLE_DIR [--install]``: print the sizes and the step's stack.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Command-line arguments without the program name (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit code, 0 on success (the size table and the stack line go to stdout).
+
+    Raises
+    ------
+    CompilerError
+        The toolchain is missing (and ``--install`` could not install it) or the build fails.
+    ConfigError
+        ``BUNDLE_DIR`` is not a bundle directory.
+    SystemExit
+        Bad command-line arguments (from :mod:`argparse`).
+    """
     p = argparse.ArgumentParser(description="Cortex-M4F code size and stack use of an embedded bundle")
     p.add_argument("bundle_dir")
     p.add_argument("--install", action="store_true", help="install the toolchain with apt-get when missing")

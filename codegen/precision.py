@@ -34,7 +34,18 @@ _TOKEN = re.compile(
 
 
 def float_literal(text: str) -> str:
-    """``"5.0e-01"`` -> ``"5.0e-01f"`` (a literal already suffixed is returned unchanged)."""
+    """``"5.0e-01"`` -> ``"5.0e-01f"`` (a literal already suffixed is returned unchanged).
+
+    Parameters
+    ----------
+    text : str
+        A C floating literal, non-empty.
+
+    Returns
+    -------
+    str
+        ``text`` with an ``f`` suffix (a float literal in C).
+    """
     return text if text[-1] in "fF" else text + "f"
 
 
@@ -43,6 +54,17 @@ def to_single_precision(source: str) -> str:
 
     Integer literals (indices, sizes) are left alone; so are comments and strings, so the
     signature comments CasADi writes stay readable.
+
+    Parameters
+    ----------
+    source : str
+        C source text (typically CasADi's generated code with ``casadi_real = float``).
+
+    Returns
+    -------
+    str
+        The rewritten source: every floating literal suffixed with ``f`` and every call of a
+        :data:`MATH_FUNCTIONS` routine replaced by its ``f`` variant (``sin`` -> ``sinf``).
     """
     def repl(m: re.Match) -> str:
         if m.group("float") is not None:
