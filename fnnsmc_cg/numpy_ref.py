@@ -75,11 +75,35 @@ class PaperArmNumpy:
 
     @classmethod
     def from_scenario(cls, scenario) -> "PaperArmNumpy":
-        """Table I masses plus the scenario's payload on each link, the scenario's friction."""
+        """Table I masses plus the scenario's payload on each link, the scenario's friction.
+
+        Parameters
+        ----------
+        scenario : fnnsmc_cg.scenarios.Scenario
+            Supplies ``payload`` [kg] (added to both link masses), ``coulomb`` [N m], ``viscous``
+            [N m s/rad] and ``friction_model``.
+
+        Returns
+        -------
+        PaperArmNumpy
+            The arm with ``m1 = 2 + payload``, ``m2 = 1 + payload`` [kg] and Table I lengths.
+        """
         return cls(m1=2.0 + scenario.payload, m2=1.0 + scenario.payload, coulomb=tuple(scenario.coulomb),
                    viscous=tuple(scenario.viscous), friction_model=scenario.friction_model)
 
     def M(self, q) -> np.ndarray:
+        """Inertia matrix ``M(q)`` of eq. (1), the closed form of Section IV.A.
+
+        Parameters
+        ----------
+        q : array_like, shape (2,)
+            Joint positions [rad].
+
+        Returns
+        -------
+        numpy.ndarray, shape (2, 2)
+            Symmetric positive-definite ``M(q)`` [kg m^2].
+        """
         m1, m2, l1, l2 = self.m1, self.m2, self.l1, self.l2
         c2 = math.cos(q[1])
         m12 = m2 * l2 ** 2 + m2 * l1 * l2 * c2
@@ -87,15 +111,54 @@ class PaperArmNumpy:
                          [m12, m2 * l2 ** 2]])
 
     def C(self, q, qdot) -> np.ndarray:
+        """Coriolis/centripetal matrix ``C(q, qdot)`` of eq. (1), the closed form of Section IV.A.
+
+        Parameters
+        ----------
+        q : array_like, shape (2,)
+            Joint positions [rad].
+        qdot : array_like, shape (2,)
+            Joint velocities [rad/s].
+
+        Returns
+        -------
+        numpy.ndarray, shape (2, 2)
+            ``C(q, qdot)`` [kg m^2/s]; ``C qdot`` is the Coriolis/centripetal torque [N m].
+        """
         h = self.m2 * self.l1 * self.l2 * math.sin(q[1])
         return np.array([[-h * qdot[1], -h * (qdot[0] + qdot[1])], [h * qdot[0], 0.0]])
 
     def G(self, q) -> np.ndarray:
+        """Gravity torque ``G(q)`` of eq. (1), with the corrected ``cos(q1)`` in ``G1`` (Section IV.A).
+
+        Parameters
+        ----------
+        q : array_like, shape (2,)
+            Joint positions [rad] (q1 from the horizontal, q2 relative to link 1).
+
+        Returns
+        -------
+        numpy.ndarray, shape (2,)
+            ``[(m1 + m2) l1 g cos(q1) + m2 l2 g cos(q1 + q2), m2 l2 g cos(q1 + q2)]`` [N m].
+        """
         m1, m2, l1, l2, g = self.m1, self.m2, self.l1, self.l2, self.g
         c12 = math.cos(q[0] + q[1])
         return np.array([(m1 + m2) * l1 * g * math.cos(q[0]) + m2 * l2 * g * c12, m2 * l2 * g * c12])
 
     def F(self, qdot) -> np.ndarray:
+        """Friction torque ``F(qdot)`` of eq. (1): ``coulomb_i phi(qdot_i) + viscous_i qdot_i``.
+
+        Parameters
+        ----------
+        qdot : array_like, shape (2,)
+            Joint velocities [rad/s].
+
+        Returns
+        -------
+        numpy.ndarray, shape (2,)
+            Friction torque [N m] (zeros for ``friction_model == "none"``; ``phi`` is ``sign`` or
+            ``tanh(qdot / width)``).
+        """
         qdot = np.asarray(qdot, dtype=float)
         if self.friction_model == "none":
             return np.zeros(2)
@@ -103,7 +166,24 @@ class PaperArmNumpy:
         return np.asarray(self.coulomb) * phi + np.asarray(self.viscous) * qdot
 
     def forward(self, q, qdot, tau, De) -> np.ndarray:
-        """``qddot = M^-1 (tau - De - C qdot - G - F)`` (eq. 1), by the explicit 2x2 inverse."""
+        """``qddot = M^-1 (tau - De - C qdot - G - F)`` (eq. 1), by the explicit 2x2 inverse.
+
+        Parameters
+        ----------
+        q : array_like, shape (2,)
+            Joint positions [rad].
+        qdot : array_like, shape (2,)
+            Joint velocities [rad/s].
+        tau : array_like, shape (2,)
+            Joint torques [N m].
+        De : array_like, shape (2,)
+            Input disturbance [N m] (subtracted from ``tau``, eq. (1)).
+
+        Returns
+        -------
+        numpy.ndarray, shape (2,)
+            Joint accelerations ``qddot`` [rad/s^2].
+        """
         M = self.M(q)
         rhs = np.asarray(tau) - np.asarray(De) - self.C(q, qdot) @ np.asarray(qdot) - self.G(q) - self.F(qdot)
         det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
@@ -128,6 +208,28 @@ class PIDNumpy:
         self.log_names = tuple(f"e[{i}]" for i in range(self.n)) + tuple(f"edot[{i}]" for i in range(self.n))
 
     def step(self, t, q, qdot, q_des, qdot_des, qddot_des, state):
+        """One PID sample: ``tau_k = Kp e_k + Ki z_k + Kd edot_k``, ``z_{k+1} = z_k + Ts e_k``.
+
+        Parameters
+        ----------
+        t : float
+            Sample time ``t_k`` [s] (unused: the PID is time-invariant).
+        q, qdot : numpy.ndarray, shape (n,)
+            Measured joint positions [rad] and velocities [rad/s].
+        q_des, qdot_des, qddot_des : numpy.ndarray, shape (n,)
+            Reference position [rad], velocity [rad/s], acceleration [rad/s^2] (the last unused).
+        state : numpy.ndarray, shape (n,)
+            The error integral ``z_k`` [rad s].
+
+        Returns
+        -------
+        tau : numpy.ndarray, shape (n,)
+            Torque [N m].
+        state_next : numpy.ndarray, shape (n,)
+            ``z_{k+1}`` [rad s].
+        log : numpy.ndarray, shape (2n,)
+            ``[e, edot]`` [rad], [rad/s] (``e = q_des - q``, eq. (12)).
+        """
         e = q_des - q
         edot = qdot_des - qdot
         tau = self.Kp * e + self.Ki * state + self.Kd * edot
@@ -203,7 +305,24 @@ class FNNSMCNumpy:
                           + ("V", "W_norm"))
 
     def unpack(self, state):
-        """``sigma (n,), W (n, N), delta (n_in, m), rho (n_in, m)`` from the flat state."""
+        """``sigma (n,), W (n, N), delta (n_in, m), rho (n_in, m)`` from the flat state.
+
+        Parameters
+        ----------
+        state : numpy.ndarray, shape (n_state,)
+            The flat controller state ``[sigma, W, delta, rho]``, each block row-major.
+
+        Returns
+        -------
+        sigma : numpy.ndarray, shape (n,)
+            Integral of ``s`` (the ``int_0^t s`` of eq. (17)) [rad].
+        W : numpy.ndarray, shape (n, N)
+            FNN output weights of eq. (9) [N m].
+        delta : numpy.ndarray, shape (n_in, m)
+            Membership centres of eq. (6) [unit of the FNN input].
+        rho : numpy.ndarray, shape (n_in, m)
+            Membership widths of eq. (6) [unit of the FNN input].
+        """
         n, N, ni, m = self.n, self.N, self.n_in, self.m
         o = n
         W = state[o:o + n * N].reshape(n, N)
@@ -221,6 +340,31 @@ class FNNSMCNumpy:
         return np.tanh(s / self.phi)
 
     def step(self, t, q, qdot, q_des, qdot_des, qddot_des, state):
+        """One FNN-SMC sample: torque (17) from (6)-(9), (12), (13), (20), then the laws (22).
+
+        See the class docstring for the equations and the shared-spec conventions.
+
+        Parameters
+        ----------
+        t : float
+            Sample time ``t_k`` [s] (unused: the law is time-invariant).
+        q, qdot : numpy.ndarray, shape (n,)
+            Measured joint positions [rad] and velocities [rad/s].
+        q_des, qdot_des, qddot_des : numpy.ndarray, shape (n,)
+            Reference position [rad], velocity [rad/s], acceleration [rad/s^2].
+        state : numpy.ndarray, shape (n_state,)
+            Controller state ``[sigma, W, delta, rho]`` at ``t_k`` (see :meth:`unpack`).
+
+        Returns
+        -------
+        tau : numpy.ndarray, shape (n,)
+            Torque ``tau_k`` of eq. (17) [N m].
+        state_next : numpy.ndarray, shape (n_state,)
+            State at ``t_{k+1}``: forward-Euler step of eq. (22) (and ``sigmadot = s``) followed
+            by the projection.
+        log : numpy.ndarray, shape (4n + 2,)
+            ``[e (n) [rad], s (n) [rad/s], tau_s (n) [N m], f_hat (n) [N m], V [J], W_norm [N m]]``.
+        """
         sigma, W, delta, rho = self.unpack(state)
         e = q_des - q                                            # (12)
         edot = qdot_des - qdot
@@ -254,10 +398,22 @@ class FNNSMCNumpy:
 def numpy_controller(controller):
     """The NumPy twin of a built :class:`symbolic.controller.Controller` (from its ``kind`` and ``params``).
 
+    Parameters
+    ----------
+    controller : symbolic.controller.Controller
+        A built controller of kind ``"pid"`` or ``"fnnsmc"`` (:data:`NUMPY_KINDS`).
+
+    Returns
+    -------
+    PIDNumpy or FNNSMCNumpy
+        An object with ``step(t, q, qdot, q_des, qdot_des, qddot_des, state) -> (tau, state_next,
+        log)``, ``x0`` and ``log_names``.
+
     Raises
     ------
     ConfigError
-        The controller kind has no NumPy implementation (names ``backend``).
+        The controller kind has no NumPy implementation (names ``backend``); for the FNN-SMC, a
+        nominal model other than ``"paper_arm"`` or an ``x0`` of the wrong shape.
     """
     kind = getattr(controller, "kind", None)
     if kind == "pid":
@@ -296,18 +452,29 @@ def simulate_loop(step: Callable, state0, plant: PaperArmNumpy, t: np.ndarray, r
     state0 : array_like
         Initial controller state.
     plant : PaperArmNumpy
+        The simulated arm.
     t : numpy.ndarray, shape (N,)
-        Sample times ``t_k = k Ts``.
+        Sample times ``t_k = k Ts`` [s].
     ref : tuple of 3 numpy.ndarray, each (N, n)
         ``q_des, qdot_des, qddot_des`` at ``t``.
     disturbance : callable
         ``De(t)``, vectorised: (M,) -> (M, n); evaluated at ``t_j, t_j + h/2, t_j + h`` with
         ``t_j = t_k + j h`` (the same floating-point operations as the symbolic sample).
     x0 : array_like, shape (2n,)
+        Initial plant state ``[q; qdot]`` [rad], [rad/s].
     Ts : float
+        Sample time [s]; ``tau_k`` is held over ``[t_k, t_k + Ts]``.
     n_sub : int
+        RK4 sub-steps per sample (step ``h = Ts / n_sub``).
     progress : callable, optional
         ``progress(done, total)`` every 1000 samples.
+
+    Returns
+    -------
+    LoopRecord
+        ``q`` (N, n) [rad], ``qdot`` (N, n) [rad/s], ``tau`` (N, n) [N m] at ``t_k`` (before the
+        step), ``log`` (N, n_log), ``x_final`` (2n,) the plant state at ``N Ts`` and
+        ``state_final`` the controller state after the last step.
     """
     n = plant.n
     N = t.size
