@@ -106,20 +106,55 @@ class Poly(Mapping):
         return len(self._packed)
 
     def is_zero(self) -> bool:
-        """True when the polynomial is identically zero (no terms)."""
+        """True when the polynomial is identically zero (no terms).
+
+        Returns
+        -------
+        bool
+            ``True`` for the empty mapping (the form is canonical, so this is an exact zero test).
+        """
         return not self._packed
 
     def max_abs_coeff(self) -> Fraction:
-        """Largest coefficient magnitude (0 for the zero polynomial)."""
+        """Largest coefficient magnitude (0 for the zero polynomial).
+
+        Returns
+        -------
+        fractions.Fraction
+            ``max |c|`` over the stored coefficients, exact.
+        """
         return max((abs(c) for c in self._packed.values()), default=Fraction(0))
 
     def degree(self, variable: str) -> int:
-        """Highest exponent of ``variable`` over the terms (0 for the zero polynomial)."""
+        """Highest exponent of ``variable`` over the terms (0 for the zero polynomial).
+
+        Parameters
+        ----------
+        variable : str
+            One of :attr:`variables` (e.g. ``"qdot_1"`` or ``"cos(q_0)"``).
+
+        Returns
+        -------
+        int
+            The largest exponent of ``variable`` in any monomial (0 or 1 for a ``sin(q_i)`` variable).
+
+        Raises
+        ------
+        ValueError
+            ``variable`` is not in :attr:`variables` (from ``tuple.index``).
+        """
         v = self.variables.index(variable)
         return max(((m >> (_B * v)) & _FIELD for m in self._packed), default=0)
 
     def used_variables(self) -> tuple:
-        """Names of the variables that occur with a non-zero exponent."""
+        """Names of the variables that occur with a non-zero exponent.
+
+        Returns
+        -------
+        tuple of str
+            The subset of :attr:`variables` that appear in some monomial, in the order of
+            :attr:`variables`.
+        """
         acc = 0
         for m in self._packed:
             acc |= m
@@ -618,6 +653,32 @@ def is_zero(expr, angles=None, *, max_terms: int | None = DEFAULT_MAX_TERMS,
 
     Raises :class:`NotPolynomial` when the canonical form does not apply, and
     :class:`BudgetExceeded` when it exceeds ``max_terms`` or ``max_work`` (see :func:`to_polys`).
+    This is the exact test behind the identity checks (e.g. Property 2, eq. 3).
+
+    Parameters
+    ----------
+    expr : casadi.SX, shape (r, c)
+        The expression(s) to test; every entry must be a trigonometric polynomial.
+    angles : casadi.SX vector or sequence of SX symbols, optional
+        Symbols whose ``sin``/``cos`` are expanded (joint angles).
+    max_terms, max_work : int or None
+        Budgets, as in :func:`to_polys`.
+
+    Returns
+    -------
+    bool
+        ``True`` when every entry's canonical form is empty, i.e. the entry vanishes for all values
+        of its symbols (up to the rounding caveat for constant offsets in the module docstring).
+
+    Raises
+    ------
+    NotPolynomial
+        An entry uses an unsupported operation (named in the message).
+    BudgetExceeded
+        (a NotPolynomial) the canonical form exceeds ``max_terms`` or ``max_work``.
+    ValueError
+        ``expr`` is not an SX expression, ``angles`` are not distinct SX symbols, or a budget is
+        not an integer >= 1 or None.
     """
     return all(p.is_zero() for row in to_polys(expr, angles, max_terms=max_terms, max_work=max_work)
                for p in row)
