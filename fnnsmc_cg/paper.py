@@ -89,6 +89,7 @@ class PaperRun:
     checks: list = field(default_factory=list)
     claims: list = field(default_factory=list)
     sensitivity: list = field(default_factory=list)  # rows of the learning-rate study
+    robust: list = field(default_factory=list)       # rows of the printed-vs-corrected (20) comparison
     timings: dict = field(default_factory=dict)
     files: list = field(default_factory=list)
 
@@ -113,7 +114,28 @@ def _better_every_joint(fnn, other) -> bool:
 
 
 def evaluate_claims(metrics: dict, checks: list) -> list:
-    """Test each claim of the paper against the measured metrics (keys as in :class:`PaperRun`)."""
+    """Test each claim of the paper against the measured metrics.
+
+    Parameters
+    ----------
+    metrics : mapping
+        ``(scenario, controller, window) -> Metrics`` for every scenario of :data:`SCENARIOS` and
+        controller of :data:`CONTROLLERS`, with ``window`` None (whole run) and
+        ``(T_SWITCH, None)`` (after the disturbance switch-on), as :class:`PaperRun` holds them.
+    checks : sequence of CheckResult
+        The machine checks (``lyapunov_printed_robust_term``, ``lyapunov_corrected_robust_term``
+        and ``printed_eq:Ks_bound`` are used when present).
+
+    Returns
+    -------
+    list of Claim
+        In the order of the paper; each with its per-baseline verdicts and the numbers behind them.
+
+    Raises
+    ------
+    KeyError
+        A metrics entry the claims need is missing.
+    """
     after = (T_SWITCH, None)
     base = ("pid", "af")
     claims = []
@@ -241,9 +263,23 @@ def learning_rate_study(thetas=THETA_W_STUDY, *, backend: str = "c", duration: f
                         known: dict | None = None) -> list:
     """FNN-SMC with the weight-learning rate Theta_w of eq. (22) varied, all else the preset.
 
-    Returns one row per Theta_w: ``{"theta_w", "nominal_rms", "payload_rms", "disturbance_rms_after",
-    "max_W_norm", "chattering_nominal"}`` (per-joint tuples; RMS in rad, ||W||_F in N m).  ``known``
-    maps Theta_w to already-run ``{scenario: SimulationResult}`` (the preset's own runs).
+    Parameters
+    ----------
+    thetas : sequence of float
+        The Theta_w values [-] (the paper's is 10).
+    backend : {"c", "vm"}
+        Simulation backend.
+    duration : float, optional
+        Seconds per run (default: the scenario's).
+    known : mapping, optional
+        Theta_w -> already-run ``{scenario: SimulationResult}`` (the preset's own runs), not rerun.
+
+    Returns
+    -------
+    list of dict
+        One row per Theta_w: ``{"theta_w", "nominal_rms", "payload_rms", "disturbance_rms_after",
+        "max_W_norm", "chattering_nominal"}`` (per-joint tuples; RMS in rad, ||W||_F in N m, the
+        chattering index in N m per sample).
     """
     from . import presets
     from .simulate import simulate
@@ -265,6 +301,54 @@ def learning_rate_study(thetas=THETA_W_STUDY, *, backend: str = "c", duration: f
             "chattering_nominal": compute_metrics(runs["nominal"]).chattering_index,
         })
     return rows
+
+
+def robust_term_study(*, backend: str = "c", duration: float | None = None, corrected: dict | None = None) -> list:
+    """FNN-SMC with the robust term (20) as printed against the corrected sign, in every scenario.
+
+    Parameters
+    ----------
+    backend : {"c", "vm"}
+        Simulation backend.
+    duration : float, optional
+        Seconds per run (default: the scenario's).
+    corrected : mapping, optional
+        ``{scenario: SimulationResult}`` of the corrected (default) FNN-SMC, already run.
+
+    Returns
+    -------
+    list of dict
+        One row per scenario: ``{"scenario", "corrected_rms", "printed_rms"}`` with the RMS of
+        ||e|| [rad] over the whole run, and ``"corrected_max_torque"``, ``"printed_max_torque"``
+        (per joint, [N m]).
+    """
+    from . import presets
+    from .simulate import simulate
+
+    ctrl = presets.get_controller("fnnsmc_printed")
+    rows = []
+    for sc in SCENARIOS:
+        cor = (corrected or {}).get(sc) or simulate("fnnsmc", sc, backend=backend, duration=duration)
+        pri = simulate(ctrl, sc, backend=backend, duration=duration)
+        mc, mp = compute_metrics(cor), compute_metrics(pri)
+        rows.append({"scenario": sc, "corrected_rms": _norm_rms(mc), "printed_rms": _norm_rms(mp),
+                     "corrected_max_torque": mc.max_torque, "printed_max_torque": mp.max_torque})
+    return rows
+
+
+def _robust_table(run: PaperRun) -> str:
+    lines = ["| scenario | RMS ||e||, corrected (20) [rad] | RMS ||e||, (20) as printed [rad] | printed / corrected | "
+             "max torque corrected / printed [N m] |", "|---|---|---|---|---|"]
+    for row in run.robust:
+        lines.append(f"| {row['scenario']} | {_fmt(row['corrected_rms'])} | {_fmt(row['printed_rms'])} | "
+                     f"{row['printed_rms'] / row['corrected_rms']:.3g} | {_joints(row['corrected_max_torque'])} vs "
+                     f"{_joints(row['printed_max_torque'])} |")
+    from .presets import get_controller
+    p = get_controller("fnnsmc").params
+    worst = max(abs(row["printed_rms"] / row["corrected_rms"] - 1.0) for row in run.robust)
+    return (f"The sign error of (20) breaks the proof (machine checks); in simulation, with the preset's "
+            f"gamma eta = {p['gamma'] * p['eta']:.3g} N m, it changes the RMS of ||e|| by at most "
+            f"{worst:.1%}.\n\n" + "\n".join(lines))
 
 
 def _study_table(run: PaperRun) -> str:
@@ -366,6 +450,7 @@ def _report(run: PaperRun, lin_section: str | None, bundle_note: str) -> str:
             for c, params in _controller_params().items()]
     out.append("")
     out += ["## How much does the FNN contribute? (learning rate of eq. 22)", "", _study_table(run), ""]
+    out += ["## The robust term (20) as printed, in simulation", "", _robust_table(run), ""]
     out += ["## FNN-SMC internals", "", "V(t) = 1/2 s^T M_R s + 1/2 sigma^T P sigma (the computable part of "
             "eq. 23) and ||W||_F(t):", "", "![internals](fig_fnnsmc_internals.png)", ""]
     failed = [r for r in run.checks if not r.holds]
@@ -385,6 +470,22 @@ def _report(run: PaperRun, lin_section: str | None, bundle_note: str) -> str:
 def run_paper(out="paper_out", *, backend: str = "c", duration: float | None = None,
               log: Callable[[str], None] | None = None) -> PaperRun:
     """Run the whole job into the directory ``out`` (created); see the module docstring.
+
+    Parameters
+    ----------
+    out : path
+        Output directory (created with its parents).
+    backend : {"c", "vm"}
+        Simulation backend (``"c"``: compiled and cached).
+    duration : float, optional
+        Seconds per run, > 3 s (default: the scenarios' 10 s).
+    log : callable, optional
+        ``log(message)`` for progress lines.
+
+    Returns
+    -------
+    PaperRun
+        Results, metrics, checks, claims, studies, timings and the files written.
 
     Raises
     ------
@@ -443,6 +544,11 @@ def run_paper(out="paper_out", *, backend: str = "c", duration: float | None = N
         backend=backend, duration=duration,
         known={THETA_W: {sc: run.results[(sc, "fnnsmc")] for sc in SCENARIOS}})
     run.timings["learning-rate study"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    log("study: robust term (20) as printed ...")
+    run.robust = robust_term_study(backend=backend, duration=duration,
+                                   corrected={sc: run.results[(sc, "fnnsmc")] for sc in SCENARIOS})
+    run.timings["robust-term study"] = time.perf_counter() - t0
 
     if all((sc, c, (T_SWITCH, None)) in run.metrics for sc in SCENARIOS for c in CONTROLLERS):
         run.claims = evaluate_claims(run.metrics, run.checks)
@@ -482,7 +588,23 @@ def _linear_section(run: PaperRun) -> str:
 
 
 def cli_paper(args) -> int:
-    """``fnnsmc-cg paper [--out DIR] [--backend c|vm|numpy] [--duration S]``."""
+    """``fnnsmc-cg paper [--out DIR] [--backend c|vm] [--duration S]``: run :func:`run_paper`, print a summary.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``out``, ``backend``, ``duration`` (seconds or None).
+
+    Returns
+    -------
+    int
+        0 (the job ran; claims that do not hold are findings, not errors).
+
+    Raises
+    ------
+    ConfigError
+        ``duration`` not above 3 s (the disturbance starts at 3 s), and what :func:`run_paper` raises.
+    """
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > T_SWITCH):
         raise ConfigError(f"duration: expected a time > {T_SWITCH:g} s, got {args.duration!r}")
 

@@ -96,6 +96,7 @@ def test_paper_end_to_end(tmp_path):
     assert len(rows) == 3 * 4 * 2 * len(METRIC_NAMES) * 2
     report = (out / "report.md").read_text()
     assert "## Claims of the paper" in report and "learning rate" in report
+    assert "## The robust term (20) as printed, in simulation" in report
     assert report.count("not reproduced") + report.count("**holds**") >= len(claims)
     assert "lyapunov_printed_robust_term" in report  # the failing proof step is listed
     import re
