@@ -33,13 +33,45 @@ CHECKED_IN = (("paper", "double"), ("paper", "float"), ("pid", "double"), ("pid"
 
 
 def preset_controller(preset: str):
-    """The Controller of a bundle preset (one of :data:`BUNDLE_PRESETS`)."""
+    """The Controller of a bundle preset (one of :data:`BUNDLE_PRESETS`).
+
+    Parameters
+    ----------
+    preset : str
+        A key of :data:`BUNDLE_PRESETS`: ``"paper"`` (the FNN-SMC of Section III, control law
+        (17) with the adaptive laws (22)) or a controller preset name.
+
+    Returns
+    -------
+    Controller
+        The preset's controller, from :func:`fnnsmc_cg.presets.get_controller`.
+
+    Raises
+    ------
+    ConfigError
+        Unknown preset.
+    """
     check_choice("preset", preset, tuple(BUNDLE_PRESETS), ConfigError)
     return presets.get_controller(BUNDLE_PRESETS[preset])
 
 
 def build_bundle(preset: str = "paper", precision: str = "double") -> Bundle:
     """The files of the bundle ``preset`` in ``precision`` (nothing written).
+
+    The loop of ``main.c`` is the :data:`BUNDLE_SCENARIO` scenario (Section IV.A: the plant (1)
+    with De of eq. (29)), sampled with :data:`fnnsmc_cg.simulate.DEFAULT_N_SUB` RK4 sub-steps.
+
+    Parameters
+    ----------
+    preset : str
+        A key of :data:`BUNDLE_PRESETS` (default ``"paper"``).
+    precision : {"double", "float"}
+        ``casadi_real`` of the generated C (default ``"double"``).
+
+    Returns
+    -------
+    codegen.bundle.Bundle
+        The file names and contents.
 
     Raises
     ------
@@ -56,7 +88,24 @@ def build_bundle(preset: str = "paper", precision: str = "double") -> Bundle:
 
 
 def regenerate(root="generated") -> list[Path]:
-    """Rewrite every checked-in bundle (:data:`CHECKED_IN`) under ``root``; returns the paths written."""
+    """Rewrite every checked-in bundle (:data:`CHECKED_IN`) under ``root``; returns the paths written.
+
+    Parameters
+    ----------
+    root : str or path-like
+        Directory holding ``<preset>/<precision>/`` (default ``"generated"``, relative to the
+        current directory); created if needed.
+
+    Returns
+    -------
+    list of pathlib.Path
+        Every file written, bundle after bundle in the order of :data:`CHECKED_IN`.
+
+    Raises
+    ------
+    ConfigError
+        A bundle directory under ``root`` exists as a file.
+    """
     written = []
     for preset, precision in CHECKED_IN:
         written += build_bundle(preset, precision).write(Path(root) / preset / precision)
@@ -70,6 +119,22 @@ def cli_codegen(args) -> int:
     ``DIR/<preset>/<precision>/``, so ``--out DIR`` reproduces ``generated/`` as a whole; with
     either, one bundle (``--preset`` default ``paper``, ``--precision`` default ``double``) is
     written flat into ``DIR``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed ``codegen`` arguments: ``preset`` (str or None), ``precision`` (str or None)
+        and ``out`` (output directory).
+
+    Returns
+    -------
+    int
+        Exit code 0 (a one-line summary of the files written goes to stdout).
+
+    Raises
+    ------
+    ConfigError
+        Unknown preset or precision, or ``--out`` is a file.
     """
     if args.preset is None and args.precision is None:
         paths = regenerate(args.out)
