@@ -63,6 +63,10 @@ EXTRA_CHECKS: dict[str, list[Callable]] = {
 def run_checks(model_name: str = "paper", samples: int | None = None) -> list:
     """Run every check for a named model.
 
+    P1-P3 are Properties 1-3 of Section II (eqs. (2)-(4)); the paper model adds Property 4
+    (eq. (5)) for the disturbances of eq. (29) and Section IV.B, the printed-vs-derived model of
+    Section IV.A and the Lyapunov steps (23)-(28).
+
     Parameters
     ----------
     model_name : str
@@ -137,6 +141,17 @@ def format_table(results: Sequence[CheckResult]) -> str:
 
     The figures cell is cut to :data:`FIGURES_WIDTH` characters (ending in "..."); the JSON of
     :func:`write_json` keeps every figure.
+
+    Parameters
+    ----------
+    results : sequence of CheckResult
+        The results to tabulate, in order (as from :func:`run_checks`).
+
+    Returns
+    -------
+    str
+        The table, a ``"<k> of <n> checks hold."`` line, then each failed check's detail and
+        counterexample (cut to :data:`COUNTEREXAMPLE_WIDTH` characters); no trailing newline.
     """
     rows = [("check", "holds", "method", "samples", "figures")]
     for r in results:
@@ -177,7 +192,20 @@ def _plain(x):
 def write_json(results: Sequence[CheckResult], path) -> Path:
     """Write ``{"results": [{"name", "holds", "method", "samples", "figures", "counterexample", "detail"}]}``.
 
-    Returns the path written.
+    NumPy values become plain numbers/lists and non-finite floats strings, so the file is strict
+    JSON.
+
+    Parameters
+    ----------
+    results : sequence of CheckResult
+        The results to write.
+    path : str or path-like
+        Output file (overwritten).
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
     """
     keys = ("name", "holds", "method", "samples", "figures", "counterexample", "detail")
     data = {"results": [{k: _plain(getattr(r, k)) for k in keys} for r in results]}
@@ -194,6 +222,24 @@ def cli_check(args) -> int:
     Section IV.A) is a finding reported in the table and the JSON, not an error.  Bad arguments
     (unknown model, bad sample count) raise the toolkit's errors, which the CLI turns into one
     stderr line and exit code 2.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed ``check`` arguments: ``model`` (str), ``json`` (path or None), ``samples``
+        (int or None) and ``list_models`` (bool).
+
+    Returns
+    -------
+    int
+        Exit code 0.
+
+    Raises
+    ------
+    ModelError
+        Unknown model name.
+    ConfigError
+        ``--samples`` not an integer >= 1.
     """
     if args.list_models:
         print("\n".join(MODEL_NAMES))
