@@ -37,8 +37,24 @@ _OUTPUTS = {
 
 
 def check_output_path(option: str, path, kind: str) -> Path:
-    """An output path the command can write: a file in an existing, writable directory, or a
+    """Check that an output path can be written before the command does any work.
+
+    An output path the command can write: a file in an existing, writable directory, or a
     directory that exists or can be created (its nearest existing ancestor is a writable directory).
+
+    Parameters
+    ----------
+    option : str
+        The option's name without dashes (``"json"``, ``"out"``), used in the message.
+    path : str or path-like
+        The path given on the command line.
+    kind : {"file", "dir"}
+        Whether the option names a file or a directory.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path`` as a Path (nothing is created).
 
     Raises
     ------
@@ -76,6 +92,14 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``fnnsmc-cg`` with its sub-commands.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        Parser with the required sub-commands ``check``, ``codegen``, ``simulate``,
+        ``linearize`` and ``paper``; its errors print one line to stderr and exit with code 2.
+    """
     p = _Parser(prog="fnnsmc-cg", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
@@ -118,6 +142,27 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Run ``fnnsmc-cg``: parse the arguments, check the output paths, call the sub-command.
+
+    The sub-command ``<cmd>`` is handled by ``cli_<cmd>(args)`` in its module; the toolkit's
+    errors (:class:`ModelError`, :class:`ConfigError`, :class:`CompilerError`) and ``OSError``
+    become one line ``fnnsmc-cg <cmd>: error: ...`` on stderr and exit code 2.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments without the program name (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The handler's exit code (0 on success), or 2 after a toolkit error or an ``OSError``.
+
+    Raises
+    ------
+    SystemExit
+        Code 2 on bad command-line arguments (one line on stderr, no usage dump).
+    """
     args = build_parser().parse_args(argv)
     module, func = _HANDLERS[args.command]
     try:
