@@ -104,6 +104,13 @@ class PlantLinearization:
 
     @property
     def n(self) -> int:
+        """Number of joints ``n`` (the length of :attr:`q`).
+
+        Returns
+        -------
+        int
+            ``q.size``.
+        """
         return self.q.size
 
 
@@ -149,7 +156,27 @@ def plant_jacobian_function(model: RobotModel) -> ca.Function:
 
 
 def equilibrium_torque(model: RobotModel, q) -> np.ndarray:
-    """``tau* = G(q*) + F(0)``: the torque that holds the arm at rest at ``q*`` (De = 0) [N m]."""
+    """``tau* = G(q*) + F(0)``: the torque that holds the arm at rest at ``q*`` (De = 0) [N m].
+
+    Eq. (1) with ``qdot = qddot = 0``.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The arm.
+    q : array_like, shape (n,)
+        The rest configuration ``q*`` [rad].
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        The holding torque ``tau*`` [N m].
+
+    Raises
+    ------
+    ModelError
+        ``q`` of the wrong shape or not finite.
+    """
     q = check_vector("q", q, model.n, ModelError)
     return (np.asarray(model.G(q)).ravel() + np.asarray(model.F(np.zeros(model.n))).ravel())
 
@@ -223,6 +250,12 @@ def linearize_plant_along(model: RobotModel, t, q, qdot, qddot) -> tuple:
     -------
     tuple of PlantLinearization
         One per sample, with ``t`` set.
+
+    Raises
+    ------
+    ModelError
+        Not a RobotModel, sign friction, non-finite values, or ``q``/``qdot``/``qddot`` not of shape
+        ``(K, n)``.
     """
     _check_smooth(model)
     n = model.n
@@ -253,7 +286,27 @@ def linearize_plant_along(model: RobotModel, t, q, qdot, qddot) -> tuple:
 # controller
 
 def dynamic_state_indices(controller: Controller, frozen_prefixes: Sequence[str] = FROZEN_PREFIXES) -> tuple:
-    """Indices of the controller state entries kept as linear states (all but the frozen ones)."""
+    """Indices of the controller state entries kept as linear states (all but the frozen ones).
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller whose ``state_names`` are filtered.
+    frozen_prefixes : sequence of str
+        Name prefixes of the frozen entries (default :data:`FROZEN_PREFIXES`: the FNN's ``W``,
+        ``delta`` and ``rho``).
+
+    Returns
+    -------
+    tuple of int
+        Increasing indices into the controller state of the entries whose name starts with none of
+        ``frozen_prefixes`` (PID ``int_e``, FNN-SMC ``sigma``).
+
+    Raises
+    ------
+    ConfigError
+        ``controller`` is not a Controller.
+    """
     if not isinstance(controller, Controller):
         raise ConfigError(f"controller: expected a Controller, got {type(controller).__name__}")
     prefixes = tuple(frozen_prefixes)
@@ -312,10 +365,24 @@ class ControllerLinearization:
 
     @property
     def nz(self) -> int:
+        """Number of dynamic (linearised) controller state entries.
+
+        Returns
+        -------
+        int
+            ``len(dynamic)``.
+        """
         return len(self.dynamic)
 
     def continuous(self) -> tuple:
-        """``(Ac, By, Cz, Dy)``: ``zdot = Ac z + By y``, ``tau = Cz z + Dy y`` (reference fixed)."""
+        """``(Ac, By, Cz, Dy)``: ``zdot = Ac z + By y``, ``tau = Cz z + Dy y`` (reference fixed).
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``Ac = (Fz - I) / Ts`` (nz, nz) [1/s], ``By = Fy / Ts`` (nz, 2n), ``Cz = Dz`` (n, nz),
+            ``Dy`` (n, 2n); exact for the forward-Euler controller states.
+        """
         Ac = (self.Fz - np.eye(self.nz)) / self.Ts
         return Ac, self.Fy / self.Ts, self.Dz, self.Dy
 
@@ -323,6 +390,17 @@ class ControllerLinearization:
         """``(Ad, By, Cz, Dy)`` of the sampled controller at ``Ts`` (default: its own).
 
         For another ``Ts`` the Euler step is redone with the same rate: ``z_{k+1} = z_k + Ts zdot``.
+
+        Parameters
+        ----------
+        Ts : float or None
+            Sample time [s]; ``None`` keeps the controller's own (``Ad = Fz``, ``By = Fy``).
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``Ad`` (nz, nz), ``By`` (nz, 2n), ``Cz = Dz`` (n, nz), ``Dy`` (n, 2n):
+            ``z_{k+1} = Ad z_k + By y_k``, ``tau_k = Cz z_k + Dy y_k``.
         """
         if Ts is None:
             return self.Fz, self.Fy, self.Dz, self.Dy
@@ -339,12 +417,26 @@ def controller_jacobian_function(controller: Controller, dynamic: Sequence[int] 
 
     Built once per controller and set of dynamic indices (cached).
 
+    Parameters
+    ----------
+    controller : Controller
+        The controller whose ``step`` Function is differentiated.
+    dynamic : sequence of int, optional
+        Indices of the state entries kept as linear states ``z`` (default
+        :func:`dynamic_state_indices`).
+
     Returns
     -------
     casadi.Function
         ``<name>_step_jacobians(t, q, qdot, q_des, qdot_des, qddot_des, state) -> (tau, z_next,
         Dy, Dz, Dr, Fy, Fz, Fr, Ry)``; ``z`` = the state entries listed in ``dynamic`` (default:
         :func:`dynamic_state_indices`).
+
+    Raises
+    ------
+    ConfigError
+        ``controller`` is not a Controller (checked when ``dynamic`` is None), or an index in
+        ``dynamic`` outside ``[0, n_state)``.
     """
     idx = dynamic_state_indices(controller) if dynamic is None else tuple(int(i) for i in dynamic)
     if any(i < 0 or i >= controller.n_state for i in idx):
@@ -405,6 +497,12 @@ def linearize_controller(controller: Controller, q, qdot=None, q_des=None, qdot_
     Returns
     -------
     ControllerLinearization
+
+    Raises
+    ------
+    ConfigError
+        Not a Controller, wrong shapes or non-finite values of the points, or an index in ``dynamic``
+        outside ``[0, n_state)``.
     """
     if not isinstance(controller, Controller):
         raise ConfigError(f"controller: expected a Controller, got {type(controller).__name__}")
@@ -441,6 +539,29 @@ def controller_equilibrium(controller: Controller, tau_star, q, qdot=None, state
     (PID: ``Ki z = tau*``; FNN-SMC: ``P sigma = tau* - (the rest of (17))``) by Newton steps with
     ``dtau/dz`` (least squares when it is not square); the frozen entries keep their values.
 
+    Parameters
+    ----------
+    controller : Controller
+        The controller whose step torque is matched.
+    tau_star : array_like, shape (n,)
+        Target torque [N m] (e.g. :func:`equilibrium_torque`).
+    q : array_like, shape (n,)
+        Joint positions [rad].
+    qdot : array_like, shape (n,), optional
+        Joint velocities [rad/s] (default 0).
+    state : array_like, shape (n_state,), optional
+        Starting state; its frozen entries are kept (default ``controller.x0``).
+    q_des, qdot_des, qddot_des : array_like, shape (n,), optional
+        The reference [rad, rad/s, rad/s^2] (defaults as above).
+    t : float
+        Time [s] (only for time-dependent steps).
+    dynamic : sequence of int, optional
+        Indices of the state entries solved for (default :func:`dynamic_state_indices`).
+    tol : float
+        Convergence test: ``max |tau_star - tau| <= tol * max(1, max |tau_star|)``.
+    max_iter : int
+        Largest number of Newton steps.
+
     Returns
     -------
     numpy.ndarray, shape (n_state,)
@@ -449,7 +570,11 @@ def controller_equilibrium(controller: Controller, tau_star, q, qdot=None, state
     Raises
     ------
     ConfigError
-        No solution: the torque does not reach ``tau_star`` through ``z`` (residual reported).
+        No solution: the torque does not reach ``tau_star`` through ``z`` (residual reported);
+        wrong shapes or non-finite values of the inputs; an index in ``dynamic`` outside
+        ``[0, n_state)``.
+    numpy.linalg.LinAlgError
+        A square ``dtau/dz`` that is singular at an iterate.
     """
     n = controller.n
     tau_star = check_vector("tau_star", tau_star, n, ConfigError)
