@@ -56,10 +56,24 @@ def _labels(results) -> list:
 def plot_positions(results, joint: int = 0, ax=None) -> list:
     """``q_joint(t)`` of each result and the reference ``q_des`` (dashed, from the first result).
 
+    Parameters
+    ----------
+    results : SimulationResult or sequence of them
+        The runs to overlay (at least one); each is drawn on its own time axis ``t`` [s].
+    joint : int
+        Joint index, 0-based (``0 <= joint < n``); default 0.
+    ax : matplotlib.axes.Axes, optional
+        Drawn into; default the axes of a new 6.4 x 3.2 in Figure (no window).
+
     Returns
     -------
     list of matplotlib.lines.Line2D
-        The reference first, then one line per result.
+        The reference first, then one line per result (positions [rad] against t [s]).
+
+    Raises
+    ------
+    ConfigError
+        ``results`` is empty or ``joint`` is not an integer in ``0..n-1``.
     """
     results = _results(results)
     _check_joint(results, joint)
@@ -76,7 +90,27 @@ def plot_positions(results, joint: int = 0, ax=None) -> list:
 
 
 def plot_errors(results, joint: int = 0, ax=None) -> list:
-    """Tracking error ``e = q_des - q`` (eq. 12) of each result; returns one Line2D per result."""
+    """Tracking error ``e = q_des - q`` (eq. 12) of each result; returns one Line2D per result.
+
+    Parameters
+    ----------
+    results : SimulationResult or sequence of them
+        The runs to overlay (at least one); each is drawn on its own time axis ``t`` [s].
+    joint : int
+        Joint index, 0-based (``0 <= joint < n``); default 0.
+    ax : matplotlib.axes.Axes, optional
+        Drawn into; default the axes of a new 6.4 x 3.2 in Figure (no window).
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+        One line per result, ``e_joint`` [rad] against t [s].
+
+    Raises
+    ------
+    ConfigError
+        ``results`` is empty or ``joint`` is not an integer in ``0..n-1``.
+    """
     results = _results(results)
     _check_joint(results, joint)
     ax = _ax(ax)
@@ -94,6 +128,28 @@ def plot_torques(results, joint: int = 0, ax=None, ylim: tuple | None = None) ->
     """Torque ``tau_joint`` of each result as a zero-order-hold staircase; one Line2D per result.
 
     ``ylim`` (N m) fixes the vertical range, e.g. to look past the PID's initial ``Kd qdot_des(0)`` spike.
+
+    Parameters
+    ----------
+    results : SimulationResult or sequence of them
+        The runs to overlay (at least one); each is drawn on its own time axis ``t`` [s].
+    joint : int
+        Joint index, 0-based (``0 <= joint < n``); default 0.
+    ax : matplotlib.axes.Axes, optional
+        Drawn into; default the axes of a new 6.4 x 3.2 in Figure (no window).
+    ylim : (low, high), optional
+        Vertical range [N m], ``low < high`` (default: automatic).
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+        One staircase per result, ``tau_joint`` [N m] against t [s].
+
+    Raises
+    ------
+    ConfigError
+        ``results`` is empty, ``joint`` is not an integer in ``0..n-1``, or ``ylim`` is not a
+        pair with ``low < high``.
     """
     results = _results(results)
     _check_joint(results, joint)
@@ -125,6 +181,16 @@ def plot_comparison(results, fig=None, title: str | None = None, torque_ylim: tu
         Default ``"<scenario>"`` of the first result.
     torque_ylim : (low, high), optional
         Vertical range of the torque row [N m] (default: automatic).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        ``fig`` (or the new figure) with 3 x n axes: q and q_des [rad], e [rad], tau [N m].
+
+    Raises
+    ------
+    ConfigError
+        ``results`` is empty or ``torque_ylim`` is not a pair with ``low < high``.
     """
     results = _results(results)
     n = results[0].q.shape[1]
@@ -161,21 +227,76 @@ def _log_line(results, name: str, ax, ylabel: str, logy: bool) -> list:
 def plot_lyapunov(results, ax=None, logy: bool = True) -> list:
     """``V(t) = 1/2 s^T M_R s + 1/2 sigma^T P sigma`` (log entry ``"V"``) of FNN-SMC results.
 
+    The sliding-variable and integral part of the Lyapunov function (23), with s of eq. (13).
+
+    Parameters
+    ----------
+    results : SimulationResult or sequence of them
+        FNN-SMC runs (at least one), each logging ``"V"``.
+    ax : matplotlib.axes.Axes, optional
+        Drawn into; default the axes of a new 6.4 x 3.2 in Figure (no window).
+    logy : bool
+        Symmetric-log vertical axis (linear below 1e-6); default True.
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+        One line per result, V [J] against t [s].
+
     Raises
     ------
     ConfigError
-        A result without a ``"V"`` log entry (not an FNN-SMC run).
+        A result without a ``"V"`` log entry (not an FNN-SMC run), or ``results`` is empty.
     """
     return _log_line(results, "V", ax, "V [J]", logy)
 
 
 def plot_weight_norm(results, ax=None) -> list:
-    """``||W||_F(t)`` (log entry ``"W_norm"``) of FNN-SMC results; one Line2D per result."""
+    """``||W||_F(t)`` (log entry ``"W_norm"``) of FNN-SMC results; one Line2D per result.
+
+    W is the FNN output weight matrix of eq. (9), adapted by (22) and projected onto
+    ``||W||_F <= alpha_w``.
+
+    Parameters
+    ----------
+    results : SimulationResult or sequence of them
+        FNN-SMC runs (at least one), each logging ``"W_norm"``.
+    ax : matplotlib.axes.Axes, optional
+        Drawn into; default the axes of a new 6.4 x 3.2 in Figure (no window).
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+        One line per result, ``||W||_F`` [N m] against t [s].
+
+    Raises
+    ------
+    ConfigError
+        ``results`` is empty or a result has no ``"W_norm"`` log entry.
+    """
     return _log_line(results, "W_norm", ax, "||W||_F [N m]", False)
 
 
 def plot_fnnsmc_internals(results, fig=None) -> Figure:
-    """Two stacked axes: V(t) and ||W||(t)."""
+    """Two stacked axes: V(t) and ||W||(t).
+
+    Parameters
+    ----------
+    results : SimulationResult or sequence of them
+        FNN-SMC runs (at least one), logging ``"V"`` and ``"W_norm"``.
+    fig : matplotlib.figure.Figure, optional
+        Drawn into (cleared first); default a new 6.4 x 5.0 in figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Top: :func:`plot_lyapunov`; bottom: :func:`plot_weight_norm`.
+
+    Raises
+    ------
+    ConfigError
+        ``results`` is empty or lacks the ``"V"``/``"W_norm"`` log entries.
+    """
     if fig is None:
         fig = Figure(figsize=(6.4, 5.0), layout="constrained")
     else:
@@ -187,7 +308,27 @@ def plot_fnnsmc_internals(results, fig=None) -> Figure:
 
 
 def save_png(fig: Figure, path, dpi: int = 120) -> Path:
-    """Write ``fig`` as PNG to ``path`` (parent directories created); returns the path."""
+    """Write ``fig`` as PNG to ``path`` (parent directories created); returns the path.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure to save.
+    path : str or path-like
+        Output file, ending in ``.png`` (overwritten).
+    dpi : int
+        Resolution [dots per inch]; default 120.
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+
+    Raises
+    ------
+    ConfigError
+        ``fig`` is not a Figure or ``path`` does not end in ``.png``.
+    """
     if not isinstance(fig, Figure):
         raise ConfigError(f"fig: expected a matplotlib Figure, got {type(fig).__name__}")
     path = Path(path)
