@@ -121,6 +121,18 @@ def parse_at(text, n: int = 2) -> np.ndarray:
 
     ``None`` gives zeros (the mean configuration of the paper's reference ``0.5 sin(pi t)``).
 
+    Parameters
+    ----------
+    text : str, array_like or None
+        ``"q1,q2,..."`` [rad], or a sequence / array of ``n`` numbers [rad], or None.
+    n : int
+        Number of joints expected.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        The joint positions [rad].
+
     Raises
     ------
     ConfigError
@@ -157,6 +169,18 @@ def plant_model(friction: str = "smooth", model: RobotModel | None = None) -> Ro
         ``smooth``: ``Fc tanh(qdot / width)`` (slope ``Fc / width`` at rest); ``none``: no friction.
     model : RobotModel, optional
         Default ``presets.get_model("paper")``.
+
+    Returns
+    -------
+    RobotModel
+        A copy of ``model`` with friction model ``"tanh"`` (``smooth``) or ``"none"``.
+
+    Raises
+    ------
+    ConfigError
+        ``friction`` is not one of :data:`FRICTION_CHOICES`.
+    ModelError
+        ``model`` is not a RobotModel.
     """
     check_choice("friction", friction, FRICTION_CHOICES, ConfigError)
     model = presets.get_model("paper") if model is None else model
@@ -182,11 +206,24 @@ def plant_ss(lin: linear.PlantLinearization, *, outputs: str = "q", disturbance:
     Parameters
     ----------
     lin : PlantLinearization
+        Jacobians ``A`` (2n, 2n), ``B`` and ``E`` (2n, n) of the plant (1) at one point.
     outputs : {"q", "state"}
         ``q``: outputs ``q[i]``; ``state``: ``q[i]`` and ``qdot[i]``.
     disturbance : bool
         Add the inputs ``De[i]`` (after ``tau[i]``).
     name : str
+        Name of the system (for ``control.interconnect``).
+
+    Returns
+    -------
+    control.StateSpace
+        Continuous time; states ``q[i], qdot[i]`` [rad], [rad/s]; inputs ``tau[i]`` (and ``De[i]``)
+        [N m]; outputs ``q[i]`` [rad] (and ``qdot[i]`` [rad/s]); ``D = 0``.
+
+    Raises
+    ------
+    ConfigError
+        ``outputs`` is not ``"q"`` or ``"state"``.
     """
     check_choice("outputs", outputs, ("q", "state"), ConfigError)
     n = lin.n
@@ -204,6 +241,33 @@ def linear_plant(model: RobotModel, q, qdot=None, tau=None, *, outputs: str = "q
 
     Default operating point: rest at ``q`` with ``tau = G(q) + F(0)``.  ``model`` must have tanh
     (smooth) or no friction; sign friction raises :class:`~symbolic.errors.ModelError`.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The arm, with ``"tanh"`` or ``"none"`` friction (see :func:`plant_model`).
+    q : array_like, shape (n,)
+        Joint positions of the operating point [rad].
+    qdot : array_like, shape (n,), optional
+        Joint velocities [rad/s] (default zeros).
+    tau : array_like, shape (n,), optional
+        Torque at the point [N m] (default the equilibrium torque at rest; required when moving).
+    outputs : {"q", "state"}
+        See :func:`plant_ss`.
+    disturbance : bool
+        Add the inputs ``De[i]``.
+
+    Returns
+    -------
+    control.StateSpace
+        The linearised plant, as :func:`plant_ss` describes it.
+
+    Raises
+    ------
+    ModelError
+        Sign friction, bad shapes, or a moving point without ``tau`` (:func:`symbolic.linear.linearize_plant`).
+    ConfigError
+        Bad ``outputs``.
     """
     return plant_ss(linear.linearize_plant(model, q, qdot, tau), outputs=outputs, disturbance=disturbance)
 
@@ -214,6 +278,31 @@ def linear_plant_along(model: RobotModel, times, scenario="nominal", *, outputs:
 
     At ``t_k`` the plant is linearised about ``(q_des, qdot_des)(t_k)`` with the inverse-dynamics
     torque of ``qddot_des(t_k)``.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The arm, with ``"tanh"`` or ``"none"`` friction.
+    times : array_like, shape (K,)
+        Times on the reference [s].
+    scenario : Scenario or str
+        The scenario whose reference is used (name or TOML path; default ``"nominal"``).
+    outputs : {"q", "state"}
+        See :func:`plant_ss`.
+    disturbance : bool
+        Add the inputs ``De[i]``.
+
+    Returns
+    -------
+    tuple of control.StateSpace
+        ``K`` continuous-time plants, named ``plant_t<k>``.
+
+    Raises
+    ------
+    ConfigError
+        Non-finite ``times``, unknown scenario, bad ``outputs``.
+    ModelError
+        Sign friction or a joint count that does not match the reference.
     """
     from .scenarios import get_scenario
 
@@ -232,9 +321,24 @@ def controller_ss(lin: linear.ControllerLinearization, *, Ts: float | None = Non
     Parameters
     ----------
     lin : ControllerLinearization
+        Jacobians of the controller step (torque (17) as implemented) with respect to
+        ``(q, qdot, z)`` at one point, ``z`` the integrator states.
     Ts : float, optional
         None: continuous time (``zdot = (z_{k+1} - z_k) / Ts``); a number: the sampled controller
         at that sample time (forward Euler), a discrete system with ``dt = Ts``.
+    name : str
+        Name of the system (for ``control.interconnect``).
+
+    Returns
+    -------
+    control.StateSpace
+        States ``lin.state_names`` (the integrators ``z``), inputs ``q[i]`` [rad], ``qdot[i]``
+        [rad/s], outputs ``tau[i]`` [N m]; ``dt`` 0 (continuous) or ``Ts`` [s].
+
+    Raises
+    ------
+    ConfigError
+        ``Ts`` is not a number > 0.
     """
     n = lin.Dy.shape[0]
     if Ts is None:
@@ -365,11 +469,15 @@ def linearize_loop(controller="pid", at=None, friction: str = "smooth", *, model
     Returns
     -------
     LinearLoop
+        Plant, controller and continuous-time closed loop (``De -> (e, tau)``) at ``q*``, ``t`` None.
 
     Raises
     ------
     ConfigError
-        Unknown controller / friction / robust choice, bad ``at``.
+        Unknown controller / friction / robust choice, bad ``at``, a model whose joint count differs
+        from the controller's, a ``state`` of the wrong length.
+    ModelError
+        ``model`` is not a RobotModel.
     """
     ctrl_obj = _get_controller(controller)
     check_choice("friction", friction, FRICTION_CHOICES, ConfigError)
@@ -393,6 +501,36 @@ def linearize_loop_along(controller="pid", times=None, friction: str = "smooth",
     At each ``t_k`` the plant is linearised about ``(q_des, qdot_des)(t_k)`` with the torque of the
     inverse dynamics, and the controller about the same point with the reference at ``t_k`` (zero
     tracking error).  Default times: 40 samples over one period (2 s) of ``0.5 sin(pi t)``.
+
+    Parameters
+    ----------
+    controller : {"pid", "fnnsmc"} or Controller
+        A preset name or a built controller.
+    times : array_like, shape (K,), optional
+        Times on the reference [s] (default ``0, 0.05, ..., 1.95``).
+    friction : {"smooth", "none"}
+        Plant friction in the linearisation (see the module docstring).
+    scenario : Scenario or str
+        The scenario whose reference is followed (default ``"nominal"``).
+    model : RobotModel, optional
+        The plant (default: the paper arm).
+    state : array_like, shape (n_state,), optional
+        Controller state for the frozen FNN parameters (default: the preset's ``x0``).
+    robust : {"keep", "drop"}
+        See the module docstring.
+
+    Returns
+    -------
+    tuple of LinearLoop
+        One loop per time, each with ``t`` set to its time [s].
+
+    Raises
+    ------
+    ConfigError
+        Unknown controller / friction / robust choice or scenario, non-finite ``times``, a
+        ``state`` of the wrong length.
+    ModelError
+        ``model`` is not a RobotModel, or its joint count does not match the reference.
     """
     from .scenarios import get_scenario
 
@@ -457,9 +595,24 @@ class JointMargins:
 
     @property
     def gain_margin_db(self) -> float:
+        """:attr:`gain_margin` in decibels.
+
+        Returns
+        -------
+        float
+            ``20 log10(gain_margin)`` [dB]; ``inf`` for an infinite margin, ``-inf`` for 0.
+        """
         return self._db(self.gain_margin)
 
     def to_dict(self) -> dict:
+        """The margins as a JSON-safe dict (non-finite values become None).
+
+        Returns
+        -------
+        dict
+            Every attribute, plus ``gain_margin_db``, ``gain_margin_upper_db`` and
+            ``gain_margin_lower_db`` [dB]; frequencies as lists [rad/s].
+        """
         fin = lambda v: float(v) if math.isfinite(v) else None  # noqa: E731  JSON has no inf
         return {"joint": self.joint, "gain_margin": fin(self.gain_margin), "gain_margin_db": fin(self.gain_margin_db),
                 "gain_margin_upper": fin(self.gain_margin_upper),
