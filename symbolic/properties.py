@@ -276,6 +276,13 @@ def check_inertia(model: RobotModel, samples: int | None = None, *, seed: int = 
         evaluated (a sampled check); the detail says whether positive definiteness is certified
         by the Lipschitz bound (figure ``positive_definite_certified``) or only sampled.  Figures ``m1``, ``m2`` (extreme eigenvalues found), ``m1_lower`` and
         ``m2_upper`` (certified, when a certificate exists), ``symmetric``, ``condition``.
+
+    Raises
+    ------
+    ModelError
+        ``model`` is not a RobotModel.
+    ConfigError
+        ``samples`` is not an integer >= 1.
     """
     model = _check_model(model)
     samples = _samples(samples)
@@ -461,11 +468,21 @@ def christoffel_lemma(n: int) -> dict:
     Both are reduced to canonical polynomial form (:mod:`symbolic.canonical`, no angles: the
     polynomials have at most ``3 n^2`` terms per entry).
 
+    Parameters
+    ----------
+    n : int
+        Number of joints, >= 1.
+
     Returns
     -------
     dict
         ``skew`` and ``coriolis`` (bool: the identity holds exactly), ``symbols`` (number of free
         symbols).
+
+    Raises
+    ------
+    ModelError
+        ``n`` is not an integer >= 1.
     """
     n = check_int("n", n, 1, ModelError)
     d = {}
@@ -581,8 +598,10 @@ def check_skew_symmetry(model: RobotModel, C=None, samples: int | None = None, *
     Raises
     ------
     ModelError
-        ``C`` is not an (n, n) SX expression of ``model.q``/``model.qdot`` or a Function
-        ``(q, qdot) -> (n, n)`` without free symbols.
+        ``model`` is not a RobotModel, or ``C`` is not an (n, n) SX expression of
+        ``model.q``/``model.qdot`` or a Function ``(q, qdot) -> (n, n)`` without free symbols.
+    ConfigError
+        ``samples`` is not an integer >= 1.
     """
     model = _check_model(model)
     samples = _samples(samples)
@@ -700,11 +719,27 @@ def check_bounds(model: RobotModel, samples: int | None = None, *, seed: int = 0
     * ``F_k = max viscous coefficient``, ``F_0 = ||Fc||`` for the sign/tanh friction models
       (``|sign|, |tanh| <= 1``; 0 for no friction), confirmed at the samples.
 
+    Parameters
+    ----------
+    model : RobotModel
+        The arm whose C, G and F are bounded.
+    samples : int, optional
+        Number of random / grid points (default 4096).
+    seed : int
+        Seed of the random points.
+
     Returns
     -------
     CheckResult
-        ``"P3_bounds"``, figures ``C_k``, ``G_k``, ``F_k``, ``F_0``, ``C_k_certified``,
-        ``G_k_certified`` (and ``G_k_upper``).
+        ``"P3_bounds"``, figures ``C_k`` [kg m^2], ``G_k`` [N m], ``F_k`` [N m s/rad], ``F_0``
+        [N m], ``C_k_certified``, ``G_k_certified`` (and ``G_k_upper`` [N m]).
+
+    Raises
+    ------
+    ModelError
+        ``model`` is not a RobotModel.
+    ConfigError
+        ``samples`` is not an integer >= 1.
     """
     model = _check_model(model)
     samples = _samples(samples)
@@ -803,6 +838,19 @@ def check_disturbance(disturbance: ca.Function, t_range: Sequence[float] = (0.0,
         Grid size (default 20001).
     name : str
         Name of the result (e.g. ``"P4_disturbance_bound:experiment2"``).
+
+    Returns
+    -------
+    CheckResult
+        Named ``name``, method ``"sampled"``; ``holds`` when the supremum found is finite.
+        Figures ``d_e`` (the largest ``||De(t)||`` found, a lower estimate of the supremum) [N m],
+        ``t_at_max`` [s], ``t_range`` [s] and ``refinement_iterations``.
+
+    Raises
+    ------
+    ConfigError
+        ``disturbance`` is not a Function of one scalar input with a column output, ``t_range``
+        is not a finite pair with ``t_min < t_max``, or ``samples`` is not an integer >= 1.
     """
     if not isinstance(disturbance, ca.Function):
         raise ConfigError(f"disturbance: expected a casadi.Function t -> De, got {type(disturbance).__name__}")
@@ -848,11 +896,31 @@ def compare_printed(printed: RobotModel, derived: RobotModel, samples: int | Non
     ``|difference|`` over ``samples`` random points (refined) and the point where it occurs.
     An entry that is not a trig polynomial is compared at the samples only.
 
+    Parameters
+    ----------
+    printed : RobotModel
+        The model typed in from the publication (e.g. :func:`symbolic.robot.paper_arm_printed`,
+        the matrices of Section IV.A).
+    derived : RobotModel
+        The reference derivation with the same number of joints (e.g.
+        :func:`symbolic.robot.paper_arm`).
+    samples : int, optional
+        Random points ``q`` on the torus, ``qdot`` in ``[-2, 2]`` rad/s (default 2048).
+    seed : int
+        Seed of the random points.
+
     Returns
     -------
     list of CheckResult
         Named ``printed_vs_derived:M[i,j]``, ``printed_vs_derived:C[i,j]``,
         ``printed_vs_derived:G[i]`` with 0-based indices (the paper's ``G1`` is ``G[0]``).
+
+    Raises
+    ------
+    ModelError
+        ``printed`` or ``derived`` is not a RobotModel, or their numbers of joints differ.
+    ConfigError
+        ``samples`` is not an integer >= 1.
     """
     printed, derived = _check_model(printed), _check_model(derived)
     if printed.n != derived.n:
@@ -925,9 +993,28 @@ def check_model(model: RobotModel, samples: int | None = None) -> list:
     """P1-P3 for ``model``; for a printed model also :func:`compare_printed` against
     :func:`symbolic.robot.paper_arm` with the same payload.
 
+    Runs :func:`check_inertia` (eq. 2), :func:`check_skew_symmetry` (eq. 3) and
+    :func:`check_bounds` (eq. 4) with their default seeds.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The arm to check; ``kind == "printed"`` adds the printed-vs-derived comparison.
+    samples : int, optional
+        Sample count passed to every check (default: each check's own).
+
     Returns
     -------
     list of CheckResult
+        ``P1_inertia``, ``P2_skew_symmetry``, ``P3_bounds``, then (printed model) the
+        ``printed_vs_derived:*`` entries.
+
+    Raises
+    ------
+    ModelError
+        ``model`` is not a RobotModel.
+    ConfigError
+        ``samples`` is not an integer >= 1.
     """
     model = _check_model(model)
     out = [check_inertia(model, samples), check_skew_symmetry(model, samples=samples), check_bounds(model, samples)]
