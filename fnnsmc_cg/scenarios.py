@@ -249,17 +249,36 @@ class Scenario:
 
     @property
     def n(self) -> int:
-        """Number of joints."""
+        """Number of joints.
+
+        Returns
+        -------
+        int
+            ``len(q0)``.
+        """
         return len(self.q0)
 
     @property
     def x0(self) -> np.ndarray:
-        """Initial plant state ``[q0; qdot0]``, shape (2n,)."""
+        """Initial plant state ``[q0; qdot0]``, shape (2n,).
+
+        Returns
+        -------
+        numpy.ndarray, shape (2n,)
+            Joint positions [rad] then velocities [rad/s] (a new array each call).
+        """
         return np.array(self.q0 + self.qdot0, dtype=float)
 
     # -- the plant ---------------------------------------------------------------------------
     def plant(self) -> robot.RobotModel:
         """The paper arm (Section IV.A, derived model) with this scenario's payload and friction.
+
+        Returns
+        -------
+        symbolic.robot.RobotModel
+            The plant of eq. (1): :func:`symbolic.robot.paper_arm` with ``payload`` [kg] added to
+            each link mass (named ``paper_arm`` or ``paper_arm_payload``) and this scenario's
+            Coulomb [N m] / viscous [N m s/rad] friction of the chosen ``friction_model``.
 
         Raises
         ------
@@ -275,7 +294,14 @@ class Scenario:
 
     # -- reference -----------------------------------------------------------------------------
     def reference_function(self) -> ca.Function:
-        """casadi.Function ``<name>_reference: (t) -> (q_des, qdot_des, qddot_des)``, each (n, 1)."""
+        """casadi.Function ``<name>_reference: (t) -> (q_des, qdot_des, qddot_des)``, each (n, 1).
+
+        Returns
+        -------
+        casadi.Function
+            SX Function of the scalar time ``t`` [s] giving ``q_des`` [rad], ``qdot_des`` [rad/s]
+            and ``qddot_des`` [rad/s^2] (exact derivatives of the sine sums), each (n, 1).
+        """
         t = ca.SX.sym("t")
         qd, qdd, qddd = [], [], []
         for r in self.reference:
@@ -322,7 +348,16 @@ class Scenario:
 
     # -- disturbance ---------------------------------------------------------------------------
     def disturbance_function(self) -> ca.Function:
-        """casadi.Function ``<name>_disturbance: (t) -> (De)``, De of shape (n, 1) [N m]."""
+        """casadi.Function ``<name>_disturbance: (t) -> (De)``, De of shape (n, 1) [N m].
+
+        De enters eq. (1) as ``tau - De`` (eq. (29) for the paper's ``0.5 sin(t)``).
+
+        Returns
+        -------
+        casadi.Function
+            SX Function of the scalar time ``t`` [s] giving the sum of the windowed terms,
+            ``De`` of shape (n, 1) [N m].
+        """
         t = ca.SX.sym("t")
         de = ca.SX.zeros(self.n, 1)
         for d in self.disturbances:
@@ -334,7 +369,18 @@ class Scenario:
         return ca.Function(f"{self.name}_disturbance", [t], [de], ["t"], ["De"])
 
     def disturbance_numpy(self, t) -> np.ndarray:
-        """NumPy equivalent of :meth:`disturbance_function`: shape (n,) for scalar ``t``, (N, n) else."""
+        """NumPy equivalent of :meth:`disturbance_function`: shape (n,) for scalar ``t``, (N, n) else.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+            Time [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            ``De`` [N m], shape (n,) for a scalar ``t``, (N, n) for a vector.
+        """
         tt = np.asarray(t, dtype=float)
         de = np.zeros(tt.shape + (self.n,))
         for d in self.disturbances:
@@ -347,7 +393,15 @@ class Scenario:
 
     # -- serialisation -----------------------------------------------------------------------
     def to_dict(self) -> dict:
-        """The scenario as plain data, in the layout of the TOML file (inverse of :func:`scenario_from_dict`)."""
+        """The scenario as plain data, in the layout of the TOML file (inverse of :func:`scenario_from_dict`).
+
+        Returns
+        -------
+        dict
+            Keys ``name``, ``description``, ``duration``, ``q0``, ``qdot0``, ``payload``,
+            ``friction`` (table), ``reference`` (list of tables) and ``disturbance`` (list of
+            tables), holding only str, float, list and dict values.
+        """
         out: dict[str, Any] = {"name": self.name, "description": self.description, "duration": self.duration,
                                "q0": list(self.q0), "qdot0": list(self.qdot0), "payload": self.payload,
                                "friction": {"coulomb": list(self.coulomb), "viscous": list(self.viscous),
@@ -365,7 +419,14 @@ class Scenario:
         return out
 
     def to_toml(self) -> str:
-        """The scenario as TOML text that :func:`load_scenario` reads back to an equal Scenario."""
+        """The scenario as TOML text that :func:`load_scenario` reads back to an equal Scenario.
+
+        Returns
+        -------
+        str
+            TOML text of :meth:`to_dict` (floats written with their shortest round-trip repr),
+            ending in a newline.
+        """
         d = self.to_dict()
         lines = [f"name = {_toml_value(d['name'])}", f"description = {_toml_value(d['description'])}",
                  f"duration = {_toml_value(d['duration'])}", f"q0 = {_toml_value(d['q0'])}",
@@ -380,7 +441,23 @@ class Scenario:
         return "\n".join(lines) + "\n"
 
     def with_duration(self, duration: float) -> "Scenario":
-        """A copy with another duration [s]."""
+        """A copy with another duration [s].
+
+        Parameters
+        ----------
+        duration : float
+            The new simulated time [s], > 0.
+
+        Returns
+        -------
+        Scenario
+            Equal to this one except for ``duration``.
+
+        Raises
+        ------
+        ConfigError
+            ``duration`` is not a finite number > 0.
+        """
         return replace(self, duration=duration)
 
 
@@ -415,21 +492,74 @@ _PAPER_DE = DisturbanceTerm(amplitude=(0.5, 0.5), omega=1.0, phase=0.0, start=0.
 
 
 def nominal(duration: float = 10.0) -> Scenario:
-    """Section IV.A (Fig. 4): the simulation case."""
+    """Section IV.A (Fig. 4): the simulation case.
+
+    Parameters
+    ----------
+    duration : float
+        Simulated time [s], > 0; default 10 s.
+
+    Returns
+    -------
+    Scenario
+        Named ``"nominal"``: ``q_des = 0.5 sin(pi t)`` on both joints, ``q(0) = [0.1, -0.1]`` rad,
+        ``qdot(0) = 0``, the paper's sign friction and ``De = 0.5 sin(t)`` on both joints (eq. (29)).
+
+    Raises
+    ------
+    ConfigError
+        ``duration`` is not a finite number > 0.
+    """
     return Scenario(name="nominal", q0=(0.1, -0.1), qdot0=(0.0, 0.0), reference=_paper_reference(),
                     duration=duration, payload=0.0, disturbances=(_PAPER_DE,),
                     description="Section IV.A: q_des = 0.5 sin(pi t), De = 0.5 sin(t), paper friction")
 
 
 def payload(duration: float = 10.0) -> Scenario:
-    """Section IV.B, first case (Fig. 6): 2 kg added to each link mass of the plant."""
+    """Section IV.B, first case (Fig. 6): 2 kg added to each link mass of the plant.
+
+    Parameters
+    ----------
+    duration : float
+        Simulated time [s], > 0; default 10 s.
+
+    Returns
+    -------
+    Scenario
+        Named ``"payload"``: ``q_des = 0.5 sin(pi t)`` on both joints, ``q(0) = [0.1, -0.1]`` rad,
+        ``qdot(0) = 0``, the paper's sign friction, ``De = 0.5 sin(t)`` (eq. (29)) and ``payload = 2`` kg (the
+        controllers keep their nominal model).
+
+    Raises
+    ------
+    ConfigError
+        ``duration`` is not a finite number > 0.
+    """
     return Scenario(name="payload", q0=(0.1, -0.1), qdot0=(0.0, 0.0), reference=_paper_reference(),
                     duration=duration, payload=2.0, disturbances=(_PAPER_DE,),
                     description="Section IV.B case 1: as nominal, each link mass + 2 kg")
 
 
 def disturbance(duration: float = 10.0) -> Scenario:
-    """Section IV.B, second case (Fig. 7): ``+[25 sin(15 t), 50 sin(15 t)]`` for ``t >= 3 s``."""
+    """Section IV.B, second case (Fig. 7): ``+[25 sin(15 t), 50 sin(15 t)]`` for ``t >= 3 s``.
+
+    Parameters
+    ----------
+    duration : float
+        Simulated time [s], > 0; default 10 s.
+
+    Returns
+    -------
+    Scenario
+        Named ``"disturbance"``: ``q_des = 0.5 sin(pi t)`` on both joints, ``q(0) = [0.1, -0.1]`` rad,
+        ``qdot(0) = 0``, the paper's sign friction, ``De = 0.5 sin(t)`` (eq. (29)) plus
+        ``[25, 50] sin(15 t)`` N m from ``t = 3`` s on.
+
+    Raises
+    ------
+    ConfigError
+        ``duration`` is not a finite number > 0.
+    """
     extra = DisturbanceTerm(amplitude=(25.0, 50.0), omega=15.0, phase=0.0, start=3.0, end=None, kind="sin")
     return Scenario(name="disturbance", q0=(0.1, -0.1), qdot0=(0.0, 0.0), reference=_paper_reference(),
                     duration=duration, payload=0.0, disturbances=(_PAPER_DE, extra),
@@ -493,6 +623,18 @@ def scenario_from_dict(data: Mapping, *, default_name: str = "user") -> Scenario
         phase = 0.0                 # rad
         start = 0.0                 # s
         end = 5.0                   # s, optional
+
+    Parameters
+    ----------
+    data : mapping
+        The parsed TOML (or :meth:`Scenario.to_dict` output) in the layout above.
+    default_name : str
+        Scenario name when ``data`` has no ``name`` key; a C identifier (default ``"user"``).
+
+    Returns
+    -------
+    Scenario
+        The validated scenario (defaults filled in).
 
     Raises
     ------
@@ -562,6 +704,17 @@ def scenario_from_dict(data: Mapping, *, default_name: str = "user") -> Scenario
 def load_scenario(path) -> Scenario:
     """Read a user scenario from a TOML file (layout: :func:`scenario_from_dict`).
 
+    Parameters
+    ----------
+    path : str or path-like
+        The TOML file (UTF-8).  Its stem is the default name when the file has no ``name``
+        key and the stem is a C identifier (else ``"user"``).
+
+    Returns
+    -------
+    Scenario
+        The validated scenario.
+
     Raises
     ------
     ConfigError
@@ -597,6 +750,11 @@ def get_scenario(name_or_path, duration: float | None = None) -> Scenario:
         scenario; anything else is read as a TOML file.
     duration : float, optional
         Override of the scenario's duration [s], > 0.
+
+    Returns
+    -------
+    Scenario
+        The named, loaded or given scenario, with ``duration`` applied if given.
 
     Raises
     ------
