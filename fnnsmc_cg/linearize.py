@@ -650,13 +650,44 @@ class Sensitivity:
 
 
 def closed_loop_poles(loop: LinearLoop) -> np.ndarray:
-    """Poles of the continuous-time closed loop [rad/s], sorted by real part."""
+    """Poles of the continuous-time closed loop [rad/s], sorted by real part.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop (:func:`linearize_loop`).
+
+    Returns
+    -------
+    numpy.ndarray of complex, shape (n_states,)
+        Eigenvalues of ``loop.closed`` [rad/s] (plant ``2n`` plus controller integrators), sorted by
+        real part, then imaginary part.
+    """
     p = control.poles(loop.closed)
     return p[np.lexsort((p.imag, p.real))]
 
 
 def damping(loop: LinearLoop, Ts: float | None = None) -> list:
-    """``[(pole, wn [rad/s], zeta)]`` of the continuous (or, with ``Ts``, the discrete) closed loop."""
+    """``[(pole, wn [rad/s], zeta)]`` of the continuous (or, with ``Ts``, the discrete) closed loop.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop (:func:`linearize_loop`).
+    Ts : float, optional
+        None (default): continuous time; a number: the sampled loop of :func:`discrete_loop` [s].
+
+    Returns
+    -------
+    list of (complex, float, float)
+        ``(pole, wn, zeta)`` per pole, sorted by ``wn``: the pole ([rad/s], or in the z-plane when
+        sampled), natural frequency [rad/s] and damping ratio [-] (``control.damp``).
+
+    Raises
+    ------
+    ConfigError
+        ``Ts`` is not a number > 0.
+    """
     sys = loop.closed if Ts is None else discrete_loop(loop, Ts)
     wn, zeta, poles = control.damp(sys, doprint=False)
     order = np.argsort(wn)
@@ -667,6 +698,27 @@ def broken_loop(loop: LinearLoop, joint: int, Ts: float | None = None) -> contro
     """``L_j``: the loop broken at joint ``j``'s torque input, the other loops closed.
 
     Continuous time by default; with ``Ts`` the sampled loop (ZOH plant, discrete controller).
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop (:func:`linearize_loop`).
+    joint : int
+        The joint whose torque input is broken, ``0 <= joint < n``.
+    Ts : float, optional
+        None (default): continuous time; a number: the sampled loop at that sample time [s]
+        (ZOH plant, discrete controller as implemented).
+
+    Returns
+    -------
+    control.StateSpace
+        SISO loop ``L_j`` (input ``u[j]`` [N m], output ``tau_c[j]`` [N m]) with the sign
+        convention of negative feedback; ``dt`` 0 or ``Ts``.
+
+    Raises
+    ------
+    ConfigError
+        ``joint`` is not an integer in ``[0, n)``, or ``Ts`` is not a number > 0.
     """
     n = loop.n
     if isinstance(joint, bool) or not isinstance(joint, (int, np.integer)) or not 0 <= joint < n:
@@ -740,7 +792,29 @@ def _margins(L: control.StateSpace, n_grid: int = 4000):
 
 
 def joint_margins(loop: LinearLoop, Ts: float | None = None) -> tuple:
-    """:class:`JointMargins` for each joint (``control.stability_margins`` of :func:`broken_loop`)."""
+    """:class:`JointMargins` for each joint, from the exact frequency response of :func:`broken_loop`.
+
+    Crossovers are bracketed on a log-spaced grid and refined by bisection (the conventions of
+    ``control.stability_margins``, whose polynomial method is unreliable for the sampled loops).
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop (:func:`linearize_loop`).
+    Ts : float, optional
+        None (default): continuous time; a number: the sampled loop at that sample time [s]
+        (ZOH plant, discrete controller as implemented).
+
+    Returns
+    -------
+    tuple of JointMargins
+        One per joint, in joint order.
+
+    Raises
+    ------
+    ConfigError
+        ``Ts`` is not a number > 0.
+    """
     out = []
     for j in range(loop.n):
         gm, pm, wpc, wgc = _margins(broken_loop(loop, j, Ts))
@@ -766,7 +840,27 @@ def joint_margins(loop: LinearLoop, Ts: float | None = None) -> tuple:
 
 
 def input_loop(loop: LinearLoop, Ts: float | None = None) -> control.StateSpace:
-    """``L = -K P``: the MIMO loop broken at all torque inputs (inputs ``tau[i]``, outputs ``tau_c[i]``)."""
+    """``L = -K P``: the MIMO loop broken at all torque inputs (inputs ``tau[i]``, outputs ``tau_c[i]``).
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop (:func:`linearize_loop`).
+    Ts : float, optional
+        None (default): continuous time; a number: the sampled loop at that sample time [s]
+        (ZOH plant, discrete controller as implemented).
+
+    Returns
+    -------
+    control.StateSpace
+        ``n x n`` loop from the plant torques ``tau[i]`` [N m] to the controller torques
+        ``tau_c[i]`` [N m]; ``dt`` 0 or ``Ts``.
+
+    Raises
+    ------
+    ConfigError
+        ``Ts`` is not a number > 0.
+    """
     n = loop.n
     P, K = _plant_ctrl(loop, Ts)
     Pu = P[:, list(range(n))]  # torque inputs only
@@ -789,7 +883,32 @@ def _freqresp(sys: control.StateSpace, omega: np.ndarray) -> np.ndarray:
 
 
 def sensitivity(loop: LinearLoop, omega=None, Ts: float | None = None) -> Sensitivity:
-    """Singular values of the input sensitivity S and complementary sensitivity T over frequency."""
+    """Singular values of the input sensitivity S and complementary sensitivity T over frequency.
+
+    ``S = (I + L)^-1``, ``T = L S`` with ``L`` of :func:`input_loop`, evaluated at ``j omega``
+    (sampled: at ``exp(j omega Ts)``).
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop (:func:`linearize_loop`).
+    omega : array_like, shape (K,), optional
+        Frequencies [rad/s], > 0 (default 1500 log-spaced from 1e-3 to 1e5 rad/s, or to the
+        Nyquist frequency ``pi / Ts``).
+    Ts : float, optional
+        None (default): continuous time; a number: the sampled loop at that sample time [s]
+        (ZOH plant, discrete controller as implemented).
+
+    Returns
+    -------
+    Sensitivity
+        The singular values (n, K) [-] and the peaks ``Ms``, ``Mt`` [-] with their frequencies [rad/s].
+
+    Raises
+    ------
+    ConfigError
+        ``omega`` not all > 0, or ``Ts`` is not a number > 0.
+    """
     if omega is None:
         hi = 1e5 if Ts is None else math.pi / Ts
         omega = np.logspace(-3, math.log10(hi), 1500)
@@ -811,6 +930,23 @@ def discrete_loop(loop: LinearLoop, Ts: float | None = None) -> control.StateSpa
 
     Inputs ``De[i]`` (held over the sample, an approximation of the continuous disturbance),
     outputs ``e[i]``, ``tau[i]``.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop (:func:`linearize_loop`).
+    Ts : float, optional
+        Sample time [s] (default ``loop.Ts``).
+
+    Returns
+    -------
+    control.StateSpace
+        Discrete-time closed loop (``dt = Ts``) from ``De[i]`` [N m] to ``e[i]`` [rad] and ``tau[i]`` [N m].
+
+    Raises
+    ------
+    ConfigError
+        ``Ts`` is not a number > 0.
     """
     Ts = loop.Ts if Ts is None else Ts
     P, K = _plant_ctrl(loop, Ts)
@@ -835,6 +971,23 @@ def spectral_radius(loop: LinearLoop, Ts: float) -> float:
 
     ``[[Ad + Bd Dy, Bd Cz], [By, Az]]``: the ZOH plant with the sampled controller, ``tau_k`` from
     the state at ``t_k`` (no extra delay) and forward-Euler integrators at ``Ts``.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop (:func:`linearize_loop`).
+    Ts : float
+        Sample time [s], > 0.
+
+    Returns
+    -------
+    float
+        The spectral radius [-].
+
+    Raises
+    ------
+    ConfigError
+        ``Ts`` is not a number > 0.
     """
     Ts = float(check_positive("Ts", Ts, ConfigError))
     return _rho(loop, *_zoh(loop, Ts), Ts)
@@ -850,6 +1003,27 @@ def max_stable_Ts(loop: LinearLoop, *, Ts_min: float = 1e-5, Ts_max: float = 1.0
     >= 1 and the last stable one bracket the boundary, which bisection (on ``control.c2d``) refines
     to ``rtol``.  Returns ``Ts_max`` when no scanned point is unstable and 0.0 when ``Ts_min``
     already is.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop (:func:`linearize_loop`).
+    Ts_min, Ts_max : float
+        Scan range [s], > 0.
+    per_octave : int
+        Scanned sample times per factor 2.
+    rtol : float
+        Relative width of the final bracket.
+
+    Returns
+    -------
+    float
+        The largest stable sample time [s] (stable side of the bracket), ``Ts_max`` or 0.0.
+
+    Raises
+    ------
+    ConfigError
+        ``Ts_min`` or ``Ts_max`` is not a number > 0.
     """
     Ts_min = float(check_positive("Ts_min", Ts_min, ConfigError))
     Ts_max = float(check_positive("Ts_max", Ts_max, ConfigError))
@@ -889,6 +1063,28 @@ def disturbance_gain(loop: LinearLoop, omega: float = DISTURBANCE_OMEGA, amplitu
 
     ``|H(j omega) d|`` with ``H`` the closed loop from ``De`` to ``e`` (discrete: at
     ``exp(j omega Ts)``).  [rad]
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop (:func:`linearize_loop`).
+    omega : float
+        Disturbance frequency [rad/s], > 0 (default 15 rad/s, Section IV.B, second case).
+    amplitude : array_like, shape (n,)
+        Disturbance amplitude per joint [N m] (default ``(25, 50)``).
+    Ts : float, optional
+        None (default): continuous time; a number: the sampled loop at that sample time [s]
+        (ZOH plant, discrete controller as implemented).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        Predicted amplitude of each ``e[i]`` [rad].
+
+    Raises
+    ------
+    ConfigError
+        ``amplitude`` not ``n`` finite numbers, ``omega`` or ``Ts`` not a number > 0.
     """
     n = loop.n
     d = check_vector("amplitude", amplitude, n, ConfigError)
@@ -905,9 +1101,30 @@ def sinusoid_amplitude(t, y, omega: float, *, t_start: float, t_end: float | Non
     Regressors on ``t_start <= t <= t_end``: 1, t, sin/cos(omega t) and sin/cos of every
     ``nuisance`` frequency (e.g. the reference's harmonics), so those do not leak into the estimate.
 
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Sample times [s].
+    y : array_like, shape (N,) or (N, n)
+        The signal(s), e.g. the tracking error ``e = q_des - q`` [rad].
+    omega : float
+        Frequency of the component to measure [rad/s].
+    t_start : float
+        Start of the fit window [s].
+    t_end : float, optional
+        End of the fit window [s] (default: the last sample).
+    nuisance : sequence of float
+        Further frequencies [rad/s] fitted alongside.
+
     Returns
     -------
     numpy.ndarray, shape (n,)
+        Amplitude ``sqrt(a^2 + b^2)`` of ``a sin(omega t) + b cos(omega t)`` per column, in ``y``'s unit.
+
+    Raises
+    ------
+    ConfigError
+        Non-finite ``t`` or ``y``, or fewer than 10 samples in the fit window.
     """
     t = check_finite("t", t, ConfigError).ravel()
     y = check_finite("y", y, ConfigError)
@@ -970,10 +1187,24 @@ class DisturbancePrediction:
 
     @property
     def ratio(self) -> np.ndarray | None:
-        """simulated / predicted, per joint."""
+        """simulated / predicted, per joint.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,), or None
+            ``simulated / predicted`` [-]; None when there is no simulation.
+        """
         return None if self.simulated is None else self.simulated / self.predicted
 
     def to_dict(self) -> dict:
+        """The prediction as a JSON-safe dict.
+
+        Returns
+        -------
+        dict
+            Every attribute (arrays as lists, ``robust`` as ``robust_term``, ``frozen`` as
+            ``frozen_parameters``) plus ``ratio``; missing arrays are None.
+        """
         lst = lambda a: None if a is None else [float(v) for v in a]  # noqa: E731
         return {"controller": self.controller, "omega": self.omega, "amplitude": list(self.amplitude),
                 "operating_point": lst(self.operating_point), "friction": self.friction,
@@ -1012,7 +1243,35 @@ class TrajectorySpread:
 def trajectory_spread(controller="pid", friction: str = "smooth", *, times=None, robust: str = "keep", state=None,
                       scenario="nominal") -> TrajectorySpread:
     """Poles and largest stable Ts of the frozen-time loops along the reference (default 8 times
-    over one 2 s period, the velocity reversals t = 0.5 s and 1.5 s included)."""
+    over one 2 s period, the velocity reversals t = 0.5 s and 1.5 s included).
+
+    Parameters
+    ----------
+    controller : {"pid", "fnnsmc"} or Controller
+        A preset name or a built controller.
+    friction : {"smooth", "none"}
+        Plant friction in the linearisation.
+    times : array_like, shape (K,), optional
+        Times on the reference [s] (default ``0, 0.25, ..., 1.75``).
+    robust : {"keep", "drop"}
+        See the module docstring.
+    state : array_like, shape (n_state,), optional
+        Controller state for the frozen FNN parameters (default: the preset's ``x0``).
+    scenario : Scenario or str
+        The scenario whose reference is followed (default ``"nominal"``).
+
+    Returns
+    -------
+    TrajectorySpread
+        Slowest / fastest pole [rad/s], largest stable Ts [s] and friction slope per time.
+
+    Raises
+    ------
+    ConfigError
+        As :func:`linearize_loop_along` (bad choices, non-finite ``times``, bad ``state``).
+    ModelError
+        As :func:`linearize_loop_along`.
+    """
     t = np.arange(8) * 0.25 if times is None else check_finite("times", times, ConfigError).ravel()
     loops = linearize_loop_along(controller, t, friction, scenario=scenario, robust=robust, state=state)
     poles = [closed_loop_poles(lp) for lp in loops]
