@@ -1323,6 +1323,21 @@ def predict_disturbance(controller="pid", *, at=None, friction: str = "none", ro
         ``simulation.state_final`` for the learned ones).
     along_times : array_like, optional
         Times of the frozen-time models for the spread (default 40 over one 2 s period).
+
+    Returns
+    -------
+    DisturbancePrediction
+        ``predicted`` (continuous) and ``predicted_discrete`` (sampled at the controller's Ts)
+        amplitudes of ``e`` at 15 rad/s [rad], shape (n,), their spread along the reference, and
+        ``simulated`` [rad] (None without ``simulation``).
+
+    Raises
+    ------
+    ConfigError
+        Unknown controller / friction / robust choice, bad ``at`` or ``state``, non-finite
+        ``along_times``, or fewer than 10 samples of ``simulation`` in the fit window.
+    ModelError
+        As :func:`linearize_loop`.
     """
     ctrl_obj = _get_controller(controller)
     check_choice("robust", robust, ("auto",) + ROBUST_CHOICES, ConfigError)
@@ -1368,7 +1383,27 @@ def _pair(z) -> list:
 
 
 def loop_summary(loop: LinearLoop, *, discrete: bool = False, max_Ts: float | None = None) -> dict:
-    """The JSON-serialisable analysis of one loop (what ``fnnsmc-cg linearize --json`` writes)."""
+    """The JSON-serialisable analysis of one loop (what ``fnnsmc-cg linearize --json`` writes).
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop (:func:`linearize_loop`).
+    discrete : bool
+        Analyse the sampled loop at ``loop.Ts`` (z-plane poles, sampled margins and sensitivity)
+        instead of the continuous-time one.
+    max_Ts : float, optional
+        A precomputed :func:`max_stable_Ts` [s] (default: computed here).
+
+    Returns
+    -------
+    dict
+        Keys ``controller``, ``kind``, ``time_domain``, ``Ts`` [s], ``operating_point`` (``q`` [rad],
+        ``qdot`` [rad/s], ``tau`` [N m], controller state), ``friction``, ``robust_term`` (eq. (20)),
+        ``poles`` ([re, im] pairs), ``damping``, ``stable``, ``margins`` (:meth:`JointMargins.to_dict`),
+        ``sensitivity``, ``max_stable_Ts`` [s], ``disturbance_gain`` (``e_amplitude`` [rad]) and,
+        when ``discrete``, ``spectral_radius``.
+    """
     Ts = loop.Ts if discrete else None
     sys = discrete_loop(loop) if discrete else loop.closed
     poles = control.poles(sys)
@@ -1416,6 +1451,17 @@ def robust_slope(loop: LinearLoop) -> list | None:
 
     Read from the step's log Jacobian (``s`` depends on ``qdot`` through ``-I``); for the FNN-SMC
     at ``s = 0`` it is ``gamma eta / eps`` (the relay ``Ks sgn(s)`` contributes 0).
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop (:func:`linearize_loop`).
+
+    Returns
+    -------
+    list of float, length n, or None
+        ``d tau_s[i] / d s[i]`` of eq. (20) as implemented [N m s/rad], or None when the
+        controller logs no ``tau_s[i]``.
     """
     cl = loop.ctrl_lin
     names = [f"tau_s[{i}]" for i in range(loop.n)]
@@ -1440,6 +1486,27 @@ def plot_bode(loop: LinearLoop, joint: int, ax=None, Ts: float | None = None):
     python-control draws the crossover markers; the title gives the margins of
     :func:`joint_margins` (python-control's own title misses a phase crossover exactly at the
     Nyquist frequency of a sampled loop).
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop (:func:`linearize_loop`).
+    joint : int
+        The joint whose torque input is broken, ``0 <= joint < n``.
+    ax : array_like of 2 matplotlib.axes.Axes, optional
+        Magnitude and phase axes (default: a new Agg figure).
+    Ts : float, optional
+        None: continuous time (up to 1e5 rad/s); a number: the sampled loop [s] (up to ``pi / Ts``).
+
+    Returns
+    -------
+    control.ControlPlot
+        What ``control.bode_plot`` drew (lines, axes, figure).
+
+    Raises
+    ------
+    ConfigError
+        Bad ``joint`` or ``Ts`` (:func:`broken_loop`).
     """
     L = broken_loop(loop, joint, Ts)
     if ax is None:
@@ -1464,6 +1531,27 @@ def plot_nyquist(loop: LinearLoop, joint: int, ax=None, Ts: float | None = None)
     poles on the stability boundary (the plant's and the controller's integrators) that the
     eigenvalue solver puts at +-1e-14 off it, which breaks python-control's count; closed-loop
     stability is decided from the closed-loop poles instead.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop (:func:`linearize_loop`).
+    joint : int
+        The joint whose torque input is broken, ``0 <= joint < n``.
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw on (default: a new Agg figure).
+    Ts : float, optional
+        None: continuous time; a number: the sampled loop [s].
+
+    Returns
+    -------
+    control.ControlPlot
+        What ``control.nyquist_plot`` drew.
+
+    Raises
+    ------
+    ConfigError
+        Bad ``joint`` or ``Ts`` (:func:`broken_loop`).
     """
     L = broken_loop(loop, joint, Ts)
     if ax is None:
@@ -1475,7 +1563,27 @@ def plot_nyquist(loop: LinearLoop, joint: int, ax=None, Ts: float | None = None)
 
 
 def plot_sensitivity(loop: LinearLoop, ax=None, Ts: float | None = None):
-    """Singular values of S and T at the torque inputs over frequency; returns the lines."""
+    """Singular values of S and T at the torque inputs over frequency; returns the lines.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop (:func:`linearize_loop`).
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw on (default: a new Agg figure); log-log, frequency in [rad/s].
+    Ts : float, optional
+        None: continuous time; a number: the sampled loop [s] (see :func:`sensitivity`).
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+        ``2 n`` lines: the singular values of S and of T [-], alternating per index.
+
+    Raises
+    ------
+    ConfigError
+        ``Ts`` is not a number > 0.
+    """
     sens = sensitivity(loop, Ts=Ts)
     if ax is None:
         _fig, axs = _new_axes()
@@ -1494,7 +1602,20 @@ def plot_sensitivity(loop: LinearLoop, ax=None, Ts: float | None = None):
 
 
 def plot_poles(loop: LinearLoop, ax=None):
-    """Closed-loop poles (continuous time) in the complex plane (symlog real axis)."""
+    """Closed-loop poles (continuous time) in the complex plane (symlog real axis).
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop (:func:`linearize_loop`).
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw on (default: a new Agg figure).
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+        The one marker line of the poles of :func:`closed_loop_poles` [rad/s].
+    """
     p = closed_loop_poles(loop)
     if ax is None:
         _fig, axs = _new_axes()
@@ -1510,7 +1631,23 @@ def plot_poles(loop: LinearLoop, ax=None):
 
 
 def save_plots(loop: LinearLoop, directory, *, discrete: bool = False) -> list:
-    """Write Bode and Nyquist plots per joint, the S/T singular values and the pole map as PNG."""
+    """Write Bode and Nyquist plots per joint, the S/T singular values and the pole map as PNG.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop (:func:`linearize_loop`).
+    directory : str or os.PathLike
+        Output directory (created if missing).
+    discrete : bool
+        Plot the sampled loop at ``loop.Ts`` instead of the continuous-time one (the pole map is
+        always continuous).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The ``2 n + 2`` files written, ``linearize_<kind>_<continuous|discrete>_*.png``.
+    """
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     Ts = loop.Ts if discrete else None
@@ -1595,6 +1732,22 @@ def cli_linearize(args) -> int:
     ``discrete`` (bool), ``json`` (path or None), ``plot`` (directory or None).  For a controller
     with a robust term (FNN-SMC) the main analysis keeps its small-signal slope and the JSON key
     ``robust_dropped`` holds the same analysis without it (the large-signal model).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments above.
+
+    Returns
+    -------
+    int
+        Exit code, 0 on success.
+
+    Raises
+    ------
+    ConfigError
+        Unknown ``--controller`` or ``--friction``, a bad ``--at`` (the CLI turns it into one
+        stderr line, exit code 2).
     """
     controller = check_choice("--controller", args.controller, CONTROLLER_CHOICES, ConfigError)
     friction = check_choice("--friction", args.friction, FRICTION_CHOICES, ConfigError)
@@ -1633,6 +1786,7 @@ def linearization_report_section(*, controllers: Sequence[str] = CONTROLLER_CHOI
     Parameters
     ----------
     controllers : sequence of {"pid", "fnnsmc"}
+        Controller presets to analyse, one block of rows each.
     at : array_like, optional
         Operating point (default zeros, the mean configuration of ``0.5 sin(pi t)``).
     frictions : sequence of {"smooth", "none"}
@@ -1659,6 +1813,11 @@ def linearization_report_section(*, controllers: Sequence[str] = CONTROLLER_CHOI
         Markdown: the stability table (poles, per-joint margins, Ms, Mt, largest stable Ts), the
         same along the reference, and the disturbance table (linear prediction at q*, its spread
         along the reference, the nonlinear simulation, their ratio).
+
+    Raises
+    ------
+    ConfigError
+        ``frictions`` empty or with an unknown entry, an unknown controller, a bad ``at``.
     """
     simulate = _default_simulate if simulate is None else simulate
     frictions = tuple(frictions)
