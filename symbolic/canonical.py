@@ -624,6 +624,7 @@ def to_poly(expr, angles=None, *, max_terms: int | None = DEFAULT_MAX_TERMS,
     Parameters
     ----------
     expr : casadi.SX, shape (1, 1)
+        The scalar expression.
     angles : casadi.SX vector or sequence of SX symbols, optional
         Symbols whose ``sin``/``cos`` are expanded (joint angles).
     max_terms, max_work : int or None

@@ -481,6 +481,7 @@ def linearize_controller(controller: Controller, q, qdot=None, q_des=None, qdot_
     Parameters
     ----------
     controller : Controller
+        The controller whose step Function is differentiated.
     q, qdot : array_like, shape (n,)
         Measured joint positions [rad] and velocities [rad/s] (``qdot`` default 0).
     q_des, qdot_des, qddot_des : array_like, shape (n,), optional

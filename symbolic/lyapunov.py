@@ -226,7 +226,23 @@ class LyapunovSymbols:
     shapes: dict = field(default_factory=dict)
 
     def tilde(self, name: str) -> ca.SX:
-        """``x~ = x* - x-hat`` (the paper's convention below (19) and (23))."""
+        """``x~ = x* - x-hat`` (the paper's convention below (19) and (23)).
+
+        Parameters
+        ----------
+        name : {"W", "delta", "rho"}
+            The parameter group.
+
+        Returns
+        -------
+        casadi.SX
+            ``star[name] - hat[name]``, shape ``shapes[name]`` ((n, N) for W, (n_in, m) otherwise).
+
+        Raises
+        ------
+        KeyError
+            ``name`` is not one of :data:`PARAMS`.
+        """
         return self.star[name] - self.hat[name]
 
 
@@ -422,7 +438,18 @@ def _misprint(name: str, residual, detail: str, figures=None, *, seed: int = 0) 
 # the controller, the closed loop and V
 
 def eta_expr(sym: LyapunovSymbols) -> ca.SX:
-    """``eta_alpha = (alpha_w^2 + alpha_delta^2 + alpha_rho^2) / 4`` of (20)."""
+    """``eta_alpha = (alpha_w^2 + alpha_delta^2 + alpha_rho^2) / 4`` of (20).
+
+    Parameters
+    ----------
+    sym : LyapunovSymbols
+        The proof's free symbols (``alpha`` used).
+
+    Returns
+    -------
+    casadi.SX, scalar
+        ``eta_alpha`` in the symbols ``alpha_W``, ``alpha_delta``, ``alpha_rho``.
+    """
     return sum((sym.alpha[k] ** 2 for k in PARAMS), ca.SX(0)) / 4
 
 
@@ -436,6 +463,7 @@ def robust_term(sym: LyapunovSymbols, variant: str = "corrected") -> ca.SX:
     Parameters
     ----------
     sym : LyapunovSymbols
+        The proof's free symbols.
     variant : {"printed", "corrected", "eps"}
         ``"printed"``: minus sign, exactly as printed in (20); ``"corrected"``: plus sign;
         ``"eps"``: plus sign with ``1/||s||_eps``.
@@ -443,6 +471,11 @@ def robust_term(sym: LyapunovSymbols, variant: str = "corrected") -> ca.SX:
     Returns
     -------
     casadi.SX, shape (n, 1)
+
+    Raises
+    ------
+    ConfigError
+        ``variant`` is not one of :data:`VARIANTS`.
     """
     _check_variant(variant)
     _, inv = _norm_and_inverse(sym, variant)
@@ -457,10 +490,23 @@ def adaptive_laws(sym: LyapunovSymbols, variant: str = "corrected") -> dict:
     ``delta-hat-dot = -gamma Theta_delta ||s|| delta-hat``,
     ``rho-hat-dot = -gamma Theta_rho ||s|| rho-hat``; ``||s||`` is ``||s||_eps`` for ``"eps"``.
 
+    Parameters
+    ----------
+    sym : LyapunovSymbols
+        The proof's free symbols.
+    variant : {"printed", "corrected", "eps"}
+        ``"eps"`` uses ``||s||_eps``; the other two ``||s||`` (the laws (22) do not depend on the
+        sign of (20)).
+
     Returns
     -------
     dict
         Keys ``"W"``, ``"delta"``, ``"rho"``, ``"sigma"``.
+
+    Raises
+    ------
+    ConfigError
+        ``variant`` is not one of :data:`VARIANTS`.
     """
     _check_variant(variant)
     ns, _ = _norm_and_inverse(sym, variant)
@@ -477,6 +523,18 @@ def closed_loop_rhs(sym: LyapunovSymbols, tau_s=None) -> ca.SX:
     """Right-hand side of (21): ``M sdot = W~ r - (Kp + C) s - tau_s - P sigma + De + xi``.
 
     ``tau_s`` defaults to the generic symbol ``sym.tau_s``.
+
+    Parameters
+    ----------
+    sym : LyapunovSymbols
+        The proof's free symbols.
+    tau_s : casadi.SX, shape (n, 1), optional
+        The robust term (e.g. :func:`robust_term`).
+
+    Returns
+    -------
+    casadi.SX, shape (n, 1)
+        The right-hand side of (21), with ``W~ = W* - W-hat`` and ``sigma`` for ``int s dt``.
     """
     tau_s = sym.tau_s if tau_s is None else tau_s
     return (ca.mtimes(sym.tilde("W"), sym.r) - ca.mtimes(sym.Kp + sym.C, sym.s) - tau_s
@@ -487,6 +545,17 @@ def lyapunov_function(sym: LyapunovSymbols) -> ca.SX:
     """``V`` of (23), with the scalars ``1/Theta_x`` as the symbols ``iTheta_x``.
 
     ``V = 1/2 s^T M s + 1/2 sigma^T P sigma + sum_x 1/(2 Theta_x) tr(x~^T x~)``.
+
+    Parameters
+    ----------
+    sym : LyapunovSymbols
+        The proof's free symbols.
+
+    Returns
+    -------
+    casadi.SX, scalar
+        ``V`` of (23) in the symbols ``s``, ``sigma``, ``M`` (symmetric), ``P``, ``x-hat``, ``x*`` and
+        ``iTheta_x``.
     """
     V = 0.5 * ca.mtimes([sym.s.T, sym.M, sym.s]) + 0.5 * ca.mtimes([sym.sigma.T, sym.P, sym.sigma])
     for k in PARAMS:
@@ -513,6 +582,7 @@ def lyapunov_derivative(sym: LyapunovSymbols, variant: str | None = "corrected",
     Parameters
     ----------
     sym : LyapunovSymbols
+        The proof's free symbols.
     variant : {"printed", "corrected", "eps"} or None
         Robust term (20) and norm in (22); None: the generic symbols ``tau_s`` and the generic
         rates ``hat_dot`` (unless ``rates``/``tau_s`` are given).
@@ -524,6 +594,11 @@ def lyapunov_derivative(sym: LyapunovSymbols, variant: str | None = "corrected",
     Returns
     -------
     casadi.SX scalar
+
+    Raises
+    ------
+    ConfigError
+        ``variant`` is neither None nor one of :data:`VARIANTS`.
     """
     if variant is not None:
         _check_variant(variant)
@@ -536,7 +611,25 @@ def lyapunov_derivative(sym: LyapunovSymbols, variant: str | None = "corrected",
 
 
 def vdot_margin(sym: LyapunovSymbols, variant: str = "corrected") -> ca.SX:
-    """``Vdot + s^T Kp s`` along the closed loop: Theorem 1 claims it is <= 0."""
+    """``Vdot + s^T Kp s`` along the closed loop: Theorem 1 claims it is <= 0.
+
+    Parameters
+    ----------
+    sym : LyapunovSymbols
+        The proof's free symbols.
+    variant : {"printed", "corrected", "eps"}
+        Robust term (20) and norm in (22), as in :func:`robust_term`.
+
+    Returns
+    -------
+    casadi.SX, scalar
+        ``lyapunov_derivative(sym, variant) + s^T Kp s`` (24)-(25) along (21) with the laws (22).
+
+    Raises
+    ------
+    ConfigError
+        ``variant`` is not one of :data:`VARIANTS`.
+    """
     return lyapunov_derivative(sym, variant) + ca.mtimes([sym.s.T, sym.Kp, sym.s])
 
 
@@ -625,6 +718,26 @@ class LyapunovBounds:
         ``alpha_*``, ``gamma``, ``Theta_*``, ``Kp``, ``P`` and ``eps`` come from ``gains``;
         ``d_e`` (default: the paper's ``0.5 sqrt 2``) and ``xi_0`` are the theorem's bounds (the
         gains' own ``Ks`` is not used: the theorem takes ``Ks = d_e + xi_0``).
+
+        Parameters
+        ----------
+        gains : symbolic.fnnsmc.FNNSMCGains
+            Controller gains of a 2-joint FNN-SMC.
+        d_e : float, optional
+            Disturbance bound (5) [N m] (default: the paper's ``0.5 sqrt 2``).
+        xi_0 : float
+            Approximation-error bound (11) [N m].
+        **overrides
+            Further :class:`LyapunovBounds` fields, taking precedence over the values from ``gains``.
+
+        Returns
+        -------
+        LyapunovBounds
+
+        Raises
+        ------
+        ConfigError
+            ``gains`` is not an FNNSMCGains, or a resulting field fails validation.
         """
         from .fnnsmc import FNNSMCGains
 
@@ -639,11 +752,24 @@ class LyapunovBounds:
         return cls(**(fields | overrides))
 
     def to_dict(self) -> dict:
-        """The fields and ``Ks`` as plain JSON-serialisable values."""
+        """The fields and ``Ks`` as plain JSON-serialisable values.
+
+        Returns
+        -------
+        dict
+            Every field (tuples as lists) plus ``"Ks"``.
+        """
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()} | {"Ks": self.Ks}
 
     def param_vector(self) -> np.ndarray:
-        """The ``p`` input of :func:`vdot_margin_function`."""
+        """The ``p`` input of :func:`vdot_margin_function`.
+
+        Returns
+        -------
+        numpy.ndarray, shape (14,)
+            ``[gamma, Theta_w, Theta_delta, Theta_rho, alpha_w, alpha_delta, alpha_rho, d_e, xi_0,
+            Kp (2), P (2), eps]``.
+        """
         return np.array([self.gamma, self.theta_w, self.theta_delta, self.theta_rho, self.alpha_w, self.alpha_delta,
                          self.alpha_rho, self.d_e, self.xi_0, *self.Kp, *self.P, self.eps], float)
 
@@ -665,6 +791,11 @@ def _plant_level(sym: LyapunovSymbols) -> dict:
 def check_error_dynamics(sym: LyapunovSymbols | None = None) -> list:
     """(14), (15), (21): the error dynamics from the plant (1) and the control law (17).
 
+    Parameters
+    ----------
+    sym : LyapunovSymbols, optional
+        The proof's free symbols (default: a fresh :func:`lyapunov_symbols`).
+
     Returns
     -------
     list of CheckResult
@@ -673,6 +804,11 @@ def check_error_dynamics(sym: LyapunovSymbols | None = None) -> list:
         ``f = M qdd_d + (M Lambda + C) qd_d + C Lambda q_d + (F - F_R) + (G - G_R)
         - (M - M_R) Lambda qdot - (C - C_R) Lambda q`` (= (16) for an exact nominal model);
         ``printed_eq:15`` (15) with ``f`` of (16); ``printed_eq:21`` the first line of (21).
+
+    Raises
+    ------
+    ConfigError
+        ``sym`` is not a LyapunovSymbols.
     """
     sym = _check_symbols(sym)
     p = _plant_level(sym)
@@ -732,11 +868,21 @@ def check_error_dynamics(sym: LyapunovSymbols | None = None) -> list:
 def check_estimate_equations(sym: LyapunovSymbols | None = None) -> list:
     """(18), (19): the estimate ``f_hat`` and the estimation error.
 
+    Parameters
+    ----------
+    sym : LyapunovSymbols, optional
+        The proof's free symbols (default: a fresh :func:`lyapunov_symbols`).
+
     Returns
     -------
     list of CheckResult
         ``printed_eq:18`` (``f_hat = W~ r`` as printed; ``W-hat r`` is meant) and ``printed_eq:19``
         (``f* - f_hat = W~ r + xi`` as printed; ``f - f_hat`` is meant).
+
+    Raises
+    ------
+    ConfigError
+        ``sym`` is not a LyapunovSymbols.
     """
     sym = _check_symbols(sym)
     Wt, Wh, Ws, r, xi = sym.tilde("W"), sym.hat["W"], sym.star["W"], sym.r, sym.xi
@@ -766,6 +912,21 @@ def check_derivative(sym: LyapunovSymbols | None = None) -> CheckResult:
 
     ``dV/dt = s^T M sdot + 1/2 s^T Mdot s + s^T P sigma + sum_x 1/Theta_x tr(x~^T x~dot)`` with
     ``x~dot = -x-hat-dot`` (generic rates; needs ``M`` and ``P`` symmetric).
+
+    Parameters
+    ----------
+    sym : LyapunovSymbols, optional
+        The proof's free symbols (default: a fresh :func:`lyapunov_symbols`).
+
+    Returns
+    -------
+    CheckResult
+        ``lyapunov_step:derivative_24``, method ``"exact"``.
+
+    Raises
+    ------
+    ConfigError
+        ``sym`` is not a LyapunovSymbols.
     """
     sym = _check_symbols(sym)
     raw = _raw_derivative(sym, sym.hat_dot)
@@ -783,12 +944,22 @@ def check_derivative(sym: LyapunovSymbols | None = None) -> CheckResult:
 def check_vdot(sym: LyapunovSymbols | None = None) -> list:
     """(25): Vdot along the closed loop (21), and the printed signs of its trace terms.
 
+    Parameters
+    ----------
+    sym : LyapunovSymbols, optional
+        The proof's free symbols (default: a fresh :func:`lyapunov_symbols`).
+
     Returns
     -------
     list of CheckResult
         ``lyapunov_step:vdot_25`` (``Vdot = -s^T Kp s + 1/2 s^T (Mdot - 2C) s - s^T tau_s + s^T (De +
         xi) + s^T W~ r - sum_x 1/Theta_x tr(x~^T x-hat-dot)``, generic tau_s and rates, and free of
         ``sdot``) and ``printed_eq:25`` (the printed ``- 1/Theta tr(x~^T x~dot)``).
+
+    Raises
+    ------
+    ConfigError
+        ``sym`` is not a LyapunovSymbols.
     """
     sym = _check_symbols(sym)
     s = sym.s
@@ -822,6 +993,21 @@ def check_skew(sym: LyapunovSymbols | None = None) -> CheckResult:
     Hypothesis: ``Mdot = C + C^T`` (for symmetric ``M`` this is equivalent to ``Mdot - 2C``
     skew-symmetric, eq. (3)); entered as the relation ``Mdot - C - C^T = 0`` with cofactor
     ``1/2 s s^T``.
+
+    Parameters
+    ----------
+    sym : LyapunovSymbols, optional
+        The proof's free symbols (default: a fresh :func:`lyapunov_symbols`).
+
+    Returns
+    -------
+    CheckResult
+        ``lyapunov_step:skew_free``, method ``"exact"``.
+
+    Raises
+    ------
+    ConfigError
+        ``sym`` is not a LyapunovSymbols.
     """
     sym = _check_symbols(sym)
     s = sym.s
@@ -839,6 +1025,24 @@ def check_skew_paper_arm(model: RobotModel | None = None) -> CheckResult:
 
     Exact in the trigonometric canonical form (angles ``q``), for the derived paper arm by
     default (:func:`symbolic.robot.paper_arm`); also checks ``Mdot = C + C^T`` entry-wise.
+
+    Parameters
+    ----------
+    model : RobotModel, optional
+        The arm (default :func:`symbolic.robot.paper_arm`).
+
+    Returns
+    -------
+    CheckResult
+        ``lyapunov_step:skew_paper_arm``, method ``"exact"``; figures ``quadratic_form_zero``,
+        ``Mdot_equals_C_plus_CT``, ``model``; on failure the counterexample gives ``q``, ``qdot``,
+        ``x`` and ``xT_N_x`` at a random point.  A model that is not a trigonometric polynomial
+        gives ``holds=False``.
+
+    Raises
+    ------
+    ConfigError
+        ``model`` is not a RobotModel.
     """
     model = paper_arm() if model is None else model
     if not isinstance(model, RobotModel):
@@ -865,7 +1069,23 @@ def check_skew_paper_arm(model: RobotModel | None = None) -> CheckResult:
 
 
 def check_integral_cancels(sym: LyapunovSymbols | None = None) -> CheckResult:
-    """The ``P int(s)`` terms of (24) and (21) cancel: Vdot along (21) does not depend on P."""
+    """The ``P int(s)`` terms of (24) and (21) cancel: Vdot along (21) does not depend on P.
+
+    Parameters
+    ----------
+    sym : LyapunovSymbols, optional
+        The proof's free symbols (default: a fresh :func:`lyapunov_symbols`).
+
+    Returns
+    -------
+    CheckResult
+        ``lyapunov_step:integral_cancels``, method ``"exact"`` (``dVdot/dP`` is the zero polynomial).
+
+    Raises
+    ------
+    ConfigError
+        ``sym`` is not a LyapunovSymbols.
+    """
     sym = _check_symbols(sym)
     vd = lyapunov_derivative(sym, None)
     return _exact("lyapunov_step:integral_cancels", ca.jacobian(vd, sym.P_vec),
@@ -877,6 +1097,11 @@ def check_integral_cancels(sym: LyapunovSymbols | None = None) -> CheckResult:
 def check_adaptive_cancellations(sym: LyapunovSymbols | None = None) -> list:
     """(22) in (25)-(26): the W law cancels ``s^T W~ r``; the leakage laws give the trace terms.
 
+    Parameters
+    ----------
+    sym : LyapunovSymbols, optional
+        The proof's free symbols (default: a fresh :func:`lyapunov_symbols`).
+
     Returns
     -------
     list of CheckResult
@@ -884,6 +1109,11 @@ def check_adaptive_cancellations(sym: LyapunovSymbols | None = None) -> list:
         W-hat)``; ``lyapunov_step:leakage_laws``: ``- tr(x~^T x-hat-dot)/Theta_x = gamma ||s||
         tr(x~^T x-hat) = gamma ||s|| tr(x~^T (x* - x~))`` for delta, rho (and W's leakage part);
         ``printed_eq:26`` (the printed ``tr(W~^T (gamma ||s|| W~))``).  All modulo ``iTheta Theta = 1``.
+
+    Raises
+    ------
+    ConfigError
+        ``sym`` is not a LyapunovSymbols.
     """
     sym = _check_symbols(sym)
     laws = adaptive_laws(sym, "corrected")
@@ -918,7 +1148,24 @@ def check_adaptive_cancellations(sym: LyapunovSymbols | None = None) -> list:
 
 
 def check_law_shapes(sym: LyapunovSymbols | None = None) -> CheckResult:
-    """``printed_eq:22``: the shape of ``Theta_w r s^T`` against ``W`` (n x N)."""
+    """``printed_eq:22``: the shape of ``Theta_w r s^T`` against ``W`` (n x N).
+
+    Parameters
+    ----------
+    sym : LyapunovSymbols, optional
+        The proof's free symbols (default: a fresh :func:`lyapunov_symbols`).
+
+    Returns
+    -------
+    CheckResult
+        ``printed_eq:22``; ``holds`` when the printed ``r s^T`` has the shape of ``W`` (only for
+        ``n = N``); figures ``W_shape``, ``r_sT_shape``, ``s_rT_shape``.
+
+    Raises
+    ------
+    ConfigError
+        ``sym`` is not a LyapunovSymbols.
+    """
     sym = _check_symbols(sym)
     printed_term = sym.theta["W"] * ca.mtimes(sym.r, sym.s.T)
     W_shape = tuple(sym.hat["W"].shape)
@@ -942,6 +1189,21 @@ def check_unit_vector(sym: LyapunovSymbols | None = None) -> CheckResult:
 
     Relations ``ns^2 = s^T s``, ``ins ns = 1``, ``ns_eps^2 = s^T s + eps^2``, ``ins_eps ns_eps = 1``
     with explicit cofactors.
+
+    Parameters
+    ----------
+    sym : LyapunovSymbols, optional
+        The proof's free symbols (default: a fresh :func:`lyapunov_symbols`).
+
+    Returns
+    -------
+    CheckResult
+        ``lyapunov_step:s_unit``, method ``"exact"`` (figure ``identities``: 2).
+
+    Raises
+    ------
+    ConfigError
+        ``sym`` is not a LyapunovSymbols.
     """
     sym = _check_symbols(sym)
     s, ns, ins = sym.s, sym.s_norm, sym.s_norm_inv
@@ -959,10 +1221,20 @@ def check_unit_vector(sym: LyapunovSymbols | None = None) -> CheckResult:
 def check_completion_of_squares(sym: LyapunovSymbols | None = None) -> list:
     """(28): ``x (alpha - x) - alpha^2/4 = -(x - alpha/2)^2``; and the printed ``+ alpha^2/4``.
 
+    Parameters
+    ----------
+    sym : LyapunovSymbols, optional
+        The proof's free symbols (default: a fresh :func:`lyapunov_symbols`).
+
     Returns
     -------
     list of CheckResult
         ``lyapunov_step:completion_of_squares`` and ``printed_eq:28``.
+
+    Raises
+    ------
+    ConfigError
+        ``sym`` is not a LyapunovSymbols.
     """
     sym = _check_symbols(sym)
     x, a = sym.tilde_norm["W"], sym.alpha["W"]
@@ -1000,6 +1272,21 @@ def check_trace_inequality(sym: LyapunovSymbols | None = None) -> CheckResult:
     2. ``tr(x~^T (x* - x~)) - (||x~|| alpha - ||x~||^2) = (tr(x~^T x*) - ||x~|| ||x*||)
        + ||x~|| (||x*|| - alpha)`` (exact, modulo ``||x~||^2 = tr(x~^T x~)``); the first bracket
        is <= 0 by 1., the second since ``||x~|| >= 0`` and ``||x*|| <= alpha`` (Assumption 1).
+
+    Parameters
+    ----------
+    sym : LyapunovSymbols, optional
+        The proof's free symbols (default: a fresh :func:`lyapunov_symbols`).
+
+    Returns
+    -------
+    CheckResult
+        ``lyapunov_step:trace_inequality``, method ``"exact"`` (figure ``identities``: 2 per group).
+
+    Raises
+    ------
+    ConfigError
+        ``sym`` is not a LyapunovSymbols.
     """
     sym = _check_symbols(sym)
     items = []
@@ -1027,6 +1314,21 @@ def check_robust_domination(sym: LyapunovSymbols | None = None) -> CheckResult:
     every bracket >= 0: the hypotheses, ``||s||_1 >= ||s||_2`` (from the exact identity
     ``||s||_1^2 - ||s||^2 = 2 sum_{i<j} |s_i| |s_j|`` modulo ``|s_i|^2 = s_i^2``,
     ``ns^2 = s^T s``), and Cauchy-Schwarz (Lagrange's identity for ``s``, ``De`` and ``s``, ``xi``).
+
+    Parameters
+    ----------
+    sym : LyapunovSymbols, optional
+        The proof's free symbols (default: a fresh :func:`lyapunov_symbols`).
+
+    Returns
+    -------
+    CheckResult
+        ``lyapunov_step:Ks_dominates``, method ``"exact"`` (figure ``identities``).
+
+    Raises
+    ------
+    ConfigError
+        ``sym`` is not a LyapunovSymbols.
     """
     sym = _check_symbols(sym)
     s, ns, a = sym.s, sym.s_norm, sym.s_abs
@@ -1064,11 +1366,21 @@ def check_rule_mismatch(sym: LyapunovSymbols | None = None) -> list:
     in place of ``xi_0`` (and ``Ks`` accordingly); the looser ``2 alpha_w sqrt(N)`` (triangle
     inequality on ``||r*|| + ||r-hat||``) is also valid.
 
+    Parameters
+    ----------
+    sym : LyapunovSymbols, optional
+        The proof's free symbols (default: a fresh :func:`lyapunov_symbols`).
+
     Returns
     -------
     list of CheckResult
         ``printed_gap:r_fixed`` (holds=False: the printed proof has this gap) and
         ``lyapunov_step:r_mismatch_absorbed``.
+
+    Raises
+    ------
+    ConfigError
+        ``sym`` is not a LyapunovSymbols.
     """
     sym = _check_symbols(sym)
     Ws, Wh, Wt = sym.star["W"], sym.hat["W"], sym.tilde("W")
@@ -1106,6 +1418,25 @@ def check_paper_gains(d_e: float | None = None, xi_0: float = 0.0) -> CheckResul
 
     ``d_e = sup_t ||0.5 sin(t) [1, 1]|| = 0.5 sqrt(2)`` (attained at ``t = pi/2``), eq. (29) and
     Section IV.A; also the per-joint bound 0.5 (a component-wise argument needs ``Ks_i >= |De_i|``).
+
+    Parameters
+    ----------
+    d_e : float, optional
+        Disturbance bound (5) [N m], >= 0 (default: ``0.5 sqrt 2`` of (29), the counterexample then
+        gives the time ``t = pi/2`` and ``De`` there).
+    xi_0 : float
+        Approximation-error bound (11) [N m], >= 0.
+
+    Returns
+    -------
+    CheckResult
+        ``printed_eq:Ks_bound``, method ``"exact"``; ``holds`` when ``0.09 >= d_e + xi_0``; figures
+        ``Ks``, ``d_e``, ``d_e_per_joint``, ``xi_0``, ``Ks_required`` [N m].
+
+    Raises
+    ------
+    ConfigError
+        ``d_e`` or ``xi_0`` negative or not finite.
     """
     if d_e is None:
         t = math.pi / 2
@@ -1170,6 +1501,23 @@ def chain_holds(sym: LyapunovSymbols, variant: str) -> bool:
     ``"corrected"``, ``+2 gamma eta ||s||`` for ``"printed"``, ``gamma eta eps^2/||s||_eps`` for
     ``"eps"``) are listed in the figures of :func:`check_final_claim`; the identity is taken
     modulo ``Theta_x iTheta_x = 1``.
+
+    Parameters
+    ----------
+    sym : LyapunovSymbols or None
+        The proof's free symbols (None: a fresh :func:`lyapunov_symbols`).
+    variant : {"printed", "corrected", "eps"}
+        Robust term (20) and norm in (22).
+
+    Returns
+    -------
+    bool
+        True when the identity (28)'s chain is exact for ``variant``.
+
+    Raises
+    ------
+    ConfigError
+        ``sym`` is not a LyapunovSymbols or ``variant`` is not one of :data:`VARIANTS`.
     """
     sym = _check_symbols(sym)
     _check_variant(variant)
@@ -1207,6 +1555,16 @@ def vdot_margin_function(variant: str = "corrected", *, model: RobotModel | None
     ``eps`` versions), ``sign(s)``, ``1/Theta``, ``Ks = d_e + xi_0``; ``M``, ``C``, ``Mdot`` by the
     model's ``M(q)``, ``C(q, qdot)``, ``Mdot(q, qdot)`` (default: the derived paper arm).
 
+    Parameters
+    ----------
+    variant : {"printed", "corrected", "eps"}
+        Robust term (20) and norm in (22).
+    model : RobotModel, optional
+        The arm supplying ``M``, ``C``, ``Mdot`` (default :func:`symbolic.robot.paper_arm`), with
+        ``sym.n`` joints.
+    sym : LyapunovSymbols, optional
+        The proof's free symbols (default: a fresh :func:`lyapunov_symbols`).
+
     Returns
     -------
     casadi.Function
@@ -1214,6 +1572,12 @@ def vdot_margin_function(variant: str = "corrected", *, model: RobotModel | None
         W_hat, W_star, delta_hat, delta_star, rho_hat, rho_star, r, De, xi`` (matrices
         column-major), ``p = [gamma, Theta_w, Theta_delta, Theta_rho, alpha_w, alpha_delta,
         alpha_rho, d_e, xi_0, Kp (n), P (n), eps]``.
+
+    Raises
+    ------
+    ConfigError
+        ``variant`` unknown, ``sym`` not a LyapunovSymbols, or ``model`` not a RobotModel with
+        ``sym.n`` joints.
     """
     _check_variant(variant)
     sym = _check_symbols(sym)
@@ -1313,6 +1677,13 @@ class SearchResult:
 
     @property
     def samples(self) -> int:
+        """Total number of margin evaluations of the search.
+
+        Returns
+        -------
+        int
+            ``random_samples + ascent_evaluations``.
+        """
         return self.random_samples + self.ascent_evaluations
 
 
@@ -1330,9 +1701,35 @@ def search_counterexample(variant: str, bounds: LyapunovBounds | None = None, sa
     failure; a step is kept only if it raises the margin).  The margin is evaluated by
     :func:`vdot_margin_function` on ``model`` (default: the derived paper arm).
 
+    Parameters
+    ----------
+    variant : {"printed", "corrected", "eps"}
+        Robust term (20) and norm in (22).
+    bounds : LyapunovBounds, optional
+        The bounded sets and gains (default ``LyapunovBounds()``).
+    samples : int
+        Uniform random points, >= 1.
+    starts : int
+        Best points the ascent starts from, >= 1.
+    iterations : int
+        Largest number of ascent sweeps per start, >= 0.
+    seed : int
+        Seed of the random points.
+    model : RobotModel, optional
+        The arm (default :func:`symbolic.robot.paper_arm`).
+    sym : LyapunovSymbols, optional
+        The proof's free symbols (default: a fresh :func:`lyapunov_symbols`).
+
     Returns
     -------
     SearchResult
+
+    Raises
+    ------
+    ConfigError
+        ``variant`` unknown, ``bounds`` not a LyapunovBounds, ``samples``/``starts``/``iterations``
+        not integers in range, ``sym`` not a LyapunovSymbols, or ``model`` not a RobotModel with
+        ``sym.n`` joints.
     """
     _check_variant(variant)
     bounds = LyapunovBounds() if bounds is None else bounds
@@ -1432,7 +1829,29 @@ def search_counterexample(variant: str, bounds: LyapunovBounds | None = None, sa
 
 
 def point_vector(point: Mapping, sym: LyapunovSymbols | None = None) -> np.ndarray:
-    """The ``z`` vector of :func:`vdot_margin_function` from a :attr:`SearchResult.point`."""
+    """The ``z`` vector of :func:`vdot_margin_function` from a :attr:`SearchResult.point`.
+
+    Parameters
+    ----------
+    point : mapping of str to array_like
+        One entry per block (``q``, ``qdot``, ``s``, ``sigma``, ``W_hat``, ``W_star``, ``delta_hat``,
+        ``delta_star``, ``rho_hat``, ``rho_star``, ``r``, ``De``, ``xi``), matrices as nested lists
+        with their natural shape.
+    sym : LyapunovSymbols, optional
+        The proof's free symbols giving the sizes (default: a fresh :func:`lyapunov_symbols`).
+
+    Returns
+    -------
+    numpy.ndarray, shape (nz,)
+        The stacked blocks, matrices column-major.
+
+    Raises
+    ------
+    ConfigError
+        ``sym`` is not a LyapunovSymbols.
+    KeyError
+        A block is missing from ``point``.
+    """
     sym = _check_symbols(sym)
     lay = _layout(sym)
     z = np.zeros(max(sl.stop for sl in lay.values()))
@@ -1464,6 +1883,33 @@ def check_final_claim(variant: str, bounds: LyapunovBounds | None = None, sample
     * ``"eps"``: the toolkit's ``||s||_eps``: remainder ``gamma eta eps^2/||s||_eps <= gamma eta
       eps``; the result holds for the weaker claim ``Vdot <= -s^T Kp s + gamma eta eps`` (uniform
       ultimate boundedness; the strict claim is not made).
+
+    Parameters
+    ----------
+    variant : {"printed", "corrected", "eps"}
+        Robust term (20) and norm in (22).
+    bounds : LyapunovBounds, optional
+        Bounded sets and gains of the search (default ``LyapunovBounds()``).
+    samples : int, optional
+        Random samples of the search (default 4000).
+    seed : int
+        Seed of the search.
+    sym : LyapunovSymbols, optional
+        The proof's free symbols (default: a fresh :func:`lyapunov_symbols`).
+
+    Returns
+    -------
+    CheckResult
+        ``lyapunov_corrected_robust_term`` / ``lyapunov_printed_robust_term`` /
+        ``lyapunov_eps_robust_term``; figures ``chain_identity_exact``, ``remainder``, ``terms``,
+        ``search_max_margin`` [W], the search counts, ``cex_margin``, ``bounds``, ``sizes`` (and
+        ``gamma_eta_eps`` for ``"eps"``); for ``"printed"`` the counterexample is the maximiser.
+
+    Raises
+    ------
+    ConfigError
+        ``variant`` unknown, ``sym`` not a LyapunovSymbols, ``bounds`` not a LyapunovBounds or
+        ``samples`` not an integer >= 1.
     """
     _check_variant(variant)
     sym = _check_symbols(sym)
@@ -1530,6 +1976,7 @@ def lyapunov_checks(bounds: LyapunovBounds | None = None, samples: int | None = 
     samples : int, optional
         Random samples per search (default 4000).
     seed : int
+        Seed of the counterexample searches.
 
     Returns
     -------
@@ -1537,6 +1984,11 @@ def lyapunov_checks(bounds: LyapunovBounds | None = None, samples: int | None = 
         ``lyapunov_step:*`` (each step, exact), ``lyapunov_printed_robust_term`` (holds=False with a
         counterexample), ``lyapunov_corrected_robust_term``, ``lyapunov_eps_robust_term``,
         ``printed_eq:*`` and ``printed_gap:r_fixed``.
+
+    Raises
+    ------
+    ConfigError
+        ``bounds`` is not a LyapunovBounds or ``samples`` not an integer >= 1.
     """
     sym = lyapunov_symbols()
     out = []

@@ -264,6 +264,7 @@ def check_inertia(model: RobotModel, samples: int | None = None, *, seed: int = 
     Parameters
     ----------
     model : RobotModel
+        The arm whose inertia matrix is checked.
     samples : int, optional
         Number of grid / random points (default 4096).
     seed : int
@@ -579,12 +580,14 @@ def check_skew_symmetry(model: RobotModel, C=None, samples: int | None = None, *
     Parameters
     ----------
     model : RobotModel
+        The arm whose ``Mdot`` and ``C`` are checked.
     C : None, casadi.SX (n, n) or casadi.Function (q, qdot) -> C
         The C to check (default: the model's own).  An SX Function is expanded symbolically in
         the model's symbols; a Function that cannot be called on SX is checked by sampling.
     samples : int, optional
         Sample points for a sampled check or to find a counterexample (default 4096).
     seed : int
+        Seed of the random points.
 
     Returns
     -------
