@@ -22,7 +22,7 @@ from .scenarios import get_scenario
 from .simulate import DEFAULT_N_SUB
 
 __all__ = ["BUNDLE_PRESETS", "BUNDLE_SCENARIO", "ROBOT_SCENARIO", "ROBOT_CONTROLLER", "CHECKED_IN",
-           "preset_controller", "build_bundle", "build_robot_bundle", "regenerate", "cli_codegen"]
+           "preset_controller", "build_bundle", "build_robot_bundle", "regenerate", "add_arguments", "cli_codegen"]
 
 #: Bundle preset -> controller preset.
 BUNDLE_PRESETS = {"paper": "fnnsmc", **{name: name for name in presets.CONTROLLER_NAMES}}
@@ -149,6 +149,24 @@ def regenerate(root="generated") -> list[Path]:
     for preset, precision in CHECKED_IN:
         written += build_bundle(preset, precision).write(Path(root) / preset / precision)
     return written
+
+
+def add_arguments(g) -> None:
+    """Declare the options of ``fnnsmc-cg codegen`` on the argparse parser ``g``."""
+    from .cli import robot_help
+    from .presets import CONTROLLERS
+    g.add_argument("--preset", default=None,
+                   help=f"bundle preset: paper (the FNN-SMC), {', '.join(CONTROLLERS.names())} "
+                        "(default: every checked-in bundle)")
+    g.add_argument("--precision", choices=("double", "float"), default=None,
+                   help="default: double for one --preset, both for the checked-in set")
+    g.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    g.add_argument("--robot", default=None, metavar="ROBOT",
+                   help=f"{robot_help()}: one bundle of --controller (default pid) on that arm, closed against "
+                        "--scenario (default sine)")
+    g.add_argument("--controller", default=None, help="with --robot: the controller (default: pid)")
+    g.add_argument("--scenario", default=None, help="with --robot: the scenario main.c closes the loop in "
+                                                    "(default: sine)")
 
 
 def cli_codegen(args) -> int:

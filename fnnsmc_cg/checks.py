@@ -24,7 +24,7 @@ from . import scenarios
 from .presets import MODEL_NAMES
 from .robots import resolve_robot
 
-__all__ = ["EXTRA_CHECKS", "FIGURES_WIDTH", "run_checks", "format_table", "write_json", "cli_check"]
+__all__ = ["EXTRA_CHECKS", "FIGURES_WIDTH", "run_checks", "format_table", "write_json", "add_arguments", "cli_check"]
 
 
 def _paper_printed(samples):
@@ -215,6 +215,16 @@ def write_json(results: Sequence[CheckResult], path) -> Path:
     """
     keys = ("name", "holds", "method", "samples", "figures", "counterexample", "detail")
     return write_json_file(path, {"results": [{k: getattr(r, k) for k in keys} for r in results]})
+
+
+def add_arguments(c) -> None:
+    """Declare the options of ``fnnsmc-cg check`` on the argparse parser ``c``."""
+    from .cli import robot_help
+    c.add_argument("--robot", "--model", dest="robot", default="paper", metavar="ROBOT",
+                   help=f"{robot_help()} (default: paper; --model is an alias); see --list-models")
+    c.add_argument("--json", metavar="FILE", help="write the results as JSON")
+    c.add_argument("--samples", type=int, default=None, help="sample count for sampled checks")
+    c.add_argument("--list-models", action="store_true", help="list the model names and exit")
 
 
 def cli_check(args) -> int:

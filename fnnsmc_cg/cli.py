@@ -14,15 +14,17 @@ from pathlib import Path
 
 from symbolic.errors import CompilerError, ConfigError, ModelError
 
-__all__ = ["main", "build_parser", "check_output_path"]
+__all__ = ["main", "build_parser", "check_output_path", "robot_help", "choices_text"]
 
-#: sub-command -> (module, handler function)
+#: sub-command -> (module, handler function, help); the module also has ``add_arguments(parser)``.
 _HANDLERS = {
-    "check": ("fnnsmc_cg.checks", "cli_check"),
-    "codegen": ("fnnsmc_cg.bundle", "cli_codegen"),
-    "simulate": ("fnnsmc_cg.simulate", "cli_simulate"),
-    "linearize": ("fnnsmc_cg.linearize", "cli_linearize"),
-    "paper": ("fnnsmc_cg.paper", "cli_paper"),
+    "check": ("fnnsmc_cg.checks", "cli_check",
+              "machine-check the model properties, the printed equations and the Lyapunov proof"),
+    "codegen": ("fnnsmc_cg.bundle", "cli_codegen", "write the embedded C bundle"),
+    "simulate": ("fnnsmc_cg.simulate", "cli_simulate", "closed-loop simulation of one controller in one scenario"),
+    "linearize": ("fnnsmc_cg.linearize", "cli_linearize", "linearised closed-loop analysis with python-control"),
+    "paper": ("fnnsmc_cg.paper", "cli_paper",
+              "the main job: checks, code generation, the paper's comparison and report"),
 }
 
 
@@ -91,79 +93,37 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def _choices(registry) -> str:
-    """``"a, b or c"`` from a registry's public names."""
+def choices_text(registry) -> str:
+    """``"a, b or c"`` from a registry's public names (for help texts)."""
     names = registry.names()
     return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " or " + names[-1]
+
+
+def robot_help() -> str:
+    """The help text of a ``--robot`` option: the registered names, a robot file or a URDF."""
+    from .presets import ROBOTS
+    return f"{choices_text(ROBOTS)}, a robot file (.toml) or a URDF (.urdf)"
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``fnnsmc-cg`` with its sub-commands.
 
-    The names the options accept and their help come from the registries
-    (:data:`fnnsmc_cg.presets.ROBOTS`, :data:`~fnnsmc_cg.presets.CONTROLLERS`,
+    Each sub-command's options are declared by ``add_arguments(parser)`` in the module that
+    handles it (:data:`_HANDLERS`); the names the options accept and their help come from the
+    registries (:data:`fnnsmc_cg.presets.ROBOTS`, :data:`~fnnsmc_cg.presets.CONTROLLERS`,
     :data:`fnnsmc_cg.scenarios.SCENARIOS`).
 
     Returns
     -------
     argparse.ArgumentParser
-        Parser with the required sub-commands ``check``, ``codegen``, ``simulate``,
-        ``linearize`` and ``paper``; its errors print one line to stderr and exit with code 2.
+        Parser with the required sub-commands of :data:`_HANDLERS`; its errors print one line to
+        stderr and exit with code 2.
     """
-    from .presets import CONTROLLERS, LINEARIZED, ROBOTS
-    robot_help = f"{_choices(ROBOTS)}, a robot file (.toml) or a URDF (.urdf)"
-    from .scenarios import SCENARIOS
-
     p = _Parser(prog="fnnsmc-cg", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-
-    c = sub.add_parser("check", help="machine-check the model properties, the printed equations and the Lyapunov proof")
-    c.add_argument("--robot", "--model", dest="robot", default="paper", metavar="ROBOT",
-                   help=f"{robot_help} (default: paper; --model is an alias); see --list-models")
-    c.add_argument("--json", metavar="FILE", help="write the results as JSON")
-    c.add_argument("--samples", type=int, default=None, help="sample count for sampled checks")
-    c.add_argument("--list-models", action="store_true", help="list the model names and exit")
-
-    g = sub.add_parser("codegen", help="write the embedded C bundle")
-    g.add_argument("--preset", default=None,
-                   help=f"bundle preset: paper (the FNN-SMC), {', '.join(CONTROLLERS.names())} "
-                        "(default: every checked-in bundle)")
-    g.add_argument("--precision", choices=("double", "float"), default=None,
-                   help="default: double for one --preset, both for the checked-in set")
-    g.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    g.add_argument("--robot", default=None, metavar="ROBOT",
-                   help=f"{robot_help}: one bundle of --controller (default pid) on that arm, closed against "
-                        "--scenario (default sine)")
-    g.add_argument("--controller", default=None, help="with --robot: the controller (default: pid)")
-    g.add_argument("--scenario", default=None, help="with --robot: the scenario main.c closes the loop in "
-                                                    "(default: sine)")
-
-    s = sub.add_parser("simulate", help="closed-loop simulation of one controller in one scenario")
-    s.add_argument("--controller", required=True, help=CONTROLLERS.help())
-    s.add_argument("--scenario", default=None,
-                   help=f"{SCENARIOS.help()}, or a TOML file (default: nominal; sine with --robot)")
-    s.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help} (default: the scenario's arm)")
-    s.add_argument("--backend", choices=("c", "vm", "numpy"), default="c")
-    s.add_argument("--duration", type=float, default=None, help="seconds (default: the scenario's)")
-    s.add_argument("--json", metavar="FILE")
-    s.add_argument("--csv", metavar="FILE")
-    s.add_argument("--plot", metavar="FILE")
-
-    lz = sub.add_parser("linearize", help="linearised closed-loop analysis with python-control")
-    lz.add_argument("--controller", default="pid",
-                    help=f"{CONTROLLERS.help(LINEARIZED)} (default: pid)")
-    lz.add_argument("--at", default=None, metavar="q1,q2,...", help="operating point [rad] (default: zeros)")
-    lz.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help} (default: paper)")
-    lz.add_argument("--friction", choices=("smooth", "none"), default="smooth")
-    lz.add_argument("--discrete", action="store_true", help="the sampled loop at the controller's Ts")
-    lz.add_argument("--json", metavar="FILE")
-    lz.add_argument("--plot", metavar="DIR")
-
-    pp = sub.add_parser("paper", help="the main job: checks, code generation, the paper's comparison and report")
-    pp.add_argument("--out", default="paper_out", metavar="DIR", help="output directory (default: paper_out)")
-    pp.add_argument("--backend", choices=("c", "vm"), default="c",
-                    help="simulation backend (numpy implements only PID and FNN-SMC, so it is not offered here)")
-    pp.add_argument("--duration", type=float, default=None, help="seconds per run (default: 10)")
+    for command, (module, _func, help_text) in _HANDLERS.items():
+        parser = sub.add_parser(command, help=help_text)
+        importlib.import_module(module).add_arguments(parser)
     return p
 
 
@@ -190,7 +150,7 @@ def main(argv=None) -> int:
         Code 2 on bad command-line arguments (one line on stderr, no usage dump).
     """
     args = build_parser().parse_args(argv)
-    module, func = _HANDLERS[args.command]
+    module, func, _help = _HANDLERS[args.command]
     try:
         for option, kind in _OUTPUTS.get(args.command, {}).items():
             if getattr(args, option, None) is not None:

@@ -43,7 +43,7 @@ from .metrics import METRIC_NAMES, compute_metrics
 from .simulate import simulate
 
 __all__ = ["SCENARIOS", "CONTROLLERS", "COMPARED", "T_SWITCH", "THETA_W_STUDY", "Claim", "PaperRun", "run_paper",
-           "evaluate_claims", "learning_rate_study", "robust_term_study", "compensation_study", "check_paper_duration", "cli_paper"]
+           "evaluate_claims", "learning_rate_study", "robust_term_study", "compensation_study", "check_paper_duration", "add_arguments", "cli_paper"]
 
 #: The learning-rate study: Theta_w of eq. (22), the paper's value first.
 THETA_W_STUDY = (paper_data.THETA_W, 100.0, 1000.0, 10000.0)
@@ -480,6 +480,14 @@ def _linear_section(run: PaperRun) -> str:
     sims = {c: run.results[("disturbance", c)] for c in ("pid", "fnnsmc")}
     return linearization_report_section(simulations=sims, plot_dir=run.out / "linear", heading="###",
                                         link_prefix="linear/")
+
+
+def add_arguments(pp) -> None:
+    """Declare the options of ``fnnsmc-cg paper`` on the argparse parser ``pp``."""
+    pp.add_argument("--out", default="paper_out", metavar="DIR", help="output directory (default: paper_out)")
+    pp.add_argument("--backend", choices=("c", "vm"), default="c",
+                    help="simulation backend (numpy implements only PID and FNN-SMC, so it is not offered here)")
+    pp.add_argument("--duration", type=float, default=None, help="seconds per run (default: 10)")
 
 
 def cli_paper(args) -> int:

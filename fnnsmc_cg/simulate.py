@@ -55,6 +55,7 @@ __all__ = [
     "chunk_function",
     "resolve_controller",
     "metrics_table",
+    "add_arguments",
     "cli_simulate",
 ]
 
@@ -513,6 +514,22 @@ def metrics_table(metrics, names=None) -> str:
                         for v in getattr(metrics, name))
         rows.append(f"{name:<22}{cells}")
     return "\n".join(rows)
+
+
+def add_arguments(s) -> None:
+    """Declare the options of ``fnnsmc-cg simulate`` on the argparse parser ``s``."""
+    from .cli import robot_help
+    from .presets import CONTROLLERS
+    from .scenarios import SCENARIOS
+    s.add_argument("--controller", required=True, help=CONTROLLERS.help())
+    s.add_argument("--scenario", default=None,
+                   help=f"{SCENARIOS.help()}, or a TOML file (default: nominal; sine with --robot)")
+    s.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: the scenario's arm)")
+    s.add_argument("--backend", choices=("c", "vm", "numpy"), default="c")
+    s.add_argument("--duration", type=float, default=None, help="seconds (default: the scenario's)")
+    s.add_argument("--json", metavar="FILE")
+    s.add_argument("--csv", metavar="FILE")
+    s.add_argument("--plot", metavar="FILE")
 
 
 def cli_simulate(args) -> int:

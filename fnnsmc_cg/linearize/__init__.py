@@ -51,7 +51,7 @@ from .models import (ALONG_POINTS, CONTROLLER_CHOICES, FRICTION_CHOICES, REFEREN
 from .plots import plot_bode, plot_nyquist, plot_poles, plot_sensitivity, save_plots
 from .report import linearization_report_section
 from .sampled import discrete_loop, max_stable_Ts, spectral_radius
-from .summary import cli_linearize, loop_summary
+from .summary import add_arguments, cli_linearize, loop_summary
 
 __all__ = [
     # models
@@ -106,5 +106,6 @@ __all__ = [
     # summary, report
     "loop_summary",
     "cli_linearize",
+    "add_arguments",
     "linearization_report_section",
 ]

@@ -22,7 +22,7 @@ from .models import (CONTROLLER_CHOICES, FRICTION_CHOICES, LinearLoop, _get_cont
 from .plots import save_plots
 from .sampled import discrete_loop, max_stable_Ts
 
-__all__ = ["loop_summary", "cli_linearize"]
+__all__ = ["loop_summary", "cli_linearize", "add_arguments"]
 
 
 def _pair(z) -> list:
@@ -167,6 +167,20 @@ def _print_summary(summary: dict, loop: LinearLoop, discrete: bool) -> None:
     if dg is not None:
         print(f"predicted e amplitude for De = {dg['amplitude']} sin({dg['omega']:g} t): "
               + ", ".join(f"{v:.4g}" for v in dg["e_amplitude"]) + " rad")
+
+
+def add_arguments(lz) -> None:
+    """Declare the options of ``fnnsmc-cg linearize`` on the argparse parser ``lz``."""
+    from ..cli import robot_help
+    from ..presets import CONTROLLERS, LINEARIZED
+    lz.add_argument("--controller", default="pid",
+                    help=f"{CONTROLLERS.help(LINEARIZED)} (default: pid)")
+    lz.add_argument("--at", default=None, metavar="q1,q2,...", help="operating point [rad] (default: zeros)")
+    lz.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: paper)")
+    lz.add_argument("--friction", choices=("smooth", "none"), default="smooth")
+    lz.add_argument("--discrete", action="store_true", help="the sampled loop at the controller's Ts")
+    lz.add_argument("--json", metavar="FILE")
+    lz.add_argument("--plot", metavar="DIR")
 
 
 def cli_linearize(args) -> int:
