@@ -32,6 +32,7 @@ __all__ = [
     "StepSymbols",
     "step_symbols",
     "make_controller",
+    "step_call",
     "PIDGains",
     "pid_controller",
 ]
@@ -60,6 +61,19 @@ class Controller:
         Names of the state and log entries.
     params : mapping
         The parameters the step was built with (for reports).
+    param_names : tuple of str
+        Names of the entries of the step's run-time parameter vector (the ``params`` input, last),
+        grouped like ``state_names`` (``"Kp[0]"``, ``"Ts"``, ``"tau_max[1]"``); empty while the step
+        has no ``params`` input.
+    p0 : numpy.ndarray, shape (n_params,)
+        The default parameters (the preset's values).
+    param_lo, param_hi : numpy.ndarray, shape (n_params,)
+        Inclusive valid range of each parameter (may be -inf/+inf).
+    param_lo_open : numpy.ndarray of bool, shape (n_params,)
+        True where the lower bound is strict (``param_lo < p``, e.g. a gain that must be positive).
+    state_check : casadi.Function or None
+        ``<name>_state_check(state, params) -> ok``: 1 when the state is inside its documented range
+        (projection bounds of the adaptive laws, integrator bounds), 0 otherwise.
     """
 
     name: str
@@ -71,6 +85,17 @@ class Controller:
     state_names: tuple
     log_names: tuple
     params: Mapping = field(default_factory=dict)
+    param_names: tuple = ()
+    p0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    param_lo: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    param_hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    param_lo_open: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    state_check: ca.Function | None = None
+
+    @property
+    def has_params(self) -> bool:
+        """Whether the step takes the run-time parameter vector as its last input ``params``."""
+        return "params" in self.step.name_in()
 
     @property
     def n_state(self) -> int:
@@ -159,6 +184,32 @@ def step_symbols(n: int, n_state: int) -> StepSymbols:
     """
     return StepSymbols(ca.SX.sym("t"), ca.SX.sym("q", n), ca.SX.sym("qdot", n), ca.SX.sym("q_des", n),
                        ca.SX.sym("qdot_des", n), ca.SX.sym("qddot_des", n), ca.SX.sym("state", n_state))
+
+
+def step_call(controller: Controller, t, q, qdot, q_des, qdot_des, qddot_des, state, params=None):
+    """Call the controller's step, with its run-time parameters when the step takes them.
+
+    The one way to call a step that works whether or not it has the ``params`` input (last): a
+    step with it gets ``params`` (default: ``controller.p0``), a step without it the seven inputs.
+    Symbolic (SX/MX) and numeric arguments are both accepted, as for ``casadi.Function.call``.
+
+    Parameters
+    ----------
+    controller : Controller
+    t, q, qdot, q_des, qdot_des, qddot_des, state
+        The step's inputs (:data:`STEP_INPUTS`).
+    params : array-like or casadi symbol, optional
+        The parameter vector, shape (n_params,) (default: ``controller.p0``).
+
+    Returns
+    -------
+    tuple
+        ``(tau, state_next, log)`` as the step returns them.
+    """
+    args = [t, q, qdot, q_des, qdot_des, qddot_des, state]
+    if controller.has_params:
+        args.append(controller.p0 if params is None else params)
+    return controller.step(*args)
 
 
 def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_next: ca.SX, log: ca.SX,
