@@ -45,6 +45,7 @@ from .compile import generate_files
 __all__ = ["PRECISIONS", "Bundle", "bundle_sources", "write_bundle", "kernel_function", "c_literal"]
 
 PRECISIONS = ("double", "float")
+_BASE_INPUTS = tuple(nm for nm in STEP_INPUTS if nm != "params")  # the seven inputs before the params
 _TEMPLATE = re.compile(r"\{\{(\w+)\}\}")
 
 
@@ -92,7 +93,9 @@ def kernel_function(controller: Controller) -> ca.Function:
     """The controller's step as the Function ``<ctrl>_kernel`` (same expressions, same I/O names).
 
     An SX step is rebuilt on its own input symbols (the generated body is identical to the
-    step's); any other Function is wrapped.
+    step's); any other Function is wrapped.  A step with the run-time ``params`` input (last) gets
+    ``controller.p0`` baked in, so the kernel has the seven other inputs and computes what the
+    step computes at its default parameters.
 
     Parameters
     ----------
@@ -102,12 +105,21 @@ def kernel_function(controller: Controller) -> ca.Function:
     Returns
     -------
     casadi.Function
-        Named ``<controller.name>_kernel``, with the step's input and output names and shapes.
+        Named ``<controller.name>_kernel``, with the step's input and output names and shapes
+        (without ``params``).
     """
     f = controller.step
     name = f"{controller.name}_kernel"
     ins = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
-    return ca.Function(name, ins, f.call(ins), f.name_in(), f.name_out())
+    names = list(f.name_in())
+    if controller.has_params:  # the C API has no params struct yet: bake the defaults p0 in
+        k = names.index("params")
+        p0 = ca.DM(controller.p0).reshape(f.size_in(k))
+        p0 = ca.SX(p0) if f.is_a("SXFunction") else ca.MX(p0)
+        outs = f.call([p0 if i == k else x for i, x in enumerate(ins)])
+        del ins[k], names[k]
+        return ca.Function(name, ins, outs, names, f.name_out())
+    return ca.Function(name, ins, f.call(ins), names, f.name_out())
 
 
 def _macro(name: str) -> str:
@@ -259,8 +271,9 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     if plant.n != n:
         raise ConfigError(f"plant: expected {n} joints like the controller {controller.name!r}, got {plant.n}")
     step = controller.step
-    if tuple(step.name_in()) != STEP_INPUTS or tuple(step.name_out()) != STEP_OUTPUTS:
-        raise ConfigError(f"controller.step: expected inputs {STEP_INPUTS} and outputs {STEP_OUTPUTS}, "
+    inputs = _BASE_INPUTS + (("params",) if controller.has_params else ())
+    if tuple(step.name_in()) != inputs or tuple(step.name_out()) != STEP_OUTPUTS:
+        raise ConfigError(f"controller.step: expected inputs {inputs} and outputs {STEP_OUTPUTS}, "
                           f"got {tuple(step.name_in())} -> {tuple(step.name_out())}")
     _check_time_function("reference", reference, 3, n)
     _check_time_function("disturbance", disturbance, 1, n)

@@ -301,3 +301,37 @@ def test_bundle_sources_bad_inputs():
         bundle_sources(*args, **kw, scenario="no good")
     with pytest.raises(ConfigError, match="precision: expected one of"):
         build_bundle("pid", "quad")
+
+
+def _with_params(c):
+    """``c`` with an 8-input step (params last, n entries added to tau) and p0 = (0.5, -0.25, ...)."""
+    import dataclasses
+    ins = c.step.sx_in()
+    p = ca.SX.sym("params", c.n)
+    tau, xn, log = c.step.call(ins)
+    step = ca.Function(c.step.name(), [*ins, p], [tau + p, xn, log], [*c.step.name_in(), "params"],
+                       c.step.name_out())
+    p0 = np.array([0.5 * (-0.5) ** i for i in range(c.n)])
+    return dataclasses.replace(c, step=step, param_names=tuple(f"b[{i}]" for i in range(c.n)), p0=p0,
+                               param_lo=np.full(c.n, -np.inf), param_hi=np.full(c.n, np.inf),
+                               param_lo_open=np.zeros(c.n, dtype=bool))
+
+
+@pytest.mark.slow
+def test_kernel_bakes_in_p0_when_the_step_takes_params():
+    """Before the C params struct: the kernel of an 8-input step is the step at p0, with 7 inputs."""
+    from codegen.bundle import kernel_function
+    c = presets.get_controller("pid")
+    c8 = _with_params(c)
+    k = kernel_function(c8)
+    assert k.n_in() == 7 and tuple(k.name_in()) == tuple(c.step.name_in()) and k.name() == f"{c.name}_kernel"
+    rng = np.random.default_rng(3)
+    args = [0.01, *(rng.normal(size=c.n) for _ in range(5)), c.x0 + rng.normal(size=c.n_state)]
+    for got, want in zip(k(*args), c8.step(*args, c8.p0)):
+        np.testing.assert_allclose(np.asarray(got), np.asarray(want), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(np.asarray(k(*args)[0]) - np.asarray(c.step(*args)[0]), c8.p0[:, None],
+                               rtol=0, atol=1e-12)
+    sc = get_scenario("nominal")
+    b = bundle_sources(c8, sc.plant(), sc.reference_function(), sc.disturbance_function(), q0=sc.q0,
+                       qdot0=sc.qdot0, duration=1.0, n_sub=1)
+    assert f"{c.name}_kernel.c" in b.files
