@@ -25,22 +25,45 @@ cache directory    ``FNNSMC_CACHE_DIR``        ``$XDG_CACHE_HOME/fnnsmc-cg``, el
                                                ``~/.cache/fnnsmc-cg``
 =================  ==========================  ===========================================
 
-``-fPIC -shared`` and ``-lm`` are always added (they make it a loadable library).  A missing
-compiler or a failing compile raises :class:`symbolic.errors.CompilerError` carrying the
-compiler's own message; :func:`compiler_available` lets a caller (the simulator) decide to fall
-back to the CasADi VM before trying.
+``-fPIC -shared`` and ``-lm`` are always added (they make it a loadable library); flags that would
+make something else (:data:`NON_LIBRARY_FLAGS`: ``-c``, ``-E``, ``-S``, ``-o`` ...) and
+``FNNSMC_CFLAGS`` that do not split into shell words are a :class:`symbolic.errors.ConfigError`
+before anything is compiled.  A missing compiler, a failing compile, or a compiler that exits 0
+without writing a shared library (checked: an ELF ``ET_DYN`` / Mach-O dylib file, then loaded)
+raises :class:`symbolic.errors.CompilerError` carrying the compiler's own message;
+:func:`compiler_available` lets a caller (the simulator) decide to fall back to the CasADi VM
+before trying, and the simulator falls back on any ``CompilerError``.
+
+The cache verifies what it loads
+--------------------------------
+* Each entry is ``<name>_<key>.so`` and its source ``<name>_<key>.c``; the source is written
+  after the library (both by ``os.replace``) and its last line records the library's SHA-256
+  (:data:`HASH_LINE`).  Before a cached library is returned (and so before ``casadi.external``)
+  its bytes are hashed and compared with that record; a mismatch, a truncated, empty or foreign
+  file, a missing record, or an entry that is not a regular file of ours writable only by us, is
+  never loaded: it is rebuilt with a one-line :class:`CacheWarning`.  Installs and checks of one
+  cache directory are serialised by an advisory ``flock`` on the directory, so a reader never
+  sees a library with another build's record.
+* Cache directories are created ``0700``.  An existing cache directory that another user owns or
+  that is group- or world-writable is refused with a :class:`CacheWarning` naming it, and the
+  private per-user default (``$XDG_CACHE_HOME/fnnsmc-cg``), else a fresh ``mkdtemp`` directory
+  (``0700``, removed at exit), is used instead.
 """
 from __future__ import annotations
 
+import atexit
+import contextlib
 import hashlib
 import json
 import os
 import re
 import shlex
 import shutil
+import stat
 import subprocess
 import sys
 import tempfile
+import warnings
 from pathlib import Path
 
 import casadi as ca
@@ -53,6 +76,9 @@ __all__ = [
     "CC_ENV",
     "CFLAGS_ENV",
     "CACHE_ENV",
+    "NON_LIBRARY_FLAGS",
+    "HASH_LINE",
+    "CacheWarning",
     "find_compiler",
     "compiler_version",
     "compiler_available",
@@ -63,6 +89,7 @@ __all__ = [
     "compile_library",
     "compile_function",
     "cache_key",
+    "verify_library",
 ]
 
 #: Optimisation flags used when neither ``flags=`` nor ``FNNSMC_CFLAGS`` is given.  ``-O1``,
@@ -77,6 +104,20 @@ STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror")
 CC_ENV = "FNNSMC_CC"
 CFLAGS_ENV = "FNNSMC_CFLAGS"
 CACHE_ENV = "FNNSMC_CACHE_DIR"
+
+#: Compiler words that would not give a shared library at ``-o`` (compile/preprocess/assemble only,
+#: another output, dependency or help output): rejected in ``flags`` and ``FNNSMC_CFLAGS``; the
+#: ``-o`` prefix covers ``-ofile``.
+NON_LIBRARY_FLAGS = ("-c", "-E", "-S", "-o", "-M", "-MM", "-fsyntax-only", "-###", "--help", "--version",
+                     "-dumpversion", "-dumpmachine", "-print-search-dirs")
+#: The record of a library's SHA-256, the last line of its ``.c`` beside it (``{}``: 64 hex digits).
+HASH_LINE = "/* fnnsmc-cg: sha256 of the library {} */"
+_HASH_RE = re.compile(r"/\* fnnsmc-cg: sha256 of the library ([0-9a-f]{64}) \*/\n?\Z")
+
+
+class CacheWarning(UserWarning):
+    """A cache directory or entry was not trusted (refused, or rebuilt instead of loaded)."""
+
 
 _LIB_FLAGS = ("-fPIC", "-shared")
 _LIBS = ("-lm",)
@@ -173,6 +214,14 @@ def compiler_available(compiler: str | os.PathLike | None = None) -> bool:
     return True
 
 
+def _check_library_flags(where: str, flags: tuple) -> tuple:
+    for word in flags:
+        if word in NON_LIBRARY_FLAGS or word.startswith(("-o", "--help")):
+            raise ConfigError(f"{where}: {word!r} would not give a shared library (expected compile flags "
+                              f"such as -O2 or -Wall; not any of {', '.join(NON_LIBRARY_FLAGS)}), got {list(flags)!r}")
+    return flags
+
+
 def resolve_flags(flags=None) -> tuple[str, ...]:
     """The compile flags: ``flags`` if given, else ``$FNNSMC_CFLAGS`` (shell words), else :data:`DEFAULT_FLAGS`.
 
@@ -190,17 +239,30 @@ def resolve_flags(flags=None) -> tuple[str, ...]:
     Raises
     ------
     ConfigError
-        ``flags`` is a bare string or holds non-strings (give a sequence of separate words).
+        ``flags`` is a bare string or holds non-strings (give a sequence of separate words);
+        ``$FNNSMC_CFLAGS`` does not split into shell words (an unclosed quote); a word would not
+        give a shared library (:data:`NON_LIBRARY_FLAGS`, ``-o<file>``).  The message names
+        ``flags`` or ``FNNSMC_CFLAGS``.
     """
     if flags is None:
         env = os.environ.get(CFLAGS_ENV)
-        return tuple(shlex.split(env)) if env is not None else DEFAULT_FLAGS
+        if env is None:
+            return DEFAULT_FLAGS
+        try:
+            words = tuple(shlex.split(env))
+        except ValueError as err:       # shlex: "No closing quotation", "No escaped character"
+            raise ConfigError(f"{CFLAGS_ENV}: expected compiler flags as shell words, got {env!r} ({err})") from None
+        return _check_library_flags(CFLAGS_ENV, words)
     if isinstance(flags, (str, bytes)):
         raise ConfigError(f"flags: expected a sequence of separate words like ['-O2', '-Wall'], got the string {flags!r}")
-    flags = tuple(flags)
+    try:
+        flags = tuple(flags)
+    except TypeError:
+        raise ConfigError(f"flags: expected a sequence of separate words like ['-O2', '-Wall'], got "
+                          f"{type(flags).__name__}") from None
     if not all(isinstance(x, str) for x in flags):
         raise ConfigError(f"flags: expected strings, got {flags!r}")
-    return flags
+    return _check_library_flags("flags", flags)
 
 
 def default_cache_dir() -> Path:
@@ -378,8 +440,155 @@ def cache_key(source: str, compiler_path: str, version: str, flags) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:32]
 
 
+# -- the cache directory: ours, 0700, never group/world-writable ------------------------------
+
+_FALLBACK: list = []            # the mkdtemp fallback directory of this process (made at most once)
+
+
+def _trust_problem(st: os.stat_result) -> str | None:
+    """Why a cache directory or entry with this ``stat`` must not be trusted (None: it is ours, writable only by us)."""
+    uid = os.getuid() if hasattr(os, "getuid") else None
+    if uid is not None and st.st_uid != uid:
+        return f"owned by uid {st.st_uid}, not by this user (uid {uid})"
+    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        return f"group- or world-writable (mode {stat.S_IMODE(st.st_mode):04o})"
+    return None
+
+
+def _prepare_dir(cache: Path) -> str | None:
+    """Create ``cache`` (mode 0700) if missing; return why it is not trusted (None: trusted)."""
+    try:
+        os.makedirs(cache, mode=0o700, exist_ok=True)
+        st = os.stat(cache)
+    except OSError as err:
+        raise CompilerError(f"cache_dir: cannot write the library cache {str(cache)!r} ({err.strerror or err}); "
+                            f"set {CACHE_ENV} or pass cache_dir=") from None
+    if not stat.S_ISDIR(st.st_mode):
+        raise CompilerError(f"cache_dir: cannot write the library cache {str(cache)!r} (not a directory); "
+                            f"set {CACHE_ENV} or pass cache_dir=")
+    return _trust_problem(st)
+
+
+def _private_fallback(refused: Path) -> Path:
+    """The per-user default cache if it is not ``refused`` and is trusted, else one fresh mkdtemp directory."""
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    default = (Path(xdg) if xdg else Path.home() / ".cache") / "fnnsmc-cg"
+    if os.path.abspath(default) != os.path.abspath(refused):
+        try:
+            if _prepare_dir(default) is None:
+                return default
+        except CompilerError:
+            pass                         # cannot create the default: the temporary directory below
+    if not _FALLBACK:
+        tmp = Path(tempfile.mkdtemp(prefix="fnnsmc-cg-cache-"))     # mode 0700
+        atexit.register(shutil.rmtree, tmp, ignore_errors=True)
+        _FALLBACK.append(tmp)
+    return _FALLBACK[0]
+
+
+def _cache_dir(cache_dir) -> Path:
+    """The cache directory to use: ``cache_dir``/the default, created 0700; a refused one is replaced
+    by :func:`_private_fallback` with a :class:`CacheWarning`."""
+    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    problem = _prepare_dir(cache)
+    if problem is None:
+        return cache
+    where = "cache_dir" if cache_dir is not None else CACHE_ENV if os.environ.get(CACHE_ENV) else "cache directory"
+    fallback = _private_fallback(cache)
+    warnings.warn(f"{where}: not using the library cache {str(cache)!r}: it is {problem}, so another user could "
+                  f"plant a library there; using the private cache {str(fallback)!r} instead", CacheWarning,
+                  stacklevel=4)
+    return fallback
+
+
+@contextlib.contextmanager
+def _locked(cache: Path, exclusive: bool):
+    """An advisory ``flock`` on the cache directory: installs exclusive, checks shared (no-op without fcntl)."""
+    try:
+        import fcntl
+    except ImportError:                 # not POSIX: installs are still atomic renames
+        yield
+        return
+    fd = os.open(cache, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
+        yield
+    finally:
+        os.close(fd)                    # closing releases the lock
+
+
+# -- the entries: a library and its source, whose last line records the library's sha256 -------------
+
+_LEGACY = "no recorded hash"
+
+
+def _not_a_library(path: Path) -> str | None:
+    """Why ``path`` is not a shared library for this platform (None: it is one, by its header)."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(64)
+    except FileNotFoundError:
+        return "no library was written"
+    except OSError as err:
+        return f"the library cannot be read ({err.strerror or err})"
+    if not head:
+        return "the library is empty"
+    if sys.platform == "darwin":
+        if head[:4] in (b"\xca\xfe\xba\xbe", b"\xbe\xba\xfe\xca"):         # universal (fat) binary
+            return None
+        if head[:4] not in (b"\xcf\xfa\xed\xfe", b"\xce\xfa\xed\xfe") or len(head) < 16:
+            return "the file is not a Mach-O library"
+        ftype = int.from_bytes(head[12:16], "little")
+        return None if ftype in (6, 8) else f"the file is a Mach-O file of type {ftype}, not a dylib or bundle"
+    if head[:4] != b"\x7fELF" or len(head) < 18:
+        return "the file is not an ELF shared library"
+    e_type = int.from_bytes(head[16:18], "little" if head[5] == 1 else "big")
+    return None if e_type == 3 else f"the file is an ELF file of type {e_type}, not a shared object (type 3)"
+
+
+def verify_library(lib) -> str | None:
+    """Check a cached library against the SHA-256 recorded in its ``.c`` beside it.
+
+    Parameters
+    ----------
+    lib : path-like
+        ``<cache>/<name>_<key>.so``.
+
+    Returns
+    -------
+    str or None
+        ``None`` when the library and its source are regular files owned by this user, writable
+        only by it, the library is a shared library and its SHA-256 equals the record; otherwise
+        the reason it must not be loaded (missing, empty, truncated, modified, foreign, ...).
+    """
+    lib = Path(lib)
+    src = lib.with_suffix(".c")
+    for path, what in ((lib, "the library"), (src, "its source (which holds the hash)")):
+        try:
+            st = os.lstat(path)
+        except FileNotFoundError:
+            return f"{what} is missing"
+        if not stat.S_ISREG(st.st_mode):
+            return f"{what} is not a regular file"
+        problem = _trust_problem(st)
+        if problem is not None:
+            return f"{what} is {problem}"
+    problem = _not_a_library(lib)
+    if problem is not None:
+        return problem
+    with open(src, "rb") as fh:
+        fh.seek(max(0, os.fstat(fh.fileno()).st_size - 256))
+        tail = fh.read().decode("ascii", errors="replace")
+    m = _HASH_RE.search(tail)
+    if m is None:
+        return _LEGACY
+    if hashlib.sha256(lib.read_bytes()).hexdigest() != m.group(1):
+        return "its sha256 differs from the one recorded when it was built (truncated, modified or replaced)"
+    return None
+
+
 def compile_library(source: str, name: str, *, compiler=None, flags=None, cache_dir=None) -> Path:
-    """Compile ``source`` to a shared library in the cache (or return the cached one).
+    """Compile ``source`` to a shared library in the cache (or return the verified cached one).
 
     Parameters
     ----------
@@ -393,29 +602,43 @@ def compile_library(source: str, name: str, *, compiler=None, flags=None, cache_
     Returns
     -------
     pathlib.Path
-        The library.  Its source is kept beside it as ``<name>_<key>.c``.
+        The library.  Its source is kept beside it as ``<name>_<key>.c``, whose last line records
+        the library's SHA-256 (:data:`HASH_LINE`).  A cached library is returned only if
+        :func:`verify_library` passes; otherwise it is rebuilt (a :class:`CacheWarning`, except for
+        an entry of an older version that recorded no hash).
 
     Raises
     ------
     CompilerError
-        The compiler is missing or fails (the message holds its output), or the cache directory
-        cannot be written.
+        The compiler is missing or fails (the message holds its output), exits 0 without writing a
+        shared library, or the cache directory cannot be written.
     ConfigError
-        ``source`` is not a str, ``name`` is not a C identifier, or ``flags`` is malformed.
+        ``source`` is not a str, ``name`` is not a C identifier, or ``flags`` (or
+        ``$FNNSMC_CFLAGS``) is malformed or would not give a shared library.
+
+    Warns
+    -----
+    CacheWarning
+        The cache directory was refused (another user's, or group/world-writable: a private one is
+        used instead), or a cached entry failed verification and was rebuilt.
     """
     if not isinstance(source, str):
         raise ConfigError(f"source: expected C source text (str), got {type(source).__name__}")
     check_c_name("name", name, ConfigError)
+    flags = resolve_flags(flags)
     cc = find_compiler(compiler)
     version = compiler_version(cc)
-    flags = resolve_flags(flags)
-    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    cache = _cache_dir(cache_dir)
     key = cache_key(source, cc, version, flags)
     lib = cache / f"{name}_{key}{_LIB_SUFFIX}"
-    if lib.is_file():
-        return lib
+    if os.path.lexists(lib):
+        with _locked(cache, exclusive=False):
+            reason = verify_library(lib)
+        if reason is None:
+            return lib
+        if reason != _LEGACY:
+            warnings.warn(f"cache: not loading {str(lib)!r}: {reason}; rebuilding it", CacheWarning, stacklevel=3)
     try:
-        cache.mkdir(parents=True, exist_ok=True)
         fd, tmp_src = tempfile.mkstemp(prefix=f".{name}_", suffix=".c", dir=cache)
     except OSError as err:
         raise CompilerError(f"cache_dir: cannot write the library cache {str(cache)!r} ({err.strerror or err}); "
@@ -424,10 +647,20 @@ def compile_library(source: str, name: str, *, compiler=None, flags=None, cache_
     try:
         with os.fdopen(fd, "w") as fh:
             fh.write(source)
+        what = f"compiling {name} with {shlex.join([cc, *flags])}"
         cmd = [cc, *flags, *_LIB_FLAGS, os.path.basename(tmp_src), "-o", os.path.basename(tmp_lib), *_LIBS]
-        _run(cmd, cwd=cache, what=f"compiling {name} with {shlex.join([cc, *flags])}")
-        os.replace(tmp_src, cache / f"{name}_{key}.c")
-        os.replace(tmp_lib, lib)
+        _run(cmd, cwd=cache, what=what)
+        problem = _not_a_library(Path(tmp_lib))
+        if problem is not None:
+            raise CompilerError(f"{what}: the compiler exited with status 0 but {problem}")
+        os.chmod(tmp_lib, 0o700)
+        with open(tmp_lib, "rb") as fh:
+            digest = hashlib.sha256(fh.read()).hexdigest()
+        with open(tmp_src, "a") as fh:
+            fh.write(("" if source.endswith("\n") or not source else "\n") + HASH_LINE.format(digest) + "\n")
+        with _locked(cache, exclusive=True):
+            os.replace(tmp_lib, lib)                            # the library first,
+            os.replace(tmp_src, cache / f"{name}_{key}.c")      # then its record
     finally:
         for leftover in (tmp_src, tmp_lib):
             if os.path.exists(leftover):
@@ -436,7 +669,7 @@ def compile_library(source: str, name: str, *, compiler=None, flags=None, cache_
 
 
 def compile_function(f: ca.Function, *, compiler=None, flags=None, cache_dir=None) -> ca.Function:
-    """Generate C for ``f``, compile it (cached) and load it back with ``casadi.external``.
+    """Generate C for ``f``, compile it (cached, verified) and load it back with ``casadi.external``.
 
     Parameters
     ----------
@@ -457,10 +690,27 @@ def compile_function(f: ca.Function, *, compiler=None, flags=None, cache_dir=Non
     Raises
     ------
     CompilerError
-        The compiler is missing or fails.
+        The compiler is missing or fails, or what it wrote does not load as a library with the
+        Function (the entry is then removed from the cache).
     ConfigError
         ``f`` is not a ``casadi.Function`` or ``flags`` is malformed.
+
+    Warns
+    -----
+    CacheWarning
+        As :func:`compile_library`.
     """
     _check_function(f)
     lib = compile_library(generate_source(f), f.name(), compiler=compiler, flags=flags, cache_dir=cache_dir)
-    return ca.external(f.name(), str(lib))
+    try:
+        return ca.external(f.name(), str(lib))
+    except RuntimeError as err:         # casadi's loader: the library (verified above) does not load
+        for path in (lib, lib.with_suffix(".c")):
+            try:
+                os.unlink(path)
+            except FileNotFoundError:
+                pass
+        first = next((ln.strip() for ln in str(err).splitlines() if "Cannot load" in ln or "symbol" in ln),
+                     str(err).strip().splitlines()[0] if str(err).strip() else "")
+        raise CompilerError(f"compiler: what it built for {f.name()} does not load as a library with that "
+                            f"Function ({first}); removed {str(lib)!r} from the cache") from None

@@ -1,0 +1,221 @@
+"""The compile cache verifies what it loads and trusts only directories and entries of this user.
+
+Issue 13, item 2: a corrupt entry (truncated, flipped bytes, empty, a foreign library) is rebuilt
+with a one-line :class:`codegen.compile.CacheWarning`, never loaded; a cache directory that is
+group/world-writable or another user's is refused for a private one; new directories are 0700.
+
+The entries are built with :func:`compile_library` (which never loads them) and loaded once by
+:func:`compile_function` afterwards: a process that has a library loaded keeps its mapping, so a
+test must not corrupt a library it has already loaded (the real case is a later process).
+"""
+import hashlib
+import os
+import shutil
+import stat
+import subprocess
+import sys
+import textwrap
+import warnings
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from codegen import compile as cg
+
+pytestmark = pytest.mark.skipif(not cg.compiler_available(), reason="no C compiler (cc/gcc or $FNNSMC_CC)")
+
+IS_ROOT = hasattr(os, "getuid") and os.getuid() == 0
+NOBODY = 65534              # the conventional uid of "nobody": another user than the test's
+
+
+def _function(name: str = "cachesq", power: int = 2) -> ca.Function:
+    x = ca.SX.sym("x", 2)
+    return ca.Function(name, [x], [x ** power + 1.0], ["x"], ["y"])
+
+
+def _check_numbers(g: ca.Function) -> None:
+    # x**2 + 1 at (3, -2); the foreign library computing x**3 + 1 would give (28, -7): exact in binary
+    np.testing.assert_array_equal(np.asarray(g([3.0, -2.0])).ravel(), [10.0, 5.0])
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """One good entry of ``cachesq`` (built under umask 022, never loaded here) and a foreign library
+    exporting the same symbol; tests copy them (the key does not depend on the directory)."""
+    root = tmp_path_factory.mktemp("built")
+    old = os.umask(0o022)
+    try:
+        lib = cg.compile_library(cg.generate_source(_function()), "cachesq", cache_dir=root / "a" / "b" / "cache")
+    finally:
+        os.umask(old)
+    foreign = cg.compile_library(cg.generate_source(_function(power=3)), "cachesq", cache_dir=root / "foreign")
+    return lib, foreign
+
+
+def _entry(built, cache):
+    """Copy the good entry into ``cache`` (mode 0700); return the library path there."""
+    cache.mkdir(mode=0o700, parents=True, exist_ok=True)
+    lib = built[0]
+    for p in (lib, lib.with_suffix(".c")):
+        shutil.copy2(p, cache / p.name)
+    return cache / lib.name
+
+
+def _truncate(lib, foreign):
+    with open(lib, "r+b") as fh:
+        fh.truncate(os.path.getsize(lib) // 2)
+
+
+def _flip(lib, foreign):
+    data = bytearray(lib.read_bytes())
+    for k in range(len(data) // 3, len(data) // 3 + 64):
+        data[k] ^= 0xFF
+    lib.write_bytes(bytes(data))
+
+
+def _empty(lib, foreign):
+    lib.write_bytes(b"")
+
+
+def _foreign(lib, foreign):
+    shutil.copyfile(foreign, lib)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("corrupt", [_truncate, _flip, _empty, _foreign],
+                         ids=["truncated", "flipped", "empty", "foreign"])
+def test_a_corrupt_entry_is_rebuilt_never_loaded(built, tmp_path, corrupt):
+    lib = _entry(built, tmp_path / "cache")
+    corrupt(lib, built[1])
+    assert cg.verify_library(lib) is not None
+    with pytest.warns(cg.CacheWarning, match=r"cache: not loading .*cachesq_\w+\.so.*(differs|empty).*rebuilding it"):
+        g = cg.compile_function(_function(), cache_dir=lib.parent)
+    _check_numbers(g)
+    assert cg.verify_library(lib) is None
+    assert sorted(p.suffix for p in lib.parent.iterdir()) == [".c", ".so"]       # no temporary left
+
+
+def test_verify_library_names_each_problem(built, tmp_path):
+    lib = _entry(built, tmp_path / "cache")
+    assert cg.verify_library(lib) is None
+    src = lib.with_suffix(".c")
+    text = src.read_text()
+    digest = hashlib.sha256(lib.read_bytes()).hexdigest()
+    assert text.splitlines()[-1] == cg.HASH_LINE.format(digest)
+    src.write_text(text.replace(digest, "0" * 64))
+    assert cg.verify_library(lib) == ("its sha256 differs from the one recorded when it was built "
+                                      "(truncated, modified or replaced)")
+    src.write_text(text.replace(cg.HASH_LINE.format(digest), ""))
+    assert cg.verify_library(lib) == "no recorded hash"
+    src.unlink()
+    assert cg.verify_library(lib) == "its source (which holds the hash) is missing"
+    src.write_text(text)
+    assert cg.verify_library(lib) is None
+    lib.chmod(0o766)
+    assert cg.verify_library(lib) == "the library is group- or world-writable (mode 0766)"
+    lib.chmod(0o700)
+    lib.write_bytes(b"!<arch>\n" + bytes(100))                              # a static archive
+    assert cg.verify_library(lib) == "the file is not an ELF shared library"
+    lib.write_bytes(built[0].read_bytes()[:16] + b"\x01\x00" + bytes(100))  # ELF header of a relocatable (-c)
+    assert cg.verify_library(lib) == "the file is an ELF file of type 1, not a shared object (type 3)"
+    lib.unlink()
+    lib.symlink_to(built[0])
+    assert cg.verify_library(lib) == "the library is not a regular file"
+    assert cg.verify_library(tmp_path / "none.so") == "the library is missing"
+
+
+@pytest.mark.slow
+def test_an_entry_without_a_record_is_rebuilt_quietly(built, tmp_path):
+    """An entry of an older version (source without the hash line) is rebuilt without a warning."""
+    lib = _entry(built, tmp_path / "cache")
+    src = lib.with_suffix(".c")
+    src.write_text("\n".join(src.read_text().splitlines()[:-1]) + "\n")
+    assert cg.verify_library(lib) == "no recorded hash"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        g = cg.compile_function(_function(), cache_dir=lib.parent)
+    _check_numbers(g)
+    assert cg.verify_library(lib) is None                   # rebuilt: the record is back
+
+
+def test_new_cache_directories_are_private(built):
+    cache = built[0].parent                                  # made by compile_library under umask 022
+    assert stat.S_IMODE(cache.stat().st_mode) == 0o700
+    assert stat.S_IMODE(cache.parent.stat().st_mode) == 0o755   # only the cache itself is made private
+    for p in cache.iterdir():
+        assert not p.stat().st_mode & (stat.S_IWGRP | stat.S_IWOTH), p
+
+
+@pytest.mark.slow
+def test_a_world_writable_cache_directory_is_refused(built, tmp_path, monkeypatch):
+    """The issue's case: a library planted under the predictable name (with a forged hash record) in
+    a world-writable FNNSMC_CACHE_DIR is not loaded (its constructor does not run); the run uses
+    the private per-user cache and gives the right numbers."""
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    shared.chmod(0o777)
+    marker = tmp_path / "constructor-ran"
+    src = cg.generate_source(_function())
+    evil = src + textwrap.dedent(f"""
+        #include <stdio.h>
+        __attribute__((constructor)) static void planted(void) {{
+          FILE* fh = fopen("{marker}", "w"); if (fh) fclose(fh);
+        }}
+        """)
+    planted = cg.compile_library(evil, "cachesq", cache_dir=tmp_path / "attacker")
+    lib = shared / built[0].name                           # the name the victim will look up
+    shutil.copyfile(planted, lib)
+    lib.with_suffix(".c").write_text(src + cg.HASH_LINE.format(hashlib.sha256(lib.read_bytes()).hexdigest()) + "\n")
+    assert cg.verify_library(lib) is None                   # a perfect forgery: only the directory betrays it
+    private = tmp_path / "xdg" / "fnnsmc-cg"
+    _entry(built, private)
+    monkeypatch.setenv(cg.CACHE_ENV, str(shared))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    with pytest.warns(cg.CacheWarning, match=r"FNNSMC_CACHE_DIR: not using the library cache .*shared.*group- or "
+                                             r"world-writable \(mode 0777\).*using the private cache .*xdg/fnnsmc-cg"):
+        g = cg.compile_function(_function())
+    _check_numbers(g)
+    assert not marker.exists()
+
+
+@pytest.mark.slow
+def test_a_refused_default_falls_back_to_a_fresh_private_directory(built, tmp_path, monkeypatch):
+    monkeypatch.delenv(cg.CACHE_ENV, raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    default = tmp_path / "fnnsmc-cg"
+    default.mkdir(mode=0o700)
+    default.chmod(0o775)
+    monkeypatch.setattr(cg, "_FALLBACK", [])
+    source = built[0].with_suffix(".c").read_text().rsplit("\n", 2)[0] + "\n"
+    assert source == cg.generate_source(_function())
+    with pytest.warns(cg.CacheWarning, match=r"cache directory: not using .*mode 0775.*fnnsmc-cg-cache-"):
+        lib = cg.compile_library(source, "cachesq")
+    fallback = lib.parent
+    assert fallback != default and fallback.name.startswith("fnnsmc-cg-cache-")
+    assert stat.S_IMODE(fallback.stat().st_mode) == 0o700
+    with pytest.warns(cg.CacheWarning):
+        assert cg.compile_library(source, "cachesq") == lib          # the same fallback for the whole process
+    assert not list(default.iterdir())
+    shutil.rmtree(fallback)
+
+
+@pytest.mark.skipif(not IS_ROOT, reason="chown to another user needs root")
+def test_a_cache_directory_or_entry_of_another_user_is_refused(built, tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    mine = _entry(built, tmp_path / "xdg" / "fnnsmc-cg")
+    theirs = tmp_path / "theirs"
+    theirs.mkdir(mode=0o700)
+    os.chown(theirs, NOBODY, NOBODY)
+    source = cg.generate_source(_function())
+    with pytest.warns(cg.CacheWarning, match=rf"cache_dir: not using .*theirs.*owned by uid {NOBODY}"):
+        assert cg.compile_library(source, "cachesq", cache_dir=theirs) == mine
+    assert not list(theirs.iterdir())
+    # an entry of another user inside our own directory: rebuilt, not loaded
+    os.chown(mine, NOBODY, NOBODY)
+    with pytest.warns(cg.CacheWarning, match=rf"not loading .*the library is owned by uid {NOBODY}.*rebuilding"):
+        g = cg.compile_function(_function(), cache_dir=mine.parent)
+    _check_numbers(g)
+    assert mine.stat().st_uid == os.getuid()
+
+
