@@ -24,7 +24,7 @@ from . import scenarios
 from .presets import MODEL_NAMES
 from .robots import resolve_robot
 
-__all__ = ["EXTRA_CHECKS", "FIGURES_WIDTH", "run_checks", "format_table", "write_json", "add_arguments", "cli_check"]
+__all__ = ["EXTRA_CHECKS", "FIGURES_WIDTH", "MAX_CHECK_SAMPLES", "run_checks", "format_table", "write_json", "add_arguments", "cli_check"]
 
 
 def _paper_printed(samples):
@@ -77,6 +77,12 @@ EXTRA_CHECKS: dict[str, list[Callable]] = {
 }
 
 
+#: Largest ``samples`` of :func:`run_checks` (``check --samples``): the sampled checks hold every
+#: point in memory at once.  Measured on the paper model (2 cores): 4,096 samples 26 s and 186 MB
+#: peak, 65,536 samples 43 s and 486 MB, about 5 KB and 0.3 ms per sample; 100,000 is about 0.7 GB.
+MAX_CHECK_SAMPLES = 100_000
+
+
 def run_checks(model_name="paper", samples: int | None = None) -> list:
     """Run every check for a model.
 
@@ -104,10 +110,13 @@ def run_checks(model_name="paper", samples: int | None = None) -> list:
     ModelError
         Unknown model name, a robot file that cannot be read.
     ConfigError
-        ``samples`` not an integer >= 1.
+        ``samples`` not an integer in [1, :data:`MAX_CHECK_SAMPLES`].
     """
     if samples is not None:
         samples = check_int("samples", samples, 1, ConfigError)
+        if samples > MAX_CHECK_SAMPLES:
+            raise ConfigError(f"samples: expected an integer in [1, {MAX_CHECK_SAMPLES}] (the sampled checks hold "
+                              f"every point in memory), got {samples}")
     model = resolve_robot(model_name)
     results = list(check_model(model, samples))
     for provider in EXTRA_CHECKS.get(model_name if isinstance(model_name, str) else None, ()):
@@ -223,8 +232,10 @@ def add_arguments(c) -> None:
     c.add_argument("--robot", "--model", dest="robot", default="paper", metavar="ROBOT",
                    help=f"{robot_help()} (default: paper; --model is an alias); see --list-models")
     c.add_argument("--json", metavar="FILE", help="write the results as JSON")
-    c.add_argument("--samples", type=int, default=None, help="sample count for sampled checks")
-    c.add_argument("--list-models", action="store_true", help="list the model names and exit")
+    c.add_argument("--samples", type=int, default=None,
+                   help=f"sample count for sampled checks, 1 to {MAX_CHECK_SAMPLES} (default: each check's own)")
+    c.add_argument("--list-models", action="store_true",
+                   help="list the model names and exit (no other option with it)")
 
 
 def cli_check(args) -> int:
@@ -252,13 +263,16 @@ def cli_check(args) -> int:
     ModelError
         Unknown model name.
     ConfigError
-        ``--samples`` not an integer >= 1.
+        ``--samples`` not an integer in [1, :data:`MAX_CHECK_SAMPLES`]; ``--list-models`` with another option
+        is rejected by the CLI before this runs.
     """
     if args.list_models:
         print("\n".join(MODEL_NAMES))
         return 0
     results = run_checks(args.robot, args.samples)
+    if args.json:  # before the table: a failed write leaves stdout empty
+        from .cli import names_file
+        with names_file(args.json):
+            write_json(results, args.json)
     print(format_table(results))
-    if args.json:
-        write_json(results, args.json)
     return 0

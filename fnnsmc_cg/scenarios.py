@@ -26,6 +26,7 @@ Conventions
 from __future__ import annotations
 
 import math
+import reprlib
 import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -60,31 +61,68 @@ __all__ = [
     "get_scenario",
     "load_scenario",
     "scenario_from_dict",
+    "MAX_MAGNITUDE",
+    "MAX_TERMS",
+    "MAX_TOML_BYTES",
 ]
 
 _DISTURBANCE_KINDS = ("sin", "constant")
 _FRICTION_MODELS = ("sign", "tanh", "none")
 
+#: Largest magnitude of any number of a scenario, in its unit (rad or m, rad/s, N m, kg, s).  Far
+#: above any arm's values (1e6 rad/s is 300 times the Nyquist rate pi/Ts at Ts = 1 ms), and low
+#: enough that every derived quantity stays finite: the reference acceleration sum a w^2 of
+#: MAX_TERMS terms is at most 100 * 1e6 * 1e12 = 1e20, far inside the float range (1.8e308).
+MAX_MAGNITUDE = 1e6
+#: Most sine terms of one joint's reference, and most ``[[disturbance]]`` terms of a scenario.
+#: Each term is evaluated at every RK4 stage of every sample and compiled into the closed loop:
+#: the cost grows linearly (3,000 disturbance terms took 56 s and 934 MB for 1 s of simulation,
+#: issue 13), so 100 terms cost about 2 s per simulated second; a richer signal is a lookup table.
+MAX_TERMS = 100
+#: Largest scenario TOML file [bytes] (the biggest legal scenario, 64 joints with MAX_TERMS terms
+#: each, is about 0.5 MB).
+MAX_TOML_BYTES = 1 << 20
 
-def _real(name: str, value, *, minimum: float | None = None, strict: bool = False) -> float:
-    """A finite real scalar (bools rejected), optionally bounded below."""
+_SHOW = reprlib.Repr()
+_SHOW.maxlevel, _SHOW.maxstring, _SHOW.maxother, _SHOW.maxlong, _SHOW.maxlist = 3, 60, 60, 40, 6
+
+
+def _show(value) -> str:
+    """A short repr for messages: nesting, long strings and 400-digit integers cut."""
+    try:
+        return _SHOW.repr(value)
+    except (ValueError, RecursionError):  # an integer past Python's digit limit, a cycle of containers
+        return f"<{type(value).__name__}>"
+
+
+def _real(name: str, value, *, minimum: float | None = None, strict: bool = False,
+          bound: float = MAX_MAGNITUDE) -> float:
+    """A finite real scalar (bools rejected) of magnitude <= ``bound``, optionally bounded below."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ConfigError(f"{name}: expected a real number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ConfigError(f"{name}: expected a finite number, got {value!r}")
+        raise ConfigError(f"{name}: expected a real number, got {_show(value)}")
+    try:
+        v = float(value)
+    except OverflowError:  # an integer beyond the float range
+        v = None
+    if v is not None and not math.isfinite(v):
+        raise ConfigError(f"{name}: expected a finite number, got {_show(value)}")
+    if v is None or not abs(v) <= bound:
+        raise ConfigError(f"{name}: expected a number of magnitude <= {bound:g} (the limit of every scenario "
+                          f"number, MAX_MAGNITUDE), got {_show(value)}")
     if minimum is not None:
         if strict and not v > minimum:
-            raise ConfigError(f"{name}: expected a number > {minimum:g}, got {value!r}")
+            raise ConfigError(f"{name}: expected a number > {minimum:g}, got {_show(value)}")
         if not strict and not v >= minimum:
-            raise ConfigError(f"{name}: expected a number >= {minimum:g}, got {value!r}")
+            raise ConfigError(f"{name}: expected a number >= {minimum:g}, got {_show(value)}")
     return v
 
 
 def _real_vector(name: str, value, n: int | None = None, *, minimum: float | None = None) -> tuple:
     """A tuple of finite reals of length ``n`` (when given); a scalar is not broadcast."""
     if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, (Sequence, np.ndarray)):
-        raise ConfigError(f"{name}: expected a list of numbers, got {value!r}")
+        raise ConfigError(f"{name}: expected a list of numbers, got {_show(value)}")
+    if n is not None and len(value) != n:
+        raise ConfigError(f"{name}: expected {n} entries (one per joint), got {len(value)}")
     vals = tuple(_real(f"{name}[{i}]", v, minimum=minimum) for i, v in enumerate(value))
     if n is not None and len(vals) != n:
         raise ConfigError(f"{name}: expected {n} entries (one per joint), got {len(vals)}")
@@ -134,6 +172,9 @@ class JointReference:
     def __post_init__(self):
         object.__setattr__(self, "offset", _real("JointReference.offset", self.offset))
         terms = tuple(self.terms)
+        if len(terms) > MAX_TERMS:
+            raise ConfigError(f"JointReference.terms: expected at most {MAX_TERMS} sine terms (MAX_TERMS), "
+                              f"got {len(terms)}")
         for i, term in enumerate(terms):
             if not isinstance(term, SineTerm):
                 raise ConfigError(f"JointReference.terms[{i}]: expected a SineTerm, got {type(term).__name__}")
@@ -275,6 +316,8 @@ class Scenario:
             object.__setattr__(self, "friction_model", self.friction_model or "sign")
             check_choice("friction_model", self.friction_model, _FRICTION_MODELS, ConfigError)
         dist = tuple(self.disturbances)
+        if len(dist) > MAX_TERMS:
+            raise ConfigError(f"disturbances: expected at most {MAX_TERMS} terms (MAX_TERMS), got {len(dist)}")
         for i, d in enumerate(dist):
             if not isinstance(d, DisturbanceTerm):
                 raise ConfigError(f"disturbances[{i}]: expected a DisturbanceTerm, got {type(d).__name__}")
@@ -283,7 +326,7 @@ class Scenario:
                                   f"got {len(d.amplitude)}")
         object.__setattr__(self, "disturbances", dist)
         if not isinstance(self.description, str):
-            raise ConfigError(f"description: expected a string, got {self.description!r}")
+            raise ConfigError(f"description: expected a string, got {_show(self.description)}")
 
     @property
     def robot_name(self) -> str:
@@ -719,7 +762,7 @@ _REQUIRED_TOP = ("q0", "reference")
 
 def _check_keys(where: str, table, allowed: Sequence[str], required: Sequence[str] = ()) -> None:
     if not isinstance(table, Mapping):
-        raise ConfigError(f"{where}: expected a table, got {table!r}")
+        raise ConfigError(f"{where}: expected a table, got {_show(table)}")
     for key in table:
         if key not in allowed:
             raise ConfigError(f"{where + '.' if where else ''}{key}: unknown key (expected one of {', '.join(allowed)})")
@@ -730,7 +773,7 @@ def _check_keys(where: str, table, allowed: Sequence[str], required: Sequence[st
 
 def _list_of_tables(where: str, value) -> list:
     if not isinstance(value, list):
-        raise ConfigError(f"{where}: expected an array of tables, got {value!r}")
+        raise ConfigError(f"{where}: expected an array of tables, got {_show(value)}")
     return value
 
 
@@ -785,15 +828,17 @@ def scenario_from_dict(data: Mapping, *, default_name: str = "user", base_dir=No
     ------
     ConfigError
         Naming the offending key (``reference[1].terms[0].omega: ...``): unknown keys, missing
-        required keys, wrong types or shapes, non-finite numbers, negative payload or friction,
-        non-positive duration, ``end <= start``, unknown ``kind`` or friction ``model``.
+        required keys, wrong types or shapes, non-finite numbers or numbers of magnitude above
+        :data:`MAX_MAGNITUDE`, more than :data:`MAX_TERMS` sine terms of a joint or
+        ``[[disturbance]]`` terms, negative payload or friction, non-positive duration,
+        ``end <= start``, unknown ``kind`` or friction ``model``.
     """
     _check_keys("", data, _TOP_KEYS, _REQUIRED_TOP)
     name = data.get("name", default_name)
     check_c_name("name", name, ConfigError)
     description = data.get("description", "")
     if not isinstance(description, str):
-        raise ConfigError(f"description: expected a string, got {description!r}")
+        raise ConfigError(f"description: expected a string, got {_show(description)}")
     q0 = _real_vector("q0", data["q0"])
     n = len(q0)
     qdot0 = _real_vector("qdot0", data.get("qdot0", [0.0] * n), n)
@@ -835,7 +880,11 @@ def _reference_tables(raw, n: int) -> tuple:
         _check_keys(where, r, _REFERENCE_KEYS)
         offset = _real(f"{where}.offset", r.get("offset", 0.0))
         terms = []
-        for k, s in enumerate(_list_of_tables(f"{where}.terms", r.get("terms", []))):
+        raw_terms = _list_of_tables(f"{where}.terms", r.get("terms", []))
+        if len(raw_terms) > MAX_TERMS:
+            raise ConfigError(f"{where}.terms: expected at most {MAX_TERMS} sine terms (MAX_TERMS: each is "
+                              f"evaluated at every integration stage), got {len(raw_terms)}")
+        for k, s in enumerate(raw_terms):
             tw = f"{where}.terms[{k}]"
             _check_keys(tw, s, _TERM_KEYS, ("amplitude", "omega"))
             terms.append(SineTerm(_real(f"{tw}.amplitude", s["amplitude"]), _real(f"{tw}.omega", s["omega"]),
@@ -847,12 +896,16 @@ def _reference_tables(raw, n: int) -> tuple:
 def _disturbance_tables(raw, n: int) -> tuple:
     """The ``[[disturbance]]`` tables as DisturbanceTerms (amplitudes of n entries)."""
     dists = []
-    for i, d in enumerate(_list_of_tables("disturbance", raw)):
+    raw = _list_of_tables("disturbance", raw)
+    if len(raw) > MAX_TERMS:
+        raise ConfigError(f"disturbance: expected at most {MAX_TERMS} [[disturbance]] terms (MAX_TERMS: each is "
+                          f"evaluated at every integration stage), got {len(raw)}")
+    for i, d in enumerate(raw):
         where = f"disturbance[{i}]"
         _check_keys(where, d, _DIST_KEYS, ("amplitude",))
         kind = d.get("kind", "sin")
         if kind not in _DISTURBANCE_KINDS:
-            raise ConfigError(f"{where}.kind: expected one of {', '.join(_DISTURBANCE_KINDS)}, got {kind!r}")
+            raise ConfigError(f"{where}.kind: expected one of {', '.join(_DISTURBANCE_KINDS)}, got {_show(kind)}")
         amp = _real_vector(f"{where}.amplitude", d["amplitude"], n)
         start = _real(f"{where}.start", d.get("start", 0.0), minimum=0.0)
         end = d.get("end")
@@ -877,7 +930,7 @@ def _robot_entry(data: Mapping, n: int, base_dir) -> tuple:
     if spec is None:
         return None, tool_mass, tool_com
     if not isinstance(spec, str) or not spec:
-        raise ConfigError(f"robot: expected a robot name or a .toml/.urdf path, got {spec!r}")
+        raise ConfigError(f"robot: expected a robot name or a .toml/.urdf path, got {_show(spec)}")
     arm = resolve_robot(spec, base_dir=base_dir)
     if arm.n != n:
         raise ConfigError(f"q0: expected {arm.n} entries (the robot {arm.name!r} has {arm.n} joints), got {n}")
@@ -903,21 +956,31 @@ def load_scenario(path) -> Scenario:
     Raises
     ------
     ConfigError
-        The file does not exist or is not valid TOML (message names the file), or a field is
-        invalid (message names the file and the key).
+        The file does not exist, is larger than :data:`MAX_TOML_BYTES`, is not valid TOML or
+        nests too deeply (message names the file), or a field is invalid (message names the
+        file and the key).
     """
     p = Path(path)
     if not p.is_file():
         raise ConfigError(f"scenario: TOML file {str(p)!r} does not exist (or is not a file)")
+    size = p.stat().st_size
+    if size > MAX_TOML_BYTES:
+        raise ConfigError(f"scenario: {str(p)!r} has {size} bytes; a scenario file has at most "
+                          f"{MAX_TOML_BYTES} (MAX_TOML_BYTES)")
     try:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"scenario: {str(p)!r} is not valid TOML: {err}") from None
+    except RecursionError:
+        raise ConfigError(f"scenario: {str(p)!r}: arrays or tables nested too deeply for the TOML parser "
+                          "(a scenario nests at most 3 levels)") from None
     except UnicodeDecodeError as err:
         raise ConfigError(f"scenario: {str(p)!r} is not UTF-8 text, so not a TOML file ({err.reason} at byte "
                           f"{err.start})") from None
     except OSError as err:
         raise ConfigError(f"scenario: cannot read {str(p)!r}: {err.strerror or err}") from None
+    except ValueError as err:  # an integer past Python's 4300-digit conversion limit
+        raise ConfigError(f"scenario: {str(p)!r} is not a valid scenario TOML: {str(err).split(':')[0]}") from None
     stem = p.stem if is_c_name(p.stem) else "user"
     try:
         return scenario_from_dict(data, default_name=stem, base_dir=p.parent)

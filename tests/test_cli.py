@@ -21,7 +21,7 @@ def a_file(tmp_path):
     (["linearize", "--json", "{f}/x.json"], "--json: expected a file in an existing directory"),
     (["linearize", "--plot", "{f}"], "--plot: expected a directory, got the file"),
     (["codegen", "--out", "{f}"], "--out: expected a directory, got the file"),
-    (["codegen", "--preset", "pid", "--out", ""], "--out: expected a non-empty path"),
+    (["codegen", "--preset", "pid", "--out", ""], "--out: expected a non-empty (path|value)"),
     (["paper", "--out", "{f}/sub"], "--out: cannot create the directory .* is not a directory"),
     (["check", "--json", "{tmp}"], "--json: expected a file path, got the directory"),
 ])
