@@ -6,7 +6,7 @@ derived paper arm): the fresh symbols ``||s||``, ``sign(s)``, ``1/Theta``, ... a
 what they stand for, ``M``, ``C``, ``Mdot`` by the arm's.  :func:`search_counterexample` then
 looks for a point of the bounded sets of Theorem 1 (:class:`LyapunovBounds`) where the margin
 is positive: uniform random samples, then a local maximisation from the best ones with the
-shared :func:`symbolic.sampling.refine_starts` and :func:`symbolic.sampling.projected_ascent`
+shared :func:`symbolic.sampling.refine_starts_batch` and :func:`symbolic.sampling.projected_ascent_batch`
 (every trial point projected into the bounded sets).
 With the robust term (20) as printed the search finds counterexamples; with the corrected sign
 it must find none (:func:`symbolic.lyapunov.check_final_claim`).  :func:`joint_margin_function`
@@ -30,7 +30,7 @@ from .lyapunov_derivation import (PARAMS, JointGainSymbols, LyapunovSymbols, che
                                   check_symbols, check_variant, joint_gain_symbols, joint_vdot_margin, vdot_margin)
 from .paper_data import DE_AMPLITUDE, GAMMA, KP, THETA_DELTA, THETA_RHO, THETA_W
 from .robot import RobotModel, paper_arm
-from .sampling import ball, project_ball, projected_ascent, refine_starts
+from .sampling import ball, project_ball, projected_ascent_batch, refine_starts_batch
 
 __all__ = ["CEX_MARGIN", "JOINT_FIELDS", "LyapunovBounds", "SearchResult", "vdot_margin_function",
            "joint_margin_function", "search_counterexample", "point_vector"]
@@ -610,11 +610,12 @@ class _SearchSpace:
         for b, rad in self.radius.items():
             x[lay[b]] = project_ball(x[lay[b]], rad)
         sv = x[lay["s"]]
-        nsv = np.linalg.norm(sv)
+        nsv = math.sqrt(sv.dot(sv))  # = numpy.linalg.norm(sv), without its overhead
         if nsv < self.s_min or (self.variant != "eps" and nsv != self.s_min):
             x[lay["s"]] = sv * (self.s_min / nsv) if nsv > 0 else np.r_[self.s_min, np.zeros(self.sym.n - 1)]
         for b, (lo, hi) in self.box.items():
-            x[lay[b]] = np.clip(x[lay[b]], lo, hi)
+            sl = lay[b]
+            x[sl] = np.minimum(np.maximum(x[sl], lo), hi)  # = numpy.clip for the finite points searched
         return x
 
     def unpack(self, x: np.ndarray) -> dict:
@@ -639,8 +640,8 @@ def search_counterexample(variant: str, bounds: LyapunovBounds | None = None, sa
     ``samples`` points are drawn uniformly: ``||s|| = s_max`` (``||s|| <= s_max`` for ``"eps"``),
     ``||x*||_F <= alpha_x``, ``||x-hat||_F <= hat_factor alpha_x``, ``||De|| <= d_e``,
     ``||xi|| <= xi_0``, ``r in [0, 1]^N``, ``q`` a full turn, ``|qdot_i| <= qdot_max``,
-    ``|sigma_i| <= 1``.  From the ``starts`` best ones (:func:`symbolic.sampling.refine_starts`)
-    :func:`symbolic.sampling.projected_ascent` runs for at most ``iterations`` sweeps: each sweep
+    ``|sigma_i| <= 1``.  From the ``starts`` best ones (:func:`symbolic.sampling.refine_starts_batch`)
+    :func:`symbolic.sampling.projected_ascent_batch` runs for at most ``iterations`` sweeps: each sweep
     takes one gradient and tries a step along it block by block (``s``, ``W_hat``, ``De``, ...),
     each block with its own step length (x1.5 on success, x0.5 on failure; a step is kept only if
     it raises the margin), every trial point projected into the sets.  (Not Ipopt, as the
@@ -717,11 +718,15 @@ def search_counterexample(variant: str, bounds: LyapunovBounds | None = None, sa
     blocks = {b: space.lay[b] for b in _BLOCKS}
     scale = space.scale()
 
-    def local(x0, f0):
-        return projected_ascent(x0, f0, lambda x: float(f(x, pvec)), grad, blocks, space.project, scale,
-                                iterations)
+    S = min(starts, samples)
+    f_batch, grad_batch = f.map(S), grad.map(S)  # all starts in one call per step (bit-identical per start)
+    P = np.tile(pvec[:, None], (1, S))
 
-    best = refine_starts(vals, Z, local, starts)
+    def local_batch(X0, f0):
+        return projected_ascent_batch(X0, f0, lambda X: f_batch(X, P), grad_batch, blocks, space.project, scale,
+                                      iterations)
+
+    best = refine_starts_batch(vals, Z, local_batch, starts)
     return SearchResult(variant, best.value, space.unpack(best.point), samples, best.evaluations, bounds)
 
 

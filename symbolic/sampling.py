@@ -40,8 +40,10 @@ __all__ = [
     "Objective",
     "Refined",
     "refine_starts",
+    "refine_starts_batch",
     "refine",
     "projected_ascent",
+    "projected_ascent_batch",
     "torus",
     "unit",
     "ball",
@@ -318,6 +320,115 @@ def projected_ascent(x0: np.ndarray, f0: float, fun, grad, blocks: Mapping[str, 
     return Refined(fx, x, sweeps, evals)
 
 
+def projected_ascent_batch(X0: np.ndarray, f0: np.ndarray, fun_batch, grad_batch, blocks: Mapping[str, slice],
+                           project, scale: Mapping[str, float], iterations: int) -> list:
+    """:func:`projected_ascent` from several starts at once, in lockstep: one batched call per step.
+
+    Each start follows exactly the arithmetic of :func:`projected_ascent` (same trial points, same
+    accept/reject, same step lengths, same stopping rule), so each result is bit-identical to the
+    sequential run from that start; only the objective and gradient evaluations are batched: one
+    ``grad_batch`` call per sweep and one ``fun_batch`` call per block for all starts (a start that
+    has stopped, or skips a block, is evaluated at its current point and the value ignored).  With
+    CasADi Functions evaluated through ``Function.map`` this replaces ``starts`` calls from Python by
+    one, which is where the time of a sequential search goes (tens of microseconds per call).
+
+    Parameters
+    ----------
+    X0 : numpy.ndarray, shape (dim, S)
+        The starts, one per column (inside the searched set).
+    f0 : numpy.ndarray, shape (S,)
+        The objective at the starts.
+    fun_batch : callable
+        ``X (dim, S) -> values`` (array_like of ``S`` values).
+    grad_batch : callable
+        ``X (dim, S) -> gradients`` (array_like, shape (dim, S)).
+    blocks, project, scale, iterations
+        As for :func:`projected_ascent`.
+
+    Returns
+    -------
+    list of Refined
+        One per start, equal to ``projected_ascent`` from that start.
+    """
+    X0 = np.asarray(X0, dtype=float)
+    S = X0.shape[1]
+    xs = [X0[:, j].copy() for j in range(S)]
+    fx = [float(v) for v in np.asarray(f0, dtype=float).ravel()]
+    h = [{b: 0.1 * scale[b] for b in blocks} for _ in range(S)]
+    evals, sweeps = [0] * S, [0] * S
+    active = [True] * S
+    for _ in range(iterations):
+        run = [j for j in range(S) if active[j]]
+        if not run:
+            break
+        G = np.array(grad_batch(np.column_stack(xs)))
+        moved = [False] * S
+        for j in run:
+            evals[j] += 1
+            sweeps[j] += 1
+        for b, sl in blocks.items():
+            trials = {}
+            for j in run:
+                gb = G[sl, j]
+                gn = np.linalg.norm(gb)
+                if gn == 0 or h[j][b] < 1e-13 * scale[b]:
+                    continue
+                y = xs[j].copy()
+                y[sl] += h[j][b] * gb / gn
+                trials[j] = project(y)
+            if not trials:
+                continue
+            Y = np.column_stack([trials.get(j, xs[j]) for j in range(S)])
+            fy_all = np.array(fun_batch(Y), dtype=float).ravel()
+            for j, y in trials.items():
+                fy = float(fy_all[j])
+                evals[j] += 1
+                if fy > fx[j]:
+                    xs[j], fx[j], moved[j] = y, fy, True
+                    h[j][b] *= 1.5
+                else:
+                    h[j][b] *= 0.5
+        for j in run:
+            if not moved[j] and all(h[j][b] < 1e-13 * scale[b] for b in blocks):
+                active[j] = False
+    return [Refined(fx[j], xs[j], sweeps[j], evals[j]) for j in range(S)]
+
+
+def refine_starts_batch(values: np.ndarray, points: np.ndarray, local_batch, starts: int = REFINE_STARTS) -> Refined:
+    """:func:`refine_starts` with the local runs done together: ``local_batch(X0, f0) -> [Refined]``.
+
+    Same ranking of the samples and the same choice of the best result as :func:`refine_starts`
+    (the starts in order of their sampled value, a later one kept only if strictly better, a
+    non-finite local value ignored), with all starts handed to ``local_batch`` at once (e.g.
+    :func:`projected_ascent_batch`).
+
+    Parameters
+    ----------
+    values : numpy.ndarray, shape (N,)
+    points : numpy.ndarray, shape (dim, N)
+    local_batch : callable
+        ``(X0 (dim, S), f0 (S,)) -> list of Refined``, one per start.
+    starts : int
+        Number of best samples refined.
+
+    Returns
+    -------
+    Refined
+        Iterations and evaluations summed over the starts.
+    """
+    values = np.asarray(values, dtype=float)
+    order = np.argsort(values)[::-1][:starts]
+    best_v, best_x = float(values[order[0]]), points[:, order[0]].copy()
+    results = local_batch(points[:, order].copy(), values[order].astype(float))
+    iters = evals = 0
+    for res in results:
+        iters += res.iterations
+        evals += res.evaluations
+        if math.isfinite(res.value) and res.value > best_v:
+            best_v, best_x = res.value, res.point
+    return Refined(best_v, best_x, iters, evals)
+
+
 # ---------------------------------------------------------------------------------------------
 # random points and projections
 
@@ -341,7 +452,7 @@ def ball(rng: np.random.Generator, dim: int, count: int, radius: float) -> np.nd
 
 def project_ball(x: np.ndarray, radius: float) -> np.ndarray:
     """The nearest point of the ball ``||x|| <= radius`` (``x`` itself when inside)."""
-    nrm = np.linalg.norm(x)
+    nrm = math.sqrt(x.dot(x))  # what numpy.linalg.norm computes for a real vector, without its overhead
     return x if nrm <= radius else x * (radius / nrm)
 
 

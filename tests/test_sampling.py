@@ -69,6 +69,43 @@ def test_projected_ascent_climbs_a_kink_into_the_set():
     assert r0.point.tolist() == x0.tolist() and r0.evaluations == 0
 
 
+@pytest.mark.slow
+def test_projected_ascent_batch_is_bit_identical_to_the_sequential_ascent_from_each_start():
+    """The lockstep version (one batched evaluation per step) follows each start's own arithmetic:
+    same point, value, sweeps and evaluations as projected_ascent, bit for bit, including starts that
+    stop early (a start at the maximum) and blocks skipped (a zero gradient)."""
+    blocks = {"a": slice(0, 2), "b": slice(2, 3)}
+    x = ca.SX.sym("x", 3)
+    f = ca.Function("f", [x], [-ca.fabs(x[0] - 0.3) - (x[1] - 0.1) ** 2 - ca.fabs(x[2] + 2.0)])
+    g = ca.Function("g", [x], [ca.gradient(f(x), x)])
+
+    def project(y):
+        y = y.copy()
+        y[0:2] = S.project_ball(y[0:2], 1.0)
+        y[2] = min(max(y[2], -1.0), 1.0)
+        return y
+
+    X0 = np.array([[-0.5, 0.4, 0.5], [0.3, 0.1, -1.0], [0.9, -0.2, 0.0], [0.0, 0.0, 0.7]]).T
+    f0 = np.array([float(f(X0[:, j])) for j in range(4)])
+    scale = {"a": 1.0, "b": 2.0}
+    for iterations in (0, 7, 120):
+        seq = [S.projected_ascent(X0[:, j].copy(), f0[j], lambda v: float(f(v)), g, blocks, project, scale,
+                                  iterations) for j in range(4)]
+        bat = S.projected_ascent_batch(X0, f0, f.map(4), g.map(4), blocks, project, scale, iterations)
+        for a, b in zip(seq, bat):
+            assert a.value == b.value and a.point.tolist() == b.point.tolist()
+            assert (a.iterations, a.evaluations) == (b.iterations, b.evaluations)
+    assert len({r.iterations for r in bat}) > 1           # the starts stopped after different sweeps
+    # refine_starts_batch ranks and keeps the best like refine_starts
+    vals, pts = f0, X0
+    best_seq = S.refine_starts(vals, pts, lambda x0, v0: S.projected_ascent(
+        x0, v0, lambda v: float(f(v)), g, blocks, project, scale, 50), starts=3)
+    best_bat = S.refine_starts_batch(vals, pts, lambda X, v: S.projected_ascent_batch(
+        X, v, f.map(3), g.map(3), blocks, project, scale, 50), starts=3)
+    assert best_seq.value == best_bat.value and best_seq.point.tolist() == best_bat.point.tolist()
+    assert (best_seq.iterations, best_seq.evaluations) == (best_bat.iterations, best_bat.evaluations)
+
+
 def test_ball_points_are_inside_and_project_ball_is_the_nearest_point():
     rng = np.random.default_rng(1)
     pts = S.ball(rng, 3, 2000, 2.5)
