@@ -1,0 +1,161 @@
+"""Processor-in-the-loop files (codegen.pil) and ``make -f pil.mk pil`` on QEMU's mps2-an386.
+
+The run test copies the checked-in float bundle of the paper preset, adds the PIL files and runs
+the whole chain on a short recording (0.2 s); it is skipped without qemu-system-arm,
+arm-none-eabi-gcc, cc or make (``.ci/run`` installs them from Debian).  The 10 s figures of the
+README come from the same command with the default PIL_DURATION.
+"""
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codegen.cross import arm_toolchain_available
+from codegen.pil import PIL_FILES, PIL_RTOL, pil_sources, step_signature
+from symbolic.errors import ConfigError
+
+BUNDLE = Path(__file__).resolve().parents[1] / "generated" / "paper" / "float"
+CTRL = "paper_fnnsmc"
+
+#: A header with the run-time parameter API (issue 12): the step's parameters in another order,
+#: unnamed, and the defaults function the target program calls.
+PARAMS_HEADER = """
+typedef float x_real;
+typedef struct { x_real Ts; } x_params;
+void x_params_default(x_params *p);
+int x_step(const x_params *, const x_in *in,
+           x_state *state, x_out *out);
+"""
+
+needs_pil = pytest.mark.skipif(
+    not arm_toolchain_available() or any(shutil.which(t) is None for t in ("qemu-system-arm", "cc", "make")),
+    reason="processor-in-the-loop needs qemu-system-arm, arm-none-eabi-gcc, cc and make "
+           "(apt-get install qemu-system-arm gcc-arm-none-eabi libnewlib-arm-none-eabi, as root)")
+
+
+def _header() -> str:
+    return (BUNDLE / f"{CTRL}.h").read_text()
+
+
+def test_step_signature_of_the_checked_in_header():
+    sig = step_signature(_header(), CTRL)
+    expected = ("params", "in", "state", "out") if "params" in sig.roles else ("in", "state", "out")
+    assert sig.roles == expected
+    assert sig.call("f", {"params": "P", "in": "I", "state": "S", "out": "O"}) == \
+        "f(" + ", ".join({"params": "P", "in": "I", "state": "S", "out": "O"}[r] for r in expected) + ")"
+
+
+def test_params_api_is_followed():
+    sig = step_signature(PARAMS_HEADER, "x")
+    assert sig.roles == ("params", "in", "state", "out") and sig.has_params
+    assert sig.declaration == "const x_params *p_params, const x_in *in, x_state *state, x_out *out"
+    files = pil_sources(PARAMS_HEADER, controller="x", banner="b")
+    main = files["pil_main.c"]
+    assert "static x_params params;" in main and "x_params_default(&params);" in main
+    assert "status = x_step(&params, &in, &state, &out);" in main
+    assert "x_step(&params, &in, &scratch, &out)" in main
+    rec = files["pil_record.c"]
+    assert "int pil_recorded_step(const x_params *p_params, const x_in *in, x_state *state, x_out *out)" in rec
+    assert "status = x_step(p_params, in, state, out);" in rec
+
+
+def test_sources_are_deterministic_and_relocatable():
+    a = pil_sources(_header(), controller=CTRL, banner="banner line")
+    b = pil_sources(_header(), controller=CTRL, banner="banner line")
+    assert a == b and tuple(a) == PIL_FILES
+    for name, text in a.items():
+        assert "{{" not in text, name
+        assert not re.search(r"/(work|tmp|home|usr)/", text), name
+        assert text.startswith(("/* banner line */", "# banner line")), name
+    assert f"PIL_RTOL ?= {PIL_RTOL!r}" in a["pil.mk"] and "PIL_DURATION ?= 10.0" in a["pil.mk"]
+    assert "PIL_DURATION ?= 0.5" in pil_sources(_header(), controller=CTRL, duration=0.5)["pil.mk"]
+
+
+@pytest.mark.parametrize("header,kwargs,match", [
+    ("typedef float x_real; int y_step(const y_in *in);", {},
+     r"header: expected a declaration 'int x_step\(\.\.\.\);', found none"),
+    ("typedef double x_real;" + PARAMS_HEADER.replace("typedef float x_real;", ""), {},
+     r"header: expected a float bundle \('typedef float x_real;'\)"),
+    (PARAMS_HEADER.replace("const x_in *in", "const double *in"), {},
+     r"expected each parameter of x_step to be a pointer to x_params, _in, _state or _out, got 'const double \*in'"),
+    (PARAMS_HEADER.replace("x_out *out", "x_in *out"), {}, r"to take one each of _in, _state, _out"),
+    (PARAMS_HEADER.replace("void x_params_default(x_params *p);", ""), {},
+     r"x_step takes x_params but x_params_default is not declared"),
+    (PARAMS_HEADER, {"duration": 0.0}, r"duration: expected a time > 0 s, got 0"),
+    (PARAMS_HEADER, {"rtol": -1.0}, r"rtol: expected values >= 0, got -1"),
+    (PARAMS_HEADER, {"banner": "two\nlines"}, r"banner: expected one line without"),
+    (PARAMS_HEADER, {"sources": ["x.c", "/abs/y.c"]}, r"sources: expected one or more C file names"),
+    (PARAMS_HEADER, {"controller": "not a name"}, r"controller: expected a name of ASCII letters.*got 'not a name'"),
+])
+def test_bad_arguments(header, kwargs, match):
+    kwargs = {"controller": "x", **kwargs}
+    with pytest.raises(ConfigError, match=match):
+        pil_sources(header, **kwargs)
+
+
+def _outputs(path: Path, n_out: int, n_state: int):
+    """(status, values, final state) of a PIL output file (pil_format.h)."""
+    raw = path.read_bytes()[16:]
+    body, state = raw[:len(raw) - 4 * n_state], np.frombuffer(raw[len(raw) - 4 * n_state:], "<f4")
+    rec = np.frombuffer(body, dtype=np.dtype([("status", "<i4"), ("v", "<f4", (n_out,))]))
+    return rec["status"], rec["v"], state
+
+
+@pytest.mark.cross
+@pytest.mark.slow
+@needs_pil
+def test_make_pil_on_qemu(tmp_path):
+    """The chain runs, the target matches the host within PIL_RTOL, and the comparison can fail."""
+    bundle = tmp_path / "bundle"
+    shutil.copytree(BUNDLE, bundle, ignore=shutil.ignore_patterns("build"))
+    for name, text in pil_sources(_header(), controller=CTRL, duration=10.0).items():
+        (bundle / name).write_text(text)
+    run = subprocess.run(["make", "-j2", "-f", "pil.mk", "pil", "PIL_DURATION=0.2"], cwd=bundle,
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    out = run.stdout
+    assert re.search(rf"pil: 200 steps of {CTRL} on the target", out), out
+    m = re.search(r"libm included\): (\d+) B on the recorded inputs, (\d+) B with huge joint angles", out)
+    assert m, out
+    normal, huge = int(m.group(1)), int(m.group(2))
+    # the step's own frames alone are ~900 B (make arm); the painted figure adds libm, and the
+    # huge-angle argument reduction of sinf/cosf needs more (measured 1000 B and 1444 B)
+    assert 500 < normal <= huge < 16384, out
+    m = re.search(r"instructions per step \(QEMU -icount, not cycles\): min (\d+), mean (\d+), max (\d+)", out)
+    assert m and 0 < int(m.group(1)) <= int(m.group(2)) <= int(m.group(3)), out
+    for group in ("tau", "log", "state"):
+        assert re.search(rf"pil: {group} +\d+/\d+ bit-identical.* -> ok", out), out
+
+    pil = bundle / "build" / "pil"
+    header = _header()
+    n = int(re.search(r"#define PAPER_FNNSMC_N (\d+)", header).group(1))
+    n_log = int(re.search(r"#define PAPER_FNNSMC_N_LOG (\d+)", header).group(1))
+    n_state = int(re.search(r"#define PAPER_FNNSMC_N_STATE (\d+)", header).group(1))
+    # the recording is main.c's closed loop: the host outputs are the trajectory's torques
+    traj = np.genfromtxt(pil / "trajectory.csv", delimiter=",", names=True, comments="#")
+    status, values, _ = _outputs(pil / "host_out.bin", n + n_log, n_state)
+    assert len(traj) == 200 and np.all(status == 0)
+    for i in range(n):
+        # the CSV prints %.9g, which round-trips a float exactly
+        np.testing.assert_array_equal(values[:, i], traj[f"tau{i}"].astype(np.float32))
+    # target and host differ only by newlib's libm against glibc's: far inside PIL_RTOL
+    t_status, t_values, _ = _outputs(pil / "target_out.bin", n + n_log, n_state)
+    np.testing.assert_array_equal(t_status, status)
+    np.testing.assert_allclose(t_values[:, :n], values[:, :n], rtol=0, atol=PIL_RTOL * np.abs(values[:, :n]).max())
+
+    # a target output off by 1e-3 of tau's scale is caught
+    raw = bytearray((pil / "target_out.bin").read_bytes())
+    k, j = 100, 1
+    off = 16 + k * 4 * (1 + n + n_log) + 4 + 4 * j
+    bad = np.float32(values[k, j] + 1e-3 * np.abs(values[:, j]).max())
+    raw[off:off + 4] = bad.tobytes()
+    (pil / "bad_out.bin").write_bytes(bytes(raw))
+    cmp = subprocess.run([str(pil / "compare"), "host_out.bin", "bad_out.bin", repr(PIL_RTOL)], cwd=pil,
+                         capture_output=True, text=True, timeout=60)
+    assert cmp.returncode == 1, cmp.stdout + cmp.stderr
+    assert re.search(r"pil: tau .*of its scale \(sample 100, entry 1\) -> OUTSIDE RTOL", cmp.stdout), cmp.stdout
