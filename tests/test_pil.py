@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from codegen.cross import arm_toolchain_available
-from codegen.pil import PIL_FILES, PIL_RTOL, pil_sources, step_signature
+from codegen.pil import PIL_FILES, PIL_RTOL, main, pil_sources, step_signature, write_pil
 from symbolic.errors import ConfigError
 
 BUNDLE = Path(__file__).resolve().parents[1] / "generated" / "paper" / "float"
@@ -98,6 +98,13 @@ def test_bad_arguments(header, kwargs, match):
         pil_sources(header, **kwargs)
 
 
+def test_write_pil_needs_a_bundle(tmp_path, capsys):
+    with pytest.raises(ConfigError, match="bundle_dir: expected a bundle directory with one <ctrl>.h"):
+        write_pil(tmp_path)
+    assert main([str(tmp_path / "missing")]) == 2
+    assert "bundle_dir: expected a bundle directory" in capsys.readouterr().err
+
+
 def _outputs(path: Path, n_out: int, n_state: int):
     """(status, values, final state) of a PIL output file (pil_format.h)."""
     raw = path.read_bytes()[16:]
@@ -113,8 +120,9 @@ def test_make_pil_on_qemu(tmp_path):
     """The chain runs, the target matches the host within PIL_RTOL, and the comparison can fail."""
     bundle = tmp_path / "bundle"
     shutil.copytree(BUNDLE, bundle, ignore=shutil.ignore_patterns("build"))
-    for name, text in pil_sources(_header(), controller=CTRL, duration=10.0).items():
-        (bundle / name).write_text(text)
+    paths = write_pil(bundle)
+    assert [p.name for p in paths] == list(PIL_FILES)
+    assert (bundle / "pil.mk").read_text().split("\n", 1)[0] == "# " + _header().split("\n", 1)[0][3:-3]
     run = subprocess.run(["make", "-j2", "-f", "pil.mk", "pil", "PIL_DURATION=0.2"], cwd=bundle,
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
