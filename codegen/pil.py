@@ -9,8 +9,10 @@ in the bundle directory
 2. builds ``pil.elf`` for the board with ``arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb
    -mfloat-abi=hard -mfpu=fpv4-sp-d16`` against newlib's libm, with its own startup file, linker
    script and semihosting glue (no newlib system calls);
-3. runs it under ``qemu-system-arm -M mps2-an386 -nodefaults -display none -chardev stdio,id=pil
-   -semihosting-config enable=on,target=native,chardev=pil -icount shift=6``: ``<ctrl>_init`` then ``<ctrl>_step`` on each recorded input, the outputs
+3. runs it under ``qemu-system-arm -M mps2-an386 -nodefaults -display none -chardev
+   file,id=pil,path=build/pil/target.txt -semihosting-config enable=on,target=native,chardev=pil
+   -icount shift=6`` (the console is a file, printed afterwards: no terminal is touched, so
+   ``make pil`` also runs in the background): ``<ctrl>_init`` then ``<ctrl>_step`` on each recorded input, the outputs
    written back through semihosting; it prints the stack high-water mark of the step (painted
    stack, libm included; also for one step with huge joint angles, libm's slow argument
    reduction) and the instructions per step (QEMU counts instructions, it does not model cycles);

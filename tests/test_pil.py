@@ -156,6 +156,14 @@ def test_make_pil_on_qemu(tmp_path):
     np.testing.assert_array_equal(t_status, status)
     np.testing.assert_allclose(t_values[:, :n], values[:, :n], rtol=0, atol=PIL_RTOL * np.abs(values[:, :n]).max())
 
+    # the target's exit status reaches make: no inputs -> status 2 and the reason on the console
+    (pil / "inputs.bin").unlink()
+    qemu = subprocess.run(["qemu-system-arm", "-M", "mps2-an386", "-nodefaults", "-display", "none", "-chardev",
+                           "file,id=c,path=console.txt", "-semihosting-config", "enable=on,target=native,chardev=c",
+                           "-kernel", "build/pil/pil.elf"], cwd=bundle, capture_output=True, text=True, timeout=60)
+    assert qemu.returncode == 2, qemu.stderr
+    assert (bundle / "console.txt").read_text() == "pil: cannot read build/pil/inputs.bin\n"
+
     # a target output off by 1e-3 of tau's scale is caught
     raw = bytearray((pil / "target_out.bin").read_bytes())
     k, j = 100, 1
