@@ -41,6 +41,27 @@ Definitions (``K`` = the set of samples counted, ``|K|`` their number):
     20 Hz lies well above every deliberate signal of the scenarios (reference 0.5 Hz, the
     disturbances 0.16 Hz and 2.4 Hz, and their first harmonics) and well below the Nyquist
     frequency 500 Hz at Ts = 1 ms, where sample-rate switching (chattering) puts its energy.
+
+Non-finite samples and diverged runs
+------------------------------------
+A sample whose error or torque is not finite (NaN or +-inf) counts as *infinitely large*: it is
+outside every band (so a run that ends non-finite never settles), and every sum or maximum it
+enters is ``inf`` (``hf_energy_fraction`` is ``nan``, undefined).  :attr:`Metrics.diverged` then
+records the first such sample, ``{"t": t_k, "reason": "non-finite"}`` (None when every sample
+counted is finite).  A simulation that diverged (:attr:`fnnsmc_cg.simulate.SimulationResult.diverged`,
+non-finite or beyond its stated bound) stops there; over any window reaching past the divergence
+time its metrics are those of an unbounded error: every sum and maximum ``inf``, ``settling_time``
+``inf`` (never), ``hf_energy_fraction`` ``nan``, and ``diverged`` is the run's record.
+
+Metrics-only (streaming) computation
+------------------------------------
+:class:`MetricsStream` computes the same metrics chunk by chunk in memory that does not grow
+with the run (``simulate(..., log=False)``): every metric equals :func:`metrics_from_signals`
+up to the order of floating-point summation, except ``hf_energy_fraction``, which needs the
+whole signal's FFT and is estimated instead from averaged periodograms (Welch: Hann-windowed
+segments of :data:`STREAM_SEGMENT_PERIODS` cut-off periods, 50 % overlap, the ends padded by
+half a segment so every sample is covered twice): the energy above the cut-off is read from the
+segments, the total from the exact running variance.
 """
 from __future__ import annotations
 
@@ -60,6 +81,9 @@ __all__ = [
     "Metrics",
     "compute_metrics",
     "metrics_from_signals",
+    "diverged_metrics",
+    "MetricsStream",
+    "STREAM_SEGMENT_PERIODS",
     "settling_time",
     "hf_energy_fraction",
 ]
@@ -72,6 +96,11 @@ DEFAULT_BAND = 0.01
 DEFAULT_HOLD = 1.0
 #: High-frequency cut-off [Hz] of ``hf_energy_fraction`` (see the module docstring).
 DEFAULT_CUTOFF_HZ = 20.0
+
+#: Length of a ``hf_energy_fraction`` segment in streaming mode, in periods of the cut-off
+#: frequency (20 periods = 1 s = 1000 samples at 20 Hz and Ts = 1 ms: 1 Hz bins, so the 20 Hz
+#: cut-off falls 18 bins above the reference's 0.5 Hz, where a Hann window's leakage is below -90 dB).
+STREAM_SEGMENT_PERIODS = 20.0
 
 METRIC_NAMES = ("rms_error", "iae", "itae", "max_error", "max_error_last_half", "settling_time",
                 "rms_torque", "max_torque", "control_energy", "chattering_index", "hf_energy_fraction")
@@ -94,6 +123,9 @@ class Metrics:
         Cut-off of ``hf_energy_fraction`` [Hz].
     hold : float
         Minimum time inside the band for ``settling_time`` [s].
+    diverged : dict or None
+        ``{"t": t_k [s], "reason": "non-finite" | "bound", ...}`` when a counted sample is not
+        finite or the run diverged inside the window (see the module docstring), else None.
     """
 
     rms_error: tuple
@@ -111,6 +143,7 @@ class Metrics:
     band: float = DEFAULT_BAND
     cutoff_hz: float = DEFAULT_CUTOFF_HZ
     hold: float = DEFAULT_HOLD
+    diverged: dict | None = None
 
     def to_dict(self) -> dict:
         """``{metric name: [value per joint]}``, JSON-safe by the rule of :mod:`symbolic.jsonable`.
@@ -150,7 +183,7 @@ def settling_time(t: np.ndarray, e: np.ndarray, band: float, hold: float = 0.0, 
     e : numpy.ndarray, shape (N,)
         Tracking error of one joint [rad] (eq. (12), ``e = q_d - q``).
     band : float, > 0
-        Settling band [rad]; inside means ``|e_k| < band``.
+        Settling band [rad]; inside means ``|e_k| < band`` (a NaN or infinite sample is outside).
     hold : float, >= 0
         Minimum time inside the band [s], counted in samples of ``Ts``.
     Ts : float, optional
@@ -161,7 +194,8 @@ def settling_time(t: np.ndarray, e: np.ndarray, band: float, hold: float = 0.0, 
     float
         The settling time [s] (an entry of ``t``), or ``math.inf`` if the run never settles.
     """
-    outside = np.flatnonzero(np.abs(e) >= band)
+    e = np.asarray(e, dtype=float)
+    outside = np.flatnonzero(~(np.abs(e) < band))     # a NaN is outside the band too
     first_in = 0 if outside.size == 0 else outside[-1] + 1
     if first_in >= t.size:
         return math.inf
@@ -262,11 +296,14 @@ def metrics_from_signals(t, e, tau, Ts: float, *, band: float = DEFAULT_BAND, cu
     -------
     Metrics
         One value per joint for every metric of :data:`METRIC_NAMES`, with the settings used.
+        Non-finite samples are flagged, not rejected: they count as infinitely large (outside every
+        band, ``inf`` in every sum and maximum of their joint, ``hf_energy_fraction`` ``nan``) and
+        ``Metrics.diverged`` gives the first one's time (module docstring).
 
     Raises
     ------
     ConfigError
-        Bad shapes, non-positive Ts/band/cutoff, a window without samples.
+        Bad shapes, non-finite ``t``, non-positive Ts/band/cutoff, a window without samples.
     """
     t, e, tau = _signals(t, e, tau)
     for name, v in (("Ts", Ts), ("band", band), ("cutoff_hz", cutoff_hz)):
@@ -276,6 +313,31 @@ def metrics_from_signals(t, e, tau, Ts: float, *, band: float = DEFAULT_BAND, cu
         raise ConfigError(f"hold: expected a number >= 0, got {hold!r}")
     mask, win = _window_mask(t, window)
     tw, ew, uw = t[mask], e[mask], tau[mask]
+    fin_e, fin_u = np.isfinite(ew), np.isfinite(uw)
+    if fin_e.all() and fin_u.all():
+        return _finite_metrics(tw, ew, uw, Ts, band, cutoff_hz, hold, win)
+    # non-finite samples: each counts as infinitely large (the module docstring)
+    bad_row = ~(fin_e.all(axis=1) & fin_u.all(axis=1))
+    diverged = {"t": float(tw[np.argmax(bad_row)]), "reason": "non-finite"}
+    with np.errstate(all="ignore"):
+        m = _finite_metrics(tw, np.where(fin_e, ew, np.inf), np.where(fin_u, uw, np.inf), Ts, band, cutoff_hz,
+                            hold, win)
+    vals = {name: list(getattr(m, name)) for name in METRIC_NAMES}
+    # with +inf in place of each non-finite sample, the sums and maxima are already inf (and
+    # max_error_last_half stays finite when only the first half is non-finite); t_0 * inf and
+    # inf - inf give nan in itae and the torque jumps, which are inf by the rule
+    for j in range(ew.shape[1]):
+        if not fin_e[:, j].all():
+            vals["itae"][j] = math.inf
+        if not fin_u[:, j].all():
+            vals["chattering_index"][j] = math.inf
+            vals["hf_energy_fraction"][j] = math.nan
+    return Metrics(**{k: tuple(float(x) for x in v) for k, v in vals.items()}, window=win, band=float(band),
+                   cutoff_hz=float(cutoff_hz), hold=float(hold), diverged=diverged)
+
+
+def _finite_metrics(tw, ew, uw, Ts, band, cutoff_hz, hold, win) -> Metrics:
+    """The metrics of the window's samples ``tw``, ``ew``, ``uw`` (finite, or +inf where not)."""
     ae = np.abs(ew)
     half = (tw[0] + tw[-1] + Ts) / 2.0
     last_half = tw >= half
@@ -298,6 +360,267 @@ def metrics_from_signals(t, e, tau, Ts: float, *, band: float = DEFAULT_BAND, cu
     )
     return Metrics(**{k: tuple(float(x) for x in v) for k, v in vals.items()}, window=win, band=float(band),
                    cutoff_hz=float(cutoff_hz), hold=float(hold))
+
+
+def diverged_metrics(n: int, diverged: dict, *, band: float = DEFAULT_BAND, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+                     window: tuple = (0.0, None), hold: float = DEFAULT_HOLD) -> Metrics:
+    """The metrics of a run that diverged inside ``window``: an unbounded error (module docstring).
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    diverged : dict
+        The run's record ``{"t": [s], "reason": "non-finite" | "bound", ...}``.
+    band, cutoff_hz, window, hold
+        The settings, stored in the result as in :func:`metrics_from_signals`.
+
+    Returns
+    -------
+    Metrics
+        Every sum and maximum ``inf``, ``settling_time`` ``inf`` (never), ``hf_energy_fraction``
+        ``nan``, ``diverged`` as given.
+    """
+    vals = {name: (math.nan if name == "hf_energy_fraction" else math.inf,) * n for name in METRIC_NAMES}
+    a, b = window
+    return Metrics(**vals, window=(float(a), None if b is None else float(b)), band=float(band),
+                   cutoff_hz=float(cutoff_hz), hold=float(hold), diverged=dict(diverged))
+
+
+def _reaches(window, t: float) -> bool:
+    """Whether the window ``(t_a, t_b or None)`` (None: the whole run) extends past the time ``t``."""
+    return window is None or window[1] is None or window[1] > t
+
+
+def _window_samples(N: int, Ts: float, window) -> tuple:
+    """First and last index ``k`` in ``0..N-1`` with ``t_a <= k Ts < t_b`` (``t_k`` as ``numpy.arange(N) * Ts``)."""
+    a, b = (0.0, None) if window is None else window
+    k0 = min(max(0, int(math.floor(a / Ts)) - 2), N)
+    while k0 < N and float(k0) * Ts < a:
+        k0 += 1
+    k1 = N - 1
+    if b is not None:
+        k1 = min(max(-1, int(math.floor(b / Ts)) + 2), N - 1)
+        while k1 >= 0 and not float(k1) * Ts < b:
+            k1 -= 1
+    return k0, k1
+
+
+class MetricsStream:
+    """The metrics of a run computed chunk by chunk, in memory that does not grow with the run.
+
+    Feed the samples in order with :meth:`add`; :meth:`result` gives the :class:`Metrics`.  Every
+    metric equals :func:`metrics_from_signals` on the same samples up to the order of the sums,
+    except ``hf_energy_fraction`` (a Welch estimate, module docstring).  Samples are indexed
+    ``k = 0..N-1`` at ``t_k = k Ts`` (``numpy.arange(N) * Ts``).
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    N : int
+        Number of samples of the run (the window and the last half are located on it).
+    Ts : float
+        Sample time [s], > 0.
+    band, cutoff_hz, window, hold
+        As :func:`metrics_from_signals`.
+
+    Raises
+    ------
+    ConfigError
+        A window without samples, a bad band/cutoff/hold.
+    """
+
+    def __init__(self, n: int, N: int, Ts: float, *, band: float = DEFAULT_BAND, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+                 window: tuple | None = None, hold: float = DEFAULT_HOLD):
+        for name, v in (("Ts", Ts), ("band", band), ("cutoff_hz", cutoff_hz)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ConfigError(f"{name}: expected a number > 0, got {v!r}")
+        if isinstance(hold, bool) or not isinstance(hold, (int, float)) or not math.isfinite(hold) or hold < 0:
+            raise ConfigError(f"hold: expected a number >= 0, got {hold!r}")
+        if window is not None:
+            if not isinstance(window, (tuple, list)) or len(window) != 2:
+                raise ConfigError(f"window: expected (t_start, t_end or None), got {window!r}")
+            if window[1] is not None and not window[1] > window[0]:
+                raise ConfigError(f"window: expected t_end > t_start, got {window!r}")
+        self.n, self.N, self.Ts = int(n), int(N), float(Ts)
+        self.band, self.cutoff_hz, self.hold = float(band), float(cutoff_hz), float(hold)
+        self.k0, self.k1 = _window_samples(self.N, self.Ts, window)
+        if self.k1 < self.k0:
+            win = (0.0, None) if window is None else tuple(window)
+            raise ConfigError(f"window: expected at least one sample in {list(win)}, got none")
+        self.window = (float(self.k0) * self.Ts, None) if window is None else \
+            (float(window[0]), None if window[1] is None else float(window[1]))
+        t_first, t_last = float(self.k0) * self.Ts, float(self.k1) * self.Ts
+        half = (t_first + t_last + self.Ts) / 2.0
+        kh = self.k0
+        while kh <= self.k1 and float(kh) * self.Ts < half:
+            kh += 1
+        self.k_half = min(kh, self.k1)              # the last sample at least, as metrics_from_signals
+        z = np.zeros(n)
+        self.count = 0
+        self.sum_e2, self.sum_ae, self.sum_tae, self.max_e, self.max_e_half = z.copy(), z.copy(), z.copy(), z.copy(), z.copy()
+        self.sum_u2, self.max_u, self.sum_du = z.copy(), z.copy(), z.copy()
+        self.last_out = np.full(n, -1, dtype=np.int64)      # last k outside the band (or non-finite)
+        self.prev_u = None
+        self.bad_e, self.bad_u = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+        self.first_bad = None
+        # hf_energy_fraction: exact running variance (shifted sums) + Welch segments (module docstring)
+        self.shift = None
+        self.sum_x, self.sum_x2 = z.copy(), z.copy()
+        L = int(round(STREAM_SEGMENT_PERIODS / (self.cutoff_hz * self.Ts)))
+        self.L = max(16, L + (L % 2))
+        self.hop = self.L // 2
+        # the sine window: with 50 % overlap its squares sum to exactly 1, so every interior sample
+        # counts once in the summed segment energies
+        self.win_fn = np.sin(np.pi * (np.arange(self.L) + 0.5) / self.L)
+        w = np.full(self.L // 2 + 1, 2.0)
+        w[0] = w[-1] = 1.0                                  # DC and Nyquist once in the two-sided sum
+        self.bin_weight = np.where(np.fft.rfftfreq(self.L, self.Ts) > self.cutoff_hz, w, 0.0)
+        self.pending = np.zeros((self.L, n))
+        self.n_pending = 0
+        self.hf_energy = z.copy()
+
+    def add(self, k_start: int, e, tau) -> None:
+        """Count the samples ``k_start .. k_start + len(e) - 1`` (those inside the window).
+
+        Parameters
+        ----------
+        k_start : int
+            Index of the first sample of the chunk.
+        e : array_like, shape (m, n)
+            Tracking error [rad].
+        tau : array_like, shape (m, n)
+            Torque [N m].
+        """
+        e = np.asarray(e, dtype=float).reshape(-1, self.n)
+        tau = np.asarray(tau, dtype=float).reshape(-1, self.n)
+        a = max(self.k0, k_start)
+        b = min(self.k1 + 1, k_start + e.shape[0])
+        if b <= a:
+            return
+        e, u = e[a - k_start:b - k_start], tau[a - k_start:b - k_start]
+        k = np.arange(a, b)
+        t = k * self.Ts
+        fe, fu = np.isfinite(e), np.isfinite(u)
+        if not (fe.all() and fu.all()):
+            bad_row = ~(fe.all(axis=1) & fu.all(axis=1))
+            if self.first_bad is None:
+                self.first_bad = float(t[np.argmax(bad_row)])
+            self.bad_e |= ~fe.all(axis=0)
+            self.bad_u |= ~fu.all(axis=0)
+            e, u = np.where(fe, e, np.inf), np.where(fu, u, np.inf)
+        with np.errstate(all="ignore"):
+            ae = np.abs(e)
+            self.count += b - a
+            self.sum_e2 += (e ** 2).sum(axis=0)
+            self.sum_ae += ae.sum(axis=0)
+            self.sum_tae += (t[:, None] * ae).sum(axis=0)
+            self.max_e = np.maximum(self.max_e, ae.max(axis=0))
+            if b > self.k_half:
+                self.max_e_half = np.maximum(self.max_e_half, ae[max(0, self.k_half - a):].max(axis=0))
+            au = np.abs(u)
+            self.sum_u2 += (u ** 2).sum(axis=0)
+            self.max_u = np.maximum(self.max_u, au.max(axis=0))
+            uu = u if self.prev_u is None else np.vstack([self.prev_u, u])
+            if uu.shape[0] > 1:
+                self.sum_du += np.abs(np.diff(uu, axis=0)).sum(axis=0)
+            self.prev_u = u[-1:].copy()
+            out = ~(ae < self.band)
+            rows = out.any(axis=1)
+            if rows.any():
+                last = np.where(out[::-1].any(axis=0), b - 1 - np.argmax(out[::-1], axis=0), -1)
+                self.last_out = np.maximum(self.last_out, last)
+            if self.shift is None:
+                self.shift = u[0].copy() if fu[0].all() else np.zeros(self.n)
+            d = u - self.shift
+            self.sum_x += d.sum(axis=0)
+            self.sum_x2 += (d ** 2).sum(axis=0)
+            self._segments(u)
+
+    def _segments(self, u: np.ndarray) -> None:
+        """Append ``u`` to the pending samples and add the energy of every full segment."""
+        i = 0
+        while i < u.shape[0]:
+            take = min(self.L - self.n_pending, u.shape[0] - i)
+            self.pending[self.n_pending:self.n_pending + take] = u[i:i + take]
+            self.n_pending += take
+            i += take
+            if self.n_pending == self.L:
+                self._periodogram(self.pending)
+                self.pending[:self.hop] = self.pending[self.hop:].copy()
+                self.n_pending = self.hop
+
+    def _periodogram(self, seg: np.ndarray) -> None:
+        """Add the energy above the cut-off of one segment: sum over both sides / L is the windowed
+        segment's energy (Parseval)."""
+        Y = np.fft.rfft((seg - seg.mean(axis=0)) * self.win_fn[:, None], axis=0)
+        self.hf_energy += (self.bin_weight[:, None] * np.abs(Y) ** 2).sum(axis=0) / self.L
+
+    def result(self, diverged: dict | None = None) -> Metrics:
+        """The metrics of the samples added so far (the window's samples, all of them added).
+
+        Parameters
+        ----------
+        diverged : dict, optional
+            The run's divergence record: the metrics are then :func:`diverged_metrics` when the
+            window reaches past its time.
+
+        Returns
+        -------
+        Metrics
+            As :func:`metrics_from_signals` would give on the same samples (module docstring).
+
+        Raises
+        ------
+        ConfigError
+            No sample of the window was added.
+        """
+        settings = dict(band=self.band, cutoff_hz=self.cutoff_hz, hold=self.hold)
+        if diverged is not None and _reaches(self.window, diverged["t"]):
+            return diverged_metrics(self.n, diverged, window=self.window, **settings)
+        if self.count == 0:
+            raise ConfigError(f"window: expected at least one sample in {list(self.window)}, got none")
+        Ts, n = self.Ts, self.n
+        k_end = self.k0 + self.count                   # one past the last sample counted
+        settle = []
+        for j in range(n):
+            first_in = max(self.last_out[j] + 1, self.k0)
+            if first_in >= k_end or (k_end - first_in) * Ts < self.hold * (1.0 - 1e-9):
+                settle.append(math.inf)
+            else:
+                settle.append(float(first_in) * Ts)
+        hf = []
+        hf_energy = self.hf_energy
+        short = self.count < self.L      # shorter than one segment: every sample is still pending, so exact
+        with np.errstate(all="ignore"):
+            var_sum = self.sum_x2 - self.sum_x ** 2 / self.count        # sum (x - mean)^2
+            for j in range(n):
+                if self.bad_u[j] or not math.isfinite(var_sum[j]):
+                    hf.append(math.nan)
+                elif short:
+                    hf.append(hf_energy_fraction(self.pending[:self.count, j], Ts, self.cutoff_hz))
+                elif var_sum[j] <= 0.0:
+                    hf.append(0.0)
+                else:
+                    hf.append(float(min(1.0, hf_energy[j] / var_sum[j])))
+            vals = dict(
+                rms_error=np.sqrt(self.sum_e2 / self.count),
+                iae=self.sum_ae * Ts,
+                itae=np.where(self.bad_e, np.inf, self.sum_tae * Ts),
+                max_error=self.max_e,
+                max_error_last_half=self.max_e_half,
+                settling_time=np.array(settle),
+                rms_torque=np.sqrt(self.sum_u2 / self.count),
+                max_torque=self.max_u,
+                control_energy=self.sum_u2 * Ts,
+                chattering_index=np.where(self.bad_u, np.inf, self.sum_du / (self.count - 1)) if self.count > 1
+                else np.zeros(n),
+                hf_energy_fraction=np.array(hf),
+            )
+        div = None if self.first_bad is None else {"t": self.first_bad, "reason": "non-finite"}
+        return Metrics(**{k: tuple(float(x) for x in v) for k, v in vals.items()}, window=self.window,
+                       diverged=div, **settings)
 
 
 def compute_metrics(result, *, band: float = DEFAULT_BAND, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
@@ -328,7 +651,27 @@ def compute_metrics(result, *, band: float = DEFAULT_BAND, cutoff_hz: float = DE
     Raises
     ------
     ConfigError
-        As :func:`metrics_from_signals`: bad shapes, non-positive band/cutoff, a window without samples.
+        As :func:`metrics_from_signals`: bad shapes, non-positive band/cutoff, a window without
+        samples; for a metrics-only run (``log=False``), a window or setting it was not asked for.
+
+    Notes
+    -----
+    A run that diverged (``result.diverged``) gives :func:`diverged_metrics` over every window
+    that reaches past the divergence time, and the metrics of its recorded samples otherwise.
     """
-    return metrics_from_signals(result.t, result.q_des - result.q, result.tau, result.Ts, band=band,
-                                cutoff_hz=cutoff_hz, window=window, hold=hold)
+    diverged = getattr(result, "diverged", None)
+    settings = dict(band=band, cutoff_hz=cutoff_hz, hold=hold)
+    if not getattr(result, "logged", True):
+        key = None if window is None else (float(window[0]), None if window[1] is None else float(window[1]))
+        streamed = result.streamed.get(key)
+        if streamed is None or (streamed.band, streamed.cutoff_hz, streamed.hold) != (band, cutoff_hz, hold):
+            have = ", ".join("whole run" if w is None else str(list(w)) for w in result.streamed)
+            raise ConfigError(f"window: a metrics-only run (log=False) has the metrics it was asked for "
+                              f"({have}, default settings); got window={window!r}, band={band!r}, "
+                              f"cutoff_hz={cutoff_hz!r}, hold={hold!r}: pass it to simulate(windows=...) or log")
+        return streamed
+    if diverged is not None and _reaches(window, diverged["t"]):
+        win = (float(result.t[0]) if result.t.size else 0.0, None) if window is None else \
+            (float(window[0]), None if window[1] is None else float(window[1]))
+        return diverged_metrics(result.n, diverged, window=win, **settings)
+    return metrics_from_signals(result.t, result.q_des - result.q, result.tau, result.Ts, window=window, **settings)

@@ -17,23 +17,49 @@ Backends
 ``"vm"``
     The same chunk Function evaluated by the CasADi virtual machine.
 ``"numpy"``
-    :mod:`fnnsmc_cg.numpy_ref`: an independent NumPy implementation (PID and FNN-SMC only).
+    :mod:`fnnsmc_cg.numpy_ref`: an independent NumPy implementation (PID and FNN-SMC only), run
+    chunk by chunk like the others.
+
+The built chunk Function (for ``"c"``: compiled and loaded) is kept per process for each
+controller, scenario (its dynamics, not its duration or initial state), plant, ``n_sub``, chunk
+and compile environment (:data:`MEMO_SIZE` entries, :func:`clear_memo`), so a repeated call
+builds, hashes and loads nothing.
+
+Divergence
+----------
+Every backend checks each chunk: the run stops at the first sample ``k`` whose ``q``, ``qdot``,
+torque or log is not finite (``reason "non-finite"``) or whose ``|e_i| > error_bound`` or
+``|tau_i| > torque_bound`` (``"bound"``; :data:`DIVERGED_ERROR`, :data:`DIVERGED_TORQUE`), and
+``SimulationResult.diverged`` records ``{"t": t_k, "reason": ..., "signal": ...}``; the recorded
+samples are ``0 .. k-1``.  The NumPy loop is stopped before it evaluates a non-finite state.
+:func:`fnnsmc_cg.metrics.compute_metrics` reports a diverged run as unbounded (``inf``, never
+settled); ``fnnsmc-cg simulate`` prints it, writes ``"diverged"`` in the JSON and the CSV up to
+there, and exits with :data:`EXIT_DIVERGED` (3).
+
+Memory
+------
+A logged run keeps ``x`` (2n), ``tau`` (n), the log (n_log), the reference (2n) and ``t`` per
+sample: ``8 (5n + n_log + 1)`` bytes (216 for the paper FNN-SMC, n = 2, n_log = 10), with no copy
+at the end.  ``log=False`` keeps one chunk and the metric sums: memory independent of the duration.
 """
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
+import os
 import sys
 import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
+from collections import OrderedDict
 from typing import Callable
 
 import casadi as ca
 import numpy as np
 
-from codegen.compile import compile_function
+from codegen.compile import CACHE_ENV, CC_ENV, CFLAGS_ENV, compile_function
 from symbolic.closed_loop import closed_loop_sample
 from symbolic.controller import Controller
 from symbolic.errors import CompilerError, ConfigError, check_choice, check_duration, check_int, check_model
@@ -41,7 +67,7 @@ from symbolic.jsonable import write_json
 from symbolic.robot import RobotModel
 
 from . import numpy_ref
-from .metrics import METRIC_NAMES, compute_metrics
+from .metrics import METRIC_NAMES, MetricsStream, compute_metrics
 from .presets import controller_for, get_controller
 from .scenarios import Scenario, get_scenario
 
@@ -50,6 +76,11 @@ __all__ = [
     "DEFAULT_N_SUB",
     "DEFAULT_CHUNK",
     "MAX_SAMPLES",
+    "DIVERGED_ERROR",
+    "DIVERGED_TORQUE",
+    "EXIT_DIVERGED",
+    "MEMO_SIZE",
+    "clear_memo",
     "SimulationResult",
     "simulate",
     "chunk_function",
@@ -72,6 +103,15 @@ DEFAULT_N_SUB = 1
 DEFAULT_CHUNK = 1000
 #: Longest run [samples]: the recorded signals take about 300 bytes per sample (3 GB at 1e7).
 MAX_SAMPLES = 10_000_000
+#: Divergence bound on the tracking error ``|e_i|`` [rad] (m for a prismatic joint): 10 rad is
+#: more than 1.5 turns, 15 times the largest error of any run of ``fnnsmc-cg paper`` (0.67 rad,
+#: PID with the payload); no controller here comes back from it.
+DIVERGED_ERROR = 10.0
+#: Divergence bound on the torque ``|tau_i|`` [N m]: 1e6 N m, about 1000 times the largest torque
+#: of any run of ``fnnsmc-cg paper`` (869 N m, PID's first sample).
+DIVERGED_TORQUE = 1e6
+#: Exit code of ``fnnsmc-cg simulate`` for a run that diverged (0: finished, 2: bad input).
+EXIT_DIVERGED = 3
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,11 +144,23 @@ class SimulationResult:
     n_sub : int
         RK4 sub-steps per sample.
     state_final : numpy.ndarray, shape (n_state,)
-        Controller state after the last step.
+        Controller state after the last step (of the last recorded sample when it diverged).
     elapsed : float
         Wall time of the whole call [s] (building and compiling included).
     loop_time : float
         Wall time of the sample loop alone [s] (the compiled / VM / NumPy evaluation).
+    diverged : dict or None
+        None for a run that stayed finite and within the bounds.  Else ``{"t": t_k [s], "reason":
+        "non-finite" | "bound", "signal": name}``: the first sample ``k`` whose ``q``, ``qdot``,
+        ``tau`` or log value is not finite, or whose ``|e_i|`` or ``|tau_i|`` exceeds the bound
+        (:data:`DIVERGED_ERROR`, :data:`DIVERGED_TORQUE`), and which signal did it; the run stops
+        there, the arrays hold the samples ``0 .. k-1`` and ``x_final`` is ``x_k``.
+    logged : bool
+        False for a metrics-only run (``log=False``): the arrays are empty (0 rows).
+    samples : int or None
+        Samples simulated (``t.size`` when logged).
+    streamed : dict
+        With ``log=False``: ``{None: Metrics of the whole run, (t_a, t_b): Metrics, ...}``.
     """
 
     t: np.ndarray
@@ -128,6 +180,21 @@ class SimulationResult:
     state_final: np.ndarray = field(default_factory=lambda: np.zeros(0))
     elapsed: float = float("nan")
     loop_time: float = float("nan")
+    diverged: dict | None = None
+    logged: bool = True
+    samples: int | None = None
+    streamed: dict = field(default_factory=dict)
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples simulated (recorded or, with ``log=False``, only streamed).
+
+        Returns
+        -------
+        int
+            ``samples`` when set, else ``t.size``.
+        """
+        return self.t.size if self.samples is None else self.samples
 
     @property
     def n(self) -> int:
@@ -158,9 +225,9 @@ class SimulationResult:
         Returns
         -------
         float
-            Length of the recorded run, ``N Ts`` [s].
+            Length of the simulated run, ``N Ts`` [s] (up to the divergence, if it diverged).
         """
-        return self.t.size * self.Ts
+        return self.n_samples * self.Ts
 
     def signal(self, name: str) -> np.ndarray:
         """The log column ``name`` (e.g. ``"V"``, ``"W_norm"``, ``"s[0]"``), shape (N,).
@@ -300,19 +367,47 @@ class _Run:
     sc: Scenario
     Ts: float
     N: int
-    t: np.ndarray
     n_sub: int
     chunk: int
     progress: Callable[[int, int], None] | None
     t_start: float
+    log: bool = True
+    windows: tuple = (None,)
+    error_bound: float = DIVERGED_ERROR
+    torque_bound: float = DIVERGED_TORQUE
+
+
+def _bound(name: str, value, default: float) -> float:
+    """A divergence bound: a number > 0 (``inf`` switches the check off); None gives ``default``."""
+    if value is None:
+        return default
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value) or value <= 0:
+        raise ConfigError(f"{name}: expected a number > 0 (inf: no bound), got {value!r}")
+    return float(value)
+
+
+def _windows(windows) -> tuple:
+    """``(None, *windows)``: the whole run first, then each ``(t_a, t_b or None)`` as floats."""
+    out = [None]
+    for w in windows or ():
+        if not isinstance(w, (tuple, list)) or len(w) != 2 or isinstance(w[0], bool) \
+                or not isinstance(w[0], (int, float)) or not (w[1] is None or isinstance(w[1], (int, float))):
+            raise ConfigError(f"windows: expected (t_start, t_end or None) pairs, got {w!r}")
+        key = (float(w[0]), None if w[1] is None else float(w[1]))
+        if key not in out:
+            out.append(key)
+    return tuple(out)
 
 
 def simulate(controller, scenario, *, backend: str = "c", duration: float | None = None, n_sub: int | None = None,
              plant: RobotModel | None = None, progress: Callable[[int, int], None] | None = None,
-             chunk: int | None = None) -> SimulationResult:
+             chunk: int | None = None, log: bool = True, windows=(), error_bound: float | None = None,
+             torque_bound: float | None = None) -> SimulationResult:
     """Simulate the sampled closed loop of ``controller`` in ``scenario``.
 
     Checks the arguments and hands the run to the backend's function (:data:`_BACKEND_RUNS`).
+    The run stops at the first sample that is not finite or beyond a divergence bound
+    (``SimulationResult.diverged``, module docstring).
 
     Parameters
     ----------
@@ -333,18 +428,30 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
         ``progress(done, total)`` after each chunk of samples.
     chunk : int, optional
         Samples per compiled call (default :data:`DEFAULT_CHUNK`).
+    log : bool
+        True (default): record every sample.  False: the metrics-only mode: nothing is recorded,
+        the metrics are computed chunk by chunk (:class:`fnnsmc_cg.metrics.MetricsStream`) in
+        memory that does not grow with the run; :func:`fnnsmc_cg.metrics.compute_metrics` then
+        returns them for the whole run and for each of ``windows``.
+    windows : sequence of (float, float or None)
+        With ``log=False``: the windows ``(t_a, t_b)`` [s] to stream metrics for besides the whole run.
+    error_bound : float, optional
+        Divergence bound on ``|e_i|`` [rad] (default :data:`DIVERGED_ERROR`; ``inf``: none).
+    torque_bound : float, optional
+        Divergence bound on ``|tau_i|`` [N m] (default :data:`DIVERGED_TORQUE`; ``inf``: none).
 
     Returns
     -------
     SimulationResult
         The recorded run: ``N`` samples of ``q``, ``qdot``, ``q_des``, ``qdot_des`` [rad], [rad/s],
-        ``tau`` [N m] and the controller log, the final states, and the backend that actually ran.
+        ``tau`` [N m] and the controller log (fewer if it diverged; none with ``log=False``), the
+        final states, ``diverged`` and the backend that actually ran.
 
     Raises
     ------
     ConfigError
-        Unknown backend / controller / scenario, bad duration or n_sub, a controller the numpy
-        backend does not implement, a plant given to the numpy backend.
+        Unknown backend / controller / scenario, bad duration, n_sub, bounds or windows, a
+        controller the numpy backend does not implement, a plant given to the numpy backend.
     ModelError
         ``plant`` is not a RobotModel with the controller's number of joints.
     """
@@ -356,6 +463,11 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
         sc = sc.with_duration(check_duration("duration", duration))
     n_sub = DEFAULT_N_SUB if n_sub is None else check_int("n_sub", n_sub, 1, ConfigError)
     chunk = DEFAULT_CHUNK if chunk is None else check_int("chunk", chunk, 1, ConfigError)
+    if not isinstance(log, bool):
+        raise ConfigError(f"log: expected True or False, got {log!r}")
+    if windows and log:
+        raise ConfigError("windows: only for the metrics-only mode (log=False); with log=True pass the window "
+                          "to compute_metrics")
     Ts = ctrl.Ts
     check_duration("duration", sc.duration, Ts, MAX_SAMPLES)
     N = int(round(sc.duration / Ts))
@@ -364,27 +476,292 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
     if plant is not None and (sc.robot is not None or sc.payload or sc.tool_mass):
         raise ConfigError(f"plant: the scenario {sc.name!r} has its own arm or payload, which plant= would silently "
                           "replace; give the scenario without them, or no plant")
-    run = _Run(ctrl=ctrl, sc=sc, Ts=Ts, N=N, t=np.arange(N) * Ts, n_sub=n_sub, chunk=chunk, progress=progress,
-               t_start=t_start)
+    run = _Run(ctrl=ctrl, sc=sc, Ts=Ts, N=N, n_sub=n_sub, chunk=chunk, progress=progress, t_start=t_start,
+               log=log, windows=_windows(windows), error_bound=_bound("error_bound", error_bound, DIVERGED_ERROR),
+               torque_bound=_bound("torque_bound", torque_bound, DIVERGED_TORQUE))
+    for w in run.windows:          # a window without samples is an error before the run, not after
+        MetricsStream(ctrl.n, N, Ts, window=w)
     return _BACKEND_RUNS[backend](run, plant)
+
+
+# ---------------------------------------------------------------------------------------------
+# the chunk runners: one per backend, driven by _drive
+
+class _Stop(Exception):
+    """Raised inside the NumPy loop at the first non-finite or out-of-bound value (caught in _NumpyRunner)."""
+
+
+class _GuardedArm:
+    """The NumPy plant, stopping the loop before it evaluates a non-finite state (``math.cos(inf)``)."""
+
+    def __init__(self, arm):
+        self.arm = arm
+        self.n = arm.n
+
+    def forward(self, q, qdot, tau, De):
+        if not (np.isfinite(q).all() and np.isfinite(qdot).all() and np.isfinite(tau).all()):
+            raise _Stop("plant")
+        return self.arm.forward(q, qdot, tau, De)
+
+
+class _NumpyRunner:
+    """``"numpy"``: :func:`fnnsmc_cg.numpy_ref.simulate_loop` chunk by chunk (the loop resumes from
+    the chunk's plant and controller state, so the run equals one call)."""
+
+    def __init__(self, run: _Run):
+        self.run = run
+        self.K = run.chunk
+        self.ctrl = numpy_ref.numpy_controller(run.ctrl)
+        self.arm = _GuardedArm(numpy_ref.PaperArmNumpy.from_scenario(run.sc))
+        n = run.ctrl.n
+        self.q = np.empty((self.K, n))
+        self.qdot = np.empty((self.K, n))
+        self.states = np.empty((self.K, run.ctrl.n_state))
+
+    def call(self, a: int, x: np.ndarray, state: np.ndarray, k_state: int, outs) -> np.ndarray:
+        run, n = self.run, self.run.ctrl.n
+        Xn, tau, log, ref = outs
+        m = min(self.K, run.N - a)
+        t = np.arange(a, a + m) * run.Ts
+        q_des, qdot_des, qddot_des = run.sc.reference_numpy(t)
+        ref[:m, :n], ref[:m, n:] = q_des, qdot_des
+        E, T = run.error_bound, run.torque_bound
+        done, recorded = [0], [0]
+
+        def step(tk, q, qd, qd_des, qdd_des, qddd_des, st):
+            j = done[0]
+            self.q[j], self.qdot[j] = q, qd
+            recorded[0] = j + 1
+            if not (np.isfinite(q).all() and np.isfinite(qd).all()):
+                raise _Stop("state")
+            u, st_next, lg = self.ctrl.step(tk, q, qd, qd_des, qdd_des, qddd_des, st)
+            tau[j], log[j], self.states[j] = u, lg, st_next
+            done[0] = j + 1
+            au, ae = np.abs(tau[j]), np.abs(qd_des - q)
+            if not (np.isfinite(log[j]).all() and np.isfinite(self.states[j]).all() and (au <= T).all()
+                    and (ae <= E).all() and np.isfinite(au).all()):
+                raise _Stop("step")
+            return u, st_next, lg
+
+        with np.errstate(all="ignore"):
+            try:
+                rec = numpy_ref.simulate_loop(step, state, self.arm, t, (q_des, qdot_des, qddot_des),
+                                              run.sc.disturbance_numpy, x, run.Ts, run.n_sub, None)
+            except _Stop:
+                # samples a .. a+j-1 have their torque and log; x_{a+i} (i < nq) was recorded as an input
+                j, nq = done[0], recorded[0]
+                Xn[:m].fill(np.nan)
+                tau[j:m].fill(np.nan)
+                log[j:m].fill(np.nan)
+                Xn[:nq - 1, :n], Xn[:nq - 1, n:] = self.q[1:nq], self.qdot[1:nq]
+                return state
+        Xn[:m - 1, :n], Xn[:m - 1, n:] = rec.q[1:], rec.qdot[1:]
+        Xn[m - 1] = rec.x_final
+        return rec.state_final
+
+    def state_after(self, a: int, x, state, j: int) -> np.ndarray:
+        return self.states[j].copy()
+
+
+class _FunctionRunner:
+    """``"c"`` and ``"vm"``: the chunk Function (:func:`chunk_function`), called through its buffer
+    so that the outputs are written in place."""
+
+    def __init__(self, fn: ca.Function, K: int, run: _Run):
+        self.fn, self.K, self.run = fn, K, run
+        n = run.ctrl.n
+        self.t = np.empty(K)
+        self.x_in = np.empty(2 * n)
+        self.state = np.empty(run.ctrl.n_state)
+        self.state_out = np.empty(run.ctrl.n_state)
+        self.k_state = np.empty(1)
+        self.buf, self.f_eval = fn.buffer()
+        self.buf.set_arg(0, memoryview(self.t))
+        self.buf.set_arg(1, memoryview(self.x_in))
+        self.buf.set_arg(2, memoryview(self.state))
+        self.buf.set_arg(3, memoryview(self.k_state))
+        self.buf.set_res(1, memoryview(self.state_out))
+        self.outs = None
+
+    def call(self, a: int, x: np.ndarray, state: np.ndarray, k_state: int, outs) -> np.ndarray:
+        # Outputs are written in place: a (rows, K) column-major chunk output is exactly a
+        # C-contiguous (K, rows) block of the recorded (N, rows) arrays, so no conversion per chunk.
+        self.t[:] = np.arange(a, a + self.K) * self.run.Ts
+        self.x_in[:] = x
+        self.state[:] = state
+        self.k_state[0] = k_state
+        if outs is not self.outs:
+            for i, arr in enumerate(outs):
+                self.buf.set_res((0, 2, 3, 4)[i], memoryview(arr))
+            self.outs = outs
+        self.f_eval()
+        return self.state_out
+
+    def state_after(self, a: int, x, state, j: int) -> np.ndarray:
+        outs = tuple(np.empty_like(o) for o in self.outs)
+        return self.call(a, x, state, j, outs).copy()
+
+
+def _first_bad(x_a: np.ndarray, outs, m: int, n: int, E: float, T: float, log_names) -> tuple | None:
+    """The first sample of the chunk that diverged: ``(j, reason, signal)`` with ``j`` in ``0..m``
+    (``m``: the state after the chunk), or None when every value is finite and within the bounds."""
+    Xn, tau, log, ref = outs
+    Xm, um, lm = Xn[:m], tau[:m], log[:m]
+    e = ref[:m, :n] - np.vstack([x_a[None, :n], Xm[:m - 1, :n]])
+    with np.errstate(all="ignore"):
+        ae_max, au_max = float(np.abs(e).max()), float(np.abs(um).max())
+        if ae_max <= E and au_max <= T and math.isfinite(au_max) and np.isfinite(Xm).all() \
+                and np.isfinite(lm).all():
+            return None
+        # per sample j = 0..m: the reason of the first bad quantity, non-finite before bound
+        names = [f"q[{i}]" for i in range(n)] + [f"qdot[{i}]" for i in range(n)]
+        cand = []
+        bad_x = ~np.isfinite(Xm).all(axis=1)
+        if bad_x.any():
+            j = int(np.argmax(bad_x))
+            cand.append((j + 1, 0, "non-finite", names[int(np.argmax(~np.isfinite(Xm[j])))]))
+        # at one sample: a non-finite state first, then torque, log, error; the bounds last
+        for order, (arr, labels) in enumerate(((um, [f"tau[{i}]" for i in range(n)]), (lm, list(log_names)),
+                                               (e, [f"e[{i}]" for i in range(n)])), start=1):
+            nf = ~np.isfinite(arr).all(axis=1)
+            if nf.any():
+                j = int(np.argmax(nf))
+                cand.append((j, order, "non-finite", labels[int(np.argmax(~np.isfinite(arr[j])))]))
+        for order, (arr, bound, labels) in enumerate(((e, E, "e"), (um, T, "tau")), start=4):
+            over = (np.abs(arr) > bound) & np.isfinite(arr)
+            rows = over.any(axis=1)
+            if rows.any():
+                j = int(np.argmax(rows))
+                cand.append((j, order, "bound", f"{labels}[{int(np.argmax(over[j]))}]"))
+    if not cand:
+        return None
+    j, _, reason, signal = min(cand)
+    return j, reason, signal
+
+
+def _drive(runner, run: _Run, ran: str) -> SimulationResult:
+    """Run the chunks of ``runner`` over the run: record (or stream the metrics of) every sample,
+    stop at the first sample that diverged, and build the result as run by the backend ``ran``."""
+    ctrl, N, Ts, K = run.ctrl, run.N, run.Ts, runner.K
+    n, n_log = ctrl.n, ctrl.n_log
+    E, T = run.error_bound, run.torque_bound
+    scratch = None
+    if run.log:
+        X = np.empty((N + 1, 2 * n))      # x_0 .. x_N
+        tau = np.empty((N, n))
+        lg = np.empty((N, n_log))
+        ref = np.empty((N, 2 * n))
+    streams = None if run.log else {w: MetricsStream(n, N, Ts, window=w) for w in run.windows}
+    x = np.array(run.sc.x0, dtype=float)
+    if run.log:
+        X[0] = x
+    state = np.array(ctrl.x0, dtype=float)
+    diverged, kept, x_final, state_final = None, N, None, None
+    t_loop = time.perf_counter()
+    for a in range(0, N, K):
+        m = min(K, N - a)
+        if run.log and m == K:
+            outs = (X[a + 1:a + K + 1], tau[a:a + K], lg[a:a + K], ref[a:a + K])
+        else:
+            if scratch is None:
+                scratch = (np.empty((K, 2 * n)), np.empty((K, n)), np.empty((K, n_log)), np.empty((K, 2 * n)))
+            outs = scratch
+        state_out = runner.call(a, x, state, m - 1, outs)
+        bad = _first_bad(x, outs, m, n, E, T, ctrl.log_names)
+        if run.log and outs is scratch:
+            X[a + 1:a + m + 1], tau[a:a + m], lg[a:a + m], ref[a:a + m] = (o[:m] for o in scratch)
+        j = m if bad is None else bad[0]            # samples a .. a+j-1 are good
+        if streams is not None and j > 0:
+            q = np.vstack([x[None, :n], outs[0][:j - 1, :n]])
+            e = outs[3][:j, :n] - q
+            for st in streams.values():
+                st.add(a, e, outs[1][:j])
+        if bad is not None:
+            k = a + j
+            diverged = {"t": float(k) * Ts, "reason": bad[1], "signal": bad[2]}
+            kept = k
+            x_final = (x if j == 0 else outs[0][j - 1]).copy()
+            state_final = state.copy() if j == 0 else runner.state_after(a, x, state, j - 1)
+            break
+        x = outs[0][m - 1].copy()
+        state = np.array(state_out, dtype=float)
+        if run.progress is not None:
+            run.progress(a + m, N)
+    loop_time = time.perf_counter() - t_loop
+    if diverged is None:
+        x_final, state_final = x, state
+    t = np.arange(kept if run.log else 0) * Ts
+    if run.log:
+        cut = slice(0, kept)
+        # views of the recorded arrays (no copy) unless the run stopped early (then only what was run)
+        q, qdot, q_des, qdot_des = X[cut, :n], X[cut, n:], ref[cut, :n], ref[cut, n:]
+        tau_r, log_r = tau[cut], lg[cut]
+        if kept < N:
+            q, qdot, q_des, qdot_des, tau_r, log_r = (v.copy() for v in (q, qdot, q_des, qdot_des, tau_r, log_r))
+    else:
+        q = qdot = q_des = qdot_des = tau_r = np.empty((0, n))
+        log_r = np.empty((0, n_log))
+    streamed = {} if streams is None else {w: st.result(diverged) for w, st in streams.items()}
+    return SimulationResult(t=t, q=q, qdot=qdot, q_des=q_des, qdot_des=qdot_des, tau=tau_r, log=log_r,
+                            log_names=tuple(ctrl.log_names), x_final=np.array(x_final, dtype=float),
+                            controller=ctrl.name, scenario=run.sc.name, backend=ran, Ts=Ts, n_sub=run.n_sub,
+                            state_final=np.array(state_final, dtype=float),
+                            elapsed=time.perf_counter() - run.t_start, loop_time=loop_time, diverged=diverged,
+                            logged=run.log, samples=kept, streamed=streamed)
 
 
 def _simulate_numpy(run: _Run, plant) -> SimulationResult:
     """The ``"numpy"`` backend: :func:`fnnsmc_cg.numpy_ref.simulate_loop` on the scenario's paper arm."""
     if plant is not None or run.sc.robot is not None:
         raise ConfigError("backend: 'numpy' simulates only the paper arm; use backend 'c' or 'vm' for another arm")
-    ctrl, sc = run.ctrl, run.sc
-    ref_ctrl = numpy_ref.numpy_controller(ctrl)
-    arm = numpy_ref.PaperArmNumpy.from_scenario(sc)
-    ref = sc.reference_numpy(run.t)
-    t_loop = time.perf_counter()
-    rec = numpy_ref.simulate_loop(ref_ctrl.step, ctrl.x0, arm, run.t, ref, sc.disturbance_numpy, sc.x0, run.Ts,
-                                  run.n_sub, run.progress)
-    return SimulationResult(t=run.t, q=rec.q, qdot=rec.qdot, q_des=ref[0], qdot_des=ref[1], tau=rec.tau,
-                            log=rec.log, log_names=tuple(ctrl.log_names), x_final=rec.x_final,
-                            controller=ctrl.name, scenario=sc.name, backend="numpy", Ts=run.Ts, n_sub=run.n_sub,
-                            state_final=rec.state_final, elapsed=time.perf_counter() - run.t_start,
-                            loop_time=time.perf_counter() - t_loop)
+    return _drive(_NumpyRunner(run), run, "numpy")
+
+
+#: The built (and for "c" compiled and loaded) chunk Functions of this process, newest last:
+#: key -> (Function, backend that runs it, fallback reason or None, the objects the key names).
+_MEMO: "OrderedDict[tuple, tuple]" = OrderedDict()
+#: Entries kept in :data:`_MEMO`.
+MEMO_SIZE = 32
+_ENV_KEYS = (CC_ENV, CFLAGS_ENV, CACHE_ENV, "XDG_CACHE_HOME", "HOME", "PATH")
+
+
+def clear_memo() -> None:
+    """Forget the chunk Functions built and loaded in this process (the next call rebuilds and
+    looks the library up in the compile cache again)."""
+    _MEMO.clear()
+
+
+def _scenario_key(sc: Scenario):
+    """What of the scenario the chunk Function depends on (not its duration, initial state or text)."""
+    fields = tuple((f.name, getattr(sc, f.name)) for f in dataclasses.fields(sc)
+                   if f.name not in ("duration", "q0", "qdot0", "description"))
+    try:
+        hash(fields)
+    except TypeError:
+        return ("id", id(sc))
+    return fields
+
+
+def _memo_chunk(run: _Run, plant, K: int, backend: str):
+    """The chunk Function of ``K`` samples for ``backend`` (memoised per controller, plant,
+    scenario, sub-steps, chunk and compile environment): ``(fn, ran, fallback reason)``."""
+    key = (backend, run.ctrl, _scenario_key(run.sc), None if plant is None else id(plant), run.n_sub, K,
+           tuple(os.environ.get(v) for v in _ENV_KEYS) if backend == "c" else ())
+    hit = _MEMO.get(key)
+    if hit is not None:
+        _MEMO.move_to_end(key)
+        return hit[:3]
+    fn = _chunk_for(run, plant, K)
+    ran, reason = backend, None
+    if backend == "c":
+        try:
+            fn = compile_function(fn)
+        except CompilerError as err:
+            ran, reason = "vm", str(err).replace("\n", " | ")
+    _MEMO[key] = (fn, ran, reason, (run.sc, plant))
+    while len(_MEMO) > MEMO_SIZE:
+        _MEMO.popitem(last=False)
+    return fn, ran, reason
 
 
 def _chunk_for(run: _Run, plant, K: int) -> ca.Function:
@@ -399,69 +776,24 @@ def _simulate_vm(run: _Run, plant) -> SimulationResult:
     """The ``"vm"`` backend: the chunk Function in the CasADi VM (no compile cost, so the chunk is
     never longer than the run)."""
     K = min(run.chunk, run.N)
-    return _run_chunks(_chunk_for(run, plant, K), K, run, "vm")
+    if plant is not None:
+        check_model("plant", plant, run.ctrl.n)
+    fn, _, _ = _memo_chunk(run, plant, K, "vm")
+    return _drive(_FunctionRunner(fn, K, run), run, "vm")
 
 
 def _simulate_c(run: _Run, plant) -> SimulationResult:
-    """The ``"c"`` backend: the chunk Function compiled (cached); the compiled code does not depend
-    on N (a fixed chunk, the last one padded).  Without a working compiler: a RuntimeWarning and
-    the same chunk Function in the VM."""
-    fn = _chunk_for(run, plant, run.chunk)
-    try:
-        compiled = compile_function(fn)
-    except CompilerError as err:
-        reason = str(err).replace("\n", " | ")
+    """The ``"c"`` backend: the chunk Function compiled (cached on disk, and loaded once per process);
+    the compiled code does not depend on N (a fixed chunk, the last one padded).  Without a working
+    compiler: a RuntimeWarning and the same chunk Function in the VM."""
+    if plant is not None:
+        check_model("plant", plant, run.ctrl.n)
+    fn, ran, reason = _memo_chunk(run, plant, run.chunk, "c")
+    if reason is not None:
         # stacklevel 3: the warning points at the caller of simulate() (_simulate_c <- simulate <- caller)
         warnings.warn(f"backend 'c': the compiled simulation is not available ({reason}); "
                       "falling back to the CasADi VM (backend 'vm')", RuntimeWarning, stacklevel=3)
-        return _run_chunks(fn, run.chunk, run, "vm")
-    return _run_chunks(compiled, run.chunk, run, "c")
-
-
-def _run_chunks(fn: ca.Function, K: int, run: _Run, ran: str) -> SimulationResult:
-    """Evaluate the chunk Function ``fn`` of ``K`` samples chunk by chunk over the run (the last
-    chunk padded and cut) and record the result as run by the backend ``ran``."""
-    ctrl, N, Ts = run.ctrl, run.N, run.Ts
-    n = ctrl.n
-    n_chunks = -(-N // K)
-    M = n_chunks * K
-    t_all = np.arange(M) * Ts
-    # Outputs are written in place by Function.buffer(): a (rows, K) column-major chunk output is
-    # exactly a C-contiguous (K, rows) block of these (M, rows) arrays, so no conversion per chunk.
-    X = np.empty((M + 1, 2 * n))          # x_0 .. x_M
-    X[0] = run.sc.x0
-    tau = np.empty((M, n))
-    log = np.empty((M, ctrl.n_log))
-    ref = np.empty((M, 2 * n))
-    x_in = np.empty(2 * n)
-    state = np.array(ctrl.x0, dtype=float)
-    state_out = np.empty(ctrl.n_state)
-    k_state = np.empty(1)
-    buf, f_eval = fn.buffer()
-    buf.set_arg(1, memoryview(x_in))
-    buf.set_arg(2, memoryview(state))
-    buf.set_arg(3, memoryview(k_state))
-    buf.set_res(1, memoryview(state_out))
-    t_loop = time.perf_counter()
-    for c in range(n_chunks):
-        a, b = c * K, (c + 1) * K
-        x_in[:] = X[a]
-        k_state[0] = min(K, N - a) - 1      # the controller state after this sample is carried on (or final)
-        buf.set_arg(0, memoryview(t_all[a:b]))
-        buf.set_res(0, memoryview(X[a + 1:b + 1]))
-        buf.set_res(2, memoryview(tau[a:b]))
-        buf.set_res(3, memoryview(log[a:b]))
-        buf.set_res(4, memoryview(ref[a:b]))
-        f_eval()
-        state[:] = state_out
-        if run.progress is not None:
-            run.progress(min(b, N), N)
-    loop_time = time.perf_counter() - t_loop
-    return SimulationResult(t=run.t, q=X[:N, :n].copy(), qdot=X[:N, n:].copy(), q_des=ref[:N, :n].copy(),
-                            qdot_des=ref[:N, n:].copy(), tau=tau[:N].copy(), log=log[:N].copy(),
-                            log_names=tuple(ctrl.log_names), x_final=X[N].copy(), controller=ctrl.name,
-                            scenario=run.sc.name, backend=ran, Ts=Ts, n_sub=run.n_sub, state_final=state.copy(),
-                            elapsed=time.perf_counter() - run.t_start, loop_time=loop_time)
+    return _drive(_FunctionRunner(fn, run.chunk, run), run, ran)
 
 
 #: One function per backend: ``run(checked request, plant) -> SimulationResult``.
@@ -489,13 +821,21 @@ def _disturbance_windows(scenario: Scenario) -> list:
     return [(s, None) for s in starts]
 
 
+def _cell(name: str, v: float) -> str:
+    """A table cell: 6 significant digits; an infinite settling time is ``never``."""
+    if name == "settling_time" and v == math.inf:
+        return "never"
+    return format(v, ".6g")
+
+
 def metrics_table(metrics, names=None) -> str:
     """A short fixed-width table: one row per metric, one column per joint.
 
     Parameters
     ----------
     metrics : fnnsmc_cg.metrics.Metrics
-        The metrics to show (non-finite values, e.g. a settling time of ``inf``, print as ``never``).
+        The metrics to show (a settling time of ``inf`` prints as ``never``, other non-finite
+        values as ``inf`` / ``nan``).
     names : sequence of str, optional
         The metrics to show, in order (default: all of :data:`fnnsmc_cg.metrics.METRIC_NAMES`).
 
@@ -510,8 +850,7 @@ def metrics_table(metrics, names=None) -> str:
     head = f"{'metric':<22}" + "".join(f"{'joint ' + str(j + 1):>14}" for j in range(n))
     rows = [head, "-" * len(head)]
     for name in names:
-        cells = "".join(f"{'never' if not math.isfinite(v) else format(v, '.6g'):>14}"
-                        for v in getattr(metrics, name))
+        cells = "".join(f"{_cell(name, v):>14}" for v in getattr(metrics, name))
         rows.append(f"{name:<22}{cells}")
     return "\n".join(rows)
 
@@ -530,6 +869,8 @@ def add_arguments(s) -> None:
     s.add_argument("--json", metavar="FILE")
     s.add_argument("--csv", metavar="FILE")
     s.add_argument("--plot", metavar="FILE")
+    s.add_argument("--no-log", action="store_true",
+                   help="metrics only: record nothing, memory independent of the duration (no --csv/--plot)")
 
 
 def cli_simulate(args) -> int:
@@ -539,9 +880,11 @@ def cli_simulate(args) -> int:
     ``nominal``, or ``sine`` with a robot), ``robot`` (None: the scenario's arm; else
     :func:`fnnsmc_cg.robots.resolve_robot`: the controller gets default gains from that model,
     :func:`fnnsmc_cg.presets.controller_for`),
-    ``backend`` (c, vm, numpy), ``duration`` (s or None), ``json``, ``csv``, ``plot`` (paths or None).
+    ``backend`` (c, vm, numpy), ``duration`` (s or None), ``json``, ``csv``, ``plot`` (paths or None),
+    ``no_log`` (metrics only).
     The JSON holds ``controller``, ``scenario``, ``backend`` (the one that ran), ``Ts``, ``n_sub``,
-    ``duration``, ``metrics`` (metric name -> per-joint list), ``metric_settings`` and
+    ``duration``, ``samples``, ``diverged`` (None, or ``{"t", "reason", "signal"}``), ``logged``,
+    ``metrics`` (metric name -> per-joint list), ``metric_settings`` and
     ``windows`` (metrics after each disturbance switch-on time, e.g. 3 s).
 
     Parameters
@@ -552,35 +895,49 @@ def cli_simulate(args) -> int:
     Returns
     -------
     int
-        Exit code, 0 on success.
+        Exit code: 0 on success, :data:`EXIT_DIVERGED` (3) when the run diverged (the outputs are
+        written, and one line on stderr says when and why).
 
     Raises
     ------
     ConfigError
-        A non-finite or non-positive ``duration``, an unknown controller or scenario, or any
-        other bad input of :func:`simulate` (the CLI turns it into one stderr line, exit code 2).
+        A non-finite or non-positive ``duration``, ``--no-log`` with ``--csv`` or ``--plot``, an
+        unknown controller or scenario, or any other bad input of :func:`simulate` (the CLI turns
+        it into one stderr line, exit code 2).
     """
     if args.duration is not None:
         check_duration("duration", args.duration)
+    no_log = bool(getattr(args, "no_log", False))
+    if no_log and (args.csv or args.plot):
+        raise ConfigError(f"--no-log: records nothing, so it cannot write {'--csv' if args.csv else '--plot'}; "
+                          "drop one of them")
     robot = getattr(args, "robot", None)
     scenario = args.scenario or ("nominal" if robot is None else "sine")
     sc = get_scenario(scenario, robot=robot)
     ctrl = controller_for(args.controller, robot if robot is not None else sc.robot)
-    res = simulate(ctrl, sc, backend=args.backend, duration=args.duration, progress=_ProgressLine())
+    duration = sc.duration if args.duration is None else args.duration
+    wins = [w for w in _disturbance_windows(sc) if w[0] < duration]
+    res = simulate(ctrl, sc, backend=args.backend, duration=args.duration, progress=_ProgressLine(), log=not no_log,
+                   windows=wins if no_log else ())
     met = compute_metrics(res)
-    windows = [(w, compute_metrics(res, window=w)) for w in _disturbance_windows(sc) if w[0] < res.duration]
+    windows = [(w, compute_metrics(res, window=w)) for w in wins if res.logged is False or w[0] < res.duration]
     print(f"{args.controller} ({res.controller}) in {res.scenario} on {sc.robot_name}: backend {res.backend}, "
-          f"{res.t.size} samples of Ts = {res.Ts:g} s, n_sub = {res.n_sub}, {res.elapsed:.2f} s wall")
+          f"{res.n_samples} samples of Ts = {res.Ts:g} s, n_sub = {res.n_sub}, {res.elapsed:.2f} s wall"
+          + ("" if res.logged else ", metrics only"))
     print(metrics_table(met, ["rms_error", "max_error_last_half", "settling_time", "rms_torque", "max_torque",
                               "chattering_index", "hf_energy_fraction"]))
     for w, m in windows:
         print(f"after t = {w[0]:g} s: rms_error " + ", ".join(f"{v:.6g}" for v in m.rms_error)
               + "; max_error " + ", ".join(f"{v:.6g}" for v in m.max_error))
+    if res.diverged is not None:
+        print(f"DIVERGED at t = {res.diverged['t']:g} s ({res.diverged['reason']}: {res.diverged['signal']}); "
+              "the metrics count the rest of the run as unbounded")
     if args.json:
         doc = {"controller": args.controller, "controller_name": res.controller, "scenario": res.scenario,
                "robot": sc.robot_name,
                "backend": res.backend, "Ts": res.Ts, "n_sub": res.n_sub, "duration": res.duration,
-               "samples": int(res.t.size), "metrics": met.to_dict(), "metric_settings": met.settings(),
+               "samples": int(res.n_samples), "diverged": res.diverged, "logged": res.logged,
+               "metrics": met.to_dict(), "metric_settings": met.settings(),
                "windows": [{"window": [w[0], w[1]], "metrics": m.to_dict()} for w, m in windows]}
         write_json(args.json, doc)
     if args.csv:
@@ -588,4 +945,9 @@ def cli_simulate(args) -> int:
     if args.plot:
         from .plots import plot_comparison, save_png  # matplotlib: imported only when a plot is asked for
         save_png(plot_comparison([res]), args.plot)
+    if res.diverged is not None:
+        d = res.diverged
+        sys.stderr.write(f"fnnsmc-cg simulate: diverged: {d['signal']} {'is not finite' if d['reason'] == 'non-finite' else 'beyond its bound'} "
+                         f"at t = {d['t']:g} s; outputs hold the run up to there (exit {EXIT_DIVERGED})\n")
+        return EXIT_DIVERGED
     return 0
