@@ -28,10 +28,13 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
-from .errors import ModelError, check_c_name, check_choice, check_finite, check_matrix, check_scalar, check_vector
+from .errors import (ModelError, check_bounded, check_c_name, check_choice, check_finite, check_matrix, check_scalar,
+                     check_vector)
 
 __all__ = [
     "JOINT_TYPES",
+    "MODEL_BOUND",
+    "check_model_value",
     "RobotModelWarning",
     "Joint",
     "Body",
@@ -46,6 +49,14 @@ __all__ = [
 
 #: The joint types of a chain.
 JOINT_TYPES = ("revolute", "prismatic")
+
+#: Largest magnitude of any number that describes a robot, in SI units: masses [kg], lengths,
+#: positions and translations [m], angles [rad], inertias and armatures [kg m^2], friction
+#: [N m, N m s/rad], gravity [m/s^2], DH gear ratios.  1e6 is far beyond any manipulator and keeps
+#: M, C and G finite in double precision (a 1e6 kg mass at 1e6 m gives 1e18 kg m^2); a value beyond
+#: it (``planar_arm(lengths=[1e200, 1e200])`` would give an infinite M) is a ModelError naming the
+#: argument.  Joint limits (position, velocity, effort) only need to be finite.
+MODEL_BOUND = 1e6
 
 _ZERO = 1e-15          # |entry| below this in a fixed transform is an exact zero (keeps expressions small)
 
@@ -98,6 +109,30 @@ def transform(xyz: Sequence[float] = (0.0, 0.0, 0.0), rpy: Sequence[float] = (0.
     return T
 
 
+def check_model_value(name: str, value, unit: str) -> np.ndarray:
+    """A finite robot number (or array) with ``|value| <= MODEL_BOUND`` (:data:`MODEL_BOUND`).
+
+    Parameters
+    ----------
+    name : str
+        Argument name for the message.
+    value : real number or array_like
+        As :func:`symbolic.errors.check_finite`.
+    unit : str
+        SI unit for the message (``"kg"``, ``"m"``, ``"kg m^2"``).
+
+    Returns
+    -------
+    numpy.ndarray
+
+    Raises
+    ------
+    ModelError
+        Not finite numbers, or a magnitude above :data:`MODEL_BOUND`.
+    """
+    return check_bounded(name, value, MODEL_BOUND, ModelError, unit)
+
+
 def _snap(T: np.ndarray) -> np.ndarray:
     T = np.array(T, dtype=float)
     T[np.abs(T) < _ZERO] = 0.0
@@ -111,6 +146,7 @@ def _check_transform(name: str, value) -> np.ndarray:
     T = check_matrix(name, T, (4, 4))
     if not np.array_equal(T[3], [0.0, 0.0, 0.0, 1.0]):
         raise ModelError(f"{name}: expected a homogeneous transform with last row [0, 0, 0, 1], got {T[3].tolist()}")
+    check_model_value(f"{name} translation", T[:3, 3], "m")
     R = T[:3, :3]
     if not np.allclose(R.T @ R, np.eye(3), rtol=0, atol=1e-9) or not np.linalg.det(R) > 0:
         raise ModelError(f"{name}: expected a rotation (orthonormal, det +1) in the upper-left 3x3 block, "
@@ -138,12 +174,14 @@ def check_inertia_tensor(name: str, value, *, warn: bool = True) -> np.ndarray:
     Raises
     ------
     ModelError
-        Not finite, not 3x3 (or 3), not symmetric, or not positive semidefinite.
+        Not finite, not 3x3 (or 3), an entry above :data:`MODEL_BOUND` in magnitude, not symmetric,
+        or not positive semidefinite.
     """
     inertia = check_finite(name, value)
     if inertia.shape == (3,):
         inertia = np.diag(inertia)
     inertia = check_matrix(name, inertia, (3, 3))
+    check_model_value(name, inertia, "kg m^2")
     scale = max(1.0, float(np.abs(inertia).max()))
     if not np.allclose(inertia, inertia.T, rtol=0, atol=1e-12 * scale):
         raise ModelError(f"{name}: expected a symmetric 3x3 tensor, got {inertia.tolist()}")
@@ -224,8 +262,9 @@ class Joint:
         ax[np.abs(ax) < _ZERO] = 0.0
         ax[np.abs(np.abs(ax) - 1.0) < _ZERO] = np.sign(ax[np.abs(np.abs(ax) - 1.0) < _ZERO])
         object.__setattr__(self, "axis", tuple(float(v) for v in ax))
-        object.__setattr__(self, "armature",
-                           check_scalar(f"joint {self.name}: armature", self.armature, ModelError, "nonnegative"))
+        armature = check_scalar(f"joint {self.name}: armature", self.armature, ModelError, "nonnegative")
+        check_model_value(f"joint {self.name}: armature", armature, "kg m^2")
+        object.__setattr__(self, "armature", armature)
         for key in ("lower", "upper"):
             object.__setattr__(self, key, _limit(f"joint {self.name}: {key}", getattr(self, key)))
         for key in ("velocity", "effort"):
@@ -258,9 +297,12 @@ class Body:
     inertia: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
 
     def __post_init__(self):
-        object.__setattr__(self, "mass", check_scalar(f"body {self.name}: mass", self.mass, ModelError,
-                                                      "nonnegative"))
-        object.__setattr__(self, "com", tuple(float(v) for v in check_vector(f"body {self.name}: com", self.com, 3)))
+        mass = check_scalar(f"body {self.name}: mass", self.mass, ModelError, "nonnegative")
+        check_model_value(f"body {self.name}: mass", mass, "kg")
+        object.__setattr__(self, "mass", mass)
+        com = check_vector(f"body {self.name}: com", self.com, 3)
+        check_model_value(f"body {self.name}: com", com, "m")
+        object.__setattr__(self, "com", tuple(float(v) for v in com))
         object.__setattr__(self, "inertia", check_inertia_tensor(f"body {self.name}: inertia", self.inertia))
 
     @property
@@ -345,7 +387,8 @@ class SerialChain:
             raise ModelError(f"joints: expected unique joint names, got {', '.join(dup)} more than once")
         object.__setattr__(self, "joints", joints)
         object.__setattr__(self, "bodies", bodies)
-        object.__setattr__(self, "gravity", tuple(float(v) for v in check_vector("gravity", self.gravity, 3)))
+        g = check_model_value("gravity", check_vector("gravity", self.gravity, 3), "m/s^2")
+        object.__setattr__(self, "gravity", tuple(float(v) for v in g))
         object.__setattr__(self, "base", _check_transform("base", self.base))
         object.__setattr__(self, "tool", _check_transform("tool", self.tool))
         check_c_name("name", self.name, ModelError)
@@ -393,7 +436,8 @@ class SerialChain:
             Negative or non-finite mass, com not 3 finite numbers.
         """
         m = check_scalar("mass", mass, ModelError, "nonnegative")
-        c = check_vector("com", com, 3)
+        check_model_value("mass", m, "kg")
+        c = check_model_value("com", check_vector("com", com, 3), "m")
         payload = Body("tool_payload", m, tuple(c), np.zeros((3, 3)))
         last = self.bodies[-1].merged(payload, self.tool)
         return replace(self, bodies=self.bodies[:-1] + (last,))

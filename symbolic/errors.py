@@ -19,6 +19,7 @@ __all__ = [
     "check_positive",
     "check_nonnegative",
     "check_finite",
+    "check_bounded",
     "check_scalar",
     "check_vector",
     "check_matrix",
@@ -54,7 +55,11 @@ class CompilerError(RuntimeError):
 
 
 def _fmt(value) -> str:
-    text = repr(value)
+    try:
+        text = repr(value)
+    except ValueError:                  # an int of more than sys.get_int_max_str_digits() digits
+        text = f"<an int of about {int(value.bit_length() * 0.30103)} digits>" if isinstance(value, int) else \
+            f"<a {type(value).__name__}>"
     return text if len(text) <= 80 else text[:77] + "..."
 
 
@@ -109,6 +114,9 @@ def check_finite(name: str, value, exc: type[Exception] = ModelError) -> np.ndar
             raise bad
         try:
             arr = raw.astype(float)
+        except OverflowError:           # an int beyond the float range (a 400-digit literal): not finite
+            raise exc(f"{name}: expected finite values (no NaN or inf), got {_fmt(value)} (beyond the float "
+                      f"range)") from None
         except (TypeError, ValueError):
             raise bad from None
     elif kind in "iuf":
@@ -119,6 +127,39 @@ def check_finite(name: str, value, exc: type[Exception] = ModelError) -> np.ndar
         raise bad
     if not np.all(np.isfinite(arr)):
         raise exc(f"{name}: expected finite values (no NaN or inf), got {_fmt(value)}")
+    return arr
+
+
+def check_bounded(name: str, value, bound: float, exc: type[Exception] = ModelError, unit: str = "") -> np.ndarray:
+    """Return ``value`` as a float array, raising ``exc`` unless it is finite and ``|value| <= bound`` element-wise.
+
+    Parameters
+    ----------
+    name : str
+        Argument name for the message.
+    value : real number or (nested) sequence / array of real numbers
+        Same acceptance rules as :func:`check_finite`.
+    bound : float
+        Largest accepted magnitude (> 0).
+    exc : exception class
+        Raised on bad input (default :class:`ModelError`).
+    unit : str
+        Unit of ``bound`` for the message (``"kg"``, ``"m"``; empty: none).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``value`` as a float array of the same shape.
+
+    Raises
+    ------
+    exc
+        Non-numeric, bool, string or non-finite values, or any ``|element| > bound``.
+    """
+    arr = check_finite(name, value, exc)
+    if not np.all(np.abs(arr) <= bound):
+        shown = value.tolist() if isinstance(value, np.ndarray) else value
+        raise exc(f"{name}: expected |value| <= {bound:g}{' ' + unit if unit else ''}, got {_fmt(shown)}")
     return arr
 
 
@@ -485,10 +526,13 @@ def check_duration(name: str, value, Ts: float | None = None, max_samples: int |
     ConfigError
         Not a finite number > 0, shorter than one sample time, or more than ``max_samples`` samples.
     """
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (Real, np.integer, np.floating)) \
-            or not math.isfinite(float(value)) or not float(value) > 0.0:
+    try:
+        as_float = float(value) if isinstance(value, (Real, np.integer, np.floating)) else math.nan
+    except OverflowError:               # an int beyond the float range
+        as_float = math.inf
+    if isinstance(value, (bool, np.bool_)) or not math.isfinite(as_float) or not as_float > 0.0:
         raise ConfigError(f"{name}: expected a time > 0 s, got {_fmt(value)}")
-    value = float(value)
+    value = as_float
     if Ts is not None and value < Ts:
         raise ConfigError(f"{name}: expected at least one sample time Ts = {Ts:g} s, got {value:g} s")
     if Ts is not None and max_samples is not None and value / Ts > max_samples:

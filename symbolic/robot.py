@@ -40,8 +40,8 @@ import numpy as np
 
 from . import paper_data
 from . import rnea as _rnea
-from .chain import (Body, Joint, RobotModelWarning, SerialChain, chain_energies, check_inertia_tensor, transform,
-                    warn_degrees)
+from .chain import (MODEL_BOUND, Body, Joint, RobotModelWarning, SerialChain, chain_energies, check_inertia_tensor,
+                    check_model_value, transform, warn_degrees)
 from .errors import (ModelError, check_c_name, check_choice, check_finite, check_model, check_nonnegative,
                      check_positive, check_scalar, check_vector)
 
@@ -93,14 +93,14 @@ class Friction:
     Attributes
     ----------
     coulomb : tuple of float
-        Coulomb levels ``Fc`` per joint [N m], >= 0.
+        Coulomb levels ``Fc`` per joint [N m], 0 <= Fc <= :data:`~symbolic.chain.MODEL_BOUND`.
     viscous : tuple of float
-        Viscous coefficients ``Fv`` per joint [N m s/rad], >= 0.
+        Viscous coefficients ``Fv`` per joint [N m s/rad], 0 <= Fv <= ``MODEL_BOUND``.
     model : {"sign", "tanh", "none"}
         ``phi = sign`` (the paper's model), ``phi = tanh(qdot / width)`` (smooth, for analysis and
         linearisation: the sign model is not differentiable at ``qdot = 0``), or no friction.
     width : float
-        Velocity scale of the tanh model [rad/s], > 0.
+        Velocity scale of the tanh model [rad/s], 0 < width <= ``MODEL_BOUND``.
     """
 
     coulomb: tuple
@@ -119,8 +119,11 @@ class Friction:
         if v.shape != c.shape:
             raise ModelError(
                 f"friction.viscous: expected shape {c.shape} like friction.coulomb, got shape {v.shape}")
+        check_model_value("friction.coulomb", c, "N m")
+        check_model_value("friction.viscous", v, "N m s/rad")
         check_choice("friction.model", self.model, _FRICTION_MODELS, ModelError)
         width = check_scalar("friction.width", self.width, ModelError, "positive")
+        check_model_value("friction.width", width, "rad/s")
         object.__setattr__(self, "coulomb", tuple(float(x) for x in c))
         object.__setattr__(self, "viscous", tuple(float(x) for x in v))
         object.__setattr__(self, "width", width)
@@ -741,12 +744,12 @@ def planar_arm(masses: Sequence[float], lengths: Sequence[float], *, gravity: Se
     Parameters
     ----------
     masses : sequence of float, shape (n,)
-        Link masses [kg], > 0.
+        Link masses [kg], 0 < m <= :data:`~symbolic.chain.MODEL_BOUND` (1e6).
     lengths : sequence of float, shape (n,)
-        Link lengths [m], > 0.
+        Link lengths [m], 0 < l <= ``MODEL_BOUND``.
     gravity : sequence of float, shape (2,)
-        Gravity vector in the arm's (x, y) plane [m/s^2]; ``(0, -g)`` for a vertical arm,
-        ``(0, 0)`` for a horizontal one.
+        Gravity vector in the arm's (x, y) plane [m/s^2], each ``|g_k| <= MODEL_BOUND``; ``(0, -g)``
+        for a vertical arm, ``(0, 0)`` for a horizontal one.
     link : {"point", "rod"}
         ``"point"``: the mass sits at the link's far end (the paper's model); ``"rod"``: uniform
         rod, centre of mass at mid-length, inertia m l^2 / 12 about it.
@@ -762,15 +765,16 @@ def planar_arm(masses: Sequence[float], lengths: Sequence[float], *, gravity: Se
     Raises
     ------
     ModelError
-        Non-positive or non-finite masses or lengths, mismatched shapes, unknown ``link``.
+        Non-positive, non-finite or out-of-range (above :data:`~symbolic.chain.MODEL_BOUND`) masses,
+        lengths or gravity, mismatched shapes, unknown ``link``.
     """
-    m = check_positive("masses", masses)
-    l = check_positive("lengths", lengths)
+    m = check_model_value("masses", check_positive("masses", masses), "kg")
+    l = check_model_value("lengths", check_positive("lengths", lengths), "m")
     if m.ndim != 1 or m.size == 0:
         raise ModelError(f"masses: expected a 1-D sequence with one mass per link, got shape {m.shape}")
     if l.shape != m.shape:
         raise ModelError(f"lengths: expected shape {m.shape} like masses, got shape {l.shape}")
-    g = check_vector("gravity", gravity, 2)
+    g = check_model_value("gravity", check_vector("gravity", gravity, 2), "m/s^2")
     check_choice("link", link, ("point", "rod"), ModelError)
     _check_name(name)
     n = m.size
@@ -842,6 +846,7 @@ def paper_arm(payload: float = 0.0, *, friction: str = "sign", name: str = "pape
         Negative or non-finite ``payload``, unknown ``friction``, or ``name`` not a valid C name.
     """
     p = check_scalar("payload", payload, ModelError, "nonnegative")
+    check_model_value("payload", p, "kg")
     check_choice("friction", friction, _FRICTION_MODELS, ModelError)
     masses = tuple(mi + p for mi in PAPER_MASSES)
     model = planar_arm(masses, PAPER_LENGTHS, gravity=(0.0, -PAPER_GRAVITY), link="point",
@@ -876,6 +881,7 @@ def paper_arm_printed(payload: float = 0.0, *, friction: str = "sign", name: str
         Negative or non-finite ``payload``, unknown ``friction``, or ``name`` not a valid C name.
     """
     p = check_scalar("payload", payload, ModelError, "nonnegative")
+    check_model_value("payload", p, "kg")
     check_choice("friction", friction, _FRICTION_MODELS, ModelError)
     m1, m2 = (mi + p for mi in PAPER_MASSES)
     l1, l2 = PAPER_LENGTHS
@@ -910,6 +916,8 @@ class DHLink:
     ``Rx(alpha) Tx(a) Rz(theta) Tz(d)`` with ``a``, ``alpha`` those of the previous link
     (``a_{i-1}``, ``alpha_{i-1}``).  A revolute joint's variable is ``theta = q + offset`` (``d``
     fixed); a prismatic joint's is ``d = q + offset`` (``theta`` fixed, Corke's ``PrismaticDH``).
+    Every number must be finite with magnitude at most :data:`~symbolic.chain.MODEL_BOUND` (1e6,
+    SI units); otherwise a :class:`ModelError` names the field.
 
     Attributes
     ----------
@@ -953,10 +961,12 @@ class DHLink:
     gear_ratio: float = 1.0
 
     def __post_init__(self):
-        for fname in ("d", "a", "alpha", "offset", "theta", "gear_ratio"):
+        for fname, unit in (("d", "m"), ("a", "m"), ("alpha", "rad"), ("offset", "rad or m"), ("theta", "rad"),
+                            ("gear_ratio", "")):
             v = check_finite(f"DHLink.{fname}", getattr(self, fname))
             if v.ndim != 0:
                 raise ModelError(f"DHLink.{fname}: expected a scalar, got shape {v.shape}")
+            check_model_value(f"DHLink.{fname}", v, unit)
             object.__setattr__(self, fname, float(v))
         check_choice("DHLink.joint", self.joint, _JOINTS, ModelError)
         if self.joint == "revolute" and self.theta != 0.0:
@@ -969,10 +979,12 @@ class DHLink:
         warn_degrees("DHLink.theta", self.theta)
         if self.joint == "revolute":
             warn_degrees("DHLink.offset", self.offset)
-        object.__setattr__(self, "mass", check_scalar("DHLink.mass", self.mass, ModelError, "nonnegative"))
-        object.__setattr__(self, "motor_inertia",
-                           check_scalar("DHLink.motor_inertia", self.motor_inertia, ModelError, "nonnegative"))
-        com = check_vector("DHLink.com", self.com, 3)
+        object.__setattr__(self, "mass", float(check_model_value(
+            "DHLink.mass", check_scalar("DHLink.mass", self.mass, ModelError, "nonnegative"), "kg")))
+        object.__setattr__(self, "motor_inertia", float(check_model_value(
+            "DHLink.motor_inertia", check_scalar("DHLink.motor_inertia", self.motor_inertia, ModelError, "nonnegative"),
+            "kg m^2")))
+        com = check_model_value("DHLink.com", check_vector("DHLink.com", self.com, 3), "m")
         inertia = check_inertia_tensor("DHLink.inertia", self.inertia)
         object.__setattr__(self, "com", tuple(map(float, com)))
         object.__setattr__(self, "inertia", tuple(tuple(map(float, row)) for row in inertia))
@@ -1148,7 +1160,12 @@ def _build(chain: SerialChain, friction, name: str, params: Mapping, what: str, 
     # a structurally singular M (e.g. a point mass on its own joint axis) is singular at every q, so one
     # generic configuration finds it; a regular arm is singular there only with probability 0
     q_probe = 0.1 + 0.7 * np.sqrt(np.arange(2, n + 2))
-    eig = np.linalg.eigvalsh(np.array(model.M(q_probe)))
+    M_probe, G_probe = np.array(model.M(q_probe)), np.array(model.G(q_probe))
+    if not (np.all(np.isfinite(M_probe)) and np.all(np.isfinite(G_probe))):
+        raise ModelError(f"{what}: expected a finite M(q) and G(q), got non-finite values at q = "
+                         f"{np.round(q_probe, 4).tolist()} (masses, lengths, inertias and gravity must be at most "
+                         f"{MODEL_BOUND:g} in magnitude, SI units)")
+    eig = np.linalg.eigvalsh(M_probe)
     if not eig.min() > 1e-12 * max(float(np.abs(eig).max()), 1e-300):
         raise ModelError(f"{what}: expected a positive definite M(q), got eigenvalues {eig.tolist()} at the generic "
                          f"configuration q = {np.round(q_probe, 4).tolist()}: some joint moves no mass or inertia")

@@ -48,8 +48,11 @@ the body it carries), never both::
     # coulomb, viscous, q_min, q_max, qdot_max, tau_max as in [[dh]]
 
 Every unknown or malformed key raises a :class:`~symbolic.errors.ModelError` naming the file and
-the key (``ur5.toml: dh[2].mass: expected values >= 0, got -1.0``).  Angles are radians; a twist
-beyond 2 pi warns (:class:`~symbolic.chain.RobotModelWarning`: likely degrees).
+the key (``ur5.toml: dh[2].mass: expected values >= 0, got -1.0``).  Every number except the limits
+(``q_min`` ... ``tau_max``, which need only be finite) must have a magnitude of at most
+:data:`~symbolic.chain.MODEL_BOUND` (1e6 in the SI units above), else the key is named
+(``dh[0].mass: expected |value| <= 1e+06 kg, got 1e+200``).  Angles are radians; a twist beyond
+2 pi warns (:class:`~symbolic.chain.RobotModelWarning`: likely degrees).
 """
 from __future__ import annotations
 
@@ -60,7 +63,7 @@ from pathlib import Path
 import numpy as np
 
 from . import robot as _robot
-from .chain import Body, Joint, SerialChain, transform
+from .chain import Body, Joint, SerialChain, check_model_value, transform
 from .errors import ModelError, check_c_name, check_choice, check_scalar, check_vector
 
 if sys.version_info >= (3, 11):
@@ -68,7 +71,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-__all__ = ["ROBOTS_DIR", "TOP_KEYS", "DH_KEYS", "JOINT_KEYS", "shipped_robots", "load_robot_file", "read_robot_file"]
+__all__ = ["MAX_FILE_BYTES", "ROBOTS_DIR", "TOP_KEYS", "DH_KEYS", "JOINT_KEYS", "shipped_robots", "load_robot_file", "read_robot_file"]
 
 #: The folder of the robot files shipped with the toolkit (package data).
 ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
@@ -81,6 +84,8 @@ DH_KEYS = ("joint", "d", "a", "alpha", "offset", "theta", "motor_inertia", "gear
 #: Keys of a ``[[joint]]`` row.
 JOINT_KEYS = ("name", "type", "xyz", "rpy", "axis", "armature", "body") + _COMMON_ROW
 _LIMIT_KEYS = ("q_min", "q_max", "qdot_max", "tau_max")
+#: Largest robot file read [bytes] (a 7-joint arm is about 2 KB; also stops ``/dev/zero``).
+MAX_FILE_BYTES = 1_000_000
 
 
 def shipped_robots() -> dict:
@@ -105,9 +110,12 @@ def _pose(where: str, value) -> np.ndarray:
         raise ModelError(f"{where}: expected a table {{ xyz = [x, y, z], rpy = [r, p, y] }}, got "
                          f"{type(value).__name__}")
     _unknown(f"{where}.", value, ("xyz", "rpy"))
-    xyz = check_vector(f"{where}.xyz", value.get("xyz", (0.0, 0.0, 0.0)), 3)
-    rpy = check_vector(f"{where}.rpy", value.get("rpy", (0.0, 0.0, 0.0)), 3)
-    return transform(xyz, rpy)
+    return transform(_xyz_rpy(where, value, "xyz", "m"), _xyz_rpy(where, value, "rpy", "rad"))
+
+
+def _xyz_rpy(where: str, table: dict, key: str, unit: str) -> np.ndarray:
+    """``table[key]`` (default zeros): three finite numbers of magnitude at most MODEL_BOUND."""
+    return check_model_value(f"{where}.{key}", check_vector(f"{where}.{key}", table.get(key, (0.0, 0.0, 0.0)), 3), unit)
 
 
 def _limits(where: str, rows: list) -> dict:
@@ -139,17 +147,26 @@ def read_robot_file(path) -> dict:
     Raises
     ------
     ModelError
-        Unreadable file, invalid TOML, or any unknown or malformed key (named).
+        Unreadable file, larger than :data:`MAX_FILE_BYTES`, not UTF-8, invalid TOML (also nested too
+        deeply for the parser), or any unknown, malformed or out-of-range key (named).
     """
     p = Path(os.fspath(path))
     tag = p.name
     try:
         with open(p, "rb") as fh:
-            data = tomllib.load(fh)
+            raw = fh.read(MAX_FILE_BYTES + 1)
     except OSError as err:
         raise ModelError(f"path: could not read the robot file {str(p)!r}: {err.strerror}") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ModelError(f"path: expected a robot file of at most {MAX_FILE_BYTES} bytes, got a larger one {str(p)!r}")
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as err:
+        raise ModelError(f"{tag}: not valid TOML: not UTF-8 text ({err.reason} at byte {err.start})") from None
     except tomllib.TOMLDecodeError as err:
         raise ModelError(f"{tag}: not valid TOML: {err}") from None
+    except RecursionError:              # tomllib parses nested arrays and inline tables recursively
+        raise ModelError(f"{tag}: not valid TOML for a robot file: arrays or tables nested too deeply") from None
     try:
         return _read(data, tag)
     except ModelError as err:
@@ -165,7 +182,8 @@ def _read(data: dict, tag: str) -> dict:
     for key in ("label", "description"):
         if key in data and not isinstance(data[key], str):
             raise ModelError(f"{key}: expected a string, got {type(data[key]).__name__}")
-    gravity = tuple(check_vector("gravity", data.get("gravity", (0.0, 0.0, -9.81)), 3))
+    gravity = tuple(float(g) for g in check_model_value(
+        "gravity", check_vector("gravity", data.get("gravity", (0.0, 0.0, -9.81)), 3), "m/s^2"))
     base = _pose("base", data["base"]) if "base" in data else None
     tool = _pose("tool", data["tool"]) if "tool" in data else None
     fr_table = data.get("friction", {})
@@ -185,9 +203,10 @@ def _read(data: dict, tag: str) -> dict:
     for i, r in enumerate(rows):
         _unknown(f"{key}[{i}].", r, DH_KEYS if has_dh else JOINT_KEYS)
     for i, r in enumerate(rows):
-        for k in ("coulomb", "viscous"):
+        for k, unit in (("coulomb", "N m"), ("viscous", "N m s/rad")):
             if k in r:
-                check_scalar(f"{key}[{i}].{k}", r[k], ModelError, "nonnegative")
+                check_model_value(f"{key}[{i}].{k}", check_scalar(f"{key}[{i}].{k}", r[k], ModelError, "nonnegative"),
+                                  unit)
         for k in ("q_min", "q_max"):
             if k in r:
                 check_scalar(f"{key}[{i}].{k}", r[k], ModelError)
@@ -227,8 +246,7 @@ def _read(data: dict, tag: str) -> dict:
                 raise ModelError(f"{where}.name: expected a non-empty string, got {jname!r}")
             jtype = r.get("type", "revolute")
             check_choice(f"{where}.type", jtype, ("revolute", "prismatic"), ModelError)
-            origin = transform(check_vector(f"{where}.xyz", r.get("xyz", (0.0, 0.0, 0.0)), 3),
-                               check_vector(f"{where}.rpy", r.get("rpy", (0.0, 0.0, 0.0)), 3))
+            origin = transform(_xyz_rpy(where, r, "xyz", "m"), _xyz_rpy(where, r, "rpy", "rad"))
             try:
                 joints.append(Joint(jname, jtype, origin, r.get("axis", (0.0, 0.0, 1.0)),
                                     armature=r.get("armature", 0.0)))

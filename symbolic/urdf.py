@@ -13,7 +13,10 @@ every mesh and scene graph switched off.  :func:`urdf_chain` does the tree work:
   (normalised);
 * floating and planar joints anywhere below ``root``, mimic joints on the chain, moving joints on
   branches when no ``tip`` is chosen, and moving bodies without any ``<inertial>`` raise a
-  :class:`~symbolic.errors.ModelError` naming the element.
+  :class:`~symbolic.errors.ModelError` naming the element;
+* every mass, inertia, origin, friction and damping must be finite and at most
+  :data:`~symbolic.chain.MODEL_BOUND` (1e6, SI units) in magnitude (a ModelError names the link or
+  joint); limits need only be finite.
 
 :func:`chain_to_urdf` writes a chain as URDF text (used by the tests to hand DH arms to Pinocchio,
 and by users to export a DH table).
@@ -27,7 +30,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .chain import Body, Joint, SerialChain
+from .chain import Body, Joint, SerialChain, check_model_value
 from .errors import ModelError, check_vector
 
 __all__ = ["URDF_EXTRA", "urdf_chain", "chain_to_urdf", "matrix_rpy", "c_name"]
@@ -244,8 +247,9 @@ def urdf_chain(path, *, root: str | None = None, tip: str | None = None,
                 out_joints.append(Joint(j.name, _MOVING[j.type], T @ _origin(j), axis, lower=lower, upper=upper,
                                         velocity=velocity, effort=effort))
                 dyn = j.dynamics
-                coulomb.append(float(dyn.friction or 0.0) if dyn is not None else 0.0)
-                viscous.append(float(dyn.damping or 0.0) if dyn is not None else 0.0)
+                for attr, out, unit in (("friction", coulomb, "N m"), ("damping", viscous, "N m s/rad")):
+                    value = float(getattr(dyn, attr) or 0.0) if dyn is not None else 0.0
+                    out.append(float(check_model_value(f"joint {j.name!r}: dynamics {attr}", value, unit)))
                 body = Body(lk, 0.0)
                 has_inertial = False
                 T = np.eye(4)
