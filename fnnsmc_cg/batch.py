@@ -280,10 +280,10 @@ class BatchRollout:
         xs = self._columns("x0", xs, None, 2 * n, B)
         # every buffer in the layout of the mapped Function: a (rows, B) or (rows, B K) column-major
         # argument is a C-contiguous (B, rows) or (B, K, rows) array, so nothing is converted per chunk
-        extra = [np.array(np.broadcast_to(th, (B, 3)))]
+        extra = [np.array(np.broadcast_to(th, (B, 3)), order="C")]
         if ctrl.has_params:
             ps = self._columns("params", params, ctrl.p0, len(ctrl.p0), B)
-            extra.append(np.array(np.broadcast_to(ps, (B, ps.shape[1]))))
+            extra.append(np.array(np.broadcast_to(ps, (B, ps.shape[1])), order="C"))
         N, K, ns = self.N, self.K, ctrl.n_state
         M = self.n_chunks * K
         X = np.empty((B, M + 1, 2 * n))

@@ -82,6 +82,7 @@ def test_cli_sweep_two_controllers_writes_table_csv_plot(tmp_path, capsys):
     assert not (out / "sweep.png").exists()
 
 
+@pytest.mark.slow
 def test_plot_sweep_one_series_per_controller_against_payload():
     from fnnsmc_cg.sweep import SweepResult, plot_sweep
     rng = np.random.default_rng(0)
