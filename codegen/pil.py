@@ -16,9 +16,9 @@ in the bundle directory
    written back through semihosting; it prints the stack high-water mark of the step (painted
    stack, libm included; also for one step with huge joint angles, libm's slow argument
    reduction) and the instructions per step (QEMU counts instructions, it does not model cycles);
-4. compares the target's outputs with the host's: every status equal, tau, log and the final state
-   within ``PIL_RTOL`` of each entry's scale (its largest magnitude over the run); prints the
-   number of bit-identical values and the largest difference.
+4. compares the target's outputs with the host's: every status equal, tau, log and the state
+   after every step within ``PIL_RTOL`` of each entry's scale (its largest magnitude over the
+   run); prints the number of bit-identical values and the largest difference.
 
 Into a bundle written without them: ``python -m codegen.pil BUNDLE_DIR`` (:func:`write_pil`),
 then ``make -C BUNDLE_DIR -f pil.mk pil``.
@@ -59,8 +59,11 @@ PIL_FILES = ("pil_format.h", "pil_target.h", "pil_startup.c", "pil_semihost.c", 
              "pil_mps2_an386.ld", "pil_record.c", "pil_compare.c", "pil.mk")
 """The files :func:`pil_sources` returns, in this order."""
 
-PIL_RTOL = 1e-4
-"""Default tolerance of ``make pil``: |target - host| <= PIL_RTOL * (the entry's largest |host| over the run)."""
+PIL_RTOL = 1e-5
+"""Default tolerance of ``make pil``: |target - host| <= PIL_RTOL * (the entry's largest |host| over the run).
+
+Measured on the paper FNN-SMC's 10 s closed loop: 1.1e-7 (tau), 1.6e-7 (log), 5e-7 (state), the
+1-ulp differences of newlib's and glibc's sinf/cosf/expf carried through the adaptive state."""
 
 PIL_STACK_SIZE = 16384
 """Bytes of stack the linker script reserves (and the reset handler paints) [B]."""

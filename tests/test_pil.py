@@ -105,12 +105,10 @@ def test_write_pil_needs_a_bundle(tmp_path, capsys):
     assert "bundle_dir: expected a bundle directory" in capsys.readouterr().err
 
 
-def _outputs(path: Path, n_out: int, n_state: int):
-    """(status, values, final state) of a PIL output file (pil_format.h)."""
-    raw = path.read_bytes()[16:]
-    body, state = raw[:len(raw) - 4 * n_state], np.frombuffer(raw[len(raw) - 4 * n_state:], "<f4")
-    rec = np.frombuffer(body, dtype=np.dtype([("status", "<i4"), ("v", "<f4", (n_out,))]))
-    return rec["status"], rec["v"], state
+def _outputs(path: Path, n_out: int):
+    """(status, values) of a PIL output file (pil_format.h): per sample, tau, log and the state after."""
+    rec = np.frombuffer(path.read_bytes()[16:], dtype=np.dtype([("status", "<i4"), ("v", "<f4", (n_out,))]))
+    return rec["status"], rec["v"]
 
 
 @pytest.mark.cross
@@ -146,15 +144,19 @@ def test_make_pil_on_qemu(tmp_path):
     n_state = int(re.search(r"#define PAPER_FNNSMC_N_STATE (\d+)", header).group(1))
     # the recording is main.c's closed loop: the host outputs are the trajectory's torques
     traj = np.genfromtxt(pil / "trajectory.csv", delimiter=",", names=True, comments="#")
-    status, values, _ = _outputs(pil / "host_out.bin", n + n_log, n_state)
+    n_out = n + n_log + n_state
+    status, values = _outputs(pil / "host_out.bin", n_out)
     assert len(traj) == 200 and np.all(status == 0)
     for i in range(n):
         # the CSV prints %.9g, which round-trips a float exactly
         np.testing.assert_array_equal(values[:, i], traj[f"tau{i}"].astype(np.float32))
     # target and host differ only by newlib's libm against glibc's: far inside PIL_RTOL
-    t_status, t_values, _ = _outputs(pil / "target_out.bin", n + n_log, n_state)
+    t_status, t_values = _outputs(pil / "target_out.bin", n_out)
     np.testing.assert_array_equal(t_status, status)
-    np.testing.assert_allclose(t_values[:, :n], values[:, :n], rtol=0, atol=PIL_RTOL * np.abs(values[:, :n]).max())
+    # (each entry against its largest magnitude over the run, as pil_compare judges it)
+    excess = np.abs(t_values - values) - PIL_RTOL * np.abs(values).max(axis=0)
+    assert excess.max() <= 0, f"entry {np.unravel_index(excess.argmax(), excess.shape)} outside PIL_RTOL"
+    assert np.mean(t_values[:, :n] == values[:, :n]) > 0.5  # most torques bit-identical (measured 95 %)
 
     # the target's exit status reaches make: no inputs -> status 2 and the reason on the console
     (pil / "inputs.bin").unlink()
@@ -164,11 +166,11 @@ def test_make_pil_on_qemu(tmp_path):
     assert qemu.returncode == 2, qemu.stderr
     assert (bundle / "console.txt").read_text() == "pil: cannot read build/pil/inputs.bin\n"
 
-    # a target output off by 1e-3 of tau's scale is caught
+    # a target torque off by 1e-4 of its scale is caught
     raw = bytearray((pil / "target_out.bin").read_bytes())
     k, j = 100, 1
-    off = 16 + k * 4 * (1 + n + n_log) + 4 + 4 * j
-    bad = np.float32(values[k, j] + 1e-3 * np.abs(values[:, j]).max())
+    off = 16 + k * 4 * (1 + n_out) + 4 + 4 * j
+    bad = np.float32(values[k, j] + 1e-4 * np.abs(values[:, j]).max())
     raw[off:off + 4] = bad.tobytes()
     (pil / "bad_out.bin").write_bytes(bytes(raw))
     cmp = subprocess.run([str(pil / "compare"), "host_out.bin", "bad_out.bin", repr(PIL_RTOL)], cwd=pil,
