@@ -222,3 +222,48 @@ def test_dh_arm_singular_tail_used_to_give_inf():
 def test_robot_bad_input(call, match):
     with pytest.raises(ModelError, match=match):
         call()
+
+
+# ---------------------------------------------------------------------------------------------
+# bounds (issue 13): every number of a robot is finite and at most MODEL_BOUND = 1e6 (SI units)
+
+_DH = dict(d=0.0, a=1.0, alpha=0.0, mass=1.0)
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda: robot.planar_arm([1, 1], [1e200, 1e200]), r"lengths: expected \|value\| <= 1e\+06 m, got \[1e\+200, 1e\+200\]"),
+    (lambda: robot.planar_arm([1, 2e6], [1, 1]), r"masses: expected \|value\| <= 1e\+06 kg, got \[1.0, 2000000.0\]"),
+    (lambda: robot.planar_arm([1, 1], [1, 1], gravity=(0, -1e7)), r"gravity: expected \|value\| <= 1e\+06 m/s\^2"),
+    (lambda: robot.planar_arm([1, 1], [1, 1], friction={"coulomb": (1e7, 0), "viscous": (0, 0)}),
+     r"friction.coulomb: expected \|value\| <= 1e\+06 N m"),
+    (lambda: robot.planar_arm([1, 1], [1, 1], friction={"coulomb": (0, 0), "viscous": (0, 1e300)}),
+     r"friction.viscous: expected \|value\| <= 1e\+06 N m s/rad"),
+    (lambda: robot.Friction((0,), (0,), "tanh", width=1e9), r"friction.width: expected \|value\| <= 1e\+06 rad/s"),
+    (lambda: robot.paper_arm(payload=1e300), r"payload: expected \|value\| <= 1e\+06 kg, got 1e\+300"),
+    (lambda: robot.paper_arm_printed(payload=1e7), r"payload: expected \|value\| <= 1e\+06 kg"),
+    (lambda: robot.paper_arm(payload=10 ** 400), r"payload: expected finite values .*beyond the float range"),
+    (lambda: robot.DHLink(**{**_DH, "a": 1e7}), r"DHLink.a: expected \|value\| <= 1e\+06 m, got 10000000.0"),
+    (lambda: robot.DHLink(**{**_DH, "d": -1e7}), r"DHLink.d: expected \|value\| <= 1e\+06 m"),
+    (lambda: robot.DHLink(**{**_DH, "mass": 1e12}), r"DHLink.mass: expected \|value\| <= 1e\+06 kg"),
+    (lambda: robot.DHLink(**{**_DH, "com": (0, 0, 1e9)}), r"DHLink.com: expected \|value\| <= 1e\+06 m"),
+    (lambda: robot.DHLink(**{**_DH, "inertia": (1e7, 1e7, 1e7)}), r"DHLink.inertia: expected \|value\| <= 1e\+06 kg m\^2"),
+    (lambda: robot.DHLink(**{**_DH, "motor_inertia": 1e7}), r"DHLink.motor_inertia: expected \|value\| <= 1e\+06 kg m\^2"),
+    (lambda: robot.DHLink(**{**_DH, "gear_ratio": -1e300}), r"DHLink.gear_ratio: expected \|value\| <= 1e\+06, got"),
+    (lambda: robot.DHLink(**{**_DH, "alpha": 1e7}), r"DHLink.alpha: expected \|value\| <= 1e\+06 rad"),
+    (lambda: robot.dh_arm([robot.DHLink(**_DH)], gravity=(0, 0, 1e9)), r"gravity: expected \|value\| <= 1e\+06 m/s\^2"),
+    (lambda: robot.dh_arm([robot.DHLink(**_DH)], tool=robot.transform((0, 0, 1e9))),
+     r"tool translation: expected \|value\| <= 1e\+06 m"),
+    (lambda: robot.with_tool_payload(robot.paper_arm(), 1e9), r"mass: expected \|value\| <= 1e\+06 kg"),
+])
+def test_out_of_range_values_name_the_argument_and_the_range(call, match):
+    with pytest.raises(ModelError, match=match):
+        call()
+
+
+def test_the_largest_accepted_values_give_a_finite_positive_definite_M():
+    from symbolic.chain import MODEL_BOUND
+
+    arm = robot.planar_arm([MODEL_BOUND] * 3, [MODEL_BOUND] * 3, gravity=(0.0, -MODEL_BOUND))
+    M = arm.eval_M([0.3, -0.2, 0.1])
+    assert np.all(np.isfinite(M)) and np.all(np.isfinite(arm.eval_G([0.3, -0.2, 0.1])))
+    assert np.linalg.eigvalsh(M).min() > 0

@@ -90,6 +90,24 @@ _ROW = "[[dh]]\nd = 0.1\na = 0.5\nalpha = 0.0\nmass = 1.0\n"
     ('name = "a"\nconvention = "standard"\n[[joint]]\nmass = 1.0\n', "arm.toml: convention: only for"),
     ('name = "a"\n[[dh]]\nd = 0.0\na = 1.0\nalpha = 0.0\nmass = 1.0\ncom = [-1.0, 0.0, 0.0]\n',
      r"arm.toml: chain: expected a positive definite M\(q\)"),
+    # bounds: |value| <= MODEL_BOUND = 1e6 (SI units); limits need only be finite
+    ('name = "a"\n' + _ROW.replace("mass = 1.0", "mass = 1e200"), r"arm.toml: dh\[0\].mass: expected \|value\| <= 1e\+06 kg"),
+    ('name = "a"\n' + _ROW.replace("mass = 1.0", "mass = " + "9" * 400), r"arm.toml: dh\[0\].mass: expected finite"),
+    ('name = "a"\n' + _ROW.replace("a = 0.5", "a = 2e6"), r"arm.toml: dh\[0\].a: expected \|value\| <= 1e\+06 m"),
+    ('name = "a"\n' + _ROW + "inertia = [1e7, 1e7, 1e7]\n", r"arm.toml: dh\[0\].inertia: expected \|value\| <= 1e\+06"),
+    ('name = "a"\n' + _ROW + "coulomb = 1e9\n", r"arm.toml: dh\[0\].coulomb: expected \|value\| <= 1e\+06 N m"),
+    ('name = "a"\n' + _ROW + "viscous = 1e9\n", r"arm.toml: dh\[0\].viscous: expected \|value\| <= 1e\+06 N m s/rad"),
+    ('name = "a"\ngravity = [0, 0, -1e300]\n' + _ROW, r"arm.toml: gravity: expected \|value\| <= 1e\+06 m/s\^2"),
+    ('name = "a"\ntool = { xyz = [0, 0, 1e9] }\n' + _ROW, r"arm.toml: tool.xyz: expected \|value\| <= 1e\+06 m"),
+    ('name = "a"\n[[joint]]\nxyz = [1e9, 0, 0]\nmass = 1.0\ncom = [1, 0, 0]\n',
+     r"arm.toml: joint\[0\].xyz: expected \|value\| <= 1e\+06 m"),
+    ('name = "a"\n[[joint]]\nrpy = [0, 0, 1e9]\nmass = 1.0\ncom = [1, 0, 0]\n',
+     r"arm.toml: joint\[0\].rpy: expected \|value\| <= 1e\+06 rad"),
+    ('name = "a"\n[[joint]]\nmass = 1e9\ncom = [1, 0, 0]\n', r"arm.toml: joint\[0\].mass: expected \|value\| <= 1e\+06 kg"),
+    ('name = "a"\n[[joint]]\nmass = 1.0\ncom = [1, 0, 0]\narmature = 1e9\n',
+     r"arm.toml: joint\[0\].armature: expected \|value\| <= 1e\+06 kg m\^2"),
+    ('name = "a"\ngravity = ' + "[" * 5000 + "]" * 5000 + "\n" + _ROW, "arm.toml: not valid TOML for a robot file: arrays "
+     "or tables nested too deeply"),
 ])
 def test_bad_robot_files_name_the_key(tmp_path, text, match):
     p = _write(tmp_path, text)
@@ -100,6 +118,15 @@ def test_bad_robot_files_name_the_key(tmp_path, text, match):
 def test_unreadable_file(tmp_path):
     with pytest.raises(ModelError, match="path: could not read the robot file"):
         robot.load_robot_file(tmp_path / "missing.toml")
+    with pytest.raises(ModelError, match="path: could not read the robot file .*Is a directory"):
+        robot.load_robot_file(tmp_path)
+    binary = tmp_path / "bin.toml"
+    binary.write_bytes(b'name = "a"\n\xff\xfe\n')
+    with pytest.raises(ModelError, match=r"bin.toml: not valid TOML: not UTF-8 text \(invalid start byte at byte 11\)"):
+        robot.load_robot_file(binary)
+    with pytest.raises(ModelError, match=r"path: expected a robot file of at most 1000000 bytes, got a larger one "
+                                         r"'/dev/zero'"):
+        robot.load_robot_file("/dev/zero")
 
 
 def test_keys_are_documented():

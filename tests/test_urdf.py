@@ -177,6 +177,21 @@ def _write(tmp_path, body, name="t.urdf"):
      "joint 'j': expected its parent and child among the links, got the unknown link 'zz'"),
     ('<link name="base"/><link name="b2"/>' + _L.format("a") + _J.format("j1", "revolute", "base", "a", ""), {},
      r"root: expected one root link in the URDF, got \['base', 'b2'\]"),
+    # bounds: |value| <= MODEL_BOUND = 1e6 (SI units)
+    ('<link name="base"/>' + _L.format("a").replace('value="1"', 'value="1e200"')
+     + _J.format("j1", "revolute", "base", "a", ""), {}, r"body a: mass: expected \|value\| <= 1e\+06 kg, got 1e\+200"),
+    ('<link name="base"/>' + _L.format("a").replace('izz="0.01"', 'izz="1e9"')
+     + _J.format("j1", "revolute", "base", "a", ""), {}, r"body a: inertia: expected \|value\| <= 1e\+06 kg m\^2"),
+    ('<link name="base"/>' + _L.format("a") + _J.format("j1", "revolute", "base", "a", '<origin xyz="0 0 1e300"/>'),
+     {}, r"joint j1: origin translation: expected \|value\| <= 1e\+06 m"),
+    ('<link name="base"/>' + _L.format("a") + _J.format("j1", "revolute", "base", "a", '<dynamics friction="1e30"/>'),
+     {}, r"joint 'j1': dynamics friction: expected \|value\| <= 1e\+06 N m, got 1e\+30"),
+    ('<link name="base"/>' + _L.format("a") + _J.format("j1", "revolute", "base", "a", '<dynamics damping="1e7"/>'),
+     {}, r"joint 'j1': dynamics damping: expected \|value\| <= 1e\+06 N m s/rad"),
+    ('<link name="base"/>' + _L.format("a").replace('value="1"', 'value="nan"')
+     + _J.format("j1", "revolute", "base", "a", ""), {}, r"body a: mass: expected finite values"),
+    ('<link name="base"/>' + _L.format("a") + _J.format("j1", "revolute", "base", "a", ""), {"gravity": (0, 0, 1e9)},
+     r"gravity: expected \|value\| <= 1e\+06 m/s\^2"),
 ])
 def test_urdf_errors_name_the_element(tmp_path, body, kwargs, match):
     _need_parser()
