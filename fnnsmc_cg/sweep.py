@@ -47,6 +47,7 @@ from .batch import BatchRollout
 from .metrics import METRIC_NAMES, metrics_from_signals
 from .presets import controller_for
 from .scenarios import get_scenario
+from .simulate import DIVERGED_ERROR, DIVERGED_TORQUE
 
 __all__ = ["BLOCK", "TABLE_METRICS", "QUANTILES", "EXECUTORS", "SweepSpec", "SweepResult", "parse_range",
            "draw_run", "run_sweep", "quantile_table", "plot_sweep", "add_arguments", "cli_sweep"]
@@ -55,11 +56,9 @@ __all__ = ["BLOCK", "TABLE_METRICS", "QUANTILES", "EXECUTORS", "SweepSpec", "Swe
 BLOCK = 8
 #: The metrics of the quantile table (all of :data:`fnnsmc_cg.metrics.METRIC_NAMES` are in the CSV).
 TABLE_METRICS = ("rms_error", "max_error_last_half", "rms_torque", "chattering_index")
-#: Quantiles of the table.
+#: Quantiles of the table (empirical, no interpolation: ``numpy.quantile(method="inverted_cdf")``).
 QUANTILES = (0.05, 0.5, 0.95, 1.0)
 EXECUTORS = ("local", "dask")
-#: A run counts as diverged when a joint's error exceeds this [rad] or a metric is not finite.
-DIVERGED_ERROR = math.pi
 
 
 def parse_range(option: str, text, minimum: float | None = None) -> tuple:
@@ -234,8 +233,12 @@ def run_block(controller: str, spec: SweepSpec, runs) -> list:
     Returns
     -------
     list of list of float
-        Per run: ``[payload, friction_scale, disturbance_scale, q0[0..n-1], max_abs_error,
-        every metric per joint]`` (the CSV's columns after ``controller, seed, run``).
+        Per run: ``[payload, friction_scale, disturbance_scale, q0[0..n-1], diverged, max_abs_error,
+        every metric per joint]`` (the CSV's columns after ``controller, seed, run``).  A run
+        diverged (1.0) when a sample is not finite, a joint's error exceeds
+        :data:`fnnsmc_cg.simulate.DIVERGED_ERROR` or a torque :data:`~fnnsmc_cg.simulate.DIVERGED_TORQUE`
+        (the bounds of :func:`~fnnsmc_cg.simulate.simulate`); its metrics are then ``inf``
+        (unbounded, as :func:`~fnnsmc_cg.metrics.compute_metrics` reports a diverged run).
     """
     ro = rollout_for(controller, spec)
     n = ro.ctrl.n
@@ -247,10 +250,15 @@ def run_block(controller: str, spec: SweepSpec, runs) -> list:
     with np.errstate(all="ignore"):       # a diverged run gives inf/nan metrics, which are reported
         for b in range(len(runs)):
             e = res.q_des - res.q[b]
-            m = metrics_from_signals(res.t, e, res.tau[b], res.Ts)
-            max_err = float(np.max(np.abs(e))) if np.all(np.isfinite(e)) else math.inf
-            vals = [v for name in METRIC_NAMES for v in getattr(m, name)]
-            rows.append([*theta[b], *draws[b][1], max_err, *vals])
+            finite = bool(np.all(np.isfinite(e)) and np.all(np.isfinite(res.tau[b])))
+            max_err = float(np.max(np.abs(e))) if finite else math.inf
+            diverged = not finite or max_err > DIVERGED_ERROR or float(np.max(np.abs(res.tau[b]))) > DIVERGED_TORQUE
+            if diverged:
+                vals = [math.inf] * (len(METRIC_NAMES) * n)
+            else:
+                m = metrics_from_signals(res.t, e, res.tau[b], res.Ts)
+                vals = [v for name in METRIC_NAMES for v in getattr(m, name)]
+            rows.append([*theta[b], *draws[b][1], float(diverged), max_err, *vals])
     return rows
 
 
@@ -354,10 +362,8 @@ class SweepResult:
 
 
 def _quantiles(v: np.ndarray) -> dict:
-    fin = v[np.isfinite(v)]
-    if fin.size == 0:
-        return {"q05": math.nan, "q50": math.nan, "q95": math.nan, "max": math.nan}
-    q = np.quantile(fin, QUANTILES)
+    # no interpolation: a diverged run's inf stays inf (inf - inf would give nan)
+    q = np.nanquantile(v, QUANTILES, method="inverted_cdf") if v.size else np.full(len(QUANTILES), math.nan)
     return {"q05": float(q[0]), "q50": float(q[1]), "q95": float(q[2]), "max": float(q[3])}
 
 
@@ -411,9 +417,9 @@ def run_sweep(spec: SweepSpec, *, executor: str = "local", workers: int = 1, sch
         first = next(iter(rollouts.values()))
         n = first.ctrl.n
         head = ["controller", "seed", "run", "payload", "friction_scale", "disturbance_scale",
-                *[f"q0[{j}]" for j in range(n)], "max_abs_error", *_columns(n)]
+                *[f"q0[{j}]" for j in range(n)], "diverged", "max_abs_error", *_columns(n)]
         # the columns kept in memory (a few floats per run) for the quantile table and the plot
-        keep = {k: head.index(k) - 3 for k in ["payload", "max_abs_error",
+        keep = {k: head.index(k) - 3 for k in ["payload", "diverged", "max_abs_error",
                                                 *(f"{m}[{j}]" for m in TABLE_METRICS for j in range(n))]}
         kept = {c: {k: np.empty(spec.runs) for k in keep} for c in spec.controllers}
         out_dir = None if out is None else Path(out)
@@ -457,8 +463,7 @@ def run_sweep(spec: SweepSpec, *, executor: str = "local", workers: int = 1, sch
     table = {}
     for c in spec.controllers:
         k = kept[c]
-        div = ~np.isfinite(k["max_abs_error"]) | (k["max_abs_error"] > DIVERGED_ERROR)
-        table[c] = {"diverged": int(div.sum()),
+        table[c] = {"diverged": int(k["diverged"].sum()),
                     **{f"{m}[{j}]": _quantiles(k[f"{m}[{j}]"]) for m in TABLE_METRICS for j in range(n)}}
     elapsed = time.perf_counter() - t0
     result = SweepResult(spec=spec, table=table, csv_path=csv_path, json_path=None, plot_path=None,
@@ -470,7 +475,7 @@ def run_sweep(spec: SweepSpec, *, executor: str = "local", workers: int = 1, sch
                             "rng": "numpy.random.default_rng([seed, run])",
                             "payload_meaning": ("kg added to each link (Section IV.B)" if first.scenario.robot is None
                                                 else "kg point mass at the flange"),
-                            "diverged_error": DIVERGED_ERROR},
+                            "diverged_error": DIVERGED_ERROR, "diverged_torque": DIVERGED_TORQUE},
                "samples_per_run": first.N, "Ts": first.Ts, "elapsed_s": elapsed, "build_s": build_time,
                "quantiles": table}
         result.json_path = write_json(out_dir / "summary.json", doc) or out_dir / "summary.json"

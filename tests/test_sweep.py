@@ -124,3 +124,13 @@ def test_quantile_table_lists_every_controller_and_metric():
     lines = quantile_table(res).splitlines()
     assert lines[0].endswith("diverged / 5 |") and lines[2] == "| a | rms_error[0] | 1 | 2 | 3 | 4 | 1 |"
     assert len(lines) == 4
+
+
+@pytest.mark.slow
+def test_a_diverged_run_is_counted_and_unbounded(tmp_path):
+    spec = SweepSpec(("fnnsmc",), runs=1, disturbance_scale=(1e7, 1e7), duration=DURATION)
+    res = run_sweep(spec, workers=1, out=tmp_path, plot=False)
+    assert res.table["fnnsmc"]["diverged"] == 1
+    assert res.table["fnnsmc"]["rms_error[0]"]["q50"] == np.inf
+    row = next(csv.DictReader((tmp_path / "sweep.csv").read_text().splitlines()))
+    assert row["diverged"] == "1.0" and float(row["max_abs_error"]) > 10.0 and row["rms_torque[1]"] == "inf"
