@@ -50,7 +50,7 @@ def workloads(steps: int):
     t = np.arange(steps) * ctrl.Ts
     q_des, qdot_des, qddot_des = (r.T for r in sc.reference_numpy(t))
     noise = lambda: 0.01 * rng.standard_normal((n, steps))  # noqa: E731
-    step_args = [t[None, :], q_des + noise(), qdot_des + noise(), q_des, qdot_des, qddot_des, ctrl.x0]
+    step_args = [t[None, :], q_des + noise(), qdot_des + noise(), q_des, qdot_des, qddot_des, ctrl.x0, ctrl.p0]
     sample = closed_loop_sample(ctrl, sc.plant(), sc.reference_function(), sc.disturbance_function(), DEFAULT_N_SUB)
     K = DEFAULT_CHUNK
     loop = chunk_function(sample, sc.reference_function(), K, f"{ctrl.name}_bench_loop{K}")

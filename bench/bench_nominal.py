@@ -161,7 +161,8 @@ def build_controller(kind: str, model, nominal: str, compensation: str):
 def step_inputs(ctrl, rng) -> list:
     n = ctrl.n
     q = rng.uniform(-1, 1, n)
-    return [0.0, q, rng.uniform(-0.5, 0.5, n), q + 0.01, rng.uniform(-0.5, 0.5, n), rng.uniform(-1, 1, n), ctrl.x0]
+    return [0.0, q, rng.uniform(-0.5, 0.5, n), q + 0.01, rng.uniform(-0.5, 0.5, n), rng.uniform(-1, 1, n), ctrl.x0,
+            ctrl.p0]
 
 
 def main(argv=None) -> int:

@@ -13,11 +13,16 @@ against it.
   forward-Euler updates followed by projection);
 * :func:`simulate_loop` - the sampled loop (ZOH, ``n_sub`` RK4 sub-steps, ``De`` at the stage
   times), the same convention as :mod:`symbolic.closed_loop`.
+
+Run-time parameters: each controller has ``param_names`` and ``p0`` (its own layout, written from
+the shared spec; a test checks it against the symbolic step's) and ``step(..., state, params=None)``
+(default: the current parameters, initially ``p0``).  Nothing here raises on a diverging run: the
+arithmetic runs under ``np.errstate(all="ignore")`` and non-finite values propagate for the caller
+to detect.
 """
 from __future__ import annotations
 
 import itertools
-import math
 from dataclasses import dataclass
 from typing import Callable, Mapping
 
@@ -108,7 +113,7 @@ class PaperArmNumpy:
             Symmetric positive-definite ``M(q)`` [kg m^2].
         """
         m1, m2, l1, l2 = self.m1, self.m2, self.l1, self.l2
-        c2 = math.cos(q[1])
+        c2 = np.cos(q[1])
         m12 = m2 * l2 ** 2 + m2 * l1 * l2 * c2
         return np.array([[(m1 + m2) * l1 ** 2 + m2 * l2 ** 2 + 2 * m2 * l1 * l2 * c2, m12],
                          [m12, m2 * l2 ** 2]])
@@ -128,7 +133,7 @@ class PaperArmNumpy:
         numpy.ndarray, shape (2, 2)
             ``C(q, qdot)`` [kg m^2/s]; ``C qdot`` is the Coriolis/centripetal torque [N m].
         """
-        h = self.m2 * self.l1 * self.l2 * math.sin(q[1])
+        h = self.m2 * self.l1 * self.l2 * np.sin(q[1])
         return np.array([[-h * qdot[1], -h * (qdot[0] + qdot[1])], [h * qdot[0], 0.0]])
 
     def G(self, q) -> np.ndarray:
@@ -145,8 +150,8 @@ class PaperArmNumpy:
             ``[(m1 + m2) l1 g cos(q1) + m2 l2 g cos(q1 + q2), m2 l2 g cos(q1 + q2)]`` [N m].
         """
         m1, m2, l1, l2, g = self.m1, self.m2, self.l1, self.l2, self.g
-        c12 = math.cos(q[0] + q[1])
-        return np.array([(m1 + m2) * l1 * g * math.cos(q[0]) + m2 * l2 * g * c12, m2 * l2 * g * c12])
+        c12 = np.cos(q[0] + q[1])
+        return np.array([(m1 + m2) * l1 * g * np.cos(q[0]) + m2 * l2 * g * c12, m2 * l2 * g * c12])
 
     def F(self, qdot) -> np.ndarray:
         """Friction torque ``F(qdot)`` of eq. (1): ``coulomb_i phi(qdot_i) + viscous_i qdot_i``.
@@ -196,21 +201,61 @@ class PaperArmNumpy:
 # ---------------------------------------------------------------------------------------------
 # controllers
 
-class PIDNumpy:
+class _ParamLayout:
+    """Named run-time parameters: ``(attribute, value, scalar)`` groups unpacked from a flat vector."""
+
+    def _layout(self, groups):
+        names, self._slices, o = [], [], 0
+        for attr, value, scalar in groups:
+            k = 1 if scalar else int(np.size(value))
+            names += [attr] if scalar else [f"{attr}[{i}]" for i in range(k)]
+            self._slices.append((attr, slice(o, o + k), scalar))
+            o += k
+        self.param_names = tuple(names)
+        self.p0 = np.concatenate([np.atleast_1d(np.asarray(v, float)) for _, v, _ in groups])
+        self._p_cur = self.p0.copy()
+        self._apply(self.p0)
+
+    def _apply(self, p):
+        for attr, sl, scalar in self._slices:
+            setattr(self, attr, float(p[sl][0]) if scalar else p[sl].copy())
+
+    def use_params(self, params) -> None:
+        """Make ``params`` (by ``param_names``) the current run-time parameters.
+
+        Parameters
+        ----------
+        params : array_like, shape (n_params,)
+
+        Raises
+        ------
+        ConfigError
+            Wrong shape.
+        """
+        p = np.asarray(params, dtype=float).ravel()
+        if p.shape != self.p0.shape:
+            raise ConfigError(f"params: expected shape {self.p0.shape} ({', '.join(self.param_names)}), "
+                              f"got shape {np.shape(params)}")
+        if not np.array_equal(p, self._p_cur, equal_nan=True):
+            self._p_cur = p.copy()
+            self._apply(p)
+
+
+class PIDNumpy(_ParamLayout):
     """PID of Section IV.A: ``tau = Kp e + Ki z + Kd edot``, ``e = q_des - q`` (12).
 
     ``z`` (the integral of ``e``) is the state, forward Euler ``z_{k+1} = z_k + Ts e_k``; ``tau_k``
-    uses ``z_k``.  Log: ``e[i]``, ``edot[i]``.
+    uses ``z_k``.  Log: ``e[i]``, ``edot[i]``.  Run-time parameters ``Kp[i], Ki[i], Kd[i], Ts``.
     """
 
     def __init__(self, Kp, Ki, Kd, Ts: float):
-        self.Kp, self.Ki, self.Kd = (np.asarray(v, dtype=float) for v in (Kp, Ki, Kd))
-        self.Ts = float(Ts)
-        self.n = self.Kp.size
+        Kp, Ki, Kd = (np.asarray(v, dtype=float) for v in (Kp, Ki, Kd))
+        self.n = Kp.size
+        self._layout([("Kp", Kp, False), ("Ki", Ki, False), ("Kd", Kd, False), ("Ts", float(Ts), True)])
         self.x0 = np.zeros(self.n)
         self.log_names = tuple(f"e[{i}]" for i in range(self.n)) + tuple(f"edot[{i}]" for i in range(self.n))
 
-    def step(self, t, q, qdot, q_des, qdot_des, qddot_des, state):
+    def step(self, t, q, qdot, q_des, qdot_des, qddot_des, state, params=None):
         """One PID sample: ``tau_k = Kp e_k + Ki z_k + Kd edot_k``, ``z_{k+1} = z_k + Ts e_k``.
 
         Parameters
@@ -223,6 +268,8 @@ class PIDNumpy:
             Reference position [rad], velocity [rad/s], acceleration [rad/s^2] (the last unused).
         state : numpy.ndarray, shape (n,)
             The error integral ``z_k`` [rad s].
+        params : numpy.ndarray, shape (n_params,), optional
+            Run-time parameters by ``param_names`` (default: the current ones, initially ``p0``).
 
         Returns
         -------
@@ -233,13 +280,16 @@ class PIDNumpy:
         log : numpy.ndarray, shape (2n,)
             ``[e, edot]`` [rad], [rad/s] (``e = q_des - q``, eq. (12)).
         """
-        e = q_des - q
-        edot = qdot_des - qdot
-        tau = self.Kp * e + self.Ki * state + self.Kd * edot
-        return tau, state + self.Ts * e, np.concatenate([e, edot])
+        if params is not None:
+            self.use_params(params)
+        with np.errstate(all="ignore"):
+            e = q_des - q
+            edot = qdot_des - qdot
+            tau = self.Kp * e + self.Ki * state + self.Kd * edot
+            return tau, state + self.Ts * e, np.concatenate([e, edot])
 
 
-class FNNSMCNumpy:
+class FNNSMCNumpy(_ParamLayout):
     """The FNN-SMC of Section III.B written from the paper and the shared conventions.
 
     At sample k, with ``e = q_des - q`` (12), ``edot = qdot_des - qdot``, ``s = edot + Lambda e`` (13):
@@ -267,6 +317,10 @@ class FNNSMCNumpy:
         Sample time [s].
     x0 : array_like
         The controller's initial state ``[sigma, W, delta, rho]`` (row-major).
+
+    Run-time parameters (``param_names``): ``Lambda[i], Kp[i], Ks[i], P[i], Theta_w, Theta_delta,
+    Theta_rho, gamma, alpha_w, alpha_delta, alpha_rho, rho_min, delta_min[j], delta_max[j], eps``,
+    ``phi`` (only with ``sgn`` "sat"/"tanh"), ``Ts``; ``eta`` follows the alphas.
     """
 
     def __init__(self, params: Mapping, Ts: float, x0):
@@ -287,12 +341,6 @@ class FNNSMCNumpy:
             raise ConfigError("backend: the 'numpy' FNN-SMC reference implements the paper's form only (grid or "
                               "paper structure, compensation 'paper', scalar Theta and gamma, robust gain gamma eta), "
                               f"got {', '.join(unsupported)}; use backend 'c' or 'vm'")
-        self.Kp, self.Ks, self.P = (np.asarray(p[k], float) for k in ("Kp", "Ks", "P"))
-        for k in ("Theta_w", "Theta_delta", "Theta_rho", "gamma", "alpha_w", "alpha_delta", "alpha_rho",
-                  "rho_min", "eps", "phi"):
-            setattr(self, k, float(p[k]))
-        self.eta = (self.alpha_w ** 2 + self.alpha_delta ** 2 + self.alpha_rho ** 2) / 4.0
-        self.Ts = float(Ts)
         self.robust_sign = {"corrected": 1.0, "printed": -1.0}[p.get("robust_term", "corrected")]
         self.sgn = p.get("sgn", "sign")
         self.inputs = tuple(p.get("inputs", ("s",)))
@@ -306,8 +354,17 @@ class FNNSMCNumpy:
         self.N = self.rule_idx.shape[0]
         wr = p.get("rule_weights")
         self.wr = np.ones((self.n_in, self.N)) if wr is None else np.asarray(wr, float)
-        self.delta_lo = np.broadcast_to(np.asarray(p["delta_min"], float), (self.n_in,))[:, None]
-        self.delta_hi = np.broadcast_to(np.asarray(p["delta_max"], float), (self.n_in,))[:, None]
+        groups = [(k, np.asarray(p[k], float), False) for k in ("Lambda", "Kp", "Ks", "P")]
+        groups += [(k, float(p[k]), True) for k in ("Theta_w", "Theta_delta", "Theta_rho", "gamma", "alpha_w",
+                                                    "alpha_delta", "alpha_rho", "rho_min")]
+        groups += [(k, np.atleast_1d(np.asarray(p[k], float)), False) for k in ("delta_min", "delta_max")]
+        groups += [("eps", float(p["eps"]), True)]
+        if self.sgn != "sign":
+            groups += [("phi", float(p["phi"]), True)]
+        else:
+            self.phi = float(p.get("phi", 1.0))
+        groups += [("Ts", float(Ts), True)]
+        self._layout(groups)
         self.x0 = np.asarray(x0, float)
         self.n_state = n + n * self.N + 2 * self.n_in * self.m
         if self.x0.shape != (self.n_state,):
@@ -315,6 +372,12 @@ class FNNSMCNumpy:
         self.log_names = (tuple(f"e[{i}]" for i in range(n)) + tuple(f"s[{i}]" for i in range(n))
                           + tuple(f"tau_s[{i}]" for i in range(n)) + tuple(f"f_hat[{i}]" for i in range(n))
                           + ("V", "W_norm"))
+
+    def _apply(self, p):
+        super()._apply(p)
+        self.eta = (self.alpha_w ** 2 + self.alpha_delta ** 2 + self.alpha_rho ** 2) / 4.0
+        self.delta_lo = np.broadcast_to(self.delta_min, (self.n_in,))[:, None]
+        self.delta_hi = np.broadcast_to(self.delta_max, (self.n_in,))[:, None]
 
     def unpack(self, state):
         """``sigma (n,), W (n, N), delta (n_in, m), rho (n_in, m)`` from the flat state.
@@ -351,7 +414,7 @@ class FNNSMCNumpy:
             return np.clip(s / self.phi, -1.0, 1.0)
         return np.tanh(s / self.phi)
 
-    def step(self, t, q, qdot, q_des, qdot_des, qddot_des, state):
+    def step(self, t, q, qdot, q_des, qdot_des, qddot_des, state, params=None):
         """One FNN-SMC sample: torque (17) from (6)-(9), (12), (13), (20), then the laws (22).
 
         See the class docstring for the equations and the shared-spec conventions.
@@ -366,6 +429,8 @@ class FNNSMCNumpy:
             Reference position [rad], velocity [rad/s], acceleration [rad/s^2].
         state : numpy.ndarray, shape (n_state,)
             Controller state ``[sigma, W, delta, rho]`` at ``t_k`` (see :meth:`unpack`).
+        params : numpy.ndarray, shape (n_params,), optional
+            Run-time parameters by ``param_names`` (default: the current ones, initially ``p0``).
 
         Returns
         -------
@@ -377,6 +442,12 @@ class FNNSMCNumpy:
         log : numpy.ndarray, shape (4n + 2,)
             ``[e (n) [rad], s (n) [rad/s], tau_s (n) [N m], f_hat (n) [N m], V [J], W_norm [N m]]``.
         """
+        if params is not None:
+            self.use_params(params)
+        with np.errstate(all="ignore"):
+            return self._step(q, qdot, q_des, qdot_des, qddot_des, np.asarray(state, float))
+
+    def _step(self, q, qdot, q_des, qdot_des, qddot_des, state):
         sigma, W, delta, rho = self.unpack(state)
         e = q_des - q                                            # (12)
         edot = qdot_des - qdot
@@ -388,18 +459,18 @@ class FNNSMCNumpy:
         picked = mu[np.arange(self.n_in)[None, :], self.rule_idx]   # (N, n_in): mu[i, j_i(k)]
         r = np.prod(self.wr.T * picked, axis=1)                  # (7), (N,)
         f_hat = W @ r                                            # (9), (18)
-        s_norm = math.sqrt(float(s @ s) + self.eps ** 2)
+        s_norm = np.sqrt(float(s @ s) + self.eps ** 2)
         tau_s = self.robust_sign * self.gamma * self.eta * s / s_norm + self.Ks * self._sgn(s)   # (20)
         arm = self.nominal
         M_R = arm.M(q)
         nominal = arm.F(qdot) + arm.G(q) - M_R @ (self.Lambda * qdot) - arm.C(q, qdot) @ (self.Lambda * q)
         tau = tau_s + self.Kp * s + f_hat + self.P * sigma + nominal   # (17)
         V = 0.5 * s @ M_R @ s + 0.5 * sigma @ (self.P * sigma)
-        W_norm = math.sqrt(float(np.sum(W * W)))
+        W_norm = np.sqrt(float(np.sum(W * W)))
         # (22), shape-corrected, forward Euler, then the projection
         Ts, g = self.Ts, self.gamma
         W_new = W + Ts * self.Theta_w * (np.outer(s, r) - g * s_norm * W)
-        W_new = W_new * (self.alpha_w / math.sqrt(max(float(np.sum(W_new * W_new)), self.alpha_w ** 2)))
+        W_new = W_new * (self.alpha_w / np.sqrt(np.fmax(float(np.sum(W_new * W_new)), self.alpha_w ** 2)))
         d_new = np.clip(delta + Ts * (-g * self.Theta_delta * s_norm * delta), self.delta_lo, self.delta_hi)
         r_new = np.maximum(rho + Ts * (-g * self.Theta_rho * s_norm * rho), self.rho_min)
         state_next = np.concatenate([sigma + Ts * s, W_new.ravel(), d_new.ravel(), r_new.ravel()])
@@ -419,7 +490,7 @@ def numpy_controller(controller):
     -------
     PIDNumpy or FNNSMCNumpy
         An object with ``step(t, q, qdot, q_des, qdot_des, qddot_des, state) -> (tau, state_next,
-        log)``, ``x0`` and ``log_names``.
+        log)``, ``x0``, ``log_names``, ``param_names`` and ``p0`` (the controller's layout).
 
     Raises
     ------
@@ -454,7 +525,7 @@ class LoopRecord:
 
 def simulate_loop(step: Callable, state0, plant: PaperArmNumpy, t: np.ndarray, ref: tuple,
                   disturbance: Callable, x0, Ts: float, n_sub: int,
-                  progress: Callable | None = None) -> LoopRecord:
+                  progress: Callable | None = None, params=None) -> LoopRecord:
     """Run the sampled loop: at each ``t_k`` one controller step, then ``n_sub`` RK4 sub-steps.
 
     Parameters
@@ -480,6 +551,8 @@ def simulate_loop(step: Callable, state0, plant: PaperArmNumpy, t: np.ndarray, r
         RK4 sub-steps per sample (step ``h = Ts / n_sub``).
     progress : callable, optional
         ``progress(done, total)`` every 1000 samples.
+    params : array_like, optional
+        Passed to every ``step`` call as its last argument (default: not passed, the step's own).
 
     Returns
     -------
@@ -507,20 +580,22 @@ def simulate_loop(step: Callable, state0, plant: PaperArmNumpy, t: np.ndarray, r
     def xdot(xs, tau, d):
         return np.concatenate([xs[n:], plant.forward(xs[:n], xs[n:], tau, d)])
 
-    for k in range(N):
-        q, qd = x[:n], x[n:]
-        qs[k], qds[k] = q, qd
-        tau, state, log = step(t[k], q, qd, q_des[k], qdot_des[k], qddot_des[k], state)
-        taus[k] = tau
-        logs.append(log)
-        for j in range(n_sub):
-            d0, dm, d1 = de[j][0][k], de[j][1][k], de[j][2][k]
-            k1 = xdot(x, tau, d0)
-            k2 = xdot(x + (h / 2) * k1, tau, dm)
-            k3 = xdot(x + (h / 2) * k2, tau, dm)
-            k4 = xdot(x + h * k3, tau, d1)
-            x = x + (h / 6) * (k1 + 2 * k2 + 2 * k3 + k4)
-        if progress is not None and (k + 1) % 1000 == 0:
-            progress(k + 1, N)
+    extra = () if params is None else (np.asarray(params, float),)
+    with np.errstate(all="ignore"):      # a diverging run propagates inf/NaN, the caller detects them
+        for k in range(N):
+            q, qd = x[:n], x[n:]
+            qs[k], qds[k] = q, qd
+            tau, state, log = step(t[k], q, qd, q_des[k], qdot_des[k], qddot_des[k], state, *extra)
+            taus[k] = tau
+            logs.append(log)
+            for j in range(n_sub):
+                d0, dm, d1 = de[j][0][k], de[j][1][k], de[j][2][k]
+                k1 = xdot(x, tau, d0)
+                k2 = xdot(x + (h / 2) * k1, tau, dm)
+                k3 = xdot(x + (h / 2) * k2, tau, dm)
+                k4 = xdot(x + h * k3, tau, d1)
+                x = x + (h / 6) * (k1 + 2 * k2 + 2 * k3 + k4)
+            if progress is not None and (k + 1) % 1000 == 0:
+                progress(k + 1, N)
     log_arr = np.array(logs, dtype=float).reshape(N, -1)
     return LoopRecord(q=qs, qdot=qds, tau=taus, log=log_arr, x_final=x, state_final=state)

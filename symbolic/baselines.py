@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .controller import Controller, make_controller, resolve_nominal, step_symbols
+from .controller import Controller, ParamBuilder, make_controller, resolve_nominal, step_symbols
 from .errors import ConfigError, check_instance, check_int, check_model, check_nonnegative, check_positive, check_vector
 from .fnn import evenly_spaced_centres, widths_for_overlap
 from .fnnsmc import FNNSMCGains, build_sliding_controller, from_rowmajor, rowmajor
@@ -264,30 +264,36 @@ def af_controller(gains: AFGains, name: str = "af") -> Controller:
     names = ([f"z[{i}]" for i in range(n)] + ["z_init"]
              + [f"theta[{i},{l}]" for i in range(n) for l in range(L)])
     sym = step_symbols(n, len(names))
+    pb = ParamBuilder()
+    lam = pb.add("Lambda", gains.Lambda, lo=0.0, lo_open=True)
+    gamma = pb.add("gamma", gains.gamma, lo=0.0, lo_open=True)
+    tmax = pb.add("theta_max", gains.theta_max, lo=0.0, lo_open=True)
+    T_f = pb.add("T_f", gains.T_f, lo=0.0, lo_open=True)
+    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True)
+    pb.require_order("Ts", "T_f", strict=False)
     z = sym.state[0:n]
     flag = sym.state[n]
     theta = from_rowmajor(sym.state[n + 1:], n, L)
     e = sym.q_des - sym.q
-    s = (sym.qdot_des - sym.qdot) + ca.DM(gains.Lambda) * e
+    s = (sym.qdot_des - sym.qdot) + lam * e
     z_eff = ca.if_else(flag > 0.5, z, s)
-    sdot = (s - z_eff) / gains.T_f
+    sdot = (s - z_eff) / T_f
     taus, theta_next = [], []
-    tmax = ca.DM(gains.theta_max)
     for i in range(n):
         xi = af_basis_expr(gains, i, s[i], sdot[i])
         th = theta[i, :].T
         taus.append(ca.dot(th, xi))
-        raw = th + gains.Ts * gains.gamma[i] * s[i] * xi
+        raw = th + Ts * gamma[i] * s[i] * xi
         theta_next.append(ca.fmin(ca.fmax(raw, -tmax[i]), tmax[i]).T)
     tau = ca.vertcat(*taus)
-    z_next = z_eff + gains.Ts * sdot
+    z_next = z_eff + Ts * sdot
     state_next = ca.vertcat(z_next, ca.SX(1.0), rowmajor(ca.vertcat(*theta_next)))
     log = ca.vertcat(e, s, sdot, ca.sqrt(ca.sumsqr(theta)))
     log_names = ([f"e[{i}]" for i in range(n)] + [f"s[{i}]" for i in range(n)]
                  + [f"sdot_hat[{i}]" for i in range(n)] + ["theta_norm"])
     x0 = np.concatenate([np.zeros(n + 1), af_initial_consequents(gains).ravel()])
     params = {k: getattr(gains, k) for k in gains.__dataclass_fields__}
-    return make_controller(name, "af", sym, tau, state_next, log, x0, names, log_names, gains.Ts, params)
+    return make_controller(name, "af", sym, tau, state_next, log, x0, names, log_names, gains.Ts, params, pb)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -422,10 +428,15 @@ def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "
                           f"joint of the {model.n}-joint model {model.name!r}), got {n}")
     form = resolve_nominal(model, nominal)
     sym = step_symbols(n, n)
+    pb = ParamBuilder()
+    Kp = pb.add("Kp", gains.Kp, lo=0.0)
+    Kd = pb.add("Kd", gains.Kd, lo=0.0)
+    Ki = pb.add("Ki", gains.Ki, lo=0.0)
+    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True)
     e = sym.q_des - sym.q
     edot = sym.qdot_des - sym.qdot
     z = sym.state
-    v = sym.qddot_des + ca.DM(gains.Kd) * edot + ca.DM(gains.Kp) * e + ca.DM(gains.Ki) * z
+    v = sym.qddot_des + Kd * edot + Kp * e + Ki * z
     if form == "matrix":
         tau = ca.mtimes(model.M(sym.q), v) + ca.mtimes(model.C(sym.q, sym.qdot), sym.qdot) + model.G(sym.q) \
             + model.F(sym.qdot)
@@ -436,5 +447,5 @@ def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "
     params = {"Kp": gains.Kp, "Kd": gains.Kd, "Ki": gains.Ki, "Ts": gains.Ts, "model": model.name}
     if form == "rnea":
         params["nominal"] = form
-    return make_controller(name, "ct", sym, tau, z + gains.Ts * e, ca.vertcat(e, edot), np.zeros(n), names,
-                           log_names, gains.Ts, params)
+    return make_controller(name, "ct", sym, tau, z + Ts * e, ca.vertcat(e, edot), np.zeros(n), names,
+                           log_names, gains.Ts, params, pb)

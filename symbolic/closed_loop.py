@@ -5,24 +5,29 @@ reference)::
 
     t_k = k Ts
     (q_des, qdot_des, qddot_des) = reference(t_k)
-    tau_k, state_{k+1}, log_k = step(t_k, q_k, qdot_k, q_des, qdot_des, qddot_des, state_k)
+    tau_k, state_{k+1}, log_k = step(t_k, q_k, qdot_k, q_des, qdot_des, qddot_des, state_k, params)
     x_{k+1} = RK4^{n_sub}(x_k; tau_k held)           # zero-order hold over [t_k, t_k + Ts]
 
 with ``x = [q; qdot]``, ``xdot = [qdot; forward(q, qdot, tau_k, De(t))]`` (eq. 1 solved for
 ``qddot``), ``n_sub`` classic RK4 sub-steps of ``h = Ts / n_sub``; sub-step ``j`` starts at
 ``t_j = t_k + j h`` and evaluates ``De`` at the stage times ``t_j, t_j + h/2, t_j + h/2, t_j + h``.
+``params`` is the controller's run-time parameter vector: ``controller.p0`` baked in, or the sample
+Function's last input (``params_input=True``); then ``Ts`` of the hold is the ``"Ts"`` parameter, so
+the caller's time grid ``t_k = k Ts`` must use the same value.
 """
 from __future__ import annotations
 
 import casadi as ca
 
-from .controller import Controller
+from .controller import Controller, step_call
 from .errors import ConfigError, check_instance, check_int, check_model
 from .robot import RobotModel
 
-__all__ = ["SAMPLE_INPUTS", "SAMPLE_OUTPUTS", "closed_loop_sample", "rk4_hold"]
+__all__ = ["SAMPLE_INPUTS", "SAMPLE_OUTPUTS", "SAMPLE_INPUTS_PARAMS", "closed_loop_sample", "rk4_hold"]
 
 SAMPLE_INPUTS = ("t", "x", "state")
+#: The inputs with ``params_input=True``.
+SAMPLE_INPUTS_PARAMS = SAMPLE_INPUTS + ("params",)
 SAMPLE_OUTPUTS = ("x_next", "state_next", "tau", "log")
 
 
@@ -46,8 +51,8 @@ def rk4_hold(plant: RobotModel, disturbance: ca.Function, t, x, tau, Ts: float, 
         ``(t) -> De``, evaluated at the stage times (see the module docstring).
     t, x, tau : casadi.SX
         Sample start time [s], state ``[q; qdot]`` (2n, 1), held torque (n, 1) [N m].
-    Ts : float
-        Sample time [s].
+    Ts : float or casadi.SX
+        Sample time [s] (a number, or the scalar ``"Ts"`` parameter symbol).
     n_sub : int
         Number of sub-steps, >= 1.
 
@@ -75,7 +80,7 @@ def rk4_hold(plant: RobotModel, disturbance: ca.Function, t, x, tau, Ts: float, 
 
 
 def closed_loop_sample(controller: Controller, plant: RobotModel, reference: ca.Function,
-                       disturbance: ca.Function, n_sub: int) -> ca.Function:
+                       disturbance: ca.Function, n_sub: int, *, params_input: bool = False) -> ca.Function:
     """One whole sample of the closed loop as a casadi.Function ``<controller.name>_sample``.
 
     Parameters
@@ -90,12 +95,16 @@ def closed_loop_sample(controller: Controller, plant: RobotModel, reference: ca.
         ``(t) -> (De)``, (n, 1) [N m].
     n_sub : int
         RK4 sub-steps per sample, >= 1.
+    params_input : bool
+        False (default): the controller's defaults ``p0`` are baked in.  True: the Function has a
+        last input ``params`` (n_params, 1), the controller's run-time parameters, and the hold
+        lasts their ``"Ts"`` (when the controller has one).
 
     Returns
     -------
     casadi.Function
-        ``(t, x, state) -> (x_next, state_next, tau, log)`` with ``x = [q; qdot]`` (2n, 1), as in
-        the module docstring; SX, so the controller step and the plant are inlined.
+        ``(t, x, state[, params]) -> (x_next, state_next, tau, log)`` with ``x = [q; qdot]``
+        (2n, 1), as in the module docstring; SX, so the controller step and the plant are inlined.
 
     Raises
     ------
@@ -116,7 +125,14 @@ def closed_loop_sample(controller: Controller, plant: RobotModel, reference: ca.
     state = ca.SX.sym("state", controller.n_state)
     q, qd = x[:n], x[n:]
     q_des, qdot_des, qddot_des = reference(t)
-    tau, state_next, log = controller.step(t, q, qd, q_des, qdot_des, qddot_des, state)
-    x_next = rk4_hold(plant, disturbance, t, x, tau, controller.Ts, n_sub)
-    return ca.Function(f"{controller.name}_sample", [t, x, state], [x_next, state_next, tau, log],
-                       list(SAMPLE_INPUTS), list(SAMPLE_OUTPUTS))
+    if params_input:
+        params = ca.SX.sym("params", controller.n_params)
+        Ts = params[controller.param_index("Ts")] if "Ts" in controller.param_names else controller.Ts
+    else:
+        params, Ts = ca.SX(ca.DM(controller.p0).reshape((controller.n_params, 1))), controller.Ts
+    tau, state_next, log = step_call(controller, t, q, qd, q_des, qdot_des, qddot_des, state, params)
+    x_next = rk4_hold(plant, disturbance, t, x, tau, Ts, n_sub)
+    ins, names = [t, x, state], list(SAMPLE_INPUTS)
+    if params_input:
+        ins, names = ins + [params], list(SAMPLE_INPUTS_PARAMS)
+    return ca.Function(f"{controller.name}_sample", ins, [x_next, state_next, tau, log], names, list(SAMPLE_OUTPUTS))

@@ -2,18 +2,26 @@
 
 Every controller is a discrete-time step at sample time ``Ts``::
 
-    step(t, q, qdot, q_des, qdot_des, qddot_des, state) -> (tau, state_next, log)
+    step(t, q, qdot, q_des, qdot_des, qddot_des, state, params) -> (tau, state_next, log)
 
 ``state`` is a flat vector (integrators, adaptive parameters, ...) whose layout is given by
 ``Controller.state_names``; ``log`` is a flat vector of logged signals named by
-``Controller.log_names``.  The step is a ``casadi.Function`` named ``<name>_step`` with exactly those
-input and output names, so the symbolic Function, the compiled C and a NumPy reference can be
-swapped for each other.
+``Controller.log_names``; ``params`` is the flat vector of run-time parameters (every gain, limit
+and the sample time) named by ``Controller.param_names``, with the defaults ``Controller.p0`` and
+the valid ranges ``Controller.param_lo`` / ``param_hi`` (:meth:`Controller.check_params`).  The
+step is a ``casadi.Function`` named ``<name>_step`` with exactly those input and output names, so
+the symbolic Function, the compiled C and a NumPy reference can be swapped for each other; call it
+through :func:`step_call` (it passes ``p0`` when no parameters are given).
+
+A controller builder declares its parameters with a :class:`ParamBuilder`: each ``add`` returns the
+SX symbol the step's expressions use, and records the default, the range and the name.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Mapping, Sequence
+
+import math
 
 import casadi as ca
 import numpy as np
@@ -31,13 +39,14 @@ __all__ = [
     "Controller",
     "StepSymbols",
     "step_symbols",
+    "ParamBuilder",
     "make_controller",
     "step_call",
     "PIDGains",
     "pid_controller",
 ]
 
-STEP_INPUTS = ("t", "q", "qdot", "q_des", "qdot_des", "qddot_des", "state")
+STEP_INPUTS = ("t", "q", "qdot", "q_des", "qdot_des", "qddot_des", "state", "params")
 STEP_OUTPUTS = ("tau", "state_next", "log")
 @dataclass(frozen=True, eq=False)
 class Controller:
@@ -74,6 +83,12 @@ class Controller:
     state_check : casadi.Function or None
         ``<name>_state_check(state, params) -> ok``: 1 when the state is inside its documented range
         (projection bounds of the adaptive laws, integrator bounds), 0 otherwise.
+    param_finite : numpy.ndarray of bool, shape (n_params,)
+        True where the parameter must be finite (gains); False where +-inf is a legal value (a
+        limit set to inf is off).  NaN is never valid.
+    param_order : tuple of (int, int, bool)
+        Cross-entry constraints ``(i, j, strict)``: ``p[i] < p[j]`` (strict) or ``p[i] <= p[j]``
+        (e.g. a non-empty centre box ``delta_min[k] < delta_max[k]``, AF's ``Ts <= T_f``).
     """
 
     name: str
@@ -91,11 +106,151 @@ class Controller:
     param_hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
     param_lo_open: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     state_check: ca.Function | None = None
+    param_finite: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    param_order: tuple = ()
 
     @property
     def has_params(self) -> bool:
         """Whether the step takes the run-time parameter vector as its last input ``params``."""
         return "params" in self.step.name_in()
+
+    @property
+    def n_params(self) -> int:
+        """Length of the run-time parameter vector."""
+        return len(self.param_names)
+
+    def param_index(self, name: str) -> int:
+        """The position of the parameter ``name`` (e.g. ``"Kp[1]"``, ``"Ts"``) in ``params``.
+
+        Parameters
+        ----------
+        name : str
+            One of ``param_names``.
+
+        Returns
+        -------
+        int
+
+        Raises
+        ------
+        ConfigError
+            ``name`` is not a parameter of this controller.
+        """
+        try:
+            return self.param_names.index(name)
+        except ValueError:
+            raise ConfigError(f"name: expected a parameter of {self.name} ({', '.join(self.param_groups())}), "
+                              f"got {name!r}") from None
+
+    def param_groups(self) -> tuple:
+        """The parameter names with the ``[i]`` index removed, in order (``"Kp"``, ``"Ts"``, ...)."""
+        out = []
+        for nm in self.param_names:
+            g = nm.split("[", 1)[0]
+            if g not in out:
+                out.append(g)
+        return tuple(out)
+
+    def param_range(self, i: int) -> str:
+        """The valid range of parameter ``i`` as text: ``"(0, inf)"``, ``"[0, inf]"``, ``"finite"``."""
+        lo, hi = float(self.param_lo[i]), float(self.param_hi[i])
+        fin = bool(self.param_finite[i])
+        left = "(" if (self.param_lo_open[i] or (fin and lo == -math.inf)) else "["
+        right = ")" if (fin and hi == math.inf) else "]"
+        return f"{left}{lo:g}, {hi:g}{right}"
+
+    def check_params(self, params) -> np.ndarray:
+        """Check a run-time parameter vector against the valid ranges.
+
+        Parameters
+        ----------
+        params : array-like, shape (n_params,)
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_params,)
+            ``params`` as floats.
+
+        Raises
+        ------
+        ConfigError
+            Wrong shape, or an entry outside its range (the message names the entry, its value and
+            its range), NaN, an infinite gain, or a violated cross-entry constraint
+            (``param_order``).
+        """
+        try:
+            p = np.asarray(params, dtype=float)
+        except (TypeError, ValueError):
+            raise ConfigError(f"params: expected {self.n_params} numbers, got {type(params).__name__}") from None
+        if p.ndim == 2 and 1 in p.shape:
+            p = p.ravel()
+        if p.shape != (self.n_params,):
+            raise ConfigError(f"params: expected shape ({self.n_params},) (the parameters of {self.name}), "
+                              f"got shape {p.shape}")
+        for i, v in enumerate(p.tolist()):
+            lo, hi = self.param_lo[i], self.param_hi[i]
+            bad = (math.isnan(v) or (self.param_finite[i] and not math.isfinite(v)) or v < lo or v > hi
+                   or (self.param_lo_open[i] and v == lo))
+            if bad:
+                raise ConfigError(f"params: {self.param_names[i]} = {v!r} is outside its valid range "
+                                  f"{self.param_range(i)} ({self.name})")
+        for i, j, strict in self.param_order:
+            a, b = float(p[i]), float(p[j])
+            if (a >= b) if strict else (a > b):
+                raise ConfigError(f"params: expected {self.param_names[i]} {'<' if strict else '<='} "
+                                  f"{self.param_names[j]}, got {self.param_names[i]} = {a!r} and "
+                                  f"{self.param_names[j]} = {b!r} ({self.name})")
+        return p
+
+    def param_vector(self, overrides: Mapping | None = None, **kw) -> np.ndarray:
+        """The default parameters ``p0`` with some entries replaced, checked.
+
+        Parameters
+        ----------
+        overrides : mapping, optional
+            Parameter name to value.  A name with an index (``"Kp[1]"``) sets that entry; a group
+            name (``"Kp"``) sets every entry of the group from a scalar (broadcast) or a sequence
+            of the group's length; a scalar parameter (``"Ts"``) is its own group.
+        **kw
+            More overrides by keyword (``Kp=60.0``); they are applied after ``overrides``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_params,)
+
+        Raises
+        ------
+        ConfigError
+            Unknown name (the message lists the groups), a sequence of the wrong length, or a
+            resulting vector outside the valid ranges (:meth:`check_params`).
+        """
+        if overrides is not None and not isinstance(overrides, Mapping):
+            raise ConfigError(f"overrides: expected a mapping of parameter name to value, got "
+                              f"{type(overrides).__name__}")
+        p = np.array(self.p0, dtype=float)
+        for key, value in list((overrides or {}).items()) + list(kw.items()):
+            if not isinstance(key, str):
+                raise ConfigError(f"overrides: expected parameter names (str), got {key!r}")
+            if key in self.param_names:
+                idx = [self.param_names.index(key)]
+            else:
+                idx = [i for i, nm in enumerate(self.param_names) if nm.startswith(key + "[")]
+                if not idx:
+                    raise ConfigError(f"overrides: {key!r} is not a parameter of {self.name}; expected one of "
+                                      f"{', '.join(self.param_groups())} (or an entry such as "
+                                      f"{self.param_names[0] if self.param_names else 'none'})")
+            try:
+                v = np.asarray(value, dtype=float)
+            except (TypeError, ValueError):
+                raise ConfigError(f"overrides: {key} expected a number or a sequence of numbers, got "
+                                  f"{type(value).__name__}") from None
+            if v.ndim == 0:
+                p[idx] = float(v)
+            elif v.shape == (len(idx),):
+                p[idx] = v
+            else:
+                raise ConfigError(f"overrides: {key} expected a scalar or {len(idx)} values, got shape {v.shape}")
+        return self.check_params(p)
 
     @property
     def n_state(self) -> int:
@@ -163,7 +318,115 @@ class StepSymbols:
     state: ca.SX
 
     def inputs(self) -> list:
+        """The seven signal inputs (without ``params``)."""
         return [self.t, self.q, self.qdot, self.q_des, self.qdot_des, self.qddot_des, self.state]
+
+
+class ParamBuilder:
+    """Collects a step's run-time parameters: names, defaults, ranges and their SX symbols.
+
+    Each :meth:`add` declares one parameter (a scalar, named ``name``) or a group (a vector, named
+    ``name[i]``) and returns the SX symbol the step's expressions use in place of the number; the
+    symbols stacked in order are the step's ``params`` input (:attr:`symbol`).
+
+    Examples
+    --------
+    >>> pb = ParamBuilder()
+    >>> Kp = pb.add("Kp", (70.0, 50.0), lo=0.0, lo_open=True)   # two entries Kp[0], Kp[1]
+    >>> Ts = pb.add("Ts", 1e-3, lo=0.0, lo_open=True)
+    >>> pb.names
+    ['Kp[0]', 'Kp[1]', 'Ts']
+    """
+
+    def __init__(self):
+        self.names: list = []
+        self.p0: list = []
+        self.lo: list = []
+        self.hi: list = []
+        self.lo_open: list = []
+        self.finite: list = []
+        self.order: list = []
+        self._syms: list = []
+        self._symbol = None
+
+    def add(self, name: str, value, *, lo: float = -math.inf, hi: float = math.inf, lo_open: bool = False,
+            finite: bool = True) -> ca.SX:
+        """Declare a parameter (scalar ``value``) or a group (1-D ``value``).
+
+        Parameters
+        ----------
+        name : str
+            The parameter's name (a group's entries are ``name[i]``).
+        value : float or sequence of float
+            The default(s) (the preset's values); a sequence makes a group even of length 1.
+        lo, hi : float
+            Inclusive range (may be -inf/+inf).
+        lo_open : bool
+            The lower bound is strict (``lo < p``).
+        finite : bool
+            The value must be finite (False: +-inf is legal, e.g. a limit that is off).
+
+        Returns
+        -------
+        casadi.SX
+            Scalar (1, 1) or (len(value), 1) symbol.
+
+        Raises
+        ------
+        ConfigError
+            A duplicate name, an empty group, or a default outside the stated range.
+        """
+        if self._symbol is not None:
+            raise ConfigError(f"name: the parameters are already stacked; cannot add {name!r}")
+        if any(nm == name or nm.startswith(name + "[") for nm in self.names):
+            raise ConfigError(f"name: the parameter {name!r} is declared twice")
+        v = np.asarray(value, dtype=float)
+        if v.ndim > 1 or (v.ndim == 1 and v.size == 0):
+            raise ConfigError(f"{name}: expected a scalar or a non-empty 1-D sequence, got shape {v.shape}")
+        names = [name] if v.ndim == 0 else [f"{name}[{i}]" for i in range(v.size)]
+        sym = ca.SX.sym(name) if v.ndim == 0 else ca.SX.sym(name, v.size)
+        values = np.atleast_1d(v).tolist()
+        for nm, x in zip(names, values):
+            if math.isnan(x) or (finite and not math.isfinite(x)) or x < lo or x > hi or (lo_open and x == lo):
+                raise ConfigError(f"{nm}: expected a value in {'(' if lo_open else '['}{lo:g}, {hi:g}], got {x!r}")
+        for nm, x in zip(names, values):
+            self.names.append(nm)
+            self.p0.append(x)
+            self.lo.append(float(lo))
+            self.hi.append(float(hi))
+            self.lo_open.append(bool(lo_open))
+            self.finite.append(bool(finite))
+        self._syms.append(sym)
+        return sym
+
+    def require_order(self, a: str, b: str, strict: bool = True) -> None:
+        """Record the constraint ``p[a] < p[b]`` (``strict``) or ``p[a] <= p[b]`` between two entries.
+
+        Parameters
+        ----------
+        a, b : str
+            Entry names already declared.
+        strict : bool
+
+        Raises
+        ------
+        ConfigError
+            Unknown name, or defaults that violate the constraint.
+        """
+        for nm in (a, b):
+            if nm not in self.names:
+                raise ConfigError(f"name: no parameter {nm!r} declared")
+        i, j = self.names.index(a), self.names.index(b)
+        if (self.p0[i] >= self.p0[j]) if strict else (self.p0[i] > self.p0[j]):
+            raise ConfigError(f"{b}: expected {a} {'<' if strict else '<='} {b}, got {self.p0[i]!r} and {self.p0[j]!r}")
+        self.order.append((i, j, bool(strict)))
+
+    @property
+    def symbol(self) -> ca.SX:
+        """The ``params`` input: every declared symbol stacked, shape (n_params, 1)."""
+        if self._symbol is None:
+            self._symbol = ca.vertcat(*self._syms) if self._syms else ca.SX.sym("params", 0)
+        return self._symbol
 
 
 def step_symbols(n: int, n_state: int) -> StepSymbols:
@@ -214,7 +477,8 @@ def step_call(controller: Controller, t, q, qdot, q_des, qdot_des, qddot_des, st
 
 def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_next: ca.SX, log: ca.SX,
                     x0: Sequence[float], state_names: Sequence[str], log_names: Sequence[str], Ts: float,
-                    params: Mapping | None = None) -> Controller:
+                    params: Mapping | None = None, pb: ParamBuilder | None = None,
+                    state_ok: ca.SX | None = None) -> Controller:
     """Wrap the step expressions into a :class:`Controller` and check their shapes.
 
     Parameters
@@ -234,18 +498,25 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
     state_names, log_names : sequence of str
         Names of the state and log entries (their lengths fix n_state and n_log).
     Ts : float
-        Sample time [s].
+        Sample time [s] (the default; the step's own is the ``"Ts"`` parameter when declared).
     params : mapping, optional
         Parameters for reports.
+    pb : ParamBuilder, optional
+        The run-time parameters the expressions use (None: an empty ``params`` input).
+    state_ok : casadi.SX, optional
+        Scalar, 1 when ``sym.state`` is in range for the parameters (the ``state_check`` Function);
+        None: no state check (``state_check`` returns 1).
 
     Returns
     -------
     Controller
+        Its step has the inputs :data:`STEP_INPUTS` (``params`` last, default ``p0``).
 
     Raises
     ------
     ConfigError
-        Bad name, or shapes of ``tau``, ``state_next``, ``log``, ``x0`` that do not match.
+        Bad name, shapes of ``tau``, ``state_next``, ``log``, ``x0`` that do not match, or
+        expressions that use a symbol that is not an input.
     """
     n = sym.q.shape[0]
     check_c_name("name", name, ConfigError)
@@ -256,9 +527,22 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
         raise ConfigError(f"state_next: expected shape ({len(state_names)}, 1), got {state_next.shape}")
     if log.shape != (len(log_names), 1):
         raise ConfigError(f"log: expected shape ({len(log_names)}, 1), got {log.shape}")
-    f = ca.Function(f"{name}_step", sym.inputs(), [tau, state_next, log], list(STEP_INPUTS), list(STEP_OUTPUTS))
+    pb = ParamBuilder() if pb is None else check_instance("pb", pb, ParamBuilder)
+    psym = pb.symbol
+    ins = sym.inputs() + [psym]
+    try:
+        f = ca.Function(f"{name}_step", ins, [tau, state_next, log], list(STEP_INPUTS), list(STEP_OUTPUTS))
+        ok = ca.SX(1.0) if state_ok is None else ca.SX(state_ok)
+        check = ca.Function(f"{name}_state_check", [sym.state, psym], [ok], ["state", "params"], ["ok"])
+    except RuntimeError as err:
+        raise ConfigError(f"tau, state_next, log: the step's expressions use a symbol that is not one of its "
+                          f"inputs {STEP_INPUTS} ({err})") from None
     return Controller(name=name, kind=kind, n=n, Ts=float(Ts), step=f, x0=np.asarray(x0, float),
-                      state_names=tuple(state_names), log_names=tuple(log_names), params=dict(params or {}))
+                      state_names=tuple(state_names), log_names=tuple(log_names), params=dict(params or {}),
+                      param_names=tuple(pb.names), p0=np.array(pb.p0, dtype=float),
+                      param_lo=np.array(pb.lo, dtype=float), param_hi=np.array(pb.hi, dtype=float),
+                      param_lo_open=np.array(pb.lo_open, dtype=bool), state_check=check,
+                      param_finite=np.array(pb.finite, dtype=bool), param_order=tuple(pb.order))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -330,12 +614,17 @@ def pid_controller(gains: PIDGains, name: str = "pid") -> Controller:
     check_instance("gains", gains, PIDGains)
     n = gains.n
     sym = step_symbols(n, n)
+    pb = ParamBuilder()
+    Kp = pb.add("Kp", gains.Kp, lo=0.0)
+    Ki = pb.add("Ki", gains.Ki, lo=0.0)
+    Kd = pb.add("Kd", gains.Kd, lo=0.0)
+    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True)
     e = sym.q_des - sym.q
     edot = sym.qdot_des - sym.qdot
     z = sym.state
-    tau = ca.DM(gains.Kp) * e + ca.DM(gains.Ki) * z + ca.DM(gains.Kd) * edot
-    z_next = z + gains.Ts * e
+    tau = Kp * e + Ki * z + Kd * edot
+    z_next = z + Ts * e
     names = [f"int_e[{i}]" for i in range(n)]
     log_names = [f"e[{i}]" for i in range(n)] + [f"edot[{i}]" for i in range(n)]
     return make_controller(name, "pid", sym, tau, z_next, ca.vertcat(e, edot), np.zeros(n), names, log_names,
-                           gains.Ts, {"Kp": gains.Kp, "Ki": gains.Ki, "Kd": gains.Kd, "Ts": gains.Ts})
+                           gains.Ts, {"Kp": gains.Kp, "Ki": gains.Ki, "Kd": gains.Kd, "Ts": gains.Ts}, pb)

@@ -76,14 +76,14 @@ Log: ``e[i], s[i], tau_s[i], f_hat[i], V, W_norm`` with ``V = 1/2 s^T M_R s + 1/
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
+import math
 import warnings
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from .controller import NOMINAL_FORMS, Controller, make_controller, resolve_nominal, step_symbols
+from .controller import NOMINAL_FORMS, Controller, ParamBuilder, make_controller, resolve_nominal, step_symbols
 from .errors import (ConfigError, check_c_name, check_choice, check_finite, check_instance, check_model,
                      check_nonnegative, check_positive)
 from .fnn import FNNConfig, membership_expr, output_expr, rule_matrix, rules_expr
@@ -103,6 +103,7 @@ __all__ = [
     "FNNSMCNetwork",
     "FNNSMCTerms",
     "FNNSMCUpdate",
+    "FNNSMCValues",
     "sgn_expr",
     "safe_norm",
     "fnn_input_expr",
@@ -612,15 +613,117 @@ def _check_setup(gains, network, model, compensation, network_optional: bool = T
     return model
 
 
-def _row_gains(values: np.ndarray, rows: int, cols: int) -> ca.DM:
-    """A per-joint vector as a (rows, cols) DM: row r belongs to joint r mod n (inputs stacked by signal)."""
-    n = values.size
-    return ca.repmat(ca.DM([float(values[r % n]) for r in range(rows)]), 1, cols)
+def _row_gains(values, rows: int, cols: int):
+    """A per-joint column (DM or SX) as a (rows, cols) matrix: row r belongs to joint r mod n (inputs
+    stacked by signal)."""
+    n = values.shape[0]
+    return ca.repmat(ca.vertcat(*[values[r % n] for r in range(rows)]), 1, cols)
+
+
+def _box(b, n_in: int):
+    """A centre bound (1 or n_in entries, DM or SX column) as an (n_in, 1) column."""
+    return ca.repmat(b, n_in, 1) if b.shape[0] == 1 else b
+
+
+def _joints(v, n: int):
+    """One value per joint as an (n, 1) column: a scalar (float or 1x1 SX) broadcast, a column kept."""
+    if isinstance(v, float):
+        return ca.DM([v] * n)
+    if isinstance(v, ca.DM):
+        return v
+    return ca.repmat(v, n, 1) if v.shape == (1, 1) else v
+
+
+#: Run-time parameters of the sliding controllers, in their order in ``params`` (FNNSMCGains fields).
+_PARAM_FIELDS = ("Lambda", "Kp", "Ks", "P", "Theta_w", "Theta_delta", "Theta_rho", "gamma", "robust_gain",
+                 "alpha_w", "alpha_delta", "alpha_rho", "rho_min", "delta_min", "delta_max", "eps", "phi", "Ts")
+#: Valid ranges (lo, lo_open) of each; the upper bound is +inf and every one must be finite.
+_PARAM_RANGES = {"Lambda": (0.0, True), "Kp": (0.0, True), "Ks": (0.0, False), "P": (0.0, False),
+                 "Theta_w": (0.0, True), "Theta_delta": (0.0, True), "Theta_rho": (0.0, True), "gamma": (0.0, True),
+                 "robust_gain": (0.0, False), "alpha_w": (0.0, True), "alpha_delta": (0.0, True),
+                 "alpha_rho": (0.0, True), "rho_min": (0.0, True), "delta_min": (-math.inf, False),
+                 "delta_max": (-math.inf, False), "eps": (0.0, True), "phi": (0.0, True), "Ts": (0.0, True)}
+
+
+@dataclass(frozen=True, eq=False)
+class FNNSMCValues:
+    """The gains as the expressions use them: numbers (``from_gains``) or run-time parameter symbols
+    (``declare``).
+
+    Joint gains (``Lambda``, ``Kp``, ``Ks``, ``P``) are (n, 1) columns; the ``SCALAR_OR_JOINT_GAINS``
+    a float / 1x1 SX when the gains give one number, else an (n, 1) column; ``robust_gain`` None
+    when the gains give none; ``delta_min``/``delta_max`` columns of 1 or n_in bounds; ``eta`` the
+    expression of (20).  Unused fields (the FNN's without a network) are None.
+    """
+
+    Lambda: object
+    Kp: object
+    Ks: object
+    P: object
+    Theta_w: object
+    Theta_delta: object
+    Theta_rho: object
+    gamma: object
+    robust_gain: object
+    alpha_w: object
+    alpha_delta: object
+    alpha_rho: object
+    rho_min: object
+    delta_min: object
+    delta_max: object
+    eps: object
+    phi: object
+    Ts: object
+
+    @property
+    def eta(self):
+        """``(alpha_w^2 + alpha_delta^2 + alpha_rho^2) / 4`` of (20)."""
+        return (self.alpha_w ** 2 + self.alpha_delta ** 2 + self.alpha_rho ** 2) / 4.0
+
+    @staticmethod
+    def needed(gains: FNNSMCGains, with_network: bool) -> tuple:
+        """The fields a step uses: the FNN's only with a network, ``eta``'s only for ``k_r = gamma eta``,
+        ``phi`` only with a boundary layer."""
+        need = {"Lambda", "Kp", "Ks", "P", "eps", "Ts"}
+        if gains.sgn != "sign":
+            need.add("phi")
+        if gains.robust_gain is None:
+            need |= {"gamma", "alpha_w", "alpha_delta", "alpha_rho"}
+        else:
+            need.add("robust_gain")
+        if with_network:
+            need |= {"Theta_w", "Theta_delta", "Theta_rho", "gamma", "alpha_w", "rho_min", "delta_min", "delta_max"}
+        return tuple(k for k in _PARAM_FIELDS if k in need)
+
+    @classmethod
+    def from_gains(cls, gains: FNNSMCGains) -> "FNNSMCValues":
+        """The gains as numbers (DM columns for the joint gains and tuples, floats for scalars)."""
+        vals = {}
+        for k in _PARAM_FIELDS:
+            v = getattr(gains, k)
+            vals[k] = ca.DM(list(v)) if isinstance(v, tuple) else v
+        return cls(**vals)
+
+    @classmethod
+    def declare(cls, gains: FNNSMCGains, pb, with_network: bool) -> "FNNSMCValues":
+        """Declare the used gains as run-time parameters of ``pb`` (:class:`symbolic.controller.ParamBuilder`),
+        defaults from ``gains``, and return their symbols; the centre box gets ``delta_min[j] < delta_max[j]``."""
+        need = cls.needed(gains, with_network)
+        vals = dict.fromkeys(_PARAM_FIELDS)
+        for k in need:
+            lo, lo_open = _PARAM_RANGES[k]
+            vals[k] = pb.add(k, getattr(gains, k), lo=lo, lo_open=lo_open)
+        if "delta_min" in need:
+            a, b = len(gains.delta_min), len(gains.delta_max)
+            for j in range(max(a, b)):
+                pb.require_order(f"delta_min[{min(j, a - 1)}]", f"delta_max[{min(j, b - 1)}]")
+        return cls(**vals)
 
 
 def fnnsmc_torque_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, q, qdot, q_des, qdot_des, qddot_des,
                        sigma, W=None, delta=None, rho=None, *, model: RobotModel | None = None,
-                       compensation: str = "paper", nominal: str = "auto") -> FNNSMCTerms:
+                       compensation: str = "paper", nominal: str = "auto",
+                       values: FNNSMCValues | None = None) -> FNNSMCTerms:
     """The FNN-SMC torque (17) with (12), (13), (18), (20) as SX expressions of its arguments.
 
     The adaptive parameters are plain arguments, so they can be symbols (the step), numbers
@@ -644,6 +747,9 @@ def fnnsmc_torque_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, q, qdo
         The nominal terms of (17), see the module docstring (default ``"paper"``, eq. 17 as printed).
     nominal : {"auto", "matrix", "rnea"}
         How the nominal terms are formed (module docstring; default ``"auto"``).
+    values : FNNSMCValues, optional
+        The gains as the expressions use them (default: ``FNNSMCValues.from_gains(gains)``, the
+        numbers; the step passes the run-time parameter symbols).
 
     Returns
     -------
@@ -663,7 +769,8 @@ def fnnsmc_torque_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, q, qdo
     for vname, v in (("q", q), ("qdot", qdot), ("q_des", q_des), ("qdot_des", qdot_des),
                      ("qddot_des", qddot_des), ("sigma", sigma)):
         _check_col(vname, v, n)
-    lam = ca.DM(gains.Lambda)
+    gv = FNNSMCValues.from_gains(gains) if values is None else check_instance("values", values, FNNSMCValues)
+    lam = gv.Lambda
     e = q_des - q                                    # (12)
     edot = qdot_des - qdot
     s = edot + lam * e                               # (13)
@@ -683,16 +790,17 @@ def fnnsmc_torque_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, q, qdo
     else:
         x = mu = r = None
         f_hat = ca.SX.zeros(n, 1)
-    s_norm = safe_norm(s, gains.eps)
+    s_norm = safe_norm(s, gv.eps)
     unit = s / s_norm
     sign_robust = 1.0 if gains.robust_term == "corrected" else -1.0
     if gains.robust_gain is None and isinstance(gains.gamma, float):
-        robust = sign_robust * gains.gamma * gains.eta * unit        # the paper's scalar gamma eta
+        robust = sign_robust * gv.gamma * gv.eta * unit        # the paper's scalar gamma eta
     elif isinstance(gains.robust_gain, float):
-        robust = sign_robust * gains.robust_gain * unit
-    else:
-        robust = sign_robust * (ca.DM(gains.robust_gains()) * unit)  # per-joint k_r
-    tau_s = robust + ca.DM(gains.Ks) * sgn_expr(s, gains.sgn, gains.phi)  # (20)
+        robust = sign_robust * gv.robust_gain * unit
+    else:                                                   # per-joint k_r: robust_gain, or gamma_i eta
+        kr = _joints(gv.robust_gain, n) if gains.robust_gain is not None else _joints(gv.gamma, n) * gv.eta
+        robust = sign_robust * (kr * unit)
+    tau_s = robust + gv.Ks * sgn_expr(s, gains.sgn, gv.phi)  # (20)
     if form == "matrix":
         M_R = model.M(q)
         C_R = model.C(q, qdot)
@@ -711,8 +819,8 @@ def fnnsmc_torque_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, q, qdo
             mcg = dyn.mcg(qddot_des + lam * edot, qdot, qdot_des + lam * e)
         nominal = model.F(qdot) + mcg
         kinetic = dyn.kinetic_energy(s)
-    tau = tau_s + ca.DM(gains.Kp) * s + f_hat + ca.DM(gains.P) * sigma + nominal      # (17)
-    V = kinetic + 0.5 * ca.dot(sigma, ca.DM(gains.P) * sigma)
+    tau = tau_s + gv.Kp * s + f_hat + gv.P * sigma + nominal      # (17)
+    V = kinetic + 0.5 * ca.dot(sigma, gv.P * sigma)
     return FNNSMCTerms(e=e, edot=edot, s=s, x=x, mu=mu, r=r, f_hat=f_hat, s_norm=s_norm, tau_s=tau_s,
                        nominal=nominal, tau=tau, M_R=M_R, V=V)
 
@@ -735,7 +843,7 @@ class FNNSMCUpdate:
 
 
 def fnnsmc_update_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, terms: FNNSMCTerms, sigma,
-                       W=None, delta=None, rho=None) -> FNNSMCUpdate:
+                       W=None, delta=None, rho=None, *, values: FNNSMCValues | None = None) -> FNNSMCUpdate:
     """The adaptive laws (22), shape-corrected, and ``p_{k+1} = Proj(p_k + Ts pdot_k)``.
 
     ``s r^T`` of (22) is the gradient of ``s^T f_hat`` with respect to ``W``: ``diag(s) R`` with
@@ -751,13 +859,16 @@ def fnnsmc_update_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, terms:
         From :func:`fnnsmc_torque_expr` at the same (sigma, W, delta, rho).
     sigma, W, delta, rho
         The parameters at sample k (as given to :func:`fnnsmc_torque_expr`).
+    values : FNNSMCValues, optional
+        As in :func:`fnnsmc_torque_expr` (default: the numbers of ``gains``).
 
     Returns
     -------
     FNNSMCUpdate
         The derivatives (22) and the projected next values, same shapes as the parameters.
     """
-    s, sn, Ts, g = terms.s, terms.s_norm, gains.Ts, gains.gamma
+    gv = FNNSMCValues.from_gains(gains) if values is None else check_instance("values", values, FNNSMCValues)
+    s, sn, Ts, g = terms.s, terms.s_norm, gv.Ts, gv.gamma
     sigma_dot = s
     sigma_next = sigma + Ts * sigma_dot
     if network is None:
@@ -768,24 +879,26 @@ def fnnsmc_update_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, terms:
         grad = ca.repmat(s, 1, cfg.m) * rule_matrix(cfg, terms.r)    # s_i r_i^T for each joint's own rules
     else:
         grad = ca.mtimes(s, terms.r.T)
+    n = s.shape[0]
     if gains.scalar_adaptation:
-        W_dot = gains.Theta_w * (grad - g * sn * W)
-        delta_dot = -g * gains.Theta_delta * sn * delta
-        rho_dot = -g * gains.Theta_rho * sn * rho
+        W_dot = gv.Theta_w * (grad - g * sn * W)
+        delta_dot = -g * gv.Theta_delta * sn * delta
+        rho_dot = -g * gv.Theta_rho * sn * rho
     else:
-        th_w, gam = gains.joint_vector("Theta_w"), gains.joint_vector("gamma")
+        th_w, gam = _joints(gv.Theta_w, n), _joints(gv.gamma, n)
         rows, cols = cfg.W_shape
         W_dot = _row_gains(th_w, rows, cols) * (grad - sn * (_row_gains(gam, rows, cols) * W))
-        delta_dot = -sn * (_row_gains(gam * gains.joint_vector("Theta_delta"), cfg.n_in, cfg.m) * delta)
-        rho_dot = -sn * (_row_gains(gam * gains.joint_vector("Theta_rho"), cfg.n_in, cfg.m) * rho)
+        delta_dot = -sn * (_row_gains(gam * _joints(gv.Theta_delta, n), cfg.n_in, cfg.m) * delta)
+        rho_dot = -sn * (_row_gains(gam * _joints(gv.Theta_rho, n), cfg.n_in, cfg.m) * rho)
     W_raw = W + Ts * W_dot
     # ||W||_F <= alpha_w by radial scaling; sqrt(fmax(.)) keeps the step differentiable at W = 0
-    scale = gains.alpha_w / ca.sqrt(ca.fmax(ca.sumsqr(W_raw), gains.alpha_w ** 2))
+    scale = gv.alpha_w / ca.sqrt(ca.fmax(ca.sumsqr(W_raw), gv.alpha_w ** 2))
     W_next = scale * W_raw
-    lo, hi = gains.delta_box(cfg.n_in)
+    gains.delta_box(cfg.n_in)                          # 1 or n_in bounds, else ConfigError
+    lo, hi = (_box(b, cfg.n_in) for b in (gv.delta_min, gv.delta_max))
     m = cfg.m
-    delta_next = ca.fmin(ca.fmax(delta + Ts * delta_dot, ca.repmat(ca.DM(lo), 1, m)), ca.repmat(ca.DM(hi), 1, m))
-    rho_next = ca.fmax(rho + Ts * rho_dot, gains.rho_min)
+    delta_next = ca.fmin(ca.fmax(delta + Ts * delta_dot, ca.repmat(lo, 1, m)), ca.repmat(hi, 1, m))
+    rho_next = ca.fmax(rho + Ts * rho_dot, gv.rho_min)
     return FNNSMCUpdate(sigma_dot, W_dot, delta_dot, rho_dot, sigma_next, W_next, delta_next, rho_next)
 
 
@@ -946,9 +1059,11 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
         o += cfg.n_in * cfg.m
         rho = from_rowmajor(sym.state[o:o + cfg.n_in * cfg.m], cfg.n_in, cfg.m)
         x0 += [w0.ravel(), d0.ravel(), r0.ravel()]
+    pb = ParamBuilder()
+    gv = FNNSMCValues.declare(gains, pb, network is not None)
     terms = fnnsmc_torque_expr(gains, network, sym.q, sym.qdot, sym.q_des, sym.qdot_des, sym.qddot_des, sigma,
-                               W, delta, rho, model=model, compensation=compensation, nominal=form)
-    up = fnnsmc_update_expr(gains, network, terms, sigma, W, delta, rho)
+                               W, delta, rho, model=model, compensation=compensation, nominal=form, values=gv)
+    up = fnnsmc_update_expr(gains, network, terms, sigma, W, delta, rho, values=gv)
     if network is None:
         state_next = up.sigma_next
         w_norm = ca.SX(0)
@@ -964,7 +1079,7 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
                    "N": network.fnn.N, "rule_weights": network.fnn.rule_weights, "delta0": network.delta0,
                    "rho0": network.rho0}
     return make_controller(name, kind, sym, terms.tau, state_next, log, np.concatenate(x0), names,
-                           fnnsmc_log_names(n), gains.Ts, params)
+                           fnnsmc_log_names(n), gains.Ts, params, pb)
 
 
 def fnnsmc_controller(gains: FNNSMCGains, network: FNNSMCNetwork, model: RobotModel | None = None,

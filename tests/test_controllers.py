@@ -10,7 +10,7 @@ from numpy.testing import assert_allclose
 
 from fnnsmc_cg import presets
 from symbolic.baselines import AFGains, CTGains, af_controller, af_initial_consequents, ct_controller, smc_controller
-from symbolic.controller import PIDGains, pid_controller
+from symbolic.controller import PIDGains, pid_controller, step_call
 from symbolic.errors import ConfigError, ModelError
 from symbolic.fnn import FNNConfig, evenly_spaced_centres, widths_for_overlap
 from symbolic.fnnsmc import (FNNSMCGains, FNNSMCNetwork, fnnsmc_controller, fnnsmc_torque_expr,
@@ -125,7 +125,7 @@ def random_point(rng, ctrl, net):
 
 
 def call(ctrl, t, q, qd, q_des, qd_des, qdd_des, state):
-    tau, sn, log = ctrl.step(t, q, qd, q_des, qd_des, qdd_des, state)
+    tau, sn, log = step_call(ctrl, t, q, qd, q_des, qd_des, qdd_des, state)
     return np.array(tau).ravel(), np.array(sn).ravel(), np.array(log).ravel()
 
 
@@ -280,7 +280,7 @@ def test_safe_norm_at_s_zero_is_finite_and_differentiable():
     sym = [ca.SX.sym(nm, ctrl.step.size_in(i)) for i, nm in enumerate(ctrl.step.name_in())]
     out = ctrl.step(*sym)
     jac = ca.Function("j", sym, [ca.jacobian(ca.vertcat(out[0], out[1]), ca.vertcat(sym[1], sym[2], sym[6]))])
-    J = np.array(jac(0, q, qd, q, qd, np.zeros(2), x0))
+    J = np.array(jac(0, q, qd, q, qd, np.zeros(2), x0, ctrl.p0))
     assert np.all(np.isfinite(J))
 
 

@@ -11,7 +11,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from symbolic.baselines import CTGains, ct_controller, smc_controller
-from symbolic.controller import NOMINAL_FORMS, RNEA_MIN_JOINTS, resolve_nominal
+from symbolic.controller import NOMINAL_FORMS, RNEA_MIN_JOINTS, resolve_nominal, step_call
 from symbolic.errors import ConfigError, ModelError
 from symbolic.fnn import FNNConfig, evenly_spaced_centres, widths_for_overlap
 from symbolic.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller
@@ -62,7 +62,7 @@ def compare_steps(c_matrix, c_rnea, n, seed=0, samples=3):
             x[sl] = rng.uniform(-1.0, 1.0, sl.stop - sl.start)
         args = [0.0, rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(-1, 1, n),
                 rng.uniform(-2, 2, n), x]
-        for a, b in zip(c_rnea.step(*args), c_matrix.step(*args)):
+        for a, b in zip(step_call(c_rnea, *args), step_call(c_matrix, *args)):
             close(a, b)
 
 

@@ -8,6 +8,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from symbolic.baselines import smc_controller
+from symbolic.controller import step_call
 from symbolic.errors import ConfigError
 from symbolic.fnn import MAX_FNN_INSTRUCTIONS, FNNConfig, estimate_size, evenly_spaced_centres, widths_for_overlap
 from symbolic.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller
@@ -75,7 +76,7 @@ def test_per_joint_fnn_output_i_depends_only_on_joint_i(puma):
     i_f = [ctrl.log_index(f"f_hat[{i}]") for i in range(N6)]
 
     def f_hat(q_des):
-        return np.array(ctrl.step(0.0, q, qd, q_des, qd, qd, x)[2]).ravel()[i_f]
+        return np.array(step_call(ctrl, 0.0, q, qd, q_des, qd, qd, x)[2]).ravel()[i_f]
 
     base = f_hat(q + 0.1)
     bumped = q + 0.1
@@ -133,7 +134,7 @@ def test_per_joint_robust_gain_scales_each_joint(puma):
     rng = np.random.default_rng(3)
     q, q_des = rng.uniform(-0.5, 0.5, N6), rng.uniform(-0.5, 0.5, N6)
     z = np.zeros(N6)
-    log = np.array(ctrl.step(0.0, q, z, q_des, z, z, z)[2]).ravel()
+    log = np.array(step_call(ctrl, 0.0, q, z, q_des, z, z, z)[2]).ravel()
     s = 5.0 * (q_des - q)
     tau_s = log[[ctrl.log_index(f"tau_s[{i}]") for i in range(N6)]]
     assert_allclose(tau_s, k * s / np.sqrt(s @ s + g.eps ** 2), rtol=1e-13, atol=1e-15)  # one division apart
@@ -149,7 +150,7 @@ def test_full_compensation_on_the_reference_is_the_inverse_dynamics(puma, struct
     ctrl = fnnsmc_controller(six_gains(), six_network(structure), model=puma, compensation="full")
     rng = np.random.default_rng(5)
     q, qd, qdd = rng.uniform(-1, 1, N6), rng.uniform(-1, 1, N6), rng.uniform(-2, 2, N6)
-    tau = np.array(ctrl.step(0.0, q, qd, q, qd, qdd, ctrl.x0)[0]).ravel()
+    tau = np.array(step_call(ctrl, 0.0, q, qd, q, qd, qdd, ctrl.x0)[0]).ravel()
     assert_allclose(tau, puma.eval_inverse(q, qd, qdd), rtol=1e-10, atol=1e-10)  # two evaluations of one model
 
 

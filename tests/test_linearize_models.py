@@ -9,6 +9,7 @@ import pytest
 from fnnsmc_cg import linearize as L
 from fnnsmc_cg import presets
 from symbolic import linear, paper_data, robot
+from symbolic.controller import step_call
 from closed_form import paper_G, paper_M, paper_parameters
 from tolerances import ROUNDOFF_RTOL
 
@@ -197,7 +198,7 @@ def test_controller_jacobian_matches_finite_differences():
 
     def fd(q_des):
         def tau(y):
-            return np.array(c.step(0.0, y[:2], y[2:], q_des, qd, np.zeros(2), state)[0]).ravel()
+            return np.array(step_call(c, 0.0, y[:2], y[2:], q_des, qd, np.zeros(2), state)[0]).ravel()
         y0 = np.r_[q, qd]
         return np.column_stack([(tau(y0 + h * e) - tau(y0 - h * e)) / (2 * h) for e in np.eye(4)])
 

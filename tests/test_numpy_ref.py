@@ -6,7 +6,7 @@ from fnnsmc_cg import numpy_ref, presets
 from fnnsmc_cg.scenarios import nominal, payload, scenario_from_dict
 from fnnsmc_cg.simulate import simulate
 from symbolic import paper_data, robot
-from symbolic.controller import PIDGains, pid_controller
+from symbolic.controller import PIDGains, pid_controller, step_call
 from symbolic.errors import ConfigError
 
 import closed_form
@@ -87,7 +87,7 @@ def _compare_steps(ctrl, states, rng):
     ref = numpy_ref.numpy_controller(ctrl)
     for state in states:
         t, q, qd, qdes, qddes, qdddes = _random_step_inputs(rng, ctrl.n_state)
-        tau, sn, log = (np.array(v).ravel() for v in ctrl.step(t, q, qd, qdes, qddes, qdddes, state))
+        tau, sn, log = (np.array(v).ravel() for v in step_call(ctrl, t, q, qd, qdes, qddes, qdddes, state))
         tau_r, sn_r, log_r = ref.step(t, q, qd, qdes, qddes, qdddes, np.asarray(state, float))
         np.testing.assert_allclose(tau_r, tau, rtol=STEP_RTOL, atol=STEP_ATOL)
         np.testing.assert_allclose(sn_r, sn, rtol=STEP_RTOL, atol=STEP_ATOL)

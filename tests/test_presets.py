@@ -4,7 +4,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from fnnsmc_cg import presets
-from symbolic.controller import Controller
+from symbolic.controller import Controller, step_call
 from symbolic.errors import ConfigError, ModelError
 
 KINDS = {"pid": "pid", "af": "af", "fnnsmc": "fnnsmc", "smc": "smc", "ct": "ct", "fnnsmc_printed": "fnnsmc"}
@@ -38,7 +38,7 @@ def test_printed_variant_and_keyword_agree():
     assert a.params["robust_term"] == b.params["robust_term"] == "printed"
     args = (0.0, [0.1, -0.1], [0.0, 0.0], [0.0, 0.0], [1.5, 1.5], [0.0, 0.0], a.x0)
     # the same expression graph: identical numbers
-    assert_allclose(np.array(a.step(*args)[0]), np.array(b.step(*args)[0]), rtol=0, atol=0)
+    assert_allclose(np.array(step_call(a, *args)[0]), np.array(step_call(b, *args)[0]), rtol=0, atol=0)
 
 
 def test_fnnsmc_initial_state_is_inside_the_projection_set():

@@ -13,6 +13,7 @@ from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.simulate import SimulationResult, simulate
 from symbolic import paper_data, robot
 from symbolic.closed_loop import closed_loop_sample
+from symbolic.controller import step_call
 from symbolic.errors import ConfigError, ModelError
 from symbolic.jsonable import NONFINITE
 
@@ -27,7 +28,7 @@ needs_cc = pytest.mark.skipif(not HAVE_CC, reason="no C compiler (cc/gcc or $FNN
 def _hand_sample(ctrl, plant, sc, t, x, state, n_sub):
     n = ctrl.n
     qd, qdd, qddd = (np.array(v).ravel() for v in sc.reference_function()(t))
-    tau, sn, log = (np.array(v).ravel() for v in ctrl.step(t, x[:n], x[n:], qd, qdd, qddd, state))
+    tau, sn, log = (np.array(v).ravel() for v in step_call(ctrl, t, x[:n], x[n:], qd, qdd, qddd, state))
     de = sc.disturbance_function()
     h = ctrl.Ts / n_sub
 
