@@ -351,7 +351,7 @@ def main(argv=None) -> int:
     command = next((a for a in argv if a in _HANDLERS), None)  # for messages until the arguments are parsed
     outputs = {}
     try:
-        parser = build_parser()
+        parser = build_parser(command)  # only the running command's module is imported (python-control is slow to import)
         args = parser.parse_args(argv)
         command = args.command
         module, func, _help = _HANDLERS[command]

@@ -21,7 +21,10 @@ from __future__ import annotations
 
 import csv
 import math
+import os
+import shutil
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,7 +43,7 @@ from .checks import write_json as write_checks_json
 from .claims import (AFTER, COMPARED, CONTROLLERS, SCENARIOS, T_SWITCH, Claim, evaluate_claims, fmt, fmt_joints, label,
                      norm_rms)
 from .metrics import METRIC_NAMES, compute_metrics
-from .simulate import simulate
+from .simulate import MAX_SAMPLES, simulate
 
 __all__ = ["SCENARIOS", "CONTROLLERS", "COMPARED", "T_SWITCH", "THETA_W_STUDY", "Claim", "PaperRun", "run_paper",
            "evaluate_claims", "learning_rate_study", "robust_term_study", "compensation_study", "check_paper_duration", "add_arguments", "cli_paper"]
@@ -63,6 +66,7 @@ class PaperRun:
     compensation: list = field(default_factory=list)  # rows of the paper-vs-full compensation comparison
     timings: dict = field(default_factory=dict)
     files: list = field(default_factory=list)
+    n_files: int = 0                                 # files written, the bundle and plots included
 
 
 def check_paper_duration(duration) -> float | None:
@@ -82,7 +86,8 @@ def check_paper_duration(duration) -> float | None:
     ------
     ConfigError
         Not a finite number above the disturbance switch-on time (3 s, Section IV.B): the
-        disturbance experiment could not be evaluated.
+        disturbance experiment could not be evaluated; or more than
+        :data:`fnnsmc_cg.simulate.MAX_SAMPLES` samples of the preset's Ts.
     """
     if duration is None:
         return None
@@ -93,7 +98,7 @@ def check_paper_duration(duration) -> float | None:
     if value is None or not value > T_SWITCH:
         raise ConfigError(f"duration: expected a time > {T_SWITCH:g} s (the disturbance of Sec. IV.B starts at "
                           f"{T_SWITCH:g} s), got {duration!r}")
-    return value
+    return check_duration("duration", value, presets.TS, MAX_SAMPLES)  # the runs' sample limit, checked up front
 
 
 #: The torque axis of the comparison figures is scaled to the torques after this time [s], so the
@@ -373,13 +378,30 @@ def run_paper(out="paper_out", *, backend: str = "c", duration: float | None = N
     ------
     ConfigError
         ``out`` exists and is not a directory, bad backend or duration.
+
+    Notes
+    -----
+    The output is written into a staging directory and moved into ``out`` only when the whole job
+    has succeeded (:class:`_Staging`): a run that fails or is interrupted leaves ``out`` as it was
+    (not created when it did not exist).  The returned paths point into ``out``.
     """
     duration = check_paper_duration(duration)
     log = log or (lambda msg: None)
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"out: expected a directory, got the file {str(out)!r}")
-    out.mkdir(parents=True, exist_ok=True)
+    with _Staging(out) as stage:
+        staged = stage.path
+        run = _run_into(staged, backend, duration, log)
+        run.n_files = sum(1 for p in staged.rglob("*") if p.is_file())
+        stage.commit()
+    run.out = out
+    run.files = [out / Path(f).relative_to(staged) for f in run.files]
+    return run
+
+
+def _run_into(out: Path, backend: str, duration, log) -> PaperRun:
+    """The whole job of :func:`run_paper`, writing into the (staging) directory ``out``."""
     run = PaperRun(out=out)
     t_all = time.perf_counter()
     with _timed(run, "checks"):
@@ -405,6 +427,53 @@ def run_paper(out="paper_out", *, backend: str = "c", duration: float | None = N
     run.files.append(p)
     run.files.append(write_json(out / "claims.json", {"claims": [c.to_dict() for c in run.claims]}))
     return run
+
+
+class _Staging:
+    """``with _Staging(out) as stage:`` a private directory to write the whole output into;
+    ``stage.commit()`` moves it into ``out``; leaving the block without a commit (an error, Ctrl-C)
+    removes it, so a failed run leaves nothing of its own.
+
+    The staging directory is ``.<name>.<random>.tmp``: inside ``out`` when ``out`` exists (then each
+    top-level entry replaces the one of the same name, other entries of ``out`` are kept), else in
+    its nearest existing ancestor (then it is renamed to ``out``, the missing parents created only
+    at that point). Either way on the file system of ``out``, so every move is a rename.
+    """
+
+    def __init__(self, out: Path):
+        self.out = Path(os.path.abspath(out))
+        self.path = None
+
+    def __enter__(self):
+        where = self.out if self.out.is_dir() else next(a for a in self.out.parents if a.exists())
+        self.path = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.", suffix=".tmp", dir=where))
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(self.path, 0o777 & ~mask)  # mkdtemp makes 0700; the output gets the usual permissions
+        return self
+
+    def commit(self) -> None:
+        if not self.out.exists():
+            self.out.parent.mkdir(parents=True, exist_ok=True)
+            os.rename(self.path, self.out)
+            self.path = self.out
+            return
+        old = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.", suffix=".old.tmp", dir=self.out))
+        for entry in sorted(self.path.iterdir()):
+            dest = self.out / entry.name
+            if dest.is_dir() and not dest.is_symlink():
+                os.rename(dest, old / entry.name)     # a previous run's c/ or linear/: replaced whole
+            elif os.path.lexists(dest) and entry.is_dir():
+                os.unlink(dest)
+            os.replace(entry, dest)
+        os.rmdir(self.path)
+        shutil.rmtree(old, ignore_errors=True)
+        self.path = self.out
+
+    def __exit__(self, exc_type, exc, tb):
+        if self.path is not None and self.path != self.out:
+            shutil.rmtree(self.path, ignore_errors=True)
+        return False
 
 
 class _timed:
@@ -513,8 +582,7 @@ def cli_paper(args) -> int:
         sys.stderr.flush()
 
     run = run_paper(args.out, backend=args.backend, duration=args.duration, log=log)
-    n_files = sum(1 for p in Path(run.out).rglob("*") if p.is_file())
-    print(f"wrote {n_files} files to {run.out} in {run.timings['total']:.1f} s")
+    print(f"wrote {run.n_files} files to {run.out} in {run.timings['total']:.1f} s")
     for cl in run.claims:
         verdict = ", ".join(f"{k}: {'yes' if v else 'no'}" for k, v in cl.verdicts.items())
         print(f"  {'holds         ' if cl.holds else 'not reproduced'}  {cl.text} ({verdict})")

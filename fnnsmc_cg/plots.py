@@ -7,6 +7,8 @@ they drew; figure-level functions take ``fig=None`` and return the Figure.
 """
 from __future__ import annotations
 
+import os
+import tempfile
 from pathlib import Path
 
 from matplotlib.figure import Figure
@@ -308,7 +310,11 @@ def plot_fnnsmc_internals(results, fig=None) -> Figure:
 
 
 def save_png(fig: Figure, path, dpi: int = 120) -> Path:
-    """Write ``fig`` as PNG to ``path`` (parent directories created); returns the path.
+    """Write ``fig`` as PNG to ``path`` (parent directories created), atomically; returns the path.
+
+    The image goes to a temporary file ``.<name>.*.tmp`` in the same directory, which then
+    replaces ``path``: a reader never sees half an image, and a failed write leaves ``path`` as it
+    was (the temporary file is removed).
 
     Parameters
     ----------
@@ -328,12 +334,33 @@ def save_png(fig: Figure, path, dpi: int = 120) -> Path:
     ------
     ConfigError
         ``fig`` is not a Figure or ``path`` does not end in ``.png``.
+    OSError
+        The file cannot be written (its ``filename`` is ``path``).
     """
     if not isinstance(fig, Figure):
         raise ConfigError(f"fig: expected a matplotlib Figure, got {type(fig).__name__}")
     path = Path(path)
     if path.suffix.lower() != ".png":
         raise ConfigError(f"path: expected a file name ending in .png, got {str(path)!r}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi, format="png")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as err:
+        err.filename = err.filename or str(path)
+        raise
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fig.savefig(fh, dpi=dpi, format="png")
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)  # mkstemp makes 0600; give the file the usual permissions
+        os.replace(tmp, path)
+    except BaseException as err:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        if isinstance(err, OSError) and (err.filename is None or err.filename == tmp):
+            err.filename = str(path)
+        raise
     return path

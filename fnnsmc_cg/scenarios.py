@@ -578,8 +578,9 @@ class Scenario:
 
 
 def _toml_value(v) -> str:
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(v, str):  # a TOML basic string: backslash, quote and every control character escaped
+        return '"' + "".join(_TOML_ESCAPES.get(c) or (f"\\u{ord(c):04x}" if ord(c) < 0x20 or ord(c) == 0x7f else c)
+                             for c in v) + '"'
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, float):
@@ -589,6 +590,10 @@ def _toml_value(v) -> str:
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     raise TypeError(f"cannot write {type(v).__name__} as TOML")
+
+
+#: Characters of a TOML basic string written as escapes (other control characters become \uXXXX; a tab stays).
+_TOML_ESCAPES = {"\\": "\\\\", '"': '\\"', "\n": "\\n", "\r": "\\r", "\t": "\t"}
 
 
 def _toml_inline(d: Mapping) -> str:
