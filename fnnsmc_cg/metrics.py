@@ -57,11 +57,11 @@ Metrics-only (streaming) computation
 ------------------------------------
 :class:`MetricsStream` computes the same metrics chunk by chunk in memory that does not grow
 with the run (``simulate(..., log=False)``): every metric equals :func:`metrics_from_signals`
-up to the order of floating-point summation, except ``hf_energy_fraction``, which needs the
-whole signal's FFT and is estimated instead from averaged periodograms (Welch: Hann-windowed
-segments of :data:`STREAM_SEGMENT_PERIODS` cut-off periods, 50 % overlap, the ends padded by
-half a segment so every sample is covered twice): the energy above the cut-off is read from the
-segments, the total from the exact running variance.
+up to the order of floating-point summation (measured: 1.3e-14 relative at most over the 15
+paper runs), except ``hf_energy_fraction``, which is ``nan`` there: it is defined by the FFT of
+the whole torque signal, edges included (the first sample's jump and the periodic wrap of the
+FFT carry much of it: a Welch estimate over 1 s segments was off by up to 4 orders of magnitude
+on PID), which needs the whole signal.
 """
 from __future__ import annotations
 
@@ -83,7 +83,6 @@ __all__ = [
     "metrics_from_signals",
     "diverged_metrics",
     "MetricsStream",
-    "STREAM_SEGMENT_PERIODS",
     "settling_time",
     "hf_energy_fraction",
 ]
@@ -96,11 +95,6 @@ DEFAULT_BAND = 0.01
 DEFAULT_HOLD = 1.0
 #: High-frequency cut-off [Hz] of ``hf_energy_fraction`` (see the module docstring).
 DEFAULT_CUTOFF_HZ = 20.0
-
-#: Length of a ``hf_energy_fraction`` segment in streaming mode, in periods of the cut-off
-#: frequency (20 periods = 1 s = 1000 samples at 20 Hz and Ts = 1 ms: 1 Hz bins, so the 20 Hz
-#: cut-off falls 18 bins above the reference's 0.5 Hz, where a Hann window's leakage is below -90 dB).
-STREAM_SEGMENT_PERIODS = 20.0
 
 METRIC_NAMES = ("rms_error", "iae", "itae", "max_error", "max_error_last_half", "settling_time",
                 "rms_torque", "max_torque", "control_energy", "chattering_index", "hf_energy_fraction")
@@ -411,8 +405,8 @@ class MetricsStream:
 
     Feed the samples in order with :meth:`add`; :meth:`result` gives the :class:`Metrics`.  Every
     metric equals :func:`metrics_from_signals` on the same samples up to the order of the sums,
-    except ``hf_energy_fraction`` (a Welch estimate, module docstring).  Samples are indexed
-    ``k = 0..N-1`` at ``t_k = k Ts`` (``numpy.arange(N) * Ts``).
+    except ``hf_energy_fraction``, which is ``nan`` (it needs the whole signal; module docstring).
+    Samples are indexed ``k = 0..N-1`` at ``t_k = k Ts`` (``numpy.arange(N) * Ts``).
 
     Parameters
     ----------
@@ -459,27 +453,13 @@ class MetricsStream:
         self.k_half = min(kh, self.k1)              # the last sample at least, as metrics_from_signals
         z = np.zeros(n)
         self.count = 0
-        self.sum_e2, self.sum_ae, self.sum_tae, self.max_e, self.max_e_half = z.copy(), z.copy(), z.copy(), z.copy(), z.copy()
+        self.sum_e2, self.sum_ae, self.sum_tae = z.copy(), z.copy(), z.copy()
+        self.max_e, self.max_e_half = z.copy(), z.copy()
         self.sum_u2, self.max_u, self.sum_du = z.copy(), z.copy(), z.copy()
         self.last_out = np.full(n, -1, dtype=np.int64)      # last k outside the band (or non-finite)
         self.prev_u = None
         self.bad_e, self.bad_u = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
         self.first_bad = None
-        # hf_energy_fraction: exact running variance (shifted sums) + Welch segments (module docstring)
-        self.shift = None
-        self.sum_x, self.sum_x2 = z.copy(), z.copy()
-        L = int(round(STREAM_SEGMENT_PERIODS / (self.cutoff_hz * self.Ts)))
-        self.L = max(16, L + (L % 2))
-        self.hop = self.L // 2
-        # the sine window: with 50 % overlap its squares sum to exactly 1, so every interior sample
-        # counts once in the summed segment energies
-        self.win_fn = np.sin(np.pi * (np.arange(self.L) + 0.5) / self.L)
-        w = np.full(self.L // 2 + 1, 2.0)
-        w[0] = w[-1] = 1.0                                  # DC and Nyquist once in the two-sided sum
-        self.bin_weight = np.where(np.fft.rfftfreq(self.L, self.Ts) > self.cutoff_hz, w, 0.0)
-        self.pending = np.zeros((self.L, n))
-        self.n_pending = 0
-        self.hf_energy = z.copy()
 
     def add(self, k_start: int, e, tau) -> None:
         """Count the samples ``k_start .. k_start + len(e) - 1`` (those inside the window).
@@ -531,31 +511,6 @@ class MetricsStream:
             if rows.any():
                 last = np.where(out[::-1].any(axis=0), b - 1 - np.argmax(out[::-1], axis=0), -1)
                 self.last_out = np.maximum(self.last_out, last)
-            if self.shift is None:
-                self.shift = u[0].copy() if fu[0].all() else np.zeros(self.n)
-            d = u - self.shift
-            self.sum_x += d.sum(axis=0)
-            self.sum_x2 += (d ** 2).sum(axis=0)
-            self._segments(u)
-
-    def _segments(self, u: np.ndarray) -> None:
-        """Append ``u`` to the pending samples and add the energy of every full segment."""
-        i = 0
-        while i < u.shape[0]:
-            take = min(self.L - self.n_pending, u.shape[0] - i)
-            self.pending[self.n_pending:self.n_pending + take] = u[i:i + take]
-            self.n_pending += take
-            i += take
-            if self.n_pending == self.L:
-                self._periodogram(self.pending)
-                self.pending[:self.hop] = self.pending[self.hop:].copy()
-                self.n_pending = self.hop
-
-    def _periodogram(self, seg: np.ndarray) -> None:
-        """Add the energy above the cut-off of one segment: sum over both sides / L is the windowed
-        segment's energy (Parseval)."""
-        Y = np.fft.rfft((seg - seg.mean(axis=0)) * self.win_fn[:, None], axis=0)
-        self.hf_energy += (self.bin_weight[:, None] * np.abs(Y) ** 2).sum(axis=0) / self.L
 
     def result(self, diverged: dict | None = None) -> Metrics:
         """The metrics of the samples added so far (the window's samples, all of them added).
@@ -590,20 +545,7 @@ class MetricsStream:
                 settle.append(math.inf)
             else:
                 settle.append(float(first_in) * Ts)
-        hf = []
-        hf_energy = self.hf_energy
-        short = self.count < self.L      # shorter than one segment: every sample is still pending, so exact
         with np.errstate(all="ignore"):
-            var_sum = self.sum_x2 - self.sum_x ** 2 / self.count        # sum (x - mean)^2
-            for j in range(n):
-                if self.bad_u[j] or not math.isfinite(var_sum[j]):
-                    hf.append(math.nan)
-                elif short:
-                    hf.append(hf_energy_fraction(self.pending[:self.count, j], Ts, self.cutoff_hz))
-                elif var_sum[j] <= 0.0:
-                    hf.append(0.0)
-                else:
-                    hf.append(float(min(1.0, hf_energy[j] / var_sum[j])))
             vals = dict(
                 rms_error=np.sqrt(self.sum_e2 / self.count),
                 iae=self.sum_ae * Ts,
@@ -616,7 +558,7 @@ class MetricsStream:
                 control_energy=self.sum_u2 * Ts,
                 chattering_index=np.where(self.bad_u, np.inf, self.sum_du / (self.count - 1)) if self.count > 1
                 else np.zeros(n),
-                hf_energy_fraction=np.array(hf),
+                hf_energy_fraction=np.full(n, np.nan),       # needs the whole signal (module docstring)
             )
         div = None if self.first_bad is None else {"t": self.first_bad, "reason": "non-finite"}
         return Metrics(**{k: tuple(float(x) for x in v) for k, v in vals.items()}, window=self.window,

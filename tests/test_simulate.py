@@ -198,14 +198,16 @@ def test_c_backend_does_not_warn():
 @pytest.mark.slow
 def test_cli_json_csv_plot(tmp_path, capsys):
     j, c, p = tmp_path / "r.json", tmp_path / "r.csv", tmp_path / "r.png"
-    rc = main(["simulate", "--controller", "fnnsmc", "--scenario", "disturbance", "--backend", "vm",
+    # backend c: the library the paper runs compile (3.5 s of the VM took 8 s of this test)
+    backend = "c" if HAVE_CC else "vm"
+    rc = main(["simulate", "--controller", "fnnsmc", "--scenario", "disturbance", "--backend", backend,
                "--duration", "3.5", "--json", str(j), "--csv", str(c), "--plot", str(p)])
     assert rc == 0
     out = capsys.readouterr().out
-    assert "rms_error" in out and "backend vm" in out
+    assert "rms_error" in out and f"backend {backend}" in out
     doc = json.loads(j.read_text())
-    assert {"controller", "scenario", "backend", "metrics"} <= set(doc)
-    assert (doc["controller"], doc["scenario"], doc["backend"]) == ("fnnsmc", "disturbance", "vm")
+    assert {"controller", "scenario", "backend", "metrics", "diverged"} <= set(doc) and doc["diverged"] is None
+    assert (doc["controller"], doc["scenario"], doc["backend"]) == ("fnnsmc", "disturbance", backend)
     from fnnsmc_cg.metrics import METRIC_NAMES
     assert set(doc["metrics"]) == set(METRIC_NAMES)
     for name, vals in doc["metrics"].items():

@@ -1,0 +1,63 @@
+"""Long runs (issue 13, item 6): 600 s stay finite with bounded adaptive parameters, and the
+metrics-only mode's memory does not grow with the duration (the logged mode's grows per sample).
+
+The README has the 600 s figures of every controller in every scenario; the suite runs one
+controller per scenario (each about 0.5 s compiled on a quiet 2-core machine)."""
+import tracemalloc
+
+import numpy as np
+import pytest
+
+from codegen import compile as cg
+from fnnsmc_cg import presets
+from fnnsmc_cg.simulate import simulate
+
+pytestmark = pytest.mark.skipif(not cg.compiler_available(), reason="no C compiler: 600 s in the VM take minutes")
+
+
+def _block(ctrl, state, prefix):
+    return np.array([v for name, v in zip(ctrl.state_names, state) if name.startswith(prefix)])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cname, sname", [("pid", "nominal"), ("af", "payload"), ("fnnsmc", "disturbance")])
+def test_600_s_stay_finite_and_bounded(cname, sname):
+    ctrl = presets.get_controller(cname)
+    r = simulate(ctrl, sname, duration=600.0, log=False)
+    assert r.diverged is None and r.n_samples == 600_000
+    assert np.isfinite(r.x_final).all() and np.isfinite(r.state_final).all()
+    m = r.streamed[None]
+    assert all(np.isfinite(getattr(m, name)).all() for name in ("rms_error", "max_error", "max_torque"))
+    # the tracking error of the second half stays that of a working controller (measured: PID 0.074,
+    # AF 0.003, FNN-SMC 0.030 rad; the bound is the paper's PID error scale, far from a runaway)
+    assert max(m.max_error_last_half) < 0.3
+    if cname == "fnnsmc":
+        # the projection keeps ||W||_F <= alpha_w (up to rounding of the radial scaling)
+        assert np.linalg.norm(_block(ctrl, r.state_final, "W[")) <= presets.ALPHA_W * (1 + 1e-12)
+    if cname == "af":
+        assert np.abs(_block(ctrl, r.state_final, "theta[")).max() <= max(presets.AF_PARAMS["theta_max"])
+
+
+def _peak(**kwargs) -> tuple:
+    tracemalloc.start()
+    try:
+        r = simulate("pid", "nominal", **kwargs)
+        return tracemalloc.get_traced_memory()[1], r
+    finally:
+        tracemalloc.stop()
+
+
+@pytest.mark.slow
+def test_metrics_only_memory_does_not_grow_and_logged_memory_is_per_sample():
+    simulate("pid", "nominal", duration=1.0)                    # build, compile and load first
+    short, _ = _peak(duration=10.0, log=False)
+    long, r = _peak(duration=100.0, log=False)
+    assert r.n_samples == 100_000 and r.t.size == 0
+    # measured 0.15 MB for both: one chunk and the sums; 10 times the samples may not add 10 %
+    assert long < 1.1 * short + 50_000
+    logged, r = _peak(duration=10.0)
+    ctrl = presets.get_controller("pid")
+    per_sample = 8 * (5 * ctrl.n + ctrl.n_log + 1)    # x, tau, log, reference and t (module docstring)
+    # the record itself plus one chunk and the sums (the metrics-only peak): nothing copied at the end
+    assert logged <= per_sample * r.n_samples + 1.1 * short + 50_000
+    assert logged >= per_sample * r.n_samples
