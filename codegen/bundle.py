@@ -27,22 +27,28 @@ shared libraries of :mod:`codegen.compile` keep CasADi's ``long long``).
 """
 from __future__ import annotations
 
+import dataclasses
+import os
 import re
+import tempfile
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Mapping, Sequence
 
 import casadi as ca
+import numpy as np
 
 from symbolic.controller import STEP_INPUTS, STEP_OUTPUTS, Controller
 from symbolic.errors import (ConfigError, check_c_name, check_choice, check_duration, check_instance, check_int,
                              check_model, check_vector)
 from symbolic.robot import RobotModel
 
-from .compile import generate_files
+from .pil import pil_sources
+from .precision import to_single_precision
 
-__all__ = ["PRECISIONS", "Bundle", "bundle_sources", "write_bundle", "kernel_function", "c_literal"]
+__all__ = ["PRECISIONS", "STATE_MEANINGS", "PARAM_MEANINGS", "Bundle", "bundle_sources", "write_bundle",
+           "kernel_function", "state_check_function", "kernel_unit", "c_guards", "c_literal"]
 
 PRECISIONS = ("double", "float")
 _BASE_INPUTS = tuple(nm for nm in STEP_INPUTS if nm != "params")  # the seven inputs before the params
@@ -89,37 +95,190 @@ def _render(name: str, values: Mapping[str, object]) -> str:
     return _TEMPLATE.sub(sub, text)
 
 
-def kernel_function(controller: Controller) -> ca.Function:
+def kernel_function(controller: Controller, *, params_input: bool = False) -> ca.Function:
     """The controller's step as the Function ``<ctrl>_kernel`` (same expressions, same I/O names).
 
     An SX step is rebuilt on its own input symbols (the generated body is identical to the
-    step's); any other Function is wrapped.  A step with the run-time ``params`` input (last) gets
-    ``controller.p0`` baked in, so the kernel has the seven other inputs and computes what the
-    step computes at its default parameters.
+    step's); any other Function is wrapped.  A step with the run-time ``params`` input (last)
+    keeps it with ``params_input=True``; otherwise ``controller.p0`` is baked in, so the kernel
+    has the seven other inputs and computes what the step computes at its default parameters.
 
     Parameters
     ----------
     controller : Controller
         The controller whose ``step`` Function is renamed.
+    params_input : bool
+        Keep the step's ``params`` input (default False: bake ``controller.p0`` in).  Ignored for a
+        step without one.
 
     Returns
     -------
     casadi.Function
         Named ``<controller.name>_kernel``, with the step's input and output names and shapes
-        (without ``params``).
+        (without ``params`` unless ``params_input``).
     """
     f = controller.step
     name = f"{controller.name}_kernel"
     ins = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
     names = list(f.name_in())
-    if controller.has_params:  # the C API has no params struct yet: bake the defaults p0 in
+    if controller.has_params and not params_input:
         k = names.index("params")
-        p0 = ca.DM(controller.p0).reshape(f.size_in(k))
+        p0 = ca.DM(np.asarray(controller.p0, dtype=float)).reshape(f.size_in(k))
         p0 = ca.SX(p0) if f.is_a("SXFunction") else ca.MX(p0)
         outs = f.call([p0 if i == k else x for i, x in enumerate(ins)])
         del ins[k], names[k]
         return ca.Function(name, ins, outs, names, f.name_out())
     return ca.Function(name, ins, f.call(ins), names, f.name_out())
+
+
+def state_check_function(controller: Controller) -> ca.Function | None:
+    """``controller.state_check`` renamed ``<ctrl>_kernel_state_check`` (None when it has none).
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller; ``state_check(state, params) -> ok`` when not None.
+
+    Returns
+    -------
+    casadi.Function or None
+        ``(state, params) -> ok`` (ok = 1 when the state is in its documented range), or None.
+
+    Raises
+    ------
+    ConfigError
+        ``state_check`` does not have the inputs ``(state, params)`` of the controller's sizes and
+        one scalar output.
+    """
+    f = controller.state_check
+    if f is None:
+        return None
+    n_p = len(controller.param_names)
+    if not isinstance(f, ca.Function) or f.n_in() != 2 or f.n_out() != 1 or f.size_out(0) != (1, 1) \
+            or f.size_in(0) != (controller.n_state, 1) or f.numel_in(1) != n_p:
+        raise ConfigError(f"controller.state_check: expected a casadi.Function (state ({controller.n_state}, 1), "
+                          f"params ({n_p}, 1)) -> ok (1, 1), got {f}")
+    ins = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
+    return ca.Function(f"{controller.name}_kernel_state_check", ins, f.call(ins), ["state", "params"], ["ok"])
+
+
+def _with_params(controller: Controller) -> Controller:
+    """A controller without run-time parameters as one with the single (unused) parameter ``Ts``."""
+    if controller.has_params:
+        return controller
+    f = controller.step
+    ins = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
+    p = ca.SX.sym("params", 1) if f.is_a("SXFunction") else ca.MX.sym("params", 1)
+    step = ca.Function(f.name(), [*ins, p], f.call(ins), [*f.name_in(), "params"], f.name_out())
+    return dataclasses.replace(controller, step=step, param_names=("Ts",), p0=np.array([controller.Ts]),
+                               param_lo=np.zeros(1), param_hi=np.full(1, np.inf),
+                               param_lo_open=np.ones(1, dtype=bool), state_check=None)
+
+
+# ---------------------------------------------------------------------------------------------
+# the kernels' C: CasADi's code made hygienic
+
+_CODEGEN_OPTIONS = {"verbose": False, "with_header": True, "static_aux": True, "with_export": False}
+_REAL_BLOCK = re.compile(r"#ifndef casadi_real\n#define casadi_real (\w+)\n#endif\n\n"
+                         r"#ifndef casadi_int\n#define casadi_int ([\w ]+)\n#endif\n")
+_ARG_GUARD = re.compile(r"arg\[(\w+)\]\? arg\[\1\]\[(\w+)\] : 0")
+_RES_GUARD = re.compile(r"if \(res\[(\w+)\]!=0\) (res\[\1\])")
+_UNUSED_SIG = re.compile(r"^((?:static )?int \w+\(const casadi_real\*\* arg, casadi_real\*\* res, "
+                         r"casadi_int\* iw, casadi_real\* w, int mem\) ?\{)$", re.M)
+_RELEASE_SIG = re.compile(r"^((?:\w+ )*void \w+_release\(int mem\) ?\{)$", re.M)
+_C_GUARD = """#if !defined(__cplusplus) && (!defined(__STDC_VERSION__) || __STDC_VERSION__ < 199901L)
+#error "{what} needs C99 or later (<math.h> float functions, isfinite); compile with -std=c99"
+#endif
+#if defined(__FINITE_MATH_ONLY__) && __FINITE_MATH_ONLY__
+#error "{what}: do not compile with -ffast-math/-ffinite-math-only: it removes the NaN/inf checks"
+#endif
+"""
+
+
+def c_guards(what: str) -> str:
+    """The preprocessor lines every generated header starts with: ``#error`` before C99 and
+    under ``__FINITE_MATH_ONLY__`` (``-ffast-math``), naming ``what``.
+
+    Parameters
+    ----------
+    what : str
+        The file or API named in the messages.
+
+    Returns
+    -------
+    str
+        Four ``#if``/``#error``/``#endif`` blocks, newline-terminated.
+    """
+    return _C_GUARD.format(what=what)
+
+
+def kernel_unit(functions, name: str, precision: str) -> dict[str, str]:
+    """CasADi's C of ``functions`` as ``<name>.c``/``<name>.h``, made fit for an embedded build.
+
+    CasADi's code is changed in these ways only (tested by the round trip of every bundle: the C
+    closed loop equals the Python simulation):
+
+    * the header has an include guard and ``#error`` before C99 and under ``-ffast-math``, and
+      declares the types ``<name>_real`` and ``<name>_int`` instead of the global macros
+      ``casadi_real``/``casadi_int`` (the ``.c`` maps those to its own types after including its
+      header, so nothing leaks to the includer);
+    * CasADi's helpers are ``static`` (``static_aux``), no DLL export macro (``with_export``);
+    * the per-access null checks ``arg[i] ? arg[i][k] : 0`` and ``if (res[i]!=0) res[i][k]=...`` are
+      removed: the wrapper (``<ctrl>.c``, ``main.c``) passes a valid pointer for every input and
+      output, which the header states as the kernel's contract;
+    * unused kernel parameters are marked ``(void)`` (``-Wunused-parameter``), and
+      ``precision="float"`` rewrites literals and math calls to single precision
+      (:func:`codegen.precision.to_single_precision`).
+
+    Parameters
+    ----------
+    functions : sequence of casadi.Function
+        The Functions of the unit, emitted in this order.
+    name : str
+        Stem of the two files; a C identifier.
+    precision : {"double", "float"}
+        ``casadi_real``.
+
+    Returns
+    -------
+    dict of str to str
+        ``{"<name>.c": ..., "<name>.h": ...}``, deterministic.
+
+    Raises
+    ------
+    ConfigError
+        Bad name or precision; CasADi's output not in the expected form.
+    """
+    check_c_name("name", name, ConfigError)
+    check_choice("precision", precision, PRECISIONS, ConfigError)
+    cg = ca.CodeGenerator(name, dict(_CODEGEN_OPTIONS, casadi_real=precision, casadi_int="int"))
+    for f in functions:
+        cg.add(f)
+    with tempfile.TemporaryDirectory(prefix="fnnsmc-cg-kernel-") as tmp:
+        cg.generate(tmp + os.sep)
+        c_src = Path(tmp, name + ".c").read_text()
+        h_src = Path(tmp, name + ".h").read_text()
+    real_t, int_t = f"{name}_real", f"{name}_int"
+    if not _REAL_BLOCK.search(c_src) or not _REAL_BLOCK.search(h_src):
+        raise ConfigError(f"{name}: CasADi's generated code has no casadi_real/casadi_int block (CasADi "
+                          f"{ca.__version__}; expected 3.8)")
+    c_src = _REAL_BLOCK.sub(f'#include "{name}.h"\n\n#define casadi_real {real_t}\n#define casadi_int {int_t}\n',
+                            c_src, count=1)
+    c_src = _ARG_GUARD.sub(r"arg[\1][\2]", c_src)
+    c_src = _RES_GUARD.sub(r"\2", c_src)
+    c_src = _UNUSED_SIG.sub(r"\1\n  (void)arg; (void)res; (void)iw; (void)w; (void)mem;", c_src)
+    c_src = _RELEASE_SIG.sub(r"\1\n  (void)mem;", c_src)
+    guard = name.upper() + "_H"
+    h_src = _REAL_BLOCK.sub(f"typedef {precision} {real_t};\ntypedef int {int_t};\n", h_src, count=1)
+    h_src = re.sub(r"\bcasadi_real\b", real_t, h_src)
+    h_src = re.sub(r"\bcasadi_int\b", int_t, h_src)
+    banner_end = h_src.index("*/\n") + 3
+    h_src = (h_src[:banner_end] + f"#ifndef {guard}\n#define {guard}\n\n" + c_guards(f"{name}.h")
+             + "\n/* Contract: every arg[i] and res[i] of a call is a valid pointer (no null checks inside). */\n"
+             + h_src[banner_end:].rstrip("\n") + f"\n\n#endif /* {guard} */\n")
+    if precision == "float":
+        c_src, h_src = to_single_precision(c_src), to_single_precision(h_src)
+    return {f"{name}.c": c_src, f"{name}.h": h_src}
 
 
 def _macro(name: str) -> str:
@@ -140,20 +299,184 @@ def _groups(names: Sequence[str]) -> list[tuple[str, int, int]]:
     return out
 
 
-def _state_layout(ctrl: str, names: Sequence[str]) -> tuple[str, str]:
+#: Meaning and unit of a state group, by its name (the part of a state name before ``[``).
+STATE_MEANINGS = {
+    "sigma": ("sigma = integral of the sliding variable s dt, the P term of eq. (17)", "rad"),
+    "W": ("FNN output weights W[i,k] of joint i, rule k, eqs. (8), (22)", "N m"),
+    "delta": ("membership centres delta[i,j] of FNN input i, membership j, eqs. (6), (22)",
+              "unit of the FNN input"),
+    "rho": ("membership widths rho[i,j] of FNN input i, membership j, eqs. (6), (22)", "unit of the FNN input"),
+    "int_e": ("integral of the tracking error e = q_des - q", "rad s"),
+    "tau_prev": ("torque of the previous sample (the rate limit's memory)", "N m"),
+    "z": ("derivative filter state of s, sdot_hat = (s - z) / T_f", "rad/s"),
+    "z_init": ("1 once the filter z has been set to s at the first sample, else 0", "1"),
+    "theta": ("fuzzy consequents theta[i,l] of joint i, rule l", "N m"),
+}
+
+#: Units of the FNN inputs by name (``controller.params["inputs"]``).
+_INPUT_UNITS = {"s": "rad/s", "e": "rad", "edot": "rad/s", "q": "rad", "qdot": "rad/s"}
+
+#: Meaning and unit of a run-time parameter group, per controller kind ("*": any kind).
+PARAM_MEANINGS = {
+    "*": {
+        "Ts": ("sample time", "s"),
+        "tau_max": ("torque limit |tau_i| <= tau_max[i]", "N m"),
+        "dtau_max": ("rate limit |tau_i,k - tau_i,k-1| <= dtau_max[i] Ts (inf = off)", "N m/s"),
+        "e_max": ("tracking-error plausibility bound: adaptation/integration paused above it", "rad"),
+        "sigma_max": ("bound of the integral state |sigma_i| (anti-windup)", "rad"),
+        "int_e_max": ("bound of the error integral |int_e_i| (anti-windup)", "rad s"),
+        "Lambda": ("sliding-surface slope of eq. (13), s = edot + Lambda e", "1/s"),
+    },
+    "fnnsmc": {
+        "Kp": ("gain on s in eq. (17)", "N m s/rad"), "Ks": ("switching gain of eq. (20)", "N m"),
+        "P": ("gain on sigma = int s dt in eq. (17)", "N m/rad"),
+        "Theta_w": ("adaptation gain of W, eq. (22)", "1/s per rad/s"),
+        "Theta_delta": ("adaptation gain of delta, eq. (22)", "1/(rad/s)"),
+        "Theta_rho": ("adaptation gain of rho, eq. (22)", "1/(rad/s)"),
+        "gamma": ("leakage lambda_w = lambda_delta = lambda_rho of eq. (22)", "1"),
+        "alpha_w": ("projection radius of W (Assumption 1)", "N m"),
+        "rho_min": ("lower clamp of the widths", "unit of the FNN input"),
+        "delta_min": ("lower bound of the centres", "unit of the FNN input"),
+        "delta_max": ("upper bound of the centres", "unit of the FNN input"),
+        "eps": ("regularisation of ||s||_eps", "rad/s"), "phi": ("boundary-layer width", "rad/s"),
+        "k_r": ("robust gain of eq. (20)", "N m s/rad"),
+    },
+    "pid": {"Kp": ("proportional gain", "N m/rad"), "Ki": ("integral gain", "N m/(rad s)"),
+            "Kd": ("derivative gain", "N m s/rad")},
+    "ct": {"Kp": ("proportional gain", "1/s^2"), "Ki": ("integral gain", "1/s^3"), "Kd": ("derivative gain", "1/s")},
+}
+PARAM_MEANINGS["smc"] = PARAM_MEANINGS["fnnsmc"]
+
+
+def _group_meaning(table: Mapping[str, tuple], group: str, input_unit: str) -> tuple[str, str]:
+    meaning, unit = table.get(group, ("", ""))
+    return meaning, unit.replace("unit of the FNN input", input_unit)
+
+
+def _input_unit(controller: Controller) -> str:
+    inputs = tuple(controller.params.get("inputs", ()) or ())
+    units = sorted({_INPUT_UNITS.get(str(i), "?") for i in inputs})
+    return units[0] if len(units) == 1 else "unit of the FNN input"
+
+
+def _state_layout(controller: Controller) -> tuple[str, str]:
+    ctrl, names = controller.name, controller.state_names
     CTRL = ctrl.upper()
+    unit_in = _input_unit(controller)
     rows, defines, seen = [], [], set()
     for g, a, b in _groups(names):
         span = f"{a}" if a == b else f"{a}..{b}"
         first_last = names[a] if a == b else f"{names[a]} .. {names[b]}"
-        rows.append(f" *   x[{span}]  {first_last}")
+        meaning, unit = _group_meaning(STATE_MEANINGS, g, unit_in)
+        rows.append(f" *   x[{span}]  {first_last}" + (f": {meaning} [{unit}]" if meaning else ""))
         macro = _macro(g)
         if macro in seen:  # a group name that recurs later: number the later runs
             macro = f"{macro}_AT_{a}"
         seen.add(macro)
         defines.append(f"#define {CTRL}_STATE_{macro} {a}")
         defines.append(f"#define {CTRL}_STATE_{macro}_LEN {b - a + 1}")
+    if any("," in nm for nm in names):
+        rows.append(" *   Two indices [i,j] are stored row-major: x[first + i * columns + j].")
     return "\n".join(rows), "\n".join(defines)
+
+
+def _rule_doc(controller: Controller) -> str:
+    """The rule -> membership map of an FNN controller as a C comment ('' without an FNN)."""
+    prm = controller.params
+    if not {"m", "structure", "delta0"} <= set(prm):
+        return ""
+    from symbolic.fnn import FNNConfig
+    cfg = FNNConfig(n_in=len(prm["delta0"]), n_out=controller.n, m=int(prm["m"]), structure=str(prm["structure"]),
+                    rule_weights=prm.get("rule_weights"))
+    inputs = tuple(prm.get("inputs", ()) or ())
+    per_input = len(inputs) and cfg.n_in % len(inputs) == 0
+    labels = [f"{inputs[i // controller.n]}[{i % controller.n}]" if per_input else f"x[{i}]" for i in range(cfg.n_in)]
+    lines = [f"/* FNN rules ({cfg.structure!r}, {cfg.N} rules, {cfg.n_in} inputs x {cfg.m} memberships): rule k uses "
+             f"membership j_i of input i,", " * mu[i, j] = exp(-(x_i - delta[i,j])^2 / rho[i,j]^2) of eq. (6); inputs "
+             + ", ".join(f"{i} = {lab}" for i, lab in enumerate(labels)) + "."]
+    cells = [f"{k}: (" + ", ".join("-" if j is None else str(j) for j in idx) + ")"
+             for k, idx in enumerate(cfg.rule_indices)]
+    for i in range(0, len(cells), 8):
+        lines.append(" *   " + "  ".join(cells[i:i + 8]))
+    return "\n".join(lines) + " */\n"
+
+
+def _field_name(group: str, used: set) -> str:
+    name = re.sub(r"[^0-9A-Za-z_]+", "_", group).strip("_") or "p"
+    if name[0].isdigit():
+        name = "p_" + name
+    base, k = name, 1
+    while name in used:
+        name, k = f"{base}_{k}", k + 1
+    used.add(name)
+    return name
+
+
+def _range_text(lo: float, hi: float, lo_open: bool, inf_ok: bool, lit) -> str:
+    """``(0, inf)``, ``[0, 1]``, ``[0, inf]`` (inf valid: an "off" default)."""
+    left = "(-inf" if not np.isfinite(lo) else ("(" if lo_open else "[") + lit(lo).rstrip("f")
+    right = ("inf]" if inf_ok else "inf)") if not np.isfinite(hi) else lit(hi).rstrip("f") + "]"
+    return f"{left}, {right}"
+
+
+def _param_layout(controller: Controller, lit) -> dict[str, str]:
+    """The ``<ctrl>_params`` struct: fields, defaults, the copy into the kernel's vector and its check."""
+    names = controller.param_names
+    p0 = np.asarray(controller.p0, dtype=float)
+    lo, hi = np.asarray(controller.param_lo, dtype=float), np.asarray(controller.param_hi, dtype=float)
+    lo_open = np.asarray(controller.param_lo_open, dtype=bool)
+    kind_table = dict(PARAM_MEANINGS["*"], **PARAM_MEANINGS.get(controller.kind, {}))
+    unit_in = _input_unit(controller)
+    huge = "HUGE_VALF" if lit(1.0).endswith("f") else "HUGE_VAL"
+
+    def value(v: float) -> str:
+        return lit(v) if np.isfinite(v) else ("-" if v < 0 else "") + huge
+
+    fields, access, used = [], [None] * len(names), set()
+    for g, a, b in _groups(names):
+        run = list(names[a:b + 1])
+        if a == b and run[0] == g:
+            f = _field_name(g, used)
+            decl, entries = f"{f};", [(a, f)]
+        elif run == [f"{g}[{j}]" for j in range(b - a + 1)]:
+            f = _field_name(g, used)
+            decl, entries = f"{f}[{b - a + 1}];", [(a + j, f"{f}[{j}]") for j in range(b - a + 1)]
+        else:
+            entries = [(a + j, _field_name(nm, used)) for j, nm in enumerate(run)]
+            decl = ", ".join(e for _, e in entries) + ";"
+        for i, acc in entries:
+            access[i] = acc
+        meaning, unit = _group_meaning(kind_table, g, unit_in)
+        rng = sorted({_range_text(lo[i], hi[i], bool(lo_open[i]), not np.isfinite(p0[i]), lit)
+                      for i in range(a, b + 1)})
+        default = ", ".join(value(v) for v in p0[a:b + 1]).replace(huge, "inf")
+        doc = f"{meaning} [{unit}]; " if meaning else ""
+        span = run[0] if a == b else f"{run[0]} .. {run[-1]}"
+        fields.append(f"    {controller.name}_real {decl}  /* {span}: "
+                      f"{doc}valid {' / '.join(rng)}; default {default} */")
+    copy = [f"    v[{i}] = p->{acc};" for i, acc in enumerate(access)]
+    check = []
+    for i in range(len(names)):
+        conds = []
+        if np.isfinite(p0[i]):  # an infinite default is an "off" switch: inf stays valid there
+            conds.append(f"isfinite(v[{i}])")
+        if np.isfinite(lo[i]):
+            conds.append(f"v[{i}] {'>' if lo_open[i] else '>='} {lit(lo[i])}")
+        if np.isfinite(hi[i]):
+            conds.append(f"v[{i}] <= {lit(hi[i])}")
+        if not conds:
+            conds.append(f"!isnan(v[{i}])")
+        check.append(f"    ok &= {' && '.join(conds)};  /* {names[i]} */")
+    index = {nm: i for i, nm in enumerate(names)}
+    for i, nm in enumerate(names):  # a box X_min[j] < X_max[j] (or X_min < X_max) must not be empty
+        g, _, rest = nm.partition("[")
+        twin = g[:-4] + "_max" + (("[" + rest) if rest else "") if g.endswith("_min") else None
+        if twin in index:
+            check.append(f"    ok &= v[{i}] < v[{index[twin]}];  /* {nm} < {twin} */")
+    defaults = [f"    params->{acc} = {value(p0[i])};" for i, acc in enumerate(access)]
+    example = access[0] + " = " + value(p0[0]).replace(huge, "inf")
+    return dict(param_fields="\n".join(fields), param_copy="\n".join(copy), param_check="\n".join(check),
+                param_default="\n".join(defaults), example_param=example + ";", access=tuple(access))
 
 
 def _log_layout(ctrl: str, names: Sequence[str]) -> tuple[str, str]:
@@ -227,6 +550,125 @@ def _check_time_function(name: str, f, n_out: int, n: int) -> None:
         raise ConfigError(f"{name}: expected (t) -> {n_out} output(s) of shape ({n}, 1), got {f}")
 
 
+def _zero_extra(array: str, size: int, used: int, indent: int) -> str:
+    """C lines that null the work pointers a call does not use (none for CasADi's SX kernels)."""
+    if size <= used:
+        return ""
+    pad = " " * indent
+    return f"{pad}{{\n{pad}    int j;\n{pad}    for (j = {used}; j < {size}; ++j) {{\n{pad}        {array}[j] = 0;\n" \
+           f"{pad}    }}\n{pad}}}\n"
+
+
+def _state_slots_not_checked(controller: Controller, check_fn) -> list[int]:
+    """The state slots whose NaN/+inf/-inf the state range check does not reject on its own.
+
+    Measured at generation: each slot alone set to NaN, +inf and -inf in the initial state (which
+    must pass the check) with the default parameters.  The wrapper checks the finiteness of these
+    slots explicitly and leaves the others to the range check (a failed check then tells
+    ``ERR_INPUT`` from ``ERR_STATE`` by a full finiteness test, on the error path only).
+    """
+    every = list(range(controller.n_state))
+    if check_fn is None:
+        return every
+    x0 = np.asarray(controller.x0, dtype=float)
+    p0 = np.asarray(controller.p0, dtype=float)
+    if float(check_fn(x0, p0)) != 1.0:
+        return every
+    out = []
+    for i in every:
+        for bad in (np.nan, np.inf, -np.inf):
+            x = x0.copy()
+            x[i] = bad
+            if float(check_fn(x, p0)) != 0.0:
+                out.append(i)
+                break
+    return out
+
+
+def _runs(indices: Sequence[int]) -> list[tuple[int, int]]:
+    """[0, 1, 2, 5] -> [(0, 3), (5, 6)]: half-open runs of consecutive indices."""
+    runs: list[list[int]] = []
+    for i in indices:
+        if runs and runs[-1][1] == i:
+            runs[-1][1] = i + 1
+        else:
+            runs.append([i, i + 1])
+    return [(a, b) for a, b in runs]
+
+
+_STATE_CHECK_C = """    {{
+        const kreal *carg[SZ1({f}_SZ_ARG)];
+        kreal *cres[SZ1({f}_SZ_RES)];
+        kint ciw[SZ1({f}_SZ_IW)];
+        kreal cw[SZ1({f}_SZ_W)];
+        kreal ok = 0;
+{zero}        carg[0] = state->x;
+        carg[1] = pv;
+        cres[0] = &ok;
+        if ({f}(carg, cres, ciw, cw, 0) != 0) {{
+            fail(out);
+            return {C}_ERR_KERNEL;
+        }}
+        if (!(ok != 0)) {{
+            fail(out);
+            return all_finite(state->x, {C}_N_STATE) ? {C}_ERR_STATE : {C}_ERR_INPUT;
+        }}
+    }}"""
+
+
+def _state_check_c(check_fn, CTRL: str) -> str:
+    """The wrapper's call of the state range check (a comment when the controller has none)."""
+    if check_fn is None:
+        return "    /* this controller has no state range check */"
+    zero = _zero_extra("carg", check_fn.sz_arg(), 2, 8) + _zero_extra("cres", check_fn.sz_res(), 1, 8)
+    return _STATE_CHECK_C.format(f=check_fn.name(), C=CTRL, zero=zero)
+
+
+def _check_param_fields(controller: Controller) -> None:
+    k = len(controller.param_names)
+    for field in ("p0", "param_lo", "param_hi", "param_lo_open"):
+        if np.shape(getattr(controller, field)) != (k,):
+            raise ConfigError(f"controller.{field}: expected shape ({k},) like param_names, "
+                              f"got {np.shape(getattr(controller, field))}")
+    if controller.step.numel_in(controller.step.n_in() - 1) != k:
+        raise ConfigError(f"controller.step: expected a params input of {k} entries like param_names, got "
+                          f"{controller.step.numel_in(controller.step.n_in() - 1)}")
+    if np.isnan(np.asarray(controller.p0, dtype=float)).any():
+        raise ConfigError("controller.p0: expected no NaN in the default parameters")
+
+
+def _state_check_doc(check_fn) -> str:
+    if check_fn is None:
+        return "this controller has no range check: never returned"
+    return (f"{check_fn.name()}, generated from the controller's state_check: the projection\n"
+            " *                           bounds of the adaptive laws and the integrator bounds")
+
+
+def _safety_doc(controller: Controller) -> str:
+    groups = {nm.split("[", 1)[0] for nm in controller.param_names}
+    parts = []
+    if "tau_max" in groups:
+        parts.append("per-joint torque saturation |tau_i| <= tau_max[i]")
+    if "dtau_max" in groups:
+        parts.append("rate limit |tau_i,k - tau_i,k-1| <= dtau_max[i] Ts (inf = off)")
+    if "sigma_max" in groups or "int_e_max" in groups:
+        parts.append("the integral state bounded (anti-windup)")
+    if "e_max" in groups:
+        parts.append("integration and adaptation paused on a sample where a joint saturates or\n"
+                     " * |q_des_i - q_i| > e_max[i], so one glitched sample cannot wreck what was learned")
+    if not parts:
+        return "none in this controller (it has no tau_max parameter)."
+    return ";\n * ".join(parts) + "."
+
+
+def _eq17_doc(controller: Controller) -> str:
+    if controller.params.get("compensation") != "paper":
+        return ""
+    return (" * Eq. (17) as printed: the nominal part F_R + G_R - M_R Lambda qdot - C_R Lambda q depends on\n"
+            " * the absolute angle q, not only on the error: measure q in the model's frame (calibrated zero,\n"
+            " * no wrapping); an offset in q changes the torque even at zero tracking error.\n")
+
+
 def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Function, disturbance: ca.Function,
                    *, q0, qdot0, duration: float, n_sub: int, precision: str = "double",
                    scenario: str = "nominal", origin: str = "") -> Bundle:
@@ -285,28 +727,45 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
 
     ctrl = controller.name
     CTRL = ctrl.upper()
-    kernel = kernel_function(controller)
+    if n > 32:
+        raise ConfigError(f"controller: expected at most 32 joints (out.sat is a 32-bit mask), got {n}")
+    controller = _with_params(controller)
+    _check_param_fields(controller)
+    kernel = kernel_function(controller, params_input=True)
+    check_fn = state_check_function(controller)
     fwd = plant.forward
     banner = (f"Generated by fnnsmc-cg{(' (' + origin + ')') if origin else ''} from the controller {ctrl} "
               f"(kind {controller.kind}), {precision} precision. Do not edit: regenerate.")
     lit = lambda v: c_literal(v, precision)  # noqa: E731
 
     files: dict[str, str] = {}
-    kfiles = generate_files([kernel], f"{ctrl}_kernel", real=precision, int_type="int")
-    sfiles = generate_files([fwd, reference, disturbance], "sim_kernels", real=precision, int_type="int")
+    kfiles = kernel_unit([kernel] + ([check_fn] if check_fn is not None else []), f"{ctrl}_kernel", precision)
+    sfiles = kernel_unit([fwd, reference, disturbance], "sim_kernels", precision)
 
-    state_table, state_defines = _state_layout(ctrl, controller.state_names)
+    state_table, state_defines = _state_layout(controller)
     log_table, log_defines = _log_layout(ctrl, controller.log_names)
     x0 = controller.x0
     x0_rows = [",\n".join("    " + ", ".join(lit(v) for v in x0[i:i + 4]) for i in range(0, len(x0), 4))]
+    names = controller.param_names
+    Ts0 = float(controller.p0[names.index("Ts")]) if "Ts" in names else controller.Ts
     common = dict(banner=banner, ctrl=ctrl, CTRL=CTRL, GUARD=CTRL, real=precision, n=n,
-                  n_state=controller.n_state, n_log=controller.n_log, Ts=lit(controller.Ts),
+                  n_state=controller.n_state, n_log=controller.n_log, n_params=len(names), Ts=lit(Ts0),
                   kernel=kernel.name(), scenario=scenario, duration=repr(duration))
     desc = f"discrete-time {controller.kind} controller step, {controller.n_state} states, {n} joints"
-    files[f"{ctrl}.h"] = _render("controller.h.in", dict(common, description=desc, state_table=state_table,
-                                                           state_defines=state_defines, log_table=log_table,
-                                                           log_defines=log_defines))
-    files[f"{ctrl}.c"] = _render("controller.c.in", dict(common, x0=x0_rows[0]))
+    params = _param_layout(controller, lit)
+    files[f"{ctrl}.h"] = _render("controller.h.in", dict(
+        common, description=desc, state_table=state_table, state_defines=state_defines, log_table=log_table,
+        log_defines=log_defines, rule_doc=_rule_doc(controller), c_guards=c_guards(f"{ctrl}.h"),
+        state_check_doc=_state_check_doc(check_fn), safety_doc=_safety_doc(controller),
+        eq17_doc=_eq17_doc(controller), **params))
+    sat = [(i, j) for j, nm in enumerate(controller.log_names) for i in range(n) if nm == f"sat[{i}]"]
+    sat_bits = ["    out->sat = 0;"] + [f"    out->sat |= (unsigned long)(out->log[{j}] != 0) << {i};" for i, j in sat]
+    state_check = _state_check_c(check_fn, CTRL)
+    unchecked = _state_slots_not_checked(controller, check_fn)
+    state_finite = "".join(f"\n          & all_finite(state->x + {a}, {b - a})" for a, b in _runs(unchecked))
+    files[f"{ctrl}.c"] = _render("controller.c.in", dict(
+        common, x0=x0_rows[0], state_check=state_check, state_finite=state_finite, sat_bits="\n".join(sat_bits),
+        arg_zero=_zero_extra("arg", kernel.sz_arg(), 8, 4) + _zero_extra("res", kernel.sz_res(), 3, 4), **params))
     files.update(kfiles)
     files.update(sfiles)
     h = controller.Ts / n_sub
@@ -316,8 +775,27 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
         qdot0=", ".join(lit(v) for v in qdot0), csv_default="trajectory.csv",
         fmt="%.9g" if precision == "float" else "%.17g",
         log_names=", ".join(_c_string(s) for s in controller.log_names)))
+    pv_lines = [f"    pv[{i}] = p.{acc};" for i, acc in enumerate(params["access"])]
+    files["bench.c"] = _render("bench.c.in", dict(common, bench_pv="\n".join(pv_lines)))
+    if check_fn is None:
+        fuzz_check = "    (void)p;\n    (void)st;\n    return 1;"
+    else:
+        cname = check_fn.name()
+        fuzz_check = "\n".join(
+            [f"    const {ctrl}_kernel_real *arg[{cname}_SZ_ARG > 2 ? {cname}_SZ_ARG : 2] = {{0}};",
+             f"    {ctrl}_kernel_real *res[{cname}_SZ_RES > 1 ? {cname}_SZ_RES : 1] = {{0}};",
+             f"    {ctrl}_kernel_int iw[{cname}_SZ_IW > 0 ? {cname}_SZ_IW : 1];",
+             f"    {ctrl}_kernel_real w[{cname}_SZ_W > 0 ? {cname}_SZ_W : 1];",
+             f"    real pv[{CTRL}_N_PARAMS], ok = 0;"]
+            + [ln.replace("p.", "p->") for ln in pv_lines]
+            + ["    arg[0] = st->x;", "    arg[1] = pv;", "    res[0] = &ok;",
+               f"    return {cname}(arg, res, iw, w, 0) == 0 && ok != 0;"])
+    set_param = "\n".join(f"        if (which == {i}) p.{acc} = v;" for i, acc in enumerate(params["access"]))
+    files["fuzz.c"] = _render("fuzz.c.in", dict(common, fuzz_state_check=fuzz_check, fuzz_set_param=set_param))
     files["arm_stub.c"] = _render("arm_stub.c.in", common)
     files["Makefile"] = _render("Makefile.in", common)
+    if precision == "float":
+        files.update(pil_sources(files[f"{ctrl}.h"], controller=ctrl, banner=banner, duration=duration))
     return Bundle(controller=ctrl, precision=precision, files=files)
 
 

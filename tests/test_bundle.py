@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import shutil
 import subprocess
-import textwrap
 from pathlib import Path
 
 import casadi as ca
@@ -111,7 +110,7 @@ def test_float_trajectory_drift(preset, built):
 def _objects(bundle: Path, tmp: Path, flags):
     objs = []
     for c in sorted(bundle.glob("*.c")):
-        if c.name in ("arm_stub.c",):
+        if c.name in ("arm_stub.c", "bench.c", "fuzz.c") or c.name.startswith("pil_"):  # not of the controller
             continue
         o = tmp / (c.stem + ".o")
         subprocess.run([CC, *flags, "-c", str(c), "-o", str(o)], check=True, cwd=bundle, capture_output=True)
@@ -152,73 +151,6 @@ def test_controller_has_no_heap_io_or_mutable_globals(preset, precision, tmp_pat
         # T/t code, R/r read-only data (CasADi's static const tables, the initial state); no
         # B/b/D/d/C/G/g/S/s (bss, data, common, small data) = no mutable global or static state
         assert kinds <= set("TtRr"), (src.name, kinds)
-
-
-STATUS_HARNESS = textwrap.dedent("""\
-    #include <math.h>
-    #include <stdio.h>
-    #include <string.h>
-    #include "@C@.h"
-    static void fill(@C@_in *in) {
-        int i;
-        in->t = 0.25f;
-        for (i = 0; i < @U@_N; ++i) {
-            in->q[i] = 0.1f; in->qdot[i] = -0.2f; in->q_des[i] = 0.3f; in->qdot_des[i] = 0.1f; in->qddot_des[i] = 0;
-        }
-    }
-    static int zero_tau(const @C@_out *out) {
-        int i;
-        for (i = 0; i < @U@_N; ++i) if (out->tau[i] != 0) return 0;
-        return 1;
-    }
-    int main(void) {
-        @C@_state st, copy;
-        @C@_in in;
-        @C@_out out;
-        int s;
-        @C@_init(&st);
-        fill(&in);
-        s = @C@_step(&in, &st, &out);
-        if (s != @U@_OK) { printf("ok step: %d\\n", s); return 1; }
-        memcpy(&copy, &st, sizeof st);
-        in.qdot[1] = (@C@_real)NAN;
-        s = @C@_step(&in, &st, &out);
-        if (s != @U@_ERR_INPUT || !zero_tau(&out) || memcmp(&copy, &st, sizeof st) != 0) { printf("nan: %d\\n", s); return 1; }
-        fill(&in);
-        in.q[0] = (@C@_real)INFINITY;
-        s = @C@_step(&in, &st, &out);
-        if (s != @U@_ERR_INPUT) { printf("inf: %d\\n", s); return 1; }
-        fill(&in);
-        in.q[0] = @BIG@;  /* finite, but the torque overflows */
-        s = @C@_step(&in, &st, &out);
-        if (s != @U@_ERR_OUTPUT || !zero_tau(&out) || memcmp(&copy, &st, sizeof st) != 0) { printf("overflow: %d\\n", s); return 1; }
-        st.x[0] = (@C@_real)NAN;
-        fill(&in);
-        s = @C@_step(&in, &st, &out);
-        if (s != @U@_ERR_INPUT) { printf("nan state: %d\\n", s); return 1; }
-        printf("statuses ok\\n");
-        return 0;
-    }
-    """)
-
-
-@pytest.mark.parametrize("preset,precision", CHECKED_IN, ids=IDS)
-@pytest.mark.slow
-def test_step_status_codes(preset, precision, tmp_path):
-    """OK, then NaN/inf input -> 1 with tau = 0 and the state untouched; overflowing output -> 2."""
-    ctrl = preset_controller(preset).name
-    big = "3e38f" if precision == "float" else "1e308"
-    src = STATUS_HARNESS.replace("@C@", ctrl).replace("@U@", ctrl.upper()).replace("@BIG@", big)
-    if precision == "double":
-        src = src.replace("0.25f", "0.25").replace("0.1f", "0.1").replace("-0.2f", "-0.2").replace("0.3f", "0.3")
-    (tmp_path / "status.c").write_text(src)
-    bundle = GENERATED / preset / precision
-    exe = tmp_path / "status"
-    subprocess.run([CC, "-std=c99", "-O1", "-Wall", "-Wextra", "-Werror", "-I", str(bundle), "status.c",
-                    str(bundle / f"{ctrl}.c"), str(bundle / f"{ctrl}_kernel.c"), "-o", str(exe), "-lm"],
-                   check=True, cwd=tmp_path, capture_output=True)
-    out = subprocess.run([str(exe)], cwd=tmp_path, capture_output=True, text=True)
-    assert out.returncode == 0 and "statuses ok" in out.stdout, out.stdout
 
 
 def test_header_documents_sizes_and_layout():
@@ -306,6 +238,8 @@ def test_bundle_sources_bad_inputs():
 def _with_params(c):
     """``c`` with an 8-input step (params last, n entries added to tau) and p0 = (0.5, -0.25, ...)."""
     import dataclasses
+    from codegen.bundle import kernel_function
+    c = dataclasses.replace(c, step=kernel_function(c))  # the 7-input step at c.p0
     ins = c.step.sx_in()
     p = ca.SX.sym("params", c.n)
     tau, xn, log = c.step.call(ins)
@@ -320,8 +254,10 @@ def _with_params(c):
 @pytest.mark.slow
 def test_kernel_bakes_in_p0_when_the_step_takes_params():
     """Before the C params struct: the kernel of an 8-input step is the step at p0, with 7 inputs."""
+    import dataclasses
     from codegen.bundle import kernel_function
     c = presets.get_controller("pid")
+    c = dataclasses.replace(c, step=kernel_function(c), param_names=(), p0=np.zeros(0), state_check=None)
     c8 = _with_params(c)
     k = kernel_function(c8)
     assert k.n_in() == 7 and tuple(k.name_in()) == tuple(c.step.name_in()) and k.name() == f"{c.name}_kernel"

@@ -12,10 +12,12 @@ volatile int last_status;
 
 int main(void)
 {
+    static paper_fnnsmc_params params;
     static paper_fnnsmc_state state;
     paper_fnnsmc_in in;
     paper_fnnsmc_out out;
     int i;
+    paper_fnnsmc_params_default(&params);
     paper_fnnsmc_init(&state);
     for (;;) {
         in.t = sensor[2 * PAPER_FNNSMC_N];
@@ -26,7 +28,7 @@ int main(void)
             in.qdot_des[i] = 0;
             in.qddot_des[i] = 0;
         }
-        last_status = paper_fnnsmc_step(&in, &state, &out);
+        last_status = paper_fnnsmc_step(&params, &in, &state, &out);
         for (i = 0; i < PAPER_FNNSMC_N; ++i) {
             actuator[i] = out.tau[i];
         }

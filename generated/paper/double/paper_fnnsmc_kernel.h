@@ -5,39 +5,65 @@
  *   3) user code: owned by the user
  *
  */
+#ifndef PAPER_FNNSMC_KERNEL_H
+#define PAPER_FNNSMC_KERNEL_H
+
+#if !defined(__cplusplus) && (!defined(__STDC_VERSION__) || __STDC_VERSION__ < 199901L)
+#error "paper_fnnsmc_kernel.h needs C99 or later (<math.h> float functions, isfinite); compile with -std=c99"
+#endif
+#if defined(__FINITE_MATH_ONLY__) && __FINITE_MATH_ONLY__
+#error "paper_fnnsmc_kernel.h: do not compile with -ffast-math/-ffinite-math-only: it removes the NaN/inf checks"
+#endif
+
+/* Contract: every arg[i] and res[i] of a call is a valid pointer (no null checks inside). */
 #ifdef __cplusplus
 extern "C" {
 #endif
 
-#ifndef casadi_real
-#define casadi_real double
-#endif
+typedef double paper_fnnsmc_kernel_real;
+typedef int paper_fnnsmc_kernel_int;
 
-#ifndef casadi_int
-#define casadi_int int
-#endif
-
-int paper_fnnsmc_kernel(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int paper_fnnsmc_kernel(const paper_fnnsmc_kernel_real** arg, paper_fnnsmc_kernel_real** res, paper_fnnsmc_kernel_int* iw, paper_fnnsmc_kernel_real* w, int mem);
 int paper_fnnsmc_kernel_checkout(void);
 void paper_fnnsmc_kernel_release(int mem);
 void paper_fnnsmc_kernel_incref(void);
 void paper_fnnsmc_kernel_decref(void);
-casadi_int paper_fnnsmc_kernel_n_in(void);
-casadi_int paper_fnnsmc_kernel_n_out(void);
-casadi_real paper_fnnsmc_kernel_default_in(casadi_int i);
-const char* paper_fnnsmc_kernel_name_in(casadi_int i);
-const char* paper_fnnsmc_kernel_name_out(casadi_int i);
-const casadi_int* paper_fnnsmc_kernel_sparsity_in(casadi_int i);
-const casadi_int* paper_fnnsmc_kernel_sparsity_out(casadi_int i);
-int paper_fnnsmc_kernel_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int paper_fnnsmc_kernel_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_fnnsmc_kernel_SZ_ARG 7
+paper_fnnsmc_kernel_int paper_fnnsmc_kernel_n_in(void);
+paper_fnnsmc_kernel_int paper_fnnsmc_kernel_n_out(void);
+paper_fnnsmc_kernel_real paper_fnnsmc_kernel_default_in(paper_fnnsmc_kernel_int i);
+const char* paper_fnnsmc_kernel_name_in(paper_fnnsmc_kernel_int i);
+const char* paper_fnnsmc_kernel_name_out(paper_fnnsmc_kernel_int i);
+const paper_fnnsmc_kernel_int* paper_fnnsmc_kernel_sparsity_in(paper_fnnsmc_kernel_int i);
+const paper_fnnsmc_kernel_int* paper_fnnsmc_kernel_sparsity_out(paper_fnnsmc_kernel_int i);
+int paper_fnnsmc_kernel_work(paper_fnnsmc_kernel_int *sz_arg, paper_fnnsmc_kernel_int* sz_res, paper_fnnsmc_kernel_int *sz_iw, paper_fnnsmc_kernel_int *sz_w);
+int paper_fnnsmc_kernel_work_bytes(paper_fnnsmc_kernel_int *sz_arg, paper_fnnsmc_kernel_int* sz_res, paper_fnnsmc_kernel_int *sz_iw, paper_fnnsmc_kernel_int *sz_w);
+#define paper_fnnsmc_kernel_SZ_ARG 8
 #define paper_fnnsmc_kernel_SZ_RES 3
 #define paper_fnnsmc_kernel_SZ_IW 0
 #define paper_fnnsmc_kernel_SZ_W 0
+int paper_fnnsmc_kernel_state_check(const paper_fnnsmc_kernel_real** arg, paper_fnnsmc_kernel_real** res, paper_fnnsmc_kernel_int* iw, paper_fnnsmc_kernel_real* w, int mem);
+int paper_fnnsmc_kernel_state_check_checkout(void);
+void paper_fnnsmc_kernel_state_check_release(int mem);
+void paper_fnnsmc_kernel_state_check_incref(void);
+void paper_fnnsmc_kernel_state_check_decref(void);
+paper_fnnsmc_kernel_int paper_fnnsmc_kernel_state_check_n_in(void);
+paper_fnnsmc_kernel_int paper_fnnsmc_kernel_state_check_n_out(void);
+paper_fnnsmc_kernel_real paper_fnnsmc_kernel_state_check_default_in(paper_fnnsmc_kernel_int i);
+const char* paper_fnnsmc_kernel_state_check_name_in(paper_fnnsmc_kernel_int i);
+const char* paper_fnnsmc_kernel_state_check_name_out(paper_fnnsmc_kernel_int i);
+const paper_fnnsmc_kernel_int* paper_fnnsmc_kernel_state_check_sparsity_in(paper_fnnsmc_kernel_int i);
+const paper_fnnsmc_kernel_int* paper_fnnsmc_kernel_state_check_sparsity_out(paper_fnnsmc_kernel_int i);
+int paper_fnnsmc_kernel_state_check_work(paper_fnnsmc_kernel_int *sz_arg, paper_fnnsmc_kernel_int* sz_res, paper_fnnsmc_kernel_int *sz_iw, paper_fnnsmc_kernel_int *sz_w);
+int paper_fnnsmc_kernel_state_check_work_bytes(paper_fnnsmc_kernel_int *sz_arg, paper_fnnsmc_kernel_int* sz_res, paper_fnnsmc_kernel_int *sz_iw, paper_fnnsmc_kernel_int *sz_w);
+#define paper_fnnsmc_kernel_state_check_SZ_ARG 2
+#define paper_fnnsmc_kernel_state_check_SZ_RES 1
+#define paper_fnnsmc_kernel_state_check_SZ_IW 0
+#define paper_fnnsmc_kernel_state_check_SZ_W 0
 void paper_fnnsmc_kernel_casadi_version(int* major, int* minor, int* patch);
 int paper_fnnsmc_kernel_casadi_int_size(void);
 int paper_fnnsmc_kernel_casadi_real_size(void);
 #ifdef __cplusplus
 } /* extern "C" */
 #endif
+
+#endif /* PAPER_FNNSMC_KERNEL_H */

@@ -2,48 +2,79 @@
 #ifndef PAPER_FNNSMC_H
 #define PAPER_FNNSMC_H
 
+#if !defined(__cplusplus) && (!defined(__STDC_VERSION__) || __STDC_VERSION__ < 199901L)
+#error "paper_fnnsmc.h needs C99 or later (<math.h> float functions, isfinite); compile with -std=c99"
+#endif
+#if defined(__FINITE_MATH_ONLY__) && __FINITE_MATH_ONLY__
+#error "paper_fnnsmc.h: do not compile with -ffast-math/-ffinite-math-only: it removes the NaN/inf checks"
+#endif
+
 /*
  * paper_fnnsmc: discrete-time fnnsmc controller step, 72 states, 2 joints
- * Precision: float.  Sample time PAPER_FNNSMC_TS seconds.
+ * Precision: float.  Default sample time PAPER_FNNSMC_TS seconds (the parameter Ts).
  *
  * The caller owns every struct: no heap, no global or static mutable data, re-entrant (two
- * controllers are two paper_fnnsmc_state objects).
+ * controllers are two paper_fnnsmc_state objects; one paper_fnnsmc_params may serve several).
  *
+ *     paper_fnnsmc_params p;
  *     paper_fnnsmc_state st;
  *     paper_fnnsmc_in in;
  *     paper_fnnsmc_out out;
+ *     paper_fnnsmc_params_default(&p);   then change any entry, e.g. p.Lambda[0] = 5.0f;
  *     paper_fnnsmc_init(&st);
  *     every sample k:  fill `in` (t_k = k Ts, measured q, qdot and the reference), then
- *         if (paper_fnnsmc_step(&in, &st, &out) != PAPER_FNNSMC_OK) { apply a safe torque }
+ *         if (paper_fnnsmc_step(&p, &in, &st, &out) != PAPER_FNNSMC_OK) { apply a safe torque }
  *         else apply out.tau until the next sample (zero-order hold).
  *
  * paper_fnnsmc_step computes tau_k from the state before the update (forward-Euler discretisation of
  * the controller's internal ODEs, then projection) and advances the state in place.
- * Status codes:
- *   PAPER_FNNSMC_OK         0  out->tau, out->log and *state updated.
- *   PAPER_FNNSMC_ERR_INPUT  1  a NaN/inf in *in or *state: out->tau = 0, out->log = 0, *state unchanged.
- *   PAPER_FNNSMC_ERR_OUTPUT 2  the step produced a NaN/inf: out->tau = 0, out->log = 0, *state unchanged.
- *   PAPER_FNNSMC_ERR_KERNEL 3  the generated kernel reported an error: as above.
- * Do not compile with -ffast-math (it removes the NaN/inf checks).
+ * Status codes (checked in this order; on any code but PAPER_FNNSMC_OK: out->tau = 0, out->log = 0,
+ * out->sat = 0 and *state is left bit for bit unchanged):
+ *   PAPER_FNNSMC_OK          0  out->tau, out->log, out->sat and *state updated.
+ *   PAPER_FNNSMC_ERR_PARAM   4  an entry of *params is NaN, out of its valid range (below), or
+ *                           infinite where its default is finite.
+ *   PAPER_FNNSMC_ERR_INPUT   1  a NaN/inf in *in or in *state.
+ *   PAPER_FNNSMC_ERR_STATE   5  *state is finite but outside its valid range (paper_fnnsmc_kernel_state_check, generated from the controller's state_check: the projection
+ *                           bounds of the adaptive laws and the integrator bounds).
+ *   PAPER_FNNSMC_ERR_KERNEL  3  the generated kernel reported an error.
+ *   PAPER_FNNSMC_ERR_OUTPUT  2  the step produced a NaN/inf (torque, log or next state).
+ *
+ * Safety layer (inside the generated step): none in this controller (it has no tau_max parameter).
+ * out->sat has bit i set when joint i's torque was saturated or rate-limited on this sample
+ * (the log entries sat[i]).
+ * Eq. (17) as printed: the nominal part F_R + G_R - M_R Lambda qdot - C_R Lambda q depends on
+ * the absolute angle q, not only on the error: measure q in the model's frame (calibrated zero,
+ * no wrapping); an offset in q changes the torque even at zero tracking error.
+ *
+ * Do not compile with -ffast-math or -ffinite-math-only: they remove the NaN/inf checks (an
+ * #error stops such a build); C99 or later is required (an #error stops -std=c89).
  */
+
+#ifdef __cplusplus
+extern "C" {
+#endif
 
 typedef float paper_fnnsmc_real;
 
 #define PAPER_FNNSMC_N 2 /* joints */
 #define PAPER_FNNSMC_N_STATE 72 /* entries of the state vector */
 #define PAPER_FNNSMC_N_LOG 10 /* entries of the log vector */
-#define PAPER_FNNSMC_TS 0.001f /* sample time [s] */
+#define PAPER_FNNSMC_N_PARAMS 22 /* entries of the parameter vector */
+#define PAPER_FNNSMC_TS 0.001f /* default sample time [s] (params.Ts) */
 
 #define PAPER_FNNSMC_OK 0
 #define PAPER_FNNSMC_ERR_INPUT 1
 #define PAPER_FNNSMC_ERR_OUTPUT 2
 #define PAPER_FNNSMC_ERR_KERNEL 3
+#define PAPER_FNNSMC_ERR_PARAM 4
+#define PAPER_FNNSMC_ERR_STATE 5
 
-/* State layout (paper_fnnsmc_state.x), groups of entries named as in the toolkit's state_names:
- *   x[0..1]  sigma[0] .. sigma[1]
- *   x[2..51]  W[0,0] .. W[1,24]
- *   x[52..61]  delta[0,0] .. delta[1,4]
- *   x[62..71]  rho[0,0] .. rho[1,4] */
+/* State layout (paper_fnnsmc_state.x): entries, meaning [unit], as in the toolkit's state_names:
+ *   x[0..1]  sigma[0] .. sigma[1]: sigma = integral of the sliding variable s dt, the P term of eq. (17) [rad]
+ *   x[2..51]  W[0,0] .. W[1,24]: FNN output weights W[i,k] of joint i, rule k, eqs. (8), (22) [N m]
+ *   x[52..61]  delta[0,0] .. delta[1,4]: membership centres delta[i,j] of FNN input i, membership j, eqs. (6), (22) [rad/s]
+ *   x[62..71]  rho[0,0] .. rho[1,4]: membership widths rho[i,j] of FNN input i, membership j, eqs. (6), (22) [rad/s]
+ *   Two indices [i,j] are stored row-major: x[first + i * columns + j]. */
 #define PAPER_FNNSMC_STATE_SIGMA 0
 #define PAPER_FNNSMC_STATE_SIGMA_LEN 2
 #define PAPER_FNNSMC_STATE_W 2
@@ -52,6 +83,12 @@ typedef float paper_fnnsmc_real;
 #define PAPER_FNNSMC_STATE_DELTA_LEN 10
 #define PAPER_FNNSMC_STATE_RHO 62
 #define PAPER_FNNSMC_STATE_RHO_LEN 10
+/* FNN rules ('grid', 25 rules, 2 inputs x 5 memberships): rule k uses membership j_i of input i,
+ * mu[i, j] = exp(-(x_i - delta[i,j])^2 / rho[i,j]^2) of eq. (6); inputs 0 = s[0], 1 = s[1].
+ *   0: (0, 0)  1: (0, 1)  2: (0, 2)  3: (0, 3)  4: (0, 4)  5: (1, 0)  6: (1, 1)  7: (1, 2)
+ *   8: (1, 3)  9: (1, 4)  10: (2, 0)  11: (2, 1)  12: (2, 2)  13: (2, 3)  14: (2, 4)  15: (3, 0)
+ *   16: (3, 1)  17: (3, 2)  18: (3, 3)  19: (3, 4)  20: (4, 0)  21: (4, 1)  22: (4, 2)  23: (4, 3)
+ *   24: (4, 4) */
 
 /* Log layout (paper_fnnsmc_out.log):
  *   log[0]  e[0]
@@ -75,6 +112,28 @@ typedef float paper_fnnsmc_real;
 #define PAPER_FNNSMC_LOG_V 8
 #define PAPER_FNNSMC_LOG_W_NORM 9
 
+/* Run-time parameters: paper_fnnsmc_params_default() fills the preset's values (shown as "default").
+ * Valid ranges are inclusive unless written with "("; an entry outside them gives
+ * PAPER_FNNSMC_ERR_PARAM. */
+typedef struct {
+    paper_fnnsmc_real Lambda[2];  /* Lambda[0] .. Lambda[1]: sliding-surface slope of eq. (13), s = edot + Lambda e [1/s]; valid (0.0, inf); default 5.0f, 5.0f */
+    paper_fnnsmc_real Kp[2];  /* Kp[0] .. Kp[1]: gain on s in eq. (17) [N m s/rad]; valid (0.0, inf); default 50.0f, 50.0f */
+    paper_fnnsmc_real Ks[2];  /* Ks[0] .. Ks[1]: switching gain of eq. (20) [N m]; valid [0.0, inf); default 0.09f, 0.09f */
+    paper_fnnsmc_real P[2];  /* P[0] .. P[1]: gain on sigma = int s dt in eq. (17) [N m/rad]; valid [0.0, inf); default 1000.0f, 1000.0f */
+    paper_fnnsmc_real Theta_w;  /* Theta_w: adaptation gain of W, eq. (22) [1/s per rad/s]; valid (0.0, inf); default 10.0f */
+    paper_fnnsmc_real Theta_delta;  /* Theta_delta: adaptation gain of delta, eq. (22) [1/(rad/s)]; valid (0.0, inf); default 10.0f */
+    paper_fnnsmc_real Theta_rho;  /* Theta_rho: adaptation gain of rho, eq. (22) [1/(rad/s)]; valid (0.0, inf); default 10.0f */
+    paper_fnnsmc_real gamma;  /* gamma: leakage lambda_w = lambda_delta = lambda_rho of eq. (22) [1]; valid (0.0, inf); default 0.001f */
+    paper_fnnsmc_real alpha_w;  /* alpha_w: projection radius of W (Assumption 1) [N m]; valid (0.0, inf); default 100.0f */
+    paper_fnnsmc_real alpha_delta;  /* alpha_delta: valid (0.0, inf); default 4.47213595499958f */
+    paper_fnnsmc_real alpha_rho;  /* alpha_rho: valid (0.0, inf); default 1.8991412802165113f */
+    paper_fnnsmc_real rho_min;  /* rho_min: lower clamp of the widths [rad/s]; valid (0.0, inf); default 0.06005612043932249f */
+    paper_fnnsmc_real delta_min[2];  /* delta_min[0] .. delta_min[1]: lower bound of the centres [rad/s]; valid (-inf, inf); default -2.0f, -2.0f */
+    paper_fnnsmc_real delta_max[2];  /* delta_max[0] .. delta_max[1]: upper bound of the centres [rad/s]; valid (-inf, inf); default 2.0f, 2.0f */
+    paper_fnnsmc_real eps;  /* eps: regularisation of ||s||_eps [rad/s]; valid (0.0, inf); default 0.01f */
+    paper_fnnsmc_real Ts;  /* Ts: sample time [s]; valid (0.0, inf); default 0.001f */
+} paper_fnnsmc_params;
+
 /* Inputs of one step. */
 typedef struct {
     paper_fnnsmc_real t;                         /* time t_k [s] */
@@ -94,12 +153,21 @@ typedef struct {
 typedef struct {
     paper_fnnsmc_real tau[PAPER_FNNSMC_N];        /* joint torques to apply [N m] */
     paper_fnnsmc_real log[PAPER_FNNSMC_N_LOG];    /* logged signals (layout above) */
+    unsigned long sat;                    /* bit i: joint i saturated or rate-limited */
 } paper_fnnsmc_out;
+
+/* Fill *params with the preset's values (the defaults above). */
+void paper_fnnsmc_params_default(paper_fnnsmc_params *params);
 
 /* Set the state to its initial value. */
 void paper_fnnsmc_init(paper_fnnsmc_state *state);
 
-/* One controller step; returns a status code (PAPER_FNNSMC_OK on success). */
-int paper_fnnsmc_step(const paper_fnnsmc_in *in, paper_fnnsmc_state *state, paper_fnnsmc_out *out);
+/* One controller step; returns a status code (PAPER_FNNSMC_OK on success).  No pointer may be null. */
+int paper_fnnsmc_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *in, paper_fnnsmc_state *state,
+                  paper_fnnsmc_out *out);
+
+#ifdef __cplusplus
+} /* extern "C" */
+#endif
 
 #endif /* PAPER_FNNSMC_H */

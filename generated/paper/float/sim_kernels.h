@@ -5,68 +5,74 @@
  *   3) user code: owned by the user
  *
  */
+#ifndef SIM_KERNELS_H
+#define SIM_KERNELS_H
+
+#if !defined(__cplusplus) && (!defined(__STDC_VERSION__) || __STDC_VERSION__ < 199901L)
+#error "sim_kernels.h needs C99 or later (<math.h> float functions, isfinite); compile with -std=c99"
+#endif
+#if defined(__FINITE_MATH_ONLY__) && __FINITE_MATH_ONLY__
+#error "sim_kernels.h: do not compile with -ffast-math/-ffinite-math-only: it removes the NaN/inf checks"
+#endif
+
+/* Contract: every arg[i] and res[i] of a call is a valid pointer (no null checks inside). */
 #ifdef __cplusplus
 extern "C" {
 #endif
 
-#ifndef casadi_real
-#define casadi_real float
-#endif
+typedef float sim_kernels_real;
+typedef int sim_kernels_int;
 
-#ifndef casadi_int
-#define casadi_int int
-#endif
-
-int paper_arm_forward(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int paper_arm_forward(const sim_kernels_real** arg, sim_kernels_real** res, sim_kernels_int* iw, sim_kernels_real* w, int mem);
 int paper_arm_forward_checkout(void);
 void paper_arm_forward_release(int mem);
 void paper_arm_forward_incref(void);
 void paper_arm_forward_decref(void);
-casadi_int paper_arm_forward_n_in(void);
-casadi_int paper_arm_forward_n_out(void);
-casadi_real paper_arm_forward_default_in(casadi_int i);
-const char* paper_arm_forward_name_in(casadi_int i);
-const char* paper_arm_forward_name_out(casadi_int i);
-const casadi_int* paper_arm_forward_sparsity_in(casadi_int i);
-const casadi_int* paper_arm_forward_sparsity_out(casadi_int i);
-int paper_arm_forward_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int paper_arm_forward_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+sim_kernels_int paper_arm_forward_n_in(void);
+sim_kernels_int paper_arm_forward_n_out(void);
+sim_kernels_real paper_arm_forward_default_in(sim_kernels_int i);
+const char* paper_arm_forward_name_in(sim_kernels_int i);
+const char* paper_arm_forward_name_out(sim_kernels_int i);
+const sim_kernels_int* paper_arm_forward_sparsity_in(sim_kernels_int i);
+const sim_kernels_int* paper_arm_forward_sparsity_out(sim_kernels_int i);
+int paper_arm_forward_work(sim_kernels_int *sz_arg, sim_kernels_int* sz_res, sim_kernels_int *sz_iw, sim_kernels_int *sz_w);
+int paper_arm_forward_work_bytes(sim_kernels_int *sz_arg, sim_kernels_int* sz_res, sim_kernels_int *sz_iw, sim_kernels_int *sz_w);
 #define paper_arm_forward_SZ_ARG 4
 #define paper_arm_forward_SZ_RES 1
 #define paper_arm_forward_SZ_IW 0
 #define paper_arm_forward_SZ_W 0
-int nominal_reference(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int nominal_reference(const sim_kernels_real** arg, sim_kernels_real** res, sim_kernels_int* iw, sim_kernels_real* w, int mem);
 int nominal_reference_checkout(void);
 void nominal_reference_release(int mem);
 void nominal_reference_incref(void);
 void nominal_reference_decref(void);
-casadi_int nominal_reference_n_in(void);
-casadi_int nominal_reference_n_out(void);
-casadi_real nominal_reference_default_in(casadi_int i);
-const char* nominal_reference_name_in(casadi_int i);
-const char* nominal_reference_name_out(casadi_int i);
-const casadi_int* nominal_reference_sparsity_in(casadi_int i);
-const casadi_int* nominal_reference_sparsity_out(casadi_int i);
-int nominal_reference_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int nominal_reference_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+sim_kernels_int nominal_reference_n_in(void);
+sim_kernels_int nominal_reference_n_out(void);
+sim_kernels_real nominal_reference_default_in(sim_kernels_int i);
+const char* nominal_reference_name_in(sim_kernels_int i);
+const char* nominal_reference_name_out(sim_kernels_int i);
+const sim_kernels_int* nominal_reference_sparsity_in(sim_kernels_int i);
+const sim_kernels_int* nominal_reference_sparsity_out(sim_kernels_int i);
+int nominal_reference_work(sim_kernels_int *sz_arg, sim_kernels_int* sz_res, sim_kernels_int *sz_iw, sim_kernels_int *sz_w);
+int nominal_reference_work_bytes(sim_kernels_int *sz_arg, sim_kernels_int* sz_res, sim_kernels_int *sz_iw, sim_kernels_int *sz_w);
 #define nominal_reference_SZ_ARG 1
 #define nominal_reference_SZ_RES 3
 #define nominal_reference_SZ_IW 0
 #define nominal_reference_SZ_W 0
-int nominal_disturbance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int nominal_disturbance(const sim_kernels_real** arg, sim_kernels_real** res, sim_kernels_int* iw, sim_kernels_real* w, int mem);
 int nominal_disturbance_checkout(void);
 void nominal_disturbance_release(int mem);
 void nominal_disturbance_incref(void);
 void nominal_disturbance_decref(void);
-casadi_int nominal_disturbance_n_in(void);
-casadi_int nominal_disturbance_n_out(void);
-casadi_real nominal_disturbance_default_in(casadi_int i);
-const char* nominal_disturbance_name_in(casadi_int i);
-const char* nominal_disturbance_name_out(casadi_int i);
-const casadi_int* nominal_disturbance_sparsity_in(casadi_int i);
-const casadi_int* nominal_disturbance_sparsity_out(casadi_int i);
-int nominal_disturbance_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int nominal_disturbance_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+sim_kernels_int nominal_disturbance_n_in(void);
+sim_kernels_int nominal_disturbance_n_out(void);
+sim_kernels_real nominal_disturbance_default_in(sim_kernels_int i);
+const char* nominal_disturbance_name_in(sim_kernels_int i);
+const char* nominal_disturbance_name_out(sim_kernels_int i);
+const sim_kernels_int* nominal_disturbance_sparsity_in(sim_kernels_int i);
+const sim_kernels_int* nominal_disturbance_sparsity_out(sim_kernels_int i);
+int nominal_disturbance_work(sim_kernels_int *sz_arg, sim_kernels_int* sz_res, sim_kernels_int *sz_iw, sim_kernels_int *sz_w);
+int nominal_disturbance_work_bytes(sim_kernels_int *sz_arg, sim_kernels_int* sz_res, sim_kernels_int *sz_iw, sim_kernels_int *sz_w);
 #define nominal_disturbance_SZ_ARG 1
 #define nominal_disturbance_SZ_RES 1
 #define nominal_disturbance_SZ_IW 0
@@ -77,3 +83,5 @@ int sim_kernels_casadi_real_size(void);
 #ifdef __cplusplus
 } /* extern "C" */
 #endif
+
+#endif /* SIM_KERNELS_H */

@@ -5,6 +5,9 @@
 #   make sanitize   build/sim-asan run under -fsanitize=address,undefined
 #   make arm        Cortex-M4F objects of the controller: size (text/data/bss) and stack use
 #   make arm-toolchain   install gcc-arm-none-eabi with apt-get when it is missing (as root)
+#   make bench      host nanoseconds per paper_pid_step (and the kernel alone), gcc -O2
+#   make fuzz       libFuzzer + ASan + UBSan on paper_pid_step for FUZZ_SECONDS (clang)
+#   make pil        processor-in-the-loop under QEMU (float bundles with pil.mk)
 #   make clean
 #
 # Precision: double.  Everything is built into $(BUILD)/.
@@ -27,7 +30,12 @@ CTRL_SRC = paper_pid.c paper_pid_kernel.c
 SIM_SRC = sim_kernels.c main.c
 HEADERS = paper_pid.h paper_pid_kernel.h sim_kernels.h
 
-.PHONY: all run sanitize arm arm-toolchain clean
+FUZZ_CC ?= clang
+FUZZ_FLAGS ?= -std=c99 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
+FUZZ_SECONDS ?= 10
+FUZZ_RUNS ?= -1
+
+.PHONY: all run sanitize arm arm-toolchain bench fuzz pil clean
 
 all: $(BUILD)/sim
 
@@ -54,6 +62,24 @@ arm: $(CTRL_SRC) $(HEADERS) arm_stub.c
 		$(BUILD)/arm/paper_pid_kernel.o $(BUILD)/arm/arm_stub.o -lm
 	$(ARM_SIZE) $(BUILD)/arm/paper_pid.o $(BUILD)/arm/paper_pid_kernel.o $(BUILD)/arm/paper_pid.elf
 	cat $(BUILD)/arm/*.su
+
+$(BUILD)/bench: $(CTRL_SRC) bench.c $(HEADERS)
+	mkdir -p $(BUILD)
+	$(CC) $(CFLAGS) $(LDFLAGS) -o $@ $(CTRL_SRC) bench.c $(LDLIBS)
+
+bench: $(BUILD)/bench
+	$(BUILD)/bench
+
+$(BUILD)/fuzz: $(CTRL_SRC) fuzz.c $(HEADERS)
+	mkdir -p $(BUILD)
+	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $(CTRL_SRC) fuzz.c $(LDLIBS)
+
+fuzz: $(BUILD)/fuzz
+	mkdir -p $(BUILD)/corpus
+	$(BUILD)/fuzz -max_total_time=$(FUZZ_SECONDS) -runs=$(FUZZ_RUNS) -seed=1 -print_final_stats=1 $(BUILD)/corpus
+
+pil:
+	$(MAKE) -f pil.mk pil
 
 arm-toolchain:
 	command -v $(ARM_CC) >/dev/null 2>&1 || (apt-get update && apt-get install -y gcc-arm-none-eabi libnewlib-arm-none-eabi)

@@ -9,6 +9,7 @@
  *   x_{k+1} = RK4^n_sub(x_k; tau_k held), De evaluated at the stage times.
  *
  * Usage: sim [OUT.csv [DURATION_S]]  (default trajectory.csv, 10.0 s).
+ * The controller runs with its default parameters (paper_pid_params_default).
  * Writes one CSV row per sample k: t, q, qdot, q_des, qdot_des, tau, log; then a comment line
  * "# x_final,..." with the state after the last sample.  Exit code 0, or 1 when a step returns a
  * non-OK status, 2 on an I/O or argument error.
@@ -20,6 +21,8 @@
 #include "sim_kernels.h"
 
 typedef paper_pid_real real;
+typedef sim_kernels_real sreal;
+typedef sim_kernels_int sint;
 
 #define N PAPER_PID_N
 #define NX (2 * N)
@@ -35,10 +38,10 @@ static const real QDOT0[N] = { 0.0, 0.0 };
 
 static int reference(real t, real q_des[N], real qdot_des[N], real qddot_des[N])
 {
-    const casadi_real *arg[SZ1(nominal_reference_SZ_ARG)] = {0};
-    casadi_real *res[SZ1(nominal_reference_SZ_RES)] = {0};
-    casadi_int iw[SZ1(nominal_reference_SZ_IW)];
-    casadi_real w[SZ1(nominal_reference_SZ_W)];
+    const sreal *arg[SZ1(nominal_reference_SZ_ARG)] = {0};
+    sreal *res[SZ1(nominal_reference_SZ_RES)] = {0};
+    sint iw[SZ1(nominal_reference_SZ_IW)];
+    sreal w[SZ1(nominal_reference_SZ_W)];
     arg[0] = &t;
     res[0] = q_des;
     res[1] = qdot_des;
@@ -49,14 +52,14 @@ static int reference(real t, real q_des[N], real qdot_des[N], real qddot_des[N])
 /* xdot = [qdot; forward(q, qdot, tau, De(t))] */
 static int xdot(real t, const real x[NX], const real tau[N], real dx[NX])
 {
-    const casadi_real *arg[SZ1(paper_arm_forward_SZ_ARG)] = {0};
-    casadi_real *res[SZ1(paper_arm_forward_SZ_RES)] = {0};
-    casadi_int iw[SZ1(paper_arm_forward_SZ_IW)];
-    casadi_real w[SZ1(paper_arm_forward_SZ_W)];
-    const casadi_real *darg[SZ1(nominal_disturbance_SZ_ARG)] = {0};
-    casadi_real *dres[SZ1(nominal_disturbance_SZ_RES)] = {0};
-    casadi_int diw[SZ1(nominal_disturbance_SZ_IW)];
-    casadi_real dw[SZ1(nominal_disturbance_SZ_W)];
+    const sreal *arg[SZ1(paper_arm_forward_SZ_ARG)] = {0};
+    sreal *res[SZ1(paper_arm_forward_SZ_RES)] = {0};
+    sint iw[SZ1(paper_arm_forward_SZ_IW)];
+    sreal w[SZ1(paper_arm_forward_SZ_W)];
+    const sreal *darg[SZ1(nominal_disturbance_SZ_ARG)] = {0};
+    sreal *dres[SZ1(nominal_disturbance_SZ_RES)] = {0};
+    sint diw[SZ1(nominal_disturbance_SZ_IW)];
+    sreal dw[SZ1(nominal_disturbance_SZ_W)];
     real de[N];
     int i;
     darg[0] = &t;
@@ -122,6 +125,7 @@ int main(int argc, char **argv)
     int i, status;
     FILE *f;
     real x[NX];
+    paper_pid_params params;
     paper_pid_state state;
     paper_pid_in in;
     paper_pid_out out;
@@ -157,6 +161,7 @@ int main(int argc, char **argv)
         x[i] = Q0[i];
         x[N + i] = QDOT0[i];
     }
+    paper_pid_params_default(&params);
     paper_pid_init(&state);
     for (k = 0; k < n_samples; ++k) {
         in.t = (real)k * TS;
@@ -169,7 +174,7 @@ int main(int argc, char **argv)
             fclose(f);
             return 1;
         }
-        status = paper_pid_step(&in, &state, &out);
+        status = paper_pid_step(&params, &in, &state, &out);
         if (status != PAPER_PID_OK) {
             fprintf(stderr, "%s: paper_pid_step returned status %d at sample %ld\n", argv[0], status, k);
             fclose(f);

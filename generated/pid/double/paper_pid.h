@@ -2,45 +2,72 @@
 #ifndef PAPER_PID_H
 #define PAPER_PID_H
 
+#if !defined(__cplusplus) && (!defined(__STDC_VERSION__) || __STDC_VERSION__ < 199901L)
+#error "paper_pid.h needs C99 or later (<math.h> float functions, isfinite); compile with -std=c99"
+#endif
+#if defined(__FINITE_MATH_ONLY__) && __FINITE_MATH_ONLY__
+#error "paper_pid.h: do not compile with -ffast-math/-ffinite-math-only: it removes the NaN/inf checks"
+#endif
+
 /*
  * paper_pid: discrete-time pid controller step, 2 states, 2 joints
- * Precision: double.  Sample time PAPER_PID_TS seconds.
+ * Precision: double.  Default sample time PAPER_PID_TS seconds (the parameter Ts).
  *
  * The caller owns every struct: no heap, no global or static mutable data, re-entrant (two
- * controllers are two paper_pid_state objects).
+ * controllers are two paper_pid_state objects; one paper_pid_params may serve several).
  *
+ *     paper_pid_params p;
  *     paper_pid_state st;
  *     paper_pid_in in;
  *     paper_pid_out out;
+ *     paper_pid_params_default(&p);   then change any entry, e.g. p.Kp[0] = 70.0;
  *     paper_pid_init(&st);
  *     every sample k:  fill `in` (t_k = k Ts, measured q, qdot and the reference), then
- *         if (paper_pid_step(&in, &st, &out) != PAPER_PID_OK) { apply a safe torque }
+ *         if (paper_pid_step(&p, &in, &st, &out) != PAPER_PID_OK) { apply a safe torque }
  *         else apply out.tau until the next sample (zero-order hold).
  *
  * paper_pid_step computes tau_k from the state before the update (forward-Euler discretisation of
  * the controller's internal ODEs, then projection) and advances the state in place.
- * Status codes:
- *   PAPER_PID_OK         0  out->tau, out->log and *state updated.
- *   PAPER_PID_ERR_INPUT  1  a NaN/inf in *in or *state: out->tau = 0, out->log = 0, *state unchanged.
- *   PAPER_PID_ERR_OUTPUT 2  the step produced a NaN/inf: out->tau = 0, out->log = 0, *state unchanged.
- *   PAPER_PID_ERR_KERNEL 3  the generated kernel reported an error: as above.
- * Do not compile with -ffast-math (it removes the NaN/inf checks).
+ * Status codes (checked in this order; on any code but PAPER_PID_OK: out->tau = 0, out->log = 0,
+ * out->sat = 0 and *state is left bit for bit unchanged):
+ *   PAPER_PID_OK          0  out->tau, out->log, out->sat and *state updated.
+ *   PAPER_PID_ERR_PARAM   4  an entry of *params is NaN, out of its valid range (below), or
+ *                           infinite where its default is finite.
+ *   PAPER_PID_ERR_INPUT   1  a NaN/inf in *in or in *state.
+ *   PAPER_PID_ERR_STATE   5  *state is finite but outside its valid range (paper_pid_kernel_state_check, generated from the controller's state_check: the projection
+ *                           bounds of the adaptive laws and the integrator bounds).
+ *   PAPER_PID_ERR_KERNEL  3  the generated kernel reported an error.
+ *   PAPER_PID_ERR_OUTPUT  2  the step produced a NaN/inf (torque, log or next state).
+ *
+ * Safety layer (inside the generated step): none in this controller (it has no tau_max parameter).
+ * out->sat has bit i set when joint i's torque was saturated or rate-limited on this sample
+ * (the log entries sat[i]).
+ *
+ * Do not compile with -ffast-math or -ffinite-math-only: they remove the NaN/inf checks (an
+ * #error stops such a build); C99 or later is required (an #error stops -std=c89).
  */
+
+#ifdef __cplusplus
+extern "C" {
+#endif
 
 typedef double paper_pid_real;
 
 #define PAPER_PID_N 2 /* joints */
 #define PAPER_PID_N_STATE 2 /* entries of the state vector */
 #define PAPER_PID_N_LOG 4 /* entries of the log vector */
-#define PAPER_PID_TS 0.001 /* sample time [s] */
+#define PAPER_PID_N_PARAMS 7 /* entries of the parameter vector */
+#define PAPER_PID_TS 0.001 /* default sample time [s] (params.Ts) */
 
 #define PAPER_PID_OK 0
 #define PAPER_PID_ERR_INPUT 1
 #define PAPER_PID_ERR_OUTPUT 2
 #define PAPER_PID_ERR_KERNEL 3
+#define PAPER_PID_ERR_PARAM 4
+#define PAPER_PID_ERR_STATE 5
 
-/* State layout (paper_pid_state.x), groups of entries named as in the toolkit's state_names:
- *   x[0..1]  int_e[0] .. int_e[1] */
+/* State layout (paper_pid_state.x): entries, meaning [unit], as in the toolkit's state_names:
+ *   x[0..1]  int_e[0] .. int_e[1]: integral of the tracking error e = q_des - q [rad s] */
 #define PAPER_PID_STATE_INT_E 0
 #define PAPER_PID_STATE_INT_E_LEN 2
 
@@ -53,6 +80,16 @@ typedef double paper_pid_real;
 #define PAPER_PID_LOG_E_1 1
 #define PAPER_PID_LOG_EDOT_0 2
 #define PAPER_PID_LOG_EDOT_1 3
+
+/* Run-time parameters: paper_pid_params_default() fills the preset's values (shown as "default").
+ * Valid ranges are inclusive unless written with "("; an entry outside them gives
+ * PAPER_PID_ERR_PARAM. */
+typedef struct {
+    paper_pid_real Kp[2];  /* Kp[0] .. Kp[1]: proportional gain [N m/rad]; valid [0.0, inf); default 70.0, 50.0 */
+    paper_pid_real Ki[2];  /* Ki[0] .. Ki[1]: integral gain [N m/(rad s)]; valid [0.0, inf); default 0.5, 0.3 */
+    paper_pid_real Kd[2];  /* Kd[0] .. Kd[1]: derivative gain [N m s/rad]; valid [0.0, inf); default 500.0, 350.0 */
+    paper_pid_real Ts;  /* Ts: sample time [s]; valid (0.0, inf); default 0.001 */
+} paper_pid_params;
 
 /* Inputs of one step. */
 typedef struct {
@@ -73,12 +110,21 @@ typedef struct {
 typedef struct {
     paper_pid_real tau[PAPER_PID_N];        /* joint torques to apply [N m] */
     paper_pid_real log[PAPER_PID_N_LOG];    /* logged signals (layout above) */
+    unsigned long sat;                    /* bit i: joint i saturated or rate-limited */
 } paper_pid_out;
+
+/* Fill *params with the preset's values (the defaults above). */
+void paper_pid_params_default(paper_pid_params *params);
 
 /* Set the state to its initial value. */
 void paper_pid_init(paper_pid_state *state);
 
-/* One controller step; returns a status code (PAPER_PID_OK on success). */
-int paper_pid_step(const paper_pid_in *in, paper_pid_state *state, paper_pid_out *out);
+/* One controller step; returns a status code (PAPER_PID_OK on success).  No pointer may be null. */
+int paper_pid_step(const paper_pid_params *params, const paper_pid_in *in, paper_pid_state *state,
+                  paper_pid_out *out);
+
+#ifdef __cplusplus
+} /* extern "C" */
+#endif
 
 #endif /* PAPER_PID_H */

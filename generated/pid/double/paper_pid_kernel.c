@@ -20,127 +20,113 @@ extern "C" {
 
 #include <math.h>
 
-#ifndef casadi_real
-#define casadi_real double
-#endif
+#include "paper_pid_kernel.h"
 
-#ifndef casadi_int
-#define casadi_int int
-#endif
+#define casadi_real paper_pid_kernel_real
+#define casadi_int paper_pid_kernel_int
 
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
+#define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
-
-/* Symbol visibility in DLLs */
-#ifndef CASADI_SYMBOL_EXPORT
-  #if defined(_WIN32) || defined(__WIN32__) || defined(__CYGWIN__)
-    #if defined(STATIC_LINKED)
-      #define CASADI_SYMBOL_EXPORT
-    #else
-      #define CASADI_SYMBOL_EXPORT __declspec(dllexport)
-    #endif
-  #elif defined(__GNUC__) && defined(GCC_HASCLASSVISIBILITY)
-    #define CASADI_SYMBOL_EXPORT __attribute__ ((visibility ("default")))
-  #else
-    #define CASADI_SYMBOL_EXPORT
-  #endif
-#endif
+#define casadi_s3 CASADI_PREFIX(s3)
 
 /* Configuration this file was compiled with */
-CASADI_SYMBOL_EXPORT void paper_pid_kernel_casadi_version(int* major, int* minor, int* patch) {
+void paper_pid_kernel_casadi_version(int* major, int* minor, int* patch) {
   *major = 3;
   *minor = 8;
   *patch = 2;
 }
-CASADI_SYMBOL_EXPORT int paper_pid_kernel_casadi_int_size(void) { return (int) sizeof(casadi_int); }
-CASADI_SYMBOL_EXPORT int paper_pid_kernel_casadi_real_size(void) { return (int) sizeof(casadi_real); }
+int paper_pid_kernel_casadi_int_size(void) { return (int) sizeof(casadi_int); }
+int paper_pid_kernel_casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
 static const casadi_int casadi_s0[3] = {1, 1, 1};
 static const casadi_int casadi_s1[3] = {2, 1, 1};
-static const casadi_int casadi_s2[3] = {4, 1, 1};
+static const casadi_int casadi_s2[3] = {7, 1, 1};
+static const casadi_int casadi_s3[3] = {4, 1, 1};
 
-/* paper_pid_kernel:(t,q[2],qdot[2],q_des[2],qdot_des[2],qddot_des[2],state[2])->(tau[2],state_next[2],log[4]) */
+/* paper_pid_kernel:(t,q[2],qdot[2],q_des[2],qdot_des[2],qddot_des[2],state[2],params[7])->(tau[2],state_next[2],log[4]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
-  a0=70.;
-  a1=arg[3]? arg[3][0] : 0;
-  a2=arg[1]? arg[1][0] : 0;
+  a0=arg[7][0];
+  a1=arg[3][0];
+  a2=arg[1][0];
   a1=(a1-a2);
   a0=(a0*a1);
-  a2=5.0000000000000000e-01;
-  a3=arg[6]? arg[6][0] : 0;
+  a2=arg[7][2];
+  a3=arg[6][0];
   a2=(a2*a3);
   a0=(a0+a2);
-  a2=500.;
-  a4=arg[4]? arg[4][0] : 0;
-  a5=arg[2]? arg[2][0] : 0;
+  a2=arg[7][4];
+  a4=arg[4][0];
+  a5=arg[2][0];
   a4=(a4-a5);
   a2=(a2*a4);
   a0=(a0+a2);
-  if (res[0]!=0) res[0][0]=a0;
-  a0=50.;
-  a2=arg[3]? arg[3][1] : 0;
-  a5=arg[1]? arg[1][1] : 0;
+  res[0][0]=a0;
+  a0=arg[7][1];
+  a2=arg[3][1];
+  a5=arg[1][1];
   a2=(a2-a5);
   a0=(a0*a2);
-  a5=2.9999999999999999e-01;
-  a6=arg[6]? arg[6][1] : 0;
+  a5=arg[7][3];
+  a6=arg[6][1];
   a5=(a5*a6);
   a0=(a0+a5);
-  a5=350.;
-  a7=arg[4]? arg[4][1] : 0;
-  a8=arg[2]? arg[2][1] : 0;
+  a5=arg[7][5];
+  a7=arg[4][1];
+  a8=arg[2][1];
   a7=(a7-a8);
   a5=(a5*a7);
   a0=(a0+a5);
-  if (res[0]!=0) res[0][1]=a0;
-  a0=1.0000000000000000e-03;
+  res[0][1]=a0;
+  a0=arg[7][6];
   a5=(a0*a1);
   a3=(a3+a5);
-  if (res[1]!=0) res[1][0]=a3;
+  res[1][0]=a3;
   a0=(a0*a2);
   a6=(a6+a0);
-  if (res[1]!=0) res[1][1]=a6;
-  if (res[2]!=0) res[2][0]=a1;
-  if (res[2]!=0) res[2][1]=a2;
-  if (res[2]!=0) res[2][2]=a4;
-  if (res[2]!=0) res[2][3]=a7;
+  res[1][1]=a6;
+  res[2][0]=a1;
+  res[2][1]=a2;
+  res[2][2]=a4;
+  res[2][3]=a7;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int paper_pid_kernel(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+int paper_pid_kernel(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return casadi_f0(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int paper_pid_kernel_checkout(void) {
+int paper_pid_kernel_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void paper_pid_kernel_release(int mem) {
+void paper_pid_kernel_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void paper_pid_kernel_incref(void) {
+void paper_pid_kernel_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void paper_pid_kernel_decref(void) {
+void paper_pid_kernel_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int paper_pid_kernel_n_in(void) { return 7;}
+casadi_int paper_pid_kernel_n_in(void) { return 8;}
 
-CASADI_SYMBOL_EXPORT casadi_int paper_pid_kernel_n_out(void) { return 3;}
+casadi_int paper_pid_kernel_n_out(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_real paper_pid_kernel_default_in(casadi_int i) {
+casadi_real paper_pid_kernel_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* paper_pid_kernel_name_in(casadi_int i) {
+const char* paper_pid_kernel_name_in(casadi_int i) {
   switch (i) {
     case 0: return "t";
     case 1: return "q";
@@ -149,11 +135,12 @@ CASADI_SYMBOL_EXPORT const char* paper_pid_kernel_name_in(casadi_int i) {
     case 4: return "qdot_des";
     case 5: return "qddot_des";
     case 6: return "state";
+    case 7: return "params";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* paper_pid_kernel_name_out(casadi_int i) {
+const char* paper_pid_kernel_name_out(casadi_int i) {
   switch (i) {
     case 0: return "tau";
     case 1: return "state_next";
@@ -162,7 +149,7 @@ CASADI_SYMBOL_EXPORT const char* paper_pid_kernel_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* paper_pid_kernel_sparsity_in(casadi_int i) {
+const casadi_int* paper_pid_kernel_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s1;
@@ -171,30 +158,115 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_pid_kernel_sparsity_in(casadi_int i
     case 4: return casadi_s1;
     case 5: return casadi_s1;
     case 6: return casadi_s1;
+    case 7: return casadi_s2;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* paper_pid_kernel_sparsity_out(casadi_int i) {
+const casadi_int* paper_pid_kernel_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
     case 1: return casadi_s1;
-    case 2: return casadi_s2;
+    case 2: return casadi_s3;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int paper_pid_kernel_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 7;
+int paper_pid_kernel_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int paper_pid_kernel_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+int paper_pid_kernel_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* paper_pid_kernel_state_check:(state[2],params[7])->(ok) */
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a0;
+  a0=1.;
+  res[0][0]=a0;
+  return 0;
+}
+
+int paper_pid_kernel_state_check(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  return casadi_f1(arg, res, iw, w, mem);
+}
+
+int paper_pid_kernel_state_check_checkout(void) {
+  return 0;
+}
+
+void paper_pid_kernel_state_check_release(int mem) {
+  (void)mem;
+}
+
+void paper_pid_kernel_state_check_incref(void) {
+}
+
+void paper_pid_kernel_state_check_decref(void) {
+}
+
+casadi_int paper_pid_kernel_state_check_n_in(void) { return 2;}
+
+casadi_int paper_pid_kernel_state_check_n_out(void) { return 1;}
+
+casadi_real paper_pid_kernel_state_check_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+const char* paper_pid_kernel_state_check_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "state";
+    case 1: return "params";
+    default: return 0;
+  }
+}
+
+const char* paper_pid_kernel_state_check_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "ok";
+    default: return 0;
+  }
+}
+
+const casadi_int* paper_pid_kernel_state_check_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s2;
+    default: return 0;
+  }
+}
+
+const casadi_int* paper_pid_kernel_state_check_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+int paper_pid_kernel_state_check_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+int paper_pid_kernel_state_check_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

@@ -20,13 +20,10 @@ extern "C" {
 
 #include <math.h>
 
-#ifndef casadi_real
-#define casadi_real double
-#endif
+#include "sim_kernels.h"
 
-#ifndef casadi_int
-#define casadi_int int
-#endif
+#define casadi_real sim_kernels_real
+#define casadi_int sim_kernels_int
 
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
@@ -37,33 +34,18 @@ extern "C" {
 #define casadi_sign CASADI_PREFIX(sign)
 #define casadi_sq CASADI_PREFIX(sq)
 
-/* Symbol visibility in DLLs */
-#ifndef CASADI_SYMBOL_EXPORT
-  #if defined(_WIN32) || defined(__WIN32__) || defined(__CYGWIN__)
-    #if defined(STATIC_LINKED)
-      #define CASADI_SYMBOL_EXPORT
-    #else
-      #define CASADI_SYMBOL_EXPORT __declspec(dllexport)
-    #endif
-  #elif defined(__GNUC__) && defined(GCC_HASCLASSVISIBILITY)
-    #define CASADI_SYMBOL_EXPORT __attribute__ ((visibility ("default")))
-  #else
-    #define CASADI_SYMBOL_EXPORT
-  #endif
-#endif
+static casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
 
-casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
-
-casadi_real casadi_sq(casadi_real x) { return x*x;}
+static casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* Configuration this file was compiled with */
-CASADI_SYMBOL_EXPORT void sim_kernels_casadi_version(int* major, int* minor, int* patch) {
+void sim_kernels_casadi_version(int* major, int* minor, int* patch) {
   *major = 3;
   *minor = 8;
   *patch = 2;
 }
-CASADI_SYMBOL_EXPORT int sim_kernels_casadi_int_size(void) { return (int) sizeof(casadi_int); }
-CASADI_SYMBOL_EXPORT int sim_kernels_casadi_real_size(void) { return (int) sizeof(casadi_real); }
+int sim_kernels_casadi_int_size(void) { return (int) sizeof(casadi_int); }
+int sim_kernels_casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
 static const casadi_int casadi_s0[3] = {2, 1, 1};
 static const casadi_int casadi_s1[3] = {1, 1, 1};
@@ -73,12 +55,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18;
-  a00=arg[2]? arg[2][0] : 0;
-  a01=arg[3]? arg[3][0] : 0;
+  a00=arg[2][0];
+  a01=arg[3][0];
   a00=(a00-a01);
   a01=5.0000000000000000e-01;
-  a02=arg[0]? arg[0][0] : 0;
-  a03=arg[0]? arg[0][1] : 0;
+  a02=arg[0][0];
+  a03=arg[0][1];
   a03=(a02+a03);
   a04=cos(a03);
   a05=8.0000000000000004e-01;
@@ -117,10 +99,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=(a12*a11);
   a08=(a08+a12);
   a08=(a01*a08);
-  a12=arg[1]? arg[1][0] : 0;
+  a12=arg[1][0];
   a08=(a08*a12);
   a11=(a01*a04);
-  a15=arg[1]? arg[1][1] : 0;
+  a15=arg[1][1];
   a11=(a11*a15);
   a08=(a08+a11);
   a08=(a08*a12);
@@ -152,8 +134,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a06*a07);
   a11=(a09*a10);
   a03=(a03+a11);
-  a11=arg[2]? arg[2][1] : 0;
-  a17=arg[3]? arg[3][1] : 0;
+  a11=arg[2][1];
+  a17=arg[3][1];
   a11=(a11-a17);
   a17=sin(a02);
   a10=(a05*a10);
@@ -188,44 +170,45 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=casadi_sq(a03);
   a06=(a14-a06);
   a01=(a01/a06);
-  if (res[0]!=0) res[0][0]=a01;
+  res[0][0]=a01;
   a14=(a14*a11);
   a03=(a03*a00);
   a14=(a14-a03);
   a14=(a14/a06);
-  if (res[0]!=0) res[0][1]=a14;
+  res[0][1]=a14;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int paper_arm_forward(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+int paper_arm_forward(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return casadi_f0(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int paper_arm_forward_checkout(void) {
+int paper_arm_forward_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void paper_arm_forward_release(int mem) {
+void paper_arm_forward_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void paper_arm_forward_incref(void) {
+void paper_arm_forward_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void paper_arm_forward_decref(void) {
+void paper_arm_forward_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int paper_arm_forward_n_in(void) { return 4;}
+casadi_int paper_arm_forward_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int paper_arm_forward_n_out(void) { return 1;}
+casadi_int paper_arm_forward_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real paper_arm_forward_default_in(casadi_int i) {
+casadi_real paper_arm_forward_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* paper_arm_forward_name_in(casadi_int i) {
+const char* paper_arm_forward_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
     case 1: return "qdot";
@@ -235,14 +218,14 @@ CASADI_SYMBOL_EXPORT const char* paper_arm_forward_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* paper_arm_forward_name_out(casadi_int i) {
+const char* paper_arm_forward_name_out(casadi_int i) {
   switch (i) {
     case 0: return "qddot";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* paper_arm_forward_sparsity_in(casadi_int i) {
+const casadi_int* paper_arm_forward_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
@@ -252,14 +235,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_arm_forward_sparsity_in(casadi_int 
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* paper_arm_forward_sparsity_out(casadi_int i) {
+const casadi_int* paper_arm_forward_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int paper_arm_forward_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+int paper_arm_forward_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -267,7 +250,7 @@ CASADI_SYMBOL_EXPORT int paper_arm_forward_work(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int paper_arm_forward_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+int paper_arm_forward_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -281,70 +264,71 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a0, a1, a2, a3, a4;
   a0=5.0000000000000000e-01;
   a1=3.1415926535897931e+00;
-  a2=arg[0]? arg[0][0] : 0;
+  a2=arg[0][0];
   a3=(a1*a2);
   a4=sin(a3);
   a4=(a0*a4);
-  if (res[0]!=0) res[0][0]=a4;
+  res[0][0]=a4;
   a1=(a1*a2);
   a2=sin(a1);
   a0=(a0*a2);
-  if (res[0]!=0) res[0][1]=a0;
+  res[0][1]=a0;
   a0=1.5707963267948966e+00;
   a2=cos(a3);
   a2=(a0*a2);
-  if (res[1]!=0) res[1][0]=a2;
+  res[1][0]=a2;
   a2=cos(a1);
   a0=(a0*a2);
-  if (res[1]!=0) res[1][1]=a0;
+  res[1][1]=a0;
   a0=4.9348022005446790e+00;
   a3=sin(a3);
   a3=(a0*a3);
   a3=(-a3);
-  if (res[2]!=0) res[2][0]=a3;
+  res[2][0]=a3;
   a1=sin(a1);
   a0=(a0*a1);
   a0=(-a0);
-  if (res[2]!=0) res[2][1]=a0;
+  res[2][1]=a0;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int nominal_reference(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+int nominal_reference(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return casadi_f1(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int nominal_reference_checkout(void) {
+int nominal_reference_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void nominal_reference_release(int mem) {
+void nominal_reference_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void nominal_reference_incref(void) {
+void nominal_reference_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void nominal_reference_decref(void) {
+void nominal_reference_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int nominal_reference_n_in(void) { return 1;}
+casadi_int nominal_reference_n_in(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_int nominal_reference_n_out(void) { return 3;}
+casadi_int nominal_reference_n_out(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_real nominal_reference_default_in(casadi_int i) {
+casadi_real nominal_reference_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* nominal_reference_name_in(casadi_int i) {
+const char* nominal_reference_name_in(casadi_int i) {
   switch (i) {
     case 0: return "t";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* nominal_reference_name_out(casadi_int i) {
+const char* nominal_reference_name_out(casadi_int i) {
   switch (i) {
     case 0: return "q_des";
     case 1: return "qdot_des";
@@ -353,14 +337,14 @@ CASADI_SYMBOL_EXPORT const char* nominal_reference_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* nominal_reference_sparsity_in(casadi_int i) {
+const casadi_int* nominal_reference_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* nominal_reference_sparsity_out(casadi_int i) {
+const casadi_int* nominal_reference_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
@@ -369,7 +353,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* nominal_reference_sparsity_out(casadi_int
   }
 }
 
-CASADI_SYMBOL_EXPORT int nominal_reference_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+int nominal_reference_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 1;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
@@ -377,7 +361,7 @@ CASADI_SYMBOL_EXPORT int nominal_reference_work(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int nominal_reference_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+int nominal_reference_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -391,74 +375,75 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a0, a1, a2;
   a0=5.0000000000000000e-01;
   a1=0.;
-  a2=arg[0]? arg[0][0] : 0;
+  a2=arg[0][0];
   a1=(a1<=a2);
   a2=sin(a2);
   a1=(a1*a2);
   a2=(a0*a1);
-  if (res[0]!=0) res[0][0]=a2;
+  res[0][0]=a2;
   a0=(a0*a1);
-  if (res[0]!=0) res[0][1]=a0;
+  res[0][1]=a0;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int nominal_disturbance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+int nominal_disturbance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return casadi_f2(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int nominal_disturbance_checkout(void) {
+int nominal_disturbance_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void nominal_disturbance_release(int mem) {
+void nominal_disturbance_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void nominal_disturbance_incref(void) {
+void nominal_disturbance_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void nominal_disturbance_decref(void) {
+void nominal_disturbance_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int nominal_disturbance_n_in(void) { return 1;}
+casadi_int nominal_disturbance_n_in(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_int nominal_disturbance_n_out(void) { return 1;}
+casadi_int nominal_disturbance_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real nominal_disturbance_default_in(casadi_int i) {
+casadi_real nominal_disturbance_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* nominal_disturbance_name_in(casadi_int i) {
+const char* nominal_disturbance_name_in(casadi_int i) {
   switch (i) {
     case 0: return "t";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* nominal_disturbance_name_out(casadi_int i) {
+const char* nominal_disturbance_name_out(casadi_int i) {
   switch (i) {
     case 0: return "De";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* nominal_disturbance_sparsity_in(casadi_int i) {
+const casadi_int* nominal_disturbance_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* nominal_disturbance_sparsity_out(casadi_int i) {
+const casadi_int* nominal_disturbance_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int nominal_disturbance_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+int nominal_disturbance_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 1;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -466,7 +451,7 @@ CASADI_SYMBOL_EXPORT int nominal_disturbance_work(casadi_int *sz_arg, casadi_int
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int nominal_disturbance_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+int nominal_disturbance_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);

@@ -12,10 +12,12 @@ volatile int last_status;
 
 int main(void)
 {
+    static paper_pid_params params;
     static paper_pid_state state;
     paper_pid_in in;
     paper_pid_out out;
     int i;
+    paper_pid_params_default(&params);
     paper_pid_init(&state);
     for (;;) {
         in.t = sensor[2 * PAPER_PID_N];
@@ -26,7 +28,7 @@ int main(void)
             in.qdot_des[i] = 0;
             in.qddot_des[i] = 0;
         }
-        last_status = paper_pid_step(&in, &state, &out);
+        last_status = paper_pid_step(&params, &in, &state, &out);
         for (i = 0; i < PAPER_PID_N; ++i) {
             actuator[i] = out.tau[i];
         }

@@ -1,0 +1,256 @@
+"""The fail-safe table of the generated C step (issue 12): each bad case driven through the compiled
+bundle, its status and output recorded and checked against the header's contract.
+
+Cases: a nominal sample; an extreme joint angle; a one-sample glitch and the samples until the torque
+equals an unglitched controller's again; incoming states out of range (checked against the
+controller's Python ``state_check``); NaN and inf inputs and state; an overflowing input; bad
+parameters (checked against ``param_lo``/``param_hi``).  :func:`failsafe_rows` gives the rows the
+README's table is made from::
+
+    python -c "from tests.test_bundle_failsafe import print_table; print_table('paper', 'float')"
+"""
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codegen.bundle import c_literal
+from fnnsmc_cg.bundle import preset_controller
+
+ROOT = Path(__file__).resolve().parents[1]
+GENERATED = ROOT / "generated"
+CC = shutil.which("gcc") or shutil.which("cc")
+pytestmark = pytest.mark.skipif(CC is None, reason="needs a C compiler")
+
+OK, ERR_INPUT, ERR_OUTPUT, ERR_KERNEL, ERR_PARAM, ERR_STATE = range(6)
+GLITCH_AT, N_SAMPLES = 100, 300
+
+
+def _lit(v: float, precision: str) -> str:
+    if np.isnan(v):
+        return "(R)NAN"
+    if np.isinf(v):
+        return "(R)INFINITY" if v > 0 else "-(R)INFINITY"
+    return c_literal(v, precision)
+
+
+def _bad_states(c):
+    """(label, state) pairs of incoming states that may be outside the range, from x0."""
+    x0 = np.asarray(c.x0, dtype=float)
+    out = []
+    names = c.state_names
+
+    def with_(label, idx, value):
+        x = x0.copy()
+        x[idx] = value
+        out.append((label, x))
+
+    if any(nm.startswith("W[") for nm in names):
+        alpha = float(c.params["alpha_w"])
+        sl = c.state_slice("W[")
+        with_(f"||W|| = 7.07 alpha_w (all W = {alpha:g})", sl, alpha)
+    if any(nm.startswith("rho[") for nm in names):
+        i = c.state_slice("rho[").start
+        with_("rho[0,0] = 0", i, 0.0)
+        with_("rho[0,0] = -0.5", i, -0.5)
+    if any(nm.startswith("delta[") for nm in names):
+        i = c.state_slice("delta[").start
+        with_("delta[0,0] = delta_max + 1", i, float(np.max(c.params["delta_max"])) + 1.0)
+    for g in ("sigma[", "int_e[", "theta["):
+        if any(nm.startswith(g) for nm in names):
+            with_(f"{g}0] = 1e6" if g != "theta[" else "theta[0,0] = 1e6", c.state_slice(g).start, 1e6)
+    return out
+
+
+def _bad_params(c):
+    """(label, name, value) of parameter changes that are each outside the valid range."""
+    names = list(c.param_names)
+    lo, hi = np.asarray(c.param_lo, dtype=float), np.asarray(c.param_hi, dtype=float)
+    out = [(f"{names[0]} = NaN", names[0], np.nan)]
+    for nm in ("Kp[0]", "Ts", "tau_max[0]", "e_max[0]", "alpha_w"):
+        if nm in names:
+            i = names.index(nm)
+            bad = lo[i] - 1.0 if np.isfinite(lo[i]) else (hi[i] + 1.0 if np.isfinite(hi[i]) else None)
+            if bad is not None:
+                out.append((f"{nm} = {bad:g}", nm, bad))
+    if "Ts" in names:
+        out.append(("Ts = 0", "Ts", 0.0))
+    return out
+
+
+def _harness(c, precision: str) -> str:
+    """C that runs every case and prints ``label, status, tau..., sat, state unchanged`` (tab-separated)."""
+    ctrl, U, n = c.name, c.name.upper(), c.n
+    big = 3e38 if precision == "float" else 1e308
+    lit = lambda v: _lit(v, precision)  # noqa: E731
+    cases = []
+    # (label, C statements applied to in/st/p before the step)
+    cases.append(("nominal sample", ""))
+    cases.append(("extreme q[0] = 1e6 rad", "in.q[0] = (R)1e6;"))
+    cases.append((f"overflow: q[0] = {big:g}", f"in.q[0] = {lit(big)};"))
+    cases.append((f"overflow: qddot_des[0] = {big:g}", f"in.qddot_des[0] = {lit(big)};"))
+    cases.append(("NaN input qdot[1]", f"in.qdot[{min(1, n - 1)}] = (R)NAN;"))
+    cases.append(("inf input q[0]", "in.q[0] = (R)INFINITY;"))
+    cases.append(("NaN state x[0]", "st.x[0] = (R)NAN;"))
+    for label, x in _bad_states(c):
+        body = " ".join(f"st.x[{i}] = {lit(v)};" for i, v in enumerate(x) if v != c.x0[i])
+        cases.append((f"state: {label}", body))
+    for label, nm, v in _bad_params(c):
+        cases.append((f"param: {label}", f"p.{nm} = {lit(v)};"))
+    blocks = []
+    for k, (label, body) in enumerate(cases):
+        blocks.append(f"""    warm(&p, &st);
+    sample(&in, {GLITCH_AT});
+    {body}
+    memcpy(&before, &st, sizeof st);
+    s = {ctrl}_step(&p, &in, &st, &out);
+    show("{label}", s, &out, memcmp(&before, &st, sizeof st) == 0);
+    {ctrl}_params_default(&p);""")
+    return f"""#include <math.h>
+#include <stdio.h>
+#include <string.h>
+#include "{ctrl}.h"
+typedef {ctrl}_real R;
+static void sample({ctrl}_in *in, int k) {{
+    int i;
+    double t = (double)k * (double){U}_TS;
+    in->t = (R)t;
+    for (i = 0; i < {U}_N; ++i) {{
+        double w = 1.0 + 0.5 * (double)i;
+        in->q_des[i] = (R)(0.5 * sin(w * t));
+        in->qdot_des[i] = (R)(0.5 * w * cos(w * t));
+        in->qddot_des[i] = (R)(-0.5 * w * w * sin(w * t));
+        in->q[i] = (R)(0.5 * sin(w * t) + 0.01 * cos(3.0 * t));
+        in->qdot[i] = (R)(0.5 * w * cos(w * t) - 0.03 * sin(3.0 * t));
+    }}
+}}
+static void warm(const {ctrl}_params *p, {ctrl}_state *st) {{
+    {ctrl}_in in;
+    {ctrl}_out out;
+    int k;
+    {ctrl}_init(st);
+    for (k = 0; k < {GLITCH_AT}; ++k) {{
+        sample(&in, k);
+        if ({ctrl}_step(p, &in, st, &out) != {U}_OK) printf("warm-up failed\\n");
+    }}
+}}
+static void show(const char *label, int s, const {ctrl}_out *out, int unchanged) {{
+    int i;
+    printf("%s\\t%d\\t", label, s);
+    for (i = 0; i < {U}_N; ++i) printf("%s%.9g", i ? "," : "", (double)out->tau[i]);
+    printf("\\t%lu\\t%d\\n", out->sat, unchanged);
+}}
+int main(void) {{
+    {ctrl}_params p;
+    {ctrl}_state st, before, ref;
+    {ctrl}_in in;
+    {ctrl}_out out, rout;
+    int s, k, i, last_diff = -1;
+    double peak = 0;
+    {ctrl}_params_default(&p);
+{chr(10).join(blocks)}
+    /* the glitch: q[0] = 1e6 on sample GLITCH_AT only, against an unglitched twin */
+    {ctrl}_init(&st);
+    {ctrl}_init(&ref);
+    for (k = 0; k < {N_SAMPLES}; ++k) {{
+        int sr, sg;
+        sample(&in, k);
+        sr = {ctrl}_step(&p, &in, &ref, &rout);
+        if (k == {GLITCH_AT}) in.q[0] = (R)1e6;
+        sg = {ctrl}_step(&p, &in, &st, &out);
+        if (k == {GLITCH_AT}) {{
+            for (i = 0; i < {U}_N; ++i) if (fabs((double)out.tau[i]) > peak) peak = fabs((double)out.tau[i]);
+            printf("glitch sample\\t%d\\t", sg);
+            for (i = 0; i < {U}_N; ++i) printf("%s%.9g", i ? "," : "", (double)out.tau[i]);
+            printf("\\t%lu\\t0\\n", out.sat);
+        }}
+        if (sr != sg || memcmp(rout.tau, out.tau, sizeof out.tau) != 0) last_diff = k;
+    }}
+    printf("recovery\\t%d\\t%g\\t0\\t%d\\n", last_diff < 0 ? 0 : last_diff - {GLITCH_AT}, peak,
+           {N_SAMPLES} - {GLITCH_AT});
+    return 0;
+}}
+"""
+
+
+def failsafe_rows(preset: str, precision: str, tmp: Path):
+    """Compile the harness against ``generated/<preset>/<precision>`` and return its rows
+    ``(label, status, tau tuple, sat mask, state unchanged)``."""
+    c = preset_controller(preset)
+    bundle = GENERATED / preset / precision
+    (tmp / "failsafe.c").write_text(_harness(c, precision))
+    exe = tmp / "failsafe"
+    subprocess.run([CC, "-std=c99", "-O1", "-Wall", "-Wextra", "-Werror", "-I", str(bundle), "failsafe.c",
+                    str(bundle / f"{c.name}.c"), str(bundle / f"{c.name}_kernel.c"), "-o", str(exe), "-lm"],
+                   check=True, cwd=tmp, capture_output=True)
+    out = subprocess.run([str(exe)], cwd=tmp, capture_output=True, text=True, check=True).stdout
+    rows = []
+    for ln in out.splitlines():
+        label, status, tau, sat, unchanged = ln.split("\t")
+        rows.append((label, int(status), tuple(float(v) for v in tau.split(",")), int(sat), unchanged == "1"))
+    return c, rows
+
+
+def print_table(preset: str = "paper", precision: str = "float") -> None:
+    """Print the fail-safe table as Markdown (for the README)."""
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        _, rows = failsafe_rows(preset, precision, Path(tmp))
+    print("| case | status | tau [N m] | sat | state unchanged |\n|---|---|---|---|---|")
+    for label, status, tau, sat, unchanged in rows:
+        if label == "recovery":
+            print(f"| glitch: samples until tau equals the unglitched controller's | {int(status)} | peak |tau| "
+                  f"{tau[0]:.4g} at the glitch | | |")
+            continue
+        print(f"| {label} | {status} | {', '.join(f'{v:.4g}' for v in tau)} | {sat} | {'yes' if unchanged else 'no'} |")
+
+
+@pytest.mark.parametrize("preset,precision", [("paper", "double"), ("paper", "float"), ("pid", "double")])
+@pytest.mark.slow
+def test_failsafe_table(preset, precision, tmp_path):
+    c, rows = failsafe_rows(preset, precision, tmp_path)
+    by = {r[0]: r for r in rows}
+    groups = {nm.split("[", 1)[0] for nm in c.param_names}
+    p0 = np.asarray(c.p0, dtype=float)
+    tau_max = p0[[c.param_names.index(f"tau_max[{i}]") for i in range(c.n)]] if "tau_max" in groups else None
+
+    def failed(label, status):
+        _, s, tau, sat, unchanged = by[label]
+        assert s == status, (label, s)
+        assert tau == (0.0,) * c.n and sat == 0 and unchanged, by[label]
+
+    assert by["nominal sample"][1] == OK and not by["nominal sample"][4]
+    for label in ("NaN input qdot[1]", "inf input q[0]", "NaN state x[0]"):
+        failed(label, ERR_INPUT)
+    for label, s, tau, sat, unchanged in rows:
+        if label.startswith("param: "):
+            failed(label, ERR_PARAM)
+        if label.startswith("overflow") or label == "extreme q[0] = 1e6 rad":
+            # either caught (ERR_OUTPUT, tau = 0) or a finite torque, inside the limits when there are limits
+            assert s in (OK, ERR_OUTPUT), (label, s)
+            if s == ERR_OUTPUT:
+                failed(label, ERR_OUTPUT)
+            else:
+                assert np.all(np.isfinite(tau)), (label, tau)
+                if tau_max is not None:
+                    assert np.all(np.abs(tau) <= tau_max * (1 + 1e-6)), (label, tau, tau_max)
+                    assert sat & 1, (label, sat)  # joint 0 saturated
+    # out-of-range states: the C agrees with the Python state_check on every case
+    bad = dict(_bad_states(c))
+    assert bad, "no out-of-range state case for this controller"
+    for label, x in bad.items():
+        row = by[f"state: {label}"]
+        in_range = c.state_check is None or float(c.state_check(x, p0)) == 1.0
+        if in_range:
+            assert row[1] in (OK, ERR_OUTPUT), row
+        else:
+            failed(row[0], ERR_STATE)
+    rec = by["recovery"]
+    if "e_max" in groups and "dtau_max" in groups and np.all(np.isinf(p0[[c.param_names.index(f"dtau_max[{i}]")
+                                                                      for i in range(c.n)]])):
+        # safety layer, rate limit off: the sample after the glitch is already the unglitched torque
+        assert rec[1] <= 1, rec
