@@ -177,3 +177,14 @@ def test_make_pil_on_qemu(tmp_path):
                          capture_output=True, text=True, timeout=60)
     assert cmp.returncode == 1, cmp.stdout + cmp.stderr
     assert re.search(r"pil: tau .*of its scale \(sample 100, entry 1\) -> OUTSIDE RTOL", cmp.stdout), cmp.stdout
+
+    # so is a NaN early in the run (later, finite differences do not hide it)
+    raw = bytearray((pil / "target_out.bin").read_bytes())
+    off = 16 + 10 * 4 * (1 + n_out) + 4
+    raw[off:off + 4] = np.float32(np.nan).tobytes()
+    (pil / "nan_out.bin").write_bytes(bytes(raw))
+    cmp = subprocess.run([str(pil / "compare"), "host_out.bin", "nan_out.bin", repr(PIL_RTOL)], cwd=pil,
+                         capture_output=True, text=True, timeout=60)
+    assert cmp.returncode == 1, cmp.stdout + cmp.stderr
+    assert re.search(r"pil: tau .*largest difference inf absolute, inf of its scale \(sample 10, entry 0\) -> OUTSIDE",
+                     cmp.stdout), cmp.stdout
