@@ -75,9 +75,11 @@ _FRICTION_MODELS = ("sign", "tanh", "none")
 #: MAX_TERMS terms is at most 100 * 1e6 * 1e12 = 1e20, far inside the float range (1.8e308).
 MAX_MAGNITUDE = 1e6
 #: Most sine terms of one joint's reference, and most ``[[disturbance]]`` terms of a scenario.
-#: Each term is evaluated at every RK4 stage of every sample and compiled into the closed loop:
-#: the cost grows linearly (3,000 disturbance terms took 56 s and 934 MB for 1 s of simulation,
-#: issue 13), so 100 terms cost about 2 s per simulated second; a richer signal is a lookup table.
+#: Each term is evaluated at every RK4 stage of every sample and compiled into the closed loop, so
+#: the cost grows linearly with the count: 3,000 disturbance terms took 56 s and 934 MB for 1 s of
+#: simulation (issue 13); measured here for 1 s of PID (2 cores, shared), 1 term / 100 terms:
+#: backend c (compile included) 0.96 s / 1.77 s, backend vm 0.08 s / 0.26 s.  The cap keeps a
+#: scenario within about twice the cost of the paper's; a richer signal belongs in a lookup table.
 MAX_TERMS = 100
 #: Largest scenario TOML file [bytes] (the biggest legal scenario, 64 joints with MAX_TERMS terms
 #: each, is about 0.5 MB).
@@ -849,7 +851,7 @@ def scenario_from_dict(data: Mapping, *, default_name: str = "user", base_dir=No
     qdot0 = _real_vector("qdot0", data.get("qdot0", [0.0] * n), n)
     duration = _real("duration", data.get("duration", paper.DURATION), minimum=0.0, strict=True)
     pay = _real("payload", data.get("payload", 0.0), minimum=0.0)
-    arm, tool_mass, tool_com = _robot_entry(data, n, base_dir)
+    arm, tool_mass, tool_com = _robot_entry(data, n, base_dir, q0)
 
     coulomb, viscous, model = _friction_table(data, n, paper_arm=arm is None)
     refs = _reference_tables(data["reference"], n)
@@ -924,9 +926,10 @@ def _disturbance_tables(raw, n: int) -> tuple:
     return tuple(dists)
 
 
-def _robot_entry(data: Mapping, n: int, base_dir) -> tuple:
+def _robot_entry(data: Mapping, n: int, base_dir, q0: tuple = ()) -> tuple:
     """``(robot, tool mass, tool com)`` of a scenario table; the robot is resolved now, so a wrong
-    joint count is reported against ``q0`` with the arm's joint count before any work is done."""
+    joint count, or a ``q0`` outside the arm's joint limits, is reported against ``q0`` before any
+    work is done."""
     tool = data.get("tool_payload", {})
     _check_keys("tool_payload", tool, _TOOL_KEYS, ("mass",) if "tool_payload" in data else ())
     tool_mass = _real("tool_payload.mass", tool.get("mass", 0.0), minimum=0.0)
@@ -939,6 +942,12 @@ def _robot_entry(data: Mapping, n: int, base_dir) -> tuple:
     arm = resolve_robot(spec, base_dir=base_dir)
     if arm.n != n:
         raise ConfigError(f"q0: expected {arm.n} entries (the robot {arm.name!r} has {arm.n} joints), got {n}")
+    for i, q in enumerate(q0):
+        lo = -math.inf if arm.q_min is None else arm.q_min[i]
+        hi = math.inf if arm.q_max is None else arm.q_max[i]
+        if not lo <= q <= hi:
+            raise ConfigError(f"q0[{i}]: expected a position within the joint limits [{lo:g}, {hi:g}] of the robot "
+                              f"{arm.name!r}, got {q:g}")
     if Path(spec).suffix.lower() in ROBOT_SUFFIXES:  # a file: kept as its absolute path
         spec = str((Path(spec) if base_dir is None else Path(base_dir) / spec).resolve())
     return spec, tool_mass, tool_com

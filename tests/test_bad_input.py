@@ -135,6 +135,8 @@ TOML_CASES = {
     "deep_nesting": (_toml(head="q0 = " + "[" * 5000 + "]" * 5000 + "\n"), r"nested too deeply"),
     "nested_list_value": (_toml(head="q0 = [[[[0.1]]], 0.1]\n"), r"q0\[0\]: expected a real number, got \[\[\["),
     "file_too_large": ("#" * (scenarios.MAX_TOML_BYTES + 1) + "\n", r"at most 1048576 \(MAX_TOML_BYTES\)"),
+    "q0_outside_joint_limits": ('robot = "scara"\nq0 = [0.0, 0.0, 0.5, 0.0]\n' + "[[reference]]\n" * 4,
+                                r"q0\[2\]: expected a position within the joint limits \[0, 0\.2\] of the robot 'scara'"),
     "unknown_key": (_toml(head="q0 = [0.1, -0.1]\nspeed = 3\n"), r"speed: unknown key"),
     "missing_reference": ("q0 = [0.1, -0.1]\n", r"reference: missing required key"),
     "wrong_joint_count": (_toml(head="q0 = [0.1, -0.1, 0.0]\n"), r"qdot0: expected 3 entries|reference: expected 3"),
