@@ -178,6 +178,15 @@ def test_make_pil_on_qemu(tmp_path):
     assert cmp.returncode == 1, cmp.stdout + cmp.stderr
     assert re.search(r"pil: tau .*of its scale \(sample 100, entry 1\) -> OUTSIDE RTOL", cmp.stdout), cmp.stdout
 
+    # so is a different status
+    raw = bytearray((pil / "target_out.bin").read_bytes())
+    off = 16 + 150 * 4 * (1 + n_out)
+    raw[off:off + 4] = np.int32(1).tobytes()
+    (pil / "status_out.bin").write_bytes(bytes(raw))
+    cmp = subprocess.run([str(pil / "compare"), "host_out.bin", "status_out.bin", repr(PIL_RTOL)], cwd=pil,
+                         capture_output=True, text=True, timeout=60)
+    assert cmp.returncode == 1 and "status differs on 1 samples (first: sample 150) -> FAIL" in cmp.stdout, cmp.stdout
+
     # so is a NaN early in the run (later, finite differences do not hide it)
     raw = bytearray((pil / "target_out.bin").read_bytes())
     off = 16 + 10 * 4 * (1 + n_out) + 4
