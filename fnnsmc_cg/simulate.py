@@ -333,7 +333,8 @@ def chunk_function(sample: ca.Function, reference: ca.Function, K: int, name: st
     Parameters
     ----------
     sample : casadi.Function
-        ``(t, x, state) -> (x_next, state_next, tau, log)`` (:func:`symbolic.closed_loop.closed_loop_sample`).
+        ``(t, x, state[, params]) -> (x_next, state_next, tau, log)``
+        (:func:`symbolic.closed_loop.closed_loop_sample`).
     reference : casadi.Function
         ``(t) -> (q_des, qdot_des, qddot_des)``.
     K : int
@@ -344,8 +345,8 @@ def chunk_function(sample: ca.Function, reference: ca.Function, K: int, name: st
     Returns
     -------
     casadi.Function
-        ``name: (t[1xK], x0, state0, k_state) -> (X[2n x K], state_out, tau[n x K], log[n_log x K],
-        ref[2n x K])`` with ``X = [x_1 .. x_K]``, ``state_out`` the controller state after sample
+        ``name: (t[1xK], x0, state0, k_state[, params]) -> (X[2n x K], state_out, tau[n x K],
+        log[n_log x K], ref[2n x K])`` (``params`` when the sample has it, the same at every sample) with ``X = [x_1 .. x_K]``, ``state_out`` the controller state after sample
         ``k_state`` (0-based, so ``K - 1`` gives the state after the chunk) and
         ``ref = [q_des; qdot_des]`` at the ``t`` row.
     """
@@ -354,11 +355,17 @@ def chunk_function(sample: ca.Function, reference: ca.Function, K: int, name: st
     x0 = ca.MX.sym("x0", sample.size_in(1))
     s0 = ca.MX.sym("state0", sample.size_in(2))
     k_state = ca.MX.sym("k_state")
-    X, S, tau, log = acc(t, x0, s0)
+    ins, names = [t, x0, s0, k_state], ["t", "x0", "state0", "k_state"]
+    if sample.n_in() == 4:                   # the controller's run-time parameters, held over the chunk
+        p = ca.MX.sym("params", sample.size_in(3))
+        X, S, tau, log = acc(t, x0, s0, ca.repmat(p, 1, K))
+        ins, names = ins + [p], names + ["params"]
+    else:
+        X, S, tau, log = acc(t, x0, s0)
     q_des, qdot_des, _ = reference.map(K)(t)
     s_out = S[:, k_state] if sample.size_in(2)[0] > 0 else s0
-    return ca.Function(name, [t, x0, s0, k_state], [X, s_out, tau, log, ca.vertcat(q_des, qdot_des)],
-                       ["t", "x0", "state0", "k_state"], ["X", "state_out", "tau", "log", "ref"])
+    return ca.Function(name, ins, [X, s_out, tau, log, ca.vertcat(q_des, qdot_des)],
+                       names, ["X", "state_out", "tau", "log", "ref"])
 
 
 @dataclass(frozen=True)
@@ -377,6 +384,7 @@ class _Run:
     windows: tuple = (None,)
     error_bound: float = DIVERGED_ERROR
     torque_bound: float = DIVERGED_TORQUE
+    params: np.ndarray | None = None
 
 
 def _bound(name: str, value, default: float) -> float:
@@ -404,7 +412,7 @@ def _windows(windows) -> tuple:
 def simulate(controller, scenario, *, backend: str = "c", duration: float | None = None, n_sub: int | None = None,
              plant: RobotModel | None = None, progress: Callable[[int, int], None] | None = None,
              chunk: int | None = None, log: bool = True, windows=(), error_bound: float | None = None,
-             torque_bound: float | None = None) -> SimulationResult:
+             torque_bound: float | None = None, params=None) -> SimulationResult:
     """Simulate the sampled closed loop of ``controller`` in ``scenario``.
 
     Checks the arguments and hands the run to the backend's function (:data:`_BACKEND_RUNS`).
@@ -441,6 +449,12 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
         Divergence bound on ``|e_i|`` [rad] (default :data:`DIVERGED_ERROR`; ``inf``: none).
     torque_bound : float, optional
         Divergence bound on ``|tau_i|`` [N m] (default :data:`DIVERGED_TORQUE`; ``inf``: none).
+    params : array_like, shape (n_params,), optional
+        The controller's run-time parameters by ``controller.param_names`` (build them with
+        ``controller.param_vector(Kp=...)``), checked by ``controller.check_params``; the sample
+        time is their ``"Ts"``.  Default None: ``controller.p0``, baked into the compiled code.
+        Given, they are an input of the compiled chunk, so every further parameter set runs on
+        the same library (compiles nothing).
 
     Returns
     -------
@@ -471,6 +485,13 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
         raise ConfigError("windows: only for the metrics-only mode (log=False); with log=True pass the window "
                           "to compute_metrics")
     Ts = ctrl.Ts
+    p = None
+    if params is not None:
+        if not ctrl.has_params:
+            raise ConfigError(f"params: the controller {ctrl.name!r} has no run-time parameters")
+        p = ctrl.check_params(params)
+        if "Ts" in ctrl.param_names:
+            Ts = float(p[ctrl.param_index("Ts")])
     check_duration("duration", sc.duration, Ts, MAX_SAMPLES)
     N = int(round(sc.duration / Ts))
     if sc.n != ctrl.n:
@@ -480,7 +501,7 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
                           "replace; give the scenario without them, or no plant")
     run = _Run(ctrl=ctrl, sc=sc, Ts=Ts, N=N, n_sub=n_sub, chunk=chunk, progress=progress, t_start=t_start,
                log=log, windows=_windows(windows), error_bound=_bound("error_bound", error_bound, DIVERGED_ERROR),
-               torque_bound=_bound("torque_bound", torque_bound, DIVERGED_TORQUE))
+               torque_bound=_bound("torque_bound", torque_bound, DIVERGED_TORQUE), params=p)
     for w in run.windows:          # a window without samples is an error before the run, not after
         MetricsStream(ctrl.n, N, Ts, window=w)
     return _BACKEND_RUNS[backend](run, plant)
@@ -528,6 +549,7 @@ class _NumpyRunner:
         q_des, qdot_des, qddot_des = run.sc.reference_numpy(t)
         ref[:m, :n], ref[:m, n:] = q_des, qdot_des
         E, T = run.error_bound, run.torque_bound
+        extra = () if run.params is None else (run.params,)
         done, recorded = [0], [0]
 
         def step(tk, q, qd, qd_des, qdd_des, qddd_des, st):
@@ -536,7 +558,7 @@ class _NumpyRunner:
             recorded[0] = j + 1
             if not (np.isfinite(q).all() and np.isfinite(qd).all()):
                 raise _Stop("state")
-            u, st_next, lg = self.ctrl.step(tk, q, qd, qd_des, qdd_des, qddd_des, st)
+            u, st_next, lg = self.ctrl.step(tk, q, qd, qd_des, qdd_des, qddd_des, st, *extra)
             tau[j], log[j], self.states[j] = u, lg, st_next
             done[0] = j + 1
             au, ae = np.abs(tau[j]), np.abs(qd_des - q)
@@ -583,6 +605,9 @@ class _FunctionRunner:
         self.buf.set_arg(2, memoryview(self.state))
         self.buf.set_arg(3, memoryview(self.k_state))
         self.buf.set_res(1, memoryview(self.state_out))
+        if run.params is not None:
+            self.params = np.array(run.params, dtype=float)
+            self.buf.set_arg(4, memoryview(self.params))
         self.outs = None
 
     def call(self, a: int, x: np.ndarray, state: np.ndarray, k_state: int, outs) -> np.ndarray:
@@ -748,7 +773,7 @@ def _memo_chunk(run: _Run, plant, K: int, backend: str):
     """The chunk Function of ``K`` samples for ``backend`` (memoised per controller, plant,
     scenario, sub-steps, chunk and compile environment): ``(fn, ran, fallback reason)``."""
     key = (backend, run.ctrl, _scenario_key(run.sc), None if plant is None else id(plant), run.n_sub, K,
-           tuple(os.environ.get(v) for v in _ENV_KEYS) if backend == "c" else ())
+           run.params is not None, tuple(os.environ.get(v) for v in _ENV_KEYS) if backend == "c" else ())
     hit = _MEMO.get(key)
     if hit is not None:
         _MEMO.move_to_end(key)
@@ -770,8 +795,11 @@ def _chunk_for(run: _Run, plant, K: int) -> ca.Function:
     """The chunk Function of ``K`` samples of the run's closed loop on ``plant`` (default the scenario's)."""
     plant = run.sc.plant() if plant is None else check_model("plant", plant, run.ctrl.n)
     reference = run.sc.reference_function()
-    sample = closed_loop_sample(run.ctrl, plant, reference, run.sc.disturbance_function(), run.n_sub)
-    return chunk_function(sample, reference, K, f"{run.ctrl.name}_{run.sc.name}_{plant.name}_sim{K}_r{run.n_sub}")
+    with_params = run.params is not None
+    sample = closed_loop_sample(run.ctrl, plant, reference, run.sc.disturbance_function(), run.n_sub,
+                                **({"params_input": True} if with_params else {}))
+    return chunk_function(sample, reference, K, f"{run.ctrl.name}_{run.sc.name}_{plant.name}_sim{K}_r{run.n_sub}"
+                          + ("_p" if with_params else ""))
 
 
 def _simulate_vm(run: _Run, plant) -> SimulationResult:

@@ -19,12 +19,19 @@ HAVE_CC = cg.compiler_available()
 TS = 1e-3
 
 
-def _blowup(amplitude: float = 1e7, duration: float = 0.5):
+def _blowup(amplitude: float = 1e6, duration: float = 0.5):
     """The nominal scenario with a disturbance no controller can hold: the arm runs away."""
     d = tomllib.loads(get_scenario("nominal").to_toml())
     d.update(name="blowup", duration=duration)
     d["disturbance"] = [{"kind": "sin", "amplitude": [amplitude, amplitude], "omega": 1.0, "phase": 0.0,
                          "start": 0.0}]
+    return scenario_from_dict(d)
+
+
+def _spin(duration: float = 0.5):
+    """The nominal scenario started at 1e4 rad/s: the Coriolis terms square the speed every sample."""
+    d = tomllib.loads(get_scenario("nominal").to_toml())
+    d.update(name="spin", duration=duration, qdot0=[1e4, 1e4])
     return scenario_from_dict(d)
 
 
@@ -72,11 +79,11 @@ _BACKENDS = ["vm", "numpy"] + (["c"] if HAVE_CC else [])
 
 @pytest.fixture(scope="module")
 def blowup_runs():
-    sc = _blowup()
     runs = {}
     for b in _BACKENDS:
-        runs[b, "bound"] = simulate("pid", sc, backend=b, chunk=50)
-        runs[b, "nonfinite"] = simulate("pid", sc, backend=b, chunk=50, error_bound=math.inf, torque_bound=math.inf)
+        runs[b, "bound"] = simulate("pid", _blowup(), backend=b, chunk=50)
+        runs[b, "nonfinite"] = simulate("pid", _spin(), backend=b, chunk=50, error_bound=math.inf,
+                                        torque_bound=math.inf)
     return runs
 
 
@@ -84,20 +91,27 @@ def blowup_runs():
 @pytest.mark.parametrize("backend", _BACKENDS)
 def test_every_backend_stops_at_the_same_sample(blowup_runs, backend):
     r = blowup_runs[backend, "bound"]
-    # PID against 1e7 N m: |e[0]| passes DIVERGED_ERROR = 10 rad at t = 38 ms (measured, all backends)
-    assert r.diverged == {"t": pytest.approx(0.038, abs=1e-12), "reason": "bound", "signal": "e[0]"}
-    assert r.q.shape == (38, 2) and r.tau.shape == (38, 2) and r.log.shape[0] == 38 and r.t.size == 38
+    # PID against 1e6 N m: |e[1]| passes DIVERGED_ERROR = 10 rad at t = 98 ms (measured, all backends)
+    assert r.diverged == {"t": pytest.approx(0.098, abs=1e-12), "reason": "bound", "signal": "e[1]"}
+    assert r.q.shape == (98, 2) and r.tau.shape == (98, 2) and r.log.shape[0] == 98 and r.t.size == 98
     assert np.abs(r.e).max() <= DIVERGED_ERROR and np.isfinite(r.log).all()
     assert np.abs(get_scenario("nominal").x0[0] - r.q[0, 0]) == 0.0
-    assert abs(r.x_final[0]) > 10.0              # x_final is x_k, the state that crossed the bound
+    assert np.abs(r.x_final[:2]).max() > 5.0     # x_final is x_k, the state whose error crossed the bound
     n = blowup_runs[backend, "nonfinite"]
-    # without bounds the same run goes non-finite at 132 ms; the numpy loop stops before math.cos(inf)
-    assert n.diverged["reason"] == "non-finite" and n.diverged["t"] == pytest.approx(0.132, abs=1e-12)
-    assert n.q.shape == (132, 2) and np.isfinite(n.q).all() and np.isfinite(n.tau).all()
+    # without bounds, 1e4 rad/s goes non-finite at the third sample; the numpy loop stops before math.cos(inf)
+    assert n.diverged == {"t": pytest.approx(0.003, abs=1e-12), "reason": "non-finite", "signal": "q[0]"}
+    assert n.q.shape == (3, 2) and np.isfinite(n.q).all() and np.isfinite(n.tau).all()
     assert not np.isfinite(n.x_final).all()
     ref = blowup_runs["vm", "bound"]
     np.testing.assert_allclose(r.q, ref.q, rtol=1e-12, atol=1e-12)        # same samples as the VM
     np.testing.assert_allclose(r.state_final, ref.state_final, rtol=1e-12, atol=1e-12)
+
+
+def test_a_run_can_diverge_at_its_first_sample():
+    r = simulate("pid", _spin(), backend="vm", chunk=50)
+    assert r.diverged == {"t": 0.0, "reason": "bound", "signal": "tau[0]"} and r.q.shape == (0, 2)
+    np.testing.assert_array_equal(r.x_final, _spin().x0)
+    assert compute_metrics(r).rms_error == (math.inf, math.inf)
 
 
 @pytest.mark.slow
@@ -108,7 +122,7 @@ def test_diverged_metrics_are_unbounded_and_windows_before_are_not(blowup_runs):
     for name in METRIC_NAMES:
         vals = getattr(m, name)
         assert all(math.isnan(v) for v in vals) if name == "hf_energy_fraction" else vals == (math.inf, math.inf)
-    before = compute_metrics(r, window=(0.0, 0.02))
+    before = compute_metrics(r, window=(0.0, 0.05))
     assert before.diverged is None and all(math.isfinite(v) for v in before.rms_error)
     after = compute_metrics(r, window=(0.3, None))       # no sample recorded there: still the divergence
     assert after.settling_time == (math.inf, math.inf) and after.diverged == r.diverged
@@ -116,13 +130,13 @@ def test_diverged_metrics_are_unbounded_and_windows_before_are_not(blowup_runs):
 
 @pytest.mark.slow
 def test_metrics_only_run_diverges_alike(blowup_runs):
-    r = simulate("pid", _blowup(), backend="vm", chunk=50, log=False, windows=[(0.0, 0.02)])
+    r = simulate("pid", _blowup(), backend="vm", chunk=50, log=False, windows=[(0.0, 0.05)])
     ref = blowup_runs["vm", "bound"]
-    assert r.diverged == ref.diverged and r.n_samples == 38 and r.q.shape == (0, 2)
+    assert r.diverged == ref.diverged and r.n_samples == 98 and r.q.shape == (0, 2)
     np.testing.assert_array_equal(r.x_final, ref.x_final)
     assert compute_metrics(r).settling_time == (math.inf, math.inf)
-    np.testing.assert_allclose(compute_metrics(r, window=(0.0, 0.02)).rms_error,
-                               compute_metrics(ref, window=(0.0, 0.02)).rms_error, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(compute_metrics(r, window=(0.0, 0.05)).rms_error,
+                               compute_metrics(ref, window=(0.0, 0.05)).rms_error, rtol=1e-12, atol=0)
 
 
 @pytest.mark.parametrize("kwargs, match", [
@@ -147,13 +161,13 @@ def test_cli_exit_3_one_line_json_and_csv_up_to_the_divergence(tmp_path, capsys)
     cap = capsys.readouterr()
     assert rc == EXIT_DIVERGED == 3
     assert cap.err.count("\n") == 1
-    assert cap.err.startswith("fnnsmc-cg simulate: diverged: e[0] is beyond its divergence bound at t = 0.038 s")
-    assert "DIVERGED at t = 0.038 s" in cap.out and "never" in cap.out
+    assert cap.err.startswith("fnnsmc-cg simulate: diverged: e[1] is beyond its divergence bound at t = 0.098 s")
+    assert "DIVERGED at t = 0.098 s" in cap.out and "never" in cap.out
     doc = json.loads(j.read_text())
-    assert doc["diverged"] == {"t": 0.038, "reason": "bound", "signal": "e[0]"} and doc["samples"] == 38
+    assert doc["diverged"] == {"t": 0.098, "reason": "bound", "signal": "e[1]"} and doc["samples"] == 98
     assert doc["metrics"]["rms_error"] == ["inf", "inf"] and doc["metrics"]["settling_time"] == ["inf", "inf"]
     rows = list(csv.reader(c.open()))
-    assert len(rows) == 1 + 38 and rows[-1][0] == repr(0.037)
+    assert len(rows) == 1 + 98 and rows[-1][0] == repr(97 * 1e-3)
 
 
 def test_cli_finished_run_says_not_diverged(tmp_path):

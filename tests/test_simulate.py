@@ -269,4 +269,4 @@ def test_result_type_fields():
 
 def test_duration_cap_is_a_config_error():
     with pytest.raises(ConfigError, match="duration: expected at most 1e\\+07 samples"):
-        simulate("pid", "nominal", backend="vm", duration=1e9)
+        simulate("pid", "nominal", backend="vm", duration=2e4)

@@ -94,3 +94,27 @@ def test_a_warm_call_builds_and_compiles_nothing(monkeypatch, tmp_path):
     sim.clear_memo()
     sim.simulate(ctrl, "nominal", duration=0.05)
     assert len(calls) == 2
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not HAVE_CC, reason="no C compiler: the library that serves every gain is not built here")
+def test_run_time_params_one_library_for_any_gains(monkeypatch):
+    ctrl = presets.get_controller("pid")
+    base = sim.simulate(ctrl, "nominal", duration=0.3)
+    same = sim.simulate(ctrl, "nominal", duration=0.3, params=ctrl.p0)       # the params-input library
+    # p0 baked in vs p0 as an input: the same operations up to constant folding (ulps)
+    np.testing.assert_allclose(same.q, base.q, rtol=0, atol=1e-13)
+    calls = []
+    real = sim.compile_function
+    monkeypatch.setattr(sim, "compile_function", lambda f, **kw: calls.append(f.name()) or real(f, **kw))
+    stiff = ctrl.param_vector(Kp=2.0 * ctrl.p0[ctrl.param_index("Kp[0]")])
+    a = sim.simulate(ctrl, "nominal", duration=0.3, params=stiff)
+    # (Kd = 750 on both joints would diverge: the sampled derivative loop of joint 2 goes unstable
+    # at 11 ms, |tau[1]| > 1e6 N m, a diverged result like any other)
+    b = sim.simulate(ctrl, "nominal", duration=0.3, params=ctrl.param_vector({"Kd[0]": 600.0}))
+    assert calls == [] and a.backend == b.backend == "c" and a.diverged is None and b.diverged is None
+    assert np.abs(a.q - base.q).max() > 1e-4 and np.abs(b.q - a.q).max() > 1e-4
+    ref = sim.simulate(ctrl, "nominal", backend="numpy", duration=0.3, params=stiff)
+    np.testing.assert_allclose(a.q, ref.q, rtol=0, atol=1e-10)       # the NumPy twin takes them too
+    with pytest.raises(ConfigError, match=r"params: Kp\[0\] = -1.0 is outside its valid range"):
+        sim.simulate(ctrl, "nominal", duration=0.3, params=ctrl.param_vector({"Kp[0]": -1.0}))
