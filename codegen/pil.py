@@ -29,9 +29,10 @@ banner=banner, duration=duration)`` to the files of a ``precision="float"`` bund
 Makefile a target ``pil:`` -> ``$(MAKE) -f pil.mk pil``.  The files (:data:`PIL_FILES`) need
 ``<ctrl>.c``, ``<ctrl>_kernel.c`` (or ``sources``), their headers, ``sim_kernels.c``/``.h`` and
 ``main.c`` with its usage ``sim [OUT.csv [DURATION_S]]``.  The step's C signature is read from
-the header: any order of ``<ctrl>_params`` (then ``<ctrl>_params_default`` must be declared; the
-target runs the defaults, the host whatever ``main.c`` passes), ``<ctrl>_in``, ``<ctrl>_state``
-and ``<ctrl>_out`` pointers.  The text is a pure function of the arguments (no paths, no dates).
+the header: any order of ``<ctrl>_params`` (optional), ``<ctrl>_in``, ``<ctrl>_state`` and
+``<ctrl>_out`` pointers.  The parameters ``main.c`` passes are recorded with each input and
+replayed on the target (as raw bytes: ``<ctrl>_params`` is a struct of reals, one layout on both
+sides; the record's size, checked by the target, catches any other struct).  The text is a pure function of the arguments (no paths, no dates).
 
 Why not bit-identical: the controller's own arithmetic is the same IEEE single-precision
 operations on both sides (``-std=c99`` implies ``-ffp-contract=off``: the ELF's only fused
@@ -134,8 +135,7 @@ def step_signature(header: str, controller: str) -> StepSignature:
     ------
     ConfigError
         The header declares no ``int <controller>_step(...)``, a parameter is not a pointer to one
-        of ``<controller>_params``/``_in``/``_state``/``_out``, a role is missing or repeated, or
-        the step takes params and ``<controller>_params_default`` is not declared.
+        of ``<controller>_params``/``_in``/``_state``/``_out``, or a role is missing or repeated.
     """
     m = re.search(rf"\bint\s+{re.escape(controller)}_step\s*\(([^)]*)\)\s*;", header)
     if m is None:
@@ -154,9 +154,6 @@ def step_signature(header: str, controller: str) -> StepSignature:
     if sorted(roles) != sorted(set(roles)) or not {"in", "state", "out"} <= set(roles):
         raise ConfigError(f"header: expected {controller}_step to take one each of _in, _state, _out "
                           f"(and optionally _params), got {tuple(roles)}")
-    if "params" in roles and not re.search(rf"\b{re.escape(controller)}_params_default\s*\(", header):
-        raise ConfigError(f"header: {controller}_step takes {controller}_params but "
-                          f"{controller}_params_default is not declared")
     return StepSignature(roles=tuple(roles), declaration=", ".join(decls), names=tuple(names))
 
 
@@ -214,22 +211,37 @@ def pil_sources(header: str, *, controller: str, banner: str = "", duration: flo
     host_args = dict(zip(sig.roles, sig.names))
     huge = ", ".join(f"{v:.1e}f".replace("e+", "e") for v in PIL_HUGE_ANGLES)
     common = dict(banner=banner, ctrl=ctrl, CTRL=CTRL, real="float")
+    P = sig.has_params
+    offset = f"v + 1 + 5 * {CTRL}_N"
+    fmt = dict(
+        params_layout=(f"then the step's {ctrl}_params (PIL_N_PARAMS reals)" if P
+                       else "nothing else (the step takes no parameters)"),
+        n_params=f"(sizeof({ctrl}_params) / sizeof({ctrl}_real))" if P else "0",
+        params_check=(f"/* {ctrl}_params is a struct of reals: its bytes are a run of PIL_N_PARAMS reals. */\n"
+                      f"typedef char pil_params_are_reals[sizeof({ctrl}_params) % sizeof({ctrl}_real) == 0 ? 1 : -1];\n"
+                      if P else ""),
+        params_what=", then the parameters' bytes" if P else "",
+        params_arg=f", {ctrl}_params *params" if P else "",
+        params_carg=f", const {ctrl}_params *params" if P else "",
+        params_unpack=f"    memcpy(params, {offset}, sizeof *params);\n" if P else "",
+        params_pack=f"    memcpy({offset}, params, sizeof *params);\n" if P else "")
     files = {
-        "pil_format.h": _render("pil_format.h", common),
+        "pil_format.h": _render("pil_format.h", dict(common, **fmt)),
         "pil_target.h": _render("pil_target.h", common),
         "pil_startup.c": _render("pil_startup.c", common),
         "pil_semihost.c": _render("pil_semihost.c", common),
         "pil_main.c": _render("pil_main.c", dict(
             common, huge=huge, huge_doc="q = " + ", ".join(f"{v:g}" for v in PIL_HUGE_ANGLES) + " rad",
-            params_doc=f" and {ctrl}_params_default" if sig.has_params else "",
-            params_decl=f"static {ctrl}_params params;\n" if sig.has_params else "",
-            params_init=f"    {ctrl}_params_default(&params);\n" if sig.has_params else "",
+            params_doc=f", with the recorded {ctrl}_params" if P else "",
+            params_decl=f"static {ctrl}_params params;\n" if P else "",
+            params_ref=", &params" if P else "",
             step_call=sig.call(f"{ctrl}_step", target_args),
             huge_call=sig.call(f"{ctrl}_step", dict(target_args, state="&scratch")))),
         "pil_mps2_an386.ld": _render("pil_mps2_an386.ld", dict(common, stack_size=PIL_STACK_SIZE)),
         "pil_record.c": _render("pil_record.c", dict(
             common, proto=sig.declaration, forward_call=sig.call(f"{ctrl}_step", host_args),
-            in_arg=host_args["in"], out_arg=host_args["out"], state_arg=host_args["state"])),
+            in_arg=host_args["in"], out_arg=host_args["out"], state_arg=host_args["state"],
+            params_in_arg=f", {host_args['params']}" if P else "")),
         "pil_compare.c": _render("pil_compare.c", common),
         "pil.mk": _render("pil.mk", dict(
             common, duration=repr(duration), rtol=repr(rtol), ctrl_src=" ".join(sources),

@@ -56,12 +56,15 @@ def test_params_api_is_followed():
     assert sig.declaration == "const x_params *p_params, const x_in *in, x_state *state, x_out *out"
     files = pil_sources(PARAMS_HEADER, controller="x", banner="b")
     main = files["pil_main.c"]
-    assert "static x_params params;" in main and "x_params_default(&params);" in main
+    assert "static x_params params;" in main and "pil_unpack_in(rec_in, &in, &params);" in main
     assert "status = x_step(&params, &in, &state, &out);" in main
     assert "x_step(&params, &in, &scratch, &out)" in main
     rec = files["pil_record.c"]
     assert "int pil_recorded_step(const x_params *p_params, const x_in *in, x_state *state, x_out *out)" in rec
-    assert "status = x_step(p_params, in, state, out);" in rec
+    assert "status = x_step(p_params, in, state, out);" in rec and "pil_pack_in(in, p_params, rec_in);" in rec
+    fmt = files["pil_format.h"]
+    assert "#define PIL_N_PARAMS (sizeof(x_params) / sizeof(x_real))" in fmt
+    assert "memcpy(v + 1 + 5 * X_N, params, sizeof *params);" in fmt
 
 
 def test_sources_are_deterministic_and_relocatable():
@@ -84,8 +87,6 @@ def test_sources_are_deterministic_and_relocatable():
     (PARAMS_HEADER.replace("const x_in *in", "const double *in"), {},
      r"expected each parameter of x_step to be a pointer to x_params, _in, _state or _out, got 'const double \*in'"),
     (PARAMS_HEADER.replace("x_out *out", "x_in *out"), {}, r"to take one each of _in, _state, _out"),
-    (PARAMS_HEADER.replace("void x_params_default(x_params *p);", ""), {},
-     r"x_step takes x_params but x_params_default is not declared"),
     (PARAMS_HEADER, {"duration": 0.0}, r"duration: expected a time > 0 s, got 0"),
     (PARAMS_HEADER, {"rtol": -1.0}, r"rtol: expected values >= 0, got -1"),
     (PARAMS_HEADER, {"banner": "two\nlines"}, r"banner: expected one line without"),
@@ -142,6 +143,15 @@ def test_make_pil_on_qemu(tmp_path):
     n = int(re.search(r"#define PAPER_FNNSMC_N (\d+)", header).group(1))
     n_log = int(re.search(r"#define PAPER_FNNSMC_N_LOG (\d+)", header).group(1))
     n_state = int(re.search(r"#define PAPER_FNNSMC_N_STATE (\d+)", header).group(1))
+    # the inputs carry the parameters main.c passed (its defaults), which the target replays
+    m = re.search(r"#define PAPER_FNNSMC_N_PARAMS (\d+)", header)
+    n_params = int(m.group(1)) if m else 0
+    n_in = 1 + 5 * n + n_params
+    inputs = np.frombuffer((pil / "inputs.bin").read_bytes()[16:], "<f4").reshape(200, n_in)
+    np.testing.assert_array_equal(inputs[:, 0], np.arange(200, dtype=np.float32) * np.float32(1e-3))  # t_k = k Ts in float
+    if n_params:
+        assert np.all(inputs[:, 1 + 5 * n:] == inputs[0, 1 + 5 * n:])  # the same parameters every sample
+        assert np.float32(1e-3) in inputs[0, 1 + 5 * n:]  # Ts among them
     # the recording is main.c's closed loop: the host outputs are the trajectory's torques
     traj = np.genfromtxt(pil / "trajectory.csv", delimiter=",", names=True, comments="#")
     n_out = n + n_log + n_state
