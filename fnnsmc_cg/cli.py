@@ -43,6 +43,7 @@ _HANDLERS = {
     "linearize": ("fnnsmc_cg.linearize", "cli_linearize", "linearised closed-loop analysis with python-control"),
     "paper": ("fnnsmc_cg.paper", "cli_paper",
               "the main job: checks, code generation, the paper's comparison and report"),
+    "bench": ("fnnsmc_cg.benchmark", "cli_bench", "time the controller step, the closed loop and the build, side by side"),
     "sweep": ("fnnsmc_cg.sweep", "cli_sweep", "Monte Carlo robustness sweep over plant variations and initial states"),
 }
 
