@@ -232,7 +232,7 @@ def pil_sources(header: str, *, controller: str, banner: str = "", duration: flo
         "pil_semihost.c": _render("pil_semihost.c", common),
         "pil_main.c": _render("pil_main.c", dict(
             common, huge=huge, huge_doc="q = " + ", ".join(f"{v:g}" for v in PIL_HUGE_ANGLES) + " rad",
-            params_doc=f", with the recorded {ctrl}_params" if P else "",
+            params_doc=" (with the parameters recorded with it)" if P else "",
             params_decl=f"static {ctrl}_params params;\n" if P else "",
             params_ref=", &params" if P else "",
             step_call=sig.call(f"{ctrl}_step", target_args),
