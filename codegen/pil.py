@@ -5,17 +5,19 @@ in the bundle directory
 
 1. records the host's inputs: ``main.c``'s closed loop, unchanged, compiled with
    ``-D<ctrl>_step=pil_recorded_step`` so that every controller call goes through
-   ``pil_record.c``, which runs the host ``<ctrl>_step`` and writes its inputs and outputs;
+   ``pil_record.c``, which runs the host ``<ctrl>_step`` and writes its inputs, parameters and
+   outputs;
 2. builds ``pil.elf`` for the board with ``arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb
    -mfloat-abi=hard -mfpu=fpv4-sp-d16`` against newlib's libm, with its own startup file, linker
    script and semihosting glue (no newlib system calls);
 3. runs it under ``qemu-system-arm -M mps2-an386 -nodefaults -display none -chardev
    file,id=pil,path=build/pil/target.txt -semihosting-config enable=on,target=native,chardev=pil
    -icount shift=6`` (the console is a file, printed afterwards: no terminal is touched, so
-   ``make pil`` also runs in the background): ``<ctrl>_init`` then ``<ctrl>_step`` on each recorded input, the outputs
-   written back through semihosting; it prints the stack high-water mark of the step (painted
-   stack, libm included; also for one step with huge joint angles, libm's slow argument
-   reduction) and the instructions per step (QEMU counts instructions, it does not model cycles);
+   ``make pil`` also runs in the background): ``<ctrl>_init``, then ``<ctrl>_step`` on each
+   recorded input with its recorded parameters, the outputs written back through semihosting; it
+   prints the stack high-water mark of the step (painted stack, libm included; also for one step
+   with huge joint angles, libm's slow argument reduction) and the instructions per step (QEMU
+   counts instructions, it does not model cycles);
 4. compares the target's outputs with the host's: every status equal, tau, log and the state
    after every step within ``PIL_RTOL`` of each entry's scale (its largest magnitude over the
    run); prints the number of bit-identical values and the largest difference.
@@ -31,15 +33,17 @@ Makefile a target ``pil:`` -> ``$(MAKE) -f pil.mk pil``.  The files (:data:`PIL_
 ``main.c`` with its usage ``sim [OUT.csv [DURATION_S]]``.  The step's C signature is read from
 the header: any order of ``<ctrl>_params`` (optional), ``<ctrl>_in``, ``<ctrl>_state`` and
 ``<ctrl>_out`` pointers.  The parameters ``main.c`` passes are recorded with each input and
-replayed on the target (as raw bytes: ``<ctrl>_params`` is a struct of reals, one layout on both
-sides; the record's size, checked by the target, catches any other struct).  The text is a pure function of the arguments (no paths, no dates).
+replayed on the target as raw bytes (``<ctrl>_params`` is a struct of reals, one layout on both
+sides; the record size in each file's header, checked by the target, catches any other
+struct).  The text is a pure function of the arguments (no paths, no dates).
 
 Why not bit-identical: the controller's own arithmetic is the same IEEE single-precision
 operations on both sides (``-std=c99`` implies ``-ffp-contract=off``: the ELF's only fused
-multiply-adds are inside newlib's ``expf``/``sinf``/``cosf``), but newlib's ``sinf``/``cosf``/``expf``
-are not glibc's (each within about an ulp, not always the same one), and an ulp in tau also moves
-the adaptive state (W, delta, rho, sigma), so differences persist over the run.
-:data:`PIL_RTOL` is the stated tolerance.
+multiply-adds are inside newlib's ``expf``/``sinf``/``cosf``; x86-64 has no excess precision in
+SSE), but newlib's ``sinf``/``cosf``/``expf`` are not glibc's: they differ by 1 ulp on about 10 %
+of arguments (measured on 1e5 each).  An ulp in tau also moves the adaptive state (W, delta,
+rho, sigma), so differences persist over the run.  The PID bundle, which calls no libm function,
+is bit-identical.  :data:`PIL_RTOL` is the stated tolerance.
 """
 from __future__ import annotations
 
@@ -63,8 +67,9 @@ PIL_FILES = ("pil_format.h", "pil_target.h", "pil_startup.c", "pil_semihost.c", 
 PIL_RTOL = 1e-5
 """Default tolerance of ``make pil``: |target - host| <= PIL_RTOL * (the entry's largest |host| over the run).
 
-Measured on the paper FNN-SMC's 10 s closed loop: 1.1e-7 (tau), 1.6e-7 (log), 5e-7 (state), the
-1-ulp differences of newlib's and glibc's sinf/cosf/expf carried through the adaptive state."""
+Measured on the paper FNN-SMC's 10 s closed loop: 1.1e-7 (tau), 1.6e-7 (log and state); on the
+UR5 FNN-SMC's: 3.1e-7 (tau).  They are the 1-ulp differences of newlib's and glibc's
+sinf/cosf/expf carried through the adaptive state."""
 
 PIL_STACK_SIZE = 16384
 """Bytes of stack the linker script reserves (and the reset handler paints) [B]."""
@@ -307,7 +312,8 @@ def main(argv=None) -> int:
         0 on success, 2 on a :class:`ConfigError` (printed on one line to stderr).
     """
     ap = argparse.ArgumentParser(prog="python -m codegen.pil",
-                                 description="Add the processor-in-the-loop files (make -f pil.mk pil) to a float bundle.")
+                                 description="Add the processor-in-the-loop files (make -f pil.mk pil) "
+                                             "to a float bundle.")
     ap.add_argument("bundle_dir")
     ap.add_argument("--duration", type=float, default=10.0, help="default recorded time [s] (default 10)")
     ap.add_argument("--rtol", type=float, default=PIL_RTOL, help=f"default PIL_RTOL (default {PIL_RTOL:g})")

@@ -148,7 +148,8 @@ def test_make_pil_on_qemu(tmp_path):
     n_params = int(m.group(1)) if m else 0
     n_in = 1 + 5 * n + n_params
     inputs = np.frombuffer((pil / "inputs.bin").read_bytes()[16:], "<f4").reshape(200, n_in)
-    np.testing.assert_array_equal(inputs[:, 0], np.arange(200, dtype=np.float32) * np.float32(1e-3))  # t_k = k Ts in float
+    # t_k = k Ts, computed in float as main.c does
+    np.testing.assert_array_equal(inputs[:, 0], np.arange(200, dtype=np.float32) * np.float32(1e-3))
     if n_params:
         assert np.all(inputs[:, 1 + 5 * n:] == inputs[0, 1 + 5 * n:])  # the same parameters every sample
         assert np.float32(1e-3) in inputs[0, 1 + 5 * n:]  # Ts among them
