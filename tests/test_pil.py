@@ -133,8 +133,10 @@ def test_make_pil_on_qemu(tmp_path):
     # the step's own frames alone are ~900 B (make arm); the painted figure adds libm, and the
     # huge-angle argument reduction of sinf/cosf needs more (measured 1000 B and 1444 B)
     assert 500 < normal <= huge < 16384, out
-    m = re.search(r"instructions per step \(QEMU -icount, not cycles\): min (\d+), mean (\d+), max (\d+)", out)
+    m = re.search(r"instructions per step \(QEMU -icount, not cycles\): min (\d+), mean (\d+), max (\d+) "
+                  r"\(check: a loop of 2000 instructions counted as (\d+)\)", out)
     assert m and 0 < int(m.group(1)) <= int(m.group(2)) <= int(m.group(3)), out
+    assert abs(int(m.group(4)) - 2000) <= 2 and "WARNING" not in out, out  # the loop's setup: 1 instruction
     for group in ("tau", "log", "state"):
         assert re.search(rf"pil: {group} +\d+/\d+ bit-identical.* -> ok", out), out
 
