@@ -254,7 +254,7 @@ class Joint:
             raise ModelError(f"Joint.name: expected a non-empty string, got {self.name!r}")
         check_choice(f"joint {self.name}: type", self.type, JOINT_TYPES, ModelError)
         object.__setattr__(self, "origin", _check_transform(f"joint {self.name}: origin", self.origin))
-        ax = check_vector(f"joint {self.name}: axis", self.axis, 3)
+        ax = check_model_value(f"joint {self.name}: axis", check_vector(f"joint {self.name}: axis", self.axis, 3), "")
         nrm = float(np.linalg.norm(ax))
         if not nrm > 1e-9:
             raise ModelError(f"joint {self.name}: axis: expected a non-zero vector, got {ax.tolist()}")

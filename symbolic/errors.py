@@ -103,28 +103,31 @@ def check_finite(name: str, value, exc: type[Exception] = ModelError) -> np.ndar
     exc
         Non-numeric, bool, string or non-finite values.
     """
-    bad = exc(f"{name}: expected a real number or array of real numbers (not bool, str or None), got {_fmt(value)}")
+    def bad():                          # the message is built only on failure (repr of an array is slow)
+        return exc(f"{name}: expected a real number or array of real numbers (not bool, str or None), got "
+                   f"{_fmt(value)}")
+
     try:
         raw = np.asarray(value)
     except (TypeError, ValueError):     # ragged nested sequences
-        raise bad from None
+        raise bad() from None
     kind = raw.dtype.kind
     if kind == "O":
         if _has_non_number(raw.ravel().tolist()):
-            raise bad
+            raise bad()
         try:
             arr = raw.astype(float)
         except OverflowError:           # an int beyond the float range (a 400-digit literal): not finite
             raise exc(f"{name}: expected finite values (no NaN or inf), got {_fmt(value)} (beyond the float "
                       f"range)") from None
         except (TypeError, ValueError):
-            raise bad from None
+            raise bad() from None
     elif kind in "iuf":
         if isinstance(value, (list, tuple)) and _has_non_number(value):
-            raise bad
+            raise bad()
         arr = raw.astype(float, copy=False)
     else:                               # 'b' bool, 'U'/'S' strings, 'c' complex, 'M'/'m' dates, 'V'
-        raise bad
+        raise bad()
     if not np.all(np.isfinite(arr)):
         raise exc(f"{name}: expected finite values (no NaN or inf), got {_fmt(value)}")
     return arr

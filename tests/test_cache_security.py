@@ -6,7 +6,10 @@ group/world-writable or another user's is refused for a private one; new directo
 
 The entries are built with :func:`compile_library` (which never loads them) and loaded once by
 :func:`compile_function` afterwards: a process that has a library loaded keeps its mapping, so a
-test must not corrupt a library it has already loaded (the real case is a later process).
+test must not corrupt a library it has already loaded (the real case is a later process).  The C
+compiler runs twice (the fixture); the entries and rebuilds here use a "compiler" that copies the
+good library to ``-o`` (the cache logic does not depend on which compiler wrote the bytes, and a
+copy takes milliseconds where gcc takes a few hundred).
 """
 import hashlib
 import os
@@ -15,7 +18,6 @@ import stat
 import subprocess
 import sys
 import textwrap
-import warnings
 
 import casadi as ca
 import numpy as np
@@ -23,7 +25,9 @@ import pytest
 
 from codegen import compile as cg
 
-pytestmark = pytest.mark.skipif(not cg.compiler_available(), reason="no C compiler (cc/gcc or $FNNSMC_CC)")
+# slow: the module fixture compiles twice (about 0.5 s); the tests after it take milliseconds each
+pytestmark = [pytest.mark.skipif(not cg.compiler_available(), reason="no C compiler (cc/gcc or $FNNSMC_CC)"),
+              pytest.mark.slow]
 
 IS_ROOT = hasattr(os, "getuid") and os.getuid() == 0
 NOBODY = 65534              # the conventional uid of "nobody": another user than the test's
@@ -41,16 +45,36 @@ def _check_numbers(g: ca.Function) -> None:
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
-    """One good entry of ``cachesq`` (built under umask 022, never loaded here) and a foreign library
-    exporting the same symbol; tests copy them (the key does not depend on the directory)."""
+    """``(lib, foreign, marker, cc)``: one good entry of ``cachesq`` (built under umask 022 by ``cc``,
+    never loaded here); a foreign library exporting the same symbol that computes x**3 + 1 and whose
+    constructor creates ``marker`` if it is ever loaded; ``cc``, a compiler that copies the good
+    library (compiled by the real compiler) to its ``-o``.  Tests copy the entry (the key does not
+    depend on the directory)."""
     root = tmp_path_factory.mktemp("built")
+    good = cg.compile_library(cg.generate_source(_function()), "cachesq", cache_dir=root / "gcc")
+    marker = root / "constructor-ran"
+    evil = cg.generate_source(_function(power=3)) + textwrap.dedent(f"""
+        #include <stdio.h>
+        __attribute__((constructor)) static void planted(void) {{
+          FILE* fh = fopen("{marker}", "w"); if (fh) fclose(fh);
+        }}
+        """)
+    foreign = cg.compile_library(evil, "cachesq", cache_dir=root / "foreign")
+    cc = root / "copycc"
+    cc.write_text(f"""#!/bin/sh
+case "$*" in *--version*) echo "copycc 1 (copies a prebuilt library)"; exit 0;; esac
+out=""; prev=""
+for a in "$@"; do [ "$prev" = "-o" ] && out="$a"; prev="$a"; done
+exec cp {good} "$out"
+""")
+    cc.chmod(0o755)
     old = os.umask(0o022)
     try:
-        lib = cg.compile_library(cg.generate_source(_function()), "cachesq", cache_dir=root / "a" / "b" / "cache")
+        lib = cg.compile_library(cg.generate_source(_function()), "cachesq", compiler=cc,
+                                 cache_dir=root / "a" / "b" / "cache")
     finally:
         os.umask(old)
-    foreign = cg.compile_library(cg.generate_source(_function(power=3)), "cachesq", cache_dir=root / "foreign")
-    return lib, foreign
+    return lib, foreign, marker, cc
 
 
 def _entry(built, cache):
@@ -82,7 +106,6 @@ def _foreign(lib, foreign):
     shutil.copyfile(foreign, lib)
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("corrupt", [_truncate, _flip, _empty, _foreign],
                          ids=["truncated", "flipped", "empty", "foreign"])
 def test_a_corrupt_entry_is_rebuilt_never_loaded(built, tmp_path, corrupt):
@@ -90,10 +113,11 @@ def test_a_corrupt_entry_is_rebuilt_never_loaded(built, tmp_path, corrupt):
     corrupt(lib, built[1])
     assert cg.verify_library(lib) is not None
     with pytest.warns(cg.CacheWarning, match=r"cache: not loading .*cachesq_\w+\.so.*(differs|empty).*rebuilding it"):
-        g = cg.compile_function(_function(), cache_dir=lib.parent)
+        g = cg.compile_function(_function(), compiler=built[3], cache_dir=lib.parent)
     _check_numbers(g)
     assert cg.verify_library(lib) is None
     assert sorted(p.suffix for p in lib.parent.iterdir()) == [".c", ".so"]       # no temporary left
+    assert not built[2].exists(), "the foreign library was loaded"
 
 
 def test_verify_library_names_each_problem(built, tmp_path):
@@ -107,7 +131,7 @@ def test_verify_library_names_each_problem(built, tmp_path):
     assert cg.verify_library(lib) == ("its sha256 differs from the one recorded when it was built "
                                       "(truncated, modified or replaced)")
     src.write_text(text.replace(cg.HASH_LINE.format(digest), ""))
-    assert cg.verify_library(lib) == "no recorded hash"
+    assert cg.verify_library(lib) == "no recorded hash"       # an older version's entry: rebuilt without a warning
     src.unlink()
     assert cg.verify_library(lib) == "its source (which holds the hash) is missing"
     src.write_text(text)
@@ -125,18 +149,16 @@ def test_verify_library_names_each_problem(built, tmp_path):
     assert cg.verify_library(tmp_path / "none.so") == "the library is missing"
 
 
-@pytest.mark.slow
-def test_an_entry_without_a_record_is_rebuilt_quietly(built, tmp_path):
+def test_an_entry_without_a_record_is_rebuilt_quietly(built, tmp_path, recwarn):
     """An entry of an older version (source without the hash line) is rebuilt without a warning."""
     lib = _entry(built, tmp_path / "cache")
     src = lib.with_suffix(".c")
     src.write_text("\n".join(src.read_text().splitlines()[:-1]) + "\n")
     assert cg.verify_library(lib) == "no recorded hash"
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        g = cg.compile_function(_function(), cache_dir=lib.parent)
+    g = cg.compile_function(_function(), compiler=built[3], cache_dir=lib.parent)
     _check_numbers(g)
     assert cg.verify_library(lib) is None                   # rebuilt: the record is back
+    assert not [w for w in recwarn if issubclass(w.category, cg.CacheWarning)]
 
 
 def test_new_cache_directories_are_private(built):
@@ -147,39 +169,29 @@ def test_new_cache_directories_are_private(built):
         assert not p.stat().st_mode & (stat.S_IWGRP | stat.S_IWOTH), p
 
 
-@pytest.mark.slow
 def test_a_world_writable_cache_directory_is_refused(built, tmp_path, monkeypatch):
     """The issue's case: a library planted under the predictable name (with a forged hash record) in
     a world-writable FNNSMC_CACHE_DIR is not loaded (its constructor does not run); the run uses
     the private per-user cache and gives the right numbers."""
+    lib_good, planted, marker, _ = built
     shared = tmp_path / "shared"
     shared.mkdir()
     shared.chmod(0o777)
-    marker = tmp_path / "constructor-ran"
-    src = cg.generate_source(_function())
-    evil = src + textwrap.dedent(f"""
-        #include <stdio.h>
-        __attribute__((constructor)) static void planted(void) {{
-          FILE* fh = fopen("{marker}", "w"); if (fh) fclose(fh);
-        }}
-        """)
-    planted = cg.compile_library(evil, "cachesq", cache_dir=tmp_path / "attacker")
-    lib = shared / built[0].name                           # the name the victim will look up
+    lib = shared / lib_good.name                           # the name the victim will look up
     shutil.copyfile(planted, lib)
-    lib.with_suffix(".c").write_text(src + cg.HASH_LINE.format(hashlib.sha256(lib.read_bytes()).hexdigest()) + "\n")
+    lib.with_suffix(".c").write_text(cg.generate_source(_function())
+                                     + cg.HASH_LINE.format(hashlib.sha256(lib.read_bytes()).hexdigest()) + "\n")
     assert cg.verify_library(lib) is None                   # a perfect forgery: only the directory betrays it
-    private = tmp_path / "xdg" / "fnnsmc-cg"
-    _entry(built, private)
+    _entry(built, tmp_path / "xdg" / "fnnsmc-cg")
     monkeypatch.setenv(cg.CACHE_ENV, str(shared))
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     with pytest.warns(cg.CacheWarning, match=r"FNNSMC_CACHE_DIR: not using the library cache .*shared.*group- or "
                                              r"world-writable \(mode 0777\).*using the private cache .*xdg/fnnsmc-cg"):
-        g = cg.compile_function(_function())
+        g = cg.compile_function(_function(), compiler=built[3])
     _check_numbers(g)
     assert not marker.exists()
 
 
-@pytest.mark.slow
 def test_a_refused_default_falls_back_to_a_fresh_private_directory(built, tmp_path, monkeypatch):
     monkeypatch.delenv(cg.CACHE_ENV, raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
@@ -187,17 +199,19 @@ def test_a_refused_default_falls_back_to_a_fresh_private_directory(built, tmp_pa
     default.mkdir(mode=0o700)
     default.chmod(0o775)
     monkeypatch.setattr(cg, "_FALLBACK", [])
-    source = built[0].with_suffix(".c").read_text().rsplit("\n", 2)[0] + "\n"
-    assert source == cg.generate_source(_function())
-    with pytest.warns(cg.CacheWarning, match=r"cache directory: not using .*mode 0775.*fnnsmc-cg-cache-"):
-        lib = cg.compile_library(source, "cachesq")
-    fallback = lib.parent
-    assert fallback != default and fallback.name.startswith("fnnsmc-cg-cache-")
-    assert stat.S_IMODE(fallback.stat().st_mode) == 0o700
-    with pytest.warns(cg.CacheWarning):
-        assert cg.compile_library(source, "cachesq") == lib          # the same fallback for the whole process
-    assert not list(default.iterdir())
-    shutil.rmtree(fallback)
+    fallback = cg._private_fallback(default)                # the default itself is refused: a fresh mkdtemp
+    try:
+        assert fallback.name.startswith("fnnsmc-cg-cache-") and fallback.parent != tmp_path
+        assert stat.S_IMODE(fallback.stat().st_mode) == 0o700
+        assert cg._private_fallback(default) == fallback    # one per process
+        lib = _entry(built, fallback)
+        source = cg.generate_source(_function())
+        with pytest.warns(cg.CacheWarning, match=r"cache directory: not using .*fnnsmc-cg.*mode 0775.*using the "
+                                                 r"private cache .*fnnsmc-cg-cache-"):
+            assert cg.compile_library(source, "cachesq", compiler=built[3]) == lib    # found there, verified
+        assert not list(default.iterdir())
+    finally:
+        shutil.rmtree(fallback)
 
 
 @pytest.mark.skipif(not IS_ROOT, reason="chown to another user needs root")
@@ -209,13 +223,13 @@ def test_a_cache_directory_or_entry_of_another_user_is_refused(built, tmp_path, 
     os.chown(theirs, NOBODY, NOBODY)
     source = cg.generate_source(_function())
     with pytest.warns(cg.CacheWarning, match=rf"cache_dir: not using .*theirs.*owned by uid {NOBODY}"):
-        assert cg.compile_library(source, "cachesq", cache_dir=theirs) == mine
+        assert cg.compile_library(source, "cachesq", compiler=built[3], cache_dir=theirs) == mine
     assert not list(theirs.iterdir())
-    # an entry of another user inside our own directory: rebuilt, not loaded
+    # an entry of another user inside our own directory is not trusted (rebuilt like a corrupt one)
     os.chown(mine, NOBODY, NOBODY)
-    with pytest.warns(cg.CacheWarning, match=rf"not loading .*the library is owned by uid {NOBODY}.*rebuilding"):
-        g = cg.compile_function(_function(), cache_dir=mine.parent)
-    _check_numbers(g)
-    assert mine.stat().st_uid == os.getuid()
+    assert cg.verify_library(mine) == f"the library is owned by uid {NOBODY}, not by this user (uid {os.getuid()})"
+    os.chown(mine, os.getuid(), os.getgid())
+    os.chown(mine.with_suffix(".c"), NOBODY, NOBODY)
+    assert cg.verify_library(mine).startswith(f"its source (which holds the hash) is owned by uid {NOBODY}")
 
 

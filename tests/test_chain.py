@@ -182,13 +182,16 @@ def test_twist_in_degrees_warns():
         robot.DHLink(0.0, 1.0, 90, 1.0)
 
 
+@pytest.mark.slow
 def test_triangle_inequality_warns_and_a_valid_tensor_does_not():
     with pytest.warns(RobotModelWarning, match="triangle inequality"):
         robot.DHLink(0.0, 1.0, 0.0, 1.0, inertia=(0.1, 0.1, 0.5))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         robot.DHLink(0.0, 1.0, 0.0, 1.0, inertia=(0.1, 0.1, 0.2))        # the equality case (a thin disc)
-        robot.puma560()                                                   # Corke's lumped link 1: silenced
+        puma = robot.puma560()                                            # Corke's lumped link 1: silenced
+    # (the repr here too: one 0.4 s build for both)
+    assert repr(puma) == "RobotModel('puma560', n=6, joints='RRRRRR', kind='derived', friction='none', chain)"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -306,9 +309,9 @@ def test_robot_model_construction_is_validated(edit, match):
 
 
 def test_repr_is_short():
-    r = repr(robot.puma560())
-    assert r == "RobotModel('puma560', n=6, joints='RRRRRR', kind='derived', friction='none', chain)"
-    assert len(repr(robot.paper_arm())) < 120
+    # the Puma 560's repr: test_triangle_inequality_warns_and_a_valid_tensor_does_not
+    assert repr(robot.paper_arm()) == ("RobotModel('paper_arm', n=2, joints='RR', kind='derived', friction='sign', "
+                                       "chain)")
 
 
 @pytest.mark.parametrize("call, match", [

@@ -1,4 +1,6 @@
 """Derived dynamics against independent hand-written closed forms (issue 2)."""
+import functools
+
 import numpy as np
 import pytest
 
@@ -12,6 +14,12 @@ from closed_form import paper_F, paper_MCG
 # Relative tolerance 1e-12: both sides are a handful of double operations on O(1..100) numbers,
 # so they agree to a few ulps; a wrong sign or factor shows up at O(1).
 RTOL, ATOL = 1e-12, 1e-12
+
+
+@functools.cache
+def _puma():
+    """One Puma 560 for the tests of this module that only evaluate it (a build takes ~0.4 s)."""
+    return robot.puma560()
 
 
 @pytest.mark.parametrize("payload", [0.0, 2.0])
@@ -29,7 +37,7 @@ def test_paper_arm_matches_closed_form(payload):
 
 
 @pytest.mark.parametrize("make", [robot.paper_arm, lambda: robot.planar_arm([1, 2, 3], [1, .5, .3], link="rod"),
-                                  robot.puma560], ids=["paper", "planar3_rod", "puma560"])
+                                  _puma], ids=["paper", "planar3_rod", "puma560"])
 @pytest.mark.slow
 def test_forward_inverse_round_trip(make):
     arm = make()
@@ -110,7 +118,7 @@ def test_puma560_gravity_matches_corke(q, expected):
     """Gravity torques [N m] of Corke's mdl_puma560 (``p560.gravload``), as published."""
     # atol 1e-3: the published values are rounded to 4 decimals (error <= 5e-5); a wrong com,
     # mass or frame changes them at O(0.1..10)
-    np.testing.assert_allclose(np.array(robot.puma560().G(q)).ravel(), expected, rtol=0, atol=1e-3)
+    np.testing.assert_allclose(np.array(_puma().G(q)).ravel(), expected, rtol=0, atol=1e-3)
 
 
 def _rz(t):
