@@ -207,7 +207,7 @@ def invalid_docs(draw):
 
 
 @pytest.mark.slow
-@FAST
+@settings(FAST, max_examples=40)  # the invalid documents below start from valid ones too
 @given(valid_docs())
 def test_valid_documents_parse_and_round_trip(doc):
     sc = scenario_from_dict(doc)
