@@ -249,6 +249,13 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     registries (:data:`fnnsmc_cg.presets.ROBOTS`, :data:`~fnnsmc_cg.presets.CONTROLLERS`,
     :data:`fnnsmc_cg.scenarios.SCENARIOS`).
 
+    Parameters
+    ----------
+    only : str, optional
+        A sub-command: only its module is imported and only its options are declared (the
+        others are listed without options), so ``fnnsmc-cg check`` does not import
+        python-control; None (default): every sub-command complete.
+
     Returns
     -------
     argparse.ArgumentParser
