@@ -257,8 +257,9 @@ class BatchRollout:
         x0 : array-like, shape (2n,) or (B, 2n), optional
             Initial plant state ``[q; qdot]`` per run (default the scenario's).
         params : array-like, shape (n_params,) or (B, n_params), optional
-            The controller's run-time parameters per run (default ``ctrl.p0``); only for a controller
-            whose step takes them.
+            The controller's run-time parameters per run (default ``ctrl.p0``; e.g. rows of
+            ``ctrl.param_vector(Kp=60.0)``), checked by ``ctrl.check_params``; ``Ts`` must stay
+            the controller's.  Only for a controller whose step takes them.
 
         Returns
         -------
@@ -268,21 +269,28 @@ class BatchRollout:
         Raises
         ------
         ConfigError
-            Wrong shapes, non-finite values, ``params`` for a controller without them.
+            Wrong shapes, non-finite values, ``params`` for a controller without them, parameters
+            out of their ranges, another ``Ts``.
         """
         ctrl, n = self.ctrl, self.ctrl.n
         if params is not None and not ctrl.has_params:
             raise ConfigError(f"params: the controller {ctrl.name!r} takes no run-time parameters")
         th = self._columns("theta", theta, self.theta0, 3, None)
         xs = self._columns("x0", x0, self.scenario.x0, 2 * n, None)
-        B = max(th.shape[0], xs.shape[0])
+        ps = self._columns("params", params, ctrl.p0, len(ctrl.p0), None) if ctrl.has_params else None
+        B = max(th.shape[0], xs.shape[0], 1 if ps is None else ps.shape[0])
         th = self._columns("theta", th, None, 3, B)
         xs = self._columns("x0", xs, None, 2 * n, B)
         # every buffer in the layout of the mapped Function: a (rows, B) or (rows, B K) column-major
         # argument is a C-contiguous (B, rows) or (B, K, rows) array, so nothing is converted per chunk
         extra = [np.array(np.broadcast_to(th, (B, 3)), order="C")]
         if ctrl.has_params:
-            ps = self._columns("params", params, ctrl.p0, len(ctrl.p0), B)
+            ps = self._columns("params", ps, None, len(ctrl.p0), B)
+            for row in ps:
+                ctrl.check_params(row)
+            if "Ts" in ctrl.param_names and np.any(ps[:, ctrl.param_names.index("Ts")] != self.Ts):
+                raise ConfigError(f"params: Ts must stay the batch's sample time {self.Ts:g} s (the plant is "
+                                  "integrated over it and the runs are sampled at it); build another BatchRollout")
             extra.append(np.array(np.broadcast_to(ps, (B, ps.shape[1])), order="C"))
         N, K, ns = self.N, self.K, ctrl.n_state
         M = self.n_chunks * K

@@ -246,19 +246,26 @@ def run_block(controller: str, spec: SweepSpec, runs) -> list:
     theta = np.array([d[0] for d in draws])
     x0 = np.array([np.r_[d[1], ro.scenario.qdot0] for d in draws])
     res = ro.run(theta=theta, x0=x0)
-    rows = []
-    with np.errstate(all="ignore"):       # a diverged run gives inf/nan metrics, which are reported
+    rows, ok, tails = [], [], []
+    with np.errstate(all="ignore"):       # a diverged run's inf/nan is reported, not an error
         for b in range(len(runs)):
             e = res.q_des - res.q[b]
             finite = bool(np.all(np.isfinite(e)) and np.all(np.isfinite(res.tau[b])))
             max_err = float(np.max(np.abs(e))) if finite else math.inf
             diverged = not finite or max_err > DIVERGED_ERROR or float(np.max(np.abs(res.tau[b]))) > DIVERGED_TORQUE
-            if diverged:
-                vals = [math.inf] * (len(METRIC_NAMES) * n)
-            else:
-                m = metrics_from_signals(res.t, e, res.tau[b], res.Ts)
-                vals = [v for name in METRIC_NAMES for v in getattr(m, name)]
-            rows.append([*theta[b], *draws[b][1], float(diverged), max_err, *vals])
+            rows.append([*theta[b], *draws[b][1], float(diverged), max_err])
+            tails.append([math.inf] * (len(METRIC_NAMES) * n))
+            if not diverged:
+                ok.append(b)
+    if ok:
+        # every metric is per column: one call over the runs side by side (run b's joints are
+        # columns b n .. b n + n - 1) gives each run's values, with NumPy's loops over all of them
+        e = np.concatenate([res.q_des - res.q[b] for b in ok], axis=1)
+        u = np.concatenate([res.tau[b] for b in ok], axis=1)
+        m = metrics_from_signals(res.t, e, u, res.Ts)
+        for i, b in enumerate(ok):
+            tails[b] = [v for name in METRIC_NAMES for v in getattr(m, name)[i * n:(i + 1) * n]]
+    rows = [r + t for r, t in zip(rows, tails)]
     return rows
 
 

@@ -107,6 +107,20 @@ def test_second_parameter_set_compiles_nothing(fnnsmc_batch, monkeypatch):
     np.testing.assert_array_equal(second.q[2], first.q[0])     # the same parameters, the same bits
 
 
+@pytest.mark.slow
+def test_controller_params_per_run_equal_simulate_with_params(fnnsmc_batch):
+    ctrl = fnnsmc_batch.ctrl
+    rows = np.array([ctrl.param_vector(Kp=35.0), ctrl.p0, ctrl.param_vector({"Lambda[1]": 8.0})])
+    res = fnnsmc_batch.run(theta=[1.5, 1.0, 1.0], params=rows)
+    sc = _varied(get_scenario("nominal", duration=DURATION), 1.5, 1.0, 1.0)
+    for b, p in enumerate(rows):
+        ref = simulate(ctrl, sc, backend="vm", params=p)
+        np.testing.assert_allclose(res.tau[b], ref.tau, rtol=RTOL_LOOP, atol=ATOL_LOOP)
+    assert np.abs(res.tau[0] - res.tau[1]).max() > 1e-3
+    with pytest.raises(ConfigError, match="params: Ts must stay"):
+        fnnsmc_batch.run(params=ctrl.param_vector(Ts=2e-3))
+
+
 def test_plant_models_paper_arm_payload_per_link():
     m0, m1 = plant_models(get_scenario("payload"))
     assert (m0.parameters["payload"], m1.parameters["payload"]) == (0.0, 1.0)
