@@ -47,8 +47,8 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
-from .chain import SerialChain
-from .errors import ConfigError, ModelError, check_choice, check_instance, check_vector
+from .chain import MODEL_BOUND, SerialChain
+from .errors import ConfigError, ModelError, check_bounded, check_choice, check_instance, check_vector
 
 __all__ = [
     "NOMINAL_FORMS",
@@ -173,6 +173,11 @@ def _clean(A: np.ndarray) -> np.ndarray:
     A[np.abs(A - 1.0) < 1e-15] = 1.0
     A[np.abs(A + 1.0) < 1e-15] = -1.0
     return A
+
+
+def _gravity(gravity) -> np.ndarray:
+    """A gravity override: 3 finite numbers of magnitude at most MODEL_BOUND [m/s^2] (ConfigError)."""
+    return check_bounded("gravity", check_vector("gravity", gravity, 3, ConfigError), MODEL_BOUND, ConfigError, "m/s^2")
 
 
 def _column(name: str, x, n: int) -> ca.SX:
@@ -314,7 +319,7 @@ class ChainDynamics:
         Raises
         ------
         ConfigError
-            Wrong shapes, ``w`` without ``v``, a gravity that is not 3 numbers.
+            Wrong shapes, ``w`` without ``v``, a gravity that is not 3 numbers of magnitude <= MODEL_BOUND.
         """
         n = self.n
         a = None if a is None else _column("a", a, n)
@@ -323,8 +328,7 @@ class ChainDynamics:
         v = None if v is None else _column("v", v, n)
         polar = w is not None and not (isinstance(w, ca.SX) and w.shape == v.shape and ca.is_equal(w, v))
         w = (None if not polar else _column("w", w, n))
-        g = self._g_base if gravity is None else np.asarray(self.chain.base[:3, :3], float).T @ check_vector(
-            "gravity", gravity, 3, ConfigError)
+        g = self._g_base if gravity is None else np.asarray(self.chain.base[:3, :3], float).T @ _gravity(gravity)
         V, XV = self._velocities(v) if v is not None else (None, None)
         U, XU = self._velocities(w) if polar else (None, None)
         acc = (_zero3(), _vec3(-g)) if np.any(g != 0) else None
@@ -445,8 +449,7 @@ class ChainDynamics:
     def _aba(self, qd, tau, gravity) -> ca.SX:
         """Featherstone's articulated-body algorithm (spatial 6x6 articulated inertias as SX)."""
         n = self.n
-        g = self._g_base if gravity is None else np.asarray(self.chain.base[:3, :3], float).T @ check_vector(
-            "gravity", gravity, 3, ConfigError)
+        g = self._g_base if gravity is None else np.asarray(self.chain.base[:3, :3], float).T @ _gravity(gravity)
         V, XV = self._velocities(qd)
         c = []                # velocity-product accelerations
         IA = []               # articulated inertias (6x6 SX, [ang; lin] ordering)

@@ -351,3 +351,15 @@ def test_limits_default_none_and_carried_by_dh_arm():
 def test_paper_constants_are_paper_data_aliases():
     assert robot.PAPER_MASSES is paper_data.MASSES and robot.PAPER_LENGTHS is paper_data.LENGTHS
     assert robot.PAPER_GRAVITY == paper_data.GRAVITY and robot.PAPER_COULOMB is paper_data.COULOMB
+
+
+def test_rnea_gravity_override_is_bounded():
+    from symbolic import rnea
+    from symbolic.errors import ConfigError
+
+    chain = SerialChain((Joint("a"),), (Body("x", 1.0, (1, 0, 0)),))
+    q = ca.SX.sym("q", 1)
+    with pytest.raises(ConfigError, match=r"gravity: expected \|value\| <= 1e\+06 m/s\^2, got \[0.0, 0.0, 1e\+300\]"):
+        rnea.rnea(chain, q, q, q, gravity=(0.0, 0.0, 1e300))
+    with pytest.raises(ConfigError, match=r"gravity: expected shape \(3,\)"):
+        rnea.rnea(chain, q, q, q, gravity=(0.0, 1.0))
