@@ -28,6 +28,10 @@ pytestmark = pytest.mark.skipif(CC is None, reason="needs a C compiler")
 
 OK, ERR_INPUT, ERR_OUTPUT, ERR_KERNEL, ERR_PARAM, ERR_STATE = range(6)
 GLITCH_AT, N_SAMPLES = 100, 300
+#: Recovered from the glitch: |tau - tau_unglitched| <= RECOVERED_TOL (1 N m + |tau_unglitched|) on all
+#: later samples.  The paused sample's integration and adaptation are not made up, so a small offset stays
+#: (the FNN-SMC: P s Ts, about 0.04 N m here); the harness prints the largest offset of the last sample.
+RECOVERED_TOL = 1e-2
 
 
 def _lit(v: float, precision: str) -> str:
@@ -150,7 +154,7 @@ int main(void) {{
     {ctrl}_in in;
     {ctrl}_out out, rout;
     int s, k, i, last_diff = -1;
-    double peak = 0;
+    double peak = 0, offset = 0;
     {ctrl}_params_default(&p);
 {chr(10).join(blocks)}
     /* the glitch: q[0] = 1e6 on sample GLITCH_AT only, against an unglitched twin */
@@ -168,9 +172,16 @@ int main(void) {{
             for (i = 0; i < {U}_N; ++i) printf("%s%.9g", i ? "," : "", (double)out.tau[i]);
             printf("\\t%lu\\t0\\n", out.sat);
         }}
-        if (sr != sg || memcmp(rout.tau, out.tau, sizeof out.tau) != 0) last_diff = k;
+        for (i = 0; i < {U}_N; ++i) {{
+            double d = fabs((double)out.tau[i] - (double)rout.tau[i]);
+            if (sr != sg || !(d <= {RECOVERED_TOL} * (1.0 + fabs((double)rout.tau[i])))) last_diff = k;
+        }}
     }}
-    printf("recovery\\t%d\\t%g\\t0\\t%d\\n", last_diff < 0 ? 0 : last_diff - {GLITCH_AT}, peak,
+    for (i = 0; i < {U}_N; ++i) {{
+        double d = fabs((double)out.tau[i] - (double)rout.tau[i]);
+        if (d > offset) offset = d;
+    }}
+    printf("recovery\\t%d\\t%g,%g\\t0\\t%d\\n", last_diff < 0 ? 0 : last_diff - {GLITCH_AT} + 1, peak, offset,
            {N_SAMPLES} - {GLITCH_AT});
     return 0;
 }}
@@ -203,10 +214,11 @@ def print_table(preset: str = "paper", precision: str = "float") -> None:
     print("| case | status | tau [N m] | sat | state unchanged |\n|---|---|---|---|---|")
     for label, status, tau, sat, unchanged in rows:
         if label == "recovery":
-            print(f"| glitch: samples until tau equals the unglitched controller's | {int(status)} | peak |tau| "
-                  f"{tau[0]:.4g} at the glitch | | |")
+            print(f"| glitch: the first sample after it from which tau stays within {RECOVERED_TOL:g} (1 + \\|tau\\|) of the unglitched "
+                  f"controller's | {int(status)} | peak \\|tau\\| {tau[0]:.4g} at the glitch, {tau[1]:.3g} offset at "
+                  f"the last sample | | |")
             continue
-        print(f"| {label} | {status} | {', '.join(f'{v:.4g}' for v in tau)} | {sat} | {'yes' if unchanged else 'no'} |")
+        print(f"| {label.replace('|', chr(92) + '|')} | {status} | {', '.join(f'{v:.4g}' for v in tau)} | {sat} | {'yes' if unchanged else 'no'} |")
 
 
 @pytest.mark.parametrize("preset,precision", [("paper", "double"), ("paper", "float"), ("pid", "double")])
@@ -238,7 +250,8 @@ def test_failsafe_table(preset, precision, tmp_path):
                 assert np.all(np.isfinite(tau)), (label, tau)
                 if tau_max is not None:
                     assert np.all(np.abs(tau) <= tau_max * (1 + 1e-6)), (label, tau, tau_max)
-                    assert sat & 1, (label, sat)  # joint 0 saturated
+                    if label == "extreme q[0] = 1e6 rad":
+                        assert sat & 1, (label, sat)  # joint 0 saturated
     # out-of-range states: the C agrees with the Python state_check on every case
     bad = dict(_bad_states(c))
     assert bad, "no out-of-range state case for this controller"

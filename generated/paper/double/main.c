@@ -118,7 +118,7 @@ static void put_values(FILE *f, const real *v, int n)
 
 int main(int argc, char **argv)
 {
-    static const char *log_names[PAPER_FNNSMC_N_LOG] = { "e[0]", "e[1]", "s[0]", "s[1]", "tau_s[0]", "tau_s[1]", "f_hat[0]", "f_hat[1]", "V", "W_norm" };
+    static const char *log_names[PAPER_FNNSMC_N_LOG] = { "e[0]", "e[1]", "s[0]", "s[1]", "tau_s[0]", "tau_s[1]", "f_hat[0]", "f_hat[1]", "V", "W_norm", "sat[0]", "sat[1]" };
     const char *path = argc > 1 ? argv[1] : "trajectory.csv";
     double duration = 10.0;
     long k, n_samples;

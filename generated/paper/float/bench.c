@@ -114,6 +114,14 @@ int main(int argc, char **argv)
     pv[19] = p.delta_max[1];
     pv[20] = p.eps;
     pv[21] = p.Ts;
+    pv[22] = p.tau_max[0];
+    pv[23] = p.tau_max[1];
+    pv[24] = p.dtau_max[0];
+    pv[25] = p.dtau_max[1];
+    pv[26] = p.e_max[0];
+    pv[27] = p.e_max[1];
+    pv[28] = p.sigma_max[0];
+    pv[29] = p.sigma_max[1];
     for (r = 0; r < repeat; ++r) {
         double t0, t1;
         paper_fnnsmc_init(&st);

@@ -84,6 +84,14 @@ static int state_in_range(const paper_fnnsmc_params *p, const paper_fnnsmc_state
     pv[19] = p->delta_max[1];
     pv[20] = p->eps;
     pv[21] = p->Ts;
+    pv[22] = p->tau_max[0];
+    pv[23] = p->tau_max[1];
+    pv[24] = p->dtau_max[0];
+    pv[25] = p->dtau_max[1];
+    pv[26] = p->e_max[0];
+    pv[27] = p->e_max[1];
+    pv[28] = p->sigma_max[0];
+    pv[29] = p->sigma_max[1];
     arg[0] = st->x;
     arg[1] = pv;
     res[0] = &ok;
@@ -177,6 +185,14 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         if (which == 19) p.delta_max[1] = v;
         if (which == 20) p.eps = v;
         if (which == 21) p.Ts = v;
+        if (which == 22) p.tau_max[0] = v;
+        if (which == 23) p.tau_max[1] = v;
+        if (which == 24) p.dtau_max[0] = v;
+        if (which == 25) p.dtau_max[1] = v;
+        if (which == 26) p.e_max[0] = v;
+        if (which == 27) p.e_max[1] = v;
+        if (which == 28) p.sigma_max[0] = v;
+        if (which == 29) p.sigma_max[1] = v;
     }
     memcpy(&before, &st, sizeof st);
     status = paper_fnnsmc_step(&p, &in, &st, &out);

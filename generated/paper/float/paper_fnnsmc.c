@@ -29,7 +29,8 @@ static const paper_fnnsmc_real paper_fnnsmc_x0[PAPER_FNNSMC_N_STATE] = {
     2.0f, -2.0f, -1.0f, 0.0f,
     1.0f, 2.0f, 0.6005612043932249f, 0.6005612043932249f,
     0.6005612043932249f, 0.6005612043932249f, 0.6005612043932249f, 0.6005612043932249f,
-    0.6005612043932249f, 0.6005612043932249f, 0.6005612043932249f, 0.6005612043932249f
+    0.6005612043932249f, 0.6005612043932249f, 0.6005612043932249f, 0.6005612043932249f,
+    0.0f, 0.0f
 };
 
 /* 1 when v[0..n-1] are all finite: v * 0 is 0 for a finite v and NaN for NaN or +-inf, summed in
@@ -88,6 +89,14 @@ static int params_vector(const paper_fnnsmc_params *p, paper_fnnsmc_real v[PAPER
     v[19] = p->delta_max[1];
     v[20] = p->eps;
     v[21] = p->Ts;
+    v[22] = p->tau_max[0];
+    v[23] = p->tau_max[1];
+    v[24] = p->dtau_max[0];
+    v[25] = p->dtau_max[1];
+    v[26] = p->e_max[0];
+    v[27] = p->e_max[1];
+    v[28] = p->sigma_max[0];
+    v[29] = p->sigma_max[1];
     ok &= isfinite(v[0]) && v[0] > 0.0f;  /* Lambda[0] */
     ok &= isfinite(v[1]) && v[1] > 0.0f;  /* Lambda[1] */
     ok &= isfinite(v[2]) && v[2] > 0.0f;  /* Kp[0] */
@@ -110,6 +119,14 @@ static int params_vector(const paper_fnnsmc_params *p, paper_fnnsmc_real v[PAPER
     ok &= isfinite(v[19]);  /* delta_max[1] */
     ok &= isfinite(v[20]) && v[20] > 0.0f;  /* eps */
     ok &= isfinite(v[21]) && v[21] > 0.0f;  /* Ts */
+    ok &= isfinite(v[22]) && v[22] >= 0.0f;  /* tau_max[0] */
+    ok &= isfinite(v[23]) && v[23] >= 0.0f;  /* tau_max[1] */
+    ok &= v[24] >= 0.0f;  /* dtau_max[0] */
+    ok &= v[25] >= 0.0f;  /* dtau_max[1] */
+    ok &= isfinite(v[26]) && v[26] >= 0.0f;  /* e_max[0] */
+    ok &= isfinite(v[27]) && v[27] >= 0.0f;  /* e_max[1] */
+    ok &= isfinite(v[28]) && v[28] >= 0.0f;  /* sigma_max[0] */
+    ok &= isfinite(v[29]) && v[29] >= 0.0f;  /* sigma_max[1] */
     ok &= v[16] < v[18];  /* delta_min[0] < delta_max[0] */
     ok &= v[17] < v[19];  /* delta_min[1] < delta_max[1] */
     return ok;
@@ -139,6 +156,14 @@ void paper_fnnsmc_params_default(paper_fnnsmc_params *params)
     params->delta_max[1] = 2.0f;
     params->eps = 0.01f;
     params->Ts = 0.001f;
+    params->tau_max[0] = 2000.0f;
+    params->tau_max[1] = 2000.0f;
+    params->dtau_max[0] = HUGE_VALF;
+    params->dtau_max[1] = HUGE_VALF;
+    params->e_max[0] = 3.0f;
+    params->e_max[1] = 3.0f;
+    params->sigma_max[0] = 2.0f;
+    params->sigma_max[1] = 2.0f;
 }
 
 void paper_fnnsmc_init(paper_fnnsmc_state *state)
@@ -166,7 +191,7 @@ int paper_fnnsmc_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *
     if (!(all_finite(&in->t, 1) & all_finite(in->q, PAPER_FNNSMC_N) & all_finite(in->qdot, PAPER_FNNSMC_N)
           & all_finite(in->q_des, PAPER_FNNSMC_N) & all_finite(in->qdot_des, PAPER_FNNSMC_N)
           & all_finite(in->qddot_des, PAPER_FNNSMC_N)
-          & all_finite(state->x + 0, 72))) {
+          & all_finite(state->x + 62, 10))) {
         fail(out);
         return PAPER_FNNSMC_ERR_INPUT;
     }
@@ -210,5 +235,7 @@ int paper_fnnsmc_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *
     }
     memcpy(state->x, next, sizeof next);
     out->sat = 0;
+    out->sat |= (unsigned long)(out->log[10] != 0) << 0;
+    out->sat |= (unsigned long)(out->log[11] != 0) << 1;
     return PAPER_FNNSMC_OK;
 }

@@ -10,7 +10,7 @@
 #endif
 
 /*
- * paper_fnnsmc: discrete-time fnnsmc controller step, 72 states, 2 joints
+ * paper_fnnsmc: discrete-time fnnsmc controller step, 74 states, 2 joints
  * Precision: float.  Default sample time PAPER_FNNSMC_TS seconds (the parameter Ts).
  *
  * The caller owns every struct: no heap, no global or static mutable data, re-entrant (two
@@ -39,7 +39,11 @@
  *   PAPER_FNNSMC_ERR_KERNEL  3  the generated kernel reported an error.
  *   PAPER_FNNSMC_ERR_OUTPUT  2  the step produced a NaN/inf (torque, log or next state).
  *
- * Safety layer (inside the generated step): none in this controller (it has no tau_max parameter).
+ * Safety layer (inside the generated step): per-joint torque saturation |tau_i| <= tau_max[i];
+ * rate limit |tau_i,k - tau_i,k-1| <= dtau_max[i] Ts (inf = off);
+ * the integral state bounded (anti-windup);
+ * integration and adaptation paused on a sample where a joint saturates or
+ * |q_des_i - q_i| > e_max[i], so one glitched sample cannot wreck what was learned.
  * out->sat has bit i set when joint i's torque was saturated or rate-limited on this sample
  * (the log entries sat[i]).
  * Eq. (17) as printed: the nominal part F_R + G_R - M_R Lambda qdot - C_R Lambda q depends on
@@ -57,9 +61,9 @@ extern "C" {
 typedef float paper_fnnsmc_real;
 
 #define PAPER_FNNSMC_N 2 /* joints */
-#define PAPER_FNNSMC_N_STATE 72 /* entries of the state vector */
-#define PAPER_FNNSMC_N_LOG 10 /* entries of the log vector */
-#define PAPER_FNNSMC_N_PARAMS 22 /* entries of the parameter vector */
+#define PAPER_FNNSMC_N_STATE 74 /* entries of the state vector */
+#define PAPER_FNNSMC_N_LOG 12 /* entries of the log vector */
+#define PAPER_FNNSMC_N_PARAMS 30 /* entries of the parameter vector */
 #define PAPER_FNNSMC_TS 0.001f /* default sample time [s] (params.Ts) */
 
 #define PAPER_FNNSMC_OK 0
@@ -74,6 +78,7 @@ typedef float paper_fnnsmc_real;
  *   x[2..51]  W[0,0] .. W[1,24]: FNN output weights W[i,k] of joint i, rule k, eqs. (8), (22) [N m]
  *   x[52..61]  delta[0,0] .. delta[1,4]: membership centres delta[i,j] of FNN input i, membership j, eqs. (6), (22) [rad/s]
  *   x[62..71]  rho[0,0] .. rho[1,4]: membership widths rho[i,j] of FNN input i, membership j, eqs. (6), (22) [rad/s]
+ *   x[72..73]  tau_prev[0] .. tau_prev[1]: torque of the previous sample (the rate limit's memory) [N m]
  *   Two indices [i,j] are stored row-major: x[first + i * columns + j]. */
 #define PAPER_FNNSMC_STATE_SIGMA 0
 #define PAPER_FNNSMC_STATE_SIGMA_LEN 2
@@ -83,6 +88,8 @@ typedef float paper_fnnsmc_real;
 #define PAPER_FNNSMC_STATE_DELTA_LEN 10
 #define PAPER_FNNSMC_STATE_RHO 62
 #define PAPER_FNNSMC_STATE_RHO_LEN 10
+#define PAPER_FNNSMC_STATE_TAU_PREV 72
+#define PAPER_FNNSMC_STATE_TAU_PREV_LEN 2
 /* FNN rules ('grid', 25 rules, 2 inputs x 5 memberships): rule k uses membership j_i of input i,
  * mu[i, j] = exp(-(x_i - delta[i,j])^2 / rho[i,j]^2) of eq. (6); inputs 0 = s[0], 1 = s[1].
  *   0: (0, 0)  1: (0, 1)  2: (0, 2)  3: (0, 3)  4: (0, 4)  5: (1, 0)  6: (1, 1)  7: (1, 2)
@@ -100,7 +107,9 @@ typedef float paper_fnnsmc_real;
  *   log[6]  f_hat[0]
  *   log[7]  f_hat[1]
  *   log[8]  V
- *   log[9]  W_norm */
+ *   log[9]  W_norm
+ *   log[10]  sat[0]
+ *   log[11]  sat[1] */
 #define PAPER_FNNSMC_LOG_E_0 0
 #define PAPER_FNNSMC_LOG_E_1 1
 #define PAPER_FNNSMC_LOG_S_0 2
@@ -111,6 +120,8 @@ typedef float paper_fnnsmc_real;
 #define PAPER_FNNSMC_LOG_F_HAT_1 7
 #define PAPER_FNNSMC_LOG_V 8
 #define PAPER_FNNSMC_LOG_W_NORM 9
+#define PAPER_FNNSMC_LOG_SAT_0 10
+#define PAPER_FNNSMC_LOG_SAT_1 11
 
 /* Run-time parameters: paper_fnnsmc_params_default() fills the preset's values (shown as "default").
  * Valid ranges are inclusive unless written with "("; an entry outside them gives
@@ -132,6 +143,10 @@ typedef struct {
     paper_fnnsmc_real delta_max[2];  /* delta_max[0] .. delta_max[1]: upper bound of the centres [rad/s]; valid (-inf, inf); default 2.0f, 2.0f */
     paper_fnnsmc_real eps;  /* eps: regularisation of ||s||_eps [rad/s]; valid (0.0, inf); default 0.01f */
     paper_fnnsmc_real Ts;  /* Ts: sample time [s]; valid (0.0, inf); default 0.001f */
+    paper_fnnsmc_real tau_max[2];  /* tau_max[0] .. tau_max[1]: torque limit |tau_i| <= tau_max[i] [N m]; valid [0.0, inf); default 2000.0f, 2000.0f */
+    paper_fnnsmc_real dtau_max[2];  /* dtau_max[0] .. dtau_max[1]: rate limit |tau_i,k - tau_i,k-1| <= dtau_max[i] Ts (inf = off) [N m/s]; valid [0.0, inf]; default inf, inf */
+    paper_fnnsmc_real e_max[2];  /* e_max[0] .. e_max[1]: tracking-error plausibility bound: adaptation/integration paused above it [rad]; valid [0.0, inf); default 3.0f, 3.0f */
+    paper_fnnsmc_real sigma_max[2];  /* sigma_max[0] .. sigma_max[1]: bound of the integral state |sigma_i| (anti-windup) [rad]; valid [0.0, inf); default 2.0f, 2.0f */
 } paper_fnnsmc_params;
 
 /* Inputs of one step. */

@@ -9,8 +9,8 @@
  * |target - host| <= RTOL * max_k |host| (the largest magnitude of that entry over the run, so
  * that values crossing zero are judged against their size).  Prints, per group (tau, log, state),
  * how many values are bit-identical and the largest difference, absolute and relative to that
- * scale, and where.  Exit status: 0 within RTOL, 1 outside it, 2 a missing or malformed file or a
- * bad argument.
+ * scale, and where.  Exit status: 0 within RTOL, 1 outside it (or no samples, or a different
+ * number of them), 2 a missing or malformed file or a bad argument.
  */
 #include <math.h>
 #include <stdio.h>
@@ -92,6 +92,9 @@ static void account(worst *w, double host, double target, double scale, long k, 
         ++w->identical;
         return;
     }
+    if (d != d) { /* one side NaN: the worst possible difference */
+        d = HUGE_VAL;
+    }
     rel = scale > 0 ? d / scale : (d > 0 ? HUGE_VAL : 0);
     if (!(rel <= w->rel_max)) {
         w->rel_max = rel;
@@ -136,6 +139,10 @@ int main(int argc, char **argv)
     }
     if (!load(argv[1], &host) || !load(argv[2], &target)) {
         return 2;
+    }
+    if (host.n_rec == 0) {
+        fprintf(stderr, "pil_compare: %s holds no samples\n", argv[1]);
+        return 1;
     }
     if (host.n_rec != target.n_rec) {
         fprintf(stderr, "pil_compare: %ld samples on the host, %ld on the target\n", host.n_rec, target.n_rec);

@@ -5,7 +5,8 @@
  * target are both little-endian with IEEE-754 float, so the files are raw values:
  *
  *   header (every file)   uint32 magic PIL_MAGIC, PIL_N_IN, PIL_N_OUT, PIL_N_STATE
- *   inputs.bin            per sample k: float t, q[N], qdot[N], q_des[N], qdot_des[N], qddot_des[N]
+ *   inputs.bin            per sample k: float t, q[N], qdot[N], q_des[N], qdot_des[N], qddot_des[N],
+ *                         then the step's paper_fnnsmc_params (PIL_N_PARAMS reals)
  *   host_out.bin,         per sample k: int32 status, float tau[N], log[N_LOG], state[N_STATE]
  *   target_out.bin        (the state after the step)
  */
@@ -13,6 +14,7 @@
 #define PIL_FORMAT_H
 
 #include <stdint.h>
+#include <string.h>
 
 #include "paper_fnnsmc.h"
 
@@ -21,19 +23,22 @@ extern "C" {
 #endif
 
 #define PIL_MAGIC 0x314C4950u /* "PIL1" */
-#define PIL_N_IN (1 + 5 * PAPER_FNNSMC_N) /* reals per input record */
+#define PIL_N_PARAMS (sizeof(paper_fnnsmc_params) / sizeof(paper_fnnsmc_real)) /* reals of the step's parameters in each input record */
+#define PIL_N_IN (1 + 5 * PAPER_FNNSMC_N + PIL_N_PARAMS) /* reals per input record */
 #define PIL_N_OUT (PAPER_FNNSMC_N + PAPER_FNNSMC_N_LOG + PAPER_FNNSMC_N_STATE) /* reals per output record, after the int32 status */
 #define PIL_N_STATE PAPER_FNNSMC_N_STATE
 
 typedef paper_fnnsmc_real pil_real;
+/* paper_fnnsmc_params is a struct of reals: its bytes are a run of PIL_N_PARAMS reals. */
+typedef char pil_params_are_reals[sizeof(paper_fnnsmc_params) % sizeof(paper_fnnsmc_real) == 0 ? 1 : -1];
 
 /* The header of every PIL file. */
 typedef struct {
     uint32_t magic, n_in, n_out, n_state;
 } pil_header;
 
-/* One input record <-> paper_fnnsmc_in, field by field (no assumption on the struct's padding). */
-static inline void pil_unpack_in(const pil_real *v, paper_fnnsmc_in *in)
+/* One input record <-> paper_fnnsmc_in, field by field (no assumption on the struct's padding), then the parameters' bytes. */
+static inline void pil_unpack_in(const pil_real *v, paper_fnnsmc_in *in, paper_fnnsmc_params *params)
 {
     int i;
     in->t = v[0];
@@ -44,9 +49,10 @@ static inline void pil_unpack_in(const pil_real *v, paper_fnnsmc_in *in)
         in->qdot_des[i] = v[1 + 3 * PAPER_FNNSMC_N + i];
         in->qddot_des[i] = v[1 + 4 * PAPER_FNNSMC_N + i];
     }
+    memcpy(params, v + 1 + 5 * PAPER_FNNSMC_N, sizeof *params);
 }
 
-static inline void pil_pack_in(const paper_fnnsmc_in *in, pil_real *v)
+static inline void pil_pack_in(const paper_fnnsmc_in *in, const paper_fnnsmc_params *params, pil_real *v)
 {
     int i;
     v[0] = in->t;
@@ -57,6 +63,7 @@ static inline void pil_pack_in(const paper_fnnsmc_in *in, pil_real *v)
         v[1 + 3 * PAPER_FNNSMC_N + i] = in->qdot_des[i];
         v[1 + 4 * PAPER_FNNSMC_N + i] = in->qddot_des[i];
     }
+    memcpy(v + 1 + 5 * PAPER_FNNSMC_N, params, sizeof *params);
 }
 
 /* One output record: tau, log, then the state after the step. */

@@ -57,7 +57,7 @@ int pil_recorded_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *
     if (f_in == NULL) {
         start();
     }
-    pil_pack_in(in, rec_in);
+    pil_pack_in(in, params, rec_in);
     status = paper_fnnsmc_step(params, in, state, out);
     st = (int32_t)status;
     pil_pack_out(out, state, rec_out);

@@ -118,7 +118,7 @@ static void put_values(FILE *f, const real *v, int n)
 
 int main(int argc, char **argv)
 {
-    static const char *log_names[PAPER_PID_N_LOG] = { "e[0]", "e[1]", "edot[0]", "edot[1]" };
+    static const char *log_names[PAPER_PID_N_LOG] = { "e[0]", "e[1]", "edot[0]", "edot[1]", "sat[0]", "sat[1]" };
     const char *path = argc > 1 ? argv[1] : "trajectory.csv";
     double duration = 10.0;
     long k, n_samples;

@@ -99,6 +99,14 @@ int main(int argc, char **argv)
     pv[4] = p.Kd[0];
     pv[5] = p.Kd[1];
     pv[6] = p.Ts;
+    pv[7] = p.tau_max[0];
+    pv[8] = p.tau_max[1];
+    pv[9] = p.dtau_max[0];
+    pv[10] = p.dtau_max[1];
+    pv[11] = p.e_max[0];
+    pv[12] = p.e_max[1];
+    pv[13] = p.int_e_max[0];
+    pv[14] = p.int_e_max[1];
     for (r = 0; r < repeat; ++r) {
         double t0, t1;
         paper_pid_init(&st);

@@ -69,6 +69,14 @@ static int state_in_range(const paper_pid_params *p, const paper_pid_state *st)
     pv[4] = p->Kd[0];
     pv[5] = p->Kd[1];
     pv[6] = p->Ts;
+    pv[7] = p->tau_max[0];
+    pv[8] = p->tau_max[1];
+    pv[9] = p->dtau_max[0];
+    pv[10] = p->dtau_max[1];
+    pv[11] = p->e_max[0];
+    pv[12] = p->e_max[1];
+    pv[13] = p->int_e_max[0];
+    pv[14] = p->int_e_max[1];
     arg[0] = st->x;
     arg[1] = pv;
     res[0] = &ok;
@@ -147,6 +155,14 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         if (which == 4) p.Kd[0] = v;
         if (which == 5) p.Kd[1] = v;
         if (which == 6) p.Ts = v;
+        if (which == 7) p.tau_max[0] = v;
+        if (which == 8) p.tau_max[1] = v;
+        if (which == 9) p.dtau_max[0] = v;
+        if (which == 10) p.dtau_max[1] = v;
+        if (which == 11) p.e_max[0] = v;
+        if (which == 12) p.e_max[1] = v;
+        if (which == 13) p.int_e_max[0] = v;
+        if (which == 14) p.int_e_max[1] = v;
     }
     memcpy(&before, &st, sizeof st);
     status = paper_pid_step(&p, &in, &st, &out);

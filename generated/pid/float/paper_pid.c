@@ -12,7 +12,7 @@ typedef paper_pid_kernel_int kint;
 
 /* Initial state (read-only). */
 static const paper_pid_real paper_pid_x0[PAPER_PID_N_STATE] = {
-    0.0f, 0.0f
+    0.0f, 0.0f, 0.0f, 0.0f
 };
 
 /* 1 when v[0..n-1] are all finite: v * 0 is 0 for a finite v and NaN for NaN or +-inf, summed in
@@ -56,6 +56,14 @@ static int params_vector(const paper_pid_params *p, paper_pid_real v[PAPER_PID_N
     v[4] = p->Kd[0];
     v[5] = p->Kd[1];
     v[6] = p->Ts;
+    v[7] = p->tau_max[0];
+    v[8] = p->tau_max[1];
+    v[9] = p->dtau_max[0];
+    v[10] = p->dtau_max[1];
+    v[11] = p->e_max[0];
+    v[12] = p->e_max[1];
+    v[13] = p->int_e_max[0];
+    v[14] = p->int_e_max[1];
     ok &= isfinite(v[0]) && v[0] >= 0.0f;  /* Kp[0] */
     ok &= isfinite(v[1]) && v[1] >= 0.0f;  /* Kp[1] */
     ok &= isfinite(v[2]) && v[2] >= 0.0f;  /* Ki[0] */
@@ -63,6 +71,14 @@ static int params_vector(const paper_pid_params *p, paper_pid_real v[PAPER_PID_N
     ok &= isfinite(v[4]) && v[4] >= 0.0f;  /* Kd[0] */
     ok &= isfinite(v[5]) && v[5] >= 0.0f;  /* Kd[1] */
     ok &= isfinite(v[6]) && v[6] > 0.0f;  /* Ts */
+    ok &= isfinite(v[7]) && v[7] >= 0.0f;  /* tau_max[0] */
+    ok &= isfinite(v[8]) && v[8] >= 0.0f;  /* tau_max[1] */
+    ok &= v[9] >= 0.0f;  /* dtau_max[0] */
+    ok &= v[10] >= 0.0f;  /* dtau_max[1] */
+    ok &= isfinite(v[11]) && v[11] >= 0.0f;  /* e_max[0] */
+    ok &= isfinite(v[12]) && v[12] >= 0.0f;  /* e_max[1] */
+    ok &= isfinite(v[13]) && v[13] >= 0.0f;  /* int_e_max[0] */
+    ok &= isfinite(v[14]) && v[14] >= 0.0f;  /* int_e_max[1] */
     return ok;
 }
 
@@ -75,6 +91,14 @@ void paper_pid_params_default(paper_pid_params *params)
     params->Kd[0] = 500.0f;
     params->Kd[1] = 350.0f;
     params->Ts = 0.001f;
+    params->tau_max[0] = 2000.0f;
+    params->tau_max[1] = 2000.0f;
+    params->dtau_max[0] = HUGE_VALF;
+    params->dtau_max[1] = HUGE_VALF;
+    params->e_max[0] = 3.0f;
+    params->e_max[1] = 3.0f;
+    params->int_e_max[0] = 4000.0f;
+    params->int_e_max[1] = 6666.666666666667f;
 }
 
 void paper_pid_init(paper_pid_state *state)
@@ -101,8 +125,7 @@ int paper_pid_step(const paper_pid_params *params, const paper_pid_in *in, paper
     }
     if (!(all_finite(&in->t, 1) & all_finite(in->q, PAPER_PID_N) & all_finite(in->qdot, PAPER_PID_N)
           & all_finite(in->q_des, PAPER_PID_N) & all_finite(in->qdot_des, PAPER_PID_N)
-          & all_finite(in->qddot_des, PAPER_PID_N)
-          & all_finite(state->x + 0, 2))) {
+          & all_finite(in->qddot_des, PAPER_PID_N))) {
         fail(out);
         return PAPER_PID_ERR_INPUT;
     }
@@ -146,5 +169,7 @@ int paper_pid_step(const paper_pid_params *params, const paper_pid_in *in, paper
     }
     memcpy(state->x, next, sizeof next);
     out->sat = 0;
+    out->sat |= (unsigned long)(out->log[4] != 0) << 0;
+    out->sat |= (unsigned long)(out->log[5] != 0) << 1;
     return PAPER_PID_OK;
 }

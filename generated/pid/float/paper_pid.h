@@ -10,7 +10,7 @@
 #endif
 
 /*
- * paper_pid: discrete-time pid controller step, 2 states, 2 joints
+ * paper_pid: discrete-time pid controller step, 4 states, 2 joints
  * Precision: float.  Default sample time PAPER_PID_TS seconds (the parameter Ts).
  *
  * The caller owns every struct: no heap, no global or static mutable data, re-entrant (two
@@ -39,7 +39,11 @@
  *   PAPER_PID_ERR_KERNEL  3  the generated kernel reported an error.
  *   PAPER_PID_ERR_OUTPUT  2  the step produced a NaN/inf (torque, log or next state).
  *
- * Safety layer (inside the generated step): none in this controller (it has no tau_max parameter).
+ * Safety layer (inside the generated step): per-joint torque saturation |tau_i| <= tau_max[i];
+ * rate limit |tau_i,k - tau_i,k-1| <= dtau_max[i] Ts (inf = off);
+ * the integral state bounded (anti-windup);
+ * integration and adaptation paused on a sample where a joint saturates or
+ * |q_des_i - q_i| > e_max[i], so one glitched sample cannot wreck what was learned.
  * out->sat has bit i set when joint i's torque was saturated or rate-limited on this sample
  * (the log entries sat[i]).
  *
@@ -54,9 +58,9 @@ extern "C" {
 typedef float paper_pid_real;
 
 #define PAPER_PID_N 2 /* joints */
-#define PAPER_PID_N_STATE 2 /* entries of the state vector */
-#define PAPER_PID_N_LOG 4 /* entries of the log vector */
-#define PAPER_PID_N_PARAMS 7 /* entries of the parameter vector */
+#define PAPER_PID_N_STATE 4 /* entries of the state vector */
+#define PAPER_PID_N_LOG 6 /* entries of the log vector */
+#define PAPER_PID_N_PARAMS 15 /* entries of the parameter vector */
 #define PAPER_PID_TS 0.001f /* default sample time [s] (params.Ts) */
 
 #define PAPER_PID_OK 0
@@ -67,19 +71,26 @@ typedef float paper_pid_real;
 #define PAPER_PID_ERR_STATE 5
 
 /* State layout (paper_pid_state.x): entries, meaning [unit], as in the toolkit's state_names:
- *   x[0..1]  int_e[0] .. int_e[1]: integral of the tracking error e = q_des - q [rad s] */
+ *   x[0..1]  int_e[0] .. int_e[1]: integral of the tracking error e = q_des - q [rad s]
+ *   x[2..3]  tau_prev[0] .. tau_prev[1]: torque of the previous sample (the rate limit's memory) [N m] */
 #define PAPER_PID_STATE_INT_E 0
 #define PAPER_PID_STATE_INT_E_LEN 2
+#define PAPER_PID_STATE_TAU_PREV 2
+#define PAPER_PID_STATE_TAU_PREV_LEN 2
 
 /* Log layout (paper_pid_out.log):
  *   log[0]  e[0]
  *   log[1]  e[1]
  *   log[2]  edot[0]
- *   log[3]  edot[1] */
+ *   log[3]  edot[1]
+ *   log[4]  sat[0]
+ *   log[5]  sat[1] */
 #define PAPER_PID_LOG_E_0 0
 #define PAPER_PID_LOG_E_1 1
 #define PAPER_PID_LOG_EDOT_0 2
 #define PAPER_PID_LOG_EDOT_1 3
+#define PAPER_PID_LOG_SAT_0 4
+#define PAPER_PID_LOG_SAT_1 5
 
 /* Run-time parameters: paper_pid_params_default() fills the preset's values (shown as "default").
  * Valid ranges are inclusive unless written with "("; an entry outside them gives
@@ -89,6 +100,10 @@ typedef struct {
     paper_pid_real Ki[2];  /* Ki[0] .. Ki[1]: integral gain [N m/(rad s)]; valid [0.0, inf); default 0.5f, 0.3f */
     paper_pid_real Kd[2];  /* Kd[0] .. Kd[1]: derivative gain [N m s/rad]; valid [0.0, inf); default 500.0f, 350.0f */
     paper_pid_real Ts;  /* Ts: sample time [s]; valid (0.0, inf); default 0.001f */
+    paper_pid_real tau_max[2];  /* tau_max[0] .. tau_max[1]: torque limit |tau_i| <= tau_max[i] [N m]; valid [0.0, inf); default 2000.0f, 2000.0f */
+    paper_pid_real dtau_max[2];  /* dtau_max[0] .. dtau_max[1]: rate limit |tau_i,k - tau_i,k-1| <= dtau_max[i] Ts (inf = off) [N m/s]; valid [0.0, inf]; default inf, inf */
+    paper_pid_real e_max[2];  /* e_max[0] .. e_max[1]: tracking-error plausibility bound: adaptation/integration paused above it [rad]; valid [0.0, inf); default 3.0f, 3.0f */
+    paper_pid_real int_e_max[2];  /* int_e_max[0] .. int_e_max[1]: bound of the error integral |int_e_i| (anti-windup) [rad s]; valid [0.0, inf); default 4000.0f, 6666.666666666667f */
 } paper_pid_params;
 
 /* Inputs of one step. */

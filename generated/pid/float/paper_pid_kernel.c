@@ -28,10 +28,45 @@ extern "C" {
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
+#define casadi_fabs CASADI_PREFIX(fabs)
+#define casadi_fmax CASADI_PREFIX(fmax)
+#define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
+#define casadi_s4 CASADI_PREFIX(s4)
+
+static casadi_real casadi_fabs(casadi_real x) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x>0 ? x : -x;
+#else
+  return fabsf(x);
+#endif
+}
+
+static casadi_real casadi_fmax(casadi_real x, casadi_real y) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x>y ? x : y;
+#else
+  return fmaxf(x, y);
+#endif
+}
+
+static casadi_real casadi_fmin(casadi_real x, casadi_real y) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x<y ? x : y;
+#else
+  return fminf(x, y);
+#endif
+}
+
+#ifndef casadi_inf
+  #define casadi_inf INFINITY
+#endif
 
 /* Configuration this file was compiled with */
 void paper_pid_kernel_casadi_version(int* major, int* minor, int* patch) {
@@ -44,56 +79,145 @@ int paper_pid_kernel_casadi_real_size(void) { return (int) sizeof(casadi_real); 
 
 static const casadi_int casadi_s0[3] = {1, 1, 1};
 static const casadi_int casadi_s1[3] = {2, 1, 1};
-static const casadi_int casadi_s2[3] = {7, 1, 1};
-static const casadi_int casadi_s3[3] = {4, 1, 1};
+static const casadi_int casadi_s2[3] = {4, 1, 1};
+static const casadi_int casadi_s3[3] = {15, 1, 1};
+static const casadi_int casadi_s4[3] = {6, 1, 1};
 
-/* paper_pid_kernel:(t,q[2],qdot[2],q_des[2],qdot_des[2],qddot_des[2],state[2],params[7])->(tau[2],state_next[2],log[4]) */
+/* paper_pid_kernel:(t,q[2],qdot[2],q_des[2],qdot_des[2],qddot_des[2],state[4],params[15])->(tau[2],state_next[4],log[6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
-  a0=arg[7][0];
-  a1=arg[3][0];
-  a2=arg[1][0];
-  a1=(a1-a2);
-  a0=(a0*a1);
-  a2=arg[7][2];
-  a3=arg[6][0];
-  a2=(a2*a3);
-  a0=(a0+a2);
-  a2=arg[7][4];
-  a4=arg[4][0];
-  a5=arg[2][0];
-  a4=(a4-a5);
-  a2=(a2*a4);
-  a0=(a0+a2);
-  res[0][0]=a0;
-  a0=arg[7][1];
-  a2=arg[3][1];
-  a5=arg[1][1];
-  a2=(a2-a5);
-  a0=(a0*a2);
-  a5=arg[7][3];
-  a6=arg[6][1];
-  a5=(a5*a6);
-  a0=(a0+a5);
-  a5=arg[7][5];
-  a7=arg[4][1];
-  a8=arg[2][1];
-  a7=(a7-a8);
-  a5=(a5*a7);
-  a0=(a0+a5);
-  res[0][1]=a0;
-  a0=arg[7][6];
-  a5=(a0*a1);
-  a3=(a3+a5);
-  res[1][0]=a3;
-  a0=(a0*a2);
-  a6=(a6+a0);
-  res[1][1]=a6;
-  res[2][0]=a1;
-  res[2][1]=a2;
-  res[2][2]=a4;
-  res[2][3]=a7;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[7][7];
+  a01=arg[6][2];
+  a02=arg[7][9];
+  a03=arg[7][6];
+  a02=(a02*a03);
+  a04=(a01+a02);
+  a05=arg[7][0];
+  a06=arg[3][0];
+  a07=arg[1][0];
+  a06=(a06-a07);
+  a05=(a05*a06);
+  a07=arg[7][2];
+  a08=arg[6][0];
+  a07=(a07*a08);
+  a05=(a05+a07);
+  a07=arg[7][4];
+  a09=arg[4][0];
+  a10=arg[2][0];
+  a09=(a09-a10);
+  a07=(a07*a09);
+  a05=(a05+a07);
+  a07=(a04<a05);
+  a04=(a07?a04:0);
+  a07=(!a07);
+  a01=(a01-a02);
+  a02=(a05<a01);
+  a01=(a02?a01:0);
+  a02=(!a02);
+  a02=(a02?a05:0);
+  a01=(a01+a02);
+  a07=(a07?a01:0);
+  a04=(a04+a07);
+  a07=(a00<a04);
+  a01=(a07?a00:0);
+  a07=(!a07);
+  a00=(-a00);
+  a02=(a04<a00);
+  a00=(a02?a00:0);
+  a02=(!a02);
+  a02=(a02?a04:0);
+  a00=(a00+a02);
+  a07=(a07?a00:0);
+  a01=(a01+a07);
+  res[0][0]=a01;
+  a07=arg[7][8];
+  a00=arg[6][3];
+  a02=arg[7][10];
+  a02=(a02*a03);
+  a04=(a00+a02);
+  a10=arg[7][1];
+  a11=arg[3][1];
+  a12=arg[1][1];
+  a11=(a11-a12);
+  a10=(a10*a11);
+  a12=arg[7][3];
+  a13=arg[6][1];
+  a12=(a12*a13);
+  a10=(a10+a12);
+  a12=arg[7][5];
+  a14=arg[4][1];
+  a15=arg[2][1];
+  a14=(a14-a15);
+  a12=(a12*a14);
+  a10=(a10+a12);
+  a12=(a04<a10);
+  a04=(a12?a04:0);
+  a12=(!a12);
+  a00=(a00-a02);
+  a02=(a10<a00);
+  a00=(a02?a00:0);
+  a02=(!a02);
+  a02=(a02?a10:0);
+  a00=(a00+a02);
+  a12=(a12?a00:0);
+  a04=(a04+a12);
+  a12=(a07<a04);
+  a00=(a12?a07:0);
+  a12=(!a12);
+  a07=(-a07);
+  a02=(a04<a07);
+  a07=(a02?a07:0);
+  a02=(!a02);
+  a02=(a02?a04:0);
+  a07=(a07+a02);
+  a12=(a12?a07:0);
+  a00=(a00+a12);
+  res[0][1]=a00;
+  a12=0.f;
+  a07=arg[7][11];
+  a02=casadi_fabs(a06);
+  a07=(a07<a02);
+  a07=(a12||a07);
+  a02=arg[7][12];
+  a04=casadi_fabs(a11);
+  a02=(a02<a04);
+  a07=(a07||a02);
+  a05=(a01!=a05);
+  a12=(a12||a05);
+  a10=(a00!=a10);
+  a12=(a12||a10);
+  a07=(a07||a12);
+  a12=(a07?a08:0);
+  a02=(!a07);
+  a04=(a03*a06);
+  a08=(a08+a04);
+  a04=arg[7][13];
+  a15=(-a04);
+  a08=casadi_fmax(a08,a15);
+  a08=casadi_fmin(a08,a04);
+  a08=(a02?a08:0);
+  a12=(a12+a08);
+  res[1][0]=a12;
+  a07=(a07?a13:0);
+  a03=(a03*a11);
+  a13=(a13+a03);
+  a03=arg[7][14];
+  a12=(-a03);
+  a13=casadi_fmax(a13,a12);
+  a13=casadi_fmin(a13,a03);
+  a02=(a02?a13:0);
+  a07=(a07+a02);
+  res[1][1]=a07;
+  res[1][2]=a01;
+  res[1][3]=a00;
+  res[2][0]=a06;
+  res[2][1]=a11;
+  res[2][2]=a09;
+  res[2][3]=a14;
+  res[2][4]=a05;
+  res[2][5]=a10;
   return 0;
 }
 
@@ -157,8 +281,8 @@ const casadi_int* paper_pid_kernel_sparsity_in(casadi_int i) {
     case 3: return casadi_s1;
     case 4: return casadi_s1;
     case 5: return casadi_s1;
-    case 6: return casadi_s1;
-    case 7: return casadi_s2;
+    case 6: return casadi_s2;
+    case 7: return casadi_s3;
     default: return 0;
   }
 }
@@ -166,8 +290,8 @@ const casadi_int* paper_pid_kernel_sparsity_in(casadi_int i) {
 const casadi_int* paper_pid_kernel_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s1;
-    case 2: return casadi_s3;
+    case 1: return casadi_s2;
+    case 2: return casadi_s4;
     default: return 0;
   }
 }
@@ -188,12 +312,32 @@ int paper_pid_kernel_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
   return 0;
 }
 
-/* paper_pid_kernel_state_check:(state[2],params[7])->(ok) */
+/* paper_pid_kernel_state_check:(state[4],params[15])->(ok) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
-  casadi_real a0;
+  casadi_real a0, a1, a2, a3;
   a0=1.f;
-  res[0][0]=a0;
+  a1=arg[0][0];
+  a1=casadi_fabs(a1);
+  a2=arg[1][13];
+  a1=(a1<=a2);
+  a1=(a0&&a1);
+  a2=arg[0][1];
+  a2=casadi_fabs(a2);
+  a3=arg[1][14];
+  a2=(a2<=a3);
+  a1=(a1&&a2);
+  a2=arg[0][2];
+  a2=casadi_fabs(a2);
+  a3=casadi_inf;
+  a2=(a2<a3);
+  a0=(a0&&a2);
+  a2=arg[0][3];
+  a2=casadi_fabs(a2);
+  a2=(a2<a3);
+  a0=(a0&&a2);
+  a1=(a1&&a0);
+  res[0][0]=a1;
   return 0;
 }
 
@@ -243,8 +387,8 @@ const char* paper_pid_kernel_state_check_name_out(casadi_int i) {
 
 const casadi_int* paper_pid_kernel_state_check_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s2;
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }

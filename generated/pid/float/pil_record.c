@@ -57,7 +57,7 @@ int pil_recorded_step(const paper_pid_params *params, const paper_pid_in *in, pa
     if (f_in == NULL) {
         start();
     }
-    pil_pack_in(in, rec_in);
+    pil_pack_in(in, params, rec_in);
     status = paper_pid_step(params, in, state, out);
     st = (int32_t)status;
     pil_pack_out(out, state, rec_out);
