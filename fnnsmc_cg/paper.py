@@ -429,15 +429,45 @@ def _run_into(out: Path, backend: str, duration, log) -> PaperRun:
     return run
 
 
+def _check_mergeable(src: Path, dst: Path) -> None:
+    """Raise ConfigError if a file of ``src`` would land where ``dst`` has a directory."""
+    for entry in src.iterdir():
+        dest = dst / entry.name
+        if entry.is_dir() and not entry.is_symlink():
+            if dest.is_dir() and not dest.is_symlink():
+                _check_mergeable(entry, dest)
+        elif dest.is_dir() and not dest.is_symlink():
+            raise ConfigError(f"out: {str(dest)!r} is a directory where this run writes a file; nothing was "
+                              "written (move it away and run again)")
+
+
+def _merge(src: Path, dst: Path) -> None:
+    """Move every file of ``src`` to the same relative path under ``dst`` (each one a rename that
+    replaces a file of that name); directories are merged, nothing else of ``dst`` is touched."""
+    for entry in sorted(src.iterdir()):
+        dest = dst / entry.name
+        if entry.is_dir() and not entry.is_symlink():
+            if dest.is_dir() and not dest.is_symlink():
+                _merge(entry, dest)
+                os.rmdir(entry)
+                continue
+            if os.path.lexists(dest):
+                os.unlink(dest)  # a file or link where this run has a directory
+            os.rename(entry, dest)
+        else:
+            os.replace(entry, dest)
+
+
 class _Staging:
     """``with _Staging(out) as stage:`` a private directory to write the whole output into;
     ``stage.commit()`` moves it into ``out``; leaving the block without a commit (an error, Ctrl-C)
     removes it, so a failed run leaves nothing of its own.
 
     The staging directory is ``.<name>.<random>.tmp``: inside ``out`` when ``out`` exists (then each
-    top-level entry replaces the one of the same name, other entries of ``out`` are kept), else in
-    its nearest existing ancestor (then it is renamed to ``out``, the missing parents created only
-    at that point). Either way on the file system of ``out``, so every move is a rename.
+    file replaces the one at the same path, and nothing else of ``out`` is removed: ``--out .``
+    keeps the user's files), else in its nearest existing ancestor (then it is renamed to ``out``,
+    the missing parents created only at that point). Either way on the file system of ``out``, so
+    every move is a rename.
     """
 
     def __init__(self, out: Path):
@@ -456,18 +486,10 @@ class _Staging:
         if not self.out.exists():
             self.out.parent.mkdir(parents=True, exist_ok=True)
             os.rename(self.path, self.out)
-            self.path = self.out
-            return
-        old = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.", suffix=".old.tmp", dir=self.out))
-        for entry in sorted(self.path.iterdir()):
-            dest = self.out / entry.name
-            if dest.is_dir() and not dest.is_symlink():
-                os.rename(dest, old / entry.name)     # a previous run's c/ or linear/: replaced whole
-            elif os.path.lexists(dest) and entry.is_dir():
-                os.unlink(dest)
-            os.replace(entry, dest)
-        os.rmdir(self.path)
-        shutil.rmtree(old, ignore_errors=True)
+        else:
+            _check_mergeable(self.path, self.out)  # before anything moves: all of the run or none of it
+            _merge(self.path, self.out)
+            os.rmdir(self.path)
         self.path = self.out
 
     def __exit__(self, exc_type, exc, tb):

@@ -91,14 +91,23 @@ def test_a_failed_paper_leaves_an_existing_out_as_it_was(tmp_path, monkeypatch):
 def test_a_paper_run_moves_its_output_into_place(tmp_path, monkeypatch):
     out = tmp_path / "out"
     (out / "c").mkdir(parents=True)
-    (out / "c" / "stale.c").write_text("from an older run")
+    (out / "c" / "main.c").write_text("from an older run")
+    (out / "c" / "mine.c").write_text("the user's, in c/")
     (out / "notes.txt").write_text("the user's")
+    (out / "report.md").mkdir()  # a directory where the run has a file: the move fails, nothing is lost
     monkeypatch.setattr(paper, "_run_into", lambda out_, backend, duration, log: _write_some(out_))
+    with pytest.raises(ConfigError, match=r"out: .*report\.md' is a directory where this run writes a file; nothing"):
+        paper.run_paper(out)
+    assert (out / "c" / "main.c").read_text() == "from an older run"  # all or nothing
+    assert (out / "c" / "mine.c").is_file() and (out / "notes.txt").is_file() and (out / "report.md").is_dir()
+    assert sorted(p.name for p in out.iterdir()) == ["c", "notes.txt", "report.md"]
+    (out / "report.md").rmdir()
     run = paper.run_paper(out)
     assert run.out == out and run.files == [out / "report.md"] and run.n_files == 2
     assert (out / "report.md").read_text() == "new report\n"
-    assert sorted(p.name for p in (out / "c").iterdir()) == ["main.c"]  # c/ replaced whole
-    assert (out / "notes.txt").read_text() == "the user's"               # other entries kept
+    assert (out / "c" / "main.c").read_text().startswith("int main")   # replaced file by file
+    assert (out / "c" / "mine.c").read_text() == "the user's, in c/"    # nothing of the user's removed
+    assert (out / "notes.txt").read_text() == "the user's"
     assert sorted(p.name for p in out.iterdir()) == ["c", "notes.txt", "report.md"]
     fresh = tmp_path / "x" / "y"
     run = paper.run_paper(fresh)
