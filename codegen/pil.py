@@ -49,16 +49,20 @@ from __future__ import annotations
 
 import argparse
 import re
+import shutil
+import subprocess
 import sys
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Mapping, Sequence
 
-from symbolic.errors import ConfigError, check_c_name, check_duration, check_instance, check_scalar
+from symbolic.errors import CompilerError, ConfigError, check_c_name, check_duration, check_instance, check_int, \
+    check_scalar
 
-__all__ = ["PIL_FILES", "PIL_RTOL", "PIL_STACK_SIZE", "PIL_HUGE_ANGLES", "StepSignature", "step_signature",
-           "pil_sources", "write_pil", "main"]
+__all__ = ["PIL_FILES", "PIL_RTOL", "PIL_STACK_SIZE", "PIL_HUGE_ANGLES", "PIL_TOOLS", "StepSignature",
+           "step_signature", "pil_sources", "write_pil", "PilGroup", "PilReport", "parse_pil_output", "pil_available",
+           "run_pil", "main"]
 
 PIL_FILES = ("pil_format.h", "pil_target.h", "pil_startup.c", "pil_semihost.c", "pil_main.c",
              "pil_mps2_an386.ld", "pil_record.c", "pil_compare.c", "pil.mk")
@@ -76,6 +80,10 @@ PIL_STACK_SIZE = 16384
 
 PIL_HUGE_ANGLES = (1.0e4, 1.0e30)
 """Joint angles [rad] of the extra steps that exercise libm's large-argument reduction."""
+
+PIL_TOOLS = ("make", "cc", "arm-none-eabi-gcc", "qemu-system-arm")
+"""The programs ``make -f pil.mk pil`` runs (Debian: make, gcc, gcc-arm-none-eabi with
+libnewlib-arm-none-eabi, qemu-system-arm)."""
 
 _TEMPLATE = re.compile(r"\{\{(\w+)\}\}")
 _ROLES = ("params", "in", "state", "out")
@@ -296,6 +304,172 @@ def write_pil(bundle_dir, *, duration: float = 10.0, rtol: float = PIL_RTOL) -> 
         (d / name).write_text(text, newline="\n")
         paths.append(d / name)
     return paths
+
+
+@dataclass(frozen=True)
+class PilGroup:
+    """The comparison of one group of values (``"tau"``, ``"log"`` or ``"state"``) over a PIL run.
+
+    Attributes
+    ----------
+    name : str
+        The group.
+    n, identical : int
+        Values compared, and how many of them are bit-identical.
+    abs_max : float
+        Largest |target - host| (0.0 when all are identical; inf for a NaN on one side).
+    rel_max : float
+        Largest |target - host| / (the entry's largest |host| over the run).
+    ok : bool
+        ``rel_max <= rtol``.
+    """
+
+    name: str
+    n: int
+    identical: int
+    abs_max: float
+    rel_max: float
+    ok: bool
+
+
+@dataclass(frozen=True)
+class PilReport:
+    """What ``make -f pil.mk pil`` printed, parsed (:func:`parse_pil_output`).
+
+    Attributes
+    ----------
+    samples : int
+        Steps run on the target.
+    stack, stack_huge, stack_program : int
+        Stack high-water mark [B], painted, libm included: of the step on the recorded inputs, of
+        the step with huge joint angles (:data:`PIL_HUGE_ANGLES`), of the whole program.
+    instructions : tuple of int
+        (min, mean, max) instructions per step (QEMU ``-icount``; not cycles).
+    calibration : int
+        What the counter gave for a loop of 2000 instructions (2001 with its setup).
+    groups : mapping of str to PilGroup
+        ``"tau"``, ``"log"``, ``"state"``.
+    status_equal : bool
+        The step's status was the same on every sample.
+    passed : bool
+        Every status equal and every group within the tolerance.
+    output : str
+        The full output.
+    """
+
+    samples: int
+    stack: int
+    stack_huge: int
+    stack_program: int
+    instructions: tuple
+    calibration: int
+    groups: Mapping[str, PilGroup]
+    status_equal: bool
+    passed: bool
+    output: str
+
+
+_RE_STEPS = re.compile(r"^pil: (\d+) steps of \w+ on the target", re.M)
+_RE_STACK = re.compile(r"libm included\): (\d+) B on the recorded inputs, (\d+) B with huge joint angles; "
+                       r"whole program (\d+) B")
+_RE_INSN = re.compile(r"not cycles\): min (\d+), mean (\d+), max (\d+) \(check: a loop of \d+ instructions "
+                      r"counted as (\d+)\)")
+_RE_GROUP = re.compile(r"^pil: (tau|log|state) +(\d+)/(\d+) bit-identical(?:; largest difference (\S+) absolute, "
+                       r"(\S+) of its scale \(sample \d+, entry \d+\))? -> (ok|OUTSIDE RTOL)$", re.M)
+
+
+def parse_pil_output(text: str) -> PilReport:
+    """Parse the output of ``make -f pil.mk pil`` (the target's report and the comparison).
+
+    Parameters
+    ----------
+    text : str
+        Everything ``make`` printed (stdout and stderr).
+
+    Returns
+    -------
+    PilReport
+        The figures, named.
+
+    Raises
+    ------
+    CompilerError
+        The output lacks the target's report or the comparison (the build or the run failed);
+        the message ends with the output's last lines.
+    """
+    steps, stack, insn = _RE_STEPS.search(text), _RE_STACK.search(text), _RE_INSN.search(text)
+    groups = {m.group(1): PilGroup(name=m.group(1), n=int(m.group(3)), identical=int(m.group(2)),
+                                   abs_max=float(m.group(4) or 0.0), rel_max=float(m.group(5) or 0.0),
+                                   ok=m.group(6) == "ok") for m in _RE_GROUP.finditer(text)}
+    if steps is None or stack is None or insn is None or set(groups) != {"tau", "log", "state"}:
+        tail = "\n".join(text.strip().splitlines()[-15:])
+        raise CompilerError(f"make -f pil.mk pil: the target's report or the comparison is missing; its output "
+                            f"ends with:\n{tail}")
+    status_equal = "status differs" not in text
+    return PilReport(samples=int(steps.group(1)), stack=int(stack.group(1)), stack_huge=int(stack.group(2)),
+                     stack_program=int(stack.group(3)), instructions=tuple(int(insn.group(i)) for i in (1, 2, 3)),
+                     calibration=int(insn.group(4)), groups=groups, status_equal=status_equal,
+                     passed=status_equal and all(g.ok for g in groups.values()), output=text)
+
+
+def pil_available() -> bool:
+    """True when every program of :data:`PIL_TOOLS` is on PATH (nothing is run)."""
+    return all(shutil.which(t) is not None for t in PIL_TOOLS)
+
+
+def run_pil(bundle_dir, *, duration: float | None = None, rtol: float | None = None, jobs: int = 2,
+            timeout: float = 900.0) -> PilReport:
+    """Run ``make -f pil.mk pil`` in a bundle directory and parse what it printed.
+
+    Parameters
+    ----------
+    bundle_dir : str or path-like
+        A float bundle with the PIL files (:func:`write_pil`); the build goes to its ``build/pil/``.
+    duration : float, optional
+        Recorded time [s] (``PIL_DURATION``; default the one in ``pil.mk``).
+    rtol : float, optional
+        ``PIL_RTOL`` (default the one in ``pil.mk``).
+    jobs : int
+        ``make -j``, >= 1.
+    timeout : float
+        Seconds before the whole run is stopped, > 0.
+
+    Returns
+    -------
+    PilReport
+        The figures; ``passed`` is False when the comparison failed (make's exit status 1).
+
+    Raises
+    ------
+    ConfigError
+        ``bundle_dir`` has no ``pil.mk``, or a bad ``duration``, ``rtol``, ``jobs`` or ``timeout``.
+    CompilerError
+        A program of :data:`PIL_TOOLS` is missing, or the build or the QEMU run failed (with
+        the output).
+    """
+    d = Path(bundle_dir)
+    if not (d / "pil.mk").is_file():
+        raise ConfigError(f"bundle_dir: expected a float bundle with pil.mk (python -m codegen.pil DIR adds it), "
+                          f"got {str(d)!r}")
+    jobs = check_int("jobs", jobs, 1, ConfigError)
+    timeout = check_scalar("timeout", timeout, ConfigError, bound="positive")
+    cmd = ["make", f"-j{jobs}", "-f", "pil.mk", "pil"]
+    if duration is not None:
+        cmd.append(f"PIL_DURATION={check_duration('duration', duration)!r}")
+    if rtol is not None:
+        cmd.append(f"PIL_RTOL={check_scalar('rtol', rtol, ConfigError, bound='nonnegative')!r}")
+    missing = [t for t in PIL_TOOLS if shutil.which(t) is None]
+    if missing:
+        raise CompilerError(f"{', '.join(missing)}: not found on PATH; the processor-in-the-loop run needs "
+                            f"{', '.join(PIL_TOOLS)} (Debian: apt-get install make gcc gcc-arm-none-eabi "
+                            f"libnewlib-arm-none-eabi qemu-system-arm, as root)")
+    # check=False: a failed comparison (exit 1) is a result; parse_pil_output raises for the rest
+    run = subprocess.run(cmd, cwd=d, capture_output=True, text=True, timeout=timeout, check=False)
+    report = parse_pil_output(run.stdout + run.stderr)
+    if run.returncode != 0 and report.passed:
+        raise CompilerError(f"{' '.join(cmd)}: exit status {run.returncode} after a passing comparison:\n"
+                            f"{(run.stderr or run.stdout).strip()}")
+    return report
 
 
 def main(argv=None) -> int:

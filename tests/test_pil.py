@@ -16,8 +16,9 @@ import numpy as np
 import pytest
 
 from codegen.cross import arm_toolchain_available
-from codegen.pil import PIL_FILES, PIL_RTOL, main, pil_sources, step_signature, write_pil
-from symbolic.errors import ConfigError
+from codegen.pil import (PIL_FILES, PIL_RTOL, main, parse_pil_output, pil_available, pil_sources, run_pil,
+                         step_signature, write_pil)
+from symbolic.errors import CompilerError, ConfigError
 
 BUNDLE = Path(__file__).resolve().parents[1] / "generated" / "paper" / "float"
 CTRL = "paper_fnnsmc"
@@ -33,7 +34,7 @@ int x_step(const x_params *, const x_in *in,
 """
 
 needs_pil = pytest.mark.skipif(
-    not arm_toolchain_available() or any(shutil.which(t) is None for t in ("qemu-system-arm", "cc", "make")),
+    not arm_toolchain_available() or not pil_available(),
     reason="processor-in-the-loop needs qemu-system-arm, arm-none-eabi-gcc, cc and make "
            "(apt-get install qemu-system-arm gcc-arm-none-eabi libnewlib-arm-none-eabi, as root)")
 
@@ -106,6 +107,49 @@ def test_write_pil_needs_a_bundle(tmp_path, capsys):
     assert "bundle_dir: expected a bundle directory" in capsys.readouterr().err
 
 
+#: What make -f pil.mk pil prints at the end (a passing run, then a failing comparison).
+OUTPUT = """\
+pil: 200 steps of paper_fnnsmc on the target (QEMU mps2-an386, Cortex-M4F)
+pil: stack high-water mark of paper_fnnsmc_step (painted, libm included): 1160 B on the recorded inputs, \
+1604 B with huge joint angles; whole program 1272 B
+pil: instructions per step (QEMU -icount, not cycles): min 5261, mean 5346, max 5416 (check: a loop of 2000 \
+instructions counted as 2001)
+pil: 200 samples compared, host float build against the target (RTOL 1e-05)
+pil: tau    380/400 bit-identical; largest difference 7.63e-06 absolute, 5.55e-08 of its scale (sample 135, entry 0) -> ok
+pil: log    2000/2000 bit-identical -> ok
+pil: state  14000/14400 bit-identical; largest difference 1.49e-08 absolute, 1.5e-07 of its scale (sample 9, entry 39) -> ok
+"""
+
+
+def test_parse_pil_output():
+    r = parse_pil_output(OUTPUT)
+    assert (r.samples, r.stack, r.stack_huge, r.stack_program) == (200, 1160, 1604, 1272)
+    assert r.instructions == (5261, 5346, 5416) and r.calibration == 2001
+    assert r.groups["tau"].identical == 380 and r.groups["tau"].n == 400 and r.groups["tau"].rel_max == 5.55e-08
+    assert r.groups["log"].abs_max == 0.0 and r.groups["state"].abs_max == 1.49e-08
+    assert r.passed and r.status_equal
+    bad = OUTPUT.replace("(sample 135, entry 0) -> ok", "(sample 135, entry 0) -> OUTSIDE RTOL")
+    assert not parse_pil_output(bad).passed and not parse_pil_output(bad).groups["tau"].ok
+    bad = OUTPUT + "pil: status differs on 1 samples (first: sample 150) -> FAIL\n"
+    assert not parse_pil_output(bad).passed and not parse_pil_output(bad).status_equal
+    with pytest.raises(CompilerError, match=r"(?s)the target's report or the comparison is missing; its output ends "
+                                            r"with:\npil: 200 steps.*\nmake: \*\*\* \[pil.mk:40: pil\] Error 2$"):
+        parse_pil_output(OUTPUT.split("pil: 200 samples compared")[0] + "make: *** [pil.mk:40: pil] Error 2\n")
+
+
+def test_run_pil_errors(tmp_path, monkeypatch):
+    with pytest.raises(ConfigError, match="bundle_dir: expected a float bundle with pil.mk"):
+        run_pil(tmp_path)
+    (tmp_path / "pil.mk").write_text("pil:\n")
+    with pytest.raises(ConfigError, match="jobs: expected an integer >= 1"):
+        run_pil(tmp_path, jobs=0)
+    with pytest.raises(ConfigError, match="duration: expected a time > 0 s"):
+        run_pil(tmp_path, duration=-1.0)
+    monkeypatch.setenv("PATH", str(tmp_path))  # nothing on PATH
+    with pytest.raises(CompilerError, match="make, cc, arm-none-eabi-gcc, qemu-system-arm: not found on PATH"):
+        run_pil(tmp_path)
+
+
 def _outputs(path: Path, n_out: int):
     """(status, values) of a PIL output file (pil_format.h): per sample, tau, log and the state after."""
     rec = np.frombuffer(path.read_bytes()[16:], dtype=np.dtype([("status", "<i4"), ("v", "<f4", (n_out,))]))
@@ -122,23 +166,16 @@ def test_make_pil_on_qemu(tmp_path):
     paths = write_pil(bundle)
     assert [p.name for p in paths] == list(PIL_FILES)
     assert (bundle / "pil.mk").read_text().split("\n", 1)[0] == "# " + _header().split("\n", 1)[0][3:-3]
-    run = subprocess.run(["make", "-j2", "-f", "pil.mk", "pil", "PIL_DURATION=0.2"], cwd=bundle,
-                         capture_output=True, text=True, timeout=300)
-    assert run.returncode == 0, run.stdout + run.stderr
-    out = run.stdout
-    assert re.search(rf"pil: 200 steps of {CTRL} on the target", out), out
-    m = re.search(r"libm included\): (\d+) B on the recorded inputs, (\d+) B with huge joint angles", out)
-    assert m, out
-    normal, huge = int(m.group(1)), int(m.group(2))
+    r = run_pil(bundle, duration=0.2)
+    out = r.output
+    assert r.passed and r.samples == 200, out
     # the step's own frames alone are ~900 B (make arm); the painted figure adds libm, and the
-    # huge-angle argument reduction of sinf/cosf needs more (measured 1000 B and 1444 B)
-    assert 500 < normal <= huge < 16384, out
-    m = re.search(r"instructions per step \(QEMU -icount, not cycles\): min (\d+), mean (\d+), max (\d+) "
-                  r"\(check: a loop of 2000 instructions counted as (\d+)\)", out)
-    assert m and 0 < int(m.group(1)) <= int(m.group(2)) <= int(m.group(3)), out
-    assert abs(int(m.group(4)) - 2000) <= 2 and "WARNING" not in out, out  # the loop's setup: 1 instruction
-    for group in ("tau", "log", "state"):
-        assert re.search(rf"pil: {group} +\d+/\d+ bit-identical.* -> ok", out), out
+    # huge-angle argument reduction of sinf/cosf needs more (measured 1160 B and 1604 B)
+    assert 500 < r.stack <= r.stack_huge < r.stack_program + 1000 < 16384, out
+    assert 0 < r.instructions[0] <= r.instructions[1] <= r.instructions[2], out
+    assert abs(r.calibration - 2000) <= 2 and "WARNING" not in out, out  # the loop's setup: 1 instruction
+    assert r.groups["tau"].n == 400 and r.groups["state"].n == 200 * int(
+        re.search(r"#define PAPER_FNNSMC_N_STATE (\d+)", _header()).group(1)), out
 
     pil = bundle / "build" / "pil"
     header = _header()
