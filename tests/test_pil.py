@@ -115,9 +115,11 @@ pil: stack high-water mark of paper_fnnsmc_step (painted, libm included): 1160 B
 pil: instructions per step (QEMU -icount, not cycles): min 5261, mean 5346, max 5416 (check: a loop of 2000 \
 instructions counted as 2001)
 pil: 200 samples compared, host float build against the target (RTOL 1e-05)
-pil: tau    380/400 bit-identical; largest difference 7.63e-06 absolute, 5.55e-08 of its scale (sample 135, entry 0) -> ok
+pil: tau    380/400 bit-identical; largest difference 7.63e-06 absolute, 5.55e-08 of its scale \
+(sample 135, entry 0) -> ok
 pil: log    2000/2000 bit-identical -> ok
-pil: state  14000/14400 bit-identical; largest difference 1.49e-08 absolute, 1.5e-07 of its scale (sample 9, entry 39) -> ok
+pil: state  14000/14400 bit-identical; largest difference 1.49e-08 absolute, 1.5e-07 of its scale \
+(sample 9, entry 39) -> ok
 """
 
 
