@@ -136,6 +136,9 @@ class BatchRollout:
         Threads of the ``map`` over the runs of one call (``Function.map(B, "thread", threads)``).
     chunk : int, optional
         Samples per compiled call (default :data:`fnnsmc_cg.simulate.DEFAULT_CHUNK`, at most the run).
+    cse : bool
+        Merge common subexpressions of the sample (``casadi.cse``; default True: the same values,
+        fewer instructions).
 
     Attributes
     ----------
@@ -159,7 +162,7 @@ class BatchRollout:
     """
 
     def __init__(self, controller, scenario="nominal", *, duration: float | None = None, n_sub: int | None = None,
-                 backend: str = "c", threads: int = 1, chunk: int | None = None):
+                 backend: str = "c", threads: int = 1, chunk: int | None = None, cse: bool = True):
         t0 = time.perf_counter()
         check_choice("backend", backend, ("c", "vm"), ConfigError)
         self.ctrl: Controller = resolve_controller(controller)
@@ -178,6 +181,7 @@ class BatchRollout:
         K = DEFAULT_CHUNK if chunk is None else check_int("chunk", chunk, 1, ConfigError)
         self.K = min(K, self.N) if backend == "vm" else K
         self.backend = backend
+        self.cse = bool(cse)
         self.param_names = PLANT_PARAM_NAMES
         self.theta0 = np.array([scenario_payload(sc), 1.0, 1.0])
         self.n_chunks = -(-self.N // self.K)
@@ -213,7 +217,12 @@ class BatchRollout:
         dist = sc.disturbance_function()
         x_next = rk4_hold(plant.bound(theta), dist, t, x, tau, ctrl.Ts, self.n_sub)
         base = f"{ctrl.name}_{sc.name}_{m0.name}_batch{K}_r{self.n_sub}"
-        sample = ca.Function(f"{base}_sample", ins, [x_next, state_next, tau], names, ["x_next", "state_next", "tau"])
+        # common subexpressions merged (the two payload models share their trigonometry, the RK4
+        # stages their reference): about a fifth fewer instructions, the same values bit for bit
+        outs = ca.cse([x_next, state_next, tau]) if self.cse else [x_next, state_next, tau]
+        sample = ca.Function(f"{base}{'' if self.cse else '_nocse'}_sample", ins, outs, names,
+                             ["x_next", "state_next", "tau"])
+        base = sample.name()[:-len("_sample")]
         acc = sample.mapaccum(f"{base}_acc", K, [1, 2], [0, 1])
         T = ca.MX.sym("t", 1, K)
         x0 = ca.MX.sym("x0", 2 * n)
