@@ -254,10 +254,19 @@ def pil_sources(header: str, *, controller: str, banner: str = "", duration: flo
         "pil_record.c": _render("pil_record.c", dict(
             common, proto=sig.declaration, forward_call=sig.call(f"{ctrl}_step", host_args),
             in_arg=host_args["in"], out_arg=host_args["out"], state_arg=host_args["state"],
-            params_in_arg=f", {host_args['params']}" if P else "")),
+            params_in_arg=f", {host_args['params']}" if P else "",
+            fault_list="q[0] = NaN, qdot[n-1] = inf" + (", the first parameter NaN" if P else ""),
+            n_faults=3 if P else 2,
+            fault_params_copy=(f"        {ctrl}_params bad_params = *{host_args['params']};\n"
+                               f"        const {ctrl}_real nan = NAN;\n" if P else ""),
+            fault_params_case=("        case 2:\n            memcpy(&bad_params, &nan, sizeof nan);\n"
+                               "            break;\n" if P else ""),
+            fault_call=sig.call("record_step", dict(host_args, params="&bad_params", **{"in": "&bad_in"})),
+            record_call=sig.call("record_step", host_args))),
         "pil_compare.c": _render("pil_compare.c", common),
         "pil.mk": _render("pil.mk", dict(
             common, duration=repr(duration), rtol=repr(rtol), ctrl_src=" ".join(sources),
+            fault_mk=", a NaN parameter" if P else "",
             ctrl_headers=" ".join(s[:-2] + ".h" for s in sources))),
     }
     return files
@@ -351,6 +360,8 @@ class PilReport:
         ``"tau"``, ``"log"``, ``"state"``.
     status_equal : bool
         The step's status was the same on every sample.
+    not_ok : int
+        Samples whose status (on the host) was not OK (0 unless ``PIL_FAULTS=1``).
     passed : bool
         Every status equal and every group within the tolerance.
     output : str
@@ -365,6 +376,7 @@ class PilReport:
     calibration: int
     groups: Mapping[str, PilGroup]
     status_equal: bool
+    not_ok: int
     passed: bool
     output: str
 
@@ -374,6 +386,7 @@ _RE_STACK = re.compile(r"libm included\): (\d+) B on the recorded inputs, (\d+) 
                        r"whole program (\d+) B")
 _RE_INSN = re.compile(r"not cycles\): min (\d+), mean (\d+), max (\d+) \(check: a loop of \d+ instructions "
                       r"counted as (\d+)\)")
+_RE_STATUS = re.compile(r"^pil: status (\d+)/(\d+) equal, (\d+) of them not OK on the host -> (ok|FAIL)$", re.M)
 _RE_GROUP = re.compile(r"^pil: (tau|log|state) +(\d+)/(\d+) bit-identical(?:; largest difference (\S+) absolute, "
                        r"(\S+) of its scale \(sample \d+, entry \d+\))? -> (ok|OUTSIDE RTOL)$", re.M)
 
@@ -397,18 +410,20 @@ def parse_pil_output(text: str) -> PilReport:
         The output lacks the target's report or the comparison (the build or the run failed);
         the message ends with the output's last lines.
     """
-    steps, stack, insn = _RE_STEPS.search(text), _RE_STACK.search(text), _RE_INSN.search(text)
+    steps, stack, insn, status = (_RE_STEPS.search(text), _RE_STACK.search(text), _RE_INSN.search(text),
+                                  _RE_STATUS.search(text))
     groups = {m.group(1): PilGroup(name=m.group(1), n=int(m.group(3)), identical=int(m.group(2)),
                                    abs_max=float(m.group(4) or 0.0), rel_max=float(m.group(5) or 0.0),
                                    ok=m.group(6) == "ok") for m in _RE_GROUP.finditer(text)}
-    if steps is None or stack is None or insn is None or set(groups) != {"tau", "log", "state"}:
+    if steps is None or stack is None or insn is None or status is None or set(groups) != {"tau", "log", "state"}:
         tail = "\n".join(text.strip().splitlines()[-15:])
         raise CompilerError(f"make -f pil.mk pil: the target's report or the comparison is missing; its output "
                             f"ends with:\n{tail}")
-    status_equal = "status differs" not in text
+    status_equal = status.group(4) == "ok"
     return PilReport(samples=int(steps.group(1)), stack=int(stack.group(1)), stack_huge=int(stack.group(2)),
                      stack_program=int(stack.group(3)), instructions=tuple(int(insn.group(i)) for i in (1, 2, 3)),
                      calibration=int(insn.group(4)), groups=groups, status_equal=status_equal,
+                     not_ok=int(status.group(3)),
                      passed=status_equal and all(g.ok for g in groups.values()), output=text)
 
 
@@ -417,8 +432,8 @@ def pil_available() -> bool:
     return all(shutil.which(t) is not None for t in PIL_TOOLS)
 
 
-def run_pil(bundle_dir, *, duration: float | None = None, rtol: float | None = None, jobs: int = 2,
-            timeout: float = 900.0) -> PilReport:
+def run_pil(bundle_dir, *, duration: float | None = None, rtol: float | None = None, faults: bool = False,
+            jobs: int = 2, timeout: float = 900.0) -> PilReport:
     """Run ``make -f pil.mk pil`` in a bundle directory and parse what it printed.
 
     Parameters
@@ -429,6 +444,9 @@ def run_pil(bundle_dir, *, duration: float | None = None, rtol: float | None = N
         Recorded time [s] (``PIL_DURATION``; default the one in ``pil.mk``).
     rtol : float, optional
         ``PIL_RTOL`` (default the one in ``pil.mk``).
+    faults : bool
+        ``PIL_FAULTS=1``: every 50th sample is preceded by one recorded step on faulty inputs (a
+        NaN q, an infinite qdot, a NaN parameter), so the error paths are compared too.
     jobs : int
         ``make -j``, >= 1.
     timeout : float
@@ -453,7 +471,7 @@ def run_pil(bundle_dir, *, duration: float | None = None, rtol: float | None = N
                           f"got {str(d)!r}")
     jobs = check_int("jobs", jobs, 1, ConfigError)
     timeout = check_scalar("timeout", timeout, ConfigError, bound="positive")
-    cmd = ["make", f"-j{jobs}", "-f", "pil.mk", "pil"]
+    cmd = ["make", f"-j{jobs}", "-f", "pil.mk", "pil", f"PIL_FAULTS={1 if faults else 0}"]
     if duration is not None:
         cmd.append(f"PIL_DURATION={check_duration('duration', duration)!r}")
     if rtol is not None:

@@ -115,6 +115,7 @@ pil: stack high-water mark of paper_fnnsmc_step (painted, libm included): 1160 B
 pil: instructions per step (QEMU -icount, not cycles): min 5261, mean 5346, max 5416 (check: a loop of 2000 \
 instructions counted as 2001)
 pil: 200 samples compared, host float build against the target (RTOL 1e-05)
+pil: status 200/200 equal, 0 of them not OK on the host -> ok
 pil: tau    380/400 bit-identical; largest difference 7.63e-06 absolute, 5.55e-08 of its scale \
 (sample 135, entry 0) -> ok
 pil: log    2000/2000 bit-identical -> ok
@@ -129,11 +130,13 @@ def test_parse_pil_output():
     assert r.instructions == (5261, 5346, 5416) and r.calibration == 2001
     assert r.groups["tau"].identical == 380 and r.groups["tau"].n == 400 and r.groups["tau"].rel_max == 5.55e-08
     assert r.groups["log"].abs_max == 0.0 and r.groups["state"].abs_max == 1.49e-08
-    assert r.passed and r.status_equal
+    assert r.passed and r.status_equal and r.not_ok == 0
     bad = OUTPUT.replace("(sample 135, entry 0) -> ok", "(sample 135, entry 0) -> OUTSIDE RTOL")
     assert not parse_pil_output(bad).passed and not parse_pil_output(bad).groups["tau"].ok
-    bad = OUTPUT + "pil: status differs on 1 samples (first: sample 150) -> FAIL\n"
+    bad = OUTPUT.replace("200/200 equal, 0 of them not OK on the host -> ok", "199/200 equal, 3 of them not OK "
+                         "on the host -> FAIL")
     assert not parse_pil_output(bad).passed and not parse_pil_output(bad).status_equal
+    assert parse_pil_output(bad).not_ok == 3
     with pytest.raises(CompilerError, match=r"(?s)the target's report or the comparison is missing; its output ends "
                                             r"with:\npil: 200 steps.*\nmake: \*\*\* \[pil.mk:40: pil\] Error 2$"):
         parse_pil_output(OUTPUT.split("pil: 200 samples compared")[0] + "make: *** [pil.mk:40: pil] Error 2\n")
@@ -249,3 +252,13 @@ def test_make_pil_on_qemu(tmp_path):
     assert cmp.returncode == 1, cmp.stdout + cmp.stderr
     assert re.search(r"pil: tau .*largest difference inf absolute, inf of its scale \(sample 10, entry 0\) -> OUTSIDE",
                      cmp.stdout), cmp.stdout
+
+    # faults injected before samples 50, 100 and 150 (NaN q, inf qdot, NaN parameter or NaN q again):
+    # the target's error statuses and zero outputs equal the host's, and the loop goes on
+    r = run_pil(bundle, duration=0.2, faults=True)
+    assert r.passed and r.samples == 203 and r.not_ok == 3, r.output
+    status, values = _outputs(pil / "host_out.bin", n_out)
+    bad = np.flatnonzero(status)
+    np.testing.assert_array_equal(bad, [50, 101, 152])  # each fault record precedes its sample
+    assert np.all(values[bad, :n + n_log] == 0)  # tau = 0 and log = 0 on an error
+    np.testing.assert_array_equal(values[bad, n + n_log:], values[bad - 1, n + n_log:])  # state unchanged
