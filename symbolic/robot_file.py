@@ -84,7 +84,7 @@ DH_KEYS = ("joint", "d", "a", "alpha", "offset", "theta", "motor_inertia", "gear
 #: Keys of a ``[[joint]]`` row.
 JOINT_KEYS = ("name", "type", "xyz", "rpy", "axis", "armature", "body") + _COMMON_ROW
 _LIMIT_KEYS = ("q_min", "q_max", "qdot_max", "tau_max")
-#: Largest robot file read [bytes] (a 7-joint arm is about 2 KB; also stops ``/dev/zero``).
+#: Largest robot file read [bytes] (the shipped 7-joint panda.toml is 3.3 KB; also stops ``/dev/zero``).
 MAX_FILE_BYTES = 1_000_000
 
 
