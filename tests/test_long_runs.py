@@ -61,3 +61,40 @@ def test_metrics_only_memory_does_not_grow_and_logged_memory_is_per_sample():
     # the record itself plus one chunk and the sums (the metrics-only peak): nothing copied at the end
     assert logged <= per_sample * r.n_samples + 1.1 * short + 50_000
     assert logged >= per_sample * r.n_samples
+
+
+def _table() -> None:
+    """Print the README's 600 s table: every controller in every scenario, backend c, logged."""
+    import time
+
+    from fnnsmc_cg.metrics import compute_metrics
+    print("| scenario | controller | max \\|e\\| [rad] | max \\|e\\|, last 300 s | max \\|tau\\| [N m] | adaptive norm, max "
+          "| integrator at 600 s | wall [s] |")
+    print("|---|---|---|---|---|---|---|---|")
+    for sname in ("nominal", "payload", "disturbance"):
+        for cname in ("pid", "af", "fnnsmc", "smc", "ct"):
+            ctrl = presets.get_controller(cname)
+            t0 = time.perf_counter()
+            r = simulate(ctrl, sname, duration=600.0)
+            wall = time.perf_counter() - t0
+            if r.diverged is not None or not (np.isfinite(r.log).all() and np.isfinite(r.state_final).all()):
+                raise SystemExit(f"{cname} in {sname}: diverged {r.diverged}")
+            m = compute_metrics(r)
+            norm = next((nm for nm in ("W_norm", "theta_norm") if nm in r.log_names), None)
+            adapt = f"{norm.split('_')[0]} {np.max(r.signal(norm)):.4g}" if norm else "-"
+            ints = [v for nm, v in zip(ctrl.state_names, r.state_final) if nm.startswith(("int_e", "sigma"))]
+            print(f"| {sname} | {cname} | {max(m.max_error):.3g} | {max(m.max_error_last_half):.3g} | "
+                  f"{max(m.max_torque):.4g} | {adapt} | {', '.join(f'{v:.3g}' for v in ints) or '-'} | {wall:.1f} |",
+                  flush=True)
+    for dur, log in ((60.0, False), (600.0, False), (60.0, True)):
+        simulate("fnnsmc", "nominal", duration=1.0, log=log)
+        tracemalloc.start()
+        r = simulate("fnnsmc", "nominal", duration=dur, log=log)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        print(f"fnnsmc nominal {dur:g} s log={log}: tracemalloc peak {peak / 1e6:.3f} MB "
+              f"({peak / r.n_samples:.1f} B per sample)")
+
+
+if __name__ == "__main__":        # python tests/test_long_runs.py: the README's figures
+    _table()
