@@ -769,7 +769,7 @@ _REQUIRED_TOP = ("q0", "reference")
 
 def _check_keys(where: str, table, allowed: Sequence[str], required: Sequence[str] = ()) -> None:
     if not isinstance(table, Mapping):
-        raise ConfigError(f"{where}: expected a table, got {_show(table)}")
+        raise ConfigError(f"{where or 'scenario'}: expected a table, got {_show(table)}")
     for key in table:
         if key not in allowed:
             raise ConfigError(f"{where + '.' if where else ''}{key}: unknown key (expected one of {', '.join(allowed)})")

@@ -9,8 +9,9 @@ import re
 
 import pytest
 
-from fnnsmc_cg import cli, scenarios
+from fnnsmc_cg import checks, cli, paper, plots, robots, scenarios
 from fnnsmc_cg.checks import MAX_CHECK_SAMPLES
+from symbolic.errors import ConfigError, ModelError
 
 _SIM = ["simulate", "--controller", "pid", "--backend", "vm"]
 
@@ -198,3 +199,43 @@ def test_a_failed_write_among_several_outputs_names_them(tmp_path, monkeypatch, 
     argv = _SIM + ["--json", "a.json", "--csv", "b.csv"]
     _assert_one_line(*_drive(argv, tmp_path, monkeypatch, capsys), "simulate",
                      r"No space left on device \(writing --json or --csv\)")
+
+
+# -- the Python API of the same modules: the same messages, as exceptions ------------------------------------------
+_s = scenarios
+API_CASES = [
+    (lambda: _s.SineTerm(1e308, 1.0), ConfigError, r"SineTerm\.amplitude: expected a number of magnitude <= 1e\+06"),
+    (lambda: _s.SineTerm(10 ** 400, 1.0), ConfigError, r"SineTerm\.amplitude: expected a number of magnitude"),
+    (lambda: _s.SineTerm(0.1, float("nan")), ConfigError, r"SineTerm\.omega: expected a finite number, got nan"),
+    (lambda: _s.JointReference(0.0, (_s.SineTerm(0.1, 1.0),) * (_s.MAX_TERMS + 1)), ConfigError,
+     rf"JointReference\.terms: expected at most {_s.MAX_TERMS} sine terms"),
+    (lambda: _s.JointReference(0.0, (1.0,)), ConfigError, r"JointReference\.terms\[0\]: expected a SineTerm"),
+    (lambda: _s.DisturbanceTerm((1.0, 1e7)), ConfigError, r"DisturbanceTerm\.amplitude\[1\]: expected a number of"),
+    (lambda: _s.DisturbanceTerm((1.0,), start=-1.0), ConfigError, r"DisturbanceTerm\.start: expected a number >= 0"),
+    (lambda: _s.DisturbanceTerm((1.0,), kind="square"), ConfigError, r"DisturbanceTerm\.kind: expected one of sin"),
+    (lambda: _s.DisturbanceTerm((1.0,), start=2.0, end=1.0), ConfigError, r"DisturbanceTerm\.end: expected a time >"),
+    (lambda: _s.nominal(duration=1e308), ConfigError, r"duration: expected a number of magnitude"),
+    (lambda: _s.get_scenario("nominal", duration=float("inf")), ConfigError, r"duration: expected a finite number"),
+    (lambda: _s.get_scenario("bogus"), ConfigError, r"scenario: expected one of nominal, .* or a path to a TOML"),
+    (lambda: _s.get_scenario(3), ConfigError, r"scenario: expected a Scenario, a name or a TOML path, got int"),
+    (lambda: _s.scenario_from_dict([1, 2]), ConfigError, r"scenario: expected a table, got \[1, 2\]"),
+    (lambda: _s.scenario_from_dict({"q0": [0.1], "reference": [{}], "disturbance": [{"amplitude": [1.0]}] * 101}),
+     ConfigError, r"disturbance: expected at most 100"),
+    (lambda: checks.run_checks("paper", 0), ConfigError, r"samples: expected an integer >= 1, got 0"),
+    (lambda: checks.run_checks("paper", 10 ** 6), ConfigError, r"samples: expected an integer in \[1, 100000\]"),
+    (lambda: checks.run_checks("paper", 2.5), ConfigError, r"samples: expected an integer >= 1, got 2\.5"),
+    (lambda: checks.run_checks("paper", True), ConfigError, r"samples: expected an integer >= 1, got True"),
+    (lambda: robots.resolve_robot(""), ModelError, r"robot: expected a robot name, a \.toml robot file or a \.urdf"),
+    (lambda: robots.resolve_robot("arm.stl"), ModelError, r"robot: expected one of .* or a path to a \.toml or"),
+    (lambda: paper.check_paper_duration(1e9), ConfigError, r"duration: expected at most 1e\+07 samples"),
+    (lambda: paper.run_paper("/dev/null"), ConfigError, r"out: expected a directory, got the file '/dev/null'"),
+    (lambda: plots.save_png(None, "x.png"), ConfigError, r"fig: expected a matplotlib Figure, got NoneType"),
+]
+
+
+@pytest.mark.parametrize("call, exc, match", API_CASES)
+def test_python_api(call, exc, match, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(exc, match=match):
+        call()
+    assert list(tmp_path.iterdir()) == []
