@@ -183,6 +183,11 @@ _REAL_BLOCK = re.compile(r"#ifndef casadi_real\n#define casadi_real (\w+)\n#endi
                          r"#ifndef casadi_int\n#define casadi_int ([\w ]+)\n#endif\n")
 _ARG_GUARD = re.compile(r"arg\[(\w+)\]\? arg\[\1\]\[(\w+)\] : 0")
 _RES_GUARD = re.compile(r"if \(res\[(\w+)\]!=0\) (res\[\1\])")
+_BOOL_OPS = (  # CasADi's logic on reals, written as explicit comparisons (clang -Wfloat-conversion)
+    (re.compile(r"\((a\d+)(&&|\|\|)(a\d+)\)"), r"(\1!=0\2\3!=0)"),
+    (re.compile(r"\((a\d+)\?"), r"(\1!=0?"),
+    (re.compile(r"\(!(a\d+)\)"), r"(\1==0)"),
+)
 _UNUSED_SIG = re.compile(r"^((?:static )?int \w+\(const casadi_real\*\* arg, casadi_real\*\* res, "
                          r"casadi_int\* iw, casadi_real\* w, int mem\) ?\{)$", re.M)
 _RELEASE_SIG = re.compile(r"^((?:\w+ )*void \w+_release\(int mem\) ?\{)$", re.M)
@@ -226,6 +231,10 @@ def kernel_unit(functions, name: str, precision: str) -> dict[str, str]:
     * the per-access null checks ``arg[i] ? arg[i][k] : 0`` and ``if (res[i]!=0) res[i][k]=...`` are
       removed: the wrapper (``<ctrl>.c``, ``main.c``) passes a valid pointer for every input and
       output, which the header states as the kernel's contract;
+    * CasADi's logic on reals (``a?b:c``, ``!a``, ``a&&b``, ``a||b`` with ``a`` a real) is written
+      with explicit comparisons (``a!=0?b:c``, ``a==0``, ...): the same values (a NaN is true in
+      both forms), and clean under clang's ``-Wfloat-conversion``; ``casadi_inf``/``casadi_nan``
+      are cast to the real type (``-Wdouble-promotion``);
     * unused kernel parameters are marked ``(void)`` (``-Wunused-parameter``), and
       ``precision="float"`` rewrites literals and math calls to single precision
       (:func:`codegen.precision.to_single_precision`).
@@ -266,6 +275,10 @@ def kernel_unit(functions, name: str, precision: str) -> dict[str, str]:
                             c_src, count=1)
     c_src = _ARG_GUARD.sub(r"arg[\1][\2]", c_src)
     c_src = _RES_GUARD.sub(r"\2", c_src)
+    for pattern, repl in _BOOL_OPS:
+        c_src = pattern.sub(repl, c_src)
+    # INFINITY and NAN are float constants: cast, so a double kernel is clean under -Wdouble-promotion
+    c_src = re.sub(r"(#define casadi_(?:inf|nan)) (INFINITY|NAN)\b", r"\1 ((casadi_real)\2)", c_src)
     c_src = _UNUSED_SIG.sub(r"\1\n  (void)arg; (void)res; (void)iw; (void)w; (void)mem;", c_src)
     c_src = _RELEASE_SIG.sub(r"\1\n  (void)mem;", c_src)
     guard = name.upper() + "_H"

@@ -12,6 +12,8 @@
 #                            step within PIL_RTOL of each entry's largest magnitude over the run (pil_compare.c)
 #   make -f pil.mk pil PIL_DURATION=0.5   a shorter recording (default 10.0 s)
 #   make -f pil.mk pil PIL_TIMEOUT=       without coreutils' timeout (QEMU is otherwise stopped after 600 s)
+#   make -f pil.mk pil PIL_FAULTS=1       also every 50th sample an extra step on faulty inputs (NaN, inf, a NaN parameter):
+#                                         the error statuses and outputs of host and target compared too
 #   make -f pil.mk clean-pil
 #
 # Not bit-identical: the controller's own arithmetic is the same IEEE single-precision operations on
@@ -28,6 +30,7 @@ PIL ?= $(BUILD)/pil
 PIL_DURATION ?= 10.0
 PIL_RTOL ?= 1e-05
 PIL_ICOUNT_SHIFT ?= 6
+PIL_FAULTS ?= 0
 ARM_CC ?= arm-none-eabi-gcc
 PIL_ARM_CFLAGS ?= -std=c99 -O2 -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -ffunction-sections \
 	-fdata-sections -Wall -Wextra -Wpedantic -Wdouble-promotion -Werror
@@ -47,7 +50,7 @@ QEMU_FLAGS = -M mps2-an386 -nodefaults -display none -chardev file,id=pil,path=$
 .PHONY: pil clean-pil
 
 pil: $(PIL)/record $(PIL)/compare $(PIL)/pil.elf
-	$(PIL)/record $(PIL)/trajectory.csv $(PIL_DURATION)
+	PIL_FAULTS=$(PIL_FAULTS) $(PIL)/record $(PIL)/trajectory.csv $(PIL_DURATION)
 	$(PIL_TIMEOUT) $(QEMU) $(QEMU_FLAGS) -kernel $(PIL)/pil.elf; status=$$?; cat $(PIL)/target.txt; exit $$status
 	$(PIL)/compare $(PIL)/host_out.bin $(PIL)/target_out.bin $(PIL_RTOL)
 

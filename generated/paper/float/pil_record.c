@@ -4,7 +4,13 @@
  * -Dpaper_fnnsmc_step=pil_recorded_step so that each of its controller calls comes here.  This runs the
  * host's paper_fnnsmc_step and writes its inputs to PIL_INPUTS and its status, tau, log and the state
  * after the step to PIL_HOST_OUT (format in pil_format.h).  I/O errors exit with status 2.
+ *
+ * With PIL_FAULTS=1 in the environment, every PIL_FAULT_EVERY-th sample is preceded by one extra
+ * recorded step on a faulty copy of the inputs (q[0] = NaN, qdot[n-1] = inf, the first parameter NaN), from the same state.  Each gives
+ * an error status, which leaves the state unchanged, so main.c's loop goes on as without the
+ * fault and the target replays the same sequence: its error paths are compared too.
  */
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 
@@ -20,7 +26,12 @@
 /* main.c's paper_fnnsmc_step, renamed on its command line. */
 int pil_recorded_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *in, paper_fnnsmc_state *state, paper_fnnsmc_out *out);
 
+#define PIL_FAULT_EVERY 50 /* samples between two injected faults */
+#define PIL_N_FAULTS 3
+
 static FILE *f_in, *f_out;
+static long sample;
+static int faults;
 
 static void fail(const char *what)
 {
@@ -47,16 +58,15 @@ static void start(void)
     if (fwrite(&h, sizeof h, 1, f_in) != 1 || fwrite(&h, sizeof h, 1, f_out) != 1 || atexit(finish) != 0) {
         fail("cannot write the headers");
     }
+    faults = getenv("PIL_FAULTS") != NULL && getenv("PIL_FAULTS")[0] == '1';
 }
 
-int pil_recorded_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *in, paper_fnnsmc_state *state, paper_fnnsmc_out *out)
+/* One host step, recorded. */
+static int record_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *in, paper_fnnsmc_state *state, paper_fnnsmc_out *out)
 {
     pil_real rec_in[PIL_N_IN], rec_out[PIL_N_OUT];
     int32_t st;
     int status;
-    if (f_in == NULL) {
-        start();
-    }
     pil_pack_in(in, params, rec_in);
     status = paper_fnnsmc_step(params, in, state, out);
     st = (int32_t)status;
@@ -66,4 +76,32 @@ int pil_recorded_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *
         fail("error writing a record");
     }
     return status;
+}
+
+int pil_recorded_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *in, paper_fnnsmc_state *state, paper_fnnsmc_out *out)
+{
+    if (f_in == NULL) {
+        start();
+    }
+    if (faults && sample > 0 && sample % PIL_FAULT_EVERY == 0) {
+        paper_fnnsmc_in bad_in = *in;
+        paper_fnnsmc_params bad_params = *params;
+        const paper_fnnsmc_real nan = NAN;
+        switch ((sample / PIL_FAULT_EVERY) % PIL_N_FAULTS) {
+        case 0:
+            bad_in.q[0] = NAN;
+            break;
+        case 1:
+            bad_in.qdot[PAPER_FNNSMC_N - 1] = INFINITY;
+            break;
+        case 2:
+            memcpy(&bad_params, &nan, sizeof nan);
+            break;
+        default:
+            break;
+        }
+        (void)record_step(&bad_params, &bad_in, state, out);
+    }
+    ++sample;
+    return record_step(params, in, state, out);
 }

@@ -125,7 +125,7 @@ int main(int argc, char **argv)
     worst st = { "state", 0, 0, 0.0, 0.0, -1, -1 };
     double rtol, scale[PIL_N_OUT];
     char *end;
-    long k, status_diff = 0, first_status_diff = -1;
+    long k, status_diff = 0, first_status_diff = -1, not_ok = 0;
     int i;
 
     if (argc != 4) {
@@ -156,6 +156,7 @@ int main(int argc, char **argv)
         }
     }
     for (k = 0; k < host.n_rec; ++k) {
+        not_ok += status_of(&host, k) != 0;
         if (status_of(&host, k) != status_of(&target, k)) {
             status_diff += 1;
             first_status_diff = first_status_diff < 0 ? k : first_status_diff;
@@ -167,6 +168,8 @@ int main(int argc, char **argv)
         }
     }
     printf("pil: %ld samples compared, host float build against the target (RTOL %g)\n", host.n_rec, rtol);
+    printf("pil: status %ld/%ld equal, %ld of them not OK on the host -> %s\n", host.n_rec - status_diff,
+           host.n_rec, not_ok, status_diff == 0 ? "ok" : "FAIL");
     report(&tau, rtol);
     report(&lg, rtol);
     report(&st, rtol);
