@@ -68,6 +68,11 @@ from pathlib import Path
 
 import casadi as ca
 
+try:
+    import fcntl                        # POSIX: the advisory lock on the cache directory
+except ImportError:                     # pragma: no cover - not POSIX: installs are still atomic renames
+    fcntl = None
+
 from symbolic.errors import CompilerError, ConfigError, check_c_name, check_choice
 
 __all__ = [
@@ -504,9 +509,7 @@ def _cache_dir(cache_dir) -> Path:
 @contextlib.contextmanager
 def _locked(cache: Path, exclusive: bool):
     """An advisory ``flock`` on the cache directory: installs exclusive, checks shared (no-op without fcntl)."""
-    try:
-        import fcntl
-    except ImportError:                 # not POSIX: installs are still atomic renames
+    if fcntl is None:
         yield
         return
     fd = os.open(cache, os.O_RDONLY)

@@ -1364,4 +1364,3 @@ def _puma_links(pi2: float) -> list:
         DHLink(0.0, 0.0, -pi2, 0.34, (0, 0, 0), (0.3e-3, 0.4e-3, 0.3e-3)),
         DHLink(0.0, 0.0, 0.0, 0.09, (0, 0, 0.032), (0.15e-3, 0.15e-3, 0.04e-3)),  # not paper data
     ]
-    return dh_arm(links, gravity=(0.0, 0.0, -9.81), friction=friction, name=name)

@@ -15,8 +15,6 @@ import hashlib
 import os
 import shutil
 import stat
-import subprocess
-import sys
 import textwrap
 
 import casadi as ca
