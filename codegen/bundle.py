@@ -30,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import re
+import shutil
 import tempfile
 from dataclasses import dataclass
 from importlib import resources
@@ -525,13 +526,19 @@ class Bundle:
     files: Mapping[str, str]
 
     def write(self, out_dir) -> list[Path]:
-        """Write the files into ``out_dir`` (created if needed); returns the paths written.
+        """Write the files into ``out_dir`` (created if needed), atomically; returns the paths written.
+
+        Every file is first written into a temporary directory inside ``out_dir``, then renamed into
+        place (the files it replaces are moved aside first).  When anything fails, the files already
+        renamed are removed, the replaced ones put back, the temporary directory and an ``out_dir``
+        this call created are removed: a failed write leaves no partial bundle of its own.
 
         Parameters
         ----------
         out_dir : str or path-like
             Target directory; created with its parents if missing.  Existing files of the same
-            names are overwritten (with ``\\n`` line endings).
+            names are replaced (with ``\\n`` line endings); other files are left alone.  A file
+            name may hold sub-directories (``paper/double/Makefile``), created as needed.
 
         Returns
         -------
@@ -541,18 +548,60 @@ class Bundle:
         Raises
         ------
         ConfigError
-            ``out_dir`` exists and is not a directory.
+            ``out_dir`` exists and is not a directory, or it cannot be created or written (the
+            message names it and the reason).
         """
         out = Path(out_dir)
         if out.exists() and not out.is_dir():
             raise ConfigError(f"out: expected a directory, got the file {str(out)!r}")
-        out.mkdir(parents=True, exist_ok=True)
-        paths = []
-        for name, text in self.files.items():
-            p = out / name
-            p.write_text(text, newline="\n")
-            paths.append(p)
-        return paths
+        for name in self.files:
+            if Path(name).is_absolute() or ".." in Path(name).parts or not Path(name).parts:
+                raise ConfigError(f"files: expected relative file names inside the bundle, got {name!r}")
+        created = [p for p in (out, *out.parents) if not p.exists()]
+        moved: list[tuple[Path, Path | None]] = []  # (target, its previous version in the backup or None)
+        tmp = None
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            tmp = Path(tempfile.mkdtemp(prefix=".fnnsmc-cg-bundle-", dir=out))
+            (tmp / "new").mkdir()
+            (tmp / "old").mkdir()
+            for name, text in self.files.items():
+                (tmp / "new" / name).parent.mkdir(parents=True, exist_ok=True)
+                (tmp / "new" / name).write_text(text, newline="\n")
+            for name in self.files:
+                target = out / name
+                sub = [p for p in target.parents if p != out and out in p.parents and not p.exists()]
+                target.parent.mkdir(parents=True, exist_ok=True)
+                created[:0] = sub  # removed (innermost first) on failure
+                backup = None
+                if target.exists():
+                    backup = tmp / "old" / name
+                    backup.parent.mkdir(parents=True, exist_ok=True)
+                    os.replace(target, backup)
+                moved.append((target, backup))
+                os.replace(tmp / "new" / name, target)
+        except BaseException as exc:
+            for target, backup in reversed(moved):
+                try:
+                    if target.exists():
+                        target.unlink()
+                    if backup is not None:
+                        os.replace(backup, target)
+                except OSError:
+                    pass
+            if tmp is not None:
+                shutil.rmtree(tmp, ignore_errors=True)
+            for p in created:  # innermost first: only the directories this call made
+                try:
+                    p.rmdir()
+                except OSError:
+                    break
+            if isinstance(exc, OSError):
+                raise ConfigError(f"out: cannot write the bundle to {str(out)!r}: "
+                                  f"{exc.strerror or exc}") from exc
+            raise
+        shutil.rmtree(tmp, ignore_errors=True)
+        return [out / name for name in self.files]
 
 
 def _check_time_function(name: str, f, n_out: int, n: int) -> None:

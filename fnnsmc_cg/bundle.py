@@ -143,12 +143,14 @@ def regenerate(root="generated") -> list[Path]:
     Raises
     ------
     ConfigError
-        A bundle directory under ``root`` exists as a file.
+        A bundle directory under ``root`` exists as a file, or ``root`` cannot be written (then
+        nothing of the bundles is left: the write is atomic, :meth:`codegen.bundle.Bundle.write`).
     """
-    written = []
-    for preset, precision in CHECKED_IN:
-        written += build_bundle(preset, precision).write(Path(root) / preset / precision)
-    return written
+    files = {}
+    for preset, precision in CHECKED_IN:  # all built before anything is written: one atomic write
+        bundle = build_bundle(preset, precision)
+        files.update({f"{preset}/{precision}/{name}": text for name, text in bundle.files.items()})
+    return Bundle(controller="*", precision="*", files=files).write(root)
 
 
 def add_arguments(g) -> None:

@@ -271,3 +271,56 @@ def test_kernel_bakes_in_p0_when_the_step_takes_params():
     b = bundle_sources(c8, sc.plant(), sc.reference_function(), sc.disturbance_function(), q0=sc.q0,
                        qdot0=sc.qdot0, duration=1.0, n_sub=1)
     assert f"{c.name}_kernel.c" in b.files
+
+
+def test_write_is_atomic(tmp_path, monkeypatch):
+    """A failure in the middle of Bundle.write leaves the previous files and nothing of its own."""
+    import os
+
+    from codegen.bundle import Bundle
+    old = Bundle("c", "double", {"a.c": "old a\n", "b.c": "old b\n"})
+    new = Bundle("c", "double", {"a.c": "new a\n", "b.c": "new b\n", "c.c": "new c\n"})
+    out = tmp_path / "out"
+    old.write(out)
+    (out / "keep.txt").write_text("mine")
+    real_replace, calls = os.replace, []
+
+    def flaky(src, dst):
+        calls.append(dst)
+        if len(calls) == 4:  # a.c moved aside and replaced, b.c moved aside, then the disk fails
+            raise OSError(28, "No space left on device")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", flaky)
+    with pytest.raises(ConfigError, match="out: cannot write the bundle to .*No space left on device"):
+        new.write(out)
+    monkeypatch.setattr(os, "replace", real_replace)
+    assert sorted(p.name for p in out.iterdir()) == ["a.c", "b.c", "keep.txt"]
+    assert (out / "a.c").read_text() == "old a\n" and (out / "b.c").read_text() == "old b\n"
+    fresh = tmp_path / "x" / "y"
+    monkeypatch.setattr(os, "replace", lambda s, d: (_ for _ in ()).throw(OSError(13, "Permission denied")))
+    with pytest.raises(ConfigError, match="Permission denied"):
+        new.write(fresh)
+    assert not (tmp_path / "x").exists()
+    monkeypatch.setattr(os, "replace", real_replace)
+    assert [p.name for p in new.write(fresh)] == ["a.c", "b.c", "c.c"]
+    assert sorted(p.name for p in fresh.iterdir()) == ["a.c", "b.c", "c.c"]
+
+
+@pytest.mark.slow
+def test_regenerate_writes_all_bundles_or_nothing(tmp_path, monkeypatch):
+    import os
+
+    from fnnsmc_cg.bundle import regenerate
+    real_replace, calls = os.replace, []
+
+    def flaky(src, dst):
+        calls.append(dst)
+        if str(dst).endswith("pid/float/Makefile"):  # late in the last bundle
+            raise OSError(5, "Input/output error")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", flaky)
+    with pytest.raises(ConfigError, match="out: cannot write the bundle .*Input/output error"):
+        regenerate(tmp_path / "g")
+    assert len(calls) > 20 and not (tmp_path / "g").exists()
