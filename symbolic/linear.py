@@ -38,7 +38,7 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
-from .controller import Controller
+from .controller import Controller, step_call
 from .errors import ConfigError, ModelError, check_finite, check_instance, check_model, check_vector
 from .robot import RobotModel
 
@@ -51,13 +51,20 @@ __all__ = [
     "linearize_plant",
     "linearize_plant_along",
     "linearize_controller",
+    "linearize_controller_along",
     "dynamic_state_indices",
     "controller_equilibrium",
     "FROZEN_PREFIXES",
+    "TORQUE_MEMORY_PREFIX",
 ]
 
-#: State entries frozen (not linearised as states) by default: the FNN's adaptive parameters.
-FROZEN_PREFIXES = ("W[", "delta[", "rho[")
+#: State entries frozen (not linearised as states) by default: the FNN's adaptive parameters, and the
+#: safety layer's previous torque ``tau_prev`` (the rate limit's memory: inside the limit, the only
+#: place a linearisation is about, the torque does not depend on it).
+FROZEN_PREFIXES = ("W[", "delta[", "rho[", "tau_prev[")
+#: The previous-torque memory of the rate limit, held at the operating point's torque
+#: (:func:`linearize_controller_along` with ``tau_star``: ``tau_prev = tau*``, as at an equilibrium).
+TORQUE_MEMORY_PREFIX = "tau_prev["
 
 
 # ---------------------------------------------------------------------------------------------
@@ -331,6 +338,8 @@ class ControllerLinearization:
         Next-state Jacobians of the dynamic entries, shapes (nz, 2n), (nz, nz), (nz, 3n).
     Ry : numpy.ndarray, shape (n_log, 2n)
         Jacobian of the log vector with respect to ``y`` (e.g. the robust term ``tau_s``).
+    Rr : numpy.ndarray, shape (n_log, 3n), or None
+        Jacobian of the log vector with respect to the reference ``r``.
     dynamic : tuple of int
         Indices of the dynamic entries in the controller state.
     state_names : tuple of str
@@ -360,6 +369,7 @@ class ControllerLinearization:
     rate: np.ndarray
     Ts: float
     log_names: tuple
+    Rr: np.ndarray | None = None
 
     @property
     def nz(self) -> int:
@@ -426,9 +436,12 @@ def controller_jacobian_function(controller: Controller, dynamic: Sequence[int] 
     Returns
     -------
     casadi.Function
-        ``<name>_step_jacobians(t, q, qdot, q_des, qdot_des, qddot_des, state) -> (tau, z_next,
-        Dy, Dz, Dr, Fy, Fz, Fr, Ry)``; ``z`` = the state entries listed in ``dynamic`` (default:
-        :func:`dynamic_state_indices`).
+        ``<name>_step_jacobians(t, q, qdot, q_des, qdot_des, qddot_des, state, params) -> (tau,
+        z_next, Dy, Dz, Dr, Fy, Fz, Fr, Ry, Rr)``; ``z`` = the state entries listed in ``dynamic``
+        (default: :func:`dynamic_state_indices`); ``Ry``, ``Rr`` the log's Jacobians with respect to
+        ``y`` and the reference.  ``params`` is the step's run-time parameter vector (pass
+        ``controller.p0`` for the defaults; unused, of length 0, for a step without it): the
+        Jacobians are with respect to the signals, not the parameters.
 
     Raises
     ------
@@ -452,27 +465,36 @@ def _controller_jacobian_function(controller: Controller, idx: tuple) -> ca.Func
     qd, qdd, qddd = ca.SX.sym("q_des", n), ca.SX.sym("qdot_des", n), ca.SX.sym("qddot_des", n)
     frozen = ca.SX.sym("state", controller.n_state)
     z = ca.SX.sym("z", len(idx))
+    p = ca.SX.sym("params", controller.p0.size)
     state = ca.SX(frozen)
     for k, i in enumerate(idx):
         state[i] = z[k]
-    tau, state_next, log = controller.step(t, q, qdot, qd, qdd, qddd, state)
+    tau, state_next, log = step_call(controller, t, q, qdot, qd, qdd, qddd, state, p if controller.has_params else None)
     z_next = ca.vertcat(*[state_next[i] for i in idx]) if idx else ca.SX.zeros(0, 1)
     y = ca.vertcat(q, qdot)
     r = ca.vertcat(qd, qdd, qddd)
     outs = [tau, z_next, ca.jacobian(tau, y), ca.jacobian(tau, z), ca.jacobian(tau, r),
-            ca.jacobian(z_next, y), ca.jacobian(z_next, z), ca.jacobian(z_next, r), ca.jacobian(log, y)]
-    f = ca.Function(f"{controller.name}_step_jacobians_inner", [t, q, qdot, qd, qdd, qddd, frozen, z], outs)
+            ca.jacobian(z_next, y), ca.jacobian(z_next, z), ca.jacobian(z_next, r), ca.jacobian(log, y),
+            ca.jacobian(log, r)]
+    f = ca.Function(f"{controller.name}_step_jacobians_inner", [t, q, qdot, qd, qdd, qddd, frozen, z, p], outs)
     # substitute z from the state vector so the caller passes one state
     st = ca.SX.sym("state", controller.n_state)
     zs = ca.vertcat(*[st[i] for i in idx]) if idx else ca.SX.zeros(0, 1)
-    res = f(t, q, qdot, qd, qdd, qddd, st, zs)
-    return ca.Function(f"{controller.name}_step_jacobians", [t, q, qdot, qd, qdd, qddd, st], res,
-                       ["t", "q", "qdot", "q_des", "qdot_des", "qddot_des", "state"],
-                       ["tau", "z_next", "Dy", "Dz", "Dr", "Fy", "Fz", "Fr", "Ry"])
+    res = f(t, q, qdot, qd, qdd, qddd, st, zs, p)
+    return ca.Function(f"{controller.name}_step_jacobians", [t, q, qdot, qd, qdd, qddd, st, p], res,
+                       ["t", "q", "qdot", "q_des", "qdot_des", "qddot_des", "state", "params"],
+                       ["tau", "z_next", "Dy", "Dz", "Dr", "Fy", "Fz", "Fr", "Ry", "Rr"])
+
+
+def _params(controller: Controller, params) -> np.ndarray:
+    """The run-time parameters to linearise at: ``controller.p0`` (None) or checked ``params``."""
+    if params is None or not controller.has_params:
+        return np.asarray(controller.p0, float)
+    return controller.check_params(params)
 
 
 def linearize_controller(controller: Controller, q, qdot=None, q_des=None, qdot_des=None, qddot_des=None,
-                         state=None, *, t: float = 0.0, dynamic: Sequence[int] | None = None
+                         state=None, *, t: float = 0.0, dynamic: Sequence[int] | None = None, params=None
                          ) -> ControllerLinearization:
     """Linearise a controller step at one point (the symbolic torque as implemented).
 
@@ -492,6 +514,9 @@ def linearize_controller(controller: Controller, q, qdot=None, q_des=None, qdot_
         Time [s] (only for time-dependent steps).
     dynamic : sequence of int, optional
         Indices of the state entries kept as linear states (default :func:`dynamic_state_indices`).
+    params : array_like, shape (n_params,), optional
+        The step's run-time parameters (default ``controller.p0``; checked by
+        ``Controller.check_params``).
 
     Returns
     -------
@@ -500,8 +525,8 @@ def linearize_controller(controller: Controller, q, qdot=None, q_des=None, qdot_
     Raises
     ------
     ConfigError
-        Not a Controller, wrong shapes or non-finite values of the points, or an index in ``dynamic``
-        outside ``[0, n_state)``.
+        Not a Controller, wrong shapes or non-finite values of the points, an index in ``dynamic``
+        outside ``[0, n_state)``, or parameters outside their ranges.
     """
     check_instance("controller", controller, Controller)
     n = controller.n
@@ -513,23 +538,120 @@ def linearize_controller(controller: Controller, q, qdot=None, q_des=None, qdot_
     state = controller.x0 if state is None else check_vector("state", state, controller.n_state, ConfigError)
     idx = dynamic_state_indices(controller) if dynamic is None else tuple(int(i) for i in dynamic)
     f = controller_jacobian_function(controller, idx)
-    tau, z_next, Dy, Dz, Dr, Fy, Fz, Fr, Ry = (np.array(v) for v in
-                                               f(float(t), q, qdot, q_des, qdot_des, qddot_des, state))
-    z = np.asarray(state, float)[list(idx)]
-    shape2 = lambda a, r, c: a.reshape(r, c)  # noqa: E731  (CasADi returns empty matrices as 0x0)
-    nz = len(idx)
+    out = [np.array(v) for v in f(float(t), q, qdot, q_des, qdot_des, qddot_des, state, _params(controller, params))]
+    return _controller_lin(controller, idx, np.array(state, float), out, 0)
+
+
+def _controller_lin(controller: Controller, idx: tuple, state: np.ndarray, out: list, k: int
+                    ) -> ControllerLinearization:
+    """The ``k``-th point of the (mapped) Jacobian Function's outputs ``out`` as a ControllerLinearization."""
+    n, nz, nl = controller.n, len(idx), controller.n_log
+
+    def blk(a, r, c):   # column block k of a mapped output (CasADi returns empty matrices as 0x0)
+        return a.reshape(-1)[:0].reshape(r, c) if r * c == 0 else a[:, k * c:(k + 1) * c].reshape(r, c)
+
+    tau, z_next, Dy, Dz, Dr, Fy, Fz, Fr, Ry, Rr = out
+    z = state[list(idx)]
     return ControllerLinearization(
-        Dy=shape2(Dy, n, 2 * n), Dz=shape2(Dz, n, nz), Dr=shape2(Dr, n, 3 * n), Fy=shape2(Fy, nz, 2 * n),
-        Fz=shape2(Fz, nz, nz), Fr=shape2(Fr, nz, 3 * n), Ry=shape2(Ry, controller.n_log, 2 * n), dynamic=idx,
-        state_names=tuple(controller.state_names[i] for i in idx), state=np.array(state, float),
-        tau=tau.ravel(), rate=(z_next.ravel() - z) / controller.Ts, Ts=controller.Ts,
-        log_names=tuple(controller.log_names))
+        Dy=blk(Dy, n, 2 * n).copy(), Dz=blk(Dz, n, nz).copy(), Dr=blk(Dr, n, 3 * n).copy(),
+        Fy=blk(Fy, nz, 2 * n).copy(), Fz=blk(Fz, nz, nz).copy(), Fr=blk(Fr, nz, 3 * n).copy(),
+        Ry=blk(Ry, nl, 2 * n).copy(), dynamic=idx, state_names=tuple(controller.state_names[i] for i in idx),
+        state=state.copy(), tau=tau[:, k].ravel().copy(),
+        rate=((z_next[:, k].ravel() if nz else np.zeros(0)) - z) / controller.Ts, Ts=controller.Ts,
+        log_names=tuple(controller.log_names), Rr=blk(Rr, nl, 3 * n).copy())
+
+
+def linearize_controller_along(controller: Controller, t, q, qdot, q_des, qdot_des, qddot_des, state=None, *,
+                               tau_star=None, dynamic: Sequence[int] | None = None, tol: float = 1e-10,
+                               max_iter: int = 20, params=None) -> tuple:
+    """:func:`linearize_controller` at ``K`` points in one mapped call (optionally at the equilibrium state).
+
+    With ``tau_star`` the dynamic state entries are first solved, point by point, for the torque
+    ``tau_star[k]`` exactly as :func:`controller_equilibrium` does (Newton steps with ``dtau/dz``),
+    all points in one mapped evaluation per step; the rate limit's memory ``tau_prev[i]``
+    (:data:`TORQUE_MEMORY_PREFIX`) is set to ``tau_star[k, i]``, its value at an equilibrium.
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller whose step Function is differentiated.
+    t : array_like, shape (K,)
+        Times [s].
+    q, qdot, q_des, qdot_des, qddot_des : array_like, shape (K, n)
+        Measured joint positions [rad] and velocities [rad/s], and the reference [rad, rad/s, rad/s^2].
+    state : array_like, shape (n_state,), optional
+        The controller state (its frozen entries are used at every point; default ``controller.x0``).
+    tau_star : array_like, shape (K, n), optional
+        Torques to solve the dynamic entries for [N m] (None: keep ``state``).
+    dynamic : sequence of int, optional
+        Indices of the state entries kept as linear states (default :func:`dynamic_state_indices`).
+    tol, max_iter : float, int
+        As :func:`controller_equilibrium`.
+    params : array_like, shape (n_params,), optional
+        The step's run-time parameters (default ``controller.p0``).
+
+    Returns
+    -------
+    tuple of ControllerLinearization
+        One per point.
+
+    Raises
+    ------
+    ConfigError
+        Not a Controller, wrong shapes or non-finite values, an index in ``dynamic`` outside
+        ``[0, n_state)``, or an equilibrium torque the state cannot reach (residual reported).
+    numpy.linalg.LinAlgError
+        A square ``dtau/dz`` that is singular at an iterate.
+    """
+    check_instance("controller", controller, Controller)
+    n = controller.n
+    t = check_finite("t", t, ConfigError).ravel()
+    K = t.size
+    arrs = []
+    for name, v in (("q", q), ("qdot", qdot), ("q_des", q_des), ("qdot_des", qdot_des), ("qddot_des", qddot_des)):
+        a = check_finite(name, v, ConfigError)
+        if a.shape != (K, n):
+            raise ConfigError(f"{name}: expected shape ({K}, {n}), got shape {a.shape}")
+        arrs.append(a.T)
+    state = controller.x0 if state is None else check_vector("state", state, controller.n_state, ConfigError)
+    idx = dynamic_state_indices(controller) if dynamic is None else tuple(int(i) for i in dynamic)
+    f = controller_jacobian_function(controller, idx).map(K)
+    P = _params(controller, params)[:, None]
+    S = np.tile(np.asarray(state, float)[:, None], (1, K))
+    nz = len(idx)
+    if tau_star is not None:
+        ts = check_finite("tau_star", tau_star, ConfigError)
+        if ts.shape != (K, n):
+            raise ConfigError(f"tau_star: expected shape ({K}, {n}), got shape {ts.shape}")
+        for j, nm in enumerate(controller.state_names):   # the rate limit's memory: tau_prev = tau*
+            if nm.startswith(TORQUE_MEMORY_PREFIX):
+                S[j] = ts[:, int(nm[len(TORQUE_MEMORY_PREFIX):-1])]
+        scale = np.maximum(1.0, np.abs(ts).max(axis=1))
+        for _ in range(max_iter):
+            out = f(t[None, :], *arrs, S, P)
+            r = ts - np.array(out[0]).T
+            res = np.abs(r).max(axis=1)
+            if np.all(res <= tol * scale):
+                break
+            if not nz:
+                continue
+            Dz = np.array(out[3]).reshape(n, K, nz).transpose(1, 0, 2) if nz else None
+            for k in range(K):
+                if res[k] > tol * scale[k]:
+                    dz = (np.linalg.solve(Dz[k], r[k]) if n == nz else np.linalg.lstsq(Dz[k], r[k], rcond=None)[0])
+                    S[list(idx), k] += dz
+        else:
+            k = int(np.argmax(res / scale))
+            raise ConfigError(f"tau_star: the controller state cannot reach the equilibrium torque {ts[k].tolist()} "
+                              f"at point {k} (residual {res[k]:.3g} N m after {max_iter} Newton steps)")
+    out = [np.array(v) for v in f(t[None, :], *arrs, S, P)]
+    return tuple(_controller_lin(controller, idx, S[:, k], out, k) for k in range(K))
 
 
 def controller_equilibrium(controller: Controller, tau_star, q, qdot=None, state=None, *,
                            q_des=None, qdot_des=None, qddot_des=None, t: float = 0.0,
-                           dynamic: Sequence[int] | None = None, tol: float = 1e-10, max_iter: int = 20
-                           ) -> np.ndarray:
+                           dynamic: Sequence[int] | None = None, tol: float = 1e-10, max_iter: int = 20,
+                           params=None) -> np.ndarray:
     """The controller state whose torque at ``(q, qdot)`` and the reference is ``tau_star``.
 
     The reference defaults to zero tracking error, ``(q_des, qdot_des, qddot_des) = (q, qdot, 0)``.
@@ -559,6 +681,8 @@ def controller_equilibrium(controller: Controller, tau_star, q, qdot=None, state
         Convergence test: ``max |tau_star - tau| <= tol * max(1, max |tau_star|)``.
     max_iter : int
         Largest number of Newton steps.
+    params : array_like, shape (n_params,), optional
+        The step's run-time parameters (default ``controller.p0``).
 
     Returns
     -------
@@ -585,10 +709,11 @@ def controller_equilibrium(controller: Controller, tau_star, q, qdot=None, state
     qdot_des = qdot if qdot_des is None else check_vector("qdot_des", qdot_des, n, ConfigError)
     qddot_des = np.zeros(n) if qddot_des is None else check_vector("qddot_des", qddot_des, n, ConfigError)
     f = controller_jacobian_function(controller, idx)
+    pv = _params(controller, params)
     scale = max(1.0, float(np.abs(tau_star).max()))
     res = np.inf
     for _ in range(max_iter):
-        out = f(float(t), q, qdot, q_des, qdot_des, qddot_des, state)
+        out = f(float(t), q, qdot, q_des, qdot_des, qddot_des, state, pv)
         tau, Dz = np.array(out[0]).ravel(), np.array(out[3]).reshape(n, len(idx))
         r = tau_star - tau
         res = float(np.abs(r).max())

@@ -29,7 +29,9 @@ def test_cli_json_schema(tmp_path, capsys):
         assert m["phase_margin_deg"] > 0 and m["delay_margin_s"] > 0
         # the PID's phase never crosses -180 deg above 1: an infinite upper margin, written "inf"
         assert m["gain_margin_upper"] == "inf" and m["gain_margin_upper_db"] == "inf"
-        assert all(v is not None for k, v in m.items()), m
+        assert all(v is not None for k, v in m.items() if k != "delay_margin_exact_s"), m
+        assert m["delay_margin_exact_s"] is None    # continuous: PM / w_c is exact, the sampled one n/a
+        assert m["disk"]["alpha"] > 0 and m["grid_rad_s"] == [1e-4, 1e6]
     assert isinstance(d["max_stable_Ts"], float) and d["max_stable_Ts"] > 1e-3
     assert d["robust_term"]["slope_dtau_s_ds"] is None  # not applicable: the PID has no robust term
     # the JSON poles are the closed loop's
@@ -95,7 +97,10 @@ def test_cli_bad_controller_exits_2(capsys):
     (lambda: L.linearize_loop("xyz"), ConfigError, "controller: expected one of pid, fnnsmc"),
     (lambda: L.linearize_loop("pid", robust="drop"), ConfigError, "robust: 'drop' needs the robust term tau_s"),
     (lambda: L.linearize_loop("pid", robust="maybe"), ConfigError, "robust: expected one of keep, drop"),
-    (lambda: L.linearize_loop("pid", [0.1, 0.2, 0.3]), ConfigError, r"--at: expected shape \(2,\)"),
+    (lambda: L.linearize_loop("pid", [0.1, 0.2, 0.3]), ConfigError, "--at: expected 2 comma-separated numbers"),
+    (lambda: L.parse_at([True, False]), ConfigError, "--at: expected 2 numbers in rad, not bools"),
+    (lambda: L.parse_at(True), ConfigError, "--at: expected 2 numbers in rad, not bools"),
+    (lambda: L.parse_at(["0.1", 0.2]), ConfigError, "not bools, strings or None"),
     (lambda: L.linearize_loop("pid", model="paper"), ModelError, "model: expected a RobotModel, got str"),
     (lambda: L.plant_model("none", 3), ModelError, "model: expected a RobotModel, got int"),
     (lambda: L.linear_plant(None, [0, 0]), ModelError, "model: expected a RobotModel, got NoneType"),

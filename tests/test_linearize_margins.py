@@ -51,7 +51,9 @@ def test_infinite_margins_are_written_as_inf_strings():
     assert d["gain_margin_db"] == math.inf and d["gain_margin_lower_db"] == -math.inf
     text = dumps(d)
     assert '"gain_margin_upper_db": "inf"' in text and '"gain_margin_lower_db": "-inf"' in text
-    assert "null" not in text and "Infinity" not in text
+    # null only where not applicable: no disk margin computed, no exact sampled delay margin (continuous)
+    assert d["disk"] is None and d["delay_margin_exact_s"] is None
+    assert text.count("null") == 2 and "Infinity" not in text
     assert from_jsonable(json.loads(text)) == d
 
 

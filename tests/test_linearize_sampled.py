@@ -40,8 +40,9 @@ def test_pid_unstable_in_nonlinear_simulation_above_max_Ts():
     Ts_max = L.max_stable_Ts(L.linearize_loop("pid", [0.0, 0.0], "none"))
     errs = {}
     for f in (0.8, 1.25):
-        Ts = Ts_max * f
-        res = simulate(presets.get_controller("pid", Ts=Ts), "nominal", backend="vm", duration=0.6)
+        ctrl = presets.get_controller("pid", Ts=Ts_max * f)
+        res = simulate(ctrl, "nominal", backend="vm", duration=0.6)
         errs[f] = float(np.abs(res.tau[-50:]).max())
-    assert errs[0.8] < 200.0          # bounded torques at 0.8 Ts_max
-    assert not errs[1.25] < 1e4       # the z = -1 mode grows without bound at 1.25 Ts_max (or overflows)
+    tau_max = min(ctrl.p0[ctrl.param_names.index(f"tau_max[{i}]")] for i in range(2))
+    assert errs[0.8] < 200.0                  # bounded torques at 0.8 Ts_max
+    assert errs[1.25] >= 0.999 * tau_max      # the z = -1 mode grows until the torque limit holds it

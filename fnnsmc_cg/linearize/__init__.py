@@ -43,15 +43,18 @@ from __future__ import annotations
 from .disturbance import (FIT_DELAY, NUISANCE_HARMONICS, PREDICTION_SCENARIO, SPREAD_POINTS, DisturbancePrediction,
                           TrajectorySpread, disturbance_gain, predict_disturbance, prediction_term, sinusoid_amplitude,
                           trajectory_spread)
-from .margins import (JointMargins, Sensitivity, broken_loop, closed_loop_poles, damping, frequency_response,
-                      input_loop, joint_margins, sensitivity, to_db)
-from .models import (ALONG_POINTS, CONTROLLER_CHOICES, FRICTION_CHOICES, REFERENCE_PERIOD, ROBUST_CHOICES,
-                     LinearLoop, controller_ss, linear_plant, linear_plant_along, linearize_loop, linearize_loop_along,
-                     parse_at, plant_model, plant_ss, robust_slope)
-from .plots import plot_bode, plot_nyquist, plot_poles, plot_sensitivity, save_plots
+from .margins import (MARGIN_GRID, JointMargins, Sensitivity, Tracking, broken_loop, closed_loop_poles, damping,
+                      disk_margins, frequency_response, input_loop, joint_margins, sensitivity, to_db,
+                      tracking_bandwidth)
+from .models import (ALONG_POINTS, CONTROLLER_CHOICES, FEEDBACK_SIGN, FRICTION_CHOICES, LOOP_CONVENTION,
+                     REFERENCE_PERIOD, ROBUST_CHOICES, LinearLoop, closed_labels, closed_matrices, controller_ss,
+                     default_scenario, linear_plant, linear_plant_along, linearize_loop, linearize_loop_along,
+                     parse_at, plant_model, plant_ss, robust_slope, zoh)
+from .nonlinear import closed_loop_system, equilibrium
+from .plots import plot_bode, plot_nyquist, plot_overview, plot_poles, plot_sensitivity, save_overview, save_plots
 from .report import linearization_report_section
-from .sampled import discrete_loop, max_stable_Ts, spectral_radius
-from .summary import add_arguments, cli_linearize, loop_summary
+from .sampled import discrete_loop, max_stable_Ts, sampled_delay_margin, spectral_radius
+from .summary import add_arguments, cli_linearize, loop_summary, parse_gains
 
 __all__ = [
     # models
@@ -70,6 +73,15 @@ __all__ = [
     "linearize_loop",
     "linearize_loop_along",
     "robust_slope",
+    "LOOP_CONVENTION",
+    "FEEDBACK_SIGN",
+    "closed_labels",
+    "closed_matrices",
+    "zoh",
+    "default_scenario",
+    # nonlinear
+    "closed_loop_system",
+    "equilibrium",
     # margins
     "to_db",
     "JointMargins",
@@ -81,10 +93,15 @@ __all__ = [
     "input_loop",
     "frequency_response",
     "sensitivity",
+    "MARGIN_GRID",
+    "disk_margins",
+    "Tracking",
+    "tracking_bandwidth",
     # sampled
     "discrete_loop",
     "spectral_radius",
     "max_stable_Ts",
+    "sampled_delay_margin",
     # disturbance
     "PREDICTION_SCENARIO",
     "SPREAD_POINTS",
@@ -102,9 +119,12 @@ __all__ = [
     "plot_nyquist",
     "plot_sensitivity",
     "plot_poles",
+    "plot_overview",
+    "save_overview",
     "save_plots",
     # summary, report
     "loop_summary",
+    "parse_gains",
     "cli_linearize",
     "add_arguments",
     "linearization_report_section",

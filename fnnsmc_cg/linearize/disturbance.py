@@ -19,10 +19,9 @@ import numpy as np
 from symbolic.errors import ConfigError, check_choice, check_finite, check_positive, check_vector
 
 from ..scenarios import Scenario, get_scenario
-from .margins import closed_loop_poles, frequency_response
-from .models import (ROBUST_CHOICES, LinearLoop, _get_controller, _has_robust_log, _period_times, linearize_loop,
-                     linearize_loop_along)
-from .sampled import discrete_loop, max_stable_Ts
+from .models import (ROBUST_CHOICES, LinearLoop, _get_controller, _has_robust_log, _preset_model,
+                     _reference_period, default_scenario, linearize_loop, linearize_loop_along)
+from .sampled import max_stable_Ts
 
 __all__ = [
     "PREDICTION_SCENARIO",
@@ -143,9 +142,17 @@ def disturbance_gain(loop: LinearLoop, omega: float | None = None, amplitude=Non
     n = loop.n
     d = check_vector("amplitude", amplitude, n, ConfigError)
     omega = float(check_positive("omega", omega, ConfigError))
-    sys = loop.closed if Ts is None else discrete_loop(loop, Ts)
-    H = frequency_response(sys, np.array([omega]))[0][:n, :]
-    return np.abs(H @ d)
+    if Ts is not None:
+        Ts = float(check_positive("Ts", Ts, ConfigError))
+    return np.abs(_de_to_e(loop, omega, Ts) @ d)
+
+
+def _de_to_e(loop: LinearLoop, omega: float, Ts: float | None) -> np.ndarray:
+    """``H(j omega)`` from ``De`` to ``e`` (n, n) of the continuous or sampled closed loop."""
+    n = loop.n
+    A, B, C, _ = loop.matrices(Ts)
+    s = 1j * omega if Ts is None else np.exp(1j * omega * Ts)
+    return C[:n] @ np.linalg.solve(s * np.eye(A.shape[0]) - A, B[:, :n])
 
 
 def sinusoid_amplitude(t, y, omega: float, *, t_start: float, t_end: float | None = None,
@@ -268,11 +275,10 @@ class DisturbancePrediction:
                 "simulated": lst(self.simulated), "ratio": lst(self.ratio), "fit_window": list(self.fit_window)}
 
 
-def _auto_robust(ctrl_obj, at, friction: str, state, term) -> str:
+def _auto_robust(ctrl_obj, at, friction: str, state, term, model=None) -> str:
     """``keep`` if the predicted ``|s| = |(j omega + Lambda) e|`` stays below ``eps``, else ``drop``."""
-    loop = linearize_loop(ctrl_obj, at, friction, state=state, robust="keep")
-    H = frequency_response(loop.closed, np.array([term.omega]))[0][:loop.n, :]
-    e = H @ np.asarray(term.amplitude, float)
+    loop = linearize_loop(ctrl_obj, at, friction, state=state, robust="keep", model=model)
+    e = _de_to_e(loop, term.omega, None) @ np.asarray(term.amplitude, float)
     lam = np.asarray(ctrl_obj.params.get("Lambda", np.zeros(ctrl_obj.n)), float)
     s_amp = np.abs((1j * term.omega + lam) * e)
     eps = float(ctrl_obj.params.get("eps", 0.0))
@@ -294,7 +300,7 @@ def _simulated_amplitude(simulation, term, t_fit, nuisance: tuple):
 
 def predict_disturbance(controller="pid", *, at=None, friction: str = "none", robust: str = "auto",
                         simulation=None, t_fit=None, state=None, along_times=None,
-                        scenario=PREDICTION_SCENARIO) -> DisturbancePrediction:
+                        scenario=PREDICTION_SCENARIO, model=None) -> DisturbancePrediction:
     """The linear prediction of the tracking-error amplitude at the disturbance frequency, next to the
     simulated one.
 
@@ -326,7 +332,10 @@ def predict_disturbance(controller="pid", *, at=None, friction: str = "none", ro
         :data:`~fnnsmc_cg.linearize.models.ALONG_POINTS` over one reference period).
     scenario : Scenario or str
         The disturbance (:func:`prediction_term`) and the reference of the spread (default
-        ``"disturbance"``, Section IV.B, second case).
+        ``"disturbance"``, Section IV.B, second case; for another arm a TOML scenario with a
+        switched-on sinusoid).
+    model : RobotModel, optional
+        The plant (default: the paper arm).
 
     Returns
     -------
@@ -351,12 +360,14 @@ def predict_disturbance(controller="pid", *, at=None, friction: str = "none", ro
     if not _has_robust_log(ctrl_obj):
         robust = "keep"
     elif robust == "auto":
-        robust = _auto_robust(ctrl_obj, at, friction, state, term)
-    loop = linearize_loop(ctrl_obj, at, friction, state=state, robust=robust)
-    pred = disturbance_gain(loop, term.omega, term.amplitude)
-    pred_d = disturbance_gain(loop, term.omega, term.amplitude, Ts=loop.Ts)
-    loops = linearize_loop_along(ctrl_obj, along_times, friction, scenario=sc, state=state, robust=robust)
-    spread = np.array([disturbance_gain(lp, term.omega, term.amplitude) for lp in loops])
+        robust = _auto_robust(ctrl_obj, at, friction, state, term, model)
+    loop = linearize_loop(ctrl_obj, at, friction, state=state, robust=robust, model=model)
+    d = np.asarray(term.amplitude, float)
+    pred = np.abs(_de_to_e(loop, term.omega, None) @ d)
+    pred_d = np.abs(_de_to_e(loop, term.omega, loop.Ts) @ d)
+    loops = linearize_loop_along(ctrl_obj, along_times, friction, scenario=sc, state=state, robust=robust,
+                                 model=model)
+    spread = np.array([np.abs(_de_to_e(lp, term.omega, None) @ d) for lp in loops])
     sim, t_end = None, t_fit[1]
     if simulation is not None:
         sim, t_end = _simulated_amplitude(simulation, term, t_fit, _nuisance(sc, term))
@@ -394,7 +405,7 @@ class TrajectorySpread:
 
 
 def trajectory_spread(controller="pid", friction: str = "smooth", *, times=None, robust: str = "keep", state=None,
-                      scenario="nominal") -> TrajectorySpread:
+                      scenario=None, model=None, params=None) -> TrajectorySpread:
     """Poles and largest stable Ts of the frozen-time loops along the reference (default
     :data:`SPREAD_POINTS` times over one period, the velocity reversals at a quarter and three
     quarters of it included).
@@ -411,8 +422,14 @@ def trajectory_spread(controller="pid", friction: str = "smooth", *, times=None,
         See the package docstring.
     state : array_like, shape (n_state,), optional
         Controller state for the frozen FNN parameters (default: the preset's ``x0``).
-    scenario : Scenario or str
-        The scenario whose reference is followed (default ``"nominal"``).
+    scenario : Scenario or str, optional
+        The scenario whose reference is followed (default
+        :func:`~fnnsmc_cg.linearize.models.default_scenario`: ``nominal`` on the paper arm,
+        ``sine`` on another).
+    model : RobotModel, optional
+        The plant (default: the paper arm).
+    params : array_like, optional
+        The step's run-time parameters (default ``controller.p0``).
 
     Returns
     -------
@@ -427,9 +444,15 @@ def trajectory_spread(controller="pid", friction: str = "smooth", *, times=None,
     ModelError
         As :func:`~fnnsmc_cg.linearize.models.linearize_loop_along`.
     """
-    t = _period_times(SPREAD_POINTS) if times is None else check_finite("times", times, ConfigError).ravel()
-    loops = linearize_loop_along(controller, t, friction, scenario=scenario, robust=robust, state=state)
-    poles = [closed_loop_poles(lp) for lp in loops]
+    if times is None:
+        base = _preset_model("paper") if model is None else model
+        sc = get_scenario(default_scenario(base)) if scenario is None else get_scenario(scenario)
+        t = np.arange(SPREAD_POINTS) * (_reference_period(sc) / SPREAD_POINTS)
+    else:
+        t = check_finite("times", times, ConfigError).ravel()
+    loops = linearize_loop_along(controller, t, friction, scenario=scenario, robust=robust, state=state, model=model,
+                                 params=params)
+    poles = [np.linalg.eigvals(lp.matrices()[0]) for lp in loops]
     return TrajectorySpread(times=t, slowest_pole=np.array([p.real.max() for p in poles]),
                             fastest_pole=np.array([p.real.min() for p in poles]),
                             max_stable_Ts=np.array([max_stable_Ts(lp, rtol=1e-3) for lp in loops]),

@@ -15,8 +15,8 @@ import numpy as np
 
 from symbolic.errors import ConfigError, check_positive
 
-from .models import LinearLoop, _names
-from .sampled import _plant_ctrl, discrete_loop
+from .models import LinearLoop, _names, zoh
+from .sampled import discrete_loop, sampled_delay_margin
 
 __all__ = [
     "to_db",
@@ -29,7 +29,15 @@ __all__ = [
     "input_loop",
     "frequency_response",
     "sensitivity",
+    "MARGIN_GRID",
+    "disk_margins",
+    "Tracking",
+    "tracking_bandwidth",
 ]
+
+#: ``(w_min [rad/s], w_max [rad/s] (continuous; sampled: pi / Ts), points)`` of the log-spaced grid on
+#: which crossovers are bracketed before bisection; only crossovers inside it are reported.
+MARGIN_GRID = (1e-4, 1e6, 4000)
 
 
 def to_db(g: float) -> float:
@@ -70,11 +78,23 @@ class JointMargins:
     phase_margin_deg : float
         Phase margin [deg]: the one of smallest magnitude over the gain crossovers.
     delay_margin_s : float
-        Delay margin [s]: min over gain crossovers of phase margin [rad] / crossover frequency.
+        Delay margin [s]: min over gain crossovers of phase margin [rad] / crossover frequency
+        (continuous loop: exact; sampled loop: exact only for delays of whole samples, see
+        ``delay_margin_exact_s``).
     w_gain_crossover : tuple of float
-        All gain-crossover frequencies [rad/s].
+        All gain-crossover frequencies inside the grid [rad/s].
     w_phase_crossover : tuple of float
-        All phase-crossover frequencies [rad/s].
+        All phase-crossover frequencies inside the grid [rad/s] (sampled: ``pi / Ts`` included).
+    grid : tuple of float
+        ``(w_min, w_max)`` of the frequency grid [rad/s]; crossovers outside it are not seen.
+    disk_margin : float or None
+        Balanced (skew 0) disk margin ``alpha`` of ``control.disk_margins`` [-], its
+        ``disk_gain_margin_db`` [dB] and ``disk_phase_margin_deg`` [deg], at ``w_disk`` [rad/s]
+        (None: not computed).
+    delay_margin_exact_s : float or None
+        Sampled loops: the exact delay margin (:func:`~fnnsmc_cg.linearize.sampled.sampled_delay_margin`,
+        fractional delays included; ``inf``: none up to 200 samples) [s]; None for a continuous loop
+        (there ``delay_margin_s`` is exact).
     """
 
     joint: int
@@ -85,6 +105,12 @@ class JointMargins:
     delay_margin_s: float
     w_gain_crossover: tuple
     w_phase_crossover: tuple
+    grid: tuple = MARGIN_GRID[:2]
+    disk_margin: float | None = None
+    disk_gain_margin_db: float | None = None
+    disk_phase_margin_deg: float | None = None
+    w_disk: float | None = None
+    delay_margin_exact_s: float | None = None
 
     @property
     def gain_margin_db(self) -> float:
@@ -107,7 +133,9 @@ class JointMargins:
         -------
         dict
             Every attribute, plus ``gain_margin_db``, ``gain_margin_upper_db`` and
-            ``gain_margin_lower_db`` [dB]; frequencies as lists [rad/s].
+            ``gain_margin_lower_db`` [dB]; frequencies as lists [rad/s]; ``grid_rad_s``; ``disk``
+            (None when not computed); ``delay_margin_exact_s`` (None: continuous, not applicable).
+            A missing lower gain margin is ``gain_margin_lower`` 0.0 and ``-inf`` dB.
         """
         return {"joint": self.joint, "gain_margin": float(self.gain_margin), "gain_margin_db": self.gain_margin_db,
                 "gain_margin_upper": float(self.gain_margin_upper),
@@ -116,7 +144,17 @@ class JointMargins:
                 "gain_margin_lower_db": to_db(self.gain_margin_lower),
                 "phase_margin_deg": float(self.phase_margin_deg), "delay_margin_s": float(self.delay_margin_s),
                 "w_gain_crossover": [float(w) for w in self.w_gain_crossover],
-                "w_phase_crossover": [float(w) for w in self.w_phase_crossover]}
+                "w_phase_crossover": [float(w) for w in self.w_phase_crossover],
+                "grid_rad_s": [float(w) for w in self.grid],
+                "disk": None if self.disk_margin is None else {
+                    "alpha": float(self.disk_margin), "gain_margin_db": float(self.disk_gain_margin_db),
+                    "phase_margin_deg": float(self.disk_phase_margin_deg), "omega": float(self.w_disk),
+                    "skew": 0.0, "method": "control.disk_margins (balanced, SISO, loop broken at this joint)"},
+                "delay_margin_note": ("PM / w_c of the continuous loop (exact)" if self.delay_margin_exact_s is None
+                                      else "PM / w_c of the sampled loop: exact for whole-sample delays only; "
+                                           "delay_margin_exact_s is the fractional-delay margin"),
+                "delay_margin_exact_s": (None if self.delay_margin_exact_s is None
+                                         else float(self.delay_margin_exact_s))}
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,6 +171,9 @@ class Sensitivity:
         Peaks of the largest singular values.
     w_Ms, w_Mt : float
         Their frequencies [rad/s].
+    Ms_at_grid_edge, Mt_at_grid_edge : bool
+        The peak is at the first or last grid frequency (a supremum at the grid's end, e.g. ``S -> I``
+        as ``w -> inf``, not an interior peak).
     """
 
     omega: np.ndarray
@@ -142,6 +183,8 @@ class Sensitivity:
     Mt: float
     w_Ms: float
     w_Mt: float
+    Ms_at_grid_edge: bool = False
+    Mt_at_grid_edge: bool = False
 
 
 def closed_loop_poles(loop: LinearLoop) -> np.ndarray:
@@ -219,14 +262,34 @@ def broken_loop(loop: LinearLoop, joint: int, Ts: float | None = None) -> contro
     n = loop.n
     if isinstance(joint, bool) or not isinstance(joint, (int, np.integer)) or not 0 <= joint < n:
         raise ConfigError(f"joint: expected an integer in [0, {n}), got {joint!r}")
-    P, K = _plant_ctrl(loop, Ts)
-    conn = [[f"plant.tau[{k}]", f"ctrl.tau[{k}]"] for k in range(n) if k != joint]
-    conn += [[f"ctrl.{s}", f"plant.{s}"] for s in _names("q", n) + _names("qdot", n)]
-    G = control.interconnect([P, K], connections=conn, inplist=[f"plant.tau[{joint}]"],
-                             outlist=[f"ctrl.tau[{joint}]"], check_unused=False)
-    G = control.ss(G)
-    return control.ss(G.A, G.B, -G.C, -G.D, G.dt, inputs=[f"u[{joint}]"], outputs=[f"tau_c[{joint}]"],
-                      name=f"L{joint}")
+    A, B, K = _open_loop(loop, Ts)
+    others = [k for k in range(n) if k != joint]
+    Acl = A + B[:, others] @ K[others]
+    return control.ss(Acl, B[:, [joint]], -K[[joint]], np.zeros((1, 1)), 0 if Ts is None else Ts,
+                      inputs=[f"u[{joint}]"], outputs=[f"tau_c[{joint}]"], name=f"L{joint}")
+
+
+def _open_loop(loop: LinearLoop, Ts: float | None):
+    """``(A, B, K)`` of plant + controller with the torque loop open: ``[x; z]' = A [x; z] + B u``,
+    controller torque ``tau_c = K [x; z]`` (continuous, or sampled at ``Ts``: ZOH plant)."""
+    key = ("open", None if Ts is None else float(Ts))
+    memo = loop._cache()
+    if key in memo:
+        return memo[key]
+    n = loop.n
+    Ap, Bp = loop.plant_lin.A, loop.plant_lin.B
+    if Ts is None:
+        Ak, By, Cz, Dy = loop.ctrl_lin.continuous()
+    else:
+        Ts = float(check_positive("Ts", Ts, ConfigError))
+        Ap, Bp = zoh(Ap, Bp, Ts)
+        Ak, By, Cz, Dy = loop.ctrl_lin.discrete(None if Ts == loop.ctrl_lin.Ts else Ts)
+    nz = Ak.shape[0]
+    A = np.block([[Ap, np.zeros((2 * n, nz))], [By, Ak]])
+    B = np.vstack([Bp, np.zeros((nz, n))])
+    K = np.hstack([Dy, Cz])
+    memo[key] = (A, B, K)
+    return memo[key]
 
 
 def _bisect(f, a: float, b: float, fa: float, iters: int = 60) -> float:
@@ -242,11 +305,11 @@ def _bisect(f, a: float, b: float, fa: float, iters: int = 60) -> float:
     return math.sqrt(a * b)
 
 
-def _margins(L: control.StateSpace, n_grid: int = 4000):
+def _margins(L: control.StateSpace, n_grid: int = MARGIN_GRID[2]):
     """``(gm, pm, wpc, wgc)`` arrays of one SISO loop, from its exact frequency response.
 
-    Crossings are bracketed on ``n_grid`` log-spaced frequencies (1e-4 rad/s to 1e6 rad/s, or to the
-    Nyquist frequency ``pi / Ts``) and refined by bisection on the exact response: gain
+    Crossings are bracketed on ``n_grid`` log-spaced frequencies (:data:`MARGIN_GRID`: 1e-4 rad/s to
+    1e6 rad/s, or to the Nyquist frequency ``pi / Ts``) and refined by bisection on the exact response: gain
     crossovers where ``|L| = 1`` (phase margin ``angle(L) + 180 deg`` wrapped to (-180, 180]),
     phase crossovers where ``Im L = 0`` with ``Re L < 0`` (gain margin ``1 / |L|``).  For a
     sampled loop ``z = -1`` (``w = pi / Ts``, where ``L`` is real) is checked explicitly.  (The
@@ -254,8 +317,8 @@ def _margins(L: control.StateSpace, n_grid: int = 4000):
     open-loop poles at z = 1 and a phase crossover exactly at ``pi / Ts``; its FRD method is slow.)
     """
     discrete = L.isdtime(strict=True)
-    hi = math.pi / L.dt if discrete else 1e6
-    w = np.logspace(-4, math.log10(hi), n_grid)
+    hi = math.pi / L.dt if discrete else MARGIN_GRID[1]
+    w = np.logspace(math.log10(MARGIN_GRID[0]), math.log10(hi), n_grid)
     resp = lambda ww: complex(frequency_response(L, np.array([ww]))[0, 0, 0])  # noqa: E731
     H = frequency_response(L, w)[:, 0, 0]
     logmag = np.log(np.abs(H))
@@ -277,7 +340,8 @@ def _margins(L: control.StateSpace, n_grid: int = 4000):
     return np.array(gm), np.array(pm), np.array(wpc), np.array(wgc)
 
 
-def _joint_margin(j: int, gm: np.ndarray, pm: np.ndarray, wpc: np.ndarray, wgc: np.ndarray) -> JointMargins:
+def _joint_margin(j: int, gm: np.ndarray, pm: np.ndarray, wpc: np.ndarray, wgc: np.ndarray, **extra
+                  ) -> JointMargins:
     """Select the reported margins of joint ``j`` from all its crossings (:func:`_margins`)."""
     if gm.size:
         with np.errstate(divide="ignore"):
@@ -295,10 +359,46 @@ def _joint_margin(j: int, gm: np.ndarray, pm: np.ndarray, wpc: np.ndarray, wgc: 
     return JointMargins(joint=j, gain_margin=gsel, gain_margin_upper=float(up.min()) if up.size else float("inf"),
                         gain_margin_lower=float(lo.max()) if lo.size else 0.0, phase_margin_deg=pmin,
                         delay_margin_s=dmin, w_gain_crossover=tuple(map(float, np.sort(wgc))),
-                        w_phase_crossover=tuple(map(float, np.sort(wpc))))
+                        w_phase_crossover=tuple(map(float, np.sort(wpc))), **extra)
 
 
-def joint_margins(loop: LinearLoop, Ts: float | None = None) -> tuple:
+def disk_margins(L: control.StateSpace, n_grid: int = 400) -> tuple:
+    """The balanced disk margin of a SISO loop: ``control.disk_margins`` at the worst frequency.
+
+    The worst frequency (largest ``|S - 1/2|``, ``S = 1 / (1 + L)``) is searched on ``n_grid``
+    log-spaced frequencies over :data:`MARGIN_GRID` (sampled: to ``pi / Ts``) on the exact response,
+    zoomed in three times between its grid neighbours; ``control.disk_margins(L, [w], skew=0)``
+    then gives the margins there (its own frequency loop is too slow for a fine grid).
+
+    Parameters
+    ----------
+    L : control.StateSpace
+        SISO loop, negative-feedback convention (:func:`broken_loop`).
+    n_grid : int
+        Points of the first grid.
+
+    Returns
+    -------
+    tuple of float
+        ``(alpha, gain margin [dB], phase margin [deg], omega [rad/s])`` at the worst frequency.
+    """
+    hi = math.pi / L.dt if L.isdtime(strict=True) else MARGIN_GRID[1]
+    w = np.logspace(math.log10(MARGIN_GRID[0]), math.log10(hi), n_grid)
+
+    def dist(ww):   # 1 / alpha = |S - 1/2| (SISO, skew 0), on the exact response
+        H = frequency_response(L, ww)[:, 0, 0]
+        return np.abs(1.0 / (1.0 + H) - 0.5)
+
+    for _ in range(3):  # zoom in on the worst frequency: its grid neighbours, 60 points, three times
+        k = int(np.argmax(dist(w)))
+        w = np.logspace(math.log10(w[max(k - 1, 0)]), math.log10(w[min(k + 1, w.size - 1)]), 60)
+    k = int(np.argmax(dist(w)))
+    DM, DGM, DPM = control.disk_margins(L, w[k:k + 1], skew=0.0, returnall=True)
+    return float(DM[0]), float(DGM[0]), float(DPM[0]), float(w[k])
+
+
+def joint_margins(loop: LinearLoop, Ts: float | None = None, *, disk: bool = True,
+                  exact_delay: bool = True) -> tuple:
     """:class:`JointMargins` for each joint, from the exact frequency response of :func:`broken_loop`.
 
     Crossovers are bracketed on a log-spaced grid and refined by bisection (the conventions of
@@ -311,6 +411,11 @@ def joint_margins(loop: LinearLoop, Ts: float | None = None) -> tuple:
     Ts : float, optional
         None (default): continuous time; a number: the sampled loop at that sample time [s]
         (ZOH plant, discrete controller as implemented).
+    disk : bool
+        Also the balanced disk margins (:func:`disk_margins`, python-control's ``disk_margins``).
+    exact_delay : bool
+        Sampled loops: also the exact delay margin
+        (:func:`~fnnsmc_cg.linearize.sampled.sampled_delay_margin`).
 
     Returns
     -------
@@ -322,7 +427,18 @@ def joint_margins(loop: LinearLoop, Ts: float | None = None) -> tuple:
     ConfigError
         ``Ts`` is not a number > 0.
     """
-    return tuple(_joint_margin(j, *_margins(broken_loop(loop, j, Ts))) for j in range(loop.n))
+    out = []
+    grid = (MARGIN_GRID[0], MARGIN_GRID[1] if Ts is None else math.pi / Ts)
+    for j in range(loop.n):
+        L = broken_loop(loop, j, Ts)
+        extra = {"grid": grid}
+        if disk:
+            a, g, p, w = disk_margins(L)
+            extra |= {"disk_margin": a, "disk_gain_margin_db": g, "disk_phase_margin_deg": p, "w_disk": w}
+        if Ts is not None and exact_delay:
+            extra["delay_margin_exact_s"] = sampled_delay_margin(loop, j, Ts)
+        out.append(_joint_margin(j, *_margins(L), **extra))
+    return tuple(out)
 
 
 def input_loop(loop: LinearLoop, Ts: float | None = None) -> control.StateSpace:
@@ -348,10 +464,9 @@ def input_loop(loop: LinearLoop, Ts: float | None = None) -> control.StateSpace:
         ``Ts`` is not a number > 0.
     """
     n = loop.n
-    P, K = _plant_ctrl(loop, Ts)
-    Pu = P[:, list(range(n))]  # torque inputs only
-    G = control.ss(control.series(Pu, K))
-    return control.ss(G.A, G.B, -G.C, -G.D, G.dt, inputs=_names("tau", n), outputs=_names("tau_c", n), name="L")
+    A, B, K = _open_loop(loop, Ts)
+    return control.ss(A, B, -K, np.zeros((n, n)), 0 if Ts is None else Ts, inputs=_names("tau", n),
+                      outputs=_names("tau_c", n), name="L")
 
 
 def frequency_response(sys: control.StateSpace, omega: np.ndarray) -> np.ndarray:
@@ -420,5 +535,118 @@ def sensitivity(loop: LinearLoop, omega=None, Ts: float | None = None) -> Sensit
     sS = np.linalg.svd(S, compute_uv=False).T
     sT = np.linalg.svd(T, compute_uv=False).T
     iS, iT = int(np.argmax(sS[0])), int(np.argmax(sT[0]))
+    edge = (0, omega.size - 1)
     return Sensitivity(omega=omega, sigma_S=sS, sigma_T=sT, Ms=float(sS[0, iS]), Mt=float(sT[0, iT]),
-                       w_Ms=float(omega[iS]), w_Mt=float(omega[iT]))
+                       w_Ms=float(omega[iS]), w_Mt=float(omega[iT]), Ms_at_grid_edge=iS in edge,
+                       Mt_at_grid_edge=iT in edge)
+
+
+@dataclass(frozen=True, eq=False)
+class Tracking:
+    """Tracking of each joint's own reference: ``T_ii`` from ``q_des[i]`` (with its derivatives) to ``q[i]``.
+
+    The reference is a trajectory: ``q_des = a e^{j w t}`` comes with ``qdot_des = j w q_des`` and
+    ``qddot_des = -w^2 q_des``, so ``T_ii(jw) = H_q + j w H_qdot - w^2 H_qddot`` (the three reference
+    inputs of the closed loop); ``S_ii = 1 - T_ii`` is ``e[i] / q_des[i]``.  The other joints'
+    references are held.
+
+    Attributes
+    ----------
+    omega : numpy.ndarray, shape (K,)
+        Frequencies [rad/s].
+    T, S : numpy.ndarray of complex, shape (n, K)
+        ``T_ii`` and ``S_ii`` per joint.
+    w_B : numpy.ndarray, shape (n,)
+        Tracking bandwidth [rad/s]: the lowest frequency where ``|S_ii|`` reaches ``1/sqrt(2)``
+        (the error is attenuated by at least 3 dB below it); ``inf`` if not inside the grid.
+    w_BT : numpy.ndarray, shape (n,)
+        The highest frequency where ``|T_ii|`` is still ``>= 1/sqrt(2)`` [rad/s] (``inf``: not inside the grid).
+    peak_T : numpy.ndarray, shape (n,)
+        ``max |T_ii|`` over the grid [-] (resonance / overshoot indicator).
+    grid : tuple of float
+        ``(w_min, w_max)`` [rad/s].
+    """
+
+    omega: np.ndarray
+    T: np.ndarray
+    S: np.ndarray
+    w_B: np.ndarray
+    w_BT: np.ndarray
+    peak_T: np.ndarray
+    grid: tuple
+
+    def to_dict(self) -> dict:
+        """The per-joint figures as a JSON-ready dict (``inf``: not inside the grid).
+
+        Returns
+        -------
+        dict
+            ``w_B``, ``w_BT``, ``peak_T`` (lists), ``grid_rad_s``, ``definition``.
+        """
+        return {"w_B": [float(v) for v in self.w_B], "w_BT": [float(v) for v in self.w_BT],
+                "peak_T": [float(v) for v in self.peak_T], "grid_rad_s": [float(v) for v in self.grid],
+                "definition": "T_ii = q[i]/q_des[i] with qdot_des = jw q_des, qddot_des = -w^2 q_des; "
+                              "w_B: lowest w with |1 - T_ii| = 1/sqrt(2); w_BT: highest w with |T_ii| >= 1/sqrt(2)"}
+
+
+def _tracking_response(A, B, C, D, n: int, omega: np.ndarray, dt: float) -> np.ndarray:
+    """``T_ii(omega)``, shape (n, K)."""
+    sys = control.ss(A, B, C, D, dt)
+    H = frequency_response(sys, omega)          # (K, 3n outputs, 4n inputs)
+    jw = 1j * omega
+    i = np.arange(n)
+    q_out = 2 * n + i
+    return (H[:, q_out, n + i] + jw[:, None] * H[:, q_out, 2 * n + i]
+            - (omega ** 2)[:, None] * H[:, q_out, 3 * n + i]).T
+
+
+def tracking_bandwidth(loop: LinearLoop, Ts: float | None = None, *, n_grid: int = 2000) -> Tracking:
+    """Tracking bandwidth per joint from the reference channels of the closed loop.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop.
+    Ts : float, optional
+        None: continuous; a number: the sampled loop (reference sampled, ZOH plant) [s].
+    n_grid : int
+        Log-spaced grid points from 1e-3 rad/s to 1e5 rad/s (sampled: ``pi / Ts``); the crossings
+        are refined by bisection on the exact response.
+
+    Returns
+    -------
+    Tracking
+
+    Raises
+    ------
+    ConfigError
+        ``Ts`` is not a number > 0.
+    """
+    if Ts is not None:
+        Ts = float(check_positive("Ts", Ts, ConfigError))
+    n = loop.n
+    A, B, C, D = loop.matrices(Ts)
+    dt = 0 if Ts is None else Ts
+    hi = 1e5 if Ts is None else math.pi / Ts
+    w = np.logspace(-3, math.log10(hi), n_grid)
+    T = _tracking_response(A, B, C, D, n, w, dt)
+    S = 1.0 - T
+    lim = 1.0 / math.sqrt(2.0)
+    wB, wBT = np.full(n, np.inf), np.full(n, np.inf)
+
+    def exact(i, ww, what):
+        t = _tracking_response(A, B, C, D, n, np.array([ww]), dt)[i, 0]
+        return math.log(abs(1.0 - t if what == "S" else t) / lim)
+
+    for i in range(n):
+        above = np.abs(S[i]) >= lim
+        k = int(np.argmax(above))
+        if above[k]:
+            wB[i] = w[k] if k == 0 else _bisect(lambda ww: exact(i, ww, "S"), w[k - 1], w[k],
+                                                 math.log(abs(S[i, k - 1]) / lim))
+        inT = np.abs(T[i]) >= lim
+        if inT.any():
+            k = int(np.nonzero(inT)[0][-1])
+            if k < w.size - 1:
+                wBT[i] = _bisect(lambda ww: exact(i, ww, "T"), w[k], w[k + 1], math.log(abs(T[i, k]) / lim))
+    return Tracking(omega=w, T=T, S=S, w_B=wB, w_BT=wBT, peak_T=np.abs(T).max(axis=1), grid=(float(w[0]), float(w[-1])))

@@ -9,13 +9,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property, lru_cache
 
 import control
 import numpy as np
+import scipy.linalg
 
 from symbolic import linear, paper_data
 from symbolic.controller import Controller
-from symbolic.errors import ConfigError, check_choice, check_finite, check_model, check_positive, check_vector
+from symbolic.errors import (ConfigError, ModelError, check_choice, check_finite, check_model, check_positive,
+                             check_vector)
+from symbolic.errors import _has_non_number
 from symbolic.robot import RobotModel
 
 from .. import presets
@@ -33,9 +37,15 @@ __all__ = [
     "linear_plant",
     "linear_plant_along",
     "controller_ss",
+    "LOOP_CONVENTION",
+    "FEEDBACK_SIGN",
+    "closed_labels",
+    "closed_matrices",
+    "zoh",
     "LinearLoop",
     "linearize_loop",
     "linearize_loop_along",
+    "default_scenario",
     "robust_slope",
 ]
 
@@ -87,10 +97,13 @@ def parse_at(text, n: int = 2) -> np.ndarray:
     Raises
     ------
     ConfigError
-        Naming ``--at``: not numbers, not finite, or not ``n`` of them.
+        Naming ``--at``: not numbers (a bool, a string or None inside a sequence included: ``True``
+        is not 1 rad), not finite, or not ``n`` of them.
     """
     if text is None:
         return np.zeros(n)
+    if isinstance(text, (bool, np.bool_)) or (not isinstance(text, str) and _has_non_number(text)):
+        raise ConfigError(f"--at: expected {n} numbers in rad, not bools, strings or None, got {text!r}")
     if isinstance(text, str):
         parts = [p.strip() for p in text.split(",")]
         try:
@@ -134,8 +147,20 @@ def plant_model(friction: str = "smooth", model: RobotModel | None = None) -> Ro
         ``model`` is not a RobotModel.
     """
     check_choice("friction", friction, FRICTION_CHOICES, ConfigError)
-    model = presets.get_model("paper") if model is None else check_model("model", model)
+    model = _preset_model("paper") if model is None else check_model("model", model)
     return model.with_friction(_FRICTION_MODEL[friction])
+
+
+@lru_cache(maxsize=None)
+def _paper_names() -> frozenset:
+    """The model names of the paper's arms (:data:`presets.PAPER_ROBOTS`), built once."""
+    return frozenset(_preset_model(r).name for r in presets.PAPER_ROBOTS)
+
+
+@lru_cache(maxsize=None)
+def _preset_model(name: str) -> RobotModel:
+    """``presets.get_model(name)``, built once (a RobotModel is immutable)."""
+    return presets.get_model(name)
 
 
 def _get_controller(controller) -> Controller:
@@ -264,26 +289,34 @@ def linear_plant_along(model: RobotModel, times, scenario="nominal", *, outputs:
                  for k, lin in enumerate(lins))
 
 
-def controller_ss(lin: linear.ControllerLinearization, *, Ts: float | None = None, name: str = "ctrl"
-                  ) -> control.StateSpace:
-    """The linearised controller as a ``control.StateSpace`` (inputs ``q[i], qdot[i]``, outputs ``tau[i]``).
+def _ctrl_inputs(n: int) -> list:
+    return (_names("q", n) + _names("qdot", n) + _names("q_des", n) + _names("qdot_des", n)
+            + _names("qddot_des", n))
+
+
+def controller_ss(lin: linear.ControllerLinearization, *, Ts: float | None = None, name: str = "ctrl",
+                  reference: bool = True) -> control.StateSpace:
+    """The linearised controller as a ``control.StateSpace`` (inputs ``q, qdot`` and the reference, outputs ``tau``).
 
     Parameters
     ----------
     lin : ControllerLinearization
         Jacobians of the controller step (torque (17) as implemented) with respect to
-        ``(q, qdot, z)`` at one point, ``z`` the integrator states.
+        ``(q, qdot, z)`` and the reference at one point, ``z`` the integrator states.
     Ts : float, optional
         None: continuous time (``zdot = (z_{k+1} - z_k) / Ts``); a number: the sampled controller
         at that sample time (forward Euler), a discrete system with ``dt = Ts``.
     name : str
         Name of the system (for ``control.interconnect``).
+    reference : bool
+        Include the reference inputs ``q_des[i], qdot_des[i], qddot_des[i]`` (default True).
 
     Returns
     -------
     control.StateSpace
         States ``lin.state_names`` (the integrators ``z``), inputs ``q[i]`` [rad], ``qdot[i]``
-        [rad/s], outputs ``tau[i]`` [N m]; ``dt`` 0 (continuous) or ``Ts`` [s].
+        [rad/s] (then ``q_des[i]`` [rad], ``qdot_des[i]`` [rad/s], ``qddot_des[i]`` [rad/s^2]),
+        outputs ``tau[i]`` [N m]; ``dt`` 0 (continuous) or ``Ts`` [s].
 
     Raises
     ------
@@ -291,23 +324,140 @@ def controller_ss(lin: linear.ControllerLinearization, *, Ts: float | None = Non
         ``Ts`` is not a number > 0.
     """
     n = lin.Dy.shape[0]
-    if Ts is None:
-        A, B, C, D = lin.continuous()
-        dt = 0
-    else:
+    if Ts is not None:
         Ts = float(check_positive("Ts", Ts, ConfigError))
-        A, B, C, D = lin.discrete(None if Ts == lin.Ts else Ts)
-        dt = Ts
-    return control.ss(A, B, C, D, dt, states=list(lin.state_names), inputs=_names("q", n) + _names("qdot", n),
+    A, B, C, D = _ctrl_matrices(lin, Ts)
+    ins = _ctrl_inputs(n)
+    if not reference:
+        B, D, ins = B[:, :2 * n], D[:, :2 * n], ins[:2 * n]
+    return control.ss(A, B, C, D, 0 if Ts is None else Ts, states=list(lin.state_names), inputs=ins,
                       outputs=_names("tau", n), name=name)
 
 
 # ---------------------------------------------------------------------------------------------
 # the linear loop
 
-@dataclass(frozen=True, eq=False)
+#: How the loops are broken and closed (written into the JSON of ``fnnsmc-cg linearize``).
+LOOP_CONVENTION = (
+    "plant x = [q; qdot], inputs tau (controller torque) and De (disturbance, entering as tau - De); "
+    "controller inputs y = [q; qdot] and the reference r = [q_des; qdot_des; qddot_des], output tau "
+    "(tau = Dy y + Dr r + Dz z, as implemented: no sign flip); the loop is closed by u = +tau "
+    "(control.feedback(plant, controller, sign=+1)); the margins break it at one joint's torque input "
+    "with L = -(tau_c / u), the negative-feedback convention of control.stability_margins and "
+    "control.disk_margins; every signal is a deviation from the operating point")
+#: The ``sign`` argument of ``control.feedback(plant, controller, sign)`` that closes the loop as implemented.
+FEEDBACK_SIGN = +1
+#: Controller kinds whose torque contains the nominal friction feed-forward ``F_R(qdot)`` (eq. 17; CT).
+_FF_KINDS = ("fnnsmc", "smc", "ct")
+
+
+def closed_labels(ctrl_lin: linear.ControllerLinearization, n: int) -> tuple:
+    """``(states, inputs, outputs)`` signal names of the closed loop.
+
+    Parameters
+    ----------
+    ctrl_lin : ControllerLinearization
+        Its ``state_names`` are the controller's states.
+    n : int
+        Joints.
+
+    Returns
+    -------
+    tuple of list of str
+        States ``q[i], qdot[i]`` then the controller's (``int_e[i]``, ``sigma[i]``); inputs ``De[i],
+        q_des[i], qdot_des[i], qddot_des[i]``; outputs ``e[i]`` (``= q_des - q``), ``tau[i]``, ``q[i]``.
+    """
+    return (_names("q", n) + _names("qdot", n) + list(ctrl_lin.state_names),
+            _names("De", n) + _names("q_des", n) + _names("qdot_des", n) + _names("qddot_des", n),
+            _names("e", n) + _names("tau", n) + _names("q", n))
+
+
+def _ctrl_matrices(cl: linear.ControllerLinearization, Ts: float | None) -> tuple:
+    """``(Ak, Bk, Ck, Dk)`` of the controller from ``[y; r]`` to ``tau`` (continuous, or sampled at ``Ts``)."""
+    nz = cl.nz
+    if Ts is None:
+        Ak, Bk = (cl.Fz - np.eye(nz)) / cl.Ts, np.hstack([cl.Fy, cl.Fr]) / cl.Ts
+    elif Ts == cl.Ts:
+        Ak, Bk = cl.Fz, np.hstack([cl.Fy, cl.Fr])
+    else:   # the same forward-Euler rate at another sample time
+        Ak, Bk = np.eye(nz) + Ts * (cl.Fz - np.eye(nz)) / cl.Ts, Ts * np.hstack([cl.Fy, cl.Fr]) / cl.Ts
+    return Ak, Bk, cl.Dz, np.hstack([cl.Dy, cl.Dr])
+
+
+def zoh(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple:
+    """Zero-order-hold discretisation ``(Ad, Bd)`` of ``xdot = A x + B u`` at ``Ts``, exactly.
+
+    ``expm([[A, B], [0, 0]] Ts) = [[Ad, Bd], [0, I]]`` (what ``control.c2d(..., "zoh")`` computes,
+    without building a system).
+
+    Parameters
+    ----------
+    A : numpy.ndarray, shape (m, m)
+    B : numpy.ndarray, shape (m, p)
+    Ts : float
+        Sample time [s], > 0.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``Ad`` (m, m), ``Bd`` (m, p).
+    """
+    m, p = B.shape
+    M = np.zeros((m + p, m + p))
+    M[:m, :m], M[:m, m:] = A, B
+    E = scipy.linalg.expm(M * Ts)
+    return E[:m, :m], E[:m, m:]
+
+
+def closed_matrices(plant_lin: linear.PlantLinearization, ctrl_lin: linear.ControllerLinearization,
+                    Ts: float | None = None) -> tuple:
+    """``(A, B, C, D)`` of the closed loop, continuous or sampled (ZOH plant, controller as implemented).
+
+    States ``[x; z]``, inputs ``[De; r]``, outputs ``[e; tau; q]`` (:func:`closed_labels`)::
+
+        continuous:  [x; z]' = [[A + B Dy, B Dz], [Fy/Ts, (Fz - I)/Ts]] [x; z] + [[E, B Dr], [0, Fr/Ts]] [De; r]
+        sampled:     [x; z]+ = [[Ad + Bd Dy, Bd Dz], [Fy, Fz]] [x; z] + [[Ed, Bd Dr], [0, Fr]] [De; r]
+
+    with ``(Ad, [Bd, Ed])`` the ZOH plant (``De`` held over the sample) and, for ``Ts`` other than
+    the controller's, its forward-Euler rate redone at ``Ts``.
+
+    Parameters
+    ----------
+    plant_lin : PlantLinearization
+    ctrl_lin : ControllerLinearization
+    Ts : float, optional
+        None: continuous time; a number: the sampled loop [s].
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``A`` (2n + nz, 2n + nz), ``B`` (2n + nz, 4n), ``C`` (3n, 2n + nz), ``D`` (3n, 4n).
+    """
+    n = plant_lin.n
+    Ap, Bp, Ep = plant_lin.A, plant_lin.B, plant_lin.E
+    if Ts is not None:
+        Ap, BE = zoh(Ap, np.hstack([Bp, Ep]), Ts)
+        Bp, Ep = BE[:, :n], BE[:, n:]
+    Ak, Bk, Ck, Dk = _ctrl_matrices(ctrl_lin, Ts)
+    nz = Ak.shape[0]
+    Dy, Dr = Dk[:, :2 * n], Dk[:, 2 * n:]
+    By, Br = Bk[:, :2 * n], Bk[:, 2 * n:]
+    A = np.block([[Ap + Bp @ Dy, Bp @ Ck], [By, Ak]])
+    B = np.block([[Ep, Bp @ Dr], [np.zeros((nz, n)), Br]])
+    sel_q = np.hstack([np.eye(n), np.zeros((n, n + nz))])
+    C = np.vstack([-sel_q, np.hstack([Dy, Ck]), sel_q])
+    D = np.zeros((3 * n, 4 * n))
+    D[:n, n:2 * n] = np.eye(n)          # e = q_des - q
+    D[n:2 * n, n:] = Dr                 # tau feeds through the reference
+    return A, B, C, D
+
+
+@dataclass(frozen=True, eq=False, repr=False)
 class LinearLoop:
     """A closed loop (plant + controller) linearised at one operating point.
+
+    The ``control.StateSpace`` objects (:attr:`plant`, :attr:`ctrl`, :attr:`closed`) are built on
+    first use; :meth:`matrices` gives the plain arrays.
 
     Attributes
     ----------
@@ -320,21 +470,29 @@ class LinearLoop:
     operating_point : numpy.ndarray, shape (n,)
         ``q*`` [rad] (``qdot* = 0`` for an equilibrium; see ``plant_lin`` for the full point).
     friction : str
-        ``"smooth"`` (tanh) or ``"none"``.
+        ``"smooth"`` (tanh) or ``"none"``: the plant's friction and, the same way, the controller's
+        nominal feed-forward ``F_R`` (see :attr:`ff_friction_slope`).
     plant_lin, ctrl_lin : PlantLinearization, ControllerLinearization
-        The Jacobians.
-    plant : control.StateSpace
-        Inputs ``tau[i], De[i]``, outputs ``q[i], qdot[i]``.
-    ctrl : control.StateSpace
-        Continuous-time controller, inputs ``q[i], qdot[i]``, outputs ``tau[i]``.
-    closed : control.StateSpace
-        Continuous-time closed loop, inputs ``De[i]``, outputs ``e[i]`` then ``tau[i]``.
+        The Jacobians (``ctrl_lin`` with the ``F_R`` slope and, for ``robust="drop"``, without ``tau_s``).
     frozen : str
         How the FNN parameters were frozen (``"initial"`` preset values, ``"given"`` state).
     robust : str
         ``"keep"`` or ``"drop"`` (see the package docstring).
     t : float or None
         Time on the reference for a trajectory point, None for an equilibrium.
+    notes : tuple of str
+    ff_friction_slope : numpy.ndarray or None, shape (n,)
+        ``dF_R/dqdot`` of the controller's Coulomb feed-forward in the model [N m s/rad]: smoothed
+        exactly like the plant's friction (``Fc_R / width`` at rest for ``smooth``, 0 for ``none``);
+        None when the controller has no ``F_R`` (PID).
+    controller_obj : Controller
+        The linearised controller.
+    model : RobotModel
+        The plant as linearised (friction ``"tanh"`` or ``"none"``).
+    nominal : RobotModel or None
+        The controller's nominal model (its ``F_R``), None without ``F_R``.
+    params : numpy.ndarray or None
+        The step's run-time parameters the loop was linearised with (None: ``controller.p0``).
     """
 
     controller: str
@@ -345,13 +503,143 @@ class LinearLoop:
     friction: str
     plant_lin: linear.PlantLinearization
     ctrl_lin: linear.ControllerLinearization
-    plant: control.StateSpace
-    ctrl: control.StateSpace
-    closed: control.StateSpace
     frozen: str = "initial"
     robust: str = "keep"
     t: float | None = None
     notes: tuple = field(default_factory=tuple)
+    ff_friction_slope: np.ndarray | None = None
+    controller_obj: Controller | None = None
+    model: RobotModel | None = None
+    nominal: RobotModel | None = None
+    params: np.ndarray | None = None
+
+    def __repr__(self) -> str:
+        q = ", ".join(f"{v:.4g}" for v in self.operating_point)
+        at = f"q*=[{q}]" + ("" if self.t is None else f", t={self.t:g}")
+        return (f"LinearLoop({self.controller!r}, kind={self.kind!r}, n={self.n}, {at}, friction={self.friction!r}, "
+                f"robust={self.robust!r}, states={2 * self.n + self.ctrl_lin.nz}, Ts={self.Ts:g})")
+
+    def _cache(self) -> dict:
+        return self.__dict__.setdefault("_memo", {})
+
+    def matrices(self, Ts: float | None = None) -> tuple:
+        """``(A, B, C, D)`` of the closed loop (:func:`closed_matrices`), cached per ``Ts``.
+
+        Parameters
+        ----------
+        Ts : float, optional
+            None: continuous time; a number: the sampled loop at that sample time [s].
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            Read-only arrays; labels: :meth:`labels`.
+        """
+        c = self._cache()
+        key = ("closed", None if Ts is None else float(Ts))
+        if key not in c:
+            mats = closed_matrices(self.plant_lin, self.ctrl_lin, Ts)
+            for m in mats:
+                m.setflags(write=False)
+            c[key] = mats
+        return c[key]
+
+    def labels(self) -> tuple:
+        """``(states, inputs, outputs)`` of the closed loop (:func:`closed_labels`).
+
+        Returns
+        -------
+        tuple of list of str
+        """
+        return closed_labels(self.ctrl_lin, self.n)
+
+    def system(self, Ts: float | None = None, name: str | None = None) -> control.StateSpace:
+        """The closed loop as a named ``control.StateSpace`` (continuous, or sampled at ``Ts``).
+
+        Parameters
+        ----------
+        Ts : float, optional
+            None: continuous; a number: the sampled loop (ZOH plant, controller as implemented) [s].
+        name : str, optional
+            Default ``"closed"`` / ``"closed_d"``.
+
+        Returns
+        -------
+        control.StateSpace
+            Inputs ``De[i], q_des[i], qdot_des[i], qddot_des[i]``, outputs ``e[i], tau[i], q[i]``
+            (:func:`closed_labels`); ``dt`` 0 or ``Ts``.
+        """
+        st, ins, outs = self.labels()
+        A, B, C, D = self.matrices(Ts)
+        return control.ss(A, B, C, D, 0 if Ts is None else Ts, states=st, inputs=ins, outputs=outs,
+                          name=name or ("closed" if Ts is None else "closed_d"))
+
+    @cached_property
+    def plant(self) -> control.StateSpace:
+        """The plant: inputs ``tau[i], De[i]``, outputs ``q[i], qdot[i]`` (continuous).
+
+        Returns
+        -------
+        control.StateSpace
+        """
+        return plant_ss(self.plant_lin, outputs="state", disturbance=True)
+
+    @cached_property
+    def ctrl(self) -> control.StateSpace:
+        """The continuous-time controller: inputs ``q, qdot, q_des, qdot_des, qddot_des``, outputs ``tau``.
+
+        Returns
+        -------
+        control.StateSpace
+        """
+        return controller_ss(self.ctrl_lin)
+
+    @cached_property
+    def closed(self) -> control.StateSpace:
+        """The continuous-time closed loop (:meth:`system`).
+
+        Returns
+        -------
+        control.StateSpace
+            Inputs ``De[i], q_des[i], qdot_des[i], qddot_des[i]``, outputs ``e[i], tau[i], q[i]``;
+            e.g. ``control.step_response(loop.closed, input="q_des[0]", output="q[0]")``.
+        """
+        return self.system(None)
+
+    def to_dict(self, Ts: float | None = None) -> dict:
+        """The closed loop's matrices with their signal labels and the loop convention (JSON-ready).
+
+        Parameters
+        ----------
+        Ts : float, optional
+            None: continuous; a number: the sampled loop [s].
+
+        Returns
+        -------
+        dict
+            ``A``, ``B``, ``C``, ``D`` (lists of rows), ``states``, ``inputs``, ``outputs``, ``dt``
+            (0 continuous), ``convention`` (:data:`LOOP_CONVENTION`), ``feedback_sign``
+            (:data:`FEEDBACK_SIGN`) and the plant's and controller's own matrices with their labels.
+        """
+        st, ins, outs = self.labels()
+        A, B, C, D = self.matrices(Ts)
+        n = self.n
+        Ap, Bp, Ep = self.plant_lin.A, self.plant_lin.B, self.plant_lin.E
+        if Ts is not None:
+            Ap, BE = zoh(Ap, np.hstack([Bp, Ep]), Ts)
+            Bp, Ep = BE[:, :n], BE[:, n:]
+        Ak, Bk, Ck, Dk = _ctrl_matrices(self.ctrl_lin, Ts)
+        lst = lambda M: np.asarray(M, float).tolist()  # noqa: E731
+        return {
+            "dt": 0.0 if Ts is None else float(Ts), "states": st, "inputs": ins, "outputs": outs,
+            "A": lst(A), "B": lst(B), "C": lst(C), "D": lst(D),
+            "convention": LOOP_CONVENTION, "feedback_sign": FEEDBACK_SIGN,
+            "plant": {"states": _names("q", n) + _names("qdot", n), "inputs": _names("tau", n) + _names("De", n),
+                      "outputs": _names("q", n) + _names("qdot", n), "A": lst(Ap), "B": lst(np.hstack([Bp, Ep])),
+                      "C": lst(np.eye(2 * n)), "D": lst(np.zeros((2 * n, 2 * n)))},
+            "controller": {"states": list(self.ctrl_lin.state_names), "inputs": _ctrl_inputs(n),
+                           "outputs": _names("tau", n), "A": lst(Ak), "B": lst(Bk), "C": lst(Ck), "D": lst(Dk)},
+        }
 
 
 def _robust_names(n: int) -> list:
@@ -368,39 +656,90 @@ def _drop_robust(cl: linear.ControllerLinearization) -> linear.ControllerLineari
         raise ConfigError("robust: 'drop' needs the robust term tau_s[i] in the controller's log, "
                           f"got log entries {', '.join(cl.log_names)}")
     rows = [cl.log_names.index(nm) for nm in names]
-    return replace(cl, Dy=cl.Dy - cl.Ry[rows, :])
+    Dr = cl.Dr if cl.Rr is None else cl.Dr - cl.Rr[rows, :]
+    return replace(cl, Dy=cl.Dy - cl.Ry[rows, :], Dr=Dr)
 
 
 def _closed(plant: control.StateSpace, ctrl: control.StateSpace, n: int, name: str = "closed"
             ) -> control.StateSpace:
-    """The interconnection ``De -> (e, tau)`` of a plant and a controller (same time domain)."""
+    """The interconnection ``De -> (e, tau)`` of a plant and a controller with ``q, qdot`` inputs only
+    (same time domain), by ``control.interconnect``: kept for systems built by hand."""
     dt = plant.dt
     err = control.ss(np.zeros((0, 0)), np.zeros((0, n)), np.zeros((n, 0)), -np.eye(n), dt,
                      inputs=_names("q", n), outputs=_names("e", n), name="err")
     sys = control.interconnect([plant, ctrl, err], inplist=_names("De", n), outlist=_names("e", n) + _names("tau", n),
-                               inputs=_names("De", n), outputs=_names("e", n) + _names("tau", n), name=name)
+                               inputs=_names("De", n), outputs=_names("e", n) + _names("tau", n), name=name,
+                               check_unused=False)
     return control.ss(sys)
 
 
-def _build_loop(ctrl_obj: Controller, model: RobotModel, pl: linear.PlantLinearization, friction: str,
-                state, frozen: str, robust: str, t: float | None, ref) -> LinearLoop:
-    n = model.n
-    q_des, qdot_des, qddot_des = ref
-    st = linear.controller_equilibrium(ctrl_obj, pl.tau, pl.q, pl.qdot, state=state, q_des=q_des,
-                                       qdot_des=qdot_des, qddot_des=qddot_des, t=0.0 if t is None else t)
-    cl = linear.linearize_controller(ctrl_obj, pl.q, pl.qdot, q_des, qdot_des, qddot_des, st,
-                                     t=0.0 if t is None else t)
+def _nominal_model(ctrl_obj: Controller, model: RobotModel, nominal) -> RobotModel | None:
+    """The controller's nominal model (the one its ``F_R`` comes from), None without ``F_R``."""
+    if nominal is not None:
+        return check_model("nominal", nominal)
+    name = (ctrl_obj.params or {}).get("model")
+    if ctrl_obj.kind not in _FF_KINDS or not isinstance(name, str):
+        return None
+    if name == model.name:
+        return model
+    for r in presets.PAPER_ROBOTS:
+        m = _preset_model(r)
+        if m.name == name:
+            return m
+    from ..robots import resolve_robot  # robots imports presets; only needed for an unusual nominal model
+    try:
+        return resolve_robot(name)
+    except (ConfigError, ValueError):
+        raise ConfigError(f"nominal: the controller's nominal model {name!r} (its F_R) is not a known robot; pass "
+                          "nominal=<the RobotModel it was built with>") from None
+
+
+def _dphi(model: str, width: float, v: np.ndarray) -> np.ndarray:
+    """``d phi / d qdot`` of a friction shape at ``v``: sign 0 (as CasADi differentiates it), tanh, none 0."""
+    if model == "tanh":
+        return 1.0 / (width * np.cosh(v / width) ** 2)
+    return np.zeros_like(v)
+
+
+def _ff_correction(nom: RobotModel | None, plant: RobotModel, qdot: np.ndarray):
+    """``(slope in the model, correction to the controller's Dy)`` of ``F_R`` at ``qdot`` [N m s/rad]."""
+    if nom is None:
+        return None, None
+    fr = nom.friction
+    if fr.model == "none":
+        return np.zeros(plant.n), np.zeros(plant.n)
+    fc = np.asarray(fr.coulomb, float)
+    want = fc * _dphi(plant.friction.model, plant.friction.width, qdot)    # smoothed like the plant
+    have = fc * _dphi(fr.model, fr.width, qdot)                            # what CasADi differentiated
+    return want + np.asarray(fr.viscous, float), want - have
+
+
+def _with_ff(cl: linear.ControllerLinearization, corr) -> linear.ControllerLinearization:
+    if corr is None or not np.any(corr):
+        return cl
+    n = cl.Dy.shape[0]
+    Dy = cl.Dy.copy()
+    Dy[:, n:] += np.diag(corr)      # + F_R(qdot) in the torque (17)
+    return replace(cl, Dy=Dy)
+
+
+def _loop(ctrl_obj: Controller, m: RobotModel, pl: linear.PlantLinearization, cl: linear.ControllerLinearization,
+          friction: str, frozen: str, robust: str, t, nom, params=None) -> LinearLoop:
+    slope, corr = _ff_correction(nom, m, pl.qdot)
+    cl = _with_ff(cl, corr)
     if robust == "drop":
         cl = _drop_robust(cl)
-    P = plant_ss(pl, outputs="state", disturbance=True)
-    K = controller_ss(cl)
     notes = []
     if pl.friction == "tanh":
         notes.append(f"smooth friction Fc tanh(qdot/{pl.friction_width:g}): slope at the point "
                      + ", ".join(f"{v:.4g}" for v in pl.friction_slope) + " N m s/rad")
-    return LinearLoop(controller=ctrl_obj.name, kind=ctrl_obj.kind, n=n, Ts=ctrl_obj.Ts, operating_point=pl.q.copy(),
-                      friction=friction, plant_lin=pl, ctrl_lin=cl, plant=P, ctrl=K, closed=_closed(P, K, n),
-                      frozen=frozen, robust=robust, t=t, notes=tuple(notes))
+    if slope is not None:
+        notes.append("controller feed-forward F_R smoothed like the plant: slope "
+                     + ", ".join(f"{v:.4g}" for v in slope) + " N m s/rad")
+    return LinearLoop(controller=ctrl_obj.name, kind=ctrl_obj.kind, n=m.n, Ts=ctrl_obj.Ts, operating_point=pl.q.copy(),
+                      friction=friction, plant_lin=pl, ctrl_lin=cl, frozen=frozen, robust=robust, t=t,
+                      notes=tuple(notes), ff_friction_slope=slope, controller_obj=ctrl_obj, model=m, nominal=nom,
+                      params=None if params is None else np.asarray(params, float).copy())
 
 
 def _checked_inputs(controller, friction: str, robust: str, model, state):
@@ -409,23 +748,27 @@ def _checked_inputs(controller, friction: str, robust: str, model, state):
     check_choice("friction", friction, FRICTION_CHOICES, ConfigError)
     check_choice("robust", robust, ROBUST_CHOICES, ConfigError)
     m = plant_model(friction, model)
+    if m.n != ctrl_obj.n:
+        raise ConfigError(f"model: expected {ctrl_obj.n} joints like the controller, got {m.n}")
     if state is not None:
         state = check_vector("state", state, ctrl_obj.n_state, ConfigError)
     return ctrl_obj, m, state
 
 
 def linearize_loop(controller="pid", at=None, friction: str = "smooth", *, model: RobotModel | None = None,
-                   state=None, robust: str = "keep") -> LinearLoop:
+                   state=None, robust: str = "keep", nominal: RobotModel | None = None, params=None) -> LinearLoop:
     """Linearise the closed loop at rest at ``q* = at`` (regulation: ``q_des = q*``).
 
     Parameters
     ----------
     controller : {"pid", "fnnsmc"} or Controller
-        A preset name (``presets.get_controller``) or a built controller.
+        A preset name (``presets.get_controller``) or a built controller (any arm:
+        ``presets.controller_for(name, robot)``).
     at : array_like or str, shape (n,), optional
         ``q*`` [rad] (default zeros: the mean of ``0.5 sin(pi t)``); a string is parsed as ``--at``.
     friction : {"smooth", "none"}
-        Plant friction in the linearisation (see the package docstring).
+        Plant friction in the linearisation, and the controller's ``F_R`` smoothed the same way
+        (see the package docstring).
     model : RobotModel, optional
         The plant (default: the paper arm).
     state : array_like, shape (n_state,), optional
@@ -434,56 +777,106 @@ def linearize_loop(controller="pid", at=None, friction: str = "smooth", *, model
         (``tau(q*, z*) = G(q*) + F(0)``).
     robust : {"keep", "drop"}
         See the package docstring.
+    nominal : RobotModel, optional
+        The controller's nominal model (where its ``F_R`` comes from); default found from
+        ``controller.params["model"]`` (the paper arm for the paper's presets, the arm itself for
+        ``controller_for``).
+    params : array_like, shape (n_params,), optional
+        The step's run-time parameters (gains, limits; default ``controller.p0``, e.g.
+        ``controller.param_vector({"Kp": 80})``); the Jacobians are with respect to the signals.
 
     Returns
     -------
     LinearLoop
-        Plant, controller and continuous-time closed loop (``De -> (e, tau)``) at ``q*``, ``t`` None.
+        Plant, controller and continuous-time closed loop (inputs ``De, q_des, qdot_des,
+        qddot_des``; outputs ``e, tau, q``) at ``q*``, ``t`` None.
 
     Raises
     ------
     ConfigError
         Unknown controller / friction / robust choice, bad ``at``, a model whose joint count differs
-        from the controller's, a ``state`` of the wrong length.
+        from the controller's, a ``state`` of the wrong length, an unknown nominal model.
     ModelError
-        ``model`` is not a RobotModel.
+        ``model`` or ``nominal`` is not a RobotModel.
     """
     ctrl_obj, m, state = _checked_inputs(controller, friction, robust, model, state)
-    if m.n != ctrl_obj.n:
-        raise ConfigError(f"model: expected {ctrl_obj.n} joints like the controller, got {m.n}")
-    q = parse_at(at, m.n) if (at is None or isinstance(at, str)) else check_vector("--at", at, m.n, ConfigError)
+    q = parse_at(at, m.n)
+    nom = _nominal_model(ctrl_obj, model if model is not None else _preset_model("paper"), nominal)
     pl = linear.linearize_plant(m, q)
     zeros = np.zeros(m.n)
-    return _build_loop(ctrl_obj, m, pl, friction, state, "initial" if state is None else "given", robust, None,
-                       (q, zeros, zeros))
+    cl, = linear.linearize_controller_along(ctrl_obj, np.zeros(1), q[None], zeros[None], q[None], zeros[None],
+                                            zeros[None], state, tau_star=pl.tau[None], params=params)
+    return _loop(ctrl_obj, m, pl, cl, friction, "initial" if state is None else "given", robust, None, nom, params)
 
 
-def linearize_loop_along(controller="pid", times=None, friction: str = "smooth", *, scenario="nominal",
-                         model: RobotModel | None = None, state=None, robust: str = "keep") -> tuple:
+def _reference_period(sc) -> float:
+    """One period of the scenario's slowest reference sinusoid [s] (the paper's: 2 s)."""
+    w = [s.omega for r in sc.reference for s in r.terms if s.omega > 0]
+    return 2.0 * math.pi / min(w) if w else REFERENCE_PERIOD
+
+
+def default_scenario(model: RobotModel | None, kind: str = "reference") -> str:
+    """The scenario an analysis reads its reference (and disturbance) from, by arm.
+
+    Parameters
+    ----------
+    model : RobotModel or None
+        The arm (None: the paper arm).
+    kind : {"reference", "disturbance"}
+        ``reference``: the paper's ``nominal`` on a 2-joint paper arm, ``sine`` on any other;
+        ``disturbance``: ``disturbance`` (Section IV.B, second case) on the paper arm, ``sine``
+        (no disturbance: no prediction) on any other.
+
+    Returns
+    -------
+    str
+        A scenario name.
+    """
+    if model is not None and model.name not in _paper_names():
+        return "sine"
+    return "nominal" if kind == "reference" else "disturbance"
+
+
+def _scenario_for(scenario, m: RobotModel, model_given: bool):
+    """The scenario on the arm ``m`` (``sine`` is built for that arm)."""
+    if isinstance(scenario, str) and scenario == "sine" and model_given:
+        return get_scenario("sine", robot=m)
+    return get_scenario(scenario)
+
+
+def linearize_loop_along(controller="pid", times=None, friction: str = "smooth", *, scenario=None,
+                         model: RobotModel | None = None, state=None, robust: str = "keep",
+                         nominal: RobotModel | None = None, params=None) -> tuple:
     """Frozen-time closed loops along the scenario's reference (a sequence of LTI models).
 
     At each ``t_k`` the plant is linearised about ``(q_des, qdot_des)(t_k)`` with the torque of the
     inverse dynamics, and the controller about the same point with the reference at ``t_k`` (zero
-    tracking error).  Default times: :data:`ALONG_POINTS` samples over one period
-    (:data:`REFERENCE_PERIOD`) of ``0.5 sin(pi t)``.
+    tracking error).  Default times: :data:`ALONG_POINTS` samples over one period of the
+    scenario's slowest reference sinusoid (the paper's ``0.5 sin(pi t)``: 2 s).
 
     Parameters
     ----------
     controller : {"pid", "fnnsmc"} or Controller
         A preset name or a built controller.
     times : array_like, shape (K,), optional
-        Times on the reference [s] (default ``k REFERENCE_PERIOD / ALONG_POINTS``, ``k = 0 ..
-        ALONG_POINTS - 1``: ``0, 0.05, ..., 1.95``).
+        Times on the reference [s] (default ``k period / ALONG_POINTS``, ``k = 0 .. ALONG_POINTS -
+        1``: ``0, 0.05, ..., 1.95`` for the paper).
     friction : {"smooth", "none"}
-        Plant friction in the linearisation (see the package docstring).
-    scenario : Scenario or str
-        The scenario whose reference is followed (default ``"nominal"``).
+        Plant friction (and ``F_R``) in the linearisation (see the package docstring).
+    scenario : Scenario or str, optional
+        The scenario whose reference is followed (default :func:`default_scenario`: ``nominal``
+        on the paper arm, ``sine`` on another).
     model : RobotModel, optional
         The plant (default: the paper arm).
     state : array_like, shape (n_state,), optional
         Controller state for the frozen FNN parameters (default: the preset's ``x0``).
     robust : {"keep", "drop"}
         See the package docstring.
+    nominal : RobotModel, optional
+        The controller's nominal model (see :func:`linearize_loop`).
+    params : array_like, shape (n_params,), optional
+        The step's run-time parameters (gains, limits; default ``controller.p0``, e.g.
+        ``controller.param_vector({"Kp": 80})``); the Jacobians are with respect to the signals.
 
     Returns
     -------
@@ -499,12 +892,26 @@ def linearize_loop_along(controller="pid", times=None, friction: str = "smooth",
         ``model`` is not a RobotModel, or its joint count does not match the reference.
     """
     ctrl_obj, m, state = _checked_inputs(controller, friction, robust, model, state)
-    sc = get_scenario(scenario)
-    t = _period_times(ALONG_POINTS) if times is None else check_finite("times", times, ConfigError).ravel()
+    base = model if model is not None else _preset_model("paper")
+    sc = _scenario_for(default_scenario(base) if scenario is None else scenario, base, model is not None)
+    if sc.n != m.n:
+        raise ModelError(f"model: expected {sc.n} joints like the scenario {sc.name!r}, got {m.n}")
+    period = _reference_period(sc)
+    t = (np.arange(ALONG_POINTS) * (period / ALONG_POINTS) if times is None
+         else check_finite("times", times, ConfigError).ravel())
+    return _loops_along(ctrl_obj, m, base, sc, t, friction, state, robust, nominal, params)
+
+
+def _loops_along(ctrl_obj, m, base, sc, t, friction, state, robust, nominal, params) -> tuple:
+    """The frozen-time loops at the times ``t`` (mapped plant and controller Jacobians)."""
+    nom = _nominal_model(ctrl_obj, base, nominal)
     qd, qdd, qddd = sc.reference_numpy(t)
     lins = linear.linearize_plant_along(m, t, qd, qdd, qddd)
-    return tuple(_build_loop(ctrl_obj, m, pl, friction, state, "initial" if state is None else "given", robust,
-                             float(t[k]), (qd[k], qdd[k], qddd[k])) for k, pl in enumerate(lins))
+    cls = linear.linearize_controller_along(ctrl_obj, t, qd, qdd, qd, qdd, qddd, state,
+                                            tau_star=np.array([pl.tau for pl in lins]), params=params)
+    frozen = "initial" if state is None else "given"
+    return tuple(_loop(ctrl_obj, m, pl, cl, friction, frozen, robust, float(t[k]), nom, params)
+                 for k, (pl, cl) in enumerate(zip(lins, cls)))
 
 
 def robust_slope(loop: LinearLoop) -> list | None:

@@ -11,10 +11,13 @@ from pathlib import Path
 import control
 import numpy as np
 
-from .margins import broken_loop, closed_loop_poles, joint_margins, sensitivity, to_db
+from symbolic.errors import ConfigError, check_positive
+
+from .margins import broken_loop, closed_loop_poles, frequency_response, joint_margins, sensitivity, to_db
 from .models import LinearLoop
 
-__all__ = ["plot_bode", "plot_nyquist", "plot_sensitivity", "plot_poles", "save_plots"]
+__all__ = ["plot_bode", "plot_nyquist", "plot_sensitivity", "plot_poles", "plot_overview", "save_overview",
+           "save_plots"]
 
 
 def _new_axes(nrows: int = 1, ncols: int = 1, figsize=(6.4, 4.8)):
@@ -62,7 +65,7 @@ def plot_bode(loop: LinearLoop, joint: int, ax=None, Ts: float | None = None):
     ax = np.asarray(ax).reshape(2, 1)
     hi = 1e5 if Ts is None else math.pi / Ts
     cp = control.bode_plot(L, np.logspace(-3, math.log10(hi), 800), ax=ax, display_margins=True)
-    m = joint_margins(loop, Ts)[joint]
+    m = joint_margins(loop, Ts, disk=False, exact_delay=False)[joint]
     up = "inf" if not math.isfinite(m.gain_margin_upper) else f"{to_db(m.gain_margin_upper):+.3g} dB"
     lo = "" if m.gain_margin_lower == 0 else f", down {to_db(m.gain_margin_lower):+.3g} dB"
     ax[0, 0].set_title(f"GM up {up}{lo}, PM {m.phase_margin_deg:.4g} deg (at {m.w_gain_crossover[0]:.4g} rad/s), "
@@ -148,8 +151,8 @@ def plot_sensitivity(loop: LinearLoop, ax=None, Ts: float | None = None):
     return lines
 
 
-def plot_poles(loop: LinearLoop, ax=None):
-    """Closed-loop poles (continuous time) in the complex plane (symlog real axis).
+def plot_poles(loop: LinearLoop, ax=None, Ts: float | None = None):
+    """Closed-loop poles: the s-plane (continuous, symlog real axis) or, with ``Ts``, the z-plane with the unit circle.
 
     Parameters
     ----------
@@ -157,24 +160,136 @@ def plot_poles(loop: LinearLoop, ax=None):
         The linearised loop (:func:`~fnnsmc_cg.linearize.models.linearize_loop`).
     ax : matplotlib.axes.Axes, optional
         Axes to draw on (default: a new Agg figure).
+    Ts : float, optional
+        None: the continuous loop's poles [rad/s]; a number: the sampled loop's at that sample
+        time (ZOH plant, controller as implemented), drawn with the unit circle (stable inside).
 
     Returns
     -------
     list of matplotlib.lines.Line2D
-        The one marker line of the poles of :func:`closed_loop_poles` [rad/s].
+        The marker line of the poles (then, sampled, the unit circle).
+
+    Raises
+    ------
+    ConfigError
+        ``Ts`` is not a number > 0.
     """
-    p = closed_loop_poles(loop)
     if ax is None:
         _fig, axs = _new_axes()
         ax = axs[0, 0]
-    pts = ax.plot(p.real, p.imag, "x", ms=8)
-    ax.set_xscale("symlog", linthresh=1e-2)
-    ax.axvline(0, color="k", lw=0.5)
-    ax.set_xlabel("Re [rad/s]")
-    ax.set_ylabel("Im [rad/s]")
-    ax.set_title(f"{loop.controller}: closed-loop poles")
+    if Ts is None:
+        p = closed_loop_poles(loop)
+        pts = ax.plot(p.real, p.imag, "x", ms=8)
+        ax.set_xscale("symlog", linthresh=1e-2)
+        ax.axvline(0, color="k", lw=0.5)
+        ax.set_xlabel("Re [rad/s]")
+        ax.set_ylabel("Im [rad/s]")
+        ax.set_title(f"{loop.controller}: closed-loop poles")
+    else:
+        Ts = float(check_positive("Ts", Ts, ConfigError))
+        p = np.linalg.eigvals(loop.matrices(Ts)[0])
+        th = np.linspace(0, 2 * math.pi, 361)
+        pts = ax.plot(p.real, p.imag, "x", ms=8)
+        pts += ax.plot(np.cos(th), np.sin(th), "k", lw=0.6)
+        ax.set_aspect("equal")
+        ax.set_xlabel("Re z")
+        ax.set_ylabel("Im z")
+        ax.set_title(f"{loop.controller}: closed-loop poles, z-plane (Ts = {Ts:g} s), "
+                     f"max |z| = {np.abs(p).max():.6g}", fontsize=9)
     ax.grid(True, lw=0.3)
     return pts
+
+
+def _tick_text(v: float, _pos=None) -> str:
+    """A tick label without mathtext: ``1e+03`` style for powers of ten, else ``%g``."""
+    if v == 0:
+        return "0"
+    k = math.log10(abs(v))
+    if abs(k - round(k)) < 1e-9 and abs(k) >= 3:
+        return ("-" if v < 0 else "") + f"1e{int(round(k))}"
+    return f"{v:g}"
+
+
+def plot_overview(loop: LinearLoop, axs=None):
+    """One figure of a loop: ``|L_j|`` and phase of every joint's broken loop, S/T singular values, poles.
+
+    Drawn with plain Matplotlib on the exact frequency response (no minor ticks), so that the
+    ``fnnsmc-cg paper`` report needs one quick figure per controller.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop (continuous time).
+    axs : array of 4 matplotlib.axes.Axes, optional
+        ``[[magnitude, S/T], [phase, poles]]`` (default: a new 2 x 2 Agg figure).
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+        Every line drawn.
+    """
+    from matplotlib.ticker import FuncFormatter, NullLocator  # lazy: matplotlib only for plots
+
+    if axs is None:
+        _fig, axs = _new_axes(2, 2, (9.6, 6.4))
+    axs = np.asarray(axs).reshape(2, 2)
+    w = np.logspace(-3, 5, 500)
+    lines = []
+    ms = joint_margins(loop, disk=False)
+    for j in range(loop.n):
+        H = frequency_response(broken_loop(loop, j), w)[:, 0, 0]
+        pm = ms[j].phase_margin_deg
+        lines += axs[0, 0].semilogx(w, 20 * np.log10(np.abs(H)), lw=1, label=f"L{j}: PM {pm:.4g} deg")
+        lines += axs[1, 0].semilogx(w, np.degrees(np.unwrap(np.angle(H))), lw=1)
+    axs[0, 0].axhline(0, color="k", lw=0.5)
+    axs[0, 0].set_ylabel("|L_j| [dB]")
+    axs[0, 0].legend(fontsize=8)
+    axs[1, 0].axhline(-180, color="k", lw=0.5)
+    axs[1, 0].set_ylabel("phase L_j [deg]")
+    axs[1, 0].set_xlabel("omega [rad/s]")
+    sens = sensitivity(loop, omega=w)
+    lines += axs[0, 1].loglog(w, sens.sigma_S[0], "C0", lw=1, label=f"max sigma(S), Ms = {sens.Ms:.3g}")
+    lines += axs[0, 1].loglog(w, sens.sigma_T[0], "C1", lw=1, label=f"max sigma(T), Mt = {sens.Mt:.3g}")
+    axs[0, 1].legend(fontsize=8)
+    axs[0, 1].set_xlabel("omega [rad/s]")
+    lines += plot_poles(loop, axs[1, 1])
+    axs[1, 1].set_title("closed-loop poles [rad/s]", fontsize=9)
+    plain = FuncFormatter(_tick_text)   # plain tick labels: mathtext (10^k) costs more than the rest of the figure
+    for a in axs.ravel():
+        for axis in (a.xaxis, a.yaxis):
+            axis.set_minor_locator(NullLocator())
+            axis.set_major_formatter(plain)
+        a.grid(True, lw=0.3)
+    axs[0, 0].set_title(f"{loop.controller} ({loop.friction}, {loop.robust}): loops broken at each torque input",
+                        fontsize=9)
+    return lines
+
+
+def save_overview(loop: LinearLoop, directory, tag: str | None = None):
+    """Write :func:`plot_overview` of ``loop`` as ``linearize_<tag>_overview.png``.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop.
+    directory : str or os.PathLike
+        Output directory (created if missing).
+    tag : str, optional
+        File-name tag (default ``loop.kind``).
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+    """
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    fig, axs = _new_axes(2, 2, (9.6, 6.4))
+    plot_overview(loop, axs)
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.08, top=0.95, wspace=0.22, hspace=0.25)
+    path = d / f"linearize_{tag or loop.kind}_overview.png"
+    fig.savefig(path, dpi=80)
+    return path
 
 
 def save_plots(loop: LinearLoop, directory, *, discrete: bool = False) -> list:
@@ -187,8 +302,8 @@ def save_plots(loop: LinearLoop, directory, *, discrete: bool = False) -> list:
     directory : str or os.PathLike
         Output directory (created if missing).
     discrete : bool
-        Plot the sampled loop at ``loop.Ts`` instead of the continuous-time one (the pole map is
-        always continuous).
+        Plot the sampled loop at ``loop.Ts`` instead of the continuous-time one (the pole map in
+        the z-plane with the unit circle).
 
     Returns
     -------
@@ -214,7 +329,7 @@ def save_plots(loop: LinearLoop, directory, *, discrete: bool = False) -> list:
     paths.append(d / f"linearize_{tag}_sensitivity.png")
     fig.savefig(paths[-1], dpi=100)
     fig, axs = _new_axes()
-    plot_poles(loop, axs[0, 0])
+    plot_poles(loop, axs[0, 0], Ts)
     paths.append(d / f"linearize_{tag}_poles.png")
     fig.savefig(paths[-1], dpi=100)
     return paths

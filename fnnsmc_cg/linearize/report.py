@@ -13,17 +13,16 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from symbolic import paper_data
-from symbolic.errors import ConfigError, check_choice, check_vector
+from symbolic.errors import ConfigError, check_choice
 
-from .. import presets
 from .. import simulate as _simulation
 from ..scenarios import get_scenario
 from .disturbance import (FIT_DELAY, PREDICTION_SCENARIO, SPREAD_POINTS, _other_frequencies, _reference_frequencies,
                           _switched_term, predict_disturbance, trajectory_spread)
-from .margins import closed_loop_poles, damping, joint_margins, sensitivity, to_db
+from .margins import MARGIN_GRID, closed_loop_poles, damping, joint_margins, sensitivity, to_db, tracking_bandwidth
 from .models import (ALONG_POINTS, CONTROLLER_CHOICES, FRICTION_CHOICES, REFERENCE_PERIOD, LinearLoop,
-                     _get_controller, _has_robust_log, linearize_loop, parse_at, plant_model)
-from .plots import save_plots
+                     _get_controller, _has_robust_log, _preset_model, linearize_loop, parse_at, plant_model)
+from .plots import save_overview
 from .sampled import max_stable_Ts
 
 __all__ = ["linearization_report_section"]
@@ -33,8 +32,9 @@ _PREDICTION_FRICTIONS = ("none", "smooth")
 
 _STABILITY_HEAD = (
     "| controller | model | slowest pole [rad/s] | fastest pole [rad/s] | min damping | joint | GM up [dB] "
-    "| GM down [dB] | PM [deg] | delay margin [s] | crossover [rad/s] | Ms | Mt | max stable Ts [s] |",
-    "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    "| GM down [dB] | PM [deg] | delay margin [s] | crossover [rad/s] | disk GM [dB] | disk PM [deg] "
+    "| tracking bandwidth [rad/s] | Ms | Mt | max stable Ts [s] |",
+    "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
 )
 _SPREAD_HEAD = ("| controller | model | slowest pole [rad/s] | fastest pole [rad/s] | max stable Ts [s] |",
                 "|---|---|---|---|---|")
@@ -69,16 +69,20 @@ def _stability_rows(name: str, label: str, loop: LinearLoop) -> list:
     zmin = min(z for _, _, z in damping(loop))
     sens = sensitivity(loop)
     mts = max_stable_Ts(loop)
+    wb = tracking_bandwidth(loop).w_B
     rows = []
+    edge = lambda at_edge: " (grid end)" if at_edge else ""  # noqa: E731
     for m in joint_margins(loop):
         up = "inf" if not math.isfinite(m.gain_margin_upper) else f"{to_db(m.gain_margin_upper):+.3g}"
         lo = "none" if m.gain_margin_lower == 0 else f"{to_db(m.gain_margin_lower):+.3g}"
         wc = ", ".join(f"{w:.4g}" for w in m.w_gain_crossover) or "-"
         head = (f"{name} | {label} | {p.real.max():.4g} | {p.real.min():.4g} | {zmin:.3g}"
                 if m.joint == 0 else " | | | | ")
-        tail = f"{sens.Ms:.3g} | {sens.Mt:.3g} | {mts:.4g}" if m.joint == 0 else " | | "
-        rows.append(f"| {head} | {m.joint} | {up} | {lo} | {m.phase_margin_deg:.4g} | "
-                    f"{m.delay_margin_s:.3g} | {wc} | {tail} |")
+        tail = (f"{sens.Ms:.3g}{edge(sens.Ms_at_grid_edge)} | {sens.Mt:.3g}{edge(sens.Mt_at_grid_edge)} | {mts:.4g}"
+                if m.joint == 0 else " | | ")
+        dg = "inf" if not math.isfinite(m.disk_gain_margin_db) else f"{m.disk_gain_margin_db:.3g}"
+        rows.append(f"| {head} | {m.joint} | {up} | {lo} | {m.phase_margin_deg:.4g} | {m.delay_margin_s:.3g} | "
+                    f"{wc} | {dg} | {m.disk_phase_margin_deg:.3g} | {wb[m.joint]:.4g} | {tail} |")
     return rows
 
 
@@ -125,9 +129,9 @@ def _controller_rows(name: str, ctrl_obj, sim, q, frictions: tuple, plot_dir, li
             if fr == frictions[0]:
                 spread.append(_spread_row(name, label, trajectory_spread(ctrl_obj, fr, robust=robust, state=state)))
                 if plot_dir is not None and robust == "keep":
-                    paths = save_plots(loop, plot_dir)
-                    plots.append(f"Plots ({name}, {label}): "
-                                 + ", ".join(f"[{pp.name}]({link_prefix}{pp.name})" for pp in paths) + "  ")
+                    pp = save_overview(loop, plot_dir)
+                    plots.append(f"Plot ({name}, {label}: Bode of each broken loop, S/T, poles): "
+                                 f"[{pp.name}]({link_prefix}{pp.name})  ")
     for fr in _PREDICTION_FRICTIONS:
         for pr in _predictions(ctrl_obj, q, fr, sim, learned, robust_term):
             dist += _prediction_rows(name, _model_label(fr, pr.robust, pr.frozen == "given", robust_term), pr)
@@ -135,7 +139,7 @@ def _controller_rows(name: str, ctrl_obj, sim, q, frictions: tuple, plot_dir, li
 
 
 def _intro_text(q) -> str:
-    fc = presets.get_model("paper").friction.coulomb
+    fc = _preset_model("paper").friction.coulomb
     width = plant_model("smooth").friction.width
     return (
         "Exact CasADi Jacobians of the plant (1) and of each controller step as implemented, at rest at "
@@ -143,14 +147,21 @@ def _intro_text(q) -> str:
         "q_des = q*; integrators at their equilibrium). Coulomb friction is not differentiable at rest: 'smooth' "
         f"replaces Fc sign(qdot) by Fc tanh(qdot/{width:g}), whose slope at rest is {fc[0] / width:g} and "
         f"{fc[1] / width:g} N m s/rad (a damping that vanishes once |qdot| >> {width:g} rad/s); 'none' drops it. "
+        "The controllers' own Coulomb feed-forward F_R = Fc sign(qdot) (FNN-SMC, eq. 17) is smoothed the same way "
+        "in every model (slope Fc/width at rest with 'smooth', cancelling the plant's; 0 with 'none'). "
         "FNN-SMC: W, delta, rho frozen at the preset's initial values ('learned': at the end of the disturbance "
         "run); Ks sgn(s) has zero derivative and drops out; 'keep' keeps the slope gamma eta / eps of gamma eta "
         "s/||s||_eps at s = 0 (small-signal model, valid for |s| << eps), 'drop' removes tau_s (large-signal "
         "model, |s| >> eps, where the term saturates at gamma eta). Margins: loop broken at each joint's torque "
-        "input, the other loop closed; GM up / down: factors by which that loop gain may rise / fall; delay "
-        "margin = PM / crossover. Ms, Mt: peaks of the largest singular value of the input sensitivity and "
-        "complementary sensitivity. Max stable Ts: sampled loop (ZOH plant, controller as implemented: tau_k "
-        "from the state at t_k, forward-Euler integrators), scan and bisection on the spectral radius.")
+        "input, the other loop closed (L = -tau_c/u, negative feedback); GM up / down: factors by which that loop "
+        "gain may rise / fall; delay margin = PM / crossover; crossovers are searched on "
+        f"{MARGIN_GRID[0]:g} .. {MARGIN_GRID[1]:g} rad/s only. Disk GM / PM: balanced disk margin "
+        "(control.disk_margins, skew 0) of the same loop. Tracking bandwidth: lowest frequency where "
+        "|e_i / q_des_i| reaches -3 dB, the reference taken with its derivatives (qdot_des = jw q_des, qddot_des = "
+        "-w^2 q_des). Ms, Mt: peaks of the largest singular value of the input sensitivity and complementary "
+        "sensitivity ('grid end': the supremum is the limit at the end of the 1e-3 .. 1e5 rad/s grid, S -> I). "
+        "Max stable Ts: sampled loop (ZOH plant, controller as implemented: tau_k from the state at t_k, "
+        "forward-Euler integrators), scan and bisection on the spectral radius.")
 
 
 def _spread_text(friction: str) -> str:
@@ -228,8 +239,8 @@ def linearization_report_section(*, controllers: Sequence[str] = CONTROLLER_CHOI
     for fr in frictions:
         check_choice("frictions", fr, FRICTION_CHOICES, ConfigError)
     sims = dict(simulations or {})
-    n = presets.get_model("paper").n
-    q = parse_at(at, n) if (at is None or isinstance(at, str)) else check_vector("at", at, n, ConfigError)
+    n = _preset_model("paper").n
+    q = parse_at(at, n)
     stab, spread, dist, plots = [], [], [], []
     for name in controllers:
         ctrl_obj = _get_controller(name)  # an unknown name fails before its simulation is run

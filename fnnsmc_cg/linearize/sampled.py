@@ -14,27 +14,16 @@ import numpy as np
 
 from symbolic.errors import ConfigError, check_positive
 
-from .models import LinearLoop, _closed, controller_ss
+from .models import LinearLoop, zoh
 
-__all__ = ["discrete_loop", "spectral_radius", "max_stable_Ts"]
-
-
-def _plant_ctrl(loop: LinearLoop, Ts: float | None):
-    """``(plant, controller)`` of ``loop``: continuous (``Ts`` None) or sampled at ``Ts`` (ZOH plant)."""
-    if Ts is None:
-        return loop.plant, loop.ctrl
-    Ts = float(check_positive("Ts", Ts, ConfigError))
-    P = control.c2d(loop.plant, Ts, "zoh")
-    P = control.ss(P.A, P.B, P.C, P.D, Ts, states=loop.plant.state_labels, inputs=loop.plant.input_labels,
-                   outputs=loop.plant.output_labels, name="plant")
-    return P, controller_ss(loop.ctrl_lin, Ts=Ts)
+__all__ = ["discrete_loop", "spectral_radius", "max_stable_Ts", "sampled_delay_margin"]
 
 
 def discrete_loop(loop: LinearLoop, Ts: float | None = None) -> control.StateSpace:
     """The sampled closed loop at ``Ts`` (default: the controller's): ZOH plant + discrete controller.
 
-    Inputs ``De[i]`` (held over the sample, an approximation of the continuous disturbance),
-    outputs ``e[i]``, ``tau[i]``.
+    Inputs ``De[i]`` (held over the sample, an approximation of the continuous disturbance) and the
+    reference ``q_des[i], qdot_des[i], qddot_des[i]`` (sampled), outputs ``e[i]``, ``tau[i]``, ``q[i]``.
 
     Parameters
     ----------
@@ -46,23 +35,20 @@ def discrete_loop(loop: LinearLoop, Ts: float | None = None) -> control.StateSpa
     Returns
     -------
     control.StateSpace
-        Discrete-time closed loop (``dt = Ts``) from ``De[i]`` [N m] to ``e[i]`` [rad] and ``tau[i]`` [N m].
+        Discrete-time closed loop (``dt = Ts``), :meth:`~fnnsmc_cg.linearize.models.LinearLoop.system`.
 
     Raises
     ------
     ConfigError
         ``Ts`` is not a number > 0.
     """
-    Ts = loop.Ts if Ts is None else Ts
-    P, K = _plant_ctrl(loop, Ts)
-    return _closed(P, K, loop.n, name="closed_d")
+    Ts = loop.Ts if Ts is None else float(check_positive("Ts", Ts, ConfigError))
+    return loop.system(Ts)
 
 
 def _zoh(loop: LinearLoop, Ts: float):
-    """``(Ad, Bd)`` of the plant (torque inputs) by zero-order hold at ``Ts`` (``control.c2d``)."""
-    n = loop.n
-    Pd = control.c2d(control.ss(loop.plant.A, loop.plant.B[:, :n], np.eye(2 * n), 0), Ts, "zoh")
-    return np.asarray(Pd.A), np.asarray(Pd.B)
+    """``(Ad, Bd)`` of the plant (torque inputs) by zero-order hold at ``Ts``."""
+    return zoh(loop.plant_lin.A, loop.plant_lin.B, Ts)
 
 
 def _rho(loop: LinearLoop, Ad: np.ndarray, Bd: np.ndarray, Ts: float) -> float:
@@ -162,6 +148,114 @@ def max_stable_Ts(loop: LinearLoop, *, Ts_min: float = 1e-5, Ts_max: float = 1.0
     while hi - lo > rtol * lo:
         mid = math.sqrt(lo * hi)
         if spectral_radius(loop, mid) < 1.0:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def _delay_rho(loop: LinearLoop, joint: int, tau: float, Ts: float) -> float:
+    """Spectral radius of the sampled loop with joint ``joint``'s torque applied ``tau`` seconds late.
+
+    With ``tau = d Ts + f`` (``0 <= f < Ts``) the ZOH input of that joint over ``[t_k, t_{k+1})``
+    is ``u_{k-d-1}`` before ``t_k + f`` and ``u_{k-d}`` after (the modified z-transform, exact):
+    ``x_{k+1} = Ad x_k + sum_{i != j} bd_i u_i,k + Phi(Ts - f) Gamma(f) b_j u_{j,k-d-1} + Gamma(Ts - f) b_j u_{j,k-d}``,
+    the past ``u_j`` values kept as extra states.
+    """
+    n, m = loop.n, 2 * loop.n
+    A, B = loop.plant_lin.A, loop.plant_lin.B
+    d = int(math.floor(tau / Ts + 1e-12))
+    f = tau - d * Ts
+    f = 0.0 if f < 1e-12 * Ts else f
+    memo = loop._cache()
+    key = ("delay", float(Ts))
+    if key not in memo:
+        memo[key] = (zoh(A, B, Ts), loop.ctrl_lin.discrete(None if Ts == loop.ctrl_lin.Ts else Ts), {})
+    (Ad, Bd), (Ak, By, Cz, Dy), split = memo[key]
+    if f not in split:
+        Phi_b, Gam_b = zoh(A, B, Ts - f)
+        Gam_f = zoh(A, B, f)[1] if f > 0 else np.zeros_like(B)
+        split[f] = (Gam_b, Phi_b @ Gam_f)
+    Gam_b, PhiGam_f = split[f]
+    b0 = Gam_b[:, joint]                     # multiplies u_j[k - d]
+    b1 = PhiGam_f[:, joint]                  # multiplies u_j[k - d - 1]
+    nz = Ak.shape[0]
+    K = np.hstack([Dy, Cz])                  # u = K [x; z]
+    others = [i for i in range(n) if i != joint]
+    nb = d + 1                               # memory u_j[k-1] .. u_j[k-d-1]
+    N = m + nz + nb
+    M = np.zeros((N, N))
+    M[:m, :m] = Ad
+    M[:m, :m + nz] += Bd[:, others] @ K[others]
+    if d == 0:
+        M[:m, :m + nz] += np.outer(b0, K[joint])
+    else:
+        M[:m, m + nz + d - 1] += b0
+    M[:m, m + nz + d] += b1
+    M[m:m + nz, :m] = By
+    M[m:m + nz, m:m + nz] = Ak
+    M[m + nz, :m + nz] = K[joint]            # the new memory entry u_j[k]
+    for i in range(1, nb):
+        M[m + nz + i, m + nz + i - 1] = 1.0
+    return float(np.max(np.abs(np.linalg.eigvals(M))))
+
+
+def sampled_delay_margin(loop: LinearLoop, joint: int, Ts: float | None = None, *, max_samples: int = 200,
+                         steps_per_sample: int = 8, rtol: float = 1e-4) -> float:
+    """The exact delay margin of the sampled loop at one joint: the smallest input delay that destabilises it.
+
+    A continuous-time delay ``tau`` of joint ``joint``'s torque (the controller's ZOH output applied
+    ``tau`` late; the other joints undelayed), fractional delays included (modified z-transform,
+    :func:`_delay_rho`).  Whole-sample delays ``d Ts`` are scanned first (``d = 0, 1, ...``, up to
+    ``max_samples``); in the sample before the first unstable one, ``steps_per_sample`` fractional
+    delays are scanned, then bisection on the spectral radius refines the boundary.  ``PM / w_c`` of
+    the sampled loop is exact only for delays of whole samples; this is the margin itself.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop.
+    joint : int
+        The delayed joint, ``0 <= joint < n``.
+    Ts : float, optional
+        Sample time [s] (default ``loop.Ts``).
+    max_samples : int
+        Longest whole-sample delay scanned.
+    steps_per_sample : int
+        Fractional delays scanned in the last sample.
+    rtol : float
+        Relative width of the final bracket.
+
+    Returns
+    -------
+    float
+        The delay margin [s] (stable side of the bracket); ``inf`` when no delay up to
+        ``max_samples Ts`` destabilises the loop; 0.0 when the undelayed loop is already unstable.
+
+    Raises
+    ------
+    ConfigError
+        ``joint`` not an integer in ``[0, n)``, ``Ts`` not a number > 0.
+    """
+    n = loop.n
+    if isinstance(joint, bool) or not isinstance(joint, (int, np.integer)) or not 0 <= joint < n:
+        raise ConfigError(f"joint: expected an integer in [0, {n}), got {joint!r}")
+    Ts = loop.Ts if Ts is None else float(check_positive("Ts", Ts, ConfigError))
+    D = next((d for d in range(int(max_samples) + 1) if _delay_rho(loop, joint, d * Ts, Ts) >= 1.0), None)
+    if D is None:
+        return float("inf")
+    if D == 0:
+        return 0.0
+    lo, hi = (D - 1) * Ts, D * Ts
+    for k in range(1, steps_per_sample):
+        tau = (D - 1 + k / steps_per_sample) * Ts
+        if _delay_rho(loop, joint, tau, Ts) >= 1.0:
+            hi = tau
+            break
+        lo = tau
+    while hi - lo > rtol * hi:
+        mid = 0.5 * (lo + hi)
+        if _delay_rho(loop, joint, mid, Ts) < 1.0:
             lo = mid
         else:
             hi = mid

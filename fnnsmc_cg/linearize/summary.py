@@ -1,28 +1,30 @@
 """``fnnsmc-cg linearize``: the analysis of one loop as a JSON-ready dict, its printout, the CLI handler.
 
 The JSON follows the toolkit's one rule (:mod:`symbolic.jsonable`): an infinite margin is written
-``"inf"`` (the dB of a zero lower gain margin ``"-inf"``), ``null`` means "not applicable".
+``"inf"`` (the dB of a zero lower gain margin ``"-inf"``), ``null`` means "not applicable".  It
+carries the closed loop's ``A, B, C, D`` with their state / input / output labels, the loop-breaking
+convention and the sign ``control.feedback`` needs (``model``).
 """
 from __future__ import annotations
 
 import math
 
-import control
 import numpy as np
 
-from symbolic.errors import ConfigError, check_choice
+from symbolic.errors import ConfigError, check_choice, check_scalar
 from symbolic.jsonable import write_json
 
 from .. import presets
 from ..robots import resolve_robot
-from .disturbance import PREDICTION_SCENARIO, disturbance_gain, prediction_term
-from .margins import damping, joint_margins, sensitivity
-from .models import (CONTROLLER_CHOICES, FRICTION_CHOICES, LinearLoop, _get_controller, _has_robust_log,
+from ..scenarios import get_scenario
+from .disturbance import PREDICTION_SCENARIO, SPREAD_POINTS, disturbance_gain, prediction_term, trajectory_spread
+from .margins import MARGIN_GRID, damping, joint_margins, sensitivity, tracking_bandwidth
+from .models import (CONTROLLER_CHOICES, FRICTION_CHOICES, LinearLoop, _has_robust_log, default_scenario,
                      linearize_loop, parse_at, robust_slope)
 from .plots import save_plots
-from .sampled import discrete_loop, max_stable_Ts
+from .sampled import max_stable_Ts
 
-__all__ = ["loop_summary", "cli_linearize", "add_arguments"]
+__all__ = ["loop_summary", "parse_gains", "cli_linearize", "add_arguments"]
 
 
 def _pair(z) -> list:
@@ -39,11 +41,14 @@ def _operating_point(loop: LinearLoop) -> dict:
 
 def _friction(loop: LinearLoop) -> dict:
     pl = loop.plant_lin
+    ff = loop.ff_friction_slope
     return {"choice": loop.friction, "model": pl.friction, "width": pl.friction_width,
             "slope_at_point": pl.friction_slope.tolist(),
+            "controller_feedforward_slope": None if ff is None else ff.tolist(),
             "note": ("Coulomb sign(qdot) is not differentiable at qdot = 0; "
                      + ("linearised as Fc tanh(qdot/width), slope Fc/width at rest"
-                        if pl.friction == "tanh" else "friction dropped"))}
+                        if pl.friction == "tanh" else "friction dropped")
+                     + ("; the controller's feed-forward F_R is smoothed the same way" if ff is not None else ""))}
 
 
 def _robust_term(loop: LinearLoop) -> dict:
@@ -51,6 +56,16 @@ def _robust_term(loop: LinearLoop) -> dict:
             "note": ("Ks sgn(s) has derivative 0 and drops out; gamma eta s/||s||_eps is kept with "
                      "its slope at the point (valid for |s| << eps)" if loop.robust == "keep" else
                      "the robust term tau_s (eq. 20) is removed (large-signal model, |s| >> eps)")}
+
+
+def _switched_or_none(scenario):
+    """The scenario's switched-on disturbance term, or None when it has none (no prediction)."""
+    if scenario is None:
+        return None
+    sc = get_scenario(scenario)
+    if sum(1 for d in sc.disturbances if d.start > 0) == 0:
+        return None
+    return prediction_term(sc)
 
 
 def loop_summary(loop: LinearLoop, *, discrete: bool = False, max_Ts: float | None = None,
@@ -62,35 +77,39 @@ def loop_summary(loop: LinearLoop, *, discrete: bool = False, max_Ts: float | No
     loop : LinearLoop
         The linearised loop (:func:`~fnnsmc_cg.linearize.models.linearize_loop`).
     discrete : bool
-        Analyse the sampled loop at ``loop.Ts`` (z-plane poles, sampled margins and sensitivity)
-        instead of the continuous-time one.
+        Analyse the sampled loop at ``loop.Ts`` (z-plane poles, sampled margins with the exact
+        delay margin, sampled sensitivity and tracking) instead of the continuous-time one.
     max_Ts : float, optional
         A precomputed :func:`~fnnsmc_cg.linearize.sampled.max_stable_Ts` [s] (default: computed here).
-    scenario : Scenario or str
+    scenario : Scenario or str or None
         The disturbance of ``disturbance_gain``
-        (:func:`~fnnsmc_cg.linearize.disturbance.prediction_term`; default ``"disturbance"``).
+        (:func:`~fnnsmc_cg.linearize.disturbance.prediction_term`; default ``"disturbance"``);
+        None, or a scenario without a switched-on term: no prediction (``null``).
 
     Returns
     -------
     dict
         Keys ``controller``, ``kind``, ``time_domain``, ``Ts`` [s], ``operating_point`` (``q`` [rad],
         ``qdot`` [rad/s], ``tau`` [N m], controller state), ``friction``, ``robust_term`` (eq. (20)),
-        ``poles`` ([re, im] pairs), ``damping``, ``stable``, ``margins``
+        ``poles`` ([re, im] pairs; ``pole_plane`` s or z), ``damping``, ``stable``, ``margins``
         (:meth:`~fnnsmc_cg.linearize.margins.JointMargins.to_dict`, ``inf`` where a margin is
-        infinite), ``sensitivity``, ``max_stable_Ts`` [s], ``disturbance_gain`` (``e_amplitude``
-        [rad]) and, when ``discrete``, ``spectral_radius``.
+        infinite; classical and disk), ``sensitivity`` (with its grid and whether a peak is at
+        the grid's end), ``tracking`` (bandwidth per joint), ``max_stable_Ts`` [s],
+        ``disturbance_gain`` (``e_amplitude`` [rad]; null without a disturbance), ``model`` (the
+        closed loop's ``A, B, C, D``, labels, ``convention``, ``feedback_sign``) and, when
+        ``discrete``, ``spectral_radius``.
 
     Raises
     ------
     ConfigError
-        A scenario without one switched-on sinusoidal disturbance.
+        A scenario with more than one switched-on term, or one that is not a sinusoid.
     """
     Ts = loop.Ts if discrete else None
-    sys = discrete_loop(loop) if discrete else loop.closed
-    poles = control.poles(sys)
+    A = loop.matrices(Ts)[0]
+    poles = np.linalg.eigvals(A)
     poles = poles[np.lexsort((poles.imag, np.abs(poles) if discrete else poles.real))]
     sens = sensitivity(loop, Ts=Ts)
-    term = None if scenario is None else prediction_term(scenario)
+    term = _switched_or_none(scenario)
     out = {
         "controller": loop.controller,
         "kind": loop.kind,
@@ -99,16 +118,22 @@ def loop_summary(loop: LinearLoop, *, discrete: bool = False, max_Ts: float | No
         "operating_point": _operating_point(loop),
         "friction": _friction(loop),
         "robust_term": _robust_term(loop),
+        "pole_plane": "z" if discrete else "s",
         "poles": [_pair(p) for p in poles],
         "damping": [{"pole": _pair(p), "wn": wn, "zeta": z} for p, wn, z in damping(loop, Ts)],
         "stable": bool(np.all(np.abs(poles) < 1.0) if discrete else np.all(poles.real < 0)),
         "margins": [m.to_dict() for m in joint_margins(loop, Ts)],
+        "margin_grid_rad_s": [MARGIN_GRID[0], MARGIN_GRID[1] if Ts is None else math.pi / Ts],
         "sensitivity": {"Ms": sens.Ms, "Mt": sens.Mt, "w_Ms": sens.w_Ms, "w_Mt": sens.w_Mt,
+                        "Ms_at_grid_edge": sens.Ms_at_grid_edge, "Mt_at_grid_edge": sens.Mt_at_grid_edge,
+                        "grid_rad_s": [float(sens.omega[0]), float(sens.omega[-1])],
                         "where": "plant input (torques), L = -K P"},
+        "tracking": tracking_bandwidth(loop, Ts).to_dict(),
         "max_stable_Ts": max_stable_Ts(loop) if max_Ts is None else max_Ts,
         "disturbance_gain": None if term is None else {
             "omega": term.omega, "amplitude": [float(a) for a in term.amplitude],
             "e_amplitude": disturbance_gain(loop, term.omega, term.amplitude, Ts=Ts).tolist()},
+        "model": loop.to_dict(Ts),
     }
     if discrete:
         out["spectral_radius"] = float(np.max(np.abs(poles)))
@@ -130,8 +155,15 @@ def _margin_line(m: dict) -> str:
     up = _fmt(m["gain_margin_upper_db"], "+.3g", "dB")
     lo = "none" if m["gain_margin_lower"] == 0.0 else _fmt(m["gain_margin_lower_db"], "+.3g", "dB")
     wc = ", ".join(f"{w:.4g}" for w in m["w_gain_crossover"]) or "-"
-    return (f"joint {m['joint']}: GM up {up}, GM down {lo}, PM {pm}, delay margin {dm}, "
-            f"gain crossover(s) {wc} rad/s")
+    line = (f"joint {m['joint']}: GM up {up}, GM down {lo}, PM {pm}, delay margin {dm}"
+            + ("" if m["delay_margin_exact_s"] is None
+               else f" (PM/wc; exact sampled: {_fmt(m['delay_margin_exact_s'], '.4g', 's')})")
+            + f", gain crossover(s) {wc} rad/s")
+    dk = m["disk"]
+    if dk is not None:
+        line += (f"; disk margin {dk['alpha']:.3g}: GM {_fmt(dk['gain_margin_db'], '.3g', 'dB')}, "
+                 f"PM {_fmt(dk['phase_margin_deg'], '.3g', 'deg')} (at {dk['omega']:.4g} rad/s)")
+    return line
 
 
 def _print_summary(summary: dict, loop: LinearLoop, discrete: bool) -> None:
@@ -146,6 +178,9 @@ def _print_summary(summary: dict, loop: LinearLoop, discrete: bool) -> None:
               + ", ".join(f"{v:.3g}" for v in fr["slope_at_point"]) + " N m s/rad")
     else:
         print("friction: none (sign is not differentiable at rest; dropped)")
+    if fr["controller_feedforward_slope"] is not None:
+        print("controller friction feed-forward F_R: smoothed like the plant, slope "
+              + ", ".join(f"{v:.3g}" for v in fr["controller_feedforward_slope"]) + " N m s/rad")
     rt = summary["robust_term"]
     if rt["slope_dtau_s_ds"] is not None:
         print("robust term: " + rt["note"] + "; d tau_s/ds of the step at the point = "
@@ -155,18 +190,30 @@ def _print_summary(summary: dict, loop: LinearLoop, discrete: bool) -> None:
     for d in summary["damping"]:
         print(f"  {_fmt_pole(complex(*d['pole'])):>28}   wn = {d['wn']:10.4g}   zeta = {d['zeta']:8.4g}")
     print("stable" if summary["stable"] else "UNSTABLE")
-    print("margins (loop broken at each joint's torque input, the other loops closed):")
+    g0, g1 = summary["margin_grid_rad_s"]
+    print(f"margins (loop broken at each joint's torque input, the other loops closed; crossovers searched on "
+          f"{g0:g} .. {g1:.6g} rad/s):")
     for m in summary["margins"]:
         print("  " + _margin_line(m))
     sn = summary["sensitivity"]
-    print(f"input sensitivity: Ms = {sn['Ms']:.4g} at {sn['w_Ms']:.4g} rad/s, "
-          f"Mt = {sn['Mt']:.4g} at {sn['w_Mt']:.4g} rad/s")
+    edge = lambda flag: " (the end of the grid)" if flag else ""  # noqa: E731
+    print(f"input sensitivity: Ms = {sn['Ms']:.4g} at {sn['w_Ms']:.4g} rad/s{edge(sn['Ms_at_grid_edge'])}, "
+          f"Mt = {sn['Mt']:.4g} at {sn['w_Mt']:.4g} rad/s{edge(sn['Mt_at_grid_edge'])}")
+    tr = summary["tracking"]
+    print("tracking bandwidth (|e_i/q_des_i| = -3 dB): "
+          + ", ".join(_fmt(v, ".4g", "rad/s") for v in tr["w_B"]) + "; |q_i/q_des_i| >= -3 dB up to "
+          + ", ".join(_fmt(v, ".4g", "rad/s") for v in tr["w_BT"]))
     print(f"largest stable sample time (ZOH plant, controller as implemented): {summary['max_stable_Ts']:.4g} s "
           f"(controller Ts = {loop.Ts:g} s)")
     dg = summary["disturbance_gain"]
     if dg is not None:
         print(f"predicted e amplitude for De = {dg['amplitude']} sin({dg['omega']:g} t): "
               + ", ".join(f"{v:.4g}" for v in dg["e_amplitude"]) + " rad")
+    al = summary.get("along_reference")
+    if al is not None:
+        print(f"along the reference of {al['scenario']} ({len(al['times'])} frozen-time loops): slowest pole "
+              f"{min(al['slowest_pole']):.4g} .. {max(al['slowest_pole']):.4g} rad/s, largest stable Ts "
+              f"{min(al['max_stable_Ts']):.4g} .. {max(al['max_stable_Ts']):.4g} s")
 
 
 def add_arguments(lz) -> None:
@@ -177,22 +224,84 @@ def add_arguments(lz) -> None:
                     help=f"{CONTROLLERS.help(LINEARIZED)} (default: pid)")
     lz.add_argument("--at", default=None, metavar="q1,q2,...", help="operating point [rad] (default: zeros)")
     lz.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: paper)")
+    lz.add_argument("--Ts", type=float, default=None, metavar="SECONDS",
+                    help="the controller's sample time [s] (default: 0.001)")
+    lz.add_argument("--gain", action="append", default=None, metavar="NAME=VALUE",
+                    help="a run-time parameter of the controller, e.g. Kp=80,60 or Kd[1]=300 (repeatable; "
+                         "the names are the controller's param_names)")
+    lz.add_argument("--scenario", default=None, metavar="SCENARIO",
+                    help="the disturbance of the prediction and the reference of the along-trajectory analysis "
+                         "(name or TOML; default: disturbance on the paper arm, sine on another)")
     lz.add_argument("--friction", choices=("smooth", "none"), default="smooth")
     lz.add_argument("--discrete", action="store_true", help="the sampled loop at the controller's Ts")
     lz.add_argument("--json", metavar="FILE")
     lz.add_argument("--plot", metavar="DIR")
 
 
+def parse_gains(ctrl_obj, gains) -> np.ndarray | None:
+    """``--gain NAME=VALUE`` options as the controller's run-time parameter vector.
+
+    Parameters
+    ----------
+    ctrl_obj : Controller
+        The controller whose ``param_vector`` is filled.
+    gains : sequence of str or None
+        ``"Kp=80,60"`` (a group: one value for every entry, or one per entry) or ``"Kd[1]=300"``.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        The checked parameter vector (None without ``--gain``).
+
+    Raises
+    ------
+    ConfigError
+        Naming ``--gain``: not ``NAME=VALUE``, a value that is not a number, ``Ts`` (use ``--Ts``),
+        an unknown name or a value outside its range (:meth:`Controller.param_vector`).
+    """
+    if not gains:
+        return None
+    overrides = {}
+    for g in gains:
+        name, sep, value = str(g).partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise ConfigError(f"--gain: expected NAME=VALUE (e.g. Kp=80,60), got {g!r}")
+        if name == "Ts":
+            raise ConfigError("--gain: the sample time is --Ts (the controller is rebuilt for it), got Ts")
+        try:
+            vals = [float(v) for v in value.split(",")]
+        except ValueError:
+            raise ConfigError(f"--gain: expected numbers after {name}=, got {value!r}") from None
+        overrides[name] = vals[0] if len(vals) == 1 else vals
+    try:
+        return ctrl_obj.param_vector(overrides)
+    except ConfigError as err:
+        raise ConfigError(f"--gain: {err}") from None
+
+
+def _along(ctrl_obj, friction: str, model, sc, params) -> dict:
+    sp = trajectory_spread(ctrl_obj, friction, scenario=sc, model=model, params=params)
+    return {"scenario": sc.name, "times": sp.times.tolist(), "slowest_pole": sp.slowest_pole.tolist(),
+            "fastest_pole": sp.fastest_pole.tolist(), "max_stable_Ts": sp.max_stable_Ts.tolist(),
+            "note": f"{SPREAD_POINTS} frozen-time loops over one period of the scenario's slowest reference sine "
+                    "(plant about (q_des, qdot_des)(t) with the inverse-dynamics torque; frozen-time poles are not "
+                    "a stability proof of the time-varying loop)"}
+
+
 def cli_linearize(args) -> int:
     """``fnnsmc-cg linearize``: print poles, damping, margins (and write JSON / plots).
 
     ``args``: ``controller`` (pid | fnnsmc), ``robot`` (None: the paper arm; else
-    :func:`fnnsmc_cg.robots.resolve_robot`, with the controller's default gains from the model and
-    no disturbance prediction), ``at`` ("q1,q2,..." or None), ``friction`` (smooth | none),
-    ``discrete`` (bool), ``json`` (path or None), ``plot`` (directory or None).  For a controller
-    with a robust term (FNN-SMC) the main analysis keeps its small-signal slope and the JSON key
-    ``robust_dropped`` holds the same analysis without it (the large-signal model).  The JSON is
-    written by :func:`symbolic.jsonable.write_json` (infinite margins as ``"inf"``).
+    :func:`fnnsmc_cg.robots.resolve_robot`, with the controller's default gains from the model),
+    ``Ts`` (None: 1 ms), ``gain`` (list of ``NAME=VALUE`` or None, :func:`parse_gains`),
+    ``scenario`` (None: ``disturbance`` on the paper arm, ``sine`` on another; its switched-on
+    sinusoid is the predicted disturbance, its reference the along-trajectory analysis), ``at``
+    ("q1,q2,..." or None), ``friction`` (smooth | none), ``discrete`` (bool), ``json`` (path or
+    None), ``plot`` (directory or None).  For a controller with a robust term (FNN-SMC) the main
+    analysis keeps its small-signal slope and the JSON key ``robust_dropped`` holds the same
+    analysis without it (the large-signal model).  The JSON is written by
+    :func:`symbolic.jsonable.write_json` (infinite margins as ``"inf"``).
 
     Parameters
     ----------
@@ -207,25 +316,31 @@ def cli_linearize(args) -> int:
     Raises
     ------
     ConfigError
-        Unknown ``--controller`` or ``--friction``, a bad ``--at`` (the CLI turns it into one
-        stderr line, exit code 2).
+        Unknown ``--controller`` or ``--friction``, a bad ``--at``, ``--Ts``, ``--gain`` or
+        ``--scenario`` (the CLI turns it into one stderr line, exit code 2).
     """
     controller = check_choice("--controller", args.controller, CONTROLLER_CHOICES, ConfigError)
     friction = check_choice("--friction", args.friction, FRICTION_CHOICES, ConfigError)
     discrete = bool(args.discrete)
     robot = getattr(args, "robot", None)
+    Ts = getattr(args, "Ts", None)
+    Ts = presets.TS if Ts is None else check_scalar("--Ts", Ts, ConfigError, "positive")
     on_paper_arm = robot is None or (isinstance(robot, str) and robot in presets.PAPER_ROBOTS)
     model = presets.get_model("paper" if robot is None else robot) if on_paper_arm else resolve_robot(robot)
     q = parse_at(args.at, model.n)
-    ctrl_obj = _get_controller(controller) if on_paper_arm else presets.controller_for(controller, model)
-    # the paper's disturbance of Sec. IV.B is for its arm: another arm gets no disturbance prediction
-    scenario = PREDICTION_SCENARIO if on_paper_arm else None
-    loop = linearize_loop(ctrl_obj, q, friction, model=model)
-    summary = loop_summary(loop, discrete=discrete, scenario=scenario)
+    ctrl_obj = presets.controller_for(controller, None if on_paper_arm else model, Ts=Ts)
+    params = parse_gains(ctrl_obj, getattr(args, "gain", None))
+    sc_name = getattr(args, "scenario", None)
+    if sc_name is None:
+        sc_name = default_scenario(model, "disturbance")
+    sc = get_scenario(sc_name, robot=None if on_paper_arm else model)
+    loop = linearize_loop(ctrl_obj, q, friction, model=model, params=params)
+    summary = loop_summary(loop, discrete=discrete, scenario=sc)
+    summary["along_reference"] = _along(ctrl_obj, friction, model, sc, params)
     _print_summary(summary, loop, discrete)
     if _has_robust_log(ctrl_obj):
-        loop_d = linearize_loop(ctrl_obj, q, friction, robust="drop", model=model)
-        summary["robust_dropped"] = loop_summary(loop_d, discrete=discrete, scenario=scenario)
+        loop_d = linearize_loop(ctrl_obj, q, friction, robust="drop", model=model, params=params)
+        summary["robust_dropped"] = loop_summary(loop_d, discrete=discrete, scenario=sc)
         print()
         print("without the robust term (large-signal model, |s| >> eps):")
         _print_summary(summary["robust_dropped"], loop_d, discrete)
