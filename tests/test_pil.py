@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from codegen.cross import arm_toolchain_available
-from codegen.pil import (PIL_FILES, PIL_RTOL, main, parse_pil_output, pil_available, pil_sources, run_pil,
-                         step_signature, write_pil)
+from codegen.pil import (PIL_FILES, PIL_RTOL, PIL_RTOL_DOUBLE, main, parse_pil_output, pil_available, pil_sources,
+                         run_pil, step_signature, write_pil)
 from symbolic.errors import CompilerError, ConfigError
 
 BUNDLE = Path(__file__).resolve().parents[1] / "generated" / "paper" / "float"
@@ -68,6 +68,14 @@ def test_params_api_is_followed():
     assert "memcpy(v + 1 + 5 * X_N, params, sizeof *params);" in fmt
 
 
+def test_double_bundle():
+    files = pil_sources(PARAMS_HEADER.replace("typedef float x_real;", "typedef double x_real;"), controller="x")
+    assert f"PIL_RTOL ?= {PIL_RTOL_DOUBLE!r}" in files["pil.mk"] and "(double)" in files["pil.mk"]
+    assert "huge[] = { 1.0e04, 1.0e30 }" in files["pil_main.c"]  # double literals (-Wdouble-promotion)
+    assert "host double build" in files["pil_compare.c"]
+    assert "huge[] = { 1.0e04f, 1.0e30f }" in pil_sources(PARAMS_HEADER, controller="x")["pil_main.c"]
+
+
 def test_sources_are_deterministic_and_relocatable():
     a = pil_sources(_header(), controller=CTRL, banner="banner line")
     b = pil_sources(_header(), controller=CTRL, banner="banner line")
@@ -83,8 +91,8 @@ def test_sources_are_deterministic_and_relocatable():
 @pytest.mark.parametrize("header,kwargs,match", [
     ("typedef float x_real; int y_step(const y_in *in);", {},
      r"header: expected a declaration 'int x_step\(\.\.\.\);', found none"),
-    ("typedef double x_real;" + PARAMS_HEADER.replace("typedef float x_real;", ""), {},
-     r"header: expected a float bundle \('typedef float x_real;'\)"),
+    (PARAMS_HEADER.replace("typedef float x_real;", "typedef int x_real;"), {},
+     r"header: expected a bundle header that declares 'typedef float x_real;' \(or double\), found none"),
     (PARAMS_HEADER.replace("const x_in *in", "const double *in"), {},
      r"expected each parameter of x_step to be a pointer to x_params, _in, _state or _out, got 'const double \*in'"),
     (PARAMS_HEADER.replace("x_out *out", "x_in *out"), {}, r"to take one each of _in, _state, _out"),
@@ -143,7 +151,7 @@ def test_parse_pil_output():
 
 
 def test_run_pil_errors(tmp_path, monkeypatch):
-    with pytest.raises(ConfigError, match="bundle_dir: expected a float bundle with pil.mk"):
+    with pytest.raises(ConfigError, match="bundle_dir: expected a bundle with pil.mk"):
         run_pil(tmp_path)
     (tmp_path / "pil.mk").write_text("pil:\n")
     with pytest.raises(ConfigError, match="jobs: expected an integer >= 1"):
