@@ -72,28 +72,31 @@ def test_cli_no_log_conflicts_are_one_line(tmp_path, capsys):
     assert not (tmp_path / "r.csv").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not HAVE_CC, reason="no C compiler: nothing is compiled, so nothing to memoise")
 def test_a_warm_call_builds_and_compiles_nothing(monkeypatch, tmp_path):
     ctrl = presets.get_controller("pid")
     sim.simulate(ctrl, "nominal", duration=0.02)
-    calls = []
+    calls, built = [], []
     real = sim.compile_function
     monkeypatch.setattr(sim, "compile_function", lambda f, **kw: calls.append(f.name()) or real(f, **kw))
-    built = []
     real_chunk = sim._chunk_for
     monkeypatch.setattr(sim, "_chunk_for", lambda *a: built.append(a) or real_chunk(*a))
     a = sim.simulate(ctrl, "nominal", duration=0.05)
     b = sim.simulate(ctrl, "nominal", duration=0.03)           # another duration: the same library
     assert calls == [] and built == [] and a.backend == b.backend == "c"
     np.testing.assert_array_equal(a.q[:30], b.q)
-    # another compile environment (here the cache directory) is another entry: built and compiled again
+    # another compile environment (here the cache directory) is another entry, built and compiled
+    # again (the compile itself replaced by the uncompiled Function: only the count matters here)
+    monkeypatch.setattr(sim, "compile_function", lambda f, **kw: calls.append(f.name()) or f)
     monkeypatch.setenv(cg.CACHE_ENV, str(tmp_path / "cache"))
-    c = sim.simulate(ctrl, "nominal", duration=0.05)
+    c = sim.simulate(ctrl, "nominal", duration=0.05, chunk=25)
+    sim.simulate(ctrl, "nominal", duration=0.04, chunk=25)
     assert len(calls) == 1 and len(built) == 1
-    np.testing.assert_array_equal(a.q, c.q)
+    np.testing.assert_allclose(c.q, a.q, rtol=0, atol=1e-13)
     sim.clear_memo()
-    sim.simulate(ctrl, "nominal", duration=0.05)
-    assert len(calls) == 2
+    sim.simulate(ctrl, "nominal", duration=0.05, chunk=25)
+    assert len(calls) == 2 and len(built) == 2
 
 
 @pytest.mark.slow
