@@ -50,6 +50,7 @@ OUTPUT_CASES = [
     (_SIM + ["--json", "/dev/full"], r"--json: expected a regular file .* character device '/dev/full'"),
     (_SIM + ["--csv", "/dev/null"], r"--csv: expected a regular file .* character device"),
     (["check", "--json", "/dev/full"], r"--json: expected a regular file"),
+    # the first linearize command of a session imports python-control (seconds): the cost moves here, it is not added
     (["linearize", "--json", "/dev/full"], r"--json: expected a regular file"),
     (_SIM + ["--json", "."], r"--json: expected a file path, got the directory"),
     (_SIM + ["--csv", "missing/x.csv"], r"--csv: expected a file in an existing directory, but 'missing' does not"),

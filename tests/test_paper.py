@@ -36,6 +36,10 @@ def test_paper_end_to_end(tmp_path, monkeypatch):
     # the linearised section is 20 of this job's 33 s; it is tested on its own
     # (tests/test_linearize_disturbance.py::test_report_section_has_both_numbers), so it is a stub here
     monkeypatch.setattr(paper, "_linear_section", lambda run: "LINEAR-SECTION-STUB")
+    # the learning-rate study with the paper's Theta_w (the preset's own runs, reused) and one other
+    # value: its rows and table are still built, with 6 of the job's 51 runs fewer
+    study = paper.learning_rate_study
+    monkeypatch.setattr(paper, "learning_rate_study", lambda **kw: study(paper.THETA_W_STUDY[:2], **kw))
     out = tmp_path / "out"
     code = cli.main(["paper", "--out", str(out), "--duration", "3.5"])
     assert code == 0
@@ -58,6 +62,7 @@ def test_paper_end_to_end(tmp_path, monkeypatch):
     assert len(rows) == 3 * 4 * 2 * len(METRIC_NAMES) * 2
     report = (out / "report.md").read_text()
     assert "## Claims of the paper" in report and "learning rate" in report
+    assert report.count("| FNN-SMC, Theta_w = ") == 2 and "Theta_w = 10 (paper)" in report
     assert "## The robust term (20) as printed, in simulation" in report
     assert report.count("not reproduced") + report.count("**holds**") >= len(found)
     assert "lyapunov_printed_robust_term" in report  # the failing proof step is listed
