@@ -579,13 +579,17 @@ def verify_library(lib) -> str | None:
     problem = _not_a_library(lib)
     if problem is not None:
         return problem
-    with open(src, "rb") as fh:
-        fh.seek(max(0, os.fstat(fh.fileno()).st_size - 256))
-        tail = fh.read().decode("ascii", errors="replace")
+    try:
+        with open(src, "rb") as fh:
+            fh.seek(max(0, os.fstat(fh.fileno()).st_size - 256))
+            tail = fh.read().decode("ascii", errors="replace")
+        data = lib.read_bytes()
+    except OSError as err:
+        return f"the entry cannot be read ({err.strerror or err})"
     m = _HASH_RE.search(tail)
     if m is None:
         return _LEGACY
-    if hashlib.sha256(lib.read_bytes()).hexdigest() != m.group(1):
+    if hashlib.sha256(data).hexdigest() != m.group(1):
         return "its sha256 differs from the one recorded when it was built (truncated, modified or replaced)"
     return None
 
@@ -661,9 +665,13 @@ def compile_library(source: str, name: str, *, compiler=None, flags=None, cache_
             digest = hashlib.sha256(fh.read()).hexdigest()
         with open(tmp_src, "a") as fh:
             fh.write(("" if source.endswith("\n") or not source else "\n") + HASH_LINE.format(digest) + "\n")
-        with _locked(cache, exclusive=True):
-            os.replace(tmp_lib, lib)                            # the library first,
-            os.replace(tmp_src, cache / f"{name}_{key}.c")      # then its record
+        try:
+            with _locked(cache, exclusive=True):
+                os.replace(tmp_lib, lib)                        # the library first,
+                os.replace(tmp_src, cache / f"{name}_{key}.c")  # then its record
+        except OSError as err:                                  # e.g. a directory where the entry belongs
+            raise CompilerError(f"cache_dir: cannot install {str(lib)!r} in the library cache "
+                                f"({err.strerror or err}); remove it, set {CACHE_ENV} or pass cache_dir=") from None
     finally:
         for leftover in (tmp_src, tmp_lib):
             if os.path.exists(leftover):

@@ -231,3 +231,15 @@ def test_a_cache_directory_or_entry_of_another_user_is_refused(built, tmp_path, 
     assert cg.verify_library(mine).startswith(f"its source (which holds the hash) is owned by uid {NOBODY}")
 
 
+
+
+def test_an_entry_that_cannot_be_replaced_is_a_compiler_error(built, tmp_path):
+    """A directory where the library belongs: never loaded, and the failed install is a CompilerError
+    (the simulator's fallback to the VM), not an OSError traceback."""
+    cache = tmp_path / "cache"
+    cache.mkdir(mode=0o700)
+    (cache / built[0].name).mkdir()
+    with pytest.warns(cg.CacheWarning, match="the library is not a regular file; rebuilding it"):
+        with pytest.raises(cg.CompilerError, match=r"cache_dir: cannot install .*cachesq_\w+\.so.* \(Is a directory\)"):
+            cg.compile_library(cg.generate_source(_function()), "cachesq", compiler=built[3], cache_dir=cache)
+    assert sorted(p.name for p in cache.iterdir()) == [built[0].name]      # no temporary left
