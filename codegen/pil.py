@@ -61,9 +61,8 @@ from symbolic.errors import CompilerError, ConfigError, check_c_name, check_dura
     check_scalar
 
 __all__ = ["PIL_FILES", "PIL_RTOL", "PIL_RTOL_DOUBLE", "PIL_STACK_SIZE", "PIL_HUGE_ANGLES", "PIL_TOOLS",
-           "StepSignature",
-           "step_signature", "pil_sources", "write_pil", "PilGroup", "PilReport", "parse_pil_output", "pil_available",
-           "run_pil", "main"]
+           "StepSignature", "step_signature", "pil_sources", "write_pil", "PilGroup", "PilReport", "parse_pil_output",
+           "pil_available", "run_pil", "main"]
 
 PIL_FILES = ("pil_format.h", "pil_target.h", "pil_startup.c", "pil_semihost.c", "pil_main.c",
              "pil_mps2_an386.ld", "pil_record.c", "pil_compare.c", "pil.mk")
