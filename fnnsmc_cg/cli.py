@@ -300,6 +300,15 @@ def _given(parser: argparse.ArgumentParser, argv) -> set:
     return {dest for dest, value in vars(ns).items() if value is not _UNSET and dest != "command"}
 
 
+def _check_distinct(option: str, path, outputs: dict) -> None:
+    """Two output options may not name one path (the second would overwrite the first)."""
+    here = os.path.realpath(path)
+    for other, (other_path, _kind) in outputs.items():
+        if os.path.realpath(other_path) == here:
+            raise ConfigError(f"--{option}: names the same path as --{other} ({str(path)!r}); give each output its "
+                              "own file")
+
+
 def _check_conflicts(command: str, given: set, flags: dict) -> None:
     for option, others in _CONFLICTS.get(command, {}).items():
         if option in given:
@@ -331,8 +340,8 @@ def main(argv=None) -> int:
     """Run ``fnnsmc-cg``: parse the arguments, check what can be checked up front, call the sub-command.
 
     Before the sub-command runs: every output path of :data:`_OUTPUTS` (writable, a regular file or
-    a directory, the right extension), no option given an empty string, no conflicting options
-    (:data:`_CONFLICTS`).  The sub-command ``<cmd>`` is handled by ``cli_<cmd>(args)`` in its module;
+    a directory, the right extension, no two options naming one path), no option given an empty
+    string, no conflicting options (:data:`_CONFLICTS`).  The sub-command ``<cmd>`` is handled by ``cli_<cmd>(args)`` in its module;
     the toolkit's errors (:class:`ModelError`, :class:`ConfigError`, :class:`CompilerError`),
     ``OSError`` (naming the output option the file belongs to) and the ``ImportError`` of an
     optional extra that is not installed become one line ``fnnsmc-cg <cmd>: error: ...`` on stderr
@@ -371,6 +380,7 @@ def main(argv=None) -> int:
         for option, (kind, extensions) in _outputs(command).items():
             if getattr(args, option, None) is not None:
                 check_output_path(option, getattr(args, option), kind, extensions)
+                _check_distinct(option, getattr(args, option), outputs)
                 outputs[option] = (getattr(args, option), kind)
         handler = getattr(importlib.import_module(module), func)
         code = int(handler(args) or 0)

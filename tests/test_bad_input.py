@@ -57,6 +57,7 @@ OUTPUT_CASES = [
     (["codegen", "--out", "/dev/null"], r"--out: expected a directory, got the character device"),
     (["paper", "--out", "/dev/null/x"], r"--out: cannot create the directory"),
     (_SIM + ["--json", ""], r"--json: expected a non-empty"),
+    (_SIM + ["--json", "r.txt", "--csv", "./r.txt"], r"--csv: names the same path as --json \('\./r\.txt'\)"),
     (["paper", "--out", ""], r"--out: expected a non-empty"),
 ]
 
