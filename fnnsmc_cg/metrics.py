@@ -447,7 +447,7 @@ class MetricsStream:
             (float(window[0]), None if window[1] is None else float(window[1]))
         t_first, t_last = float(self.k0) * self.Ts, float(self.k1) * self.Ts
         half = (t_first + t_last + self.Ts) / 2.0
-        kh = self.k0
+        kh = min(max(self.k0, int(math.floor(half / self.Ts)) - 2), self.k1 + 1)
         while kh <= self.k1 and float(kh) * self.Ts < half:
             kh += 1
         self.k_half = min(kh, self.k1)              # the last sample at least, as metrics_from_signals

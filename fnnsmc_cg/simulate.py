@@ -298,6 +298,10 @@ class SimulationResult:
         return path
 
 
+#: The presets resolved by name in this process: (name, Ts) -> Controller.
+_PRESETS: dict = {}
+
+
 def resolve_controller(controller, Ts: float | None = None) -> Controller:
     """A Controller as given, or the preset of that name (``fnnsmc_cg.presets.get_controller``).
 
@@ -312,7 +316,7 @@ def resolve_controller(controller, Ts: float | None = None) -> Controller:
     Returns
     -------
     Controller
-        The controller to simulate.
+        The controller to simulate (a preset is built once per process and then reused).
 
     Raises
     ------
@@ -323,7 +327,12 @@ def resolve_controller(controller, Ts: float | None = None) -> Controller:
     if isinstance(controller, Controller):
         return controller
     if isinstance(controller, str):
-        return get_controller(controller) if Ts is None else get_controller(controller, Ts=Ts)
+        # a preset is built once per process (a Controller is immutable), so that a repeated call
+        # by name finds its chunk Function in the memo (keyed by the Controller)
+        key = (controller, Ts)
+        if key not in _PRESETS:
+            _PRESETS[key] = get_controller(controller) if Ts is None else get_controller(controller, Ts=Ts)
+        return _PRESETS[key]
     raise ConfigError(f"controller: expected a Controller or a preset name, got {type(controller).__name__}")
 
 
@@ -753,9 +762,10 @@ _ENV_KEYS = (CC_ENV, CFLAGS_ENV, CACHE_ENV, "XDG_CACHE_HOME", "HOME", "PATH")
 
 
 def clear_memo() -> None:
-    """Forget the chunk Functions built and loaded in this process (the next call rebuilds and
-    looks the library up in the compile cache again)."""
+    """Forget the chunk Functions built and loaded in this process and the presets resolved by
+    name (the next call rebuilds and looks the library up in the compile cache again)."""
     _MEMO.clear()
+    _PRESETS.clear()
 
 
 def _scenario_key(sc: Scenario):
