@@ -22,7 +22,7 @@ from symbolic.robot_file import read_robot_file
 #: Derandomised (the same examples every run), no example database, no deadline (the machine is shared).
 BUILDS = settings(derandomize=True, database=None, deadline=None, max_examples=4,
                   suppress_health_check=[HealthCheck.too_slow])
-CHECKS = settings(derandomize=True, database=None, deadline=None, max_examples=25,
+CHECKS = settings(derandomize=True, database=None, deadline=None, max_examples=40,
                   suppress_health_check=[HealthCheck.too_slow])
 
 # slow: each test runs 4 model builds or 25 rejected calls (0.2-0.8 s)
@@ -119,20 +119,21 @@ def _beyond():
 
 def bad(kind: str):
     """A value that is invalid for a field of ``kind``: "signed" (any finite |x| <= 1e6 is fine),
-    "nonneg" (0 <= x <= 1e6) or "positive" (0 < x <= 1e6)."""
-    out = [st.sampled_from(_NOT_NUMBERS), st.sampled_from(_NON_FINITE), _beyond()]
+    "nonneg" (0 <= x <= 1e6) or "positive" (0 < x <= 1e6).  The class of bad value is drawn first,
+    uniformly, so that few examples still reach every class."""
+    classes = [st.sampled_from(_NOT_NUMBERS), st.sampled_from(_NON_FINITE), _beyond()]
     if kind in ("nonneg", "positive"):
-        out.append(st.floats(min_value=-1e308, max_value=-1e-300))
+        classes.append(st.floats(min_value=-1e308, max_value=-1e-300))
     if kind == "positive":
-        out.append(st.sampled_from([0.0, -0.0, 0]))
-    return st.one_of(out)
+        classes.append(st.sampled_from([0.0, -0.0, 0]))
+    return st.sampled_from(range(len(classes))).flatmap(lambda i: classes[i])
 
 
 def _bad_vector(kind: str, n: int):
     """A length-n vector of valid numbers with one entry replaced by a bad one, or a bad scalar."""
-    return st.one_of(
-        bad(kind).filter(lambda v: not isinstance(v, (list, dict))),
-        st.tuples(st.integers(0, n - 1), bad(kind)).map(lambda t: [t[1] if i == t[0] else 0.5 for i in range(n)]))
+    return st.booleans().flatmap(lambda scalar: bad(kind).filter(lambda v: not isinstance(v, (list, dict))) if scalar
+                                 else st.tuples(st.integers(0, n - 1), bad(kind)).map(
+                                     lambda t: [t[1] if i == t[0] else 0.5 for i in range(n)]))
 
 
 def _raises_naming(name: str, call):
