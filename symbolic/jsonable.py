@@ -102,7 +102,9 @@ def dumps(obj, **kw) -> str:
 def write_json(path, obj, *, indent: int | None = 2, **kw) -> Path:
     """Write ``obj`` as strict JSON (see the module rule), atomically: a reader never sees half a file.
 
-    The text goes to a temporary file in the same directory, which then replaces ``path``.
+    The text goes to a temporary file in the same directory, which then replaces ``path``.  A
+    ``path`` that exists and is not a regular file (``/dev/null``, a FIFO) is written into, never
+    renamed over (as root, a rename would replace the device).  An ``OSError`` names ``path``.
 
     Parameters
     ----------
@@ -127,6 +129,14 @@ def write_json(path, obj, *, indent: int | None = 2, **kw) -> Path:
     """
     path = Path(path)
     text = dumps(obj, indent=indent, **kw) + "\n"
+    if path.exists() and not path.is_file():  # a device or FIFO: write into it, never rename over it
+        try:
+            with open(path, "w", encoding="utf-8") as fh:
+                fh.write(text)
+        except OSError as err:
+            err.filename = err.filename or str(path)
+            raise
+        return path
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent if str(path.parent) else ".")
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
@@ -135,10 +145,12 @@ def write_json(path, obj, *, indent: int | None = 2, **kw) -> Path:
         os.umask(mask)
         os.chmod(tmp, 0o666 & ~mask)  # mkstemp makes 0600; give the file the usual permissions
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as err:
         try:
             os.unlink(tmp)
         except OSError:
             pass
+        if isinstance(err, OSError) and err.filename in (None, tmp):  # name the file the caller asked for
+            err.filename = str(path)
         raise
     return path

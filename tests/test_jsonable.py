@@ -46,3 +46,23 @@ def test_write_json_is_atomic_and_keeps_usual_permissions(tmp_path):
     with pytest.raises(TypeError):
         write_json(tmp_path / "b.json", {"k": object()})
     assert sorted(x.name for x in tmp_path.iterdir()) == ["a.json"]  # no half-written or temporary file left
+
+
+def test_write_json_writes_into_a_fifo_and_never_renames_over_it(tmp_path):
+    """A path that is not a regular file (a FIFO here; /dev/null, a device as root) is written into:
+    an atomic rename would replace it (as root, the device itself)."""
+    import os
+    import stat
+    import threading
+
+    from symbolic.jsonable import write_json
+    fifo = tmp_path / "pipe.json"
+    os.mkfifo(fifo)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(open(fifo, encoding="utf-8").read()))
+    reader.start()
+    write_json(fifo, {"a": float("inf")})
+    reader.join(timeout=10)
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode)
+    assert got == ['{\n  "a": "inf"\n}\n']
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["pipe.json"]   # no temporary file left
