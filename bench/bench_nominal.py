@@ -17,10 +17,18 @@ torque), built with ``nominal="matrix"`` and ``nominal="rnea"`` (:mod:`symbolic.
 inlined ``M``, Christoffel ``C`` and ``L D L^T``) against :func:`symbolic.rnea.forward_dynamics_function`
 (``crba``: RNEA bias + composite-rigid-body ``M`` + ``L D L^T``; ``aba``: articulated-body).
 
+``--paper-peaks`` instead measures what the safety layer's defaults of the paper presets must stay
+above (:data:`fnnsmc_cg.presets.SAFETY`, the README's assumptions table): per preset and joint the
+largest ``|tau|``, ``|e|`` and ``|integral|`` (``sigma = int s dt`` of the FNN-SMC/SMC, ``int e dt``
+of the PID and CT, both the forward-Euler sums of the logged signal) over the runs of
+``fnnsmc-cg paper`` (the four compared controllers in the three scenarios, the Theta_w study, eq.
+(20) as printed, the full compensation) and, for CT, the three scenarios.
+
 Usage (from the repository root)::
 
     python -m bench.bench_nominal [--arms paper puma560 ur5 panda] [--controllers fnnsmc smc ct]
                                   [--compensation paper] [--forward] [--calls 2000] [--repeat 101]
+    python -m bench.bench_nominal --paper-peaks
 """
 from __future__ import annotations
 
@@ -165,6 +173,40 @@ def step_inputs(ctrl, rng) -> list:
             ctrl.p0]
 
 
+def paper_peaks() -> dict:
+    """Per paper preset, ``{"tau": max|tau_i|, "e": max|e_i|, "integral": max|int|}`` over its paper runs.
+
+    Returns
+    -------
+    dict
+        Preset name (``pid``, ``af``, ``fnnsmc``, ``smc``, ``ct``) to a dict of (n,) arrays [N m,
+        rad, rad (sigma) or rad s (int e)].
+    """
+    from fnnsmc_cg import paper, presets  # bench-only: the paper's run list
+    from fnnsmc_cg.simulate import simulate
+
+    runs = {k: [presets.get_controller(k)] for k in ("pid", "af", "smc", "ct")}
+    runs["fnnsmc"] = ([presets.paper_fnnsmc(Theta_w=float(th)) for th in paper.THETA_W_STUDY]
+                      + [presets.get_controller("fnnsmc_printed"),
+                         presets.get_controller("fnnsmc", compensation="full", name="paper_fnnsmc_full")])
+    out = {}
+    for preset, ctrls in runs.items():
+        tau, e, integral = 0.0, 0.0, 0.0
+        for ctrl in ctrls:
+            for sc in paper.SCENARIOS:
+                r = simulate(ctrl, sc, backend="c")
+                n = ctrl.n
+                ee = np.column_stack([r.signal(f"e[{i}]") for i in range(n)])
+                sig = ("s" if preset in ("fnnsmc", "smc") else "e")
+                x = np.column_stack([r.signal(f"{sig}[{i}]") for i in range(n)]) if preset != "af" else 0 * ee
+                acc = np.cumsum(ctrl.Ts * x, axis=0)
+                tau = np.maximum(tau, np.max(np.abs(r.tau), axis=0))
+                e = np.maximum(e, np.max(np.abs(ee), axis=0))
+                integral = np.maximum(integral, np.max(np.abs(acc), axis=0))
+        out[preset] = {"tau": tau, "e": e, "integral": integral}
+    return out
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--arms", nargs="+", default=["paper", "puma560", "ur5", "panda"])
@@ -174,7 +216,13 @@ def main(argv=None) -> int:
     p.add_argument("--forward", action="store_true", help="also the plant's forward dynamics")
     p.add_argument("--calls", type=int, default=2000)
     p.add_argument("--repeat", type=int, default=101)
+    p.add_argument("--paper-peaks", action="store_true", help="the peaks of the paper runs (see the docstring)")
     args = p.parse_args(argv)
+    if args.paper_peaks:
+        for preset, pk in paper_peaks().items():
+            print(f"{preset}: " + "; ".join(f"{k} {np.array2string(v, precision=4)}" for k, v in pk.items()),
+                  flush=True)
+        return 0
     rng = np.random.default_rng(0)
     print(f"casadi {ca.__version__}; gcc {OPT}; C step: best of {args.repeat} x {args.calls} calls")
     print("| arm | n | controller | compensation | nominal | build [s] | codegen [s] | C [KB] | n_instr | "

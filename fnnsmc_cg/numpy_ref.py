@@ -240,20 +240,44 @@ class _ParamLayout:
             self._p_cur = p.copy()
             self._apply(p)
 
+    @staticmethod
+    def _safety_groups(n, limits, int_name):
+        lim = {"tau_max": np.inf, "dtau_max": np.inf, "e_max": np.inf, int_name: np.inf} | dict(limits or {})
+        return [(k, np.broadcast_to(np.asarray(lim[k], float), (n,)).copy(), False)
+                for k in ("tau_max", "dtau_max", "e_max", int_name)]
+
+    def _safety(self, raw, tau_prev, e):
+        """The safety layer of the shared spec: rate limit about ``tau_prev``, then saturation; NaN kept.
+
+        Returns ``(tau, sat, glitch, pause)``: ``sat`` 1.0 where ``tau != raw``, ``glitch`` some
+        ``|e_i| > e_max_i``, ``pause`` glitch or any saturated joint."""
+        step = self.dtau_max * self.Ts
+        lo, hi = tau_prev - step, tau_prev + step
+        t1 = np.where(raw > hi, hi, np.where(raw < lo, lo, raw))
+        tau = np.where(t1 > self.tau_max, self.tau_max, np.where(t1 < -self.tau_max, -self.tau_max, t1))
+        sat = (tau != raw).astype(float)
+        glitch = bool(np.any(~(np.abs(e) <= self.e_max)))      # NaN counts as implausible
+        return tau, sat, glitch, glitch or bool(np.any(sat))
+
 
 class PIDNumpy(_ParamLayout):
-    """PID of Section IV.A: ``tau = Kp e + Ki z + Kd edot``, ``e = q_des - q`` (12).
+    """PID of Section IV.A: ``tau = Kp e + Ki z + Kd edot``, ``e = q_des - q`` (12), with the safety layer.
 
-    ``z`` (the integral of ``e``) is the state, forward Euler ``z_{k+1} = z_k + Ts e_k``; ``tau_k``
-    uses ``z_k``.  Log: ``e[i]``, ``edot[i]``.  Run-time parameters ``Kp[i], Ki[i], Kd[i], Ts``.
+    ``z`` (the integral of ``e``) is the state, forward Euler ``z_{k+1} = z_k + Ts e_k`` clipped to
+    ``|z_i| <= int_e_max_i`` and held on a paused sample; ``tau_k`` uses ``z_k``.  State ``[z,
+    tau_prev]``; log ``e[i], edot[i], sat[i]``.  Run-time parameters ``Kp[i], Ki[i], Kd[i], Ts,
+    tau_max[i], dtau_max[i], e_max[i], int_e_max[i]`` (``limits``: a mapping of the last four,
+    default inf = off).
     """
 
-    def __init__(self, Kp, Ki, Kd, Ts: float):
+    def __init__(self, Kp, Ki, Kd, Ts: float, limits: Mapping | None = None):
         Kp, Ki, Kd = (np.asarray(v, dtype=float) for v in (Kp, Ki, Kd))
-        self.n = Kp.size
-        self._layout([("Kp", Kp, False), ("Ki", Ki, False), ("Kd", Kd, False), ("Ts", float(Ts), True)])
-        self.x0 = np.zeros(self.n)
-        self.log_names = tuple(f"e[{i}]" for i in range(self.n)) + tuple(f"edot[{i}]" for i in range(self.n))
+        self.n = n = Kp.size
+        self._layout([("Kp", Kp, False), ("Ki", Ki, False), ("Kd", Kd, False), ("Ts", float(Ts), True)]
+                     + self._safety_groups(n, limits, "int_e_max"))
+        self.x0 = np.zeros(2 * n)
+        self.log_names = (tuple(f"e[{i}]" for i in range(n)) + tuple(f"edot[{i}]" for i in range(n))
+                          + tuple(f"sat[{i}]" for i in range(n)))
 
     def step(self, t, q, qdot, q_des, qdot_des, qddot_des, state, params=None):
         """One PID sample: ``tau_k = Kp e_k + Ki z_k + Kd edot_k``, ``z_{k+1} = z_k + Ts e_k``.
@@ -266,8 +290,8 @@ class PIDNumpy(_ParamLayout):
             Measured joint positions [rad] and velocities [rad/s].
         q_des, qdot_des, qddot_des : numpy.ndarray, shape (n,)
             Reference position [rad], velocity [rad/s], acceleration [rad/s^2] (the last unused).
-        state : numpy.ndarray, shape (n,)
-            The error integral ``z_k`` [rad s].
+        state : numpy.ndarray, shape (2n,)
+            The error integral ``z_k`` [rad s] and the previous torque [N m].
         params : numpy.ndarray, shape (n_params,), optional
             Run-time parameters by ``param_names`` (default: the current ones, initially ``p0``).
 
@@ -275,18 +299,22 @@ class PIDNumpy(_ParamLayout):
         -------
         tau : numpy.ndarray, shape (n,)
             Torque [N m].
-        state_next : numpy.ndarray, shape (n,)
-            ``z_{k+1}`` [rad s].
-        log : numpy.ndarray, shape (2n,)
-            ``[e, edot]`` [rad], [rad/s] (``e = q_des - q``, eq. (12)).
+        state_next : numpy.ndarray, shape (2n,)
+            ``[z_{k+1}, tau_k]``.
+        log : numpy.ndarray, shape (3n,)
+            ``[e, edot, sat]`` [rad], [rad/s], [-] (``e = q_des - q``, eq. (12)).
         """
         if params is not None:
             self.use_params(params)
+        n = self.n
+        state = np.asarray(state, float)
+        z, tau_prev = state[:n], state[n:]
         with np.errstate(all="ignore"):
             e = q_des - q
             edot = qdot_des - qdot
-            tau = self.Kp * e + self.Ki * state + self.Kd * edot
-            return tau, state + self.Ts * e, np.concatenate([e, edot])
+            tau, sat, _, pause = self._safety(self.Kp * e + self.Ki * z + self.Kd * edot, tau_prev, e)
+            z_next = z if pause else np.minimum(np.maximum(z + self.Ts * e, -self.int_e_max), self.int_e_max)
+            return tau, np.concatenate([z_next, tau]), np.concatenate([e, edot, sat])
 
 
 class FNNSMCNumpy(_ParamLayout):
@@ -306,7 +334,10 @@ class FNNSMCNumpy(_ParamLayout):
       ``deltadot = -gamma Theta_delta ||s||_eps delta``, ``rhodot = -gamma Theta_rho ||s||_eps rho``,
       ``sigmadot = s``; forward Euler, then ``W`` scaled back to ``||W||_F <= alpha_w``, ``delta``
       clamped to its box, ``rho >= rho_min``;
-    * log ``e, s, tau_s, f_hat, V = 1/2 s^T M_R s + 1/2 sigma^T P sigma, W_norm = ||W_k||_F``.
+    * safety layer: the torque rate-limited about ``tau_prev`` by ``dtau_max Ts``, then clipped to
+      ``tau_max``; on a sample where a joint is clipped or some ``|e_i| > e_max_i`` the state
+      ``sigma, W, delta, rho`` is kept; else ``sigma`` is clipped to ``|sigma_i| <= sigma_max_i``;
+    * log ``e, s, tau_s, f_hat, V = 1/2 s^T M_R s + 1/2 sigma^T P sigma, W_norm = ||W_k||_F, sat``.
 
     Parameters
     ----------
@@ -316,14 +347,17 @@ class FNNSMCNumpy(_ParamLayout):
     Ts : float
         Sample time [s].
     x0 : array_like
-        The controller's initial state ``[sigma, W, delta, rho]`` (row-major).
+        The controller's initial state ``[sigma, W, delta, rho, tau_prev]`` (row-major).
+    limits : mapping, optional
+        ``tau_max``, ``dtau_max``, ``e_max``, ``sigma_max`` (scalars or per joint; default inf).
 
     Run-time parameters (``param_names``): ``Lambda[i], Kp[i], Ks[i], P[i], Theta_w, Theta_delta,
     Theta_rho, gamma, alpha_w, alpha_delta, alpha_rho, rho_min, delta_min[j], delta_max[j], eps``,
-    ``phi`` (only with ``sgn`` "sat"/"tanh"), ``Ts``; ``eta`` follows the alphas.
+    ``phi`` (only with ``sgn`` "sat"/"tanh"), ``Ts``, ``tau_max[i], dtau_max[i], e_max[i],
+    sigma_max[i]``; ``eta`` follows the alphas.
     """
 
-    def __init__(self, params: Mapping, Ts: float, x0):
+    def __init__(self, params: Mapping, Ts: float, x0, limits: Mapping | None = None):
         p = dict(params)
         model = p.get("model", "paper_arm")
         if model != "paper_arm":
@@ -363,15 +397,15 @@ class FNNSMCNumpy(_ParamLayout):
             groups += [("phi", float(p["phi"]), True)]
         else:
             self.phi = float(p.get("phi", 1.0))
-        groups += [("Ts", float(Ts), True)]
+        groups += [("Ts", float(Ts), True)] + self._safety_groups(n, limits, "sigma_max")
         self._layout(groups)
         self.x0 = np.asarray(x0, float)
-        self.n_state = n + n * self.N + 2 * self.n_in * self.m
+        self.n_state = 2 * n + n * self.N + 2 * self.n_in * self.m
         if self.x0.shape != (self.n_state,):
             raise ConfigError(f"x0: expected shape ({self.n_state},) for the FNN-SMC state, got {self.x0.shape}")
         self.log_names = (tuple(f"e[{i}]" for i in range(n)) + tuple(f"s[{i}]" for i in range(n))
                           + tuple(f"tau_s[{i}]" for i in range(n)) + tuple(f"f_hat[{i}]" for i in range(n))
-                          + ("V", "W_norm"))
+                          + ("V", "W_norm") + tuple(f"sat[{i}]" for i in range(n)))
 
     def _apply(self, p):
         super()._apply(p)
@@ -385,7 +419,7 @@ class FNNSMCNumpy(_ParamLayout):
         Parameters
         ----------
         state : numpy.ndarray, shape (n_state,)
-            The flat controller state ``[sigma, W, delta, rho]``, each block row-major.
+            The flat controller state ``[sigma, W, delta, rho, tau_prev]``, each block row-major.
 
         Returns
         -------
@@ -428,7 +462,7 @@ class FNNSMCNumpy(_ParamLayout):
         q_des, qdot_des, qddot_des : numpy.ndarray, shape (n,)
             Reference position [rad], velocity [rad/s], acceleration [rad/s^2].
         state : numpy.ndarray, shape (n_state,)
-            Controller state ``[sigma, W, delta, rho]`` at ``t_k`` (see :meth:`unpack`).
+            Controller state ``[sigma, W, delta, rho, tau_prev]`` at ``t_k`` (see :meth:`unpack`).
         params : numpy.ndarray, shape (n_params,), optional
             Run-time parameters by ``param_names`` (default: the current ones, initially ``p0``).
 
@@ -438,9 +472,10 @@ class FNNSMCNumpy(_ParamLayout):
             Torque ``tau_k`` of eq. (17) [N m].
         state_next : numpy.ndarray, shape (n_state,)
             State at ``t_{k+1}``: forward-Euler step of eq. (22) (and ``sigmadot = s``) followed
-            by the projection.
-        log : numpy.ndarray, shape (4n + 2,)
-            ``[e (n) [rad], s (n) [rad/s], tau_s (n) [N m], f_hat (n) [N m], V [J], W_norm [N m]]``.
+            by the projection (kept on a paused sample), then ``tau_k``.
+        log : numpy.ndarray, shape (5n + 2,)
+            ``[e (n) [rad], s (n) [rad/s], tau_s (n) [N m], f_hat (n) [N m], V [J], W_norm [N m],
+            sat (n)]``.
         """
         if params is not None:
             self.use_params(params)
@@ -449,6 +484,7 @@ class FNNSMCNumpy(_ParamLayout):
 
     def _step(self, q, qdot, q_des, qdot_des, qddot_des, state):
         sigma, W, delta, rho = self.unpack(state)
+        tau_prev = state[self.n_state - self.n:]
         e = q_des - q                                            # (12)
         edot = qdot_des - qdot
         s = edot + self.Lambda * e                               # (13)
@@ -464,7 +500,7 @@ class FNNSMCNumpy(_ParamLayout):
         arm = self.nominal
         M_R = arm.M(q)
         nominal = arm.F(qdot) + arm.G(q) - M_R @ (self.Lambda * qdot) - arm.C(q, qdot) @ (self.Lambda * q)
-        tau = tau_s + self.Kp * s + f_hat + self.P * sigma + nominal   # (17)
+        tau, sat, _, pause = self._safety(tau_s + self.Kp * s + f_hat + self.P * sigma + nominal, tau_prev, e)  # (17)
         V = 0.5 * s @ M_R @ s + 0.5 * sigma @ (self.P * sigma)
         W_norm = np.sqrt(float(np.sum(W * W)))
         # (22), shape-corrected, forward Euler, then the projection
@@ -473,8 +509,12 @@ class FNNSMCNumpy(_ParamLayout):
         W_new = W_new * (self.alpha_w / np.sqrt(np.fmax(float(np.sum(W_new * W_new)), self.alpha_w ** 2)))
         d_new = np.clip(delta + Ts * (-g * self.Theta_delta * s_norm * delta), self.delta_lo, self.delta_hi)
         r_new = np.maximum(rho + Ts * (-g * self.Theta_rho * s_norm * rho), self.rho_min)
-        state_next = np.concatenate([sigma + Ts * s, W_new.ravel(), d_new.ravel(), r_new.ravel()])
-        log = np.concatenate([e, s, tau_s, f_hat, [V, W_norm]])
+        if pause:
+            sigma_new, W_new, d_new, r_new = sigma, W, delta, rho
+        else:
+            sigma_new = np.minimum(np.maximum(sigma + Ts * s, -self.sigma_max), self.sigma_max)
+        state_next = np.concatenate([sigma_new, W_new.ravel(), d_new.ravel(), r_new.ravel(), tau])
+        log = np.concatenate([e, s, tau_s, f_hat, [V, W_norm], sat])
         return tau, state_next, log
 
 
@@ -499,11 +539,16 @@ def numpy_controller(controller):
         nominal model other than ``"paper_arm"`` or an ``x0`` of the wrong shape.
     """
     kind = getattr(controller, "kind", None)
-    if kind == "pid":
+    if kind in NUMPY_KINDS:
         p = controller.params
-        return PIDNumpy(p["Kp"], p["Ki"], p["Kd"], p["Ts"])
-    if kind == "fnnsmc":
-        return FNNSMCNumpy(controller.params, controller.Ts, controller.x0)
+        ref = (PIDNumpy(p["Kp"], p["Ki"], p["Kd"], p["Ts"]) if kind == "pid"
+               else FNNSMCNumpy(controller.params, controller.Ts, controller.x0))
+        if ref.param_names != tuple(controller.param_names):
+            raise ConfigError(f"controller: the NumPy {kind} parameters {', '.join(ref.param_names)} are not the "
+                              f"step's {', '.join(controller.param_names)}")
+        ref.use_params(controller.p0)     # the safety defaults (and anything else the preset chose)
+        ref.p0 = ref._p_cur.copy()
+        return ref
     raise ConfigError(f"backend: 'numpy' implements only the controllers {', '.join(NUMPY_KINDS)}, "
                       f"got controller kind {kind!r}; use backend 'c' or 'vm'")
 

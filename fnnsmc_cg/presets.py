@@ -20,7 +20,7 @@ import numpy as np
 from symbolic import paper_data as paper, robot
 from symbolic.robot_file import shipped_robots
 from symbolic.baselines import AFGains, CTGains, af_controller, ct_controller, smc_controller
-from symbolic.controller import Controller, PIDGains, pid_controller
+from symbolic.controller import Controller, PIDGains, SafetyLimits, pid_controller
 from symbolic.errors import ConfigError, ModelError, check_instance, check_int, check_scalar
 from symbolic.fnn import FNNConfig, evenly_spaced_centres, widths_for_overlap
 from symbolic.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller
@@ -30,6 +30,7 @@ from .registry import Registry
 
 __all__ = [
     "TS",
+    "TAU_MAX", "E_MAX", "SAFETY",
     "PID_GAINS",
     "ROBOTS",
     "CONTROLLERS",
@@ -54,6 +55,22 @@ __all__ = [
 #: stable Ts 1.31 ms for the PID (its Kd = 500 makes the loop fast) and 1.63 ms for the FNN-SMC
 #: (``fnnsmc-cg linearize --controller pid|fnnsmc``).
 TS = 1e-3
+
+#: ASSUMPTION: the torque limit of the safety layer for the paper presets [N m], both joints (the
+#: paper's arm gives none).  Chosen never to bind in the paper's runs: the largest |tau| over every
+#: run of ``fnnsmc-cg paper`` is 869 N m (PID, nominal; FNN-SMC 300, SMC 285, AF 150; CT 814 in the
+#: three scenarios) (``python -m bench.bench_nominal --paper-peaks``); 2000 is 2.3 times that.
+#: The integrator bounds follow as tau_max / (integral gain): sigma_max = 2000 / 1000 = 2 rad for
+#: the FNN-SMC and SMC (largest |sigma| 0.27 rad), int_e_max = 2000 / Ki = (4000, 6667) rad s for
+#: the PID (largest |int e| 3.9 rad s), inf for CT (Ki = 0).
+TAU_MAX = 2000.0
+#: ASSUMPTION: the tracking-error plausibility bound of the safety layer for the paper presets
+#: [rad]: above it integration and adaptation pause for the sample.  The largest |e| over the
+#: paper's runs is 0.67 rad (PID, payload; FNN-SMC 0.25) (same command); 3 rad is 4.4 times that.
+E_MAX = 3.0
+#: The safety-layer defaults of every paper preset (rate limit off: the PID's first sample jumps
+#: to 869 N m, so any useful rate limit would bind).
+SAFETY = SafetyLimits(tau_max=TAU_MAX, e_max=E_MAX)
 
 #: Section IV.A: Kp = diag[70, 50], Ki = diag[0.5, 0.3], Kd = diag[500, 350] (symbolic.paper_data).
 PID_GAINS = dict(Kp=paper.PID_KP, Ki=paper.PID_KI, Kd=paper.PID_KD)
@@ -112,7 +129,7 @@ def get_model(name: str) -> robot.RobotModel:
     return ROBOTS.build(name)
 
 
-def paper_pid(Ts: float = TS, name: str = "paper_pid") -> Controller:
+def paper_pid(Ts: float = TS, name: str = "paper_pid", limits: SafetyLimits = SAFETY) -> Controller:
     """The PID of Section IV.A (``PID_GAINS``).
 
     Parameters
@@ -121,6 +138,8 @@ def paper_pid(Ts: float = TS, name: str = "paper_pid") -> Controller:
         Sample time [s], > 0.
     name : str
         C-identifier prefix; the step is ``<name>_step``.
+    limits : SafetyLimits
+        Safety-layer defaults (default :data:`SAFETY`).
 
     Returns
     -------
@@ -132,7 +151,7 @@ def paper_pid(Ts: float = TS, name: str = "paper_pid") -> Controller:
     ConfigError
         Bad ``Ts`` or ``name``.
     """
-    return pid_controller(PIDGains(Ts=Ts, **PID_GAINS), name=name)
+    return pid_controller(PIDGains(Ts=Ts, **PID_GAINS), name=name, limits=limits)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -304,7 +323,7 @@ def paper_fnnsmc_gains(network: FNNSMCNetwork | None = None, Ts: float = TS, **o
 
 def paper_fnnsmc(Ts: float = TS, *, robust_term: str = "corrected", sgn: str = "sign", model=None,
                  name: str = "paper_fnnsmc", network: FNNSMCNetwork | None = None, compensation: str = "paper",
-                 **overrides) -> Controller:
+                 limits: SafetyLimits = SAFETY, **overrides) -> Controller:
     """The FNN-SMC of Section III with the Section IV.A gains.
 
     Parameters
@@ -324,6 +343,8 @@ def paper_fnnsmc(Ts: float = TS, *, robust_term: str = "corrected", sgn: str = "
     compensation : {"paper", "full"}
         Eq. (17) as printed (default) or the full nominal compensation
         (:func:`symbolic.fnnsmc.fnnsmc_controller`).
+    limits : SafetyLimits
+        Safety-layer defaults (default :data:`SAFETY`; ``sigma_max = tau_max / P``).
     **overrides
         FNNSMCGains fields (see :func:`paper_fnnsmc_gains`).
 
@@ -339,16 +360,17 @@ def paper_fnnsmc(Ts: float = TS, *, robust_term: str = "corrected", sgn: str = "
     """
     network = paper_fnnsmc_network() if network is None else network
     gains = paper_fnnsmc_gains(network, Ts, robust_term=robust_term, sgn=sgn, **overrides)
-    return fnnsmc_controller(gains, network, model=model, name=name, compensation=compensation)
+    return fnnsmc_controller(gains, network, model=model, name=name, compensation=compensation, limits=limits)
 
 
 def paper_smc(Ts: float = TS, *, robust_term: str = "corrected", sgn: str = "sign", model=None,
-              name: str = "paper_smc", compensation: str = "paper", **overrides) -> Controller:
+              name: str = "paper_smc", compensation: str = "paper", limits: SafetyLimits = SAFETY,
+              **overrides) -> Controller:
     """Ablation: the paper FNN-SMC with the FNN switched off (same gains, same eta).
 
     Parameters
     ----------
-    Ts, robust_term, sgn, model, name, compensation, **overrides
+    Ts, robust_term, sgn, model, name, compensation, limits, **overrides
         As :func:`paper_fnnsmc`.
 
     Returns
@@ -362,7 +384,7 @@ def paper_smc(Ts: float = TS, *, robust_term: str = "corrected", sgn: str = "sig
         Bad values, unknown overrides, mismatched model.
     """
     gains = paper_fnnsmc_gains(paper_fnnsmc_network(), Ts, robust_term=robust_term, sgn=sgn, **overrides)
-    return smc_controller(gains, model=model, name=name, compensation=compensation)
+    return smc_controller(gains, model=model, name=name, compensation=compensation, limits=limits)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -379,7 +401,7 @@ AF_PARAMS = dict(Lambda=LAMBDA, m=5, s_range=(1.0, 1.0), sdot_range=(5.0, 5.0), 
                  k_sdot=(0.0, 0.0), gamma=(50000.0, 50000.0), theta_max=(150.0, 150.0), T_f=0.2)
 
 
-def paper_af(Ts: float = TS, name: str = "paper_af", **overrides) -> Controller:
+def paper_af(Ts: float = TS, name: str = "paper_af", limits: SafetyLimits = SAFETY, **overrides) -> Controller:
     """Adaptive fuzzy sliding-mode control (:func:`symbolic.baselines.af_controller`) with AF_PARAMS.
 
     Parameters
@@ -388,6 +410,8 @@ def paper_af(Ts: float = TS, name: str = "paper_af", **overrides) -> Controller:
         Sample time [s], > 0.
     name : str
         C-identifier prefix.
+    limits : SafetyLimits
+        Safety-layer defaults (default :data:`SAFETY`).
     **overrides
         :class:`symbolic.baselines.AFGains` fields replacing AF_PARAMS entries.
 
@@ -403,7 +427,7 @@ def paper_af(Ts: float = TS, name: str = "paper_af", **overrides) -> Controller:
     unknown = set(overrides) - set(AF_PARAMS) - {"overlap"}
     if unknown:
         raise ConfigError(f"overrides: expected AFGains fields ({', '.join(AF_PARAMS)}, overlap), got {sorted(unknown)}")
-    return af_controller(AFGains(Ts=Ts, **(AF_PARAMS | overrides)), name=name)
+    return af_controller(AFGains(Ts=Ts, **(AF_PARAMS | overrides)), name=name, limits=limits)
 
 
 #: ASSUMPTION: computed torque outer loop Kp = w^2, Kd = 2 w (critically damped), Ki = 0, w = 80 rad/s
@@ -413,7 +437,8 @@ def paper_af(Ts: float = TS, name: str = "paper_af", **overrides) -> Controller:
 CT_PARAMS = dict(Kp=(6400.0, 6400.0), Kd=(160.0, 160.0), Ki=(0.0, 0.0))
 
 
-def paper_ct(Ts: float = TS, *, model=None, name: str = "paper_ct", **overrides) -> Controller:
+def paper_ct(Ts: float = TS, *, model=None, name: str = "paper_ct", limits: SafetyLimits = SAFETY,
+             **overrides) -> Controller:
     """Computed torque with the nominal (derived, payload-free) paper arm.
 
     Parameters
@@ -424,6 +449,8 @@ def paper_ct(Ts: float = TS, *, model=None, name: str = "paper_ct", **overrides)
         Nominal model (default ``paper_arm()``).
     name : str
         C-identifier prefix.
+    limits : SafetyLimits
+        Safety-layer defaults (default :data:`SAFETY`; ``int_e_max`` inf as ``Ki = 0``).
     **overrides
         :class:`symbolic.baselines.CTGains` fields (``Kp``, ``Kd``, ``Ki``) replacing CT_PARAMS.
 
@@ -439,7 +466,7 @@ def paper_ct(Ts: float = TS, *, model=None, name: str = "paper_ct", **overrides)
     unknown = set(overrides) - set(CT_PARAMS)
     if unknown:
         raise ConfigError(f"overrides: expected CTGains fields ({', '.join(CT_PARAMS)}), got {sorted(unknown)}")
-    return ct_controller(CTGains(Ts=Ts, **(CT_PARAMS | overrides)), model=model, name=name)
+    return ct_controller(CTGains(Ts=Ts, **(CT_PARAMS | overrides)), model=model, name=name, limits=limits)
 
 
 def _fnnsmc_printed(Ts: float = TS, **kw) -> Controller:

@@ -37,6 +37,9 @@ other :class:`~symbolic.robot.RobotModel` the controllers get gains by one state
 5. **Torque limits.**  When the robot gives ``tau_max``, the PID's ``Kp_i e0`` with the initial
    error ``e0 = TORQUE_CHECK_ERROR`` must stay below ``tau_max_i``: ``w`` is lowered for that joint
    until it does (:attr:`GainRule.limited_by` says which cap set each joint's w).
+6. **Safety layer** (:func:`safety_limits`).  Every controller saturates at the robot's
+   ``tau_max`` (none when the description gives none), pauses integration and adaptation where
+   ``|e_i| > E_MAX``, bounds its integrator by ``tau_max / (integral gain)``; no rate limit.
 
 Limits: the rule decouples the joints (it ignores the off-diagonal inertia and Coriolis terms)
 and does not compensate gravity in the PID (the integral removes the static error slowly); it is
@@ -52,14 +55,14 @@ import casadi as ca
 import numpy as np
 
 from symbolic.baselines import CTGains, ct_controller, smc_controller
-from symbolic.controller import Controller, PIDGains, pid_controller
+from symbolic.controller import Controller, PIDGains, SafetyLimits, pid_controller
 from symbolic.fnn import FNNConfig, evenly_spaced_centres, widths_for_overlap
 from symbolic.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller
 from symbolic.errors import ConfigError, check_model, check_scalar
 
 __all__ = ["INERTIA_SAMPLES", "BANDWIDTH", "SAMPLE_FRACTION", "DAMPING_FRACTION", "COUPLED_DAMPING_LIMIT", "INTEGRAL_FRACTION",
            "TORQUE_CHECK_ERROR",
-           "SWITCH_FRACTION", "PHI", "THETA_FRACTION", "ALPHA_FRACTION", "FNN_RULES",
+           "SWITCH_FRACTION", "PHI", "THETA_FRACTION", "ALPHA_FRACTION", "FNN_RULES", "E_MAX", "safety_limits",
            "GainRule", "inertia_bounds", "gain_rule", "model_pid", "model_ct", "model_fnnsmc_network",
            "model_fnnsmc_gains", "model_fnnsmc", "model_smc"]
 
@@ -89,6 +92,24 @@ THETA_FRACTION = 10.0
 ALPHA_FRACTION = 10.0
 #: FNN-SMC: memberships per joint of the per_joint FNN.
 FNN_RULES = 5
+#: Safety layer: the tracking-error plausibility bound [rad or m], 10 x TORQUE_CHECK_ERROR.
+E_MAX = 1.0
+
+
+def safety_limits(model) -> SafetyLimits:
+    """The safety-layer defaults of the rule (item 6 of the module docstring): ``tau_max`` from the
+    robot description (inf when it gives none), ``e_max = E_MAX``, the rate limit off, the integrator
+    bound ``tau_max / (integral gain)``.
+
+    Parameters
+    ----------
+    model : RobotModel
+
+    Returns
+    -------
+    SafetyLimits
+    """
+    return SafetyLimits(tau_max=check_model("model", model).tau_max, e_max=E_MAX)
 
 
 def _sample_configurations(model, samples: int, seed: int = 0) -> np.ndarray:
@@ -223,7 +244,8 @@ def gain_rule(model, Ts: float, bandwidth: float | None = None) -> GainRule:
                     tuple(map(float, m_free)))
 
 
-def model_pid(model, Ts: float, *, bandwidth: float | None = None, name: str | None = None) -> Controller:
+def model_pid(model, Ts: float, *, bandwidth: float | None = None, name: str | None = None,
+              limits: SafetyLimits | None = None) -> Controller:
     """PID with gains from the model (rule 3 of the module docstring): ``Kp = m w^2``, ``Kd = 2 m w``,
     ``Ki = INTEGRAL_FRACTION m w^3`` per joint.
 
@@ -237,6 +259,8 @@ def model_pid(model, Ts: float, *, bandwidth: float | None = None, name: str | N
         Target bandwidth [rad/s] (default :data:`BANDWIDTH`).
     name : str, optional
         C-identifier prefix (default ``<model>_pid``).
+    limits : SafetyLimits, optional
+        Safety-layer defaults (default :func:`safety_limits`).
 
     Returns
     -------
@@ -245,10 +269,11 @@ def model_pid(model, Ts: float, *, bandwidth: float | None = None, name: str | N
     r = gain_rule(model, Ts, bandwidth)
     m, w = np.asarray(r.m_max), np.asarray(r.w)
     gains = PIDGains(Kp=tuple(m * w ** 2), Ki=tuple(INTEGRAL_FRACTION * m * w ** 3), Kd=tuple(2 * m * w), Ts=Ts)
-    return pid_controller(gains, name=name or f"{model.name}_pid")
+    return pid_controller(gains, name=name or f"{model.name}_pid", limits=limits or safety_limits(model))
 
 
-def model_ct(model, Ts: float, *, bandwidth: float | None = None, name: str | None = None) -> Controller:
+def model_ct(model, Ts: float, *, bandwidth: float | None = None, name: str | None = None,
+             limits: SafetyLimits | None = None) -> Controller:
     """Computed torque with the model as its nominal model and ``Kp = w^2``, ``Kd = 2 w`` per joint.
 
     Parameters
@@ -261,6 +286,8 @@ def model_ct(model, Ts: float, *, bandwidth: float | None = None, name: str | No
         Target bandwidth [rad/s] (default :data:`BANDWIDTH`).
     name : str, optional
         C-identifier prefix (default ``<model>_ct``).
+    limits : SafetyLimits, optional
+        Safety-layer defaults (default :func:`safety_limits`).
 
     Returns
     -------
@@ -269,7 +296,7 @@ def model_ct(model, Ts: float, *, bandwidth: float | None = None, name: str | No
     r = gain_rule(model, Ts, bandwidth)
     w = np.asarray(r.w)
     gains = CTGains(Kp=tuple(w ** 2), Kd=tuple(2 * w), Ts=Ts)
-    return ct_controller(gains, model=model, name=name or f"{model.name}_ct")
+    return ct_controller(gains, model=model, name=name or f"{model.name}_ct", limits=limits or safety_limits(model))
 
 
 def model_fnnsmc_network(model, Ts: float, *, bandwidth: float | None = None, m: int = FNN_RULES) -> FNNSMCNetwork:
@@ -336,7 +363,7 @@ def model_fnnsmc_gains(model, network: FNNSMCNetwork, Ts: float, *, bandwidth: f
 
 
 def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensation: str = "paper",
-                 name: str | None = None, **overrides) -> Controller:
+                 name: str | None = None, limits: SafetyLimits | None = None, **overrides) -> Controller:
     """FNN-SMC (Section III) with the per-joint FNN and the gains of the rule, for any arm.
 
     Parameters
@@ -351,6 +378,8 @@ def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensati
         See :func:`symbolic.fnnsmc.fnnsmc_controller`.
     name : str, optional
         C-identifier prefix (default ``<model>_fnnsmc``).
+    limits : SafetyLimits, optional
+        Safety-layer defaults (default :func:`safety_limits`).
     **overrides
         FNNSMCGains fields.
 
@@ -360,16 +389,17 @@ def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensati
     """
     net = model_fnnsmc_network(model, Ts, bandwidth=bandwidth)
     gains = model_fnnsmc_gains(model, net, Ts, bandwidth=bandwidth, **overrides)
-    return fnnsmc_controller(gains, net, model=model, name=name or f"{model.name}_fnnsmc", compensation=compensation)
+    return fnnsmc_controller(gains, net, model=model, name=name or f"{model.name}_fnnsmc", compensation=compensation,
+                             limits=limits or safety_limits(model))
 
 
 def model_smc(model, Ts: float, *, bandwidth: float | None = None, compensation: str = "paper",
-              name: str | None = None, **overrides) -> Controller:
+              name: str | None = None, limits: SafetyLimits | None = None, **overrides) -> Controller:
     """The FNN-SMC law with the FNN off (:func:`symbolic.baselines.smc_controller`), gains of the rule.
 
     Parameters
     ----------
-    model, Ts, bandwidth, compensation, name, **overrides
+    model, Ts, bandwidth, compensation, name, limits, **overrides
         As :func:`model_fnnsmc`.
 
     Returns
@@ -378,4 +408,5 @@ def model_smc(model, Ts: float, *, bandwidth: float | None = None, compensation:
     """
     net = model_fnnsmc_network(model, Ts, bandwidth=bandwidth)
     gains = model_fnnsmc_gains(model, net, Ts, bandwidth=bandwidth, **overrides)
-    return smc_controller(gains, model=model, name=name or f"{model.name}_smc", compensation=compensation)
+    return smc_controller(gains, model=model, name=name or f"{model.name}_smc", compensation=compensation,
+                          limits=limits or safety_limits(model))

@@ -16,7 +16,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .controller import Controller, ParamBuilder, make_controller, resolve_nominal, step_symbols
+from .controller import (Controller, ParamBuilder, SafetyLimits, clamp, declare_safety, is_finite, make_controller,
+                         resolve_nominal, safety_layer, step_symbols)
+from .controller import _all
 from .errors import ConfigError, check_instance, check_int, check_model, check_nonnegative, check_positive, check_vector
 from .fnn import evenly_spaced_centres, widths_for_overlap
 from .fnnsmc import FNNSMCGains, build_sliding_controller, from_rowmajor, rowmajor
@@ -145,7 +147,7 @@ def af_basis_expr(gains: AFGains, i: int, s_i, sdot_i) -> ca.SX:
 
     Rule ``l = j * m + k`` (the ``s`` membership varies slowest).  Each input is first clamped to
     the span of its centres (outside it the fuzzy system keeps its edge value, and the Gaussians
-    cannot underflow to 0/0).
+    cannot underflow to 0/0); a NaN input stays NaN.
 
     Parameters
     ----------
@@ -169,8 +171,8 @@ def af_basis_expr(gains: AFGains, i: int, s_i, sdot_i) -> ca.SX:
     """
     _check_af_joint(gains, i)
     cs, ws, cd, wd = _af_sets(gains, i)
-    xs = ca.fmin(ca.fmax(s_i, float(cs[0])), float(cs[-1]))
-    xd = ca.fmin(ca.fmax(sdot_i, float(cd[0])), float(cd[-1]))
+    xs = clamp(s_i, float(cs[0]), float(cs[-1]))         # NaN kept (fmin/fmax would make it an edge value)
+    xd = clamp(sdot_i, float(cd[0]), float(cd[-1]))
     mus = [ca.exp(-((xs - c) ** 2) / w ** 2) for c, w in zip(cs, ws)]
     mud = [ca.exp(-((xd - c) ** 2) / w ** 2) for c, w in zip(cd, wd)]
     den = ca.sum1(ca.vertcat(*mus)) * ca.sum1(ca.vertcat(*mud))
@@ -207,7 +209,7 @@ def af_initial_consequents(gains: AFGains) -> np.ndarray:
     return np.stack(rows)
 
 
-def af_controller(gains: AFGains, name: str = "af") -> Controller:
+def af_controller(gains: AFGains, name: str = "af", limits: SafetyLimits | None = None) -> Controller:
     """Adaptive fuzzy sliding-mode control (AF), one fuzzy system per joint on ``(s_i, sdot_i)``.
 
     The paper compares with "adaptive fuzzy (AF) control [9]" / "[22]" without giving its
@@ -239,7 +241,17 @@ def af_controller(gains: AFGains, name: str = "af") -> Controller:
     ``z`` set to ``s_0`` at the first sample (the flag ``z_init`` in the state) so the filter
     starts without a spike.
 
-    State: ``z[i]``, ``z_init``, ``theta[i,l]`` row-major.  Log: ``e[i], s[i], sdot_hat[i], theta_norm``.
+    Safety layer (:func:`symbolic.controller.safety_layer`): the torque is rate-limited and
+    saturated; on a sample where a joint saturates or ``|e_i| > e_max_i`` the consequents'
+    adaptation and the filter ``z`` (and its start flag) are paused (a glitched measurement would
+    otherwise stay in the filter for ``T_f``).
+
+    State: ``z[i]``, ``z_init``, ``theta[i,l]`` row-major, ``tau_prev[i]``.  Log: ``e[i], s[i],
+    sdot_hat[i], theta_norm, sat[i]``.  Parameters: ``Lambda[i], gamma[i], theta_max[i], T_f, Ts``
+    (``Ts <= T_f``), ``tau_max[i], dtau_max[i], e_max[i]``; the membership functions (``m``,
+    ``s_range``, ``sdot_range``, ``overlap``) and the initial table (``k_s``, ``k_sdot``) are
+    fixed at build time (the structure and the initial state, not gains).  State check:
+    ``|theta_i,l| <= theta_max_i``, ``z`` and ``tau_prev`` finite, ``z_init`` 0 or 1.
 
     Parameters
     ----------
@@ -247,22 +259,25 @@ def af_controller(gains: AFGains, name: str = "af") -> Controller:
         ``n = len(gains.Lambda)`` joints.
     name : str
         C-identifier prefix; the step is ``<name>_step``.
+    limits : SafetyLimits, optional
+        Defaults of the safety parameters (None: all off).
 
     Returns
     -------
     Controller
-        ``kind = "af"``; state of length ``n + 1 + n m^2`` (``z`` [rad/s], flag, ``theta`` [N m]);
-        ``x0 = [0, 0, theta0]`` (:func:`af_initial_consequents`); ``tau`` (n,) [N m].
+        ``kind = "af"``; state of length ``2 n + 1 + n m^2`` (``z`` [rad/s], flag, ``theta`` [N m],
+        ``tau_prev`` [N m]); ``x0 = [0, 0, theta0, 0]`` (:func:`af_initial_consequents`); ``tau``
+        (n,) [N m].
 
     Raises
     ------
     ConfigError
-        ``gains`` is not an AFGains or ``name`` is not a valid name.
+        ``gains`` is not an AFGains, ``name`` is not a valid name, or bad ``limits``.
     """
     check_instance("gains", gains, AFGains, what="an AFGains")
     n, L = gains.n, gains.n_rules
     names = ([f"z[{i}]" for i in range(n)] + ["z_init"]
-             + [f"theta[{i},{l}]" for i in range(n) for l in range(L)])
+             + [f"theta[{i},{l}]" for i in range(n) for l in range(L)] + [f"tau_prev[{i}]" for i in range(n)])
     sym = step_symbols(n, len(names))
     pb = ParamBuilder()
     lam = pb.add("Lambda", gains.Lambda, lo=0.0, lo_open=True)
@@ -271,9 +286,11 @@ def af_controller(gains: AFGains, name: str = "af") -> Controller:
     T_f = pb.add("T_f", gains.T_f, lo=0.0, lo_open=True)
     Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True)
     pb.require_order("Ts", "T_f", strict=False)
+    sf = declare_safety(pb, limits, n)
     z = sym.state[0:n]
     flag = sym.state[n]
-    theta = from_rowmajor(sym.state[n + 1:], n, L)
+    theta = from_rowmajor(sym.state[n + 1:n + 1 + n * L], n, L)
+    tau_prev = sym.state[n + 1 + n * L:]
     e = sym.q_des - sym.q
     s = (sym.qdot_des - sym.qdot) + lam * e
     z_eff = ca.if_else(flag > 0.5, z, s)
@@ -285,22 +302,26 @@ def af_controller(gains: AFGains, name: str = "af") -> Controller:
         taus.append(ca.dot(th, xi))
         raw = th + Ts * gamma[i] * s[i] * xi
         theta_next.append(ca.fmin(ca.fmax(raw, -tmax[i]), tmax[i]).T)
-    tau = ca.vertcat(*taus)
-    z_next = z_eff + Ts * sdot
-    state_next = ca.vertcat(z_next, ca.SX(1.0), rowmajor(ca.vertcat(*theta_next)))
-    log = ca.vertcat(e, s, sdot, ca.sqrt(ca.sumsqr(theta)))
+    safe = safety_layer(sf, ca.vertcat(*taus), tau_prev, e, Ts)
+    z_next = ca.if_else(safe.pause, z, z_eff + Ts * sdot)
+    theta_new = ca.if_else(safe.pause, theta, ca.vertcat(*theta_next))
+    state_next = ca.vertcat(z_next, ca.if_else(safe.pause, flag, 1.0), rowmajor(theta_new), safe.tau)
+    log = ca.vertcat(e, s, sdot, ca.sqrt(ca.sumsqr(theta)), safe.sat)
     log_names = ([f"e[{i}]" for i in range(n)] + [f"s[{i}]" for i in range(n)]
-                 + [f"sdot_hat[{i}]" for i in range(n)] + ["theta_norm"])
-    x0 = np.concatenate([np.zeros(n + 1), af_initial_consequents(gains).ravel()])
+                 + [f"sdot_hat[{i}]" for i in range(n)] + ["theta_norm"] + [f"sat[{i}]" for i in range(n)])
+    x0 = np.concatenate([np.zeros(n + 1), af_initial_consequents(gains).ravel(), np.zeros(n)])
     params = {k: getattr(gains, k) for k in gains.__dataclass_fields__}
-    return make_controller(name, "af", sym, tau, state_next, log, x0, names, log_names, gains.Ts, params, pb)
+    ok = ca.logic_and(_all(ca.vec(ca.fabs(theta) <= ca.repmat(tmax, 1, L))), _all(is_finite(tau_prev)))
+    ok = ca.logic_and(ok, ca.logic_and(_all(is_finite(z)), ca.logic_or(flag == 0, flag == 1)))
+    return make_controller(name, "af", sym, safe.tau, state_next, log, x0, names, log_names, gains.Ts, params, pb,
+                           ok)
 
 
 # ---------------------------------------------------------------------------------------------
 # plain SMC (FNN-SMC ablation)
 
 def smc_controller(gains: FNNSMCGains, model: RobotModel | None = None, name: str = "smc",
-                   compensation: str = "paper", nominal: str = "auto") -> Controller:
+                   compensation: str = "paper", nominal: str = "auto", limits: SafetyLimits | None = None) -> Controller:
     """The FNN-SMC law (17), (20) with the FNN switched off: ``f_hat = W r = 0``, no adaptation.
 
     Same gains, nominal terms, robust term (including ``gamma eta s/||s||_eps``) and integral of
@@ -321,11 +342,13 @@ def smc_controller(gains: FNNSMCGains, model: RobotModel | None = None, name: st
     nominal : {"auto", "matrix", "rnea"}
         How they are formed, as :func:`symbolic.fnnsmc.fnnsmc_controller` (default ``"auto"``:
         recursive Newton-Euler for a derived model with a chain and n >= 3).
+    limits : SafetyLimits, optional
+        Defaults of the safety parameters, as :func:`symbolic.fnnsmc.fnnsmc_controller`.
 
     Returns
     -------
     Controller
-        ``kind = "smc"``; state ``sigma[i]`` (n,) [rad], ``x0 = 0``; log as
+        ``kind = "smc"``; state ``sigma[i]`` [rad], ``tau_prev[i]`` [N m], ``x0 = 0``; log as
         :func:`symbolic.fnnsmc.fnnsmc_log_names`; ``tau`` (n,) [N m].
 
     Raises
@@ -336,7 +359,7 @@ def smc_controller(gains: FNNSMCGains, model: RobotModel | None = None, name: st
         ``gains`` is not an FNNSMCGains or has another joint count than ``model`` (the message names
         the gains and the joint count), bad ``name``, ``compensation`` or ``nominal``.
     """
-    return build_sliding_controller(gains, None, model, name, "smc", compensation, nominal)
+    return build_sliding_controller(gains, None, model, name, "smc", compensation, nominal, limits)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -382,7 +405,7 @@ class CTGains:
 
 
 def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "ct",
-                  nominal: str = "auto") -> Controller:
+                  nominal: str = "auto", limits: SafetyLimits | None = None) -> Controller:
     """Computed torque with the nominal model::
 
         tau = M_R(q) (qddot_des + Kd edot + Kp e + Ki z) + C_R(q, qdot) qdot + G_R(q) + F_R(qdot),
@@ -405,12 +428,18 @@ def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "
     nominal : {"auto", "matrix", "rnea"}
         How the inverse dynamics is formed (:data:`symbolic.controller.NOMINAL_FORMS`; default
         ``"auto"``: recursive Newton-Euler for a derived model with a chain and n >= 3).
+    limits : SafetyLimits, optional
+        Defaults of the safety parameters (None: ``tau_max`` from ``model.tau_max`` when it has
+        one, else off; ``int_e_max = tau_max / Ki`` (inf for ``Ki = 0``); the rest off).
 
     Returns
     -------
     Controller
-        ``kind = "ct"``; state ``int_e[i]`` (n,) [rad s], ``x0 = 0``; log ``e[i]`` [rad],
-        ``edot[i]`` [rad/s]; ``tau`` (n,) [N m].
+        ``kind = "ct"``; state ``int_e[i]`` [rad s], ``tau_prev[i]`` [N m], ``x0 = 0``; log
+        ``e[i]`` [rad], ``edot[i]`` [rad/s], ``sat[i]``; ``tau`` (n,) [N m]; parameters ``Kp[i],
+        Kd[i], Ki[i], Ts``, then the safety layer's ``tau_max[i], dtau_max[i], e_max[i],
+        int_e_max[i]`` (``int_e`` projected onto ``|int_e_i| <= int_e_max_i`` and held on a paused
+        sample).
 
     Raises
     ------
@@ -427,25 +456,29 @@ def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "
         raise ConfigError(f"Kp, Kd, Ki: expected {model.n} {'entry' if model.n == 1 else 'entries'} each (one per "
                           f"joint of the {model.n}-joint model {model.name!r}), got {n}")
     form = resolve_nominal(model, nominal)
-    sym = step_symbols(n, n)
+    sym = step_symbols(n, 2 * n)
     pb = ParamBuilder()
     Kp = pb.add("Kp", gains.Kp, lo=0.0)
     Kd = pb.add("Kd", gains.Kd, lo=0.0)
     Ki = pb.add("Ki", gains.Ki, lo=0.0)
     Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True)
+    sf = declare_safety(pb, limits, n, model_tau_max=model.tau_max, int_gain=gains.Ki, int_name="int_e_max")
     e = sym.q_des - sym.q
     edot = sym.qdot_des - sym.qdot
-    z = sym.state
+    z, tau_prev = sym.state[:n], sym.state[n:]
     v = sym.qddot_des + Kd * edot + Kp * e + Ki * z
     if form == "matrix":
         tau = ca.mtimes(model.M(sym.q), v) + ca.mtimes(model.C(sym.q, sym.qdot), sym.qdot) + model.G(sym.q) \
             + model.F(sym.qdot)
     else:
         tau = rnea_mcg(model.chain, sym.q, v, sym.qdot) + model.F(sym.qdot)
-    names = [f"int_e[{i}]" for i in range(n)]
-    log_names = [f"e[{i}]" for i in range(n)] + [f"edot[{i}]" for i in range(n)]
+    safe = safety_layer(sf, tau, tau_prev, e, Ts)
+    z_next = ca.if_else(safe.pause, z, ca.fmin(ca.fmax(z + Ts * e, -sf.int_max), sf.int_max))
+    names = [f"int_e[{i}]" for i in range(n)] + [f"tau_prev[{i}]" for i in range(n)]
+    log_names = [f"e[{i}]" for i in range(n)] + [f"edot[{i}]" for i in range(n)] + [f"sat[{i}]" for i in range(n)]
     params = {"Kp": gains.Kp, "Kd": gains.Kd, "Ki": gains.Ki, "Ts": gains.Ts, "model": model.name}
     if form == "rnea":
         params["nominal"] = form
-    return make_controller(name, "ct", sym, tau, z + Ts * e, ca.vertcat(e, edot), np.zeros(n), names,
-                           log_names, gains.Ts, params, pb)
+    ok = ca.logic_and(_all(ca.fabs(z) <= sf.int_max), _all(is_finite(tau_prev)))
+    return make_controller(name, "ct", sym, safe.tau, ca.vertcat(z_next, safe.tau), ca.vertcat(e, edot, safe.sat),
+                           np.zeros(2 * n), names, log_names, gains.Ts, params, pb, ok)

@@ -40,6 +40,14 @@ __all__ = [
     "StepSymbols",
     "step_symbols",
     "ParamBuilder",
+    "SafetyLimits",
+    "SafetySymbols",
+    "SafetyTerms",
+    "STATE_CHECK_RTOL",
+    "declare_safety",
+    "safety_layer",
+    "clamp",
+    "is_finite",
     "make_controller",
     "step_call",
     "PIDGains",
@@ -546,6 +554,237 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
 
 
 # ---------------------------------------------------------------------------------------------
+# the safety layer shared by every controller
+
+#: Relative tolerance of the ``||W||_F^2 <= alpha_w^2`` state check (rounding of the projection,
+#: a sum of squares and a square root, in single precision: about (N + 3) 2^-24 for N weights; 1e-4
+#: covers 625 rules).
+STATE_CHECK_RTOL = 1e-4
+
+
+def _limit(name, value, n, default):
+    if value is None:
+        value = default
+    v = np.asarray(value, dtype=float)
+    if v.ndim == 0:
+        v = np.full(n, float(v))
+    if v.shape != (n,) or np.any(np.isnan(v)) or np.any(v < 0):
+        raise ConfigError(f"limits.{name}: expected a number >= 0 (inf = off) or {n} of them (one per joint), "
+                          f"got {value!r}")
+    return tuple(map(float, v))
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    """Defaults of the safety layer's run-time parameters (each a number >= 0 or one per joint; inf = off).
+
+    Attributes
+    ----------
+    tau_max : float or tuple of float or None
+        Torque limit ``|tau_i| <= tau_max_i`` [N m or N]; None: the model's ``tau_max`` when it has
+        one, else inf.
+    dtau_max : float or tuple of float
+        Rate limit ``|tau_k - tau_{k-1}| <= dtau_max Ts`` [N m/s]; default inf (off).
+    e_max : float or tuple of float
+        Plausibility bound of the tracking error ``|q_des_i - q_i|`` [rad or m]: above it the
+        integration and the adaptive laws are paused for that sample; default inf (off).
+    int_max : float or tuple of float or None
+        Bound of the controller's integrator (``sigma_max[i]`` of the FNN-SMC/SMC, ``int_e_max[i]``
+        of the PID and CT) [rad or rad s]; None: ``tau_max_i / (integral gain)_i`` (the integral
+        term alone at most the torque limit; inf when either is inf or the gain is 0).
+    """
+
+    tau_max: object = None
+    dtau_max: object = math.inf
+    e_max: object = math.inf
+    int_max: object = None
+
+    def resolve(self, n: int, model_tau_max=None, int_gain=None) -> dict:
+        """The four limits as n-tuples (the defaults filled in).
+
+        Parameters
+        ----------
+        n : int
+            Number of joints.
+        model_tau_max : sequence of float, optional
+            The robot description's torque limits.
+        int_gain : sequence of float, optional
+            The integral gain per joint (``P`` or ``Ki``); None: the controller has no integrator.
+
+        Returns
+        -------
+        dict
+            ``tau_max``, ``dtau_max``, ``e_max`` and (with ``int_gain``) ``int_max``, each a tuple of n floats.
+
+        Raises
+        ------
+        ConfigError
+            A limit that is negative, NaN or of another length than n.
+        """
+        out = {"tau_max": _limit("tau_max", self.tau_max, n, math.inf if model_tau_max is None else model_tau_max),
+               "dtau_max": _limit("dtau_max", self.dtau_max, n, math.inf),
+               "e_max": _limit("e_max", self.e_max, n, math.inf)}
+        if int_gain is not None:
+            g = np.broadcast_to(np.asarray(int_gain, float), (n,))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                dflt = np.where(g > 0, np.asarray(out["tau_max"]) / np.where(g > 0, g, 1.0), math.inf)
+            out["int_max"] = _limit("int_max", self.int_max, n, dflt)
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class SafetySymbols:
+    """The safety layer's run-time parameter symbols, each (n, 1); ``int_max`` None without an integrator."""
+
+    tau_max: ca.SX
+    dtau_max: ca.SX
+    e_max: ca.SX
+    int_max: ca.SX | None
+
+
+def declare_safety(pb: ParamBuilder, limits: SafetyLimits | None, n: int, *, model_tau_max=None, int_gain=None,
+                   int_name: str | None = None) -> SafetySymbols:
+    """Declare ``tau_max[i]``, ``dtau_max[i]``, ``e_max[i]`` (and ``<int_name>[i]``) in ``pb``.
+
+    Parameters
+    ----------
+    pb : ParamBuilder
+    limits : SafetyLimits or None
+        The defaults (None: ``SafetyLimits()``, every limit from the model or off).
+    n : int
+        Number of joints.
+    model_tau_max : sequence of float, optional
+        The robot description's torque limits (the default of ``tau_max``).
+    int_gain : sequence of float, optional
+        The integral gain (the default integrator bound is ``tau_max / int_gain``).
+    int_name : str, optional
+        Name of the integrator bound (``"sigma_max"``, ``"int_e_max"``); None: no integrator.
+
+    Returns
+    -------
+    SafetySymbols
+
+    Raises
+    ------
+    ConfigError
+        ``limits`` is not a SafetyLimits, or a bad limit.
+    """
+    limits = SafetyLimits() if limits is None else check_instance("limits", limits, SafetyLimits)
+    vals = limits.resolve(n, model_tau_max, int_gain if int_name else None)
+    syms = {k: pb.add(k, vals[k], lo=0.0, finite=False) for k in ("tau_max", "dtau_max", "e_max")}
+    syms["int_max"] = pb.add(int_name, vals["int_max"], lo=0.0, finite=False) if int_name else None
+    return SafetySymbols(**syms)
+
+
+@dataclass(frozen=True, eq=False)
+class SafetyTerms:
+    """What :func:`safety_layer` computed (casadi.SX).
+
+    Attributes
+    ----------
+    tau : (n, 1)
+        The torque after the rate limit and the saturation [N m].
+    sat : (n, 1)
+        1 where ``tau_i`` differs from the law's torque (saturated or rate-limited; also NaN).
+    glitch : scalar
+        1 when some ``|e_i| > e_max_i`` or ``e_i`` is NaN (an implausible measurement or reference).
+    pause : scalar
+        1 when the integration and adaptation are paused this sample: ``glitch`` or any ``sat``.
+    """
+
+    tau: ca.SX
+    sat: ca.SX
+    glitch: ca.SX
+    pause: ca.SX
+
+
+def clamp(x, lo, hi):
+    """``x`` limited to ``[lo, hi]`` element-wise, NaN kept (``fmin``/``fmax`` would turn NaN into a bound).
+
+    Parameters
+    ----------
+    x, lo, hi : casadi.SX
+        Same shape (or scalars).
+
+    Returns
+    -------
+    casadi.SX
+        ``hi`` where ``x > hi``, ``lo`` where ``x < lo``, else ``x`` (bit for bit).
+    """
+    return ca.if_else(x > hi, hi, ca.if_else(x < lo, lo, x))
+
+
+def is_finite(x):
+    """1 where ``x`` is finite, 0 for +-inf and NaN (``|x| < inf``; all comparisons with NaN are false).
+
+    Parameters
+    ----------
+    x : casadi.SX
+
+    Returns
+    -------
+    casadi.SX
+        Same shape, 0/1.
+    """
+    return ca.fabs(x) < ca.inf
+
+
+def _all(v):
+    """1 when every entry of the 0/1 column ``v`` is 1 (1 for an empty column)."""
+    out = ca.SX(1.0)
+    for i in range(v.shape[0]):
+        out = ca.logic_and(out, v[i])
+    return out
+
+
+def _any(v):
+    """1 when some entry of the 0/1 column ``v`` is 1."""
+    out = ca.SX(0.0)
+    for i in range(v.shape[0]):
+        out = ca.logic_or(out, v[i])
+    return out
+
+
+def safety_layer(safety: SafetySymbols, tau_raw, tau_prev, e, Ts) -> SafetyTerms:
+    """The safety layer of every step: rate limit, torque saturation, and the pause flag.
+
+    ::
+
+        tau_r  = clamp(tau_raw, tau_prev - dtau_max Ts, tau_prev + dtau_max Ts)   (rate limit)
+        tau    = clamp(tau_r, -tau_max, tau_max)                                  (saturation, last)
+        sat_i  = (tau_i != tau_raw_i)
+        glitch = any(not |e_i| <= e_max_i)        (|e_i| > e_max_i, or NaN)
+        pause  = glitch or any(sat_i)
+
+    The saturation comes last, so ``|tau| <= tau_max`` holds even right after ``tau_max`` was
+    lowered; with every limit inf the torque is ``tau_raw`` bit for bit.  NaN is kept (:func:`clamp`).
+
+    Parameters
+    ----------
+    safety : SafetySymbols
+    tau_raw : casadi.SX, shape (n, 1)
+        The control law's torque [N m].
+    tau_prev : casadi.SX, shape (n, 1)
+        The previous sample's output (state ``tau_prev[i]``, 0 at start: the rate limit ramps the
+        first torque up from 0).
+    e : casadi.SX, shape (n, 1)
+        Tracking error ``q_des - q`` [rad].
+    Ts : casadi.SX or float
+        Sample time [s].
+
+    Returns
+    -------
+    SafetyTerms
+    """
+    step = safety.dtau_max * Ts
+    tau_r = clamp(tau_raw, tau_prev - step, tau_prev + step)
+    tau = clamp(tau_r, -safety.tau_max, safety.tau_max)
+    sat = tau != tau_raw
+    glitch = _any(ca.logic_not(ca.fabs(e) <= safety.e_max))      # NaN counts as implausible
+    return SafetyTerms(tau=tau, sat=sat, glitch=glitch, pause=ca.logic_or(glitch, _any(sat)))
+
+
+# ---------------------------------------------------------------------------------------------
 # PID baseline (Section IV.A)
 
 @dataclass(frozen=True)
@@ -587,11 +826,13 @@ class PIDGains:
         return len(self.Kp)
 
 
-def pid_controller(gains: PIDGains, name: str = "pid") -> Controller:
+def pid_controller(gains: PIDGains, name: str = "pid", limits: SafetyLimits | None = None) -> Controller:
     """PID of Section IV.A: ``tau = Kp e + Ki int(e) + Kd edot`` with ``e = q_des - q`` (eq. 12).
 
     Discretisation: the integral is the state ``z`` with forward Euler ``z_{k+1} = z_k + Ts e_k``
     and ``tau_k`` uses ``z_k``; ``edot = qdot_des - qdot`` uses the measured velocity (no filter).
+    The safety layer (:func:`safety_layer`) limits the torque; ``z`` is projected onto
+    ``|z_i| <= int_e_max_i`` and held on a paused sample (saturation or ``|e_i| > e_max_i``).
 
     Parameters
     ----------
@@ -599,32 +840,39 @@ def pid_controller(gains: PIDGains, name: str = "pid") -> Controller:
         Diagonal gains and sample time; ``n = len(gains.Kp)`` joints.
     name : str
         C-identifier prefix; the step is ``<name>_step``.
+    limits : SafetyLimits, optional
+        Defaults of the safety parameters (None: all off; ``int_e_max`` defaults to
+        ``tau_max / Ki``).
 
     Returns
     -------
     Controller
-        ``kind = "pid"``; state ``int_e[i]`` (n entries, [rad s], ``x0 = 0``); log ``e[i]`` [rad],
-        ``edot[i]`` [rad/s]; ``tau`` (n,) [N m].
+        ``kind = "pid"``; state ``int_e[i]`` [rad s], ``tau_prev[i]`` [N m] (``x0 = 0``); log
+        ``e[i]`` [rad], ``edot[i]`` [rad/s], ``sat[i]``; ``tau`` (n,) [N m]; parameters ``Kp[i],
+        Ki[i], Kd[i], Ts, tau_max[i], dtau_max[i], e_max[i], int_e_max[i]``.
 
     Raises
     ------
     ConfigError
-        ``gains`` is not a PIDGains or ``name`` is not a valid name.
+        ``gains`` is not a PIDGains, ``name`` is not a valid name, or bad ``limits``.
     """
     check_instance("gains", gains, PIDGains)
     n = gains.n
-    sym = step_symbols(n, n)
+    sym = step_symbols(n, 2 * n)
     pb = ParamBuilder()
     Kp = pb.add("Kp", gains.Kp, lo=0.0)
     Ki = pb.add("Ki", gains.Ki, lo=0.0)
     Kd = pb.add("Kd", gains.Kd, lo=0.0)
     Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True)
+    sf = declare_safety(pb, limits, n, int_gain=gains.Ki, int_name="int_e_max")
     e = sym.q_des - sym.q
     edot = sym.qdot_des - sym.qdot
-    z = sym.state
-    tau = Kp * e + Ki * z + Kd * edot
-    z_next = z + Ts * e
-    names = [f"int_e[{i}]" for i in range(n)]
-    log_names = [f"e[{i}]" for i in range(n)] + [f"edot[{i}]" for i in range(n)]
-    return make_controller(name, "pid", sym, tau, z_next, ca.vertcat(e, edot), np.zeros(n), names, log_names,
-                           gains.Ts, {"Kp": gains.Kp, "Ki": gains.Ki, "Kd": gains.Kd, "Ts": gains.Ts}, pb)
+    z, tau_prev = sym.state[:n], sym.state[n:]
+    safe = safety_layer(sf, Kp * e + Ki * z + Kd * edot, tau_prev, e, Ts)
+    z_next = ca.if_else(safe.pause, z, ca.fmin(ca.fmax(z + Ts * e, -sf.int_max), sf.int_max))
+    names = [f"int_e[{i}]" for i in range(n)] + [f"tau_prev[{i}]" for i in range(n)]
+    log_names = [f"e[{i}]" for i in range(n)] + [f"edot[{i}]" for i in range(n)] + [f"sat[{i}]" for i in range(n)]
+    ok = ca.logic_and(_all(ca.fabs(z) <= sf.int_max), _all(is_finite(tau_prev)))
+    return make_controller(name, "pid", sym, safe.tau, ca.vertcat(z_next, safe.tau), ca.vertcat(e, edot, safe.sat),
+                           np.zeros(2 * n), names, log_names, gains.Ts,
+                           {"Kp": gains.Kp, "Ki": gains.Ki, "Kd": gains.Kd, "Ts": gains.Ts}, pb, ok)

@@ -85,11 +85,13 @@ MAX_FNN_INSTRUCTIONS = 100_000
 
 # Per-entry instruction counts of :func:`estimate_size`, fitted to ``casadi.Function.n_instructions``
 # of FNN-SMC steps minus the FNN-free step (measured within 3 % for grid/paper/per_joint, 1-6 outputs,
-# 1-3 inputs per joint, m = 3..7; tests/test_fnnsmc_scaling.py checks it within 10 %).
-_OPS_FIXED = 9                # ||W||_F of the log and the projection's scale factor
-_OPS_PER_MEMBERSHIP = 19      # (6) and the delta/rho updates of (22) with their clamps
+# 1-3 inputs per joint, m = 3..7; tests/test_fnnsmc_scaling.py checks it within 10 %); refitted with
+# the run-time parameters and the safety layer's hold of the adaptive state (+6 per membership, +4
+# per weight, +10 fixed on the 6-joint steps of that test).
+_OPS_FIXED = 19               # ||W||_F of the log, the projection's scale factor, the parameters' setup
+_OPS_PER_MEMBERSHIP = 25      # (6) and the delta/rho updates of (22) with their clamps and holds
 _OPS_PER_RULE_FACTOR = 1      # one product per membership factor of (7) beyond the first
-_OPS_PER_WEIGHT = 14          # (9) multiply-add, (22) W update, the projection and ||W||_F
+_OPS_PER_WEIGHT = 18          # (9) multiply-add, (22) W update, the projection, ||W||_F and the hold
 
 
 @dataclass(frozen=True)

@@ -67,12 +67,32 @@ expressions.  Both forms are the same function (tests: to 1e-12).
 
 Discretisation (shared convention): ``tau_k`` uses the parameters ``p_k``; then forward Euler
 ``p_{k+1} = Proj(p_k + Ts pdot_k)`` with the projection ``||W||_F <= alpha_w`` (radial scaling),
-``delta`` clamped to the box ``[delta_min, delta_max]``, ``rho >= rho_min``; ``sigma`` is not
-projected.
+``delta`` clamped to the box ``[delta_min, delta_max]``, ``rho >= rho_min``, ``|sigma_i| <=
+sigma_max_i`` (anti-windup).
 
-State layout: ``[sigma[0..n-1], W[i,k] row-major, delta[i,j] row-major, rho[i,j] row-major]``.
-Log: ``e[i], s[i], tau_s[i], f_hat[i], V, W_norm`` with ``V = 1/2 s^T M_R s + 1/2 sigma^T P sigma``
-(the first two terms of (23)) and ``W_norm = ||W_k||_F``.
+Absolute-angle dependence of (17) as printed (``compensation="paper"``): the nominal term
+``-C_R(q, qdot) Lambda q`` multiplies the *absolute* joint angle, not an error, so the torque
+changes with where the arm is even at zero tracking error (and a joint angle offset, e.g. an
+encoder zero moved by 2 pi, changes the torque); with ``"full"`` the nominal part is a function of
+``q`` only through ``M_R``, ``C_R``, ``G_R`` and of the errors.
+
+Run-time parameters (the step's last input ``params``, :class:`symbolic.controller.ParamBuilder`):
+the gains the step uses, in the order of :class:`FNNSMCGains` (``Lambda[i], Kp[i], Ks[i], P[i],
+Theta_w, Theta_delta, Theta_rho, gamma, robust_gain, alpha_w, alpha_delta, alpha_rho, rho_min,
+delta_min[j], delta_max[j], eps, phi, Ts``; one entry for a scalar gain, ``[i]`` per joint; the
+FNN's only with a network, ``phi`` only with ``sgn`` "sat"/"tanh", ``robust_gain`` only when
+given, else the alphas for ``eta``), then the safety layer's ``tau_max[i], dtau_max[i], e_max[i],
+sigma_max[i]`` (:func:`symbolic.controller.safety_layer`).  Safety layer: the torque (17) is
+rate-limited and saturated; on a sample where a joint saturates or ``|e_i| > e_max_i`` the
+integration of ``sigma`` and the adaptive laws (22) are paused (``sigma, W, delta, rho`` kept), so
+one glitched sample leaves the learned state as it was.
+
+State layout: ``[sigma[0..n-1], W[i,k] row-major, delta[i,j] row-major, rho[i,j] row-major,
+tau_prev[0..n-1]]``.  Log: ``e[i], s[i], tau_s[i], f_hat[i], V, W_norm, sat[i]`` with ``V = 1/2
+s^T M_R s + 1/2 sigma^T P sigma`` (the first two terms of (23)), ``W_norm = ||W_k||_F`` and
+``sat[i] = 1`` when joint i's torque was saturated or rate-limited.  State check
+(``Controller.state_check``): ``||W||_F^2 <= alpha_w^2 (1 + STATE_CHECK_RTOL)``, ``delta`` in its
+box, ``rho >= rho_min``, ``|sigma| <= sigma_max``, ``tau_prev`` finite.
 """
 from __future__ import annotations
 
@@ -83,7 +103,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .controller import NOMINAL_FORMS, Controller, ParamBuilder, make_controller, resolve_nominal, step_symbols
+from .controller import (NOMINAL_FORMS, STATE_CHECK_RTOL, Controller, ParamBuilder, SafetyLimits, declare_safety,
+                         is_finite, make_controller, resolve_nominal, safety_layer, step_symbols)
+from .controller import _all
 from .errors import (ConfigError, check_c_name, check_choice, check_finite, check_instance, check_model,
                      check_nonnegative, check_positive)
 from .fnn import FNNConfig, membership_expr, output_expr, rule_matrix, rules_expr
@@ -952,7 +974,8 @@ def fnnsmc_torque_function(gains: FNNSMCGains, network: FNNSMCNetwork, model: Ro
 
 
 def fnnsmc_state_names(n: int, network: FNNSMCNetwork | None) -> list:
-    """``sigma[i]``, then ``W[i,k]``, ``delta[i,j]``, ``rho[i,j]`` row-major (no FNN: sigma only).
+    """``sigma[i]``, then ``W[i,k]``, ``delta[i,j]``, ``rho[i,j]`` row-major (no FNN: sigma only), then
+    ``tau_prev[i]`` (the previous torque, for the rate limit of the safety layer).
 
     Parameters
     ----------
@@ -963,7 +986,7 @@ def fnnsmc_state_names(n: int, network: FNNSMCNetwork | None) -> list:
     Returns
     -------
     list of str
-        ``n + n_W + 2 n_in m`` names (``n`` without a network), ``n_W`` = the entries of
+        ``2 n + n_W + 2 n_in m`` names (``2 n`` without a network), ``n_W`` = the entries of
         ``fnn.W_shape`` (``n N``; ``n m`` for ``"per_joint"``).
     """
     names = [f"sigma[{i}]" for i in range(n)]
@@ -973,11 +996,11 @@ def fnnsmc_state_names(n: int, network: FNNSMCNetwork | None) -> list:
         names += [f"W[{i},{k}]" for i in range(rows) for k in range(cols)]
         names += [f"delta[{i},{j}]" for i in range(cfg.n_in) for j in range(cfg.m)]
         names += [f"rho[{i},{j}]" for i in range(cfg.n_in) for j in range(cfg.m)]
-    return names
+    return names + [f"tau_prev[{i}]" for i in range(n)]
 
 
 def fnnsmc_log_names(n: int) -> list:
-    """``e[i], s[i], tau_s[i], f_hat[i]`` (i = 0..n-1), then ``V`` and ``W_norm``.
+    """``e[i], s[i], tau_s[i], f_hat[i]`` (i = 0..n-1), then ``V``, ``W_norm`` and ``sat[i]``.
 
     Parameters
     ----------
@@ -987,10 +1010,10 @@ def fnnsmc_log_names(n: int) -> list:
     Returns
     -------
     list of str
-        ``4 n + 2`` names.
+        ``5 n + 2`` names.
     """
     return ([f"e[{i}]" for i in range(n)] + [f"s[{i}]" for i in range(n)] + [f"tau_s[{i}]" for i in range(n)]
-            + [f"f_hat[{i}]" for i in range(n)] + ["V", "W_norm"])
+            + [f"f_hat[{i}]" for i in range(n)] + ["V", "W_norm"] + [f"sat[{i}]" for i in range(n)])
 
 
 def _gains_params(gains: FNNSMCGains) -> dict:
@@ -998,7 +1021,8 @@ def _gains_params(gains: FNNSMCGains) -> dict:
 
 
 def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, model: RobotModel | None,
-                             name: str, kind: str, compensation: str = "paper", nominal: str = "auto") -> Controller:
+                             name: str, kind: str, compensation: str = "paper", nominal: str = "auto",
+                             limits: SafetyLimits | None = None) -> Controller:
     """The FNN-SMC step (``network`` given) or its FNN-free ablation (``network=None``).
 
     Parameters
@@ -1015,6 +1039,9 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
         Nominal terms of (17) (module docstring).
     nominal : {"auto", "matrix", "rnea"}
         How they are formed (module docstring).
+    limits : SafetyLimits, optional
+        Defaults of the safety parameters (None: ``tau_max`` from ``model.tau_max`` when it has
+        one, else off; ``sigma_max = tau_max / P``; the rest off).
 
     Returns
     -------
@@ -1038,6 +1065,7 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
     names = fnnsmc_state_names(n, network)
     sym = step_symbols(n, len(names))
     sigma = sym.state[0:n]
+    tau_prev = sym.state[len(names) - n:]
     W = delta = rho = None
     x0 = [np.zeros(n)]
     if network is not None:
@@ -1064,13 +1092,25 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
     terms = fnnsmc_torque_expr(gains, network, sym.q, sym.qdot, sym.q_des, sym.qdot_des, sym.qddot_des, sigma,
                                W, delta, rho, model=model, compensation=compensation, nominal=form, values=gv)
     up = fnnsmc_update_expr(gains, network, terms, sigma, W, delta, rho, values=gv)
+    sf = declare_safety(pb, limits, n, model_tau_max=model.tau_max, int_gain=gains.P, int_name="sigma_max")
+    safe = safety_layer(sf, terms.tau, tau_prev, terms.e, gv.Ts)
+    hold = lambda old, new: ca.if_else(safe.pause, old, new)  # noqa: E731 - paused: the state kept
+    sigma_next = hold(sigma, ca.fmin(ca.fmax(up.sigma_next, -sf.int_max), sf.int_max))   # anti-windup
+    ok = ca.logic_and(_all(ca.fabs(sigma) <= sf.int_max), _all(is_finite(tau_prev)))
     if network is None:
-        state_next = up.sigma_next
+        state_next = ca.vertcat(sigma_next, safe.tau)
         w_norm = ca.SX(0)
     else:
-        state_next = ca.vertcat(up.sigma_next, rowmajor(up.W_next), rowmajor(up.delta_next), rowmajor(up.rho_next))
+        state_next = ca.vertcat(sigma_next, rowmajor(hold(W, up.W_next)), rowmajor(hold(delta, up.delta_next)),
+                                rowmajor(hold(rho, up.rho_next)), safe.tau)
         w_norm = ca.sqrt(ca.sumsqr(W))
-    log = ca.vertcat(terms.e, terms.s, terms.tau_s, terms.f_hat, terms.V, w_norm)
+        lo, hi = (_box(b, network.fnn.n_in) for b in (gv.delta_min, gv.delta_max))
+        m = network.fnn.m
+        ok = ca.logic_and(ok, ca.sumsqr(W) <= gv.alpha_w ** 2 * (1.0 + STATE_CHECK_RTOL))
+        ok = ca.logic_and(ok, _all(ca.vec(delta >= ca.repmat(lo, 1, m))))
+        ok = ca.logic_and(ok, _all(ca.vec(delta <= ca.repmat(hi, 1, m))))
+        ok = ca.logic_and(ok, _all(ca.vec(rho >= gv.rho_min)))
+    log = ca.vertcat(terms.e, terms.s, terms.tau_s, terms.f_hat, terms.V, w_norm, safe.sat)
     params = _gains_params(gains) | {"model": model.name, "compensation": compensation}
     if form == "rnea":
         params["nominal"] = form
@@ -1078,12 +1118,14 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
         params |= {"inputs": network.inputs, "m": network.fnn.m, "structure": network.fnn.structure,
                    "N": network.fnn.N, "rule_weights": network.fnn.rule_weights, "delta0": network.delta0,
                    "rho0": network.rho0}
-    return make_controller(name, kind, sym, terms.tau, state_next, log, np.concatenate(x0), names,
-                           fnnsmc_log_names(n), gains.Ts, params, pb)
+    x0.append(np.zeros(n))                                             # tau_prev
+    return make_controller(name, kind, sym, safe.tau, state_next, log, np.concatenate(x0), names,
+                           fnnsmc_log_names(n), gains.Ts, params, pb, ok)
 
 
 def fnnsmc_controller(gains: FNNSMCGains, network: FNNSMCNetwork, model: RobotModel | None = None,
-                      name: str = "fnnsmc", compensation: str = "paper", nominal: str = "auto") -> Controller:
+                      name: str = "fnnsmc", compensation: str = "paper", nominal: str = "auto",
+                      limits: SafetyLimits | None = None) -> Controller:
     """The FNN-SMC of Section III as one discrete step (see the module docstring).
 
     Parameters
@@ -1102,12 +1144,15 @@ def fnnsmc_controller(gains: FNNSMCGains, network: FNNSMCNetwork, model: RobotMo
         ``"matrix"``: ``M_R``, ``C_R`` inlined; ``"rnea"``: recursive Newton-Euler over
         ``model.chain``, no matrix formed (small C for 6-7 joints); ``"auto"`` (default): ``"rnea"``
         for a derived model with a chain and n >= 3 (module docstring).
+    limits : SafetyLimits, optional
+        Defaults of the safety layer's parameters (None: ``tau_max`` from ``model.tau_max`` when it
+        has one, else off; ``sigma_max = tau_max / P``; the rate limit and ``e_max`` off).
 
     Returns
     -------
     Controller
         ``kind = "fnnsmc"``, state and log as in the module docstring, ``x0`` =
-        ``[0, W0, delta0, rho0]``.
+        ``[0, W0, delta0, rho0, 0]``.
 
     Raises
     ------
@@ -1120,4 +1165,4 @@ def fnnsmc_controller(gains: FNNSMCGains, network: FNNSMCNetwork, model: RobotMo
     if network is None:
         raise ConfigError("network: expected an FNNSMCNetwork, got None (use baselines.smc_controller "
                           "for the FNN-free ablation)")
-    return build_sliding_controller(gains, network, model, name, "fnnsmc", compensation, nominal)
+    return build_sliding_controller(gains, network, model, name, "fnnsmc", compensation, nominal, limits)

@@ -52,7 +52,7 @@ def fnnsmc_numpy(g: FNNSMCGains, net: FNNSMCNetwork, q, qd, q_des, qd_des, qdd_d
     sigma = state[:n]
     W = state[n:n + nW].reshape(cfg.W_shape)
     delta = state[n + nW:n + nW + ni * m].reshape(ni, m)
-    rho = state[n + nW + ni * m:].reshape(ni, m)
+    rho = state[n + nW + ni * m:n + nW + 2 * ni * m].reshape(ni, m)     # then tau_prev (the safety layer's)
     vec = lambda v: np.broadcast_to(np.asarray(v, float), (n,))  # noqa: E731
     joint_of_row = np.arange(ni) % n
     lam = np.array(g.Lambda)
@@ -119,14 +119,23 @@ def random_point(rng, ctrl, net):
     W = rng.normal(scale=2.0, size=cfg.W_shape)
     delta = rng.uniform(-2.5, 2.5, (cfg.n_in, cfg.m))
     rho = rng.uniform(0.2, 1.5, (cfg.n_in, cfg.m))
-    state = np.concatenate([rng.normal(size=2), W.ravel(), delta.ravel(), rho.ravel()])
+    tau_prev = rng.normal(scale=10.0, size=2)        # the rate limit is off: no effect on the law
+    state = np.concatenate([rng.normal(size=2), W.ravel(), delta.ravel(), rho.ravel(), tau_prev])
     assert state.size == ctrl.n_state
     return q, qd, q_des, qd_des, qdd_des, state
 
 
 def call(ctrl, t, q, qd, q_des, qd_des, qdd_des, state):
-    tau, sn, log = step_call(ctrl, t, q, qd, q_des, qd_des, qdd_des, state)
-    return np.array(tau).ravel(), np.array(sn).ravel(), np.array(log).ravel()
+    """The step with its safety layer inactive (every limit inf, as these controllers are built):
+    checks that ``tau_prev`` becomes ``tau`` and no joint saturates, and returns the law's own
+    state and log (without ``tau_prev`` and ``sat``)."""
+    tau, sn, log = (np.array(v).ravel() for v in step_call(ctrl, t, q, qd, q_des, qd_des, qdd_des, state))
+    n = ctrl.n
+    assert ctrl.state_names[-n:] == tuple(f"tau_prev[{i}]" for i in range(n))
+    assert ctrl.log_names[-n:] == tuple(f"sat[{i}]" for i in range(n))
+    assert_allclose(sn[-n:], tau, rtol=0, atol=0)
+    assert_allclose(log[-n:], 0.0, rtol=0, atol=0)
+    return tau, sn[:-n], log[:-n]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -227,7 +236,7 @@ def test_torque_function_equals_step_torque():
     N, ni, m = net.fnn.N, net.fnn.n_in, net.fnn.m
     W = state[2:2 + 2 * N].reshape(2, N)
     delta = state[2 + 2 * N:2 + 2 * N + ni * m].reshape(ni, m)
-    rho = state[2 + 2 * N + ni * m:].reshape(ni, m)
+    rho = state[2 + 2 * N + ni * m:2 + 2 * N + 2 * ni * m].reshape(ni, m)
     tau = np.array(tf(q, qd, q_des, qd_des, qdd_des, state[:2], W, delta, rho)[0]).ravel()
     assert_allclose(tau, call(ctrl, 0, q, qd, q_des, qd_des, qdd_des, state)[0], rtol=RTOL, atol=ATOL)
 
@@ -256,7 +265,7 @@ def test_projection_under_large_updates():
         W *= 0.99 * g.alpha_w / np.linalg.norm(W)
         delta = rng.uniform(-1.0, 0.5, (cfg.n_in, cfg.m))
         rho = rng.uniform(g.rho_min, 2.0, (cfg.n_in, cfg.m))
-        state = np.concatenate([np.zeros(2), W.ravel(), -delta.ravel(), rho.ravel()])  # -delta leaves the box
+        state = np.concatenate([np.zeros(2), W.ravel(), -delta.ravel(), rho.ravel(), np.zeros(2)])  # -delta: out
         _, sn, _ = call(ctrl, 0, q, qd, q_des, qd_des, qdd_des, state)
         Wn = sn[ctrl.state_slice("W[")]
         dn = sn[ctrl.state_slice("delta[")]
@@ -292,13 +301,14 @@ def test_smc_equals_fnnsmc_with_zero_weights(compensation):
     g, net = gains(robust_gain=(0.2, 0.05)) if compensation == "full" else gains(), network()
     f = fnnsmc_controller(g, net, compensation=compensation)
     s = smc_controller(g, compensation=compensation)
-    assert s.kind == "smc" and s.state_names == ("sigma[0]", "sigma[1]") and s.log_names == f.log_names
+    assert s.kind == "smc" and s.log_names == f.log_names
+    assert s.state_names == ("sigma[0]", "sigma[1]", "tau_prev[0]", "tau_prev[1]")
     rng = np.random.default_rng(2)
     for _ in range(4):
         q, qd, q_des, qd_des, qdd_des, state = random_point(rng, f, net)
         state[f.state_slice("W[")] = 0.0
         tf, sf, lf = call(f, 0, q, qd, q_des, qd_des, qdd_des, state)
-        ts, ss, ls = call(s, 0, q, qd, q_des, qd_des, qdd_des, state[:2])
+        ts, ss, ls = call(s, 0, q, qd, q_des, qd_des, qdd_des, np.r_[state[:2], state[-2:]])
         assert_allclose(ts, tf, rtol=RTOL, atol=ATOL)
         assert_allclose(ss, sf[:2], rtol=RTOL, atol=ATOL)
         assert_allclose(ls, lf, rtol=RTOL, atol=ATOL)
@@ -308,11 +318,11 @@ def test_pid_matches_hand_written_over_steps():
     Kp, Ki, Kd, Ts = np.array([70.0, 50.0]), np.array([0.5, 0.3]), np.array([500.0, 350.0]), 1e-3
     ctrl = pid_controller(PIDGains(tuple(Kp), tuple(Ki), tuple(Kd), Ts))
     rng = np.random.default_rng(4)
-    z = ctrl.x0.copy()
+    z, tau = np.zeros(2), np.zeros(2)
     z_ref = np.zeros(2)
     for k in range(8):
         q, qd, q_des, qd_des = (rng.uniform(-1, 1, 2) for _ in range(4))
-        tau, z, _ = call(ctrl, k * Ts, q, qd, q_des, qd_des, np.zeros(2), z)
+        tau, z, _ = call(ctrl, k * Ts, q, qd, q_des, qd_des, np.zeros(2), np.r_[z, tau])
         e = q_des - q
         tau_ref = Kp * e + Ki * z_ref + Kd * (qd_des - qd)
         z_ref = z_ref + Ts * e
@@ -328,7 +338,7 @@ def test_ct_matches_hand_written():
     rng = np.random.default_rng(8)
     z = np.array([0.01, -0.02])
     q, qd, q_des, qd_des, qdd_des = (rng.uniform(-1, 1, 2) for _ in range(5))
-    tau, zn, log = call(ctrl, 0, q, qd, q_des, qd_des, qdd_des, z)
+    tau, zn, log = call(ctrl, 0, q, qd, q_des, qd_des, qdd_des, np.r_[z, 0.0, 0.0])
     M, C, Gv, F = arm_numpy(q, qd)
     e, ed = q_des - q, qd_des - qd
     v = qdd_des + np.array(g.Kd) * ed + np.array(g.Kp) * e + np.array(g.Ki) * z
@@ -338,7 +348,7 @@ def test_ct_matches_hand_written():
 
 def af_numpy(g: AFGains, q, qd, q_des, qd_des, state):
     n, m = 2, g.m
-    z, flag, theta = state[:n], state[n], state[n + 1:].reshape(n, m * m)
+    z, flag, theta = state[:n], state[n], state[n + 1:n + 1 + n * m * m].reshape(n, m * m)
     s = (qd_des - qd) + np.array(g.Lambda) * (q_des - q)
     z_eff = z if flag > 0.5 else s
     sdot = (s - z_eff) / g.T_f
@@ -364,7 +374,7 @@ def test_af_matches_hand_written(flag):
     rng = np.random.default_rng(9)
     for _ in range(5):
         q, qd, q_des, qd_des, qdd_des = (rng.uniform(-1, 1, 2) for _ in range(5))
-        state = np.concatenate([rng.normal(size=2), [flag], rng.uniform(-80, 80, 18)])
+        state = np.concatenate([rng.normal(size=2), [flag], rng.uniform(-80, 80, 18), np.zeros(2)])
         tau, sn, log = call(ctrl, 0, q, qd, q_des, qd_des, qdd_des, state)
         tau_r, sn_r, log_r = af_numpy(g, q, qd, q_des, qd_des, state)
         assert_allclose(tau, tau_r, rtol=RTOL, atol=ATOL)
@@ -381,7 +391,7 @@ def test_every_preset_step_is_finite(name):
     ctrl = presets.get_controller(name)
     q, qd = np.array([0.1, -0.1]), np.zeros(2)
     tau, sn, log = call(ctrl, 0.0, q, qd, np.zeros(2), np.array([math.pi / 2] * 2), np.zeros(2), ctrl.x0)
-    assert tau.shape == (2,) and sn.shape == (ctrl.n_state,) and log.shape == (ctrl.n_log,)
+    assert tau.shape == (2,) and sn.shape == (ctrl.n_state - 2,) and log.shape == (ctrl.n_log - 2,)
     assert np.all(np.isfinite(tau)) and np.all(np.isfinite(sn)) and np.all(np.isfinite(log))
     assert ctrl.step.name() == f"{ctrl.name}_step" and ctrl.name.isidentifier()
 
@@ -393,7 +403,7 @@ def test_other_nominal_model():
     c = evenly_spaced_centres(-1.0, 1.0, 2, n_in=3)
     net = FNNSMCNetwork(FNNConfig(3, 3, 2), c, widths_for_overlap(c))
     ctrl = fnnsmc_controller(g, net, model=arm)
-    assert ctrl.n == 3 and ctrl.n_state == 3 + 3 * 8 + 2 * 6
+    assert ctrl.n == 3 and ctrl.n_state == 3 + 3 * 8 + 2 * 6 + 3
     tau, _, _ = call(ctrl, 0, np.ones(3) * 0.1, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), ctrl.x0)
     assert np.all(np.isfinite(tau))
 

@@ -47,11 +47,11 @@ def test_six_joint_fnn_is_small_and_its_size_was_estimated(puma, structure, inpu
     f = fnnsmc_controller(g, net, model=puma, name="six")
     assert f.n == N6
     size = net.fnn.size
-    assert f.n_state == N6 + size.adaptive_parameters
+    assert f.n_state == N6 + size.adaptive_parameters + N6    # sigma, the FNN's, tau_prev
     # the FNN's part of the step (the FNN-free step is the same law with f_hat = 0, no adaptation)
     fnn_part = f.step.n_instructions() - smc_controller(g, model=puma, name="six_smc").step.n_instructions()
     assert_allclose(size.instructions, fnn_part, rtol=0.10)  # the estimate is fitted to within 3 %
-    assert size.instructions < MAX_FNN_INSTRUCTIONS / 50
+    assert size.instructions < MAX_FNN_INSTRUCTIONS / 40   # 2.5 % of the limit
 
 
 def test_six_joint_grid_is_refused_before_anything_is_built():
@@ -134,7 +134,7 @@ def test_per_joint_robust_gain_scales_each_joint(puma):
     rng = np.random.default_rng(3)
     q, q_des = rng.uniform(-0.5, 0.5, N6), rng.uniform(-0.5, 0.5, N6)
     z = np.zeros(N6)
-    log = np.array(step_call(ctrl, 0.0, q, z, q_des, z, z, z)[2]).ravel()
+    log = np.array(step_call(ctrl, 0.0, q, z, q_des, z, z, ctrl.x0)[2]).ravel()
     s = 5.0 * (q_des - q)
     tau_s = log[[ctrl.log_index(f"tau_s[{i}]") for i in range(N6)]]
     assert_allclose(tau_s, k * s / np.sqrt(s @ s + g.eps ** 2), rtol=1e-13, atol=1e-15)  # one division apart

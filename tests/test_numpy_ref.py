@@ -98,7 +98,7 @@ def _compare_steps(ctrl, states, rng):
 def test_pid_step_matches_symbolic():
     ctrl = pid_controller(PIDGains(Kp=paper_data.PID_KP, Ki=paper_data.PID_KI, Kd=paper_data.PID_KD, Ts=2e-3))
     rng = np.random.default_rng(4)
-    _compare_steps(ctrl, [rng.uniform(-1, 1, 2) for _ in range(20)], rng)
+    _compare_steps(ctrl, [rng.uniform(-1, 1, 4) for _ in range(20)], rng)   # int_e, tau_prev
 
 
 def _fnnsmc_variants():
@@ -122,7 +122,7 @@ def test_fnnsmc_step_matches_symbolic(variant):
             W = rng.normal(0, scale * p["alpha_w"] / np.sqrt(ref.N * ctrl.n), (ctrl.n, ref.N))
             delta = ref.unpack(ctrl.x0)[2] * rng.uniform(0.5, 1.0 + scale, (ref.n_in, ref.m))
             rho = ref.unpack(ctrl.x0)[3] * rng.uniform(0.05 if scale > 1 else 0.5, 1.5, (ref.n_in, ref.m))
-            states.append(np.concatenate([sigma, W.ravel(), delta.ravel(), rho.ravel()]))
+            states.append(np.concatenate([sigma, W.ravel(), delta.ravel(), rho.ravel(), rng.uniform(-50, 50, ctrl.n)]))
     # the projection branches really are exercised by some of the states
     unpacked = [ref.unpack(x) for x in states]
     assert any(np.linalg.norm(W) > p["alpha_w"] for _, W, _, _ in unpacked)

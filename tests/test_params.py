@@ -1,5 +1,7 @@
 """Run-time parameters of every controller step (issue 12, item 1): names, defaults, ranges, and a
 changed parameter giving exactly what a controller rebuilt with that gain gives."""
+import functools
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -13,9 +15,15 @@ from symbolic.errors import ConfigError
 KINDS = ("pid", "af", "fnnsmc", "smc", "ct")
 
 
+@functools.lru_cache(maxsize=None)
+def preset(kind: str):
+    """The paper preset ``kind``, built once per session (tests/test_safety.py shares it)."""
+    return presets.get_controller(kind)
+
+
 @pytest.fixture(scope="module")
 def ctrls():
-    return {k: presets.get_controller(k) for k in KINDS}
+    return {k: preset(k) for k in KINDS}
 
 
 def _inputs(c, seed=0):
@@ -97,7 +105,7 @@ def test_bad_parameters_name_the_entry_value_and_range(ctrls, kind, overrides, m
 
 def test_check_params_shape_and_type(ctrls):
     c = ctrls["pid"]
-    with pytest.raises(ConfigError, match=r"params: expected shape \(7,\)"):
+    with pytest.raises(ConfigError, match=r"params: expected shape \(15,\)"):
         c.check_params(np.zeros(3))
     with pytest.raises(ConfigError, match=r"overrides: expected a mapping"):
         c.param_vector([1.0])

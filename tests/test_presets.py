@@ -60,7 +60,7 @@ def test_smc_is_the_fnnsmc_without_fnn():
     f, s = presets.get_controller("fnnsmc"), presets.get_controller("smc")
     for k in ("Lambda", "Kp", "Ks", "P", "gamma", "alpha_w", "eps", "eta"):
         assert f.params[k] == s.params[k]
-    assert s.n_state == 2
+    assert s.state_names == ("sigma[0]", "sigma[1]", "tau_prev[0]", "tau_prev[1]")
 
 
 def test_overrides_reach_the_gains():

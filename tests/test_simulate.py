@@ -58,7 +58,7 @@ def test_closed_loop_sample_matches_hand_loop(cname, sname, n_sub):
     rng = np.random.default_rng(6)
     for t in (0.0, 2.9995, 3.0, 7.3):    # 2.9995: a stage time crosses the 3 s switch-on inside the sample
         x = np.concatenate([rng.uniform(-0.5, 0.5, 2), rng.uniform(-2, 2, 2)])
-        state = ctrl.x0 + (rng.uniform(-0.01, 0.01, ctrl.n_state) if cname == "fnnsmc" else rng.uniform(-1, 1, 2))
+        state = ctrl.x0 + (rng.uniform(-0.01, 0.01, ctrl.n_state) if cname == "fnnsmc" else rng.uniform(-1, 1, ctrl.n_state))
         got = [np.array(v).ravel() for v in f(t, x, state)]
         for a, b in zip(got, _hand_sample(ctrl, plant, sc, t, x, state, n_sub)):
             np.testing.assert_allclose(a, b, rtol=ROUNDOFF_RTOL, atol=ROUNDOFF_ATOL)
@@ -264,7 +264,7 @@ def test_every_backend_has_one_run_function():
 def test_result_type_fields():
     r = simulate("pid", "nominal", backend="vm", duration=0.01)
     assert isinstance(r, SimulationResult)
-    assert r.tau.shape == (10, 2) and r.log.shape == (10, 4) and r.x_final.shape == (4,)
+    assert r.tau.shape == (10, 2) and r.log.shape == (10, 6) and r.x_final.shape == (4,)   # e, edot, sat
 
 
 def test_duration_cap_is_a_config_error():
