@@ -4,6 +4,9 @@ Imports ``symbolic`` only.
 """
 from .bundle import PRECISIONS, Bundle, bundle_sources, kernel_function, write_bundle
 from .compile import (
+    NON_LIBRARY_FLAGS,
+    CacheWarning,
+    verify_library,
     DEFAULT_FLAGS,
     STRICT_FLAGS,
     cache_key,
@@ -23,7 +26,7 @@ from .precision import to_single_precision
 __all__ = [
     "DEFAULT_FLAGS", "STRICT_FLAGS", "cache_key", "compile_function", "compile_library", "compiler_available",
     "compiler_version", "default_cache_dir", "find_compiler", "generate_files", "generate_source", "resolve_flags",
-    "to_single_precision",
+    "to_single_precision", "NON_LIBRARY_FLAGS", "CacheWarning", "verify_library",
     "PRECISIONS", "Bundle", "bundle_sources", "kernel_function", "write_bundle",
     "CrossReport", "arm_toolchain_available", "cross_build", "install_arm_toolchain",
 ]

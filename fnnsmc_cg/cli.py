@@ -19,6 +19,7 @@ import importlib
 import os
 import stat
 import sys
+import warnings
 from pathlib import Path
 
 from symbolic.errors import CompilerError, ConfigError, ModelError
@@ -364,6 +365,22 @@ def main(argv=None) -> int:
     SystemExit
         Code 2 on bad command-line arguments (one line on stderr, no usage dump).
     """
+    previous = warnings.formatwarning
+    warnings.formatwarning = _one_line_warning  # a toolkit warning (e.g. a rebuilt cache entry) is one line
+    try:
+        return _main(argv)
+    finally:
+        warnings.formatwarning = previous
+
+
+def _one_line_warning(message, category, filename, lineno, line=None) -> str:
+    """``warnings.formatwarning`` for the CLI: ``fnnsmc-cg: warning: <Category>: <message>`` on one line."""
+    text = str(message).replace("\n", " | ")
+    return f"fnnsmc-cg: warning: {category.__name__}: {text}\n"
+
+
+def _main(argv) -> int:
+    """The body of :func:`main` (see there)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     command = next((a for a in argv if a in _HANDLERS), None)  # for messages until the arguments are parsed
     outputs = {}
