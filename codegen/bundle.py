@@ -468,29 +468,39 @@ def _param_layout(controller: Controller, lit) -> dict[str, str]:
         span = run[0] if a == b else f"{run[0]} .. {run[-1]}"
         fields.append(f"    {controller.name}_real {decl}  /* {span}: "
                       f"{doc}valid {' / '.join(rng)}; default {default} */")
-    copy = [f"    v[{i}] = p->{acc};" for i, acc in enumerate(access)]
-    check = []
-    for i in range(len(names)):
-        conds = []
-        if np.isfinite(p0[i]):  # an infinite default is an "off" switch: inf stays valid there
-            conds.append(f"isfinite(v[{i}])")
-        if np.isfinite(lo[i]):
-            conds.append(f"v[{i}] {'>' if lo_open[i] else '>='} {lit(lo[i])}")
-        if np.isfinite(hi[i]):
-            conds.append(f"v[{i}] <= {lit(hi[i])}")
-        if not conds:
-            conds.append(f"!isnan(v[{i}])")
-        check.append(f"    ok &= {' && '.join(conds)};  /* {names[i]} */")
     index = {nm: i for i, nm in enumerate(names)}
+    twins = []
     for i, nm in enumerate(names):  # a box X_min[j] < X_max[j] (or X_min < X_max) must not be empty
         g, _, rest = nm.partition("[")
         twin = g[:-4] + "_max" + (("[" + rest) if rest else "") if g.endswith("_min") else None
         if twin in index:
-            check.append(f"    ok &= v[{i}] < v[{index[twin]}];  /* {nm} < {twin} */")
-    defaults = [f"    params->{acc} = {value(p0[i])};" for i, acc in enumerate(access)]
+            twins.append(f"    ok &= v[{i}] < v[{index[twin]}];  /* {nm} < {twin} */")
+
+    def rows(values) -> str:
+        return ",\n".join("    " + ", ".join(values[i:i + 6]) for i in range(0, len(values), 6))
+
+    # Branch-free straight-line check in four accumulators: each entry against its own constant
+    # bounds; an entry that must be finite has its infinite bounds replaced by the largest finite
+    # real (so +-inf fails); NaN fails every comparison.
+    big = lit(float(np.finfo(np.float32 if huge == "HUGE_VALF" else np.float64).max))
+    checks = []
+    for i in range(len(names)):
+        fin = np.isfinite(p0[i])
+        low = lit(lo[i]) if np.isfinite(lo[i]) else ("-" + big if fin else None)
+        high = lit(hi[i]) if np.isfinite(hi[i]) else (big if fin else None)
+        conds = ([f"(v[{i}] {'>' if lo_open[i] and np.isfinite(lo[i]) else '>='} {low})"] if low else []) \
+            + ([f"(v[{i}] <= {high})"] if high else [])
+        checks.append(f"    ok{i % 4} &= {' & '.join(conds or [f'(v[{i}] == v[{i}])'])};  /* {names[i]} */")
+    tables = "\n".join(checks)
+    init = []
+    for g, a, b in _groups(names):
+        vals = [value(v) for v in p0[a:b + 1]]
+        init.append("{" + ", ".join(vals) + "}" if "[" in access[a] and access[a].endswith("[0]")
+                    and len({acc.split("[")[0] for acc in access[a:b + 1]}) == 1 else ", ".join(vals))
+    init_text = "{\n" + ",\n".join("    " + x for x in init) + "\n}"
     example = access[0] + " = " + value(p0[0]).replace(huge, "inf")
-    return dict(param_fields="\n".join(fields), param_copy="\n".join(copy), param_check="\n".join(check),
-                param_default="\n".join(defaults), example_param=example + ";", access=tuple(access))
+    return dict(param_fields="\n".join(fields), param_tables=tables, param_twins="\n".join(twins),
+                param_init=init_text, example_param=example + ";", access=tuple(access))
 
 
 def _log_layout(ctrl: str, names: Sequence[str]) -> tuple[str, str]:

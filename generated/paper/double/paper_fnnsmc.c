@@ -63,70 +63,71 @@ static void fail(paper_fnnsmc_out *out)
     out->sat = 0;
 }
 
-/* The parameter struct as the kernel's flat vector; 0 when an entry is outside its valid range. */
+/* The parameter struct holds nothing but reals, in the order of the kernel's vector: no padding
+ * (checked here at compile time), so a copy of its bytes is that vector. */
+typedef char paper_fnnsmc_params_is_flat[sizeof(paper_fnnsmc_params) == PAPER_FNNSMC_N_PARAMS * sizeof(paper_fnnsmc_real) ? 1 : -1];
+
+/* The preset's parameters (read-only). */
+static const paper_fnnsmc_params paper_fnnsmc_p0 = {
+    {5.0, 5.0},
+    {50.0, 50.0},
+    {0.09, 0.09},
+    {1000.0, 1000.0},
+    10.0,
+    10.0,
+    10.0,
+    0.001,
+    100.0,
+    4.47213595499958,
+    1.8991412802165113,
+    0.06005612043932249,
+    {-2.0, -2.0},
+    {2.0, 2.0},
+    0.01,
+    0.001,
+    {2000.0, 2000.0},
+    {HUGE_VAL, HUGE_VAL},
+    {3.0, 3.0},
+    {2.0, 2.0}
+};
+
+/* The parameter struct as the kernel's flat vector; 0 when an entry is outside its valid range
+ * (the ranges of paper_fnnsmc.h, as constants). */
 static int params_vector(const paper_fnnsmc_params *p, paper_fnnsmc_real v[PAPER_FNNSMC_N_PARAMS])
 {
-    int ok = 1;
-    v[0] = p->Lambda[0];
-    v[1] = p->Lambda[1];
-    v[2] = p->Kp[0];
-    v[3] = p->Kp[1];
-    v[4] = p->Ks[0];
-    v[5] = p->Ks[1];
-    v[6] = p->P[0];
-    v[7] = p->P[1];
-    v[8] = p->Theta_w;
-    v[9] = p->Theta_delta;
-    v[10] = p->Theta_rho;
-    v[11] = p->gamma;
-    v[12] = p->alpha_w;
-    v[13] = p->alpha_delta;
-    v[14] = p->alpha_rho;
-    v[15] = p->rho_min;
-    v[16] = p->delta_min[0];
-    v[17] = p->delta_min[1];
-    v[18] = p->delta_max[0];
-    v[19] = p->delta_max[1];
-    v[20] = p->eps;
-    v[21] = p->Ts;
-    v[22] = p->tau_max[0];
-    v[23] = p->tau_max[1];
-    v[24] = p->dtau_max[0];
-    v[25] = p->dtau_max[1];
-    v[26] = p->e_max[0];
-    v[27] = p->e_max[1];
-    v[28] = p->sigma_max[0];
-    v[29] = p->sigma_max[1];
-    ok &= isfinite(v[0]) && v[0] > 0.0;  /* Lambda[0] */
-    ok &= isfinite(v[1]) && v[1] > 0.0;  /* Lambda[1] */
-    ok &= isfinite(v[2]) && v[2] > 0.0;  /* Kp[0] */
-    ok &= isfinite(v[3]) && v[3] > 0.0;  /* Kp[1] */
-    ok &= isfinite(v[4]) && v[4] >= 0.0;  /* Ks[0] */
-    ok &= isfinite(v[5]) && v[5] >= 0.0;  /* Ks[1] */
-    ok &= isfinite(v[6]) && v[6] >= 0.0;  /* P[0] */
-    ok &= isfinite(v[7]) && v[7] >= 0.0;  /* P[1] */
-    ok &= isfinite(v[8]) && v[8] > 0.0;  /* Theta_w */
-    ok &= isfinite(v[9]) && v[9] > 0.0;  /* Theta_delta */
-    ok &= isfinite(v[10]) && v[10] > 0.0;  /* Theta_rho */
-    ok &= isfinite(v[11]) && v[11] > 0.0;  /* gamma */
-    ok &= isfinite(v[12]) && v[12] > 0.0;  /* alpha_w */
-    ok &= isfinite(v[13]) && v[13] > 0.0;  /* alpha_delta */
-    ok &= isfinite(v[14]) && v[14] > 0.0;  /* alpha_rho */
-    ok &= isfinite(v[15]) && v[15] > 0.0;  /* rho_min */
-    ok &= isfinite(v[16]);  /* delta_min[0] */
-    ok &= isfinite(v[17]);  /* delta_min[1] */
-    ok &= isfinite(v[18]);  /* delta_max[0] */
-    ok &= isfinite(v[19]);  /* delta_max[1] */
-    ok &= isfinite(v[20]) && v[20] > 0.0;  /* eps */
-    ok &= isfinite(v[21]) && v[21] > 0.0;  /* Ts */
-    ok &= isfinite(v[22]) && v[22] >= 0.0;  /* tau_max[0] */
-    ok &= isfinite(v[23]) && v[23] >= 0.0;  /* tau_max[1] */
-    ok &= v[24] >= 0.0;  /* dtau_max[0] */
-    ok &= v[25] >= 0.0;  /* dtau_max[1] */
-    ok &= isfinite(v[26]) && v[26] >= 0.0;  /* e_max[0] */
-    ok &= isfinite(v[27]) && v[27] >= 0.0;  /* e_max[1] */
-    ok &= isfinite(v[28]) && v[28] >= 0.0;  /* sigma_max[0] */
-    ok &= isfinite(v[29]) && v[29] >= 0.0;  /* sigma_max[1] */
+    int ok0 = 1, ok1 = 1, ok2 = 1, ok3 = 1, ok;
+    memcpy(v, p, sizeof *p);
+    ok0 &= (v[0] > 0.0) & (v[0] <= 1.7976931348623157e+308);  /* Lambda[0] */
+    ok1 &= (v[1] > 0.0) & (v[1] <= 1.7976931348623157e+308);  /* Lambda[1] */
+    ok2 &= (v[2] > 0.0) & (v[2] <= 1.7976931348623157e+308);  /* Kp[0] */
+    ok3 &= (v[3] > 0.0) & (v[3] <= 1.7976931348623157e+308);  /* Kp[1] */
+    ok0 &= (v[4] >= 0.0) & (v[4] <= 1.7976931348623157e+308);  /* Ks[0] */
+    ok1 &= (v[5] >= 0.0) & (v[5] <= 1.7976931348623157e+308);  /* Ks[1] */
+    ok2 &= (v[6] >= 0.0) & (v[6] <= 1.7976931348623157e+308);  /* P[0] */
+    ok3 &= (v[7] >= 0.0) & (v[7] <= 1.7976931348623157e+308);  /* P[1] */
+    ok0 &= (v[8] > 0.0) & (v[8] <= 1.7976931348623157e+308);  /* Theta_w */
+    ok1 &= (v[9] > 0.0) & (v[9] <= 1.7976931348623157e+308);  /* Theta_delta */
+    ok2 &= (v[10] > 0.0) & (v[10] <= 1.7976931348623157e+308);  /* Theta_rho */
+    ok3 &= (v[11] > 0.0) & (v[11] <= 1.7976931348623157e+308);  /* gamma */
+    ok0 &= (v[12] > 0.0) & (v[12] <= 1.7976931348623157e+308);  /* alpha_w */
+    ok1 &= (v[13] > 0.0) & (v[13] <= 1.7976931348623157e+308);  /* alpha_delta */
+    ok2 &= (v[14] > 0.0) & (v[14] <= 1.7976931348623157e+308);  /* alpha_rho */
+    ok3 &= (v[15] > 0.0) & (v[15] <= 1.7976931348623157e+308);  /* rho_min */
+    ok0 &= (v[16] >= -1.7976931348623157e+308) & (v[16] <= 1.7976931348623157e+308);  /* delta_min[0] */
+    ok1 &= (v[17] >= -1.7976931348623157e+308) & (v[17] <= 1.7976931348623157e+308);  /* delta_min[1] */
+    ok2 &= (v[18] >= -1.7976931348623157e+308) & (v[18] <= 1.7976931348623157e+308);  /* delta_max[0] */
+    ok3 &= (v[19] >= -1.7976931348623157e+308) & (v[19] <= 1.7976931348623157e+308);  /* delta_max[1] */
+    ok0 &= (v[20] > 0.0) & (v[20] <= 1.7976931348623157e+308);  /* eps */
+    ok1 &= (v[21] > 0.0) & (v[21] <= 1.7976931348623157e+308);  /* Ts */
+    ok2 &= (v[22] >= 0.0) & (v[22] <= 1.7976931348623157e+308);  /* tau_max[0] */
+    ok3 &= (v[23] >= 0.0) & (v[23] <= 1.7976931348623157e+308);  /* tau_max[1] */
+    ok0 &= (v[24] >= 0.0);  /* dtau_max[0] */
+    ok1 &= (v[25] >= 0.0);  /* dtau_max[1] */
+    ok2 &= (v[26] >= 0.0) & (v[26] <= 1.7976931348623157e+308);  /* e_max[0] */
+    ok3 &= (v[27] >= 0.0) & (v[27] <= 1.7976931348623157e+308);  /* e_max[1] */
+    ok0 &= (v[28] >= 0.0) & (v[28] <= 1.7976931348623157e+308);  /* sigma_max[0] */
+    ok1 &= (v[29] >= 0.0) & (v[29] <= 1.7976931348623157e+308);  /* sigma_max[1] */
+    ok = ok0 & ok1 & ok2 & ok3;
     ok &= v[16] < v[18];  /* delta_min[0] < delta_max[0] */
     ok &= v[17] < v[19];  /* delta_min[1] < delta_max[1] */
     return ok;
@@ -134,36 +135,7 @@ static int params_vector(const paper_fnnsmc_params *p, paper_fnnsmc_real v[PAPER
 
 void paper_fnnsmc_params_default(paper_fnnsmc_params *params)
 {
-    params->Lambda[0] = 5.0;
-    params->Lambda[1] = 5.0;
-    params->Kp[0] = 50.0;
-    params->Kp[1] = 50.0;
-    params->Ks[0] = 0.09;
-    params->Ks[1] = 0.09;
-    params->P[0] = 1000.0;
-    params->P[1] = 1000.0;
-    params->Theta_w = 10.0;
-    params->Theta_delta = 10.0;
-    params->Theta_rho = 10.0;
-    params->gamma = 0.001;
-    params->alpha_w = 100.0;
-    params->alpha_delta = 4.47213595499958;
-    params->alpha_rho = 1.8991412802165113;
-    params->rho_min = 0.06005612043932249;
-    params->delta_min[0] = -2.0;
-    params->delta_min[1] = -2.0;
-    params->delta_max[0] = 2.0;
-    params->delta_max[1] = 2.0;
-    params->eps = 0.01;
-    params->Ts = 0.001;
-    params->tau_max[0] = 2000.0;
-    params->tau_max[1] = 2000.0;
-    params->dtau_max[0] = HUGE_VAL;
-    params->dtau_max[1] = HUGE_VAL;
-    params->e_max[0] = 3.0;
-    params->e_max[1] = 3.0;
-    params->sigma_max[0] = 2.0;
-    params->sigma_max[1] = 2.0;
+    *params = paper_fnnsmc_p0;
 }
 
 void paper_fnnsmc_init(paper_fnnsmc_state *state)

@@ -63,70 +63,71 @@ static void fail(paper_fnnsmc_out *out)
     out->sat = 0;
 }
 
-/* The parameter struct as the kernel's flat vector; 0 when an entry is outside its valid range. */
+/* The parameter struct holds nothing but reals, in the order of the kernel's vector: no padding
+ * (checked here at compile time), so a copy of its bytes is that vector. */
+typedef char paper_fnnsmc_params_is_flat[sizeof(paper_fnnsmc_params) == PAPER_FNNSMC_N_PARAMS * sizeof(paper_fnnsmc_real) ? 1 : -1];
+
+/* The preset's parameters (read-only). */
+static const paper_fnnsmc_params paper_fnnsmc_p0 = {
+    {5.0f, 5.0f},
+    {50.0f, 50.0f},
+    {0.09f, 0.09f},
+    {1000.0f, 1000.0f},
+    10.0f,
+    10.0f,
+    10.0f,
+    0.001f,
+    100.0f,
+    4.47213595499958f,
+    1.8991412802165113f,
+    0.06005612043932249f,
+    {-2.0f, -2.0f},
+    {2.0f, 2.0f},
+    0.01f,
+    0.001f,
+    {2000.0f, 2000.0f},
+    {HUGE_VALF, HUGE_VALF},
+    {3.0f, 3.0f},
+    {2.0f, 2.0f}
+};
+
+/* The parameter struct as the kernel's flat vector; 0 when an entry is outside its valid range
+ * (the ranges of paper_fnnsmc.h, as constants). */
 static int params_vector(const paper_fnnsmc_params *p, paper_fnnsmc_real v[PAPER_FNNSMC_N_PARAMS])
 {
-    int ok = 1;
-    v[0] = p->Lambda[0];
-    v[1] = p->Lambda[1];
-    v[2] = p->Kp[0];
-    v[3] = p->Kp[1];
-    v[4] = p->Ks[0];
-    v[5] = p->Ks[1];
-    v[6] = p->P[0];
-    v[7] = p->P[1];
-    v[8] = p->Theta_w;
-    v[9] = p->Theta_delta;
-    v[10] = p->Theta_rho;
-    v[11] = p->gamma;
-    v[12] = p->alpha_w;
-    v[13] = p->alpha_delta;
-    v[14] = p->alpha_rho;
-    v[15] = p->rho_min;
-    v[16] = p->delta_min[0];
-    v[17] = p->delta_min[1];
-    v[18] = p->delta_max[0];
-    v[19] = p->delta_max[1];
-    v[20] = p->eps;
-    v[21] = p->Ts;
-    v[22] = p->tau_max[0];
-    v[23] = p->tau_max[1];
-    v[24] = p->dtau_max[0];
-    v[25] = p->dtau_max[1];
-    v[26] = p->e_max[0];
-    v[27] = p->e_max[1];
-    v[28] = p->sigma_max[0];
-    v[29] = p->sigma_max[1];
-    ok &= isfinite(v[0]) && v[0] > 0.0f;  /* Lambda[0] */
-    ok &= isfinite(v[1]) && v[1] > 0.0f;  /* Lambda[1] */
-    ok &= isfinite(v[2]) && v[2] > 0.0f;  /* Kp[0] */
-    ok &= isfinite(v[3]) && v[3] > 0.0f;  /* Kp[1] */
-    ok &= isfinite(v[4]) && v[4] >= 0.0f;  /* Ks[0] */
-    ok &= isfinite(v[5]) && v[5] >= 0.0f;  /* Ks[1] */
-    ok &= isfinite(v[6]) && v[6] >= 0.0f;  /* P[0] */
-    ok &= isfinite(v[7]) && v[7] >= 0.0f;  /* P[1] */
-    ok &= isfinite(v[8]) && v[8] > 0.0f;  /* Theta_w */
-    ok &= isfinite(v[9]) && v[9] > 0.0f;  /* Theta_delta */
-    ok &= isfinite(v[10]) && v[10] > 0.0f;  /* Theta_rho */
-    ok &= isfinite(v[11]) && v[11] > 0.0f;  /* gamma */
-    ok &= isfinite(v[12]) && v[12] > 0.0f;  /* alpha_w */
-    ok &= isfinite(v[13]) && v[13] > 0.0f;  /* alpha_delta */
-    ok &= isfinite(v[14]) && v[14] > 0.0f;  /* alpha_rho */
-    ok &= isfinite(v[15]) && v[15] > 0.0f;  /* rho_min */
-    ok &= isfinite(v[16]);  /* delta_min[0] */
-    ok &= isfinite(v[17]);  /* delta_min[1] */
-    ok &= isfinite(v[18]);  /* delta_max[0] */
-    ok &= isfinite(v[19]);  /* delta_max[1] */
-    ok &= isfinite(v[20]) && v[20] > 0.0f;  /* eps */
-    ok &= isfinite(v[21]) && v[21] > 0.0f;  /* Ts */
-    ok &= isfinite(v[22]) && v[22] >= 0.0f;  /* tau_max[0] */
-    ok &= isfinite(v[23]) && v[23] >= 0.0f;  /* tau_max[1] */
-    ok &= v[24] >= 0.0f;  /* dtau_max[0] */
-    ok &= v[25] >= 0.0f;  /* dtau_max[1] */
-    ok &= isfinite(v[26]) && v[26] >= 0.0f;  /* e_max[0] */
-    ok &= isfinite(v[27]) && v[27] >= 0.0f;  /* e_max[1] */
-    ok &= isfinite(v[28]) && v[28] >= 0.0f;  /* sigma_max[0] */
-    ok &= isfinite(v[29]) && v[29] >= 0.0f;  /* sigma_max[1] */
+    int ok0 = 1, ok1 = 1, ok2 = 1, ok3 = 1, ok;
+    memcpy(v, p, sizeof *p);
+    ok0 &= (v[0] > 0.0f) & (v[0] <= 3.4028234663852886e+38f);  /* Lambda[0] */
+    ok1 &= (v[1] > 0.0f) & (v[1] <= 3.4028234663852886e+38f);  /* Lambda[1] */
+    ok2 &= (v[2] > 0.0f) & (v[2] <= 3.4028234663852886e+38f);  /* Kp[0] */
+    ok3 &= (v[3] > 0.0f) & (v[3] <= 3.4028234663852886e+38f);  /* Kp[1] */
+    ok0 &= (v[4] >= 0.0f) & (v[4] <= 3.4028234663852886e+38f);  /* Ks[0] */
+    ok1 &= (v[5] >= 0.0f) & (v[5] <= 3.4028234663852886e+38f);  /* Ks[1] */
+    ok2 &= (v[6] >= 0.0f) & (v[6] <= 3.4028234663852886e+38f);  /* P[0] */
+    ok3 &= (v[7] >= 0.0f) & (v[7] <= 3.4028234663852886e+38f);  /* P[1] */
+    ok0 &= (v[8] > 0.0f) & (v[8] <= 3.4028234663852886e+38f);  /* Theta_w */
+    ok1 &= (v[9] > 0.0f) & (v[9] <= 3.4028234663852886e+38f);  /* Theta_delta */
+    ok2 &= (v[10] > 0.0f) & (v[10] <= 3.4028234663852886e+38f);  /* Theta_rho */
+    ok3 &= (v[11] > 0.0f) & (v[11] <= 3.4028234663852886e+38f);  /* gamma */
+    ok0 &= (v[12] > 0.0f) & (v[12] <= 3.4028234663852886e+38f);  /* alpha_w */
+    ok1 &= (v[13] > 0.0f) & (v[13] <= 3.4028234663852886e+38f);  /* alpha_delta */
+    ok2 &= (v[14] > 0.0f) & (v[14] <= 3.4028234663852886e+38f);  /* alpha_rho */
+    ok3 &= (v[15] > 0.0f) & (v[15] <= 3.4028234663852886e+38f);  /* rho_min */
+    ok0 &= (v[16] >= -3.4028234663852886e+38f) & (v[16] <= 3.4028234663852886e+38f);  /* delta_min[0] */
+    ok1 &= (v[17] >= -3.4028234663852886e+38f) & (v[17] <= 3.4028234663852886e+38f);  /* delta_min[1] */
+    ok2 &= (v[18] >= -3.4028234663852886e+38f) & (v[18] <= 3.4028234663852886e+38f);  /* delta_max[0] */
+    ok3 &= (v[19] >= -3.4028234663852886e+38f) & (v[19] <= 3.4028234663852886e+38f);  /* delta_max[1] */
+    ok0 &= (v[20] > 0.0f) & (v[20] <= 3.4028234663852886e+38f);  /* eps */
+    ok1 &= (v[21] > 0.0f) & (v[21] <= 3.4028234663852886e+38f);  /* Ts */
+    ok2 &= (v[22] >= 0.0f) & (v[22] <= 3.4028234663852886e+38f);  /* tau_max[0] */
+    ok3 &= (v[23] >= 0.0f) & (v[23] <= 3.4028234663852886e+38f);  /* tau_max[1] */
+    ok0 &= (v[24] >= 0.0f);  /* dtau_max[0] */
+    ok1 &= (v[25] >= 0.0f);  /* dtau_max[1] */
+    ok2 &= (v[26] >= 0.0f) & (v[26] <= 3.4028234663852886e+38f);  /* e_max[0] */
+    ok3 &= (v[27] >= 0.0f) & (v[27] <= 3.4028234663852886e+38f);  /* e_max[1] */
+    ok0 &= (v[28] >= 0.0f) & (v[28] <= 3.4028234663852886e+38f);  /* sigma_max[0] */
+    ok1 &= (v[29] >= 0.0f) & (v[29] <= 3.4028234663852886e+38f);  /* sigma_max[1] */
+    ok = ok0 & ok1 & ok2 & ok3;
     ok &= v[16] < v[18];  /* delta_min[0] < delta_max[0] */
     ok &= v[17] < v[19];  /* delta_min[1] < delta_max[1] */
     return ok;
@@ -134,36 +135,7 @@ static int params_vector(const paper_fnnsmc_params *p, paper_fnnsmc_real v[PAPER
 
 void paper_fnnsmc_params_default(paper_fnnsmc_params *params)
 {
-    params->Lambda[0] = 5.0f;
-    params->Lambda[1] = 5.0f;
-    params->Kp[0] = 50.0f;
-    params->Kp[1] = 50.0f;
-    params->Ks[0] = 0.09f;
-    params->Ks[1] = 0.09f;
-    params->P[0] = 1000.0f;
-    params->P[1] = 1000.0f;
-    params->Theta_w = 10.0f;
-    params->Theta_delta = 10.0f;
-    params->Theta_rho = 10.0f;
-    params->gamma = 0.001f;
-    params->alpha_w = 100.0f;
-    params->alpha_delta = 4.47213595499958f;
-    params->alpha_rho = 1.8991412802165113f;
-    params->rho_min = 0.06005612043932249f;
-    params->delta_min[0] = -2.0f;
-    params->delta_min[1] = -2.0f;
-    params->delta_max[0] = 2.0f;
-    params->delta_max[1] = 2.0f;
-    params->eps = 0.01f;
-    params->Ts = 0.001f;
-    params->tau_max[0] = 2000.0f;
-    params->tau_max[1] = 2000.0f;
-    params->dtau_max[0] = HUGE_VALF;
-    params->dtau_max[1] = HUGE_VALF;
-    params->e_max[0] = 3.0f;
-    params->e_max[1] = 3.0f;
-    params->sigma_max[0] = 2.0f;
-    params->sigma_max[1] = 2.0f;
+    *params = paper_fnnsmc_p0;
 }
 
 void paper_fnnsmc_init(paper_fnnsmc_state *state)

@@ -45,60 +45,51 @@ static void fail(paper_pid_out *out)
     out->sat = 0;
 }
 
-/* The parameter struct as the kernel's flat vector; 0 when an entry is outside its valid range. */
+/* The parameter struct holds nothing but reals, in the order of the kernel's vector: no padding
+ * (checked here at compile time), so a copy of its bytes is that vector. */
+typedef char paper_pid_params_is_flat[sizeof(paper_pid_params) == PAPER_PID_N_PARAMS * sizeof(paper_pid_real) ? 1 : -1];
+
+/* The preset's parameters (read-only). */
+static const paper_pid_params paper_pid_p0 = {
+    {70.0, 50.0},
+    {0.5, 0.3},
+    {500.0, 350.0},
+    0.001,
+    {2000.0, 2000.0},
+    {HUGE_VAL, HUGE_VAL},
+    {3.0, 3.0},
+    {4000.0, 6666.666666666667}
+};
+
+/* The parameter struct as the kernel's flat vector; 0 when an entry is outside its valid range
+ * (the ranges of paper_pid.h, as constants). */
 static int params_vector(const paper_pid_params *p, paper_pid_real v[PAPER_PID_N_PARAMS])
 {
-    int ok = 1;
-    v[0] = p->Kp[0];
-    v[1] = p->Kp[1];
-    v[2] = p->Ki[0];
-    v[3] = p->Ki[1];
-    v[4] = p->Kd[0];
-    v[5] = p->Kd[1];
-    v[6] = p->Ts;
-    v[7] = p->tau_max[0];
-    v[8] = p->tau_max[1];
-    v[9] = p->dtau_max[0];
-    v[10] = p->dtau_max[1];
-    v[11] = p->e_max[0];
-    v[12] = p->e_max[1];
-    v[13] = p->int_e_max[0];
-    v[14] = p->int_e_max[1];
-    ok &= isfinite(v[0]) && v[0] >= 0.0;  /* Kp[0] */
-    ok &= isfinite(v[1]) && v[1] >= 0.0;  /* Kp[1] */
-    ok &= isfinite(v[2]) && v[2] >= 0.0;  /* Ki[0] */
-    ok &= isfinite(v[3]) && v[3] >= 0.0;  /* Ki[1] */
-    ok &= isfinite(v[4]) && v[4] >= 0.0;  /* Kd[0] */
-    ok &= isfinite(v[5]) && v[5] >= 0.0;  /* Kd[1] */
-    ok &= isfinite(v[6]) && v[6] > 0.0;  /* Ts */
-    ok &= isfinite(v[7]) && v[7] >= 0.0;  /* tau_max[0] */
-    ok &= isfinite(v[8]) && v[8] >= 0.0;  /* tau_max[1] */
-    ok &= v[9] >= 0.0;  /* dtau_max[0] */
-    ok &= v[10] >= 0.0;  /* dtau_max[1] */
-    ok &= isfinite(v[11]) && v[11] >= 0.0;  /* e_max[0] */
-    ok &= isfinite(v[12]) && v[12] >= 0.0;  /* e_max[1] */
-    ok &= isfinite(v[13]) && v[13] >= 0.0;  /* int_e_max[0] */
-    ok &= isfinite(v[14]) && v[14] >= 0.0;  /* int_e_max[1] */
+    int ok0 = 1, ok1 = 1, ok2 = 1, ok3 = 1, ok;
+    memcpy(v, p, sizeof *p);
+    ok0 &= (v[0] >= 0.0) & (v[0] <= 1.7976931348623157e+308);  /* Kp[0] */
+    ok1 &= (v[1] >= 0.0) & (v[1] <= 1.7976931348623157e+308);  /* Kp[1] */
+    ok2 &= (v[2] >= 0.0) & (v[2] <= 1.7976931348623157e+308);  /* Ki[0] */
+    ok3 &= (v[3] >= 0.0) & (v[3] <= 1.7976931348623157e+308);  /* Ki[1] */
+    ok0 &= (v[4] >= 0.0) & (v[4] <= 1.7976931348623157e+308);  /* Kd[0] */
+    ok1 &= (v[5] >= 0.0) & (v[5] <= 1.7976931348623157e+308);  /* Kd[1] */
+    ok2 &= (v[6] > 0.0) & (v[6] <= 1.7976931348623157e+308);  /* Ts */
+    ok3 &= (v[7] >= 0.0) & (v[7] <= 1.7976931348623157e+308);  /* tau_max[0] */
+    ok0 &= (v[8] >= 0.0) & (v[8] <= 1.7976931348623157e+308);  /* tau_max[1] */
+    ok1 &= (v[9] >= 0.0);  /* dtau_max[0] */
+    ok2 &= (v[10] >= 0.0);  /* dtau_max[1] */
+    ok3 &= (v[11] >= 0.0) & (v[11] <= 1.7976931348623157e+308);  /* e_max[0] */
+    ok0 &= (v[12] >= 0.0) & (v[12] <= 1.7976931348623157e+308);  /* e_max[1] */
+    ok1 &= (v[13] >= 0.0) & (v[13] <= 1.7976931348623157e+308);  /* int_e_max[0] */
+    ok2 &= (v[14] >= 0.0) & (v[14] <= 1.7976931348623157e+308);  /* int_e_max[1] */
+    ok = ok0 & ok1 & ok2 & ok3;
+
     return ok;
 }
 
 void paper_pid_params_default(paper_pid_params *params)
 {
-    params->Kp[0] = 70.0;
-    params->Kp[1] = 50.0;
-    params->Ki[0] = 0.5;
-    params->Ki[1] = 0.3;
-    params->Kd[0] = 500.0;
-    params->Kd[1] = 350.0;
-    params->Ts = 0.001;
-    params->tau_max[0] = 2000.0;
-    params->tau_max[1] = 2000.0;
-    params->dtau_max[0] = HUGE_VAL;
-    params->dtau_max[1] = HUGE_VAL;
-    params->e_max[0] = 3.0;
-    params->e_max[1] = 3.0;
-    params->int_e_max[0] = 4000.0;
-    params->int_e_max[1] = 6666.666666666667;
+    *params = paper_pid_p0;
 }
 
 void paper_pid_init(paper_pid_state *state)

@@ -45,60 +45,51 @@ static void fail(paper_pid_out *out)
     out->sat = 0;
 }
 
-/* The parameter struct as the kernel's flat vector; 0 when an entry is outside its valid range. */
+/* The parameter struct holds nothing but reals, in the order of the kernel's vector: no padding
+ * (checked here at compile time), so a copy of its bytes is that vector. */
+typedef char paper_pid_params_is_flat[sizeof(paper_pid_params) == PAPER_PID_N_PARAMS * sizeof(paper_pid_real) ? 1 : -1];
+
+/* The preset's parameters (read-only). */
+static const paper_pid_params paper_pid_p0 = {
+    {70.0f, 50.0f},
+    {0.5f, 0.3f},
+    {500.0f, 350.0f},
+    0.001f,
+    {2000.0f, 2000.0f},
+    {HUGE_VALF, HUGE_VALF},
+    {3.0f, 3.0f},
+    {4000.0f, 6666.666666666667f}
+};
+
+/* The parameter struct as the kernel's flat vector; 0 when an entry is outside its valid range
+ * (the ranges of paper_pid.h, as constants). */
 static int params_vector(const paper_pid_params *p, paper_pid_real v[PAPER_PID_N_PARAMS])
 {
-    int ok = 1;
-    v[0] = p->Kp[0];
-    v[1] = p->Kp[1];
-    v[2] = p->Ki[0];
-    v[3] = p->Ki[1];
-    v[4] = p->Kd[0];
-    v[5] = p->Kd[1];
-    v[6] = p->Ts;
-    v[7] = p->tau_max[0];
-    v[8] = p->tau_max[1];
-    v[9] = p->dtau_max[0];
-    v[10] = p->dtau_max[1];
-    v[11] = p->e_max[0];
-    v[12] = p->e_max[1];
-    v[13] = p->int_e_max[0];
-    v[14] = p->int_e_max[1];
-    ok &= isfinite(v[0]) && v[0] >= 0.0f;  /* Kp[0] */
-    ok &= isfinite(v[1]) && v[1] >= 0.0f;  /* Kp[1] */
-    ok &= isfinite(v[2]) && v[2] >= 0.0f;  /* Ki[0] */
-    ok &= isfinite(v[3]) && v[3] >= 0.0f;  /* Ki[1] */
-    ok &= isfinite(v[4]) && v[4] >= 0.0f;  /* Kd[0] */
-    ok &= isfinite(v[5]) && v[5] >= 0.0f;  /* Kd[1] */
-    ok &= isfinite(v[6]) && v[6] > 0.0f;  /* Ts */
-    ok &= isfinite(v[7]) && v[7] >= 0.0f;  /* tau_max[0] */
-    ok &= isfinite(v[8]) && v[8] >= 0.0f;  /* tau_max[1] */
-    ok &= v[9] >= 0.0f;  /* dtau_max[0] */
-    ok &= v[10] >= 0.0f;  /* dtau_max[1] */
-    ok &= isfinite(v[11]) && v[11] >= 0.0f;  /* e_max[0] */
-    ok &= isfinite(v[12]) && v[12] >= 0.0f;  /* e_max[1] */
-    ok &= isfinite(v[13]) && v[13] >= 0.0f;  /* int_e_max[0] */
-    ok &= isfinite(v[14]) && v[14] >= 0.0f;  /* int_e_max[1] */
+    int ok0 = 1, ok1 = 1, ok2 = 1, ok3 = 1, ok;
+    memcpy(v, p, sizeof *p);
+    ok0 &= (v[0] >= 0.0f) & (v[0] <= 3.4028234663852886e+38f);  /* Kp[0] */
+    ok1 &= (v[1] >= 0.0f) & (v[1] <= 3.4028234663852886e+38f);  /* Kp[1] */
+    ok2 &= (v[2] >= 0.0f) & (v[2] <= 3.4028234663852886e+38f);  /* Ki[0] */
+    ok3 &= (v[3] >= 0.0f) & (v[3] <= 3.4028234663852886e+38f);  /* Ki[1] */
+    ok0 &= (v[4] >= 0.0f) & (v[4] <= 3.4028234663852886e+38f);  /* Kd[0] */
+    ok1 &= (v[5] >= 0.0f) & (v[5] <= 3.4028234663852886e+38f);  /* Kd[1] */
+    ok2 &= (v[6] > 0.0f) & (v[6] <= 3.4028234663852886e+38f);  /* Ts */
+    ok3 &= (v[7] >= 0.0f) & (v[7] <= 3.4028234663852886e+38f);  /* tau_max[0] */
+    ok0 &= (v[8] >= 0.0f) & (v[8] <= 3.4028234663852886e+38f);  /* tau_max[1] */
+    ok1 &= (v[9] >= 0.0f);  /* dtau_max[0] */
+    ok2 &= (v[10] >= 0.0f);  /* dtau_max[1] */
+    ok3 &= (v[11] >= 0.0f) & (v[11] <= 3.4028234663852886e+38f);  /* e_max[0] */
+    ok0 &= (v[12] >= 0.0f) & (v[12] <= 3.4028234663852886e+38f);  /* e_max[1] */
+    ok1 &= (v[13] >= 0.0f) & (v[13] <= 3.4028234663852886e+38f);  /* int_e_max[0] */
+    ok2 &= (v[14] >= 0.0f) & (v[14] <= 3.4028234663852886e+38f);  /* int_e_max[1] */
+    ok = ok0 & ok1 & ok2 & ok3;
+
     return ok;
 }
 
 void paper_pid_params_default(paper_pid_params *params)
 {
-    params->Kp[0] = 70.0f;
-    params->Kp[1] = 50.0f;
-    params->Ki[0] = 0.5f;
-    params->Ki[1] = 0.3f;
-    params->Kd[0] = 500.0f;
-    params->Kd[1] = 350.0f;
-    params->Ts = 0.001f;
-    params->tau_max[0] = 2000.0f;
-    params->tau_max[1] = 2000.0f;
-    params->dtau_max[0] = HUGE_VALF;
-    params->dtau_max[1] = HUGE_VALF;
-    params->e_max[0] = 3.0f;
-    params->e_max[1] = 3.0f;
-    params->int_e_max[0] = 4000.0f;
-    params->int_e_max[1] = 6666.666666666667f;
+    *params = paper_pid_p0;
 }
 
 void paper_pid_init(paper_pid_state *state)
