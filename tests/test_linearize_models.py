@@ -15,7 +15,7 @@ from tolerances import ROUNDOFF_RTOL
 
 FC = np.array(paper_data.COULOMB)  # Section IV.A Coulomb friction [N m]
 
-SUBMODULES = ("models", "margins", "sampled", "disturbance", "plots", "summary", "report")
+SUBMODULES = ("models", "nonlinear", "margins", "sampled", "disturbance", "plots", "summary", "report")
 
 
 def test_package_reexports_every_public_name():

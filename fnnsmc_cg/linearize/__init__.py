@@ -6,17 +6,25 @@ The plant (1) and the controller step are linearised by exact CasADi Jacobians
 
 * plant: states ``q[i], qdot[i]``, inputs ``tau[i]`` (and ``De[i]``), outputs ``q[i]`` (and ``qdot[i]``);
 * controller: the Jacobians of the symbolic torque of the step as implemented with respect to
-  ``(q, qdot, z)``, ``z`` its integrator states (PID ``int_e[i]``, FNN-SMC ``sigma[i]``, eq. 17);
-  the FNN's adaptive parameters ``W, delta, rho`` are frozen (default: the preset's initial
-  values; or a given state, e.g. the one at the end of a simulation); the reference is the
-  operating point (regulation, ``q_des = q*``, ``qdot_des = qddot_des = 0``);
-* closed loop (``control.interconnect``): inputs ``De[i]``, outputs ``e[i] = q_des - q`` and ``tau[i]``.
+  ``(q, qdot, z)`` and the reference ``(q_des, qdot_des, qddot_des)``, ``z`` its integrator states
+  (PID ``int_e[i]``, FNN-SMC ``sigma[i]``, eq. 17); the FNN's adaptive parameters ``W, delta,
+  rho`` and the rate limit's ``tau_prev`` are frozen (default: the preset's initial values; or a
+  given state, e.g. the one at the end of a simulation); the step's run-time parameters are
+  ``controller.p0`` or given; the operating point is regulation (``q_des = q*``) or a point of a
+  scenario's reference;
+* closed loop (:attr:`LinearLoop.closed`, built from the matrices): inputs ``De[i], q_des[i],
+  qdot_des[i], qddot_des[i]``, outputs ``e[i] = q_des - q``, ``tau[i]`` and ``q[i]``; the controller
+  outputs the torque it applies, so ``control.feedback(plant, ctrl, sign=+1)`` closes the loop;
+* the same loop as a ``control.NonlinearIOSystem`` (:mod:`~fnnsmc_cg.linearize.nonlinear`) for
+  python-control's own ``linearize``, ``input_output_response`` and ``find_eqpt``.
 
 Friction.  The paper's ``Fc sign(qdot)`` is not differentiable at ``qdot = 0``: ``--friction
 smooth`` uses ``Fc tanh(qdot / width)`` (width 0.01 rad/s, the toolkit default), whose slope at
 rest is ``Fc / width`` = 80 and 50 N m s/rad for the paper arm - a viscous-like damping as large
 as a sixth of the PID's Kd, present only for ``|qdot| < ~width``; ``--friction none`` drops it
-(the better model of an arm in motion, where the Coulomb force is a constant offset).
+(the better model of an arm in motion, where the Coulomb force is a constant offset).  The
+controller's own Coulomb feed-forward ``F_R = Fc_R sign(qdot)`` (FNN-SMC, SMC, CT) is smoothed
+exactly the same way in every model (:attr:`LinearLoop.ff_friction_slope`).
 
 Non-smooth controller terms.  The linearisation differentiates the step as implemented with
 CasADi's derivative rules: ``Ks sgn(s)`` (a relay, derivative 0 for ``s != 0``, undefined at 0)
@@ -28,13 +36,16 @@ The modules, one topic each (every public name is re-exported here):
 
 * :mod:`~fnnsmc_cg.linearize.models`: plant and controller ``StateSpace``, :class:`LinearLoop`,
   :func:`linearize_loop`, :func:`linearize_loop_along`;
-* :mod:`~fnnsmc_cg.linearize.margins`: poles, damping, per-joint margins, input sensitivities;
-* :mod:`~fnnsmc_cg.linearize.sampled`: the sampled loop (ZOH plant, controller as implemented)
-  and the largest stable ``Ts``;
+* :mod:`~fnnsmc_cg.linearize.nonlinear`: :func:`closed_loop_system`, :func:`equilibrium`;
+* :mod:`~fnnsmc_cg.linearize.margins`: poles, damping, per-joint margins (classical and disk),
+  input sensitivities, tracking bandwidth;
+* :mod:`~fnnsmc_cg.linearize.sampled`: the sampled loop (ZOH plant, controller as implemented),
+  the largest stable ``Ts`` and the exact sampled delay margin;
 * :mod:`~fnnsmc_cg.linearize.disturbance`: the disturbance response predicted at the scenario's
   switched-on frequency (Section IV.B, second case: 15 rad/s) against the nonlinear simulation,
   and the spread of the linear picture along the reference;
-* :mod:`~fnnsmc_cg.linearize.plots`: Bode, Nyquist, S/T and pole plots;
+* :mod:`~fnnsmc_cg.linearize.plots`: Bode, Nyquist, S/T, pole maps (s-plane; z-plane with the unit
+  circle for a sampled loop) and a one-figure overview;
 * :mod:`~fnnsmc_cg.linearize.summary`: the JSON of ``fnnsmc-cg linearize`` and its handler
   :func:`cli_linearize`; :mod:`~fnnsmc_cg.linearize.report`: the ``fnnsmc-cg paper`` report section.
 """

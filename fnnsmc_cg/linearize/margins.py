@@ -590,14 +590,15 @@ class Tracking:
 
 
 def _tracking_response(A, B, C, D, n: int, omega: np.ndarray, dt: float) -> np.ndarray:
-    """``T_ii(omega)``, shape (n, K)."""
-    sys = control.ss(A, B, C, D, dt)
-    H = frequency_response(sys, omega)          # (K, 3n outputs, 4n inputs)
-    jw = 1j * omega
+    """``T_ii(omega)``, shape (n, K): rows ``q[i]``, columns ``q_des[i], qdot_des[i], qddot_des[i]``."""
     i = np.arange(n)
-    q_out = 2 * n + i
-    return (H[:, q_out, n + i] + jw[:, None] * H[:, q_out, 2 * n + i]
-            - (omega ** 2)[:, None] * H[:, q_out, 3 * n + i]).T
+    cols = np.concatenate([n + i, 2 * n + i, 3 * n + i])
+    Cq, Br, Dq = C[2 * n:], B[:, cols], D[2 * n:][:, cols]
+    s = 1j * omega if dt == 0 else np.exp(1j * omega * dt)
+    M = s[:, None, None] * np.eye(A.shape[0])[None] - A[None]
+    H = Cq[None] @ np.linalg.solve(M, np.broadcast_to(Br.astype(complex), (s.size,) + Br.shape)) + Dq[None]
+    jw = 1j * omega
+    return (H[:, i, i] + jw[:, None] * H[:, i, n + i] - (omega ** 2)[:, None] * H[:, i, 2 * n + i]).T
 
 
 def tracking_bandwidth(loop: LinearLoop, Ts: float | None = None, *, n_grid: int = 2000) -> Tracking:

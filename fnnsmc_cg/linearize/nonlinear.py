@@ -23,12 +23,14 @@ for ``robust="drop"``, the whole ``tau_s``.  ``smooth=False`` runs the step exac
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import casadi as ca
 import control
 import numpy as np
 
 from symbolic.controller import step_call
-from symbolic.errors import ConfigError, check_instance
+from symbolic.errors import ConfigError, check_instance, check_positive
 
 from .models import LinearLoop, _robust_names, closed_labels
 
@@ -113,7 +115,7 @@ def _functions(loop: LinearLoop, sampled: bool, smooth: bool, substeps: int) -> 
     if not sampled:
         rhs = ca.vertcat(qdot, plant.forward(q, qdot, tau, De), (z_next - z) / cl.Ts)
         return ca.Function(f"{loop.controller}_closed_rhs", [t, x, u], [rhs, y], ["t", "x", "u"], ["xdot", "y"])
-    h = cl.Ts / substeps
+    h = loop.Ts / substeps
     xp = ca.vertcat(q, qdot)
 
     def f(xx):
@@ -130,7 +132,7 @@ def _functions(loop: LinearLoop, sampled: bool, smooth: bool, substeps: int) -> 
 
 
 def closed_loop_system(loop: LinearLoop, *, sampled: bool = False, smooth: bool = True, substeps: int = 10,
-                       name: str | None = None) -> control.NonlinearIOSystem:
+                       Ts: float | None = None, name: str | None = None) -> control.NonlinearIOSystem:
     """The nonlinear closed loop of ``loop`` (its controller, plant and frozen parameters) for python-control.
 
     Parameters
@@ -144,6 +146,9 @@ def closed_loop_system(loop: LinearLoop, *, sampled: bool = False, smooth: bool 
         True: the differentiable loop the linear models describe; False: the step as implemented.
     substeps : int
         RK4 sub-steps per sample of the sampled loop (>= 1).
+    Ts : float, optional
+        Sampled loop only: another sample time [s] (the step's run-time parameter ``Ts`` set to it,
+        nothing rebuilt; default ``loop.Ts``).
     name : str, optional
         System name (default ``<controller>_closed``).
 
@@ -158,7 +163,8 @@ def closed_loop_system(loop: LinearLoop, *, sampled: bool = False, smooth: bool 
     ------
     ConfigError
         ``loop`` is not a LinearLoop (or carries no controller and model), ``substeps`` not an
-        integer >= 1.
+        integer >= 1, ``Ts`` not a number > 0, or ``Ts`` for a continuous loop or a controller
+        without the run-time parameter ``Ts``.
     """
     check_instance("loop", loop, LinearLoop)
     if loop.controller_obj is None or loop.model is None:
@@ -166,6 +172,16 @@ def closed_loop_system(loop: LinearLoop, *, sampled: bool = False, smooth: bool 
                           "got one without them")
     if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
         raise ConfigError(f"substeps: expected an integer >= 1, got {substeps!r}")
+    dt = loop.Ts
+    if Ts is not None:
+        ctrl = loop.controller_obj
+        if not sampled or "Ts" not in ctrl.param_names:
+            raise ConfigError("Ts: expected only for a sampled loop whose controller has the run-time parameter Ts, "
+                              f"got Ts = {Ts!r} (sampled={sampled}, parameters: {', '.join(ctrl.param_names) or 'none'})")
+        dt = float(check_positive("Ts", Ts, ConfigError))
+        p = np.array(ctrl.p0 if loop.params is None else loop.params, float)
+        p[ctrl.param_names.index("Ts")] = dt
+        loop = replace(loop, params=ctrl.check_params(p), Ts=dt)
     fn = _functions(loop, bool(sampled), bool(smooth), int(substeps))
     states, inputs, outputs = closed_labels(loop.ctrl_lin, loop.n)
 
@@ -176,4 +192,4 @@ def closed_loop_system(loop: LinearLoop, *, sampled: bool = False, smooth: bool 
         return np.array(fn(t, x, u)[1]).ravel()
 
     return control.nlsys(upd, out, states=states, inputs=inputs, outputs=outputs,
-                         dt=loop.Ts if sampled else 0, name=name or f"{loop.controller}_closed")
+                         dt=dt if sampled else 0, name=name or f"{loop.controller}_closed")
