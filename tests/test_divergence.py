@@ -12,7 +12,7 @@ from codegen import compile as cg
 from fnnsmc_cg.cli import main
 from fnnsmc_cg.metrics import METRIC_NAMES, compute_metrics, metrics_from_signals
 from fnnsmc_cg.scenarios import get_scenario, scenario_from_dict
-from fnnsmc_cg.simulate import DIVERGED_ERROR, EXIT_DIVERGED, simulate
+from fnnsmc_cg.simulate import DIVERGED_ERROR, DIVERGED_TORQUE, EXIT_DIVERGED, simulate
 from symbolic.errors import ConfigError
 
 HAVE_CC = cg.compiler_available()
@@ -29,7 +29,8 @@ def _blowup(amplitude: float = 1e6, duration: float = 0.5):
 
 
 def _spin(duration: float = 0.5):
-    """The nominal scenario started at 1e4 rad/s: the Coriolis terms square the speed every sample."""
+    """The nominal scenario started at 1e4 rad/s: the Coriolis terms square the speed every sample
+    (non-finite within a few samples without bounds)."""
     d = tomllib.loads(get_scenario("nominal").to_toml())
     d.update(name="spin", duration=duration, qdot0=[1e4, 1e4])
     return scenario_from_dict(d)
@@ -79,38 +80,55 @@ _BACKENDS = ["vm", "numpy"] + (["c"] if HAVE_CC else [])
 
 @pytest.fixture(scope="module")
 def blowup_runs():
+    free = dict(error_bound=math.inf, torque_bound=math.inf)
     runs = {}
     for b in _BACKENDS:
         runs[b, "bound"] = simulate("pid", _blowup(), backend=b, chunk=50)
-        runs[b, "nonfinite"] = simulate("pid", _spin(), backend=b, chunk=50, error_bound=math.inf,
-                                        torque_bound=math.inf)
+        runs[b, "free"] = simulate("pid", _blowup(), backend=b, chunk=50, **free)     # on past the bounds
+        runs[b, "spin"] = simulate("pid", _spin(), backend=b, chunk=50, **free)
     return runs
+
+
+def _first_beyond(r) -> tuple:
+    """The oracle: the first sample of a run without bounds whose |e| or |tau| passes the default bounds."""
+    over_e = np.abs(r.e) > DIVERGED_ERROR
+    over_u = np.abs(r.tau) > DIVERGED_TORQUE
+    k = int(np.argmax(over_e.any(axis=1) | over_u.any(axis=1)))
+    assert over_e[k].any() or over_u[k].any(), "the run without bounds never passes them"
+    return k, (f"e[{int(np.argmax(over_e[k]))}]" if over_e[k].any() else f"tau[{int(np.argmax(over_u[k]))}]")
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("backend", _BACKENDS)
 def test_every_backend_stops_at_the_same_sample(blowup_runs, backend):
-    r = blowup_runs[backend, "bound"]
-    # PID against 1e6 N m: |e[1]| passes DIVERGED_ERROR = 10 rad at t = 98 ms (measured, all backends)
-    assert r.diverged == {"t": pytest.approx(0.098, abs=1e-12), "reason": "bound", "signal": "e[1]"}
-    assert r.q.shape == (98, 2) and r.tau.shape == (98, 2) and r.log.shape[0] == 98 and r.t.size == 98
+    r, free = blowup_runs[backend, "bound"], blowup_runs[backend, "free"]
+    k, signal = _first_beyond(free)
+    assert 0 < k < free.t.size
+    assert r.diverged == {"t": free.t[k], "reason": "bound", "signal": signal}
+    assert r.q.shape == (k, 2) and r.tau.shape == (k, 2) and r.log.shape[0] == k and r.t.size == k
+    # up to the divergence it is the same run, and every recorded value is finite and inside the bounds
+    np.testing.assert_array_equal(r.q, free.q[:k])
+    np.testing.assert_array_equal(r.x_final, np.concatenate([free.q[k], free.qdot[k]]))
     assert np.abs(r.e).max() <= DIVERGED_ERROR and np.isfinite(r.log).all()
-    assert np.abs(get_scenario("nominal").x0[0] - r.q[0, 0]) == 0.0
-    assert np.abs(r.x_final[:2]).max() > 5.0     # x_final is x_k, the state whose error crossed the bound
-    n = blowup_runs[backend, "nonfinite"]
-    # without bounds, 1e4 rad/s goes non-finite at the third sample; the numpy loop stops before math.cos(inf)
-    assert n.diverged == {"t": pytest.approx(0.003, abs=1e-12), "reason": "non-finite", "signal": "q[0]"}
-    assert n.q.shape == (3, 2) and np.isfinite(n.q).all() and np.isfinite(n.tau).all()
-    assert not np.isfinite(n.x_final).all()
+    # without bounds it goes non-finite later: the samples before are finite, x_final is not; the numpy
+    # loop stops before it evaluates math.cos(inf)
+    assert free.diverged["reason"] == "non-finite" and free.diverged["t"] == free.t.size * free.Ts
+    assert np.isfinite(free.q).all() and np.isfinite(free.tau).all() and not np.isfinite(free.x_final).all()
+    spin = blowup_runs[backend, "spin"]
+    assert spin.diverged["reason"] == "non-finite" and np.isfinite(spin.q).all()
+    assert not np.isfinite(spin.x_final).all()
+    # every backend stops at the same sample for the same reason, with the same recorded samples
     ref = blowup_runs["vm", "bound"]
-    np.testing.assert_allclose(r.q, ref.q, rtol=1e-12, atol=1e-12)        # same samples as the VM
+    assert r.diverged == ref.diverged and blowup_runs[backend, "spin"].diverged == blowup_runs["vm", "spin"].diverged
+    np.testing.assert_allclose(r.q, ref.q, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(r.state_final, ref.state_final, rtol=1e-12, atol=1e-12)
 
 
 def test_a_run_can_diverge_at_its_first_sample():
-    r = simulate("pid", _spin(), backend="vm", chunk=50)
+    # a torque bound below PID's first torque: diverged at t = 0, nothing recorded
+    r = simulate("pid", "nominal", backend="vm", duration=0.05, torque_bound=1.0)
     assert r.diverged == {"t": 0.0, "reason": "bound", "signal": "tau[0]"} and r.q.shape == (0, 2)
-    np.testing.assert_array_equal(r.x_final, _spin().x0)
+    np.testing.assert_array_equal(r.x_final, get_scenario("nominal").x0)
     assert compute_metrics(r).rms_error == (math.inf, math.inf)
 
 
@@ -122,7 +140,8 @@ def test_diverged_metrics_are_unbounded_and_windows_before_are_not(blowup_runs):
     for name in METRIC_NAMES:
         vals = getattr(m, name)
         assert all(math.isnan(v) for v in vals) if name == "hf_energy_fraction" else vals == (math.inf, math.inf)
-    before = compute_metrics(r, window=(0.0, 0.05))
+    half = (0.0, r.diverged["t"] / 2)
+    before = compute_metrics(r, window=half)
     assert before.diverged is None and all(math.isfinite(v) for v in before.rms_error)
     after = compute_metrics(r, window=(0.3, None))       # no sample recorded there: still the divergence
     assert after.settling_time == (math.inf, math.inf) and after.diverged == r.diverged
@@ -130,13 +149,14 @@ def test_diverged_metrics_are_unbounded_and_windows_before_are_not(blowup_runs):
 
 @pytest.mark.slow
 def test_metrics_only_run_diverges_alike(blowup_runs):
-    r = simulate("pid", _blowup(), backend="vm", chunk=50, log=False, windows=[(0.0, 0.05)])
     ref = blowup_runs["vm", "bound"]
-    assert r.diverged == ref.diverged and r.n_samples == 98 and r.q.shape == (0, 2)
+    half = (0.0, ref.diverged["t"] / 2)
+    r = simulate("pid", _blowup(), backend="vm", chunk=50, log=False, windows=[half])
+    assert r.diverged == ref.diverged and r.n_samples == ref.t.size and r.q.shape == (0, 2)
     np.testing.assert_array_equal(r.x_final, ref.x_final)
     assert compute_metrics(r).settling_time == (math.inf, math.inf)
-    np.testing.assert_allclose(compute_metrics(r, window=(0.0, 0.05)).rms_error,
-                               compute_metrics(ref, window=(0.0, 0.05)).rms_error, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(compute_metrics(r, window=half).rms_error,
+                               compute_metrics(ref, window=half).rms_error, rtol=1e-12, atol=0)
 
 
 @pytest.mark.parametrize("kwargs, match", [
@@ -153,21 +173,25 @@ def test_bad_bounds(kwargs, match):
 
 @pytest.mark.slow
 def test_cli_exit_3_one_line_json_and_csv_up_to_the_divergence(tmp_path, capsys):
+    sc = _blowup(duration=0.2)
     path = tmp_path / "blowup.toml"
-    path.write_text(_blowup(duration=0.2).to_toml())
+    path.write_text(sc.to_toml())
     j, c = tmp_path / "r.json", tmp_path / "r.csv"
     rc = main(["simulate", "--controller", "pid", "--scenario", str(path), "--backend", "numpy",
                "--json", str(j), "--csv", str(c)])
     cap = capsys.readouterr()
-    assert rc == EXIT_DIVERGED == 3
+    ref = simulate("pid", sc, backend="numpy")                  # the same run through the API
+    d, k = ref.diverged, ref.t.size
+    assert rc == EXIT_DIVERGED == 3 and d["reason"] == "bound"
     assert cap.err.count("\n") == 1
-    assert cap.err.startswith("fnnsmc-cg simulate: diverged: e[1] is beyond its divergence bound at t = 0.098 s")
-    assert "DIVERGED at t = 0.098 s" in cap.out and "never" in cap.out
+    assert cap.err.startswith(f"fnnsmc-cg simulate: diverged: {d['signal']} is beyond its divergence bound "
+                              f"at t = {d['t']:g} s")
+    assert f"DIVERGED at t = {d['t']:g} s" in cap.out and "never" in cap.out
     doc = json.loads(j.read_text())
-    assert doc["diverged"] == {"t": 0.098, "reason": "bound", "signal": "e[1]"} and doc["samples"] == 98
+    assert doc["diverged"] == d and doc["samples"] == k
     assert doc["metrics"]["rms_error"] == ["inf", "inf"] and doc["metrics"]["settling_time"] == ["inf", "inf"]
     rows = list(csv.reader(c.open()))
-    assert len(rows) == 1 + 98 and rows[-1][0] == repr(97 * 1e-3)
+    assert len(rows) == 1 + k and rows[-1][0] == repr(float(ref.t[-1]))
 
 
 def test_cli_finished_run_says_not_diverged(tmp_path):
