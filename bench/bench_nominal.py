@@ -54,6 +54,7 @@ TS = 1e-3
 OPT = "-O2"
 
 _MAIN = r"""
+#include <math.h>
 #include <stdio.h>
 #include <time.h>
 typedef double casadi_real;
@@ -86,8 +87,13 @@ int main(void) {
 """
 
 
+def _c_number(v: float) -> str:
+    """A C literal for ``v`` (a limit that is off is inf: ``INFINITY`` of math.h)."""
+    return repr(v) if np.isfinite(v) else ("INFINITY" if v > 0 else "-INFINITY")
+
+
 def _c_array(name: str, values) -> str:
-    vals = ", ".join(repr(float(v)) for v in np.ravel(values)) or "0"
+    vals = ", ".join(_c_number(float(v)) for v in np.ravel(values)) or "0"
     return f"static casadi_real {name}[{max(1, np.size(values))}] = {{{vals}}};"
 
 

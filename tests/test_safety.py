@@ -7,6 +7,7 @@ aside), so from the next sample on the torque is, bit for bit, the torque of a c
 never saw that sample (rate limit off); with a rate limit the glitch moves the torque by at most
 dtau_max Ts and it rejoins within 2 samples.
 """
+import functools
 import math
 
 import numpy as np
@@ -34,16 +35,18 @@ def _inputs(c, K=K, noise=1e-3, seed=0):
              qd[k], qdd[k], qddd[k]) for k in range(K)]
 
 
+@functools.lru_cache(maxsize=None)
+def _acc(c, K):
+    return c.step.mapaccum(f"{c.name}_acc{K}", K, [6], [1])
+
+
 def _run(c, seq, p=None, x0=None):
-    """The step over the input sequence: taus (K, n), states after each step (K, n_state), logs (K, n_log)."""
+    """The step over the input sequence (one ``mapaccum`` call: the state fed back, the same arithmetic
+    as calling the step K times): taus (K, n), states after each step (K, n_state), logs (K, n_log)."""
     x = c.x0 if x0 is None else x0
-    taus, states, logs = [], [], []
-    for inp in seq:
-        tau, x, log = (np.array(v).ravel() for v in step_call(c, *inp, x, params=p))
-        taus.append(tau)
-        states.append(x)
-        logs.append(log)
-    return np.array(taus), np.array(states), np.array(logs)
+    cols = [np.column_stack([np.atleast_1d(inp[j]) for inp in seq]) for j in range(6)]
+    tau, states, logs = _acc(c, len(seq))(*cols, x, c.p0 if p is None else p)
+    return np.array(tau).T, np.array(states).T, np.array(logs).T
 
 
 def _sat(c, logs):
