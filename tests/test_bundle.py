@@ -24,7 +24,12 @@ GENERATED = ROOT / "generated"
 CC = shutil.which("gcc") or shutil.which("cc")
 pytestmark = pytest.mark.skipif(CC is None or shutil.which("make") is None, reason="needs a C compiler and make")
 STRICT = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wdouble-promotion", "-Werror"]
+#: The strict warnings (and the prototype ones, issue 12) without optimisation: the object-level
+#: checks (undefined math symbols, no mutable data) hold at -O0 as well, and it compiles 3x faster.
+STRICT_O0 = ["-std=c99", "-O0", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wdouble-promotion",
+             "-Wmissing-prototypes", "-Wstrict-prototypes", "-Werror"]
 IDS = [f"{p}-{r}" for p, r in CHECKED_IN]
+SAN_O0 = "-std=c99 -O0 -fsanitize=address,undefined -fno-sanitize-recover=all -Wall -Wextra -Wpedantic -Werror"
 
 
 def _read_csv(path: Path):
@@ -49,6 +54,7 @@ def built(tmp_path_factory):
 
 
 @pytest.mark.parametrize("preset,precision", CHECKED_IN, ids=IDS)
+@pytest.mark.slow
 def test_regenerated_bundle_is_byte_identical(preset, precision, tmp_path, capsys):
     rc = cli_main(["codegen", "--preset", preset, "--precision", precision, "--out", str(tmp_path / "b")])
     assert rc == 0
@@ -127,10 +133,10 @@ def _nm(obj: Path, *extra) -> list[tuple[str, str]]:
 @pytest.mark.slow
 def test_float_objects_call_no_double_math(preset, tmp_path):
     bundle = GENERATED / preset / "float"
-    for o in _objects(bundle, tmp_path, STRICT):
+    for o in _objects(bundle, tmp_path, STRICT_O0):
         undefined = {name for _, name in _nm(o, "-u")}
         assert not undefined & set(MATH_FUNCTIONS), (o.name, undefined & set(MATH_FUNCTIONS))
-    double = {name for o in _objects(GENERATED / preset / "double", tmp_path, STRICT) for _, name in _nm(o, "-u")}
+    double = {name for o in _objects(GENERATED / preset / "double", tmp_path, STRICT_O0) for _, name in _nm(o, "-u")}
     if preset == "paper":  # the check can fail: the double build does call sin/exp/sqrt
         assert {"exp", "sqrt"} <= double
 
@@ -146,7 +152,7 @@ def test_controller_has_no_heap_io_or_mutable_globals(preset, precision, tmp_pat
         assert word not in text, word
     for src in srcs:
         o = tmp_path / (src.stem + ".o")
-        subprocess.run([CC, *STRICT, "-c", src.name, "-o", str(o)], check=True, cwd=bundle, capture_output=True)
+        subprocess.run([CC, *STRICT_O0, "-c", src.name, "-o", str(o)], check=True, cwd=bundle, capture_output=True)
         kinds = {kind for kind, _ in _nm(o, "--defined-only")}
         # T/t code, R/r read-only data (CasADi's static const tables, the initial state); no
         # B/b/D/d/C/G/g/S/s (bss, data, common, small data) = no mutable global or static state
@@ -165,6 +171,7 @@ def test_header_documents_sizes_and_layout():
         assert f"#define {U}_STATE_{group} {c.state_slice(group.lower() + '[' if group != 'W' else 'W[').start}" in h
 
 
+@pytest.mark.slow
 def test_sim_arguments(built):
     d = built[("pid", "double")]
     ok = subprocess.run(["build/sim", "build/short.csv", "0.5"], cwd=d, capture_output=True, text=True)
@@ -179,14 +186,18 @@ def test_sim_arguments(built):
 
 @pytest.mark.slow
 def test_sanitizers_clean(built):
-    """ASan + UBSan over the whole 10 s closed loop of the paper bundle (double and float)."""
+    """ASan + UBSan (at -O0: the 25-rule kernel builds in 1 s instead of 5 s at the Makefile's -O1)
+    over the first 1.5 s of the paper closed loop (double and float), equal to the plain build's rows;
+    the step itself is fuzzed under the same sanitizers (tests/test_fuzz_c.py)."""
     for precision in ("double", "float"):
         d = built[("paper", precision)]
-        subprocess.run(["make", "--no-print-directory", f"CC={CC}", "sanitize"], check=True, cwd=d,
-                       capture_output=True)
+        subprocess.run(["make", "--no-print-directory", f"CC={CC}", f"SAN_FLAGS={SAN_O0}", "build/sim-asan"],
+                       check=True, cwd=d, capture_output=True)
+        subprocess.run(["build/sim-asan", "build/trajectory-asan.csv", "1.5"], check=True, cwd=d, capture_output=True)
         _, rows, _ = _read_csv(d / "build" / "trajectory-asan.csv")
         _, ref, _ = _read_csv(d / "build" / "trajectory.csv")
-        np.testing.assert_allclose(rows, ref, rtol=0, atol=1e-12 if precision == "double" else 1e-3)
+        assert rows.shape[0] == 1500
+        np.testing.assert_allclose(rows, ref[:1500], rtol=0, atol=1e-12 if precision == "double" else 1e-3)
 
 
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")

@@ -37,15 +37,13 @@ def _compile(cc, bundle: Path, tmp: Path, flags, names):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("cc", ["gcc", "clang"])
-def test_prototypes_and_strict_warnings(cc, tmp_path):
-    """-Wmissing-prototypes -Wstrict-prototypes (and the bundle's strict set) clean, float and double."""
-    exe = shutil.which(cc)
-    if exe is None:
-        pytest.skip(f"{cc} not installed")
+@pytest.mark.skipif(CLANG is None, reason="clang not installed")
+def test_prototypes_and_strict_warnings_with_clang(tmp_path):
+    """-Wmissing-prototypes -Wstrict-prototypes (and the bundle's strict set) clean under clang, float
+    and double (gcc: the same flags in tests/test_bundle.py's object checks)."""
     for precision in ("float", "double"):
         c, bundle = _bundle("paper", precision)
-        _compile(exe, bundle, tmp_path, WARN, [s.format(c=c) for s in SOURCES])
+        _compile(CLANG, bundle, tmp_path, WARN, [s.format(c=c) for s in SOURCES])
 
 
 @pytest.mark.slow
@@ -98,6 +96,7 @@ def test_headers_guarded_and_leak_no_casadi_macros(precision, tmp_path):
         assert not re.search(r"^#define casadi_(real|int)\b", text, re.M), h
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("flags,message", [
     (["-std=c89"], "needs C99 or later"),
     (["-std=c99", "-ffast-math"], "do not compile with -ffast-math"),
