@@ -52,7 +52,8 @@ class CrossReport:
     undefined : mapping of str to tuple of str
         Undefined symbols of each controller object (``arm-none-eabi-nm -u``).
     step_stack : int
-        Frame of ``<ctrl>_step`` plus frame of ``<ctrl>_kernel`` (the step's deepest own call
+        Frame of ``<ctrl>_step`` plus the larger frame of the two kernels it calls one after the
+        other, ``<ctrl>_kernel`` and ``<ctrl>_kernel_state_check`` (the step's deepest own call
         chain; the libm routines it calls are not counted) [bytes].
     """
 
@@ -168,7 +169,8 @@ def cross_build(bundle_dir, build_dir=None) -> CrossReport:
             out = subprocess.run([nm, "-u", str(build_dir / "arm" / obj)], check=True, cwd=build_dir,
                                  capture_output=True, text=True).stdout
             undefined[obj] = tuple(sorted(line.split()[-1] for line in out.splitlines() if line.strip()))
-        step_stack = stack.get(f"{ctrl}_step", 0) + stack.get(f"{ctrl}_kernel", 0)
+        step_stack = stack.get(f"{ctrl}_step", 0) + max(stack.get(f"{ctrl}_kernel", 0),
+                                                         stack.get(f"{ctrl}_kernel_state_check", 0))
         return CrossReport(sizes=sizes, stack=stack, undefined=undefined, step_stack=step_stack)
     finally:
         if tmp is not None:

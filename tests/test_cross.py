@@ -55,3 +55,7 @@ def test_cortex_m4f_build(preset, precision, tmp_path):
     assert rep.stack[f"{ctrl}_init"] >= 0 and rep.stack[f"{ctrl}_step"] > 0
     # the step's own frames must fit a small MCU stack comfortably
     assert 0 < rep.step_stack < 4096, rep.step_stack
+    # both kernels the step calls are counted (the larger frame): the step, and the state range check
+    assert f"{ctrl}_kernel_state_check" in rep.stack
+    assert rep.step_stack == rep.stack[f"{ctrl}_step"] + max(rep.stack[f"{ctrl}_kernel"],
+                                                             rep.stack[f"{ctrl}_kernel_state_check"])
