@@ -156,3 +156,21 @@ def test_backends_agree_on_a_user_scenario(controller):
     np.testing.assert_allclose(a.qdot, b.qdot, rtol=0, atol=AGREE_QDOT_ATOL)
     np.testing.assert_allclose(a.tau, b.tau, rtol=0, atol=AGREE_TAU_ATOL)
     np.testing.assert_allclose(a.log, b.log, rtol=0, atol=AGREE_TAU_ATOL)
+
+
+def test_a_diverging_loop_never_raises_and_its_non_finite_values_propagate():
+    """The NumPy loop on an unstable PID (gains x 1e4, every limit off): no exception and no warning
+    (np.errstate; numpy's cos/sin, not math's, on an overflowed angle), inf/NaN in the record."""
+    import warnings
+
+    ref = numpy_ref.PIDNumpy(np.array(paper_data.PID_KP) * 1e4, paper_data.PID_KI, np.array(paper_data.PID_KD) * 1e4,
+                             1e-3)
+    t = np.arange(150) * 1e-3
+    ref_sig = tuple(np.column_stack([np.sin(t), np.cos(t)]) for _ in range(3))
+    arm = numpy_ref.PaperArmNumpy()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rec = numpy_ref.simulate_loop(ref.step, ref.x0, arm, t, ref_sig, lambda tt: np.zeros((np.size(tt), 2)),
+                                      [0.0, 0.0, 0.0, 0.0], 1e-3, 1)
+    assert not np.all(np.isfinite(rec.q)) and not np.all(np.isfinite(rec.tau))
+    assert np.all(np.isfinite(rec.q[:2]))          # it starts finite and diverges

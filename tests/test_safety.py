@@ -7,6 +7,7 @@ aside), so from the next sample on the torque is, bit for bit, the torque of a c
 never saw that sample (rate limit off); with a rate limit the glitch moves the torque by at most
 dtau_max Ts and it rejoins within 2 samples.
 """
+import dataclasses
 import functools
 import math
 
@@ -18,6 +19,7 @@ from fnnsmc_cg import numpy_ref, presets
 from fnnsmc_cg.scenarios import get_scenario
 from symbolic.controller import STATE_CHECK_RTOL, SafetyLimits, step_call
 from symbolic.errors import ConfigError
+from symbolic.robot import planar_arm
 
 from test_params import KINDS, preset
 
@@ -245,10 +247,14 @@ def test_limits_are_validated():
 
 def test_robot_torque_limits_are_the_default():
     from fnnsmc_cg import tuning
-    ur5 = presets.get_model("ur5")
-    c = tuning.model_pid(ur5, 1e-3)
-    assert_allclose(c.p0[[c.param_index(f"tau_max[{i}]") for i in range(6)]], ur5.tau_max, rtol=0, atol=0)
-    assert c.p0[c.param_index("e_max[0]")] == tuning.E_MAX
+    arm = dataclasses.replace(planar_arm([1.0], [0.5]), tau_max=(7.0,))     # a description with a torque limit
+    lim = tuning.safety_limits(arm)
+    assert lim.tau_max == (7.0,) and lim.e_max == tuning.E_MAX and lim.dtau_max == math.inf
+    # None: the model's limits, else off; the integrator bound tau_max / gain (inf for a zero gain)
+    got = SafetyLimits().resolve(2, model_tau_max=(30.0, 20.0), int_gain=(10.0, 0.0))
+    assert got == {"tau_max": (30.0, 20.0), "dtau_max": (math.inf,) * 2, "e_max": (math.inf,) * 2,
+                   "int_max": (3.0, math.inf)}
+    assert SafetyLimits().resolve(2)["tau_max"] == (math.inf,) * 2
 
 
 @pytest.mark.parametrize("kind", ["pid", "fnnsmc"])
