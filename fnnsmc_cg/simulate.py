@@ -39,9 +39,9 @@ there, and exits with :data:`EXIT_DIVERGED` (3).
 Memory
 ------
 A logged run keeps ``x`` (2n), ``tau`` (n), the log (n_log), the reference (2n) and ``t`` per
-sample: ``8 (5n + n_log + 1)`` bytes (168 for the paper FNN-SMC, n = 2, n_log = 10; tracemalloc
-measures 177 over 60 s), with no copy at the end.  ``log=False`` keeps one chunk and the metric
-sums: memory independent of the duration (tracemalloc peak 0.31 MB for 60 s and for 600 s).
+sample: ``8 (5n + n_log + 1)`` bytes (184 for the paper FNN-SMC, n = 2, n_log = 12; tracemalloc
+measures 193 over 60 s), with no copy at the end.  ``log=False`` keeps one chunk and the metric
+sums: memory independent of the duration (tracemalloc peak 0.33 MB for 60 s and for 600 s).
 """
 from __future__ import annotations
 
@@ -103,7 +103,7 @@ DEFAULT_N_SUB = 1
 #: (progress per chunk) and the last chunk is padded and cut.
 DEFAULT_CHUNK = 1000
 #: Longest run [samples]: the recorded signals take ``8 (5n + n_log + 1)`` bytes per sample
-#: (168 for the paper FNN-SMC: 1.7 GB at 1e7; module docstring).
+#: (184 for the paper FNN-SMC: 1.8 GB at 1e7; module docstring).
 MAX_SAMPLES = 10_000_000
 #: Divergence bound on the tracking error ``|e_i|`` [rad] (m for a prismatic joint): 10 rad is
 #: more than 1.5 turns, 15 times the largest error of any run of ``fnnsmc-cg paper`` (0.67 rad,
