@@ -29,6 +29,10 @@ Usage (from the repository root)::
     python -m bench.bench_nominal [--arms paper puma560 ur5 panda] [--controllers fnnsmc smc ct]
                                   [--compensation paper] [--forward] [--calls 2000] [--repeat 101]
     python -m bench.bench_nominal --paper-peaks
+    python -m bench.bench_nominal --presets pid fnnsmc     # the paper presets' C step time
+
+``--presets`` times the paper presets' steps the same way (with their run-time parameters ``p0``
+as the last input when the step takes them, so the same command runs on an older tree).
 """
 from __future__ import annotations
 
@@ -223,7 +227,22 @@ def main(argv=None) -> int:
     p.add_argument("--calls", type=int, default=2000)
     p.add_argument("--repeat", type=int, default=101)
     p.add_argument("--paper-peaks", action="store_true", help="the peaks of the paper runs (see the docstring)")
+    p.add_argument("--presets", nargs="+", help="time the C step of these paper presets instead")
     args = p.parse_args(argv)
+    if args.presets:
+        from fnnsmc_cg import presets  # bench-only
+        rng = np.random.default_rng(0)
+        with tempfile.TemporaryDirectory(prefix="bench-nominal-") as tmp:
+            for name in args.presets:
+                ctrl = presets.get_controller(name)
+                ins = step_inputs(ctrl, rng)[:7] + ([ctrl.p0] if "params" in ctrl.step.name_in() else [])
+                wd = Path(tmp) / name
+                wd.mkdir()
+                size, _, _, ns = c_step_time(ctrl.step, ins, feedback=(1, 6), calls=args.calls, repeat=args.repeat,
+                                             workdir=wd)
+                print(f"{name}: {ctrl.step.n_instructions()} instructions, {size / 1024:.0f} KB of C, "
+                      f"{ns:.1f} ns per step", flush=True)
+        return 0
     if args.paper_peaks:
         for preset, pk in paper_peaks().items():
             print(f"{preset}: " + "; ".join(f"{k} {np.array2string(v, precision=4)}" for k, v in pk.items()),
