@@ -50,6 +50,7 @@ import dataclasses
 import math
 import os
 import sys
+import threading
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -759,13 +760,15 @@ _MEMO: "OrderedDict[tuple, tuple]" = OrderedDict()
 #: Entries kept in :data:`_MEMO`.
 MEMO_SIZE = 32
 _ENV_KEYS = (CC_ENV, CFLAGS_ENV, CACHE_ENV, "XDG_CACHE_HOME", "HOME", "PATH")
+_MEMO_LOCK = threading.Lock()
 
 
 def clear_memo() -> None:
     """Forget the chunk Functions built and loaded in this process and the presets resolved by
     name (the next call rebuilds and looks the library up in the compile cache again)."""
-    _MEMO.clear()
-    _PRESETS.clear()
+    with _MEMO_LOCK:
+        _MEMO.clear()
+        _PRESETS.clear()
 
 
 def _scenario_key(sc: Scenario):
@@ -784,10 +787,11 @@ def _memo_chunk(run: _Run, plant, K: int, backend: str):
     scenario, sub-steps, chunk and compile environment): ``(fn, ran, fallback reason)``."""
     key = (backend, run.ctrl, _scenario_key(run.sc), None if plant is None else id(plant), run.n_sub, K,
            run.params is not None, tuple(os.environ.get(v) for v in _ENV_KEYS) if backend == "c" else ())
-    hit = _MEMO.get(key)
-    if hit is not None:
-        _MEMO.move_to_end(key)
-        return hit[:3]
+    with _MEMO_LOCK:                # simulate() may run in threads (a sweep's executor)
+        hit = _MEMO.get(key)
+        if hit is not None:
+            _MEMO.move_to_end(key)
+            return hit[:3]
     fn = _chunk_for(run, plant, K)
     ran, reason = backend, None
     if backend == "c":
@@ -795,9 +799,10 @@ def _memo_chunk(run: _Run, plant, K: int, backend: str):
             fn = compile_function(fn)
         except CompilerError as err:
             ran, reason = "vm", str(err).replace("\n", " | ")
-    _MEMO[key] = (fn, ran, reason, (run.sc, plant))
-    while len(_MEMO) > MEMO_SIZE:
-        _MEMO.popitem(last=False)
+    with _MEMO_LOCK:
+        _MEMO[key] = (fn, ran, reason, (run.sc, plant))
+        while len(_MEMO) > MEMO_SIZE:
+            _MEMO.popitem(last=False)
     return fn, ran, reason
 
 
