@@ -33,6 +33,17 @@ def test_cli_json_schema(tmp_path, capsys):
         assert m["delay_margin_exact_s"] is None    # continuous: PM / w_c is exact, the sampled one n/a
         assert m["disk"]["alpha"] > 0 and m["grid_rad_s"] == [1e-4, 1e6]
     assert isinstance(d["max_stable_Ts"], float) and d["max_stable_Ts"] > 1e-3
+    # the matrices with their labels, the convention and the sign control.feedback needs
+    mdl = d["model"]
+    assert mdl["states"] == ["q[0]", "q[1]", "qdot[0]", "qdot[1]", "int_e[0]", "int_e[1]"]
+    assert mdl["inputs"][:4] == ["De[0]", "De[1]", "q_des[0]", "q_des[1]"] and len(mdl["inputs"]) == 8
+    assert mdl["outputs"] == ["e[0]", "e[1]", "tau[0]", "tau[1]", "q[0]", "q[1]"]
+    assert np.array(mdl["A"]).shape == (6, 6) and np.array(mdl["D"]).shape == (6, 8)
+    assert mdl["feedback_sign"] == 1 and "sign=+1" in mdl["convention"] and mdl["dt"] == 0.0
+    np.testing.assert_allclose(np.linalg.eigvals(np.array(mdl["A"])).real.max(), max(p[0] for p in d["poles"]),
+                               rtol=ROUNDOFF_RTOL)
+    assert len(d["tracking"]["w_B"]) == 2 and d["pole_plane"] == "s"
+    assert d["along_reference"]["scenario"] == "disturbance" and len(d["along_reference"]["times"]) == L.SPREAD_POINTS
     assert d["robust_term"]["slope_dtau_s_ds"] is None  # not applicable: the PID has no robust term
     # the JSON poles are the closed loop's
     poles = L.closed_loop_poles(L.linearize_loop("pid", [0.3, -0.2]))
@@ -80,6 +91,24 @@ def test_cli_bad_at_exits_2(at, match, capsys):
     assert "--at" in err and len(err.strip().splitlines()) == 1
     with pytest.raises(ConfigError, match=match):
         L.parse_at(at)
+
+
+def test_parse_gains_sets_run_time_parameters_and_names_bad_ones():
+    from fnnsmc_cg import presets
+    ctrl = presets.get_controller("pid")
+    p = L.parse_gains(ctrl, ["Kp=80,60", "Kd[1]=300"])
+    names = list(ctrl.param_names)
+    assert p[names.index("Kp[0]")] == 80.0 and p[names.index("Kp[1]")] == 60.0 and p[names.index("Kd[1]")] == 300.0
+    assert p[names.index("Ki[0]")] == ctrl.p0[names.index("Ki[0]")]
+    assert L.parse_gains(ctrl, None) is None
+    for bad, match in [(["Kp"], "--gain: expected NAME=VALUE"), (["Kp=x"], "--gain: expected numbers after Kp="),
+                       (["Ts=0.002"], "--gain: the sample time is --Ts"), (["Zz=1"], "--gain: .*'Zz' is not a parameter"),
+                       (["Kp=-1"], "--gain: .*Kp\\[0\\] = -1.0 is outside its valid range")]:
+        with pytest.raises(ConfigError, match=match):
+            L.parse_gains(ctrl, bad)
+    # the gains reach the Jacobians: a larger Kp, a larger -dtau/dq
+    loop = L.linearize_loop(ctrl, [0.0, 0.0], "none", params=p)
+    np.testing.assert_allclose(-loop.ctrl_lin.Dy[0, 0], 80.0, rtol=ROUNDOFF_RTOL)
 
 
 def test_cli_bad_controller_exits_2(capsys):

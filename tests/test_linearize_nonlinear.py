@@ -106,7 +106,8 @@ def test_margins_bandwidth_and_largest_Ts_against_the_nonlinear_system(case):
     assert rho[0.98] < 1.0 < rho[1.02]
 
 
-def test_closed_loop_system_simulates_and_rejects_bad_input():
+@pytest.mark.slow
+def test_closed_loop_system_simulates_like_the_sampled_linear_loop():
     """input_output_response of the sampled nonlinear loop: a small q_des step as the linear sampled loop predicts."""
     loop = L.linearize_loop("pid", [0.0, 0.0], "none")
     sys_d = L.closed_loop_system(loop, sampled=True, substeps=4)
@@ -120,6 +121,10 @@ def test_closed_loop_system_simulates_and_rejects_bad_input():
     assert dq[-1] > 1e-7
     # small signal: nonlinear = linear up to the second-order terms and RK4 (4 sub-steps)
     np.testing.assert_allclose(dq, lin.outputs[4], rtol=0, atol=1e-3 * np.abs(lin.outputs[4]).max())
+
+
+def test_closed_loop_system_rejects_bad_input():
+    loop = L.linearize_loop("pid", [0.0, 0.0], "none")
     with pytest.raises(ConfigError, match="substeps: expected an integer >= 1, got 0"):
         L.closed_loop_system(loop, substeps=0)
     with pytest.raises(ConfigError, match="Ts: expected only for a sampled loop"):

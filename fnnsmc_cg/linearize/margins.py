@@ -530,8 +530,8 @@ def sensitivity(loop: LinearLoop, omega=None, Ts: float | None = None) -> Sensit
     L = frequency_response(input_loop(loop, Ts), omega)
     n = loop.n
     I = np.eye(n)
-    S = np.array([np.linalg.inv(I + Lk) for Lk in L])
-    T = np.array([Lk @ Sk for Lk, Sk in zip(L, S)])
+    S = np.linalg.inv(I[None] + L)
+    T = L @ S
     sS = np.linalg.svd(S, compute_uv=False).T
     sT = np.linalg.svd(T, compute_uv=False).T
     iS, iT = int(np.argmax(sS[0])), int(np.argmax(sT[0]))

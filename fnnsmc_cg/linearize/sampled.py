@@ -52,8 +52,20 @@ def _zoh(loop: LinearLoop, Ts: float):
 
 
 def _rho(loop: LinearLoop, Ad: np.ndarray, Bd: np.ndarray, Ts: float) -> float:
-    Ak, By, Cz, Dy = loop.ctrl_lin.discrete(None if Ts == loop.ctrl_lin.Ts else Ts)
-    A = np.block([[Ad + Bd @ Dy, Bd @ Cz], [By, Ak]])
+    memo = loop._cache()
+    if "rho" not in memo:   # the controller's matrices, once per loop (the scan calls this ~100 times)
+        cl = loop.ctrl_lin
+        Ac, Byc, Cz, Dy = cl.continuous()
+        m, nz = 2 * loop.n, cl.nz
+        memo["rho"] = (cl.Ts, cl.Fz, cl.Fy, Ac, Byc, np.hstack([Dy, Cz]), np.eye(nz), np.zeros((m + nz, m + nz)))
+    Ts0, Fz, Fy, Ac, Byc, K, Iz, A = memo["rho"]
+    m = Ad.shape[0]
+    A[:m] = Bd @ K
+    A[:m, :m] += Ad
+    if Ts == Ts0:   # the controller as implemented (ControllerLinearization.discrete)
+        A[m:, :m], A[m:, m:] = Fy, Fz
+    else:
+        A[m:, :m], A[m:, m:] = Ts * Byc, Iz + Ts * Ac
     return float(np.max(np.abs(np.linalg.eigvals(A))))
 
 
