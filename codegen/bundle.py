@@ -433,6 +433,19 @@ def _range_text(lo: float, hi: float, lo_open: bool, inf_ok: bool, lit) -> str:
     return f"{left}, {right}"
 
 
+def _param_finite(controller: Controller) -> list[bool]:
+    """Per parameter: must it be finite (``param_finite``; without it: where the default is finite)."""
+    fin = np.asarray(getattr(controller, "param_finite", ()), dtype=bool)
+    if fin.shape != (len(controller.param_names),):
+        fin = np.isfinite(np.asarray(controller.p0, dtype=float))
+    return [bool(f) for f in fin]
+
+
+def _param_order(controller: Controller) -> list[tuple[int, int, bool]]:
+    """The cross-entry constraints ``(i, j, strict)`` of ``param_order``: ``p[i] < p[j]`` or ``<=``."""
+    return [(int(i), int(j), bool(st)) for i, j, st in getattr(controller, "param_order", ())]
+
+
 def _param_layout(controller: Controller, lit) -> dict[str, str]:
     """The ``<ctrl>_params`` struct: fields, defaults, the copy into the kernel's vector and its check."""
     names = controller.param_names
@@ -446,6 +459,7 @@ def _param_layout(controller: Controller, lit) -> dict[str, str]:
     def value(v: float) -> str:
         return lit(v) if np.isfinite(v) else ("-" if v < 0 else "") + huge
 
+    finite = _param_finite(controller)
     fields, access, used = [], [None] * len(names), set()
     for g, a, b in _groups(names):
         run = list(names[a:b + 1])
@@ -461,20 +475,18 @@ def _param_layout(controller: Controller, lit) -> dict[str, str]:
         for i, acc in entries:
             access[i] = acc
         meaning, unit = _group_meaning(kind_table, g, unit_in)
-        rng = sorted({_range_text(lo[i], hi[i], bool(lo_open[i]), not np.isfinite(p0[i]), lit)
+        rng = sorted({_range_text(lo[i], hi[i], bool(lo_open[i]), not finite[i], lit)
                       for i in range(a, b + 1)})
         default = ", ".join(value(v) for v in p0[a:b + 1]).replace(huge, "inf")
         doc = f"{meaning} [{unit}]; " if meaning else ""
         span = run[0] if a == b else f"{run[0]} .. {run[-1]}"
         fields.append(f"    {controller.name}_real {decl}  /* {span}: "
                       f"{doc}valid {' / '.join(rng)}; default {default} */")
-    index = {nm: i for i, nm in enumerate(names)}
+    finite = _param_finite(controller)
     twins = []
-    for i, nm in enumerate(names):  # a box X_min[j] < X_max[j] (or X_min < X_max) must not be empty
-        g, _, rest = nm.partition("[")
-        twin = g[:-4] + "_max" + (("[" + rest) if rest else "") if g.endswith("_min") else None
-        if twin in index:
-            twins.append(f"    ok &= v[{i}] < v[{index[twin]}];  /* {nm} < {twin} */")
+    for i, j, strict in _param_order(controller):
+        op = "<" if strict else "<="
+        twins.append(f"    ok &= v[{i}] {op} v[{j}];  /* {names[i]} {op} {names[j]} */")
 
     def rows(values) -> str:
         return ",\n".join("    " + ", ".join(values[i:i + 6]) for i in range(0, len(values), 6))
@@ -485,7 +497,7 @@ def _param_layout(controller: Controller, lit) -> dict[str, str]:
     big = lit(float(np.finfo(np.float32 if huge == "HUGE_VALF" else np.float64).max))
     checks = []
     for i in range(len(names)):
-        fin = np.isfinite(p0[i])
+        fin = finite[i]
         low = lit(lo[i]) if np.isfinite(lo[i]) else ("-" + big if fin else None)
         high = lit(hi[i]) if np.isfinite(hi[i]) else (big if fin else None)
         conds = ([f"(v[{i}] {'>' if lo_open[i] and np.isfinite(lo[i]) else '>='} {low})"] if low else []) \

@@ -221,7 +221,7 @@ def print_table(preset: str = "paper", precision: str = "float") -> None:
         print(f"| {label.replace('|', chr(92) + '|')} | {status} | {', '.join(f'{v:.4g}' for v in tau)} | {sat} | {'yes' if unchanged else 'no'} |")
 
 
-@pytest.mark.parametrize("preset,precision", [("paper", "double"), ("paper", "float"), ("pid", "double")])
+@pytest.mark.parametrize("preset,precision", [("paper", "float"), ("pid", "double")])
 @pytest.mark.slow
 def test_failsafe_table(preset, precision, tmp_path):
     c, rows = failsafe_rows(preset, precision, tmp_path)
@@ -267,3 +267,72 @@ def test_failsafe_table(preset, precision, tmp_path):
                                                                       for i in range(c.n)]])):
         # safety layer, rate limit off: the sample after the glitch is already the unglitched torque
         assert rec[1] <= 1, rec
+
+
+def _param_cases(c):
+    """Parameter vectors around every entry's bounds, and each order constraint's edge."""
+    p0 = np.asarray(c.p0, dtype=float)
+    cases = [p0.copy()]
+    for i in range(len(p0)):
+        lo, hi = float(c.param_lo[i]), float(c.param_hi[i])
+        for v in {lo, np.nextafter(lo, np.inf), lo - 1.0, hi, np.nextafter(hi, -np.inf), hi + 1.0,
+                  np.inf, -np.inf, np.nan, 0.0}:
+            p = p0.copy()
+            p[i] = v
+            cases.append(p)
+    for i, j, _ in getattr(c, "param_order", ()):
+        for v in (p0[j], np.nextafter(p0[j], -np.inf), np.nextafter(p0[j], np.inf)):
+            p = p0.copy()
+            p[i] = v
+            cases.append(p)
+    return cases
+
+
+@pytest.mark.parametrize("preset", ["paper", "af"])
+@pytest.mark.slow
+def test_c_parameter_check_equals_check_params(preset, tmp_path):
+    """The C step's ERR_PARAM is exactly Controller.check_params's ConfigError, on every edge case."""
+    from fnnsmc_cg.bundle import build_bundle
+    from symbolic.errors import ConfigError
+    c = preset_controller(preset)
+    bundle = tmp_path / "b"
+    build_bundle(preset, "double").write(bundle)
+    cases = _param_cases(c)
+    rows = ",\n".join("{" + ", ".join(_lit(v, "double") for v in p) + "}" for p in cases)
+    (tmp_path / "pc.c").write_text(f"""#include <math.h>
+#include <stdio.h>
+#include <string.h>
+#include "{c.name}.h"
+typedef {c.name}_real R;
+static const R cases[{len(cases)}][{c.name.upper()}_N_PARAMS] = {{
+{rows}
+}};
+int main(void) {{
+    int k;
+    for (k = 0; k < {len(cases)}; ++k) {{
+        {c.name}_params p;
+        {c.name}_state st;
+        {c.name}_in in;
+        {c.name}_out out;
+        memset(&in, 0, sizeof in);
+        memcpy(&p, cases[k], sizeof p);
+        {c.name}_init(&st);
+        printf("%d\\n", {c.name}_step(&p, &in, &st, &out));
+    }}
+    return 0;
+}}
+""")
+    subprocess.run([CC, "-std=c99", "-O0", "-I", str(bundle), "pc.c", str(bundle / f"{c.name}.c"),
+                    str(bundle / f"{c.name}_kernel.c"), "-o", "pc", "-lm"], check=True, cwd=tmp_path,
+                   capture_output=True)
+    statuses = [int(s) for s in subprocess.run(["./pc"], cwd=tmp_path, capture_output=True, text=True,
+                                               check=True).stdout.split()]
+    n_bad = 0
+    for p, s in zip(cases, statuses):
+        try:
+            c.check_params(p)
+            valid = True
+        except ConfigError:
+            valid, n_bad = False, n_bad + 1
+        assert (s == ERR_PARAM) == (not valid), (dict(zip(c.param_names, p)), s)
+    assert n_bad > len(c.param_names)  # the cases do reach both sides

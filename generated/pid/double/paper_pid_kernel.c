@@ -29,8 +29,6 @@ extern "C" {
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_fabs CASADI_PREFIX(fabs)
-#define casadi_fmax CASADI_PREFIX(fmax)
-#define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
@@ -43,24 +41,6 @@ static casadi_real casadi_fabs(casadi_real x) {
   return x>0 ? x : -x;
 #else
   return fabs(x);
-#endif
-}
-
-static casadi_real casadi_fmax(casadi_real x, casadi_real y) {
-/* Pre-c99 compatibility */
-#if __STDC_VERSION__ < 199901L
-  return x>y ? x : y;
-#else
-  return fmax(x, y);
-#endif
-}
-
-static casadi_real casadi_fmin(casadi_real x, casadi_real y) {
-/* Pre-c99 compatibility */
-#if __STDC_VERSION__ < 199901L
-  return x<y ? x : y;
-#else
-  return fmin(x, y);
 #endif
 }
 
@@ -87,7 +67,7 @@ static const casadi_int casadi_s4[3] = {6, 1, 1};
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15;
+  casadi_real a12, a13, a14, a15, a16, a17;
   a00=arg[7][7];
   a01=arg[6][2];
   a02=arg[7][9];
@@ -193,23 +173,39 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a07!=0||a12!=0);
   a12=(a07!=0?a08:0);
   a02=(a07==0);
-  a04=(a03*a06);
-  a08=(a08+a04);
   a04=arg[7][13];
-  a15=(-a04);
-  a08=casadi_fmax(a08,a15);
-  a08=casadi_fmin(a08,a04);
-  a08=(a02!=0?a08:0);
-  a12=(a12+a08);
+  a15=(a03*a06);
+  a08=(a08+a15);
+  a15=(a04<a08);
+  a16=(a15!=0?a04:0);
+  a15=(a15==0);
+  a04=(-a04);
+  a17=(a08<a04);
+  a04=(a17!=0?a04:0);
+  a17=(a17==0);
+  a17=(a17!=0?a08:0);
+  a04=(a04+a17);
+  a15=(a15!=0?a04:0);
+  a16=(a16+a15);
+  a16=(a02!=0?a16:0);
+  a12=(a12+a16);
   res[1][0]=a12;
   a07=(a07!=0?a13:0);
+  a12=arg[7][14];
   a03=(a03*a11);
   a13=(a13+a03);
-  a03=arg[7][14];
-  a12=(-a03);
-  a13=casadi_fmax(a13,a12);
-  a13=casadi_fmin(a13,a03);
-  a02=(a02!=0?a13:0);
+  a03=(a12<a13);
+  a16=(a03!=0?a12:0);
+  a03=(a03==0);
+  a12=(-a12);
+  a15=(a13<a12);
+  a12=(a15!=0?a12:0);
+  a15=(a15==0);
+  a15=(a15!=0?a13:0);
+  a12=(a12+a15);
+  a03=(a03!=0?a12:0);
+  a16=(a16+a03);
+  a02=(a02!=0?a16:0);
   a07=(a07+a02);
   res[1][1]=a07;
   res[1][2]=a01;
