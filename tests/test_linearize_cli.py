@@ -102,7 +102,8 @@ def test_parse_gains_sets_run_time_parameters_and_names_bad_ones():
     assert p[names.index("Ki[0]")] == ctrl.p0[names.index("Ki[0]")]
     assert L.parse_gains(ctrl, None) is None
     for bad, match in [(["Kp"], "--gain: expected NAME=VALUE"), (["Kp=x"], "--gain: expected numbers after Kp="),
-                       (["Ts=0.002"], "--gain: the sample time is --Ts"), (["Zz=1"], "--gain: .*'Zz' is not a parameter"),
+                       (["Ts=0.002"], "--gain: the sample time is --Ts"),
+                       (["Zz=1"], "--gain: .*'Zz' is not a parameter"),
                        (["Kp=-1"], "--gain: .*Kp\\[0\\] = -1.0 is outside its valid range")]:
         with pytest.raises(ConfigError, match=match):
             L.parse_gains(ctrl, bad)

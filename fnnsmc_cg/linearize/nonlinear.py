@@ -177,7 +177,8 @@ def closed_loop_system(loop: LinearLoop, *, sampled: bool = False, smooth: bool 
         ctrl = loop.controller_obj
         if not sampled or "Ts" not in ctrl.param_names:
             raise ConfigError("Ts: expected only for a sampled loop whose controller has the run-time parameter Ts, "
-                              f"got Ts = {Ts!r} (sampled={sampled}, parameters: {', '.join(ctrl.param_names) or 'none'})")
+                              f"got Ts = {Ts!r} (sampled={sampled}, "
+                              f"parameters: {', '.join(ctrl.param_names) or 'none'})")
         dt = float(check_positive("Ts", Ts, ConfigError))
         p = np.array(ctrl.p0 if loop.params is None else loop.params, float)
         p[ctrl.param_names.index("Ts")] = dt
