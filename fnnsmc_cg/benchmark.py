@@ -141,13 +141,22 @@ def _recorded_inputs(ctrl, sc, plant=None, samples: int = C_SAMPLES) -> tuple:
     return rec, state0
 
 
+def _c_literal(v: float) -> str:
+    if np.isnan(v):
+        return "NAN"
+    if np.isinf(v):
+        return "INFINITY" if v > 0 else "-INFINITY"   # e.g. a rate limit that is off
+    return repr(float(v))
+
+
 def _c_table(name: str, a) -> str:
-    vals = ",".join(repr(float(v)) for v in np.ravel(a))
+    vals = ",".join(_c_literal(float(v)) for v in np.ravel(a))
     return f"static const double {name}[{max(1, np.size(a))}] = {{{vals}}};"
 
 
 _API_MAIN = r"""
 #define _POSIX_C_SOURCE 199309L
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <time.h>
@@ -199,6 +208,7 @@ int main(int argc, char **argv) {
 
 _KERNEL_MAIN = r"""
 #define _POSIX_C_SOURCE 199309L
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -499,7 +509,8 @@ def paper_times(rounds: int = 1) -> dict:
     Returns
     -------
     dict
-        ``paper_cold_s``, ``paper_warm_s`` (stats in s).
+        ``paper_cold_s``, ``paper_warm_s`` (stats in s), or ``{"error": message}`` when the run
+        fails (its last stderr line).
     """
     s = {"paper_cold_s": [], "paper_warm_s": []}
     for _ in range(rounds):
@@ -507,8 +518,11 @@ def paper_times(rounds: int = 1) -> dict:
             env = dict(os.environ, FNNSMC_CACHE_DIR=str(Path(tmp) / "cache"))
             for key in ("paper_cold_s", "paper_warm_s"):
                 t0 = time.perf_counter()
-                subprocess.run([sys.executable, "-m", "fnnsmc_cg", "paper", "--out", str(Path(tmp) / "out")],
-                               check=True, env=env, capture_output=True, text=True)
+                done = subprocess.run([sys.executable, "-m", "fnnsmc_cg", "paper", "--out", str(Path(tmp) / "out")],
+                                      env=env, capture_output=True, text=True)
+                if done.returncode != 0:   # the paper run's own failure: reported, the other figures kept
+                    tail = (done.stderr.strip().splitlines() or ["(no message)"])[-1]
+                    return {"error": f"fnnsmc-cg paper exited with {done.returncode}: {tail}"}
                 s[key].append(time.perf_counter() - t0)
     return {k: stat(v) for k, v in s.items()}
 
@@ -520,7 +534,7 @@ def _fnn_rules(m: int):
 
 
 def run_bench(*, quick: bool = False, rules=(25, 100, 225, 625), robots=("paper", "planar3", "ur5", "panda"),
-              paper: bool = False, progress=None) -> dict:
+              paper: bool = False, progress=None, checkpoint=None) -> dict:
     """Run the benchmark and return the JSON document (see :func:`cli_bench`).
 
     Parameters
@@ -535,6 +549,8 @@ def run_bench(*, quick: bool = False, rules=(25, 100, 225, 625), robots=("paper"
         Also time ``fnnsmc-cg paper`` cold and warm (about a minute).
     progress : callable, optional
         ``progress(message)`` before each part.
+    checkpoint : callable, optional
+        ``checkpoint(doc)`` after each part (the CLI writes the JSON so far: a long run keeps what it measured).
 
     Returns
     -------
@@ -546,6 +562,7 @@ def run_bench(*, quick: bool = False, rules=(25, 100, 225, 625), robots=("paper"
         sections ``step``, ``rollout``, ``build``, ``fnn_rules``, ``joints`` (and ``paper``).
     """
     say = progress or (lambda msg: None)
+    save = checkpoint or (lambda d: None)
     rules = tuple(rules)
     for k in rules:
         if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1 or int(round(k ** 0.5)) ** 2 != k:
@@ -584,14 +601,18 @@ def run_bench(*, quick: bool = False, rules=(25, 100, 225, 625), robots=("paper"
         "rollout_speedup_vs_vm": med(ro["vm_loop"]) / med(ro["c_loop"]),
         "simulate_call_ms_c": med(ro["c_call"]), "simulate_call_ms_c_cpu": med(ro["c_call_cpu"]),
     })
+    save(doc)
     if not quick:
         doc["fnn_rules"] = {}
         for k in rules:
             m = int(round(k ** 0.5))
             say(f"step: FNN-SMC with {k} rules")
             ck = _fnn_rules(m)
-            doc["fnn_rules"][str(k)] = {"c": c_step_ns(ck, rounds=2, reps=r["c_reps"], calls=max(200, r["c_calls"] // m)),
+            # gcc only: clang -O2 takes minutes on the 625-rule kernel (one function of 14k lines)
+            doc["fnn_rules"][str(k)] = {"c": c_step_ns(ck, rounds=2, reps=r["c_reps"], calls=max(200, r["c_calls"] // m),
+                                                       compiler_names=("gcc",)),
                                         "python": python_step_us(ck, rounds=3, number=max(10, r["py_number"] // m))}
+            save(doc)
         doc["joints"] = {}
         for name in robots:
             say(f"step: FNN-SMC on {name}")
@@ -601,9 +622,11 @@ def run_bench(*, quick: bool = False, rules=(25, 100, 225, 625), robots=("paper"
                 cj = presets.controller_for("fnnsmc", name)
                 sc = get_scenario("sine", robot=name)
             doc["joints"][name] = {"n": cj.n, "c": c_step_ns(cj, sc, rounds=2, reps=r["c_reps"], calls=r["c_calls"] // 5)}
+            save(doc)
         if paper:
             say("fnnsmc-cg paper, cold and warm")
             doc["paper"] = paper_times()
+    save(doc)
     return doc
 
 
@@ -659,7 +682,9 @@ def bench_table(doc: dict) -> str:
     for k, label in (("build_s", "symbolic controller build"), ("codegen_s", "C generation of the chunk"),
                      ("compile_cold_s", "compile, empty cache"), ("compile_warm_s", "compile, cache hit")):
         lines.append(f"| {label} | {_fmt(b[k])} |")
-    if "paper" in doc:
+    if "paper" in doc and "error" in doc["paper"]:
+        lines.append(f"| fnnsmc-cg paper | failed: {doc['paper']['error']} |")
+    elif "paper" in doc:
         for k, label in (("paper_cold_s", "fnnsmc-cg paper, empty cache"), ("paper_warm_s", "fnnsmc-cg paper, warm")):
             lines.append(f"| {label} | {_fmt(doc['paper'][k])} |")
     if doc.get("fnn_rules"):
@@ -721,7 +746,8 @@ def cli_bench(args) -> int:
     """
     t0 = time.perf_counter()
     doc = run_bench(quick=args.quick, rules=tuple(args.rules), robots=tuple(args.robots), paper=args.paper,
-                    progress=lambda msg: print(f"bench: {msg} ...", file=sys.stderr, flush=True))
+                    progress=lambda msg: print(f"bench: {msg} ...", file=sys.stderr, flush=True),
+                    checkpoint=(lambda d: write_json(args.json, d)) if args.json else None)
     doc["elapsed_s"] = time.perf_counter() - t0
     print(bench_table(doc))
     print(f"\n(bench: {doc['elapsed_s']:.1f} s wall; every figure a median of repeats, [min, max]; "
