@@ -357,8 +357,9 @@ def main(argv=None) -> int:
     Returns
     -------
     int
-        The handler's exit code (0 on success), 2 after bad input, a toolkit error or an
-        ``OSError``, 130 after Ctrl-C, 141 after a broken stdout pipe.
+        The handler's exit code (0 on success, 3 when a simulation of ``simulate`` or ``paper``
+        diverged: :data:`fnnsmc_cg.simulate.EXIT_DIVERGED`), 2 after bad input, a toolkit error or
+        an ``OSError``, 130 after Ctrl-C, 141 after a broken stdout pipe.
 
     Raises
     ------

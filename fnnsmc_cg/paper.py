@@ -34,7 +34,7 @@ import numpy as np
 
 from symbolic import paper_data
 from symbolic.errors import ConfigError, check_duration
-from symbolic.jsonable import write_json
+from symbolic.jsonable import jsonable, write_json
 
 from . import presets
 from .bundle import build_bundle
@@ -262,12 +262,18 @@ def _study_table(run: PaperRun) -> str:
 
 
 def _write_metrics(run: PaperRun) -> None:
-    """``metrics.csv`` (one row per value; a non-finite value is an empty cell) and ``metrics.json``."""
+    """``metrics.csv`` (one row per value; a non-finite value is an empty cell) and ``metrics.json``.
+
+    ``metrics.json``: ``{"metrics": {scenario: {controller: {window: {metric: [per joint]}}}},
+    "diverged": {scenario: {controller: null or {"t", "reason", "signal"}}}, "settings": ...}``.
+    """
     rows = []
-    doc = {}
+    doc, diverged = {}, {}
     for (sc, c, w), met in run.metrics.items():
         wname = "whole" if w is None else f"t>={w[0]:g}"
         doc.setdefault(sc, {}).setdefault(c, {})[wname] = met.to_dict()
+        if w is None:
+            diverged.setdefault(sc, {})[c] = jsonable(met.diverged)
         for name in METRIC_NAMES:
             for j, v in enumerate(getattr(met, name)):
                 rows.append([sc, c, wname, name, j + 1, repr(v) if math.isfinite(v) else ""])
@@ -278,18 +284,25 @@ def _write_metrics(run: PaperRun) -> None:
         wr.writerows(rows)
     run.files.append(p)
     run.files.append(write_json(run.out / "metrics.json",
-                                {"metrics": doc, "settings": next(iter(run.metrics.values())).settings()}))
+                                {"metrics": doc, "diverged": diverged,
+                                 "settings": next(iter(run.metrics.values())).settings()}))
 
 
 def _metrics_table(run: PaperRun, scenario: str, window=None) -> str:
     cols = ("rms_error", "max_error_last_half", "settling_time", "rms_torque", "max_torque", "chattering_index",
             "hf_energy_fraction")
-    head = "| controller | " + " | ".join(cols) + " |"
-    lines = [head, "|" + "---|" * (len(cols) + 1)]
+    head = "| controller | " + " | ".join(cols) + " | diverged |"
+    lines = [head, "|" + "---|" * (len(cols) + 2)]
     for c in CONTROLLERS:
         met = run.metrics[(scenario, c, window)]
-        lines.append(f"| {label(c)} | " + " | ".join(fmt_joints(getattr(met, k)) for k in cols) + " |")
+        lines.append(f"| {label(c)} | " + " | ".join(fmt_joints(getattr(met, k)) for k in cols) + f" | "
+                     f"{_diverged_text(met.diverged)} |")
     return "\n".join(lines)
+
+
+def _diverged_text(diverged) -> str:
+    """The report's ``diverged`` cell: ``no``, or the time and reason of the first diverged sample."""
+    return "no" if diverged is None else f"t = {diverged['t']:g} s ({diverged['reason']})"
 
 
 def _controller_params() -> dict:
@@ -592,7 +605,9 @@ def cli_paper(args) -> int:
     Returns
     -------
     int
-        0 (the job ran; claims that do not hold are findings, not errors).
+        0 (the job ran; claims that do not hold are findings, not errors), or
+        :data:`fnnsmc_cg.simulate.EXIT_DIVERGED` (3) when a run of the comparison diverged (the
+        outputs are written; the report's ``diverged`` column says which and when).
 
     Raises
     ------
@@ -609,4 +624,11 @@ def cli_paper(args) -> int:
         verdict = ", ".join(f"{k}: {'yes' if v else 'no'}" for k, v in cl.verdicts.items())
         print(f"  {'holds         ' if cl.holds else 'not reproduced'}  {cl.text} ({verdict})")
     print(f"report: {run.out / 'report.md'}")
+    bad = [(sc, c) for (sc, c, w), met in run.metrics.items() if w is None and met.diverged is not None]
+    if bad:
+        from .simulate import EXIT_DIVERGED
+        sc, c = bad[0]
+        sys.stderr.write(f"fnnsmc-cg paper: {len(bad)} run(s) diverged, first {label(c)} in {sc} at "
+                         f"t = {run.metrics[(sc, c, None)].diverged['t']:g} s (report.md, column diverged)\n")
+        return EXIT_DIVERGED
     return 0

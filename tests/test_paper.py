@@ -92,3 +92,24 @@ def test_paper_out_is_a_file(tmp_path, capsys):
     assert cli.main(["paper", "--out", str(f)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "out: expected a directory" in err
+
+
+def test_cli_paper_exits_3_with_one_line_when_a_run_diverged(monkeypatch, capsys, tmp_path):
+    """A diverged run of the comparison is a result (report column), and the exit code says so."""
+    from types import SimpleNamespace
+
+    from fnnsmc_cg import paper
+    from fnnsmc_cg.simulate import EXIT_DIVERGED
+    ok = SimpleNamespace(diverged=None)
+    bad = SimpleNamespace(diverged={"t": 0.25, "reason": "non-finite", "signal": "q"})
+    fake = SimpleNamespace(n_files=0, out=tmp_path, timings={"total": 0.0}, claims=[],
+                           metrics={("nominal", "pid", None): ok, ("payload", "af", None): bad,
+                                    ("payload", "af", (3.0, None)): bad})
+    monkeypatch.setattr(paper, "run_paper", lambda *a, **k: fake)
+    args = SimpleNamespace(out=str(tmp_path), backend="c", duration=None)
+    assert paper.cli_paper(args) == EXIT_DIVERGED == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["fnnsmc-cg paper: 1 run(s) diverged, first AF in payload at t = 0.25 s (report.md, column diverged)"]
+    fake.metrics.pop(("payload", "af", None))
+    fake.metrics.pop(("payload", "af", (3.0, None)))
+    assert paper.cli_paper(args) == 0
