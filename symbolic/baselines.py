@@ -473,7 +473,7 @@ def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "
     else:
         tau = rnea_mcg(model.chain, sym.q, v, sym.qdot) + model.F(sym.qdot)
     safe = safety_layer(sf, tau, tau_prev, e, Ts)
-    z_next = ca.if_else(safe.pause, z, ca.fmin(ca.fmax(z + Ts * e, -sf.int_max), sf.int_max))
+    z_next = ca.if_else(safe.pause, z, clamp(z + Ts * e, -sf.int_max, sf.int_max))
     names = [f"int_e[{i}]" for i in range(n)] + [f"tau_prev[{i}]" for i in range(n)]
     log_names = [f"e[{i}]" for i in range(n)] + [f"edot[{i}]" for i in range(n)] + [f"sat[{i}]" for i in range(n)]
     params = {"Kp": gains.Kp, "Kd": gains.Kd, "Ki": gains.Ki, "Ts": gains.Ts, "model": model.name}

@@ -869,7 +869,7 @@ def pid_controller(gains: PIDGains, name: str = "pid", limits: SafetyLimits | No
     edot = sym.qdot_des - sym.qdot
     z, tau_prev = sym.state[:n], sym.state[n:]
     safe = safety_layer(sf, Kp * e + Ki * z + Kd * edot, tau_prev, e, Ts)
-    z_next = ca.if_else(safe.pause, z, ca.fmin(ca.fmax(z + Ts * e, -sf.int_max), sf.int_max))
+    z_next = ca.if_else(safe.pause, z, clamp(z + Ts * e, -sf.int_max, sf.int_max))
     names = [f"int_e[{i}]" for i in range(n)] + [f"tau_prev[{i}]" for i in range(n)]
     log_names = [f"e[{i}]" for i in range(n)] + [f"edot[{i}]" for i in range(n)] + [f"sat[{i}]" for i in range(n)]
     ok = ca.logic_and(_all(ca.fabs(z) <= sf.int_max), _all(is_finite(tau_prev)))

@@ -103,7 +103,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .controller import (NOMINAL_FORMS, STATE_CHECK_RTOL, Controller, ParamBuilder, SafetyLimits, declare_safety,
+from .controller import (NOMINAL_FORMS, STATE_CHECK_RTOL, Controller, ParamBuilder, SafetyLimits, clamp, declare_safety,
                          is_finite, make_controller, resolve_nominal, safety_layer, step_symbols)
 from .controller import _all
 from .errors import (ConfigError, check_c_name, check_choice, check_finite, check_instance, check_model,
@@ -1095,7 +1095,7 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
     sf = declare_safety(pb, limits, n, model_tau_max=model.tau_max, int_gain=gains.P, int_name="sigma_max")
     safe = safety_layer(sf, terms.tau, tau_prev, terms.e, gv.Ts)
     hold = lambda old, new: ca.if_else(safe.pause, old, new)  # noqa: E731 - paused: the state kept
-    sigma_next = hold(sigma, ca.fmin(ca.fmax(up.sigma_next, -sf.int_max), sf.int_max))   # anti-windup
+    sigma_next = hold(sigma, clamp(up.sigma_next, -sf.int_max, sf.int_max))   # anti-windup
     ok = ca.logic_and(_all(ca.fabs(sigma) <= sf.int_max), _all(is_finite(tau_prev)))
     if network is None:
         state_next = ca.vertcat(sigma_next, safe.tau)
