@@ -244,7 +244,7 @@ class BatchRollout:
         return self._mapped[B]
 
     # -- evaluation ----------------------------------------------------------------------------
-    def _columns(self, name: str, value, default, rows: int, B: int | None) -> np.ndarray:
+    def _columns(self, name: str, value, default, rows: int, B: int | None, finite: bool = True) -> np.ndarray:
         a = np.array(default if value is None else value, dtype=float)
         if a.ndim == 1:
             a = a[None, :]
@@ -252,7 +252,7 @@ class BatchRollout:
             raise ConfigError(f"{name}: expected shape ({rows},) or (B, {rows}), got {np.shape(value)}")
         if B is not None and a.shape[0] not in (1, B):
             raise ConfigError(f"{name}: expected {B} rows like the other inputs, got {a.shape[0]}")
-        if not np.all(np.isfinite(a)):
+        if finite and not np.all(np.isfinite(a)):
             raise ConfigError(f"{name}: expected finite numbers, got {value!r}")
         return a
 
@@ -286,7 +286,8 @@ class BatchRollout:
             raise ConfigError(f"params: the controller {ctrl.name!r} takes no run-time parameters")
         th = self._columns("theta", theta, self.theta0, 3, None)
         xs = self._columns("x0", x0, self.scenario.x0, 2 * n, None)
-        ps = self._columns("params", params, ctrl.p0, len(ctrl.p0), None) if ctrl.has_params else None
+        # params may hold inf (a limit that is off): their ranges are checked by ctrl.check_params below
+        ps = self._columns("params", params, ctrl.p0, len(ctrl.p0), None, finite=False) if ctrl.has_params else None
         B = max(th.shape[0], xs.shape[0], 1 if ps is None else ps.shape[0])
         th = self._columns("theta", th, None, 3, B)
         xs = self._columns("x0", xs, None, 2 * n, B)
@@ -294,7 +295,7 @@ class BatchRollout:
         # argument is a C-contiguous (B, rows) or (B, K, rows) array, so nothing is converted per chunk
         extra = [np.array(np.broadcast_to(th, (B, 3)), order="C")]
         if ctrl.has_params:
-            ps = self._columns("params", ps, None, len(ctrl.p0), B)
+            ps = self._columns("params", ps, None, len(ctrl.p0), B, finite=False)
             for row in ps:
                 ctrl.check_params(row)
             if "Ts" in ctrl.param_names and np.any(ps[:, ctrl.param_names.index("Ts")] != self.Ts):
