@@ -601,7 +601,7 @@ def _tracking_response(A, B, C, D, n: int, omega: np.ndarray, dt: float) -> np.n
     return (H[:, i, i] + jw[:, None] * H[:, i, n + i] - (omega ** 2)[:, None] * H[:, i, 2 * n + i]).T
 
 
-def tracking_bandwidth(loop: LinearLoop, Ts: float | None = None, *, n_grid: int = 2000) -> Tracking:
+def tracking_bandwidth(loop: LinearLoop, Ts: float | None = None, *, n_grid: int = 1000) -> Tracking:
     """Tracking bandwidth per joint from the reference channels of the closed loop.
 
     Parameters

@@ -439,15 +439,25 @@ def closed_matrices(plant_lin: linear.PlantLinearization, ctrl_lin: linear.Contr
         Ap, BE = zoh(Ap, np.hstack([Bp, Ep]), Ts)
         Bp, Ep = BE[:, :n], BE[:, n:]
     Ak, Bk, Ck, Dk = _ctrl_matrices(ctrl_lin, Ts)
-    nz = Ak.shape[0]
-    Dy, Dr = Dk[:, :2 * n], Dk[:, 2 * n:]
-    By, Br = Bk[:, :2 * n], Bk[:, 2 * n:]
-    A = np.block([[Ap + Bp @ Dy, Bp @ Ck], [By, Ak]])
-    B = np.block([[Ep, Bp @ Dr], [np.zeros((nz, n)), Br]])
-    sel_q = np.hstack([np.eye(n), np.zeros((n, n + nz))])
-    C = np.vstack([-sel_q, np.hstack([Dy, Ck]), sel_q])
+    nz, m = Ak.shape[0], 2 * n
+    Dy, Dr = Dk[:, :m], Dk[:, m:]
+    A = np.empty((m + nz, m + nz))
+    A[:m, :m] = Ap + Bp @ Dy
+    A[:m, m:] = Bp @ Ck
+    A[m:, :m] = Bk[:, :m]
+    A[m:, m:] = Ak
+    B = np.zeros((m + nz, 4 * n))
+    B[:m, :n] = Ep
+    B[:m, n:] = Bp @ Dr
+    B[m:, n:] = Bk[:, m:]
+    C = np.zeros((3 * n, m + nz))
+    i = np.arange(n)
+    C[i, i] = -1.0                      # e = q_des - q
+    C[n:2 * n, :m] = Dy
+    C[n:2 * n, m:] = Ck
+    C[2 * n + i, i] = 1.0               # q
     D = np.zeros((3 * n, 4 * n))
-    D[:n, n:2 * n] = np.eye(n)          # e = q_des - q
+    D[i, n + i] = 1.0                   # e = q_des - q
     D[n:2 * n, n:] = Dr                 # tau feeds through the reference
     return A, B, C, D
 

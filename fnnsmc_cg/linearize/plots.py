@@ -213,8 +213,9 @@ def _tick_text(v: float, _pos=None) -> str:
 def plot_overview(loop: LinearLoop, axs=None):
     """One figure of a loop: ``|L_j|`` and phase of every joint's broken loop, S/T singular values, poles.
 
-    Drawn with plain Matplotlib on the exact frequency response (no minor ticks), so that the
-    ``fnnsmc-cg paper`` report needs one quick figure per controller.
+    Drawn with plain Matplotlib on the exact frequency response, with few ticks, no minor ticks
+    and no legends (the figures go in the titles), so that the ``fnnsmc-cg paper`` report needs one
+    quick figure per controller.
 
     Parameters
     ----------
@@ -228,40 +229,52 @@ def plot_overview(loop: LinearLoop, axs=None):
     list of matplotlib.lines.Line2D
         Every line drawn.
     """
-    from matplotlib.ticker import FuncFormatter, NullLocator  # lazy: matplotlib only for plots
+    # lazy: matplotlib only for plots
+    from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, MaxNLocator, NullLocator
 
     if axs is None:
         _fig, axs = _new_axes(2, 2, (9.6, 6.4))
     axs = np.asarray(axs).reshape(2, 2)
-    w = np.logspace(-3, 5, 500)
+    w = np.logspace(-3, 5, 400)
     lines = []
     ms = joint_margins(loop, disk=False)
     for j in range(loop.n):
         H = frequency_response(broken_loop(loop, j), w)[:, 0, 0]
-        pm = ms[j].phase_margin_deg
-        lines += axs[0, 0].semilogx(w, 20 * np.log10(np.abs(H)), lw=1, label=f"L{j}: PM {pm:.4g} deg")
+        lines += axs[0, 0].semilogx(w, 20 * np.log10(np.abs(H)), lw=1)
         lines += axs[1, 0].semilogx(w, np.degrees(np.unwrap(np.angle(H))), lw=1)
+    pms = ", ".join(f"{m.phase_margin_deg:.4g}" for m in ms)
     axs[0, 0].axhline(0, color="k", lw=0.5)
     axs[0, 0].set_ylabel("|L_j| [dB]")
-    axs[0, 0].legend(fontsize=8)
+    axs[0, 0].set_title(f"{loop.controller} ({loop.friction}, {loop.robust}): L_j, PM {pms} deg", fontsize=9)
     axs[1, 0].axhline(-180, color="k", lw=0.5)
     axs[1, 0].set_ylabel("phase L_j [deg]")
     axs[1, 0].set_xlabel("omega [rad/s]")
     sens = sensitivity(loop, omega=w)
-    lines += axs[0, 1].loglog(w, sens.sigma_S[0], "C0", lw=1, label=f"max sigma(S), Ms = {sens.Ms:.3g}")
-    lines += axs[0, 1].loglog(w, sens.sigma_T[0], "C1", lw=1, label=f"max sigma(T), Mt = {sens.Mt:.3g}")
-    axs[0, 1].legend(fontsize=8)
+    lines += axs[0, 1].loglog(w, sens.sigma_S[0], "C0", lw=1)
+    lines += axs[0, 1].loglog(w, sens.sigma_T[0], "C1", lw=1)
+    axs[0, 1].set_title(f"max sigma of S (blue, Ms = {sens.Ms:.3g}) and T (orange, Mt = {sens.Mt:.3g})", fontsize=9)
     axs[0, 1].set_xlabel("omega [rad/s]")
-    lines += plot_poles(loop, axs[1, 1])
-    axs[1, 1].set_title("closed-loop poles [rad/s]", fontsize=9)
+    p = closed_loop_poles(loop)
+    lines += axs[1, 1].plot(p.real, p.imag, "x", ms=8)
+    axs[1, 1].set_xscale("symlog", linthresh=1e-2)
+    lo = math.floor(math.log10(max(-p.real.min(), 1e-2)))
+    axs[1, 1].xaxis.set_major_locator(FixedLocator([-(10.0 ** k) for k in range(lo, -2, -2)] + [0.0]))
+    axs[1, 1].axvline(0, color="k", lw=0.5)
+    axs[1, 1].set_xlabel("Re [rad/s]")
+    axs[1, 1].set_ylabel("Im [rad/s]")
+    axs[1, 1].set_title("closed-loop poles", fontsize=9)
     plain = FuncFormatter(_tick_text)   # plain tick labels: mathtext (10^k) costs more than the rest of the figure
     for a in axs.ravel():
+        if a.get_xscale() == "log":
+            a.xaxis.set_major_locator(LogLocator(numticks=5))
+        if a.get_yscale() == "log":
+            a.yaxis.set_major_locator(LogLocator(numticks=5))
+        elif a is not axs[1, 1]:
+            a.yaxis.set_major_locator(MaxNLocator(5))
         for axis in (a.xaxis, a.yaxis):
             axis.set_minor_locator(NullLocator())
             axis.set_major_formatter(plain)
         a.grid(True, lw=0.3)
-    axs[0, 0].set_title(f"{loop.controller} ({loop.friction}, {loop.robust}): loops broken at each torque input",
-                        fontsize=9)
     return lines
 
 
