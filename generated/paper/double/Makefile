@@ -7,7 +7,7 @@
 #   make arm-toolchain   install gcc-arm-none-eabi with apt-get when it is missing (as root)
 #   make bench      host nanoseconds per paper_fnnsmc_step (and the kernel alone), gcc -O2
 #   make fuzz       libFuzzer + ASan + UBSan on paper_fnnsmc_step for FUZZ_SECONDS (clang)
-#   make pil        processor-in-the-loop under QEMU (float bundles with pil.mk)
+#   make pil        processor-in-the-loop under QEMU (pil.mk: in float bundles; python -m codegen.pil . adds it)
 #   make clean
 #
 # Precision: double.  Everything is built into $(BUILD)/.
@@ -79,6 +79,7 @@ fuzz: $(BUILD)/fuzz
 	$(BUILD)/fuzz -max_total_time=$(FUZZ_SECONDS) -runs=$(FUZZ_RUNS) -seed=1 -print_final_stats=1 $(BUILD)/corpus
 
 pil:
+	@test -f pil.mk || { echo "pil.mk is missing: python -m codegen.pil . adds the processor-in-the-loop files"; exit 2; }
 	$(MAKE) -f pil.mk pil
 
 arm-toolchain:
