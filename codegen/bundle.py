@@ -813,6 +813,7 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     CTRL = ctrl.upper()
     if n > 32:
         raise ConfigError(f"controller: expected at most 32 joints (out.sat is a 32-bit mask), got {n}")
+    built_in = not controller.has_params
     controller = _with_params(controller)
     _check_param_fields(controller)
     kernel = kernel_function(controller, params_input=True)
@@ -836,6 +837,8 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
                   n_state=controller.n_state, n_log=controller.n_log, n_params=len(names), Ts=lit(Ts0),
                   kernel=kernel.name(), scenario=scenario, duration=repr(duration))
     desc = f"discrete-time {controller.kind} controller step, {controller.n_state} states, {n} joints"
+    if built_in:
+        desc += ".\n * Its step has its gains built in: the one parameter, Ts, is range-checked but not used"
     params = _param_layout(controller, lit)
     files[f"{ctrl}.h"] = _render("controller.h.in", dict(
         common, description=desc, state_table=state_table, state_defines=state_defines, log_table=log_table,
