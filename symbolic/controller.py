@@ -599,6 +599,19 @@ class SafetyLimits:
     e_max: object = math.inf
     int_max: object = None
 
+    def __post_init__(self):
+        for k in ("tau_max", "dtau_max", "e_max", "int_max"):
+            value = getattr(self, k)
+            if value is None and k in ("tau_max", "int_max"):
+                continue
+            try:
+                v = np.asarray(value, dtype=float)
+            except (TypeError, ValueError):
+                v = np.full(1, np.nan)
+            if v.ndim > 1 or v.size == 0 or np.any(np.isnan(v)) or np.any(v < 0) or isinstance(value, (str, bool)):
+                raise ConfigError(f"limits.{k}: expected a number >= 0 (inf = off) or one per joint, got {value!r}")
+            object.__setattr__(self, k, float(v) if v.ndim == 0 else tuple(map(float, v)))
+
     def resolve(self, n: int, model_tau_max=None, int_gain=None) -> dict:
         """The four limits as n-tuples (the defaults filled in).
 

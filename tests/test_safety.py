@@ -232,9 +232,11 @@ def test_state_check_of_the_other_controllers():
 
 
 def test_limits_are_validated():
-    with pytest.raises(ConfigError, match=r"limits\.tau_max: expected a number >= 0 \(inf = off\) or 2 of them"):
-        presets.paper_pid(limits=SafetyLimits(tau_max=-1.0))
-    with pytest.raises(ConfigError, match=r"limits\.e_max: expected a number >= 0 .* got \[1\.0, 2\.0, 3\.0\]"):
+    with pytest.raises(ConfigError, match=r"limits\.tau_max: expected a number >= 0 \(inf = off\) or one per joint"):
+        SafetyLimits(tau_max=-1.0)
+    with pytest.raises(ConfigError, match=r"limits\.dtau_max: expected a number >= 0 .* got 'fast'"):
+        SafetyLimits(dtau_max="fast")
+    with pytest.raises(ConfigError, match=r"limits\.e_max: expected a number >= 0 \(inf = off\) or 2 of them .* got \(1\.0, 2\.0, 3\.0\)"):
         presets.paper_pid(limits=SafetyLimits(e_max=[1.0, 2.0, 3.0]))
     with pytest.raises(ConfigError, match=r"limits: expected a SafetyLimits, got dict"):
         presets.paper_pid(limits={"tau_max": 1.0})
