@@ -145,3 +145,17 @@ def test_reference_channels_give_tracking_step_responses():
     A, B, C, D = loop.matrices()
     assert D[0, n] == 1.0 and D[0, n + 1] == 0.0          # e = q_des - q: unit feed-through from q_des
     assert repr(loop).startswith("LinearLoop('paper_pid', kind='pid', n=2") and len(repr(loop)) < 160
+    # python-control's find_eqpt on the nonlinear loop, from a perturbed start, finds the operating point
+    x0, u0 = L.equilibrium(loop)
+    xe, _ue = control.find_eqpt(L.closed_loop_system(loop), x0 + np.r_[0.01, -0.01, 0.0, 0.0, 1.0, 1.0], u0)
+    np.testing.assert_allclose(xe, x0, rtol=1e-8, atol=1e-8)
+
+
+def test_sampled_pole_map_is_the_z_plane_with_the_unit_circle():
+    loop = L.linearize_loop("pid", [0.0, 0.0], "none")
+    pts, circle = L.plot_poles(loop, Ts=loop.Ts)
+    np.testing.assert_allclose(np.hypot(circle.get_xdata(), circle.get_ydata()), 1.0, rtol=1e-12)
+    z = pts.get_xdata() + 1j * pts.get_ydata()
+    np.testing.assert_allclose(np.sort(np.abs(z)), np.sort(np.abs(np.linalg.eigvals(loop.matrices(loop.Ts)[0]))),
+                               rtol=1e-12)
+    assert np.abs(z).max() < 1 and "z-plane" in pts.axes.get_title()
