@@ -151,7 +151,13 @@ class Controller:
                               f"got {name!r}") from None
 
     def param_groups(self) -> tuple:
-        """The parameter names with the ``[i]`` index removed, in order (``"Kp"``, ``"Ts"``, ...)."""
+        """The parameter names with the ``[i]`` index removed, in order.
+
+        Returns
+        -------
+        tuple of str
+            ``("Kp", "Ki", "Kd", "Ts", "tau_max", ...)``: each group once.
+        """
         out = []
         for nm in self.param_names:
             g = nm.split("[", 1)[0]
@@ -160,7 +166,19 @@ class Controller:
         return tuple(out)
 
     def param_range(self, i: int) -> str:
-        """The valid range of parameter ``i`` as text: ``"(0, inf)"``, ``"[0, inf]"``, ``"finite"``."""
+        """The valid range of parameter ``i`` as text.
+
+        Parameters
+        ----------
+        i : int
+            Index into ``param_names``.
+
+        Returns
+        -------
+        str
+            ``"(0, inf)"`` (a positive finite gain), ``"[0, inf]"`` (a limit, inf = off),
+            ``"(-inf, inf)"`` (any finite number).
+        """
         lo, hi = float(self.param_lo[i]), float(self.param_hi[i])
         fin = bool(self.param_finite[i])
         left = "(" if (self.param_lo_open[i] or (fin and lo == -math.inf)) else "["
