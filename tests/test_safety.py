@@ -279,3 +279,15 @@ def test_numpy_reference_has_the_same_safety_layer(kind):
                 lst.append(v)
         for g, w in zip(got, want):
             assert_allclose(np.array(g), w, rtol=1e-12, atol=1e-9, equal_nan=True)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["pid", "fnnsmc"])
+def test_the_paper_defaults_never_bind_in_full_runs(paper_run, kind):
+    """The 10 s runs the session shares (tests/conftest.py): no sample saturates and |e| stays below e_max,
+    so the layer changes nothing (the paper's metrics are bit-identical with it)."""
+    for sc in ("nominal", "disturbance"):
+        r = paper_run(kind, sc)
+        c = preset(kind)
+        assert not np.any(_sat(c, r.log)), sc
+        assert np.max(np.abs(r.q_des - r.q)) < presets.E_MAX / 4, sc
