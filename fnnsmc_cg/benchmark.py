@@ -422,8 +422,9 @@ def rollout_ms(controller="fnnsmc", scenario="nominal", *, rounds: int = 5, nump
     dict
         ``c_loop``, ``c_call`` (the whole warm :func:`~fnnsmc_cg.simulate.simulate` call), ``vm_loop``,
         ``vm_call``, ``numpy_loop``, ``numpy_call``, ``batch_per_run`` (wall time, stats in ms), the
-        CPU time of the whole calls ``c_call_cpu``, ``vm_call_cpu``, ``numpy_call_cpu`` (on a shared
-        machine the wall time includes the time the process waited for a core), ``samples``.
+        CPU time of the same, ``<name>_cpu`` (on a shared machine the wall time includes the time the
+        process waited for a core; a loop's CPU time is taken between the first and the last chunk's
+        progress call and scaled to all chunks), ``samples``.
     """
     ctrl = presets.get_controller(controller) if isinstance(controller, str) else controller
     sc = get_scenario(scenario)
@@ -432,22 +433,28 @@ def rollout_ms(controller="fnnsmc", scenario="nominal", *, rounds: int = 5, nump
     br = BatchRollout(ctrl, sc)
     theta = np.tile(br.theta0, (batch, 1))
     br.run(theta=theta[:1])
-    s = {k: [] for k in ("c_loop", "c_call", "c_call_cpu", "vm_loop", "vm_call", "vm_call_cpu", "numpy_loop",
-                         "numpy_call", "numpy_call_cpu", "batch_per_run")}
+    s = {k: [] for k in ("c_loop", "c_loop_cpu", "c_call", "c_call_cpu", "vm_loop", "vm_loop_cpu", "vm_call",
+                         "vm_call_cpu", "numpy_loop", "numpy_loop_cpu", "numpy_call", "numpy_call_cpu",
+                         "batch_per_run", "batch_per_run_cpu")}
     nr = rounds if numpy_rounds is None else numpy_rounds
     for r in range(rounds):
         for backend in ("c", "vm", "numpy"):
             if backend == "numpy" and r >= nr:
                 continue
+            marks = []   # CPU time after each chunk: the loop's CPU time without the build
             c0 = time.process_time()
-            res = simulate(ctrl, sc, backend=backend)
+            res = simulate(ctrl, sc, backend=backend, progress=lambda done, total: marks.append(time.process_time()))
             s[f"{backend}_call_cpu"].append((time.process_time() - c0) * 1e3)
+            if len(marks) >= 2:     # chunks 2..n, scaled to the n chunks of the run
+                s[f"{backend}_loop_cpu"].append((marks[-1] - marks[0]) * len(marks) / (len(marks) - 1) * 1e3)
             if res.backend != backend:
                 raise CompilerError(f"bench: backend {backend!r} ran as {res.backend!r} (no working compiler?)")
             s[f"{backend}_loop"].append(res.loop_time * 1e3)
             s[f"{backend}_call"].append(res.elapsed * 1e3)
+        c0 = time.process_time()
         s["batch_per_run"].append(br.run(theta=theta).loop_time * 1e3 / batch)
-    out = {k: stat(v) for k, v in s.items()}
+        s["batch_per_run_cpu"].append((time.process_time() - c0) * 1e3 / batch)
+    out = {k: stat(v) for k, v in s.items() if v}
     out["samples"] = int(round(sc.duration / ctrl.Ts))
     return out
 
@@ -600,6 +607,10 @@ def run_bench(*, quick: bool = False, rules=(25, 100, 225, 625), robots=("paper"
         "rollout_speedup_vs_numpy": med(ro["numpy_loop"]) / med(ro["c_loop"]),
         "rollout_speedup_vs_vm": med(ro["vm_loop"]) / med(ro["c_loop"]),
         "simulate_call_ms_c": med(ro["c_call"]), "simulate_call_ms_c_cpu": med(ro["c_call_cpu"]),
+        "rollout_ms_c_cpu": med(ro["c_loop_cpu"]), "rollout_ms_vm_cpu": med(ro["vm_loop_cpu"]),
+        "rollout_ms_numpy_cpu": med(ro["numpy_loop_cpu"]),
+        "rollout_speedup_vs_numpy_cpu": med(ro["numpy_loop_cpu"]) / med(ro["c_loop_cpu"]),
+        "rollout_speedup_vs_vm_cpu": med(ro["vm_loop_cpu"]) / med(ro["c_loop_cpu"]),
     })
     save(doc)
     if not quick:
@@ -667,15 +678,20 @@ def bench_table(doc: dict) -> str:
             ratio = f"{numpy_ns / (py[k]['median'] * 1e3):.1f}x" if numpy_ns else "n/a"
             lines.append(f"| {label} [ns] | {_fmt(py[k], 1e3)} | {ratio} |")
     ro = doc["rollout"]
-    lines += ["", f"| closed loop, {ro['samples']} samples (10 s at 1 kHz) | median [min, max] [ms] | vs compiled loop |",
+    lines += ["", f"| closed loop, {ro['samples']} samples (10 s at 1 kHz) | median [min, max] [ms] | vs compiled loop "
+              "(CPU rows: its CPU time) |",
               "|---|---|---|"]
     base = ro["c_loop"]["median"]
-    for k, label in (("c_loop", "compiled loop"), ("batch_per_run", "batch rollout, per run"),
-                     ("c_call", "whole warm simulate() call, c"), ("vm_loop", "CasADi VM loop"),
-                     ("c_call_cpu", "whole warm simulate() call, c, CPU time"), ("vm_call", "whole simulate() call, vm"),
-                     ("vm_call_cpu", "whole simulate() call, vm, CPU time"), ("numpy_loop", "NumPy loop"),
+    for k, label in (("c_loop", "compiled loop"), ("c_loop_cpu", "compiled loop, CPU time"),
+                     ("batch_per_run", "batch rollout, per run"), ("batch_per_run_cpu", "batch rollout, per run, CPU time"),
+                     ("c_call", "whole warm simulate() call, c"), ("c_call_cpu", "whole warm simulate() call, c, CPU time"),
+                     ("vm_loop", "CasADi VM loop"), ("vm_loop_cpu", "CasADi VM loop, CPU time"),
+                     ("vm_call", "whole simulate() call, vm"), ("vm_call_cpu", "whole simulate() call, vm, CPU time"),
+                     ("numpy_loop", "NumPy loop"), ("numpy_loop_cpu", "NumPy loop, CPU time"),
                      ("numpy_call_cpu", "whole simulate() call, numpy, CPU time")):
-        lines.append(f"| {label} | {_fmt(ro[k])} | {ro[k]['median'] / base:.1f}x |")
+        if k in ro:
+            ref = ro["c_loop_cpu"]["median"] if k.endswith("_cpu") and "c_loop_cpu" in ro else base
+            lines.append(f"| {label} | {_fmt(ro[k])} | {ro[k]['median'] / ref:.1f}x |")
     b = doc["build"]
     lines += ["", f"| build (paper FNN-SMC, simulator chunk of {b['c_lines']} C lines) | median [min, max] [s] |",
               "|---|---|"]

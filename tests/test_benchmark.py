@@ -41,7 +41,8 @@ def _fake_doc():
                      "python": {"compiled": s(50.0), "vm": s(60.0), "numpy": s(60.0)}},
             "rollout": {"samples": 10000, **{k: s(v) for k, v in (
                 ("c_loop", 4.0), ("batch_per_run", 4.0), ("c_call", 10.0), ("c_call_cpu", 10.0), ("vm_loop", 40.0),
-                ("vm_call", 50.0), ("vm_call_cpu", 50.0), ("numpy_loop", 1200.0), ("numpy_call_cpu", 1200.0))}},
+                ("vm_call", 50.0), ("vm_call_cpu", 50.0), ("numpy_loop", 1200.0), ("numpy_call_cpu", 1200.0),
+                ("c_loop_cpu", 4.0), ("numpy_loop_cpu", 1200.0))}},
             "build": {"c_lines": 100, **{k: s(1.0) for k in ("build_s", "codegen_s", "compile_cold_s",
                                                              "compile_warm_s")}}}
 
@@ -50,6 +51,7 @@ def test_bench_table_ratios_of_medians():
     text = benchmark.bench_table(_fake_doc())
     assert "| C API step (checks), gcc -O2 [ns] | 315 [300, 330] | 200x |" in text
     assert "| NumPy loop | 1.26e+03 [1.2e+03, 1.32e+03] | 300.0x |" in text
+    assert "| NumPy loop, CPU time | 1.26e+03 [1.2e+03, 1.32e+03] | 300.0x |" in text
 
 
 @pytest.mark.parametrize("argv, match", [
