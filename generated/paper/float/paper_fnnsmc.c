@@ -67,6 +67,9 @@ static void fail(paper_fnnsmc_out *out)
  * (checked here at compile time), so a copy of its bytes is that vector. */
 typedef char paper_fnnsmc_params_is_flat[sizeof(paper_fnnsmc_params) == PAPER_FNNSMC_N_PARAMS * sizeof(paper_fnnsmc_real) ? 1 : -1];
 
+/* Likewise the inputs: t and five arrays of N reals, no padding, so its bytes are 1 + 5 N reals. */
+typedef char paper_fnnsmc_in_is_flat[sizeof(paper_fnnsmc_in) == (1 + 5 * PAPER_FNNSMC_N) * sizeof(paper_fnnsmc_real) ? 1 : -1];
+
 /* The preset's parameters (read-only). */
 static const paper_fnnsmc_params paper_fnnsmc_p0 = {
     {5.0f, 5.0f},
@@ -155,14 +158,14 @@ int paper_fnnsmc_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *
     kreal w[SZ1(paper_fnnsmc_kernel_SZ_W)];
     paper_fnnsmc_real pv[PAPER_FNNSMC_N_PARAMS];
     paper_fnnsmc_real next[PAPER_FNNSMC_N_STATE];
+    paper_fnnsmc_real flat_in[1 + 5 * PAPER_FNNSMC_N];
 
     if (!params_vector(params, pv)) {
         fail(out);
         return PAPER_FNNSMC_ERR_PARAM;
     }
-    if (!(all_finite(&in->t, 1) & all_finite(in->q, PAPER_FNNSMC_N) & all_finite(in->qdot, PAPER_FNNSMC_N)
-          & all_finite(in->q_des, PAPER_FNNSMC_N) & all_finite(in->qdot_des, PAPER_FNNSMC_N)
-          & all_finite(in->qddot_des, PAPER_FNNSMC_N)
+    memcpy(flat_in, in, sizeof *in);
+    if (!(all_finite(flat_in, 1 + 5 * PAPER_FNNSMC_N)
           & all_finite(state->x + 62, 10))) {
         fail(out);
         return PAPER_FNNSMC_ERR_INPUT;

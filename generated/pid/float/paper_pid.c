@@ -49,6 +49,9 @@ static void fail(paper_pid_out *out)
  * (checked here at compile time), so a copy of its bytes is that vector. */
 typedef char paper_pid_params_is_flat[sizeof(paper_pid_params) == PAPER_PID_N_PARAMS * sizeof(paper_pid_real) ? 1 : -1];
 
+/* Likewise the inputs: t and five arrays of N reals, no padding, so its bytes are 1 + 5 N reals. */
+typedef char paper_pid_in_is_flat[sizeof(paper_pid_in) == (1 + 5 * PAPER_PID_N) * sizeof(paper_pid_real) ? 1 : -1];
+
 /* The preset's parameters (read-only). */
 static const paper_pid_params paper_pid_p0 = {
     {70.0f, 50.0f},
@@ -109,14 +112,14 @@ int paper_pid_step(const paper_pid_params *params, const paper_pid_in *in, paper
     kreal w[SZ1(paper_pid_kernel_SZ_W)];
     paper_pid_real pv[PAPER_PID_N_PARAMS];
     paper_pid_real next[PAPER_PID_N_STATE];
+    paper_pid_real flat_in[1 + 5 * PAPER_PID_N];
 
     if (!params_vector(params, pv)) {
         fail(out);
         return PAPER_PID_ERR_PARAM;
     }
-    if (!(all_finite(&in->t, 1) & all_finite(in->q, PAPER_PID_N) & all_finite(in->qdot, PAPER_PID_N)
-          & all_finite(in->q_des, PAPER_PID_N) & all_finite(in->qdot_des, PAPER_PID_N)
-          & all_finite(in->qddot_des, PAPER_PID_N))) {
+    memcpy(flat_in, in, sizeof *in);
+    if (!(all_finite(flat_in, 1 + 5 * PAPER_PID_N))) {
         fail(out);
         return PAPER_PID_ERR_INPUT;
     }
