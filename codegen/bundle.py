@@ -721,11 +721,18 @@ def _check_param_fields(controller: Controller) -> None:
         raise ConfigError("controller.p0: expected no NaN in the default parameters")
 
 
+def _order_doc(controller: Controller) -> str:
+    pairs = [f"{controller.param_names[i]} {'<' if st else '<='} {controller.param_names[j]}"
+             for i, j, st in _param_order(controller)]
+    return (":\n *                           " + ", ".join(pairs)) if pairs else " (none in this controller)"
+
+
 def _state_check_doc(check_fn) -> str:
     if check_fn is None:
-        return "this controller has no range check: never returned"
-    return (f"{check_fn.name()}, generated from the controller's state_check: the projection\n"
-            " *                           bounds of the adaptive laws and the integrator bounds")
+        return "this controller has no\n *                           range check, never returned"
+    return (f"the kernel\n *                           {check_fn.name()} (the controller's state_check:\n"
+            " *                           the projection bounds of the adaptive laws, the integrator\n"
+            " *                           bounds) returned 0")
 
 
 def _safety_doc(controller: Controller) -> str:
@@ -844,6 +851,7 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
         common, description=desc, state_table=state_table, state_defines=state_defines, log_table=log_table,
         log_defines=log_defines, rule_doc=_rule_doc(controller), c_guards=c_guards(f"{ctrl}.h"),
         state_check_doc=_state_check_doc(check_fn), safety_doc=_safety_doc(controller),
+        order_doc=_order_doc(controller),
         eq17_doc=_eq17_doc(controller), **params))
     sat = [(i, j) for j, nm in enumerate(controller.log_names) for i in range(n) if nm == f"sat[{i}]"]
     sat_bits = ["    out->sat = 0;"] + [f"    out->sat |= (unsigned long)(out->log[{j}] != 0) << {i};" for i, j in sat]

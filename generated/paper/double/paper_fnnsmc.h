@@ -31,11 +31,15 @@
  * Status codes (checked in this order; on any code but PAPER_FNNSMC_OK: out->tau = 0, out->log = 0,
  * out->sat = 0 and *state is left bit for bit unchanged):
  *   PAPER_FNNSMC_OK          0  out->tau, out->log, out->sat and *state updated.
- *   PAPER_FNNSMC_ERR_PARAM   4  an entry of *params is NaN, out of its valid range (below), or
- *                           infinite where its default is finite.
+ *   PAPER_FNNSMC_ERR_PARAM   4  an entry of *params is NaN or outside its valid range (below: a range
+ *                           ending in "inf]" admits inf, which switches a limit off), or an
+ *                           order between entries is broken:
+ *                           delta_min[0] < delta_max[0], delta_min[1] < delta_max[1].
  *   PAPER_FNNSMC_ERR_INPUT   1  a NaN/inf in *in or in *state.
- *   PAPER_FNNSMC_ERR_STATE   5  *state is finite but outside its valid range (paper_fnnsmc_kernel_state_check, generated from the controller's state_check: the projection
- *                           bounds of the adaptive laws and the integrator bounds).
+ *   PAPER_FNNSMC_ERR_STATE   5  *state is finite but outside its valid range: the kernel
+ *                           paper_fnnsmc_kernel_state_check (the controller's state_check:
+ *                           the projection bounds of the adaptive laws, the integrator
+ *                           bounds) returned 0.
  *   PAPER_FNNSMC_ERR_KERNEL  3  the generated kernel reported an error.
  *   PAPER_FNNSMC_ERR_OUTPUT  2  the step produced a NaN/inf (torque, log or next state).
  *

@@ -31,11 +31,14 @@
  * Status codes (checked in this order; on any code but PAPER_PID_OK: out->tau = 0, out->log = 0,
  * out->sat = 0 and *state is left bit for bit unchanged):
  *   PAPER_PID_OK          0  out->tau, out->log, out->sat and *state updated.
- *   PAPER_PID_ERR_PARAM   4  an entry of *params is NaN, out of its valid range (below), or
- *                           infinite where its default is finite.
+ *   PAPER_PID_ERR_PARAM   4  an entry of *params is NaN or outside its valid range (below: a range
+ *                           ending in "inf]" admits inf, which switches a limit off), or an
+ *                           order between entries is broken (none in this controller).
  *   PAPER_PID_ERR_INPUT   1  a NaN/inf in *in or in *state.
- *   PAPER_PID_ERR_STATE   5  *state is finite but outside its valid range (paper_pid_kernel_state_check, generated from the controller's state_check: the projection
- *                           bounds of the adaptive laws and the integrator bounds).
+ *   PAPER_PID_ERR_STATE   5  *state is finite but outside its valid range: the kernel
+ *                           paper_pid_kernel_state_check (the controller's state_check:
+ *                           the projection bounds of the adaptive laws, the integrator
+ *                           bounds) returned 0.
  *   PAPER_PID_ERR_KERNEL  3  the generated kernel reported an error.
  *   PAPER_PID_ERR_OUTPUT  2  the step produced a NaN/inf (torque, log or next state).
  *
