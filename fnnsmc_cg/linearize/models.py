@@ -23,6 +23,7 @@ from symbolic.errors import _has_non_number
 from symbolic.robot import RobotModel
 
 from .. import presets
+from ..robots import resolve_robot
 from ..scenarios import get_scenario
 
 __all__ = [
@@ -696,7 +697,6 @@ def _nominal_model(ctrl_obj: Controller, model: RobotModel, nominal) -> RobotMod
         m = _preset_model(r)
         if m.name == name:
             return m
-    from ..robots import resolve_robot  # robots imports presets; only needed for an unusual nominal model
     try:
         return resolve_robot(name)
     except (ConfigError, ValueError):
