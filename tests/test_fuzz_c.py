@@ -18,15 +18,19 @@ from symbolic.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "generated"
-HAVE = shutil.which("make") is not None and fuzzer_available()
 #: Unoptimised but sanitized: the paper kernel builds in about 1 s instead of 5 s at -O1.
 FLAGS = "-std=c99 -O0 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all"
-needs_fuzzer = pytest.mark.skipif(not HAVE, reason="needs clang with libFuzzer (-fsanitize=fuzzer) and make")
 
 
-@needs_fuzzer
+@pytest.fixture(scope="module")
+def fuzzer():
+    """Skip (with the reason) unless clang's libFuzzer and make are there; checked once, at first use."""
+    if shutil.which("make") is None or not fuzzer_available():
+        pytest.skip("needs clang with libFuzzer (-fsanitize=fuzzer) and make")
+
+
 @pytest.mark.slow
-def test_short_fuzz_run_of_the_paper_step_finds_nothing(tmp_path):
+def test_short_fuzz_run_of_the_paper_step_finds_nothing(fuzzer, tmp_path):
     d = tmp_path / "paper"
     shutil.copytree(GENERATED / "paper" / "double", d)
     rep = run_fuzzer(d, seconds=2, flags=FLAGS)
@@ -34,9 +38,8 @@ def test_short_fuzz_run_of_the_paper_step_finds_nothing(tmp_path):
     assert rep.runs > 1000, rep.output  # measured about 25,000 inputs/s on one loaded core
 
 
-@needs_fuzzer
 @pytest.mark.slow
-def test_the_harness_finds_a_planted_bug(tmp_path):
+def test_the_harness_finds_a_planted_bug(fuzzer, tmp_path):
     """fail() planted to leave tau = 1 instead of 0 on an error status: the first rejected input shows it."""
     ctrl = preset_controller("pid").name
     d = tmp_path / "pid"
