@@ -211,8 +211,10 @@ def main(argv=None) -> int:
     for name, row in rep.sizes.items():
         print(f"| {name} | {row.text} | {row.data} | {row.bss} |")
     ctrl = _controller_name(Path(args.bundle_dir))
+    check = rep.stack.get(ctrl + "_kernel_state_check")
     print(f"stack: {ctrl}_step {rep.stack.get(ctrl + '_step')} B + {ctrl}_kernel {rep.stack.get(ctrl + '_kernel')} B"
-          f" = {rep.step_stack} B (libm calls not counted)")
+          + (f" (or {ctrl}_kernel_state_check {check} B, the larger counts)" if check is not None else "")
+          + f" = {rep.step_stack} B (libm calls not counted)")
     return 0
 
 
