@@ -39,6 +39,7 @@ def _points(n, rng, k=5):
             for _ in range(k)]
 
 
+@pytest.mark.slow
 def test_parametric_paper_arm_equals_paper_arm():
     rng = np.random.default_rng(1)
     pp = parametric_plant(robot.paper_arm(0.0), robot.paper_arm(1.0))
@@ -68,6 +69,7 @@ def test_parametric_chain_tool_payload_and_scales():
         np.testing.assert_allclose(got, arm.eval_forward(q, qd, tau, sd * de), rtol=RTOL_AFFINE, atol=1e-10)
 
 
+@pytest.mark.slow
 def test_parametric_plant_rejects_models_that_differ_in_friction():
     with pytest.raises(ModelError, match="model1: expected the friction of model0"):
         parametric_plant(robot.paper_arm(0.0), robot.paper_arm(1.0, friction="tanh"))
@@ -121,6 +123,7 @@ def test_controller_params_per_run_equal_simulate_with_params(fnnsmc_batch):
         fnnsmc_batch.run(params=ctrl.param_vector(Ts=2e-3))
 
 
+@pytest.mark.slow
 def test_plant_models_paper_arm_payload_per_link():
     m0, m1 = plant_models(get_scenario("payload"))
     assert (m0.parameters["payload"], m1.parameters["payload"]) == (0.0, 1.0)

@@ -16,6 +16,7 @@ def test_stat_median_and_spread():
         benchmark.stat([])
 
 
+@pytest.mark.slow
 def test_machine_names_cpu_cores_and_compilers():
     m = benchmark.machine()
     assert m["cores"] >= 1 and m["cpu"] and "casadi" in m
