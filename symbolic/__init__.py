@@ -15,7 +15,8 @@ exception classes and validation helpers); ``jsonable`` (the one JSON encoding).
 from .baselines import AFGains, CTGains, af_controller, ct_controller, smc_controller
 from .canonical import NotPolynomial, is_zero, to_poly
 from .checkresult import CheckResult
-from .controller import STEP_INPUTS, STEP_OUTPUTS, Controller, PIDGains, make_controller, pid_controller
+from .controller import (STEP_INPUTS, STEP_OUTPUTS, Controller, ParamBuilder, PIDGains, SafetyLimits, make_controller,
+                         pid_controller, step_call)
 from .errors import CompilerError, ConfigError, ModelError
 from .fnn import FNNConfig, fnn_functions
 from .fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller, fnnsmc_torque_expr
@@ -32,6 +33,7 @@ __all__ = [
     "NotPolynomial", "is_zero", "to_poly",
     "CheckResult",
     "STEP_INPUTS", "STEP_OUTPUTS", "Controller", "PIDGains", "make_controller", "pid_controller",
+    "ParamBuilder", "SafetyLimits", "step_call",
     "CompilerError", "ConfigError", "ModelError",
     "FNNConfig", "fnn_functions",
     "FNNSMCGains", "FNNSMCNetwork", "fnnsmc_controller", "fnnsmc_torque_expr",
