@@ -6,18 +6,30 @@
 ================================  ==============================================================
 file                              content
 ================================  ==============================================================
-``<ctrl>.h``, ``<ctrl>.c``        the API: ``<ctrl>_init(state*)``, ``<ctrl>_step(const in*,
-                                  state*, out*)`` returning a status code, sizes as ``#define``,
-                                  the state and log layouts documented; non-finite inputs and
-                                  outputs are caught.
-``<ctrl>_kernel.c``, ``.h``       CasADi's code of the step, as the Function ``<ctrl>_kernel``
-                                  (the step renamed so that ``<ctrl>_step`` is free for the API).
+``<ctrl>.h``, ``<ctrl>.c``        the API: ``<ctrl>_params_default(params*)``,
+                                  ``<ctrl>_init(state*)``, ``<ctrl>_step(const params*, const
+                                  in*, state*, out*)`` returning a status code; sizes as
+                                  ``#define``; the parameters (meaning, unit, valid range,
+                                  default), state slots (meaning, unit), FNN rules and log
+                                  documented.  Bad parameters, non-finite inputs, out-of-range
+                                  states and non-finite results each have their status code.
+``<ctrl>_kernel.c``, ``.h``       CasADi's code of the step as ``<ctrl>_kernel`` (the parameters
+                                  an input) and of the state range check as
+                                  ``<ctrl>_kernel_state_check`` (:func:`kernel_unit`).
 ``sim_kernels.c``, ``.h``         CasADi's code of the plant's ``<plant>_forward`` and the
                                   scenario's ``<scenario>_reference`` and ``<scenario>_disturbance``.
 ``main.c``                        the closed loop in C alone (controller, plant, RK4, CSV).
+``bench.c``                       host nanoseconds per step (``make bench``).
+``fuzz.c``                        the libFuzzer harness of the step (``make fuzz``,
+                                  :mod:`codegen.fuzz`).
 ``arm_stub.c``                    a firmware stub, only to measure the Cortex-M4F footprint.
-``Makefile``                      ``all``, ``run``, ``sanitize``, ``arm``, ``arm-toolchain``, ``clean``.
+``pil_*``, ``pil.mk``             float bundles: processor-in-the-loop (:mod:`codegen.pil`).
+``Makefile``                      ``all``, ``run``, ``sanitize``, ``arm``, ``arm-toolchain``,
+                                  ``bench``, ``fuzz``, ``pil``, ``clean``.
 ================================  ==============================================================
+
+A controller whose step takes no ``params`` input gets a parameter struct with ``Ts`` only
+(checked, not used).  :meth:`Bundle.write` is atomic.
 
 Every file is a pure function of its inputs: no timestamps, no absolute paths, ordering fixed,
 so regenerating gives byte-identical files.  ``precision="float"`` generates ``casadi_real =
