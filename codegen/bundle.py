@@ -780,8 +780,10 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     Parameters
     ----------
     controller : Controller
-        The controller; its step must have the standard signature (``STEP_INPUTS`` ->
-        ``STEP_OUTPUTS``).
+        The controller, at most 32 joints; its step must have the standard signature (the seven
+        inputs of ``STEP_INPUTS``, then ``params`` when it has run-time parameters ->
+        ``STEP_OUTPUTS``), and ``p0``/``param_lo``/``param_hi``/``param_lo_open`` one entry per
+        ``param_names`` entry.
     plant : RobotModel
         The simulated arm (its ``forward`` is generated for ``main.c``).
     reference, disturbance : casadi.Function
@@ -807,7 +809,8 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     Raises
     ------
     ConfigError
-        Bad precision, shapes, names, durations or sub-step counts.
+        Bad precision, shapes, names, durations or sub-step counts; more than 32 joints; parameter
+        metadata that does not match ``param_names``; a ``state_check`` of the wrong signature.
     """
     check_instance("controller", controller, Controller)
     check_model("plant", plant)
