@@ -335,3 +335,18 @@ def test_regenerate_writes_all_bundles_or_nothing(tmp_path, monkeypatch):
     with pytest.raises(ConfigError, match="out: cannot write the bundle .*Input/output error"):
         regenerate(tmp_path / "g")
     assert len(calls) > 20 and not (tmp_path / "g").exists()
+
+
+def test_bundle_sources_bad_parameter_metadata():
+    import dataclasses
+    sc = get_scenario("nominal")
+    c = presets.get_controller("pid")
+    args = (sc.plant(), sc.reference_function(), sc.disturbance_function())
+    kw = dict(q0=sc.q0, qdot0=sc.qdot0, duration=1.0, n_sub=1)
+    with pytest.raises(ConfigError, match=r"controller.param_hi: expected shape \(\d+,\) like param_names"):
+        bundle_sources(dataclasses.replace(c, param_hi=c.param_hi[:-1]), *args, **kw)
+    with pytest.raises(ConfigError, match="controller.p0: expected no NaN"):
+        bundle_sources(dataclasses.replace(c, p0=np.full_like(c.p0, np.nan)), *args, **kw)
+    s = ca.SX.sym("s", c.n_state)
+    with pytest.raises(ConfigError, match=r"controller.state_check: expected a casadi.Function \(state"):
+        bundle_sources(dataclasses.replace(c, state_check=ca.Function("chk", [s], [s[0]])), *args, **kw)
