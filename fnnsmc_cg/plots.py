@@ -7,10 +7,12 @@ they drew; figure-level functions take ``fig=None`` and return the Figure.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 from pathlib import Path
 
+import numpy as np
 from matplotlib.figure import Figure
 
 from symbolic.errors import ConfigError
@@ -24,6 +26,7 @@ __all__ = [
     "plot_weight_norm",
     "plot_fnnsmc_internals",
     "save_png",
+    "envelope",
 ]
 
 
@@ -309,6 +312,75 @@ def plot_fnnsmc_internals(results, fig=None) -> Figure:
     return fig
 
 
+def envelope(x: np.ndarray, y: np.ndarray, buckets: int) -> tuple:
+    """The min-max envelope of a time series: per bucket of samples, its smallest and largest value.
+
+    A polyline through ``(x, y)`` with ``x`` increasing, drawn ``buckets`` pixels wide, is drawn
+    the same through the envelope: in each of ``buckets`` equal runs of samples the first and last
+    point and the points of the minimum and maximum, in time order (at most 4 per bucket; a
+    non-finite value is never a minimum or maximum).  Used by
+    :func:`save_png` for rendering only; the lines keep their data.
+
+    Parameters
+    ----------
+    x, y : numpy.ndarray, shape (N,)
+        The polyline, ``x`` non-decreasing.
+    buckets : int
+        Number of runs (about the drawn width in pixels), >= 1.
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        The kept points (the input itself when it has no more than ``4 buckets`` points).
+    """
+    n = len(x)
+    if n <= 4 * buckets:
+        return x, y
+    k = n // buckets                      # samples per bucket; the remainder is one more bucket
+    m = buckets * k
+    lo = np.where(np.isfinite(y), y, np.inf)
+    hi = np.where(np.isfinite(y), y, -np.inf)
+    starts = np.arange(0, m, k)
+    parts = [starts, starts + k - 1, starts + np.argmin(lo[:m].reshape(buckets, k), axis=1),
+             starts + np.argmax(hi[:m].reshape(buckets, k), axis=1)]
+    if m < n:
+        parts += [np.array([m, n - 1, m + int(np.argmin(lo[m:])), m + int(np.argmax(hi[m:]))])]
+    idx = np.unique(np.concatenate(parts))
+    return x[idx], y[idx]
+
+
+@contextlib.contextmanager
+def _rendered_envelopes(fig: Figure, dpi: float):
+    """Inside the block, the long time-series lines of ``fig`` hold their min-max envelope at the
+    drawn width (:func:`envelope`, steps expanded first); their data is restored afterwards.
+    Rendering a 10 s run at 1 kHz (20,000 step vertices per torque line) then costs what the pixels
+    need, not what the samples are."""
+    saved = []
+    try:
+        for ax in fig.axes:
+            width = max(1, int(ax.get_position().width * fig.get_figwidth() * dpi))
+            for line in ax.get_lines():
+                x, y = np.asarray(line.get_xdata(orig=True), float), np.asarray(line.get_ydata(orig=True), float)
+                if (len(x) <= 4 * width or line.get_marker() not in (None, "None", "", " ")
+                        or np.any(np.diff(x) < 0)):
+                    continue
+                style = line.get_drawstyle()
+                xs, ys = x, y
+                if style == "steps-post":
+                    xs, ys = np.repeat(x, 2)[1:], np.repeat(y, 2)[:-1]
+                elif style != "default":
+                    continue
+                saved.append((line, x, y, style))
+                ex, ey = envelope(xs, ys, width)
+                line.set_drawstyle("default")
+                line.set_data(ex, ey)
+        yield
+    finally:
+        for line, x, y, style in saved:
+            line.set_data(x, y)
+            line.set_drawstyle(style)
+
+
 def save_png(fig: Figure, path, dpi: int = 120) -> Path:
     """Write ``fig`` as PNG to ``path`` (parent directories created), atomically; returns the path.
 
@@ -350,7 +422,8 @@ def save_png(fig: Figure, path, dpi: int = 120) -> Path:
         raise
     try:
         with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, dpi=dpi, format="png")
+            with _rendered_envelopes(fig, dpi):  # render the pixels, not every sample (data restored)
+                fig.savefig(fh, dpi=dpi, format="png")
         mask = os.umask(0)
         os.umask(mask)
         os.chmod(tmp, 0o666 & ~mask)  # mkstemp makes 0600; give the file the usual permissions

@@ -77,3 +77,40 @@ def test_fnnsmc_internals(results, tmp_path):
 def test_bad_input(results, call, match):
     with pytest.raises(ConfigError, match=match):
         call(results)
+
+
+def test_envelope_keeps_the_ends_and_every_buckets_extremes_in_time_order():
+    import numpy as np
+
+    from fnnsmc_cg.plots import envelope
+    x = np.arange(10003.0)
+    y = np.sin(x / 7.0) + np.random.default_rng(0).normal(size=x.size)
+    y[17] = np.nan
+    ex, ey = envelope(x, y, 1000)
+    assert ex[0] == 0 and ex[-1] == x[-1] and len(ex) <= 4 * 1001
+    assert np.all(np.diff(ex) > 0)                             # a subsequence, in time order
+    assert np.nanmax(ey) == np.nanmax(y) and np.nanmin(ey) == np.nanmin(y)
+    k = 10                                                     # 10003 // 1000 samples per bucket
+    for b in (0, 1, 500, 999):
+        seg = slice(b * k, (b + 1) * k)
+        kept = ey[(ex >= b * k) & (ex < (b + 1) * k)]
+        assert np.nanmax(kept) == np.nanmax(y[seg]) and np.nanmin(kept) == np.nanmin(y[seg])
+    short = np.arange(50.0)
+    assert envelope(short, short, 20)[0] is short              # nothing to thin
+
+
+def test_save_png_renders_envelopes_but_leaves_the_lines_data_and_style(tmp_path):
+    import numpy as np
+    from matplotlib.figure import Figure
+
+    from fnnsmc_cg.plots import save_png
+    fig = Figure(figsize=(4, 2))
+    ax = fig.add_subplot(1, 1, 1)
+    t = np.linspace(0, 10, 20000)
+    (line,) = ax.step(t, np.sign(np.sin(50 * t)), where="post")
+    (marks,) = ax.plot(t[:3000], t[:3000], "x")
+    save_png(fig, tmp_path / "f.png", dpi=50)
+    assert line.get_drawstyle() == "steps-post" and len(line.get_xdata()) == 20000
+    np.testing.assert_array_equal(line.get_ydata(), np.sign(np.sin(50 * t)))
+    assert len(marks.get_xdata()) == 3000
+    assert (tmp_path / "f.png").stat().st_size > 0
