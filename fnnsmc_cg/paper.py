@@ -19,8 +19,11 @@ Every JSON file is written by the rule of :mod:`symbolic.jsonable`.
 """
 from __future__ import annotations
 
+import concurrent.futures
+import contextlib
 import csv
 import math
+import multiprocessing
 import os
 import shutil
 import sys
@@ -136,13 +139,15 @@ def learning_rate_study(thetas=THETA_W_STUDY, *, backend: str = "c", duration: f
         chattering index in N m per sample).
     """
     rows = []
+    base = presets.get_controller("fnnsmc")
     for th in thetas:
         runs = dict((known or {}).get(float(th), {}))
         if len(runs) < len(SCENARIOS):
-            ctrl = presets.paper_fnnsmc(Theta_w=float(th), name="paper_fnnsmc_study")
+            # Theta_w is a run-time parameter: the preset's compiled loop serves every value (no rebuild)
+            p = base.param_vector(Theta_w=float(th))
             for sc in SCENARIOS:
                 if sc not in runs:
-                    runs[sc] = simulate(ctrl, sc, backend=backend, duration=duration)
+                    runs[sc] = simulate(base, sc, backend=backend, duration=duration, params=p)
         rows.append({
             "theta_w": float(th),
             "nominal_rms": compute_metrics(runs["nominal"]).rms_error,
@@ -417,18 +422,20 @@ def _run_into(out: Path, backend: str, duration, log) -> PaperRun:
     """The whole job of :func:`run_paper`, writing into the (staging) directory ``out``."""
     run = PaperRun(out=out)
     t_all = time.perf_counter()
-    with _timed(run, "checks"):
-        log("checks: properties, printed equations, Lyapunov proof ...")
-        run.checks = run_checks("paper")
-        run.files.append(write_checks_json(run.checks, out / "checks.json"))
-        (out / "checks.txt").write_text(format_table(run.checks) + "\n")
-    with _timed(run, "codegen (bundle)"):
-        log("codegen: embedded bundle of the paper preset ...")
-        bundle_note = _write_bundle(out / "c")
-    _simulate_all(run, backend, duration, log)
-    _write_metrics(run)
-    _write_figures(run)
-    _run_studies(run, backend, duration, log)
+    with _background() as pool:
+        log("checks: properties, printed equations, Lyapunov proof (in a second process) ...")
+        checks_job = pool.submit(_checks_job)
+        with _timed(run, "codegen (bundle)"):
+            log("codegen: embedded bundle of the paper preset ...")
+            bundle_note = _write_bundle(out / "c")
+        _simulate_all(run, backend, duration, log)
+        _write_metrics(run)
+        _write_figures(run)
+        _run_studies(run, backend, duration, log)
+        with _timed(run, "checks (waited for)"):
+            run.checks, run.timings["checks"] = checks_job.result()
+    run.files.append(write_checks_json(run.checks, out / "checks.json"))
+    (out / "checks.txt").write_text(format_table(run.checks) + "\n")
     run.claims = evaluate_claims(run.metrics, run.checks)
     with _timed(run, "linearize"):
         log("linearize: python-control analysis ...")
@@ -440,6 +447,38 @@ def _run_into(out: Path, backend: str, duration, log) -> PaperRun:
     run.files.append(p)
     run.files.append(write_json(out / "claims.json", {"claims": [c.to_dict() for c in run.claims]}))
     return run
+
+
+def _checks_job() -> tuple:
+    """The paper's machine checks and the seconds they took (run in the background process)."""
+    t0 = time.perf_counter()
+    return run_checks("paper"), time.perf_counter() - t0
+
+
+class _Inline:
+    """A stand-in for an executor with one worker on a one-core machine: runs the job when asked."""
+
+    def submit(self, fn, *args):
+        fut = concurrent.futures.Future()
+        try:
+            fut.set_result(fn(*args))
+        except Exception as err:  # handed to the caller by fut.result(), as an executor would
+            fut.set_exception(err)
+        return fut
+
+
+@contextlib.contextmanager
+def _background():
+    """One background process for the checks (independent of the runs, about a fifth of the job),
+    so they run beside the simulations on a second core; inline when there is one core.  A fresh
+    interpreter ("spawn"): nothing of this process's state (loaded libraries, threads) is forked."""
+    main_file = getattr(sys.modules.get("__main__"), "__file__", None)
+    if (os.cpu_count() or 1) < 2 or (main_file is not None and not os.path.exists(main_file)):
+        yield _Inline()  # one core, or a __main__ "spawn" cannot re-import (a script read from stdin)
+        return
+    ctx = multiprocessing.get_context("spawn")
+    with concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
+        yield pool
 
 
 def _check_mergeable(src: Path, dst: Path) -> None:
