@@ -129,6 +129,10 @@ def _check_smooth(model: RobotModel) -> None:
             "linearise model.with_friction('tanh') (smooth) or model.with_friction('none'), got 'sign'")
 
 
+#: model -> its plant Jacobian Function (built once per RobotModel object).
+_PLANT_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
 def plant_jacobian_function(model: RobotModel) -> ca.Function:
     """The exact Jacobians of the plant's state derivative as one Function.
 
@@ -141,7 +145,8 @@ def plant_jacobian_function(model: RobotModel) -> ca.Function:
     -------
     casadi.Function
         ``<name>_plant_jacobians(q, qdot, tau, De) -> (xdot, A, B, E, dF)``, with ``xdot``
-        (2n, 1), ``A`` (2n, 2n), ``B`` and ``E`` (2n, n), ``dF = dF/dqdot`` (n, n).
+        (2n, 1), ``A`` (2n, 2n), ``B`` and ``E`` (2n, n), ``dF = dF/dqdot`` (n, n); built once per
+        model object (cached).
 
     Raises
     ------
@@ -149,6 +154,12 @@ def plant_jacobian_function(model: RobotModel) -> ca.Function:
         Not a RobotModel, or a model with sign friction.
     """
     _check_smooth(model)
+    if model not in _PLANT_CACHE:
+        _PLANT_CACHE[model] = _plant_jacobian_function(model)
+    return _PLANT_CACHE[model]
+
+
+def _plant_jacobian_function(model: RobotModel) -> ca.Function:
     n = model.n
     q, qdot = ca.SX.sym("q", n), ca.SX.sym("qdot", n)
     tau, de = ca.SX.sym("tau", n), ca.SX.sym("De", n)

@@ -8,6 +8,7 @@ defaults of the analyses (:data:`~fnnsmc_cg.linearize.disturbance.SPREAD_POINTS`
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
@@ -102,13 +103,25 @@ def _prediction_rows(name: str, label: str, pr) -> list:
     return rows
 
 
-def _predictions(ctrl_obj, q, friction: str, sim, learned, robust_term: bool) -> list:
-    """The default prediction, and for a robust term also 'keep' and the learned parameters."""
-    preds = [predict_disturbance(ctrl_obj, at=q, friction=friction, simulation=sim)]
+def _predictions(ctrl_obj, q, friction: str, sim, learned, robust_term: bool, fits: dict) -> list:
+    """The default prediction, and for a robust term also 'keep' and the learned parameters.
+
+    The simulated amplitude (a least-squares fit over the run) is the same for every prediction of
+    one run: it is fitted once (``fits``, keyed by controller name) and set on the others."""
+    def one(**kw):
+        first = ctrl_obj.name not in fits
+        pr = predict_disturbance(ctrl_obj, at=q, friction=friction, simulation=sim if first else None, **kw)
+        if first:
+            fits[ctrl_obj.name] = (pr.simulated, pr.fit_window)
+        elif sim is not None:
+            pr = replace(pr, simulated=fits[ctrl_obj.name][0], fit_window=fits[ctrl_obj.name][1])
+        return pr
+
+    preds = [one()]
     if robust_term:
-        preds.append(predict_disturbance(ctrl_obj, at=q, friction=friction, simulation=sim, robust="keep"))
+        preds.append(one(robust="keep"))
         if learned is not None:
-            preds.append(predict_disturbance(ctrl_obj, at=q, friction=friction, simulation=sim, state=learned))
+            preds.append(one(state=learned))
     return preds
 
 
@@ -132,8 +145,9 @@ def _controller_rows(name: str, ctrl_obj, sim, q, frictions: tuple, plot_dir, li
                     pp = save_overview(loop, plot_dir)
                     plots.append(f"Plot ({name}, {label}: Bode of each broken loop, S/T, poles): "
                                  f"[{pp.name}]({link_prefix}{pp.name})  ")
+    fits = {}
     for fr in _PREDICTION_FRICTIONS:
-        for pr in _predictions(ctrl_obj, q, fr, sim, learned, robust_term):
+        for pr in _predictions(ctrl_obj, q, fr, sim, learned, robust_term, fits):
             dist += _prediction_rows(name, _model_label(fr, pr.robust, pr.frozen == "given", robust_term), pr)
     return stab, spread, dist, plots
 
