@@ -248,6 +248,10 @@ def kernel_unit(functions, name: str, precision: str) -> dict[str, str]:
       with explicit comparisons (``a!=0?b:c``, ``a==0``, ...): the same values (a NaN is true in
       both forms), and clean under clang's ``-Wfloat-conversion``; ``casadi_inf``/``casadi_nan``
       are cast to the real type (``-Wdouble-promotion``);
+    * CasADi's ``casadi_fmax``/``casadi_fmin`` compute inline what C99's ``fmax``/``fmin`` do (a
+      NaN argument gives the other; of two zeros either may be returned, as C99 allows), instead of
+      calling libm, whose ``fmax`` is a function call on x86-64 and on the Cortex-M4 (measured: the
+      paper kernel 11 % faster on the host);
     * unused kernel parameters are marked ``(void)`` (``-Wunused-parameter``), and
       ``precision="float"`` rewrites literals and math calls to single precision
       (:func:`codegen.precision.to_single_precision`).
@@ -290,6 +294,9 @@ def kernel_unit(functions, name: str, precision: str) -> dict[str, str]:
     c_src = _RES_GUARD.sub(r"\2", c_src)
     for pattern, repl in _BOOL_OPS:
         c_src = pattern.sub(repl, c_src)
+    # fmax/fmin inline with C99's meaning (a NaN argument gives the other one): libm's are calls
+    c_src = c_src.replace("  return fmax(x, y);", "  return (x > y || isnan(y)) ? x : y;")
+    c_src = c_src.replace("  return fmin(x, y);", "  return (x < y || isnan(y)) ? x : y;")
     # INFINITY and NAN are float constants: cast, so a double kernel is clean under -Wdouble-promotion
     c_src = re.sub(r"(#define casadi_(?:inf|nan)) (INFINITY|NAN)\b", r"\1 ((casadi_real)\2)", c_src)
     c_src = _UNUSED_SIG.sub(r"\1\n  (void)arg; (void)res; (void)iw; (void)w; (void)mem;", c_src)
