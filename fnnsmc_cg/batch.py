@@ -52,7 +52,7 @@ def plant_models(sc: Scenario) -> tuple:
         ``(model0, model1)`` for :func:`symbolic.plant_params.parametric_plant`.
     """
     if sc.robot is None:
-        return replace(sc, payload=0.0).plant(), replace(sc, payload=1.0).plant()
+        return replace(sc, payload=0.0).plant(), replace(sc, payload=1.0).plant()  # not paper data: the unit mass of the affine payload construction
     return replace(sc, tool_mass=0.0).plant(), replace(sc, tool_mass=1.0).plant()
 
 
