@@ -51,8 +51,9 @@ def plant_models(sc: Scenario) -> tuple:
     (RobotModel, RobotModel)
         ``(model0, model1)`` for :func:`symbolic.plant_params.parametric_plant`.
     """
+    # the plant at 0 kg and at a unit mass (1 kg) of payload: M, C, G are affine in it
     if sc.robot is None:
-        return replace(sc, payload=0.0).plant(), replace(sc, payload=1.0).plant()  # not paper data: the unit mass of the affine payload construction
+        return replace(sc, payload=0.0).plant(), replace(sc, payload=1.0).plant()  # not paper data
     return replace(sc, tool_mass=0.0).plant(), replace(sc, tool_mass=1.0).plant()
 
 
