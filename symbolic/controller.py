@@ -556,6 +556,10 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
     pb = ParamBuilder() if pb is None else check_instance("pb", pb, ParamBuilder)
     psym = pb.symbol
     ins = sym.inputs() + [psym]
+    # one node per distinct subexpression: M_R, C_R, G_R (and the RNEA passes) each build their own
+    # sin/cos of the same angles (24 trig calls in the paper FNN-SMC step, 4 distinct); casadi.cse
+    # merges structurally equal nodes, so every output is the same number, bit for bit
+    tau, state_next, log = ca.cse([ca.SX(tau), ca.SX(state_next), ca.SX(log)])
     try:
         f = ca.Function(f"{name}_step", ins, [tau, state_next, log], list(STEP_INPUTS), list(STEP_OUTPUTS))
         ok = ca.SX(1.0) if state_ok is None else ca.SX(state_ok)

@@ -865,7 +865,8 @@ class FNNSMCUpdate:
 
 
 def fnnsmc_update_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, terms: FNNSMCTerms, sigma,
-                       W=None, delta=None, rho=None, *, values: FNNSMCValues | None = None) -> FNNSMCUpdate:
+                       W=None, delta=None, rho=None, *, values: FNNSMCValues | None = None,
+                       go=None) -> FNNSMCUpdate:
     """The adaptive laws (22), shape-corrected, and ``p_{k+1} = Proj(p_k + Ts pdot_k)``.
 
     ``s r^T`` of (22) is the gradient of ``s^T f_hat`` with respect to ``W``: ``diag(s) R`` with
@@ -883,11 +884,19 @@ def fnnsmc_update_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, terms:
         The parameters at sample k (as given to :func:`fnnsmc_torque_expr`).
     values : FNNSMCValues, optional
         As in :func:`fnnsmc_torque_expr` (default: the numbers of ``gains``).
+    go : casadi.SX, optional
+        Scalar 0/1; 0 on a paused sample (the safety layer).  The W, delta, rho steps then use the
+        rate 0 (a select, so a NaN or inf rate gives 0, not NaN) and the W projection the scale 1:
+        ``W + Ts 0 = W``, and the box and ``rho_min`` projections leave an in-range value as it
+        is, so the state is kept bit for bit (a ``-0.0`` entry becomes ``+0.0``).  One select per
+        entry instead of a hold ``if_else(pause, p, p_next)`` of two.  None: no gating (the rates
+        of (22) as they are).
 
     Returns
     -------
     FNNSMCUpdate
-        The derivatives (22) and the projected next values, same shapes as the parameters.
+        The derivatives (22) and the projected next values, same shapes as the parameters
+        (``*_dot`` ungated).
     """
     gv = FNNSMCValues.from_gains(gains) if values is None else check_instance("values", values, FNNSMCValues)
     s, sn, Ts, g = terms.s, terms.s_norm, gv.Ts, gv.gamma
@@ -912,15 +921,18 @@ def fnnsmc_update_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, terms:
         W_dot = _row_gains(th_w, rows, cols) * (grad - sn * (_row_gains(gam, rows, cols) * W))
         delta_dot = -sn * (_row_gains(gam * _joints(gv.Theta_delta, n), cfg.n_in, cfg.m) * delta)
         rho_dot = -sn * (_row_gains(gam * _joints(gv.Theta_rho, n), cfg.n_in, cfg.m) * rho)
-    W_raw = W + Ts * W_dot
+    rate = (lambda d: d) if go is None else (lambda d: ca.if_else(go, d, 0.0))  # noqa: E731 - (go ? d : 0)
+    W_raw = W + Ts * rate(W_dot)
     # ||W||_F <= alpha_w by radial scaling; sqrt(fmax(.)) keeps the step differentiable at W = 0
     scale = gv.alpha_w / ca.sqrt(ca.fmax(ca.sumsqr(W_raw), gv.alpha_w ** 2))
+    if go is not None:
+        scale = ca.if_else(go, scale, 1.0)             # paused: W as it is, even within the check's tolerance
     W_next = scale * W_raw
     gains.delta_box(cfg.n_in)                          # 1 or n_in bounds, else ConfigError
     lo, hi = (_box(b, cfg.n_in) for b in (gv.delta_min, gv.delta_max))
     m = cfg.m
-    delta_next = ca.fmin(ca.fmax(delta + Ts * delta_dot, ca.repmat(lo, 1, m)), ca.repmat(hi, 1, m))
-    rho_next = ca.fmax(rho + Ts * rho_dot, gv.rho_min)
+    delta_next = ca.fmin(ca.fmax(delta + Ts * rate(delta_dot), ca.repmat(lo, 1, m)), ca.repmat(hi, 1, m))
+    rho_next = ca.fmax(rho + Ts * rate(rho_dot), gv.rho_min)
     return FNNSMCUpdate(sigma_dot, W_dot, delta_dot, rho_dot, sigma_next, W_next, delta_next, rho_next)
 
 
@@ -1091,9 +1103,11 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
     gv = FNNSMCValues.declare(gains, pb, network is not None)
     terms = fnnsmc_torque_expr(gains, network, sym.q, sym.qdot, sym.q_des, sym.qdot_des, sym.qddot_des, sigma,
                                W, delta, rho, model=model, compensation=compensation, nominal=form, values=gv)
-    up = fnnsmc_update_expr(gains, network, terms, sigma, W, delta, rho, values=gv)
     sf = declare_safety(pb, limits, n, model_tau_max=model.tau_max, int_gain=gains.P, int_name="sigma_max")
     safe = safety_layer(sf, terms.tau, tau_prev, terms.e, gv.Ts)
+    # paused: the adaptive laws' rates gated to 0 (one select per entry, the state kept bit for bit
+    # when it is in range; a hold if_else(pause, p, p_next) costs two selects and an add per entry)
+    up = fnnsmc_update_expr(gains, network, terms, sigma, W, delta, rho, values=gv, go=ca.logic_not(safe.pause))
     hold = lambda old, new: ca.if_else(safe.pause, old, new)  # noqa: E731 - paused: the state kept
     sigma_next = hold(sigma, clamp(up.sigma_next, -sf.int_max, sf.int_max))   # anti-windup
     ok = ca.logic_and(_all(ca.fabs(sigma) <= sf.int_max), _all(is_finite(tau_prev)))
@@ -1101,8 +1115,8 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
         state_next = ca.vertcat(sigma_next, safe.tau)
         w_norm = ca.SX(0)
     else:
-        state_next = ca.vertcat(sigma_next, rowmajor(hold(W, up.W_next)), rowmajor(hold(delta, up.delta_next)),
-                                rowmajor(hold(rho, up.rho_next)), safe.tau)
+        state_next = ca.vertcat(sigma_next, rowmajor(up.W_next), rowmajor(up.delta_next), rowmajor(up.rho_next),
+                                safe.tau)
         w_norm = ca.sqrt(ca.sumsqr(W))
         lo, hi = (_box(b, network.fnn.n_in) for b in (gv.delta_min, gv.delta_max))
         m = network.fnn.m

@@ -86,12 +86,13 @@ def test_ct_rnea_equals_matrix(planar3):
 @pytest.mark.parametrize("compensation", ["paper", "full"])
 @pytest.mark.slow
 def test_six_joint_fnnsmc_rnea_equals_matrix_and_is_smaller(puma, compensation):
-    """Puma 560: the same step, and the recursions give < 1/5 of the instructions (measured 2545 vs 16145)."""
+    """Puma 560: the same step, and the recursions give < 1/4 of the instructions (measured 2486 vs 11853
+    with the step's common subexpressions merged, ``casadi.cse``; 2545 vs 16145 before)."""
     c_m = fnnsmc_controller(gains(6), network(6), model=puma, compensation=compensation, nominal="matrix")
     c_r = fnnsmc_controller(gains(6), network(6), model=puma, compensation=compensation)   # auto -> rnea
     assert c_r.params["nominal"] == "rnea"
     compare_steps(c_m, c_r, 6, samples=2)
-    assert 5 * c_r.step.n_instructions() < c_m.step.n_instructions()
+    assert 4 * c_r.step.n_instructions() < c_m.step.n_instructions()
 
 
 def test_auto_keeps_the_paper_arm_expressions():

@@ -1,0 +1,192 @@
+"""The controller step's CasADi kernel, side by side for two source trees (issue 14, the step target).
+
+``python -m bench.bench_kernel [--trees DIR ...] [--presets fnnsmc pid ...] [--rounds R]``
+
+For each tree (default: ``HEAD`` exported by ``git archive`` and the working tree) a child Python with
+that tree first on ``sys.path`` builds each preset's step and writes its kernel C (``generate_source``),
+the recorded inputs of its own 10 s nominal loop and the harness of ``fnnsmc_cg.benchmark``, and
+reports the step's ``n_instructions()`` and the calls counted in the C (``exp``, ``sin``, ``cos``,
+``sqrt``, divisions, ``?:``).  The kernels are compiled with ``gcc -std=c99 -O2`` (double) and run
+interleaved, round-robin, so the machine's load hits them alike; figures are medians of the windows
+(ns of CPU time per step) and the ratios are of medians.  ``--rollout`` also times the compiled
+10 s closed loop of each tree
+(``simulate(backend="c").loop_time``, the lowest of 3 per child, 3 children per tree, alternating).
+
+The child mode ``--emit DIR`` writes one tree's files (used by the parent).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+__all__ = ["count_ops", "emit", "main"]
+
+ROOT = Path(__file__).resolve().parents[1]
+C_FLAGS = ["-std=c99", "-O2"]
+
+
+def count_ops(src: str) -> dict:
+    """Calls and operators counted in a generated kernel's C source.
+
+    Parameters
+    ----------
+    src : str
+        The C source.
+
+    Returns
+    -------
+    dict
+        ``exp, sin, cos, sqrt, fabs, div, select`` (``?:``), ``fmax_fmin`` and ``lines``.
+    """
+    m = re.search(r"static int casadi_f0\(.*?\n}\n", src, re.S)      # the step's body
+    body = m.group(0) if m else src
+    return {"exp": len(re.findall(r"\bexp\(", body)), "sin": len(re.findall(r"\bsin\(", body)),
+            "cos": len(re.findall(r"\bcos\(", body)), "sqrt": len(re.findall(r"\bsqrt\(", body)),
+            "fabs": len(re.findall(r"\bfabs\(", body)), "div": len(re.findall(r"[^/*]/[^/*]", body)),
+            "select": body.count("?"), "fmax_fmin": len(re.findall(r"casadi_fm(?:ax|in)\(", body)),
+            "lines": body.count(";")}
+
+
+def emit(out: Path, presets) -> dict:
+    """Write, for each preset, ``<p>/kernel.c`` and ``<p>/bench_kernel.c``; return the counts.
+
+    Parameters
+    ----------
+    out : Path
+        Output directory.
+    presets : sequence of str
+        Controllers of ``fnnsmc_cg.presets`` (the paper arm, Ts = 1 ms).
+
+    Returns
+    -------
+    dict
+        ``{preset: {"n_instructions", "n_nodes", ops...}}``.
+    """
+    from codegen.compile import generate_source
+    from fnnsmc_cg import benchmark, presets as pr
+    from fnnsmc_cg.scenarios import get_scenario
+
+    info = {}
+    for name in presets:
+        ctrl = pr.controller_for(name)
+        sc = get_scenario("nominal")
+        rec, state0 = benchmark._recorded_inputs(ctrl, sc, None, benchmark.C_SAMPLES)
+        tables = "\n".join(benchmark._c_table(f"tab_{k}", v) for k, v in rec.items()) + "\n" \
+            + benchmark._c_table("tab_x0", state0)
+        if ctrl.has_params:
+            tables += "\n" + benchmark._c_table("tab_p0", ctrl.p0)
+        f = ctrl.step
+        d = out / name
+        d.mkdir(parents=True, exist_ok=True)
+        src = generate_source(f)
+        (d / "kernel.c").write_text(src)
+        (d / "bench_kernel.c").write_text(benchmark._KERNEL_MAIN % dict(
+            fn=f.name(), n=ctrl.n, ns=ctrl.n_state, k=len(rec["t"]), tables=tables, sz_iw=f.sz_iw(),
+            sz_w=f.sz_w(), sz_arg=f.sz_arg(), sz_res=f.sz_res(), nlog=ctrl.n_log,
+            params_arg=" arg[7] = tab_p0;" if ctrl.has_params else ""))
+        info[name] = {"n_instructions": f.n_instructions(), "n_nodes": f.n_nodes(), **count_ops(src)}
+    (out / "info.json").write_text(json.dumps(info))
+    return info
+
+
+def _child(tree: Path, args: list) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    r = subprocess.run([sys.executable, str(Path(__file__).resolve()), *args], cwd=tree, env=env,
+                       capture_output=True, text=True)   # this file, with the tree's packages first
+    if r.returncode:
+        raise RuntimeError(f"bench_kernel: the child for {tree} failed:\n{r.stderr}")
+    return r
+
+
+def _rollout_child(presets) -> int:
+    from fnnsmc_cg import presets as pr
+    from fnnsmc_cg.scenarios import get_scenario
+    from fnnsmc_cg.simulate import simulate
+    out = {}
+    for p in presets:
+        ctrl, sc = pr.controller_for(p), get_scenario("nominal")
+        simulate(ctrl, sc, backend="c", duration=0.01)            # compiled (or cached) first
+        out[p] = min(simulate(ctrl, sc, backend="c").loop_time * 1e3 for _ in range(3))
+    print(json.dumps(out))
+    return 0
+
+
+def main(argv=None) -> int:
+    """Command line (module docstring)."""
+    ap = argparse.ArgumentParser(prog="python -m bench.bench_kernel", description=__doc__.splitlines()[0])
+    ap.add_argument("--trees", nargs="*", type=Path, default=None,
+                    help="source trees to compare (default: git HEAD and the working tree)")
+    ap.add_argument("--presets", nargs="+", default=["fnnsmc", "pid"])
+    ap.add_argument("--rounds", type=int, default=7)
+    ap.add_argument("--reps", type=int, default=5)
+    ap.add_argument("--calls", type=int, default=2000)
+    ap.add_argument("--rollout", action="store_true", help="also the compiled 10 s closed loop per tree")
+    ap.add_argument("--emit", type=Path, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--rollout-child", action="store_true", help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    if a.emit is not None:
+        emit(a.emit, a.presets)
+        return 0
+    if a.rollout_child:
+        return _rollout_child(a.presets)
+    with tempfile.TemporaryDirectory(prefix="bench-kernel-") as tmp:
+        tmp = Path(tmp)
+        trees = a.trees
+        if not trees:
+            head = tmp / "HEAD"
+            head.mkdir()
+            arch = subprocess.run(["git", "archive", "HEAD"], cwd=ROOT, check=True, capture_output=True)
+            subprocess.run(["tar", "-x", "-C", str(head)], input=arch.stdout, check=True)
+            trees = [head, ROOT]
+        labels = [("HEAD" if t.name == "HEAD" and len(a.trees or []) == 0 else str(t)) for t in trees]
+        if not a.trees:
+            labels = ["HEAD", "working tree"]
+        exes, info = {}, {}
+        for i, tree in enumerate(trees):
+            d = tmp / f"t{i}"
+            _child(tree, ["--emit", str(d), "--presets", *a.presets])
+            info[i] = json.loads((d / "info.json").read_text())
+            for p in a.presets:
+                exe = d / p / "bench"
+                subprocess.run(["gcc", *C_FLAGS, "-o", str(exe), "kernel.c", "bench_kernel.c", "-lm"],
+                               cwd=d / p, check=True, capture_output=True, text=True)
+                exes[(i, p)] = exe
+        times = {k: [] for k in exes}
+        for _ in range(a.rounds):
+            for k, exe in exes.items():
+                r = subprocess.run([str(exe), str(a.reps), str(a.calls)], check=True, capture_output=True, text=True)
+                times[k] += [float(x) for x in r.stdout.split()]
+        roll = {i: {p: [] for p in a.presets} for i in range(len(trees))}
+        if a.rollout:
+            for _ in range(3):
+                for i, tree in enumerate(trees):
+                    r = _child(tree, ["--rollout-child", "--presets", *a.presets])
+                    for p, v in json.loads(r.stdout.strip().splitlines()[-1]).items():
+                        roll[i][p].append(v)
+    for p in a.presets:
+        print(f"== {p} (gcc {' '.join(C_FLAGS)}, double; ns of CPU time per kernel step, median [min, max])")
+        base = statistics.median(times[(0, p)])
+        for i, lab in enumerate(labels):
+            ts = times[(i, p)]
+            med = statistics.median(ts)
+            ops = info[i][p]
+            line = (f"  {lab:14s} {med:8.1f} ns [{min(ts):.1f}, {max(ts):.1f}]  x{med / base:.3f}  "
+                    f"instr {ops['n_instructions']}  exp {ops['exp']} sin {ops['sin']} cos {ops['cos']} "
+                    f"sqrt {ops['sqrt']} div {ops['div']} ?: {ops['select']} fmax/fmin {ops['fmax_fmin']} "
+                    f"stmts {ops['lines']}")
+            if roll[i][p]:
+                line += f"  rollout {statistics.median(roll[i][p]):.2f} ms"
+            print(line)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
