@@ -1,14 +1,15 @@
 """The controller step's CasADi kernel, side by side for two source trees (issue 14, the step target).
 
-``python -m bench.bench_kernel [--trees DIR ...] [--presets fnnsmc pid ...] [--rounds R]``
+``python -m bench.bench_kernel [--trees DIR ...] [--presets fnnsmc pid ...] [--rounds R] [--rollout]``
 
-For each tree (default: ``HEAD`` exported by ``git archive`` and the working tree) a child Python with
-that tree first on ``sys.path`` builds each preset's step and writes its kernel C (``generate_source``),
-the recorded inputs of its own 10 s nominal loop and the harness of ``fnnsmc_cg.benchmark``, and
-reports the step's ``n_instructions()`` and the calls counted in the C (``exp``, ``sin``, ``cos``,
-``sqrt``, divisions, ``?:``).  The kernels are compiled with ``gcc -std=c99 -O2`` (double) and run
-interleaved, round-robin, so the machine's load hits them alike; figures are medians of the windows
-(ns of CPU time per step) and the ratios are of medians.  ``--rollout`` also times the compiled
+For each tree (default: ``--rev`` (HEAD) exported by ``git archive`` and the working tree) a child Python with
+that tree first on ``sys.path`` builds each preset's step and, with that tree's code, the harnesses of
+``fnnsmc_cg.benchmark`` (the bundle's deployable step and the CasADi kernel alone, ``gcc -std=c99
+-O2``, double, on the recorded inputs of the preset's own 10 s nominal loop), and reports the step's
+``n_instructions()`` and the calls counted in the kernel's C (``exp``, ``sin``, ``cos``, ``sqrt``,
+divisions, ``?:``).  The harnesses of all trees run interleaved, round-robin, so the machine's load
+hits them alike; figures are medians of the windows (ns of CPU time per step) and the ratios are of
+medians.  ``--rollout`` also times the compiled
 10 s closed loop of each tree
 (``simulate(backend="c").loop_time``, the lowest of 3 per child, 3 children per tree, alternating).
 
@@ -56,7 +57,10 @@ def count_ops(src: str) -> dict:
 
 
 def emit(out: Path, presets) -> dict:
-    """Write, for each preset, ``<p>/kernel.c`` and ``<p>/bench_kernel.c``; return the counts.
+    """Build, for each preset, the harnesses of :mod:`fnnsmc_cg.benchmark` with gcc in ``out/<p>``.
+
+    The bundle's deployable ``<name>_step`` (``api``) and the CasADi kernel alone (``kernel``), both
+    on the last 2 s of the preset's own 10 s nominal loop.
 
     Parameters
     ----------
@@ -68,31 +72,24 @@ def emit(out: Path, presets) -> dict:
     Returns
     -------
     dict
-        ``{preset: {"n_instructions", "n_nodes", ops...}}``.
+        ``{preset: {"n_instructions", "n_nodes", "exe": {"api", "kernel"}, ops...}}``; also
+        written to ``out/info.json``.
     """
-    from codegen.compile import generate_source
+    import shutil
+
     from fnnsmc_cg import benchmark, presets as pr
     from fnnsmc_cg.scenarios import get_scenario
 
     info = {}
     for name in presets:
         ctrl = pr.controller_for(name)
-        sc = get_scenario("nominal")
-        rec, state0 = benchmark._recorded_inputs(ctrl, sc, None, benchmark.C_SAMPLES)
-        tables = "\n".join(benchmark._c_table(f"tab_{k}", v) for k, v in rec.items()) + "\n" \
-            + benchmark._c_table("tab_x0", state0)
-        if ctrl.has_params:
-            tables += "\n" + benchmark._c_table("tab_p0", ctrl.p0)
-        f = ctrl.step
         d = out / name
         d.mkdir(parents=True, exist_ok=True)
-        src = generate_source(f)
-        (d / "kernel.c").write_text(src)
-        (d / "bench_kernel.c").write_text(benchmark._KERNEL_MAIN % dict(
-            fn=f.name(), n=ctrl.n, ns=ctrl.n_state, k=len(rec["t"]), tables=tables, sz_iw=f.sz_iw(),
-            sz_w=f.sz_w(), sz_arg=f.sz_arg(), sz_res=f.sz_res(), nlog=ctrl.n_log,
-            params_arg=" arg[7] = tab_p0;" if ctrl.has_params else ""))
-        info[name] = {"n_instructions": f.n_instructions(), "n_nodes": f.n_nodes(), **count_ops(src)}
+        exes = benchmark._build_harnesses(ctrl, get_scenario("nominal"), None, d, {"gcc": shutil.which("gcc")},
+                                          benchmark.C_SAMPLES)
+        src = (d / "kernel" / "kernel.c").read_text()
+        info[name] = {"n_instructions": ctrl.step.n_instructions(), "n_nodes": ctrl.step.n_nodes(),
+                      "exe": {kind: str(exe) for (_, kind), exe in exes.items()}, **count_ops(src)}
     (out / "info.json").write_text(json.dumps(info))
     return info
 
@@ -124,6 +121,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.bench_kernel", description=__doc__.splitlines()[0])
     ap.add_argument("--trees", nargs="*", type=Path, default=None,
                     help="source trees to compare (default: git HEAD and the working tree)")
+    ap.add_argument("--rev", default="HEAD", help="the git revision compared with the working tree (default HEAD)")
     ap.add_argument("--presets", nargs="+", default=["fnnsmc", "pid"])
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--reps", type=int, default=5)
@@ -143,22 +141,18 @@ def main(argv=None) -> int:
         if not trees:
             head = tmp / "HEAD"
             head.mkdir()
-            arch = subprocess.run(["git", "archive", "HEAD"], cwd=ROOT, check=True, capture_output=True)
+            arch = subprocess.run(["git", "archive", a.rev], cwd=ROOT, check=True, capture_output=True)
             subprocess.run(["tar", "-x", "-C", str(head)], input=arch.stdout, check=True)
             trees = [head, ROOT]
-        labels = [("HEAD" if t.name == "HEAD" and len(a.trees or []) == 0 else str(t)) for t in trees]
-        if not a.trees:
-            labels = ["HEAD", "working tree"]
+        labels = [a.rev, "working tree"] if not a.trees else [str(t) for t in trees]
         exes, info = {}, {}
         for i, tree in enumerate(trees):
             d = tmp / f"t{i}"
             _child(tree, ["--emit", str(d), "--presets", *a.presets])
             info[i] = json.loads((d / "info.json").read_text())
             for p in a.presets:
-                exe = d / p / "bench"
-                subprocess.run(["gcc", *C_FLAGS, "-o", str(exe), "kernel.c", "bench_kernel.c", "-lm"],
-                               cwd=d / p, check=True, capture_output=True, text=True)
-                exes[(i, p)] = exe
+                for kind in ("api", "kernel"):
+                    exes[(i, p, kind)] = info[i][p]["exe"][kind]
         times = {k: [] for k in exes}
         for _ in range(a.rounds):
             for k, exe in exes.items():
@@ -172,19 +166,22 @@ def main(argv=None) -> int:
                     for p, v in json.loads(r.stdout.strip().splitlines()[-1]).items():
                         roll[i][p].append(v)
     for p in a.presets:
-        print(f"== {p} (gcc {' '.join(C_FLAGS)}, double; ns of CPU time per kernel step, median [min, max])")
-        base = statistics.median(times[(0, p)])
-        for i, lab in enumerate(labels):
-            ts = times[(i, p)]
-            med = statistics.median(ts)
-            ops = info[i][p]
-            line = (f"  {lab:14s} {med:8.1f} ns [{min(ts):.1f}, {max(ts):.1f}]  x{med / base:.3f}  "
-                    f"instr {ops['n_instructions']}  exp {ops['exp']} sin {ops['sin']} cos {ops['cos']} "
-                    f"sqrt {ops['sqrt']} div {ops['div']} ?: {ops['select']} fmax/fmin {ops['fmax_fmin']} "
-                    f"stmts {ops['lines']}")
-            if roll[i][p]:
-                line += f"  rollout {statistics.median(roll[i][p]):.2f} ms"
-            print(line)
+        print(f"== {p} (gcc {' '.join(C_FLAGS)}, double; ns of CPU time per step, median [min, max]; "
+              f"api = the bundle's <name>_step, kernel = the CasADi function alone)")
+        for kind in ("api", "kernel"):
+            base = statistics.median(times[(0, p, kind)])
+            for i, lab in enumerate(labels):
+                ts = times[(i, p, kind)]
+                med = statistics.median(ts)
+                ops = info[i][p]
+                line = f"  {kind:6s} {lab:12s} {med:8.1f} ns [{min(ts):.1f}, {max(ts):.1f}]  x{med / base:.3f}"
+                if kind == "kernel":
+                    line += (f"  instr {ops['n_instructions']}  exp {ops['exp']} sin {ops['sin']} cos {ops['cos']} "
+                             f"sqrt {ops['sqrt']} div {ops['div']} ?: {ops['select']} fmax/fmin {ops['fmax_fmin']} "
+                             f"stmts {ops['lines']}")
+                elif roll[i][p]:
+                    line += f"  rollout {statistics.median(roll[i][p]):.2f} ms (compiled 10 s loop)"
+                print(line)
     return 0
 
 

@@ -43,6 +43,7 @@ __all__ = [
     "SafetyLimits",
     "SafetySymbols",
     "SafetyTerms",
+    "pairwise_sumsqr",
     "STATE_CHECK_RTOL",
     "declare_safety",
     "safety_layer",
@@ -764,20 +765,54 @@ def is_finite(x):
     return ca.fabs(x) < ca.inf
 
 
+def _tree(items, op):
+    """``op`` folded over ``items`` as a balanced tree (depth log2 n, not a chain of n: the C's
+    dependency chain, which bounds the step's time, is short)."""
+    items = list(items)
+    while len(items) > 1:
+        items = [op(items[i], items[i + 1]) if i + 1 < len(items) else items[i] for i in range(0, len(items), 2)]
+    return items[0]
+
+
 def _all(v):
-    """1 when every entry of the 0/1 column ``v`` is 1 (1 for an empty column)."""
-    out = ca.SX(1.0)
-    for i in range(v.shape[0]):
-        out = ca.logic_and(out, v[i])
-    return out
+    """1 when every entry of the 0/1 column ``v`` is 1 (1 for an empty column); a balanced tree of
+    ``logic_and`` (the same 0/1 as a chain)."""
+    v = ca.vec(ca.SX(v))
+    if v.numel() == 0:
+        return ca.SX(1.0)
+    return _tree([v[i] for i in range(v.numel())], ca.logic_and)
 
 
 def _any(v):
-    """1 when some entry of the 0/1 column ``v`` is 1."""
-    out = ca.SX(0.0)
-    for i in range(v.shape[0]):
-        out = ca.logic_or(out, v[i])
-    return out
+    """1 when some entry of the 0/1 column ``v`` is 1 (0 for an empty column); a balanced tree."""
+    v = ca.vec(ca.SX(v))
+    if v.numel() == 0:
+        return ca.SX(0.0)
+    return _tree([v[i] for i in range(v.numel())], ca.logic_or)
+
+
+def pairwise_sumsqr(x):
+    """``sum x_i^2`` over every entry of ``x``, added as a balanced tree (pairwise summation).
+
+    ``casadi.sumsqr`` adds the squares as one chain, whose latency (one addition after the
+    other) is what a step with a 50-weight FNN waits for; the tree has depth ``log2 n`` and is
+    at least as accurate.  It rounds differently from the chain (a few ulps), so it is only used
+    where that cannot matter: the state check's tolerance test.
+
+    Parameters
+    ----------
+    x : casadi.SX
+        Any shape.
+
+    Returns
+    -------
+    casadi.SX
+        Scalar (0 for an empty ``x``).
+    """
+    x = ca.vec(ca.SX(x))
+    if x.numel() == 0:
+        return ca.SX(0.0)
+    return _tree([x[i] ** 2 for i in range(x.numel())], lambda a, b: a + b)
 
 
 def safety_layer(safety: SafetySymbols, tau_raw, tau_prev, e, Ts) -> SafetyTerms:

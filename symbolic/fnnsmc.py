@@ -105,7 +105,7 @@ import numpy as np
 
 from .controller import (NOMINAL_FORMS, STATE_CHECK_RTOL, Controller, ParamBuilder, SafetyLimits, clamp, declare_safety,
                          is_finite, make_controller, resolve_nominal, safety_layer, step_symbols)
-from .controller import _all
+from .controller import _all, pairwise_sumsqr
 from .errors import (ConfigError, check_c_name, check_choice, check_finite, check_instance, check_model,
                      check_nonnegative, check_positive)
 from .fnn import FNNConfig, membership_expr, output_expr, rule_matrix, rules_expr
@@ -1120,7 +1120,7 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
         w_norm = ca.sqrt(ca.sumsqr(W))
         lo, hi = (_box(b, network.fnn.n_in) for b in (gv.delta_min, gv.delta_max))
         m = network.fnn.m
-        ok = ca.logic_and(ok, ca.sumsqr(W) <= gv.alpha_w ** 2 * (1.0 + STATE_CHECK_RTOL))
+        ok = ca.logic_and(ok, pairwise_sumsqr(W) <= gv.alpha_w ** 2 * (1.0 + STATE_CHECK_RTOL))
         ok = ca.logic_and(ok, _all(ca.vec(delta >= ca.repmat(lo, 1, m))))
         ok = ca.logic_and(ok, _all(ca.vec(delta <= ca.repmat(hi, 1, m))))
         ok = ca.logic_and(ok, _all(ca.vec(rho >= gv.rho_min)))
