@@ -244,7 +244,8 @@ def af_controller(gains: AFGains, name: str = "af", limits: SafetyLimits | None 
     Safety layer (:func:`symbolic.controller.safety_layer`): the torque is rate-limited and
     saturated; on a sample where a joint saturates or ``|e_i| > e_max_i`` the consequents'
     adaptation and the filter ``z`` (and its start flag) are paused (a glitched measurement would
-    otherwise stay in the filter for ``T_f``).
+    otherwise stay in the filter for ``T_f``).  The consequents' pause gates their Euler step to 0
+    (a select, NaN-safe), so an in-range table (the state check's) is kept bit for bit.
 
     State: ``z[i]``, ``z_init``, ``theta[i,l]`` row-major, ``tau_prev[i]``.  Log: ``e[i], s[i],
     sdot_hat[i], theta_norm, sat[i]``.  Parameters: ``Lambda[i], gamma[i], theta_max[i], T_f, Ts``
@@ -295,16 +296,22 @@ def af_controller(gains: AFGains, name: str = "af", limits: SafetyLimits | None 
     s = (sym.qdot_des - sym.qdot) + lam * e
     z_eff = ca.if_else(flag > 0.5, z, s)
     sdot = (s - z_eff) / T_f
-    taus, theta_next = [], []
+    taus, xis = [], []
     for i in range(n):
         xi = af_basis_expr(gains, i, s[i], sdot[i])
-        th = theta[i, :].T
-        taus.append(ca.dot(th, xi))
-        raw = th + Ts * gamma[i] * s[i] * xi
-        theta_next.append(ca.fmin(ca.fmax(raw, -tmax[i]), tmax[i]).T)
+        xis.append(xi)
+        taus.append(ca.dot(theta[i, :].T, xi))
     safe = safety_layer(sf, ca.vertcat(*taus), tau_prev, e, Ts)
+    go = ca.logic_not(safe.pause)
+    theta_next = []
+    for i in range(n):
+        # paused: the step gated to 0 by a select (NaN-safe), so th + 0 = th and the projection keeps
+        # an in-range th as it is: one select per consequent instead of a hold of two and an add
+        th = theta[i, :].T
+        raw = th + ca.if_else(go, Ts * gamma[i] * s[i] * xis[i], 0.0)
+        theta_next.append(ca.fmin(ca.fmax(raw, -tmax[i]), tmax[i]).T)
     z_next = ca.if_else(safe.pause, z, z_eff + Ts * sdot)
-    theta_new = ca.if_else(safe.pause, theta, ca.vertcat(*theta_next))
+    theta_new = ca.vertcat(*theta_next)
     state_next = ca.vertcat(z_next, ca.if_else(safe.pause, flag, 1.0), rowmajor(theta_new), safe.tau)
     log = ca.vertcat(e, s, sdot, ca.sqrt(ca.sumsqr(theta)), safe.sat)
     log_names = ([f"e[{i}]" for i in range(n)] + [f"s[{i}]" for i in range(n)]

@@ -167,6 +167,49 @@ def test_nan_input_propagates_to_the_torque_and_leaves_the_learned_state(kind):
     assert_allclose(x[_learned(c)], c.x0[_learned(c)], rtol=0, atol=0)
 
 
+@pytest.mark.parametrize("kind", ("fnnsmc", "af"))
+@pytest.mark.parametrize("q0", [1e200, math.inf, -math.inf])
+def test_paused_sample_keeps_the_learned_state_bit_for_bit_when_the_rates_overflow(kind, q0):
+    """The adaptive laws' rates are gated by a select, not multiplied by 0: an inf or NaN rate of a
+    glitched sample (|e| ~ 1e200 overflows s r^T and sqrt(s^T s)) still leaves W, delta, rho, sigma
+    (AF: the consequents, z) exactly as they were, bits included."""
+    c = preset(kind)
+    inp = list(_inputs(c, K=1)[0])
+    inp[1] = np.array([q0] + [0.1] * (c.n - 1))
+    x0 = c.x0.copy()
+    assert np.isfinite(c.p0[c.param_index("e_max[0]")])         # |e_0| > e_max_0: the sample is paused
+    _, x, _ = (np.array(v).ravel() for v in step_call(c, *inp, x0))
+    assert x[_learned(c)].tobytes() == x0[_learned(c)].tobytes()
+
+
+def test_step_merges_equal_subexpressions():
+    """M_R, C_R and G_R of the paper arm share their sin/cos nodes (casadi.cse in make_controller):
+    4 trigonometric calls in the FNN-SMC step (sin and cos of q[1], cos of q[0] and of q[0] + q[1]),
+    not the 24 of the matrices built one by one."""
+    import casadi as ca
+
+    f = preset("fnnsmc").step
+    ops = [f.instruction_id(k) for k in range(f.n_instructions())]
+    assert sum(op in (ca.OP_SIN, ca.OP_COS) for op in ops) == 4
+
+
+def test_pairwise_sumsqr_and_the_tree_folds():
+    """The state check's pairwise ||W||^2 against NumPy, and _all/_any as trees on every 0/1 pattern."""
+    import itertools
+
+    import casadi as ca
+    from symbolic.controller import _all, _any, pairwise_sumsqr
+
+    x = ca.SX.sym("x", 7)
+    f = ca.Function("f", [x], [pairwise_sumsqr(x), _all(x), _any(x)])
+    v = np.random.default_rng(1).standard_normal(7) * 10.0
+    assert_allclose(float(f(v)[0]), float(np.sum(v * v)), rtol=1e-15, atol=0)
+    for bits in itertools.product((0.0, 1.0), repeat=7):
+        _, a, o = (float(r) for r in f(np.array(bits)))
+        assert (a, o) == (float(all(bits)), float(any(bits)))
+    assert float(ca.Function("g", [], [pairwise_sumsqr(ca.SX(0, 1))])()["o0"]) == 0.0
+
+
 def _check(c, x, p=None):
     return float(c.state_check(x, c.p0 if p is None else p))
 
