@@ -11,7 +11,10 @@ divisions, ``?:``).  The harnesses of all trees run interleaved, round-robin, so
 hits them alike; figures are medians of the windows (ns of CPU time per step) and the ratios are of
 medians.  ``--rollout`` also times the compiled
 10 s closed loop of each tree
-(``simulate(backend="c").loop_time``, the lowest of 3 per child, 3 children per tree, alternating).
+(CPU time of ``simulate(backend="c")``'s loop, from its chunks' progress calls as in
+``fnnsmc_cg.benchmark.rollout_ms``; the lowest of 3 per child, 4 children per tree, alternating order).
+On a loaded machine the medians move by 30 % between runs; the lowest window ("min") is the steadier
+figure, and both ratios are printed.
 
 The child mode ``--emit DIR`` writes one tree's files (used by the parent).
 """
@@ -107,11 +110,18 @@ def _rollout_child(presets) -> int:
     from fnnsmc_cg import presets as pr
     from fnnsmc_cg.scenarios import get_scenario
     from fnnsmc_cg.simulate import simulate
+    import time
+
     out = {}
     for p in presets:
         ctrl, sc = pr.controller_for(p), get_scenario("nominal")
         simulate(ctrl, sc, backend="c", duration=0.01)            # compiled (or cached) first
-        out[p] = min(simulate(ctrl, sc, backend="c").loop_time * 1e3 for _ in range(3))
+        cpu = []
+        for _ in range(3):
+            marks = []   # CPU time after each chunk: the loop's, without the build and the lookup
+            simulate(ctrl, sc, backend="c", progress=lambda done, total: marks.append(time.process_time()))
+            cpu.append((marks[-1] - marks[0]) * len(marks) / (len(marks) - 1) * 1e3)
+        out[p] = min(cpu)
     print(json.dumps(out))
     return 0
 
@@ -124,7 +134,7 @@ def main(argv=None) -> int:
     ap.add_argument("--rev", default="HEAD", help="the git revision compared with the working tree (default HEAD)")
     ap.add_argument("--presets", nargs="+", default=["fnnsmc", "pid"])
     ap.add_argument("--rounds", type=int, default=7)
-    ap.add_argument("--reps", type=int, default=5)
+    ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--calls", type=int, default=2000)
     ap.add_argument("--rollout", action="store_true", help="also the compiled 10 s closed loop per tree")
     ap.add_argument("--emit", type=Path, default=None, help=argparse.SUPPRESS)
@@ -160,8 +170,9 @@ def main(argv=None) -> int:
                 times[k] += [float(x) for x in r.stdout.split()]
         roll = {i: {p: [] for p in a.presets} for i in range(len(trees))}
         if a.rollout:
-            for _ in range(3):
-                for i, tree in enumerate(trees):
+            for rnd in range(4):
+                order = list(enumerate(trees))
+                for i, tree in (order if rnd % 2 == 0 else order[::-1]):   # alternating: neither goes first
                     r = _child(tree, ["--rollout-child", "--presets", *a.presets])
                     for p, v in json.loads(r.stdout.strip().splitlines()[-1]).items():
                         roll[i][p].append(v)
@@ -170,17 +181,20 @@ def main(argv=None) -> int:
               f"api = the bundle's <name>_step, kernel = the CasADi function alone)")
         for kind in ("api", "kernel"):
             base = statistics.median(times[(0, p, kind)])
+            base_min = min(times[(0, p, kind)])
             for i, lab in enumerate(labels):
                 ts = times[(i, p, kind)]
                 med = statistics.median(ts)
                 ops = info[i][p]
-                line = f"  {kind:6s} {lab:12s} {med:8.1f} ns [{min(ts):.1f}, {max(ts):.1f}]  x{med / base:.3f}"
+                line = (f"  {kind:6s} {lab:12s} {med:8.1f} ns [{min(ts):.1f}, {max(ts):.1f}]  median x{med / base:.3f}"
+                        f"  min x{min(ts) / base_min:.3f}")
                 if kind == "kernel":
                     line += (f"  instr {ops['n_instructions']}  exp {ops['exp']} sin {ops['sin']} cos {ops['cos']} "
                              f"sqrt {ops['sqrt']} div {ops['div']} ?: {ops['select']} fmax/fmin {ops['fmax_fmin']} "
                              f"stmts {ops['lines']}")
                 elif roll[i][p]:
-                    line += f"  rollout {statistics.median(roll[i][p]):.2f} ms (compiled 10 s loop)"
+                    line += (f"  rollout {min(roll[i][p]):.2f} ms CPU (lowest; median "
+                             f"{statistics.median(roll[i][p]):.2f}; compiled 10 s loop)")
                 print(line)
     return 0
 

@@ -87,11 +87,13 @@ MAX_FNN_INSTRUCTIONS = 100_000
 # of FNN-SMC steps minus the FNN-free step (measured within 3 % for grid/paper/per_joint, 1-6 outputs,
 # 1-3 inputs per joint, m = 3..7; tests/test_fnnsmc_scaling.py checks it within 10 %); refitted with
 # the run-time parameters and the safety layer's hold of the adaptive state (+6 per membership, +4
-# per weight, +10 fixed on the 6-joint steps of that test).
+# per weight, +10 fixed on the 6-joint steps of that test); refitted with the pause as gated rates
+# (one select per adapted entry instead of a hold of two selects and an add: -2 per membership, -2 per
+# weight; exact on those steps).
 _OPS_FIXED = 19               # ||W||_F of the log, the projection's scale factor, the parameters' setup
-_OPS_PER_MEMBERSHIP = 25      # (6) and the delta/rho updates of (22) with their clamps and holds
+_OPS_PER_MEMBERSHIP = 23      # (6) and the delta/rho updates of (22) with their clamps and gates
 _OPS_PER_RULE_FACTOR = 1      # one product per membership factor of (7) beyond the first
-_OPS_PER_WEIGHT = 18          # (9) multiply-add, (22) W update, the projection, ||W||_F and the hold
+_OPS_PER_WEIGHT = 16          # (9) multiply-add, (22) W update, the projection, ||W||_F and the gate
 
 
 @dataclass(frozen=True)
