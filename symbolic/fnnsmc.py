@@ -85,7 +85,9 @@ given, else the alphas for ``eta``), then the safety layer's ``tau_max[i], dtau_
 sigma_max[i]`` (:func:`symbolic.controller.safety_layer`).  Safety layer: the torque (17) is
 rate-limited and saturated; on a sample where a joint saturates or ``|e_i| > e_max_i`` the
 integration of ``sigma`` and the adaptive laws (22) are paused (``sigma, W, delta, rho`` kept), so
-one glitched sample leaves the learned state as it was.
+one glitched sample leaves the learned state as it was (``sigma`` by a hold; ``W, delta, rho`` by
+gating their rates to 0 with a select, :func:`fnnsmc_update_expr` ``go``, which keeps an in-range
+state bit for bit at one select per entry).
 
 State layout: ``[sigma[0..n-1], W[i,k] row-major, delta[i,j] row-major, rho[i,j] row-major,
 tau_prev[0..n-1]]``.  Log: ``e[i], s[i], tau_s[i], f_hat[i], V, W_norm, sat[i]`` with ``V = 1/2
