@@ -212,7 +212,7 @@ def test_two_processes_build_the_same_key_at_once(tmp_path):
         f = get_controller('fnnsmc').step
         g = compile_function(f, compiler=sys.argv[1], cache_dir=sys.argv[2])
         c = get_controller('fnnsmc')
-        args = [0.3, [0.1, -0.2], [0.0, 0.4], [0.2, 0.1], [0.1, 0.0], [0.0, 0.0], c.x0]
+        args = [0.3, [0.1, -0.2], [0.0, 0.4], [0.2, 0.1], [0.1, 0.0], [0.0, 0.0], c.x0, c.p0]
         for a, b in zip(f.call(args), g.call(args)):
             assert np.array_equal(np.asarray(a), np.asarray(b))
         """)
