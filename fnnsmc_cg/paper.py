@@ -423,8 +423,9 @@ def _run_into(out: Path, backend: str, duration, log) -> PaperRun:
     run = PaperRun(out=out)
     t_all = time.perf_counter()
     with _background() as pool:
-        log("checks: properties, printed equations, Lyapunov proof (in a second process) ...")
+        log("checks and linearised analysis: in a second process, beside the runs ...")
         checks_job = pool.submit(_checks_job)
+        lin_job = pool.submit(_linear_job, str(out), backend, duration)
         with _timed(run, "codegen (bundle)"):
             log("codegen: embedded bundle of the paper preset ...")
             bundle_note = _write_bundle(out / "c")
@@ -432,14 +433,12 @@ def _run_into(out: Path, backend: str, duration, log) -> PaperRun:
         _write_metrics(run)
         _write_figures(run)
         _run_studies(run, backend, duration, log)
-        with _timed(run, "checks (waited for)"):
+        with _timed(run, "background (waited for)"):
             run.checks, run.timings["checks"] = checks_job.result()
+            lin_section, run.timings["linearize"] = lin_job.result()
     run.files.append(write_checks_json(run.checks, out / "checks.json"))
     (out / "checks.txt").write_text(format_table(run.checks) + "\n")
     run.claims = evaluate_claims(run.metrics, run.checks)
-    with _timed(run, "linearize"):
-        log("linearize: python-control analysis ...")
-        lin_section = _linear_section(run)
     run.timings["total"] = time.perf_counter() - t_all
 
     p = out / "report.md"
@@ -453,6 +452,17 @@ def _checks_job() -> tuple:
     """The paper's machine checks and the seconds they took (run in the background process)."""
     t0 = time.perf_counter()
     return run_checks("paper"), time.perf_counter() - t0
+
+
+def _linear_job(out: str, backend: str, duration) -> tuple:
+    """The report's linearised section and the seconds it took (run in the background process).
+
+    Its nonlinear runs (PID and FNN-SMC in the ``disturbance`` scenario) are made here with the
+    same backend and duration as the main process's: the same compiled loops give the same bits.
+    """
+    t0 = time.perf_counter()
+    sims = {c: simulate(c, "disturbance", backend=backend, duration=duration) for c in ("pid", "fnnsmc")}
+    return _linear_section_of(sims, Path(out)), time.perf_counter() - t0
 
 
 class _Inline:
@@ -469,8 +479,9 @@ class _Inline:
 
 @contextlib.contextmanager
 def _background():
-    """One background process for the checks (independent of the runs, about a fifth of the job),
-    so they run beside the simulations on a second core; inline when there is one core.  A fresh
+    """One background process for the checks and the linearised analysis (independent of the
+    comparison's runs, about half of the job), so they run beside the simulations, figures and
+    studies on a second core; inline when there is one core.  A fresh
     interpreter ("spawn"): nothing of this process's state (loaded libraries, threads) is forked."""
     main_file = getattr(sys.modules.get("__main__"), "__file__", None)
     if (os.cpu_count() or 1) < 2 or (main_file is not None and not os.path.exists(main_file)):
@@ -617,11 +628,12 @@ def _write_bundle(where: Path) -> str:
             "`generated/paper/`.")
 
 
-def _linear_section(run: PaperRun) -> str:
+def _linear_section_of(sims, out: Path) -> str:
+    """The linearised section of the report from the ``disturbance`` runs ``sims`` (pid, fnnsmc);
+    its figures go to ``out/linear``."""
     from .linearize import linearization_report_section  # python-control: imported only for this section
 
-    sims = {c: run.results[("disturbance", c)] for c in ("pid", "fnnsmc")}
-    return linearization_report_section(simulations=sims, plot_dir=run.out / "linear", heading="###",
+    return linearization_report_section(simulations=sims, plot_dir=out / "linear", heading="###",
                                         link_prefix="linear/")
 
 

@@ -1,4 +1,5 @@
 """The main job `fnnsmc-cg paper`: its inputs, and one short end-to-end run (the claim logic: test_claims.py)."""
+import contextlib
 import csv
 import json
 
@@ -33,9 +34,11 @@ def test_check_paper_duration_accepts():
 
 @pytest.mark.slow
 def test_paper_end_to_end(tmp_path, monkeypatch):
-    # the linearised section is 20 of this job's 33 s; it is tested on its own
-    # (tests/test_linearize_disturbance.py::test_report_section_has_both_numbers), so it is a stub here
-    monkeypatch.setattr(paper, "_linear_section", lambda run: "LINEAR-SECTION-STUB")
+    # the linearised section is tested on its own (tests/test_linearize_disturbance.py::
+    # test_report_section_has_both_numbers), so it is a stub here: in this process (the background
+    # process does not see monkeypatches), which also keeps the test off a second interpreter
+    monkeypatch.setattr(paper, "_background", contextlib.contextmanager(lambda: (yield paper._Inline())))
+    monkeypatch.setattr(paper, "_linear_job", lambda out, backend, duration: ("LINEAR-SECTION-STUB", 0.0))
     # the learning-rate study with the paper's Theta_w (the preset's own runs, reused) and one other
     # value: its rows and table are still built, with 6 of the job's 51 runs fewer
     study = paper.learning_rate_study
