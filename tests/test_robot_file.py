@@ -225,13 +225,19 @@ def test_properties_hold_for_every_front_end(key):
     t0 = time.perf_counter()
     model = _front_ends()[key]()
     t1 = time.perf_counter()
-    # 512 samples for the sampled P1/P3 (the CLI's default is 4096): the exact P2 is what this test is for
-    results = P.check_model(model, SAMPLES) + [P.check_disturbance(_de(model.n), samples=SAMPLES)]
+    # 512 samples for the sampled P1/P3 (the CLI's default is 4096): the exact P2 is what this test is for.
+    # From 6 joints on, P1 and P3 (sampled, 10 s for the Panda) are left to tests/test_properties.py's
+    # six-joint tests: here the exact P2 of the front end's model, and P4
+    if model.n >= 6:
+        results = [P.check_skew_symmetry(model), P.check_disturbance(_de(model.n), samples=SAMPLES)]
+    else:
+        results = P.check_model(model, SAMPLES) + [P.check_disturbance(_de(model.n), samples=SAMPLES)]
     t2 = time.perf_counter()
     TIMES[key] = (t1 - t0, t2 - t1)
     print(f"\n{key}: n = {model.n}, build {t1 - t0:.2f} s, P1-P4 {t2 - t1:.2f} s")
     by = {r.name: r for r in results}
-    assert set(by) >= {"P1_inertia", "P2_skew_symmetry", "P3_bounds", "P4_disturbance_bound"}
+    assert set(by) >= ({"P2_skew_symmetry", "P4_disturbance_bound"} if model.n >= 6 else
+                       {"P1_inertia", "P2_skew_symmetry", "P3_bounds", "P4_disturbance_bound"})
     assert all(r.holds for r in results), [(r.name, r.detail) for r in results if not r.holds]
     p2 = by["P2_skew_symmetry"]
     assert p2.method == "exact" and p2.figures["proof"] in ("trig canonical form", "structural"), p2.detail
