@@ -1,7 +1,8 @@
-"""The ``fnnsmc-cg`` command line: ``check``, ``codegen``, ``simulate``, ``linearize``, ``paper``.
+"""The ``fnnsmc-cg`` command line: ``check``, ``codegen``, ``simulate``, ``linearize``, ``paper``, ``bench``, ``sweep``.
 
-Each sub-command's work lives in its own module (``checks``, ``bundle``, ``simulate``,
-``linearize``, ``paper``); this module parses the arguments, checks every option that can be
+Each sub-command's work and options live in its own module (``checks``, ``bundle``, ``simulate``,
+``linearize``, ``paper``, ``benchmark``, ``sweep``: ``add_arguments(parser)`` and
+``cli_<command>(args)``, registered in :data:`_HANDLERS`); this module parses the arguments, checks every option that can be
 checked before any work (output paths and their extensions, empty values, option conflicts) and
 turns the toolkit's errors into one line on stderr (no traceback).
 
