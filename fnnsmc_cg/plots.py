@@ -58,6 +58,32 @@ def _labels(results) -> list:
     return names
 
 
+#: Margins and gaps [in] of the figure-level plots' grids: those matplotlib's constrained layout
+#: chose for the paper's figures (tick labels of up to about 6 characters), fixed, so that saving a
+#: figure draws it once instead of laying it out and drawing it twice (about 3x faster to save).
+_COMPARISON_MARGINS = {"left": 0.80, "right": 0.08, "bottom": 0.48, "top": 0.51, "wgap": 0.83, "hgap": 0.34}
+_TITLE_PAD = 0.04  # [in] from the figure's top edge to its suptitle's (constrained layout's pad)
+_INTERNALS_MARGINS = {"left": 0.70, "right": 0.08, "bottom": 0.48, "top": 0.06, "wgap": 0.0, "hgap": 0.36}
+
+
+def _grid(fig: Figure, nrows: int, ncols: int, left: float, right: float, bottom: float, top: float,
+          wgap: float, hgap: float) -> dict:
+    """``gridspec_kw`` placing an ``nrows x ncols`` grid by margins and gaps in inches on ``fig``.
+
+    A figure with a layout engine of its own (a ``fig`` the caller made with one) keeps it: the
+    engine then places the axes and these values are not used.
+    """
+    if fig.get_layout_engine() is not None:
+        return {}
+    width, height = fig.get_size_inches()
+    ax_w = (width - left - right - (ncols - 1) * wgap) / ncols
+    ax_h = (height - bottom - top - (nrows - 1) * hgap) / nrows
+    if ax_w <= 0 or ax_h <= 0:  # a figure too small for the margins: matplotlib's default placement
+        return {}
+    return {"left": left / width, "right": 1.0 - right / width, "bottom": bottom / height, "top": 1.0 - top / height,
+            "wspace": wgap / ax_w, "hspace": hgap / ax_h}
+
+
 def plot_positions(results, joint: int = 0, ax=None) -> list:
     """``q_joint(t)`` of each result and the reference ``q_des`` (dashed, from the first result).
 
@@ -200,16 +226,17 @@ def plot_comparison(results, fig=None, title: str | None = None, torque_ylim: tu
     results = _results(results)
     n = results[0].q.shape[1]
     if fig is None:
-        fig = Figure(figsize=(5.0 * n, 8.0), layout="constrained")
+        fig = Figure(figsize=(5.0 * n, 8.0))
     else:
         fig.clear()
-    axes = fig.subplots(3, n, sharex=True, squeeze=False)
+    axes = fig.subplots(3, n, sharex=True, squeeze=False, gridspec_kw=_grid(fig, 3, n, **_COMPARISON_MARGINS))
     for j in range(n):
         plot_positions(results, j, axes[0][j])
         plot_errors(results, j, axes[1][j])
         plot_torques(results, j, axes[2][j], ylim=torque_ylim)
         axes[0][j].set_title(f"joint {j + 1}")
-    fig.suptitle(title if title is not None else f"scenario: {results[0].scenario}")
+    kw = {} if fig.get_layout_engine() is not None else {"y": 1.0 - _TITLE_PAD / fig.get_size_inches()[1]}
+    fig.suptitle(title if title is not None else f"scenario: {results[0].scenario}", **kw)
     return fig
 
 
@@ -303,10 +330,10 @@ def plot_fnnsmc_internals(results, fig=None) -> Figure:
         ``results`` is empty or lacks the ``"V"``/``"W_norm"`` log entries.
     """
     if fig is None:
-        fig = Figure(figsize=(6.4, 5.0), layout="constrained")
+        fig = Figure(figsize=(6.4, 5.0))
     else:
         fig.clear()
-    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    ax1, ax2 = fig.subplots(2, 1, sharex=True, gridspec_kw=_grid(fig, 2, 1, **_INTERNALS_MARGINS))
     plot_lyapunov(results, ax1)
     plot_weight_norm(results, ax2)
     return fig
