@@ -4,11 +4,13 @@
 convention: controller step at ``t_k``, zero-order hold, ``n_sub`` RK4 sub-steps) on the parametric
 plant of :mod:`symbolic.plant_params`, so that the payload [kg], the friction scale and the
 disturbance scale are *inputs* (``theta``), as are the initial state and, when the controller's
-step takes them (``Controller.has_params``), its run-time parameters.  The sample is
-``mapaccum``'ed over a chunk of samples (:data:`fnnsmc_cg.simulate.DEFAULT_CHUNK`), compiled once
-(:func:`codegen.compile.compile_function`, cached on disk), and evaluated for ``B`` runs per call
-with ``Function.map(B, "thread", threads)``: a map of the loaded library, which compiles nothing.
-A sweep of any size therefore compiles one library (or finds it in the cache).
+step takes them (``Controller.has_params``), its run-time parameters.  Backend ``"c"``: the
+sample is generated as C and called by a C loop (:class:`codegen.rollout.CompiledLoop`, compiled
+once and cached on disk) over all ``N`` samples of all ``B`` runs in one call, the runs split into
+``threads`` contiguous slices run by Python threads at once (the call releases the GIL); a new
+parameter set compiles nothing.  Backend ``"vm"``: the sample ``mapaccum``'ed over a chunk of
+samples (:data:`fnnsmc_cg.simulate.DEFAULT_CHUNK`) and ``Function.map(B, "thread", threads)``ed
+in the CasADi VM.  A sweep of any size therefore compiles one library (or finds it in the cache).
 
 With ``theta`` equal to the scenario's own payload and scales 1, a run is the run of
 :func:`fnnsmc_cg.simulate.simulate` (equal to rounding; tested to rtol 1e-9).
@@ -19,15 +21,16 @@ Section IV.B); on another arm, a point mass at the flange at the scenario's ``to
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
 
-from codegen.compile import compile_function
+from codegen.rollout import CompiledLoop
 from symbolic.closed_loop import rk4_hold
 from symbolic.controller import Controller, step_call
-from symbolic.errors import CompilerError, ConfigError, check_choice, check_duration, check_int
+from symbolic.errors import ConfigError, check_choice, check_duration, check_int
 from symbolic.plant_params import PLANT_PARAM_NAMES, parametric_plant
 
 from .metrics import Metrics, metrics_from_signals
@@ -131,12 +134,14 @@ class BatchRollout:
     n_sub : int, optional
         RK4 sub-steps per sample (default :data:`fnnsmc_cg.simulate.DEFAULT_N_SUB`).
     backend : {"c", "vm"}
-        ``"c"``: compile the chunk (a :class:`symbolic.errors.CompilerError` propagates: a
+        ``"c"``: compile the loop (a :class:`symbolic.errors.CompilerError` propagates: a
         sweep without a compiler would be silently slow); ``"vm"``: the CasADi VM.
     threads : int
-        Threads of the ``map`` over the runs of one call (``Function.map(B, "thread", threads)``).
+        Threads over the runs of one call (``"c"``: slices of the runs; ``"vm"``:
+        ``Function.map(B, "thread", threads)``).
     chunk : int, optional
-        Samples per compiled call (default :data:`fnnsmc_cg.simulate.DEFAULT_CHUNK`, at most the run).
+        Samples per VM call (default :data:`fnnsmc_cg.simulate.DEFAULT_CHUNK`, at most the run);
+        the compiled loop runs the whole run in one call.
     cse : bool
         Merge common subexpressions of the sample (``casadi.cse``; default True: the same values,
         fewer instructions).
@@ -191,15 +196,18 @@ class BatchRollout:
         reference = sc.reference_function()
         q_des, _, _ = reference.map(self.N)(self.t[None, :])
         self.q_des = np.array(q_des).T                       # (N, n): as simulate() records it
-        fn = self._chunk_function(sc, reference)
-        self.chunk_function = fn
-        self.function = compile_function(fn) if backend == "c" else fn
+        self.sample = self._sample_function(sc, reference)
+        if backend == "c":
+            self.chunk_function = None
+            self.function = CompiledLoop(self.sample)
+        else:
+            self.chunk_function = self.function = self._chunk_function(self.sample)
         self._mapped = {}
         self.build_time = time.perf_counter() - t0
 
     # -- construction --------------------------------------------------------------------------
-    def _chunk_function(self, sc: Scenario, reference: ca.Function) -> ca.Function:
-        ctrl, n, K = self.ctrl, self.ctrl.n, self.K
+    def _sample_function(self, sc: Scenario, reference: ca.Function) -> ca.Function:
+        ctrl, n = self.ctrl, self.ctrl.n
         m0, m1 = plant_models(sc)
         plant = parametric_plant(m0, m1)
         t = ca.SX.sym("t")
@@ -217,13 +225,18 @@ class BatchRollout:
         tau, state_next, _log = step_call(ctrl, t, q, qd, q_des, qdot_des, qddot_des, state, params)
         dist = sc.disturbance_function()
         x_next = rk4_hold(plant.bound(theta), dist, t, x, tau, ctrl.Ts, self.n_sub)
-        base = f"{ctrl.name}_{sc.name}_{m0.name}_batch{K}_r{self.n_sub}"
+        base = f"{ctrl.name}_{sc.name}_{m0.name}_batch_r{self.n_sub}"
         # common subexpressions merged (the two payload models share their trigonometry, the RK4
         # stages their reference): about a fifth fewer instructions, the same values bit for bit
         outs = ca.cse([x_next, state_next, tau]) if self.cse else [x_next, state_next, tau]
-        sample = ca.Function(f"{base}{'' if self.cse else '_nocse'}_sample", ins, outs, names,
-                             ["x_next", "state_next", "tau"])
-        base = sample.name()[:-len("_sample")]
+        return ca.Function(f"{base}{'' if self.cse else '_nocse'}_sample", ins, outs, names,
+                           ["x_next", "state_next", "tau"])
+
+    def _chunk_function(self, sample: ca.Function) -> ca.Function:
+        ctrl, n, K = self.ctrl, self.ctrl.n, self.K
+        names = [sample.name_in(i) for i in range(sample.n_in())]
+        ins = [sample.sparsity_in(i) for i in range(sample.n_in())]
+        base = f"{sample.name()[:-len('_sample')]}_k{K}"
         acc = sample.mapaccum(f"{base}_acc", K, [1, 2], [0, 1])
         T = ca.MX.sym("t", 1, K)
         x0 = ca.MX.sym("x0", 2 * n)
@@ -304,6 +317,8 @@ class BatchRollout:
                                   "integrated over it and the runs are sampled at it); build another BatchRollout")
             extra.append(np.array(np.broadcast_to(ps, (B, ps.shape[1])), order="C"))
         N, K, ns = self.N, self.K, ctrl.n_state
+        if self.backend == "c":
+            return self._run_loop(B, xs, extra)
         M = self.n_chunks * K
         X = np.empty((B, M + 1, 2 * n))
         X[:, 0] = xs
@@ -334,3 +349,30 @@ class BatchRollout:
         return BatchResult(t=self.t, q=X[:, :N, :n], qdot=X[:, :N, n:], q_des=self.q_des, tau=U[:, :N],
                            x_final=X[:, N].copy(), state_final=s_in.copy(),
                            Ts=self.Ts, loop_time=loop_time)
+
+    def _run_loop(self, B: int, xs: np.ndarray, held: list) -> BatchResult:
+        """The ``"c"`` backend: the whole run of every run in one loop call per thread's slice."""
+        ctrl, n, N = self.ctrl, self.ctrl.n, self.N
+        x0 = np.array(np.broadcast_to(xs, (B, 2 * n)), order="C")
+        s0 = np.empty((B, ctrl.n_state))
+        s0[:] = np.asarray(ctrl.x0, dtype=float)
+        Xr = np.empty((B, N, 2 * n))
+        U = np.empty((B, N, n))
+        s_out = np.empty((B, ctrl.n_state))
+        T = min(self.threads, B)
+        cuts = [B * i // T for i in range(T + 1)]
+
+        def part(i: int) -> None:
+            a, b = cuts[i], cuts[i + 1]
+            self.function(self.t, x0[a:b], s0[a:b], [h[a:b] for h in held], N - 1, Xr[a:b], s_out[a:b], [U[a:b]])
+        t_loop = time.perf_counter()
+        if T == 1:
+            part(0)
+        else:
+            with ThreadPoolExecutor(T) as pool:
+                list(pool.map(part, range(T)))
+        loop_time = time.perf_counter() - t_loop
+        q = np.concatenate([x0[:, None, :n], Xr[:, :N - 1, :n]], axis=1)
+        qdot = np.concatenate([x0[:, None, n:], Xr[:, :N - 1, n:]], axis=1)
+        return BatchResult(t=self.t, q=q, qdot=qdot, q_des=self.q_des, tau=U, x_final=Xr[:, N - 1].copy(),
+                           state_final=s_out, Ts=self.Ts, loop_time=loop_time)

@@ -433,9 +433,11 @@ def rollout_ms(controller="fnnsmc", scenario="nominal", *, rounds: int = 5, nump
     br = BatchRollout(ctrl, sc)
     theta = np.tile(br.theta0, (batch, 1))
     br.run(theta=theta[:1])
+    mapaccum = _mapaccum_chunks(ctrl, sc)
+    mapaccum()
     s = {k: [] for k in ("c_loop", "c_loop_cpu", "c_call", "c_call_cpu", "vm_loop", "vm_loop_cpu", "vm_call",
                          "vm_call_cpu", "numpy_loop", "numpy_loop_cpu", "numpy_call", "numpy_call_cpu",
-                         "batch_per_run", "batch_per_run_cpu")}
+                         "batch_per_run", "batch_per_run_cpu", "mapaccum_loop", "mapaccum_loop_cpu")}
     nr = rounds if numpy_rounds is None else numpy_rounds
     for r in range(rounds):
         for backend in ("c", "vm", "numpy"):
@@ -454,14 +456,33 @@ def rollout_ms(controller="fnnsmc", scenario="nominal", *, rounds: int = 5, nump
         c0 = time.process_time()
         s["batch_per_run"].append(br.run(theta=theta).loop_time * 1e3 / batch)
         s["batch_per_run_cpu"].append((time.process_time() - c0) * 1e3 / batch)
+        c0 = time.process_time()
+        s["mapaccum_loop"].append(mapaccum() * 1e3)
+        s["mapaccum_loop_cpu"].append((time.process_time() - c0) * 1e3)
     out = {k: stat(v) for k, v in s.items() if v}
     out["samples"] = int(round(sc.duration / ctrl.Ts))
     return out
 
 
+def _mapaccum_chunks(ctrl, sc):
+    """The compiled rollout of the design before :class:`codegen.rollout.CompiledLoop`: CasADi's
+    ``mapaccum`` of the sample over 1000-sample chunks, compiled as one Function and driven by
+    :func:`fnnsmc_cg.simulate.simulate`'s own chunk loop; returns a function that runs the scenario
+    and returns its loop time [s]."""
+    from .simulate import _drive, _FunctionRunner, _Run, _chunk_for
+
+    run = _Run(ctrl=ctrl, sc=sc, Ts=ctrl.Ts, N=int(round(sc.duration / ctrl.Ts)), n_sub=DEFAULT_N_SUB,
+               chunk=DEFAULT_CHUNK, progress=None, t_start=time.perf_counter())
+    fn = compile_function(_chunk_for(run, None, DEFAULT_CHUNK))
+
+    def go() -> float:
+        return _drive(_FunctionRunner(fn, DEFAULT_CHUNK, run), run, "c").loop_time
+    return go
+
+
 # -- build, codegen, compile ------------------------------------------------------------------------
 def build_times(controller="fnnsmc", scenario="nominal", *, rounds: int = 3) -> dict:
-    """Symbolic build, C generation and compile time of the simulator's chunk, cold and warm.
+    """Symbolic build, C generation and compile time of the simulator's loop, cold and warm.
 
     Parameters
     ----------
@@ -473,12 +494,12 @@ def build_times(controller="fnnsmc", scenario="nominal", *, rounds: int = 3) -> 
     Returns
     -------
     dict
-        ``build_s`` (the preset's controller built again), ``codegen_s`` (``generate_source`` of the
-        closed-loop chunk), ``compile_cold_s`` (a fresh cache), ``compile_warm_s`` (the same cache:
+        ``build_s`` (the preset's controller built again), ``codegen_s`` (the C of the simulator's
+        loop, :func:`codegen.rollout.loop_source`), ``compile_cold_s`` (a fresh cache), ``compile_warm_s`` (the same cache:
         hashing and lookup), ``c_lines``; stats in s.
     """
-    from symbolic.closed_loop import closed_loop_sample
-    from .simulate import chunk_function
+    from codegen.rollout import loop_source
+    from .simulate import _Run, _sample_for
 
     sc = get_scenario(scenario)
     s = {k: [] for k in ("build_s", "codegen_s", "compile_cold_s", "compile_warm_s")}
@@ -487,19 +508,19 @@ def build_times(controller="fnnsmc", scenario="nominal", *, rounds: int = 3) -> 
         t0 = time.perf_counter()
         ctrl = presets.get_controller(controller)
         s["build_s"].append(time.perf_counter() - t0)
-        sample = closed_loop_sample(ctrl, sc.plant(), sc.reference_function(), sc.disturbance_function(),
-                                    DEFAULT_N_SUB)
-        fn = chunk_function(sample, sc.reference_function(), DEFAULT_CHUNK, f"bench_{ctrl.name}_chunk")
+        fn = _sample_for(_Run(ctrl=ctrl, sc=sc, Ts=ctrl.Ts, N=1, n_sub=DEFAULT_N_SUB, chunk=DEFAULT_CHUNK,
+                              progress=None, t_start=0.0), None)
+        name = f"bench_{ctrl.name}_loop"
         t0 = time.perf_counter()
-        src = generate_source(fn)
+        src = loop_source(fn, name)
         s["codegen_s"].append(time.perf_counter() - t0)
         lines = src.count("\n")
         with tempfile.TemporaryDirectory(prefix="fnnsmc-bench-cache-") as cache:
             t0 = time.perf_counter()
-            compile_library(src, fn.name(), cache_dir=cache)
+            compile_library(src, name, cache_dir=cache)
             s["compile_cold_s"].append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            compile_library(src, fn.name(), cache_dir=cache)
+            compile_library(src, name, cache_dir=cache)
             s["compile_warm_s"].append(time.perf_counter() - t0)
     out = {k: stat(v) for k, v in s.items()}
     out["c_lines"] = lines
@@ -684,6 +705,8 @@ def bench_table(doc: dict) -> str:
     base = ro["c_loop"]["median"]
     for k, label in (("c_loop", "compiled loop"), ("c_loop_cpu", "compiled loop, CPU time"),
                      ("batch_per_run", "batch rollout, per run"), ("batch_per_run_cpu", "batch rollout, per run, CPU time"),
+                     ("mapaccum_loop", "CasADi mapaccum chunks compiled (the design before)"),
+                     ("mapaccum_loop_cpu", "CasADi mapaccum chunks compiled, CPU time"),
                      ("c_call", "whole warm simulate() call, c"), ("c_call_cpu", "whole warm simulate() call, c, CPU time"),
                      ("vm_loop", "CasADi VM loop"), ("vm_loop_cpu", "CasADi VM loop, CPU time"),
                      ("vm_call", "whole simulate() call, vm"), ("vm_call_cpu", "whole simulate() call, vm, CPU time"),
@@ -693,9 +716,9 @@ def bench_table(doc: dict) -> str:
             ref = ro["c_loop_cpu"]["median"] if k.endswith("_cpu") and "c_loop_cpu" in ro else base
             lines.append(f"| {label} | {_fmt(ro[k])} | {ro[k]['median'] / ref:.1f}x |")
     b = doc["build"]
-    lines += ["", f"| build (paper FNN-SMC, simulator chunk of {b['c_lines']} C lines) | median [min, max] [s] |",
+    lines += ["", f"| build (paper FNN-SMC, simulator loop of {b['c_lines']} C lines) | median [min, max] [s] |",
               "|---|---|"]
-    for k, label in (("build_s", "symbolic controller build"), ("codegen_s", "C generation of the chunk"),
+    for k, label in (("build_s", "symbolic controller build"), ("codegen_s", "C generation of the loop"),
                      ("compile_cold_s", "compile, empty cache"), ("compile_warm_s", "compile, cache hit")):
         lines.append(f"| {label} | {_fmt(b[k])} |")
     if "paper" in doc and "error" in doc["paper"]:

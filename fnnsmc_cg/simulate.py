@@ -8,19 +8,24 @@ and the reference at ``t_k``; the plant then runs ``n_sub`` classic RK4 sub-step
 Backends
 --------
 ``"c"`` (default)
-    The closed-loop sample ``mapaccum``'ed over a chunk of samples, wrapped so that it returns only
-    what is recorded (plant state, torque, log, reference: not the controller state at every
-    sample), generated as C, compiled (:func:`codegen.compile.compile_function`, cached) and
-    called once per chunk.  If the compiler is missing or fails
-    (:class:`symbolic.errors.CompilerError`), a ``RuntimeWarning`` naming the reason is issued and
-    the run falls back to ``"vm"`` (``SimulationResult.backend`` then says ``"vm"``).
+    The closed-loop sample (with the reference as one more output, common subexpressions merged)
+    generated as C and called by a C loop over a chunk of samples
+    (:class:`codegen.rollout.CompiledLoop`, compiled and cached by
+    :func:`codegen.compile.compile_library`): the plant state and the recorded outputs are written
+    straight into the recorded arrays, the controller state ping-pongs in two buffers, once per
+    chunk.  If the compiler is missing or fails (:class:`symbolic.errors.CompilerError`), a
+    ``RuntimeWarning`` naming the reason is issued and the run falls back to ``"vm"``
+    (``SimulationResult.backend`` then says ``"vm"``).
 ``"vm"``
-    The same chunk Function evaluated by the CasADi virtual machine.
+    The sample ``mapaccum``'ed over a chunk of samples and wrapped so that it returns only what is
+    recorded (plant state, torque, log, reference: not the controller state at every sample)
+    (:func:`chunk_function`), evaluated by the CasADi virtual machine.  It computes the same
+    operations in the same order as ``"c"``: the two agree bit for bit (a test checks it).
 ``"numpy"``
     :mod:`fnnsmc_cg.numpy_ref`: an independent NumPy implementation (PID and FNN-SMC only), run
     chunk by chunk like the others.
 
-The built chunk Function (for ``"c"``: compiled and loaded) is kept per process for each
+The built chunk Function (for ``"c"``: the compiled and loaded loop) is kept per process for each
 controller, scenario (its dynamics, not its duration or initial state), plant, ``n_sub``, chunk
 and compile environment (:data:`MEMO_SIZE` entries, :func:`clear_memo`), so a repeated call
 builds, hashes and loads nothing.
@@ -61,7 +66,8 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from codegen.compile import CACHE_ENV, CC_ENV, CFLAGS_ENV, compile_function
+from codegen.compile import CACHE_ENV, CC_ENV, CFLAGS_ENV
+from codegen.rollout import CompiledLoop
 from symbolic.closed_loop import closed_loop_sample
 from symbolic.controller import Controller
 from symbolic.errors import CompilerError, ConfigError, check_choice, check_duration, check_int, check_model
@@ -639,6 +645,36 @@ class _FunctionRunner:
         return self.call(a, x, state, j, outs).copy()
 
 
+class _LoopRunner:
+    """``"c"``: the compiled loop (:class:`codegen.rollout.CompiledLoop`) over ``K`` samples a call,
+    writing the plant state, torque, log and reference in place (one run: ``B = 1``)."""
+
+    def __init__(self, loop: CompiledLoop, K: int, run: _Run):
+        self.loop, self.K, self.run = loop, K, run
+        n = run.ctrl.n
+        self.t = np.empty(K)
+        self.x_in = np.empty((1, 2 * n))
+        self.state = np.empty((1, run.ctrl.n_state))
+        self.state_out = np.empty((1, run.ctrl.n_state))
+        self.held = [] if run.params is None else [np.array(run.params, dtype=float).reshape(1, -1)]
+        self.work = loop.work()
+
+    def call(self, a: int, x: np.ndarray, state: np.ndarray, k_state: int, outs) -> np.ndarray:
+        # the recorded (K, rows) blocks are C-contiguous: each is the loop's (1, K, rows) array
+        Xn, tau, log, ref = outs
+        self.t[:] = np.arange(a, a + self.K) * self.run.Ts
+        self.x_in[0] = x
+        self.state[0] = state
+        self.outs = outs
+        self.loop(self.t, self.x_in, self.state, self.held, k_state, Xn[None], self.state_out,
+                  [tau[None], log[None], ref[None]], self.work)
+        return self.state_out[0]
+
+    def state_after(self, a: int, x, state, j: int) -> np.ndarray:
+        outs = tuple(np.empty_like(o) for o in self.outs)
+        return self.call(a, x, state, j, outs).copy()
+
+
 def _first_bad(x_a: np.ndarray, outs, m: int, n: int, E: float, T: float, log_names) -> tuple | None:
     """The first sample of the chunk that diverged: ``(j, reason, signal)`` with ``j`` in ``0..m``
     (``m``: the state after the chunk), or None when every value is finite and within the bounds."""
@@ -783,22 +819,26 @@ def _scenario_key(sc: Scenario):
 
 
 def _memo_chunk(run: _Run, plant, K: int, backend: str):
-    """The chunk Function of ``K`` samples for ``backend`` (memoised per controller, plant,
-    scenario, sub-steps, chunk and compile environment): ``(fn, ran, fallback reason)``."""
-    key = (backend, run.ctrl, _scenario_key(run.sc), None if plant is None else id(plant), run.n_sub, K,
+    """For ``"vm"`` the chunk Function of ``K`` samples, for ``"c"`` the compiled loop (any chunk),
+    memoised per controller, plant, scenario, sub-steps, chunk (VM) and compile environment (C):
+    ``(fn, ran, fallback reason)``; a ``"c"`` entry that could not compile is ``(None, "vm", reason)``."""
+    # the compiled loop serves every chunk length (K is only the VM's)
+    key = (backend, run.ctrl, _scenario_key(run.sc), None if plant is None else id(plant), run.n_sub,
+           None if backend == "c" else K,
            run.params is not None, tuple(os.environ.get(v) for v in _ENV_KEYS) if backend == "c" else ())
     with _MEMO_LOCK:                # simulate() may run in threads (a sweep's executor)
         hit = _MEMO.get(key)
         if hit is not None:
             _MEMO.move_to_end(key)
             return hit[:3]
-    fn = _chunk_for(run, plant, K)
     ran, reason = backend, None
     if backend == "c":
         try:
-            fn = compile_function(fn)
-        except CompilerError as err:
-            ran, reason = "vm", str(err).replace("\n", " | ")
+            fn = compile_loop(_sample_for(run, plant))
+        except CompilerError as err:            # the caller falls back to the "vm" entry
+            fn, ran, reason = None, "vm", str(err).replace("\n", " | ")
+    else:
+        fn = _chunk_for(run, plant, K)
     with _MEMO_LOCK:
         _MEMO[key] = (fn, ran, reason, (run.sc, plant))
         while len(_MEMO) > MEMO_SIZE:
@@ -815,6 +855,29 @@ def _chunk_for(run: _Run, plant, K: int) -> ca.Function:
                                 **({"params_input": True} if with_params else {}))
     return chunk_function(sample, reference, K, f"{run.ctrl.name}_{run.sc.name}_{plant.name}_sim{K}_r{run.n_sub}"
                           + ("_p" if with_params else ""))
+
+
+def compile_loop(sample: ca.Function) -> CompiledLoop:
+    """The compiled loop over ``sample`` (:class:`codegen.rollout.CompiledLoop`; one name for the
+    tests to count compiles by)."""
+    return CompiledLoop(sample)
+
+
+def _sample_for(run: _Run, plant) -> ca.Function:
+    """The run's closed-loop sample on ``plant`` (default the scenario's) with the reference
+    ``[q_des; qdot_des]`` as a fifth output, common subexpressions merged (the same values bit for
+    bit): ``(t, x, state[, params]) -> (x_next, state_next, tau, log, ref)``."""
+    plant = run.sc.plant() if plant is None else check_model("plant", plant, run.ctrl.n)
+    reference = run.sc.reference_function()
+    with_params = run.params is not None
+    sample = closed_loop_sample(run.ctrl, plant, reference, run.sc.disturbance_function(), run.n_sub,
+                                **({"params_input": True} if with_params else {}))
+    ins = [ca.SX.sym(sample.name_in(i), sample.sparsity_in(i)) for i in range(sample.n_in())]
+    q_des, qdot_des, _ = reference(ins[0])
+    outs = ca.cse([*sample(*ins), ca.vertcat(q_des, qdot_des)])
+    return ca.Function(f"{run.ctrl.name}_{run.sc.name}_{plant.name}_r{run.n_sub}{'_p' if with_params else ''}_sample",
+                       ins, outs, [sample.name_in(i) for i in range(sample.n_in())],
+                       [*(sample.name_out(i) for i in range(sample.n_out())), "ref"])
 
 
 def _simulate_vm(run: _Run, plant) -> SimulationResult:
@@ -838,7 +901,9 @@ def _simulate_c(run: _Run, plant) -> SimulationResult:
         # stacklevel 3: the warning points at the caller of simulate() (_simulate_c <- simulate <- caller)
         warnings.warn(f"backend 'c': the compiled simulation is not available ({reason}); "
                       "falling back to the CasADi VM (backend 'vm')", RuntimeWarning, stacklevel=3)
-    return _drive(_FunctionRunner(fn, run.chunk, run), run, ran)
+        fn, _, _ = _memo_chunk(run, plant, run.chunk, "vm")
+        return _drive(_FunctionRunner(fn, run.chunk, run), run, ran)
+    return _drive(_LoopRunner(fn, run.chunk, run), run, ran)
 
 
 #: One function per backend: ``run(checked request, plant) -> SimulationResult``.

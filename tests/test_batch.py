@@ -102,7 +102,8 @@ def test_second_parameter_set_compiles_nothing(fnnsmc_batch, monkeypatch):
         raise AssertionError("a batch run with new parameters must not generate or compile code")
     for name in ("compile_library", "compile_function", "generate_source"):
         monkeypatch.setattr(codegen.compile, name, refuse)
-    monkeypatch.setattr("fnnsmc_cg.batch.compile_function", refuse)
+    monkeypatch.setattr("fnnsmc_cg.batch.CompiledLoop", refuse)
+    monkeypatch.setattr("codegen.rollout.compile_library", refuse)
     monkeypatch.setattr("subprocess.run", refuse)
     second = fnnsmc_batch.run(theta=[[2.5, 0.8, 1.2], [0.5, 1.0, 1.0], [1.0, 1.0, 1.0]])
     assert np.abs(second.q[0] - first.q[0]).max() > 1e-6      # a different plant, a different run

@@ -106,6 +106,10 @@ def test_backends_agree_over_10_s(runs, cname, pair):
     np.testing.assert_allclose(a.x_final, b.x_final, rtol=0, atol=AGREE_QDOT_ATOL)
     np.testing.assert_allclose(a.state_final, b.state_final, rtol=0, atol=AGREE_TAU_ATOL)
     np.testing.assert_allclose(a.log, b.log, rtol=0, atol=AGREE_TAU_ATOL)
+    if pair == ("vm", "c"):
+        # the compiled loop evaluates the VM's expression graph, operation for operation: the same bits
+        for field in ("q", "qdot", "tau", "log", "q_des", "qdot_des", "x_final", "state_final"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
 
 
 @pytest.mark.slow

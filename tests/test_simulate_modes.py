@@ -78,22 +78,24 @@ def test_a_warm_call_builds_and_compiles_nothing(monkeypatch, tmp_path):
     ctrl = presets.get_controller("pid")
     sim.simulate(ctrl, "nominal", duration=0.02)
     calls, built = [], []
-    real = sim.compile_function
-    monkeypatch.setattr(sim, "compile_function", lambda f, **kw: calls.append(f.name()) or real(f, **kw))
-    real_chunk = sim._chunk_for
-    monkeypatch.setattr(sim, "_chunk_for", lambda *a: built.append(a) or real_chunk(*a))
+    real = sim.compile_loop
+    monkeypatch.setattr(sim, "compile_loop", lambda f, **kw: calls.append(f.name()) or real(f, **kw))
+    real_sample = sim._sample_for
+    monkeypatch.setattr(sim, "_sample_for", lambda *a: built.append(a) or real_sample(*a))
     a = sim.simulate(ctrl, "nominal", duration=0.05)
     b = sim.simulate(ctrl, "nominal", duration=0.03)           # another duration: the same library
-    assert calls == [] and built == [] and a.backend == b.backend == "c"
+    d = sim.simulate(ctrl, "nominal", duration=0.05, chunk=7)  # another chunk: the same loop too
+    assert calls == [] and built == [] and a.backend == b.backend == d.backend == "c"
     np.testing.assert_array_equal(a.q[:30], b.q)
+    np.testing.assert_array_equal(a.q, d.q)
     # another compile environment (here the cache directory) is another entry, built and compiled
-    # again (the compile itself replaced by the uncompiled Function: only the count matters here)
-    monkeypatch.setattr(sim, "compile_function", lambda f, **kw: calls.append(f.name()) or f)
+    # again (into the new cache directory)
     monkeypatch.setenv(cg.CACHE_ENV, str(tmp_path / "cache"))
     c = sim.simulate(ctrl, "nominal", duration=0.05, chunk=25)
     sim.simulate(ctrl, "nominal", duration=0.04, chunk=25)
-    assert len(calls) == 1 and len(built) == 1
-    np.testing.assert_allclose(c.q, a.q, rtol=0, atol=1e-13)
+    assert len(calls) == 1 and len(built) == 1 and c.backend == "c"
+    assert len(list((tmp_path / "cache").glob("*_loop_*.so"))) == 1
+    np.testing.assert_array_equal(c.q, a.q)
     sim.clear_memo()
     sim.simulate(ctrl, "nominal", duration=0.05, chunk=25)
     assert len(calls) == 2 and len(built) == 2
@@ -108,8 +110,8 @@ def test_run_time_params_one_library_for_any_gains(monkeypatch):
     # p0 baked in vs p0 as an input: the same operations up to constant folding (ulps)
     np.testing.assert_allclose(same.q, base.q, rtol=0, atol=1e-13)
     calls = []
-    real = sim.compile_function
-    monkeypatch.setattr(sim, "compile_function", lambda f, **kw: calls.append(f.name()) or real(f, **kw))
+    real = sim.compile_loop
+    monkeypatch.setattr(sim, "compile_loop", lambda f, **kw: calls.append(f.name()) or real(f, **kw))
     stiff = ctrl.param_vector(Kp=2.0 * ctrl.p0[ctrl.param_index("Kp[0]")])
     a = sim.simulate(ctrl, "nominal", duration=0.3, params=stiff)
     # (Kd = 750 on both joints would diverge: the sampled derivative loop of joint 2 goes unstable
