@@ -24,7 +24,8 @@ from . import scenarios
 from .presets import MODEL_NAMES
 from .robots import resolve_robot
 
-__all__ = ["EXTRA_CHECKS", "FIGURES_WIDTH", "MAX_CHECK_SAMPLES", "run_checks", "format_table", "write_json", "add_arguments", "cli_check"]
+__all__ = ["EXTRA_CHECKS", "FIGURES_WIDTH", "MAX_CHECK_SAMPLES", "run_checks", "check_parts", "run_check_part",
+           "format_table", "write_json", "add_arguments", "cli_check"]
 
 
 def _paper_printed(samples):
@@ -112,16 +113,88 @@ def run_checks(model_name="paper", samples: int | None = None) -> list:
     ConfigError
         ``samples`` not an integer in [1, :data:`MAX_CHECK_SAMPLES`].
     """
+    samples = _check_samples(samples)
+    model = resolve_robot(model_name)
+    return [r for part in check_parts(model_name) for r in run_check_part(model_name, part, samples, model=model)]
+
+
+def _check_samples(samples):
     if samples is not None:
         samples = check_int("samples", samples, 1, ConfigError)
         if samples > MAX_CHECK_SAMPLES:
             raise ConfigError(f"samples: expected an integer in [1, {MAX_CHECK_SAMPLES}] (the sampled checks hold "
                               f"every point in memory), got {samples}")
-    model = resolve_robot(model_name)
-    results = list(check_model(model, samples))
-    for provider in EXTRA_CHECKS.get(model_name if isinstance(model_name, str) else None, ()):
-        results.extend(provider(samples))
-    return results
+    return samples
+
+
+def _providers(model_name) -> dict:
+    """Part name -> provider, in the order of :data:`EXTRA_CHECKS` (a repeated name gets ``#2``, ``#3``, ...)."""
+    out = {}
+    for f in EXTRA_CHECKS.get(model_name if isinstance(model_name, str) else None, ()):
+        name = getattr(f, "__name__", "provider").lstrip("_")
+        key, k = name, 1
+        while key in out or key == "model":
+            k += 1
+            key = f"{name}#{k}"
+        out[key] = f
+    return out
+
+
+def check_parts(model_name="paper") -> tuple:
+    """The independent parts of :func:`run_checks` for a model, in the order of its results.
+
+    ``"model"`` (P1-P3 and the printed model) first, then one part per :data:`EXTRA_CHECKS`
+    provider of the model (its function name without the leading underscore, e.g.
+    ``"paper_lyapunov"``).  The parts share nothing (each search has its own seed), so they can
+    run in any order and in different processes: concatenating the :func:`run_check_part`
+    results in this order gives :func:`run_checks`, bit for bit.
+
+    Parameters
+    ----------
+    model_name : str, path-like or RobotModel
+        As for :func:`run_checks` (only a registered name has extra parts).
+
+    Returns
+    -------
+    tuple of str
+        The part names.
+    """
+    return ("model", *_providers(model_name))
+
+
+def run_check_part(model_name, part: str, samples: int | None = None, *, model=None) -> list:
+    """One part of :func:`run_checks` (:func:`check_parts`).
+
+    Parameters
+    ----------
+    model_name : str, path-like or RobotModel
+        As for :func:`run_checks`.
+    part : str
+        One of ``check_parts(model_name)``.
+    samples : int, optional
+        Sample count of the sampled checks (None: each check's default).
+    model : RobotModel, optional
+        ``resolve_robot(model_name)`` when the caller has it already (part ``"model"`` only).
+
+    Returns
+    -------
+    list of CheckResult
+        The part's results, in the order :func:`run_checks` lists them.
+
+    Raises
+    ------
+    ModelError
+        As for :func:`run_checks`.
+    ConfigError
+        ``part`` not one of the model's parts; ``samples`` as for :func:`run_checks`.
+    """
+    samples = _check_samples(samples)
+    if part == "model":
+        return list(check_model(resolve_robot(model_name) if model is None else model, samples))
+    providers = _providers(model_name)
+    if part not in providers:
+        raise ConfigError(f"part: expected one of {', '.join(check_parts(model_name))}, got {part!r}")
+    return list(providers[part](samples))
 
 
 _SUMMARY_KEYS = {

@@ -41,7 +41,7 @@ from symbolic.jsonable import jsonable, write_json
 
 from . import presets
 from .bundle import build_bundle
-from .checks import format_table, run_checks
+from .checks import check_parts, format_table, run_check_part
 from .checks import write_json as write_checks_json
 from .claims import (AFTER, COMPARED, CONTROLLERS, SCENARIOS, T_SWITCH, Claim, evaluate_claims, fmt, fmt_joints, label,
                      norm_rms)
@@ -419,23 +419,41 @@ def run_paper(out="paper_out", *, backend: str = "c", duration: float | None = N
 
 
 def _run_into(out: Path, backend: str, duration, log) -> PaperRun:
-    """The whole job of :func:`run_paper`, writing into the (staging) directory ``out``."""
+    """The whole job of :func:`run_paper`, writing into the (staging) directory ``out``.
+
+    Two processes share the work (:func:`_background`): the second one starts with the linearised
+    analysis (the longest part that cannot be split, python-control's import included) and then
+    takes the figures and the parts of the machine checks (:func:`fnnsmc_cg.checks.check_parts`)
+    in the order they were queued; this process makes the runs, the metrics and the studies and
+    then takes back, from the end of the queue, every job the second one has not started
+    (:class:`_Job`).  Which process ran a job changes nothing in what it computed: each job is a
+    pure function of its arguments (the check searches have their own seeds, the figures their data).
+    """
     run = PaperRun(out=out)
     t_all = time.perf_counter()
     with _background() as pool:
-        log("checks and linearised analysis: in a second process, beside the runs ...")
-        checks_job = pool.submit(_checks_job)
-        lin_job = pool.submit(_linear_job, str(out), backend, duration)
+        log("linearised analysis: in a second process, beside the runs ...")
+        lin_job = _Job(pool, _linear_job, str(out), backend, duration)
         with _timed(run, "codegen (bundle)"):
             log("codegen: embedded bundle of the paper preset ...")
             bundle_note = _write_bundle(out / "c")
         _simulate_all(run, backend, duration, log)
         _write_metrics(run)
-        _write_figures(run)
+        log("figures and machine checks: queued for the second process, the rest taken back after the studies ...")
+        fig_jobs = [_Job(pool, _figure_job, *spec) for spec in _figure_specs(run)]
+        check_jobs = [_Job(pool, _check_job, part) for part in check_parts("paper")]
         _run_studies(run, backend, duration, log)
+        here = [job for job in reversed(fig_jobs + check_jobs) if job.take_back()]
         with _timed(run, "background (waited for)"):
-            run.checks, run.timings["checks"] = checks_job.result()
             lin_section, run.timings["linearize"] = lin_job.result()
+            figures = [job.result() for job in fig_jobs]
+            parts = [job.result() for job in check_jobs]
+    run.files += [path for path, _ in figures]
+    run.timings["figures"] = sum(sec for _, sec in figures)
+    run.checks = [r for results, _ in parts for r in results]
+    run.timings["checks"] = sum(sec for _, sec in parts)
+    run.timings[f"jobs taken back from the second process ({len(here)} of {len(fig_jobs) + len(check_jobs)})"] = \
+        sum(job.seconds for job in here)
     run.files.append(write_checks_json(run.checks, out / "checks.json"))
     (out / "checks.txt").write_text(format_table(run.checks) + "\n")
     run.claims = evaluate_claims(run.metrics, run.checks)
@@ -448,10 +466,10 @@ def _run_into(out: Path, backend: str, duration, log) -> PaperRun:
     return run
 
 
-def _checks_job() -> tuple:
-    """The paper's machine checks and the seconds they took (run in the background process)."""
+def _check_job(part: str) -> tuple:
+    """One part of the paper's machine checks and the seconds it took (:func:`fnnsmc_cg.checks.run_check_part`)."""
     t0 = time.perf_counter()
-    return run_checks("paper"), time.perf_counter() - t0
+    return run_check_part("paper", part), time.perf_counter() - t0
 
 
 def _linear_job(out: str, backend: str, duration) -> tuple:
@@ -463,6 +481,35 @@ def _linear_job(out: str, backend: str, duration) -> tuple:
     t0 = time.perf_counter()
     sims = {c: simulate(c, "disturbance", backend=backend, duration=duration) for c in ("pid", "fnnsmc")}
     return _linear_section_of(sims, Path(out)), time.perf_counter() - t0
+
+
+class _Job:
+    """``_Job(pool, fn, *args)``: ``fn(*args)`` submitted to ``pool`` (the background process),
+    which this process can take back (:meth:`take_back`) while the background process has not
+    started it.  :meth:`result` is ``fn(*args)`` wherever it ran."""
+
+    def __init__(self, pool, fn, *args):
+        self.fn, self.args = fn, args
+        self.future = pool.submit(fn, *args)
+        self.seconds = 0.0  # spent here (taken back)
+
+    def take_back(self) -> bool:
+        """Run the job in this process if the background process has not started it; True if it did.
+
+        A ``concurrent.futures`` future that is still pending can be cancelled (the executor then
+        never runs it); one that is running or done cannot, and is left to the background process.
+        """
+        if not self.future.cancel():
+            return False
+        t0 = time.perf_counter()
+        value = self.fn(*self.args)  # an error here is the job's error, raised as the background's would be
+        self.seconds = time.perf_counter() - t0
+        self.future = concurrent.futures.Future()
+        self.future.set_result(value)
+        return True
+
+    def result(self):
+        return self.future.result()
 
 
 class _Inline:
@@ -479,17 +526,23 @@ class _Inline:
 
 @contextlib.contextmanager
 def _background():
-    """One background process for the checks and the linearised analysis (independent of the
-    comparison's runs, about half of the job), so they run beside the simulations, figures and
-    studies on a second core; inline when there is one core.  A fresh
-    interpreter ("spawn"): nothing of this process's state (loaded libraries, threads) is forked."""
+    """One background process for the jobs that do not need the comparison's runs (the linearised
+    analysis, the machine checks) or only their data (the figures), so they run beside the
+    simulations and studies on a second core; inline when there is one core.  A fresh
+    interpreter ("spawn"): nothing of this process's state (loaded libraries, threads) is forked.
+    Leaving the block by an error cancels the jobs not started (it does not wait for them)."""
     main_file = getattr(sys.modules.get("__main__"), "__file__", None)
     if (os.cpu_count() or 1) < 2 or (main_file is not None and not os.path.exists(main_file)):
         yield _Inline()  # one core, or a __main__ "spawn" cannot re-import (a script read from stdin)
         return
     ctx = multiprocessing.get_context("spawn")
-    with concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
+    pool = concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+    try:
         yield pool
+    except BaseException:
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
 
 
 def _check_mergeable(src: Path, dst: Path) -> None:
@@ -591,18 +644,30 @@ def _simulate_all(run: PaperRun, backend: str, duration, log) -> None:
                 f"{time.perf_counter() - t0:.2f} s")
 
 
-def _write_figures(run: PaperRun) -> None:
-    """``fig_<scenario>.png`` (PID, AF, FNN-SMC; Figs. 4, 6, 7) and ``fig_fnnsmc_internals.png``."""
-    from .plots import plot_comparison, plot_fnnsmc_internals, save_png  # matplotlib: only when figures are drawn
-
+def _figure_specs(run: PaperRun) -> list:
+    """The arguments of :func:`_figure_job` for ``fig_<scenario>.png`` (PID, AF, FNN-SMC; Figs. 4, 6, 7)
+    and ``fig_fnnsmc_internals.png``, in the order of the report."""
+    specs = []
     for sc in SCENARIOS:
         shown = [run.results[(sc, c)] for c in COMPARED]
-        fig = plot_comparison(shown, torque_ylim=_torque_range(shown),
-                              title=f"{sc}: PID, AF and FNN-SMC (cf. Figs. 4, 6, 7); torque axis from "
-                                    f"t >= {T_SKIP_PLOT:g} s (PID's Kd qdot_des(0) spike clipped)")
-        run.files.append(save_png(fig, run.out / f"fig_{sc}.png"))
-    fig = plot_fnnsmc_internals([run.results[(sc, "fnnsmc")] for sc in SCENARIOS])
-    run.files.append(save_png(fig, run.out / "fig_fnnsmc_internals.png"))
+        title = (f"{sc}: PID, AF and FNN-SMC (cf. Figs. 4, 6, 7); torque axis from t >= {T_SKIP_PLOT:g} s "
+                 "(PID's Kd qdot_des(0) spike clipped)")
+        specs.append((str(run.out / f"fig_{sc}.png"), "comparison", shown, title, _torque_range(shown)))
+    specs.append((str(run.out / "fig_fnnsmc_internals.png"), "internals",
+                  [run.results[(sc, "fnnsmc")] for sc in SCENARIOS], None, None))
+    return specs
+
+
+def _figure_job(path: str, kind: str, results: list, title, torque_ylim) -> tuple:
+    """Draw and save one figure (:func:`_figure_specs`); returns its path and the seconds it took."""
+    from .plots import plot_comparison, plot_fnnsmc_internals, save_png  # matplotlib: only when figures are drawn
+
+    t0 = time.perf_counter()
+    if kind == "comparison":
+        fig = plot_comparison(results, torque_ylim=torque_ylim, title=title)
+    else:
+        fig = plot_fnnsmc_internals(results)
+    return save_png(fig, path), time.perf_counter() - t0
 
 
 def _run_studies(run: PaperRun, backend: str, duration, log) -> None:
