@@ -471,12 +471,13 @@ def _mapaccum_chunks(ctrl, sc):
     and returns its loop time [s]."""
     from .simulate import _drive, _FunctionRunner, _Run, _chunk_for
 
+    K = 1000                        # that design's chunk
     run = _Run(ctrl=ctrl, sc=sc, Ts=ctrl.Ts, N=int(round(sc.duration / ctrl.Ts)), n_sub=DEFAULT_N_SUB,
-               chunk=DEFAULT_CHUNK, progress=None, t_start=time.perf_counter())
-    fn = compile_function(_chunk_for(run, None, DEFAULT_CHUNK))
+               chunk=K, progress=None, t_start=time.perf_counter())
+    fn = compile_function(_chunk_for(run, None, K))
 
     def go() -> float:
-        return _drive(_FunctionRunner(fn, DEFAULT_CHUNK, run), run, "c").loop_time
+        return _drive(_FunctionRunner(fn, K, run), run, "c").loop_time
     return go
 
 

@@ -46,7 +46,8 @@ Memory
 A logged run keeps ``x`` (2n), ``tau`` (n), the log (n_log), the reference (2n) and ``t`` per
 sample: ``8 (5n + n_log + 1)`` bytes (184 for the paper FNN-SMC, n = 2, n_log = 12; tracemalloc
 measures 193 over 60 s), with no copy at the end.  ``log=False`` keeps one chunk and the metric
-sums: memory independent of the duration (tracemalloc peak 0.33 MB for 60 s and for 600 s).
+sums: memory independent of the duration (tracemalloc peak 3.2 MB for 60 s and for 600 s with
+backend ``"c"``: its chunk is 10,000 samples; 0.33 MB with the VM's 1000).
 """
 from __future__ import annotations
 
@@ -83,6 +84,7 @@ __all__ = [
     "BACKENDS",
     "DEFAULT_N_SUB",
     "DEFAULT_CHUNK",
+    "C_CHUNK",
     "MAX_SAMPLES",
     "DIVERGED_ERROR",
     "DIVERGED_TORQUE",
@@ -105,10 +107,15 @@ BACKENDS = ("c", "vm", "numpy")
 #: discontinuity limits RK4 to first order (without friction n_sub = 1 is already within 1.2e-11
 #: rad), so more sub-steps buy little, and 1e-5 rad is 1000 times below the 0.01 rad settling band.
 DEFAULT_N_SUB = 1
-#: Samples per compiled call: 1000 (1 s at Ts = 1 ms).  The compiled code does not depend on the
-#: run length (a loop), so one library serves every duration; the run goes chunk by chunk
-#: (progress per chunk) and the last chunk is padded and cut.
+#: Samples per call of the VM and NumPy backends: 1000 (1 s at Ts = 1 ms); the run goes chunk by
+#: chunk (progress and the divergence check per chunk) and the last chunk is padded and cut.
 DEFAULT_CHUNK = 1000
+#: Samples per call of the compiled loop: 10,000 (10 s at Ts = 1 ms).  The compiled code does not
+#: depend on the run length or the chunk (a loop), so one library serves every duration.  Each chunk
+#: costs about 0.1 ms of Python (argument checks, the divergence check) on this 2-core machine: at
+#: 1000 samples that was a fifth of a compiled 10 s run (measured: 15.7 vs 12.4 ms of loop, chunk
+#: 1000 vs 10,000).  (A VM chunk of 10,000 would take 2.5 s to build: hence two defaults.)
+C_CHUNK = 10_000
 #: Longest run [samples]: the recorded signals take ``8 (5n + n_log + 1)`` bytes per sample
 #: (184 for the paper FNN-SMC: 1.8 GB at 1e7; module docstring).
 MAX_SAMPLES = 10_000_000
@@ -453,7 +460,7 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
     progress : callable, optional
         ``progress(done, total)`` after each chunk of samples.
     chunk : int, optional
-        Samples per compiled call (default :data:`DEFAULT_CHUNK`).
+        Samples per call (default :data:`C_CHUNK` for ``"c"``, :data:`DEFAULT_CHUNK` otherwise).
     log : bool
         True (default): record every sample.  False: the metrics-only mode: nothing is recorded,
         the metrics are computed chunk by chunk (:class:`fnnsmc_cg.metrics.MetricsStream`) in
@@ -494,7 +501,8 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
     if duration is not None:
         sc = sc.with_duration(check_duration("duration", duration))
     n_sub = DEFAULT_N_SUB if n_sub is None else check_int("n_sub", n_sub, 1, ConfigError)
-    chunk = DEFAULT_CHUNK if chunk is None else check_int("chunk", chunk, 1, ConfigError)
+    chunk = (C_CHUNK if backend == "c" else DEFAULT_CHUNK) if chunk is None else check_int("chunk", chunk, 1,
+                                                                                      ConfigError)
     if not isinstance(log, bool):
         raise ConfigError(f"log: expected True or False, got {log!r}")
     if windows and log:
@@ -901,8 +909,9 @@ def _simulate_c(run: _Run, plant) -> SimulationResult:
         # stacklevel 3: the warning points at the caller of simulate() (_simulate_c <- simulate <- caller)
         warnings.warn(f"backend 'c': the compiled simulation is not available ({reason}); "
                       "falling back to the CasADi VM (backend 'vm')", RuntimeWarning, stacklevel=3)
-        fn, _, _ = _memo_chunk(run, plant, run.chunk, "vm")
-        return _drive(_FunctionRunner(fn, run.chunk, run), run, ran)
+        K = min(run.chunk, DEFAULT_CHUNK, run.N)       # a VM chunk (the same run for any chunk)
+        fn, _, _ = _memo_chunk(run, plant, K, "vm")
+        return _drive(_FunctionRunner(fn, K, run), run, ran)
     return _drive(_LoopRunner(fn, run.chunk, run), run, ran)
 
 
