@@ -116,3 +116,23 @@ def test_cli_paper_exits_3_with_one_line_when_a_run_diverged(monkeypatch, capsys
     fake.metrics.pop(("payload", "af", None))
     fake.metrics.pop(("payload", "af", (3.0, None)))
     assert paper.cli_paper(args) == 0
+
+
+def test_a_job_not_started_is_taken_back_and_a_running_one_is_not():
+    """The main process runs here what the second one has not started (paper._Job); same result either way."""
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
+
+    gate = threading.Event()
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        busy = paper._Job(pool, gate.wait, 30.0)         # the worker's only thread waits on the gate
+        queued = paper._Job(pool, lambda x: (threading.get_ident(), 2 * x), 21)
+        failing = paper._Job(pool, lambda: 1 / 0)
+        assert queued.take_back() and queued.result() == (threading.get_ident(), 42)  # ran in this thread
+        with pytest.raises(ZeroDivisionError):
+            failing.take_back()                          # its error is raised here, as result() would
+        assert not busy.take_back()                      # running: left to the worker
+        gate.set()
+        assert busy.result() is True
+    inline = paper._Job(paper._Inline(), lambda x: x + 1, 1)  # one core: done when submitted
+    assert not inline.take_back() and inline.result() == 2

@@ -44,8 +44,30 @@ def test_comparison_figure_layout(results):
     assert len(axes) == 6                                    # 3 rows x 2 joints
     assert [len(a.lines) for a in axes] == [3, 3, 2, 2, 2, 2]  # subplots in row-major order
     assert fig._suptitle.get_text() == "Fig. 7"
+    _assert_laid_out(fig)
     again = plots.plot_comparison(results[:1], fig=fig)
     assert again is fig and len(fig.get_axes()) == 6 and len(fig.get_axes()[0].lines) == 2
+    own = plots.plot_comparison(results, fig=Figure(figsize=(10.0, 8.0), layout="constrained"))
+    assert own.get_layout_engine() is not None  # a caller's layout engine is kept (it places the axes)
+
+
+def _assert_laid_out(fig):
+    """The fixed grid of the figure-level plots: every axes with its tick labels, axis labels and
+    title inside the figure, no two overlapping, the suptitle above every axes title."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    whole = fig.bbox
+    boxes = [ax.get_tightbbox(renderer) for ax in fig.get_axes()]
+    for box in boxes:
+        assert whole.x0 <= box.x0 and box.x1 <= whole.x1 and whole.y0 <= box.y0 and box.y1 <= whole.y1, box
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1:]:
+            assert a.x1 <= b.x0 or b.x1 <= a.x0 or a.y1 <= b.y0 or b.y1 <= a.y0, (a, b)
+    if fig._suptitle is not None:
+        title = fig._suptitle.get_window_extent(renderer)
+        assert title.y1 <= whole.y1 and all(title.y0 >= ax.title.get_window_extent(renderer).y1
+                                            for ax in fig.get_axes())
 
 
 def test_torque_ylim(results):
@@ -63,6 +85,7 @@ def test_fnnsmc_internals(results, tmp_path):
     np.testing.assert_array_equal(wl[0].get_ydata(), results[1].signal("W_norm"))
     fig = plots.plot_fnnsmc_internals([results[1]])
     assert len(fig.get_axes()) == 2
+    _assert_laid_out(fig)
     path = plots.save_png(fig, tmp_path / "sub" / "fnnsmc.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
