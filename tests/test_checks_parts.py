@@ -33,6 +33,7 @@ def test_parts_run_in_any_order_then_put_in_order_are_run_checks(monkeypatch):
     assert [r.name for r in whole[-2:]] == ["lyapunov_step:first", "lyapunov_step:second"]
 
 
+@pytest.mark.slow
 def test_an_extra_part_of_the_paper_model_alone():
     results = checks.run_check_part("paper", "paper_disturbances", SAMPLES)
     assert [r.name for r in results] == ["P4_disturbance_bound", "P4_disturbance_bound:experiment2"]

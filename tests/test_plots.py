@@ -94,7 +94,7 @@ def test_fnnsmc_internals(results, tmp_path):
     (lambda r: plots.plot_lyapunov(r[0]), r"name: expected one of the log names"),  # PID has no V
     (lambda r: plots.plot_positions(r, 2), r"joint: expected an integer in 0..1"),
     (lambda r: plots.plot_errors([], 0), r"results: expected at least one SimulationResult"),
-    (lambda r: plots.save_png(plots.plot_comparison(r), "out.pdf"), r"path: expected a file name ending in .png"),
+    (lambda r: plots.save_png(Figure(), "out.pdf"), r"path: expected a file name ending in .png"),
     (lambda r: plots.save_png("not a figure", "x.png"), r"fig: expected a matplotlib Figure"),
 ])
 def test_bad_input(results, call, match):
