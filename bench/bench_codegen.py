@@ -5,8 +5,11 @@ Two workloads, both through :func:`codegen.compile.compile_library` / ``casadi.e
 * ``step``: the paper FNN-SMC step ``mapaccum``'ed over its state for ``--steps`` steps in one call
   (so the ~57 us Python call overhead is spread over many steps; per-step time reported), at
   inputs along the nominal reference plus 0.01 rad / 0.01 rad/s of noise;
-* ``loop``: the closed-loop chunk the simulator compiles (:func:`fnnsmc_cg.simulate.chunk_function`,
-  FNN-SMC, nominal scenario, ``DEFAULT_CHUNK`` samples per call); per-sample time reported.
+* ``loop``: the closed-loop ``mapaccum`` chunk (:func:`fnnsmc_cg.simulate.chunk_function`, FNN-SMC,
+  nominal scenario, ``DEFAULT_CHUNK`` samples per call), which the simulator compiled before
+  :class:`codegen.rollout.CompiledLoop`; per-sample time reported.  (On the compiled loop itself,
+  measured side by side: -O0 32.3, -Og 15.9, -O1 12.1 ms per 10 s run; -O2 and -O3 within 3 % of
+  -O1.)
 
 For each flag set every library is compiled into a fresh cache (compile time = wall time of the
 compiler), then the calls are timed round-robin over the flag sets (``--repeat`` rounds, median

@@ -102,7 +102,9 @@ __all__ = [
 #: and on the simulator's 1000-sample closed-loop chunk, ``-O2``/``-O3`` run only 4-13 % faster
 #: (0.50/0.49 vs 0.56 us per step, 1.11/1.08 vs 1.15 us per sample) but compile 1.5-1.8 times
 #: longer (0.37-0.42 s vs 0.24 s); a 10 s simulation runs 10^4 samples (about 10 ms), so the
-#: compile dominates.  ``-O0`` runs 2.4-2.7 times slower.  The embedded Makefile uses -O2.
+#: compile dominates.  ``-O0`` runs 2.4-2.7 times slower.  The embedded Makefile uses -O2.  On the
+#: simulator's compiled loop (:mod:`codegen.rollout`, 1,890 lines): -O1 12.1 ms per 10 s run, -O2
+#: and -O3 within 3 %, -Og 15.9, -O0 32.3; compile 1.1 s (-O1, loaded machine), 0.7 (-Og), 0.4 (-O0).
 DEFAULT_FLAGS = ("-O1",)
 #: The warnings-as-errors set every generated source must pass (the round-trip tests use it).
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror")
