@@ -14,8 +14,9 @@ file                              content
                                   documented.  Bad parameters, non-finite inputs, out-of-range
                                   states and non-finite results each have their status code.
 ``<ctrl>_kernel.c``, ``.h``       CasADi's code of the step as ``<ctrl>_kernel`` (the parameters
-                                  an input) and of the state range check as
-                                  ``<ctrl>_kernel_state_check`` (:func:`kernel_unit`).
+                                  an input; the state range check its fourth output ``ok``) and
+                                  of the check alone as ``<ctrl>_kernel_state_check`` (the error
+                                  path of a failing kernel, the fuzzer's oracle; :func:`kernel_unit`).
 ``sim_kernels.c``, ``.h``         CasADi's code of the plant's ``<plant>_forward`` and the
                                   scenario's ``<scenario>_reference`` and ``<scenario>_disturbance``.
 ``main.c``                        the closed loop in C alone (controller, plant, RK4, CSV).
@@ -173,6 +174,25 @@ def state_check_function(controller: Controller) -> ca.Function | None:
                           f"params ({n_p}, 1)) -> ok (1, 1), got {f}")
     ins = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
     return ca.Function(f"{controller.name}_kernel_state_check", ins, f.call(ins), ["state", "params"], ["ok"])
+
+
+def _kernel_with_check(kernel: ca.Function, check_fn: ca.Function | None) -> ca.Function:
+    """``kernel`` with the state range check as a fourth output ``ok`` (``kernel`` itself without one).
+
+    The check is evaluated on the kernel's own ``state`` and ``params`` inputs, and for an SX kernel
+    the four outputs go through ``casadi.cse``, which merges structurally equal nodes only (the
+    squares of ``W`` the check and the logged ``||W||`` both use): every output is the same number,
+    bit for bit, as the kernel's and the check's, and the wrapper makes one call instead of two.
+    """
+    if check_fn is None:
+        return kernel
+    sx = kernel.is_a("SXFunction") and check_fn.is_a("SXFunction")
+    ins = kernel.sx_in() if sx else kernel.mx_in()
+    names = list(kernel.name_in())
+    outs = kernel.call(ins) + check_fn.call([ins[names.index("state")], ins[names.index("params")]])
+    if sx:
+        outs = ca.cse([ca.SX(o) for o in outs])
+    return ca.Function(kernel.name(), ins, outs, names, [*kernel.name_out(), "ok"])
 
 
 def _with_params(controller: Controller) -> Controller:
@@ -465,6 +485,10 @@ def _param_order(controller: Controller) -> list[tuple[int, int, bool]]:
     return [(int(i), int(j), bool(st)) for i, j, st in getattr(controller, "param_order", ())]
 
 
+#: Shortest run of must-be-finite parameters checked by one ``all_finite`` (:func:`_param_layout`).
+_FINITE_RUN = 8
+
+
 def _param_layout(controller: Controller, lit) -> dict[str, str]:
     """The ``<ctrl>_params`` struct: fields, defaults, the copy into the kernel's vector and its check."""
     names = controller.param_names
@@ -511,17 +535,26 @@ def _param_layout(controller: Controller, lit) -> dict[str, str]:
         return ",\n".join("    " + ", ".join(values[i:i + 6]) for i in range(0, len(values), 6))
 
     # Branch-free straight-line check in four accumulators: each entry against its own constant
-    # bounds; an entry that must be finite has its infinite bounds replaced by the largest finite
-    # real (so +-inf fails); NaN fails every comparison.
+    # bounds, NaN failing every comparison.  An entry that must be finite: in a run of at least
+    # _FINITE_RUN such entries, by one all_finite of the run (x * 0 summed: measured cheaper than
+    # two comparisons each for the paper FNN-SMC's 22, dearer for PID's 7), else its infinite
+    # bounds replaced by the largest finite real (so +-inf fails).  An entry with neither a bound
+    # nor the finiteness rule is tested for NaN alone.
     big = lit(float(np.finfo(np.float32 if huge == "HUGE_VALF" else np.float64).max))
-    checks = []
+    runs = [(a, b) for a, b in _runs([i for i in range(len(names)) if finite[i]]) if b - a >= _FINITE_RUN]
+    in_run = {i for a, b in runs for i in range(a, b)}
+    checks = [f"    ok{k % 4} &= all_finite(v + {a}, {b - a});  /* {names[a]} .. {names[b - 1]} finite */"
+              for k, (a, b) in enumerate(runs)]
     for i in range(len(names)):
-        fin = finite[i]
+        fin = finite[i] and i not in in_run
         low = lit(lo[i]) if np.isfinite(lo[i]) else ("-" + big if fin else None)
         high = lit(hi[i]) if np.isfinite(hi[i]) else (big if fin else None)
         conds = ([f"(v[{i}] {'>' if lo_open[i] and np.isfinite(lo[i]) else '>='} {low})"] if low else []) \
             + ([f"(v[{i}] <= {high})"] if high else [])
-        checks.append(f"    ok{i % 4} &= {' & '.join(conds or [f'(v[{i}] == v[{i}])'])};  /* {names[i]} */")
+        if not conds and not finite[i]:
+            conds = [f"(v[{i}] == v[{i}])"]
+        if conds:
+            checks.append(f"    ok{i % 4} &= {' & '.join(conds)};  /* {names[i]} */")
     tables = "\n".join(checks)
     init = []
     for g, a, b in _groups(names):
@@ -699,32 +732,55 @@ def _runs(indices: Sequence[int]) -> list[tuple[int, int]]:
     return [(a, b) for a, b in runs]
 
 
-_STATE_CHECK_C = """    {{
-        const kreal *carg[SZ1({f}_SZ_ARG)];
-        kreal *cres[SZ1({f}_SZ_RES)];
-        kint ciw[SZ1({f}_SZ_IW)];
-        kreal cw[SZ1({f}_SZ_W)];
-        kreal ok = 0;
-{zero}        carg[0] = state->x;
-        carg[1] = pv;
-        cres[0] = &ok;
-        if ({f}(carg, cres, ciw, cw, 0) != 0) {{
-            fail(out);
-            return {C}_ERR_KERNEL;
-        }}
-        if (!(ok != 0)) {{
-            fail(out);
-            return all_finite(state->x, {C}_N_STATE) ? {C}_ERR_STATE : {C}_ERR_INPUT;
-        }}
-    }}"""
+_KERNEL_FAILED_C = """/* The status of a step whose kernel reported an error: what the separate state range check
+ * {f} says first (as when it ran before the kernel), else {C}_ERR_KERNEL.
+ * Only on this error path; the step's own kernel computes the same check as its output ok. */
+static int kernel_failed(const {ctrl}_real *pv, const {ctrl}_state *state, {ctrl}_out *out)
+{{
+    const kreal *carg[SZ1({f}_SZ_ARG)];
+    kreal *cres[SZ1({f}_SZ_RES)];
+    kint ciw[SZ1({f}_SZ_IW)];
+    kreal cw[SZ1({f}_SZ_W)];
+    kreal ok = 0;
+{zero}    fail(out);
+    carg[0] = state->x;
+    carg[1] = pv;
+    cres[0] = &ok;
+    if ({f}(carg, cres, ciw, cw, 0) != 0 || ok != 0) {{
+        return {C}_ERR_KERNEL;
+    }}
+    return all_finite(state->x, {C}_N_STATE) ? {C}_ERR_STATE : {C}_ERR_INPUT;
+}}
+"""
+
+_OK_CHECK_C = """    if (!(ok != 0)) {{
+        fail(out);
+        return all_finite(state->x, {C}_N_STATE) ? {C}_ERR_STATE : {C}_ERR_INPUT;
+    }}
+"""
 
 
-def _state_check_c(check_fn, CTRL: str) -> str:
-    """The wrapper's call of the state range check (a comment when the controller has none)."""
+def _state_check_c(check_fn, kernel: ca.Function, ctrl: str, CTRL: str) -> dict[str, str]:
+    """The wrapper's parts for the state range check: the kernel's output ``ok`` (the kernel of
+    :func:`_kernel_with_check`), its test, and the error path of a failing kernel.
+
+    CasADi's code of an SX Function always returns 0, so its kernel cannot fail and that path is
+    ``ERR_KERNEL`` alone; any other kernel's failure first runs the separate check, so the status
+    is the one of the check-before-kernel order (``ERR_STATE``/``ERR_INPUT`` for a bad state).
+    """
+    direct = "        fail(out);\n        return {C}_ERR_KERNEL;".format(C=CTRL)
     if check_fn is None:
-        return "    /* this controller has no state range check */"
-    zero = _zero_extra("carg", check_fn.sz_arg(), 2, 8) + _zero_extra("cres", check_fn.sz_res(), 1, 8)
-    return _STATE_CHECK_C.format(f=check_fn.name(), C=CTRL, zero=zero)
+        return dict(ok_decl="", ok_res="    /* this controller has no state range check */\n", ok_check="",
+                    kernel_failed_fn="", kernel_failed=direct)
+    if kernel.is_a("SXFunction"):
+        return dict(ok_decl="    kreal ok = 0;  /* the state range check: the kernel's output ok */\n",
+                    ok_res="    res[3] = &ok;\n", ok_check=_OK_CHECK_C.format(C=CTRL), kernel_failed_fn="",
+                    kernel_failed="        /* not reached: CasADi's code of an SX Function returns 0 */\n" + direct)
+    zero = _zero_extra("carg", check_fn.sz_arg(), 2, 4) + _zero_extra("cres", check_fn.sz_res(), 1, 4)
+    return dict(ok_decl="    kreal ok = 0;  /* the state range check: the kernel's output ok */\n",
+                ok_res="    res[3] = &ok;\n", ok_check=_OK_CHECK_C.format(C=CTRL),
+                kernel_failed_fn="\n" + _KERNEL_FAILED_C.format(f=check_fn.name(), C=CTRL, ctrl=ctrl, zero=zero),
+                kernel_failed="        return kernel_failed(pv, state, out);")
 
 
 def _check_param_fields(controller: Controller) -> None:
@@ -749,9 +805,9 @@ def _order_doc(controller: Controller) -> str:
 def _state_check_doc(check_fn) -> str:
     if check_fn is None:
         return "this controller has no\n *                           range check, never returned"
-    return (f"the kernel\n *                           {check_fn.name()} (the controller's state_check:\n"
-            " *                           the projection bounds of the adaptive laws, the integrator\n"
-            " *                           bounds) returned 0")
+    return (f"the state range check (the\n *                           kernel's output ok, the same as {check_fn.name()};\n"
+            " *                           the controller's state_check: the projection bounds of the\n"
+            " *                           adaptive laws, the integrator bounds) gave 0")
 
 
 def _safety_doc(controller: Controller) -> str:
@@ -845,8 +901,8 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     built_in = not controller.has_params
     controller = _with_params(controller)
     _check_param_fields(controller)
-    kernel = kernel_function(controller, params_input=True)
     check_fn = state_check_function(controller)
+    kernel = _kernel_with_check(kernel_function(controller, params_input=True), check_fn)
     fwd = plant.forward
     banner = (f"Generated by fnnsmc-cg{(' (' + origin + ')') if origin else ''} from the controller {ctrl} "
               f"(kind {controller.kind}), {precision} precision. Do not edit: regenerate.")
@@ -877,12 +933,13 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
         eq17_doc=_eq17_doc(controller), **params))
     sat = [(i, j) for j, nm in enumerate(controller.log_names) for i in range(n) if nm == f"sat[{i}]"]
     sat_bits = ["    out->sat = 0;"] + [f"    out->sat |= (unsigned long)(out->log[{j}] != 0) << {i};" for i, j in sat]
-    state_check = _state_check_c(check_fn, CTRL)
+    state_check = _state_check_c(check_fn, kernel, ctrl, CTRL)
     unchecked = _state_slots_not_checked(controller, check_fn)
     state_finite = "".join(f"\n          & all_finite(state->x + {a}, {b - a})" for a, b in _runs(unchecked))
     files[f"{ctrl}.c"] = _render("controller.c.in", dict(
-        common, x0=x0_rows[0], state_check=state_check, state_finite=state_finite, sat_bits="\n".join(sat_bits),
-        arg_zero=_zero_extra("arg", kernel.sz_arg(), 8, 4) + _zero_extra("res", kernel.sz_res(), 3, 4), **params))
+        common, x0=x0_rows[0], state_finite=state_finite, sat_bits="\n".join(sat_bits), **state_check,
+        arg_zero=_zero_extra("arg", kernel.sz_arg(), 8, 4) + _zero_extra("res", kernel.sz_res(), kernel.n_out(), 4),
+        **params))
     files.update(kfiles)
     files.update(sfiles)
     h = controller.Ts / n_sub

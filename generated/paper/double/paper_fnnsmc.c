@@ -51,6 +51,51 @@ static int all_finite(const paper_fnnsmc_real *v, int n)
     return (a0 + a1) + (a2 + a3) == 0;
 }
 
+/* 1 when every entry of *in is finite (read in place, not copied; five terms per joint). */
+static int inputs_finite(const paper_fnnsmc_in *in)
+{
+    paper_fnnsmc_real a = in->t * 0;
+    int i;
+    for (i = 0; i < PAPER_FNNSMC_N; ++i) {
+        a += ((in->q[i] * 0 + in->qdot[i] * 0) + (in->q_des[i] * 0 + in->qdot_des[i] * 0)) + in->qddot_des[i] * 0;
+    }
+    return a == 0;
+}
+
+/* 1 when the step's results are all finite: tau and log here (two accumulators), next by
+ * all_finite. */
+static int outputs_finite(const paper_fnnsmc_out *out, const paper_fnnsmc_real *next)
+{
+    paper_fnnsmc_real a = 0, b = 0;
+    int i;
+    for (i = 0; i < PAPER_FNNSMC_N; ++i) {
+        a += out->tau[i] * 0;
+    }
+    for (i = 0; i + 1 < PAPER_FNNSMC_N_LOG; i += 2) {
+        a += out->log[i] * 0;
+        b += out->log[i + 1] * 0;
+    }
+    for (; i < PAPER_FNNSMC_N_LOG; ++i) {
+        a += out->log[i] * 0;
+    }
+    return all_finite(next, PAPER_FNNSMC_N_STATE) & (a + b == 0);
+}
+
+/* state->x = next, two reals per iteration (a loop compilers keep as one, or vectorise: measured
+ * faster for this copy than the `rep movs` that gcc -O2 makes of a memcpy of this size on x86-64). */
+static void commit(paper_fnnsmc_real *x, const paper_fnnsmc_real *next)
+{
+    int i;
+    for (i = 0; i + 1 < PAPER_FNNSMC_N_STATE; i += 2) {
+        paper_fnnsmc_real a = next[i], b = next[i + 1];
+        x[i + 1] = b;
+        x[i] = a;
+    }
+    for (; i < PAPER_FNNSMC_N_STATE; ++i) {
+        x[i] = next[i];
+    }
+}
+
 static void fail(paper_fnnsmc_out *out)
 {
     int i;
@@ -66,9 +111,6 @@ static void fail(paper_fnnsmc_out *out)
 /* The parameter struct holds nothing but reals, in the order of the kernel's vector: no padding
  * (checked here at compile time), so a copy of its bytes is that vector. */
 typedef char paper_fnnsmc_params_is_flat[sizeof(paper_fnnsmc_params) == PAPER_FNNSMC_N_PARAMS * sizeof(paper_fnnsmc_real) ? 1 : -1];
-
-/* Likewise the inputs: t and five arrays of N reals, no padding, so its bytes are 1 + 5 N reals. */
-typedef char paper_fnnsmc_in_is_flat[sizeof(paper_fnnsmc_in) == (1 + 5 * PAPER_FNNSMC_N) * sizeof(paper_fnnsmc_real) ? 1 : -1];
 
 /* The preset's parameters (read-only). */
 static const paper_fnnsmc_params paper_fnnsmc_p0 = {
@@ -95,33 +137,30 @@ static const paper_fnnsmc_params paper_fnnsmc_p0 = {
 };
 
 /* The parameter struct as the kernel's flat vector; 0 when an entry is outside its valid range
- * (the ranges of paper_fnnsmc.h, as constants). */
+ * (the ranges of paper_fnnsmc.h, as constants; NaN fails every comparison). */
 static int params_vector(const paper_fnnsmc_params *p, paper_fnnsmc_real v[PAPER_FNNSMC_N_PARAMS])
 {
     int ok0 = 1, ok1 = 1, ok2 = 1, ok3 = 1, ok;
     memcpy(v, p, sizeof *p);
-    ok0 &= (v[0] > 0.0) & (v[0] <= 1.7976931348623157e+308);  /* Lambda[0] */
-    ok1 &= (v[1] > 0.0) & (v[1] <= 1.7976931348623157e+308);  /* Lambda[1] */
-    ok2 &= (v[2] > 0.0) & (v[2] <= 1.7976931348623157e+308);  /* Kp[0] */
-    ok3 &= (v[3] > 0.0) & (v[3] <= 1.7976931348623157e+308);  /* Kp[1] */
-    ok0 &= (v[4] >= 0.0) & (v[4] <= 1.7976931348623157e+308);  /* Ks[0] */
-    ok1 &= (v[5] >= 0.0) & (v[5] <= 1.7976931348623157e+308);  /* Ks[1] */
-    ok2 &= (v[6] >= 0.0) & (v[6] <= 1.7976931348623157e+308);  /* P[0] */
-    ok3 &= (v[7] >= 0.0) & (v[7] <= 1.7976931348623157e+308);  /* P[1] */
-    ok0 &= (v[8] > 0.0) & (v[8] <= 1.7976931348623157e+308);  /* Theta_w */
-    ok1 &= (v[9] > 0.0) & (v[9] <= 1.7976931348623157e+308);  /* Theta_delta */
-    ok2 &= (v[10] > 0.0) & (v[10] <= 1.7976931348623157e+308);  /* Theta_rho */
-    ok3 &= (v[11] > 0.0) & (v[11] <= 1.7976931348623157e+308);  /* gamma */
-    ok0 &= (v[12] > 0.0) & (v[12] <= 1.7976931348623157e+308);  /* alpha_w */
-    ok1 &= (v[13] > 0.0) & (v[13] <= 1.7976931348623157e+308);  /* alpha_delta */
-    ok2 &= (v[14] > 0.0) & (v[14] <= 1.7976931348623157e+308);  /* alpha_rho */
-    ok3 &= (v[15] > 0.0) & (v[15] <= 1.7976931348623157e+308);  /* rho_min */
-    ok0 &= (v[16] >= -1.7976931348623157e+308) & (v[16] <= 1.7976931348623157e+308);  /* delta_min[0] */
-    ok1 &= (v[17] >= -1.7976931348623157e+308) & (v[17] <= 1.7976931348623157e+308);  /* delta_min[1] */
-    ok2 &= (v[18] >= -1.7976931348623157e+308) & (v[18] <= 1.7976931348623157e+308);  /* delta_max[0] */
-    ok3 &= (v[19] >= -1.7976931348623157e+308) & (v[19] <= 1.7976931348623157e+308);  /* delta_max[1] */
-    ok0 &= (v[20] > 0.0) & (v[20] <= 1.7976931348623157e+308);  /* eps */
-    ok1 &= (v[21] > 0.0) & (v[21] <= 1.7976931348623157e+308);  /* Ts */
+    ok0 &= all_finite(v + 0, 22);  /* Lambda[0] .. Ts finite */
+    ok0 &= (v[0] > 0.0);  /* Lambda[0] */
+    ok1 &= (v[1] > 0.0);  /* Lambda[1] */
+    ok2 &= (v[2] > 0.0);  /* Kp[0] */
+    ok3 &= (v[3] > 0.0);  /* Kp[1] */
+    ok0 &= (v[4] >= 0.0);  /* Ks[0] */
+    ok1 &= (v[5] >= 0.0);  /* Ks[1] */
+    ok2 &= (v[6] >= 0.0);  /* P[0] */
+    ok3 &= (v[7] >= 0.0);  /* P[1] */
+    ok0 &= (v[8] > 0.0);  /* Theta_w */
+    ok1 &= (v[9] > 0.0);  /* Theta_delta */
+    ok2 &= (v[10] > 0.0);  /* Theta_rho */
+    ok3 &= (v[11] > 0.0);  /* gamma */
+    ok0 &= (v[12] > 0.0);  /* alpha_w */
+    ok1 &= (v[13] > 0.0);  /* alpha_delta */
+    ok2 &= (v[14] > 0.0);  /* alpha_rho */
+    ok3 &= (v[15] > 0.0);  /* rho_min */
+    ok0 &= (v[20] > 0.0);  /* eps */
+    ok1 &= (v[21] > 0.0);  /* Ts */
     ok2 &= (v[22] >= 0.0);  /* tau_max[0] */
     ok3 &= (v[23] >= 0.0);  /* tau_max[1] */
     ok0 &= (v[24] >= 0.0);  /* dtau_max[0] */
@@ -158,35 +197,16 @@ int paper_fnnsmc_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *
     kreal w[SZ1(paper_fnnsmc_kernel_SZ_W)];
     paper_fnnsmc_real pv[PAPER_FNNSMC_N_PARAMS];
     paper_fnnsmc_real next[PAPER_FNNSMC_N_STATE];
-    paper_fnnsmc_real flat_in[1 + 5 * PAPER_FNNSMC_N];
+    kreal ok = 0;  /* the state range check: the kernel's output ok */
 
     if (!params_vector(params, pv)) {
         fail(out);
         return PAPER_FNNSMC_ERR_PARAM;
     }
-    memcpy(flat_in, in, sizeof *in);
-    if (!(all_finite(flat_in, 1 + 5 * PAPER_FNNSMC_N)
+    if (!(inputs_finite(in)
           & all_finite(state->x + 62, 10))) {
         fail(out);
         return PAPER_FNNSMC_ERR_INPUT;
-    }
-    {
-        const kreal *carg[SZ1(paper_fnnsmc_kernel_state_check_SZ_ARG)];
-        kreal *cres[SZ1(paper_fnnsmc_kernel_state_check_SZ_RES)];
-        kint ciw[SZ1(paper_fnnsmc_kernel_state_check_SZ_IW)];
-        kreal cw[SZ1(paper_fnnsmc_kernel_state_check_SZ_W)];
-        kreal ok = 0;
-        carg[0] = state->x;
-        carg[1] = pv;
-        cres[0] = &ok;
-        if (paper_fnnsmc_kernel_state_check(carg, cres, ciw, cw, 0) != 0) {
-            fail(out);
-            return PAPER_FNNSMC_ERR_KERNEL;
-        }
-        if (!(ok != 0)) {
-            fail(out);
-            return all_finite(state->x, PAPER_FNNSMC_N_STATE) ? PAPER_FNNSMC_ERR_STATE : PAPER_FNNSMC_ERR_INPUT;
-        }
     }
     arg[0] = &in->t;
     arg[1] = in->q;
@@ -199,16 +219,21 @@ int paper_fnnsmc_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *
     res[0] = out->tau;
     res[1] = next;
     res[2] = out->log;
+    res[3] = &ok;
     if (paper_fnnsmc_kernel(arg, res, iw, w, 0) != 0) {
+        /* not reached: CasADi's code of an SX Function returns 0 */
         fail(out);
         return PAPER_FNNSMC_ERR_KERNEL;
     }
-    if (!(all_finite(out->tau, PAPER_FNNSMC_N) & all_finite(next, PAPER_FNNSMC_N_STATE)
-          & all_finite(out->log, PAPER_FNNSMC_N_LOG))) {
+    if (!(ok != 0)) {
+        fail(out);
+        return all_finite(state->x, PAPER_FNNSMC_N_STATE) ? PAPER_FNNSMC_ERR_STATE : PAPER_FNNSMC_ERR_INPUT;
+    }
+    if (!outputs_finite(out, next)) {
         fail(out);
         return PAPER_FNNSMC_ERR_OUTPUT;
     }
-    memcpy(state->x, next, sizeof next);
+    commit(state->x, next);
     out->sat = 0;
     out->sat |= (unsigned long)(out->log[10] != 0) << 0;
     out->sat |= (unsigned long)(out->log[11] != 0) << 1;

@@ -38,7 +38,7 @@ const paper_fnnsmc_kernel_int* paper_fnnsmc_kernel_sparsity_out(paper_fnnsmc_ker
 int paper_fnnsmc_kernel_work(paper_fnnsmc_kernel_int *sz_arg, paper_fnnsmc_kernel_int* sz_res, paper_fnnsmc_kernel_int *sz_iw, paper_fnnsmc_kernel_int *sz_w);
 int paper_fnnsmc_kernel_work_bytes(paper_fnnsmc_kernel_int *sz_arg, paper_fnnsmc_kernel_int* sz_res, paper_fnnsmc_kernel_int *sz_iw, paper_fnnsmc_kernel_int *sz_w);
 #define paper_fnnsmc_kernel_SZ_ARG 8
-#define paper_fnnsmc_kernel_SZ_RES 3
+#define paper_fnnsmc_kernel_SZ_RES 4
 #define paper_fnnsmc_kernel_SZ_IW 0
 #define paper_fnnsmc_kernel_SZ_W 0
 int paper_fnnsmc_kernel_state_check(const paper_fnnsmc_kernel_real** arg, paper_fnnsmc_kernel_real** res, paper_fnnsmc_kernel_int* iw, paper_fnnsmc_kernel_real* w, int mem);

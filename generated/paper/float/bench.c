@@ -52,9 +52,10 @@ static void record(void)
 static int kernel_only(const real *pv, const paper_fnnsmc_in *in, real *x, paper_fnnsmc_out *out, real *next)
 {
     const paper_fnnsmc_kernel_real *arg[paper_fnnsmc_kernel_SZ_ARG > 8 ? paper_fnnsmc_kernel_SZ_ARG : 8] = {0};
-    paper_fnnsmc_kernel_real *res[paper_fnnsmc_kernel_SZ_RES > 3 ? paper_fnnsmc_kernel_SZ_RES : 3] = {0};
+    paper_fnnsmc_kernel_real *res[paper_fnnsmc_kernel_SZ_RES > 4 ? paper_fnnsmc_kernel_SZ_RES : 4] = {0};
     paper_fnnsmc_kernel_int iw[paper_fnnsmc_kernel_SZ_IW > 0 ? paper_fnnsmc_kernel_SZ_IW : 1];
     paper_fnnsmc_kernel_real w[paper_fnnsmc_kernel_SZ_W > 0 ? paper_fnnsmc_kernel_SZ_W : 1];
+    paper_fnnsmc_kernel_real ok = 0; /* the state range check (a controller without one has no res[3]) */
     int i, r;
     arg[0] = &in->t;
     arg[1] = in->q;
@@ -67,6 +68,7 @@ static int kernel_only(const real *pv, const paper_fnnsmc_in *in, real *x, paper
     res[0] = out->tau;
     res[1] = next;
     res[2] = out->log;
+    res[3] = &ok;
     r = paper_fnnsmc_kernel(arg, res, iw, w, 0);
     for (i = 0; i < PAPER_FNNSMC_N_STATE; ++i) {
         x[i] = next[i];

@@ -36,10 +36,10 @@
  *                           order between entries is broken:
  *                           delta_min[0] < delta_max[0], delta_min[1] < delta_max[1].
  *   PAPER_FNNSMC_ERR_INPUT   1  a NaN/inf in *in or in *state.
- *   PAPER_FNNSMC_ERR_STATE   5  *state is finite but outside its valid range: the kernel
- *                           paper_fnnsmc_kernel_state_check (the controller's state_check:
- *                           the projection bounds of the adaptive laws, the integrator
- *                           bounds) returned 0.
+ *   PAPER_FNNSMC_ERR_STATE   5  *state is finite but outside its valid range: the state range check (the
+ *                           kernel's output ok, the same as paper_fnnsmc_kernel_state_check;
+ *                           the controller's state_check: the projection bounds of the
+ *                           adaptive laws, the integrator bounds) gave 0.
  *   PAPER_FNNSMC_ERR_KERNEL  3  the generated kernel reported an error.
  *   PAPER_FNNSMC_ERR_OUTPUT  2  the step produced a NaN/inf (torque, log or next state).
  *

@@ -33,6 +33,51 @@ static int all_finite(const paper_pid_real *v, int n)
     return (a0 + a1) + (a2 + a3) == 0;
 }
 
+/* 1 when every entry of *in is finite (read in place, not copied; five terms per joint). */
+static int inputs_finite(const paper_pid_in *in)
+{
+    paper_pid_real a = in->t * 0;
+    int i;
+    for (i = 0; i < PAPER_PID_N; ++i) {
+        a += ((in->q[i] * 0 + in->qdot[i] * 0) + (in->q_des[i] * 0 + in->qdot_des[i] * 0)) + in->qddot_des[i] * 0;
+    }
+    return a == 0;
+}
+
+/* 1 when the step's results are all finite: tau and log here (two accumulators), next by
+ * all_finite. */
+static int outputs_finite(const paper_pid_out *out, const paper_pid_real *next)
+{
+    paper_pid_real a = 0, b = 0;
+    int i;
+    for (i = 0; i < PAPER_PID_N; ++i) {
+        a += out->tau[i] * 0;
+    }
+    for (i = 0; i + 1 < PAPER_PID_N_LOG; i += 2) {
+        a += out->log[i] * 0;
+        b += out->log[i + 1] * 0;
+    }
+    for (; i < PAPER_PID_N_LOG; ++i) {
+        a += out->log[i] * 0;
+    }
+    return all_finite(next, PAPER_PID_N_STATE) & (a + b == 0);
+}
+
+/* state->x = next, two reals per iteration (a loop compilers keep as one, or vectorise: measured
+ * faster for this copy than the `rep movs` that gcc -O2 makes of a memcpy of this size on x86-64). */
+static void commit(paper_pid_real *x, const paper_pid_real *next)
+{
+    int i;
+    for (i = 0; i + 1 < PAPER_PID_N_STATE; i += 2) {
+        paper_pid_real a = next[i], b = next[i + 1];
+        x[i + 1] = b;
+        x[i] = a;
+    }
+    for (; i < PAPER_PID_N_STATE; ++i) {
+        x[i] = next[i];
+    }
+}
+
 static void fail(paper_pid_out *out)
 {
     int i;
@@ -49,9 +94,6 @@ static void fail(paper_pid_out *out)
  * (checked here at compile time), so a copy of its bytes is that vector. */
 typedef char paper_pid_params_is_flat[sizeof(paper_pid_params) == PAPER_PID_N_PARAMS * sizeof(paper_pid_real) ? 1 : -1];
 
-/* Likewise the inputs: t and five arrays of N reals, no padding, so its bytes are 1 + 5 N reals. */
-typedef char paper_pid_in_is_flat[sizeof(paper_pid_in) == (1 + 5 * PAPER_PID_N) * sizeof(paper_pid_real) ? 1 : -1];
-
 /* The preset's parameters (read-only). */
 static const paper_pid_params paper_pid_p0 = {
     {70.0, 50.0},
@@ -65,7 +107,7 @@ static const paper_pid_params paper_pid_p0 = {
 };
 
 /* The parameter struct as the kernel's flat vector; 0 when an entry is outside its valid range
- * (the ranges of paper_pid.h, as constants). */
+ * (the ranges of paper_pid.h, as constants; NaN fails every comparison). */
 static int params_vector(const paper_pid_params *p, paper_pid_real v[PAPER_PID_N_PARAMS])
 {
     int ok0 = 1, ok1 = 1, ok2 = 1, ok3 = 1, ok;
@@ -112,34 +154,15 @@ int paper_pid_step(const paper_pid_params *params, const paper_pid_in *in, paper
     kreal w[SZ1(paper_pid_kernel_SZ_W)];
     paper_pid_real pv[PAPER_PID_N_PARAMS];
     paper_pid_real next[PAPER_PID_N_STATE];
-    paper_pid_real flat_in[1 + 5 * PAPER_PID_N];
+    kreal ok = 0;  /* the state range check: the kernel's output ok */
 
     if (!params_vector(params, pv)) {
         fail(out);
         return PAPER_PID_ERR_PARAM;
     }
-    memcpy(flat_in, in, sizeof *in);
-    if (!(all_finite(flat_in, 1 + 5 * PAPER_PID_N))) {
+    if (!(inputs_finite(in))) {
         fail(out);
         return PAPER_PID_ERR_INPUT;
-    }
-    {
-        const kreal *carg[SZ1(paper_pid_kernel_state_check_SZ_ARG)];
-        kreal *cres[SZ1(paper_pid_kernel_state_check_SZ_RES)];
-        kint ciw[SZ1(paper_pid_kernel_state_check_SZ_IW)];
-        kreal cw[SZ1(paper_pid_kernel_state_check_SZ_W)];
-        kreal ok = 0;
-        carg[0] = state->x;
-        carg[1] = pv;
-        cres[0] = &ok;
-        if (paper_pid_kernel_state_check(carg, cres, ciw, cw, 0) != 0) {
-            fail(out);
-            return PAPER_PID_ERR_KERNEL;
-        }
-        if (!(ok != 0)) {
-            fail(out);
-            return all_finite(state->x, PAPER_PID_N_STATE) ? PAPER_PID_ERR_STATE : PAPER_PID_ERR_INPUT;
-        }
     }
     arg[0] = &in->t;
     arg[1] = in->q;
@@ -152,16 +175,21 @@ int paper_pid_step(const paper_pid_params *params, const paper_pid_in *in, paper
     res[0] = out->tau;
     res[1] = next;
     res[2] = out->log;
+    res[3] = &ok;
     if (paper_pid_kernel(arg, res, iw, w, 0) != 0) {
+        /* not reached: CasADi's code of an SX Function returns 0 */
         fail(out);
         return PAPER_PID_ERR_KERNEL;
     }
-    if (!(all_finite(out->tau, PAPER_PID_N) & all_finite(next, PAPER_PID_N_STATE)
-          & all_finite(out->log, PAPER_PID_N_LOG))) {
+    if (!(ok != 0)) {
+        fail(out);
+        return all_finite(state->x, PAPER_PID_N_STATE) ? PAPER_PID_ERR_STATE : PAPER_PID_ERR_INPUT;
+    }
+    if (!outputs_finite(out, next)) {
         fail(out);
         return PAPER_PID_ERR_OUTPUT;
     }
-    memcpy(state->x, next, sizeof next);
+    commit(state->x, next);
     out->sat = 0;
     out->sat |= (unsigned long)(out->log[4] != 0) << 0;
     out->sat |= (unsigned long)(out->log[5] != 0) << 1;

@@ -35,10 +35,10 @@
  *                           ending in "inf]" admits inf, which switches a limit off), or an
  *                           order between entries is broken (none in this controller).
  *   PAPER_PID_ERR_INPUT   1  a NaN/inf in *in or in *state.
- *   PAPER_PID_ERR_STATE   5  *state is finite but outside its valid range: the kernel
- *                           paper_pid_kernel_state_check (the controller's state_check:
- *                           the projection bounds of the adaptive laws, the integrator
- *                           bounds) returned 0.
+ *   PAPER_PID_ERR_STATE   5  *state is finite but outside its valid range: the state range check (the
+ *                           kernel's output ok, the same as paper_pid_kernel_state_check;
+ *                           the controller's state_check: the projection bounds of the
+ *                           adaptive laws, the integrator bounds) gave 0.
  *   PAPER_PID_ERR_KERNEL  3  the generated kernel reported an error.
  *   PAPER_PID_ERR_OUTPUT  2  the step produced a NaN/inf (torque, log or next state).
  *
