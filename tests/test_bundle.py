@@ -350,3 +350,69 @@ def test_bundle_sources_bad_parameter_metadata():
     s = ca.SX.sym("s", c.n_state)
     with pytest.raises(ConfigError, match=r"controller.state_check: expected a casadi.Function \(state"):
         bundle_sources(dataclasses.replace(c, state_check=ca.Function("chk", [s], [s[0]])), *args, **kw)
+
+
+_AB_HARNESS = r"""#include <math.h>
+#include <stdio.h>
+#include <string.h>
+#include "%(c)s.h"
+typedef %(c)s_real R;
+int main(void) {
+    %(c)s_params p;
+    %(c)s_state st, before;
+    %(c)s_in in;
+    %(c)s_out out;
+    int k, i, s;
+    for (k = 0; k < 4; ++k) {
+        %(c)s_params_default(&p);
+        %(c)s_init(&st);
+        memset(&in, 0, sizeof in);
+        for (i = 0; i < %(C)s_N; ++i) {
+            in.q_des[i] = (R)0.1;
+            in.q[i] = (R)0.05 * (R)(i + 1);
+        }
+        if (k == 1) st.x[0] = (R)1e6;    /* out of range (the test checks it against state_check) */
+        if (k == 2) st.x[0] = (R)NAN;
+        if (k == 3) p.Ts = (R)-1;
+        memcpy(&before, &st, sizeof st);
+        s = %(c)s_step(&p, &in, &st, &out);
+        printf("%%d %%d", s, memcmp(&before, &st, sizeof st) == 0);
+        for (i = 0; i < %(C)s_N; ++i) printf(" %%a", (double)out.tau[i]);
+        for (i = 0; i < %(C)s_N_STATE; ++i) printf(" %%a", (double)st.x[i]);
+        printf("\n");
+    }
+    return 0;
+}
+"""
+
+
+@pytest.mark.slow
+def test_a_step_that_is_not_sx_keeps_the_check_before_kernel_statuses(tmp_path):
+    """The state range check is the kernel's output ok; an SX kernel cannot fail, so the step calls
+    nothing else, while a kernel that can (an MX step) runs the separate check on its error path.
+    Both bundles give the same statuses and bits: OK, ERR_STATE (state unchanged), ERR_INPUT, ERR_PARAM."""
+    import dataclasses
+    c = presets.get_controller("pid")
+    x_bad = np.array(c.x0, dtype=float)
+    x_bad[0] = 1e6
+    assert float(c.state_check(x_bad, c.p0)) == 0.0  # the harness's case 1 is out of range
+    ins = c.step.mx_in()
+    mx = dataclasses.replace(c, step=ca.Function(c.step.name(), ins, c.step.call(ins), c.step.name_in(),
+                                                 c.step.name_out()))
+    sc = get_scenario("nominal")
+    rows = {}
+    for tag, ctrl in (("sx", c), ("mx", mx)):
+        d = tmp_path / tag
+        bundle_sources(ctrl, sc.plant(), sc.reference_function(), sc.disturbance_function(), q0=sc.q0,
+                       qdot0=sc.qdot0, duration=1.0, n_sub=1).write(d)
+        src = (d / f"{c.name}.c").read_text()
+        step_body = src[src.index(f"int {c.name}_step("):]
+        assert "res[3] = &ok;" in step_body
+        assert ("kernel_failed(pv, state, out)" in step_body) == (tag == "mx"), tag
+        assert f"{c.name}_kernel_state_check(" not in step_body, tag  # one kernel call per step
+        (d / "ab.c").write_text(_AB_HARNESS % dict(c=c.name, C=c.name.upper()))
+        subprocess.run([CC, *STRICT_O0, "-o", "ab", "ab.c", f"{c.name}.c", f"{c.name}_kernel.c", "-lm"], check=True,
+                       cwd=d, capture_output=True)
+        rows[tag] = subprocess.run(["./ab"], cwd=d, check=True, capture_output=True, text=True).stdout.splitlines()
+    assert rows["sx"] == rows["mx"]
+    assert [r.split()[:2] for r in rows["sx"]] == [["0", "0"], ["5", "1"], ["1", "1"], ["4", "1"]]
