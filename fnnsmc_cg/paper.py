@@ -422,12 +422,15 @@ def _run_into(out: Path, backend: str, duration, log) -> PaperRun:
     """The whole job of :func:`run_paper`, writing into the (staging) directory ``out``.
 
     Two processes share the work (:func:`_background`): the second one starts with the linearised
-    analysis (the longest part that cannot be split, python-control's import included) and then
-    takes the figures and the parts of the machine checks (:func:`fnnsmc_cg.checks.check_parts`)
-    in the order they were queued; this process makes the runs, the metrics and the studies and
-    then takes back, from the end of the queue, every job the second one has not started
-    (:class:`_Job`).  Which process ran a job changes nothing in what it computed: each job is a
-    pure function of its arguments (the check searches have their own seeds, the figures their data).
+    analysis (the longest part that cannot be split; python-control imports matplotlib there) and
+    then takes the figures and the parts of the machine checks (:func:`fnnsmc_cg.checks.check_parts`)
+    in the order they were queued; this process makes the runs, the metrics and the studies, then
+    takes back, from the end of the queue, every check part the second one has not started
+    (:class:`_Job`), and the figures not started only when at least
+    :data:`_MIN_FIGURES_TAKEN_BACK` of them are still waiting (its first figure costs this process
+    the matplotlib import, about as long as a figure).  Which process ran a job changes nothing in
+    what it computed: each job is a pure function of its arguments (the check searches have their
+    own seeds, the figures their data).
     """
     run = PaperRun(out=out)
     t_all = time.perf_counter()
@@ -443,7 +446,10 @@ def _run_into(out: Path, backend: str, duration, log) -> PaperRun:
         fig_jobs = [_Job(pool, _figure_job, *spec) for spec in _figure_specs(run)]
         check_jobs = [_Job(pool, _check_job, part) for part in check_parts("paper")]
         _run_studies(run, backend, duration, log)
-        here = [job for job in reversed(fig_jobs + check_jobs) if job.take_back()]
+        here = [job for job in reversed(check_jobs) if job.take_back()]
+        waiting = [job for job in fig_jobs if job.pending()]
+        if len(waiting) >= _MIN_FIGURES_TAKEN_BACK:  # worth this process's matplotlib import
+            here += [job for job in reversed(waiting) if job.take_back()]
         with _timed(run, "background (waited for)"):
             lin_section, run.timings["linearize"] = lin_job.result()
             figures = [job.result() for job in fig_jobs]
@@ -483,6 +489,10 @@ def _linear_job(out: str, backend: str, duration) -> tuple:
     return _linear_section_of(sims, Path(out)), time.perf_counter() - t0
 
 
+#: The main process draws figures only when at least this many are still waiting for the second process.
+_MIN_FIGURES_TAKEN_BACK = 2
+
+
 class _Job:
     """``_Job(pool, fn, *args)``: ``fn(*args)`` submitted to ``pool`` (the background process),
     which this process can take back (:meth:`take_back`) while the background process has not
@@ -492,6 +502,10 @@ class _Job:
         self.fn, self.args = fn, args
         self.future = pool.submit(fn, *args)
         self.seconds = 0.0  # spent here (taken back)
+
+    def pending(self) -> bool:
+        """Not started by the background process (nor done): :meth:`take_back` would run it here."""
+        return not (self.future.running() or self.future.done())
 
     def take_back(self) -> bool:
         """Run the job in this process if the background process has not started it; True if it did.
