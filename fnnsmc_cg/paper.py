@@ -148,13 +148,14 @@ def learning_rate_study(thetas=THETA_W_STUDY, *, backend: str = "c", duration: f
             for sc in SCENARIOS:
                 if sc not in runs:
                     runs[sc] = simulate(base, sc, backend=backend, duration=duration, params=p)
+        nominal = compute_metrics(runs["nominal"])
         rows.append({
             "theta_w": float(th),
-            "nominal_rms": compute_metrics(runs["nominal"]).rms_error,
+            "nominal_rms": nominal.rms_error,
             "payload_rms": compute_metrics(runs["payload"]).rms_error,
             "disturbance_rms_after": compute_metrics(runs["disturbance"], window=AFTER).rms_error,
             "max_W_norm": tuple(float(np.max(runs[sc].signal("W_norm"))) for sc in SCENARIOS),
-            "chattering_nominal": compute_metrics(runs["nominal"]).chattering_index,
+            "chattering_nominal": nominal.chattering_index,
         })
     return rows
 
@@ -544,7 +545,7 @@ def _background():
     analysis, the machine checks) or only their data (the figures), so they run beside the
     simulations and studies on a second core; inline when there is one core.  A fresh
     interpreter ("spawn"): nothing of this process's state (loaded libraries, threads) is forked.
-    Leaving the block by an error cancels the jobs not started (it does not wait for them)."""
+    Leaving the block by an error cancels the jobs not started and waits only for the running one."""
     main_file = getattr(sys.modules.get("__main__"), "__file__", None)
     if (os.cpu_count() or 1) < 2 or (main_file is not None and not os.path.exists(main_file)):
         yield _Inline()  # one core, or a __main__ "spawn" cannot re-import (a script read from stdin)
@@ -556,7 +557,9 @@ def _background():
     except BaseException:
         pool.shutdown(wait=True, cancel_futures=True)
         raise
-    pool.shutdown(wait=True)
+    # every result is in: the process exits while this one writes the report (the interpreter's
+    # exit still joins it, as concurrent.futures does for every executor)
+    pool.shutdown(wait=False)
 
 
 def _check_mergeable(src: Path, dst: Path) -> None:
