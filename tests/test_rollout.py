@@ -128,3 +128,17 @@ def test_bad_samples_are_refused():
         loop_source(ca.Function("g", [t, x, s], [x, s]), "g")
     with pytest.raises(ConfigError, match=r"dense column vectors, input 1 is 1x2"):
         loop_source(ca.Function("g", [t, x.T, s], [x.T, s]), "l")
+
+
+def test_a_stateless_sample_runs(tmp_path):
+    t, x, s = ca.SX.sym("t"), ca.SX.sym("x", 1), ca.SX.sym("s", 0)
+    f = ca.Function("rl_stateless", [t, x, s], [0.5 * x + t, s, x * x])
+    loop = CompiledLoop(f, cache_dir=tmp_path)
+    X, S, U = np.empty((2, 5, 1)), np.empty((2, 0)), np.empty((2, 5, 1))
+    loop(np.arange(5.0), np.array([[1.0], [2.0]]), np.empty((2, 0)), [], 4, X, S, [U])
+    for b, x0 in enumerate((1.0, 2.0)):
+        xs = [x0]
+        for k in range(5):
+            xs.append(0.5 * xs[-1] + k)
+        np.testing.assert_array_equal(X[b, :, 0], xs[1:])
+        np.testing.assert_array_equal(U[b, :, 0], np.square(xs[:-1]))
