@@ -221,6 +221,10 @@ _BOOL_OPS = (  # CasADi's logic on reals, written as explicit comparisons (clang
     (re.compile(r"\((a\d+)\?"), r"(\1!=0?"),
     (re.compile(r"\(!(a\d+)\)"), r"(\1==0)"),
 )
+#: A statement whose value is a 0/1 truth value: a comparison of two reals, CasADi's logic on reals
+#: (after _BOOL_OPS).  In float it is written as a select of the reals 1 and 0 (see kernel_unit).
+_TRUTH_STMT = re.compile(r"^(  a\d+=)(\(a\d+(?:<=|>=|==|!=|<|>)a\d+\)|\(a\d+!=0(?:&&|\|\|)a\d+!=0\)|\(a\d+==0\));$",
+                         re.M)
 _UNUSED_SIG = re.compile(r"^((?:static )?int \w+\(const casadi_real\*\* arg, casadi_real\*\* res, "
                          r"casadi_int\* iw, casadi_real\* w, int mem\) ?\{)$", re.M)
 _RELEASE_SIG = re.compile(r"^((?:\w+ )*void \w+_release\(int mem\) ?\{)$", re.M)
@@ -268,6 +272,11 @@ def kernel_unit(functions, name: str, precision: str) -> dict[str, str]:
       with explicit comparisons (``a!=0?b:c``, ``a==0``, ...): the same values (a NaN is true in
       both forms), and clean under clang's ``-Wfloat-conversion``; ``casadi_inf``/``casadi_nan``
       are cast to the real type (``-Wdouble-promotion``);
+    * in float, a statement that stores a truth value (a comparison, CasADi's logic on reals) is
+      written as the select ``(cond?(casadi_real)1:(casadi_real)0)``, the same 0 or 1: gcc folds a
+      chain of those into integer logic, while ``(float)(a < b) != 0`` it cannot fold (int to float
+      is not exact in general), which cost the paper float step 7 % (measured; in double the plain
+      form folds and the select is 3 % slower, so double keeps it);
     * CasADi's ``casadi_fmax``/``casadi_fmin`` compute inline what C99's ``fmax``/``fmin`` do (a
       NaN argument gives the other; of two zeros either may be returned, as C99 allows), instead of
       calling libm, whose ``fmax`` is a function call on x86-64 and on the Cortex-M4 (measured: the
@@ -314,6 +323,8 @@ def kernel_unit(functions, name: str, precision: str) -> dict[str, str]:
     c_src = _RES_GUARD.sub(r"\2", c_src)
     for pattern, repl in _BOOL_OPS:
         c_src = pattern.sub(repl, c_src)
+    if precision == "float":  # truth values as selects: gcc folds them, not (float)(int) != 0
+        c_src = _TRUTH_STMT.sub(r"\1(\2?(casadi_real)1:(casadi_real)0);", c_src)
     # fmax/fmin inline with C99's meaning (a NaN argument gives the other one): libm's are calls
     c_src = c_src.replace("  return fmax(x, y);", "  return (x > y || isnan(y)) ? x : y;")
     c_src = c_src.replace("  return fmin(x, y);", "  return (x < y || isnan(y)) ? x : y;")

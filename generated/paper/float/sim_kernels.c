@@ -376,7 +376,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0=5.0000000000000000e-01f;
   a1=0.f;
   a2=arg[0][0];
-  a1=(a1<=a2);
+  a1=((a1<=a2)?(casadi_real)1:(casadi_real)0);
   a2=sinf(a2);
   a1=(a1*a2);
   a2=(a0*a1);
