@@ -424,10 +424,10 @@ def _run_into(out: Path, backend: str, duration, log) -> PaperRun:
 
     Two processes share the work (:func:`_background`): the second one starts with the linearised
     analysis (the longest part that cannot be split; python-control imports matplotlib there) and
-    then takes the figures and the parts of the machine checks (:func:`fnnsmc_cg.checks.check_parts`)
-    in the order they were queued; this process makes the runs, the metrics and the studies, then
-    takes back, from the end of the queue, every check part the second one has not started
-    (:class:`_Job`), and the figures not started only when at least
+    then takes the parts of the machine checks (:func:`fnnsmc_cg.checks.check_parts`, queued at
+    once) and the figures (queued when the runs are made) in that order; this process makes the
+    runs, the metrics and the studies, then takes back, last part first, every check part the
+    second one has not started (:class:`_Job`), and the figures not started only when at least
     :data:`_MIN_FIGURES_TAKEN_BACK` of them are still waiting (its first figure costs this process
     the matplotlib import, about as long as a figure).  Which process ran a job changes nothing in
     what it computed: each job is a pure function of its arguments (the check searches have their
@@ -436,16 +436,16 @@ def _run_into(out: Path, backend: str, duration, log) -> PaperRun:
     run = PaperRun(out=out)
     t_all = time.perf_counter()
     with _background() as pool:
-        log("linearised analysis: in a second process, beside the runs ...")
+        log("linearised analysis and machine checks: queued for a second process, beside the runs ...")
         lin_job = _Job(pool, _linear_job, str(out), backend, duration)
+        check_jobs = [_Job(pool, _check_job, part) for part in check_parts("paper")]
         with _timed(run, "codegen (bundle)"):
             log("codegen: embedded bundle of the paper preset ...")
             bundle_note = _write_bundle(out / "c")
         _simulate_all(run, backend, duration, log)
         _write_metrics(run)
-        log("figures and machine checks: queued for the second process, the rest taken back after the studies ...")
+        log("figures: queued for the second process; the jobs it has not started are taken back after the studies")
         fig_jobs = [_Job(pool, _figure_job, *spec) for spec in _figure_specs(run)]
-        check_jobs = [_Job(pool, _check_job, part) for part in check_parts("paper")]
         _run_studies(run, backend, duration, log)
         here = [job for job in reversed(check_jobs) if job.take_back()]
         waiting = [job for job in fig_jobs if job.pending()]
