@@ -43,6 +43,10 @@ def test_paper_end_to_end(tmp_path, monkeypatch):
     # value: its rows and table are still built, with 6 of the job's 51 runs fewer
     study = paper.learning_rate_study
     monkeypatch.setattr(paper, "learning_rate_study", lambda **kw: study(paper.THETA_W_STUDY[:2], **kw))
+    # the checks of the full compensation enter no claim (fnnsmc-cg check runs them: test_check_cli.py);
+    # every other part is run, through the jobs the second process would have had
+    parts = paper.check_parts("paper")
+    monkeypatch.setattr(paper, "check_parts", lambda name: tuple(p for p in parts if p != "paper_lyapunov_full"))
     out = tmp_path / "out"
     code = cli.main(["paper", "--out", str(out), "--duration", "3.5"])
     assert code == 0
