@@ -16,6 +16,13 @@ medians.  ``--rollout`` also times the compiled
 On a loaded machine the medians move by 30 % between runs; the lowest window ("min") is the steadier
 figure, and both ratios are printed.
 
+``--ab`` instead links the bundles' ``<name>_step`` of all trees into one binary (each tree's
+``<name>.c`` and ``<name>_kernel.c`` compiled with gcc ``-std=c99 -O2``, merged with ``ld -r``, its
+API symbols renamed with ``objcopy``) and alternates them every ``--block`` steps on the same
+recorded inputs, so a change in the machine's load hits every tree within microseconds; it prints
+each tree's lowest, 10th-percentile and median ns per step (wall clock) and the median of the
+per-block ratios to the first tree, the steadiest figure on a shared machine (issue 14's A/B).
+
 The child mode ``--emit DIR`` writes one tree's files (used by the parent).
 """
 
@@ -31,7 +38,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-__all__ = ["count_ops", "emit", "main"]
+__all__ = ["count_ops", "emit", "ab_source", "main"]
 
 ROOT = Path(__file__).resolve().parents[1]
 C_FLAGS = ["-std=c99", "-O2"]
@@ -80,6 +87,8 @@ def emit(out: Path, presets) -> dict:
     """
     import shutil
 
+    import numpy as np
+
     from fnnsmc_cg import benchmark, presets as pr
     from fnnsmc_cg.scenarios import get_scenario
 
@@ -91,10 +100,169 @@ def emit(out: Path, presets) -> dict:
         exes = benchmark._build_harnesses(ctrl, get_scenario("nominal"), None, d, {"gcc": shutil.which("gcc")},
                                           benchmark.C_SAMPLES)
         src = (d / "kernel" / "kernel.c").read_text()
+        rec, state0 = benchmark._recorded_inputs(ctrl, get_scenario("nominal"), None, benchmark.C_SAMPLES)
+        (d / "recorded.json").write_text(json.dumps({"name": ctrl.name, "n": ctrl.n, "n_state": ctrl.n_state,
+                                                     "x0": np.asarray(state0, float).tolist(),
+                                                     **{k: np.asarray(v, float).ravel().tolist()
+                                                        for k, v in rec.items()}}))
         info[name] = {"n_instructions": ctrl.step.n_instructions(), "n_nodes": ctrl.step.n_nodes(),
                       "exe": {kind: str(exe) for (_, kind), exe in exes.items()}, **count_ops(src)}
     (out / "info.json").write_text(json.dumps(info))
     return info
+
+
+_AB_MAIN = r"""#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include "%(c)s.h"
+#define NT %(nt)d
+#define K %(k)d
+#define BLOCK %(block)d
+%(decls)s
+static %(c)s_in ins[K];
+%(tables)s
+static double now_ns(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return (double)ts.tv_sec * 1e9 + (double)ts.tv_nsec;
+}
+static int cmpd(const void *a, const void *b) {
+  double x = *(const double *)a, y = *(const double *)b;
+  return (x > y) - (x < y);
+}
+int main(int argc, char **argv) {
+  int rounds = argc > 1 ? atoi(argv[1]) : 40, nb = (K / BLOCK) * rounds, b = 0, r, k, i, v;
+  double *t = malloc(sizeof(double) * (size_t)(NT * nb)), *s = malloc(sizeof(double) * (size_t)nb);
+  long errors = 0;
+  %(c)s_params p[NT];
+  %(c)s_state st[NT];
+  %(c)s_out out[NT];
+  for (k = 0; k < K; ++k) {
+    ins[k].t = tab_t[k];
+    for (i = 0; i < %(C)s_N; ++i) {
+      ins[k].q[i] = tab_q[k * %(C)s_N + i]; ins[k].qdot[i] = tab_qdot[k * %(C)s_N + i];
+      ins[k].q_des[i] = tab_q_des[k * %(C)s_N + i]; ins[k].qdot_des[i] = tab_qdot_des[k * %(C)s_N + i];
+      ins[k].qddot_des[i] = tab_qddot_des[k * %(C)s_N + i];
+    }
+  }
+  for (v = 0; v < NT; ++v) PD[v](&p[v]);
+  for (r = 0; r < rounds; ++r) {
+    for (v = 0; v < NT; ++v) memcpy(st[v].x, tab_x0, sizeof st[v].x);
+    for (k = 0; k + BLOCK <= K; k += BLOCK, ++b) {
+      for (i = 0; i < NT; ++i) {
+        int j;
+        double t0;
+        v = (i + r + b) %% NT;   /* each tree goes first as often as the others */
+        t0 = now_ns();
+        for (j = k; j < k + BLOCK; ++j) errors += STEP[v](&p[v], &ins[j], &st[v], &out[v]) != 0;
+        t[v * nb + b] = (now_ns() - t0) / BLOCK;
+      }
+    }
+  }
+  for (v = 0; v < NT; ++v) {
+    double ratio_med;
+    for (i = 0; i < nb; ++i) s[i] = t[v * nb + i] / t[i];
+    qsort(s, (size_t)nb, sizeof(double), cmpd);
+    ratio_med = s[nb / 2];
+    for (i = 0; i < nb; ++i) s[i] = t[v * nb + i];
+    qsort(s, (size_t)nb, sizeof(double), cmpd);
+    printf("%%d %%.2f %%.2f %%.2f %%.4f %%d\n", v, s[0], s[nb / 10], s[nb / 2], ratio_med,
+           memcmp(&st[v], &st[0], sizeof st[0]) == 0 && memcmp(out[v].tau, out[0].tau, sizeof out[0].tau) == 0);
+  }
+  fprintf(stderr, "errors %%ld\n", errors);
+  free(t);
+  free(s);
+  return 0;
+}
+"""
+
+
+def ab_source(ctrl: str, trees: int, recorded: dict, block: int = 250) -> str:
+    """The C of the A/B harness: ``trees`` renamed copies ``t<i>_<ctrl>_step`` of one API, alternated.
+
+    Parameters
+    ----------
+    ctrl : str
+        The controller's C name (its header ``<ctrl>.h`` must be on the include path).
+    trees : int
+        Number of linked copies, >= 1.
+    recorded : dict
+        ``t, q, qdot, q_des, qdot_des, qddot_des`` (flat, sample-major) and ``x0`` (the state before
+        the first sample), as written by :func:`emit` to ``recorded.json``.
+    block : int
+        Steps per timed block.
+
+    Returns
+    -------
+    str
+        The C source; its program prints one line per tree: index, lowest, 10th percentile and
+        median ns per step, median ratio to tree 0, and 1 when its final state and torque equal
+        tree 0's bit for bit.
+    """
+    def table(name, vals):
+        return f"static const double {name}[{max(1, len(vals))}] = {{{','.join(repr(float(x)) for x in vals)}}};"
+
+    decls = [f"int t{i}_{ctrl}_step(const {ctrl}_params *, const {ctrl}_in *, {ctrl}_state *, {ctrl}_out *);\n"
+             f"void t{i}_{ctrl}_params_default({ctrl}_params *);" for i in range(trees)]
+    decls.append(f"static int (*const STEP[NT])(const {ctrl}_params *, const {ctrl}_in *, {ctrl}_state *, {ctrl}_out *)"
+                 f" = {{{', '.join(f't{i}_{ctrl}_step' for i in range(trees))}}};")
+    decls.append(f"static void (*const PD[NT])({ctrl}_params *) = "
+                 f"{{{', '.join(f't{i}_{ctrl}_params_default' for i in range(trees))}}};")
+    k = len(recorded["t"]) // block * block
+    n = len(recorded["q"]) // len(recorded["t"])
+    tables = "\n".join([table("tab_t", recorded["t"][:k])]
+                        + [table(f"tab_{f}", recorded[f][:k * n]) for f in ("q", "qdot", "q_des", "qdot_des", "qddot_des")]
+                        + [table("tab_x0", recorded["x0"])])
+    return _AB_MAIN % dict(c=ctrl, C=ctrl.upper(), nt=trees, k=k, block=block, decls="\n".join(decls), tables=tables)
+
+
+def _ab_object(bundle: Path, ctrl: str, tag: str, out: Path) -> Path:
+    """``<ctrl>.c`` + ``<ctrl>_kernel.c`` of ``bundle`` as one object whose only global symbols are
+    ``<tag>_<ctrl>_step`` and ``<tag>_<ctrl>_params_default`` (gcc, ``C_FLAGS``; ld -r; objcopy)."""
+    objs = []
+    for src in (f"{ctrl}.c", f"{ctrl}_kernel.c"):
+        o = out / f"{tag}_{Path(src).stem}.o"
+        subprocess.run(["gcc", *C_FLAGS, "-c", str(bundle / src), "-o", str(o)], check=True, capture_output=True)
+        objs.append(str(o))
+    merged, local, final = (out / f"{tag}_{x}.o" for x in ("merged", "local", "final"))
+    subprocess.run(["ld", "-r", "-o", str(merged), *objs], check=True, capture_output=True)
+    api = (f"{ctrl}_step", f"{ctrl}_params_default")
+    subprocess.run(["objcopy", *[f"--keep-global-symbol={s}" for s in api], str(merged), str(local)], check=True,
+                   capture_output=True)
+    subprocess.run(["objcopy", *[f"--redefine-sym={s}={tag}_{s}" for s in api], str(local), str(final)], check=True,
+                   capture_output=True)
+    return final
+
+
+def _run_ab(dirs: list, labels: list, presets, rounds: int, block: int) -> None:
+    for p in presets:
+        rec = json.loads((dirs[0] / p / "recorded.json").read_text())
+        ctrl = rec["name"]
+        bundles = [d / p / "bundle" for d in dirs]
+        header = (bundles[0] / f"{ctrl}.h").read_text()
+        types = re.findall(r"typedef struct \{.*?\} \w+;", header, re.S)
+        for b in bundles[1:]:
+            if re.findall(r"typedef struct \{.*?\} \w+;", (b / f"{ctrl}.h").read_text(), re.S) != types:
+                raise RuntimeError(f"bench_kernel --ab: the trees' {ctrl}.h structs differ; an A/B needs one API")
+        work = dirs[0] / p / "ab"
+        work.mkdir(exist_ok=True)
+        objs = [str(_ab_object(b, ctrl, f"t{i}", work)) for i, b in enumerate(bundles)]
+        (work / "ab.c").write_text(ab_source(ctrl, len(bundles), rec, block))
+        exe = work / "ab"
+        subprocess.run(["gcc", *C_FLAGS, "-I", str(bundles[0]), "-o", str(exe), str(work / "ab.c"), *objs, "-lm"],
+                       check=True, capture_output=True)
+        r = subprocess.run([str(exe), str(rounds)], check=True, capture_output=True, text=True)
+        print(f"== {p} A/B: the bundles' {ctrl}_step linked into one binary, alternated every {block} steps on "
+              f"the recorded inputs of the nominal loop (gcc {' '.join(C_FLAGS)}, double; wall ns per step; "
+              f"{r.stderr.strip()})")
+        for line in r.stdout.split("\n"):
+            if line.strip():
+                i, lo, p10, med, ratio, same = line.split()
+                print(f"  {labels[int(i)]:12s} min {float(lo):8.1f}  p10 {float(p10):8.1f}  median {float(med):8.1f} ns"
+                      f"  per-block ratio to {labels[0]}: median x{float(ratio):.4f}"
+                      f"  final state and tau {'bit-identical' if same == '1' else 'DIFFER'}")
 
 
 def _child(tree: Path, args: list) -> subprocess.CompletedProcess:
@@ -137,6 +305,9 @@ def main(argv=None) -> int:
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--calls", type=int, default=2000)
     ap.add_argument("--rollout", action="store_true", help="also the compiled 10 s closed loop per tree")
+    ap.add_argument("--ab", action="store_true",
+                    help="the bundles' steps linked into one binary and alternated per block (the A/B)")
+    ap.add_argument("--block", type=int, default=250, help="steps per block of --ab (default 250)")
     ap.add_argument("--emit", type=Path, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--rollout-child", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
@@ -160,6 +331,10 @@ def main(argv=None) -> int:
             d = tmp / f"t{i}"
             _child(tree, ["--emit", str(d), "--presets", *a.presets])
             info[i] = json.loads((d / "info.json").read_text())
+        if a.ab:
+            _run_ab([tmp / f"t{i}" for i in range(len(trees))], labels, a.presets, a.rounds, a.block)
+            return 0
+        for i, tree in enumerate(trees):
             for p in a.presets:
                 for kind in ("api", "kernel"):
                     exes[(i, p, kind)] = info[i][p]["exe"][kind]
