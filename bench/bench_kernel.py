@@ -12,7 +12,8 @@ hits them alike; figures are medians of the windows (ns of CPU time per step) an
 medians.  ``--rollout`` also times the compiled
 10 s closed loop of each tree
 (CPU time of ``simulate(backend="c")``'s loop, from its chunks' progress calls as in
-``fnnsmc_cg.benchmark.rollout_ms``; the lowest of 3 per child, 4 children per tree, alternating order).
+``fnnsmc_cg.benchmark.rollout_ms``, or of the whole warm call when the run is one chunk; the
+lowest of 3 per child, 4 children per tree, alternating order).
 On a loaded machine the medians move by 30 % between runs; the lowest window ("min") is the steadier
 figure, and both ratios are printed.
 
@@ -287,8 +288,12 @@ def _rollout_child(presets) -> int:
         cpu = []
         for _ in range(3):
             marks = []   # CPU time after each chunk: the loop's, without the build and the lookup
+            c0 = time.process_time()
             simulate(ctrl, sc, backend="c", progress=lambda done, total: marks.append(time.process_time()))
-            cpu.append((marks[-1] - marks[0]) * len(marks) / (len(marks) - 1) * 1e3)
+            if len(marks) >= 2:   # chunks 2..n, scaled to the n chunks
+                cpu.append((marks[-1] - marks[0]) * len(marks) / (len(marks) - 1) * 1e3)
+            else:                 # one chunk (the C loop's 10,000 samples): the whole warm call
+                cpu.append((time.process_time() - c0) * 1e3)
         out[p] = min(cpu)
     print(json.dumps(out))
     return 0
