@@ -13,6 +13,11 @@ Runs, in order:
 5. ``report.md``: every claim of the paper, the numbers, and whether it holds under the stated
    parameters.  A claim that does not reproduce is reported as not reproduced.
 
+With two cores the work is shared by two processes: a second one starts with the linearised
+analysis and then takes the parts of the checks and the figures, and this one takes back whatever it
+has not started once the runs and studies are made (``_run_into``); the outputs are the same
+either way, byte for byte.
+
 Each claim's test is fixed in :mod:`fnnsmc_cg.claims` (one function per claim, :data:`~fnnsmc_cg.claims.CLAIMS`)
 before any number is seen; the thresholds ("significantly" = at least a factor 2) are stated in the report.
 Every JSON file is written by the rule of :mod:`symbolic.jsonable`.
