@@ -70,6 +70,7 @@ def _assert_laid_out(fig):
                                             for ax in fig.get_axes())
 
 
+@pytest.mark.slow
 def test_torque_ylim(results):
     fig = plots.plot_comparison(results, torque_ylim=(-100.0, 150.0))
     assert fig.get_axes()[4].get_ylim() == (-100.0, 150.0)
