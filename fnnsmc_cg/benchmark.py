@@ -424,7 +424,8 @@ def rollout_ms(controller="fnnsmc", scenario="nominal", *, rounds: int = 5, nump
         ``vm_call``, ``numpy_loop``, ``numpy_call``, ``batch_per_run`` (wall time, stats in ms), the
         CPU time of the same, ``<name>_cpu`` (on a shared machine the wall time includes the time the
         process waited for a core; a loop's CPU time is taken between the first and the last chunk's
-        progress call and scaled to all chunks), ``samples``.
+        progress call and scaled to all chunks; a run of one chunk, as the compiled loop's 10 s, counts
+        the whole call's), ``samples``.
     """
     ctrl = presets.get_controller(controller) if isinstance(controller, str) else controller
     sc = get_scenario(scenario)
@@ -449,6 +450,8 @@ def rollout_ms(controller="fnnsmc", scenario="nominal", *, rounds: int = 5, nump
             s[f"{backend}_call_cpu"].append((time.process_time() - c0) * 1e3)
             if len(marks) >= 2:     # chunks 2..n, scaled to the n chunks of the run
                 s[f"{backend}_loop_cpu"].append((marks[-1] - marks[0]) * len(marks) / (len(marks) - 1) * 1e3)
+            else:                   # one chunk (the compiled loop's 10,000 samples): the whole call's
+                s[f"{backend}_loop_cpu"].append(s[f"{backend}_call_cpu"][-1])
             if res.backend != backend:
                 raise CompilerError(f"bench: backend {backend!r} ran as {res.backend!r} (no working compiler?)")
             s[f"{backend}_loop"].append(res.loop_time * 1e3)
