@@ -90,7 +90,7 @@ def test_runs_are_independent_and_threads_agree(loop):
 def test_source_is_deterministic_and_strict_clean(tmp_path):
     src = loop_source(_sample(), "rl_loop")
     assert src == loop_source(_sample(), "rl_loop")
-    assert "static casadi_real casadi_fmax" in src or "casadi_fmax" not in src     # helpers static: inlined
+    assert "static inline casadi_real casadi_fmax" in src and "fmax(x, y)" not in src   # inline, no libm call
     cg.compile_library(src, "rl_loop", flags=STRICT_FLAGS + ("-O2",), cache_dir=tmp_path)
 
 
