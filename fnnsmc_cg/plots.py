@@ -207,7 +207,8 @@ def plot_comparison(results, fig=None, title: str | None = None, torque_ylim: tu
     results : SimulationResult or sequence of them
         Same scenario and joint count (not enforced: each is drawn on its own time axis).
     fig : matplotlib.figure.Figure, optional
-        Drawn into (cleared first); default a new 3 x n figure.
+        Drawn into (cleared first); default a new 3 x n figure of 5n x 8 in. Without a layout
+        engine of its own the axes sit on a fixed grid (:data:`_COMPARISON_MARGINS`).
     title : str, optional
         Default ``"<scenario>"`` of the first result.
     torque_ylim : (low, high), optional
@@ -317,7 +318,8 @@ def plot_fnnsmc_internals(results, fig=None) -> Figure:
     results : SimulationResult or sequence of them
         FNN-SMC runs (at least one), logging ``"V"`` and ``"W_norm"``.
     fig : matplotlib.figure.Figure, optional
-        Drawn into (cleared first); default a new 6.4 x 5.0 in figure.
+        Drawn into (cleared first); default a new 6.4 x 5.0 in figure. Without a layout engine
+        of its own the axes sit on a fixed grid (:data:`_INTERNALS_MARGINS`).
 
     Returns
     -------
