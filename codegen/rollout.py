@@ -139,11 +139,12 @@ def loop_source(sample: ca.Function, name: str) -> str:
     cg = ca.CodeGenerator(f"{name}.c", LOOP_OPTIONS)
     cg.add(sample)
     src = cg.dump()
-    # C99's fmax/fmin inline: on x86-64 libm's are calls (4 % of a run) computing exactly this
-    # (maxsd/minsd after the NaN test: a NaN argument gives the other one; of two zeros, y), so the
-    # values stay the VM's bit for bit; the one-line helpers inline too (casadi_sign stayed a call at -O1)
-    src = src.replace("  return fmax(x, y);", "  return (x > y || isnan(y)) ? x : y;")
-    src = src.replace("  return fmin(x, y);", "  return (x < y || isnan(y)) ? x : y;")
+    # C99's fmax/fmin inline: libm's are calls (4 % of a run); this is glibc's own definition (a NaN
+    # argument gives the other one; of two equal values, -0 and +0 included, x), so the values stay
+    # the VM's bit for bit (a test checks NaN, +-0 and +-inf pairs); the one-line helpers inline too
+    # (casadi_sign stayed a call at -O1)
+    src = src.replace("  return fmax(x, y);", "  return (x >= y || isnan(y)) ? x : y;")
+    src = src.replace("  return fmin(x, y);", "  return (x <= y || isnan(y)) ? x : y;")
     src = re.sub(r"^static casadi_real casadi_(sq|sign|fabs|fmax|fmin)\(", r"static inline casadi_real casadi_\1(", src,
                  flags=re.M)
     src = _UNUSED.sub(r"\1\n  (void)arg; (void)res; (void)iw; (void)w; (void)mem;", src)

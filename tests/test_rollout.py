@@ -142,3 +142,20 @@ def test_a_stateless_sample_runs(tmp_path):
             xs.append(0.5 * xs[-1] + k)
         np.testing.assert_array_equal(X[b, :, 0], xs[1:])
         np.testing.assert_array_equal(U[b, :, 0], np.square(xs[:-1]))
+
+
+def test_inline_fmax_fmin_keep_the_vm_values_on_nan_zeros_and_inf(tmp_path):
+    t, x, s = ca.SX.sym("t"), ca.SX.sym("x", 1), ca.SX.sym("s", 0)
+    a, b = ca.SX.sym("a"), ca.SX.sym("b")
+    f = ca.Function("rl_minmax", [t, x, s, a, b], [x, s, ca.vertcat(ca.fmax(a, b), ca.fmin(a, b))])
+    loop = CompiledLoop(f, cache_dir=tmp_path)
+    vals = [np.nan, -0.0, 0.0, np.inf, -np.inf, 1.0, -2.5]
+    pairs = np.array([(u, v) for u in vals for v in vals])
+    B = len(pairs)
+    X, U = np.empty((B, 1, 1)), np.empty((B, 1, 2))
+    loop(np.zeros(1), np.zeros((B, 1)), np.empty((B, 0)), [pairs[:, :1].copy(), pairs[:, 1:].copy()], 0, X,
+         np.empty((B, 0)), [U])
+    for (u, v), got in zip(pairs, U[:, 0]):
+        want = np.ravel(f(0.0, 0.0, np.empty((0, 1)), u, v)[2])
+        np.testing.assert_array_equal(got, want)
+        assert np.array_equal(np.signbit(got), np.signbit(want)), (u, v, got, want)
