@@ -54,7 +54,8 @@ from .metrics import METRIC_NAMES, compute_metrics
 from .simulate import MAX_SAMPLES, simulate
 
 __all__ = ["SCENARIOS", "CONTROLLERS", "COMPARED", "T_SWITCH", "THETA_W_STUDY", "Claim", "PaperRun", "run_paper",
-           "evaluate_claims", "learning_rate_study", "robust_term_study", "compensation_study", "check_paper_duration", "add_arguments", "cli_paper"]
+           "evaluate_claims", "learning_rate_study", "robust_term_study", "compensation_study", "check_paper_duration",
+           "add_arguments", "cli_paper"]
 
 #: The learning-rate study: Theta_w of eq. (22), the paper's value first.
 THETA_W_STUDY = (paper_data.THETA_W, 100.0, 1000.0, 10000.0)
