@@ -140,3 +140,22 @@ def test_a_job_not_started_is_taken_back_and_a_running_one_is_not():
         assert busy.result() is True
     inline = paper._Job(paper._Inline(), lambda x: x + 1, 1)  # one core: done when submitted
     assert not inline.take_back() and inline.result() == 2
+
+
+def test_the_figure_jobs_arguments_go_to_the_second_process_by_pickle(tmp_path):
+    """What _Job submits to the spawned process is pickled: the figure jobs carry the runs themselves."""
+    import pickle
+
+    import numpy as np
+
+    from fnnsmc_cg.simulate import simulate
+    res = simulate("pid", "nominal", backend="vm", duration=0.1)
+    run = paper.PaperRun(out=tmp_path, results={(sc, c): res for sc in paper.SCENARIOS for c in paper.CONTROLLERS})
+    specs = paper._figure_specs(run)
+    assert [s[0] for s in specs] == [str(tmp_path / f"fig_{sc}.png") for sc in paper.SCENARIOS] + [
+        str(tmp_path / "fig_fnnsmc_internals.png")]
+    for spec in specs:
+        back = pickle.loads(pickle.dumps((paper._figure_job, *spec)))
+        assert back[0] is paper._figure_job and back[1:3] == spec[:2] and back[4:] == spec[3:]
+        np.testing.assert_array_equal(back[3][0].tau, res.tau)   # the run's data, bit for bit
+    assert pickle.loads(pickle.dumps((paper._check_job, "model")))[0] is paper._check_job
