@@ -51,10 +51,24 @@ from .scenarios import get_scenario
 from .simulate import DEFAULT_CHUNK, DEFAULT_N_SUB, simulate
 
 __all__ = ["stat", "machine", "c_step_ns", "python_step_us", "rollout_ms", "build_times", "paper_times",
-           "run_bench", "bench_table", "add_arguments", "cli_bench"]
+           "run_bench", "bench_table", "add_arguments", "cli_bench", "c_flags"]
 
 #: Flags of the C harness (the issue's reference: gcc -O2, double).
 C_FLAGS = ("-std=c99", "-O2")
+#: Above this many SX instructions in the step, gcc's harness also gets :data:`GCC_LARGE_FLAGS`:
+#: gcc 12's SLP vectorizer (on at -O2) is superlinear on CasADi's one long basic block.  Measured on
+#: the 625-rule step (22,086 instructions, 22,496 lines): -O2 ran for more than 12 min of CPU and
+#: was stopped, -O2 -fno-tree-slp-vectorize took 28 s, -O1 25 s; on the paper step (1,366) SLP is
+#: worth 2 % (make bench, alternating), so the paper preset keeps plain -O2.
+GCC_LARGE_STEP = 10_000
+GCC_LARGE_FLAGS = ("-fno-tree-slp-vectorize",)
+
+
+def c_flags(ctrl, cc: str) -> tuple:
+    """The harness flags for ``ctrl``'s step with the compiler ``cc`` (:data:`C_FLAGS`, and for gcc
+    on a step of more than :data:`GCC_LARGE_STEP` instructions :data:`GCC_LARGE_FLAGS`)."""
+    large = cc == "gcc" and ctrl.step.n_instructions() > GCC_LARGE_STEP
+    return C_FLAGS + (GCC_LARGE_FLAGS if large else ())
 #: Recorded samples the C harness cycles through (2 s of the closed loop at 1 kHz).
 C_SAMPLES = 2000
 
@@ -286,11 +300,12 @@ def _build_harnesses(ctrl, sc, plant, workdir: Path, ccs: dict, samples: int = C
     exes = {}
     for cc, path in ccs.items():
         exe = bdir / f"bench_api_{cc}"
-        subprocess.run([path, *C_FLAGS, "-o", str(exe), *ctrl_src, "bench_api.c", "-lm"], check=True, cwd=bdir,
+        flags = c_flags(ctrl, cc)
+        subprocess.run([path, *flags, "-o", str(exe), *ctrl_src, "bench_api.c", "-lm"], check=True, cwd=bdir,
                        capture_output=True, text=True)
         exes[(cc, "api")] = exe
         kexe = kdir / f"bench_kernel_{cc}"
-        subprocess.run([path, *C_FLAGS, "-o", str(kexe), "kernel.c", "bench_kernel.c", "-lm"], check=True, cwd=kdir,
+        subprocess.run([path, *flags, "-o", str(kexe), "kernel.c", "bench_kernel.c", "-lm"], check=True, cwd=kdir,
                        capture_output=True, text=True)
         exes[(cc, "kernel")] = kexe
     return exes
@@ -319,9 +334,9 @@ def c_step_ns(ctrl, scenario="nominal", *, plant=None, rounds: int = 5, reps: in
     Returns
     -------
     dict
-        ``{"gcc": {"api": stat, "kernel": stat, "errors": k}, "clang": ...}`` [ns of CPU time per
-        step, ``CLOCK_PROCESS_CPUTIME_ID``]; the compilers that are installed; ``errors``: steps
-        whose status was not OK (0 expected).
+        ``{"gcc": {"api": stat, "kernel": stat, "errors": k, "flags": [...]}, "clang": ...}`` [ns of
+        CPU time per step, ``CLOCK_PROCESS_CPUTIME_ID``]; the compilers that are installed; ``errors``:
+        steps whose status was not OK (0 expected); ``flags``: the harness's (:func:`c_flags`).
 
     Raises
     ------
@@ -348,8 +363,8 @@ def c_step_ns(ctrl, scenario="nominal", *, plant=None, rounds: int = 5, reps: in
                 times[key] += [float(x) for x in out.stdout.split()]
                 if key[1] == "api":
                     errors[key[0]] += int(out.stderr.split()[-1])
-    return {cc: {"api": stat(times[(cc, "api")]), "kernel": stat(times[(cc, "kernel")]), "errors": errors[cc]}
-            for cc in ccs}
+    return {cc: {"api": stat(times[(cc, "api")]), "kernel": stat(times[(cc, "kernel")]), "errors": errors[cc],
+                 "flags": list(c_flags(ctrl, cc))} for cc in ccs}
 
 
 def _py_inputs(ctrl, sc):
@@ -737,7 +752,9 @@ def bench_table(doc: dict) -> str:
             g = v["c"].get("gcc") or next(iter(v["c"].values()))
             npy = v["python"]["numpy"]
             ratio = f"{npy['median'] * 1e3 / g['api']['median']:.0f}x" if npy else "n/a"
-            lines.append(f"| {k} | {_fmt(g['api'])} | {_fmt(g['kernel'])} | {_fmt(v['python']['compiled'])} | "
+            extra = [f for f in g.get("flags", C_FLAGS) if f not in C_FLAGS]
+            label = f"{k} (gcc {' '.join(extra)})" if extra else k
+            lines.append(f"| {label} | {_fmt(g['api'])} | {_fmt(g['kernel'])} | {_fmt(v['python']['compiled'])} | "
                          f"{_fmt(npy)} | {ratio} |")
     if doc.get("joints"):
         lines += ["", "| arm | joints | C API step, gcc [ns] | C kernel, gcc [ns] |", "|---|---|---|---|"]

@@ -78,3 +78,11 @@ def test_cli_bench_writes_json(monkeypatch, tmp_path, capsys):
     doc = json.loads(out.read_text())
     assert doc["step_ns_c"] == 315.0 and seen["quick"] is True and doc["elapsed_s"] >= 0
     assert "| compiled loop | 4.2 [4, 4.4] | 1.0x |" in capsys.readouterr().out
+
+
+def test_gcc_drops_the_slp_vectorizer_only_on_large_steps(monkeypatch):
+    ctrl = presets.get_controller("fnnsmc")          # 1,366 instructions: the plain -O2
+    assert benchmark.c_flags(ctrl, "gcc") == benchmark.C_FLAGS == benchmark.c_flags(ctrl, "clang")
+    monkeypatch.setattr(benchmark, "GCC_LARGE_STEP", ctrl.step.n_instructions() - 1)
+    assert benchmark.c_flags(ctrl, "gcc") == benchmark.C_FLAGS + ("-fno-tree-slp-vectorize",)
+    assert benchmark.c_flags(ctrl, "clang") == benchmark.C_FLAGS   # a gcc flag: clang keeps its own
