@@ -6,8 +6,8 @@ plant of :mod:`symbolic.plant_params`, so that the payload [kg], the friction sc
 disturbance scale are *inputs* (``theta``), as are the initial state and, when the controller's
 step takes them (``Controller.has_params``), its run-time parameters.  Backend ``"c"``: the
 sample is generated as C and called by a C loop (:class:`codegen.rollout.CompiledLoop`, compiled
-once and cached on disk) over all ``N`` samples of all ``B`` runs in one call, the runs split into
-``threads`` contiguous slices run by Python threads at once (the call releases the GIL); a new
+once and cached on disk) over all ``N`` samples of a run in one call, the runs split into
+``threads`` slices run by Python threads at once (the call releases the GIL); a new
 parameter set compiles nothing.  Backend ``"vm"``: the sample ``mapaccum``'ed over a chunk of
 samples (:data:`fnnsmc_cg.simulate.DEFAULT_CHUNK`) and ``Function.map(B, "thread", threads)``ed
 in the CasADi VM.  A sweep of any size therefore compiles one library (or finds it in the cache).
@@ -351,20 +351,24 @@ class BatchRollout:
                            Ts=self.Ts, loop_time=loop_time)
 
     def _run_loop(self, B: int, xs: np.ndarray, held: list) -> BatchResult:
-        """The ``"c"`` backend: the whole run of every run in one loop call per thread's slice."""
+        """The ``"c"`` backend: one loop call per run over all its samples, the runs split into
+        ``threads`` slices.  Each run's trajectory is written into its rows ``1 .. N`` of ``X``
+        (a C-contiguous block), so ``q`` and ``qdot`` are views, as in the VM path."""
         ctrl, n, N = self.ctrl, self.ctrl.n, self.N
-        x0 = np.array(np.broadcast_to(xs, (B, 2 * n)), order="C")
-        s0 = np.empty((B, ctrl.n_state))
+        X = np.empty((B, N + 1, 2 * n))
+        X[:, 0] = xs
+        s0 = np.empty((1, ctrl.n_state))
         s0[:] = np.asarray(ctrl.x0, dtype=float)
-        Xr = np.empty((B, N, 2 * n))
         U = np.empty((B, N, n))
         s_out = np.empty((B, ctrl.n_state))
         T = min(self.threads, B)
         cuts = [B * i // T for i in range(T + 1)]
 
         def part(i: int) -> None:
-            a, b = cuts[i], cuts[i + 1]
-            self.function(self.t, x0[a:b], s0[a:b], [h[a:b] for h in held], N - 1, Xr[a:b], s_out[a:b], [U[a:b]])
+            work = self.function.work()
+            for b in range(cuts[i], cuts[i + 1]):
+                self.function(self.t, X[b, :1], s0, [h[b:b + 1] for h in held], N - 1, X[b:b + 1, 1:],
+                              s_out[b:b + 1], [U[b:b + 1]], work)
         t_loop = time.perf_counter()
         if T == 1:
             part(0)
@@ -372,7 +376,5 @@ class BatchRollout:
             with ThreadPoolExecutor(T) as pool:
                 list(pool.map(part, range(T)))
         loop_time = time.perf_counter() - t_loop
-        q = np.concatenate([x0[:, None, :n], Xr[:, :N - 1, :n]], axis=1)
-        qdot = np.concatenate([x0[:, None, n:], Xr[:, :N - 1, n:]], axis=1)
-        return BatchResult(t=self.t, q=q, qdot=qdot, q_des=self.q_des, tau=U, x_final=Xr[:, N - 1].copy(),
-                           state_final=s_out, Ts=self.Ts, loop_time=loop_time)
+        return BatchResult(t=self.t, q=X[:, :N, :n], qdot=X[:, :N, n:], q_des=self.q_des, tau=U,
+                           x_final=X[:, N].copy(), state_final=s_out, Ts=self.Ts, loop_time=loop_time)
