@@ -1,6 +1,6 @@
 """Symbolic build, C generation and compile time (cold: an empty cache; warm: the cache hit) of
 the simulator's closed-loop chunk, and with ``--paper`` the whole ``fnnsmc-cg paper`` cold and
-warm (:func:`fnnsmc_cg.benchmark.build_times`, :func:`~fnnsmc_cg.benchmark.paper_times`).
+warm (:func:`fnnsmc_cg.timing.build_times`, :func:`~fnnsmc_cg.timing.paper_times`).
 
 Usage (from the repository root)::
 
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from fnnsmc_cg import benchmark
+from fnnsmc_cg import timing as benchmark
 
 
 def main(argv=None) -> int:

@@ -5,7 +5,7 @@ Two workloads, both through :func:`codegen.compile.compile_library` / ``casadi.e
 * ``step``: the paper FNN-SMC step ``mapaccum``'ed over its state for ``--steps`` steps in one call
   (so the ~57 us Python call overhead is spread over many steps; per-step time reported), at
   inputs along the nominal reference plus 0.01 rad / 0.01 rad/s of noise;
-* ``loop``: the closed-loop ``mapaccum`` chunk (:func:`fnnsmc_cg.simulate.chunk_function`, FNN-SMC,
+* ``loop``: the closed-loop ``mapaccum`` chunk (:func:`fnnsmc_cg.sim.simulate.chunk_function`, FNN-SMC,
   nominal scenario, ``DEFAULT_CHUNK`` samples per call), which the simulator compiled before
   :class:`codegen.rollout.CompiledLoop`; per-sample time reported.  (On the compiled loop itself,
   measured side by side: -O0 32.3, -Og 15.9, -O1 12.1 ms per 10 s run; -O2 and -O3 within 3 % of
@@ -33,8 +33,8 @@ import numpy as np
 from codegen.compile import DEFAULT_FLAGS, compile_library, generate_source
 from fnnsmc_cg import presets
 from fnnsmc_cg.scenarios import get_scenario
-from fnnsmc_cg.simulate import DEFAULT_CHUNK, DEFAULT_N_SUB, chunk_function
-from symbolic.closed_loop import closed_loop_sample
+from fnnsmc_cg.sim.simulate import DEFAULT_CHUNK, DEFAULT_N_SUB, chunk_function
+from symbolic.control.closed_loop import closed_loop_sample
 
 
 def workloads(steps: int):

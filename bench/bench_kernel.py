@@ -4,7 +4,7 @@
 
 For each tree (default: ``--rev`` (HEAD) exported by ``git archive`` and the working tree) a child Python with
 that tree first on ``sys.path`` builds each preset's step and, with that tree's code, the harnesses of
-``fnnsmc_cg.benchmark`` (the bundle's deployable step and the CasADi kernel alone, ``gcc -std=c99
+``fnnsmc_cg.timing`` (the bundle's deployable step and the CasADi kernel alone, ``gcc -std=c99
 -O2``, double, on the recorded inputs of the preset's own 10 s nominal loop), and reports the step's
 ``n_instructions()`` and the calls counted in the kernel's C (``exp``, ``sin``, ``cos``, ``sqrt``,
 divisions, ``?:``).  The harnesses of all trees run interleaved, round-robin, so the machine's load
@@ -12,7 +12,7 @@ hits them alike; figures are medians of the windows (ns of CPU time per step) an
 medians.  ``--rollout`` also times the compiled
 10 s closed loop of each tree
 (CPU time of ``simulate(backend="c")``'s loop, from its chunks' progress calls as in
-``fnnsmc_cg.benchmark.rollout_ms``, or of the whole warm call when the run is one chunk; the
+``fnnsmc_cg.timing.rollout_ms``, or of the whole warm call when the run is one chunk; the
 lowest of 3 per child, 4 children per tree, alternating order).
 On a loaded machine the medians move by 30 % between runs; the lowest window ("min") is the steadier
 figure, and both ratios are printed.
@@ -68,7 +68,7 @@ def count_ops(src: str) -> dict:
 
 
 def emit(out: Path, presets) -> dict:
-    """Build, for each preset, the harnesses of :mod:`fnnsmc_cg.benchmark` with gcc in ``out/<p>``.
+    """Build, for each preset, the harnesses of :mod:`fnnsmc_cg.timing` with gcc in ``out/<p>``.
 
     The bundle's deployable ``<name>_step`` (``api``) and the CasADi kernel alone (``kernel``), both
     on the last 2 s of the preset's own 10 s nominal loop.
@@ -90,7 +90,7 @@ def emit(out: Path, presets) -> dict:
 
     import numpy as np
 
-    from fnnsmc_cg import benchmark, presets as pr
+    from fnnsmc_cg import timing as benchmark, presets as pr
     from fnnsmc_cg.scenarios import get_scenario
 
     info = {}
@@ -278,7 +278,7 @@ def _child(tree: Path, args: list) -> subprocess.CompletedProcess:
 def _rollout_child(presets) -> int:
     from fnnsmc_cg import presets as pr
     from fnnsmc_cg.scenarios import get_scenario
-    from fnnsmc_cg.simulate import simulate
+    from fnnsmc_cg.sim.simulate import simulate
     import time
 
     out = {}

@@ -2,7 +2,7 @@
 
 For each arm (the paper arm, the Puma 560, the shipped robot files) and each controller
 (FNN-SMC with the per-joint FNN and the gains of :mod:`fnnsmc_cg.tuning`, the FNN-free SMC, computed
-torque), built with ``nominal="matrix"`` and ``nominal="rnea"`` (:mod:`symbolic.rnea`), it reports:
+torque), built with ``nominal="matrix"`` and ``nominal="rnea"`` (:mod:`symbolic.model.rnea`), it reports:
 
 * ``build``: Python time to build the controller step (``casadi.Function``);
 * ``codegen``: time and size of :func:`codegen.compile.generate_source`;
@@ -14,7 +14,7 @@ torque), built with ``nominal="matrix"`` and ``nominal="rnea"`` (:mod:`symbolic.
   disturbed; repeat the command and compare the paper arm's row, 0.36 us when undisturbed).
 
 ``--forward`` measures the plant's forward dynamics the same way: ``RobotModel.forward`` (the
-inlined ``M``, Christoffel ``C`` and ``L D L^T``) against :func:`symbolic.rnea.forward_dynamics_function`
+inlined ``M``, Christoffel ``C`` and ``L D L^T``) against :func:`symbolic.model.rnea.forward_dynamics_function`
 (``crba``: RNEA bias + composite-rigid-body ``M`` + ``L D L^T``; ``aba``: articulated-body).
 
 ``--paper-peaks`` instead measures what the safety layer's defaults of the paper presets must stay
@@ -48,11 +48,11 @@ import numpy as np
 
 from codegen.compile import generate_source
 from fnnsmc_cg import tuning
-from symbolic.baselines import CTGains, ct_controller, smc_controller
-from symbolic.fnnsmc import fnnsmc_controller
-from symbolic.rnea import forward_dynamics_function
-from symbolic.robot import load_robot_file, paper_arm, puma560
-from symbolic.robot_file import shipped_robots
+from symbolic.control.baselines import CTGains, ct_controller, smc_controller
+from symbolic.control.fnnsmc import fnnsmc_controller
+from symbolic.model.rnea import forward_dynamics_function
+from symbolic.model.robot import load_robot_file, paper_arm, puma560
+from symbolic.model.toml_file import shipped_robots
 
 TS = 1e-3
 OPT = "-O2"
@@ -192,8 +192,9 @@ def paper_peaks() -> dict:
         Preset name (``pid``, ``af``, ``fnnsmc``, ``smc``, ``ct``) to a dict of (n,) arrays [N m,
         rad, rad (sigma) or rad s (int e)].
     """
-    from fnnsmc_cg import paper, presets  # bench-only: the paper's run list
-    from fnnsmc_cg.simulate import simulate
+    from fnnsmc_cg.report import paper
+    from fnnsmc_cg import presets  # bench-only: the paper's run list
+    from fnnsmc_cg.sim.simulate import simulate
 
     runs = {k: [presets.get_controller(k)] for k in ("pid", "af", "smc", "ct")}
     runs["fnnsmc"] = ([presets.paper_fnnsmc(Theta_w=float(th)) for th in paper.THETA_W_STUDY]

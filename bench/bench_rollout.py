@@ -1,5 +1,5 @@
 """The 10 s, 1 kHz closed loop side by side: the compiled loop, the whole warm ``simulate()``
-call, the CasADi VM, NumPy and the batch rollout per run (:func:`fnnsmc_cg.benchmark.rollout_ms`),
+call, the CasADi VM, NumPy and the batch rollout per run (:func:`fnnsmc_cg.timing.rollout_ms`),
 for one or more controller presets.
 
 Usage (from the repository root)::
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from fnnsmc_cg import benchmark
+from fnnsmc_cg import timing as benchmark
 
 
 def main(argv=None) -> int:

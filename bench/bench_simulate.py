@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from fnnsmc_cg.presets import get_controller
-from fnnsmc_cg.simulate import simulate
+from fnnsmc_cg.sim.simulate import simulate
 from symbolic.errors import ConfigError
 
 

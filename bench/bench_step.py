@@ -1,6 +1,6 @@
 """The controller step side by side: the generated C (API step and kernel, gcc and clang), the
 compiled Function and the CasADi VM from Python, the NumPy reference; the paper preset, FNNs of
-more rules and arms of more joints.  The measurement is :mod:`fnnsmc_cg.benchmark`'s (the step
+more rules and arms of more joints.  The measurement is :mod:`fnnsmc_cg.timing`'s (the step
 part of ``fnnsmc-cg bench``).
 
 Usage (from the repository root)::
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 
-from fnnsmc_cg import benchmark, presets
+from fnnsmc_cg import timing as benchmark, presets
 from fnnsmc_cg.scenarios import get_scenario
 from symbolic.jsonable import write_json
 

@@ -20,7 +20,7 @@ import tempfile
 
 _CHILD = r"""
 import json, resource, sys, time
-from fnnsmc_cg.sweep import SweepSpec, run_sweep, parse_range
+from fnnsmc_cg.sim.sweep import SweepSpec, run_sweep, parse_range
 runs, workers, ctrl, payload, out = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], sys.argv[4], sys.argv[5]
 t0 = time.perf_counter()
 res = run_sweep(SweepSpec((ctrl,), runs=runs, payload=parse_range("--payload", payload, 0.0), seed=1),

@@ -11,10 +11,10 @@ import argparse
 import time
 
 from fnnsmc_cg import presets, tuning
-from fnnsmc_cg.metrics import compute_metrics
-from fnnsmc_cg.robots import resolve_robot
+from fnnsmc_cg.sim.metrics import compute_metrics
+from fnnsmc_cg.robot_formats import resolve_robot
 from fnnsmc_cg.scenarios import get_scenario
-from fnnsmc_cg.simulate import simulate
+from fnnsmc_cg.sim.simulate import simulate
 
 RULES = {
     "pid": tuning.model_pid,

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from symbolic import robot
+from symbolic.model import robot
 
 _TESTS = Path(__file__).resolve().parents[1] / "tests" / "test_pinocchio.py"
 

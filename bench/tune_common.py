@@ -11,7 +11,7 @@ candidates, the others held at the preset values:
     candidates within TIE (1 %) of the best score are ties, resolved in favour of the current
     preset value (so a flat parameter keeps its spec/preset value).
 
-Runs use ``fnnsmc_cg.simulate.simulate`` with the compiled C backend (Ts = 1 ms, 10 s, RK4 n_sub = 1).
+Runs use ``fnnsmc_cg.sim.simulate.simulate`` with the compiled C backend (Ts = 1 ms, 10 s, RK4 n_sub = 1).
 """
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ from functools import lru_cache
 import numpy as np
 
 from fnnsmc_cg import presets
-from fnnsmc_cg.simulate import simulate
+from fnnsmc_cg.sim.simulate import simulate
 
 __all__ = ["SCENARIOS", "DTAU_MAX", "TIE", "metrics", "pid_peak", "fmt", "sweep"]
 

@@ -53,13 +53,13 @@ from typing import Mapping, Sequence
 import casadi as ca
 import numpy as np
 
-from symbolic.controller import STEP_INPUTS, STEP_OUTPUTS, Controller
+from symbolic.control.controller import STEP_INPUTS, STEP_OUTPUTS, Controller
 from symbolic.errors import (ConfigError, check_c_name, check_choice, check_duration, check_instance, check_int,
                              check_model, check_vector)
-from symbolic.robot import RobotModel
+from symbolic.model.robot import RobotModel
 
-from .pil import pil_sources
-from .precision import to_single_precision
+from codegen.pil import pil_sources
+from codegen.precision import to_single_precision
 
 __all__ = ["PRECISIONS", "STATE_MEANINGS", "PARAM_MEANINGS", "Bundle", "bundle_sources", "write_bundle",
            "kernel_function", "state_check_function", "kernel_unit", "c_guards", "c_literal"]
@@ -449,7 +449,7 @@ def _rule_doc(controller: Controller) -> str:
     prm = controller.params
     if not {"m", "structure", "delta0"} <= set(prm):
         return ""
-    from symbolic.fnn import FNNConfig
+    from symbolic.control.fnn import FNNConfig
     cfg = FNNConfig(n_in=len(prm["delta0"]), n_out=controller.n, m=int(prm["m"]), structure=str(prm["structure"]),
                     rule_weights=prm.get("rule_weights"))
     inputs = tuple(prm.get("inputs", ()) or ())

@@ -336,7 +336,7 @@ def _check_function(f) -> None:
 def _postprocess(text: str, real: str) -> str:
     text = _warning_clean(text)
     if real == "float":
-        from .precision import to_single_precision
+        from codegen.precision import to_single_precision
         text = to_single_precision(text)
     return text
 

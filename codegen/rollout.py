@@ -36,7 +36,7 @@ import numpy as np
 
 from symbolic.errors import CompilerError, ConfigError, check_c_name
 
-from .compile import compile_library
+from codegen.compile import compile_library
 
 __all__ = ["LOOP_OPTIONS", "loop_source", "CompiledLoop"]
 

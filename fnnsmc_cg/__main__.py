@@ -1,3 +1,3 @@
-from .cli import main
+from fnnsmc_cg.cli import main
 
 raise SystemExit(main())

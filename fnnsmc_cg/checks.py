@@ -1,7 +1,7 @@
 """``fnnsmc-cg check``: machine-check a model's properties (Section II, eqs. 2-5) and the printed model.
 
-:func:`run_checks` runs P1-P3 (:func:`symbolic.properties.check_model`) on any robot
-(:func:`fnnsmc_cg.robots.resolve_robot`: a registered name, a robot file or a URDF); for the paper
+:func:`run_checks` runs P1-P3 (:func:`symbolic.verify.properties.check_model`) on any robot
+(:func:`fnnsmc_cg.robot_formats.resolve_robot`: a registered name, a robot file or a URDF); for the paper
 model it adds the result providers listed in :data:`EXTRA_CHECKS` (the printed-vs-derived
 comparison of Section IV.A, Property 4 for the paper's two disturbances, the Lyapunov steps of
 eqs. 23-28 for eq. 17 as printed and for the ``full`` compensation).  Adding a further list of
@@ -13,16 +13,17 @@ import math
 from pathlib import Path
 from typing import Callable, Sequence
 
-from symbolic import paper_data as paper, robot
-from symbolic.checkresult import CheckResult
+from symbolic import paper_data as paper
+from symbolic.model import robot
+from symbolic.verify.checkresult import CheckResult
 from symbolic.errors import ConfigError, check_int
 from symbolic.jsonable import dumps
 from symbolic.jsonable import write_json as write_json_file
-from symbolic.properties import check_disturbance, check_model, compare_printed
+from symbolic.verify.properties import check_disturbance, check_model, compare_printed
 
-from . import scenarios
-from .presets import MODEL_NAMES
-from .robots import resolve_robot
+from fnnsmc_cg import scenarios
+from fnnsmc_cg.presets import MODEL_NAMES
+from fnnsmc_cg.robot_formats import resolve_robot
 
 __all__ = ["EXTRA_CHECKS", "FIGURES_WIDTH", "MAX_CHECK_SAMPLES", "run_checks", "check_parts", "run_check_part",
            "format_table", "write_json", "add_arguments", "cli_check"]
@@ -53,9 +54,9 @@ def _paper_lyapunov(samples):
     """Eqs. (23)-(28): every step of the proof, both forms of the robust term (20), and the printed
     equations the proof relies on, with the bounds of the paper preset (alpha_w, gamma, Theta, Kp,
     P, eps of ``fnnsmc_cg.presets``; d_e of the paper's De = 0.5 sin t)."""
-    from symbolic.lyapunov import LyapunovBounds, lyapunov_checks
+    from symbolic.verify.lyapunov import LyapunovBounds, lyapunov_checks
 
-    from .presets import paper_fnnsmc_gains
+    from fnnsmc_cg.presets import paper_fnnsmc_gains
 
     return lyapunov_checks(LyapunovBounds.from_gains(paper_fnnsmc_gains()), samples=samples)
 
@@ -64,9 +65,9 @@ def _paper_lyapunov_full(samples):
     """``compensation="full"``: its own chain (the FNN learns the model mismatch; per-joint gains allowed), with
     the bounds of the paper preset (its gains are one number for all joints) and the preset's Lambda in the
     check against the controller's nominal terms."""
-    from symbolic.lyapunov import LyapunovBounds, lyapunov_full_checks
+    from symbolic.verify.lyapunov import LyapunovBounds, lyapunov_full_checks
 
-    from .presets import paper_fnnsmc_gains
+    from fnnsmc_cg.presets import paper_fnnsmc_gains
 
     gains = paper_fnnsmc_gains()
     return lyapunov_full_checks(LyapunovBounds.from_gains(gains), samples=samples, gains=gains)
@@ -96,7 +97,7 @@ def run_checks(model_name="paper", samples: int | None = None) -> list:
     ----------
     model_name : str, path-like or RobotModel
         A registered robot (:data:`fnnsmc_cg.presets.MODEL_NAMES`), a robot file (.toml), a URDF
-        (.urdf) or a RobotModel (:func:`fnnsmc_cg.robots.resolve_robot`).
+        (.urdf) or a RobotModel (:func:`fnnsmc_cg.robot_formats.resolve_robot`).
     samples : int, optional
         Sample count of the sampled checks (None: each check's default).
 
@@ -301,7 +302,7 @@ def write_json(results: Sequence[CheckResult], path) -> Path:
 
 def add_arguments(c) -> None:
     """Declare the options of ``fnnsmc-cg check`` on the argparse parser ``c``."""
-    from .cli import robot_help
+    from fnnsmc_cg.cli import robot_help
     c.add_argument("--robot", "--model", dest="robot", default="paper", metavar="ROBOT",
                    help=f"{robot_help()} (default: paper; --model is an alias); see --list-models")
     c.add_argument("--json", metavar="FILE", help="write the results as JSON")
@@ -344,7 +345,7 @@ def cli_check(args) -> int:
         return 0
     results = run_checks(args.robot, args.samples)
     if args.json:  # before the table: a failed write leaves stdout empty
-        from .cli import names_file
+        from fnnsmc_cg.cli import names_file
         with names_file(args.json):
             write_json(results, args.json)
     print(format_table(results))

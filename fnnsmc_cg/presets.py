@@ -17,16 +17,17 @@ else:  # pragma: no cover
 
 import numpy as np
 
-from symbolic import paper_data as paper, robot
-from symbolic.robot_file import shipped_robots
-from symbolic.baselines import AFGains, CTGains, af_controller, ct_controller, smc_controller
-from symbolic.controller import Controller, PIDGains, SafetyLimits, pid_controller
+from symbolic import paper_data as paper
+from symbolic.model import robot
+from symbolic.model.toml_file import shipped_robots
+from symbolic.control.baselines import AFGains, CTGains, af_controller, ct_controller, smc_controller
+from symbolic.control.controller import Controller, PIDGains, SafetyLimits, pid_controller
 from symbolic.errors import ConfigError, ModelError, check_instance, check_int, check_scalar
-from symbolic.fnn import FNNConfig, evenly_spaced_centres, widths_for_overlap
-from symbolic.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller
+from symbolic.control.fnn import FNNConfig, evenly_spaced_centres, widths_for_overlap
+from symbolic.control.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller
 
-from . import tuning
-from .registry import Registry
+from fnnsmc_cg import tuning
+from fnnsmc_cg.registry import Registry
 
 __all__ = [
     "TS",
@@ -95,7 +96,7 @@ ROBOTS.register("puma560", "Puma 560", robot.puma560, "the Puma 560 (standard DH
 
 
 def _register_shipped() -> None:
-    """The robot files shipped with the toolkit (``symbolic/robots/*.toml``): one entry each, its label
+    """The robot files shipped with the toolkit (``symbolic/model/shipped/*.toml``): one entry each, its label
     and description read from the file (the model is built only when asked for)."""
     for name, path in shipped_robots().items():
         with open(path, "rb") as fh:
@@ -144,7 +145,7 @@ def paper_pid(Ts: float = TS, name: str = "paper_pid", limits: SafetyLimits = SA
     Returns
     -------
     Controller
-        See :func:`symbolic.controller.pid_controller`.
+        See :func:`symbolic.control.controller.pid_controller`.
 
     Raises
     ------
@@ -224,9 +225,9 @@ def paper_fnnsmc_network(*, s_range: float = FNN_S_RANGE, m: int = FNN_M, struct
     s_range : float
         Centres of every ``s_i`` input over ``[-s_range, s_range]`` [rad/s].
     m, structure, overlap
-        See :class:`symbolic.fnn.FNNConfig`, :func:`symbolic.fnn.widths_for_overlap`.
+        See :class:`symbolic.control.fnn.FNNConfig`, :func:`symbolic.control.fnn.widths_for_overlap`.
     inputs : tuple of str
-        FNN input signals (:data:`symbolic.fnnsmc.SIGNALS`).
+        FNN input signals (:data:`symbolic.control.fnnsmc.SIGNALS`).
     ranges : mapping, optional
         Half-span of the centres for each input signal other than ``s`` (required for them).
     n : int
@@ -282,7 +283,7 @@ def paper_fnnsmc_gains(network: FNNSMCNetwork | None = None, Ts: float = TS, **o
     Ts : float
         Sample time [s], > 0.
     **overrides
-        Any :class:`symbolic.fnnsmc.FNNSMCGains` field (units as documented there).
+        Any :class:`symbolic.control.fnnsmc.FNNSMCGains` field (units as documented there).
 
     Returns
     -------
@@ -342,7 +343,7 @@ def paper_fnnsmc(Ts: float = TS, *, robust_term: str = "corrected", sgn: str = "
         Default :func:`paper_fnnsmc_network`.
     compensation : {"paper", "full"}
         Eq. (17) as printed (default) or the full nominal compensation
-        (:func:`symbolic.fnnsmc.fnnsmc_controller`).
+        (:func:`symbolic.control.fnnsmc.fnnsmc_controller`).
     limits : SafetyLimits
         Safety-layer defaults (default :data:`SAFETY`; ``sigma_max = tau_max / P``).
     **overrides
@@ -351,7 +352,7 @@ def paper_fnnsmc(Ts: float = TS, *, robust_term: str = "corrected", sgn: str = "
     Returns
     -------
     Controller
-        See :func:`symbolic.fnnsmc.fnnsmc_controller`.
+        See :func:`symbolic.control.fnnsmc.fnnsmc_controller`.
 
     Raises
     ------
@@ -376,7 +377,7 @@ def paper_smc(Ts: float = TS, *, robust_term: str = "corrected", sgn: str = "sig
     Returns
     -------
     Controller
-        See :func:`symbolic.baselines.smc_controller`.
+        See :func:`symbolic.control.baselines.smc_controller`.
 
     Raises
     ------
@@ -402,7 +403,7 @@ AF_PARAMS = dict(Lambda=LAMBDA, m=5, s_range=(1.0, 1.0), sdot_range=(5.0, 5.0), 
 
 
 def paper_af(Ts: float = TS, name: str = "paper_af", limits: SafetyLimits = SAFETY, **overrides) -> Controller:
-    """Adaptive fuzzy sliding-mode control (:func:`symbolic.baselines.af_controller`) with AF_PARAMS.
+    """Adaptive fuzzy sliding-mode control (:func:`symbolic.control.baselines.af_controller`) with AF_PARAMS.
 
     Parameters
     ----------
@@ -413,7 +414,7 @@ def paper_af(Ts: float = TS, name: str = "paper_af", limits: SafetyLimits = SAFE
     limits : SafetyLimits
         Safety-layer defaults (default :data:`SAFETY`).
     **overrides
-        :class:`symbolic.baselines.AFGains` fields replacing AF_PARAMS entries.
+        :class:`symbolic.control.baselines.AFGains` fields replacing AF_PARAMS entries.
 
     Returns
     -------
@@ -452,7 +453,7 @@ def paper_ct(Ts: float = TS, *, model=None, name: str = "paper_ct", limits: Safe
     limits : SafetyLimits
         Safety-layer defaults (default :data:`SAFETY`; ``int_e_max`` inf as ``Ki = 0``).
     **overrides
-        :class:`symbolic.baselines.CTGains` fields (``Kp``, ``Kd``, ``Ki``) replacing CT_PARAMS.
+        :class:`symbolic.control.baselines.CTGains` fields (``Kp``, ``Kd``, ``Ki``) replacing CT_PARAMS.
 
     Returns
     -------
@@ -540,7 +541,7 @@ def controller_for(name: str, robot=None, /, Ts: float = TS, **options) -> Contr
     name : str
         A controller of :data:`CONTROLLERS`.
     robot : str, path-like or RobotModel, optional
-        The arm (:func:`fnnsmc_cg.robots.resolve_robot`); None or one of :data:`PAPER_ROBOTS`: the
+        The arm (:func:`fnnsmc_cg.robot_formats.resolve_robot`); None or one of :data:`PAPER_ROBOTS`: the
         paper preset (:func:`get_controller`).
     Ts : float
         Sample time [s].
@@ -560,7 +561,7 @@ def controller_for(name: str, robot=None, /, Ts: float = TS, **options) -> Contr
     """
     if robot is None or (isinstance(robot, str) and robot in PAPER_ROBOTS):
         return get_controller(name, Ts=Ts, **options)
-    from .robots import resolve_robot  # robots imports this module
+    from fnnsmc_cg.robot_formats import resolve_robot  # robots imports this module
 
     entry = CONTROLLERS.get(name)
     model = resolve_robot(robot)

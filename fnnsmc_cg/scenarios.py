@@ -35,11 +35,12 @@ from typing import Any, Mapping, Sequence
 import casadi as ca
 import numpy as np
 
-from symbolic import paper_data as paper, robot
+from symbolic import paper_data as paper
+from symbolic.model import robot
 from symbolic.errors import ConfigError, check_c_name, check_choice, is_c_name
 
-from .registry import Registry
-from .robots import ROBOT_SUFFIXES, resolve_robot
+from fnnsmc_cg.registry import Registry
+from fnnsmc_cg.robot_formats import ROBOT_SUFFIXES, resolve_robot
 
 if sys.version_info >= (3, 11):  # pragma: no cover - version switch
     import tomllib
@@ -254,7 +255,7 @@ class Scenario:
         Shape of the Coulomb term (default ``sign``, the paper's, when friction is given).
     robot : str, RobotModel or None
         The plant's arm: None for the paper arm (Table I), else a registered robot name or the
-        path of a robot file (.toml) or URDF (.urdf) (:func:`fnnsmc_cg.robots.resolve_robot`), or
+        path of a robot file (.toml) or URDF (.urdf) (:func:`fnnsmc_cg.robot_formats.resolve_robot`), or
         a RobotModel.
     tool_mass : float
         A point mass at the flange (the last body) of a chain-built ``robot`` [kg], >= 0 (the
@@ -370,11 +371,11 @@ class Scenario:
 
         Returns
         -------
-        symbolic.robot.RobotModel
-            Without ``robot``: :func:`symbolic.robot.paper_arm` (Section IV.A, derived model) with
+        symbolic.model.robot.RobotModel
+            Without ``robot``: :func:`symbolic.model.robot.paper_arm` (Section IV.A, derived model) with
             ``payload`` [kg] added to each link mass (named ``paper_arm`` or ``paper_arm_payload``)
             and this scenario's Coulomb [N m] / viscous [N m s/rad] friction of the chosen
-            ``friction_model``.  With ``robot``: that arm (:func:`fnnsmc_cg.robots.resolve_robot`),
+            ``friction_model``.  With ``robot``: that arm (:func:`fnnsmc_cg.robot_formats.resolve_robot`),
             with the tool payload at its flange and the scenario's friction if it gives one.
 
         Raises
@@ -715,7 +716,7 @@ def sine(duration: float = paper.DURATION, robot_spec=None) -> Scenario:
     duration : float
         Simulated time [s], > 0.
     robot_spec : str, path or RobotModel, optional
-        The arm (:func:`fnnsmc_cg.robots.resolve_robot`); default the paper arm.
+        The arm (:func:`fnnsmc_cg.robot_formats.resolve_robot`); default the paper arm.
 
     Returns
     -------
@@ -1013,7 +1014,7 @@ def get_scenario(name_or_path, duration: float | None = None, robot=None) -> Sce
     duration : float, optional
         Override of the scenario's duration [s], > 0.
     robot : str, path-like or RobotModel, optional
-        The arm (``--robot``): :func:`fnnsmc_cg.robots.resolve_robot`.  The paper's scenarios
+        The arm (``--robot``): :func:`fnnsmc_cg.robot_formats.resolve_robot`.  The paper's scenarios
         take a 2-joint arm; ``sine`` any arm; a TOML scenario that names its own robot must name
         the same.
 

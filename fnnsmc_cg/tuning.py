@@ -1,7 +1,7 @@
 """Default gains from the model: controllers for any arm without hand tuning.
 
 The paper gives gains for its own arm only (the presets of :mod:`fnnsmc_cg.presets`).  For any
-other :class:`~symbolic.robot.RobotModel` the controllers get gains by one stated rule:
+other :class:`~symbolic.model.robot.RobotModel` the controllers get gains by one stated rule:
 
 1. **Inertia bounds (Property 1, eq. 2).**  The largest diagonal entry ``m_i = max_q M_ii(q)`` of
    each joint over :data:`INERTIA_SAMPLES` configurations (uniform within the robot's joint limits
@@ -54,10 +54,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from symbolic.baselines import CTGains, ct_controller, smc_controller
-from symbolic.controller import Controller, PIDGains, SafetyLimits, pid_controller
-from symbolic.fnn import FNNConfig, evenly_spaced_centres, widths_for_overlap
-from symbolic.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller
+from symbolic.control.baselines import CTGains, ct_controller, smc_controller
+from symbolic.control.controller import Controller, PIDGains, SafetyLimits, pid_controller
+from symbolic.control.fnn import FNNConfig, evenly_spaced_centres, widths_for_overlap
+from symbolic.control.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller
 from symbolic.errors import ConfigError, check_model, check_scalar
 
 __all__ = ["INERTIA_SAMPLES", "BANDWIDTH", "SAMPLE_FRACTION", "DAMPING_FRACTION", "COUPLED_DAMPING_LIMIT", "INTEGRAL_FRACTION",
@@ -338,7 +338,7 @@ def model_fnnsmc_gains(model, network: FNNSMCNetwork, Ts: float, *, bandwidth: f
     bandwidth : float, optional
         Target bandwidth [rad/s].
     **overrides
-        :class:`symbolic.fnnsmc.FNNSMCGains` fields.
+        :class:`symbolic.control.fnnsmc.FNNSMCGains` fields.
 
     Returns
     -------
@@ -375,7 +375,7 @@ def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensati
     bandwidth : float, optional
         Target bandwidth [rad/s].
     compensation : {"paper", "full"}
-        See :func:`symbolic.fnnsmc.fnnsmc_controller`.
+        See :func:`symbolic.control.fnnsmc.fnnsmc_controller`.
     name : str, optional
         C-identifier prefix (default ``<model>_fnnsmc``).
     limits : SafetyLimits, optional
@@ -395,7 +395,7 @@ def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensati
 
 def model_smc(model, Ts: float, *, bandwidth: float | None = None, compensation: str = "paper",
               name: str | None = None, limits: SafetyLimits | None = None, **overrides) -> Controller:
-    """The FNN-SMC law with the FNN off (:func:`symbolic.baselines.smc_controller`), gains of the rule.
+    """The FNN-SMC law with the FNN off (:func:`symbolic.control.baselines.smc_controller`), gains of the rule.
 
     Parameters
     ----------

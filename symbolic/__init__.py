@@ -12,21 +12,21 @@ step for eq. 17 as printed), ``lyapunov_full`` (the same for the ``full`` compen
 URDF and TOML front ends).  Data: ``paper_data`` (every number of the paper); ``errors`` (the
 exception classes and validation helpers); ``jsonable`` (the one JSON encoding).
 """
-from .baselines import AFGains, CTGains, af_controller, ct_controller, smc_controller
-from .canonical import NotPolynomial, is_zero, to_poly
-from .checkresult import CheckResult
-from .controller import (STEP_INPUTS, STEP_OUTPUTS, Controller, ParamBuilder, PIDGains, SafetyLimits, make_controller,
-                         pid_controller, step_call)
-from .errors import CompilerError, ConfigError, ModelError
-from .fnn import FNNConfig, fnn_functions
-from .fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller, fnnsmc_torque_expr
-from .properties import (check_bounds, check_disturbance, check_inertia, check_model, check_skew_symmetry,
-                         compare_printed)
-from .chain import Body, Joint, RobotModelWarning, SerialChain
-from .lyapunov import lyapunov_checks, lyapunov_full_checks, lyapunov_full_steps, lyapunov_steps
-from .robot import (DHLink, Friction, RobotModel, dh_arm, from_chain, from_urdf, load_robot_file, paper_arm,
-                    paper_arm_printed, planar_arm, puma560, with_tool_payload)
-from .robot_file import shipped_robots
+from symbolic.control.baselines import AFGains, CTGains, af_controller, ct_controller, smc_controller
+from symbolic.verify.canonical import NotPolynomial, is_zero, to_poly
+from symbolic.verify.checkresult import CheckResult
+from symbolic.control.controller import (STEP_INPUTS, STEP_OUTPUTS, Controller, ParamBuilder, PIDGains, SafetyLimits,
+                                         make_controller, pid_controller, step_call)
+from symbolic.errors import CompilerError, ConfigError, ModelError
+from symbolic.control.fnn import FNNConfig, fnn_functions
+from symbolic.control.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller, fnnsmc_torque_expr
+from symbolic.verify.properties import (check_bounds, check_disturbance, check_inertia, check_model,
+                                        check_skew_symmetry, compare_printed)
+from symbolic.model.chain import Body, Joint, RobotModelWarning, SerialChain
+from symbolic.verify.lyapunov import lyapunov_checks, lyapunov_full_checks, lyapunov_full_steps, lyapunov_steps
+from symbolic.model.robot import (DHLink, Friction, RobotModel, dh_arm, from_chain, from_urdf, load_robot_file,
+                                  paper_arm, paper_arm_printed, planar_arm, puma560, with_tool_payload)
+from symbolic.model.toml_file import shipped_robots
 
 __all__ = [
     "AFGains", "CTGains", "af_controller", "ct_controller", "smc_controller",

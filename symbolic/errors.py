@@ -38,7 +38,7 @@ class ModelError(ValueError):
 
     The rule: ``ModelError`` for anything that describes the robot (masses, lengths, inertias,
     joint axes and types, DH/URDF/robot-file content, model names, a ``model``/``plant`` argument that
-    is not a :class:`~symbolic.robot.RobotModel` or has the wrong joint count, q/qdot of the wrong
+    is not a :class:`~symbolic.model.robot.RobotModel` or has the wrong joint count, q/qdot of the wrong
     length given to a model's evaluation helpers); :class:`ConfigError` for everything else.
     """
 
@@ -473,7 +473,7 @@ def check_instance(name: str, value, cls, exc: type[Exception] = ConfigError, wh
 
 
 def check_model(name: str, value, n: int | None = None):
-    """Check that ``value`` is a :class:`~symbolic.robot.RobotModel` (with ``n`` joints if given).
+    """Check that ``value`` is a :class:`~symbolic.model.robot.RobotModel` (with ``n`` joints if given).
 
     Always raises :class:`ModelError` (the rule of this module: a model argument is robot-model
     content).
@@ -497,7 +497,7 @@ def check_model(name: str, value, n: int | None = None):
     ModelError
         Not a RobotModel, or a RobotModel with another joint count.
     """
-    from .robot import RobotModel  # robot imports this module: a lazy import breaks the cycle
+    from symbolic.model.robot import RobotModel  # robot imports this module: a lazy import breaks the cycle
 
     check_instance(name, value, RobotModel, ModelError)
     if n is not None and value.n != n:

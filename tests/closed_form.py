@@ -1,7 +1,7 @@
 """One hand-written closed form of the paper's two-link arm (Table I, Section IV.A), in NumPy.
 
 Tests import it (``from closed_form import paper_M, paper_C, paper_G, paper_MCG``; pytest puts
-``tests/`` on ``sys.path``) as an oracle that shares no code with ``symbolic.robot``.  Every number
+``tests/`` on ``sys.path``) as an oracle that shares no code with ``symbolic.model.robot``.  Every number
 comes from :mod:`symbolic.paper_data`.
 
 The arm (eq. 1): point masses ``m_i`` at the far ends of links of length ``l_i``, relative joint

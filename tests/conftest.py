@@ -1,13 +1,13 @@
 """Shared fixtures: the 10 s closed-loop runs that several test files need, computed once per session.
 
 ``paper_run(controller, scenario="nominal", backend="vm")`` returns the full-length
-(:data:`symbolic.paper_data.DURATION` = 10 s) :class:`fnnsmc_cg.simulate.SimulationResult` of a
+(:data:`symbolic.paper_data.DURATION` = 10 s) :class:`fnnsmc_cg.sim.simulate.SimulationResult` of a
 preset controller in a named scenario, simulated on first use and then cached for the session.
 Tests must not modify the arrays of a shared result.
 """
 import pytest
 
-from fnnsmc_cg.simulate import simulate
+from fnnsmc_cg.sim.simulate import simulate
 
 
 @pytest.fixture(scope="session")

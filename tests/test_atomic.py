@@ -7,7 +7,8 @@ import stat
 import pytest
 from matplotlib.figure import Figure
 
-from fnnsmc_cg import checks, cli, paper, plots
+from fnnsmc_cg import checks, cli
+from fnnsmc_cg.report import paper, plots
 from symbolic.errors import ConfigError
 
 

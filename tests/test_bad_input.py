@@ -9,7 +9,8 @@ import re
 
 import pytest
 
-from fnnsmc_cg import checks, cli, paper, plots, robots, scenarios
+from fnnsmc_cg import checks, cli, robot_formats as robots, scenarios
+from fnnsmc_cg.report import paper, plots
 from fnnsmc_cg.checks import MAX_CHECK_SAMPLES
 from symbolic.errors import ConfigError, ModelError
 
@@ -193,7 +194,7 @@ def test_a_failed_write_names_its_option(filename, match, tmp_path, monkeypatch,
 
 
 def test_a_failed_write_among_several_outputs_names_them(tmp_path, monkeypatch, capsys):
-    from fnnsmc_cg import simulate
+    from fnnsmc_cg.sim import simulate
 
     def boom(args):
         raise OSError(errno.ENOSPC, "No space left on device")

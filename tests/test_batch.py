@@ -1,17 +1,17 @@
-"""Batch rollouts (fnnsmc_cg.batch) and the parametric plant (symbolic.plant_params)."""
+"""Batch rollouts (fnnsmc_cg.sim.batch) and the parametric plant (symbolic.model.plant_params)."""
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
 import codegen.compile
-from fnnsmc_cg.batch import BatchRollout, plant_models
-from fnnsmc_cg.metrics import compute_metrics
+from fnnsmc_cg.sim.batch import BatchRollout, plant_models
+from fnnsmc_cg.sim.metrics import compute_metrics
 from fnnsmc_cg.scenarios import get_scenario
-from fnnsmc_cg.simulate import simulate
-from symbolic import robot
+from fnnsmc_cg.sim.simulate import simulate
+from symbolic.model import robot
 from symbolic.errors import ConfigError, ModelError
-from symbolic.plant_params import PLANT_PARAM_DEFAULTS, parametric_plant
+from symbolic.model.plant_params import PLANT_PARAM_DEFAULTS, parametric_plant
 
 #: The affine payload form M0 + m (M1 - M0) rounds differently from M at m: a few ulps per sample.
 RTOL_AFFINE = 1e-12
@@ -102,7 +102,7 @@ def test_second_parameter_set_compiles_nothing(fnnsmc_batch, monkeypatch):
         raise AssertionError("a batch run with new parameters must not generate or compile code")
     for name in ("compile_library", "compile_function", "generate_source"):
         monkeypatch.setattr(codegen.compile, name, refuse)
-    monkeypatch.setattr("fnnsmc_cg.batch.CompiledLoop", refuse)
+    monkeypatch.setattr("fnnsmc_cg.sim.batch.CompiledLoop", refuse)
     monkeypatch.setattr("codegen.rollout.compile_library", refuse)
     monkeypatch.setattr("subprocess.run", refuse)
     second = fnnsmc_batch.run(theta=[[2.5, 0.8, 1.2], [0.5, 1.0, 1.0], [1.0, 1.0, 1.0]])

@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from fnnsmc_cg import benchmark, cli, presets
+from fnnsmc_cg import timing as benchmark, cli, presets
 from fnnsmc_cg.scenarios import get_scenario
 from symbolic.errors import ConfigError
 

@@ -14,10 +14,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from symbolic import robot
-from symbolic.chain import MODEL_BOUND, Body, Joint, SerialChain, transform
+from symbolic.model import robot
+from symbolic.model.chain import MODEL_BOUND, Body, Joint, SerialChain, transform
 from symbolic.errors import ModelError
-from symbolic.robot_file import read_robot_file
+from symbolic.model.toml_file import read_robot_file
 
 #: Derandomised (the same examples every run), no example database, no deadline (the machine is shared).
 BUILDS = settings(derandomize=True, database=None, deadline=None, max_examples=4,

@@ -13,10 +13,10 @@ import pytest
 from codegen.bundle import bundle_sources
 from codegen.precision import MATH_FUNCTIONS
 from fnnsmc_cg import presets
-from fnnsmc_cg.bundle import BUNDLE_PRESETS, CHECKED_IN, build_bundle, preset_controller
+from fnnsmc_cg.export import BUNDLE_PRESETS, CHECKED_IN, build_bundle, preset_controller
 from fnnsmc_cg.cli import main as cli_main
 from fnnsmc_cg.scenarios import get_scenario
-from fnnsmc_cg.simulate import simulate
+from fnnsmc_cg.sim.simulate import simulate
 from symbolic.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -75,7 +75,7 @@ def test_c_closed_loop_equals_python_simulation(preset, built):
     """main.c (double) vs simulate(..., backend="vm"): every recorded column and the final state.
 
     Tolerance atol = rtol = 1e-9: both evaluate the same IEEE-754 double operations in the same
-    order (main.c's RK4 mirrors symbolic.closed_loop.rk4_hold term by term, the plant, reference and
+    order (main.c's RK4 mirrors symbolic.control.closed_loop.rk4_hold term by term, the plant, reference and
     disturbance are the same generated expressions, the same glibc libm); measured difference 0.0.
     The margin covers a platform that contracts a*b+c into FMA: a rounding-level difference that
     the sign() friction and sliding terms can amplify along 10^4 samples, but not to 1e-9 here.
@@ -322,7 +322,7 @@ def test_write_is_atomic(tmp_path, monkeypatch):
 def test_regenerate_writes_all_bundles_or_nothing(tmp_path, monkeypatch):
     import os
 
-    from fnnsmc_cg.bundle import regenerate
+    from fnnsmc_cg.export import regenerate
     real_replace, calls = os.replace, []
 
     def flaky(src, dst):

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from codegen.bundle import c_literal
-from fnnsmc_cg.bundle import preset_controller
+from fnnsmc_cg.export import preset_controller
 
 ROOT = Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "generated"
@@ -292,7 +292,7 @@ def _param_cases(c):
 @pytest.mark.slow
 def test_c_parameter_check_equals_check_params(preset, tmp_path):
     """The C step's ERR_PARAM is exactly Controller.check_params's ConfigError, on every edge case."""
-    from fnnsmc_cg.bundle import build_bundle
+    from fnnsmc_cg.export import build_bundle
     from symbolic.errors import ConfigError
     c = preset_controller(preset)
     bundle = tmp_path / "b"

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from fnnsmc_cg.bundle import preset_controller
+from fnnsmc_cg.export import preset_controller
 
 ROOT = Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "generated"

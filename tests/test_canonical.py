@@ -1,12 +1,13 @@
-"""The exact canonical trig-polynomial form (symbolic.canonical)."""
+"""The exact canonical trig-polynomial form (symbolic.verify.canonical)."""
 from fractions import Fraction
 
 import casadi as ca
 import numpy as np
 import pytest
 
-from symbolic import robot
-from symbolic.canonical import DEFAULT_MAX_TERMS, DEFAULT_MAX_WORK, BudgetExceeded, NotPolynomial, Poly, is_zero, to_poly, to_polys
+from symbolic.model import robot
+from symbolic.verify.canonical import (DEFAULT_MAX_TERMS, DEFAULT_MAX_WORK, BudgetExceeded, NotPolynomial, Poly,
+                                       is_zero, to_poly, to_polys)
 
 q = ca.SX.sym("q", 3)
 qd = ca.SX.sym("qd", 2)

@@ -1,4 +1,4 @@
-"""The internal serial-chain form (symbolic/chain.py) and the RobotModel API around it."""
+"""The internal serial-chain form (symbolic/model/chain.py) and the RobotModel API around it."""
 import math
 import warnings
 
@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from closed_form import paper_MCG
-from symbolic import paper_data, robot
-from symbolic.chain import Body, Joint, RobotModelWarning, SerialChain, chain_energies, rpy_matrix, transform
+from symbolic import paper_data
+from symbolic.model import robot
+from symbolic.model.chain import Body, Joint, RobotModelWarning, SerialChain, chain_energies, rpy_matrix, transform
 from symbolic.errors import ModelError
 
 # 1e-12: both sides are a few hundred double operations on O(1..100) numbers (agree to ~1e-14);
@@ -354,7 +355,7 @@ def test_paper_constants_are_paper_data_aliases():
 
 
 def test_rnea_gravity_override_is_bounded():
-    from symbolic import rnea
+    from symbolic.model import rnea
     from symbolic.errors import ConfigError
 
     chain = SerialChain((Joint("a"),), (Body("x", 1.0, (1, 0, 0)),))

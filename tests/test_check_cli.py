@@ -8,7 +8,7 @@ import pytest
 from fnnsmc_cg import checks
 from fnnsmc_cg.cli import main
 from fnnsmc_cg.presets import MODEL_NAMES
-from symbolic.checkresult import CheckResult
+from symbolic.verify.checkresult import CheckResult
 
 KEYS = {"name", "holds", "method", "samples", "figures", "counterexample", "detail"}
 PAPER_NAMES = (["P1_inertia", "P2_skew_symmetry", "P3_bounds"]
@@ -106,7 +106,7 @@ def test_figures_cell_is_capped():
 
 def test_table_caps_long_counterexamples():
     from fnnsmc_cg.checks import COUNTEREXAMPLE_WIDTH, format_table
-    from symbolic.checkresult import CheckResult
+    from symbolic.verify.checkresult import CheckResult
     r = CheckResult("x", False, "sampled", 1, counterexample={"point": list(range(500))}, detail="d")
     line = [ln for ln in format_table([r]).splitlines() if ln.startswith("  counterexample:")][0]
     assert line.endswith("(the whole point is in --json)")

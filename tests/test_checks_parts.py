@@ -3,7 +3,7 @@
 import pytest
 
 from fnnsmc_cg import checks
-from symbolic.checkresult import CheckResult
+from symbolic.verify.checkresult import CheckResult
 from symbolic.errors import ConfigError
 
 SAMPLES = 16  # a few points per sampled check: the parts, not the checks' accuracy, are under test

@@ -1,12 +1,12 @@
-"""The claim tests of `fnnsmc-cg paper` (fnnsmc_cg.claims) on synthetic metrics, one claim at a time."""
+"""The claim tests of `fnnsmc-cg paper` (fnnsmc_cg.report.claims) on synthetic metrics, one claim at a time."""
 import math
 
 import pytest
 
-from fnnsmc_cg import claims
-from fnnsmc_cg.metrics import METRIC_NAMES, Metrics
+from fnnsmc_cg.report import claims
+from fnnsmc_cg.sim.metrics import METRIC_NAMES, Metrics
 from fnnsmc_cg.presets import CONTROLLERS
-from symbolic.checkresult import CheckResult
+from symbolic.verify.checkresult import CheckResult
 
 #: The two claims judged on the machine checks, not on the metrics.
 PROOF_CLAIMS = ("lyapunov_proof", "gain_condition")

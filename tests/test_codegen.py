@@ -18,10 +18,10 @@ from codegen import compile as cg
 from codegen.precision import to_single_precision
 from fnnsmc_cg import presets
 from fnnsmc_cg.scenarios import get_scenario
-from fnnsmc_cg.simulate import chunk_function
-from symbolic.closed_loop import closed_loop_sample
+from fnnsmc_cg.sim.simulate import chunk_function
+from symbolic.control.closed_loop import closed_loop_sample
 from symbolic.errors import CompilerError, ConfigError
-from symbolic.robot import paper_arm
+from symbolic.model.robot import paper_arm
 
 GCC = shutil.which("gcc") or shutil.which("cc")
 pytestmark = pytest.mark.skipif(GCC is None, reason="no C compiler (gcc/cc) on PATH")

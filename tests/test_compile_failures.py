@@ -75,7 +75,7 @@ def test_a_library_without_the_function_is_a_compiler_error_and_is_removed(tmp_p
 @needs_cc
 @pytest.mark.slow
 def test_the_simulation_falls_back_to_the_vm(tmp_path, monkeypatch):
-    from fnnsmc_cg.simulate import simulate
+    from fnnsmc_cg.sim.simulate import simulate
 
     monkeypatch.setenv(cg.CC_ENV, str(_fake_compiler(tmp_path, "nothing")))
     monkeypatch.setenv(cg.CACHE_ENV, str(tmp_path / "cache"))

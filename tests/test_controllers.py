@@ -9,13 +9,14 @@ import pytest
 from numpy.testing import assert_allclose
 
 from fnnsmc_cg import presets
-from symbolic.baselines import AFGains, CTGains, af_controller, af_initial_consequents, ct_controller, smc_controller
-from symbolic.controller import PIDGains, pid_controller, step_call
+from symbolic.control.baselines import (AFGains, CTGains, af_controller, af_initial_consequents, ct_controller,
+                                        smc_controller)
+from symbolic.control.controller import PIDGains, pid_controller, step_call
 from symbolic.errors import ConfigError, ModelError
-from symbolic.fnn import FNNConfig, evenly_spaced_centres, widths_for_overlap
-from symbolic.fnnsmc import (FNNSMCGains, FNNSMCNetwork, fnnsmc_controller, fnnsmc_torque_expr,
-                             fnnsmc_torque_function)
-from symbolic.robot import paper_arm, planar_arm
+from symbolic.control.fnn import FNNConfig, evenly_spaced_centres, widths_for_overlap
+from symbolic.control.fnnsmc import (FNNSMCGains, FNNSMCNetwork, fnnsmc_controller, fnnsmc_torque_expr,
+                                     fnnsmc_torque_function)
+from symbolic.model.robot import paper_arm, planar_arm
 
 # Hand-written and symbolic evaluations of the same closed forms in double precision: they differ
 # only by operation order, so agreement to ~1e-12 relative (plus a tiny absolute floor for entries

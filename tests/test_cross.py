@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from codegen.cross import arm_toolchain_available, cross_build
-from fnnsmc_cg.bundle import CHECKED_IN, preset_controller
+from fnnsmc_cg.export import CHECKED_IN, preset_controller
 from symbolic.errors import CompilerError, ConfigError
 
 GENERATED = Path(__file__).resolve().parents[1] / "generated"

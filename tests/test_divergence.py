@@ -10,9 +10,9 @@ import pytest
 
 from codegen import compile as cg
 from fnnsmc_cg.cli import main
-from fnnsmc_cg.metrics import METRIC_NAMES, compute_metrics, metrics_from_signals
+from fnnsmc_cg.sim.metrics import METRIC_NAMES, compute_metrics, metrics_from_signals
 from fnnsmc_cg.scenarios import get_scenario, scenario_from_dict
-from fnnsmc_cg.simulate import DIVERGED_ERROR, DIVERGED_TORQUE, EXIT_DIVERGED, simulate
+from fnnsmc_cg.sim.simulate import DIVERGED_ERROR, DIVERGED_TORQUE, EXIT_DIVERGED, simulate
 from symbolic.errors import ConfigError
 
 HAVE_CC = cg.compiler_available()

@@ -8,8 +8,9 @@ import pytest
 from numpy.testing import assert_allclose
 
 from symbolic.errors import ConfigError
-from symbolic.fnn import (MAX_FNN_INSTRUCTIONS, MAX_RULES, FNNConfig, estimate_size, evenly_spaced_centres,
-                          fnn_functions, membership_expr, output_expr, rule_matrix, rules_expr, widths_for_overlap)
+from symbolic.control.fnn import (MAX_FNN_INSTRUCTIONS, MAX_RULES, FNNConfig, estimate_size, evenly_spaced_centres,
+                                  fnn_functions, membership_expr, output_expr, rule_matrix, rules_expr,
+                                  widths_for_overlap)
 
 # Element-wise products and exponentials of O(1) numbers in double precision: agreement to a few
 # ulps is expected; 1e-12 relative leaves room for different operation orders.

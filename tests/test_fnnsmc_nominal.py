@@ -1,6 +1,6 @@
 """nominal="matrix"|"rnea"|"auto" in the FNN-SMC, SMC and CT controllers (issue 11, item 5).
 
-The recursive Newton-Euler form (symbolic/rnea.py) must give the same step as the inlined
+The recursive Newton-Euler form (symbolic/model/rnea.py) must give the same step as the inlined
 matrices, for both compensations; "auto" must keep the paper arm's exact expressions (its
 generated C is byte-identical) and pick the recursions for a derived arm with n >= 3.
 """
@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from symbolic.baselines import CTGains, ct_controller, smc_controller
-from symbolic.controller import NOMINAL_FORMS, RNEA_MIN_JOINTS, resolve_nominal, step_call
+from symbolic.control.baselines import CTGains, ct_controller, smc_controller
+from symbolic.control.controller import NOMINAL_FORMS, RNEA_MIN_JOINTS, resolve_nominal, step_call
 from symbolic.errors import ConfigError, ModelError
-from symbolic.fnn import FNNConfig, evenly_spaced_centres, widths_for_overlap
-from symbolic.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller
-from symbolic.robot import Friction, RobotModel, paper_arm, paper_arm_printed, planar_arm, puma560
+from symbolic.control.fnn import FNNConfig, evenly_spaced_centres, widths_for_overlap
+from symbolic.control.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller
+from symbolic.model.robot import Friction, RobotModel, paper_arm, paper_arm_printed, planar_arm, puma560
 
 # The two forms evaluate the same torque by different double operations (spatial recursions against
 # expanded trigonometric polynomials): a few ulps of the largest term, 1e-11 relative to

@@ -7,12 +7,13 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from symbolic.baselines import smc_controller
-from symbolic.controller import step_call
+from symbolic.control.baselines import smc_controller
+from symbolic.control.controller import step_call
 from symbolic.errors import ConfigError
-from symbolic.fnn import MAX_FNN_INSTRUCTIONS, FNNConfig, estimate_size, evenly_spaced_centres, widths_for_overlap
-from symbolic.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller
-from symbolic.robot import planar_arm, puma560
+from symbolic.control.fnn import (MAX_FNN_INSTRUCTIONS, FNNConfig, estimate_size, evenly_spaced_centres,
+                                  widths_for_overlap)
+from symbolic.control.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller
+from symbolic.model.robot import planar_arm, puma560
 
 N6 = 6
 
@@ -163,7 +164,7 @@ def test_full_compensation_with_an_exact_model_tracks_with_the_fnn_nearly_idle()
     with "paper", whose FNN must learn f(x) of (16) and cannot at Theta_w = 10.
     """
     from fnnsmc_cg import presets, scenarios
-    from fnnsmc_cg.simulate import simulate
+    from fnnsmc_cg.sim.simulate import simulate
 
     net = presets.paper_fnnsmc_network()
     g = presets.paper_fnnsmc_gains(net)
@@ -195,7 +196,7 @@ def test_vector_gamma_with_the_default_robust_gain_warns_the_chain_is_not_covere
     import warnings
 
     from fnnsmc_cg import presets
-    from symbolic.fnnsmc import FNNSMCWarning
+    from symbolic.control.fnnsmc import FNNSMCWarning
 
     with pytest.warns(FNNSMCWarning, match=r"robust_gain: min\(k_r\) = 2.5059 N m is below max\(gamma\) eta = 5.0118"):
         presets.paper_fnnsmc_gains(gamma=(0.001, 0.002))

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from codegen.fuzz import fuzzer_available, run_fuzzer
-from fnnsmc_cg.bundle import preset_controller
+from fnnsmc_cg.export import preset_controller
 from symbolic.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -6,7 +6,8 @@ import pytest
 
 from fnnsmc_cg import cli
 from fnnsmc_cg import linearize as L
-from symbolic import linear, robot
+from symbolic.control import linear
+from symbolic.model import robot
 from symbolic.errors import ConfigError, ModelError
 from tolerances import ROUNDOFF_RTOL
 

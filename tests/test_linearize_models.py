@@ -8,8 +8,10 @@ import pytest
 
 from fnnsmc_cg import linearize as L
 from fnnsmc_cg import presets
-from symbolic import linear, paper_data, robot
-from symbolic.controller import step_call
+from symbolic.control import linear
+from symbolic import paper_data
+from symbolic.model import robot
+from symbolic.control.controller import step_call
 from closed_form import paper_G, paper_M, paper_parameters
 from tolerances import ROUNDOFF_RTOL
 

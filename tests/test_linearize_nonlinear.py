@@ -9,7 +9,7 @@ import pytest
 
 from fnnsmc_cg import linearize as L
 from fnnsmc_cg import presets
-from fnnsmc_cg.robots import resolve_robot
+from fnnsmc_cg.robot_formats import resolve_robot
 from symbolic.errors import ConfigError
 
 # control.linearize differentiates by forward differences with eps = 1e-6: its Jacobians carry an

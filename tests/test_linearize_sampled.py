@@ -35,7 +35,7 @@ def test_discrete_controller_redone_at_other_Ts_equals_rebuilt_preset():
 
 def test_pid_unstable_in_nonlinear_simulation_above_max_Ts():
     """The linear bound on Ts shows in the nonlinear sampled loop (sign friction, RK4 plant)."""
-    from fnnsmc_cg.simulate import simulate
+    from fnnsmc_cg.sim.simulate import simulate
 
     Ts_max = L.max_stable_Ts(L.linearize_loop("pid", [0.0, 0.0], "none"))
     errs = {}

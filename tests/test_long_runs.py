@@ -10,7 +10,7 @@ import pytest
 
 from codegen import compile as cg
 from fnnsmc_cg import presets
-from fnnsmc_cg.simulate import simulate
+from fnnsmc_cg.sim.simulate import simulate
 
 pytestmark = pytest.mark.skipif(not cg.compiler_available(), reason="no C compiler: 600 s in the VM take minutes")
 
@@ -67,7 +67,7 @@ def _table() -> None:
     """Print the README's 600 s table: every controller in every scenario, backend c, logged."""
     import time
 
-    from fnnsmc_cg.metrics import compute_metrics
+    from fnnsmc_cg.sim.metrics import compute_metrics
     print("| scenario | controller | max \\|e\\| [rad] | max \\|e\\|, last 300 s | max \\|tau\\| [N m] | adaptive norm, max "
           "| integrator at 600 s | wall [s] |")
     print("|---|---|---|---|---|---|---|---|")

@@ -1,4 +1,4 @@
-"""Tests of symbolic.lyapunov: the machine-checked Lyapunov proof of Theorem 1 (Section III.B).
+"""Tests of symbolic.verify.lyapunov: the machine-checked Lyapunov proof of Theorem 1 (Section III.B).
 
 The counterexample of the printed robust term (20) and the random points of the corrected one
 are re-evaluated here *independently*: Vdot is the complex-step derivative of a NumPy V (23)
@@ -18,14 +18,14 @@ import symbolic
 from closed_form import paper_C as arm_C
 from closed_form import paper_M as arm_M
 from fnnsmc_cg.presets import paper_fnnsmc_gains
-from symbolic import counterexample as X
-from symbolic import lyapunov as L
-from symbolic import lyapunov_common as C
-from symbolic import lyapunov_derivation as D
-from symbolic import lyapunov_full as F
-from symbolic.canonical import is_zero
+from symbolic.verify import counterexample as X
+from symbolic.verify import lyapunov as L
+from symbolic.verify import lyapunov_common as C
+from symbolic.verify import lyapunov_derivation as D
+from symbolic.verify import lyapunov_full as F
+from symbolic.verify.canonical import is_zero
 from symbolic.errors import ConfigError, ModelError
-from symbolic.robot import paper_arm, paper_arm_printed, planar_arm
+from symbolic.model.robot import paper_arm, paper_arm_printed, planar_arm
 #: complex-step derivatives have no subtraction error: the margins of O(1) terms come out with an
 #: absolute error of a few 1e-16; 1e-12 leaves room for the O(10) intermediate terms.
 ATOL_MARGIN = 1e-12
@@ -403,7 +403,7 @@ def test_final_claims_other_bounds(bounds, sym):
 @pytest.mark.slow
 def test_final_claims_with_the_paper_preset(sym):
     """The paper preset's numbers (alpha_w = 100, ...): the printed sign still fails, the corrected holds."""
-    with pytest.raises(ConfigError, match="gains: expected a symbolic.fnnsmc.FNNSMCGains, got dict"):
+    with pytest.raises(ConfigError, match="gains: expected a symbolic.control.fnnsmc.FNNSMCGains, got dict"):
         L.LyapunovBounds.from_gains({"alpha_w": 1.0})
     b = L.LyapunovBounds.from_gains(paper_fnnsmc_gains())
     assert b.alpha_w == paper_fnnsmc_gains().alpha_w
@@ -426,7 +426,7 @@ def test_corrected_and_eps_final_results(results):
 
 
 def test_old_import_paths_are_the_split_modules():
-    """symbolic.lyapunov still exports the names that moved to lyapunov_derivation, counterexample,
+    """symbolic.verify.lyapunov still exports the names that moved to lyapunov_derivation, counterexample,
     lyapunov_common and lyapunov_full."""
     for name in ("LyapunovBounds", "SearchResult", "CEX_MARGIN", "vdot_margin_function", "search_counterexample",
                  "point_vector", "joint_margin_function"):

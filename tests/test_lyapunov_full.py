@@ -1,4 +1,4 @@
-"""Tests of the Lyapunov chain of ``compensation="full"`` with per-joint gains (symbolic.lyapunov_full).
+"""Tests of the Lyapunov chain of ``compensation="full"`` with per-joint gains (symbolic.verify.lyapunov_full).
 
 The per-joint margin is re-evaluated *independently* by tests/test_lyapunov.py's ``margin_numpy``:
 Vdot is the complex-step derivative of a NumPy V (23) with diagonal Theta's along a NumPy closed
@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 
 from fnnsmc_cg.presets import paper_fnnsmc_gains
-from symbolic import lyapunov as L
-from symbolic import lyapunov_derivation as D
-from symbolic import lyapunov_full as F
+from symbolic.verify import lyapunov as L
+from symbolic.verify import lyapunov_derivation as D
+from symbolic.verify import lyapunov_full as F
 from symbolic.errors import ConfigError
-from symbolic.fnn import FNNConfig
-from symbolic.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_torque_expr, fnnsmc_update_expr
-from symbolic.robot import paper_arm
+from symbolic.control.fnn import FNNConfig
+from symbolic.control.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_torque_expr, fnnsmc_update_expr
+from symbolic.model.robot import paper_arm
 from test_lyapunov import ATOL_AGREE, ATOL_MARGIN, RTOL_AGREE, margin_numpy, random_point
 
 FULL_STEPS = [

@@ -6,7 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from fnnsmc_cg.metrics import METRIC_NAMES, compute_metrics, metrics_from_signals
+from fnnsmc_cg.sim.metrics import METRIC_NAMES, compute_metrics, metrics_from_signals
 from symbolic.errors import ConfigError
 from symbolic.jsonable import from_jsonable
 

@@ -2,11 +2,13 @@
 import numpy as np
 import pytest
 
-from fnnsmc_cg import numpy_ref, presets
+from fnnsmc_cg.sim import numpy_ref
+from fnnsmc_cg import presets
 from fnnsmc_cg.scenarios import nominal, payload, scenario_from_dict
-from fnnsmc_cg.simulate import simulate
-from symbolic import paper_data, robot
-from symbolic.controller import PIDGains, pid_controller, step_call
+from fnnsmc_cg.sim.simulate import simulate
+from symbolic import paper_data
+from symbolic.model import robot
+from symbolic.control.controller import PIDGains, pid_controller, step_call
 from symbolic.errors import ConfigError
 
 import closed_form

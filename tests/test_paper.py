@@ -5,15 +5,16 @@ import json
 
 import pytest
 
-from fnnsmc_cg import claims, cli, paper
-from fnnsmc_cg.metrics import METRIC_NAMES
+from fnnsmc_cg.report import claims, paper
+from fnnsmc_cg import cli
+from fnnsmc_cg.sim.metrics import METRIC_NAMES
 from symbolic import paper_data
 from symbolic.errors import ConfigError
 from symbolic.jsonable import NONFINITE
 
 
 def test_paper_reexports_the_claims():
-    # run_paper's scenarios, controllers and claim logic are those of fnnsmc_cg.claims
+    # run_paper's scenarios, controllers and claim logic are those of fnnsmc_cg.report.claims
     assert paper.evaluate_claims is claims.evaluate_claims and paper.Claim is claims.Claim
     assert (paper.SCENARIOS, paper.CONTROLLERS, paper.T_SWITCH) == (claims.SCENARIOS, claims.CONTROLLERS,
                                                                     paper_data.EXTRA_START)
@@ -105,8 +106,8 @@ def test_cli_paper_exits_3_with_one_line_when_a_run_diverged(monkeypatch, capsys
     """A diverged run of the comparison is a result (report column), and the exit code says so."""
     from types import SimpleNamespace
 
-    from fnnsmc_cg import paper
-    from fnnsmc_cg.simulate import EXIT_DIVERGED
+    from fnnsmc_cg.report import paper
+    from fnnsmc_cg.sim.simulate import EXIT_DIVERGED
     ok = SimpleNamespace(diverged=None)
     bad = SimpleNamespace(diverged={"t": 0.25, "reason": "non-finite", "signal": "q"})
     fake = SimpleNamespace(n_files=0, out=tmp_path, timings={"total": 0.0}, claims=[],
@@ -148,7 +149,7 @@ def test_the_figure_jobs_arguments_go_to_the_second_process_by_pickle(tmp_path):
 
     import numpy as np
 
-    from fnnsmc_cg.simulate import simulate
+    from fnnsmc_cg.sim.simulate import simulate
     res = simulate("pid", "nominal", backend="vm", duration=0.1)
     run = paper.PaperRun(out=tmp_path, results={(sc, c): res for sc in paper.SCENARIOS for c in paper.CONTROLLERS})
     specs = paper._figure_specs(run)

@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from fnnsmc_cg import numpy_ref, presets
+from fnnsmc_cg.sim import numpy_ref
+from fnnsmc_cg import presets
 from fnnsmc_cg.scenarios import get_scenario
-from symbolic.closed_loop import closed_loop_sample
-from symbolic.controller import STEP_INPUTS, ParamBuilder, PIDGains, pid_controller, step_call
+from symbolic.control.closed_loop import closed_loop_sample
+from symbolic.control.controller import STEP_INPUTS, ParamBuilder, PIDGains, pid_controller, step_call
 from symbolic.errors import ConfigError
 
 KINDS = ("pid", "af", "fnnsmc", "smc", "ct")

@@ -1,6 +1,6 @@
 """Every front end against independent libraries: Pinocchio (the test extra) and Robotics Toolbox.
 
-* URDF front end: the URDFs of tests/data parsed by ``symbolic.robot.from_urdf`` vs. the same files
+* URDF front end: the URDFs of tests/data parsed by ``symbolic.model.robot.from_urdf`` vs. the same files
   parsed by Pinocchio's own URDF parser (CRBA for M, RNEA for C qdot, G and the inverse dynamics).
 * DH, robot-file and planar front ends: their chain written as URDF (``chain_to_urdf``) and handed
   to Pinocchio, armature set on Pinocchio's model (URDF has none).
@@ -18,9 +18,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from symbolic import paper_data, robot
-from symbolic.robot_file import shipped_robots
-from symbolic.urdf import chain_to_urdf
+from symbolic import paper_data
+from symbolic.model import robot
+from symbolic.model.toml_file import shipped_robots
+from symbolic.model.urdf import chain_to_urdf
 
 pin = pytest.importorskip("pinocchio", reason="Pinocchio is the oracle of these tests: pip install pin")
 
@@ -145,7 +146,7 @@ def _from_rtb(r, name):
 
 # Corke's Puma 560 and Stanford inertias break the triangle inequality (lumped rotor terms): the
 # warning is right and beside the point here
-@pytest.mark.filterwarnings("ignore::symbolic.chain.RobotModelWarning")
+@pytest.mark.filterwarnings("ignore::symbolic.model.chain.RobotModelWarning")
 @pytest.mark.parametrize("model_name", ["Puma560", "Stanford", "Panda"])
 def test_dh_front_end_matches_robotics_toolbox(model_name):
     rtb = pytest.importorskip("roboticstoolbox", reason="Robotics Toolbox is optional: pip install roboticstoolbox-python")

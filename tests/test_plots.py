@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from fnnsmc_cg import plots
-from fnnsmc_cg.simulate import simulate
+from fnnsmc_cg.report import plots
+from fnnsmc_cg.sim.simulate import simulate
 from symbolic.errors import ConfigError
 
 
@@ -106,7 +106,7 @@ def test_bad_input(results, call, match):
 def test_envelope_keeps_the_ends_and_every_buckets_extremes_in_time_order():
     import numpy as np
 
-    from fnnsmc_cg.plots import envelope
+    from fnnsmc_cg.report.plots import envelope
     x = np.arange(10003.0)
     y = np.sin(x / 7.0) + np.random.default_rng(0).normal(size=x.size)
     y[17] = np.nan
@@ -127,7 +127,7 @@ def test_save_png_renders_envelopes_but_leaves_the_lines_data_and_style(tmp_path
     import numpy as np
     from matplotlib.figure import Figure
 
-    from fnnsmc_cg.plots import save_png
+    from fnnsmc_cg.report.plots import save_png
     fig = Figure(figsize=(4, 2))
     ax = fig.add_subplot(1, 1, 1)
     t = np.linspace(0, 10, 20000)

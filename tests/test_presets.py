@@ -4,7 +4,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from fnnsmc_cg import presets
-from symbolic.controller import Controller, step_call
+from symbolic.control.controller import Controller, step_call
 from symbolic.errors import ConfigError, ModelError
 
 KINDS = {"pid": "pid", "af": "af", "fnnsmc": "fnnsmc", "smc": "smc", "ct": "ct", "fnnsmc_printed": "fnnsmc"}

@@ -1,4 +1,4 @@
-"""Property checks of Section II (eqs. 2-5) and the printed-vs-derived comparison (symbolic.properties)."""
+"""Property checks of Section II (eqs. 2-5) and the printed-vs-derived comparison (symbolic.verify.properties)."""
 import math
 import time
 
@@ -8,9 +8,9 @@ import pytest
 
 from closed_form import paper_M, paper_parameters
 from symbolic import paper_data
-from symbolic import properties as P
-from symbolic import robot
-from symbolic import skew as S
+from symbolic.verify import properties as P
+from symbolic.model import robot
+from symbolic.verify import skew as S
 from symbolic.errors import ConfigError, ModelError
 
 ARMS = {
@@ -435,7 +435,7 @@ def test_P1_symmetry_is_exact_beyond_the_canonical_budget(general6):
 
 
 # ---------------------------------------------------------------------------------------------
-# the proof strategies of P2 one by one (symbolic.skew)
+# the proof strategies of P2 one by one (symbolic.verify.skew)
 
 def test_skew_strategies_one_by_one():
     arm = robot.paper_arm()

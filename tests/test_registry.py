@@ -9,7 +9,7 @@ from fnnsmc_cg import presets
 from fnnsmc_cg.cli import build_parser, main
 from fnnsmc_cg.registry import Entry, Registry
 from fnnsmc_cg.scenarios import SCENARIOS
-from symbolic.controller import PIDGains, pid_controller
+from symbolic.control.controller import PIDGains, pid_controller
 from symbolic.errors import ConfigError, ModelError
 
 
@@ -44,7 +44,7 @@ def test_cli_help_is_generated_from_the_registries():
 
 
 def _pd(Ts: float = presets.TS, name: str = "paper_pd"):
-    """A PD controller: the PID builder of symbolic/controller.py with Ki = 0."""
+    """A PD controller: the PID builder of symbolic/control/controller.py with Ki = 0."""
     return pid_controller(PIDGains(Kp=presets.PID_GAINS["Kp"], Ki=(0.0, 0.0), Kd=presets.PID_GAINS["Kd"], Ts=Ts),
                           name=name)
 

@@ -1,9 +1,9 @@
-"""Recursive Newton-Euler (symbolic/rnea.py) against the matrix form of the RobotModel.
+"""Recursive Newton-Euler (symbolic/model/rnea.py) against the matrix form of the RobotModel.
 
 Every product of the recursions (``M a + C(q, v) w + G``, the two-velocity Christoffel ``C``,
 ``1/2 v^T M v``, the composite-rigid-body ``M``, the forward dynamics by CRBA + LDL^T and by ABA)
-is compared with the model's inlined ``M``, Christoffel ``C`` and ``G`` (symbolic/robot.py, from
-the energies of symbolic/chain.py) at random points, on revolute arms (planar, Puma 560, UR5,
+is compared with the model's inlined ``M``, Christoffel ``C`` and ``G`` (symbolic/model/robot.py, from
+the energies of symbolic/model/chain.py) at random points, on revolute arms (planar, Puma 560, UR5,
 Panda), prismatic joints (SCARA; a skew-axis arm with a rotated base, tilted gravity, full
 inertia tensors and armatures).  ``Mdot - 2C`` is checked skew-symmetric from the recursions
 alone (Property 2, eq. 3).
@@ -15,11 +15,12 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from symbolic import rnea as R
-from symbolic.chain import Body, Joint, SerialChain, rpy_matrix, transform
+from symbolic.model import rnea as R
+from symbolic.model.chain import Body, Joint, SerialChain, rpy_matrix, transform
 from symbolic.errors import ConfigError, ModelError
-from symbolic.robot import Friction, from_chain, load_robot_file, paper_arm, paper_arm_printed, planar_arm, puma560
-from symbolic.robot_file import shipped_robots
+from symbolic.model.robot import (Friction, from_chain, load_robot_file, paper_arm, paper_arm_printed, planar_arm,
+                                  puma560)
+from symbolic.model.toml_file import shipped_robots
 
 # The recursions and the energy-derived matrices evaluate the same quantities by different
 # double-precision operations (O(n) spatial products against expanded trigonometric polynomials):

@@ -4,9 +4,9 @@ import functools
 import numpy as np
 import pytest
 
-from symbolic import robot
+from symbolic.model import robot
 from symbolic import paper_data
-from symbolic.chain import RobotModelWarning
+from symbolic.model.chain import RobotModelWarning
 from symbolic.errors import ModelError
 
 from closed_form import paper_F, paper_MCG
@@ -269,7 +269,7 @@ def test_out_of_range_values_name_the_argument_and_the_range(call, match):
 
 
 def test_the_largest_accepted_values_give_a_finite_positive_definite_M():
-    from symbolic.chain import MODEL_BOUND
+    from symbolic.model.chain import MODEL_BOUND
 
     arm = robot.planar_arm([MODEL_BOUND] * 3, [MODEL_BOUND] * 3, gravity=(0.0, -MODEL_BOUND))
     M = arm.eval_M([0.3, -0.2, 0.1])

@@ -1,4 +1,4 @@
-"""Robot description files (symbolic/robot_file.py), the shipped robots, and P1-P4 for every front end."""
+"""Robot description files (symbolic/model/toml_file.py), the shipped robots, and P1-P4 for every front end."""
 import importlib.util
 import math
 import time
@@ -8,11 +8,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from symbolic import properties as P
-from symbolic import robot
-from symbolic.chain import chain_poses
+from symbolic.verify import properties as P
+from symbolic.model import robot
+from symbolic.model.chain import chain_poses
 from symbolic.errors import ModelError
-from symbolic.robot_file import DH_KEYS, JOINT_KEYS, ROBOTS_DIR, TOP_KEYS, read_robot_file, shipped_robots
+from symbolic.model.toml_file import DH_KEYS, JOINT_KEYS, ROBOTS_DIR, TOP_KEYS, read_robot_file, shipped_robots
 
 DATA = Path(__file__).resolve().parent / "data"
 
@@ -157,7 +157,7 @@ def test_ur5_file_kinematics_equal_the_ur5_urdf():
     base_link is the DH base turned by pi about z), and the DH frames are fixed quarter turns of the URDF link
     frames - the rotations the ur5.toml inertias were carried through."""
     pytest.importorskip("yourdfpy", reason="the URDF parser is an optional extra: pip install fnnsmc-cg[urdf]")
-    from symbolic.urdf import urdf_chain
+    from symbolic.model.urdf import urdf_chain
 
     dh = robot.load_robot_file(shipped_robots()["ur5"]).chain
     ur, _ = urdf_chain(DATA / "ur5.urdf")

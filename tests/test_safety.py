@@ -15,11 +15,12 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from fnnsmc_cg import numpy_ref, presets
+from fnnsmc_cg.sim import numpy_ref
+from fnnsmc_cg import presets
 from fnnsmc_cg.scenarios import get_scenario
-from symbolic.controller import STATE_CHECK_RTOL, SafetyLimits, step_call
+from symbolic.control.controller import STATE_CHECK_RTOL, SafetyLimits, step_call
 from symbolic.errors import ConfigError
-from symbolic.robot import planar_arm
+from symbolic.model.robot import planar_arm
 
 from test_params import KINDS, preset
 
@@ -198,7 +199,7 @@ def test_pairwise_sumsqr_and_the_tree_folds():
     import itertools
 
     import casadi as ca
-    from symbolic.controller import _all, _any, pairwise_sumsqr
+    from symbolic.control.controller import _all, _any, pairwise_sumsqr
 
     x = ca.SX.sym("x", 7)
     f = ca.Function("f", [x], [pairwise_sumsqr(x), _all(x), _any(x)])

@@ -1,13 +1,13 @@
-"""The shared sampling / refinement / certificate helpers (symbolic.sampling)."""
+"""The shared sampling / refinement / certificate helpers (symbolic.verify.sampling)."""
 import math
 
 import casadi as ca
 import numpy as np
 import pytest
 
-from symbolic import robot
-from symbolic import sampling as S
-from symbolic.canonical import flatten, to_polys
+from symbolic.model import robot
+from symbolic.verify import sampling as S
+from symbolic.verify.canonical import flatten, to_polys
 from symbolic.errors import ConfigError
 
 

@@ -10,10 +10,11 @@ from codegen import compile as cg
 from fnnsmc_cg import presets
 from fnnsmc_cg.cli import main
 from fnnsmc_cg.scenarios import get_scenario
-from fnnsmc_cg.simulate import SimulationResult, simulate
-from symbolic import paper_data, robot
-from symbolic.closed_loop import closed_loop_sample
-from symbolic.controller import step_call
+from fnnsmc_cg.sim.simulate import SimulationResult, simulate
+from symbolic import paper_data
+from symbolic.model import robot
+from symbolic.control.closed_loop import closed_loop_sample
+from symbolic.control.controller import step_call
 from symbolic.errors import ConfigError, ModelError
 from symbolic.jsonable import NONFINITE
 
@@ -212,7 +213,7 @@ def test_cli_json_csv_plot(tmp_path, capsys):
     doc = json.loads(j.read_text())
     assert {"controller", "scenario", "backend", "metrics", "diverged"} <= set(doc) and doc["diverged"] is None
     assert (doc["controller"], doc["scenario"], doc["backend"]) == ("fnnsmc", "disturbance", backend)
-    from fnnsmc_cg.metrics import METRIC_NAMES
+    from fnnsmc_cg.sim.metrics import METRIC_NAMES
     assert set(doc["metrics"]) == set(METRIC_NAMES)
     for name, vals in doc["metrics"].items():
         # the one JSON rule: numbers, or "inf" / "-inf" / "nan" for the non-finite ones (never null)
@@ -253,14 +254,14 @@ def test_progress_per_chunk():
     assert calls == [(100, 250), (200, 250), (250, 250)]
     import io
 
-    from fnnsmc_cg.simulate import _ProgressLine
+    from fnnsmc_cg.sim.simulate import _ProgressLine
     buf = io.StringIO()
     simulate("pid", "nominal", backend="vm", duration=0.2, chunk=100, progress=_ProgressLine(after=0.0, stream=buf))
     assert buf.getvalue().splitlines() == ["simulate: 100/200 samples (50%)", "simulate: 200/200 samples (100%)"]
 
 
 def test_every_backend_has_one_run_function():
-    from fnnsmc_cg import simulate as sim
+    from fnnsmc_cg.sim import simulate as sim
     assert tuple(sim._BACKEND_RUNS) == sim.BACKENDS
     assert len(set(sim._BACKEND_RUNS.values())) == len(sim.BACKENDS)
 

@@ -6,8 +6,8 @@ import pytest
 
 from codegen import compile as cg
 from fnnsmc_cg import presets
-from fnnsmc_cg import simulate as sim
-from fnnsmc_cg.metrics import METRIC_NAMES, MetricsStream, compute_metrics
+from fnnsmc_cg.sim import simulate as sim
+from fnnsmc_cg.sim.metrics import METRIC_NAMES, MetricsStream, compute_metrics
 from symbolic.errors import ConfigError
 
 HAVE_CC = cg.compiler_available()
@@ -40,7 +40,7 @@ def test_stream_matches_signals_on_odd_chunks():
     t = np.arange(N) * Ts
     e = 0.02 * np.exp(-t)[:, None] * rng.standard_normal((N, 2))
     tau = rng.standard_normal((N, 2))
-    from fnnsmc_cg.metrics import metrics_from_signals
+    from fnnsmc_cg.sim.metrics import metrics_from_signals
     for w in (None, (0.1005, 0.7), (0.5, None)):
         st = MetricsStream(2, N, Ts, window=w, hold=0.05)
         for a in range(0, N, 61):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fnnsmc_cg import cli
-from fnnsmc_cg.sweep import BLOCK, SweepSpec, draw_run, parse_range, quantile_table, run_sweep
+from fnnsmc_cg.sim.sweep import BLOCK, SweepSpec, draw_run, parse_range, quantile_table, run_sweep
 from symbolic.errors import ConfigError
 
 #: Short runs: the compiled loop is the one of a 10 s sweep (the chunk does not depend on the length).
@@ -84,7 +84,7 @@ def test_cli_sweep_two_controllers_writes_table_csv_plot(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_plot_sweep_one_series_per_controller_against_payload():
-    from fnnsmc_cg.sweep import SweepResult, plot_sweep
+    from fnnsmc_cg.sim.sweep import SweepResult, plot_sweep
     rng = np.random.default_rng(0)
     kept = {c: {"payload": rng.uniform(0, 5, 6), "rms_error[0]": rng.uniform(0.01, 0.1, 6),
                 "rms_error[1]": np.r_[np.nan, rng.uniform(0.01, 0.1, 5)]} for c in ("fnnsmc", "pid")}
@@ -116,7 +116,7 @@ def test_cli_sweep_bad_input_is_one_line_exit_2(argv, match, capsys, tmp_path):
 
 
 def test_quantile_table_lists_every_controller_and_metric():
-    from fnnsmc_cg.sweep import SweepResult
+    from fnnsmc_cg.sim.sweep import SweepResult
     q = {"q05": 1.0, "q50": 2.0, "q95": 3.0, "max": 4.0}
     res = SweepResult(spec=SweepSpec(("a", "b"), runs=5), table={"a": {"diverged": 1, "rms_error[0]": q},
                                                                  "b": {"diverged": 0, "rms_error[0]": q}},

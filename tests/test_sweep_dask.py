@@ -1,8 +1,9 @@
 """fnnsmc-cg sweep on dask.distributed: a LocalCluster gives the local executor's CSV bit for bit."""
 import pytest
 
-from fnnsmc_cg import cli, sweep
-from fnnsmc_cg.sweep import SweepSpec, run_sweep
+from fnnsmc_cg import cli
+from fnnsmc_cg.sim import sweep
+from fnnsmc_cg.sim.sweep import SweepSpec, run_sweep
 
 distributed = pytest.importorskip("distributed", reason="dask.distributed is not installed (extra [distributed])")
 

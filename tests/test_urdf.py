@@ -1,4 +1,4 @@
-"""The URDF front end (symbolic/urdf.py, robot.from_urdf): structure, merging rules and errors.
+"""The URDF front end (symbolic/model/urdf.py, robot.from_urdf): structure, merging rules and errors.
 
 Tests that parse a URDF are marked slow: importing the parser (yourdfpy, which imports trimesh
 and scipy) alone takes about 3 s.  The numerical comparison with Pinocchio is tests/test_pinocchio.py.
@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 
 from closed_form import paper_F, paper_MCG
-from symbolic import paper_data, robot
-from symbolic.chain import rpy_matrix
+from symbolic import paper_data
+from symbolic.model import robot
+from symbolic.model.chain import rpy_matrix
 from symbolic.errors import ModelError
-from symbolic.urdf import URDF_EXTRA, c_name, chain_to_urdf, matrix_rpy
+from symbolic.model.urdf import URDF_EXTRA, c_name, chain_to_urdf, matrix_rpy
 
 DATA = Path(__file__).resolve().parent / "data"
 RTOL, ATOL = 1e-12, 1e-12     # see test_chain.py
@@ -125,7 +126,7 @@ def test_panda_needs_a_tip_and_locks_the_fingers():
 @pytest.mark.slow
 def test_chain_to_urdf_round_trip_through_the_parser(tmp_path):
     _need_parser()
-    dh = robot.load_robot_file(Path(robot.__file__).parent / "robots" / "scara.toml")
+    dh = robot.load_robot_file(Path(robot.__file__).parent / "shipped" / "scara.toml")
     path = tmp_path / "scara.urdf"
     path.write_text(chain_to_urdf(dh.chain))
     back = robot.from_urdf(path, friction=None, name="scara_back")

@@ -8,10 +8,10 @@ import subprocess
 import numpy as np
 import pytest
 
-from fnnsmc_cg import presets, robots, scenarios, tuning
-from fnnsmc_cg.bundle import build_robot_bundle
+from fnnsmc_cg import presets, robot_formats as robots, scenarios, tuning
+from fnnsmc_cg.export import build_robot_bundle
 from fnnsmc_cg.cli import main
-from symbolic import robot
+from symbolic.model import robot
 from symbolic.errors import ConfigError, ModelError
 
 
@@ -188,8 +188,8 @@ def test_paper_gains_refuse_another_joint_count():
 
 @pytest.mark.slow
 def test_model_fnnsmc_tracks_the_paper_arm():
-    from fnnsmc_cg.metrics import compute_metrics
-    from fnnsmc_cg.simulate import simulate
+    from fnnsmc_cg.sim.metrics import compute_metrics
+    from fnnsmc_cg.sim.simulate import simulate
 
     m = compute_metrics(simulate(tuning.model_fnnsmc(robot.paper_arm(), 1e-3, name="pa_model"), "nominal"))
     # measured 0.0095 / 0.0210 rad (README "Default gains from the model"); the paper preset gives 0.0237 / 0.0160
@@ -197,7 +197,7 @@ def test_model_fnnsmc_tracks_the_paper_arm():
 
 
 def test_numpy_reference_refuses_what_it_does_not_implement():
-    from fnnsmc_cg.numpy_ref import numpy_controller
+    from fnnsmc_cg.sim.numpy_ref import numpy_controller
 
     c = presets.get_controller("fnnsmc", compensation="full", name="pf")
     with pytest.raises(ConfigError, match=r"backend: the 'numpy' FNN-SMC reference .* got compensation = 'full'"):
@@ -235,7 +235,7 @@ def test_six_joint_bundle_c_loop_equals_python_simulation(tmp_path):
     """
     if shutil.which("make") is None:
         pytest.skip("make is not installed")
-    from fnnsmc_cg.simulate import simulate
+    from fnnsmc_cg.sim.simulate import simulate
 
     controller = "fnnsmc"
     build_robot_bundle("ur5", controller).write(tmp_path)

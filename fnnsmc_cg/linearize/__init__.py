@@ -1,7 +1,7 @@
 """Linearised closed-loop analysis with python-control: poles, margins, sensitivities, sampling.
 
 The plant (1) and the controller step are linearised by exact CasADi Jacobians
-(:mod:`symbolic.linear`) and wrapped as named ``control.StateSpace`` objects
+(:mod:`symbolic.control.linear`) and wrapped as named ``control.StateSpace`` objects
 (:mod:`~fnnsmc_cg.linearize.models`):
 
 * plant: states ``q[i], qdot[i]``, inputs ``tau[i]`` (and ``De[i]``), outputs ``q[i]`` (and ``qdot[i]``);
@@ -51,21 +51,24 @@ The modules, one topic each (every public name is re-exported here):
 """
 from __future__ import annotations
 
-from .disturbance import (FIT_DELAY, NUISANCE_HARMONICS, PREDICTION_SCENARIO, SPREAD_POINTS, DisturbancePrediction,
-                          TrajectorySpread, disturbance_gain, predict_disturbance, prediction_term, sinusoid_amplitude,
-                          trajectory_spread)
-from .margins import (MARGIN_GRID, JointMargins, Sensitivity, Tracking, broken_loop, closed_loop_poles, damping,
-                      disk_margins, frequency_response, input_loop, joint_margins, sensitivity, to_db,
-                      tracking_bandwidth)
-from .models import (ALONG_POINTS, CONTROLLER_CHOICES, FEEDBACK_SIGN, FRICTION_CHOICES, LOOP_CONVENTION,
-                     REFERENCE_PERIOD, ROBUST_CHOICES, LinearLoop, closed_labels, closed_matrices, controller_ss,
-                     default_scenario, linear_plant, linear_plant_along, linearize_loop, linearize_loop_along,
-                     parse_at, plant_model, plant_ss, robust_slope, zoh)
-from .nonlinear import closed_loop_system, equilibrium
-from .plots import plot_bode, plot_nyquist, plot_overview, plot_poles, plot_sensitivity, save_overview, save_plots
-from .report import linearization_report_section
-from .sampled import discrete_loop, max_stable_Ts, sampled_delay_margin, spectral_radius
-from .summary import add_arguments, cli_linearize, loop_summary, parse_gains
+from fnnsmc_cg.linearize.disturbance import (FIT_DELAY, NUISANCE_HARMONICS, PREDICTION_SCENARIO, SPREAD_POINTS,
+                                             DisturbancePrediction, TrajectorySpread, disturbance_gain,
+                                             predict_disturbance, prediction_term, sinusoid_amplitude,
+                                             trajectory_spread)
+from fnnsmc_cg.linearize.margins import (MARGIN_GRID, JointMargins, Sensitivity, Tracking, broken_loop,
+                                         closed_loop_poles, damping, disk_margins, frequency_response, input_loop,
+                                         joint_margins, sensitivity, to_db, tracking_bandwidth)
+from fnnsmc_cg.linearize.models import (ALONG_POINTS, CONTROLLER_CHOICES, FEEDBACK_SIGN, FRICTION_CHOICES,
+                                        LOOP_CONVENTION, REFERENCE_PERIOD, ROBUST_CHOICES, LinearLoop, closed_labels,
+                                        closed_matrices, controller_ss, default_scenario, linear_plant,
+                                        linear_plant_along, linearize_loop, linearize_loop_along, parse_at, plant_model,
+                                        plant_ss, robust_slope, zoh)
+from fnnsmc_cg.linearize.nonlinear import closed_loop_system, equilibrium
+from fnnsmc_cg.linearize.plots import (plot_bode, plot_nyquist, plot_overview, plot_poles, plot_sensitivity,
+                                       save_overview, save_plots)
+from fnnsmc_cg.linearize.report import linearization_report_section
+from fnnsmc_cg.linearize.sampled import discrete_loop, max_stable_Ts, sampled_delay_margin, spectral_radius
+from fnnsmc_cg.linearize.summary import add_arguments, cli_linearize, loop_summary, parse_gains
 
 __all__ = [
     # models

@@ -18,10 +18,10 @@ import numpy as np
 
 from symbolic.errors import ConfigError, check_choice, check_finite, check_positive, check_vector
 
-from ..scenarios import Scenario, get_scenario
-from .models import (ROBUST_CHOICES, LinearLoop, _get_controller, _has_robust_log, _preset_model,
-                     _reference_period, default_scenario, linearize_loop, linearize_loop_along)
-from .sampled import max_stable_Ts
+from fnnsmc_cg.scenarios import Scenario, get_scenario
+from fnnsmc_cg.linearize.models import (ROBUST_CHOICES, LinearLoop, _get_controller, _has_robust_log, _preset_model,
+                                        _reference_period, default_scenario, linearize_loop, linearize_loop_along)
+from fnnsmc_cg.linearize.sampled import max_stable_Ts
 
 __all__ = [
     "PREDICTION_SCENARIO",
@@ -318,7 +318,7 @@ def predict_disturbance(controller="pid", *, at=None, friction: str = "none", ro
         ``gamma eta`` and its describing-function gain ``~ 4 gamma eta / (pi |s|)`` is small against Kp.
         Controllers without a robust term always use ``keep``.
     simulation : object with ``t``, ``q``, ``q_des`` (N, n) arrays, optional
-        A nonlinear run of ``scenario`` (e.g. ``fnnsmc_cg.simulate.simulate(...)``); its
+        A nonlinear run of ``scenario`` (e.g. ``fnnsmc_cg.sim.simulate.simulate(...)``); its
         ``e = q_des - q`` gives ``simulated`` by :func:`sinusoid_amplitude`.
     t_fit : (float, float or None), optional
         Fit window [s] (default from :data:`FIT_DELAY` after the switch-on, 5 s for the paper's

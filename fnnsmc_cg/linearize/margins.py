@@ -15,8 +15,8 @@ import numpy as np
 
 from symbolic.errors import ConfigError, check_positive
 
-from .models import LinearLoop, _names, zoh
-from .sampled import discrete_loop, sampled_delay_margin
+from fnnsmc_cg.linearize.models import LinearLoop, _names, zoh
+from fnnsmc_cg.linearize.sampled import discrete_loop, sampled_delay_margin
 
 __all__ = [
     "to_db",

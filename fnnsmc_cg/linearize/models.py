@@ -1,6 +1,6 @@
 """Linear models: the plant (1) and a controller step as ``control.StateSpace``, and the closed loop.
 
-The plant and the controller step are linearised by exact CasADi Jacobians (:mod:`symbolic.linear`)
+The plant and the controller step are linearised by exact CasADi Jacobians (:mod:`symbolic.control.linear`)
 and wrapped as named state-space systems; :class:`LinearLoop` holds both and their interconnection
 at one operating point (:func:`linearize_loop`) or at points along a reference
 (:func:`linearize_loop_along`).  The analyses of a loop live in the sibling modules.
@@ -15,16 +15,17 @@ from functools import cached_property, lru_cache
 import control
 import numpy as np
 
-from symbolic import linear, paper_data
-from symbolic.controller import Controller
+from symbolic.control import linear
+from symbolic import paper_data
+from symbolic.control.controller import Controller
 from symbolic.errors import (ConfigError, ModelError, check_choice, check_finite, check_model, check_positive,
                              check_vector)
 from symbolic.errors import _has_non_number
-from symbolic.robot import RobotModel
+from symbolic.model.robot import RobotModel
 
-from .. import presets
-from ..robots import resolve_robot
-from ..scenarios import get_scenario
+from fnnsmc_cg import presets
+from fnnsmc_cg.robot_formats import resolve_robot
+from fnnsmc_cg.scenarios import get_scenario
 
 __all__ = [
     "FRICTION_CHOICES",
@@ -181,7 +182,7 @@ def _get_controller(controller) -> Controller:
 
 def plant_ss(lin: linear.PlantLinearization, *, outputs: str = "q", disturbance: bool = False,
              name: str = "plant") -> control.StateSpace:
-    """Wrap a :class:`~symbolic.linear.PlantLinearization` as a named ``control.StateSpace``.
+    """Wrap a :class:`~symbolic.control.linear.PlantLinearization` as a named ``control.StateSpace``.
 
     Parameters
     ----------
@@ -246,7 +247,7 @@ def linear_plant(model: RobotModel, q, qdot=None, tau=None, *, outputs: str = "q
     ------
     ModelError
         ``model`` is not a RobotModel, sign friction, bad shapes, or a moving point without ``tau``
-        (:func:`symbolic.linear.linearize_plant`).
+        (:func:`symbolic.control.linear.linearize_plant`).
     ConfigError
         Bad ``outputs``.
     """

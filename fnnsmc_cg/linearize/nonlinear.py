@@ -29,10 +29,10 @@ import casadi as ca
 import control
 import numpy as np
 
-from symbolic.controller import step_call
+from symbolic.control.controller import step_call
 from symbolic.errors import ConfigError, check_instance, check_positive
 
-from .models import LinearLoop, _robust_names, closed_labels
+from fnnsmc_cg.linearize.models import LinearLoop, _robust_names, closed_labels
 
 __all__ = ["closed_loop_system", "equilibrium"]
 

@@ -13,8 +13,9 @@ import numpy as np
 
 from symbolic.errors import ConfigError, check_positive
 
-from .margins import broken_loop, closed_loop_poles, frequency_response, joint_margins, sensitivity, to_db
-from .models import LinearLoop
+from fnnsmc_cg.linearize.margins import (broken_loop, closed_loop_poles, frequency_response, joint_margins, sensitivity,
+                                         to_db)
+from fnnsmc_cg.linearize.models import LinearLoop
 
 __all__ = ["plot_bode", "plot_nyquist", "plot_sensitivity", "plot_poles", "plot_overview", "save_overview",
            "save_plots"]

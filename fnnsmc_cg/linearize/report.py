@@ -16,15 +16,18 @@ import numpy as np
 from symbolic import paper_data
 from symbolic.errors import ConfigError, check_choice
 
-from .. import simulate as _simulation
-from ..scenarios import get_scenario
-from .disturbance import (FIT_DELAY, PREDICTION_SCENARIO, SPREAD_POINTS, _other_frequencies, _reference_frequencies,
-                          _switched_term, predict_disturbance, trajectory_spread)
-from .margins import MARGIN_GRID, closed_loop_poles, damping, joint_margins, sensitivity, to_db, tracking_bandwidth
-from .models import (ALONG_POINTS, CONTROLLER_CHOICES, FRICTION_CHOICES, REFERENCE_PERIOD, LinearLoop,
-                     _get_controller, _has_robust_log, _preset_model, linearize_loop, parse_at, plant_model)
-from .plots import save_overview
-from .sampled import max_stable_Ts
+from fnnsmc_cg.sim import simulate as _simulation
+from fnnsmc_cg.scenarios import get_scenario
+from fnnsmc_cg.linearize.disturbance import (FIT_DELAY, PREDICTION_SCENARIO, SPREAD_POINTS, _other_frequencies,
+                                             _reference_frequencies, _switched_term, predict_disturbance,
+                                             trajectory_spread)
+from fnnsmc_cg.linearize.margins import (MARGIN_GRID, closed_loop_poles, damping, joint_margins, sensitivity, to_db,
+                                         tracking_bandwidth)
+from fnnsmc_cg.linearize.models import (ALONG_POINTS, CONTROLLER_CHOICES, FRICTION_CHOICES, REFERENCE_PERIOD,
+                                        LinearLoop, _get_controller, _has_robust_log, _preset_model, linearize_loop,
+                                        parse_at, plant_model)
+from fnnsmc_cg.linearize.plots import save_overview
+from fnnsmc_cg.linearize.sampled import max_stable_Ts
 
 __all__ = ["linearization_report_section"]
 
@@ -223,7 +226,7 @@ def linearization_report_section(*, controllers: Sequence[str] = CONTROLLER_CHOI
         ``q_des``, and ``state_final`` for the learned FNN parameters); missing ones are run with
         ``simulate``.
     simulate : callable, optional
-        ``simulate(name) -> result``; default ``fnnsmc_cg.simulate.simulate(name, "disturbance",
+        ``simulate(name) -> result``; default ``fnnsmc_cg.sim.simulate.simulate(name, "disturbance",
         backend="vm")``.
     plot_dir : path, optional
         Where to write the plots (:func:`~fnnsmc_cg.linearize.plots.save_plots`); they are linked

@@ -14,7 +14,7 @@ import numpy as np
 
 from symbolic.errors import ConfigError, check_positive
 
-from .models import LinearLoop, zoh
+from fnnsmc_cg.linearize.models import LinearLoop, zoh
 
 __all__ = ["discrete_loop", "spectral_radius", "max_stable_Ts", "sampled_delay_margin"]
 

@@ -14,15 +14,16 @@ import numpy as np
 from symbolic.errors import ConfigError, check_choice, check_scalar
 from symbolic.jsonable import write_json
 
-from .. import presets
-from ..robots import resolve_robot
-from ..scenarios import get_scenario
-from .disturbance import PREDICTION_SCENARIO, SPREAD_POINTS, disturbance_gain, prediction_term, trajectory_spread
-from .margins import MARGIN_GRID, damping, joint_margins, sensitivity, tracking_bandwidth
-from .models import (CONTROLLER_CHOICES, FRICTION_CHOICES, LinearLoop, _has_robust_log, default_scenario,
-                     linearize_loop, parse_at, robust_slope)
-from .plots import save_plots
-from .sampled import max_stable_Ts
+from fnnsmc_cg import presets
+from fnnsmc_cg.robot_formats import resolve_robot
+from fnnsmc_cg.scenarios import get_scenario
+from fnnsmc_cg.linearize.disturbance import (PREDICTION_SCENARIO, SPREAD_POINTS, disturbance_gain, prediction_term,
+                                             trajectory_spread)
+from fnnsmc_cg.linearize.margins import MARGIN_GRID, damping, joint_margins, sensitivity, tracking_bandwidth
+from fnnsmc_cg.linearize.models import (CONTROLLER_CHOICES, FRICTION_CHOICES, LinearLoop, _has_robust_log,
+                                        default_scenario, linearize_loop, parse_at, robust_slope)
+from fnnsmc_cg.linearize.plots import save_plots
+from fnnsmc_cg.linearize.sampled import max_stable_Ts
 
 __all__ = ["loop_summary", "parse_gains", "cli_linearize", "add_arguments"]
 
@@ -218,8 +219,8 @@ def _print_summary(summary: dict, loop: LinearLoop, discrete: bool) -> None:
 
 def add_arguments(lz) -> None:
     """Declare the options of ``fnnsmc-cg linearize`` on the argparse parser ``lz``."""
-    from ..cli import robot_help
-    from ..presets import CONTROLLERS, LINEARIZED
+    from fnnsmc_cg.cli import robot_help
+    from fnnsmc_cg.presets import CONTROLLERS, LINEARIZED
     lz.add_argument("--controller", default="pid",
                     help=f"{CONTROLLERS.help(LINEARIZED)} (default: pid)")
     lz.add_argument("--at", default=None, metavar="q1,q2,...", help="operating point [rad] (default: zeros)")
@@ -293,7 +294,7 @@ def cli_linearize(args) -> int:
     """``fnnsmc-cg linearize``: print poles, damping, margins (and write JSON / plots).
 
     ``args``: ``controller`` (pid | fnnsmc), ``robot`` (None: the paper arm; else
-    :func:`fnnsmc_cg.robots.resolve_robot`, with the controller's default gains from the model),
+    :func:`fnnsmc_cg.robot_formats.resolve_robot`, with the controller's default gains from the model),
     ``Ts`` (None: 1 ms), ``gain`` (list of ``NAME=VALUE`` or None, :func:`parse_gains`),
     ``scenario`` (None: ``disturbance`` on the paper arm, ``sine`` on another; its switched-on
     sinusoid is the predicted disturbance, its reference the along-trajectory analysis), ``at``

@@ -1,0 +1,441 @@
+"""The ``fnnsmc-cg`` command line: ``check``, ``codegen``, ``simulate``, ``linearize``, ``paper``, ``bench``, ``sweep``.
+
+Each sub-command's work and options live in its own module (``checks``, ``bundle``, ``simulate``,
+``linearize``, ``paper``, ``benchmark``, ``sweep``: ``add_arguments(parser)`` and
+``cli_<command>(args)``, registered in :data:`_HANDLERS`); this module parses the arguments, checks every option that can be
+checked before any work (output paths and their extensions, empty values, option conflicts) and
+turns the toolkit's errors into one line on stderr (no traceback).
+
+Exit codes: 0 success; 2 bad input or a failed read/write (one line naming the option or key);
+:data:`EXIT_INTERRUPTED` (130) after Ctrl-C (one line); :data:`EXIT_BROKEN_PIPE` (141) when
+stdout was closed by its reader (``fnnsmc-cg simulate ... | head -1``: nothing printed, as a shell
+reports a command ended by SIGPIPE); a sub-command may return its own documented code.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import errno
+import importlib
+import os
+import stat
+import sys
+import warnings
+from pathlib import Path
+
+from symbolic.errors import CompilerError, ConfigError, ModelError
+
+__all__ = ["main", "build_parser", "check_output_path", "check_no_empty_values", "output_option", "names_file",
+           "robot_help", "choices_text", "EXIT_USAGE", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE"]
+
+#: Exit code of bad input and of a failed read or write (one line on stderr).
+EXIT_USAGE = 2
+#: Exit code after Ctrl-C (128 + SIGINT, what a shell reports for a command ended by Ctrl-C).
+EXIT_INTERRUPTED = 130
+#: Exit code when stdout was closed by its reader (128 + SIGPIPE, what a shell reports for a
+#: command ended by SIGPIPE); nothing is printed.
+EXIT_BROKEN_PIPE = 141
+
+#: sub-command -> (module, handler function, help); the module also has ``add_arguments(parser)``.
+_HANDLERS = {
+    "check": ("fnnsmc_cg.checks", "cli_check",
+              "machine-check the model properties, the printed equations and the Lyapunov proof"),
+    "codegen": ("fnnsmc_cg.export", "cli_codegen", "write the embedded C bundle"),
+    "simulate": ("fnnsmc_cg.sim.simulate", "cli_simulate", "closed-loop simulation of one controller in one scenario"),
+    "linearize": ("fnnsmc_cg.linearize", "cli_linearize", "linearised closed-loop analysis with python-control"),
+    "paper": ("fnnsmc_cg.report.paper", "cli_paper",
+              "the main job: checks, code generation, the paper's comparison and report"),
+    "bench": ("fnnsmc_cg.timing", "cli_bench", "time the controller step, the closed loop and the build, side by side"),
+    "sweep": ("fnnsmc_cg.sim.sweep", "cli_sweep", "Monte Carlo robustness sweep over plant variations and initial states"),
+}
+
+
+#: sub-command -> {option: "file" | "dir" | ("file", extensions)}: output paths checked before any
+#: work is done; a file option with extensions (lower case, with the dot) must end in one of them.
+_OUTPUTS = {
+    "check": {"json": "file"},
+    "simulate": {"json": "file", "csv": "file", "plot": ("file", (".png",))},
+    "linearize": {"json": "file", "plot": "dir"},
+    "codegen": {"out": "dir"},
+    "paper": {"out": "dir"},
+    "bench": {"json": "file"},
+    "sweep": {"out": "dir"},
+}
+
+
+def check_output_path(option: str, path, kind: str, extensions=None) -> Path:
+    """Check that an output path can be written before the command does any work.
+
+    An output path the command can write: a file in an existing, writable directory (if the file
+    exists, a regular file: outputs are written to a temporary name and renamed over it, so a
+    device such as ``/dev/full`` or a FIFO is refused), or a directory that exists or can be
+    created (its nearest existing ancestor is a writable directory).
+
+    Parameters
+    ----------
+    option : str
+        The option's name without dashes (``"json"``, ``"out"``), used in the message.
+    path : str or path-like
+        The path given on the command line.
+    kind : {"file", "dir"}
+        Whether the option names a file or a directory.
+    extensions : sequence of str, optional
+        For a file: the accepted suffixes, lower case with the dot (``(".png",)``); None: any.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path`` as a Path (nothing is created).
+
+    Raises
+    ------
+    ConfigError
+        Naming ``--<option>`` and what is wrong with the path (or the accepted extensions).
+    """
+    flag = f"--{option}"
+    if not isinstance(path, (str, os.PathLike)) or str(path) == "":
+        raise ConfigError(f"{flag}: expected a non-empty path, got {path!r}")
+    p = Path(path)
+    if kind == "file":
+        if p.is_dir():
+            raise ConfigError(f"{flag}: expected a file path, got the directory {str(p)!r}")
+        if extensions and p.suffix.lower() not in extensions:
+            raise ConfigError(f"{flag}: expected a file name ending in {' or '.join(extensions)}, got {str(p)!r}")
+        if p.exists() and not p.is_file():
+            what = _file_kind(p)
+            raise ConfigError(f"{flag}: expected a regular file (outputs are written to a temporary name and "
+                              f"renamed over it), got the {what} {str(p)!r}")
+        parent = p.parent
+        if not parent.is_dir():
+            why = "does not exist" if not parent.exists() else "is not a directory"
+            raise ConfigError(f"{flag}: expected a file in an existing directory, but {str(parent)!r} {why}")
+        if not os.access(parent, os.W_OK):
+            raise ConfigError(f"{flag}: cannot write into the directory {str(parent)!r}")
+        return p
+    if p.exists() and not p.is_dir():
+        raise ConfigError(f"{flag}: expected a directory, got the {_file_kind(p)} {str(p)!r}")
+    anc = p if p.exists() else next((a for a in p.absolute().parents if a.exists()), None)
+    if anc is None or not anc.is_dir():
+        raise ConfigError(f"{flag}: cannot create the directory {str(p)!r}: {str(anc)!r} is not a directory")
+    if not os.access(anc, os.W_OK):
+        raise ConfigError(f"{flag}: cannot write into the directory {str(anc)!r}")
+    return p
+
+
+def _file_kind(p: Path) -> str:
+    """``"file"``, ``"character device"``, ``"FIFO"``, ... of an existing path (for messages)."""
+    mode = p.stat().st_mode
+    for test, name in ((stat.S_ISREG, "file"), (stat.S_ISCHR, "character device"), (stat.S_ISBLK, "block device"),
+                       (stat.S_ISFIFO, "FIFO"), (stat.S_ISSOCK, "socket")):
+        if test(mode):
+            return name
+    return "special file"
+
+
+def _outputs(command: str) -> dict:
+    """``{option: (kind, extensions)}`` of a sub-command, from :data:`_OUTPUTS`."""
+    spec = {}
+    for option, kind in _OUTPUTS.get(command, {}).items():
+        spec[option] = (kind, None) if isinstance(kind, str) else (kind[0], tuple(kind[1]))
+    return spec
+
+
+def _flags(parser: argparse.ArgumentParser) -> dict:
+    """``{dest: "--option"}`` of a parser's optional arguments (the first long spelling)."""
+    out = {}
+    for action in parser._actions:  # argparse has no public accessor for its actions
+        longs = [o for o in action.option_strings if o.startswith("--")]
+        if longs and action.dest not in out:
+            out[action.dest] = longs[0]
+    return out
+
+
+def check_no_empty_values(args: argparse.Namespace, flags: dict) -> None:
+    """Reject an option given an empty string (``--preset ''``): no option of ``fnnsmc-cg`` means
+    "the default" by an empty value, so it is an error, not the default.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments.
+    flags : dict
+        ``{dest: "--option"}`` of the sub-command's options.
+
+    Raises
+    ------
+    ConfigError
+        Naming the option.
+    """
+    for dest, flag in flags.items():
+        value = getattr(args, dest, None)
+        if isinstance(value, str) and value.strip() == "":
+            raise ConfigError(f"{flag}: expected a non-empty value, got {value!r}")
+
+
+def output_option(filename, outputs: dict):
+    """The output option (``"--json"``) a failed file operation belongs to, or None.
+
+    A file belongs to a file option when it is that file or one of the temporary names it is
+    written to first (``.<name>.*`` in the same directory), and to a directory option when it is
+    inside that directory or inside its staging directory (``.<name>.*`` beside it).
+
+    Parameters
+    ----------
+    filename : str, path-like or None
+        ``OSError.filename``.
+    outputs : dict
+        ``{option: path}`` of the output options given.
+
+    Returns
+    -------
+    str or None
+        ``"--<option>"``.
+    """
+    if filename is None:
+        return None
+    try:
+        f = Path(os.fsdecode(filename)).absolute()
+    except (TypeError, ValueError):
+        return None
+    for option, (path, kind) in outputs.items():
+        p = Path(path).absolute()
+        if kind == "file":
+            if f == p or (f.parent == p.parent and f.name.startswith(f".{p.name}.")):
+                return f"--{option}"
+        elif f == p or p in f.parents or any(a.name.startswith(f".{p.name}.") for a in (f, *f.parents)):
+            return f"--{option}"
+    return None
+
+
+@contextlib.contextmanager
+def names_file(path):
+    """``with names_file(path):`` an ``OSError`` raised inside without a file name gets ``path``
+    (a full disk fails in ``write()``, which names no file), so the CLI can name the option.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file being written.
+    """
+    try:
+        yield
+    except OSError as err:
+        if err.filename is None:
+            err.filename = os.fspath(path)
+        raise
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, no usage dump
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(2)
+
+
+def choices_text(registry) -> str:
+    """``"a, b or c"`` from a registry's public names (for help texts)."""
+    names = registry.names()
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " or " + names[-1]
+
+
+def robot_help() -> str:
+    """The help text of a ``--robot`` option: the registered names, a robot file or a URDF."""
+    from fnnsmc_cg.presets import ROBOTS
+    return f"{choices_text(ROBOTS)}, a robot file (.toml) or a URDF (.urdf)"
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser of ``fnnsmc-cg`` with its sub-commands.
+
+    Each sub-command's options are declared by ``add_arguments(parser)`` in the module that
+    handles it (:data:`_HANDLERS`); the names the options accept and their help come from the
+    registries (:data:`fnnsmc_cg.presets.ROBOTS`, :data:`~fnnsmc_cg.presets.CONTROLLERS`,
+    :data:`fnnsmc_cg.scenarios.SCENARIOS`).
+
+    Parameters
+    ----------
+    only : str, optional
+        A sub-command: only its module is imported and only its options are declared (the
+        others are listed without options), so ``fnnsmc-cg check`` does not import
+        python-control; None (default): every sub-command complete.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        Parser with the required sub-commands of :data:`_HANDLERS`; its errors print one line to
+        stderr and exit with code 2.
+    """
+    p = _Parser(prog="fnnsmc-cg", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for command, (module, _func, help_text) in _HANDLERS.items():
+        parser = sub.add_parser(command, help=help_text)
+        if only is None or command == only:  # import only the module of the command that runs
+            importlib.import_module(module).add_arguments(parser)
+    return p
+
+
+#: sub-command -> {option: the options it cannot be given with} (dests, as in ``args``).
+_CONFLICTS = {
+    "check": {"list_models": ("robot", "json", "samples")},
+}
+
+_UNSET = object()
+
+#: errno values of a failed write() (which names no file).
+_WRITE_ERRNOS = frozenset(getattr(errno, e) for e in ("ENOSPC", "EDQUOT", "EFBIG", "EIO", "EROFS") if hasattr(errno, e))
+
+
+def _given(parser: argparse.ArgumentParser, argv) -> set:
+    """The dests of the options given on the command line (not left at their defaults): ``argv``
+    parsed again by ``parser`` with every default replaced by a marker."""
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    command = next(a for a in argv if a in sub.choices)
+    saved = {}
+    for action in sub.choices[command]._actions:
+        if action.option_strings and action.dest != "help":
+            saved[action] = action.default
+            action.default = _UNSET
+    try:
+        ns = parser.parse_args(argv)
+    finally:
+        for action, default in saved.items():
+            action.default = default
+    return {dest for dest, value in vars(ns).items() if value is not _UNSET and dest != "command"}
+
+
+def _check_distinct(option: str, path, outputs: dict) -> None:
+    """Two output options may not name one path (the second would overwrite the first)."""
+    here = os.path.realpath(path)
+    for other, (other_path, _kind) in outputs.items():
+        if os.path.realpath(other_path) == here:
+            raise ConfigError(f"--{option}: names the same path as --{other} ({str(path)!r}); give each output its "
+                              "own file")
+
+
+def _check_conflicts(command: str, given: set, flags: dict) -> None:
+    for option, others in _CONFLICTS.get(command, {}).items():
+        if option in given:
+            clash = [flags.get(o, o) for o in others if o in given]
+            if clash:
+                raise ConfigError(f"{flags.get(option, option)}: cannot be combined with {', '.join(clash)} "
+                                  "(it only lists, it runs nothing)")
+
+
+def _say(command, message: str) -> None:
+    prefix = "fnnsmc-cg" if command is None else f"fnnsmc-cg {command}"
+    try:
+        sys.stderr.write(f"{prefix}: {message}\n")
+        sys.stderr.flush()
+    except (OSError, ValueError):  # stderr closed too: nothing left to tell
+        pass
+
+
+def _quiet_stdout() -> None:
+    """After a broken pipe: point stdout at /dev/null so the interpreter's final flush is silent."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # stdout without a file descriptor (a test's capture)
+        pass
+
+
+def main(argv=None) -> int:
+    """Run ``fnnsmc-cg``: parse the arguments, check what can be checked up front, call the sub-command.
+
+    Before the sub-command runs: every output path of :data:`_OUTPUTS` (writable, a regular file or
+    a directory, the right extension, no two options naming one path), no option given an empty
+    string, no conflicting options (:data:`_CONFLICTS`).  The sub-command ``<cmd>`` is handled by ``cli_<cmd>(args)`` in its module;
+    the toolkit's errors (:class:`ModelError`, :class:`ConfigError`, :class:`CompilerError`),
+    ``OSError`` (naming the output option the file belongs to) and the ``ImportError`` of an
+    optional extra that is not installed become one line ``fnnsmc-cg <cmd>: error: ...`` on stderr
+    and exit code 2.  Ctrl-C gives one line and :data:`EXIT_INTERRUPTED`; a closed stdout (a pipe
+    whose reader quit) gives nothing and :data:`EXIT_BROKEN_PIPE`.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments without the program name (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The handler's exit code (0 on success, 3 when a simulation of ``simulate`` or ``paper``
+        diverged: :data:`fnnsmc_cg.sim.simulate.EXIT_DIVERGED`), 2 after bad input, a toolkit error or
+        an ``OSError``, 130 after Ctrl-C, 141 after a broken stdout pipe.
+
+    Raises
+    ------
+    SystemExit
+        Code 2 on bad command-line arguments (one line on stderr, no usage dump).
+    """
+    previous = warnings.formatwarning
+    warnings.formatwarning = _one_line_warning  # a toolkit warning (e.g. a rebuilt cache entry) is one line
+    try:
+        return _main(argv)
+    finally:
+        warnings.formatwarning = previous
+
+
+def _one_line_warning(message, category, filename, lineno, line=None) -> str:
+    """``warnings.formatwarning`` for the CLI: ``fnnsmc-cg: warning: <Category>: <message>`` on one line."""
+    text = str(message).replace("\n", " | ")
+    return f"fnnsmc-cg: warning: {category.__name__}: {text}\n"
+
+
+def _main(argv) -> int:
+    """The body of :func:`main` (see there)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = next((a for a in argv if a in _HANDLERS), None)  # for messages until the arguments are parsed
+    outputs = {}
+    try:
+        parser = build_parser(command)  # only the running command's module is imported (python-control is slow to import)
+        args = parser.parse_args(argv)
+        command = args.command
+        module, func, _help = _HANDLERS[command]
+        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices[command]
+        flags = _flags(sub)
+        check_no_empty_values(args, flags)
+        if command in _CONFLICTS:
+            _check_conflicts(command, _given(parser, argv), flags)
+        for option, (kind, extensions) in _outputs(command).items():
+            if getattr(args, option, None) is not None:
+                check_output_path(option, getattr(args, option), kind, extensions)
+                _check_distinct(option, getattr(args, option), outputs)
+                outputs[option] = (getattr(args, option), kind)
+        handler = getattr(importlib.import_module(module), func)
+        code = int(handler(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's final flush
+        return code
+    except KeyboardInterrupt:
+        _say(command, "interrupted (Ctrl-C)")
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:  # the reader of stdout went away (| head): stop quietly
+        _quiet_stdout()
+        return EXIT_BROKEN_PIPE
+    except (ModelError, ConfigError, CompilerError) as err:
+        msg = str(err).replace("\n", " | ")
+        _say(command, f"error: {msg}")
+        return EXIT_USAGE
+    except RecursionError:  # a structure nested too deeply for Python (the parsers say which key first)
+        _say(command, "error: input nested too deeply (Python's recursion limit)")
+        return EXIT_USAGE
+    except OSError as err:  # a file the command reads or writes: name its option (or the file), one line
+        what = err.strerror or str(err)
+        option = output_option(err.filename, outputs) or output_option(err.filename2, outputs)
+        if option is None and err.filename is None and err.errno in _WRITE_ERRNOS and len(outputs) == 1:
+            option = f"--{next(iter(outputs))}"  # a full disk fails in write(), which names no file
+        if option is not None:
+            path = outputs[option[2:]][0]
+            _say(command, f"error: {option}: cannot write {str(path)!r}: {what}")
+        else:
+            where = f": {err.filename!r}" if err.filename else ""
+            if err.filename is None and outputs:
+                where = " (writing " + " or ".join(f"--{o}" for o in outputs) + ")"
+            _say(command, f"error: {what}{where}")
+        return EXIT_USAGE
+    except ImportError as err:  # an optional extra that is not installed (e.g. the URDF parser): say which
+        _say(command, f"error: {err}")
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
