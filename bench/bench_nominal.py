@@ -51,7 +51,8 @@ from fnnsmc_cg import tuning
 from symbolic.control.baselines import CTGains, ct_controller, smc_controller
 from symbolic.control.fnnsmc import fnnsmc_controller
 from symbolic.model.rnea import forward_dynamics_function
-from symbolic.model.robot import load_robot_file, paper_arm, puma560
+from symbolic.model.robot import paper_arm, puma560
+from symbolic.model.toml_file import load_robot_file
 from symbolic.model.toml_file import shipped_robots
 
 TS = 1e-3

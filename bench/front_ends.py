@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from symbolic.model import robot
+from symbolic.model.urdf import from_urdf
 
 _TESTS = Path(__file__).resolve().parents[1] / "tests" / "test_pinocchio.py"
 
@@ -33,7 +34,7 @@ def main() -> None:
     T = _load_test_module()
     rows = []
     for spec in T.URDFS.values():
-        m = robot.from_urdf(T.DATA / spec["file"], gravity=spec["gravity"], tip=spec.get("tip"), friction=None)
+        m = from_urdf(T.DATA / spec["file"], gravity=spec["gravity"], tip=spec.get("tip"), friction=None)
         pm = T._pin_from_file(T.DATA / spec["file"], spec["gravity"], spec.get("lock", ()))
         rows.append((f"from_urdf {spec['file']}", "Pinocchio", T.max_errors(m, pm)))
     for key, make in T.FRONT_ENDS.items():

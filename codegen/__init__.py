@@ -2,6 +2,10 @@
 
 Imports ``symbolic`` only.
 """
+
+#: Marks this project's package (``fnnsmc_cg`` refuses another project's package of the same name).
+__fnnsmc_cg__ = True
+
 from codegen.bundle import PRECISIONS, Bundle, bundle_sources, kernel_function, write_bundle
 from codegen.compile import (NON_LIBRARY_FLAGS, CacheWarning, verify_library, DEFAULT_FLAGS, STRICT_FLAGS, cache_key,
                              compile_function, compile_library, compiler_available, compiler_version, default_cache_dir,

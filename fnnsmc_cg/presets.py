@@ -7,19 +7,12 @@ corrections" table; each says which measurement chose it (``bench/tune_*.py``).
 from __future__ import annotations
 
 import inspect
-import sys
 from typing import Mapping
-
-if sys.version_info >= (3, 11):  # pragma: no cover - version switch
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 import numpy as np
 
 from symbolic import paper_data as paper
 from symbolic.model import robot
-from symbolic.model.toml_file import shipped_robots
 from symbolic.control.baselines import AFGains, CTGains, af_controller, ct_controller, smc_controller
 from symbolic.control.controller import Controller, PIDGains, SafetyLimits, pid_controller
 from symbolic.errors import ConfigError, ModelError, check_instance, check_int, check_scalar
@@ -28,6 +21,7 @@ from symbolic.control.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controlle
 
 from fnnsmc_cg import tuning
 from fnnsmc_cg.registry import Registry
+from fnnsmc_cg.robot_formats import PAPER_ROBOTS, ROBOTS, resolve_robot
 
 __all__ = [
     "TS",
@@ -76,36 +70,6 @@ SAFETY = SafetyLimits(tau_max=TAU_MAX, e_max=E_MAX)
 #: Section IV.A: Kp = diag[70, 50], Ki = diag[0.5, 0.3], Kd = diag[500, 350] (symbolic.paper_data).
 PID_GAINS = dict(Kp=paper.PID_KP, Ki=paper.PID_KI, Kd=paper.PID_KD)
 
-#: ASSUMPTION: the 3-link planar test arm (masses [kg], lengths [m]); not from the paper.
-_PLANAR3 = dict(masses=[1.5, 1.0, 0.5], lengths=[0.6, 0.5, 0.3], gravity=(0.0, -9.81))
-
-#: The robots every command can name (``--robot NAME``); each builder takes no argument.
-ROBOTS = Registry("model", ModelError)
-ROBOTS.register("paper", "paper arm", robot.paper_arm, "the two-link arm of Table I, derived model")
-ROBOTS.register("paper_payload", "paper arm +2 kg", lambda: robot.paper_arm(payload=paper.PAYLOAD,
-                                                                          name="paper_arm_payload"),
-                "the paper arm with 2 kg added to each link (Sec. IV.B)")
-ROBOTS.register("paper_printed", "paper arm (printed)", robot.paper_arm_printed,
-                "the paper arm with M, C, G exactly as printed (eqs. 30-32)")
-ROBOTS.register("planar3", "planar 3-link", lambda: robot.planar_arm(**_PLANAR3, name="planar3"),
-                "a 3-link planar arm with point masses")
-ROBOTS.register("planar3_rod", "planar 3-link (rods)", lambda: robot.planar_arm(**_PLANAR3, link="rod",
-                                                                               name="planar3_rod"),
-                "a 3-link planar arm with uniform rods")
-ROBOTS.register("puma560", "Puma 560", robot.puma560, "the Puma 560 (standard DH, Corke's parameters)")
-
-
-def _register_shipped() -> None:
-    """The robot files shipped with the toolkit (``symbolic/model/shipped/*.toml``): one entry each, its label
-    and description read from the file (the model is built only when asked for)."""
-    for name, path in shipped_robots().items():
-        with open(path, "rb") as fh:
-            head = tomllib.load(fh)
-        ROBOTS.register(name, head.get("label", name), lambda path=path: robot.load_robot_file(path),
-                        head.get("description", f"robot file {path.name}"))
-
-
-_register_shipped()
 #: The registered robot names (``check --model``).
 MODEL_NAMES = ROBOTS.names()
 
@@ -529,7 +493,6 @@ def get_controller(name: str, /, Ts: float = TS, **options) -> Controller:
 
 
 #: The robots the paper's own presets are for (their controllers keep the nominal paper arm).
-PAPER_ROBOTS = ("paper", "paper_payload", "paper_printed")
 
 
 def controller_for(name: str, robot=None, /, Ts: float = TS, **options) -> Controller:
@@ -561,7 +524,6 @@ def controller_for(name: str, robot=None, /, Ts: float = TS, **options) -> Contr
     """
     if robot is None or (isinstance(robot, str) and robot in PAPER_ROBOTS):
         return get_controller(name, Ts=Ts, **options)
-    from fnnsmc_cg.robot_formats import resolve_robot  # robots imports this module
 
     entry = CONTROLLERS.get(name)
     model = resolve_robot(robot)

@@ -40,7 +40,7 @@ from symbolic.model import robot
 from symbolic.errors import ConfigError, check_c_name, check_choice, is_c_name
 
 from fnnsmc_cg.registry import Registry
-from fnnsmc_cg.robot_formats import ROBOT_SUFFIXES, resolve_robot
+from fnnsmc_cg.robot_formats import is_robot_file, resolve_robot
 
 if sys.version_info >= (3, 11):  # pragma: no cover - version switch
     import tomllib
@@ -949,7 +949,7 @@ def _robot_entry(data: Mapping, n: int, base_dir, q0: tuple = ()) -> tuple:
         if not lo <= q <= hi:
             raise ConfigError(f"q0[{i}]: expected a position within the joint limits [{lo:g}, {hi:g}] of the robot "
                               f"{arm.name!r}, got {q:g}")
-    if Path(spec).suffix.lower() in ROBOT_SUFFIXES:  # a file: kept as its absolute path
+    if is_robot_file(spec):  # a file: kept as its absolute path
         spec = str((Path(spec) if base_dir is None else Path(base_dir) / spec).resolve())
     return spec, tool_mass, tool_com
 

@@ -12,6 +12,10 @@ step for eq. 17 as printed), ``lyapunov_full`` (the same for the ``full`` compen
 URDF and TOML front ends).  Data: ``paper_data`` (every number of the paper); ``errors`` (the
 exception classes and validation helpers); ``jsonable`` (the one JSON encoding).
 """
+
+#: Marks this project's package (``fnnsmc_cg`` refuses another project's package of the same name).
+__fnnsmc_cg__ = True
+
 from symbolic.control.baselines import AFGains, CTGains, af_controller, ct_controller, smc_controller
 from symbolic.verify.canonical import NotPolynomial, is_zero, to_poly
 from symbolic.verify.checkresult import CheckResult
@@ -24,9 +28,10 @@ from symbolic.verify.properties import (check_bounds, check_disturbance, check_i
                                         check_skew_symmetry, compare_printed)
 from symbolic.model.chain import Body, Joint, RobotModelWarning, SerialChain
 from symbolic.verify.lyapunov import lyapunov_checks, lyapunov_full_checks, lyapunov_full_steps, lyapunov_steps
-from symbolic.model.robot import (DHLink, Friction, RobotModel, dh_arm, from_chain, from_urdf, load_robot_file,
+from symbolic.model.robot import (DHLink, Friction, RobotModel, dh_arm, from_chain,
                                   paper_arm, paper_arm_printed, planar_arm, puma560, with_tool_payload)
-from symbolic.model.toml_file import shipped_robots
+from symbolic.model.toml_file import load_robot_file, shipped_robots
+from symbolic.model.urdf import from_urdf
 
 __all__ = [
     "AFGains", "CTGains", "af_controller", "ct_controller", "smc_controller",

@@ -13,6 +13,7 @@ from numbers import Real
 import numpy as np
 
 __all__ = [
+    "MODEL_MARKER",
     "ModelError",
     "ConfigError",
     "CompilerError",
@@ -472,6 +473,11 @@ def check_instance(name: str, value, cls, exc: type[Exception] = ConfigError, wh
     return value
 
 
+#: The class attribute that marks a robot model class (:class:`symbolic.model.robot.RobotModel` sets it
+#: True). :func:`check_model` checks by it, so this bottom-most module imports nothing of the package.
+MODEL_MARKER = "__fnnsmc_robot_model__"
+
+
 def check_model(name: str, value, n: int | None = None):
     """Check that ``value`` is a :class:`~symbolic.model.robot.RobotModel` (with ``n`` joints if given).
 
@@ -497,9 +503,8 @@ def check_model(name: str, value, n: int | None = None):
     ModelError
         Not a RobotModel, or a RobotModel with another joint count.
     """
-    from symbolic.model.robot import RobotModel  # robot imports this module: a lazy import breaks the cycle
-
-    check_instance(name, value, RobotModel, ModelError)
+    if not getattr(type(value), MODEL_MARKER, False):  # by the class's marker: this module imports nothing above it
+        raise ModelError(f"{name}: expected a RobotModel, got {type(value).__name__}")
     if n is not None and value.n != n:
         raise ModelError(f"{name}: expected a RobotModel with {n} joints, got {value.name!r} with {value.n}")
     return value

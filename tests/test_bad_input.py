@@ -228,7 +228,7 @@ API_CASES = [
     (lambda: checks.run_checks("paper", 10 ** 6), ConfigError, r"samples: expected an integer in \[1, 100000\]"),
     (lambda: checks.run_checks("paper", 2.5), ConfigError, r"samples: expected an integer >= 1, got 2\.5"),
     (lambda: checks.run_checks("paper", True), ConfigError, r"samples: expected an integer >= 1, got True"),
-    (lambda: robots.resolve_robot(""), ModelError, r"robot: expected a robot name, a \.toml robot file or a \.urdf"),
+    (lambda: robots.resolve_robot(""), ModelError, r"robot: expected a robot name or a \.toml or \.urdf file"),
     (lambda: robots.resolve_robot("arm.stl"), ModelError, r"robot: expected one of .* or a path to a \.toml or"),
     (lambda: paper.check_paper_duration(1e9), ConfigError, r"duration: expected at most 1e\+07 samples"),
     (lambda: paper.run_paper("/dev/null"), ConfigError, r"out: expected a directory, got the file '/dev/null'"),

@@ -22,6 +22,8 @@ from symbolic import paper_data
 from symbolic.model import robot
 from symbolic.model.toml_file import shipped_robots
 from symbolic.model.urdf import chain_to_urdf
+from symbolic.model.urdf import from_urdf
+from symbolic.model.toml_file import load_robot_file
 
 pin = pytest.importorskip("pinocchio", reason="Pinocchio is the oracle of these tests: pip install pin")
 
@@ -93,7 +95,7 @@ URDFS = {
 def test_urdf_front_end_matches_pinocchio(key):
     pytest.importorskip("yourdfpy", reason="the URDF parser is an optional extra: pip install fnnsmc-cg[urdf]")
     spec = URDFS[key]
-    model = robot.from_urdf(DATA / spec["file"], gravity=spec["gravity"], tip=spec.get("tip"), friction=None)
+    model = from_urdf(DATA / spec["file"], gravity=spec["gravity"], tip=spec.get("tip"), friction=None)
     pm = _pin_from_file(DATA / spec["file"], spec["gravity"], spec.get("lock", ()))
     assert pm.nv == model.n
     err = max_errors(model, pm)
@@ -107,10 +109,10 @@ FRONT_ENDS = {
     "paper_arm (planar)": lambda: robot.paper_arm(friction="none"),
     "planar3_rod": lambda: robot.planar_arm([1.5, 1.0, 0.5], [0.6, 0.5, 0.3], link="rod"),
     "puma560 (standard DH)": robot.puma560,
-    "ur5.toml (standard DH)": lambda: robot.load_robot_file(shipped_robots()["ur5"]).with_friction("none"),
-    "panda.toml (modified DH)": lambda: robot.load_robot_file(shipped_robots()["panda"]).with_friction("none"),
-    "scara.toml (prismatic, armature)": lambda: robot.load_robot_file(shipped_robots()["scara"]).with_friction("none"),
-    "ur5.toml + tool payload": lambda: robot.load_robot_file(shipped_robots()["ur5"]).with_friction("none")
+    "ur5.toml (standard DH)": lambda: load_robot_file(shipped_robots()["ur5"]).with_friction("none"),
+    "panda.toml (modified DH)": lambda: load_robot_file(shipped_robots()["panda"]).with_friction("none"),
+    "scara.toml (prismatic, armature)": lambda: load_robot_file(shipped_robots()["scara"]).with_friction("none"),
+    "ur5.toml + tool payload": lambda: load_robot_file(shipped_robots()["ur5"]).with_friction("none")
     .with_tool_payload(2.0, (0.01, -0.02, 0.05)),
 }
 
@@ -177,7 +179,7 @@ def test_example_robot_data(name, tip):
     path = w.urdf if isinstance(w.urdf, str) else getattr(w, "urdf_path", None)
     if not path or not Path(path).is_file():
         pytest.skip(f"example-robot-data's {name} robot wrapper does not expose its URDF path")
-    model = robot.from_urdf(path, tip=tip, friction=None, name=f"erd_{name}")
+    model = from_urdf(path, tip=tip, friction=None, name=f"erd_{name}")
     pm = w.model
     if pm.nv != model.n:
         extra = [pm.names[j] for j in range(1, pm.njoints) if pm.names[j] not in model.parameters["joint_names"]]

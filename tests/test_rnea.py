@@ -18,7 +18,8 @@ from numpy.testing import assert_allclose
 from symbolic.model import rnea as R
 from symbolic.model.chain import Body, Joint, SerialChain, rpy_matrix, transform
 from symbolic.errors import ConfigError, ModelError
-from symbolic.model.robot import (Friction, from_chain, load_robot_file, paper_arm, paper_arm_printed, planar_arm,
+from symbolic.model.toml_file import load_robot_file
+from symbolic.model.robot import (Friction, from_chain, paper_arm, paper_arm_printed, planar_arm,
                                   puma560)
 from symbolic.model.toml_file import shipped_robots
 

@@ -13,6 +13,8 @@ from symbolic.model import robot
 from symbolic.model.chain import chain_poses
 from symbolic.errors import ModelError
 from symbolic.model.toml_file import DH_KEYS, JOINT_KEYS, ROBOTS_DIR, TOP_KEYS, read_robot_file, shipped_robots
+from symbolic.model.urdf import from_urdf
+from symbolic.model.toml_file import load_robot_file
 
 DATA = Path(__file__).resolve().parent / "data"
 
@@ -35,7 +37,7 @@ def test_shipped_robot_files_parse(name, n, joints, convention):
 
 @pytest.mark.slow
 def test_panda_file_carries_limits_friction_and_flange():
-    arm = robot.load_robot_file(shipped_robots()["panda"])
+    arm = load_robot_file(shipped_robots()["panda"])
     assert arm.tau_max == (87.0,) * 4 + (12.0,) * 3 and arm.q_min[3] == -3.0718 and arm.qdot_max[-1] == 2.61
     assert arm.friction.model == "sign" and arm.friction.coulomb[0] == 0.245 and arm.friction.viscous[5] == 0.0
     np.testing.assert_allclose(arm.chain.tool[:3, 3], [0.0, 0.0, 0.107], atol=0)
@@ -43,7 +45,7 @@ def test_panda_file_carries_limits_friction_and_flange():
 
 
 def test_scara_gravity_acts_on_the_prismatic_joint_only():
-    arm = robot.load_robot_file(shipped_robots()["scara"])
+    arm = load_robot_file(shipped_robots()["scara"])
     G = arm.eval_G([0.3, -0.5, 0.1, 0.7])
     # alpha2 = pi turns z2 downwards: the quill's variable grows downwards, gravity pulls it along +q3
     np.testing.assert_allclose(G, [0.0, 0.0, -(1.0 + 0.5) * 9.81, 0.0], rtol=1e-12, atol=1e-12)
@@ -112,21 +114,21 @@ _ROW = "[[dh]]\nd = 0.1\na = 0.5\nalpha = 0.0\nmass = 1.0\n"
 def test_bad_robot_files_name_the_key(tmp_path, text, match):
     p = _write(tmp_path, text)
     with pytest.raises(ModelError, match=match if match else "arm.toml: not valid TOML"):
-        robot.load_robot_file(p)
+        load_robot_file(p)
 
 
 def test_unreadable_file(tmp_path):
     with pytest.raises(ModelError, match="path: could not read the robot file"):
-        robot.load_robot_file(tmp_path / "missing.toml")
+        load_robot_file(tmp_path / "missing.toml")
     with pytest.raises(ModelError, match="path: could not read the robot file .*Is a directory"):
-        robot.load_robot_file(tmp_path)
+        load_robot_file(tmp_path)
     binary = tmp_path / "bin.toml"
     binary.write_bytes(b'name = "a"\n\xff\xfe\n')
     with pytest.raises(ModelError, match=r"bin.toml: not valid TOML: not UTF-8 text \(invalid start byte at byte 11\)"):
-        robot.load_robot_file(binary)
+        load_robot_file(binary)
     with pytest.raises(ModelError, match=r"path: expected a robot file of at most 1000000 bytes, got a larger one "
                                          r"'/dev/zero'"):
-        robot.load_robot_file("/dev/zero")
+        load_robot_file("/dev/zero")
 
 
 def test_keys_are_documented():
@@ -141,8 +143,8 @@ def test_chain_form_file_equals_the_dh_form(tmp_path):
     chain = ('name = "two_chain"\n[[joint]]\nname = "shoulder"\naxis = [0, 0, 1]\nmass = 2.0\ncom = [0.3, 0.0, 0.0]\n'
              'inertia = [0.001, 0.06, 0.06]\n[[joint]]\nname = "elbow"\nxyz = [0.6, 0.0, 0.0]\nmass = 1.0\n'
              'com = [0.2, 0.0, 0.0]\ninertia = [[0.001, 0, 0], [0, 0.0134, 0], [0, 0, 0.0134]]\narmature = 0.09\n')
-    a = robot.load_robot_file(_write(tmp_path, dh, "dh.toml"))
-    b = robot.load_robot_file(_write(tmp_path, chain, "chain.toml"))
+    a = load_robot_file(_write(tmp_path, dh, "dh.toml"))
+    b = load_robot_file(_write(tmp_path, chain, "chain.toml"))
     assert [j.name for j in b.chain.joints] == ["shoulder", "elbow"]
     q, qd = np.array([0.4, -1.1]), np.array([0.7, 0.2])
     # 1e-12: the same physics through two frame conventions (O(1) numbers)
@@ -159,7 +161,7 @@ def test_ur5_file_kinematics_equal_the_ur5_urdf():
     pytest.importorskip("yourdfpy", reason="the URDF parser is an optional extra: pip install fnnsmc-cg[urdf]")
     from symbolic.model.urdf import urdf_chain
 
-    dh = robot.load_robot_file(shipped_robots()["ur5"]).chain
+    dh = load_robot_file(shipped_robots()["ur5"]).chain
     ur, _ = urdf_chain(DATA / "ur5.urdf")
     q = ca.SX.sym("q", 6)
     f = ca.Function("f", [q], [ca.horzcat(*[ca.horzcat(Rb, pb) for (_, _, Rb, pb) in chain_poses(c, q)])
@@ -201,16 +203,16 @@ def _expressions_model():
 def _front_ends():
     out = {
         "planar (paper_arm)": robot.paper_arm,
-        "robot file, standard DH + prismatic + armature (scara)": lambda: robot.load_robot_file(shipped_robots()["scara"]),
-        "robot file, standard DH, 6 joints (ur5)": lambda: robot.load_robot_file(shipped_robots()["ur5"]),
-        "robot file, modified DH, 7 joints (panda)": lambda: robot.load_robot_file(shipped_robots()["panda"]),
+        "robot file, standard DH + prismatic + armature (scara)": lambda: load_robot_file(shipped_robots()["scara"]),
+        "robot file, standard DH, 6 joints (ur5)": lambda: load_robot_file(shipped_robots()["ur5"]),
+        "robot file, modified DH, 7 joints (panda)": lambda: load_robot_file(shipped_robots()["panda"]),
         "from_expressions": _expressions_model,
     }
     # The URDF front end once (its UR5 and Panda equal the robot files' to 1e-14 against Pinocchio,
     # tests/test_pinocchio.py, so their P1-P4 would repeat the two rows above at 13-16 s each); the
     # Puma 560 and the tool payload are checked in tests/test_properties.py and tests/test_pinocchio.py.
     if importlib.util.find_spec("yourdfpy") is not None:      # optional extra; importing it here costs ~3 s
-        out["URDF, prismatic + fixed links"] = lambda: robot.from_urdf(DATA / "prismatic_fixed.urdf")
+        out["URDF, prismatic + fixed links"] = lambda: from_urdf(DATA / "prismatic_fixed.urdf")
     return out
 
 

@@ -16,6 +16,8 @@ from symbolic.model import robot
 from symbolic.model.chain import rpy_matrix
 from symbolic.errors import ModelError
 from symbolic.model.urdf import URDF_EXTRA, c_name, chain_to_urdf, matrix_rpy
+from symbolic.model.urdf import from_urdf
+from symbolic.model.toml_file import load_robot_file
 
 DATA = Path(__file__).resolve().parent / "data"
 RTOL, ATOL = 1e-12, 1e-12     # see test_chain.py
@@ -26,13 +28,13 @@ RTOL, ATOL = 1e-12, 1e-12     # see test_chain.py
 
 def test_missing_file_is_a_model_error():
     with pytest.raises(ModelError, match="path: expected an existing URDF file"):
-        robot.from_urdf(DATA / "no_such.urdf")
+        from_urdf(DATA / "no_such.urdf")
 
 
 def test_missing_parser_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "yourdfpy", None)        # import yourdfpy -> ImportError
     with pytest.raises(ImportError, match=r"pip install fnnsmc-cg\[urdf\]"):
-        robot.from_urdf(DATA / "paper_arm.urdf")
+        from_urdf(DATA / "paper_arm.urdf")
     assert URDF_EXTRA == "pip install fnnsmc-cg[urdf]"
 
 
@@ -64,7 +66,7 @@ def _need_parser():
 @pytest.mark.slow
 def test_paper_arm_urdf_matches_closed_form_with_its_friction():
     _need_parser()
-    arm = robot.from_urdf(DATA / "paper_arm.urdf", gravity=(0.0, -paper_data.GRAVITY, 0.0))
+    arm = from_urdf(DATA / "paper_arm.urdf", gravity=(0.0, -paper_data.GRAVITY, 0.0))
     assert arm.name == "paper_arm" and arm.joint_types == "RR" and arm.q_min is None and arm.qdot_max is None
     assert arm.friction.coulomb == paper_data.COULOMB and arm.friction.model == "sign"
     rng = np.random.default_rng(9)
@@ -80,14 +82,14 @@ def test_paper_arm_urdf_matches_closed_form_with_its_friction():
 @pytest.mark.slow
 def test_ur5_structure_limits_and_tip():
     _need_parser()
-    arm = robot.from_urdf(DATA / "ur5.urdf")
+    arm = from_urdf(DATA / "ur5.urdf")
     assert arm.n == 6 and arm.name == "ur5" and arm.friction.model == "none"
     assert arm.parameters["joint_names"][0] == "shoulder_pan_joint" and arm.parameters["joint_names"][-1] == "wrist_3_joint"
     assert arm.tau_max == (150.0, 150.0, 150.0, 28.0, 28.0, 28.0) and arm.qdot_max[0] == 3.15
     assert arm.q_min[2] == pytest.approx(-3.14159265359, abs=0) and arm.q_max[0] == pytest.approx(6.28318530718, abs=0)
     np.testing.assert_array_equal(arm.chain.tool, np.eye(4))
     # tip = tool0 (a fixed frame beyond the last joint): same dynamics, the flange moves to tool0
-    arm0 = robot.from_urdf(DATA / "ur5.urdf", tip="tool0", name="ur5_tool0")
+    arm0 = from_urdf(DATA / "ur5.urdf", tip="tool0", name="ur5_tool0")
     np.testing.assert_allclose(arm0.chain.tool[:3, 3], [0.0, 0.0823, 0.0], atol=1e-15)
     q = np.linspace(-1, 1, 6)
     np.testing.assert_allclose(arm0.eval_M(q), arm.eval_M(q), rtol=RTOL, atol=ATOL)
@@ -96,7 +98,7 @@ def test_ur5_structure_limits_and_tip():
 @pytest.mark.slow
 def test_prismatic_fixed_merging_and_friction():
     _need_parser()
-    arm = robot.from_urdf(DATA / "prismatic_fixed.urdf")
+    arm = from_urdf(DATA / "prismatic_fixed.urdf")
     ch = arm.chain
     assert ch.joint_types == "RPRR" and [j.name for j in ch.joints] == ["yaw", "lift", "elbow", "wrist"]
     # base and column never move (before the first joint); camera merges into the turret, the spacer into
@@ -113,23 +115,23 @@ def test_prismatic_fixed_merging_and_friction():
 def test_panda_needs_a_tip_and_locks_the_fingers():
     _need_parser()
     with pytest.raises(ModelError, match=r"tip: the moving joints do not form one chain .*panda_finger_joint"):
-        robot.from_urdf(DATA / "panda.urdf")
-    arm = robot.from_urdf(DATA / "panda.urdf", tip="panda_hand")
+        from_urdf(DATA / "panda.urdf")
+    arm = from_urdf(DATA / "panda.urdf", tip="panda_hand")
     assert arm.n == 7 and arm.joint_types == "R" * 7
     # hand and fingers merged into link 7
     np.testing.assert_allclose(arm.chain.bodies[-1].mass, 0.735522 + 0.73 + 2 * 0.015, rtol=1e-14)
     assert arm.tau_max == (87.0,) * 4 + (12.0,) * 3
     with pytest.raises(ModelError, match="joint 'panda_finger_joint2': mimic joints are not supported"):
-        robot.from_urdf(DATA / "panda.urdf", tip="panda_rightfinger")
+        from_urdf(DATA / "panda.urdf", tip="panda_rightfinger")
 
 
 @pytest.mark.slow
 def test_chain_to_urdf_round_trip_through_the_parser(tmp_path):
     _need_parser()
-    dh = robot.load_robot_file(Path(robot.__file__).parent / "shipped" / "scara.toml")
+    dh = load_robot_file(Path(robot.__file__).parent / "shipped" / "scara.toml")
     path = tmp_path / "scara.urdf"
     path.write_text(chain_to_urdf(dh.chain))
-    back = robot.from_urdf(path, friction=None, name="scara_back")
+    back = from_urdf(path, friction=None, name="scara_back")
     assert back.joint_types == "RRPR"
     rng = np.random.default_rng(10)
     for _ in range(5):
@@ -197,4 +199,4 @@ def _write(tmp_path, body, name="t.urdf"):
 def test_urdf_errors_name_the_element(tmp_path, body, kwargs, match):
     _need_parser()
     with pytest.raises(ModelError, match=match):
-        robot.from_urdf(_write(tmp_path, body), **kwargs)
+        from_urdf(_write(tmp_path, body), **kwargs)

@@ -239,8 +239,8 @@ def choices_text(registry) -> str:
 
 def robot_help() -> str:
     """The help text of a ``--robot`` option: the registered names, a robot file or a URDF."""
-    from fnnsmc_cg.presets import ROBOTS
-    return f"{choices_text(ROBOTS)}, a robot file (.toml) or a URDF (.urdf)"
+    from fnnsmc_cg.robot_formats import robot_spec_help
+    return robot_spec_help()
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:

@@ -14,7 +14,7 @@ a fixed ``tool`` transform from the last body's frame to the flange.
 the potential energy over a chain; :func:`symbolic.model.robot.from_chain` turns them into a
 :class:`~symbolic.model.robot.RobotModel` (C from the Christoffel symbols, so Property 2, eq. 3, holds).
 The standard and modified Denavit-Hartenberg tables (:func:`symbolic.model.robot.dh_arm`), URDF
-(:func:`symbolic.model.robot.from_urdf`) and robot files (:mod:`symbolic.model.toml_file`) all build one.
+(:func:`symbolic.model.urdf.from_urdf`) and robot files (:mod:`symbolic.model.toml_file`) all build one.
 
 This module imports no other front end and no RobotModel: it is the bottom of the robot layer.
 """

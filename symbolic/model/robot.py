@@ -11,7 +11,7 @@ gradient of the potential energy.  Three families of arms:
 * :func:`dh_arm` - general serial arms with revolute and prismatic joints from standard or modified
   Denavit-Hartenberg parameters, each link with mass, centre of mass, inertia tensor and optional
   motor (armature) inertia (Corke's conventions);
-* :func:`from_urdf` - a serial chain out of a URDF file (optional extra ``fnnsmc-cg[urdf]``);
+* :func:`symbolic.model.urdf.from_urdf` - a serial chain out of a URDF file (optional extra ``fnnsmc-cg[urdf]``);
 * :func:`from_chain` - any :class:`~symbolic.model.chain.SerialChain`, the one internal form the
   front ends above compile to (:mod:`symbolic.model.chain`), and :meth:`RobotModel.from_expressions`
   for M, C, G typed in by the user;
@@ -56,8 +56,6 @@ __all__ = [
     "puma560",
     "dh_chain",
     "from_chain",
-    "from_urdf",
-    "load_robot_file",
     "with_tool_payload",
     "christoffel_C",
     "MODEL_KINDS",
@@ -171,7 +169,7 @@ class RobotModel:
     """A manipulator model: symbolic matrices and the named CasADi Functions built from them.
 
     Built by the front ends (:func:`paper_arm`, :func:`planar_arm`, :func:`dh_arm`,
-    :func:`from_urdf`, :func:`from_chain`, :func:`symbolic.model.toml_file.load_robot_file`) or from
+    :func:`symbolic.model.urdf.from_urdf`, :func:`from_chain`, :func:`symbolic.model.toml_file.load_robot_file`) or from
     user expressions with :meth:`from_expressions`; direct construction is validated the same way.
 
     Attributes
@@ -203,6 +201,8 @@ class RobotModel:
     joint_types : str
         One letter per joint, ``R`` revolute or ``P`` prismatic (default all ``R``, or the chain's).
     """
+
+    __fnnsmc_robot_model__ = True  # symbolic.errors.MODEL_MARKER: what check_model() accepts
 
     name: str
     n: int
@@ -1210,79 +1210,6 @@ def from_chain(chain: SerialChain, *, friction: Friction | Mapping | None = None
     params = dict(parameters) if parameters is not None else {
         "joints": chain.joint_types, "mass": sum(b.mass for b in chain.bodies), "gravity": chain.gravity}
     return _build(chain, friction, chain.name if name is None else name, params, "chain", limits)
-
-
-def from_urdf(path, *, root: str | None = None, tip: str | None = None,
-              gravity: Sequence[float] = (0.0, 0.0, -9.81), name: str | None = None,
-              friction: Friction | Mapping | str | None = "urdf") -> RobotModel:
-    """A serial arm from a URDF file (revolute, continuous and prismatic joints).
-
-    Fixed joints are merged into their parent body, including fixed branches hanging off the chain
-    (sensors, fingers, flanges); inertial origins may carry rpy; axes may be any unit vector.
-    Parsed with ``yourdfpy`` (optional extra: ``pip install fnnsmc-cg[urdf]``), meshes never loaded.
-    See :func:`symbolic.model.urdf.urdf_chain` for the details.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        The URDF file.
-    root : str, optional
-        Name of the base link (default: the tree's root).
-    tip : str, optional
-        Name of the last link of the chain (default: the only leaf reached through moving joints).
-    gravity : sequence of 3 float
-        Gravity in the root link's frame [m/s^2].
-    name : str, optional
-        Prefix of the Function names (default: the URDF robot name made a C name).
-    friction : "urdf", Friction, mapping or None
-        ``"urdf"``: the joints' ``<dynamics friction= damping=>`` as Coulomb and viscous levels
-        (sign model; none when all are zero); otherwise as :func:`dh_arm`.
-
-    Returns
-    -------
-    RobotModel
-        ``kind="derived"``, with the limits of the URDF ``<limit>`` elements (None where absent).
-
-    Raises
-    ------
-    ModelError
-        Unreadable file, floating/planar/mimic joints, ambiguous branches without ``tip``, moving
-        bodies without inertia, unknown ``root``/``tip``, bad gravity or name.
-    ImportError
-        ``yourdfpy`` is not installed (the message names ``pip install fnnsmc-cg[urdf]``).
-    """
-    from symbolic.model import urdf   # lazy: keeps the optional URDF parser out of every import of symbolic.model.robot
-
-    chain, urdf_friction = urdf.urdf_chain(path, root=root, tip=tip, gravity=gravity, name=name)
-    if isinstance(friction, str) and friction == "urdf":
-        friction = urdf_friction
-    params = {"urdf": str(path), "root": root, "tip": tip, "joints": chain.joint_types,
-              "joint_names": tuple(j.name for j in chain.joints), "gravity": chain.gravity}
-    return from_chain(chain, friction=friction, name=chain.name, parameters=params)
-
-
-def load_robot_file(path, *, name: str | None = None) -> RobotModel:
-    """A robot description file (TOML); see :func:`symbolic.model.toml_file.load_robot_file`.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        The ``.toml`` file.
-    name : str, optional
-        Override of the file's ``name``.
-
-    Returns
-    -------
-    RobotModel
-
-    Raises
-    ------
-    ModelError
-        Unreadable file, invalid TOML, or an unknown or malformed key (named with the file).
-    """
-    from symbolic.model import toml_file as robot_file   # lazy: robot_file imports this module (breaks the cycle)
-
-    return robot_file.load_robot_file(path, name=name)
 
 
 def with_tool_payload(model: RobotModel, mass: float, com: Sequence[float] = (0.0, 0.0, 0.0)) -> RobotModel:

@@ -30,10 +30,11 @@ from typing import Sequence
 
 import numpy as np
 
+from symbolic.model import robot as _robot
 from symbolic.model.chain import Body, Joint, SerialChain, check_model_value
 from symbolic.errors import ModelError, check_vector
 
-__all__ = ["URDF_EXTRA", "urdf_chain", "chain_to_urdf", "matrix_rpy", "c_name"]
+__all__ = ["URDF_EXTRA", "from_urdf", "urdf_chain", "chain_to_urdf", "matrix_rpy", "c_name"]
 
 #: The pip extra that installs the URDF parser.
 URDF_EXTRA = "pip install fnnsmc-cg[urdf]"
@@ -265,6 +266,53 @@ def urdf_chain(path, *, root: str | None = None, tip: str | None = None,
     if any(coulomb) or any(viscous):
         friction = {"coulomb": tuple(coulomb), "viscous": tuple(viscous), "model": "sign"}
     return chain, friction
+
+
+def from_urdf(path, *, root: str | None = None, tip: str | None = None,
+              gravity: Sequence[float] = (0.0, 0.0, -9.81), name: str | None = None,
+              friction: Friction | Mapping | str | None = "urdf") -> RobotModel:
+    """A serial arm from a URDF file (revolute, continuous and prismatic joints).
+
+    Fixed joints are merged into their parent body, including fixed branches hanging off the chain
+    (sensors, fingers, flanges); inertial origins may carry rpy; axes may be any unit vector.
+    Parsed with ``yourdfpy`` (optional extra: ``pip install fnnsmc-cg[urdf]``), meshes never loaded.
+    See :func:`symbolic.model.urdf.urdf_chain` for the details.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The URDF file.
+    root : str, optional
+        Name of the base link (default: the tree's root).
+    tip : str, optional
+        Name of the last link of the chain (default: the only leaf reached through moving joints).
+    gravity : sequence of 3 float
+        Gravity in the root link's frame [m/s^2].
+    name : str, optional
+        Prefix of the Function names (default: the URDF robot name made a C name).
+    friction : "urdf", Friction, mapping or None
+        ``"urdf"``: the joints' ``<dynamics friction= damping=>`` as Coulomb and viscous levels
+        (sign model; none when all are zero); otherwise as :func:`symbolic.model.robot.dh_arm`.
+
+    Returns
+    -------
+    RobotModel
+        ``kind="derived"``, with the limits of the URDF ``<limit>`` elements (None where absent).
+
+    Raises
+    ------
+    ModelError
+        Unreadable file, floating/planar/mimic joints, ambiguous branches without ``tip``, moving
+        bodies without inertia, unknown ``root``/``tip``, bad gravity or name.
+    ImportError
+        ``yourdfpy`` is not installed (the message names ``pip install fnnsmc-cg[urdf]``).
+    """
+    chain, urdf_friction = urdf_chain(path, root=root, tip=tip, gravity=gravity, name=name)
+    if isinstance(friction, str) and friction == "urdf":
+        friction = urdf_friction
+    params = {"urdf": str(path), "root": root, "tip": tip, "joints": chain.joint_types,
+              "joint_names": tuple(j.name for j in chain.joints), "gravity": chain.gravity}
+    return _robot.from_chain(chain, friction=friction, name=chain.name, parameters=params)
 
 
 def _finish(out_bodies: list, body: Body, has_inertial: bool, joint: Joint) -> None:

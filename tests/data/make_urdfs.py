@@ -2,7 +2,7 @@
 
 The files are written out from the tables below as plain URDF text (only the paper's numbers come from
 ``symbolic.paper_data``; no toolkit code is used, so the files are an independent input for both
-``symbolic.model.robot.from_urdf`` and Pinocchio's own parser).
+``symbolic.model.urdf.from_urdf`` and Pinocchio's own parser).
 
 * ``paper_arm.urdf``: the two-link arm of Table I (point masses at the link ends, z joint axes,
   the paper's plane is the URDF x-y plane; gravity (0, -g, 0) is given to the loaders).
