@@ -54,6 +54,7 @@ def test_paper_arm_is_not_stiff():
     assert "inside the stability region" in c.message()
 
 
+@pytest.mark.slow
 def test_stiff_arm_needs_sub_steps_and_the_plant_agrees():
     model = _stiff_arm()
     modes = plant_modes(model)
