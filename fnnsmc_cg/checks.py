@@ -22,11 +22,10 @@ from symbolic.jsonable import write_json as write_json_file
 from symbolic.verify.properties import check_disturbance, check_model, compare_printed
 
 from fnnsmc_cg import scenarios
-from fnnsmc_cg.presets import MODEL_NAMES
 from fnnsmc_cg.robot_formats import resolve_robot
 
 __all__ = ["EXTRA_CHECKS", "FIGURES_WIDTH", "MAX_CHECK_SAMPLES", "run_checks", "check_parts", "run_check_part",
-           "format_table", "write_json", "add_arguments", "cli_check"]
+           "format_table", "write_json"]
 
 
 def _paper_printed(samples):
@@ -298,55 +297,3 @@ def write_json(results: Sequence[CheckResult], path) -> Path:
     """
     keys = ("name", "holds", "method", "samples", "figures", "counterexample", "detail")
     return write_json_file(path, {"results": [{k: getattr(r, k) for k in keys} for r in results]})
-
-
-def add_arguments(c) -> None:
-    """Declare the options of ``fnnsmc-cg check`` on the argparse parser ``c``."""
-    from fnnsmc_cg.cli import robot_help
-    c.add_argument("--robot", "--model", dest="robot", default="paper", metavar="ROBOT",
-                   help=f"{robot_help()} (default: paper; --model is an alias); see --list-models")
-    c.add_argument("--json", metavar="FILE", help="write the results as JSON")
-    c.add_argument("--samples", type=int, default=None,
-                   help=f"sample count for sampled checks, 1 to {MAX_CHECK_SAMPLES} (default: each check's own)")
-    c.add_argument("--list-models", action="store_true",
-                   help="list the model names and exit (no other option with it)")
-
-
-def cli_check(args) -> int:
-    """``fnnsmc-cg check [--model NAME] [--json FILE] [--samples N] [--list-models]``.
-
-    Prints the table to stdout (``--list-models``: the model names, one a line).  Returns 0
-    whenever the checks ran, also when some do not hold: a failing check (e.g. the printed G1 of
-    Section IV.A) is a finding reported in the table and the JSON, not an error.  Bad arguments
-    (unknown model, bad sample count) raise the toolkit's errors, which the CLI turns into one
-    stderr line and exit code 2.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed ``check`` arguments: ``model`` (str), ``json`` (path or None), ``samples``
-        (int or None) and ``list_models`` (bool).
-
-    Returns
-    -------
-    int
-        Exit code 0.
-
-    Raises
-    ------
-    ModelError
-        Unknown model name.
-    ConfigError
-        ``--samples`` not an integer in [1, :data:`MAX_CHECK_SAMPLES`]; ``--list-models`` with another option
-        is rejected by the CLI before this runs.
-    """
-    if args.list_models:
-        print("\n".join(MODEL_NAMES))
-        return 0
-    results = run_checks(args.robot, args.samples)
-    if args.json:  # before the table: a failed write leaves stdout empty
-        from fnnsmc_cg.cli import names_file
-        with names_file(args.json):
-            write_json(results, args.json)
-    print(format_table(results))
-    return 0

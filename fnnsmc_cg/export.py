@@ -22,7 +22,7 @@ from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.sim.simulate import DEFAULT_N_SUB
 
 __all__ = ["BUNDLE_PRESETS", "BUNDLE_SCENARIO", "ROBOT_SCENARIO", "ROBOT_CONTROLLER", "CHECKED_IN",
-           "preset_controller", "build_bundle", "build_robot_bundle", "regenerate", "add_arguments", "cli_codegen"]
+           "preset_controller", "build_bundle", "build_robot_bundle", "regenerate"]
 
 #: Bundle preset -> controller preset.
 BUNDLE_PRESETS = {"paper": "fnnsmc", **{name: name for name in presets.CONTROLLER_NAMES}}
@@ -151,79 +151,6 @@ def regenerate(root="generated") -> list[Path]:
         bundle = build_bundle(preset, precision)
         files.update({f"{preset}/{precision}/{name}": text for name, text in bundle.files.items()})
     return Bundle(controller="*", precision="*", files=files).write(root)
-
-
-def add_arguments(g) -> None:
-    """Declare the options of ``fnnsmc-cg codegen`` on the argparse parser ``g``."""
-    from fnnsmc_cg.cli import robot_help
-    from fnnsmc_cg.presets import CONTROLLERS
-    g.add_argument("--preset", default=None,
-                   help=f"bundle preset: paper (the FNN-SMC), {', '.join(CONTROLLERS.names())} "
-                        "(default: every checked-in bundle)")
-    g.add_argument("--precision", choices=("double", "float"), default=None,
-                   help="default: double for one --preset, both for the checked-in set")
-    g.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    g.add_argument("--robot", default=None, metavar="ROBOT",
-                   help=f"{robot_help()}: one bundle of --controller (default pid) on that arm, closed against "
-                        "--scenario (default sine)")
-    g.add_argument("--controller", default=None, help="with --robot: the controller (default: pid)")
-    g.add_argument("--scenario", default=None, help="with --robot: the scenario main.c closes the loop in "
-                                                    "(default: sine)")
-
-
-def cli_codegen(args) -> int:
-    """``fnnsmc-cg codegen [--preset NAME | --robot ROBOT [--controller C] [--scenario S]] [--precision P] --out DIR``.
-
-    With neither ``--preset`` nor ``--precision`` nor ``--robot``, every checked-in bundle is
-    written under ``DIR/<preset>/<precision>/``, so ``--out DIR`` reproduces ``generated/`` as a
-    whole; with ``--preset`` or ``--precision``, one bundle (``--preset`` default ``paper``,
-    ``--precision`` default ``double``) is written flat into ``DIR``; with ``--robot``, the bundle of
-    :func:`build_robot_bundle` (``--controller`` default :data:`ROBOT_CONTROLLER`, ``--scenario``
-    default :data:`ROBOT_SCENARIO`).
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed ``codegen`` arguments: ``preset`` (str or None), ``precision`` (str or None)
-        and ``out`` (output directory).
-
-    Returns
-    -------
-    int
-        Exit code 0 (a one-line summary of the files written goes to stdout).
-
-    Raises
-    ------
-    ConfigError
-        Unknown preset, controller, scenario or precision, ``--out`` is a file, ``--preset`` with
-        ``--robot``, or ``--controller``/``--scenario`` without it.
-    ModelError
-        A robot that cannot be built.
-    """
-    robot = getattr(args, "robot", None)
-    if robot is None and (getattr(args, "controller", None) or getattr(args, "scenario", None)):
-        raise ConfigError("controller/scenario: --controller and --scenario go with --robot; without it use --preset")
-    if robot is not None:
-        if args.preset is not None:
-            raise ConfigError("preset: --preset names a bundle of the paper arm; with --robot use --controller")
-        precision = args.precision or "double"
-        controller = args.controller or ROBOT_CONTROLLER
-        bundle = build_robot_bundle(robot, controller, args.scenario, precision)
-        paths = bundle.write(Path(args.out))
-        print(f"wrote {len(paths)} files of the {controller} bundle for {robot} ({bundle.controller}, {precision}) "
-              f"to {args.out}")
-        return 0
-    if args.preset is None and args.precision is None:
-        paths = regenerate(args.out)
-        print(f"wrote {len(paths)} files of the bundles "
-              + ", ".join(f"{p}/{q}" for p, q in CHECKED_IN) + f" to {args.out}")
-        return 0
-    preset = args.preset or "paper"
-    precision = args.precision or "double"
-    bundle = build_bundle(preset, precision)
-    paths = bundle.write(Path(args.out))
-    print(f"wrote {len(paths)} files of the {preset} bundle ({bundle.controller}, {precision}) to {args.out}")
-    return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

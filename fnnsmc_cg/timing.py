@@ -43,7 +43,6 @@ import numpy as np
 from codegen.bundle import write_bundle
 from codegen.compile import compile_function, compile_library, compiler_version, generate_source
 from symbolic.errors import CompilerError, ConfigError
-from symbolic.jsonable import write_json
 
 from fnnsmc_cg.sim import numpy_ref
 from fnnsmc_cg import presets
@@ -52,7 +51,7 @@ from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.sim.simulate import DEFAULT_CHUNK, DEFAULT_N_SUB, simulate
 
 __all__ = ["stat", "machine", "c_step_ns", "python_step_us", "rollout_ms", "build_times", "paper_times",
-           "run_bench", "bench_table", "add_arguments", "cli_bench", "c_flags"]
+           "run_bench", "bench_table", "c_flags"]
 
 #: Flags of the C harness (the issue's reference: gcc -O2, double).
 C_FLAGS = ("-std=c99", "-O2")
@@ -763,56 +762,3 @@ def bench_table(doc: dict) -> str:
             g = v["c"].get("gcc") or next(iter(v["c"].values()))
             lines.append(f"| {k} | {v['n']} | {_fmt(g['api'])} | {_fmt(g['kernel'])} |")
     return "\n".join(lines)
-
-
-def add_arguments(s) -> None:
-    """Declare the options of ``fnnsmc-cg bench`` on the argparse parser ``s``."""
-    s.add_argument("--quick", action="store_true", help="the paper preset only, fewer repeats (under a minute)")
-    s.add_argument("--json", metavar="FILE", help="write every figure (medians, spreads, the machine) as JSON")
-    s.add_argument("--rules", type=int, nargs="+", default=[25, 100, 225, 625], metavar="K",
-                   help="FNN sizes (square numbers of rules; default 25 100 225 625)")
-    s.add_argument("--robots", nargs="+", default=["paper", "planar3", "ur5", "panda"], metavar="ROBOT",
-                   help="arms of the joint-count table (default paper planar3 ur5 panda: 2, 3, 6, 7 joints)")
-    s.add_argument("--paper", action="store_true", help="also time fnnsmc-cg paper, cold and warm")
-
-
-def cli_bench(args) -> int:
-    """``fnnsmc-cg bench``: print the benchmark tables; ``--json FILE`` writes the document.
-
-    The JSON holds ``machine`` (CPU, cores, load, compiler versions), ``settings``, the headline
-    figures of the paper preset ``step_ns_c`` (the C API step, gcc -O2, double), ``step_ns_c_kernel``,
-    ``step_ns_c_clang``, ``step_us_compiled``, ``step_us_vm``, ``step_us_numpy``,
-    ``step_speedup_vs_numpy``, ``rollout_ms_c`` (the compiled 10 s loop), ``rollout_ms_vm``,
-    ``rollout_ms_numpy``, ``rollout_ms_batch``, ``rollout_speedup_vs_numpy``, ``rollout_speedup_vs_vm``,
-    ``simulate_call_ms_c`` (the whole warm ``simulate()`` call), all medians, and the sections
-    ``step``, ``rollout``, ``build`` (and ``fnn_rules``, ``joints``, ``paper``) with every median,
-    min, max and quartile.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        ``quick``, ``json``, ``rules``, ``robots``, ``paper``.
-
-    Returns
-    -------
-    int
-        0.
-
-    Raises
-    ------
-    CompilerError
-        No working C compiler.
-    ConfigError
-        A number of rules that is not a square, an unknown robot.
-    """
-    t0 = time.perf_counter()
-    doc = run_bench(quick=args.quick, rules=tuple(args.rules), robots=tuple(args.robots), paper=args.paper,
-                    progress=lambda msg: print(f"bench: {msg} ...", file=sys.stderr, flush=True),
-                    checkpoint=(lambda d: write_json(args.json, d)) if args.json else None)
-    doc["elapsed_s"] = time.perf_counter() - t0
-    print(bench_table(doc))
-    print(f"\n(bench: {doc['elapsed_s']:.1f} s wall; every figure a median of repeats, [min, max]; "
-          "competitors interleaved in one run)")
-    if args.json:
-        write_json(args.json, doc)
-    return 0

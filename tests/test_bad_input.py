@@ -164,11 +164,11 @@ def test_scenario_files(case, tmp_path, monkeypatch, capsys):
 
 # -- interruption, a closed stdout, a failing write -----------------------------------------------------------------
 def _handler_raising(monkeypatch, exc):
-    from fnnsmc_cg import checks
+    from fnnsmc_cg.cli import check
 
     def boom(args):
         raise exc
-    monkeypatch.setattr(checks, "cli_check", boom)
+    monkeypatch.setattr(check, "run", boom)
 
 
 def test_ctrl_c_is_one_line_and_130(tmp_path, monkeypatch, capsys):
@@ -194,11 +194,11 @@ def test_a_failed_write_names_its_option(filename, match, tmp_path, monkeypatch,
 
 
 def test_a_failed_write_among_several_outputs_names_them(tmp_path, monkeypatch, capsys):
-    from fnnsmc_cg.sim import simulate
+    from fnnsmc_cg.cli import simulate
 
     def boom(args):
         raise OSError(errno.ENOSPC, "No space left on device")
-    monkeypatch.setattr(simulate, "cli_simulate", boom)
+    monkeypatch.setattr(simulate, "run", boom)
     argv = _SIM + ["--json", "a.json", "--csv", "b.csv"]
     _assert_one_line(*_drive(argv, tmp_path, monkeypatch, capsys), "simulate",
                      r"No space left on device \(writing --json or --csv\)")

@@ -27,7 +27,9 @@ def test_package_reexports_every_public_name():
         for public in mod.__all__:
             assert public in L.__all__, (name, public)
             assert getattr(L, public) is getattr(mod, public), (name, public)
-    assert L.cli_linearize is importlib.import_module("fnnsmc_cg.linearize.summary").cli_linearize
+    # the command's options and handler moved to the CLI package: the library exports none of them
+    assert not {"cli_linearize", "add_arguments"} & set(L.__all__)
+    assert callable(importlib.import_module("fnnsmc_cg.cli.linearize").run)
 
 
 def test_controller_choices_are_registered_presets():

@@ -106,6 +106,7 @@ def test_cli_paper_exits_3_with_one_line_when_a_run_diverged(monkeypatch, capsys
     """A diverged run of the comparison is a result (report column), and the exit code says so."""
     from types import SimpleNamespace
 
+    from fnnsmc_cg.cli import paper as paper_cli
     from fnnsmc_cg.report import paper
     from fnnsmc_cg.sim.simulate import EXIT_DIVERGED
     ok = SimpleNamespace(diverged=None)
@@ -115,12 +116,12 @@ def test_cli_paper_exits_3_with_one_line_when_a_run_diverged(monkeypatch, capsys
                                     ("payload", "af", (3.0, None)): bad})
     monkeypatch.setattr(paper, "run_paper", lambda *a, **k: fake)
     args = SimpleNamespace(out=str(tmp_path), backend="c", duration=None)
-    assert paper.cli_paper(args) == EXIT_DIVERGED == 3
+    assert paper_cli.run(args) == EXIT_DIVERGED == 3
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["fnnsmc-cg paper: 1 run(s) diverged, first AF in payload at t = 0.25 s (report.md, column diverged)"]
     fake.metrics.pop(("payload", "af", None))
     fake.metrics.pop(("payload", "af", (3.0, None)))
-    assert paper.cli_paper(args) == 0
+    assert paper_cli.run(args) == 0
 
 
 def test_a_job_not_started_is_taken_back_and_a_running_one_is_not():

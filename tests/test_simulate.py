@@ -254,9 +254,9 @@ def test_progress_per_chunk():
     assert calls == [(100, 250), (200, 250), (250, 250)]
     import io
 
-    from fnnsmc_cg.sim.simulate import _ProgressLine
+    from fnnsmc_cg.cli.simulate import ProgressLine
     buf = io.StringIO()
-    simulate("pid", "nominal", backend="vm", duration=0.2, chunk=100, progress=_ProgressLine(after=0.0, stream=buf))
+    simulate("pid", "nominal", backend="vm", duration=0.2, chunk=100, progress=ProgressLine(after=0.0, stream=buf))
     assert buf.getvalue().splitlines() == ["simulate: 100/200 samples (50%)", "simulate: 200/200 samples (100%)"]
 
 

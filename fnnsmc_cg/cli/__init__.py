@@ -1,10 +1,15 @@
 """The ``fnnsmc-cg`` command line: ``check``, ``codegen``, ``simulate``, ``linearize``, ``paper``, ``bench``, ``sweep``.
 
-Each sub-command's work and options live in its own module (``checks``, ``bundle``, ``simulate``,
-``linearize``, ``paper``, ``benchmark``, ``sweep``: ``add_arguments(parser)`` and
-``cli_<command>(args)``, registered in :data:`_HANDLERS`); this module parses the arguments, checks every option that can be
-checked before any work (output paths and their extensions, empty values, option conflicts) and
-turns the toolkit's errors into one line on stderr (no traceback).
+Each sub-command has its own module in this package, ``fnnsmc_cg.cli.<command>`` (``check``,
+``codegen``, ``simulate``, ``linearize``, ``paper``, ``bench``, ``sweep``), with ``add_arguments(parser)``
+(its options) and ``run(args)`` (its handler, which calls the library: :mod:`fnnsmc_cg.checks`,
+:mod:`fnnsmc_cg.export`, :mod:`fnnsmc_cg.sim.simulate`, :mod:`fnnsmc_cg.linearize`,
+:mod:`fnnsmc_cg.report.paper`, :mod:`fnnsmc_cg.timing`, :mod:`fnnsmc_cg.sim.sweep`), registered in
+:data:`_HANDLERS`; no library module imports :mod:`argparse` or this package.  This module parses
+the arguments, checks every option that can be checked before any work (output paths and their
+extensions, empty values, option conflicts), holds the helpers the command modules share
+(:func:`check_output_path`, :func:`output_option`, :func:`names_file`, :func:`robot_help`,
+:func:`choices_text`, the exit codes) and turns the toolkit's errors into one line on stderr (no traceback).
 
 Exit codes: 0 success; 2 bad input or a failed read/write (one line naming the option or key);
 :data:`EXIT_INTERRUPTED` (130) after Ctrl-C (one line); :data:`EXIT_BROKEN_PIPE` (141) when
@@ -25,7 +30,7 @@ from pathlib import Path
 
 from symbolic.errors import CompilerError, ConfigError, ModelError
 
-__all__ = ["main", "build_parser", "check_output_path", "check_no_empty_values", "output_option", "names_file",
+__all__ = ["main", "build_parser", "command_module", "check_output_path", "check_no_empty_values", "output_option", "names_file",
            "robot_help", "choices_text", "EXIT_USAGE", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE"]
 
 #: Exit code of bad input and of a failed read or write (one line on stderr).
@@ -36,18 +41,33 @@ EXIT_INTERRUPTED = 130
 #: command ended by SIGPIPE); nothing is printed.
 EXIT_BROKEN_PIPE = 141
 
-#: sub-command -> (module, handler function, help); the module also has ``add_arguments(parser)``.
+#: sub-command -> help; the sub-command ``<command>`` is the module ``fnnsmc_cg.cli.<command>`` (:func:`command_module`),
+#: with ``add_arguments(parser)`` and ``run(args)``.
 _HANDLERS = {
-    "check": ("fnnsmc_cg.checks", "cli_check",
-              "machine-check the model properties, the printed equations and the Lyapunov proof"),
-    "codegen": ("fnnsmc_cg.export", "cli_codegen", "write the embedded C bundle"),
-    "simulate": ("fnnsmc_cg.sim.simulate", "cli_simulate", "closed-loop simulation of one controller in one scenario"),
-    "linearize": ("fnnsmc_cg.linearize", "cli_linearize", "linearised closed-loop analysis with python-control"),
-    "paper": ("fnnsmc_cg.report.paper", "cli_paper",
-              "the main job: checks, code generation, the paper's comparison and report"),
-    "bench": ("fnnsmc_cg.timing", "cli_bench", "time the controller step, the closed loop and the build, side by side"),
-    "sweep": ("fnnsmc_cg.sim.sweep", "cli_sweep", "Monte Carlo robustness sweep over plant variations and initial states"),
+    "check": "machine-check the model properties, the printed equations and the Lyapunov proof",
+    "codegen": "write the embedded C bundle",
+    "simulate": "closed-loop simulation of one controller in one scenario",
+    "linearize": "linearised closed-loop analysis with python-control",
+    "paper": "the main job: checks, code generation, the paper's comparison and report",
+    "bench": "time the controller step, the closed loop and the build, side by side",
+    "sweep": "Monte Carlo robustness sweep over plant variations and initial states",
 }
+
+
+def command_module(command: str) -> str:
+    """The module of a sub-command: ``fnnsmc_cg.cli.<command>`` (imported only when that command runs).
+
+    Parameters
+    ----------
+    command : str
+        A sub-command of :data:`_HANDLERS`.
+
+    Returns
+    -------
+    str
+        The module's dotted name.
+    """
+    return f"{__name__}.{command}"
 
 
 #: sub-command -> {option: "file" | "dir" | ("file", extensions)}: output paths checked before any
@@ -246,8 +266,8 @@ def robot_help() -> str:
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """The argument parser of ``fnnsmc-cg`` with its sub-commands.
 
-    Each sub-command's options are declared by ``add_arguments(parser)`` in the module that
-    handles it (:data:`_HANDLERS`); the names the options accept and their help come from the
+    Each sub-command's options are declared by ``add_arguments(parser)`` in its module
+    ``fnnsmc_cg.cli.<command>`` (:data:`_HANDLERS`, :func:`command_module`); the names the options accept and their help come from the
     registries (:data:`fnnsmc_cg.presets.ROBOTS`, :data:`~fnnsmc_cg.presets.CONTROLLERS`,
     :data:`fnnsmc_cg.scenarios.SCENARIOS`).
 
@@ -266,10 +286,10 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """
     p = _Parser(prog="fnnsmc-cg", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for command, (module, _func, help_text) in _HANDLERS.items():
+    for command, help_text in _HANDLERS.items():
         parser = sub.add_parser(command, help=help_text)
         if only is None or command == only:  # import only the module of the command that runs
-            importlib.import_module(module).add_arguments(parser)
+            importlib.import_module(command_module(command)).add_arguments(parser)
     return p
 
 
@@ -343,7 +363,7 @@ def main(argv=None) -> int:
 
     Before the sub-command runs: every output path of :data:`_OUTPUTS` (writable, a regular file or
     a directory, the right extension, no two options naming one path), no option given an empty
-    string, no conflicting options (:data:`_CONFLICTS`).  The sub-command ``<cmd>`` is handled by ``cli_<cmd>(args)`` in its module;
+    string, no conflicting options (:data:`_CONFLICTS`).  The sub-command ``<cmd>`` is handled by ``run(args)`` of ``fnnsmc_cg.cli.<cmd>``;
     the toolkit's errors (:class:`ModelError`, :class:`ConfigError`, :class:`CompilerError`),
     ``OSError`` (naming the output option the file belongs to) and the ``ImportError`` of an
     optional extra that is not installed become one line ``fnnsmc-cg <cmd>: error: ...`` on stderr
@@ -390,7 +410,6 @@ def _main(argv) -> int:
         parser = build_parser(command)  # only the running command's module is imported (python-control is slow to import)
         args = parser.parse_args(argv)
         command = args.command
-        module, func, _help = _HANDLERS[command]
         sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices[command]
         flags = _flags(sub)
         check_no_empty_values(args, flags)
@@ -401,7 +420,7 @@ def _main(argv) -> int:
                 check_output_path(option, getattr(args, option), kind, extensions)
                 _check_distinct(option, getattr(args, option), outputs)
                 outputs[option] = (getattr(args, option), kind)
-        handler = getattr(importlib.import_module(module), func)
+        handler = importlib.import_module(command_module(command)).run
         code = int(handler(args) or 0)
         sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's final flush
         return code

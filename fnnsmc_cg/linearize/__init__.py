@@ -46,8 +46,9 @@ The modules, one topic each (every public name is re-exported here):
   and the spread of the linear picture along the reference;
 * :mod:`~fnnsmc_cg.linearize.plots`: Bode, Nyquist, S/T, pole maps (s-plane; z-plane with the unit
   circle for a sampled loop) and a one-figure overview;
-* :mod:`~fnnsmc_cg.linearize.summary`: the JSON of ``fnnsmc-cg linearize`` and its handler
-  :func:`cli_linearize`; :mod:`~fnnsmc_cg.linearize.report`: the ``fnnsmc-cg paper`` report section.
+* :mod:`~fnnsmc_cg.linearize.summary`: the JSON of ``fnnsmc-cg linearize`` and its printout
+  (the command's options and handler are :mod:`fnnsmc_cg.cli.linearize`);
+  :mod:`~fnnsmc_cg.linearize.report`: the ``fnnsmc-cg paper`` report section.
 """
 from __future__ import annotations
 
@@ -68,7 +69,7 @@ from fnnsmc_cg.linearize.plots import (plot_bode, plot_nyquist, plot_overview, p
                                        save_overview, save_plots)
 from fnnsmc_cg.linearize.report import linearization_report_section
 from fnnsmc_cg.linearize.sampled import discrete_loop, max_stable_Ts, sampled_delay_margin, spectral_radius
-from fnnsmc_cg.linearize.summary import add_arguments, cli_linearize, loop_summary, parse_gains
+from fnnsmc_cg.linearize.summary import along_reference, has_robust_term, loop_summary, parse_gains, print_summary
 
 __all__ = [
     # models
@@ -138,8 +139,9 @@ __all__ = [
     "save_plots",
     # summary, report
     "loop_summary",
+    "print_summary",
     "parse_gains",
-    "cli_linearize",
-    "add_arguments",
+    "has_robust_term",
+    "along_reference",
     "linearization_report_section",
 ]

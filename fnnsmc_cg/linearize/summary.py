@@ -11,21 +11,16 @@ import math
 
 import numpy as np
 
-from symbolic.errors import ConfigError, check_choice, check_scalar
-from symbolic.jsonable import write_json
+from symbolic.errors import ConfigError
 
-from fnnsmc_cg import presets
-from fnnsmc_cg.robot_formats import resolve_robot
 from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.linearize.disturbance import (PREDICTION_SCENARIO, SPREAD_POINTS, disturbance_gain, prediction_term,
                                              trajectory_spread)
 from fnnsmc_cg.linearize.margins import MARGIN_GRID, damping, joint_margins, sensitivity, tracking_bandwidth
-from fnnsmc_cg.linearize.models import (CONTROLLER_CHOICES, FRICTION_CHOICES, LinearLoop, _has_robust_log,
-                                        default_scenario, linearize_loop, parse_at, robust_slope)
-from fnnsmc_cg.linearize.plots import save_plots
+from fnnsmc_cg.linearize.models import LinearLoop, _has_robust_log, robust_slope
 from fnnsmc_cg.linearize.sampled import max_stable_Ts
 
-__all__ = ["loop_summary", "parse_gains", "cli_linearize", "add_arguments"]
+__all__ = ["loop_summary", "print_summary", "parse_gains", "has_robust_term", "along_reference"]
 
 
 def _pair(z) -> list:
@@ -167,7 +162,18 @@ def _margin_line(m: dict) -> str:
     return line
 
 
-def _print_summary(summary: dict, loop: LinearLoop, discrete: bool) -> None:
+def print_summary(summary: dict, loop: LinearLoop, discrete: bool) -> None:
+    """Print the analysis of one loop to stdout (what ``fnnsmc-cg linearize`` shows).
+
+    Parameters
+    ----------
+    summary : dict
+        :func:`loop_summary` of ``loop``.
+    loop : LinearLoop
+        The linearised loop.
+    discrete : bool
+        Whether ``summary`` is of the sampled loop.
+    """
     fr = summary["friction"]
     print(f"linearised closed loop: {loop.controller} ({summary['time_domain']}"
           + (f", Ts = {loop.Ts:g} s" if discrete else "") + f"), robust term: {summary['robust_term']['mode']}")
@@ -217,26 +223,20 @@ def _print_summary(summary: dict, loop: LinearLoop, discrete: bool) -> None:
               f"{min(al['max_stable_Ts']):.4g} .. {max(al['max_stable_Ts']):.4g} s")
 
 
-def add_arguments(lz) -> None:
-    """Declare the options of ``fnnsmc-cg linearize`` on the argparse parser ``lz``."""
-    from fnnsmc_cg.cli import robot_help
-    from fnnsmc_cg.presets import CONTROLLERS, LINEARIZED
-    lz.add_argument("--controller", default="pid",
-                    help=f"{CONTROLLERS.help(LINEARIZED)} (default: pid)")
-    lz.add_argument("--at", default=None, metavar="q1,q2,...", help="operating point [rad] (default: zeros)")
-    lz.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: paper)")
-    lz.add_argument("--Ts", type=float, default=None, metavar="SECONDS",
-                    help="the controller's sample time [s] (default: 0.001)")
-    lz.add_argument("--gain", action="append", default=None, metavar="NAME=VALUE",
-                    help="a run-time parameter of the controller, e.g. Kp=80,60 or Kd[1]=300 (repeatable; "
-                         "the names are the controller's param_names)")
-    lz.add_argument("--scenario", default=None, metavar="SCENARIO",
-                    help="the disturbance of the prediction and the reference of the along-trajectory analysis "
-                         "(name or TOML; default: disturbance on the paper arm, sine on another)")
-    lz.add_argument("--friction", choices=("smooth", "none"), default="smooth")
-    lz.add_argument("--discrete", action="store_true", help="the sampled loop at the controller's Ts")
-    lz.add_argument("--json", metavar="FILE")
-    lz.add_argument("--plot", metavar="DIR")
+def has_robust_term(ctrl_obj) -> bool:
+    """Whether the controller logs the robust term ``tau_s[i]`` of eq. (20), so that
+    ``linearize_loop(..., robust="drop")`` can remove it (the large-signal model).
+
+    Parameters
+    ----------
+    ctrl_obj : Controller
+        The controller.
+
+    Returns
+    -------
+    bool
+    """
+    return _has_robust_log(ctrl_obj)
 
 
 def parse_gains(ctrl_obj, gains) -> np.ndarray | None:
@@ -281,73 +281,32 @@ def parse_gains(ctrl_obj, gains) -> np.ndarray | None:
         raise ConfigError(f"--gain: {err}") from None
 
 
-def _along(ctrl_obj, friction: str, model, sc, params) -> dict:
-    sp = trajectory_spread(ctrl_obj, friction, scenario=sc, model=model, params=params)
-    return {"scenario": sc.name, "times": sp.times.tolist(), "slowest_pole": sp.slowest_pole.tolist(),
+def along_reference(ctrl_obj, friction: str, model, scenario, params) -> dict:
+    """The spread of the linear picture along a scenario's reference (``fnnsmc-cg linearize``'s
+    JSON key ``along_reference``), from :func:`~fnnsmc_cg.linearize.disturbance.trajectory_spread`.
+
+    Parameters
+    ----------
+    ctrl_obj : Controller
+        The controller.
+    friction : str
+        The friction model (:data:`~fnnsmc_cg.linearize.models.FRICTION_CHOICES`).
+    model : RobotModel
+        The arm.
+    scenario : Scenario
+        The scenario whose reference is followed.
+    params : numpy.ndarray or None
+        The controller's run-time parameters (None: its defaults).
+
+    Returns
+    -------
+    dict
+        ``scenario``, ``times``, ``slowest_pole``, ``fastest_pole``, ``max_stable_Ts`` (one entry per
+        frozen-time loop) and a ``note``.
+    """
+    sp = trajectory_spread(ctrl_obj, friction, scenario=scenario, model=model, params=params)
+    return {"scenario": scenario.name, "times": sp.times.tolist(), "slowest_pole": sp.slowest_pole.tolist(),
             "fastest_pole": sp.fastest_pole.tolist(), "max_stable_Ts": sp.max_stable_Ts.tolist(),
             "note": f"{SPREAD_POINTS} frozen-time loops over one period of the scenario's slowest reference sine "
                     "(plant about (q_des, qdot_des)(t) with the inverse-dynamics torque; frozen-time poles are not "
                     "a stability proof of the time-varying loop)"}
-
-
-def cli_linearize(args) -> int:
-    """``fnnsmc-cg linearize``: print poles, damping, margins (and write JSON / plots).
-
-    ``args``: ``controller`` (pid | fnnsmc), ``robot`` (None: the paper arm; else
-    :func:`fnnsmc_cg.robot_formats.resolve_robot`, with the controller's default gains from the model),
-    ``Ts`` (None: 1 ms), ``gain`` (list of ``NAME=VALUE`` or None, :func:`parse_gains`),
-    ``scenario`` (None: ``disturbance`` on the paper arm, ``sine`` on another; its switched-on
-    sinusoid is the predicted disturbance, its reference the along-trajectory analysis), ``at``
-    ("q1,q2,..." or None), ``friction`` (smooth | none), ``discrete`` (bool), ``json`` (path or
-    None), ``plot`` (directory or None).  For a controller with a robust term (FNN-SMC) the main
-    analysis keeps its small-signal slope and the JSON key ``robust_dropped`` holds the same
-    analysis without it (the large-signal model).  The JSON is written by
-    :func:`symbolic.jsonable.write_json` (infinite margins as ``"inf"``).
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed arguments above.
-
-    Returns
-    -------
-    int
-        Exit code, 0 on success.
-
-    Raises
-    ------
-    ConfigError
-        Unknown ``--controller`` or ``--friction``, a bad ``--at``, ``--Ts``, ``--gain`` or
-        ``--scenario`` (the CLI turns it into one stderr line, exit code 2).
-    """
-    controller = check_choice("--controller", args.controller, CONTROLLER_CHOICES, ConfigError)
-    friction = check_choice("--friction", args.friction, FRICTION_CHOICES, ConfigError)
-    discrete = bool(args.discrete)
-    robot = getattr(args, "robot", None)
-    Ts = getattr(args, "Ts", None)
-    Ts = presets.TS if Ts is None else check_scalar("--Ts", Ts, ConfigError, "positive")
-    on_paper_arm = robot is None or (isinstance(robot, str) and robot in presets.PAPER_ROBOTS)
-    model = presets.get_model("paper" if robot is None else robot) if on_paper_arm else resolve_robot(robot)
-    q = parse_at(args.at, model.n)
-    ctrl_obj = presets.controller_for(controller, None if on_paper_arm else model, Ts=Ts)
-    params = parse_gains(ctrl_obj, getattr(args, "gain", None))
-    sc_name = getattr(args, "scenario", None)
-    if sc_name is None:
-        sc_name = default_scenario(model, "disturbance")
-    sc = get_scenario(sc_name, robot=None if on_paper_arm else model)
-    loop = linearize_loop(ctrl_obj, q, friction, model=model, params=params)
-    summary = loop_summary(loop, discrete=discrete, scenario=sc)
-    summary["along_reference"] = _along(ctrl_obj, friction, model, sc, params)
-    _print_summary(summary, loop, discrete)
-    if _has_robust_log(ctrl_obj):
-        loop_d = linearize_loop(ctrl_obj, q, friction, robust="drop", model=model, params=params)
-        summary["robust_dropped"] = loop_summary(loop_d, discrete=discrete, scenario=sc)
-        print()
-        print("without the robust term (large-signal model, |s| >> eps):")
-        _print_summary(summary["robust_dropped"], loop_d, discrete)
-    if args.json:
-        write_json(args.json, summary)
-    if args.plot:
-        for p in save_plots(loop, args.plot, discrete=discrete):
-            print(f"wrote {p}")
-    return 0

@@ -54,8 +54,7 @@ from fnnsmc_cg.sim.metrics import METRIC_NAMES, compute_metrics
 from fnnsmc_cg.sim.simulate import MAX_SAMPLES, simulate
 
 __all__ = ["SCENARIOS", "CONTROLLERS", "COMPARED", "T_SWITCH", "THETA_W_STUDY", "Claim", "PaperRun", "run_paper",
-           "evaluate_claims", "learning_rate_study", "robust_term_study", "compensation_study", "check_paper_duration",
-           "add_arguments", "cli_paper"]
+           "evaluate_claims", "learning_rate_study", "robust_term_study", "compensation_study", "check_paper_duration"]
 
 #: The learning-rate study: Theta_w of eq. (22), the paper's value first.
 THETA_W_STUDY = (paper_data.THETA_W, 100.0, 1000.0, 10000.0)
@@ -723,51 +722,3 @@ def _linear_section_of(sims, out: Path) -> str:
 
     return linearization_report_section(simulations=sims, plot_dir=out / "linear", heading="###",
                                         link_prefix="linear/")
-
-
-def add_arguments(pp) -> None:
-    """Declare the options of ``fnnsmc-cg paper`` on the argparse parser ``pp``."""
-    pp.add_argument("--out", default="paper_out", metavar="DIR", help="output directory (default: paper_out)")
-    pp.add_argument("--backend", choices=("c", "vm"), default="c",
-                    help="simulation backend (numpy implements only PID and FNN-SMC, so it is not offered here)")
-    pp.add_argument("--duration", type=float, default=None, help="seconds per run (default: 10)")
-
-
-def cli_paper(args) -> int:
-    """``fnnsmc-cg paper [--out DIR] [--backend c|vm] [--duration S]``: run :func:`run_paper`, print a summary.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        ``out``, ``backend``, ``duration`` (seconds or None).
-
-    Returns
-    -------
-    int
-        0 (the job ran; claims that do not hold are findings, not errors), or
-        :data:`fnnsmc_cg.sim.simulate.EXIT_DIVERGED` (3) when a run of the comparison diverged (the
-        outputs are written; the report's ``diverged`` column says which and when).
-
-    Raises
-    ------
-    ConfigError
-        ``duration`` not above 3 s (the disturbance starts at 3 s), and what :func:`run_paper` raises.
-    """
-    def log(msg):
-        sys.stderr.write(f"paper: {msg}\n")
-        sys.stderr.flush()
-
-    run = run_paper(args.out, backend=args.backend, duration=args.duration, log=log)
-    print(f"wrote {run.n_files} files to {run.out} in {run.timings['total']:.1f} s")
-    for cl in run.claims:
-        verdict = ", ".join(f"{k}: {'yes' if v else 'no'}" for k, v in cl.verdicts.items())
-        print(f"  {'holds         ' if cl.holds else 'not reproduced'}  {cl.text} ({verdict})")
-    print(f"report: {run.out / 'report.md'}")
-    bad = [(sc, c) for (sc, c, w), met in run.metrics.items() if w is None and met.diverged is not None]
-    if bad:
-        from fnnsmc_cg.sim.simulate import EXIT_DIVERGED
-        sc, c = bad[0]
-        sys.stderr.write(f"fnnsmc-cg paper: {len(bad)} run(s) diverged, first {label(c)} in {sc} at "
-                         f"t = {run.metrics[(sc, c, None)].diverged['t']:g} s (report.md, column diverged)\n")
-        return EXIT_DIVERGED
-    return 0

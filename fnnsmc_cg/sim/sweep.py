@@ -31,7 +31,6 @@ import concurrent.futures as cf
 import csv
 import math
 import multiprocessing
-import os
 import sys
 import time
 from collections import deque
@@ -50,7 +49,7 @@ from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.sim.simulate import DIVERGED_ERROR, DIVERGED_TORQUE
 
 __all__ = ["BLOCK", "TABLE_METRICS", "QUANTILES", "EXECUTORS", "SweepSpec", "SweepResult", "parse_range",
-           "draw_run", "run_sweep", "quantile_table", "plot_sweep", "add_arguments", "cli_sweep"]
+           "draw_run", "run_sweep", "quantile_table", "plot_sweep"]
 
 #: Runs per task (one ``map``ped call of the compiled loop per chunk of samples).
 BLOCK = 8
@@ -557,68 +556,3 @@ def plot_sweep(result: SweepResult, path=None, fig=None):
     if path is None:
         return fig
     return save_png(fig, path)
-
-
-def add_arguments(s) -> None:
-    """Declare the options of ``fnnsmc-cg sweep`` on the argparse parser ``s``."""
-    from fnnsmc_cg.cli import robot_help
-    from fnnsmc_cg.presets import CONTROLLERS
-    s.add_argument("--controller", action="append", required=True, metavar="NAME",
-                   help=f"{CONTROLLERS.help()}; repeat to compare controllers on the same draws")
-    s.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: the scenario's arm)")
-    s.add_argument("--scenario", default=None, help="scenario name or TOML file (default nominal; sine with --robot)")
-    s.add_argument("--runs", type=int, required=True, help="runs per controller")
-    s.add_argument("--payload", default=None, metavar="LO:HI",
-                   help="payload range [kg] (paper arm: added to each link; another arm: at the flange)")
-    s.add_argument("--friction-scale", default="1", metavar="LO:HI", help="friction scale range (default 1)")
-    s.add_argument("--disturbance-scale", default="1", metavar="LO:HI", help="disturbance scale range (default 1)")
-    s.add_argument("--q0-spread", type=float, default=0.0, metavar="RAD",
-                   help="initial position offset, uniform in [-RAD, RAD] per joint (default 0)")
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--duration", type=float, default=None, help="seconds per run (default: the scenario's)")
-    s.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes (default: the CPU count)")
-    s.add_argument("--executor", choices=EXECUTORS, default="local")
-    s.add_argument("--scheduler", default=None, metavar="ADDRESS", help="a running dask scheduler (with --executor dask)")
-    s.add_argument("--out", default="sweep_out", metavar="DIR", help="output directory (default sweep_out)")
-    s.add_argument("--no-plot", action="store_true", help="do not write sweep.png")
-
-
-def cli_sweep(args) -> int:
-    """``fnnsmc-cg sweep``: Monte Carlo over plant variations; prints the quantile table and writes
-    ``sweep.csv``, ``summary.json`` and ``sweep.png`` to ``--out``.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        ``controller`` (list), ``robot``, ``scenario``, ``runs``, ``payload``, ``friction_scale``,
-        ``disturbance_scale`` (``LO:HI`` strings), ``q0_spread``, ``seed``, ``duration``, ``workers``,
-        ``executor``, ``scheduler``, ``out``, ``no_plot``.
-
-    Returns
-    -------
-    int
-        0 on success.
-
-    Raises
-    ------
-    ConfigError
-        Bad ranges (``LO > HI``, negative payload or friction scale), ``runs < 1``, unknown
-        executor, ``workers < 1``, an unreachable scheduler (the CLI: one line, exit 2).
-    """
-    if args.runs is None or args.runs < 1:
-        raise ConfigError(f"--runs: expected an integer >= 1, got {args.runs}")
-    spec = SweepSpec(controllers=tuple(args.controller), robot=args.robot, scenario=args.scenario, runs=args.runs,
-                     payload=None if args.payload is None else parse_range("--payload", args.payload, 0.0),
-                     friction_scale=parse_range("--friction-scale", args.friction_scale, 0.0),
-                     disturbance_scale=parse_range("--disturbance-scale", args.disturbance_scale),
-                     q0_spread=args.q0_spread, seed=args.seed, duration=args.duration)
-    if args.q0_spread < 0 or not math.isfinite(args.q0_spread):
-        raise ConfigError(f"--q0-spread: expected a finite number >= 0 [rad], got {args.q0_spread}")
-    res = run_sweep(spec, executor=args.executor, workers=args.workers, scheduler=args.scheduler, out=args.out,
-                    plot=not args.no_plot)
-    print(f"sweep: {spec.runs} runs x {', '.join(spec.controllers)} in {spec.scenario_name}"
-          f"{' on ' + spec.robot if spec.robot else ''}, seed {spec.seed}, {res.executor}: {res.elapsed:.2f} s wall "
-          f"({res.build_time:.2f} s building)")
-    print(quantile_table(res))
-    print("wrote " + ", ".join(str(p) for p in (res.csv_path, res.json_path, res.plot_path) if p is not None))
-    return 0

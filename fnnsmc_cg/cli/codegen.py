@@ -1,0 +1,84 @@
+"""``fnnsmc-cg codegen``: its options and its handler; the bundles themselves are :mod:`fnnsmc_cg.export`."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from symbolic.errors import ConfigError
+
+from fnnsmc_cg import export
+from fnnsmc_cg.cli import robot_help
+from fnnsmc_cg.presets import CONTROLLERS
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(g) -> None:
+    """Declare the options of ``fnnsmc-cg codegen`` on the argparse parser ``g``."""
+    g.add_argument("--preset", default=None,
+                   help=f"bundle preset: paper (the FNN-SMC), {', '.join(CONTROLLERS.names())} "
+                        "(default: every checked-in bundle)")
+    g.add_argument("--precision", choices=("double", "float"), default=None,
+                   help="default: double for one --preset, both for the checked-in set")
+    g.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    g.add_argument("--robot", default=None, metavar="ROBOT",
+                   help=f"{robot_help()}: one bundle of --controller (default pid) on that arm, closed against "
+                        "--scenario (default sine)")
+    g.add_argument("--controller", default=None, help="with --robot: the controller (default: pid)")
+    g.add_argument("--scenario", default=None, help="with --robot: the scenario main.c closes the loop in "
+                                                    "(default: sine)")
+
+
+def run(args) -> int:
+    """``fnnsmc-cg codegen [--preset NAME | --robot ROBOT [--controller C] [--scenario S]] [--precision P] --out DIR``.
+
+    With neither ``--preset`` nor ``--precision`` nor ``--robot``, every checked-in bundle is
+    written under ``DIR/<preset>/<precision>/``, so ``--out DIR`` reproduces ``generated/`` as a
+    whole (:func:`fnnsmc_cg.export.regenerate`); with ``--preset`` or ``--precision``, one bundle
+    (``--preset`` default ``paper``, ``--precision`` default ``double``) is written flat into ``DIR``;
+    with ``--robot``, the bundle of :func:`fnnsmc_cg.export.build_robot_bundle` (``--controller``
+    default :data:`~fnnsmc_cg.export.ROBOT_CONTROLLER`, ``--scenario`` default
+    :data:`~fnnsmc_cg.export.ROBOT_SCENARIO`).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed ``codegen`` arguments: ``preset`` (str or None), ``precision`` (str or None)
+        and ``out`` (output directory).
+
+    Returns
+    -------
+    int
+        Exit code 0 (a one-line summary of the files written goes to stdout).
+
+    Raises
+    ------
+    ConfigError
+        Unknown preset, controller, scenario or precision, ``--out`` is a file, ``--preset`` with
+        ``--robot``, or ``--controller``/``--scenario`` without it.
+    ModelError
+        A robot that cannot be built.
+    """
+    robot = getattr(args, "robot", None)
+    if robot is None and (getattr(args, "controller", None) or getattr(args, "scenario", None)):
+        raise ConfigError("controller/scenario: --controller and --scenario go with --robot; without it use --preset")
+    if robot is not None:
+        if args.preset is not None:
+            raise ConfigError("preset: --preset names a bundle of the paper arm; with --robot use --controller")
+        precision = args.precision or "double"
+        controller = args.controller or export.ROBOT_CONTROLLER
+        bundle = export.build_robot_bundle(robot, controller, args.scenario, precision)
+        paths = bundle.write(Path(args.out))
+        print(f"wrote {len(paths)} files of the {controller} bundle for {robot} ({bundle.controller}, {precision}) "
+              f"to {args.out}")
+        return 0
+    if args.preset is None and args.precision is None:
+        paths = export.regenerate(args.out)
+        print(f"wrote {len(paths)} files of the bundles "
+              + ", ".join(f"{p}/{q}" for p, q in export.CHECKED_IN) + f" to {args.out}")
+        return 0
+    preset = args.preset or "paper"
+    precision = args.precision or "double"
+    bundle = export.build_bundle(preset, precision)
+    paths = bundle.write(Path(args.out))
+    print(f"wrote {len(paths)} files of the {preset} bundle ({bundle.controller}, {precision}) to {args.out}")
+    return 0

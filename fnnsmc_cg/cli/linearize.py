@@ -1,0 +1,98 @@
+"""``fnnsmc-cg linearize``: its options and its handler; the analysis itself is :mod:`fnnsmc_cg.linearize`
+(importing it imports python-control, so only this command's parser does)."""
+from __future__ import annotations
+
+from symbolic.errors import ConfigError, check_choice, check_scalar
+from symbolic.jsonable import write_json
+
+from fnnsmc_cg import linearize as linearization
+from fnnsmc_cg import presets
+from fnnsmc_cg.cli import robot_help
+from fnnsmc_cg.presets import CONTROLLERS, LINEARIZED
+from fnnsmc_cg.robot_formats import resolve_robot
+from fnnsmc_cg.scenarios import get_scenario
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(lz) -> None:
+    """Declare the options of ``fnnsmc-cg linearize`` on the argparse parser ``lz``."""
+    lz.add_argument("--controller", default="pid",
+                    help=f"{CONTROLLERS.help(LINEARIZED)} (default: pid)")
+    lz.add_argument("--at", default=None, metavar="q1,q2,...", help="operating point [rad] (default: zeros)")
+    lz.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: paper)")
+    lz.add_argument("--Ts", type=float, default=None, metavar="SECONDS",
+                    help="the controller's sample time [s] (default: 0.001)")
+    lz.add_argument("--gain", action="append", default=None, metavar="NAME=VALUE",
+                    help="a run-time parameter of the controller, e.g. Kp=80,60 or Kd[1]=300 (repeatable; "
+                         "the names are the controller's param_names)")
+    lz.add_argument("--scenario", default=None, metavar="SCENARIO",
+                    help="the disturbance of the prediction and the reference of the along-trajectory analysis "
+                         "(name or TOML; default: disturbance on the paper arm, sine on another)")
+    lz.add_argument("--friction", choices=("smooth", "none"), default="smooth")
+    lz.add_argument("--discrete", action="store_true", help="the sampled loop at the controller's Ts")
+    lz.add_argument("--json", metavar="FILE")
+    lz.add_argument("--plot", metavar="DIR")
+
+
+def run(args) -> int:
+    """``fnnsmc-cg linearize``: print poles, damping, margins (and write JSON / plots).
+
+    ``args``: ``controller`` (pid | fnnsmc), ``robot`` (None: the paper arm; else
+    :func:`fnnsmc_cg.robot_formats.resolve_robot`, with the controller's default gains from the model),
+    ``Ts`` (None: 1 ms), ``gain`` (list of ``NAME=VALUE`` or None, :func:`fnnsmc_cg.linearize.parse_gains`),
+    ``scenario`` (None: ``disturbance`` on the paper arm, ``sine`` on another; its switched-on
+    sinusoid is the predicted disturbance, its reference the along-trajectory analysis), ``at``
+    ("q1,q2,..." or None), ``friction`` (smooth | none), ``discrete`` (bool), ``json`` (path or
+    None), ``plot`` (directory or None).  For a controller with a robust term (FNN-SMC) the main
+    analysis keeps its small-signal slope and the JSON key ``robust_dropped`` holds the same
+    analysis without it (the large-signal model).  The JSON is written by
+    :func:`symbolic.jsonable.write_json` (infinite margins as ``"inf"``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments above.
+
+    Returns
+    -------
+    int
+        Exit code, 0 on success.
+
+    Raises
+    ------
+    ConfigError
+        Unknown ``--controller`` or ``--friction``, a bad ``--at``, ``--Ts``, ``--gain`` or
+        ``--scenario`` (the CLI turns it into one stderr line, exit code 2).
+    """
+    controller = check_choice("--controller", args.controller, linearization.CONTROLLER_CHOICES, ConfigError)
+    friction = check_choice("--friction", args.friction, linearization.FRICTION_CHOICES, ConfigError)
+    discrete = bool(args.discrete)
+    robot = getattr(args, "robot", None)
+    Ts = getattr(args, "Ts", None)
+    Ts = presets.TS if Ts is None else check_scalar("--Ts", Ts, ConfigError, "positive")
+    on_paper_arm = robot is None or (isinstance(robot, str) and robot in presets.PAPER_ROBOTS)
+    model = presets.get_model("paper" if robot is None else robot) if on_paper_arm else resolve_robot(robot)
+    q = linearization.parse_at(args.at, model.n)
+    ctrl_obj = presets.controller_for(controller, None if on_paper_arm else model, Ts=Ts)
+    params = linearization.parse_gains(ctrl_obj, getattr(args, "gain", None))
+    sc_name = getattr(args, "scenario", None)
+    if sc_name is None:
+        sc_name = linearization.default_scenario(model, "disturbance")
+    sc = get_scenario(sc_name, robot=None if on_paper_arm else model)
+    loop = linearization.linearize_loop(ctrl_obj, q, friction, model=model, params=params)
+    summary = linearization.loop_summary(loop, discrete=discrete, scenario=sc)
+    summary["along_reference"] = linearization.along_reference(ctrl_obj, friction, model, sc, params)
+    linearization.print_summary(summary, loop, discrete)
+    if linearization.has_robust_term(ctrl_obj):
+        loop_d = linearization.linearize_loop(ctrl_obj, q, friction, robust="drop", model=model, params=params)
+        summary["robust_dropped"] = linearization.loop_summary(loop_d, discrete=discrete, scenario=sc)
+        print()
+        print("without the robust term (large-signal model, |s| >> eps):")
+        linearization.print_summary(summary["robust_dropped"], loop_d, discrete)
+    if args.json:
+        write_json(args.json, summary)
+    if args.plot:
+        for p in linearization.save_plots(loop, args.plot, discrete=discrete):
+            print(f"wrote {p}")
+    return 0

@@ -1,0 +1,63 @@
+"""``fnnsmc-cg paper``: its options and its handler; the job itself is :mod:`fnnsmc_cg.report.paper`.
+
+The job's second process (a "spawn" interpreter) runs functions of :mod:`fnnsmc_cg.report.paper`,
+pickled by that module's path; nothing of this module is sent to it.
+"""
+from __future__ import annotations
+
+import sys
+
+from fnnsmc_cg.report import paper
+from fnnsmc_cg.report.claims import label
+from fnnsmc_cg.sim.simulate import EXIT_DIVERGED
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(pp) -> None:
+    """Declare the options of ``fnnsmc-cg paper`` on the argparse parser ``pp``."""
+    pp.add_argument("--out", default="paper_out", metavar="DIR", help="output directory (default: paper_out)")
+    pp.add_argument("--backend", choices=("c", "vm"), default="c",
+                    help="simulation backend (numpy implements only PID and FNN-SMC, so it is not offered here)")
+    pp.add_argument("--duration", type=float, default=None, help="seconds per run (default: 10)")
+
+
+def run(args) -> int:
+    """``fnnsmc-cg paper [--out DIR] [--backend c|vm] [--duration S]``: run
+    :func:`fnnsmc_cg.report.paper.run_paper`, print a summary.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``out``, ``backend``, ``duration`` (seconds or None).
+
+    Returns
+    -------
+    int
+        0 (the job ran; claims that do not hold are findings, not errors), or
+        :data:`fnnsmc_cg.sim.simulate.EXIT_DIVERGED` (3) when a run of the comparison diverged (the
+        outputs are written; the report's ``diverged`` column says which and when).
+
+    Raises
+    ------
+    ConfigError
+        ``duration`` not above 3 s (the disturbance starts at 3 s), and what
+        :func:`~fnnsmc_cg.report.paper.run_paper` raises.
+    """
+    def log(msg):
+        sys.stderr.write(f"paper: {msg}\n")
+        sys.stderr.flush()
+
+    job = paper.run_paper(args.out, backend=args.backend, duration=args.duration, log=log)
+    print(f"wrote {job.n_files} files to {job.out} in {job.timings['total']:.1f} s")
+    for cl in job.claims:
+        verdict = ", ".join(f"{k}: {'yes' if v else 'no'}" for k, v in cl.verdicts.items())
+        print(f"  {'holds         ' if cl.holds else 'not reproduced'}  {cl.text} ({verdict})")
+    print(f"report: {job.out / 'report.md'}")
+    bad = [(sc, c) for (sc, c, w), met in job.metrics.items() if w is None and met.diverged is not None]
+    if bad:
+        sc, c = bad[0]
+        sys.stderr.write(f"fnnsmc-cg paper: {len(bad)} run(s) diverged, first {label(c)} in {sc} at "
+                         f"t = {job.metrics[(sc, c, None)].diverged['t']:g} s (report.md, column diverged)\n")
+        return EXIT_DIVERGED
+    return 0

@@ -1,0 +1,144 @@
+"""``fnnsmc-cg simulate``: its options, its handler and its progress line; the simulation itself is
+:mod:`fnnsmc_cg.sim.simulate`."""
+from __future__ import annotations
+
+import sys
+import time
+
+from symbolic.errors import ConfigError, check_duration
+from symbolic.jsonable import write_json
+
+from fnnsmc_cg.cli import robot_help
+from fnnsmc_cg.presets import CONTROLLERS, controller_for
+from fnnsmc_cg.scenarios import SCENARIOS, Scenario, get_scenario
+from fnnsmc_cg.sim import simulate as simulation
+from fnnsmc_cg.sim.metrics import compute_metrics
+
+__all__ = ["add_arguments", "run", "ProgressLine"]
+
+
+class ProgressLine:
+    """A progress line on stderr per chunk, once the run has taken more than ``after`` seconds.
+
+    A ``progress`` callback of :func:`fnnsmc_cg.sim.simulate.simulate`: ``(done, total)`` samples.
+
+    Parameters
+    ----------
+    after : float
+        Seconds of wall time before the first line (default 2: a short run prints nothing).
+    stream : file-like, optional
+        Where the lines go (default: ``sys.stderr`` at the time of each line).
+    """
+
+    def __init__(self, after: float = 2.0, stream=None):
+        self.after = after
+        self.stream = stream
+        self.t0 = time.perf_counter()
+
+    def __call__(self, done: int, total: int) -> None:
+        if time.perf_counter() - self.t0 >= self.after:
+            stream = self.stream if self.stream is not None else sys.stderr
+            stream.write(f"simulate: {done}/{total} samples ({100.0 * done / total:.0f}%)\n")
+            stream.flush()
+
+
+def _disturbance_windows(scenario: Scenario) -> list:
+    """``(start, None)`` for every disturbance switched on after t = 0 (e.g. the 3 s of Fig. 7)."""
+    starts = sorted({d.start for d in scenario.disturbances if d.start > 0.0})
+    return [(s, None) for s in starts]
+
+
+def add_arguments(s) -> None:
+    """Declare the options of ``fnnsmc-cg simulate`` on the argparse parser ``s``."""
+    s.add_argument("--controller", required=True, help=CONTROLLERS.help())
+    s.add_argument("--scenario", default=None,
+                   help=f"{SCENARIOS.help()}, or a TOML file (default: nominal; sine with --robot)")
+    s.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: the scenario's arm)")
+    s.add_argument("--backend", choices=("c", "vm", "numpy"), default="c")
+    s.add_argument("--duration", type=float, default=None, help="seconds (default: the scenario's)")
+    s.add_argument("--json", metavar="FILE")
+    s.add_argument("--csv", metavar="FILE")
+    s.add_argument("--plot", metavar="FILE")
+    s.add_argument("--no-log", action="store_true",
+                   help="metrics only: record nothing, memory independent of the duration (no --csv/--plot)")
+
+
+def run(args) -> int:
+    """``fnnsmc-cg simulate``: run one controller in one scenario, print metrics, write JSON/CSV/PNG.
+
+    ``args``: ``controller`` (pid, af, fnnsmc, smc, ct), ``scenario`` (name or TOML path; default
+    ``nominal``, or ``sine`` with a robot), ``robot`` (None: the scenario's arm; else
+    :func:`fnnsmc_cg.robot_formats.resolve_robot`: the controller gets default gains from that model,
+    :func:`fnnsmc_cg.presets.controller_for`),
+    ``backend`` (c, vm, numpy), ``duration`` (s or None), ``json``, ``csv``, ``plot`` (paths or None),
+    ``no_log`` (metrics only).
+    The JSON holds ``controller``, ``scenario``, ``backend`` (the one that ran), ``Ts``, ``n_sub``,
+    ``duration``, ``samples``, ``diverged`` (None, or ``{"t", "reason", "signal"}``), ``logged``,
+    ``metrics`` (metric name -> per-joint list), ``metric_settings`` and
+    ``windows`` (metrics after each disturbance switch-on time, e.g. 3 s).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments above.
+
+    Returns
+    -------
+    int
+        Exit code: 0 on success, :data:`~fnnsmc_cg.sim.simulate.EXIT_DIVERGED` (3) when the run
+        diverged (the outputs are written, and one line on stderr says when and why).
+
+    Raises
+    ------
+    ConfigError
+        A non-finite or non-positive ``duration``, ``--no-log`` with ``--csv`` or ``--plot``, an
+        unknown controller or scenario, or any other bad input of
+        :func:`fnnsmc_cg.sim.simulate.simulate` (the CLI turns it into one stderr line, exit code 2).
+    """
+    if args.duration is not None:
+        check_duration("duration", args.duration)
+    no_log = bool(getattr(args, "no_log", False))
+    if no_log and (args.csv or args.plot):
+        raise ConfigError(f"--no-log: records nothing, so it cannot write {'--csv' if args.csv else '--plot'}; "
+                          "drop one of them")
+    robot = getattr(args, "robot", None)
+    scenario = args.scenario or ("nominal" if robot is None else "sine")
+    sc = get_scenario(scenario, robot=robot)
+    ctrl = controller_for(args.controller, robot if robot is not None else sc.robot)
+    duration = sc.duration if args.duration is None else args.duration
+    wins = [w for w in _disturbance_windows(sc) if w[0] < duration]
+    res = simulation.simulate(ctrl, sc, backend=args.backend, duration=args.duration, progress=ProgressLine(),
+                              log=not no_log, windows=wins if no_log else ())
+    met = compute_metrics(res)
+    windows = [(w, compute_metrics(res, window=w)) for w in wins if res.logged is False or w[0] < res.duration]
+    print(f"{args.controller} ({res.controller}) in {res.scenario} on {sc.robot_name}: backend {res.backend}, "
+          f"{res.n_samples} samples of Ts = {res.Ts:g} s, n_sub = {res.n_sub}, {res.elapsed:.2f} s wall"
+          + ("" if res.logged else ", metrics only"))
+    print(simulation.metrics_table(met, ["rms_error", "max_error_last_half", "settling_time", "rms_torque",
+                                         "max_torque", "chattering_index", "hf_energy_fraction"]))
+    for w, m in windows:
+        print(f"after t = {w[0]:g} s: rms_error " + ", ".join(f"{v:.6g}" for v in m.rms_error)
+              + "; max_error " + ", ".join(f"{v:.6g}" for v in m.max_error))
+    if res.diverged is not None:
+        print(f"DIVERGED at t = {res.diverged['t']:g} s ({res.diverged['reason']}: {res.diverged['signal']}); "
+              "the metrics count the rest of the run as unbounded")
+    if args.json:
+        doc = {"controller": args.controller, "controller_name": res.controller, "scenario": res.scenario,
+               "robot": sc.robot_name,
+               "backend": res.backend, "Ts": res.Ts, "n_sub": res.n_sub, "duration": res.duration,
+               "samples": int(res.n_samples), "diverged": res.diverged, "logged": res.logged,
+               "metrics": met.to_dict(), "metric_settings": met.settings(),
+               "windows": [{"window": [w[0], w[1]], "metrics": m.to_dict()} for w, m in windows]}
+        write_json(args.json, doc)
+    if args.csv:
+        res.write_csv(args.csv)
+    if args.plot:
+        from fnnsmc_cg.report.plots import plot_comparison, save_png  # matplotlib: imported only when a plot is asked for
+        save_png(plot_comparison([res]), args.plot)
+    if res.diverged is not None:
+        d = res.diverged
+        what = "is not finite" if d["reason"] == "non-finite" else "is beyond its divergence bound"
+        sys.stderr.write(f"fnnsmc-cg simulate: diverged: {d['signal']} {what} at t = {d['t']:g} s; "
+                         f"the outputs hold the run up to there (exit {simulation.EXIT_DIVERGED})\n")
+        return simulation.EXIT_DIVERGED
+    return 0
