@@ -6,6 +6,8 @@ model it adds the result providers listed in :data:`EXTRA_CHECKS` (the printed-v
 comparison of Section IV.A, Property 4 for the paper's two disturbances, the Lyapunov steps of
 eqs. 23-28 for eq. 17 as printed and for the ``full`` compensation).  Adding a further list of
 results for a model is one line in :data:`EXTRA_CHECKS`.
+
+The command's options and handler are :mod:`fnnsmc_cg.cli.check`; this module is the library.
 """
 from __future__ import annotations
 

@@ -9,6 +9,8 @@ byte for byte by::
 
 and all of them (after a change of a preset or of the symbolic controller) by
 ``python -m fnnsmc_cg.export [ROOT]`` (default ROOT: ``generated``).
+
+The command's options and handler are :mod:`fnnsmc_cg.cli.codegen`; this module is the library.
 """
 from __future__ import annotations
 

@@ -23,6 +23,8 @@ Parts
     cold (a fresh cache) and warm (the cache hit); with ``--paper``, ``fnnsmc-cg paper`` cold and warm.
 
 ``--quick``: the paper preset only, fewer repeats (under a minute).
+
+The command's options and handler are :mod:`fnnsmc_cg.cli.bench`; this module is the library.
 """
 from __future__ import annotations
 
@@ -582,7 +584,7 @@ def _fnn_rules(m: int):
 
 def run_bench(*, quick: bool = False, rules=(25, 100, 225, 625), robots=("paper", "planar3", "ur5", "panda"),
               paper: bool = False, progress=None, checkpoint=None) -> dict:
-    """Run the benchmark and return the JSON document (see :func:`cli_bench`).
+    """Run the benchmark and return the JSON document (its keys: :func:`fnnsmc_cg.cli.bench.run`).
 
     Parameters
     ----------

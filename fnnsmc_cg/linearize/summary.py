@@ -1,4 +1,7 @@
-"""``fnnsmc-cg linearize``: the analysis of one loop as a JSON-ready dict, its printout, the CLI handler.
+"""``fnnsmc-cg linearize``: the analysis of one loop as a JSON-ready dict and its printout.
+
+The command's options and handler are :mod:`fnnsmc_cg.cli.linearize`; it calls :func:`loop_summary`,
+:func:`along_reference`, :func:`print_summary` and :func:`has_robust_term` of this module.
 
 The JSON follows the toolkit's one rule (:mod:`symbolic.jsonable`): an infinite margin is written
 ``"inf"`` (the dB of a zero lower gain margin ``"-inf"``), ``null`` means "not applicable".  It

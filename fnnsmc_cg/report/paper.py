@@ -21,6 +21,9 @@ either way, byte for byte.
 Each claim's test is fixed in :mod:`fnnsmc_cg.report.claims` (one function per claim, :data:`~fnnsmc_cg.report.claims.CLAIMS`)
 before any number is seen; the thresholds ("significantly" = at least a factor 2) are stated in the report.
 Every JSON file is written by the rule of :mod:`symbolic.jsonable`.
+
+The command's options and handler are :mod:`fnnsmc_cg.cli.paper`; this module is the library (the
+second process runs functions of this module, pickled by its path).
 """
 from __future__ import annotations
 

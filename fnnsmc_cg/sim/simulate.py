@@ -38,8 +38,9 @@ torque or log is not finite (``reason "non-finite"``) or whose ``|e_i| > error_b
 ``SimulationResult.diverged`` records ``{"t": t_k, "reason": ..., "signal": ...}``; the recorded
 samples are ``0 .. k-1``.  The NumPy loop is stopped before it evaluates a non-finite state.
 :func:`fnnsmc_cg.sim.metrics.compute_metrics` reports a diverged run as unbounded (``inf``, never
-settled); ``fnnsmc-cg simulate`` prints it, writes ``"diverged"`` in the JSON and the CSV up to
-there, and exits with :data:`EXIT_DIVERGED` (3).
+settled); ``fnnsmc-cg simulate`` (:mod:`fnnsmc_cg.cli.simulate`, the command's options and handler)
+prints it, writes ``"diverged"`` in the JSON and the CSV up to there, and exits with
+:data:`EXIT_DIVERGED` (3).
 
 Memory
 ------

@@ -24,6 +24,8 @@ controller: the seed, the run, the drawn parameters, every metric per joint) in 
 only the columns of the quantile table are kept in memory, so memory does not grow with the
 trajectories (a few floats per run).  A run depends only on ``(seed, run)``, so the CSV is the
 same bit for bit for a given seed whatever the worker count or executor.
+
+The command's options and handler are :mod:`fnnsmc_cg.cli.sweep`; this module is the library.
 """
 from __future__ import annotations
 
