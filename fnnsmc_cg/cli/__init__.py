@@ -30,8 +30,8 @@ from pathlib import Path
 
 from symbolic.errors import CompilerError, ConfigError, ModelError
 
-__all__ = ["main", "build_parser", "command_module", "check_output_path", "check_no_empty_values", "output_option", "names_file",
-           "robot_help", "choices_text", "EXIT_USAGE", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE"]
+__all__ = ["main", "build_parser", "command_module", "check_output_path", "check_no_empty_values", "output_option",
+           "names_file", "robot_help", "choices_text", "EXIT_USAGE", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE"]
 
 #: Exit code of bad input and of a failed read or write (one line on stderr).
 EXIT_USAGE = 2
@@ -41,8 +41,8 @@ EXIT_INTERRUPTED = 130
 #: command ended by SIGPIPE); nothing is printed.
 EXIT_BROKEN_PIPE = 141
 
-#: sub-command -> help; the sub-command ``<command>`` is the module ``fnnsmc_cg.cli.<command>`` (:func:`command_module`),
-#: with ``add_arguments(parser)`` and ``run(args)``.
+#: sub-command -> help; the sub-command ``<command>`` is the module ``fnnsmc_cg.cli.<command>``
+#: (:func:`command_module`), with ``add_arguments(parser)`` and ``run(args)``.
 _HANDLERS = {
     "check": "machine-check the model properties, the printed equations and the Lyapunov proof",
     "codegen": "write the embedded C bundle",
@@ -267,9 +267,9 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """The argument parser of ``fnnsmc-cg`` with its sub-commands.
 
     Each sub-command's options are declared by ``add_arguments(parser)`` in its module
-    ``fnnsmc_cg.cli.<command>`` (:data:`_HANDLERS`, :func:`command_module`); the names the options accept and their help come from the
-    registries (:data:`fnnsmc_cg.presets.ROBOTS`, :data:`~fnnsmc_cg.presets.CONTROLLERS`,
-    :data:`fnnsmc_cg.scenarios.SCENARIOS`).
+    ``fnnsmc_cg.cli.<command>`` (:data:`_HANDLERS`, :func:`command_module`); the names the options
+    accept and their help come from the registries (:data:`fnnsmc_cg.presets.ROBOTS`,
+    :data:`~fnnsmc_cg.presets.CONTROLLERS`, :data:`fnnsmc_cg.scenarios.SCENARIOS`).
 
     Parameters
     ----------
@@ -363,12 +363,13 @@ def main(argv=None) -> int:
 
     Before the sub-command runs: every output path of :data:`_OUTPUTS` (writable, a regular file or
     a directory, the right extension, no two options naming one path), no option given an empty
-    string, no conflicting options (:data:`_CONFLICTS`).  The sub-command ``<cmd>`` is handled by ``run(args)`` of ``fnnsmc_cg.cli.<cmd>``;
-    the toolkit's errors (:class:`ModelError`, :class:`ConfigError`, :class:`CompilerError`),
-    ``OSError`` (naming the output option the file belongs to) and the ``ImportError`` of an
-    optional extra that is not installed become one line ``fnnsmc-cg <cmd>: error: ...`` on stderr
-    and exit code 2.  Ctrl-C gives one line and :data:`EXIT_INTERRUPTED`; a closed stdout (a pipe
-    whose reader quit) gives nothing and :data:`EXIT_BROKEN_PIPE`.
+    string, no conflicting options (:data:`_CONFLICTS`).  The sub-command ``<cmd>`` is handled by
+    ``run(args)`` of ``fnnsmc_cg.cli.<cmd>``; the toolkit's errors (:class:`ModelError`,
+    :class:`ConfigError`, :class:`CompilerError`), ``OSError`` (naming the output option the file
+    belongs to) and the ``ImportError`` of an optional extra that is not installed become one line
+    ``fnnsmc-cg <cmd>: error: ...`` on stderr and exit code 2.  Ctrl-C gives one line and
+    :data:`EXIT_INTERRUPTED`; a closed stdout (a pipe whose reader quit) gives nothing and
+    :data:`EXIT_BROKEN_PIPE`.
 
     Parameters
     ----------
