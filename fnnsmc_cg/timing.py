@@ -489,15 +489,15 @@ def _mapaccum_chunks(ctrl, sc):
     ``mapaccum`` of the sample over 1000-sample chunks, compiled as one Function and driven by
     :func:`fnnsmc_cg.sim.simulate.simulate`'s own chunk loop; returns a function that runs the scenario
     and returns its loop time [s]."""
-    from fnnsmc_cg.sim.simulate import _drive, _FunctionRunner, _Run, _chunk_for
+    from fnnsmc_cg.sim.simulate import drive, FunctionRunner, RunSpec, chunk_for
 
     K = 1000                        # that design's chunk
-    run = _Run(ctrl=ctrl, sc=sc, Ts=ctrl.Ts, N=int(round(sc.duration / ctrl.Ts)), n_sub=DEFAULT_N_SUB,
+    run = RunSpec(ctrl=ctrl, sc=sc, Ts=ctrl.Ts, N=int(round(sc.duration / ctrl.Ts)), n_sub=DEFAULT_N_SUB,
                chunk=K, progress=None, t_start=time.perf_counter())
-    fn = compile_function(_chunk_for(run, None, K))
+    fn = compile_function(chunk_for(run, None, K))
 
     def go() -> float:
-        return _drive(_FunctionRunner(fn, K, run), run, "c").loop_time
+        return drive(FunctionRunner(fn, K, run), run, "c").loop_time
     return go
 
 
@@ -520,7 +520,7 @@ def build_times(controller="fnnsmc", scenario="nominal", *, rounds: int = 3) -> 
         hashing and lookup), ``c_lines``; stats in s.
     """
     from codegen.rollout import loop_source
-    from fnnsmc_cg.sim.simulate import _Run, _sample_for
+    from fnnsmc_cg.sim.simulate import RunSpec, sample_for
 
     sc = get_scenario(scenario)
     s = {k: [] for k in ("build_s", "codegen_s", "compile_cold_s", "compile_warm_s")}
@@ -529,7 +529,7 @@ def build_times(controller="fnnsmc", scenario="nominal", *, rounds: int = 3) -> 
         t0 = time.perf_counter()
         ctrl = presets.get_controller(controller)
         s["build_s"].append(time.perf_counter() - t0)
-        fn = _sample_for(_Run(ctrl=ctrl, sc=sc, Ts=ctrl.Ts, N=1, n_sub=DEFAULT_N_SUB, chunk=DEFAULT_CHUNK,
+        fn = sample_for(RunSpec(ctrl=ctrl, sc=sc, Ts=ctrl.Ts, N=1, n_sub=DEFAULT_N_SUB, chunk=DEFAULT_CHUNK,
                               progress=None, t_start=0.0), None)
         name = f"bench_{ctrl.name}_loop"
         t0 = time.perf_counter()

@@ -24,7 +24,7 @@ def _toml(head="q0 = [0.1, -0.1]\n", refs=_REFS, tail=""):
     return head + refs + tail
 
 
-def _drive(argv, tmp_path, monkeypatch, capsys):
+def drive(argv, tmp_path, monkeypatch, capsys):
     """Run ``main(argv)`` in ``tmp_path``; return (exit code, stderr lines, files created)."""
     monkeypatch.chdir(tmp_path)
     before = set(tmp_path.rglob("*"))
@@ -65,7 +65,7 @@ OUTPUT_CASES = [
 
 @pytest.mark.parametrize("argv, match", OUTPUT_CASES)
 def test_output_paths(argv, match, tmp_path, monkeypatch, capsys):
-    _assert_one_line(*_drive(argv, tmp_path, monkeypatch, capsys), argv[0], match)
+    _assert_one_line(*drive(argv, tmp_path, monkeypatch, capsys), argv[0], match)
 
 
 # -- option values: empty, out of range, too large ------------------------------------------------------------------
@@ -91,7 +91,7 @@ VALUE_CASES = [
 
 @pytest.mark.parametrize("argv, match", VALUE_CASES)
 def test_option_values(argv, match, tmp_path, monkeypatch, capsys):
-    _assert_one_line(*_drive(argv, tmp_path, monkeypatch, capsys), argv[0], match)
+    _assert_one_line(*drive(argv, tmp_path, monkeypatch, capsys), argv[0], match)
 
 
 # -- option conflicts -----------------------------------------------------------------------------------------------
@@ -107,7 +107,7 @@ CONFLICT_CASES = [
 
 @pytest.mark.parametrize("argv, match", CONFLICT_CASES)
 def test_option_conflicts(argv, match, tmp_path, monkeypatch, capsys):
-    _assert_one_line(*_drive(argv, tmp_path, monkeypatch, capsys), argv[0], match)
+    _assert_one_line(*drive(argv, tmp_path, monkeypatch, capsys), argv[0], match)
 
 
 # -- scenario TOML files: numbers, sizes, nesting, structure --------------------------------------------------------
@@ -159,7 +159,7 @@ def test_scenario_files(case, tmp_path, monkeypatch, capsys):
     path = tmp_path / "bad.toml"
     (path.write_bytes if isinstance(text, bytes) else path.write_text)(text)
     argv = _SIM + ["--scenario", str(path), "--json", "out.json", "--csv", "out.csv", "--plot", "out.png"]
-    _assert_one_line(*_drive(argv, tmp_path, monkeypatch, capsys), "simulate", match)
+    _assert_one_line(*drive(argv, tmp_path, monkeypatch, capsys), "simulate", match)
 
 
 # -- interruption, a closed stdout, a failing write -----------------------------------------------------------------
@@ -173,13 +173,13 @@ def _handler_raising(monkeypatch, exc):
 
 def test_ctrl_c_is_one_line_and_130(tmp_path, monkeypatch, capsys):
     _handler_raising(monkeypatch, KeyboardInterrupt())
-    code, lines, created = _drive(["check"], tmp_path, monkeypatch, capsys)
+    code, lines, created = drive(["check"], tmp_path, monkeypatch, capsys)
     assert (code, lines, created) == (cli.EXIT_INTERRUPTED, ["fnnsmc-cg check: interrupted (Ctrl-C)"], set())
 
 
 def test_broken_pipe_is_quiet_and_141(tmp_path, monkeypatch, capsys):
     _handler_raising(monkeypatch, BrokenPipeError(errno.EPIPE, "Broken pipe"))
-    code, lines, created = _drive(["check"], tmp_path, monkeypatch, capsys)
+    code, lines, created = drive(["check"], tmp_path, monkeypatch, capsys)
     assert (code, lines, created) == (cli.EXIT_BROKEN_PIPE, [], set())
 
 
@@ -190,7 +190,7 @@ def test_broken_pipe_is_quiet_and_141(tmp_path, monkeypatch, capsys):
 ])
 def test_a_failed_write_names_its_option(filename, match, tmp_path, monkeypatch, capsys):
     _handler_raising(monkeypatch, OSError(errno.ENOSPC, "No space left on device", filename))
-    _assert_one_line(*_drive(["check", "--json", "r.json"], tmp_path, monkeypatch, capsys), "check", match)
+    _assert_one_line(*drive(["check", "--json", "r.json"], tmp_path, monkeypatch, capsys), "check", match)
 
 
 def test_a_failed_write_among_several_outputs_names_them(tmp_path, monkeypatch, capsys):
@@ -200,7 +200,7 @@ def test_a_failed_write_among_several_outputs_names_them(tmp_path, monkeypatch, 
         raise OSError(errno.ENOSPC, "No space left on device")
     monkeypatch.setattr(simulate, "run", boom)
     argv = _SIM + ["--json", "a.json", "--csv", "b.csv"]
-    _assert_one_line(*_drive(argv, tmp_path, monkeypatch, capsys), "simulate",
+    _assert_one_line(*drive(argv, tmp_path, monkeypatch, capsys), "simulate",
                      r"No space left on device \(writing --json or --csv\)")
 
 

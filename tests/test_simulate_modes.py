@@ -80,8 +80,8 @@ def test_a_warm_call_builds_and_compiles_nothing(monkeypatch, tmp_path):
     calls, built = [], []
     real = sim.compile_loop
     monkeypatch.setattr(sim, "compile_loop", lambda f, **kw: calls.append(f.name()) or real(f, **kw))
-    real_sample = sim._sample_for
-    monkeypatch.setattr(sim, "_sample_for", lambda *a: built.append(a) or real_sample(*a))
+    real_sample = sim.sample_for
+    monkeypatch.setattr(sim, "sample_for", lambda *a: built.append(a) or real_sample(*a))
     a = sim.simulate(ctrl, "nominal", duration=0.05)
     b = sim.simulate(ctrl, "nominal", duration=0.03)           # another duration: the same library
     d = sim.simulate(ctrl, "nominal", duration=0.05, chunk=7)  # another chunk: the same loop too

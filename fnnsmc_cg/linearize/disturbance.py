@@ -51,7 +51,14 @@ NUISANCE_HARMONICS = 8
 _MIN_FIT_WINDOW = 0.5
 
 
-def _switched_term(sc: Scenario):
+def switched_term(sc: Scenario):
+    """The scenario's one disturbance term that is switched on after t = 0 (the paper's: after 3 s).
+
+    Raises
+    ------
+    ConfigError
+        The scenario has none or more than one such term, or it is not a sinusoid with omega > 0.
+    """
     terms = [d for d in sc.disturbances if d.start > 0]
     if len(terms) != 1:
         raise ConfigError(f"scenario: expected one disturbance term switched on at t > 0 (the one the linear "
@@ -82,15 +89,15 @@ def prediction_term(scenario=PREDICTION_SCENARIO):
     ConfigError
         Unknown scenario, not exactly one term with ``start > 0``, or that term not a sinusoid.
     """
-    return _switched_term(get_scenario(scenario))
+    return switched_term(get_scenario(scenario))
 
 
-def _reference_frequencies(sc: Scenario) -> list:
+def reference_frequencies(sc: Scenario) -> list:
     """The distinct frequencies of the scenario's reference [rad/s] (the paper's: pi)."""
     return sorted({s.omega for r in sc.reference for s in r.terms if s.omega > 0})
 
 
-def _other_frequencies(sc: Scenario, term) -> tuple:
+def other_frequencies(sc: Scenario, term) -> tuple:
     """The frequencies of the scenario's other sinusoidal disturbances [rad/s] (the paper's: 1, eq. 29)."""
     return tuple(d.omega for d in sc.disturbances if d is not term and d.kind == "sin" and d.omega > 0)
 
@@ -98,8 +105,8 @@ def _other_frequencies(sc: Scenario, term) -> tuple:
 def _nuisance(sc: Scenario, term) -> tuple:
     """Frequencies fitted along with ``term.omega``: :data:`NUISANCE_HARMONICS` harmonics of each
     reference frequency, then the scenario's other sinusoidal disturbances."""
-    harmonics = tuple(k * w for w in _reference_frequencies(sc) for k in range(1, NUISANCE_HARMONICS + 1))
-    return tuple(w for w in dict.fromkeys(harmonics + _other_frequencies(sc, term)) if w != term.omega)
+    harmonics = tuple(k * w for w in reference_frequencies(sc) for k in range(1, NUISANCE_HARMONICS + 1))
+    return tuple(w for w in dict.fromkeys(harmonics + other_frequencies(sc, term)) if w != term.omega)
 
 
 def disturbance_gain(loop: LinearLoop, omega: float | None = None, amplitude=None, Ts: float | None = None, *,
@@ -355,7 +362,7 @@ def predict_disturbance(controller="pid", *, at=None, friction: str = "none", ro
     ctrl_obj = _get_controller(controller)
     check_choice("robust", robust, ("auto",) + ROBUST_CHOICES, ConfigError)
     sc = get_scenario(scenario)
-    term = _switched_term(sc)
+    term = switched_term(sc)
     t_fit = (term.start + FIT_DELAY, None) if t_fit is None else t_fit
     if not _has_robust_log(ctrl_obj):
         robust = "keep"

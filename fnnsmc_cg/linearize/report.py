@@ -18,8 +18,8 @@ from symbolic.errors import ConfigError, check_choice
 
 from fnnsmc_cg.sim import simulate as _simulation
 from fnnsmc_cg.scenarios import get_scenario
-from fnnsmc_cg.linearize.disturbance import (FIT_DELAY, PREDICTION_SCENARIO, SPREAD_POINTS, _other_frequencies,
-                                             _reference_frequencies, _switched_term, predict_disturbance,
+from fnnsmc_cg.linearize.disturbance import (FIT_DELAY, PREDICTION_SCENARIO, SPREAD_POINTS, other_frequencies,
+                                             reference_frequencies, switched_term, predict_disturbance,
                                              trajectory_spread)
 from fnnsmc_cg.linearize.margins import (MARGIN_GRID, closed_loop_poles, damping, joint_margins, sensitivity, to_db,
                                          tracking_bandwidth)
@@ -191,10 +191,10 @@ def _spread_text(friction: str) -> str:
 
 def _disturbance_text() -> str:
     sc = get_scenario(PREDICTION_SCENARIO)
-    term = _switched_term(sc)
+    term = switched_term(sc)
     w = f"{term.omega:g}"
-    ref = "/".join(_rad(v) for v in _reference_frequencies(sc))
-    others = "".join(f"{v:g} rad/s, " for v in _other_frequencies(sc, term))
+    ref = "/".join(_rad(v) for v in reference_frequencies(sc))
+    others = "".join(f"{v:g} rad/s, " for v in other_frequencies(sc, term))
     return (
         f"Tracking-error amplitude at {w} rad/s under De = {[float(a) for a in term.amplitude]} sin({w} t) from "
         f"{term.start:g} s (Section IV.B, second case): |H(j{w}) d| of the linear closed loop De -> e at q* "

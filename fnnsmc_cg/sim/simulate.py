@@ -95,6 +95,11 @@ __all__ = [
     "chunk_function",
     "resolve_controller",
     "metrics_table",
+    "RunSpec",
+    "FunctionRunner",
+    "drive",
+    "chunk_for",
+    "sample_for",
 ]
 
 BACKENDS = ("c", "vm", "numpy")
@@ -389,7 +394,7 @@ def chunk_function(sample: ca.Function, reference: ca.Function, K: int, name: st
 
 
 @dataclass(frozen=True)
-class _Run:
+class RunSpec:
     """A checked simulation request: what every backend needs."""
 
     ctrl: Controller
@@ -520,7 +525,7 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
     if plant is not None and (sc.robot is not None or sc.payload or sc.tool_mass):
         raise ConfigError(f"plant: the scenario {sc.name!r} has its own arm or payload, which plant= would silently "
                           "replace; give the scenario without them, or no plant")
-    run = _Run(ctrl=ctrl, sc=sc, Ts=Ts, N=N, n_sub=n_sub, chunk=chunk, progress=progress, t_start=t_start,
+    run = RunSpec(ctrl=ctrl, sc=sc, Ts=Ts, N=N, n_sub=n_sub, chunk=chunk, progress=progress, t_start=t_start,
                log=log, windows=_windows(windows), error_bound=_bound("error_bound", error_bound, DIVERGED_ERROR),
                torque_bound=_bound("torque_bound", torque_bound, DIVERGED_TORQUE), params=p)
     for w in run.windows:          # a window without samples is an error before the run, not after
@@ -529,7 +534,7 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
 
 
 # ---------------------------------------------------------------------------------------------
-# the chunk runners: one per backend, driven by _drive
+# the chunk runners: one per backend, driven by drive
 
 class _Stop(Exception):
     """Raised inside the NumPy loop at the first non-finite or out-of-bound value (caught in _NumpyRunner)."""
@@ -552,7 +557,7 @@ class _NumpyRunner:
     """``"numpy"``: :func:`fnnsmc_cg.sim.numpy_ref.simulate_loop` chunk by chunk (the loop resumes from
     the chunk's plant and controller state, so the run equals one call)."""
 
-    def __init__(self, run: _Run):
+    def __init__(self, run: RunSpec):
         self.run = run
         self.K = run.chunk
         self.ctrl = numpy_ref.numpy_controller(run.ctrl)
@@ -608,11 +613,11 @@ class _NumpyRunner:
         return self.states[j].copy()
 
 
-class _FunctionRunner:
+class FunctionRunner:
     """``"c"`` and ``"vm"``: the chunk Function (:func:`chunk_function`), called through its buffer
     so that the outputs are written in place."""
 
-    def __init__(self, fn: ca.Function, K: int, run: _Run):
+    def __init__(self, fn: ca.Function, K: int, run: RunSpec):
         self.fn, self.K, self.run = fn, K, run
         n = run.ctrl.n
         self.t = np.empty(K)
@@ -654,7 +659,7 @@ class _LoopRunner:
     """``"c"``: the compiled loop (:class:`codegen.rollout.CompiledLoop`) over ``K`` samples a call,
     writing the plant state, torque, log and reference in place (one run: ``B = 1``)."""
 
-    def __init__(self, loop: CompiledLoop, K: int, run: _Run):
+    def __init__(self, loop: CompiledLoop, K: int, run: RunSpec):
         self.loop, self.K, self.run = loop, K, run
         n = run.ctrl.n
         self.t = np.empty(K)
@@ -717,7 +722,7 @@ def _first_bad(x_a: np.ndarray, outs, m: int, n: int, E: float, T: float, log_na
     return j, reason, signal
 
 
-def _drive(runner, run: _Run, ran: str) -> SimulationResult:
+def drive(runner, run: RunSpec, ran: str) -> SimulationResult:
     """Run the chunks of ``runner`` over the run: record (or stream the metrics of) every sample,
     stop at the first sample that diverged, and build the result as run by the backend ``ran``."""
     ctrl, N, Ts, K = run.ctrl, run.N, run.Ts, runner.K
@@ -788,11 +793,11 @@ def _drive(runner, run: _Run, ran: str) -> SimulationResult:
                             logged=run.log, samples=kept, streamed=streamed)
 
 
-def _simulate_numpy(run: _Run, plant) -> SimulationResult:
+def _simulate_numpy(run: RunSpec, plant) -> SimulationResult:
     """The ``"numpy"`` backend: :func:`fnnsmc_cg.sim.numpy_ref.simulate_loop` on the scenario's paper arm."""
     if plant is not None or run.sc.robot is not None:
         raise ConfigError("backend: 'numpy' simulates only the paper arm; use backend 'c' or 'vm' for another arm")
-    return _drive(_NumpyRunner(run), run, "numpy")
+    return drive(_NumpyRunner(run), run, "numpy")
 
 
 #: The built (and for "c" compiled and loaded) chunk Functions of this process, newest last:
@@ -823,7 +828,7 @@ def _scenario_key(sc: Scenario):
     return fields
 
 
-def _memo_chunk(run: _Run, plant, K: int, backend: str):
+def _memo_chunk(run: RunSpec, plant, K: int, backend: str):
     """For ``"vm"`` the chunk Function of ``K`` samples, for ``"c"`` the compiled loop (any chunk),
     memoised per controller, plant, scenario, sub-steps, chunk (VM) and compile environment (C):
     ``(fn, ran, fallback reason)``; a ``"c"`` entry that could not compile is ``(None, "vm", reason)``."""
@@ -839,11 +844,11 @@ def _memo_chunk(run: _Run, plant, K: int, backend: str):
     ran, reason = backend, None
     if backend == "c":
         try:
-            fn = compile_loop(_sample_for(run, plant))
+            fn = compile_loop(sample_for(run, plant))
         except CompilerError as err:            # the caller falls back to the "vm" entry
             fn, ran, reason = None, "vm", str(err).replace("\n", " | ")
     else:
-        fn = _chunk_for(run, plant, K)
+        fn = chunk_for(run, plant, K)
     with _MEMO_LOCK:
         _MEMO[key] = (fn, ran, reason, (run.sc, plant))
         while len(_MEMO) > MEMO_SIZE:
@@ -851,7 +856,7 @@ def _memo_chunk(run: _Run, plant, K: int, backend: str):
     return fn, ran, reason
 
 
-def _chunk_for(run: _Run, plant, K: int) -> ca.Function:
+def chunk_for(run: RunSpec, plant, K: int) -> ca.Function:
     """The chunk Function of ``K`` samples of the run's closed loop on ``plant`` (default the scenario's)."""
     plant = run.sc.plant() if plant is None else check_model("plant", plant, run.ctrl.n)
     reference = run.sc.reference_function()
@@ -868,7 +873,7 @@ def compile_loop(sample: ca.Function) -> CompiledLoop:
     return CompiledLoop(sample)
 
 
-def _sample_for(run: _Run, plant) -> ca.Function:
+def sample_for(run: RunSpec, plant) -> ca.Function:
     """The run's closed-loop sample on ``plant`` (default the scenario's) with the reference
     ``[q_des; qdot_des]`` as a fifth output, common subexpressions merged (the same values bit for
     bit): ``(t, x, state[, params]) -> (x_next, state_next, tau, log, ref)``."""
@@ -885,17 +890,17 @@ def _sample_for(run: _Run, plant) -> ca.Function:
                        [*(sample.name_out(i) for i in range(sample.n_out())), "ref"])
 
 
-def _simulate_vm(run: _Run, plant) -> SimulationResult:
+def _simulate_vm(run: RunSpec, plant) -> SimulationResult:
     """The ``"vm"`` backend: the chunk Function in the CasADi VM (no compile cost, so the chunk is
     never longer than the run)."""
     K = min(run.chunk, run.N)
     if plant is not None:
         check_model("plant", plant, run.ctrl.n)
     fn, _, _ = _memo_chunk(run, plant, K, "vm")
-    return _drive(_FunctionRunner(fn, K, run), run, "vm")
+    return drive(FunctionRunner(fn, K, run), run, "vm")
 
 
-def _simulate_c(run: _Run, plant) -> SimulationResult:
+def _simulate_c(run: RunSpec, plant) -> SimulationResult:
     """The ``"c"`` backend: the chunk Function compiled (cached on disk, and loaded once per process);
     the compiled code does not depend on N (a fixed chunk, the last one padded).  Without a working
     compiler: a RuntimeWarning and the same chunk Function in the VM."""
@@ -908,8 +913,8 @@ def _simulate_c(run: _Run, plant) -> SimulationResult:
                       "falling back to the CasADi VM (backend 'vm')", RuntimeWarning, stacklevel=3)
         K = min(run.chunk, DEFAULT_CHUNK, run.N)       # a VM chunk (the same run for any chunk)
         fn, _, _ = _memo_chunk(run, plant, K, "vm")
-        return _drive(_FunctionRunner(fn, K, run), run, ran)
-    return _drive(_LoopRunner(fn, run.chunk, run), run, ran)
+        return drive(FunctionRunner(fn, K, run), run, ran)
+    return drive(_LoopRunner(fn, run.chunk, run), run, ran)
 
 
 #: One function per backend: ``run(checked request, plant) -> SimulationResult``.

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from symbolic.errors import ModelError, check_model
-from symbolic.model.robot import RobotModel, _solve_spd
+from symbolic.model.robot import RobotModel, solve_spd
 
 __all__ = ["PLANT_PARAM_NAMES", "PLANT_PARAM_DEFAULTS", "ParametricPlant", "parametric_plant"]
 
@@ -131,7 +131,7 @@ def parametric_plant(model0: RobotModel, model1: RobotModel, name: str | None = 
     F = model0.F(qd)
     # the order of the terms as in RobotModel.forward_matrix, so that theta = (0, 1, 1) is that plant
     rhs = tau - s_d * de - ca.mtimes(C, qd) - G - s_f * F
-    qddot = _solve_spd(M, rhs)
+    qddot = solve_spd(M, rhs)
     fname = f"{name or model0.name + '_p'}_forward_p"
     f = ca.Function(fname, [q, qd, tau, de, theta], [qddot], ["q", "qdot", "tau", "De", "theta"], ["qddot"])
     return ParametricPlant(name=name or f"{model0.name}_p", n=n, forward_p=f)

@@ -58,6 +58,7 @@ __all__ = [
     "from_chain",
     "with_tool_payload",
     "christoffel_C",
+    "solve_spd",
     "MODEL_KINDS",
     "DH_CONVENTIONS",
     "PAPER_MASSES",
@@ -548,7 +549,7 @@ class RobotModel:
         tau = ca.SX.sym("tau", self.n)
         de = ca.SX.sym("De", self.n)
         rhs = tau - de - ca.mtimes(self.C_expr, self.qdot) - self.G_expr - self.F_expr
-        qddot = _solve_spd(self.M_expr, rhs)
+        qddot = solve_spd(self.M_expr, rhs)
         return ca.Function(f"{self.name}_forward", [self.q, self.qdot, tau, de], [qddot],
                            ["q", "qdot", "tau", "De"], ["qddot"])
 
@@ -622,7 +623,7 @@ class RobotModel:
 # ---------------------------------------------------------------------------------------------
 # helpers
 
-def _solve_spd(M: ca.SX, rhs: ca.SX) -> ca.SX:
+def solve_spd(M: ca.SX, rhs: ca.SX) -> ca.SX:
     """Solve M x = rhs symbolically: closed form for n <= 2, symbolic LDL^T otherwise.
 
     The LDL^T factorisation (no pivoting) is valid because M is symmetric positive definite
