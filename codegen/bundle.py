@@ -53,7 +53,7 @@ from typing import Mapping, Sequence
 import casadi as ca
 import numpy as np
 
-from symbolic.control.controller import STEP_INPUTS, STEP_OUTPUTS, Controller
+from symbolic.control.controller import FNN_INPUT_UNIT, STEP_INPUTS, STEP_OUTPUTS, TS_MEANING, Controller, check_meaning
 from symbolic.errors import (ConfigError, check_c_name, check_choice, check_duration, check_instance, check_int,
                              check_model, check_vector)
 from symbolic.model.robot import RobotModel
@@ -61,7 +61,7 @@ from symbolic.model.robot import RobotModel
 from codegen.pil import pil_sources
 from codegen.precision import to_single_precision
 
-__all__ = ["PRECISIONS", "STATE_MEANINGS", "PARAM_MEANINGS", "Bundle", "bundle_sources", "write_bundle",
+__all__ = ["PRECISIONS", "STATE_MEANINGS", "Bundle", "bundle_sources", "write_bundle",
            "kernel_function", "state_check_function", "kernel_unit", "c_guards", "c_literal"]
 
 PRECISIONS = ("double", "float")
@@ -205,7 +205,8 @@ def _with_params(controller: Controller) -> Controller:
     step = ca.Function(f.name(), [*ins, p], f.call(ins), [*f.name_in(), "params"], f.name_out())
     return dataclasses.replace(controller, step=step, param_names=("Ts",), p0=np.array([controller.Ts]),
                                param_lo=np.zeros(1), param_hi=np.full(1, np.inf),
-                               param_lo_open=np.ones(1, dtype=bool), state_check=None)
+                               param_lo_open=np.ones(1, dtype=bool), state_check=None,
+                               param_meanings={"Ts": TS_MEANING})
 
 
 # ---------------------------------------------------------------------------------------------
@@ -368,8 +369,8 @@ STATE_MEANINGS = {
     "sigma": ("sigma = integral of the sliding variable s dt, the P term of eq. (17)", "rad"),
     "W": ("FNN output weights W[i,k] of joint i, rule k, eqs. (8), (22)", "N m"),
     "delta": ("membership centres delta[i,j] of FNN input i, membership j, eqs. (6), (22)",
-              "unit of the FNN input"),
-    "rho": ("membership widths rho[i,j] of FNN input i, membership j, eqs. (6), (22)", "unit of the FNN input"),
+              FNN_INPUT_UNIT),
+    "rho": ("membership widths rho[i,j] of FNN input i, membership j, eqs. (6), (22)", FNN_INPUT_UNIT),
     "int_e": ("integral of the tracking error e = q_des - q", "rad s"),
     "tau_prev": ("torque of the previous sample (the rate limit's memory)", "N m"),
     "z": ("derivative filter state of s, sdot_hat = (s - z) / T_f", "rad/s"),
@@ -380,47 +381,32 @@ STATE_MEANINGS = {
 #: Units of the FNN inputs by name (``controller.params["inputs"]``).
 _INPUT_UNITS = {"s": "rad/s", "e": "rad", "edot": "rad/s", "q": "rad", "qdot": "rad/s"}
 
-#: Meaning and unit of a run-time parameter group, per controller kind ("*": any kind).
-PARAM_MEANINGS = {
-    "*": {
-        "Ts": ("sample time", "s"),
-        "tau_max": ("torque limit |tau_i| <= tau_max[i]", "N m"),
-        "dtau_max": ("rate limit |tau_i,k - tau_i,k-1| <= dtau_max[i] Ts (inf = off)", "N m/s"),
-        "e_max": ("tracking-error plausibility bound: adaptation/integration paused above it", "rad"),
-        "sigma_max": ("bound of the integral state |sigma_i| (anti-windup)", "rad"),
-        "int_e_max": ("bound of the error integral |int_e_i| (anti-windup)", "rad s"),
-        "Lambda": ("sliding-surface slope of eq. (13), s = edot + Lambda e", "1/s"),
-    },
-    "fnnsmc": {
-        "Kp": ("gain on s in eq. (17)", "N m s/rad"), "Ks": ("switching gain of eq. (20)", "N m"),
-        "P": ("gain on sigma = int s dt in eq. (17)", "N m/rad"),
-        "Theta_w": ("adaptation gain of W, eq. (22)", "1/s per rad/s"),
-        "Theta_delta": ("adaptation gain of delta, eq. (22)", "1/(rad/s)"),
-        "Theta_rho": ("adaptation gain of rho, eq. (22)", "1/(rad/s)"),
-        "gamma": ("leakage lambda_w = lambda_delta = lambda_rho of eq. (22)", "1"),
-        "alpha_w": ("projection radius of W (Assumption 1)", "N m"),
-        "rho_min": ("lower clamp of the widths", "unit of the FNN input"),
-        "delta_min": ("lower bound of the centres", "unit of the FNN input"),
-        "delta_max": ("upper bound of the centres", "unit of the FNN input"),
-        "eps": ("regularisation of ||s||_eps", "rad/s"), "phi": ("boundary-layer width", "rad/s"),
-        "k_r": ("robust gain of eq. (20)", "N m s/rad"),
-    },
-    "pid": {"Kp": ("proportional gain", "N m/rad"), "Ki": ("integral gain", "N m/(rad s)"),
-            "Kd": ("derivative gain", "N m s/rad")},
-    "ct": {"Kp": ("proportional gain", "1/s^2"), "Ki": ("integral gain", "1/s^3"), "Kd": ("derivative gain", "1/s")},
-}
-PARAM_MEANINGS["smc"] = PARAM_MEANINGS["fnnsmc"]
-
-
 def _group_meaning(table: Mapping[str, tuple], group: str, input_unit: str) -> tuple[str, str]:
     meaning, unit = table.get(group, ("", ""))
-    return meaning, unit.replace("unit of the FNN input", input_unit)
+    return meaning, unit.replace(FNN_INPUT_UNIT, input_unit)
 
 
 def _input_unit(controller: Controller) -> str:
     inputs = tuple(controller.params.get("inputs", ()) or ())
     units = sorted({_INPUT_UNITS.get(str(i), "?") for i in inputs})
-    return units[0] if len(units) == 1 else "unit of the FNN input"
+    return units[0] if len(units) == 1 else FNN_INPUT_UNIT
+
+
+def _check_meanings(controller: Controller) -> None:
+    """Every parameter group has the meaning and unit its builder declared (``param_meanings``)."""
+    meanings = getattr(controller, "param_meanings", None)
+    if not isinstance(meanings, Mapping):
+        raise ConfigError(f"controller.param_meanings: expected a mapping of parameter group to (meaning, unit), "
+                          f"got {type(meanings).__name__}")
+    missing = controller.missing_meanings()
+    if missing:
+        raise ConfigError(f"controller.param_meanings: the parameter{'s' if len(missing) > 1 else ''} "
+                          f"{', '.join(missing)} of {controller.name!r} (kind {controller.kind}) "
+                          f"{'have' if len(missing) > 1 else 'has'} no meaning and unit for the C header; declare "
+                          "them where the parameter is declared, ParamBuilder.add(..., meaning=(text, unit)) "
+                          "(symbolic.control.controller.UNDOCUMENTED for an explicit none)")
+    for g in controller.param_groups():
+        check_meaning(f"controller.param_meanings[{g!r}]", meanings[g])
 
 
 def _state_layout(controller: Controller) -> tuple[str, str]:
@@ -506,7 +492,7 @@ def _param_layout(controller: Controller, lit) -> dict[str, str]:
     p0 = np.asarray(controller.p0, dtype=float)
     lo, hi = np.asarray(controller.param_lo, dtype=float), np.asarray(controller.param_hi, dtype=float)
     lo_open = np.asarray(controller.param_lo_open, dtype=bool)
-    kind_table = dict(PARAM_MEANINGS["*"], **PARAM_MEANINGS.get(controller.kind, {}))
+    meanings = controller.param_meanings
     unit_in = _input_unit(controller)
     huge = "HUGE_VALF" if lit(1.0).endswith("f") else "HUGE_VAL"
 
@@ -528,7 +514,7 @@ def _param_layout(controller: Controller, lit) -> dict[str, str]:
             decl = ", ".join(e for _, e in entries) + ";"
         for i, acc in entries:
             access[i] = acc
-        meaning, unit = _group_meaning(kind_table, g, unit_in)
+        meaning, unit = _group_meaning(meanings, g, unit_in)
         rng = sorted({_range_text(lo[i], hi[i], bool(lo_open[i]), not finite[i], lit)
                       for i in range(a, b + 1)})
         default = ", ".join(value(v) for v in p0[a:b + 1]).replace(huge, "inf")
@@ -884,7 +870,9 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     ------
     ConfigError
         Bad precision, shapes, names, durations or sub-step counts; more than 32 joints; parameter
-        metadata that does not match ``param_names``; a ``state_check`` of the wrong signature.
+        metadata that does not match ``param_names``; a parameter group without the meaning and
+        unit its builder declares (``controller.param_meanings``, the message names it); a
+        ``state_check`` of the wrong signature.
     """
     check_instance("controller", controller, Controller)
     check_model("plant", plant)
@@ -912,6 +900,7 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     built_in = not controller.has_params
     controller = _with_params(controller)
     _check_param_fields(controller)
+    _check_meanings(controller)
     check_fn = state_check_function(controller)
     kernel = _kernel_with_check(kernel_function(controller, params_input=True), check_fn)
     fwd = plant.forward

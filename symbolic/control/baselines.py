@@ -16,13 +16,14 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from symbolic.control.controller import (Controller, ParamBuilder, SafetyLimits, clamp, declare_safety, is_finite,
-                                         make_controller, resolve_nominal, safety_layer, step_symbols)
+from symbolic.control.controller import (TS_MEANING, UNDOCUMENTED, Controller, ParamBuilder, SafetyLimits, clamp,
+                                         declare_safety, is_finite, make_controller, resolve_nominal, safety_layer,
+                                         step_symbols)
 from symbolic.control.controller import _all
 from symbolic.errors import (ConfigError, check_instance, check_int, check_model, check_nonnegative, check_positive,
                              check_vector)
 from symbolic.control.fnn import evenly_spaced_centres, widths_for_overlap
-from symbolic.control.fnnsmc import FNNSMCGains, build_sliding_controller, from_rowmajor, rowmajor
+from symbolic.control.fnnsmc import LAMBDA_MEANING, FNNSMCGains, build_sliding_controller, from_rowmajor, rowmajor
 from symbolic.model.rnea import rnea_mcg
 from symbolic.model.robot import RobotModel, paper_arm
 
@@ -282,11 +283,12 @@ def af_controller(gains: AFGains, name: str = "af", limits: SafetyLimits | None 
              + [f"theta[{i},{l}]" for i in range(n) for l in range(L)] + [f"tau_prev[{i}]" for i in range(n)])
     sym = step_symbols(n, len(names))
     pb = ParamBuilder()
-    lam = pb.add("Lambda", gains.Lambda, lo=0.0, lo_open=True)
-    gamma = pb.add("gamma", gains.gamma, lo=0.0, lo_open=True)
-    tmax = pb.add("theta_max", gains.theta_max, lo=0.0, lo_open=True)
-    T_f = pb.add("T_f", gains.T_f, lo=0.0, lo_open=True)
-    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True)
+    lam = pb.add("Lambda", gains.Lambda, lo=0.0, lo_open=True, meaning=LAMBDA_MEANING)
+    # UNDOCUMENTED: no meaning in the C header, as before the meanings moved here (its bytes unchanged)
+    gamma = pb.add("gamma", gains.gamma, lo=0.0, lo_open=True, meaning=UNDOCUMENTED)
+    tmax = pb.add("theta_max", gains.theta_max, lo=0.0, lo_open=True, meaning=UNDOCUMENTED)
+    T_f = pb.add("T_f", gains.T_f, lo=0.0, lo_open=True, meaning=UNDOCUMENTED)
+    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True, meaning=TS_MEANING)
     pb.require_order("Ts", "T_f", strict=False)
     sf = declare_safety(pb, limits, n)
     z = sym.state[0:n]
@@ -466,10 +468,10 @@ def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "
     form = resolve_nominal(model, nominal)
     sym = step_symbols(n, 2 * n)
     pb = ParamBuilder()
-    Kp = pb.add("Kp", gains.Kp, lo=0.0)
-    Kd = pb.add("Kd", gains.Kd, lo=0.0)
-    Ki = pb.add("Ki", gains.Ki, lo=0.0)
-    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True)
+    Kp = pb.add("Kp", gains.Kp, lo=0.0, meaning=("proportional gain", "1/s^2"))
+    Kd = pb.add("Kd", gains.Kd, lo=0.0, meaning=("derivative gain", "1/s"))
+    Ki = pb.add("Ki", gains.Ki, lo=0.0, meaning=("integral gain", "1/s^3"))
+    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True, meaning=TS_MEANING)
     sf = declare_safety(pb, limits, n, model_tau_max=model.tau_max, int_gain=gains.Ki, int_name="int_e_max")
     e = sym.q_des - sym.q
     edot = sym.qdot_des - sym.qdot
@@ -489,4 +491,5 @@ def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "
         params["nominal"] = form
     ok = ca.logic_and(_all(ca.fabs(z) <= sf.int_max), _all(is_finite(tau_prev)))
     return make_controller(name, "ct", sym, safe.tau, ca.vertcat(z_next, safe.tau), ca.vertcat(e, edot, safe.sat),
-                           np.zeros(2 * n), names, log_names, gains.Ts, params, pb, ok)
+                           np.zeros(2 * n), names, log_names, gains.Ts, params, pb, ok,
+                           feedforward=("M_R", "C_R", "G_R", "F_R"))

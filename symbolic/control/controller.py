@@ -14,7 +14,11 @@ the symbolic Function, the compiled C and a NumPy reference can be swapped for e
 through :func:`step_call` (it passes ``p0`` when no parameters are given).
 
 A controller builder declares its parameters with a :class:`ParamBuilder`: each ``add`` returns the
-SX symbol the step's expressions use, and records the default, the range and the name.
+SX symbol the step's expressions use, and records the default, the range, the name and the
+group's meaning and unit (``meaning=(text, unit)``), which the C header of a bundle prints
+(:attr:`Controller.param_meanings`; a group without one stops the bundle writer).  The builder
+also says which nominal-model terms its torque feeds forward (:attr:`Controller.feedforward`), so
+that no other module keeps a list of controller kinds.
 """
 from __future__ import annotations
 
@@ -40,11 +44,17 @@ __all__ = [
     "StepSymbols",
     "step_symbols",
     "ParamBuilder",
+    "TS_MEANING",
+    "UNDOCUMENTED",
+    "FNN_INPUT_UNIT",
+    "FEEDFORWARD_TERMS",
+    "check_meaning",
     "SafetyLimits",
     "SafetySymbols",
     "SafetyTerms",
     "pairwise_sumsqr",
     "STATE_CHECK_RTOL",
+    "SAFETY_MEANINGS",
     "declare_safety",
     "safety_layer",
     "clamp",
@@ -57,6 +67,48 @@ __all__ = [
 
 STEP_INPUTS = ("t", "q", "qdot", "q_des", "qdot_des", "qddot_des", "state", "params")
 STEP_OUTPUTS = ("tau", "state_next", "log")
+#: Meaning and unit of the sample time ``Ts``, the parameter every step declares.
+TS_MEANING = ("sample time", "s")
+#: The explicit "no meaning" of a parameter group (``ParamBuilder.add(..., meaning=UNDOCUMENTED)``):
+#: the C header prints only its range and default.  Used only by the groups that had no meaning
+#: before the meanings moved onto the controllers (AF's ``gamma``, ``theta_max``, ``T_f``; the
+#: FNN-SMC's and SMC's ``alpha_delta``, ``alpha_rho``), so that their headers stay byte-identical;
+#: a group declared without any ``meaning`` stops the bundle writer instead.
+UNDOCUMENTED = ("", "")
+#: A unit placeholder: the bundle writer replaces it by the unit of the controller's FNN inputs
+#: (``rad/s`` for ``s``).
+FNN_INPUT_UNIT = "unit of the FNN input"
+#: The nominal-model terms a torque can feed forward (:attr:`Controller.feedforward`).
+FEEDFORWARD_TERMS = ("M_R", "C_R", "G_R", "F_R")
+
+
+def check_meaning(name: str, meaning) -> tuple:
+    """Check the ``(meaning, unit)`` pair of a parameter group.
+
+    Parameters
+    ----------
+    name : str
+        The group (for the message).
+    meaning : tuple of (str, str)
+        A non-empty text and a non-empty unit (``"1"`` when dimensionless), or :data:`UNDOCUMENTED`.
+
+    Returns
+    -------
+    tuple of (str, str)
+
+    Raises
+    ------
+    ConfigError
+        Not a pair of strings, or one of them empty while the other is not.
+    """
+    if (not isinstance(meaning, (tuple, list)) or len(meaning) != 2
+            or not all(isinstance(x, str) for x in meaning)):
+        raise ConfigError(f"{name}: expected its meaning as a pair (text, unit) of strings, got {meaning!r}")
+    text, unit = meaning
+    if bool(text.strip()) != bool(unit.strip()):
+        raise ConfigError(f"{name}: expected a meaning with its unit ('1' when dimensionless; both empty only "
+                          f"for UNDOCUMENTED), got {tuple(meaning)!r}")
+    return (text, unit)
 @dataclass(frozen=True, eq=False)
 class Controller:
     """A built controller: its step Function and the metadata to use it.
@@ -98,6 +150,15 @@ class Controller:
     param_order : tuple of (int, int, bool)
         Cross-entry constraints ``(i, j, strict)``: ``p[i] < p[j]`` (strict) or ``p[i] <= p[j]``
         (e.g. a non-empty centre box ``delta_min[k] < delta_max[k]``, AF's ``Ts <= T_f``).
+    param_meanings : mapping of str to (str, str)
+        Parameter group (:meth:`param_groups`) -> ``(meaning, unit)`` as its builder declared it
+        (``ParamBuilder.add(..., meaning=...)``), printed in the C header of a bundle;
+        :data:`UNDOCUMENTED` is an explicit "none".  A group missing here stops the bundle writer
+        (:meth:`missing_meanings`).
+    feedforward : tuple of str
+        The nominal-model terms (of :data:`FEEDFORWARD_TERMS`) the torque contains as feed-forward:
+        ``("M_R", "C_R", "G_R", "F_R")`` for the FNN-SMC, SMC and computed torque, ``()`` for PID
+        and AF.  With ``"F_R"`` the linearisation smooths the controller's friction like the plant's.
     """
 
     name: str
@@ -117,6 +178,8 @@ class Controller:
     state_check: ca.Function | None = None
     param_finite: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     param_order: tuple = ()
+    param_meanings: Mapping = field(default_factory=dict)
+    feedforward: tuple = ()
 
     @property
     def has_params(self) -> bool:
@@ -165,6 +228,17 @@ class Controller:
             if g not in out:
                 out.append(g)
         return tuple(out)
+
+    def missing_meanings(self) -> tuple:
+        """The parameter groups whose builder declared no meaning and unit (``param_meanings``).
+
+        Returns
+        -------
+        tuple of str
+            Groups of :meth:`param_groups` missing from ``param_meanings``, in order (empty when
+            every group has one, :data:`UNDOCUMENTED` counting as declared).
+        """
+        return tuple(g for g in self.param_groups() if g not in self.param_meanings)
 
     def param_range(self, i: int) -> str:
         """The valid range of parameter ``i`` as text.
@@ -354,15 +428,19 @@ class ParamBuilder:
 
     Each :meth:`add` declares one parameter (a scalar, named ``name``) or a group (a vector, named
     ``name[i]``) and returns the SX symbol the step's expressions use in place of the number; the
-    symbols stacked in order are the step's ``params`` input (:attr:`symbol`).
+    symbols stacked in order are the step's ``params`` input (:attr:`symbol`).  ``meaning=(text,
+    unit)`` records what the parameter is (:attr:`meanings`, the C header's documentation).
 
     Examples
     --------
     >>> pb = ParamBuilder()
-    >>> Kp = pb.add("Kp", (70.0, 50.0), lo=0.0, lo_open=True)   # two entries Kp[0], Kp[1]
-    >>> Ts = pb.add("Ts", 1e-3, lo=0.0, lo_open=True)
+    >>> Kp = pb.add("Kp", (70.0, 50.0), lo=0.0, lo_open=True,   # two entries Kp[0], Kp[1]
+    ...             meaning=("proportional gain", "N m/rad"))
+    >>> Ts = pb.add("Ts", 1e-3, lo=0.0, lo_open=True, meaning=TS_MEANING)
     >>> pb.names
     ['Kp[0]', 'Kp[1]', 'Ts']
+    >>> pb.meanings["Kp"]
+    ('proportional gain', 'N m/rad')
     """
 
     def __init__(self):
@@ -373,11 +451,12 @@ class ParamBuilder:
         self.lo_open: list = []
         self.finite: list = []
         self.order: list = []
+        self.meanings: dict = {}
         self._syms: list = []
         self._symbol = None
 
     def add(self, name: str, value, *, lo: float = -math.inf, hi: float = math.inf, lo_open: bool = False,
-            finite: bool = True) -> ca.SX:
+            finite: bool = True, meaning=None) -> ca.SX:
         """Declare a parameter (scalar ``value``) or a group (1-D ``value``).
 
         Parameters
@@ -392,6 +471,11 @@ class ParamBuilder:
             The lower bound is strict (``lo < p``).
         finite : bool
             The value must be finite (False: +-inf is legal, e.g. a limit that is off).
+        meaning : tuple of (str, str), optional
+            What the parameter is and its unit, ``("proportional gain", "N m/rad")`` (``"1"`` when
+            dimensionless; :data:`FNN_INPUT_UNIT` for the unit of the FNN inputs), printed in the
+            C header of a bundle; :data:`UNDOCUMENTED` for an explicit none.  None: not declared
+            (simulation works, the bundle writer refuses the controller).
 
         Returns
         -------
@@ -401,7 +485,8 @@ class ParamBuilder:
         Raises
         ------
         ConfigError
-            A duplicate name, an empty group, or a default outside the stated range.
+            A duplicate name, an empty group, a default outside the stated range, or a bad
+            ``meaning`` (:func:`check_meaning`).
         """
         if self._symbol is not None:
             raise ConfigError(f"name: the parameters are already stacked; cannot add {name!r}")
@@ -416,6 +501,8 @@ class ParamBuilder:
         for nm, x in zip(names, values):
             if math.isnan(x) or (finite and not math.isfinite(x)) or x < lo or x > hi or (lo_open and x == lo):
                 raise ConfigError(f"{nm}: expected a value in {'(' if lo_open else '['}{lo:g}, {hi:g}], got {x!r}")
+        if meaning is not None:
+            self.meanings[name] = check_meaning(name, meaning)
         for nm, x in zip(names, values):
             self.names.append(nm)
             self.p0.append(x)
@@ -505,7 +592,7 @@ def step_call(controller: Controller, t, q, qdot, q_des, qdot_des, qddot_des, st
 def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_next: ca.SX, log: ca.SX,
                     x0: Sequence[float], state_names: Sequence[str], log_names: Sequence[str], Ts: float,
                     params: Mapping | None = None, pb: ParamBuilder | None = None,
-                    state_ok: ca.SX | None = None) -> Controller:
+                    state_ok: ca.SX | None = None, feedforward: Sequence[str] = ()) -> Controller:
     """Wrap the step expressions into a :class:`Controller` and check their shapes.
 
     Parameters
@@ -533,17 +620,22 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
     state_ok : casadi.SX, optional
         Scalar, 1 when ``sym.state`` is in range for the parameters (the ``state_check`` Function);
         None: no state check (``state_check`` returns 1).
+    feedforward : sequence of str
+        The nominal-model terms the torque contains (:data:`FEEDFORWARD_TERMS`;
+        :attr:`Controller.feedforward`), default none.
 
     Returns
     -------
     Controller
-        Its step has the inputs :data:`STEP_INPUTS` (``params`` last, default ``p0``).
+        Its step has the inputs :data:`STEP_INPUTS` (``params`` last, default ``p0``); its
+        ``param_meanings`` are those declared in ``pb``.
 
     Raises
     ------
     ConfigError
-        Bad name, shapes of ``tau``, ``state_next``, ``log``, ``x0`` that do not match, or
-        expressions that use a symbol that is not an input.
+        Bad name, shapes of ``tau``, ``state_next``, ``log``, ``x0`` that do not match,
+        expressions that use a symbol that is not an input, or a ``feedforward`` term not in
+        :data:`FEEDFORWARD_TERMS`.
     """
     n = sym.q.shape[0]
     check_c_name("name", name, ConfigError)
@@ -555,6 +647,11 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
     if log.shape != (len(log_names), 1):
         raise ConfigError(f"log: expected shape ({len(log_names)}, 1), got {log.shape}")
     pb = ParamBuilder() if pb is None else check_instance("pb", pb, ParamBuilder)
+    if isinstance(feedforward, str):
+        feedforward = (feedforward,)
+    feedforward = tuple(feedforward)
+    for term in feedforward:
+        check_choice("feedforward", term, FEEDFORWARD_TERMS, ConfigError)
     psym = pb.symbol
     ins = sym.inputs() + [psym]
     # one node per distinct subexpression: M_R, C_R, G_R (and the RNEA passes) each build their own
@@ -573,7 +670,8 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
                       param_names=tuple(pb.names), p0=np.array(pb.p0, dtype=float),
                       param_lo=np.array(pb.lo, dtype=float), param_hi=np.array(pb.hi, dtype=float),
                       param_lo_open=np.array(pb.lo_open, dtype=bool), state_check=check,
-                      param_finite=np.array(pb.finite, dtype=bool), param_order=tuple(pb.order))
+                      param_finite=np.array(pb.finite, dtype=bool), param_order=tuple(pb.order),
+                      param_meanings=dict(pb.meanings), feedforward=feedforward)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -678,8 +776,19 @@ class SafetySymbols:
     int_max: ca.SX | None
 
 
+#: Meaning and unit of the safety layer's parameters (:func:`declare_safety`), and of the integrator
+#: bounds by the names the builders give them.
+SAFETY_MEANINGS = {
+    "tau_max": ("torque limit |tau_i| <= tau_max[i]", "N m"),
+    "dtau_max": ("rate limit |tau_i,k - tau_i,k-1| <= dtau_max[i] Ts (inf = off)", "N m/s"),
+    "e_max": ("tracking-error plausibility bound: adaptation/integration paused above it", "rad"),
+    "sigma_max": ("bound of the integral state |sigma_i| (anti-windup)", "rad"),
+    "int_e_max": ("bound of the error integral |int_e_i| (anti-windup)", "rad s"),
+}
+
+
 def declare_safety(pb: ParamBuilder, limits: SafetyLimits | None, n: int, *, model_tau_max=None, int_gain=None,
-                   int_name: str | None = None) -> SafetySymbols:
+                   int_name: str | None = None, int_meaning=None) -> SafetySymbols:
     """Declare ``tau_max[i]``, ``dtau_max[i]``, ``e_max[i]`` (and ``<int_name>[i]``) in ``pb``.
 
     Parameters
@@ -695,10 +804,14 @@ def declare_safety(pb: ParamBuilder, limits: SafetyLimits | None, n: int, *, mod
         The integral gain (the default integrator bound is ``tau_max / int_gain``).
     int_name : str, optional
         Name of the integrator bound (``"sigma_max"``, ``"int_e_max"``); None: no integrator.
+    int_meaning : tuple of (str, str), optional
+        Meaning and unit of the integrator bound (default: :data:`SAFETY_MEANINGS` of ``int_name``;
+        another name without one is left undeclared, and the bundle writer refuses it).
 
     Returns
     -------
     SafetySymbols
+        Each parameter declared with its meaning and unit (:data:`SAFETY_MEANINGS`).
 
     Raises
     ------
@@ -707,8 +820,12 @@ def declare_safety(pb: ParamBuilder, limits: SafetyLimits | None, n: int, *, mod
     """
     limits = SafetyLimits() if limits is None else check_instance("limits", limits, SafetyLimits)
     vals = limits.resolve(n, model_tau_max, int_gain if int_name else None)
-    syms = {k: pb.add(k, vals[k], lo=0.0, finite=False) for k in ("tau_max", "dtau_max", "e_max")}
-    syms["int_max"] = pb.add(int_name, vals["int_max"], lo=0.0, finite=False) if int_name else None
+    syms = {k: pb.add(k, vals[k], lo=0.0, finite=False, meaning=SAFETY_MEANINGS[k])
+            for k in ("tau_max", "dtau_max", "e_max")}
+    if int_name and int_meaning is None:
+        int_meaning = SAFETY_MEANINGS.get(int_name)
+    syms["int_max"] = (pb.add(int_name, vals["int_max"], lo=0.0, finite=False, meaning=int_meaning)
+                       if int_name else None)
     return SafetySymbols(**syms)
 
 
@@ -930,10 +1047,10 @@ def pid_controller(gains: PIDGains, name: str = "pid", limits: SafetyLimits | No
     n = gains.n
     sym = step_symbols(n, 2 * n)
     pb = ParamBuilder()
-    Kp = pb.add("Kp", gains.Kp, lo=0.0)
-    Ki = pb.add("Ki", gains.Ki, lo=0.0)
-    Kd = pb.add("Kd", gains.Kd, lo=0.0)
-    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True)
+    Kp = pb.add("Kp", gains.Kp, lo=0.0, meaning=("proportional gain", "N m/rad"))
+    Ki = pb.add("Ki", gains.Ki, lo=0.0, meaning=("integral gain", "N m/(rad s)"))
+    Kd = pb.add("Kd", gains.Kd, lo=0.0, meaning=("derivative gain", "N m s/rad"))
+    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True, meaning=TS_MEANING)
     sf = declare_safety(pb, limits, n, int_gain=gains.Ki, int_name="int_e_max")
     e = sym.q_des - sym.q
     edot = sym.qdot_des - sym.qdot

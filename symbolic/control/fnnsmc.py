@@ -105,9 +105,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from symbolic.control.controller import (NOMINAL_FORMS, STATE_CHECK_RTOL, Controller, ParamBuilder, SafetyLimits, clamp,
-                                         declare_safety, is_finite, make_controller, resolve_nominal, safety_layer,
-                                         step_symbols)
+from symbolic.control.controller import (FNN_INPUT_UNIT, NOMINAL_FORMS, STATE_CHECK_RTOL, TS_MEANING, UNDOCUMENTED,
+                                         Controller, ParamBuilder, SafetyLimits, clamp, declare_safety, is_finite,
+                                         make_controller, resolve_nominal, safety_layer, step_symbols)
 from symbolic.control.controller import _all, pairwise_sumsqr
 from symbolic.errors import (ConfigError, check_c_name, check_choice, check_finite, check_instance, check_model,
                              check_nonnegative, check_positive)
@@ -124,6 +124,8 @@ __all__ = [
     "NOMINAL_FORMS",
     "JOINT_GAINS",
     "SCALAR_OR_JOINT_GAINS",
+    "LAMBDA_MEANING",
+    "GAIN_MEANINGS",
     "FNNSMCGains",
     "FNNSMCNetwork",
     "FNNSMCTerms",
@@ -669,6 +671,29 @@ _PARAM_RANGES = {"Lambda": (0.0, True), "Kp": (0.0, True), "Ks": (0.0, False), "
                  "alpha_rho": (0.0, True), "rho_min": (0.0, True), "delta_min": (-math.inf, False),
                  "delta_max": (-math.inf, False), "eps": (0.0, True), "phi": (0.0, True), "Ts": (0.0, True)}
 
+#: Meaning and unit of the sliding-surface slope (the FNN-SMC's, the SMC's and the AF's).
+LAMBDA_MEANING = ("sliding-surface slope of eq. (13), s = edot + Lambda e", "1/s")
+#: Meaning and unit of each gain field as a run-time parameter (the C header's documentation).
+#: ``alpha_delta`` and ``alpha_rho`` are UNDOCUMENTED: the header printed no meaning for them before
+#: the meanings moved here, and its bytes are kept.
+GAIN_MEANINGS = {
+    "Lambda": LAMBDA_MEANING,
+    "Kp": ("gain on s in eq. (17)", "N m s/rad"), "Ks": ("switching gain of eq. (20)", "N m"),
+    "P": ("gain on sigma = int s dt in eq. (17)", "N m/rad"),
+    "Theta_w": ("adaptation gain of W, eq. (22)", "1/s per rad/s"),
+    "Theta_delta": ("adaptation gain of delta, eq. (22)", "1/(rad/s)"),
+    "Theta_rho": ("adaptation gain of rho, eq. (22)", "1/(rad/s)"),
+    "gamma": ("leakage lambda_w = lambda_delta = lambda_rho of eq. (22)", "1"),
+    "robust_gain": ("robust gain k_r of s/||s|| in eq. (20) (instead of gamma eta)", "N m"),
+    "alpha_w": ("projection radius of W (Assumption 1)", "N m"),
+    "alpha_delta": UNDOCUMENTED, "alpha_rho": UNDOCUMENTED,
+    "rho_min": ("lower clamp of the widths", FNN_INPUT_UNIT),
+    "delta_min": ("lower bound of the centres", FNN_INPUT_UNIT),
+    "delta_max": ("upper bound of the centres", FNN_INPUT_UNIT),
+    "eps": ("regularisation of ||s||_eps", "rad/s"), "phi": ("boundary-layer width", "rad/s"),
+    "Ts": TS_MEANING,
+}
+
 
 @dataclass(frozen=True, eq=False)
 class FNNSMCValues:
@@ -737,7 +762,7 @@ class FNNSMCValues:
         vals = dict.fromkeys(_PARAM_FIELDS)
         for k in need:
             lo, lo_open = _PARAM_RANGES[k]
-            vals[k] = pb.add(k, getattr(gains, k), lo=lo, lo_open=lo_open)
+            vals[k] = pb.add(k, getattr(gains, k), lo=lo, lo_open=lo_open, meaning=GAIN_MEANINGS[k])
         if "delta_min" in need:
             a, b = len(gains.delta_min), len(gains.delta_max)
             for j in range(max(a, b)):
@@ -1137,7 +1162,7 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
                    "rho0": network.rho0}
     x0.append(np.zeros(n))                                             # tau_prev
     return make_controller(name, kind, sym, safe.tau, state_next, log, np.concatenate(x0), names,
-                           fnnsmc_log_names(n), gains.Ts, params, pb, ok)
+                           fnnsmc_log_names(n), gains.Ts, params, pb, ok, feedforward=("M_R", "C_R", "G_R", "F_R"))
 
 
 def fnnsmc_controller(gains: FNNSMCGains, network: FNNSMCNetwork, model: RobotModel | None = None,
