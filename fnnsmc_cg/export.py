@@ -12,6 +12,7 @@ and all of them (after a change of a preset or of the symbolic controller) by
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 from codegen.bundle import PRECISIONS, Bundle, bundle_sources
@@ -24,8 +25,29 @@ from fnnsmc_cg.sim.simulate import DEFAULT_N_SUB
 __all__ = ["BUNDLE_PRESETS", "BUNDLE_SCENARIO", "ROBOT_SCENARIO", "ROBOT_CONTROLLER", "CHECKED_IN",
            "preset_controller", "build_bundle", "build_robot_bundle", "regenerate", "add_arguments", "cli_codegen"]
 
-#: Bundle preset -> controller preset.
-BUNDLE_PRESETS = {"paper": "fnnsmc", **{name: name for name in presets.CONTROLLER_NAMES}}
+class _BundlePresets(Mapping):
+    """``{"paper": "fnnsmc", <name>: <name> for every public controller}``, read from the registry at
+    every use (so a controller registered after import is a bundle preset too)."""
+
+    def _table(self) -> dict:
+        return {"paper": "fnnsmc", **{name: name for name in presets.CONTROLLER_NAMES}}
+
+    def __getitem__(self, key):
+        return self._table()[key]
+
+    def __iter__(self):
+        return iter(self._table())
+
+    def __len__(self) -> int:
+        return len(self._table())
+
+    def __repr__(self) -> str:
+        return f"BUNDLE_PRESETS({self._table()!r})"
+
+
+#: Bundle preset -> controller preset: ``paper`` (the FNN-SMC) and every public controller of
+#: :data:`fnnsmc_cg.presets.CONTROLLERS` (a live view).
+BUNDLE_PRESETS = _BundlePresets()
 #: The scenario main.c closes the loop in.
 BUNDLE_SCENARIO = "nominal"
 #: With ``--robot``: the default scenario of main.c (any arm) and the default controller.

@@ -27,7 +27,8 @@ from symbolic.control.fnn import FNNConfig, evenly_spaced_centres, widths_for_ov
 from symbolic.control.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller
 
 from fnnsmc_cg import tuning
-from fnnsmc_cg.registry import Registry
+from fnnsmc_cg.registry import ControllerEntry, Registry
+from fnnsmc_cg.sim import numpy_ref
 
 __all__ = [
     "TS",
@@ -45,6 +46,8 @@ __all__ = [
     "AF_PARAMS", "paper_af", "CT_PARAMS", "paper_ct",
     "CONTROLLER_NAMES",
     "LINEARIZED",
+    "NUMPY_KINDS",
+    "FOR_ANY_ROBOT",
     "VARIANT_NAMES",
     "get_controller",
     "PAPER_ROBOTS",
@@ -476,25 +479,33 @@ def _fnnsmc_printed(Ts: float = TS, **kw) -> Controller:
 
 
 #: The controllers of the comparison and their variants: one entry each (name, report label, preset
-#: builder, one-line description).  The CLI's choices and help and the report's labels come from here.
-CONTROLLERS = Registry("controller")
-CONTROLLERS.register("pid", "PID", paper_pid, "PID of Sec. IV.A", for_robot=tuning.model_pid)
-CONTROLLERS.register("af", "AF", paper_af, "adaptive fuzzy sliding-mode control [9], [22]")
+#: builder, one-line description) with the facts of its kind (:class:`fnnsmc_cg.registry.ControllerEntry`:
+#: the default-gain rule for any arm, the NumPy twin, whether ``linearize`` offers it, the role in the
+#: paper's comparison).  The CLI's choices and help, the errors' lists and the report's labels and
+#: roles come from here; the parameters' meanings and units from the Controller the builder returns.
+CONTROLLERS = Registry("controller", entry_type=ControllerEntry)
+CONTROLLERS.register("pid", "PID", paper_pid, "PID of Sec. IV.A", for_robot=tuning.model_pid,
+                     numpy=numpy_ref.pid_twin, linearize=True, role="baseline")
+CONTROLLERS.register("af", "AF", paper_af, "adaptive fuzzy sliding-mode control [9], [22]", role="baseline")
 CONTROLLERS.register("fnnsmc", "FNN-SMC", paper_fnnsmc, "the paper's FNN sliding-mode control, eqs. 12-22",
-                     for_robot=tuning.model_fnnsmc)
+                     for_robot=tuning.model_fnnsmc, numpy=numpy_ref.fnnsmc_twin, linearize=True, role="proposed")
 CONTROLLERS.register("smc", "SMC (FNN off)", paper_smc, "ablation: the FNN-SMC with the FNN switched off",
-                     for_robot=tuning.model_smc)
+                     for_robot=tuning.model_smc, role="ablation")
 CONTROLLERS.register("ct", "computed torque", paper_ct, "computed torque with the nominal model",
                      for_robot=tuning.model_ct)
 CONTROLLERS.register("fnnsmc_printed", "FNN-SMC (printed eq. 20)", _fnnsmc_printed,
-                     "the FNN-SMC with the robust term of eq. 20 exactly as printed", public=False)
-#: The five controllers of the comparison.
-CONTROLLER_NAMES = CONTROLLERS.names()
-#: The controllers ``fnnsmc_cg.linearize`` has a linear model of (here so the CLI's help needs no
-#: python-control import).
-LINEARIZED = ("pid", "fnnsmc")
-#: Further presets get_controller accepts: the FNN-SMC with eq. (20) exactly as printed.
-VARIANT_NAMES = tuple(n for n in CONTROLLERS.names(public_only=False) if n not in CONTROLLER_NAMES)
+                     "the FNN-SMC with the robust term of eq. 20 exactly as printed", public=False, kind="fnnsmc")
+#: The public controllers (``pid, af, fnnsmc, smc, ct``): a live view of :data:`CONTROLLERS`, like
+#: the lists below, so each also lists controllers registered after import.
+CONTROLLER_NAMES = CONTROLLERS.view()
+#: The controllers ``fnnsmc-cg linearize`` offers (registered with ``linearize=True``: ``pid, fnnsmc``).
+LINEARIZED = CONTROLLERS.view(lambda e: e.linearize)
+#: The controller kinds with a NumPy twin (registered with ``numpy=``: ``pid, fnnsmc``).
+NUMPY_KINDS = CONTROLLERS.view(lambda e: e.numpy is not None, attr="kind")
+#: The controllers with default gains for any arm (registered with ``for_robot=``: ``pid, fnnsmc, smc, ct``).
+FOR_ANY_ROBOT = CONTROLLERS.view(lambda e: e.for_robot is not None, public_only=False)
+#: Further presets get_controller accepts (not public): the FNN-SMC with eq. (20) exactly as printed.
+VARIANT_NAMES = CONTROLLERS.view(lambda e: not e.public, public_only=False)
 
 
 def get_controller(name: str, /, Ts: float = TS, **options) -> Controller:
@@ -566,7 +577,7 @@ def controller_for(name: str, robot=None, /, Ts: float = TS, **options) -> Contr
     entry = CONTROLLERS.get(name)
     model = resolve_robot(robot)
     if entry.for_robot is None:
-        have = [e.name for e in CONTROLLERS if e.for_robot is not None]
         raise ConfigError(f"controller: {name!r} has no default gains for the robot {model.name!r} (the paper's gains "
-                          f"are for its 2-joint arm); controllers with gains from the model: {', '.join(have)}")
+                          f"are for its 2-joint arm); controllers with gains from the model: "
+                          f"{', '.join(FOR_ANY_ROBOT)}")
     return entry.for_robot(model, Ts, **options)

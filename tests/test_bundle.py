@@ -259,7 +259,8 @@ def _with_params(c):
     p0 = np.array([0.5 * (-0.5) ** i for i in range(c.n)])
     return dataclasses.replace(c, step=step, param_names=tuple(f"b[{i}]" for i in range(c.n)), p0=p0,
                                param_lo=np.full(c.n, -np.inf), param_hi=np.full(c.n, np.inf),
-                               param_lo_open=np.zeros(c.n, dtype=bool))
+                               param_lo_open=np.zeros(c.n, dtype=bool),
+                               param_meanings={"b": ("torque bias added to tau", "N m")})
 
 
 @pytest.mark.slow

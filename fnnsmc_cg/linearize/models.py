@@ -53,9 +53,11 @@ __all__ = [
 
 #: ``--friction``: ``smooth`` = tanh Coulomb model, ``none`` = no friction.
 FRICTION_CHOICES = ("smooth", "none")
-#: The controller presets this package linearises, ``("pid", "fnnsmc")`` (``presets.LINEARIZED``, so the
-#: CLI's help needs no python-control import; their labels: ``presets.CONTROLLERS.label(name)``).
-CONTROLLER_CHOICES = tuple(presets.LINEARIZED)
+#: The controller presets this package linearises by name, ``pid, fnnsmc``: a live view of the registry
+#: (``presets.LINEARIZED``, the entries registered with ``linearize=True``, so the CLI's help needs no
+#: python-control import; their labels: ``presets.CONTROLLERS.label(name)``).  Any built Controller
+#: can be passed instead of a name.
+CONTROLLER_CHOICES = presets.LINEARIZED
 #: ``keep``: the step's Jacobian as implemented; ``drop``: without the robust term tau_s (eq. 20).
 ROBUST_CHOICES = ("keep", "drop")
 #: One period of the paper's reference ``q_des = 0.5 sin(pi t)`` (Section IV.A) [s].
@@ -354,8 +356,9 @@ LOOP_CONVENTION = (
     "control.disk_margins; every signal is a deviation from the operating point")
 #: The ``sign`` argument of ``control.feedback(plant, controller, sign)`` that closes the loop as implemented.
 FEEDBACK_SIGN = +1
-#: Controller kinds whose torque contains the nominal friction feed-forward ``F_R(qdot)`` (eq. 17; CT).
-_FF_KINDS = ("fnnsmc", "smc", "ct")
+#: The feed-forward term (``Controller.feedforward``) this package smooths like the plant: the nominal
+#: friction ``F_R(qdot)`` (eq. 17; CT).
+_FF_TERM = "F_R"
 
 
 def closed_labels(ctrl_lin: linear.ControllerLinearization, n: int) -> tuple:
@@ -736,7 +739,7 @@ def _nominal_model(ctrl_obj: Controller, model: RobotModel, nominal) -> RobotMod
     if nominal is not None:
         return check_model("nominal", nominal)
     name = (ctrl_obj.params or {}).get("model")
-    if ctrl_obj.kind not in _FF_KINDS or not isinstance(name, str):
+    if _FF_TERM not in getattr(ctrl_obj, "feedforward", ()) or not isinstance(name, str):
         return None
     if name == model.name:
         return model

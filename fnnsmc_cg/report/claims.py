@@ -27,12 +27,15 @@ __all__ = ["SCENARIOS", "CONTROLLERS", "COMPARED", "BASELINES", "T_SWITCH", "AFT
 
 #: The three experiments of Section IV (Figs. 4, 6, 7), as registered in ``fnnsmc_cg.scenarios.SCENARIOS``.
 SCENARIOS = ("nominal", "payload", "disturbance")
-#: Every controller run in every scenario; the paper compares the first three, SMC is the ablation.
-CONTROLLERS = ("pid", "af", "fnnsmc", "smc")
-#: The controllers of the paper's comparison.
-COMPARED = ("pid", "af", "fnnsmc")
-#: What FNN-SMC is compared with in the comparative claims.
-BASELINES = ("pid", "af")
+#: Every controller run in every scenario: those with a role in the paper's comparison
+#: (``role=`` of ``fnnsmc_cg.presets.CONTROLLERS``, in registration order: ``pid, af, fnnsmc, smc``);
+#: the paper compares the first three, SMC is the ablation.  Like the two below, a live view of the
+#: registry.
+CONTROLLERS = CONTROLLER_REGISTRY.view(lambda e: e.role is not None)
+#: The controllers of the paper's comparison: the proposed one and its baselines (``pid, af, fnnsmc``).
+COMPARED = CONTROLLER_REGISTRY.view(lambda e: e.role in ("proposed", "baseline"))
+#: What FNN-SMC is compared with in the comparative claims (``role="baseline"``: ``pid, af``).
+BASELINES = CONTROLLER_REGISTRY.view(lambda e: e.role == "baseline")
 #: The disturbance of the second experiment (Section IV.B, Fig. 7) is switched on at this time [s].
 T_SWITCH = paper_data.EXTRA_START
 #: The metrics window after the switch-on: ``t >= T_SWITCH`` to the end.
@@ -137,9 +140,10 @@ class Evidence:
         Returns
         -------
         dict of str to tuple of float
-            For ``COMPARED + ("smc",)``, in the metric's unit.
+            For every controller of :data:`CONTROLLERS` (the compared ones and the ablation), in the
+            metric's unit.
         """
-        return {c: getattr(self.m(scenario, c, window), attr) for c in COMPARED + ("smc",)}
+        return {c: getattr(self.m(scenario, c, window), attr) for c in CONTROLLERS}
 
     def norm_rms(self, scenario: str, controller: str, window=None) -> float:
         """RMS of ||e||_2 of one run [rad] (:func:`norm_rms`).

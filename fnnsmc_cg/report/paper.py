@@ -263,7 +263,7 @@ def _study_table(run: PaperRun) -> str:
         lines.append(f"| FNN-SMC, Theta_w = {row['theta_w']:g}{tag} | {fmt_joints(row['nominal_rms'])} | "
                      f"{fmt_joints(row['payload_rms'])} | {fmt_joints(row['disturbance_rms_after'])} | "
                      f"{fmt_joints(row['max_W_norm'])} | {fmt_joints(row['chattering_nominal'])} |")
-    for c in ("smc", "af", "pid"):
+    for c in reversed([c for c in CONTROLLERS if presets.CONTROLLERS.get(c).role != "proposed"]):  # smc, af, pid
         lines.append(f"| {label(c)} | {fmt_joints(run.metrics[('nominal', c, None)].rms_error)} | "
                      f"{fmt_joints(run.metrics[('payload', c, None)].rms_error)} | "
                      f"{fmt_joints(run.metrics[('disturbance', c, AFTER)].rms_error)} | - | "
@@ -492,8 +492,13 @@ def _linear_job(out: str, backend: str, duration) -> tuple:
     same backend and duration as the main process's: the same compiled loops give the same bits.
     """
     t0 = time.perf_counter()
-    sims = {c: simulate(c, "disturbance", backend=backend, duration=duration) for c in ("pid", "fnnsmc")}
+    sims = {c: simulate(c, "disturbance", backend=backend, duration=duration) for c in _linearized()}
     return _linear_section_of(sims, Path(out)), time.perf_counter() - t0
+
+
+def _linearized() -> tuple:
+    """The controllers of the paper's comparison that ``linearize`` offers (``pid, fnnsmc``)."""
+    return tuple(c for c in CONTROLLERS if c in presets.LINEARIZED)
 
 
 #: The main process draws figures only when at least this many are still waiting for the second process.
@@ -717,12 +722,12 @@ def _write_bundle(where: Path) -> str:
 
 
 def _linear_section_of(sims, out: Path) -> str:
-    """The linearised section of the report from the ``disturbance`` runs ``sims`` (pid, fnnsmc);
-    its figures go to ``out/linear``."""
+    """The linearised section of the report from the ``disturbance`` runs ``sims`` (:func:`_linearized`:
+    pid, fnnsmc); its figures go to ``out/linear``."""
     from fnnsmc_cg.linearize import linearization_report_section  # python-control: imported only for this section
 
-    return linearization_report_section(simulations=sims, plot_dir=out / "linear", heading="###",
-                                        link_prefix="linear/")
+    return linearization_report_section(controllers=tuple(sims), simulations=sims, plot_dir=out / "linear",
+                                        heading="###", link_prefix="linear/")
 
 
 def add_arguments(pp) -> None:

@@ -3,7 +3,9 @@
 Written from the paper (Section IV.A, Section III) and the shared conventions, independently of
 the symbolic code (it imports nothing from ``symbolic`` but the error class and the paper's
 numbers, :mod:`symbolic.paper_data`), so that the symbolic / compiled path can be cross-checked
-against it.
+against it.  Which controller kind has which twin is a fact of its registry entry
+(``numpy=`` of :data:`fnnsmc_cg.presets.CONTROLLERS`: :func:`pid_twin`, :func:`fnnsmc_twin`);
+:func:`numpy_controller` looks it up there.
 
 * :class:`PaperArmNumpy` - the hand-written closed forms of Section IV.A, with the corrected
   ``G1 = (m1 + m2) l1 g cos(q1) + m2 l2 g cos(q1 + q2)`` (the printed ``cos(q2)`` is a misprint);
@@ -36,13 +38,23 @@ __all__ = [
     "PIDNumpy",
     "FNNSMCNumpy",
     "NUMPY_KINDS",
+    "numpy_kinds",
+    "pid_twin",
+    "fnnsmc_twin",
     "numpy_controller",
     "LoopRecord",
     "simulate_loop",
 ]
 
-#: Controller kinds the NumPy backend implements.
-NUMPY_KINDS = ("pid", "fnnsmc")
+
+
+def __getattr__(name):
+    """``NUMPY_KINDS``: the controller kinds the NumPy backend implements, a live view of the registry
+    (``fnnsmc_cg.presets.NUMPY_KINDS``: the kinds registered with ``numpy=``)."""
+    if name == "NUMPY_KINDS":
+        from fnnsmc_cg.presets import NUMPY_KINDS
+        return NUMPY_KINDS
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -518,13 +530,65 @@ class FNNSMCNumpy(_ParamLayout):
         return tau, state_next, log
 
 
-def numpy_controller(controller):
-    """The NumPy twin of a built :class:`symbolic.control.controller.Controller` (from its ``kind`` and ``params``).
+def pid_twin(controller) -> PIDNumpy:
+    """The :class:`PIDNumpy` of a built PID (the ``numpy`` fact of the ``pid`` registry entry).
 
     Parameters
     ----------
     controller : symbolic.control.controller.Controller
-        A built controller of kind ``"pid"`` or ``"fnnsmc"`` (:data:`NUMPY_KINDS`).
+        Of kind ``"pid"``; its ``params`` give ``Kp``, ``Ki``, ``Kd``, ``Ts``.
+
+    Returns
+    -------
+    PIDNumpy
+    """
+    p = controller.params
+    return PIDNumpy(p["Kp"], p["Ki"], p["Kd"], p["Ts"])
+
+
+def fnnsmc_twin(controller) -> FNNSMCNumpy:
+    """The :class:`FNNSMCNumpy` of a built FNN-SMC (the ``numpy`` fact of the ``fnnsmc`` registry entry).
+
+    Parameters
+    ----------
+    controller : symbolic.control.controller.Controller
+        Of kind ``"fnnsmc"``.
+
+    Returns
+    -------
+    FNNSMCNumpy
+
+    Raises
+    ------
+    ConfigError
+        What :class:`FNNSMCNumpy` does not implement (another nominal model, ``compensation="full"``, ...).
+    """
+    return FNNSMCNumpy(controller.params, controller.Ts, controller.x0)
+
+
+def numpy_kinds() -> tuple:
+    """The controller kinds with a NumPy twin: those registered with ``numpy=`` (now, in order).
+
+    Returns
+    -------
+    tuple of str
+        ``("pid", "fnnsmc")`` for the toolkit's own registry.
+    """
+    from fnnsmc_cg.presets import NUMPY_KINDS  # the registry (imported here: presets imports this module)
+
+    return tuple(NUMPY_KINDS)
+
+
+def numpy_controller(controller):
+    """The NumPy twin of a built :class:`symbolic.control.controller.Controller` (from its ``kind`` and ``params``).
+
+    The twin is the ``numpy`` fact of the first registry entry of the controller's kind
+    (:data:`fnnsmc_cg.presets.CONTROLLERS`; :func:`pid_twin`, :func:`fnnsmc_twin`).
+
+    Parameters
+    ----------
+    controller : symbolic.control.controller.Controller
+        A built controller of a kind with a twin (:func:`numpy_kinds`: ``"pid"``, ``"fnnsmc"``).
 
     Returns
     -------
@@ -538,18 +602,19 @@ def numpy_controller(controller):
         The controller kind has no NumPy implementation (names ``backend``); for the FNN-SMC, a
         nominal model other than ``"paper_arm"`` or an ``x0`` of the wrong shape.
     """
+    from fnnsmc_cg.presets import CONTROLLERS  # the registry (imported here: presets imports this module)
+
     kind = getattr(controller, "kind", None)
-    if kind in NUMPY_KINDS:
-        p = controller.params
-        ref = (PIDNumpy(p["Kp"], p["Ki"], p["Kd"], p["Ts"]) if kind == "pid"
-               else FNNSMCNumpy(controller.params, controller.Ts, controller.x0))
+    entry = CONTROLLERS.find(lambda e: e.kind == kind and e.numpy is not None)
+    if entry is not None:
+        ref = entry.numpy(controller)
         if ref.param_names != tuple(controller.param_names):
             raise ConfigError(f"controller: the NumPy {kind} parameters {', '.join(ref.param_names)} are not the "
                               f"step's {', '.join(controller.param_names)}")
         ref.use_params(controller.p0)     # the safety defaults (and anything else the preset chose)
         ref.p0 = ref._p_cur.copy()
         return ref
-    raise ConfigError(f"backend: 'numpy' implements only the controllers {', '.join(NUMPY_KINDS)}, "
+    raise ConfigError(f"backend: 'numpy' implements only the controllers {', '.join(numpy_kinds())}, "
                       f"got controller kind {kind!r}; use backend 'c' or 'vm'")
 
 

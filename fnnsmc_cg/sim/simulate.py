@@ -312,7 +312,7 @@ class SimulationResult:
         return path
 
 
-#: The presets resolved by name in this process: (name, Ts) -> Controller.
+#: The presets resolved by name in this process: (name, Ts, registry entry) -> Controller.
 _PRESETS: dict = {}
 
 
@@ -343,7 +343,10 @@ def resolve_controller(controller, Ts: float | None = None) -> Controller:
     if isinstance(controller, str):
         # a preset is built once per process (a Controller is immutable), so that a repeated call
         # by name finds its chunk Function in the memo (keyed by the Controller)
-        key = (controller, Ts)
+        from fnnsmc_cg.presets import CONTROLLERS
+
+        # keyed by the registry entry too: a name registered again with another builder is built again
+        key = (controller, Ts, CONTROLLERS.get(controller))
         if key not in _PRESETS:
             _PRESETS[key] = get_controller(controller) if Ts is None else get_controller(controller, Ts=Ts)
         return _PRESETS[key]

@@ -190,7 +190,7 @@ def draw_run(spec: SweepSpec, run: int, theta0, q0) -> tuple:
 
 
 # -- the worker side ---------------------------------------------------------------------------
-#: Closed loops built in this process, by (controller, robot, scenario, duration).
+#: Closed loops built in this process, by (controller, its registry entry, robot, scenario, duration).
 _ROLLOUTS: dict = {}
 
 
@@ -208,7 +208,10 @@ def rollout_for(controller: str, spec: SweepSpec) -> BatchRollout:
     BatchRollout
         Compiled (or found in the compile cache) on first use in this process.
     """
-    key = (controller, spec.robot, spec.scenario_name, spec.duration)
+    from fnnsmc_cg.presets import CONTROLLERS
+
+    # keyed by the registry entry too: a name registered again with another builder is built again
+    key = (controller, CONTROLLERS.get(controller), spec.robot, spec.scenario_name, spec.duration)
     if key not in _ROLLOUTS:
         sc = get_scenario(spec.scenario_name, robot=spec.robot)
         ctrl = controller_for(controller, spec.robot if spec.robot is not None else sc.robot)
