@@ -306,7 +306,9 @@ def predict_disturbance(controller="pid", *, at=None, friction: str = "none", ro
 
     Parameters
     ----------
-    controller : {"pid", "fnnsmc"} or Controller
+    controller : str or Controller
+        A name of :data:`~fnnsmc_cg.linearize.models.CONTROLLER_CHOICES` (the registry's
+        ``linearize=True`` entries: ``pid``, ``fnnsmc``) or a built controller of any kind.
     at : array_like, optional
         Operating point (default zeros, the mean configuration of ``0.5 sin(pi t)``).
     friction : {"smooth", "none"}
@@ -412,8 +414,9 @@ def trajectory_spread(controller="pid", friction: str = "smooth", *, times=None,
 
     Parameters
     ----------
-    controller : {"pid", "fnnsmc"} or Controller
-        A preset name or a built controller.
+    controller : str or Controller
+        A name of :data:`~fnnsmc_cg.linearize.models.CONTROLLER_CHOICES` (the registry's
+        ``linearize=True`` entries: ``pid``, ``fnnsmc``) or a built controller of any kind.
     friction : {"smooth", "none"}
         Plant friction in the linearisation.
     times : array_like, shape (K,), optional

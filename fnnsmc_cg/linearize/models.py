@@ -821,9 +821,10 @@ def linearize_loop(controller="pid", at=None, friction: str = "smooth", *, model
 
     Parameters
     ----------
-    controller : {"pid", "fnnsmc"} or Controller
-        A preset name (``presets.get_controller``) or a built controller (any arm:
-        ``presets.controller_for(name, robot)``).
+    controller : str or Controller
+        A name of :data:`~fnnsmc_cg.linearize.models.CONTROLLER_CHOICES` (the registry's
+        ``linearize=True`` entries: ``pid``, ``fnnsmc``; ``presets.get_controller``) or a built
+        controller of any kind (any arm: ``presets.controller_for(name, robot)``).
     at : array_like or str, shape (n,), optional
         ``q*`` [rad] (default zeros: the mean of ``0.5 sin(pi t)``); a string is parsed as ``--at``.
     friction : {"smooth", "none"}
@@ -916,8 +917,9 @@ def linearize_loop_along(controller="pid", times=None, friction: str = "smooth",
 
     Parameters
     ----------
-    controller : {"pid", "fnnsmc"} or Controller
-        A preset name or a built controller.
+    controller : str or Controller
+        A name of :data:`~fnnsmc_cg.linearize.models.CONTROLLER_CHOICES` (the registry's
+        ``linearize=True`` entries: ``pid``, ``fnnsmc``) or a built controller of any kind.
     times : array_like, shape (K,), optional
         Times on the reference [s] (default ``k period / ALONG_POINTS``, ``k = 0 .. ALONG_POINTS -
         1``: ``0, 0.05, ..., 1.95`` for the paper).

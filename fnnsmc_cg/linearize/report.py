@@ -214,8 +214,9 @@ def linearization_report_section(*, controllers: Sequence[str] = CONTROLLER_CHOI
 
     Parameters
     ----------
-    controllers : sequence of {"pid", "fnnsmc"}
-        Controller presets to analyse, one block of rows each.
+    controllers : sequence of str
+        Controller presets to analyse, one block of rows each (names of :data:`CONTROLLER_CHOICES`,
+        default all of them: the registry's entries with ``linearize=True``, ``pid, fnnsmc``).
     at : array_like, optional
         Operating point (default zeros, the mean configuration of ``0.5 sin(pi t)``).
     frictions : sequence of {"smooth", "none"}

@@ -734,7 +734,9 @@ def add_arguments(pp) -> None:
     """Declare the options of ``fnnsmc-cg paper`` on the argparse parser ``pp``."""
     pp.add_argument("--out", default="paper_out", metavar="DIR", help="output directory (default: paper_out)")
     pp.add_argument("--backend", choices=("c", "vm"), default="c",
-                    help="simulation backend (numpy implements only PID and FNN-SMC, so it is not offered here)")
+                    help="simulation backend (numpy implements only "  # the kinds registered with numpy=
+                         f"{' and '.join(presets.CONTROLLERS.select(lambda e: e.numpy is not None, attr='label'))}, "
+                         "so it is not offered here)")
     pp.add_argument("--duration", type=float, default=None, help="seconds per run (default: 10)")
 
 

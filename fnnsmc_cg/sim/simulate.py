@@ -22,8 +22,8 @@ Backends
     (:func:`chunk_function`), evaluated by the CasADi virtual machine.  It computes the same
     operations in the same order as ``"c"``: the two agree bit for bit (a test checks it).
 ``"numpy"``
-    :mod:`fnnsmc_cg.sim.numpy_ref`: an independent NumPy implementation (PID and FNN-SMC only), run
-    chunk by chunk like the others.
+    :mod:`fnnsmc_cg.sim.numpy_ref`: an independent NumPy implementation (of the kinds registered with
+    a NumPy twin, ``fnnsmc_cg.presets.NUMPY_KINDS``: PID and FNN-SMC), run chunk by chunk like the others.
 
 The built chunk Function (for ``"c"``: the compiled and loaded loop) is kept per process for each
 controller, scenario (its dynamics, not its duration or initial state), plant, ``n_sub``, chunk
@@ -322,8 +322,8 @@ def resolve_controller(controller, Ts: float | None = None) -> Controller:
     Parameters
     ----------
     controller : Controller or str
-        A built controller (returned unchanged) or a preset name (``"pid"``, ``"af"``, ``"fnnsmc"``,
-        ``"smc"``, ``"ct"``).
+        A built controller (returned unchanged) or a preset name (a controller of
+        :data:`fnnsmc_cg.presets.CONTROLLERS`: ``"pid"``, ``"af"``, ``"fnnsmc"``, ``"smc"``, ``"ct"``, ...).
     Ts : float, optional
         Sample time [s] for a preset (default: the preset's own); ignored for a Controller.
 
@@ -448,7 +448,8 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
     Parameters
     ----------
     controller : Controller or str
-        A built controller or a preset name (``"pid"``, ``"af"``, ``"fnnsmc"``, ``"smc"``, ``"ct"``).
+        A built controller or a preset name (a controller of :data:`fnnsmc_cg.presets.CONTROLLERS`:
+        ``"pid"``, ``"af"``, ``"fnnsmc"``, ``"smc"``, ``"ct"``, ...).
     scenario : Scenario or str
         A Scenario, a name (``"nominal"``, ``"payload"``, ``"disturbance"``) or a TOML path.
     backend : {"c", "vm", "numpy"}

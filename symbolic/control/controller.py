@@ -118,7 +118,9 @@ class Controller:
     name : str
         Prefix of the C symbols (``<name>_step``).
     kind : str
-        ``"pid"``, ``"fnnsmc"``, ``"af"``, ``"smc"``, ``"ct"``.
+        The controller family: ``"pid"``, ``"fnnsmc"``, ``"af"``, ``"smc"``, ``"ct"``, or any other
+        name a new builder gives (the facts of a kind beyond this object live where it is
+        registered, not in lists of kinds).
     n : int
         Number of joints.
     Ts : float
