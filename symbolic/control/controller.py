@@ -72,8 +72,8 @@ TS_MEANING = ("sample time", "s")
 #: The explicit "no meaning" of a parameter group (``ParamBuilder.add(..., meaning=UNDOCUMENTED)``):
 #: the C header prints only its range and default.  Used only by the groups that had no meaning
 #: before the meanings moved onto the controllers (AF's ``gamma``, ``theta_max``, ``T_f``; the
-#: FNN-SMC's and SMC's ``alpha_delta``, ``alpha_rho``), so that their headers stay byte-identical;
-#: a group declared without any ``meaning`` stops the bundle writer instead.
+#: FNN-SMC's and SMC's ``robust_gain``, ``alpha_delta``, ``alpha_rho``), so that their headers stay
+#: byte-identical; a group declared without any ``meaning`` stops the bundle writer instead.
 UNDOCUMENTED = ("", "")
 #: A unit placeholder: the bundle writer replaces it by the unit of the controller's FNN inputs
 #: (``rad/s`` for ``s``).

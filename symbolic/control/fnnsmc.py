@@ -674,8 +674,9 @@ _PARAM_RANGES = {"Lambda": (0.0, True), "Kp": (0.0, True), "Ks": (0.0, False), "
 #: Meaning and unit of the sliding-surface slope (the FNN-SMC's, the SMC's and the AF's).
 LAMBDA_MEANING = ("sliding-surface slope of eq. (13), s = edot + Lambda e", "1/s")
 #: Meaning and unit of each gain field as a run-time parameter (the C header's documentation).
-#: ``alpha_delta`` and ``alpha_rho`` are UNDOCUMENTED: the header printed no meaning for them before
-#: the meanings moved here, and its bytes are kept.
+#: ``robust_gain``, ``alpha_delta`` and ``alpha_rho`` are UNDOCUMENTED: the header printed no meaning
+#: for them before the meanings moved here (the old table's ``k_r`` matched no parameter name), and
+#: its bytes are kept.
 GAIN_MEANINGS = {
     "Lambda": LAMBDA_MEANING,
     "Kp": ("gain on s in eq. (17)", "N m s/rad"), "Ks": ("switching gain of eq. (20)", "N m"),
@@ -684,7 +685,7 @@ GAIN_MEANINGS = {
     "Theta_delta": ("adaptation gain of delta, eq. (22)", "1/(rad/s)"),
     "Theta_rho": ("adaptation gain of rho, eq. (22)", "1/(rad/s)"),
     "gamma": ("leakage lambda_w = lambda_delta = lambda_rho of eq. (22)", "1"),
-    "robust_gain": ("robust gain k_r of s/||s|| in eq. (20) (instead of gamma eta)", "N m"),
+    "robust_gain": UNDOCUMENTED,
     "alpha_w": ("projection radius of W (Assumption 1)", "N m"),
     "alpha_delta": UNDOCUMENTED, "alpha_rho": UNDOCUMENTED,
     "rho_min": ("lower clamp of the widths", FNN_INPUT_UNIT),
