@@ -14,6 +14,7 @@ The command's options and handler are :mod:`fnnsmc_cg.cli.codegen`; this module 
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 from codegen.bundle import PRECISIONS, Bundle, bundle_sources
@@ -26,8 +27,29 @@ from fnnsmc_cg.sim.simulate import DEFAULT_N_SUB
 __all__ = ["BUNDLE_PRESETS", "BUNDLE_SCENARIO", "ROBOT_SCENARIO", "ROBOT_CONTROLLER", "CHECKED_IN",
            "preset_controller", "build_bundle", "build_robot_bundle", "regenerate"]
 
-#: Bundle preset -> controller preset.
-BUNDLE_PRESETS = {"paper": "fnnsmc", **{name: name for name in presets.CONTROLLER_NAMES}}
+class _BundlePresets(Mapping):
+    """``{"paper": "fnnsmc", <name>: <name> for every public controller}``, read from the registry at
+    every use (so a controller registered after import is a bundle preset too)."""
+
+    def _table(self) -> dict:
+        return {"paper": "fnnsmc", **{name: name for name in presets.CONTROLLER_NAMES}}
+
+    def __getitem__(self, key):
+        return self._table()[key]
+
+    def __iter__(self):
+        return iter(self._table())
+
+    def __len__(self) -> int:
+        return len(self._table())
+
+    def __repr__(self) -> str:
+        return f"BUNDLE_PRESETS({self._table()!r})"
+
+
+#: Bundle preset -> controller preset: ``paper`` (the FNN-SMC) and every public controller of
+#: :data:`fnnsmc_cg.presets.CONTROLLERS` (a live view).
+BUNDLE_PRESETS = _BundlePresets()
 #: The scenario main.c closes the loop in.
 BUNDLE_SCENARIO = "nominal"
 #: With ``--robot``: the default scenario of main.c (any arm) and the default controller.

@@ -390,7 +390,7 @@ def python_step_us(ctrl, scenario="nominal", *, rounds: int = 7, number: int = 2
     -------
     dict
         ``{"compiled": stat, "vm": stat, "numpy": stat or None}`` [us of CPU time per call] (NumPy:
-        the controllers :func:`fnnsmc_cg.sim.numpy_ref.numpy_controller` implements, else None).
+        the controllers :func:`fnnsmc_cg.presets.numpy_controller` implements, else None).
     """
     sc = get_scenario(scenario)
     args = _py_inputs(ctrl, sc)
@@ -400,7 +400,7 @@ def python_step_us(ctrl, scenario="nominal", *, rounds: int = 7, number: int = 2
         dm.append(ca.DM(ctrl.p0))
     calls = {"compiled": lambda: compiled(*dm), "vm": lambda: ctrl.step(*dm)}
     try:
-        ref = numpy_ref.numpy_controller(ctrl)
+        ref = presets.numpy_controller(ctrl)
         calls["numpy"] = lambda: ref.step(*args)
     except ConfigError:
         ref = None

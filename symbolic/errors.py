@@ -64,7 +64,7 @@ def _fmt(value) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
-def _has_non_number(value) -> bool:
+def has_non_number(value) -> bool:
     """Whether a (nested) list/tuple holds a bool, a string or None (NumPy would convert them silently)."""
     stack = [value]
     while stack:
@@ -114,7 +114,7 @@ def check_finite(name: str, value, exc: type[Exception] = ModelError) -> np.ndar
         raise bad() from None
     kind = raw.dtype.kind
     if kind == "O":
-        if _has_non_number(raw.ravel().tolist()):
+        if has_non_number(raw.ravel().tolist()):
             raise bad()
         try:
             arr = raw.astype(float)
@@ -124,7 +124,7 @@ def check_finite(name: str, value, exc: type[Exception] = ModelError) -> np.ndar
         except (TypeError, ValueError):
             raise bad() from None
     elif kind in "iuf":
-        if isinstance(value, (list, tuple)) and _has_non_number(value):
+        if isinstance(value, (list, tuple)) and has_non_number(value):
             raise bad()
         arr = raw.astype(float, copy=False)
     else:                               # 'b' bool, 'U'/'S' strings, 'c' complex, 'M'/'m' dates, 'V'

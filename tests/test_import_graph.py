@@ -1,5 +1,5 @@
 """The import graph of symbolic, codegen and fnnsmc_cg, read with ``ast``: no circles (lazy imports
-inside functions included)."""
+inside functions included) and no private name imported from another module."""
 from __future__ import annotations
 
 import ast
@@ -99,3 +99,24 @@ def test_circle_check_can_fail():
     src = "def f():\n    from symbolic.model.robot import RobotModel\n"   # a lazy import is an edge too
     assert imports_of(src, "symbolic.errors", False, known) == [("symbolic.model.robot", "RobotModel")]
     assert imports_of("from .model import robot\n", "symbolic.errors", False, known) == [("symbolic.model.robot", None)]
+def private_imports(files: dict) -> list:
+    """``"importer: module._name"`` for each private name one module imports from another."""
+    bad = []
+    for m, p in files.items():
+        for target, name in imports_of(p.read_text(), m, p.name == "__init__.py", files):
+            if name is not None and name.startswith("_") and not name.startswith("__") and target != m:
+                bad.append(f"{m}: {target}.{name}")
+    return bad
+
+
+def test_no_private_names_across_modules():
+    assert private_imports(module_files()) == []
+
+
+def test_private_check_can_fail(tmp_path):
+    (tmp_path / "fnnsmc_cg").mkdir()
+    (tmp_path / "fnnsmc_cg" / "__init__.py").write_text("")
+    (tmp_path / "fnnsmc_cg" / "a.py").write_text("def _x():\n    pass\n")
+    (tmp_path / "fnnsmc_cg" / "b.py").write_text("from fnnsmc_cg.a import _x\nfrom .a import __doc__\n")
+    files = {m: p for m, p in module_files(tmp_path).items()}
+    assert private_imports(files) == ["fnnsmc_cg.b: fnnsmc_cg.a._x"]

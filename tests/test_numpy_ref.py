@@ -86,7 +86,7 @@ def _random_step_inputs(rng, n_state):
 
 
 def _compare_steps(ctrl, states, rng):
-    ref = numpy_ref.numpy_controller(ctrl)
+    ref = presets.numpy_controller(ctrl)
     for state in states:
         t, q, qd, qdes, qddes, qdddes = _random_step_inputs(rng, ctrl.n_state)
         tau, sn, log = (np.array(v).ravel() for v in step_call(ctrl, t, q, qd, qdes, qddes, qdddes, state))
@@ -116,7 +116,7 @@ def test_fnnsmc_step_matches_symbolic(variant):
     _, ctrl = variant
     p = ctrl.params
     rng = np.random.default_rng(5)
-    ref = numpy_ref.numpy_controller(ctrl)
+    ref = presets.numpy_controller(ctrl)
     states = [ctrl.x0]
     for scale in (0.1, 3.0):   # 3.0 pushes W outside ||W|| <= alpha_w and delta outside its box: projection active
         for _ in range(10):
@@ -136,13 +136,13 @@ def test_fnnsmc_step_matches_symbolic(variant):
 @pytest.mark.parametrize("name", ["smc", "ct", "af"])
 def test_other_controllers_refused_naming_backend(name):
     with pytest.raises(ConfigError, match=r"backend: 'numpy' implements only the controllers pid, fnnsmc"):
-        numpy_ref.numpy_controller(presets.get_controller(name))
+        presets.numpy_controller(presets.get_controller(name))
 
 
 def test_fnnsmc_with_another_nominal_model_refused():
     ctrl = presets.paper_fnnsmc(model=robot.paper_arm(0.5, name="other_arm"))
     with pytest.raises(ConfigError, match=r"backend: the numpy FNN-SMC knows only the nominal model 'paper_arm'"):
-        numpy_ref.numpy_controller(ctrl)
+        presets.numpy_controller(ctrl)
 
 
 @pytest.mark.parametrize("controller", ["pid", "fnnsmc"])

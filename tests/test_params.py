@@ -145,7 +145,7 @@ def test_closed_loop_sample_takes_params_and_its_ts(ctrls):
                                              ("fnnsmc", {"Kp": 20.0, "alpha_w": 0.05, "Ts": 2e-3})])
 def test_numpy_reference_takes_the_same_params(ctrls, kind, overrides):
     c = ctrls[kind]
-    ref = numpy_ref.numpy_controller(c)
+    ref = presets.numpy_controller(c)
     assert ref.param_names == c.param_names
     assert_allclose(ref.p0, c.p0, rtol=0, atol=0)
     p = c.param_vector(overrides)

@@ -195,14 +195,14 @@ def test_step_merges_equal_subexpressions():
 
 
 def test_pairwise_sumsqr_and_the_tree_folds():
-    """The state check's pairwise ||W||^2 against NumPy, and _all/_any as trees on every 0/1 pattern."""
+    """The state check's pairwise ||W||^2 against NumPy, and all_true/_any as trees on every 0/1 pattern."""
     import itertools
 
     import casadi as ca
-    from symbolic.control.controller import _all, _any, pairwise_sumsqr
+    from symbolic.control.controller import all_true, _any, pairwise_sumsqr
 
     x = ca.SX.sym("x", 7)
-    f = ca.Function("f", [x], [pairwise_sumsqr(x), _all(x), _any(x)])
+    f = ca.Function("f", [x], [pairwise_sumsqr(x), all_true(x), _any(x)])
     v = np.random.default_rng(1).standard_normal(7) * 10.0
     assert_allclose(float(f(v)[0]), float(np.sum(v * v)), rtol=1e-15, atol=0)
     for bits in itertools.product((0.0, 1.0), repeat=7):
@@ -306,7 +306,7 @@ def test_robot_torque_limits_are_the_default():
 @pytest.mark.parametrize("kind", ["pid", "fnnsmc"])
 def test_numpy_reference_has_the_same_safety_layer(kind):
     c = preset(kind)
-    ref = numpy_ref.numpy_controller(c)
+    ref = presets.numpy_controller(c)
     seq = _inputs(c, K=6)
     q = seq[2][1].copy()
     q[0] = 1e6

@@ -197,7 +197,7 @@ def test_model_fnnsmc_tracks_the_paper_arm():
 
 
 def test_numpy_reference_refuses_what_it_does_not_implement():
-    from fnnsmc_cg.sim.numpy_ref import numpy_controller
+    from fnnsmc_cg.presets import numpy_controller
 
     c = presets.get_controller("fnnsmc", compensation="full", name="pf")
     with pytest.raises(ConfigError, match=r"backend: the 'numpy' FNN-SMC reference .* got compensation = 'full'"):

@@ -19,8 +19,8 @@ import numpy as np
 from symbolic.errors import ConfigError, check_choice, check_finite, check_positive, check_vector
 
 from fnnsmc_cg.scenarios import Scenario, get_scenario
-from fnnsmc_cg.linearize.models import (ROBUST_CHOICES, LinearLoop, _get_controller, _has_robust_log, _preset_model,
-                                        _reference_period, default_scenario, linearize_loop, linearize_loop_along)
+from fnnsmc_cg.linearize.models import (ROBUST_CHOICES, LinearLoop, linearized_controller, has_robust_log, preset_model,
+                                        reference_period, default_scenario, linearize_loop, linearize_loop_along)
 from fnnsmc_cg.linearize.sampled import max_stable_Ts
 
 __all__ = [
@@ -313,7 +313,9 @@ def predict_disturbance(controller="pid", *, at=None, friction: str = "none", ro
 
     Parameters
     ----------
-    controller : {"pid", "fnnsmc"} or Controller
+    controller : str or Controller
+        A name of :data:`~fnnsmc_cg.linearize.models.CONTROLLER_CHOICES` (the registry's
+        ``linearize=True`` entries: ``pid``, ``fnnsmc``) or a built controller of any kind.
     at : array_like, optional
         Operating point (default zeros, the mean configuration of ``0.5 sin(pi t)``).
     friction : {"smooth", "none"}
@@ -359,12 +361,12 @@ def predict_disturbance(controller="pid", *, at=None, friction: str = "none", ro
     ModelError
         As :func:`~fnnsmc_cg.linearize.models.linearize_loop`.
     """
-    ctrl_obj = _get_controller(controller)
+    ctrl_obj = linearized_controller(controller)
     check_choice("robust", robust, ("auto",) + ROBUST_CHOICES, ConfigError)
     sc = get_scenario(scenario)
     term = switched_term(sc)
     t_fit = (term.start + FIT_DELAY, None) if t_fit is None else t_fit
-    if not _has_robust_log(ctrl_obj):
+    if not has_robust_log(ctrl_obj):
         robust = "keep"
     elif robust == "auto":
         robust = _auto_robust(ctrl_obj, at, friction, state, term, model)
@@ -419,8 +421,9 @@ def trajectory_spread(controller="pid", friction: str = "smooth", *, times=None,
 
     Parameters
     ----------
-    controller : {"pid", "fnnsmc"} or Controller
-        A preset name or a built controller.
+    controller : str or Controller
+        A name of :data:`~fnnsmc_cg.linearize.models.CONTROLLER_CHOICES` (the registry's
+        ``linearize=True`` entries: ``pid``, ``fnnsmc``) or a built controller of any kind.
     friction : {"smooth", "none"}
         Plant friction in the linearisation.
     times : array_like, shape (K,), optional
@@ -452,9 +455,9 @@ def trajectory_spread(controller="pid", friction: str = "smooth", *, times=None,
         As :func:`~fnnsmc_cg.linearize.models.linearize_loop_along`.
     """
     if times is None:
-        base = _preset_model("paper") if model is None else model
+        base = preset_model("paper") if model is None else model
         sc = get_scenario(default_scenario(base)) if scenario is None else get_scenario(scenario)
-        t = np.arange(SPREAD_POINTS) * (_reference_period(sc) / SPREAD_POINTS)
+        t = np.arange(SPREAD_POINTS) * (reference_period(sc) / SPREAD_POINTS)
     else:
         t = check_finite("times", times, ConfigError).ravel()
     loops = linearize_loop_along(controller, t, friction, scenario=scenario, robust=robust, state=state, model=model,

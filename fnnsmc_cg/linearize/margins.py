@@ -15,7 +15,7 @@ import numpy as np
 
 from symbolic.errors import ConfigError, check_positive
 
-from fnnsmc_cg.linearize.models import LinearLoop, _names, zoh
+from fnnsmc_cg.linearize.models import LinearLoop, signal_names, zoh
 from fnnsmc_cg.linearize.sampled import discrete_loop, sampled_delay_margin
 
 __all__ = [
@@ -465,8 +465,8 @@ def input_loop(loop: LinearLoop, Ts: float | None = None) -> control.StateSpace:
     """
     n = loop.n
     A, B, K = _open_loop(loop, Ts)
-    return control.ss(A, B, -K, np.zeros((n, n)), 0 if Ts is None else Ts, inputs=_names("tau", n),
-                      outputs=_names("tau_c", n), name="L")
+    return control.ss(A, B, -K, np.zeros((n, n)), 0 if Ts is None else Ts, inputs=signal_names("tau", n),
+                      outputs=signal_names("tau_c", n), name="L")
 
 
 def frequency_response(sys: control.StateSpace, omega: np.ndarray) -> np.ndarray:

@@ -20,7 +20,7 @@ from symbolic import paper_data
 from symbolic.control.controller import Controller
 from symbolic.errors import (ConfigError, ModelError, check_choice, check_finite, check_model, check_positive,
                              check_vector)
-from symbolic.errors import _has_non_number
+from symbolic.errors import has_non_number
 from symbolic.model.robot import RobotModel
 
 from fnnsmc_cg import presets
@@ -53,9 +53,11 @@ __all__ = [
 
 #: ``--friction``: ``smooth`` = tanh Coulomb model, ``none`` = no friction.
 FRICTION_CHOICES = ("smooth", "none")
-#: The controller presets this package linearises, ``("pid", "fnnsmc")`` (``presets.LINEARIZED``, so the
-#: CLI's help needs no python-control import; their labels: ``presets.CONTROLLERS.label(name)``).
-CONTROLLER_CHOICES = tuple(presets.LINEARIZED)
+#: The controller presets this package linearises by name, ``pid, fnnsmc``: a live view of the registry
+#: (``presets.LINEARIZED``, the entries registered with ``linearize=True``, so the CLI's help needs no
+#: python-control import; their labels: ``presets.CONTROLLERS.label(name)``).  Any built Controller
+#: can be passed instead of a name.
+CONTROLLER_CHOICES = presets.LINEARIZED
 #: ``keep``: the step's Jacobian as implemented; ``drop``: without the robust term tau_s (eq. 20).
 ROBUST_CHOICES = ("keep", "drop")
 #: One period of the paper's reference ``q_des = 0.5 sin(pi t)`` (Section IV.A) [s].
@@ -69,7 +71,8 @@ _FRICTION_MODEL = {"smooth": "tanh", "none": "none"}
 _SMOOTHED: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
-def _names(prefix: str, n: int) -> list:
+def signal_names(prefix: str, n: int) -> list:
+    """The signal labels ``["<prefix>[0]", ..., "<prefix>[n-1]"]`` of the python-control systems."""
     return [f"{prefix}[{i}]" for i in range(n)]
 
 
@@ -106,7 +109,7 @@ def parse_at(text, n: int = 2) -> np.ndarray:
     """
     if text is None:
         return np.zeros(n)
-    if isinstance(text, (bool, np.bool_)) or (not isinstance(text, str) and _has_non_number(text)):
+    if isinstance(text, (bool, np.bool_)) or (not isinstance(text, str) and has_non_number(text)):
         raise ConfigError(f"--at: expected {n} numbers in rad, not bools, strings or None, got {text!r}")
     if isinstance(text, str):
         parts = [p.strip() for p in text.split(",")]
@@ -151,7 +154,7 @@ def plant_model(friction: str = "smooth", model: RobotModel | None = None) -> Ro
         ``model`` is not a RobotModel.
     """
     check_choice("friction", friction, FRICTION_CHOICES, ConfigError)
-    model = _preset_model("paper") if model is None else check_model("model", model)
+    model = preset_model("paper") if model is None else check_model("model", model)
     memo = _SMOOTHED.setdefault(model, {})
     if friction not in memo:   # one copy per model and choice, so its Jacobian Function is built once
         memo[friction] = model.with_friction(_FRICTION_MODEL[friction])
@@ -161,16 +164,17 @@ def plant_model(friction: str = "smooth", model: RobotModel | None = None) -> Ro
 @lru_cache(maxsize=None)
 def _paper_names() -> frozenset:
     """The model names of the paper's arms (:data:`presets.PAPER_ROBOTS`), built once."""
-    return frozenset(_preset_model(r).name for r in presets.PAPER_ROBOTS)
+    return frozenset(preset_model(r).name for r in presets.PAPER_ROBOTS)
 
 
 @lru_cache(maxsize=None)
-def _preset_model(name: str) -> RobotModel:
+def preset_model(name: str) -> RobotModel:
     """``presets.get_model(name)``, built once (a RobotModel is immutable)."""
     return presets.get_model(name)
 
 
-def _get_controller(controller) -> Controller:
+def linearized_controller(controller) -> Controller:
+    """A built controller as given, or the preset of that name (one :data:`CONTROLLER_CHOICES`)."""
     if isinstance(controller, Controller):
         return controller
     check_choice("controller", controller, CONTROLLER_CHOICES, ConfigError)
@@ -210,9 +214,9 @@ def plant_ss(lin: linear.PlantLinearization, *, outputs: str = "q", disturbance:
     n = lin.n
     C = np.eye(2 * n) if outputs == "state" else np.hstack([np.eye(n), np.zeros((n, n))])
     B = np.hstack([lin.B, lin.E]) if disturbance else lin.B
-    inputs = _names("tau", n) + (_names("De", n) if disturbance else [])
-    outs = _names("q", n) + (_names("qdot", n) if outputs == "state" else [])
-    return control.ss(lin.A, B, C, np.zeros((C.shape[0], B.shape[1])), states=_names("q", n) + _names("qdot", n),
+    inputs = signal_names("tau", n) + (signal_names("De", n) if disturbance else [])
+    outs = signal_names("q", n) + (signal_names("qdot", n) if outputs == "state" else [])
+    return control.ss(lin.A, B, C, np.zeros((C.shape[0], B.shape[1])), states=signal_names("q", n) + signal_names("qdot", n),
                       inputs=inputs, outputs=outs, name=name)
 
 
@@ -297,8 +301,8 @@ def linear_plant_along(model: RobotModel, times, scenario="nominal", *, outputs:
 
 
 def _ctrl_inputs(n: int) -> list:
-    return (_names("q", n) + _names("qdot", n) + _names("q_des", n) + _names("qdot_des", n)
-            + _names("qddot_des", n))
+    return (signal_names("q", n) + signal_names("qdot", n) + signal_names("q_des", n) + signal_names("qdot_des", n)
+            + signal_names("qddot_des", n))
 
 
 def controller_ss(lin: linear.ControllerLinearization, *, Ts: float | None = None, name: str = "ctrl",
@@ -338,7 +342,7 @@ def controller_ss(lin: linear.ControllerLinearization, *, Ts: float | None = Non
     if not reference:
         B, D, ins = B[:, :2 * n], D[:, :2 * n], ins[:2 * n]
     return control.ss(A, B, C, D, 0 if Ts is None else Ts, states=list(lin.state_names), inputs=ins,
-                      outputs=_names("tau", n), name=name)
+                      outputs=signal_names("tau", n), name=name)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -354,8 +358,9 @@ LOOP_CONVENTION = (
     "control.disk_margins; every signal is a deviation from the operating point")
 #: The ``sign`` argument of ``control.feedback(plant, controller, sign)`` that closes the loop as implemented.
 FEEDBACK_SIGN = +1
-#: Controller kinds whose torque contains the nominal friction feed-forward ``F_R(qdot)`` (eq. 17; CT).
-_FF_KINDS = ("fnnsmc", "smc", "ct")
+#: The feed-forward term (``Controller.feedforward``) this package smooths like the plant: the nominal
+#: friction ``F_R(qdot)`` (eq. 17; CT).
+_FF_TERM = "F_R"
 
 
 def closed_labels(ctrl_lin: linear.ControllerLinearization, n: int) -> tuple:
@@ -374,9 +379,9 @@ def closed_labels(ctrl_lin: linear.ControllerLinearization, n: int) -> tuple:
         States ``q[i], qdot[i]`` then the controller's (``int_e[i]``, ``sigma[i]``); inputs ``De[i],
         q_des[i], qdot_des[i], qddot_des[i]``; outputs ``e[i]`` (``= q_des - q``), ``tau[i]``, ``q[i]``.
     """
-    return (_names("q", n) + _names("qdot", n) + list(ctrl_lin.state_names),
-            _names("De", n) + _names("q_des", n) + _names("qdot_des", n) + _names("qddot_des", n),
-            _names("e", n) + _names("tau", n) + _names("q", n))
+    return (signal_names("q", n) + signal_names("qdot", n) + list(ctrl_lin.state_names),
+            signal_names("De", n) + signal_names("q_des", n) + signal_names("qdot_des", n) + signal_names("qddot_des", n),
+            signal_names("e", n) + signal_names("tau", n) + signal_names("q", n))
 
 
 def _ctrl_matrices(cl: linear.ControllerLinearization, Ts: float | None) -> tuple:
@@ -692,24 +697,26 @@ class LinearLoop:
             "dt": 0.0 if Ts is None else float(Ts), "states": st, "inputs": ins, "outputs": outs,
             "A": lst(A), "B": lst(B), "C": lst(C), "D": lst(D),
             "convention": LOOP_CONVENTION, "feedback_sign": FEEDBACK_SIGN,
-            "plant": {"states": _names("q", n) + _names("qdot", n), "inputs": _names("tau", n) + _names("De", n),
-                      "outputs": _names("q", n) + _names("qdot", n), "A": lst(Ap), "B": lst(np.hstack([Bp, Ep])),
+            "plant": {"states": signal_names("q", n) + signal_names("qdot", n), "inputs": signal_names("tau", n) + signal_names("De", n),
+                      "outputs": signal_names("q", n) + signal_names("qdot", n), "A": lst(Ap), "B": lst(np.hstack([Bp, Ep])),
                       "C": lst(np.eye(2 * n)), "D": lst(np.zeros((2 * n, 2 * n)))},
             "controller": {"states": list(self.ctrl_lin.state_names), "inputs": _ctrl_inputs(n),
-                           "outputs": _names("tau", n), "A": lst(Ak), "B": lst(Bk), "C": lst(Ck), "D": lst(Dk)},
+                           "outputs": signal_names("tau", n), "A": lst(Ak), "B": lst(Bk), "C": lst(Ck), "D": lst(Dk)},
         }
 
 
-def _robust_names(n: int) -> list:
+def robust_names(n: int) -> list:
+    """The log labels of the robust term ``tau_s`` of eq. (20): ``["tau_s[0]", ...]``."""
     return [f"tau_s[{i}]" for i in range(n)]
 
 
-def _has_robust_log(ctrl_obj: Controller) -> bool:
-    return all(nm in ctrl_obj.log_names for nm in _robust_names(ctrl_obj.n))
+def has_robust_log(ctrl_obj: Controller) -> bool:
+    """Whether the controller logs its robust term ``tau_s`` per joint (FNN-SMC and SMC do)."""
+    return all(nm in ctrl_obj.log_names for nm in robust_names(ctrl_obj.n))
 
 
 def _drop_robust(cl: linear.ControllerLinearization) -> linear.ControllerLinearization:
-    names = _robust_names(cl.Dy.shape[0])
+    names = robust_names(cl.Dy.shape[0])
     if not all(nm in cl.log_names for nm in names):
         raise ConfigError("robust: 'drop' needs the robust term tau_s[i] in the controller's log, "
                           f"got log entries {', '.join(cl.log_names)}")
@@ -724,9 +731,9 @@ def _closed(plant: control.StateSpace, ctrl: control.StateSpace, n: int, name: s
     (same time domain), by ``control.interconnect``: kept for systems built by hand."""
     dt = plant.dt
     err = control.ss(np.zeros((0, 0)), np.zeros((0, n)), np.zeros((n, 0)), -np.eye(n), dt,
-                     inputs=_names("q", n), outputs=_names("e", n), name="err")
-    sys = control.interconnect([plant, ctrl, err], inplist=_names("De", n), outlist=_names("e", n) + _names("tau", n),
-                               inputs=_names("De", n), outputs=_names("e", n) + _names("tau", n), name=name,
+                     inputs=signal_names("q", n), outputs=signal_names("e", n), name="err")
+    sys = control.interconnect([plant, ctrl, err], inplist=signal_names("De", n), outlist=signal_names("e", n) + signal_names("tau", n),
+                               inputs=signal_names("De", n), outputs=signal_names("e", n) + signal_names("tau", n), name=name,
                                check_unused=False)
     return control.ss(sys)
 
@@ -736,12 +743,12 @@ def _nominal_model(ctrl_obj: Controller, model: RobotModel, nominal) -> RobotMod
     if nominal is not None:
         return check_model("nominal", nominal)
     name = (ctrl_obj.params or {}).get("model")
-    if ctrl_obj.kind not in _FF_KINDS or not isinstance(name, str):
+    if _FF_TERM not in getattr(ctrl_obj, "feedforward", ()) or not isinstance(name, str):
         return None
     if name == model.name:
         return model
     for r in presets.PAPER_ROBOTS:
-        m = _preset_model(r)
+        m = preset_model(r)
         if m.name == name:
             return m
     try:
@@ -801,7 +808,7 @@ def _loop(ctrl_obj: Controller, m: RobotModel, pl: linear.PlantLinearization, cl
 
 def _checked_inputs(controller, friction: str, robust: str, model, state):
     """The common checks of :func:`linearize_loop` and :func:`linearize_loop_along`."""
-    ctrl_obj = _get_controller(controller)
+    ctrl_obj = linearized_controller(controller)
     check_choice("friction", friction, FRICTION_CHOICES, ConfigError)
     check_choice("robust", robust, ROBUST_CHOICES, ConfigError)
     m = plant_model(friction, model)
@@ -818,9 +825,10 @@ def linearize_loop(controller="pid", at=None, friction: str = "smooth", *, model
 
     Parameters
     ----------
-    controller : {"pid", "fnnsmc"} or Controller
-        A preset name (``presets.get_controller``) or a built controller (any arm:
-        ``presets.controller_for(name, robot)``).
+    controller : str or Controller
+        A name of :data:`~fnnsmc_cg.linearize.models.CONTROLLER_CHOICES` (the registry's
+        ``linearize=True`` entries: ``pid``, ``fnnsmc``; ``presets.get_controller``) or a built
+        controller of any kind (any arm: ``presets.controller_for(name, robot)``).
     at : array_like or str, shape (n,), optional
         ``q*`` [rad] (default zeros: the mean of ``0.5 sin(pi t)``); a string is parsed as ``--at``.
     friction : {"smooth", "none"}
@@ -858,7 +866,7 @@ def linearize_loop(controller="pid", at=None, friction: str = "smooth", *, model
     """
     ctrl_obj, m, state = _checked_inputs(controller, friction, robust, model, state)
     q = parse_at(at, m.n)
-    nom = _nominal_model(ctrl_obj, model if model is not None else _preset_model("paper"), nominal)
+    nom = _nominal_model(ctrl_obj, model if model is not None else preset_model("paper"), nominal)
     pl = linear.linearize_plant(m, q)
     zeros = np.zeros(m.n)
     cl, = linear.linearize_controller_along(ctrl_obj, np.zeros(1), q[None], zeros[None], q[None], zeros[None],
@@ -866,7 +874,7 @@ def linearize_loop(controller="pid", at=None, friction: str = "smooth", *, model
     return _loop(ctrl_obj, m, pl, cl, friction, "initial" if state is None else "given", robust, None, nom, params)
 
 
-def _reference_period(sc) -> float:
+def reference_period(sc) -> float:
     """One period of the scenario's slowest reference sinusoid [s] (the paper's: 2 s)."""
     w = [s.omega for r in sc.reference for s in r.terms if s.omega > 0]
     return 2.0 * math.pi / min(w) if w else REFERENCE_PERIOD
@@ -913,8 +921,9 @@ def linearize_loop_along(controller="pid", times=None, friction: str = "smooth",
 
     Parameters
     ----------
-    controller : {"pid", "fnnsmc"} or Controller
-        A preset name or a built controller.
+    controller : str or Controller
+        A name of :data:`~fnnsmc_cg.linearize.models.CONTROLLER_CHOICES` (the registry's
+        ``linearize=True`` entries: ``pid``, ``fnnsmc``) or a built controller of any kind.
     times : array_like, shape (K,), optional
         Times on the reference [s] (default ``k period / ALONG_POINTS``, ``k = 0 .. ALONG_POINTS -
         1``: ``0, 0.05, ..., 1.95`` for the paper).
@@ -949,11 +958,11 @@ def linearize_loop_along(controller="pid", times=None, friction: str = "smooth",
         ``model`` is not a RobotModel, or its joint count does not match the reference.
     """
     ctrl_obj, m, state = _checked_inputs(controller, friction, robust, model, state)
-    base = model if model is not None else _preset_model("paper")
+    base = model if model is not None else preset_model("paper")
     sc = _scenario_for(default_scenario(base) if scenario is None else scenario, base, model is not None)
     if sc.n != m.n:
         raise ModelError(f"model: expected {sc.n} joints like the scenario {sc.name!r}, got {m.n}")
-    period = _reference_period(sc)
+    period = reference_period(sc)
     t = (np.arange(ALONG_POINTS) * (period / ALONG_POINTS) if times is None
          else check_finite("times", times, ConfigError).ravel())
     return _loops_along(ctrl_obj, m, base, sc, t, friction, state, robust, nominal, params)
@@ -989,7 +998,7 @@ def robust_slope(loop: LinearLoop) -> list | None:
         controller logs no ``tau_s[i]``.
     """
     cl = loop.ctrl_lin
-    names = _robust_names(loop.n)
+    names = robust_names(loop.n)
     if not all(nm in cl.log_names for nm in names):
         return None
     rows = [cl.log_names.index(nm) for nm in names]

@@ -32,7 +32,7 @@ import numpy as np
 from symbolic.control.controller import step_call
 from symbolic.errors import ConfigError, check_instance, check_positive
 
-from fnnsmc_cg.linearize.models import LinearLoop, _robust_names, closed_labels
+from fnnsmc_cg.linearize.models import LinearLoop, robust_names, closed_labels
 
 __all__ = ["closed_loop_system", "equilibrium"]
 
@@ -85,8 +85,8 @@ def _torque(loop: LinearLoop, t, q, qdot, qd, qdd, qddd, state, smooth: bool):
         tau = tau + fc * (_phi(plant_fr.model, plant_fr.width, qdot) - _phi(nom.friction.model, nom.friction.width,
                                                                               qdot))
     names = list(ctrl.log_names)
-    if all(nm in names for nm in _robust_names(ctrl.n)):
-        ts = ca.vertcat(*[log[names.index(nm)] for nm in _robust_names(ctrl.n)])
+    if all(nm in names for nm in robust_names(ctrl.n)):
+        ts = ca.vertcat(*[log[names.index(nm)] for nm in robust_names(ctrl.n)])
         if loop.robust == "drop":
             tau = tau - ts
         elif ctrl.params.get("sgn") == "sign" and all(f"s[{i}]" in names for i in range(ctrl.n)):

@@ -24,7 +24,7 @@ from fnnsmc_cg.linearize.disturbance import (FIT_DELAY, PREDICTION_SCENARIO, SPR
 from fnnsmc_cg.linearize.margins import (MARGIN_GRID, closed_loop_poles, damping, joint_margins, sensitivity, to_db,
                                          tracking_bandwidth)
 from fnnsmc_cg.linearize.models import (ALONG_POINTS, CONTROLLER_CHOICES, FRICTION_CHOICES, REFERENCE_PERIOD,
-                                        LinearLoop, _get_controller, _has_robust_log, _preset_model, linearize_loop,
+                                        LinearLoop, linearized_controller, has_robust_log, preset_model, linearize_loop,
                                         parse_at, plant_model)
 from fnnsmc_cg.linearize.plots import save_overview
 from fnnsmc_cg.linearize.sampled import max_stable_Ts
@@ -130,7 +130,7 @@ def _predictions(ctrl_obj, q, friction: str, sim, learned, robust_term: bool, fi
 
 def _controller_rows(name: str, ctrl_obj, sim, q, frictions: tuple, plot_dir, link_prefix: str) -> tuple:
     """``(stability, spread, disturbance, plots)`` rows of one controller preset."""
-    robust_term = _has_robust_log(ctrl_obj)
+    robust_term = has_robust_log(ctrl_obj)
     learned = getattr(sim, "state_final", None)
     learned = np.asarray(learned, float) if learned is not None and np.size(learned) == ctrl_obj.n_state else None
     variants = [("keep", None)]
@@ -156,7 +156,7 @@ def _controller_rows(name: str, ctrl_obj, sim, q, frictions: tuple, plot_dir, li
 
 
 def _intro_text(q) -> str:
-    fc = _preset_model("paper").friction.coulomb
+    fc = preset_model("paper").friction.coulomb
     width = plant_model("smooth").friction.width
     return (
         "Exact CasADi Jacobians of the plant (1) and of each controller step as implemented, at rest at "
@@ -214,8 +214,9 @@ def linearization_report_section(*, controllers: Sequence[str] = CONTROLLER_CHOI
 
     Parameters
     ----------
-    controllers : sequence of {"pid", "fnnsmc"}
-        Controller presets to analyse, one block of rows each.
+    controllers : sequence of str
+        Controller presets to analyse, one block of rows each (names of :data:`CONTROLLER_CHOICES`,
+        default all of them: the registry's entries with ``linearize=True``, ``pid, fnnsmc``).
     at : array_like, optional
         Operating point (default zeros, the mean configuration of ``0.5 sin(pi t)``).
     frictions : sequence of {"smooth", "none"}
@@ -256,11 +257,11 @@ def linearization_report_section(*, controllers: Sequence[str] = CONTROLLER_CHOI
     for fr in frictions:
         check_choice("frictions", fr, FRICTION_CHOICES, ConfigError)
     sims = dict(simulations or {})
-    n = _preset_model("paper").n
+    n = preset_model("paper").n
     q = parse_at(at, n)
     stab, spread, dist, plots = [], [], [], []
     for name in controllers:
-        ctrl_obj = _get_controller(name)  # an unknown name fails before its simulation is run
+        ctrl_obj = linearized_controller(name)  # an unknown name fails before its simulation is run
         if name not in sims:
             sims[name] = simulate(name)
         rows = _controller_rows(name, ctrl_obj, sims[name], q, frictions, plot_dir, link_prefix)

@@ -20,7 +20,7 @@ from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.linearize.disturbance import (PREDICTION_SCENARIO, SPREAD_POINTS, disturbance_gain, prediction_term,
                                              trajectory_spread)
 from fnnsmc_cg.linearize.margins import MARGIN_GRID, damping, joint_margins, sensitivity, tracking_bandwidth
-from fnnsmc_cg.linearize.models import LinearLoop, _has_robust_log, robust_slope
+from fnnsmc_cg.linearize.models import LinearLoop, has_robust_log, robust_slope
 from fnnsmc_cg.linearize.sampled import max_stable_Ts
 
 __all__ = ["loop_summary", "print_summary", "parse_gains", "has_robust_term", "along_reference"]
@@ -239,7 +239,7 @@ def has_robust_term(ctrl_obj) -> bool:
     -------
     bool
     """
-    return _has_robust_log(ctrl_obj)
+    return has_robust_log(ctrl_obj)
 
 
 def parse_gains(ctrl_obj, gains) -> np.ndarray | None:

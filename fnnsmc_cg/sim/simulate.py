@@ -22,8 +22,8 @@ Backends
     (:func:`chunk_function`), evaluated by the CasADi virtual machine.  It computes the same
     operations in the same order as ``"c"``: the two agree bit for bit (a test checks it).
 ``"numpy"``
-    :mod:`fnnsmc_cg.sim.numpy_ref`: an independent NumPy implementation (PID and FNN-SMC only), run
-    chunk by chunk like the others.
+    :mod:`fnnsmc_cg.sim.numpy_ref`: an independent NumPy implementation (of the kinds registered with
+    a NumPy twin, ``fnnsmc_cg.presets.NUMPY_KINDS``: PID and FNN-SMC), run chunk by chunk like the others.
 
 The built chunk Function (for ``"c"``: the compiled and loaded loop) is kept per process for each
 controller, scenario (its dynamics, not its duration or initial state), plant, ``n_sub``, chunk
@@ -76,7 +76,7 @@ from symbolic.model.robot import RobotModel
 
 from fnnsmc_cg.sim import numpy_ref
 from fnnsmc_cg.sim.metrics import METRIC_NAMES, MetricsStream
-from fnnsmc_cg.presets import get_controller
+from fnnsmc_cg.presets import get_controller, numpy_controller
 from fnnsmc_cg.scenarios import Scenario, get_scenario
 
 __all__ = [
@@ -314,7 +314,7 @@ class SimulationResult:
         return path
 
 
-#: The presets resolved by name in this process: (name, Ts) -> Controller.
+#: The presets resolved by name in this process: (name, Ts, registry entry) -> Controller.
 _PRESETS: dict = {}
 
 
@@ -324,8 +324,8 @@ def resolve_controller(controller, Ts: float | None = None) -> Controller:
     Parameters
     ----------
     controller : Controller or str
-        A built controller (returned unchanged) or a preset name (``"pid"``, ``"af"``, ``"fnnsmc"``,
-        ``"smc"``, ``"ct"``).
+        A built controller (returned unchanged) or a preset name (a controller of
+        :data:`fnnsmc_cg.presets.CONTROLLERS`: ``"pid"``, ``"af"``, ``"fnnsmc"``, ``"smc"``, ``"ct"``, ...).
     Ts : float, optional
         Sample time [s] for a preset (default: the preset's own); ignored for a Controller.
 
@@ -345,7 +345,10 @@ def resolve_controller(controller, Ts: float | None = None) -> Controller:
     if isinstance(controller, str):
         # a preset is built once per process (a Controller is immutable), so that a repeated call
         # by name finds its chunk Function in the memo (keyed by the Controller)
-        key = (controller, Ts)
+        from fnnsmc_cg.presets import CONTROLLERS
+
+        # keyed by the registry entry too: a name registered again with another builder is built again
+        key = (controller, Ts, CONTROLLERS.get(controller))
         if key not in _PRESETS:
             _PRESETS[key] = get_controller(controller) if Ts is None else get_controller(controller, Ts=Ts)
         return _PRESETS[key]
@@ -447,7 +450,8 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
     Parameters
     ----------
     controller : Controller or str
-        A built controller or a preset name (``"pid"``, ``"af"``, ``"fnnsmc"``, ``"smc"``, ``"ct"``).
+        A built controller or a preset name (a controller of :data:`fnnsmc_cg.presets.CONTROLLERS`:
+        ``"pid"``, ``"af"``, ``"fnnsmc"``, ``"smc"``, ``"ct"``, ...).
     scenario : Scenario or str
         A Scenario, a name (``"nominal"``, ``"payload"``, ``"disturbance"``) or a TOML path.
     backend : {"c", "vm", "numpy"}
@@ -560,7 +564,7 @@ class _NumpyRunner:
     def __init__(self, run: RunSpec):
         self.run = run
         self.K = run.chunk
-        self.ctrl = numpy_ref.numpy_controller(run.ctrl)
+        self.ctrl = numpy_controller(run.ctrl)
         self.arm = _GuardedArm(numpy_ref.PaperArmNumpy.from_scenario(run.sc))
         n = run.ctrl.n
         self.q = np.empty((self.K, n))
