@@ -63,4 +63,18 @@ def test_a_missing_optional_extra_is_one_line(monkeypatch, capsys, tmp_path):
     monkeypatch.setattr(builtins, "__import__", no_yourdfpy)
     assert cli.main(["check", "--robot", str(urdf)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "yourdfpy" in err[0] and "fnnsmc-cg[urdf]" in err[0], err
+    assert len(err) == 1 and "yourdfpy" in err[0] and "pip install 'yourdfpy>=0.0.56'" in err[0], err
+
+
+def test_version(capsys):
+    from fnnsmc_cg import __version__
+    with pytest.raises(SystemExit) as ex:
+        cli.main(["--version"])
+    assert ex.value.code == 0
+    assert capsys.readouterr().out == f"fnnsmc-cg {__version__}\n"
+
+
+def test_help_has_no_markup(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["--help"])
+    assert "``" not in capsys.readouterr().out

@@ -33,9 +33,9 @@ def test_missing_file_is_a_model_error():
 
 def test_missing_parser_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "yourdfpy", None)        # import yourdfpy -> ImportError
-    with pytest.raises(ImportError, match=r"pip install fnnsmc-cg\[urdf\]"):
+    with pytest.raises(ImportError, match=r"pip install 'yourdfpy>=0\.0\.56'"):
         from_urdf(DATA / "paper_arm.urdf")
-    assert URDF_EXTRA == "pip install fnnsmc-cg[urdf]"
+    assert URDF_EXTRA == "pip install 'yourdfpy>=0.0.56'"
 
 
 @pytest.mark.parametrize("text, expected", [("panda-arm 2", "panda_arm_2"), ("2link", "r2link"), ("__", "urdf_arm"),

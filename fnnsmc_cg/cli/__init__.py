@@ -284,7 +284,10 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         Parser with the required sub-commands of :data:`_HANDLERS`; its errors print one line to
         stderr and exit with code 2.
     """
-    p = _Parser(prog="fnnsmc-cg", description=__doc__.splitlines()[0])
+    from fnnsmc_cg import __version__
+
+    p = _Parser(prog="fnnsmc-cg", description=__doc__.splitlines()[0].replace("``", ""))
+    p.add_argument("--version", action="version", version=f"fnnsmc-cg {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for command, help_text in _HANDLERS.items():
         parser = sub.add_parser(command, help=help_text)

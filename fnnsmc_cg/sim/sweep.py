@@ -302,7 +302,7 @@ class _Executors:
         try:
             import distributed  # optional extra [distributed]: only for --executor dask
         except ImportError:
-            raise ImportError("--executor dask needs dask.distributed: pip install 'fnnsmc-cg[distributed]'") from None
+            raise ImportError("--executor dask needs dask.distributed: pip install 'dask[distributed]>=2024.1'") from None
         if self.scheduler:
             try:
                 self.client = distributed.Client(self.scheduler, timeout=SCHEDULER_TIMEOUT)

@@ -37,7 +37,7 @@ from symbolic.errors import ModelError, check_vector
 __all__ = ["URDF_EXTRA", "from_urdf", "urdf_chain", "chain_to_urdf", "matrix_rpy", "c_name"]
 
 #: The pip extra that installs the URDF parser.
-URDF_EXTRA = "pip install fnnsmc-cg[urdf]"
+URDF_EXTRA = "pip install 'yourdfpy>=0.0.56'"  # works wherever the user stands (the extra [urdf] installs the same)
 
 _MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
 
