@@ -440,7 +440,7 @@ def _windows(windows) -> tuple:
 def simulate(controller, scenario, *, backend: str = "c", duration: float | None = None, n_sub: int | None = None,
              plant: RobotModel | None = None, progress: Callable[[int, int], None] | None = None,
              chunk: int | None = None, log: bool = True, windows=(), error_bound: float | None = None,
-             torque_bound: float | None = None, params=None) -> SimulationResult:
+             torque_bound: float | None = None, params=None, run_with=None) -> SimulationResult:
     """Simulate the sampled closed loop of ``controller`` in ``scenario``.
 
     Checks the arguments and hands the run to the backend's function (:data:`_BACKEND_RUNS`).
@@ -484,6 +484,10 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
         time is their ``"Ts"``.  Default None: ``controller.p0``, baked into the compiled code.
         Given, they are an input of the compiled chunk, so every further parameter set runs on
         the same library (compiles nothing).
+    run_with : callable, optional
+        ``run_with(run, plant) -> SimulationResult`` replaces the backend's function on the checked
+        request (a :class:`RunSpec`): another plant closes the loop (MuJoCo:
+        :func:`fnnsmc_cg.sim.mujoco_plant.simulate`).  Default None: the backend's own.
 
     Returns
     -------
@@ -534,7 +538,7 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
                torque_bound=_bound("torque_bound", torque_bound, DIVERGED_TORQUE), params=p)
     for w in run.windows:          # a window without samples is an error before the run, not after
         MetricsStream(ctrl.n, N, Ts, window=w)
-    return _BACKEND_RUNS[backend](run, plant)
+    return (_BACKEND_RUNS[backend] if run_with is None else run_with)(run, plant)
 
 
 # ---------------------------------------------------------------------------------------------
