@@ -55,6 +55,9 @@ def add_arguments(s) -> None:
                    help=f"{SCENARIOS.help()}, or a TOML file (default: nominal; sine with --robot)")
     s.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: the scenario's arm)")
     s.add_argument("--backend", choices=("c", "vm", "numpy"), default="c")
+    s.add_argument("--plant", choices=("toolkit", "mujoco"), default="toolkit",
+                   help="the simulated arm: the toolkit's own model, or the same arm in MuJoCo closed by the "
+                        "controller step of --backend (c or vm; optional extra fnnsmc-cg[mujoco])")
     s.add_argument("--duration", type=float, default=None, help="seconds (default: the scenario's)")
     s.add_argument("--json", metavar="FILE")
     s.add_argument("--csv", metavar="FILE")
@@ -71,7 +74,7 @@ def run(args) -> int:
     :func:`fnnsmc_cg.robot_formats.resolve_robot`: the controller gets default gains from that model,
     :func:`fnnsmc_cg.presets.controller_for`),
     ``backend`` (c, vm, numpy), ``duration`` (s or None), ``json``, ``csv``, ``plot`` (paths or None),
-    ``no_log`` (metrics only).
+    ``no_log`` (metrics only), ``plant`` (``toolkit`` or ``mujoco``: :func:`fnnsmc_cg.sim.mujoco_plant.simulate`).
     The JSON holds ``controller``, ``scenario``, ``backend`` (the one that ran), ``Ts``, ``n_sub``,
     ``duration``, ``samples``, ``diverged`` (None, or ``{"t", "reason", "signal"}``), ``logged``,
     ``metrics`` (metric name -> per-joint list), ``metric_settings`` and
@@ -101,14 +104,22 @@ def run(args) -> int:
     if no_log and (args.csv or args.plot):
         raise ConfigError(f"--no-log: records nothing, so it cannot write {'--csv' if args.csv else '--plot'}; "
                           "drop one of them")
+    plant = getattr(args, "plant", "toolkit")
+    if plant == "mujoco":
+        from fnnsmc_cg.sim import mujoco_plant  # MuJoCo (optional extra): only for --plant mujoco
+        mujoco_plant.import_mujoco()
+        if args.backend == "numpy":
+            raise ConfigError("--plant mujoco: closes the loop with the controller step of --backend c or vm, "
+                              "not numpy")
     robot = getattr(args, "robot", None)
     scenario = args.scenario or ("nominal" if robot is None else "sine")
     sc = get_scenario(scenario, robot=robot)
     ctrl = controller_for(args.controller, robot if robot is not None else sc.robot)
     duration = sc.duration if args.duration is None else args.duration
     wins = [w for w in _disturbance_windows(sc) if w[0] < duration]
-    res = simulation.simulate(ctrl, sc, backend=args.backend, duration=args.duration, progress=ProgressLine(),
-                              log=not no_log, windows=wins if no_log else ())
+    sim = simulation.simulate if plant != "mujoco" else mujoco_plant.simulate
+    res = sim(ctrl, sc, backend=args.backend, duration=args.duration, progress=ProgressLine(),
+              log=not no_log, windows=wins if no_log else ())
     met = compute_metrics(res)
     windows = [(w, compute_metrics(res, window=w)) for w in wins if res.logged is False or w[0] < res.duration]
     print(f"{args.controller} ({res.controller}) in {res.scenario} on {sc.robot_name}: backend {res.backend}, "
@@ -125,7 +136,7 @@ def run(args) -> int:
     if args.json:
         doc = {"controller": args.controller, "controller_name": res.controller, "scenario": res.scenario,
                "robot": sc.robot_name,
-               "backend": res.backend, "Ts": res.Ts, "n_sub": res.n_sub, "duration": res.duration,
+               "backend": res.backend, "plant": plant, "Ts": res.Ts, "n_sub": res.n_sub, "duration": res.duration,
                "samples": int(res.n_samples), "diverged": res.diverged, "logged": res.logged,
                "metrics": met.to_dict(), "metric_settings": met.settings(),
                "windows": [{"window": [w[0], w[1]], "metrics": m.to_dict()} for w, m in windows]}

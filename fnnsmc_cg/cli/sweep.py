@@ -32,6 +32,9 @@ def add_arguments(s) -> None:
     s.add_argument("--executor", choices=sweep.EXECUTORS, default="local")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS", help="a running dask scheduler (with --executor dask)")
     s.add_argument("--out", default="sweep_out", metavar="DIR", help="output directory (default sweep_out)")
+    s.add_argument("--plant", choices=sweep.PLANTS, default="toolkit",
+                   help="the simulated arm: the toolkit's compiled closed loop, or the same arm in MuJoCo run by "
+                        "run (slower; optional extra fnnsmc-cg[mujoco])")
     s.add_argument("--no-plot", action="store_true", help="do not write sweep.png")
 
 
@@ -44,7 +47,7 @@ def run(args) -> int:
     args : argparse.Namespace
         ``controller`` (list), ``robot``, ``scenario``, ``runs``, ``payload``, ``friction_scale``,
         ``disturbance_scale`` (``LO:HI`` strings), ``q0_spread``, ``seed``, ``duration``, ``workers``,
-        ``executor``, ``scheduler``, ``out``, ``no_plot``.
+        ``executor``, ``scheduler``, ``out``, ``no_plot``, ``plant`` (``toolkit`` or ``mujoco``).
 
     Returns
     -------
@@ -64,13 +67,14 @@ def run(args) -> int:
                            payload=None if args.payload is None else sweep.parse_range("--payload", args.payload, 0.0),
                            friction_scale=sweep.parse_range("--friction-scale", args.friction_scale, 0.0),
                            disturbance_scale=sweep.parse_range("--disturbance-scale", args.disturbance_scale),
-                           q0_spread=args.q0_spread, seed=args.seed, duration=args.duration)
+                           q0_spread=args.q0_spread, seed=args.seed, duration=args.duration,
+                           plant=getattr(args, "plant", "toolkit"))
     if args.q0_spread < 0 or not math.isfinite(args.q0_spread):
         raise ConfigError(f"--q0-spread: expected a finite number >= 0 [rad], got {args.q0_spread}")
     res = sweep.run_sweep(spec, executor=args.executor, workers=args.workers, scheduler=args.scheduler, out=args.out,
                           plot=not args.no_plot)
     print(f"sweep: {spec.runs} runs x {', '.join(spec.controllers)} in {spec.scenario_name}"
-          f"{' on ' + spec.robot if spec.robot else ''}, seed {spec.seed}, {res.executor}: {res.elapsed:.2f} s wall "
+          f"{' on ' + spec.robot if spec.robot else ''}{' (MuJoCo plant)' if spec.plant == 'mujoco' else ''}, seed {spec.seed}, {res.executor}: {res.elapsed:.2f} s wall "
           f"({res.build_time:.2f} s building)")
     print(sweep.quantile_table(res))
     print("wrote " + ", ".join(str(p) for p in (res.csv_path, res.json_path, res.plot_path) if p is not None))

@@ -50,6 +50,7 @@ of the reference, where the joints stop; the measured difference is given by
 from __future__ import annotations
 
 import math
+import os
 import threading
 import time
 import warnings
@@ -247,17 +248,37 @@ class _Disturbance:
                 out += amp * (math.sin(omega * t + phase) if kind == "sin" else 1.0)
 
 
+#: The controller steps compiled and loaded in this process: (controller, environment) -> (Function,
+#: backend that runs it, fallback reason or None).
+_STEPS: dict = {}
+_STEPS_LOCK = threading.Lock()
+
+
+def _compiled_step(ctrl, backend: str) -> tuple:
+    """The step Function to call: compiled (``"c"``, memoised per controller and compile environment;
+    the VM with the compiler's message when it fails) or the step itself (``"vm"``)."""
+    if backend != "c":
+        return ctrl.step, "vm", None
+    from codegen.compile import CACHE_ENV, CC_ENV, CFLAGS_ENV, compile_function  # only for the compiled step
+
+    key = (ctrl, tuple(os.environ.get(v) for v in (CC_ENV, CFLAGS_ENV, CACHE_ENV, "XDG_CACHE_HOME", "HOME", "PATH")))
+    with _STEPS_LOCK:
+        hit = _STEPS.get(key)
+    if hit is None:
+        try:
+            hit = (compile_function(ctrl.step), "c", None)
+        except CompilerError as err:
+            hit = (ctrl.step, "vm", str(err).replace("\n", " | "))
+        with _STEPS_LOCK:
+            _STEPS[key] = hit
+    return hit
+
+
 class _Step:
     """The controller step (compiled C, or the Function in the VM) called through its buffer."""
 
     def __init__(self, ctrl, backend: str, params):
-        fn, ran, self.reason = ctrl.step, backend, None
-        if backend == "c":
-            from codegen.compile import compile_function  # the compiler: only for the compiled step
-            try:
-                fn = compile_function(ctrl.step)
-            except CompilerError as err:
-                ran, self.reason = "vm", str(err).replace("\n", " | ")
+        fn, ran, self.reason = _compiled_step(ctrl, backend)
         self.ran = ran
         n = ctrl.n
         self.t = np.zeros(1)
@@ -451,7 +472,7 @@ class MujocoRollout:
         self.n_sub = simulation.DEFAULT_N_SUB if n_sub is None else check_int("n_sub", n_sub, 1, ConfigError)
         self.theta0 = np.array([scenario_payload(sc), 1.0, 1.0])
         self.t = np.arange(self.N) * self.Ts
-        _Step(self.ctrl, "c", None)                     # compile (or find in the cache) before any worker
+        _compiled_step(self.ctrl, "c")                  # compile (or find in the cache) before any worker
         load_model(sc.plant(), self.Ts / self.n_sub)    # MuJoCo accepts the arm, before any worker
         self.build_time = time.perf_counter() - t0
 

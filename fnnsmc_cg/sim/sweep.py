@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from symbolic.errors import ConfigError, check_int
+from symbolic.errors import ConfigError, check_choice, check_int
 from symbolic.jsonable import write_json
 
 from fnnsmc_cg.sim.batch import BatchRollout
@@ -50,7 +50,7 @@ from fnnsmc_cg.presets import controller_for
 from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.sim.simulate import DIVERGED_ERROR, DIVERGED_TORQUE
 
-__all__ = ["BLOCK", "TABLE_METRICS", "QUANTILES", "EXECUTORS", "SweepSpec", "SweepResult", "parse_range",
+__all__ = ["PLANTS", "BLOCK", "TABLE_METRICS", "QUANTILES", "EXECUTORS", "SweepSpec", "SweepResult", "parse_range",
            "draw_run", "run_sweep", "quantile_table", "plot_sweep"]
 
 #: Runs per task (one ``map``ped call of the compiled loop per chunk of samples).
@@ -60,6 +60,8 @@ TABLE_METRICS = ("rms_error", "max_error_last_half", "rms_torque", "chattering_i
 #: Quantiles of the table (empirical, no interpolation: ``numpy.quantile(method="inverted_cdf")``).
 QUANTILES = (0.05, 0.5, 0.95, 1.0)
 EXECUTORS = ("local", "dask")
+#: ``plant``: the toolkit's compiled closed loop, or MuJoCo (:class:`fnnsmc_cg.sim.mujoco_plant.MujocoRollout`).
+PLANTS = ("toolkit", "mujoco")
 
 
 def parse_range(option: str, text, minimum: float | None = None) -> tuple:
@@ -126,6 +128,9 @@ class SweepSpec:
         Seed; run ``i`` uses ``numpy.random.default_rng([seed, i])``.
     duration : float or None
         [s] per run (None: the scenario's).
+    plant : {"toolkit", "mujoco"}
+        The simulated arm: the toolkit's compiled closed loop, or the same arm in MuJoCo closed by the
+        compiled controller step, run by run (:class:`fnnsmc_cg.sim.mujoco_plant.MujocoRollout`).
     """
 
     controllers: tuple
@@ -138,6 +143,7 @@ class SweepSpec:
     q0_spread: float = 0.0
     seed: int = 0
     duration: float | None = None
+    plant: str = "toolkit"
 
     def __post_init__(self):
         if isinstance(self.controllers, str):
@@ -156,6 +162,7 @@ class SweepSpec:
             raise ConfigError(f"q0_spread: expected a finite number >= 0 [rad], got {q0s!r}")
         if self.duration is not None and (not math.isfinite(self.duration) or self.duration <= 0):
             raise ConfigError(f"duration: expected a number > 0 [s], got {self.duration!r}")
+        check_choice("plant", self.plant, PLANTS, ConfigError)
 
     @property
     def scenario_name(self) -> str:
@@ -212,11 +219,15 @@ def rollout_for(controller: str, spec: SweepSpec) -> BatchRollout:
     from fnnsmc_cg.presets import CONTROLLERS
 
     # keyed by the registry entry too: a name registered again with another builder is built again
-    key = (controller, CONTROLLERS.get(controller), spec.robot, spec.scenario_name, spec.duration)
+    key = (controller, CONTROLLERS.get(controller), spec.robot, spec.scenario_name, spec.duration, spec.plant)
     if key not in _ROLLOUTS:
         sc = get_scenario(spec.scenario_name, robot=spec.robot)
         ctrl = controller_for(controller, spec.robot if spec.robot is not None else sc.robot)
-        _ROLLOUTS[key] = BatchRollout(ctrl, sc, duration=spec.duration)
+        if spec.plant == "mujoco":
+            from fnnsmc_cg.sim.mujoco_plant import MujocoRollout  # MuJoCo (optional extra): only for that plant
+            _ROLLOUTS[key] = MujocoRollout(ctrl, sc, duration=spec.duration)
+        else:
+            _ROLLOUTS[key] = BatchRollout(ctrl, sc, duration=spec.duration)
     return _ROLLOUTS[key]
 
 
