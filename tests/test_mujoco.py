@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from symbolic.errors import ConfigError
-from symbolic.model.robot import Friction, RobotModel, from_chain
+from symbolic.model.robot import Friction, RobotModel, from_chain, planar_arm
 
 from fnnsmc_cg.cli import main
 from fnnsmc_cg.presets import controller_for
@@ -239,3 +239,16 @@ def test_sweep_plant_mujoco_is_deterministic_and_equals_the_toolkit_without_fric
     vt = np.array([[float(v) for v in r.split(",")[1:]] for r in rows_t[1:]])
     np.testing.assert_allclose(vm, vt, rtol=1e-7, atol=1e-10)
     assert json.loads((tmp_path / "a" / "summary.json").read_text())["settings"]["plant"] == "mujoco"
+
+
+def test_a_state_mujoco_resets_is_reported_as_a_divergence():
+    """MuJoCo resets the state when an acceleration exceeds 1e10 (its mjWARN_BADQACC) and goes on
+    from q = 0: the run must stop there as non-finite, not go on from the reset state.  A paper-arm
+    controller on a 1e-9 kg arm: its first torques give accelerations of about 1e11."""
+    need_mujoco()
+    ctrl, sc, _ = paper_case(scenario="nominal")
+    feather = planar_arm((1e-9, 1e-9), (1.0, 0.8), gravity=(0.0, -10.0), link="point")
+    b = mp.simulate(ctrl, replace(sc, coulomb=None, viscous=None, friction_model=None, robot=None), duration=0.2,
+                    plant=feather, error_bound=np.inf, torque_bound=np.inf)
+    assert b.diverged is not None and b.diverged["reason"] == "non-finite", b.diverged
+    assert b.n_samples < 200 and b.diverged["t"] == pytest.approx(b.n_samples * b.Ts)

@@ -306,6 +306,10 @@ class _MujocoRunner:
         self.m = load_model(model, run.Ts / run.n_sub)
         self.d = self.mujoco.MjData(self.m)
         self.step = _Step(run.ctrl, backend, run.params)
+        # the step reads the joint state where MuJoCo keeps it (no copy per sample)
+        self.qpos, self.qvel = self.d.qpos, self.d.qvel
+        self.step.buf.set_arg(1, memoryview(self.qpos))
+        self.step.buf.set_arg(2, memoryview(self.qvel))
         self.dist = _Disturbance(run.sc, disturbance_scale) if run.sc.disturbances else None
         self.de = np.zeros(run.ctrl.n)
         self.reference = run.sc.reference_function()
@@ -343,35 +347,34 @@ class _MujocoRunner:
         t = np.arange(a, a + K) * run.Ts
         q_des, qdot_des, qddot_des = self._reference(t)
         ref[:, :n], ref[:, n:] = q_des, qdot_des
-        d.qpos[:], d.qvel[:] = x[:n], x[n:]
+        qpos, qvel, qfrc = self.qpos, self.qvel, d.qfrc_applied
+        qpos[:], qvel[:] = x[:n], x[n:]
         s.state[:] = state
         kept = state.copy()
-        for w in self.bad:
-            d.warning[w].number = 0
-        n_sub = run.n_sub
+        warn = [d.warning[w] for w in self.bad]
+        for ws in warn:
+            ws.number = 0
+        n_sub, f_eval, st, st_next = run.n_sub, s.f_eval, s.state, s.state_next
+        s_t, s_tau, s_log, s_qd, s_qdd, s_qddd = s.t, s.tau, s.log, s.q_des, s.qdot_des, s.qddot_des
         for j in range(steps):
-            s.t[0] = t[j]
-            s.q[:], s.qd[:] = d.qpos, d.qvel
-            s.q_des[:], s.qdot_des[:], s.qddot_des[:] = q_des[j], qdot_des[j], qddot_des[j]
-            s.f_eval()
-            tau[j], log[j] = s.tau, s.log
-            s.state[:] = s.state_next
+            s_t[0] = t[j]
+            s_qd[:], s_qdd[:], s_qddd[:] = q_des[j], qdot_des[j], qddot_des[j]
+            f_eval()                                   # reads q, qdot straight from MuJoCo's qpos, qvel
+            tau[j], log[j] = s_tau, s_log
+            st[:] = st_next
             if j == k_state:
-                kept = s.state_next.copy()
-            if not (np.isfinite(s.tau).all() and np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
-                Xn[j:].fill(np.nan)
-                tau[j + 1:].fill(np.nan)
-                log[j + 1:].fill(np.nan)
-                return kept
-            d.time = float(t[j])
-            d.qfrc_applied[:] = s.tau
+                kept = st_next.copy()
+            d.time = t[j]
+            qfrc[:] = s_tau
             mujoco.mj_step(m, d, n_sub)
-            if any(d.warning[w].number for w in self.bad):     # MuJoCo reset a bad state: a divergence
+            # MuJoCo resets a non-finite or huge state (or acceleration, e.g. from a non-finite
+            # torque) and says so in a warning: that sample and the rest are a divergence
+            if warn[0].number or warn[1].number or warn[2].number:
                 Xn[j:].fill(np.nan)
                 tau[j + 1:].fill(np.nan)
                 log[j + 1:].fill(np.nan)
                 return kept
-            Xn[j, :n], Xn[j, n:] = d.qpos, d.qvel
+            Xn[j, :n], Xn[j, n:] = qpos, qvel
         return kept
 
     def state_after(self, a: int, x, state, j: int) -> np.ndarray:
