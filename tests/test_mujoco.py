@@ -241,14 +241,16 @@ def test_sweep_plant_mujoco_is_deterministic_and_equals_the_toolkit_without_fric
     assert json.loads((tmp_path / "a" / "summary.json").read_text())["settings"]["plant"] == "mujoco"
 
 
-def test_a_state_mujoco_resets_is_reported_as_a_divergence():
+def test_a_state_mujoco_resets_is_reported_as_a_divergence(tmp_path, monkeypatch):
     """MuJoCo resets the state when an acceleration exceeds 1e10 (its mjWARN_BADQACC) and goes on
     from q = 0: the run must stop there as non-finite, not go on from the reset state.  A paper-arm
     controller on a 1e-9 kg arm: its first torques give accelerations of about 1e11."""
     need_mujoco()
+    monkeypatch.chdir(tmp_path)
     ctrl, sc, _ = paper_case(scenario="nominal")
     feather = planar_arm((1e-9, 1e-9), (1.0, 0.8), gravity=(0.0, -10.0), link="point")
     b = mp.simulate(ctrl, replace(sc, coulomb=None, viscous=None, friction_model=None, robot=None), duration=0.2,
                     plant=feather, error_bound=np.inf, torque_bound=np.inf)
     assert b.diverged is not None and b.diverged["reason"] == "non-finite", b.diverged
     assert b.n_samples < 200 and b.diverged["t"] == pytest.approx(b.n_samples * b.Ts)
+    assert list(tmp_path.iterdir()) == []           # MuJoCo's warning did not write MUJOCO_LOG.TXT here

@@ -24,7 +24,7 @@ the CasADi VM) gives ``tau_k`` from MuJoCo's ``qpos``, ``qvel`` and the scenario
 ``t_k``; ``tau_k`` is held (zero-order hold) as MuJoCo's ``qfrc_applied`` over ``n_sub`` calls of
 ``mj_step`` with ``integrator="RK4"`` and ``timestep = Ts / n_sub``.  The scenario's disturbance
 enters as ``qfrc_applied = tau_k - De(t)`` set at every RK4 stage at its stage time (a
-``mjcb_control`` callback, installed for the run under a lock and then restored), like the toolkit's
+``mjcb_control`` callback, installed per chunk under a lock and then restored), like the toolkit's
 ``rk4_hold``.  The run goes through :func:`fnnsmc_cg.sim.simulate.drive`, so divergence, the
 metrics-only mode, progress and the :class:`~fnnsmc_cg.sim.simulate.SimulationResult` (metrics,
 CSV, JSON, plots) are the toolkit's; ``result.backend`` is ``"mujoco+c"`` or ``"mujoco+vm"``.
@@ -76,8 +76,8 @@ MIN_INERTIA = 1e-12
 #: Mass given to a massless moving body [kg] (MuJoCo refuses 0).
 MIN_MASS = 1e-12
 
-#: Held while a run with a disturbance has its ``mjcb_control`` callback installed (MuJoCo's
-#: callbacks are global to the process).
+#: Held while a chunk runs with its ``mjcb_control`` callback and warning handler installed
+#: (MuJoCo's callbacks are global to the process: MuJoCo runs in threads take turns).
 _CALLBACK_LOCK = threading.Lock()
 
 
@@ -234,6 +234,10 @@ def load_model(model: RobotModel, timestep: float, *, friction: bool = True):
         raise ModelError(f"plant: MuJoCo refuses the model {model.name!r}: {str(err).strip()}") from None
 
 
+def _ignore(message) -> None:
+    """MuJoCo's warning handler during a run (the run reads the warning counters instead)."""
+
+
 class _Disturbance:
     """``De(t)`` of the scenario for one time, fast (the RK4 stages call it): sum of its terms."""
 
@@ -328,16 +332,19 @@ class _MujocoRunner:
         d.qfrc_applied[:] = self.step.tau - self.de
 
     def call(self, a: int, x: np.ndarray, state: np.ndarray, k_state: int, outs) -> np.ndarray:
-        if self.dist is None:
-            return self._call(a, x, state, k_state, outs)
         mujoco = self.mujoco
-        with _CALLBACK_LOCK:            # MuJoCo's callbacks are global: one disturbed run at a time
-            previous = mujoco.get_mjcb_control()
-            mujoco.set_mjcb_control(self._control)
+        # MuJoCo's callbacks and its warning handler are global to the process: installed for the
+        # chunk under a lock, then restored.  The handler only keeps MuJoCo from writing
+        # MUJOCO_LOG.TXT into the working directory: the run reads the warning counters of its data.
+        with _CALLBACK_LOCK:
+            previous = mujoco.get_mjcb_control(), mujoco.get_mju_user_warning()
+            mujoco.set_mjcb_control(None if self.dist is None else self._control)
+            mujoco.set_mju_user_warning(_ignore)
             try:
                 return self._call(a, x, state, k_state, outs)
             finally:
-                mujoco.set_mjcb_control(previous)
+                mujoco.set_mjcb_control(previous[0])
+                mujoco.set_mju_user_warning(previous[1])
 
     def _call(self, a: int, x: np.ndarray, state: np.ndarray, k_state: int, outs) -> np.ndarray:
         mujoco, m, d, s = self.mujoco, self.m, self.d, self.step
