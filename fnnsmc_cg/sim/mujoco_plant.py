@@ -551,46 +551,80 @@ class MujocoRollout:
                            state_final=state_final, Ts=self.Ts, loop_time=time.perf_counter() - t0)
 
 
-def friction_comparison(controller: str, robot=None, *, duration: float | None = None,
-                        coulomb=None) -> dict:
-    """RMS tracking error of the toolkit's plant and of MuJoCo's under the same controller, friction on.
+def friction_comparison(controller: str, robot=None, *, duration: float | None = None, coulomb=None,
+                        viscous=None) -> dict:
+    """The same controller on the toolkit's plant and on MuJoCo's, with the Coulomb friction and without.
 
     Parameters
     ----------
     controller : str
         A controller preset.
-    robot : str, optional
-        ``--robot`` (None: the paper arm, ``nominal``; else the ``sine`` scenario on it).
+    robot : str or RobotModel, optional
+        ``--robot`` (None: the paper arm in ``nominal``; else the ``sine`` scenario on it).
     duration : float, optional
-        [s] (default: the scenario's).
-    coulomb : sequence of float, optional
-        Coulomb levels for the plant [N m] (default: the scenario's own).
+        [s] (default: the scenario's, 10 s).
+    coulomb, viscous : sequence of float, optional
+        The plant's Coulomb levels [N m] and viscous coefficients [N m s/rad] (default: the arm's own).
 
     Returns
     -------
     dict
-        ``{"toolkit": rms per joint, "mujoco": rms per joint, "max_dq": max |q_mujoco - q_toolkit|
-        per joint [rad], "toolkit_loop_s", "mujoco_loop_s"}``.
+        ``{"friction": {...}, "no_coulomb": {...}}``, each ``{"rms_toolkit", "rms_mujoco"`` (RMS
+        tracking error per joint [rad]), ``"max_dq"`` (max over the run of ``|q_mujoco - q_toolkit|``
+        per joint [rad]), ``"loop_toolkit_s", "loop_mujoco_s"`` (wall time of the sample loops [s]),
+        ``"samples"}``; ``"no_coulomb"`` keeps the viscous friction.
     """
     from fnnsmc_cg.presets import controller_for
     from fnnsmc_cg.scenarios import get_scenario
     from fnnsmc_cg.sim.metrics import compute_metrics
 
     sc = get_scenario("nominal" if robot is None else "sine", robot=robot)
-    if coulomb is not None:
-        arm = sc.plant()
-        sc = replace(sc, coulomb=tuple(coulomb), viscous=arm.friction.viscous, friction_model="sign")
+    fr = sc.plant().friction
+    c = tuple(fr.coulomb if coulomb is None else coulomb)
+    v = tuple(fr.viscous if viscous is None else viscous)
     ctrl = controller_for(controller, robot if robot is not None else sc.robot)
-    a = simulation.simulate(ctrl, sc, duration=duration)
-    b = simulate(ctrl, sc, duration=duration)
-    k = min(a.n_samples, b.n_samples)
-    return {"toolkit": list(compute_metrics(a).rms_error), "mujoco": list(compute_metrics(b).rms_error),
-            "max_dq": list(np.abs(a.q[:k] - b.q[:k]).max(axis=0)), "toolkit_loop_s": a.loop_time,
-            "mujoco_loop_s": b.loop_time, "samples": k}
+    out = {}
+    for label, levels in (("friction", c), ("no_coulomb", (0.0,) * sc.n)):
+        case = replace(sc, coulomb=tuple(float(x) for x in levels), viscous=tuple(float(x) for x in v),
+                       friction_model="sign")
+        a = simulation.simulate(ctrl, case, duration=duration)
+        b = simulate(ctrl, case, duration=duration)
+        k = min(a.n_samples, b.n_samples)
+        out[label] = {"rms_toolkit": [float(x) for x in compute_metrics(a).rms_error],
+                      "rms_mujoco": [float(x) for x in compute_metrics(b).rms_error],
+                      "max_dq": [float(x) for x in np.abs(a.q[:k] - b.q[:k]).max(axis=0)],
+                      "loop_toolkit_s": a.loop_time, "loop_mujoco_s": b.loop_time, "samples": k}
+    return out
 
 
-if __name__ == "__main__":  # pragma: no cover - the friction figures of the module docstring
-    import sys
+def _main(argv=None) -> int:
+    """``python -m fnnsmc_cg.sim.mujoco_plant``: the friction comparison and the loop times, as a table."""
+    import argparse
 
-    for ctrl_name, arm in (("fnnsmc", None), ("pid", None), ("fnnsmc", "ur5"), ("pid", "ur5")):
-        print(ctrl_name, arm or "paper_arm", friction_comparison(ctrl_name, arm), file=sys.stdout)
+    ap = argparse.ArgumentParser(prog="python -m fnnsmc_cg.sim.mujoco_plant",
+                                 description="the toolkit's plant and MuJoCo's under the same controller")
+    ap.add_argument("--controller", action="append", default=None, help="default: fnnsmc and pid")
+    ap.add_argument("--robot", default=None, help="default: the paper arm (nominal); else the sine scenario")
+    ap.add_argument("--coulomb", type=float, default=None, help="Coulomb level on every joint [N m]")
+    ap.add_argument("--viscous", type=float, default=None, help="viscous coefficient on every joint [N m s/rad]")
+    ap.add_argument("--duration", type=float, default=None)
+    args = ap.parse_args(argv)
+    from fnnsmc_cg.scenarios import get_scenario
+
+    n = get_scenario("nominal" if args.robot is None else "sine", robot=args.robot).n
+    for name in args.controller or ["fnnsmc", "pid"]:
+        res = friction_comparison(name, args.robot, duration=args.duration,
+                                  coulomb=None if args.coulomb is None else [args.coulomb] * n,
+                                  viscous=None if args.viscous is None else [args.viscous] * n)
+        for label, r in res.items():
+            print(f"{name} on {args.robot or 'paper_arm'}, {label}: rms toolkit "
+                  + " ".join(f"{x:.5g}" for x in r["rms_toolkit"]) + " | mujoco "
+                  + " ".join(f"{x:.5g}" for x in r["rms_mujoco"]) + " | max |dq| "
+                  + " ".join(f"{x:.2g}" for x in r["max_dq"])
+                  + f" rad | loop toolkit {1e3 * r['loop_toolkit_s']:.1f} ms, mujoco {1e3 * r['loop_mujoco_s']:.1f} ms"
+                  + f" ({r['samples']} samples)")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover - the figures of the module docstring
+    raise SystemExit(_main())
