@@ -34,18 +34,29 @@ are reported non-finite (a divergence) instead.
 Equality and the friction difference
 ------------------------------------
 Without Coulomb friction MuJoCo's RK4 is the toolkit's RK4 on the same equations: the closed loops
-agree to rounding (``tests/test_mujoco.py``: max |q_mujoco - q_toolkit| <= 1e-9 rad over the run on
-the paper arm and the UR5, with viscous damping and armature on; measured 1e-13 rad or less).
+agree to rounding.  ``tests/test_mujoco.py`` asserts max |q_mujoco - q_toolkit| <= 1e-9 rad; over
+10 s with the FNN-SMC it is 4.4e-14 rad on the paper arm (``disturbance`` scenario, viscous 0.3 and
+0.2 N m s/rad) and 1.1e-16 rad on the UR5 (``sine``, armature 0.05 kg m^2 and viscous 0.4 N m s/rad
+on every joint).
 
 With Coulomb friction they differ by model, not by error.  The toolkit's friction is a term of the
-ODE, ``Fc sign(qdot)`` (or ``Fc tanh(qdot / w)``): at ``qdot = 0`` the sign is 0, and a joint crossing
-zero velocity gets the full opposing torque at once, so under RK4 it chatters about zero velocity
-within one sub-step and never holds still against a load below ``Fc``.  MuJoCo's ``frictionloss``
-is a constraint solved at every stage: a friction force up to ``Fc`` that holds the joint at rest
-(stiction, softened by MuJoCo's default ``solref``/``solimp``), and the full ``Fc`` opposing motion
-otherwise.  Under the same controller the two plants then track differently at the reversals
-of the reference, where the joints stop; the measured difference is given by
-``python -m fnnsmc_cg.sim.mujoco_plant`` (see :func:`friction_comparison`).
+ODE, ``Fc sign(qdot)`` (or ``Fc tanh(qdot / w)``): a joint that should stand still rides a limit
+cycle of the sign within each RK4 sub-step.  MuJoCo's ``frictionloss`` is a constraint solved at
+every stage: up to ``Fc`` it holds the joint (stiction), softened by MuJoCo's default ``solref`` /
+``solimp``, so a held joint creeps.  Measured on one 1 kg link at 1 m (no gravity), 0.4 N m against
+``Fc = 0.8`` N m for 1 s at h = 1 ms: the toolkit's joint creeps at 1.3e-4 .. 5.3e-4 rad/s (q =
+2.7e-4 rad after 1 s), MuJoCo's at a steady 4.2e-4 rad/s (4.2e-4 rad); at 1.2 N m both slide to
+the exact 0.2 rad.  In closed loop (``python -m fnnsmc_cg.sim.mujoco_plant``, 10 s, RMS tracking
+error per joint [rad], toolkit / MuJoCo):
+
+* paper arm, ``nominal`` (Fc = 0.8, 0.5 N m): FNN-SMC 0.023721 / 0.023726 and 0.015969 / 0.015971,
+  max |dq| 1.1e-4 rad; PID 0.17996 / 0.17996 and 0.12067 / 0.12066, max |dq| 2.7e-5 rad;
+* UR5, ``sine`` with Fc = 2 N m and 0.5 N m s/rad on every joint (``--robot ur5 --coulomb 2
+  --viscous 0.5``): FNN-SMC wrist (joint 6) 0.052465 / 0.051225 (2.4 %), the other joints within
+  0.1 %, max |dq| 0.02 rad (wrist), <= 6.3e-4 rad elsewhere; PID wrist 0.16786 / 0.16708 (0.5 %).
+
+The difference is largest where the inertia is smallest (the wrist): there the sign term's limit
+cycle and the constraint's softness matter most.
 """
 from __future__ import annotations
 
