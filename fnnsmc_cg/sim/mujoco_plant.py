@@ -46,7 +46,7 @@ every stage: up to ``Fc`` it holds the joint (stiction), softened by MuJoCo's de
 ``solimp``, so a held joint creeps.  Measured on one 1 kg link at 1 m (no gravity), 0.4 N m against
 ``Fc = 0.8`` N m for 1 s at h = 1 ms: the toolkit's joint creeps at 1.3e-4 .. 5.3e-4 rad/s (q =
 2.7e-4 rad after 1 s), MuJoCo's at a steady 4.2e-4 rad/s (4.2e-4 rad); at 1.2 N m both slide to
-the exact 0.2 rad.  In closed loop (``python -m fnnsmc_cg.sim.mujoco_plant``, 10 s, RMS tracking
+the exact 0.2 rad.  In closed loop (``python -m bench.bench_mujoco``, 10 s, RMS tracking
 error per joint [rad], toolkit / MuJoCo):
 
 * paper arm, ``nominal`` (Fc = 0.8, 0.5 N m): FNN-SMC 0.023721 / 0.023726 and 0.015969 / 0.015971,
@@ -606,36 +606,3 @@ def friction_comparison(controller: str, robot=None, *, duration: float | None =
                       "max_dq": [float(x) for x in np.abs(a.q[:k] - b.q[:k]).max(axis=0)],
                       "loop_toolkit_s": a.loop_time, "loop_mujoco_s": b.loop_time, "samples": k}
     return out
-
-
-def _main(argv=None) -> int:
-    """``python -m fnnsmc_cg.sim.mujoco_plant``: the friction comparison and the loop times, as a table."""
-    import argparse
-
-    ap = argparse.ArgumentParser(prog="python -m fnnsmc_cg.sim.mujoco_plant",
-                                 description="the toolkit's plant and MuJoCo's under the same controller")
-    ap.add_argument("--controller", action="append", default=None, help="default: fnnsmc and pid")
-    ap.add_argument("--robot", default=None, help="default: the paper arm (nominal); else the sine scenario")
-    ap.add_argument("--coulomb", type=float, default=None, help="Coulomb level on every joint [N m]")
-    ap.add_argument("--viscous", type=float, default=None, help="viscous coefficient on every joint [N m s/rad]")
-    ap.add_argument("--duration", type=float, default=None)
-    args = ap.parse_args(argv)
-    from fnnsmc_cg.scenarios import get_scenario
-
-    n = get_scenario("nominal" if args.robot is None else "sine", robot=args.robot).n
-    for name in args.controller or ["fnnsmc", "pid"]:
-        res = friction_comparison(name, args.robot, duration=args.duration,
-                                  coulomb=None if args.coulomb is None else [args.coulomb] * n,
-                                  viscous=None if args.viscous is None else [args.viscous] * n)
-        for label, r in res.items():
-            print(f"{name} on {args.robot or 'paper_arm'}, {label}: rms toolkit "
-                  + " ".join(f"{x:.5g}" for x in r["rms_toolkit"]) + " | mujoco "
-                  + " ".join(f"{x:.5g}" for x in r["rms_mujoco"]) + " | max |dq| "
-                  + " ".join(f"{x:.2g}" for x in r["max_dq"])
-                  + f" rad | loop toolkit {1e3 * r['loop_toolkit_s']:.1f} ms, mujoco {1e3 * r['loop_mujoco_s']:.1f} ms"
-                  + f" ({r['samples']} samples)")
-    return 0
-
-
-if __name__ == "__main__":  # pragma: no cover - the figures of the module docstring
-    raise SystemExit(_main())
