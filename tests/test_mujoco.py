@@ -254,3 +254,16 @@ def test_a_state_mujoco_resets_is_reported_as_a_divergence(tmp_path, monkeypatch
     assert b.diverged is not None and b.diverged["reason"] == "non-finite", b.diverged
     assert b.n_samples < 200 and b.diverged["t"] == pytest.approx(b.n_samples * b.Ts)
     assert list(tmp_path.iterdir()) == []           # MuJoCo's warning did not write MUJOCO_LOG.TXT here
+
+
+def test_sub_steps_are_mujoco_steps_of_ts_over_n_sub():
+    """``n_sub`` RK4 sub-steps of the toolkit are ``n_sub`` MuJoCo steps of ``Ts / n_sub`` (a step
+    of Ts, or one step per sample, would run three times the time, or a third of it)."""
+    mujoco = need_mujoco()
+    ctrl, sc, _ = paper_case()
+    a = simulation.simulate(ctrl, sc, duration=0.3, n_sub=3)
+    b = mp.simulate(ctrl, sc, duration=0.3, n_sub=3)
+    assert b.n_sub == 3
+    np.testing.assert_allclose(b.q, a.q, rtol=0, atol=ATOL_Q)
+    assert mp.load_model(sc.plant(), ctrl.Ts / 3).opt.timestep == ctrl.Ts / 3
+    assert mp.load_model(sc.plant(), 1e-3).opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
