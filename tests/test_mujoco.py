@@ -162,6 +162,21 @@ def test_closed_loop_equals_the_toolkit_plant_without_coulomb_friction(case):
     np.testing.assert_allclose(b.state_final, a.state_final, rtol=1e-6, atol=1e-6)
 
 
+@pytest.mark.slow
+def test_closed_loop_equals_the_toolkit_plant_on_a_urdf_arm():
+    """The UR5 of tests/data/ur5.urdf (the URDF front end's chain) with viscous damping, PID."""
+    need_mujoco()
+    pytest.importorskip("yourdfpy", reason="the URDF parser is an optional extra: pip install fnnsmc-cg[urdf]")
+    path = str(ROOT / "tests" / "data" / "ur5.urdf")
+    sc = get_scenario("sine", robot=path)
+    sc = replace(sc, coulomb=(0.0,) * sc.n, viscous=(0.5,) * sc.n, friction_model="sign")
+    ctrl = controller_for("pid", path)
+    a = simulation.simulate(ctrl, sc, duration=0.3)
+    b = mp.simulate(ctrl, sc, duration=0.3)
+    assert float(np.ptp(a.q, axis=0).min()) > 1e-3
+    np.testing.assert_allclose(b.q, a.q, rtol=0, atol=ATOL_Q)
+
+
 @pytest.mark.parametrize("mutation", ["damping", "coulomb", "disturbance"])
 def test_the_equality_fails_when_the_plants_differ(mutation):
     """The equality test can fail: the toolkit's plant without the damping, or with the Coulomb

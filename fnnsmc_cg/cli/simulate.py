@@ -75,7 +75,7 @@ def run(args) -> int:
     :func:`fnnsmc_cg.presets.controller_for`),
     ``backend`` (c, vm, numpy), ``duration`` (s or None), ``json``, ``csv``, ``plot`` (paths or None),
     ``no_log`` (metrics only), ``plant`` (``toolkit`` or ``mujoco``: :func:`fnnsmc_cg.sim.mujoco_plant.simulate`).
-    The JSON holds ``controller``, ``scenario``, ``backend`` (the one that ran), ``Ts``, ``n_sub``,
+    The JSON holds ``controller``, ``scenario``, ``backend`` (the one that ran), ``plant``, ``Ts``, ``n_sub``,
     ``duration``, ``samples``, ``diverged`` (None, or ``{"t", "reason", "signal"}``), ``logged``,
     ``metrics`` (metric name -> per-joint list), ``metric_settings`` and
     ``windows`` (metrics after each disturbance switch-on time, e.g. 3 s).

@@ -11,7 +11,8 @@ paper arm, DH tables, URDF and robot files all have one) as MJCF: one body per j
 axis, the body's mass, centre of mass and full inertia tensor as its ``<inertial>``; no geometry
 (meshes stripped, contacts off), no joint limits (the toolkit's plant has none either).  Gravity is
 the chain's.  Per joint: ``armature`` = the chain's armature (added to ``M[i, i]`` in both), ``damping``
-= the viscous coefficient ``Fv`` [N m s/rad], ``frictionloss`` = the Coulomb level ``Fc`` [N m].
+= the viscous coefficient ``Fv`` [N m s/rad], ``frictionloss`` = the Coulomb level ``Fc`` [N m]
+(whatever the toolkit's Coulomb shape, ``sign`` or ``tanh``: MuJoCo has one friction loss).
 MuJoCo refuses a moving body with a zero mass or a singular inertia tensor (the paper arm's point
 masses): such a body gets :data:`MIN_INERTIA` [kg m^2] on every principal axis (and
 :data:`MIN_MASS` [kg] for a massless body), which changes ``M`` by 1e-12 relative on the paper arm.
