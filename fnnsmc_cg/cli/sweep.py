@@ -75,7 +75,8 @@ def run(args) -> int:
                           plot=not args.no_plot)
     print(f"sweep: {spec.runs} runs x {', '.join(spec.controllers)} in {spec.scenario_name}"
           f"{' on ' + spec.robot if spec.robot else ''}"
-          f"{' (MuJoCo plant)' if spec.plant == 'mujoco' else ''}, seed {spec.seed}, {res.executor}: {res.elapsed:.2f} s wall "
+          f"{' (MuJoCo plant)' if spec.plant == 'mujoco' else ''}, "
+          f"seed {spec.seed}, {res.executor}: {res.elapsed:.2f} s wall "
           f"({res.build_time:.2f} s building)")
     print(sweep.quantile_table(res))
     print("wrote " + ", ".join(str(p) for p in (res.csv_path, res.json_path, res.plot_path) if p is not None))
