@@ -473,6 +473,15 @@ class MujocoRollout:
         [s] (default: the scenario's).
     n_sub : int, optional
         MuJoCo steps per sample (default :data:`fnnsmc_cg.sim.simulate.DEFAULT_N_SUB`).
+
+    Raises
+    ------
+    ImportError
+        MuJoCo is not installed.
+    CompilerError
+        The controller step does not compile (as the toolkit's sweep, no silent fallback to the VM).
+    ConfigError, ModelError
+        Bad arguments, or an arm MuJoCo refuses.
     """
 
     def __init__(self, controller, scenario="nominal", *, duration: float | None = None, n_sub: int | None = None):
@@ -494,7 +503,9 @@ class MujocoRollout:
         self.n_sub = simulation.DEFAULT_N_SUB if n_sub is None else check_int("n_sub", n_sub, 1, ConfigError)
         self.theta0 = np.array([scenario_payload(sc), 1.0, 1.0])
         self.t = np.arange(self.N) * self.Ts
-        _compiled_step(self.ctrl, "c")                  # compile (or find in the cache) before any worker
+        reason = _compiled_step(self.ctrl, "c")[2]      # compile (or find in the cache) before any worker
+        if reason is not None:          # as the toolkit's sweep: no silent fallback to the VM
+            raise CompilerError(reason)
         load_model(sc.plant(), self.Ts / self.n_sub)    # MuJoCo accepts the arm, before any worker
         self.build_time = time.perf_counter() - t0
 
