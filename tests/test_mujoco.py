@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from symbolic.errors import ConfigError
+from symbolic.errors import CompilerError, ConfigError
 from symbolic.model.robot import Friction, RobotModel, from_chain, planar_arm
 
 from fnnsmc_cg.cli import main
@@ -282,3 +282,16 @@ def test_sub_steps_are_mujoco_steps_of_ts_over_n_sub():
     np.testing.assert_allclose(b.q, a.q, rtol=0, atol=ATOL_Q)
     assert mp.load_model(sc.plant(), ctrl.Ts / 3).opt.timestep == ctrl.Ts / 3
     assert mp.load_model(sc.plant(), 1e-3).opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+
+
+def test_without_a_compiler_the_step_runs_in_the_vm_with_a_warning(monkeypatch, tmp_path):
+    need_mujoco()
+    from codegen.compile import CACHE_ENV, CC_ENV
+    monkeypatch.setenv(CC_ENV, str(tmp_path / "no_such_cc"))
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path / "cache"))
+    ctrl, sc, _ = paper_case()
+    with pytest.warns(RuntimeWarning, match="CasADi VM"):
+        res = mp.simulate(ctrl, sc, duration=0.05)
+    assert res.backend == "mujoco+vm"
+    with pytest.raises(CompilerError):
+        mp.MujocoRollout(ctrl, sc, duration=0.05)
