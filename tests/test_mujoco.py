@@ -90,7 +90,7 @@ def test_missing_extra_is_one_line_naming_the_pip_command(monkeypatch, capsys, t
 
 def test_missing_extra_in_the_api(monkeypatch):
     monkeypatch.setitem(sys.modules, "mujoco", None)
-    with pytest.raises(ImportError, match=r"pip install fnnsmc-cg\[mujoco\]"):
+    with pytest.raises(ImportError, match=r"pip install 'mujoco>=3\.3'"):
         mp.simulate("pid", "nominal", duration=0.01)
 
 

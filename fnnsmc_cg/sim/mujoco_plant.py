@@ -79,7 +79,7 @@ __all__ = ["MUJOCO_EXTRA", "PLANTS", "MIN_INERTIA", "MIN_MASS", "import_mujoco",
            "simulate", "MujocoRollout", "friction_comparison"]
 
 #: The pip extra that installs MuJoCo.
-MUJOCO_EXTRA = "pip install fnnsmc-cg[mujoco]"
+MUJOCO_EXTRA = "pip install 'mujoco>=3.3'"  # works wherever the user stands (the extra [mujoco] installs the same)
 #: The plants of ``--plant``: the toolkit's own (the compiled closed loop) or MuJoCo.
 PLANTS = ("toolkit", "mujoco")
 #: Smallest principal moment of inertia given to MuJoCo [kg m^2] (it refuses a singular tensor,
