@@ -14,6 +14,7 @@ The command's options and handler are :mod:`fnnsmc_cg.cli.codegen`; this module 
 """
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -25,7 +26,7 @@ from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.sim.simulate import DEFAULT_N_SUB
 
 __all__ = ["BUNDLE_PRESETS", "BUNDLE_SCENARIO", "ROBOT_SCENARIO", "ROBOT_CONTROLLER", "CHECKED_IN",
-           "preset_controller", "build_bundle", "build_robot_bundle", "regenerate"]
+           "preset_controller", "build_bundle", "build_robot_bundle", "regenerate", "with_sample_time"]
 
 class _BundlePresets(Mapping):
     """``{"paper": "fnnsmc", <name>: <name> for every public controller}``, read from the registry at
@@ -82,7 +83,48 @@ def preset_controller(preset: str):
     return presets.get_controller(BUNDLE_PRESETS[preset])
 
 
-def build_bundle(preset: str = "paper", precision: str = "double") -> Bundle:
+def with_sample_time(controller, Ts):
+    """``controller`` with another sample time: its run-time parameter ``Ts`` (and ``controller.Ts``)
+    set, the same step Function (nothing rebuilt; the gains stay).
+
+    The path of ``--Ts`` where a Controller must carry the sample time itself (a bundle's default
+    parameters and ``main.c``'s RK4 step, the linearised loop); a simulation passes the same vector
+    as ``params`` instead (:meth:`~symbolic.control.controller.Controller.param_vector`).
+
+    Parameters
+    ----------
+    controller : Controller
+        It must have the run-time parameter ``"Ts"``.
+    Ts : float or None
+        [s]; None: ``controller`` unchanged.
+
+    Returns
+    -------
+    Controller
+
+    Raises
+    ------
+    ConfigError
+        No parameter ``Ts``, or a value the controller refuses (range, cross-entry constraints).
+    """
+    if Ts is None:
+        return controller
+    if not controller.has_params or "Ts" not in controller.param_names:
+        raise ConfigError(f"Ts: the controller {controller.name!r} has no run-time parameter Ts")
+    p0 = controller.param_vector(Ts=Ts)
+    params = dict(controller.params)
+    if "Ts" in params:
+        params["Ts"] = float(Ts)
+    return dataclasses.replace(controller, Ts=float(Ts), p0=p0, params=params)
+
+
+def _origin_options(Ts, n_sub) -> str:
+    """`` --Ts 0.002 --n-sub 3`` for a bundle's banner (empty for the defaults)."""
+    return ("" if Ts is None else f" --Ts {Ts:g}") + ("" if n_sub is None else f" --n-sub {n_sub}")
+
+
+def build_bundle(preset: str = "paper", precision: str = "double", *, Ts: float | None = None,
+                 n_sub: int | None = None) -> Bundle:
     """The files of the bundle ``preset`` in ``precision`` (nothing written).
 
     The loop of ``main.c`` is the :data:`BUNDLE_SCENARIO` scenario (Section IV.A: the plant (1)
@@ -106,24 +148,25 @@ def build_bundle(preset: str = "paper", precision: str = "double") -> Bundle:
         Unknown preset or precision.
     """
     check_choice("precision", precision, PRECISIONS, ConfigError)
-    controller = preset_controller(preset)
+    controller = with_sample_time(preset_controller(preset), Ts)
     sc = get_scenario(BUNDLE_SCENARIO)
     return bundle_sources(controller, sc.plant(), sc.reference_function(), sc.disturbance_function(),
-                          q0=sc.q0, qdot0=sc.qdot0, duration=sc.duration, n_sub=DEFAULT_N_SUB,
-                          precision=precision, scenario=sc.name,
-                          origin=f"fnnsmc-cg codegen --preset {preset} --precision {precision}")
+                          q0=sc.q0, qdot0=sc.qdot0, duration=sc.duration,
+                          n_sub=DEFAULT_N_SUB if n_sub is None else n_sub, precision=precision, scenario=sc.name,
+                          origin=f"fnnsmc-cg codegen --preset {preset} --precision {precision}"
+                                 + _origin_options(Ts, n_sub))
 
 
 def build_robot_bundle(robot, controller: str = ROBOT_CONTROLLER, scenario: str | None = None,
-                       precision: str = "double") -> Bundle:
+                       precision: str = "double", *, Ts: float | None = None, n_sub: int | None = None) -> Bundle:
     """The bundle of a controller for the user's arm (nothing written): the controller (default
     gains from the model unless the arm is the paper's, :func:`fnnsmc_cg.presets.controller_for`),
     the plant, and ``main.c`` closing the loop in ``scenario`` in C alone.
 
     Parameters
     ----------
-    robot : str, path-like or RobotModel
-        The arm (:func:`fnnsmc_cg.robot_formats.resolve_robot`).
+    robot : str, path-like, RobotSpec or RobotModel
+        The arm (:func:`fnnsmc_cg.robot_formats.resolve_robot`; a RobotSpec carries a URDF's root and tip).
     controller : str
         A controller of :data:`fnnsmc_cg.presets.CONTROLLERS` that has a rule for any arm.
     scenario : str or path-like, optional
@@ -143,11 +186,12 @@ def build_robot_bundle(robot, controller: str = ROBOT_CONTROLLER, scenario: str 
     """
     check_choice("precision", precision, PRECISIONS, ConfigError)
     sc = get_scenario(ROBOT_SCENARIO if scenario is None else scenario, robot=robot)
-    ctrl = presets.controller_for(controller, robot)
+    ctrl = with_sample_time(presets.controller_for(controller, robot), Ts)
     origin = f"fnnsmc-cg codegen --robot {sc.robot_name} --controller {controller} --scenario {sc.name}"
     return bundle_sources(ctrl, sc.plant(), sc.reference_function(), sc.disturbance_function(),
-                          q0=sc.q0, qdot0=sc.qdot0, duration=sc.duration, n_sub=DEFAULT_N_SUB,
-                          precision=precision, scenario=sc.name, origin=f"{origin} --precision {precision}")
+                          q0=sc.q0, qdot0=sc.qdot0, duration=sc.duration,
+                          n_sub=DEFAULT_N_SUB if n_sub is None else n_sub, precision=precision, scenario=sc.name,
+                          origin=f"{origin} --precision {precision}{_origin_options(Ts, n_sub)}")
 
 
 def regenerate(root="generated") -> list[Path]:

@@ -31,7 +31,9 @@ from pathlib import Path
 from symbolic.errors import CompilerError, ConfigError, ModelError
 
 __all__ = ["main", "build_parser", "command_module", "check_output_path", "check_no_empty_values", "output_option",
-           "names_file", "robot_help", "choices_text", "EXIT_USAGE", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE"]
+           "names_file", "robot_help", "choices_text", "EXIT_USAGE", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE",
+           "add_robot_options", "robot_option", "add_Ts_option", "Ts_option", "MAX_TS", "add_n_sub_option",
+           "n_sub_option", "sample_params"]
 
 #: Exit code of bad input and of a failed read or write (one line on stderr).
 EXIT_USAGE = 2
@@ -261,6 +263,184 @@ def robot_help() -> str:
     """The help text of a ``--robot`` option: the registered names, a robot file or a URDF."""
     from fnnsmc_cg.robot_formats import robot_spec_help
     return robot_spec_help()
+
+
+# -- the options several commands share: --root/--tip, --Ts, --n-sub ---------------------------
+
+#: Largest ``--Ts`` [s]: 0.1 s (10 Hz).  Slower is not a joint servo loop (the model-based default
+#: gains are for 1 ms, :data:`fnnsmc_cg.presets.TS`; the linearised loops of the paper's presets are
+#: unstable above 1.3-1.6 ms already); a larger value is far more likely a unit slip (ms for s).
+MAX_TS = 0.1
+
+
+def add_robot_options(parser) -> None:
+    """Declare ``--root`` and ``--tip`` (the chain of a URDF given to ``--robot``)."""
+    parser.add_argument("--root", default=None, metavar="LINK",
+                        help="with a URDF --robot: the base link of the controlled chain (default: the tree's root)")
+    parser.add_argument("--tip", default=None, metavar="LINK",
+                        help="with a URDF --robot: the tip link of the controlled chain; joints beyond it (a gripper) "
+                             "are locked and their bodies merged (default: the one chain of moving joints)")
+
+
+def robot_option(args, *, default=None):
+    """The robot of ``--robot`` with ``--root``/``--tip``, checked and loaded before any work.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``robot`` (str or None), ``root``, ``tip`` (str or None).
+    default : str, optional
+        The robot when ``--robot`` is not given (``check``: ``"paper"``).
+
+    Returns
+    -------
+    str, RobotSpec or None
+        ``--robot`` as given (a name or a file) or, with ``--root``/``--tip``, a
+        :class:`fnnsmc_cg.robot_formats.RobotSpec` of the file's absolute path and the links; None
+        when no robot was given and there is no default.
+
+    Raises
+    ------
+    ConfigError
+        ``--root``/``--tip`` without ``--robot``, or for a robot that takes none (a name, a robot
+        TOML), or a link the URDF does not have, or a tip not below the root: one line naming the
+        option.
+    ModelError
+        The robot cannot be read (naming the file and key).
+    """
+    from fnnsmc_cg.robot_formats import RobotSpec, resolve_robot
+    spec = getattr(args, "robot", None)
+    opts = {k: getattr(args, k, None) for k in ("root", "tip") if getattr(args, k, None) is not None}
+    if spec is None:
+        if opts:
+            raise ConfigError(f"--{next(iter(opts))}: goes with --robot FILE.urdf (the chain of that URDF)")
+        return default
+    try:
+        resolve_robot(spec, **opts)
+    except ModelError as err:
+        msg = str(err)
+        if msg.startswith(("root:", "tip:")):
+            msg = "--" + msg
+        raise ConfigError(msg) from None
+    return RobotSpec(str(Path(spec).resolve()), **opts) if opts else spec
+
+
+def add_Ts_option(parser, default_help: str = "the controller's own, 0.001") -> None:
+    """Declare ``--Ts SECONDS`` (the controller's sample time, a run-time parameter)."""
+    parser.add_argument("--Ts", type=float, default=None, metavar="SECONDS",
+                        help=f"the controller's sample time [s], 0 < Ts <= {MAX_TS:g}: its run-time parameter Ts, "
+                             f"nothing rebuilt, the gains kept (default: {default_help})")
+
+
+def Ts_option(args):
+    """``--Ts`` checked: None (not given) or a finite number in (0, :data:`MAX_TS`] [s].
+
+    Raises
+    ------
+    ConfigError
+        Not finite, <= 0 or above :data:`MAX_TS` (one line naming ``--Ts``).
+    """
+    import math
+    Ts = getattr(args, "Ts", None)
+    if Ts is None:
+        return None
+    if not math.isfinite(Ts) or not 0.0 < Ts <= MAX_TS:
+        raise ConfigError(f"--Ts: expected a sample time in (0, {MAX_TS:g}] s (MAX_TS), got {Ts!r}")
+    return float(Ts)
+
+
+def sample_params(ctrl, Ts):
+    """The controller's run-time parameters with the sample time ``Ts`` (None: its own, ``None`` back).
+
+    The one path of ``--Ts``: ``Ts`` is the run-time parameter ``"Ts"`` of ``params``
+    (``ctrl.param_vector(Ts=...)``, range-checked with every cross-entry constraint such as AF's
+    ``Ts <= T_f``); the controller and its gains are not rebuilt.
+
+    Raises
+    ------
+    ConfigError
+        A controller without the parameter ``Ts``, or a value the controller refuses (prefixed ``--Ts``).
+    """
+    if Ts is None:
+        return None
+    if not ctrl.has_params or "Ts" not in ctrl.param_names:
+        raise ConfigError(f"--Ts: the controller {ctrl.name!r} has no run-time parameter Ts")
+    try:
+        return ctrl.param_vector(Ts=Ts)
+    except ConfigError as err:
+        raise ConfigError(f"--Ts: {err}") from None
+
+
+def _n_sub_text(text: str) -> str:
+    """``--n-sub``'s argparse type: ``auto`` or an integer in [1, MAX_N_SUB], checked at parse time."""
+    from fnnsmc_cg.sim.stiffness import MAX_N_SUB
+    text = text.strip()
+    if text != "auto":
+        try:
+            ok = 1 <= int(text) <= MAX_N_SUB
+        except ValueError:
+            ok = False
+        if not ok:
+            raise argparse.ArgumentTypeError(f"expected auto or an integer in [1, {MAX_N_SUB}], got {text!r}")
+    return text
+
+
+def add_n_sub_option(parser) -> None:
+    """Declare ``--n-sub N|auto`` (the plant's RK4 sub-steps per sample)."""
+    parser.add_argument("--n-sub", dest="n_sub", default="auto", metavar="N|auto", type=_n_sub_text,
+                        help="RK4 sub-steps of the simulated plant per sample: an integer >= 1, or auto (default): "
+                             "the smallest that keeps the plant's modes inside RK4's stability region with a 20%% "
+                             "margin (1 for the paper arm); a given N outside it is run with a warning")
+
+
+def n_sub_option(args, plant, Ts: float, *, command: str, out=None) -> int:
+    """``--n-sub`` resolved for ``plant`` at the sample time ``Ts``: ``auto`` picks and prints it
+    (:func:`fnnsmc_cg.sim.stiffness.auto_n_sub`); a given N outside RK4's stability region gets a
+    one-line warning on stderr (:meth:`~fnnsmc_cg.sim.stiffness.RK4Check.message`).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``n_sub``: ``"auto"`` or an integer text.
+    plant : RobotModel
+        The simulated arm.
+    Ts : float
+        Sample time [s].
+    command : str
+        For the warning's prefix.
+    out : file-like, optional
+        Where the ``auto`` line goes (default stdout).
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    ConfigError
+        Not ``auto`` nor an integer in [1, MAX_N_SUB]; ``auto`` for a plant that needs more.
+    """
+    from fnnsmc_cg.sim import stiffness
+    text = str(getattr(args, "n_sub", "auto")).strip()
+    modes = stiffness.plant_modes(plant)
+    if text == "auto":
+        try:
+            n_sub = stiffness.auto_n_sub(plant, Ts, modes=modes)
+        except ConfigError as err:
+            raise ConfigError(f"--n-sub auto: {str(err).removeprefix('n_sub: ')}") from None
+        check = stiffness.rk4_check(plant, Ts, n_sub, modes=modes)
+        print(f"n_sub = {n_sub} (auto): {check.message()}", file=out if out is not None else sys.stdout)
+        return n_sub
+    try:
+        n_sub = int(text)
+    except ValueError:
+        n_sub = None
+    if n_sub is None or not 1 <= n_sub <= stiffness.MAX_N_SUB:
+        raise ConfigError(f"--n-sub: expected auto or an integer in [1, {stiffness.MAX_N_SUB}], got {text!r}")
+    check = stiffness.rk4_check(plant, Ts, n_sub, modes=modes)
+    if not check.ok:
+        _say(command, f"warning: --n-sub {n_sub}: {check.message()}")
+    return n_sub
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:

@@ -3,8 +3,10 @@ from __future__ import annotations
 
 from fnnsmc_cg import checks
 from fnnsmc_cg.checks import MAX_CHECK_SAMPLES
+from fnnsmc_cg import cli as common
 from fnnsmc_cg.cli import names_file, robot_help
 from fnnsmc_cg.presets import MODEL_NAMES
+from fnnsmc_cg.robot_formats import joints_line, resolve_robot
 
 __all__ = ["add_arguments", "run"]
 
@@ -13,6 +15,8 @@ def add_arguments(c) -> None:
     """Declare the options of ``fnnsmc-cg check`` on the argparse parser ``c``."""
     c.add_argument("--robot", "--model", dest="robot", default="paper", metavar="ROBOT",
                    help=f"{robot_help()} (default: paper; --model is an alias); see --list-models")
+    common.add_robot_options(c)
+    common.add_Ts_option(c, "none: no sample-time check")
     c.add_argument("--json", metavar="FILE", help="write the results as JSON")
     c.add_argument("--samples", type=int, default=None,
                    help=f"sample count for sampled checks, 1 to {MAX_CHECK_SAMPLES} (default: each check's own)")
@@ -46,14 +50,49 @@ def run(args) -> int:
         Unknown model name.
     ConfigError
         ``--samples`` not an integer in [1, :data:`~fnnsmc_cg.checks.MAX_CHECK_SAMPLES`]; ``--list-models`` with
-        another option is rejected by the CLI before this runs.
+        another option is rejected by the CLI before this runs; a bad ``--Ts``, ``--root`` or ``--tip``.
+
+    With ``--Ts``, one more row: ``plant_rk4_stability`` (:func:`rk4_result`), whether the plant's
+    RK4 step of ``Ts`` (one sub-step) is inside RK4's stability region, and the ``n_sub`` that is.
     """
     if args.list_models:
         print("\n".join(MODEL_NAMES))
         return 0
-    results = checks.run_checks(args.robot, args.samples)
+    robot = common.robot_option(args, default="paper")
+    Ts = common.Ts_option(args)
+    print(joints_line(resolve_robot(robot)))
+    results = checks.run_checks(robot, args.samples)
+    if Ts is not None:
+        results.append(rk4_result(resolve_robot(robot), Ts))
     if args.json:  # before the table: a failed write leaves stdout empty
         with names_file(args.json):
             checks.write_json(results, args.json)
     print(checks.format_table(results))
     return 0
+
+
+def rk4_result(model, Ts: float):
+    """The check row of ``check --Ts``: is one RK4 step of ``Ts`` on the plant inside RK4's stability
+    region with :data:`~fnnsmc_cg.sim.stiffness.MARGIN` (:func:`fnnsmc_cg.sim.stiffness.rk4_check`)?
+
+    Parameters
+    ----------
+    model : RobotModel
+    Ts : float
+        [s].
+
+    Returns
+    -------
+    CheckResult
+        ``plant_rk4_stability``, sampled at the poses of :func:`~fnnsmc_cg.sim.stiffness.plant_modes`;
+        figures ``Ts``, ``fastest_decay`` [1/s], ``h_lambda`` and ``n_sub_needed``.
+    """
+    from symbolic.verify.checkresult import CheckResult
+
+    from fnnsmc_cg.sim import stiffness
+    modes = stiffness.plant_modes(model)
+    chk = stiffness.rk4_check(model, Ts, 1, modes=modes)
+    return CheckResult("plant_rk4_stability", chk.ok, "sampled", samples=int(modes.q.shape[0]),
+                       figures={"Ts": Ts, "fastest_decay": chk.fastest_decay, "h_lambda": Ts * chk.fastest_decay,
+                                "n_sub_needed": chk.needed},
+                       detail=chk.message())

@@ -5,8 +5,10 @@ from pathlib import Path
 
 from symbolic.errors import ConfigError
 
+from fnnsmc_cg import cli as common
 from fnnsmc_cg import export
 from fnnsmc_cg.cli import robot_help
+from fnnsmc_cg.robot_formats import joints_line
 from fnnsmc_cg.presets import CONTROLLERS
 
 __all__ = ["add_arguments", "run"]
@@ -23,9 +25,12 @@ def add_arguments(g) -> None:
     g.add_argument("--robot", default=None, metavar="ROBOT",
                    help=f"{robot_help()}: one bundle of --controller (default pid) on that arm, closed against "
                         "--scenario (default sine)")
+    common.add_robot_options(g)
     g.add_argument("--controller", default=None, help="with --robot: the controller (default: pid)")
     g.add_argument("--scenario", default=None, help="with --robot: the scenario main.c closes the loop in "
                                                     "(default: sine)")
+    common.add_Ts_option(g, "the preset's, 0.001; with --preset or --robot")
+    common.add_n_sub_option(g)
 
 
 def run(args) -> int:
@@ -58,7 +63,8 @@ def run(args) -> int:
     ModelError
         A robot that cannot be built.
     """
-    robot = getattr(args, "robot", None)
+    robot = common.robot_option(args)
+    Ts = common.Ts_option(args)
     if robot is None and (getattr(args, "controller", None) or getattr(args, "scenario", None)):
         raise ConfigError("controller/scenario: --controller and --scenario go with --robot; without it use --preset")
     if robot is not None:
@@ -66,19 +72,33 @@ def run(args) -> int:
             raise ConfigError("preset: --preset names a bundle of the paper arm; with --robot use --controller")
         precision = args.precision or "double"
         controller = args.controller or export.ROBOT_CONTROLLER
-        bundle = export.build_robot_bundle(robot, controller, args.scenario, precision)
+        n_sub = _n_sub(args, export.get_scenario(args.scenario or export.ROBOT_SCENARIO, robot=robot).plant(), Ts)
+        bundle = export.build_robot_bundle(robot, controller, args.scenario, precision, Ts=Ts, n_sub=n_sub)
         paths = bundle.write(Path(args.out))
         print(f"wrote {len(paths)} files of the {controller} bundle for {robot} ({bundle.controller}, {precision}) "
               f"to {args.out}")
         return 0
     if args.preset is None and args.precision is None:
+        if Ts is not None or str(args.n_sub) != "auto":
+            raise ConfigError(f"{'--Ts' if Ts is not None else '--n-sub'}: goes with --preset or --robot (the "
+                              "checked-in set is written with the presets' own)")
         paths = export.regenerate(args.out)
         print(f"wrote {len(paths)} files of the bundles "
               + ", ".join(f"{p}/{q}" for p, q in export.CHECKED_IN) + f" to {args.out}")
         return 0
     preset = args.preset or "paper"
     precision = args.precision or "double"
-    bundle = export.build_bundle(preset, precision)
+    n_sub = _n_sub(args, export.get_scenario(export.BUNDLE_SCENARIO).plant(), Ts)
+    bundle = export.build_bundle(preset, precision, Ts=Ts, n_sub=n_sub)
     paths = bundle.write(Path(args.out))
     print(f"wrote {len(paths)} files of the {preset} bundle ({bundle.controller}, {precision}) to {args.out}")
     return 0
+
+
+def _n_sub(args, plant, Ts):
+    """Print the joints line; ``--n-sub`` for ``main.c``'s plant (None: the default, when auto finds it)."""
+    from fnnsmc_cg.presets import TS
+    from fnnsmc_cg.sim.simulate import DEFAULT_N_SUB
+    print(joints_line(plant))
+    n_sub = common.n_sub_option(args, plant, TS if Ts is None else Ts, command="codegen")
+    return None if n_sub == DEFAULT_N_SUB else n_sub

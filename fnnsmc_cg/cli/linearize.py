@@ -2,14 +2,16 @@
 (importing it imports python-control, so only this command's parser does)."""
 from __future__ import annotations
 
-from symbolic.errors import ConfigError, check_choice, check_scalar
+from symbolic.errors import ConfigError, check_choice
 from symbolic.jsonable import write_json
 
 from fnnsmc_cg import linearize as linearization
+from fnnsmc_cg import cli as common
 from fnnsmc_cg import presets
 from fnnsmc_cg.cli import robot_help
+from fnnsmc_cg.export import with_sample_time
 from fnnsmc_cg.presets import CONTROLLERS, LINEARIZED
-from fnnsmc_cg.robot_formats import resolve_robot
+from fnnsmc_cg.robot_formats import joint_labels, joints_line, resolve_robot
 from fnnsmc_cg.scenarios import get_scenario
 
 __all__ = ["add_arguments", "run"]
@@ -21,8 +23,8 @@ def add_arguments(lz) -> None:
                     help=f"{CONTROLLERS.help(LINEARIZED)} (default: pid)")
     lz.add_argument("--at", default=None, metavar="q1,q2,...", help="operating point [rad] (default: zeros)")
     lz.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: paper)")
-    lz.add_argument("--Ts", type=float, default=None, metavar="SECONDS",
-                    help="the controller's sample time [s] (default: 0.001)")
+    common.add_robot_options(lz)
+    common.add_Ts_option(lz)
     lz.add_argument("--gain", action="append", default=None, metavar="NAME=VALUE",
                     help="a run-time parameter of the controller, e.g. Kp=80,60 or Kd[1]=300 (repeatable; "
                          "the names are the controller's param_names)")
@@ -68,13 +70,14 @@ def run(args) -> int:
     controller = check_choice("--controller", args.controller, linearization.CONTROLLER_CHOICES, ConfigError)
     friction = check_choice("--friction", args.friction, linearization.FRICTION_CHOICES, ConfigError)
     discrete = bool(args.discrete)
-    robot = getattr(args, "robot", None)
-    Ts = getattr(args, "Ts", None)
-    Ts = presets.TS if Ts is None else check_scalar("--Ts", Ts, ConfigError, "positive")
+    robot = common.robot_option(args)
+    Ts = common.Ts_option(args)
     on_paper_arm = robot is None or (isinstance(robot, str) and robot in presets.PAPER_ROBOTS)
     model = presets.get_model("paper" if robot is None else robot) if on_paper_arm else resolve_robot(robot)
     q = linearization.parse_at(args.at, model.n)
-    ctrl_obj = presets.controller_for(controller, None if on_paper_arm else model, Ts=Ts)
+    print(joints_line(model))
+    # --Ts: the run-time parameter (the same step and gains, nothing rebuilt; export.with_sample_time)
+    ctrl_obj = with_sample_time(presets.controller_for(controller, None if on_paper_arm else model), Ts)
     params = linearization.parse_gains(ctrl_obj, getattr(args, "gain", None))
     sc_name = getattr(args, "scenario", None)
     if sc_name is None:
@@ -83,16 +86,28 @@ def run(args) -> int:
     loop = linearization.linearize_loop(ctrl_obj, q, friction, model=model, params=params)
     summary = linearization.loop_summary(loop, discrete=discrete, scenario=sc)
     summary["along_reference"] = linearization.along_reference(ctrl_obj, friction, model, sc, params)
+    labels = joint_labels(model)
+    _label_joints(summary, labels)
     linearization.print_summary(summary, loop, discrete)
     if linearization.has_robust_term(ctrl_obj):
         loop_d = linearization.linearize_loop(ctrl_obj, q, friction, robust="drop", model=model, params=params)
         summary["robust_dropped"] = linearization.loop_summary(loop_d, discrete=discrete, scenario=sc)
+        _label_joints(summary["robust_dropped"], labels)
         print()
         print("without the robust term (large-signal model, |s| >> eps):")
         linearization.print_summary(summary["robust_dropped"], loop_d, discrete)
     if args.json:
         write_json(args.json, summary)
     if args.plot:
-        for p in linearization.save_plots(loop, args.plot, discrete=discrete):
+        for p in linearization.save_plots(loop, args.plot, discrete=discrete, labels=labels):
             print(f"wrote {p}")
     return 0
+
+
+def _label_joints(summary: dict, labels) -> None:
+    """Every joint of the summary labelled as every command labels it (``"1 (joint1)"``, numbered from 1:
+    :func:`fnnsmc_cg.robot_formats.joint_labels`): ``joint_labels`` and each margin's ``label`` (its
+    ``joint`` stays the 0-based index of the analysis functions)."""
+    summary["joint_labels"] = list(labels)
+    for m in summary.get("margins", ()):
+        m["label"] = labels[m["joint"]]

@@ -8,7 +8,9 @@ import time
 from symbolic.errors import ConfigError, check_duration
 from symbolic.jsonable import write_json
 
+from fnnsmc_cg import cli as common
 from fnnsmc_cg.cli import robot_help
+from fnnsmc_cg.robot_formats import joints_line
 from fnnsmc_cg.presets import CONTROLLERS, controller_for
 from fnnsmc_cg.scenarios import SCENARIOS, Scenario, get_scenario
 from fnnsmc_cg.sim import simulate as simulation
@@ -54,6 +56,9 @@ def add_arguments(s) -> None:
     s.add_argument("--scenario", default=None,
                    help=f"{SCENARIOS.help()}, or a TOML file (default: nominal; sine with --robot)")
     s.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: the scenario's arm)")
+    common.add_robot_options(s)
+    common.add_Ts_option(s)
+    common.add_n_sub_option(s)
     s.add_argument("--backend", choices=("c", "vm", "numpy"), default="c")
     s.add_argument("--duration", type=float, default=None, help="seconds (default: the scenario's)")
     s.add_argument("--json", metavar="FILE")
@@ -101,14 +106,19 @@ def run(args) -> int:
     if no_log and (args.csv or args.plot):
         raise ConfigError(f"--no-log: records nothing, so it cannot write {'--csv' if args.csv else '--plot'}; "
                           "drop one of them")
-    robot = getattr(args, "robot", None)
+    robot = common.robot_option(args)
+    Ts = common.Ts_option(args)
     scenario = args.scenario or ("nominal" if robot is None else "sine")
     sc = get_scenario(scenario, robot=robot)
     ctrl = controller_for(args.controller, robot if robot is not None else sc.robot)
+    params = common.sample_params(ctrl, Ts)
+    plant = sc.plant()
+    print(joints_line(plant))
+    n_sub = common.n_sub_option(args, plant, ctrl.Ts if Ts is None else Ts, command="simulate")
     duration = sc.duration if args.duration is None else args.duration
     wins = [w for w in _disturbance_windows(sc) if w[0] < duration]
     res = simulation.simulate(ctrl, sc, backend=args.backend, duration=args.duration, progress=ProgressLine(),
-                              log=not no_log, windows=wins if no_log else ())
+                              log=not no_log, windows=wins if no_log else (), n_sub=n_sub, params=params)
     met = compute_metrics(res)
     windows = [(w, compute_metrics(res, window=w)) for w in wins if res.logged is False or w[0] < res.duration]
     print(f"{args.controller} ({res.controller}) in {res.scenario} on {sc.robot_name}: backend {res.backend}, "

@@ -6,7 +6,10 @@ import os
 
 from symbolic.errors import ConfigError
 
+from fnnsmc_cg import cli as common
 from fnnsmc_cg.cli import robot_help
+from fnnsmc_cg.robot_formats import joints_line
+from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.presets import CONTROLLERS
 from fnnsmc_cg.sim import sweep
 
@@ -18,6 +21,7 @@ def add_arguments(s) -> None:
     s.add_argument("--controller", action="append", required=True, metavar="NAME",
                    help=f"{CONTROLLERS.help()}; repeat to compare controllers on the same draws")
     s.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: the scenario's arm)")
+    common.add_robot_options(s)
     s.add_argument("--scenario", default=None, help="scenario name or TOML file (default nominal; sine with --robot)")
     s.add_argument("--runs", type=int, required=True, help="runs per controller")
     s.add_argument("--payload", default=None, metavar="LO:HI",
@@ -28,6 +32,8 @@ def add_arguments(s) -> None:
                    help="initial position offset, uniform in [-RAD, RAD] per joint (default 0)")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--duration", type=float, default=None, help="seconds per run (default: the scenario's)")
+    common.add_Ts_option(s)
+    common.add_n_sub_option(s)
     s.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes (default: the CPU count)")
     s.add_argument("--executor", choices=sweep.EXECUTORS, default="local")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS", help="a running dask scheduler (with --executor dask)")
@@ -59,7 +65,13 @@ def run(args) -> int:
     """
     if args.runs is None or args.runs < 1:
         raise ConfigError(f"--runs: expected an integer >= 1, got {args.runs}")
-    spec = sweep.SweepSpec(controllers=tuple(args.controller), robot=args.robot, scenario=args.scenario,
+    robot = common.robot_option(args)
+    Ts = common.Ts_option(args)
+    plant = get_scenario(args.scenario or ("nominal" if robot is None else "sine"), robot=robot).plant()
+    print(joints_line(plant))
+    from fnnsmc_cg.presets import TS
+    n_sub = common.n_sub_option(args, plant, TS if Ts is None else Ts, command="sweep")  # the nominal plant's
+    spec = sweep.SweepSpec(controllers=tuple(args.controller), robot=robot, scenario=args.scenario, Ts=Ts, n_sub=n_sub,
                            runs=args.runs,
                            payload=None if args.payload is None else sweep.parse_range("--payload", args.payload, 0.0),
                            friction_scale=sweep.parse_range("--friction-scale", args.friction_scale, 0.0),
@@ -70,7 +82,7 @@ def run(args) -> int:
     res = sweep.run_sweep(spec, executor=args.executor, workers=args.workers, scheduler=args.scheduler, out=args.out,
                           plot=not args.no_plot)
     print(f"sweep: {spec.runs} runs x {', '.join(spec.controllers)} in {spec.scenario_name}"
-          f"{' on ' + spec.robot if spec.robot else ''}, seed {spec.seed}, {res.executor}: {res.elapsed:.2f} s wall "
+          f"{' on ' + str(spec.robot) if spec.robot else ''}, seed {spec.seed}, {res.executor}: {res.elapsed:.2f} s wall "
           f"({res.build_time:.2f} s building)")
     print(sweep.quantile_table(res))
     print("wrote " + ", ".join(str(p) for p in (res.csv_path, res.json_path, res.plot_path) if p is not None))

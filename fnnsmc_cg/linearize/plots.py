@@ -31,7 +31,7 @@ def _new_axes(nrows: int = 1, ncols: int = 1, figsize=(6.4, 4.8)):
     return fig, fig.subplots(nrows, ncols, squeeze=False)
 
 
-def plot_bode(loop: LinearLoop, joint: int, ax=None, Ts: float | None = None):
+def plot_bode(loop: LinearLoop, joint: int, ax=None, Ts: float | None = None, label: str | None = None):
     """Bode plot of :func:`broken_loop` ``L_joint``; ``ax``: 2 axes (magnitude, phase).
 
     python-control draws the crossover markers; the title gives the margins of
@@ -43,7 +43,7 @@ def plot_bode(loop: LinearLoop, joint: int, ax=None, Ts: float | None = None):
     loop : LinearLoop
         The linearised loop (:func:`~fnnsmc_cg.linearize.models.linearize_loop`).
     joint : int
-        The joint whose torque input is broken, ``0 <= joint < n``.
+        The joint whose torque input is broken, ``0 <= joint < n`` (the index; titles number joints from 1).
     ax : array_like of 2 matplotlib.axes.Axes, optional
         Magnitude and phase axes (default: a new Agg figure).
     Ts : float, optional
@@ -71,11 +71,17 @@ def plot_bode(loop: LinearLoop, joint: int, ax=None, Ts: float | None = None):
     lo = "" if m.gain_margin_lower == 0 else f", down {to_db(m.gain_margin_lower):+.3g} dB"
     ax[0, 0].set_title(f"GM up {up}{lo}, PM {m.phase_margin_deg:.4g} deg (at {m.w_gain_crossover[0]:.4g} rad/s), "
                        f"DM {m.delay_margin_s:.3g} s" if m.w_gain_crossover else f"GM up {up}{lo}", fontsize=9)
-    cp.set_plot_title(f"{loop.controller} ({'Ts = %g s' % Ts if Ts else 'continuous'}), loop broken at tau[{joint}]")
+    cp.set_plot_title(f"{loop.controller} ({'Ts = %g s' % Ts if Ts else 'continuous'}), loop broken at joint {_label(joint, label)}")
     return cp
 
 
-def plot_nyquist(loop: LinearLoop, joint: int, ax=None, Ts: float | None = None):
+def _label(joint: int, label) -> str:
+    """A joint as every output labels it: ``label`` (``"2 (joint2)"``, :func:`fnnsmc_cg.robot_formats.joint_labels`)
+    or its number from 1 (``joint + 1``)."""
+    return str(joint + 1) if label is None else str(label)
+
+
+def plot_nyquist(loop: LinearLoop, joint: int, ax=None, Ts: float | None = None, label: str | None = None):
     """Nyquist plot of ``L_joint``.
 
     The encirclement warning of ``control.nyquist_plot`` is switched off: ``L`` has open-loop
@@ -88,11 +94,14 @@ def plot_nyquist(loop: LinearLoop, joint: int, ax=None, Ts: float | None = None)
     loop : LinearLoop
         The linearised loop (:func:`~fnnsmc_cg.linearize.models.linearize_loop`).
     joint : int
-        The joint whose torque input is broken, ``0 <= joint < n``.
+        The joint whose torque input is broken, ``0 <= joint < n`` (the index; titles number joints from 1).
     ax : matplotlib.axes.Axes, optional
         Axes to draw on (default: a new Agg figure).
     Ts : float, optional
         None: continuous time; a number: the sampled loop [s].
+    label : str, optional
+        The joint's label in the title (:func:`fnnsmc_cg.robot_formats.joint_labels`: ``"1 (joint1)"``);
+        default its number from 1.
 
     Returns
     -------
@@ -109,7 +118,7 @@ def plot_nyquist(loop: LinearLoop, joint: int, ax=None, Ts: float | None = None)
         _fig, axs = _new_axes()
         ax = axs[0, 0]
     cp = control.nyquist_plot(L, ax=ax, warn_encirclements=False)
-    ax.set_title(f"{loop.controller}: Nyquist, loop broken at tau[{joint}]")
+    ax.set_title(f"{loop.controller}: Nyquist, loop broken at joint {_label(joint, label)}")
     return cp
 
 
@@ -306,7 +315,7 @@ def save_overview(loop: LinearLoop, directory, tag: str | None = None):
     return path
 
 
-def save_plots(loop: LinearLoop, directory, *, discrete: bool = False) -> list:
+def save_plots(loop: LinearLoop, directory, *, discrete: bool = False, labels=None) -> list:
     """Write Bode and Nyquist plots per joint, the S/T singular values and the pole map as PNG.
 
     Parameters
@@ -331,12 +340,13 @@ def save_plots(loop: LinearLoop, directory, *, discrete: bool = False) -> list:
     paths = []
     for j in range(loop.n):
         fig, axs = _new_axes(2, 1, (6.4, 6.4))
-        plot_bode(loop, j, axs, Ts)
-        paths.append(d / f"linearize_{tag}_bode_joint{j}.png")
+        label = None if labels is None else labels[j]
+        plot_bode(loop, j, axs, Ts, label)
+        paths.append(d / f"linearize_{tag}_bode_joint{j + 1}.png")
         fig.savefig(paths[-1], dpi=100)
         fig, axs = _new_axes()
-        plot_nyquist(loop, j, axs[0, 0], Ts)
-        paths.append(d / f"linearize_{tag}_nyquist_joint{j}.png")
+        plot_nyquist(loop, j, axs[0, 0], Ts, label)
+        paths.append(d / f"linearize_{tag}_nyquist_joint{j + 1}.png")
         fig.savefig(paths[-1], dpi=100)
     fig, axs = _new_axes()
     plot_sensitivity(loop, axs[0, 0], Ts)

@@ -154,7 +154,7 @@ def _margin_line(m: dict) -> str:
     up = _fmt(m["gain_margin_upper_db"], "+.3g", "dB")
     lo = "none" if m["gain_margin_lower"] == 0.0 else _fmt(m["gain_margin_lower_db"], "+.3g", "dB")
     wc = ", ".join(f"{w:.4g}" for w in m["w_gain_crossover"]) or "-"
-    line = (f"joint {m['joint']}: GM up {up}, GM down {lo}, PM {pm}, delay margin {dm}"
+    line = (f"joint {m.get('label', m['joint'] + 1)}: GM up {up}, GM down {lo}, PM {pm}, delay margin {dm}"
             + ("" if m["delay_margin_exact_s"] is None
                else f" (PM/wc; exact sampled: {_fmt(m['delay_margin_exact_s'], '.4g', 's')})")
             + f", gain crossover(s) {wc} rad/s")

@@ -126,6 +126,11 @@ class SweepSpec:
         Seed; run ``i`` uses ``numpy.random.default_rng([seed, i])``.
     duration : float or None
         [s] per run (None: the scenario's).
+    Ts : float or None
+        The controllers' sample time [s], their run-time parameter ``Ts``
+        (:func:`fnnsmc_cg.export.with_sample_time`; None: their own).
+    n_sub : int or None
+        RK4 sub-steps of the plant per sample (None: :data:`~fnnsmc_cg.sim.simulate.DEFAULT_N_SUB`).
     """
 
     controllers: tuple
@@ -138,6 +143,8 @@ class SweepSpec:
     q0_spread: float = 0.0
     seed: int = 0
     duration: float | None = None
+    Ts: float | None = None
+    n_sub: int | None = None
 
     def __post_init__(self):
         if isinstance(self.controllers, str):
@@ -156,6 +163,10 @@ class SweepSpec:
             raise ConfigError(f"q0_spread: expected a finite number >= 0 [rad], got {q0s!r}")
         if self.duration is not None and (not math.isfinite(self.duration) or self.duration <= 0):
             raise ConfigError(f"duration: expected a number > 0 [s], got {self.duration!r}")
+        if self.Ts is not None and (not math.isfinite(self.Ts) or self.Ts <= 0):
+            raise ConfigError(f"Ts: expected a number > 0 [s], got {self.Ts!r}")
+        if self.n_sub is not None:
+            check_int("n_sub", self.n_sub, 1, ConfigError)
 
     @property
     def scenario_name(self) -> str:
@@ -212,11 +223,14 @@ def rollout_for(controller: str, spec: SweepSpec) -> BatchRollout:
     from fnnsmc_cg.presets import CONTROLLERS
 
     # keyed by the registry entry too: a name registered again with another builder is built again
-    key = (controller, CONTROLLERS.get(controller), spec.robot, spec.scenario_name, spec.duration)
+    key = (controller, CONTROLLERS.get(controller), spec.robot, spec.scenario_name, spec.duration, spec.Ts,
+           spec.n_sub)
     if key not in _ROLLOUTS:
+        from fnnsmc_cg.export import with_sample_time
+
         sc = get_scenario(spec.scenario_name, robot=spec.robot)
         ctrl = controller_for(controller, spec.robot if spec.robot is not None else sc.robot)
-        _ROLLOUTS[key] = BatchRollout(ctrl, sc, duration=spec.duration)
+        _ROLLOUTS[key] = BatchRollout(with_sample_time(ctrl, spec.Ts), sc, duration=spec.duration, n_sub=spec.n_sub)
     return _ROLLOUTS[key]
 
 
