@@ -40,7 +40,7 @@ from symbolic.model import robot
 from symbolic.errors import ConfigError, check_c_name, check_choice, is_c_name
 
 from fnnsmc_cg.registry import Registry
-from fnnsmc_cg.robot_formats import is_robot_file, resolve_robot
+from fnnsmc_cg.robot_formats import ROBOTS, RobotSpec, is_robot_file, resolve_robot, robot_spec_of
 
 if sys.version_info >= (3, 11):  # pragma: no cover - version switch
     import tomllib
@@ -253,10 +253,11 @@ class Scenario:
         ``coulomb`` is given or the arm is the paper's).
     friction_model : {"sign", "tanh", "none"} or None
         Shape of the Coulomb term (default ``sign``, the paper's, when friction is given).
-    robot : str, RobotModel or None
+    robot : str, RobotSpec, RobotModel or None
         The plant's arm: None for the paper arm (Table I), else a registered robot name or the
-        path of a robot file (.toml) or URDF (.urdf) (:func:`fnnsmc_cg.robot_formats.resolve_robot`), or
-        a RobotModel.
+        path of a robot file (.toml) or URDF (.urdf) (:func:`fnnsmc_cg.robot_formats.resolve_robot`), a
+        :class:`~fnnsmc_cg.robot_formats.RobotSpec` (a file with a URDF's root/tip), or a RobotModel.
+        Kept as the spec it came from (:func:`canonical_robot`), so that :meth:`to_toml` writes it.
     tool_mass : float
         A point mass at the flange (the last body) of a chain-built ``robot`` [kg], >= 0 (the
         controllers are not told).
@@ -298,7 +299,8 @@ class Scenario:
         object.__setattr__(self, "reference", ref)
         object.__setattr__(self, "duration", _real("duration", self.duration, minimum=0.0, strict=True))
         object.__setattr__(self, "payload", _real("payload", self.payload, minimum=0.0))
-        if self.robot is not None and not isinstance(self.robot, (str, robot.RobotModel)):
+        object.__setattr__(self, "robot", canonical_robot(self.robot))
+        if self.robot is not None and not isinstance(self.robot, (str, RobotSpec, robot.RobotModel)):
             raise ConfigError(f"robot: expected a robot name, a robot/URDF file path or a RobotModel, "
                               f"got {type(self.robot).__name__}")
         if self.robot is not None and self.payload != 0.0:
@@ -341,6 +343,8 @@ class Scenario:
         """
         if self.robot is None:
             return "paper_arm"
+        if isinstance(self.robot, RobotSpec):
+            return resolve_robot(self.robot).name
         return self.robot.name if isinstance(self.robot, robot.RobotModel) else str(self.robot)
 
     @property
@@ -509,14 +513,14 @@ class Scenario:
         -------
         dict
             Keys ``name``, ``description``, ``duration``, ``q0``, ``qdot0``, ``payload``,
-            ``robot`` (when set), ``tool_payload`` (table, when its mass is > 0), ``friction``
+            ``robot`` (when set: :func:`robot_value`), ``tool_payload`` (table, when its mass is > 0), ``friction``
             (table, unless the robot's own), ``reference`` (list of tables) and ``disturbance``
             (list of tables), holding only str, float, list and dict values.
         """
         out: dict[str, Any] = {"name": self.name, "description": self.description, "duration": self.duration,
                                "q0": list(self.q0), "qdot0": list(self.qdot0), "payload": self.payload}
         if self.robot is not None:
-            out["robot"] = self.robot_name
+            out["robot"] = robot_value(self.robot)
         if self.tool_mass > 0.0:
             out["tool_payload"] = {"mass": self.tool_mass, "com": list(self.tool_com)}
         if self.coulomb is not None:
@@ -541,14 +545,25 @@ class Scenario:
         -------
         str
             TOML text of :meth:`to_dict` (floats written with their shortest round-trip repr),
-            ending in a newline.
+            ending in a newline; the robot as the name or file (absolute path, with ``root``/``tip``
+            as ``robot = {file = ..., tip = ...}``) it was made from.
+
+        Raises
+        ------
+        ConfigError
+            The scenario's robot is a RobotModel built in code (no name or file to write).
         """
         d = self.to_dict()
+        if isinstance(self.robot, robot.RobotModel):
+            raise ConfigError(f"robot: the scenario {self.name!r} runs on a RobotModel built in code "
+                              f"({self.robot.name!r}), which no file names; give the scenario a robot name or file "
+                              "(resolve_robot) to write it as TOML")
         lines = [f"name = {_toml_value(d['name'])}", f"description = {_toml_value(d['description'])}",
                  f"duration = {_toml_value(d['duration'])}", f"q0 = {_toml_value(d['q0'])}",
                  f"qdot0 = {_toml_value(d['qdot0'])}", f"payload = {_toml_value(d['payload'])}"]
         if "robot" in d:
-            lines.append(f"robot = {_toml_value(d['robot'])}")
+            rv = d["robot"]
+            lines.append(f"robot = {_toml_inline(rv) if isinstance(rv, Mapping) else _toml_value(rv)}")
         for table in ("tool_payload", "friction"):
             if table in d:
                 lines += ["", f"[{table}]"] + [f"{k} = {_toml_value(v)}" for k, v in d[table].items()]
@@ -601,6 +616,144 @@ _TOML_ESCAPES = {"\\": "\\\\", '"': '\\"', "\n": "\\n", "\r": "\\r", "\t": "\t"}
 
 def _toml_inline(d: Mapping) -> str:
     return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in d.items()) + "}"
+
+
+# ---------------------------------------------------------------------------------------------
+# the robot a scenario names, as written (issue 22: to_toml writes what the loader reads)
+
+def canonical_robot(value):
+    """The robot of a scenario as the spec it was made from.
+
+    A model that :func:`fnnsmc_cg.robot_formats.resolve_robot` returned becomes its spec (a
+    registered name or a :class:`~fnnsmc_cg.robot_formats.RobotSpec`), a robot file path a
+    RobotSpec of its absolute path; a registered name, a RobotModel built in code and anything
+    else (checked by :class:`Scenario`) are kept.  So two scenarios on the same robot are equal
+    however the robot was given, and :meth:`Scenario.to_toml` can write it.
+
+    Parameters
+    ----------
+    value : str, path-like, RobotSpec, RobotModel or None
+
+    Returns
+    -------
+    str, RobotSpec, RobotModel or None
+    """
+    if isinstance(value, robot.RobotModel):
+        spec = robot_spec_of(value)
+        return value if spec is None else spec
+    if isinstance(value, RobotSpec):
+        return RobotSpec(str(Path(value.source).resolve()), value.root, value.tip)
+    if isinstance(value, str) and value not in ROBOTS and is_robot_file(value):
+        return RobotSpec(str(Path(value).resolve()))
+    return value
+
+
+def robot_value(value):
+    """A scenario's robot as the value of the TOML key ``robot``: a name, a path, or
+    ``{file, root, tip}`` (a RobotModel built in code: its name, for reports only)."""
+    if isinstance(value, RobotSpec):
+        return value.to_toml_value()
+    if isinstance(value, robot.RobotModel):
+        return value.name
+    return value
+
+
+def _robot_key(spec, base_dir):
+    """``robot = "name" | "file" | {file = "...", root = "...", tip = "..."}`` -> str or RobotSpec
+    (a file's path relative to ``base_dir``)."""
+    if isinstance(spec, Mapping):
+        _check_keys("robot", spec, ("file", "root", "tip"), ("file",))
+        for key in ("file", "root", "tip"):
+            if key in spec and (not isinstance(spec[key], str) or not spec[key]):
+                raise ConfigError(f"robot.{key}: expected a non-empty string, got {_show(spec[key])}")
+        if not is_robot_file(spec["file"]):
+            raise ConfigError(f"robot.file: expected a path to a robot file, got {_show(spec['file'])}")
+        path = Path(spec["file"]) if base_dir is None else Path(base_dir) / spec["file"]
+        return RobotSpec(str(path), spec.get("root"), spec.get("tip"))
+    if not isinstance(spec, str) or not spec:
+        raise ConfigError(f"robot: expected a robot name, a .toml/.urdf path or a table {{file, root, tip}}, "
+                          f"got {_show(spec)}")
+    return spec
+
+
+#: How deep ``base`` may chain (a file whose base is a file whose base ...).
+MAX_BASE_DEPTH = 8
+#: Tables merged key by key with the base's (other keys, and arrays of tables, replace the base's).
+_MERGED_TABLES = ("friction", "tool_payload")
+
+
+def with_base(data: Mapping, *, base_dir=None, _seen: tuple = ()) -> dict:
+    """A scenario table with ``base = "NAME" | "FILE.toml"`` resolved: the base scenario's table
+    (:meth:`Scenario.to_dict`, on the table's ``robot`` when it names one) overridden by this
+    table's keys.
+
+    Every key replaces the base's, except the tables ``friction`` and ``tool_payload`` (merged key
+    by key); ``reference`` and ``disturbance`` (arrays of tables) replace the base's whole; the
+    base's ``name`` is not inherited (the file's, or its stem).  A base file is read relative to
+    ``base_dir`` and may have a base of its own, :data:`MAX_BASE_DEPTH` deep, without a cycle.
+
+    Parameters
+    ----------
+    data : mapping
+        The parsed scenario TOML.
+    base_dir : str or path-like, optional
+        The scenario file's directory.
+
+    Returns
+    -------
+    dict
+        ``data`` without ``base``, filled in from the base (a copy of ``data`` when it has none).
+
+    Raises
+    ------
+    ConfigError
+        ``base`` not a string, an unknown name or missing file (naming ``base``), a cycle or a chain
+        deeper than :data:`MAX_BASE_DEPTH`, a base whose joints the robot does not have.
+    """
+    data = dict(data)
+    if "base" not in data:
+        return data
+    base = data.pop("base")
+    if not isinstance(base, str) or not base:
+        raise ConfigError(f"base: expected a scenario name ({', '.join(SCENARIO_NAMES)}) or a .toml path, "
+                          f"got {_show(base)}")
+    robot_spec = _robot_key(data["robot"], base_dir) if "robot" in data else None
+    if base in SCENARIOS:
+        try:
+            base_sc = get_scenario(base, robot=robot_spec)
+        except (ConfigError, robot_errors()) as err:
+            raise ConfigError(f"base: {err}") from None
+        base_data = base_sc.to_dict()
+    else:
+        path = Path(base) if base_dir is None else Path(base_dir) / base
+        if path.suffix.lower() != ".toml" or not path.is_file():
+            raise ConfigError(f"base: expected one of {', '.join(SCENARIO_NAMES)} or an existing .toml scenario "
+                              f"file, got {base!r}")
+        key = str(path.resolve())
+        if key in _seen:
+            raise ConfigError(f"base: {base!r} is its own base (a cycle through {', '.join(_seen)})")
+        if len(_seen) >= MAX_BASE_DEPTH:
+            raise ConfigError(f"base: expected a chain of at most {MAX_BASE_DEPTH} base files (MAX_BASE_DEPTH)")
+        base_data = with_base(_read_toml(path), base_dir=path.parent, _seen=_seen + (key,))
+        if "robot" in base_data and "robot" not in data:        # the base file's robot, relative to its directory
+            spec = _robot_key(base_data["robot"], path.parent)
+            base_data["robot"] = robot_value(canonical_robot(spec))
+    base_data.pop("name", None)
+    out = dict(base_data)
+    for k, v in data.items():
+        if k in _MERGED_TABLES and isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
+            out[k] = {**out[k], **v}
+        else:
+            out[k] = v
+    if robot_spec is not None:
+        out["robot"] = data["robot"]
+    return out
+
+
+def robot_errors():
+    """The error class a robot that cannot be built raises (:class:`symbolic.errors.ModelError`)."""
+    from symbolic.errors import ModelError
+    return ModelError
 
 
 # ---------------------------------------------------------------------------------------------
@@ -759,7 +912,7 @@ PAPER_SCENARIOS = ("nominal", "payload", "disturbance")
 # TOML
 
 _TOP_KEYS = ("name", "description", "duration", "q0", "qdot0", "payload", "robot", "tool_payload", "friction",
-             "reference", "disturbance")
+             "reference", "disturbance", "base")
 _TOOL_KEYS = ("mass", "com")
 _FRICTION_KEYS = ("coulomb", "viscous", "model")
 _REFERENCE_KEYS = ("offset", "terms")
@@ -792,12 +945,15 @@ def scenario_from_dict(data: Mapping, *, default_name: str = "user", base_dir=No
 
         name = "my_case"            # C identifier (default: the file stem)
         description = "..."
+        base = "sine"               # optional: start from a named scenario (or a .toml file
+                                    # relative to this one) and override its keys (with_base)
         duration = 10.0             # s, > 0
         q0 = [0.1, -0.1]            # rad
         qdot0 = [0.0, 0.0]          # rad/s (default zeros)
         payload = 0.0               # kg added to each link mass, >= 0 (the paper arm only)
         robot = "ur5"               # optional: a robot name, or a .toml/.urdf path relative to
-                                    # this file (default: the paper arm)
+                                    # this file (default: the paper arm), or a URDF's chain:
+                                    # robot = {file = "z1.urdf", root = "link00", tip = "link06"}
         [tool_payload]              # optional, with robot: a point mass at the flange
         mass = 0.5                  # kg, >= 0
         com = [0.0, 0.0, 0.05]      # m, in the last body's frame
@@ -841,6 +997,8 @@ def scenario_from_dict(data: Mapping, *, default_name: str = "user", base_dir=No
         ``[[disturbance]]`` terms, negative payload or friction, non-positive duration,
         ``end <= start``, unknown ``kind`` or friction ``model``.
     """
+    _check_keys("", data, _TOP_KEYS)
+    data = with_base(data, base_dir=base_dir)         # base = "sine": the named scenario, overridden
     _check_keys("", data, _TOP_KEYS, _REQUIRED_TOP)
     name = data.get("name", default_name)
     check_c_name("name", name, ConfigError)
@@ -938,8 +1096,7 @@ def _robot_entry(data: Mapping, n: int, base_dir, q0: tuple = ()) -> tuple:
     spec = data.get("robot")
     if spec is None:
         return None, tool_mass, tool_com
-    if not isinstance(spec, str) or not spec:
-        raise ConfigError(f"robot: expected a robot name or a .toml/.urdf path, got {_show(spec)}")
+    spec = _robot_key(spec, base_dir)
     arm = resolve_robot(spec, base_dir=base_dir)
     if arm.n != n:
         raise ConfigError(f"q0: expected {arm.n} entries (the robot {arm.name!r} has {arm.n} joints), got {n}")
@@ -949,9 +1106,9 @@ def _robot_entry(data: Mapping, n: int, base_dir, q0: tuple = ()) -> tuple:
         if not lo <= q <= hi:
             raise ConfigError(f"q0[{i}]: expected a position within the joint limits [{lo:g}, {hi:g}] of the robot "
                               f"{arm.name!r}, got {q:g}")
-    if is_robot_file(spec):  # a file: kept as its absolute path
+    if isinstance(spec, str) and is_robot_file(spec):  # a file: kept as its absolute path
         spec = str((Path(spec) if base_dir is None else Path(base_dir) / spec).resolve())
-    return spec, tool_mass, tool_com
+    return canonical_robot(spec), tool_mass, tool_com
 
 
 def load_scenario(path) -> Scenario:
@@ -976,6 +1133,16 @@ def load_scenario(path) -> Scenario:
         file and the key).
     """
     p = Path(path)
+    data = _read_toml(p)
+    stem = p.stem if is_c_name(p.stem) else "user"
+    try:
+        return scenario_from_dict(data, default_name=stem, base_dir=p.parent)
+    except ConfigError as err:
+        raise ConfigError(f"{err} (in {p})") from None
+
+
+def _read_toml(p: Path) -> dict:
+    """The parsed scenario TOML at ``p`` (the checks of :func:`load_scenario`: exists, size, TOML, UTF-8)."""
     if not p.is_file():
         raise ConfigError(f"scenario: TOML file {str(p)!r} does not exist (or is not a file)")
     size = p.stat().st_size
@@ -996,11 +1163,7 @@ def load_scenario(path) -> Scenario:
         raise ConfigError(f"scenario: cannot read {str(p)!r}: {err.strerror or err}") from None
     except ValueError as err:  # an integer past Python's 4300-digit conversion limit
         raise ConfigError(f"scenario: {str(p)!r} is not a valid scenario TOML: {str(err).split(':')[0]}") from None
-    stem = p.stem if is_c_name(p.stem) else "user"
-    try:
-        return scenario_from_dict(data, default_name=stem, base_dir=p.parent)
-    except ConfigError as err:
-        raise ConfigError(f"{err} (in {p})") from None
+    return data
 
 
 def get_scenario(name_or_path, duration: float | None = None, robot=None) -> Scenario:

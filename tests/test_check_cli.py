@@ -24,7 +24,8 @@ def test_paper_table_and_json(capsys, tmp_path):
     out, err = capsys.readouterr()
     assert rc == 0 and err == ""      # a failing printed entry is a finding, not an error
     lines = out.splitlines()
-    assert lines[0].split()[:5] == ["check", "holds", "method", "samples", "figures"]
+    assert lines[0] == "paper_arm: 2 controlled joints: 1 (joint1), 2 (joint2)"   # the joints line, once
+    assert lines[1].split()[:5] == ["check", "holds", "method", "samples", "figures"]
     for name in PAPER_NAMES:
         assert any(line.startswith(name + " ") for line in lines), name
     g_row = next(line for line in lines if line.startswith("printed_vs_derived:G[0] "))

@@ -60,10 +60,10 @@ def run(args) -> int:
         return 0
     robot = common.robot_option(args, default="paper")
     Ts = common.Ts_option(args)
-    print(joints_line(resolve_robot(robot)))
     results = checks.run_checks(robot, args.samples)
     if Ts is not None:
         results.append(rk4_result(resolve_robot(robot), Ts))
+    print(joints_line(resolve_robot(robot)))
     if args.json:  # before the table: a failed write leaves stdout empty
         with names_file(args.json):
             checks.write_json(results, args.json)
