@@ -47,6 +47,28 @@ the body it carries), never both::
     inertia = [[0.0103, 0, 0], [0, 0.0103, 0], [0, 0, 0.0067]]
     # coulomb, viscous, q_min, q_max, qdot_max, tau_max as in [[dh]]
 
+A file may instead name a URDF and add, per joint by name, what a URDF cannot carry (the armature
+or the motor inertia and gear ratio, friction, limits); then it has no ``[[dh]]`` nor ``[[joint]]``
+rows (:data:`URDF_KEYS`, :data:`URDF_JOINT_KEYS`)::
+
+    name = "z1_geared"                 # optional here (default: the URDF's robot name)
+    urdf = "z1_description/urdf/z1.urdf"   # relative to this file's directory
+    root = "link00"                    # optional: the chain's base link (default: the tree's root)
+    tip = "link06"                     # optional: its tip link (joints beyond it are locked)
+    gravity = [0.0, 0.0, -9.81]        # optional, in the root link's frame
+    [friction]                         # optional: model and tanh width, as above
+    model = "tanh"
+    [joints.joint1]                    # by the URDF joint's name; every key optional
+    armature = 0.01                    # reflected rotor inertia [kg m^2] added to M[i, i], or
+    # motor_inertia = 2e-5             # Jm [kg m^2] with
+    # gear_ratio = 50.0                # G: Jm G^2 on M[i, i] (as a [[dh]] row's; not with armature)
+    coulomb = 0.5                      # [N m]: replaces the URDF's <dynamics friction>
+    viscous = 0.1                      # [N m s/rad]: replaces its <dynamics damping>
+    q_min = -2.6                       # replace the URDF's <limit> (lower, upper, velocity, effort)
+    q_max = 2.6
+    qdot_max = 3.1
+    tau_max = 30.0
+
 Every unknown or malformed key raises a :class:`~symbolic.errors.ModelError` naming the file and
 the key (``ur5.toml: dh[2].mass: expected values >= 0, got -1.0``).  Every number except the limits
 (``q_min`` ... ``tau_max``, which need only be finite) must have a magnitude of at most
@@ -71,13 +93,20 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-__all__ = ["MAX_FILE_BYTES", "ROBOTS_DIR", "TOP_KEYS", "DH_KEYS", "JOINT_KEYS", "shipped_robots", "load_robot_file", "read_robot_file"]
+__all__ = ["MAX_FILE_BYTES", "ROBOTS_DIR", "TOP_KEYS", "DH_KEYS", "JOINT_KEYS", "URDF_KEYS", "URDF_JOINT_KEYS",
+           "shipped_robots", "load_robot_file", "read_robot_file"]
 
 #: The folder of the robot files shipped with the toolkit (package data).
 ROBOTS_DIR = Path(__file__).resolve().parent / "shipped"
 
 #: Keys of the top-level table.
-TOP_KEYS = ("name", "label", "description", "gravity", "convention", "base", "tool", "friction", "dh", "joint")
+TOP_KEYS = ("name", "label", "description", "gravity", "convention", "base", "tool", "friction", "dh", "joint",
+            "urdf", "root", "tip", "joints")
+#: Keys of a file on top of a URDF (``urdf = "..."``).
+URDF_KEYS = ("name", "label", "description", "gravity", "friction", "urdf", "root", "tip", "joints")
+#: Keys of a ``[joints.<name>]`` table of a file on top of a URDF.
+URDF_JOINT_KEYS = ("armature", "motor_inertia", "gear_ratio", "coulomb", "viscous", "q_min", "q_max", "qdot_max",
+                   "tau_max")
 _COMMON_ROW = ("mass", "com", "inertia", "coulomb", "viscous", "q_min", "q_max", "qdot_max", "tau_max")
 #: Keys of a ``[[dh]]`` row.
 DH_KEYS = ("joint", "d", "a", "alpha", "offset", "theta", "motor_inertia", "gear_ratio") + _COMMON_ROW
@@ -168,7 +197,7 @@ def read_robot_file(path) -> dict:
     except RecursionError:              # tomllib parses nested arrays and inline tables recursively
         raise ModelError(f"{tag}: not valid TOML for a robot file: arrays or tables nested too deeply") from None
     try:
-        return _read(data, tag)
+        return _read_urdf(data, tag, p.parent) if isinstance(data, dict) and "urdf" in data else _read(data, tag)
     except ModelError as err:
         msg = str(err)
         raise ModelError(msg if msg.startswith(f"{tag}: ") else f"{tag}: {msg}") from None
@@ -176,6 +205,9 @@ def read_robot_file(path) -> dict:
 
 def _read(data: dict, tag: str) -> dict:
     _unknown("", data, TOP_KEYS)
+    for key in ("root", "tip", "joints"):
+        if key in data:
+            raise ModelError(f"{key}: only with urdf = \"FILE.urdf\" (a file on top of a URDF)")
     if "name" not in data:
         raise ModelError("name: missing (the model's C name, e.g. name = \"my_arm\")")
     name = check_c_name("name", data["name"], ModelError)
@@ -271,6 +303,97 @@ def _read(data: dict, tag: str) -> dict:
         params["links"] = tuple(dh_links)
     return {"name": name, "label": data.get("label", name), "description": data.get("description", ""),
             "chain": chain, "friction": friction, "limits": limits, "parameters": params, "dh": dh_links}
+
+
+def _read_urdf(data: dict, tag: str, base_dir: Path) -> dict:
+    """A robot file on top of a URDF (module docstring): the URDF's chain from ``root`` to ``tip``
+    with the ``[joints.<name>]`` additions."""
+    import dataclasses
+
+    from symbolic.model.urdf import urdf_chain   # the URDF parser (optional extra) only when a file names a URDF
+
+    _unknown("", data, URDF_KEYS)
+    urdf = data["urdf"]
+    if not isinstance(urdf, str) or not urdf.lower().endswith(".urdf"):
+        raise ModelError(f"urdf: expected the path of a .urdf file (relative to the robot file), got {urdf!r}")
+    path = Path(urdf) if Path(urdf).is_absolute() else base_dir / urdf
+    if not path.is_file():
+        raise ModelError(f"urdf: the file {str(path)!r} does not exist (or is not a file)")
+    for key in ("root", "tip", "label", "description"):
+        if key in data and (not isinstance(data[key], str) or not data[key]):
+            raise ModelError(f"{key}: expected a non-empty string, got {data[key]!r}")
+    name = check_c_name("name", data["name"], ModelError) if "name" in data else None
+    gravity = tuple(float(g) for g in check_model_value(
+        "gravity", check_vector("gravity", data.get("gravity", (0.0, 0.0, -9.81)), 3), "m/s^2"))
+    fr_table = data.get("friction", {})
+    if not isinstance(fr_table, dict):
+        raise ModelError(f"friction: expected a table with model and width, got {type(fr_table).__name__}")
+    _unknown("friction.", fr_table, ("model", "width"))
+    if "model" in fr_table:
+        check_choice("friction.model", fr_table["model"], ("sign", "tanh", "none"), ModelError)
+    chain, urdf_friction = urdf_chain(path, root=data.get("root"), tip=data.get("tip"), gravity=gravity, name=name)
+    names = [j.name for j in chain.joints]
+    table = data.get("joints", {})
+    if not isinstance(table, dict) or not all(isinstance(v, dict) for v in table.values()):
+        raise ModelError("joints: expected tables [joints.<joint name>], one per joint it changes")
+    for jname in table:
+        if jname not in names:
+            raise ModelError(f"joints.{jname}: not a controlled joint of the URDF's chain (from root to tip: "
+                             f"{', '.join(names)})")
+    coulomb = list(urdf_friction["coulomb"]) if urdf_friction else [0.0] * chain.n
+    viscous = list(urdf_friction["viscous"]) if urdf_friction else [0.0] * chain.n
+    joints = list(chain.joints)
+    for i, joint in enumerate(chain.joints):
+        r = table.get(joint.name, {})
+        where = f"joints.{joint.name}"
+        _unknown(f"{where}.", r, URDF_JOINT_KEYS)
+        vals = {}
+        for k, unit, kind in (("armature", "kg m^2", "nonnegative"), ("motor_inertia", "kg m^2", "nonnegative"),
+                              ("gear_ratio", "", None), ("coulomb", "N m", "nonnegative"),
+                              ("viscous", "N m s/rad", "nonnegative")):
+            if k in r:
+                v = check_scalar(f"{where}.{k}", r[k], ModelError, kind) if kind else check_scalar(f"{where}.{k}", r[k],
+                                                                                                   ModelError)
+                vals[k] = float(check_model_value(f"{where}.{k}", v, unit))
+        for k in ("q_min", "q_max"):
+            if k in r:
+                vals[k] = float(check_scalar(f"{where}.{k}", r[k], ModelError))
+        for k in ("qdot_max", "tau_max"):
+            if k in r:
+                vals[k] = float(check_scalar(f"{where}.{k}", r[k], ModelError, "positive"))
+        if "armature" in vals and ("motor_inertia" in vals or "gear_ratio" in vals):
+            raise ModelError(f"{where}.armature: give either armature or motor_inertia with gear_ratio, not both")
+        if "gear_ratio" in vals and "motor_inertia" not in vals:
+            raise ModelError(f"{where}.gear_ratio: goes with motor_inertia (the reflected inertia is Jm G^2)")
+        change = {}
+        if "armature" in vals:
+            change["armature"] = vals["armature"]
+        elif "motor_inertia" in vals:   # Jm G^2, as a [[dh]] row's (symbolic.model.robot.DHLink.armature)
+            change["armature"] = vals["motor_inertia"] * vals.get("gear_ratio", 1.0) ** 2
+        for k, field in (("q_min", "lower"), ("q_max", "upper"), ("qdot_max", "velocity"), ("tau_max", "effort")):
+            if k in vals:
+                change[field] = vals[k]
+        lo, hi = change.get("lower", joint.lower), change.get("upper", joint.upper)
+        if lo is not None and hi is not None and not lo <= hi:
+            raise ModelError(f"{where}.q_min: expected q_min <= q_max, got {lo} > {hi}")
+        try:
+            joints[i] = dataclasses.replace(joint, **change) if change else joint
+        except ModelError as err:
+            raise ModelError(f"{where}: {err}") from None
+        coulomb[i] = vals.get("coulomb", coulomb[i])
+        viscous[i] = vals.get("viscous", viscous[i])
+    chain = dataclasses.replace(chain, joints=tuple(joints))
+    friction = None
+    if any(coulomb) or any(viscous) or fr_table:
+        friction = {"coulomb": tuple(coulomb), "viscous": tuple(viscous), "model": fr_table.get("model", "sign")}
+        if "width" in fr_table:
+            friction["width"] = fr_table["width"]
+    name = chain.name if name is None else name
+    params = {"robot_file": tag, "urdf": str(path), "root": data.get("root"), "tip": data.get("tip"),
+              "label": data.get("label", name), "joints": chain.joint_types, "joint_names": tuple(names),
+              "gravity": gravity, "armature": tuple(j.armature for j in joints)}
+    return {"name": name, "label": data.get("label", name), "description": data.get("description", ""),
+            "chain": chain, "friction": friction, "limits": {}, "parameters": params, "dh": None}
 
 
 def load_robot_file(path, *, name: str | None = None) -> "_robot.RobotModel":
