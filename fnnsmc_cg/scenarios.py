@@ -669,10 +669,12 @@ def _robot_key(spec, base_dir):
         if not is_robot_file(spec["file"]):
             raise ConfigError(f"robot.file: expected a path to a robot file, got {_show(spec['file'])}")
         path = Path(spec["file"]) if base_dir is None else Path(base_dir) / spec["file"]
-        return RobotSpec(str(path), spec.get("root"), spec.get("tip"))
+        return RobotSpec(str(path.resolve()), spec.get("root"), spec.get("tip"))
     if not isinstance(spec, str) or not spec:
         raise ConfigError(f"robot: expected a robot name, a .toml/.urdf path or a table {{file, root, tip}}, "
                           f"got {_show(spec)}")
+    if spec not in ROBOTS and is_robot_file(spec):      # a file: its absolute path, from base_dir
+        return RobotSpec(str((Path(spec) if base_dir is None else Path(base_dir) / spec).resolve()))
     return spec
 
 
@@ -1106,8 +1108,6 @@ def _robot_entry(data: Mapping, n: int, base_dir, q0: tuple = ()) -> tuple:
         if not lo <= q <= hi:
             raise ConfigError(f"q0[{i}]: expected a position within the joint limits [{lo:g}, {hi:g}] of the robot "
                               f"{arm.name!r}, got {q:g}")
-    if isinstance(spec, str) and is_robot_file(spec):  # a file: kept as its absolute path
-        spec = str((Path(spec) if base_dir is None else Path(base_dir) / spec).resolve())
     return canonical_robot(spec), tool_mass, tool_com
 
 
