@@ -63,10 +63,10 @@ def run(args) -> int:
     results = checks.run_checks(robot, args.samples)
     if Ts is not None:
         results.append(rk4_result(resolve_robot(robot), Ts))
-    print(joints_line(resolve_robot(robot)))
     if args.json:  # before the table: a failed write leaves stdout empty
         with names_file(args.json):
             checks.write_json(results, args.json)
+    print(joints_line(resolve_robot(robot)))
     print(checks.format_table(results))
     return 0
 

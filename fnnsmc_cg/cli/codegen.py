@@ -82,6 +82,7 @@ def run(args) -> int:
         if Ts is not None or str(args.n_sub) != "auto":
             raise ConfigError(f"{'--Ts' if Ts is not None else '--n-sub'}: goes with --preset or --robot (the "
                               "checked-in set is written with the presets' own)")
+        print(joints_line(export.get_scenario(export.BUNDLE_SCENARIO).plant()))
         paths = export.regenerate(args.out)
         print(f"wrote {len(paths)} files of the bundles "
               + ", ".join(f"{p}/{q}" for p, q in export.CHECKED_IN) + f" to {args.out}")

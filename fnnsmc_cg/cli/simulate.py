@@ -50,6 +50,15 @@ def _disturbance_windows(scenario: Scenario) -> list:
     return [(s, None) for s in starts]
 
 
+def _joint_of(signal: str, plant) -> str:
+    """``", joint 1 (shoulder)"`` for the signal ``e[0]`` (signals keep the vector index, joints count from 1)."""
+    import re
+    from fnnsmc_cg.robot_formats import joint_labels
+    m = re.fullmatch(r"[A-Za-z_]+\[(\d+)\]", str(signal))
+    labels = joint_labels(plant)
+    return f", joint {labels[int(m.group(1))]}" if m and int(m.group(1)) < len(labels) else ""
+
+
 def add_arguments(s) -> None:
     """Declare the options of ``fnnsmc-cg simulate`` on the argparse parser ``s``."""
     s.add_argument("--controller", required=True, help=CONTROLLERS.help())
@@ -130,8 +139,8 @@ def run(args) -> int:
         print(f"after t = {w[0]:g} s: rms_error " + ", ".join(f"{v:.6g}" for v in m.rms_error)
               + "; max_error " + ", ".join(f"{v:.6g}" for v in m.max_error))
     if res.diverged is not None:
-        print(f"DIVERGED at t = {res.diverged['t']:g} s ({res.diverged['reason']}: {res.diverged['signal']}); "
-              "the metrics count the rest of the run as unbounded")
+        print(f"DIVERGED at t = {res.diverged['t']:g} s ({res.diverged['reason']}: {res.diverged['signal']}"
+              f"{_joint_of(res.diverged['signal'], plant)}); the metrics count the rest of the run as unbounded")
     if args.json:
         doc = {"controller": args.controller, "controller_name": res.controller, "scenario": res.scenario,
                "robot": sc.robot_name,
