@@ -1217,7 +1217,7 @@ def _with_robot(sc: Scenario, spec) -> Scenario:
     arm = resolve_robot(spec)
     if sc.robot is not None:
         own = sc.robot if isinstance(sc.robot, robot.RobotModel) else resolve_robot(sc.robot)
-        if own.name != arm.name:
+        if own.name != arm.name or own.n != arm.n:    # (a URDF's chains to two tips share the model name)
             raise ConfigError(f"robot: the scenario {sc.name!r} names the robot {own.name!r}; --robot gave {arm.name!r}")
         return sc
     if arm.n != sc.n:

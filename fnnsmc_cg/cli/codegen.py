@@ -47,8 +47,11 @@ def run(args) -> int:
     Parameters
     ----------
     args : argparse.Namespace
-        The parsed ``codegen`` arguments: ``preset`` (str or None), ``precision`` (str or None)
-        and ``out`` (output directory).
+        The parsed ``codegen`` arguments: ``preset`` (str or None), ``precision`` (str or None),
+        ``out`` (output directory), ``robot``/``root``/``tip``, ``controller``, ``scenario``, ``Ts``
+        (the bundle's default run-time parameter Ts, :func:`fnnsmc_cg.export.with_sample_time`) and
+        ``n_sub`` (``main.c``'s plant sub-steps; ``auto`` picks them for the plant; ``--Ts`` and a
+        given ``--n-sub`` only with ``--preset`` or ``--robot``).
 
     Returns
     -------

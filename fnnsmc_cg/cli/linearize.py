@@ -42,7 +42,8 @@ def run(args) -> int:
 
     ``args``: ``controller`` (pid | fnnsmc), ``robot`` (None: the paper arm; else
     :func:`fnnsmc_cg.robot_formats.resolve_robot`, with the controller's default gains from the model),
-    ``Ts`` (None: 1 ms), ``gain`` (list of ``NAME=VALUE`` or None, :func:`fnnsmc_cg.linearize.parse_gains`),
+    ``root``/``tip`` (a URDF's chain), ``Ts`` (None: the controller's own, 1 ms; else its run-time
+    parameter Ts with the same gains, :func:`fnnsmc_cg.export.with_sample_time`), ``gain`` (list of ``NAME=VALUE`` or None, :func:`fnnsmc_cg.linearize.parse_gains`),
     ``scenario`` (None: ``disturbance`` on the paper arm, ``sine`` on another; its switched-on
     sinusoid is the predicted disturbance, its reference the along-trajectory analysis), ``at``
     ("q1,q2,..." or None), ``friction`` (smooth | none), ``discrete`` (bool), ``json`` (path or

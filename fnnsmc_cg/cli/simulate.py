@@ -10,7 +10,7 @@ from symbolic.jsonable import write_json
 
 from fnnsmc_cg import cli as common
 from fnnsmc_cg.cli import robot_help
-from fnnsmc_cg.robot_formats import joints_line
+from fnnsmc_cg.robot_formats import joint_labels, joints_line
 from fnnsmc_cg.presets import CONTROLLERS, controller_for
 from fnnsmc_cg.scenarios import SCENARIOS, Scenario, get_scenario
 from fnnsmc_cg.sim import simulate as simulation
@@ -53,7 +53,6 @@ def _disturbance_windows(scenario: Scenario) -> list:
 def _joint_of(signal: str, plant) -> str:
     """``", joint 1 (shoulder)"`` for the signal ``e[0]`` (signals keep the vector index, joints count from 1)."""
     import re
-    from fnnsmc_cg.robot_formats import joint_labels
     m = re.fullmatch(r"[A-Za-z_]+\[(\d+)\]", str(signal))
     labels = joint_labels(plant)
     return f", joint {labels[int(m.group(1))]}" if m and int(m.group(1)) < len(labels) else ""
@@ -85,8 +84,12 @@ def run(args) -> int:
     :func:`fnnsmc_cg.robot_formats.resolve_robot`: the controller gets default gains from that model,
     :func:`fnnsmc_cg.presets.controller_for`),
     ``backend`` (c, vm, numpy), ``duration`` (s or None), ``json``, ``csv``, ``plot`` (paths or None),
-    ``no_log`` (metrics only).
-    The JSON holds ``controller``, ``scenario``, ``backend`` (the one that ran), ``Ts``, ``n_sub``,
+    ``no_log`` (metrics only), ``root``/``tip`` (a URDF's chain, :func:`fnnsmc_cg.cli.robot_option`),
+    ``Ts`` (the controller's run-time parameter, :func:`fnnsmc_cg.cli.sample_params`: nothing rebuilt),
+    ``n_sub`` (``auto`` or N, :func:`fnnsmc_cg.cli.n_sub_option`).  Stdout starts with the joints
+    line (:func:`fnnsmc_cg.robot_formats.joints_line`) and, for ``auto``, the ``n_sub`` chosen.
+    The JSON holds ``controller``, ``scenario``, ``robot``, ``joint_labels`` (``"1 (name)"``, numbered
+    from 1 like the table's columns), ``backend`` (the one that ran), ``Ts``, ``n_sub``,
     ``duration``, ``samples``, ``diverged`` (None, or ``{"t", "reason", "signal"}``), ``logged``,
     ``metrics`` (metric name -> per-joint list), ``metric_settings`` and
     ``windows`` (metrics after each disturbance switch-on time, e.g. 3 s).
@@ -143,7 +146,7 @@ def run(args) -> int:
               f"{_joint_of(res.diverged['signal'], plant)}); the metrics count the rest of the run as unbounded")
     if args.json:
         doc = {"controller": args.controller, "controller_name": res.controller, "scenario": res.scenario,
-               "robot": sc.robot_name,
+               "robot": sc.robot_name, "joint_labels": list(joint_labels(plant)),
                "backend": res.backend, "Ts": res.Ts, "n_sub": res.n_sub, "duration": res.duration,
                "samples": int(res.n_samples), "diverged": res.diverged, "logged": res.logged,
                "metrics": met.to_dict(), "metric_settings": met.settings(),

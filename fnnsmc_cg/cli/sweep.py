@@ -50,7 +50,10 @@ def run(args) -> int:
     args : argparse.Namespace
         ``controller`` (list), ``robot``, ``scenario``, ``runs``, ``payload``, ``friction_scale``,
         ``disturbance_scale`` (``LO:HI`` strings), ``q0_spread``, ``seed``, ``duration``, ``workers``,
-        ``executor``, ``scheduler``, ``out``, ``no_plot``.
+        ``executor``, ``scheduler``, ``out``, ``no_plot``, ``root``/``tip`` (a URDF's chain), ``Ts`` (the
+        controllers' run-time parameter), ``n_sub`` (``auto``: chosen for the scenario's nominal plant
+        and printed; the payload and friction draws move the plant's modes little against the 20 %
+        margin).
 
     Returns
     -------
