@@ -96,7 +96,9 @@ def test_simulate_Ts_is_the_run_time_parameter(capsys, tmp_path):
 
 
 @pytest.mark.parametrize("value", ["0", "-0.001", "nan", "inf", "0.2"])
-@pytest.mark.parametrize("command", [["simulate", "--controller", "pid"], ["linearize"], ["check"],
+@pytest.mark.parametrize("command", [["simulate", "--controller", "pid"],
+                                     pytest.param(["linearize"], marks=pytest.mark.slow),  # imports python-control
+                                     ["check"],
                                      ["codegen", "--preset", "pid", "--out", "OUT"],
                                      ["sweep", "--controller", "pid", "--runs", "1", "--out", "OUT"]])
 def test_bad_Ts_is_one_line_exit_2(capsys, tmp_path, command, value):
@@ -129,6 +131,7 @@ def test_codegen_Ts_and_n_sub_in_the_bundle(capsys, tmp_path):
     assert rc == 2 and "--Ts: goes with --preset or --robot" in capsys.readouterr().err
 
 
+@pytest.mark.slow   # imports python-control
 def test_linearize_Ts_keeps_the_gains(capsys, tmp_path):
     out_json = tmp_path / "l.json"
     assert main(["linearize", "--controller", "pid", "--discrete", "--Ts", "0.0012", "--json", str(out_json)]) == 0

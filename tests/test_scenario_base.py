@@ -28,6 +28,7 @@ def test_every_shipped_scenario_round_trips(tmp_path, name):
     assert _round_trip(tmp_path, sc) == sc
 
 
+@pytest.mark.slow   # builds the UR5 and Panda models (about 2 s)
 @pytest.mark.parametrize("spec", ["ur5", str(DATA / "ur5.urdf"), RobotSpec(str(DATA / "panda.urdf"), tip="panda_hand"),
                                   RobotSpec(str(DATA / "ur5.urdf"), root="upper_arm_link")])
 def test_robot_scenarios_round_trip(tmp_path, spec):
@@ -109,3 +110,35 @@ def test_base_cli(tmp_path, capsys):
     f = _write(tmp_path, 'base = "nominal"\nduration = 0.05\n')
     assert main(["simulate", "--controller", "pid", "--scenario", str(f)]) == 0
     assert "in case on paper_arm: backend" in capsys.readouterr().out
+
+
+# -- fuzz: a bad base or robot table always names its key -------------------------------------------
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+FUZZ = settings(derandomize=True, database=None, deadline=None, max_examples=40,
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+JUNK = st.one_of(st.integers(-5, 5), st.floats(allow_nan=False), st.booleans(), st.lists(st.integers(0, 3), max_size=2),
+                 st.text(alphabet="abc./_", max_size=6).filter(lambda t: t not in SCENARIO_NAMES),
+                 st.dictionaries(st.sampled_from(["x", "file"]), st.integers(0, 3), max_size=2))
+
+
+@FUZZ
+@given(value=JUNK)
+def test_fuzzed_base_names_base(tmp_path, value):
+    from fnnsmc_cg.scenarios import scenario_from_dict
+    with pytest.raises(ConfigError) as err:
+        scenario_from_dict({"base": value}, base_dir=tmp_path)
+    assert str(err.value).startswith("base: "), str(err.value)
+
+
+@FUZZ
+@given(key=st.sampled_from(["file", "root", "tip", "other"]), value=JUNK)
+def test_fuzzed_robot_table_names_the_key(tmp_path, key, value):
+    from fnnsmc_cg.scenarios import scenario_from_dict
+    table = {"file": str(DATA / "ur5.urdf")} | {key: value}
+    with pytest.raises((ConfigError, __import__("symbolic.errors", fromlist=["ModelError"]).ModelError)) as err:
+        scenario_from_dict({"base": "sine", "robot": table}, base_dir=tmp_path)
+    msg = str(err.value)
+    assert msg.startswith((f"robot.{key}", f"base: {key}:", f"{key}:")), msg
