@@ -142,3 +142,14 @@ def test_fuzzed_robot_table_names_the_key(tmp_path, key, value):
         scenario_from_dict({"base": "sine", "robot": table}, base_dir=tmp_path)
     msg = str(err.value)
     assert msg.startswith((f"robot.{key}", f"base: {key}:", f"{key}:")), msg
+
+
+@pytest.mark.slow   # two UR5 builds
+def test_two_chains_of_one_urdf_are_different_robots(tmp_path):
+    pytest.importorskip("yourdfpy", reason="the URDF parser is an optional extra")
+    f = _write(tmp_path, f'base = "sine"\nrobot = "{DATA / "ur5.urdf"}"\n')
+    sub = RobotSpec(str(DATA / "ur5.urdf"), root="upper_arm_link")
+    from fnnsmc_cg.robot_formats import resolve_robot
+    assert resolve_robot(sub).name == resolve_robot(DATA / "ur5.urdf").name      # one name, two chains
+    with pytest.raises(ConfigError, match="^robot: the scenario 'case' names the robot"):
+        get_scenario(f, robot=sub)
