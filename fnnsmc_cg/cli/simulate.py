@@ -8,7 +8,9 @@ import time
 from symbolic.errors import ConfigError, check_duration
 from symbolic.jsonable import write_json
 
+from fnnsmc_cg import cli as common
 from fnnsmc_cg.cli import robot_help
+from fnnsmc_cg.robot_formats import joint_labels, joints_line
 from fnnsmc_cg.presets import CONTROLLERS, controller_for
 from fnnsmc_cg.scenarios import SCENARIOS, Scenario, get_scenario
 from fnnsmc_cg.sim import simulate as simulation
@@ -48,16 +50,27 @@ def _disturbance_windows(scenario: Scenario) -> list:
     return [(s, None) for s in starts]
 
 
+def _joint_of(signal: str, plant) -> str:
+    """``", joint 1 (shoulder)"`` for the signal ``e[0]`` (signals keep the vector index, joints count from 1)."""
+    import re
+    m = re.fullmatch(r"[A-Za-z_]+\[(\d+)\]", str(signal))
+    labels = joint_labels(plant)
+    return f", joint {labels[int(m.group(1))]}" if m and int(m.group(1)) < len(labels) else ""
+
+
 def add_arguments(s) -> None:
     """Declare the options of ``fnnsmc-cg simulate`` on the argparse parser ``s``."""
     s.add_argument("--controller", required=True, help=CONTROLLERS.help())
     s.add_argument("--scenario", default=None,
                    help=f"{SCENARIOS.help()}, or a TOML file (default: nominal; sine with --robot)")
     s.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: the scenario's arm)")
+    common.add_robot_options(s)
+    common.add_Ts_option(s)
+    common.add_n_sub_option(s)
     s.add_argument("--backend", choices=("c", "vm", "numpy"), default="c")
     s.add_argument("--plant", choices=("toolkit", "mujoco"), default="toolkit",
                    help="the simulated arm: the toolkit's own model, or the same arm in MuJoCo closed by the "
-                        "controller step of --backend (c or vm; optional extra fnnsmc-cg[mujoco])")
+                        "controller step of --backend (c or vm; optional extra: pip install 'mujoco>=3.3')")
     s.add_argument("--duration", type=float, default=None, help="seconds (default: the scenario's)")
     s.add_argument("--json", metavar="FILE")
     s.add_argument("--csv", metavar="FILE")
@@ -74,8 +87,13 @@ def run(args) -> int:
     :func:`fnnsmc_cg.robot_formats.resolve_robot`: the controller gets default gains from that model,
     :func:`fnnsmc_cg.presets.controller_for`),
     ``backend`` (c, vm, numpy), ``duration`` (s or None), ``json``, ``csv``, ``plot`` (paths or None),
-    ``no_log`` (metrics only), ``plant`` (``toolkit`` or ``mujoco``: :func:`fnnsmc_cg.sim.mujoco_plant.simulate`).
-    The JSON holds ``controller``, ``scenario``, ``backend`` (the one that ran), ``plant``, ``Ts``, ``n_sub``,
+    ``no_log`` (metrics only), ``root``/``tip`` (a URDF's chain, :func:`fnnsmc_cg.cli.robot_option`),
+    ``Ts`` (the controller's run-time parameter, :func:`fnnsmc_cg.cli.sample_params`: nothing rebuilt),
+    ``n_sub`` (``auto`` or N, :func:`fnnsmc_cg.cli.n_sub_option`), ``plant`` (``toolkit`` or ``mujoco``:
+    :func:`fnnsmc_cg.sim.mujoco_plant.simulate`).  Stdout starts with the joints
+    line (:func:`fnnsmc_cg.robot_formats.joints_line`) and, for ``auto``, the ``n_sub`` chosen.
+    The JSON holds ``controller``, ``scenario``, ``robot``, ``joint_labels`` (``"1 (name)"``, numbered
+    from 1 like the table's columns), ``backend`` (the one that ran), ``plant``, ``Ts``, ``n_sub``,
     ``duration``, ``samples``, ``diverged`` (None, or ``{"t", "reason", "signal"}``), ``logged``,
     ``metrics`` (metric name -> per-joint list), ``metric_settings`` and
     ``windows`` (metrics after each disturbance switch-on time, e.g. 3 s).
@@ -104,22 +122,27 @@ def run(args) -> int:
     if no_log and (args.csv or args.plot):
         raise ConfigError(f"--no-log: records nothing, so it cannot write {'--csv' if args.csv else '--plot'}; "
                           "drop one of them")
-    plant = getattr(args, "plant", "toolkit")
-    if plant == "mujoco":
+    plant_kind = getattr(args, "plant", "toolkit")
+    if plant_kind == "mujoco":
         from fnnsmc_cg.sim import mujoco_plant  # MuJoCo (optional extra): only for --plant mujoco
         mujoco_plant.import_mujoco()
         if args.backend == "numpy":
             raise ConfigError("--plant mujoco: closes the loop with the controller step of --backend c or vm, "
                               "not numpy")
-    robot = getattr(args, "robot", None)
+    robot = common.robot_option(args)
+    Ts = common.Ts_option(args)
     scenario = args.scenario or ("nominal" if robot is None else "sine")
     sc = get_scenario(scenario, robot=robot)
     ctrl = controller_for(args.controller, robot if robot is not None else sc.robot)
+    params = common.sample_params(ctrl, Ts)
+    plant = sc.plant()
+    print(joints_line(plant))
+    n_sub = common.n_sub_option(args, plant, ctrl.Ts if Ts is None else Ts, command="simulate")
     duration = sc.duration if args.duration is None else args.duration
     wins = [w for w in _disturbance_windows(sc) if w[0] < duration]
-    sim = simulation.simulate if plant != "mujoco" else mujoco_plant.simulate
+    sim = simulation.simulate if plant_kind != "mujoco" else mujoco_plant.simulate
     res = sim(ctrl, sc, backend=args.backend, duration=args.duration, progress=ProgressLine(),
-              log=not no_log, windows=wins if no_log else ())
+              log=not no_log, windows=wins if no_log else (), n_sub=n_sub, params=params)
     met = compute_metrics(res)
     windows = [(w, compute_metrics(res, window=w)) for w in wins if res.logged is False or w[0] < res.duration]
     print(f"{args.controller} ({res.controller}) in {res.scenario} on {sc.robot_name}: backend {res.backend}, "
@@ -131,12 +154,12 @@ def run(args) -> int:
         print(f"after t = {w[0]:g} s: rms_error " + ", ".join(f"{v:.6g}" for v in m.rms_error)
               + "; max_error " + ", ".join(f"{v:.6g}" for v in m.max_error))
     if res.diverged is not None:
-        print(f"DIVERGED at t = {res.diverged['t']:g} s ({res.diverged['reason']}: {res.diverged['signal']}); "
-              "the metrics count the rest of the run as unbounded")
+        print(f"DIVERGED at t = {res.diverged['t']:g} s ({res.diverged['reason']}: {res.diverged['signal']}"
+              f"{_joint_of(res.diverged['signal'], plant)}); the metrics count the rest of the run as unbounded")
     if args.json:
         doc = {"controller": args.controller, "controller_name": res.controller, "scenario": res.scenario,
-               "robot": sc.robot_name,
-               "backend": res.backend, "plant": plant, "Ts": res.Ts, "n_sub": res.n_sub, "duration": res.duration,
+               "robot": sc.robot_name, "joint_labels": list(joint_labels(plant)),
+               "backend": res.backend, "plant": plant_kind, "Ts": res.Ts, "n_sub": res.n_sub, "duration": res.duration,
                "samples": int(res.n_samples), "diverged": res.diverged, "logged": res.logged,
                "metrics": met.to_dict(), "metric_settings": met.settings(),
                "windows": [{"window": [w[0], w[1]], "metrics": m.to_dict()} for w, m in windows]}

@@ -131,6 +131,11 @@ class SweepSpec:
     plant : {"toolkit", "mujoco"}
         The simulated arm: the toolkit's compiled closed loop, or the same arm in MuJoCo closed by the
         compiled controller step, run by run (:class:`fnnsmc_cg.sim.mujoco_plant.MujocoRollout`).
+    Ts : float or None
+        The controllers' sample time [s], their run-time parameter ``Ts``
+        (:func:`fnnsmc_cg.export.with_sample_time`; None: their own).
+    n_sub : int or None
+        RK4 sub-steps of the plant per sample (None: :data:`~fnnsmc_cg.sim.simulate.DEFAULT_N_SUB`).
     """
 
     controllers: tuple
@@ -144,6 +149,8 @@ class SweepSpec:
     seed: int = 0
     duration: float | None = None
     plant: str = "toolkit"
+    Ts: float | None = None
+    n_sub: int | None = None
 
     def __post_init__(self):
         if isinstance(self.controllers, str):
@@ -163,6 +170,10 @@ class SweepSpec:
         if self.duration is not None and (not math.isfinite(self.duration) or self.duration <= 0):
             raise ConfigError(f"duration: expected a number > 0 [s], got {self.duration!r}")
         check_choice("plant", self.plant, PLANTS, ConfigError)
+        if self.Ts is not None and (not math.isfinite(self.Ts) or self.Ts <= 0):
+            raise ConfigError(f"Ts: expected a number > 0 [s], got {self.Ts!r}")
+        if self.n_sub is not None:
+            check_int("n_sub", self.n_sub, 1, ConfigError)
 
     @property
     def scenario_name(self) -> str:
@@ -219,15 +230,18 @@ def rollout_for(controller: str, spec: SweepSpec) -> BatchRollout:
     from fnnsmc_cg.presets import CONTROLLERS
 
     # keyed by the registry entry too: a name registered again with another builder is built again
-    key = (controller, CONTROLLERS.get(controller), spec.robot, spec.scenario_name, spec.duration, spec.plant)
+    key = (controller, CONTROLLERS.get(controller), spec.robot, spec.scenario_name, spec.duration, spec.plant, spec.Ts,
+           spec.n_sub)
     if key not in _ROLLOUTS:
+        from fnnsmc_cg.export import with_sample_time
+
         sc = get_scenario(spec.scenario_name, robot=spec.robot)
         ctrl = controller_for(controller, spec.robot if spec.robot is not None else sc.robot)
         if spec.plant == "mujoco":
             from fnnsmc_cg.sim.mujoco_plant import MujocoRollout  # MuJoCo (optional extra): only for that plant
-            _ROLLOUTS[key] = MujocoRollout(ctrl, sc, duration=spec.duration)
+            _ROLLOUTS[key] = MujocoRollout(with_sample_time(ctrl, spec.Ts), sc, duration=spec.duration, n_sub=spec.n_sub)
         else:
-            _ROLLOUTS[key] = BatchRollout(ctrl, sc, duration=spec.duration)
+            _ROLLOUTS[key] = BatchRollout(with_sample_time(ctrl, spec.Ts), sc, duration=spec.duration, n_sub=spec.n_sub)
     return _ROLLOUTS[key]
 
 
