@@ -59,7 +59,9 @@ def _paper_lyapunov(samples):
 
     from fnnsmc_cg.presets import paper_fnnsmc_gains
 
-    return lyapunov_checks(LyapunovBounds.from_gains(paper_fnnsmc_gains()), samples=samples)
+    # the proof under its hypothesis Ks = d_e + xi_0; the paper's own Ks = 0.09 is printed_eq:Ks_bound (fails)
+    return lyapunov_checks(LyapunovBounds.from_gains(paper_fnnsmc_gains(), switching_gain=None, phi=None),
+                           samples=samples)
 
 
 def _paper_lyapunov_full(samples):
@@ -71,7 +73,9 @@ def _paper_lyapunov_full(samples):
     from fnnsmc_cg.presets import paper_fnnsmc_gains
 
     gains = paper_fnnsmc_gains()
-    return lyapunov_full_checks(LyapunovBounds.from_gains(gains), samples=samples, gains=gains)
+    # as _paper_lyapunov: the proof under Ks = d_e + xi_0; `check --controller fnnsmc` takes the gains' own Ks
+    return lyapunov_full_checks(LyapunovBounds.from_gains(gains, switching_gain=None, phi=None), samples=samples,
+                                gains=gains)
 
 
 #: model name -> result providers ``(samples) -> list[CheckResult]`` run after P1-P3.

@@ -405,7 +405,7 @@ def test_final_claims_with_the_paper_preset(sym):
     """The paper preset's numbers (alpha_w = 100, ...): the printed sign still fails, the corrected holds."""
     with pytest.raises(ConfigError, match="gains: expected a symbolic.control.fnnsmc.FNNSMCGains, got dict"):
         L.LyapunovBounds.from_gains({"alpha_w": 1.0})
-    b = L.LyapunovBounds.from_gains(paper_fnnsmc_gains())
+    b = L.LyapunovBounds.from_gains(paper_fnnsmc_gains(), switching_gain=None)   # the theorem's Ks = d_e + xi_0
     assert b.alpha_w == paper_fnnsmc_gains().alpha_w
     p = L.check_final_claim("printed", b, samples=300, sym=sym)
     m = margin_numpy(p.counterexample, b, "printed")
@@ -414,6 +414,13 @@ def test_final_claims_with_the_paper_preset(sym):
     np.testing.assert_allclose(m, 2 * b.gamma * b.eta * b.s_max, rtol=1e-6)
     c = L.check_final_claim("corrected", b, samples=300, sym=sym)
     assert c.holds
+    # the gains' own Ks = 0.09 < d_e + xi_0 = 0.807: the claim is not proved, the search finds a counterexample
+    own = L.LyapunovBounds.from_gains(paper_fnnsmc_gains())
+    assert own.Ks == (0.09, 0.09) and not own.Ks_condition
+    c = L.check_final_claim("corrected", own, samples=300, sym=sym)
+    assert not c.holds and c.method == "sampled"
+    m = margin_numpy(c.counterexample, own, "corrected")
+    assert m > L.CEX_MARGIN
 
 
 @pytest.mark.slow

@@ -186,8 +186,11 @@ def test_laws_are_the_controllers_update():
 # the gain condition and the final claims: scalar and vector gains
 
 def test_gain_condition_scalar_and_vector():
-    scalar = L.check_gain_condition(L.LyapunovBounds.from_gains(paper_fnnsmc_gains()))
-    assert scalar.holds and scalar.counterexample is None
+    scalar = L.check_gain_condition(L.LyapunovBounds.from_gains(paper_fnnsmc_gains(), switching_gain=None))
+    assert scalar.holds and scalar.counterexample is None and "Ks_min" not in scalar.figures
+    own = L.check_gain_condition(L.LyapunovBounds.from_gains(paper_fnnsmc_gains()))   # the gains' Ks = 0.09
+    assert not own.holds and own.figures["Ks_min"] == 0.09 and own.counterexample["Ks"] == [0.09, 0.09]
+    assert "(27) fails" in own.detail
     np.testing.assert_allclose(scalar.figures["k_min"], scalar.figures["gamma_max_eta"], rtol=1e-15)
     vec = L.check_gain_condition(L.LyapunovBounds(**VECTOR))
     assert not vec.holds and vec.counterexample["gamma"] == [0.3, 0.1]
@@ -213,7 +216,7 @@ def test_short_search_finds_the_vector_gain_counterexample(jsym):
 @pytest.mark.slow
 def test_final_claims_scalar_and_vector(jsym):
     """The scalar paper preset and per-joint gains meeting the condition hold; k_r = gamma_j eta fails."""
-    paper = L.LyapunovBounds.from_gains(paper_fnnsmc_gains())
+    paper = L.LyapunovBounds.from_gains(paper_fnnsmc_gains(), switching_gain=None)
     c = L.check_full_final_claim("corrected", paper, samples=300, jsym=jsym)
     assert c.holds and c.method == "exact" and c.figures["chain_identity_exact"]
     b = L.LyapunovBounds(**VECTOR)

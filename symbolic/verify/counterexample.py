@@ -84,10 +84,17 @@ class LyapunovBounds:
     robust_gain : None, float or tuple of float, shape (n,)
         The gain ``k_r`` of ``s/||s||`` in (20) [N m], >= 0; None (default): ``gamma eta`` (eq. 20,
         per joint when ``gamma`` is), the only value the paper's chain takes.
+    switching_gain : None, float or tuple of float, shape (n,)
+        The switching gain ``Ks`` of (20) under test [N m], >= 0 (one number or one per joint).
+        None (default): the theorem's hypothesis ``Ks = d_e + xi_0`` (the paper's definition below
+        (20)): the chain is then checked *as a proof* under its hypothesis, and whether given gains
+        meet it is a check of its own (``printed_eq:Ks_bound``).  :meth:`from_gains` gives the
+        gains' own ``Ks``, so that a ``Ks`` too small makes the final claims fail.
+    phi : None or float
+        Boundary layer of ``sgn = sat(s/phi)`` in (20) [rad/s], > 0; None (default): ``sign(s)``.
 
-    ``Ks = d_e + xi_0`` (the paper's definition below (20)).  The defaults for ``alpha_*``,
-    ``xi_0`` and ``eps`` are assumptions of this check (the paper gives none); the claims are for
-    any positive bounds.
+    The defaults for ``alpha_*``, ``xi_0`` and ``eps`` are assumptions of this check (the paper
+    gives none); the claims are for any positive bounds.
     """
 
     alpha_w: float = 2.0
@@ -106,6 +113,8 @@ class LyapunovBounds:
     hat_factor: float = 2.0
     qdot_max: float = 2.0
     robust_gain: object = None
+    switching_gain: object = None
+    phi: object = None
 
     def __post_init__(self):
         for name in ("alpha_w", "alpha_delta", "alpha_rho", "eps", "s_max", "hat_factor", "qdot_max"):
@@ -139,6 +148,20 @@ class LyapunovBounds:
             else:
                 raise ConfigError(f"{name}: expected a scalar or {n} entries (one per joint, n = len(Kp)), "
                                   f"got shape {v.shape}")
+        if self.switching_gain is not None:
+            v = check_nonnegative("switching_gain", self.switching_gain, ConfigError)
+            if v.ndim == 0:
+                object.__setattr__(self, "switching_gain", float(v))
+            elif v.ndim == 1 and v.size == n:
+                object.__setattr__(self, "switching_gain", tuple(map(float, v)))
+            else:
+                raise ConfigError(f"switching_gain: expected a scalar or {n} entries (one per joint, n = len(Kp)), "
+                                  f"got shape {v.shape}")
+        if self.phi is not None:
+            v = check_positive("phi", self.phi, ConfigError)
+            if v.ndim != 0:
+                raise ConfigError(f"phi: expected a scalar, got shape {v.shape}")
+            object.__setattr__(self, "phi", float(v))
 
     @property
     def n(self) -> int:
@@ -146,9 +169,42 @@ class LyapunovBounds:
         return len(self.Kp)
 
     @property
-    def Ks(self) -> float:
-        """``Ks = d_e + xi_0`` [N m]."""
+    def Ks(self):
+        """The switching gain ``Ks`` [N m]: ``switching_gain`` as given, or ``d_e + xi_0`` (the theorem's) when None."""
+        return self.d_e + self.xi_0 if self.switching_gain is None else self.switching_gain
+
+    def switching_gains(self) -> np.ndarray:
+        """``Ks`` per joint [N m] (:attr:`Ks` broadcast).
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,)
+        """
+        return np.broadcast_to(np.asarray(self.Ks, float), (self.n,)).copy()
+
+    @property
+    def Ks_min(self) -> float:
+        """``min_j Ks_j`` [N m]."""
+        return float(np.min(self.switching_gains()))
+
+    @property
+    def Ks_required(self) -> float:
+        """``d_e + xi_0`` [N m]: what (26)-(27) need of every ``Ks_j``."""
         return self.d_e + self.xi_0
+
+    @property
+    def Ks_condition(self) -> bool:
+        """``min(Ks) >= d_e + xi_0`` (always true for ``switching_gain=None``, the theorem's ``Ks``)."""
+        return self.switching_gain is None or self.Ks_min >= self.Ks_required * (1 - 1e-12)
+
+    @property
+    def boundary_layer_allowance(self) -> float:
+        """``sum_j Ks_j phi/4`` [W per rad/s of s]: what ``sat(s/phi)`` in place of ``sign(s)`` may add to Vdot.
+
+        ``|s| - s sat(s/phi) = (|s| - phi/2)^2/phi - phi/4 + ... <= phi/4`` (for ``|s| < phi`` it is
+        ``|s| - s^2/phi = phi/4 - (|s| - phi/2)^2/phi``; zero beyond); 0 with ``sign``.
+        """
+        return 0.0 if self.phi is None else float(np.sum(self.switching_gains())) * self.phi / 4.0
 
     @property
     def eta(self) -> float:
@@ -162,8 +218,11 @@ class LyapunovBounds:
         These are what the paper's chain (one ``gamma``, ``Theta``'s multiple of the identity and
         ``k_r = gamma eta``) cannot take.
         """
-        return [k for k in JOINT_FIELDS if isinstance(getattr(self, k), tuple)
-                or (k == "robust_gain" and self.robust_gain is not None)]
+        out = [k for k in JOINT_FIELDS if isinstance(getattr(self, k), tuple)
+               or (k == "robust_gain" and self.robust_gain is not None)]
+        if isinstance(self.switching_gain, tuple) and len(set(self.switching_gain)) > 1:
+            out.append("switching_gain")
+        return out
 
     def joint_vector(self, name: str) -> np.ndarray:
         """A field of :data:`JOINT_FIELDS` as one value per joint (``robust_gain``: :meth:`robust_gains`).
@@ -246,10 +305,13 @@ class LyapunovBounds:
     def from_gains(cls, gains, d_e: float | None = None, xi_0: float = 0.1, **overrides) -> "LyapunovBounds":
         """The bounds of a :class:`symbolic.control.fnnsmc.FNNSMCGains`.
 
-        ``alpha_*``, ``gamma``, ``Theta_*``, ``robust_gain`` (scalars or per joint), ``Kp``, ``P``
-        and ``eps`` come from ``gains``; ``d_e`` (default: the paper's ``0.5 sqrt 2``) and ``xi_0``
-        are the theorem's bounds (the gains' own ``Ks`` is not used: the theorem takes
-        ``Ks = d_e + xi_0``).
+        ``alpha_*``, ``gamma``, ``Theta_*``, ``robust_gain`` (scalars or per joint), ``Kp``, ``P``,
+        ``eps``, the switching gain ``Ks`` (``switching_gain``) and, for ``sgn="sat"``, ``phi``
+        come from ``gains``: every quantity of the controller under test.  ``d_e`` (default: the
+        paper's ``0.5 sqrt 2``) and ``xi_0`` are the theorem's bounds.  To check the chain as a
+        proof under the theorem's hypothesis ``Ks = d_e + xi_0`` instead (the paper's reproduction
+        does, and reports the paper's own ``Ks`` in ``printed_eq:Ks_bound``), pass
+        ``switching_gain=None`` (and ``phi=None``) explicitly.
 
         Parameters
         ----------
@@ -275,7 +337,8 @@ class LyapunovBounds:
         fields = dict(alpha_w=gains.alpha_w, alpha_delta=gains.alpha_delta, alpha_rho=gains.alpha_rho,
                       gamma=gains.gamma, theta_w=gains.Theta_w, theta_delta=gains.Theta_delta,
                       theta_rho=gains.Theta_rho, Kp=gains.Kp, P=gains.P,
-                      eps=gains.eps, xi_0=xi_0)
+                      eps=gains.eps, xi_0=xi_0, switching_gain=gains.Ks,
+                      phi=gains.phi if gains.sgn == "sat" else None)
         if gains.robust_gain is not None:
             fields["robust_gain"] = gains.robust_gain
         if d_e is not None:
@@ -290,17 +353,18 @@ class LyapunovBounds:
         dict
             Every field (tuples as lists; ``robust_gain`` only when it is given) plus ``"Ks"``.
         """
+        Ks = list(self.Ks) if isinstance(self.Ks, tuple) else self.Ks
         return ({k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()
-                 if not (k == "robust_gain" and v is None)} | {"Ks": self.Ks})
+                 if not (k in ("robust_gain", "switching_gain", "phi") and v is None)} | {"Ks": Ks})
 
     def param_vector(self) -> np.ndarray:
         """The ``p`` input of :func:`vdot_margin_function` (the paper's chain: scalar gains only).
 
         Returns
         -------
-        numpy.ndarray, shape (10 + 2 n,)
+        numpy.ndarray, shape (12 + 2 n,)
             ``[gamma, Theta_w, Theta_delta, Theta_rho, alpha_w, alpha_delta, alpha_rho, d_e, xi_0,
-            Kp (n), P (n), eps]``.
+            Kp (n), P (n), eps, Ks, phi]`` (``phi`` 1 when ``sgn = sign``: unused).
 
         Raises
         ------
@@ -309,21 +373,24 @@ class LyapunovBounds:
         """
         self.require_scalar()
         return np.array([self.gamma, self.theta_w, self.theta_delta, self.theta_rho, self.alpha_w, self.alpha_delta,
-                         self.alpha_rho, self.d_e, self.xi_0, *self.Kp, *self.P, self.eps], float)
+                         self.alpha_rho, self.d_e, self.xi_0, *self.Kp, *self.P, self.eps, self.Ks_min,
+                         1.0 if self.phi is None else self.phi], float)
 
     def joint_param_vector(self) -> np.ndarray:
         """The ``p`` input of :func:`joint_margin_function` (scalars broadcast to every joint).
 
         Returns
         -------
-        numpy.ndarray, shape (6 + 7 n,)
+        numpy.ndarray, shape (7 + 8 n,)
             ``[gamma (n), Theta_w (n), Theta_delta (n), Theta_rho (n), alpha_w, alpha_delta,
-            alpha_rho, d_e, xi_0, Kp (n), P (n), eps, k_r (n)]``.
+            alpha_rho, d_e, xi_0, Kp (n), P (n), eps, k_r (n), Ks (n), phi]`` (``phi`` 1 when
+            ``sgn = sign``: unused).
         """
         jv = self.joint_vector
         return np.concatenate([jv("gamma"), jv("theta_w"), jv("theta_delta"), jv("theta_rho"),
                                [self.alpha_w, self.alpha_delta, self.alpha_rho, self.d_e, self.xi_0],
-                               self.Kp, self.P, [self.eps], self.robust_gains()]).astype(float)
+                               self.Kp, self.P, [self.eps], self.robust_gains(), self.switching_gains(),
+                               [1.0 if self.phi is None else self.phi]]).astype(float)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -358,8 +425,10 @@ def _arm_blocks(sym: LyapunovSymbols, model: RobotModel) -> tuple:
     return z, blk, arm
 
 
-def _common_substitutions(sym: LyapunovSymbols, blk: dict, arm: dict, al: dict, kp, pp, eps, put) -> tuple:
+def _common_substitutions(sym: LyapunovSymbols, blk: dict, arm: dict, al: dict, kp, pp, eps, put, phi=None) -> tuple:
     """``put`` the substitutions shared by both margins (state, norms, arm, ``alpha``, ``Kp``, ``P``, ``sdot``).
+
+    ``sgn`` is ``sign(s)``, or ``sat(s/phi)`` when ``phi`` (a symbol) is given.
 
     Returns ``(||s||, ||s||_eps)``.
     """
@@ -375,7 +444,7 @@ def _common_substitutions(sym: LyapunovSymbols, blk: dict, arm: dict, al: dict, 
         put(sym.hat[k], ca.reshape(blk[f"{k}_hat"], rows, cols))
         put(sym.star[k], ca.reshape(blk[f"{k}_star"], rows, cols))
         put(sym.alpha[k], al[k])
-    put(sym.r, blk["r"])
+    put(sym.r, ca.reshape(blk["r"], *sym.r.shape))
     put(sym.De, blk["De"])
     put(sym.xi, blk["xi"])
     put(sym.s_norm, ns)
@@ -383,7 +452,7 @@ def _common_substitutions(sym: LyapunovSymbols, blk: dict, arm: dict, al: dict, 
     put(sym.s_norm_eps, ne)
     put(sym.s_norm_eps_inv, 1 / ne)
     put(sym.eps, eps)
-    put(sym.sgn, ca.sign(s))
+    put(sym.sgn, ca.sign(s) if phi is None else ca.fmin(1, ca.fmax(-1, s / phi)))
     put(sym.m_vec, ca.vertcat(*[M[i, j] for i in range(n) for j in range(i, n)]))
     put(sym.mdot_vec, ca.vertcat(*[Md[i, j] for i in range(n) for j in range(i, n)]))
     put(sym.C, C)
@@ -413,7 +482,7 @@ def _collector() -> tuple:
 
 
 def vdot_margin_function(variant: str = "corrected", *, model: RobotModel | None = None,
-                         sym: LyapunovSymbols | None = None) -> ca.Function:
+                         sym: LyapunovSymbols | None = None, sat: bool = False) -> ca.Function:
     """``Vdot + s^T Kp s`` of the symbolic derivation as a numeric Function on a real model.
 
     The fresh symbols are replaced by what they stand for: ``||s||``, ``1/||s||`` (or the
@@ -429,14 +498,15 @@ def vdot_margin_function(variant: str = "corrected", *, model: RobotModel | None
         ``sym.n`` joints.
     sym : LyapunovSymbols, optional
         The proof's free symbols (default: a fresh :func:`lyapunov_symbols`).
+    sat : bool
+        ``sgn = sat(s/phi)`` (``phi`` from ``p``) instead of ``sign(s)``.
 
     Returns
     -------
     casadi.Function
         ``lyapunov_<variant>_margin(z, p) -> margin``; ``z`` stacks the blocks ``q, qdot, s, sigma,
         W_hat, W_star, delta_hat, delta_star, rho_hat, rho_star, r, De, xi`` (matrices
-        column-major), ``p = [gamma, Theta_w, Theta_delta, Theta_rho, alpha_w, alpha_delta,
-        alpha_rho, d_e, xi_0, Kp (n), P (n), eps]``.
+        column-major), ``p`` as :meth:`LyapunovBounds.param_vector`.
 
     Raises
     ------
@@ -450,26 +520,27 @@ def vdot_margin_function(variant: str = "corrected", *, model: RobotModel | None
     model = paper_arm() if model is None else check_model("model", model, n=sym.n)
     n = sym.n
     z, blk, arm = _arm_blocks(sym, model)
-    p = ca.SX.sym("p", 10 + 2 * n)
+    p = ca.SX.sym("p", 12 + 2 * n)
     gamma, th = p[0], {"W": p[1], "delta": p[2], "rho": p[3]}
     al = {"W": p[4], "delta": p[5], "rho": p[6]}
-    d_e, xi_0, kp, pp, eps = p[7], p[8], p[9:9 + n], p[9 + n:9 + 2 * n], p[9 + 2 * n]
+    kp, pp, eps = p[9:9 + n], p[9 + n:9 + 2 * n], p[9 + 2 * n]
+    Ks, phi = p[10 + 2 * n], p[11 + 2 * n]
     old, new, put = _collector()
-    _common_substitutions(sym, blk, arm, al, kp, pp, eps, put)
+    _common_substitutions(sym, blk, arm, al, kp, pp, eps, put, phi if sat else None)
     for k in PARAMS:
         put(sym.theta[k], th[k])
         put(sym.theta_inv[k], 1 / th[k])
-    put(sym.Ks, d_e + xi_0)
+    put(sym.Ks, Ks)
     put(sym.gamma, gamma)
     return _margin(f"lyapunov_{variant}_margin", vdot_margin(sym, variant), z, p, old, new)
 
 
 def joint_margin_function(variant: str = "corrected", *, model: RobotModel | None = None,
-                          jsym: JointGainSymbols | None = None) -> ca.Function:
+                          jsym: JointGainSymbols | None = None, sat: bool = False) -> ca.Function:
     """``Vdot + s^T Kp s`` with per-joint gains (:func:`joint_vdot_margin`) as a numeric Function on a real model.
 
     As :func:`vdot_margin_function`, with ``Theta_{x,j}``, ``1/Theta_{x,j}``, ``gamma_j``,
-    ``k_r,j`` from ``p`` and every ``Ks_j = d_e + xi_0`` (the theorem's switching gain).
+    ``k_r,j`` and ``Ks_j`` from ``p`` (:meth:`LyapunovBounds.joint_param_vector`: the gains under test).
 
     Parameters
     ----------
@@ -479,6 +550,8 @@ def joint_margin_function(variant: str = "corrected", *, model: RobotModel | Non
         The arm (default :func:`symbolic.model.robot.paper_arm`) with ``jsym.n`` joints.
     jsym : JointGainSymbols, optional
         The per-joint symbols (default: fresh :func:`joint_gain_symbols`).
+    sat : bool
+        ``sgn = sat(s/phi)`` instead of ``sign(s)``.
 
     Returns
     -------
@@ -499,21 +572,21 @@ def joint_margin_function(variant: str = "corrected", *, model: RobotModel | Non
     model = paper_arm() if model is None else check_model("model", model, n=sym.n)
     n = sym.n
     z, blk, arm = _arm_blocks(sym, model)
-    p = ca.SX.sym("p", 6 + 7 * n)
+    p = ca.SX.sym("p", 7 + 8 * n)
     gamma = p[0:n]
     th = {"W": p[n:2 * n], "delta": p[2 * n:3 * n], "rho": p[3 * n:4 * n]}
     o = 4 * n
     al = {"W": p[o], "delta": p[o + 1], "rho": p[o + 2]}
-    d_e, xi_0 = p[o + 3], p[o + 4]
     kp, pp, eps, k_r = p[o + 5:o + 5 + n], p[o + 5 + n:o + 5 + 2 * n], p[o + 5 + 2 * n], p[o + 6 + 2 * n:o + 6 + 3 * n]
+    Ks, phi = p[o + 6 + 3 * n:o + 6 + 4 * n], p[o + 6 + 4 * n]
     old, new, put = _collector()
-    _common_substitutions(sym, blk, arm, al, kp, pp, eps, put)
+    _common_substitutions(sym, blk, arm, al, kp, pp, eps, put, phi if sat else None)
     for k in PARAMS:
         put(jsym.theta[k], th[k])
         put(jsym.theta_inv[k], 1 / th[k])
     put(jsym.gamma, gamma)
     put(jsym.k_r, k_r)
-    put(jsym.Ks, (d_e + xi_0) * ca.SX.ones(n, 1))
+    put(jsym.Ks, Ks)
     return _margin(f"lyapunov_joint_{variant}_margin", joint_vdot_margin(jsym, variant), z, p, old, new)
 
 
@@ -578,7 +651,10 @@ class _SearchSpace:
         for k in PARAMS:
             self.radius[f"{k}_star"] = al[k]
             self.radius[f"{k}_hat"] = bounds.hat_factor * al[k]
-        self.s_min = bounds.s_max if variant != "eps" else 1e-6 * bounds.s_max
+        # the sphere suffices where the margin is positively homogeneous in s (exact norm, sign);
+        # ||s||_eps and sat(s/phi) are not: search the ball down to 1e-6 s_max
+        self.sphere = variant != "eps" and bounds.phi is None
+        self.s_min = bounds.s_max if self.sphere else 1e-6 * bounds.s_max
         self.box = {"qdot": (-bounds.qdot_max, bounds.qdot_max), "sigma": (-1.0, 1.0), "r": (0.0, 1.0)}
 
     def sample(self, rng: np.random.Generator, count: int) -> np.ndarray:
@@ -593,7 +669,7 @@ class _SearchSpace:
             sl = lay[b]
             Z[sl] = ball(rng, sl.stop - sl.start, count, rad)
         ns = np.linalg.norm(Z[lay["s"]], axis=0)
-        if self.variant != "eps":
+        if self.sphere:
             Z[lay["s"]] *= self.s_min / ns
         else:
             Z[lay["s"]] *= np.maximum(1.0, self.s_min / np.maximum(ns, 1e-300))
@@ -613,7 +689,7 @@ class _SearchSpace:
             x[lay[b]] = project_ball(x[lay[b]], rad)
         sv = x[lay["s"]]
         nsv = math.sqrt(sv.dot(sv))  # = numpy.linalg.norm(sv), without its overhead
-        if nsv < self.s_min or (self.variant != "eps" and nsv != self.s_min):
+        if nsv < self.s_min or (self.sphere and nsv != self.s_min):
             x[lay["s"]] = sv * (self.s_min / nsv) if nsv > 0 else np.r_[self.s_min, np.zeros(self.sym.n - 1)]
         for b, (lo, hi) in self.box.items():
             sl = lay[b]
@@ -706,11 +782,12 @@ def search_counterexample(variant: str, bounds: LyapunovBounds | None = None, sa
         bounds.require_scalar()
     if bounds.n != sym.n:
         raise ConfigError(f"bounds: expected gains for {sym.n} joints (the proof's n), got Kp with {bounds.n}")
+    sat = bounds.phi is not None
     if per_joint:
-        f = joint_margin_function(variant, model=model, jsym=jsym)
+        f = joint_margin_function(variant, model=model, jsym=jsym, sat=sat)
         pvec = bounds.joint_param_vector()
     else:
-        f = vdot_margin_function(variant, model=model, sym=sym)
+        f = vdot_margin_function(variant, model=model, sym=sym, sat=sat)
         pvec = bounds.param_vector()
     space = _SearchSpace(variant, bounds, sym)
     Z = space.sample(np.random.default_rng(seed), samples)

@@ -906,6 +906,8 @@ def check_final_claim(variant: str, bounds: LyapunovBounds | None = None, sample
     res = search_counterexample(variant, bounds, samples, seed=seed, sym=sym)
     figures = common.claim_figures({"chain_identity_exact": chain_ok, "remainder": rem_desc},
                                    _chain_terms(sym, variant), res, bounds, sym)
+    if variant != "printed" and (not bounds.Ks_condition or bounds.phi is not None):
+        return _undecided_claim(name, variant, chain_ok, res, bounds, figures)
     if variant == "corrected":
         ok = chain_ok and res.max_margin <= CEX_MARGIN
         detail = ("With tau_s = +gamma eta s/||s|| + Ks sgn(s): Vdot + s^T Kp s = 1/2 s^T (Mdot - 2C) s "
@@ -941,6 +943,32 @@ def check_final_claim(variant: str, bounds: LyapunovBounds | None = None, sample
                    "at the point in counterexample.")
     else:
         detail += f"The search found no margin above {CEX_MARGIN} (max {res.max_margin:.3e})."
+    return _result(name, not found, detail, figures, cex, "sampled", res.samples)
+
+
+def _undecided_claim(name: str, variant: str, chain_ok: bool, res: SearchResult, bounds: LyapunovBounds,
+                     figures: dict) -> CheckResult:
+    """The corrected / eps claim when the chain's hypotheses are not met by the gains under test.
+
+    ``min(Ks) < d_e + xi_0`` (the chain's ``Ks_dominates`` term is then not <= 0) or ``sgn =
+    sat(s/phi)`` (the chain is for ``sign(s)``; ``s sat(s/phi) >= |s| - phi/4`` gives up at most
+    ``Ks phi/4`` per joint): the search decides, against the claim plus its allowances.
+    """
+    layer = bounds.boundary_layer_allowance
+    allowance = (bounds.gamma * bounds.eta * bounds.eps if variant == "eps" else 0.0) + layer
+    excess = res.max_margin - allowance
+    found = excess > CEX_MARGIN
+    figures.update(Ks_condition=bounds.Ks_condition, Ks_min=bounds.Ks_min, Ks_required=bounds.Ks_required,
+                   allowance=allowance, boundary_layer_allowance=layer)
+    why = (f"min(Ks) = {bounds.Ks_min:.6g} < d_e + xi_0 = {bounds.Ks_required:.6g}, so Ks sgn(s) need not dominate "
+           "De + xi (27)" if not bounds.Ks_condition else
+           f"sgn = sat(s/phi) (phi = {bounds.phi:g}) in place of sign(s) (allowance sum_j Ks_j phi/4 = {layer:.3e})")
+    detail = (f"The chain (identity {'exact' if chain_ok else 'FAILED'}) does not prove the claim for these gains: {why}; "
+              "the search decides: " +
+              (f"counterexample with Vdot + s^T Kp s = {res.max_margin:.4e} > allowance {allowance:.3e} "
+               f"({res.random_samples} random samples + {res.ascent_evaluations} ascent evaluations)." if found else
+               f"no margin above the allowance {allowance:.3e} + {CEX_MARGIN} found (max {res.max_margin:.3e})."))
+    cex = common.claim_counterexample(res, bounds) if found else None
     return _result(name, not found, detail, figures, cex, "sampled", res.samples)
 
 

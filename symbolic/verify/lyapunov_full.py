@@ -461,16 +461,26 @@ def check_gain_condition(bounds: LyapunovBounds | None = None) -> CheckResult:
         ``bounds`` is not a LyapunovBounds.
     """
     bounds = LyapunovBounds() if bounds is None else check_instance("bounds", bounds, LyapunovBounds)
-    ok = bounds.gain_condition
+    kr_ok = bounds.gain_condition
+    ks_ok = bounds.Ks_condition
+    ok = kr_ok and ks_ok
     kr = bounds.robust_gains()
     figures = {"k_r": kr.tolist(), "k_min": bounds.k_min, "gamma_max": bounds.gamma_max, "eta": bounds.eta,
                "gamma_max_eta": bounds.gamma_max * bounds.eta}
-    detail = (f"min(k_r) = {bounds.k_min:.6g} N m {'>=' if ok else '<'} max(gamma) eta = "
+    detail = (f"min(k_r) = {bounds.k_min:.6g} N m {'>=' if kr_ok else '<'} max(gamma) eta = "
               f"{bounds.gamma_max * bounds.eta:.6g} N m: the leakage of (22) adds at most max(gamma) eta ||s|| to "
               "Vdot and the robust term removes at least min(k_r) ||s||")
-    detail += "." if ok else (": the per-joint chain does not close (k_r = gamma_j eta per joint falls short when the "
-                              "gammas differ; robust_gain = max(gamma) eta meets it).")
-    cex = None if ok else {"k_r": kr.tolist(), "gamma": bounds.joint_vector("gamma").tolist(), "eta": bounds.eta}
+    detail += "." if kr_ok else (": the per-joint chain does not close (k_r = gamma_j eta per joint falls short when "
+                                 "the gammas differ; robust_gain = max(gamma) eta meets it).")
+    cex = None if kr_ok else {"k_r": kr.tolist(), "gamma": bounds.joint_vector("gamma").tolist(), "eta": bounds.eta}
+    if bounds.switching_gain is not None:   # the gains' own Ks (None: the theorem's Ks = d_e + xi_0, nothing to check)
+        figures.update(Ks=bounds.switching_gains().tolist(), Ks_min=bounds.Ks_min, Ks_required=bounds.Ks_required,
+                       d_e=bounds.d_e, xi_0=bounds.xi_0)
+        detail += (f" min(Ks) = {bounds.Ks_min:.6g} N m {'>=' if ks_ok else '<'} d_e + xi_0 = "
+                   f"{bounds.Ks_required:.6g} N m" + (": Ks sgn(s) dominates De + xi (26)-(27)." if ks_ok else
+                                                      ": Ks sgn(s) does not dominate De + xi, (27) fails."))
+        if not ks_ok:
+            cex = dict(cex or {}, Ks=bounds.switching_gains().tolist(), d_e=bounds.d_e, xi_0=bounds.xi_0)
     return _result("lyapunov_full:gain_condition", ok, detail, figures, cex)
 
 
@@ -539,7 +549,8 @@ _FULL_FINAL_NAMES = {"corrected": "lyapunov_full:final_claim", "eps": "lyapunov_
 
 def check_full_final_claim(variant: str = "corrected", bounds: LyapunovBounds | None = None,
                            samples: int | None = None, *, seed: int = 0,
-                           jsym: JointGainSymbols | None = None) -> CheckResult:
+                           jsym: JointGainSymbols | None = None, model: RobotModel | None = None,
+                           name_prefix: str = "lyapunov_full:") -> CheckResult:
     """``Vdot <= -s^T Kp s`` for ``compensation="full"`` with per-joint gains (``+ min(k_r) eps`` for ``"eps"``).
 
     The exact chain (:func:`joint_chain_holds`), the gain condition ``min(k_r) >= max(gamma) eta``
@@ -560,6 +571,10 @@ def check_full_final_claim(variant: str = "corrected", bounds: LyapunovBounds | 
         Seed of the search.
     jsym : JointGainSymbols, optional
         Per-joint symbols (default: fresh :func:`joint_gain_symbols`).
+    model : RobotModel, optional
+        The arm of the search (default: the derived paper arm), with ``jsym.n`` joints.
+    name_prefix : str
+        Prefix of the result's name (``"lyapunov_paper:"`` for the same chain after the paper's (17)).
 
     Returns
     -------
@@ -578,20 +593,30 @@ def check_full_final_claim(variant: str = "corrected", bounds: LyapunovBounds | 
     check_joint_variant(variant)
     jsym = check_joint_symbols(jsym)
     bounds, samples = common.claim_inputs(bounds, samples)
-    name = _FULL_FINAL_NAMES[variant]
+    name = name_prefix + _FULL_FINAL_NAMES[variant].split(":", 1)[1]
+    arm = "paper arm" if model is None else model.name
     chain_ok = joint_chain_holds(jsym, variant)
-    cond = bounds.gain_condition
-    res = search_counterexample(variant, bounds, samples, seed=seed, jsym=jsym)
-    allowance = bounds.k_min * bounds.eps if variant == "eps" else 0.0
+    cond = bounds.gain_condition and bounds.Ks_condition
+    res = search_counterexample(variant, bounds, samples, seed=seed, jsym=jsym, model=model)
+    layer = bounds.boundary_layer_allowance
+    allowance = (bounds.k_min * bounds.eps if variant == "eps" else 0.0) + layer
     excess = res.max_margin - allowance
     found = excess > CEX_MARGIN
     head = {"chain_identity_exact": chain_ok, "gain_condition": cond, "k_min": bounds.k_min,
             "gamma_max_eta": bounds.gamma_max * bounds.eta, "remainder": _joint_chain_remainder(jsym, variant)[1]}
+    if bounds.switching_gain is not None:
+        head.update(Ks_condition=bounds.Ks_condition, Ks_min=bounds.Ks_min, Ks_required=bounds.Ks_required)
     figures = common.claim_figures(head, _joint_chain_terms(jsym, variant), res, bounds, jsym.base)
     claim = "Vdot <= -s^T Kp s" if variant == "corrected" else "Vdot <= -s^T Kp s + min(k_r) eps"
     if variant == "eps":
-        figures["k_min_eps"] = allowance
+        figures["k_min_eps"] = allowance - layer
         figures["search_max_margin_minus_k_min_eps"] = excess
+    if bounds.phi is not None:
+        # sat(s/phi) for sign(s): s_j sat(s_j/phi) >= |s_j| - phi/4, so the chain's Ks terms give up at most
+        # sum_j Ks_j phi/4; the exact chain is for sign(s), the search (on sat) decides
+        figures["boundary_layer_allowance"] = layer
+        claim += " + sum_j Ks_j phi/4"
+        cond = False
     head = ("compensation='full' (FNN on the model mismatch Delta), per-joint gains (diagonal Theta_x, Gamma, K_r, "
             f"Ks){', ||s||_eps in (20), (22)' if variant == 'eps' else ''}: Vdot + s^T Kp s = 1/2 s^T (Mdot - 2C) s + "
             "sum_rows gamma_j ||s|| [x~_r^T(x*_r - x~_r) - ||x~_r||(||x*_r|| - ||x~_r||)] - sum_rows gamma_j ||s|| "
@@ -603,16 +628,23 @@ def check_full_final_claim(variant: str = "corrected", bounds: LyapunovBounds | 
         ok = not found
         detail = head + (f"Each term is = 0 or <= 0 by the step in figures.terms under Assumption 1 and min(k_r) = "
                          f"{bounds.k_min:.6g} >= max(gamma) eta = {bounds.gamma_max * bounds.eta:.6g}: {claim} holds. "
-                         f"The search ({res.samples} evaluations on the paper arm) found max margin "
+                         f"The search ({res.samples} evaluations on the {arm}) found max margin "
                          f"{res.max_margin:.3e}" + (f" - min(k_r) eps = {excess:.3e}" if variant == "eps" else "")
                          + f" {'<=' if ok else '>'} {CEX_MARGIN}.")
         return _result(name, ok, detail, figures, None, "exact")
     cex = common.claim_counterexample(res, bounds) if found else None
-    why = ("the chain identity fails" if not chain_ok else
-           f"min(k_r) = {bounds.k_min:.6g} < max(gamma) eta = {bounds.gamma_max * bounds.eta:.6g} (gain_condition)")
+    if not chain_ok:
+        why = "the chain identity fails"
+    elif not bounds.gain_condition:
+        why = f"min(k_r) = {bounds.k_min:.6g} < max(gamma) eta = {bounds.gamma_max * bounds.eta:.6g} (gain_condition)"
+    elif not bounds.Ks_condition:
+        why = f"min(Ks) = {bounds.Ks_min:.6g} < d_e + xi_0 = {bounds.Ks_required:.6g} (gain_condition)"
+    else:
+        why = (f"sgn = sat(s/phi) (phi = {bounds.phi:g}): the exact chain is for sign(s); the boundary layer may add "
+               f"up to sum_j Ks_j phi/4 = {layer:.3e}")
     detail = head + f"The chain does not prove {claim}: {why}; the search decides: "
     detail += (f"counterexample with Vdot + s^T Kp s = {res.max_margin:.4e} ({res.random_samples} random samples + "
-               f"{res.ascent_evaluations} ascent evaluations, paper arm)." if found else
+               f"{res.ascent_evaluations} ascent evaluations, {arm})." if found else
                f"no margin above {CEX_MARGIN} found (max {excess:.3e}).")
     return _result(name, not found, detail, figures, cex, "sampled", res.samples)
 
