@@ -34,7 +34,7 @@ from symbolic.paper_data import DE_AMPLITUDE, GAMMA, KP, THETA_DELTA, THETA_RHO,
 from symbolic.model.robot import RobotModel, paper_arm
 from symbolic.verify.sampling import ball, project_ball, projected_ascent_batch, refine_starts_batch
 
-__all__ = ["CEX_MARGIN", "JOINT_FIELDS", "LyapunovBounds", "SearchResult", "vdot_margin_function",
+__all__ = ["CEX_MARGIN", "JOINT_FIELDS", "SGN_MODES", "TANH_LAYER", "LyapunovBounds", "SearchResult", "vdot_margin_function",
            "joint_margin_function", "search_counterexample", "point_vector"]
 
 #: A sampled value of ``Vdot + s^T Kp s`` counts as a counterexample only above this [W]: the
@@ -44,6 +44,11 @@ CEX_MARGIN = 1e-9
 
 # ---------------------------------------------------------------------------------------------
 # bounds for the numeric search
+
+#: Switching functions of (20) the search evaluates (:func:`symbolic.control.fnnsmc.sgn_expr`).
+SGN_MODES = ("sign", "sat", "tanh")
+#: ``max_x x (1 - tanh x)`` (at x = 0.6392...): ``|s| - s tanh(s/phi) <= TANH_LAYER phi``.
+TANH_LAYER = 0.2784645427610738
 
 #: LyapunovBounds fields that may be one number for all joints or one per joint.
 JOINT_FIELDS = ("gamma", "theta_w", "theta_delta", "theta_rho", "robust_gain")
@@ -91,7 +96,11 @@ class LyapunovBounds:
         meet it is a check of its own (``printed_eq:Ks_bound``).  :meth:`from_gains` gives the
         gains' own ``Ks``, so that a ``Ks`` too small makes the final claims fail.
     phi : None or float
-        Boundary layer of ``sgn = sat(s/phi)`` in (20) [rad/s], > 0; None (default): ``sign(s)``.
+        Boundary layer of ``sgn = sat(s/phi)`` or ``tanh(s/phi)`` in (20) [rad/s], > 0; None
+        (default): ``sign(s)``.
+    sgn : {"sign", "sat", "tanh"}
+        The switching function of (20) (:func:`symbolic.control.fnnsmc.sgn_expr`); ``phi`` is given
+        exactly when it is not ``"sign"``.
 
     The defaults for ``alpha_*``, ``xi_0`` and ``eps`` are assumptions of this check (the paper
     gives none); the claims are for any positive bounds.
@@ -115,6 +124,7 @@ class LyapunovBounds:
     robust_gain: object = None
     switching_gain: object = None
     phi: object = None
+    sgn: str = "sign"
 
     def __post_init__(self):
         for name in ("alpha_w", "alpha_delta", "alpha_rho", "eps", "s_max", "hat_factor", "qdot_max"):
@@ -157,6 +167,11 @@ class LyapunovBounds:
             else:
                 raise ConfigError(f"switching_gain: expected a scalar or {n} entries (one per joint, n = len(Kp)), "
                                   f"got shape {v.shape}")
+        if self.sgn not in SGN_MODES:
+            raise ConfigError(f"sgn: expected one of {', '.join(SGN_MODES)}, got {self.sgn!r}")
+        if (self.phi is None) != (self.sgn == "sign"):
+            raise ConfigError(f"phi: expected a boundary layer exactly when sgn is not 'sign' (sgn = {self.sgn!r}), "
+                              f"got {self.phi!r}")
         if self.phi is not None:
             v = check_positive("phi", self.phi, ConfigError)
             if v.ndim != 0:
@@ -199,12 +214,16 @@ class LyapunovBounds:
 
     @property
     def boundary_layer_allowance(self) -> float:
-        """``sum_j Ks_j phi/4`` [W per rad/s of s]: what ``sat(s/phi)`` in place of ``sign(s)`` may add to Vdot.
+        """``c phi sum_j Ks_j`` [W]: what ``sat``/``tanh(s/phi)`` in place of ``sign(s)`` may add to Vdot.
 
-        ``|s| - s sat(s/phi) = (|s| - phi/2)^2/phi - phi/4 + ... <= phi/4`` (for ``|s| < phi`` it is
-        ``|s| - s^2/phi = phi/4 - (|s| - phi/2)^2/phi``; zero beyond); 0 with ``sign``.
+        ``sup_s (|s| - s sat(s/phi)) = phi/4`` (for ``|s| < phi`` it is ``|s| - s^2/phi = phi/4 -
+        (|s| - phi/2)^2/phi``, zero beyond), ``sup_s (|s| - s tanh(s/phi)) = c_tanh phi`` with
+        :data:`TANH_LAYER` ``= max_x x (1 - tanh x)``; 0 with ``sign``.
         """
-        return 0.0 if self.phi is None else float(np.sum(self.switching_gains())) * self.phi / 4.0
+        if self.phi is None:
+            return 0.0
+        c = 0.25 if self.sgn == "sat" else TANH_LAYER
+        return float(np.sum(self.switching_gains())) * self.phi * c
 
     @property
     def eta(self) -> float:
@@ -338,7 +357,7 @@ class LyapunovBounds:
                       gamma=gains.gamma, theta_w=gains.Theta_w, theta_delta=gains.Theta_delta,
                       theta_rho=gains.Theta_rho, Kp=gains.Kp, P=gains.P,
                       eps=gains.eps, xi_0=xi_0, switching_gain=gains.Ks,
-                      phi=gains.phi if gains.sgn == "sat" else None)
+                      phi=None if gains.sgn == "sign" else gains.phi, sgn=gains.sgn)
         if gains.robust_gain is not None:
             fields["robust_gain"] = gains.robust_gain
         if d_e is not None:
@@ -355,7 +374,8 @@ class LyapunovBounds:
         """
         Ks = list(self.Ks) if isinstance(self.Ks, tuple) else self.Ks
         return ({k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()
-                 if not (k in ("robust_gain", "switching_gain", "phi") and v is None)} | {"Ks": Ks})
+                 if not ((k in ("robust_gain", "switching_gain", "phi") and v is None) or (k == "sgn" and v == "sign"))}
+                | {"Ks": Ks})
 
     def param_vector(self) -> np.ndarray:
         """The ``p`` input of :func:`vdot_margin_function` (the paper's chain: scalar gains only).
@@ -425,10 +445,11 @@ def _arm_blocks(sym: LyapunovSymbols, model: RobotModel) -> tuple:
     return z, blk, arm
 
 
-def _common_substitutions(sym: LyapunovSymbols, blk: dict, arm: dict, al: dict, kp, pp, eps, put, phi=None) -> tuple:
+def _common_substitutions(sym: LyapunovSymbols, blk: dict, arm: dict, al: dict, kp, pp, eps, put, phi=None,
+                          sgn: str = "sign") -> tuple:
     """``put`` the substitutions shared by both margins (state, norms, arm, ``alpha``, ``Kp``, ``P``, ``sdot``).
 
-    ``sgn`` is ``sign(s)``, or ``sat(s/phi)`` when ``phi`` (a symbol) is given.
+    The symbol ``sgn`` becomes ``sign(s)``, ``sat(s/phi)`` or ``tanh(s/phi)`` (``sgn``, ``phi`` a symbol).
 
     Returns ``(||s||, ||s||_eps)``.
     """
@@ -452,7 +473,8 @@ def _common_substitutions(sym: LyapunovSymbols, blk: dict, arm: dict, al: dict, 
     put(sym.s_norm_eps, ne)
     put(sym.s_norm_eps_inv, 1 / ne)
     put(sym.eps, eps)
-    put(sym.sgn, ca.sign(s) if phi is None else ca.fmin(1, ca.fmax(-1, s / phi)))
+    put(sym.sgn, {"sign": lambda: ca.sign(s), "sat": lambda: ca.fmin(1, ca.fmax(-1, s / phi)),
+                  "tanh": lambda: ca.tanh(s / phi)}[sgn]())
     put(sym.m_vec, ca.vertcat(*[M[i, j] for i in range(n) for j in range(i, n)]))
     put(sym.mdot_vec, ca.vertcat(*[Md[i, j] for i in range(n) for j in range(i, n)]))
     put(sym.C, C)
@@ -482,7 +504,7 @@ def _collector() -> tuple:
 
 
 def vdot_margin_function(variant: str = "corrected", *, model: RobotModel | None = None,
-                         sym: LyapunovSymbols | None = None, sat: bool = False) -> ca.Function:
+                         sym: LyapunovSymbols | None = None, sgn: str = "sign") -> ca.Function:
     """``Vdot + s^T Kp s`` of the symbolic derivation as a numeric Function on a real model.
 
     The fresh symbols are replaced by what they stand for: ``||s||``, ``1/||s||`` (or the
@@ -498,8 +520,8 @@ def vdot_margin_function(variant: str = "corrected", *, model: RobotModel | None
         ``sym.n`` joints.
     sym : LyapunovSymbols, optional
         The proof's free symbols (default: a fresh :func:`lyapunov_symbols`).
-    sat : bool
-        ``sgn = sat(s/phi)`` (``phi`` from ``p``) instead of ``sign(s)``.
+    sgn : {"sign", "sat", "tanh"}
+        The switching function (``phi`` from ``p``).
 
     Returns
     -------
@@ -526,7 +548,7 @@ def vdot_margin_function(variant: str = "corrected", *, model: RobotModel | None
     kp, pp, eps = p[9:9 + n], p[9 + n:9 + 2 * n], p[9 + 2 * n]
     Ks, phi = p[10 + 2 * n], p[11 + 2 * n]
     old, new, put = _collector()
-    _common_substitutions(sym, blk, arm, al, kp, pp, eps, put, phi if sat else None)
+    _common_substitutions(sym, blk, arm, al, kp, pp, eps, put, phi, sgn)
     for k in PARAMS:
         put(sym.theta[k], th[k])
         put(sym.theta_inv[k], 1 / th[k])
@@ -536,7 +558,7 @@ def vdot_margin_function(variant: str = "corrected", *, model: RobotModel | None
 
 
 def joint_margin_function(variant: str = "corrected", *, model: RobotModel | None = None,
-                          jsym: JointGainSymbols | None = None, sat: bool = False) -> ca.Function:
+                          jsym: JointGainSymbols | None = None, sgn: str = "sign") -> ca.Function:
     """``Vdot + s^T Kp s`` with per-joint gains (:func:`joint_vdot_margin`) as a numeric Function on a real model.
 
     As :func:`vdot_margin_function`, with ``Theta_{x,j}``, ``1/Theta_{x,j}``, ``gamma_j``,
@@ -550,8 +572,8 @@ def joint_margin_function(variant: str = "corrected", *, model: RobotModel | Non
         The arm (default :func:`symbolic.model.robot.paper_arm`) with ``jsym.n`` joints.
     jsym : JointGainSymbols, optional
         The per-joint symbols (default: fresh :func:`joint_gain_symbols`).
-    sat : bool
-        ``sgn = sat(s/phi)`` instead of ``sign(s)``.
+    sgn : {"sign", "sat", "tanh"}
+        The switching function (``phi`` from ``p``).
 
     Returns
     -------
@@ -580,7 +602,7 @@ def joint_margin_function(variant: str = "corrected", *, model: RobotModel | Non
     kp, pp, eps, k_r = p[o + 5:o + 5 + n], p[o + 5 + n:o + 5 + 2 * n], p[o + 5 + 2 * n], p[o + 6 + 2 * n:o + 6 + 3 * n]
     Ks, phi = p[o + 6 + 3 * n:o + 6 + 4 * n], p[o + 6 + 4 * n]
     old, new, put = _collector()
-    _common_substitutions(sym, blk, arm, al, kp, pp, eps, put, phi if sat else None)
+    _common_substitutions(sym, blk, arm, al, kp, pp, eps, put, phi, sgn)
     for k in PARAMS:
         put(jsym.theta[k], th[k])
         put(jsym.theta_inv[k], 1 / th[k])
@@ -702,7 +724,7 @@ class _SearchSpace:
         for b in _BLOCKS:
             v = x[self.lay[b]]
             key = b.replace("_hat", "").replace("_star", "")
-            if key in self.sym.shapes:
+            if key in PARAMS or (key == "r" and self.sym.structure == "per_joint"):
                 rows, cols = self.sym.shapes[key]
                 v = v.reshape(cols, rows).T       # z stores matrices column-major
             point[b] = v.tolist()
@@ -782,12 +804,11 @@ def search_counterexample(variant: str, bounds: LyapunovBounds | None = None, sa
         bounds.require_scalar()
     if bounds.n != sym.n:
         raise ConfigError(f"bounds: expected gains for {sym.n} joints (the proof's n), got Kp with {bounds.n}")
-    sat = bounds.phi is not None
     if per_joint:
-        f = joint_margin_function(variant, model=model, jsym=jsym, sat=sat)
+        f = joint_margin_function(variant, model=model, jsym=jsym, sgn=bounds.sgn)
         pvec = bounds.joint_param_vector()
     else:
-        f = vdot_margin_function(variant, model=model, sym=sym, sat=sat)
+        f = vdot_margin_function(variant, model=model, sym=sym, sgn=bounds.sgn)
         pvec = bounds.param_vector()
     space = _SearchSpace(variant, bounds, sym)
     Z = space.sample(np.random.default_rng(seed), samples)

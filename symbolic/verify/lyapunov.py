@@ -73,6 +73,7 @@ from symbolic.verify.lyapunov_derivation import (JOINT_VARIANTS, PARAMS, VARIANT
                                                  lyapunov_symbols, raw_derivative, robust_term, vdot_margin)
 from symbolic.verify.lyapunov_derivation import check_symbols as _check_symbols
 from symbolic.verify.lyapunov_derivation import check_variant as _check_variant
+from symbolic.verify.lyapunov_derivation import fnn_output
 from symbolic.verify.lyapunov_derivation import frobenius_dot as _dot
 from symbolic.verify.lyapunov_derivation import norm_and_inverse as _norm_and_inverse
 from symbolic.verify.lyapunov_full import (check_full_error_dynamics, check_full_final_claim,
@@ -182,10 +183,10 @@ def check_error_dynamics(sym: LyapunovSymbols | None = None) -> list:
                   "the relation (1) (M, C, G, F, Lambda free symbols).",
                   "(14) does not follow from (1).", relations=[(plant, -1)])]
     # (17) into (14) -> (21), with f - f_hat = W~ r + xi
-    f_hat = ca.mtimes(sym.hat["W"], sym.r)                                                   # (18) corrected
+    f_hat = fnn_output(sym, sym.hat["W"])                                                    # (18) corrected
     comp_R = sym.F_R + sym.G_R - ca.mtimes(ca.mtimes(sym.M_R, lam), sym.qdot) - ca.mtimes(ca.mtimes(sym.C_R, lam), sym.q)
     f = common.lumped_f(sym)
-    approx = f - ca.mtimes(sym.star["W"], sym.r) - sym.xi                                     # (10): f = W* r + xi
+    approx = f - fnn_output(sym, sym.star["W"]) - sym.xi                                     # (10): f = W* r + xi
     plant17 = ca.substitute(plant, sym.tau, common.law_17(sym, s, comp_R))                  # (17)
     out.append(_exact(
         "lyapunov_step:error_dynamics_21", ca.mtimes(M, sdot) - common.closed_loop_21(sym, s),
@@ -951,7 +952,7 @@ def _undecided_claim(name: str, variant: str, chain_ok: bool, res: SearchResult,
     """The corrected / eps claim when the chain's hypotheses are not met by the gains under test.
 
     ``min(Ks) < d_e + xi_0`` (the chain's ``Ks_dominates`` term is then not <= 0) or ``sgn =
-    sat(s/phi)`` (the chain is for ``sign(s)``; ``s sat(s/phi) >= |s| - phi/4`` gives up at most
+    sat/tanh(s/phi)`` (the chain is for ``sign(s)``; ``s sat(s/phi) >= |s| - phi/4`` gives up at most
     ``Ks phi/4`` per joint): the search decides, against the claim plus its allowances.
     """
     layer = bounds.boundary_layer_allowance
@@ -962,7 +963,8 @@ def _undecided_claim(name: str, variant: str, chain_ok: bool, res: SearchResult,
                    allowance=allowance, boundary_layer_allowance=layer)
     why = (f"min(Ks) = {bounds.Ks_min:.6g} < d_e + xi_0 = {bounds.Ks_required:.6g}, so Ks sgn(s) need not dominate "
            "De + xi (27)" if not bounds.Ks_condition else
-           f"sgn = sat(s/phi) (phi = {bounds.phi:g}) in place of sign(s) (allowance sum_j Ks_j phi/4 = {layer:.3e})")
+           f"sgn = {bounds.sgn}(s/phi) (phi = {bounds.phi:g}) in place of sign(s) (allowance {layer:.3e}, "
+           "LyapunovBounds.boundary_layer_allowance)")
     detail = (f"The chain (identity {'exact' if chain_ok else 'FAILED'}) does not prove the claim for these gains: {why}; "
               "the search decides: " +
               (f"counterexample with Vdot + s^T Kp s = {res.max_margin:.4e} > allowance {allowance:.3e} "

@@ -27,7 +27,7 @@ from symbolic.verify.checkresult import CheckResult
 from symbolic.verify.counterexample import CEX_MARGIN, LyapunovBounds, SearchResult
 from symbolic.errors import ConfigError, check_instance, check_int
 from symbolic.jsonable import jsonable
-from symbolic.verify.lyapunov_derivation import PARAMS, LyapunovSymbols
+from symbolic.verify.lyapunov_derivation import PARAMS, LyapunovSymbols, fnn_output
 from symbolic.verify.lyapunov_derivation import frobenius_dot as _dot
 
 __all__ = [
@@ -343,7 +343,7 @@ def law_17(sym: LyapunovSymbols, s, compensation) -> ca.SX:
     -------
     casadi.SX, shape (n, 1)
     """
-    f_hat = ca.mtimes(sym.hat["W"], sym.r)                                                   # (18) corrected
+    f_hat = fnn_output(sym, sym.hat["W"])                                                    # (18) corrected
     return sym.tau_s + ca.mtimes(sym.Kp, s) + f_hat + ca.mtimes(sym.P, sym.sigma) + compensation
 
 
@@ -359,7 +359,7 @@ def closed_loop_21(sym: LyapunovSymbols, s) -> ca.SX:
     -------
     casadi.SX, shape (n, 1)
     """
-    return (ca.mtimes(sym.tilde("W"), sym.r) - ca.mtimes(sym.Kp + sym.C, s) - sym.tau_s - ca.mtimes(sym.P, sym.sigma)
+    return (fnn_output(sym, sym.tilde("W")) - ca.mtimes(sym.Kp + sym.C, s) - sym.tau_s - ca.mtimes(sym.P, sym.sigma)
             + sym.De + sym.xi)
 
 
@@ -394,7 +394,7 @@ def vdot_25_terms(sym: LyapunovSymbols) -> ca.SX:
     """
     s = sym.s
     return (-ca.mtimes([s.T, sym.Kp, s]) + 0.5 * ca.mtimes([s.T, sym.Mdot - 2 * sym.C, s])
-            - ca.dot(s, sym.tau_s) + ca.dot(s, sym.De + sym.xi) + ca.mtimes([s.T, sym.tilde("W"), sym.r]))
+            - ca.dot(s, sym.tau_s) + ca.dot(s, sym.De + sym.xi) + ca.dot(s, fnn_output(sym, sym.tilde("W"))))
 
 
 def subtract_traces(gains, expr, rates: Mapping) -> ca.SX:
@@ -452,7 +452,7 @@ def law_trace(gains, laws: Mapping, name: str) -> ca.SX:
     sym = gains.base
     xt = sym.tilde(name)
     lhs = -gains.theta_trace(name, xt, laws[name])
-    return lhs + ca.mtimes([sym.s.T, xt, sym.r]) if name == "W" else lhs
+    return lhs + ca.dot(sym.s, fnn_output(sym, xt)) if name == "W" else lhs
 
 
 def leakage(gains, name: str, x) -> ca.SX:

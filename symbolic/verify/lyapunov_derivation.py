@@ -36,6 +36,9 @@ __all__ = [
     "check_symbols",
     "check_variant",
     "frobenius_dot",
+    "fnn_output",
+    "fnn_gradient",
+    "STRUCTURES",
     "eta_expr",
     "norm_and_inverse",
     "robust_term",
@@ -66,6 +69,10 @@ VARIANTS = ("printed", "corrected", "eps")
 #: Robust terms of the per-joint chain: the corrected sign of (20) with the exact norm, or with the
 #: ``||s||_eps`` of the toolkit's law (the printed sign fails already with one gain for all joints).
 JOINT_VARIANTS = ("corrected", "eps")
+#: FNN output layers of the proof: ``"grid"`` (``f-hat = W r``, ``W`` (n, N), ``r`` (N, 1): the paper's,
+#: also its ``"paper"`` structure) and ``"per_joint"`` (one FNN per joint, ``f-hat_i = sum_k W[i, k] R[i, k]``,
+#: ``W`` and ``R`` (n, m): row i holds joint i's own rules; :func:`symbolic.control.fnn.rule_matrix`).
+STRUCTURES = ("grid", "per_joint")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -121,6 +128,11 @@ class LyapunovSymbols:
         Plant-level symbols for (1), (14)-(17), (21) (``tau_s`` a generic robust term).
     M_R, C_R, G_R, F_R
         The nominal model of (16)-(17) (``M_R`` symmetric).
+    shapes : dict
+        ``"W"``, ``"delta"``, ``"rho"`` (and ``"r"``) -> shape.
+    structure : {"grid", "per_joint"}
+        The FNN output layer (:data:`STRUCTURES`): ``r`` is (N, 1) for ``"grid"``, the (n, m) rule
+        matrix ``R`` for ``"per_joint"`` (``N = n m``).
     """
 
     n: int
@@ -179,6 +191,7 @@ class LyapunovSymbols:
     G_R: ca.SX
     F_R: ca.SX
     shapes: dict = field(default_factory=dict)
+    structure: str = "grid"
 
     def tilde(self, name: str) -> ca.SX:
         """``x~ = x* - x-hat`` (the paper's convention below (19) and (23)).
@@ -235,7 +248,8 @@ class LyapunovSymbols:
         return [(self.theta_inv[k], self.theta[k]) for k in PARAMS]
 
 
-def lyapunov_symbols(n: int = 2, n_rules: int = 3, n_in: int = 2, n_mf: int = 3) -> LyapunovSymbols:
+def lyapunov_symbols(n: int = 2, n_rules: int = 3, n_in: int = 2, n_mf: int = 3,
+                     structure: str = "grid") -> LyapunovSymbols:
     """Create the free symbols of the proof.
 
     Parameters
@@ -243,9 +257,12 @@ def lyapunov_symbols(n: int = 2, n_rules: int = 3, n_in: int = 2, n_mf: int = 3)
     n : int
         Joints (>= 1; the paper: 2).
     n_rules : int
-        Rules N (>= 1).
+        Rules N (>= 1; ``n n_mf`` for ``"per_joint"``).
     n_in, n_mf : int
         FNN inputs and memberships per input: ``delta``, ``rho`` are (n_in, n_mf).
+    structure : {"grid", "per_joint"}
+        The FNN output layer (:data:`STRUCTURES`): ``W`` (n, N) and ``r`` (N, 1), or ``W`` and the
+        rule matrix ``r`` both (n, n_mf).
 
     Returns
     -------
@@ -254,14 +271,19 @@ def lyapunov_symbols(n: int = 2, n_rules: int = 3, n_in: int = 2, n_mf: int = 3)
     Raises
     ------
     ConfigError
-        A size is not an integer >= 1.
+        A size is not an integer >= 1, ``structure`` unknown, or ``n_rules != n n_mf`` for ``"per_joint"``.
     """
     n = check_int("n", n, 1)
     N = check_int("n_rules", n_rules, 1)
     n_in = check_int("n_in", n_in, 1)
     m = check_int("n_mf", n_mf, 1)
+    if structure not in STRUCTURES:
+        raise ConfigError(f"structure: expected one of {', '.join(STRUCTURES)}, got {structure!r}")
+    if structure == "per_joint" and N != n * m:
+        raise ConfigError(f"n_rules: expected n * n_mf = {n * m} rules for structure='per_joint', got {N}")
     sx = ca.SX.sym
-    shapes = {"W": (n, N), "delta": (n_in, m), "rho": (n_in, m)}
+    r_shape = (N, 1) if structure == "grid" else (n, m)
+    shapes = {"W": (n, N) if structure == "grid" else (n, m), "delta": (n_in, m), "rho": (n_in, m), "r": r_shape}
     M, m_vec = _sym_symmetric("M", n)
     Mdot, mdot_vec = _sym_symmetric("Mdot", n)
     P, P_vec = _sym_symmetric("P", n)
@@ -271,21 +293,21 @@ def lyapunov_symbols(n: int = 2, n_rules: int = 3, n_in: int = 2, n_mf: int = 3)
         s=sx("s", n), sigma=sx("sigma", n), sdot=sx("sdot", n),
         s_norm=sx("ns"), s_norm_inv=sx("ins"), s_norm_eps=sx("ns_eps"), s_norm_eps_inv=sx("ins_eps"),
         eps=sx("eps"), sgn=sx("sgn", n), s_abs=sx("abs_s", n),
-        hat={k: sx(f"{k}_hat", *shp) for k, shp in shapes.items()},
-        star={k: sx(f"{k}_star", *shp) for k, shp in shapes.items()},
-        hat_dot={k: sx(f"{k}_hat_dot", *shp) for k, shp in shapes.items()},
+        hat={k: sx(f"{k}_hat", *shapes[k]) for k in PARAMS},
+        star={k: sx(f"{k}_star", *shapes[k]) for k in PARAMS},
+        hat_dot={k: sx(f"{k}_hat_dot", *shapes[k]) for k in PARAMS},
         theta={k: sx(f"Theta_{k}") for k in PARAMS},
         theta_inv={k: sx(f"iTheta_{k}") for k in PARAMS},
         alpha={k: sx(f"alpha_{k}") for k in PARAMS},
         tilde_norm={k: sx(f"n_{k}_tilde") for k in PARAMS},
         star_norm={k: sx(f"n_{k}_star") for k in PARAMS},
-        r=sx("r", N), r_star=sx("r_star", N), xi=sx("xi", n), De=sx("De", n),
+        r=sx("r", *r_shape), r_star=sx("r_star", *r_shape), xi=sx("xi", n), De=sx("De", n),
         xi_norm=sx("n_xi"), De_norm=sx("n_De"), d_e=sx("d_e"), xi_0=sx("xi_0"), Ks=sx("Ks"), gamma=sx("gamma"),
         M=M, Mdot=Mdot, C=sx("C", n, n), m_vec=m_vec, mdot_vec=mdot_vec,
         Kp=ca.diag(sx("Kp", n)), P=P, P_vec=P_vec, Lambda=ca.diag(sx("Lambda", n)),
         q=sx("q", n), qdot=sx("qdot", n), qddot=sx("qddot", n), q_des=sx("q_des", n), qdot_des=sx("qdot_des", n),
         qddot_des=sx("qddot_des", n), tau=sx("tau", n), tau_s=sx("tau_s", n), G=sx("G", n), F=sx("F", n),
-        M_R=M_R, C_R=sx("C_R", n, n), G_R=sx("G_R", n), F_R=sx("F_R", n), shapes=shapes)
+        M_R=M_R, C_R=sx("C_R", n, n), G_R=sx("G_R", n), F_R=sx("F_R", n), shapes=shapes, structure=structure)
 
 
 def check_symbols(sym) -> LyapunovSymbols:
@@ -357,6 +379,43 @@ def frobenius_dot(a, b) -> ca.SX:
 
 # ---------------------------------------------------------------------------------------------
 # the controller, the closed loop and V
+
+def fnn_output(sym: LyapunovSymbols, W) -> ca.SX:
+    """The FNN output (9) with weights ``W`` at the rules ``sym.r``: ``W r`` (grid) or ``sum2(W o R)`` (per joint).
+
+    Parameters
+    ----------
+    sym : LyapunovSymbols
+    W : casadi.SX, shape ``sym.shapes["W"]``
+        ``W-hat``, ``W*`` or ``W~``.
+
+    Returns
+    -------
+    casadi.SX, shape (n, 1)
+    """
+    if sym.structure == "per_joint":
+        return ca.sum2(W * sym.r)
+    return ca.mtimes(W, sym.r)
+
+
+def fnn_gradient(sym: LyapunovSymbols) -> ca.SX:
+    """``d(s^T f-hat)/dW``: ``s r^T`` (grid) or ``diag(s) R`` (per joint), the shape of ``W``.
+
+    With it the law (22) ``W-hat-dot = Theta_W (fnn_gradient - ||s|| Gamma W-hat)`` cancels
+    ``s^T W~ r`` in (25) for either structure (:func:`symbolic.control.fnnsmc.fnnsmc_update_expr`).
+
+    Parameters
+    ----------
+    sym : LyapunovSymbols
+
+    Returns
+    -------
+    casadi.SX, shape ``sym.shapes["W"]``
+    """
+    if sym.structure == "per_joint":
+        return ca.repmat(sym.s, 1, sym.shapes["W"][1]) * sym.r
+    return ca.mtimes(sym.s, sym.r.T)
+
 
 def eta_expr(sym: LyapunovSymbols) -> ca.SX:
     """``eta_alpha = (alpha_w^2 + alpha_delta^2 + alpha_rho^2) / 4`` of (20).
@@ -446,7 +505,7 @@ def adaptive_laws(sym: LyapunovSymbols, variant: str = "corrected") -> dict:
     ns, _ = norm_and_inverse(sym, variant)
     g = sym.gamma
     return {
-        "W": sym.theta["W"] * (ca.mtimes(sym.s, sym.r.T) - g * ns * sym.hat["W"]),
+        "W": sym.theta["W"] * (fnn_gradient(sym) - g * ns * sym.hat["W"]),
         "delta": -g * sym.theta["delta"] * ns * sym.hat["delta"],
         "rho": -g * sym.theta["rho"] * ns * sym.hat["rho"],
         "sigma": sym.s,
@@ -471,7 +530,7 @@ def closed_loop_rhs(sym: LyapunovSymbols, tau_s=None) -> ca.SX:
         The right-hand side of (21), with ``W~ = W* - W-hat`` and ``sigma`` for ``int s dt``.
     """
     tau_s = sym.tau_s if tau_s is None else tau_s
-    return (ca.mtimes(sym.tilde("W"), sym.r) - ca.mtimes(sym.Kp + sym.C, sym.s) - tau_s
+    return (fnn_output(sym, sym.tilde("W")) - ca.mtimes(sym.Kp + sym.C, sym.s) - tau_s
             - ca.mtimes(sym.P, sym.sigma) + sym.De + sym.xi)
 
 
@@ -819,7 +878,7 @@ def joint_adaptive_laws(jsym: JointGainSymbols, variant: str = "corrected") -> d
     ns, _ = norm_and_inverse(sym, variant)
     R = jsym.row_matrix
     return {
-        "W": R("W", jsym.theta["W"]) * (ca.mtimes(sym.s, sym.r.T) - ns * (R("W", jsym.gamma) * sym.hat["W"])),
+        "W": R("W", jsym.theta["W"]) * (fnn_gradient(sym) - ns * (R("W", jsym.gamma) * sym.hat["W"])),
         "delta": -ns * (R("delta", jsym.gamma) * R("delta", jsym.theta["delta"]) * sym.hat["delta"]),
         "rho": -ns * (R("rho", jsym.gamma) * R("rho", jsym.theta["rho"]) * sym.hat["rho"]),
         "sigma": sym.s,

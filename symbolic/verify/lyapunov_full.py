@@ -42,6 +42,7 @@ from symbolic.verify.lyapunov_derivation import (JOINT_VARIANTS, PARAMS, JointGa
                                                  joint_adaptive_laws, joint_gain_symbols, joint_lyapunov_derivative,
                                                  joint_raw_derivative, joint_vdot_margin, lyapunov_symbols)
 from symbolic.verify.lyapunov_derivation import check_symbols as _check_symbols
+from symbolic.verify.lyapunov_derivation import fnn_output
 from symbolic.verify.lyapunov_derivation import frobenius_dot as _dot
 from symbolic.verify.lyapunov_derivation import norm_and_inverse as _norm_and_inverse
 from symbolic.paper_data import LAMBDA
@@ -127,7 +128,7 @@ def check_full_error_dynamics(sym: LyapunovSymbols | None = None) -> list:
     M, C = sym.M, sym.C
     s, sdot = t["plant"]["s"], t["plant"]["sdot"]
     plant = ca.substitute(t["plant"]["plant"], sym.tau, t["tau"])
-    approx = t["Delta"] - ca.mtimes(sym.star["W"], sym.r) - sym.xi
+    approx = t["Delta"] - fnn_output(sym, sym.star["W"]) - sym.xi
     r1 = _exact("lyapunov_full:step_error_dynamics", ca.mtimes(M, sdot) - common.closed_loop_21(sym, s),
                 "With compensation='full' (tau = tau_s + Kp s + W-hat r + P int(s) + M_R (qdd_d + Lambda e') "
                 "+ C_R (qd_d + Lambda e) + G_R + F_R) the plant (1) gives M sdot = W~ r - (Kp + C) s - tau_s "
@@ -612,10 +613,10 @@ def check_full_final_claim(variant: str = "corrected", bounds: LyapunovBounds | 
         figures["k_min_eps"] = allowance - layer
         figures["search_max_margin_minus_k_min_eps"] = excess
     if bounds.phi is not None:
-        # sat(s/phi) for sign(s): s_j sat(s_j/phi) >= |s_j| - phi/4, so the chain's Ks terms give up at most
-        # sum_j Ks_j phi/4; the exact chain is for sign(s), the search (on sat) decides
+        # sat/tanh(s/phi) for sign(s): s_j sat(s_j/phi) >= |s_j| - phi/4 (tanh: - 0.2785 phi), so the chain's Ks
+        # terms give up at most the boundary_layer_allowance; the exact chain is for sign(s), the search decides
         figures["boundary_layer_allowance"] = layer
-        claim += " + sum_j Ks_j phi/4"
+        claim += " + boundary layer"
         cond = False
     head = ("compensation='full' (FNN on the model mismatch Delta), per-joint gains (diagonal Theta_x, Gamma, K_r, "
             f"Ks){', ||s||_eps in (20), (22)' if variant == 'eps' else ''}: Vdot + s^T Kp s = 1/2 s^T (Mdot - 2C) s + "
@@ -640,8 +641,8 @@ def check_full_final_claim(variant: str = "corrected", bounds: LyapunovBounds | 
     elif not bounds.Ks_condition:
         why = f"min(Ks) = {bounds.Ks_min:.6g} < d_e + xi_0 = {bounds.Ks_required:.6g} (gain_condition)"
     else:
-        why = (f"sgn = sat(s/phi) (phi = {bounds.phi:g}): the exact chain is for sign(s); the boundary layer may add "
-               f"up to sum_j Ks_j phi/4 = {layer:.3e}")
+        why = (f"sgn = {bounds.sgn}(s/phi) (phi = {bounds.phi:g}): the exact chain is for sign(s); the boundary layer "
+               f"may add up to {layer:.3e} (LyapunovBounds.boundary_layer_allowance)")
     detail = head + f"The chain does not prove {claim}: {why}; the search decides: "
     detail += (f"counterexample with Vdot + s^T Kp s = {res.max_margin:.4e} ({res.random_samples} random samples + "
                f"{res.ascent_evaluations} ascent evaluations, {arm})." if found else
