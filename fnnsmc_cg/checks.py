@@ -11,7 +11,9 @@ The command's options and handler are :mod:`fnnsmc_cg.cli.check`; this module is
 """
 from __future__ import annotations
 
+import dataclasses
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -27,7 +29,8 @@ from fnnsmc_cg import scenarios
 from fnnsmc_cg.robot_formats import resolve_robot
 
 __all__ = ["EXTRA_CHECKS", "FIGURES_WIDTH", "MAX_CHECK_SAMPLES", "run_checks", "check_parts", "run_check_part",
-           "format_table", "write_json"]
+           "format_table", "write_json", "CHAIN_KINDS", "COMPENSATION_CHOICES", "CHAIN_XI_0", "ChainSetup",
+           "prepare_chain", "run_chain"]
 
 
 def _paper_printed(samples):
@@ -210,6 +213,11 @@ _SUMMARY_KEYS = {
 }
 
 
+#: Result prefixes of a controller's chain whose table cells pick their own figures (the paper run's
+#: ``lyapunov_full:*`` rows keep theirs).
+_CHAIN_PREFIXES = ("lyapunov_paper:",)
+
+
 def _fmt(v) -> str:
     if isinstance(v, bool):
         return "yes" if v else "no"
@@ -226,6 +234,11 @@ def _summary(r: CheckResult) -> str:
         if r.holds:
             return "matches the derivation"
         return f"printed - derived = {f.get('difference', '?')}; max |diff| = {_fmt(f.get('max_abs_difference'))}"
+    elif r.name.startswith(_CHAIN_PREFIXES) and r.name.endswith(":gain_condition"):
+        keys = ("k_min", "gamma_max_eta", "Ks_min", "Ks_required")
+    elif r.name.startswith(_CHAIN_PREFIXES) and ":final_claim" in r.name:
+        keys = ("chain_identity_exact", "gain_condition", "search_max_margin", "allowance", "k_min_eps",
+                "boundary_layer_allowance")
     else:
         keys = _SUMMARY_KEYS.get(r.name, tuple(f)[:3])
     return ", ".join(f"{k} = {_fmt(f[k])}" for k in keys if k in f)
@@ -283,8 +296,10 @@ def format_table(results: Sequence[CheckResult]) -> str:
     return "\n".join(lines)
 
 
-def write_json(results: Sequence[CheckResult], path) -> Path:
+def write_json(results: Sequence[CheckResult], path, extra: dict | None = None) -> Path:
     """Write ``{"results": [{"name", "holds", "method", "samples", "figures", "counterexample", "detail"}]}``.
+
+    ``extra`` adds further top-level keys (``check --controller``: ``"controller"``, :meth:`ChainSetup.summary`).
 
     The toolkit's one JSON rule (:mod:`symbolic.jsonable`): NumPy values become plain numbers and
     lists, non-finite floats the strings ``"inf"``, ``"-inf"``, ``"nan"``.
@@ -302,4 +317,201 @@ def write_json(results: Sequence[CheckResult], path) -> Path:
         The path written.
     """
     keys = ("name", "holds", "method", "samples", "figures", "counterexample", "detail")
-    return write_json_file(path, {"results": [{k: getattr(r, k) for k in keys} for r in results]})
+    return write_json_file(path, {"results": [{k: getattr(r, k) for k in keys} for r in results]} | dict(extra or {}))
+
+
+# ---------------------------------------------------------------------------------------------
+# the Lyapunov chain of a built controller (``check --controller NAME``)
+
+#: The compensations of (17) that ``check --compensation`` takes (the FNN-SMC's).
+COMPENSATION_CHOICES = ("paper", "full")
+#: Default ``xi_0`` of (11) for a controller's chain [N m]: the FNN's approximation error bound, an
+#: assumption (the paper gives none; the paper reproduction's chain takes the same 0.1).
+CHAIN_XI_0 = 0.1
+
+
+def _fnnsmc_parts(ctrl, params) -> tuple:
+    """``(FNNSMCGains, FNNSMCNetwork)`` of a built FNN-SMC, with the run-time ``params`` as its gains."""
+    from symbolic.control.fnn import FNNConfig
+    from symbolic.control.fnnsmc import FNNSMCGains, FNNSMCNetwork
+
+    P = ctrl.params
+    groups = ctrl.param_groups()
+    fields = {}
+    for f in dataclasses.fields(FNNSMCGains):
+        value = P[f.name]
+        if f.name in groups and params is not None:
+            vals = [float(params[i]) for i, nm in enumerate(ctrl.param_names) if nm.split("[", 1)[0] == f.name]
+            value = tuple(vals) if isinstance(value, tuple) else vals[0]
+        fields[f.name] = value
+    cfg = FNNConfig(n_in=len(P["delta0"]), n_out=ctrl.n, m=P["m"], structure=P["structure"],
+                    rule_weights=P["rule_weights"])
+    network = FNNSMCNetwork(fnn=cfg, delta0=P["delta0"], rho0=P["rho0"], inputs=P["inputs"])
+    return FNNSMCGains(**fields), network
+
+
+def _fnnsmc_chain(setup: "ChainSetup", samples, seed) -> list:
+    from symbolic.verify.chain import controller_chain_checks
+
+    gains, network = _fnnsmc_parts(setup.controller, setup.params)
+    return controller_chain_checks(gains, network, setup.model, compensation=setup.compensation,
+                                   nominal=setup.controller.params.get("nominal", "auto"), d_e=setup.d_e,
+                                   xi_0=setup.xi_0, samples=samples, seed=seed)
+
+
+#: Controller kind (:attr:`symbolic.control.controller.Controller.kind`) -> its chain
+#: ``(setup, samples, seed) -> list[CheckResult]``.  The paper's proof (Theorem 1) is for the FNN-SMC;
+#: PID, AF, plain SMC and computed torque have none here (``check`` says so in one line).
+CHAIN_KINDS: dict[str, Callable] = {"fnnsmc": _fnnsmc_chain}
+
+
+def _disturbance_bound(robot) -> tuple:
+    """``(d_e, source)``: ``sum_k ||amplitude_k||`` of the default scenario's disturbance terms (>= sup ||De||).
+
+    The paper arm: ``nominal`` (eq. 29, ``0.5 sqrt 2``); any other arm: ``sine`` (no disturbance: 0).
+    """
+    import numpy as np
+
+    from fnnsmc_cg.robot_formats import PAPER_ROBOTS
+
+    paper_arm = robot is None or (isinstance(robot, str) and robot in PAPER_ROBOTS)
+    sc = scenarios.nominal() if paper_arm else scenarios.sine(robot_spec=robot)
+    d_e = float(sum(np.linalg.norm(np.asarray(d.amplitude, float)) for d in sc.disturbances))
+    return d_e, f"sum of the disturbance amplitudes of the scenario {sc.name!r}"
+
+
+@dataclass(frozen=True, eq=False)
+class ChainSetup:
+    """A controller prepared for its chain: everything checked before any work.
+
+    Attributes
+    ----------
+    name : str
+        The controller's registry name (``--controller``).
+    controller : Controller
+        Built for the arm (:func:`fnnsmc_cg.presets.controller_for`).
+    model : RobotModel
+        The arm.
+    params : numpy.ndarray or None
+        The run-time parameters from ``--gain`` (None: the controller's defaults).
+    compensation : str or None
+        The controller's compensation (None for a controller without one).
+    d_e, xi_0 : float
+        The theorem's bounds (5), (11) [N m]; ``d_e_source`` says where ``d_e`` comes from.
+    note : str or None
+        The one line for a controller without a chain (then :func:`run_chain` returns []).
+    """
+
+    name: str
+    controller: object
+    model: object
+    params: object
+    compensation: str | None
+    d_e: float
+    xi_0: float
+    d_e_source: str
+    note: str | None
+
+    @property
+    def has_chain(self) -> bool:
+        """Whether the controller's kind has a chain (:data:`CHAIN_KINDS`)."""
+        return self.note is None
+
+    def summary(self) -> dict:
+        """The JSON key ``"controller"``: name, kind, compensation, chain or not, the note, the bounds, the gains."""
+        c = self.controller
+        p = c.p0 if self.params is None else self.params
+        gains = {g: [float(p[i]) for i, nm in enumerate(c.param_names) if nm.split("[", 1)[0] == g]
+                 for g in c.param_groups()}
+        return {"name": self.name, "kind": c.kind, "robot": self.model.name, "compensation": self.compensation,
+                "chain": self.has_chain, "note": self.note, "d_e": self.d_e, "d_e_source": self.d_e_source,
+                "xi_0": self.xi_0, "gains": gains}
+
+
+def prepare_chain(robot, controller: str, *, compensation: str | None = None, gains: Sequence[str] | None = None,
+                  d_e: float | None = None, xi_0: float = CHAIN_XI_0, samples: int | None = None) -> ChainSetup:
+    """Check a ``check --controller`` request and build the controller (no check runs yet).
+
+    Parameters
+    ----------
+    robot : str, path-like or RobotModel
+        The arm (:func:`fnnsmc_cg.robot_formats.resolve_robot`).
+    controller : str
+        A controller of :data:`fnnsmc_cg.presets.CONTROLLERS`.
+    compensation : {"paper", "full"}, optional
+        The FNN-SMC's compensation (None: the controller's default).
+    gains : sequence of str, optional
+        ``NAME=VALUE`` overrides of the run-time gains (:func:`fnnsmc_cg.linearize.summary.parse_gains`).
+    d_e : float, optional
+        Disturbance bound (5) [N m], >= 0 (default: from the default scenario of the arm, see ``d_e_source``).
+    xi_0 : float
+        Approximation-error bound (11) [N m], >= 0 (default :data:`CHAIN_XI_0`, an assumption).
+    samples : int, optional
+        Checked as for :func:`run_checks` (so that a bad count stops before the controller is built).
+
+    Returns
+    -------
+    ChainSetup
+
+    Raises
+    ------
+    ConfigError
+        Unknown controller or compensation, a compensation for a controller without one, a gain the
+        controller does not have or of the wrong length (naming ``--gain``), a negative bound.
+    ModelError
+        A robot that cannot be built.
+    """
+    from symbolic.errors import check_nonnegative
+
+    from fnnsmc_cg import presets
+    from fnnsmc_cg.linearize.summary import parse_gains
+
+    _check_samples(samples)
+    entry = presets.CONTROLLERS.get(controller)            # unknown name: ConfigError listing the known ones
+    if compensation is not None and compensation not in COMPENSATION_CHOICES:
+        raise ConfigError(f"--compensation: expected one of {', '.join(COMPENSATION_CHOICES)}, got {compensation!r}")
+    xi_0 = float(check_nonnegative("xi_0", xi_0, ConfigError))
+    if d_e is None:
+        d_e, source = _disturbance_bound(robot)
+    else:
+        d_e, source = float(check_nonnegative("d_e", d_e, ConfigError)), "given"
+    options = {} if compensation is None else {"compensation": compensation}
+    model = resolve_robot(robot)
+    if compensation is not None:
+        import inspect
+
+        from fnnsmc_cg.robot_formats import PAPER_ROBOTS
+
+        paper_arm = isinstance(robot, str) and robot in PAPER_ROBOTS
+        builder = entry.builder if paper_arm or entry.for_robot is None else entry.for_robot
+        if "compensation" not in inspect.signature(builder).parameters:
+            raise ConfigError(f"--compensation: the controller {controller!r} has no model compensation, got "
+                              f"{compensation!r}")
+    ctrl = presets.controller_for(controller, robot, **options)
+    params = parse_gains(ctrl, gains)
+    del entry
+    note = None if ctrl.kind in CHAIN_KINDS else (f"{controller}: no Lyapunov chain (the paper's proof is for the "
+                                             "FNN-SMC); model checks only")
+    comp = ctrl.params.get("compensation") if isinstance(ctrl.params, dict) else None
+    return ChainSetup(controller, ctrl, model, params, comp, d_e, xi_0, source, note)
+
+
+def run_chain(setup: ChainSetup, samples: int | None = None, *, seed: int = 0) -> list:
+    """The chain of a prepared controller (:func:`prepare_chain`); [] when its kind has none.
+
+    Parameters
+    ----------
+    setup : ChainSetup
+    samples : int, optional
+        Random samples per search (None: 4000), checked as for :func:`run_checks`.
+    seed : int
+
+    Returns
+    -------
+    list of CheckResult
+        ``lyapunov_<compensation>:*`` (:func:`symbolic.verify.chain.controller_chain_checks`).
+    """
+    samples = _check_samples(samples)
+    if not setup.has_chain:
+        return []
+    return CHAIN_KINDS[setup.controller.kind](setup, samples, seed)

@@ -295,7 +295,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
 
 #: sub-command -> {option: the options it cannot be given with} (dests, as in ``args``).
 _CONFLICTS = {
-    "check": {"list_models": ("robot", "json", "samples")},
+    "check": {"list_models": ("robot", "json", "samples", "controller", "compensation", "gain", "d_e", "xi_0")},
 }
 
 _UNSET = object()

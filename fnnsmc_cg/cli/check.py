@@ -1,10 +1,14 @@
 """``fnnsmc-cg check``: its options and its handler; the checks themselves are :mod:`fnnsmc_cg.checks`."""
 from __future__ import annotations
 
+import argparse
+
+from symbolic.errors import ConfigError
+
 from fnnsmc_cg import checks
-from fnnsmc_cg.checks import MAX_CHECK_SAMPLES
+from fnnsmc_cg.checks import CHAIN_XI_0, COMPENSATION_CHOICES, MAX_CHECK_SAMPLES
 from fnnsmc_cg.cli import names_file, robot_help
-from fnnsmc_cg.presets import MODEL_NAMES
+from fnnsmc_cg.presets import CONTROLLERS, MODEL_NAMES
 
 __all__ = ["add_arguments", "run"]
 
@@ -18,22 +22,75 @@ def add_arguments(c) -> None:
                    help=f"sample count for sampled checks, 1 to {MAX_CHECK_SAMPLES} (default: each check's own)")
     c.add_argument("--list-models", action="store_true",
                    help="list the model names and exit (no other option with it)")
+    _add_chain_arguments(c)
 
+
+# -- the Lyapunov chain of one controller (--controller ...): kept in one block -----------------------
+
+class _Append(argparse.Action):
+    """``action="append"`` that also works when the default is not a list (the CLI's conflict check
+    re-parses with a marker default)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        items = getattr(namespace, self.dest, None)
+        setattr(namespace, self.dest, (list(items) if isinstance(items, list) else []) + [values])
+
+
+def _add_chain_arguments(c) -> None:
+    c.add_argument("--controller", metavar="NAME", default=None,
+                   help=f"also check the Lyapunov chain of this controller as built for --robot, with its gains "
+                        f"({', '.join(CONTROLLERS.names())}; only the FNN-SMC has one: the others run the model "
+                        "checks and say so)")
+    c.add_argument("--compensation", metavar="KIND", default=None,
+                   help=f"the FNN-SMC's compensation of (17): {' or '.join(COMPENSATION_CHOICES)} "
+                        "(default: the controller's)")
+    c.add_argument("--gain", action=_Append, default=None, metavar="NAME=VALUE",
+                   help="override a gain of --controller, as for linearize (repeatable): Kp=80,60 or Ks[1]=0.5")
+    c.add_argument("--d-e", dest="d_e", type=float, default=None, metavar="NM",
+                   help="the chain's disturbance bound ||De|| <= d_e (5) [N m] (default: from the arm's default "
+                        "scenario: the paper's 0.5 sqrt 2 on the paper arm, 0 on others)")
+    c.add_argument("--xi0", dest="xi_0", type=float, default=None, metavar="NM",
+                   help=f"the chain's approximation-error bound ||xi|| <= xi_0 (11) [N m] (default {CHAIN_XI_0}, "
+                        "an assumption)")
+
+
+def _prepare_chain(args):
+    """The ``--controller`` request checked and built before any check runs (None without it)."""
+    if args.controller is None:
+        for dest, opt in (("compensation", "--compensation"), ("gain", "--gain"), ("d_e", "--d-e"),
+                          ("xi_0", "--xi0")):
+            if getattr(args, dest) is not None:
+                raise ConfigError(f"{opt}: needs --controller (the gains and bounds of a controller's chain)")
+        return None
+    return checks.prepare_chain(args.robot, args.controller, compensation=args.compensation, gains=args.gain,
+                                d_e=args.d_e, xi_0=CHAIN_XI_0 if args.xi_0 is None else args.xi_0,
+                                samples=args.samples)
+
+
+# -----------------------------------------------------------------------------------------------------
 
 def run(args) -> int:
-    """``fnnsmc-cg check [--model NAME] [--json FILE] [--samples N] [--list-models]``.
+    """``fnnsmc-cg check [--robot R] [--controller NAME [--compensation KIND] [--gain NAME=VALUE ...]
+    [--d-e NM] [--xi0 NM]] [--json FILE] [--samples N] [--list-models]``.
 
-    Prints the table to stdout (``--list-models``: the model names, one a line).  Returns 0
-    whenever the checks ran, also when some do not hold: a failing check (e.g. the printed G1 of
-    Section IV.A) is a finding reported in the table and the JSON, not an error.  Bad arguments
-    (unknown model, bad sample count) raise the toolkit's errors, which the CLI turns into one
+    Prints the table to stdout (``--list-models``: the model names, one a line).  With
+    ``--controller`` the Lyapunov chain of that controller, built for ``--robot`` with its gains
+    (and the ``--gain`` overrides), follows the model checks
+    (:func:`fnnsmc_cg.checks.prepare_chain`, :func:`~fnnsmc_cg.checks.run_chain`); a controller
+    without a chain (PID, AF, SMC, CT) runs the model checks and prints one line saying so.  The
+    JSON then has the key ``"controller"`` besides ``"results"``.  Returns 0 whenever the checks
+    ran, also when some do not hold: a failing check (e.g. the printed G1 of Section IV.A) is a
+    finding reported in the table and the JSON, not an error.  Bad arguments (unknown model,
+    controller or compensation, a gain the controller does not have or of the wrong length, bad
+    sample count) raise the toolkit's errors before any check runs, which the CLI turns into one
     stderr line and exit code 2.
 
     Parameters
     ----------
     args : argparse.Namespace
-        The parsed ``check`` arguments: ``model`` (str), ``json`` (path or None), ``samples``
-        (int or None) and ``list_models`` (bool).
+        The parsed ``check`` arguments: ``robot`` (str), ``json`` (path or None), ``samples``
+        (int or None), ``list_models`` (bool), ``controller``, ``compensation`` (str or None),
+        ``gain`` (list of str or None), ``d_e``, ``xi_0`` (float or None).
 
     Returns
     -------
@@ -45,15 +102,22 @@ def run(args) -> int:
     ModelError
         Unknown model name.
     ConfigError
-        ``--samples`` not an integer in [1, :data:`~fnnsmc_cg.checks.MAX_CHECK_SAMPLES`]; ``--list-models`` with
-        another option is rejected by the CLI before this runs.
+        ``--samples`` not an integer in [1, :data:`~fnnsmc_cg.checks.MAX_CHECK_SAMPLES`]; a bad
+        ``--controller``, ``--compensation``, ``--gain``, ``--d-e`` or ``--xi0`` (or one of the last four
+        without ``--controller``); ``--list-models`` with another option is rejected by the CLI
+        before this runs.
     """
     if args.list_models:
         print("\n".join(MODEL_NAMES))
         return 0
+    setup = _prepare_chain(args)
     results = checks.run_checks(args.robot, args.samples)
+    if setup is not None:
+        results = results + checks.run_chain(setup, args.samples)
     if args.json:  # before the table: a failed write leaves stdout empty
         with names_file(args.json):
-            checks.write_json(results, args.json)
+            checks.write_json(results, args.json, None if setup is None else {"controller": setup.summary()})
     print(checks.format_table(results))
+    if setup is not None and setup.note:
+        print(setup.note)
     return 0

@@ -618,7 +618,9 @@ def check_full_final_claim(variant: str = "corrected", bounds: LyapunovBounds | 
         figures["boundary_layer_allowance"] = layer
         claim += " + boundary layer"
         cond = False
-    head = ("compensation='full' (FNN on the model mismatch Delta), per-joint gains (diagonal Theta_x, Gamma, K_r, "
+    law = ("compensation='paper' (the FNN learns the lumped f; the closed loop (21) is the same)"
+           if name_prefix == "lyapunov_paper:" else "compensation='full' (FNN on the model mismatch Delta)")
+    head = (f"{law}, per-joint gains (diagonal Theta_x, Gamma, K_r, "
             f"Ks){', ||s||_eps in (20), (22)' if variant == 'eps' else ''}: Vdot + s^T Kp s = 1/2 s^T (Mdot - 2C) s + "
             "sum_rows gamma_j ||s|| [x~_r^T(x*_r - x~_r) - ||x~_r||(||x*_r|| - ||x~_r||)] - sum_rows gamma_j ||s|| "
             "(||x~_r|| - ||x*_r||/2)^2 + ||s|| sum_rows (gamma_j - max gamma) ||x*_r||^2/4 + ||s|| max(gamma) sum_x "
