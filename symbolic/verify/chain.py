@@ -214,7 +214,8 @@ def check_controller_matches_chain(gains: FNNSMCGains, network: FNNSMCNetwork, m
 
 def controller_chain_checks(gains: FNNSMCGains, network: FNNSMCNetwork, model: RobotModel, *,
                             compensation: str = "paper", nominal: str = "auto", d_e: float = 0.0,
-                            xi_0: float = 0.1, samples: int | None = None, seed: int = 0) -> list:
+                            xi_0: float = 0.1, samples: int | None = None, seed: int = 0,
+                            final_claims: bool = True) -> list:
     """Theorem 1's chain for one built FNN-SMC on its arm (see the module docstring).
 
     Parameters
@@ -237,6 +238,8 @@ def controller_chain_checks(gains: FNNSMCGains, network: FNNSMCNetwork, model: R
     samples : int, optional
         Random samples per search (default 4000).
     seed : int
+    final_claims : bool
+        False: the steps and the gain condition only (no search).
 
     Returns
     -------
@@ -271,7 +274,7 @@ def controller_chain_checks(gains: FNNSMCGains, network: FNNSMCNetwork, model: R
                                      full_chain.check_row_norms, full_chain.check_joint_robust_gains)]
     out += _renamed(steps, prefix)
     out += _renamed([full_chain.check_gain_condition(bounds)], prefix)
-    for variant in JOINT_VARIANTS:
+    for variant in JOINT_VARIANTS if final_claims else ():
         out.append(full_chain.check_full_final_claim(variant, bounds, samples, seed=seed, jsym=jsym, model=model,
                                                      name_prefix=prefix))
     return out

@@ -725,7 +725,7 @@ def check_rule_mismatch(sym: LyapunovSymbols | None = None) -> list:
     gap_residual = ca.mtimes(Ws, rs) - f_hat - ca.mtimes(Wt, rh)    # f* - f_hat - W~ r-hat = W* (r* - r-hat)
     figures = {"bound": "||W*(r* - r_hat)|| <= alpha_w * sqrt(N)", "N_here": N, "sqrt_N_paper_grid_25": 5.0}
     return [
-        _result("printed_gap:r_fixed", False,
+        _result("printed_gap:r_fixed", bool(is_zero(gap_residual)),
                 "Proof gap: (19)-(21) use one r for f* = W* r(x, delta*, rho*) and f_hat = W-hat r(x, delta-hat, "
                 "rho-hat); delta and rho enter r nonlinearly and their laws (22) are pure leakage, so f - f_hat = "
                 "W~ r-hat + xi + W*(r* - r-hat): the last term is not in the printed xi (see r_mismatch_absorbed).",
