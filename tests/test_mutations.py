@@ -240,11 +240,21 @@ def _full_chain(bounds=None, gains=None):
 CTRL_BOUNDS = {"d_e": 0.0, "xi_0": 0.05}
 
 
-def _controller_chain(gains=None, model=None, compensation="paper"):
-    gains = paper_fnnsmc_gains() if gains is None else gains
+#: Small FNNs of the paper arm for the built-controller families (m = 2: N = 4 rules): per joint
+#: (compensation "paper") and the grid (compensation "full").
+NETWORKS = {"paper": paper_fnnsmc_network(m=2, structure="per_joint"), "full": paper_fnnsmc_network(m=2)}
+
+
+def _ctrl_gains(compensation="paper", **kw):
+    return paper_fnnsmc_gains(NETWORKS[compensation], **kw)
+
+
+def _controller_chain(gains=None, model=None, compensation="paper", final_claims=True):
+    gains = _ctrl_gains(compensation) if gains is None else gains
     model = robot.paper_arm(friction="none") if model is None else model
-    return chain_mod.controller_chain_checks(gains, paper_fnnsmc_network(), model, compensation=compensation,
-                                             nominal="matrix", samples=SEARCH, **CTRL_BOUNDS)
+    return chain_mod.controller_chain_checks(gains, NETWORKS[compensation], model, compensation=compensation,
+                                             nominal="matrix", samples=SEARCH, final_claims=final_claims,
+                                             **CTRL_BOUNDS)
 
 
 def _full_steps():
@@ -253,9 +263,8 @@ def _full_steps():
     return F.lyapunov_full_steps(jsym, gains=gains)
 
 
-def _controller_steps(compensation="paper"):
-    return chain_mod.controller_chain_checks(paper_fnnsmc_gains(), paper_fnnsmc_network(), robot.paper_arm(
-        friction="none"), compensation=compensation, nominal="matrix", final_claims=False, **CTRL_BOUNDS)
+def _controller_steps(compensation="paper", gains=None):
+    return _controller_chain(gains, compensation=compensation, final_claims=False)
 
 
 def _gains(**kw):
@@ -321,7 +330,7 @@ FAMILIES = {
                                              ("G", (1, 0), False)]]),
     "paper_chain": (_paper_chain, [
         ("Ks = 0 (the gains')", lambda: _paper_chain(LyapunovBounds(switching_gain=0.0))),
-        ("sign flipped in the delta law (22)", (_patches(*P_LAWS), _paper_chain)),
+        ("sign flipped in the delta law (22)", (_patches(*P_LAWS), _paper_steps)),
         ("printed robust term given the corrected sign", (_patches((D, "robust_term", _printed_corrected),
                                                                    (L, "robust_term", _printed_corrected)),
                                                           _paper_chain)),
@@ -343,9 +352,9 @@ FAMILIES = {
         *[(label, (p, _full_steps)) for label, p in COMMON],
     ]),
     "controller_chain": (_controller_chain, [
-        ("Ks = 0", lambda: _controller_chain(_gains(Ks=0.0))),
-        ("k_r = 0.99 max(gamma) eta", lambda: _controller_chain(_gains(robust_gain=0.99 * g0.gamma * ETA))),
-        ("gamma = (1e-3, 1e-2), robust_gain=None", lambda: _controller_chain(_gains(gamma=(1e-3, 1e-2)))),
+        ("Ks = 0", lambda: _controller_chain(_ctrl_gains(Ks=0.0))),
+        ("k_r = 0.99 max(gamma) eta", lambda: _controller_steps(gains=_ctrl_gains(robust_gain=0.99 * g0.gamma * ETA))),
+        ("gamma = (1e-3, 1e-2), robust_gain=None", lambda: _controller_steps(gains=_ctrl_gains(gamma=(1e-3, 1e-2)))),
         ("C + diag(qdot) on the arm", lambda: _controller_chain(model=_arm(C=_skew_broken))),
         ("sign flipped in the controller's delta law",
          (_patches((chain_mod, "fnnsmc_update_expr", _update_delta_flipped)), _controller_steps)),
@@ -355,7 +364,7 @@ FAMILIES = {
     ]),
 }
 FAMILIES["controller_chain_full"] = (lambda: _controller_chain(compensation="full"), [
-    ("Ks = 0", lambda: _controller_chain(_gains(Ks=0.0), compensation="full")),
+    ("Ks = 0", lambda: _controller_chain(_ctrl_gains("full", Ks=0.0), compensation="full")),
     ("C + diag(qdot) on the arm", lambda: _controller_chain(model=_arm(C=_skew_broken), compensation="full")),
     ("sign flipped in the controller's delta law",
      (_patches((chain_mod, "fnnsmc_update_expr", _update_delta_flipped)), lambda: _controller_steps("full"))),
