@@ -381,6 +381,14 @@ def derivative_24_terms(sym: LyapunovSymbols) -> ca.SX:
     return ca.mtimes([s.T, sym.M, sym.sdot]) + 0.5 * ca.mtimes([s.T, sym.Mdot, s]) + ca.mtimes([s.T, sym.P, sym.sigma])
 
 
+def _s_dot_fnn(sym: LyapunovSymbols, W) -> ca.SX:
+    """``s^T W r`` (grid; built as before the per-joint FNN, so that the witnesses keep their symbol order)
+    or ``s^T sum2(W o R)`` (per joint)."""
+    if sym.structure == "grid":
+        return ca.mtimes([sym.s.T, W, sym.r])
+    return ca.dot(sym.s, fnn_output(sym, W))
+
+
 def vdot_25_terms(sym: LyapunovSymbols) -> ca.SX:
     """``-s^T Kp s + 1/2 s^T (Mdot - 2C) s - s^T tau_s + s^T (De + xi) + s^T W~ r``: (25) without the traces.
 
@@ -394,7 +402,7 @@ def vdot_25_terms(sym: LyapunovSymbols) -> ca.SX:
     """
     s = sym.s
     return (-ca.mtimes([s.T, sym.Kp, s]) + 0.5 * ca.mtimes([s.T, sym.Mdot - 2 * sym.C, s])
-            - ca.dot(s, sym.tau_s) + ca.dot(s, sym.De + sym.xi) + ca.dot(s, fnn_output(sym, sym.tilde("W"))))
+            - ca.dot(s, sym.tau_s) + ca.dot(s, sym.De + sym.xi) + _s_dot_fnn(sym, sym.tilde("W")))
 
 
 def subtract_traces(gains, expr, rates: Mapping) -> ca.SX:
@@ -452,7 +460,7 @@ def law_trace(gains, laws: Mapping, name: str) -> ca.SX:
     sym = gains.base
     xt = sym.tilde(name)
     lhs = -gains.theta_trace(name, xt, laws[name])
-    return lhs + ca.dot(sym.s, fnn_output(sym, xt)) if name == "W" else lhs
+    return lhs + _s_dot_fnn(sym, xt) if name == "W" else lhs
 
 
 def leakage(gains, name: str, x) -> ca.SX:
