@@ -464,7 +464,6 @@ def prepare_chain(robot, controller: str, *, compensation: str | None = None, ga
     from symbolic.errors import check_nonnegative
 
     from fnnsmc_cg import presets
-    from fnnsmc_cg.linearize.summary import parse_gains
 
     _check_samples(samples)
     entry = presets.CONTROLLERS.get(controller)            # unknown name: ConfigError listing the known ones
@@ -476,6 +475,8 @@ def prepare_chain(robot, controller: str, *, compensation: str | None = None, ga
     else:
         d_e, source = float(check_nonnegative("d_e", d_e, ConfigError)), "given"
     options = {} if compensation is None else {"compensation": compensation}
+    from fnnsmc_cg.linearize.summary import parse_gains
+
     model = resolve_robot(robot)
     if compensation is not None:
         import inspect

@@ -78,6 +78,18 @@ def test_list_models(capsys):
     (["check", "--model", "nope"], "robot"),
     (["check", "--robot", "nope.urdf"], "does not exist"),
     (["check", "--samples", "0"], "samples"),
+    # --controller: checked before any work (issue 21)
+    (["check", "--robot", "planar3", "--controller", "nope"], "controller"),
+    (["check", "--robot", "planar3", "--controller", "fnnsmc", "--compensation", "half"], "--compensation"),
+    (["check", "--robot", "planar3", "--controller", "pid", "--compensation", "full"], "no model compensation"),
+    (["check", "--robot", "planar3", "--controller", "fnnsmc", "--gain", "Foo=1"], "--gain"),
+    (["check", "--robot", "planar3", "--controller", "fnnsmc", "--gain", "Kp=1,2"], "3 values"),
+    (["check", "--robot", "planar3", "--controller", "fnnsmc", "--gain", "Kp"], "NAME=VALUE"),
+    (["check", "--robot", "planar3", "--controller", "fnnsmc", "--xi0", "-1"], "xi_0"),
+    (["check", "--robot", "planar3", "--controller", "fnnsmc", "--samples", "0"], "samples"),
+    (["check", "--robot", "planar3", "--gain", "Kp=1"], "needs --controller"),
+    (["check", "--robot", "planar3", "--compensation", "full"], "needs --controller"),
+    (["check", "--list-models", "--controller", "fnnsmc"], "--list-models"),
 ])
 def test_bad_input_exit_2(capsys, argv, word):
     assert main(argv) == 2
@@ -111,3 +123,35 @@ def test_table_caps_long_counterexamples():
     line = [ln for ln in format_table([r]).splitlines() if ln.startswith("  counterexample:")][0]
     assert line.endswith("(the whole point is in --json)")
     assert len(line) < COUNTEREXAMPLE_WIDTH + 60
+
+
+@pytest.mark.slow
+def test_controller_chain_table_and_json(capsys, tmp_path):
+    path = tmp_path / "c.json"
+    rc = main(["check", "--robot", "planar3", "--controller", "fnnsmc", "--gain", "Ks=0.5", "--xi0", "0",
+               "--samples", "200", "--json", str(path)])
+    out, err = capsys.readouterr()
+    assert rc == 0 and err == ""
+    data = json.loads(path.read_text())
+    assert list(data) == ["results", "controller"]
+    c = data["controller"]
+    assert c["kind"] == "fnnsmc" and c["chain"] and c["note"] is None and c["compensation"] == "paper"
+    assert c["gains"]["Ks"] == [0.5, 0.5, 0.5] and c["xi_0"] == 0.0 and c["d_e"] == 0.0
+    names = [r["name"] for r in data["results"]]
+    assert names[:3] == ["P1_inertia", "P2_skew_symmetry", "P3_bounds"]
+    assert names[-3:] == ["lyapunov_paper:gain_condition", "lyapunov_paper:final_claim",
+                          "lyapunov_paper:final_claim_eps"]
+    assert all(r["holds"] for r in data["results"]), [r["name"] for r in data["results"] if not r["holds"]]
+    assert "lyapunov_paper:step_controller_matches_chain" in out
+
+
+@pytest.mark.slow
+def test_controller_without_a_chain_says_so(capsys, tmp_path):
+    path = tmp_path / "p.json"
+    rc = main(["check", "--robot", "planar3", "--controller", "pid", "--samples", "64", "--json", str(path)])
+    out, err = capsys.readouterr()
+    assert rc == 0 and err == ""
+    assert out.rstrip().splitlines()[-1] == "pid: no Lyapunov chain (the paper's proof is for the FNN-SMC); model checks only"
+    data = json.loads(path.read_text())
+    assert [r["name"] for r in data["results"]] == ["P1_inertia", "P2_skew_symmetry", "P3_bounds"]
+    assert data["controller"]["chain"] is False
