@@ -7,6 +7,13 @@ comparison of Section IV.A, Property 4 for the paper's two disturbances, the Lya
 eqs. 23-28 for eq. 17 as printed and for the ``full`` compensation).  Adding a further list of
 results for a model is one line in :data:`EXTRA_CHECKS`.
 
+The paper's chains check the proof *under its hypothesis* ``Ks = d_e + xi_0`` (the paper's own
+``Ks = 0.09`` is reported by ``printed_eq:Ks_bound``).  :func:`prepare_chain` and :func:`run_chain`
+(``check --controller NAME``) check the chain of a controller as built for any arm, with every
+number its own (gains, ``Ks``, FNN sizes and structure, compensation, switching function):
+:func:`symbolic.verify.chain.controller_chain_checks`.  Controllers without a chain
+(:data:`CHAIN_KINDS`) get one line saying so.
+
 The command's options and handler are :mod:`fnnsmc_cg.cli.check`; this module is the library.
 """
 from __future__ import annotations
@@ -475,8 +482,6 @@ def prepare_chain(robot, controller: str, *, compensation: str | None = None, ga
     else:
         d_e, source = float(check_nonnegative("d_e", d_e, ConfigError)), "given"
     options = {} if compensation is None else {"compensation": compensation}
-    from fnnsmc_cg.linearize.summary import parse_gains
-
     model = resolve_robot(robot)
     if compensation is not None:
         import inspect
@@ -489,7 +494,11 @@ def prepare_chain(robot, controller: str, *, compensation: str | None = None, ga
             raise ConfigError(f"--compensation: the controller {controller!r} has no model compensation, got "
                               f"{compensation!r}")
     ctrl = presets.controller_for(controller, robot, **options)
-    params = parse_gains(ctrl, gains)
+    params = None
+    if gains:   # linearize (python-control) imports in ~3 s: only when there are gains to parse
+        from fnnsmc_cg.linearize.summary import parse_gains
+
+        params = parse_gains(ctrl, gains)
     del entry
     note = None if ctrl.kind in CHAIN_KINDS else (f"{controller}: no Lyapunov chain (the paper's proof is for the "
                                              "FNN-SMC); model checks only")

@@ -116,7 +116,10 @@ def run(args) -> int:
         results = results + checks.run_chain(setup, args.samples)
     if args.json:  # before the table: a failed write leaves stdout empty
         with names_file(args.json):
-            checks.write_json(results, args.json, None if setup is None else {"controller": setup.summary()})
+            if setup is None:
+                checks.write_json(results, args.json)
+            else:
+                checks.write_json(results, args.json, {"controller": setup.summary()})
     print(checks.format_table(results))
     if setup is not None and setup.note:
         print(setup.note)

@@ -5,7 +5,8 @@
 ``skew`` (the proofs of Property 2), ``printed`` (printed vs derived), ``lyapunov_derivation``
 (V and Vdot of eqs. 23-28), ``counterexample`` (the search for Vdot > 0), ``lyapunov`` (eqs. 23-28
 step by step), ``lyapunov_full`` (the same for the ``full`` compensation), ``lyapunov_common``
-(the steps both share).
+(the steps both share), ``chain`` (the chain of a built FNN-SMC on any arm: its gains, its FNN, its
+compensation; ``fnnsmc-cg check --controller``).
 """
 from symbolic.verify.canonical import NotPolynomial, is_zero, to_poly
 from symbolic.verify.checkresult import CheckResult
