@@ -181,3 +181,15 @@ def test_gain_overrides_reach_the_chain():
     assert setup.summary()["gains"]["Ks"] == [0.5, 0.6, 0.7]
     res = {r.name: r for r in checks.run_chain(setup, 100)}
     assert res["lyapunov_paper:gain_condition"].figures["Ks"] == [0.5, 0.6, 0.7]
+
+
+@pytest.mark.slow
+def test_printed_robust_term_controller_is_not_proved():
+    """fnnsmc_printed (the printed sign of (20)): the chain reads the sign, the search on the arm finds Vdot > 0."""
+    setup = checks.prepare_chain("paper", "fnnsmc_printed", d_e=0.0, xi_0=0.0)
+    res = {r.name: r for r in checks.run_chain(setup, 300)}
+    assert res["lyapunov_paper:step_controller_matches_chain"].holds
+    gc = res["lyapunov_paper:gain_condition"]
+    assert not gc.holds and gc.figures["k_min"] < 0 and "printed sign" in gc.detail
+    claim = res["lyapunov_paper:final_claim"]
+    assert not claim.holds and claim.counterexample["margin_Vdot_plus_sT_Kp_s"] > 1.0

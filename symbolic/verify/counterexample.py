@@ -101,6 +101,10 @@ class LyapunovBounds:
     sgn : {"sign", "sat", "tanh"}
         The switching function of (20) (:func:`symbolic.control.fnnsmc.sgn_expr`); ``phi`` is given
         exactly when it is not ``"sign"``.
+    robust_term : {"corrected", "printed"}
+        The sign of ``k_r s/||s||`` in (20): ``+`` (corrected) or ``-`` as printed; the per-joint
+        margin then takes ``-k_r`` (:meth:`robust_gains` is signed), so the gain condition and the
+        search see the law the controller runs.  The paper's own chain takes the sign as its variant.
 
     The defaults for ``alpha_*``, ``xi_0`` and ``eps`` are assumptions of this check (the paper
     gives none); the claims are for any positive bounds.
@@ -125,6 +129,7 @@ class LyapunovBounds:
     switching_gain: object = None
     phi: object = None
     sgn: str = "sign"
+    robust_term: str = "corrected"
 
     def __post_init__(self):
         for name in ("alpha_w", "alpha_delta", "alpha_rho", "eps", "s_max", "hat_factor", "qdot_max"):
@@ -167,6 +172,8 @@ class LyapunovBounds:
             else:
                 raise ConfigError(f"switching_gain: expected a scalar or {n} entries (one per joint, n = len(Kp)), "
                                   f"got shape {v.shape}")
+        if self.robust_term not in ("corrected", "printed"):
+            raise ConfigError(f"robust_term: expected one of corrected, printed, got {self.robust_term!r}")
         if self.sgn not in SGN_MODES:
             raise ConfigError(f"sgn: expected one of {', '.join(SGN_MODES)}, got {self.sgn!r}")
         if (self.phi is None) != (self.sgn == "sign"):
@@ -239,6 +246,8 @@ class LyapunovBounds:
         """
         out = [k for k in JOINT_FIELDS if isinstance(getattr(self, k), tuple)
                or (k == "robust_gain" and self.robust_gain is not None)]
+        if self.robust_term != "corrected":
+            out.append("robust_term")
         if isinstance(self.switching_gain, tuple) and len(set(self.switching_gain)) > 1:
             out.append("switching_gain")
         return out
@@ -269,13 +278,16 @@ class LyapunovBounds:
     def robust_gains(self) -> np.ndarray:
         """The effective ``k_r`` per joint: ``robust_gain`` broadcast, or ``gamma_j eta`` when it is None [N m].
 
+        Negated for ``robust_term="printed"`` (the printed sign of (20)).
+
         Returns
         -------
         numpy.ndarray, shape (n,)
         """
+        sign = -1.0 if self.robust_term == "printed" else 1.0
         if self.robust_gain is None:
-            return self.joint_vector("gamma") * self.eta
-        return np.broadcast_to(np.asarray(self.robust_gain, float), (self.n,)).copy()
+            return sign * self.joint_vector("gamma") * self.eta
+        return sign * np.broadcast_to(np.asarray(self.robust_gain, float), (self.n,)).copy()
 
     @property
     def gamma_max(self) -> float:
@@ -357,7 +369,7 @@ class LyapunovBounds:
                       gamma=gains.gamma, theta_w=gains.Theta_w, theta_delta=gains.Theta_delta,
                       theta_rho=gains.Theta_rho, Kp=gains.Kp, P=gains.P,
                       eps=gains.eps, xi_0=xi_0, switching_gain=gains.Ks,
-                      phi=None if gains.sgn == "sign" else gains.phi, sgn=gains.sgn)
+                      phi=None if gains.sgn == "sign" else gains.phi, sgn=gains.sgn, robust_term=gains.robust_term)
         if gains.robust_gain is not None:
             fields["robust_gain"] = gains.robust_gain
         if d_e is not None:
@@ -374,7 +386,8 @@ class LyapunovBounds:
         """
         Ks = list(self.Ks) if isinstance(self.Ks, tuple) else self.Ks
         return ({k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()
-                 if not ((k in ("robust_gain", "switching_gain", "phi") and v is None) or (k == "sgn" and v == "sign"))}
+                 if not ((k in ("robust_gain", "switching_gain", "phi") and v is None) or (k == "sgn" and v == "sign")
+                     or (k == "robust_term" and v == "corrected"))}
                 | {"Ks": Ks})
 
     def param_vector(self) -> np.ndarray:

@@ -471,8 +471,14 @@ def check_gain_condition(bounds: LyapunovBounds | None = None) -> CheckResult:
     detail = (f"min(k_r) = {bounds.k_min:.6g} N m {'>=' if kr_ok else '<'} max(gamma) eta = "
               f"{bounds.gamma_max * bounds.eta:.6g} N m: the leakage of (22) adds at most max(gamma) eta ||s|| to "
               "Vdot and the robust term removes at least min(k_r) ||s||")
-    detail += "." if kr_ok else (": the per-joint chain does not close (k_r = gamma_j eta per joint falls short when "
-                                 "the gammas differ; robust_gain = max(gamma) eta meets it).")
+    if kr_ok:
+        detail += "."
+    elif bounds.robust_term == "printed":
+        detail += (": with the printed sign of (20) (-k_r s/||s||) the robust term adds k_r ||s|| instead of removing it "
+                   "(k_r counted negative): the chain does not close.")
+    else:
+        detail += (": the per-joint chain does not close (k_r = gamma_j eta per joint falls short when the gammas "
+                   "differ; robust_gain = max(gamma) eta meets it).")
     cex = None if kr_ok else {"k_r": kr.tolist(), "gamma": bounds.joint_vector("gamma").tolist(), "eta": bounds.eta}
     if bounds.switching_gain is not None:   # the gains' own Ks (None: the theorem's Ks = d_e + xi_0, nothing to check)
         figures.update(Ks=bounds.switching_gains().tolist(), Ks_min=bounds.Ks_min, Ks_required=bounds.Ks_required,
