@@ -151,7 +151,8 @@ def test_controller_without_a_chain_says_so(capsys, tmp_path):
     rc = main(["check", "--robot", "planar3", "--controller", "pid", "--samples", "64", "--json", str(path)])
     out, err = capsys.readouterr()
     assert rc == 0 and err == ""
-    assert out.rstrip().splitlines()[-1] == "pid: no Lyapunov chain (the paper's proof is for the FNN-SMC); model checks only"
+    last = out.rstrip().splitlines()[-1]
+    assert last == "pid: no Lyapunov chain (the paper's proof is for the FNN-SMC); model checks only"
     data = json.loads(path.read_text())
     assert [r["name"] for r in data["results"]] == ["P1_inertia", "P2_skew_symmetry", "P3_bounds"]
     assert data["controller"]["chain"] is False

@@ -205,7 +205,8 @@ def check_controller_matches_chain(gains: FNNSMCGains, network: FNNSMCNetwork, m
     ok = bool(worst <= MATCH_RTOL)
     bad = [k for k in pairs if figures[f"max_rel_diff_{k}"] > MATCH_RTOL]
     detail = (f"On {model.name} ({n} joints, {cfg.structure} FNN, N = {cfg.N}): the controller's tau (17), s (13), "
-              f"tau_s (20) with its ||s||_eps and {gains.sgn}, and the laws (22) equal the chain's with the gains' numbers "
+              f"tau_s (20) with its ||s||_eps and {gains.sgn}, and the laws (22) {'equal' if ok else 'do NOT all equal'} "
+              "the chain's with the gains' numbers "
               f"at {samples} random points (max relative difference {worst:.2e} "
               + ("<=" if ok else ">") + f" {MATCH_RTOL})" + ("." if ok else f": {', '.join(bad)} differ."))
     cex = None if ok else {"z": Z[:, worst_k].tolist(), "differs": bad}
@@ -266,7 +267,8 @@ def controller_chain_checks(gains: FNNSMCGains, network: FNNSMCNetwork, model: R
     if compensation == "full":
         out = full_chain.check_full_error_dynamics(sym)
     else:   # the paper's (14), (21); its printed forms are the paper reproduction's, not this controller's
-        out = _renamed([r for r in paper_chain.check_error_dynamics(sym) if r.name.startswith("lyapunov_step:")], prefix)
+        steps = [r for r in paper_chain.check_error_dynamics(sym) if r.name.startswith("lyapunov_step:")]
+        out = _renamed(steps, prefix)
     out.append(check_controller_matches_chain(gains, network, model, compensation=compensation, nominal=nominal,
                                               seed=seed, name=prefix + "step_controller_matches_chain"))
     steps = [step(jsym) for step in (full_chain.check_joint_derivative, full_chain.check_joint_vdot,
