@@ -158,6 +158,7 @@ def test_ur5_default_gains_chain_for_six_joints():
     assert res["lyapunov_paper:final_claim_eps"].counterexample["margin_Vdot_plus_sT_Kp_s"] > X.CEX_MARGIN
 
 
+@pytest.mark.slow    # the --gain cases import linearize (python-control, ~3 s alone)
 def test_prepare_chain_bad_input():
     with pytest.raises(ConfigError, match="controller: expected one of"):
         checks.prepare_chain("planar3", "nope")
