@@ -73,6 +73,7 @@ from symbolic.verify.lyapunov_derivation import (JOINT_VARIANTS, PARAMS, VARIANT
                                                  lyapunov_symbols, raw_derivative, robust_term, vdot_margin)
 from symbolic.verify.lyapunov_derivation import check_symbols as _check_symbols
 from symbolic.verify.lyapunov_derivation import check_variant as _check_variant
+from symbolic.verify.lyapunov_derivation import fnn_output
 from symbolic.verify.lyapunov_derivation import frobenius_dot as _dot
 from symbolic.verify.lyapunov_derivation import norm_and_inverse as _norm_and_inverse
 from symbolic.verify.lyapunov_full import (check_full_error_dynamics, check_full_final_claim,
@@ -182,10 +183,10 @@ def check_error_dynamics(sym: LyapunovSymbols | None = None) -> list:
                   "the relation (1) (M, C, G, F, Lambda free symbols).",
                   "(14) does not follow from (1).", relations=[(plant, -1)])]
     # (17) into (14) -> (21), with f - f_hat = W~ r + xi
-    f_hat = ca.mtimes(sym.hat["W"], sym.r)                                                   # (18) corrected
+    f_hat = fnn_output(sym, sym.hat["W"])                                                    # (18) corrected
     comp_R = sym.F_R + sym.G_R - ca.mtimes(ca.mtimes(sym.M_R, lam), sym.qdot) - ca.mtimes(ca.mtimes(sym.C_R, lam), sym.q)
     f = common.lumped_f(sym)
-    approx = f - ca.mtimes(sym.star["W"], sym.r) - sym.xi                                     # (10): f = W* r + xi
+    approx = f - fnn_output(sym, sym.star["W"]) - sym.xi                                     # (10): f = W* r + xi
     plant17 = ca.substitute(plant, sym.tau, common.law_17(sym, s, comp_R))                  # (17)
     out.append(_exact(
         "lyapunov_step:error_dynamics_21", ca.mtimes(M, sdot) - common.closed_loop_21(sym, s),
@@ -724,7 +725,7 @@ def check_rule_mismatch(sym: LyapunovSymbols | None = None) -> list:
     gap_residual = ca.mtimes(Ws, rs) - f_hat - ca.mtimes(Wt, rh)    # f* - f_hat - W~ r-hat = W* (r* - r-hat)
     figures = {"bound": "||W*(r* - r_hat)|| <= alpha_w * sqrt(N)", "N_here": N, "sqrt_N_paper_grid_25": 5.0}
     return [
-        _result("printed_gap:r_fixed", False,
+        _result("printed_gap:r_fixed", bool(is_zero(gap_residual)),
                 "Proof gap: (19)-(21) use one r for f* = W* r(x, delta*, rho*) and f_hat = W-hat r(x, delta-hat, "
                 "rho-hat); delta and rho enter r nonlinearly and their laws (22) are pure leakage, so f - f_hat = "
                 "W~ r-hat + xi + W*(r* - r-hat): the last term is not in the printed xi (see r_mismatch_absorbed).",
@@ -906,6 +907,8 @@ def check_final_claim(variant: str, bounds: LyapunovBounds | None = None, sample
     res = search_counterexample(variant, bounds, samples, seed=seed, sym=sym)
     figures = common.claim_figures({"chain_identity_exact": chain_ok, "remainder": rem_desc},
                                    _chain_terms(sym, variant), res, bounds, sym)
+    if variant != "printed" and (not bounds.Ks_condition or bounds.phi is not None):
+        return _undecided_claim(name, variant, chain_ok, res, bounds, figures)
     if variant == "corrected":
         ok = chain_ok and res.max_margin <= CEX_MARGIN
         detail = ("With tau_s = +gamma eta s/||s|| + Ks sgn(s): Vdot + s^T Kp s = 1/2 s^T (Mdot - 2C) s "
@@ -941,6 +944,33 @@ def check_final_claim(variant: str, bounds: LyapunovBounds | None = None, sample
                    "at the point in counterexample.")
     else:
         detail += f"The search found no margin above {CEX_MARGIN} (max {res.max_margin:.3e})."
+    return _result(name, not found, detail, figures, cex, "sampled", res.samples)
+
+
+def _undecided_claim(name: str, variant: str, chain_ok: bool, res: SearchResult, bounds: LyapunovBounds,
+                     figures: dict) -> CheckResult:
+    """The corrected / eps claim when the chain's hypotheses are not met by the gains under test.
+
+    ``min(Ks) < d_e + xi_0`` (the chain's ``Ks_dominates`` term is then not <= 0) or ``sgn =
+    sat/tanh(s/phi)`` (the chain is for ``sign(s)``; ``s sat(s/phi) >= |s| - phi/4`` gives up at most
+    ``Ks phi/4`` per joint): the search decides, against the claim plus its allowances.
+    """
+    layer = bounds.boundary_layer_allowance
+    allowance = (bounds.gamma * bounds.eta * bounds.eps if variant == "eps" else 0.0) + layer
+    excess = res.max_margin - allowance
+    found = excess > CEX_MARGIN
+    figures.update(Ks_condition=bounds.Ks_condition, Ks_min=bounds.Ks_min, Ks_required=bounds.Ks_required,
+                   allowance=allowance, boundary_layer_allowance=layer)
+    why = (f"min(Ks) = {bounds.Ks_min:.6g} < d_e + xi_0 = {bounds.Ks_required:.6g}, so Ks sgn(s) need not dominate "
+           "De + xi (27)" if not bounds.Ks_condition else
+           f"sgn = {bounds.sgn}(s/phi) (phi = {bounds.phi:g}) in place of sign(s) (allowance {layer:.3e}, "
+           "LyapunovBounds.boundary_layer_allowance)")
+    detail = (f"The chain (identity {'exact' if chain_ok else 'FAILED'}) does not prove the claim for these gains: {why}; "
+              "the search decides: " +
+              (f"counterexample with Vdot + s^T Kp s = {res.max_margin:.4e} > allowance {allowance:.3e} "
+               f"({res.random_samples} random samples + {res.ascent_evaluations} ascent evaluations)." if found else
+               f"no margin above the allowance {allowance:.3e} + {CEX_MARGIN} found (max {res.max_margin:.3e})."))
+    cex = common.claim_counterexample(res, bounds) if found else None
     return _result(name, not found, detail, figures, cex, "sampled", res.samples)
 
 
