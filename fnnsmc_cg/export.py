@@ -20,12 +20,98 @@ from pathlib import Path
 from codegen.bundle import PRECISIONS, Bundle, bundle_sources
 from symbolic.errors import ConfigError, check_choice
 
-from fnnsmc_cg import presets
+from fnnsmc_cg import loop_checks, presets
 from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.sim.simulate import DEFAULT_N_SUB
 
 __all__ = ["BUNDLE_PRESETS", "BUNDLE_SCENARIO", "ROBOT_SCENARIO", "ROBOT_CONTROLLER", "CHECKED_IN",
-           "preset_controller", "build_bundle", "build_robot_bundle", "regenerate"]
+           "VERIFICATION_FILE", "preset_controller", "build_bundle", "build_robot_bundle", "verification_record",
+           "bundle_verification", "bundle_failures", "regenerate"]
+
+#: The bundle's verification record: the quick closed-loop checks of exactly its controller, gains,
+#: plant and scenario, with the hash that ties them (:func:`verification_record`).
+VERIFICATION_FILE = "verification.json"
+#: Significant digits of the figures in :data:`VERIFICATION_FILE` (the bundle regenerates byte for
+#: byte where the last bits of an eigenvalue differ between LAPACK builds).
+VERIFICATION_DIGITS = 6
+
+
+def _rounded(x):
+    if isinstance(x, float):
+        return float(f"{x:.{VERIFICATION_DIGITS}g}") if x == x and abs(x) != float("inf") else x
+    if isinstance(x, dict):
+        return {k: _rounded(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_rounded(v) for v in x]
+    return x
+
+
+def verification_record(controller, scenario, n_sub: int) -> tuple:
+    """The quick closed-loop checks of a bundle (:func:`fnnsmc_cg.loop_checks.cached_loop_checks`).
+
+    Parameters
+    ----------
+    controller : Controller
+        The bundle's controller (its default parameters ``p0``: what ``<name>_params_default`` sets).
+    scenario : Scenario
+        The loop of ``main.c`` (its plant and reference).
+    n_sub : int
+        RK4 sub-steps of ``main.c``.
+
+    Returns
+    -------
+    tuple
+        ``(text, banner)``: the JSON text of :data:`VERIFICATION_FILE` (figures to
+        :data:`VERIFICATION_DIGITS` digits) and the banner's line
+        (:func:`fnnsmc_cg.loop_checks.banner_line`).
+    """
+    from symbolic.jsonable import dumps
+
+    results, key, _ = loop_checks.cached_loop_checks(controller, scenario, n_sub=n_sub)
+    doc = loop_checks.verification_doc(results, key, controller=controller, plant=scenario.plant(), scenario=scenario)
+    doc["checks"] = "quick closed-loop checks (fnnsmc_cg.loop_checks, quick=True) of the default parameters"
+    return dumps(_rounded(doc), indent=2) + "\n", loop_checks.banner_line(results, key)
+
+
+def bundle_verification(bundle: Bundle) -> dict | None:
+    """The verification record a bundle carries (None without one).
+
+    Parameters
+    ----------
+    bundle : codegen.bundle.Bundle
+
+    Returns
+    -------
+    dict or None
+        The parsed :data:`VERIFICATION_FILE` (``key``, ``held``, ``failed``, ``all_hold``, ``results``).
+    """
+    import json
+
+    text = bundle.files.get(VERIFICATION_FILE)
+    return None if text is None else json.loads(text)
+
+
+def bundle_failures(bundle: Bundle) -> list:
+    """The names of the checks in a bundle's verification record that do not hold.
+
+    Parameters
+    ----------
+    bundle : codegen.bundle.Bundle
+
+    Returns
+    -------
+    list of str
+        Empty when every check held; ``["verification.json missing"]`` without a record.
+    """
+    doc = bundle_verification(bundle)
+    if doc is None:
+        return [f"{VERIFICATION_FILE} missing"]
+    return list(doc.get("failed", []))
+
+
+def _with_record(bundle: Bundle, text: str) -> Bundle:
+    return Bundle(controller=bundle.controller, precision=bundle.precision,
+                  files={**bundle.files, VERIFICATION_FILE: text})
 
 class _BundlePresets(Mapping):
     """``{"paper": "fnnsmc", <name>: <name> for every public controller}``, read from the registry at
@@ -98,7 +184,7 @@ def build_bundle(preset: str = "paper", precision: str = "double") -> Bundle:
     Returns
     -------
     codegen.bundle.Bundle
-        The file names and contents.
+        The file names and contents, :data:`VERIFICATION_FILE` among them (its line in every banner).
 
     Raises
     ------
@@ -108,10 +194,12 @@ def build_bundle(preset: str = "paper", precision: str = "double") -> Bundle:
     check_choice("precision", precision, PRECISIONS, ConfigError)
     controller = preset_controller(preset)
     sc = get_scenario(BUNDLE_SCENARIO)
-    return bundle_sources(controller, sc.plant(), sc.reference_function(), sc.disturbance_function(),
-                          q0=sc.q0, qdot0=sc.qdot0, duration=sc.duration, n_sub=DEFAULT_N_SUB,
-                          precision=precision, scenario=sc.name,
-                          origin=f"fnnsmc-cg codegen --preset {preset} --precision {precision}")
+    record, line = verification_record(controller, sc, DEFAULT_N_SUB)
+    return _with_record(bundle_sources(controller, sc.plant(), sc.reference_function(), sc.disturbance_function(),
+                                       q0=sc.q0, qdot0=sc.qdot0, duration=sc.duration, n_sub=DEFAULT_N_SUB,
+                                       precision=precision, scenario=sc.name,
+                                       origin=f"fnnsmc-cg codegen --preset {preset} --precision {precision}",
+                                       verification=line), record)
 
 
 def build_robot_bundle(robot, controller: str = ROBOT_CONTROLLER, scenario: str | None = None,
@@ -145,12 +233,14 @@ def build_robot_bundle(robot, controller: str = ROBOT_CONTROLLER, scenario: str 
     sc = get_scenario(ROBOT_SCENARIO if scenario is None else scenario, robot=robot)
     ctrl = presets.controller_for(controller, robot)
     origin = f"fnnsmc-cg codegen --robot {sc.robot_name} --controller {controller} --scenario {sc.name}"
-    return bundle_sources(ctrl, sc.plant(), sc.reference_function(), sc.disturbance_function(),
-                          q0=sc.q0, qdot0=sc.qdot0, duration=sc.duration, n_sub=DEFAULT_N_SUB,
-                          precision=precision, scenario=sc.name, origin=f"{origin} --precision {precision}")
+    record, line = verification_record(ctrl, sc, DEFAULT_N_SUB)
+    return _with_record(bundle_sources(ctrl, sc.plant(), sc.reference_function(), sc.disturbance_function(),
+                                       q0=sc.q0, qdot0=sc.qdot0, duration=sc.duration, n_sub=DEFAULT_N_SUB,
+                                       precision=precision, scenario=sc.name, origin=f"{origin} --precision {precision}",
+                                       verification=line), record)
 
 
-def regenerate(root="generated") -> list[Path]:
+def regenerate(root="generated", *, check=None) -> list[Path]:
     """Rewrite every checked-in bundle (:data:`CHECKED_IN`) under ``root``; returns the paths written.
 
     Parameters
@@ -158,6 +248,9 @@ def regenerate(root="generated") -> list[Path]:
     root : str or path-like
         Directory holding ``<preset>/<precision>/`` (default ``"generated"``, relative to the
         current directory); created if needed.
+    check : callable, optional
+        ``check(name, bundle)`` for each bundle after all are built and before anything is written
+        (it may raise to stop the write, e.g. ``codegen --require-verified``).
 
     Returns
     -------
@@ -173,6 +266,8 @@ def regenerate(root="generated") -> list[Path]:
     files = {}
     for preset, precision in CHECKED_IN:  # all built before anything is written: one atomic write
         bundle = build_bundle(preset, precision)
+        if check is not None:
+            check(f"{preset}/{precision}", bundle)
         files.update({f"{preset}/{precision}/{name}": text for name, text in bundle.files.items()})
     return Bundle(controller="*", precision="*", files=files).write(root)
 

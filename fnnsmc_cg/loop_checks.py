@@ -59,7 +59,7 @@ from fnnsmc_cg.scenarios import JointReference, Scenario, get_scenario
 __all__ = ["LOOP_CHECKS", "QUICK_CHECKS", "QUICK_POINTS", "FULL_POINTS", "BURST_RATIO", "VALIDITY_TOLERANCE",
            "STEP_SIZES", "CONFIRM_DURATION", "EXIT_UNVERIFIED", "loop_checks", "sampled_stability_check",
            "integrator_check", "feedforward_check", "ts_limit_check", "small_signal_check", "nominal_model",
-           "verification_key", "cached_loop_checks", "verification_doc", "gate_line", "banner_line"]
+           "verification_key", "cached_loop_checks", "gate", "verification_doc", "gate_line", "short_verdict", "banner_line"]
 
 #: Every closed-loop check, in the order of :func:`loop_checks`.
 LOOP_CHECKS = ("loop:sampled_stability", "loop:plant_rk4", "loop:feedforward_peak", "loop:Ts_limit_nonlinear",
@@ -218,8 +218,9 @@ def sampled_stability_check(controller: Controller, plant: RobotModel, scenario:
                "worst_t": float(t[k]), "worst_q": loops[k].operating_point.tolist(),
                "max_stable_Ts_t": float(t[int(np.argmin(ts_max))]), "disk_margin_t": float(t[i_disk]),
                "Ms_t": float(t[int(np.argmax(Ms))]), "times": t.tolist(), "spectral_radius": rho.tolist()}
+    adaptive = any(nm.startswith(("W[", "delta[", "rho[")) for nm in controller.state_names)
     frozen = ("; the relay Ks sgn(s) drops out" if lz.has_robust_term(controller) else "") + (
-        "; adaptive parameters frozen at their initial values" if loops[k].ctrl_lin.nz < controller.n_state else "")
+        "; adaptive parameters frozen at their initial values" if adaptive else "")
     cond = (f"frozen-time linearisation along the reference (small signal{frozen}); frozen-time poles are no proof "
             "for the time-varying loop")
     if holds:
@@ -593,8 +594,7 @@ def verification_key(controller: Controller, plant: RobotModel, scenario: Scenar
                      quick: bool = True) -> str:
     """The hash that ties check results to exactly one model, controller and parameter set.
 
-    SHA-256 over: :data:`CHECKS_VERSION` and this module's source (a changed check is a new key),
-    the controller step (``casadi.Function.serialize``), its initial state, the run-time
+    SHA-256 over: :data:`CHECKS_VERSION`, the controller step (``casadi.Function.serialize``), its initial state, the run-time
     parameters, the plant's forward and inverse dynamics (serialised, friction and payload
     included), the scenario's reference, initial state, duration and disturbances, ``n_sub`` and the mode.
 
@@ -614,7 +614,7 @@ def verification_key(controller: Controller, plant: RobotModel, scenario: Scenar
         64 hex digits.
     """
     h = hashlib.sha256()
-    for part in (CHECKS_VERSION, Path(__file__).read_bytes(), controller.step.serialize(),
+    for part in (CHECKS_VERSION, controller.step.serialize(),
                  np.asarray(controller.x0, float).tobytes(), _params(controller, params).tobytes(),
                  plant.forward.serialize(), plant.inverse.serialize(), _scenario_text(scenario),
                  f"n_sub={int(n_sub)};quick={bool(quick)}"):
@@ -646,7 +646,8 @@ def cached_loop_checks(controller, scenario=None, *, robot=None, params=None, n_
                        quick: bool = True) -> tuple:
     """:func:`loop_checks` once per :func:`verification_key`, cached on disk.
 
-    The results live in ``<cache_dir>/<key>.json`` (default ``default_cache_dir() / "verification"``,
+    The results live in ``<cache_dir>/<hash of key and this module's source>.json`` (a changed
+    check is a new entry; default ``default_cache_dir() / "verification"``,
     :func:`codegen.compile.default_cache_dir`), written atomically
     (:func:`symbolic.jsonable.write_json`); a directory not owned by the user, group- or
     world-writable, or a link is not used (the checks run, nothing is cached); an unreadable entry
@@ -668,7 +669,8 @@ def cached_loop_checks(controller, scenario=None, *, robot=None, params=None, n_
     controller, sc, plant = _resolve(controller, scenario, robot)
     key = verification_key(controller, plant, sc, params, n_sub, quick)
     d = _cache_dir(cache_dir)
-    path = None if d is None else d / f"{key}.json"
+    entry = hashlib.sha256(key.encode() + Path(__file__).read_bytes()).hexdigest()
+    path = None if d is None else d / f"{entry}.json"
     if path is not None and path.is_file() and not path.is_symlink():
         try:
             import json
@@ -710,6 +712,39 @@ def verification_doc(results: Sequence[CheckResult], key: str, *, controller: Co
             "all_hold": all(r.holds for r in results), "results": [r.to_dict() for r in results]}
 
 
+def short_verdict(r: CheckResult) -> str:
+    """A few words with the main figure of a closed-loop check result (for one-line reports).
+
+    Parameters
+    ----------
+    r : CheckResult
+        A result of :func:`loop_checks`.
+
+    Returns
+    -------
+    str
+    """
+    f = r.figures
+    try:
+        if r.name == "loop:sampled_stability":
+            return (f"spectral radius {f['worst_spectral_radius']:.6g} at t = {f['worst_t']:.3g} s, largest stable "
+                    f"Ts {f['max_stable_Ts']:.3g} s vs {f['Ts']:g} s")
+        if r.name == "loop:plant_rk4":
+            return (f"RK4 h |lambda| = {f['h_lambda']:.3g} at n_sub = {f['n_sub']}"
+                    + ("" if r.holds else f", needs n_sub >= {f['n_sub_needed']}"))
+        if r.name == "loop:feedforward_peak":
+            j = int(np.argmax(f["ratio"]))
+            return f"feed-forward peak {f['ratio'][j]:.3g} x tau_max at joint {j}"
+        if r.name == "loop:Ts_limit_nonlinear":
+            return f"linear Ts limit {f['Ts_linear']:.3g} s, " + ("sharp" if f.get("sharp") else "not sharp")
+        if r.name == "loop:small_signal_range":
+            return ("no step size within the tolerance" if f.get("valid_from") is None
+                    else f"valid for steps {f['valid_from']:g} .. {f['valid_to']:g} rad")
+    except (KeyError, TypeError, ValueError):
+        pass
+    return r.detail
+
+
 def gate_line(results: Sequence[CheckResult], command: str) -> str | None:
     """One stderr line when a closed-loop check does not hold (None when all hold).
 
@@ -722,13 +757,14 @@ def gate_line(results: Sequence[CheckResult], command: str) -> str | None:
     Returns
     -------
     str or None
-        ``"fnnsmc-cg <command>: warning: closed-loop check(s) failed: <name>: <detail>; ..."``.
+        ``"fnnsmc-cg <command>: warning: closed-loop checks fail (k of n): <name> (<figures>); ...; details: fnnsmc-cg check ..."``.
     """
     failed = [r for r in results if not r.holds]
     if not failed:
         return None
-    what = "; ".join(f"{r.name}: {r.detail}" for r in failed)
-    return f"fnnsmc-cg {command}: warning: {len(failed)} of {len(results)} closed-loop checks fail: {what}"
+    what = "; ".join(f"{r.name} ({short_verdict(r)})" for r in failed)
+    return (f"fnnsmc-cg {command}: warning: closed-loop checks fail ({len(failed)} of {len(results)}): {what}; "
+            "details: fnnsmc-cg check --robot R --controller NAME")
 
 
 def banner_line(results: Sequence[CheckResult], key: str) -> str:
@@ -750,3 +786,43 @@ def banner_line(results: Sequence[CheckResult], key: str) -> str:
     if failed:
         text += f"; FAILED {', '.join(failed)}"
     return text + " (verification.json)."
+
+
+def gate(controller, scenario=None, command: str = "simulate", *, robot=None, params=None, n_sub: int = 1,
+         stream=None, cache_dir=None) -> tuple:
+    """The gate of ``simulate``, ``sweep`` and ``codegen``: the quick checks (cached), one stderr line on a failure.
+
+    Parameters
+    ----------
+    controller, scenario, robot, params, n_sub
+        As for :func:`loop_checks`.
+    command : str
+        The command named in the line.
+    stream : file-like, optional
+        Where the line goes (default ``sys.stderr``).
+    cache_dir : path-like, optional
+        As for :func:`cached_loop_checks`.
+
+    Returns
+    -------
+    tuple
+        ``(results, key)``; results empty and key None when the checks could not run for this
+        controller (then the line says why).
+    """
+    import sys
+
+    from symbolic.errors import ModelError
+
+    out = sys.stderr if stream is None else stream
+    try:
+        results, key, _ = cached_loop_checks(controller, scenario, robot=robot, params=params, n_sub=n_sub,
+                                             cache_dir=cache_dir)
+    except (ConfigError, ModelError, np.linalg.LinAlgError) as err:
+        out.write(f"fnnsmc-cg {command}: warning: the closed-loop checks could not run: "
+                  f"{str(err).splitlines()[0] if str(err) else type(err).__name__}\n")
+        return [], None
+    line = gate_line(results, command)
+    if line is not None:
+        out.write(line + "\n")
+        out.flush()
+    return results, key

@@ -8,6 +8,7 @@ import time
 from symbolic.errors import ConfigError, check_duration
 from symbolic.jsonable import write_json
 
+from fnnsmc_cg import loop_checks
 from fnnsmc_cg.cli import robot_help
 from fnnsmc_cg.presets import CONTROLLERS, controller_for
 from fnnsmc_cg.scenarios import SCENARIOS, Scenario, get_scenario
@@ -72,6 +73,9 @@ def run(args) -> int:
     :func:`fnnsmc_cg.presets.controller_for`),
     ``backend`` (c, vm, numpy), ``duration`` (s or None), ``json``, ``csv``, ``plot`` (paths or None),
     ``no_log`` (metrics only).
+    Before the run, the quick closed-loop checks of :func:`fnnsmc_cg.loop_checks.gate` (cached by a
+    hash of model, controller and parameters) print one line on stderr when one fails; the exit
+    code does not change.
     The JSON holds ``controller``, ``scenario``, ``backend`` (the one that ran), ``Ts``, ``n_sub``,
     ``duration``, ``samples``, ``diverged`` (None, or ``{"t", "reason", "signal"}``), ``logged``,
     ``metrics`` (metric name -> per-joint list), ``metric_settings`` and
@@ -106,6 +110,7 @@ def run(args) -> int:
     sc = get_scenario(scenario, robot=robot)
     ctrl = controller_for(args.controller, robot if robot is not None else sc.robot)
     duration = sc.duration if args.duration is None else args.duration
+    loop_checks.gate(ctrl, sc, "simulate", n_sub=simulation.DEFAULT_N_SUB)  # quick closed-loop checks: one line if one fails
     wins = [w for w in _disturbance_windows(sc) if w[0] < duration]
     res = simulation.simulate(ctrl, sc, backend=args.backend, duration=args.duration, progress=ProgressLine(),
                               log=not no_log, windows=wins if no_log else ())

@@ -35,6 +35,20 @@ def add_arguments(s) -> None:
     s.add_argument("--no-plot", action="store_true", help="do not write sweep.png")
 
 
+def _gate(args) -> None:
+    """The quick closed-loop checks of each controller with its default gains on the nominal arm
+    (:func:`fnnsmc_cg.loop_checks.gate`, cached): one stderr line when one fails, no change of the exit code."""
+    from fnnsmc_cg.loop_checks import gate
+    from fnnsmc_cg.presets import controller_for
+    from fnnsmc_cg.scenarios import get_scenario
+    from fnnsmc_cg.sim.simulate import DEFAULT_N_SUB
+
+    sc = get_scenario(args.scenario or ("nominal" if args.robot is None else "sine"), robot=args.robot)
+    for name in dict.fromkeys(args.controller):
+        gate(controller_for(name, args.robot if args.robot is not None else sc.robot), sc, "sweep",
+             n_sub=DEFAULT_N_SUB)
+
+
 def run(args) -> int:
     """``fnnsmc-cg sweep``: Monte Carlo over plant variations (:func:`fnnsmc_cg.sim.sweep.run_sweep`);
     prints the quantile table and writes ``sweep.csv``, ``summary.json`` and ``sweep.png`` to ``--out``.
@@ -67,6 +81,7 @@ def run(args) -> int:
                            q0_spread=args.q0_spread, seed=args.seed, duration=args.duration)
     if args.q0_spread < 0 or not math.isfinite(args.q0_spread):
         raise ConfigError(f"--q0-spread: expected a finite number >= 0 [rad], got {args.q0_spread}")
+    _gate(args)
     res = sweep.run_sweep(spec, executor=args.executor, workers=args.workers, scheduler=args.scheduler, out=args.out,
                           plot=not args.no_plot)
     print(f"sweep: {spec.runs} runs x {', '.join(spec.controllers)} in {spec.scenario_name}"
