@@ -5,6 +5,7 @@ from fnnsmc_cg import checks
 from fnnsmc_cg.checks import MAX_CHECK_SAMPLES
 from fnnsmc_cg.cli import names_file, robot_help
 from fnnsmc_cg.presets import MODEL_NAMES
+from fnnsmc_cg.robot_formats import PAPER_ROBOTS
 
 __all__ = ["add_arguments", "run"]
 
@@ -18,6 +19,11 @@ def add_arguments(c) -> None:
                    help=f"sample count for sampled checks, 1 to {MAX_CHECK_SAMPLES} (default: each check's own)")
     c.add_argument("--list-models", action="store_true",
                    help="list the model names and exit (no other option with it)")
+    # closed-loop checks (fnnsmc_cg.loop_checks): --controller runs them, --strict gates on every result
+    c.add_argument("--controller", default=None, metavar="NAME",
+                   help="also the closed-loop checks of this controller with its default gains on --robot")
+    c.add_argument("--strict", action="store_true",
+                   help="exit 4 when any result does not hold (for CI)")
 
 
 def run(args) -> int:
@@ -35,10 +41,14 @@ def run(args) -> int:
         The parsed ``check`` arguments: ``model`` (str), ``json`` (path or None), ``samples``
         (int or None) and ``list_models`` (bool).
 
+    ``--controller NAME`` adds the closed-loop checks of :func:`fnnsmc_cg.loop_checks.loop_checks`
+    (the controller with its default gains on ``--robot``, in its default scenario); ``--strict``
+    returns :data:`~fnnsmc_cg.loop_checks.EXIT_UNVERIFIED` (4) when any result does not hold.
+
     Returns
     -------
     int
-        Exit code 0.
+        Exit code 0, or 4 with ``--strict`` when a result does not hold.
 
     Raises
     ------
@@ -51,9 +61,21 @@ def run(args) -> int:
     if args.list_models:
         print("\n".join(MODEL_NAMES))
         return 0
+    controller = getattr(args, "controller", None)
+    if controller is not None:  # bad names: one line, exit 2, before any work
+        from fnnsmc_cg.presets import CONTROLLERS
+        CONTROLLERS.get(controller)
+        from fnnsmc_cg.robot_formats import resolve_robot
+        resolve_robot(args.robot)
     results = checks.run_checks(args.robot, args.samples)
+    if controller is not None:
+        from fnnsmc_cg.loop_checks import loop_checks
+        results = list(results) + loop_checks(controller, robot=None if args.robot in PAPER_ROBOTS else args.robot)
     if args.json:  # before the table: a failed write leaves stdout empty
         with names_file(args.json):
             checks.write_json(results, args.json)
     print(checks.format_table(results))
+    if getattr(args, "strict", False) and not all(r.holds for r in results):
+        from fnnsmc_cg.loop_checks import EXIT_UNVERIFIED
+        return EXIT_UNVERIFIED
     return 0
