@@ -314,18 +314,21 @@ def feedforward_check(controller: Controller, plant: RobotModel, scenario: Scena
                        detail=detail)
 
 
-def _run_figures(res, Ts: float) -> dict:
+def _run_figures(res, Ts: float, tau_max) -> dict:
     tau = np.asarray(res.tau)
     N = tau.shape[0]
     a = max(N // 10, 1)
-    rate = float(np.max(np.abs(np.diff(tau[a:], axis=0))) / Ts) if N - a > 1 else 0.0
+    dtau = np.abs(np.diff(tau[a:], axis=0)) if N - a > 1 else np.zeros((1, tau.shape[1] if tau.ndim == 2 else 1))
+    # bang-bang: one sample swings the torque by tau_max or more (a saturated sampling oscillation)
+    bang = bool(tau_max is not None and np.any(dtau >= np.asarray(tau_max)[None, :]))
     e = np.abs(np.asarray(res.q_des) - np.asarray(res.q))
-    return {"Ts": Ts, "samples": int(N), "diverged": res.diverged is not None, "torque_rate": rate,
-            "max_error_second_half": float(e[N // 2:].max()) if N else float("inf")}
+    return {"Ts": Ts, "samples": int(N), "diverged": res.diverged is not None, "torque_rate": float(dtau.max() / Ts),
+            "bang_bang": bang, "max_error_second_half": float(e[N // 2:].max()) if N else float("inf")}
 
 
 def _fine(run: dict, ref: dict) -> bool:
-    return (not run["diverged"] and run["torque_rate"] <= BURST_RATIO * max(ref["torque_rate"], 1e-9)
+    return (not run["diverged"] and not run["bang_bang"]
+            and run["torque_rate"] <= BURST_RATIO * max(ref["torque_rate"], 1e-9)
             and run["max_error_second_half"] <= ERROR_RATIO * ref["max_error_second_half"] + 1e-3)
 
 
@@ -335,8 +338,9 @@ def ts_limit_check(controller: Controller, plant: RobotModel, scenario: Scenario
     """The linear "largest stable Ts" confirmed by simulating the nonlinear loop at 0.5, 0.9 and 1.1 x of it.
 
     ``Ts`` is changed as a run-time parameter (``simulate(..., params=...)``: one compiled loop).
-    Holds when the run at 0.9 x is fine (not diverged; torque rate within :data:`BURST_RATIO` and
-    the second-half error within :data:`ERROR_RATIO` of the run at 0.5 x); the figure ``sharp``
+    Holds when the runs at 0.5 and 0.9 x are fine (not diverged, no sample that swings a torque by
+    ``tau_max`` or more; at 0.9 x the torque rate within :data:`BURST_RATIO` and the second-half
+    error within :data:`ERROR_RATIO` of the run at 0.5 x); the figure ``sharp``
     says whether the run at 1.1 x is not fine (the linear limit is the nonlinear one); where it is
     not sharp, the detail says in one line that the linear figure does not describe the nonlinear loop.
 
@@ -384,8 +388,8 @@ def ts_limit_check(controller: Controller, plant: RobotModel, scenario: Scenario
         q = p.copy()
         q[controller.param_index("Ts")] = f * ts_linear
         res = simulate(controller, sc, backend=backend, params=q, n_sub=n_sub)
-        runs[f] = _run_figures(res, f * ts_linear)
-    ok = _fine(runs[0.9], runs[0.5]) and not runs[0.5]["diverged"]
+        runs[f] = _run_figures(res, f * ts_linear, _tau_max(controller, p))
+    ok = _fine(runs[0.9], runs[0.5]) and not runs[0.5]["diverged"] and not runs[0.5]["bang_bang"]
     sharp = not _fine(runs[1.1], runs[0.5])
     fig = {"Ts_linear": ts_linear, "fine_at_0.9": ok, "sharp": sharp, "runs": {str(k): v for k, v in runs.items()},
            "duration": sc.duration}
