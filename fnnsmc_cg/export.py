@@ -67,7 +67,16 @@ def verification_record(controller, scenario, n_sub: int) -> tuple:
     """
     from symbolic.jsonable import dumps
 
-    results, key, _ = loop_checks.cached_loop_checks(controller, scenario, n_sub=n_sub)
+    from symbolic.errors import ModelError
+
+    try:
+        results, key, _ = loop_checks.cached_loop_checks(controller, scenario, n_sub=n_sub)
+    except (ConfigError, ModelError) as err:   # the checks cannot run for this controller: say so in the record
+        why = str(err).splitlines()[0].replace("*/", "* /")
+        key = loop_checks.verification_key(controller, scenario.plant(), scenario, None, n_sub)
+        doc = {"key": key, "controller": controller.name, "error": why, "held": [], "failed": ["not run"],
+               "all_hold": False, "results": []}
+        return dumps(doc, indent=2) + "\n", f"Verification {key[:16]}: the closed-loop checks could not run."
     doc = loop_checks.verification_doc(results, key, controller=controller, plant=scenario.plant(), scenario=scenario)
     doc["checks"] = "quick closed-loop checks (fnnsmc_cg.loop_checks, quick=True) of the default parameters"
     return dumps(_rounded(doc), indent=2) + "\n", loop_checks.banner_line(results, key)

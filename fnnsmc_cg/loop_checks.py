@@ -200,8 +200,15 @@ def sampled_stability_check(controller: Controller, plant: RobotModel, scenario:
     Ts = _Ts(controller, p)
     points = check_int("points", points, 1, ConfigError)
     t = _times(scenario, points)
-    loops = lz.linearize_loop_along(controller, t, model=plant, scenario=scenario, params=p,
-                                    nominal=nominal_model(controller, plant) if controller.feedforward else None)
+    try:
+        loops = lz.linearize_loop_along(controller, t, model=plant, scenario=scenario, params=p,
+                                        nominal=nominal_model(controller, plant) if controller.feedforward else None)
+    except ConfigError as err:   # e.g. no controller state holds the reference's torque (no equilibrium)
+        msg = str(err).splitlines()[0]
+        return CheckResult("loop:sampled_stability", False, "sampled", samples=points,
+                           figures={"worst_spectral_radius": None, "max_stable_Ts": None, "Ts": Ts, "points": points},
+                           counterexample={"linearisation": msg},
+                           detail=f"the loop has no operating point on the reference to linearise about: {msg}")
     rho = np.array([lz.spectral_radius(lp, Ts) for lp in loops])
     ts_max = np.array([lz.max_stable_Ts(lp) for lp in loops])
     k = int(np.argmax(rho))
@@ -580,7 +587,8 @@ def loop_checks(controller, scenario=None, *, robot=None, params=None, n_sub: in
            feedforward_check(controller, plant, sc, p)]
     if not quick:
         ts_lin = out[0].figures["max_stable_Ts"]
-        out.append(ts_limit_check(controller, plant, sc, p, ts_linear=ts_lin, n_sub=n_sub, backend=backend))
+        if ts_lin is not None:
+            out.append(ts_limit_check(controller, plant, sc, p, ts_linear=ts_lin, n_sub=n_sub, backend=backend))
         out.append(small_signal_check(controller, plant, sc, p, n_sub=n_sub, backend=backend))
     return [r for r in out if r is not None]
 
@@ -731,6 +739,8 @@ def short_verdict(r: CheckResult) -> str:
     f = r.figures
     try:
         if r.name == "loop:sampled_stability":
+            if f.get("worst_spectral_radius") is None:
+                return "no operating point on the reference to linearise about"
             return (f"spectral radius {f['worst_spectral_radius']:.6g} at t = {f['worst_t']:.3g} s, largest stable "
                     f"Ts {f['max_stable_Ts']:.3g} s vs {f['Ts']:g} s")
         if r.name == "loop:plant_rk4":

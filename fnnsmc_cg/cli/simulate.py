@@ -73,7 +73,7 @@ def run(args) -> int:
     :func:`fnnsmc_cg.presets.controller_for`),
     ``backend`` (c, vm, numpy), ``duration`` (s or None), ``json``, ``csv``, ``plot`` (paths or None),
     ``no_log`` (metrics only).
-    Before the run, the quick closed-loop checks of :func:`fnnsmc_cg.loop_checks.gate` (cached by a
+    After the run, the quick closed-loop checks of :func:`fnnsmc_cg.loop_checks.gate` (cached by a
     hash of model, controller and parameters) print one line on stderr when one fails; the exit
     code does not change.
     The JSON holds ``controller``, ``scenario``, ``backend`` (the one that ran), ``Ts``, ``n_sub``,
@@ -110,10 +110,11 @@ def run(args) -> int:
     sc = get_scenario(scenario, robot=robot)
     ctrl = controller_for(args.controller, robot if robot is not None else sc.robot)
     duration = sc.duration if args.duration is None else args.duration
-    loop_checks.gate(ctrl, sc, "simulate", n_sub=simulation.DEFAULT_N_SUB)  # quick closed-loop checks: one line if one fails
     wins = [w for w in _disturbance_windows(sc) if w[0] < duration]
     res = simulation.simulate(ctrl, sc, backend=args.backend, duration=args.duration, progress=ProgressLine(),
                               log=not no_log, windows=wins if no_log else ())
+    # the quick closed-loop checks (cached), after the run's own input checks: one stderr line if one fails
+    loop_checks.gate(ctrl, sc, "simulate", n_sub=res.n_sub)
     met = compute_metrics(res)
     windows = [(w, compute_metrics(res, window=w)) for w in wins if res.logged is False or w[0] < res.duration]
     print(f"{args.controller} ({res.controller}) in {res.scenario} on {sc.robot_name}: backend {res.backend}, "
