@@ -185,8 +185,9 @@ def sampled_stability_check(controller: Controller, plant: RobotModel, scenario:
         The run-time parameters (default ``controller.p0``); ``Ts`` among them is the sample time.
     points : int
         Operating points, >= 1.
-    margins : {"worst", "all"}
-        Disk margins at the point of the largest spectral radius only, or at every point.
+    margins : {"worst", "spread"}
+        Disk margins at the points of the largest spectral radius and of the largest Ms, or also at
+        about :data:`QUICK_POINTS` points spread along the reference.
 
     Returns
     -------
@@ -213,7 +214,8 @@ def sampled_stability_check(controller: Controller, plant: RobotModel, scenario:
     ts_max = np.array([lz.max_stable_Ts(lp) for lp in loops])
     k = int(np.argmax(rho))
     Ms = np.array([lz.sensitivity(lp, Ts=Ts).Ms for lp in loops])
-    which = range(len(loops)) if margins == "all" else [k]
+    step = max(1, len(loops) // QUICK_POINTS)   # disk margins cost ~40 ms per joint: at most ~8 points plus the worst
+    which = sorted({k, int(np.argmax(Ms)), *(range(0, len(loops), step) if margins == "spread" else ())})
     disk = {}
     for i in which:
         jm = lz.joint_margins(loops[i], Ts, exact_delay=False)
@@ -582,7 +584,7 @@ def loop_checks(controller, scenario=None, *, robot=None, params=None, n_sub: in
     n_sub = check_int("n_sub", n_sub, 1, ConfigError)
     p = _params(controller, params)
     out = [sampled_stability_check(controller, plant, sc, p, points=QUICK_POINTS if quick else FULL_POINTS,
-                                   margins="worst" if quick else "all"),
+                                   margins="worst" if quick else "spread"),
            integrator_check(plant, _Ts(controller, p), n_sub),
            feedforward_check(controller, plant, sc, p)]
     if not quick:
