@@ -57,15 +57,23 @@ from symbolic.verify.checkresult import CheckResult
 from fnnsmc_cg.scenarios import JointReference, Scenario, get_scenario
 
 __all__ = ["LOOP_CHECKS", "QUICK_CHECKS", "QUICK_POINTS", "FULL_POINTS", "BURST_RATIO", "VALIDITY_TOLERANCE",
-           "STEP_SIZES", "CONFIRM_DURATION", "EXIT_UNVERIFIED", "loop_checks", "sampled_stability_check",
+           "STEP_SIZES", "CONFIRM_DURATION", "EXIT_UNVERIFIED", "DISK_MARGIN_MIN", "MS_MAX", "loop_checks",
+           "sampled_stability_check", "robustness_check",
            "integrator_check", "feedforward_check", "ts_limit_check", "small_signal_check", "nominal_model",
            "verification_key", "cached_loop_checks", "gate", "verification_doc", "gate_line", "short_verdict", "banner_line"]
 
 #: Every closed-loop check, in the order of :func:`loop_checks`.
-LOOP_CHECKS = ("loop:sampled_stability", "loop:plant_rk4", "loop:feedforward_peak", "loop:Ts_limit_nonlinear",
+LOOP_CHECKS = ("loop:sampled_stability", "loop:robustness", "loop:plant_rk4", "loop:feedforward_peak", "loop:Ts_limit_nonlinear",
                "loop:small_signal_range")
 #: The checks of quick mode (the gate of ``simulate``, ``sweep``, ``codegen``): no simulation.
-QUICK_CHECKS = LOOP_CHECKS[:3]
+QUICK_CHECKS = LOOP_CHECKS[:4]
+#: ``loop:robustness``: the smallest balanced disk margin accepted (alpha = 0.1: about +-0.87 dB of
+#: gain and +-5.7 deg of phase at every joint, the other loops closed) and the largest input
+#: sensitivity peak (Ms = 10, 20 dB).  Fragility bounds, not a design specification: the paper's
+#: PID has 0.32 and 4.4, its FNN-SMC 0.53 and 2.6; the default-gain FNN-SMC of a 6-DOF arm whose
+#: wrist runs out of its range (issue 21) 0.0019 and 545.
+DISK_MARGIN_MIN = 0.1
+MS_MAX = 10.0
 #: Operating points along one reference period: quick mode, full mode.
 QUICK_POINTS = 8
 FULL_POINTS = 40
@@ -244,6 +252,41 @@ def sampled_stability_check(controller: Controller, plant: RobotModel, scenario:
                        counterexample=None if holds else {"t": float(t[k]), "q": loops[k].operating_point.tolist(),
                                                           "spectral_radius": float(rho[k])},
                        detail=detail)
+
+
+def robustness_check(stability: CheckResult, *, disk_min: float = DISK_MARGIN_MIN, ms_max: float = MS_MAX
+                     ) -> CheckResult:
+    """The sampled loop's margins along the reference: disk margin >= ``disk_min`` and Ms <= ``ms_max``.
+
+    Read from the figures of :func:`sampled_stability_check` (its smallest disk margin and largest
+    Ms over the points); an unstable or unlinearisable loop fails (no margins).
+
+    Parameters
+    ----------
+    stability : CheckResult
+        A ``loop:sampled_stability`` result.
+    disk_min, ms_max : float
+        The bounds (:data:`DISK_MARGIN_MIN`, :data:`MS_MAX`).
+
+    Returns
+    -------
+    CheckResult
+        ``loop:robustness``, method ``sampled``, with the same conditions as the stability check.
+    """
+    f = stability.figures
+    dm, ms = f.get("disk_margin"), f.get("Ms")
+    fig = {"disk_margin": dm, "Ms": ms, "disk_margin_min": disk_min, "Ms_max": ms_max,
+           "disk_margin_t": f.get("disk_margin_t"), "Ms_t": f.get("Ms_t")}
+    if not stability.holds or dm is None or ms is None:
+        return CheckResult("loop:robustness", False, "sampled", samples=stability.samples, figures=fig,
+                           counterexample={"stable": False},
+                           detail="no margins: the sampled linear loop is not stable along the reference")
+    holds = bool(dm >= disk_min and ms <= ms_max)
+    gm = 20 * math.log10((1 + dm / 2) / (1 - dm / 2)) if dm < 2 else math.inf
+    detail = (f"smallest disk margin {dm:.3g} (+-{gm:.3g} dB at t = {f.get('disk_margin_t'):.3g} s; needs >= {disk_min:g}), "
+              f"largest Ms {ms:.3g} (needs <= {ms_max:g}); frozen-time linear loops (small signal)")
+    return CheckResult("loop:robustness", holds, "sampled", samples=stability.samples, figures=fig,
+                       counterexample=None if holds else {"disk_margin": dm, "Ms": ms}, detail=detail)
 
 
 def integrator_check(plant: RobotModel, Ts: float, n_sub: int) -> CheckResult:
@@ -583,12 +626,13 @@ def loop_checks(controller, scenario=None, *, robot=None, params=None, n_sub: in
     controller, sc, plant = _resolve(controller, scenario, robot)
     n_sub = check_int("n_sub", n_sub, 1, ConfigError)
     p = _params(controller, params)
-    out = [sampled_stability_check(controller, plant, sc, p, points=QUICK_POINTS if quick else FULL_POINTS,
-                                   margins="worst" if quick else "spread"),
+    stab = sampled_stability_check(controller, plant, sc, p, points=QUICK_POINTS if quick else FULL_POINTS,
+                                   margins="worst" if quick else "spread")
+    out = [stab, robustness_check(stab),
            integrator_check(plant, _Ts(controller, p), n_sub),
            feedforward_check(controller, plant, sc, p)]
     if not quick:
-        ts_lin = out[0].figures["max_stable_Ts"]
+        ts_lin = stab.figures["max_stable_Ts"]
         if ts_lin is not None:
             out.append(ts_limit_check(controller, plant, sc, p, ts_linear=ts_lin, n_sub=n_sub, backend=backend))
         out.append(small_signal_check(controller, plant, sc, p, n_sub=n_sub, backend=backend))
@@ -745,6 +789,10 @@ def short_verdict(r: CheckResult) -> str:
                 return "no operating point on the reference to linearise about"
             return (f"spectral radius {f['worst_spectral_radius']:.6g} at t = {f['worst_t']:.3g} s, largest stable "
                     f"Ts {f['max_stable_Ts']:.3g} s vs {f['Ts']:g} s")
+        if r.name == "loop:robustness":
+            if f.get("disk_margin") is None or f.get("Ms") is None:
+                return "no margins (unstable)"
+            return f"disk margin {f['disk_margin']:.3g}, Ms {f['Ms']:.3g}"
         if r.name == "loop:plant_rk4":
             return (f"RK4 h |lambda| = {f['h_lambda']:.3g} at n_sub = {f['n_sub']}"
                     + ("" if r.holds else f", needs n_sub >= {f['n_sub_needed']}"))

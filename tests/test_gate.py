@@ -65,7 +65,7 @@ def test_bundle_record_is_the_real_checks(tmp_path, monkeypatch):
     monkeypatch.setenv("FNNSMC_CACHE_DIR", str(tmp_path))
     b = export.build_bundle("pid", "double")
     doc = export.bundle_verification(b)
-    assert [r["name"] for r in doc["results"]] == ["loop:sampled_stability", "loop:plant_rk4"]
+    assert [r["name"] for r in doc["results"]] == ["loop:sampled_stability", "loop:robustness", "loop:plant_rk4"]
     assert doc["all_hold"] and export.bundle_failures(b) == []
     assert doc["results"][0]["figures"]["max_stable_Ts"] == pytest.approx(1.3006e-3, rel=1e-3)
 

@@ -52,6 +52,17 @@ def test_sampled_stability_mutations_fail(pid, mutation):
     assert r.figures["worst_spectral_radius"] >= 1.0 and r.counterexample is not None
 
 
+def test_robustness_holds_and_mutation(pid):
+    assert lc.robustness_check(lc.sampled_stability_check(pid, PLANT, SC, points=4)).holds
+    # Ts just under the 1.30 ms limit: still stable, but with almost no margin left
+    near = lc.sampled_stability_check(pid, PLANT, SC, _with(pid, Ts=1.29e-3), points=4)
+    assert near.holds
+    r = lc.robustness_check(near)
+    assert not r.holds and (r.figures["disk_margin"] < lc.DISK_MARGIN_MIN or r.figures["Ms"] > lc.MS_MAX)
+    unstable = lc.sampled_stability_check(pid, PLANT, SC, _with(pid, Ts=1.5e-3), points=4)
+    assert not lc.robustness_check(unstable).holds
+
+
 def _stiff_arm():
     """A 2-link planar arm with a light, heavily damped outer link (a gripper-like fast mode)."""
     return planar_arm([2.0, 0.05], [0.5, 0.1], friction=Friction(coulomb=(0.0, 0.0), viscous=(0.5, 40.0)),
@@ -118,7 +129,7 @@ def test_small_signal_range_and_mutation(fnnsmc):
 
 def test_loop_checks_quick_names(pid):
     rs = lc.loop_checks(pid, SC, quick=True)
-    assert [r.name for r in rs] == ["loop:sampled_stability", "loop:plant_rk4"]
+    assert [r.name for r in rs] == ["loop:sampled_stability", "loop:robustness", "loop:plant_rk4"]
 
 
 def test_cache_and_key(tmp_path, pid):
