@@ -86,7 +86,7 @@ BURST_RATIO = 10.0
 #: one of the run at 0.5 x (plus 1e-3 rad).
 ERROR_RATIO = 3.0
 #: Relative error ``max|e_nl - e_lin| / max|e_lin|`` up to which the small-signal model "describes" a step.
-VALIDITY_TOLERANCE = 0.2
+VALIDITY_TOLERANCE = 0.1
 #: Step sizes of the small-signal comparison [rad] (all joints at once, the arm starts that far off).
 STEP_SIZES = (1e-5, 3e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1, 3e-1)
 #: Simulated time of each confirmation run [s] (at most the scenario's duration).

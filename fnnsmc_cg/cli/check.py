@@ -70,7 +70,9 @@ def run(args) -> int:
     results = checks.run_checks(args.robot, args.samples)
     if controller is not None:
         from fnnsmc_cg.loop_checks import loop_checks
-        results = list(results) + loop_checks(controller, robot=None if args.robot in PAPER_ROBOTS else args.robot)
+        on_paper = args.robot in PAPER_ROBOTS   # the paper's presets in the paper's scenario (+2 kg: "payload")
+        results = list(results) + loop_checks(controller, ("payload" if args.robot == "paper_payload" else "nominal")
+                                              if on_paper else None, robot=None if on_paper else args.robot)
     if args.json:  # before the table: a failed write leaves stdout empty
         with names_file(args.json):
             checks.write_json(results, args.json)
