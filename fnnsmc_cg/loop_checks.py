@@ -57,7 +57,7 @@ from symbolic.verify.checkresult import CheckResult
 from fnnsmc_cg.scenarios import JointReference, Scenario, get_scenario
 
 __all__ = ["LOOP_CHECKS", "QUICK_CHECKS", "QUICK_POINTS", "FULL_POINTS", "BURST_RATIO", "VALIDITY_TOLERANCE",
-           "STEP_SIZES", "CONFIRM_DURATION", "EXIT_UNVERIFIED", "DISK_MARGIN_MIN", "MS_MAX", "loop_checks",
+           "STEP_SIZES", "CONFIRM_DURATION", "EXIT_UNVERIFIED", "DISK_MARGIN_MIN", "MS_MAX", "NEUTRAL_TOL", "loop_checks",
            "sampled_stability_check", "robustness_check",
            "integrator_check", "feedforward_check", "ts_limit_check", "small_signal_check", "nominal_model",
            "verification_key", "cached_loop_checks", "gate", "verification_doc", "gate_line", "short_verdict", "banner_line"]
@@ -73,6 +73,10 @@ QUICK_CHECKS = LOOP_CHECKS[:4]
 #: PID has 0.32 and 4.4, its FNN-SMC 0.53 and 2.6; the default-gain FNN-SMC of a 6-DOF arm whose
 #: wrist runs out of its range (issue 21) 0.0019 and 545.
 DISK_MARGIN_MIN = 0.1
+#: Eigenvalues within this of the unit circle count as neutral, not unstable: the integrators of
+#: adaptive laws that the linearisation keeps dynamic (AF's theta: zero update at zero error, so
+#: eigenvalue 1 to 1e-15) neither decay nor grow.
+NEUTRAL_TOL = 1e-9
 MS_MAX = 10.0
 #: Operating points along one reference period: quick mode, full mode.
 QUICK_POINTS = 8
@@ -212,14 +216,19 @@ def sampled_stability_check(controller: Controller, plant: RobotModel, scenario:
     try:
         loops = lz.linearize_loop_along(controller, t, model=plant, scenario=scenario, params=p,
                                         nominal=nominal_model(controller, plant) if controller.feedforward else None)
-    except ConfigError as err:   # e.g. no controller state holds the reference's torque (no equilibrium)
-        msg = str(err).splitlines()[0]
+    except (ConfigError, np.linalg.LinAlgError) as err:
+        # no controller state holds the reference's torque (no equilibrium), or the equilibrium
+        # equations are singular (an integrator state without effect on the torque, e.g. Ki = 0)
+        msg = (str(err).splitlines() or [type(err).__name__])[0]
+        if isinstance(err, np.linalg.LinAlgError):
+            msg = f"the equilibrium equations of the controller state are singular ({msg})"
         return CheckResult("loop:sampled_stability", False, "sampled", samples=points,
                            figures={"worst_spectral_radius": None, "max_stable_Ts": None, "Ts": Ts, "points": points},
                            counterexample={"linearisation": msg},
                            detail=f"the loop has no operating point on the reference to linearise about: {msg}")
     rho = np.array([lz.spectral_radius(lp, Ts) for lp in loops])
-    ts_max = np.array([lz.max_stable_Ts(lp) for lp in loops])
+    neutral = np.abs(rho - 1.0) <= NEUTRAL_TOL
+    ts_max = np.array([_neutral_max_Ts(lz, lp) if nu else lz.max_stable_Ts(lp) for lp, nu in zip(loops, neutral)])
     k = int(np.argmax(rho))
     Ms = np.array([lz.sensitivity(lp, Ts=Ts).Ms for lp in loops])
     step = max(1, len(loops) // QUICK_POINTS)   # disk margins cost ~40 ms per joint: at most ~8 points plus the worst
@@ -229,17 +238,22 @@ def sampled_stability_check(controller: Controller, plant: RobotModel, scenario:
         jm = lz.joint_margins(loops[i], Ts, exact_delay=False)
         disk[i] = min(m.disk_margin for m in jm)
     i_disk = min(disk, key=disk.get)
-    holds = bool(np.all(rho < 1.0))
+    holds = bool(np.all(rho < 1.0 + NEUTRAL_TOL))
     figures = {"worst_spectral_radius": float(rho[k]), "max_stable_Ts": float(ts_max.min()),
                "disk_margin": float(disk[i_disk]), "Ms": float(Ms.max()), "Ts": Ts, "points": points,
                "worst_t": float(t[k]), "worst_q": loops[k].operating_point.tolist(),
                "max_stable_Ts_t": float(t[int(np.argmin(ts_max))]), "disk_margin_t": float(t[i_disk]),
-               "Ms_t": float(t[int(np.argmax(Ms))]), "times": t.tolist(), "spectral_radius": rho.tolist()}
-    adaptive = any(nm.startswith(("W[", "delta[", "rho[")) for nm in controller.state_names)
+               "Ms_t": float(t[int(np.argmax(Ms))]), "neutral_points": int(neutral.sum()), "times": t.tolist(),
+               "spectral_radius": rho.tolist()}
+    dyn = set(loops[k].ctrl_lin.dynamic)
+    groups = list(dict.fromkeys(nm.split("[", 1)[0] for i, nm in enumerate(controller.state_names) if i not in dyn))
     frozen = ("; the relay Ks sgn(s) drops out" if lz.has_robust_term(controller) else "") + (
-        "; adaptive parameters frozen at their initial values" if adaptive else "")
+        f"; controller state {', '.join(groups)} frozen at its initial value" if groups else "")
     cond = (f"frozen-time linearisation along the reference (small signal{frozen}); frozen-time poles are no proof "
             "for the time-varying loop")
+    if holds and neutral.any():
+        cond += (f"; at {int(neutral.sum())} points modes sit on the unit circle (within {NEUTRAL_TOL:g}: integrators "
+                 "that neither decay nor grow, e.g. adaptive laws at zero error)")
     if holds:
         detail = (f"sampled loop stable at all {points} points (spectral radius <= {rho[k]:.6g} at t = {t[k]:g} s; "
                   f"largest stable Ts {ts_max.min():.4g} s vs Ts {Ts:g} s; disk margin {disk[i_disk]:.3g}, "
@@ -252,6 +266,28 @@ def sampled_stability_check(controller: Controller, plant: RobotModel, scenario:
                        counterexample=None if holds else {"t": float(t[k]), "q": loops[k].operating_point.tolist(),
                                                           "spectral_radius": float(rho[k])},
                        detail=detail)
+
+
+def _neutral_max_Ts(lz, loop, *, Ts_min: float = 1e-5, Ts_max: float = 1.0, per_octave: int = 8,
+                    rtol: float = 1e-4) -> float:
+    """:func:`fnnsmc_cg.linearize.max_stable_Ts` with neutral modes allowed (spectral radius <= 1 + NEUTRAL_TOL)."""
+    def bad(T):
+        return lz.spectral_radius(loop, T) > 1.0 + NEUTRAL_TOL
+
+    lo, hi, T = 0.0, None, Ts_min
+    while T <= Ts_max * (1 + 1e-12):
+        if bad(T):
+            hi = T
+            break
+        lo, T = T, T * 2.0 ** (1.0 / per_octave)
+    if hi is None:
+        return Ts_max
+    if lo == 0.0:
+        return 0.0
+    while hi - lo > rtol * lo:
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if not bad(mid) else (lo, mid)
+    return lo
 
 
 def robustness_check(stability: CheckResult, *, disk_min: float = DISK_MARGIN_MIN, ms_max: float = MS_MAX
@@ -790,7 +826,7 @@ def short_verdict(r: CheckResult) -> str:
             return (f"spectral radius {f['worst_spectral_radius']:.6g} at t = {f['worst_t']:.3g} s, largest stable "
                     f"Ts {f['max_stable_Ts']:.3g} s vs {f['Ts']:g} s")
         if r.name == "loop:robustness":
-            if f.get("disk_margin") is None or f.get("Ms") is None:
+            if f.get("disk_margin") is None or f.get("Ms") is None or (r.counterexample or {}).get("stable") is False:
                 return "no margins (unstable)"
             return f"disk margin {f['disk_margin']:.3g}, Ms {f['Ms']:.3g}"
         if r.name == "loop:plant_rk4":
