@@ -316,7 +316,7 @@ def robustness_check(stability: CheckResult, *, disk_min: float = DISK_MARGIN_MI
     if not stability.holds or dm is None or ms is None:
         return CheckResult("loop:robustness", False, "sampled", samples=stability.samples, figures=fig,
                            counterexample={"stable": False},
-                           detail="no margins: the sampled linear loop is not stable along the reference")
+                           detail="no margins: the sampled linear loop is not shown stable along the reference")
     holds = bool(dm >= disk_min and ms <= ms_max)
     gm = 20 * math.log10((1 + dm / 2) / (1 - dm / 2)) if dm < 2 else math.inf
     detail = (f"smallest disk margin {dm:.3g} (+-{gm:.3g} dB at t = {f.get('disk_margin_t'):.3g} s; needs >= {disk_min:g}), "
@@ -822,12 +822,13 @@ def short_verdict(r: CheckResult) -> str:
     try:
         if r.name == "loop:sampled_stability":
             if f.get("worst_spectral_radius") is None:
-                return "no operating point on the reference to linearise about"
+                why = str((r.counterexample or {}).get("linearisation", ""))
+                return "not linearisable on the reference" + (f": {why[:120]}" if why else "")
             return (f"spectral radius {f['worst_spectral_radius']:.6g} at t = {f['worst_t']:.3g} s, largest stable "
                     f"Ts {f['max_stable_Ts']:.3g} s vs {f['Ts']:g} s")
         if r.name == "loop:robustness":
             if f.get("disk_margin") is None or f.get("Ms") is None or (r.counterexample or {}).get("stable") is False:
-                return "no margins (unstable)"
+                return "no margins (stability not shown)"
             return f"disk margin {f['disk_margin']:.3g}, Ms {f['Ms']:.3g}"
         if r.name == "loop:plant_rk4":
             return (f"RK4 h |lambda| = {f['h_lambda']:.3g} at n_sub = {f['n_sub']}"
