@@ -93,3 +93,57 @@ def test_bad_input_one_line_exit_2(argv, match, monkeypatch, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and match in err[0]
+
+
+STIFF_TOML = """name = "stiff2"
+label = "stiff 2-link"
+description = "a planar 2-link arm whose light outer link has a large viscous damping (a gripper-like mode)"
+gravity = [0.0, -9.81, 0.0]
+convention = "standard"
+
+[friction]
+model = "sign"
+
+[[dh]]
+joint = "revolute"
+d = 0.0
+a = 0.5
+alpha = 0.0
+mass = 2.0
+com = [-0.25, 0.0, 0.0]
+inertia = [0.001, 0.04, 0.04]
+viscous = 0.5
+q_min = -2.5
+q_max = 2.5
+
+[[dh]]
+joint = "revolute"
+d = 0.0
+a = 0.1
+alpha = 0.0
+mass = 0.05
+com = [-0.05, 0.0, 0.0]
+inertia = [0.00001, 0.00005, 0.00005]
+viscous = 2.0
+q_min = -2.5
+q_max = 2.5
+"""
+
+
+@pytest.mark.slow
+def test_an_arm_whose_default_gains_fail_end_to_end(tmp_path, monkeypatch, capsys):
+    """No stub: a stiff arm at n_sub = 1 is reported by simulate's line, check --strict and the bundle."""
+    monkeypatch.setenv("FNNSMC_CACHE_DIR", str(tmp_path / "cache"))
+    arm = tmp_path / "stiff.toml"
+    arm.write_text(STIFF_TOML)
+    main(["simulate", "--robot", str(arm), "--controller", "pid", "--duration", "0.05", "--backend", "vm"])
+    err = capsys.readouterr().err
+    assert "closed-loop checks fail" in err and "loop:plant_rk4 (RK4 h |lambda|" in err
+    out = tmp_path / "b"
+    assert main(["codegen", "--robot", str(arm), "--controller", "pid", "--out", str(out),
+                 "--require-verified"]) == lc.EXIT_UNVERIFIED
+    assert not out.exists() and "refusing to write" in capsys.readouterr().err
+    assert main(["codegen", "--robot", str(arm), "--controller", "pid", "--out", str(out)]) == 0
+    head = next(out.glob("*_pid.h")).read_text().splitlines()[0]
+    assert "FAILED" in head and "loop:plant_rk4" in head
+    assert "loop:plant_rk4" in json.loads((out / export.VERIFICATION_FILE).read_text())["failed"]
