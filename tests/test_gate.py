@@ -68,6 +68,10 @@ def test_bundle_record_is_the_real_checks(tmp_path, monkeypatch):
     assert [r["name"] for r in doc["results"]] == ["loop:sampled_stability", "loop:robustness", "loop:plant_rk4"]
     assert doc["all_hold"] and export.bundle_failures(b) == []
     assert doc["results"][0]["figures"]["max_stable_Ts"] == pytest.approx(1.3006e-3, rel=1e-3)
+    from fnnsmc_cg.scenarios import get_scenario
+    sc = get_scenario(export.BUNDLE_SCENARIO)
+    # the record's key is exactly that controller's, plant's and parameters'
+    assert doc["key"] == lc.verification_key(export.preset_controller("pid"), sc.plant(), sc)
 
 
 @pytest.mark.slow

@@ -159,3 +159,11 @@ def test_gate_line_and_banner():
     assert "\n" not in line and "loop:feedforward_peak" in line and "2 x tau_max at joint 1" in line
     text = lc.banner_line([ok, bad], "ab" * 32)
     assert "held loop:plant_rk4" in text and "FAILED loop:feedforward_peak" in text and "*/" not in text
+
+
+def test_corrupt_cache_entry_is_recomputed(tmp_path, pid):
+    rs, key, _ = lc.cached_loop_checks(pid, SC, cache_dir=tmp_path)
+    (entry,) = tmp_path.iterdir()
+    entry.write_text("{not json")
+    rs2, key2, cached = lc.cached_loop_checks(pid, SC, cache_dir=tmp_path)
+    assert not cached and key2 == key and [r.holds for r in rs2] == [r.holds for r in rs]
