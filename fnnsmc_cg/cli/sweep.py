@@ -52,6 +52,8 @@ def _gate(args) -> None:
 def run(args) -> int:
     """``fnnsmc-cg sweep``: Monte Carlo over plant variations (:func:`fnnsmc_cg.sim.sweep.run_sweep`);
     prints the quantile table and writes ``sweep.csv``, ``summary.json`` and ``sweep.png`` to ``--out``.
+    Before the runs, the quick closed-loop checks of each controller's default gains on the nominal
+    arm (:func:`fnnsmc_cg.loop_checks.gate`, cached) print one stderr line when one fails.
 
     Parameters
     ----------
