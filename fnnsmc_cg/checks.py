@@ -501,7 +501,7 @@ def prepare_chain(robot, controller: str, *, compensation: str | None = None, ga
         params = parse_gains(ctrl, gains)
     del entry
     note = None if ctrl.kind in CHAIN_KINDS else (f"{controller}: no Lyapunov chain (the paper's proof is for the "
-                                             "FNN-SMC); model checks only")
+                                             "FNN-SMC); model and closed-loop checks only")
     comp = ctrl.params.get("compensation") if isinstance(ctrl.params, dict) else None
     return ChainSetup(controller, ctrl, model, params, comp, d_e, xi_0, source, note)
 

@@ -140,9 +140,12 @@ def test_controller_chain_table_and_json(capsys, tmp_path):
     assert c["gains"]["Ks"] == [0.5, 0.5, 0.5] and c["xi_0"] == 0.0 and c["d_e"] == 0.0
     names = [r["name"] for r in data["results"]]
     assert names[:3] == ["P1_inertia", "P2_skew_symmetry", "P3_bounds"]
-    assert names[-3:] == ["lyapunov_paper:gain_condition", "lyapunov_paper:final_claim",
+    chain = [n for n in names if n.startswith("lyapunov_")]
+    assert chain[-3:] == ["lyapunov_paper:gain_condition", "lyapunov_paper:final_claim",
                           "lyapunov_paper:final_claim_eps"]
-    assert all(r["holds"] for r in data["results"]), [r["name"] for r in data["results"] if not r["holds"]]
+    assert names[names.index(chain[-1]) + 1:] == [n for n in names if n.startswith("loop:")]  # then the closed loop
+    assert all(r["holds"] for r in data["results"] if r["name"].startswith("lyapunov_")), \
+        [r["name"] for r in data["results"] if not r["holds"]]
     assert "lyapunov_paper:step_controller_matches_chain" in out
 
 
@@ -153,7 +156,9 @@ def test_controller_without_a_chain_says_so(capsys, tmp_path):
     out, err = capsys.readouterr()
     assert rc == 0 and err == ""
     last = out.rstrip().splitlines()[-1]
-    assert last == "pid: no Lyapunov chain (the paper's proof is for the FNN-SMC); model checks only"
+    assert last == "pid: no Lyapunov chain (the paper's proof is for the FNN-SMC); model and closed-loop checks only"
     data = json.loads(path.read_text())
-    assert [r["name"] for r in data["results"]] == ["P1_inertia", "P2_skew_symmetry", "P3_bounds"]
+    names = [r["name"] for r in data["results"]]
+    assert names[:3] == ["P1_inertia", "P2_skew_symmetry", "P3_bounds"]
+    assert names[3:] and all(n.startswith("loop:") for n in names[3:])   # the closed-loop checks, no chain
     assert data["controller"]["chain"] is False

@@ -41,8 +41,9 @@ def test_simulate_auto_prints_its_choice_and_runs(capsys, tmp_path):
 def test_simulate_given_n_sub_outside_the_region_warns_and_diverges(capsys):
     rc = main(["simulate", "--controller", "pid", "--robot", STIFF, "--duration", "0.2", "--n-sub", "1"])
     out, err = capsys.readouterr()
-    warning = [ln for ln in err.splitlines() if "warning" in ln]
-    assert len(warning) == 1
+    warning = [ln for ln in err.splitlines() if "warning: --n-sub" in ln]
+    assert len(warning) == 1     # (the closed-loop gate's line, if any, names loop:plant_rk4 too)
+    assert all("loop:plant_rk4" in ln for ln in err.splitlines() if "closed-loop checks fail" in ln)
     assert warning[0].startswith("fnnsmc-cg simulate: warning: --n-sub 1: ") and "OUTSIDE it" in warning[0]
     assert "use n_sub >= 3" in warning[0]
     assert rc == 3 and "DIVERGED" in out              # what the warning said would happen

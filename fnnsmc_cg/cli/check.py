@@ -10,7 +10,7 @@ from fnnsmc_cg.checks import CHAIN_XI_0, COMPENSATION_CHOICES, MAX_CHECK_SAMPLES
 from fnnsmc_cg import cli as common
 from fnnsmc_cg.cli import names_file, robot_help
 from fnnsmc_cg.presets import CONTROLLERS, MODEL_NAMES
-from fnnsmc_cg.robot_formats import joints_line, resolve_robot
+from fnnsmc_cg.robot_formats import PAPER_ROBOTS, joints_line, resolve_robot
 
 __all__ = ["add_arguments", "run"]
 
@@ -27,6 +27,8 @@ def add_arguments(c) -> None:
     c.add_argument("--list-models", action="store_true",
                    help="list the model names and exit (no other option with it)")
     _add_chain_arguments(c)
+    c.add_argument("--strict", action="store_true",
+                   help="exit 4 when any result does not hold (for CI)")
 
 
 # -- the Lyapunov chain of one controller (--controller ...): kept in one block -----------------------
@@ -96,10 +98,14 @@ def run(args) -> int:
         (int or None), ``list_models`` (bool), ``controller``, ``compensation`` (str or None),
         ``gain`` (list of str or None), ``d_e``, ``xi_0`` (float or None).
 
+    ``--controller NAME`` adds the closed-loop checks of :func:`fnnsmc_cg.loop_checks.loop_checks`
+    (the controller with its default gains on ``--robot``, in its default scenario); ``--strict``
+    returns :data:`~fnnsmc_cg.loop_checks.EXIT_UNVERIFIED` (4) when any result does not hold.
+
     Returns
     -------
     int
-        Exit code 0.
+        Exit code 0, or 4 with ``--strict`` when a result does not hold.
 
     Raises
     ------
@@ -125,6 +131,12 @@ def run(args) -> int:
         results.append(rk4_result(resolve_robot(robot), Ts))
     if setup is not None:
         results = results + checks.run_chain(setup, args.samples)
+    if setup is not None:  # the closed-loop checks (fnnsmc_cg.loop_checks) of the same controller and gains
+        from fnnsmc_cg.loop_checks import loop_checks
+        on_paper = isinstance(robot, str) and robot in PAPER_ROBOTS   # the paper's scenario (+2 kg: "payload")
+        results = list(results) + loop_checks(setup.controller, ("payload" if robot == "paper_payload" else "nominal")
+                                              if on_paper else None, robot=None if on_paper else robot,
+                                              params=_loop_params(setup, Ts))
     if args.json:  # before the table: a failed write leaves stdout empty
         with names_file(args.json):
             if setup is None:
@@ -135,7 +147,20 @@ def run(args) -> int:
     print(checks.format_table(results))
     if setup is not None and setup.note:
         print(setup.note)
+    if getattr(args, "strict", False) and not all(r.holds for r in results):
+        from fnnsmc_cg.loop_checks import EXIT_UNVERIFIED
+        return EXIT_UNVERIFIED
     return 0
+
+
+def _loop_params(setup, Ts):
+    """The run-time parameters of the closed-loop checks: ``--gain``'s (or the defaults) with ``--Ts``."""
+    import numpy as np
+    if Ts is None:
+        return setup.params
+    p = np.array(setup.controller.p0 if setup.params is None else setup.params, dtype=float)
+    p[list(setup.controller.param_names).index("Ts")] = Ts
+    return p
 
 
 def rk4_result(model, Ts: float):

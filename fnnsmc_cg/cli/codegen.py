@@ -1,12 +1,16 @@
 """``fnnsmc-cg codegen``: its options and its handler; the bundles themselves are :mod:`fnnsmc_cg.export`."""
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from symbolic.errors import ConfigError
 
 from fnnsmc_cg import cli as common
 from fnnsmc_cg import export
+from symbolic.verify.checkresult import CheckResult
+
+from fnnsmc_cg.loop_checks import EXIT_UNVERIFIED, short_verdict
 from fnnsmc_cg.cli import robot_help
 from fnnsmc_cg.robot_formats import joints_line
 from fnnsmc_cg.presets import CONTROLLERS
@@ -31,6 +35,29 @@ def add_arguments(g) -> None:
                                                     "(default: sine)")
     common.add_Ts_option(g, "the preset's, 0.001; with --preset or --robot")
     common.add_n_sub_option(g)
+    g.add_argument("--require-verified", action="store_true",
+                   help=f"write nothing (exit {EXIT_UNVERIFIED}) when a closed-loop check of the bundle fails")
+
+
+class _Unverified(Exception):
+    """A bundle whose verification record has a failed check (``--require-verified``)."""
+
+
+def _gate(name: str, bundle, require: bool) -> None:
+    """One stderr line when a check of the bundle's ``verification.json`` fails; with ``require``, stop."""
+    failed = export.bundle_failures(bundle)
+    if not failed:
+        return
+    doc = export.bundle_verification(bundle) or {}
+    verdict = "; ".join(f"{r['name']} ({short_verdict(CheckResult(**r))})" for r in doc.get("results", [])
+                        if not r["holds"])
+    head = "refusing to write" if require else "warning: writing"
+    sys.stderr.write(f"fnnsmc-cg codegen: {head} the bundle {name}: closed-loop checks fail: "
+                     f"{verdict or ', '.join(failed)}"
+                     + (f" (exit {EXIT_UNVERIFIED}; without --require-verified it is written with the verdict in "
+                        "verification.json and its banner)" if require else "") + "\n")
+    if require:
+        raise _Unverified(name)
 
 
 def run(args) -> int:
@@ -53,10 +80,16 @@ def run(args) -> int:
         ``n_sub`` (``main.c``'s plant sub-steps; ``auto`` picks them for the plant; ``--Ts`` and a
         given ``--n-sub`` only with ``--preset`` or ``--robot``).
 
+    Every bundle carries ``verification.json`` (the quick closed-loop checks of exactly its
+    controller, gains and plant, :func:`fnnsmc_cg.export.verification_record`) and a line in its
+    banner; a failed check prints one line on stderr, and with ``--require-verified`` nothing is
+    written and the exit code is :data:`~fnnsmc_cg.loop_checks.EXIT_UNVERIFIED`.
+
     Returns
     -------
     int
-        Exit code 0 (a one-line summary of the files written goes to stdout).
+        Exit code 0 (a one-line summary of the files written goes to stdout), or
+        :data:`~fnnsmc_cg.loop_checks.EXIT_UNVERIFIED` (4) with ``--require-verified`` and a failed check.
 
     Raises
     ------
@@ -68,6 +101,7 @@ def run(args) -> int:
     """
     robot = common.robot_option(args)
     Ts = common.Ts_option(args)
+    require = bool(getattr(args, "require_verified", False))
     if robot is None and (getattr(args, "controller", None) or getattr(args, "scenario", None)):
         raise ConfigError("controller/scenario: --controller and --scenario go with --robot; without it use --preset")
     if robot is not None:
@@ -77,6 +111,10 @@ def run(args) -> int:
         controller = args.controller or export.ROBOT_CONTROLLER
         n_sub = _n_sub(args, export.get_scenario(args.scenario or export.ROBOT_SCENARIO, robot=robot).plant(), Ts)
         bundle = export.build_robot_bundle(robot, controller, args.scenario, precision, Ts=Ts, n_sub=n_sub)
+        try:
+            _gate(f"{controller} on {Path(str(robot)).name}", bundle, require)
+        except _Unverified:
+            return EXIT_UNVERIFIED
         paths = bundle.write(Path(args.out))
         print(f"wrote {len(paths)} files of the {controller} bundle for {robot} ({bundle.controller}, {precision}) "
               f"to {args.out}")
@@ -86,7 +124,10 @@ def run(args) -> int:
             raise ConfigError(f"{'--Ts' if Ts is not None else '--n-sub'}: goes with --preset or --robot (the "
                               "checked-in set is written with the presets' own)")
         print(joints_line(export.get_scenario(export.BUNDLE_SCENARIO).plant()))
-        paths = export.regenerate(args.out)
+        try:
+            paths = export.regenerate(args.out, check=lambda name, b: _gate(name, b, require))
+        except _Unverified:
+            return EXIT_UNVERIFIED
         print(f"wrote {len(paths)} files of the bundles "
               + ", ".join(f"{p}/{q}" for p, q in export.CHECKED_IN) + f" to {args.out}")
         return 0
@@ -94,6 +135,10 @@ def run(args) -> int:
     precision = args.precision or "double"
     n_sub = _n_sub(args, export.get_scenario(export.BUNDLE_SCENARIO).plant(), Ts)
     bundle = export.build_bundle(preset, precision, Ts=Ts, n_sub=n_sub)
+    try:
+        _gate(preset, bundle, require)
+    except _Unverified:
+        return EXIT_UNVERIFIED
     paths = bundle.write(Path(args.out))
     print(f"wrote {len(paths)} files of the {preset} bundle ({bundle.controller}, {precision}) to {args.out}")
     return 0

@@ -9,6 +9,7 @@ from symbolic.errors import ConfigError, check_duration
 from symbolic.jsonable import write_json
 
 from fnnsmc_cg import cli as common
+from fnnsmc_cg import loop_checks
 from fnnsmc_cg.cli import robot_help
 from fnnsmc_cg.robot_formats import joint_labels, joints_line
 from fnnsmc_cg.presets import CONTROLLERS, controller_for
@@ -94,6 +95,9 @@ def run(args) -> int:
     line (:func:`fnnsmc_cg.robot_formats.joints_line`) and, for ``auto``, the ``n_sub`` chosen.
     The JSON holds ``controller``, ``scenario``, ``robot``, ``joint_labels`` (``"1 (name)"``, numbered
     from 1 like the table's columns), ``backend`` (the one that ran), ``plant``, ``Ts``, ``n_sub``,
+    After the run, the quick closed-loop checks of :func:`fnnsmc_cg.loop_checks.gate` (cached by a
+    hash of model, controller and parameters) print one line on stderr when one fails; the exit
+    code does not change.
     ``duration``, ``samples``, ``diverged`` (None, or ``{"t", "reason", "signal"}``), ``logged``,
     ``metrics`` (metric name -> per-joint list), ``metric_settings`` and
     ``windows`` (metrics after each disturbance switch-on time, e.g. 3 s).
@@ -143,6 +147,8 @@ def run(args) -> int:
     sim = simulation.simulate if plant_kind != "mujoco" else mujoco_plant.simulate
     res = sim(ctrl, sc, backend=args.backend, duration=args.duration, progress=ProgressLine(),
               log=not no_log, windows=wins if no_log else (), n_sub=n_sub, params=params)
+    # the quick closed-loop checks (cached), after the run's own input checks: one stderr line if one fails
+    loop_checks.gate(ctrl, sc, "simulate", params=params, n_sub=res.n_sub)
     met = compute_metrics(res)
     windows = [(w, compute_metrics(res, window=w)) for w in wins if res.logged is False or w[0] < res.duration]
     print(f"{args.controller} ({res.controller}) in {res.scenario} on {sc.robot_name}: backend {res.backend}, "
