@@ -48,6 +48,17 @@ The cache verifies what it loads
   that is group- or world-writable is refused with a :class:`CacheWarning` naming it, and the
   private per-user default (``$XDG_CACHE_HOME/fnnsmc-cg``), else a fresh ``mkdtemp`` directory
   (``0700``, removed at exit), is used instead.
+* Every directory on the way to the cache is trusted too (:func:`path_trust_problem`, checked at
+  every use, not only the first): owned by this user or root, and not writable by group or others
+  unless sticky (like ``/tmp``), in which case the entry under it must be this user's or root's.
+  A symbolic link on the way is followed only if it is this user's or root's and sits in a trusted
+  directory; another user's link is refused.  A user who can rename a directory on the way could
+  otherwise swap the verified cache for theirs between the check and the load.
+* What is loaded is exactly what was verified (:func:`load_verified`): the library and its record
+  are opened once each (``O_NOFOLLOW``), checked through the descriptors (``fstat``), the library's
+  bytes read once and hashed, and those bytes written to a private ``0700`` directory of this
+  process, from which ``casadi.external`` and ``ctypes`` load them.  Swapping the cache file after
+  the check changes nothing that is loaded.
 """
 from __future__ import annotations
 
@@ -95,6 +106,8 @@ __all__ = [
     "compile_function",
     "cache_key",
     "verify_library",
+    "load_verified",
+    "path_trust_problem",
 ]
 
 #: Optimisation flags used when neither ``flags=`` nor ``FNNSMC_CFLAGS`` is given.  ``-O1``,
@@ -462,6 +475,74 @@ def _trust_problem(st: os.stat_result) -> str | None:
     return None
 
 
+_MAX_LINKS = 40                 # as the kernel's ELOOP limit
+
+
+def path_trust_problem(path) -> str | None:
+    """Why the directories on the way to ``path`` must not be trusted (None: they can be).
+
+    Parameters
+    ----------
+    path : path-like
+        A file or directory; it and its last component need not exist (only the existing
+        directories on the way are checked; the last component itself is checked by the caller).
+
+    Returns
+    -------
+    str or None
+        ``None`` when every existing directory from ``/`` down to the parent of ``path`` is owned
+        by this user or root and is not writable by group or others unless it is sticky (``/tmp``),
+        and every symbolic link on the way (the last component's included) belongs to this user or
+        root.  Otherwise the first untrusted directory or link and why.
+    """
+    uid = os.getuid() if hasattr(os, "getuid") else None
+    trusted = (0, uid)
+    todo = [c for c in reversed(str(os.path.join(os.getcwd(), os.fspath(path))).split(os.sep)) if c]
+    current, links = os.sep, 0
+    while True:
+        if uid is not None:
+            try:
+                st = os.lstat(current)
+            except FileNotFoundError:
+                return None                 # not made yet: whoever makes it is this process
+            except OSError as err:
+                return f"{current} cannot be checked ({err.strerror or err})"
+            if st.st_uid not in trusted:
+                return f"{current} is owned by uid {st.st_uid}, not by this user (uid {uid}) or root"
+            if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH) and not st.st_mode & stat.S_ISVTX and todo:
+                return (f"{current} is writable by other users (mode {stat.S_IMODE(st.st_mode):04o}) "
+                        f"and not sticky")
+        if not todo:
+            return None
+        comp = todo.pop()
+        if comp == ".":
+            continue
+        if comp == "..":
+            current = os.path.dirname(current)
+            continue
+        nxt = os.path.join(current, comp)
+        try:
+            st = os.lstat(nxt)
+        except FileNotFoundError:
+            return None
+        except OSError as err:
+            return f"{nxt} cannot be checked ({err.strerror or err})"
+        if stat.S_ISLNK(st.st_mode):
+            if uid is not None and st.st_uid not in trusted:
+                return f"{nxt} is a symbolic link of uid {st.st_uid}, not of this user (uid {uid}) or root"
+            links += 1
+            if links > _MAX_LINKS:
+                return f"{nxt}: too many levels of symbolic links"
+            target = os.readlink(nxt)
+            if os.path.isabs(target):
+                current = os.sep
+            todo.extend(c for c in reversed(target.split(os.sep)) if c)
+            continue
+        if not todo:                        # the last component: the caller checks it
+            return None
+        current = nxt
+
+
 def _prepare_dir(cache: Path) -> str | None:
     """Create ``cache`` (mode 0700) if missing; return why it is not trusted (None: trusted)."""
     try:
@@ -473,7 +554,7 @@ def _prepare_dir(cache: Path) -> str | None:
     if not stat.S_ISDIR(st.st_mode):
         raise CompilerError(f"cache_dir: cannot write the library cache {str(cache)!r} (not a directory); "
                             f"set {CACHE_ENV} or pass cache_dir=")
-    return _trust_problem(st)
+    return path_trust_problem(cache) or _trust_problem(st)
 
 
 def _private_fallback(refused: Path) -> Path:
@@ -536,6 +617,11 @@ def _not_a_library(path: Path) -> str | None:
         return "no library was written"
     except OSError as err:
         return f"the library cannot be read ({err.strerror or err})"
+    return _not_a_library_head(head)
+
+
+def _not_a_library_head(head: bytes) -> str | None:
+    """Why a file starting with ``head`` (its first 64 bytes) is not a shared library (None: it is one)."""
     if not head:
         return "the library is empty"
     if sys.platform == "darwin":
@@ -549,6 +635,71 @@ def _not_a_library(path: Path) -> str | None:
         return "the file is not an ELF shared library"
     e_type = int.from_bytes(head[16:18], "little" if head[5] == 1 else "big")
     return None if e_type == 3 else f"the file is an ELF file of type {e_type}, not a shared object (type 3)"
+
+
+def _open_entry(path: Path, what: str):
+    """Open a cache file without following a link; ``(fd, None)`` or ``(None, why it is refused)``."""
+    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(path, flags)
+    except FileNotFoundError:
+        return None, f"{what} is missing"
+    except OSError as err:
+        if os.path.islink(path):
+            return None, f"{what} is not a regular file"
+        return None, f"{what} cannot be read ({err.strerror or err})"
+    st = os.fstat(fd)
+    problem = None if stat.S_ISREG(st.st_mode) else f"{what} is not a regular file"
+    if problem is None:
+        trust = _trust_problem(st)
+        problem = None if trust is None else f"{what} is {trust}"
+    if problem is not None:
+        os.close(fd)
+        return None, problem
+    return fd, None
+
+
+def _read_fd(fd: int, offset: int = 0) -> bytes:
+    chunks = []
+    os.lseek(fd, offset, os.SEEK_SET)
+    while True:
+        chunk = os.read(fd, 1 << 20)
+        if not chunk:
+            return b"".join(chunks)
+        chunks.append(chunk)
+
+
+def _read_verified(lib) -> tuple[bytes | None, str | None]:
+    """``(the library's bytes, None)`` if they match the record, else ``(None, the reason)``.
+
+    Each file is opened once without following links and checked through its descriptor, and the
+    bytes that are hashed are the bytes returned (nothing is read again by path)."""
+    lib = Path(lib)
+    lfd, problem = _open_entry(lib, "the library")
+    if problem is not None:
+        return None, problem
+    try:
+        sfd, problem = _open_entry(lib.with_suffix(".c"), "its source (which holds the hash)")
+        if problem is not None:
+            return None, problem
+        try:
+            data = _read_fd(lfd)
+            tail = _read_fd(sfd, max(0, os.fstat(sfd).st_size - 256)).decode("ascii", errors="replace")
+        except OSError as err:
+            return None, f"the entry cannot be read ({err.strerror or err})"
+        finally:
+            os.close(sfd)
+    finally:
+        os.close(lfd)
+    problem = _not_a_library_head(data[:64])
+    if problem is not None:
+        return None, problem
+    m = _HASH_RE.search(tail)
+    if m is None:
+        return None, _LEGACY
+    if hashlib.sha256(data).hexdigest() != m.group(1):
+        return None, "its sha256 differs from the one recorded when it was built (truncated, modified or replaced)"
+    return data, None
 
 
 def verify_library(lib) -> str | None:
@@ -566,34 +717,70 @@ def verify_library(lib) -> str | None:
         only by it, the library is a shared library and its SHA-256 equals the record; otherwise
         the reason it must not be loaded (missing, empty, truncated, modified, foreign, ...).
     """
-    lib = Path(lib)
-    src = lib.with_suffix(".c")
-    for path, what in ((lib, "the library"), (src, "its source (which holds the hash)")):
+    return _read_verified(lib)[1]
+
+
+_LOAD_DIR: list = []            # this process's private directory of verified copies (made at most once)
+
+
+def _load_dir() -> Path:
+    if not _LOAD_DIR:
         try:
-            st = os.lstat(path)
-        except FileNotFoundError:
-            return f"{what} is missing"
-        if not stat.S_ISREG(st.st_mode):
-            return f"{what} is not a regular file"
-        problem = _trust_problem(st)
+            tmp = Path(tempfile.mkdtemp(prefix="fnnsmc-cg-load-"))     # mode 0700, ours
+        except OSError as err:
+            raise CompilerError(f"cache: cannot make a private directory to load libraries from "
+                                f"({err.strerror or err}); set TMPDIR") from None
+        problem = path_trust_problem(tmp)
         if problem is not None:
-            return f"{what} is {problem}"
-    problem = _not_a_library(lib)
-    if problem is not None:
-        return problem
-    try:
-        with open(src, "rb") as fh:
-            fh.seek(max(0, os.fstat(fh.fileno()).st_size - 256))
-            tail = fh.read().decode("ascii", errors="replace")
-        data = lib.read_bytes()
-    except OSError as err:
-        return f"the entry cannot be read ({err.strerror or err})"
-    m = _HASH_RE.search(tail)
-    if m is None:
-        return _LEGACY
-    if hashlib.sha256(data).hexdigest() != m.group(1):
-        return "its sha256 differs from the one recorded when it was built (truncated, modified or replaced)"
-    return None
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise CompilerError(f"cache: not loading libraries from {str(tmp)!r}: {problem}; set TMPDIR to a "
+                                f"private directory")
+        atexit.register(shutil.rmtree, tmp, ignore_errors=True)
+        _LOAD_DIR.append(tmp)
+    return _LOAD_DIR[0]
+
+
+def load_verified(lib) -> Path:
+    """Verify a cached library and return a private copy of exactly the bytes that were verified.
+
+    Parameters
+    ----------
+    lib : path-like
+        ``<cache>/<name>_<key>.so`` (as from :func:`compile_library`).
+
+    Returns
+    -------
+    pathlib.Path
+        ``<private dir>/<name>_<key>_<sha256 prefix>.so`` in a ``0700`` directory of this process
+        (removed at exit), holding the bytes whose SHA-256 matched the record: the path to give to
+        ``casadi.external`` or ``ctypes.CDLL``.
+
+    Raises
+    ------
+    CompilerError
+        The entry fails :func:`verify_library` (the message says why), or no private directory
+        can be made.
+    """
+    lib = Path(lib)
+    with _locked(lib.parent, exclusive=False):
+        data, reason = _read_verified(lib)
+    if reason is not None:
+        raise CompilerError(f"cache: not loading {str(lib)!r}: {reason}")
+    digest = hashlib.sha256(data).hexdigest()
+    folder = _load_dir()
+    dest = folder / f"{lib.stem}_{digest[:16]}{_LIB_SUFFIX}"
+    if not os.path.lexists(dest):
+        fd, tmp = tempfile.mkstemp(prefix=".load_", suffix=_LIB_SUFFIX, dir=folder)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+            os.chmod(tmp, 0o500)
+            os.replace(tmp, dest)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+            raise
+    return dest
 
 
 def compile_library(source: str, name: str, *, compiler=None, flags=None, cache_dir=None) -> Path:
@@ -715,8 +902,9 @@ def compile_function(f: ca.Function, *, compiler=None, flags=None, cache_dir=Non
     """
     _check_function(f)
     lib = compile_library(generate_source(f), f.name(), compiler=compiler, flags=flags, cache_dir=cache_dir)
+    private = load_verified(lib)
     try:
-        return ca.external(f.name(), str(lib))
+        return ca.external(f.name(), str(private))
     except RuntimeError as err:         # casadi's loader: the library (verified above) does not load
         for path in (lib, lib.with_suffix(".c")):
             try:

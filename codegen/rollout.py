@@ -24,7 +24,8 @@ and as the compiled ``mapaccum``), so its values are those bit for bit.  It keep
 releases the GIL (ctypes).
 
 The library goes through :func:`codegen.compile.compile_library` (the verified, hashed cache), and
-is loaded with ``ctypes``.
+is loaded with ``ctypes`` from :func:`codegen.compile.load_verified` (a private copy of exactly the
+verified bytes).
 """
 from __future__ import annotations
 
@@ -36,7 +37,7 @@ import numpy as np
 
 from symbolic.errors import CompilerError, ConfigError, check_c_name
 
-from codegen.compile import compile_library
+from codegen.compile import compile_library, load_verified
 
 __all__ = ["LOOP_OPTIONS", "loop_source", "CompiledLoop"]
 
@@ -191,8 +192,9 @@ class CompiledLoop:
         self.sz_iw = max(sample.sz_iw(), 1)
         self.path = compile_library(loop_source(sample, self.name), self.name, compiler=compiler, flags=flags,
                                     cache_dir=cache_dir)
+        private = load_verified(self.path)      # the verified bytes, never the cache path itself
         try:
-            lib = ctypes.CDLL(str(self.path))
+            lib = ctypes.CDLL(str(private))
             fn = getattr(lib, self.name)
         except (OSError, AttributeError) as err:
             raise CompilerError(f"compiler: what it built for {self.name} does not load as a library with that "

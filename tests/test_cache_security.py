@@ -243,3 +243,130 @@ def test_an_entry_that_cannot_be_replaced_is_a_compiler_error(built, tmp_path):
         with pytest.raises(cg.CompilerError, match=r"cache_dir: cannot install .*cachesq_\w+\.so.* \(Is a directory\)"):
             cg.compile_library(cg.generate_source(_function()), "cachesq", compiler=built[3], cache_dir=cache)
     assert sorted(p.name for p in cache.iterdir()) == [built[0].name]      # no temporary left
+
+
+# -- issue 25, item 1: load exactly the verified bytes; every directory on the way is trusted ------
+
+class _SwapAfterHash:
+    """``hashlib`` for :mod:`codegen.compile` whose sha256 of the library's bytes, once computed,
+    swaps the file on disk for the foreign library: the attacker winning the race between the
+    check and the load (deterministically)."""
+
+    def __init__(self, lib, foreign, at):
+        self.lib, self.foreign, self.size, self.swapped = lib, foreign, os.path.getsize(lib), False
+        self.at = at                    # swap after the at-th hash of the library's bytes
+
+    def __getattr__(self, name):
+        return getattr(hashlib, name)
+
+    def sha256(self, data=b""):
+        h = hashlib.sha256(data)
+        if len(data) == self.size and not self.swapped:
+            self.at -= 1
+        if self.at == 0 and not self.swapped:
+            tmp = self.lib.with_name(".swap")
+            shutil.copyfile(self.foreign, tmp)
+            os.chmod(tmp, 0o700)
+            os.replace(tmp, self.lib)
+            self.swapped = True
+        return h
+
+
+@pytest.mark.parametrize("at", [1, 2], ids=["after-the-cache-check", "after-the-load-check"])
+def test_the_loaded_bytes_are_the_verified_bytes(built, tmp_path, monkeypatch, at):
+    """The library is swapped for a foreign one right after its hash was checked: the foreign
+    library never runs.  Swapped after the cache's check, the load's own check refuses it (one
+    line); swapped after the load's check, what is loaded is still the verified library (a private
+    copy of exactly the bytes that were hashed)."""
+    lib = _entry(built, tmp_path / "cache")
+    swap = _SwapAfterHash(lib, built[1], at)
+    monkeypatch.setattr(cg, "hashlib", swap)
+    try:
+        g = cg.compile_function(_function(), compiler=built[3], cache_dir=lib.parent)
+    except cg.CompilerError as err:
+        assert at == 1 and "sha256 differs" in str(err) and "\n" not in str(err)
+    else:
+        _check_numbers(g)
+    assert swap.swapped
+    assert not built[2].exists(), "the foreign library's constructor ran"
+
+
+def test_the_rollout_loop_loads_the_verified_bytes(built, tmp_path, monkeypatch):
+    """codegen.rollout loads through the same private copy (not the cache path)."""
+    from codegen import rollout
+    seen = []
+    monkeypatch.setattr(rollout.ctypes, "CDLL", lambda path: seen.append(path) or (_ for _ in ()).throw(OSError("x")))
+    monkeypatch.setattr(rollout, "compile_library", lambda *a, **k: _entry(built, tmp_path / "cache"))
+    t, x, s = ca.SX.sym("t"), ca.SX.sym("x", 2), ca.SX.sym("s", 1)
+    sample = ca.Function("rl", [t, x, s], [x + t, s], ["t", "x", "s"], ["x_next", "s_next"])
+    with pytest.raises(cg.CompilerError, match="does not load"):
+        rollout.CompiledLoop(sample, name="cachesq")
+    assert len(seen) == 1 and os.path.dirname(seen[0]) != str(tmp_path / "cache")
+    assert open(seen[0], "rb").read() == built[0].read_bytes()
+
+
+def test_path_trust_problem_rules(tmp_path):
+    assert cg.path_trust_problem("/") is None
+    assert cg.path_trust_problem(tmp_path) is None           # /tmp is sticky; pytest's directories are ours
+    open_dir = tmp_path / "open"
+    open_dir.mkdir()
+    open_dir.chmod(0o777)
+    assert cg.path_trust_problem(open_dir / "cache") == (f"{open_dir} is writable by other users (mode 0777) "
+                                                         f"and not sticky")
+    sticky = tmp_path / "sticky"
+    sticky.mkdir()
+    sticky.chmod(0o1777)
+    (sticky / "mine").mkdir()
+    assert cg.path_trust_problem(sticky / "mine") is None
+    (tmp_path / "link").symlink_to(sticky / "mine")            # our own link in our directory: followed
+    assert cg.path_trust_problem(tmp_path / "link" / "x") is None
+    (tmp_path / "loop").symlink_to(tmp_path / "loop")
+    assert "too many levels of symbolic links" in cg.path_trust_problem(tmp_path / "loop")
+
+
+@pytest.mark.skipif(not IS_ROOT, reason="chown to another user needs root")
+def test_a_cache_under_another_users_directory_is_refused(built, tmp_path, monkeypatch):
+    """The issue's case: FNNSMC_CACHE_DIR (ours, 0700) inside a directory another user owns (who
+    can swap our directory for theirs at any time) is refused; so is one in a sticky directory
+    whose entry is theirs, and a cache path that is another user's symlink."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    mine = _entry(built, tmp_path / "xdg" / "fnnsmc-cg")
+    source = cg.generate_source(_function())
+    theirs = tmp_path / "theirs"
+    theirs.mkdir(mode=0o755)
+    cache = theirs / "cache"
+    cache.mkdir(mode=0o700)
+    os.chown(theirs, NOBODY, NOBODY)
+    monkeypatch.setenv(cg.CACHE_ENV, str(cache))
+    with pytest.warns(cg.CacheWarning, match=rf"FNNSMC_CACHE_DIR: not using .*theirs/cache.*{theirs} is owned by "
+                                             rf"uid {NOBODY}"):
+        assert cg.compile_library(source, "cachesq", compiler=built[3]) == mine
+    assert not list(cache.iterdir())
+    sticky = tmp_path / "sticky"
+    sticky.mkdir()
+    sticky.chmod(0o1777)
+    (sticky / "d").mkdir(mode=0o755)
+    (sticky / "d" / "cache").mkdir(mode=0o700)
+    os.chown(sticky / "d", NOBODY, NOBODY)
+    with pytest.warns(cg.CacheWarning, match=rf"{sticky}/d is owned by uid {NOBODY}"):
+        assert cg.compile_library(source, "cachesq", compiler=built[3], cache_dir=sticky / "d" / "cache") == mine
+    (tmp_path / "mycache").mkdir(mode=0o700)
+    link = sticky / "link"
+    link.symlink_to(tmp_path / "mycache")
+    os.lchown(link, NOBODY, NOBODY)
+    with pytest.warns(cg.CacheWarning, match=rf"{link} is a symbolic link of uid {NOBODY}"):
+        assert cg.compile_library(source, "cachesq", compiler=built[3], cache_dir=link) == mine
+    assert not list((tmp_path / "mycache").iterdir())
+
+
+@pytest.mark.skipif(not IS_ROOT, reason="chown to another user needs root")
+def test_trust_is_checked_at_every_use(built, tmp_path):
+    """A directory trusted at first use and handed to another user later is refused at the next use."""
+    parent = tmp_path / "p"
+    cache = parent / "cache"
+    lib = _entry(built, cache)
+    source = cg.generate_source(_function())
+    assert cg.compile_library(source, "cachesq", compiler=built[3], cache_dir=cache) == lib
+    os.chown(parent, NOBODY, NOBODY)
+    with pytest.warns(cg.CacheWarning, match=rf"{parent} is owned by uid {NOBODY}"):
+        assert cg.compile_library(source, "cachesq", compiler=built[3], cache_dir=cache) != lib
