@@ -57,6 +57,7 @@ from symbolic.control.controller import FNN_INPUT_UNIT, STEP_INPUTS, STEP_OUTPUT
 from symbolic.errors import (ConfigError, check_c_name, check_choice, check_duration, check_instance, check_int,
                              check_model, check_vector)
 from symbolic.model.robot import RobotModel
+from symbolic import outputs
 
 from codegen import escape
 from codegen.pil import pil_sources
@@ -626,9 +627,11 @@ class Bundle:
         out = Path(out_dir)
         if out.exists() and not out.is_dir():
             raise ConfigError(f"out: expected a directory, got the file {str(out)!r}")
+        outputs.output_dir(out, "out", create=False)      # a symlinked output directory is refused
         for name in self.files:
             if Path(name).is_absolute() or ".." in Path(name).parts or not Path(name).parts:
                 raise ConfigError(f"files: expected relative file names inside the bundle, got {name!r}")
+            outputs.check_tree(out, name, "out")            # so is a planted link on the way
         created = [p for p in (out, *out.parents) if not p.exists()]
         moved: list[tuple[Path, Path | None]] = []  # (target, its previous version in the backup or None)
         tmp = None
@@ -643,7 +646,7 @@ class Bundle:
             for name in self.files:
                 target = out / name
                 sub = [p for p in target.parents if p != out and out in p.parents and not p.exists()]
-                target.parent.mkdir(parents=True, exist_ok=True)
+                outputs.output_subdir(out, Path(name).parent, "out")     # never through a link
                 created[:0] = sub  # removed (innermost first) on failure
                 backup = None
                 if target.exists():

@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
+
+from symbolic.outputs import write_text
 
 __all__ = ["jsonable", "from_jsonable", "dumps", "write_json", "NONFINITE"]
 
@@ -100,16 +100,17 @@ def dumps(obj, **kw) -> str:
 
 
 def write_json(path, obj, *, indent: int | None = 2, **kw) -> Path:
-    """Write ``obj`` as strict JSON (see the module rule), atomically: a reader never sees half a file.
+    """Write ``obj`` as strict JSON (see the module rule) by the output rule of :mod:`symbolic.outputs`.
 
-    The text goes to a temporary file in the same directory, which then replaces ``path``.  A
-    ``path`` that exists and is not a regular file (``/dev/null``, a FIFO) is written into, never
-    renamed over (as root, a rename would replace the device).  An ``OSError`` names ``path``.
+    The text goes to a temporary file in the same directory, which then replaces ``path``: a
+    reader never sees half a file.  ``"-"`` is standard output; a ``path`` that is a character
+    device or FIFO (``/dev/null``) is written into, never renamed over; a symbolic link is refused
+    (``/dev/stdout`` too: use ``"-"``).  An ``OSError`` names ``path``.
 
     Parameters
     ----------
     path : str or path-like
-        Output file.
+        Output file, or ``"-"``.
     obj : object
         See :func:`jsonable`.
     indent : int, optional
@@ -119,38 +120,15 @@ def write_json(path, obj, *, indent: int | None = 2, **kw) -> Path:
 
     Returns
     -------
-    pathlib.Path
-        ``path``.
+    pathlib.Path or str
+        ``path`` (``"-"`` for standard output).
 
     Raises
     ------
+    ConfigError
+        ``path`` is a symbolic link or a directory.
     OSError
         The directory cannot be written.
     """
-    path = Path(path)
     text = dumps(obj, indent=indent, **kw) + "\n"
-    if path.exists() and not path.is_file():  # a device or FIFO: write into it, never rename over it
-        try:
-            with open(path, "w", encoding="utf-8") as fh:
-                fh.write(text)
-        except OSError as err:
-            err.filename = err.filename or str(path)
-            raise
-        return path
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent if str(path.parent) else ".")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)  # mkstemp makes 0600; give the file the usual permissions
-        os.replace(tmp, path)
-    except BaseException as err:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        if isinstance(err, OSError) and err.filename in (None, tmp):  # name the file the caller asked for
-            err.filename = str(path)
-        raise
-    return path
+    return write_text(path, text)

@@ -28,6 +28,7 @@ import sys
 import warnings
 from pathlib import Path
 
+from symbolic import outputs as output_rule
 from symbolic.errors import CompilerError, ConfigError, ModelError
 
 __all__ = ["main", "build_parser", "command_module", "check_output_path", "check_no_empty_values", "output_option",
@@ -69,6 +70,12 @@ def command_module(command: str) -> str:
     """
     return f"{__name__}.{command}"
 
+
+#: The file options for which ``-`` is standard output (:data:`symbolic.outputs.STDOUT`).
+STDOUT_OPTIONS = ("json", "csv")
+#: Commands whose outputs are not one unit of :func:`symbolic.outputs.together`: ``bench`` writes
+#: checkpoints as it goes (they survive a kill); ``paper`` stages its whole output itself.
+CHECKPOINTED = ("bench", "paper")
 
 #: sub-command -> {option: "file" | "dir" | ("file", extensions)}: output paths checked before any
 #: work is done; a file option with extensions (lower case, with the dot) must end in one of them.
@@ -115,8 +122,11 @@ def check_output_path(option: str, path, kind: str, extensions=None) -> Path:
     flag = f"--{option}"
     if not isinstance(path, (str, os.PathLike)) or str(path) == "":
         raise ConfigError(f"{flag}: expected a non-empty path, got {path!r}")
+    if kind == "file" and option in STDOUT_OPTIONS and output_rule.is_stdout(path):
+        return path                                 # "-": standard output
     p = Path(path)
     if kind == "file":
+        output_rule.check_target(p, flag)           # a link is never followed or replaced
         if p.is_dir():
             raise ConfigError(f"{flag}: expected a file path, got the directory {str(p)!r}")
         if extensions and p.suffix.lower() not in extensions:
@@ -134,12 +144,27 @@ def check_output_path(option: str, path, kind: str, extensions=None) -> Path:
         return p
     if p.exists() and not p.is_dir():
         raise ConfigError(f"{flag}: expected a directory, got the {_file_kind(p)} {str(p)!r}")
+    output_rule.output_dir(p, flag, create=False)   # nor a symlinked output directory
     anc = p if p.exists() else next((a for a in p.absolute().parents if a.exists()), None)
     if anc is None or not anc.is_dir():
         raise ConfigError(f"{flag}: cannot create the directory {str(p)!r}: {str(anc)!r} is not a directory")
     if not os.access(anc, os.W_OK):
         raise ConfigError(f"{flag}: cannot write into the directory {str(anc)!r}")
     return p
+
+
+@contextlib.contextmanager
+def _one_unit(command: str, given: dict):
+    """The outputs of one command as one unit (:func:`symbolic.outputs.together`; not for the
+    commands that checkpoint, :data:`CHECKPOINTED`); with an output ``-`` the command's messages
+    go to stderr and standard output holds that output alone."""
+    unit = contextlib.nullcontext() if command in CHECKPOINTED else output_rule.together()
+    with unit:
+        if any(output_rule.is_stdout(p) for p, _kind in given.values()):
+            with output_rule.stdout_is(sys.stdout), contextlib.redirect_stdout(sys.stderr):
+                yield
+        else:
+            yield
 
 
 def _file_kind(p: Path) -> str:
@@ -422,7 +447,8 @@ def _main(argv) -> int:
                 _check_distinct(option, getattr(args, option), outputs)
                 outputs[option] = (getattr(args, option), kind)
         handler = importlib.import_module(command_module(command)).run
-        code = int(handler(args) or 0)
+        with _one_unit(command, outputs):
+            code = int(handler(args) or 0)
         sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's final flush
         return code
     except KeyboardInterrupt:

@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
 
+from symbolic import outputs
 from symbolic.errors import ConfigError
 
 __all__ = [
@@ -444,25 +444,12 @@ def save_png(fig: Figure, path, dpi: int = 120) -> Path:
     if path.suffix.lower() != ".png":
         raise ConfigError(f"path: expected a file name ending in .png, got {str(path)!r}")
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        if not os.path.lexists(path.parent):
+            path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         err.filename = err.filename or str(path)
         raise
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            with _rendered_envelopes(fig, dpi):  # render the pixels, not every sample (data restored)
-                fig.savefig(fh, dpi=dpi, format="png")
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)  # mkstemp makes 0600; give the file the usual permissions
-        os.replace(tmp, path)
-    except BaseException as err:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        if isinstance(err, OSError) and (err.filename is None or err.filename == tmp):
-            err.filename = str(path)
-        raise
+    with outputs.atomic_open(path, "wb") as fh:     # temporary name, then rename; a link is refused
+        with _rendered_envelopes(fig, dpi):  # render the pixels, not every sample (data restored)
+            fig.savefig(fh, dpi=dpi, format="png")
     return path

@@ -69,6 +69,7 @@ import numpy as np
 
 from codegen.compile import CACHE_ENV, CC_ENV, CFLAGS_ENV
 from codegen.rollout import CompiledLoop
+from symbolic import outputs
 from symbolic.control.closed_loop import closed_loop_sample
 from symbolic.control.controller import Controller
 from symbolic.errors import CompilerError, ConfigError, check_choice, check_duration, check_int, check_model
@@ -297,21 +298,21 @@ class SimulationResult:
         Parameters
         ----------
         path : str or os.PathLike
-            The CSV file to (over)write.
+            The CSV file to (over)write by the rule of :mod:`symbolic.outputs` (atomic; a link is
+            refused; ``"-"`` is standard output).
 
         Returns
         -------
         pathlib.Path
             ``path``, as a Path.
         """
-        path = Path(path)
         cols = self.columns()
-        with path.open("w", newline="") as fh:
+        with outputs.atomic_open(path, "w", newline="") as fh:     # temporary name, then rename; "-": stdout
             w = csv.writer(fh)
             w.writerow(list(cols))
             for row in np.column_stack(list(cols.values())):
                 w.writerow([repr(float(v)) for v in row])
-        return path
+        return path if outputs.is_stdout(path) else Path(path)
 
 
 #: The presets resolved by name in this process: (name, Ts, registry entry) -> Controller.

@@ -30,6 +30,7 @@ The command's options and handler are :mod:`fnnsmc_cg.cli.sweep`; this module is
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import csv
 import math
 import multiprocessing
@@ -41,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from symbolic import outputs
 from symbolic.errors import ConfigError, check_int
 from symbolic.jsonable import write_json
 
@@ -50,11 +52,13 @@ from fnnsmc_cg.presets import controller_for
 from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.sim.simulate import DIVERGED_ERROR, DIVERGED_TORQUE
 
-__all__ = ["BLOCK", "TABLE_METRICS", "QUANTILES", "EXECUTORS", "SweepSpec", "SweepResult", "parse_range",
+__all__ = ["BLOCK", "OUTPUT_NAMES", "TABLE_METRICS", "QUANTILES", "EXECUTORS", "SweepSpec", "SweepResult", "parse_range",
            "draw_run", "run_sweep", "quantile_table", "plot_sweep"]
 
 #: Runs per task (one ``map``ped call of the compiled loop per chunk of samples).
 BLOCK = 8
+#: The files a sweep writes into its ``out`` directory.
+OUTPUT_NAMES = ("sweep.csv", "summary.json", "sweep.png")
 #: The metrics of the quantile table (all of :data:`fnnsmc_cg.sim.metrics.METRIC_NAMES` are in the CSV).
 TABLE_METRICS = ("rms_error", "max_error_last_half", "rms_torque", "chattering_index")
 #: Quantiles of the table (empirical, no interpolation: ``numpy.quantile(method="inverted_cdf")``).
@@ -410,7 +414,24 @@ def run_sweep(spec: SweepSpec, *, executor: str = "local", workers: int = 1, sch
         scheduler, or bad settings of the controllers / robot / scenario.
     CompilerError
         No working C compiler (a sweep in the VM would be silently slow).
+
+    Notes
+    -----
+    The three files are one unit (:func:`symbolic.outputs.together`): they are written to
+    temporary names and renamed into ``out`` at the end, so an interrupted or failed sweep leaves
+    the previous sweep's files as they were and none of its own; an output name that cannot be
+    written (a directory, a link) is refused before any run.
     """
+    if out is not None:                   # before any work: a directory or a link where an output belongs
+        for name in OUTPUT_NAMES:
+            outputs.check_target(outputs.output_dir(out, "out", create=False) / name, "out")
+    with outputs.together():              # sweep.csv, summary.json, sweep.png: all of them or none
+        return _run_sweep(spec, executor=executor, workers=workers, scheduler=scheduler, client=client, out=out,
+                          progress=progress, plot=plot)
+
+
+def _run_sweep(spec: SweepSpec, *, executor, workers, scheduler, client, out, progress, plot) -> SweepResult:
+    """The body of :func:`run_sweep` (inside its unit of outputs)."""
     t0 = time.perf_counter()
     if executor not in EXECUTORS:
         raise ConfigError(f"executor: expected one of {', '.join(EXECUTORS)}, got {executor!r}")
@@ -419,6 +440,7 @@ def run_sweep(spec: SweepSpec, *, executor: str = "local", workers: int = 1, sch
         raise ConfigError(f"scheduler: only with --executor dask, got the executor {executor!r}")
     pool = _Executors(executor, workers, scheduler, client)
     fh = bar = None
+    files = contextlib.ExitStack()
     try:
         pool.connect()
         # build (and compile) in this process: checks the settings before any worker starts, and
@@ -435,7 +457,7 @@ def run_sweep(spec: SweepSpec, *, executor: str = "local", workers: int = 1, sch
         kept = {c: {k: np.empty(spec.runs) for k in keep} for c in spec.controllers}
         out_dir = None if out is None else Path(out)
         if out_dir is not None:
-            out_dir.mkdir(parents=True, exist_ok=True)
+            outputs.output_dir(out_dir, "out")
         csv_path = None if out_dir is None else out_dir / "sweep.csv"
         show = sys.stderr.isatty() if progress is None else progress
         from tqdm import tqdm  # progress bar: only imported for a sweep
@@ -443,7 +465,7 @@ def run_sweep(spec: SweepSpec, *, executor: str = "local", workers: int = 1, sch
                    file=sys.stderr)
         blocks = iter([(c, list(range(a, min(a + BLOCK, spec.runs)))) for c in spec.controllers
                        for a in range(0, spec.runs, BLOCK)])
-        fh = None if csv_path is None else csv_path.open("w", newline="")
+        fh = None if csv_path is None else files.enter_context(outputs.atomic_open(csv_path, "w", newline=""))
         writer = None if fh is None else csv.writer(fh)
         if writer:
             writer.writerow(head)
@@ -469,8 +491,7 @@ def run_sweep(spec: SweepSpec, *, executor: str = "local", workers: int = 1, sch
         pool.close()
         if bar is not None:
             bar.close()
-        if fh is not None:
-            fh.close()
+        files.close()               # the CSV's temporary file: renamed with the others at the end, or removed
     table = {}
     for c in spec.controllers:
         k = kept[c]
@@ -555,7 +576,12 @@ def plot_sweep(result: SweepResult, path=None, fig=None):
             data = [kept[c][f"rms_error[{j}]"] for c in ctrls]
             ax.boxplot([d[np.isfinite(d)] for d in data], whis=(5, 95))
             ax.set_xticks(range(1, len(ctrls) + 1), ctrls)
-        ax.set_yscale("log")
+        finite = np.concatenate([kept[c][f"rms_error[{j}]"] for c in ctrls])
+        if np.any(np.isfinite(finite) & (finite > 0)):
+            ax.set_yscale("log")
+        else:                       # every run diverged (or none moved): a result, said on the axes
+            ax.text(0.5, 0.5, "no finite RMS error > 0:\nevery run diverged", transform=ax.transAxes,
+                    ha="center", va="center")
         ax.set_title(f"joint {j + 1}: RMS error, {spec.runs} runs")
         ax.set_ylabel("RMS error [rad]")
     if path is None:
