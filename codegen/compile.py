@@ -770,15 +770,20 @@ def load_verified(lib) -> Path:
     folder = _load_dir()
     dest = folder / f"{lib.stem}_{digest[:16]}{_LIB_SUFFIX}"
     if not os.path.lexists(dest):
-        fd, tmp = tempfile.mkstemp(prefix=".load_", suffix=_LIB_SUFFIX, dir=folder)
+        tmp = None
         try:
+            fd, tmp = tempfile.mkstemp(prefix=".load_", suffix=_LIB_SUFFIX, dir=folder)
             with os.fdopen(fd, "wb") as fh:
                 fh.write(data)
             os.chmod(tmp, 0o500)
             os.replace(tmp, dest)
-        except BaseException:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
+        except BaseException as err:
+            if tmp is not None:
+                with contextlib.suppress(OSError):
+                    os.unlink(tmp)
+            if isinstance(err, OSError):
+                raise CompilerError(f"cache: cannot copy {str(lib)!r} to the private directory {str(folder)!r} to "
+                                    f"load it ({err.strerror or err}); set TMPDIR") from None
             raise
     return dest
 
@@ -861,6 +866,9 @@ def compile_library(source: str, name: str, *, compiler=None, flags=None, cache_
         except OSError as err:                                  # e.g. a directory where the entry belongs
             raise CompilerError(f"cache_dir: cannot install {str(lib)!r} in the library cache "
                                 f"({err.strerror or err}); remove it, set {CACHE_ENV} or pass cache_dir=") from None
+    except OSError as err:              # a full disk while writing the source or hashing: name the cache
+        raise CompilerError(f"cache_dir: cannot write the library cache {str(cache)!r} ({err.strerror or err}); "
+                            f"set {CACHE_ENV} or pass cache_dir=") from None
     finally:
         for leftover in (tmp_src, tmp_lib):
             if os.path.exists(leftover):

@@ -135,3 +135,19 @@ def test_an_interrupted_sweep_leaves_the_previous_files(tmp_path, monkeypatch):
         sweep.run_sweep(SweepSpec(("pid",), runs=2, duration=0.01), out=tmp_path, workers=1, plot=False)
     assert calls
     assert {p.name: p.read_text() for p in tmp_path.iterdir()} == old
+
+
+@pytest.mark.slow
+def test_a_full_cache_disk_is_named_and_falls_back_to_the_vm(tmp_path):
+    """Item 6: the compiled backend with an empty cache on a full disk (a file size limit smaller
+    than the loop's C source): one warning line naming the cache, the run in the VM, exit 0."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT), FNNSMC_CACHE_DIR=str(tmp_path / "cache"))
+    cmd = [sys.executable, "-m", "fnnsmc_cg", "simulate", "--controller", "pid", "--backend", "c",
+           "--duration", "0.01"]
+    res = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300,
+                         preexec_fn=_fsize_limited(4_000))
+    assert res.returncode == 0, res.stderr
+    assert "backend vm" in res.stdout
+    assert "Traceback" not in res.stderr and str(tmp_path / "cache") in res.stderr, res.stderr
+    assert "File too large" in res.stderr
+    assert [p.name for p in (tmp_path / "cache").iterdir()] == []          # no temporary left
