@@ -23,6 +23,7 @@ and by users to export a DH table).
 """
 from __future__ import annotations
 
+import logging
 import math
 import os
 import re
@@ -33,6 +34,7 @@ import numpy as np
 from symbolic.model import robot as _robot
 from symbolic.model.chain import Body, Joint, SerialChain, check_model_value
 from symbolic.errors import ModelError, check_vector
+from symbolic.outputs import read_bounded
 
 __all__ = ["URDF_EXTRA", "from_urdf", "urdf_chain", "chain_to_urdf", "matrix_rpy", "c_name"]
 
@@ -75,12 +77,40 @@ def _load(path):
     except ImportError as err:
         raise ImportError(f"from_urdf needs the URDF parser yourdfpy: {URDF_EXTRA}") from err
     from lxml import etree  # yourdfpy's own XML library, a dependency of it
+    root = _strict_xml(p, etree)
+    quiet = logging.getLogger("yourdfpy")             # its log lines would break the one-line rule
+    level = quiet.level
+    quiet.setLevel(logging.CRITICAL + 1)
     try:
-        urdf = yourdfpy.URDF.load(p, build_scene_graph=False, build_collision_scene_graph=False,
-                                  load_meshes=False, load_collision_meshes=False)
-    except (etree.XMLSyntaxError, ValueError, KeyError, AttributeError, TypeError) as err:
+        robot = yourdfpy.URDF._parse_robot(xml_element=root)   # the strictly parsed tree, not its recovery
+        urdf = yourdfpy.URDF(robot=robot, build_scene_graph=False, build_collision_scene_graph=False,
+                             load_meshes=False, load_collision_meshes=False, mesh_dir=os.path.dirname(p))
+    except (etree.XMLSyntaxError, ValueError, KeyError, AttributeError, TypeError, IndexError) as err:
         raise ModelError(f"path: could not read {p!r} as URDF: {type(err).__name__}: {err}") from None
+    finally:
+        quiet.setLevel(level)
     return urdf.robot
+
+
+def _strict_xml(p: str, etree):
+    """The root element of the URDF at ``p``, parsed strictly: the file's size bounded before it is
+    read (:data:`symbolic.outputs.MAX_FILE_BYTES`), malformed XML refused (no recovery: a truncated
+    file is not a shorter robot), no DTD, entity, network access or XInclude."""
+    data = read_bounded(p, "path", errors=ModelError)
+    parser = etree.XMLParser(remove_blank_text=True, resolve_entities=False, load_dtd=False, no_network=True,
+                             huge_tree=False, recover=False, remove_comments=True)
+    try:
+        root = etree.fromstring(data, parser=parser)
+    except etree.XMLSyntaxError as err:
+        raise ModelError(f"path: could not read {p!r} as URDF: malformed XML ({err})") from None
+    info = root.getroottree().docinfo
+    if info.doctype or info.internalDTD is not None or any(True for _ in root.iter(etree.Entity)):
+        raise ModelError(f"path: could not read {p!r} as URDF: a DOCTYPE or an entity is not accepted in a robot "
+                         f"file")
+    if root.tag != "robot":
+        raise ModelError(f"path: could not read {p!r} as URDF: expected the root element <robot>, got <{root.tag}>")
+    etree.cleanup_namespaces(root)
+    return root
 
 
 def _inertial_body(link) -> Body | None:
