@@ -36,6 +36,7 @@ import casadi as ca
 import numpy as np
 
 from symbolic import paper_data as paper
+from symbolic.bounds import check_name_length
 from symbolic.model import robot
 from symbolic.errors import ConfigError, check_c_name, check_choice, is_c_name
 
@@ -285,6 +286,7 @@ class Scenario:
 
     def __post_init__(self):
         check_c_name("name", self.name, ConfigError)
+        check_name_length("name", self.name, ConfigError)
         q0 = _real_vector("q0", self.q0)
         n = len(q0)
         object.__setattr__(self, "q0", q0)
@@ -1049,6 +1051,30 @@ def get_scenario(name_or_path, duration: float | None = None, robot=None) -> Sce
     return sc
 
 
+def same_dynamics(a: "robot.RobotModel", b: "robot.RobotModel") -> bool:
+    """Whether two models of one name are one robot: the same joint count, limits and forward
+    dynamics (bit for bit at fixed test points, friction included).
+
+    Parameters
+    ----------
+    a, b : RobotModel
+
+    Returns
+    -------
+    bool
+    """
+    if a.n != b.n or any(getattr(a, k) != getattr(b, k) for k in ("q_min", "q_max", "qdot_max", "tau_max")):
+        return False
+    n = a.n
+    for k in range(3):
+        q = [0.3 * (k + 1) * (-1) ** i + 0.1 * i for i in range(n)]
+        qdot = [0.5 - 0.2 * k + 0.05 * i for i in range(n)]
+        tau = [1.0 + k - 0.3 * i for i in range(n)]
+        if not np.array_equal(a.eval_forward(q, qdot, tau), b.eval_forward(q, qdot, tau)):
+            return False
+    return True
+
+
 def _with_robot(sc: Scenario, spec) -> Scenario:
     """``sc`` on the arm ``spec`` (``--robot``), checked against the scenario's joint count."""
     arm = resolve_robot(spec)
@@ -1056,6 +1082,10 @@ def _with_robot(sc: Scenario, spec) -> Scenario:
         own = sc.robot if isinstance(sc.robot, robot.RobotModel) else resolve_robot(sc.robot)
         if own.name != arm.name:
             raise ConfigError(f"robot: the scenario {sc.name!r} names the robot {own.name!r}; --robot gave {arm.name!r}")
+        if own is not arm and not same_dynamics(own, arm):
+            raise ConfigError(f"robot: the scenario {sc.name!r} and --robot name two different robots that are both "
+                              f"{arm.name!r} as C names (names are made C names by replacing other characters with "
+                              f"'_'); rename one of them")
         return sc
     if arm.n != sc.n:
         hint = " (the paper's scenarios are for its 2-joint arm: use --scenario sine or a TOML file)" \

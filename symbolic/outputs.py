@@ -27,12 +27,16 @@ Links (``tests/test_rule_links.py``)
     * User text that reaches generated code is escaped for its context or refused
       (:mod:`codegen.escape`).
 
-Bounds (``tests/test_rule_bounds.py``)
+Bounds (``tests/test_rule_bounds.py``; the limits and checks are :mod:`symbolic.bounds`)
     * Every number read from a file or the command line is finite and within a documented
-      range (:data:`MAX_ABS`, 1e6 in its unit, unless the option documents a tighter one); counts
-      are bounded before anything is allocated (runs by memory, workers by cores and runs, joints
-      by :data:`MAX_JOINTS`); files are bounded in size before they are read (:data:`MAX_FILE_BYTES`);
-      names that become file names are bounded in length (:data:`MAX_NAME`).
+      range (:data:`~symbolic.bounds.MAX_ABS`, 1e6 in its unit, unless the option documents a
+      tighter one: the sample time is in [1e-6, 1e6] s); counts are bounded before anything is
+      allocated (sweep runs by memory, workers by cores and runs, joints by
+      :data:`~symbolic.bounds.MAX_JOINTS`); files are bounded in size before they are read
+      (:data:`~symbolic.bounds.MAX_FILE_BYTES`); names that become file or symbol names are bounded
+      in length (:data:`~symbolic.bounds.MAX_NAME`), and two names that become one C name after
+      sanitising name one robot or are refused.  A duration that is not a whole number of samples
+      is refused (or said).
 
 Deadlines (``tests/test_rule_deadlines.py``)
     * Every wait on another process or machine has a deadline and ends in one line on stderr
@@ -48,6 +52,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from symbolic.bounds import MAX_ABS, MAX_FILE_BYTES, MAX_JOINTS, MAX_NAME
 from symbolic.errors import ConfigError
 
 __all__ = ["STDOUT", "MAX_ABS", "MAX_JOINTS", "MAX_FILE_BYTES", "MAX_NAME", "is_stdout", "check_target",
@@ -55,14 +60,6 @@ __all__ = ["STDOUT", "MAX_ABS", "MAX_JOINTS", "MAX_FILE_BYTES", "MAX_NAME", "is_
 
 #: The path that means standard output (``--json -``, ``--csv -``).
 STDOUT = "-"
-#: The documented bound of every number given by the user, in its unit.
-MAX_ABS = 1e6
-#: Joints of one robot (a serial chain longer than this is refused before any model is built).
-MAX_JOINTS = 32
-#: Bytes of one input file (robot, URDF, scenario, params), checked before it is read.
-MAX_FILE_BYTES = 16 * 1024 * 1024
-#: Characters of a name that becomes part of a file or C symbol name.
-MAX_NAME = 64
 
 _PENDING: contextvars.ContextVar = contextvars.ContextVar("fnnsmc_outputs_pending", default=None)
 _STDOUT: contextvars.ContextVar = contextvars.ContextVar("fnnsmc_outputs_stdout", default=None)

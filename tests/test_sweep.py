@@ -128,7 +128,7 @@ def test_quantile_table_lists_every_controller_and_metric():
 
 @pytest.mark.slow
 def test_a_diverged_run_is_counted_and_unbounded(tmp_path):
-    spec = SweepSpec(("fnnsmc",), runs=1, disturbance_scale=(1e7, 1e7), duration=DURATION)
+    spec = SweepSpec(("fnnsmc",), runs=1, disturbance_scale=(1e6, 1e6), duration=DURATION)  # the bound (MAX_ABS)
     res = run_sweep(spec, workers=1, out=tmp_path, plot=False)
     assert res.table["fnnsmc"]["diverged"] == 1
     assert res.table["fnnsmc"]["rms_error[0]"]["q50"] == np.inf

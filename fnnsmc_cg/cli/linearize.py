@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from symbolic.errors import ConfigError, check_choice, check_scalar
+from symbolic.bounds import check_sample_time
 from symbolic.jsonable import write_json
 
 from fnnsmc_cg import linearize as linearization
@@ -70,7 +71,7 @@ def run(args) -> int:
     discrete = bool(args.discrete)
     robot = getattr(args, "robot", None)
     Ts = getattr(args, "Ts", None)
-    Ts = presets.TS if Ts is None else check_scalar("--Ts", Ts, ConfigError, "positive")
+    Ts = presets.TS if Ts is None else check_sample_time("--Ts", Ts)
     on_paper_arm = robot is None or (isinstance(robot, str) and robot in presets.PAPER_ROBOTS)
     model = presets.get_model("paper" if robot is None else robot) if on_paper_arm else resolve_robot(robot)
     q = linearization.parse_at(args.at, model.n)

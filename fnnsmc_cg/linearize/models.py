@@ -15,6 +15,7 @@ from functools import cached_property, lru_cache
 import control
 import numpy as np
 
+from symbolic.bounds import MAX_ABS
 from symbolic.control import linear
 from symbolic import paper_data
 from symbolic.control.controller import Controller
@@ -128,6 +129,8 @@ def parse_at(text, n: int = 2) -> np.ndarray:
                           f"got {len(vals)} in {text!r}")
     if not all(math.isfinite(v) for v in vals):
         raise ConfigError(f"--at: expected finite numbers, got {text!r}")
+    if any(abs(v) > MAX_ABS for v in vals):
+        raise ConfigError(f"--at: expected numbers within +-{MAX_ABS:g} rad, got {text!r}")
     return np.array(vals)
 
 

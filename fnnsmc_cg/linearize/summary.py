@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from symbolic.bounds import check_number
 from symbolic.errors import ConfigError
 
 from fnnsmc_cg.scenarios import get_scenario
@@ -277,6 +278,7 @@ def parse_gains(ctrl_obj, gains) -> np.ndarray | None:
             vals = [float(v) for v in value.split(",")]
         except ValueError:
             raise ConfigError(f"--gain: expected numbers after {name}=, got {value!r}") from None
+        vals = [check_number(f"--gain: {name}", v) for v in vals]       # finite, within +-1e6
         overrides[name] = vals[0] if len(vals) == 1 else vals
     try:
         return ctrl_obj.param_vector(overrides)

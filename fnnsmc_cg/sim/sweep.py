@@ -34,6 +34,7 @@ import contextlib
 import csv
 import math
 import multiprocessing
+import os
 import sys
 import time
 from collections import deque
@@ -43,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from symbolic import outputs
+from symbolic.bounds import MAX_ABS
 from symbolic.errors import ConfigError, check_int
 from symbolic.jsonable import write_json
 
@@ -52,7 +54,7 @@ from fnnsmc_cg.presets import controller_for
 from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.sim.simulate import DIVERGED_ERROR, DIVERGED_TORQUE
 
-__all__ = ["BLOCK", "OUTPUT_NAMES", "TABLE_METRICS", "QUANTILES", "EXECUTORS", "SweepSpec", "SweepResult", "parse_range",
+__all__ = ["BLOCK", "OUTPUT_NAMES", "MAX_RUNS", "MAX_WORKERS", "TABLE_METRICS", "QUANTILES", "EXECUTORS", "SweepSpec", "SweepResult", "parse_range",
            "draw_run", "run_sweep", "quantile_table", "plot_sweep"]
 
 #: Runs per task (one ``map``ped call of the compiled loop per chunk of samples).
@@ -64,6 +66,11 @@ TABLE_METRICS = ("rms_error", "max_error_last_half", "rms_torque", "chattering_i
 #: Quantiles of the table (empirical, no interpolation: ``numpy.quantile(method="inverted_cdf")``).
 QUANTILES = (0.05, 0.5, 0.95, 1.0)
 EXECUTORS = ("local", "dask")
+#: Runs per controller at most: the per-run metrics kept in memory for the table and the plot are
+#: ``runs x controllers x (3 + 4 n)`` doubles (n joints), 0.2 GB per controller of 6 joints here.
+MAX_RUNS = 1_000_000
+#: Local worker processes at most (also never more than the CPU count and the blocks to run).
+MAX_WORKERS = 256
 
 
 def parse_range(option: str, text, minimum: float | None = None) -> tuple:
@@ -99,6 +106,8 @@ def parse_range(option: str, text, minimum: float | None = None) -> tuple:
         raise ConfigError(f"{option}: expected LO:HI or a single number, got {text!r}") from None
     if not (math.isfinite(lo) and math.isfinite(hi)):
         raise ConfigError(f"{option}: expected finite numbers, got {text!r}")
+    if max(abs(lo), abs(hi)) > MAX_ABS:
+        raise ConfigError(f"{option}: expected numbers within +-{MAX_ABS:g}, got {text!r}")
     if lo > hi:
         raise ConfigError(f"{option}: expected LO <= HI, got LO = {lo:g} > HI = {hi:g}")
     if minimum is not None and lo < minimum:
@@ -150,6 +159,11 @@ class SweepSpec:
             raise ConfigError("controller: expected at least one controller, got none")
         object.__setattr__(self, "controllers", tuple(self.controllers))
         check_int("runs", self.runs, 1, ConfigError)
+        if self.runs > MAX_RUNS:
+            raise ConfigError(f"runs: expected at most {MAX_RUNS} runs per controller (MAX_RUNS: the per-run metrics "
+                              f"are kept in memory), got {self.runs}")
+        if self.q0_spread is not None and isinstance(self.q0_spread, (int, float)) and abs(self.q0_spread) > MAX_ABS:
+            raise ConfigError(f"q0_spread: expected at most {MAX_ABS:g} [rad], got {self.q0_spread!r}")
         check_int("seed", self.seed, 0, ConfigError)
         if self.payload is not None:
             object.__setattr__(self, "payload", parse_range("payload", self.payload, 0.0))
@@ -436,6 +450,10 @@ def _run_sweep(spec: SweepSpec, *, executor, workers, scheduler, client, out, pr
     if executor not in EXECUTORS:
         raise ConfigError(f"executor: expected one of {', '.join(EXECUTORS)}, got {executor!r}")
     workers = check_int("workers", workers, 1, ConfigError)
+    if workers > MAX_WORKERS:
+        raise ConfigError(f"workers: expected at most {MAX_WORKERS}, got {workers}")
+    if executor == "local":         # never more processes than cores or blocks to run (the results do not change)
+        workers = min(workers, os.cpu_count() or 1, len(spec.controllers) * -(-spec.runs // BLOCK))
     if (scheduler is not None or client is not None) and executor != "dask":
         raise ConfigError(f"scheduler: only with --executor dask, got the executor {executor!r}")
     pool = _Executors(executor, workers, scheduler, client)

@@ -28,6 +28,7 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
+from symbolic.bounds import MAX_JOINTS, check_name_length
 from symbolic.errors import (ModelError, check_bounded, check_c_name, check_choice, check_finite, check_matrix,
                              check_scalar, check_vector)
 
@@ -373,6 +374,8 @@ class SerialChain:
         joints, bodies = tuple(self.joints), tuple(self.bodies)
         if not joints:
             raise ModelError("joints: expected at least one joint, got none")
+        if len(joints) > MAX_JOINTS:
+            raise ModelError(f"joints: expected at most {MAX_JOINTS} joints (MAX_JOINTS), got {len(joints)}")
         for i, j in enumerate(joints):
             if not isinstance(j, Joint):
                 raise ModelError(f"joints[{i}]: expected a Joint, got {type(j).__name__}")
@@ -392,6 +395,7 @@ class SerialChain:
         object.__setattr__(self, "base", _check_transform("base", self.base))
         object.__setattr__(self, "tool", _check_transform("tool", self.tool))
         check_c_name("name", self.name, ModelError)
+        check_name_length("name", self.name, ModelError)
 
     @property
     def n(self) -> int:

@@ -32,7 +32,7 @@ from typing import Sequence
 import numpy as np
 
 from symbolic.model import robot as _robot
-from symbolic.model.chain import Body, Joint, SerialChain, check_model_value
+from symbolic.model.chain import MODEL_BOUND, Body, Joint, SerialChain, check_model_value
 from symbolic.errors import ModelError, check_vector
 from symbolic.outputs import read_bounded
 
@@ -110,7 +110,45 @@ def _strict_xml(p: str, etree):
     if root.tag != "robot":
         raise ModelError(f"path: could not read {p!r} as URDF: expected the root element <robot>, got <{root.tag}>")
     etree.cleanup_namespaces(root)
+    _check_numbers(p, root)
     return root
+
+
+#: The numeric attributes of a URDF: (element, attribute) -> bounded by MODEL_BOUND (True) or only
+#: finite (False: limits, calibration, safety and mimic values, as documented).
+#: (Origins' xyz, axes, masses, inertias, damping and friction are checked on the model, where the
+#: message names the quantity and its unit; rpy is not: yourdfpy turns any angle into a rotation.)
+_NUMBERS = {("origin", "rpy"): True,
+            **{("limit", k): False for k in ("lower", "upper", "effort", "velocity")},
+            ("mimic", "multiplier"): False, ("mimic", "offset"): False,
+            ("calibration", "rising"): False, ("calibration", "falling"): False,
+            **{("safety_controller", k): False for k in ("soft_lower_limit", "soft_upper_limit", "k_position",
+                                                         "k_velocity")}}
+
+
+def _check_numbers(p: str, root) -> None:
+    """The numeric attributes the model does not check itself (:data:`_NUMBERS`): rpy at most
+    MODEL_BOUND in magnitude, limits (and mimic, calibration, safety values) finite:
+    ``rpy="1e300 0 0"`` or ``effort="nan"`` is refused, not reduced or dropped."""
+    for el in root.iter("origin", "limit", "mimic", "calibration", "safety_controller"):
+        for attr, value in el.attrib.items():
+            bounded = _NUMBERS.get((el.tag, attr))
+            if bounded is None:
+                continue
+            owner = next((a for a in el.iterancestors() if a.tag in ("link", "joint")), None)
+            where = f"<{el.tag} {attr}> of the {owner.tag} {owner.get('name')!r}" if owner is not None else \
+                f"<{el.tag} {attr}>"
+            try:
+                vals = [float(v) for v in value.split()]
+            except ValueError:
+                raise ModelError(f"path: could not read {p!r} as URDF: {where}: expected numbers, "
+                                 f"got {value[:40]!r}") from None
+            if not all(math.isfinite(v) for v in vals):
+                raise ModelError(f"path: could not read {p!r} as URDF: {where}: expected finite numbers, "
+                                 f"got {value[:40]!r}")
+            if bounded and any(abs(v) > MODEL_BOUND for v in vals):
+                raise ModelError(f"path: could not read {p!r} as URDF: {where}: expected numbers within "
+                                 f"+-{MODEL_BOUND:g} (MODEL_BOUND), got {value[:40]!r}")
 
 
 def _inertial_body(link) -> Body | None:
