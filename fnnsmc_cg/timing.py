@@ -44,6 +44,7 @@ import numpy as np
 
 from codegen.bundle import write_bundle
 from codegen.compile import compile_function, compile_library, compiler_version, generate_source
+from symbolic.control.fnn import MAX_FNN_INSTRUCTIONS, MAX_RULES, estimate_size
 from symbolic.errors import CompilerError, ConfigError
 
 from fnnsmc_cg.sim import numpy_ref
@@ -616,10 +617,15 @@ def run_bench(*, quick: bool = False, rules=(25, 100, 225, 625), robots=("paper"
     for k in rules:
         if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1 or int(round(k ** 0.5)) ** 2 != k:
             raise ConfigError(f"rules: expected square numbers of rules (m^2 for m memberships), got {k!r}")
-    if not quick:
-        for name in robots:
-            if name != "paper" and name not in presets.ROBOTS:
-                raise ConfigError(f"robots: expected names of {', '.join(presets.ROBOTS.names())}, got {name!r}")
+    for name in robots:                 # with quick too: a name that is not a robot is an error, not ignored
+        if name != "paper" and name not in presets.ROBOTS:
+            raise ConfigError(f"robots: expected names of {', '.join(presets.ROBOTS.names())}, got {name!r}")
+    for k in rules:                     # before any timing: the FNN's own limits (the paper's 2-input grid)
+        size = estimate_size(2, 2, int(round(k ** 0.5)))
+        if size.rules > MAX_RULES or size.instructions > MAX_FNN_INSTRUCTIONS:
+            raise ConfigError(f"rules: expected at most {MAX_RULES} rules (MAX_RULES) and {MAX_FNN_INSTRUCTIONS} "
+                              f"estimated instructions (MAX_FNN_INSTRUCTIONS), got {k} rules "
+                              f"(~{size.instructions} instructions)")
     # many short C windows (2000 steps, about 1 ms): on a shared machine most fit in one time slice
     r = dict(c_rounds=3, c_reps=11, c_calls=2000, py_rounds=5, py_number=100, ro_rounds=3, np_rounds=1,
              build_rounds=1) if quick else \

@@ -12,7 +12,7 @@ import math
 from symbolic.errors import ConfigError
 
 __all__ = ["MAX_ABS", "MAX_JOINTS", "MAX_FILE_BYTES", "MAX_NAME", "MIN_TS", "MAX_TS", "check_number",
-           "check_sample_time", "check_name_length"]
+           "check_sample_time", "check_name_length", "check_whole_samples"]
 
 #: The documented bound of every number given by the user, in its unit.
 MAX_ABS = 1e6
@@ -107,3 +107,35 @@ def check_name_length(what: str, name: str, exc: type = ConfigError) -> str:
         raise exc(f"{what}: expected a name of at most {MAX_NAME} characters (file and C symbol names are made "
                   f"from it), got {len(name)}: {name[:20]!r}...")
     return name
+
+
+def check_whole_samples(what: str, duration: float, Ts: float, exc: type = ConfigError) -> int:
+    """The number of samples ``duration / Ts`` if it is whole (to 1e-9 relative); else ``exc``.
+
+    A simulation runs whole samples: 0.0015 s at Ts = 1 ms would silently run 0.002 s.
+
+    Parameters
+    ----------
+    what : str
+        The option (``"--duration"``).
+    duration, Ts : float
+        [s], both > 0 (checked by the caller).
+    exc : exception class
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    exc
+        ``duration`` is not a whole number of samples.
+    """
+    k = float(duration) / float(Ts)
+    whole = round(k)
+    if whole < 1 or abs(k - whole) > 1e-9 * max(1.0, k):
+        lo, hi = math.floor(k) * Ts, math.ceil(k) * Ts
+        raise exc(f"{what}: expected a whole number of samples of Ts = {Ts:g} s, got {duration!r} s ({k:.6g} "
+                  f"samples); give {lo:.12g} or {hi:.12g}" if lo > 0 else
+                  f"{what}: expected at least one sample of Ts = {Ts:g} s, got {duration!r} s")
+    return int(whole)

@@ -176,3 +176,30 @@ def test_two_robots_of_one_c_name_are_refused(tmp_path, capfd):
     c.write_text(a.read_text())
     assert cli.main(["simulate", "--controller", "pid", "--scenario", str(sc), "--robot", str(c),
                      "--backend", "vm"]) == 0
+
+
+# -- item 13: checks that came late -------------------------------------------------------------------
+
+@pytest.mark.parametrize("argv, match", [
+    (["paper", "--duration", "3.0000001"], "duration: expected a whole number of samples of Ts = 0.001 s"),
+    (["paper", "--duration", "3.001"], "duration: expected at least 3.002 s"),
+    (["bench", "--quick", "--robots", "nonexist"], "robots: expected names of"),
+    (["bench", "--rules", "1000000000000"], "rules: expected at most 20000 rules (MAX_RULES)"),
+    (["bench", "--rules", "19881"], "(MAX_FNN_INSTRUCTIONS), got 19881 rules"),
+    (["simulate", "--controller", "pid", "--duration", "0.0015"],
+     "--duration: expected a whole number of samples of Ts = 0.001 s, got 0.0015 s (1.5 samples); give 0.001 or 0.002"),
+])
+def test_late_checks_come_first(argv, match, capfd, tmp_path, monkeypatch):
+    """Refused in one line before any work (the paper job, the bench's timings, the simulation)."""
+    from fnnsmc_cg import timing
+    from fnnsmc_cg.report import paper
+    monkeypatch.setattr(timing, "c_step_ns", lambda *a, **k: pytest.fail("the bench ran"))
+    monkeypatch.setattr(paper, "_run_into", lambda *a, **k: pytest.fail("the paper job ran"))
+    _one_line_exit_2([*argv, *(["--out", str(tmp_path / "p")] if argv[0] == "paper" else [])], capfd, match)
+
+
+def test_whole_samples():
+    assert bounds.check_whole_samples("d", 0.002, 0.001) == 2
+    assert bounds.check_whole_samples("d", 10.0, 0.001) == 10000
+    with pytest.raises(ConfigError, match=r"^d: expected at least one sample of Ts = 0.001 s, got 0.0004 s$"):
+        bounds.check_whole_samples("d", 0.0004, 0.001)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 import time
 
+from symbolic.bounds import check_whole_samples
 from symbolic.errors import ConfigError, check_duration
 from symbolic.jsonable import write_json
 
@@ -105,6 +106,8 @@ def run(args) -> int:
     scenario = args.scenario or ("nominal" if robot is None else "sine")
     sc = get_scenario(scenario, robot=robot)
     ctrl = controller_for(args.controller, robot if robot is not None else sc.robot)
+    if args.duration is not None:       # whole samples: 0.0015 s at 1 ms would silently run 0.002 s
+        check_whole_samples("--duration", args.duration, ctrl.Ts)
     duration = sc.duration if args.duration is None else args.duration
     wins = [w for w in _disturbance_windows(sc) if w[0] < duration]
     res = simulation.simulate(ctrl, sc, backend=args.backend, duration=args.duration, progress=ProgressLine(),

@@ -44,6 +44,7 @@ from typing import Callable
 import numpy as np
 
 from symbolic import paper_data
+from symbolic.bounds import check_whole_samples
 from symbolic.errors import ConfigError, check_duration
 from symbolic.jsonable import jsonable, write_json
 
@@ -109,6 +110,10 @@ def check_paper_duration(duration) -> float | None:
     if value is None or not value > T_SWITCH:
         raise ConfigError(f"duration: expected a time > {T_SWITCH:g} s (the disturbance of Sec. IV.B starts at "
                           f"{T_SWITCH:g} s), got {duration!r}")
+    check_whole_samples("duration", value, presets.TS)
+    if value < T_SWITCH + 2 * presets.TS:   # the disturbance window needs samples (else: a failure after codegen)
+        raise ConfigError(f"duration: expected at least {T_SWITCH + 2 * presets.TS:g} s (two samples of the "
+                          f"disturbance after {T_SWITCH:g} s, Sec. IV.B), got {duration!r}")
     return check_duration("duration", value, presets.TS, MAX_SAMPLES)  # the runs' sample limit, checked up front
 
 
