@@ -36,6 +36,7 @@ import math
 import multiprocessing
 import os
 import sys
+import threading
 import time
 from collections import deque
 from dataclasses import asdict, dataclass, field
@@ -54,8 +55,9 @@ from fnnsmc_cg.presets import controller_for
 from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.sim.simulate import DIVERGED_ERROR, DIVERGED_TORQUE
 
-__all__ = ["BLOCK", "OUTPUT_NAMES", "MAX_RUNS", "MAX_WORKERS", "TABLE_METRICS", "QUANTILES", "EXECUTORS", "SweepSpec", "SweepResult", "parse_range",
-           "draw_run", "run_sweep", "quantile_table", "plot_sweep"]
+__all__ = ["BLOCK", "OUTPUT_NAMES", "MAX_RUNS", "MAX_WORKERS", "TABLE_METRICS", "QUANTILES", "EXECUTORS",
+           "SweepSpec", "SweepResult", "parse_range", "draw_run", "run_sweep", "quantile_table", "plot_sweep",
+           "connect_client", "SCHEDULER_TIMEOUT", "CONNECT_GRACE", "WORKER_TIMEOUT", "BLOCK_TIMEOUT"]
 
 #: Runs per task (one ``map``ped call of the compiled loop per chunk of samples).
 BLOCK = 8
@@ -294,6 +296,66 @@ def run_block(controller: str, spec: SweepSpec, runs) -> list:
 # -- executors ---------------------------------------------------------------------------------
 #: How long to wait for a dask scheduler given by address.
 SCHEDULER_TIMEOUT = "10s"
+#: Deadlines of the remote waits of a dask sweep [s] (the deadline rule, :mod:`symbolic.outputs`):
+#: the connection to the scheduler (its own timeout plus this grace: a listener that accepts and never
+#: answers), the first worker to join, and each block of runs (building and compiling on a worker
+#: included).  Each ends in one line (ConfigError), never a hang.
+CONNECT_GRACE = 5.0
+WORKER_TIMEOUT = 30.0
+BLOCK_TIMEOUT = 900.0
+
+
+def _seconds(text) -> float:
+    """``"10s"`` or a number -> seconds."""
+    text = str(text).strip()
+    return float(text[:-1]) if text.endswith("s") else float(text)
+
+
+def _first_line(err: BaseException) -> str:
+    text = str(err).strip().splitlines()
+    return f"{type(err).__name__}: {text[0][:200]}" if text else type(err).__name__
+
+
+def connect_client(distributed, address: str):
+    """``distributed.Client(address)`` with a hard deadline (:data:`SCHEDULER_TIMEOUT` + :data:`CONNECT_GRACE`).
+
+    The client is made in a daemon thread: a peer that accepts the connection but never answers,
+    or answers with garbage (a frame length of 2^62 bytes), ends in one ConfigError line.
+
+    Parameters
+    ----------
+    distributed : module
+        ``dask.distributed``.
+    address : str
+        The scheduler (``tcp://host:8786``).
+
+    Returns
+    -------
+    distributed.Client
+
+    Raises
+    ------
+    ConfigError
+        No dask scheduler answered at ``address`` within the deadline, or the connection failed.
+    """
+    box: dict = {}
+
+    def make():
+        try:
+            box["client"] = distributed.Client(address, timeout=SCHEDULER_TIMEOUT)
+        except BaseException as err:            # noqa: BLE001 - reported in the caller's thread, one line
+            box["error"] = err
+
+    deadline = _seconds(SCHEDULER_TIMEOUT) + CONNECT_GRACE
+    thread = threading.Thread(target=make, name="fnnsmc-dask-connect", daemon=True)
+    thread.start()
+    thread.join(deadline)
+    if thread.is_alive():
+        raise ConfigError(f"scheduler: no dask scheduler answered at {address!r} within {deadline:g} s "
+                          f"(something accepted the connection but did not speak the dask protocol)")
+    if "error" in box:
+        raise ConfigError(f"scheduler: cannot reach the dask scheduler {address!r} ({_first_line(box['error'])})")
+    return box["client"]
 
 
 class _Executors:
@@ -322,15 +384,31 @@ class _Executors:
         except ImportError:
             raise ImportError("--executor dask needs dask.distributed: pip install 'fnnsmc-cg[distributed]'") from None
         if self.scheduler:
-            try:
-                self.client = distributed.Client(self.scheduler, timeout=SCHEDULER_TIMEOUT)
-            except (OSError, TimeoutError, ValueError) as err:
-                raise ConfigError(f"scheduler: cannot reach the dask scheduler {self.scheduler!r} "
-                                  f"({type(err).__name__}: {err})") from None
+            self.client = connect_client(distributed, self.scheduler)
         else:
             cluster = distributed.LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
                                                dashboard_address=None)
             self.client = distributed.Client(cluster)
+
+    def wait_for_workers(self) -> None:
+        """A dask sweep needs a worker: one must join within :data:`WORKER_TIMEOUT` (one line otherwise)."""
+        if self.kind != "dask" or self.client is None:
+            return
+        try:
+            self.client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
+        except Exception as err:                # distributed raises TimeoutError (or OSError when the scheduler went away)
+            raise ConfigError(f"scheduler: no dask worker joined {self.description} within {WORKER_TIMEOUT:g} s "
+                              f"({_first_line(err)})") from None
+
+    def result(self, fut, what: str):
+        """``fut.result()``; for dask with the deadline :data:`BLOCK_TIMEOUT` (one line on expiry)."""
+        if self.kind != "dask":
+            return fut.result()
+        try:
+            return fut.result(timeout=BLOCK_TIMEOUT)
+        except cf.TimeoutError:
+            raise ConfigError(f"dask: {what} was not done within {BLOCK_TIMEOUT:g} s on {self.description} (are its "
+                              f"workers reachable from the scheduler?)") from None
 
     def __enter__(self) -> cf.Executor:
         if self.kind == "local":
@@ -461,6 +539,7 @@ def _run_sweep(spec: SweepSpec, *, executor, workers, scheduler, client, out, pr
     files = contextlib.ExitStack()
     try:
         pool.connect()
+        pool.wait_for_workers()
         # build (and compile) in this process: checks the settings before any worker starts, and
         # the forked local workers inherit the result
         rollouts = {c: rollout_for(c, spec) for c in spec.controllers}
@@ -495,7 +574,7 @@ def _run_sweep(spec: SweepSpec, *, executor, workers, scheduler, client, out, pr
                     break
             while pending:
                 (c, runs), fut = pending.popleft()
-                rows = fut.result()      # in submission order: the CSV is in run order
+                rows = pool.result(fut, f"the block of runs {runs[0]}..{runs[-1]} of {c}")  # in submission order
                 nxt = next(blocks, None)
                 if nxt is not None:
                     pending.append((nxt, ex.submit(run_block, nxt[0], spec, nxt[1])))
