@@ -49,6 +49,7 @@ from symbolic.errors import ConfigError, check_duration
 from symbolic.jsonable import jsonable, write_json
 
 from fnnsmc_cg import presets
+from fnnsmc_cg.lifetime import exit_with_parent
 from fnnsmc_cg.export import build_bundle
 from fnnsmc_cg.checks import check_parts, format_table, run_check_part
 from fnnsmc_cg.checks import write_json as write_checks_json
@@ -569,7 +570,8 @@ def _background():
         yield _Inline()  # one core, or a __main__ "spawn" cannot re-import (a script read from stdin)
         return
     ctx = multiprocessing.get_context("spawn")
-    pool = concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+    pool = concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=exit_with_parent,
+                                                  initargs=(os.getpid(),))     # it ends when this process is killed
     try:
         yield pool
     except BaseException:

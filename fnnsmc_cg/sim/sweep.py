@@ -49,6 +49,7 @@ from symbolic.bounds import MAX_ABS
 from symbolic.errors import ConfigError, check_int
 from symbolic.jsonable import write_json
 
+from fnnsmc_cg.lifetime import exit_with_parent
 from fnnsmc_cg.sim.batch import BatchRollout
 from fnnsmc_cg.sim.metrics import METRIC_NAMES, metrics_from_signals
 from fnnsmc_cg.presets import controller_for
@@ -418,7 +419,8 @@ class _Executors:
                 # fork: the children inherit the closed loops built (and compiled) by the parent
                 ctx = multiprocessing.get_context("fork") if "fork" in multiprocessing.get_all_start_methods() \
                     else None
-                self.executor = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx)
+                self.executor = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
+                                                       initializer=exit_with_parent, initargs=(os.getpid(),))
             return self.executor
         self.connect()
         self.executor = self.client.get_executor()
