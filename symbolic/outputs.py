@@ -168,7 +168,11 @@ def output_dir(path, what: str = "out", create: bool = True) -> Path:
         except (FileNotFoundError, NotADirectoryError):
             if not create or attempt:
                 return p
+            missing = [a for a in (p, *p.parents) if not os.path.lexists(a)]
             os.makedirs(p, exist_ok=True)
+            pending = _PENDING.get()
+            if pending is not None:         # removed again if the unit fails
+                pending.made.extend(missing)
             continue
         if stat.S_ISLNK(st.st_mode):
             raise ConfigError(_link_message(what, p, "an output directory"))
@@ -271,6 +275,7 @@ class _Pending:
 
     def __init__(self):
         self.moves: dict[str, tuple[str, Path]] = {}
+        self.made: list[Path] = []          # directories made for the outputs, innermost first
 
     def add(self, tmp: str, target: Path) -> None:
         key = os.path.abspath(target)
@@ -292,6 +297,10 @@ class _Pending:
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
         self.moves.clear()
+        for d in self.made:                 # only if empty: nothing of anyone else is removed
+            with contextlib.suppress(OSError):
+                os.rmdir(d)
+        self.made.clear()
 
 
 @contextlib.contextmanager

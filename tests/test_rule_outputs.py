@@ -151,3 +151,24 @@ def test_a_full_cache_disk_is_named_and_falls_back_to_the_vm(tmp_path):
     assert "Traceback" not in res.stderr and str(tmp_path / "cache") in res.stderr, res.stderr
     assert "File too large" in res.stderr
     assert [p.name for p in (tmp_path / "cache").iterdir()] == []          # no temporary left
+
+
+@pytest.mark.slow
+def test_linearize_that_fails_at_its_fourth_figure_leaves_nothing(tmp_path, monkeypatch, capsys):
+    """Item 6: ``linearize --plot DIR --json F`` on a disk that fills at the 4th PNG left the JSON
+    and 3 PNGs; now neither, and not the directory it made either (one line, exit 2)."""
+    import errno
+    from matplotlib.figure import Figure
+    real, calls = Figure.savefig, []
+
+    def filling(self, *args, **kw):
+        calls.append(1)
+        if len(calls) == 4:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(self, *args, **kw)
+    monkeypatch.setattr(Figure, "savefig", filling)
+    rc = cli.main(["linearize", "--plot", str(tmp_path / "figs"), "--json", str(tmp_path / "lin.json")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "No space left on device" in err, err
+    assert len(calls) == 4
+    assert list(tmp_path.iterdir()) == []

@@ -11,6 +11,7 @@ from pathlib import Path
 import control
 import numpy as np
 
+from symbolic import outputs
 from symbolic.errors import ConfigError, check_positive
 
 from fnnsmc_cg.linearize.margins import (broken_loop, closed_loop_poles, frequency_response, joint_margins, sensitivity,
@@ -296,14 +297,19 @@ def save_overview(loop: LinearLoop, directory, tag: str | None = None):
     pathlib.Path
         The file written.
     """
-    d = Path(directory)
-    d.mkdir(parents=True, exist_ok=True)
+    d = outputs.output_dir(directory, "plot")     # created if missing; a symlinked directory is refused
     fig, axs = _new_axes(2, 2, (9.6, 6.4))
     plot_overview(loop, axs)
     fig.subplots_adjust(left=0.08, right=0.98, bottom=0.08, top=0.95, wspace=0.22, hspace=0.25)
     path = d / f"linearize_{tag or loop.kind}_overview.png"
-    fig.savefig(path, dpi=80)
+    _save(fig, path, 80)
     return path
+
+
+def _save(fig, path: Path, dpi: int) -> None:
+    """``fig`` as PNG by the output rule (:mod:`symbolic.outputs`: a temporary name, then renamed)."""
+    with outputs.atomic_open(path, "wb") as fh:
+        fig.savefig(fh, dpi=dpi, format="png")
 
 
 def save_plots(loop: LinearLoop, directory, *, discrete: bool = False) -> list:
@@ -324,8 +330,7 @@ def save_plots(loop: LinearLoop, directory, *, discrete: bool = False) -> list:
     list of pathlib.Path
         The ``2 n + 2`` files written, ``linearize_<kind>_<continuous|discrete>_*.png``.
     """
-    d = Path(directory)
-    d.mkdir(parents=True, exist_ok=True)
+    d = outputs.output_dir(directory, "plot")     # created if missing; a symlinked directory is refused
     Ts = loop.Ts if discrete else None
     tag = f"{loop.kind}_{'discrete' if discrete else 'continuous'}"
     paths = []
@@ -333,17 +338,17 @@ def save_plots(loop: LinearLoop, directory, *, discrete: bool = False) -> list:
         fig, axs = _new_axes(2, 1, (6.4, 6.4))
         plot_bode(loop, j, axs, Ts)
         paths.append(d / f"linearize_{tag}_bode_joint{j}.png")
-        fig.savefig(paths[-1], dpi=100)
+        _save(fig, paths[-1], 100)
         fig, axs = _new_axes()
         plot_nyquist(loop, j, axs[0, 0], Ts)
         paths.append(d / f"linearize_{tag}_nyquist_joint{j}.png")
-        fig.savefig(paths[-1], dpi=100)
+        _save(fig, paths[-1], 100)
     fig, axs = _new_axes()
     plot_sensitivity(loop, axs[0, 0], Ts)
     paths.append(d / f"linearize_{tag}_sensitivity.png")
-    fig.savefig(paths[-1], dpi=100)
+    _save(fig, paths[-1], 100)
     fig, axs = _new_axes()
     plot_poles(loop, axs[0, 0], Ts)
     paths.append(d / f"linearize_{tag}_poles.png")
-    fig.savefig(paths[-1], dpi=100)
+    _save(fig, paths[-1], 100)
     return paths
