@@ -155,3 +155,12 @@ def _pid_options():
     from fnnsmc_cg.scenarios import get_scenario
     sc = get_scenario("sine")
     return dict(q0=sc.q0, qdot0=sc.qdot0, duration=0.01, n_sub=1, scenario=sc.name)
+
+
+@pytest.mark.parametrize("meaning", [("gain */ int pwned = 1; /*", "1"), ("gain", "N\nm"), ("a /* b", "1"),
+                                     ("gain", "s\u2028")])
+def test_a_parameter_meaning_that_would_leave_its_comment_is_refused(meaning):
+    from symbolic.control.controller import check_meaning
+    with pytest.raises(ConfigError, match=r"^Kp: expected a meaning and unit of printable text without"):
+        check_meaning("Kp", meaning)
+    assert check_meaning("Kp", ("proportional gain (eq. 9)", "N m/rad")) == ("proportional gain (eq. 9)", "N m/rad")

@@ -108,6 +108,10 @@ def check_meaning(name: str, meaning) -> tuple:
     if bool(text.strip()) != bool(unit.strip()):
         raise ConfigError(f"{name}: expected a meaning with its unit ('1' when dimensionless; both empty only "
                           f"for UNDOCUMENTED), got {tuple(meaning)!r}")
+    for part in (text, unit):           # it is written into the C header's comments: no way out of them
+        if "*/" in part or "/*" in part or any(not ch.isprintable() for ch in part):
+            raise ConfigError(f"{name}: expected a meaning and unit of printable text without '*/' or '/*' (they "
+                              f"are written in C comments), got {tuple(meaning)!r}")
     return (text, unit)
 @dataclass(frozen=True, eq=False)
 class Controller:
