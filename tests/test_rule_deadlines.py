@@ -110,4 +110,4 @@ def test_a_block_that_never_finishes_ends_in_one_line(tmp_path, monkeypatch):
         with pytest.raises(ConfigError, match=r"^dask: the block of runs 0\.\.1 of pid was not done within 0.5 s"):
             run_sweep(SweepSpec(("pid",), runs=2, duration=0.01), executor="dask", client=client,
                       out=tmp_path / "o", plot=False)
-    assert list((tmp_path / "o").iterdir()) == []
+    assert not (tmp_path / "o").exists()             # nothing of its own, not even the directory it made
