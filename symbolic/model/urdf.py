@@ -86,7 +86,8 @@ def _load(path):
         urdf = yourdfpy.URDF(robot=robot, build_scene_graph=False, build_collision_scene_graph=False,
                              load_meshes=False, load_collision_meshes=False, mesh_dir=os.path.dirname(p))
     except (etree.XMLSyntaxError, ValueError, KeyError, AttributeError, TypeError, IndexError) as err:
-        raise ModelError(f"path: could not read {p!r} as URDF: {type(err).__name__}: {err}") from None
+        raise ModelError(f"path: could not read {p!r} as URDF: {type(err).__name__}: {' '.join(str(err).split())}") \
+            from None
     finally:
         quiet.setLevel(level)
     return urdf.robot
@@ -102,7 +103,7 @@ def _strict_xml(p: str, etree):
     try:
         root = etree.fromstring(data, parser=parser)
     except etree.XMLSyntaxError as err:
-        raise ModelError(f"path: could not read {p!r} as URDF: malformed XML ({err})") from None
+        raise ModelError(f"path: could not read {p!r} as URDF: malformed XML ({' '.join(str(err).split())})") from None
     info = root.getroottree().docinfo
     if info.doctype or info.internalDTD is not None or any(True for _ in root.iter(etree.Entity)):
         raise ModelError(f"path: could not read {p!r} as URDF: a DOCTYPE or an entity is not accepted in a robot "
