@@ -758,10 +758,17 @@ def load_verified(lib) -> Path:
     Raises
     ------
     CompilerError
-        The entry fails :func:`verify_library` (the message says why), or no private directory
-        can be made.
+        The entry fails :func:`verify_library` (the message says why), a directory on the way to
+        it is not trusted (:func:`path_trust_problem`; its own directory must be this user's and
+        writable only by it), or no private directory can be made.
     """
     lib = Path(lib)
+    try:
+        where = path_trust_problem(lib) or _trust_problem(os.stat(lib.parent))
+    except OSError as err:
+        where = f"its directory cannot be checked ({err.strerror or err})"
+    if where is not None:               # a record in a directory others can write proves nothing
+        raise CompilerError(f"cache: not loading {str(lib)!r}: its directory is not trusted ({where})")
     with _locked(lib.parent, exclusive=False):
         data, reason = _read_verified(lib)
     if reason is not None:

@@ -370,3 +370,20 @@ def test_trust_is_checked_at_every_use(built, tmp_path):
     os.chown(parent, NOBODY, NOBODY)
     with pytest.warns(cg.CacheWarning, match=rf"{parent} is owned by uid {NOBODY}"):
         assert cg.compile_library(source, "cachesq", compiler=built[3], cache_dir=cache) != lib
+
+
+def test_load_verified_refuses_an_entry_in_a_directory_others_can_write(built, tmp_path):
+    """A forged record beside a planted library proves nothing in a world-writable directory."""
+    lib_good, planted, marker, _ = built
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    lib = shared / lib_good.name
+    shutil.copyfile(planted, lib)
+    lib.chmod(0o700)
+    lib.with_suffix(".c").write_text(cg.generate_source(_function())
+                                     + cg.HASH_LINE.format(hashlib.sha256(lib.read_bytes()).hexdigest()) + "\n")
+    assert cg.load_verified(lib).read_bytes() == lib.read_bytes()      # in our 0755 directory: its own record holds
+    shared.chmod(0o777)
+    with pytest.raises(cg.CompilerError, match=r"its directory is not trusted \(.*shared is writable by other users \(mode 0777\) and not sticky\)"):
+        cg.load_verified(lib)
+    assert not marker.exists()
