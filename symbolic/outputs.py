@@ -8,9 +8,12 @@ Outputs (``tests/test_rule_outputs.py``)
       ``mkstemp``: ``O_CREAT | O_EXCL``, so never through an existing name) and renamed over the
       target at the end: a reader never sees half a file, and a failed write leaves the target as
       it was and no temporary file.
-    * The outputs of one command are one unit (:func:`together`): the renames are deferred until
-      every output was written, so a failure (a full disk, Ctrl-C, a bad result) leaves none of
-      them, not some.
+    * The outputs of one command are one unit (:func:`together`; the CLI wraps every command in
+      it except ``bench``, whose checkpoints must survive a kill, and ``paper``, which stages its
+      whole output itself): the renames are deferred until every output was written, so a
+      failure (a full disk, Ctrl-C, a bad result) leaves none of them, not some, and not the
+      directories made for them.  A sweep's ``sweep.csv``, ``summary.json`` and ``sweep.png``
+      are one unit in the API too.
     * ``-`` is standard output for ``--json`` and ``--csv`` (:data:`STDOUT`).  An existing
       character device or FIFO given by its own path (``/dev/null``) is written into, never
       renamed over.
@@ -24,8 +27,10 @@ Links (``tests/test_rule_links.py``)
     * Loaded code (the compile cache, :mod:`codegen.compile`) follows the stricter rule of loaded
       code: every directory on the way is trusted (this user's or root's, not writable by others
       unless sticky), links only of this user or root, and exactly the verified bytes are loaded.
+      A link on the way to the cache is followed only if it is this user's or root's (a system's
+      ``/tmp -> private/tmp``); another user's link is refused.
     * User text that reaches generated code is escaped for its context or refused
-      (:mod:`codegen.escape`).
+      (:mod:`codegen.escape`; ``tests/test_escape.py``).
 
 Bounds (``tests/test_rule_bounds.py``; the limits and checks are :mod:`symbolic.bounds`)
     * Every number read from a file or the command line is finite and within a documented
@@ -38,9 +43,13 @@ Bounds (``tests/test_rule_bounds.py``; the limits and checks are :mod:`symbolic.
       sanitising name one robot or are refused.  A duration that is not a whole number of samples
       is refused (or said).
 
-Deadlines (``tests/test_rule_deadlines.py``)
+Deadlines (``tests/test_rule_deadlines.py``, ``tests/test_worker_lifetime.py``)
     * Every wait on another process or machine has a deadline and ends in one line on stderr
-      (exit 2), never a hang or a traceback.
+      (exit 2), never a hang or a traceback: a dask scheduler must answer within its timeout plus
+      a grace (``fnnsmc_cg.sim.sweep.SCHEDULER_TIMEOUT``, ``CONNECT_GRACE``), a worker must join
+      within ``WORKER_TIMEOUT`` and every block of runs must come back within ``BLOCK_TIMEOUT``.
+    * A worker process ends with its parent (:mod:`fnnsmc_cg.lifetime`): a killed command leaves
+      no process behind that goes on writing.
 """
 from __future__ import annotations
 
