@@ -532,7 +532,8 @@ def _run_sweep(spec: SweepSpec, *, executor, workers, scheduler, client, out, pr
     workers = check_int("workers", workers, 1, ConfigError)
     if workers > MAX_WORKERS:
         raise ConfigError(f"workers: expected at most {MAX_WORKERS}, got {workers}")
-    if executor == "local":         # never more processes than cores or blocks to run (the results do not change)
+    if scheduler is None and client is None:    # local processes or a LocalCluster: never more than cores or
+        # blocks to run (the results do not change)
         workers = min(workers, os.cpu_count() or 1, len(spec.controllers) * -(-spec.runs // BLOCK))
     if (scheduler is not None or client is not None) and executor != "dask":
         raise ConfigError(f"scheduler: only with --executor dask, got the executor {executor!r}")
