@@ -106,7 +106,7 @@ def test_bad_Ts_is_one_line_exit_2(capsys, tmp_path, command, value):
     argv = [str(tmp_path / "o") if a == "OUT" else a for a in command] + ["--Ts", value]
     rc = main(argv)
     out, err = capsys.readouterr()
-    assert rc == 2 and out == "" and err.count("\n") == 1 and "--Ts: expected a sample time in (0, 0.1] s" in err
+    assert rc == 2 and out == "" and err.count("\n") == 1 and "--Ts: expected a sample time in [1e-06, 0.1] s" in err
 
 
 def test_af_Ts_above_its_filter_constant_is_refused_by_the_controller():

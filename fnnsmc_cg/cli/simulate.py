@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 import time
 
+from symbolic.bounds import check_whole_samples
 from symbolic.errors import ConfigError, check_duration
 from symbolic.jsonable import write_json
 
@@ -142,6 +143,8 @@ def run(args) -> int:
     plant = sc.plant()
     print(joints_line(plant))
     n_sub = common.n_sub_option(args, plant, ctrl.Ts if Ts is None else Ts, command="simulate")
+    if args.duration is not None:       # whole samples: 0.0015 s at 1 ms would silently run 0.002 s
+        check_whole_samples("--duration", args.duration, ctrl.Ts if Ts is None else Ts)
     duration = sc.duration if args.duration is None else args.duration
     wins = [w for w in _disturbance_windows(sc) if w[0] < duration]
     sim = simulation.simulate if plant_kind != "mujoco" else mujoco_plant.simulate

@@ -44,10 +44,12 @@ from typing import Callable
 import numpy as np
 
 from symbolic import paper_data
+from symbolic.bounds import check_whole_samples
 from symbolic.errors import ConfigError, check_duration
 from symbolic.jsonable import jsonable, write_json
 
 from fnnsmc_cg import presets
+from fnnsmc_cg.lifetime import exit_with_parent
 from fnnsmc_cg.export import build_bundle
 from fnnsmc_cg.checks import check_parts, format_table, run_check_part
 from fnnsmc_cg.checks import write_json as write_checks_json
@@ -109,6 +111,10 @@ def check_paper_duration(duration) -> float | None:
     if value is None or not value > T_SWITCH:
         raise ConfigError(f"duration: expected a time > {T_SWITCH:g} s (the disturbance of Sec. IV.B starts at "
                           f"{T_SWITCH:g} s), got {duration!r}")
+    check_whole_samples("duration", value, presets.TS)
+    if value < T_SWITCH + 2 * presets.TS:   # the disturbance window needs samples (else: a failure after codegen)
+        raise ConfigError(f"duration: expected at least {T_SWITCH + 2 * presets.TS:g} s (two samples of the "
+                          f"disturbance after {T_SWITCH:g} s, Sec. IV.B), got {duration!r}")
     return check_duration("duration", value, presets.TS, MAX_SAMPLES)  # the runs' sample limit, checked up front
 
 
@@ -564,7 +570,8 @@ def _background():
         yield _Inline()  # one core, or a __main__ "spawn" cannot re-import (a script read from stdin)
         return
     ctx = multiprocessing.get_context("spawn")
-    pool = concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+    pool = concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=exit_with_parent,
+                                                  initargs=(os.getpid(),))     # it ends when this process is killed
     try:
         yield pool
     except BaseException:

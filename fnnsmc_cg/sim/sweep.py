@@ -30,10 +30,13 @@ The command's options and handler are :mod:`fnnsmc_cg.cli.sweep`; this module is
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import csv
 import math
 import multiprocessing
+import os
 import sys
+import threading
 import time
 from collections import deque
 from dataclasses import asdict, dataclass, field
@@ -41,20 +44,26 @@ from pathlib import Path
 
 import numpy as np
 
+from symbolic import outputs
+from symbolic.bounds import MAX_ABS
 from symbolic.errors import ConfigError, check_choice, check_int
 from symbolic.jsonable import write_json
 
+from fnnsmc_cg.lifetime import exit_with_parent
 from fnnsmc_cg.sim.batch import BatchRollout
 from fnnsmc_cg.sim.metrics import METRIC_NAMES, metrics_from_signals
 from fnnsmc_cg.presets import controller_for
 from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.sim.simulate import DIVERGED_ERROR, DIVERGED_TORQUE
 
-__all__ = ["PLANTS", "BLOCK", "TABLE_METRICS", "QUANTILES", "EXECUTORS", "SweepSpec", "SweepResult", "parse_range",
-           "draw_run", "run_sweep", "quantile_table", "plot_sweep"]
+__all__ = ["PLANTS", "BLOCK", "OUTPUT_NAMES", "MAX_RUNS", "MAX_WORKERS", "TABLE_METRICS", "QUANTILES", "EXECUTORS",
+           "SweepSpec", "SweepResult", "parse_range", "draw_run", "run_sweep", "quantile_table", "plot_sweep",
+           "connect_client", "SCHEDULER_TIMEOUT", "CONNECT_GRACE", "WORKER_TIMEOUT", "BLOCK_TIMEOUT"]
 
 #: Runs per task (one ``map``ped call of the compiled loop per chunk of samples).
 BLOCK = 8
+#: The files a sweep writes into its ``out`` directory.
+OUTPUT_NAMES = ("sweep.csv", "summary.json", "sweep.png")
 #: The metrics of the quantile table (all of :data:`fnnsmc_cg.sim.metrics.METRIC_NAMES` are in the CSV).
 TABLE_METRICS = ("rms_error", "max_error_last_half", "rms_torque", "chattering_index")
 #: Quantiles of the table (empirical, no interpolation: ``numpy.quantile(method="inverted_cdf")``).
@@ -62,6 +71,11 @@ QUANTILES = (0.05, 0.5, 0.95, 1.0)
 EXECUTORS = ("local", "dask")
 #: ``plant``: the toolkit's compiled closed loop, or MuJoCo (:class:`fnnsmc_cg.sim.mujoco_plant.MujocoRollout`).
 PLANTS = ("toolkit", "mujoco")
+#: Runs per controller at most: the per-run metrics kept in memory for the table and the plot are
+#: ``runs x controllers x (3 + 4 n)`` doubles (n joints), 0.2 GB per controller of 6 joints here.
+MAX_RUNS = 1_000_000
+#: Local worker processes at most (also never more than the CPU count and the blocks to run).
+MAX_WORKERS = 256
 
 
 def parse_range(option: str, text, minimum: float | None = None) -> tuple:
@@ -97,6 +111,8 @@ def parse_range(option: str, text, minimum: float | None = None) -> tuple:
         raise ConfigError(f"{option}: expected LO:HI or a single number, got {text!r}") from None
     if not (math.isfinite(lo) and math.isfinite(hi)):
         raise ConfigError(f"{option}: expected finite numbers, got {text!r}")
+    if max(abs(lo), abs(hi)) > MAX_ABS:
+        raise ConfigError(f"{option}: expected numbers within +-{MAX_ABS:g}, got {text!r}")
     if lo > hi:
         raise ConfigError(f"{option}: expected LO <= HI, got LO = {lo:g} > HI = {hi:g}")
     if minimum is not None and lo < minimum:
@@ -159,6 +175,11 @@ class SweepSpec:
             raise ConfigError("controller: expected at least one controller, got none")
         object.__setattr__(self, "controllers", tuple(self.controllers))
         check_int("runs", self.runs, 1, ConfigError)
+        if self.runs > MAX_RUNS:
+            raise ConfigError(f"runs: expected at most {MAX_RUNS} runs per controller (MAX_RUNS: the per-run metrics "
+                              f"are kept in memory), got {self.runs}")
+        if self.q0_spread is not None and isinstance(self.q0_spread, (int, float)) and abs(self.q0_spread) > MAX_ABS:
+            raise ConfigError(f"q0_spread: expected at most {MAX_ABS:g} [rad], got {self.q0_spread!r}")
         check_int("seed", self.seed, 0, ConfigError)
         if self.payload is not None:
             object.__setattr__(self, "payload", parse_range("payload", self.payload, 0.0))
@@ -301,6 +322,66 @@ def run_block(controller: str, spec: SweepSpec, runs) -> list:
 # -- executors ---------------------------------------------------------------------------------
 #: How long to wait for a dask scheduler given by address.
 SCHEDULER_TIMEOUT = "10s"
+#: Deadlines of the remote waits of a dask sweep [s] (the deadline rule, :mod:`symbolic.outputs`):
+#: the connection to the scheduler (its own timeout plus this grace: a listener that accepts and never
+#: answers), the first worker to join, and each block of runs (building and compiling on a worker
+#: included).  Each ends in one line (ConfigError), never a hang.
+CONNECT_GRACE = 5.0
+WORKER_TIMEOUT = 30.0
+BLOCK_TIMEOUT = 900.0
+
+
+def _seconds(text) -> float:
+    """``"10s"`` or a number -> seconds."""
+    text = str(text).strip()
+    return float(text[:-1]) if text.endswith("s") else float(text)
+
+
+def _first_line(err: BaseException) -> str:
+    text = str(err).strip().splitlines()
+    return f"{type(err).__name__}: {text[0][:200]}" if text else type(err).__name__
+
+
+def connect_client(distributed, address: str):
+    """``distributed.Client(address)`` with a hard deadline (:data:`SCHEDULER_TIMEOUT` + :data:`CONNECT_GRACE`).
+
+    The client is made in a daemon thread: a peer that accepts the connection but never answers,
+    or answers with garbage (a frame length of 2^62 bytes), ends in one ConfigError line.
+
+    Parameters
+    ----------
+    distributed : module
+        ``dask.distributed``.
+    address : str
+        The scheduler (``tcp://host:8786``).
+
+    Returns
+    -------
+    distributed.Client
+
+    Raises
+    ------
+    ConfigError
+        No dask scheduler answered at ``address`` within the deadline, or the connection failed.
+    """
+    box: dict = {}
+
+    def make():
+        try:
+            box["client"] = distributed.Client(address, timeout=SCHEDULER_TIMEOUT)
+        except BaseException as err:            # noqa: BLE001 - reported in the caller's thread, one line
+            box["error"] = err
+
+    deadline = _seconds(SCHEDULER_TIMEOUT) + CONNECT_GRACE
+    thread = threading.Thread(target=make, name="fnnsmc-dask-connect", daemon=True)
+    thread.start()
+    thread.join(deadline)
+    if thread.is_alive():
+        raise ConfigError(f"scheduler: no dask scheduler answered at {address!r} within {deadline:g} s "
+                          f"(something accepted the connection but did not speak the dask protocol)")
+    if "error" in box:
+        raise ConfigError(f"scheduler: cannot reach the dask scheduler {address!r} ({_first_line(box['error'])})")
+    return box["client"]
 
 
 class _Executors:
@@ -329,15 +410,31 @@ class _Executors:
         except ImportError:
             raise ImportError("--executor dask needs dask.distributed: pip install 'dask[distributed]>=2024.1'") from None
         if self.scheduler:
-            try:
-                self.client = distributed.Client(self.scheduler, timeout=SCHEDULER_TIMEOUT)
-            except (OSError, TimeoutError, ValueError) as err:
-                raise ConfigError(f"scheduler: cannot reach the dask scheduler {self.scheduler!r} "
-                                  f"({type(err).__name__}: {err})") from None
+            self.client = connect_client(distributed, self.scheduler)
         else:
             cluster = distributed.LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
                                                dashboard_address=None)
             self.client = distributed.Client(cluster)
+
+    def wait_for_workers(self) -> None:
+        """A dask sweep needs a worker: one must join within :data:`WORKER_TIMEOUT` (one line otherwise)."""
+        if self.kind != "dask" or self.client is None:
+            return
+        try:
+            self.client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
+        except Exception as err:                # distributed raises TimeoutError (or OSError when the scheduler went away)
+            raise ConfigError(f"scheduler: no dask worker joined {self.description} within {WORKER_TIMEOUT:g} s "
+                              f"({_first_line(err)})") from None
+
+    def result(self, fut, what: str):
+        """``fut.result()``; for dask with the deadline :data:`BLOCK_TIMEOUT` (one line on expiry)."""
+        if self.kind != "dask":
+            return fut.result()
+        try:
+            return fut.result(timeout=BLOCK_TIMEOUT)
+        except cf.TimeoutError:
+            raise ConfigError(f"dask: {what} was not done within {BLOCK_TIMEOUT:g} s on {self.description} (are its "
+                              f"workers reachable from the scheduler?)") from None
 
     def __enter__(self) -> cf.Executor:
         if self.kind == "local":
@@ -347,7 +444,8 @@ class _Executors:
                 # fork: the children inherit the closed loops built (and compiled) by the parent
                 ctx = multiprocessing.get_context("fork") if "fork" in multiprocessing.get_all_start_methods() \
                     else None
-                self.executor = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx)
+                self.executor = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
+                                                       initializer=exit_with_parent, initargs=(os.getpid(),))
             return self.executor
         self.connect()
         self.executor = self.client.get_executor()
@@ -435,17 +533,41 @@ def run_sweep(spec: SweepSpec, *, executor: str = "local", workers: int = 1, sch
         scheduler, or bad settings of the controllers / robot / scenario.
     CompilerError
         No working C compiler (a sweep in the VM would be silently slow).
+
+    Notes
+    -----
+    The three files are one unit (:func:`symbolic.outputs.together`): they are written to
+    temporary names and renamed into ``out`` at the end, so an interrupted or failed sweep leaves
+    the previous sweep's files as they were and none of its own; an output name that cannot be
+    written (a directory, a link) is refused before any run.
     """
+    if out is not None:                   # before any work: a directory or a link where an output belongs
+        for name in OUTPUT_NAMES:
+            outputs.check_target(outputs.output_dir(out, "out", create=False) / name, "out")
+    with outputs.together():              # sweep.csv, summary.json, sweep.png: all of them or none
+        return _run_sweep(spec, executor=executor, workers=workers, scheduler=scheduler, client=client, out=out,
+                          progress=progress, plot=plot)
+
+
+def _run_sweep(spec: SweepSpec, *, executor, workers, scheduler, client, out, progress, plot) -> SweepResult:
+    """The body of :func:`run_sweep` (inside its unit of outputs)."""
     t0 = time.perf_counter()
     if executor not in EXECUTORS:
         raise ConfigError(f"executor: expected one of {', '.join(EXECUTORS)}, got {executor!r}")
     workers = check_int("workers", workers, 1, ConfigError)
+    if workers > MAX_WORKERS:
+        raise ConfigError(f"workers: expected at most {MAX_WORKERS}, got {workers}")
+    if scheduler is None and client is None:    # local processes or a LocalCluster: never more than cores or
+        # blocks to run (the results do not change)
+        workers = min(workers, os.cpu_count() or 1, len(spec.controllers) * -(-spec.runs // BLOCK))
     if (scheduler is not None or client is not None) and executor != "dask":
         raise ConfigError(f"scheduler: only with --executor dask, got the executor {executor!r}")
     pool = _Executors(executor, workers, scheduler, client)
     fh = bar = None
+    files = contextlib.ExitStack()
     try:
         pool.connect()
+        pool.wait_for_workers()
         # build (and compile) in this process: checks the settings before any worker starts, and
         # the forked local workers inherit the result
         rollouts = {c: rollout_for(c, spec) for c in spec.controllers}
@@ -460,7 +582,7 @@ def run_sweep(spec: SweepSpec, *, executor: str = "local", workers: int = 1, sch
         kept = {c: {k: np.empty(spec.runs) for k in keep} for c in spec.controllers}
         out_dir = None if out is None else Path(out)
         if out_dir is not None:
-            out_dir.mkdir(parents=True, exist_ok=True)
+            outputs.output_dir(out_dir, "out")
         csv_path = None if out_dir is None else out_dir / "sweep.csv"
         show = sys.stderr.isatty() if progress is None else progress
         from tqdm import tqdm  # progress bar: only imported for a sweep
@@ -468,7 +590,7 @@ def run_sweep(spec: SweepSpec, *, executor: str = "local", workers: int = 1, sch
                    file=sys.stderr)
         blocks = iter([(c, list(range(a, min(a + BLOCK, spec.runs)))) for c in spec.controllers
                        for a in range(0, spec.runs, BLOCK)])
-        fh = None if csv_path is None else csv_path.open("w", newline="")
+        fh = None if csv_path is None else files.enter_context(outputs.atomic_open(csv_path, "w", newline=""))
         writer = None if fh is None else csv.writer(fh)
         if writer:
             writer.writerow(head)
@@ -480,7 +602,7 @@ def run_sweep(spec: SweepSpec, *, executor: str = "local", workers: int = 1, sch
                     break
             while pending:
                 (c, runs), fut = pending.popleft()
-                rows = fut.result()      # in submission order: the CSV is in run order
+                rows = pool.result(fut, f"the block of runs {runs[0]}..{runs[-1]} of {c}")  # in submission order
                 nxt = next(blocks, None)
                 if nxt is not None:
                     pending.append((nxt, ex.submit(run_block, nxt[0], spec, nxt[1])))
@@ -494,8 +616,7 @@ def run_sweep(spec: SweepSpec, *, executor: str = "local", workers: int = 1, sch
         pool.close()
         if bar is not None:
             bar.close()
-        if fh is not None:
-            fh.close()
+        files.close()               # the CSV's temporary file: renamed with the others at the end, or removed
     table = {}
     for c in spec.controllers:
         k = kept[c]
@@ -580,7 +701,12 @@ def plot_sweep(result: SweepResult, path=None, fig=None):
             data = [kept[c][f"rms_error[{j}]"] for c in ctrls]
             ax.boxplot([d[np.isfinite(d)] for d in data], whis=(5, 95))
             ax.set_xticks(range(1, len(ctrls) + 1), ctrls)
-        ax.set_yscale("log")
+        finite = np.concatenate([kept[c][f"rms_error[{j}]"] for c in ctrls])
+        if np.any(np.isfinite(finite) & (finite > 0)):
+            ax.set_yscale("log")
+        else:                       # every run diverged (or none moved): a result, said on the axes
+            ax.text(0.5, 0.5, "no finite RMS error > 0:\nevery run diverged", transform=ax.transAxes,
+                    ha="center", va="center")
         ax.set_title(f"joint {j + 1}: RMS error, {spec.runs} runs")
         ax.set_ylabel("RMS error [rad]")
     if path is None:
