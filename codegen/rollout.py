@@ -16,7 +16,8 @@ short C loop of ours, appended to the same unit, calls it ``K`` times per run fo
   row per run; every other output of the sample (torque, log, reference ...) is written straight
   into its row ``[b, k]`` of the caller's array.
 
-All arrays are C-contiguous float64 NumPy arrays: ``t`` (K,), ``x0`` (B, nx), ``s0`` (B, ns),
+All arrays are C-contiguous float64 NumPy arrays: ``t`` (K,) (or (K, nt) when the sample's first
+input has ``nt`` rows: the time and further per-sample numbers such as measurement noise), ``x0`` (B, nx), ``s0`` (B, ns),
 ``held[h]`` (B, n_h), ``X`` (B, K, nx), ``s_out`` (B, ns), ``rec[r]`` (B, K, n_r).  The loop
 evaluates exactly the sample's expression graph (the same operations in the same order as the VM
 and as the compiled ``mapaccum``), so its values are those bit for bit.  It keeps no static data
@@ -68,7 +69,7 @@ CASADI_SYMBOL_EXPORT int {name}(long long B, long long K, long long k_state, con
 {held_rows}    for (k = 0; k < K; ++k) {{
       casadi_real *xn = X + (b * K + k) * {nx};
       casadi_real *sn = sbuf[k & 1];
-      arg[0] = t + k;
+      arg[0] = t + k{t_stride};
       arg[1] = x;
       arg[2] = s;
       res[0] = xn;
@@ -102,8 +103,6 @@ def _check_sample(sample) -> tuple:
     if sample.n_in() - 3 > 64 or sample.n_out() - 2 > 64:
         raise ConfigError(f"sample: expected at most 64 held inputs and 64 recorded outputs, got "
                           f"{sample.n_in() - 3} and {sample.n_out() - 2}")
-    if sample.size1_in(0) != 1:
-        raise ConfigError(f"sample: expected a scalar time input t, got {sample.size1_in(0)} rows")
     nx, ns = sample.size1_in(1), sample.size1_in(2)
     if sample.size1_out(0) != nx or sample.size1_out(1) != ns:
         raise ConfigError(f"sample: expected x_next ({nx}) and state_next ({ns}) like x and state, got "
@@ -118,7 +117,9 @@ def loop_source(sample: ca.Function, name: str) -> str:
     ----------
     sample : casadi.Function
         ``(t, x, state, *held) -> (x_next, state_next, *recorded)``, every input and output a
-        dense column vector, ``t`` scalar.
+        dense column vector; ``t`` is the per-sample input, the time (one row) or the time and
+        further per-sample numbers (``nt`` rows, e.g. ``[t; noise]``: the loop's ``t`` is then a
+        (K, nt) array).
     name : str
         The loop's C entry point (a C identifier); the sample keeps its own name.
 
@@ -153,7 +154,8 @@ def loop_source(sample: ca.Function, name: str) -> str:
                         for h in range(sample.n_in() - 3))
     rec_rows = "".join(f"      res[{2 + r}] = rec[{r}] + (b * K + k) * {sample.size1_out(2 + r)};\n"
                        for r in range(sample.n_out() - 2))
-    return src + _LOOP.format(name=name, sample=sample.name(), sz_arg=max(sample.sz_arg(), 1),
+    nt = sample.size1_in(0)
+    return src + _LOOP.format(name=name, sample=sample.name(), t_stride="" if nt == 1 else f" * {nt}", sz_arg=max(sample.sz_arg(), 1),
                               sz_res=max(sample.sz_res(), 1), sz_w=sample.sz_w(), nx=nx, ns=ns,
                               held_rows=held_rows, rec_rows=rec_rows)
 
@@ -184,6 +186,7 @@ class CompiledLoop:
     def __init__(self, sample: ca.Function, *, name: str | None = None, compiler=None, flags=None, cache_dir=None):
         self.nx, self.ns = _check_sample(sample)
         self.name = f"{sample.name()}_loop" if name is None else name
+        self.nt = sample.size1_in(0)
         self.n_held = sample.n_in() - 3
         self.held_sizes = tuple(sample.size1_in(3 + h) for h in range(self.n_held))
         self.rec_sizes = tuple(sample.size1_out(2 + r) for r in range(sample.n_out() - 2))
@@ -227,7 +230,7 @@ class CompiledLoop:
         if len(held) != self.n_held or len(rec) != len(self.rec_sizes):
             raise ConfigError(f"held/rec: expected {self.n_held} held and {len(self.rec_sizes)} recorded arrays, "
                               f"got {len(held)} and {len(rec)}")
-        ptrs = [self._ptr(t, "t", (K,)), self._ptr(x0, "x0", (B, self.nx)), self._ptr(s0, "s0", (B, self.ns))]
+        ptrs = [self._ptr(t, "t", (K,) if self.nt == 1 else (K, self.nt)), self._ptr(x0, "x0", (B, self.nx)), self._ptr(s0, "s0", (B, self.ns))]
         hp = _PTRS(*[self._ptr(h, f"held[{i}]", (B, n)) for i, (h, n) in enumerate(zip(held, self.held_sizes))])
         rp = _PTRS(*[self._ptr(r, f"rec[{i}]", (B, K, n)) for i, (r, n) in enumerate(zip(rec, self.rec_sizes))])
         xp = self._ptr(X, "X", (B, K, self.nx))

@@ -40,6 +40,8 @@ from symbolic.model import robot
 from symbolic.errors import ConfigError, check_c_name, check_choice, is_c_name
 
 from fnnsmc_cg.registry import Registry
+from fnnsmc_cg.sim.effects import (EFFECT_TABLES, Actuation, JointLimits, ModelErrorSpec, Sensing, effects_from_dict,
+                                   effects_to_dict)
 from fnnsmc_cg.robot_formats import is_robot_file, resolve_robot
 
 if sys.version_info >= (3, 11):  # pragma: no cover - version switch
@@ -262,6 +264,10 @@ class Scenario:
         controllers are not told).
     tool_com : tuple of 3 float
         Its position in the last body's frame [m].
+    sensing, actuation, model_error, limits : optional
+        The sensing, actuation, model-error and joint-limit settings (:mod:`fnnsmc_cg.sim.effects`:
+        :class:`~fnnsmc_cg.sim.effects.Sensing`, ``Actuation``, ``ModelErrorSpec``, ``JointLimits``);
+        None: the ideal loop, the robot description's limits.
     disturbances : tuple of DisturbanceTerm
         Summed into ``De(t)``; each amplitude has n entries.
     description : str
@@ -282,6 +288,10 @@ class Scenario:
     robot: Any = None
     tool_mass: float = 0.0
     tool_com: tuple = (0.0, 0.0, 0.0)
+    sensing: Sensing | None = None
+    actuation: Actuation | None = None
+    model_error: ModelErrorSpec | None = None
+    limits: JointLimits | None = None
 
     def __post_init__(self):
         check_c_name("name", self.name, ConfigError)
@@ -330,6 +340,7 @@ class Scenario:
         object.__setattr__(self, "disturbances", dist)
         if not isinstance(self.description, str):
             raise ConfigError(f"description: expected a string, got {_show(self.description)}")
+        _check_effects(self, n)
 
     @property
     def robot_name(self) -> str:
@@ -394,13 +405,14 @@ class Scenario:
                 arm = arm.with_tool_payload(self.tool_mass, self.tool_com)
             if self.coulomb is not None:
                 arm = arm.with_friction(robot.Friction(self.coulomb, self.viscous, self.friction_model))
-            return arm
+            return _with_model_error(self, arm)
         if self.n != 2:
             raise ConfigError(f"q0: the paper arm has 2 joints, the scenario {self.name!r} has {self.n}; "
                               "pass plant= to simulate() for other arms")
         name = "paper_arm" if self.payload == 0.0 else "paper_arm_payload"
         arm = robot.paper_arm(self.payload, name=name)
-        return arm.with_friction(robot.Friction(self.coulomb, self.viscous, self.friction_model))
+        return _with_model_error(self, arm.with_friction(robot.Friction(self.coulomb, self.viscous,
+                                                                        self.friction_model)))
 
     # -- reference -----------------------------------------------------------------------------
     def reference_function(self) -> ca.Function:
@@ -532,6 +544,7 @@ class Scenario:
             if d.end is not None:
                 item["end"] = d.end
             out["disturbance"].append(item)
+        out |= effects_to_dict(self)
         return out
 
     def to_toml(self) -> str:
@@ -557,6 +570,7 @@ class Scenario:
                       "terms = [" + ", ".join(_toml_inline(s) for s in r["terms"]) + "]"]
         for item in d["disturbance"]:
             lines += ["", "[[disturbance]]"] + [f"{k} = {_toml_value(v)}" for k, v in item.items()]
+        lines += _effect_toml_lines(d)
         return "\n".join(lines) + "\n"
 
     def with_duration(self, duration: float) -> "Scenario":
@@ -759,7 +773,7 @@ PAPER_SCENARIOS = ("nominal", "payload", "disturbance")
 # TOML
 
 _TOP_KEYS = ("name", "description", "duration", "q0", "qdot0", "payload", "robot", "tool_payload", "friction",
-             "reference", "disturbance")
+             "reference", "disturbance") + EFFECT_TABLES
 _TOOL_KEYS = ("mass", "com")
 _FRICTION_KEYS = ("coulomb", "viscous", "model")
 _REFERENCE_KEYS = ("offset", "terms")
@@ -859,7 +873,8 @@ def scenario_from_dict(data: Mapping, *, default_name: str = "user", base_dir=No
     dists = _disturbance_tables(data.get("disturbance", []), n)
     return Scenario(name=name, q0=q0, qdot0=qdot0, reference=refs, duration=duration, payload=pay,
                     coulomb=coulomb, viscous=viscous, friction_model=model, disturbances=dists,
-                    description=description, robot=arm, tool_mass=tool_mass, tool_com=tool_com)
+                    description=description, robot=arm, tool_mass=tool_mass, tool_com=tool_com,
+                    **effects_from_dict(data, n))
 
 
 def _friction_table(data: Mapping, n: int, *, paper_arm: bool) -> tuple:
@@ -1068,3 +1083,44 @@ def _with_robot(sc: Scenario, spec) -> Scenario:
     paper_friction = sc.coulomb == robot.PAPER_COULOMB and not any(sc.viscous) and sc.friction_model == "sign"
     fr = dict(coulomb=None, viscous=None, friction_model=None) if paper_friction else {}
     return replace(sc, robot=arm, **fr)
+
+
+# ---------------------------------------------------------------------------------------------
+# sensing, actuation, model error, joint limits (fnnsmc_cg.sim.effects)
+
+_EFFECT_TYPES = {"sensing": Sensing, "actuation": Actuation, "model_error": ModelErrorSpec, "limits": JointLimits}
+
+
+def _check_effects(sc: "Scenario", n: int) -> None:
+    """The effect settings of a Scenario: of their type, with n joints."""
+    for key, typ in _EFFECT_TYPES.items():
+        v = getattr(sc, key)
+        if v is None:
+            continue
+        if not isinstance(v, typ):
+            raise ConfigError(f"{key}: expected a {typ.__name__} (fnnsmc_cg.sim.effects) or None, got {type(v).__name__}")
+        if getattr(v, "n", n) != n:
+            raise ConfigError(f"{key}: expected settings for {n} joints, got {v.n}")
+
+
+def _with_model_error(sc: "Scenario", arm):
+    """``arm`` with the scenario's ``[model_error]`` (:func:`symbolic.model.mismatch.with_model_error`)."""
+    if sc.model_error is None:
+        return arm
+    from symbolic.model.mismatch import with_model_error
+    from symbolic.errors import ModelError
+
+    me = sc.model_error
+    try:
+        return with_model_error(arm, me.inertial, me.friction, me.seed)
+    except ModelError as err:
+        raise ConfigError(str(err)) from None
+
+
+def _effect_toml_lines(d: dict) -> list:
+    """The TOML lines of the effect tables of :meth:`Scenario.to_dict`."""
+    lines = []
+    for table in EFFECT_TABLES:
+        if table in d:
+            lines += ["", f"[{table}]"] + [f"{k} = {_toml_value(v)}" for k, v in d[table].items()]
+    return lines

@@ -66,7 +66,7 @@ on PID), which needs the whole signal.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -83,6 +83,7 @@ __all__ = [
     "metrics_from_signals",
     "diverged_metrics",
     "MetricsStream",
+    "LimitWatch",
     "settling_time",
     "hf_energy_fraction",
 ]
@@ -138,6 +139,7 @@ class Metrics:
     cutoff_hz: float = DEFAULT_CUTOFF_HZ
     hold: float = DEFAULT_HOLD
     diverged: dict | None = None
+    limit_violations: tuple = ()
 
     def to_dict(self) -> dict:
         """``{metric name: [value per joint]}``, JSON-safe by the rule of :mod:`symbolic.jsonable`.
@@ -601,6 +603,12 @@ def compute_metrics(result, *, band: float = DEFAULT_BAND, cutoff_hz: float = DE
     A run that diverged (``result.diverged``) gives :func:`diverged_metrics` over every window
     that reaches past the divergence time, and the metrics of its recorded samples otherwise.
     """
+    m = _result_metrics(result, band=band, cutoff_hz=cutoff_hz, window=window, hold=hold)
+    lv = tuple(getattr(result, "limit_violations", ()) or ())
+    return replace(m, limit_violations=lv) if lv and window is None else m
+
+
+def _result_metrics(result, *, band, cutoff_hz, window, hold) -> Metrics:
     diverged = getattr(result, "diverged", None)
     settings = dict(band=band, cutoff_hz=cutoff_hz, hold=hold)
     if not getattr(result, "logged", True):
@@ -617,3 +625,61 @@ def compute_metrics(result, *, band: float = DEFAULT_BAND, cutoff_hz: float = DE
             (float(window[0]), None if window[1] is None else float(window[1]))
         return diverged_metrics(result.n, diverged, window=win, **settings)
     return metrics_from_signals(result.t, result.q_des - result.q, result.tau, result.Ts, window=window, **settings)
+
+
+class LimitWatch:
+    """The joint-limit violations of a run, fed chunk by chunk (memory independent of the run).
+
+    For every joint ``i`` and limit (``q_min``: ``q_i < q_min_i``; ``q_max``: ``q_i > q_max_i``;
+    ``qdot_max``: ``|qdot_i| > qdot_max_i``) it keeps the first sample that left it and the farthest
+    value.  A limit of ``-inf`` / ``inf`` is not watched.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Joint names (the robot description's).
+    q_min, q_max, qdot_max : sequence of float
+        The limits [rad or m], [rad/s or m/s].
+    Ts : float
+        Sample time [s].
+    """
+
+    def __init__(self, names, q_min, q_max, qdot_max, Ts: float):
+        self.names, self.Ts = tuple(names), float(Ts)
+        self.n = len(self.names)
+        self.lo, self.hi, self.vmax = (np.asarray(v, dtype=float) for v in (q_min, q_max, qdot_max))
+        self.found: dict = {}
+        self.on = bool(np.isfinite(self.lo).any() or np.isfinite(self.hi).any() or np.isfinite(self.vmax).any())
+
+    def add(self, k_start: int, x_first, X_rest) -> None:
+        """The states ``x_k`` of samples ``k_start ..``: ``x_first`` (2n,) then the rows of ``X_rest`` (m, 2n)."""
+        if not self.on:
+            return
+        n = self.n
+        X = np.vstack([np.asarray(x_first, dtype=float)[None, :], np.asarray(X_rest, dtype=float).reshape(-1, 2 * n)])
+        q, qd = X[:, :n], X[:, n:2 * n]
+        with np.errstate(invalid="ignore"):
+            for kind, over, far in (("q_min", q < self.lo, lambda col: int(np.argmin(col))),
+                                    ("q_max", q > self.hi, lambda col: int(np.argmax(col))),
+                                    ("qdot_max", np.abs(qd) > self.vmax, None)):
+                if not over.any():
+                    continue
+                for i in np.flatnonzero(over.any(axis=0)):
+                    col = q[:, i] if kind != "qdot_max" else qd[:, i]
+                    j = int(np.argmax(over[:, i]))
+                    jp = far(col) if far is not None else int(np.argmax(np.abs(col)))
+                    key = (int(i), kind)
+                    rec = self.found.get(key)
+                    bound = float({"q_min": self.lo, "q_max": self.hi, "qdot_max": self.vmax}[kind][i])
+                    peak = float(col[jp])
+                    if rec is None:
+                        self.found[key] = {"joint": self.names[i], "index": int(i), "limit": kind, "bound": bound,
+                                           "t": (k_start + j) * self.Ts, "value": float(col[j]), "peak": peak,
+                                           "t_peak": (k_start + jp) * self.Ts}
+                    elif abs(peak - (bound if kind != "qdot_max" else 0.0)) > abs(rec["peak"] - (
+                            bound if kind != "qdot_max" else 0.0)):
+                        rec["peak"], rec["t_peak"] = peak, (k_start + jp) * self.Ts
+
+    def result(self) -> tuple:
+        """The violations, in order of their first time (then joint, then limit), as dicts."""
+        return tuple(sorted(self.found.values(), key=lambda r: (r["t"], r["index"], r["limit"])))

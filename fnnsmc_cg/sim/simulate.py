@@ -70,12 +70,15 @@ import numpy as np
 from codegen.compile import CACHE_ENV, CC_ENV, CFLAGS_ENV
 from codegen.rollout import CompiledLoop
 from symbolic.control.closed_loop import closed_loop_sample
+from symbolic.control.estimator import with_velocity_estimator
+from symbolic.control.sensing import LoopEffects, noise_rows
 from symbolic.control.controller import Controller
 from symbolic.errors import CompilerError, ConfigError, check_choice, check_duration, check_int, check_model
 from symbolic.model.robot import RobotModel
 
 from fnnsmc_cg.sim import numpy_ref
-from fnnsmc_cg.sim.metrics import METRIC_NAMES, MetricsStream
+from fnnsmc_cg.sim.effects import joint_limits, loop_effects
+from fnnsmc_cg.sim.metrics import METRIC_NAMES, LimitWatch, MetricsStream
 from fnnsmc_cg.presets import get_controller, numpy_controller
 from fnnsmc_cg.scenarios import Scenario, get_scenario
 
@@ -88,6 +91,7 @@ __all__ = [
     "DIVERGED_ERROR",
     "DIVERGED_TORQUE",
     "EXIT_DIVERGED",
+    "EXIT_LIMITS",
     "MEMO_SIZE",
     "clear_memo",
     "SimulationResult",
@@ -130,6 +134,9 @@ DIVERGED_ERROR = 10.0
 DIVERGED_TORQUE = 1e6
 #: Exit code of ``fnnsmc-cg simulate`` for a run that diverged (0: finished, 2: bad input).
 EXIT_DIVERGED = 3
+#: Exit code of ``fnnsmc-cg simulate`` for a run that finished (did not diverge) but left a joint's
+#: position or speed limits (``SimulationResult.limit_violations``); divergence (3) takes precedence.
+EXIT_LIMITS = 4
 
 
 @dataclass(frozen=True, eq=False)
@@ -179,6 +186,14 @@ class SimulationResult:
         Samples simulated (``t.size`` when logged).
     streamed : dict
         With ``log=False``: ``{None: Metrics of the whole run, (t_a, t_b): Metrics, ...}``.
+    limit_violations : tuple of dict
+        One entry per joint and limit (``q_min``, ``q_max``, ``qdot_max``) the run left
+        (:class:`fnnsmc_cg.sim.metrics.LimitWatch`): ``{"joint": name, "index": i (0-based),
+        "limit": kind, "bound": value, "t": first time [s], "value": value then, "peak": the
+        farthest value, "t_peak": its time}``; empty when the run stayed inside (or the robot has none).
+    effects : dict
+        The sensing, actuation and hard-stop effects that were on (``LoopEffects.describe``), the
+        velocity estimator and the model error; empty for the ideal loop.
     """
 
     t: np.ndarray
@@ -202,6 +217,8 @@ class SimulationResult:
     logged: bool = True
     samples: int | None = None
     streamed: dict = field(default_factory=dict)
+    limit_violations: tuple = ()
+    effects: dict = field(default_factory=dict)
 
     @property
     def n_samples(self) -> int:
@@ -379,7 +396,7 @@ def chunk_function(sample: ca.Function, reference: ca.Function, K: int, name: st
         ``ref = [q_des; qdot_des]`` at the ``t`` row.
     """
     acc = sample.mapaccum(f"{name}_acc", K, [1, 2], [0, 1])
-    t = ca.MX.sym("t", 1, K)
+    t = ca.MX.sym("t", sample.size1_in(0), K)      # the time, or the time and the noise numbers
     x0 = ca.MX.sym("x0", sample.size_in(1))
     s0 = ca.MX.sym("state0", sample.size_in(2))
     k_state = ca.MX.sym("k_state")
@@ -390,7 +407,7 @@ def chunk_function(sample: ca.Function, reference: ca.Function, K: int, name: st
         ins, names = ins + [p], names + ["params"]
     else:
         X, S, tau, log = acc(t, x0, s0)
-    q_des, qdot_des, _ = reference.map(K)(t)
+    q_des, qdot_des, _ = reference.map(K)(t if sample.size1_in(0) == 1 else t[0, :])
     s_out = S[:, k_state] if sample.size_in(2)[0] > 0 else s0
     return ca.Function(name, ins, [X, s_out, tau, log, ca.vertcat(q_des, qdot_des)],
                        names, ["X", "state_out", "tau", "log", "ref"])
@@ -413,6 +430,86 @@ class RunSpec:
     error_bound: float = DIVERGED_ERROR
     torque_bound: float = DIVERGED_TORQUE
     params: np.ndarray | None = None
+    effects: LoopEffects | None = None
+    limits: tuple | None = None
+    info: dict = field(default_factory=dict)
+
+    @property
+    def nt(self) -> int:
+        """Rows of the sample's per-sample input: the time, and the noise numbers when there is noise."""
+        return 1 if self.effects is None else 1 + self.effects.n_noise
+
+    @property
+    def n_loop_state(self) -> int:
+        """The loop's state: the controller's, then the effects' (delay buffers, actuator lag)."""
+        return self.ctrl.n_state + (0 if self.effects is None else self.effects.n_aux)
+
+    def loop_state0(self) -> np.ndarray:
+        """The loop's initial state: the controller's ``x0``, then the effects' (``LoopEffects.initial_aux``)."""
+        x0 = np.array(self.ctrl.x0, dtype=float)
+        if self.effects is None:
+            return x0
+        return np.concatenate([x0, self.effects.initial_aux(self.sc.q0, self.sc.qdot0)])
+
+    def fill_t(self, t: np.ndarray, a: int) -> None:
+        """The per-sample input of samples ``a .. a + K - 1``: the times, then the noise numbers."""
+        K = t.shape[0]
+        if t.ndim == 1:
+            t[:] = np.arange(a, a + K) * self.Ts
+            return
+        t[:, 0] = np.arange(a, a + K) * self.Ts
+        t[:, 1:] = noise_rows(self.effects.noise_seed, a, K, self.effects.n)
+
+
+#: The plants of the scenarios simulated in this process (for their limits and effects), by scenario key.
+_PLANTS: "OrderedDict[tuple, RobotModel]" = OrderedDict()
+#: The controllers wrapped in a velocity estimator in this process: (controller, kind, constant) -> Controller.
+_WRAPPED: dict = {}
+
+
+def _plant_of(sc: Scenario) -> RobotModel:
+    """``sc.plant()``, built once per process and scenario key (limits and effects need it before the memo)."""
+    key = _scenario_key(sc)
+    with _MEMO_LOCK:
+        hit = _PLANTS.get(key)
+    if hit is None:
+        hit = sc.plant()
+        with _MEMO_LOCK:
+            _PLANTS[key] = hit
+            while len(_PLANTS) > MEMO_SIZE:
+                _PLANTS.popitem(last=False)
+    return hit
+
+
+def _estimator_for(ctrl: Controller, sc: Scenario) -> tuple:
+    """``(controller behind the scenario's velocity estimator, the estimator as data or None)``."""
+    se = sc.sensing
+    if se is None or se.velocity == "exact":
+        return ctrl, None
+    key = (ctrl, se.velocity, se.estimator_constant)
+    with _MEMO_LOCK:
+        wrapped = _WRAPPED.get(key)
+    if wrapped is None:
+        wrapped = with_velocity_estimator(ctrl, se.velocity, se.estimator_constant)
+        with _MEMO_LOCK:
+            _WRAPPED[key] = wrapped
+    c = se.estimator_constant
+    return wrapped, {"kind": se.velocity, **({} if c is None else
+                                             {"T_v" if se.velocity == "filter" else "omega_v": c})}
+
+
+def _with_effect_overrides(sc: Scenario, **tables) -> Scenario:
+    """``sc`` with the effect settings given to :func:`simulate` (a settings object or a mapping of its keys)."""
+    from fnnsmc_cg.sim.effects import effects_from_dict
+
+    changes = {}
+    for key, value in tables.items():
+        if value is None:
+            continue
+        if isinstance(value, dict):
+            value = effects_from_dict({key: value}, sc.n)[key]
+        changes[key] = value
+    return dataclasses.replace(sc, **changes) if changes else sc
 
 
 def _bound(name: str, value, default: float) -> float:
@@ -440,7 +537,8 @@ def _windows(windows) -> tuple:
 def simulate(controller, scenario, *, backend: str = "c", duration: float | None = None, n_sub: int | None = None,
              plant: RobotModel | None = None, progress: Callable[[int, int], None] | None = None,
              chunk: int | None = None, log: bool = True, windows=(), error_bound: float | None = None,
-             torque_bound: float | None = None, params=None) -> SimulationResult:
+             torque_bound: float | None = None, params=None, sensing=None, actuation=None, model_error=None,
+             limits=None) -> SimulationResult:
     """Simulate the sampled closed loop of ``controller`` in ``scenario``.
 
     Checks the arguments and hands the run to the backend's function (:data:`_BACKEND_RUNS`).
@@ -483,7 +581,15 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
         ``controller.param_vector(Kp=...)``), checked by ``controller.check_params``; the sample
         time is their ``"Ts"``.  Default None: ``controller.p0``, baked into the compiled code.
         Given, they are an input of the compiled chunk, so every further parameter set runs on
-        the same library (compiles nothing).
+        the same library (compiles nothing).  With a velocity estimator, the parameters of the
+        controller alone (its estimator's ``T_v`` / ``omega_v`` are appended) or of the wrapped one.
+    sensing, actuation, model_error, limits : optional
+        Override the scenario's ``[sensing]``, ``[actuation]``, ``[model_error]``, ``[limits]``
+        (:mod:`fnnsmc_cg.sim.effects`: ``Sensing``, ``Actuation``, ``ModelErrorSpec``,
+        ``JointLimits``, or a mapping of the table's keys).  They run inside the compiled loop and
+        the VM (:mod:`symbolic.control.sensing`); the velocity estimator runs inside the controller
+        step (:func:`symbolic.control.estimator.with_velocity_estimator`); the ``"numpy"`` backend
+        refuses them.
 
     Returns
     -------
@@ -503,7 +609,8 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
     t_start = time.perf_counter()
     check_choice("backend", backend, BACKENDS, ConfigError)
     ctrl = resolve_controller(controller)
-    sc = get_scenario(scenario)
+    sc = _with_effect_overrides(get_scenario(scenario), sensing=sensing, actuation=actuation,
+                                model_error=model_error, limits=limits)
     if duration is not None:
         sc = sc.with_duration(check_duration("duration", duration))
     n_sub = DEFAULT_N_SUB if n_sub is None else check_int("n_sub", n_sub, 1, ConfigError)
@@ -514,8 +621,11 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
     if windows and log:
         raise ConfigError("windows: only for the metrics-only mode (log=False); with log=True pass the window "
                           "to compute_metrics")
+    ctrl, est = _estimator_for(ctrl, sc)
     Ts = ctrl.Ts
     p = None
+    if params is not None and est is not None and np.size(params) == ctrl.n_params - 1:
+        params = np.concatenate([np.ravel(np.asarray(params, dtype=float)), ctrl.p0[-1:]])
     if params is not None:
         if not ctrl.has_params:
             raise ConfigError(f"params: the controller {ctrl.name!r} has no run-time parameters")
@@ -529,9 +639,22 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
     if plant is not None and (sc.robot is not None or sc.payload or sc.tool_mass):
         raise ConfigError(f"plant: the scenario {sc.name!r} has its own arm or payload, which plant= would silently "
                           "replace; give the scenario without them, or no plant")
+    if plant is not None:
+        check_model("plant", plant, ctrl.n)
+    arm = plant if plant is not None else _plant_of(sc)
+    fx = loop_effects(sc, arm, Ts, n_sub, N)
+    info = {} if fx is None else fx.describe()
+    if est is not None:
+        info["velocity"] = est
+    if sc.model_error is not None:
+        info["model_error"] = {"inertial": sc.model_error.inertial, "friction": sc.model_error.friction,
+                               "seed": sc.model_error.seed}
+    if backend == "numpy" and info:
+        raise ConfigError(f"backend: 'numpy' does not model {', '.join(info)}; use backend 'c' or 'vm'")
     run = RunSpec(ctrl=ctrl, sc=sc, Ts=Ts, N=N, n_sub=n_sub, chunk=chunk, progress=progress, t_start=t_start,
                log=log, windows=_windows(windows), error_bound=_bound("error_bound", error_bound, DIVERGED_ERROR),
-               torque_bound=_bound("torque_bound", torque_bound, DIVERGED_TORQUE), params=p)
+               torque_bound=_bound("torque_bound", torque_bound, DIVERGED_TORQUE), params=p, effects=fx,
+               limits=joint_limits(sc, arm), info=info)
     for w in run.windows:          # a window without samples is an error before the run, not after
         MetricsStream(ctrl.n, N, Ts, window=w)
     return _BACKEND_RUNS[backend](run, plant)
@@ -624,10 +747,10 @@ class FunctionRunner:
     def __init__(self, fn: ca.Function, K: int, run: RunSpec):
         self.fn, self.K, self.run = fn, K, run
         n = run.ctrl.n
-        self.t = np.empty(K)
+        self.t = np.empty(K) if run.nt == 1 else np.empty((K, run.nt))
         self.x_in = np.empty(2 * n)
-        self.state = np.empty(run.ctrl.n_state)
-        self.state_out = np.empty(run.ctrl.n_state)
+        self.state = np.empty(run.n_loop_state)
+        self.state_out = np.empty(run.n_loop_state)
         self.k_state = np.empty(1)
         self.buf, self.f_eval = fn.buffer()
         self.buf.set_arg(0, memoryview(self.t))
@@ -643,7 +766,7 @@ class FunctionRunner:
     def call(self, a: int, x: np.ndarray, state: np.ndarray, k_state: int, outs) -> np.ndarray:
         # Outputs are written in place: a (rows, K) column-major chunk output is exactly a
         # C-contiguous (K, rows) block of the recorded (N, rows) arrays, so no conversion per chunk.
-        self.t[:] = np.arange(a, a + self.K) * self.run.Ts
+        self.run.fill_t(self.t, a)
         self.x_in[:] = x
         self.state[:] = state
         self.k_state[0] = k_state
@@ -666,17 +789,17 @@ class _LoopRunner:
     def __init__(self, loop: CompiledLoop, K: int, run: RunSpec):
         self.loop, self.K, self.run = loop, K, run
         n = run.ctrl.n
-        self.t = np.empty(K)
+        self.t = np.empty(K) if run.nt == 1 else np.empty((K, run.nt))
         self.x_in = np.empty((1, 2 * n))
-        self.state = np.empty((1, run.ctrl.n_state))
-        self.state_out = np.empty((1, run.ctrl.n_state))
+        self.state = np.empty((1, run.n_loop_state))
+        self.state_out = np.empty((1, run.n_loop_state))
         self.held = [] if run.params is None else [np.array(run.params, dtype=float).reshape(1, -1)]
         self.work = loop.work()
 
     def call(self, a: int, x: np.ndarray, state: np.ndarray, k_state: int, outs) -> np.ndarray:
         # the recorded (K, rows) blocks are C-contiguous: each is the loop's (1, K, rows) array
         Xn, tau, log, ref = outs
-        self.t[:] = np.arange(a, a + self.K) * self.run.Ts
+        self.run.fill_t(self.t, a)
         self.x_in[0] = x
         self.state[0] = state
         self.outs = outs
@@ -742,7 +865,8 @@ def drive(runner, run: RunSpec, ran: str) -> SimulationResult:
     x = np.array(run.sc.x0, dtype=float)
     if run.log:
         X[0] = x
-    state = np.array(ctrl.x0, dtype=float)
+    state = run.loop_state0()
+    watch = None if run.limits is None else LimitWatch(*run.limits, Ts)
     diverged, kept, x_final, state_final = None, N, None, None
     t_loop = time.perf_counter()
     for a in range(0, N, K):
@@ -758,6 +882,8 @@ def drive(runner, run: RunSpec, ran: str) -> SimulationResult:
         if run.log and outs is scratch:
             X[a + 1:a + m + 1], tau[a:a + m], lg[a:a + m], ref[a:a + m] = (o[:m] for o in scratch)
         j = m if bad is None else bad[0]            # samples a .. a+j-1 are good
+        if watch is not None and j > 0:
+            watch.add(a, x, outs[0][:j - 1])
         if streams is not None and j > 0:
             q = np.vstack([x[None, :n], outs[0][:j - 1, :n]])
             e = outs[3][:j, :n] - q
@@ -777,6 +903,7 @@ def drive(runner, run: RunSpec, ran: str) -> SimulationResult:
     loop_time = time.perf_counter() - t_loop
     if diverged is None:
         x_final, state_final = x, state
+    state_final = np.asarray(state_final, dtype=float)[:ctrl.n_state]      # the controller's part
     t = np.arange(kept if run.log else 0) * Ts
     if run.log:
         cut = slice(0, kept)
@@ -794,7 +921,8 @@ def drive(runner, run: RunSpec, ran: str) -> SimulationResult:
                             controller=ctrl.name, scenario=run.sc.name, backend=ran, Ts=Ts, n_sub=run.n_sub,
                             state_final=np.array(state_final, dtype=float),
                             elapsed=time.perf_counter() - run.t_start, loop_time=loop_time, diverged=diverged,
-                            logged=run.log, samples=kept, streamed=streamed)
+                            logged=run.log, samples=kept, streamed=streamed,
+                            limit_violations=() if watch is None else watch.result(), effects=dict(run.info))
 
 
 def _simulate_numpy(run: RunSpec, plant) -> SimulationResult:
@@ -862,13 +990,23 @@ def _memo_chunk(run: RunSpec, plant, K: int, backend: str):
 
 def chunk_for(run: RunSpec, plant, K: int) -> ca.Function:
     """The chunk Function of ``K`` samples of the run's closed loop on ``plant`` (default the scenario's)."""
-    plant = run.sc.plant() if plant is None else check_model("plant", plant, run.ctrl.n)
+    plant = _plant_of(run.sc) if plant is None else check_model("plant", plant, run.ctrl.n)
     reference = run.sc.reference_function()
     with_params = run.params is not None
     sample = closed_loop_sample(run.ctrl, plant, reference, run.sc.disturbance_function(), run.n_sub,
-                                **({"params_input": True} if with_params else {}))
+                                **({"params_input": True} if with_params else {}),
+                                **({} if run.effects is None else {"effects": run.effects}))
     return chunk_function(sample, reference, K, f"{run.ctrl.name}_{run.sc.name}_{plant.name}_sim{K}_r{run.n_sub}"
-                          + ("_p" if with_params else ""))
+                          + ("_p" if with_params else "") + _effects_tag(run))
+
+
+def _effects_tag(run: RunSpec) -> str:
+    """A name suffix for a sample with effects (``_fx`` and 8 hex digits of their description), else ''."""
+    if run.effects is None:
+        return ""
+    import hashlib
+
+    return "_fx" + hashlib.sha256(repr(run.effects).encode()).hexdigest()[:8]
 
 
 def compile_loop(sample: ca.Function) -> CompiledLoop:
@@ -881,15 +1019,17 @@ def sample_for(run: RunSpec, plant) -> ca.Function:
     """The run's closed-loop sample on ``plant`` (default the scenario's) with the reference
     ``[q_des; qdot_des]`` as a fifth output, common subexpressions merged (the same values bit for
     bit): ``(t, x, state[, params]) -> (x_next, state_next, tau, log, ref)``."""
-    plant = run.sc.plant() if plant is None else check_model("plant", plant, run.ctrl.n)
+    plant = _plant_of(run.sc) if plant is None else check_model("plant", plant, run.ctrl.n)
     reference = run.sc.reference_function()
     with_params = run.params is not None
     sample = closed_loop_sample(run.ctrl, plant, reference, run.sc.disturbance_function(), run.n_sub,
-                                **({"params_input": True} if with_params else {}))
+                                **({"params_input": True} if with_params else {}),
+                                **({} if run.effects is None else {"effects": run.effects}))
     ins = [ca.SX.sym(sample.name_in(i), sample.sparsity_in(i)) for i in range(sample.n_in())]
-    q_des, qdot_des, _ = reference(ins[0])
+    q_des, qdot_des, _ = reference(ins[0] if run.nt == 1 else ins[0][0])
     outs = ca.cse([*sample(*ins), ca.vertcat(q_des, qdot_des)])
-    return ca.Function(f"{run.ctrl.name}_{run.sc.name}_{plant.name}_r{run.n_sub}{'_p' if with_params else ''}_sample",
+    return ca.Function(f"{run.ctrl.name}_{run.sc.name}_{plant.name}_r{run.n_sub}{'_p' if with_params else ''}"
+                       f"{_effects_tag(run)}_sample",
                        ins, outs, [sample.name_in(i) for i in range(sample.n_in())],
                        [*(sample.name_out(i) for i in range(sample.n_out())), "ref"])
 

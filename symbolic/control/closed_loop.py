@@ -22,6 +22,7 @@ import casadi as ca
 from symbolic.control.controller import Controller, step_call
 from symbolic.errors import ConfigError, check_instance, check_int, check_model
 from symbolic.model.robot import RobotModel
+from symbolic.control.sensing import LoopEffects, StoppedPlant
 
 __all__ = ["SAMPLE_INPUTS", "SAMPLE_OUTPUTS", "SAMPLE_INPUTS_PARAMS", "closed_loop_sample", "rk4_hold"]
 
@@ -80,7 +81,8 @@ def rk4_hold(plant: RobotModel, disturbance: ca.Function, t, x, tau, Ts: float, 
 
 
 def closed_loop_sample(controller: Controller, plant: RobotModel, reference: ca.Function,
-                       disturbance: ca.Function, n_sub: int, *, params_input: bool = False) -> ca.Function:
+                       disturbance: ca.Function, n_sub: int, *, params_input: bool = False,
+                       effects: LoopEffects | None = None) -> ca.Function:
     """One whole sample of the closed loop as a casadi.Function ``<controller.name>_sample``.
 
     Parameters
@@ -99,6 +101,12 @@ def closed_loop_sample(controller: Controller, plant: RobotModel, reference: ca.
         False (default): the controller's defaults ``p0`` are baked in.  True: the Function has a
         last input ``params`` (n_params, 1), the controller's run-time parameters, and the hold
         lasts their ``"Ts"`` (when the controller has one).
+    effects : LoopEffects, optional
+        Sensing, actuation and hard-stop effects (:mod:`symbolic.control.sensing`).  When any is on,
+        the time input ``t`` has ``1 + effects.n_noise`` rows ``[t; w]`` (``w``: the standard normal
+        noise numbers of this sample) and the state input is the controller's state followed by the
+        effects' (``effects.n_aux`` entries: delay buffers, actuator lag); ``tau`` is the controller's
+        command.  None or all off: the sample without effects, the same expression graph.
 
     Returns
     -------
@@ -120,6 +128,12 @@ def closed_loop_sample(controller: Controller, plant: RobotModel, reference: ca.
     _check_time_function("disturbance", disturbance, 1, n)
     n_sub = check_int("n_sub", n_sub, 1, ConfigError)
 
+    if effects is not None:
+        check_instance("effects", effects, LoopEffects)
+        if effects.n != n:
+            raise ConfigError(f"effects: expected {n} joints like the controller {controller.name!r}, got {effects.n}")
+        if effects.active:
+            return _sample_with_effects(controller, plant, reference, disturbance, n_sub, params_input, effects)
     t = ca.SX.sym("t")
     x = ca.SX.sym("x", 2 * n)
     state = ca.SX.sym("state", controller.n_state)
@@ -136,3 +150,33 @@ def closed_loop_sample(controller: Controller, plant: RobotModel, reference: ca.
     if params_input:
         ins, names = ins + [params], list(SAMPLE_INPUTS_PARAMS)
     return ca.Function(f"{controller.name}_sample", ins, [x_next, state_next, tau, log], names, list(SAMPLE_OUTPUTS))
+
+
+def _sample_with_effects(controller: Controller, plant: RobotModel, reference: ca.Function, disturbance: ca.Function,
+                         n_sub: int, params_input: bool, fx: LoopEffects) -> ca.Function:
+    """:func:`closed_loop_sample` with sensing, actuation and hard stops (:mod:`symbolic.control.sensing`)."""
+    n, ns = controller.n, controller.n_state
+    tw = ca.SX.sym("t", 1 + fx.n_noise)
+    t, w = tw[0], tw[1:]
+    x = ca.SX.sym("x", 2 * n)
+    state = ca.SX.sym("state", ns + fx.n_aux)
+    cs, aux = state[:ns], state[ns:]
+    q, qd = x[:n], x[n:]
+    q_des, qdot_des, qddot_des = reference(t)
+    if params_input:
+        params = ca.SX.sym("params", controller.n_params)
+        Ts = params[controller.param_index("Ts")] if "Ts" in controller.param_names else controller.Ts
+    else:
+        params, Ts = ca.SX(ca.DM(controller.p0).reshape((controller.n_params, 1))), controller.Ts
+    n_meas = 2 * sum(fx.delay)
+    q_seen, qd_seen, aux_m = fx.measure(q, qd, w, aux[:n_meas])
+    tau, state_next, log = step_call(controller, t, q_seen, qd_seen, q_des, qdot_des, qddot_des, cs, params)
+    applied, aux_a = fx.actuate(tau, Ts, aux[n_meas:])
+    arm = StoppedPlant(plant, fx) if fx.hard_stop else plant
+    x_next = rk4_hold(arm, disturbance, t, x, applied, Ts, n_sub)
+    state_next = ca.vertcat(state_next, *aux_m, *aux_a)
+    ins, names = [tw, x, state], list(SAMPLE_INPUTS)
+    if params_input:
+        ins, names = ins + [params], list(SAMPLE_INPUTS_PARAMS)
+    return ca.Function(f"{controller.name}_fx_sample", ins, [x_next, state_next, tau, log], names,
+                       list(SAMPLE_OUTPUTS))
