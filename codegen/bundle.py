@@ -53,6 +53,7 @@ from typing import Mapping, Sequence
 import casadi as ca
 import numpy as np
 
+from symbolic.control.estimator import STATE_MEANINGS as ESTIMATOR_STATE_MEANINGS
 from symbolic.control.controller import FNN_INPUT_UNIT, STEP_INPUTS, STEP_OUTPUTS, TS_MEANING, Controller, check_meaning
 from symbolic.errors import (ConfigError, check_c_name, check_choice, check_duration, check_instance, check_int,
                              check_model, check_vector)
@@ -376,6 +377,7 @@ STATE_MEANINGS = {
     "z": ("derivative filter state of s, sdot_hat = (s - z) / T_f", "rad/s"),
     "z_init": ("1 once the filter z has been set to s at the first sample, else 0", "1"),
     "theta": ("fuzzy consequents theta[i,l] of joint i, rule l", "N m"),
+    **ESTIMATOR_STATE_MEANINGS,         # a controller behind a velocity estimator (symbolic.control.estimator)
 }
 
 #: Units of the FNN inputs by name (``controller.params["inputs"]``).

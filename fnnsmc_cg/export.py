@@ -21,6 +21,7 @@ from codegen.bundle import PRECISIONS, Bundle, bundle_sources
 from symbolic.errors import ConfigError, check_choice
 
 from fnnsmc_cg import presets
+from fnnsmc_cg.sim.effects import scenario_controller
 from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.sim.simulate import DEFAULT_N_SUB
 
@@ -143,7 +144,8 @@ def build_robot_bundle(robot, controller: str = ROBOT_CONTROLLER, scenario: str 
     """
     check_choice("precision", precision, PRECISIONS, ConfigError)
     sc = get_scenario(ROBOT_SCENARIO if scenario is None else scenario, robot=robot)
-    ctrl = presets.controller_for(controller, robot)
+    # the velocity estimator of the scenario's [sensing] runs in the bundle's step too
+    ctrl = scenario_controller(presets.controller_for(controller, robot), sc)
     origin = f"fnnsmc-cg codegen --robot {sc.robot_name} --controller {controller} --scenario {sc.name}"
     return bundle_sources(ctrl, sc.plant(), sc.reference_function(), sc.disturbance_function(),
                           q0=sc.q0, qdot0=sc.qdot0, duration=sc.duration, n_sub=DEFAULT_N_SUB,

@@ -1,7 +1,25 @@
 """``fnnsmc-cg simulate``: its options, its handler and its progress line; the simulation itself is
-:mod:`fnnsmc_cg.sim.simulate`."""
+:mod:`fnnsmc_cg.sim.simulate`.
+
+Exit codes: 0 the run finished inside the joint limits; 2 bad input (one line on stderr, before any
+work); 3 (:data:`~fnnsmc_cg.sim.simulate.EXIT_DIVERGED`) the run diverged; 4
+(:data:`~fnnsmc_cg.sim.simulate.EXIT_LIMITS`) the run finished but a joint left its position or
+speed limits (the robot description's, or the scenario's ``[limits]``): the summary prints one line
+per violation (joint by name, limit, first time and value, farthest value) and the JSON holds them
+under ``"limit_violations"``.  Divergence takes precedence over the limits.
+
+Sensing and actuation options (per joint: one number for every joint, or a comma-separated list)
+override the keys of the scenario's ``[sensing]`` / ``[actuation]`` / ``[model_error]`` /
+``[limits]`` tables (:mod:`fnnsmc_cg.sim.effects`): ``--encoder`` (counts per revolution, metres
+for a prismatic joint), ``--noise`` [rad or m], ``--noise-seed``, ``--delay`` [samples],
+``--velocity`` (exact, difference, filter, observer) with ``--velocity-time-constant`` [s] or
+``--velocity-bandwidth`` [rad/s], ``--actuator-lag`` [s], ``--actuator-delay`` [samples],
+``--torque-step`` [N m], ``--model-error INERTIAL[:FRICTION]`` with ``--model-error-seed``,
+``--hard-stop``.
+"""
 from __future__ import annotations
 
+import re
 import sys
 import time
 
@@ -14,7 +32,8 @@ from fnnsmc_cg.scenarios import SCENARIOS, Scenario, get_scenario
 from fnnsmc_cg.sim import simulate as simulation
 from fnnsmc_cg.sim.metrics import compute_metrics
 
-__all__ = ["add_arguments", "run", "ProgressLine"]
+__all__ = ["add_arguments", "add_effect_arguments", "effect_overrides", "apply_overrides", "limit_lines", "run",
+           "ProgressLine"]
 
 
 class ProgressLine:
@@ -61,6 +80,106 @@ def add_arguments(s) -> None:
     s.add_argument("--plot", metavar="FILE")
     s.add_argument("--no-log", action="store_true",
                    help="metrics only: record nothing, memory independent of the duration (no --csv/--plot)")
+    add_effect_arguments(s)
+
+
+#: The effect options: (option, table, key, per joint, kind, help).
+_EFFECT_OPTIONS = (
+    ("--encoder", "sensing", "encoder", True, float, "encoder counts per revolution (metres for a prismatic joint)"),
+    ("--noise", "sensing", "noise", True, float, "Gaussian position noise, standard deviation [rad or m]"),
+    ("--noise-seed", "sensing", "noise_seed", False, int, "seed of the position noise (default 0)"),
+    ("--delay", "sensing", "delay", True, int, "measurement delay [samples]"),
+    ("--velocity", "sensing", "velocity", False, str,
+     "the velocity the controller sees: exact, difference, filter, observer (the estimator runs in the step)"),
+    ("--velocity-time-constant", "sensing", "velocity_time_constant", False, float,
+     "T_v [s] of --velocity filter"),
+    ("--velocity-bandwidth", "sensing", "velocity_bandwidth", False, float, "omega_v [rad/s] of --velocity observer"),
+    ("--actuator-lag", "actuation", "lag", True, float, "first-order actuator time constant [s]"),
+    ("--actuator-delay", "actuation", "delay", True, int, "actuator delay [samples]"),
+    ("--torque-step", "actuation", "torque_step", True, float, "torque quantisation step [N m]"),
+    ("--model-error-seed", "model_error", "seed", False, int, "seed of the model error draws (default 0)"),
+)
+
+
+def add_effect_arguments(s) -> None:
+    """Declare the sensing, actuation, model-error and hard-stop options (module docstring) on ``s``."""
+    g = s.add_argument_group("sensing and actuation (per joint: one number, or a comma-separated list)")
+    for opt, _, _, per_joint, _, text in _EFFECT_OPTIONS:
+        g.add_argument(opt, default=None, metavar="V[,V...]" if per_joint else "V", help=text)
+    g.add_argument("--model-error", default=None, metavar="INERTIAL[:FRICTION]",
+                   help="largest relative error of the plant's inertial parameters (and friction), e.g. 0.1:0.2")
+    g.add_argument("--hard-stop", action="store_true",
+                   help="a spring-damper stop beyond the position limits in the plant")
+
+
+def _number(option: str, text: str, kind):
+    try:
+        v = kind(text)
+    except ValueError:
+        raise ConfigError(f"{option}: expected {'an integer' if kind is int else 'a number'}, got {text!r}") from None
+    if kind is float and v != v:
+        raise ConfigError(f"{option}: expected a finite number, got {text!r}")
+    return v
+
+
+def effect_overrides(args) -> dict:
+    """The effect options of ``args`` as table overrides ``{"sensing": {...}, ...}`` (checked: ConfigError names the option)."""
+    out: dict = {}
+    for opt, table, key, per_joint, kind, _ in _EFFECT_OPTIONS:
+        text = getattr(args, opt[2:].replace("-", "_"), None)
+        if text is None:
+            continue
+        if kind is str:
+            value = text
+        elif per_joint and "," in text:
+            value = [_number(opt, part.strip(), kind) for part in text.split(",")]
+        else:
+            value = _number(opt, text, kind)
+        out.setdefault(table, {})[key] = value
+    me = getattr(args, "model_error", None)
+    if me is not None:
+        parts = me.split(":")
+        if len(parts) > 2:
+            raise ConfigError(f"--model-error: expected INERTIAL or INERTIAL:FRICTION, got {me!r}")
+        t = out.setdefault("model_error", {})
+        t["inertial"] = _number("--model-error", parts[0], float)
+        t["friction"] = _number("--model-error", parts[1], float) if len(parts) == 2 else 0.0
+    if getattr(args, "hard_stop", False):
+        out.setdefault("limits", {})["hard_stop"] = True
+    return out
+
+
+def apply_overrides(sc: Scenario, overrides: dict) -> Scenario:
+    """``sc`` with the option overrides merged into its effect tables (an option wins over the file's key)."""
+    from dataclasses import replace
+
+    from fnnsmc_cg.sim.effects import effects_from_dict, effects_to_dict
+
+    if not overrides:
+        return sc
+    tables = effects_to_dict(sc)
+    for table, keys in overrides.items():
+        tables.setdefault(table, {}).update(keys)
+    try:
+        return replace(sc, **effects_from_dict(tables, sc.n))
+    except ConfigError as err:
+        msg = str(err)
+        for opt, table, key, *_ in _EFFECT_OPTIONS:       # name the option the user typed
+            if re.match(rf"{table}\.{key}[:\[]", msg) and key in overrides.get(table, {}):
+                raise ConfigError(f"{opt}: {msg.split(': ', 1)[1]}") from None
+        if msg.startswith("model_error.") and "model_error" in overrides:
+            raise ConfigError(f"--model-error: {msg.split(': ', 1)[1]}") from None
+        raise
+
+
+def limit_lines(violations) -> list:
+    """One summary line per limit violation (joint by name, limit, first time and value, farthest value)."""
+    unit = {"q_min": "", "q_max": "", "qdot_max": "/s"}
+    out = []
+    for v in violations:
+        out.append(f"LIMIT joint {v['index'] + 1} ({v['joint']}): {v['limit']} = {v['bound']:g}{unit[v['limit']]} "
+                   f"left at t = {v['t']:g} s ({v['value']:.6g}), farthest {v['peak']:.6g} at t = {v['t_peak']:g} s")
+    return out
 
 
 def run(args) -> int:
@@ -86,7 +205,8 @@ def run(args) -> int:
     -------
     int
         Exit code: 0 on success, :data:`~fnnsmc_cg.sim.simulate.EXIT_DIVERGED` (3) when the run
-        diverged (the outputs are written, and one line on stderr says when and why).
+        diverged (the outputs are written, and one line on stderr says when and why),
+        :data:`~fnnsmc_cg.sim.simulate.EXIT_LIMITS` (4) when it finished outside a joint limit.
 
     Raises
     ------
@@ -101,9 +221,10 @@ def run(args) -> int:
     if no_log and (args.csv or args.plot):
         raise ConfigError(f"--no-log: records nothing, so it cannot write {'--csv' if args.csv else '--plot'}; "
                           "drop one of them")
+    overrides = effect_overrides(args)
     robot = getattr(args, "robot", None)
     scenario = args.scenario or ("nominal" if robot is None else "sine")
-    sc = get_scenario(scenario, robot=robot)
+    sc = apply_overrides(get_scenario(scenario, robot=robot), overrides)
     ctrl = controller_for(args.controller, robot if robot is not None else sc.robot)
     duration = sc.duration if args.duration is None else args.duration
     wins = [w for w in _disturbance_windows(sc) if w[0] < duration]
@@ -119,6 +240,10 @@ def run(args) -> int:
     for w, m in windows:
         print(f"after t = {w[0]:g} s: rms_error " + ", ".join(f"{v:.6g}" for v in m.rms_error)
               + "; max_error " + ", ".join(f"{v:.6g}" for v in m.max_error))
+    for line in limit_lines(res.limit_violations):
+        print(line)
+    if res.effects:
+        print("effects: " + "; ".join(f"{k} = {v}" for k, v in res.effects.items()))
     if res.diverged is not None:
         print(f"DIVERGED at t = {res.diverged['t']:g} s ({res.diverged['reason']}: {res.diverged['signal']}); "
               "the metrics count the rest of the run as unbounded")
@@ -129,6 +254,8 @@ def run(args) -> int:
                "samples": int(res.n_samples), "diverged": res.diverged, "logged": res.logged,
                "metrics": met.to_dict(), "metric_settings": met.settings(),
                "windows": [{"window": [w[0], w[1]], "metrics": m.to_dict()} for w, m in windows]}
+        doc["limit_violations"] = [dict(v) for v in res.limit_violations]
+        doc["effects"] = res.effects
         write_json(args.json, doc)
     if args.csv:
         res.write_csv(args.csv)
@@ -141,4 +268,9 @@ def run(args) -> int:
         sys.stderr.write(f"fnnsmc-cg simulate: diverged: {d['signal']} {what} at t = {d['t']:g} s; "
                          f"the outputs hold the run up to there (exit {simulation.EXIT_DIVERGED})\n")
         return simulation.EXIT_DIVERGED
+    if res.limit_violations:
+        v = res.limit_violations[0]
+        sys.stderr.write(f"fnnsmc-cg simulate: joint limits: {len(res.limit_violations)} violation(s), the first "
+                         f"{v['joint']} {v['limit']} at t = {v['t']:g} s (exit {simulation.EXIT_LIMITS})\n")
+        return simulation.EXIT_LIMITS
     return 0

@@ -47,11 +47,11 @@ from typing import Mapping
 
 import numpy as np
 
-from symbolic.control.estimator import VELOCITY_KINDS
+from symbolic.control.estimator import VELOCITY_KINDS, with_velocity_estimator
 from symbolic.control.sensing import MAX_DELAY, LoopEffects, default_stop_gains
 from symbolic.errors import ConfigError
 
-__all__ = ["Sensing", "Actuation", "ModelErrorSpec", "JointLimits", "EFFECT_TABLES", "effects_from_dict",
+__all__ = ["scenario_controller", "Sensing", "Actuation", "ModelErrorSpec", "JointLimits", "EFFECT_TABLES", "effects_from_dict",
            "effects_to_dict", "loop_effects", "joint_limits"]
 
 EFFECT_TABLES = ("sensing", "actuation", "model_error", "limits")
@@ -290,3 +290,13 @@ def loop_effects(sc, plant, Ts: float, n_sub: int, duration_samples: int) -> Loo
                   stop_damping=lim.stop_damping or D)
     fx = LoopEffects(n=n, **kw)
     return fx if fx.active else None
+
+
+def scenario_controller(ctrl, sc):
+    """``ctrl`` behind the velocity estimator of the scenario's ``[sensing]`` (``ctrl`` itself for the
+    exact velocity): what both the simulation and the bundle run
+    (:func:`symbolic.control.estimator.with_velocity_estimator`)."""
+    se = getattr(sc, "sensing", None)
+    if se is None or se.velocity == "exact":
+        return ctrl
+    return with_velocity_estimator(ctrl, se.velocity, se.estimator_constant)

@@ -70,14 +70,13 @@ import numpy as np
 from codegen.compile import CACHE_ENV, CC_ENV, CFLAGS_ENV
 from codegen.rollout import CompiledLoop
 from symbolic.control.closed_loop import closed_loop_sample
-from symbolic.control.estimator import with_velocity_estimator
 from symbolic.control.sensing import LoopEffects, noise_rows
 from symbolic.control.controller import Controller
 from symbolic.errors import CompilerError, ConfigError, check_choice, check_duration, check_int, check_model
 from symbolic.model.robot import RobotModel
 
 from fnnsmc_cg.sim import numpy_ref
-from fnnsmc_cg.sim.effects import joint_limits, loop_effects
+from fnnsmc_cg.sim.effects import joint_limits, loop_effects, scenario_controller
 from fnnsmc_cg.sim.metrics import METRIC_NAMES, LimitWatch, MetricsStream
 from fnnsmc_cg.presets import get_controller, numpy_controller
 from fnnsmc_cg.scenarios import Scenario, get_scenario
@@ -490,7 +489,7 @@ def _estimator_for(ctrl: Controller, sc: Scenario) -> tuple:
     with _MEMO_LOCK:
         wrapped = _WRAPPED.get(key)
     if wrapped is None:
-        wrapped = with_velocity_estimator(ctrl, se.velocity, se.estimator_constant)
+        wrapped = scenario_controller(ctrl, sc)
         with _MEMO_LOCK:
             _WRAPPED[key] = wrapped
     c = se.estimator_constant
