@@ -15,6 +15,14 @@ in the CasADi VM.  A sweep of any size therefore compiles one library (or finds 
 With ``theta`` equal to the scenario's own payload and scales 1, a run is the run of
 :func:`fnnsmc_cg.sim.simulate.simulate` (equal to rounding; tested to rtol 1e-9).
 
+Sensing, actuation and model error: the scenario's ``[sensing]``, ``[actuation]``, ``[model_error]``
+and ``[limits] hard_stop`` (:mod:`fnnsmc_cg.sim.effects`) are built into the sample as in
+:func:`fnnsmc_cg.sim.simulate.simulate` (the controller behind its velocity estimator, the loop state
+the controller's and the effects', the noise numbers rows of the time input).  With noise, each run
+has its own noise numbers (``noise_keys``: the key of ``numpy.random.default_rng([*key, block])``,
+default the scenario's ``noise_seed`` for every run) scaled by ``noise_scale`` per run (default 1):
+with the C backend (one loop call per run); the VM backend runs every run on the first key and scale.
+
 Payload meaning: on the paper arm, the mass added to *each* link (the scenario's ``payload``,
 Section IV.B); on another arm, a point mass at the flange at the scenario's ``tool_payload.com``.
 """
@@ -29,10 +37,12 @@ import numpy as np
 
 from codegen.rollout import CompiledLoop
 from symbolic.control.closed_loop import rk4_hold
+from symbolic.control.sensing import StoppedPlant, noise_into
 from symbolic.control.controller import Controller, step_call
 from symbolic.errors import ConfigError, check_choice, check_duration, check_int
 from symbolic.model.plant_params import PLANT_PARAM_NAMES, parametric_plant
 
+from fnnsmc_cg.sim.effects import loop_effects, scenario_controller
 from fnnsmc_cg.sim.metrics import Metrics, metrics_from_signals
 from fnnsmc_cg.scenarios import Scenario, get_scenario
 from fnnsmc_cg.sim.simulate import DEFAULT_CHUNK, DEFAULT_N_SUB, MAX_SAMPLES, resolve_controller
@@ -171,8 +181,8 @@ class BatchRollout:
                  backend: str = "c", threads: int = 1, chunk: int | None = None, cse: bool = True):
         t0 = time.perf_counter()
         check_choice("backend", backend, ("c", "vm"), ConfigError)
-        self.ctrl: Controller = resolve_controller(controller)
         sc = get_scenario(scenario)
+        self.ctrl: Controller = scenario_controller(resolve_controller(controller), sc)
         if duration is not None:
             sc = sc.with_duration(check_duration("duration", duration))
         if sc.n != self.ctrl.n:
@@ -183,6 +193,10 @@ class BatchRollout:
         check_duration("duration", sc.duration, self.Ts, MAX_SAMPLES)
         self.N = int(round(sc.duration / self.Ts))
         self.n_sub = DEFAULT_N_SUB if n_sub is None else check_int("n_sub", n_sub, 1, ConfigError)
+        self.effects = loop_effects(sc, plant_models(sc)[0], self.Ts, self.n_sub, self.N) \
+            if any(getattr(sc, k) is not None for k in ("sensing", "actuation", "limits")) else None
+        self.nt = 1 if self.effects is None else 1 + self.effects.n_noise
+        self.n_loop_state = self.ctrl.n_state + (0 if self.effects is None else self.effects.n_aux)
         self.threads = check_int("threads", threads, 1, ConfigError)
         K = DEFAULT_CHUNK if chunk is None else check_int("chunk", chunk, 1, ConfigError)
         self.K = min(K, self.N) if backend == "vm" else K
@@ -210,11 +224,13 @@ class BatchRollout:
         ctrl, n = self.ctrl, self.ctrl.n
         m0, m1 = plant_models(sc)
         plant = parametric_plant(m0, m1)
-        t = ca.SX.sym("t")
+        fx = self.effects
+        tw = ca.SX.sym("t", self.nt)
+        t = tw[0] if fx is not None else tw
         x = ca.SX.sym("x", 2 * n)
-        state = ca.SX.sym("state", ctrl.n_state)
+        state = ca.SX.sym("state", self.n_loop_state)
         theta = ca.SX.sym("theta", len(PLANT_PARAM_NAMES))
-        ins, names = [t, x, state, theta], ["t", "x", "state", "theta"]
+        ins, names = [tw, x, state, theta], ["t", "x", "state", "theta"]
         params = None
         if ctrl.has_params:
             params = ca.SX.sym("params", len(ctrl.p0))
@@ -222,10 +238,25 @@ class BatchRollout:
             names.append("params")
         q, qd = x[:n], x[n:]
         q_des, qdot_des, qddot_des = reference(t)
-        tau, state_next, _log = step_call(ctrl, t, q, qd, q_des, qdot_des, qddot_des, state, params)
         dist = sc.disturbance_function()
-        x_next = rk4_hold(plant.bound(theta), dist, t, x, tau, ctrl.Ts, self.n_sub)
-        base = f"{ctrl.name}_{sc.name}_{m0.name}_batch_r{self.n_sub}"
+        if fx is None:
+            tau, state_next, _log = step_call(ctrl, t, q, qd, q_des, qdot_des, qddot_des, state, params)
+            x_next = rk4_hold(plant.bound(theta), dist, t, x, tau, ctrl.Ts, self.n_sub)
+            tag = ""
+        else:      # the effects of symbolic.control.sensing, as closed_loop_sample builds them
+            import hashlib
+
+            ns, n_meas = ctrl.n_state, 2 * sum(fx.delay)
+            aux = state[ns:]
+            q_seen, qd_seen, aux_m = fx.measure(q, qd, tw[1:], aux[:n_meas])
+            tau, s_next, _log = step_call(ctrl, t, q_seen, qd_seen, q_des, qdot_des, qddot_des, state[:ns], params)
+            Ts = params[ctrl.param_index("Ts")] if params is not None and "Ts" in ctrl.param_names else ctrl.Ts
+            applied, aux_a = fx.actuate(tau, Ts, aux[n_meas:])
+            arm = StoppedPlant(plant.bound(theta), fx) if fx.hard_stop else plant.bound(theta)
+            x_next = rk4_hold(arm, dist, t, x, applied, ctrl.Ts, self.n_sub)
+            state_next = ca.vertcat(s_next, *aux_m, *aux_a)
+            tag = "_fx" + hashlib.sha256(repr(fx).encode()).hexdigest()[:8]
+        base = f"{ctrl.name}_{sc.name}_{m0.name}_batch_r{self.n_sub}{tag}"
         # common subexpressions merged (the two payload models share their trigonometry, the RK4
         # stages their reference): about a fifth fewer instructions, the same values bit for bit
         outs = ca.cse([x_next, state_next, tau]) if self.cse else [x_next, state_next, tau]
@@ -238,13 +269,13 @@ class BatchRollout:
         ins = [sample.sparsity_in(i) for i in range(sample.n_in())]
         base = f"{sample.name()[:-len('_sample')]}_k{K}"
         acc = sample.mapaccum(f"{base}_acc", K, [1, 2], [0, 1])
-        T = ca.MX.sym("t", 1, K)
+        T = ca.MX.sym("t", self.nt, K)
         x0 = ca.MX.sym("x0", 2 * n)
-        s0 = ca.MX.sym("state0", ctrl.n_state)
+        s0 = ca.MX.sym("state0", self.n_loop_state)
         k_state = ca.MX.sym("k_state")
         extra = [ca.MX.sym(nm, s.shape) for nm, s in zip(names[3:], ins[3:])]
         X, S, U = acc(T, x0, s0, *extra)
-        s_out = S[:, k_state] if ctrl.n_state > 0 else s0
+        s_out = S[:, k_state] if self.n_loop_state > 0 else s0
         return ca.Function(base, [T, x0, s0, k_state, *extra], [X, s_out, U],
                            ["t", "x0", "state0", "k_state", *names[3:]], ["X", "state_out", "tau"])
 
@@ -270,7 +301,28 @@ class BatchRollout:
             raise ConfigError(f"{name}: expected finite numbers, got {value!r}")
         return a
 
-    def run(self, theta=None, x0=None, params=None) -> BatchResult:
+    def _state0(self, xs: np.ndarray) -> np.ndarray:
+        """The loop's initial state per run (B, n_loop_state): the controller's, then the effects'."""
+        s0 = np.empty((xs.shape[0], self.n_loop_state))
+        s0[:, :self.ctrl.n_state] = np.asarray(self.ctrl.x0, dtype=float)
+        if self.effects is not None:
+            n = self.ctrl.n
+            for b in range(xs.shape[0]):
+                s0[b, self.ctrl.n_state:] = self.effects.initial_aux(xs[b, :n], xs[b, n:])
+        return s0
+
+    def _times(self, M: int, key, scale: float) -> np.ndarray:
+        """The per-sample input of ``M`` samples: the times, then the noise numbers of ``key`` times ``scale``."""
+        if self.nt == 1:
+            return self._t_all[:M] if M <= self._t_all.size else np.arange(M) * self.Ts
+        t = np.empty((M, self.nt))
+        t[:, 0] = np.arange(M) * self.Ts
+        noise_into(t[:, 1:], key, 0)
+        if scale != 1.0:
+            t[:, 1:] *= scale
+        return t
+
+    def run(self, theta=None, x0=None, params=None, noise_keys=None, noise_scale=None) -> BatchResult:
         """Evaluate ``B`` runs in one call per chunk.
 
         Parameters
@@ -283,6 +335,11 @@ class BatchRollout:
             The controller's run-time parameters per run (default ``ctrl.p0``; e.g. rows of
             ``ctrl.param_vector(Kp=60.0)``), checked by ``ctrl.check_params``; ``Ts`` must stay
             the controller's.  Only for a controller whose step takes them.
+        noise_keys : sequence, optional
+            With measurement noise: per run the key of its noise numbers (an int or a tuple of ints,
+            :func:`symbolic.control.sensing.noise_into`; default the scenario's ``noise_seed``).
+        noise_scale : array-like, shape (B,), optional
+            With measurement noise: a factor of the noise per run (default 1), >= 0.
 
         Returns
         -------
@@ -316,16 +373,16 @@ class BatchRollout:
                 raise ConfigError(f"params: Ts must stay the batch's sample time {self.Ts:g} s (the plant is "
                                   "integrated over it and the runs are sampled at it); build another BatchRollout")
             extra.append(np.array(np.broadcast_to(ps, (B, ps.shape[1])), order="C"))
-        N, K, ns = self.N, self.K, ctrl.n_state
+        N, K, ns = self.N, self.K, self.n_loop_state
+        noise = self._noise(B, noise_keys, noise_scale)
         if self.backend == "c":
-            return self._run_loop(B, xs, extra)
+            return self._run_loop(B, xs, extra, noise)
         M = self.n_chunks * K
         X = np.empty((B, M + 1, 2 * n))
         X[:, 0] = xs
         U = np.empty((B, M, n))
         x_in = np.empty((B, 2 * n))
-        s_in = np.empty((B, ns))
-        s_in[:] = np.asarray(ctrl.x0, dtype=float)
+        s_in = self._state0(np.broadcast_to(xs, (B, 2 * n)))
         s_out = np.empty((B, ns))
         k_state = np.empty(1)
         Xc = np.empty((B, K, 2 * n))
@@ -336,38 +393,56 @@ class BatchRollout:
         for i, arr in enumerate([Xc, s_out, Uc]):
             buf.set_res(i, memoryview(arr))
         t_loop = time.perf_counter()
+        t_all = self._t_all if noise is None else self._times(self.n_chunks * K, *noise[0])
         for c in range(self.n_chunks):
             a, b = c * K, (c + 1) * K
             k_state[0] = min(K, N - a) - 1
             x_in[:] = X[:, a]
-            buf.set_arg(0, memoryview(self._t_all[a:b]))
+            buf.set_arg(0, memoryview(np.ascontiguousarray(t_all[a:b])))
             f_eval()
             X[:, a + 1:b + 1] = Xc
             U[:, a:b] = Uc
             s_in[:] = s_out
         loop_time = time.perf_counter() - t_loop
         return BatchResult(t=self.t, q=X[:, :N, :n], qdot=X[:, :N, n:], q_des=self.q_des, tau=U[:, :N],
-                           x_final=X[:, N].copy(), state_final=s_in.copy(),
+                           x_final=X[:, N].copy(), state_final=s_in[:, :ctrl.n_state].copy(),
                            Ts=self.Ts, loop_time=loop_time)
 
-    def _run_loop(self, B: int, xs: np.ndarray, held: list) -> BatchResult:
+    def _noise(self, B: int, keys, scale):
+        """Per run ``(noise key, scale)``, or None without measurement noise (then keys and scales are refused)."""
+        if self.nt == 1:
+            if keys is not None or scale is not None:
+                raise ConfigError("noise_keys/noise_scale: the scenario has no measurement noise ([sensing] noise)")
+            return None
+        keys = [self.effects.noise_seed] * B if keys is None else list(keys)
+        if len(keys) != B:
+            raise ConfigError(f"noise_keys: expected {B} keys (one per run), got {len(keys)}")
+        sc = np.ones(B) if scale is None else np.broadcast_to(np.asarray(scale, dtype=float), (B,))
+        if not (np.isfinite(sc).all() and (sc >= 0).all()):
+            raise ConfigError(f"noise_scale: expected finite numbers >= 0, got {scale!r}")
+        if self.backend == "vm" and B > 1 and (len(set(map(repr, keys))) > 1 or len(set(sc.tolist())) > 1):
+            raise ConfigError("noise_keys/noise_scale: the VM backend runs every run on the same noise; use "
+                              "backend 'c' for a noise per run")
+        return [(k, float(v)) for k, v in zip(keys, sc)]
+
+    def _run_loop(self, B: int, xs: np.ndarray, held: list, noise=None) -> BatchResult:
         """The ``"c"`` backend: one loop call per run over all its samples, the runs split into
         ``threads`` slices.  Each run's trajectory is written into its rows ``1 .. N`` of ``X``
         (a C-contiguous block), so ``q`` and ``qdot`` are views, as in the VM path."""
         ctrl, n, N = self.ctrl, self.ctrl.n, self.N
         X = np.empty((B, N + 1, 2 * n))
         X[:, 0] = xs
-        s0 = np.empty((1, ctrl.n_state))
-        s0[:] = np.asarray(ctrl.x0, dtype=float)
+        s0 = self._state0(np.broadcast_to(xs, (B, 2 * n)))
         U = np.empty((B, N, n))
-        s_out = np.empty((B, ctrl.n_state))
+        s_out = np.empty((B, self.n_loop_state))
         T = min(self.threads, B)
         cuts = [B * i // T for i in range(T + 1)]
 
         def part(i: int) -> None:
             work = self.function.work()
             for b in range(cuts[i], cuts[i + 1]):
-                self.function(self.t, X[b, :1], s0, [h[b:b + 1] for h in held], N - 1, X[b:b + 1, 1:],
+                t = self.t if noise is None else self._times(N, *noise[b])
+                self.function(t, X[b, :1], s0[b:b + 1], [h[b:b + 1] for h in held], N - 1, X[b:b + 1, 1:],
                               s_out[b:b + 1], [U[b:b + 1]], work)
         t_loop = time.perf_counter()
         if T == 1:
@@ -377,4 +452,5 @@ class BatchRollout:
                 list(pool.map(part, range(T)))
         loop_time = time.perf_counter() - t_loop
         return BatchResult(t=self.t, q=X[:, :N, :n], qdot=X[:, :N, n:], q_des=self.q_des, tau=U,
-                           x_final=X[:, N].copy(), state_final=s_out, Ts=self.Ts, loop_time=loop_time)
+                           x_final=X[:, N].copy(), state_final=s_out[:, :ctrl.n_state], Ts=self.Ts,
+                           loop_time=loop_time)

@@ -70,7 +70,7 @@ import numpy as np
 from codegen.compile import CACHE_ENV, CC_ENV, CFLAGS_ENV
 from codegen.rollout import CompiledLoop
 from symbolic.control.closed_loop import closed_loop_sample
-from symbolic.control.sensing import LoopEffects, noise_rows
+from symbolic.control.sensing import LoopEffects, noise_into
 from symbolic.control.controller import Controller
 from symbolic.errors import CompilerError, ConfigError, check_choice, check_duration, check_int, check_model
 from symbolic.model.robot import RobotModel
@@ -457,7 +457,7 @@ class RunSpec:
             t[:] = np.arange(a, a + K) * self.Ts
             return
         t[:, 0] = np.arange(a, a + K) * self.Ts
-        t[:, 1:] = noise_rows(self.effects.noise_seed, a, K, self.effects.n)
+        noise_into(t[:, 1:], self.effects.noise_seed, a)
 
 
 #: The plants of the scenarios simulated in this process (for their limits and effects), by scenario key.

@@ -45,7 +45,7 @@ import numpy as np
 
 from symbolic.errors import ConfigError
 
-__all__ = ["LoopEffects", "NOISE_BLOCK", "noise_block", "noise_rows", "quantise", "default_stop_gains",
+__all__ = ["LoopEffects", "NOISE_BLOCK", "noise_block", "noise_rows", "noise_into", "quantise", "default_stop_gains",
            "StoppedPlant"]
 
 #: Samples per independently seeded block of measurement noise: the numbers of samples
@@ -282,22 +282,40 @@ def quantise(v, resolution) -> np.ndarray:
     return v
 
 
-def noise_block(seed: int, block: int, n: int) -> np.ndarray:
-    """The standard normal numbers of samples ``[block NOISE_BLOCK, (block + 1) NOISE_BLOCK)``, shape (NOISE_BLOCK, n)."""
-    return np.random.default_rng([int(seed), int(block)]).standard_normal((NOISE_BLOCK, n))
+def _key(seed) -> list:
+    """A noise key: an int >= 0 or a tuple of them (a sweep's ``(noise_seed, seed, run)``)."""
+    parts = list(seed) if isinstance(seed, (tuple, list)) else [seed]
+    if not parts or any(isinstance(p, bool) or not isinstance(p, (int, np.integer)) or p < 0 for p in parts):
+        raise ConfigError(f"noise key: expected an integer >= 0 or a tuple of them, got {seed!r}")
+    return [int(p) for p in parts]
+
+
+def noise_block(seed, block: int, n: int) -> np.ndarray:
+    """The standard normal numbers of samples ``[block NOISE_BLOCK, (block + 1) NOISE_BLOCK)``, shape (NOISE_BLOCK, n),
+    from ``numpy.random.default_rng([*key, block])`` (``seed``: an int, or a tuple of ints)."""
+    return np.random.default_rng([*_key(seed), int(block)]).standard_normal((NOISE_BLOCK, n))
 
 
 def noise_rows(seed: int, a: int, m: int, n: int) -> np.ndarray:
     """The standard normal numbers of samples ``a .. a + m - 1``, shape (m, n) (:func:`noise_block`)."""
     out = np.empty((m, n))
+    noise_into(out, seed, a)
+    return out
+
+
+def noise_into(out: np.ndarray, seed: int, a: int) -> None:
+    """Write the standard normal numbers of samples ``a .. a + m - 1`` into ``out`` (m, n), which may be
+    a strided view (the noise rows of a loop's time input); the numbers of :func:`noise_block`."""
+    m, n = out.shape
+    buf = np.empty((NOISE_BLOCK, n))
     k = a
     while k < a + m:
         b = k // NOISE_BLOCK
         lo = k - b * NOISE_BLOCK
         take = min(NOISE_BLOCK - lo, a + m - k)
-        out[k - a:k - a + take] = noise_block(seed, b, n)[lo:lo + take]
+        np.random.default_rng([*_key(seed), int(b)]).standard_normal(out=buf)
+        out[k - a:k - a + take] = buf[lo:lo + take]
         k += take
-    return out
 
 
 def default_stop_gains(model, q0, h: float) -> tuple:
