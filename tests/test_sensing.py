@@ -264,3 +264,45 @@ def test_bad_effects_in_simulate_and_the_cli(capsys):
         rc = cli_main(["simulate", "--controller", "pid", "--duration", "0.1", *argv])
         err = capsys.readouterr().err
         assert rc == 2 and match in err and len(err.strip().splitlines()) == 1, (argv, err)
+
+
+def test_batch_with_effects_equals_simulate_and_noise_per_run():
+    from dataclasses import replace
+
+    from fnnsmc_cg.sim.batch import BatchRollout
+
+    sc = replace(get_scenario("nominal", duration=0.3),
+                 **effects_from_dict(dict(sensing=dict(SENSING, velocity="filter", velocity_time_constant=0.005),
+                                          actuation=ACTUATION, model_error=dict(inertial=0.1)), 2))
+    r = simulate("fnnsmc", sc, backend="c")
+    for backend in ("c", "vm"):
+        # the batch's plant is M0 + m (M1 - M0) (symbolic.model.plant_params): equal to rounding
+        # (measured 3e-16 rad, 3e-14 N m), not bit for bit
+        res = BatchRollout("fnnsmc", sc, backend=backend).run()
+        np.testing.assert_allclose(res.tau[0], r.tau, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(res.q[0], r.q, rtol=0, atol=1e-12)
+    br = BatchRollout("fnnsmc", sc, backend="c")
+    res = br.run(theta=np.tile(br.theta0, (3, 1)), noise_keys=[3, (3, 1), 3], noise_scale=[1.0, 1.0, 0.0])
+    np.testing.assert_allclose(res.tau[0], r.tau, rtol=0, atol=1e-9)
+    assert np.abs(res.tau[1] - r.tau).max() > 1e-3
+    zero = br.run(noise_scale=0.0)
+    assert np.array_equal(zero.tau[0], res.tau[2])
+    with pytest.raises(ConfigError, match="noise_keys: expected 3 keys"):
+        br.run(theta=np.tile(br.theta0, (3, 1)), noise_keys=[1])
+    with pytest.raises(ConfigError, match="the scenario has no measurement noise"):
+        BatchRollout("pid", get_scenario("nominal", duration=0.05), backend="vm").run(noise_scale=2.0)
+
+
+def test_sweep_with_noise_is_reproducible_and_refuses_a_scale_without_noise(tmp_path, capsys):
+    argv = ["sweep", "--controller", "pid", "--runs", "3", "--duration", "0.2", "--workers", "1", "--no-plot",
+            "--noise", "1e-3", "--encoder", "2048", "--noise-scale", "0.5:2"]
+    assert cli_main(argv + ["--out", str(tmp_path / "a")]) == 0
+    assert cli_main(argv + ["--out", str(tmp_path / "b")]) == 0
+    a, b = (tmp_path / d / "sweep.csv" for d in "ab")
+    assert a.read_bytes() == b.read_bytes()
+    rows = a.read_text().splitlines()
+    assert "noise_scale" in rows[0].split(",") and len({r.split(",")[11] for r in rows[1:]}) == 3
+    capsys.readouterr()
+    rc = cli_main(["sweep", "--controller", "pid", "--runs", "2", "--duration", "0.1", "--noise-scale", "0:2",
+                   "--out", str(tmp_path / "c")])
+    assert rc == 2 and "--noise-scale: the sweep has no measurement noise" in capsys.readouterr().err

@@ -151,17 +151,10 @@ def effect_overrides(args) -> dict:
 
 def apply_overrides(sc: Scenario, overrides: dict) -> Scenario:
     """``sc`` with the option overrides merged into its effect tables (an option wins over the file's key)."""
-    from dataclasses import replace
+    from fnnsmc_cg.sim.effects import with_effect_tables
 
-    from fnnsmc_cg.sim.effects import effects_from_dict, effects_to_dict
-
-    if not overrides:
-        return sc
-    tables = effects_to_dict(sc)
-    for table, keys in overrides.items():
-        tables.setdefault(table, {}).update(keys)
     try:
-        return replace(sc, **effects_from_dict(tables, sc.n))
+        return with_effect_tables(sc, overrides)
     except ConfigError as err:
         msg = str(err)
         for opt, table, key, *_ in _EFFECT_OPTIONS:       # name the option the user typed

@@ -7,6 +7,7 @@ import os
 from symbolic.errors import ConfigError
 
 from fnnsmc_cg.cli import robot_help
+from fnnsmc_cg.cli.simulate import add_effect_arguments, apply_overrides, effect_overrides
 from fnnsmc_cg.presets import CONTROLLERS
 from fnnsmc_cg.sim import sweep
 
@@ -33,6 +34,10 @@ def add_arguments(s) -> None:
     s.add_argument("--scheduler", default=None, metavar="ADDRESS", help="a running dask scheduler (with --executor dask)")
     s.add_argument("--out", default="sweep_out", metavar="DIR", help="output directory (default sweep_out)")
     s.add_argument("--no-plot", action="store_true", help="do not write sweep.png")
+    add_effect_arguments(s)
+    s.add_argument("--noise-scale", default="1", metavar="LO:HI",
+                   help="with --noise (or the scenario's [sensing] noise): range of a factor of the noise per run "
+                        "(default 1); every run has its own noise numbers")
 
 
 def run(args) -> int:
@@ -59,12 +64,25 @@ def run(args) -> int:
     """
     if args.runs is None or args.runs < 1:
         raise ConfigError(f"--runs: expected an integer >= 1, got {args.runs}")
+    overrides = effect_overrides(args)
+    noise_scale = sweep.parse_range("--noise-scale", getattr(args, "noise_scale", "1"), 0.0)
+    if overrides or noise_scale != (1.0, 1.0):      # checked (and the options named) before any work
+        from fnnsmc_cg.scenarios import get_scenario
+
+        sc = apply_overrides(get_scenario(args.scenario or ("nominal" if args.robot is None else "sine"),
+                                          robot=args.robot), overrides)
+        if noise_scale != (1.0, 1.0) and not (sc.sensing is not None and sc.sensing.noise and any(sc.sensing.noise)):
+            raise ConfigError("--noise-scale: the sweep has no measurement noise to scale; give --noise (or a "
+                              "scenario with [sensing] noise)")
+    effects = tuple((t, k, tuple(v) if isinstance(v, list) else v) for t, keys in overrides.items()
+                    for k, v in keys.items())
     spec = sweep.SweepSpec(controllers=tuple(args.controller), robot=args.robot, scenario=args.scenario,
                            runs=args.runs,
                            payload=None if args.payload is None else sweep.parse_range("--payload", args.payload, 0.0),
                            friction_scale=sweep.parse_range("--friction-scale", args.friction_scale, 0.0),
                            disturbance_scale=sweep.parse_range("--disturbance-scale", args.disturbance_scale),
-                           q0_spread=args.q0_spread, seed=args.seed, duration=args.duration)
+                           q0_spread=args.q0_spread, seed=args.seed, duration=args.duration, effects=effects,
+                           noise_scale=noise_scale)
     if args.q0_spread < 0 or not math.isfinite(args.q0_spread):
         raise ConfigError(f"--q0-spread: expected a finite number >= 0 [rad], got {args.q0_spread}")
     res = sweep.run_sweep(spec, executor=args.executor, workers=args.workers, scheduler=args.scheduler, out=args.out,

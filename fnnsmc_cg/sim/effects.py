@@ -51,7 +51,7 @@ from symbolic.control.estimator import VELOCITY_KINDS, with_velocity_estimator
 from symbolic.control.sensing import MAX_DELAY, LoopEffects, default_stop_gains
 from symbolic.errors import ConfigError
 
-__all__ = ["scenario_controller", "Sensing", "Actuation", "ModelErrorSpec", "JointLimits", "EFFECT_TABLES", "effects_from_dict",
+__all__ = ["scenario_controller", "with_effect_tables", "Sensing", "Actuation", "ModelErrorSpec", "JointLimits", "EFFECT_TABLES", "effects_from_dict",
            "effects_to_dict", "loop_effects", "joint_limits"]
 
 EFFECT_TABLES = ("sensing", "actuation", "model_error", "limits")
@@ -300,3 +300,18 @@ def scenario_controller(ctrl, sc):
     if se is None or se.velocity == "exact":
         return ctrl
     return with_velocity_estimator(ctrl, se.velocity, se.estimator_constant)
+
+
+def with_effect_tables(sc, overrides: Mapping):
+    """``sc`` with ``overrides`` (``{"sensing": {key: value}, ...}``) merged into its effect tables
+    (a given key wins over the scenario's); ConfigError names the bad key."""
+    from dataclasses import replace
+
+    if not overrides:
+        return sc
+    tables = effects_to_dict(sc)
+    for table, keys in overrides.items():
+        if table not in EFFECT_TABLES:
+            raise ConfigError(f"{table}: expected one of the tables {', '.join(EFFECT_TABLES)}")
+        tables.setdefault(table, {}).update(keys)
+    return replace(sc, **effects_from_dict(tables, sc.n))

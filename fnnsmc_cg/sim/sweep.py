@@ -45,6 +45,7 @@ from symbolic.errors import ConfigError, check_int
 from symbolic.jsonable import write_json
 
 from fnnsmc_cg.sim.batch import BatchRollout
+from fnnsmc_cg.sim.effects import with_effect_tables
 from fnnsmc_cg.sim.metrics import METRIC_NAMES, metrics_from_signals
 from fnnsmc_cg.presets import controller_for
 from fnnsmc_cg.scenarios import get_scenario
@@ -126,6 +127,14 @@ class SweepSpec:
         Seed; run ``i`` uses ``numpy.random.default_rng([seed, i])``.
     duration : float or None
         [s] per run (None: the scenario's).
+    effects : tuple of (str, str, value)
+        ``(table, key, value)`` overrides of the scenario's ``[sensing]``, ``[actuation]``,
+        ``[model_error]``, ``[limits]`` (:func:`fnnsmc_cg.sim.effects.with_effect_tables`), the
+        same for every run (each setting compiles its own loop); list values as tuples.
+    noise_scale : (float, float)
+        With measurement noise: range of a factor of the noise standard deviation per run (default
+        1:1), drawn from ``numpy.random.default_rng([seed, run, 1])``; every run has its own noise
+        numbers (key ``(noise_seed, seed, run)``), so a sweep is also a Monte Carlo over them.
     """
 
     controllers: tuple
@@ -138,6 +147,8 @@ class SweepSpec:
     q0_spread: float = 0.0
     seed: int = 0
     duration: float | None = None
+    effects: tuple = ()
+    noise_scale: tuple = (1.0, 1.0)
 
     def __post_init__(self):
         if isinstance(self.controllers, str):
@@ -156,6 +167,16 @@ class SweepSpec:
             raise ConfigError(f"q0_spread: expected a finite number >= 0 [rad], got {q0s!r}")
         if self.duration is not None and (not math.isfinite(self.duration) or self.duration <= 0):
             raise ConfigError(f"duration: expected a number > 0 [s], got {self.duration!r}")
+        object.__setattr__(self, "noise_scale", parse_range("noise_scale", self.noise_scale, 0.0))
+        eff = tuple((str(t), str(k), tuple(v) if isinstance(v, list) else v) for t, k, v in self.effects)
+        object.__setattr__(self, "effects", eff)
+
+    def effect_overrides(self) -> dict:
+        """:attr:`effects` as ``{table: {key: value}}``."""
+        out: dict = {}
+        for table, key, value in self.effects:
+            out.setdefault(table, {})[key] = list(value) if isinstance(value, tuple) else value
+        return out
 
     @property
     def scenario_name(self) -> str:
@@ -212,9 +233,9 @@ def rollout_for(controller: str, spec: SweepSpec) -> BatchRollout:
     from fnnsmc_cg.presets import CONTROLLERS
 
     # keyed by the registry entry too: a name registered again with another builder is built again
-    key = (controller, CONTROLLERS.get(controller), spec.robot, spec.scenario_name, spec.duration)
+    key = (controller, CONTROLLERS.get(controller), spec.robot, spec.scenario_name, spec.duration, spec.effects)
     if key not in _ROLLOUTS:
-        sc = get_scenario(spec.scenario_name, robot=spec.robot)
+        sc = with_effect_tables(get_scenario(spec.scenario_name, robot=spec.robot), spec.effect_overrides())
         ctrl = controller_for(controller, spec.robot if spec.robot is not None else sc.robot)
         _ROLLOUTS[key] = BatchRollout(ctrl, sc, duration=spec.duration)
     return _ROLLOUTS[key]
@@ -249,7 +270,14 @@ def run_block(controller: str, spec: SweepSpec, runs) -> list:
     draws = [draw_run(spec, r, ro.theta0, ro.scenario.q0) for r in runs]
     theta = np.array([d[0] for d in draws])
     x0 = np.array([np.r_[d[1], ro.scenario.qdot0] for d in draws])
-    res = ro.run(theta=theta, x0=x0)
+    if ro.nt > 1:        # measurement noise: its own numbers and a drawn scale per run
+        lo, hi = spec.noise_scale
+        scale = [lo + (hi - lo) * float(np.random.default_rng([spec.seed, r, 1]).random()) for r in runs]
+        res = ro.run(theta=theta, x0=x0, noise_keys=[(ro.effects.noise_seed, spec.seed, r) for r in runs],
+                     noise_scale=scale)
+    else:
+        scale = None
+        res = ro.run(theta=theta, x0=x0)
     rows, ok, tails = [], [], []
     with np.errstate(all="ignore"):       # a diverged run's inf/nan is reported, not an error
         for b in range(len(runs)):
@@ -257,7 +285,7 @@ def run_block(controller: str, spec: SweepSpec, runs) -> list:
             finite = bool(np.all(np.isfinite(e)) and np.all(np.isfinite(res.tau[b])))
             max_err = float(np.max(np.abs(e))) if finite else math.inf
             diverged = not finite or max_err > DIVERGED_ERROR or float(np.max(np.abs(res.tau[b]))) > DIVERGED_TORQUE
-            rows.append([*theta[b], *draws[b][1], float(diverged), max_err])
+            rows.append([*theta[b], *draws[b][1], *([] if scale is None else [scale[b]]), float(diverged), max_err])
             tails.append([math.inf] * (len(METRIC_NAMES) * n))
             if not diverged:
                 ok.append(b)
@@ -428,7 +456,8 @@ def run_sweep(spec: SweepSpec, *, executor: str = "local", workers: int = 1, sch
         first = next(iter(rollouts.values()))
         n = first.ctrl.n
         head = ["controller", "seed", "run", "payload", "friction_scale", "disturbance_scale",
-                *[f"q0[{j}]" for j in range(n)], "diverged", "max_abs_error", *_columns(n)]
+                *[f"q0[{j}]" for j in range(n)], *(["noise_scale"] if first.nt > 1 else []), "diverged",
+                "max_abs_error", *_columns(n)]
         # the columns kept in memory (a few floats per run) for the quantile table and the plot
         keep = {k: head.index(k) - 3 for k in ["payload", "diverged", "max_abs_error",
                                                 *(f"{m}[{j}]" for m in TABLE_METRICS for j in range(n))]}
