@@ -640,6 +640,9 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
                           "replace; give the scenario without them, or no plant")
     if plant is not None:
         check_model("plant", plant, ctrl.n)
+        if sc.model_error is not None:
+            raise ConfigError("model_error: applies to the scenario's own plant; with plant= give the mismatched "
+                              "model itself (symbolic.model.mismatch.with_model_error)")
     arm = plant if plant is not None else _plant_of(sc)
     fx = loop_effects(sc, arm, Ts, n_sub, N)
     info = {} if fx is None else fx.describe()
