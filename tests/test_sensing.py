@@ -306,3 +306,20 @@ def test_sweep_with_noise_is_reproducible_and_refuses_a_scale_without_noise(tmp_
     rc = cli_main(["sweep", "--controller", "pid", "--runs", "2", "--duration", "0.1", "--noise-scale", "0:2",
                    "--out", str(tmp_path / "c")])
     assert rc == 2 and "--noise-scale: the sweep has no measurement noise" in capsys.readouterr().err
+
+
+def test_model_error_keeps_the_bodies_physical():
+    import warnings
+
+    from symbolic.model.robot import RobotModelWarning
+    from fnnsmc_cg.robot_formats import resolve_robot
+
+    arm = resolve_robot("ur5")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RobotModelWarning)      # e.g. the triangle inequality of the moments
+        for seed in range(4):
+            bad = with_model_error(arm, 0.5, 0.5, seed)
+    for b0, b1 in zip(arm.chain.bodies, bad.chain.bodies):
+        w = np.linalg.eigvalsh(b1.inertia)
+        assert w.min() >= -1e-12 and w[0] + w[1] >= w[2] - 1e-12
+        assert abs(b1.mass / b0.mass - 1) <= 0.5

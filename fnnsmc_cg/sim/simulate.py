@@ -949,6 +949,8 @@ def clear_memo() -> None:
     with _MEMO_LOCK:
         _MEMO.clear()
         _PRESETS.clear()
+        _PLANTS.clear()
+        _WRAPPED.clear()
 
 
 def _scenario_key(sc: Scenario):

@@ -5,11 +5,15 @@
 coordinates, the three principal scalings of the inertia tensor, then per joint the armature; then per
 joint the Coulomb level and the viscous coefficient), and derives the model again from the changed chain::
 
-    m' = m (1 + e_m),  c' = c * (1 + e_c) (per coordinate),  I' = S I S,  S = diag(sqrt(1 + e_I))
+    m' = m (1 + e_m),  c' = c * (1 + e_c) (per coordinate)
+    Sigma = tr(I)/2 E - I  (the body's second moments of mass),  Sigma' = S Sigma S,  S = diag(sqrt(1 + e_I))
+    I' = tr(Sigma') E - Sigma'
     armature' = armature (1 + e_a),  Fc' = Fc (1 + e_Fc),  Fv' = Fv (1 + e_Fv)
 
-``I' = S I S`` keeps the tensor symmetric positive semidefinite and scales its diagonal entries by
-``1 + e_I`` per axis.  The controller's model is not touched: the mismatch is between the two.
+Scaling the second moments (not the inertia tensor itself) keeps the body physically consistent
+(``Sigma' >= 0``, so the principal moments keep the triangle inequality ``I1 + I2 >= I3``); each
+axis's second moment changes by the factor ``1 + e_I``.  The controller's model is not touched:
+the mismatch is between the two.
 """
 from __future__ import annotations
 
@@ -72,8 +76,11 @@ def with_model_error(model: RobotModel, inertial: float = 0.0, friction: float =
         e = inertial * (2.0 * rng.random(7) - 1.0)
         s = np.sqrt(1.0 + e[4:7])
         inertia = np.asarray(b.inertia, float)
+        sigma = 0.5 * np.trace(inertia) * np.eye(3) - inertia        # the second moments of the mass
+        sigma = (s[:, None] * sigma) * s[None, :]
+        inertia = np.trace(sigma) * np.eye(3) - sigma
         bodies.append(Body(b.name, b.mass * (1.0 + e[0]), tuple(np.asarray(b.com, float) * (1.0 + e[1:4])),
-                           (s[:, None] * inertia) * s[None, :]))
+                           0.5 * (inertia + inertia.T)))
         draws.append(e.tolist())
     joints = []
     for j in chain.joints:
