@@ -253,8 +253,8 @@ def test_scenario_tables_round_trip_and_refuse_bad_keys(tmp_path):
 def test_bad_effects_in_simulate_and_the_cli(capsys):
     with pytest.raises(ConfigError, match=r"sensing\.delay: expected a delay shorter than the run \(50 samples\)"):
         simulate("pid", "nominal", backend="vm", duration=0.05, sensing=dict(delay=50))
-    with pytest.raises(ConfigError, match=r"backend: 'numpy' does not model resolution"):
-        simulate("pid", "nominal", backend="numpy", duration=0.05, sensing=dict(encoder=1000))
+    with pytest.raises(ConfigError, match=r"backend: 'numpy' does not model model_error"):
+        simulate("pid", "nominal", backend="numpy", duration=0.05, model_error=dict(inertial=0.1))
     for argv, match in ((["--encoder", "-1"], "--encoder: expected a number >= 0"),
                         (["--noise", "nan"], "--noise: expected a finite number"),
                         (["--velocity", "kalman"], "--velocity: expected one of"),
@@ -323,3 +323,21 @@ def test_model_error_keeps_the_bodies_physical():
         w = np.linalg.eigvalsh(b1.inertia)
         assert w.min() >= -1e-12 and w[0] + w[1] >= w[2] - 1e-12
         assert abs(b1.mass / b0.mass - 1) <= 0.5
+
+
+@pytest.mark.parametrize("ctrl", ["pid", "fnnsmc"])
+@pytest.mark.parametrize("kw", [
+    dict(sensing=dict(SENSING, velocity="filter", velocity_time_constant=0.004), actuation=ACTUATION),
+    dict(sensing=dict(encoder=4096, velocity="observer", velocity_bandwidth=150.0)),
+    dict(sensing=dict(velocity="difference"), limits=dict(q_max=[0.3, 1.0], q_min=[-0.3, -1.0], hard_stop=True)),
+], ids=["all", "observer", "stop"])
+def test_numpy_backend_models_the_effects_independently(ctrl, kw):
+    """The NumPy twin (the effects written out around the NumPy controllers and arm) against the VM:
+    tolerance 1e-9 (measured at most 3e-11 N m and 2e-12 rad over 0.6 s; independent code, the same
+    formulas); a chunk of 250 samples crosses the noise blocks and the delay buffers."""
+    rv = simulate(ctrl, "nominal", backend="vm", duration=0.6, **kw)
+    rn = simulate(ctrl, "nominal", backend="numpy", duration=0.6, chunk=250, **kw)
+    assert rn.backend == "numpy" and rn.effects == rv.effects
+    np.testing.assert_allclose(rn.q, rv.q, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rn.tau, rv.tau, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rn.state_final, rv.state_final, rtol=0, atol=1e-9)

@@ -70,7 +70,7 @@ import numpy as np
 from codegen.compile import CACHE_ENV, CC_ENV, CFLAGS_ENV
 from codegen.rollout import CompiledLoop
 from symbolic.control.closed_loop import closed_loop_sample
-from symbolic.control.sensing import LoopEffects, noise_into
+from symbolic.control.sensing import LoopEffects, noise_into, noise_rows
 from symbolic.control.controller import Controller
 from symbolic.errors import CompilerError, ConfigError, check_choice, check_duration, check_int, check_model
 from symbolic.model.robot import RobotModel
@@ -432,6 +432,7 @@ class RunSpec:
     effects: LoopEffects | None = None
     limits: tuple | None = None
     info: dict = field(default_factory=dict)
+    base_ctrl: Controller | None = None
 
     @property
     def nt(self) -> int:
@@ -620,6 +621,7 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
     if windows and log:
         raise ConfigError("windows: only for the metrics-only mode (log=False); with log=True pass the window "
                           "to compute_metrics")
+    base_ctrl = ctrl
     ctrl, est = _estimator_for(ctrl, sc)
     Ts = ctrl.Ts
     p = None
@@ -651,12 +653,13 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
     if sc.model_error is not None:
         info["model_error"] = {"inertial": sc.model_error.inertial, "friction": sc.model_error.friction,
                                "seed": sc.model_error.seed}
-    if backend == "numpy" and info:
-        raise ConfigError(f"backend: 'numpy' does not model {', '.join(info)}; use backend 'c' or 'vm'")
+    if backend == "numpy" and "model_error" in info:
+        raise ConfigError("backend: 'numpy' does not model model_error (its arm is the paper's Table I); use backend "
+                          "'c' or 'vm'")
     run = RunSpec(ctrl=ctrl, sc=sc, Ts=Ts, N=N, n_sub=n_sub, chunk=chunk, progress=progress, t_start=t_start,
                log=log, windows=_windows(windows), error_bound=_bound("error_bound", error_bound, DIVERGED_ERROR),
                torque_bound=_bound("torque_bound", torque_bound, DIVERGED_TORQUE), params=p, effects=fx,
-               limits=joint_limits(sc, arm), info=info)
+               limits=joint_limits(sc, arm), info=info, base_ctrl=base_ctrl)
     for w in run.windows:          # a window without samples is an error before the run, not after
         MetricsStream(ctrl.n, N, Ts, window=w)
     return _BACKEND_RUNS[backend](run, plant)
@@ -689,12 +692,17 @@ class _NumpyRunner:
     def __init__(self, run: RunSpec):
         self.run = run
         self.K = run.chunk
-        self.ctrl = numpy_controller(run.ctrl)
-        self.arm = _GuardedArm(numpy_ref.PaperArmNumpy.from_scenario(run.sc))
+        base = run.ctrl if run.base_ctrl is None else run.base_ctrl
+        self.ctrl = numpy_controller(base)
+        arm = numpy_ref.PaperArmNumpy.from_scenario(run.sc)
+        if run.effects is not None and run.effects.hard_stop:
+            arm = _StoppedArmNumpy(arm, run.effects)
+        self.arm = _GuardedArm(arm)
+        self.fx = _EffectsNumpy(run, base) if (run.effects is not None or base is not run.ctrl) else None
         n = run.ctrl.n
         self.q = np.empty((self.K, n))
         self.qdot = np.empty((self.K, n))
-        self.states = np.empty((self.K, run.ctrl.n_state))
+        self.states = np.empty((self.K, run.n_loop_state))
 
     def call(self, a: int, x: np.ndarray, state: np.ndarray, k_state: int, outs) -> np.ndarray:
         run, n = self.run, self.run.ctrl.n
@@ -704,8 +712,11 @@ class _NumpyRunner:
         q_des, qdot_des, qddot_des = run.sc.reference_numpy(t)
         ref[:m, :n], ref[:m, n:] = q_des, qdot_des
         E, T = run.error_bound, run.torque_bound
-        extra = () if run.params is None else (run.params,)
+        fx = self.fx
+        extra = () if run.params is None else (run.params if fx is None else fx.inner_params(run.params),)
         done, recorded = [0], [0]
+        if fx is not None:
+            fx.start_chunk(a, m)
 
         def step(tk, q, qd, qd_des, qdd_des, qddd_des, st):
             j = done[0]
@@ -713,14 +724,18 @@ class _NumpyRunner:
             recorded[0] = j + 1
             if not (np.isfinite(q).all() and np.isfinite(qd).all()):
                 raise _Stop("state")
-            u, st_next, lg = self.ctrl.step(tk, q, qd, qd_des, qdd_des, qddd_des, st, *extra)
+            if fx is None:
+                u, st_next, lg = self.ctrl.step(tk, q, qd, qd_des, qdd_des, qddd_des, st, *extra)
+                applied = u
+            else:
+                u, applied, st_next, lg = fx.step(self.ctrl, j, tk, q, qd, qd_des, qdd_des, qddd_des, st, extra)
             tau[j], log[j], self.states[j] = u, lg, st_next
             done[0] = j + 1
             au, ae = np.abs(tau[j]), np.abs(qd_des - q)
             if not (np.isfinite(log[j]).all() and np.isfinite(self.states[j]).all() and (au <= T).all()
                     and (ae <= E).all() and np.isfinite(au).all()):
                 raise _Stop("step")
-            return u, st_next, lg
+            return applied, st_next, lg
 
         with np.errstate(all="ignore"):
             try:
@@ -740,6 +755,99 @@ class _NumpyRunner:
 
     def state_after(self, a: int, x, state, j: int) -> np.ndarray:
         return self.states[j].copy()
+
+
+class _StoppedArmNumpy:
+    """The NumPy plant with the hard stops of :class:`symbolic.control.sensing.StoppedPlant` (same formula)."""
+
+    def __init__(self, arm, fx: LoopEffects):
+        self.arm, self.fx, self.n = arm, fx, arm.n
+
+    def forward(self, q, qdot, tau, De):
+        fx, stop = self.fx, np.zeros(self.n)
+        for i in range(self.n):
+            K, D = fx.stop_stiffness[i], fx.stop_damping[i]
+            if math.isfinite(fx.q_max[i]) and q[i] - fx.q_max[i] > 0:
+                stop[i] += min(0.0, -(K * (q[i] - fx.q_max[i]) + D * qdot[i]))
+            if math.isfinite(fx.q_min[i]) and fx.q_min[i] - q[i] > 0:
+                stop[i] += max(0.0, K * (fx.q_min[i] - q[i]) - D * qdot[i])
+        return self.arm.forward(q, qdot, tau + stop, De)
+
+
+class _EffectsNumpy:
+    """The sensing and actuation effects (:mod:`symbolic.control.sensing`) and the velocity estimator
+    (:mod:`symbolic.control.estimator`) written out in NumPy around the NumPy twin of the controller:
+    the loop state is ``[controller state; estimator memory; delay buffers, actuator lag]``."""
+
+    def __init__(self, run: RunSpec, base: Controller):
+        from fnnsmc_cg.sim.effects import loop_effects  # noqa: F401 (the effects come built on the run)
+
+        self.run, self.n = run, run.ctrl.n
+        self.fx = run.effects if run.effects is not None else LoopEffects(n=run.ctrl.n)
+        self.ns = base.n_state
+        self.est = run.info.get("velocity")
+        self.n_est = 0 if self.est is None else 2 * self.n + 1
+        self.w = None
+
+    def inner_params(self, params):
+        return params if self.est is None or self.est["kind"] == "difference" else params[:-1]
+
+    def start_chunk(self, a: int, m: int) -> None:
+        fx = self.fx
+        self.w = noise_rows(fx.noise_seed, a, m, fx.n) if fx.n_noise else None
+
+    def step(self, ctrl, j, tk, q, qd, qd_des, qdd_des, qddd_des, st, extra):
+        from symbolic.control.estimator import estimator_numpy
+        from symbolic.control.sensing import quantise
+
+        fx, n, ns, ne = self.fx, self.n, self.ns, self.n_est
+        st = np.asarray(st, dtype=float)
+        inner, mem, aux = st[:ns], st[ns:ns + ne], st[ns + ne:]
+        y = np.array(q, dtype=float)
+        if self.w is not None:
+            y = y + np.asarray(fx.noise_std) * self.w[j]
+        y = quantise(y, fx.resolution)
+        D = sum(fx.delay)
+        q_seen, v_seen, nq, nv = np.empty(n), np.empty(n), [], []
+        off = 0
+        for i, d in enumerate(fx.delay):
+            if d == 0:
+                q_seen[i], v_seen[i] = y[i], qd[i]
+                continue
+            bq, bv = aux[off:off + d], aux[D + off:D + off + d]
+            q_seen[i], v_seen[i] = bq[0], bv[0]
+            nq += [*bq[1:], y[i]]
+            nv += [*bv[1:], qd[i]]
+            off += d
+        Ts = self.run.Ts
+        if self.est is not None:
+            c = self.est.get("T_v", self.est.get("omega_v"))
+            if extra and self.est["kind"] != "difference":
+                c = float(self.run.params[-1])
+            v_seen, mem = estimator_numpy(self.est["kind"], c, Ts, q_seen, mem)
+        u, inner_next, lg = ctrl.step(tk, q_seen, v_seen, qd_des, qdd_des, qddd_des, inner, *extra)
+        u = np.asarray(u, dtype=float)
+        act, nd, nl = aux[2 * D:], [], []
+        n_del, off, li = sum(fx.actuator_delay), 0, 0
+        applied = np.empty(n)
+        for i in range(n):
+            ui = u[i]
+            if fx.torque_step[i] > 0:
+                ui = fx.torque_step[i] * math.floor(ui / fx.torque_step[i] + 0.5)
+            d = fx.actuator_delay[i]
+            if d > 0:
+                b = act[off:off + d]
+                nd += [*b[1:], ui]
+                ui = b[0]
+                off += d
+            if fx.actuator_lag[i] > 0:
+                aa = math.exp(-Ts / fx.actuator_lag[i])
+                ui = aa * act[n_del + li] + (1 - aa) * ui
+                nl.append(ui)
+                li += 1
+            applied[i] = ui
+        st_next = np.concatenate([np.asarray(inner_next, dtype=float).ravel(), mem, nq, nv, nd, nl])
+        return u, applied, st_next, lg
 
 
 class FunctionRunner:
