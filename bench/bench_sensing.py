@@ -2,7 +2,10 @@
 
 Rounds interleave the variants (ideal, every effect off but the tables given, encoder + noise +
 delay + filter, everything), so that the load of the shared machine falls on all of them alike;
-each variant is compiled (or found in the cache) before the first timed round.  Times are the
+each variant is compiled (or found in the cache) before the first timed round.  The noise numbers
+of a seed are drawn once per process (:func:`symbolic.control.sensing.noise_into` keeps them):
+``--cold-noise`` forgets them before every call, the cost of a first run (about 0.3 ms per 10 s of
+2-joint noise here).  Times are the
 sample loop of a warm :func:`fnnsmc_cg.sim.simulate.simulate` call (``loop_time``: the compiled
 loop and the per-chunk Python, the noise numbers included) and the whole call.
 
@@ -19,6 +22,7 @@ from fnnsmc_cg import timing as benchmark
 from fnnsmc_cg.presets import controller_for
 from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.sim.simulate import simulate
+from symbolic.control.sensing import clear_noise_cache
 
 #: The variants: name -> simulate() keyword arguments.
 VARIANTS = {
@@ -37,9 +41,12 @@ def main(argv=None) -> int:
     p.add_argument("--robot", default=None, help="an arm (default: the paper arm, scenario nominal)")
     p.add_argument("--rounds", type=int, default=9)
     p.add_argument("--duration", type=float, default=10.0)
+    p.add_argument("--cold-noise", action="store_true",
+                   help="forget the noise numbers before every call (a first run; default: a repeated run)")
     a = p.parse_args(argv)
     m = benchmark.machine()
-    print(f"{m['cpu']}, {m['cores']} cores, load {m['loadavg']}; median loop [whole call] in ms over {a.rounds} rounds")
+    print(f"{m['cpu']}, {m['cores']} cores, load {m['loadavg']}; loop median / min [whole call, median] in ms over "
+          f"{a.rounds} rounds; ratios median / min")
     print("| arm | controller | " + " | ".join(VARIANTS) + " | off/ideal | enc+noise+delay+filter/ideal | all/ideal |")
     print("|---" * (len(VARIANTS) + 5) + "|")
     sc = get_scenario("nominal" if a.robot is None else "sine", robot=a.robot)
@@ -51,13 +58,19 @@ def main(argv=None) -> int:
             simulate(ctrl, sc, duration=a.duration, **kw)
         for _ in range(a.rounds):
             for k, kw in VARIANTS.items():
+                if a.cold_noise:
+                    clear_noise_cache()
                 r = simulate(ctrl, sc, duration=a.duration, **kw)
                 loop[k].append(r.loop_time * 1e3)
                 call[k].append(r.elapsed * 1e3)
         med = {k: statistics.median(v) for k, v in loop.items()}
-        cells = [f"{med[k]:.2f} [{statistics.median(call[k]):.2f}]" for k in VARIANTS]
-        print(f"| {sc.robot_name} | {name} | " + " | ".join(cells) + f" | {med['tables_off'] / med['ideal']:.3f} | "
-              f"{med['enc_noise_delay_filter'] / med['ideal']:.3f} | {med['all'] / med['ideal']:.3f} |", flush=True)
+        low = {k: min(v) for k, v in loop.items()}
+        cells = [f"{med[k]:.2f} / {low[k]:.2f} [{statistics.median(call[k]):.2f}]" for k in VARIANTS]
+
+        def ratio(k):
+            return f"{med[k] / med['ideal']:.3f} / {low[k] / low['ideal']:.3f}"
+        print(f"| {sc.robot_name} | {name} | " + " | ".join(cells) + f" | {ratio('tables_off')} | "
+              f"{ratio('enc_noise_delay_filter')} | {ratio('all')} |", flush=True)
     return 0
 
 

@@ -42,6 +42,22 @@ settled); ``fnnsmc-cg simulate`` (:mod:`fnnsmc_cg.cli.simulate`, the command's o
 prints it, writes ``"diverged"`` in the JSON and the CSV up to there, and exits with
 :data:`EXIT_DIVERGED` (3).
 
+Sensing, actuation, model error, joint limits
+--------------------------------------------
+The scenario's ``[sensing]``, ``[actuation]``, ``[model_error]`` and ``[limits]`` tables (or the
+``sensing=``, ``actuation=``, ``model_error=``, ``limits=`` arguments; :mod:`fnnsmc_cg.sim.effects`)
+put encoders, seeded position noise, measurement delay, a velocity estimator, actuator
+quantisation, delay and lag, hard stops and a mismatched plant into the loop.  The effects are part
+of the closed-loop sample (:mod:`symbolic.control.sensing`: the compiled loop and the VM evaluate
+the same graph, bit for bit); their memory (delay buffers, the actuator lag) follows the
+controller state in the loop state, and the noise numbers, drawn before the loop from the seed in
+blocks of :data:`symbolic.control.sensing.NOISE_BLOCK` samples, are rows of the sample's time input,
+so every backend and every chunk length sees the same numbers.  The velocity estimator is part of
+the controller (its state in the controller state), so a bundle of that controller runs it too.
+With every effect off the sample is the one without effects.  Every run reports the joints that
+left their position or speed limits (the robot description's, or ``[limits]``):
+``SimulationResult.limit_violations``; ``fnnsmc-cg simulate`` then exits with :data:`EXIT_LIMITS` (4).
+
 Memory
 ------
 A logged run keeps ``x`` (2n), ``tau`` (n), the log (n_log), the reference (2n) and ``t`` per
@@ -589,7 +605,7 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
         ``JointLimits``, or a mapping of the table's keys).  They run inside the compiled loop and
         the VM (:mod:`symbolic.control.sensing`); the velocity estimator runs inside the controller
         step (:func:`symbolic.control.estimator.with_velocity_estimator`); the ``"numpy"`` backend
-        refuses them.
+        writes them out in NumPy around its twins and refuses only ``model_error``.
 
     Returns
     -------

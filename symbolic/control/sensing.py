@@ -38,6 +38,8 @@ effects (the same expression graph).
 from __future__ import annotations
 
 import math
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -45,7 +47,7 @@ import numpy as np
 
 from symbolic.errors import ConfigError
 
-__all__ = ["LoopEffects", "NOISE_BLOCK", "noise_block", "noise_rows", "noise_into", "quantise", "default_stop_gains",
+__all__ = ["LoopEffects", "NOISE_BLOCK", "noise_block", "noise_rows", "noise_into", "clear_noise_cache", "NOISE_CACHE_BYTES", "quantise", "default_stop_gains",
            "StoppedPlant"]
 
 #: Samples per independently seeded block of measurement noise: the numbers of samples
@@ -307,15 +309,44 @@ def noise_into(out: np.ndarray, seed: int, a: int) -> None:
     """Write the standard normal numbers of samples ``a .. a + m - 1`` into ``out`` (m, n), which may be
     a strided view (the noise rows of a loop's time input); the numbers of :func:`noise_block`."""
     m, n = out.shape
-    buf = np.empty((NOISE_BLOCK, n))
+    key = tuple(_key(seed))
     k = a
     while k < a + m:
         b = k // NOISE_BLOCK
         lo = k - b * NOISE_BLOCK
         take = min(NOISE_BLOCK - lo, a + m - k)
-        np.random.default_rng([*_key(seed), int(b)]).standard_normal(out=buf)
-        out[k - a:k - a + take] = buf[lo:lo + take]
+        out[k - a:k - a + take] = _cached_block(key, b, n)[lo:lo + take]
         k += take
+
+
+#: The noise blocks drawn in this process, newest last (at most NOISE_CACHE_BYTES): a repeated run
+#: (a tuning loop, a benchmark, the runs of a sweep on one key) draws nothing again.
+_NOISE_CACHE: "OrderedDict[tuple, np.ndarray]" = OrderedDict()
+#: Bytes of noise numbers kept by :func:`noise_into` (8 MB: 512 s of a 2-joint run, 170 s of 6 joints).
+NOISE_CACHE_BYTES = 8 << 20
+_NOISE_LOCK = threading.Lock()
+
+
+def _cached_block(key: tuple, b: int, n: int) -> np.ndarray:
+    ck = (key, int(b), int(n))
+    with _NOISE_LOCK:
+        hit = _NOISE_CACHE.get(ck)
+        if hit is not None:
+            _NOISE_CACHE.move_to_end(ck)
+            return hit
+    block = np.random.default_rng([*key, int(b)]).standard_normal((NOISE_BLOCK, n))
+    block.flags.writeable = False
+    with _NOISE_LOCK:
+        _NOISE_CACHE[ck] = block
+        while len(_NOISE_CACHE) * NOISE_BLOCK * n * 8 > NOISE_CACHE_BYTES and len(_NOISE_CACHE) > 1:
+            _NOISE_CACHE.popitem(last=False)
+    return block
+
+
+def clear_noise_cache() -> None:
+    """Forget the noise blocks drawn in this process (the next run draws them again)."""
+    with _NOISE_LOCK:
+        _NOISE_CACHE.clear()
 
 
 def default_stop_gains(model, q0, h: float) -> tuple:
