@@ -523,7 +523,9 @@ class Scenario:
             Keys ``name``, ``description``, ``duration``, ``q0``, ``qdot0``, ``payload``,
             ``robot`` (when set), ``tool_payload`` (table, when its mass is > 0), ``friction``
             (table, unless the robot's own), ``reference`` (list of tables) and ``disturbance``
-            (list of tables), holding only str, float, list and dict values.
+            (list of tables), then the ``sensing``, ``actuation``, ``model_error``, ``limits`` tables
+            that are set (:func:`fnnsmc_cg.sim.effects.effects_to_dict`), holding only str, float,
+            int, bool, list and dict values.
         """
         out: dict[str, Any] = {"name": self.name, "description": self.description, "duration": self.duration,
                                "q0": list(self.q0), "qdot0": list(self.qdot0), "payload": self.payload}
@@ -823,6 +825,7 @@ def scenario_from_dict(data: Mapping, *, default_name: str = "user", base_dir=No
         [[reference]]               # one table per joint
         offset = 0.0                # rad
         terms = [{amplitude = 0.5, omega = 3.141592653589793, phase = 0.0}]
+        [sensing] [actuation] [model_error] [limits]   # optional: see fnnsmc_cg.sim.effects
         [[disturbance]]             # zero or more terms, summed
         kind = "sin"                # sin | constant
         amplitude = [0.5, 0.5]      # N m, per joint

@@ -25,6 +25,12 @@ only the columns of the quantile table are kept in memory, so memory does not gr
 trajectories (a few floats per run).  A run depends only on ``(seed, run)``, so the CSV is the
 same bit for bit for a given seed whatever the worker count or executor.
 
+Sensing, actuation and model error (:mod:`fnnsmc_cg.sim.effects`): the scenario's tables, or the
+effect options of ``fnnsmc-cg simulate`` (``SweepSpec.effects``), hold for every run of the sweep
+(each setting is compiled into the loop); with measurement noise every run has its own noise numbers
+(key ``(noise_seed, seed, run)``) and a noise factor drawn in ``--noise-scale LO:HI`` (a dimension
+that compiles nothing: the numbers are inputs), written to the CSV as ``noise_scale``.
+
 The command's options and handler are :mod:`fnnsmc_cg.cli.sweep`; this module is the library.
 """
 from __future__ import annotations
