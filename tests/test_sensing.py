@@ -341,3 +341,19 @@ def test_numpy_backend_models_the_effects_independently(ctrl, kw):
     np.testing.assert_allclose(rn.q, rv.q, rtol=0, atol=1e-9)
     np.testing.assert_allclose(rn.tau, rv.tau, rtol=0, atol=1e-9)
     np.testing.assert_allclose(rn.state_final, rv.state_final, rtol=0, atol=1e-9)
+
+
+def test_runtime_parameters_reach_the_estimator_and_the_lag():
+    """With params=, Ts and T_v are inputs of the compiled loop: the defaults give the baked run bit
+    for bit, another T_v another run (nothing compiled again for it)."""
+    c = resolve_controller("pid")
+    kw = dict(sensing=dict(encoder=4096, velocity="filter", velocity_time_constant=0.005),
+              actuation=dict(lag=0.002), duration=0.2)
+    baked = simulate(c, "nominal", **kw)
+    given = simulate(c, "nominal", params=c.p0, **kw)            # the controller's own parameters: T_v appended
+    assert np.array_equal(baked.tau, given.tau)
+    assert given.controller.endswith("_filter")
+    slow = simulate(c, "nominal", params=np.r_[c.p0, 0.02], **kw)
+    assert np.abs(slow.tau - given.tau).max() > 1.0
+    with pytest.raises(ConfigError, match=r"T_v = -1.0 is outside its valid range"):
+        simulate(c, "nominal", params=np.r_[c.p0, -1.0], **kw)
