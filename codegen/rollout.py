@@ -48,6 +48,14 @@ _UNUSED = re.compile(r"^((?:static |CASADI_SYMBOL_EXPORT )?int \w+\(const casadi
                      r"casadi_int\* iw, casadi_real\* w, int mem\) \{)$", re.M)
 _RELEASE = re.compile(r"^((?:CASADI_SYMBOL_EXPORT )?void \w+_release\(int mem\) \{)$", re.M)
 
+_FLOOR = """static inline double fnnsmc_floor(double x) {
+  double t;
+  if (x == 0.0 || !(fabs(x) < 4503599627370496.0)) return x;
+  t = (double)(long long)x;
+  return t > x ? t - 1.0 : t;
+}
+"""
+
 _LOOP = """
 /* fnnsmc-cg: the rollout loop over {sample} (codegen/rollout.py). */
 CASADI_SYMBOL_EXPORT int {name}(long long B, long long K, long long k_state, const casadi_real *t,
@@ -148,6 +156,12 @@ def loop_source(sample: ca.Function, name: str) -> str:
     src = src.replace("  return fmin(x, y);", "  return (x <= y || isnan(y)) ? x : y;")
     src = re.sub(r"^static casadi_real casadi_(sq|sign|fabs|fmax|fmin)\(", r"static inline casadi_real casadi_\1(", src,
                  flags=re.M)
+    # floor (an encoder's or a torque quantisation, symbolic.control.sensing) inline: at -O1 libm's is a
+    # call; this one is exact like it for every double (|x| >= 2^52, +-0, +-inf and NaN are returned
+    # as they are), so the values stay the VM's bit for bit (a test checks the edge values)
+    if re.search(r"\bfloor\(", src):
+        src = re.sub(r"\bfloor\(", "fnnsmc_floor(", src)
+        src = src.replace("#include <math.h>\n", "#include <math.h>\n" + _FLOOR, 1)
     src = _UNUSED.sub(r"\1\n  (void)arg; (void)res; (void)iw; (void)w; (void)mem;", src)
     src = _RELEASE.sub(r"\1\n  (void)mem;", src)
     held_rows = "".join(f"    arg[{3 + h}] = held[{h}] + b * {sample.size1_in(3 + h)};\n"

@@ -357,3 +357,23 @@ def test_runtime_parameters_reach_the_estimator_and_the_lag():
     assert np.abs(slow.tau - given.tau).max() > 1.0
     with pytest.raises(ConfigError, match=r"T_v = -1.0 is outside its valid range"):
         simulate(c, "nominal", params=np.r_[c.p0, -1.0], **kw)
+
+
+def test_inline_floor_of_the_compiled_loop_is_the_vm_floor(tmp_path):
+    """codegen.rollout inlines floor (the quantisers): exact for every double, the VM's value and sign."""
+    from codegen.rollout import CompiledLoop, loop_source
+
+    t, x, s, a = ca.SX.sym("t"), ca.SX.sym("x", 1), ca.SX.sym("s", 0), ca.SX.sym("a")
+    f = ca.Function("rl_floor", [t, x, s, a], [x, s, ca.floor(a)])
+    assert "fnnsmc_floor(" in loop_source(f, "rl_floor_loop") and " floor(" not in loop_source(f, "rl_floor_loop")
+    vals = [np.nan, -0.0, 0.0, np.inf, -np.inf, 0.5, -0.5, 1 - 2 ** -53, -(1 - 2 ** -53), 2.0 ** 52 - 0.5,
+            -(2.0 ** 52) + 0.5, 2.0 ** 52, 2.0 ** 53 + 2, -(2.0 ** 62), 1e300, -1e-300, 3.0, -3.0, -2.5, 7.999999]
+    B = len(vals)
+    loop = CompiledLoop(f, cache_dir=tmp_path)
+    X, U = np.empty((B, 1, 1)), np.empty((B, 1, 1))
+    loop(np.zeros(1), np.zeros((B, 1)), np.empty((B, 0)), [np.array(vals)[:, None].copy()], 0, X, np.empty((B, 0)),
+         [U])
+    for v, got in zip(vals, U[:, 0, 0]):
+        want = float(f(0.0, 0.0, np.empty((0, 1)), v)[2])
+        assert (np.isnan(got) and np.isnan(want)) or (got == want and np.signbit(got) == np.signbit(want)), (v, got)
+        assert np.isnan(v) or got == np.floor(v)
