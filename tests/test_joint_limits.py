@@ -95,3 +95,26 @@ def test_cli_exit_code_summary_and_json(tmp_path, capsys):
     rc = cli_main(["simulate", "--controller", "pid", "--scenario", str(p), "--duration", "1.6", "--hard-stop"])
     assert rc == EXIT_LIMITS     # the stop is stiff, not rigid: a few mrad beyond the limit still count
     assert cli_main(["simulate", "--controller", "pid", "--duration", "0.2"]) == 0
+
+
+def test_a_stop_too_stiff_for_rk4_is_warned_about():
+    kw = dict(duration=0.05)
+    with pytest.warns(RuntimeWarning, match=r"limits.stop_stiffness: joint 1's stop has h \|lambda\|"):
+        simulate("pid", "nominal", backend="vm", limits=dict(TIGHT, hard_stop=True, stop_stiffness=1e9), **kw)
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        simulate("pid", "nominal", backend="vm", limits=dict(TIGHT, hard_stop=True), **kw)         # the defaults
+
+
+def test_encoder_counts_or_metres_by_joint_type():
+    from fnnsmc_cg.sim.effects import Sensing
+
+    se = Sensing(n=4, encoder=[4096, 0, 1e-5, 1024])
+    r = se.resolution("RRPR")
+    assert r == (2 * math.pi / 4096, 0.0, 1e-5, 2 * math.pi / 1024)
+    sc = get_scenario("sine", robot="scara")
+    from fnnsmc_cg.sim.effects import loop_effects
+    from dataclasses import replace
+    fx = loop_effects(replace(sc, sensing=se), sc.plant(), 1e-3, 1, 100)
+    assert fx.resolution == r

@@ -42,6 +42,7 @@ it reports (:class:`fnnsmc_cg.sim.metrics.LimitWatch`).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Mapping
 
@@ -285,9 +286,21 @@ def loop_effects(sc, plant, Ts: float, n_sub: int, duration_samples: int) -> Loo
         _, lo, hi, _ = joint_limits(sc, plant)
         if not any(math.isfinite(v) for v in lo + hi):
             raise ConfigError("limits.hard_stop: the robot has no position limits; give limits.q_min / limits.q_max")
-        K, D = default_stop_gains(plant, sc.q0, Ts / n_sub)
-        kw.update(hard_stop=True, q_min=lo, q_max=hi, stop_stiffness=lim.stop_stiffness or K,
-                  stop_damping=lim.stop_damping or D)
+        h = Ts / n_sub
+        K, D = default_stop_gains(plant, sc.q0, h)
+        Ku, Du = lim.stop_stiffness or K, lim.stop_damping or D
+        # the stop's eigenvalues for the effective mass m = K0 / (0.5 / h)^2: RK4 is stable for h |lambda| <= 2.785
+        for i in range(n):
+            m = K[i] / (0.5 / h) ** 2
+            a, b = Du[i] / m, Ku[i] / m
+            disc = a * a - 4 * b
+            lam = (a + math.sqrt(disc)) / 2 if disc >= 0 else math.sqrt(b)
+            if h * lam > 2.0:
+                warnings.warn(f"limits.stop_stiffness: joint {i + 1}'s stop has h |lambda| = {h * lam:.3g} at the RK4 "
+                              f"sub-step h = {h:g} s, beyond the stable 2.785 with little margin: raise n_sub or lower "
+                              f"the stiffness/damping", RuntimeWarning, stacklevel=3)
+                break
+        kw.update(hard_stop=True, q_min=lo, q_max=hi, stop_stiffness=Ku, stop_damping=Du)
     fx = LoopEffects(n=n, **kw)
     return fx if fx.active else None
 
