@@ -649,6 +649,8 @@ class LimitWatch:
         self.n = len(self.names)
         self.lo, self.hi, self.vmax = (np.asarray(v, dtype=float) for v in (q_min, q_max, qdot_max))
         self.found: dict = {}
+        self._upper = np.concatenate([self.hi, self.vmax])          # per column of x = [q; qdot]
+        self._lower = np.concatenate([self.lo, -self.vmax])
         self.on = bool(np.isfinite(self.lo).any() or np.isfinite(self.hi).any() or np.isfinite(self.vmax).any())
 
     def add(self, k_start: int, x_first, X_rest) -> None:
@@ -656,7 +658,13 @@ class LimitWatch:
         if not self.on:
             return
         n = self.n
-        X = np.vstack([np.asarray(x_first, dtype=float)[None, :], np.asarray(X_rest, dtype=float).reshape(-1, 2 * n)])
+        x_first = np.asarray(x_first, dtype=float)
+        R = np.asarray(X_rest, dtype=float).reshape(-1, 2 * n)
+        with np.errstate(invalid="ignore"):     # the fast path: two comparisons of the whole block per chunk
+            if not ((R > self._upper).any() or (R < self._lower).any() or (x_first > self._upper).any()
+                    or (x_first < self._lower).any()):
+                return
+        X = np.vstack([x_first[None, :], R])
         q, qd = X[:, :n], X[:, n:2 * n]
         with np.errstate(invalid="ignore"):
             for kind, over, far in (("q_min", q < self.lo, lambda col: int(np.argmin(col))),
