@@ -88,7 +88,7 @@ def test_cli_exit_code_summary_and_json(tmp_path, capsys):
     rc = cli_main(["simulate", "--controller", "pid", "--scenario", str(p), "--duration", "1.6", "--json", str(out)])
     io = capsys.readouterr()
     assert rc == EXIT_LIMITS == 4
-    assert "LIMIT joint 1 (joint1): q_max = 0.3 left at t = " in io.out
+    assert "LIMIT joint 1 (joint1): q_max = 0.3 [rad or m] left at t = " in io.out
     assert "joint limits: 3 violation(s)" in io.err and len(io.err.strip().splitlines()) == 1
     doc = json.loads(out.read_text())
     assert {v["limit"] for v in doc["limit_violations"]} == {"q_max", "q_min", "qdot_max"}

@@ -167,10 +167,10 @@ def apply_overrides(sc: Scenario, overrides: dict) -> Scenario:
 
 def limit_lines(violations) -> list:
     """One summary line per limit violation (joint by name, limit, first time and value, farthest value)."""
-    unit = {"q_min": "", "q_max": "", "qdot_max": "/s"}
+    unit = {"q_min": "rad or m", "q_max": "rad or m", "qdot_max": "rad/s or m/s"}
     out = []
     for v in violations:
-        out.append(f"LIMIT joint {v['index'] + 1} ({v['joint']}): {v['limit']} = {v['bound']:g}{unit[v['limit']]} "
+        out.append(f"LIMIT joint {v['index'] + 1} ({v['joint']}): {v['limit']} = {v['bound']:g} [{unit[v['limit']]}] "
                    f"left at t = {v['t']:g} s ({v['value']:.6g}), farthest {v['peak']:.6g} at t = {v['t_peak']:g} s")
     return out
 
