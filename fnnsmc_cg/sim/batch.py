@@ -246,7 +246,7 @@ class BatchRollout:
         else:      # the effects of symbolic.control.sensing, as closed_loop_sample builds them
             import hashlib
 
-            ns, n_meas = ctrl.n_state, 2 * sum(fx.delay)
+            ns, n_meas = ctrl.n_state, fx.n_measure
             aux = state[ns:]
             q_seen, qd_seen, aux_m = fx.measure(q, qd, tw[1:], aux[:n_meas])
             tau, s_next, _log = step_call(ctrl, t, q_seen, qd_seen, q_des, qdot_des, qddot_des, state[:ns], params)

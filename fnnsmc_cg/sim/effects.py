@@ -301,6 +301,8 @@ def loop_effects(sc, plant, Ts: float, n_sub: int, duration_samples: int) -> Loo
                               f"the stiffness/damping", RuntimeWarning, stacklevel=3)
                 break
         kw.update(hard_stop=True, q_min=lo, q_max=hi, stop_stiffness=Ku, stop_damping=Du)
+    if se is not None and se.velocity != "exact":
+        kw["delay_velocity"] = False           # the estimator in the controller ignores the plant's qdot
     fx = LoopEffects(n=n, **kw)
     return fx if fx.active else None
 

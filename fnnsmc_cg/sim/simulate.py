@@ -830,10 +830,15 @@ class _EffectsNumpy:
             if d == 0:
                 q_seen[i], v_seen[i] = y[i], qd[i]
                 continue
-            bq, bv = aux[off:off + d], aux[D + off:D + off + d]
-            q_seen[i], v_seen[i] = bq[0], bv[0]
+            bq = aux[off:off + d]
+            q_seen[i] = bq[0]
             nq += [*bq[1:], y[i]]
-            nv += [*bv[1:], qd[i]]
+            if fx.delay_velocity:
+                bv = aux[D + off:D + off + d]
+                v_seen[i] = bv[0]
+                nv += [*bv[1:], qd[i]]
+            else:
+                v_seen[i] = qd[i]
             off += d
         Ts = self.run.Ts
         if self.est is not None:
@@ -843,7 +848,7 @@ class _EffectsNumpy:
             v_seen, mem = estimator_numpy(self.est["kind"], c, Ts, q_seen, mem)
         u, inner_next, lg = ctrl.step(tk, q_seen, v_seen, qd_des, qdd_des, qddd_des, inner, *extra)
         u = np.asarray(u, dtype=float)
-        act, nd, nl = aux[2 * D:], [], []
+        act, nd, nl = aux[fx.n_measure:], [], []
         n_del, off, li = sum(fx.actuator_delay), 0, 0
         applied = np.empty(n)
         for i in range(n):

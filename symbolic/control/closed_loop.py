@@ -168,7 +168,7 @@ def _sample_with_effects(controller: Controller, plant: RobotModel, reference: c
         Ts = params[controller.param_index("Ts")] if "Ts" in controller.param_names else controller.Ts
     else:
         params, Ts = ca.SX(ca.DM(controller.p0).reshape((controller.n_params, 1))), controller.Ts
-    n_meas = 2 * sum(fx.delay)
+    n_meas = fx.n_measure
     q_seen, qd_seen, aux_m = fx.measure(q, qd, w, aux[:n_meas])
     tau, state_next, log = step_call(controller, t, q_seen, qd_seen, q_des, qdot_des, qddot_des, cs, params)
     applied, aux_a = fx.actuate(tau, Ts, aux[n_meas:])

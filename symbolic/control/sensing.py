@@ -106,6 +106,9 @@ class LoopEffects:
         Torque quantisation step [N m], >= 0 (0: none).
     hard_stop : bool
         Whether the plant meets spring-damper stops beyond ``q_min`` / ``q_max``.
+    delay_velocity : bool
+        Whether the exact velocity the controller is given is delayed like the position (default
+        True); False when a velocity estimator inside the controller ignores it (no buffer kept).
     q_min, q_max : tuple of float
         The stops [rad or m] (``-inf`` / ``inf``: no stop on that side); with ``hard_stop``.
     stop_stiffness, stop_damping : tuple of float
@@ -121,6 +124,7 @@ class LoopEffects:
     actuator_delay: tuple = None
     torque_step: tuple = None
     hard_stop: bool = False
+    delay_velocity: bool = True
     q_min: tuple = None
     q_max: tuple = None
     stop_stiffness: tuple = None
@@ -139,6 +143,8 @@ class LoopEffects:
         if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0:
             raise ConfigError(f"noise_seed: expected an integer >= 0, got {s!r}")
         object.__setattr__(self, "noise_seed", int(s))
+        if not isinstance(self.delay_velocity, bool):
+            raise ConfigError(f"delay_velocity: expected true or false, got {self.delay_velocity!r}")
         if not isinstance(self.hard_stop, bool):
             raise ConfigError(f"hard_stop: expected true or false, got {self.hard_stop!r}")
         if self.hard_stop:
@@ -179,12 +185,17 @@ class LoopEffects:
     @property
     def n_aux(self) -> int:
         """State entries the effects add after the controller's state."""
-        return 2 * sum(self.delay) + sum(self.actuator_delay) + sum(1 for a in self.actuator_lag if a > 0)
+        return self.n_measure + sum(self.actuator_delay) + sum(1 for a in self.actuator_lag if a > 0)
+
+    @property
+    def n_measure(self) -> int:
+        """State entries of the measurement delay buffers (position, and velocity with ``delay_velocity``)."""
+        return (2 if self.delay_velocity else 1) * sum(self.delay)
 
     def aux_names(self) -> tuple:
         """Names of the added state entries (in order)."""
         out = []
-        for key in ("q", "qdot"):
+        for key in ("q", "qdot") if self.delay_velocity else ("q",):
             for i, d in enumerate(self.delay):
                 out += [f"delay_{key}[{i}][{j}]" for j in range(d)]
         for i, d in enumerate(self.actuator_delay):
@@ -199,8 +210,9 @@ class LoopEffects:
         out = []
         for i, d in enumerate(self.delay):
             out += [y0[i]] * d
-        for i, d in enumerate(self.delay):
-            out += [qdot0[i]] * d
+        if self.delay_velocity:
+            for i, d in enumerate(self.delay):
+                out += [qdot0[i]] * d
         out += [0.0] * (sum(self.actuator_delay) + sum(1 for a in self.actuator_lag if a > 0))
         return np.array(out, dtype=float)
 
@@ -238,11 +250,15 @@ class LoopEffects:
                 q_seen.append(y[i])
                 qd_seen.append(qd[i])
                 continue
-            bq, bv = aux[off:off + d], aux[D + off:D + off + d]
+            bq = aux[off:off + d]
             q_seen.append(bq[0])
-            qd_seen.append(bv[0])
             nxt_q.append(ca.vertcat(bq[1:], y[i]) if d > 1 else y[i])
-            nxt_qd.append(ca.vertcat(bv[1:], qd[i]) if d > 1 else qd[i])
+            if self.delay_velocity:
+                bv = aux[D + off:D + off + d]
+                qd_seen.append(bv[0])
+                nxt_qd.append(ca.vertcat(bv[1:], qd[i]) if d > 1 else qd[i])
+            else:               # an estimator in the controller ignores it
+                qd_seen.append(qd[i])
             off += d
         return ca.vertcat(*q_seen), ca.vertcat(*qd_seen), nxt_q + nxt_qd
 
