@@ -9,14 +9,15 @@ both run this wrapped step, so the firmware runs exactly the estimator that was 
 
 Estimators (per joint, sample time ``Ts`` [s], measured position ``y_k`` [rad or m])::
 
-    "difference":  v_k = (y_k - y_{k-1}) / Ts
-    "filter":      v_k = a v_{k-1} + (1 - a) (y_k - y_{k-1}) / Ts,   a = exp(-Ts / T_v)
+    "difference":  v_k = (y_k - y_{k-1}) (1 / Ts)
+    "filter":      v_k = a v_{k-1} + ((1 - a) / Ts) (y_k - y_{k-1}),   a = exp(-Ts / T_v)
                    (the backward difference through a first-order low-pass of time constant T_v,
                    discretised exactly for a held input)
     "observer":    an alpha-beta tracking observer (a second-order Luenberger observer of the double
                    integrator y'' = 0) with both discrete poles at p = exp(-omega_v Ts):
                    y_p = y_hat + Ts v_hat;  r = y_k - y_p
                    y_hat <- y_p + alpha r;  v_hat <- v_hat + (beta / Ts) r
+                   (the constants 1 / Ts, (1 - a) / Ts, beta / Ts computed once per sample)
                    alpha = 1 - p^2, beta = (1 - p)^2
 
 At the first sample (``vest_init = 0``, the state after ``init``) the memory is set to ``y_0`` and
@@ -78,19 +79,22 @@ def _check_constant(kind: str, value) -> float:
 
 def _estimate(kind: str, c, Ts, y, ey, ev, init):
     """``(qdot_hat, ey_next, ev_next)`` of one sample (SX or NumPy: the same operations)."""
+    # the constants once per sample (folded when Ts and the constant are numbers): no division per joint
+    num = isinstance(Ts, float) and isinstance(c, float)
     if kind == "difference":
-        v = init * ((y - ey) / Ts)
+        v = init * ((y - ey) * (1.0 / Ts))
         return v, y, ev
     if kind == "filter":
-        a = np.exp(-Ts / c) if isinstance(Ts, float) and isinstance(c, float) else ca.exp(-Ts / c)
-        v = init * (a * ev + (1 - a) * ((y - ey) / Ts))
+        a = np.exp(-Ts / c) if num else ca.exp(-Ts / c)
+        g = (1 - a) / Ts
+        v = init * (a * ev + g * (y - ey))
         return v, y, v
-    p = np.exp(-c * Ts) if isinstance(Ts, float) and isinstance(c, float) else ca.exp(-c * Ts)
-    alpha, beta = 1 - p * p, (1 - p) * (1 - p)
+    p = np.exp(-c * Ts) if num else ca.exp(-c * Ts)
+    alpha, gb = 1 - p * p, (1 - p) * (1 - p) / Ts
     yp = ey + Ts * ev
     r = y - yp
     yh = init * (yp + alpha * r) + (1 - init) * y
-    v = init * (ev + (beta / Ts) * r)
+    v = init * (ev + gb * r)
     return v, yh, v
 
 
