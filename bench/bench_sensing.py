@@ -3,7 +3,7 @@
 Rounds interleave the variants (ideal, every effect off but the tables given, encoder + noise +
 delay + filter, everything), so that the load of the shared machine falls on all of them alike;
 each variant is compiled (or found in the cache) before the first timed round.  The noise numbers
-of a seed are drawn once per process (:func:`symbolic.control.sensing.noise_into` keeps them):
+of a seed are drawn once per process (:func:`symbolic.control.sensing.noise_into` keeps them, and the compiled loop's inputs made of them):
 ``--cold-noise`` forgets them before every call, the cost of a first run (about 0.3 ms per 10 s of
 2-joint noise here).  Times are the
 sample loop of a warm :func:`fnnsmc_cg.sim.simulate.simulate` call (``loop_time``: the compiled
@@ -21,8 +21,7 @@ import statistics
 from fnnsmc_cg import timing as benchmark
 from fnnsmc_cg.presets import controller_for
 from fnnsmc_cg.scenarios import get_scenario
-from fnnsmc_cg.sim.simulate import simulate
-from symbolic.control.sensing import clear_noise_cache
+from fnnsmc_cg.sim.simulate import forget_noise, simulate
 
 #: The variants: name -> simulate() keyword arguments.
 VARIANTS = {
@@ -59,7 +58,7 @@ def main(argv=None) -> int:
         for _ in range(a.rounds):
             for k, kw in VARIANTS.items():
                 if a.cold_noise:
-                    clear_noise_cache()
+                    forget_noise()
                 r = simulate(ctrl, sc, duration=a.duration, **kw)
                 loop[k].append(r.loop_time * 1e3)
                 call[k].append(r.elapsed * 1e3)

@@ -377,3 +377,17 @@ def test_inline_floor_of_the_compiled_loop_is_the_vm_floor(tmp_path):
         want = float(f(0.0, 0.0, np.empty((0, 1)), v)[2])
         assert (np.isnan(got) and np.isnan(want)) or (got == want and np.signbit(got) == np.signbit(want)), (v, got)
         assert np.isnan(v) or got == np.floor(v)
+
+
+def test_kept_noise_gives_the_first_run_again():
+    from fnnsmc_cg.sim.simulate import forget_noise
+
+    kw = dict(duration=0.25, sensing=dict(noise=[1e-3, 2e-3], noise_seed=11, encoder=2048))
+    forget_noise()
+    first = simulate("pid", "nominal", backend="c", **kw)
+    again = simulate("pid", "nominal", backend="c", **kw)                       # from the kept numbers
+    other = simulate("pid", "nominal", backend="c", **dict(kw, sensing=dict(kw["sensing"], noise_seed=12)))
+    forget_noise()
+    fresh = simulate("pid", "nominal", backend="c", **kw)
+    assert np.array_equal(first.tau, again.tau) and np.array_equal(first.tau, fresh.tau)
+    assert not np.array_equal(first.tau, other.tau)

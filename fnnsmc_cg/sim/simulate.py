@@ -109,6 +109,7 @@ __all__ = [
     "EXIT_LIMITS",
     "MEMO_SIZE",
     "clear_memo",
+    "forget_noise",
     "SimulationResult",
     "simulate",
     "chunk_function",
@@ -472,9 +473,10 @@ class RunSpec:
         K = t.shape[0]
         if t.ndim == 1:
             t[:] = np.arange(a, a + K) * self.Ts
-            return
+            return t
         t[:, 0] = np.arange(a, a + K) * self.Ts
         noise_into(t[:, 1:], self.effects.noise_seed, a)
+        return t
 
 
 #: The plants of the scenarios simulated in this process (for their limits and effects), by scenario key.
@@ -913,6 +915,39 @@ class FunctionRunner:
         return self.call(a, x, state, j, outs).copy()
 
 
+#: The time-and-noise inputs of the compiled loop's chunks, read-only, newest last (at most
+#: :data:`MEMO_SIZE` chunks): a repeated run with noise fills nothing again.
+_TIMES: "OrderedDict[tuple, np.ndarray]" = OrderedDict()
+
+
+def forget_noise() -> None:
+    """Forget the noise numbers drawn in this process (:func:`symbolic.control.sensing.clear_noise_cache`)
+    and the loop inputs made of them: the next run with noise draws them again (a first run's cost)."""
+    from symbolic.control.sensing import clear_noise_cache
+
+    clear_noise_cache()
+    with _MEMO_LOCK:
+        _TIMES.clear()
+
+
+def _noisy_times(run: RunSpec, a: int, K: int) -> np.ndarray:
+    """The per-sample input ``[t; w]`` of samples ``a .. a + K - 1`` (:meth:`RunSpec.fill_t`), kept per
+    process by (noise seed, joints, a, K, Ts); the compiled loop only reads it."""
+    key = (run.effects.noise_seed, run.effects.n, a, K, run.Ts)
+    with _MEMO_LOCK:
+        hit = _TIMES.get(key)
+        if hit is not None:
+            _TIMES.move_to_end(key)
+            return hit
+    t = run.fill_t(np.empty((K, run.nt)), a)
+    t.flags.writeable = False
+    with _MEMO_LOCK:
+        _TIMES[key] = t
+        while len(_TIMES) > MEMO_SIZE:
+            _TIMES.popitem(last=False)
+    return t
+
+
 class _LoopRunner:
     """``"c"``: the compiled loop (:class:`codegen.rollout.CompiledLoop`) over ``K`` samples a call,
     writing the plant state, torque, log and reference in place (one run: ``B = 1``)."""
@@ -930,11 +965,11 @@ class _LoopRunner:
     def call(self, a: int, x: np.ndarray, state: np.ndarray, k_state: int, outs) -> np.ndarray:
         # the recorded (K, rows) blocks are C-contiguous: each is the loop's (1, K, rows) array
         Xn, tau, log, ref = outs
-        self.run.fill_t(self.t, a)
+        t = self.run.fill_t(self.t, a) if self.run.nt == 1 else _noisy_times(self.run, a, self.K)
         self.x_in[0] = x
         self.state[0] = state
         self.outs = outs
-        self.loop(self.t, self.x_in, self.state, self.held, k_state, Xn[None], self.state_out,
+        self.loop(t, self.x_in, self.state, self.held, k_state, Xn[None], self.state_out,
                   [tau[None], log[None], ref[None]], self.work)
         return self.state_out[0]
 
@@ -1080,6 +1115,7 @@ def clear_memo() -> None:
         _PRESETS.clear()
         _PLANTS.clear()
         _WRAPPED.clear()
+        _TIMES.clear()
 
 
 def _scenario_key(sc: Scenario):
