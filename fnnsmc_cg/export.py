@@ -22,6 +22,7 @@ from codegen.bundle import PRECISIONS, Bundle, bundle_sources
 from symbolic.errors import ConfigError, check_choice
 
 from fnnsmc_cg import loop_checks, presets
+from fnnsmc_cg.sim.effects import scenario_controller
 from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.sim.simulate import DEFAULT_N_SUB
 
@@ -284,7 +285,8 @@ def build_robot_bundle(robot, controller: str = ROBOT_CONTROLLER, scenario: str 
     """
     check_choice("precision", precision, PRECISIONS, ConfigError)
     sc = get_scenario(ROBOT_SCENARIO if scenario is None else scenario, robot=robot)
-    ctrl = with_sample_time(presets.controller_for(controller, robot), Ts)
+    # the velocity estimator of the scenario's [sensing] runs in the bundle's step too
+    ctrl = with_sample_time(scenario_controller(presets.controller_for(controller, robot), sc), Ts)
     origin = f"fnnsmc-cg codegen --robot {sc.robot_name} --controller {controller} --scenario {sc.name}"
     n_sub = DEFAULT_N_SUB if n_sub is None else n_sub
     record, line = verification_record(ctrl, sc, n_sub)

@@ -295,3 +295,13 @@ def test_without_a_compiler_the_step_runs_in_the_vm_with_a_warning(monkeypatch, 
     assert res.backend == "mujoco+vm"
     with pytest.raises(CompilerError):
         mp.MujocoRollout(ctrl, sc, duration=0.05)
+
+
+@pytest.mark.parametrize("options", [["--encoder", "4096"], ["--robot", "ur5", "--hard-stop"]])
+def test_loop_effects_are_refused_not_dropped(options, capsys):
+    """The MuJoCo loop has no sensing, actuation, model-error or hard-stop effects: refused in one line."""
+    pytest.importorskip("mujoco")
+    from fnnsmc_cg.cli import main
+    rc = main(["simulate", "--controller", "pid", "--plant", "mujoco", "--duration", "0.01", *options])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "the MuJoCo plant runs without the scenario's" in err, err

@@ -10,6 +10,7 @@ from fnnsmc_cg import cli as common
 from fnnsmc_cg.cli import robot_help
 from fnnsmc_cg.robot_formats import joints_line
 from fnnsmc_cg.scenarios import get_scenario
+from fnnsmc_cg.cli.simulate import add_effect_arguments, apply_overrides, effect_overrides
 from fnnsmc_cg.presets import CONTROLLERS
 from fnnsmc_cg.sim import sweep
 
@@ -42,6 +43,10 @@ def add_arguments(s) -> None:
     s.add_argument("--scheduler", default=None, metavar="ADDRESS", help="a running dask scheduler (with --executor dask)")
     s.add_argument("--out", default="sweep_out", metavar="DIR", help="output directory (default sweep_out)")
     s.add_argument("--no-plot", action="store_true", help="do not write sweep.png")
+    add_effect_arguments(s)
+    s.add_argument("--noise-scale", default="1", metavar="LO:HI",
+                   help="with --noise (or the scenario's [sensing] noise): range of a factor of the noise per run "
+                        "(default 1); every run has its own noise numbers")
 
 
 def _gate(args) -> None:
@@ -87,9 +92,21 @@ def run(args) -> int:
     """
     if args.runs is None or args.runs < 1:
         raise ConfigError(f"--runs: expected an integer >= 1, got {args.runs}")
+    overrides = effect_overrides(args)
     robot = common.robot_option(args)
     Ts = common.Ts_option(args)
-    plant = get_scenario(args.scenario or ("nominal" if robot is None else "sine"), robot=robot).plant()
+    noise_scale = sweep.parse_range("--noise-scale", getattr(args, "noise_scale", "1"), 0.0)
+    sc = apply_overrides(get_scenario(args.scenario or ("nominal" if robot is None else "sine"), robot=robot),
+                         overrides)   # checked (and the options named) before any work
+    if noise_scale != (1.0, 1.0) and not (sc.sensing is not None and sc.sensing.noise and any(sc.sensing.noise)):
+        raise ConfigError("--noise-scale: the sweep has no measurement noise to scale; give --noise (or a "
+                          "scenario with [sensing] noise)")
+    effects = tuple((t, k, tuple(v) if isinstance(v, list) else v) for t, keys in overrides.items()
+                    for k, v in keys.items())
+    if effects and getattr(args, "plant", "toolkit") == "mujoco":
+        raise ConfigError("--plant mujoco: the MuJoCo plant runs without the sensing, actuation, model-error and "
+                          "hard-stop effects; drop them or use --plant toolkit")
+    plant = sc.plant()
     print(joints_line(plant))
     from fnnsmc_cg.presets import TS
     n_sub = common.n_sub_option(args, plant, TS if Ts is None else Ts, command="sweep")  # the nominal plant's
@@ -98,8 +115,8 @@ def run(args) -> int:
                            payload=None if args.payload is None else sweep.parse_range("--payload", args.payload, 0.0),
                            friction_scale=sweep.parse_range("--friction-scale", args.friction_scale, 0.0),
                            disturbance_scale=sweep.parse_range("--disturbance-scale", args.disturbance_scale),
-                           q0_spread=args.q0_spread, seed=args.seed, duration=args.duration,
-                           plant=getattr(args, "plant", "toolkit"))
+                           q0_spread=args.q0_spread, seed=args.seed, duration=args.duration, effects=effects,
+                           noise_scale=noise_scale, plant=getattr(args, "plant", "toolkit"))
     if args.q0_spread < 0 or not math.isfinite(args.q0_spread):
         raise ConfigError(f"--q0-spread: expected a finite number >= 0 [rad], got {args.q0_spread}")
     _gate(args)

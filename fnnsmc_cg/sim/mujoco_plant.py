@@ -76,7 +76,7 @@ from symbolic.model.robot import Friction, RobotModel
 from fnnsmc_cg.sim import simulate as simulation
 
 __all__ = ["MUJOCO_EXTRA", "PLANTS", "MIN_INERTIA", "MIN_MASS", "import_mujoco", "mjcf", "load_model",
-           "simulate", "MujocoRollout", "friction_comparison"]
+           "simulate", "MujocoRollout", "friction_comparison", "refuse_effects"]
 
 #: The pip extra that installs MuJoCo.
 MUJOCO_EXTRA = "pip install 'mujoco>=3.3'"  # works wherever the user stands (the extra [mujoco] installs the same)
@@ -405,6 +405,25 @@ class _MujocoRunner:
         return np.array(self.call(a, x, state, j, outs), dtype=float)
 
 
+def refuse_effects(sc) -> None:
+    """The MuJoCo plant runs the ideal loop: a scenario with sensing, actuation, model-error or
+    hard-stop effects (:mod:`fnnsmc_cg.sim.effects`) is refused, never run without them.
+
+    Raises
+    ------
+    ConfigError
+        Naming the scenario's tables that the MuJoCo loop does not model.
+    """
+    have = [t for t in ("sensing", "actuation", "model_error") if getattr(sc, t, None) is not None]
+    limits = getattr(sc, "limits", None)
+    if limits is not None and getattr(limits, "hard_stop", False):
+        have.append("limits.hard_stop")
+    if have:
+        raise ConfigError(f"plant: the MuJoCo plant runs without the scenario's {', '.join(have)} (the loop "
+                          "effects of fnnsmc_cg.sim.effects live in the toolkit's compiled loop); drop them or use "
+                          "the toolkit's plant")
+
+
 def _run_with(backend: str, disturbance_scale: float = 1.0):
     """The ``run_with`` of :func:`fnnsmc_cg.sim.simulate.simulate`: the checked run on MuJoCo."""
 
@@ -412,6 +431,7 @@ def _run_with(backend: str, disturbance_scale: float = 1.0):
         if backend == "numpy":
             raise ConfigError("backend: the MuJoCo plant closes the loop with the controller step in C ('c') or "
                               "in the CasADi VM ('vm'), not 'numpy'")
+        refuse_effects(run.sc)
         model = run.sc.plant() if plant is None else plant
         runner = _MujocoRunner(run, model, backend, disturbance_scale)
         if runner.step.reason is not None:
@@ -497,7 +517,10 @@ class MujocoRollout:
         if sc.n != self.ctrl.n:
             raise ConfigError(f"scenario: expected {self.ctrl.n} joints like the controller {self.ctrl.name!r}, "
                               f"got {sc.n}")
+        refuse_effects(sc)         # the MuJoCo loop has none of the toolkit loop's effects
         self.scenario = sc
+        #: Rows of the loop's time input (1: no measurement noise; the sweep asks, as of BatchRollout).
+        self.nt = 1
         self.Ts = self.ctrl.Ts
         self.N = int(round(sc.duration / self.Ts))
         self.n_sub = simulation.DEFAULT_N_SUB if n_sub is None else check_int("n_sub", n_sub, 1, ConfigError)

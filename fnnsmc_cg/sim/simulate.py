@@ -42,6 +42,22 @@ settled); ``fnnsmc-cg simulate`` (:mod:`fnnsmc_cg.cli.simulate`, the command's o
 prints it, writes ``"diverged"`` in the JSON and the CSV up to there, and exits with
 :data:`EXIT_DIVERGED` (3).
 
+Sensing, actuation, model error, joint limits
+--------------------------------------------
+The scenario's ``[sensing]``, ``[actuation]``, ``[model_error]`` and ``[limits]`` tables (or the
+``sensing=``, ``actuation=``, ``model_error=``, ``limits=`` arguments; :mod:`fnnsmc_cg.sim.effects`)
+put encoders, seeded position noise, measurement delay, a velocity estimator, actuator
+quantisation, delay and lag, hard stops and a mismatched plant into the loop.  The effects are part
+of the closed-loop sample (:mod:`symbolic.control.sensing`: the compiled loop and the VM evaluate
+the same graph, bit for bit); their memory (delay buffers, the actuator lag) follows the
+controller state in the loop state, and the noise numbers, drawn before the loop from the seed in
+blocks of :data:`symbolic.control.sensing.NOISE_BLOCK` samples, are rows of the sample's time input,
+so every backend and every chunk length sees the same numbers.  The velocity estimator is part of
+the controller (its state in the controller state), so a bundle of that controller runs it too.
+With every effect off the sample is the one without effects.  Every run reports the joints that
+left their position or speed limits (the robot description's, or ``[limits]``):
+``SimulationResult.limit_violations``; ``fnnsmc-cg simulate`` then exits with :data:`EXIT_LIMITS` (5).
+
 Memory
 ------
 A logged run keeps ``x`` (2n), ``tau`` (n), the log (n_log), the reference (2n) and ``t`` per
@@ -71,12 +87,14 @@ from codegen.compile import CACHE_ENV, CC_ENV, CFLAGS_ENV
 from codegen.rollout import CompiledLoop
 from symbolic import outputs
 from symbolic.control.closed_loop import closed_loop_sample
+from symbolic.control.sensing import LoopEffects, noise_into, noise_rows
 from symbolic.control.controller import Controller
 from symbolic.errors import CompilerError, ConfigError, check_choice, check_duration, check_int, check_model
 from symbolic.model.robot import RobotModel
 
 from fnnsmc_cg.sim import numpy_ref
-from fnnsmc_cg.sim.metrics import METRIC_NAMES, MetricsStream
+from fnnsmc_cg.sim.effects import joint_limits, loop_effects, scenario_controller
+from fnnsmc_cg.sim.metrics import METRIC_NAMES, LimitWatch, MetricsStream
 from fnnsmc_cg.presets import get_controller, numpy_controller
 from fnnsmc_cg.scenarios import Scenario, get_scenario
 
@@ -89,8 +107,10 @@ __all__ = [
     "DIVERGED_ERROR",
     "DIVERGED_TORQUE",
     "EXIT_DIVERGED",
+    "EXIT_LIMITS",
     "MEMO_SIZE",
     "clear_memo",
+    "forget_noise",
     "SimulationResult",
     "simulate",
     "chunk_function",
@@ -131,6 +151,9 @@ DIVERGED_ERROR = 10.0
 DIVERGED_TORQUE = 1e6
 #: Exit code of ``fnnsmc-cg simulate`` for a run that diverged (0: finished, 2: bad input).
 EXIT_DIVERGED = 3
+#: Exit code of ``fnnsmc-cg simulate`` for a run that finished (did not diverge) but left a joint's
+#: position or speed limits (``SimulationResult.limit_violations``); divergence (3) takes precedence.
+EXIT_LIMITS = 5  # 4 is EXIT_UNVERIFIED (fnnsmc_cg.loop_checks: check --strict, codegen --require-verified)
 
 
 @dataclass(frozen=True, eq=False)
@@ -180,6 +203,14 @@ class SimulationResult:
         Samples simulated (``t.size`` when logged).
     streamed : dict
         With ``log=False``: ``{None: Metrics of the whole run, (t_a, t_b): Metrics, ...}``.
+    limit_violations : tuple of dict
+        One entry per joint and limit (``q_min``, ``q_max``, ``qdot_max``) the run left
+        (:class:`fnnsmc_cg.sim.metrics.LimitWatch`): ``{"joint": name, "index": i (0-based),
+        "limit": kind, "bound": value, "t": first time [s], "value": value then, "peak": the
+        farthest value, "t_peak": its time}``; empty when the run stayed inside (or the robot has none).
+    effects : dict
+        The sensing, actuation and hard-stop effects that were on (``LoopEffects.describe``), the
+        velocity estimator and the model error; empty for the ideal loop.
     """
 
     t: np.ndarray
@@ -203,6 +234,8 @@ class SimulationResult:
     logged: bool = True
     samples: int | None = None
     streamed: dict = field(default_factory=dict)
+    limit_violations: tuple = ()
+    effects: dict = field(default_factory=dict)
 
     @property
     def n_samples(self) -> int:
@@ -380,7 +413,7 @@ def chunk_function(sample: ca.Function, reference: ca.Function, K: int, name: st
         ``ref = [q_des; qdot_des]`` at the ``t`` row.
     """
     acc = sample.mapaccum(f"{name}_acc", K, [1, 2], [0, 1])
-    t = ca.MX.sym("t", 1, K)
+    t = ca.MX.sym("t", sample.size1_in(0), K)      # the time, or the time and the noise numbers
     x0 = ca.MX.sym("x0", sample.size_in(1))
     s0 = ca.MX.sym("state0", sample.size_in(2))
     k_state = ca.MX.sym("k_state")
@@ -391,7 +424,7 @@ def chunk_function(sample: ca.Function, reference: ca.Function, K: int, name: st
         ins, names = ins + [p], names + ["params"]
     else:
         X, S, tau, log = acc(t, x0, s0)
-    q_des, qdot_des, _ = reference.map(K)(t)
+    q_des, qdot_des, _ = reference.map(K)(t if sample.size1_in(0) == 1 else t[0, :])
     s_out = S[:, k_state] if sample.size_in(2)[0] > 0 else s0
     return ca.Function(name, ins, [X, s_out, tau, log, ca.vertcat(q_des, qdot_des)],
                        names, ["X", "state_out", "tau", "log", "ref"])
@@ -414,6 +447,88 @@ class RunSpec:
     error_bound: float = DIVERGED_ERROR
     torque_bound: float = DIVERGED_TORQUE
     params: np.ndarray | None = None
+    effects: LoopEffects | None = None
+    limits: tuple | None = None
+    info: dict = field(default_factory=dict)
+    base_ctrl: Controller | None = None
+
+    @property
+    def nt(self) -> int:
+        """Rows of the sample's per-sample input: the time, and the noise numbers when there is noise."""
+        return 1 if self.effects is None else 1 + self.effects.n_noise
+
+    @property
+    def n_loop_state(self) -> int:
+        """The loop's state: the controller's, then the effects' (delay buffers, actuator lag)."""
+        return self.ctrl.n_state + (0 if self.effects is None else self.effects.n_aux)
+
+    def loop_state0(self) -> np.ndarray:
+        """The loop's initial state: the controller's ``x0``, then the effects' (``LoopEffects.initial_aux``)."""
+        x0 = np.array(self.ctrl.x0, dtype=float)
+        if self.effects is None:
+            return x0
+        return np.concatenate([x0, self.effects.initial_aux(self.sc.q0, self.sc.qdot0)])
+
+    def fill_t(self, t: np.ndarray, a: int) -> None:
+        """The per-sample input of samples ``a .. a + K - 1``: the times, then the noise numbers."""
+        K = t.shape[0]
+        if t.ndim == 1:
+            t[:] = np.arange(a, a + K) * self.Ts
+            return t
+        t[:, 0] = np.arange(a, a + K) * self.Ts
+        noise_into(t[:, 1:], self.effects.noise_seed, a)
+        return t
+
+
+#: The plants of the scenarios simulated in this process (for their limits and effects), by scenario key.
+_PLANTS: "OrderedDict[tuple, RobotModel]" = OrderedDict()
+#: The controllers wrapped in a velocity estimator in this process: (controller, kind, constant) -> Controller.
+_WRAPPED: dict = {}
+
+
+def _plant_of(sc: Scenario) -> RobotModel:
+    """``sc.plant()``, built once per process and scenario key (limits and effects need it before the memo)."""
+    key = _scenario_key(sc)
+    with _MEMO_LOCK:
+        hit = _PLANTS.get(key)
+    if hit is None:
+        hit = sc.plant()
+        with _MEMO_LOCK:
+            _PLANTS[key] = hit
+            while len(_PLANTS) > MEMO_SIZE:
+                _PLANTS.popitem(last=False)
+    return hit
+
+
+def _estimator_for(ctrl: Controller, sc: Scenario) -> tuple:
+    """``(controller behind the scenario's velocity estimator, the estimator as data or None)``."""
+    se = sc.sensing
+    if se is None or se.velocity == "exact":
+        return ctrl, None
+    key = (ctrl, se.velocity, se.estimator_constant)
+    with _MEMO_LOCK:
+        wrapped = _WRAPPED.get(key)
+    if wrapped is None:
+        wrapped = scenario_controller(ctrl, sc)
+        with _MEMO_LOCK:
+            _WRAPPED[key] = wrapped
+    c = se.estimator_constant
+    return wrapped, {"kind": se.velocity, **({} if c is None else
+                                             {"T_v" if se.velocity == "filter" else "omega_v": c})}
+
+
+def _with_effect_overrides(sc: Scenario, **tables) -> Scenario:
+    """``sc`` with the effect settings given to :func:`simulate` (a settings object or a mapping of its keys)."""
+    from fnnsmc_cg.sim.effects import effects_from_dict
+
+    changes = {}
+    for key, value in tables.items():
+        if value is None:
+            continue
+        if isinstance(value, dict):
+            value = effects_from_dict({key: value}, sc.n)[key]
+        changes[key] = value
+    return dataclasses.replace(sc, **changes) if changes else sc
 
 
 def _bound(name: str, value, default: float) -> float:
@@ -441,7 +556,8 @@ def _windows(windows) -> tuple:
 def simulate(controller, scenario, *, backend: str = "c", duration: float | None = None, n_sub: int | None = None,
              plant: RobotModel | None = None, progress: Callable[[int, int], None] | None = None,
              chunk: int | None = None, log: bool = True, windows=(), error_bound: float | None = None,
-             torque_bound: float | None = None, params=None, run_with=None) -> SimulationResult:
+             torque_bound: float | None = None, params=None, run_with=None, sensing=None, actuation=None,
+             model_error=None, limits=None) -> SimulationResult:
     """Simulate the sampled closed loop of ``controller`` in ``scenario``.
 
     Checks the arguments and hands the run to the backend's function (:data:`_BACKEND_RUNS`).
@@ -484,7 +600,15 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
         ``controller.param_vector(Kp=...)``), checked by ``controller.check_params``; the sample
         time is their ``"Ts"``.  Default None: ``controller.p0``, baked into the compiled code.
         Given, they are an input of the compiled chunk, so every further parameter set runs on
-        the same library (compiles nothing).
+        the same library (compiles nothing).  With a velocity estimator, the parameters of the
+        controller alone (its estimator's ``T_v`` / ``omega_v`` are appended) or of the wrapped one.
+    sensing, actuation, model_error, limits : optional
+        Override the scenario's ``[sensing]``, ``[actuation]``, ``[model_error]``, ``[limits]``
+        (:mod:`fnnsmc_cg.sim.effects`: ``Sensing``, ``Actuation``, ``ModelErrorSpec``,
+        ``JointLimits``, or a mapping of the table's keys).  They run inside the compiled loop and
+        the VM (:mod:`symbolic.control.sensing`); the velocity estimator runs inside the controller
+        step (:func:`symbolic.control.estimator.with_velocity_estimator`); the ``"numpy"`` backend
+        writes them out in NumPy around its twins and refuses only ``model_error``.
     run_with : callable, optional
         ``run_with(run, plant) -> SimulationResult`` replaces the backend's function on the checked
         request (a :class:`RunSpec`): another plant closes the loop (MuJoCo:
@@ -508,7 +632,8 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
     t_start = time.perf_counter()
     check_choice("backend", backend, BACKENDS, ConfigError)
     ctrl = resolve_controller(controller)
-    sc = get_scenario(scenario)
+    sc = _with_effect_overrides(get_scenario(scenario), sensing=sensing, actuation=actuation,
+                                model_error=model_error, limits=limits)
     if duration is not None:
         sc = sc.with_duration(check_duration("duration", duration))
     n_sub = DEFAULT_N_SUB if n_sub is None else check_int("n_sub", n_sub, 1, ConfigError)
@@ -519,8 +644,12 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
     if windows and log:
         raise ConfigError("windows: only for the metrics-only mode (log=False); with log=True pass the window "
                           "to compute_metrics")
+    base_ctrl = ctrl
+    ctrl, est = _estimator_for(ctrl, sc)
     Ts = ctrl.Ts
     p = None
+    if params is not None and est is not None and np.size(params) == ctrl.n_params - 1:
+        params = np.concatenate([np.ravel(np.asarray(params, dtype=float)), ctrl.p0[-1:]])
     if params is not None:
         if not ctrl.has_params:
             raise ConfigError(f"params: the controller {ctrl.name!r} has no run-time parameters")
@@ -534,9 +663,26 @@ def simulate(controller, scenario, *, backend: str = "c", duration: float | None
     if plant is not None and (sc.robot is not None or sc.payload or sc.tool_mass):
         raise ConfigError(f"plant: the scenario {sc.name!r} has its own arm or payload, which plant= would silently "
                           "replace; give the scenario without them, or no plant")
+    if plant is not None:
+        check_model("plant", plant, ctrl.n)
+        if sc.model_error is not None:
+            raise ConfigError("model_error: applies to the scenario's own plant; with plant= give the mismatched "
+                              "model itself (symbolic.model.mismatch.with_model_error)")
+    arm = plant if plant is not None else _plant_of(sc)
+    fx = loop_effects(sc, arm, Ts, n_sub, N)
+    info = {} if fx is None else fx.describe()
+    if est is not None:
+        info["velocity"] = est
+    if sc.model_error is not None:
+        info["model_error"] = {"inertial": sc.model_error.inertial, "friction": sc.model_error.friction,
+                               "seed": sc.model_error.seed}
+    if backend == "numpy" and "model_error" in info:
+        raise ConfigError("backend: 'numpy' does not model model_error (its arm is the paper's Table I); use backend "
+                          "'c' or 'vm'")
     run = RunSpec(ctrl=ctrl, sc=sc, Ts=Ts, N=N, n_sub=n_sub, chunk=chunk, progress=progress, t_start=t_start,
                log=log, windows=_windows(windows), error_bound=_bound("error_bound", error_bound, DIVERGED_ERROR),
-               torque_bound=_bound("torque_bound", torque_bound, DIVERGED_TORQUE), params=p)
+               torque_bound=_bound("torque_bound", torque_bound, DIVERGED_TORQUE), params=p, effects=fx,
+               limits=joint_limits(sc, arm), info=info, base_ctrl=base_ctrl)
     for w in run.windows:          # a window without samples is an error before the run, not after
         MetricsStream(ctrl.n, N, Ts, window=w)
     return (_BACKEND_RUNS[backend] if run_with is None else run_with)(run, plant)
@@ -569,12 +715,17 @@ class _NumpyRunner:
     def __init__(self, run: RunSpec):
         self.run = run
         self.K = run.chunk
-        self.ctrl = numpy_controller(run.ctrl)
-        self.arm = _GuardedArm(numpy_ref.PaperArmNumpy.from_scenario(run.sc))
+        base = run.ctrl if run.base_ctrl is None else run.base_ctrl
+        self.ctrl = numpy_controller(base)
+        arm = numpy_ref.PaperArmNumpy.from_scenario(run.sc)
+        if run.effects is not None and run.effects.hard_stop:
+            arm = _StoppedArmNumpy(arm, run.effects)
+        self.arm = _GuardedArm(arm)
+        self.fx = _EffectsNumpy(run, base) if (run.effects is not None or base is not run.ctrl) else None
         n = run.ctrl.n
         self.q = np.empty((self.K, n))
         self.qdot = np.empty((self.K, n))
-        self.states = np.empty((self.K, run.ctrl.n_state))
+        self.states = np.empty((self.K, run.n_loop_state))
 
     def call(self, a: int, x: np.ndarray, state: np.ndarray, k_state: int, outs) -> np.ndarray:
         run, n = self.run, self.run.ctrl.n
@@ -584,8 +735,11 @@ class _NumpyRunner:
         q_des, qdot_des, qddot_des = run.sc.reference_numpy(t)
         ref[:m, :n], ref[:m, n:] = q_des, qdot_des
         E, T = run.error_bound, run.torque_bound
-        extra = () if run.params is None else (run.params,)
+        fx = self.fx
+        extra = () if run.params is None else (run.params if fx is None else fx.inner_params(run.params),)
         done, recorded = [0], [0]
+        if fx is not None:
+            fx.start_chunk(a, m)
 
         def step(tk, q, qd, qd_des, qdd_des, qddd_des, st):
             j = done[0]
@@ -593,14 +747,18 @@ class _NumpyRunner:
             recorded[0] = j + 1
             if not (np.isfinite(q).all() and np.isfinite(qd).all()):
                 raise _Stop("state")
-            u, st_next, lg = self.ctrl.step(tk, q, qd, qd_des, qdd_des, qddd_des, st, *extra)
+            if fx is None:
+                u, st_next, lg = self.ctrl.step(tk, q, qd, qd_des, qdd_des, qddd_des, st, *extra)
+                applied = u
+            else:
+                u, applied, st_next, lg = fx.step(self.ctrl, j, tk, q, qd, qd_des, qdd_des, qddd_des, st, extra)
             tau[j], log[j], self.states[j] = u, lg, st_next
             done[0] = j + 1
             au, ae = np.abs(tau[j]), np.abs(qd_des - q)
             if not (np.isfinite(log[j]).all() and np.isfinite(self.states[j]).all() and (au <= T).all()
                     and (ae <= E).all() and np.isfinite(au).all()):
                 raise _Stop("step")
-            return u, st_next, lg
+            return applied, st_next, lg
 
         with np.errstate(all="ignore"):
             try:
@@ -622,6 +780,104 @@ class _NumpyRunner:
         return self.states[j].copy()
 
 
+class _StoppedArmNumpy:
+    """The NumPy plant with the hard stops of :class:`symbolic.control.sensing.StoppedPlant` (same formula)."""
+
+    def __init__(self, arm, fx: LoopEffects):
+        self.arm, self.fx, self.n = arm, fx, arm.n
+
+    def forward(self, q, qdot, tau, De):
+        fx, stop = self.fx, np.zeros(self.n)
+        for i in range(self.n):
+            K, D = fx.stop_stiffness[i], fx.stop_damping[i]
+            if math.isfinite(fx.q_max[i]) and q[i] - fx.q_max[i] > 0:
+                stop[i] += min(0.0, -(K * (q[i] - fx.q_max[i]) + D * qdot[i]))
+            if math.isfinite(fx.q_min[i]) and fx.q_min[i] - q[i] > 0:
+                stop[i] += max(0.0, K * (fx.q_min[i] - q[i]) - D * qdot[i])
+        return self.arm.forward(q, qdot, tau + stop, De)
+
+
+class _EffectsNumpy:
+    """The sensing and actuation effects (:mod:`symbolic.control.sensing`) and the velocity estimator
+    (:mod:`symbolic.control.estimator`) written out in NumPy around the NumPy twin of the controller:
+    the loop state is ``[controller state; estimator memory; delay buffers, actuator lag]``."""
+
+    def __init__(self, run: RunSpec, base: Controller):
+        from fnnsmc_cg.sim.effects import loop_effects  # noqa: F401 (the effects come built on the run)
+
+        self.run, self.n = run, run.ctrl.n
+        self.fx = run.effects if run.effects is not None else LoopEffects(n=run.ctrl.n)
+        self.ns = base.n_state
+        self.est = run.info.get("velocity")
+        self.n_est = 0 if self.est is None else 2 * self.n + 1
+        self.w = None
+
+    def inner_params(self, params):
+        return params if self.est is None or self.est["kind"] == "difference" else params[:-1]
+
+    def start_chunk(self, a: int, m: int) -> None:
+        fx = self.fx
+        self.w = noise_rows(fx.noise_seed, a, m, fx.n) if fx.n_noise else None
+
+    def step(self, ctrl, j, tk, q, qd, qd_des, qdd_des, qddd_des, st, extra):
+        from symbolic.control.estimator import estimator_numpy
+        from symbolic.control.sensing import quantise
+
+        fx, n, ns, ne = self.fx, self.n, self.ns, self.n_est
+        st = np.asarray(st, dtype=float)
+        inner, mem, aux = st[:ns], st[ns:ns + ne], st[ns + ne:]
+        y = np.array(q, dtype=float)
+        if self.w is not None:
+            y = y + np.asarray(fx.noise_std) * self.w[j]
+        y = quantise(y, fx.resolution)
+        D = sum(fx.delay)
+        q_seen, v_seen, nq, nv = np.empty(n), np.empty(n), [], []
+        off = 0
+        for i, d in enumerate(fx.delay):
+            if d == 0:
+                q_seen[i], v_seen[i] = y[i], qd[i]
+                continue
+            bq = aux[off:off + d]
+            q_seen[i] = bq[0]
+            nq += [*bq[1:], y[i]]
+            if fx.delay_velocity:
+                bv = aux[D + off:D + off + d]
+                v_seen[i] = bv[0]
+                nv += [*bv[1:], qd[i]]
+            else:
+                v_seen[i] = qd[i]
+            off += d
+        Ts = self.run.Ts
+        if self.est is not None:
+            c = self.est.get("T_v", self.est.get("omega_v"))
+            if extra and self.est["kind"] != "difference":
+                c = float(self.run.params[-1])
+            v_seen, mem = estimator_numpy(self.est["kind"], c, Ts, q_seen, mem)
+        u, inner_next, lg = ctrl.step(tk, q_seen, v_seen, qd_des, qdd_des, qddd_des, inner, *extra)
+        u = np.asarray(u, dtype=float)
+        act, nd, nl = aux[fx.n_measure:], [], []
+        n_del, off, li = sum(fx.actuator_delay), 0, 0
+        applied = np.empty(n)
+        for i in range(n):
+            ui = u[i]
+            if fx.torque_step[i] > 0:
+                ui = fx.torque_step[i] * math.floor(ui / fx.torque_step[i] + 0.5)
+            d = fx.actuator_delay[i]
+            if d > 0:
+                b = act[off:off + d]
+                nd += [*b[1:], ui]
+                ui = b[0]
+                off += d
+            if fx.actuator_lag[i] > 0:
+                aa = math.exp(-Ts / fx.actuator_lag[i])
+                ui = aa * act[n_del + li] + (1 - aa) * ui
+                nl.append(ui)
+                li += 1
+            applied[i] = ui
+        st_next = np.concatenate([np.asarray(inner_next, dtype=float).ravel(), mem, nq, nv, nd, nl])
+        return u, applied, st_next, lg
+
+
 class FunctionRunner:
     """``"c"`` and ``"vm"``: the chunk Function (:func:`chunk_function`), called through its buffer
     so that the outputs are written in place."""
@@ -629,10 +885,10 @@ class FunctionRunner:
     def __init__(self, fn: ca.Function, K: int, run: RunSpec):
         self.fn, self.K, self.run = fn, K, run
         n = run.ctrl.n
-        self.t = np.empty(K)
+        self.t = np.empty(K) if run.nt == 1 else np.empty((K, run.nt))
         self.x_in = np.empty(2 * n)
-        self.state = np.empty(run.ctrl.n_state)
-        self.state_out = np.empty(run.ctrl.n_state)
+        self.state = np.empty(run.n_loop_state)
+        self.state_out = np.empty(run.n_loop_state)
         self.k_state = np.empty(1)
         self.buf, self.f_eval = fn.buffer()
         self.buf.set_arg(0, memoryview(self.t))
@@ -648,7 +904,7 @@ class FunctionRunner:
     def call(self, a: int, x: np.ndarray, state: np.ndarray, k_state: int, outs) -> np.ndarray:
         # Outputs are written in place: a (rows, K) column-major chunk output is exactly a
         # C-contiguous (K, rows) block of the recorded (N, rows) arrays, so no conversion per chunk.
-        self.t[:] = np.arange(a, a + self.K) * self.run.Ts
+        self.run.fill_t(self.t, a)
         self.x_in[:] = x
         self.state[:] = state
         self.k_state[0] = k_state
@@ -664,6 +920,39 @@ class FunctionRunner:
         return self.call(a, x, state, j, outs).copy()
 
 
+#: The time-and-noise inputs of the compiled loop's chunks, read-only, newest last (at most
+#: :data:`MEMO_SIZE` chunks): a repeated run with noise fills nothing again.
+_TIMES: "OrderedDict[tuple, np.ndarray]" = OrderedDict()
+
+
+def forget_noise() -> None:
+    """Forget the noise numbers drawn in this process (:func:`symbolic.control.sensing.clear_noise_cache`)
+    and the loop inputs made of them: the next run with noise draws them again (a first run's cost)."""
+    from symbolic.control.sensing import clear_noise_cache
+
+    clear_noise_cache()
+    with _MEMO_LOCK:
+        _TIMES.clear()
+
+
+def _noisy_times(run: RunSpec, a: int, K: int) -> np.ndarray:
+    """The per-sample input ``[t; w]`` of samples ``a .. a + K - 1`` (:meth:`RunSpec.fill_t`), kept per
+    process by (noise seed, joints, a, K, Ts); the compiled loop only reads it."""
+    key = (run.effects.noise_seed, run.effects.n, a, K, run.Ts)
+    with _MEMO_LOCK:
+        hit = _TIMES.get(key)
+        if hit is not None:
+            _TIMES.move_to_end(key)
+            return hit
+    t = run.fill_t(np.empty((K, run.nt)), a)
+    t.flags.writeable = False
+    with _MEMO_LOCK:
+        _TIMES[key] = t
+        while len(_TIMES) > MEMO_SIZE:
+            _TIMES.popitem(last=False)
+    return t
+
+
 class _LoopRunner:
     """``"c"``: the compiled loop (:class:`codegen.rollout.CompiledLoop`) over ``K`` samples a call,
     writing the plant state, torque, log and reference in place (one run: ``B = 1``)."""
@@ -671,21 +960,21 @@ class _LoopRunner:
     def __init__(self, loop: CompiledLoop, K: int, run: RunSpec):
         self.loop, self.K, self.run = loop, K, run
         n = run.ctrl.n
-        self.t = np.empty(K)
+        self.t = np.empty(K) if run.nt == 1 else np.empty((K, run.nt))
         self.x_in = np.empty((1, 2 * n))
-        self.state = np.empty((1, run.ctrl.n_state))
-        self.state_out = np.empty((1, run.ctrl.n_state))
+        self.state = np.empty((1, run.n_loop_state))
+        self.state_out = np.empty((1, run.n_loop_state))
         self.held = [] if run.params is None else [np.array(run.params, dtype=float).reshape(1, -1)]
         self.work = loop.work()
 
     def call(self, a: int, x: np.ndarray, state: np.ndarray, k_state: int, outs) -> np.ndarray:
         # the recorded (K, rows) blocks are C-contiguous: each is the loop's (1, K, rows) array
         Xn, tau, log, ref = outs
-        self.t[:] = np.arange(a, a + self.K) * self.run.Ts
+        t = self.run.fill_t(self.t, a) if self.run.nt == 1 else _noisy_times(self.run, a, self.K)
         self.x_in[0] = x
         self.state[0] = state
         self.outs = outs
-        self.loop(self.t, self.x_in, self.state, self.held, k_state, Xn[None], self.state_out,
+        self.loop(t, self.x_in, self.state, self.held, k_state, Xn[None], self.state_out,
                   [tau[None], log[None], ref[None]], self.work)
         return self.state_out[0]
 
@@ -747,7 +1036,8 @@ def drive(runner, run: RunSpec, ran: str) -> SimulationResult:
     x = np.array(run.sc.x0, dtype=float)
     if run.log:
         X[0] = x
-    state = np.array(ctrl.x0, dtype=float)
+    state = run.loop_state0()
+    watch = None if run.limits is None else LimitWatch(*run.limits, Ts)
     diverged, kept, x_final, state_final = None, N, None, None
     t_loop = time.perf_counter()
     for a in range(0, N, K):
@@ -763,6 +1053,8 @@ def drive(runner, run: RunSpec, ran: str) -> SimulationResult:
         if run.log and outs is scratch:
             X[a + 1:a + m + 1], tau[a:a + m], lg[a:a + m], ref[a:a + m] = (o[:m] for o in scratch)
         j = m if bad is None else bad[0]            # samples a .. a+j-1 are good
+        if watch is not None and j > 0:
+            watch.add(a, x, outs[0][:j - 1])
         if streams is not None and j > 0:
             q = np.vstack([x[None, :n], outs[0][:j - 1, :n]])
             e = outs[3][:j, :n] - q
@@ -782,6 +1074,7 @@ def drive(runner, run: RunSpec, ran: str) -> SimulationResult:
     loop_time = time.perf_counter() - t_loop
     if diverged is None:
         x_final, state_final = x, state
+    state_final = np.asarray(state_final, dtype=float)[:ctrl.n_state]      # the controller's part
     t = np.arange(kept if run.log else 0) * Ts
     if run.log:
         cut = slice(0, kept)
@@ -799,7 +1092,8 @@ def drive(runner, run: RunSpec, ran: str) -> SimulationResult:
                             controller=ctrl.name, scenario=run.sc.name, backend=ran, Ts=Ts, n_sub=run.n_sub,
                             state_final=np.array(state_final, dtype=float),
                             elapsed=time.perf_counter() - run.t_start, loop_time=loop_time, diverged=diverged,
-                            logged=run.log, samples=kept, streamed=streamed)
+                            logged=run.log, samples=kept, streamed=streamed,
+                            limit_violations=() if watch is None else watch.result(), effects=dict(run.info))
 
 
 def _simulate_numpy(run: RunSpec, plant) -> SimulationResult:
@@ -824,6 +1118,9 @@ def clear_memo() -> None:
     with _MEMO_LOCK:
         _MEMO.clear()
         _PRESETS.clear()
+        _PLANTS.clear()
+        _WRAPPED.clear()
+        _TIMES.clear()
 
 
 def _scenario_key(sc: Scenario):
@@ -867,13 +1164,23 @@ def _memo_chunk(run: RunSpec, plant, K: int, backend: str):
 
 def chunk_for(run: RunSpec, plant, K: int) -> ca.Function:
     """The chunk Function of ``K`` samples of the run's closed loop on ``plant`` (default the scenario's)."""
-    plant = run.sc.plant() if plant is None else check_model("plant", plant, run.ctrl.n)
+    plant = _plant_of(run.sc) if plant is None else check_model("plant", plant, run.ctrl.n)
     reference = run.sc.reference_function()
     with_params = run.params is not None
     sample = closed_loop_sample(run.ctrl, plant, reference, run.sc.disturbance_function(), run.n_sub,
-                                **({"params_input": True} if with_params else {}))
+                                **({"params_input": True} if with_params else {}),
+                                **({} if run.effects is None else {"effects": run.effects}))
     return chunk_function(sample, reference, K, f"{run.ctrl.name}_{run.sc.name}_{plant.name}_sim{K}_r{run.n_sub}"
-                          + ("_p" if with_params else ""))
+                          + ("_p" if with_params else "") + _effects_tag(run))
+
+
+def _effects_tag(run: RunSpec) -> str:
+    """A name suffix for a sample with effects (``_fx`` and 8 hex digits of their description), else ''."""
+    if run.effects is None:
+        return ""
+    import hashlib
+
+    return "_fx" + hashlib.sha256(repr(run.effects).encode()).hexdigest()[:8]
 
 
 def compile_loop(sample: ca.Function) -> CompiledLoop:
@@ -886,15 +1193,17 @@ def sample_for(run: RunSpec, plant) -> ca.Function:
     """The run's closed-loop sample on ``plant`` (default the scenario's) with the reference
     ``[q_des; qdot_des]`` as a fifth output, common subexpressions merged (the same values bit for
     bit): ``(t, x, state[, params]) -> (x_next, state_next, tau, log, ref)``."""
-    plant = run.sc.plant() if plant is None else check_model("plant", plant, run.ctrl.n)
+    plant = _plant_of(run.sc) if plant is None else check_model("plant", plant, run.ctrl.n)
     reference = run.sc.reference_function()
     with_params = run.params is not None
     sample = closed_loop_sample(run.ctrl, plant, reference, run.sc.disturbance_function(), run.n_sub,
-                                **({"params_input": True} if with_params else {}))
+                                **({"params_input": True} if with_params else {}),
+                                **({} if run.effects is None else {"effects": run.effects}))
     ins = [ca.SX.sym(sample.name_in(i), sample.sparsity_in(i)) for i in range(sample.n_in())]
-    q_des, qdot_des, _ = reference(ins[0])
+    q_des, qdot_des, _ = reference(ins[0] if run.nt == 1 else ins[0][0])
     outs = ca.cse([*sample(*ins), ca.vertcat(q_des, qdot_des)])
-    return ca.Function(f"{run.ctrl.name}_{run.sc.name}_{plant.name}_r{run.n_sub}{'_p' if with_params else ''}_sample",
+    return ca.Function(f"{run.ctrl.name}_{run.sc.name}_{plant.name}_r{run.n_sub}{'_p' if with_params else ''}"
+                       f"{_effects_tag(run)}_sample",
                        ins, outs, [sample.name_in(i) for i in range(sample.n_in())],
                        [*(sample.name_out(i) for i in range(sample.n_out())), "ref"])
 

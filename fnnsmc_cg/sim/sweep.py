@@ -25,6 +25,12 @@ only the columns of the quantile table are kept in memory, so memory does not gr
 trajectories (a few floats per run).  A run depends only on ``(seed, run)``, so the CSV is the
 same bit for bit for a given seed whatever the worker count or executor.
 
+Sensing, actuation and model error (:mod:`fnnsmc_cg.sim.effects`): the scenario's tables, or the
+effect options of ``fnnsmc-cg simulate`` (``SweepSpec.effects``), hold for every run of the sweep
+(each setting is compiled into the loop); with measurement noise every run has its own noise numbers
+(key ``(noise_seed, seed, run)``) and a noise factor drawn in ``--noise-scale LO:HI`` (a dimension
+that compiles nothing: the numbers are inputs), written to the CSV as ``noise_scale``.
+
 The command's options and handler are :mod:`fnnsmc_cg.cli.sweep`; this module is the library.
 """
 from __future__ import annotations
@@ -51,6 +57,7 @@ from symbolic.jsonable import write_json
 
 from fnnsmc_cg.lifetime import exit_with_parent
 from fnnsmc_cg.sim.batch import BatchRollout
+from fnnsmc_cg.sim.effects import with_effect_tables
 from fnnsmc_cg.sim.metrics import METRIC_NAMES, metrics_from_signals
 from fnnsmc_cg.presets import controller_for
 from fnnsmc_cg.scenarios import get_scenario
@@ -152,6 +159,14 @@ class SweepSpec:
         (:func:`fnnsmc_cg.export.with_sample_time`; None: their own).
     n_sub : int or None
         RK4 sub-steps of the plant per sample (None: :data:`~fnnsmc_cg.sim.simulate.DEFAULT_N_SUB`).
+    effects : tuple of (str, str, value)
+        ``(table, key, value)`` overrides of the scenario's ``[sensing]``, ``[actuation]``,
+        ``[model_error]``, ``[limits]`` (:func:`fnnsmc_cg.sim.effects.with_effect_tables`), the
+        same for every run (each setting compiles its own loop); list values as tuples.
+    noise_scale : (float, float)
+        With measurement noise: range of a factor of the noise standard deviation per run (default
+        1:1), drawn from ``numpy.random.default_rng([seed, run, 1])``; every run has its own noise
+        numbers (key ``(noise_seed, seed, run)``), so a sweep is also a Monte Carlo over them.
     """
 
     controllers: tuple
@@ -167,6 +182,8 @@ class SweepSpec:
     plant: str = "toolkit"
     Ts: float | None = None
     n_sub: int | None = None
+    effects: tuple = ()
+    noise_scale: tuple = (1.0, 1.0)
 
     def __post_init__(self):
         if isinstance(self.controllers, str):
@@ -195,6 +212,16 @@ class SweepSpec:
             raise ConfigError(f"Ts: expected a number > 0 [s], got {self.Ts!r}")
         if self.n_sub is not None:
             check_int("n_sub", self.n_sub, 1, ConfigError)
+        object.__setattr__(self, "noise_scale", parse_range("noise_scale", self.noise_scale, 0.0))
+        eff = tuple((str(t), str(k), tuple(v) if isinstance(v, list) else v) for t, k, v in self.effects)
+        object.__setattr__(self, "effects", eff)
+
+    def effect_overrides(self) -> dict:
+        """:attr:`effects` as ``{table: {key: value}}``."""
+        out: dict = {}
+        for table, key, value in self.effects:
+            out.setdefault(table, {})[key] = list(value) if isinstance(value, tuple) else value
+        return out
 
     @property
     def scenario_name(self) -> str:
@@ -252,11 +279,11 @@ def rollout_for(controller: str, spec: SweepSpec) -> BatchRollout:
 
     # keyed by the registry entry too: a name registered again with another builder is built again
     key = (controller, CONTROLLERS.get(controller), spec.robot, spec.scenario_name, spec.duration, spec.plant, spec.Ts,
-           spec.n_sub)
+           spec.n_sub, spec.effects)
     if key not in _ROLLOUTS:
         from fnnsmc_cg.export import with_sample_time
 
-        sc = get_scenario(spec.scenario_name, robot=spec.robot)
+        sc = with_effect_tables(get_scenario(spec.scenario_name, robot=spec.robot), spec.effect_overrides())
         ctrl = controller_for(controller, spec.robot if spec.robot is not None else sc.robot)
         if spec.plant == "mujoco":
             from fnnsmc_cg.sim.mujoco_plant import MujocoRollout  # MuJoCo (optional extra): only for that plant
@@ -295,7 +322,14 @@ def run_block(controller: str, spec: SweepSpec, runs) -> list:
     draws = [draw_run(spec, r, ro.theta0, ro.scenario.q0) for r in runs]
     theta = np.array([d[0] for d in draws])
     x0 = np.array([np.r_[d[1], ro.scenario.qdot0] for d in draws])
-    res = ro.run(theta=theta, x0=x0)
+    if ro.nt > 1:        # measurement noise: its own numbers and a drawn scale per run
+        lo, hi = spec.noise_scale
+        scale = [lo + (hi - lo) * float(np.random.default_rng([spec.seed, r, 1]).random()) for r in runs]
+        res = ro.run(theta=theta, x0=x0, noise_keys=[(ro.effects.noise_seed, spec.seed, r) for r in runs],
+                     noise_scale=scale)
+    else:
+        scale = None
+        res = ro.run(theta=theta, x0=x0)
     rows, ok, tails = [], [], []
     with np.errstate(all="ignore"):       # a diverged run's inf/nan is reported, not an error
         for b in range(len(runs)):
@@ -303,7 +337,7 @@ def run_block(controller: str, spec: SweepSpec, runs) -> list:
             finite = bool(np.all(np.isfinite(e)) and np.all(np.isfinite(res.tau[b])))
             max_err = float(np.max(np.abs(e))) if finite else math.inf
             diverged = not finite or max_err > DIVERGED_ERROR or float(np.max(np.abs(res.tau[b]))) > DIVERGED_TORQUE
-            rows.append([*theta[b], *draws[b][1], float(diverged), max_err])
+            rows.append([*theta[b], *draws[b][1], *([] if scale is None else [scale[b]]), float(diverged), max_err])
             tails.append([math.inf] * (len(METRIC_NAMES) * n))
             if not diverged:
                 ok.append(b)
@@ -575,7 +609,8 @@ def _run_sweep(spec: SweepSpec, *, executor, workers, scheduler, client, out, pr
         first = next(iter(rollouts.values()))
         n = first.ctrl.n
         head = ["controller", "seed", "run", "payload", "friction_scale", "disturbance_scale",
-                *[f"q0[{j}]" for j in range(n)], "diverged", "max_abs_error", *_columns(n)]
+                *[f"q0[{j}]" for j in range(n)], *(["noise_scale"] if first.nt > 1 else []), "diverged",
+                "max_abs_error", *_columns(n)]
         # the columns kept in memory (a few floats per run) for the quantile table and the plot
         keep = {k: head.index(k) - 3 for k in ["payload", "diverged", "max_abs_error",
                                                 *(f"{m}[{j}]" for m in TABLE_METRICS for j in range(n))]}
