@@ -8,7 +8,12 @@ file                              content
 ================================  ==============================================================
 ``<ctrl>.h``, ``<ctrl>.c``        the API: ``<ctrl>_params_default(params*)``,
                                   ``<ctrl>_init(state*)``, ``<ctrl>_step(const params*, const
-                                  in*, state*, out*)`` returning a status code; sizes as
+                                  in*, state*, out*)`` returning a status code;
+                                  ``<ctrl>_params_apply(next*, active*, state*)`` (a parameter
+                                  switch that projects the state onto the new bounds) and the
+                                  double-buffered ``<ctrl>_param_bank`` (``_bank_init``,
+                                  ``_bank_stage`` from a writer context, ``_bank_step`` in the
+                                  step's context); sizes as
                                   ``#define``; the parameters (meaning, unit, valid range,
                                   default), state slots (meaning, unit), FNN rules and log
                                   documented.  Bad parameters, non-finite inputs, out-of-range
@@ -16,7 +21,8 @@ file                              content
 ``<ctrl>_kernel.c``, ``.h``       CasADi's code of the step as ``<ctrl>_kernel`` (the parameters
                                   an input; the state range check its fourth output ``ok``) and
                                   of the check alone as ``<ctrl>_kernel_state_check`` (the error
-                                  path of a failing kernel, the fuzzer's oracle; :func:`kernel_unit`).
+                                  path of a failing kernel, the fuzzer's oracle; :func:`kernel_unit`),
+                                  and the projection ``<ctrl>_kernel_state_project`` (``params_apply``).
 ``sim_kernels.c``, ``.h``         CasADi's code of the plant's ``<plant>_forward`` and the
                                   scenario's ``<scenario>_reference`` and ``<scenario>_disturbance``.
 ``main.c``                        the closed loop in C alone (controller, plant, RK4, CSV).
@@ -62,7 +68,7 @@ from codegen.pil import pil_sources
 from codegen.precision import to_single_precision
 
 __all__ = ["PRECISIONS", "STATE_MEANINGS", "Bundle", "bundle_sources", "write_bundle",
-           "kernel_function", "state_check_function", "kernel_unit", "c_guards", "c_literal"]
+           "kernel_function", "state_check_function", "state_project_function", "kernel_unit", "c_guards", "c_literal"]
 
 PRECISIONS = ("double", "float")
 _BASE_INPUTS = tuple(nm for nm in STEP_INPUTS if nm != "params")  # the seven inputs before the params
@@ -176,6 +182,37 @@ def state_check_function(controller: Controller) -> ca.Function | None:
     return ca.Function(f"{controller.name}_kernel_state_check", ins, f.call(ins), ["state", "params"], ["ok"])
 
 
+def state_project_function(controller: Controller) -> ca.Function | None:
+    """``controller.state_project`` renamed ``<ctrl>_kernel_state_project`` (None when it has none).
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller; ``state_project(state, params) -> projected`` when not None.
+
+    Returns
+    -------
+    casadi.Function or None
+        ``(state, params) -> projected``: the state moved onto the bounds of ``state_check``.
+
+    Raises
+    ------
+    ConfigError
+        ``state_project`` does not map ``(state, params)`` of the controller's sizes to a state.
+    """
+    f = controller.state_project
+    if f is None:
+        return None
+    n_p, n_x = len(controller.param_names), controller.n_state
+    if not isinstance(f, ca.Function) or f.n_in() != 2 or f.n_out() != 1 or f.size_out(0) != (n_x, 1) \
+            or f.size_in(0) != (n_x, 1) or f.numel_in(1) != n_p:
+        raise ConfigError(f"controller.state_project: expected a casadi.Function (state ({n_x}, 1), "
+                          f"params ({n_p}, 1)) -> projected ({n_x}, 1), got {f}")
+    ins = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
+    return ca.Function(f"{controller.name}_kernel_state_project", ins, f.call(ins), ["state", "params"],
+                       ["projected"])
+
+
 def _kernel_with_check(kernel: ca.Function, check_fn: ca.Function | None) -> ca.Function:
     """``kernel`` with the state range check as a fourth output ``ok`` (``kernel`` itself without one).
 
@@ -205,7 +242,7 @@ def _with_params(controller: Controller) -> Controller:
     step = ca.Function(f.name(), [*ins, p], f.call(ins), [*f.name_in(), "params"], f.name_out())
     return dataclasses.replace(controller, step=step, param_names=("Ts",), p0=np.array([controller.Ts]),
                                param_lo=np.zeros(1), param_hi=np.full(1, np.inf),
-                               param_lo_open=np.ones(1, dtype=bool), state_check=None,
+                               param_lo_open=np.ones(1, dtype=bool), state_check=None, state_project=None,
                                param_meanings={"Ts": TS_MEANING})
 
 
@@ -780,6 +817,66 @@ def _state_check_c(check_fn, kernel: ca.Function, ctrl: str, CTRL: str) -> dict[
                 kernel_failed="        return kernel_failed(pv, state, out);")
 
 
+_PROJECT_C = """
+/* *state moved onto the state bounds of the parameter vector pv ({f}): 1 on success (the
+ * projected state finite{checked}), *state then overwritten; 0 and *state unchanged otherwise. */
+static int project_state(const {ctrl}_real *pv, {ctrl}_state *state)
+{{
+    const kreal *parg[SZ1({f}_SZ_ARG)];
+    kreal *pres[SZ1({f}_SZ_RES)];
+    kint piw[SZ1({f}_SZ_IW)];
+    kreal pw[SZ1({f}_SZ_W)];
+    {ctrl}_real x[{C}_N_STATE];
+{zero}    parg[0] = state->x;
+    parg[1] = pv;
+    pres[0] = x;
+    if ({f}(parg, pres, piw, pw, 0) != 0 || !all_finite(x, {C}_N_STATE)) {{
+        return 0;
+    }}
+{check}    commit(state->x, x);
+    return 1;
+}}
+"""
+
+_PROJECT_CHECK_C = """    {{
+        const kreal *carg[SZ1({g}_SZ_ARG)];
+        kreal *cres[SZ1({g}_SZ_RES)];
+        kint ciw[SZ1({g}_SZ_IW)];
+        kreal cw[SZ1({g}_SZ_W)];
+        kreal ok = 0;
+{zero}        carg[0] = x;
+        carg[1] = pv;
+        cres[0] = &ok;
+        if ({g}(carg, cres, ciw, cw, 0) != 0 || !(ok != 0)) {{
+            return 0;
+        }}
+    }}
+"""
+
+_NO_PROJECT_C = """
+/* This controller's state has no bounds that depend on the parameters: nothing to project. */
+static int project_state(const {ctrl}_real *pv, {ctrl}_state *state)
+{{
+    (void)pv;
+    return all_finite(state->x, {C}_N_STATE);
+}}
+"""
+
+
+def _project_c(project_fn, check_fn, ctrl: str, CTRL: str) -> str:
+    """The wrapper's ``project_state``: the generated projection, then the state check on its result
+    (so ``<ctrl>_params_apply`` returning OK means the next step cannot fail on the state's range)."""
+    if project_fn is None:
+        return _NO_PROJECT_C.format(ctrl=ctrl, C=CTRL)
+    check = ""
+    if check_fn is not None:
+        zero = _zero_extra("carg", check_fn.sz_arg(), 2, 8) + _zero_extra("cres", check_fn.sz_res(), 1, 8)
+        check = _PROJECT_CHECK_C.format(g=check_fn.name(), zero=zero)
+    zero = _zero_extra("parg", project_fn.sz_arg(), 2, 4) + _zero_extra("pres", project_fn.sz_res(), 1, 4)
+    return _PROJECT_C.format(f=project_fn.name(), ctrl=ctrl, C=CTRL, zero=zero, check=check,
+                             checked=" and inside the range check" if check_fn is not None else "")
+
+
 def _check_param_fields(controller: Controller) -> None:
     k = len(controller.param_names)
     for field in ("p0", "param_lo", "param_hi", "param_lo_open"):
@@ -902,6 +999,7 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     _check_param_fields(controller)
     _check_meanings(controller)
     check_fn = state_check_function(controller)
+    project_fn = state_project_function(controller)
     kernel = _kernel_with_check(kernel_function(controller, params_input=True), check_fn)
     fwd = plant.forward
     banner = (f"Generated by fnnsmc-cg{(' (' + origin + ')') if origin else ''} from the controller {ctrl} "
@@ -909,7 +1007,8 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     lit = lambda v: c_literal(v, precision)  # noqa: E731
 
     files: dict[str, str] = {}
-    kfiles = kernel_unit([kernel] + ([check_fn] if check_fn is not None else []), f"{ctrl}_kernel", precision)
+    kfiles = kernel_unit([kernel] + [f for f in (check_fn, project_fn) if f is not None], f"{ctrl}_kernel",
+                         precision)
     sfiles = kernel_unit([fwd, reference, disturbance], "sim_kernels", precision)
 
     state_table, state_defines = _state_layout(controller)
@@ -938,6 +1037,7 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     state_finite = "".join(f"\n          & all_finite(state->x + {a}, {b - a})" for a, b in _runs(unchecked))
     files[f"{ctrl}.c"] = _render("controller.c.in", dict(
         common, x0=x0_rows[0], state_finite=state_finite, sat_bits="\n".join(sat_bits), **state_check,
+        project_fn=_project_c(project_fn, check_fn, ctrl, CTRL),
         arg_zero=_zero_extra("arg", kernel.sz_arg(), 8, 4) + _zero_extra("res", kernel.sz_res(), kernel.n_out(), 4),
         **params))
     files.update(kfiles)

@@ -269,7 +269,8 @@ def test_kernel_bakes_in_p0_when_the_step_takes_params():
     import dataclasses
     from codegen.bundle import kernel_function
     c = presets.get_controller("pid")
-    c = dataclasses.replace(c, step=kernel_function(c), param_names=(), p0=np.zeros(0), state_check=None)
+    c = dataclasses.replace(c, step=kernel_function(c), param_names=(), p0=np.zeros(0), state_check=None,
+                            state_project=None)
     c8 = _with_params(c)
     k = kernel_function(c8)
     assert k.n_in() == 7 and tuple(k.name_in()) == tuple(c.step.name_in()) and k.name() == f"{c.name}_kernel"

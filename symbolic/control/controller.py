@@ -146,6 +146,12 @@ class Controller:
     state_check : casadi.Function or None
         ``<name>_state_check(state, params) -> ok``: 1 when the state is inside its documented range
         (projection bounds of the adaptive laws, integrator bounds), 0 otherwise.
+    state_project : casadi.Function or None
+        ``<name>_state_project(state, params) -> projected``: the state moved onto the bounds of
+        ``state_check`` for these parameters (each bound's own projection: a clamp of an integrator
+        or a box, a radial scaling of a norm ball); a state that passes ``state_check`` is returned
+        bit for bit.  Applied when a parameter set is switched (the C API's ``<name>_params_apply``)
+        so that lowering a bound never leaves the state outside its range.  None: the identity.
     param_finite : numpy.ndarray of bool, shape (n_params,)
         True where the parameter must be finite (gains); False where +-inf is a legal value (a
         limit set to inf is off).  NaN is never valid.
@@ -178,6 +184,7 @@ class Controller:
     param_hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
     param_lo_open: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     state_check: ca.Function | None = None
+    state_project: ca.Function | None = None
     param_finite: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     param_order: tuple = ()
     param_meanings: Mapping = field(default_factory=dict)
@@ -594,7 +601,8 @@ def step_call(controller: Controller, t, q, qdot, q_des, qdot_des, qddot_des, st
 def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_next: ca.SX, log: ca.SX,
                     x0: Sequence[float], state_names: Sequence[str], log_names: Sequence[str], Ts: float,
                     params: Mapping | None = None, pb: ParamBuilder | None = None,
-                    state_ok: ca.SX | None = None, feedforward: Sequence[str] = ()) -> Controller:
+                    state_ok: ca.SX | None = None, feedforward: Sequence[str] = (),
+                    state_project: ca.SX | None = None) -> Controller:
     """Wrap the step expressions into a :class:`Controller` and check their shapes.
 
     Parameters
@@ -664,6 +672,10 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
         f = ca.Function(f"{name}_step", ins, [tau, state_next, log], list(STEP_INPUTS), list(STEP_OUTPUTS))
         ok = ca.SX(1.0) if state_ok is None else ca.SX(state_ok)
         check = ca.Function(f"{name}_state_check", [sym.state, psym], [ok], ["state", "params"], ["ok"])
+        proj = ca.SX(sym.state) if state_project is None else ca.SX(state_project)
+        if proj.shape != (len(state_names), 1):
+            raise ConfigError(f"state_project: expected shape ({len(state_names)}, 1), got {proj.shape}")
+        project = ca.Function(f"{name}_state_project", [sym.state, psym], [proj], ["state", "params"], ["projected"])
     except RuntimeError as err:
         raise ConfigError(f"tau, state_next, log: the step's expressions use a symbol that is not one of its "
                           f"inputs {STEP_INPUTS} ({err})") from None
@@ -671,7 +683,7 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
                       state_names=tuple(state_names), log_names=tuple(log_names), params=dict(params or {}),
                       param_names=tuple(pb.names), p0=np.array(pb.p0, dtype=float),
                       param_lo=np.array(pb.lo, dtype=float), param_hi=np.array(pb.hi, dtype=float),
-                      param_lo_open=np.array(pb.lo_open, dtype=bool), state_check=check,
+                      param_lo_open=np.array(pb.lo_open, dtype=bool), state_check=check, state_project=project,
                       param_finite=np.array(pb.finite, dtype=bool), param_order=tuple(pb.order),
                       param_meanings=dict(pb.meanings), feedforward=feedforward)
 
@@ -1062,6 +1074,8 @@ def pid_controller(gains: PIDGains, name: str = "pid", limits: SafetyLimits | No
     names = [f"int_e[{i}]" for i in range(n)] + [f"tau_prev[{i}]" for i in range(n)]
     log_names = [f"e[{i}]" for i in range(n)] + [f"edot[{i}]" for i in range(n)] + [f"sat[{i}]" for i in range(n)]
     ok = ca.logic_and(all_true(ca.fabs(z) <= sf.int_max), all_true(is_finite(tau_prev)))
+    project = ca.vertcat(clamp(z, -sf.int_max, sf.int_max), tau_prev)     # int_e onto its new bound
     return make_controller(name, "pid", sym, safe.tau, ca.vertcat(z_next, safe.tau), ca.vertcat(e, edot, safe.sat),
                            np.zeros(2 * n), names, log_names, gains.Ts,
-                           {"Kp": gains.Kp, "Ki": gains.Ki, "Kd": gains.Kd, "Ts": gains.Ts}, pb, ok)
+                           {"Kp": gains.Kp, "Ki": gains.Ki, "Kd": gains.Kd, "Ts": gains.Ts}, pb, ok,
+                           state_project=project)

@@ -965,6 +965,40 @@ def fnnsmc_update_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, terms:
     return FNNSMCUpdate(sigma_dot, W_dot, delta_dot, rho_dot, sigma_next, W_next, delta_next, rho_next)
 
 
+def fnnsmc_project_expr(W, delta, rho, gv: FNNSMCValues, lo, hi, m: int) -> tuple:
+    """The learned parameters moved onto the projection set of new bounds (a parameter switch).
+
+    ``W`` is scaled radially onto ``||W||_F <= alpha_w`` (the direction of what was learned kept,
+    its size cut), each centre clamped into ``[delta_min, delta_max]``, each width raised to
+    ``rho_min``: the projections of the adaptive laws' own step (:func:`fnnsmc_update_expr`), so
+    the next step starts where its projection would have put the state.  A ``W`` that passes the
+    state check (``||W||_F^2 <= alpha_w^2 (1 + STATE_CHECK_RTOL)``) is kept bit for bit (the
+    scale is a select, not ``alpha_w / sqrt(alpha_w^2)``, which is not exactly 1 in float).
+
+    Parameters
+    ----------
+    W, delta, rho : casadi.SX
+        The state's consequent weights, centres and widths (matrices).
+    gv : FNNSMCValues
+        The (symbolic) run-time values of the gains.
+    lo, hi : casadi.SX, shape (n_in, 1)
+        The centre box.
+    m : int
+        Membership functions per input.
+
+    Returns
+    -------
+    tuple of casadi.SX
+        ``(W, delta, rho)`` projected, each row-major as in the state vector.
+    """
+    ss = pairwise_sumsqr(W)
+    inside = ss <= gv.alpha_w ** 2 * (1.0 + STATE_CHECK_RTOL)
+    scale = ca.if_else(inside, 1.0, gv.alpha_w / ca.sqrt(ca.fmax(ss, gv.alpha_w ** 2)))
+    delta_p = clamp(delta, ca.repmat(lo, 1, m), ca.repmat(hi, 1, m))
+    rho_p = ca.if_else(rho < gv.rho_min, gv.rho_min * ca.DM.ones(rho.shape), rho)
+    return rowmajor(scale * W), rowmajor(delta_p), rowmajor(rho_p)
+
+
 def fnnsmc_torque_function(gains: FNNSMCGains, network: FNNSMCNetwork, model: RobotModel | None = None,
                            name: str = "fnnsmc", compensation: str = "paper", nominal: str = "auto") -> ca.Function:
     """``<name>_torque(q, qdot, q_des, qdot_des, qddot_des, sigma, W, delta, rho) -> (tau, s, tau_s, f_hat)``.
@@ -1140,9 +1174,11 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
     hold = lambda old, new: ca.if_else(safe.pause, old, new)  # noqa: E731 - paused: the state kept
     sigma_next = hold(sigma, clamp(up.sigma_next, -sf.int_max, sf.int_max))   # anti-windup
     ok = ca.logic_and(all_true(ca.fabs(sigma) <= sf.int_max), all_true(is_finite(tau_prev)))
+    sigma_proj = clamp(sigma, -sf.int_max, sf.int_max)
     if network is None:
         state_next = ca.vertcat(sigma_next, safe.tau)
         w_norm = ca.SX(0)
+        project = ca.vertcat(sigma_proj, tau_prev)
     else:
         state_next = ca.vertcat(sigma_next, rowmajor(up.W_next), rowmajor(up.delta_next), rowmajor(up.rho_next),
                                 safe.tau)
@@ -1153,6 +1189,7 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
         ok = ca.logic_and(ok, all_true(ca.vec(delta >= ca.repmat(lo, 1, m))))
         ok = ca.logic_and(ok, all_true(ca.vec(delta <= ca.repmat(hi, 1, m))))
         ok = ca.logic_and(ok, all_true(ca.vec(rho >= gv.rho_min)))
+        project = ca.vertcat(sigma_proj, *fnnsmc_project_expr(W, delta, rho, gv, lo, hi, m), tau_prev)
     log = ca.vertcat(terms.e, terms.s, terms.tau_s, terms.f_hat, terms.V, w_norm, safe.sat)
     params = _gains_params(gains) | {"model": model.name, "compensation": compensation}
     if form == "rnea":
@@ -1163,7 +1200,8 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
                    "rho0": network.rho0}
     x0.append(np.zeros(n))                                             # tau_prev
     return make_controller(name, kind, sym, safe.tau, state_next, log, np.concatenate(x0), names,
-                           fnnsmc_log_names(n), gains.Ts, params, pb, ok, feedforward=("M_R", "C_R", "G_R", "F_R"))
+                           fnnsmc_log_names(n), gains.Ts, params, pb, ok, feedforward=("M_R", "C_R", "G_R", "F_R"),
+                           state_project=project)
 
 
 def fnnsmc_controller(gains: FNNSMCGains, network: FNNSMCNetwork, model: RobotModel | None = None,

@@ -108,6 +108,38 @@ static void fail(paper_fnnsmc_out *out)
     out->sat = 0;
 }
 
+/* *state moved onto the state bounds of the parameter vector pv (paper_fnnsmc_kernel_state_project): 1 on success (the
+ * projected state finite and inside the range check), *state then overwritten; 0 and *state unchanged otherwise. */
+static int project_state(const paper_fnnsmc_real *pv, paper_fnnsmc_state *state)
+{
+    const kreal *parg[SZ1(paper_fnnsmc_kernel_state_project_SZ_ARG)];
+    kreal *pres[SZ1(paper_fnnsmc_kernel_state_project_SZ_RES)];
+    kint piw[SZ1(paper_fnnsmc_kernel_state_project_SZ_IW)];
+    kreal pw[SZ1(paper_fnnsmc_kernel_state_project_SZ_W)];
+    paper_fnnsmc_real x[PAPER_FNNSMC_N_STATE];
+    parg[0] = state->x;
+    parg[1] = pv;
+    pres[0] = x;
+    if (paper_fnnsmc_kernel_state_project(parg, pres, piw, pw, 0) != 0 || !all_finite(x, PAPER_FNNSMC_N_STATE)) {
+        return 0;
+    }
+    {
+        const kreal *carg[SZ1(paper_fnnsmc_kernel_state_check_SZ_ARG)];
+        kreal *cres[SZ1(paper_fnnsmc_kernel_state_check_SZ_RES)];
+        kint ciw[SZ1(paper_fnnsmc_kernel_state_check_SZ_IW)];
+        kreal cw[SZ1(paper_fnnsmc_kernel_state_check_SZ_W)];
+        kreal ok = 0;
+        carg[0] = x;
+        carg[1] = pv;
+        cres[0] = &ok;
+        if (paper_fnnsmc_kernel_state_check(carg, cres, ciw, cw, 0) != 0 || !(ok != 0)) {
+            return 0;
+        }
+    }
+    commit(state->x, x);
+    return 1;
+}
+
 /* The parameter struct holds nothing but reals, in the order of the kernel's vector: no padding
  * (checked here at compile time), so a copy of its bytes is that vector. */
 typedef char paper_fnnsmc_params_is_flat[sizeof(paper_fnnsmc_params) == PAPER_FNNSMC_N_PARAMS * sizeof(paper_fnnsmc_real) ? 1 : -1];
@@ -238,4 +270,87 @@ int paper_fnnsmc_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *
     out->sat |= (unsigned long)(out->log[10] != 0) << 0;
     out->sat |= (unsigned long)(out->log[11] != 0) << 1;
     return PAPER_FNNSMC_OK;
+}
+
+int paper_fnnsmc_params_apply(const paper_fnnsmc_params *next, paper_fnnsmc_params *active, paper_fnnsmc_state *state)
+{
+    paper_fnnsmc_real pv[PAPER_FNNSMC_N_PARAMS];
+    if (!params_vector(next, pv)) {
+        return PAPER_FNNSMC_ERR_PARAM;
+    }
+    if (!all_finite(state->x, PAPER_FNNSMC_N_STATE)) {
+        return PAPER_FNNSMC_ERR_INPUT;
+    }
+    if (!project_state(pv, state)) {
+        return PAPER_FNNSMC_ERR_STATE;
+    }
+    if (active != next) {
+        *active = *next;
+    }
+    return PAPER_FNNSMC_OK;
+}
+
+/* The parameter struct as reals, for the bank's word-by-word volatile copies. */
+typedef union {
+    paper_fnnsmc_params p;
+    paper_fnnsmc_real r[PAPER_FNNSMC_N_PARAMS];
+} params_words;
+
+int paper_fnnsmc_bank_init(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_params *params)
+{
+    paper_fnnsmc_real pv[PAPER_FNNSMC_N_PARAMS];
+    if (!params_vector(params, pv)) {
+        return PAPER_FNNSMC_ERR_PARAM;
+    }
+    bank->slot[0] = *params;
+    bank->slot[1] = *params;
+    bank->active = 0u;
+    bank->request = 0u;
+    bank->ack = 0u;
+    return PAPER_FNNSMC_OK;
+}
+
+int paper_fnnsmc_bank_stage(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_params *next)
+{
+    paper_fnnsmc_real pv[PAPER_FNNSMC_N_PARAMS];
+    volatile paper_fnnsmc_real *dst;
+    const params_words *src = (const params_words *)(const void *)next;
+    uint32_t r = bank->request;
+    int i;
+    if (r != bank->ack) {
+        return PAPER_FNNSMC_ERR_BUSY;
+    }
+    if (!params_vector(next, pv)) {
+        return PAPER_FNNSMC_ERR_PARAM;
+    }
+    dst = ((volatile params_words *)(volatile void *)&bank->slot[1u - bank->active])->r;
+    for (i = 0; i < PAPER_FNNSMC_N_PARAMS; ++i) {
+        dst[i] = src->r[i];
+    }
+    PAPER_FNNSMC_BANK_FENCE();
+    bank->request = r + 1u;
+    return PAPER_FNNSMC_OK;
+}
+
+int paper_fnnsmc_bank_step(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_in *in, paper_fnnsmc_state *state,
+                       paper_fnnsmc_out *out)
+{
+    uint32_t r = bank->request;
+    if (r != bank->ack) {
+        uint32_t idx = 1u - bank->active;
+        volatile const paper_fnnsmc_real *src;
+        params_words next;
+        int i;
+        PAPER_FNNSMC_BANK_FENCE();
+        src = ((volatile const params_words *)(volatile const void *)&bank->slot[idx])->r;
+        for (i = 0; i < PAPER_FNNSMC_N_PARAMS; ++i) {
+            next.r[i] = src[i];
+        }
+        bank->slot[idx] = next.p;
+        /* the new set was validated when staged; a non-finite state is left to the step (ERR_INPUT) */
+        (void)paper_fnnsmc_params_apply(&bank->slot[idx], &bank->slot[idx], state);
+        bank->active = idx;
+        bank->ack = r;
+    }
+    return paper_fnnsmc_step(&bank->slot[bank->active], in, state, out);
 }

@@ -58,6 +58,8 @@
  * #error stops such a build); C99 or later is required (an #error stops -std=c89).
  */
 
+#include <stdint.h>
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -76,6 +78,7 @@ typedef float paper_fnnsmc_real;
 #define PAPER_FNNSMC_ERR_KERNEL 3
 #define PAPER_FNNSMC_ERR_PARAM 4
 #define PAPER_FNNSMC_ERR_STATE 5
+#define PAPER_FNNSMC_ERR_BUSY 6 /* paper_fnnsmc_bank_stage: the previous staged set is not taken yet */
 
 /* State layout (paper_fnnsmc_state.x): entries, meaning [unit], as in the toolkit's state_names:
  *   x[0..1]  sigma[0] .. sigma[1]: sigma = integral of the sliding variable s dt, the P term of eq. (17) [rad]
@@ -175,6 +178,40 @@ typedef struct {
     unsigned long sat;                    /* bit i: joint i saturated or rate-limited */
 } paper_fnnsmc_out;
 
+/* Switching parameters without locking the controller.
+ *
+ * The state must stay inside bounds that are parameters (see PAPER_FNNSMC_ERR_STATE above): lowering
+ * one of them by writing *params directly leaves the state outside its range, and every later
+ * step returns PAPER_FNNSMC_ERR_STATE.  Apply a new parameter set with paper_fnnsmc_params_apply instead:
+ * it validates *next as the step does, moves the state onto the new bounds (the integrator
+ * clamped to its bound; the FNN's W scaled radially to ||W||_F <= alpha_w, each centre clamped
+ * into [delta_min, delta_max], each width raised to rho_min: what was learned is kept as far as
+ * the new bounds allow), checks the result with the state range check, and only then copies
+ * *next into *active.  A state already inside the new bounds is kept bit for bit.  Returns
+ * PAPER_FNNSMC_OK, or PAPER_FNNSMC_ERR_PARAM (*next invalid), PAPER_FNNSMC_ERR_INPUT (a NaN/inf in *state) or
+ * PAPER_FNNSMC_ERR_STATE (the projection failed), with *active and *state unchanged.  next may equal
+ * active.  Call it in the context that runs the step (or with the step's interrupt masked).
+ *
+ * From another context (a task writing the set an ISR uses), use the double-buffered bank: the
+ * writer calls paper_fnnsmc_bank_stage (validates, copies into the slot not in use, then publishes it
+ * by a generation counter), the step context calls paper_fnnsmc_bank_step instead of paper_fnnsmc_step,
+ * which takes a published set at the start of a sample (params_apply on it) and then steps with
+ * it.  One writer and one step context; every field has one writer; the slot and counter accesses
+ * are volatile, so their order is kept on a single core.  On a multi-core part or with a data
+ * cache between the two contexts define PAPER_FNNSMC_BANK_FENCE() as a memory barrier (e.g. __DMB()).
+ * No sample ever sees a half-written set (no torn delta_min/delta_max pair).
+ */
+#ifndef PAPER_FNNSMC_BANK_FENCE
+#define PAPER_FNNSMC_BANK_FENCE() ((void)0)
+#endif
+
+typedef struct {
+    paper_fnnsmc_params slot[2];    /* the set in use and the staged one */
+    volatile uint32_t active;   /* index of the set in use (written by paper_fnnsmc_bank_step) */
+    volatile uint32_t request;  /* generation published (written by paper_fnnsmc_bank_stage) */
+    volatile uint32_t ack;      /* generation taken (written by paper_fnnsmc_bank_step) */
+} paper_fnnsmc_param_bank;
+
 /* Fill *params with the preset's values (the defaults above). */
 void paper_fnnsmc_params_default(paper_fnnsmc_params *params);
 
@@ -184,6 +221,20 @@ void paper_fnnsmc_init(paper_fnnsmc_state *state);
 /* One controller step; returns a status code (PAPER_FNNSMC_OK on success).  No pointer may be null. */
 int paper_fnnsmc_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *in, paper_fnnsmc_state *state,
                   paper_fnnsmc_out *out);
+
+/* Validate *next, project *state onto its bounds, then *active = *next (see above). */
+int paper_fnnsmc_params_apply(const paper_fnnsmc_params *next, paper_fnnsmc_params *active, paper_fnnsmc_state *state);
+
+/* Both slots = *params (validated: PAPER_FNNSMC_ERR_PARAM and *bank untouched when invalid). */
+int paper_fnnsmc_bank_init(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_params *params);
+
+/* Writer context: stage *next for the next sample; PAPER_FNNSMC_ERR_BUSY while the previous one is not
+ * taken, PAPER_FNNSMC_ERR_PARAM when *next is invalid (nothing staged). */
+int paper_fnnsmc_bank_stage(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_params *next);
+
+/* Step context: take a staged set if there is one (paper_fnnsmc_params_apply), then paper_fnnsmc_step. */
+int paper_fnnsmc_bank_step(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_in *in, paper_fnnsmc_state *state,
+                       paper_fnnsmc_out *out);
 
 #ifdef __cplusplus
 } /* extern "C" */

@@ -28,6 +28,7 @@ extern "C" {
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
+#define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_fabs CASADI_PREFIX(fabs)
 #define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_fmin CASADI_PREFIX(fmin)
@@ -2027,6 +2028,582 @@ int paper_fnnsmc_kernel_state_check_work(casadi_int *sz_arg, casadi_int* sz_res,
 }
 
 int paper_fnnsmc_kernel_state_check_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* paper_fnnsmc_kernel_state_project:(state[74],params[30])->(projected[74]) */
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54;
+  a00=arg[1][28];
+  a01=arg[0][0];
+  a02=((a00<a01)?(casadi_real)1:(casadi_real)0);
+  a03=(a02!=0?a00:0);
+  a02=((a02==0)?(casadi_real)1:(casadi_real)0);
+  a00=(-a00);
+  a04=((a01<a00)?(casadi_real)1:(casadi_real)0);
+  a00=(a04!=0?a00:0);
+  a04=((a04==0)?(casadi_real)1:(casadi_real)0);
+  a04=(a04!=0?a01:0);
+  a00=(a00+a04);
+  a02=(a02!=0?a00:0);
+  a03=(a03+a02);
+  res[0][0]=a03;
+  a03=arg[1][29];
+  a02=arg[0][1];
+  a00=((a03<a02)?(casadi_real)1:(casadi_real)0);
+  a04=(a00!=0?a03:0);
+  a00=((a00==0)?(casadi_real)1:(casadi_real)0);
+  a03=(-a03);
+  a01=((a02<a03)?(casadi_real)1:(casadi_real)0);
+  a03=(a01!=0?a03:0);
+  a01=((a01==0)?(casadi_real)1:(casadi_real)0);
+  a01=(a01!=0?a02:0);
+  a03=(a03+a01);
+  a00=(a00!=0?a03:0);
+  a04=(a04+a00);
+  res[0][1]=a04;
+  a04=arg[0][2];
+  a00=casadi_sq(a04);
+  a03=arg[0][27];
+  a01=casadi_sq(a03);
+  a00=(a00+a01);
+  a01=arg[0][3];
+  a02=casadi_sq(a01);
+  a05=arg[0][28];
+  a06=casadi_sq(a05);
+  a02=(a02+a06);
+  a00=(a00+a02);
+  a02=arg[0][4];
+  a06=casadi_sq(a02);
+  a07=arg[0][29];
+  a08=casadi_sq(a07);
+  a06=(a06+a08);
+  a08=arg[0][5];
+  a09=casadi_sq(a08);
+  a10=arg[0][30];
+  a11=casadi_sq(a10);
+  a09=(a09+a11);
+  a06=(a06+a09);
+  a00=(a00+a06);
+  a06=arg[0][6];
+  a09=casadi_sq(a06);
+  a11=arg[0][31];
+  a12=casadi_sq(a11);
+  a09=(a09+a12);
+  a12=arg[0][7];
+  a13=casadi_sq(a12);
+  a14=arg[0][32];
+  a15=casadi_sq(a14);
+  a13=(a13+a15);
+  a09=(a09+a13);
+  a13=arg[0][8];
+  a15=casadi_sq(a13);
+  a16=arg[0][33];
+  a17=casadi_sq(a16);
+  a15=(a15+a17);
+  a17=arg[0][9];
+  a18=casadi_sq(a17);
+  a19=arg[0][34];
+  a20=casadi_sq(a19);
+  a18=(a18+a20);
+  a15=(a15+a18);
+  a09=(a09+a15);
+  a00=(a00+a09);
+  a09=arg[0][10];
+  a15=casadi_sq(a09);
+  a18=arg[0][35];
+  a20=casadi_sq(a18);
+  a15=(a15+a20);
+  a20=arg[0][11];
+  a21=casadi_sq(a20);
+  a22=arg[0][36];
+  a23=casadi_sq(a22);
+  a21=(a21+a23);
+  a15=(a15+a21);
+  a21=arg[0][12];
+  a23=casadi_sq(a21);
+  a24=arg[0][37];
+  a25=casadi_sq(a24);
+  a23=(a23+a25);
+  a25=arg[0][13];
+  a26=casadi_sq(a25);
+  a27=arg[0][38];
+  a28=casadi_sq(a27);
+  a26=(a26+a28);
+  a23=(a23+a26);
+  a15=(a15+a23);
+  a23=arg[0][14];
+  a26=casadi_sq(a23);
+  a28=arg[0][39];
+  a29=casadi_sq(a28);
+  a26=(a26+a29);
+  a29=arg[0][15];
+  a30=casadi_sq(a29);
+  a31=arg[0][40];
+  a32=casadi_sq(a31);
+  a30=(a30+a32);
+  a26=(a26+a30);
+  a30=arg[0][16];
+  a32=casadi_sq(a30);
+  a33=arg[0][41];
+  a34=casadi_sq(a33);
+  a32=(a32+a34);
+  a34=arg[0][17];
+  a35=casadi_sq(a34);
+  a36=arg[0][42];
+  a37=casadi_sq(a36);
+  a35=(a35+a37);
+  a32=(a32+a35);
+  a26=(a26+a32);
+  a15=(a15+a26);
+  a00=(a00+a15);
+  a15=arg[0][18];
+  a26=casadi_sq(a15);
+  a32=arg[0][43];
+  a35=casadi_sq(a32);
+  a26=(a26+a35);
+  a35=arg[0][19];
+  a37=casadi_sq(a35);
+  a38=arg[0][44];
+  a39=casadi_sq(a38);
+  a37=(a37+a39);
+  a26=(a26+a37);
+  a37=arg[0][20];
+  a39=casadi_sq(a37);
+  a40=arg[0][45];
+  a41=casadi_sq(a40);
+  a39=(a39+a41);
+  a41=arg[0][21];
+  a42=casadi_sq(a41);
+  a43=arg[0][46];
+  a44=casadi_sq(a43);
+  a42=(a42+a44);
+  a39=(a39+a42);
+  a26=(a26+a39);
+  a39=arg[0][22];
+  a42=casadi_sq(a39);
+  a44=arg[0][47];
+  a45=casadi_sq(a44);
+  a42=(a42+a45);
+  a45=arg[0][23];
+  a46=casadi_sq(a45);
+  a47=arg[0][48];
+  a48=casadi_sq(a47);
+  a46=(a46+a48);
+  a42=(a42+a46);
+  a46=arg[0][24];
+  a48=casadi_sq(a46);
+  a49=arg[0][49];
+  a50=casadi_sq(a49);
+  a48=(a48+a50);
+  a50=arg[0][25];
+  a51=casadi_sq(a50);
+  a52=arg[0][50];
+  a53=casadi_sq(a52);
+  a51=(a51+a53);
+  a48=(a48+a51);
+  a42=(a42+a48);
+  a26=(a26+a42);
+  a42=arg[0][26];
+  a48=casadi_sq(a42);
+  a51=arg[0][51];
+  a53=casadi_sq(a51);
+  a48=(a48+a53);
+  a26=(a26+a48);
+  a00=(a00+a26);
+  a26=1.0001000000000000e+00f;
+  a48=arg[1][12];
+  a53=casadi_sq(a48);
+  a26=(a26*a53);
+  a26=((a00<=a26)?(casadi_real)1:(casadi_real)0);
+  a53=1.f;
+  a53=(a26!=0?a53:0);
+  a26=((a26==0)?(casadi_real)1:(casadi_real)0);
+  a54=casadi_sq(a48);
+  a00=casadi_fmax(a00,a54);
+  a00=sqrtf(a00);
+  a48=(a48/a00);
+  a26=(a26!=0?a48:0);
+  a53=(a53+a26);
+  a04=(a53*a04);
+  res[0][2]=a04;
+  a01=(a53*a01);
+  res[0][3]=a01;
+  a02=(a53*a02);
+  res[0][4]=a02;
+  a08=(a53*a08);
+  res[0][5]=a08;
+  a06=(a53*a06);
+  res[0][6]=a06;
+  a12=(a53*a12);
+  res[0][7]=a12;
+  a13=(a53*a13);
+  res[0][8]=a13;
+  a17=(a53*a17);
+  res[0][9]=a17;
+  a09=(a53*a09);
+  res[0][10]=a09;
+  a20=(a53*a20);
+  res[0][11]=a20;
+  a21=(a53*a21);
+  res[0][12]=a21;
+  a25=(a53*a25);
+  res[0][13]=a25;
+  a23=(a53*a23);
+  res[0][14]=a23;
+  a29=(a53*a29);
+  res[0][15]=a29;
+  a30=(a53*a30);
+  res[0][16]=a30;
+  a34=(a53*a34);
+  res[0][17]=a34;
+  a15=(a53*a15);
+  res[0][18]=a15;
+  a35=(a53*a35);
+  res[0][19]=a35;
+  a37=(a53*a37);
+  res[0][20]=a37;
+  a41=(a53*a41);
+  res[0][21]=a41;
+  a39=(a53*a39);
+  res[0][22]=a39;
+  a45=(a53*a45);
+  res[0][23]=a45;
+  a46=(a53*a46);
+  res[0][24]=a46;
+  a50=(a53*a50);
+  res[0][25]=a50;
+  a42=(a53*a42);
+  res[0][26]=a42;
+  a03=(a53*a03);
+  res[0][27]=a03;
+  a05=(a53*a05);
+  res[0][28]=a05;
+  a07=(a53*a07);
+  res[0][29]=a07;
+  a10=(a53*a10);
+  res[0][30]=a10;
+  a11=(a53*a11);
+  res[0][31]=a11;
+  a14=(a53*a14);
+  res[0][32]=a14;
+  a16=(a53*a16);
+  res[0][33]=a16;
+  a19=(a53*a19);
+  res[0][34]=a19;
+  a18=(a53*a18);
+  res[0][35]=a18;
+  a22=(a53*a22);
+  res[0][36]=a22;
+  a24=(a53*a24);
+  res[0][37]=a24;
+  a27=(a53*a27);
+  res[0][38]=a27;
+  a28=(a53*a28);
+  res[0][39]=a28;
+  a31=(a53*a31);
+  res[0][40]=a31;
+  a33=(a53*a33);
+  res[0][41]=a33;
+  a36=(a53*a36);
+  res[0][42]=a36;
+  a32=(a53*a32);
+  res[0][43]=a32;
+  a38=(a53*a38);
+  res[0][44]=a38;
+  a40=(a53*a40);
+  res[0][45]=a40;
+  a43=(a53*a43);
+  res[0][46]=a43;
+  a44=(a53*a44);
+  res[0][47]=a44;
+  a47=(a53*a47);
+  res[0][48]=a47;
+  a49=(a53*a49);
+  res[0][49]=a49;
+  a52=(a53*a52);
+  res[0][50]=a52;
+  a53=(a53*a51);
+  res[0][51]=a53;
+  a53=arg[1][18];
+  a51=arg[0][52];
+  a52=((a53<a51)?(casadi_real)1:(casadi_real)0);
+  a49=(a52!=0?a53:0);
+  a52=((a52==0)?(casadi_real)1:(casadi_real)0);
+  a47=arg[1][16];
+  a44=((a51<a47)?(casadi_real)1:(casadi_real)0);
+  a43=(a44!=0?a47:0);
+  a44=((a44==0)?(casadi_real)1:(casadi_real)0);
+  a44=(a44!=0?a51:0);
+  a43=(a43+a44);
+  a52=(a52!=0?a43:0);
+  a49=(a49+a52);
+  res[0][52]=a49;
+  a49=arg[0][53];
+  a52=((a53<a49)?(casadi_real)1:(casadi_real)0);
+  a43=(a52!=0?a53:0);
+  a52=((a52==0)?(casadi_real)1:(casadi_real)0);
+  a44=((a49<a47)?(casadi_real)1:(casadi_real)0);
+  a51=(a44!=0?a47:0);
+  a44=((a44==0)?(casadi_real)1:(casadi_real)0);
+  a44=(a44!=0?a49:0);
+  a51=(a51+a44);
+  a52=(a52!=0?a51:0);
+  a43=(a43+a52);
+  res[0][53]=a43;
+  a43=arg[0][54];
+  a52=((a53<a43)?(casadi_real)1:(casadi_real)0);
+  a51=(a52!=0?a53:0);
+  a52=((a52==0)?(casadi_real)1:(casadi_real)0);
+  a44=((a43<a47)?(casadi_real)1:(casadi_real)0);
+  a49=(a44!=0?a47:0);
+  a44=((a44==0)?(casadi_real)1:(casadi_real)0);
+  a44=(a44!=0?a43:0);
+  a49=(a49+a44);
+  a52=(a52!=0?a49:0);
+  a51=(a51+a52);
+  res[0][54]=a51;
+  a51=arg[0][55];
+  a52=((a53<a51)?(casadi_real)1:(casadi_real)0);
+  a49=(a52!=0?a53:0);
+  a52=((a52==0)?(casadi_real)1:(casadi_real)0);
+  a44=((a51<a47)?(casadi_real)1:(casadi_real)0);
+  a43=(a44!=0?a47:0);
+  a44=((a44==0)?(casadi_real)1:(casadi_real)0);
+  a44=(a44!=0?a51:0);
+  a43=(a43+a44);
+  a52=(a52!=0?a43:0);
+  a49=(a49+a52);
+  res[0][55]=a49;
+  a49=arg[0][56];
+  a52=((a53<a49)?(casadi_real)1:(casadi_real)0);
+  a53=(a52!=0?a53:0);
+  a52=((a52==0)?(casadi_real)1:(casadi_real)0);
+  a43=((a49<a47)?(casadi_real)1:(casadi_real)0);
+  a47=(a43!=0?a47:0);
+  a43=((a43==0)?(casadi_real)1:(casadi_real)0);
+  a43=(a43!=0?a49:0);
+  a47=(a47+a43);
+  a52=(a52!=0?a47:0);
+  a53=(a53+a52);
+  res[0][56]=a53;
+  a53=arg[1][19];
+  a52=arg[0][57];
+  a47=((a53<a52)?(casadi_real)1:(casadi_real)0);
+  a43=(a47!=0?a53:0);
+  a47=((a47==0)?(casadi_real)1:(casadi_real)0);
+  a49=arg[1][17];
+  a44=((a52<a49)?(casadi_real)1:(casadi_real)0);
+  a51=(a44!=0?a49:0);
+  a44=((a44==0)?(casadi_real)1:(casadi_real)0);
+  a44=(a44!=0?a52:0);
+  a51=(a51+a44);
+  a47=(a47!=0?a51:0);
+  a43=(a43+a47);
+  res[0][57]=a43;
+  a43=arg[0][58];
+  a47=((a53<a43)?(casadi_real)1:(casadi_real)0);
+  a51=(a47!=0?a53:0);
+  a47=((a47==0)?(casadi_real)1:(casadi_real)0);
+  a44=((a43<a49)?(casadi_real)1:(casadi_real)0);
+  a52=(a44!=0?a49:0);
+  a44=((a44==0)?(casadi_real)1:(casadi_real)0);
+  a44=(a44!=0?a43:0);
+  a52=(a52+a44);
+  a47=(a47!=0?a52:0);
+  a51=(a51+a47);
+  res[0][58]=a51;
+  a51=arg[0][59];
+  a47=((a53<a51)?(casadi_real)1:(casadi_real)0);
+  a52=(a47!=0?a53:0);
+  a47=((a47==0)?(casadi_real)1:(casadi_real)0);
+  a44=((a51<a49)?(casadi_real)1:(casadi_real)0);
+  a43=(a44!=0?a49:0);
+  a44=((a44==0)?(casadi_real)1:(casadi_real)0);
+  a44=(a44!=0?a51:0);
+  a43=(a43+a44);
+  a47=(a47!=0?a43:0);
+  a52=(a52+a47);
+  res[0][59]=a52;
+  a52=arg[0][60];
+  a47=((a53<a52)?(casadi_real)1:(casadi_real)0);
+  a43=(a47!=0?a53:0);
+  a47=((a47==0)?(casadi_real)1:(casadi_real)0);
+  a44=((a52<a49)?(casadi_real)1:(casadi_real)0);
+  a51=(a44!=0?a49:0);
+  a44=((a44==0)?(casadi_real)1:(casadi_real)0);
+  a44=(a44!=0?a52:0);
+  a51=(a51+a44);
+  a47=(a47!=0?a51:0);
+  a43=(a43+a47);
+  res[0][60]=a43;
+  a43=arg[0][61];
+  a47=((a53<a43)?(casadi_real)1:(casadi_real)0);
+  a53=(a47!=0?a53:0);
+  a47=((a47==0)?(casadi_real)1:(casadi_real)0);
+  a51=((a43<a49)?(casadi_real)1:(casadi_real)0);
+  a49=(a51!=0?a49:0);
+  a51=((a51==0)?(casadi_real)1:(casadi_real)0);
+  a51=(a51!=0?a43:0);
+  a49=(a49+a51);
+  a47=(a47!=0?a49:0);
+  a53=(a53+a47);
+  res[0][61]=a53;
+  a53=arg[0][62];
+  a47=arg[1][15];
+  a49=((a53<a47)?(casadi_real)1:(casadi_real)0);
+  a51=(a49!=0?a47:0);
+  a49=((a49==0)?(casadi_real)1:(casadi_real)0);
+  a49=(a49!=0?a53:0);
+  a51=(a51+a49);
+  res[0][62]=a51;
+  a51=arg[0][63];
+  a49=((a51<a47)?(casadi_real)1:(casadi_real)0);
+  a53=(a49!=0?a47:0);
+  a49=((a49==0)?(casadi_real)1:(casadi_real)0);
+  a49=(a49!=0?a51:0);
+  a53=(a53+a49);
+  res[0][63]=a53;
+  a53=arg[0][64];
+  a49=((a53<a47)?(casadi_real)1:(casadi_real)0);
+  a51=(a49!=0?a47:0);
+  a49=((a49==0)?(casadi_real)1:(casadi_real)0);
+  a49=(a49!=0?a53:0);
+  a51=(a51+a49);
+  res[0][64]=a51;
+  a51=arg[0][65];
+  a49=((a51<a47)?(casadi_real)1:(casadi_real)0);
+  a53=(a49!=0?a47:0);
+  a49=((a49==0)?(casadi_real)1:(casadi_real)0);
+  a49=(a49!=0?a51:0);
+  a53=(a53+a49);
+  res[0][65]=a53;
+  a53=arg[0][66];
+  a49=((a53<a47)?(casadi_real)1:(casadi_real)0);
+  a51=(a49!=0?a47:0);
+  a49=((a49==0)?(casadi_real)1:(casadi_real)0);
+  a49=(a49!=0?a53:0);
+  a51=(a51+a49);
+  res[0][66]=a51;
+  a51=arg[0][67];
+  a49=((a51<a47)?(casadi_real)1:(casadi_real)0);
+  a53=(a49!=0?a47:0);
+  a49=((a49==0)?(casadi_real)1:(casadi_real)0);
+  a49=(a49!=0?a51:0);
+  a53=(a53+a49);
+  res[0][67]=a53;
+  a53=arg[0][68];
+  a49=((a53<a47)?(casadi_real)1:(casadi_real)0);
+  a51=(a49!=0?a47:0);
+  a49=((a49==0)?(casadi_real)1:(casadi_real)0);
+  a49=(a49!=0?a53:0);
+  a51=(a51+a49);
+  res[0][68]=a51;
+  a51=arg[0][69];
+  a49=((a51<a47)?(casadi_real)1:(casadi_real)0);
+  a53=(a49!=0?a47:0);
+  a49=((a49==0)?(casadi_real)1:(casadi_real)0);
+  a49=(a49!=0?a51:0);
+  a53=(a53+a49);
+  res[0][69]=a53;
+  a53=arg[0][70];
+  a49=((a53<a47)?(casadi_real)1:(casadi_real)0);
+  a51=(a49!=0?a47:0);
+  a49=((a49==0)?(casadi_real)1:(casadi_real)0);
+  a49=(a49!=0?a53:0);
+  a51=(a51+a49);
+  res[0][70]=a51;
+  a51=arg[0][71];
+  a49=((a51<a47)?(casadi_real)1:(casadi_real)0);
+  a47=(a49!=0?a47:0);
+  a49=((a49==0)?(casadi_real)1:(casadi_real)0);
+  a49=(a49!=0?a51:0);
+  a47=(a47+a49);
+  res[0][71]=a47;
+  a47=arg[0][72];
+  res[0][72]=a47;
+  a47=arg[0][73];
+  res[0][73]=a47;
+  return 0;
+}
+
+int paper_fnnsmc_kernel_state_project(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  return casadi_f2(arg, res, iw, w, mem);
+}
+
+int paper_fnnsmc_kernel_state_project_checkout(void) {
+  return 0;
+}
+
+void paper_fnnsmc_kernel_state_project_release(int mem) {
+  (void)mem;
+}
+
+void paper_fnnsmc_kernel_state_project_incref(void) {
+}
+
+void paper_fnnsmc_kernel_state_project_decref(void) {
+}
+
+casadi_int paper_fnnsmc_kernel_state_project_n_in(void) { return 2;}
+
+casadi_int paper_fnnsmc_kernel_state_project_n_out(void) { return 1;}
+
+casadi_real paper_fnnsmc_kernel_state_project_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+const char* paper_fnnsmc_kernel_state_project_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "state";
+    case 1: return "params";
+    default: return 0;
+  }
+}
+
+const char* paper_fnnsmc_kernel_state_project_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "projected";
+    default: return 0;
+  }
+}
+
+const casadi_int* paper_fnnsmc_kernel_state_project_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
+    default: return 0;
+  }
+}
+
+const casadi_int* paper_fnnsmc_kernel_state_project_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+int paper_fnnsmc_kernel_state_project_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+int paper_fnnsmc_kernel_state_project_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);

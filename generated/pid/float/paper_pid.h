@@ -54,6 +54,8 @@
  * #error stops such a build); C99 or later is required (an #error stops -std=c89).
  */
 
+#include <stdint.h>
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -72,6 +74,7 @@ typedef float paper_pid_real;
 #define PAPER_PID_ERR_KERNEL 3
 #define PAPER_PID_ERR_PARAM 4
 #define PAPER_PID_ERR_STATE 5
+#define PAPER_PID_ERR_BUSY 6 /* paper_pid_bank_stage: the previous staged set is not taken yet */
 
 /* State layout (paper_pid_state.x): entries, meaning [unit], as in the toolkit's state_names:
  *   x[0..1]  int_e[0] .. int_e[1]: integral of the tracking error e = q_des - q [rad s]
@@ -131,6 +134,40 @@ typedef struct {
     unsigned long sat;                    /* bit i: joint i saturated or rate-limited */
 } paper_pid_out;
 
+/* Switching parameters without locking the controller.
+ *
+ * The state must stay inside bounds that are parameters (see PAPER_PID_ERR_STATE above): lowering
+ * one of them by writing *params directly leaves the state outside its range, and every later
+ * step returns PAPER_PID_ERR_STATE.  Apply a new parameter set with paper_pid_params_apply instead:
+ * it validates *next as the step does, moves the state onto the new bounds (the integrator
+ * clamped to its bound; the FNN's W scaled radially to ||W||_F <= alpha_w, each centre clamped
+ * into [delta_min, delta_max], each width raised to rho_min: what was learned is kept as far as
+ * the new bounds allow), checks the result with the state range check, and only then copies
+ * *next into *active.  A state already inside the new bounds is kept bit for bit.  Returns
+ * PAPER_PID_OK, or PAPER_PID_ERR_PARAM (*next invalid), PAPER_PID_ERR_INPUT (a NaN/inf in *state) or
+ * PAPER_PID_ERR_STATE (the projection failed), with *active and *state unchanged.  next may equal
+ * active.  Call it in the context that runs the step (or with the step's interrupt masked).
+ *
+ * From another context (a task writing the set an ISR uses), use the double-buffered bank: the
+ * writer calls paper_pid_bank_stage (validates, copies into the slot not in use, then publishes it
+ * by a generation counter), the step context calls paper_pid_bank_step instead of paper_pid_step,
+ * which takes a published set at the start of a sample (params_apply on it) and then steps with
+ * it.  One writer and one step context; every field has one writer; the slot and counter accesses
+ * are volatile, so their order is kept on a single core.  On a multi-core part or with a data
+ * cache between the two contexts define PAPER_PID_BANK_FENCE() as a memory barrier (e.g. __DMB()).
+ * No sample ever sees a half-written set (no torn delta_min/delta_max pair).
+ */
+#ifndef PAPER_PID_BANK_FENCE
+#define PAPER_PID_BANK_FENCE() ((void)0)
+#endif
+
+typedef struct {
+    paper_pid_params slot[2];    /* the set in use and the staged one */
+    volatile uint32_t active;   /* index of the set in use (written by paper_pid_bank_step) */
+    volatile uint32_t request;  /* generation published (written by paper_pid_bank_stage) */
+    volatile uint32_t ack;      /* generation taken (written by paper_pid_bank_step) */
+} paper_pid_param_bank;
+
 /* Fill *params with the preset's values (the defaults above). */
 void paper_pid_params_default(paper_pid_params *params);
 
@@ -140,6 +177,20 @@ void paper_pid_init(paper_pid_state *state);
 /* One controller step; returns a status code (PAPER_PID_OK on success).  No pointer may be null. */
 int paper_pid_step(const paper_pid_params *params, const paper_pid_in *in, paper_pid_state *state,
                   paper_pid_out *out);
+
+/* Validate *next, project *state onto its bounds, then *active = *next (see above). */
+int paper_pid_params_apply(const paper_pid_params *next, paper_pid_params *active, paper_pid_state *state);
+
+/* Both slots = *params (validated: PAPER_PID_ERR_PARAM and *bank untouched when invalid). */
+int paper_pid_bank_init(paper_pid_param_bank *bank, const paper_pid_params *params);
+
+/* Writer context: stage *next for the next sample; PAPER_PID_ERR_BUSY while the previous one is not
+ * taken, PAPER_PID_ERR_PARAM when *next is invalid (nothing staged). */
+int paper_pid_bank_stage(paper_pid_param_bank *bank, const paper_pid_params *next);
+
+/* Step context: take a staged set if there is one (paper_pid_params_apply), then paper_pid_step. */
+int paper_pid_bank_step(paper_pid_param_bank *bank, const paper_pid_in *in, paper_pid_state *state,
+                       paper_pid_out *out);
 
 #ifdef __cplusplus
 } /* extern "C" */

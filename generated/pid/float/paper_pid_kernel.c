@@ -28,6 +28,7 @@ extern "C" {
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
+#define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_fabs CASADI_PREFIX(fabs)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
@@ -416,6 +417,120 @@ int paper_pid_kernel_state_check_work(casadi_int *sz_arg, casadi_int* sz_res, ca
 }
 
 int paper_pid_kernel_state_check_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* paper_pid_kernel_state_project:(state[4],params[15])->(projected[4]) */
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1][13];
+  a1=arg[0][0];
+  a2=((a0<a1)?(casadi_real)1:(casadi_real)0);
+  a3=(a2!=0?a0:0);
+  a2=((a2==0)?(casadi_real)1:(casadi_real)0);
+  a0=(-a0);
+  a4=((a1<a0)?(casadi_real)1:(casadi_real)0);
+  a0=(a4!=0?a0:0);
+  a4=((a4==0)?(casadi_real)1:(casadi_real)0);
+  a4=(a4!=0?a1:0);
+  a0=(a0+a4);
+  a2=(a2!=0?a0:0);
+  a3=(a3+a2);
+  res[0][0]=a3;
+  a3=arg[1][14];
+  a2=arg[0][1];
+  a0=((a3<a2)?(casadi_real)1:(casadi_real)0);
+  a4=(a0!=0?a3:0);
+  a0=((a0==0)?(casadi_real)1:(casadi_real)0);
+  a3=(-a3);
+  a1=((a2<a3)?(casadi_real)1:(casadi_real)0);
+  a3=(a1!=0?a3:0);
+  a1=((a1==0)?(casadi_real)1:(casadi_real)0);
+  a1=(a1!=0?a2:0);
+  a3=(a3+a1);
+  a0=(a0!=0?a3:0);
+  a4=(a4+a0);
+  res[0][1]=a4;
+  a4=arg[0][2];
+  res[0][2]=a4;
+  a4=arg[0][3];
+  res[0][3]=a4;
+  return 0;
+}
+
+int paper_pid_kernel_state_project(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  return casadi_f2(arg, res, iw, w, mem);
+}
+
+int paper_pid_kernel_state_project_checkout(void) {
+  return 0;
+}
+
+void paper_pid_kernel_state_project_release(int mem) {
+  (void)mem;
+}
+
+void paper_pid_kernel_state_project_incref(void) {
+}
+
+void paper_pid_kernel_state_project_decref(void) {
+}
+
+casadi_int paper_pid_kernel_state_project_n_in(void) { return 2;}
+
+casadi_int paper_pid_kernel_state_project_n_out(void) { return 1;}
+
+casadi_real paper_pid_kernel_state_project_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+const char* paper_pid_kernel_state_project_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "state";
+    case 1: return "params";
+    default: return 0;
+  }
+}
+
+const char* paper_pid_kernel_state_project_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "projected";
+    default: return 0;
+  }
+}
+
+const casadi_int* paper_pid_kernel_state_project_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
+    default: return 0;
+  }
+}
+
+const casadi_int* paper_pid_kernel_state_project_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+int paper_pid_kernel_state_project_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+int paper_pid_kernel_state_project_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);

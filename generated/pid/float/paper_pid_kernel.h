@@ -59,6 +59,24 @@ int paper_pid_kernel_state_check_work_bytes(paper_pid_kernel_int *sz_arg, paper_
 #define paper_pid_kernel_state_check_SZ_RES 1
 #define paper_pid_kernel_state_check_SZ_IW 0
 #define paper_pid_kernel_state_check_SZ_W 0
+int paper_pid_kernel_state_project(const paper_pid_kernel_real** arg, paper_pid_kernel_real** res, paper_pid_kernel_int* iw, paper_pid_kernel_real* w, int mem);
+int paper_pid_kernel_state_project_checkout(void);
+void paper_pid_kernel_state_project_release(int mem);
+void paper_pid_kernel_state_project_incref(void);
+void paper_pid_kernel_state_project_decref(void);
+paper_pid_kernel_int paper_pid_kernel_state_project_n_in(void);
+paper_pid_kernel_int paper_pid_kernel_state_project_n_out(void);
+paper_pid_kernel_real paper_pid_kernel_state_project_default_in(paper_pid_kernel_int i);
+const char* paper_pid_kernel_state_project_name_in(paper_pid_kernel_int i);
+const char* paper_pid_kernel_state_project_name_out(paper_pid_kernel_int i);
+const paper_pid_kernel_int* paper_pid_kernel_state_project_sparsity_in(paper_pid_kernel_int i);
+const paper_pid_kernel_int* paper_pid_kernel_state_project_sparsity_out(paper_pid_kernel_int i);
+int paper_pid_kernel_state_project_work(paper_pid_kernel_int *sz_arg, paper_pid_kernel_int* sz_res, paper_pid_kernel_int *sz_iw, paper_pid_kernel_int *sz_w);
+int paper_pid_kernel_state_project_work_bytes(paper_pid_kernel_int *sz_arg, paper_pid_kernel_int* sz_res, paper_pid_kernel_int *sz_iw, paper_pid_kernel_int *sz_w);
+#define paper_pid_kernel_state_project_SZ_ARG 2
+#define paper_pid_kernel_state_project_SZ_RES 1
+#define paper_pid_kernel_state_project_SZ_IW 0
+#define paper_pid_kernel_state_project_SZ_W 0
 void paper_pid_kernel_casadi_version(int* major, int* minor, int* patch);
 int paper_pid_kernel_casadi_int_size(void);
 int paper_pid_kernel_casadi_real_size(void);
