@@ -68,7 +68,8 @@ from codegen.pil import pil_sources
 from codegen.precision import to_single_precision
 
 __all__ = ["PRECISIONS", "STATE_MEANINGS", "Bundle", "bundle_sources", "write_bundle",
-           "kernel_function", "state_check_function", "state_project_function", "kernel_unit", "c_guards", "c_literal"]
+           "kernel_function", "state_check_function", "state_project_function", "kernel_unit",
+           "reduce_trig_arguments", "c_guards", "c_literal"]
 
 PRECISIONS = ("double", "float")
 _BASE_INPUTS = tuple(nm for nm in STEP_INPUTS if nm != "params")  # the seven inputs before the params
@@ -292,7 +293,64 @@ def c_guards(what: str) -> str:
     return _C_GUARD.format(what=what)
 
 
-def kernel_unit(functions, name: str, precision: str) -> dict[str, str]:
+#: The reduction of a sin/cos argument to [-pi, pi] (two-constant Cody-Waite), per precision:
+#: (1/(2 pi), C1, C2, round-to-nearest magic 1.5 2^p, turns below which the magic rounding holds).
+#: C1 has few significant bits (float 8: 6.28125; double 33: fdlibm's 4 pio2_1), so k C1 is exact
+#: for |k| < 2^16 (float) / 2^20 (double) turns; C2 = 2 pi - C1 rounded.
+_TRIG_REDUCTION = {
+    "float": ("0.159154943f", "6.28125f", "1.93530718e-3f", "12582912.0f", "4194304.0f"),
+    "double": ("0.15915494309189535", "6.28318530693650246", "2.4308402026024769e-10", "6755399441055744.0",
+               "2251799813685248.0"),
+}
+_TRIG_CALL = re.compile(r"=(sinf?|cosf?)\((a\d+)\);")
+_TRIG_HELPER = """
+/* The argument of sin/cos reduced to about [-pi, pi] (fnnsmc-cg, issue 24: the execution time of
+ * libm's sin/cos must not depend on the joint angle): x - k 2 pi, k the nearest integer to
+ * x / (2 pi) by the magic-number rounding, 2 pi split in two constants (Cody-Waite) so that k C1
+ * is exact while k is small (float: |x| < 4e5 rad; double: |x| < 6e6 rad).  |x| <= pi gives
+ * k = 0 and x itself, bit for bit.  Beyond MAGIC/3 turns (float 2.6e7 rad, where the ulp of x
+ * exceeds 2 rad and its angle carries no information) the result is x * 0 (0, or NaN for a NaN or
+ * an inf): bounded time, NaN kept.  Only the trig arguments are reduced; the linear terms of the
+ * step (the errors, eq. (17)'s C_R Lambda q) see the unwrapped angle. */
+static casadi_real casadi_trig_arg(casadi_real x) {{
+  casadi_real t = x * {inv};
+  casadi_real k = (t + {magic}) - {magic};
+  casadi_real r = (x - k * {c1}) - k * {c2};
+  return (t < {lim} && t > -{lim}) ? r : x * {zero};
+}}
+"""
+
+
+def reduce_trig_arguments(c_src: str, precision: str) -> str:
+    """``a=sin(b);``/``a=cos(b);`` (or ``sinf``/``cosf``) of CasADi's C as ``sin(casadi_trig_arg(b))``,
+    with the reduction defined after the ``casadi_int`` line (:data:`_TRIG_REDUCTION`).
+
+    Parameters
+    ----------
+    c_src : str
+        A kernel unit's C, after :func:`codegen.precision.to_single_precision` for float.
+    precision : {"double", "float"}
+        The constants' precision.
+
+    Returns
+    -------
+    str
+        The source with every sin/cos argument reduced (unchanged when it calls neither).
+    """
+    check_choice("precision", precision, PRECISIONS, ConfigError)
+    if not _TRIG_CALL.search(c_src):
+        return c_src
+    inv, c1, c2, magic, lim = _TRIG_REDUCTION[precision]
+    helper = _TRIG_HELPER.format(inv=inv, c1=c1, c2=c2, magic=magic, lim=lim,
+                                 zero="0.0f" if precision == "float" else "0.0")
+    marker = re.search(r"#define casadi_int \w+\n", c_src)
+    if marker is None:
+        raise ConfigError("c_src: expected CasADi's '#define casadi_int' line before the kernels")
+    c_src = c_src[:marker.end()] + helper + c_src[marker.end():]
+    return _TRIG_CALL.sub(r"=\1(casadi_trig_arg(\2));", c_src)
+
+
+def kernel_unit(functions, name: str, precision: str, *, reduce_trig: bool = False) -> dict[str, str]:
     """CasADi's C of ``functions`` as ``<name>.c``/``<name>.h``, made fit for an embedded build.
 
     CasADi's code is changed in these ways only (tested by the round trip of every bundle: the C
@@ -319,6 +377,9 @@ def kernel_unit(functions, name: str, precision: str) -> dict[str, str]:
       NaN argument gives the other; of two zeros either may be returned, as C99 allows), instead of
       calling libm, whose ``fmax`` is a function call on x86-64 and on the Cortex-M4 (measured: the
       paper kernel 11 % faster on the host);
+    * with ``reduce_trig=True`` (the controller's unit) every ``sin``/``cos`` argument is reduced
+      to about ``[-pi, pi]`` first (:func:`reduce_trig_arguments`): libm's time no longer depends on
+      the angle, and an argument within ``[-pi, pi]`` is passed unchanged, bit for bit;
     * unused kernel parameters are marked ``(void)`` (``-Wunused-parameter``), and
       ``precision="float"`` rewrites literals and math calls to single precision
       (:func:`codegen.precision.to_single_precision`).
@@ -331,6 +392,8 @@ def kernel_unit(functions, name: str, precision: str) -> dict[str, str]:
         Stem of the two files; a C identifier.
     precision : {"double", "float"}
         ``casadi_real``.
+    reduce_trig : bool
+        Reduce every ``sin``/``cos`` argument first (:func:`reduce_trig_arguments`; default False).
 
     Returns
     -------
@@ -380,6 +443,8 @@ def kernel_unit(functions, name: str, precision: str) -> dict[str, str]:
              + h_src[banner_end:].rstrip("\n") + f"\n\n#endif /* {guard} */\n")
     if precision == "float":
         c_src, h_src = to_single_precision(c_src), to_single_precision(h_src)
+    if reduce_trig:
+        c_src = reduce_trig_arguments(c_src, precision)
     return {f"{name}.c": c_src, f"{name}.h": h_src}
 
 
@@ -926,7 +991,9 @@ def _eq17_doc(controller: Controller) -> str:
         return ""
     return (" * Eq. (17) as printed: the nominal part F_R + G_R - M_R Lambda qdot - C_R Lambda q depends on\n"
             " * the absolute angle q, not only on the error: measure q in the model's frame (calibrated zero,\n"
-            " * no wrapping); an offset in q changes the torque even at zero tracking error.\n")
+            " * no wrapping); an offset in q changes the torque even at zero tracking error.  The kernel reduces\n"
+            " * the arguments of sin/cos itself (to [-pi, pi], an angle within it bit for bit), so the step's\n"
+            " * execution time does not depend on the angle; the linear terms see q as given.\n")
 
 
 def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Function, disturbance: ca.Function,
@@ -1008,7 +1075,7 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
 
     files: dict[str, str] = {}
     kfiles = kernel_unit([kernel] + [f for f in (check_fn, project_fn) if f is not None], f"{ctrl}_kernel",
-                         precision)
+                         precision, reduce_trig=True)
     sfiles = kernel_unit([fwd, reference, disturbance], "sim_kernels", precision)
 
     state_table, state_defines = _state_layout(controller)

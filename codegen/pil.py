@@ -85,6 +85,11 @@ PIL_STACK_SIZE = 16384
 PIL_HUGE_ANGLES = (1.0e4, 1.0e30)
 """Joint angles [rad] of the extra steps that exercise libm's large-argument reduction."""
 
+PIL_ANGLES = (0.5, 100.0, 250.0, 1.0e4)
+"""Joint angles [rad] at which one step's instructions are counted (every joint at the angle, the
+reference at the same angle plus the last recorded tracking error): the execution time must not
+depend on the angle (the bundle reduces the arguments of sin/cos)."""
+
 PIL_TOOLS = ("make", "cc", "arm-none-eabi-gcc", "qemu-system-arm")
 """The programs ``make -f pil.mk pil`` runs (Debian: make, gcc, gcc-arm-none-eabi with
 libnewlib-arm-none-eabi, qemu-system-arm)."""
@@ -232,6 +237,7 @@ def pil_sources(header: str, *, controller: str, banner: str = "", duration: flo
     host_args = dict(zip(sig.roles, sig.names))
     suffix = "f" if precision == "float" else ""
     huge = ", ".join(f"{v:.1e}{suffix}".replace("e+", "e") for v in PIL_HUGE_ANGLES)
+    angles = ", ".join(f"{v:.1e}{suffix}".replace("e+", "e") for v in PIL_ANGLES)
     common = dict(banner=banner, ctrl=ctrl, CTRL=CTRL, real=precision)
     P = sig.has_params
     offset = f"v + 1 + 5 * {CTRL}_N"
@@ -253,7 +259,9 @@ def pil_sources(header: str, *, controller: str, banner: str = "", duration: flo
         "pil_startup.c": _render("pil_startup.c", common),
         "pil_semihost.c": _render("pil_semihost.c", common),
         "pil_main.c": _render("pil_main.c", dict(
-            common, huge=huge, huge_doc="q = " + ", ".join(f"{v:g}" for v in PIL_HUGE_ANGLES) + " rad",
+            common, huge=huge, angles=angles, n_angles=len(PIL_ANGLES),
+            angle_names=", ".join(f'"{v:g}"' for v in PIL_ANGLES),
+            angles_doc=", ".join(f"{v:g}" for v in PIL_ANGLES), huge_doc="q = " + ", ".join(f"{v:g}" for v in PIL_HUGE_ANGLES) + " rad",
             params_doc=" (with the parameters recorded with it)" if P else "",
             params_decl=f"static {ctrl}_params params;\n" if P else "",
             params_ref=", &params" if P else "",
@@ -363,6 +371,8 @@ class PilReport:
         the step with huge joint angles (:data:`PIL_HUGE_ANGLES`), of the whole program.
     instructions : tuple of int
         (min, mean, max) instructions per step (QEMU ``-icount``; not cycles).
+    angle_instructions : tuple of (float, int, int)
+        ``(angle [rad], instructions, status)`` of one step at each of :data:`PIL_ANGLES`.
     calibration : int
         What the counter gave for a loop of 2000 instructions (2001 with its setup).
     groups : mapping of str to PilGroup
@@ -383,6 +393,7 @@ class PilReport:
     stack_program: int
     instructions: tuple
     calibration: int
+    angle_instructions: tuple
     groups: Mapping[str, PilGroup]
     status_equal: bool
     not_ok: int
@@ -395,6 +406,7 @@ _RE_STACK = re.compile(r"libm included\): (\d+) B on the recorded inputs, (\d+) 
                        r"whole program (\d+) B")
 _RE_INSN = re.compile(r"not cycles\): min (\d+), mean (\d+), max (\d+) \(check: a loop of \d+ instructions "
                       r"counted as (\d+)\)")
+_RE_ANGLE = re.compile(r"^pil: instructions at q = (\S+) rad: (\d+) \(status (\d+)\)$", re.M)
 _RE_STATUS = re.compile(r"^pil: status (\d+)/(\d+) equal, (\d+) of them not OK on the host -> (ok|FAIL)$", re.M)
 _RE_GROUP = re.compile(r"^pil: (tau|log|state) +(\d+)/(\d+) bit-identical(?:; largest difference (\S+) absolute, "
                        r"(\S+) of its scale \(sample \d+, entry \d+\))? -> (ok|OUTSIDE RTOL)$", re.M)
@@ -431,7 +443,10 @@ def parse_pil_output(text: str) -> PilReport:
     status_equal = status.group(4) == "ok"
     return PilReport(samples=int(steps.group(1)), stack=int(stack.group(1)), stack_huge=int(stack.group(2)),
                      stack_program=int(stack.group(3)), instructions=tuple(int(insn.group(i)) for i in (1, 2, 3)),
-                     calibration=int(insn.group(4)), groups=groups, status_equal=status_equal,
+                     calibration=int(insn.group(4)),
+                     angle_instructions=tuple((float(m.group(1)), int(m.group(2)), int(m.group(3)))
+                                              for m in _RE_ANGLE.finditer(text)),
+                     groups=groups, status_equal=status_equal,
                      not_ok=int(status.group(3)),
                      passed=status_equal and all(g.ok for g in groups.values()), output=text)
 

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from codegen.cross import arm_toolchain_available
-from codegen.pil import (PIL_FILES, PIL_RTOL, PIL_RTOL_DOUBLE, main, parse_pil_output, pil_available, pil_sources,
-                         run_pil, step_signature, write_pil)
+from codegen.pil import (PIL_ANGLES, PIL_FILES, PIL_RTOL, PIL_RTOL_DOUBLE, main, parse_pil_output, pil_available,
+                         pil_sources, run_pil, step_signature, write_pil)
 from symbolic.errors import CompilerError, ConfigError
 
 BUNDLE = Path(__file__).resolve().parents[1] / "generated" / "paper" / "float"
@@ -122,6 +122,8 @@ pil: stack high-water mark of paper_fnnsmc_step (painted, libm included): 1160 B
 1604 B with huge joint angles; whole program 1272 B
 pil: instructions per step (QEMU -icount, not cycles): min 5261, mean 5346, max 5416 (check: a loop of 2000 \
 instructions counted as 2001)
+pil: instructions at q = 0.5 rad: 4555 (status 0)
+pil: instructions at q = 10000 rad: 4316 (status 0)
 pil: 200 samples compared, host float build against the target (RTOL 1e-05)
 pil: status 200/200 equal, 0 of them not OK on the host -> ok
 pil: tau    380/400 bit-identical; largest difference 7.63e-06 absolute, 5.55e-08 of its scale \
@@ -136,6 +138,7 @@ def test_parse_pil_output():
     r = parse_pil_output(OUTPUT)
     assert (r.samples, r.stack, r.stack_huge, r.stack_program) == (200, 1160, 1604, 1272)
     assert r.instructions == (5261, 5346, 5416) and r.calibration == 2001
+    assert r.angle_instructions == ((0.5, 4555, 0), (1e4, 4316, 0))
     assert r.groups["tau"].identical == 380 and r.groups["tau"].n == 400 and r.groups["tau"].rel_max == 5.55e-08
     assert r.groups["log"].abs_max == 0.0 and r.groups["state"].abs_max == 1.49e-08
     assert r.passed and r.status_equal and r.not_ok == 0
@@ -186,6 +189,10 @@ def test_make_pil_on_qemu(tmp_path):
     # huge-angle argument reduction of sinf/cosf needs more (measured 1160 B and 1604 B)
     assert 500 < r.stack <= r.stack_huge < r.stack_program + 1000 < 16384, out
     assert 0 < r.instructions[0] <= r.instructions[1] <= r.instructions[2], out
+    # bounded execution time: the instructions at q = 1e4 rad within 10 % of q = 0.5 rad
+    assert [a for a, _, _ in r.angle_instructions] == list(PIL_ANGLES), out
+    small = r.angle_instructions[0][1]
+    assert all(abs(k - small) <= 0.1 * small and st == 0 for _, k, st in r.angle_instructions), out
     assert abs(r.calibration - 2000) <= 2 and "WARNING" not in out, out  # the loop's setup: 1 instruction
     assert r.groups["tau"].n == 400 and r.groups["state"].n == 200 * int(
         re.search(r"#define PAPER_FNNSMC_N_STATE (\d+)", _header()).group(1)), out
@@ -270,3 +277,20 @@ def test_make_pil_on_qemu(tmp_path):
     np.testing.assert_array_equal(bad, [50, 101, 152])  # each fault record precedes its sample
     assert np.all(values[bad, :n + n_log] == 0)  # tau = 0 and log = 0 on an error
     np.testing.assert_array_equal(values[bad, n + n_log:], values[bad - 1, n + n_log:])  # state unchanged
+
+
+@pytest.mark.cross
+@pytest.mark.slow
+@needs_pil
+def test_without_the_angle_reduction_the_time_depends_on_the_angle(tmp_path):
+    """The mutation of the bounded-time check: the kernel's sin/cos called on the raw angle."""
+    bundle = tmp_path / "bundle"
+    shutil.copytree(BUNDLE, bundle, ignore=shutil.ignore_patterns("build"))
+    kernel = bundle / "paper_fnnsmc_kernel.c"
+    text = kernel.read_text()
+    assert "sinf(casadi_trig_arg(" in text
+    kernel.write_text(re.sub(r"(sinf|cosf)\(casadi_trig_arg\((a\d+)\)\)", r"\1(\2)", text)
+                      .replace("static casadi_real casadi_trig_arg", "static inline casadi_real casadi_trig_arg_unused"))
+    r = run_pil(bundle, duration=0.05)
+    small = r.angle_instructions[0][1]
+    assert max(k for _, k, _ in r.angle_instructions) > 1.5 * small, r.output

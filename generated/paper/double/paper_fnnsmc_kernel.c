@@ -25,6 +25,21 @@ extern "C" {
 #define casadi_real paper_fnnsmc_kernel_real
 #define casadi_int paper_fnnsmc_kernel_int
 
+/* The argument of sin/cos reduced to about [-pi, pi] (fnnsmc-cg, issue 24: the execution time of
+ * libm's sin/cos must not depend on the joint angle): x - k 2 pi, k the nearest integer to
+ * x / (2 pi) by the magic-number rounding, 2 pi split in two constants (Cody-Waite) so that k C1
+ * is exact while k is small (float: |x| < 4e5 rad; double: |x| < 6e6 rad).  |x| <= pi gives
+ * k = 0 and x itself, bit for bit.  Beyond MAGIC/3 turns (float 2.6e7 rad, where the ulp of x
+ * exceeds 2 rad and its angle carries no information) the result is x * 0 (0, or NaN for a NaN or
+ * an inf): bounded time, NaN kept.  Only the trig arguments are reduced; the linear terms of the
+ * step (the errors, eq. (17)'s C_R Lambda q) see the unwrapped angle. */
+static casadi_real casadi_trig_arg(casadi_real x) {
+  casadi_real t = x * 0.15915494309189535;
+  casadi_real k = (t + 6755399441055744.0) - 6755399441055744.0;
+  casadi_real r = (x - k * 6.28318530693650246) - k * 2.4308402026024769e-10;
+  return (t < 2251799813685248.0 && t > -2251799813685248.0) ? r : x * 0.0;
+}
+
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
@@ -347,21 +362,21 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a096=(a095*a096);
   a097=10.;
   a098=(a013+a019);
-  a099=cos(a098);
+  a099=cos(casadi_trig_arg(a098));
   a097=(a097*a099);
   a100=24.;
-  a101=cos(a013);
+  a101=cos(casadi_trig_arg(a013));
   a100=(a100*a101);
   a100=(a097+a100);
   a096=(a096+a100);
-  a100=sin(a013);
+  a100=sin(casadi_trig_arg(a013));
   a102=(a095*a100);
   a103=casadi_sq(a102);
   a104=(a095*a101);
   a105=casadi_sq(a104);
   a103=(a103+a105);
   a103=(2.*a103);
-  a098=sin(a098);
+  a098=sin(casadi_trig_arg(a098));
   a102=(a102+a098);
   a105=casadi_sq(a102);
   a104=(a104+a099);

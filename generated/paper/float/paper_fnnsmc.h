@@ -52,7 +52,9 @@
  * (the log entries sat[i]).
  * Eq. (17) as printed: the nominal part F_R + G_R - M_R Lambda qdot - C_R Lambda q depends on
  * the absolute angle q, not only on the error: measure q in the model's frame (calibrated zero,
- * no wrapping); an offset in q changes the torque even at zero tracking error.
+ * no wrapping); an offset in q changes the torque even at zero tracking error.  The kernel reduces
+ * the arguments of sin/cos itself (to [-pi, pi], an angle within it bit for bit), so the step's
+ * execution time does not depend on the angle; the linear terms see q as given.
  *
  * Do not compile with -ffast-math or -ffinite-math-only: they remove the NaN/inf checks (an
  * #error stops such a build); C99 or later is required (an #error stops -std=c89).

@@ -9,6 +9,9 @@
  *     painted (pil_stack_paint) and after the run the lowest overwritten word gives the depth;
  *     measured on the recorded run and again on one step with huge joint angles (q = 10000, 1e+30 rad),
  *     where libm's sinf/cosf take their large-argument reduction;
+ *   - the instructions of one step with every joint angle at q = 0.5, 100, 250, 10000 rad (the
+ *     reference at the same angle plus the last recorded tracking error), which must not depend on
+ *     the angle;
  *   - the instructions per step: SysTick counts the processor clock, which QEMU derives from the
  *     instruction counter under -icount (PIL_ICOUNT_SHIFT: 2^shift ns of virtual time per
  *     instruction, at PIL_CPU_HZ; the 24-bit counter limits one step to 10 million instructions).
@@ -77,6 +80,10 @@ static int put(int handle, const void *buf, uint32_t n, int *ok)
 int main(void)
 {
     static const pil_real huge[] = { 1.0e04f, 1.0e30f };
+    static const pil_real angles[] = { 5.0e-01f, 1.0e02f, 2.5e02f, 1.0e04f };
+    uint32_t angle_insn[4];
+    int32_t angle_status[4];
+    pil_real err[PAPER_FNNSMC_N];
     pil_header h;
     int fin, fout, status, ok = 1;
     uint32_t n = 0, t0, t1, ticks, t_min = 0xFFFFFFFFu, t_max = 0, t_empty, j, calib;
@@ -127,6 +134,10 @@ int main(void)
         ++n;
     }
     run_deepest = pil_stack_deepest();
+    /* the last recorded tracking error, for the steps at fixed angles below */
+    for (j = 0; j < PAPER_FNNSMC_N; ++j) {
+        err[j] = in.q_des[j] - in.q[j];
+    }
     (void)pil_close(fout);
     (void)pil_close(fin);
 
@@ -142,6 +153,21 @@ int main(void)
         (void)(paper_fnnsmc_step(&params, &in, &scratch, &out));
         d = sp - pil_stack_deepest();
         huge_depth = d > huge_depth ? d : huge_depth;
+    }
+
+    /* One step at each angle from the final state: instructions against the angle. */
+    for (j = 0; j < sizeof angles / sizeof angles[0]; ++j) {
+        uint32_t i;
+        scratch = state;
+        for (i = 0; i < PAPER_FNNSMC_N; ++i) {
+            in.q[i] = angles[j];
+            in.q_des[i] = angles[j] + err[i];
+        }
+        t0 = SYST_CVR;
+        status = paper_fnnsmc_step(&params, &in, &scratch, &out);
+        t1 = SYST_CVR;
+        angle_insn[j] = instructions(((t0 - t1) & SYST_MASK) - t_empty);
+        angle_status[j] = (int32_t)status;
     }
 
     pil_puts("pil: ");
@@ -172,6 +198,16 @@ int main(void)
         pil_put_uint(2u * PIL_CALIB_N);
         pil_puts(" instructions counted as ");
         pil_put_uint(calib);
+        pil_puts(")\n");
+    }
+    for (j = 0; j < sizeof angles / sizeof angles[0]; ++j) {
+        static const char *const names[] = { "0.5", "100", "250", "10000" };
+        pil_puts("pil: instructions at q = ");
+        pil_puts(names[j]);
+        pil_puts(" rad: ");
+        pil_put_uint(angle_insn[j]);
+        pil_puts(" (status ");
+        pil_put_uint((uint32_t)angle_status[j]);
         pil_puts(")\n");
     }
     if (!ok) {
