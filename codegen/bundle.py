@@ -68,7 +68,8 @@ from codegen.pil import pil_sources
 from codegen.precision import to_single_precision
 
 __all__ = ["PRECISIONS", "STATE_MEANINGS", "Bundle", "bundle_sources", "write_bundle",
-           "kernel_function", "state_check_function", "state_project_function", "kernel_unit",
+           "kernel_function", "state_check_function", "state_project_function", "gravity_function",
+           "FAILSAFE_MODES", "kernel_unit",
            "reduce_trig_arguments", "c_guards", "c_literal"]
 
 PRECISIONS = ("double", "float")
@@ -244,6 +245,7 @@ def _with_params(controller: Controller) -> Controller:
     return dataclasses.replace(controller, step=step, param_names=("Ts",), p0=np.array([controller.Ts]),
                                param_lo=np.zeros(1), param_hi=np.full(1, np.inf),
                                param_lo_open=np.ones(1, dtype=bool), state_check=None, state_project=None,
+                               gravity=None,
                                param_meanings={"Ts": TS_MEANING})
 
 
@@ -834,14 +836,15 @@ def _runs(indices: Sequence[int]) -> list[tuple[int, int]]:
 _KERNEL_FAILED_C = """/* The status of a step whose kernel reported an error: what the separate state range check
  * {f} says first (as when it ran before the kernel), else {C}_ERR_KERNEL.
  * Only on this error path; the step's own kernel computes the same check as its output ok. */
-static int kernel_failed(const {ctrl}_real *pv, const {ctrl}_state *state, {ctrl}_out *out)
+static int kernel_failed(const {ctrl}_params *params, const {ctrl}_real *pv, const {ctrl}_state *state,
+                         {ctrl}_out *out)
 {{
     const kreal *carg[SZ1({f}_SZ_ARG)];
     kreal *cres[SZ1({f}_SZ_RES)];
     kint ciw[SZ1({f}_SZ_IW)];
     kreal cw[SZ1({f}_SZ_W)];
     kreal ok = 0;
-{zero}    fail(out);
+{zero}    fail(params, state, out);
     carg[0] = state->x;
     carg[1] = pv;
     cres[0] = &ok;
@@ -853,7 +856,7 @@ static int kernel_failed(const {ctrl}_real *pv, const {ctrl}_state *state, {ctrl
 """
 
 _OK_CHECK_C = """    if (!(ok != 0)) {{
-        fail(out);
+        fail(params, state, out);
         return all_finite(state->x, {C}_N_STATE) ? {C}_ERR_STATE : {C}_ERR_INPUT;
     }}
 """
@@ -867,7 +870,7 @@ def _state_check_c(check_fn, kernel: ca.Function, ctrl: str, CTRL: str) -> dict[
     ``ERR_KERNEL`` alone; any other kernel's failure first runs the separate check, so the status
     is the one of the check-before-kernel order (``ERR_STATE``/``ERR_INPUT`` for a bad state).
     """
-    direct = "        fail(out);\n        return {C}_ERR_KERNEL;".format(C=CTRL)
+    direct = "        fail(params, state, out);\n        return {C}_ERR_KERNEL;".format(C=CTRL)
     if check_fn is None:
         return dict(ok_decl="", ok_res="    /* this controller has no state range check */\n", ok_check="",
                     kernel_failed_fn="", kernel_failed=direct)
@@ -879,7 +882,7 @@ def _state_check_c(check_fn, kernel: ca.Function, ctrl: str, CTRL: str) -> dict[
     return dict(ok_decl="    kreal ok = 0;  /* the state range check: the kernel's output ok */\n",
                 ok_res="    res[3] = &ok;\n", ok_check=_OK_CHECK_C.format(C=CTRL),
                 kernel_failed_fn="\n" + _KERNEL_FAILED_C.format(f=check_fn.name(), C=CTRL, ctrl=ctrl, zero=zero),
-                kernel_failed="        return kernel_failed(pv, state, out);")
+                kernel_failed="        return kernel_failed(params, pv, state, out);")
 
 
 _PROJECT_C = """
@@ -940,6 +943,101 @@ def _project_c(project_fn, check_fn, ctrl: str, CTRL: str) -> str:
     zero = _zero_extra("parg", project_fn.sz_arg(), 2, 4) + _zero_extra("pres", project_fn.sz_res(), 1, 4)
     return _PROJECT_C.format(f=project_fn.name(), ctrl=ctrl, C=CTRL, zero=zero, check=check,
                              checked=" and inside the range check" if check_fn is not None else "")
+
+
+#: The fail-safe outputs (``<ctrl>_params.failsafe``): code, C name, what the step writes to tau.
+FAILSAFE_MODES = ((0, "ZERO", "zero torque"),
+                  (1, "HOLD", "the torque of the last OK sample"),
+                  (2, "GRAVITY", "G_R(q of the last OK sample), saturated at tau_max"))
+
+
+def gravity_function(controller: Controller) -> ca.Function | None:
+    """``controller.gravity`` renamed ``<ctrl>_kernel_gravity`` (None when it has none).
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller; ``gravity(q, params) -> tau`` when not None.
+
+    Returns
+    -------
+    casadi.Function or None
+        ``(q, params) -> tau``, the fail-safe output ``GRAVITY``.
+
+    Raises
+    ------
+    ConfigError
+        ``gravity`` does not map ``(q, params)`` of the controller's sizes to a torque.
+    """
+    f = getattr(controller, "gravity", None)
+    if f is None:
+        return None
+    n, n_p = controller.n, len(controller.param_names)
+    if not isinstance(f, ca.Function) or f.n_in() != 2 or f.n_out() != 1 or f.size_out(0) != (n, 1) \
+            or f.size_in(0) != (n, 1) or f.numel_in(1) != n_p:
+        raise ConfigError(f"controller.gravity: expected a casadi.Function (q ({n}, 1), params ({n_p}, 1)) -> "
+                          f"tau ({n}, 1), got {f}")
+    ins = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
+    return ca.Function(f"{controller.name}_kernel_gravity", ins, f.call(ins), ["q", "params"], ["tau"])
+
+
+_GRAVITY_C = """
+/* tau = the fail-safe GRAVITY torque ({f}) at state->q_good, with *params when valid, else with
+ * the preset's parameters (an invalid set: its tau_max may be NaN); zero if it is not finite. */
+static void gravity_torque(const {ctrl}_params *params, const {ctrl}_state *state, {ctrl}_real *tau)
+{{
+    const kreal *garg[SZ1({f}_SZ_ARG)];
+    kreal *gres[SZ1({f}_SZ_RES)];
+    kint giw[SZ1({f}_SZ_IW)];
+    kreal gw[SZ1({f}_SZ_W)];
+    {ctrl}_real pv[{C}_N_PARAMS];
+    int i;
+{zero}    if (!params_vector(params, pv)) {{
+        (void)params_vector(&{ctrl}_p0, pv);
+    }}
+    garg[0] = state->q_good;
+    garg[1] = pv;
+    gres[0] = tau;
+    if ({f}(garg, gres, giw, gw, 0) != 0 || !all_finite(tau, {C}_N)) {{
+        for (i = 0; i < {C}_N; ++i) {{
+            tau[i] = 0;
+        }}
+    }}
+}}
+"""
+
+
+def _failsafe_c(controller: Controller, gravity_fn, ctrl: str, CTRL: str, lit) -> dict[str, str]:
+    """The fail-safe output's parts: the parameter entry ``failsafe`` (C only, after the kernel's
+    vector), its check, its default (GRAVITY with a nominal model, else ZERO), the wrapper's
+    ``gravity_torque`` and the header's documentation."""
+    modes = FAILSAFE_MODES if gravity_fn is not None else FAILSAFE_MODES[:2]
+    # "last OK sample": the last sample whose step returned OK since init
+    default = 2 if gravity_fn is not None else 0
+    codes = ", ".join(f"{c} {nm}" for c, nm, _ in modes)
+    field = f"    {ctrl}_real failsafe;  /* fail-safe output on any status but OK: {codes} (above); default {default} */"
+    defines = "\n".join(f"#define {CTRL}_FAILSAFE_{nm} {c} /* {what} */" for c, nm, what in modes)
+    check = " | ".join(f"(p->failsafe == ({ctrl}_real){c})" for c, _, _ in modes)
+    if gravity_fn is None:
+        grav_fn = ""
+        grav_call = ""
+    else:
+        zero = _zero_extra("garg", gravity_fn.sz_arg(), 2, 4) + _zero_extra("gres", gravity_fn.sz_res(), 1, 4)
+        grav_fn = _GRAVITY_C.format(f=gravity_fn.name(), ctrl=ctrl, C=CTRL, zero=zero)
+        grav_call = (f"    }} else if (params->failsafe == ({ctrl}_real){CTRL}_FAILSAFE_GRAVITY) {{\n"
+                     f"        gravity_torque(params, state, out->tau);\n")
+    if gravity_fn is not None:
+        why = ("GRAVITY: it holds the arm against gravity where it was last measured well\n"
+               " * (ZERO drops an arm under gravity; HOLD keeps pushing with a dynamic torque, which under a\n"
+               " * lasting fault accelerates the arm), it is bounded by tau_max, and it reads no input of the\n"
+               " * failing sample.  Engage the brakes or stop on a lasting fault.")
+    else:
+        why = ("ZERO: this controller has no nominal model (no GRAVITY); HOLD keeps pushing\n"
+               " * with the last torque, which under a lasting fault accelerates the arm.  Engage the brakes\n"
+               " * or stop on a lasting fault.")
+    table = "\n".join(f" *   {CTRL}_FAILSAFE_{nm:<8} {c}  {what}." for c, nm, what in modes)
+    return dict(failsafe_table=table, failsafe_field=field, failsafe_defines=defines, failsafe_check=check, failsafe_default=lit(default),
+                gravity_fn=grav_fn, gravity_call=grav_call, failsafe_why=why)
 
 
 def _check_param_fields(controller: Controller) -> None:
@@ -1067,6 +1165,7 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     _check_meanings(controller)
     check_fn = state_check_function(controller)
     project_fn = state_project_function(controller)
+    gravity_fn = gravity_function(controller)
     kernel = _kernel_with_check(kernel_function(controller, params_input=True), check_fn)
     fwd = plant.forward
     banner = (f"Generated by fnnsmc-cg{(' (' + origin + ')') if origin else ''} from the controller {ctrl} "
@@ -1074,7 +1173,8 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     lit = lambda v: c_literal(v, precision)  # noqa: E731
 
     files: dict[str, str] = {}
-    kfiles = kernel_unit([kernel] + [f for f in (check_fn, project_fn) if f is not None], f"{ctrl}_kernel",
+    kfiles = kernel_unit([kernel] + [f for f in (check_fn, project_fn, gravity_fn) if f is not None],
+                         f"{ctrl}_kernel",
                          precision, reduce_trig=True)
     sfiles = kernel_unit([fwd, reference, disturbance], "sim_kernels", precision)
 
@@ -1091,12 +1191,14 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     if built_in:
         desc += ".\n * Its step has its gains built in: the one parameter, Ts, is range-checked but not used"
     params = _param_layout(controller, lit)
+    failsafe = _failsafe_c(controller, gravity_fn, ctrl, CTRL, lit)
+    params["param_init"] = params["param_init"][:-2] + f",\n    {failsafe['failsafe_default']}\n}}"
     files[f"{ctrl}.h"] = _render("controller.h.in", dict(
         common, description=desc, state_table=state_table, state_defines=state_defines, log_table=log_table,
         log_defines=log_defines, rule_doc=_rule_doc(controller), c_guards=c_guards(f"{ctrl}.h"),
         state_check_doc=_state_check_doc(check_fn), safety_doc=_safety_doc(controller),
         order_doc=_order_doc(controller),
-        eq17_doc=_eq17_doc(controller), **params))
+        eq17_doc=_eq17_doc(controller), **failsafe, **params))
     sat = [(i, j) for j, nm in enumerate(controller.log_names) for i in range(n) if nm == f"sat[{i}]"]
     sat_bits = ["    out->sat = 0;"] + [f"    out->sat |= (unsigned long)(out->log[{j}] != 0) << {i};" for i, j in sat]
     state_check = _state_check_c(check_fn, kernel, ctrl, CTRL)
@@ -1104,7 +1206,7 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     state_finite = "".join(f"\n          & all_finite(state->x + {a}, {b - a})" for a, b in _runs(unchecked))
     files[f"{ctrl}.c"] = _render("controller.c.in", dict(
         common, x0=x0_rows[0], state_finite=state_finite, sat_bits="\n".join(sat_bits), **state_check,
-        project_fn=_project_c(project_fn, check_fn, ctrl, CTRL),
+        project_fn=_project_c(project_fn, check_fn, ctrl, CTRL), **failsafe,
         arg_zero=_zero_extra("arg", kernel.sz_arg(), 8, 4) + _zero_extra("res", kernel.sz_res(), kernel.n_out(), 4),
         **params))
     files.update(kfiles)
@@ -1131,7 +1233,8 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
             + [ln.replace("p.", "p->") for ln in pv_lines]
             + ["    arg[0] = st->x;", "    arg[1] = pv;", "    res[0] = &ok;",
                f"    return {cname}(arg, res, iw, w, 0) == 0 && ok != 0;"])
-    set_param = "\n".join(f"        if (which == {i}) p.{acc} = v;" for i, acc in enumerate(params["access"]))
+    set_param = "\n".join(f"        if (which == {i}) p.{acc} = v;" for i, acc in enumerate(params["access"])) \
+        + f"\n        if (which == {len(params['access'])}) p.failsafe = v;"
     files["fuzz.c"] = _render("fuzz.c.in", dict(common, fuzz_state_check=fuzz_check, fuzz_set_param=set_param))
     files["arm_stub.c"] = _render("arm_stub.c.in", common)
     files["Makefile"] = _render("Makefile.in", common)

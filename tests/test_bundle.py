@@ -410,7 +410,7 @@ def test_a_step_that_is_not_sx_keeps_the_check_before_kernel_statuses(tmp_path):
         src = (d / f"{c.name}.c").read_text()
         step_body = src[src.index(f"int {c.name}_step("):]
         assert "res[3] = &ok;" in step_body
-        assert ("kernel_failed(pv, state, out)" in step_body) == (tag == "mx"), tag
+        assert ("kernel_failed(params, pv, state, out)" in step_body) == (tag == "mx"), tag
         assert f"{c.name}_kernel_state_check(" not in step_body, tag  # one kernel call per step
         (d / "ab.c").write_text(_AB_HARNESS % dict(c=c.name, C=c.name.upper()))
         subprocess.run([CC, *STRICT_O0, "-o", "ab", "ab.c", f"{c.name}.c", f"{c.name}_kernel.c", "-lm"], check=True,

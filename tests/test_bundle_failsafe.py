@@ -230,10 +230,24 @@ def test_failsafe_table(preset, precision, tmp_path):
     p0 = np.asarray(c.p0, dtype=float)
     tau_max = p0[[c.param_names.index(f"tau_max[{i}]") for i in range(c.n)]] if "tau_max" in groups else None
 
+    # the fail-safe output (the default of params.failsafe): GRAVITY at the last good q (the warm-up's
+    # last sample) with a nominal model, else ZERO
+    if c.gravity is not None:
+        t = (GLITCH_AT - 1) * float(c.Ts)
+        w = 1.0 + 0.5 * np.arange(c.n)
+        q_good = 0.5 * np.sin(w * t) + 0.01 * np.cos(3.0 * t)
+        if precision == "float":
+            q_good = q_good.astype(np.float32).astype(float)
+        tau_fs = np.asarray(c.gravity(q_good, p0), dtype=float).ravel()
+        assert np.all(np.abs(tau_fs) > 1.0)           # not zero: the check below can tell them apart
+    else:
+        tau_fs = np.zeros(c.n)
+
     def failed(label, status):
         _, s, tau, sat, unchanged = by[label]
         assert s == status, (label, s)
-        assert tau == (0.0,) * c.n and sat == 0 and unchanged, by[label]
+        np.testing.assert_allclose(tau, tau_fs, rtol=1e-5, atol=1e-6, err_msg=label)
+        assert sat == 0 and unchanged, by[label]
 
     assert by["nominal sample"][1] == OK and not by["nominal sample"][4]
     for label in ("NaN input qdot[1]", "inf input q[0]", "NaN state x[0]"):
@@ -315,7 +329,8 @@ int main(void) {{
         {c.name}_in in;
         {c.name}_out out;
         memset(&in, 0, sizeof in);
-        memcpy(&p, cases[k], sizeof p);
+        {c.name}_params_default(&p);
+        memcpy(&p, cases[k], sizeof cases[k]);  /* the kernel's entries; failsafe its default */
         {c.name}_init(&st);
         printf("%d\\n", {c.name}_step(&p, &in, &st, &out));
     }}

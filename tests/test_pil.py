@@ -204,7 +204,7 @@ def test_make_pil_on_qemu(tmp_path):
     n_state = int(re.search(r"#define PAPER_FNNSMC_N_STATE (\d+)", header).group(1))
     # the inputs carry the parameters main.c passed (its defaults), which the target replays
     m = re.search(r"#define PAPER_FNNSMC_N_PARAMS (\d+)", header)
-    n_params = int(m.group(1)) if m else 0
+    n_params = int(m.group(1)) + 1 if m else 0  # the struct: the kernel's entries, then failsafe
     n_in = 1 + 5 * n + n_params
     inputs = np.frombuffer((pil / "inputs.bin").read_bytes()[16:], "<f4").reshape(200, n_in)
     # t_k = k Ts, computed in float as main.c does
@@ -269,13 +269,15 @@ def test_make_pil_on_qemu(tmp_path):
                      cmp.stdout), cmp.stdout
 
     # faults injected before samples 50, 100 and 150 (NaN q, inf qdot, NaN parameter or NaN q again):
-    # the target's error statuses and zero outputs equal the host's, and the loop goes on
+    # the target's error statuses and fail-safe outputs equal the host's, and the loop goes on
     r = run_pil(bundle, duration=0.2, faults=True)
     assert r.passed and r.samples == 203 and r.not_ok == 3, r.output
     status, values = _outputs(pil / "host_out.bin", n_out)
     bad = np.flatnonzero(status)
     np.testing.assert_array_equal(bad, [50, 101, 152])  # each fault record precedes its sample
-    assert np.all(values[bad, :n + n_log] == 0)  # tau = 0 and log = 0 on an error
+    # log = 0 on an error, tau the fail-safe output (GRAVITY by default: finite, not zero)
+    assert np.all(values[bad, n:n + n_log] == 0) and np.all(np.isfinite(values[bad, :n]))
+    assert np.all(values[bad, :n] != 0)
     np.testing.assert_array_equal(values[bad, n + n_log:], values[bad - 1, n + n_log:])  # state unchanged
 
 

@@ -152,6 +152,10 @@ class Controller:
         or a box, a radial scaling of a norm ball); a state that passes ``state_check`` is returned
         bit for bit.  Applied when a parameter set is switched (the C API's ``<name>_params_apply``)
         so that lowering a bound never leaves the state outside its range.  None: the identity.
+    gravity : casadi.Function or None
+        ``<name>_gravity(q, params) -> tau``: the nominal model's gravity torque ``G_R(q)`` through
+        the torque saturation, the fail-safe output "gravity compensation at the last good q" of a
+        bundle; None for a controller without a nominal model.
     param_finite : numpy.ndarray of bool, shape (n_params,)
         True where the parameter must be finite (gains); False where +-inf is a legal value (a
         limit set to inf is off).  NaN is never valid.
@@ -185,6 +189,7 @@ class Controller:
     param_lo_open: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     state_check: ca.Function | None = None
     state_project: ca.Function | None = None
+    gravity: ca.Function | None = None
     param_finite: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     param_order: tuple = ()
     param_meanings: Mapping = field(default_factory=dict)
@@ -602,7 +607,7 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
                     x0: Sequence[float], state_names: Sequence[str], log_names: Sequence[str], Ts: float,
                     params: Mapping | None = None, pb: ParamBuilder | None = None,
                     state_ok: ca.SX | None = None, feedforward: Sequence[str] = (),
-                    state_project: ca.SX | None = None) -> Controller:
+                    state_project: ca.SX | None = None, gravity: ca.SX | None = None) -> Controller:
     """Wrap the step expressions into a :class:`Controller` and check their shapes.
 
     Parameters
@@ -633,6 +638,12 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
     feedforward : sequence of str
         The nominal-model terms the torque contains (:data:`FEEDFORWARD_TERMS`;
         :attr:`Controller.feedforward`), default none.
+    state_project : casadi.SX, shape (n_state, 1), optional
+        ``sym.state`` moved onto the bounds of ``state_ok`` (a function of ``sym.state`` and the
+        parameters only; :attr:`Controller.state_project`); None: the identity.
+    gravity : casadi.SX, shape (n, 1), optional
+        The nominal gravity torque at ``sym.q`` through the saturation (a function of ``sym.q`` and
+        the parameters only; :attr:`Controller.gravity`); None: no nominal model.
 
     Returns
     -------
@@ -676,6 +687,11 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
         if proj.shape != (len(state_names), 1):
             raise ConfigError(f"state_project: expected shape ({len(state_names)}, 1), got {proj.shape}")
         project = ca.Function(f"{name}_state_project", [sym.state, psym], [proj], ["state", "params"], ["projected"])
+        grav = None
+        if gravity is not None:
+            if ca.SX(gravity).shape != (n, 1):
+                raise ConfigError(f"gravity: expected shape ({n}, 1), got {ca.SX(gravity).shape}")
+            grav = ca.Function(f"{name}_gravity", [sym.q, psym], [ca.SX(gravity)], ["q", "params"], ["tau"])
     except RuntimeError as err:
         raise ConfigError(f"tau, state_next, log: the step's expressions use a symbol that is not one of its "
                           f"inputs {STEP_INPUTS} ({err})") from None
@@ -684,6 +700,7 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
                       param_names=tuple(pb.names), p0=np.array(pb.p0, dtype=float),
                       param_lo=np.array(pb.lo, dtype=float), param_hi=np.array(pb.hi, dtype=float),
                       param_lo_open=np.array(pb.lo_open, dtype=bool), state_check=check, state_project=project,
+                      gravity=grav,
                       param_finite=np.array(pb.finite, dtype=bool), param_order=tuple(pb.order),
                       param_meanings=dict(pb.meanings), feedforward=feedforward)
 

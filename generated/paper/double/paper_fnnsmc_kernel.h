@@ -77,6 +77,24 @@ int paper_fnnsmc_kernel_state_project_work_bytes(paper_fnnsmc_kernel_int *sz_arg
 #define paper_fnnsmc_kernel_state_project_SZ_RES 1
 #define paper_fnnsmc_kernel_state_project_SZ_IW 0
 #define paper_fnnsmc_kernel_state_project_SZ_W 0
+int paper_fnnsmc_kernel_gravity(const paper_fnnsmc_kernel_real** arg, paper_fnnsmc_kernel_real** res, paper_fnnsmc_kernel_int* iw, paper_fnnsmc_kernel_real* w, int mem);
+int paper_fnnsmc_kernel_gravity_checkout(void);
+void paper_fnnsmc_kernel_gravity_release(int mem);
+void paper_fnnsmc_kernel_gravity_incref(void);
+void paper_fnnsmc_kernel_gravity_decref(void);
+paper_fnnsmc_kernel_int paper_fnnsmc_kernel_gravity_n_in(void);
+paper_fnnsmc_kernel_int paper_fnnsmc_kernel_gravity_n_out(void);
+paper_fnnsmc_kernel_real paper_fnnsmc_kernel_gravity_default_in(paper_fnnsmc_kernel_int i);
+const char* paper_fnnsmc_kernel_gravity_name_in(paper_fnnsmc_kernel_int i);
+const char* paper_fnnsmc_kernel_gravity_name_out(paper_fnnsmc_kernel_int i);
+const paper_fnnsmc_kernel_int* paper_fnnsmc_kernel_gravity_sparsity_in(paper_fnnsmc_kernel_int i);
+const paper_fnnsmc_kernel_int* paper_fnnsmc_kernel_gravity_sparsity_out(paper_fnnsmc_kernel_int i);
+int paper_fnnsmc_kernel_gravity_work(paper_fnnsmc_kernel_int *sz_arg, paper_fnnsmc_kernel_int* sz_res, paper_fnnsmc_kernel_int *sz_iw, paper_fnnsmc_kernel_int *sz_w);
+int paper_fnnsmc_kernel_gravity_work_bytes(paper_fnnsmc_kernel_int *sz_arg, paper_fnnsmc_kernel_int* sz_res, paper_fnnsmc_kernel_int *sz_iw, paper_fnnsmc_kernel_int *sz_w);
+#define paper_fnnsmc_kernel_gravity_SZ_ARG 2
+#define paper_fnnsmc_kernel_gravity_SZ_RES 1
+#define paper_fnnsmc_kernel_gravity_SZ_IW 0
+#define paper_fnnsmc_kernel_gravity_SZ_W 0
 void paper_fnnsmc_kernel_casadi_version(int* major, int* minor, int* patch);
 int paper_fnnsmc_kernel_casadi_int_size(void);
 int paper_fnnsmc_kernel_casadi_real_size(void);

@@ -96,17 +96,6 @@ static void commit(paper_fnnsmc_real *x, const paper_fnnsmc_real *next)
     }
 }
 
-static void fail(paper_fnnsmc_out *out)
-{
-    int i;
-    for (i = 0; i < PAPER_FNNSMC_N; ++i) {
-        out->tau[i] = 0;
-    }
-    for (i = 0; i < PAPER_FNNSMC_N_LOG; ++i) {
-        out->log[i] = 0;
-    }
-    out->sat = 0;
-}
 
 /* *state moved onto the state bounds of the parameter vector pv (paper_fnnsmc_kernel_state_project): 1 on success (the
  * projected state finite and inside the range check), *state then overwritten; 0 and *state unchanged otherwise. */
@@ -140,9 +129,10 @@ static int project_state(const paper_fnnsmc_real *pv, paper_fnnsmc_state *state)
     return 1;
 }
 
-/* The parameter struct holds nothing but reals, in the order of the kernel's vector: no padding
- * (checked here at compile time), so a copy of its bytes is that vector. */
-typedef char paper_fnnsmc_params_is_flat[sizeof(paper_fnnsmc_params) == PAPER_FNNSMC_N_PARAMS * sizeof(paper_fnnsmc_real) ? 1 : -1];
+/* The parameter struct holds nothing but reals, in the order of the kernel's vector, then the
+ * entry failsafe (not the kernel's): no padding (checked here at compile time), so a copy of its
+ * first PAPER_FNNSMC_N_PARAMS reals is that vector. */
+typedef char paper_fnnsmc_params_is_flat[sizeof(paper_fnnsmc_params) == (PAPER_FNNSMC_N_PARAMS + 1) * sizeof(paper_fnnsmc_real) ? 1 : -1];
 
 /* The preset's parameters (read-only). */
 static const paper_fnnsmc_params paper_fnnsmc_p0 = {
@@ -165,7 +155,8 @@ static const paper_fnnsmc_params paper_fnnsmc_p0 = {
     {2000.0f, 2000.0f},
     {HUGE_VALF, HUGE_VALF},
     {3.0f, 3.0f},
-    {2.0f, 2.0f}
+    {2.0f, 2.0f},
+    2.0f
 };
 
 /* The parameter struct as the kernel's flat vector; 0 when an entry is outside its valid range
@@ -173,7 +164,7 @@ static const paper_fnnsmc_params paper_fnnsmc_p0 = {
 static int params_vector(const paper_fnnsmc_params *p, paper_fnnsmc_real v[PAPER_FNNSMC_N_PARAMS])
 {
     int ok0 = 1, ok1 = 1, ok2 = 1, ok3 = 1, ok;
-    memcpy(v, p, sizeof *p);
+    memcpy(v, p, PAPER_FNNSMC_N_PARAMS * sizeof v[0]);
     ok0 &= all_finite(v + 0, 22);  /* Lambda[0] .. Ts finite */
     ok0 &= (v[0] > 0.0f);  /* Lambda[0] */
     ok1 &= (v[1] > 0.0f);  /* Lambda[1] */
@@ -201,10 +192,71 @@ static int params_vector(const paper_fnnsmc_params *p, paper_fnnsmc_real v[PAPER
     ok3 &= (v[27] >= 0.0f);  /* e_max[1] */
     ok0 &= (v[28] >= 0.0f);  /* sigma_max[0] */
     ok1 &= (v[29] >= 0.0f);  /* sigma_max[1] */
+    ok0 &= (p->failsafe == (paper_fnnsmc_real)0) | (p->failsafe == (paper_fnnsmc_real)1) | (p->failsafe == (paper_fnnsmc_real)2);  /* failsafe */
     ok = ok0 & ok1 & ok2 & ok3;
     ok &= v[16] < v[18];  /* delta_min[0] < delta_max[0] */
     ok &= v[17] < v[19];  /* delta_min[1] < delta_max[1] */
     return ok;
+}
+
+
+/* tau = the fail-safe GRAVITY torque (paper_fnnsmc_kernel_gravity) at state->q_good, with *params when valid, else with
+ * the preset's parameters (an invalid set: its tau_max may be NaN); zero if it is not finite. */
+static void gravity_torque(const paper_fnnsmc_params *params, const paper_fnnsmc_state *state, paper_fnnsmc_real *tau)
+{
+    const kreal *garg[SZ1(paper_fnnsmc_kernel_gravity_SZ_ARG)];
+    kreal *gres[SZ1(paper_fnnsmc_kernel_gravity_SZ_RES)];
+    kint giw[SZ1(paper_fnnsmc_kernel_gravity_SZ_IW)];
+    kreal gw[SZ1(paper_fnnsmc_kernel_gravity_SZ_W)];
+    paper_fnnsmc_real pv[PAPER_FNNSMC_N_PARAMS];
+    int i;
+    if (!params_vector(params, pv)) {
+        (void)params_vector(&paper_fnnsmc_p0, pv);
+    }
+    garg[0] = state->q_good;
+    garg[1] = pv;
+    gres[0] = tau;
+    if (paper_fnnsmc_kernel_gravity(garg, gres, giw, gw, 0) != 0 || !all_finite(tau, PAPER_FNNSMC_N)) {
+        for (i = 0; i < PAPER_FNNSMC_N; ++i) {
+            tau[i] = 0;
+        }
+    }
+}
+
+/* The outputs of a failing step: tau the fail-safe output params->failsafe chose (zero while no
+ * sample has returned OK since init, and when that entry itself is invalid), log = 0, sat = 0. */
+static void fail(const paper_fnnsmc_params *params, const paper_fnnsmc_state *state, paper_fnnsmc_out *out)
+{
+    int i;
+    for (i = 0; i < PAPER_FNNSMC_N; ++i) {
+        out->tau[i] = 0;
+    }
+    for (i = 0; i < PAPER_FNNSMC_N_LOG; ++i) {
+        out->log[i] = 0;
+    }
+    out->sat = 0;
+    if (state->good == 0u) {
+        /* no good sample yet: zero */
+    } else if (params->failsafe == (paper_fnnsmc_real)PAPER_FNNSMC_FAILSAFE_HOLD) {
+        for (i = 0; i < PAPER_FNNSMC_N; ++i) {
+            out->tau[i] = state->tau_good[i];
+        }
+    } else if (params->failsafe == (paper_fnnsmc_real)PAPER_FNNSMC_FAILSAFE_GRAVITY) {
+        gravity_torque(params, state, out->tau);
+    } else {
+        /* ZERO, or an invalid entry: zero */
+    }
+}
+
+/* After a sample that returned OK: its q and tau, for the fail-safe outputs. */
+static void remember(const paper_fnnsmc_in *in, const paper_fnnsmc_out *out, paper_fnnsmc_state *state)
+{
+    int i;
+    for (i = 0; i < PAPER_FNNSMC_N; ++i) {
+        state->q_good[i] = in->q[i];
+        state->tau_good[i] = out->tau[i];
+    }
+    state->good = 1u;
 }
 
 void paper_fnnsmc_params_default(paper_fnnsmc_params *params)
@@ -218,6 +270,11 @@ void paper_fnnsmc_init(paper_fnnsmc_state *state)
     for (i = 0; i < PAPER_FNNSMC_N_STATE; ++i) {
         state->x[i] = paper_fnnsmc_x0[i];
     }
+    for (i = 0; i < PAPER_FNNSMC_N; ++i) {
+        state->q_good[i] = 0;
+        state->tau_good[i] = 0;
+    }
+    state->good = 0u;
 }
 
 int paper_fnnsmc_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *in, paper_fnnsmc_state *state,
@@ -232,12 +289,12 @@ int paper_fnnsmc_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *
     kreal ok = 0;  /* the state range check: the kernel's output ok */
 
     if (!params_vector(params, pv)) {
-        fail(out);
+        fail(params, state, out);
         return PAPER_FNNSMC_ERR_PARAM;
     }
     if (!(inputs_finite(in)
           & all_finite(state->x + 62, 10))) {
-        fail(out);
+        fail(params, state, out);
         return PAPER_FNNSMC_ERR_INPUT;
     }
     arg[0] = &in->t;
@@ -254,18 +311,19 @@ int paper_fnnsmc_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *
     res[3] = &ok;
     if (paper_fnnsmc_kernel(arg, res, iw, w, 0) != 0) {
         /* not reached: CasADi's code of an SX Function returns 0 */
-        fail(out);
+        fail(params, state, out);
         return PAPER_FNNSMC_ERR_KERNEL;
     }
     if (!(ok != 0)) {
-        fail(out);
+        fail(params, state, out);
         return all_finite(state->x, PAPER_FNNSMC_N_STATE) ? PAPER_FNNSMC_ERR_STATE : PAPER_FNNSMC_ERR_INPUT;
     }
     if (!outputs_finite(out, next)) {
-        fail(out);
+        fail(params, state, out);
         return PAPER_FNNSMC_ERR_OUTPUT;
     }
     commit(state->x, next);
+    remember(in, out, state);
     out->sat = 0;
     out->sat |= (unsigned long)(out->log[10] != 0) << 0;
     out->sat |= (unsigned long)(out->log[11] != 0) << 1;
@@ -293,7 +351,7 @@ int paper_fnnsmc_params_apply(const paper_fnnsmc_params *next, paper_fnnsmc_para
 /* The parameter struct as reals, for the bank's word-by-word volatile copies. */
 typedef union {
     paper_fnnsmc_params p;
-    paper_fnnsmc_real r[PAPER_FNNSMC_N_PARAMS];
+    paper_fnnsmc_real r[PAPER_FNNSMC_N_PARAMS + 1];
 } params_words;
 
 int paper_fnnsmc_bank_init(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_params *params)
@@ -324,7 +382,7 @@ int paper_fnnsmc_bank_stage(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_pa
         return PAPER_FNNSMC_ERR_PARAM;
     }
     dst = ((volatile params_words *)(volatile void *)&bank->slot[1u - bank->active])->r;
-    for (i = 0; i < PAPER_FNNSMC_N_PARAMS; ++i) {
+    for (i = 0; i < PAPER_FNNSMC_N_PARAMS + 1; ++i) {
         dst[i] = src->r[i];
     }
     PAPER_FNNSMC_BANK_FENCE();
@@ -343,7 +401,7 @@ int paper_fnnsmc_bank_step(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_in 
         int i;
         PAPER_FNNSMC_BANK_FENCE();
         src = ((volatile const params_words *)(volatile const void *)&bank->slot[idx])->r;
-        for (i = 0; i < PAPER_FNNSMC_N_PARAMS; ++i) {
+        for (i = 0; i < PAPER_FNNSMC_N_PARAMS + 1; ++i) {
             next.r[i] = src[i];
         }
         bank->slot[idx] = next.p;

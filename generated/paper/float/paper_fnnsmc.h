@@ -23,13 +23,16 @@
  *     paper_fnnsmc_params_default(&p);   then change any entry, e.g. p.Lambda[0] = 5.0f;
  *     paper_fnnsmc_init(&st);
  *     every sample k:  fill `in` (t_k = k Ts, measured q, qdot and the reference), then
- *         if (paper_fnnsmc_step(&p, &in, &st, &out) != PAPER_FNNSMC_OK) { apply a safe torque }
- *         else apply out.tau until the next sample (zero-order hold).
+ *         status = paper_fnnsmc_step(&p, &in, &st, &out);
+ *         apply out.tau until the next sample (zero-order hold): on any status but PAPER_FNNSMC_OK it
+ *         is the fail-safe output chosen by p.failsafe (below); count the failing samples and
+ *         stop or brake on a lasting fault.
  *
  * paper_fnnsmc_step computes tau_k from the state before the update (forward-Euler discretisation of
  * the controller's internal ODEs, then projection) and advances the state in place.
- * Status codes (checked in this order; on any code but PAPER_FNNSMC_OK: out->tau = 0, out->log = 0,
- * out->sat = 0 and *state is left bit for bit unchanged):
+ * Status codes (checked in this order; on any code but PAPER_FNNSMC_OK: out->tau = the fail-safe
+ * output chosen by params->failsafe (below), out->log = 0, out->sat = 0, and *state is left bit
+ * for bit unchanged):
  *   PAPER_FNNSMC_OK          0  out->tau, out->log, out->sat and *state updated.
  *   PAPER_FNNSMC_ERR_PARAM   4  an entry of *params is NaN or outside its valid range (below: a range
  *                           ending in "inf]" admits inf, which switches a limit off), or an
@@ -42,6 +45,17 @@
  *                           adaptive laws, the integrator bounds) gave 0.
  *   PAPER_FNNSMC_ERR_KERNEL  3  the generated kernel reported an error.
  *   PAPER_FNNSMC_ERR_OUTPUT  2  the step produced a NaN/inf (torque, log or next state).
+ *
+ * Fail-safe output (params->failsafe, the same for every status but PAPER_FNNSMC_OK, including
+ * PAPER_FNNSMC_ERR_PARAM as long as the entry failsafe itself is valid; zero torque when it is not, and
+ * before the first sample that returned OK since paper_fnnsmc_init):
+ *   PAPER_FNNSMC_FAILSAFE_ZERO     0  zero torque.
+ *   PAPER_FNNSMC_FAILSAFE_HOLD     1  the torque of the last OK sample.
+ *   PAPER_FNNSMC_FAILSAFE_GRAVITY  2  G_R(q of the last OK sample), saturated at tau_max.
+ * Default: GRAVITY: it holds the arm against gravity where it was last measured well
+ * (ZERO drops an arm under gravity; HOLD keeps pushing with a dynamic torque, which under a
+ * lasting fault accelerates the arm), it is bounded by tau_max, and it reads no input of the
+ * failing sample.  Engage the brakes or stop on a lasting fault.
  *
  * Safety layer (inside the generated step): per-joint torque saturation |tau_i| <= tau_max[i];
  * rate limit |tau_i,k - tau_i,k-1| <= dtau_max[i] Ts (inf = off);
@@ -81,6 +95,11 @@ typedef float paper_fnnsmc_real;
 #define PAPER_FNNSMC_ERR_PARAM 4
 #define PAPER_FNNSMC_ERR_STATE 5
 #define PAPER_FNNSMC_ERR_BUSY 6 /* paper_fnnsmc_bank_stage: the previous staged set is not taken yet */
+
+/* Values of params.failsafe. */
+#define PAPER_FNNSMC_FAILSAFE_ZERO 0 /* zero torque */
+#define PAPER_FNNSMC_FAILSAFE_HOLD 1 /* the torque of the last OK sample */
+#define PAPER_FNNSMC_FAILSAFE_GRAVITY 2 /* G_R(q of the last OK sample), saturated at tau_max */
 
 /* State layout (paper_fnnsmc_state.x): entries, meaning [unit], as in the toolkit's state_names:
  *   x[0..1]  sigma[0] .. sigma[1]: sigma = integral of the sliding variable s dt, the P term of eq. (17) [rad]
@@ -156,6 +175,7 @@ typedef struct {
     paper_fnnsmc_real dtau_max[2];  /* dtau_max[0] .. dtau_max[1]: rate limit |tau_i,k - tau_i,k-1| <= dtau_max[i] Ts (inf = off) [N m/s]; valid [0.0, inf]; default inf, inf */
     paper_fnnsmc_real e_max[2];  /* e_max[0] .. e_max[1]: tracking-error plausibility bound: adaptation/integration paused above it [rad]; valid [0.0, inf]; default 3.0f, 3.0f */
     paper_fnnsmc_real sigma_max[2];  /* sigma_max[0] .. sigma_max[1]: bound of the integral state |sigma_i| (anti-windup) [rad]; valid [0.0, inf]; default 2.0f, 2.0f */
+    paper_fnnsmc_real failsafe;  /* fail-safe output on any status but OK: 0 ZERO, 1 HOLD, 2 GRAVITY (above); default 2 */
 } paper_fnnsmc_params;
 
 /* Inputs of one step. */
@@ -168,9 +188,12 @@ typedef struct {
     paper_fnnsmc_real qddot_des[PAPER_FNNSMC_N];  /* reference accelerations [rad/s^2] */
 } paper_fnnsmc_in;
 
-/* Controller state (layout above). */
+/* Controller state (layout of x above; the step's own memory for the fail-safe outputs after). */
 typedef struct {
     paper_fnnsmc_real x[PAPER_FNNSMC_N_STATE];
+    paper_fnnsmc_real q_good[PAPER_FNNSMC_N];    /* q of the last sample that returned OK [rad] */
+    paper_fnnsmc_real tau_good[PAPER_FNNSMC_N];  /* its torque [N m] (the fail-safe outputs) */
+    uint32_t good;                      /* 1 once a sample returned OK since init */
 } paper_fnnsmc_state;
 
 /* Outputs of one step. */

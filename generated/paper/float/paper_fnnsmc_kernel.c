@@ -44,6 +44,7 @@ static casadi_real casadi_trig_arg(casadi_real x) {
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f2 CASADI_PREFIX(f2)
+#define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_fabs CASADI_PREFIX(fabs)
 #define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_fmin CASADI_PREFIX(fmin)
@@ -2619,6 +2620,124 @@ int paper_fnnsmc_kernel_state_project_work(casadi_int *sz_arg, casadi_int* sz_re
 }
 
 int paper_fnnsmc_kernel_state_project_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* paper_fnnsmc_kernel_gravity:(q[2],params[30])->(tau[2]) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=arg[1][22];
+  a1=10.f;
+  a2=arg[0][0];
+  a3=arg[0][1];
+  a3=(a2+a3);
+  a3=cosf(casadi_trig_arg(a3));
+  a1=(a1*a3);
+  a3=24.f;
+  a2=cosf(casadi_trig_arg(a2));
+  a3=(a3*a2);
+  a3=(a1+a3);
+  a2=((a0<a3)?(casadi_real)1:(casadi_real)0);
+  a4=(a2!=0?a0:0);
+  a2=((a2==0)?(casadi_real)1:(casadi_real)0);
+  a0=(-a0);
+  a5=((a3<a0)?(casadi_real)1:(casadi_real)0);
+  a0=(a5!=0?a0:0);
+  a5=((a5==0)?(casadi_real)1:(casadi_real)0);
+  a5=(a5!=0?a3:0);
+  a0=(a0+a5);
+  a2=(a2!=0?a0:0);
+  a4=(a4+a2);
+  res[0][0]=a4;
+  a4=arg[1][23];
+  a2=((a4<a1)?(casadi_real)1:(casadi_real)0);
+  a0=(a2!=0?a4:0);
+  a2=((a2==0)?(casadi_real)1:(casadi_real)0);
+  a4=(-a4);
+  a5=((a1<a4)?(casadi_real)1:(casadi_real)0);
+  a4=(a5!=0?a4:0);
+  a5=((a5==0)?(casadi_real)1:(casadi_real)0);
+  a5=(a5!=0?a1:0);
+  a4=(a4+a5);
+  a2=(a2!=0?a4:0);
+  a0=(a0+a2);
+  res[0][1]=a0;
+  return 0;
+}
+
+int paper_fnnsmc_kernel_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+int paper_fnnsmc_kernel_gravity_checkout(void) {
+  return 0;
+}
+
+void paper_fnnsmc_kernel_gravity_release(int mem) {
+  (void)mem;
+}
+
+void paper_fnnsmc_kernel_gravity_incref(void) {
+}
+
+void paper_fnnsmc_kernel_gravity_decref(void) {
+}
+
+casadi_int paper_fnnsmc_kernel_gravity_n_in(void) { return 2;}
+
+casadi_int paper_fnnsmc_kernel_gravity_n_out(void) { return 1;}
+
+casadi_real paper_fnnsmc_kernel_gravity_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+const char* paper_fnnsmc_kernel_gravity_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "params";
+    default: return 0;
+  }
+}
+
+const char* paper_fnnsmc_kernel_gravity_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "tau";
+    default: return 0;
+  }
+}
+
+const casadi_int* paper_fnnsmc_kernel_gravity_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s3;
+    default: return 0;
+  }
+}
+
+const casadi_int* paper_fnnsmc_kernel_gravity_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+int paper_fnnsmc_kernel_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+int paper_fnnsmc_kernel_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);

@@ -78,17 +78,6 @@ static void commit(paper_pid_real *x, const paper_pid_real *next)
     }
 }
 
-static void fail(paper_pid_out *out)
-{
-    int i;
-    for (i = 0; i < PAPER_PID_N; ++i) {
-        out->tau[i] = 0;
-    }
-    for (i = 0; i < PAPER_PID_N_LOG; ++i) {
-        out->log[i] = 0;
-    }
-    out->sat = 0;
-}
 
 /* *state moved onto the state bounds of the parameter vector pv (paper_pid_kernel_state_project): 1 on success (the
  * projected state finite and inside the range check), *state then overwritten; 0 and *state unchanged otherwise. */
@@ -122,9 +111,10 @@ static int project_state(const paper_pid_real *pv, paper_pid_state *state)
     return 1;
 }
 
-/* The parameter struct holds nothing but reals, in the order of the kernel's vector: no padding
- * (checked here at compile time), so a copy of its bytes is that vector. */
-typedef char paper_pid_params_is_flat[sizeof(paper_pid_params) == PAPER_PID_N_PARAMS * sizeof(paper_pid_real) ? 1 : -1];
+/* The parameter struct holds nothing but reals, in the order of the kernel's vector, then the
+ * entry failsafe (not the kernel's): no padding (checked here at compile time), so a copy of its
+ * first PAPER_PID_N_PARAMS reals is that vector. */
+typedef char paper_pid_params_is_flat[sizeof(paper_pid_params) == (PAPER_PID_N_PARAMS + 1) * sizeof(paper_pid_real) ? 1 : -1];
 
 /* The preset's parameters (read-only). */
 static const paper_pid_params paper_pid_p0 = {
@@ -135,7 +125,8 @@ static const paper_pid_params paper_pid_p0 = {
     {2000.0, 2000.0},
     {HUGE_VAL, HUGE_VAL},
     {3.0, 3.0},
-    {4000.0, 6666.666666666667}
+    {4000.0, 6666.666666666667},
+    0.0
 };
 
 /* The parameter struct as the kernel's flat vector; 0 when an entry is outside its valid range
@@ -143,7 +134,7 @@ static const paper_pid_params paper_pid_p0 = {
 static int params_vector(const paper_pid_params *p, paper_pid_real v[PAPER_PID_N_PARAMS])
 {
     int ok0 = 1, ok1 = 1, ok2 = 1, ok3 = 1, ok;
-    memcpy(v, p, sizeof *p);
+    memcpy(v, p, PAPER_PID_N_PARAMS * sizeof v[0]);
     ok0 &= (v[0] >= 0.0) & (v[0] <= 1.7976931348623157e+308);  /* Kp[0] */
     ok1 &= (v[1] >= 0.0) & (v[1] <= 1.7976931348623157e+308);  /* Kp[1] */
     ok2 &= (v[2] >= 0.0) & (v[2] <= 1.7976931348623157e+308);  /* Ki[0] */
@@ -159,9 +150,45 @@ static int params_vector(const paper_pid_params *p, paper_pid_real v[PAPER_PID_N
     ok0 &= (v[12] >= 0.0);  /* e_max[1] */
     ok1 &= (v[13] >= 0.0);  /* int_e_max[0] */
     ok2 &= (v[14] >= 0.0);  /* int_e_max[1] */
+    ok0 &= (p->failsafe == (paper_pid_real)0) | (p->failsafe == (paper_pid_real)1);  /* failsafe */
     ok = ok0 & ok1 & ok2 & ok3;
 
     return ok;
+}
+
+
+/* The outputs of a failing step: tau the fail-safe output params->failsafe chose (zero while no
+ * sample has returned OK since init, and when that entry itself is invalid), log = 0, sat = 0. */
+static void fail(const paper_pid_params *params, const paper_pid_state *state, paper_pid_out *out)
+{
+    int i;
+    for (i = 0; i < PAPER_PID_N; ++i) {
+        out->tau[i] = 0;
+    }
+    for (i = 0; i < PAPER_PID_N_LOG; ++i) {
+        out->log[i] = 0;
+    }
+    out->sat = 0;
+    if (state->good == 0u) {
+        /* no good sample yet: zero */
+    } else if (params->failsafe == (paper_pid_real)PAPER_PID_FAILSAFE_HOLD) {
+        for (i = 0; i < PAPER_PID_N; ++i) {
+            out->tau[i] = state->tau_good[i];
+        }
+    } else {
+        /* ZERO, or an invalid entry: zero */
+    }
+}
+
+/* After a sample that returned OK: its q and tau, for the fail-safe outputs. */
+static void remember(const paper_pid_in *in, const paper_pid_out *out, paper_pid_state *state)
+{
+    int i;
+    for (i = 0; i < PAPER_PID_N; ++i) {
+        state->q_good[i] = in->q[i];
+        state->tau_good[i] = out->tau[i];
+    }
+    state->good = 1u;
 }
 
 void paper_pid_params_default(paper_pid_params *params)
@@ -175,6 +202,11 @@ void paper_pid_init(paper_pid_state *state)
     for (i = 0; i < PAPER_PID_N_STATE; ++i) {
         state->x[i] = paper_pid_x0[i];
     }
+    for (i = 0; i < PAPER_PID_N; ++i) {
+        state->q_good[i] = 0;
+        state->tau_good[i] = 0;
+    }
+    state->good = 0u;
 }
 
 int paper_pid_step(const paper_pid_params *params, const paper_pid_in *in, paper_pid_state *state,
@@ -189,11 +221,11 @@ int paper_pid_step(const paper_pid_params *params, const paper_pid_in *in, paper
     kreal ok = 0;  /* the state range check: the kernel's output ok */
 
     if (!params_vector(params, pv)) {
-        fail(out);
+        fail(params, state, out);
         return PAPER_PID_ERR_PARAM;
     }
     if (!(inputs_finite(in))) {
-        fail(out);
+        fail(params, state, out);
         return PAPER_PID_ERR_INPUT;
     }
     arg[0] = &in->t;
@@ -210,18 +242,19 @@ int paper_pid_step(const paper_pid_params *params, const paper_pid_in *in, paper
     res[3] = &ok;
     if (paper_pid_kernel(arg, res, iw, w, 0) != 0) {
         /* not reached: CasADi's code of an SX Function returns 0 */
-        fail(out);
+        fail(params, state, out);
         return PAPER_PID_ERR_KERNEL;
     }
     if (!(ok != 0)) {
-        fail(out);
+        fail(params, state, out);
         return all_finite(state->x, PAPER_PID_N_STATE) ? PAPER_PID_ERR_STATE : PAPER_PID_ERR_INPUT;
     }
     if (!outputs_finite(out, next)) {
-        fail(out);
+        fail(params, state, out);
         return PAPER_PID_ERR_OUTPUT;
     }
     commit(state->x, next);
+    remember(in, out, state);
     out->sat = 0;
     out->sat |= (unsigned long)(out->log[4] != 0) << 0;
     out->sat |= (unsigned long)(out->log[5] != 0) << 1;
@@ -249,7 +282,7 @@ int paper_pid_params_apply(const paper_pid_params *next, paper_pid_params *activ
 /* The parameter struct as reals, for the bank's word-by-word volatile copies. */
 typedef union {
     paper_pid_params p;
-    paper_pid_real r[PAPER_PID_N_PARAMS];
+    paper_pid_real r[PAPER_PID_N_PARAMS + 1];
 } params_words;
 
 int paper_pid_bank_init(paper_pid_param_bank *bank, const paper_pid_params *params)
@@ -280,7 +313,7 @@ int paper_pid_bank_stage(paper_pid_param_bank *bank, const paper_pid_params *nex
         return PAPER_PID_ERR_PARAM;
     }
     dst = ((volatile params_words *)(volatile void *)&bank->slot[1u - bank->active])->r;
-    for (i = 0; i < PAPER_PID_N_PARAMS; ++i) {
+    for (i = 0; i < PAPER_PID_N_PARAMS + 1; ++i) {
         dst[i] = src->r[i];
     }
     PAPER_PID_BANK_FENCE();
@@ -299,7 +332,7 @@ int paper_pid_bank_step(paper_pid_param_bank *bank, const paper_pid_in *in, pape
         int i;
         PAPER_PID_BANK_FENCE();
         src = ((volatile const params_words *)(volatile const void *)&bank->slot[idx])->r;
-        for (i = 0; i < PAPER_PID_N_PARAMS; ++i) {
+        for (i = 0; i < PAPER_PID_N_PARAMS + 1; ++i) {
             next.r[i] = src[i];
         }
         bank->slot[idx] = next.p;

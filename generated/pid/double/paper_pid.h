@@ -23,13 +23,16 @@
  *     paper_pid_params_default(&p);   then change any entry, e.g. p.Kp[0] = 70.0;
  *     paper_pid_init(&st);
  *     every sample k:  fill `in` (t_k = k Ts, measured q, qdot and the reference), then
- *         if (paper_pid_step(&p, &in, &st, &out) != PAPER_PID_OK) { apply a safe torque }
- *         else apply out.tau until the next sample (zero-order hold).
+ *         status = paper_pid_step(&p, &in, &st, &out);
+ *         apply out.tau until the next sample (zero-order hold): on any status but PAPER_PID_OK it
+ *         is the fail-safe output chosen by p.failsafe (below); count the failing samples and
+ *         stop or brake on a lasting fault.
  *
  * paper_pid_step computes tau_k from the state before the update (forward-Euler discretisation of
  * the controller's internal ODEs, then projection) and advances the state in place.
- * Status codes (checked in this order; on any code but PAPER_PID_OK: out->tau = 0, out->log = 0,
- * out->sat = 0 and *state is left bit for bit unchanged):
+ * Status codes (checked in this order; on any code but PAPER_PID_OK: out->tau = the fail-safe
+ * output chosen by params->failsafe (below), out->log = 0, out->sat = 0, and *state is left bit
+ * for bit unchanged):
  *   PAPER_PID_OK          0  out->tau, out->log, out->sat and *state updated.
  *   PAPER_PID_ERR_PARAM   4  an entry of *params is NaN or outside its valid range (below: a range
  *                           ending in "inf]" admits inf, which switches a limit off), or an
@@ -41,6 +44,15 @@
  *                           adaptive laws, the integrator bounds) gave 0.
  *   PAPER_PID_ERR_KERNEL  3  the generated kernel reported an error.
  *   PAPER_PID_ERR_OUTPUT  2  the step produced a NaN/inf (torque, log or next state).
+ *
+ * Fail-safe output (params->failsafe, the same for every status but PAPER_PID_OK, including
+ * PAPER_PID_ERR_PARAM as long as the entry failsafe itself is valid; zero torque when it is not, and
+ * before the first sample that returned OK since paper_pid_init):
+ *   PAPER_PID_FAILSAFE_ZERO     0  zero torque.
+ *   PAPER_PID_FAILSAFE_HOLD     1  the torque of the last OK sample.
+ * Default: ZERO: this controller has no nominal model (no GRAVITY); HOLD keeps pushing
+ * with the last torque, which under a lasting fault accelerates the arm.  Engage the brakes
+ * or stop on a lasting fault.
  *
  * Safety layer (inside the generated step): per-joint torque saturation |tau_i| <= tau_max[i];
  * rate limit |tau_i,k - tau_i,k-1| <= dtau_max[i] Ts (inf = off);
@@ -76,6 +88,10 @@ typedef double paper_pid_real;
 #define PAPER_PID_ERR_STATE 5
 #define PAPER_PID_ERR_BUSY 6 /* paper_pid_bank_stage: the previous staged set is not taken yet */
 
+/* Values of params.failsafe. */
+#define PAPER_PID_FAILSAFE_ZERO 0 /* zero torque */
+#define PAPER_PID_FAILSAFE_HOLD 1 /* the torque of the last OK sample */
+
 /* State layout (paper_pid_state.x): entries, meaning [unit], as in the toolkit's state_names:
  *   x[0..1]  int_e[0] .. int_e[1]: integral of the tracking error e = q_des - q [rad s]
  *   x[2..3]  tau_prev[0] .. tau_prev[1]: torque of the previous sample (the rate limit's memory) [N m] */
@@ -110,6 +126,7 @@ typedef struct {
     paper_pid_real dtau_max[2];  /* dtau_max[0] .. dtau_max[1]: rate limit |tau_i,k - tau_i,k-1| <= dtau_max[i] Ts (inf = off) [N m/s]; valid [0.0, inf]; default inf, inf */
     paper_pid_real e_max[2];  /* e_max[0] .. e_max[1]: tracking-error plausibility bound: adaptation/integration paused above it [rad]; valid [0.0, inf]; default 3.0, 3.0 */
     paper_pid_real int_e_max[2];  /* int_e_max[0] .. int_e_max[1]: bound of the error integral |int_e_i| (anti-windup) [rad s]; valid [0.0, inf]; default 4000.0, 6666.666666666667 */
+    paper_pid_real failsafe;  /* fail-safe output on any status but OK: 0 ZERO, 1 HOLD (above); default 0 */
 } paper_pid_params;
 
 /* Inputs of one step. */
@@ -122,9 +139,12 @@ typedef struct {
     paper_pid_real qddot_des[PAPER_PID_N];  /* reference accelerations [rad/s^2] */
 } paper_pid_in;
 
-/* Controller state (layout above). */
+/* Controller state (layout of x above; the step's own memory for the fail-safe outputs after). */
 typedef struct {
     paper_pid_real x[PAPER_PID_N_STATE];
+    paper_pid_real q_good[PAPER_PID_N];    /* q of the last sample that returned OK [rad] */
+    paper_pid_real tau_good[PAPER_PID_N];  /* its torque [N m] (the fail-safe outputs) */
+    uint32_t good;                      /* 1 once a sample returned OK since init */
 } paper_pid_state;
 
 /* Outputs of one step. */

@@ -10,7 +10,9 @@
  *   the status is a documented code (0..5);
  *   status 0: tau, log and the new state are finite, and the new state passes the state range
  *             check (PAPER_PID_ERR_STATE is never caused by a step of the controller itself);
- *   status != 0: tau = 0, log = 0, sat = 0 and the state is bit for bit unchanged;
+ *   status != 0: log = 0, sat = 0, the state is bit for bit unchanged, and tau is the fail-safe
+ *             output of params.failsafe: zero before the first OK sample (and for ZERO or an
+ *             invalid entry), the last OK torque for HOLD, a finite torque for GRAVITY;
  *   so a non-finite torque never comes with status 0, whatever the inputs.
  */
 #include <math.h>
@@ -101,7 +103,15 @@ static void check(int status, const paper_pid_params *p, const paper_pid_state *
         abort();
     }
     for (i = 0; i < N; ++i) {
-        if (out->tau[i] != 0) {
+        real want = 0;
+        if (before->good != 0u && p->failsafe == (real)PAPER_PID_FAILSAFE_HOLD) {
+            want = before->tau_good[i];
+        }
+        if (before->good != 0u && p->failsafe == (real)2) {
+            if (!isfinite(out->tau[i])) {
+                abort();
+            }
+        } else if (out->tau[i] != want) {
             abort();
         }
     }
@@ -146,7 +156,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     }
     if (mode & 2) {
         real v = 0;
-        int which = size > 1 ? data[1] % PAPER_PID_N_PARAMS : 0;
+        int which = size > 1 ? data[1] % (PAPER_PID_N_PARAMS + 1) : 0;
         pos = take(data, size, pos, &v, 1);
         if (which == 0) p.Kp[0] = v;
         if (which == 1) p.Kp[1] = v;
@@ -163,6 +173,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         if (which == 12) p.e_max[1] = v;
         if (which == 13) p.int_e_max[0] = v;
         if (which == 14) p.int_e_max[1] = v;
+        if (which == 15) p.failsafe = v;
     }
     memcpy(&before, &st, sizeof st);
     status = paper_pid_step(&p, &in, &st, &out);
