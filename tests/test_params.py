@@ -89,7 +89,12 @@ def test_param_vector_groups_entries_and_keywords(ctrls):
 
 @pytest.mark.parametrize("kind, overrides, match", [
     ("fnnsmc", {"Kp": 0.0}, r"Kp\[0\] = 0\.0 is outside its valid range \(0, inf\)"),
-    ("fnnsmc", {"Ts": -1e-3}, r"Ts = -0\.001 is outside its valid range \(0, inf\)"),
+    ("fnnsmc", {"Ts": -1e-3}, r"Ts = -0\.001 is outside its valid range \(0, 0\.1\]"),
+    ("fnnsmc", {"Ts": 1.0}, r"Ts = 1\.0 is outside its valid range \(0, 0\.1\]"),        # seconds for ms
+    ("pid", {"Ts": 1e30}, r"Ts = 1e\+30 is outside its valid range \(0, 0\.1\]"),
+    ("fnnsmc", {"alpha_delta": 1e20}, r"alpha_delta = 1e\+20 is outside its valid range \(0, 1e\+09\]"),
+    ("fnnsmc", {"alpha_rho": 2e9}, r"alpha_rho = 2000000000\.0 is outside its valid range \(0, 1e\+09\]"),
+    ("fnnsmc", {"eps": 1e-23}, r"eps = 1e-23 is outside its valid range \[1e-12, inf\)"),
     ("fnnsmc", {"Ks[1]": float("nan")}, r"Ks\[1\] = nan is outside"),
     ("fnnsmc", {"P": float("inf")}, r"P\[0\] = inf is outside its valid range \[0, inf\)"),
     ("fnnsmc", {"delta_min[0]": 5.0}, r"delta_min\[0\] < delta_max\[0\], got delta_min\[0\] = 5\.0"),

@@ -34,7 +34,7 @@ from symbolic.model.rnea import NOMINAL_FORMS, RNEA_MIN_JOINTS, resolve_nominal
 from symbolic.errors import (ConfigError, ModelError, check_c_name, check_choice, check_finite, check_instance,
                              check_scalar, check_vector)
 
-__all__ = [
+__all__ = ["TS_MAX", 
     "STEP_INPUTS",
     "STEP_OUTPUTS",
     "NOMINAL_FORMS",
@@ -437,6 +437,13 @@ class StepSymbols:
         return [self.t, self.q, self.qdot, self.q_des, self.qdot_des, self.qddot_des, self.state]
 
 
+#: Upper bound of the run-time sample time ``Ts`` [s] (:meth:`ParamBuilder.add` gives it to a parameter
+#: named ``"Ts"`` declared without an upper bound): 10 Hz is the slowest loop an arm controller of
+#: this toolkit is run at; 1.0 is a value typed in seconds for milliseconds, whose chatter between
+#: +-tau_max the step cannot tell from a real sample time.
+TS_MAX = 0.1
+
+
 class ParamBuilder:
     """Collects a step's run-time parameters: names, defaults, ranges and their SX symbols.
 
@@ -480,7 +487,8 @@ class ParamBuilder:
         value : float or sequence of float
             The default(s) (the preset's values); a sequence makes a group even of length 1.
         lo, hi : float
-            Inclusive range (may be -inf/+inf).
+            Inclusive range (may be -inf/+inf); a parameter named ``"Ts"`` without an upper bound
+            gets ``hi = TS_MAX`` (0.1 s).
         lo_open : bool
             The lower bound is strict (``lo < p``).
         finite : bool
@@ -506,6 +514,8 @@ class ParamBuilder:
             raise ConfigError(f"name: the parameters are already stacked; cannot add {name!r}")
         if any(nm == name or nm.startswith(name + "[") for nm in self.names):
             raise ConfigError(f"name: the parameter {name!r} is declared twice")
+        if name == "Ts" and hi == math.inf:
+            hi = TS_MAX
         v = np.asarray(value, dtype=float)
         if v.ndim > 1 or (v.ndim == 1 and v.size == 0):
             raise ConfigError(f"{name}: expected a scalar or a non-empty 1-D sequence, got shape {v.shape}")

@@ -669,7 +669,13 @@ _PARAM_RANGES = {"Lambda": (0.0, True), "Kp": (0.0, True), "Ks": (0.0, False), "
                  "Theta_w": (0.0, True), "Theta_delta": (0.0, True), "Theta_rho": (0.0, True), "gamma": (0.0, True),
                  "robust_gain": (0.0, False), "alpha_w": (0.0, True), "alpha_delta": (0.0, True),
                  "alpha_rho": (0.0, True), "rho_min": (0.0, True), "delta_min": (-math.inf, False),
-                 "delta_max": (-math.inf, False), "eps": (0.0, True), "phi": (0.0, True), "Ts": (0.0, True)}
+                 "delta_max": (-math.inf, False), "eps": (1e-12, False), "phi": (0.0, True), "Ts": (0.0, True)}
+#: Upper bounds of the ranges (+inf where absent).  The projection radii: eta of (20) squares and
+#: sums them, (alpha_w^2 + alpha_delta^2 + alpha_rho^2) / 4, which at alpha = 1e20 overflows single
+#: precision (3.4e38) and makes a step at rest fail; 1e9 keeps eta below 1e18.  eps >= 1e-12 (the
+#: lower bound above): ||s||_eps = sqrt(s^T s + eps^2) at rest is eps, and eps^2 must stay a normal
+#: float (eps = 1e-23 gives eps^2 = 0 in float and a division by zero at rest).
+_PARAM_HI = {"alpha_w": 1e9, "alpha_delta": 1e9, "alpha_rho": 1e9}
 
 #: Meaning and unit of the sliding-surface slope (the FNN-SMC's, the SMC's and the AF's).
 LAMBDA_MEANING = ("sliding-surface slope of eq. (13), s = edot + Lambda e", "1/s")
@@ -763,7 +769,8 @@ class FNNSMCValues:
         vals = dict.fromkeys(_PARAM_FIELDS)
         for k in need:
             lo, lo_open = _PARAM_RANGES[k]
-            vals[k] = pb.add(k, getattr(gains, k), lo=lo, lo_open=lo_open, meaning=GAIN_MEANINGS[k])
+            vals[k] = pb.add(k, getattr(gains, k), lo=lo, lo_open=lo_open, hi=_PARAM_HI.get(k, math.inf),
+                             meaning=GAIN_MEANINGS[k])
         if "delta_min" in need:
             a, b = len(gains.delta_min), len(gains.delta_max)
             for j in range(max(a, b)):

@@ -178,12 +178,12 @@ static int params_vector(const paper_fnnsmc_params *p, paper_fnnsmc_real v[PAPER
     ok1 &= (v[9] > 0.0);  /* Theta_delta */
     ok2 &= (v[10] > 0.0);  /* Theta_rho */
     ok3 &= (v[11] > 0.0);  /* gamma */
-    ok0 &= (v[12] > 0.0);  /* alpha_w */
-    ok1 &= (v[13] > 0.0);  /* alpha_delta */
-    ok2 &= (v[14] > 0.0);  /* alpha_rho */
+    ok0 &= (v[12] > 0.0) & (v[12] <= 1000000000.0);  /* alpha_w */
+    ok1 &= (v[13] > 0.0) & (v[13] <= 1000000000.0);  /* alpha_delta */
+    ok2 &= (v[14] > 0.0) & (v[14] <= 1000000000.0);  /* alpha_rho */
     ok3 &= (v[15] > 0.0);  /* rho_min */
-    ok0 &= (v[20] > 0.0);  /* eps */
-    ok1 &= (v[21] > 0.0);  /* Ts */
+    ok0 &= (v[20] >= 1e-12);  /* eps */
+    ok1 &= (v[21] > 0.0) & (v[21] <= 0.1);  /* Ts */
     ok2 &= (v[22] >= 0.0);  /* tau_max[0] */
     ok3 &= (v[23] >= 0.0);  /* tau_max[1] */
     ok0 &= (v[24] >= 0.0);  /* dtau_max[0] */

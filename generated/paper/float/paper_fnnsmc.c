@@ -178,12 +178,12 @@ static int params_vector(const paper_fnnsmc_params *p, paper_fnnsmc_real v[PAPER
     ok1 &= (v[9] > 0.0f);  /* Theta_delta */
     ok2 &= (v[10] > 0.0f);  /* Theta_rho */
     ok3 &= (v[11] > 0.0f);  /* gamma */
-    ok0 &= (v[12] > 0.0f);  /* alpha_w */
-    ok1 &= (v[13] > 0.0f);  /* alpha_delta */
-    ok2 &= (v[14] > 0.0f);  /* alpha_rho */
+    ok0 &= (v[12] > 0.0f) & (v[12] <= 1000000000.0f);  /* alpha_w */
+    ok1 &= (v[13] > 0.0f) & (v[13] <= 1000000000.0f);  /* alpha_delta */
+    ok2 &= (v[14] > 0.0f) & (v[14] <= 1000000000.0f);  /* alpha_rho */
     ok3 &= (v[15] > 0.0f);  /* rho_min */
-    ok0 &= (v[20] > 0.0f);  /* eps */
-    ok1 &= (v[21] > 0.0f);  /* Ts */
+    ok0 &= (v[20] >= 1e-12f);  /* eps */
+    ok1 &= (v[21] > 0.0f) & (v[21] <= 0.1f);  /* Ts */
     ok2 &= (v[22] >= 0.0f);  /* tau_max[0] */
     ok3 &= (v[23] >= 0.0f);  /* tau_max[1] */
     ok0 &= (v[24] >= 0.0f);  /* dtau_max[0] */

@@ -163,14 +163,14 @@ typedef struct {
     paper_fnnsmc_real Theta_delta;  /* Theta_delta: adaptation gain of delta, eq. (22) [1/(rad/s)]; valid (0.0, inf); default 10.0f */
     paper_fnnsmc_real Theta_rho;  /* Theta_rho: adaptation gain of rho, eq. (22) [1/(rad/s)]; valid (0.0, inf); default 10.0f */
     paper_fnnsmc_real gamma;  /* gamma: leakage lambda_w = lambda_delta = lambda_rho of eq. (22) [1]; valid (0.0, inf); default 0.001f */
-    paper_fnnsmc_real alpha_w;  /* alpha_w: projection radius of W (Assumption 1) [N m]; valid (0.0, inf); default 100.0f */
-    paper_fnnsmc_real alpha_delta;  /* alpha_delta: valid (0.0, inf); default 4.47213595499958f */
-    paper_fnnsmc_real alpha_rho;  /* alpha_rho: valid (0.0, inf); default 1.8991412802165113f */
+    paper_fnnsmc_real alpha_w;  /* alpha_w: projection radius of W (Assumption 1) [N m]; valid (0.0, 1000000000.0]; default 100.0f */
+    paper_fnnsmc_real alpha_delta;  /* alpha_delta: valid (0.0, 1000000000.0]; default 4.47213595499958f */
+    paper_fnnsmc_real alpha_rho;  /* alpha_rho: valid (0.0, 1000000000.0]; default 1.8991412802165113f */
     paper_fnnsmc_real rho_min;  /* rho_min: lower clamp of the widths [rad/s]; valid (0.0, inf); default 0.06005612043932249f */
     paper_fnnsmc_real delta_min[2];  /* delta_min[0] .. delta_min[1]: lower bound of the centres [rad/s]; valid (-inf, inf); default -2.0f, -2.0f */
     paper_fnnsmc_real delta_max[2];  /* delta_max[0] .. delta_max[1]: upper bound of the centres [rad/s]; valid (-inf, inf); default 2.0f, 2.0f */
-    paper_fnnsmc_real eps;  /* eps: regularisation of ||s||_eps [rad/s]; valid (0.0, inf); default 0.01f */
-    paper_fnnsmc_real Ts;  /* Ts: sample time [s]; valid (0.0, inf); default 0.001f */
+    paper_fnnsmc_real eps;  /* eps: regularisation of ||s||_eps [rad/s]; valid [1e-12, inf); default 0.01f */
+    paper_fnnsmc_real Ts;  /* Ts: sample time [s]; valid (0.0, 0.1]; default 0.001f */
     paper_fnnsmc_real tau_max[2];  /* tau_max[0] .. tau_max[1]: torque limit |tau_i| <= tau_max[i] [N m]; valid [0.0, inf]; default 2000.0f, 2000.0f */
     paper_fnnsmc_real dtau_max[2];  /* dtau_max[0] .. dtau_max[1]: rate limit |tau_i,k - tau_i,k-1| <= dtau_max[i] Ts (inf = off) [N m/s]; valid [0.0, inf]; default inf, inf */
     paper_fnnsmc_real e_max[2];  /* e_max[0] .. e_max[1]: tracking-error plausibility bound: adaptation/integration paused above it [rad]; valid [0.0, inf]; default 3.0f, 3.0f */

@@ -141,7 +141,7 @@ static int params_vector(const paper_pid_params *p, paper_pid_real v[PAPER_PID_N
     ok3 &= (v[3] >= 0.0f) & (v[3] <= 3.4028234663852886e+38f);  /* Ki[1] */
     ok0 &= (v[4] >= 0.0f) & (v[4] <= 3.4028234663852886e+38f);  /* Kd[0] */
     ok1 &= (v[5] >= 0.0f) & (v[5] <= 3.4028234663852886e+38f);  /* Kd[1] */
-    ok2 &= (v[6] > 0.0f) & (v[6] <= 3.4028234663852886e+38f);  /* Ts */
+    ok2 &= (v[6] > 0.0f) & (v[6] <= 0.1f);  /* Ts */
     ok3 &= (v[7] >= 0.0f);  /* tau_max[0] */
     ok0 &= (v[8] >= 0.0f);  /* tau_max[1] */
     ok1 &= (v[9] >= 0.0f);  /* dtau_max[0] */
