@@ -234,6 +234,20 @@ def _kernel_with_check(kernel: ca.Function, check_fn: ca.Function | None) -> ca.
     return ca.Function(kernel.name(), ins, outs, names, [*kernel.name_out(), "ok"])
 
 
+def _renamed(controller: Controller, name: str) -> Controller:
+    """``controller`` under the C prefix ``name``: its Functions renamed (the expressions kept)."""
+    def rename(f, suffix):
+        if f is None:
+            return None
+        ins = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
+        return ca.Function(f"{name}_{suffix}", ins, f.call(ins), f.name_in(), f.name_out())
+
+    return dataclasses.replace(controller, name=name, step=rename(controller.step, "step"),
+                               state_check=rename(controller.state_check, "state_check"),
+                               state_project=rename(getattr(controller, "state_project", None), "state_project"),
+                               gravity=rename(getattr(controller, "gravity", None), "gravity"))
+
+
 def _with_params(controller: Controller) -> Controller:
     """A controller without run-time parameters as one with the single (unused) parameter ``Ts``."""
     if controller.has_params:
@@ -836,8 +850,8 @@ def _runs(indices: Sequence[int]) -> list[tuple[int, int]]:
 _KERNEL_FAILED_C = """/* The status of a step whose kernel reported an error: what the separate state range check
  * {f} says first (as when it ran before the kernel), else {C}_ERR_KERNEL.
  * Only on this error path; the step's own kernel computes the same check as its output ok. */
-static int kernel_failed(const {ctrl}_params *params, const {ctrl}_real *pv, const {ctrl}_state *state,
-                         {ctrl}_out *out)
+static {ctrl}_status kernel_failed(const {ctrl}_params *params, const {ctrl}_real *pv, const {ctrl}_state *state,
+                                   {ctrl}_out *out)
 {{
     const kreal *carg[SZ1({f}_SZ_ARG)];
     kreal *cres[SZ1({f}_SZ_RES)];
@@ -1040,6 +1054,25 @@ def _failsafe_c(controller: Controller, gravity_fn, ctrl: str, CTRL: str, lit) -
                 gravity_fn=grav_fn, gravity_call=grav_call, failsafe_why=why)
 
 
+def _reads_t(kernel: ca.Function) -> bool:
+    """Whether any output of the kernel depends on its input ``t`` (an MX kernel: assumed so)."""
+    if not kernel.is_a("SXFunction"):
+        return True
+    ins = kernel.sx_in()
+    t = ins[list(kernel.name_in()).index("t")]
+    return any(ca.depends_on(o, t) for o in kernel.call(ins))
+
+
+def _t_parts(uses_t: bool) -> dict[str, str]:
+    """The wrapper's and the header's text for the input ``t``: checked only when the step reads it."""
+    if uses_t:
+        return dict(t_term="in->t * 0", t_checked=", and t", t_doc="",
+                    t_note="")
+    return dict(t_term="0", t_checked="; t is not read by this controller, so it is not checked",
+                t_doc="; not read by this controller, not checked",
+                t_note="\n * The law of this controller does not read in->t: it is not checked (a NaN there is not an error).")
+
+
 def _check_param_fields(controller: Controller) -> None:
     k = len(controller.param_names)
     for field in ("p0", "param_lo", "param_hi", "param_lo_open"):
@@ -1096,7 +1129,7 @@ def _eq17_doc(controller: Controller) -> str:
 
 def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Function, disturbance: ca.Function,
                    *, q0, qdot0, duration: float, n_sub: int, precision: str = "double",
-                   scenario: str = "nominal", origin: str = "") -> Bundle:
+                   scenario: str = "nominal", origin: str = "", prefix: str | None = None) -> Bundle:
     """All files of the embedded bundle for one controller and one precision.
 
     Parameters
@@ -1122,6 +1155,9 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
         Scenario name written in the comments; a C identifier.
     origin : str
         What generated the bundle (e.g. the CLI command), written in each file's banner.
+    prefix : str, optional
+        The C symbol prefix of the API and the file names (``<prefix>_step``, ``<prefix>.h``; a C
+        identifier); None: ``controller.name``.
 
     Returns
     -------
@@ -1154,6 +1190,9 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     duration = check_duration("duration", duration)
     n_sub = check_int("n_sub", n_sub, 1, ConfigError)
     check_c_name("scenario", scenario, ConfigError)
+    if prefix is not None:
+        check_c_name("prefix", prefix, ConfigError)
+        controller = _renamed(controller, prefix)
 
     ctrl = controller.name
     CTRL = ctrl.upper()
@@ -1184,6 +1223,7 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     x0_rows = [",\n".join("    " + ", ".join(lit(v) for v in x0[i:i + 4]) for i in range(0, len(x0), 4))]
     names = controller.param_names
     Ts0 = float(controller.p0[names.index("Ts")]) if "Ts" in names else controller.Ts
+    uses_t = _reads_t(kernel)
     common = dict(banner=banner, ctrl=ctrl, CTRL=CTRL, GUARD=CTRL, real=precision, n=n,
                   n_state=controller.n_state, n_log=controller.n_log, n_params=len(names), Ts=lit(Ts0),
                   kernel=kernel.name(), scenario=scenario, duration=repr(duration))
@@ -1198,15 +1238,15 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
         log_defines=log_defines, rule_doc=_rule_doc(controller), c_guards=c_guards(f"{ctrl}.h"),
         state_check_doc=_state_check_doc(check_fn), safety_doc=_safety_doc(controller),
         order_doc=_order_doc(controller),
-        eq17_doc=_eq17_doc(controller), **failsafe, **params))
+        eq17_doc=_eq17_doc(controller), **failsafe, **_t_parts(uses_t), **params))
     sat = [(i, j) for j, nm in enumerate(controller.log_names) for i in range(n) if nm == f"sat[{i}]"]
-    sat_bits = ["    out->sat = 0;"] + [f"    out->sat |= (unsigned long)(out->log[{j}] != 0) << {i};" for i, j in sat]
+    sat_bits = ["    out->sat = 0;"] + [f"    out->sat |= (uint32_t)(out->log[{j}] != 0) << {i};" for i, j in sat]
     state_check = _state_check_c(check_fn, kernel, ctrl, CTRL)
     unchecked = _state_slots_not_checked(controller, check_fn)
     state_finite = "".join(f"\n          & all_finite(state->x + {a}, {b - a})" for a, b in _runs(unchecked))
     files[f"{ctrl}.c"] = _render("controller.c.in", dict(
         common, x0=x0_rows[0], state_finite=state_finite, sat_bits="\n".join(sat_bits), **state_check,
-        project_fn=_project_c(project_fn, check_fn, ctrl, CTRL), **failsafe,
+        project_fn=_project_c(project_fn, check_fn, ctrl, CTRL), **failsafe, **_t_parts(uses_t),
         arg_zero=_zero_extra("arg", kernel.sz_arg(), 8, 4) + _zero_extra("res", kernel.sz_res(), kernel.n_out(), 4),
         **params))
     files.update(kfiles)

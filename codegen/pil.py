@@ -122,11 +122,14 @@ class StepSignature:
         The parameter list with a name for each parameter (the header's names where it gives them).
     names : tuple of str
         The parameter names of :attr:`declaration`, in order.
+    returns : str
+        The return type: ``"int"`` or the bundle's status enum ``<ctrl>_status``.
     """
 
     roles: tuple
     declaration: str
     names: tuple
+    returns: str = "int"
 
     @property
     def has_params(self) -> bool:
@@ -159,11 +162,14 @@ def step_signature(header: str, controller: str) -> StepSignature:
         The header declares no ``int <controller>_step(...)``, a parameter is not a pointer to one
         of ``<controller>_params``/``_in``/``_state``/``_out``, or a role is missing or repeated.
     """
-    m = re.search(rf"\bint\s+{re.escape(controller)}_step\s*\(([^)]*)\)\s*;", header)
+    c = re.escape(controller)
+    m = re.search(rf"\b(int|{c}_status)\s+{c}_step\s*\(([^)]*)\)\s*;", header)
     if m is None:
-        raise ConfigError(f"header: expected a declaration 'int {controller}_step(...);', found none")
+        raise ConfigError(f"header: expected a declaration 'int {controller}_step(...);' (or "
+                          f"'{controller}_status {controller}_step(...);'), found none")
+    returns = m.group(1)
     roles, names, decls = [], [], []
-    for part in m.group(1).split(","):
+    for part in m.group(2).split(","):
         pm = re.fullmatch(r"\s*(const\s+)?(\w+)\s*\*\s*(\w*)\s*", part)
         role = pm and next((r for r in _ROLES if pm.group(2) == f"{controller}_{r}"), None)
         if role is None:
@@ -176,7 +182,7 @@ def step_signature(header: str, controller: str) -> StepSignature:
     if sorted(roles) != sorted(set(roles)) or not {"in", "state", "out"} <= set(roles):
         raise ConfigError(f"header: expected {controller}_step to take one each of _in, _state, _out "
                           f"(and optionally _params), got {tuple(roles)}")
-    return StepSignature(roles=tuple(roles), declaration=", ".join(decls), names=tuple(names))
+    return StepSignature(roles=tuple(roles), declaration=", ".join(decls), names=tuple(names), returns=returns)
 
 
 def pil_sources(header: str, *, controller: str, banner: str = "", duration: float = 10.0,
@@ -269,7 +275,7 @@ def pil_sources(header: str, *, controller: str, banner: str = "", duration: flo
             huge_call=sig.call(f"{ctrl}_step", dict(target_args, state="&scratch")))),
         "pil_mps2_an386.ld": _render("pil_mps2_an386.ld", dict(common, stack_size=PIL_STACK_SIZE)),
         "pil_record.c": _render("pil_record.c", dict(
-            common, proto=sig.declaration, forward_call=sig.call(f"{ctrl}_step", host_args),
+            common, proto=sig.declaration, ret=sig.returns, forward_call=sig.call(f"{ctrl}_step", host_args),
             in_arg=host_args["in"], out_arg=host_args["out"], state_arg=host_args["state"],
             params_in_arg=f", {host_args['params']}" if P else "",
             fault_list="q[0] = NaN, qdot[n-1] = inf" + (", the first parameter NaN" if P else ""),

@@ -408,7 +408,7 @@ def test_a_step_that_is_not_sx_keeps_the_check_before_kernel_statuses(tmp_path):
         bundle_sources(ctrl, sc.plant(), sc.reference_function(), sc.disturbance_function(), q0=sc.q0,
                        qdot0=sc.qdot0, duration=1.0, n_sub=1).write(d)
         src = (d / f"{c.name}.c").read_text()
-        step_body = src[src.index(f"int {c.name}_step("):]
+        step_body = src[src.index(f"{c.name}_status {c.name}_step("):]
         assert "res[3] = &ok;" in step_body
         assert ("kernel_failed(params, pv, state, out)" in step_body) == (tag == "mx"), tag
         assert f"{c.name}_kernel_state_check(" not in step_body, tag  # one kernel call per step

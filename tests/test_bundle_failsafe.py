@@ -146,7 +146,7 @@ static void show(const char *label, int s, const {ctrl}_out *out, int unchanged)
     int i;
     printf("%s\\t%d\\t", label, s);
     for (i = 0; i < {U}_N; ++i) printf("%s%.9g", i ? "," : "", (double)out->tau[i]);
-    printf("\\t%lu\\t%d\\n", out->sat, unchanged);
+    printf("\\t%lu\\t%d\\n", (unsigned long)out->sat, unchanged);
 }}
 int main(void) {{
     {ctrl}_params p;
@@ -170,7 +170,7 @@ int main(void) {{
             for (i = 0; i < {U}_N; ++i) if (fabs((double)out.tau[i]) > peak) peak = fabs((double)out.tau[i]);
             printf("glitch sample\\t%d\\t", sg);
             for (i = 0; i < {U}_N; ++i) printf("%s%.9g", i ? "," : "", (double)out.tau[i]);
-            printf("\\t%lu\\t0\\n", out.sat);
+            printf("\\t%lu\\t0\\n", (unsigned long)out.sat);
         }}
         for (i = 0; i < {U}_N; ++i) {{
             double d = fabs((double)out.tau[i] - (double)rout.tau[i]);

@@ -58,7 +58,7 @@ def test_params_api_is_followed():
     files = pil_sources(PARAMS_HEADER, controller="x", banner="b")
     main = files["pil_main.c"]
     assert "static x_params params;" in main and "pil_unpack_in(rec_in, &in, &params);" in main
-    assert "status = x_step(&params, &in, &state, &out);" in main
+    assert "status = (int)x_step(&params, &in, &state, &out);" in main
     assert "x_step(&params, &in, &scratch, &out)" in main
     rec = files["pil_record.c"]
     assert "int pil_recorded_step(const x_params *p_params, const x_in *in, x_state *state, x_out *out)" in rec
@@ -90,7 +90,7 @@ def test_sources_are_deterministic_and_relocatable():
 
 @pytest.mark.parametrize("header,kwargs,match", [
     ("typedef float x_real; int y_step(const y_in *in);", {},
-     r"header: expected a declaration 'int x_step\(\.\.\.\);', found none"),
+     r"header: expected a declaration 'int x_step\(\.\.\.\);' \(or 'x_status x_step\(\.\.\.\);'\), found none"),
     (PARAMS_HEADER.replace("typedef float x_real;", "typedef int x_real;"), {},
      r"header: expected a bundle header that declares 'typedef float x_real;' \(or double\), found none"),
     (PARAMS_HEADER.replace("const x_in *in", "const double *in"), {},

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from symbolic.control.controller import (TS_MEANING, UNDOCUMENTED, Controller, ParamBuilder, SafetyLimits, clamp,
+from symbolic.control.controller import (TS_MEANING, Controller, ParamBuilder, SafetyLimits, clamp,
                                          declare_safety, is_finite, make_controller, resolve_nominal, safety_layer,
                                          step_symbols)
 from symbolic.control.controller import all_true
@@ -284,10 +284,12 @@ def af_controller(gains: AFGains, name: str = "af", limits: SafetyLimits | None 
     sym = step_symbols(n, len(names))
     pb = ParamBuilder()
     lam = pb.add("Lambda", gains.Lambda, lo=0.0, lo_open=True, meaning=LAMBDA_MEANING)
-    # UNDOCUMENTED: no meaning in the C header, as before the meanings moved here (its bytes unchanged)
-    gamma = pb.add("gamma", gains.gamma, lo=0.0, lo_open=True, meaning=UNDOCUMENTED)
-    tmax = pb.add("theta_max", gains.theta_max, lo=0.0, lo_open=True, meaning=UNDOCUMENTED)
-    T_f = pb.add("T_f", gains.T_f, lo=0.0, lo_open=True, meaning=UNDOCUMENTED)
+    gamma = pb.add("gamma", gains.gamma, lo=0.0, lo_open=True,
+                   meaning=("adaptation rate of the consequents, theta_dot = gamma s xi", "N m/rad"))
+    tmax = pb.add("theta_max", gains.theta_max, lo=0.0, lo_open=True,
+                  meaning=("box projection |theta_i,l| <= theta_max[i] of the consequents", "N m"))
+    T_f = pb.add("T_f", gains.T_f, lo=0.0, lo_open=True,
+                 meaning=("time constant of the filtered derivative of s (>= Ts)", "s"))
     Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True, meaning=TS_MEANING)
     pb.require_order("Ts", "T_f", strict=False)
     sf = declare_safety(pb, limits, n)

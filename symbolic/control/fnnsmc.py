@@ -105,7 +105,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from symbolic.control.controller import (FNN_INPUT_UNIT, NOMINAL_FORMS, STATE_CHECK_RTOL, TS_MEANING, UNDOCUMENTED,
+from symbolic.control.controller import (FNN_INPUT_UNIT, NOMINAL_FORMS, STATE_CHECK_RTOL, TS_MEANING,
                                          Controller, ParamBuilder, SafetyLimits, clamp, declare_safety, is_finite,
                                          make_controller, resolve_nominal, safety_layer, step_symbols)
 from symbolic.control.controller import all_true, pairwise_sumsqr
@@ -680,9 +680,6 @@ _PARAM_HI = {"alpha_w": 1e9, "alpha_delta": 1e9, "alpha_rho": 1e9}
 #: Meaning and unit of the sliding-surface slope (the FNN-SMC's, the SMC's and the AF's).
 LAMBDA_MEANING = ("sliding-surface slope of eq. (13), s = edot + Lambda e", "1/s")
 #: Meaning and unit of each gain field as a run-time parameter (the C header's documentation).
-#: ``robust_gain``, ``alpha_delta`` and ``alpha_rho`` are UNDOCUMENTED: the header printed no meaning
-#: for them before the meanings moved here (the old table's ``k_r`` matched no parameter name), and
-#: its bytes are kept.
 GAIN_MEANINGS = {
     "Lambda": LAMBDA_MEANING,
     "Kp": ("gain on s in eq. (17)", "N m s/rad"), "Ks": ("switching gain of eq. (20)", "N m"),
@@ -691,9 +688,10 @@ GAIN_MEANINGS = {
     "Theta_delta": ("adaptation gain of delta, eq. (22)", "1/(rad/s)"),
     "Theta_rho": ("adaptation gain of rho, eq. (22)", "1/(rad/s)"),
     "gamma": ("leakage lambda_w = lambda_delta = lambda_rho of eq. (22)", "1"),
-    "robust_gain": UNDOCUMENTED,
+    "robust_gain": ("gain k_r of the robust term k_r s/||s||_eps of eq. (20) (the paper: gamma eta)", "N m"),
     "alpha_w": ("projection radius of W (Assumption 1)", "N m"),
-    "alpha_delta": UNDOCUMENTED, "alpha_rho": UNDOCUMENTED,
+    "alpha_delta": ("bound of the centres' estimation error (Assumption 1), in eta of eq. (20)", FNN_INPUT_UNIT),
+    "alpha_rho": ("bound of the widths' estimation error (Assumption 1), in eta of eq. (20)", FNN_INPUT_UNIT),
     "rho_min": ("lower clamp of the widths", FNN_INPUT_UNIT),
     "delta_min": ("lower bound of the centres", FNN_INPUT_UNIT),
     "delta_max": ("upper bound of the centres", FNN_INPUT_UNIT),

@@ -28,7 +28,7 @@ int main(void)
             in.qdot_des[i] = 0;
             in.qddot_des[i] = 0;
         }
-        last_status = paper_fnnsmc_step(&params, &in, &state, &out);
+        last_status = (int)paper_fnnsmc_step(&params, &in, &state, &out);
         for (i = 0; i < PAPER_FNNSMC_N; ++i) {
             actuator[i] = out.tau[i];
         }

@@ -129,7 +129,7 @@ int main(int argc, char **argv)
         paper_fnnsmc_init(&st);
         t0 = now_ns();
         for (k = 0; k < N_SAMPLES; ++k) {
-            status |= paper_fnnsmc_step(&p, &inputs[k], &st, &out);
+            status |= (int)paper_fnnsmc_step(&p, &inputs[k], &st, &out);
         }
         t1 = now_ns();
         sink = out.tau[0];

@@ -51,10 +51,11 @@ static int all_finite(const paper_fnnsmc_real *v, int n)
     return (a0 + a1) + (a2 + a3) == 0;
 }
 
-/* 1 when every entry of *in is finite (read in place, not copied; five terms per joint). */
+/* 1 when every entry of *in that the step reads is finite (read in place, not copied; five terms
+ * per joint; t is not read by this controller, so it is not checked). */
 static int inputs_finite(const paper_fnnsmc_in *in)
 {
-    paper_fnnsmc_real a = in->t * 0;
+    paper_fnnsmc_real a = 0;
     int i;
     for (i = 0; i < PAPER_FNNSMC_N; ++i) {
         a += ((in->q[i] * 0 + in->qdot[i] * 0) + (in->q_des[i] * 0 + in->qdot_des[i] * 0)) + in->qddot_des[i] * 0;
@@ -277,7 +278,7 @@ void paper_fnnsmc_init(paper_fnnsmc_state *state)
     state->good = 0u;
 }
 
-int paper_fnnsmc_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *in, paper_fnnsmc_state *state,
+paper_fnnsmc_status paper_fnnsmc_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *in, paper_fnnsmc_state *state,
                   paper_fnnsmc_out *out)
 {
     const kreal *arg[SZ1(paper_fnnsmc_kernel_SZ_ARG)];
@@ -325,12 +326,12 @@ int paper_fnnsmc_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *
     commit(state->x, next);
     remember(in, out, state);
     out->sat = 0;
-    out->sat |= (unsigned long)(out->log[10] != 0) << 0;
-    out->sat |= (unsigned long)(out->log[11] != 0) << 1;
+    out->sat |= (uint32_t)(out->log[10] != 0) << 0;
+    out->sat |= (uint32_t)(out->log[11] != 0) << 1;
     return PAPER_FNNSMC_OK;
 }
 
-int paper_fnnsmc_params_apply(const paper_fnnsmc_params *next, paper_fnnsmc_params *active, paper_fnnsmc_state *state)
+paper_fnnsmc_status paper_fnnsmc_params_apply(const paper_fnnsmc_params *next, paper_fnnsmc_params *active, paper_fnnsmc_state *state)
 {
     paper_fnnsmc_real pv[PAPER_FNNSMC_N_PARAMS];
     if (!params_vector(next, pv)) {
@@ -354,7 +355,7 @@ typedef union {
     paper_fnnsmc_real r[PAPER_FNNSMC_N_PARAMS + 1];
 } params_words;
 
-int paper_fnnsmc_bank_init(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_params *params)
+paper_fnnsmc_status paper_fnnsmc_bank_init(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_params *params)
 {
     paper_fnnsmc_real pv[PAPER_FNNSMC_N_PARAMS];
     if (!params_vector(params, pv)) {
@@ -368,7 +369,7 @@ int paper_fnnsmc_bank_init(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_par
     return PAPER_FNNSMC_OK;
 }
 
-int paper_fnnsmc_bank_stage(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_params *next)
+paper_fnnsmc_status paper_fnnsmc_bank_stage(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_params *next)
 {
     paper_fnnsmc_real pv[PAPER_FNNSMC_N_PARAMS];
     volatile paper_fnnsmc_real *dst;
@@ -390,7 +391,7 @@ int paper_fnnsmc_bank_stage(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_pa
     return PAPER_FNNSMC_OK;
 }
 
-int paper_fnnsmc_bank_step(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_in *in, paper_fnnsmc_state *state,
+paper_fnnsmc_status paper_fnnsmc_bank_step(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_in *in, paper_fnnsmc_state *state,
                        paper_fnnsmc_out *out)
 {
     uint32_t r = bank->request;

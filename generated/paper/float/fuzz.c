@@ -206,12 +206,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         if (which == 30) p.failsafe = v;
     }
     memcpy(&before, &st, sizeof st);
-    status = paper_fnnsmc_step(&p, &in, &st, &out);
+    status = (int)paper_fnnsmc_step(&p, &in, &st, &out);
     check(status, &p, &before, &st, &out);
     if ((mode & 4) && status == PAPER_FNNSMC_OK) {
         in.t += PAPER_FNNSMC_TS;
         memcpy(&before, &st, sizeof st);
-        status = paper_fnnsmc_step(&p, &in, &st, &out);
+        status = (int)paper_fnnsmc_step(&p, &in, &st, &out);
         check(status, &p, &before, &st, &out);
     }
     return 0;

@@ -174,7 +174,7 @@ int main(int argc, char **argv)
             fclose(f);
             return 1;
         }
-        status = paper_fnnsmc_step(&params, &in, &state, &out);
+        status = (int)paper_fnnsmc_step(&params, &in, &state, &out);
         if (status != PAPER_FNNSMC_OK) {
             fprintf(stderr, "%s: paper_fnnsmc_step returned status %d at sample %ld\n", argv[0], status, k);
             fclose(f);

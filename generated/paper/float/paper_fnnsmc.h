@@ -70,6 +70,10 @@
  * the arguments of sin/cos itself (to [-pi, pi], an angle within it bit for bit), so the step's
  * execution time does not depend on the angle; the linear terms see q as given.
  *
+ * Types: every API struct holds paper_fnnsmc_real (float) and uint32_t only, one layout on the host
+ * and on a 32-bit target.
+ * The law of this controller does not read in->t: it is not checked (a NaN there is not an error).
+ *
  * Do not compile with -ffast-math or -ffinite-math-only: they remove the NaN/inf checks (an
  * #error stops such a build); C99 or later is required (an #error stops -std=c89).
  */
@@ -88,13 +92,16 @@ typedef float paper_fnnsmc_real;
 #define PAPER_FNNSMC_N_PARAMS 30 /* entries of the parameter vector */
 #define PAPER_FNNSMC_TS 0.001f /* default sample time [s] (params.Ts) */
 
-#define PAPER_FNNSMC_OK 0
-#define PAPER_FNNSMC_ERR_INPUT 1
-#define PAPER_FNNSMC_ERR_OUTPUT 2
-#define PAPER_FNNSMC_ERR_KERNEL 3
-#define PAPER_FNNSMC_ERR_PARAM 4
-#define PAPER_FNNSMC_ERR_STATE 5
-#define PAPER_FNNSMC_ERR_BUSY 6 /* paper_fnnsmc_bank_stage: the previous staged set is not taken yet */
+/* Status of a call (the codes above; values fixed). */
+typedef enum {
+    PAPER_FNNSMC_OK = 0,
+    PAPER_FNNSMC_ERR_INPUT = 1,
+    PAPER_FNNSMC_ERR_OUTPUT = 2,
+    PAPER_FNNSMC_ERR_KERNEL = 3,
+    PAPER_FNNSMC_ERR_PARAM = 4,
+    PAPER_FNNSMC_ERR_STATE = 5,
+    PAPER_FNNSMC_ERR_BUSY = 6 /* paper_fnnsmc_bank_stage: the previous staged set is not taken yet */
+} paper_fnnsmc_status;
 
 /* Values of params.failsafe. */
 #define PAPER_FNNSMC_FAILSAFE_ZERO 0 /* zero torque */
@@ -164,8 +171,8 @@ typedef struct {
     paper_fnnsmc_real Theta_rho;  /* Theta_rho: adaptation gain of rho, eq. (22) [1/(rad/s)]; valid (0.0, inf); default 10.0f */
     paper_fnnsmc_real gamma;  /* gamma: leakage lambda_w = lambda_delta = lambda_rho of eq. (22) [1]; valid (0.0, inf); default 0.001f */
     paper_fnnsmc_real alpha_w;  /* alpha_w: projection radius of W (Assumption 1) [N m]; valid (0.0, 1000000000.0]; default 100.0f */
-    paper_fnnsmc_real alpha_delta;  /* alpha_delta: valid (0.0, 1000000000.0]; default 4.47213595499958f */
-    paper_fnnsmc_real alpha_rho;  /* alpha_rho: valid (0.0, 1000000000.0]; default 1.8991412802165113f */
+    paper_fnnsmc_real alpha_delta;  /* alpha_delta: bound of the centres' estimation error (Assumption 1), in eta of eq. (20) [rad/s]; valid (0.0, 1000000000.0]; default 4.47213595499958f */
+    paper_fnnsmc_real alpha_rho;  /* alpha_rho: bound of the widths' estimation error (Assumption 1), in eta of eq. (20) [rad/s]; valid (0.0, 1000000000.0]; default 1.8991412802165113f */
     paper_fnnsmc_real rho_min;  /* rho_min: lower clamp of the widths [rad/s]; valid (0.0, inf); default 0.06005612043932249f */
     paper_fnnsmc_real delta_min[2];  /* delta_min[0] .. delta_min[1]: lower bound of the centres [rad/s]; valid (-inf, inf); default -2.0f, -2.0f */
     paper_fnnsmc_real delta_max[2];  /* delta_max[0] .. delta_max[1]: upper bound of the centres [rad/s]; valid (-inf, inf); default 2.0f, 2.0f */
@@ -180,7 +187,7 @@ typedef struct {
 
 /* Inputs of one step. */
 typedef struct {
-    paper_fnnsmc_real t;                         /* time t_k [s] */
+    paper_fnnsmc_real t;                         /* time t_k [s]; not read by this controller, not checked */
     paper_fnnsmc_real q[PAPER_FNNSMC_N];          /* joint positions [rad] */
     paper_fnnsmc_real qdot[PAPER_FNNSMC_N];       /* joint velocities [rad/s] */
     paper_fnnsmc_real q_des[PAPER_FNNSMC_N];      /* reference positions [rad] */
@@ -200,7 +207,7 @@ typedef struct {
 typedef struct {
     paper_fnnsmc_real tau[PAPER_FNNSMC_N];        /* joint torques to apply [N m] */
     paper_fnnsmc_real log[PAPER_FNNSMC_N_LOG];    /* logged signals (layout above) */
-    unsigned long sat;                    /* bit i: joint i saturated or rate-limited */
+    uint32_t sat;                         /* bit i: joint i saturated or rate-limited */
 } paper_fnnsmc_out;
 
 /* Switching parameters without locking the controller.
@@ -244,21 +251,24 @@ void paper_fnnsmc_params_default(paper_fnnsmc_params *params);
 void paper_fnnsmc_init(paper_fnnsmc_state *state);
 
 /* One controller step; returns a status code (PAPER_FNNSMC_OK on success).  No pointer may be null. */
-int paper_fnnsmc_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *in, paper_fnnsmc_state *state,
+paper_fnnsmc_status paper_fnnsmc_step(const paper_fnnsmc_params *params, const paper_fnnsmc_in *in, paper_fnnsmc_state *state,
                   paper_fnnsmc_out *out);
 
+/* No terminate function: the controller holds no resource (no heap, no file, no peripheral, no
+ * static or global data), so there is nothing to release; dropping the structs ends it. */
+
 /* Validate *next, project *state onto its bounds, then *active = *next (see above). */
-int paper_fnnsmc_params_apply(const paper_fnnsmc_params *next, paper_fnnsmc_params *active, paper_fnnsmc_state *state);
+paper_fnnsmc_status paper_fnnsmc_params_apply(const paper_fnnsmc_params *next, paper_fnnsmc_params *active, paper_fnnsmc_state *state);
 
 /* Both slots = *params (validated: PAPER_FNNSMC_ERR_PARAM and *bank untouched when invalid). */
-int paper_fnnsmc_bank_init(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_params *params);
+paper_fnnsmc_status paper_fnnsmc_bank_init(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_params *params);
 
 /* Writer context: stage *next for the next sample; PAPER_FNNSMC_ERR_BUSY while the previous one is not
  * taken, PAPER_FNNSMC_ERR_PARAM when *next is invalid (nothing staged). */
-int paper_fnnsmc_bank_stage(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_params *next);
+paper_fnnsmc_status paper_fnnsmc_bank_stage(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_params *next);
 
 /* Step context: take a staged set if there is one (paper_fnnsmc_params_apply), then paper_fnnsmc_step. */
-int paper_fnnsmc_bank_step(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_in *in, paper_fnnsmc_state *state,
+paper_fnnsmc_status paper_fnnsmc_bank_step(paper_fnnsmc_param_bank *bank, const paper_fnnsmc_in *in, paper_fnnsmc_state *state,
                        paper_fnnsmc_out *out);
 
 #ifdef __cplusplus

@@ -121,7 +121,7 @@ int main(void)
     while (pil_read(fin, rec_in, sizeof rec_in) == sizeof rec_in) {
         pil_unpack_in(rec_in, &in, &params);
         t0 = SYST_CVR;
-        status = paper_fnnsmc_step(&params, &in, &state, &out);
+        status = (int)paper_fnnsmc_step(&params, &in, &state, &out);
         t1 = SYST_CVR;
         ticks = ((t0 - t1) & SYST_MASK) - t_empty;
         t_sum += ticks;
@@ -164,7 +164,7 @@ int main(void)
             in.q_des[i] = angles[j] + err[i];
         }
         t0 = SYST_CVR;
-        status = paper_fnnsmc_step(&params, &in, &scratch, &out);
+        status = (int)paper_fnnsmc_step(&params, &in, &scratch, &out);
         t1 = SYST_CVR;
         angle_insn[j] = instructions(((t0 - t1) & SYST_MASK) - t_empty);
         angle_status[j] = (int32_t)status;

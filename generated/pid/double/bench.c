@@ -114,7 +114,7 @@ int main(int argc, char **argv)
         paper_pid_init(&st);
         t0 = now_ns();
         for (k = 0; k < N_SAMPLES; ++k) {
-            status |= paper_pid_step(&p, &inputs[k], &st, &out);
+            status |= (int)paper_pid_step(&p, &inputs[k], &st, &out);
         }
         t1 = now_ns();
         sink = out.tau[0];

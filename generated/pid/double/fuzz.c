@@ -176,12 +176,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         if (which == 15) p.failsafe = v;
     }
     memcpy(&before, &st, sizeof st);
-    status = paper_pid_step(&p, &in, &st, &out);
+    status = (int)paper_pid_step(&p, &in, &st, &out);
     check(status, &p, &before, &st, &out);
     if ((mode & 4) && status == PAPER_PID_OK) {
         in.t += PAPER_PID_TS;
         memcpy(&before, &st, sizeof st);
-        status = paper_pid_step(&p, &in, &st, &out);
+        status = (int)paper_pid_step(&p, &in, &st, &out);
         check(status, &p, &before, &st, &out);
     }
     return 0;

@@ -33,10 +33,11 @@ static int all_finite(const paper_pid_real *v, int n)
     return (a0 + a1) + (a2 + a3) == 0;
 }
 
-/* 1 when every entry of *in is finite (read in place, not copied; five terms per joint). */
+/* 1 when every entry of *in that the step reads is finite (read in place, not copied; five terms
+ * per joint; t is not read by this controller, so it is not checked). */
 static int inputs_finite(const paper_pid_in *in)
 {
-    paper_pid_real a = in->t * 0;
+    paper_pid_real a = 0;
     int i;
     for (i = 0; i < PAPER_PID_N; ++i) {
         a += ((in->q[i] * 0 + in->qdot[i] * 0) + (in->q_des[i] * 0 + in->qdot_des[i] * 0)) + in->qddot_des[i] * 0;
@@ -209,7 +210,7 @@ void paper_pid_init(paper_pid_state *state)
     state->good = 0u;
 }
 
-int paper_pid_step(const paper_pid_params *params, const paper_pid_in *in, paper_pid_state *state,
+paper_pid_status paper_pid_step(const paper_pid_params *params, const paper_pid_in *in, paper_pid_state *state,
                   paper_pid_out *out)
 {
     const kreal *arg[SZ1(paper_pid_kernel_SZ_ARG)];
@@ -256,12 +257,12 @@ int paper_pid_step(const paper_pid_params *params, const paper_pid_in *in, paper
     commit(state->x, next);
     remember(in, out, state);
     out->sat = 0;
-    out->sat |= (unsigned long)(out->log[4] != 0) << 0;
-    out->sat |= (unsigned long)(out->log[5] != 0) << 1;
+    out->sat |= (uint32_t)(out->log[4] != 0) << 0;
+    out->sat |= (uint32_t)(out->log[5] != 0) << 1;
     return PAPER_PID_OK;
 }
 
-int paper_pid_params_apply(const paper_pid_params *next, paper_pid_params *active, paper_pid_state *state)
+paper_pid_status paper_pid_params_apply(const paper_pid_params *next, paper_pid_params *active, paper_pid_state *state)
 {
     paper_pid_real pv[PAPER_PID_N_PARAMS];
     if (!params_vector(next, pv)) {
@@ -285,7 +286,7 @@ typedef union {
     paper_pid_real r[PAPER_PID_N_PARAMS + 1];
 } params_words;
 
-int paper_pid_bank_init(paper_pid_param_bank *bank, const paper_pid_params *params)
+paper_pid_status paper_pid_bank_init(paper_pid_param_bank *bank, const paper_pid_params *params)
 {
     paper_pid_real pv[PAPER_PID_N_PARAMS];
     if (!params_vector(params, pv)) {
@@ -299,7 +300,7 @@ int paper_pid_bank_init(paper_pid_param_bank *bank, const paper_pid_params *para
     return PAPER_PID_OK;
 }
 
-int paper_pid_bank_stage(paper_pid_param_bank *bank, const paper_pid_params *next)
+paper_pid_status paper_pid_bank_stage(paper_pid_param_bank *bank, const paper_pid_params *next)
 {
     paper_pid_real pv[PAPER_PID_N_PARAMS];
     volatile paper_pid_real *dst;
@@ -321,7 +322,7 @@ int paper_pid_bank_stage(paper_pid_param_bank *bank, const paper_pid_params *nex
     return PAPER_PID_OK;
 }
 
-int paper_pid_bank_step(paper_pid_param_bank *bank, const paper_pid_in *in, paper_pid_state *state,
+paper_pid_status paper_pid_bank_step(paper_pid_param_bank *bank, const paper_pid_in *in, paper_pid_state *state,
                        paper_pid_out *out)
 {
     uint32_t r = bank->request;

@@ -62,6 +62,10 @@
  * out->sat has bit i set when joint i's torque was saturated or rate-limited on this sample
  * (the log entries sat[i]).
  *
+ * Types: every API struct holds paper_pid_real (double) and uint32_t only, one layout on the host
+ * and on a 32-bit target.
+ * The law of this controller does not read in->t: it is not checked (a NaN there is not an error).
+ *
  * Do not compile with -ffast-math or -ffinite-math-only: they remove the NaN/inf checks (an
  * #error stops such a build); C99 or later is required (an #error stops -std=c89).
  */
@@ -80,13 +84,16 @@ typedef double paper_pid_real;
 #define PAPER_PID_N_PARAMS 15 /* entries of the parameter vector */
 #define PAPER_PID_TS 0.001 /* default sample time [s] (params.Ts) */
 
-#define PAPER_PID_OK 0
-#define PAPER_PID_ERR_INPUT 1
-#define PAPER_PID_ERR_OUTPUT 2
-#define PAPER_PID_ERR_KERNEL 3
-#define PAPER_PID_ERR_PARAM 4
-#define PAPER_PID_ERR_STATE 5
-#define PAPER_PID_ERR_BUSY 6 /* paper_pid_bank_stage: the previous staged set is not taken yet */
+/* Status of a call (the codes above; values fixed). */
+typedef enum {
+    PAPER_PID_OK = 0,
+    PAPER_PID_ERR_INPUT = 1,
+    PAPER_PID_ERR_OUTPUT = 2,
+    PAPER_PID_ERR_KERNEL = 3,
+    PAPER_PID_ERR_PARAM = 4,
+    PAPER_PID_ERR_STATE = 5,
+    PAPER_PID_ERR_BUSY = 6 /* paper_pid_bank_stage: the previous staged set is not taken yet */
+} paper_pid_status;
 
 /* Values of params.failsafe. */
 #define PAPER_PID_FAILSAFE_ZERO 0 /* zero torque */
@@ -131,7 +138,7 @@ typedef struct {
 
 /* Inputs of one step. */
 typedef struct {
-    paper_pid_real t;                         /* time t_k [s] */
+    paper_pid_real t;                         /* time t_k [s]; not read by this controller, not checked */
     paper_pid_real q[PAPER_PID_N];          /* joint positions [rad] */
     paper_pid_real qdot[PAPER_PID_N];       /* joint velocities [rad/s] */
     paper_pid_real q_des[PAPER_PID_N];      /* reference positions [rad] */
@@ -151,7 +158,7 @@ typedef struct {
 typedef struct {
     paper_pid_real tau[PAPER_PID_N];        /* joint torques to apply [N m] */
     paper_pid_real log[PAPER_PID_N_LOG];    /* logged signals (layout above) */
-    unsigned long sat;                    /* bit i: joint i saturated or rate-limited */
+    uint32_t sat;                         /* bit i: joint i saturated or rate-limited */
 } paper_pid_out;
 
 /* Switching parameters without locking the controller.
@@ -195,21 +202,24 @@ void paper_pid_params_default(paper_pid_params *params);
 void paper_pid_init(paper_pid_state *state);
 
 /* One controller step; returns a status code (PAPER_PID_OK on success).  No pointer may be null. */
-int paper_pid_step(const paper_pid_params *params, const paper_pid_in *in, paper_pid_state *state,
+paper_pid_status paper_pid_step(const paper_pid_params *params, const paper_pid_in *in, paper_pid_state *state,
                   paper_pid_out *out);
 
+/* No terminate function: the controller holds no resource (no heap, no file, no peripheral, no
+ * static or global data), so there is nothing to release; dropping the structs ends it. */
+
 /* Validate *next, project *state onto its bounds, then *active = *next (see above). */
-int paper_pid_params_apply(const paper_pid_params *next, paper_pid_params *active, paper_pid_state *state);
+paper_pid_status paper_pid_params_apply(const paper_pid_params *next, paper_pid_params *active, paper_pid_state *state);
 
 /* Both slots = *params (validated: PAPER_PID_ERR_PARAM and *bank untouched when invalid). */
-int paper_pid_bank_init(paper_pid_param_bank *bank, const paper_pid_params *params);
+paper_pid_status paper_pid_bank_init(paper_pid_param_bank *bank, const paper_pid_params *params);
 
 /* Writer context: stage *next for the next sample; PAPER_PID_ERR_BUSY while the previous one is not
  * taken, PAPER_PID_ERR_PARAM when *next is invalid (nothing staged). */
-int paper_pid_bank_stage(paper_pid_param_bank *bank, const paper_pid_params *next);
+paper_pid_status paper_pid_bank_stage(paper_pid_param_bank *bank, const paper_pid_params *next);
 
 /* Step context: take a staged set if there is one (paper_pid_params_apply), then paper_pid_step. */
-int paper_pid_bank_step(paper_pid_param_bank *bank, const paper_pid_in *in, paper_pid_state *state,
+paper_pid_status paper_pid_bank_step(paper_pid_param_bank *bank, const paper_pid_in *in, paper_pid_state *state,
                        paper_pid_out *out);
 
 #ifdef __cplusplus

@@ -24,7 +24,7 @@
 #endif
 
 /* main.c's paper_pid_step, renamed on its command line. */
-int pil_recorded_step(const paper_pid_params *params, const paper_pid_in *in, paper_pid_state *state, paper_pid_out *out);
+paper_pid_status pil_recorded_step(const paper_pid_params *params, const paper_pid_in *in, paper_pid_state *state, paper_pid_out *out);
 
 #define PIL_FAULT_EVERY 50 /* samples between two injected faults */
 #define PIL_N_FAULTS 3
@@ -62,11 +62,11 @@ static void start(void)
 }
 
 /* One host step, recorded. */
-static int record_step(const paper_pid_params *params, const paper_pid_in *in, paper_pid_state *state, paper_pid_out *out)
+static paper_pid_status record_step(const paper_pid_params *params, const paper_pid_in *in, paper_pid_state *state, paper_pid_out *out)
 {
     pil_real rec_in[PIL_N_IN], rec_out[PIL_N_OUT];
     int32_t st;
-    int status;
+    paper_pid_status status;
     pil_pack_in(in, params, rec_in);
     status = paper_pid_step(params, in, state, out);
     st = (int32_t)status;
@@ -78,7 +78,7 @@ static int record_step(const paper_pid_params *params, const paper_pid_in *in, p
     return status;
 }
 
-int pil_recorded_step(const paper_pid_params *params, const paper_pid_in *in, paper_pid_state *state, paper_pid_out *out)
+paper_pid_status pil_recorded_step(const paper_pid_params *params, const paper_pid_in *in, paper_pid_state *state, paper_pid_out *out)
 {
     if (f_in == NULL) {
         start();
