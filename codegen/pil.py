@@ -57,6 +57,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Mapping, Sequence
 
+from codegen.spdx import with_spdx
 from symbolic.errors import CompilerError, ConfigError, check_c_name, check_duration, check_instance, check_int, \
     check_scalar
 
@@ -292,7 +293,7 @@ def pil_sources(header: str, *, controller: str, banner: str = "", duration: flo
             fault_mk=", a NaN parameter" if P else "",
             ctrl_headers=" ".join(s[:-2] + ".h" for s in sources))),
     }
-    return files
+    return with_spdx(files)
 
 
 def write_pil(bundle_dir, *, duration: float = 10.0, rtol: float | None = None) -> list[Path]:

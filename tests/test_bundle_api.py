@@ -112,3 +112,30 @@ def test_prefix_renames_the_api_and_the_files(tmp_path):
     with pytest.raises(ConfigError, match="prefix"):
         _bundle(c, prefix="9bad")
     assert np.array_equal(c.p0, preset_controller("paper").p0)
+
+
+def test_banner_names_versions_and_input_digests_and_every_file_has_an_spdx_line():
+    import casadi
+    from codegen.bundle import toolkit_version
+    c = preset_controller("paper")
+    b = _bundle(c, origin="test")
+    h = b.files[f"{c.name}.h"]
+    first = h.split("\n", 1)[0]
+    assert f"fnnsmc-cg {toolkit_version()} (test)" in first and f"CasADi {casadi.__version__}" in first
+    digests = dict(re.findall(r"(model|controller|parameters) ([0-9a-f]{16})", first))
+    assert set(digests) == {"model", "controller", "parameters"}
+    for name, text in b.files.items():
+        lines = text.split("\n")[:2]
+        assert any("SPDX-License-Identifier: MIT" in ln for ln in lines), name
+        if not name.endswith(("_kernel.c", "_kernel.h")) and not name.startswith("sim_kernels"):
+            assert digests["controller"] in lines[0], name                      # the banner on every file we render
+    # the digests follow their inputs: another default parameter changes "parameters" only
+    p0 = c.p0.copy()
+    p0[c.param_index("Kp[0]")] *= 2
+    other = dict(re.findall(r"(model|controller|parameters) ([0-9a-f]{16})",
+                            _bundle(dataclasses.replace(c, p0=p0), origin="test").files[f"{c.name}.h"]))
+    assert other["parameters"] != digests["parameters"]
+    assert (other["model"], other["controller"]) == (digests["model"], digests["controller"])
+    # and another gain baked in the expressions changes "controller"
+    pid = _bundle(preset_controller("pid")).files
+    assert re.search(r"controller ([0-9a-f]{16})", pid["paper_pid.h"]).group(1) != digests["controller"]
