@@ -794,6 +794,19 @@ class Bundle:
     precision: str
     files: Mapping[str, str]
 
+    @property
+    def controller_files(self) -> tuple:
+        """The names of the files firmware needs: ``<ctrl>.h``, ``<ctrl>.c``, ``<ctrl>_kernel.c``/``.h``
+        (the simulation, PIL, fuzz and bench harnesses are the rest)."""
+        ctrl = self.controller
+        return tuple(nm for nm in (f"{ctrl}.h", f"{ctrl}.c", f"{ctrl}_kernel.h", f"{ctrl}_kernel.c") if nm in self.files)
+
+    def controller_only(self) -> "Bundle":
+        """This bundle with the controller's files alone (:attr:`controller_files`): what to drop into
+        a firmware project (``Bundle.controller_only().write(dir)``)."""
+        return Bundle(controller=self.controller, precision=self.precision,
+                      files={nm: self.files[nm] for nm in self.controller_files})
+
     def write(self, out_dir) -> list[Path]:
         """Write the files into ``out_dir`` (created if needed), atomically; returns the paths written.
 

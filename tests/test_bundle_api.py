@@ -139,3 +139,14 @@ def test_banner_names_versions_and_input_digests_and_every_file_has_an_spdx_line
     # and another gain baked in the expressions changes "controller"
     pid = _bundle(preset_controller("pid")).files
     assert re.search(r"controller ([0-9a-f]{16})", pid["paper_pid.h"]).group(1) != digests["controller"]
+
+
+@pytest.mark.skipif(CC is None, reason="needs a C compiler")
+def test_the_controller_alone_builds(tmp_path):
+    b = _bundle(preset_controller("paper"))
+    only = b.controller_only()
+    assert sorted(only.files) == sorted(["paper_fnnsmc.h", "paper_fnnsmc.c", "paper_fnnsmc_kernel.h",
+                                          "paper_fnnsmc_kernel.c"])
+    only.write(tmp_path)
+    subprocess.run([CC, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-c", "paper_fnnsmc.c",
+                    "paper_fnnsmc_kernel.c"], cwd=tmp_path, check=True, capture_output=True)
