@@ -74,7 +74,7 @@ __all__ = ["PRECISIONS", "STATE_MEANINGS", "Bundle", "bundle_sources", "write_bu
            "kernel_function", "state_check_function", "state_project_function", "gravity_function",
            "FAILSAFE_MODES", "kernel_unit", "bundle_banner", "bundle_digests",
            "toolkit_version",
-           "reduce_trig_arguments", "c_guards", "c_literal"]
+           "reduce_trig_arguments", "fast_exponentials", "c_guards", "c_literal"]
 
 PRECISIONS = ("double", "float")
 _BASE_INPUTS = tuple(nm for nm in STEP_INPUTS if nm != "params")  # the seven inputs before the params
@@ -417,6 +417,52 @@ static casadi_real casadi_trig_arg(casadi_real x) {{
 """
 
 
+_EXP_CALL = re.compile(r"=expf\((a\d+)\);")
+_EXP_HELPER = """
+/* exp(x) in single precision without a libm call (fnnsmc-cg, issue 24: the memberships' 30
+ * exponentials were a fifth of the UR5 step): x = k ln2 + r, |r| <= ln2/2 (k by the magic-number
+ * rounding, ln2 in two constants), exp(r) by its Taylor polynomial of degree 7 (truncation below
+ * 0.1 ulp), times 2^k built in the exponent field.  Within 2 ulp of expf on (-87, 88); x <= -87
+ * gives 0 (exp(-87) = 1.6e-38, the smallest normal float is 1.2e-38) and NaN stays NaN; x >= 88
+ * calls expf (overflow to inf at 88.7).  Bounded time: no loop, no table. */
+static casadi_real casadi_exp_r(casadi_real x) {
+  union { casadi_real f; unsigned int u; } s;
+  casadi_real k, r, p;
+  if (!(x > -87.0f)) return x * 0.0f;
+  if (!(x < 88.0f)) return expf(x);
+  k = (x * 1.44269504f + 12582912.0f) - 12582912.0f;
+  r = (x - k * 0.693145752f) - k * 1.42860677e-6f;
+  p = 1.0f + r * (1.0f + r * (0.5f + r * (0.166666672f + r * (0.0416666679f + r * (0.00833333377f
+      + r * (0.00138888892f + r * 0.000198412701f))))));
+  s.u = (unsigned int)((int)k + 127) << 23;
+  return p * s.f;
+}
+"""
+
+
+def fast_exponentials(c_src: str) -> str:
+    """``a=expf(b);`` of a float kernel's C as ``a=casadi_exp_r(b);`` (:data:`_EXP_HELPER`, defined
+    after the ``casadi_int`` line); unchanged when it calls no ``expf``.
+
+    Parameters
+    ----------
+    c_src : str
+        A float kernel unit's C (after :func:`codegen.precision.to_single_precision`).
+
+    Returns
+    -------
+    str
+        The source calling the inline exponential.
+    """
+    if not _EXP_CALL.search(c_src):
+        return c_src
+    marker = re.search(r"#define casadi_int \w+\n", c_src)
+    if marker is None:
+        raise ConfigError("c_src: expected CasADi's '#define casadi_int' line before the kernels")
+    c_src = c_src[:marker.end()] + _EXP_HELPER + c_src[marker.end():]
+    return _EXP_CALL.sub(r"=casadi_exp_r(\1);", c_src)
+
+
 def reduce_trig_arguments(c_src: str, precision: str) -> str:
     """``a=sin(b);``/``a=cos(b);`` (or ``sinf``/``cosf``) of CasADi's C as ``sin(casadi_trig_arg(b))``,
     with the reduction defined after the ``casadi_int`` line (:data:`_TRIG_REDUCTION`).
@@ -489,7 +535,8 @@ def kernel_unit(functions, name: str, precision: str, *, reduce_trig: bool = Fal
     precision : {"double", "float"}
         ``casadi_real``.
     reduce_trig : bool
-        Reduce every ``sin``/``cos`` argument first (:func:`reduce_trig_arguments`; default False).
+        Reduce every ``sin``/``cos`` argument first (:func:`reduce_trig_arguments`), and in float
+        compute ``expf`` inline (:func:`fast_exponentials`); default False (the sim kernels).
 
     Returns
     -------
@@ -541,6 +588,8 @@ def kernel_unit(functions, name: str, precision: str, *, reduce_trig: bool = Fal
         c_src, h_src = to_single_precision(c_src), to_single_precision(h_src)
     if reduce_trig:
         c_src = reduce_trig_arguments(c_src, precision)
+        if precision == "float":
+            c_src = fast_exponentials(c_src)
     return {f"{name}.c": c_src, f"{name}.h": h_src}
 
 

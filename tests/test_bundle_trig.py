@@ -98,3 +98,36 @@ def test_the_controller_kernels_reduce_their_trig_and_the_sim_kernels_do_not():
         assert f"={fn}(a" not in kernel
         sim = (root / precision / "sim_kernels.c").read_text()
         assert "casadi_trig_arg" not in sim
+
+
+@pytest.mark.skipif(CC is None, reason="needs a C compiler")
+def test_inline_exponential_is_within_two_ulp_of_exp(tmp_path):
+    from codegen.bundle import fast_exponentials
+    body = fast_exponentials(SRC.format(real="float") + "static void f(casadi_real* r, casadi_real a0) {\n"
+                             "  casadi_real a1;\n  a1=expf(a0);\n  r[0]=a1;\n}\n")
+    assert "a1=casadi_exp_r(a0);" in body
+    (tmp_path / "e.c").write_text(body + """#include <stdio.h>
+#include <stdlib.h>
+int main(int argc, char **argv) {
+    int i;
+    (void)argc;
+    (void)f;
+    for (i = 1; argv[i]; ++i) {
+        float x = strtof(argv[i], 0);
+        printf("%.9g\\n", (double)casadi_exp_r(x));
+    }
+    return 0;
+}
+""")
+    subprocess.run([CC, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion", "e.c", "-o", "e",
+                    "-lm"], cwd=tmp_path, check=True, capture_output=True)
+    rng = np.random.default_rng(2)
+    xs = np.concatenate([rng.uniform(-87, 88, 300), rng.uniform(-3, 0, 300), [0.0, -1e-8, 1e-8, -86.9, 87.9]])
+    xs = xs.astype(np.float32)
+    out = subprocess.run([str(tmp_path / "e"), *(repr(float(x)) for x in xs), "-90", "nan", "89"],
+                         capture_output=True, text=True, check=True).stdout.split()
+    got = np.array([float(v) for v in out[:len(xs)]])
+    ref = np.exp(xs.astype(np.float64))
+    ulp = np.spacing(ref.astype(np.float32)).astype(np.float64)
+    assert np.all(np.abs(got - ref) <= 2 * ulp), np.max(np.abs(got - ref) / ulp)
+    assert float(out[len(xs)]) == 0.0 and out[len(xs) + 1] in ("nan", "-nan") and float(out[len(xs) + 2]) > 4e38

@@ -26,6 +26,25 @@ extern "C" {
 #define casadi_real paper_fnnsmc_kernel_real
 #define casadi_int paper_fnnsmc_kernel_int
 
+/* exp(x) in single precision without a libm call (fnnsmc-cg, issue 24: the memberships' 30
+ * exponentials were a fifth of the UR5 step): x = k ln2 + r, |r| <= ln2/2 (k by the magic-number
+ * rounding, ln2 in two constants), exp(r) by its Taylor polynomial of degree 7 (truncation below
+ * 0.1 ulp), times 2^k built in the exponent field.  Within 2 ulp of expf on (-87, 88); x <= -87
+ * gives 0 (exp(-87) = 1.6e-38, the smallest normal float is 1.2e-38) and NaN stays NaN; x >= 88
+ * calls expf (overflow to inf at 88.7).  Bounded time: no loop, no table. */
+static casadi_real casadi_exp_r(casadi_real x) {
+  union { casadi_real f; unsigned int u; } s;
+  casadi_real k, r, p;
+  if (!(x > -87.0f)) return x * 0.0f;
+  if (!(x < 88.0f)) return expf(x);
+  k = (x * 1.44269504f + 12582912.0f) - 12582912.0f;
+  r = (x - k * 0.693145752f) - k * 1.42860677e-6f;
+  p = 1.0f + r * (1.0f + r * (0.5f + r * (0.166666672f + r * (0.0416666679f + r * (0.00833333377f
+      + r * (0.00138888892f + r * 0.000198412701f))))));
+  s.u = (unsigned int)((int)k + 127) << 23;
+  return p * s.f;
+}
+
 /* The argument of sin/cos reduced to about [-pi, pi] (fnnsmc-cg, issue 24: the execution time of
  * libm's sin/cos must not depend on the joint angle): x - k 2 pi, k the nearest integer to
  * x / (2 pi) by the magic-number rounding, 2 pi split in two constants (Cody-Waite) so that k C1
@@ -183,7 +202,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=casadi_sq(a025);
   a024=(a024/a026);
   a024=(-a024);
-  a024=expf(a024);
+  a024=casadi_exp_r(a024);
   a026=arg[6][57];
   a027=(a015-a026);
   a027=casadi_sq(a027);
@@ -191,7 +210,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=casadi_sq(a028);
   a027=(a027/a029);
   a027=(-a027);
-  a027=expf(a027);
+  a027=casadi_exp_r(a027);
   a029=(a024*a027);
   a030=(a022*a029);
   a031=arg[6][3];
@@ -202,7 +221,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a035=casadi_sq(a034);
   a033=(a033/a035);
   a033=(-a033);
-  a033=expf(a033);
+  a033=casadi_exp_r(a033);
   a035=(a024*a033);
   a036=(a031*a035);
   a030=(a030+a036);
@@ -214,7 +233,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a040=casadi_sq(a039);
   a038=(a038/a040);
   a038=(-a038);
-  a038=expf(a038);
+  a038=casadi_exp_r(a038);
   a040=(a024*a038);
   a041=(a036*a040);
   a030=(a030+a041);
@@ -226,7 +245,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a045=casadi_sq(a044);
   a043=(a043/a045);
   a043=(-a043);
-  a043=expf(a043);
+  a043=casadi_exp_r(a043);
   a045=(a024*a043);
   a046=(a041*a045);
   a030=(a030+a046);
@@ -238,7 +257,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a050=casadi_sq(a049);
   a048=(a048/a050);
   a048=(-a048);
-  a048=expf(a048);
+  a048=casadi_exp_r(a048);
   a024=(a024*a048);
   a050=(a046*a024);
   a030=(a030+a050);
@@ -250,7 +269,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a054=casadi_sq(a053);
   a052=(a052/a054);
   a052=(-a052);
-  a052=expf(a052);
+  a052=casadi_exp_r(a052);
   a054=(a052*a027);
   a055=(a050*a054);
   a030=(a030+a055);
@@ -278,7 +297,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a066=casadi_sq(a065);
   a064=(a064/a066);
   a064=(-a064);
-  a064=expf(a064);
+  a064=casadi_exp_r(a064);
   a066=(a064*a027);
   a067=(a062*a066);
   a030=(a030+a067);
@@ -306,7 +325,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a078=casadi_sq(a077);
   a076=(a076/a078);
   a076=(-a076);
-  a076=expf(a076);
+  a076=casadi_exp_r(a076);
   a078=(a076*a027);
   a079=(a074*a078);
   a030=(a030+a079);
@@ -334,7 +353,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a090=casadi_sq(a089);
   a088=(a088/a090);
   a088=(-a088);
-  a088=expf(a088);
+  a088=casadi_exp_r(a088);
   a027=(a088*a027);
   a090=(a086*a027);
   a030=(a030+a090);
