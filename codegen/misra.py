@@ -44,6 +44,8 @@ DEVIATIONS = {
     "10.4": ("kernel, wrapper", "operands of different essential types: reals against the integer constants 0 "
                                 "and 1 of CasADi's logic, v * 0 of the finiteness sums"),
     "10.5": ("wrapper", "cast of a Boolean to uint32_t: the saturation bit mask out.sat"),
+    "10.8": ("kernel", "cast of a composite expression: the exponent field (k + 127) << 23 of 2^k in the inline "
+                       "exponential"),
     "11.5": ("wrapper", "void pointer to object pointer: the parameter bank's word-by-word volatile copies "
                         "through a union of the struct and its reals"),
     "12.1": ("kernel", "implicit precedence: CasADi's expressions (a*b+c); each is one operation per statement"),
