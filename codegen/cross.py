@@ -177,8 +177,33 @@ def cross_build(bundle_dir, build_dir=None) -> CrossReport:
             tmp.cleanup()
 
 
+def readme_row(label: str, rep: CrossReport, ctrl: str) -> str:
+    """One row of the size table of ``generated/README.md`` (``python -m codegen.cross --table``).
+
+    Parameters
+    ----------
+    label : str
+        The bundle's name in the first column (``paper/float``).
+    rep : CrossReport
+        :func:`cross_build` of that bundle.
+    ctrl : str
+        Its controller name.
+
+    Returns
+    -------
+    str
+        ``| label | <ctrl>.o text | <ctrl>_kernel.o text | data+bss of both | elf text / data / bss |
+        step stack |``.
+    """
+    o, k, elf = rep.sizes[f"{ctrl}.o"], rep.sizes[f"{ctrl}_kernel.o"], rep.sizes[f"{ctrl}.elf"]
+    step, kern = rep.stack.get(ctrl + "_step"), rep.step_stack - (rep.stack.get(ctrl + "_step") or 0)
+    return (f"| {label} | {o.text} | {k.text} | {o.data + o.bss + k.data + k.bss} | {elf.text} / {elf.data} / "
+            f"{elf.bss} | {step} + {kern} = {rep.step_stack} |")
+
+
 def main(argv=None) -> int:
-    """``python -m codegen.cross BUNDLE_DIR [--install]``: print the sizes and the step's stack.
+    """``python -m codegen.cross BUNDLE_DIR [--install]``: print the sizes and the step's stack;
+    ``--table DIR...``: the size table of ``generated/README.md``, one row per bundle.
 
     Parameters
     ----------
@@ -200,11 +225,25 @@ def main(argv=None) -> int:
         Bad command-line arguments (from :mod:`argparse`).
     """
     p = argparse.ArgumentParser(description="Cortex-M4F code size and stack use of an embedded bundle")
-    p.add_argument("bundle_dir")
+    p.add_argument("bundle_dir", nargs="+")
     p.add_argument("--install", action="store_true", help="install the toolchain with apt-get when missing")
+    p.add_argument("--table", action="store_true",
+                   help="print generated/README.md's size table, one row per bundle (labelled by its last two "
+                        "path parts)")
     args = p.parse_args(argv)
     if args.install:
         install_arm_toolchain()
+    if args.table:
+        print("| bundle | `<ctrl>.o` text | `<ctrl>_kernel.o` text | data+bss of both | linked .elf text/data/bss "
+              "| step stack |")
+        print("|---|---|---|---|---|---|")
+        for d in args.bundle_dir:
+            path = Path(d)
+            print(readme_row("/".join(path.resolve().parts[-2:]), cross_build(path), _controller_name(path)))
+        return 0
+    if len(args.bundle_dir) != 1:
+        p.error("expected one BUNDLE_DIR without --table")
+    args.bundle_dir = args.bundle_dir[0]
     rep = cross_build(args.bundle_dir)
     print("| file | text | data | bss |")
     print("|---|---|---|---|")

@@ -59,3 +59,10 @@ def test_cortex_m4f_build(preset, precision, tmp_path):
     assert f"{ctrl}_kernel_state_check" in rep.stack
     assert rep.step_stack == rep.stack[f"{ctrl}_step"] + max(rep.stack[f"{ctrl}_kernel"],
                                                              rep.stack[f"{ctrl}_kernel_state_check"])
+
+
+def test_readme_row_of_a_report():
+    from codegen.cross import CrossReport, SizeRow, readme_row
+    rep = CrossReport(sizes={"c.o": SizeRow(10, 1, 2), "c_kernel.o": SizeRow(20, 0, 3), "c.elf": SizeRow(100, 4, 5)},
+                      stack={"c_step": 16, "c_kernel": 48}, undefined={}, step_stack=64)
+    assert readme_row("p/float", rep, "c") == "| p/float | 10 | 20 | 6 | 100 / 4 / 5 | 16 + 48 = 64 |"
