@@ -72,7 +72,7 @@ from codegen.spdx import with_spdx
 
 __all__ = ["PRECISIONS", "STATE_MEANINGS", "Bundle", "bundle_sources", "write_bundle",
            "kernel_function", "state_check_function", "state_project_function", "gravity_function",
-           "FAILSAFE_MODES", "kernel_unit", "bundle_banner", "bundle_digests",
+           "FAILSAFE_MODES", "firmware_controller", "kernel_unit", "bundle_banner", "bundle_digests",
            "toolkit_version",
            "reduce_trig_arguments", "fast_exponentials", "c_guards", "c_literal"]
 
@@ -312,6 +312,43 @@ def bundle_banner(controller: Controller, precision: str, origin: str, digests: 
     if "\n" in text or "*/" in text:
         raise ConfigError(f"banner: expected one line without '*/', got {text!r}")
     return text
+
+
+def firmware_controller(controller: Controller) -> Controller:
+    """``controller`` with the firmware's tighter ranges: every ``tau_max[i]`` must be finite.
+
+    In the toolkit ``tau_max = inf`` switches the saturation off (the simulations of the paper); in
+    firmware one corrupted float word would do the same, so the bundle's check rejects it
+    (``ERR_PARAM``) and :func:`bundle_sources` needs finite defaults.
+
+    Parameters
+    ----------
+    controller : Controller
+        Any controller; one without ``tau_max`` is returned as it is.
+
+    Returns
+    -------
+    Controller
+        Its ``param_finite`` true for the ``tau_max`` entries.
+
+    Raises
+    ------
+    ConfigError
+        A default ``tau_max[i]`` is infinite (the robot has no torque limit: give
+        ``SafetyLimits(tau_max=...)``).
+    """
+    idx = [i for i, nm in enumerate(controller.param_names) if nm.split("[", 1)[0] == "tau_max"]
+    if not idx:
+        return controller
+    p0 = np.asarray(controller.p0, dtype=float)
+    bad = [controller.param_names[i] for i in idx if not np.isfinite(p0[i])]
+    if bad:
+        raise ConfigError(f"{bad[0]}: expected a finite torque limit for a firmware bundle (inf switches the "
+                          f"saturation off), got {p0[idx[0]]!r}; the robot has no limit: give "
+                          f"SafetyLimits(tau_max=...)")
+    fin = np.array(_param_finite(controller), dtype=bool)
+    fin[idx] = True
+    return dataclasses.replace(controller, param_finite=fin)
 
 
 def _renamed(controller: Controller, name: str) -> Controller:
@@ -1343,6 +1380,7 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     built_in = not controller.has_params
     controller = _with_params(controller)
     _check_param_fields(controller)
+    controller = firmware_controller(controller)
     _check_meanings(controller)
     check_fn = state_check_function(controller)
     project_fn = state_project_function(controller)

@@ -306,9 +306,10 @@ def _param_cases(c):
 @pytest.mark.slow
 def test_c_parameter_check_equals_check_params(preset, tmp_path):
     """The C step's ERR_PARAM is exactly Controller.check_params's ConfigError, on every edge case."""
+    from codegen.bundle import firmware_controller
     from fnnsmc_cg.export import build_bundle
     from symbolic.errors import ConfigError
-    c = preset_controller(preset)
+    c = firmware_controller(preset_controller(preset))     # the firmware's ranges: tau_max finite
     bundle = tmp_path / "b"
     build_bundle(preset, "double").write(bundle)
     cases = _param_cases(c)

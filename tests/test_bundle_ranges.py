@@ -23,6 +23,7 @@ CASES = [  # (entry, value, expected status)
     ("alpha_delta", "1e20f", 4), ("alpha_rho", "1e20f", 4), ("eps", "1e-23f", 4), ("Ts", "1.0f", 4),
     ("Ts", "1e30f", 4), ("alpha_delta", "1e9f", 0), ("alpha_rho", "1e9f", 0), ("alpha_w", "1e9f", 0),
     ("eps", "1e-12f", 0), ("Ts", "0.1f", 0),
+    ("tau_max[0]", "INFINITY", 4), ("tau_max[1]", "3e38f", 0),      # firmware: the saturation cannot be off
 ]
 
 
@@ -33,7 +34,7 @@ def test_the_range_ends_step_and_the_old_failures_are_rejected(tmp_path):
     p.{name} = {value};
     paper_fnnsmc_init(&st);
     s = paper_fnnsmc_step(&p, &in, &st, &out);
-    printf("%s %s %d %d\\n", "{name}", "{value}", s, isfinite(out.tau[0]) && isfinite(out.tau[1]));""" for name, value, _ in CASES)
+    printf("%s %s %d %d\\n", "{name.replace('[', '_').replace(']', '')}", "{value}", s, isfinite(out.tau[0]) && isfinite(out.tau[1]));""" for name, value, _ in CASES)
     (tmp_path / "r.c").write_text(f"""#include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -57,3 +58,17 @@ int main(void) {{
         _, _, status, finite = row.split()
         assert int(status) == want, row
         assert want != 0 or finite == "1", row
+
+
+def test_a_firmware_bundle_needs_finite_torque_limits():
+    import dataclasses
+
+    from codegen.bundle import firmware_controller
+    from symbolic.errors import ConfigError
+    c = preset_controller("pid")
+    assert firmware_controller(c).param_finite[c.param_index("tau_max[0]")]
+    assert not c.param_finite[c.param_index("tau_max[0]")]          # the toolkit keeps inf = off
+    p0 = c.p0.copy()
+    p0[c.param_index("tau_max[1]")] = float("inf")
+    with pytest.raises(ConfigError, match=r"tau_max\[1\]: expected a finite torque limit for a firmware bundle"):
+        firmware_controller(dataclasses.replace(c, p0=p0))

@@ -179,7 +179,7 @@ typedef struct {
     paper_fnnsmc_real delta_max[2];  /* delta_max[0] .. delta_max[1]: upper bound of the centres [rad/s]; valid (-inf, inf); default 2.0, 2.0 */
     paper_fnnsmc_real eps;  /* eps: regularisation of ||s||_eps [rad/s]; valid [1e-12, inf); default 0.01 */
     paper_fnnsmc_real Ts;  /* Ts: sample time [s]; valid (0.0, 0.1]; default 0.001 */
-    paper_fnnsmc_real tau_max[2];  /* tau_max[0] .. tau_max[1]: torque limit |tau_i| <= tau_max[i] [N m]; valid [0.0, inf]; default 2000.0, 2000.0 */
+    paper_fnnsmc_real tau_max[2];  /* tau_max[0] .. tau_max[1]: torque limit |tau_i| <= tau_max[i] [N m]; valid [0.0, inf); default 2000.0, 2000.0 */
     paper_fnnsmc_real dtau_max[2];  /* dtau_max[0] .. dtau_max[1]: rate limit |tau_i,k - tau_i,k-1| <= dtau_max[i] Ts (inf = off) [N m/s]; valid [0.0, inf]; default inf, inf */
     paper_fnnsmc_real e_max[2];  /* e_max[0] .. e_max[1]: tracking-error plausibility bound: adaptation/integration paused above it [rad]; valid [0.0, inf]; default 3.0, 3.0 */
     paper_fnnsmc_real sigma_max[2];  /* sigma_max[0] .. sigma_max[1]: bound of the integral state |sigma_i| (anti-windup) [rad]; valid [0.0, inf]; default 2.0, 2.0 */

@@ -167,7 +167,7 @@ static int params_vector(const paper_fnnsmc_params *p, paper_fnnsmc_real v[PAPER
 {
     int ok0 = 1, ok1 = 1, ok2 = 1, ok3 = 1, ok;
     memcpy(v, p, PAPER_FNNSMC_N_PARAMS * sizeof v[0]);
-    ok0 &= all_finite(v + 0, 22);  /* Lambda[0] .. Ts finite */
+    ok0 &= all_finite(v + 0, 24);  /* Lambda[0] .. tau_max[1] finite */
     ok0 &= (v[0] > 0.0f);  /* Lambda[0] */
     ok1 &= (v[1] > 0.0f);  /* Lambda[1] */
     ok2 &= (v[2] > 0.0f);  /* Kp[0] */

@@ -130,7 +130,7 @@ typedef struct {
     paper_pid_real Ki[2];  /* Ki[0] .. Ki[1]: integral gain [N m/(rad s)]; valid [0.0, inf); default 0.5, 0.3 */
     paper_pid_real Kd[2];  /* Kd[0] .. Kd[1]: derivative gain [N m s/rad]; valid [0.0, inf); default 500.0, 350.0 */
     paper_pid_real Ts;  /* Ts: sample time [s]; valid (0.0, 0.1]; default 0.001 */
-    paper_pid_real tau_max[2];  /* tau_max[0] .. tau_max[1]: torque limit |tau_i| <= tau_max[i] [N m]; valid [0.0, inf]; default 2000.0, 2000.0 */
+    paper_pid_real tau_max[2];  /* tau_max[0] .. tau_max[1]: torque limit |tau_i| <= tau_max[i] [N m]; valid [0.0, inf); default 2000.0, 2000.0 */
     paper_pid_real dtau_max[2];  /* dtau_max[0] .. dtau_max[1]: rate limit |tau_i,k - tau_i,k-1| <= dtau_max[i] Ts (inf = off) [N m/s]; valid [0.0, inf]; default inf, inf */
     paper_pid_real e_max[2];  /* e_max[0] .. e_max[1]: tracking-error plausibility bound: adaptation/integration paused above it [rad]; valid [0.0, inf]; default 3.0, 3.0 */
     paper_pid_real int_e_max[2];  /* int_e_max[0] .. int_e_max[1]: bound of the error integral |int_e_i| (anti-windup) [rad s]; valid [0.0, inf]; default 4000.0, 6666.666666666667 */
