@@ -315,11 +315,13 @@ def bundle_banner(controller: Controller, precision: str, origin: str, digests: 
 
 
 def firmware_controller(controller: Controller) -> Controller:
-    """``controller`` with the firmware's tighter ranges: every ``tau_max[i]`` must be finite.
+    """``controller`` with the firmware's tighter ranges: a ``tau_max[i]`` with a finite default must
+    stay finite.
 
     In the toolkit ``tau_max = inf`` switches the saturation off (the simulations of the paper); in
     firmware one corrupted float word would do the same, so the bundle's check rejects it
-    (``ERR_PARAM``) and :func:`bundle_sources` needs finite defaults.
+    (``ERR_PARAM``) for every joint whose default limit is finite (the robot's or the preset's).
+    A joint without a known limit (default inf) keeps inf legal and the header says so.
 
     Parameters
     ----------
@@ -331,21 +333,11 @@ def firmware_controller(controller: Controller) -> Controller:
     Controller
         Its ``param_finite`` true for the ``tau_max`` entries.
 
-    Raises
-    ------
-    ConfigError
-        A default ``tau_max[i]`` is infinite (the robot has no torque limit: give
-        ``SafetyLimits(tau_max=...)``).
     """
-    idx = [i for i, nm in enumerate(controller.param_names) if nm.split("[", 1)[0] == "tau_max"]
+    p0 = np.asarray(controller.p0, dtype=float)
+    idx = [i for i, nm in enumerate(controller.param_names) if nm.split("[", 1)[0] == "tau_max" and np.isfinite(p0[i])]
     if not idx:
         return controller
-    p0 = np.asarray(controller.p0, dtype=float)
-    bad = [controller.param_names[i] for i in idx if not np.isfinite(p0[i])]
-    if bad:
-        raise ConfigError(f"{bad[0]}: expected a finite torque limit for a firmware bundle (inf switches the "
-                          f"saturation off), got {p0[idx[0]]!r}; the robot has no limit: give "
-                          f"SafetyLimits(tau_max=...)")
     fin = np.array(_param_finite(controller), dtype=bool)
     fin[idx] = True
     return dataclasses.replace(controller, param_finite=fin)

@@ -60,15 +60,15 @@ int main(void) {{
         assert want != 0 or finite == "1", row
 
 
-def test_a_firmware_bundle_needs_finite_torque_limits():
+def test_a_firmware_bundle_keeps_finite_torque_limits_finite():
     import dataclasses
 
     from codegen.bundle import firmware_controller
-    from symbolic.errors import ConfigError
     c = preset_controller("pid")
-    assert firmware_controller(c).param_finite[c.param_index("tau_max[0]")]
-    assert not c.param_finite[c.param_index("tau_max[0]")]          # the toolkit keeps inf = off
+    i0, i1 = c.param_index("tau_max[0]"), c.param_index("tau_max[1]")
+    assert firmware_controller(c).param_finite[i0]
+    assert not c.param_finite[i0]                                   # the toolkit keeps inf = off
     p0 = c.p0.copy()
-    p0[c.param_index("tau_max[1]")] = float("inf")
-    with pytest.raises(ConfigError, match=r"tau_max\[1\]: expected a finite torque limit for a firmware bundle"):
-        firmware_controller(dataclasses.replace(c, p0=p0))
+    p0[i1] = float("inf")                                           # a joint without a known limit
+    f = firmware_controller(dataclasses.replace(c, p0=p0))
+    assert f.param_finite[i0] and not f.param_finite[i1]

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from symbolic.control.controller import (TS_MEANING, Controller, ParamBuilder, SafetyLimits, clamp,
+from symbolic.control.controller import (TS_MAX, TS_MEANING, Controller, ParamBuilder, SafetyLimits, clamp,
                                          declare_safety, is_finite, make_controller, resolve_nominal, safety_layer,
                                          step_symbols)
 from symbolic.control.controller import all_true
@@ -290,7 +290,7 @@ def af_controller(gains: AFGains, name: str = "af", limits: SafetyLimits | None 
                   meaning=("box projection |theta_i,l| <= theta_max[i] of the consequents", "N m"))
     T_f = pb.add("T_f", gains.T_f, lo=0.0, lo_open=True,
                  meaning=("time constant of the filtered derivative of s (>= Ts)", "s"))
-    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True, meaning=TS_MEANING)
+    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True, hi=TS_MAX, meaning=TS_MEANING)
     pb.require_order("Ts", "T_f", strict=False)
     sf = declare_safety(pb, limits, n)
     z = sym.state[0:n]
@@ -473,7 +473,7 @@ def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "
     Kp = pb.add("Kp", gains.Kp, lo=0.0, meaning=("proportional gain", "1/s^2"))
     Kd = pb.add("Kd", gains.Kd, lo=0.0, meaning=("derivative gain", "1/s"))
     Ki = pb.add("Ki", gains.Ki, lo=0.0, meaning=("integral gain", "1/s^3"))
-    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True, meaning=TS_MEANING)
+    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True, hi=TS_MAX, meaning=TS_MEANING)
     sf = declare_safety(pb, limits, n, model_tau_max=model.tau_max, int_gain=gains.Ki, int_name="int_e_max")
     e = sym.q_des - sym.q
     edot = sym.qdot_des - sym.qdot

@@ -437,10 +437,10 @@ class StepSymbols:
         return [self.t, self.q, self.qdot, self.q_des, self.qdot_des, self.qddot_des, self.state]
 
 
-#: Upper bound of the run-time sample time ``Ts`` [s] (:meth:`ParamBuilder.add` gives it to a parameter
-#: named ``"Ts"`` declared without an upper bound): 10 Hz is the slowest loop an arm controller of
-#: this toolkit is run at; 1.0 is a value typed in seconds for milliseconds, whose chatter between
-#: +-tau_max the step cannot tell from a real sample time.
+#: Upper bound of the run-time sample time ``Ts`` [s] of the toolkit's controllers (``hi=TS_MAX`` where
+#: they declare ``Ts``): 10 Hz is the slowest loop an arm controller of this toolkit is run at; 1.0
+#: is a value typed in seconds for milliseconds, whose chatter between +-tau_max the step cannot
+#: tell from a real sample time.
 TS_MAX = 0.1
 
 
@@ -487,8 +487,7 @@ class ParamBuilder:
         value : float or sequence of float
             The default(s) (the preset's values); a sequence makes a group even of length 1.
         lo, hi : float
-            Inclusive range (may be -inf/+inf); a parameter named ``"Ts"`` without an upper bound
-            gets ``hi = TS_MAX`` (0.1 s).
+            Inclusive range (may be -inf/+inf); a sample time ``Ts`` should have ``hi=TS_MAX``.
         lo_open : bool
             The lower bound is strict (``lo < p``).
         finite : bool
@@ -514,8 +513,6 @@ class ParamBuilder:
             raise ConfigError(f"name: the parameters are already stacked; cannot add {name!r}")
         if any(nm == name or nm.startswith(name + "[") for nm in self.names):
             raise ConfigError(f"name: the parameter {name!r} is declared twice")
-        if name == "Ts" and hi == math.inf:
-            hi = TS_MAX
         v = np.asarray(value, dtype=float)
         if v.ndim > 1 or (v.ndim == 1 and v.size == 0):
             raise ConfigError(f"{name}: expected a scalar or a non-empty 1-D sequence, got shape {v.shape}")
@@ -1091,7 +1088,7 @@ def pid_controller(gains: PIDGains, name: str = "pid", limits: SafetyLimits | No
     Kp = pb.add("Kp", gains.Kp, lo=0.0, meaning=("proportional gain", "N m/rad"))
     Ki = pb.add("Ki", gains.Ki, lo=0.0, meaning=("integral gain", "N m/(rad s)"))
     Kd = pb.add("Kd", gains.Kd, lo=0.0, meaning=("derivative gain", "N m s/rad"))
-    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True, meaning=TS_MEANING)
+    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True, hi=TS_MAX, meaning=TS_MEANING)
     sf = declare_safety(pb, limits, n, int_gain=gains.Ki, int_name="int_e_max")
     e = sym.q_des - sym.q
     edot = sym.qdot_des - sym.qdot

@@ -105,7 +105,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from symbolic.control.controller import (FNN_INPUT_UNIT, NOMINAL_FORMS, STATE_CHECK_RTOL, TS_MEANING,
+from symbolic.control.controller import (FNN_INPUT_UNIT, NOMINAL_FORMS, STATE_CHECK_RTOL, TS_MAX, TS_MEANING,
                                          Controller, ParamBuilder, SafetyLimits, clamp, declare_safety, is_finite,
                                          make_controller, resolve_nominal, safety_layer, step_symbols)
 from symbolic.control.controller import all_true, pairwise_sumsqr
@@ -675,7 +675,7 @@ _PARAM_RANGES = {"Lambda": (0.0, True), "Kp": (0.0, True), "Ks": (0.0, False), "
 #: precision (3.4e38) and makes a step at rest fail; 1e9 keeps eta below 1e18.  eps >= 1e-12 (the
 #: lower bound above): ||s||_eps = sqrt(s^T s + eps^2) at rest is eps, and eps^2 must stay a normal
 #: float (eps = 1e-23 gives eps^2 = 0 in float and a division by zero at rest).
-_PARAM_HI = {"alpha_w": 1e9, "alpha_delta": 1e9, "alpha_rho": 1e9}
+_PARAM_HI = {"alpha_w": 1e9, "alpha_delta": 1e9, "alpha_rho": 1e9, "Ts": TS_MAX}
 
 #: Meaning and unit of the sliding-surface slope (the FNN-SMC's, the SMC's and the AF's).
 LAMBDA_MEANING = ("sliding-surface slope of eq. (13), s = edot + Lambda e", "1/s")
