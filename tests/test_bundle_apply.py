@@ -41,6 +41,13 @@ def _cases(c):
             if f"{bound}[{i}]" in names:
                 out.append((f"{bound}[{i}] = |{integ}[{i}]|/2",
                             f"{P(f'{bound}[{i}]')} = (R)(fabs((double){X(f'{integ}[{i}]')}) * 0.5);"))
+    for i in range(c.n):
+        th = [k for k, nm in enumerate(states) if nm.startswith(f"theta[{i},")]
+        if th and f"theta_max[{i}]" in names:
+            out.append((f"theta_max[{i}] = max|theta[{i},:]|/2",
+                        f"{{ double m = 0; int k; for (k = {th[0]}; k <= {th[-1]}; ++k) "
+                        f"if (fabs((double)st.x[k]) > m) m = fabs((double)st.x[k]); "
+                        f"{P(f'theta_max[{i}]')} = (R)(0.5 * m); }}"))
     w = [k for k, nm in enumerate(states) if nm.startswith("W[")]
     if w and "alpha_w" in names:
         out.append(("alpha_w = ||W||/2", f"{{ double ss = 0; int k; for (k = {w[0]}; k <= {w[-1]}; ++k) "
@@ -160,21 +167,32 @@ def apply_rows(c, bundle: Path, precision: str, tmp: Path):
     return (int(same[1]), int(same[2])), rows
 
 
-@pytest.mark.parametrize("preset,precision", [("paper", "float"), ("paper", "double"), ("pid", "float")])
+@pytest.mark.parametrize("preset,precision", [("paper", "float"), ("paper", "double"), ("pid", "float"),
+                                              ("af", "float"), ("ct", "float")])
 def test_lowering_each_bound_mid_run_gives_status_ok_from_the_next_sample(tmp_path, preset, precision):
+    from fnnsmc_cg.export import build_bundle
     c = preset_controller(preset)
-    same, rows = apply_rows(c, GENERATED / preset / precision, precision, tmp_path)
+    bundle = GENERATED / preset / precision
+    if not bundle.is_dir():                                  # not checked in: generated here
+        bundle = tmp_path / "bundle"
+        build_bundle(preset, precision).write(bundle)
+    same, rows = apply_rows(c, bundle, precision, tmp_path)
     assert same == (OK, 1)
     expected = {lbl for lbl, _ in _cases(c)}
-    assert {r[0] for r in rows} == expected and len(rows) >= (2 if preset == "pid" else 6)
+    assert {r[0] for r in rows} == expected and len(rows) >= {"paper": 6}.get(preset, 2)
+    locked = 0
     for label, (direct, applied, n_ok, staged, busy, banked), x, q in rows:
-        assert direct == ERR_STATE, label          # written directly: the lock of issue 24
+        if float(c.state_check(x, q)) == 1.0:
+            assert direct == OK, label              # nothing learned beyond the bound (CT's int_e stays 0)
+        else:
+            assert direct == ERR_STATE, label       # written directly: the lock of issue 24
+            locked += 1
         assert applied == OK and n_ok == AFTER, label
         assert (staged, busy, banked) == (OK, 6, OK), label
-        assert float(c.state_check(x, q)) == 0.0, label
         xp = np.array(c.state_project(x, q)).ravel()
         assert float(c.state_check(xp, q)) == 1.0, label
         assert np.array_equal(np.array(c.state_project(xp, q)).ravel(), xp), label   # idempotent
+    assert locked >= (0 if preset == "ct" else 2), rows
 
 
 def test_without_the_projection_the_applied_set_still_locks(tmp_path):

@@ -325,8 +325,11 @@ def af_controller(gains: AFGains, name: str = "af", limits: SafetyLimits | None 
     params = {k: getattr(gains, k) for k in gains.__dataclass_fields__}
     ok = ca.logic_and(all_true(ca.vec(ca.fabs(theta) <= ca.repmat(tmax, 1, L))), all_true(is_finite(tau_prev)))
     ok = ca.logic_and(ok, ca.logic_and(all_true(is_finite(z)), ca.logic_or(flag == 0, flag == 1)))
+    # a parameter switch: each consequent clamped into its new box |theta_i,l| <= theta_max_i
+    tbox = ca.repmat(tmax, 1, L)
+    project = ca.vertcat(z, flag, rowmajor(clamp(theta, -tbox, tbox)), tau_prev)
     return make_controller(name, "af", sym, safe.tau, state_next, log, x0, names, log_names, gains.Ts, params, pb,
-                           ok)
+                           ok, state_project=project)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -494,4 +497,6 @@ def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "
     ok = ca.logic_and(all_true(ca.fabs(z) <= sf.int_max), all_true(is_finite(tau_prev)))
     return make_controller(name, "ct", sym, safe.tau, ca.vertcat(z_next, safe.tau), ca.vertcat(e, edot, safe.sat),
                            np.zeros(2 * n), names, log_names, gains.Ts, params, pb, ok,
-                           feedforward=("M_R", "C_R", "G_R", "F_R"))
+                           feedforward=("M_R", "C_R", "G_R", "F_R"),
+                           state_project=ca.vertcat(clamp(z, -sf.int_max, sf.int_max), tau_prev),
+                           gravity=clamp(model.G(sym.q), -sf.tau_max, sf.tau_max))
