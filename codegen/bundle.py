@@ -8,7 +8,12 @@ file                              content
 ================================  ==============================================================
 ``<ctrl>.h``, ``<ctrl>.c``        the API: ``<ctrl>_params_default(params*)``,
                                   ``<ctrl>_init(state*)``, ``<ctrl>_step(const params*, const
-                                  in*, state*, out*)`` returning a status code; sizes as
+                                  in*, state*, out*)`` returning a status code;
+                                  ``<ctrl>_params_apply(next*, active*, state*)`` (a parameter
+                                  switch that projects the state onto the new bounds) and the
+                                  double-buffered ``<ctrl>_param_bank`` (``_bank_init``,
+                                  ``_bank_stage`` from a writer context, ``_bank_step`` in the
+                                  step's context); sizes as
                                   ``#define``; the parameters (meaning, unit, valid range,
                                   default), state slots (meaning, unit), FNN rules and log
                                   documented.  Bad parameters, non-finite inputs, out-of-range
@@ -16,7 +21,8 @@ file                              content
 ``<ctrl>_kernel.c``, ``.h``       CasADi's code of the step as ``<ctrl>_kernel`` (the parameters
                                   an input; the state range check its fourth output ``ok``) and
                                   of the check alone as ``<ctrl>_kernel_state_check`` (the error
-                                  path of a failing kernel, the fuzzer's oracle; :func:`kernel_unit`).
+                                  path of a failing kernel, the fuzzer's oracle; :func:`kernel_unit`),
+                                  and the projection ``<ctrl>_kernel_state_project`` (``params_apply``).
 ``sim_kernels.c``, ``.h``         CasADi's code of the plant's ``<plant>_forward`` and the
                                   scenario's ``<scenario>_reference`` and ``<scenario>_disturbance``.
 ``main.c``                        the closed loop in C alone (controller, plant, RK4, CSV).
@@ -41,6 +47,7 @@ shared libraries of :mod:`codegen.compile` keep CasADi's ``long long``).
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import os
 import re
 import shutil
@@ -63,9 +70,13 @@ from symbolic import outputs
 from codegen import escape
 from codegen.pil import pil_sources
 from codegen.precision import to_single_precision
+from codegen.spdx import with_spdx
 
 __all__ = ["PRECISIONS", "STATE_MEANINGS", "Bundle", "bundle_sources", "write_bundle",
-           "kernel_function", "state_check_function", "kernel_unit", "c_guards", "c_literal"]
+           "kernel_function", "state_check_function", "state_project_function", "gravity_function",
+           "FAILSAFE_MODES", "firmware_controller", "kernel_unit", "bundle_banner", "bundle_digests",
+           "toolkit_version",
+           "reduce_trig_arguments", "fast_exponentials", "c_guards", "c_literal"]
 
 PRECISIONS = ("double", "float")
 _BASE_INPUTS = tuple(nm for nm in STEP_INPUTS if nm != "params")  # the seven inputs before the params
@@ -179,6 +190,37 @@ def state_check_function(controller: Controller) -> ca.Function | None:
     return ca.Function(f"{controller.name}_kernel_state_check", ins, f.call(ins), ["state", "params"], ["ok"])
 
 
+def state_project_function(controller: Controller) -> ca.Function | None:
+    """``controller.state_project`` renamed ``<ctrl>_kernel_state_project`` (None when it has none).
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller; ``state_project(state, params) -> projected`` when not None.
+
+    Returns
+    -------
+    casadi.Function or None
+        ``(state, params) -> projected``: the state moved onto the bounds of ``state_check``.
+
+    Raises
+    ------
+    ConfigError
+        ``state_project`` does not map ``(state, params)`` of the controller's sizes to a state.
+    """
+    f = controller.state_project
+    if f is None:
+        return None
+    n_p, n_x = len(controller.param_names), controller.n_state
+    if not isinstance(f, ca.Function) or f.n_in() != 2 or f.n_out() != 1 or f.size_out(0) != (n_x, 1) \
+            or f.size_in(0) != (n_x, 1) or f.numel_in(1) != n_p:
+        raise ConfigError(f"controller.state_project: expected a casadi.Function (state ({n_x}, 1), "
+                          f"params ({n_p}, 1)) -> projected ({n_x}, 1), got {f}")
+    ins = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
+    return ca.Function(f"{controller.name}_kernel_state_project", ins, f.call(ins), ["state", "params"],
+                       ["projected"])
+
+
 def _kernel_with_check(kernel: ca.Function, check_fn: ca.Function | None) -> ca.Function:
     """``kernel`` with the state range check as a fourth output ``ok`` (``kernel`` itself without one).
 
@@ -198,6 +240,123 @@ def _kernel_with_check(kernel: ca.Function, check_fn: ca.Function | None) -> ca.
     return ca.Function(kernel.name(), ins, outs, names, [*kernel.name_out(), "ok"])
 
 
+def toolkit_version() -> str:
+    """The version of fnnsmc-cg (:data:`symbolic.version.__version__`, the one source: the same whether
+    the package is installed or run from a source tree)."""
+    from symbolic.version import __version__
+
+    return __version__
+
+
+def bundle_digests(controller: Controller, kernel_files: Mapping[str, str], sim_files: Mapping[str, str]) -> dict:
+    """SHA-256 digests (first 16 hex digits) of a bundle's inputs, for its banner.
+
+    ``controller``: the kernel unit's C (the step's expressions, the nominal model inside it, the
+    state check, projection and fail-safe torque); ``parameters``: the parameter names, defaults
+    and valid ranges; ``model``: the simulated plant and scenario (``sim_kernels``).  Each is a
+    function of the generated text and the numbers only, so regenerating gives the same digests.
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller (its parameter metadata).
+    kernel_files, sim_files : mapping of str to str
+        The texts of the kernel units (:func:`kernel_unit`).
+
+    Returns
+    -------
+    dict of str to str
+        ``{"model": ..., "controller": ..., "parameters": ...}``.
+    """
+    def digest(*parts) -> str:
+        h = hashlib.sha256()
+        for part in parts:
+            h.update(part if isinstance(part, bytes) else str(part).encode())
+            h.update(b"\0")
+        return h.hexdigest()[:16]
+
+    params = [controller.param_names, np.asarray(controller.p0, "<f8").tobytes(),
+              np.asarray(controller.param_lo, "<f8").tobytes(), np.asarray(controller.param_hi, "<f8").tobytes(),
+              np.asarray(controller.param_lo_open, bool).tobytes()]
+    return {"model": digest(*(sim_files[k] for k in sorted(sim_files))),
+            "controller": digest(*(kernel_files[k] for k in sorted(kernel_files))),
+            "parameters": digest(*params)}
+
+
+def bundle_banner(controller: Controller, precision: str, origin: str, digests: Mapping[str, str],
+                  extra: Sequence[str] = ()) -> str:
+    """The one-line banner at the top of every file a bundle's writer renders.
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller (name, kind).
+    precision : str
+        ``"double"`` or ``"float"``.
+    origin : str
+        What generated the bundle (e.g. the CLI command); empty: not named.
+    digests : mapping of str to str
+        :func:`bundle_digests`.
+    extra : sequence of str
+        Further clauses appended before "Do not edit" (e.g. a verification line), each one line.
+
+    Returns
+    -------
+    str
+        Generator, origin, controller and kind, precision, fnnsmc-cg and CasADi versions, the
+        digests, then "Do not edit: regenerate.": the raw text, to be escaped for each file's
+        comment syntax (:func:`codegen.escape.c_comment`, :func:`codegen.escape.makefile_comment`).
+    """
+    parts = [f"Generated by fnnsmc-cg {toolkit_version()}{(' (' + origin + ')') if origin else ''} from the "
+             f"controller {controller.name} (kind {controller.kind}), {precision} precision",
+             f"CasADi {ca.__version__}",
+             "sha256 " + ", ".join(f"{k} {v}" for k, v in digests.items()), *extra]
+    return "; ".join(parts) + ". Do not edit: regenerate."
+
+
+def firmware_controller(controller: Controller) -> Controller:
+    """``controller`` with the firmware's tighter ranges: a ``tau_max[i]`` with a finite default must
+    stay finite.
+
+    In the toolkit ``tau_max = inf`` switches the saturation off (the simulations of the paper); in
+    firmware one corrupted float word would do the same, so the bundle's check rejects it
+    (``ERR_PARAM``) for every joint whose default limit is finite (the robot's or the preset's).
+    A joint without a known limit (default inf) keeps inf legal and the header says so.
+
+    Parameters
+    ----------
+    controller : Controller
+        Any controller; one without ``tau_max`` is returned as it is.
+
+    Returns
+    -------
+    Controller
+        Its ``param_finite`` true for the ``tau_max`` entries.
+
+    """
+    p0 = np.asarray(controller.p0, dtype=float)
+    idx = [i for i, nm in enumerate(controller.param_names) if nm.split("[", 1)[0] == "tau_max" and np.isfinite(p0[i])]
+    if not idx:
+        return controller
+    fin = np.array(_param_finite(controller), dtype=bool)
+    fin[idx] = True
+    return dataclasses.replace(controller, param_finite=fin)
+
+
+def _renamed(controller: Controller, name: str) -> Controller:
+    """``controller`` under the C prefix ``name``: its Functions renamed (the expressions kept)."""
+    def rename(f, suffix):
+        if f is None:
+            return None
+        ins = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
+        return ca.Function(f"{name}_{suffix}", ins, f.call(ins), f.name_in(), f.name_out())
+
+    return dataclasses.replace(controller, name=name, step=rename(controller.step, "step"),
+                               state_check=rename(controller.state_check, "state_check"),
+                               state_project=rename(getattr(controller, "state_project", None), "state_project"),
+                               gravity=rename(getattr(controller, "gravity", None), "gravity"))
+
+
 def _with_params(controller: Controller) -> Controller:
     """A controller without run-time parameters as one with the single (unused) parameter ``Ts``."""
     if controller.has_params:
@@ -208,7 +367,8 @@ def _with_params(controller: Controller) -> Controller:
     step = ca.Function(f.name(), [*ins, p], f.call(ins), [*f.name_in(), "params"], f.name_out())
     return dataclasses.replace(controller, step=step, param_names=("Ts",), p0=np.array([controller.Ts]),
                                param_lo=np.zeros(1), param_hi=np.full(1, np.inf),
-                               param_lo_open=np.ones(1, dtype=bool), state_check=None,
+                               param_lo_open=np.ones(1, dtype=bool), state_check=None, state_project=None,
+                               gravity=None,
                                param_meanings={"Ts": TS_MEANING})
 
 
@@ -258,7 +418,110 @@ def c_guards(what: str) -> str:
     return _C_GUARD.format(what=what)
 
 
-def kernel_unit(functions, name: str, precision: str) -> dict[str, str]:
+#: The reduction of a sin/cos argument to [-pi, pi] (two-constant Cody-Waite), per precision:
+#: (1/(2 pi), C1, C2, round-to-nearest magic 1.5 2^p, turns below which the magic rounding holds).
+#: C1 has few significant bits (float 8: 6.28125; double 33: fdlibm's 4 pio2_1), so k C1 is exact
+#: for |k| < 2^16 (float) / 2^20 (double) turns; C2 = 2 pi - C1 rounded.
+_TRIG_REDUCTION = {
+    "float": ("0.159154943f", "6.28125f", "1.93530718e-3f", "12582912.0f", "4194304.0f"),
+    "double": ("0.15915494309189535", "6.28318530693650246", "2.4308402026024769e-10", "6755399441055744.0",
+               "2251799813685248.0"),
+}
+_TRIG_CALL = re.compile(r"=(sinf?|cosf?)\((a\d+)\);")
+_TRIG_HELPER = """
+/* The argument of sin/cos reduced to about [-pi, pi] (fnnsmc-cg, issue 24: the execution time of
+ * libm's sin/cos must not depend on the joint angle): x - k 2 pi, k the nearest integer to
+ * x / (2 pi) by the magic-number rounding, 2 pi split in two constants (Cody-Waite) so that k C1
+ * is exact while k is small (float: |x| < 4e5 rad; double: |x| < 6e6 rad).  |x| <= pi gives
+ * k = 0 and x itself, bit for bit.  Beyond MAGIC/3 turns (float 2.6e7 rad, where the ulp of x
+ * exceeds 2 rad and its angle carries no information) the result is x * 0 (0, or NaN for a NaN or
+ * an inf): bounded time, NaN kept.  Only the trig arguments are reduced; the linear terms of the
+ * step (the errors, eq. (17)'s C_R Lambda q) see the unwrapped angle. */
+static casadi_real casadi_trig_arg(casadi_real x) {{
+  casadi_real t = x * {inv};
+  casadi_real k = (t + {magic}) - {magic};
+  casadi_real r = (x - k * {c1}) - k * {c2};
+  return (t < {lim} && t > -{lim}) ? r : x * {zero};
+}}
+"""
+
+
+_EXP_CALL = re.compile(r"=expf\((a\d+)\);")
+_EXP_HELPER = """
+/* exp(x) in single precision without a libm call (fnnsmc-cg, issue 24: the memberships' 30
+ * exponentials were a fifth of the UR5 step): x = k ln2 + r, |r| <= ln2/2 (k by the magic-number
+ * rounding, ln2 in two constants), exp(r) by its Taylor polynomial of degree 7 (truncation below
+ * 0.1 ulp), times 2^k built in the exponent field.  Within 2 ulp of expf on (-87, 88); x <= -87
+ * gives 0 (exp(-87) = 1.6e-38, the smallest normal float is 1.2e-38) and NaN stays NaN; x >= 88
+ * calls expf (overflow to inf at 88.7).  Bounded time: no loop, no table. */
+static casadi_real casadi_exp_r(casadi_real x) {
+  union { casadi_real f; unsigned int u; } s;
+  casadi_real k, r, p;
+  if (!(x > -87.0f)) return x * 0.0f;
+  if (!(x < 88.0f)) return expf(x);
+  k = (x * 1.44269504f + 12582912.0f) - 12582912.0f;
+  r = (x - k * 0.693145752f) - k * 1.42860677e-6f;
+  p = 1.0f + r * (1.0f + r * (0.5f + r * (0.166666672f + r * (0.0416666679f + r * (0.00833333377f
+      + r * (0.00138888892f + r * 0.000198412701f))))));
+  s.u = (unsigned int)((int)k + 127) << 23;
+  return p * s.f;
+}
+"""
+
+
+def fast_exponentials(c_src: str) -> str:
+    """``a=expf(b);`` of a float kernel's C as ``a=casadi_exp_r(b);`` (:data:`_EXP_HELPER`, defined
+    after the ``casadi_int`` line); unchanged when it calls no ``expf``.
+
+    Parameters
+    ----------
+    c_src : str
+        A float kernel unit's C (after :func:`codegen.precision.to_single_precision`).
+
+    Returns
+    -------
+    str
+        The source calling the inline exponential.
+    """
+    if not _EXP_CALL.search(c_src):
+        return c_src
+    marker = re.search(r"#define casadi_int \w+\n", c_src)
+    if marker is None:
+        raise ConfigError("c_src: expected CasADi's '#define casadi_int' line before the kernels")
+    c_src = c_src[:marker.end()] + _EXP_HELPER + c_src[marker.end():]
+    return _EXP_CALL.sub(r"=casadi_exp_r(\1);", c_src)
+
+
+def reduce_trig_arguments(c_src: str, precision: str) -> str:
+    """``a=sin(b);``/``a=cos(b);`` (or ``sinf``/``cosf``) of CasADi's C as ``sin(casadi_trig_arg(b))``,
+    with the reduction defined after the ``casadi_int`` line (:data:`_TRIG_REDUCTION`).
+
+    Parameters
+    ----------
+    c_src : str
+        A kernel unit's C, after :func:`codegen.precision.to_single_precision` for float.
+    precision : {"double", "float"}
+        The constants' precision.
+
+    Returns
+    -------
+    str
+        The source with every sin/cos argument reduced (unchanged when it calls neither).
+    """
+    check_choice("precision", precision, PRECISIONS, ConfigError)
+    if not _TRIG_CALL.search(c_src):
+        return c_src
+    inv, c1, c2, magic, lim = _TRIG_REDUCTION[precision]
+    helper = _TRIG_HELPER.format(inv=inv, c1=c1, c2=c2, magic=magic, lim=lim,
+                                 zero="0.0f" if precision == "float" else "0.0")
+    marker = re.search(r"#define casadi_int \w+\n", c_src)
+    if marker is None:
+        raise ConfigError("c_src: expected CasADi's '#define casadi_int' line before the kernels")
+    c_src = c_src[:marker.end()] + helper + c_src[marker.end():]
+    return _TRIG_CALL.sub(r"=\1(casadi_trig_arg(\2));", c_src)
+
+
+def kernel_unit(functions, name: str, precision: str, *, reduce_trig: bool = False) -> dict[str, str]:
     """CasADi's C of ``functions`` as ``<name>.c``/``<name>.h``, made fit for an embedded build.
 
     CasADi's code is changed in these ways only (tested by the round trip of every bundle: the C
@@ -285,6 +548,9 @@ def kernel_unit(functions, name: str, precision: str) -> dict[str, str]:
       NaN argument gives the other; of two zeros either may be returned, as C99 allows), instead of
       calling libm, whose ``fmax`` is a function call on x86-64 and on the Cortex-M4 (measured: the
       paper kernel 11 % faster on the host);
+    * with ``reduce_trig=True`` (the controller's unit) every ``sin``/``cos`` argument is reduced
+      to about ``[-pi, pi]`` first (:func:`reduce_trig_arguments`): libm's time no longer depends on
+      the angle, and an argument within ``[-pi, pi]`` is passed unchanged, bit for bit;
     * unused kernel parameters are marked ``(void)`` (``-Wunused-parameter``), and
       ``precision="float"`` rewrites literals and math calls to single precision
       (:func:`codegen.precision.to_single_precision`).
@@ -297,6 +563,9 @@ def kernel_unit(functions, name: str, precision: str) -> dict[str, str]:
         Stem of the two files; a C identifier.
     precision : {"double", "float"}
         ``casadi_real``.
+    reduce_trig : bool
+        Reduce every ``sin``/``cos`` argument first (:func:`reduce_trig_arguments`), and in float
+        compute ``expf`` inline (:func:`fast_exponentials`); default False (the sim kernels).
 
     Returns
     -------
@@ -346,6 +615,10 @@ def kernel_unit(functions, name: str, precision: str) -> dict[str, str]:
              + h_src[banner_end:].rstrip("\n") + f"\n\n#endif /* {guard} */\n")
     if precision == "float":
         c_src, h_src = to_single_precision(c_src), to_single_precision(h_src)
+    if reduce_trig:
+        c_src = reduce_trig_arguments(c_src, precision)
+        if precision == "float":
+            c_src = fast_exponentials(c_src)
     return {f"{name}.c": c_src, f"{name}.h": h_src}
 
 
@@ -600,6 +873,19 @@ class Bundle:
     precision: str
     files: Mapping[str, str]
 
+    @property
+    def controller_files(self) -> tuple:
+        """The names of the files firmware needs: ``<ctrl>.h``, ``<ctrl>.c``, ``<ctrl>_kernel.c``/``.h``
+        (the simulation, PIL, fuzz and bench harnesses are the rest)."""
+        ctrl = self.controller
+        return tuple(nm for nm in (f"{ctrl}.h", f"{ctrl}.c", f"{ctrl}_kernel.h", f"{ctrl}_kernel.c") if nm in self.files)
+
+    def controller_only(self) -> "Bundle":
+        """This bundle with the controller's files alone (:attr:`controller_files`): what to drop into
+        a firmware project (``Bundle.controller_only().write(dir)``)."""
+        return Bundle(controller=self.controller, precision=self.precision,
+                      files={nm: self.files[nm] for nm in self.controller_files})
+
     def write(self, out_dir) -> list[Path]:
         """Write the files into ``out_dir`` (created if needed), atomically; returns the paths written.
 
@@ -738,14 +1024,15 @@ def _runs(indices: Sequence[int]) -> list[tuple[int, int]]:
 _KERNEL_FAILED_C = """/* The status of a step whose kernel reported an error: what the separate state range check
  * {f} says first (as when it ran before the kernel), else {C}_ERR_KERNEL.
  * Only on this error path; the step's own kernel computes the same check as its output ok. */
-static int kernel_failed(const {ctrl}_real *pv, const {ctrl}_state *state, {ctrl}_out *out)
+static {ctrl}_status kernel_failed(const {ctrl}_params *params, const {ctrl}_real *pv, const {ctrl}_state *state,
+                                   {ctrl}_out *out)
 {{
     const kreal *carg[SZ1({f}_SZ_ARG)];
     kreal *cres[SZ1({f}_SZ_RES)];
     kint ciw[SZ1({f}_SZ_IW)];
     kreal cw[SZ1({f}_SZ_W)];
     kreal ok = 0;
-{zero}    fail(out);
+{zero}    fail(params, state, out);
     carg[0] = state->x;
     carg[1] = pv;
     cres[0] = &ok;
@@ -757,7 +1044,7 @@ static int kernel_failed(const {ctrl}_real *pv, const {ctrl}_state *state, {ctrl
 """
 
 _OK_CHECK_C = """    if (!(ok != 0)) {{
-        fail(out);
+        fail(params, state, out);
         return all_finite(state->x, {C}_N_STATE) ? {C}_ERR_STATE : {C}_ERR_INPUT;
     }}
 """
@@ -771,7 +1058,7 @@ def _state_check_c(check_fn, kernel: ca.Function, ctrl: str, CTRL: str) -> dict[
     ``ERR_KERNEL`` alone; any other kernel's failure first runs the separate check, so the status
     is the one of the check-before-kernel order (``ERR_STATE``/``ERR_INPUT`` for a bad state).
     """
-    direct = "        fail(out);\n        return {C}_ERR_KERNEL;".format(C=CTRL)
+    direct = "        fail(params, state, out);\n        return {C}_ERR_KERNEL;".format(C=CTRL)
     if check_fn is None:
         return dict(ok_decl="", ok_res="    /* this controller has no state range check */\n", ok_check="",
                     kernel_failed_fn="", kernel_failed=direct)
@@ -783,7 +1070,181 @@ def _state_check_c(check_fn, kernel: ca.Function, ctrl: str, CTRL: str) -> dict[
     return dict(ok_decl="    kreal ok = 0;  /* the state range check: the kernel's output ok */\n",
                 ok_res="    res[3] = &ok;\n", ok_check=_OK_CHECK_C.format(C=CTRL),
                 kernel_failed_fn="\n" + _KERNEL_FAILED_C.format(f=check_fn.name(), C=CTRL, ctrl=ctrl, zero=zero),
-                kernel_failed="        return kernel_failed(pv, state, out);")
+                kernel_failed="        return kernel_failed(params, pv, state, out);")
+
+
+_PROJECT_C = """
+/* *state moved onto the state bounds of the parameter vector pv ({f}): 1 on success (the
+ * projected state finite{checked}), *state then overwritten; 0 and *state unchanged otherwise. */
+static int project_state(const {ctrl}_real *pv, {ctrl}_state *state)
+{{
+    const kreal *parg[SZ1({f}_SZ_ARG)];
+    kreal *pres[SZ1({f}_SZ_RES)];
+    kint piw[SZ1({f}_SZ_IW)];
+    kreal pw[SZ1({f}_SZ_W)];
+    {ctrl}_real x[{C}_N_STATE];
+{zero}    parg[0] = state->x;
+    parg[1] = pv;
+    pres[0] = x;
+    if ({f}(parg, pres, piw, pw, 0) != 0 || !all_finite(x, {C}_N_STATE)) {{
+        return 0;
+    }}
+{check}    commit(state->x, x);
+    return 1;
+}}
+"""
+
+_PROJECT_CHECK_C = """    {{
+        const kreal *carg[SZ1({g}_SZ_ARG)];
+        kreal *cres[SZ1({g}_SZ_RES)];
+        kint ciw[SZ1({g}_SZ_IW)];
+        kreal cw[SZ1({g}_SZ_W)];
+        kreal ok = 0;
+{zero}        carg[0] = x;
+        carg[1] = pv;
+        cres[0] = &ok;
+        if ({g}(carg, cres, ciw, cw, 0) != 0 || !(ok != 0)) {{
+            return 0;
+        }}
+    }}
+"""
+
+_NO_PROJECT_C = """
+/* This controller's state has no bounds that depend on the parameters: nothing to project. */
+static int project_state(const {ctrl}_real *pv, {ctrl}_state *state)
+{{
+    (void)pv;
+    return all_finite(state->x, {C}_N_STATE);
+}}
+"""
+
+
+def _project_c(project_fn, check_fn, ctrl: str, CTRL: str) -> str:
+    """The wrapper's ``project_state``: the generated projection, then the state check on its result
+    (so ``<ctrl>_params_apply`` returning OK means the next step cannot fail on the state's range)."""
+    if project_fn is None:
+        return _NO_PROJECT_C.format(ctrl=ctrl, C=CTRL)
+    check = ""
+    if check_fn is not None:
+        zero = _zero_extra("carg", check_fn.sz_arg(), 2, 8) + _zero_extra("cres", check_fn.sz_res(), 1, 8)
+        check = _PROJECT_CHECK_C.format(g=check_fn.name(), zero=zero)
+    zero = _zero_extra("parg", project_fn.sz_arg(), 2, 4) + _zero_extra("pres", project_fn.sz_res(), 1, 4)
+    return _PROJECT_C.format(f=project_fn.name(), ctrl=ctrl, C=CTRL, zero=zero, check=check,
+                             checked=" and inside the range check" if check_fn is not None else "")
+
+
+#: The fail-safe outputs (``<ctrl>_params.failsafe``): code, C name, what the step writes to tau.
+FAILSAFE_MODES = ((0, "ZERO", "zero torque"),
+                  (1, "HOLD", "the torque of the last OK sample"),
+                  (2, "GRAVITY", "G_R(q of the last OK sample), saturated at tau_max"))
+
+
+def gravity_function(controller: Controller) -> ca.Function | None:
+    """``controller.gravity`` renamed ``<ctrl>_kernel_gravity`` (None when it has none).
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller; ``gravity(q, params) -> tau`` when not None.
+
+    Returns
+    -------
+    casadi.Function or None
+        ``(q, params) -> tau``, the fail-safe output ``GRAVITY``.
+
+    Raises
+    ------
+    ConfigError
+        ``gravity`` does not map ``(q, params)`` of the controller's sizes to a torque.
+    """
+    f = getattr(controller, "gravity", None)
+    if f is None:
+        return None
+    n, n_p = controller.n, len(controller.param_names)
+    if not isinstance(f, ca.Function) or f.n_in() != 2 or f.n_out() != 1 or f.size_out(0) != (n, 1) \
+            or f.size_in(0) != (n, 1) or f.numel_in(1) != n_p:
+        raise ConfigError(f"controller.gravity: expected a casadi.Function (q ({n}, 1), params ({n_p}, 1)) -> "
+                          f"tau ({n}, 1), got {f}")
+    ins = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
+    return ca.Function(f"{controller.name}_kernel_gravity", ins, f.call(ins), ["q", "params"], ["tau"])
+
+
+_GRAVITY_C = """
+/* tau = the fail-safe GRAVITY torque ({f}) at state->q_good, with *params when valid, else with
+ * the preset's parameters (an invalid set: its tau_max may be NaN); zero if it is not finite. */
+static void gravity_torque(const {ctrl}_params *params, const {ctrl}_state *state, {ctrl}_real *tau)
+{{
+    const kreal *garg[SZ1({f}_SZ_ARG)];
+    kreal *gres[SZ1({f}_SZ_RES)];
+    kint giw[SZ1({f}_SZ_IW)];
+    kreal gw[SZ1({f}_SZ_W)];
+    {ctrl}_real pv[{C}_N_PARAMS];
+    int i;
+{zero}    if (!params_vector(params, pv)) {{
+        (void)params_vector(&{ctrl}_p0, pv);
+    }}
+    garg[0] = state->q_good;
+    garg[1] = pv;
+    gres[0] = tau;
+    if ({f}(garg, gres, giw, gw, 0) != 0 || !all_finite(tau, {C}_N)) {{
+        for (i = 0; i < {C}_N; ++i) {{
+            tau[i] = 0;
+        }}
+    }}
+}}
+"""
+
+
+def _failsafe_c(controller: Controller, gravity_fn, ctrl: str, CTRL: str, lit) -> dict[str, str]:
+    """The fail-safe output's parts: the parameter entry ``failsafe`` (C only, after the kernel's
+    vector), its check, its default (GRAVITY with a nominal model, else ZERO), the wrapper's
+    ``gravity_torque`` and the header's documentation."""
+    modes = FAILSAFE_MODES if gravity_fn is not None else FAILSAFE_MODES[:2]
+    # "last OK sample": the last sample whose step returned OK since init
+    default = 2 if gravity_fn is not None else 0
+    codes = ", ".join(f"{c} {nm}" for c, nm, _ in modes)
+    field = f"    {ctrl}_real failsafe;  /* fail-safe output on any status but OK: {codes} (above); default {default} */"
+    defines = "\n".join(f"#define {CTRL}_FAILSAFE_{nm} {c} /* {what} */" for c, nm, what in modes)
+    check = " | ".join(f"(p->failsafe == ({ctrl}_real){c})" for c, _, _ in modes)
+    if gravity_fn is None:
+        grav_fn = ""
+        grav_call = ""
+    else:
+        zero = _zero_extra("garg", gravity_fn.sz_arg(), 2, 4) + _zero_extra("gres", gravity_fn.sz_res(), 1, 4)
+        grav_fn = _GRAVITY_C.format(f=gravity_fn.name(), ctrl=ctrl, C=CTRL, zero=zero)
+        grav_call = (f"    }} else if (params->failsafe == ({ctrl}_real){CTRL}_FAILSAFE_GRAVITY) {{\n"
+                     f"        gravity_torque(params, state, out->tau);\n")
+    if gravity_fn is not None:
+        why = ("GRAVITY: it holds the arm against gravity where it was last measured well\n"
+               " * (ZERO drops an arm under gravity; HOLD keeps pushing with a dynamic torque, which under a\n"
+               " * lasting fault accelerates the arm), it is bounded by tau_max, and it reads no input of the\n"
+               " * failing sample.  Engage the brakes or stop on a lasting fault.")
+    else:
+        why = ("ZERO: this controller has no nominal model (no GRAVITY); HOLD keeps pushing\n"
+               " * with the last torque, which under a lasting fault accelerates the arm.  Engage the brakes\n"
+               " * or stop on a lasting fault.")
+    table = "\n".join(f" *   {CTRL}_FAILSAFE_{nm:<8} {c}  {what}." for c, nm, what in modes)
+    return dict(failsafe_table=table, failsafe_field=field, failsafe_defines=defines, failsafe_check=check, failsafe_default=lit(default),
+                gravity_fn=grav_fn, gravity_call=grav_call, failsafe_why=why)
+
+
+def _reads_t(kernel: ca.Function) -> bool:
+    """Whether any output of the kernel depends on its input ``t`` (an MX kernel: assumed so)."""
+    if not kernel.is_a("SXFunction"):
+        return True
+    ins = kernel.sx_in()
+    t = ins[list(kernel.name_in()).index("t")]
+    return any(ca.depends_on(o, t) for o in kernel.call(ins))
+
+
+def _t_parts(uses_t: bool) -> dict[str, str]:
+    """The wrapper's and the header's text for the input ``t``: checked only when the step reads it."""
+    if uses_t:
+        return dict(t_term="in->t * 0", t_checked=", and t", t_doc="",
+                    t_note="")
+    return dict(t_term="0", t_checked="; t is not read by this controller, so it is not checked",
+                t_doc="; not read by this controller, not checked",
+                t_note="\n * The law of this controller does not read in->t: it is not checked (a NaN there is not an error).")
 
 
 def _check_param_fields(controller: Controller) -> None:
@@ -835,12 +1296,15 @@ def _eq17_doc(controller: Controller) -> str:
         return ""
     return (" * Eq. (17) as printed: the nominal part F_R + G_R - M_R Lambda qdot - C_R Lambda q depends on\n"
             " * the absolute angle q, not only on the error: measure q in the model's frame (calibrated zero,\n"
-            " * no wrapping); an offset in q changes the torque even at zero tracking error.\n")
+            " * no wrapping); an offset in q changes the torque even at zero tracking error.  The kernel reduces\n"
+            " * the arguments of sin/cos itself (to [-pi, pi], an angle within it bit for bit), so the step's\n"
+            " * execution time does not depend on the angle; the linear terms see q as given.\n")
 
 
 def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Function, disturbance: ca.Function,
                    *, q0, qdot0, duration: float, n_sub: int, precision: str = "double",
-                   scenario: str = "nominal", origin: str = "", verification: str = "") -> Bundle:
+                   scenario: str = "nominal", origin: str = "", verification: str = "",
+                   prefix: str | None = None) -> Bundle:
     """All files of the embedded bundle for one controller and one precision.
 
     Parameters
@@ -869,6 +1333,9 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     verification : str
         Text appended to the banner line (the checks that held and failed for exactly this
         controller and plant, e.g. ``fnnsmc_cg.loop_checks.banner_line``); empty: none.
+    prefix : str, optional
+        The C symbol prefix of the API and the file names (``<prefix>_step``, ``<prefix>.h``; a C
+        identifier); None: ``controller.name``.
 
     Returns
     -------
@@ -903,6 +1370,9 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     check_c_name("scenario", scenario, ConfigError)
     if not isinstance(verification, str) or any(c in verification for c in ("\n", "\r", "*/", "/*")):
         raise ConfigError(f"verification: expected one line of text without comment delimiters, got {verification!r}")
+    if prefix is not None:
+        check_c_name("prefix", prefix, ConfigError)
+        controller = _renamed(controller, prefix)
 
     ctrl = controller.name
     CTRL = ctrl.upper()
@@ -911,19 +1381,22 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     built_in = not controller.has_params
     controller = _with_params(controller)
     _check_param_fields(controller)
+    controller = firmware_controller(controller)
     _check_meanings(controller)
     check_fn = state_check_function(controller)
+    project_fn = state_project_function(controller)
+    gravity_fn = gravity_function(controller)
     kernel = _kernel_with_check(kernel_function(controller, params_input=True), check_fn)
     fwd = plant.forward
-    banner_text = (f"Generated by fnnsmc-cg{(' (' + origin + ')') if origin else ''} from the controller {ctrl} "
-                   f"(kind {controller.kind}), {precision} precision. Do not edit: regenerate."
-                   + (f" {verification}" if verification else ""))
-    banner = escape.c_comment(banner_text, "origin")      # user paths reach it: escaped (codegen.escape)
     lit = lambda v: c_literal(v, precision)  # noqa: E731
 
     files: dict[str, str] = {}
-    kfiles = kernel_unit([kernel] + ([check_fn] if check_fn is not None else []), f"{ctrl}_kernel", precision)
+    kfiles = kernel_unit([kernel] + [f for f in (check_fn, project_fn, gravity_fn) if f is not None],
+                         f"{ctrl}_kernel", precision, reduce_trig=True)
     sfiles = kernel_unit([fwd, reference, disturbance], "sim_kernels", precision)
+    banner_text = bundle_banner(controller, precision, origin, bundle_digests(controller, kfiles, sfiles),
+                                extra=[verification.rstrip(".")] if verification else ())
+    banner = escape.c_comment(banner_text, "origin")      # user paths reach it: escaped (codegen.escape)
 
     state_table, state_defines = _state_layout(controller)
     log_table, log_defines = _log_layout(ctrl, controller.log_names)
@@ -931,6 +1404,7 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     x0_rows = [",\n".join("    " + ", ".join(lit(v) for v in x0[i:i + 4]) for i in range(0, len(x0), 4))]
     names = controller.param_names
     Ts0 = float(controller.p0[names.index("Ts")]) if "Ts" in names else controller.Ts
+    uses_t = _reads_t(kernel)
     common = dict(banner=banner, ctrl=ctrl, CTRL=CTRL, GUARD=CTRL, real=precision, n=n,
                   n_state=controller.n_state, n_log=controller.n_log, n_params=len(names), Ts=lit(Ts0),
                   kernel=kernel.name(), scenario=scenario, duration=repr(duration))
@@ -938,19 +1412,22 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     if built_in:
         desc += ".\n * Its step has its gains built in: the one parameter, Ts, is range-checked but not used"
     params = _param_layout(controller, lit)
+    failsafe = _failsafe_c(controller, gravity_fn, ctrl, CTRL, lit)
+    params["param_init"] = params["param_init"][:-2] + f",\n    {failsafe['failsafe_default']}\n}}"
     files[f"{ctrl}.h"] = _render("controller.h.in", dict(
         common, description=desc, state_table=state_table, state_defines=state_defines, log_table=log_table,
         log_defines=log_defines, rule_doc=_rule_doc(controller), c_guards=c_guards(f"{ctrl}.h"),
         state_check_doc=_state_check_doc(check_fn), safety_doc=_safety_doc(controller),
         order_doc=_order_doc(controller),
-        eq17_doc=_eq17_doc(controller), **params))
+        eq17_doc=_eq17_doc(controller), **failsafe, **_t_parts(uses_t), **params))
     sat = [(i, j) for j, nm in enumerate(controller.log_names) for i in range(n) if nm == f"sat[{i}]"]
-    sat_bits = ["    out->sat = 0;"] + [f"    out->sat |= (unsigned long)(out->log[{j}] != 0) << {i};" for i, j in sat]
+    sat_bits = ["    out->sat = 0;"] + [f"    out->sat |= (uint32_t)(out->log[{j}] != 0) << {i};" for i, j in sat]
     state_check = _state_check_c(check_fn, kernel, ctrl, CTRL)
     unchecked = _state_slots_not_checked(controller, check_fn)
     state_finite = "".join(f"\n          & all_finite(state->x + {a}, {b - a})" for a, b in _runs(unchecked))
     files[f"{ctrl}.c"] = _render("controller.c.in", dict(
         common, x0=x0_rows[0], state_finite=state_finite, sat_bits="\n".join(sat_bits), **state_check,
+        project_fn=_project_c(project_fn, check_fn, ctrl, CTRL), **failsafe, **_t_parts(uses_t),
         arg_zero=_zero_extra("arg", kernel.sz_arg(), 8, 4) + _zero_extra("res", kernel.sz_res(), kernel.n_out(), 4),
         **params))
     files.update(kfiles)
@@ -977,12 +1454,14 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
             + [ln.replace("p.", "p->") for ln in pv_lines]
             + ["    arg[0] = st->x;", "    arg[1] = pv;", "    res[0] = &ok;",
                f"    return {cname}(arg, res, iw, w, 0) == 0 && ok != 0;"])
-    set_param = "\n".join(f"        if (which == {i}) p.{acc} = v;" for i, acc in enumerate(params["access"]))
+    set_param = "\n".join(f"        if (which == {i}) p.{acc} = v;" for i, acc in enumerate(params["access"])) \
+        + f"\n        if (which == {len(params['access'])}) p.failsafe = v;"
     files["fuzz.c"] = _render("fuzz.c.in", dict(common, fuzz_state_check=fuzz_check, fuzz_set_param=set_param))
     files["arm_stub.c"] = _render("arm_stub.c.in", common)
     files["Makefile"] = _render("Makefile.in", dict(common, banner=escape.makefile_comment(banner_text, "origin")))
     if precision == "float":
         files.update(pil_sources(files[f"{ctrl}.h"], controller=ctrl, banner=banner, duration=duration))
+    files = with_spdx(files, kernel_units=(*kfiles, *sfiles))
     return Bundle(controller=ctrl, precision=precision, files=files)
 
 

@@ -25,7 +25,6 @@ import importlib.util
 import os
 import sys
 
-__version__ = "0.1.0"
 
 #: The top-level packages of this project besides ``fnnsmc_cg``, each marked by this attribute in its
 #: ``__init__.py`` (``__fnnsmc_cg__ = True``).
@@ -78,6 +77,8 @@ except PackageClashError as _err:
         sys.stderr.write(f"fnnsmc-cg: error: {_err}\n")
         raise SystemExit(2) from None
     raise
+
+from symbolic.version import __version__  # noqa: E402  (after the check: the one version source)
 
 #: public name -> module that defines it (loaded on first access, PEP 562).
 _API = {

@@ -269,7 +269,8 @@ def test_kernel_bakes_in_p0_when_the_step_takes_params():
     import dataclasses
     from codegen.bundle import kernel_function
     c = presets.get_controller("pid")
-    c = dataclasses.replace(c, step=kernel_function(c), param_names=(), p0=np.zeros(0), state_check=None)
+    c = dataclasses.replace(c, step=kernel_function(c), param_names=(), p0=np.zeros(0), state_check=None,
+                            state_project=None)
     c8 = _with_params(c)
     k = kernel_function(c8)
     assert k.n_in() == 7 and tuple(k.name_in()) == tuple(c.step.name_in()) and k.name() == f"{c.name}_kernel"
@@ -407,9 +408,9 @@ def test_a_step_that_is_not_sx_keeps_the_check_before_kernel_statuses(tmp_path):
         bundle_sources(ctrl, sc.plant(), sc.reference_function(), sc.disturbance_function(), q0=sc.q0,
                        qdot0=sc.qdot0, duration=1.0, n_sub=1).write(d)
         src = (d / f"{c.name}.c").read_text()
-        step_body = src[src.index(f"int {c.name}_step("):]
+        step_body = src[src.index(f"{c.name}_status {c.name}_step("):]
         assert "res[3] = &ok;" in step_body
-        assert ("kernel_failed(pv, state, out)" in step_body) == (tag == "mx"), tag
+        assert ("kernel_failed(params, pv, state, out)" in step_body) == (tag == "mx"), tag
         assert f"{c.name}_kernel_state_check(" not in step_body, tag  # one kernel call per step
         (d / "ab.c").write_text(_AB_HARNESS % dict(c=c.name, C=c.name.upper()))
         subprocess.run([CC, *STRICT_O0, "-o", "ab", "ab.c", f"{c.name}.c", f"{c.name}_kernel.c", "-lm"], check=True,

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from symbolic.control.controller import (TS_MEANING, UNDOCUMENTED, Controller, ParamBuilder, SafetyLimits, clamp,
+from symbolic.control.controller import (TS_MAX, TS_MEANING, Controller, ParamBuilder, SafetyLimits, clamp,
                                          declare_safety, is_finite, make_controller, resolve_nominal, safety_layer,
                                          step_symbols)
 from symbolic.control.controller import all_true
@@ -284,11 +284,13 @@ def af_controller(gains: AFGains, name: str = "af", limits: SafetyLimits | None 
     sym = step_symbols(n, len(names))
     pb = ParamBuilder()
     lam = pb.add("Lambda", gains.Lambda, lo=0.0, lo_open=True, meaning=LAMBDA_MEANING)
-    # UNDOCUMENTED: no meaning in the C header, as before the meanings moved here (its bytes unchanged)
-    gamma = pb.add("gamma", gains.gamma, lo=0.0, lo_open=True, meaning=UNDOCUMENTED)
-    tmax = pb.add("theta_max", gains.theta_max, lo=0.0, lo_open=True, meaning=UNDOCUMENTED)
-    T_f = pb.add("T_f", gains.T_f, lo=0.0, lo_open=True, meaning=UNDOCUMENTED)
-    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True, meaning=TS_MEANING)
+    gamma = pb.add("gamma", gains.gamma, lo=0.0, lo_open=True,
+                   meaning=("adaptation rate of the consequents, theta_dot = gamma s xi", "N m/rad"))
+    tmax = pb.add("theta_max", gains.theta_max, lo=0.0, lo_open=True,
+                  meaning=("box projection |theta_i,l| <= theta_max[i] of the consequents", "N m"))
+    T_f = pb.add("T_f", gains.T_f, lo=0.0, lo_open=True,
+                 meaning=("time constant of the filtered derivative of s (>= Ts)", "s"))
+    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True, hi=TS_MAX, meaning=TS_MEANING)
     pb.require_order("Ts", "T_f", strict=False)
     sf = declare_safety(pb, limits, n)
     z = sym.state[0:n]
@@ -323,8 +325,11 @@ def af_controller(gains: AFGains, name: str = "af", limits: SafetyLimits | None 
     params = {k: getattr(gains, k) for k in gains.__dataclass_fields__}
     ok = ca.logic_and(all_true(ca.vec(ca.fabs(theta) <= ca.repmat(tmax, 1, L))), all_true(is_finite(tau_prev)))
     ok = ca.logic_and(ok, ca.logic_and(all_true(is_finite(z)), ca.logic_or(flag == 0, flag == 1)))
+    # a parameter switch: each consequent clamped into its new box |theta_i,l| <= theta_max_i
+    tbox = ca.repmat(tmax, 1, L)
+    project = ca.vertcat(z, flag, rowmajor(clamp(theta, -tbox, tbox)), tau_prev)
     return make_controller(name, "af", sym, safe.tau, state_next, log, x0, names, log_names, gains.Ts, params, pb,
-                           ok)
+                           ok, state_project=project)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -471,7 +476,7 @@ def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "
     Kp = pb.add("Kp", gains.Kp, lo=0.0, meaning=("proportional gain", "1/s^2"))
     Kd = pb.add("Kd", gains.Kd, lo=0.0, meaning=("derivative gain", "1/s"))
     Ki = pb.add("Ki", gains.Ki, lo=0.0, meaning=("integral gain", "1/s^3"))
-    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True, meaning=TS_MEANING)
+    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True, hi=TS_MAX, meaning=TS_MEANING)
     sf = declare_safety(pb, limits, n, model_tau_max=model.tau_max, int_gain=gains.Ki, int_name="int_e_max")
     e = sym.q_des - sym.q
     edot = sym.qdot_des - sym.qdot
@@ -492,4 +497,6 @@ def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "
     ok = ca.logic_and(all_true(ca.fabs(z) <= sf.int_max), all_true(is_finite(tau_prev)))
     return make_controller(name, "ct", sym, safe.tau, ca.vertcat(z_next, safe.tau), ca.vertcat(e, edot, safe.sat),
                            np.zeros(2 * n), names, log_names, gains.Ts, params, pb, ok,
-                           feedforward=("M_R", "C_R", "G_R", "F_R"))
+                           feedforward=("M_R", "C_R", "G_R", "F_R"),
+                           state_project=ca.vertcat(clamp(z, -sf.int_max, sf.int_max), tau_prev),
+                           gravity=clamp(model.G(sym.q), -sf.tau_max, sf.tau_max))

@@ -34,7 +34,7 @@ from symbolic.model.rnea import NOMINAL_FORMS, RNEA_MIN_JOINTS, resolve_nominal
 from symbolic.errors import (ConfigError, ModelError, check_c_name, check_choice, check_finite, check_instance,
                              check_scalar, check_vector)
 
-__all__ = [
+__all__ = ["TS_MAX", 
     "STEP_INPUTS",
     "STEP_OUTPUTS",
     "NOMINAL_FORMS",
@@ -150,6 +150,16 @@ class Controller:
     state_check : casadi.Function or None
         ``<name>_state_check(state, params) -> ok``: 1 when the state is inside its documented range
         (projection bounds of the adaptive laws, integrator bounds), 0 otherwise.
+    state_project : casadi.Function or None
+        ``<name>_state_project(state, params) -> projected``: the state moved onto the bounds of
+        ``state_check`` for these parameters (each bound's own projection: a clamp of an integrator
+        or a box, a radial scaling of a norm ball); a state that passes ``state_check`` is returned
+        bit for bit.  Applied when a parameter set is switched (the C API's ``<name>_params_apply``)
+        so that lowering a bound never leaves the state outside its range.  None: the identity.
+    gravity : casadi.Function or None
+        ``<name>_gravity(q, params) -> tau``: the nominal model's gravity torque ``G_R(q)`` through
+        the torque saturation, the fail-safe output "gravity compensation at the last good q" of a
+        bundle; None for a controller without a nominal model.
     param_finite : numpy.ndarray of bool, shape (n_params,)
         True where the parameter must be finite (gains); False where +-inf is a legal value (a
         limit set to inf is off).  NaN is never valid.
@@ -182,6 +192,8 @@ class Controller:
     param_hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
     param_lo_open: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     state_check: ca.Function | None = None
+    state_project: ca.Function | None = None
+    gravity: ca.Function | None = None
     param_finite: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     param_order: tuple = ()
     param_meanings: Mapping = field(default_factory=dict)
@@ -429,6 +441,13 @@ class StepSymbols:
         return [self.t, self.q, self.qdot, self.q_des, self.qdot_des, self.qddot_des, self.state]
 
 
+#: Upper bound of the run-time sample time ``Ts`` [s] of the toolkit's controllers (``hi=TS_MAX`` where
+#: they declare ``Ts``): 10 Hz is the slowest loop an arm controller of this toolkit is run at; 1.0
+#: is a value typed in seconds for milliseconds, whose chatter between +-tau_max the step cannot
+#: tell from a real sample time.
+TS_MAX = 0.1
+
+
 class ParamBuilder:
     """Collects a step's run-time parameters: names, defaults, ranges and their SX symbols.
 
@@ -472,7 +491,7 @@ class ParamBuilder:
         value : float or sequence of float
             The default(s) (the preset's values); a sequence makes a group even of length 1.
         lo, hi : float
-            Inclusive range (may be -inf/+inf).
+            Inclusive range (may be -inf/+inf); a sample time ``Ts`` should have ``hi=TS_MAX``.
         lo_open : bool
             The lower bound is strict (``lo < p``).
         finite : bool
@@ -598,7 +617,8 @@ def step_call(controller: Controller, t, q, qdot, q_des, qdot_des, qddot_des, st
 def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_next: ca.SX, log: ca.SX,
                     x0: Sequence[float], state_names: Sequence[str], log_names: Sequence[str], Ts: float,
                     params: Mapping | None = None, pb: ParamBuilder | None = None,
-                    state_ok: ca.SX | None = None, feedforward: Sequence[str] = ()) -> Controller:
+                    state_ok: ca.SX | None = None, feedforward: Sequence[str] = (),
+                    state_project: ca.SX | None = None, gravity: ca.SX | None = None) -> Controller:
     """Wrap the step expressions into a :class:`Controller` and check their shapes.
 
     Parameters
@@ -629,6 +649,12 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
     feedforward : sequence of str
         The nominal-model terms the torque contains (:data:`FEEDFORWARD_TERMS`;
         :attr:`Controller.feedforward`), default none.
+    state_project : casadi.SX, shape (n_state, 1), optional
+        ``sym.state`` moved onto the bounds of ``state_ok`` (a function of ``sym.state`` and the
+        parameters only; :attr:`Controller.state_project`); None: the identity.
+    gravity : casadi.SX, shape (n, 1), optional
+        The nominal gravity torque at ``sym.q`` through the saturation (a function of ``sym.q`` and
+        the parameters only; :attr:`Controller.gravity`); None: no nominal model.
 
     Returns
     -------
@@ -668,6 +694,15 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
         f = ca.Function(f"{name}_step", ins, [tau, state_next, log], list(STEP_INPUTS), list(STEP_OUTPUTS))
         ok = ca.SX(1.0) if state_ok is None else ca.SX(state_ok)
         check = ca.Function(f"{name}_state_check", [sym.state, psym], [ok], ["state", "params"], ["ok"])
+        proj = ca.SX(sym.state) if state_project is None else ca.SX(state_project)
+        if proj.shape != (len(state_names), 1):
+            raise ConfigError(f"state_project: expected shape ({len(state_names)}, 1), got {proj.shape}")
+        project = ca.Function(f"{name}_state_project", [sym.state, psym], [proj], ["state", "params"], ["projected"])
+        grav = None
+        if gravity is not None:
+            if ca.SX(gravity).shape != (n, 1):
+                raise ConfigError(f"gravity: expected shape ({n}, 1), got {ca.SX(gravity).shape}")
+            grav = ca.Function(f"{name}_gravity", [sym.q, psym], [ca.SX(gravity)], ["q", "params"], ["tau"])
     except RuntimeError as err:
         raise ConfigError(f"tau, state_next, log: the step's expressions use a symbol that is not one of its "
                           f"inputs {STEP_INPUTS} ({err})") from None
@@ -675,7 +710,8 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
                       state_names=tuple(state_names), log_names=tuple(log_names), params=dict(params or {}),
                       param_names=tuple(pb.names), p0=np.array(pb.p0, dtype=float),
                       param_lo=np.array(pb.lo, dtype=float), param_hi=np.array(pb.hi, dtype=float),
-                      param_lo_open=np.array(pb.lo_open, dtype=bool), state_check=check,
+                      param_lo_open=np.array(pb.lo_open, dtype=bool), state_check=check, state_project=project,
+                      gravity=grav,
                       param_finite=np.array(pb.finite, dtype=bool), param_order=tuple(pb.order),
                       param_meanings=dict(pb.meanings), feedforward=feedforward)
 
@@ -1056,7 +1092,7 @@ def pid_controller(gains: PIDGains, name: str = "pid", limits: SafetyLimits | No
     Kp = pb.add("Kp", gains.Kp, lo=0.0, meaning=("proportional gain", "N m/rad"))
     Ki = pb.add("Ki", gains.Ki, lo=0.0, meaning=("integral gain", "N m/(rad s)"))
     Kd = pb.add("Kd", gains.Kd, lo=0.0, meaning=("derivative gain", "N m s/rad"))
-    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True, meaning=TS_MEANING)
+    Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True, hi=TS_MAX, meaning=TS_MEANING)
     sf = declare_safety(pb, limits, n, int_gain=gains.Ki, int_name="int_e_max")
     e = sym.q_des - sym.q
     edot = sym.qdot_des - sym.qdot
@@ -1066,6 +1102,8 @@ def pid_controller(gains: PIDGains, name: str = "pid", limits: SafetyLimits | No
     names = [f"int_e[{i}]" for i in range(n)] + [f"tau_prev[{i}]" for i in range(n)]
     log_names = [f"e[{i}]" for i in range(n)] + [f"edot[{i}]" for i in range(n)] + [f"sat[{i}]" for i in range(n)]
     ok = ca.logic_and(all_true(ca.fabs(z) <= sf.int_max), all_true(is_finite(tau_prev)))
+    project = ca.vertcat(clamp(z, -sf.int_max, sf.int_max), tau_prev)     # int_e onto its new bound
     return make_controller(name, "pid", sym, safe.tau, ca.vertcat(z_next, safe.tau), ca.vertcat(e, edot, safe.sat),
                            np.zeros(2 * n), names, log_names, gains.Ts,
-                           {"Kp": gains.Kp, "Ki": gains.Ki, "Kd": gains.Kd, "Ts": gains.Ts}, pb, ok)
+                           {"Kp": gains.Kp, "Ki": gains.Ki, "Kd": gains.Kd, "Ts": gains.Ts}, pb, ok,
+                           state_project=project)

@@ -160,6 +160,17 @@ def with_velocity_estimator(controller: Controller, kind: str, constant: float |
     for i in range(mem.shape[0]):
         finite = finite * (mem[i] == mem[i]) * (ca.fabs(mem[i]) < ca.inf)
     check = ca.Function(f"{name}_state_check", [chk_s, chk_p], [ok * finite], ["state", "params"], ["ok"])
+    # the wrapped state projection (the estimator memory is kept as it is) and gravity fail-safe
+    project = None
+    if controller.state_project is not None:
+        inner = controller.state_project(chk_s[:ns], chk_p[:npar] if npar else ca.SX(0, 1))
+        project = ca.Function(f"{name}_state_project", [chk_s, chk_p], [ca.vertcat(inner, chk_s[ns:])],
+                              ["state", "params"], ["projected"])
+    gravity = None
+    if controller.gravity is not None:
+        gq = ca.SX.sym("q", n)
+        gravity = ca.Function(f"{name}_gravity", [gq, chk_p],
+                              [controller.gravity(gq, chk_p[:npar] if npar else ca.SX(0, 1))], ["q", "params"], ["tau"])
     extra = kind != "difference" and with_p
     pname = _PARAM.get(kind)
     meta = dict(controller.params)
@@ -173,7 +184,7 @@ def with_velocity_estimator(controller: Controller, kind: str, constant: float |
                    param_hi=np.concatenate([controller.param_hi, [math.inf] if extra else []]),
                    param_lo_open=np.concatenate([controller.param_lo_open, [True] if extra else []]).astype(bool),
                    param_finite=np.concatenate([controller.param_finite, [True] if extra else []]).astype(bool),
-                   state_check=check,
+                   state_check=check, state_project=project, gravity=gravity,
                    param_meanings={**dict(controller.param_meanings), **({pname: PARAM_MEANINGS[pname]} if extra else {})})
 
 

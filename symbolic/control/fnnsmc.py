@@ -105,7 +105,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from symbolic.control.controller import (FNN_INPUT_UNIT, NOMINAL_FORMS, STATE_CHECK_RTOL, TS_MEANING, UNDOCUMENTED,
+from symbolic.control.controller import (FNN_INPUT_UNIT, NOMINAL_FORMS, STATE_CHECK_RTOL, TS_MAX, TS_MEANING,
                                          Controller, ParamBuilder, SafetyLimits, clamp, declare_safety, is_finite,
                                          make_controller, resolve_nominal, safety_layer, step_symbols)
 from symbolic.control.controller import all_true, pairwise_sumsqr
@@ -669,14 +669,17 @@ _PARAM_RANGES = {"Lambda": (0.0, True), "Kp": (0.0, True), "Ks": (0.0, False), "
                  "Theta_w": (0.0, True), "Theta_delta": (0.0, True), "Theta_rho": (0.0, True), "gamma": (0.0, True),
                  "robust_gain": (0.0, False), "alpha_w": (0.0, True), "alpha_delta": (0.0, True),
                  "alpha_rho": (0.0, True), "rho_min": (0.0, True), "delta_min": (-math.inf, False),
-                 "delta_max": (-math.inf, False), "eps": (0.0, True), "phi": (0.0, True), "Ts": (0.0, True)}
+                 "delta_max": (-math.inf, False), "eps": (1e-12, False), "phi": (0.0, True), "Ts": (0.0, True)}
+#: Upper bounds of the ranges (+inf where absent).  The projection radii: eta of (20) squares and
+#: sums them, (alpha_w^2 + alpha_delta^2 + alpha_rho^2) / 4, which at alpha = 1e20 overflows single
+#: precision (3.4e38) and makes a step at rest fail; 1e9 keeps eta below 1e18.  eps >= 1e-12 (the
+#: lower bound above): ||s||_eps = sqrt(s^T s + eps^2) at rest is eps, and eps^2 must stay a normal
+#: float (eps = 1e-23 gives eps^2 = 0 in float and a division by zero at rest).
+_PARAM_HI = {"alpha_w": 1e9, "alpha_delta": 1e9, "alpha_rho": 1e9, "Ts": TS_MAX}
 
 #: Meaning and unit of the sliding-surface slope (the FNN-SMC's, the SMC's and the AF's).
 LAMBDA_MEANING = ("sliding-surface slope of eq. (13), s = edot + Lambda e", "1/s")
 #: Meaning and unit of each gain field as a run-time parameter (the C header's documentation).
-#: ``robust_gain``, ``alpha_delta`` and ``alpha_rho`` are UNDOCUMENTED: the header printed no meaning
-#: for them before the meanings moved here (the old table's ``k_r`` matched no parameter name), and
-#: its bytes are kept.
 GAIN_MEANINGS = {
     "Lambda": LAMBDA_MEANING,
     "Kp": ("gain on s in eq. (17)", "N m s/rad"), "Ks": ("switching gain of eq. (20)", "N m"),
@@ -685,9 +688,10 @@ GAIN_MEANINGS = {
     "Theta_delta": ("adaptation gain of delta, eq. (22)", "1/(rad/s)"),
     "Theta_rho": ("adaptation gain of rho, eq. (22)", "1/(rad/s)"),
     "gamma": ("leakage lambda_w = lambda_delta = lambda_rho of eq. (22)", "1"),
-    "robust_gain": UNDOCUMENTED,
+    "robust_gain": ("gain k_r of the robust term k_r s/||s||_eps of eq. (20) (the paper: gamma eta)", "N m"),
     "alpha_w": ("projection radius of W (Assumption 1)", "N m"),
-    "alpha_delta": UNDOCUMENTED, "alpha_rho": UNDOCUMENTED,
+    "alpha_delta": ("bound of the centres' estimation error (Assumption 1), in eta of eq. (20)", FNN_INPUT_UNIT),
+    "alpha_rho": ("bound of the widths' estimation error (Assumption 1), in eta of eq. (20)", FNN_INPUT_UNIT),
     "rho_min": ("lower clamp of the widths", FNN_INPUT_UNIT),
     "delta_min": ("lower bound of the centres", FNN_INPUT_UNIT),
     "delta_max": ("upper bound of the centres", FNN_INPUT_UNIT),
@@ -763,7 +767,8 @@ class FNNSMCValues:
         vals = dict.fromkeys(_PARAM_FIELDS)
         for k in need:
             lo, lo_open = _PARAM_RANGES[k]
-            vals[k] = pb.add(k, getattr(gains, k), lo=lo, lo_open=lo_open, meaning=GAIN_MEANINGS[k])
+            vals[k] = pb.add(k, getattr(gains, k), lo=lo, lo_open=lo_open, hi=_PARAM_HI.get(k, math.inf),
+                             meaning=GAIN_MEANINGS[k])
         if "delta_min" in need:
             a, b = len(gains.delta_min), len(gains.delta_max)
             for j in range(max(a, b)):
@@ -965,6 +970,40 @@ def fnnsmc_update_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, terms:
     return FNNSMCUpdate(sigma_dot, W_dot, delta_dot, rho_dot, sigma_next, W_next, delta_next, rho_next)
 
 
+def fnnsmc_project_expr(W, delta, rho, gv: FNNSMCValues, lo, hi, m: int) -> tuple:
+    """The learned parameters moved onto the projection set of new bounds (a parameter switch).
+
+    ``W`` is scaled radially onto ``||W||_F <= alpha_w`` (the direction of what was learned kept,
+    its size cut), each centre clamped into ``[delta_min, delta_max]``, each width raised to
+    ``rho_min``: the projections of the adaptive laws' own step (:func:`fnnsmc_update_expr`), so
+    the next step starts where its projection would have put the state.  A ``W`` that passes the
+    state check (``||W||_F^2 <= alpha_w^2 (1 + STATE_CHECK_RTOL)``) is kept bit for bit (the
+    scale is a select, not ``alpha_w / sqrt(alpha_w^2)``, which is not exactly 1 in float).
+
+    Parameters
+    ----------
+    W, delta, rho : casadi.SX
+        The state's consequent weights, centres and widths (matrices).
+    gv : FNNSMCValues
+        The (symbolic) run-time values of the gains.
+    lo, hi : casadi.SX, shape (n_in, 1)
+        The centre box.
+    m : int
+        Membership functions per input.
+
+    Returns
+    -------
+    tuple of casadi.SX
+        ``(W, delta, rho)`` projected, each row-major as in the state vector.
+    """
+    ss = pairwise_sumsqr(W)
+    inside = ss <= gv.alpha_w ** 2 * (1.0 + STATE_CHECK_RTOL)
+    scale = ca.if_else(inside, 1.0, gv.alpha_w / ca.sqrt(ca.fmax(ss, gv.alpha_w ** 2)))
+    delta_p = clamp(delta, ca.repmat(lo, 1, m), ca.repmat(hi, 1, m))
+    rho_p = ca.if_else(rho < gv.rho_min, gv.rho_min * ca.DM.ones(rho.shape), rho)
+    return rowmajor(scale * W), rowmajor(delta_p), rowmajor(rho_p)
+
+
 def fnnsmc_torque_function(gains: FNNSMCGains, network: FNNSMCNetwork, model: RobotModel | None = None,
                            name: str = "fnnsmc", compensation: str = "paper", nominal: str = "auto") -> ca.Function:
     """``<name>_torque(q, qdot, q_des, qdot_des, qddot_des, sigma, W, delta, rho) -> (tau, s, tau_s, f_hat)``.
@@ -1140,9 +1179,11 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
     hold = lambda old, new: ca.if_else(safe.pause, old, new)  # noqa: E731 - paused: the state kept
     sigma_next = hold(sigma, clamp(up.sigma_next, -sf.int_max, sf.int_max))   # anti-windup
     ok = ca.logic_and(all_true(ca.fabs(sigma) <= sf.int_max), all_true(is_finite(tau_prev)))
+    sigma_proj = clamp(sigma, -sf.int_max, sf.int_max)
     if network is None:
         state_next = ca.vertcat(sigma_next, safe.tau)
         w_norm = ca.SX(0)
+        project = ca.vertcat(sigma_proj, tau_prev)
     else:
         state_next = ca.vertcat(sigma_next, rowmajor(up.W_next), rowmajor(up.delta_next), rowmajor(up.rho_next),
                                 safe.tau)
@@ -1153,6 +1194,7 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
         ok = ca.logic_and(ok, all_true(ca.vec(delta >= ca.repmat(lo, 1, m))))
         ok = ca.logic_and(ok, all_true(ca.vec(delta <= ca.repmat(hi, 1, m))))
         ok = ca.logic_and(ok, all_true(ca.vec(rho >= gv.rho_min)))
+        project = ca.vertcat(sigma_proj, *fnnsmc_project_expr(W, delta, rho, gv, lo, hi, m), tau_prev)
     log = ca.vertcat(terms.e, terms.s, terms.tau_s, terms.f_hat, terms.V, w_norm, safe.sat)
     params = _gains_params(gains) | {"model": model.name, "compensation": compensation}
     if form == "rnea":
@@ -1163,7 +1205,8 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
                    "rho0": network.rho0}
     x0.append(np.zeros(n))                                             # tau_prev
     return make_controller(name, kind, sym, safe.tau, state_next, log, np.concatenate(x0), names,
-                           fnnsmc_log_names(n), gains.Ts, params, pb, ok, feedforward=("M_R", "C_R", "G_R", "F_R"))
+                           fnnsmc_log_names(n), gains.Ts, params, pb, ok, feedforward=("M_R", "C_R", "G_R", "F_R"),
+                           state_project=project, gravity=clamp(model.G(sym.q), -sf.tau_max, sf.tau_max))
 
 
 def fnnsmc_controller(gains: FNNSMCGains, network: FNNSMCNetwork, model: RobotModel | None = None,
