@@ -69,7 +69,7 @@ PIL_FILES = ("pil_format.h", "pil_target.h", "pil_startup.c", "pil_semihost.c", 
 """The files :func:`pil_sources` returns, in this order."""
 
 PIL_RTOL = 1e-5
-"""Default tolerance of ``make pil``: |target - host| <= PIL_RTOL * (the entry's largest |host| over the run).
+"""Default tolerance of ``make pil``: ``|target - host|`` <= PIL_RTOL * (the entry's largest ``|host|`` over the run).
 
 Measured on the paper FNN-SMC's 10 s closed loop: 1.1e-7 (tau), 1.6e-7 (log and state); on the
 UR5 FNN-SMC's: 3.1e-7 (tau).  They are the 1-ulp differences of newlib's and glibc's
@@ -335,9 +335,9 @@ class PilGroup:
     n, identical : int
         Values compared, and how many of them are bit-identical.
     abs_max : float
-        Largest |target - host| (0.0 when all are identical; inf for a NaN on one side).
+        Largest ``|target - host|`` (0.0 when all are identical; inf for a NaN on one side).
     rel_max : float
-        Largest |target - host| / (the entry's largest |host| over the run).
+        Largest ``|target - host|`` / (the entry's largest ``|host|`` over the run).
     ok : bool
         ``rel_max <= rtol``.
     """

@@ -57,15 +57,15 @@ __all__ = [
 TS = 1e-3
 
 #: ASSUMPTION: the torque limit of the safety layer for the paper presets [N m], both joints (the
-#: paper's arm gives none).  Chosen never to bind in the paper's runs: the largest |tau| over every
+#: paper's arm gives none).  Chosen never to bind in the paper's runs: the largest ``|tau|`` over every
 #: run of ``fnnsmc-cg paper`` is 869 N m (PID, nominal; FNN-SMC 300, SMC 285, AF 150; CT 814 in the
 #: three scenarios) (``python -m bench.bench_nominal --paper-peaks``); 2000 is 2.3 times that.
 #: The integrator bounds follow as tau_max / (integral gain): sigma_max = 2000 / 1000 = 2 rad for
-#: the FNN-SMC and SMC (largest |sigma| 0.27 rad), int_e_max = 2000 / Ki = (4000, 6667) rad s for
-#: the PID (largest |int e| 3.9 rad s), inf for CT (Ki = 0).
+#: the FNN-SMC and SMC (largest ``|sigma|`` 0.27 rad), int_e_max = 2000 / Ki = (4000, 6667) rad s for
+#: the PID (largest ``|int e|`` 3.9 rad s), inf for CT (Ki = 0).
 TAU_MAX = 2000.0
 #: ASSUMPTION: the tracking-error plausibility bound of the safety layer for the paper presets
-#: [rad]: above it integration and adaptation pause for the sample.  The largest |e| over the
+#: [rad]: above it integration and adaptation pause for the sample.  The largest ``|e|`` over the
 #: paper's runs is 0.67 rad (PID, payload; FNN-SMC 0.25) (same command); 3 rad is 4.4 times that.
 E_MAX = 3.0
 #: The safety-layer defaults of every paper preset (rate limit off: the PID's first sample jumps
@@ -166,18 +166,18 @@ FNN_OVERLAP = 0.5
 #: ASSUMPTION: P = diag[1000, 1000] [N m/rad] (the paper only says "P is positive definite").
 #: Measured: P = 10 / 100 / 300 / 1000 / 2000 give RMS [0.108, 0.052] / [0.106, 0.051] /
 #: [0.068, 0.034] / [0.0237, 0.0160] / [0.0143, 0.0125]; P >= 2000 chatters with the payload
-#: (mean |dtau| 0.66 N m/sample at 2000, 9.3 at 10^4), so the rule picks 1000.
+#: (mean ``|dtau|`` 0.66 N m/sample at 2000, 9.3 at 10^4), so the rule picks 1000.
 P = (1000.0, 1000.0)
 #: ASSUMPTION: alpha_w = 100 N m, the bound of Assumption 1 and the projection radius of W.
 #: Measured: ||W||_F peaks at 1.9 / 10.3 / 12.2 N m (nominal / payload / disturbance), so the
 #: projection never acts; alpha_w enters tau_s through eta = alpha^2/4 terms: alpha_w = 300 chatters
-#: (mean |dtau| up to 11.9 N m/sample), 10 and 30 track slightly worse ([0.0241, 0.0161]).
+#: (mean ``|dtau|`` up to 11.9 N m/sample), 10 and 30 track slightly worse ([0.0241, 0.0161]).
 ALPHA_W = 100.0
 #: ASSUMPTION: rho_min = 0.1 x the initial width (0.060 rad/s).  Measured: the widths only shrink
 #: under (22), from 0.600 to >= 0.573 rad/s in every scenario, so rho_min never acts.
 RHO_MIN_FRACTION = 0.1
 #: ASSUMPTION: ||s||_eps = sqrt(s^T s + eps^2) with eps = 0.01 rad/s.  Measured: eps = 1e-4 / 1e-3
-#: / 1e-2 / 1e-1 give the same RMS (to 3 digits) and mean |dtau| [0.18, 0.19] / [0.17, 0.18] /
+#: / 1e-2 / 1e-1 give the same RMS (to 3 digits) and mean ``|dtau|`` [0.18, 0.19] / [0.17, 0.18] /
 #: [0.085, 0.043] / [0.085, 0.042] N m per sample: 0.01 is the smallest without that chatter.
 EPS = 1e-2
 #: ASSUMPTION: boundary-layer width for sgn = "sat" | "tanh" [rad/s] (the preset uses the paper's

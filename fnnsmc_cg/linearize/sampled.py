@@ -70,7 +70,7 @@ def _rho(loop: LinearLoop, Ad: np.ndarray, Bd: np.ndarray, Ts: float) -> float:
 
 
 def spectral_radius(loop: LinearLoop, Ts: float) -> float:
-    """Largest |eigenvalue| of the discrete closed loop at ``Ts`` (< 1: stable).
+    """Largest ``|eigenvalue|`` of the discrete closed loop at ``Ts`` (< 1: stable).
 
     ``[[Ad + Bd Dy, Bd Cz], [By, Az]]``: the ZOH plant with the sampled controller, ``tau_k`` from
     the state at ``t_k`` (no extra delay) and forward-Euler integrators at ``Ts``.

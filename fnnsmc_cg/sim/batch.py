@@ -8,8 +8,8 @@ step takes them (``Controller.has_params``), its run-time parameters.  Backend `
 sample is generated as C and called by a C loop (:class:`codegen.rollout.CompiledLoop`, compiled
 once and cached on disk) over all ``N`` samples of a run in one call, the runs split into
 ``threads`` slices run by Python threads at once (the call releases the GIL); a new
-parameter set compiles nothing.  Backend ``"vm"``: the sample ``mapaccum``'ed over a chunk of
-samples (:data:`fnnsmc_cg.sim.simulate.DEFAULT_CHUNK`) and ``Function.map(B, "thread", threads)``ed
+parameter set compiles nothing.  Backend ``"vm"``: the sample run by ``mapaccum`` over a chunk of
+samples (:data:`fnnsmc_cg.sim.simulate.DEFAULT_CHUNK`) and by ``Function.map(B, "thread", threads)``
 in the CasADi VM.  A sweep of any size therefore compiles one library (or finds it in the cache).
 
 With ``theta`` equal to the scenario's own payload and scales 1, a run is the run of

@@ -33,7 +33,7 @@ Definitions (``K`` = the set of samples counted, ``|K|`` their number):
     mechanical energy: the usual quadratic control-effort measure).
 ``chattering_index`` [N m per sample]
     ``mean |tau_k - tau_{k-1}|`` over the consecutive pairs inside K: the average torque jump
-    per sample; a smooth torque gives O(Ts * |dtau/dt|), switching gives O(switching amplitude).
+    per sample; a smooth torque gives O(Ts * ``|dtau/dt|``), switching gives O(switching amplitude).
 ``hf_energy_fraction`` [-]
     Fraction of the torque's energy (its mean removed) at frequencies above ``cutoff_hz``
     (default :data:`DEFAULT_CUTOFF_HZ` = 20 Hz): ``sum_{f > fc} |X_f|^2 / sum_{f > 0} |X_f|^2`` of

@@ -35,7 +35,7 @@ are reported non-finite (a divergence) instead.
 Equality and the friction difference
 ------------------------------------
 Without Coulomb friction MuJoCo's RK4 is the toolkit's RK4 on the same equations: the closed loops
-agree to rounding.  ``tests/test_mujoco.py`` asserts max |q_mujoco - q_toolkit| <= 1e-9 rad; over
+agree to rounding.  ``tests/test_mujoco.py`` asserts max ``|q_mujoco - q_toolkit|`` <= 1e-9 rad; over
 10 s with the FNN-SMC it is 4.4e-14 rad on the paper arm (``disturbance`` scenario, viscous 0.3 and
 0.2 N m s/rad) and 1.1e-16 rad on the UR5 (``sine``, armature 0.05 kg m^2 and viscous 0.4 N m s/rad
 on every joint).
@@ -51,10 +51,10 @@ the exact 0.2 rad.  In closed loop (``python -m bench.bench_mujoco``, 10 s, RMS 
 error per joint [rad], toolkit / MuJoCo):
 
 * paper arm, ``nominal`` (Fc = 0.8, 0.5 N m): FNN-SMC 0.023721 / 0.023726 and 0.015969 / 0.015971,
-  max |dq| 1.1e-4 rad; PID 0.17996 / 0.17996 and 0.12067 / 0.12066, max |dq| 2.7e-5 rad;
+  max ``|dq|`` 1.1e-4 rad; PID 0.17996 / 0.17996 and 0.12067 / 0.12066, max ``|dq|`` 2.7e-5 rad;
 * UR5, ``sine`` with Fc = 2 N m and 0.5 N m s/rad on every joint (``--robot ur5 --coulomb 2
   --viscous 0.5``): FNN-SMC wrist (joint 6) 0.052465 / 0.051225 (2.4 %), the other joints within
-  0.1 %, max |dq| 0.02 rad (wrist), <= 6.3e-4 rad elsewhere; PID wrist 0.16786 / 0.16708 (0.5 %).
+  0.1 %, max ``|dq|`` 0.02 rad (wrist), <= 6.3e-4 rad elsewhere; PID wrist 0.16786 / 0.16708 (0.5 %).
 
 The difference is largest where the inertia is smallest (the wrist): there the sign term's limit
 cycle and the constraint's softness matter most.

@@ -53,7 +53,7 @@ from fnnsmc_cg.sim.simulate import DIVERGED_ERROR, DIVERGED_TORQUE
 __all__ = ["PLANTS", "BLOCK", "TABLE_METRICS", "QUANTILES", "EXECUTORS", "SweepSpec", "SweepResult", "parse_range",
            "draw_run", "run_sweep", "quantile_table", "plot_sweep"]
 
-#: Runs per task (one ``map``ped call of the compiled loop per chunk of samples).
+#: Runs per task (one call of the compiled loop's ``map`` per chunk of samples).
 BLOCK = 8
 #: The metrics of the quantile table (all of :data:`fnnsmc_cg.sim.metrics.METRIC_NAMES` are in the CSV).
 TABLE_METRICS = ("rms_error", "max_error_last_half", "rms_torque", "chattering_index")
