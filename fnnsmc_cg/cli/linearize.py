@@ -31,10 +31,16 @@ def add_arguments(lz) -> None:
     lz.add_argument("--scenario", default=None, metavar="SCENARIO",
                     help="the disturbance of the prediction and the reference of the along-trajectory analysis "
                          "(name or TOML; default: disturbance on the paper arm, sine on another)")
-    lz.add_argument("--friction", choices=("smooth", "none"), default="smooth")
+    lz.add_argument("--friction", choices=("smooth", "none"), default="smooth",
+                    help="Coulomb friction in the linear models: smooth replaces sign(qdot) by tanh(qdot/0.01) "
+                         "(default), none drops it (it has no slope at rest)")
     lz.add_argument("--discrete", action="store_true", help="the sampled loop at the controller's Ts")
-    lz.add_argument("--json", metavar="FILE")
-    lz.add_argument("--plot", metavar="DIR")
+    lz.add_argument("--json", metavar="FILE",
+                    help="write poles, margins, sensitivity peaks, the largest stable Ts and the state-space "
+                         "matrices with their signal labels as JSON")
+    lz.add_argument("--plot", metavar="DIR",
+                    help="write Bode and Nyquist plots per joint, the S/T singular values and the pole map as "
+                         "PNG files into this directory (created if missing)")
 
 
 def run(args) -> int:

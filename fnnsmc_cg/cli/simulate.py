@@ -67,14 +67,20 @@ def add_arguments(s) -> None:
     common.add_robot_options(s)
     common.add_Ts_option(s)
     common.add_n_sub_option(s)
-    s.add_argument("--backend", choices=("c", "vm", "numpy"), default="c")
+    s.add_argument("--backend", choices=("c", "vm", "numpy"), default="c",
+                   help="c: the closed loop compiled to C (default; the CasADi VM with a warning when no "
+                        "compiler works), vm: the same expressions in the CasADi VM, numpy: the independent "
+                        "NumPy reference (pid and fnnsmc)")
     s.add_argument("--plant", choices=("toolkit", "mujoco"), default="toolkit",
                    help="the simulated arm: the toolkit's own model, or the same arm in MuJoCo closed by the "
                         "controller step of --backend (c or vm; optional extra: pip install 'mujoco>=3.3')")
     s.add_argument("--duration", type=float, default=None, help="seconds (default: the scenario's)")
-    s.add_argument("--json", metavar="FILE")
-    s.add_argument("--csv", metavar="FILE")
-    s.add_argument("--plot", metavar="FILE")
+    s.add_argument("--json", metavar="FILE",
+                   help="write the run's settings, its metrics per joint (also after each disturbance "
+                        "switch-on) and its divergence (null if none) as JSON")
+    s.add_argument("--csv", metavar="FILE", help="write the recorded signals as CSV, one row per sample")
+    s.add_argument("--plot", metavar="FILE",
+                   help="write a PNG of position, error and torque per joint (a file name ending in .png)")
     s.add_argument("--no-log", action="store_true",
                    help="metrics only: record nothing, memory independent of the duration (no --csv/--plot)")
 

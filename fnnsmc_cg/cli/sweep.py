@@ -30,7 +30,9 @@ def add_arguments(s) -> None:
     s.add_argument("--disturbance-scale", default="1", metavar="LO:HI", help="disturbance scale range (default 1)")
     s.add_argument("--q0-spread", type=float, default=0.0, metavar="RAD",
                    help="initial position offset, uniform in [-RAD, RAD] per joint (default 0)")
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--seed", type=int, default=0,
+                   help="seed of the draws: run i draws from numpy.random.default_rng([seed, i]), so a seed "
+                        "gives the same CSV for any worker count or executor (default 0)")
     s.add_argument("--duration", type=float, default=None, help="seconds per run (default: the scenario's)")
     common.add_Ts_option(s)
     s.add_argument("--plant", choices=sweep.PLANTS, default="toolkit",
@@ -38,7 +40,10 @@ def add_arguments(s) -> None:
                         "run (slower; optional extra: pip install 'mujoco>=3.3')")
     common.add_n_sub_option(s)
     s.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes (default: the CPU count)")
-    s.add_argument("--executor", choices=sweep.EXECUTORS, default="local")
+    s.add_argument("--executor", choices=sweep.EXECUTORS, default="local",
+                   help="local (default): one thread for --workers 1, else a process pool of --workers; "
+                        "dask: a dask.distributed client of --scheduler, else a LocalCluster of --workers "
+                        "processes (pip install 'dask[distributed]>=2024.1')")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS", help="a running dask scheduler (with --executor dask)")
     s.add_argument("--out", default="sweep_out", metavar="DIR", help="output directory (default sweep_out)")
     s.add_argument("--no-plot", action="store_true", help="do not write sweep.png")
