@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import textwrap
 
 
 def _subparsers(parser):
@@ -54,7 +55,7 @@ def _table(rows) -> list:
 
 
 def _literal(text: str) -> list:
-    return ["::", ""] + [f"   {line}" if line.strip() else "" for line in text.rstrip().splitlines()] + [""]
+    return [".. code-block:: text", ""] + [f"   {line}" if line.strip() else "" for line in text.rstrip().splitlines()] + [""]
 
 
 def render() -> str:
@@ -73,11 +74,12 @@ def render() -> str:
         lines += [f".. _cli-{name}:", "", title, "-" * len(title), "", helps.get(name, "") + ".", ""]
         lines += _literal(p.format_usage())
         if p.description:
-            lines += _literal(p.description) if "\n" in p.description.strip() else [p.description, ""]
+            lines += [" ".join(p.description.split()), ""]
         rows = [_option_row(a) for a in p._actions if a.option_strings and a.dest != "help"]
         lines += _table(rows) + [""]
         if p.epilog:
-            lines += ["**Examples**", ""] + _literal(p.epilog)
+            examples = p.epilog.split("\n", 1)[1] if p.epilog.startswith("examples:") else p.epilog
+            lines += ["**Examples**", ""] + _literal(textwrap.dedent(examples))
     return "\n".join(lines) + "\n"
 
 

@@ -472,8 +472,28 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     for command, help_text in _HANDLERS.items():
         parser = sub.add_parser(command, help=help_text)
         if only is None or command == only:  # import only the module of the command that runs
-            importlib.import_module(command_module(command)).add_arguments(parser)
+            module = importlib.import_module(command_module(command))
+            module.add_arguments(parser)
+            _describe(parser, module)
     return p
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """argparse's formatter, which fills the description to the terminal's width, but keeps the
+    examples of the epilog one command a line."""
+
+    def _fill_text(self, text, width, indent):
+        if text.startswith("examples:"):
+            return "".join(indent + line for line in text.splitlines(keepends=True))
+        return super()._fill_text(text, width, indent)
+
+
+def _describe(parser: argparse.ArgumentParser, module) -> None:
+    """A sub-command's help text: its module's ``DESCRIPTION`` and, as the epilog, its ``EXAMPLES``."""
+    parser.formatter_class = _HelpFormatter
+    parser.description = getattr(module, "DESCRIPTION", None)
+    examples = getattr(module, "EXAMPLES", None)
+    parser.epilog = "examples:\n" + "\n".join(f"  {line}" for line in examples.splitlines()) if examples else None
 
 
 #: sub-command -> {option: the options it cannot be given with} (dests, as in ``args``).

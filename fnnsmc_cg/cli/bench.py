@@ -10,6 +10,18 @@ from fnnsmc_cg import timing
 
 __all__ = ["add_arguments", "run"]
 
+#: What ``fnnsmc-cg bench --help`` says the command does (its description).
+DESCRIPTION = """\
+Time the generated code against its competitors, side by side in one run: the controller
+step (C harness with gcc and clang, compiled from Python, CasADi VM, NumPy), the 10 s closed loop,
+and the build, code generation and compile, cold and warm. Each figure is a median with its spread;
+the machine is described in the output."""
+#: Examples of ``fnnsmc-cg bench`` (the help's epilog; each line is parsed by ``tests/test_docs.py``).
+EXAMPLES = """\
+fnnsmc-cg bench --quick                                        # the paper preset, under a minute
+fnnsmc-cg bench --json bench.json --rules 25 100 --robots paper ur5
+fnnsmc-cg bench --paper --json bench.json                      # also fnnsmc-cg paper, cold and warm"""
+
 
 def add_arguments(s) -> None:
     """Declare the options of ``fnnsmc-cg bench`` on the argparse parser ``s``."""

@@ -13,6 +13,18 @@ from fnnsmc_cg.presets import CONTROLLERS
 
 __all__ = ["add_arguments", "run"]
 
+#: What ``fnnsmc-cg codegen --help`` says the command does (its description).
+DESCRIPTION = """\
+Write embedded C: with no --preset and no --robot, every checked-in bundle under
+DIR/<preset>/<precision>/ (so --out generated regenerates generated/); with --preset, one bundle;
+with --robot, the complete bundle for that arm (controller with gains from its model, plant,
+Makefile, the C-only closed loop, processor-in-the-loop files). Each bundle is written atomically."""
+#: Examples of ``fnnsmc-cg codegen`` (the help's epilog; each line is parsed by ``tests/test_docs.py``).
+EXAMPLES = """\
+fnnsmc-cg codegen --out generated                             # every checked-in bundle
+fnnsmc-cg codegen --preset pid --precision float --out pid_f   # one bundle, flat
+fnnsmc-cg codegen --robot ur5 --controller fnnsmc --out ur5_fnnsmc && make -C ur5_fnnsmc run"""
+
 
 def add_arguments(g) -> None:
     """Declare the options of ``fnnsmc-cg codegen`` on the argparse parser ``g``."""

@@ -16,6 +16,18 @@ from fnnsmc_cg.scenarios import get_scenario
 
 __all__ = ["add_arguments", "run"]
 
+#: What ``fnnsmc-cg linearize --help`` says the command does (its description).
+DESCRIPTION = """\
+Linearise the closed loop of a controller as implemented (exact CasADi Jacobians, FNN
+weights frozen) about an operating point and analyse it with python-control: poles and damping,
+gain, phase, delay and disk margins with the loop broken at each joint's torque, sensitivity peaks,
+the largest stable sample time, and the predicted error under the scenario's disturbance."""
+#: Examples of ``fnnsmc-cg linearize`` (the help's epilog; each line is parsed by ``tests/test_docs.py``).
+EXAMPLES = """\
+fnnsmc-cg linearize --controller fnnsmc --discrete              # the sampled loop at 1 ms
+fnnsmc-cg linearize --controller pid --at 0.5,-0.3 --json lin.json --plot lin_plots
+fnnsmc-cg linearize --robot puma560 --controller fnnsmc --Ts 0.002 --gain Kp=80"""
+
 
 def add_arguments(lz) -> None:
     """Declare the options of ``fnnsmc-cg linearize`` on the argparse parser ``lz``."""

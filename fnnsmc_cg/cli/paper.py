@@ -14,6 +14,18 @@ from fnnsmc_cg.sim.simulate import EXIT_DIVERGED
 
 __all__ = ["add_arguments", "run"]
 
+#: What ``fnnsmc-cg paper --help`` says the command does (its description).
+DESCRIPTION = """\
+Reproduce the paper: the machine checks, the embedded C bundle, PID, AF, FNN-SMC and the
+FNN-off ablation in the nominal, payload and disturbance scenarios, the metrics, the paper's figures,
+the learning-rate study and the linearised analysis, and report.md saying which of the paper's
+claims hold. The outputs are moved into place only when the whole job has succeeded."""
+#: Examples of ``fnnsmc-cg paper`` (the help's epilog; each line is parsed by ``tests/test_docs.py``).
+EXAMPLES = """\
+fnnsmc-cg paper                                  # writes paper_out/
+fnnsmc-cg paper --out /tmp/paper --duration 2    # a quick look: 2 s per run
+fnnsmc-cg paper --backend vm                     # the runs in the CasADi VM"""
+
 
 def add_arguments(pp) -> None:
     """Declare the options of ``fnnsmc-cg paper`` on the argparse parser ``pp``."""

@@ -18,6 +18,18 @@ from fnnsmc_cg.sim.metrics import compute_metrics
 
 __all__ = ["add_arguments", "run", "ProgressLine"]
 
+#: What ``fnnsmc-cg simulate --help`` says the command does (its description).
+DESCRIPTION = """\
+Simulate one controller in one scenario: the controller sampled at Ts with a zero-order
+hold, the plant integrated by RK4. Prints the metrics per joint (RMS error, maxima, settling time,
+torque, chattering); writes the run as JSON, CSV or a PNG on request. A run that diverges stops at
+the first sample beyond the bounds and exits 3, with its outputs written up to there."""
+#: Examples of ``fnnsmc-cg simulate`` (the help's epilog; each line is parsed by ``tests/test_docs.py``).
+EXAMPLES = """\
+fnnsmc-cg simulate --controller fnnsmc --scenario disturbance --json run.json
+fnnsmc-cg simulate --robot ur5 --controller ct --duration 5 --plot ur5_ct.png
+fnnsmc-cg simulate --controller pid --scenario my_case.toml --no-log   # metrics only, flat memory"""
+
 
 class ProgressLine:
     """A progress line on stderr per chunk, once the run has taken more than ``after`` seconds.

@@ -15,6 +15,18 @@ from fnnsmc_cg.sim import sweep
 
 __all__ = ["add_arguments", "run"]
 
+#: What ``fnnsmc-cg sweep --help`` says the command does (its description).
+DESCRIPTION = """\
+Monte Carlo robustness sweep: each run draws a payload, friction and disturbance scales and
+an initial offset from its own seeded generator; every controller runs on the same draws on one
+compiled batch loop. Writes sweep.csv (streamed, one row per run), summary.json (every setting and
+the quantiles) and sweep.png; prints the quantile table."""
+#: Examples of ``fnnsmc-cg sweep`` (the help's epilog; each line is parsed by ``tests/test_docs.py``).
+EXAMPLES = """\
+fnnsmc-cg sweep --controller fnnsmc --controller pid --runs 300 --payload 0:5 --seed 1
+fnnsmc-cg sweep --controller fnnsmc --robot ur5 --runs 100 --friction-scale 0.5:1.5 --q0-spread 0.05
+fnnsmc-cg sweep --controller fnnsmc --runs 100000 --payload 0:5 --executor dask --scheduler tcp://HEAD:8786"""
+
 
 def add_arguments(s) -> None:
     """Declare the options of ``fnnsmc-cg sweep`` on the argparse parser ``s``."""
