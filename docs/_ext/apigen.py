@@ -196,8 +196,7 @@ def resolve_reexport(app, env, node, contnode):
     if not canonical or canonical == target:
         return None
     domain = env.get_domain("py")
-    return domain.resolve_any_xref(env, node.get("refdoc"), app.builder, canonical, node, contnode) and \
-        domain.resolve_xref(env, node.get("refdoc"), app.builder, "obj", canonical, node, contnode)
+    return domain.resolve_xref(env, node.get("refdoc"), app.builder, "obj", canonical, node, contnode)
 
 
 def setup(app):

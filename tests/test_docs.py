@@ -1,0 +1,235 @@
+"""The documentation: the README stays a page, every relative link of README.md and docs/ resolves,
+every CLI option has help text and every sub-command a description and examples that parse, the
+docstring examples run, and (when Sphinx is installed: the ``docs`` extra) the site builds with
+``-W``.
+
+The option-help test covers every option of every command as the parsers declare them, so an
+option added later without ``help=`` fails here.
+"""
+from __future__ import annotations
+
+import argparse
+import doctest
+import importlib
+import pathlib
+import re
+import shlex
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+DOCS = ROOT / "docs"
+MAX_README_LINES = 250
+#: Pages the docs build writes itself (``docs/_ext``), not in the repository: links to them are fine.
+GENERATED = {DOCS / "cli.rst", DOCS / "api" / "index.rst"}
+#: The quick start's two commands; CI (``.ci/run``) runs the second one's test command.
+QUICK_START = (
+    "python3 -m venv .venv && . .venv/bin/activate && pip install . && fnnsmc-cg paper",
+    'python3 -m venv .venv && . .venv/bin/activate && pip install ".[test]" && python -m pytest -q',
+)
+
+_LINK = re.compile(r"(?<!!)\[[^\]]*\]\(([^)\s]+)\)")
+
+
+def _slug(heading: str) -> str:
+    """MyST's (and GitHub's) anchor of a heading: lower case, punctuation dropped, spaces as ``-``."""
+    text = re.sub(r"`([^`]*)`", r"\1", heading.strip()).lower()
+    text = re.sub(r"[^\w\- ]", "", text)
+    return text.replace(" ", "-")
+
+
+def _anchors(path: pathlib.Path) -> set:
+    anchors, fence = set(), False
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if line.lstrip().startswith("```"):
+            fence = not fence
+        m = None if fence else re.match(r"^#{1,6} (.*)$", line)
+        if m:
+            anchors.add(_slug(m.group(1)))
+    return anchors
+
+
+def broken_links(path: pathlib.Path) -> list:
+    """The relative links of a Markdown file whose target file (or ``#anchor`` in it) does not exist."""
+    bad, fence = [], False
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if line.lstrip().startswith("```"):
+            fence = not fence
+            continue
+        if fence:
+            continue
+        for target in _LINK.findall(line):
+            if re.match(r"^[a-z][a-z0-9+.-]*:", target):  # http:, https:, mailto:
+                continue
+            file_part, _, anchor = target.partition("#")
+            dest = (path.parent / file_part).resolve() if file_part else path
+            if not (dest.exists() or dest in GENERATED):
+                bad.append(target)
+            elif anchor and dest.suffix == ".md" and anchor not in _anchors(dest):
+                bad.append(target)
+    return bad
+
+
+def _markdown_files() -> list:
+    return [README, *sorted(DOCS.rglob("*.md"))]
+
+
+def test_readme_fits_on_a_page():
+    lines = README.read_text(encoding="utf-8").splitlines()
+    assert len(lines) <= MAX_README_LINES, f"README.md has {len(lines)} lines (at most {MAX_README_LINES})"
+
+
+def test_readme_keeps_the_quick_start_commands():
+    text = README.read_text(encoding="utf-8")
+    for command in QUICK_START:
+        assert command in text
+    assert "python -m pytest -q" in (ROOT / ".ci" / "run").read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize("path", _markdown_files(), ids=lambda p: str(p.relative_to(ROOT)))
+def test_relative_links_resolve(path):
+    assert broken_links(path) == []
+
+
+def test_link_check_can_fail(tmp_path):
+    (tmp_path / "b.md").write_text("# A heading\n\ntext\n", encoding="utf-8")
+    page = tmp_path / "a.md"
+    page.write_text("[ok](b.md) [ok](b.md#a-heading) [web](https://example.org/x)\n"
+                    "```\n[in a fence](nowhere.md)\n```\n"
+                    "[missing](nowhere.md) [bad anchor](b.md#no-such-heading)\n", encoding="utf-8")
+    assert broken_links(page) == ["nowhere.md", "b.md#no-such-heading"]
+
+
+# ---- the CLI's help ---------------------------------------------------------------------------
+
+def _subparsers(parser) -> dict:
+    for action in parser._actions:  # argparse has no public accessor for its actions
+        if isinstance(action, argparse._SubParsersAction):
+            return dict(action.choices)
+    return {}
+
+
+def help_gaps(parser) -> list:
+    """``["<command> <option>: ..."]`` for every option without help text and every sub-command
+    without a description or without two or three examples."""
+    gaps = []
+    for name, sub in _subparsers(parser).items():
+        for action in sub._actions:
+            if not action.option_strings or isinstance(action, argparse._HelpAction):
+                continue
+            if not (action.help and action.help.strip()) or action.help == argparse.SUPPRESS:
+                gaps.append(f"{name} {action.option_strings[0]}: no help text")
+        if not (sub.description and sub.description.strip()):
+            gaps.append(f"{name}: no description")
+        n = len(examples(sub))
+        if not 2 <= n <= 3:
+            gaps.append(f"{name}: {n} examples in the epilog (expected 2 or 3)")
+    return gaps
+
+
+def examples(sub) -> list:
+    """The example command lines of a sub-command's epilog (``examples:`` then one a line)."""
+    epilog = sub.epilog or ""
+    if not epilog.startswith("examples:"):
+        return []
+    return [line.strip() for line in epilog.splitlines()[1:] if line.strip()]
+
+
+def test_every_option_has_help_and_every_command_examples():
+    # LEAD: this covers options other branches add too; an option without help= fails here.
+    from fnnsmc_cg.cli import build_parser
+
+    assert help_gaps(build_parser()) == []
+
+
+def test_help_gaps_can_fail():
+    p = argparse.ArgumentParser(prog="x")
+    sub = p.add_subparsers(dest="command").add_parser("run", description="does it",
+                                                      epilog="examples:\n  x run --a 1\n")
+    sub.add_argument("--a", help="an option")
+    sub.add_argument("--b")
+    assert help_gaps(p) == ["run --b: no help text", "run: 1 examples in the epilog (expected 2 or 3)"]
+
+
+def test_help_examples_parse():
+    from fnnsmc_cg.cli import build_parser
+
+    parser = build_parser()
+    seen = 0
+    for name, sub in _subparsers(parser).items():
+        for line in examples(sub):
+            command = line.split("#", 1)[0].split("&&", 1)[0]
+            words = shlex.split(command)
+            assert words[:2] == ["fnnsmc-cg", name], line
+            parser.parse_args(words[1:])  # exits 2 (SystemExit) on a bad example
+            seen += 1
+    assert seen >= 14
+
+
+def test_subcommand_help_prints_description_and_examples(capsys):
+    from fnnsmc_cg.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["simulate", "--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    assert "examples:\n  fnnsmc-cg simulate --controller fnnsmc" in out
+    assert "zero-order" in out and "``" not in out
+
+
+# ---- docstring examples -----------------------------------------------------------------------
+
+def _modules_with_examples() -> list:
+    names = []
+    for pkg in ("symbolic", "codegen", "fnnsmc_cg"):
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            if ">>> " in path.read_text(encoding="utf-8"):
+                names.append(".".join(path.relative_to(ROOT).with_suffix("").parts))
+    return names
+
+
+def run_doctests(module) -> doctest.TestResults:
+    runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    for test in doctest.DocTestFinder().find(module):
+        runner.run(test, out=lambda s: None)
+    return runner.summarize(verbose=False)
+
+
+@pytest.mark.parametrize("name", _modules_with_examples())
+def test_docstring_examples_run(name):
+    result = run_doctests(importlib.import_module(name))
+    assert result.attempted > 0 and result.failed == 0, result
+
+
+def test_doctest_runner_can_fail(tmp_path, monkeypatch):
+    (tmp_path / "bad_example_mod.py").write_text(textwrap.dedent('''
+        def f():
+            """
+            >>> 1 + 1
+            3
+            """
+    '''), encoding="utf-8")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert run_doctests(importlib.import_module("bad_example_mod")).failed == 1
+
+
+# ---- the Sphinx build -------------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_docs_build_without_warnings(tmp_path):
+    pytest.importorskip("sphinx", reason="the docs extra is not installed (pip install '.[docs]')")
+    pytest.importorskip("numpydoc", reason="the docs extra is not installed (pip install '.[docs]')")
+    pytest.importorskip("myst_parser", reason="the docs extra is not installed (pip install '.[docs]')")
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
+                           "-d", str(tmp_path / "doctrees"), str(DOCS), str(tmp_path / "html")],
+                          capture_output=True, text=True, cwd=ROOT)
+    elapsed = time.perf_counter() - t0
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert (tmp_path / "html" / "cli.html").exists() and (tmp_path / "html" / "api.html").exists()
+    print(f"docs build: {elapsed:.1f} s")
