@@ -18,7 +18,7 @@ inlined ``M``, Christoffel ``C`` and ``L D L^T``) against :func:`symbolic.model.
 (``crba``: RNEA bias + composite-rigid-body ``M`` + ``L D L^T``; ``aba``: articulated-body).
 
 ``--paper-peaks`` instead measures what the safety layer's defaults of the paper presets must stay
-above (:data:`fnnsmc_cg.presets.SAFETY`, the README's assumptions table): per preset and joint the
+above (:data:`fnnsmc_cg.presets.SAFETY`, ``docs/assumptions.md``): per preset and joint the
 largest ``|tau|``, ``|e|`` and ``|integral|`` (``sigma = int s dt`` of the FNN-SMC/SMC, ``int e dt``
 of the PID and CT, both the forward-Euler sums of the logged signal) over the runs of
 ``fnnsmc-cg paper`` (the four compared controllers in the three scenarios, the Theta_w study, eq.

@@ -1,8 +1,8 @@
 """Every number of the paper in one place, with where it comes from, and every assumption.
 
 Models (``get_model``) and controller presets (``get_controller``).  Numbers the paper does not
-give are module constants marked ASSUMPTION and listed in the README's "Assumptions and
-corrections" table; each says which measurement chose it (``bench/tune_*.py``).
+give are module constants marked ASSUMPTION and listed in the "Assumptions and
+corrections" table (``docs/assumptions.md``); each says which measurement chose it (``bench/tune_*.py``).
 """
 from __future__ import annotations
 

@@ -13,7 +13,7 @@ function that returns a Controller, its parameters declared with their meanings 
 :class:`~symbolic.control.controller.ParamBuilder`), then one
 ``fnnsmc_cg.presets.CONTROLLERS.register(name, label, builder, description, for_robot=...)``
 (or ``with CONTROLLERS.registered(...):`` for a temporary one, as ``tests/test_controller_extension.py``
-does); see the README's "Adding a controller".
+does); see "Adding a controller" in ``docs/development.md``.
 """
 from __future__ import annotations
 

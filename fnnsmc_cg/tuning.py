@@ -43,8 +43,8 @@ other :class:`~symbolic.model.robot.RobotModel` the controllers get gains by one
 
 Limits: the rule decouples the joints (it ignores the off-diagonal inertia and Coriolis terms)
 and does not compensate gravity in the PID (the integral removes the static error slowly); it is
-a starting point that tracks reasonably, not an optimum.  Measured figures are in the README
-("Default gains from the model").
+a starting point that tracks reasonably, not an optimum.  Measured figures are in ``docs/measurements.md``
+("The default-gain rule on the paper arm").
 """
 from __future__ import annotations
 

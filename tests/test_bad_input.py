@@ -1,8 +1,8 @@
 """Bad input through the command line: every case exits 2 with one line naming the option or key,
 no traceback, nothing on stdout and no file written (issue 13).
 
-Each class of bad input is one parametrised test; the README's "Bad input: what the user gets"
-table counts the cases of each (``pytest tests/test_bad_input.py --collect-only -q``).
+Each class of bad input is one parametrised test; the "Bad input: what the user gets"
+table of ``docs/development.md`` counts the cases of each (``pytest tests/test_bad_input.py --collect-only -q``).
 """
 import errno
 import re

@@ -5,7 +5,7 @@ Cases: a nominal sample; an extreme joint angle; a one-sample glitch and the sam
 equals an unglitched controller's again; incoming states out of range (checked against the
 controller's Python ``state_check``); NaN and inf inputs and state; an overflowing input; bad
 parameters (checked against ``param_lo``/``param_hi``).  :func:`failsafe_rows` gives the rows the
-README's table is made from::
+table of ``docs/tutorials/embedded.md`` is made from::
 
     python -c "from tests.test_bundle_failsafe import print_table; print_table('paper', 'float')"
 """
@@ -207,7 +207,7 @@ def failsafe_rows(preset: str, precision: str, tmp: Path):
 
 
 def print_table(preset: str = "paper", precision: str = "float") -> None:
-    """Print the fail-safe table as Markdown (for the README)."""
+    """Print the fail-safe table as Markdown (for ``docs/tutorials/embedded.md``)."""
     import tempfile
     with tempfile.TemporaryDirectory() as tmp:
         _, rows = failsafe_rows(preset, precision, Path(tmp))

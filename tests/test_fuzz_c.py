@@ -1,7 +1,7 @@
 """A short coverage-guided fuzzing run of the C step (libFuzzer + ASan + UBSan, clang) in the suite.
 
 The full-length run is ``python -m codegen.fuzz generated/paper/double --seconds 60`` (figures in
-the README); here a 2-second run of the paper bundle must find nothing, and the same harness must
+``docs/tutorials/embedded.md``); here a 2-second run of the paper bundle must find nothing, and the same harness must
 find the failure planted in a copy of the PID bundle whose error path leaves tau = 1 (so this test
 can fail).
 """

@@ -1,7 +1,7 @@
 """Long runs (issue 13, item 6): 600 s stay finite with bounded adaptive parameters, and the
 metrics-only mode's memory does not grow with the duration (the logged mode's grows per sample).
 
-The README has the 600 s figures of every controller in every scenario; the suite runs one
+``docs/measurements.md`` has the 600 s figures of every controller in every scenario; the suite runs one
 controller per scenario (each about 0.5 s compiled on a quiet 2-core machine)."""
 import tracemalloc
 
@@ -64,7 +64,7 @@ def test_metrics_only_memory_does_not_grow_and_logged_memory_is_per_sample():
 
 
 def _table() -> None:
-    """Print the README's 600 s table: every controller in every scenario, backend c, logged."""
+    """Print the 600 s table of ``docs/measurements.md``: every controller in every scenario, backend c, logged."""
     import time
 
     from fnnsmc_cg.sim.metrics import compute_metrics

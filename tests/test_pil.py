@@ -2,8 +2,8 @@
 
 The run test copies the checked-in float bundle of the paper preset, adds the PIL files and runs
 the whole chain on a short recording (0.2 s); it is skipped without qemu-system-arm,
-arm-none-eabi-gcc, cc or make (``.ci/run`` installs them from Debian).  The 10 s figures of the
-README come from the same command with the default PIL_DURATION.
+arm-none-eabi-gcc, cc or make (``.ci/run`` installs them from Debian).  The 10 s figures of
+``docs/measurements.md`` come from the same command with the default PIL_DURATION.
 """
 from __future__ import annotations
 

@@ -55,7 +55,7 @@ class Claim:
     ``verdicts`` maps what FNN-SMC is compared with (``"PID"``, ``"AF"``, ...) to whether the claim
     holds against it; ``holds`` is True only when it holds against all of them.  The PID of the
     paper is fully specified (Section IV.A); the AF is not (no equations, no gains), so a verdict
-    against AF is a verdict against this toolkit's AF (README), not against the paper's.
+    against AF is a verdict against this toolkit's AF (``docs/assumptions.md``, row 28), not against the paper's.
     """
 
     key: str

@@ -103,7 +103,7 @@ __all__ = [
 ]
 
 BACKENDS = ("c", "vm", "numpy")
-#: RK4 sub-steps per sample.  Chosen by ``python -m bench.bench_simulate --convergence`` (README):
+#: RK4 sub-steps per sample.  Chosen by ``python -m bench.bench_simulate --convergence`` (docs/assumptions.md, row 33):
 #: at Ts = 1 ms on the nominal scenario, max ``|q(n_sub) - q(8)|`` over 10 s is 1.4e-6 rad for PID
 #: with n_sub = 1 (7.5e-7 with 2, 2.8e-7 with 4) and about 1e-5 rad for the FNN-SMC: the sign friction's
 #: discontinuity limits RK4 to first order (without friction n_sub = 1 is already within 1.2e-11

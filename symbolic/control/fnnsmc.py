@@ -19,7 +19,7 @@ Continuous-time law (n joints, nominal model ``M_R, C_R, G_R, F_R``)::
     rhodot   = -gamma Theta_rho ||s|| rho                                     (22)
     sigmadot = s
 
-Corrections and choices (the README's assumptions table lists them):
+Corrections and choices (``docs/assumptions.md`` lists them):
 
 * (18) prints ``W-tilde r``; the estimate is ``W-hat r`` (the paper's own (19) subtracts it).
 * (22) prints ``Theta_w r s^T`` (N x n) for the derivative of ``W`` (n x N); the transpose
