@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import doctest
 import importlib
+import json
 import pathlib
 import re
 import shlex
@@ -26,7 +27,7 @@ README = ROOT / "README.md"
 DOCS = ROOT / "docs"
 MAX_README_LINES = 250
 #: Pages the docs build writes itself (``docs/_ext``), not in the repository: links to them are fine.
-GENERATED = {DOCS / "cli.rst", DOCS / "api" / "index.rst"}
+GENERATED = {DOCS / "cli.rst", DOCS / "api" / "index.rst", DOCS / "bench-latest.md"}
 #: The quick start's two commands; CI (``.ci/run``) runs the second one's test command.
 QUICK_START = (
     "python3 -m venv .venv && . .venv/bin/activate && pip install . && fnnsmc-cg paper",
@@ -216,6 +217,20 @@ def test_doctest_runner_can_fail(tmp_path, monkeypatch):
     '''), encoding="utf-8")
     monkeypatch.syspath_prepend(str(tmp_path))
     assert run_doctests(importlib.import_module("bad_example_mod")).failed == 1
+
+
+def test_benchmark_page_is_generated_from_the_bench_json(tmp_path):
+    sys.path.insert(0, str(DOCS / "_ext"))
+    try:
+        benchpage = importlib.import_module("benchpage")
+    finally:
+        sys.path.remove(str(DOCS / "_ext"))
+    doc = json.loads((DOCS / "_data" / "bench.json").read_text(encoding="utf-8"))
+    page = benchpage.render(str(DOCS / "_data" / "bench.json"), str(ROOT))
+    assert "`docs/_data/bench.json`" in page and f"machine: {doc['machine']['cpu']}" in page
+    median = doc["step"]["c"]["gcc"]["api"]["median"]
+    assert f"| C API step (checks), gcc -O2 [ns] | {median:.3g} [" in page
+    assert "No benchmark file" in benchpage.render(str(tmp_path / "none.json"), str(ROOT))
 
 
 # ---- the Sphinx build -------------------------------------------------------------------------
