@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import textwrap
 
 
@@ -16,6 +17,14 @@ def _subparsers(parser):
         if isinstance(action, argparse._SubParsersAction):
             return action
     raise RuntimeError("fnnsmc-cg has no sub-commands")
+
+
+def _escape(text: str) -> str:
+    """Plain help text as reStructuredText that shows it verbatim (no emphasis, links or substitutions)."""
+    text = text.replace("\\", "\\\\")
+    for ch in "*`|":
+        text = text.replace(ch, "\\" + ch)
+    return re.sub(r"(\w)_(?=\W|$)", r"\1\\_", text)
 
 
 def _option_row(action) -> tuple:
@@ -36,7 +45,7 @@ def _option_row(action) -> tuple:
     default = ""
     if action.default not in (None, False, argparse.SUPPRESS) and action.nargs != 0:
         default = f"``{action.default}``"
-    helptext = (action.help or "").replace("%(default)s", str(action.default)).replace("%%", "%")
+    helptext = _escape((action.help or "").replace("%(default)s", str(action.default)).replace("%%", "%"))
     if action.required:
         helptext = "**required**. " + helptext
     return spellings, value, default, helptext
@@ -74,7 +83,7 @@ def render() -> str:
         lines += [f".. _cli-{name}:", "", title, "-" * len(title), "", helps.get(name, "") + ".", ""]
         lines += _literal(p.format_usage())
         if p.description:
-            lines += [" ".join(p.description.split()), ""]
+            lines += [_escape(" ".join(p.description.split())), ""]
         rows = [_option_row(a) for a in p._actions if a.option_strings and a.dest != "help"]
         lines += _table(rows) + [""]
         if p.epilog:
