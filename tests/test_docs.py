@@ -9,9 +9,11 @@ option added later without ``help=`` fails here.
 from __future__ import annotations
 
 import argparse
+import ast
 import doctest
 import importlib
 import json
+import os
 import pathlib
 import re
 import shlex
@@ -231,6 +233,24 @@ def test_benchmark_page_is_generated_from_the_bench_json(tmp_path):
     median = doc["step"]["c"]["gcc"]["api"]["median"]
     assert f"| C API step (checks), gcc -O2 [ns] | {median:.3g} [" in page
     assert "No benchmark file" in benchpage.render(str(tmp_path / "none.json"), str(ROOT))
+
+
+def _python_blocks(path: pathlib.Path) -> list:
+    return re.findall(r"```python\n(.*?)```", path.read_text(encoding="utf-8"), re.S)
+
+
+@pytest.mark.slow
+def test_readme_python_example_runs_as_shown():
+    blocks = {b for p in (README, DOCS / "getting-started.md") for b in _python_blocks(p)}
+    assert len(blocks) == 1  # the README's example, copied unchanged into Getting started
+    proc = subprocess.run([sys.executable, "-c", blocks.pop()], capture_output=True, text=True, cwd=ROOT,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)}, check=True)
+    rms_line, failing_line = proc.stdout.strip().splitlines()[-2:]
+    rms = [float(v) for v in rms_line.strip("()[]").split(",")]
+    assert len(rms) == 6 and all(0.0 < v < 0.1 for v in rms)  # per joint of the UR5 [rad]
+    failing = ast.literal_eval(failing_line)  # a list of check names, printed by the example
+    assert "printed_vs_derived:G[0]" in failing and "lyapunov_printed_robust_term" in failing  # rows 1, 12
+    assert "lyapunov_corrected_robust_term" not in failing
 
 
 # ---- the Sphinx build -------------------------------------------------------------------------
