@@ -466,7 +466,8 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """
     from fnnsmc_cg import __version__
 
-    p = _Parser(prog="fnnsmc-cg", description=__doc__.splitlines()[0].replace("``", ""))
+    p = _Parser(prog="fnnsmc-cg", description=__doc__.splitlines()[0].replace("``", ""),
+                epilog="Each command's options, description and examples: fnnsmc-cg COMMAND --help.")
     p.add_argument("--version", action="version", version=f"fnnsmc-cg {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for command, help_text in _HANDLERS.items():
