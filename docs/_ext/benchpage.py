@@ -20,7 +20,7 @@ def _date(path: str) -> str:
         out = subprocess.run(["git", "log", "-1", "--format=%cs", "--", path], capture_output=True, text=True,
                              check=True, cwd=os.path.dirname(path)).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
-        out = ""
+        return "its date unknown: not built from a git checkout"
     return f"committed {out}" if out else "not committed (a local run)"
 
 
