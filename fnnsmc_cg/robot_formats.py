@@ -347,7 +347,7 @@ def _load_file(path: str, mtime_ns: int, size: int, options: tuple = ()) -> robo
 
 def joint_names(model) -> tuple:
     """The controlled joints' names: from the robot description (``model.parameters["joint_names"]``
-    or its chain), else ``q1 .. qn``.
+    or its chain), else ``q1``, ..., ``qn``.
 
     Parameters
     ----------

@@ -512,7 +512,7 @@ def point(q=None, qdot=None, **extra) -> dict:
 # grids and Lipschitz certificates for trig polynomials in the joint angles
 
 def angle_names(model) -> list:
-    """The names of a model's joint-angle symbols ``q_0 ... q_{n-1}``."""
+    """The names of a model's joint-angle symbols ``q_0``, ..., ``q_{n-1}``."""
     return [model.q[i].name() for i in range(model.n)]
 
 
