@@ -110,6 +110,8 @@ def _page(modname: str) -> str:
     defined, reexported = members(modname)
     title = f"``{modname}``"
     lines = [title, "=" * len(title), "", f".. automodule:: {modname}", ""]
+    if defined:
+        lines += [".. autosummary::", "   :nosignatures:", ""] + [f"   {name}" for _, name in defined] + [""]
     if reexported:
         lines += ["Re-exported here (documented where they are defined):", ""]
         for name, target, role in reexported:
