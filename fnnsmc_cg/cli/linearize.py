@@ -16,6 +16,18 @@ from fnnsmc_cg.scenarios import get_scenario
 
 __all__ = ["add_arguments", "run"]
 
+#: What ``fnnsmc-cg linearize --help`` says the command does (its description).
+DESCRIPTION = """\
+Linearise the closed loop of a controller as implemented (exact CasADi Jacobians, FNN
+weights frozen) about an operating point and analyse it with python-control: poles and damping,
+gain, phase, delay and disk margins with the loop broken at each joint's torque, sensitivity peaks,
+the largest stable sample time, and the predicted error under the scenario's disturbance."""
+#: Examples of ``fnnsmc-cg linearize`` (the help's epilog; each line is parsed by ``tests/test_docs.py``).
+EXAMPLES = """\
+fnnsmc-cg linearize --controller fnnsmc --discrete              # the sampled loop at 1 ms
+fnnsmc-cg linearize --controller pid --at 0.5,-0.3 --json lin.json --plot lin_plots
+fnnsmc-cg linearize --robot puma560 --controller fnnsmc --Ts 0.002 --gain Kp=80"""
+
 
 def add_arguments(lz) -> None:
     """Declare the options of ``fnnsmc-cg linearize`` on the argparse parser ``lz``."""
@@ -31,10 +43,16 @@ def add_arguments(lz) -> None:
     lz.add_argument("--scenario", default=None, metavar="SCENARIO",
                     help="the disturbance of the prediction and the reference of the along-trajectory analysis "
                          "(name or TOML; default: disturbance on the paper arm, sine on another)")
-    lz.add_argument("--friction", choices=("smooth", "none"), default="smooth")
+    lz.add_argument("--friction", choices=("smooth", "none"), default="smooth",
+                    help="Coulomb friction in the linear models: smooth replaces sign(qdot) by tanh(qdot/0.01) "
+                         "(default), none drops it (it has no slope at rest)")
     lz.add_argument("--discrete", action="store_true", help="the sampled loop at the controller's Ts")
-    lz.add_argument("--json", metavar="FILE")
-    lz.add_argument("--plot", metavar="DIR")
+    lz.add_argument("--json", metavar="FILE",
+                    help="write poles, margins, sensitivity peaks, the largest stable Ts and the state-space "
+                         "matrices with their signal labels as JSON")
+    lz.add_argument("--plot", metavar="DIR",
+                    help="write Bode and Nyquist plots per joint, the S/T singular values and the pole map as "
+                         "PNG files into this directory (created if missing)")
 
 
 def run(args) -> int:

@@ -39,6 +39,18 @@ from fnnsmc_cg.sim.metrics import compute_metrics
 __all__ = ["add_arguments", "add_effect_arguments", "effect_overrides", "apply_overrides", "limit_lines", "run",
            "ProgressLine"]
 
+#: What ``fnnsmc-cg simulate --help`` says the command does (its description).
+DESCRIPTION = """\
+Simulate one controller in one scenario: the controller sampled at Ts with a zero-order
+hold, the plant integrated by RK4. Prints the metrics per joint (RMS error, maxima, settling time,
+torque, chattering); writes the run as JSON, CSV or a PNG on request. A run that diverges stops at
+the first sample beyond the bounds and exits 3, with its outputs written up to there."""
+#: Examples of ``fnnsmc-cg simulate`` (the help's epilog; each line is parsed by ``tests/test_docs.py``).
+EXAMPLES = """\
+fnnsmc-cg simulate --controller fnnsmc --scenario disturbance --json run.json
+fnnsmc-cg simulate --robot ur5 --controller ct --duration 5 --plot ur5_ct.png
+fnnsmc-cg simulate --controller pid --scenario my_case.toml --no-log   # metrics only, flat memory"""
+
 
 class ProgressLine:
     """A progress line on stderr per chunk, once the run has taken more than ``after`` seconds.
@@ -88,14 +100,20 @@ def add_arguments(s) -> None:
     common.add_robot_options(s)
     common.add_Ts_option(s)
     common.add_n_sub_option(s)
-    s.add_argument("--backend", choices=("c", "vm", "numpy"), default="c")
+    s.add_argument("--backend", choices=("c", "vm", "numpy"), default="c",
+                   help="c: the closed loop compiled to C (default; the CasADi VM with a warning when no "
+                        "compiler works), vm: the same expressions in the CasADi VM, numpy: the independent "
+                        "NumPy reference (pid and fnnsmc)")
     s.add_argument("--plant", choices=("toolkit", "mujoco"), default="toolkit",
                    help="the simulated arm: the toolkit's own model, or the same arm in MuJoCo closed by the "
                         "controller step of --backend (c or vm; optional extra: pip install 'mujoco>=3.3')")
     s.add_argument("--duration", type=float, default=None, help="seconds (default: the scenario's)")
-    s.add_argument("--json", metavar="FILE")
-    s.add_argument("--csv", metavar="FILE")
-    s.add_argument("--plot", metavar="FILE")
+    s.add_argument("--json", metavar="FILE",
+                   help="write the run's settings, its metrics per joint (also after each disturbance "
+                        "switch-on) and its divergence (null if none) as JSON")
+    s.add_argument("--csv", metavar="FILE", help="write the recorded signals as CSV, one row per sample")
+    s.add_argument("--plot", metavar="FILE",
+                   help="write a PNG of position, error and torque per joint (a file name ending in .png)")
     s.add_argument("--no-log", action="store_true",
                    help="metrics only: record nothing, memory independent of the duration (no --csv/--plot)")
     add_effect_arguments(s)

@@ -16,6 +16,18 @@ from fnnsmc_cg.sim import sweep
 
 __all__ = ["add_arguments", "run"]
 
+#: What ``fnnsmc-cg sweep --help`` says the command does (its description).
+DESCRIPTION = """\
+Monte Carlo robustness sweep: each run draws a payload, friction and disturbance scales and
+an initial offset from its own seeded generator; every controller runs on the same draws on one
+compiled batch loop. Writes sweep.csv (streamed, one row per run), summary.json (every setting and
+the quantiles) and sweep.png; prints the quantile table."""
+#: Examples of ``fnnsmc-cg sweep`` (the help's epilog; each line is parsed by ``tests/test_docs.py``).
+EXAMPLES = """\
+fnnsmc-cg sweep --controller fnnsmc --controller pid --runs 300 --payload 0:5 --seed 1
+fnnsmc-cg sweep --controller fnnsmc --robot ur5 --runs 100 --friction-scale 0.5:1.5 --q0-spread 0.05
+fnnsmc-cg sweep --controller fnnsmc --runs 100000 --payload 0:5 --executor dask --scheduler tcp://HEAD:8786"""
+
 
 def add_arguments(s) -> None:
     """Declare the options of ``fnnsmc-cg sweep`` on the argparse parser ``s``."""
@@ -31,7 +43,9 @@ def add_arguments(s) -> None:
     s.add_argument("--disturbance-scale", default="1", metavar="LO:HI", help="disturbance scale range (default 1)")
     s.add_argument("--q0-spread", type=float, default=0.0, metavar="RAD",
                    help="initial position offset, uniform in [-RAD, RAD] per joint (default 0)")
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--seed", type=int, default=0,
+                   help="seed of the draws: run i draws from numpy.random.default_rng([seed, i]), so a seed "
+                        "gives the same CSV for any worker count or executor (default 0)")
     s.add_argument("--duration", type=float, default=None, help="seconds per run (default: the scenario's)")
     common.add_Ts_option(s)
     s.add_argument("--plant", choices=sweep.PLANTS, default="toolkit",
@@ -39,7 +53,10 @@ def add_arguments(s) -> None:
                         "run (slower; optional extra: pip install 'mujoco>=3.3')")
     common.add_n_sub_option(s)
     s.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes (default: the CPU count)")
-    s.add_argument("--executor", choices=sweep.EXECUTORS, default="local")
+    s.add_argument("--executor", choices=sweep.EXECUTORS, default="local",
+                   help="local (default): one thread for --workers 1, else a process pool of --workers; "
+                        "dask: a dask.distributed client of --scheduler, else a LocalCluster of --workers "
+                        "processes (pip install 'dask[distributed]>=2024.1')")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS", help="a running dask scheduler (with --executor dask)")
     s.add_argument("--out", default="sweep_out", metavar="DIR", help="output directory (default sweep_out)")
     s.add_argument("--no-plot", action="store_true", help="do not write sweep.png")

@@ -67,7 +67,7 @@ __all__ = ["PLANTS", "BLOCK", "OUTPUT_NAMES", "MAX_RUNS", "MAX_WORKERS", "TABLE_
            "SweepSpec", "SweepResult", "parse_range", "draw_run", "run_sweep", "quantile_table", "plot_sweep",
            "connect_client", "SCHEDULER_TIMEOUT", "CONNECT_GRACE", "WORKER_TIMEOUT", "BLOCK_TIMEOUT"]
 
-#: Runs per task (one ``map``ped call of the compiled loop per chunk of samples).
+#: Runs per task (one call of the compiled loop's ``map`` per chunk of samples).
 BLOCK = 8
 #: The files a sweep writes into its ``out`` directory.
 OUTPUT_NAMES = ("sweep.csv", "summary.json", "sweep.png")
