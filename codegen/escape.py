@@ -4,15 +4,11 @@ Everything the user supplies that reaches generated text (a robot's path or name
 description, the command line of the origin banner) goes through one of these functions, chosen
 by where it lands:
 
-======================  ======================================================================
-function                safe inside
-======================  ======================================================================
-:func:`c_comment`       a one-line ``/* ... */`` comment
-:func:`makefile_comment`  a one-line ``# ...`` Makefile comment
-:func:`c_string`        a C string literal ``"..."`` (the quotes included in the result)
-:func:`makefile_value`  the value of a Makefile variable (``X = <value>``); refuses what make
-                        cannot take literally
-======================  ======================================================================
+* :func:`c_comment`: a one-line ``/* ... */`` comment;
+* :func:`makefile_comment`: a one-line ``# ...`` Makefile comment;
+* :func:`c_string`: a C string literal ``"..."`` (the quotes included in the result);
+* :func:`makefile_value`: the value of a Makefile variable (``X = <value>``); refuses what make
+  cannot take literally.
 
 Rules (each has a test in ``tests/test_escape.py``):
 
@@ -64,7 +60,7 @@ def _printable(text: str) -> str:
 
 
 def c_comment(text: str, what: str = "text") -> str:
-    """``text`` made safe inside a one-line ``/* ... */`` C comment.
+    """``text`` made safe inside a one-line C block comment (``/*`` to ``*/``).
 
     Parameters
     ----------

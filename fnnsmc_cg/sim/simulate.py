@@ -43,7 +43,7 @@ prints it, writes ``"diverged"`` in the JSON and the CSV up to there, and exits 
 :data:`EXIT_DIVERGED` (3).
 
 Sensing, actuation, model error, joint limits
---------------------------------------------
+---------------------------------------------
 The scenario's ``[sensing]``, ``[actuation]``, ``[model_error]`` and ``[limits]`` tables (or the
 ``sensing=``, ``actuation=``, ``model_error=``, ``limits=`` arguments; :mod:`fnnsmc_cg.sim.effects`)
 put encoders, seeded position noise, measurement delay, a velocity estimator, actuator

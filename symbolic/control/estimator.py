@@ -26,10 +26,10 @@ initial state but the measurement.
 
 State entries appended (documented in the bundle's header, :data:`STATE_MEANINGS`):
 
-``vest_y[i]``  the previous measured position (``"difference"``, ``"filter"``) or the observer's
-               position estimate (``"observer"``) [rad or m];
-``vest_v[i]``  the previous velocity estimate [rad/s or m/s] (``"filter"``, ``"observer"``);
-``vest_init``  1 once the memory holds a measurement, else 0.
+* ``vest_y[i]``: the previous measured position (``"difference"``, ``"filter"``) or the observer's
+  position estimate (``"observer"``) [rad or m];
+* ``vest_v[i]``: the previous velocity estimate [rad/s or m/s] (``"filter"``, ``"observer"``);
+* ``vest_init``: 1 once the memory holds a measurement, else 0.
 
 Run-time parameter appended (when the wrapped step has parameters): ``T_v`` [s] (``"filter"``) or
 ``omega_v`` [rad/s] (``"observer"``); the sample time is the wrapped controller's ``"Ts"``.

@@ -315,14 +315,14 @@ def noise_block(seed, block: int, n: int) -> np.ndarray:
 
 
 def noise_rows(seed: int, a: int, m: int, n: int) -> np.ndarray:
-    """The standard normal numbers of samples ``a .. a + m - 1``, shape (m, n) (:func:`noise_block`)."""
+    """The standard normal numbers of the samples ``a`` to ``a + m - 1``, shape (m, n) (:func:`noise_block`)."""
     out = np.empty((m, n))
     noise_into(out, seed, a)
     return out
 
 
 def noise_into(out: np.ndarray, seed: int, a: int) -> None:
-    """Write the standard normal numbers of samples ``a .. a + m - 1`` into ``out`` (m, n), which may be
+    """Write the standard normal numbers of the samples ``a`` to ``a + m - 1`` into ``out`` (m, n), which may be
     a strided view (the noise rows of a loop's time input); the numbers of :func:`noise_block`."""
     m, n = out.shape
     key = tuple(_key(seed))
