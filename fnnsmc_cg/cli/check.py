@@ -19,12 +19,14 @@ DESCRIPTION = """\
 Machine-check a robot model and the paper's control law: Properties 1-3 of the model (M
 symmetric positive definite with its bounds, Mdot - 2C skew-symmetric exactly, the bounds of C, G
 and F), and on the paper arm also Property 4, every printed matrix entry against the derivation
-and each step of the Lyapunov proof. Prints one row per check; exits 0 whenever the checks ran (a
-check that fails is a finding, not an error)."""
+and each step of the Lyapunov proof. With --controller, also the Lyapunov chain and the
+closed-loop checks of that controller as built for the arm. Prints one row per check; exits 0
+whenever the checks ran (a check that fails is a finding, not an error), or 4 with --strict when
+one does not hold."""
 #: Examples of ``fnnsmc-cg check`` (the help's epilog; each line is parsed by ``tests/test_docs.py``).
 EXAMPLES = """\
 fnnsmc-cg check                                  # the paper arm: properties, printed equations, proof
-fnnsmc-cg check --robot ur5 --json checks.json   # P1-P3 of a shipped 6-joint arm, also as JSON
+fnnsmc-cg check --robot ur5 --controller fnnsmc --strict   # its chain and closed loop; exit 4 if one fails
 fnnsmc-cg check --list-models                    # the registered robots"""
 
 
