@@ -1,0 +1,248 @@
+"""A run-time parameter set as data: the TOML file of ``--params FILE`` (write, read, check).
+
+The file names the robot and controller it is for and the SHA-256 of the robot's model, and holds
+every run-time parameter group (:meth:`~symbolic.control.controller.Controller.param_groups`) with
+its value (a list for a per-joint group), its unit and its meaning::
+
+    [for]
+    controller = "fnnsmc"            # the registry name (fnnsmc_cg.presets.CONTROLLERS)
+    kind = "fnnsmc"
+    robot = "paper_arm"              # the model's name
+    joints = ["joint1", "joint2"]
+    model_sha256 = "..."             # model_hash(): forward and inverse dynamics, serialised
+
+    [params.Kp]
+    value = [60.0, 60.0]
+    unit = "N m s/rad"
+    meaning = "gain on s in eq. (17)"
+
+Reading (:func:`read_params`) refuses, in one line naming ``--params``, a file for another
+controller, kind, robot, joint list or model hash, an unknown key or parameter, a unit that is not
+the controller's, a value of the wrong length, or one outside its range
+(:meth:`~symbolic.control.controller.Controller.param_vector`).  A parameter the file does not
+list keeps the controller's default (``p0``): a file may hold only the gains a user changed.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from symbolic.errors import ConfigError
+from symbolic.outputs import atomic_open
+
+if sys.version_info >= (3, 11):  # pragma: no cover - version switch
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["model_hash", "params_text", "write_params", "read_overrides", "read_params", "FOR_KEYS", "PARAM_KEYS"]
+
+#: The keys of the file's ``[for]`` table (all required).
+FOR_KEYS = ("controller", "kind", "robot", "joints", "model_sha256")
+#: The keys of a ``[params.<group>]`` table (``value`` required; ``unit`` and ``meaning`` checked when given).
+PARAM_KEYS = ("value", "unit", "meaning")
+
+
+def model_hash(model) -> str:
+    """SHA-256 of a RobotModel: its forward and inverse dynamics Functions serialised (friction and
+    payload included), each length-prefixed as :func:`fnnsmc_cg.loop_checks.verification_key` does.
+
+    Parameters
+    ----------
+    model : RobotModel
+
+    Returns
+    -------
+    str
+        64 hex digits; the same in every process for the same model.
+    """
+    h = hashlib.sha256()
+    for part in (model.forward.serialize(), model.inverse.serialize()):
+        data = part if isinstance(part, bytes) else str(part).encode()
+        h.update(len(data).to_bytes(8, "little"))
+        h.update(data)
+    return h.hexdigest()
+
+
+def _target(controller, controller_name: str, model) -> dict:
+    """The ``[for]`` table of ``controller`` (registry name ``controller_name``) on ``model``."""
+    from fnnsmc_cg.robot_formats import joint_names
+    return {"controller": str(controller_name), "kind": str(controller.kind), "robot": str(model.name),
+            "joints": [str(j) for j in joint_names(model)], "model_sha256": model_hash(model)}
+
+
+def _number(v: float) -> str:
+    """A float as TOML (``inf``, ``-inf``; ``repr`` round-trips every finite double)."""
+    if math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    return repr(float(v))
+
+
+def _string(s: str) -> str:
+    """A TOML basic string."""
+    return '"' + str(s).replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+
+
+def _groups(controller) -> dict:
+    """group -> list of indices into ``param_names`` (a scalar parameter: its own name, no ``[i]``)."""
+    out: dict = {}
+    for i, nm in enumerate(controller.param_names):
+        out.setdefault(nm.split("[", 1)[0], []).append(i)
+    return out
+
+
+def params_text(controller, controller_name: str, model, params=None) -> str:
+    """The TOML text of a parameter file.
+
+    Parameters
+    ----------
+    controller : Controller
+        Its run-time parameters (names, meanings, units).
+    controller_name : str
+        Its name in :data:`fnnsmc_cg.presets.CONTROLLERS` (``"fnnsmc"``).
+    model : RobotModel
+        The robot the controller is for.
+    params : array_like, optional
+        The values (default ``controller.p0``); checked against the ranges.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ConfigError
+        A controller without run-time parameters, or ``params`` outside the ranges.
+    """
+    if not controller.has_params or not controller.param_names:
+        raise ConfigError(f"controller: {controller.name!r} has no run-time parameters to write")
+    p = controller.check_params(controller.p0 if params is None else params)
+    t = _target(controller, controller_name, model)
+    lines = [f"# run-time parameters of {controller.name} ({t['kind']}) on {t['robot']}: fnnsmc-cg ... --params FILE",
+             "# a group left out keeps the controller's default; [for] must match the robot, controller and model",
+             "[for]"]
+    for k in FOR_KEYS:
+        v = t[k]
+        lines.append(f"{k} = " + ("[" + ", ".join(_string(j) for j in v) + "]" if isinstance(v, list) else _string(v)))
+    for g, idx in _groups(controller).items():
+        meaning, unit = controller.param_meanings.get(g, ("", ""))
+        scalar = len(idx) == 1 and controller.param_names[idx[0]] == g
+        value = _number(p[idx[0]]) if scalar else "[" + ", ".join(_number(p[i]) for i in idx) + "]"
+        lines += ["", f"[params.{g}]", f"value = {value}", f"unit = {_string(unit)}", f"meaning = {_string(meaning)}"]
+    return "\n".join(lines) + "\n"
+
+
+def write_params(path, controller, controller_name: str, model, params=None) -> Path:
+    """Write :func:`params_text` to ``path`` atomically.
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+    """
+    path = Path(path)
+    text = params_text(controller, controller_name, model, params)
+    with atomic_open(path, "w", what="--write-params", encoding="utf-8") as fh:
+        fh.write(text)
+    return path
+
+
+def read_overrides(path, controller, controller_name: str, model, option: str = "--params") -> dict:
+    """The parameter groups of the file ``path``, checked against ``controller`` on ``model``.
+
+    Parameters
+    ----------
+    path : path-like
+    controller : Controller
+    controller_name : str
+        Its registry name.
+    model : RobotModel
+        The robot it runs on (its name, joints and :func:`model_hash` must be the file's).
+    option : str
+        The option named in the messages.
+
+    Returns
+    -------
+    dict of str to float or list of float
+        group -> value, for :meth:`~symbolic.control.controller.Controller.param_vector`.
+
+    Raises
+    ------
+    ConfigError
+        Unreadable file or bad TOML, a file for another controller/kind/robot/joints/model, an
+        unknown key or parameter, another unit, a value of the wrong type or length, or out of range:
+        one line naming ``option`` and the file.
+    """
+    where = f"{option} {path}"
+    try:
+        doc = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as err:
+        raise ConfigError(f"{where}: cannot read it ({err.strerror or err})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise ConfigError(f"{where}: not a TOML file ({str(err).splitlines()[0]})") from None
+    extra = sorted(set(doc) - {"for", "params"})
+    if extra:
+        raise ConfigError(f"{where}: unknown key {extra[0]!r}; expected the tables [for] and [params.<name>]")
+    tgt = doc.get("for")
+    if not isinstance(tgt, dict):
+        raise ConfigError(f"{where}: expected a [for] table ({', '.join(FOR_KEYS)})")
+    unknown = sorted(set(tgt) - set(FOR_KEYS))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key for.{unknown[0]}; expected {', '.join(FOR_KEYS)}")
+    want = _target(controller, controller_name, model)
+    for k in FOR_KEYS:
+        if k not in tgt:
+            raise ConfigError(f"{where}: for.{k} is missing (expected {want[k]!r})")
+        if tgt[k] != want[k]:
+            what = "the model (its dynamics were edited or it is another arm)" if k == "model_sha256" else f"{k}"
+            raise ConfigError(f"{where}: the file is for another {what}: for.{k} = {tgt[k]!r}, this run has "
+                              f"{want[k]!r}")
+    params = doc.get("params", {})
+    if not isinstance(params, dict):
+        raise ConfigError(f"{where}: params: expected tables [params.<name>], got {type(params).__name__}")
+    groups = _groups(controller)
+    out = {}
+    for g, entry in params.items():
+        if g not in groups:
+            raise ConfigError(f"{where}: unknown parameter {g!r} of {controller.name}; expected one of "
+                              f"{', '.join(groups)}")
+        if not isinstance(entry, dict):
+            raise ConfigError(f"{where}: params.{g}: expected a table with value and unit, got {type(entry).__name__}")
+        bad = sorted(set(entry) - set(PARAM_KEYS))
+        if bad:
+            raise ConfigError(f"{where}: unknown key params.{g}.{bad[0]}; expected {', '.join(PARAM_KEYS)}")
+        if "value" not in entry:
+            raise ConfigError(f"{where}: params.{g}.value is missing")
+        unit = controller.param_meanings.get(g, ("", ""))[1]
+        if "unit" in entry and entry["unit"] != unit:
+            raise ConfigError(f"{where}: params.{g}.unit = {entry['unit']!r}, the controller's is {unit!r}")
+        v = entry["value"]
+        n = len(groups[g])
+        scalar = n == 1 and controller.param_names[groups[g][0]] == g
+        ok_num = lambda x: isinstance(x, (int, float)) and not isinstance(x, bool)  # noqa: E731
+        if scalar and not ok_num(v):
+            raise ConfigError(f"{where}: params.{g}.value: expected a number, got {v!r}")
+        if not scalar and not (isinstance(v, list) and len(v) == n and all(ok_num(x) for x in v)):
+            raise ConfigError(f"{where}: params.{g}.value: expected a list of {n} numbers (one per entry of {g}), "
+                              f"got {v!r}")
+        out[g] = float(v) if scalar else [float(x) for x in v]
+    try:
+        controller.param_vector(out)
+    except ConfigError as err:
+        raise ConfigError(f"{where}: {err}") from None
+    return out
+
+
+def read_params(path, controller, controller_name: str, model, option: str = "--params") -> np.ndarray:
+    """The run-time parameter vector of the file ``path`` (:func:`read_overrides`; the defaults for
+    the groups it leaves out).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_params,)
+    """
+    return controller.param_vector(read_overrides(path, controller, controller_name, model, option))
