@@ -28,7 +28,7 @@ from fnnsmc_cg.sim.simulate import DEFAULT_N_SUB
 
 __all__ = ["BUNDLE_PRESETS", "BUNDLE_SCENARIO", "ROBOT_SCENARIO", "ROBOT_CONTROLLER", "CHECKED_IN",
            "VERIFICATION_FILE", "preset_controller", "build_bundle", "build_robot_bundle", "verification_record",
-           "bundle_verification", "bundle_failures", "regenerate", "with_sample_time"]
+           "bundle_verification", "bundle_failures", "regenerate", "with_sample_time", "with_params"]
 
 #: The bundle's verification record: the quick closed-loop checks of exactly its controller, gains,
 #: plant and scenario, with the hash that ties them (:func:`verification_record`).
@@ -214,13 +214,49 @@ def with_sample_time(controller, Ts):
     return dataclasses.replace(controller, Ts=float(Ts), p0=p0, params=params)
 
 
-def _origin_options(Ts, n_sub) -> str:
+def with_params(controller, params):
+    """``controller`` with the run-time parameter vector ``params`` as its defaults ``p0`` (and
+    ``controller.Ts`` its entry ``Ts``): the same step Function, nothing rebuilt (``--params``).
+
+    Parameters
+    ----------
+    controller : Controller
+    params : array_like or None
+        Checked against the ranges; None: ``controller`` unchanged.
+
+    Returns
+    -------
+    Controller
+
+    Raises
+    ------
+    ConfigError
+        ``params`` of the wrong shape or outside the ranges.
+    """
+    if params is None:
+        return controller
+    p0 = controller.check_params(params)
+    if "Ts" not in controller.param_names:
+        return dataclasses.replace(controller, p0=p0)
+    return with_sample_time(dataclasses.replace(controller, p0=p0), float(p0[controller.param_names.index("Ts")]))
+
+
+def _file_params(controller, path, name: str, robot):
+    """``controller`` with the parameters of the file ``path`` (``--params``; None: unchanged)."""
+    if path is None:
+        return controller
+    from fnnsmc_cg.params_file import design_model, read_params
+    return with_params(controller, read_params(path, controller, name, design_model(robot)))
+
+
+def _origin_options(Ts, n_sub, params=None) -> str:
     """`` --Ts 0.002 --n-sub 3`` for a bundle's banner (empty for the defaults)."""
-    return ("" if Ts is None else f" --Ts {Ts:g}") + ("" if n_sub is None else f" --n-sub {n_sub}")
+    return ("" if params is None else f" --params {Path(params).name}") + ("" if Ts is None else f" --Ts {Ts:g}") \
+        + ("" if n_sub is None else f" --n-sub {n_sub}")
 
 
 def build_bundle(preset: str = "paper", precision: str = "double", *, Ts: float | None = None,
-                 n_sub: int | None = None) -> Bundle:
+                 n_sub: int | None = None, params=None) -> Bundle:
     """The files of the bundle ``preset`` in ``precision`` (nothing written).
 
     The loop of ``main.c`` is the :data:`BUNDLE_SCENARIO` scenario (Section IV.A: the plant (1)
@@ -232,6 +268,13 @@ def build_bundle(preset: str = "paper", precision: str = "double", *, Ts: float 
         A key of :data:`BUNDLE_PRESETS` (default ``"paper"``).
     precision : {"double", "float"}
         ``casadi_real`` of the generated C (default ``"double"``).
+    Ts : float, optional
+        The default run-time sample time [s] (:func:`with_sample_time`); it overrides the file's.
+    n_sub : int, optional
+        ``main.c``'s plant sub-steps.
+    params : path-like, optional
+        A parameter file (:mod:`fnnsmc_cg.params_file`) for this controller on the paper arm: its
+        values become ``<name>_params_default`` (:func:`with_params`) and the verified parameters.
 
     Returns
     -------
@@ -244,7 +287,7 @@ def build_bundle(preset: str = "paper", precision: str = "double", *, Ts: float 
         Unknown preset or precision.
     """
     check_choice("precision", precision, PRECISIONS, ConfigError)
-    controller = with_sample_time(preset_controller(preset), Ts)
+    controller = with_sample_time(_file_params(preset_controller(preset), params, BUNDLE_PRESETS[preset], "paper"), Ts)
     sc = get_scenario(BUNDLE_SCENARIO)
     n_sub = DEFAULT_N_SUB if n_sub is None else n_sub
     record, line = verification_record(controller, sc, n_sub)
@@ -252,12 +295,13 @@ def build_bundle(preset: str = "paper", precision: str = "double", *, Ts: float 
                                        q0=sc.q0, qdot0=sc.qdot0, duration=sc.duration, n_sub=n_sub,
                                        precision=precision, scenario=sc.name,
                                        origin=f"fnnsmc-cg codegen --preset {preset} --precision {precision}"
-                                              + _origin_options(Ts, n_sub if n_sub != DEFAULT_N_SUB else None),
+                                              + _origin_options(Ts, n_sub if n_sub != DEFAULT_N_SUB else None, params),
                                        verification=line), record)
 
 
 def build_robot_bundle(robot, controller: str = ROBOT_CONTROLLER, scenario: str | None = None,
-                       precision: str = "double", *, Ts: float | None = None, n_sub: int | None = None) -> Bundle:
+                       precision: str = "double", *, Ts: float | None = None, n_sub: int | None = None,
+                       params=None) -> Bundle:
     """The bundle of a controller for the user's arm (nothing written): the controller (default
     gains from the model unless the arm is the paper's, :func:`fnnsmc_cg.presets.controller_for`),
     the plant, and ``main.c`` closing the loop in ``scenario`` in C alone.
@@ -272,6 +316,8 @@ def build_robot_bundle(robot, controller: str = ROBOT_CONTROLLER, scenario: str 
         The loop of ``main.c`` (default :data:`ROBOT_SCENARIO`).
     precision : {"double", "float"}
         ``casadi_real`` of the generated C.
+    Ts, n_sub, params
+        As :func:`build_bundle` (``params``: a file for ``controller`` on ``robot``).
 
     Returns
     -------
@@ -286,7 +332,8 @@ def build_robot_bundle(robot, controller: str = ROBOT_CONTROLLER, scenario: str 
     check_choice("precision", precision, PRECISIONS, ConfigError)
     sc = get_scenario(ROBOT_SCENARIO if scenario is None else scenario, robot=robot)
     # the velocity estimator of the scenario's [sensing] runs in the bundle's step too
-    ctrl = with_sample_time(scenario_controller(presets.controller_for(controller, robot), sc), Ts)
+    ctrl = with_sample_time(_file_params(scenario_controller(presets.controller_for(controller, robot), sc), params,
+                                         controller, robot), Ts)
     origin = f"fnnsmc-cg codegen --robot {sc.robot_name} --controller {controller} --scenario {sc.name}"
     n_sub = DEFAULT_N_SUB if n_sub is None else n_sub
     record, line = verification_record(ctrl, sc, n_sub)
@@ -294,7 +341,7 @@ def build_robot_bundle(robot, controller: str = ROBOT_CONTROLLER, scenario: str 
                                        q0=sc.q0, qdot0=sc.qdot0, duration=sc.duration, n_sub=n_sub,
                                        precision=precision, scenario=sc.name,
                                        origin=f"{origin} --precision {precision}"
-                                              + _origin_options(Ts, n_sub if n_sub != DEFAULT_N_SUB else None),
+                                              + _origin_options(Ts, n_sub if n_sub != DEFAULT_N_SUB else None, params),
                                        verification=line), record)
 
 

@@ -25,6 +25,7 @@ list keeps the controller's default (``p0``): a file may hold only the gains a u
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import sys
 from pathlib import Path
@@ -39,12 +40,31 @@ if sys.version_info >= (3, 11):  # pragma: no cover - version switch
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["model_hash", "params_text", "write_params", "read_overrides", "read_params", "FOR_KEYS", "PARAM_KEYS"]
+__all__ = ["design_model", "model_hash", "params_text", "write_params", "read_overrides", "read_params", "FOR_KEYS", "PARAM_KEYS"]
 
 #: The keys of the file's ``[for]`` table (all required).
 FOR_KEYS = ("controller", "kind", "robot", "joints", "model_sha256")
 #: The keys of a ``[params.<group>]`` table (``value`` required; ``unit`` and ``meaning`` checked when given).
 PARAM_KEYS = ("value", "unit", "meaning")
+
+
+def design_model(robot):
+    """The model a controller for ``robot`` is designed for: the paper arm for None and every name of
+    :data:`~fnnsmc_cg.robot_formats.PAPER_ROBOTS` (its presets are for the paper arm; a payload is a
+    plant variation), else the robot itself (:func:`~fnnsmc_cg.robot_formats.resolve_robot`).
+
+    Parameters
+    ----------
+    robot : str, path-like, RobotSpec, RobotModel or None
+
+    Returns
+    -------
+    RobotModel
+    """
+    from fnnsmc_cg.robot_formats import PAPER_ROBOTS, resolve_robot
+    if robot is None or (isinstance(robot, str) and robot in PAPER_ROBOTS):
+        robot = "paper"
+    return resolve_robot(robot)
 
 
 def model_hash(model) -> str:
@@ -83,8 +103,8 @@ def _number(v: float) -> str:
 
 
 def _string(s: str) -> str:
-    """A TOML basic string."""
-    return '"' + str(s).replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    """A TOML basic string (JSON's escapes are TOML's: quotes, backslashes, control characters)."""
+    return json.dumps(str(s), ensure_ascii=False)
 
 
 def _groups(controller) -> dict:

@@ -34,7 +34,7 @@ from symbolic.errors import CompilerError, ConfigError, ModelError
 __all__ = ["main", "build_parser", "command_module", "check_output_path", "check_no_empty_values", "output_option",
            "names_file", "robot_help", "choices_text", "EXIT_USAGE", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE",
            "add_robot_options", "robot_option", "add_Ts_option", "Ts_option", "MAX_TS", "add_n_sub_option",
-           "n_sub_option", "sample_params"]
+           "n_sub_option", "sample_params", "add_params_option", "file_params"]
 
 #: Exit code of bad input and of a failed read or write (one line on stderr).
 EXIT_USAGE = 2
@@ -54,6 +54,7 @@ _HANDLERS = {
     "paper": "the main job: checks, code generation, the paper's comparison and report",
     "bench": "time the controller step, the closed loop and the build, side by side",
     "sweep": "Monte Carlo robustness sweep over plant variations and initial states",
+    "params": "write a controller's run-time parameters as a TOML file for --params",
 }
 
 
@@ -89,6 +90,7 @@ _OUTPUTS = {
     "paper": {"out": "dir"},
     "bench": {"json": "file"},
     "sweep": {"out": "dir"},
+    "params": {"out": ("file", (".toml",))},
 }
 
 
@@ -397,6 +399,53 @@ def sample_params(ctrl, Ts):
         return ctrl.param_vector(Ts=Ts)
     except ConfigError as err:
         raise ConfigError(f"--Ts: {err}") from None
+
+
+def add_params_option(parser) -> None:
+    """Declare ``--params FILE`` (a run-time parameter file, :mod:`fnnsmc_cg.params_file`)."""
+    parser.add_argument("--params", default=None, metavar="FILE",
+                        help="the controller's run-time parameters from a TOML file (fnnsmc-cg params writes one), "
+                             "nothing rebuilt; a file for another robot, controller or model is refused; a parameter "
+                             "it leaves out keeps its default; --Ts overrides the file's Ts")
+
+
+def file_params(args, ctrl, controller_name: str, robot, Ts):
+    """:func:`sample_params` with ``--params``: the file's parameters, then ``--Ts`` over its Ts.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``params`` (a path or None).
+    ctrl : Controller
+    controller_name : str
+        Its registry name (the file's ``for.controller``).
+    robot : str, RobotSpec or None
+        The arm (None: the paper arm); its model's hash must be the file's.
+    Ts : float or None
+        ``--Ts`` (:func:`Ts_option`).
+
+    Returns
+    -------
+    numpy.ndarray or None
+        None when neither ``--params`` nor ``--Ts`` is given (the controller's own).
+
+    Raises
+    ------
+    ConfigError
+        One line naming ``--params`` (:func:`fnnsmc_cg.params_file.read_overrides`) or ``--Ts``.
+    """
+    path = getattr(args, "params", None)
+    if path is None:
+        return sample_params(ctrl, Ts)
+    from fnnsmc_cg.params_file import design_model, read_overrides
+    overrides = read_overrides(path, ctrl, controller_name, design_model(robot))
+    if Ts is not None:
+        sample_params(ctrl, Ts)              # --Ts alone is valid for this controller
+        overrides["Ts"] = Ts
+    try:
+        return ctrl.param_vector(overrides)
+    except ConfigError as err:
+        raise ConfigError(f"--Ts with --params {path}: {err}") from None
 
 
 def _n_sub_text(text: str) -> str:

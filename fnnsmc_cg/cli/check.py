@@ -36,6 +36,7 @@ def add_arguments(c) -> None:
                    help=f"{robot_help()} (default: paper; --model is an alias); see --list-models")
     common.add_robot_options(c)
     common.add_Ts_option(c, "none: no sample-time check")
+    common.add_params_option(c)
     c.add_argument("--json", metavar="FILE", help="write the results as JSON")
     c.add_argument("--samples", type=int, default=None,
                    help=f"sample count for sampled checks, 1 to {MAX_CHECK_SAMPLES} (default: each check's own)")
@@ -79,13 +80,24 @@ def _prepare_chain(args, robot):
     """The ``--controller`` request checked and built before any check runs (None without it)."""
     if args.controller is None:
         for dest, opt in (("compensation", "--compensation"), ("gain", "--gain"), ("d_e", "--d-e"),
-                          ("xi_0", "--xi0")):
+                          ("xi_0", "--xi0"), ("params", "--params")):
             if getattr(args, dest) is not None:
                 raise ConfigError(f"{opt}: needs --controller (the gains and bounds of a controller's chain)")
         return None
-    return checks.prepare_chain(robot, args.controller, compensation=args.compensation, gains=args.gain,
-                                d_e=args.d_e, xi_0=CHAIN_XI_0 if args.xi_0 is None else args.xi_0,
-                                samples=args.samples)
+    setup = checks.prepare_chain(robot, args.controller, compensation=args.compensation, gains=args.gain,
+                                 d_e=args.d_e, xi_0=CHAIN_XI_0 if args.xi_0 is None else args.xi_0,
+                                 samples=args.samples)
+    if getattr(args, "params", None) is None:
+        return setup
+    import dataclasses   # --params: the file's values are the controller's defaults, then --gain over them
+
+    from fnnsmc_cg.export import with_params
+    ctrl = with_params(setup.controller, common.file_params(args, setup.controller, setup.name, robot, None))
+    gains = None
+    if args.gain:
+        from fnnsmc_cg.linearize.summary import parse_gains
+        gains = parse_gains(ctrl, args.gain)
+    return dataclasses.replace(setup, controller=ctrl, params=gains)
 
 
 # -----------------------------------------------------------------------------------------------------

@@ -46,6 +46,7 @@ def add_arguments(g) -> None:
     g.add_argument("--scenario", default=None, help="with --robot: the scenario main.c closes the loop in "
                                                     "(default: sine)")
     common.add_Ts_option(g, "the preset's, 0.001; with --preset or --robot")
+    common.add_params_option(g)
     common.add_n_sub_option(g)
     g.add_argument("--require-verified", action="store_true",
                    help=f"write nothing (exit {EXIT_UNVERIFIED}) when a closed-loop check of the bundle fails")
@@ -122,7 +123,8 @@ def run(args) -> int:
         precision = args.precision or "double"
         controller = args.controller or export.ROBOT_CONTROLLER
         n_sub = _n_sub(args, export.get_scenario(args.scenario or export.ROBOT_SCENARIO, robot=robot).plant(), Ts)
-        bundle = export.build_robot_bundle(robot, controller, args.scenario, precision, Ts=Ts, n_sub=n_sub)
+        bundle = export.build_robot_bundle(robot, controller, args.scenario, precision, Ts=Ts, n_sub=n_sub,
+                                            params=args.params)
         try:
             _gate(f"{controller} on {Path(str(robot)).name}", bundle, require)
         except _Unverified:
@@ -132,8 +134,8 @@ def run(args) -> int:
               f"to {args.out}")
         return 0
     if args.preset is None and args.precision is None:
-        if Ts is not None or str(args.n_sub) != "auto":
-            raise ConfigError(f"{'--Ts' if Ts is not None else '--n-sub'}: goes with --preset or --robot (the "
+        if Ts is not None or str(args.n_sub) != "auto" or args.params is not None:
+            raise ConfigError(f"{'--Ts' if Ts is not None else '--params' if args.params else '--n-sub'}: goes with --preset or --robot (the "
                               "checked-in set is written with the presets' own)")
         print(joints_line(export.get_scenario(export.BUNDLE_SCENARIO).plant()))
         try:
@@ -146,7 +148,7 @@ def run(args) -> int:
     preset = args.preset or "paper"
     precision = args.precision or "double"
     n_sub = _n_sub(args, export.get_scenario(export.BUNDLE_SCENARIO).plant(), Ts)
-    bundle = export.build_bundle(preset, precision, Ts=Ts, n_sub=n_sub)
+    bundle = export.build_bundle(preset, precision, Ts=Ts, n_sub=n_sub, params=args.params)
     try:
         _gate(preset, bundle, require)
     except _Unverified:

@@ -9,7 +9,7 @@ from fnnsmc_cg import linearize as linearization
 from fnnsmc_cg import cli as common
 from fnnsmc_cg import presets
 from fnnsmc_cg.cli import robot_help
-from fnnsmc_cg.export import with_sample_time
+from fnnsmc_cg.export import with_params, with_sample_time
 from fnnsmc_cg.presets import CONTROLLERS, LINEARIZED
 from fnnsmc_cg.robot_formats import joint_labels, joints_line, resolve_robot
 from fnnsmc_cg.scenarios import get_scenario
@@ -37,6 +37,7 @@ def add_arguments(lz) -> None:
     lz.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: paper)")
     common.add_robot_options(lz)
     common.add_Ts_option(lz)
+    common.add_params_option(lz)
     lz.add_argument("--gain", action="append", default=None, metavar="NAME=VALUE",
                     help="a run-time parameter of the controller, e.g. Kp=80,60 or Kd[1]=300 (repeatable; "
                          "the names are the controller's param_names)")
@@ -96,7 +97,8 @@ def run(args) -> int:
     q = linearization.parse_at(args.at, model.n)
     print(joints_line(model))
     # --Ts: the run-time parameter (the same step and gains, nothing rebuilt; export.with_sample_time)
-    ctrl_obj = with_sample_time(presets.controller_for(controller, None if on_paper_arm else model), Ts)
+    ctrl_obj = presets.controller_for(controller, None if on_paper_arm else model)
+    ctrl_obj = with_sample_time(with_params(ctrl_obj, common.file_params(args, ctrl_obj, controller, robot, None)), Ts)
     params = linearization.parse_gains(ctrl_obj, getattr(args, "gain", None))
     sc_name = getattr(args, "scenario", None)
     if sc_name is None:

@@ -99,6 +99,7 @@ def add_arguments(s) -> None:
     s.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: the scenario's arm)")
     common.add_robot_options(s)
     common.add_Ts_option(s)
+    common.add_params_option(s)
     common.add_n_sub_option(s)
     s.add_argument("--backend", choices=("c", "vm", "numpy"), default="c",
                    help="c: the closed loop compiled to C (default; the CasADi VM with a warning when no "
@@ -271,7 +272,7 @@ def run(args) -> int:
     scenario = args.scenario or ("nominal" if robot is None else "sine")
     sc = apply_overrides(get_scenario(scenario, robot=robot), overrides)
     ctrl = controller_for(args.controller, robot if robot is not None else sc.robot)
-    params = common.sample_params(ctrl, Ts)
+    params = common.file_params(args, ctrl, args.controller, robot if robot is not None else sc.robot, Ts)
     plant = sc.plant()
     print(joints_line(plant))
     n_sub = common.n_sub_option(args, plant, ctrl.Ts if Ts is None else Ts, command="simulate")
