@@ -218,9 +218,11 @@ def read_overrides(path, controller, controller_name: str, model, option: str = 
         if k not in tgt:
             raise ConfigError(f"{where}: for.{k} is missing (expected {want[k]!r})")
         if tgt[k] != want[k]:
-            what = "the model (its dynamics were edited or it is another arm)" if k == "model_sha256" else f"{k}"
-            raise ConfigError(f"{where}: the file is for another {what}: for.{k} = {tgt[k]!r}, this run has "
-                              f"{want[k]!r}")
+            if k == "model_sha256":
+                raise ConfigError(f"{where}: the file is for another model of {want['robot']} (its dynamics were "
+                                  f"edited since): for.model_sha256 = {str(tgt[k])[:16]}..., this run's model has "
+                                  f"{want[k][:16]}...; write the file again (fnnsmc-cg params)")
+            raise ConfigError(f"{where}: the file is for another {k}: for.{k} = {tgt[k]!r}, this run has {want[k]!r}")
     params = doc.get("params", {})
     if not isinstance(params, dict):
         raise ConfigError(f"{where}: params: expected tables [params.<name>], got {type(params).__name__}")
