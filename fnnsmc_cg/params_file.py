@@ -40,7 +40,7 @@ if sys.version_info >= (3, 11):  # pragma: no cover - version switch
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["design_model", "model_hash", "params_text", "write_params", "read_overrides", "read_params", "FOR_KEYS", "PARAM_KEYS"]
+__all__ = ["file_controller", "design_model", "model_hash", "params_text", "write_params", "read_overrides", "read_params", "FOR_KEYS", "PARAM_KEYS"]
 
 #: The keys of the file's ``[for]`` table (all required).
 FOR_KEYS = ("controller", "kind", "robot", "joints", "model_sha256")
@@ -171,6 +171,32 @@ def write_params(path, controller, controller_name: str, model, params=None) -> 
     return path
 
 
+def _load(path, option: str) -> dict:
+    """The TOML document of ``path`` (one line naming ``option`` when it cannot be read or parsed)."""
+    where = f"{option} {path}"
+    try:
+        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as err:
+        raise ConfigError(f"{where}: cannot read it ({err.strerror or err})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise ConfigError(f"{where}: not a TOML file ({str(err).splitlines()[0]})") from None
+
+
+def file_controller(path, option: str = "--params") -> str:
+    """The controller a parameter file is for (its ``for.controller``), before it is read in full.
+
+    Raises
+    ------
+    ConfigError
+        Unreadable, not TOML, or no ``for.controller`` string (one line naming ``option``).
+    """
+    doc = _load(path, option)
+    name = doc.get("for", {}).get("controller") if isinstance(doc.get("for"), dict) else None
+    if not isinstance(name, str):
+        raise ConfigError(f"{option} {path}: expected for.controller, the controller the file is for")
+    return name
+
+
 def read_overrides(path, controller, controller_name: str, model, option: str = "--params") -> dict:
     """The parameter groups of the file ``path``, checked against ``controller`` on ``model``.
 
@@ -198,12 +224,7 @@ def read_overrides(path, controller, controller_name: str, model, option: str = 
         one line naming ``option`` and the file.
     """
     where = f"{option} {path}"
-    try:
-        doc = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as err:
-        raise ConfigError(f"{where}: cannot read it ({err.strerror or err})") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise ConfigError(f"{where}: not a TOML file ({str(err).splitlines()[0]})") from None
+    doc = _load(path, option)
     extra = sorted(set(doc) - {"for", "params"})
     if extra:
         raise ConfigError(f"{where}: unknown key {extra[0]!r}; expected the tables [for] and [params.<name>]")

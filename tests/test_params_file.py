@@ -147,6 +147,27 @@ def test_simulate_with_file_equals_api(tmp_path, pid, capsys):
     assert list(compute_metrics(default).rms_error) != list(compute_metrics(api).rms_error)
 
 
+@pytest.mark.slow
+def test_sweep_with_file_equals_api(tmp_path, pid, capsys):
+    import csv
+
+    from fnnsmc_cg.scenarios import get_scenario
+    from fnnsmc_cg.sim import simulate as simulation
+    from fnnsmc_cg.sim.metrics import compute_metrics
+    ctrl, model = pid
+    p = ctrl.param_vector(Kp=[95.0, 35.0])
+    path = write_params(tmp_path / "p.toml", ctrl, "pid", model, p)
+    rc = cli.main(["sweep", "--controller", "pid", "--controller", "ct", "--params", str(path), "--runs", "1",
+                   "--duration", "0.2", "--workers", "1", "--no-plot", "--out", str(tmp_path / "sw")])
+    assert rc == 0
+    rows = {r["controller"]: r for r in csv.DictReader((tmp_path / "sw" / "sweep.csv").open())}
+    api = compute_metrics(simulation.simulate(ctrl, get_scenario("nominal"), backend="vm", duration=0.2, params=p))
+    default = compute_metrics(simulation.simulate(ctrl, get_scenario("nominal"), backend="vm", duration=0.2))
+    got = [float(rows["pid"][f"rms_error[{j}]"]) for j in range(2)]
+    assert got == pytest.approx(list(api.rms_error), rel=1e-9)
+    assert got != pytest.approx(list(default.rms_error), rel=1e-6)
+
+
 def test_codegen_header_carries_the_file(tmp_path, pid):
     from fnnsmc_cg.export import build_bundle
     ctrl, model = pid
@@ -162,12 +183,15 @@ def test_codegen_header_carries_the_file(tmp_path, pid):
 
 @pytest.mark.parametrize("argv, message", [
     (["simulate", "--controller", "fnnsmc", "--params", "PID"], "another controller"),
-    (["linearize", "--controller", "fnnsmc", "--params", "PID"], "another controller"),
+    pytest.param(["linearize", "--controller", "fnnsmc", "--params", "PID"], "another controller",
+                 marks=pytest.mark.slow),   # imports python-control (~3 s)
     (["check", "--params", "PID"], "--params: needs --controller"),
     (["codegen", "--params", "PID", "--out", "OUT"], "--params: goes with --preset or --robot"),
     (["codegen", "--preset", "paper", "--params", "PID", "--out", "OUT"], "another controller"),
     (["simulate", "--controller", "pid", "--params", "MISSING"], "cannot read it"),
     (["params", "--controller", "pid", "--out", "OUT.json"], "--out"),
+    (["sweep", "--controller", "ct", "--params", "PID", "--runs", "1", "--out", "OUT"],
+     "the file is for the controller 'pid', not one of the sweep's --controller (ct)"),
 ])
 def test_cli_bad_input_one_line_exit_2(tmp_path, pid, capsys, argv, message):
     ctrl, model = pid

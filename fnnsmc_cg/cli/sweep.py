@@ -48,6 +48,7 @@ def add_arguments(s) -> None:
                         "gives the same CSV for any worker count or executor (default 0)")
     s.add_argument("--duration", type=float, default=None, help="seconds per run (default: the scenario's)")
     common.add_Ts_option(s)
+    common.add_params_option(s)
     s.add_argument("--plant", choices=sweep.PLANTS, default="toolkit",
                    help="the simulated arm: the toolkit's compiled closed loop, or the same arm in MuJoCo run by "
                         "run (slower; optional extra: pip install 'mujoco>=3.3')")
@@ -78,6 +79,22 @@ def _gate(args) -> None:
     for name in dict.fromkeys(args.controller):
         gate(controller_for(name, args.robot if args.robot is not None else sc.robot), sc, "sweep",
              n_sub=DEFAULT_N_SUB)
+
+
+def _file_params(args, robot, sc) -> tuple:
+    """``--params FILE``: ``((controller, values),)`` for the one of ``--controller`` the file is for
+    (checked against that controller on the arm; ``--Ts`` then overrides its Ts), or ``()``."""
+    if getattr(args, "params", None) is None:
+        return ()
+    from fnnsmc_cg.params_file import file_controller
+    from fnnsmc_cg.presets import controller_for
+    name = file_controller(args.params)
+    if name not in args.controller:
+        raise ConfigError(f"--params {args.params}: the file is for the controller {name!r}, not one of the sweep's "
+                          f"--controller ({', '.join(dict.fromkeys(args.controller))})")
+    arm = robot if robot is not None else sc.robot
+    p = common.file_params(args, controller_for(name, arm), name, arm, None)
+    return ((name, tuple(float(v) for v in p)),)
 
 
 def run(args) -> int:
@@ -127,7 +144,9 @@ def run(args) -> int:
     print(joints_line(plant))
     from fnnsmc_cg.presets import TS
     n_sub = common.n_sub_option(args, plant, TS if Ts is None else Ts, command="sweep")  # the nominal plant's
+    params = _file_params(args, robot, sc)
     spec = sweep.SweepSpec(controllers=tuple(args.controller), robot=robot, scenario=args.scenario, Ts=Ts, n_sub=n_sub,
+                           params=params,
                            runs=args.runs,
                            payload=None if args.payload is None else sweep.parse_range("--payload", args.payload, 0.0),
                            friction_scale=sweep.parse_range("--friction-scale", args.friction_scale, 0.0),

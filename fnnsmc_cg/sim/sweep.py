@@ -163,6 +163,9 @@ class SweepSpec:
         ``(table, key, value)`` overrides of the scenario's ``[sensing]``, ``[actuation]``,
         ``[model_error]``, ``[limits]`` (:func:`fnnsmc_cg.sim.effects.with_effect_tables`), the
         same for every run (each setting compiles its own loop); list values as tuples.
+    params : tuple of (str, tuple of float)
+        ``(controller, run-time parameters)``: that controller's defaults replaced (``--params FILE``,
+        :func:`fnnsmc_cg.export.with_params`; ``Ts`` above overrides the vector's Ts).
     noise_scale : (float, float)
         With measurement noise: range of a factor of the noise standard deviation per run (default
         1:1), drawn from ``numpy.random.default_rng([seed, run, 1])``; every run has its own noise
@@ -184,6 +187,7 @@ class SweepSpec:
     n_sub: int | None = None
     effects: tuple = ()
     noise_scale: tuple = (1.0, 1.0)
+    params: tuple = ()
 
     def __post_init__(self):
         if isinstance(self.controllers, str):
@@ -279,12 +283,13 @@ def rollout_for(controller: str, spec: SweepSpec) -> BatchRollout:
 
     # keyed by the registry entry too: a name registered again with another builder is built again
     key = (controller, CONTROLLERS.get(controller), spec.robot, spec.scenario_name, spec.duration, spec.plant, spec.Ts,
-           spec.n_sub, spec.effects)
+           spec.n_sub, spec.effects, spec.params)
     if key not in _ROLLOUTS:
-        from fnnsmc_cg.export import with_sample_time
+        from fnnsmc_cg.export import with_params, with_sample_time
 
         sc = with_effect_tables(get_scenario(spec.scenario_name, robot=spec.robot), spec.effect_overrides())
-        ctrl = controller_for(controller, spec.robot if spec.robot is not None else sc.robot)
+        ctrl = with_params(controller_for(controller, spec.robot if spec.robot is not None else sc.robot),
+                           dict(spec.params).get(controller))
         if spec.plant == "mujoco":
             from fnnsmc_cg.sim.mujoco_plant import MujocoRollout  # MuJoCo (optional extra): only for that plant
             _ROLLOUTS[key] = MujocoRollout(with_sample_time(ctrl, spec.Ts), sc, duration=spec.duration, n_sub=spec.n_sub)
