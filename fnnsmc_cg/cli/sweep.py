@@ -67,7 +67,7 @@ def add_arguments(s) -> None:
                         "(default 1); every run has its own noise numbers")
 
 
-def _gate(args) -> None:
+def _gate(args, params=()) -> None:
     """The quick closed-loop checks of each controller with its default gains on the nominal arm
     (:func:`fnnsmc_cg.loop_checks.gate`, cached): one stderr line when one fails, no change of the exit code."""
     from fnnsmc_cg.loop_checks import gate
@@ -78,7 +78,7 @@ def _gate(args) -> None:
     sc = get_scenario(args.scenario or ("nominal" if args.robot is None else "sine"), robot=args.robot)
     for name in dict.fromkeys(args.controller):
         gate(controller_for(name, args.robot if args.robot is not None else sc.robot), sc, "sweep",
-             n_sub=DEFAULT_N_SUB)
+             params=dict(params).get(name), n_sub=DEFAULT_N_SUB)   # --params: that controller's values
 
 
 def _file_params(args, robot, sc) -> tuple:
@@ -155,7 +155,7 @@ def run(args) -> int:
                            noise_scale=noise_scale, plant=getattr(args, "plant", "toolkit"))
     if args.q0_spread < 0 or not math.isfinite(args.q0_spread):
         raise ConfigError(f"--q0-spread: expected a finite number >= 0 [rad], got {args.q0_spread}")
-    _gate(args)
+    _gate(args, params)
     res = sweep.run_sweep(spec, executor=args.executor, workers=args.workers, scheduler=args.scheduler, out=args.out,
                           plot=not args.no_plot)
     print(f"sweep: {spec.runs} runs x {', '.join(spec.controllers)} in {spec.scenario_name}"
