@@ -247,15 +247,18 @@ def _toml(doc) -> str:
 
 @FAST
 @given(ops=st.lists(st.tuples(st.sampled_from(["del", "set"]), st.sampled_from(["top", "for", "group", "entry"]),
-                              _KEYS, _VALUES), min_size=1, max_size=4))
+                              st.integers(0, 40), _KEYS, _VALUES, st.booleans()), min_size=1, max_size=4))
 def test_fuzzed_keys_one_error_or_a_vector(tmp_path_factory, pid, ops):
     ctrl, model = pid
     doc = tomllib.loads(params_text(ctrl, "pid", model))
-    for op, where, key, value in ops:
-        table = {"top": doc, "for": doc.get("for"), "group": doc.get("params"),
-                 "entry": (doc.get("params") or {}).get("Kp") if isinstance(doc.get("params"), dict) else None}[where]
+    for op, where, i, extra, value, existing in ops:
+        groups = doc.get("params") if isinstance(doc.get("params"), dict) else {}
+        entry = list(groups.values())[i % len(groups)] if groups else None
+        table = {"top": doc, "for": doc.get("for"), "group": groups, "entry": entry}[where]
         if not isinstance(table, dict):
             continue
+        # an existing key (deleted or given another value) or one of the extra names
+        key = sorted(table)[i % len(table)] if existing and table else extra
         if op == "del":
             table.pop(key, None)
         else:
