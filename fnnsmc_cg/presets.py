@@ -53,7 +53,7 @@ __all__ = [
 #: ASSUMPTION: controller sample time [s]; the paper gives none.  1 kHz is a common joint-servo
 #: rate; the linearised sampled loops are stable there, the PID's with little margin: largest
 #: stable Ts 1.31 ms for the PID (its Kd = 500 makes the loop fast) and 1.63 ms for the FNN-SMC
-#: (``fnnsmc-cg linearize --controller pid|fnnsmc``).
+#: (``fnnsmc-cg linearize --controller pid|af|fnnsmc|smc|ct``).
 TS = 1e-3
 
 #: ASSUMPTION: the torque limit of the safety layer for the paper presets [N m], both joints (the
@@ -452,19 +452,20 @@ def _fnnsmc_printed(Ts: float = TS, **kw) -> Controller:
 CONTROLLERS = Registry("controller", entry_type=ControllerEntry)
 CONTROLLERS.register("pid", "PID", paper_pid, "PID of Sec. IV.A", for_robot=tuning.model_pid,
                      numpy=numpy_ref.pid_twin, linearize=True, role="baseline")
-CONTROLLERS.register("af", "AF", paper_af, "adaptive fuzzy sliding-mode control [9], [22]", role="baseline")
+CONTROLLERS.register("af", "AF", paper_af, "adaptive fuzzy sliding-mode control [9], [22]", linearize=True,
+                     role="baseline")
 CONTROLLERS.register("fnnsmc", "FNN-SMC", paper_fnnsmc, "the paper's FNN sliding-mode control, eqs. 12-22",
                      for_robot=tuning.model_fnnsmc, numpy=numpy_ref.fnnsmc_twin, linearize=True, role="proposed")
 CONTROLLERS.register("smc", "SMC (FNN off)", paper_smc, "ablation: the FNN-SMC with the FNN switched off",
-                     for_robot=tuning.model_smc, role="ablation")
+                     for_robot=tuning.model_smc, linearize=True, role="ablation")
 CONTROLLERS.register("ct", "computed torque", paper_ct, "computed torque with the nominal model",
-                     for_robot=tuning.model_ct)
+                     for_robot=tuning.model_ct, linearize=True)
 CONTROLLERS.register("fnnsmc_printed", "FNN-SMC (printed eq. 20)", _fnnsmc_printed,
                      "the FNN-SMC with the robust term of eq. 20 exactly as printed", public=False, kind="fnnsmc")
 #: The public controllers (``pid, af, fnnsmc, smc, ct``): a live view of :data:`CONTROLLERS`, like
 #: the lists below, so each also lists controllers registered after import.
 CONTROLLER_NAMES = CONTROLLERS.view()
-#: The controllers ``fnnsmc-cg linearize`` offers (registered with ``linearize=True``: ``pid, fnnsmc``).
+#: The controllers ``fnnsmc-cg linearize`` offers (registered with ``linearize=True``: ``pid, af, fnnsmc, smc, ct``).
 LINEARIZED = CONTROLLERS.view(lambda e: e.linearize)
 #: The controller kinds with a NumPy twin (registered with ``numpy=``: ``pid, fnnsmc``).
 NUMPY_KINDS = CONTROLLERS.view(lambda e: e.numpy is not None, attr="kind")

@@ -264,7 +264,7 @@ def test_linearize_refuses_a_kind_registered_without_linearize(capsys):
     with presets.CONTROLLERS.registered(NAME, "PD + gravity", paper_pd_g, "PD with gravity compensation",
                                         for_robot=model_pd_g):
         assert main(["linearize", "--controller", NAME]) == 2
-        assert "--controller: expected one of pid, fnnsmc, got 'pd_g'" in capsys.readouterr().err
+        assert "--controller: expected one of pid, af, fnnsmc, smc, ct, got 'pd_g'" in capsys.readouterr().err
 
 
 @pytest.mark.slow

@@ -115,7 +115,7 @@ def test_parse_gains_sets_run_time_parameters_and_names_bad_ones():
 
 def test_cli_bad_controller_exits_2(capsys):
     assert cli.main(["linearize", "--controller", "af"]) == 2
-    assert "--controller: expected one of pid, fnnsmc" in capsys.readouterr().err
+    assert "--controller: expected one of pid, af, fnnsmc, smc, ct" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("call, exc, match", [
@@ -125,7 +125,7 @@ def test_cli_bad_controller_exits_2(capsys):
     (lambda: linear.linearize_plant(robot.paper_arm().with_friction("none"), [0, 0], qdot=[1, 0]), ModelError,
      "tau: expected the torque at a moving operating point"),
     (lambda: L.linearize_loop("pid", friction="sign"), ConfigError, "friction: expected one of smooth, none"),
-    (lambda: L.linearize_loop("xyz"), ConfigError, "controller: expected one of pid, fnnsmc"),
+    (lambda: L.linearize_loop("xyz"), ConfigError, "controller: expected one of pid, af, fnnsmc, smc, ct"),
     (lambda: L.linearize_loop("pid", robust="drop"), ConfigError, "robust: 'drop' needs the robust term tau_s"),
     (lambda: L.linearize_loop("pid", robust="maybe"), ConfigError, "robust: expected one of keep, drop"),
     (lambda: L.linearize_loop("pid", [0.1, 0.2, 0.3]), ConfigError, "--at: expected 2 comma-separated numbers"),

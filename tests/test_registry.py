@@ -115,7 +115,7 @@ def test_the_lists_derived_from_the_facts():
     from fnnsmc_cg.sim import numpy_ref
     assert presets.CONTROLLER_NAMES == ("pid", "af", "fnnsmc", "smc", "ct")
     assert presets.VARIANT_NAMES == ("fnnsmc_printed",)
-    assert presets.LINEARIZED == ("pid", "fnnsmc")
+    assert presets.LINEARIZED == ("pid", "af", "fnnsmc", "smc", "ct")
     assert presets.NUMPY_KINDS == presets.numpy_kinds() == ("pid", "fnnsmc")
     assert presets.FOR_ANY_ROBOT == ("pid", "fnnsmc", "smc", "ct")
     assert claims.CONTROLLERS == ("pid", "af", "fnnsmc", "smc")

@@ -54,6 +54,7 @@ __all__ = [
     "linearize_controller_along",
     "dynamic_state_indices",
     "controller_equilibrium",
+    "newton_step",
     "FROZEN_PREFIXES",
     "TORQUE_MEMORY_PREFIX",
 ]
@@ -572,6 +573,15 @@ def _controller_lin(controller: Controller, idx: tuple, state: np.ndarray, out: 
         log_names=tuple(controller.log_names), Rr=blk(Rr, nl, 3 * n).copy())
 
 
+def newton_step(Dz: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The Newton step ``dz`` of ``Dz dz = r``: ``solve`` when ``Dz`` is square and regular, else the
+    minimum-norm least-squares step (a singular ``Dz``, e.g. an integrator whose gain is 0 on one joint,
+    leaves the entries without effect unchanged)."""
+    if Dz.shape[0] == Dz.shape[1] and np.linalg.matrix_rank(Dz) == Dz.shape[0]:
+        return np.linalg.solve(Dz, r)
+    return np.linalg.lstsq(Dz, r, rcond=None)[0]
+
+
 def linearize_controller_along(controller: Controller, t, q, qdot, q_des, qdot_des, qddot_des, state=None, *,
                                tau_star=None, dynamic: Sequence[int] | None = None, tol: float = 1e-10,
                                max_iter: int = 20, params=None) -> tuple:
@@ -579,7 +589,9 @@ def linearize_controller_along(controller: Controller, t, q, qdot, q_des, qdot_d
 
     With ``tau_star`` the dynamic state entries are first solved, point by point, for the torque
     ``tau_star[k]`` exactly as :func:`controller_equilibrium` does (Newton steps with ``dtau/dz``),
-    all points in one mapped evaluation per step; the rate limit's memory ``tau_prev[i]``
+    all points in one mapped evaluation per step (a point where the controller has dynamic entries but
+    none acts on the torque, e.g. an integrator with ``Ki = 0``, keeps ``state``: its Jacobians do not
+    depend on it; a controller without dynamic entries must match the torque itself); the rate limit's memory ``tau_prev[i]``
     (:data:`TORQUE_MEMORY_PREFIX`) is set to ``tau_star[k, i]``, its value at an equilibrium.
 
     Parameters
@@ -611,8 +623,6 @@ def linearize_controller_along(controller: Controller, t, q, qdot, q_des, qdot_d
     ConfigError
         Not a Controller, wrong shapes or non-finite values, an index in ``dynamic`` outside
         ``[0, n_state)``, or an equilibrium torque the state cannot reach (residual reported).
-    numpy.linalg.LinAlgError
-        A square ``dtau/dz`` that is singular at an iterate.
     """
     check_instance("controller", controller, Controller)
     n = controller.n
@@ -644,15 +654,17 @@ def linearize_controller_along(controller: Controller, t, q, qdot, q_des, qdot_d
             res = np.abs(r).max(axis=1)
             if np.all(res <= tol * scale):
                 break
-            if not nz:
+            if not nz:      # no dynamic state at all (e.g. PD + G): the torque cannot be matched
                 continue
-            Dz = np.array(out[3]).reshape(n, K, nz).transpose(1, 0, 2) if nz else None
+            Dz = np.array(out[3]).reshape(n, K, nz).transpose(1, 0, 2)
+            inert = ~np.any(Dz != 0, axis=(1, 2))     # dynamic entries none of which acts on the torque (Ki = 0)
+            if np.all(inert | (res <= tol * scale)):
+                break
             for k in range(K):
-                if res[k] > tol * scale[k]:
-                    dz = (np.linalg.solve(Dz[k], r[k]) if n == nz else np.linalg.lstsq(Dz[k], r[k], rcond=None)[0])
-                    S[list(idx), k] += dz
+                if res[k] > tol * scale[k] and not inert[k]:
+                    S[list(idx), k] += newton_step(Dz[k], r[k])
         else:
-            k = int(np.argmax(res / scale))
+            k = int(np.argmax(np.where(inert, 0.0, res / scale) if nz else res / scale))
             raise ConfigError(f"tau_star: the controller state cannot reach the equilibrium torque {ts[k].tolist()} "
                               f"at point {k} (residual {res[k]:.3g} N m after {max_iter} Newton steps)")
     out = [np.array(v) for v in f(t[None, :], *arrs, S, P)]
@@ -668,7 +680,10 @@ def controller_equilibrium(controller: Controller, tau_star, q, qdot=None, state
     The reference defaults to zero tracking error, ``(q_des, qdot_des, qddot_des) = (q, qdot, 0)``.
     Solves ``tau(q, qdot, ref, z) = tau_star`` for the dynamic entries ``z``
     (PID: ``Ki z = tau*``; FNN-SMC: ``P sigma = tau* - (the rest of (17))``) by Newton steps with
-    ``dtau/dz`` (least squares when it is not square); the frozen entries keep their values.
+    ``dtau/dz`` (:func:`newton_step`: minimum-norm least squares when it is not square or singular); the
+    frozen entries keep their values.  When there are dynamic entries but none acts on the torque
+    (``dtau/dz = 0``, e.g. computed torque or PID with ``Ki = 0``) the state is returned as given: the linearisation does not
+    depend on it, and the torque mismatch, if any, is no offset the deviation model can carry.
 
     Parameters
     ----------
@@ -706,8 +721,6 @@ def controller_equilibrium(controller: Controller, tau_star, q, qdot=None, state
         No solution: the torque does not reach ``tau_star`` through ``z`` (residual reported);
         wrong shapes or non-finite values of the inputs; an index in ``dynamic`` outside
         ``[0, n_state)``.
-    numpy.linalg.LinAlgError
-        A square ``dtau/dz`` that is singular at an iterate.
     """
     n = controller.n
     tau_star = check_vector("tau_star", tau_star, n, ConfigError)
@@ -732,10 +745,10 @@ def controller_equilibrium(controller: Controller, tau_star, q, qdot=None, state
             return state
         if not idx:
             dz = np.zeros(0)
-        elif Dz.shape[0] == Dz.shape[1]:
-            dz = np.linalg.solve(Dz, r)
+        elif not np.any(Dz != 0):     # dynamic entries none of which acts on the torque (e.g. Ki = 0)
+            return state
         else:
-            dz = np.linalg.lstsq(Dz, r, rcond=None)[0]
+            dz = newton_step(Dz, r)
         state[list(idx)] += dz
     raise ConfigError(f"tau_star: the controller state cannot reach the equilibrium torque {tau_star.tolist()} "
                       f"(residual {res:.3g} N m after {max_iter} Newton steps)")
