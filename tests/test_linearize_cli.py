@@ -114,7 +114,7 @@ def test_parse_gains_sets_run_time_parameters_and_names_bad_ones():
 
 
 def test_cli_bad_controller_exits_2(capsys):
-    assert cli.main(["linearize", "--controller", "af"]) == 2
+    assert cli.main(["linearize", "--controller", "fnnsmc_printed"]) == 2
     assert "--controller: expected one of pid, af, fnnsmc, smc, ct" in capsys.readouterr().err
 
 
