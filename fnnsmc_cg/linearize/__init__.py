@@ -58,7 +58,8 @@ from fnnsmc_cg.linearize.disturbance import (FIT_DELAY, NUISANCE_HARMONICS, PRED
                                              trajectory_spread)
 from fnnsmc_cg.linearize.margins import (MARGIN_GRID, JointMargins, Sensitivity, Tracking, broken_loop,
                                          closed_loop_poles, damping, disk_margins, frequency_response, input_loop,
-                                         joint_margins, sensitivity, to_db, tracking_bandwidth)
+                                         joint_margins, sampled_validity, sensitivity, to_db,
+                                         tracking_bandwidth, MATERIAL, WC_TS_MAX)
 from fnnsmc_cg.linearize.models import (ALONG_POINTS, CONTROLLER_CHOICES, FEEDBACK_SIGN, FRICTION_CHOICES,
                                         LOOP_CONVENTION, REFERENCE_PERIOD, ROBUST_CHOICES, LinearLoop, closed_labels,
                                         closed_matrices, controller_ss, default_scenario, linear_plant,
@@ -112,6 +113,9 @@ __all__ = [
     "disk_margins",
     "Tracking",
     "tracking_bandwidth",
+    "WC_TS_MAX",
+    "MATERIAL",
+    "sampled_validity",
     # sampled
     "discrete_loop",
     "spectral_radius",

@@ -33,6 +33,9 @@ __all__ = [
     "disk_margins",
     "Tracking",
     "tracking_bandwidth",
+    "WC_TS_MAX",
+    "MATERIAL",
+    "sampled_validity",
 ]
 
 #: ``(w_min [rad/s], w_max [rad/s] (continuous; sampled: pi / Ts), points)`` of the log-spaced grid on
@@ -439,6 +442,81 @@ def joint_margins(loop: LinearLoop, Ts: float | None = None, *, disk: bool = Tru
             extra["delay_margin_exact_s"] = sampled_delay_margin(loop, j, Ts)
         out.append(_joint_margin(j, *_margins(L), **extra))
     return tuple(out)
+
+
+#: Largest ``w_c Ts`` (gain crossover times the sample time) at which a continuous-time margin stands
+#: for the sampled loop: above it the ZOH's half-sample delay costs more than ``0.3 / 2`` rad = 8.6 deg.
+WC_TS_MAX = 0.3
+#: By how much a continuous figure may exceed the sampled one before it is called not valid for the
+#: sampled loop: phase margin [deg], gain margins [dB] (upper and disk), delay margin (relative).
+MATERIAL = {"phase_margin_deg": 5.0, "gain_margin_db": 1.0, "delay_margin_rel": 0.1}
+
+
+def _exceeds_db(c: float, s: float, tol: float) -> bool:
+    """A continuous gain margin (dB) above the sampled one by more than ``tol`` (inf against finite: yes)."""
+    if math.isinf(c) and c > 0:
+        return not (math.isinf(s) and s > 0)
+    return c - s > tol
+
+
+def sampled_validity(cont: JointMargins, sampled: JointMargins, Ts: float) -> dict:
+    """Whether a continuous-time joint margin stands for the loop sampled at ``Ts``.
+
+    Not valid when ``w_c Ts > WC_TS_MAX`` for a gain crossover ``w_c`` of the continuous loop, or when
+    a continuous figure exceeds the sampled one by more than :data:`MATERIAL` (phase margin, upper gain
+    margin, disk gain margin, delay margin): the sampled loop (ZOH plant, controller as implemented)
+    is what runs.
+
+    Parameters
+    ----------
+    cont, sampled : JointMargins
+        The same joint's margins of the continuous loop and of the loop sampled at ``Ts``
+        (:func:`joint_margins` with ``Ts=None`` and ``Ts=Ts``).
+    Ts : float
+        The sample time [s].
+
+    Returns
+    -------
+    dict
+        ``valid`` (bool), ``wc_Ts`` (the largest ``w_c Ts`` [-], 0 without a crossover), ``reasons``
+        (list of str, empty when valid) and ``sampled`` (the sampled figures compared: PM [deg], upper
+        GM [dB], disk GM [dB], delay margin [s]).
+
+    Examples
+    --------
+    >>> from fnnsmc_cg.linearize import linearize_loop, joint_margins, sampled_validity
+    >>> loop = linearize_loop("pid")
+    >>> c = joint_margins(loop)[1]                               # joint index 1, continuous
+    >>> s = joint_margins(loop, loop.Ts, exact_delay=False)[1]    # the same, sampled at Ts = 1 ms
+    >>> round(c.phase_margin_deg, 1), round(s.phase_margin_deg, 1)
+    (113.7, 66.6)
+    >>> round(c.disk_gain_margin_db, 1), round(s.disk_gain_margin_db, 2)
+    (47.4, 2.83)
+    >>> v = sampled_validity(c, s, loop.Ts)
+    >>> v["valid"], v["reasons"][0]
+    (False, 'w_c Ts = 1.09 > 0.3')
+    """
+    wc_ts = max((w * Ts for w in cont.w_gain_crossover), default=0.0)
+    reasons = []
+    if wc_ts > WC_TS_MAX:
+        reasons.append(f"w_c Ts = {wc_ts:.3g} > {WC_TS_MAX:g}")
+    if cont.phase_margin_deg - sampled.phase_margin_deg > MATERIAL["phase_margin_deg"]:
+        reasons.append(f"PM {cont.phase_margin_deg:.4g} deg vs {sampled.phase_margin_deg:.4g} deg sampled")
+    gu_c, gu_s = to_db(cont.gain_margin_upper), to_db(sampled.gain_margin_upper)
+    if _exceeds_db(gu_c, gu_s, MATERIAL["gain_margin_db"]):
+        reasons.append(f"GM up {gu_c:.3g} dB vs {gu_s:.3g} dB sampled")
+    if cont.disk_gain_margin_db is not None and sampled.disk_gain_margin_db is not None and _exceeds_db(
+            cont.disk_gain_margin_db, sampled.disk_gain_margin_db, MATERIAL["gain_margin_db"]):
+        reasons.append(f"disk GM {cont.disk_gain_margin_db:.3g} dB vs {sampled.disk_gain_margin_db:.3g} dB sampled")
+    dm_s = sampled.delay_margin_s if sampled.delay_margin_exact_s is None else sampled.delay_margin_exact_s
+    if math.isfinite(cont.delay_margin_s) and cont.delay_margin_s > (1 + MATERIAL["delay_margin_rel"]) * dm_s or (
+            math.isinf(cont.delay_margin_s) and math.isfinite(dm_s)):
+        reasons.append(f"delay margin {cont.delay_margin_s:.3g} s vs {dm_s:.3g} s sampled")
+    return {"valid": not reasons, "wc_Ts": float(wc_ts), "Ts": float(Ts), "reasons": reasons,
+            "sampled": {"phase_margin_deg": float(sampled.phase_margin_deg), "gain_margin_upper_db": gu_s,
+                        "disk_gain_margin_db": (None if sampled.disk_gain_margin_db is None
+                                                else float(sampled.disk_gain_margin_db)),
+                        "delay_margin_s": float(dm_s)}}
 
 
 def input_loop(loop: LinearLoop, Ts: float | None = None) -> control.StateSpace:

@@ -20,7 +20,8 @@ from symbolic.errors import ConfigError
 from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.linearize.disturbance import (PREDICTION_SCENARIO, SPREAD_POINTS, disturbance_gain, prediction_term,
                                              trajectory_spread)
-from fnnsmc_cg.linearize.margins import MARGIN_GRID, damping, joint_margins, sensitivity, tracking_bandwidth
+from fnnsmc_cg.linearize.margins import (MARGIN_GRID, damping, joint_margins, sampled_validity, sensitivity,
+                                         tracking_bandwidth)
 from fnnsmc_cg.linearize.models import LinearLoop, has_robust_log, robust_slope
 from fnnsmc_cg.linearize.sampled import max_stable_Ts
 
@@ -68,6 +69,17 @@ def _switched_or_none(scenario):
     return prediction_term(sc)
 
 
+def _margins(loop: LinearLoop, Ts: float | None) -> list:
+    """Each joint's margins with their ``time_domain``; continuous ones also with ``sampled_validity``
+    (:func:`~fnnsmc_cg.linearize.margins.sampled_validity` against the loop sampled at ``loop.Ts``)."""
+    ms = joint_margins(loop, Ts)
+    if Ts is not None:
+        return [m.to_dict() | {"time_domain": f"sampled at Ts = {Ts:g} s"} for m in ms]
+    sm = joint_margins(loop, loop.Ts, exact_delay=False)
+    return [m.to_dict() | {"time_domain": "continuous", "sampled_validity": sampled_validity(m, s, loop.Ts)}
+            for m, s in zip(ms, sm)]
+
+
 def loop_summary(loop: LinearLoop, *, discrete: bool = False, max_Ts: float | None = None,
                  scenario=PREDICTION_SCENARIO) -> dict:
     """The analysis of one loop (what ``fnnsmc-cg linearize --json`` writes, through :mod:`symbolic.jsonable`).
@@ -93,7 +105,9 @@ def loop_summary(loop: LinearLoop, *, discrete: bool = False, max_Ts: float | No
         ``qdot`` [rad/s], ``tau`` [N m], controller state), ``friction``, ``robust_term`` (eq. (20)),
         ``poles`` ([re, im] pairs; ``pole_plane`` s or z), ``damping``, ``stable``, ``margins``
         (:meth:`~fnnsmc_cg.linearize.margins.JointMargins.to_dict`, ``inf`` where a margin is
-        infinite; classical and disk), ``sensitivity`` (with its grid and whether a peak is at
+        infinite; classical and disk; each with ``time_domain`` ``"continuous"`` or ``"sampled at
+        Ts = ... s"``, a continuous one with ``sampled_validity``,
+        :func:`~fnnsmc_cg.linearize.margins.sampled_validity`), ``sensitivity`` (with its grid and whether a peak is at
         the grid's end), ``tracking`` (bandwidth per joint), ``max_stable_Ts`` [s],
         ``disturbance_gain`` (``e_amplitude`` [rad]; null without a disturbance), ``model`` (the
         closed loop's ``A, B, C, D``, labels, ``convention``, ``feedback_sign``) and, when
@@ -122,7 +136,7 @@ def loop_summary(loop: LinearLoop, *, discrete: bool = False, max_Ts: float | No
         "poles": [_pair(p) for p in poles],
         "damping": [{"pole": _pair(p), "wn": wn, "zeta": z} for p, wn, z in damping(loop, Ts)],
         "stable": bool(np.all(np.abs(poles) < 1.0) if discrete else np.all(poles.real < 0)),
-        "margins": [m.to_dict() for m in joint_margins(loop, Ts)],
+        "margins": _margins(loop, Ts),
         "margin_grid_rad_s": [MARGIN_GRID[0], MARGIN_GRID[1] if Ts is None else math.pi / Ts],
         "sensitivity": {"Ms": sens.Ms, "Mt": sens.Mt, "w_Ms": sens.w_Ms, "w_Mt": sens.w_Mt,
                         "Ms_at_grid_edge": sens.Ms_at_grid_edge, "Mt_at_grid_edge": sens.Mt_at_grid_edge,
@@ -155,7 +169,8 @@ def _margin_line(m: dict) -> str:
     up = _fmt(m["gain_margin_upper_db"], "+.3g", "dB")
     lo = "none" if m["gain_margin_lower"] == 0.0 else _fmt(m["gain_margin_lower_db"], "+.3g", "dB")
     wc = ", ".join(f"{w:.4g}" for w in m["w_gain_crossover"]) or "-"
-    line = (f"joint {m.get('label', m['joint'] + 1)}: GM up {up}, GM down {lo}, PM {pm}, delay margin {dm}"
+    dom = "continuous" if m.get("time_domain", "continuous") == "continuous" else "sampled"
+    line = (f"joint {m.get('label', m['joint'] + 1)} [{dom}]: GM up {up}, GM down {lo}, PM {pm}, delay margin {dm}"
             + ("" if m["delay_margin_exact_s"] is None
                else f" (PM/wc; exact sampled: {_fmt(m['delay_margin_exact_s'], '.4g', 's')})")
             + f", gain crossover(s) {wc} rad/s")
@@ -163,6 +178,9 @@ def _margin_line(m: dict) -> str:
     if dk is not None:
         line += (f"; disk margin {dk['alpha']:.3g}: GM {_fmt(dk['gain_margin_db'], '.3g', 'dB')}, "
                  f"PM {_fmt(dk['phase_margin_deg'], '.3g', 'deg')} (at {dk['omega']:.4g} rad/s)")
+    sv = m.get("sampled_validity")
+    if sv is not None and not sv["valid"]:
+        line += (f"\n    NOT VALID for the loop sampled at Ts = {sv['Ts']:g} s: " + "; ".join(sv["reasons"]))
     return line
 
 
@@ -202,8 +220,8 @@ def print_summary(summary: dict, loop: LinearLoop, discrete: bool) -> None:
         print(f"  {_fmt_pole(complex(*d['pole'])):>28}   wn = {d['wn']:10.4g}   zeta = {d['zeta']:8.4g}")
     print("stable" if summary["stable"] else "UNSTABLE")
     g0, g1 = summary["margin_grid_rad_s"]
-    print(f"margins (loop broken at each joint's torque input, the other loops closed; crossovers searched on "
-          f"{g0:g} .. {g1:.6g} rad/s):")
+    print(f"margins, {'sampled at Ts = %g s' % loop.Ts if discrete else 'continuous time'} (loop broken at each "
+          f"joint's torque input, the other loops closed; crossovers searched on {g0:g} .. {g1:.6g} rad/s):")
     for m in summary["margins"]:
         print("  " + _margin_line(m))
     sn = summary["sensitivity"]
