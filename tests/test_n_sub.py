@@ -141,4 +141,4 @@ def test_linearize_Ts_keeps_the_gains(capsys, tmp_path):
     doc = json.loads(out_json.read_text())
     assert doc["joint_labels"] == ["1 (joint1)", "2 (joint2)"]
     assert [m["label"] for m in doc["margins"]] == ["1 (joint1)", "2 (joint2)"]
-    assert "joint 1 (joint1): GM up" in out and "joint 0" not in out
+    assert "joint 1 (joint1) [sampled]: GM up" in out and "joint 0" not in out
