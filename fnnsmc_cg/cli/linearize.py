@@ -33,7 +33,8 @@ def add_arguments(lz) -> None:
     """Declare the options of ``fnnsmc-cg linearize`` on the argparse parser ``lz``."""
     lz.add_argument("--controller", default="pid",
                     help=f"{CONTROLLERS.help(LINEARIZED)} (default: pid)")
-    lz.add_argument("--at", default=None, metavar="q1,q2,...", help="operating point [rad] (default: zeros)")
+    lz.add_argument("--at", default=None, metavar="q1,q2,...", help="operating point [rad] (default: the middle of the joint ranges when the robot has limits, "
+                         "else zeros; the output says which)")
     lz.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: paper)")
     common.add_robot_options(lz)
     common.add_Ts_option(lz)
@@ -58,13 +59,13 @@ def add_arguments(lz) -> None:
 def run(args) -> int:
     """``fnnsmc-cg linearize``: print poles, damping, margins (and write JSON / plots).
 
-    ``args``: ``controller`` (pid | fnnsmc), ``robot`` (None: the paper arm; else
+    ``args``: ``controller`` (a ``linearize=True`` entry: pid, af, fnnsmc, smc, ct), ``robot`` (None: the paper arm; else
     :func:`fnnsmc_cg.robot_formats.resolve_robot`, with the controller's default gains from the model),
     ``root``/``tip`` (a URDF's chain), ``Ts`` (None: the controller's own, 1 ms; else its run-time
     parameter Ts with the same gains, :func:`fnnsmc_cg.export.with_sample_time`), ``gain`` (list of ``NAME=VALUE`` or None, :func:`fnnsmc_cg.linearize.parse_gains`),
     ``scenario`` (None: ``disturbance`` on the paper arm, ``sine`` on another; its switched-on
     sinusoid is the predicted disturbance, its reference the along-trajectory analysis), ``at``
-    ("q1,q2,..." or None), ``friction`` (smooth | none), ``discrete`` (bool), ``json`` (path or
+    ("q1,q2,..." or None: :func:`fnnsmc_cg.linearize.default_point`), ``friction`` (smooth | none), ``discrete`` (bool), ``json`` (path or
     None), ``plot`` (directory or None).  For a controller with a robust term (FNN-SMC) the main
     analysis keeps its small-signal slope and the JSON key ``robust_dropped`` holds the same
     analysis without it (the large-signal model).  The JSON is written by
@@ -93,7 +94,7 @@ def run(args) -> int:
     Ts = common.Ts_option(args)
     on_paper_arm = robot is None or (isinstance(robot, str) and robot in presets.PAPER_ROBOTS)
     model = presets.get_model("paper" if robot is None else robot) if on_paper_arm else resolve_robot(robot)
-    q = linearization.parse_at(args.at, model.n)
+    q = None if args.at is None else linearization.parse_at(args.at, model.n)   # None: default_point
     print(joints_line(model))
     # --Ts: the run-time parameter (the same step and gains, nothing rebuilt; export.with_sample_time)
     ctrl_obj = with_sample_time(presets.controller_for(controller, None if on_paper_arm else model), Ts)

@@ -62,14 +62,15 @@ from fnnsmc_cg.linearize.margins import (MARGIN_GRID, JointMargins, Sensitivity,
                                          tracking_bandwidth, MATERIAL, WC_TS_MAX)
 from fnnsmc_cg.linearize.models import (ALONG_POINTS, CONTROLLER_CHOICES, FEEDBACK_SIGN, FRICTION_CHOICES,
                                         LOOP_CONVENTION, REFERENCE_PERIOD, ROBUST_CHOICES, LinearLoop, closed_labels,
-                                        closed_matrices, controller_ss, default_scenario, linear_plant,
+                                        closed_matrices, controller_ss, default_point, default_scenario, linear_plant,
                                         linear_plant_along, linearize_loop, linearize_loop_along, parse_at, plant_model,
                                         plant_ss, robust_slope, zoh)
 from fnnsmc_cg.linearize.nonlinear import closed_loop_system, equilibrium
 from fnnsmc_cg.linearize.plots import (plot_bode, plot_nyquist, plot_overview, plot_poles, plot_sensitivity,
                                        save_overview, save_plots)
 from fnnsmc_cg.linearize.report import linearization_report_section
-from fnnsmc_cg.linearize.sampled import discrete_loop, max_stable_Ts, sampled_delay_margin, spectral_radius
+from fnnsmc_cg.linearize.sampled import (NEUTRAL_TOL, discrete_loop, has_neutral_mode, max_stable_Ts, sampled_delay_margin,
+                                         spectral_radius, stable_Ts_limit)
 from fnnsmc_cg.linearize.summary import along_reference, has_robust_term, loop_summary, parse_gains, print_summary
 
 __all__ = [
@@ -80,6 +81,7 @@ __all__ = [
     "REFERENCE_PERIOD",
     "ALONG_POINTS",
     "parse_at",
+    "default_point",
     "plant_model",
     "plant_ss",
     "linear_plant",
@@ -121,6 +123,9 @@ __all__ = [
     "spectral_radius",
     "max_stable_Ts",
     "sampled_delay_margin",
+    "NEUTRAL_TOL",
+    "has_neutral_mode",
+    "stable_Ts_limit",
     # disturbance
     "PREDICTION_SCENARIO",
     "SPREAD_POINTS",

@@ -21,7 +21,7 @@ from symbolic.errors import ConfigError, check_choice, check_finite, check_posit
 from fnnsmc_cg.scenarios import Scenario, get_scenario
 from fnnsmc_cg.linearize.models import (ROBUST_CHOICES, LinearLoop, linearized_controller, has_robust_log, preset_model,
                                         reference_period, default_scenario, linearize_loop, linearize_loop_along)
-from fnnsmc_cg.linearize.sampled import max_stable_Ts
+from fnnsmc_cg.linearize.sampled import stable_Ts_limit
 
 __all__ = [
     "PREDICTION_SCENARIO",
@@ -465,5 +465,5 @@ def trajectory_spread(controller="pid", friction: str = "smooth", *, times=None,
     poles = [np.linalg.eigvals(lp.matrices()[0]) for lp in loops]
     return TrajectorySpread(times=t, slowest_pole=np.array([p.real.max() for p in poles]),
                             fastest_pole=np.array([p.real.min() for p in poles]),
-                            max_stable_Ts=np.array([max_stable_Ts(lp, rtol=1e-3) for lp in loops]),
+                            max_stable_Ts=np.array([stable_Ts_limit(lp, rtol=1e-3) for lp in loops]),
                             friction_slope=np.array([lp.plant_lin.friction_slope for lp in loops]))

@@ -223,7 +223,8 @@ def damping(loop: LinearLoop, Ts: float | None = None) -> list:
     -------
     list of (complex, float, float)
         ``(pole, wn, zeta)`` per pole, sorted by ``wn``: the pole ([rad/s], or in the z-plane when
-        sampled), natural frequency [rad/s] and damping ratio [-] (``control.damp``).
+        sampled), natural frequency [rad/s] and damping ratio [-] (``control.damp``; nan for a pole
+        at s = 0 or z = 1, a neutral mode).
 
     Raises
     ------
@@ -231,7 +232,8 @@ def damping(loop: LinearLoop, Ts: float | None = None) -> list:
         ``Ts`` is not a number > 0.
     """
     sys = loop.closed if Ts is None else discrete_loop(loop, Ts)
-    wn, zeta, poles = control.damp(sys, doprint=False)
+    with np.errstate(invalid="ignore", divide="ignore"):   # a pole at s = 0 (z = 1): zeta = 0/0, nan
+        wn, zeta, poles = control.damp(sys, doprint=False)
     order = np.argsort(wn)
     return [(complex(poles[i]), float(wn[i]), float(zeta[i])) for i in order]
 

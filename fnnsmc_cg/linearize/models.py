@@ -35,6 +35,7 @@ __all__ = [
     "REFERENCE_PERIOD",
     "ALONG_POINTS",
     "parse_at",
+    "default_point",
     "plant_model",
     "plant_ss",
     "linear_plant",
@@ -132,6 +133,36 @@ def parse_at(text, n: int = 2) -> np.ndarray:
     if any(abs(v) > MAX_ABS for v in vals):
         raise ConfigError(f"--at: expected numbers within +-{MAX_ABS:g} rad, got {text!r}")
     return np.array(vals)
+
+
+def default_point(model: RobotModel) -> tuple:
+    """The default operating point: the middle of the joint ranges when the robot has position limits
+    for every joint, else zeros (the mean of the paper's reference ``0.5 sin(pi t)``).
+
+    ``q = 0`` can sit at a joint limit of a real arm; the middle of the range cannot.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The arm (its ``limits()``: ``q_min``, ``q_max``).
+
+    Returns
+    -------
+    tuple
+        ``(q, source)``: ``q`` a numpy.ndarray of shape (n,) [rad or m] and ``source`` the text
+        ``"middle of the joint ranges"`` or ``"zeros (no joint limits)"``.
+
+    Examples
+    --------
+    >>> from fnnsmc_cg import presets
+    >>> default_point(presets.get_model("paper"))
+    (array([0., 0.]), 'zeros (no joint limits)')
+    """
+    lim = model.limits() if hasattr(model, "limits") else {}
+    lo, hi = lim.get("q_min"), lim.get("q_max")
+    if lo is None or hi is None:
+        return np.zeros(model.n), "zeros (no joint limits)"
+    return 0.5 * (np.asarray(lo, float) + np.asarray(hi, float)), "middle of the joint ranges"
 
 
 def plant_model(friction: str = "smooth", model: RobotModel | None = None) -> RobotModel:
@@ -559,6 +590,9 @@ class LinearLoop:
         The controller's nominal model (its ``F_R``), None without ``F_R``.
     params : numpy.ndarray or None
         The step's run-time parameters the loop was linearised with (None: ``controller.p0``).
+    point_source : str
+        Where ``operating_point`` comes from: ``"given"``, or the default of :func:`default_point`
+        (``"middle of the joint ranges"`` / ``"zeros (no joint limits)"``).
     """
 
     controller: str
@@ -578,6 +612,7 @@ class LinearLoop:
     model: RobotModel | None = None
     nominal: RobotModel | None = None
     params: np.ndarray | None = None
+    point_source: str = "given"
 
     def __repr__(self) -> str:
         q = ", ".join(f"{v:.4g}" for v in self.operating_point)
@@ -833,7 +868,8 @@ def linearize_loop(controller="pid", at=None, friction: str = "smooth", *, model
         ``linearize=True`` entries: ``pid``, ``fnnsmc``; ``presets.get_controller``) or a built
         controller of any kind (any arm: ``presets.controller_for(name, robot)``).
     at : array_like or str, shape (n,), optional
-        ``q*`` [rad] (default zeros: the mean of ``0.5 sin(pi t)``); a string is parsed as ``--at``.
+        ``q*`` [rad] (default :func:`default_point`: the middle of the joint ranges when the robot has
+        limits, else zeros, the mean of ``0.5 sin(pi t)``); a string is parsed as ``--at``.
     friction : {"smooth", "none"}
         Plant friction in the linearisation, and the controller's ``F_R`` smoothed the same way
         (see the package docstring).
@@ -868,13 +904,14 @@ def linearize_loop(controller="pid", at=None, friction: str = "smooth", *, model
         ``model`` or ``nominal`` is not a RobotModel.
     """
     ctrl_obj, m, state = _checked_inputs(controller, friction, robust, model, state)
-    q = parse_at(at, m.n)
+    q, source = (parse_at(at, m.n), "given") if at is not None else default_point(m)
     nom = _nominal_model(ctrl_obj, model if model is not None else preset_model("paper"), nominal)
     pl = linear.linearize_plant(m, q)
     zeros = np.zeros(m.n)
     cl, = linear.linearize_controller_along(ctrl_obj, np.zeros(1), q[None], zeros[None], q[None], zeros[None],
                                             zeros[None], state, tau_star=pl.tau[None], params=params)
-    return _loop(ctrl_obj, m, pl, cl, friction, "initial" if state is None else "given", robust, None, nom, params)
+    return replace(_loop(ctrl_obj, m, pl, cl, friction, "initial" if state is None else "given", robust, None, nom,
+                         params), point_source=source)
 
 
 def reference_period(sc) -> float:

@@ -16,7 +16,8 @@ from symbolic.errors import ConfigError, check_positive
 
 from fnnsmc_cg.linearize.models import LinearLoop, zoh
 
-__all__ = ["discrete_loop", "spectral_radius", "max_stable_Ts", "sampled_delay_margin"]
+__all__ = ["discrete_loop", "spectral_radius", "max_stable_Ts", "sampled_delay_margin", "NEUTRAL_TOL", "has_neutral_mode",
+           "stable_Ts_limit"]
 
 
 def discrete_loop(loop: LinearLoop, Ts: float | None = None) -> control.StateSpace:
@@ -113,8 +114,46 @@ def _scan_points(loop: LinearLoop, Ts_min: float, Ts_max: float, per_octave: int
     return pts
 
 
+#: A pole within this of s = 0 (z = 1) is a neutral mode: an integrator state without effect on the
+#: torque (computed torque's ``int_e`` with ``Ki = 0``) or an adaptive law at zero error (AF's ``theta``).
+NEUTRAL_TOL = 1e-9
+
+
+def has_neutral_mode(loop: LinearLoop) -> bool:
+    """Whether the continuous closed loop has a pole within :data:`NEUTRAL_TOL` of s = 0.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop.
+
+    Returns
+    -------
+    bool
+    """
+    return bool(np.any(np.abs(np.linalg.eigvals(loop.matrices(None)[0])) <= NEUTRAL_TOL))
+
+
+def stable_Ts_limit(loop: LinearLoop, **kw) -> float:
+    """:func:`max_stable_Ts`, with neutral modes allowed (``neutral_tol=NEUTRAL_TOL``) when the loop has some.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The linearised loop.
+    **kw
+        Passed on to :func:`max_stable_Ts`.
+
+    Returns
+    -------
+    float
+        The largest stable sample time [s].
+    """
+    return max_stable_Ts(loop, neutral_tol=NEUTRAL_TOL if has_neutral_mode(loop) else None, **kw)
+
+
 def max_stable_Ts(loop: LinearLoop, *, Ts_min: float = 1e-5, Ts_max: float = 1.0, per_octave: int = 8,
-                  rtol: float = 1e-4) -> float:
+                  rtol: float = 1e-4, neutral_tol: float | None = None) -> float:
     """The largest ``Ts`` such that the sampled loop is stable for every sample time in ``[Ts_min, Ts]``.
 
     Scan: ``per_octave`` log-spaced sample times per factor 2 from ``Ts_min`` to ``Ts_max``; the ZOH
@@ -134,6 +173,10 @@ def max_stable_Ts(loop: LinearLoop, *, Ts_min: float = 1e-5, Ts_max: float = 1.0
         Scanned sample times per factor 2.
     rtol : float
         Relative width of the final bracket.
+    neutral_tol : float, optional
+        None (default): stable means spectral radius < 1; a number: neutral modes are allowed,
+        stable means spectral radius <= 1 + ``neutral_tol`` (a loop with integrator states without
+        effect on the torque, or adaptive laws at zero error, has modes at z = 1 for every Ts).
 
     Returns
     -------
@@ -147,9 +190,12 @@ def max_stable_Ts(loop: LinearLoop, *, Ts_min: float = 1e-5, Ts_max: float = 1.0
     """
     Ts_min = float(check_positive("Ts_min", Ts_min, ConfigError))
     Ts_max = float(check_positive("Ts_max", Ts_max, ConfigError))
+    def bad(rho: float) -> bool:
+        return rho >= 1.0 if neutral_tol is None else rho > 1.0 + neutral_tol
+
     lo = 0.0
     for T, Ad, Bd in _scan_points(loop, Ts_min, Ts_max, per_octave):
-        if _rho(loop, Ad, Bd, T) >= 1.0:
+        if bad(_rho(loop, Ad, Bd, T)):
             hi = T
             break
         lo = T
@@ -159,7 +205,7 @@ def max_stable_Ts(loop: LinearLoop, *, Ts_min: float = 1e-5, Ts_max: float = 1.0
         return 0.0
     while hi - lo > rtol * lo:
         mid = math.sqrt(lo * hi)
-        if spectral_radius(loop, mid) < 1.0:
+        if not bad(spectral_radius(loop, mid)):
             lo = mid
         else:
             hi = mid

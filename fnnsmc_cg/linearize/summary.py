@@ -23,7 +23,7 @@ from fnnsmc_cg.linearize.disturbance import (PREDICTION_SCENARIO, SPREAD_POINTS,
 from fnnsmc_cg.linearize.margins import (MARGIN_GRID, damping, joint_margins, sampled_validity, sensitivity,
                                          tracking_bandwidth)
 from fnnsmc_cg.linearize.models import LinearLoop, has_robust_log, robust_slope
-from fnnsmc_cg.linearize.sampled import max_stable_Ts
+from fnnsmc_cg.linearize.sampled import NEUTRAL_TOL, stable_Ts_limit
 
 __all__ = ["loop_summary", "print_summary", "parse_gains", "has_robust_term", "along_reference"]
 
@@ -36,7 +36,7 @@ def _operating_point(loop: LinearLoop) -> dict:
     pl, cl = loop.plant_lin, loop.ctrl_lin
     return {"q": pl.q.tolist(), "qdot": pl.qdot.tolist(), "tau": pl.tau.tolist(),
             "controller_state": dict(zip(cl.state_names, cl.state[list(cl.dynamic)].tolist())),
-            "reference": "regulation: q_des = q*, qdot_des = qddot_des = 0",
+            "reference": "regulation: q_des = q*, qdot_des = qddot_des = 0", "q_source": loop.point_source,
             "frozen_parameters": loop.frozen}
 
 
@@ -103,12 +103,14 @@ def loop_summary(loop: LinearLoop, *, discrete: bool = False, max_Ts: float | No
     dict
         Keys ``controller``, ``kind``, ``time_domain``, ``Ts`` [s], ``operating_point`` (``q`` [rad],
         ``qdot`` [rad/s], ``tau`` [N m], controller state), ``friction``, ``robust_term`` (eq. (20)),
-        ``poles`` ([re, im] pairs; ``pole_plane`` s or z), ``damping``, ``stable``, ``margins``
+        ``poles`` ([re, im] pairs; ``pole_plane`` s or z), ``damping``, ``stable``, ``neutral_modes`` (poles within
+        1e-9 of s = 0 / z = 1), ``margins``
         (:meth:`~fnnsmc_cg.linearize.margins.JointMargins.to_dict`, ``inf`` where a margin is
         infinite; classical and disk; each with ``time_domain`` ``"continuous"`` or ``"sampled at
         Ts = ... s"``, a continuous one with ``sampled_validity``,
         :func:`~fnnsmc_cg.linearize.margins.sampled_validity`), ``sensitivity`` (with its grid and whether a peak is at
-        the grid's end), ``tracking`` (bandwidth per joint), ``max_stable_Ts`` [s],
+        the grid's end), ``tracking`` (bandwidth per joint), ``max_stable_Ts`` [s] (neutral modes allowed when the
+        loop has some),
         ``disturbance_gain`` (``e_amplitude`` [rad]; null without a disturbance), ``model`` (the
         closed loop's ``A, B, C, D``, labels, ``convention``, ``feedback_sign``) and, when
         ``discrete``, ``spectral_radius``.
@@ -136,6 +138,7 @@ def loop_summary(loop: LinearLoop, *, discrete: bool = False, max_Ts: float | No
         "poles": [_pair(p) for p in poles],
         "damping": [{"pole": _pair(p), "wn": wn, "zeta": z} for p, wn, z in damping(loop, Ts)],
         "stable": bool(np.all(np.abs(poles) < 1.0) if discrete else np.all(poles.real < 0)),
+        "neutral_modes": int(np.sum(np.abs(poles - 1.0) <= NEUTRAL_TOL if discrete else np.abs(poles) <= NEUTRAL_TOL)),
         "margins": _margins(loop, Ts),
         "margin_grid_rad_s": [MARGIN_GRID[0], MARGIN_GRID[1] if Ts is None else math.pi / Ts],
         "sensitivity": {"Ms": sens.Ms, "Mt": sens.Mt, "w_Ms": sens.w_Ms, "w_Mt": sens.w_Mt,
@@ -143,7 +146,7 @@ def loop_summary(loop: LinearLoop, *, discrete: bool = False, max_Ts: float | No
                         "grid_rad_s": [float(sens.omega[0]), float(sens.omega[-1])],
                         "where": "plant input (torques), L = -K P"},
         "tracking": tracking_bandwidth(loop, Ts).to_dict(),
-        "max_stable_Ts": max_stable_Ts(loop) if max_Ts is None else max_Ts,
+        "max_stable_Ts": stable_Ts_limit(loop) if max_Ts is None else max_Ts,
         "disturbance_gain": None if term is None else {
             "omega": term.omega, "amplitude": [float(a) for a in term.amplitude],
             "e_amplitude": disturbance_gain(loop, term.omega, term.amplitude, Ts=Ts).tolist()},
@@ -199,7 +202,8 @@ def print_summary(summary: dict, loop: LinearLoop, discrete: bool) -> None:
     fr = summary["friction"]
     print(f"linearised closed loop: {loop.controller} ({summary['time_domain']}"
           + (f", Ts = {loop.Ts:g} s" if discrete else "") + f"), robust term: {summary['robust_term']['mode']}")
-    print(f"operating point: q* = {np.array2string(loop.operating_point, precision=4)} rad, qdot* = 0, "
+    src = "" if loop.point_source == "given" else f" (default: {loop.point_source})"
+    print(f"operating point: q* = {np.array2string(loop.operating_point, precision=4)} rad{src}, qdot* = 0, "
           f"tau* = {np.array2string(loop.plant_lin.tau, precision=4)} N m (regulation, q_des = q*); controller state "
           + ", ".join(f"{k} = {v:.4g}" for k, v in summary["operating_point"]["controller_state"].items()))
     if fr["model"] == "tanh":
@@ -218,7 +222,17 @@ def print_summary(summary: dict, loop: LinearLoop, discrete: bool) -> None:
     print("poles" + (" (z-plane)" if discrete else " [rad/s]") + ", natural frequency [rad/s], damping:")
     for d in summary["damping"]:
         print(f"  {_fmt_pole(complex(*d['pole'])):>28}   wn = {d['wn']:10.4g}   zeta = {d['zeta']:8.4g}")
-    print("stable" if summary["stable"] else "UNSTABLE")
+    nn = summary.get("neutral_modes", 0)
+    A = loop.matrices(loop.Ts if discrete else None)[0]
+    p = np.linalg.eigvals(A)
+    others = (np.abs(p) < 1.0) | (np.abs(p - 1.0) <= NEUTRAL_TOL) if discrete else (p.real < 0) | (np.abs(p) <= NEUTRAL_TOL)
+    if summary["stable"]:
+        print("stable")
+    elif nn and np.all(others):
+        print(f"marginally stable: {nn} neutral mode(s) at {'z = 1' if discrete else 's = 0'} (integrator states "
+              "without effect on the torque, e.g. Ki = 0, or adaptive laws at zero error), every other pole stable")
+    else:
+        print("UNSTABLE")
     g0, g1 = summary["margin_grid_rad_s"]
     print(f"margins, {'sampled at Ts = %g s' % loop.Ts if discrete else 'continuous time'} (loop broken at each "
           f"joint's torque input, the other loops closed; crossovers searched on {g0:g} .. {g1:.6g} rad/s):")
