@@ -14,7 +14,11 @@ The plant (1) and the controller step are linearised by exact CasADi Jacobians
   scenario's reference;
 * closed loop (:attr:`LinearLoop.closed`, built from the matrices): inputs ``De[i], q_des[i],
   qdot_des[i], qddot_des[i]``, outputs ``e[i] = q_des - q``, ``tau[i]`` and ``q[i]``; the controller
-  outputs the torque it applies, so ``control.feedback(plant, ctrl, sign=+1)`` closes the loop;
+  outputs the torque it applies, so ``control.feedback(plant, ctrl, sign=+1)`` closes the loop
+  (:meth:`LinearLoop.feedback_systems`: the plant from ``tau`` to ``q, qdot``, the controller from
+  ``q, qdot`` to ``tau``; with the disturbance and reference inputs, ``control.interconnect`` by
+  signal name); :attr:`LinearLoop.ctrl_sampled` and :attr:`LinearLoop.plant_sampled` are the
+  controller as implemented and the ZOH plant, ``dt = Ts``;
 * the same loop as a ``control.NonlinearIOSystem`` (:mod:`~fnnsmc_cg.linearize.nonlinear`) for
   python-control's own ``linearize``, ``input_output_response`` and ``find_eqpt``.
 
@@ -58,7 +62,7 @@ from fnnsmc_cg.linearize.disturbance import (FIT_DELAY, NUISANCE_HARMONICS, PRED
                                              trajectory_spread)
 from fnnsmc_cg.linearize.margins import (MARGIN_GRID, JointMargins, Sensitivity, Tracking, broken_loop,
                                          closed_loop_poles, damping, disk_margins, frequency_response, input_loop,
-                                         joint_margins, sampled_validity, sensitivity, to_db,
+                                         joint_margins, mimo_disk_margin, sampled_validity, sensitivity, to_db,
                                          tracking_bandwidth, MATERIAL, WC_TS_MAX)
 from fnnsmc_cg.linearize.models import (ALONG_POINTS, CONTROLLER_CHOICES, FEEDBACK_SIGN, FRICTION_CHOICES,
                                         LOOP_CONVENTION, REFERENCE_PERIOD, ROBUST_CHOICES, LinearLoop, closed_labels,
@@ -118,6 +122,7 @@ __all__ = [
     "WC_TS_MAX",
     "MATERIAL",
     "sampled_validity",
+    "mimo_disk_margin",
     # sampled
     "discrete_loop",
     "spectral_radius",

@@ -36,6 +36,7 @@ __all__ = [
     "WC_TS_MAX",
     "MATERIAL",
     "sampled_validity",
+    "mimo_disk_margin",
 ]
 
 #: ``(w_min [rad/s], w_max [rad/s] (continuous; sampled: pi / Ts), points)`` of the log-spaced grid on
@@ -400,6 +401,88 @@ def disk_margins(L: control.StateSpace, n_grid: int = 400) -> tuple:
     k = int(np.argmax(dist(w)))
     DM, DGM, DPM = control.disk_margins(L, w[k:k + 1], skew=0.0, returnall=True)
     return float(DM[0]), float(DGM[0]), float(DPM[0]), float(w[k])
+
+
+def _mu_upper(M: np.ndarray, d0: np.ndarray) -> tuple:
+    """``min over positive diagonal D of sigma_max(D M D^-1)`` (the D-scaled upper bound of the structured
+    singular value for ``n`` scalar complex blocks; exact for ``n <= 3``), and the minimising ``log d``."""
+    from scipy.optimize import minimize
+
+    n = M.shape[0]
+
+    def f(x):
+        d = np.exp(np.concatenate([[0.0], x]))
+        return float(np.linalg.norm((d[:, None] * M) / d[None, :], 2))
+
+    if n == 1:
+        return float(abs(M[0, 0])), d0
+    r = minimize(f, d0, method="Nelder-Mead", options={"xatol": 1e-6, "fatol": 1e-10, "maxiter": 400 * n})
+    return min(float(r.fun), f(np.zeros(n - 1))), r.x
+
+
+def mimo_disk_margin(L: control.StateSpace, n_grid: int = 300) -> tuple:
+    """The balanced (skew 0) multi-loop disk margin of an ``n x n`` loop, without slycot.
+
+    Independent complex perturbations of every input channel at once (``u_i -> (1 + delta_i) u_i``-type
+    disks): ``alpha = 1 / sup_w mu(S - I/2)``, ``S = (I + L)^-1``.  ``control.disk_margins`` needs
+    slycot (``ab13md``) for a MIMO loop; here ``mu`` is bounded from above by
+    ``min_D sigma_max(D (S - I/2) D^-1)`` over positive diagonal ``D`` (Nelder-Mead), which is exact
+    for up to three loops (three scalar complex blocks) and conservative beyond: the returned
+    ``alpha`` is then a guaranteed lower bound.  The frequency search is that of :func:`disk_margins`.
+
+    Parameters
+    ----------
+    L : control.StateSpace
+        Square loop, negative-feedback convention (:func:`input_loop`).
+    n_grid : int
+        Points of the first frequency grid.
+
+    Returns
+    -------
+    tuple of float
+        ``(alpha, gain margin [dB], phase margin [deg], omega [rad/s])``: the disk's gain range is
+        ``[1/g, g]`` with ``g = (2 + alpha) / (2 - alpha)`` and phase ``+-2 atan(alpha / 2)``
+        (inf dB and 90 deg for ``alpha >= 2``).
+
+    Examples
+    --------
+    No slycot needed; for one loop it is python-control's SISO ``disk_margins``:
+
+    >>> import control
+    >>> from fnnsmc_cg.linearize import broken_loop, input_loop, linearize_loop, mimo_disk_margin, disk_margins
+    >>> loop = linearize_loop("pid")
+    >>> a, gm, pm, w = mimo_disk_margin(input_loop(loop, loop.Ts))
+    >>> siso = min(disk_margins(broken_loop(loop, j, loop.Ts))[0] for j in range(loop.n))
+    >>> bool(a <= siso + 1e-9), round(a, 3), round(gm, 2), round(siso, 3)
+    (True, 0.266, 2.32, 0.323)
+    """
+    n = L.ninputs
+    if L.noutputs != n:
+        raise ConfigError(f"L: expected a square loop, got {L.noutputs} outputs and {n} inputs")
+    hi = math.pi / L.dt if L.isdtime(strict=True) else MARGIN_GRID[1]
+    w = np.logspace(math.log10(MARGIN_GRID[0]), math.log10(hi), n_grid)
+    eye = np.eye(n)
+    d = np.zeros(max(n - 1, 0))
+
+    def worst(ww):
+        nonlocal d
+        H = frequency_response(L, ww)
+        vals = []
+        for k in range(ww.size):
+            m, d = _mu_upper(np.linalg.solve(eye + H[k], eye) - 0.5 * eye, d)
+            vals.append(m)
+        return np.array(vals)
+
+    for _ in range(3):
+        k = int(np.argmax(worst(w)))
+        w = np.logspace(math.log10(w[max(k - 1, 0)]), math.log10(w[min(k + 1, w.size - 1)]), 30)
+    v = worst(w)
+    k = int(np.argmax(v))
+    alpha = float(1.0 / v[k])
+    if alpha >= 2.0:
+        return alpha, math.inf, 90.0, float(w[k])
+    g = (2.0 + alpha) / (2.0 - alpha)
+    return alpha, float(20.0 * math.log10(g)), float(math.degrees(2.0 * math.atan(alpha / 2.0))), float(w[k])
 
 
 def joint_margins(loop: LinearLoop, Ts: float | None = None, *, disk: bool = True,

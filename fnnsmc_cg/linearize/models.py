@@ -387,7 +387,8 @@ LOOP_CONVENTION = (
     "plant x = [q; qdot], inputs tau (controller torque) and De (disturbance, entering as tau - De); "
     "controller inputs y = [q; qdot] and the reference r = [q_des; qdot_des; qddot_des], output tau "
     "(tau = Dy y + Dr r + Dz z, as implemented: no sign flip); the loop is closed by u = +tau "
-    "(control.feedback(plant, controller, sign=+1)); the margins break it at one joint's torque input "
+    "(control.feedback(plant, controller, sign=+1) with the plant from tau to y and the controller from y to tau, "
+    "LinearLoop.feedback_systems; with De and r: control.interconnect by signal name); the margins break it at one joint's torque input "
     "with L = -(tau_c / u), the negative-feedback convention of control.stability_margins and "
     "control.disk_margins; every signal is a deviation from the operating point")
 #: The ``sign`` argument of ``control.feedback(plant, controller, sign)`` that closes the loop as implemented.
@@ -687,13 +688,108 @@ class LinearLoop:
 
     @cached_property
     def ctrl(self) -> control.StateSpace:
-        """The continuous-time controller: inputs ``q, qdot, q_des, qdot_des, qddot_des``, outputs ``tau``.
+        """The continuous-time equivalent of the controller: inputs ``q, qdot, q_des, qdot_des, qddot_des``,
+        outputs ``tau``; ``dt = 0`` (the controller as implemented is :attr:`ctrl_sampled`).
 
         Returns
         -------
         control.StateSpace
+
+        Examples
+        --------
+        >>> import control
+        >>> from fnnsmc_cg.linearize import linearize_loop
+        >>> loop = linearize_loop("pid")
+        >>> loop.ctrl.dt, loop.ctrl_sampled.dt, loop.plant_sampled.dt
+        (0, 0.001, 0.001)
+        >>> loop.ctrl.output_labels
+        ['tau[0]', 'tau[1]']
         """
         return controller_ss(self.ctrl_lin)
+
+    @cached_property
+    def ctrl_sampled(self) -> control.StateSpace:
+        """The controller as implemented: the discrete system with ``dt = Ts`` (forward-Euler integrators).
+
+        Returns
+        -------
+        control.StateSpace
+            Inputs and outputs as :attr:`ctrl`, ``dt`` = :attr:`Ts` [s].
+        """
+        return controller_ss(self.ctrl_lin, Ts=self.Ts, name="ctrl_d")
+
+    @cached_property
+    def plant_sampled(self) -> control.StateSpace:
+        """The plant with a zero-order hold at :attr:`Ts` (``control.c2d(loop.plant, Ts)``, exact ZOH).
+
+        Returns
+        -------
+        control.StateSpace
+            Inputs ``tau[i], De[i]``, outputs ``q[i], qdot[i]``, ``dt`` = :attr:`Ts` [s].
+        """
+        return control.c2d(self.plant, self.Ts, method="zoh", name="plant_d", copy_names=True)
+
+    def feedback_systems(self, Ts: float | None = None) -> tuple:
+        """``(plant, controller)`` for ``control.feedback(plant, controller, sign=FEEDBACK_SIGN)``.
+
+        ``control.feedback(sys1, sys2)`` needs the outputs of one to be the inputs of the other, so
+        the disturbance and reference inputs (the signals :attr:`plant` and :attr:`ctrl` have besides)
+        are left out: the plant from ``tau[i]`` to ``q[i], qdot[i]`` and the controller from
+        ``q[i], qdot[i]`` to ``tau[i]``.  The closed loop's input is a torque added to the
+        controller's (``-De``).  With ``Ts`` both are sampled (ZOH plant, controller as implemented).
+
+        Parameters
+        ----------
+        Ts : float, optional
+            None: continuous; a number: sampled at that sample time [s].
+
+        Returns
+        -------
+        tuple of control.StateSpace
+            The plant and the controller, ``dt`` 0 or ``Ts``.
+
+        Raises
+        ------
+        ConfigError
+            ``Ts`` is not a number > 0.
+
+        Examples
+        --------
+        The loop as implemented is closed with positive feedback (the controller outputs the
+        torque it applies), in continuous time and sampled; its poles are the closed loop's:
+
+        >>> import control, numpy as np
+        >>> from fnnsmc_cg.linearize import FEEDBACK_SIGN, linearize_loop
+        >>> loop = linearize_loop("pid")
+        >>> P, K = loop.feedback_systems()
+        >>> cl = control.feedback(P, K, sign=FEEDBACK_SIGN)
+        >>> bool(np.allclose(np.sort_complex(cl.poles()), np.sort_complex(loop.closed.poles()), rtol=1e-9))
+        True
+        >>> Pd, Kd = loop.feedback_systems(loop.Ts)
+        >>> cld = control.feedback(Pd, Kd, sign=FEEDBACK_SIGN)
+        >>> cld.dt, bool(np.allclose(np.sort_complex(cld.poles()), np.sort_complex(loop.system(loop.Ts).poles())))
+        (0.001, True)
+
+        With the disturbance and reference inputs, ``control.interconnect`` joins :attr:`plant` and
+        :attr:`ctrl` by signal name (name the inputs and outputs, or python-control 0.10 numbers them):
+
+        >>> sig = lambda p: [f"{p}[{i}]" for i in range(loop.n)]
+        >>> ins, outs = sig("De") + sig("q_des") + sig("qdot_des") + sig("qddot_des"), sig("q") + sig("tau")
+        >>> sys = control.interconnect([loop.plant, loop.ctrl], inplist=ins, outlist=outs, inputs=ins, outputs=outs)
+        >>> sys.input_labels[:3], sys.output_labels[-1]
+        (['De[0]', 'De[1]', 'q_des[0]'], 'tau[1]')
+        >>> bool(np.allclose(np.sort_complex(sys.poles()), np.sort_complex(loop.closed.poles()), rtol=1e-9))
+        True
+        """
+        if Ts is not None:
+            Ts = float(check_positive("Ts", Ts, ConfigError))
+        n = self.n
+        lin = self.plant_lin
+        P = control.ss(lin.A, lin.B, np.eye(2 * n), np.zeros((2 * n, n)), states=signal_names("q", n) + signal_names("qdot", n),
+                       inputs=signal_names("tau", n), outputs=signal_names("q", n) + signal_names("qdot", n), name="plant_u")
+        if Ts is not None:
+            P = control.c2d(P, Ts, method="zoh", name="plant_u_d", copy_names=True)
+        return P, controller_ss(self.ctrl_lin, Ts=Ts, reference=False, name="ctrl_y" if Ts is None else "ctrl_y_d")
 
     @cached_property
     def closed(self) -> control.StateSpace:
@@ -702,8 +798,32 @@ class LinearLoop:
         Returns
         -------
         control.StateSpace
-            Inputs ``De[i], q_des[i], qdot_des[i], qddot_des[i]``, outputs ``e[i], tau[i], q[i]``;
-            e.g. ``control.step_response(loop.closed, input="q_des[0]", output="q[0]")``.
+            Inputs ``De[i], q_des[i], qdot_des[i], qddot_des[i]``, outputs ``e[i], tau[i], q[i]``.
+
+        Examples
+        --------
+        Step responses by signal name in python-control 0.10.x: select the subsystem by name
+        (``step_response(sys, input="q_des[0]")`` raises ``NotImplementedError`` in 0.10.2), or pass
+        the indices of the names:
+
+        >>> import control, numpy as np
+        >>> from fnnsmc_cg.linearize import linearize_loop
+        >>> loop = linearize_loop("pid")
+        >>> sub = loop.closed["q[0]", "q_des[0]"]
+        >>> sub.input_labels, sub.output_labels
+        (['q_des[0]'], ['q[0]'])
+        >>> T = np.linspace(0.0, 0.1, 11)
+        >>> r1 = control.step_response(sub, T)
+        >>> r2 = control.step_response(loop.closed, T, input=loop.closed.input_index["q_des[0]"],
+        ...                            output=loop.closed.output_index["q[0]"])
+        >>> bool(np.allclose(r1.outputs, r2.outputs))
+        True
+
+        The sampled loop (ZOH plant, controller as implemented) is :meth:`system` with ``Ts``:
+
+        >>> rd = control.step_response(loop.system(loop.Ts)["q[0]", "q_des[0]"], T)
+        >>> rd.outputs.shape
+        (11,)
         """
         return self.system(None)
 

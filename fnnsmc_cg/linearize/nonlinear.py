@@ -157,7 +157,8 @@ def closed_loop_system(loop: LinearLoop, *, sampled: bool = False, smooth: bool 
     control.NonlinearIOSystem
         States ``q[i], qdot[i]`` and the controller's dynamic entries, inputs ``De[i], q_des[i],
         qdot_des[i], qddot_des[i]``, outputs ``e[i], tau[i], q[i]``;
-        ``control.linearize(sys, *equilibrium(loop))`` reproduces the loop's matrices.
+        ``control.linearize(sys, *equilibrium(loop))`` reproduces the loop's matrices (pass
+        ``copy_names=True`` to keep the signal names: python-control 0.10 numbers them otherwise).
 
     Raises
     ------
@@ -165,6 +166,20 @@ def closed_loop_system(loop: LinearLoop, *, sampled: bool = False, smooth: bool 
         ``loop`` is not a LinearLoop (or carries no controller and model), ``substeps`` not an
         integer >= 1, ``Ts`` not a number > 0, or ``Ts`` for a continuous loop or a controller
         without the run-time parameter ``Ts``.
+
+    Examples
+    --------
+    >>> import control, numpy as np
+    >>> from fnnsmc_cg.linearize import closed_loop_system, equilibrium, linearize_loop
+    >>> loop = linearize_loop("pid")
+    >>> sys = closed_loop_system(loop)
+    >>> lin = control.linearize(sys, *equilibrium(loop), copy_names=True)
+    >>> lin.input_labels[:2], lin.state_labels[:2], lin.output_labels[0]
+    (['De[0]', 'De[1]'], ['q[0]', 'q[1]'], 'e[0]')
+    >>> bool(np.allclose(lin.A, loop.closed.A, rtol=1e-6, atol=1e-6 * np.abs(loop.closed.A).max()))
+    True
+    >>> control.linearize(sys, *equilibrium(loop)).input_labels[:2]     # without copy_names
+    ['u[0]', 'u[1]']
     """
     check_instance("loop", loop, LinearLoop)
     if loop.controller_obj is None or loop.model is None:

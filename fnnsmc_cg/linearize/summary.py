@@ -20,7 +20,8 @@ from symbolic.errors import ConfigError
 from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.linearize.disturbance import (PREDICTION_SCENARIO, SPREAD_POINTS, disturbance_gain, prediction_term,
                                              trajectory_spread)
-from fnnsmc_cg.linearize.margins import (MARGIN_GRID, damping, joint_margins, sampled_validity, sensitivity,
+from fnnsmc_cg.linearize.margins import (MARGIN_GRID, damping, input_loop, joint_margins, mimo_disk_margin,
+                                         sampled_validity, sensitivity,
                                          tracking_bandwidth)
 from fnnsmc_cg.linearize.models import LinearLoop, has_robust_log, robust_slope
 from fnnsmc_cg.linearize.sampled import NEUTRAL_TOL, stable_Ts_limit
@@ -69,6 +70,15 @@ def _switched_or_none(scenario):
     return prediction_term(sc)
 
 
+def _mimo(loop: LinearLoop, Ts: float | None) -> dict:
+    """The multi-loop disk margin at the torque inputs (:func:`~fnnsmc_cg.linearize.margins.mimo_disk_margin`)."""
+    a, g, p, w = mimo_disk_margin(input_loop(loop, Ts))
+    return {"alpha": a, "gain_margin_db": g, "phase_margin_deg": p, "omega": w, "skew": 0.0,
+            "time_domain": "continuous" if Ts is None else f"sampled at Ts = {Ts:g} s",
+            "method": ("all torque inputs perturbed at once; mu of S - I/2 bounded by D-scaling (exact for <= 3 "
+                       "joints, a lower bound on alpha beyond); no slycot needed")}
+
+
 def _margins(loop: LinearLoop, Ts: float | None) -> list:
     """Each joint's margins with their ``time_domain``; continuous ones also with ``sampled_validity``
     (:func:`~fnnsmc_cg.linearize.margins.sampled_validity` against the loop sampled at ``loop.Ts``)."""
@@ -104,7 +114,8 @@ def loop_summary(loop: LinearLoop, *, discrete: bool = False, max_Ts: float | No
         Keys ``controller``, ``kind``, ``time_domain``, ``Ts`` [s], ``operating_point`` (``q`` [rad],
         ``qdot`` [rad/s], ``tau`` [N m], controller state), ``friction``, ``robust_term`` (eq. (20)),
         ``poles`` ([re, im] pairs; ``pole_plane`` s or z), ``damping``, ``stable``, ``neutral_modes`` (poles within
-        1e-9 of s = 0 / z = 1), ``margins``
+        1e-9 of s = 0 / z = 1), ``mimo_disk_margin`` (all torque inputs at once,
+        :func:`~fnnsmc_cg.linearize.margins.mimo_disk_margin`), ``margins``
         (:meth:`~fnnsmc_cg.linearize.margins.JointMargins.to_dict`, ``inf`` where a margin is
         infinite; classical and disk; each with ``time_domain`` ``"continuous"`` or ``"sampled at
         Ts = ... s"``, a continuous one with ``sampled_validity``,
@@ -140,6 +151,7 @@ def loop_summary(loop: LinearLoop, *, discrete: bool = False, max_Ts: float | No
         "stable": bool(np.all(np.abs(poles) < 1.0) if discrete else np.all(poles.real < 0)),
         "neutral_modes": int(np.sum(np.abs(poles - 1.0) <= NEUTRAL_TOL if discrete else np.abs(poles) <= NEUTRAL_TOL)),
         "margins": _margins(loop, Ts),
+        "mimo_disk_margin": _mimo(loop, Ts),
         "margin_grid_rad_s": [MARGIN_GRID[0], MARGIN_GRID[1] if Ts is None else math.pi / Ts],
         "sensitivity": {"Ms": sens.Ms, "Mt": sens.Mt, "w_Ms": sens.w_Ms, "w_Mt": sens.w_Mt,
                         "Ms_at_grid_edge": sens.Ms_at_grid_edge, "Mt_at_grid_edge": sens.Mt_at_grid_edge,
@@ -238,6 +250,11 @@ def print_summary(summary: dict, loop: LinearLoop, discrete: bool) -> None:
           f"joint's torque input, the other loops closed; crossovers searched on {g0:g} .. {g1:.6g} rad/s):")
     for m in summary["margins"]:
         print("  " + _margin_line(m))
+    mm = summary.get("mimo_disk_margin")
+    if mm is not None:
+        print(f"  all joints at once [{'continuous' if mm['time_domain'] == 'continuous' else 'sampled'}]: disk margin "
+              f"{mm['alpha']:.3g}: GM {_fmt(mm['gain_margin_db'], '.3g', 'dB')}, PM {mm['phase_margin_deg']:.3g} deg "
+              f"(at {mm['omega']:.4g} rad/s; D-scaled mu, " + ("exact" if loop.n <= 3 else "a lower bound") + ", no slycot)")
     sn = summary["sensitivity"]
     edge = lambda flag: " (the end of the grid)" if flag else ""  # noqa: E731
     print(f"input sensitivity: Ms = {sn['Ms']:.4g} at {sn['w_Ms']:.4g} rad/s{edge(sn['Ms_at_grid_edge'])}, "
