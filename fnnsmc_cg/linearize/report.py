@@ -216,7 +216,8 @@ def linearization_report_section(*, controllers: Sequence[str] = CONTROLLER_CHOI
     ----------
     controllers : sequence of str
         Controller presets to analyse, one block of rows each (names of :data:`CONTROLLER_CHOICES`,
-        default all of them: the registry's entries with ``linearize=True``, ``pid, fnnsmc``).
+        default all of them: the registry's entries with ``linearize=True``, ``pid, af, fnnsmc, smc, ct``;
+        ``fnnsmc-cg paper`` passes ``pid, fnnsmc``).
     at : array_like, optional
         Operating point (default zeros, the mean configuration of ``0.5 sin(pi t)``).
     frictions : sequence of {"smooth", "none"}

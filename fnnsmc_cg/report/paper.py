@@ -504,9 +504,14 @@ def _linear_job(out: str, backend: str, duration) -> tuple:
     return _linear_section_of(sims, Path(out)), time.perf_counter() - t0
 
 
+#: The controllers of the report's linearised section: the paper's baseline and its proposal (``linearize``
+#: offers more kinds, ``presets.LINEARIZED``; the report keeps the section it was written for).
+LINEAR_REPORT = ("pid", "fnnsmc")
+
+
 def _linearized() -> tuple:
-    """The controllers of the paper's comparison that ``linearize`` offers (``pid, fnnsmc``)."""
-    return tuple(c for c in CONTROLLERS if c in presets.LINEARIZED)
+    """The controllers of the paper's comparison in the report's linearised section (``pid, fnnsmc``)."""
+    return tuple(c for c in CONTROLLERS if c in presets.LINEARIZED and c in LINEAR_REPORT)
 
 
 #: The main process draws figures only when at least this many are still waiting for the second process.
