@@ -14,7 +14,11 @@ The plant (1) and the controller step are linearised by exact CasADi Jacobians
   scenario's reference;
 * closed loop (:attr:`LinearLoop.closed`, built from the matrices): inputs ``De[i], q_des[i],
   qdot_des[i], qddot_des[i]``, outputs ``e[i] = q_des - q``, ``tau[i]`` and ``q[i]``; the controller
-  outputs the torque it applies, so ``control.feedback(plant, ctrl, sign=+1)`` closes the loop;
+  outputs the torque it applies, so ``control.feedback(plant, ctrl, sign=+1)`` closes the loop
+  (:meth:`LinearLoop.feedback_systems`: the plant from ``tau`` to ``q, qdot``, the controller from
+  ``q, qdot`` to ``tau``; with the disturbance and reference inputs, ``control.interconnect`` by
+  signal name); :attr:`LinearLoop.ctrl_sampled` and :attr:`LinearLoop.plant_sampled` are the
+  controller as implemented and the ZOH plant, ``dt = Ts``;
 * the same loop as a ``control.NonlinearIOSystem`` (:mod:`~fnnsmc_cg.linearize.nonlinear`) for
   python-control's own ``linearize``, ``input_output_response`` and ``find_eqpt``.
 
@@ -58,17 +62,19 @@ from fnnsmc_cg.linearize.disturbance import (FIT_DELAY, NUISANCE_HARMONICS, PRED
                                              trajectory_spread)
 from fnnsmc_cg.linearize.margins import (MARGIN_GRID, JointMargins, Sensitivity, Tracking, broken_loop,
                                          closed_loop_poles, damping, disk_margins, frequency_response, input_loop,
-                                         joint_margins, sensitivity, to_db, tracking_bandwidth)
+                                         joint_margins, mimo_disk_margin, sampled_validity, sensitivity, to_db,
+                                         tracking_bandwidth, MATERIAL, WC_TS_MAX)
 from fnnsmc_cg.linearize.models import (ALONG_POINTS, CONTROLLER_CHOICES, FEEDBACK_SIGN, FRICTION_CHOICES,
                                         LOOP_CONVENTION, REFERENCE_PERIOD, ROBUST_CHOICES, LinearLoop, closed_labels,
-                                        closed_matrices, controller_ss, default_scenario, linear_plant,
+                                        closed_matrices, controller_ss, default_point, default_scenario, linear_plant,
                                         linear_plant_along, linearize_loop, linearize_loop_along, parse_at, plant_model,
                                         plant_ss, robust_slope, zoh)
 from fnnsmc_cg.linearize.nonlinear import closed_loop_system, equilibrium
 from fnnsmc_cg.linearize.plots import (plot_bode, plot_nyquist, plot_overview, plot_poles, plot_sensitivity,
                                        save_overview, save_plots)
 from fnnsmc_cg.linearize.report import linearization_report_section
-from fnnsmc_cg.linearize.sampled import discrete_loop, max_stable_Ts, sampled_delay_margin, spectral_radius
+from fnnsmc_cg.linearize.sampled import (NEUTRAL_TOL, discrete_loop, has_neutral_mode, max_stable_Ts, sampled_delay_margin,
+                                         spectral_radius, stable_Ts_limit)
 from fnnsmc_cg.linearize.summary import along_reference, has_robust_term, loop_summary, parse_gains, print_summary
 
 __all__ = [
@@ -79,6 +85,7 @@ __all__ = [
     "REFERENCE_PERIOD",
     "ALONG_POINTS",
     "parse_at",
+    "default_point",
     "plant_model",
     "plant_ss",
     "linear_plant",
@@ -112,11 +119,18 @@ __all__ = [
     "disk_margins",
     "Tracking",
     "tracking_bandwidth",
+    "WC_TS_MAX",
+    "MATERIAL",
+    "sampled_validity",
+    "mimo_disk_margin",
     # sampled
     "discrete_loop",
     "spectral_radius",
     "max_stable_Ts",
     "sampled_delay_margin",
+    "NEUTRAL_TOL",
+    "has_neutral_mode",
+    "stable_Ts_limit",
     # disturbance
     "PREDICTION_SCENARIO",
     "SPREAD_POINTS",

@@ -33,6 +33,10 @@ __all__ = [
     "disk_margins",
     "Tracking",
     "tracking_bandwidth",
+    "WC_TS_MAX",
+    "MATERIAL",
+    "sampled_validity",
+    "mimo_disk_margin",
 ]
 
 #: ``(w_min [rad/s], w_max [rad/s] (continuous; sampled: pi / Ts), points)`` of the log-spaced grid on
@@ -220,7 +224,8 @@ def damping(loop: LinearLoop, Ts: float | None = None) -> list:
     -------
     list of (complex, float, float)
         ``(pole, wn, zeta)`` per pole, sorted by ``wn``: the pole ([rad/s], or in the z-plane when
-        sampled), natural frequency [rad/s] and damping ratio [-] (``control.damp``).
+        sampled), natural frequency [rad/s] and damping ratio [-] (``control.damp``; nan for a pole
+        at s = 0 or z = 1, a neutral mode).
 
     Raises
     ------
@@ -228,7 +233,8 @@ def damping(loop: LinearLoop, Ts: float | None = None) -> list:
         ``Ts`` is not a number > 0.
     """
     sys = loop.closed if Ts is None else discrete_loop(loop, Ts)
-    wn, zeta, poles = control.damp(sys, doprint=False)
+    with np.errstate(invalid="ignore", divide="ignore"):   # a pole at s = 0 (z = 1): zeta = 0/0, nan
+        wn, zeta, poles = control.damp(sys, doprint=False)
     order = np.argsort(wn)
     return [(complex(poles[i]), float(wn[i]), float(zeta[i])) for i in order]
 
@@ -397,6 +403,88 @@ def disk_margins(L: control.StateSpace, n_grid: int = 400) -> tuple:
     return float(DM[0]), float(DGM[0]), float(DPM[0]), float(w[k])
 
 
+def _mu_upper(M: np.ndarray, d0: np.ndarray) -> tuple:
+    """``min over positive diagonal D of sigma_max(D M D^-1)`` (the D-scaled upper bound of the structured
+    singular value for ``n`` scalar complex blocks; exact for ``n <= 3``), and the minimising ``log d``."""
+    from scipy.optimize import minimize
+
+    n = M.shape[0]
+
+    def f(x):
+        d = np.exp(np.concatenate([[0.0], x]))
+        return float(np.linalg.norm((d[:, None] * M) / d[None, :], 2))
+
+    if n == 1:
+        return float(abs(M[0, 0])), d0
+    r = minimize(f, d0, method="Nelder-Mead", options={"xatol": 1e-6, "fatol": 1e-10, "maxiter": 400 * n})
+    return min(float(r.fun), f(np.zeros(n - 1))), r.x
+
+
+def mimo_disk_margin(L: control.StateSpace, n_grid: int = 300) -> tuple:
+    """The balanced (skew 0) multi-loop disk margin of an ``n x n`` loop, without slycot.
+
+    Independent complex perturbations of every input channel at once (``u_i -> (1 + delta_i) u_i``-type
+    disks): ``alpha = 1 / sup_w mu(S - I/2)``, ``S = (I + L)^-1``.  ``control.disk_margins`` needs
+    slycot (``ab13md``) for a MIMO loop; here ``mu`` is bounded from above by
+    ``min_D sigma_max(D (S - I/2) D^-1)`` over positive diagonal ``D`` (Nelder-Mead), which is exact
+    for up to three loops (three scalar complex blocks) and conservative beyond: the returned
+    ``alpha`` is then a guaranteed lower bound.  The frequency search is that of :func:`disk_margins`.
+
+    Parameters
+    ----------
+    L : control.StateSpace
+        Square loop, negative-feedback convention (:func:`input_loop`).
+    n_grid : int
+        Points of the first frequency grid.
+
+    Returns
+    -------
+    tuple of float
+        ``(alpha, gain margin [dB], phase margin [deg], omega [rad/s])``: the disk's gain range is
+        ``[1/g, g]`` with ``g = (2 + alpha) / (2 - alpha)`` and phase ``+-2 atan(alpha / 2)``
+        (inf dB and 90 deg for ``alpha >= 2``).
+
+    Examples
+    --------
+    No slycot needed; for one loop it is python-control's SISO ``disk_margins``:
+
+    >>> import control
+    >>> from fnnsmc_cg.linearize import broken_loop, input_loop, linearize_loop, mimo_disk_margin, disk_margins
+    >>> loop = linearize_loop("pid")
+    >>> a, gm, pm, w = mimo_disk_margin(input_loop(loop, loop.Ts))
+    >>> siso = min(disk_margins(broken_loop(loop, j, loop.Ts))[0] for j in range(loop.n))
+    >>> bool(a <= siso + 1e-9), round(a, 3), round(gm, 2), round(siso, 3)
+    (True, 0.266, 2.32, 0.323)
+    """
+    n = L.ninputs
+    if L.noutputs != n:
+        raise ConfigError(f"L: expected a square loop, got {L.noutputs} outputs and {n} inputs")
+    hi = math.pi / L.dt if L.isdtime(strict=True) else MARGIN_GRID[1]
+    w = np.logspace(math.log10(MARGIN_GRID[0]), math.log10(hi), n_grid)
+    eye = np.eye(n)
+    d = np.zeros(max(n - 1, 0))
+
+    def worst(ww):
+        nonlocal d
+        H = frequency_response(L, ww)
+        vals = []
+        for k in range(ww.size):
+            m, d = _mu_upper(np.linalg.solve(eye + H[k], eye) - 0.5 * eye, d)
+            vals.append(m)
+        return np.array(vals)
+
+    for _ in range(3):
+        k = int(np.argmax(worst(w)))
+        w = np.logspace(math.log10(w[max(k - 1, 0)]), math.log10(w[min(k + 1, w.size - 1)]), 30)
+    v = worst(w)
+    k = int(np.argmax(v))
+    alpha = float(1.0 / v[k])
+    if alpha >= 2.0:
+        return alpha, math.inf, 90.0, float(w[k])
+    g = (2.0 + alpha) / (2.0 - alpha)
+    return alpha, float(20.0 * math.log10(g)), float(math.degrees(2.0 * math.atan(alpha / 2.0))), float(w[k])
+
+
 def joint_margins(loop: LinearLoop, Ts: float | None = None, *, disk: bool = True,
                   exact_delay: bool = True) -> tuple:
     """:class:`JointMargins` for each joint, from the exact frequency response of :func:`broken_loop`.
@@ -439,6 +527,81 @@ def joint_margins(loop: LinearLoop, Ts: float | None = None, *, disk: bool = Tru
             extra["delay_margin_exact_s"] = sampled_delay_margin(loop, j, Ts)
         out.append(_joint_margin(j, *_margins(L), **extra))
     return tuple(out)
+
+
+#: Largest ``w_c Ts`` (gain crossover times the sample time) at which a continuous-time margin stands
+#: for the sampled loop: above it the ZOH's half-sample delay costs more than ``0.3 / 2`` rad = 8.6 deg.
+WC_TS_MAX = 0.3
+#: By how much a continuous figure may exceed the sampled one before it is called not valid for the
+#: sampled loop: phase margin [deg], gain margins [dB] (upper and disk), delay margin (relative).
+MATERIAL = {"phase_margin_deg": 5.0, "gain_margin_db": 1.0, "delay_margin_rel": 0.1}
+
+
+def _exceeds_db(c: float, s: float, tol: float) -> bool:
+    """A continuous gain margin (dB) above the sampled one by more than ``tol`` (inf against finite: yes)."""
+    if math.isinf(c) and c > 0:
+        return not (math.isinf(s) and s > 0)
+    return c - s > tol
+
+
+def sampled_validity(cont: JointMargins, sampled: JointMargins, Ts: float) -> dict:
+    """Whether a continuous-time joint margin stands for the loop sampled at ``Ts``.
+
+    Not valid when ``w_c Ts > WC_TS_MAX`` for a gain crossover ``w_c`` of the continuous loop, or when
+    a continuous figure exceeds the sampled one by more than :data:`MATERIAL` (phase margin, upper gain
+    margin, disk gain margin, delay margin): the sampled loop (ZOH plant, controller as implemented)
+    is what runs.
+
+    Parameters
+    ----------
+    cont, sampled : JointMargins
+        The same joint's margins of the continuous loop and of the loop sampled at ``Ts``
+        (:func:`joint_margins` with ``Ts=None`` and ``Ts=Ts``).
+    Ts : float
+        The sample time [s].
+
+    Returns
+    -------
+    dict
+        ``valid`` (bool), ``wc_Ts`` (the largest ``w_c Ts`` [-], 0 without a crossover), ``reasons``
+        (list of str, empty when valid) and ``sampled`` (the sampled figures compared: PM [deg], upper
+        GM [dB], disk GM [dB], delay margin [s]).
+
+    Examples
+    --------
+    >>> from fnnsmc_cg.linearize import linearize_loop, joint_margins, sampled_validity
+    >>> loop = linearize_loop("pid")
+    >>> c = joint_margins(loop)[1]                               # joint index 1, continuous
+    >>> s = joint_margins(loop, loop.Ts, exact_delay=False)[1]    # the same, sampled at Ts = 1 ms
+    >>> round(c.phase_margin_deg, 1), round(s.phase_margin_deg, 1)
+    (113.7, 66.6)
+    >>> round(c.disk_gain_margin_db, 1), round(s.disk_gain_margin_db, 2)
+    (47.4, 2.83)
+    >>> v = sampled_validity(c, s, loop.Ts)
+    >>> v["valid"], v["reasons"][0]
+    (False, 'w_c Ts = 1.09 > 0.3')
+    """
+    wc_ts = max((w * Ts for w in cont.w_gain_crossover), default=0.0)
+    reasons = []
+    if wc_ts > WC_TS_MAX:
+        reasons.append(f"w_c Ts = {wc_ts:.3g} > {WC_TS_MAX:g}")
+    if cont.phase_margin_deg - sampled.phase_margin_deg > MATERIAL["phase_margin_deg"]:
+        reasons.append(f"PM {cont.phase_margin_deg:.4g} deg vs {sampled.phase_margin_deg:.4g} deg sampled")
+    gu_c, gu_s = to_db(cont.gain_margin_upper), to_db(sampled.gain_margin_upper)
+    if _exceeds_db(gu_c, gu_s, MATERIAL["gain_margin_db"]):
+        reasons.append(f"GM up {gu_c:.3g} dB vs {gu_s:.3g} dB sampled")
+    if cont.disk_gain_margin_db is not None and sampled.disk_gain_margin_db is not None and _exceeds_db(
+            cont.disk_gain_margin_db, sampled.disk_gain_margin_db, MATERIAL["gain_margin_db"]):
+        reasons.append(f"disk GM {cont.disk_gain_margin_db:.3g} dB vs {sampled.disk_gain_margin_db:.3g} dB sampled")
+    dm_s = sampled.delay_margin_s if sampled.delay_margin_exact_s is None else sampled.delay_margin_exact_s
+    if math.isfinite(cont.delay_margin_s) and cont.delay_margin_s > (1 + MATERIAL["delay_margin_rel"]) * dm_s or (
+            math.isinf(cont.delay_margin_s) and math.isfinite(dm_s)):
+        reasons.append(f"delay margin {cont.delay_margin_s:.3g} s vs {dm_s:.3g} s sampled")
+    return {"valid": not reasons, "wc_Ts": float(wc_ts), "Ts": float(Ts), "reasons": reasons,
+            "sampled": {"phase_margin_deg": float(sampled.phase_margin_deg), "gain_margin_upper_db": gu_s,
+                        "disk_gain_margin_db": (None if sampled.disk_gain_margin_db is None
+                                                else float(sampled.disk_gain_margin_db)),
+                        "delay_margin_s": float(dm_s)}}
 
 
 def input_loop(loop: LinearLoop, Ts: float | None = None) -> control.StateSpace:

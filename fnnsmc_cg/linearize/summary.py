@@ -20,9 +20,11 @@ from symbolic.errors import ConfigError
 from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.linearize.disturbance import (PREDICTION_SCENARIO, SPREAD_POINTS, disturbance_gain, prediction_term,
                                              trajectory_spread)
-from fnnsmc_cg.linearize.margins import MARGIN_GRID, damping, joint_margins, sensitivity, tracking_bandwidth
+from fnnsmc_cg.linearize.margins import (MARGIN_GRID, damping, input_loop, joint_margins, mimo_disk_margin,
+                                         sampled_validity, sensitivity,
+                                         tracking_bandwidth)
 from fnnsmc_cg.linearize.models import LinearLoop, has_robust_log, robust_slope
-from fnnsmc_cg.linearize.sampled import max_stable_Ts
+from fnnsmc_cg.linearize.sampled import NEUTRAL_TOL, stable_Ts_limit
 
 __all__ = ["loop_summary", "print_summary", "parse_gains", "has_robust_term", "along_reference"]
 
@@ -35,7 +37,7 @@ def _operating_point(loop: LinearLoop) -> dict:
     pl, cl = loop.plant_lin, loop.ctrl_lin
     return {"q": pl.q.tolist(), "qdot": pl.qdot.tolist(), "tau": pl.tau.tolist(),
             "controller_state": dict(zip(cl.state_names, cl.state[list(cl.dynamic)].tolist())),
-            "reference": "regulation: q_des = q*, qdot_des = qddot_des = 0",
+            "reference": "regulation: q_des = q*, qdot_des = qddot_des = 0", "q_source": loop.point_source,
             "frozen_parameters": loop.frozen}
 
 
@@ -68,6 +70,26 @@ def _switched_or_none(scenario):
     return prediction_term(sc)
 
 
+def _mimo(loop: LinearLoop, Ts: float | None) -> dict:
+    """The multi-loop disk margin at the torque inputs (:func:`~fnnsmc_cg.linearize.margins.mimo_disk_margin`)."""
+    a, g, p, w = mimo_disk_margin(input_loop(loop, Ts))
+    return {"alpha": a, "gain_margin_db": g, "phase_margin_deg": p, "omega": w, "skew": 0.0,
+            "time_domain": "continuous" if Ts is None else f"sampled at Ts = {Ts:g} s",
+            "method": ("all torque inputs perturbed at once; mu of S - I/2 bounded by D-scaling (exact for <= 3 "
+                       "joints, a lower bound on alpha beyond); no slycot needed")}
+
+
+def _margins(loop: LinearLoop, Ts: float | None) -> list:
+    """Each joint's margins with their ``time_domain``; continuous ones also with ``sampled_validity``
+    (:func:`~fnnsmc_cg.linearize.margins.sampled_validity` against the loop sampled at ``loop.Ts``)."""
+    ms = joint_margins(loop, Ts)
+    if Ts is not None:
+        return [m.to_dict() | {"time_domain": f"sampled at Ts = {Ts:g} s"} for m in ms]
+    sm = joint_margins(loop, loop.Ts, exact_delay=False)
+    return [m.to_dict() | {"time_domain": "continuous", "sampled_validity": sampled_validity(m, s, loop.Ts)}
+            for m, s in zip(ms, sm)]
+
+
 def loop_summary(loop: LinearLoop, *, discrete: bool = False, max_Ts: float | None = None,
                  scenario=PREDICTION_SCENARIO) -> dict:
     """The analysis of one loop (what ``fnnsmc-cg linearize --json`` writes, through :mod:`symbolic.jsonable`).
@@ -91,10 +113,15 @@ def loop_summary(loop: LinearLoop, *, discrete: bool = False, max_Ts: float | No
     dict
         Keys ``controller``, ``kind``, ``time_domain``, ``Ts`` [s], ``operating_point`` (``q`` [rad],
         ``qdot`` [rad/s], ``tau`` [N m], controller state), ``friction``, ``robust_term`` (eq. (20)),
-        ``poles`` ([re, im] pairs; ``pole_plane`` s or z), ``damping``, ``stable``, ``margins``
+        ``poles`` ([re, im] pairs; ``pole_plane`` s or z), ``damping``, ``stable``, ``neutral_modes`` (poles within
+        1e-9 of s = 0 / z = 1), ``mimo_disk_margin`` (all torque inputs at once,
+        :func:`~fnnsmc_cg.linearize.margins.mimo_disk_margin`), ``margins``
         (:meth:`~fnnsmc_cg.linearize.margins.JointMargins.to_dict`, ``inf`` where a margin is
-        infinite; classical and disk), ``sensitivity`` (with its grid and whether a peak is at
-        the grid's end), ``tracking`` (bandwidth per joint), ``max_stable_Ts`` [s],
+        infinite; classical and disk; each with ``time_domain`` ``"continuous"`` or ``"sampled at
+        Ts = ... s"``, a continuous one with ``sampled_validity``,
+        :func:`~fnnsmc_cg.linearize.margins.sampled_validity`), ``sensitivity`` (with its grid and whether a peak is at
+        the grid's end), ``tracking`` (bandwidth per joint), ``max_stable_Ts`` [s] (neutral modes allowed when the
+        loop has some),
         ``disturbance_gain`` (``e_amplitude`` [rad]; null without a disturbance), ``model`` (the
         closed loop's ``A, B, C, D``, labels, ``convention``, ``feedback_sign``) and, when
         ``discrete``, ``spectral_radius``.
@@ -122,14 +149,16 @@ def loop_summary(loop: LinearLoop, *, discrete: bool = False, max_Ts: float | No
         "poles": [_pair(p) for p in poles],
         "damping": [{"pole": _pair(p), "wn": wn, "zeta": z} for p, wn, z in damping(loop, Ts)],
         "stable": bool(np.all(np.abs(poles) < 1.0) if discrete else np.all(poles.real < 0)),
-        "margins": [m.to_dict() for m in joint_margins(loop, Ts)],
+        "neutral_modes": int(np.sum(np.abs(poles - 1.0) <= NEUTRAL_TOL if discrete else np.abs(poles) <= NEUTRAL_TOL)),
+        "margins": _margins(loop, Ts),
+        "mimo_disk_margin": _mimo(loop, Ts),
         "margin_grid_rad_s": [MARGIN_GRID[0], MARGIN_GRID[1] if Ts is None else math.pi / Ts],
         "sensitivity": {"Ms": sens.Ms, "Mt": sens.Mt, "w_Ms": sens.w_Ms, "w_Mt": sens.w_Mt,
                         "Ms_at_grid_edge": sens.Ms_at_grid_edge, "Mt_at_grid_edge": sens.Mt_at_grid_edge,
                         "grid_rad_s": [float(sens.omega[0]), float(sens.omega[-1])],
                         "where": "plant input (torques), L = -K P"},
         "tracking": tracking_bandwidth(loop, Ts).to_dict(),
-        "max_stable_Ts": max_stable_Ts(loop) if max_Ts is None else max_Ts,
+        "max_stable_Ts": stable_Ts_limit(loop) if max_Ts is None else max_Ts,
         "disturbance_gain": None if term is None else {
             "omega": term.omega, "amplitude": [float(a) for a in term.amplitude],
             "e_amplitude": disturbance_gain(loop, term.omega, term.amplitude, Ts=Ts).tolist()},
@@ -155,7 +184,8 @@ def _margin_line(m: dict) -> str:
     up = _fmt(m["gain_margin_upper_db"], "+.3g", "dB")
     lo = "none" if m["gain_margin_lower"] == 0.0 else _fmt(m["gain_margin_lower_db"], "+.3g", "dB")
     wc = ", ".join(f"{w:.4g}" for w in m["w_gain_crossover"]) or "-"
-    line = (f"joint {m.get('label', m['joint'] + 1)}: GM up {up}, GM down {lo}, PM {pm}, delay margin {dm}"
+    dom = "continuous" if m.get("time_domain", "continuous") == "continuous" else "sampled"
+    line = (f"joint {m.get('label', m['joint'] + 1)} [{dom}]: GM up {up}, GM down {lo}, PM {pm}, delay margin {dm}"
             + ("" if m["delay_margin_exact_s"] is None
                else f" (PM/wc; exact sampled: {_fmt(m['delay_margin_exact_s'], '.4g', 's')})")
             + f", gain crossover(s) {wc} rad/s")
@@ -163,6 +193,9 @@ def _margin_line(m: dict) -> str:
     if dk is not None:
         line += (f"; disk margin {dk['alpha']:.3g}: GM {_fmt(dk['gain_margin_db'], '.3g', 'dB')}, "
                  f"PM {_fmt(dk['phase_margin_deg'], '.3g', 'deg')} (at {dk['omega']:.4g} rad/s)")
+    sv = m.get("sampled_validity")
+    if sv is not None and not sv["valid"]:
+        line += (f"\n    NOT VALID for the loop sampled at Ts = {sv['Ts']:g} s: " + "; ".join(sv["reasons"]))
     return line
 
 
@@ -181,7 +214,8 @@ def print_summary(summary: dict, loop: LinearLoop, discrete: bool) -> None:
     fr = summary["friction"]
     print(f"linearised closed loop: {loop.controller} ({summary['time_domain']}"
           + (f", Ts = {loop.Ts:g} s" if discrete else "") + f"), robust term: {summary['robust_term']['mode']}")
-    print(f"operating point: q* = {np.array2string(loop.operating_point, precision=4)} rad, qdot* = 0, "
+    src = "" if loop.point_source == "given" else f" (default: {loop.point_source})"
+    print(f"operating point: q* = {np.array2string(loop.operating_point, precision=4)} rad{src}, qdot* = 0, "
           f"tau* = {np.array2string(loop.plant_lin.tau, precision=4)} N m (regulation, q_des = q*); controller state "
           + ", ".join(f"{k} = {v:.4g}" for k, v in summary["operating_point"]["controller_state"].items()))
     if fr["model"] == "tanh":
@@ -200,12 +234,27 @@ def print_summary(summary: dict, loop: LinearLoop, discrete: bool) -> None:
     print("poles" + (" (z-plane)" if discrete else " [rad/s]") + ", natural frequency [rad/s], damping:")
     for d in summary["damping"]:
         print(f"  {_fmt_pole(complex(*d['pole'])):>28}   wn = {d['wn']:10.4g}   zeta = {d['zeta']:8.4g}")
-    print("stable" if summary["stable"] else "UNSTABLE")
+    nn = summary.get("neutral_modes", 0)
+    A = loop.matrices(loop.Ts if discrete else None)[0]
+    p = np.linalg.eigvals(A)
+    others = (np.abs(p) < 1.0) | (np.abs(p - 1.0) <= NEUTRAL_TOL) if discrete else (p.real < 0) | (np.abs(p) <= NEUTRAL_TOL)
+    if summary["stable"]:
+        print("stable")
+    elif nn and np.all(others):
+        print(f"marginally stable: {nn} neutral mode(s) at {'z = 1' if discrete else 's = 0'} (integrator states "
+              "without effect on the torque, e.g. Ki = 0, or adaptive laws at zero error), every other pole stable")
+    else:
+        print("UNSTABLE")
     g0, g1 = summary["margin_grid_rad_s"]
-    print(f"margins (loop broken at each joint's torque input, the other loops closed; crossovers searched on "
-          f"{g0:g} .. {g1:.6g} rad/s):")
+    print(f"margins, {'sampled at Ts = %g s' % loop.Ts if discrete else 'continuous time'} (loop broken at each "
+          f"joint's torque input, the other loops closed; crossovers searched on {g0:g} .. {g1:.6g} rad/s):")
     for m in summary["margins"]:
         print("  " + _margin_line(m))
+    mm = summary.get("mimo_disk_margin")
+    if mm is not None:
+        print(f"  all joints at once [{'continuous' if mm['time_domain'] == 'continuous' else 'sampled'}]: disk margin "
+              f"{mm['alpha']:.3g}: GM {_fmt(mm['gain_margin_db'], '.3g', 'dB')}, PM {mm['phase_margin_deg']:.3g} deg "
+              f"(at {mm['omega']:.4g} rad/s; D-scaled mu, " + ("exact" if loop.n <= 3 else "a lower bound") + ", no slycot)")
     sn = summary["sensitivity"]
     edge = lambda flag: " (the end of the grid)" if flag else ""  # noqa: E731
     print(f"input sensitivity: Ms = {sn['Ms']:.4g} at {sn['w_Ms']:.4g} rad/s{edge(sn['Ms_at_grid_edge'])}, "
