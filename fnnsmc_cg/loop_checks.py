@@ -38,6 +38,7 @@ under :func:`codegen.compile.default_cache_dir` ``/verification`` (written atomi
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import math
 import os
@@ -736,12 +737,27 @@ def _cache_dir(cache_dir) -> Path | None:
     return d if _trusted(d) else None
 
 
+@functools.lru_cache(maxsize=1)
+def _checks_code_digest() -> bytes:
+    """SHA-256 of the sources the checks' verdicts depend on: this module, the linearisation
+    (``fnnsmc_cg/linearize/*.py``, ``symbolic/control/linear.py``) and the RK4 check
+    (``fnnsmc_cg/sim/stiffness.py``); a change in any of them makes new cache entries."""
+    here = Path(__file__).resolve().parent
+    files = [Path(__file__).resolve(), here / "sim" / "stiffness.py", here.parent / "symbolic" / "control" / "linear.py",
+             *sorted((here / "linearize").glob("*.py"))]
+    h = hashlib.sha256()
+    for f in files:
+        h.update(f.name.encode() + b"\0" + f.read_bytes())
+    return h.digest()
+
+
 def cached_loop_checks(controller, scenario=None, *, robot=None, params=None, n_sub: int = 1, cache_dir=None,
                        quick: bool = True) -> tuple:
     """:func:`loop_checks` once per :func:`verification_key`, cached on disk.
 
-    The results live in ``<cache_dir>/<hash of key and this module's source>.json`` (a changed
-    check is a new entry; default ``default_cache_dir() / "verification"``,
+    The results live in ``<cache_dir>/<hash of key and the checks' code>.json`` (the sources of
+    this module, the linearisation and the integrator check, :func:`_checks_code_digest`: a
+    changed check is a new entry; default ``default_cache_dir() / "verification"``,
     :func:`codegen.compile.default_cache_dir`), written atomically
     (:func:`symbolic.jsonable.write_json`); a directory not owned by the user, group- or
     world-writable, or a link is not used (the checks run, nothing is cached); an unreadable entry
@@ -763,7 +779,7 @@ def cached_loop_checks(controller, scenario=None, *, robot=None, params=None, n_
     controller, sc, plant = _resolve(controller, scenario, robot)
     key = verification_key(controller, plant, sc, params, n_sub, quick)
     d = _cache_dir(cache_dir)
-    entry = hashlib.sha256(key.encode() + Path(__file__).read_bytes()).hexdigest()
+    entry = hashlib.sha256(key.encode() + _checks_code_digest()).hexdigest()
     path = None if d is None else d / f"{entry}.json"
     if path is not None and path.is_file() and not path.is_symlink():
         try:
