@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from symbolic.errors import ConfigError
+from symbolic.errors import ConfigError, check_c_name
 
 from fnnsmc_cg import cli as common
 from fnnsmc_cg import export
@@ -46,6 +46,10 @@ def add_arguments(g) -> None:
     g.add_argument("--scenario", default=None, help="with --robot: the scenario main.c closes the loop in "
                                                     "(default: sine)")
     common.add_Ts_option(g, "the preset's, 0.001; with --preset or --robot")
+    g.add_argument("--prefix", default=None, metavar="NAME",
+                   help="with --preset or --robot: the C symbol prefix of the API and the controller's file names "
+                        "(NAME_step, NAME.h; a C identifier; default: the controller's name), so two bundles "
+                        "link into one program")
     common.add_n_sub_option(g)
     g.add_argument("--require-verified", action="store_true",
                    help=f"write nothing (exit {EXIT_UNVERIFIED}) when a closed-loop check of the bundle fails")
@@ -90,7 +94,8 @@ def run(args) -> int:
         ``out`` (output directory), ``robot``/``root``/``tip``, ``controller``, ``scenario``, ``Ts``
         (the bundle's default run-time parameter Ts, :func:`fnnsmc_cg.export.with_sample_time`) and
         ``n_sub`` (``main.c``'s plant sub-steps; ``auto`` picks them for the plant; ``--Ts`` and a
-        given ``--n-sub`` only with ``--preset`` or ``--robot``).
+        given ``--n-sub`` only with ``--preset`` or ``--robot``) and ``prefix`` (the C symbol prefix, a C
+        identifier; only with ``--preset`` or ``--robot``).
 
     Every bundle carries ``verification.json`` (the quick closed-loop checks of exactly its
     controller, gains and plant, :func:`fnnsmc_cg.export.verification_record`) and a line in its
@@ -114,6 +119,9 @@ def run(args) -> int:
     robot = common.robot_option(args)
     Ts = common.Ts_option(args)
     require = bool(getattr(args, "require_verified", False))
+    prefix = getattr(args, "prefix", None)
+    if prefix is not None:
+        check_c_name("prefix", prefix, ConfigError)
     if robot is None and (getattr(args, "controller", None) or getattr(args, "scenario", None)):
         raise ConfigError("controller/scenario: --controller and --scenario go with --robot; without it use --preset")
     if robot is not None:
@@ -122,7 +130,8 @@ def run(args) -> int:
         precision = args.precision or "double"
         controller = args.controller or export.ROBOT_CONTROLLER
         n_sub = _n_sub(args, export.get_scenario(args.scenario or export.ROBOT_SCENARIO, robot=robot).plant(), Ts)
-        bundle = export.build_robot_bundle(robot, controller, args.scenario, precision, Ts=Ts, n_sub=n_sub)
+        bundle = export.build_robot_bundle(robot, controller, args.scenario, precision, Ts=Ts, n_sub=n_sub,
+                                           prefix=prefix)
         try:
             _gate(f"{controller} on {Path(str(robot)).name}", bundle, require)
         except _Unverified:
@@ -132,9 +141,10 @@ def run(args) -> int:
               f"to {args.out}")
         return 0
     if args.preset is None and args.precision is None:
-        if Ts is not None or str(args.n_sub) != "auto":
-            raise ConfigError(f"{'--Ts' if Ts is not None else '--n-sub'}: goes with --preset or --robot (the "
-                              "checked-in set is written with the presets' own)")
+        if Ts is not None or str(args.n_sub) != "auto" or prefix is not None:
+            opt = "--Ts" if Ts is not None else "--prefix" if prefix is not None else "--n-sub"
+            raise ConfigError(f"{opt}: goes with --preset or --robot (the checked-in set is written with the "
+                              "presets' own)")
         print(joints_line(export.get_scenario(export.BUNDLE_SCENARIO).plant()))
         try:
             paths = export.regenerate(args.out, check=lambda name, b: _gate(name, b, require))
@@ -146,7 +156,7 @@ def run(args) -> int:
     preset = args.preset or "paper"
     precision = args.precision or "double"
     n_sub = _n_sub(args, export.get_scenario(export.BUNDLE_SCENARIO).plant(), Ts)
-    bundle = export.build_bundle(preset, precision, Ts=Ts, n_sub=n_sub)
+    bundle = export.build_bundle(preset, precision, Ts=Ts, n_sub=n_sub, prefix=prefix)
     try:
         _gate(preset, bundle, require)
     except _Unverified:
