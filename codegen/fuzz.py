@@ -13,7 +13,13 @@ shell::
 The properties (an ``abort()`` in the harness, reported by libFuzzer as a crash with the input
 saved as ``build/crash-*``): the status is a documented code (0..5); with status 0 the torque, the
 log and the new state are finite and the new state passes the controller's range check; with any
-other status tau = 0, log = 0, sat = 0 and the state is bit for bit unchanged.  ASan and UBSan
+other status the fail-safe torque, log = 0, sat = 0 and the state is bit for bit unchanged; and the
+ranges property (byte 0 bit 3): with plausible inputs, any parameter set the fuzzer picks (each
+entry its default or any sign, binade, 0, inf or NaN) applied with ``<ctrl>_params_apply`` is either
+rejected (``ERR_PARAM``: outside the header's valid ranges) or every following step returns status
+0 with a finite torque within ``tau_max``: a value inside the ranges cannot make the step fail at
+run time (the bounds of :data:`symbolic.control.controller.GAIN_MAX` and the FNN-SMC's radii and
+widths are what this checks).  ASan and UBSan
 turn any out-of-bounds access, undefined shift, division by zero in an integer, ... into a crash as
 well (floating-point division by zero is IEEE-defined and not reported).
 """

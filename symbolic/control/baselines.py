@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from symbolic.control.controller import (TS_MAX, TS_MEANING, Controller, ParamBuilder, SafetyLimits, clamp,
+from symbolic.control.controller import (GAIN_MAX, TS_MAX, TS_MEANING, Controller, ParamBuilder, SafetyLimits, clamp,
                                          declare_safety, is_finite, make_controller, resolve_nominal, safety_layer,
                                          step_symbols)
 from symbolic.control.controller import all_true
@@ -283,10 +283,10 @@ def af_controller(gains: AFGains, name: str = "af", limits: SafetyLimits | None 
              + [f"theta[{i},{l}]" for i in range(n) for l in range(L)] + [f"tau_prev[{i}]" for i in range(n)])
     sym = step_symbols(n, len(names))
     pb = ParamBuilder()
-    lam = pb.add("Lambda", gains.Lambda, lo=0.0, lo_open=True, meaning=LAMBDA_MEANING)
-    gamma = pb.add("gamma", gains.gamma, lo=0.0, lo_open=True,
+    lam = pb.add("Lambda", gains.Lambda, lo=0.0, lo_open=True, hi=GAIN_MAX, meaning=LAMBDA_MEANING)
+    gamma = pb.add("gamma", gains.gamma, lo=0.0, lo_open=True, hi=GAIN_MAX,
                    meaning=("adaptation rate of the consequents, theta_dot = gamma s xi", "N m/rad"))
-    tmax = pb.add("theta_max", gains.theta_max, lo=0.0, lo_open=True,
+    tmax = pb.add("theta_max", gains.theta_max, lo=0.0, lo_open=True, hi=GAIN_MAX,
                   meaning=("box projection |theta_i,l| <= theta_max[i] of the consequents", "N m"))
     T_f = pb.add("T_f", gains.T_f, lo=0.0, lo_open=True,
                  meaning=("time constant of the filtered derivative of s (>= Ts)", "s"))
@@ -473,9 +473,9 @@ def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "
     form = resolve_nominal(model, nominal)
     sym = step_symbols(n, 2 * n)
     pb = ParamBuilder()
-    Kp = pb.add("Kp", gains.Kp, lo=0.0, meaning=("proportional gain", "1/s^2"))
-    Kd = pb.add("Kd", gains.Kd, lo=0.0, meaning=("derivative gain", "1/s"))
-    Ki = pb.add("Ki", gains.Ki, lo=0.0, meaning=("integral gain", "1/s^3"))
+    Kp = pb.add("Kp", gains.Kp, lo=0.0, hi=GAIN_MAX, meaning=("proportional gain", "1/s^2"))
+    Kd = pb.add("Kd", gains.Kd, lo=0.0, hi=GAIN_MAX, meaning=("derivative gain", "1/s"))
+    Ki = pb.add("Ki", gains.Ki, lo=0.0, hi=GAIN_MAX, meaning=("integral gain", "1/s^3"))
     Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True, hi=TS_MAX, meaning=TS_MEANING)
     sf = declare_safety(pb, limits, n, model_tau_max=model.tau_max, int_gain=gains.Ki, int_name="int_e_max")
     e = sym.q_des - sym.q

@@ -447,6 +447,19 @@ class StepSymbols:
 #: tell from a real sample time.
 TS_MAX = 0.1
 
+#: Upper bound of every gain of the toolkit's controllers (``hi=GAIN_MAX``: the FNN-SMC/SMC's
+#: Lambda, Kp, Ks, P, Theta_*, gamma, robust_gain; PID's and CT's Kp, Ki, Kd; AF's Lambda, gamma,
+#: theta_max), in the gain's own unit.  From what single precision bears: FLT_MAX = 3.4e38, and the
+#: longest product in any step multiplies at most three gains and one signal, with a bounded
+#: factor (a membership's derivative, s/||s||_eps <= 1, a width's 1/rho_min^k) besides, e.g.
+#: Theta_delta * W (<= alpha_w) * s (= edot + Lambda e) * d mu/d delta, or Kp * Lambda * e:
+#: (1e6)^3 gains times a signal of 1e4 is 1e22, 16 orders below FLT_MAX (room for the
+#: remaining factors and the sums of n terms).  1e6 is also far above any physical gain of an arm
+#: controller (the paper's largest default is AF's gamma = 5e4, the UR5's PID Ki 5.8e3), so a value
+#: above it is a typo or a corrupted word.  The fuzz target of every bundle checks the consequence:
+#: any parameter set inside the ranges, a valid state and plausible inputs give status 0.
+GAIN_MAX = 1e6
+
 
 class ParamBuilder:
     """Collects a step's run-time parameters: names, defaults, ranges and their SX symbols.
@@ -1089,9 +1102,9 @@ def pid_controller(gains: PIDGains, name: str = "pid", limits: SafetyLimits | No
     n = gains.n
     sym = step_symbols(n, 2 * n)
     pb = ParamBuilder()
-    Kp = pb.add("Kp", gains.Kp, lo=0.0, meaning=("proportional gain", "N m/rad"))
-    Ki = pb.add("Ki", gains.Ki, lo=0.0, meaning=("integral gain", "N m/(rad s)"))
-    Kd = pb.add("Kd", gains.Kd, lo=0.0, meaning=("derivative gain", "N m s/rad"))
+    Kp = pb.add("Kp", gains.Kp, lo=0.0, hi=GAIN_MAX, meaning=("proportional gain", "N m/rad"))
+    Ki = pb.add("Ki", gains.Ki, lo=0.0, hi=GAIN_MAX, meaning=("integral gain", "N m/(rad s)"))
+    Kd = pb.add("Kd", gains.Kd, lo=0.0, hi=GAIN_MAX, meaning=("derivative gain", "N m s/rad"))
     Ts = pb.add("Ts", gains.Ts, lo=0.0, lo_open=True, hi=TS_MAX, meaning=TS_MEANING)
     sf = declare_safety(pb, limits, n, int_gain=gains.Ki, int_name="int_e_max")
     e = sym.q_des - sym.q

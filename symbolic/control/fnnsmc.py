@@ -108,7 +108,7 @@ import numpy as np
 from symbolic.control.controller import (FNN_INPUT_UNIT, NOMINAL_FORMS, STATE_CHECK_RTOL, TS_MAX, TS_MEANING,
                                          Controller, ParamBuilder, SafetyLimits, clamp, declare_safety, is_finite,
                                          make_controller, resolve_nominal, safety_layer, step_symbols)
-from symbolic.control.controller import all_true, pairwise_sumsqr
+from symbolic.control.controller import GAIN_MAX, all_true, pairwise_sumsqr
 from symbolic.errors import (ConfigError, check_c_name, check_choice, check_finite, check_instance, check_model,
                              check_nonnegative, check_positive)
 from symbolic.control.fnn import FNNConfig, membership_expr, output_expr, rule_matrix, rules_expr
@@ -664,18 +664,32 @@ def _joints(v, n: int):
 #: Run-time parameters of the sliding controllers, in their order in ``params`` (FNNSMCGains fields).
 _PARAM_FIELDS = ("Lambda", "Kp", "Ks", "P", "Theta_w", "Theta_delta", "Theta_rho", "gamma", "robust_gain",
                  "alpha_w", "alpha_delta", "alpha_rho", "rho_min", "delta_min", "delta_max", "eps", "phi", "Ts")
+#: Lower bound of ``rho_min`` (and so of every width) [FNN input unit]: the widths' gradient of a
+#: Gaussian membership carries (x - delta)^2 / rho^3, 1e18 at rho = 1e-6, times (x - delta)^2 of
+#: at most ~1e13 for inputs and centres within the ranges: 1e31 < FLT_MAX = 3.4e38; at
+#: rho = 2e-19 (found by the fuzz target) 1/rho^3 is inf in float and inf * 0 = NaN made the step fail.
+RHO_MIN_LO = 1e-6
+#: Lower bound of ``alpha_w`` [N m]: the projection of W onto ||W||_F <= alpha_w divides by ||W||^2
+#: (>= alpha_w^2 when it acts), 1e-12 at the bound, a normal float; at alpha_w = 3.4e-28 (found by
+#: the fuzz target) ||W||^2 underflowed to 0 in float and the step failed (status 2).
+ALPHA_W_LO = 1e-6
 #: Valid ranges (lo, lo_open) of each; the upper bound is +inf and every one must be finite.
 _PARAM_RANGES = {"Lambda": (0.0, True), "Kp": (0.0, True), "Ks": (0.0, False), "P": (0.0, False),
                  "Theta_w": (0.0, True), "Theta_delta": (0.0, True), "Theta_rho": (0.0, True), "gamma": (0.0, True),
-                 "robust_gain": (0.0, False), "alpha_w": (0.0, True), "alpha_delta": (0.0, True),
-                 "alpha_rho": (0.0, True), "rho_min": (0.0, True), "delta_min": (-math.inf, False),
+                 "robust_gain": (0.0, False), "alpha_w": (ALPHA_W_LO, False), "alpha_delta": (0.0, True),
+                 "alpha_rho": (0.0, True), "rho_min": (RHO_MIN_LO, False), "delta_min": (-math.inf, False),
                  "delta_max": (-math.inf, False), "eps": (1e-12, False), "phi": (0.0, True), "Ts": (0.0, True)}
 #: Upper bounds of the ranges (+inf where absent).  The projection radii: eta of (20) squares and
 #: sums them, (alpha_w^2 + alpha_delta^2 + alpha_rho^2) / 4, which at alpha = 1e20 overflows single
 #: precision (3.4e38) and makes a step at rest fail; 1e9 keeps eta below 1e18.  eps >= 1e-12 (the
 #: lower bound above): ||s||_eps = sqrt(s^T s + eps^2) at rest is eps, and eps^2 must stay a normal
 #: float (eps = 1e-23 gives eps^2 = 0 in float and a division by zero at rest).
-_PARAM_HI = {"alpha_w": 1e9, "alpha_delta": 1e9, "alpha_rho": 1e9, "Ts": TS_MAX}
+#: The gains: GAIN_MAX (symbolic.control.controller, where the bound is derived).
+#: eps <= 1e6: eps^2 in ||s||_eps a finite float (at eps = 4.7e33, found by the fuzz target, it
+#: overflowed and the step failed, status 2).
+_PARAM_HI = {"alpha_w": 1e9, "alpha_delta": 1e9, "alpha_rho": 1e9, "Ts": TS_MAX, "eps": 1e6,
+             **dict.fromkeys(("Lambda", "Kp", "Ks", "P", "Theta_w", "Theta_delta", "Theta_rho", "gamma",
+                              "robust_gain"), GAIN_MAX)}
 
 #: Meaning and unit of the sliding-surface slope (the FNN-SMC's, the SMC's and the AF's).
 LAMBDA_MEANING = ("sliding-surface slope of eq. (13), s = edot + Lambda e", "1/s")
