@@ -88,17 +88,24 @@ def test_param_vector_groups_entries_and_keywords(ctrls):
 
 
 @pytest.mark.parametrize("kind, overrides, match", [
-    ("fnnsmc", {"Kp": 0.0}, r"Kp\[0\] = 0\.0 is outside its valid range \(0, inf\)"),
+    ("fnnsmc", {"Kp": 0.0}, r"Kp\[0\] = 0\.0 is outside its valid range \(0, 1e\+06\]"),
+    ("fnnsmc", {"Ks": 3e38}, r"Ks\[0\] = 3e\+38 is outside its valid range \[0, 1e\+06\]"),   # overflowed in float
+    ("fnnsmc", {"rho_min": 2e-19}, r"rho_min = 2e-19 is outside its valid range \[1e-06, inf\)"),
+    ("fnnsmc", {"alpha_w": 1e-28}, r"alpha_w = 1e-28 is outside its valid range \[1e-06, 1e\+09\]"),
+    ("fnnsmc", {"eps": 1e30}, r"eps = 1e\+30 is outside its valid range \[1e-12, 1e\+06\]"),
+    ("pid", {"Ki": 2e6}, r"Ki\[0\] = 2000000\.0 is outside its valid range \[0, 1e\+06\]"),
+    ("ct", {"Kp": 1e7}, r"Kp\[0\] = 10000000\.0 is outside its valid range \[0, 1e\+06\]"),
+    ("af", {"gamma": 1e7}, r"gamma\[0\] = 10000000\.0 is outside its valid range \(0, 1e\+06\]"),
     ("fnnsmc", {"Ts": -1e-3}, r"Ts = -0\.001 is outside its valid range \(0, 0\.1\]"),
     ("fnnsmc", {"Ts": 1.0}, r"Ts = 1\.0 is outside its valid range \(0, 0\.1\]"),        # seconds for ms
     ("pid", {"Ts": 1e30}, r"Ts = 1e\+30 is outside its valid range \(0, 0\.1\]"),
     ("fnnsmc", {"alpha_delta": 1e20}, r"alpha_delta = 1e\+20 is outside its valid range \(0, 1e\+09\]"),
     ("fnnsmc", {"alpha_rho": 2e9}, r"alpha_rho = 2000000000\.0 is outside its valid range \(0, 1e\+09\]"),
-    ("fnnsmc", {"eps": 1e-23}, r"eps = 1e-23 is outside its valid range \[1e-12, inf\)"),
+    ("fnnsmc", {"eps": 1e-23}, r"eps = 1e-23 is outside its valid range \[1e-12, 1e\+06\]"),
     ("fnnsmc", {"Ks[1]": float("nan")}, r"Ks\[1\] = nan is outside"),
-    ("fnnsmc", {"P": float("inf")}, r"P\[0\] = inf is outside its valid range \[0, inf\)"),
+    ("fnnsmc", {"P": float("inf")}, r"P\[0\] = inf is outside its valid range \[0, 1e\+06\]"),
     ("fnnsmc", {"delta_min[0]": 5.0}, r"delta_min\[0\] < delta_max\[0\], got delta_min\[0\] = 5\.0"),
-    ("pid", {"Kd[0]": -1.0}, r"Kd\[0\] = -1\.0 is outside its valid range \[0, inf\)"),
+    ("pid", {"Kd[0]": -1.0}, r"Kd\[0\] = -1\.0 is outside its valid range \[0, 1e\+06\]"),
     ("af", {"T_f": 1e-4}, r"Ts <= T_f"),
     ("fnnsmc", {"Kp": [1.0, 2.0, 3.0]}, r"Kp expected a scalar or 2 values, got shape \(3,\)"),
     ("fnnsmc", {"Kq": 1.0}, r"'Kq' is not a parameter of paper_fnnsmc; expected one of Lambda, Kp"),
