@@ -247,7 +247,7 @@ def test_fail_safe_table():
     x[W] = aw / math.sqrt(W.stop - W.start) * (1 + 0.4 * STATE_CHECK_RTOL)
     assert _check(c, x) == 1.0
     # a bad parameter: its own error naming it (the C status is the C side's)
-    with pytest.raises(ConfigError, match=r"rho_min = -1\.0 is outside its valid range \(0, inf\)"):
+    with pytest.raises(ConfigError, match=r"rho_min = -1\.0 is outside its valid range \[1e-06, inf\)"):
         c.param_vector(rho_min=-1.0)
 
 
