@@ -18,7 +18,7 @@ ranges property (byte 0 bit 3): with plausible inputs, any parameter set the fuz
 entry its default or any sign, binade, 0, inf or NaN) applied with ``<ctrl>_params_apply`` is either
 rejected (``ERR_PARAM``: outside the header's valid ranges) or every following step returns status
 0 with a finite torque within ``tau_max``: a value inside the ranges cannot make the step fail at
-run time (the bounds of :data:`symbolic.control.controller.GAIN_MAX` and the FNN-SMC's radii and
+run time (the bounds of ``symbolic.control.controller.GAIN_MAX`` and the FNN-SMC's radii and
 widths are what this checks).  ASan and UBSan
 turn any out-of-bounds access, undefined shift, division by zero in an integer, ... into a crash as
 well (floating-point division by zero is IEEE-defined and not reported).
