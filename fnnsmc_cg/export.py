@@ -19,7 +19,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from codegen.bundle import PRECISIONS, Bundle, bundle_sources
-from symbolic.errors import ConfigError, check_choice
+from symbolic.errors import ConfigError, check_c_name, check_choice
 
 from fnnsmc_cg import loop_checks, presets
 from fnnsmc_cg.sim.effects import scenario_controller
@@ -249,14 +249,14 @@ def _file_params(controller, path, name: str, robot):
     return with_params(controller, read_params(path, controller, name, design_model(robot)))
 
 
-def _origin_options(Ts, n_sub, params=None) -> str:
-    """`` --Ts 0.002 --n-sub 3`` for a bundle's banner (empty for the defaults)."""
-    return ("" if params is None else f" --params {Path(params).name}") + ("" if Ts is None else f" --Ts {Ts:g}") \
-        + ("" if n_sub is None else f" --n-sub {n_sub}")
+def _origin_options(Ts, n_sub, params=None, prefix=None) -> str:
+    """`` --params p.toml --Ts 0.002 --n-sub 3 --prefix arm0`` for a bundle's banner (empty for the defaults)."""
+    return (("" if params is None else f" --params {Path(params).name}") + ("" if Ts is None else f" --Ts {Ts:g}")
+            + ("" if n_sub is None else f" --n-sub {n_sub}") + ("" if prefix is None else f" --prefix {prefix}"))
 
 
 def build_bundle(preset: str = "paper", precision: str = "double", *, Ts: float | None = None,
-                 n_sub: int | None = None, params=None) -> Bundle:
+                 n_sub: int | None = None, params=None, prefix: str | None = None) -> Bundle:
     """The files of the bundle ``preset`` in ``precision`` (nothing written).
 
     The loop of ``main.c`` is the :data:`BUNDLE_SCENARIO` scenario (Section IV.A: the plant (1)
@@ -275,6 +275,9 @@ def build_bundle(preset: str = "paper", precision: str = "double", *, Ts: float 
     params : path-like, optional
         A parameter file (:mod:`fnnsmc_cg.params_file`) for this controller on the paper arm: its
         values become ``<name>_params_default`` (:func:`with_params`) and the verified parameters.
+    prefix : str, optional
+        The C symbol prefix of the API and the controller's file names (``<prefix>_step``,
+        ``<prefix>.h``; a C identifier); None: the controller's name.
 
     Returns
     -------
@@ -284,9 +287,11 @@ def build_bundle(preset: str = "paper", precision: str = "double", *, Ts: float 
     Raises
     ------
     ConfigError
-        Unknown preset or precision.
+        Unknown preset or precision, a prefix that is not a C identifier.
     """
     check_choice("precision", precision, PRECISIONS, ConfigError)
+    if prefix is not None:
+        check_c_name("prefix", prefix, ConfigError)
     controller = with_sample_time(_file_params(preset_controller(preset), params, BUNDLE_PRESETS[preset], "paper"), Ts)
     sc = get_scenario(BUNDLE_SCENARIO)
     n_sub = DEFAULT_N_SUB if n_sub is None else n_sub
@@ -295,13 +300,14 @@ def build_bundle(preset: str = "paper", precision: str = "double", *, Ts: float 
                                        q0=sc.q0, qdot0=sc.qdot0, duration=sc.duration, n_sub=n_sub,
                                        precision=precision, scenario=sc.name,
                                        origin=f"fnnsmc-cg codegen --preset {preset} --precision {precision}"
-                                              + _origin_options(Ts, n_sub if n_sub != DEFAULT_N_SUB else None, params),
-                                       verification=line), record)
+                                              + _origin_options(Ts, n_sub if n_sub != DEFAULT_N_SUB else None, params,
+                                                                prefix),
+                                       verification=line, prefix=prefix), record)
 
 
 def build_robot_bundle(robot, controller: str = ROBOT_CONTROLLER, scenario: str | None = None,
                        precision: str = "double", *, Ts: float | None = None, n_sub: int | None = None,
-                       params=None) -> Bundle:
+                       params=None, prefix: str | None = None) -> Bundle:
     """The bundle of a controller for the user's arm (nothing written): the controller (default
     gains from the model unless the arm is the paper's, :func:`fnnsmc_cg.presets.controller_for`),
     the plant, and ``main.c`` closing the loop in ``scenario`` in C alone.
@@ -318,6 +324,9 @@ def build_robot_bundle(robot, controller: str = ROBOT_CONTROLLER, scenario: str 
         ``casadi_real`` of the generated C.
     Ts, n_sub, params
         As :func:`build_bundle` (``params``: a file for ``controller`` on ``robot``).
+    prefix : str, optional
+        The C symbol prefix of the API and the controller's file names (a C identifier); None: the
+        controller's name.
 
     Returns
     -------
@@ -327,9 +336,11 @@ def build_robot_bundle(robot, controller: str = ROBOT_CONTROLLER, scenario: str 
     ------
     ConfigError, ModelError
         Unknown controller/precision/scenario, an arm that cannot be built or whose joint count the
-        scenario does not have.
+        scenario does not have; a prefix that is not a C identifier.
     """
     check_choice("precision", precision, PRECISIONS, ConfigError)
+    if prefix is not None:
+        check_c_name("prefix", prefix, ConfigError)
     sc = get_scenario(ROBOT_SCENARIO if scenario is None else scenario, robot=robot)
     # the velocity estimator of the scenario's [sensing] runs in the bundle's step too
     ctrl = with_sample_time(_file_params(scenario_controller(presets.controller_for(controller, robot), sc), params,
@@ -341,8 +352,9 @@ def build_robot_bundle(robot, controller: str = ROBOT_CONTROLLER, scenario: str 
                                        q0=sc.q0, qdot0=sc.qdot0, duration=sc.duration, n_sub=n_sub,
                                        precision=precision, scenario=sc.name,
                                        origin=f"{origin} --precision {precision}"
-                                              + _origin_options(Ts, n_sub if n_sub != DEFAULT_N_SUB else None, params),
-                                       verification=line), record)
+                                              + _origin_options(Ts, n_sub if n_sub != DEFAULT_N_SUB else None, params,
+                                                                prefix),
+                                       verification=line, prefix=prefix), record)
 
 
 def regenerate(root="generated", *, check=None) -> list[Path]:
