@@ -1437,7 +1437,7 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
         common, forward=fwd.name(), reference=reference.name(), disturbance=disturbance.name(), n_sub=n_sub,
         h=lit(h), h2=lit(h / 2), h6=lit(h / 6), q0=", ".join(lit(v) for v in q0),
         qdot0=", ".join(lit(v) for v in qdot0), csv_default="trajectory.csv",
-        fmt="%.9g" if precision == "float" else "%.17g",
+        fmt="%.9g" if precision == "float" else "%.17g", sqrt="sqrtf" if precision == "float" else "sqrt",
         log_names=", ".join(_c_string(s) for s in controller.log_names)))
     pv_lines = [f"    pv[{i}] = p.{acc};" for i, acc in enumerate(params["access"])]
     files["bench.c"] = _render("bench.c.in", dict(common, bench_pv="\n".join(pv_lines)))

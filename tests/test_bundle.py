@@ -2,6 +2,7 @@
 float, and its C-only closed loop equal to the Python simulation."""
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -48,7 +49,8 @@ def built(tmp_path_factory):
         d = tmp_path_factory.mktemp(f"{preset}-{precision}")
         shutil.copytree(GENERATED / preset / precision, d, dirs_exist_ok=True)
         subprocess.run(["make", "--no-print-directory", f"CC={CC}"], check=True, cwd=d, capture_output=True)
-        subprocess.run(["build/sim", "build/trajectory.csv"], check=True, cwd=d, capture_output=True)
+        run = subprocess.run(["build/sim", "build/trajectory.csv"], check=True, cwd=d, capture_output=True, text=True)
+        (d / "build" / "stdout.txt").write_text(run.stdout)
         out[(preset, precision)] = d
     return out
 
@@ -182,6 +184,28 @@ def test_sim_arguments(built):
     assert bad.returncode == 2 and "DURATION_S: expected a number > 0" in bad.stderr
     bad = subprocess.run(["build/sim", str(d / "no" / "dir" / "x.csv")], cwd=d, capture_output=True, text=True)
     assert bad.returncode == 2 and "cannot open" in bad.stderr
+
+
+_SUMMARY = re.compile(r"^build/sim: (\d+) samples \((\S+) s\) -> build/trajectory\.csv; tracking e = q - q_des:"
+                      r"((?: joint \d+ rms \S+ max \S+[;\n])+)$")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset,precision", CHECKED_IN, ids=IDS)
+def test_run_prints_the_tracking_summary_of_its_csv(preset, precision, built):
+    """main.c's one-line summary (issue 27) equals the RMS and max |q - q_des| of the CSV it wrote."""
+    d = built[(preset, precision)]
+    text = (d / "build" / "stdout.txt").read_text()
+    m = _SUMMARY.match(text)
+    assert m is not None, text
+    header, rows, _ = _read_csv(d / "build" / "trajectory.csv")
+    n = sum(h.startswith("q[") for h in header)
+    e = rows[:, [header.index(f"q[{i}]") for i in range(n)]] - rows[:, [header.index(f"q_des[{i}]") for i in range(n)]]
+    assert int(m.group(1)) == rows.shape[0] and float(m.group(2)) == pytest.approx(rows[-1, 0] + rows[1, 0])
+    joints = re.findall(r"joint (\d+) rms (\S+) max (\S+?)[;\n]", m.group(3))
+    assert [int(j) for j, _, _ in joints] == list(range(n))
+    np.testing.assert_allclose([float(r) for _, r, _ in joints], np.sqrt(np.mean(e ** 2, axis=0)), rtol=1e-3)
+    np.testing.assert_allclose([float(x) for _, _, x in joints], np.max(np.abs(e), axis=0), rtol=1e-3)
 
 
 @pytest.mark.slow

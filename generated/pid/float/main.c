@@ -12,9 +12,13 @@
  * Usage: sim [OUT.csv [DURATION_S]]  (default trajectory.csv, 10.0 s).
  * The controller runs with its default parameters (paper_pid_params_default).
  * Writes one CSV row per sample k: t, q, qdot, q_des, qdot_des, tau, log; then a comment line
- * "# x_final,..." with the state after the last sample.  Exit code 0, or 1 when a step returns a
+ * "# x_final,..." with the state after the last sample.  After the file is written, prints one line
+ * on standard output: the tracking error e = q - q_des over the written samples, per joint its RMS
+ * and its largest magnitude (joint units: rad, or m for a prismatic joint), summed in double, the
+ * square root in the bundle's precision (no double math in a float bundle).  Exit code 0, or 1 when a step returns a
  * non-OK status, 2 on an I/O or argument error.
  */
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 
@@ -126,6 +130,7 @@ int main(int argc, char **argv)
     int i, status;
     FILE *f;
     real x[NX];
+    double e_sq[N], e_max[N];
     paper_pid_params params;
     paper_pid_state state;
     paper_pid_in in;
@@ -161,6 +166,8 @@ int main(int argc, char **argv)
     for (i = 0; i < N; ++i) {
         x[i] = Q0[i];
         x[N + i] = QDOT0[i];
+        e_sq[i] = 0.0;
+        e_max[i] = 0.0;
     }
     paper_pid_params_default(&params);
     paper_pid_init(&state);
@@ -189,6 +196,11 @@ int main(int argc, char **argv)
         put_values(f, out.tau, N);
         put_values(f, out.log, PAPER_PID_N_LOG);
         fprintf(f, "\n");
+        for (i = 0; i < N; ++i) {
+            const double d = (double)in.q[i] - (double)in.q_des[i], e = d < 0.0 ? -d : d;
+            e_sq[i] += e * e;
+            e_max[i] = e > e_max[i] ? e : e_max[i];
+        }
         if (rk4_hold(in.t, x, out.tau) != 0) {
             fprintf(stderr, "%s: plant kernel failed at sample %ld\n", argv[0], k);
             fclose(f);
@@ -201,6 +213,13 @@ int main(int argc, char **argv)
     if (fclose(f) != 0) {
         fprintf(stderr, "%s: error writing '%s'\n", argv[0], path);
         return 2;
+    }
+    printf("%s: %ld samples (%g s) -> %s; tracking e = q - q_des:", argv[0], n_samples,
+           (double)n_samples * (double)TS, path);
+    for (i = 0; i < N; ++i) {
+        printf(" joint %d rms %.3e max %.3e%s", i,
+               n_samples > 0 ? (double)sqrtf((real)(e_sq[i] / (double)n_samples)) : 0.0,
+               e_max[i], i + 1 < N ? ";" : "\n");
     }
     return 0;
 }
