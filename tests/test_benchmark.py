@@ -56,8 +56,8 @@ def test_bench_table_ratios_of_medians():
 
 
 @pytest.mark.parametrize("argv, match", [
-    (["--rules", "26"], "rules: expected square numbers"),
-    (["--robots", "nosuch"], "robots: expected names of"),
+    (["--rule", "26"], "rules: expected square numbers"),
+    (["--robot", "nosuch"], "robots: expected names of"),
 ])
 def test_cli_bench_bad_input_is_one_line_exit_2(argv, match, capsys):
     code = cli.main(["bench", *argv])

@@ -19,7 +19,7 @@ def a_file(tmp_path):
     (["simulate", "--controller", "pid", "--scenario", "nominal", "--plot", "{tmp}"],
      "--plot: expected a file path, got the directory"),
     (["linearize", "--json", "{f}/x.json"], "--json: expected a file in an existing directory"),
-    (["linearize", "--plot", "{f}"], "--plot: expected a directory, got the file"),
+    (["linearize", "--plot-dir", "{f}"], "--plot-dir: expected a directory, got the file"),
     (["codegen", "--out", "{f}"], "--out: expected a directory, got the file"),
     (["codegen", "--preset", "pid", "--out", ""], "--out: expected a non-empty (path|value)"),
     (["paper", "--out", "{f}/sub"], "--out: cannot create the directory .* is not a directory"),

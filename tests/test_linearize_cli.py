@@ -64,7 +64,7 @@ def test_cli_discrete_fnnsmc_with_plots(tmp_path, capsys):
     out = tmp_path / "lin.json"
     plots = tmp_path / "plots"
     rc = cli.main(["linearize", "--controller", "fnnsmc", "--friction", "none", "--discrete", "--json", str(out),
-                   "--plot", str(plots)])
+                   "--plot-dir", str(plots)])
     assert rc == 0
     d = json.loads(out.read_text())
     assert d["time_domain"] == "discrete" and d["friction"]["model"] == "none"

@@ -183,9 +183,9 @@ def test_two_robots_of_one_c_name_are_refused(tmp_path, capfd):
 @pytest.mark.parametrize("argv, match", [
     (["paper", "--duration", "3.0000001"], "duration: expected a whole number of samples of Ts = 0.001 s"),
     (["paper", "--duration", "3.001"], "duration: expected at least 3.002 s"),
-    (["bench", "--quick", "--robots", "nonexist"], "robots: expected names of"),
-    (["bench", "--rules", "1000000000000"], "rules: expected at most 20000 rules (MAX_RULES)"),
-    (["bench", "--rules", "19881"], "(MAX_FNN_INSTRUCTIONS), got 19881 rules"),
+    (["bench", "--quick", "--robot", "nonexist"], "robots: expected names of"),
+    (["bench", "--rule", "1000000000000"], "rules: expected at most 20000 rules (MAX_RULES)"),
+    (["bench", "--rule", "19881"], "(MAX_FNN_INSTRUCTIONS), got 19881 rules"),
     (["simulate", "--controller", "pid", "--duration", "0.0015"],
      "--duration: expected a whole number of samples of Ts = 0.001 s, got 0.0015 s (1.5 samples); give 0.001 or 0.002"),
 ])

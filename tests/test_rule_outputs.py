@@ -158,7 +158,7 @@ def test_a_full_cache_disk_is_named_and_falls_back_to_the_vm(tmp_path):
 
 @pytest.mark.slow
 def test_linearize_that_fails_at_its_fourth_figure_leaves_nothing(tmp_path, monkeypatch, capsys):
-    """Item 6: ``linearize --plot DIR --json F`` on a disk that fills at the 4th PNG left the JSON
+    """Item 6: ``linearize --plot-dir DIR --json F`` on a disk that fills at the 4th PNG left the JSON
     and 3 PNGs; now neither, and not the directory it made either (one line, exit 2)."""
     import errno
     from matplotlib.figure import Figure
@@ -170,7 +170,7 @@ def test_linearize_that_fails_at_its_fourth_figure_leaves_nothing(tmp_path, monk
             raise OSError(errno.ENOSPC, "No space left on device")
         return real(self, *args, **kw)
     monkeypatch.setattr(Figure, "savefig", filling)
-    rc = cli.main(["linearize", "--plot", str(tmp_path / "figs"), "--json", str(tmp_path / "lin.json")])
+    rc = cli.main(["linearize", "--plot-dir", str(tmp_path / "figs"), "--json", str(tmp_path / "lin.json")])
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and "No space left on device" in err, err
     assert len(calls) == 4

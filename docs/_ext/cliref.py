@@ -40,7 +40,9 @@ def _option_row(action) -> tuple:
         value = f"``{metavar}``"
         if action.nargs in ("+", "*"):
             value += " ..."
-    if isinstance(action, argparse._AppendAction):
+    from fnnsmc_cg.cli import Append
+
+    if isinstance(action, (argparse._AppendAction, Append)):
         value += " (repeatable)"
     default = ""
     if action.default not in (None, False, argparse.SUPPRESS) and action.nargs != 0:
@@ -84,8 +86,13 @@ def render() -> str:
         lines += _literal(p.format_usage())
         if p.description:
             lines += [_escape(" ".join(p.description.split())), ""]
-        rows = [_option_row(a) for a in p._actions if a.option_strings and a.dest != "help"]
+        rows = [_option_row(a) for a in p._actions if a.option_strings and a.dest != "help"
+                and a.help != argparse.SUPPRESS]
         lines += _table(rows) + [""]
+        old = [f"``{a.option_strings[0]}`` (use ``{getattr(a, 'deprecated', None) or getattr(a, 'use', '')}``)"
+               for a in p._actions if a.option_strings and a.help == argparse.SUPPRESS]
+        if old:
+            lines += ["Deprecated spellings, accepted for one release with a warning: " + ", ".join(old) + ".", ""]
         if p.epilog:
             examples = p.epilog.split("\n", 1)[1] if p.epilog.startswith("examples:") else p.epilog
             lines += ["**Examples**", ""] + _literal(textwrap.dedent(examples))

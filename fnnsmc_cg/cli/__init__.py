@@ -34,7 +34,7 @@ from symbolic.errors import CompilerError, ConfigError, ModelError
 __all__ = ["main", "build_parser", "command_module", "check_output_path", "check_no_empty_values", "output_option",
            "names_file", "robot_help", "choices_text", "EXIT_USAGE", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE",
            "add_robot_options", "robot_option", "add_Ts_option", "Ts_option", "MAX_TS", "add_n_sub_option",
-           "n_sub_option", "sample_params"]
+           "n_sub_option", "sample_params", "Append", "Deprecated", "flag_name"]
 
 #: Exit code of bad input and of a failed read or write (one line on stderr).
 EXIT_USAGE = 2
@@ -84,7 +84,7 @@ CHECKPOINTED = ("bench", "paper")
 _OUTPUTS = {
     "check": {"json": "file"},
     "simulate": {"json": "file", "csv": "file", "plot": ("file", (".png",))},
-    "linearize": {"json": "file", "plot": "dir"},
+    "linearize": {"json": "file", "plot_dir": "dir"},
     "codegen": {"out": "dir"},
     "paper": {"out": "dir"},
     "bench": {"json": "file"},
@@ -121,7 +121,7 @@ def check_output_path(option: str, path, kind: str, extensions=None) -> Path:
     ConfigError
         Naming ``--<option>`` and what is wrong with the path (or the accepted extensions).
     """
-    flag = f"--{option}"
+    flag = flag_name(option)
     if not isinstance(path, (str, os.PathLike)) or str(path) == "":
         raise ConfigError(f"{flag}: expected a non-empty path, got {path!r}")
     if kind == "file" and option in STDOUT_OPTIONS and output_rule.is_stdout(path):
@@ -197,6 +197,42 @@ def _flags(parser: argparse.ArgumentParser) -> dict:
     return out
 
 
+def flag_name(dest: str) -> str:
+    """The option of a dest: ``"plot_dir"`` -> ``"--plot-dir"``."""
+    return "--" + dest.replace("_", "-")
+
+
+class Append(argparse.Action):
+    """The one form of a repeatable option in every command: the flag repeated, ``--robot A --robot
+    B``, the values in order (also when the default is not a list: the conflict check re-parses
+    with a marker default).  ``deprecated="--new V (repeatable)"`` marks an old spelling kept for
+    one release (``nargs="+"``: its values extend the list): using it prints one warning line."""
+
+    def __init__(self, *args, deprecated: str | None = None, **kwargs):
+        self.deprecated = deprecated
+        super().__init__(*args, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if self.deprecated:
+            sys.stderr.write(f"{parser.prog}: warning: {option_string} is deprecated; use {self.deprecated}\n")
+        items = getattr(namespace, self.dest, None)
+        new = list(values) if isinstance(values, list) else [values]
+        setattr(namespace, self.dest, (list(items) if isinstance(items, list) else []) + new)
+
+
+class Deprecated(argparse.Action):
+    """An old spelling of a one-value option, kept for one release: stores the value on the new
+    option's dest and prints one warning line naming ``use`` (the new spelling)."""
+
+    def __init__(self, *args, use: str, **kwargs):
+        self.use = use
+        super().__init__(*args, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        sys.stderr.write(f"{parser.prog}: warning: {option_string} is deprecated; use {self.use}\n")
+        setattr(namespace, self.dest, values)
+
+
 def check_no_empty_values(args: argparse.Namespace, flags: dict) -> None:
     """Reject an option given an empty string (``--preset ''``): no option of ``fnnsmc-cg`` means
     "the default" by an empty value, so it is an error, not the default.
@@ -248,9 +284,9 @@ def output_option(filename, outputs: dict):
         p = Path(path).absolute()
         if kind == "file":
             if f == p or (f.parent == p.parent and f.name.startswith(f".{p.name}.")):
-                return f"--{option}"
+                return flag_name(option)
         elif f == p or p in f.parents or any(a.name.startswith(f".{p.name}.") for a in (f, *f.parents)):
-            return f"--{option}"
+            return flag_name(option)
     return None
 
 
@@ -559,7 +595,7 @@ def _check_distinct(option: str, path, outputs: dict) -> None:
     here = os.path.realpath(path)
     for other, (other_path, _kind) in outputs.items():
         if os.path.realpath(other_path) == here:
-            raise ConfigError(f"--{option}: names the same path as --{other} ({str(path)!r}); give each output its "
+            raise ConfigError(f"{flag_name(option)}: names the same path as {flag_name(other)} ({str(path)!r}); give each output its "
                               "own file")
 
 
@@ -675,14 +711,14 @@ def _main(argv) -> int:
         what = err.strerror or str(err)
         option = output_option(err.filename, outputs) or output_option(err.filename2, outputs)
         if option is None and err.filename is None and err.errno in _WRITE_ERRNOS and len(outputs) == 1:
-            option = f"--{next(iter(outputs))}"  # a full disk fails in write(), which names no file
+            option = flag_name(next(iter(outputs)))  # a full disk fails in write(), which names no file
         if option is not None:
-            path = outputs[option[2:]][0]
+            path = outputs[option[2:].replace("-", "_")][0]
             _say(command, f"error: {option}: cannot write {str(path)!r}: {what}")
         else:
             where = f": {err.filename!r}" if err.filename else ""
             if err.filename is None and outputs:
-                where = " (writing " + " or ".join(f"--{o}" for o in outputs) + ")"
+                where = " (writing " + " or ".join(flag_name(o) for o in outputs) + ")"
             _say(command, f"error: {what}{where}")
         return EXIT_USAGE
     except ImportError as err:  # an optional extra that is not installed (e.g. the URDF parser): say which

@@ -1,14 +1,20 @@
 """``fnnsmc-cg bench``: its options and its handler; the measurements themselves are :mod:`fnnsmc_cg.timing`."""
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 
 from symbolic.jsonable import write_json
 
+from fnnsmc_cg import cli as common
 from fnnsmc_cg import timing
 
 __all__ = ["add_arguments", "run"]
+
+#: The defaults of ``--rule`` and ``--robot``.
+RULES = (25, 100, 225, 625)
+ROBOTS = ("paper", "planar3", "ur5", "panda")
 
 #: What ``fnnsmc-cg bench --help`` says the command does (its description).
 DESCRIPTION = """\
@@ -19,7 +25,7 @@ the machine is described in the output."""
 #: Examples of ``fnnsmc-cg bench`` (the help's epilog; each line is parsed by ``tests/test_docs.py``).
 EXAMPLES = """\
 fnnsmc-cg bench --quick                                        # the paper preset, under a minute
-fnnsmc-cg bench --json bench.json --rules 25 100 --robots paper ur5
+fnnsmc-cg bench --json bench.json --rule 25 --rule 100 --robot paper --robot ur5
 fnnsmc-cg bench --paper --json bench.json                      # also fnnsmc-cg paper, cold and warm"""
 
 
@@ -27,10 +33,15 @@ def add_arguments(s) -> None:
     """Declare the options of ``fnnsmc-cg bench`` on the argparse parser ``s``."""
     s.add_argument("--quick", action="store_true", help="the paper preset only, fewer repeats (under a minute)")
     s.add_argument("--json", metavar="FILE", help="write every figure (medians, spreads, the machine) as JSON")
-    s.add_argument("--rules", type=int, nargs="+", default=[25, 100, 225, 625], metavar="K",
-                   help="FNN sizes (square numbers of rules; default 25 100 225 625)")
-    s.add_argument("--robots", nargs="+", default=["paper", "planar3", "ur5", "panda"], metavar="ROBOT",
-                   help="arms of the joint-count table (default paper planar3 ur5 panda: 2, 3, 6, 7 joints)")
+    s.add_argument("--rule", dest="rules", type=int, action=common.Append, default=None, metavar="K",
+                   help=f"an FNN size of the rules table, a square number (repeatable; default "
+                        f"{' '.join(map(str, RULES))})")
+    s.add_argument("--robot", dest="robots", action=common.Append, default=None, metavar="ROBOT",
+                   help=f"an arm of the joint-count table (repeatable; default {' '.join(ROBOTS)}: 2, 3, 6, 7 joints)")
+    s.add_argument("--rules", dest="rules", type=int, nargs="+", action=common.Append, deprecated="--rule K (repeatable)",
+                   metavar="K", help=argparse.SUPPRESS)  # the 0.1 spelling, kept one release
+    s.add_argument("--robots", dest="robots", nargs="+", action=common.Append, deprecated="--robot ROBOT (repeatable)",
+                   metavar="ROBOT", help=argparse.SUPPRESS)
     s.add_argument("--paper", action="store_true", help="also time fnnsmc-cg paper, cold and warm")
 
 
@@ -65,7 +76,8 @@ def run(args) -> int:
         A number of rules that is not a square, an unknown robot.
     """
     t0 = time.perf_counter()
-    doc = timing.run_bench(quick=args.quick, rules=tuple(args.rules), robots=tuple(args.robots), paper=args.paper,
+    doc = timing.run_bench(quick=args.quick, rules=tuple(args.rules or RULES),
+                           robots=tuple(args.robots or ROBOTS), paper=args.paper,
                            progress=lambda msg: print(f"bench: {msg} ...", file=sys.stderr, flush=True),
                            checkpoint=(lambda d: write_json(args.json, d)) if args.json else None)
     doc["elapsed_s"] = time.perf_counter() - t0

@@ -1,8 +1,6 @@
 """``fnnsmc-cg check``: its options and its handler; the checks themselves are :mod:`fnnsmc_cg.checks`."""
 from __future__ import annotations
 
-import argparse
-
 from symbolic.errors import ConfigError
 
 from fnnsmc_cg import checks
@@ -48,15 +46,6 @@ def add_arguments(c) -> None:
 
 # -- the Lyapunov chain of one controller (--controller ...): kept in one block -----------------------
 
-class _Append(argparse.Action):
-    """``action="append"`` that also works when the default is not a list (the CLI's conflict check
-    re-parses with a marker default)."""
-
-    def __call__(self, parser, namespace, values, option_string=None):
-        items = getattr(namespace, self.dest, None)
-        setattr(namespace, self.dest, (list(items) if isinstance(items, list) else []) + [values])
-
-
 def _add_chain_arguments(c) -> None:
     c.add_argument("--controller", metavar="NAME", default=None,
                    help=f"also check the Lyapunov chain of this controller as built for --robot, with its gains "
@@ -65,7 +54,7 @@ def _add_chain_arguments(c) -> None:
     c.add_argument("--compensation", metavar="KIND", default=None,
                    help=f"the FNN-SMC's compensation of (17): {' or '.join(COMPENSATION_CHOICES)} "
                         "(default: the controller's)")
-    c.add_argument("--gain", action=_Append, default=None, metavar="NAME=VALUE",
+    c.add_argument("--gain", action=common.Append, default=None, metavar="NAME=VALUE",
                    help="override a gain of --controller, as for linearize (repeatable): Kp=80,60 or Ks[1]=0.5")
     c.add_argument("--d-e", dest="d_e", type=float, default=None, metavar="NM",
                    help="the chain's disturbance bound ||De|| <= d_e (5) [N m] (default: from the arm's default "

@@ -2,6 +2,8 @@
 (importing it imports python-control, so only this command's parser does)."""
 from __future__ import annotations
 
+import argparse
+
 from symbolic.errors import ConfigError, check_choice
 from symbolic.jsonable import write_json
 
@@ -25,7 +27,7 @@ the largest stable sample time, and the predicted error under the scenario's dis
 #: Examples of ``fnnsmc-cg linearize`` (the help's epilog; each line is parsed by ``tests/test_docs.py``).
 EXAMPLES = """\
 fnnsmc-cg linearize --controller fnnsmc --discrete              # the sampled loop at 1 ms
-fnnsmc-cg linearize --controller pid --at 0.5,-0.3 --json lin.json --plot lin_plots
+fnnsmc-cg linearize --controller pid --at 0.5,-0.3 --json lin.json --plot-dir lin_plots
 fnnsmc-cg linearize --robot puma560 --controller fnnsmc --Ts 0.002 --gain Kp=80"""
 
 
@@ -37,7 +39,7 @@ def add_arguments(lz) -> None:
     lz.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: paper)")
     common.add_robot_options(lz)
     common.add_Ts_option(lz)
-    lz.add_argument("--gain", action="append", default=None, metavar="NAME=VALUE",
+    lz.add_argument("--gain", action=common.Append, default=None, metavar="NAME=VALUE",
                     help="a run-time parameter of the controller, e.g. Kp=80,60 or Kd[1]=300 (repeatable; "
                          "the names are the controller's param_names)")
     lz.add_argument("--scenario", default=None, metavar="SCENARIO",
@@ -50,9 +52,11 @@ def add_arguments(lz) -> None:
     lz.add_argument("--json", metavar="FILE",
                     help="write poles, margins, sensitivity peaks, the largest stable Ts and the state-space "
                          "matrices with their signal labels as JSON")
-    lz.add_argument("--plot", metavar="DIR",
+    lz.add_argument("--plot-dir", dest="plot_dir", metavar="DIR",
                     help="write Bode and Nyquist plots per joint, the S/T singular values and the pole map as "
                          "PNG files into this directory (created if missing)")
+    lz.add_argument("--plot", dest="plot_dir", action=common.Deprecated, use="--plot-dir DIR", metavar="DIR",
+                    help=argparse.SUPPRESS)  # the 0.1 spelling, kept one release
 
 
 def run(args) -> int:
@@ -65,7 +69,7 @@ def run(args) -> int:
     ``scenario`` (None: ``disturbance`` on the paper arm, ``sine`` on another; its switched-on
     sinusoid is the predicted disturbance, its reference the along-trajectory analysis), ``at``
     ("q1,q2,..." or None), ``friction`` (smooth | none), ``discrete`` (bool), ``json`` (path or
-    None), ``plot`` (directory or None).  For a controller with a robust term (FNN-SMC) the main
+    None), ``plot_dir`` (directory or None).  For a controller with a robust term (FNN-SMC) the main
     analysis keeps its small-signal slope and the JSON key ``robust_dropped`` holds the same
     analysis without it (the large-signal model).  The JSON is written by
     :func:`symbolic.jsonable.write_json` (infinite margins as ``"inf"``).
@@ -117,8 +121,8 @@ def run(args) -> int:
         linearization.print_summary(summary["robust_dropped"], loop_d, discrete)
     if args.json:
         write_json(args.json, summary)
-    if args.plot:
-        for p in linearization.save_plots(loop, args.plot, discrete=discrete, labels=labels):
+    if args.plot_dir:
+        for p in linearization.save_plots(loop, args.plot_dir, discrete=discrete, labels=labels):
             print(f"wrote {p}")
     return 0
 

@@ -31,7 +31,7 @@ fnnsmc-cg sweep --controller fnnsmc --runs 100000 --payload 0:5 --executor dask 
 
 def add_arguments(s) -> None:
     """Declare the options of ``fnnsmc-cg sweep`` on the argparse parser ``s``."""
-    s.add_argument("--controller", action="append", required=True, metavar="NAME",
+    s.add_argument("--controller", action=common.Append, required=True, metavar="NAME",
                    help=f"{CONTROLLERS.help()}; repeat to compare controllers on the same draws")
     s.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: the scenario's arm)")
     common.add_robot_options(s)
