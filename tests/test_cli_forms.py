@@ -18,6 +18,7 @@ def _commands():
     return sub.choices
 
 
+@pytest.mark.slow  # the whole parser imports python-control (about 3 s)
 def test_every_repeatable_option_is_the_flag_repeated():
     """No visible option of any command takes a variable number of values; every repeatable one is
     ``cli.Append`` (the deprecated spellings are hidden)."""
@@ -74,6 +75,7 @@ def test_linearize_plot_dir_and_its_deprecated_alias(tmp_path, capsys):
     assert err[1].startswith("fnnsmc-cg linearize: error: --plot-dir: expected a directory, got the file")
 
 
+@pytest.mark.slow
 def test_plot_options_name_what_they_take():
     """A ``--plot`` takes a file (simulate: a PNG); a directory is a ``--plot-dir``."""
     for name, parser in _commands().items():

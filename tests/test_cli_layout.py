@@ -135,7 +135,8 @@ def command_module_problems(commands, cli_dir: Path) -> list:
 
 
 def test_every_command_has_its_own_module():
-    assert list(cli._HANDLERS) == ["check", "codegen", "simulate", "linearize", "paper", "bench", "sweep"]
+    assert list(cli._HANDLERS) == ["check", "codegen", "simulate", "linearize", "paper", "bench", "sweep",
+                                  "completion"]
     assert command_module_problems(cli._HANDLERS, CLI_DIR) == []
     for command in cli._HANDLERS:
         assert cli.command_module(command) == f"fnnsmc_cg.cli.{command}"

@@ -86,9 +86,9 @@ def render() -> str:
         lines += _literal(p.format_usage())
         if p.description:
             lines += [_escape(" ".join(p.description.split())), ""]
-        rows = [_option_row(a) for a in p._actions if a.option_strings and a.dest != "help"
-                and a.help != argparse.SUPPRESS]
-        lines += _table(rows) + [""]
+        rows = [_option_row(a) for a in p._actions if a.dest != "help" and a.help != argparse.SUPPRESS]
+        if rows:  # the positional arguments too (completion's SHELL)
+            lines += _table(rows) + [""]
         old = [f"``{a.option_strings[0]}`` (use ``{getattr(a, 'deprecated', None) or getattr(a, 'use', '')}``)"
                for a in p._actions if a.option_strings and a.help == argparse.SUPPRESS]
         if old:

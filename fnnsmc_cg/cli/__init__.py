@@ -1,7 +1,7 @@
 """The ``fnnsmc-cg`` command line: ``check``, ``codegen``, ``simulate``, ``linearize``, ``paper``, ``bench``, ``sweep``.
 
 Each sub-command has its own module in this package, ``fnnsmc_cg.cli.<command>`` (``check``,
-``codegen``, ``simulate``, ``linearize``, ``paper``, ``bench``, ``sweep``), with ``add_arguments(parser)``
+``codegen``, ``simulate``, ``linearize``, ``paper``, ``bench``, ``sweep``, ``completion``), with ``add_arguments(parser)``
 (its options) and ``run(args)`` (its handler, which calls the library: :mod:`fnnsmc_cg.checks`,
 :mod:`fnnsmc_cg.export`, :mod:`fnnsmc_cg.sim.simulate`, :mod:`fnnsmc_cg.linearize`,
 :mod:`fnnsmc_cg.report.paper`, :mod:`fnnsmc_cg.timing`, :mod:`fnnsmc_cg.sim.sweep`), registered in
@@ -54,6 +54,7 @@ _HANDLERS = {
     "paper": "the main job: checks, code generation, the paper's comparison and report",
     "bench": "time the controller step, the closed loop and the build, side by side",
     "sweep": "Monte Carlo robustness sweep over plant variations and initial states",
+    "completion": "print a bash completion script (generated from these parsers)",
 }
 
 
