@@ -125,8 +125,8 @@ def help_gaps(parser) -> list:
         for action in sub._actions:
             if not action.option_strings or isinstance(action, argparse._HelpAction):
                 continue
-            if action.help == argparse.SUPPRESS and (getattr(action, "deprecated", None) or getattr(action, "use", None)):
-                continue  # a deprecated spelling, hidden (cli.Append(deprecated=...) or cli.Deprecated)
+            if action.help == argparse.SUPPRESS and getattr(action, "use", None):
+                continue  # a deprecated spelling, hidden (cli.Append(use=...) or cli.Deprecated)
             if not (action.help and action.help.strip()) or action.help == argparse.SUPPRESS:
                 gaps.append(f"{name} {action.option_strings[0]}: no help text")
         if not (sub.description and sub.description.strip()):

@@ -89,7 +89,7 @@ def render() -> str:
         rows = [_option_row(a) for a in p._actions if a.dest != "help" and a.help != argparse.SUPPRESS]
         if rows:  # the positional arguments too (completion's SHELL)
             lines += _table(rows) + [""]
-        old = [f"``{a.option_strings[0]}`` (use ``{getattr(a, 'deprecated', None) or getattr(a, 'use', '')}``)"
+        old = [f"``{a.option_strings[0]}`` (use ``{getattr(a, 'use', '')}``)"
                for a in p._actions if a.option_strings and a.help == argparse.SUPPRESS]
         if old:
             lines += ["Deprecated spellings, accepted for one release with a warning: " + ", ".join(old) + ".", ""]

@@ -206,16 +206,17 @@ def flag_name(dest: str) -> str:
 class Append(argparse.Action):
     """The one form of a repeatable option in every command: the flag repeated, ``--robot A --robot
     B``, the values in order (also when the default is not a list: the conflict check re-parses
-    with a marker default).  ``deprecated="--new V (repeatable)"`` marks an old spelling kept for
-    one release (``nargs="+"``: its values extend the list): using it prints one warning line."""
+    with a marker default).  ``use="--new V (repeatable)"`` marks an old spelling kept for one
+    release (``nargs="+"``: its values extend the list): using it prints one warning line.  (Not
+    named ``deprecated``: Python 3.13's ``argparse.Action`` has an attribute of that name.)"""
 
-    def __init__(self, *args, deprecated: str | None = None, **kwargs):
-        self.deprecated = deprecated
+    def __init__(self, *args, use: str | None = None, **kwargs):
         super().__init__(*args, **kwargs)
+        self.use = use
 
     def __call__(self, parser, namespace, values, option_string=None):
-        if self.deprecated:
-            sys.stderr.write(f"{parser.prog}: warning: {option_string} is deprecated; use {self.deprecated}\n")
+        if self.use:
+            sys.stderr.write(f"{parser.prog}: warning: {option_string} is deprecated; use {self.use}\n")
         items = getattr(namespace, self.dest, None)
         new = list(values) if isinstance(values, list) else [values]
         setattr(namespace, self.dest, (list(items) if isinstance(items, list) else []) + new)
@@ -226,8 +227,8 @@ class Deprecated(argparse.Action):
     option's dest and prints one warning line naming ``use`` (the new spelling)."""
 
     def __init__(self, *args, use: str, **kwargs):
-        self.use = use
         super().__init__(*args, **kwargs)
+        self.use = use
 
     def __call__(self, parser, namespace, values, option_string=None):
         sys.stderr.write(f"{parser.prog}: warning: {option_string} is deprecated; use {self.use}\n")

@@ -38,9 +38,9 @@ def add_arguments(s) -> None:
                         f"{' '.join(map(str, RULES))})")
     s.add_argument("--robot", dest="robots", action=common.Append, default=None, metavar="ROBOT",
                    help=f"an arm of the joint-count table (repeatable; default {' '.join(ROBOTS)}: 2, 3, 6, 7 joints)")
-    s.add_argument("--rules", dest="rules", type=int, nargs="+", action=common.Append, deprecated="--rule K (repeatable)",
+    s.add_argument("--rules", dest="rules", type=int, nargs="+", action=common.Append, use="--rule K (repeatable)",
                    metavar="K", help=argparse.SUPPRESS)  # the 0.1 spelling, kept one release
-    s.add_argument("--robots", dest="robots", nargs="+", action=common.Append, deprecated="--robot ROBOT (repeatable)",
+    s.add_argument("--robots", dest="robots", nargs="+", action=common.Append, use="--robot ROBOT (repeatable)",
                    metavar="ROBOT", help=argparse.SUPPRESS)
     s.add_argument("--paper", action="store_true", help="also time fnnsmc-cg paper, cold and warm")
 
