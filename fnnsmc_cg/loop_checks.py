@@ -927,3 +927,29 @@ def gate(controller, scenario=None, command: str = "simulate", *, robot=None, pa
         out.write(line + "\n")
         out.flush()
     return results, key
+
+
+def rule_check(controller: Controller, model: RobotModel):
+    """The check every controller of the default-gain rule (:mod:`fnnsmc_cg.tuning`) must pass before
+    the rule returns it: the quick checks (:data:`QUICK_CHECKS`) on the ``sine`` scenario of ``model``.
+
+    Parameters
+    ----------
+    controller : Controller
+    model : RobotModel
+        The arm (the scenario's plant).
+
+    Returns
+    -------
+    None or (str, str)
+        None when every check holds, else the first failing check's name and detail.
+    """
+    for r in loop_checks(controller, get_scenario("sine", robot=model), quick=True):
+        if not r.holds:
+            return r.name, r.detail
+    return None
+
+
+from fnnsmc_cg import tuning as _tuning_rule  # noqa: E402  (registers rule_check; tuning sits below this module)
+
+_tuning_rule.register_loop_check(rule_check)

@@ -49,7 +49,7 @@ a starting point that tracks reasonably, not an optimum.  Measured figures are i
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -60,7 +60,8 @@ from symbolic.control.fnn import FNNConfig, evenly_spaced_centres, widths_for_ov
 from symbolic.control.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller
 from symbolic.errors import ConfigError, check_model, check_scalar
 
-__all__ = ["INERTIA_SAMPLES", "BANDWIDTH", "SAMPLE_FRACTION", "DAMPING_FRACTION", "COUPLED_DAMPING_LIMIT", "INTEGRAL_FRACTION",
+__all__ = ["INERTIA_SAMPLES", "BANDWIDTH", "CROSSOVER_FRACTION", "FRICTION_FRACTION", "BACKOFF", "BACKOFF_STEPS",
+           "register_loop_check", "friction_feedforward", "SAMPLE_FRACTION", "DAMPING_FRACTION", "COUPLED_DAMPING_LIMIT", "INTEGRAL_FRACTION",
            "TORQUE_CHECK_ERROR",
            "SWITCH_FRACTION", "PHI", "THETA_FRACTION", "ALPHA_FRACTION", "FNN_RULES", "E_MAX", "safety_limits",
            "GainRule", "inertia_bounds", "gain_rule", "model_pid", "model_ct", "model_fnnsmc_network",
@@ -68,10 +69,22 @@ __all__ = ["INERTIA_SAMPLES", "BANDWIDTH", "SAMPLE_FRACTION", "DAMPING_FRACTION"
 
 #: Configurations sampled for the inertia bounds.
 INERTIA_SAMPLES = 256
-#: Target closed-loop bandwidth [rad/s] before the sample-time cap.
+#: Former fixed target bandwidth [rad/s]; kept as the name of an explicit ``bandwidth=`` choice only
+#: (the rule's target is CROSSOVER_FRACTION / Ts, capped by tau_max).
 BANDWIDTH = 20.0
-#: Largest w Ts.
+#: The rule's target crossover: w Ts = CROSSOVER_FRACTION (about 125 samples per period of w; the
+#: sampled loop's limit is near w Ts ~ 1, a zero-order hold's delay costs w Ts / 2 rad of phase).
+CROSSOVER_FRACTION = 0.05
+#: Largest w Ts (also with an explicit bandwidth).
 SAMPLE_FRACTION = 0.05
+#: The friction feed-forward of a model-based controller acts one sample late; where
+#: Ts Fv_i max_q (M^-1)_ii exceeds this, the joint's viscous feed-forward is dropped from the
+#: controller's nominal model (on the z1 it made the sampled loop unstable).
+FRICTION_FRACTION = 0.05
+#: Each failed closed-loop check lowers every w by this factor ...
+BACKOFF = 0.7
+#: ... at most this many times before the rule gives up with a ConfigError.
+BACKOFF_STEPS = 8
 #: Ki = INTEGRAL_FRACTION m w^3 (stable for a fraction < 2).
 INTEGRAL_FRACTION = 0.2
 #: Largest Kd_i Ts (M^-1)_ii: a sampled velocity loop v+ = (1 - Kd Ts/m) v is well damped for
@@ -165,15 +178,21 @@ class GainRule:
     w : tuple of float
         Bandwidth per joint [rad/s] after the caps.
     limited_by : tuple of str
-        Per joint, what set w: ``"bandwidth"`` (the target), ``"sample time"`` (w Ts <=
-        SAMPLE_FRACTION), ``"damping"`` (Kd_i Ts max (M^-1)_ii <= DAMPING_FRACTION), ``"torque"``
-        (tau_max) or ``"coupled damping"`` (all w scaled for the coupled sampled damping loop).
+        Per joint, what set w: ``"crossover"`` (the target w Ts = CROSSOVER_FRACTION),
+        ``"bandwidth"`` (an explicit target), ``"sample time"`` (w Ts <= SAMPLE_FRACTION),
+        ``"damping"`` (Kd_i Ts max (M^-1)_ii <= DAMPING_FRACTION; not for model-based laws),
+        ``"torque"`` (tau_max), ``"coupled damping"`` (all w scaled for the coupled sampled
+        damping loop; not for model-based laws), or any of these followed by
+        ``"+ closed-loop check x k"`` when the closed-loop checks lowered w k times by BACKOFF.
     Ts : float
         Sample time [s].
     m_min : tuple of float
         Smallest diagonal inertia per joint.
     m_free : tuple of float
         ``1 / max_q (M^-1)_ii``: the smallest inertia joint i sees with the other joints free.
+    friction_ff : tuple of str
+        Per joint, the viscous friction feed-forward of a model-based controller: ``"kept"``,
+        ``"dropped"`` (Ts Fv_i max (M^-1)_ii > FRICTION_FRACTION) or ``"none"`` (no viscous friction).
     """
 
     m_max: tuple
@@ -182,19 +201,60 @@ class GainRule:
     Ts: float
     m_min: tuple = ()
     m_free: tuple = ()
+    friction_ff: tuple = ()
 
     @property
     def limited(self) -> tuple:
         """Per joint, whether the torque limit lowered w."""
-        return tuple(r == "torque" for r in self.limited_by)
+        return tuple(r.startswith("torque") for r in self.limited_by)
 
     def to_dict(self) -> dict:
         """The rule's figures (JSON-safe)."""
         return {"m_min": list(self.m_min), "m_max": list(self.m_max), "m_free": list(self.m_free), "w": list(self.w),
-                "limited_by": list(self.limited_by), "Ts": self.Ts}
+                "limited_by": list(self.limited_by), "Ts": self.Ts, "friction_ff": list(self.friction_ff)}
 
 
-def gain_rule(model, Ts: float, bandwidth: float | None = None) -> GainRule:
+def friction_feedforward(model, Ts: float) -> tuple:
+    """Per joint, whether the viscous friction feed-forward of a model-based controller is kept.
+
+    The controller's ``Fv qdot`` acts on the velocity measured one sample earlier: with
+    ``a = Ts Fv_i max_q (M^-1)_ii`` not small against 1 (a light wrist with a large damping), that
+    delayed feed-forward destabilises the sampled loop.  Joints with ``a > FRICTION_FRACTION`` drop it.
+
+    Parameters
+    ----------
+    model : RobotModel
+    Ts : float
+        Sample time [s], > 0.
+
+    Returns
+    -------
+    tuple of str
+        ``"kept"``, ``"dropped"`` or ``"none"`` per joint.
+    """
+    check_model("model", model)
+    Ts = check_scalar("Ts", Ts, ConfigError, "positive")
+    Minv = np.linalg.inv(np.moveaxis(_mass_samples(model), 2, 0))
+    minv = np.max(np.diagonal(Minv, axis1=1, axis2=2), axis=0)
+    fv = np.asarray(model.friction.viscous, float)
+    if model.friction.model == "none":
+        fv = np.zeros(model.n)
+    return tuple("none" if f == 0 else ("dropped" if Ts * f * mi > FRICTION_FRACTION else "kept")
+                 for f, mi in zip(fv, minv))
+
+
+def _nominal(model, Ts: float):
+    """The controller's nominal model: the arm with the viscous feed-forward dropped where
+    :func:`friction_feedforward` says so."""
+    ff = friction_feedforward(model, Ts)
+    if "dropped" not in ff:
+        return model
+    fv = tuple(0.0 if f == "dropped" else v for f, v in zip(ff, model.friction.viscous))
+    return model.with_friction(replace(model.friction, viscous=fv))
+
+
+def gain_rule(model, Ts: float, bandwidth: float | None = None, *, model_based: bool = False,
+              scale: float = 1.0) -> GainRule:
     """The inertia bounds and the per-joint bandwidth of the rule of this module.
 
     Parameters
@@ -204,7 +264,12 @@ def gain_rule(model, Ts: float, bandwidth: float | None = None) -> GainRule:
     Ts : float
         Sample time [s], > 0.
     bandwidth : float, optional
-        Target bandwidth [rad/s] before the caps (default :data:`BANDWIDTH`).
+        Target bandwidth [rad/s] before the caps (default CROSSOVER_FRACTION / Ts).
+    model_based : bool
+        The law scales its feedback by M(q) (computed torque, FNN-SMC / SMC with ``compensation="full"``):
+        the inertia-ratio caps ("damping", "coupled damping") do not apply.
+    scale : float
+        Factor on every w after the caps, in (0, 1] (the closed-loop back-off).
 
     Returns
     -------
@@ -215,37 +280,84 @@ def gain_rule(model, Ts: float, bandwidth: float | None = None) -> GainRule:
     ModelError
         Not a RobotModel.
     ConfigError
-        ``Ts`` or ``bandwidth`` not > 0.
+        ``Ts`` or ``bandwidth`` not > 0, ``scale`` not in (0, 1].
     """
     check_model("model", model)
     Ts = check_scalar("Ts", Ts, ConfigError, "positive")
-    target = BANDWIDTH if bandwidth is None else check_scalar("bandwidth", bandwidth, ConfigError, "positive")
+    target = CROSSOVER_FRACTION / Ts if bandwidth is None else check_scalar("bandwidth", bandwidth, ConfigError,
+                                                                           "positive")
+    scale = check_scalar("scale", scale, ConfigError, "positive")
+    if scale > 1.0:
+        raise ConfigError(f"scale: expected a factor in (0, 1], got {scale!r}")
     Ms = _mass_samples(model)
     diag = np.stack([Ms[i, i, :] for i in range(model.n)])
     m_min, m_max = diag.min(axis=1), diag.max(axis=1)
     Minv = np.linalg.inv(np.moveaxis(Ms, 2, 0))                       # (samples, n, n)
     m_free = 1.0 / np.max(np.diagonal(Minv, axis1=1, axis2=2), axis=0)
-    caps = {"bandwidth": np.full(model.n, target), "sample time": np.full(model.n, SAMPLE_FRACTION / Ts),
-            # the damping gain Kd_i = 2 m_max w acts through (M^-1)_ii: keep Kd_i Ts max_q (M^-1)_ii <= DAMPING_FRACTION
-            "damping": DAMPING_FRACTION * m_free / (2.0 * m_max * Ts)}
+    caps = {"crossover" if bandwidth is None else "bandwidth": np.full(model.n, target),
+            "sample time": np.full(model.n, SAMPLE_FRACTION / Ts)}
+    if not model_based:
+        # the damping gain Kd_i = 2 m_max w acts through (M^-1)_ii: keep Kd_i Ts max_q (M^-1)_ii <= DAMPING_FRACTION
+        caps["damping"] = DAMPING_FRACTION * m_free / (2.0 * m_max * Ts)
     if model.tau_max is not None:
         caps["torque"] = np.sqrt(np.asarray(model.tau_max, float) / (m_max * TORQUE_CHECK_ERROR))
     names = list(caps)
     stack = np.vstack([caps[k] for k in names])
     w = stack.min(axis=0)
     by = list(names[i] for i in stack.argmin(axis=0))
-    # the coupled sampled damping loop v+ = (I - Ts M^-1 Kd) v: spectral radius of Ts Kd^1/2 M^-1 Kd^1/2
-    sq = np.sqrt(2.0 * m_max * w)
-    rho = Ts * max(np.linalg.eigvalsh(sq[:, None] * Mi * sq[None, :]).max() for Mi in Minv)
-    if rho > COUPLED_DAMPING_LIMIT:
-        w = w * (COUPLED_DAMPING_LIMIT / rho)
-        by = ["coupled damping"] * model.n
+    if not model_based:
+        # the coupled sampled damping loop v+ = (I - Ts M^-1 Kd) v: spectral radius of Ts Kd^1/2 M^-1 Kd^1/2
+        sq = np.sqrt(2.0 * m_max * w)
+        rho = Ts * max(np.linalg.eigvalsh(sq[:, None] * Mi * sq[None, :]).max() for Mi in Minv)
+        if rho > COUPLED_DAMPING_LIMIT:
+            w = w * (COUPLED_DAMPING_LIMIT / rho)
+            by = ["coupled damping"] * model.n
+    if scale < 1.0:
+        k = round(math.log(scale) / math.log(BACKOFF))
+        w = w * scale
+        by = [f"{b} + closed-loop check x {k}" for b in by]
     return GainRule(tuple(map(float, m_max)), tuple(map(float, w)), tuple(by), Ts, tuple(map(float, m_min)),
-                    tuple(map(float, m_free)))
+                    tuple(map(float, m_free)), friction_feedforward(model, Ts))
+
+
+#: The closed-loop check the rule's results must pass: a callable ``(controller, model) -> None or
+#: (check name, detail)`` registered by :mod:`fnnsmc_cg.loop_checks` (which sits above this module:
+#: the checks linearise through the presets, which import this module).
+_LOOP_CHECK: list = []
+
+
+def register_loop_check(check) -> None:
+    """Register the closed-loop check every rule controller must pass before it is returned.
+
+    Parameters
+    ----------
+    check : callable
+        ``check(controller, model)`` returns None when the loop passes, else ``(check name, detail)``.
+        :mod:`fnnsmc_cg.loop_checks` registers the quick checks on the ``sine`` scenario at import.
+    """
+    if not callable(check):
+        raise ConfigError(f"check: expected a callable, got {type(check).__name__}")
+    _LOOP_CHECK[:] = [check]
+
+
+def _checked(build, model, Ts: float, kind: str):
+    """``build(scale)`` for scale = 1, BACKOFF, BACKOFF^2, ... until the registered closed-loop
+    check passes; ConfigError naming the failing check when none of BACKOFF_STEPS + 1 does."""
+    if not _LOOP_CHECK:
+        from importlib import import_module          # registers the check (see register_loop_check)
+        import_module("fnnsmc_cg.loop_checks")
+    failed = None
+    for k in range(BACKOFF_STEPS + 1):
+        ctrl = build(BACKOFF ** k)
+        failed = _LOOP_CHECK[0](ctrl, model)
+        if failed is None:
+            return ctrl
+    raise ConfigError(f"controller: the default-gain rule found no {kind} gains for {model.name!r} at Ts = {Ts:g} s "
+                      f"that pass {failed[0]} (w lowered {BACKOFF_STEPS} times by {BACKOFF:g}): {failed[1]}")
 
 
 def model_pid(model, Ts: float, *, bandwidth: float | None = None, name: str | None = None,
-              limits: SafetyLimits | None = None) -> Controller:
+              limits: SafetyLimits | None = None, verify: bool = True) -> Controller:
     """PID with gains from the model (rule 3 of the module docstring): ``Kp = m w^2``, ``Kd = 2 m w``,
     ``Ki = INTEGRAL_FRACTION m w^3`` per joint.
 
@@ -261,19 +373,24 @@ def model_pid(model, Ts: float, *, bandwidth: float | None = None, name: str | N
         C-identifier prefix (default ``<model>_pid``).
     limits : SafetyLimits, optional
         Safety-layer defaults (default :func:`safety_limits`).
+    verify : bool
+        Run the closed-loop check (:func:`register_loop_check`) and lower w by BACKOFF until it
+        passes (default); False returns the unchecked first candidate (for analysis).
 
     Returns
     -------
     Controller
     """
-    r = gain_rule(model, Ts, bandwidth)
-    m, w = np.asarray(r.m_max), np.asarray(r.w)
-    gains = PIDGains(Kp=tuple(m * w ** 2), Ki=tuple(INTEGRAL_FRACTION * m * w ** 3), Kd=tuple(2 * m * w), Ts=Ts)
-    return pid_controller(gains, name=name or f"{model.name}_pid", limits=limits or safety_limits(model))
+    def build(scale):
+        r = gain_rule(model, Ts, bandwidth, scale=scale)
+        m, w = np.asarray(r.m_max), np.asarray(r.w)
+        gains = PIDGains(Kp=tuple(m * w ** 2), Ki=tuple(INTEGRAL_FRACTION * m * w ** 3), Kd=tuple(2 * m * w), Ts=Ts)
+        return pid_controller(gains, name=name or f"{model.name}_pid", limits=limits or safety_limits(model))
+    return _checked(build, model, Ts, "pid") if verify else build(1.0)
 
 
 def model_ct(model, Ts: float, *, bandwidth: float | None = None, name: str | None = None,
-             limits: SafetyLimits | None = None) -> Controller:
+             limits: SafetyLimits | None = None, verify: bool = True) -> Controller:
     """Computed torque with the model as its nominal model and ``Kp = w^2``, ``Kd = 2 w`` per joint.
 
     Parameters
@@ -288,18 +405,25 @@ def model_ct(model, Ts: float, *, bandwidth: float | None = None, name: str | No
         C-identifier prefix (default ``<model>_ct``).
     limits : SafetyLimits, optional
         Safety-layer defaults (default :func:`safety_limits`).
+    verify : bool
+        Run the closed-loop check (:func:`register_loop_check`) and lower w by BACKOFF until it
+        passes (default); False returns the unchecked first candidate (for analysis).
 
     Returns
     -------
     Controller
     """
-    r = gain_rule(model, Ts, bandwidth)
-    w = np.asarray(r.w)
-    gains = CTGains(Kp=tuple(w ** 2), Kd=tuple(2 * w), Ts=Ts)
-    return ct_controller(gains, model=model, name=name or f"{model.name}_ct", limits=limits or safety_limits(model))
+    nominal = _nominal(model, Ts)
+
+    def build(scale):
+        w = np.asarray(gain_rule(model, Ts, bandwidth, model_based=True, scale=scale).w)
+        gains = CTGains(Kp=tuple(w ** 2), Kd=tuple(2 * w), Ts=Ts)
+        return ct_controller(gains, model=nominal, name=name or f"{model.name}_ct", limits=limits or safety_limits(model))
+    return _checked(build, model, Ts, "ct") if verify else build(1.0)
 
 
-def model_fnnsmc_network(model, Ts: float, *, bandwidth: float | None = None, m: int = FNN_RULES) -> FNNSMCNetwork:
+def model_fnnsmc_network(model, Ts: float, *, bandwidth: float | None = None, m: int = FNN_RULES,
+                         model_based: bool = False, scale: float = 1.0) -> FNNSMCNetwork:
     """The per-joint FNN of the rule (item 4 of the module docstring): ``m`` Gaussian memberships on each
     ``s_i``, centres over ``+-w_i TORQUE_CHECK_ERROR``, neighbours crossing at 0.5, ``W0 = 0``.
 
@@ -312,12 +436,14 @@ def model_fnnsmc_network(model, Ts: float, *, bandwidth: float | None = None, m:
         Target bandwidth [rad/s].
     m : int
         Memberships (rules) per joint, >= 2.
+    model_based, scale
+        As :func:`gain_rule`.
 
     Returns
     -------
     FNNSMCNetwork
     """
-    r = gain_rule(model, Ts, bandwidth)
+    r = gain_rule(model, Ts, bandwidth, model_based=model_based, scale=scale)
     half = np.asarray(r.w) * TORQUE_CHECK_ERROR
     centres = evenly_spaced_centres(-half, half, m)
     cfg = FNNConfig(n_in=model.n, n_out=model.n, m=m, structure="per_joint")
@@ -325,7 +451,7 @@ def model_fnnsmc_network(model, Ts: float, *, bandwidth: float | None = None, m:
 
 
 def model_fnnsmc_gains(model, network: FNNSMCNetwork, Ts: float, *, bandwidth: float | None = None,
-                       **overrides) -> FNNSMCGains:
+                       model_based: bool = False, scale: float = 1.0, **overrides) -> FNNSMCGains:
     """The FNN-SMC gains of the rule (item 4 of the module docstring); ``overrides`` replace any field.
 
     Parameters
@@ -337,6 +463,8 @@ def model_fnnsmc_gains(model, network: FNNSMCNetwork, Ts: float, *, bandwidth: f
         Sample time [s].
     bandwidth : float, optional
         Target bandwidth [rad/s].
+    model_based, scale
+        As :func:`gain_rule`.
     **overrides
         :class:`symbolic.control.fnnsmc.FNNSMCGains` fields.
 
@@ -344,7 +472,7 @@ def model_fnnsmc_gains(model, network: FNNSMCNetwork, Ts: float, *, bandwidth: f
     -------
     FNNSMCGains
     """
-    r = gain_rule(model, Ts, bandwidth)
+    r = gain_rule(model, Ts, bandwidth, model_based=model_based, scale=scale)
     mi, w = np.asarray(r.m_max), np.asarray(r.w)
     d0, r0 = np.asarray(network.delta0), np.asarray(network.rho0)
     ks = SWITCH_FRACTION * mi * w * PHI
@@ -363,7 +491,8 @@ def model_fnnsmc_gains(model, network: FNNSMCNetwork, Ts: float, *, bandwidth: f
 
 
 def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensation: str = "paper",
-                 name: str | None = None, limits: SafetyLimits | None = None, **overrides) -> Controller:
+                 name: str | None = None, limits: SafetyLimits | None = None, verify: bool = True,
+                 **overrides) -> Controller:
     """FNN-SMC (Section III) with the per-joint FNN and the gains of the rule, for any arm.
 
     Parameters
@@ -387,26 +516,37 @@ def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensati
     -------
     Controller
     """
-    net = model_fnnsmc_network(model, Ts, bandwidth=bandwidth)
-    gains = model_fnnsmc_gains(model, net, Ts, bandwidth=bandwidth, **overrides)
-    return fnnsmc_controller(gains, net, model=model, name=name or f"{model.name}_fnnsmc", compensation=compensation,
-                             limits=limits or safety_limits(model))
+    mb = compensation == "full"
+    nominal = _nominal(model, Ts)
+
+    def build(scale):
+        net = model_fnnsmc_network(model, Ts, bandwidth=bandwidth, model_based=mb, scale=scale)
+        gains = model_fnnsmc_gains(model, net, Ts, bandwidth=bandwidth, model_based=mb, scale=scale, **overrides)
+        return fnnsmc_controller(gains, net, model=nominal, name=name or f"{model.name}_fnnsmc", compensation=compensation,
+                                     limits=limits or safety_limits(model))
+    return _checked(build, model, Ts, "fnnsmc") if verify else build(1.0)
 
 
 def model_smc(model, Ts: float, *, bandwidth: float | None = None, compensation: str = "paper",
-              name: str | None = None, limits: SafetyLimits | None = None, **overrides) -> Controller:
+              name: str | None = None, limits: SafetyLimits | None = None, verify: bool = True,
+              **overrides) -> Controller:
     """The FNN-SMC law with the FNN off (:func:`symbolic.control.baselines.smc_controller`), gains of the rule.
 
     Parameters
     ----------
-    model, Ts, bandwidth, compensation, name, limits, **overrides
+    model, Ts, bandwidth, compensation, name, limits, verify, **overrides
         As :func:`model_fnnsmc`.
 
     Returns
     -------
     Controller
     """
-    net = model_fnnsmc_network(model, Ts, bandwidth=bandwidth)
-    gains = model_fnnsmc_gains(model, net, Ts, bandwidth=bandwidth, **overrides)
-    return smc_controller(gains, model=model, name=name or f"{model.name}_smc", compensation=compensation,
-                          limits=limits or safety_limits(model))
+    mb = compensation == "full"
+    nominal = _nominal(model, Ts)
+
+    def build(scale):
+        net = model_fnnsmc_network(model, Ts, bandwidth=bandwidth, model_based=mb, scale=scale)
+        gains = model_fnnsmc_gains(model, net, Ts, bandwidth=bandwidth, model_based=mb, scale=scale, **overrides)
+        return smc_controller(gains, model=nominal, name=name or f"{model.name}_smc", compensation=compensation,
+                              limits=limits or safety_limits(model))
+    return _checked(build, model, Ts, "smc") if verify else build(1.0)
