@@ -946,11 +946,12 @@ def rule_check(controller: Controller, model: RobotModel):
         None when the enforced checks hold, else the first failing one's name and detail.  Enforced:
         sampled stability (a reference without a linearisable operating point, e.g. a singular
         equilibrium of CT's state, is not counted as a failure: lowering w cannot change it),
-        the plant integrator and the feed-forward peak; ``loop:robustness`` is not enforced (on
-        the Panda the rule's FNN-SMC misses it at every w tried, and lowering w loses stability).
+        and the feed-forward peak.  Not enforced: ``loop:robustness`` (on the Panda the rule's
+        FNN-SMC misses it at every w tried, and lowering w loses stability) and ``loop:plant_rk4``
+        (the simulator's sub-steps, not the gains: the gate reports it).
     """
     for r in loop_checks(controller, get_scenario("sine", robot=model), quick=True):
-        if r.holds or r.name == "loop:robustness":
+        if r.holds or r.name in ("loop:robustness", "loop:plant_rk4"):
             continue
         if r.name == "loop:sampled_stability" and "linearisation" in (r.counterexample or {}):
             continue

@@ -147,13 +147,13 @@ def test_controller_match_catches_a_wrong_gain(monkeypatch):
 @pytest.mark.slow
 def test_ur5_default_gains_chain_for_six_joints():
     """The UR5 with its default FNN-SMC (6 joints, per-joint FNN, sat): the exact steps hold at its sizes,
-    its Ks (min 1.7e-3 N m) is below xi_0 = 0.1 N m: gain_condition and the final claims fail on the arm."""
+    its Ks (min 4.3e-3 N m since issue 23's rule, w = 50 rad/s on the wrist) is below xi_0 = 0.1 N m: gain_condition and the final claims fail on the arm."""
     setup = checks.prepare_chain("ur5", "fnnsmc")
     res = {r.name: r for r in checks.run_chain(setup, 300)}
     assert res["lyapunov_paper:final_claim"].figures["sizes"] == {"n": 6, "N": 30, "n_in": 6, "m": 5}
     assert all(r.holds for n, r in res.items() if ":step_" in n)
     assert not res["lyapunov_paper:gain_condition"].holds
-    assert res["lyapunov_paper:gain_condition"].figures["Ks_min"] == pytest.approx(0.0017136473145400021)
+    assert res["lyapunov_paper:gain_condition"].figures["Ks_min"] == pytest.approx(0.004284118286350005)
     assert not res["lyapunov_paper:final_claim_eps"].holds
     assert res["lyapunov_paper:final_claim_eps"].counterexample["margin_Vdot_plus_sT_Kp_s"] > X.CEX_MARGIN
 

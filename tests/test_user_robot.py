@@ -100,8 +100,10 @@ def test_gain_rule_on_the_paper_arm():
     assert r.m_max[0] <= (m1 + m2) * l1 ** 2 + m2 * l2 ** 2 + 2 * m2 * l1 * l2 + 1e-12
     assert r.m_max[0] == pytest.approx((m1 + m2) * l1 ** 2 + m2 * l2 ** 2 + 2 * m2 * l1 * l2, rel=1e-12)
     assert r.m_max[1] == pytest.approx(m2 * l2 ** 2, rel=1e-12)
-    assert r.w == (tuning.BANDWIDTH, tuning.BANDWIDTH)
-    assert tuning.gain_rule(robot.paper_arm(), 0.01).w == (5.0, 5.0)  # the sample-time cap w Ts <= 0.05
+    # the crossover w Ts = CROSSOVER_FRACTION (no fixed 20 rad/s since issue 23)
+    assert r.w == (tuning.CROSSOVER_FRACTION / 1e-3,) * 2 and r.limited_by == ("crossover", "crossover")
+    assert tuning.gain_rule(robot.paper_arm(), 0.01).w == (5.0, 5.0)  # w Ts = 0.05 at 10 ms
+    assert tuning.gain_rule(robot.paper_arm(), 1e-3, bandwidth=20.0).w == (20.0, 20.0)  # an explicit target
 
 
 def test_gain_rule_torque_limit():
@@ -214,7 +216,7 @@ def test_gain_rule_keeps_the_coupled_sampled_damping_loop_stable_on_the_panda():
     arm = robots.resolve_robot("panda")
     r = tuning.gain_rule(arm, 1e-3)
     # joints 1 and 3 of the Panda align near q2 = 0: the inertia they see with the others free is far below M_11
-    assert r.limited_by[0] == "damping" and r.limited_by[2] == "damping" and r.limited_by[4:] == ("bandwidth",) * 3
+    assert r.limited_by[0] == "damping" and r.limited_by[2] == "damping" and r.limited_by[4:] == ("crossover",) * 3
     kd = 2 * np.array(r.m_max) * np.array(r.w)
     rng = np.random.default_rng(1)
     lo, hi = np.array(arm.q_min), np.array(arm.q_max)
