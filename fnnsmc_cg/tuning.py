@@ -7,14 +7,19 @@ other :class:`~symbolic.model.robot.RobotModel` the controllers get gains by one
    each joint over :data:`INERTIA_SAMPLES` configurations (uniform within the robot's joint limits
    where it gives them, else ``q_i in [-pi, pi]``, and the zero configuration).  ``M_ii`` is the
    inertia joint i sees with the others held; its maximum is the worst case for a decoupled loop.
-2. **Target bandwidth.**  ``w = min(BANDWIDTH, SAMPLE_FRACTION / Ts)`` [rad/s]: a closed loop of
-   bandwidth w sampled at Ts keeps ``w Ts <= SAMPLE_FRACTION`` (0.05: about 125 samples per
-   period of w), far from the sampled loop's stability limit.  Per joint, w is lowered further so
+2. **Target bandwidth.**  ``w = CROSSOVER_FRACTION / Ts`` [rad/s] (w Ts = 0.05, about 125 samples
+   per period of w, well inside the 0.1-0.2 where the zero-order hold's delay w Ts / 2 starts to
+   cost margin; an explicit ``bandwidth=`` replaces the target and keeps the ``w Ts <=
+   SAMPLE_FRACTION`` cap), lowered per joint by the torque limit (item 5).  For the laws whose
+   feedback is not scaled by M(q) (PID, FNN-SMC / SMC with ``compensation="paper"``), w is lowered further so
    that the damping gain ``Kd_i = 2 m_max w`` keeps ``Kd_i Ts max_q (M^-1)_ii <= DAMPING_FRACTION``
    (``1/(M^-1)_ii`` is the inertia joint i sees with the others free: on the Panda, with joints 1
    and 3 aligned near q2 = 0, it is far below M_11, and the decoupled loops went unstable within 20
    samples); and if the coupled sampled damping loop ``v+ = (I - Ts M^-1 Kd) v`` still has a
    spectral radius above COUPLED_DAMPING_LIMIT at a sampled configuration, every w is scaled down.
+   Computed torque and ``compensation="full"`` scale their feedback by M(q): no inertia-ratio cap
+   (on the Panda, CT at w = 20 rad/s on every joint tracks joints 1 and 3 to 3.7 and 3.5 mrad
+   against 63 and 41 mrad with the cap).
 3. **Gains.**  Computed torque (the nominal model cancels M, C, G, F): ``Kp = w^2``, ``Kd = 2 w``
    (critically damped), ``Ki = 0``.  PID (no model in the law): ``Kp_i = m_i w^2``,
    ``Kd_i = 2 m_i w``, ``Ki_i = INTEGRAL_FRACTION m_i w^3`` (the third-order loop
@@ -40,6 +45,16 @@ other :class:`~symbolic.model.robot.RobotModel` the controllers get gains by one
 6. **Safety layer** (:func:`safety_limits`).  Every controller saturates at the robot's
    ``tau_max`` (none when the description gives none), pauses integration and adaptation where
    ``|e_i| > E_MAX``, bounds its integrator by ``tau_max / (integral gain)``; no rate limit.
+7. **Friction feed-forward** (:func:`friction_feedforward`).  The model-based controllers' nominal
+   model feeds ``Fv qdot`` forward on the velocity of the previous sample; where ``Ts Fv_i
+   max_q (M^-1)_ii > FRICTION_FRACTION`` (a light wrist with a large damping: the z1 URDF's joints
+   1, 3-6) that joint's viscous feed-forward is dropped (:attr:`GainRule.friction_ff` says so; the
+   Coulomb part stays).
+8. **Closed-loop check before returning.**  Every rule controller runs the check registered by
+   :mod:`fnnsmc_cg.loop_checks` (:func:`~fnnsmc_cg.loop_checks.rule_check`: the quick checks on the
+   arm's ``sine`` scenario; sampled stability and the feed-forward peak enforced, robustness and
+   the plant integrator reported by the gate only); when it fails, every w is lowered by BACKOFF,
+   at most BACKOFF_STEPS times, then a ConfigError names the failing check.
 
 Limits: the rule decouples the joints (it ignores the off-diagonal inertia and Coriolis terms)
 and does not compensate gravity in the PID (the integral removes the static error slowly); it is
