@@ -48,9 +48,8 @@ def test_model_based_laws_have_no_inertia_ratio_cap():
     assert mb.w[0] > 5 * fb.w[0] and mb.w[2] > 5 * fb.w[2]
     # CT: Kp = w^2 with the model-based w
     ct = tuning.model_ct(panda, 1e-3, verify=False)
-    np.testing.assert_allclose(ct.param_value("Kp") if hasattr(ct, "param_value") else
-                               np.asarray(ct.p0)[[i for i, n in enumerate(ct.param_names) if n.startswith("Kp")]],
-                               np.array(mb.w) ** 2, rtol=1e-12)
+    kp = np.asarray(ct.p0)[[i for i, n in enumerate(ct.param_names) if n.startswith("Kp")]]
+    np.testing.assert_allclose(kp, np.array(mb.w) ** 2, rtol=1e-12)
 
 
 def test_friction_feedforward_dropped_where_it_acts_too_late():
