@@ -258,6 +258,8 @@ def test_readme_python_example_runs_as_shown():
 # ---- the Sphinx build -------------------------------------------------------------------------
 
 @pytest.mark.slow
+@pytest.mark.skipif(not os.environ.get("FNNSMC_DOCS_BUILD"),
+                    reason="the Sphinx build (about 35 s) runs as its own step of .ci/run; FNNSMC_DOCS_BUILD=1 runs it here")
 def test_docs_build_without_warnings(tmp_path):
     pytest.importorskip("sphinx", reason="the docs extra is not installed (pip install '.[docs]')")
     pytest.importorskip("numpydoc", reason="the docs extra is not installed (pip install '.[docs]')")
