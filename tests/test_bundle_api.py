@@ -31,6 +31,7 @@ def _api_structs(header: str, ctrl: str) -> str:
     return "\n".join(m.group(0) for m in re.finditer(r"typedef struct \{.*?\} " + ctrl + r"_\w+;", header, re.S))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", sorted(BUNDLE_PRESETS))
 def test_status_enum_fixed_width_types_and_meanings(preset):
     b = build_bundle(preset, "float")
@@ -59,6 +60,7 @@ def test_status_enum_fixed_width_types_and_meanings(preset):
     assert "No terminate function" in h
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(CC is None, reason="needs a C compiler")
 def test_t_is_checked_only_when_the_step_reads_it(tmp_path):
     c = preset_controller("pid")
@@ -95,6 +97,7 @@ int main(void) {{
         assert out == ("0" if tag == "no_t" else "1"), tag
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(CC is None, reason="needs a C compiler")
 def test_prefix_renames_the_api_and_the_files(tmp_path):
     c = preset_controller("paper")
@@ -141,6 +144,7 @@ def test_banner_names_versions_and_input_digests_and_every_file_has_an_spdx_line
     assert re.search(r"controller ([0-9a-f]{16})", pid["paper_pid.h"]).group(1) != digests["controller"]
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(CC is None, reason="needs a C compiler")
 def test_the_controller_alone_builds(tmp_path):
     b = _bundle(preset_controller("paper"))

@@ -169,6 +169,7 @@ def apply_rows(c, bundle: Path, precision: str, tmp: Path):
 
 @pytest.mark.parametrize("preset,precision", [("paper", "float"), ("paper", "double"), ("pid", "float"),
                                               ("af", "float"), ("ct", "float")])
+@pytest.mark.slow
 def test_lowering_each_bound_mid_run_gives_status_ok_from_the_next_sample(tmp_path, preset, precision):
     from fnnsmc_cg.export import build_bundle
     c = preset_controller(preset)
@@ -195,6 +196,7 @@ def test_lowering_each_bound_mid_run_gives_status_ok_from_the_next_sample(tmp_pa
     assert locked >= (0 if preset == "ct" else 2), rows
 
 
+@pytest.mark.slow
 def test_without_the_projection_the_applied_set_still_locks(tmp_path):
     """The mutation: a bundle whose controller has no ``state_project`` (apply only validates)."""
     c = preset_controller("pid")

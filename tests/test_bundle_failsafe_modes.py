@@ -87,6 +87,7 @@ int main(void) {{
     return [(r[0], int(r[1]), np.array(r[2:2 + n], float), np.array(r[2 + n:], float)) for r in rows]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset,precision", [("paper", "float"), ("paper", "double"), ("pid", "float")])
 def test_each_failsafe_mode_gives_its_torque(tmp_path, preset, precision):
     c = preset_controller(preset)

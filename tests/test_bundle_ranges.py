@@ -27,6 +27,7 @@ CASES = [  # (entry, value, expected status)
 ]
 
 
+@pytest.mark.slow
 def test_the_range_ends_step_and_the_old_failures_are_rejected(tmp_path):
     c = preset_controller("paper")
     bundle = GENERATED / "paper" / "float"

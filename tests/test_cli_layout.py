@@ -14,6 +14,8 @@ from pathlib import Path
 
 from fnnsmc_cg import cli
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "fnnsmc_cg"
 CLI_DIR = PACKAGE / "cli"
@@ -69,6 +71,7 @@ def _package_of(path: Path) -> str:
     return ".".join(path.relative_to(ROOT).parts[:-1])
 
 
+@pytest.mark.slow
 def test_no_library_module_imports_argparse_or_the_cli():
     bad = []
     for path in sorted(PACKAGE.rglob("*.py")):
@@ -165,6 +168,7 @@ def test_command_module_check_can_fail(tmp_path):
     ]
 
 
+@pytest.mark.slow
 def test_a_command_imports_only_its_own_module():
     """``fnnsmc-cg check`` imports ``fnnsmc_cg.cli.check`` and no other command module, and not python-control
     (slow to import); in a fresh interpreter, since this one may have imported everything already."""

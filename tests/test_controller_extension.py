@@ -140,6 +140,7 @@ def test_step_is_pd_plus_gravity(pd_g):
     assert_allclose(tau, want, rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_simulate_api_and_cli(pd_g, tmp_path, capsys):
     sc = get_scenario("sine", robot=ROBOT)
     res = simulate(presets.controller_for(NAME, ROBOT), sc, backend="vm", duration=0.2)
@@ -279,6 +280,7 @@ def test_sweep_cli(pd_g, tmp_path, capsys):
     assert sum(r.startswith(f"{NAME},") for r in rows) == 2
 
 
+@pytest.mark.slow
 def test_check_cli_on_the_arm(pd_g, capsys):
     # check is about the arm (Properties 1-3), not the controller: it runs unchanged next to the new kind
     assert main(["check", "--robot", ROBOT, "--samples", "8"]) == 0

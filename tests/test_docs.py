@@ -205,6 +205,7 @@ def run_doctests(module) -> doctest.TestResults:
     return runner.summarize(verbose=False)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", _modules_with_examples())
 def test_docstring_examples_run(name):
     result = run_doctests(importlib.import_module(name))

@@ -29,6 +29,7 @@ def _parse(table, key, value):
     return scenario_from_dict({"base": "nominal", table: {key: value}})
 
 
+@pytest.mark.slow
 @FUZZ
 @given(tk=st.sampled_from(KEYS), value=JUNK)
 def test_any_value_is_a_scenario_or_names_its_key(tk, value):

@@ -5,6 +5,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("symbolic", "codegen", "fnnsmc_cg")
 
@@ -85,6 +87,7 @@ def _is_parent_package(a: str, b: str) -> bool:
     return b.startswith(a + ".")
 
 
+@pytest.mark.slow
 def test_no_import_circles():
     edges = graph(module_files())
     # a package's __init__ re-exporting its submodules is not a circle of the design: drop the
@@ -109,6 +112,7 @@ def private_imports(files: dict) -> list:
     return bad
 
 
+@pytest.mark.slow
 def test_no_private_names_across_modules():
     assert private_imports(module_files()) == []
 

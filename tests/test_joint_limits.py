@@ -54,6 +54,7 @@ def test_violations_are_reported_the_same_by_every_backend(log):
     assert free.limit_violations == ()          # the paper arm has no limits of its own
 
 
+@pytest.mark.slow
 def test_robot_limits_come_from_the_description():
     sc = get_scenario("sine", robot="ur5")
     names, lo, hi, vmax = joint_limits(sc, sc.plant())

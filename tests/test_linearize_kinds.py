@@ -19,6 +19,7 @@ def test_registry_linearize_facts():
     assert set(presets.LINEARIZED) == {"pid", "af", "fnnsmc", "smc", "ct"}
 
 
+@pytest.mark.slow
 def test_ct_with_Ki_0_linearises_and_its_integrator_is_a_neutral_mode():
     c = presets.get_controller("ct")
     assert not np.any(c.p0[list(c.param_names).index("Ki[0]")])
@@ -63,6 +64,7 @@ def test_default_point_middle_of_the_limits():
     assert src == "middle of the joint ranges"
 
 
+@pytest.mark.slow
 def test_sampled_validity_flags_the_fast_joint(tmp_path, capsys):
     out = tmp_path / "lin.json"
     assert cli.main(["linearize", "--controller", "pid", "--json", str(out)]) == 0

@@ -52,6 +52,7 @@ def test_sampled_stability_mutations_fail(pid, mutation):
     assert r.figures["worst_spectral_radius"] >= 1.0 and r.counterexample is not None
 
 
+@pytest.mark.slow
 def test_robustness_holds_and_mutation(pid):
     assert lc.robustness_check(lc.sampled_stability_check(pid, PLANT, SC, points=4)).holds
     # Ts just under the 1.30 ms limit: still stable, but with almost no margin left
@@ -161,6 +162,7 @@ def test_gate_line_and_banner():
     assert "held loop:plant_rk4" in text and "FAILED loop:feedforward_peak" in text and "*/" not in text
 
 
+@pytest.mark.slow
 def test_corrupt_cache_entry_is_recomputed(tmp_path, pid):
     rs, key, _ = lc.cached_loop_checks(pid, SC, cache_dir=tmp_path)
     (entry,) = tmp_path.iterdir()

@@ -68,6 +68,7 @@ def full_inertia(mujoco, m, d) -> np.ndarray:
 
 # -- without MuJoCo -------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_importing_the_toolkit_never_imports_mujoco():
     code = ("import sys, fnnsmc_cg, fnnsmc_cg.cli, fnnsmc_cg.cli.simulate, fnnsmc_cg.cli.sweep, "
             "fnnsmc_cg.sim.sweep, fnnsmc_cg.sim.mujoco_plant; print('mujoco' in sys.modules)")
@@ -122,6 +123,7 @@ def test_sweep_spec_refuses_an_unknown_plant():
 
 # -- with MuJoCo ----------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_mass_matrix_and_bias_equal_the_toolkit_model():
     """MuJoCo's M(q) (mj_fullM) and its bias forces (C qdot + G + damping) equal the toolkit model's
     at random states: the inertials, the armature, the damping and gravity are mapped."""
@@ -220,6 +222,7 @@ def test_metrics_only_and_divergence_as_the_toolkit():
     np.testing.assert_allclose(compute_metrics(c).rms_error, compute_metrics(full).rms_error, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_cli_simulate_plant_mujoco(tmp_path, capsys):
     need_mujoco()
     js, jt, csv = tmp_path / "m.json", tmp_path / "t.json", tmp_path / "m.csv"

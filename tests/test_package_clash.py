@@ -29,6 +29,7 @@ def _run(code: str, path: Path) -> subprocess.CompletedProcess:
                           timeout=60, check=False)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["symbolic", "codegen"])
 def test_clash_is_one_line_naming_the_other_package(tmp_path, name):
     r = _run("import fnnsmc_cg", _fake(tmp_path, name))
@@ -40,6 +41,7 @@ def test_clash_is_one_line_naming_the_other_package(tmp_path, name):
     assert "the other project ran" not in r.stderr   # the other package's code was never run
 
 
+@pytest.mark.slow
 def test_clash_on_the_cli_is_one_line_exit_2(tmp_path):
     r = _run("import sys; sys.argv = ['/usr/bin/fnnsmc-cg', 'check', '--list-models']\n"
              "from fnnsmc_cg.cli import main\nraise SystemExit(main())", _fake(tmp_path, "symbolic"))
@@ -48,6 +50,7 @@ def test_clash_on_the_cli_is_one_line_exit_2(tmp_path):
                                                              "'symbolic'")
 
 
+@pytest.mark.slow
 def test_no_clash_imports(tmp_path):
     r = _run("import fnnsmc_cg, symbolic, codegen; print(symbolic.__fnnsmc_cg__, codegen.__fnnsmc_cg__)", tmp_path)
     assert (r.returncode, r.stdout.strip()) == (0, "True True"), r.stderr

@@ -46,6 +46,7 @@ def test_round_trip_defaults_and_edited(tmp_path, fnnsmc):
     assert set(doc["params"]) == set(ctrl.param_groups())
 
 
+@pytest.mark.slow
 def test_model_hash_deterministic_and_sensitive():
     a, b = design_model("paper"), design_model("paper")
     assert model_hash(a) == model_hash(b) == model_hash(design_model("paper_payload"))  # presets are for the paper arm
@@ -248,6 +249,7 @@ def _toml(doc) -> str:
 @FAST
 @given(ops=st.lists(st.tuples(st.sampled_from(["del", "set"]), st.sampled_from(["top", "for", "group", "entry"]),
                               st.integers(0, 40), _KEYS, _VALUES, st.booleans()), min_size=1, max_size=4))
+@pytest.mark.slow
 def test_fuzzed_keys_one_error_or_a_vector(tmp_path_factory, pid, ops):
     ctrl, model = pid
     doc = tomllib.loads(params_text(ctrl, "pid", model))

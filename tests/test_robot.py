@@ -153,6 +153,7 @@ def _kinetic_energy(links, q, qd):
     return T
 
 
+@pytest.mark.slow
 def test_dh_arm_inertia_matches_hand_written_kinetic_energy():
     """A spatial 2-link arm with full (non-diagonal) inertia tensors and twists that are not multiples
     of pi/2: M from dh_arm equals the Hessian of a hand-written kinetic energy (polarisation)."""

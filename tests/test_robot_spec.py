@@ -141,6 +141,7 @@ def test_armature_matches_pinocchio(tmp_path):
     assert np.abs(np.triu(M0) + np.triu(M0, 1).T - model.eval_M(q)).max() == pytest.approx(0.05, abs=1e-9)
 
 
+@pytest.mark.slow
 def test_friction_limits_and_tip_from_the_file(tmp_path):
     (tmp_path / "urdf").mkdir()
     (tmp_path / "urdf" / PANDA.name).write_text(PANDA.read_text())

@@ -89,6 +89,7 @@ def _all_diverged(runs=4, payload=None):
                        plot_path=None, elapsed=0.0, build_time=0.0, executor="x", per_run_metrics=kept)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("payload", [None, (0.0, 5.0)], ids=["box", "vs-payload"])
 def test_a_sweep_whose_runs_all_diverged_plots(tmp_path, payload):
     """Item 4: divergence is a result; the plot says so instead of failing on a log scale."""

@@ -266,6 +266,7 @@ def test_bad_effects_in_simulate_and_the_cli(capsys):
         assert rc == 2 and match in err and len(err.strip().splitlines()) == 1, (argv, err)
 
 
+@pytest.mark.slow
 def test_batch_with_effects_equals_simulate_and_noise_per_run():
     from dataclasses import replace
 
@@ -308,6 +309,7 @@ def test_sweep_with_noise_is_reproducible_and_refuses_a_scale_without_noise(tmp_
     assert rc == 2 and "--noise-scale: the sweep has no measurement noise" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_model_error_keeps_the_bodies_physical():
     import warnings
 

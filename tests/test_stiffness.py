@@ -71,6 +71,7 @@ def test_stiff_arm_needs_sub_steps_and_the_plant_agrees():
     assert _rk4_run(model, TS, n) < 0.01
 
 
+@pytest.mark.slow
 def test_margin_matters():
     """Inside RK4's region but within 20 % of its edge: the plant still decays, the check refuses."""
     model = _stiff_arm()
