@@ -48,7 +48,6 @@ a starting point that tracks reasonably, not an optimum.  Measured figures are i
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -114,10 +113,7 @@ def safety_limits(model) -> SafetyLimits:
 
 def _sample_configurations(model, samples: int, seed: int = 0) -> np.ndarray:
     n = model.n
-    lo = np.full(n, -math.pi) if model.q_min is None else np.asarray(model.q_min, float)
-    hi = np.full(n, math.pi) if model.q_max is None else np.asarray(model.q_max, float)
-    lo = np.where(np.isfinite(lo), lo, -math.pi)
-    hi = np.where(np.isfinite(hi), hi, math.pi)
+    lo, hi = model.joint_box()
     rng = np.random.default_rng(seed)
     pts = lo[:, None] + (hi - lo)[:, None] * rng.random((n, samples))
     return np.hstack([np.clip(np.zeros((n, 1)), lo[:, None], hi[:, None]), pts])

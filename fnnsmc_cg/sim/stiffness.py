@@ -18,7 +18,6 @@ question of the integrator (the controller stabilises them); for them the check 
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -75,10 +74,7 @@ class PlantModes:
 
 
 def _poses(model, samples: int, rng) -> np.ndarray:
-    lo = np.full(model.n, -math.pi) if model.q_min is None else np.asarray(model.q_min, dtype=float)
-    hi = np.full(model.n, math.pi) if model.q_max is None else np.asarray(model.q_max, dtype=float)
-    lo = np.where(np.isfinite(lo), lo, -math.pi)
-    hi = np.where(np.isfinite(hi), hi, math.pi)
+    lo, hi = model.joint_box()
     mid = (lo + hi) / 2
     return np.vstack([mid, lo + (hi - lo) * rng.random((samples - 1, model.n))])
 

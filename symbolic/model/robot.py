@@ -429,6 +429,19 @@ class RobotModel:
         """The joint limits, keys ``q_min``, ``q_max``, ``qdot_max``, ``tau_max`` (None: unknown)."""
         return {"q_min": self.q_min, "q_max": self.q_max, "qdot_max": self.qdot_max, "tau_max": self.tau_max}
 
+    def joint_box(self) -> tuple:
+        """``(lo, hi)``, the position range of each joint [rad or m]: the limits where the model
+        gives finite ones, ``[-pi, pi]`` where it gives none (the box configurations are sampled from).
+
+        Returns
+        -------
+        (numpy.ndarray, numpy.ndarray)
+            Each shape (n,).
+        """
+        lo = np.full(self.n, -math.pi) if self.q_min is None else np.asarray(self.q_min, dtype=float)
+        hi = np.full(self.n, math.pi) if self.q_max is None else np.asarray(self.q_max, dtype=float)
+        return np.where(np.isfinite(lo), lo, -math.pi), np.where(np.isfinite(hi), hi, math.pi)
+
     def with_tool_payload(self, mass: float, com: Sequence[float] = (0.0, 0.0, 0.0)) -> "RobotModel":
         """See :func:`with_tool_payload`."""
         return with_tool_payload(self, mass, com)
