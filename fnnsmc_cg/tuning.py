@@ -10,16 +10,20 @@ other :class:`~symbolic.model.robot.RobotModel` the controllers get gains by one
 2. **Target bandwidth.**  ``w = CROSSOVER_FRACTION / Ts`` [rad/s] (w Ts = 0.05, about 125 samples
    per period of w, well inside the 0.1-0.2 where the zero-order hold's delay w Ts / 2 starts to
    cost margin; an explicit ``bandwidth=`` replaces the target and keeps the ``w Ts <=
-   SAMPLE_FRACTION`` cap), lowered per joint by the torque limit (item 5).  For the laws whose
-   feedback is not scaled by M(q) (PID, FNN-SMC / SMC with ``compensation="paper"``), w is lowered further so
+   SAMPLE_FRACTION`` cap).  The FNN-SMC / SMC with ``compensation="paper"`` keep
+   ``min(PAPER_BANDWIDTH, CROSSOVER_FRACTION / Ts)``: the printed nominal term of (17), ``-M_R Lambda
+   q' - C_R Lambda q``, feeds every joint's Lambda = w/2 into the others' torques (on the Panda,
+   w = 50 rad/s on joints 4-7 raised joints 1 and 3 from 31 / 52 to 53 / 89 mrad RMS on ``sine``).
+   Then w is lowered per joint by the torque limit (item 5).  For the laws whose feedback is not
+   scaled by M(q) (PID, FNN-SMC / SMC with ``compensation="paper"``), w is lowered further so
    that the damping gain ``Kd_i = 2 m_max w`` keeps ``Kd_i Ts max_q (M^-1)_ii <= DAMPING_FRACTION``
    (``1/(M^-1)_ii`` is the inertia joint i sees with the others free: on the Panda, with joints 1
    and 3 aligned near q2 = 0, it is far below M_11, and the decoupled loops went unstable within 20
-   samples); and if the coupled sampled damping loop ``v+ = (I - Ts M^-1 Kd) v`` still has a
-   spectral radius above COUPLED_DAMPING_LIMIT at a sampled configuration, every w is scaled down.
+   samples); and while the coupled sampled damping loop ``v+ = (I - Ts M^-1 Kd) v`` has a spectral
+   radius above COUPLED_DAMPING_LIMIT at a sampled configuration, the w of the joints that carry at
+   least 1/n of the worst mode are scaled down (every w after COUPLED_DAMPING_STEPS passes).
    Computed torque and ``compensation="full"`` scale their feedback by M(q): no inertia-ratio cap
-   (on the Panda, CT at w = 20 rad/s on every joint tracks joints 1 and 3 to 3.7 and 3.5 mrad
-   against 63 and 41 mrad with the cap).
+   (on the Panda, CT joints 1 and 3 track to 2.9 and 2.8 mrad against 63 and 41 mrad with the cap).
 3. **Gains.**  Computed torque (the nominal model cancels M, C, G, F): ``Kp = w^2``, ``Kd = 2 w``
    (critically damped), ``Ki = 0``.  PID (no model in the law): ``Kp_i = m_i w^2``,
    ``Kd_i = 2 m_i w``, ``Ki_i = INTEGRAL_FRACTION m_i w^3`` (the third-order loop
@@ -39,22 +43,30 @@ other :class:`~symbolic.model.robot.RobotModel` the controllers get gains by one
    ``gamma`` with ``gamma eta = min_i Ks_i`` (eq. 20: the robust term ``gamma eta s/||s||`` no
    larger than the lightest joint's switching gain, and the Lyapunov chain's
    ``k_r >= max(gamma) eta`` holds); ``eps = PHI``.
-5. **Torque limits.**  When the robot gives ``tau_max``, the PID's ``Kp_i e0`` with the initial
-   error ``e0 = TORQUE_CHECK_ERROR`` must stay below ``tau_max_i``: ``w`` is lowered for that joint
-   until it does (:attr:`GainRule.limited_by` says which cap set each joint's w).
+5. **Torque limits** (:func:`torque_budget`).  When the robot gives ``tau_max``, the torque
+   predicted on the design reference (:func:`design_reference`, the arm's ``sine`` scenario:
+   :func:`predicted_torque`, the nominal inverse dynamics of the reference plus the torque of the
+   designed error response from the initial error, each joint critically damped at its w) must stay
+   within ``TORQUE_MARGIN tau_max`` on every joint: the w of the joints that load an overfull joint
+   are lowered by 5 % a pass until it does (:attr:`GainRule.limited_by` says which cap set each
+   joint's w).
 6. **Safety layer** (:func:`safety_limits`).  Every controller saturates at the robot's
    ``tau_max`` (none when the description gives none), pauses integration and adaptation where
    ``|e_i| > E_MAX``, bounds its integrator by ``tau_max / (integral gain)``; no rate limit.
 7. **Friction feed-forward** (:func:`friction_feedforward`).  The model-based controllers' nominal
    model feeds ``Fv qdot`` forward on the velocity of the previous sample; where ``Ts Fv_i
    max_q (M^-1)_ii > FRICTION_FRACTION`` (a light wrist with a large damping: the z1 URDF's joints
-   1, 3-6) that joint's viscous feed-forward is dropped (:attr:`GainRule.friction_ff` says so; the
-   Coulomb part stays).
-8. **Closed-loop check before returning.**  Every rule controller runs the check registered by
-   :mod:`fnnsmc_cg.loop_checks` (:func:`~fnnsmc_cg.loop_checks.rule_check`: the quick checks on the
-   arm's ``sine`` scenario; sampled stability and the feed-forward peak enforced, robustness and
-   the plant integrator reported by the gate only); when it fails, every w is lowered by BACKOFF,
-   at most BACKOFF_STEPS times, then a ConfigError names the failing check.
+   1, 3-6) that joint's viscous feed-forward is dropped (:attr:`GainRule.friction_ff` says so); the
+   Coulomb relay ``Fc sgn(qdot)`` is dropped where its one-sample velocity step ``Ts Fc max_q (M^-1)_ii``
+   exceeds COULOMB_FRACTION times the reference's peak speed (:func:`coulomb_feedforward`: the z1's
+   joint 6 and gripper; :attr:`GainRule.coulomb_ff`).
+8. **Closed-loop check before returning** (:func:`rule_check`).  Every rule controller's sampled
+   linearised loop (:func:`loop_radius`: the ZOH plant and the controller's step as implemented,
+   from :mod:`symbolic.control.linear` only, the same loop as :mod:`fnnsmc_cg.linearize` builds) must
+   have a spectral radius below 1 at CHECK_POINTS points along the design reference; when it has
+   not, every w is lowered by BACKOFF, at most BACKOFF_STEPS times, then a ConfigError says so.
+   Robustness (disk margins, Ms) and the plant's integrator are the gate's
+   (:mod:`fnnsmc_cg.loop_checks`), not the rule's.
 
 Limits: the rule decouples the joints (it ignores the off-diagonal inertia and Coriolis terms)
 and does not compensate gravity in the PID (the integral removes the static error slowly); it is
@@ -75,17 +87,18 @@ from symbolic.control.controller import Controller, PIDGains, SafetyLimits, pid_
 from symbolic.control.fnn import FNNConfig, evenly_spaced_centres, widths_for_overlap
 from symbolic.control.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller
 from symbolic.control import linear
-from symbolic.errors import ConfigError, check_instance, check_int, check_model, check_scalar
+from symbolic.errors import ConfigError, check_choice, check_instance, check_int, check_model, check_scalar
 from scipy.linalg import expm
 
 from fnnsmc_cg.scenarios import Scenario, sine
 
-__all__ = ["INERTIA_SAMPLES", "BANDWIDTH", "CROSSOVER_FRACTION", "FRICTION_FRACTION", "BACKOFF", "BACKOFF_STEPS",
-           "register_loop_check", "friction_feedforward", "SAMPLE_FRACTION", "DAMPING_FRACTION", "COUPLED_DAMPING_LIMIT", "INTEGRAL_FRACTION",
-           "TORQUE_CHECK_ERROR",
-           "SWITCH_FRACTION", "PHI", "THETA_FRACTION", "ALPHA_FRACTION", "FNN_RULES", "E_MAX", "safety_limits",
-           "GainRule", "inertia_bounds", "gain_rule", "model_pid", "model_ct", "model_fnnsmc_network",
-           "model_fnnsmc_gains", "model_fnnsmc", "model_smc"]
+__all__ = ["INERTIA_SAMPLES", "BANDWIDTH", "CROSSOVER_FRACTION", "PAPER_BANDWIDTH", "FRICTION_FRACTION", "COULOMB_FRACTION", "BACKOFF",
+           "BACKOFF_STEPS", "TORQUE_MARGIN", "REFERENCE_SAMPLES", "MIN_BANDWIDTH", "COUPLED_DAMPING_STEPS",
+           "CHECK_POINTS", "NEUTRAL_TOL", "SAMPLE_FRACTION", "DAMPING_FRACTION", "COUPLED_DAMPING_LIMIT",
+           "INTEGRAL_FRACTION", "TORQUE_CHECK_ERROR", "SWITCH_FRACTION", "PHI", "THETA_FRACTION", "ALPHA_FRACTION",
+           "FNN_RULES", "E_MAX", "safety_limits", "GainRule", "TorqueBudget", "inertia_bounds", "design_reference",
+           "predicted_torque", "torque_budget", "friction_feedforward", "coulomb_feedforward", "gain_rule", "loop_radius", "rule_check",
+           "model_pid", "model_ct", "model_fnnsmc_network", "model_fnnsmc_gains", "model_fnnsmc", "model_smc"]
 
 #: Configurations sampled for the inertia bounds.
 INERTIA_SAMPLES = 256
@@ -95,12 +108,17 @@ BANDWIDTH = 20.0
 #: The rule's target crossover: w Ts = CROSSOVER_FRACTION (about 125 samples per period of w; the
 #: sampled loop's limit is near w Ts ~ 1, a zero-order hold's delay costs w Ts / 2 rad of phase).
 CROSSOVER_FRACTION = 0.05
+#: Target w [rad/s] of the FNN-SMC / SMC with ``compensation="paper"`` (see :func:`gain_rule`).
+PAPER_BANDWIDTH = 20.0
 #: Largest w Ts (also with an explicit bandwidth).
 SAMPLE_FRACTION = 0.05
 #: The friction feed-forward of a model-based controller acts one sample late; where
 #: Ts Fv_i max_q (M^-1)_ii exceeds this, the joint's viscous feed-forward is dropped from the
 #: controller's nominal model (on the z1 it made the sampled loop unstable).
 FRICTION_FRACTION = 0.05
+#: The Coulomb feed-forward is dropped where its one-sample velocity step Ts Fc max(M^-1)_ii exceeds
+#: this times the design reference's peak speed of the joint (:func:`coulomb_feedforward`).
+COULOMB_FRACTION = 1.0
 #: Each failed closed-loop check lowers every w by this factor ...
 BACKOFF = 0.7
 #: ... at most this many times before the rule gives up with a ConfigError.
@@ -126,7 +144,7 @@ DAMPING_FRACTION = 0.5
 #: Largest spectral radius of Ts Kd^1/2 M^-1 Kd^1/2 over the sampled configurations (the joints
 #: coupled); above it every w is scaled down.
 COUPLED_DAMPING_LIMIT = 1.0
-#: Initial error [rad or m] the torque-limit check assumes (and the FNN's input span, over w).
+#: The FNN's input span over w [rad or m] (s_i in +-w TORQUE_CHECK_ERROR) and alpha_w's error scale.
 TORQUE_CHECK_ERROR = 0.1
 #: FNN-SMC: Ks_i = SWITCH_FRACTION m_i w PHI [N m].
 SWITCH_FRACTION = 0.1
@@ -150,10 +168,12 @@ def safety_limits(model) -> SafetyLimits:
     Parameters
     ----------
     model : RobotModel
+        The arm (its ``tau_max``).
 
     Returns
     -------
     SafetyLimits
+        The limits every rule controller is built with.
     """
     return SafetyLimits(tau_max=check_model("model", model).tau_max, e_max=E_MAX)
 
@@ -195,7 +215,20 @@ _MASS_MEMO: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
 def _mass_samples(model, samples: int = INERTIA_SAMPLES) -> np.ndarray:
-    """M(q) at the sampled configurations, shape (n, n, samples + 1) (memoised per model)."""
+    """M(q) at the sampled configurations (memoised per model).
+
+    Parameters
+    ----------
+    model : RobotModel
+        The arm.
+    samples : int
+        Random configurations besides q = 0.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, n, samples + 1)
+        [kg m^2 or kg].
+    """
     memo = _MASS_MEMO.setdefault(model, {})
     if samples not in memo:
         memo[samples] = _mass_at(model, samples)
@@ -233,6 +266,9 @@ class GainRule:
     friction_ff : tuple of str
         Per joint, the viscous friction feed-forward of a model-based controller: ``"kept"``,
         ``"dropped"`` (Ts Fv_i max (M^-1)_ii > FRICTION_FRACTION) or ``"none"`` (no viscous friction).
+    coulomb_ff : tuple of str
+        Per joint, the Coulomb feed-forward (:func:`coulomb_feedforward`): ``"kept"``, ``"dropped"``
+        or ``"none"``.
     """
 
     m_max: tuple
@@ -242,6 +278,7 @@ class GainRule:
     m_min: tuple = ()
     m_free: tuple = ()
     friction_ff: tuple = ()
+    coulomb_ff: tuple = ()
 
     @property
     def limited(self) -> tuple:
@@ -251,7 +288,8 @@ class GainRule:
     def to_dict(self) -> dict:
         """The rule's figures (JSON-safe)."""
         return {"m_min": list(self.m_min), "m_max": list(self.m_max), "m_free": list(self.m_free), "w": list(self.w),
-                "limited_by": list(self.limited_by), "Ts": self.Ts, "friction_ff": list(self.friction_ff)}
+                "limited_by": list(self.limited_by), "Ts": self.Ts, "friction_ff": list(self.friction_ff),
+                "coulomb_ff": list(self.coulomb_ff)}
 
 
 def friction_feedforward(model, Ts: float) -> tuple:
@@ -264,6 +302,7 @@ def friction_feedforward(model, Ts: float) -> tuple:
     Parameters
     ----------
     model : RobotModel
+        The arm (its friction and inertia).
     Ts : float
         Sample time [s], > 0.
 
@@ -281,6 +320,41 @@ def friction_feedforward(model, Ts: float) -> tuple:
         fv = np.zeros(model.n)
     return tuple("none" if f == 0 else ("dropped" if Ts * f * mi > FRICTION_FRACTION else "kept")
                  for f, mi in zip(fv, minv))
+
+
+def coulomb_feedforward(model, Ts: float) -> tuple:
+    """Per joint, whether the Coulomb friction feed-forward of a model-based controller is kept.
+
+    The controller's ``Fc sgn(qdot)`` is a relay on the velocity measured one sample earlier: it
+    changes the joint's velocity by up to ``Ts Fc_i max_q (M^-1)_ii`` within one sample.  Where that
+    step exceeds COULOMB_FRACTION times the design reference's peak speed of the joint, the relay
+    drives a limit cycle instead of cancelling the friction (the z1 URDF's gripper, 3.2e-4 kg m^2
+    against 1 N m: with it the gripper drifted 1.3 rad past its limit on ``sine``; without it 0.19 rad
+    RMS), and it is dropped.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The arm (its friction and inertia).
+    Ts : float
+        Sample time [s], > 0.
+
+    Returns
+    -------
+    tuple of str
+        ``"kept"``, ``"dropped"`` or ``"none"`` per joint.
+    """
+    check_model("model", model)
+    Ts = check_scalar("Ts", Ts, ConfigError, "positive")
+    fc = np.zeros(model.n) if model.friction.model == "none" else np.asarray(model.friction.coulomb, float)
+    if not np.any(fc):
+        return ("none",) * model.n
+    Minv = np.linalg.inv(np.moveaxis(_mass_samples(model), 2, 0))
+    minv = np.max(np.diagonal(Minv, axis1=1, axis2=2), axis=0)
+    sc = design_reference(model)
+    speed = np.array([sum(abs(term.amplitude * term.omega) for term in r.terms) for r in sc.reference])
+    return tuple("none" if f == 0 else ("dropped" if Ts * f * mi > COULOMB_FRACTION * v else "kept")
+                 for f, mi, v in zip(fc, minv, speed))
 
 
 def design_reference(model) -> Scenario:
@@ -337,21 +411,140 @@ class TorqueBudget:
 
 
 def _error_accel(w: np.ndarray, e0: np.ndarray, v0: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """``e''(t)`` of ``e'' + 2 w e' + w^2 e = 0`` from ``(e0, v0)``, shape (K, n)."""
+    """``e''(t)`` of ``e'' + 2 w e' + w^2 e = 0`` from ``(e0, v0)``.
+
+    Parameters
+    ----------
+    w : numpy.ndarray, shape (n,)
+        Bandwidth per joint [rad/s].
+    e0, v0 : numpy.ndarray, shape (n,)
+        Initial error [rad] and its rate [rad/s].
+    t : numpy.ndarray, shape (K,)
+        Times [s].
+
+    Returns
+    -------
+    numpy.ndarray, shape (K, n)
+        The error's second derivative [rad/s^2].
+    """
     c = v0 + w * e0
     return (w ** 2 * e0 - 2 * w * c + w ** 2 * c * t[:, None]) * np.exp(-w * t[:, None])
 
 
-def torque_budget(model, w, *, model_based: bool = False) -> TorqueBudget | None:
+def _prediction_setup(model, model_based: bool) -> tuple:
+    """The design reference's samples for :func:`predicted_torque`.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The arm.
+    model_based : bool
+        ``W = M(q_d(t))`` (True) or ``diag(max_q M_ii)``.
+
+    Returns
+    -------
+    tuple
+        ``(t, tau_ref, W, e0, v0)``: times (K,) [s], inverse dynamics (K, n) [N m], inertia weights
+        (K, n, n), initial error and its rate (n,).
+    """
+    n = model.n
+    sc = design_reference(model)
+    t = np.unique(np.concatenate([np.linspace(0.0, 0.5, 251), np.linspace(0.5, sc.duration, REFERENCE_SAMPLES)]))
+    q, qd, qdd = (np.asarray(a, float).reshape(t.size, n) for a in sc.reference_numpy(t))
+    tau_ref = np.asarray(model.inverse.map(t.size)(q.T, qd.T, qdd.T, np.zeros((n, t.size)))).T
+    if model_based:
+        W = np.asarray(model.M.map(t.size)(q.T)).reshape(n, n, t.size, order="F").transpose(2, 0, 1)
+    else:
+        Ms = _mass_samples(model)
+        W = np.broadcast_to(np.diag(np.max(np.stack([Ms[i, i, :] for i in range(n)]), axis=1)), (t.size, n, n))
+    return t, tau_ref, W, q[0] - np.asarray(sc.q0, float), qd[0] - np.asarray(sc.qdot0, float)
+
+
+def _feedback(setup, w) -> np.ndarray:
+    """Joint j's part of torque i, ``-W_ij e''_j(t)``, shape (K, n, n) (see :func:`predicted_torque`).
+
+    Parameters
+    ----------
+    setup : tuple
+        :func:`_prediction_setup`.
+    w : array_like, shape (n,)
+        Bandwidth per joint [rad/s].
+
+    Returns
+    -------
+    numpy.ndarray, shape (K, n, n)
+        [N m or N].
+    """
+    t, _, W, e0, v0 = setup
+    return -W * _error_accel(np.asarray(w, float), e0, v0, t)[:, None, :]
+
+
+def _torque(setup, w, feedforward: bool, fb=None) -> np.ndarray:
+    """The predicted torque, shape (K, n) (see :func:`predicted_torque`).
+
+    Parameters
+    ----------
+    setup : tuple
+        :func:`_prediction_setup`.
+    w : array_like, shape (n,)
+        Bandwidth per joint [rad/s].
+    feedforward : bool
+        The law feeds the model's torque forward (False: PID, which builds it through the error).
+    fb : numpy.ndarray, optional
+        :func:`_feedback` at ``w`` when already computed.
+
+    Returns
+    -------
+    numpy.ndarray, shape (K, n)
+        [N m or N].
+    """
+    t, tau_ref = setup[0], setup[1]
+    fb = _feedback(setup, w) if fb is None else fb
+    if not feedforward:
+        # a PD loop critically damped at w builds a torque step through its error as 1 - (1 + w t) e^(-w t)
+        wt = np.asarray(w, float)[None, :] * t[:, None]
+        tau_ref = tau_ref * (1.0 - (1.0 + wt) * np.exp(-wt))
+    return tau_ref + fb.sum(axis=2)
+
+
+def predicted_torque(model, w, *, model_based: bool = False, feedforward: bool = True) -> np.ndarray:
+    """Peak ``|tau_i|`` per joint the rule predicts on its design reference at the bandwidths ``w``.
+
+    Along the design reference (:func:`design_reference`; the arm starts at rest off it): the model's
+    inverse dynamics ``tau_ref = M q''_d + C q'_d + G + F`` minus the torque of the designed error
+    response, each joint's error critically damped at its ``w`` from the initial error ``(e0, e0')``:
+    ``tau = tau_ref - W e''``, with ``W = M(q_d(t))`` for the model-based laws (CT,
+    ``compensation="full"``: their command passes through M) and ``W = diag(max_q M_ii)`` for the
+    others (their Kp is ``m w^2``).  A law without the model's torque in it (PID, ``feedforward=False``)
+    builds ``tau_ref`` through its error: ``tau_ref`` enters as the critically damped loop's step
+    response ``tau_ref (1 - (1 + w t) e^(-w t))`` (at t = 0 the PID gives ``Kp e0 + Kd e0'`` alone,
+    not the gravity the reference needs).
+
+    Parameters
+    ----------
+    model : RobotModel
+        The arm.
+    w : array_like, shape (n,)
+        Bandwidth per joint [rad/s].
+    model_based : bool
+        The law's command passes through M(q).
+    feedforward : bool
+        The law feeds the model's torque forward (CT, FNN-SMC, SMC); False for PID.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        [N m or N].
+    """
+    check_model("model", model)
+    return np.abs(_torque(_prediction_setup(model, model_based), w, feedforward)).max(axis=0)
+
+
+def torque_budget(model, w, *, model_based: bool = False, feedforward: bool = True) -> TorqueBudget | None:
     """Lower ``w`` per joint until the torque predicted on the design reference fits the limit.
 
-    Prediction along the design reference (:func:`design_reference`; the arm starts at rest off
-    it): the model's inverse dynamics ``tau_ref = M q''_d + C q'_d + G + F`` minus the torque of the
-    designed error response, each joint's error critically damped at its ``w`` from the initial error
-    ``(e0, e0')``: ``tau = tau_ref - W e''``, with ``W = M(q_d(t))`` for the model-based laws (CT,
-    ``compensation="full"``: their command passes through M) and ``W = diag(max_q M_ii)`` for the others
-    (their Kp is ``m w^2``).  While a joint's peak ``|tau_i|`` exceeds ``TORQUE_MARGIN tau_max_i``,
-    the joints that carry at least 5 % of that joint's feedback torque lower their w by 5 % (not below
+    While a joint's peak :func:`predicted_torque` exceeds ``TORQUE_MARGIN tau_max_i``, the joints that
+    carry at least 5 % of that joint's feedback torque lower their w by 5 % (not below
     :data:`MIN_BANDWIDTH`).  A joint whose reference torque alone exceeds the margin is left as it is
     (lowering w cannot help it; :attr:`TorqueBudget.reference` shows it).
 
@@ -361,8 +554,8 @@ def torque_budget(model, w, *, model_based: bool = False) -> TorqueBudget | None
         The arm.
     w : array_like, shape (n,)
         The bandwidths before the torque limit [rad/s].
-    model_based : bool
-        The law's command passes through M(q).
+    model_based, feedforward : bool
+        As :func:`predicted_torque`.
 
     Returns
     -------
@@ -374,51 +567,55 @@ def torque_budget(model, w, *, model_based: bool = False) -> TorqueBudget | None
         return None
     n = model.n
     w0 = np.asarray(w, float).reshape(n)
-    sc = design_reference(model)
-    t = np.unique(np.concatenate([np.linspace(0.0, 0.5, 251), np.linspace(0.5, sc.duration, REFERENCE_SAMPLES)]))
-    q, qd, qdd = (np.asarray(a, float).reshape(t.size, n) for a in sc.reference_numpy(t))
-    tau_ref = np.asarray(model.inverse.map(t.size)(q.T, qd.T, qdd.T, np.zeros((n, t.size)))).T
-    if model_based:
-        W = np.asarray(model.M.map(t.size)(q.T)).reshape(n, n, t.size, order="F").transpose(2, 0, 1)
-    else:
-        Ms = _mass_samples(model)
-        W = np.broadcast_to(np.diag(np.max(np.stack([Ms[i, i, :] for i in range(n)]), axis=1)), (t.size, n, n))
+    setup = _prediction_setup(model, model_based)
+    tau_ref = setup[1]
     lim = TORQUE_MARGIN * np.asarray(model.tau_max, float)
     ref_peak = np.abs(tau_ref).max(axis=0)
     fixable = ref_peak < lim
-    e0 = q[0] - np.asarray(sc.q0, float)
-    v0 = qd[0] - np.asarray(sc.qdot0, float)
     wk = np.maximum(w0.copy(), MIN_BANDWIDTH)
     for _ in range(400):
-        fb = W * _error_accel(wk, e0, v0, t)[:, None, :]          # (K, i, j): joint j's share of torque i
-        peak = np.abs(tau_ref - fb.sum(axis=2)).max(axis=0)
+        fb = _feedback(setup, wk)
+        peak = np.abs(_torque(setup, wk, feedforward, fb)).max(axis=0)
         over = (peak > lim) & fixable
         if not over.any():
             break
-        share = np.abs(fb).max(axis=0)                              # (i, j)
+        share = np.abs(fb).max(axis=0)                              # (i, j): joint j's part of torque i
         big = (share >= 0.05 * share.max(axis=1, keepdims=True)) & over[:, None]
         lower = big.any(axis=0) & (wk > MIN_BANDWIDTH)
         if not lower.any():
             break
         wk = np.where(lower, np.maximum(0.95 * wk, MIN_BANDWIDTH), wk)
-    fb = W * _error_accel(wk, e0, v0, t)[:, None, :]
-    peak = np.abs(tau_ref - fb.sum(axis=2)).max(axis=0)
+    peak = np.abs(_torque(setup, wk, feedforward)).max(axis=0)
     f = lambda a: tuple(map(float, a))
     return TorqueBudget(f(lim / TORQUE_MARGIN), f(ref_peak), f(peak), f(wk), tuple(bool(x) for x in wk < w0))
 
 
 def _nominal(model, Ts: float):
     """The controller's nominal model: the arm with the viscous feed-forward dropped where
-    :func:`friction_feedforward` says so."""
-    ff = friction_feedforward(model, Ts)
-    if "dropped" not in ff:
+    :func:`friction_feedforward` says so.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The arm.
+    Ts : float
+        Sample time [s].
+
+    Returns
+    -------
+    RobotModel
+        ``model`` itself when nothing is dropped.
+    """
+    ff, cf = friction_feedforward(model, Ts), coulomb_feedforward(model, Ts)
+    if "dropped" not in ff + cf:
         return model
     fv = tuple(0.0 if f == "dropped" else v for f, v in zip(ff, model.friction.viscous))
-    return model.with_friction(replace(model.friction, viscous=fv))
+    fc = tuple(0.0 if f == "dropped" else v for f, v in zip(cf, model.friction.coulomb))
+    return model.with_friction(replace(model.friction, viscous=fv, coulomb=fc))
 
 
 def gain_rule(model, Ts: float, bandwidth: float | None = None, *, model_based: bool = False,
-              scale: float = 1.0) -> GainRule:
+              scale: float = 1.0, compensation: str | None = None) -> GainRule:
     """The inertia bounds and the per-joint bandwidth of the rule of this module.
 
     Parameters
@@ -434,10 +631,17 @@ def gain_rule(model, Ts: float, bandwidth: float | None = None, *, model_based: 
         the inertia-ratio caps ("damping", "coupled damping") do not apply.
     scale : float
         Factor on every w after the caps, in (0, 1] (the closed-loop back-off).
+    compensation : {None, "paper", "full"}
+        The FNN-SMC / SMC compensation the w is for (None: PID or CT).  ``"paper"`` (eq. 17 as
+        printed) keeps the target at ``min(PAPER_BANDWIDTH, CROSSOVER_FRACTION / Ts)`` (its
+        nominal term ``-M_R Lambda q' - C_R Lambda q`` feeds every joint's Lambda = w/2 into the
+        others' torques; on the Panda, w = 50 rad/s on joints 4-7 raised joints 1 and 3 from 31 / 52 to
+        53 / 89 mrad RMS); ``"full"`` implies ``model_based``.
 
     Returns
     -------
     GainRule
+        The per-joint figures and w.
 
     Raises
     ------
@@ -448,8 +652,14 @@ def gain_rule(model, Ts: float, bandwidth: float | None = None, *, model_based: 
     """
     check_model("model", model)
     Ts = check_scalar("Ts", Ts, ConfigError, "positive")
+    if compensation is not None:
+        check_choice("compensation", compensation, ("paper", "full"), ConfigError)
+        model_based = model_based or compensation == "full"
     target = CROSSOVER_FRACTION / Ts if bandwidth is None else check_scalar("bandwidth", bandwidth, ConfigError,
                                                                            "positive")
+    label = "crossover" if bandwidth is None else "bandwidth"
+    if bandwidth is None and compensation == "paper" and PAPER_BANDWIDTH < target:
+        target, label = PAPER_BANDWIDTH, "paper compensation"
     scale = check_scalar("scale", scale, ConfigError, "positive")
     if scale > 1.0:
         raise ConfigError(f"scale: expected a factor in (0, 1], got {scale!r}")
@@ -458,7 +668,7 @@ def gain_rule(model, Ts: float, bandwidth: float | None = None, *, model_based: 
     m_min, m_max = diag.min(axis=1), diag.max(axis=1)
     Minv = np.linalg.inv(np.moveaxis(Ms, 2, 0))                       # (samples, n, n)
     m_free = 1.0 / np.max(np.diagonal(Minv, axis1=1, axis2=2), axis=0)
-    caps = {"crossover" if bandwidth is None else "bandwidth": np.full(model.n, target),
+    caps = {label: np.full(model.n, target),
             "sample time": np.full(model.n, SAMPLE_FRACTION / Ts)}
     if not model_based:
         # the damping gain Kd_i = 2 m_max w acts through (M^-1)_ii: keep Kd_i Ts max_q (M^-1)_ii <= DAMPING_FRACTION
@@ -467,7 +677,7 @@ def gain_rule(model, Ts: float, bandwidth: float | None = None, *, model_based: 
     stack = np.vstack([caps[k] for k in names])
     w = stack.min(axis=0)
     by = list(names[i] for i in stack.argmin(axis=0))
-    budget = torque_budget(model, w, model_based=model_based)
+    budget = torque_budget(model, w, model_based=model_based, feedforward=model_based or compensation is not None)
     if budget is not None:
         by = ["torque" if lo else b for lo, b in zip(budget.limited, by)]
         w = np.asarray(budget.w)
@@ -496,7 +706,7 @@ def gain_rule(model, Ts: float, bandwidth: float | None = None, *, model_based: 
         w = w * scale
         by = [f"{b} + closed-loop check x {k}" for b in by]
     return GainRule(tuple(map(float, m_max)), tuple(map(float, w)), tuple(by), Ts, tuple(map(float, m_min)),
-                    tuple(map(float, m_free)), friction_feedforward(model, Ts))
+                    tuple(map(float, m_free)), friction_feedforward(model, Ts), coulomb_feedforward(model, Ts))
 
 
 def _spectral_radius(A: np.ndarray) -> float:
@@ -619,8 +829,33 @@ def rule_check(controller: Controller, model, *, nominal=None, points: int = CHE
 
 
 def _checked(build, model, Ts: float, kind: str, nominal, verify: bool):
-    """``build(scale)`` for scale = 1, BACKOFF, BACKOFF^2, ... until :func:`rule_check` passes;
-    ConfigError naming the failure when none of BACKOFF_STEPS + 1 does."""
+    """``build(scale)`` for scale = 1, BACKOFF, BACKOFF^2, ... until :func:`rule_check` passes.
+
+    Parameters
+    ----------
+    build : callable
+        ``build(scale) -> Controller``.
+    model : RobotModel
+        The plant of the check.
+    Ts : float
+        Sample time [s] (for the message).
+    kind : str
+        The controller kind (for the message).
+    nominal : RobotModel or None
+        The controller's nominal model (:func:`rule_check`).
+    verify : bool
+        False: ``build(1.0)`` unchecked.
+
+    Returns
+    -------
+    Controller
+        The first candidate that passes.
+
+    Raises
+    ------
+    ConfigError
+        None of BACKOFF_STEPS + 1 candidates passes (names the failure).
+    """
     if not verify:
         return build(1.0)
     failed = None
@@ -651,12 +886,13 @@ def model_pid(model, Ts: float, *, bandwidth: float | None = None, name: str | N
     limits : SafetyLimits, optional
         Safety-layer defaults (default :func:`safety_limits`).
     verify : bool
-        Run the closed-loop check (:func:`register_loop_check`) and lower w by BACKOFF until it
+        Run the closed-loop check (:func:`rule_check`) and lower w by BACKOFF until it
         passes (default); False returns the unchecked first candidate (for analysis).
 
     Returns
     -------
     Controller
+        The rule's controller for ``model`` (checked on its sampled loop unless ``verify=False``).
     """
     def build(scale):
         r = gain_rule(model, Ts, bandwidth, scale=scale)
@@ -683,12 +919,13 @@ def model_ct(model, Ts: float, *, bandwidth: float | None = None, name: str | No
     limits : SafetyLimits, optional
         Safety-layer defaults (default :func:`safety_limits`).
     verify : bool
-        Run the closed-loop check (:func:`register_loop_check`) and lower w by BACKOFF until it
+        Run the closed-loop check (:func:`rule_check`) and lower w by BACKOFF until it
         passes (default); False returns the unchecked first candidate (for analysis).
 
     Returns
     -------
     Controller
+        The rule's controller for ``model`` (checked on its sampled loop unless ``verify=False``).
     """
     nominal = _nominal(model, Ts)
 
@@ -700,27 +937,29 @@ def model_ct(model, Ts: float, *, bandwidth: float | None = None, name: str | No
 
 
 def model_fnnsmc_network(model, Ts: float, *, bandwidth: float | None = None, m: int = FNN_RULES,
-                         model_based: bool = False, scale: float = 1.0) -> FNNSMCNetwork:
+                         model_based: bool = False, scale: float = 1.0, compensation: str = "paper") -> FNNSMCNetwork:
     """The per-joint FNN of the rule (item 4 of the module docstring): ``m`` Gaussian memberships on each
     ``s_i``, centres over ``+-w_i TORQUE_CHECK_ERROR``, neighbours crossing at 0.5, ``W0 = 0``.
 
     Parameters
     ----------
     model : RobotModel
+        The arm.
     Ts : float
         Sample time [s].
     bandwidth : float, optional
         Target bandwidth [rad/s].
     m : int
         Memberships (rules) per joint, >= 2.
-    model_based, scale
-        As :func:`gain_rule`.
+    model_based, scale, compensation
+        As :func:`gain_rule` (the law's compensation, default the paper's).
 
     Returns
     -------
     FNNSMCNetwork
+        The per-joint FNN with its initial centres and widths.
     """
-    r = gain_rule(model, Ts, bandwidth, model_based=model_based, scale=scale)
+    r = gain_rule(model, Ts, bandwidth, model_based=model_based, scale=scale, compensation=compensation)
     half = np.asarray(r.w) * TORQUE_CHECK_ERROR
     centres = evenly_spaced_centres(-half, half, m)
     cfg = FNNConfig(n_in=model.n, n_out=model.n, m=m, structure="per_joint")
@@ -728,28 +967,31 @@ def model_fnnsmc_network(model, Ts: float, *, bandwidth: float | None = None, m:
 
 
 def model_fnnsmc_gains(model, network: FNNSMCNetwork, Ts: float, *, bandwidth: float | None = None,
-                       model_based: bool = False, scale: float = 1.0, **overrides) -> FNNSMCGains:
+                       model_based: bool = False, scale: float = 1.0, compensation: str = "paper",
+                       **overrides) -> FNNSMCGains:
     """The FNN-SMC gains of the rule (item 4 of the module docstring); ``overrides`` replace any field.
 
     Parameters
     ----------
     model : RobotModel
+        The arm.
     network : FNNSMCNetwork
         The FNN (its initial centres and widths give alpha_delta, alpha_rho and the centre box).
     Ts : float
         Sample time [s].
     bandwidth : float, optional
         Target bandwidth [rad/s].
-    model_based, scale
-        As :func:`gain_rule`.
+    model_based, scale, compensation
+        As :func:`gain_rule` (the law's compensation, default the paper's).
     **overrides
         :class:`symbolic.control.fnnsmc.FNNSMCGains` fields.
 
     Returns
     -------
     FNNSMCGains
+        The gains, with ``overrides`` applied.
     """
-    r = gain_rule(model, Ts, bandwidth, model_based=model_based, scale=scale)
+    r = gain_rule(model, Ts, bandwidth, model_based=model_based, scale=scale, compensation=compensation)
     mi, w = np.asarray(r.m_max), np.asarray(r.w)
     d0, r0 = np.asarray(network.delta0), np.asarray(network.rho0)
     ks = SWITCH_FRACTION * mi * w * PHI
@@ -786,19 +1028,24 @@ def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensati
         C-identifier prefix (default ``<model>_fnnsmc``).
     limits : SafetyLimits, optional
         Safety-layer defaults (default :func:`safety_limits`).
+    verify : bool
+        Check the sampled loop and back off (default), as :func:`model_pid`.
     **overrides
         FNNSMCGains fields.
 
     Returns
     -------
     Controller
+        The rule's controller for ``model`` (checked on its sampled loop unless ``verify=False``).
     """
     mb = compensation == "full"
     nominal = _nominal(model, Ts)
 
     def build(scale):
-        net = model_fnnsmc_network(model, Ts, bandwidth=bandwidth, model_based=mb, scale=scale)
-        gains = model_fnnsmc_gains(model, net, Ts, bandwidth=bandwidth, model_based=mb, scale=scale, **overrides)
+        net = model_fnnsmc_network(model, Ts, bandwidth=bandwidth, model_based=mb, scale=scale,
+                                   compensation=compensation)
+        gains = model_fnnsmc_gains(model, net, Ts, bandwidth=bandwidth, model_based=mb, scale=scale,
+                                   compensation=compensation, **overrides)
         return fnnsmc_controller(gains, net, model=nominal, name=name or f"{model.name}_fnnsmc", compensation=compensation,
                                      limits=limits or safety_limits(model))
     return _checked(build, model, Ts, "fnnsmc", nominal, verify)
@@ -817,13 +1064,16 @@ def model_smc(model, Ts: float, *, bandwidth: float | None = None, compensation:
     Returns
     -------
     Controller
+        The rule's controller for ``model`` (checked on its sampled loop unless ``verify=False``).
     """
     mb = compensation == "full"
     nominal = _nominal(model, Ts)
 
     def build(scale):
-        net = model_fnnsmc_network(model, Ts, bandwidth=bandwidth, model_based=mb, scale=scale)
-        gains = model_fnnsmc_gains(model, net, Ts, bandwidth=bandwidth, model_based=mb, scale=scale, **overrides)
+        net = model_fnnsmc_network(model, Ts, bandwidth=bandwidth, model_based=mb, scale=scale,
+                                   compensation=compensation)
+        gains = model_fnnsmc_gains(model, net, Ts, bandwidth=bandwidth, model_based=mb, scale=scale,
+                                   compensation=compensation, **overrides)
         return smc_controller(gains, model=nominal, name=name or f"{model.name}_smc", compensation=compensation,
                               limits=limits or safety_limits(model))
     return _checked(build, model, Ts, "smc", nominal, verify)

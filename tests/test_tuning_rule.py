@@ -1,8 +1,11 @@
-"""The default-gain rule (issue 23, Build item 1): crossover from w Ts and tau_max, no inertia-ratio cap
-for the model-based laws, the viscous feed-forward dropped where it acts too late, and every rule
-controller checked on its closed loop before it is returned."""
+"""The default-gain rule (issue 23, Build item 1): crossover from w Ts, the torque limit from a budget on
+the design reference, no inertia-ratio cap for the model-based laws, the viscous feed-forward dropped
+where it acts too late, and every rule controller checked on its sampled closed loop before it is
+returned (the rule's own check, built on symbolic.control.linear, cross-checked against
+fnnsmc_cg.loop_checks)."""
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -12,16 +15,34 @@ from symbolic.errors import ConfigError
 from symbolic.model import robot
 from symbolic.model.robot import Friction
 
-from fnnsmc_cg import loop_checks as lc
 from fnnsmc_cg import presets, tuning
 from fnnsmc_cg.robot_formats import ROBOTS, PAPER_ROBOTS, resolve_robot
-from fnnsmc_cg.scenarios import get_scenario
 
 #: The shipped arms the rule serves (the paper arm's variants use the paper presets).
 RULE_ROBOTS = tuple(e.name for e in ROBOTS if e.name not in PAPER_ROBOTS)
 RULE_KINDS = ("pid", "ct", "fnnsmc", "smc")
-Z1 = (Path(__import__("sys").prefix) / "lib/python3.11/site-packages/cmeel.prefix/share/example-robot-data/robots"
-      / "z1_description/urdf/z1.urdf")
+ERD = Path(__import__("sys").prefix) / "lib/python3.11/site-packages/cmeel.prefix/share/example-robot-data/robots"
+Z1 = ERD / "z1_description/urdf/z1.urdf"
+SO101 = ERD / "so_arm_description/urdf/so101.urdf"
+#: Points of the tests' own stability verdict: not the rule's CHECK_POINTS, so the test looks where the rule did not.
+VERIFY_POINTS = 12
+
+
+def nominal_of(ctrl, model):
+    """The controller's nominal model as the rule built it (None for PID, which has none)."""
+    return None if ctrl.kind == "pid" else tuning._nominal(model, ctrl.Ts)
+
+
+def unstable_rule_loops(model, kinds=RULE_KINDS) -> list:
+    """``[(kind, worst spectral radius)]`` of the rule's controllers for ``model`` whose sampled loop is
+    unstable at one of VERIFY_POINTS points of the design reference."""
+    bad = []
+    for kind in kinds:
+        ctrl = getattr(tuning, f"model_{kind}")(model, 1e-3)
+        rho = tuning.loop_radius(ctrl, model, nominal=nominal_of(ctrl, model), points=VERIFY_POINTS)
+        if rho.max() >= 1.0 + tuning.NEUTRAL_TOL:
+            bad.append((kind, float(rho.max())))
+    return bad
 
 
 def test_the_served_robots_are_the_shipped_non_paper_arms():
@@ -34,19 +55,46 @@ def test_crossover_from_the_sample_time_and_torque_limit():
     for Ts in (1e-3, 2e-3, 1e-2):
         r = tuning.gain_rule(arm, Ts)
         np.testing.assert_allclose(np.array(r.w) * Ts, tuning.CROSSOVER_FRACTION, rtol=1e-12)
-    import dataclasses
-
-    r = tuning.gain_rule(dataclasses.replace(arm, tau_max=(1.0, 1000.0)), 1e-3)
-    assert r.limited_by == ("torque", "crossover")
+    r = tuning.gain_rule(dataclasses.replace(arm, tau_max=(200.0, 1000.0)), 1e-3)
+    assert r.limited_by == ("torque", "crossover") and r.w[0] < 50.0
 
 
+def test_error_response_is_the_critically_damped_solution():
+    w, e0, v0 = np.array([3.0, 40.0]), np.array([0.05, -0.05]), np.array([0.3, 0.6])
+    t = np.linspace(0.0, 0.3, 3001)
+    c = v0 + w * e0
+    e = (e0 + c * t[:, None]) * np.exp(-w * t[:, None])
+    dd = np.gradient(np.gradient(e, t, axis=0), t, axis=0)
+    np.testing.assert_allclose(tuning._error_accel(w, e0, v0, t)[5:-5], dd[5:-5], rtol=0, atol=2e-2 * np.abs(dd).max())
+
+
+@pytest.mark.slow
+def test_torque_budget_keeps_the_prediction_within_the_margin():
+    ur5 = resolve_robot("ur5")
+    for mb in (False, True):
+        r = tuning.gain_rule(ur5, 1e-3, model_based=mb)
+        b = tuning.torque_budget(ur5, r.w, model_based=mb)
+        assert np.all(np.array(b.predicted) <= tuning.TORQUE_MARGIN * np.array(b.tau_max) * (1 + 1e-9))
+        assert "torque" in r.limited_by
+        # the same w without the budget would exceed the margin on a joint it lowered (the check can fail)
+        start = tuning.torque_budget(dataclasses.replace(ur5, tau_max=tuple(1e9 for _ in ur5.tau_max)), r.w,
+                                     model_based=mb)
+        j = r.limited_by.index("torque")
+        unlimited = tuning.gain_rule(dataclasses.replace(ur5, tau_max=None), 1e-3, model_based=mb)
+        over = tuning.torque_budget(ur5, unlimited.w, model_based=mb)
+        assert over.limited[j] and start.predicted[j] <= b.predicted[j] * (1 + 1e-9)
+    assert tuning.torque_budget(resolve_robot("planar3"), (50.0,) * 3) is None     # no tau_max: no budget
+
+
+@pytest.mark.slow
 def test_model_based_laws_have_no_inertia_ratio_cap():
     panda = resolve_robot("panda")
     fb, mb = tuning.gain_rule(panda, 1e-3), tuning.gain_rule(panda, 1e-3, model_based=True)
     assert fb.limited_by[0] == fb.limited_by[2] == "damping"
     assert not any("damping" in b for b in mb.limited_by)
     assert mb.w[0] > 5 * fb.w[0] and mb.w[2] > 5 * fb.w[2]
-    # CT: Kp = w^2 with the model-based w
+    # the selective coupled-damping scaling leaves the wrist joints at the crossover
+    assert fb.limited_by[4:] == ("crossover",) * 3
     ct = tuning.model_ct(panda, 1e-3, verify=False)
     kp = np.asarray(ct.p0)[[i for i, n in enumerate(ct.param_names) if n.startswith("Kp")]]
     np.testing.assert_allclose(kp, np.array(mb.w) ** 2, rtol=1e-12)
@@ -66,42 +114,61 @@ def test_the_rule_backs_off_then_refuses(monkeypatch):
     arm = presets.get_model("planar3")
     seen = []
 
-    def fails_twice(ctrl, model):
+    def fails_twice(ctrl, model, **kw):
         seen.append(ctrl)
-        return ("loop:fake", "made to fail") if len(seen) <= 2 else None
+        return "made to fail" if len(seen) <= 2 else None
 
-    try:
-        tuning.register_loop_check(fails_twice)
-        c = tuning.model_pid(arm, 1e-3)
-        assert len(seen) == 3 and c is seen[-1]
-        kd = lambda ctrl: np.asarray(ctrl.p0)[[i for i, n in enumerate(ctrl.param_names) if n.startswith("Kd")]]
-        np.testing.assert_allclose(kd(c), kd(seen[0]) * tuning.BACKOFF ** 2, rtol=1e-12)
-        tuning.register_loop_check(lambda ctrl, model: ("loop:fake", "never holds"))
-        with pytest.raises(ConfigError, match=r"found no fnnsmc gains for 'planar3' .* pass loop:fake .*never holds"):
-            tuning.model_fnnsmc(arm, 1e-3)
-    finally:
-        tuning.register_loop_check(lc.rule_check)
-    with pytest.raises(ConfigError, match="check: expected a callable"):
-        tuning.register_loop_check(3)
+    monkeypatch.setattr(tuning, "rule_check", fails_twice)
+    c = tuning.model_pid(arm, 1e-3)
+    assert len(seen) == 3 and c is seen[-1]
+    kd = lambda ctrl: np.asarray(ctrl.p0)[[i for i, n in enumerate(ctrl.param_names) if n.startswith("Kd")]]
+    np.testing.assert_allclose(kd(c), kd(seen[0]) * tuning.BACKOFF ** 2, rtol=1e-12)
+    monkeypatch.setattr(tuning, "rule_check", lambda ctrl, model, **kw: "never holds")
+    with pytest.raises(ConfigError, match=r"found no fnnsmc gains for 'planar3' .*stable sampled loop.*never holds"):
+        tuning.model_fnnsmc(arm, 1e-3)
+
+
+@pytest.mark.slow
+def test_the_rule_check_agrees_with_the_loop_checks():
+    """The rule's own linearised loop (symbolic.control.linear + ZOH) against fnnsmc_cg.loop_checks'
+    (fnnsmc_cg.linearize): the same spectral radii at the same points, for every kind."""
+    from fnnsmc_cg import loop_checks as lc
+
+    arm = resolve_robot("planar3")
+    sc = tuning.design_reference(arm)
+    for kind in RULE_KINDS:
+        ctrl = getattr(tuning, f"model_{kind}")(arm, 1e-3, verify=False)
+        r = lc.sampled_stability_check(ctrl, arm, sc, points=4)
+        mine = tuning.loop_radius(ctrl, arm, nominal=nominal_of(ctrl, arm), points=4)
+        np.testing.assert_allclose(mine, r.figures["spectral_radius"], rtol=0, atol=1e-9)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", RULE_ROBOTS)
 def test_every_rule_loop_is_stable_on_every_shipped_arm(name):
-    model = resolve_robot(name)
-    sc = get_scenario("sine", robot=model)
-    for kind in RULE_KINDS:
-        ctrl = presets.controller_for(kind, name)
-        res = {r.name: r for r in lc.loop_checks(ctrl, sc, quick=True)}
-        stab = res["loop:sampled_stability"]
-        assert stab.holds or "linearisation" in stab.counterexample, (name, kind, stab.detail)
-        assert res.get("loop:feedforward_peak") is None or res["loop:feedforward_peak"].holds, (name, kind)
+    assert unstable_rule_loops(resolve_robot(name)) == []
+
+
+@pytest.mark.slow
+def test_the_stability_test_fails_when_the_check_is_disabled(monkeypatch):
+    """The mutation: crossover x 10 (w Ts = 0.5) with the rule's check made to pass everything: the
+    rule returns unstable loops and the test above sees them; with the check on, it backs off."""
+    arm = resolve_robot("planar3")
+    monkeypatch.setattr(tuning, "CROSSOVER_FRACTION", 10 * tuning.CROSSOVER_FRACTION)
+    monkeypatch.setattr(tuning, "SAMPLE_FRACTION", 10 * tuning.SAMPLE_FRACTION)
+    assert unstable_rule_loops(arm, ("ct",)) == []                           # the back-off finds a stable w
+    assert "closed-loop check" in tuning.gain_rule(arm, 1e-3, model_based=True, scale=tuning.BACKOFF).limited_by[0]
+    monkeypatch.setattr(tuning, "rule_check", lambda ctrl, model, **kw: None)
+    bad = unstable_rule_loops(arm, ("ct",))
+    assert bad and bad[0][1] > 1.0
 
 
 @pytest.mark.slow
 @pytest.mark.skipif(not Z1.exists(), reason="example-robot-data not installed")
-def test_the_z1_with_its_friction():
-    z1 = resolve_robot(Z1, tip="link06")
-    assert tuning.friction_feedforward(z1, 1e-3)[5] == "dropped"
-    for kind in RULE_KINDS:
-        assert lc.rule_check(tuning.__dict__[f"model_{kind}"](z1, 1e-3), z1) is None, kind
+@pytest.mark.parametrize("spec", [(Z1, "link06"), (Z1, None), (SO101, None)], ids=["z1", "z1_gripper", "so101"])
+def test_third_party_arms(spec):
+    path, tip = spec
+    arm = resolve_robot(path, tip=tip) if tip else resolve_robot(path)
+    if path == Z1 and tip:
+        assert arm.n == 6 and tuning.friction_feedforward(arm, 1e-3)[5] == "dropped"
+    assert unstable_rule_loops(arm, ("ct", "fnnsmc")) == []

@@ -100,18 +100,27 @@ def test_gain_rule_on_the_paper_arm():
     assert r.m_max[0] <= (m1 + m2) * l1 ** 2 + m2 * l2 ** 2 + 2 * m2 * l1 * l2 + 1e-12
     assert r.m_max[0] == pytest.approx((m1 + m2) * l1 ** 2 + m2 * l2 ** 2 + 2 * m2 * l1 * l2, rel=1e-12)
     assert r.m_max[1] == pytest.approx(m2 * l2 ** 2, rel=1e-12)
-    assert r.w == (tuning.BANDWIDTH, tuning.BANDWIDTH)
-    assert tuning.gain_rule(robot.paper_arm(), 0.01).w == (5.0, 5.0)  # the sample-time cap w Ts <= 0.05
+    # the crossover w Ts = CROSSOVER_FRACTION (no fixed 20 rad/s since issue 23)
+    assert r.w == (tuning.CROSSOVER_FRACTION / 1e-3,) * 2 and r.limited_by == ("crossover", "crossover")
+    assert tuning.gain_rule(robot.paper_arm(), 0.01).w == (5.0, 5.0)  # w Ts = 0.05 at 10 ms
+    assert tuning.gain_rule(robot.paper_arm(), 1e-3, bandwidth=20.0).w == (20.0, 20.0)  # an explicit target
+    # the FNN-SMC with the paper's compensation keeps 20 rad/s (its nominal term feeds Lambda across joints)
+    paper = tuning.gain_rule(robot.paper_arm(), 1e-3, compensation="paper")
+    assert paper.w == (tuning.PAPER_BANDWIDTH,) * 2 and paper.limited_by == ("paper compensation",) * 2
 
 
 def test_gain_rule_torque_limit():
     arm = robot.paper_arm()
     import dataclasses
 
-    limited = dataclasses.replace(arm, tau_max=(1.0, 1000.0))
+    limited = dataclasses.replace(arm, tau_max=(200.0, 1000.0))
     r = tuning.gain_rule(limited, 1e-3)
     assert r.limited == (True, False)
-    assert r.m_max[0] * r.w[0] ** 2 * tuning.TORQUE_CHECK_ERROR == pytest.approx(1.0, rel=1e-12)
+    # the torque predicted on the design reference fits TORQUE_MARGIN tau_max; at the unlimited w it does not
+    assert tuning.predicted_torque(limited, r.w)[0] <= tuning.TORQUE_MARGIN * 200.0
+    assert tuning.predicted_torque(limited, tuning.gain_rule(arm, 1e-3).w)[0] > tuning.TORQUE_MARGIN * 200.0
+    # a limit the reference alone exceeds (its inverse dynamics need more): w is left (lowering it cannot help)
+    assert tuning.gain_rule(dataclasses.replace(arm, tau_max=(1.0, 1000.0)), 1e-3).limited == (False, False)
 
 
 def test_controller_for():
@@ -168,7 +177,7 @@ def test_model_fnnsmc_gains_shapes_and_lyapunov_condition():
     arm = presets.get_model("planar3")
     net = tuning.model_fnnsmc_network(arm, 1e-3)
     g = tuning.model_fnnsmc_gains(arm, net, 1e-3)
-    r = tuning.gain_rule(arm, 1e-3)
+    r = tuning.gain_rule(arm, 1e-3, compensation="paper")
     assert net.fnn.structure == "per_joint" and net.fnn.n_out == 3
     assert len(g.Lambda) == len(g.Kp) == len(g.Ks) == len(g.P) == len(g.Theta_w) == 3
     np.testing.assert_allclose(g.Kp, 2 * np.array(r.m_max) * np.array(r.w), rtol=1e-15)
@@ -214,7 +223,7 @@ def test_gain_rule_keeps_the_coupled_sampled_damping_loop_stable_on_the_panda():
     arm = robots.resolve_robot("panda")
     r = tuning.gain_rule(arm, 1e-3)
     # joints 1 and 3 of the Panda align near q2 = 0: the inertia they see with the others free is far below M_11
-    assert r.limited_by[0] == "damping" and r.limited_by[2] == "damping" and r.limited_by[4:] == ("bandwidth",) * 3
+    assert r.limited_by[0] == "damping" and r.limited_by[2] == "damping" and r.limited_by[4:] == ("crossover",) * 3
     kd = 2 * np.array(r.m_max) * np.array(r.w)
     rng = np.random.default_rng(1)
     lo, hi = np.array(arm.q_min), np.array(arm.q_max)
