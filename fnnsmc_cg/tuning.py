@@ -713,6 +713,30 @@ def _spectral_radius(A: np.ndarray) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
 
 
+_SMOOTHED: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _smoothed(model):
+    """``model`` with its sign friction smoothed to ``tanh`` (itself otherwise), one copy per model so
+    its Jacobian Function is built once.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The plant.
+
+    Returns
+    -------
+    RobotModel
+        Differentiable at qdot = 0.
+    """
+    if model.friction.model != "sign":
+        return model
+    if model not in _SMOOTHED:
+        _SMOOTHED[model] = model.with_friction(replace(model.friction, model="tanh"))
+    return _SMOOTHED[model]
+
+
 def loop_radius(controller: Controller, model, *, nominal=None, scenario=None, points: int = CHECK_POINTS,
                 params=None) -> np.ndarray:
     """Spectral radius of the sampled linearised closed loop at ``points`` times along a reference.
@@ -763,7 +787,7 @@ def loop_radius(controller: Controller, model, *, nominal=None, scenario=None, p
     omegas = [term.omega for r in sc.reference for term in r.terms if term.omega > 0]
     period = 2 * math.pi / min(omegas) if omegas else 1.0
     t = np.arange(points) * (period / points)
-    plant = model.with_friction(replace(model.friction, model="tanh")) if model.friction.model == "sign" else model
+    plant = _smoothed(model)
     q, qd, qdd = (np.atleast_2d(a).reshape(points, model.n) for a in sc.reference_numpy(t))
     pls = linear.linearize_plant_along(plant, t, q, qd, qdd)
     cls = linear.linearize_controller_along(controller, t, q, qd, q, qd, qdd, None,

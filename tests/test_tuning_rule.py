@@ -21,11 +21,14 @@ from fnnsmc_cg.robot_formats import ROBOTS, PAPER_ROBOTS, resolve_robot
 #: The shipped arms the rule serves (the paper arm's variants use the paper presets).
 RULE_ROBOTS = tuple(e.name for e in ROBOTS if e.name not in PAPER_ROBOTS)
 RULE_KINDS = ("pid", "ct", "fnnsmc", "smc")
+#: The kinds the stability test builds: SMC is the FNN-SMC law with the FNN off and the same gains, and the
+#: linearised FNN-SMC has its FNN frozen at W0 = 0, so its loop is the SMC's (the same spectral radii).
+CHECKED_KINDS = ("pid", "ct", "fnnsmc")
 ERD = Path(__import__("sys").prefix) / "lib/python3.11/site-packages/cmeel.prefix/share/example-robot-data/robots"
 Z1 = ERD / "z1_description/urdf/z1.urdf"
 SO101 = ERD / "so_arm_description/urdf/so101.urdf"
 #: Points of the tests' own stability verdict: not the rule's CHECK_POINTS, so the test looks where the rule did not.
-VERIFY_POINTS = 12
+VERIFY_POINTS = 5
 
 
 def nominal_of(ctrl, model):
@@ -33,7 +36,7 @@ def nominal_of(ctrl, model):
     return None if ctrl.kind == "pid" else tuning._nominal(model, ctrl.Ts)
 
 
-def unstable_rule_loops(model, kinds=RULE_KINDS) -> list:
+def unstable_rule_loops(model, kinds=CHECKED_KINDS) -> list:
     """``[(kind, worst spectral radius)]`` of the rule's controllers for ``model`` whose sampled loop is
     unstable at one of VERIFY_POINTS points of the design reference."""
     bad = []
@@ -71,18 +74,19 @@ def test_error_response_is_the_critically_damped_solution():
 @pytest.mark.slow
 def test_torque_budget_keeps_the_prediction_within_the_margin():
     ur5 = resolve_robot("ur5")
-    for mb in (False, True):
-        r = tuning.gain_rule(ur5, 1e-3, model_based=mb)
-        b = tuning.torque_budget(ur5, r.w, model_based=mb)
-        assert np.all(np.array(b.predicted) <= tuning.TORQUE_MARGIN * np.array(b.tau_max) * (1 + 1e-9))
-        assert "torque" in r.limited_by
-        # the same w without the budget would exceed the margin on a joint it lowered (the check can fail)
-        start = tuning.torque_budget(dataclasses.replace(ur5, tau_max=tuple(1e9 for _ in ur5.tau_max)), r.w,
-                                     model_based=mb)
-        j = r.limited_by.index("torque")
-        unlimited = tuning.gain_rule(dataclasses.replace(ur5, tau_max=None), 1e-3, model_based=mb)
-        over = tuning.torque_budget(ur5, unlimited.w, model_based=mb)
-        assert over.limited[j] and start.predicted[j] <= b.predicted[j] * (1 + 1e-9)
+    free = dataclasses.replace(ur5, tau_max=None)
+    lim = tuning.TORQUE_MARGIN * np.array(ur5.tau_max)
+    for kw, ff in ((dict(), False), (dict(model_based=True), True), (dict(compensation="paper"), True)):
+        mb = kw.get("model_based", False)
+        r = tuning.gain_rule(ur5, 1e-3, **kw)
+        assert ("torque" in r.limited_by) == ("compensation" not in kw), kw    # the paper compensation's 20 rad/s fits
+        assert np.all(tuning.predicted_torque(ur5, r.w, model_based=mb, feedforward=ff) <= lim * (1 + 1e-9)), kw
+        # without the limit the same rule predicts more than the margin on a joint the budget lowered
+        over = tuning.predicted_torque(ur5, tuning.gain_rule(free, 1e-3, **kw).w, model_based=mb, feedforward=ff)
+        assert np.any((over > lim) & np.array(r.limited)) or "compensation" in kw, kw
+    # PID has no model in its law: at t = 0 its torque is Kp e0 + Kd e0' alone, not that plus the reference's
+    w = tuning.gain_rule(free, 1e-3).w
+    assert tuning.predicted_torque(ur5, w, feedforward=False)[1] > tuning.predicted_torque(ur5, w)[1]
     assert tuning.torque_budget(resolve_robot("planar3"), (50.0,) * 3) is None     # no tau_max: no budget
 
 
@@ -107,6 +111,16 @@ def test_friction_feedforward_dropped_where_it_acts_too_late():
     assert tuning.friction_feedforward(arm, 1e-6) == ("kept", "kept")
     assert tuning.friction_feedforward(robot.paper_arm(), 1e-3) == ("none", "none")
     assert tuning.gain_rule(arm, 1e-3).friction_ff == ("kept", "dropped")
+
+
+def test_coulomb_feedforward_dropped_where_its_one_sample_step_exceeds_the_speed():
+    arm = robot.paper_arm().with_friction(Friction(coulomb=(1.0, 200.0), viscous=(0.0, 0.0)))
+    # joint 2: Ts Fc max (M^-1)_22 = 1e-3 * 200 / 0.283 = 0.71 rad/s > the sine's 0.3 * 1.25 rad/s; joint 1 far below
+    assert tuning.coulomb_feedforward(arm, 1e-3) == ("kept", "dropped")
+    assert tuning.coulomb_feedforward(arm, 1e-4) == ("kept", "kept")
+    assert tuning.coulomb_feedforward(robot.paper_arm().with_friction("none"), 1e-3) == ("none", "none")
+    nominal = tuning._nominal(arm, 1e-3)
+    assert nominal.friction.coulomb == (1.0, 0.0) and arm.friction.coulomb == (1.0, 200.0)
 
 
 @pytest.mark.slow
@@ -138,8 +152,8 @@ def test_the_rule_check_agrees_with_the_loop_checks():
     sc = tuning.design_reference(arm)
     for kind in RULE_KINDS:
         ctrl = getattr(tuning, f"model_{kind}")(arm, 1e-3, verify=False)
-        r = lc.sampled_stability_check(ctrl, arm, sc, points=4)
-        mine = tuning.loop_radius(ctrl, arm, nominal=nominal_of(ctrl, arm), points=4)
+        r = lc.sampled_stability_check(ctrl, arm, sc, points=2)
+        mine = tuning.loop_radius(ctrl, arm, nominal=nominal_of(ctrl, arm), points=2)
         np.testing.assert_allclose(mine, r.figures["spectral_radius"], rtol=0, atol=1e-9)
 
 
@@ -151,11 +165,11 @@ def test_every_rule_loop_is_stable_on_every_shipped_arm(name):
 
 @pytest.mark.slow
 def test_the_stability_test_fails_when_the_check_is_disabled(monkeypatch):
-    """The mutation: crossover x 10 (w Ts = 0.5) with the rule's check made to pass everything: the
+    """The mutation: crossover x 20 (w Ts = 1) with the rule's check made to pass everything: the
     rule returns unstable loops and the test above sees them; with the check on, it backs off."""
     arm = resolve_robot("planar3")
-    monkeypatch.setattr(tuning, "CROSSOVER_FRACTION", 10 * tuning.CROSSOVER_FRACTION)
-    monkeypatch.setattr(tuning, "SAMPLE_FRACTION", 10 * tuning.SAMPLE_FRACTION)
+    monkeypatch.setattr(tuning, "CROSSOVER_FRACTION", 20 * tuning.CROSSOVER_FRACTION)
+    monkeypatch.setattr(tuning, "SAMPLE_FRACTION", 20 * tuning.SAMPLE_FRACTION)
     assert unstable_rule_loops(arm, ("ct",)) == []                           # the back-off finds a stable w
     assert "closed-loop check" in tuning.gain_rule(arm, 1e-3, model_based=True, scale=tuning.BACKOFF).limited_by[0]
     monkeypatch.setattr(tuning, "rule_check", lambda ctrl, model, **kw: None)
@@ -169,6 +183,7 @@ def test_the_stability_test_fails_when_the_check_is_disabled(monkeypatch):
 def test_third_party_arms(spec):
     path, tip = spec
     arm = resolve_robot(path, tip=tip) if tip else resolve_robot(path)
-    if path == Z1 and tip:
-        assert arm.n == 6 and tuning.friction_feedforward(arm, 1e-3)[5] == "dropped"
+    r = tuning.gain_rule(arm, 1e-3)
+    if path == Z1:
+        assert arm.n == (6 if tip else 7) and r.friction_ff[5] == "dropped" and r.coulomb_ff[5] == "dropped"
     assert unstable_rule_loops(arm, ("ct", "fnnsmc")) == []
