@@ -143,18 +143,22 @@ def test_the_rule_backs_off_then_refuses(monkeypatch):
 
 
 @pytest.mark.slow
-def test_the_rule_check_agrees_with_the_loop_checks():
-    """The rule's own linearised loop (symbolic.control.linear + ZOH) against fnnsmc_cg.loop_checks'
-    (fnnsmc_cg.linearize): the same spectral radii at the same points, for every kind."""
-    from fnnsmc_cg import loop_checks as lc
+def test_the_rule_check_agrees_with_the_linearize_package():
+    """The rule's own linearised loop (symbolic.control.linear + ZOH) against fnnsmc_cg.linearize's
+    (what loop:sampled_stability and ``fnnsmc-cg linearize`` use): the same spectral radii at the same
+    points, for every kind, on an arm with Coulomb friction (the smoothed feed-forward slope included)."""
+    from fnnsmc_cg import linearize as lz
 
-    arm = resolve_robot("planar3")
+    arm = resolve_robot("scara")
     sc = tuning.design_reference(arm)
+    period = 2 * np.pi / min(t.omega for r in sc.reference for t in r.terms)
+    times = np.arange(2) * (period / 2)
     for kind in RULE_KINDS:
         ctrl = getattr(tuning, f"model_{kind}")(arm, 1e-3, verify=False)
-        r = lc.sampled_stability_check(ctrl, arm, sc, points=2)
-        mine = tuning.loop_radius(ctrl, arm, nominal=nominal_of(ctrl, arm), points=2)
-        np.testing.assert_allclose(mine, r.figures["spectral_radius"], rtol=0, atol=1e-9)
+        nominal = nominal_of(ctrl, arm)
+        loops = lz.linearize_loop_along(ctrl, times, model=arm, scenario=sc, nominal=nominal)
+        mine = tuning.loop_radius(ctrl, arm, nominal=nominal, points=2)
+        np.testing.assert_allclose(mine, [lz.spectral_radius(lp, 1e-3) for lp in loops], rtol=0, atol=1e-9)
 
 
 @pytest.mark.slow
