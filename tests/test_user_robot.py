@@ -123,6 +123,7 @@ def test_gain_rule_torque_limit():
     assert tuning.gain_rule(dataclasses.replace(arm, tau_max=(1.0, 1000.0)), 1e-3).limited == (False, False)
 
 
+@pytest.mark.slow
 def test_controller_for():
     assert presets.controller_for("pid").name == "paper_pid"
     c = presets.controller_for("pid", "planar3")
