@@ -97,7 +97,8 @@ __all__ = ["INERTIA_SAMPLES", "BANDWIDTH", "CROSSOVER_FRACTION", "PAPER_BANDWIDT
            "CHECK_POINTS", "NEUTRAL_TOL", "SAMPLE_FRACTION", "DAMPING_FRACTION", "COUPLED_DAMPING_LIMIT",
            "INTEGRAL_FRACTION", "TORQUE_CHECK_ERROR", "SWITCH_FRACTION", "PHI", "THETA_FRACTION", "ALPHA_FRACTION",
            "FNN_RULES", "E_MAX", "safety_limits", "GainRule", "TorqueBudget", "inertia_bounds", "design_reference",
-           "predicted_torque", "torque_budget", "friction_feedforward", "coulomb_feedforward", "gain_rule", "loop_radius", "rule_check",
+           "predicted_torque", "torque_budget", "friction_feedforward", "coulomb_feedforward", "nominal_model",
+           "gain_rule", "loop_radius", "rule_check",
            "model_pid", "model_ct", "model_fnnsmc_network", "model_fnnsmc_gains", "model_fnnsmc", "model_smc"]
 
 #: Configurations sampled for the inertia bounds.
@@ -590,9 +591,10 @@ def torque_budget(model, w, *, model_based: bool = False, feedforward: bool = Tr
     return TorqueBudget(f(lim / TORQUE_MARGIN), f(ref_peak), f(peak), f(wk), tuple(bool(x) for x in wk < w0))
 
 
-def _nominal(model, Ts: float):
-    """The controller's nominal model: the arm with the viscous feed-forward dropped where
-    :func:`friction_feedforward` says so.
+def nominal_model(model, Ts: float):
+    """The nominal model of the rule's model-based controllers (CT, FNN-SMC, SMC): the arm with the
+    viscous feed-forward dropped where :func:`friction_feedforward` says so and the Coulomb one where
+    :func:`coulomb_feedforward` does.
 
     Parameters
     ----------
@@ -951,7 +953,7 @@ def model_ct(model, Ts: float, *, bandwidth: float | None = None, name: str | No
     Controller
         The rule's controller for ``model`` (checked on its sampled loop unless ``verify=False``).
     """
-    nominal = _nominal(model, Ts)
+    nominal = nominal_model(model, Ts)
 
     def build(scale):
         w = np.asarray(gain_rule(model, Ts, bandwidth, model_based=True, scale=scale).w)
@@ -1063,7 +1065,7 @@ def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensati
         The rule's controller for ``model`` (checked on its sampled loop unless ``verify=False``).
     """
     mb = compensation == "full"
-    nominal = _nominal(model, Ts)
+    nominal = nominal_model(model, Ts)
 
     def build(scale):
         net = model_fnnsmc_network(model, Ts, bandwidth=bandwidth, model_based=mb, scale=scale,
@@ -1091,7 +1093,7 @@ def model_smc(model, Ts: float, *, bandwidth: float | None = None, compensation:
         The rule's controller for ``model`` (checked on its sampled loop unless ``verify=False``).
     """
     mb = compensation == "full"
-    nominal = _nominal(model, Ts)
+    nominal = nominal_model(model, Ts)
 
     def build(scale):
         net = model_fnnsmc_network(model, Ts, bandwidth=bandwidth, model_based=mb, scale=scale,

@@ -33,7 +33,7 @@ VERIFY_POINTS = 5
 
 def nominal_of(ctrl, model):
     """The controller's nominal model as the rule built it (None for PID, which has none)."""
-    return None if ctrl.kind == "pid" else tuning._nominal(model, ctrl.Ts)
+    return None if ctrl.kind == "pid" else tuning.nominal_model(model, ctrl.Ts)
 
 
 def unstable_rule_loops(model, kinds=CHECKED_KINDS) -> list:
@@ -119,7 +119,7 @@ def test_coulomb_feedforward_dropped_where_its_one_sample_step_exceeds_the_speed
     assert tuning.coulomb_feedforward(arm, 1e-3) == ("kept", "dropped")
     assert tuning.coulomb_feedforward(arm, 1e-4) == ("kept", "kept")
     assert tuning.coulomb_feedforward(robot.paper_arm().with_friction("none"), 1e-3) == ("none", "none")
-    nominal = tuning._nominal(arm, 1e-3)
+    nominal = tuning.nominal_model(arm, 1e-3)
     assert nominal.friction.coulomb == (1.0, 0.0) and arm.friction.coulomb == (1.0, 200.0)
 
 
