@@ -32,13 +32,38 @@ VERIFY_POINTS = 5
 
 
 def nominal_of(ctrl, model):
-    """The controller's nominal model as the rule built it (None for PID, which has none)."""
+    """The controller's nominal model as the rule built it.
+
+    Parameters
+    ----------
+    ctrl : Controller
+        A rule controller.
+    model : RobotModel
+        Its arm.
+
+    Returns
+    -------
+    RobotModel or None
+        None for PID, which has none.
+    """
     return None if ctrl.kind == "pid" else tuning.nominal_model(model, ctrl.Ts)
 
 
 def unstable_rule_loops(model, kinds=CHECKED_KINDS) -> list:
-    """``[(kind, worst spectral radius)]`` of the rule's controllers for ``model`` whose sampled loop is
-    unstable at one of VERIFY_POINTS points of the design reference."""
+    """The rule's controllers for ``model`` whose sampled loop is unstable at one of VERIFY_POINTS points.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The arm.
+    kinds : sequence of str
+        The controller kinds to build by the rule (``tuning.model_<kind>``).
+
+    Returns
+    -------
+    list of (str, float)
+        ``(kind, worst spectral radius)`` per unstable loop; empty when all are stable.
+    """
     bad = []
     for kind in kinds:
         ctrl = getattr(tuning, f"model_{kind}")(model, 1e-3)
@@ -170,7 +195,13 @@ def test_every_rule_loop_is_stable_on_every_shipped_arm(name):
 @pytest.mark.slow
 def test_the_stability_test_fails_when_the_check_is_disabled(monkeypatch):
     """The mutation: crossover x 20 (w Ts = 1) with the rule's check made to pass everything: the
-    rule returns unstable loops and the test above sees them; with the check on, it backs off."""
+    rule returns unstable loops and the test above sees them; with the check on, it backs off.
+
+    Parameters
+    ----------
+    monkeypatch : pytest.MonkeyPatch
+        Sets the mutated constants and the disabled check.
+    """
     arm = resolve_robot("planar3")
     monkeypatch.setattr(tuning, "CROSSOVER_FRACTION", 20 * tuning.CROSSOVER_FRACTION)
     monkeypatch.setattr(tuning, "SAMPLE_FRACTION", 20 * tuning.SAMPLE_FRACTION)
