@@ -3,7 +3,8 @@
 Build: ``pip install ".[docs]"`` then ``sphinx-build -W --keep-going -b html docs docs/_build/html``.
 The CLI reference (``cli.rst``) and the API pages (``api/*.rst``) are written at build time by the
 two small extensions in ``docs/_ext`` from ``fnnsmc_cg.cli.build_parser()`` and the modules
-themselves; nothing in them is typed by hand.
+themselves; ``bench-latest.md`` from ``docs/_data/bench.json`` and ``gallery.md`` (with its figures
+in ``docs/_gallery/``) by running the paper's simulations; nothing in them is typed by hand.
 """
 from __future__ import annotations
 
@@ -30,10 +31,11 @@ extensions = [
     "apigen",
     "cliref",
     "benchpage",
+    "gallery",
 ]
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
-exclude_patterns = ["_build", "_data", "Thumbs.db", ".DS_Store"]
+exclude_patterns = ["_build", "_data", "_gallery", "Thumbs.db", ".DS_Store"]
 myst_enable_extensions = ["colon_fence"]
 myst_heading_anchors = 3
 

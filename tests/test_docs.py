@@ -29,7 +29,7 @@ README = ROOT / "README.md"
 DOCS = ROOT / "docs"
 MAX_README_LINES = 250
 #: Pages the docs build writes itself (``docs/_ext``), not in the repository: links to them are fine.
-GENERATED = {DOCS / "cli.rst", DOCS / "api" / "index.rst", DOCS / "bench-latest.md"}
+GENERATED = {DOCS / "cli.rst", DOCS / "api" / "index.rst", DOCS / "bench-latest.md", DOCS / "gallery.md"}
 #: The quick start's two commands; CI (``.ci/run``) runs the second one's test command.
 QUICK_START = (
     "python3 -m venv .venv && . .venv/bin/activate && pip install . && fnnsmc-cg paper",
@@ -224,18 +224,64 @@ def test_doctest_runner_can_fail(tmp_path, monkeypatch):
     assert run_doctests(importlib.import_module("bad_example_mod")).failed == 1
 
 
-def test_benchmark_page_is_generated_from_the_bench_json(tmp_path):
+def _ext(name: str):
+    """A module of ``docs/_ext`` (the docs build's own extensions), imported by name."""
     sys.path.insert(0, str(DOCS / "_ext"))
     try:
-        benchpage = importlib.import_module("benchpage")
+        return importlib.import_module(name)
     finally:
         sys.path.remove(str(DOCS / "_ext"))
+
+
+def test_benchmark_page_is_generated_from_the_bench_json(tmp_path):
+    benchpage = _ext("benchpage")
     doc = json.loads((DOCS / "_data" / "bench.json").read_text(encoding="utf-8"))
     page = benchpage.render(str(DOCS / "_data" / "bench.json"), str(ROOT))
     assert "`docs/_data/bench.json`" in page and f"machine: {doc['machine']['cpu']}" in page
     median = doc["step"]["c"]["gcc"]["api"]["median"]
     assert f"| C API step (checks), gcc -O2 [ns] | {median:.3g} [" in page
     assert "No benchmark file" in benchpage.render(str(tmp_path / "none.json"), str(ROOT))
+
+
+# ---- the gallery: the paper's figures, drawn by the docs build ------------------------------------
+
+_ENTRY = {"file": "fig_nominal.png", "scenario": "nominal", "controllers": ["PID", "AF", "FNN-SMC"],
+          "duration": 10.0, "samples": 10000}
+
+
+def test_gallery_captions_name_the_command_and_the_settings():
+    gallery = _ext("gallery")
+    internals = {**_ENTRY, "file": "fig_fnnsmc_internals.png", "scenario": None, "controllers": ["FNN-SMC"]}
+    page = gallery.render([_ENTRY, internals], None, "c", 2.5, cached=False)
+    assert page.count("```{figure} _gallery/") == 2
+    assert "Made by `fnnsmc-cg paper` (10 s per run, 10000 samples, backend `c`): `fig_nominal.png`" in page
+    assert "shorter than the paper's" not in page and "Making them took 2.5 s." in page
+    short = gallery.render([{**_ENTRY, "duration": 4.0, "samples": 4000}], 4.0, "vm", 1.0, cached=True)
+    assert "`fnnsmc-cg paper --backend vm --duration 4`" in short and "shorter than the paper's" in short
+    assert "(4 s per run, 4000 samples, backend `vm`)" in short and "reused" in short
+
+
+def test_gallery_cache_key_follows_the_sources(tmp_path):
+    gallery = _ext("gallery")
+    (tmp_path / "symbolic").mkdir()
+    src = tmp_path / "symbolic" / "m.py"
+    src.write_text("X = 1\n", encoding="utf-8")
+    key = gallery.source_key(str(tmp_path), None)
+    assert gallery.source_key(str(tmp_path), None) == key
+    assert gallery.source_key(str(tmp_path), 4.0) != key        # the settings
+    src.write_text("X = 2\n", encoding="utf-8")                 # a source
+    assert gallery.source_key(str(tmp_path), None) != key
+
+
+@pytest.mark.slow
+def test_gallery_figures_are_the_paper_runs(tmp_path):
+    gallery = _ext("gallery")
+    entries = gallery.figures(str(tmp_path), duration=3.5)
+    assert [e["file"] for e in entries] == ["fig_nominal.png", "fig_payload.png", "fig_disturbance.png",
+                                            "fig_fnnsmc_internals.png"]
+    assert all(e["samples"] == 3500 and e["duration"] == pytest.approx(3.5) for e in entries)
+    for e in entries:
+        assert (tmp_path / e["file"]).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def _python_blocks(path: pathlib.Path) -> list:
