@@ -302,6 +302,99 @@ def test_readme_python_example_runs_as_shown():
     assert "lyapunov_corrected_robust_term" not in failing
 
 
+# ---- numpydoc validation ([tool.numpydoc_validation] in pyproject.toml) -------------------------
+
+#: TEMPORARY (LEAD: remove this set after merging the branches that own these files): files other
+#: helpers were editing while docs3 zeroed the numpydoc gaps; their owners zero their own.
+NUMPYDOC_PENDING_ELSEWHERE = {
+    "fnnsmc_cg/tuning.py", "fnnsmc_cg/loop_checks.py", "fnnsmc_cg/presets.py", "fnnsmc_cg/params_file.py",
+    "fnnsmc_cg/cli/tune.py", "fnnsmc_cg/cli/codegen.py", "fnnsmc_cg/cli/sweep.py", "fnnsmc_cg/cli/linearize.py",
+    "fnnsmc_cg/export.py", "fnnsmc_cg/sim/sweep.py", "fnnsmc_cg/sim/effects.py", "fnnsmc_cg/report/claims.py",
+    "fnnsmc_cg/report/paper.py",
+}
+NUMPYDOC_PENDING_DIRS = ("codegen/", "fnnsmc_cg/tune/", "fnnsmc_cg/linearize/")
+
+
+def numpydoc_findings(paths, config_dir=ROOT) -> list:
+    """``["file:line: CODE name: message"]`` for the checks and exclusions of ``config_dir``'s
+    ``pyproject.toml`` (what ``numpydoc lint FILE.py`` reports)."""
+    import warnings
+
+    from numpydoc.hooks import validate_docstrings
+
+    config = validate_docstrings.parse_config(config_dir)
+    found = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # numpydoc's "Unknown section" notes on free-form sections
+        for path in paths:
+            for where, name, code, message in validate_docstrings.process_file(str(path), config):
+                found.append(f"{os.path.relpath(where, ROOT)}: {code} {name}: {message}")
+    return found
+
+
+def _package_files() -> list:
+    files = []
+    for pkg in ("symbolic", "codegen", "fnnsmc_cg"):
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            rel = path.relative_to(ROOT).as_posix()
+            if rel not in NUMPYDOC_PENDING_ELSEWHERE and not rel.startswith(NUMPYDOC_PENDING_DIRS):
+                files.append(path)
+    return files
+
+
+@pytest.mark.slow
+def test_numpydoc_validation_finds_no_gaps():
+    pytest.importorskip("numpydoc", reason="the docs extra is not installed (pip install '.[docs]')")
+    files = _package_files()
+    assert len(files) > 60
+    assert numpydoc_findings(files) == []
+
+
+def test_numpydoc_validation_can_fail(tmp_path):
+    pytest.importorskip("numpydoc", reason="the docs extra is not installed (pip install '.[docs]')")
+    mod = tmp_path / "undocumented_mod.py"
+    mod.write_text(textwrap.dedent('''
+        def scale(x, gain, extra):
+            """Scale ``x``.
+
+            Parameters
+            ----------
+            x : float
+                The value [m].
+            gain : float
+            unknown : int
+                Not a parameter.
+
+            Returns
+            -------
+            float
+            """
+            return gain * x
+
+
+        def _private(y):
+            """Not public: not checked."""
+
+
+        class Arm:
+            """An arm."""
+
+            def step(self, dt):
+                """One step."""
+
+            def _helper(self, z):
+                """Not public."""
+    '''), encoding="utf-8")
+    found = [f.split(": ", 1)[1] for f in numpydoc_findings([mod])]
+    assert sorted(found) == sorted([
+        "PR01 undocumented_mod.scale: Parameters {'extra'} not documented",
+        "PR02 undocumented_mod.scale: Unknown parameters {'unknown'}",
+        "PR07 undocumented_mod.scale: Parameter \"gain\" has no description",
+        "RT03 undocumented_mod.scale: Return value has no description",
+        "PR01 undocumented_mod.Arm.step: Parameters {'dt'} not documented",
+    ])
+
+
 # ---- the Sphinx build -------------------------------------------------------------------------
 
 @pytest.mark.slow

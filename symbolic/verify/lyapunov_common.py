@@ -163,10 +163,12 @@ def result(name, ok, detail, figures=None, counterexample=None, method="exact", 
         Passed through :func:`symbolic.jsonable.jsonable`.
     method : {"exact", "sampled"}
     samples : int, optional
+        Number of sampled points behind a ``"sampled"`` result; None for an exact one.
 
     Returns
     -------
     CheckResult
+        The result with ``holds = bool(ok)`` and the figures and counterexample made JSON-ready.
     """
     return CheckResult(name=name, holds=bool(ok), method=method, samples=samples, figures=jsonable(dict(figures or {})),
                        counterexample=jsonable(counterexample), detail=detail)
@@ -187,6 +189,7 @@ def exact(name: str, expr, detail_ok: str, detail_fail: str, *, relations=(), in
     relations, inverses, angles
         As in :func:`identity_holds`.
     figures : mapping, optional
+        Extra figures recorded with the result (passed to :func:`result`).
 
     Returns
     -------
@@ -251,12 +254,14 @@ def misprint(name: str, residual, detail: str, figures=None, *, seed: int = 0) -
     detail : str
         What the printed form says, after "As printed, it agrees ..." or "Misprint: ".
     figures : mapping, optional
+        Extra figures recorded with the result (passed to :func:`result`).
     seed : int
         Seed of the witness.
 
     Returns
     -------
     CheckResult
+        Method ``"exact"``; holds when the residual is zero, else with an integer counterexample.
     """
     ok = bool(is_zero(residual))
     cex = None if ok else witness(residual, seed=seed)
@@ -292,6 +297,7 @@ def plant_level(sym: LyapunovSymbols) -> dict:
     Parameters
     ----------
     sym : LyapunovSymbols
+        The proof's free symbols (:func:`~symbolic.verify.lyapunov_derivation.lyapunov_symbols`).
 
     Returns
     -------
@@ -317,10 +323,12 @@ def lumped_f(sym: LyapunovSymbols) -> ca.SX:
     Parameters
     ----------
     sym : LyapunovSymbols
+        The proof's free symbols (:func:`~symbolic.verify.lyapunov_derivation.lyapunov_symbols`).
 
     Returns
     -------
     casadi.SX, shape (n, 1)
+        The lumped ``f`` [N m], one entry per joint, as an expression of the symbols.
     """
     M, C, lam = sym.M, sym.C, sym.Lambda
     return (ca.mtimes(M, sym.qddot_des) + ca.mtimes(ca.mtimes(M, lam) + C, sym.qdot_des)
@@ -334,6 +342,7 @@ def law_17(sym: LyapunovSymbols, s, compensation) -> ca.SX:
     Parameters
     ----------
     sym : LyapunovSymbols
+        The proof's free symbols (:func:`~symbolic.verify.lyapunov_derivation.lyapunov_symbols`).
     s : casadi.SX, shape (n, 1)
         The sliding variable (the plant-level expression of :func:`plant_level`).
     compensation : casadi.SX, shape (n, 1)
@@ -342,6 +351,7 @@ def law_17(sym: LyapunovSymbols, s, compensation) -> ca.SX:
     Returns
     -------
     casadi.SX, shape (n, 1)
+        The torque ``tau`` of (17) [N m], one entry per joint.
     """
     f_hat = fnn_output(sym, sym.hat["W"])                                                    # (18) corrected
     return sym.tau_s + ca.mtimes(sym.Kp, s) + f_hat + ca.mtimes(sym.P, sym.sigma) + compensation
@@ -353,11 +363,14 @@ def closed_loop_21(sym: LyapunovSymbols, s) -> ca.SX:
     Parameters
     ----------
     sym : LyapunovSymbols
+        The proof's free symbols (:func:`~symbolic.verify.lyapunov_derivation.lyapunov_symbols`).
     s : casadi.SX, shape (n, 1)
+        The sliding variable ``s`` [rad/s] the line is written for (the symbol or its plant-level expression).
 
     Returns
     -------
     casadi.SX, shape (n, 1)
+        ``M sdot`` along the closed loop (21) [N m], one entry per joint.
     """
     return (fnn_output(sym, sym.tilde("W")) - ca.mtimes(sym.Kp + sym.C, s) - sym.tau_s - ca.mtimes(sym.P, sym.sigma)
             + sym.De + sym.xi)
@@ -372,10 +385,12 @@ def derivative_24_terms(sym: LyapunovSymbols) -> ca.SX:
     Parameters
     ----------
     sym : LyapunovSymbols
+        The proof's free symbols (:func:`~symbolic.verify.lyapunov_derivation.lyapunov_symbols`).
 
     Returns
     -------
     casadi.SX, scalar
+        The terms of ``dV/dt`` in (24) without the traces [W].
     """
     s = sym.s
     return ca.mtimes([s.T, sym.M, sym.sdot]) + 0.5 * ca.mtimes([s.T, sym.Mdot, s]) + ca.mtimes([s.T, sym.P, sym.sigma])
@@ -395,10 +410,12 @@ def vdot_25_terms(sym: LyapunovSymbols) -> ca.SX:
     Parameters
     ----------
     sym : LyapunovSymbols
+        The proof's free symbols (:func:`~symbolic.verify.lyapunov_derivation.lyapunov_symbols`).
 
     Returns
     -------
     casadi.SX, scalar
+        The terms of ``dV/dt`` in (25) without the traces [W].
     """
     s = sym.s
     return (-ca.mtimes([s.T, sym.Kp, s]) + 0.5 * ca.mtimes([s.T, sym.Mdot - 2 * sym.C, s])
@@ -413,12 +430,14 @@ def subtract_traces(gains, expr, rates: Mapping) -> ca.SX:
     gains : LyapunovSymbols or JointGainSymbols
         Gives ``Theta_x^-1`` (``theta_trace``).
     expr : casadi.SX, scalar
+        The expression [W] the traces are subtracted from.
     rates : mapping
         One matrix per group (e.g. ``hat_dot``, or its negative ``x~dot``).
 
     Returns
     -------
     casadi.SX, scalar
+        ``expr`` minus one trace term per parameter group [W].
     """
     sym = gains.base
     for k in PARAMS:
@@ -439,6 +458,7 @@ def require_free_of_sdot(res: CheckResult, free: bool) -> CheckResult:
     Returns
     -------
     CheckResult
+        ``res`` when ``free``, else a failed result of the same name and figures.
     """
     return res if free else result(res.name, False, "Vdot along (21) still depends on sdot.", res.figures)
 
@@ -449,6 +469,7 @@ def law_trace(gains, laws: Mapping, name: str) -> ca.SX:
     Parameters
     ----------
     gains : LyapunovSymbols or JointGainSymbols
+        The adaptation gains ``Theta_x`` (scalar, or per joint).
     laws : mapping
         The rates ``x-hat-dot`` (:func:`~symbolic.verify.lyapunov_derivation.adaptive_laws` or the joint ones).
     name : {"W", "delta", "rho"}
@@ -456,6 +477,7 @@ def law_trace(gains, laws: Mapping, name: str) -> ca.SX:
     Returns
     -------
     casadi.SX, scalar
+        The trace left of group ``name`` under the laws (22) [W].
     """
     sym = gains.base
     xt = sym.tilde(name)
@@ -469,6 +491,7 @@ def leakage(gains, name: str, x) -> ca.SX:
     Parameters
     ----------
     gains : LyapunovSymbols or JointGainSymbols
+        The leakage gains ``gamma`` (scalar, or per joint).
     name : {"W", "delta", "rho"}
     x : casadi.SX
         A matrix of the group's shape (``x-hat``, or ``x* - x~``).
@@ -476,6 +499,7 @@ def leakage(gains, name: str, x) -> ca.SX:
     Returns
     -------
     casadi.SX, scalar
+        The leakage term ``||s|| tr(x~^T Gamma x)`` of group ``name`` [W].
     """
     sym = gains.base
     return sym.s_norm * _dot(sym.tilde(name), gains.gamma_matrix(name) * x)
@@ -511,10 +535,13 @@ def square_completion(x, a) -> ca.SX:
     Parameters
     ----------
     x, a : casadi.SX, scalar
+        The variable of the completion (``||x~||``).
+        The bound it is completed against (``||x*||``'s bound).
 
     Returns
     -------
     casadi.SX, scalar
+        An expression that is the zero polynomial in ``x`` and ``a``.
     """
     return x * (a - x) - a ** 2 / 4 + (x - a / 2) ** 2
 
@@ -528,6 +555,7 @@ def skew_term(sym: LyapunovSymbols) -> tuple:
     Parameters
     ----------
     sym : LyapunovSymbols
+        The proof's free symbols (:func:`~symbolic.verify.lyapunov_derivation.lyapunov_symbols`).
 
     Returns
     -------
@@ -558,6 +586,8 @@ def leakage_terms(label: str, g, ns, xt, xs, t, a, by_trace: str, by_square: str
     Returns
     -------
     list of (label, expr, sign, step)
+        Two terms ``(label, expr, sign, step)``: the Cauchy-Schwarz one and the completed square, both ``<=
+        0``.
     """
     return [(f"trace_{label}", g * ns * (_dot(xt, xs - xt) - (t * a - t ** 2)), "<= 0", by_trace),
             (f"square_{label}", -g * ns * (t - a / 2) ** 2, "<= 0", by_square)]
@@ -569,9 +599,11 @@ def unit_term(label: str, coef, sym: LyapunovSymbols, ns, ins, extra) -> tuple:
     Parameters
     ----------
     label : str
+        The term's label in the chain.
     coef : casadi.SX, scalar
         The robust gain in front (``+/- gamma eta``, ``min(k_r)``).
     sym : LyapunovSymbols
+        The proof's free symbols (:func:`~symbolic.verify.lyapunov_derivation.lyapunov_symbols`).
     ns, ins : casadi.SX, scalar
         ``||s||`` and its inverse (or the ``eps`` ones).
     extra : casadi.SX, scalar
@@ -591,6 +623,7 @@ def robust_chain_term(sym: LyapunovSymbols, K) -> tuple:
     Parameters
     ----------
     sym : LyapunovSymbols
+        The proof's free symbols (:func:`~symbolic.verify.lyapunov_derivation.lyapunov_symbols`).
     K : casadi.SX, scalar
         ``Ks``, or ``d_e + xi_0`` when the per-joint excess of ``Ks`` is a term of its own.
 
@@ -611,13 +644,16 @@ def chain_identity(margin, terms, remainder, inverses) -> bool:
     margin : casadi.SX, scalar
         ``Vdot + s^T Kp s``.
     terms : sequence of (label, expr, sign, step)
+        The chain's terms; their expressions are summed.
     remainder : casadi.SX, scalar
+        What the chain leaves [W] (the constant bound of the final claim).
     inverses : iterable of (inv, base)
         ``gains.theta_inverses()``.
 
     Returns
     -------
     bool
+        Whether ``margin - sum(terms) - remainder`` is the zero polynomial (exactly, no sampling).
     """
     total = sum((t[1] for t in terms), ca.SX(0)) + remainder
     return identity_holds(margin - total, inverses=inverses)
@@ -632,13 +668,16 @@ def claim_inputs(bounds, samples, *, scalar: bool = False) -> tuple:
     Parameters
     ----------
     bounds : LyapunovBounds or None
+        The bounded sets and gains of Theorem 1; None for ``LyapunovBounds()``.
     samples : int or None
+        Random samples of the counterexample search (>= 1); None for 4000.
     scalar : bool
         Refuse per-joint gains (the paper's chain), naming the gain.
 
     Returns
     -------
     (LyapunovBounds, int)
+        The bounds and the sample count, checked.
 
     Raises
     ------
@@ -660,13 +699,19 @@ def claim_figures(head: Mapping, terms, res: SearchResult, bounds: LyapunovBound
     head : mapping
         The claim's own figures up to ``remainder`` (``chain_identity_exact``, ...).
     terms : sequence of (label, expr, sign, step)
+        The chain's terms (their labels, signs and steps are recorded).
     res : SearchResult
+        The counterexample search's outcome (its largest margin and counts are recorded).
     bounds : LyapunovBounds
+        The bounds the search ran under (recorded as a dict).
     sym : LyapunovSymbols
+        The proof's free symbols (:func:`~symbolic.verify.lyapunov_derivation.lyapunov_symbols`). Gives the
+        sizes n, N, n_in, m.
 
     Returns
     -------
     dict
+        JSON-ready figures: ``head``, ``terms``, ``search_*``, ``cex_margin``, ``bounds`` and ``sizes``.
     """
     return {**head, "terms": [{"term": t[0], "sign": t[2], "by": t[3]} for t in terms],
             "search_max_margin": res.max_margin, "search_random_samples": res.random_samples,
@@ -680,11 +725,14 @@ def claim_counterexample(res: SearchResult, bounds: LyapunovBounds) -> dict:
     Parameters
     ----------
     res : SearchResult
+        The counterexample search's outcome.
     bounds : LyapunovBounds
+        The bounds the search ran under.
 
     Returns
     -------
     dict
+        The maximiser's blocks with ``margin_Vdot_plus_sT_Kp_s`` [W] and ``params`` (the bounds).
     """
     cex = dict(res.point)
     cex["margin_Vdot_plus_sT_Kp_s"] = res.max_margin
