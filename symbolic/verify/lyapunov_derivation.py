@@ -233,11 +233,23 @@ class LyapunovSymbols:
         Returns
         -------
         casadi.SX, scalar
+            The trace term (in the units of V [J] when ``a``, ``b`` are parameter matrices).
         """
         return scale * self.theta_inv[name] * frobenius_dot(a, b)
 
     def gamma_matrix(self, name: str) -> ca.SX:
-        """``Gamma`` acting on the rows of group ``name``: the scalar ``gamma`` (one gain for all joints)."""
+        """``Gamma`` acting on the rows of group ``name``: the scalar ``gamma`` (one gain for all joints).
+
+        Parameters
+        ----------
+        name : {"W", "delta", "rho"}
+            The parameter group (the scalar gain is the same for every group).
+
+        Returns
+        -------
+        casadi.SX, scalar
+            The symbol ``gamma``.
+        """
         return self.gamma
 
     def theta_inverses(self) -> list:
@@ -267,6 +279,7 @@ def lyapunov_symbols(n: int = 2, n_rules: int = 3, n_in: int = 2, n_mf: int = 3,
     Returns
     -------
     LyapunovSymbols
+        Fresh symbols of the given sizes (every block a distinct ``casadi.SX`` symbol).
 
     Raises
     ------
@@ -321,6 +334,7 @@ def check_symbols(sym) -> LyapunovSymbols:
     Returns
     -------
     LyapunovSymbols
+        ``sym`` itself, or fresh symbols of the paper's sizes.
 
     Raises
     ------
@@ -347,6 +361,7 @@ def check_variant(variant: str) -> str:
     Returns
     -------
     str
+        ``variant``, unchanged.
 
     Raises
     ------
@@ -373,6 +388,7 @@ def frobenius_dot(a, b) -> ca.SX:
     Returns
     -------
     casadi.SX, scalar
+        ``tr(a^T b)``, the sum of the element-wise products.
     """
     return ca.dot(ca.SX(a), ca.SX(b))
 
@@ -386,12 +402,14 @@ def fnn_output(sym: LyapunovSymbols, W) -> ca.SX:
     Parameters
     ----------
     sym : LyapunovSymbols
+        The proof's free symbols (:func:`lyapunov_symbols`). Gives the rules ``r`` and the structure.
     W : casadi.SX, shape ``sym.shapes["W"]``
         ``W-hat``, ``W*`` or ``W~``.
 
     Returns
     -------
     casadi.SX, shape (n, 1)
+        The FNN output ``f-hat`` [N m], one entry per joint.
     """
     if sym.structure == "per_joint":
         return ca.sum2(W * sym.r)
@@ -407,10 +425,12 @@ def fnn_gradient(sym: LyapunovSymbols) -> ca.SX:
     Parameters
     ----------
     sym : LyapunovSymbols
+        The proof's free symbols (:func:`lyapunov_symbols`).
 
     Returns
     -------
     casadi.SX, shape ``sym.shapes["W"]``
+        The gradient, one entry per weight.
     """
     if sym.structure == "per_joint":
         return ca.repmat(sym.s, 1, sym.shapes["W"][1]) * sym.r
@@ -446,6 +466,7 @@ def norm_and_inverse(sym: LyapunovSymbols, variant: str) -> tuple:
     Returns
     -------
     (casadi.SX, casadi.SX)
+        ``||s||`` [rad/s] and its inverse, as symbols of ``sym``.
     """
     return (sym.s_norm_eps, sym.s_norm_eps_inv) if variant == "eps" else (sym.s_norm, sym.s_norm_inv)
 
@@ -464,6 +485,7 @@ def robust_term(sym: LyapunovSymbols, variant: str = "corrected") -> ca.SX:
     Returns
     -------
     casadi.SX, shape (n, 1)
+        The robust torque ``tau_s`` [N m], one entry per joint.
 
     Raises
     ------
@@ -613,6 +635,7 @@ def lyapunov_derivative(sym: LyapunovSymbols, variant: str | None = "corrected",
     Returns
     -------
     casadi.SX scalar
+        ``dV/dt`` [W] along (21), free of the symbol ``sdot``.
 
     Raises
     ------
@@ -702,12 +725,35 @@ class JointGainSymbols:
         return self.base.n
 
     def rows(self, name: str) -> int:
-        """Rows of the parameter group ``name`` (n for W, n_in for delta and rho)."""
+        """Rows of the parameter group ``name`` (n for W, n_in for delta and rho).
+
+        Parameters
+        ----------
+        name : {"W", "delta", "rho"}
+            The parameter group.
+
+        Returns
+        -------
+        int
+            The number of rows of the group's matrix.
+        """
         return self.base.shapes[name][0]
 
     def joint_of_row(self, row: int) -> int:
-        """The joint whose gains act on ``row`` (``row mod n``: W row i is joint i's output, delta/rho
-        row ``c n + i`` is input ``c`` of joint i)."""
+        """The joint whose gains act on ``row`` (``row mod n``).
+
+        W row i is joint i's output; delta/rho row ``c n + i`` is input ``c`` of joint i.
+
+        Parameters
+        ----------
+        row : int
+            A row of a parameter group's matrix (>= 0).
+
+        Returns
+        -------
+        int
+            The joint, in 0..n-1.
+        """
         return row % self.base.n
 
     def row_matrix(self, name: str, values) -> ca.SX:
@@ -723,6 +769,7 @@ class JointGainSymbols:
         Returns
         -------
         casadi.SX, shape ``base.shapes[name]``
+            The row gains as a matrix the shape of group ``name``.
         """
         rows, cols = self.base.shapes[name]
         return ca.repmat(ca.vertcat(*[values[self.joint_of_row(r)] for r in range(rows)]), 1, cols)
@@ -742,11 +789,23 @@ class JointGainSymbols:
         Returns
         -------
         casadi.SX, scalar
+            The trace term (in the units of V [J] when ``a``, ``b`` are parameter matrices).
         """
         return scale * frobenius_dot(a, self.row_matrix(name, self.theta_inv[name]) * b)
 
     def gamma_matrix(self, name: str) -> ca.SX:
-        """``Gamma`` acting on the rows of group ``name``: :meth:`row_matrix` of the ``gamma_j``."""
+        """``Gamma`` acting on the rows of group ``name``: :meth:`row_matrix` of the ``gamma_j``.
+
+        Parameters
+        ----------
+        name : {"W", "delta", "rho"}
+            The parameter group giving the shape.
+
+        Returns
+        -------
+        casadi.SX, shape ``base.shapes[name]``
+            Row ``r`` holds ``gamma`` of the joint of row ``r``.
+        """
         return self.row_matrix(name, self.gamma)
 
     def theta_inverses(self) -> list:
@@ -768,6 +827,7 @@ def joint_gain_symbols(sym: LyapunovSymbols | None = None) -> JointGainSymbols:
     Returns
     -------
     JointGainSymbols
+        Fresh per-joint gain symbols (``k_r``, ``Ks``, ``gamma``, ``Theta_x`` one per joint) over ``sym``.
 
     Raises
     ------
@@ -791,10 +851,12 @@ def check_joint_symbols(jsym) -> JointGainSymbols:
     Parameters
     ----------
     jsym : JointGainSymbols or None
+        The per-joint gain symbols, or None for fresh ones.
 
     Returns
     -------
     JointGainSymbols
+        ``jsym`` itself, or fresh per-joint gain symbols.
 
     Raises
     ------
@@ -810,10 +872,12 @@ def check_joint_variant(variant: str) -> str:
     Parameters
     ----------
     variant : str
+        A robust-term variant of (20) with per-joint gains.
 
     Returns
     -------
     str
+        ``variant``, unchanged.
 
     Raises
     ------
@@ -832,12 +896,14 @@ def joint_robust_term(jsym: JointGainSymbols, variant: str = "corrected") -> ca.
     Parameters
     ----------
     jsym : JointGainSymbols
+        The per-joint gain symbols over the proof's symbols (:func:`joint_gain_symbols`).
     variant : {"corrected", "eps"}
         ``1/||s||`` or ``1/||s||_eps``.
 
     Returns
     -------
     casadi.SX, shape (n, 1)
+        The robust torque ``tau_s`` [N m], one entry per joint.
 
     Raises
     ------
@@ -860,6 +926,7 @@ def joint_adaptive_laws(jsym: JointGainSymbols, variant: str = "corrected") -> d
     Parameters
     ----------
     jsym : JointGainSymbols
+        The per-joint gain symbols over the proof's symbols (:func:`joint_gain_symbols`).
     variant : {"corrected", "eps"}
         ``||s||`` or ``||s||_eps`` in the leakage terms.
 
@@ -893,6 +960,7 @@ def joint_lyapunov_function(jsym: JointGainSymbols) -> ca.SX:
     Parameters
     ----------
     jsym : JointGainSymbols
+        The per-joint gain symbols over the proof's symbols (:func:`joint_gain_symbols`).
 
     Returns
     -------
@@ -908,6 +976,7 @@ def joint_raw_derivative(jsym: JointGainSymbols, rates: Mapping) -> ca.SX:
     Parameters
     ----------
     jsym : JointGainSymbols
+        The per-joint gain symbols over the proof's symbols (:func:`joint_gain_symbols`).
     rates : mapping
         ``d/dt x-hat`` for each of :data:`PARAMS`.
 
@@ -929,6 +998,7 @@ def joint_lyapunov_derivative(jsym: JointGainSymbols, variant: str | None = "cor
     Parameters
     ----------
     jsym : JointGainSymbols
+        The per-joint gain symbols over the proof's symbols (:func:`joint_gain_symbols`).
     variant : {"corrected", "eps"} or None
         None: the generic ``tau_s`` and rates ``hat_dot`` (unless given).
     rates : mapping, optional
@@ -939,6 +1009,7 @@ def joint_lyapunov_derivative(jsym: JointGainSymbols, variant: str | None = "cor
     Returns
     -------
     casadi.SX scalar
+        ``dV/dt`` [W] along (21), free of the symbol ``sdot``.
 
     Raises
     ------
@@ -956,11 +1027,14 @@ def joint_vdot_margin(jsym: JointGainSymbols, variant: str = "corrected") -> ca.
     Parameters
     ----------
     jsym : JointGainSymbols
+        The per-joint gain symbols over the proof's symbols (:func:`joint_gain_symbols`).
     variant : {"corrected", "eps"}
+        ``||s||`` (corrected) or ``||s||_eps`` (eps) in (20) and (22).
 
     Returns
     -------
     casadi.SX, scalar
+        ``Vdot + s^T Kp s`` [W] as a polynomial in the symbols.
 
     Raises
     ------
