@@ -267,8 +267,17 @@ class PIDNumpy(_ParamLayout):
     ``z`` (the integral of ``e``) is the state, forward Euler ``z_{k+1} = z_k + Ts e_k`` clipped to
     ``|z_i| <= int_e_max_i`` and held on a paused sample; ``tau_k`` uses ``z_k``.  State ``[z,
     tau_prev]``; log ``e[i], edot[i], sat[i]``.  Run-time parameters ``Kp[i], Ki[i], Kd[i], Ts,
-    tau_max[i], dtau_max[i], e_max[i], int_e_max[i]`` (``limits``: a mapping of the last four,
-    default inf = off).
+    tau_max[i], dtau_max[i], e_max[i], int_e_max[i]``.
+
+    Parameters
+    ----------
+    Kp, Ki, Kd : array_like, shape (n,)
+        Proportional [N m/rad], integral [N m/(rad s)] and derivative [N m s/rad] gains per joint.
+    Ts : float
+        Sample time [s].
+    limits : mapping, optional
+        ``tau_max`` [N m], ``dtau_max`` [N m/s], ``e_max`` [rad] and ``int_e_max`` [rad s], scalars or
+        per joint (default inf: that limit off).
     """
 
     def __init__(self, Kp, Ki, Kd, Ts: float, limits: Mapping | None = None):
@@ -340,6 +349,11 @@ class FNNSMCNumpy(_ParamLayout):
       ``sigma, W, delta, rho`` is kept; else ``sigma`` is clipped to ``|sigma_i| <= sigma_max_i``;
     * log ``e, s, tau_s, f_hat, V = 1/2 s^T M_R s + 1/2 sigma^T P sigma, W_norm = ||W_k||_F, sat``.
 
+    Run-time parameters (``param_names``): ``Lambda[i], Kp[i], Ks[i], P[i], Theta_w, Theta_delta,
+    Theta_rho, gamma, alpha_w, alpha_delta, alpha_rho, rho_min, delta_min[j], delta_max[j], eps``,
+    ``phi`` (only with ``sgn`` "sat"/"tanh"), ``Ts``, ``tau_max[i], dtau_max[i], e_max[i],
+    sigma_max[i]``; ``eta`` follows the alphas.
+
     Parameters
     ----------
     params : mapping
@@ -351,11 +365,6 @@ class FNNSMCNumpy(_ParamLayout):
         The controller's initial state ``[sigma, W, delta, rho, tau_prev]`` (row-major).
     limits : mapping, optional
         ``tau_max``, ``dtau_max``, ``e_max``, ``sigma_max`` (scalars or per joint; default inf).
-
-    Run-time parameters (``param_names``): ``Lambda[i], Kp[i], Ks[i], P[i], Theta_w, Theta_delta,
-    Theta_rho, gamma, alpha_w, alpha_delta, alpha_rho, rho_min, delta_min[j], delta_max[j], eps``,
-    ``phi`` (only with ``sgn`` "sat"/"tanh"), ``Ts``, ``tau_max[i], dtau_max[i], e_max[i],
-    sigma_max[i]``; ``eta`` follows the alphas.
     """
 
     def __init__(self, params: Mapping, Ts: float, x0, limits: Mapping | None = None):
@@ -530,6 +539,7 @@ def pid_twin(controller) -> PIDNumpy:
     Returns
     -------
     PIDNumpy
+        The NumPy PID with the built controller's gains and sample time.
     """
     p = controller.params
     return PIDNumpy(p["Kp"], p["Ki"], p["Kd"], p["Ts"])
@@ -546,6 +556,7 @@ def fnnsmc_twin(controller) -> FNNSMCNumpy:
     Returns
     -------
     FNNSMCNumpy
+        The NumPy FNN-SMC with the built controller's parameters, sample time and initial state.
 
     Raises
     ------
