@@ -333,6 +333,7 @@ class FNNSMCGains:
         Returns
         -------
         numpy.ndarray, shape (n,)
+            The gain's value for each joint (a scalar gain repeated n times).
 
         Raises
         ------
@@ -478,10 +479,12 @@ def rowmajor(A) -> ca.SX:
     Parameters
     ----------
     A : casadi.SX or DM, shape (rows, cols)
+        The matrix to flatten.
 
     Returns
     -------
     casadi.SX, shape (rows * cols, 1)
+        ``A``'s entries row by row.
     """
     return ca.vec(A.T)
 
@@ -492,11 +495,15 @@ def from_rowmajor(v, rows: int, cols: int) -> ca.SX:
     Parameters
     ----------
     v : casadi.SX, shape (rows * cols, 1)
+        A matrix flattened by :func:`rowmajor`.
     rows, cols : int
+        The matrix's number of rows (>= 1).
+        The matrix's number of columns (>= 1).
 
     Returns
     -------
     casadi.SX, shape (rows, cols)
+        The matrix ``v`` was flattened from.
     """
     return ca.reshape(v, cols, rows).T
 
@@ -561,6 +568,7 @@ def fnn_input_expr(inputs, signals: dict) -> ca.SX:
     Returns
     -------
     casadi.SX, shape (len(inputs) * n, 1)
+        The signals stacked in the order of ``inputs``.
 
     Raises
     ------
@@ -751,8 +759,20 @@ class FNNSMCValues:
 
     @staticmethod
     def needed(gains: FNNSMCGains, with_network: bool) -> tuple:
-        """The fields a step uses: the FNN's only with a network, ``eta``'s only for ``k_r = gamma eta``,
-        ``phi`` only with a boundary layer."""
+        """The fields a step uses: the FNN's only with a network, ``eta``'s only for ``k_r = gamma eta``, ``phi`` only with a boundary layer.
+
+        Parameters
+        ----------
+        gains : FNNSMCGains
+            The gains (their ``sgn`` and ``robust_gain`` decide ``phi`` and ``eta``).
+        with_network : bool
+            Whether the step has an FNN (else its gains ``Theta_*``, ``alpha_*``, ... are not used).
+
+        Returns
+        -------
+        tuple of str
+            The used field names, in the order of the run-time parameters.
+        """
         need = {"Lambda", "Kp", "Ks", "P", "eps", "Ts"}
         if gains.sgn != "sign":
             need.add("phi")
@@ -766,7 +786,18 @@ class FNNSMCValues:
 
     @classmethod
     def from_gains(cls, gains: FNNSMCGains) -> "FNNSMCValues":
-        """The gains as numbers (DM columns for the joint gains and tuples, floats for scalars)."""
+        """The gains as numbers (DM columns for the joint gains and tuples, floats for scalars).
+
+        Parameters
+        ----------
+        gains : FNNSMCGains
+            The gains to convert.
+
+        Returns
+        -------
+        FNNSMCValues
+            Every field set from ``gains``.
+        """
         vals = {}
         for k in _PARAM_FIELDS:
             v = getattr(gains, k)
@@ -775,8 +806,24 @@ class FNNSMCValues:
 
     @classmethod
     def declare(cls, gains: FNNSMCGains, pb, with_network: bool) -> "FNNSMCValues":
-        """Declare the used gains as run-time parameters of ``pb`` (:class:`symbolic.control.controller.ParamBuilder`),
-        defaults from ``gains``, and return their symbols; the centre box gets ``delta_min[j] < delta_max[j]``."""
+        """Declare the used gains as run-time parameters of ``pb`` and return their symbols.
+
+        The defaults come from ``gains``; the centre box gets ``delta_min[j] < delta_max[j]``.
+
+        Parameters
+        ----------
+        gains : FNNSMCGains
+            The gains: which fields are used (:meth:`needed`) and their default values.
+        pb : symbolic.control.controller.ParamBuilder
+            The step's run-time parameter builder the symbols are declared on.
+        with_network : bool
+            Whether the step has an FNN (its gains are declared only then).
+
+        Returns
+        -------
+        FNNSMCValues
+            The declared symbols for the used fields, None for the others.
+        """
         need = cls.needed(gains, with_network)
         vals = dict.fromkeys(_PARAM_FIELDS)
         for k in need:
@@ -802,6 +849,7 @@ def fnnsmc_torque_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, q, qdo
     Parameters
     ----------
     gains : FNNSMCGains
+        Gains and discretisation of (17), (20), (22); their length is the joint count n.
     network : FNNSMCNetwork or None
         None switches the FNN off (``f_hat = 0``; ``W``, ``delta``, ``rho`` are then ignored).
     q, qdot, q_des, qdot_des, qddot_des : casadi.SX, shape (n, 1)
@@ -809,7 +857,10 @@ def fnnsmc_torque_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, q, qdo
     sigma : casadi.SX, shape (n, 1)
         ``int s dt`` [rad].
     W : casadi.SX or DM, shape ``network.fnn.W_shape``
+        Output weights of the FNN at this sample [N m] (``W-hat``).
     delta, rho : casadi.SX or DM, shape (n_in, m)
+        Membership centres [units of the FNN input] (``delta-hat``).
+        Membership widths [units of the FNN input] (``rho-hat``), > 0.
     model : RobotModel, optional
         The nominal model ``M_R, C_R, G_R, F_R`` (default: the derived paper arm,
         ``paper_arm()``, with sign friction).
@@ -824,6 +875,7 @@ def fnnsmc_torque_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, q, qdo
     Returns
     -------
     FNNSMCTerms
+        Every intermediate: ``e``, ``s``, ``r``, ``f_hat``, ``tau_s``, ``tau`` [N m] and the rest.
 
     Raises
     ------
@@ -925,7 +977,11 @@ def fnnsmc_update_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, terms:
     Parameters
     ----------
     gains : FNNSMCGains
+        Gains and discretisation of (17), (20), (22); their length is the joint count n. Give ``Theta_x``,
+        ``gamma``, ``Ts``.
     network : FNNSMCNetwork or None
+        The FNN (structure, inputs, initial parameters); None for the FNN-free ablation. (then only ``sigma``
+        is updated).
     terms : FNNSMCTerms
         From :func:`fnnsmc_torque_expr` at the same (sigma, W, delta, rho).
     sigma, W, delta, rho
@@ -1027,6 +1083,7 @@ def fnnsmc_torque_function(gains: FNNSMCGains, network: FNNSMCNetwork, model: Ro
     Parameters
     ----------
     gains : FNNSMCGains
+        Gains and discretisation of (17), (20), (22); their length is the joint count n.
     network : FNNSMCNetwork
         Gives the shapes of W (``fnn.W_shape``), delta and rho (n_in, m).
     model : RobotModel, optional
@@ -1076,6 +1133,8 @@ def fnnsmc_state_names(n: int, network: FNNSMCNetwork | None) -> list:
     n : int
         Number of joints.
     network : FNNSMCNetwork or None
+        The FNN (structure, inputs, initial parameters); None for the FNN-free ablation. (then ``sigma`` and
+        ``tau_prev`` only).
 
     Returns
     -------
@@ -1122,7 +1181,9 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
     Parameters
     ----------
     gains : FNNSMCGains
+        Gains and discretisation of (17), (20), (22); their length is the joint count n.
     network : FNNSMCNetwork or None
+        The FNN (structure, inputs, initial parameters); None for the FNN-free ablation.
     model : RobotModel or None
         Nominal model (None: ``paper_arm()``).
     name : str
@@ -1231,7 +1292,9 @@ def fnnsmc_controller(gains: FNNSMCGains, network: FNNSMCNetwork, model: RobotMo
     Parameters
     ----------
     gains : FNNSMCGains
+        Gains and discretisation of (17), (20), (22); their length is the joint count n.
     network : FNNSMCNetwork
+        The FNN: structure (``fnn``), inputs and initial ``W``, ``delta``, ``rho``.
     model : RobotModel, optional
         Nominal model of (17) (default ``paper_arm()``, the derived arm with sign friction).
     name : str

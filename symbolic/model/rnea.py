@@ -204,6 +204,7 @@ class ChainDynamics:
     Parameters
     ----------
     chain : SerialChain
+        The kinematic tree (joints, bodies, gravity) the recursions run over.
     q : casadi.SX, shape (n, 1)
         Joint positions [rad or m].
 
@@ -427,11 +428,14 @@ class ChainDynamics:
         qd, tau : casadi.SX, shape (n, 1)
             Joint velocities and net joint torques.
         method : {"crba", "aba"}
+            ``"crba"`` (mass matrix and LDL solve) or ``"aba"`` (articulated-body algorithm).
         gravity : sequence of 3 float, optional
+            Gravity in the world frame [m/s^2] (None: ``chain.gravity``).
 
         Returns
         -------
         casadi.SX, shape (n, 1)
+            Joint accelerations [rad/s^2 or m/s^2].
 
         Raises
         ------
@@ -511,6 +515,7 @@ def rnea(chain: SerialChain, q, qd, qdd, gravity: Sequence[float] | None = None)
     Parameters
     ----------
     chain : SerialChain
+        The kinematic tree (joints, bodies, gravity) the recursions run over.
     q, qd, qdd : casadi.SX, shape (n, 1)
         Joint positions [rad or m], velocities [rad/s or m/s], accelerations [rad/s^2 or m/s^2].
     gravity : sequence of 3 float, optional
@@ -539,6 +544,7 @@ def rnea_cv(chain: SerialChain, q, v, w) -> ca.SX:
     Parameters
     ----------
     chain : SerialChain
+        The kinematic tree (joints, bodies, gravity) the recursions run over.
     q, v, w : casadi.SX, shape (n, 1)
         Joint positions, the velocity of ``C`` and the vector it multiplies.
 
@@ -563,7 +569,9 @@ def rnea_mcg(chain: SerialChain, q, a=None, v=None, w=None, gravity: Sequence[fl
     Parameters
     ----------
     chain : SerialChain
+        The kinematic tree (joints, bodies, gravity) the recursions run over.
     q : casadi.SX, shape (n, 1)
+        Joint positions [rad or m].
     a, v, w : casadi.SX, shape (n, 1), optional
         None drops ``a``; ``w=None`` means ``w = v``; ``v=None`` drops the ``C`` term.
     gravity : sequence of 3 float, optional
@@ -572,6 +580,7 @@ def rnea_mcg(chain: SerialChain, q, a=None, v=None, w=None, gravity: Sequence[fl
     Returns
     -------
     casadi.SX, shape (n, 1)
+        Joint torques/forces [N m or N].
 
     Raises
     ------
@@ -589,7 +598,9 @@ def gravity_expr(chain: SerialChain, q) -> ca.SX:
     Parameters
     ----------
     chain : SerialChain
+        The kinematic tree (joints, bodies, gravity) the recursions run over.
     q : casadi.SX, shape (n, 1)
+        Joint positions [rad or m].
 
     Returns
     -------
@@ -605,11 +616,15 @@ def mass_times(chain: SerialChain, q, a) -> ca.SX:
     Parameters
     ----------
     chain : SerialChain
+        The kinematic tree (joints, bodies, gravity) the recursions run over.
     q, a : casadi.SX, shape (n, 1)
+        Joint positions [rad or m].
+        Joint accelerations [rad/s^2 or m/s^2].
 
     Returns
     -------
     casadi.SX, shape (n, 1)
+        Joint torques/forces [N m or N] of the inertia alone.
     """
     return ChainDynamics(chain, q).mcg(a, None, None, (0.0, 0.0, 0.0))
 
@@ -620,7 +635,10 @@ def kinetic_energy(chain: SerialChain, q, v) -> ca.SX:
     Parameters
     ----------
     chain : SerialChain
+        The kinematic tree (joints, bodies, gravity) the recursions run over.
     q, v : casadi.SX, shape (n, 1)
+        Joint positions [rad or m].
+        Joint velocities [rad/s or m/s].
 
     Returns
     -------
@@ -636,7 +654,9 @@ def mass_matrix_expr(chain: SerialChain, q) -> ca.SX:
     Parameters
     ----------
     chain : SerialChain
+        The kinematic tree (joints, bodies, gravity) the recursions run over.
     q : casadi.SX, shape (n, 1)
+        Joint positions [rad or m].
 
     Returns
     -------
@@ -656,10 +676,12 @@ def solve_ldl(M, rhs) -> ca.SX:
     M : casadi.SX, shape (n, n)
         Symmetric positive definite (only the lower triangle is read).
     rhs : casadi.SX, shape (n, 1)
+        The right-hand side.
 
     Returns
     -------
     casadi.SX, shape (n, 1)
+        The solution ``x = M^-1 rhs``.
 
     Raises
     ------
@@ -703,6 +725,7 @@ def forward_dynamics_expr(chain: SerialChain, q, qd, tau, *, method: str = "crba
     Parameters
     ----------
     chain : SerialChain
+        The kinematic tree (joints, bodies, gravity) the recursions run over.
     q, qd : casadi.SX, shape (n, 1)
         Joint positions and velocities.
     tau : casadi.SX, shape (n, 1)
