@@ -95,6 +95,7 @@ def check_meaning(name: str, meaning) -> tuple:
     Returns
     -------
     tuple of (str, str)
+        ``meaning`` as a tuple ``(text, unit)``.
 
     Raises
     ------
@@ -220,6 +221,7 @@ class Controller:
         Returns
         -------
         int
+            Its index in the parameter vector (0-based).
 
         Raises
         ------
@@ -284,6 +286,7 @@ class Controller:
         Parameters
         ----------
         params : array-like, shape (n_params,)
+            A run-time parameter vector in the order of ``param_names``.
 
         Returns
         -------
@@ -336,6 +339,7 @@ class Controller:
         Returns
         -------
         numpy.ndarray, shape (n_params,)
+            ``p0`` with the overrides applied, checked by :meth:`check_params`.
 
         Raises
         ------
@@ -385,6 +389,7 @@ class Controller:
         Parameters
         ----------
         prefix : str
+            The start of the state names wanted (``"sigma["``, ``"W["``, ...).
 
         Returns
         -------
@@ -412,6 +417,7 @@ class Controller:
         Returns
         -------
         int
+            Its index in the log output (0-based).
 
         Raises
         ------
@@ -559,6 +565,7 @@ class ParamBuilder:
         a, b : str
             Entry names already declared.
         strict : bool
+            True for ``<``, False for ``<=``.
 
         Raises
         ------
@@ -611,6 +618,7 @@ def step_call(controller: Controller, t, q, qdot, q_des, qdot_des, qddot_des, st
     Parameters
     ----------
     controller : Controller
+        The built controller whose ``step`` is called (its ``p0`` is the default ``params``).
     t, q, qdot, q_des, qdot_des, qddot_des, state
         The step's inputs (:data:`STEP_INPUTS`).
     params : array-like or casadi symbol, optional
@@ -645,7 +653,9 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
     tau : casadi.SX, shape (n, 1)
         Torque [N m].
     state_next : casadi.SX, shape (n_state, 1)
+        The controller state at the next sample (same order as ``state_names``).
     log : casadi.SX, shape (n_log, 1)
+        The logged signals of this sample (same order as ``log_names``).
     x0 : sequence of float, shape (n_state,)
         Initial state.
     state_names, log_names : sequence of str
@@ -849,6 +859,7 @@ def declare_safety(pb: ParamBuilder, limits: SafetyLimits | None, n: int, *, mod
     Parameters
     ----------
     pb : ParamBuilder
+        The step's run-time parameter builder the limits are declared on.
     limits : SafetyLimits or None
         The defaults (None: ``SafetyLimits()``, every limit from the model or off).
     n : int
@@ -928,6 +939,7 @@ def is_finite(x):
     Parameters
     ----------
     x : casadi.SX
+        Any expression (element-wise).
 
     Returns
     -------
@@ -947,8 +959,20 @@ def _tree(items, op):
 
 
 def all_true(v):
-    """1 when every entry of the 0/1 column ``v`` is 1 (1 for an empty column); a balanced tree of
-    ``logic_and`` (the same 0/1 as a chain)."""
+    """1 when every entry of the 0/1 column ``v`` is 1 (1 for an empty column).
+
+    A balanced tree of ``logic_and`` (the same 0/1 as a chain, shallower).
+
+    Parameters
+    ----------
+    v : casadi.SX or array_like
+        A column (or anything ``casadi.vec`` flattens) of 0/1 flags.
+
+    Returns
+    -------
+    casadi.SX
+        Scalar 0/1.
+    """
     v = ca.vec(ca.SX(v))
     if v.numel() == 0:
         return ca.SX(1.0)
@@ -1004,6 +1028,7 @@ def safety_layer(safety: SafetySymbols, tau_raw, tau_prev, e, Ts) -> SafetyTerms
     Parameters
     ----------
     safety : SafetySymbols
+        The safety parameters' symbols (:func:`declare_safety`): ``tau_max``, ``dtau_max``, ``e_max``.
     tau_raw : casadi.SX, shape (n, 1)
         The control law's torque [N m].
     tau_prev : casadi.SX, shape (n, 1)
@@ -1017,6 +1042,7 @@ def safety_layer(safety: SafetySymbols, tau_raw, tau_prev, e, Ts) -> SafetyTerms
     Returns
     -------
     SafetyTerms
+        The limited torque ``tau`` [N m], the per-joint ``sat`` flags and the ``pause`` flag.
     """
     step = safety.dtau_max * Ts
     tau_r = clamp(tau_raw, tau_prev - step, tau_prev + step)

@@ -85,6 +85,7 @@ def sample_count(samples, default: int = DEFAULT_SAMPLES) -> int:
     Returns
     -------
     int
+        The number of points to sample (>= 1).
 
     Raises
     ------
@@ -107,6 +108,7 @@ def batch(f: ca.Function, n_points: int) -> ca.Function:
     Returns
     -------
     casadi.Function
+        A function of ``n_points`` columns per input (``f`` for one point).
     """
     return f.map(n_points) if n_points > 1 else f
 
@@ -124,6 +126,7 @@ def eval_matrices(f: ca.Function, args: Sequence[np.ndarray]) -> np.ndarray:
     Returns
     -------
     numpy.ndarray, shape (N, r, c)
+        The first output at each point, stacked along the first axis.
     """
     n_points = args[0].shape[1]
     r, c = f.size_out(0)
@@ -238,6 +241,7 @@ def refine(values: np.ndarray, points: np.ndarray, objective: Objective, project
     Returns
     -------
     Refined
+        The best value and point (never below the best sample), with Ipopt's counts.
     """
     x = objective.x
     opts = IPOPT_OPTIONS if max_iter is None else IPOPT_OPTIONS | {"ipopt.max_iter": max_iter}
@@ -405,7 +409,9 @@ def refine_starts_batch(values: np.ndarray, points: np.ndarray, local_batch, sta
     Parameters
     ----------
     values : numpy.ndarray, shape (N,)
+        The objective at the samples.
     points : numpy.ndarray, shape (dim, N)
+        The samples, one column per point.
     local_batch : callable
         ``(X0 (dim, S), f0 (S,)) -> list of Refined``, one per start.
     starts : int
@@ -433,31 +439,102 @@ def refine_starts_batch(values: np.ndarray, points: np.ndarray, local_batch, sta
 # random points and projections
 
 def torus(rng: np.random.Generator, n: int, count: int) -> np.ndarray:
-    """``count`` uniform points on the torus ``[-pi, pi)^n``, shape (n, count)."""
+    """``count`` uniform points on the torus ``[-pi, pi)^n``.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The random source.
+    n : int
+        Dimension (number of angles).
+    count : int
+        Number of points.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, count)
+        Angles [rad], one point per column.
+    """
     return rng.uniform(-np.pi, np.pi, (n, count))
 
 
 def unit(rng: np.random.Generator, n: int, count: int) -> np.ndarray:
-    """``count`` uniform points on the unit sphere of R^n, shape (n, count)."""
+    """``count`` uniform points on the unit sphere of R^n.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The random source.
+    n : int
+        Dimension.
+    count : int
+        Number of points.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, count)
+        Unit vectors, one per column.
+    """
     x = rng.standard_normal((n, count))
     return x / np.linalg.norm(x, axis=0)
 
 
 def ball(rng: np.random.Generator, dim: int, count: int, radius: float) -> np.ndarray:
-    """``count`` uniform points in the ball ``||x|| <= radius`` of R^dim, shape (dim, count)."""
+    """``count`` uniform points in the ball ``||x|| <= radius`` of R^dim.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The random source.
+    dim : int
+        Dimension.
+    count : int
+        Number of points.
+    radius : float
+        Radius of the ball (in the units of the points), >= 0.
+
+    Returns
+    -------
+    numpy.ndarray, shape (dim, count)
+        One point per column.
+    """
     u = rng.normal(size=(dim, count))
     u /= np.linalg.norm(u, axis=0, keepdims=True)
     return u * radius * rng.uniform(0, 1, count) ** (1.0 / dim)
 
 
 def project_ball(x: np.ndarray, radius: float) -> np.ndarray:
-    """The nearest point of the ball ``||x|| <= radius`` (``x`` itself when inside)."""
+    """The nearest point of the ball ``||x|| <= radius`` (``x`` itself when inside).
+
+    Parameters
+    ----------
+    x : numpy.ndarray, shape (dim,)
+        The point.
+    radius : float
+        Radius of the ball (in the units of ``x``), >= 0.
+
+    Returns
+    -------
+    numpy.ndarray, shape (dim,)
+        ``x``, or ``x`` scaled onto the sphere of ``radius``.
+    """
     nrm = math.sqrt(x.dot(x))  # what numpy.linalg.norm computes for a real vector, without its overhead
     return x if nrm <= radius else x * (radius / nrm)
 
 
 def wrap(q: np.ndarray) -> np.ndarray:
-    """Angles wrapped to ``[-pi, pi)``."""
+    """Angles wrapped to ``[-pi, pi)``.
+
+    Parameters
+    ----------
+    q : numpy.ndarray
+        Angles [rad], any shape.
+
+    Returns
+    -------
+    numpy.ndarray
+        The same angles modulo 2 pi, in ``[-pi, pi)`` [rad].
+    """
     return (q + np.pi) % (2 * np.pi) - np.pi
 
 
@@ -498,6 +575,7 @@ def point(q=None, qdot=None, **extra) -> dict:
     Returns
     -------
     dict
+        ``"q"``, ``"qdot"`` (when given) and the extra entries, as lists and floats.
     """
     out = {}
     if q is not None:
@@ -512,7 +590,18 @@ def point(q=None, qdot=None, **extra) -> dict:
 # grids and Lipschitz certificates for trig polynomials in the joint angles
 
 def angle_names(model) -> list:
-    """The names of a model's joint-angle symbols ``q_0``, ..., ``q_{n-1}``."""
+    """The names of a model's joint-angle symbols ``q_0``, ..., ``q_{n-1}``.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The model (its symbols ``model.q``).
+
+    Returns
+    -------
+    list of str
+        One name per joint.
+    """
     return [model.q[i].name() for i in range(model.n)]
 
 
@@ -559,6 +648,7 @@ def lipschitz(p: Poly, model, k: int) -> float:
     Returns
     -------
     float
+        A bound of ``|dp/dq_k|`` over every angle (in the units of ``p`` per radian).
     """
     a = model.q[k].name()
     ic, is_ = p.variables.index(f"cos({a})"), p.variables.index(f"sin({a})")
