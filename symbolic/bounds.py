@@ -38,13 +38,17 @@ def check_number(what: str, value, *, bound: float = MAX_ABS, exc: type = Config
     what : str
         The option or key.
     value : real number
+        The value to check.
     bound : float
         Default :data:`MAX_ABS`.
     exc : exception class
+        The exception class raised (:class:`~symbolic.errors.ConfigError` by default; a front end passes its
+        own).
 
     Returns
     -------
     float
+        ``value`` as a float.
 
     Raises
     ------
@@ -68,11 +72,15 @@ def check_sample_time(what: str, Ts, exc: type = ConfigError) -> float:
     what : str
         The option (``"--Ts"``).
     Ts : real number
+        The sample time to check [s].
     exc : exception class
+        The exception class raised (:class:`~symbolic.errors.ConfigError` by default; a front end passes its
+        own).
 
     Returns
     -------
     float
+        ``Ts`` as a float [s].
 
     Raises
     ------
@@ -91,12 +99,17 @@ def check_name_length(what: str, name: str, exc: type = ConfigError) -> str:
     Parameters
     ----------
     what : str
+        The option or key (for the message).
     name : str
+        The name to check.
     exc : exception class
+        The exception class raised (:class:`~symbolic.errors.ConfigError` by default; a front end passes its
+        own).
 
     Returns
     -------
     str
+        ``name``, unchanged.
 
     Raises
     ------
@@ -121,10 +134,13 @@ def check_whole_samples(what: str, duration: float, Ts: float, exc: type = Confi
     duration, Ts : float
         [s], both > 0 (checked by the caller).
     exc : exception class
+        The exception class raised (:class:`~symbolic.errors.ConfigError` by default; a front end passes its
+        own).
 
     Returns
     -------
     int
+        The number of samples, ``round(duration / Ts)``.
 
     Raises
     ------

@@ -346,7 +346,9 @@ def membership_expr(config: FNNConfig, x, delta, rho) -> ca.SX:
     Parameters
     ----------
     config : FNNConfig
+        The FNN's structure (inputs, memberships, rules).
     x : casadi.SX, shape (n_in, 1)
+        The FNN input [its signals' units].
     delta, rho : casadi.SX, shape (n_in, m)
         Centres and widths (in the units of the corresponding input).
 
@@ -373,11 +375,14 @@ def rules_expr(config: FNNConfig, mu) -> ca.SX:
     Parameters
     ----------
     config : FNNConfig
+        The FNN's structure (inputs, memberships, rules).
     mu : casadi.SX, shape (n_in, m)
+        The memberships of :func:`membership_expr`, in [0, 1].
 
     Returns
     -------
     casadi.SX, shape (N, 1)
+        The rule firing strengths ``r``.
 
     Raises
     ------
@@ -413,6 +418,7 @@ def output_expr(W, r, config: FNNConfig | None = None) -> ca.SX:
     Returns
     -------
     casadi.SX, shape (n_out, 1)
+        The FNN output ``f`` (in the units of ``W``, [N m] in the controller).
 
     Raises
     ------
@@ -440,11 +446,14 @@ def rule_matrix(config: FNNConfig, r) -> ca.SX:
     Parameters
     ----------
     config : FNNConfig
+        The FNN's structure (inputs, memberships, rules).
     r : casadi.SX, shape (N, 1)
+        The rule firing strengths of :func:`rules_expr`.
 
     Returns
     -------
     casadi.SX, shape ``config.W_shape``
+        ``R`` with ``f_i = sum_k W[i, k] R[i, k]``.
 
     Raises
     ------
@@ -485,12 +494,14 @@ def fnn_functions(config: FNNConfig, name: str = "fnn") -> FNNFunctions:
     Parameters
     ----------
     config : FNNConfig
+        The FNN's structure (inputs, memberships, rules).
     name : str
         C-identifier prefix; the Functions are ``<name>_fnn_mu``, ``<name>_fnn_r``, ``<name>_fnn_f``.
 
     Returns
     -------
     FNNFunctions
+        The three Functions ``<name>_fnn_mu`` (6), ``<name>_fnn_r`` (7) and ``<name>_fnn_f`` (8)-(9).
 
     Raises
     ------
@@ -529,6 +540,7 @@ def evenly_spaced_centres(lo, hi, m: int, n_in: int | None = None) -> np.ndarray
     Returns
     -------
     numpy.ndarray, shape (n_in, m)
+        The centres, row i evenly spaced from ``lo_i`` to ``hi_i`` (the middle for m = 1).
 
     Raises
     ------
@@ -566,12 +578,14 @@ def widths_for_overlap(centres, overlap: float = 0.5) -> np.ndarray:
     Parameters
     ----------
     centres : array_like, shape (n_in, m), m >= 2, strictly increasing along each row
+        The membership centres (:func:`evenly_spaced_centres`).
     overlap : float
         Membership value at the mid-point between two neighbouring centres, in (0, 1).
 
     Returns
     -------
     numpy.ndarray, shape (n_in, m)
+        The widths ``rho`` [the centres' units], > 0.
 
     Raises
     ------

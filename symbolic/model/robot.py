@@ -333,6 +333,7 @@ class RobotModel:
         Returns
         -------
         RobotModel
+            The model, with its CasADi Functions of M, C, G, F, forward and inverse dynamics.
 
         Raises
         ------
@@ -376,6 +377,7 @@ class RobotModel:
         Returns
         -------
         numpy.ndarray, shape (n, n)
+            The inertia matrix at ``q`` [kg m^2].
 
         Raises
         ------
@@ -385,15 +387,65 @@ class RobotModel:
         return np.array(self.M(self._vec("q", q)))
 
     def eval_C(self, q, qdot) -> np.ndarray:
-        """C(q, qdot) as a NumPy array, shape (n, n); ModelError on wrong lengths."""
+        """C(q, qdot) as a NumPy array.
+
+        Parameters
+        ----------
+        q : sequence of n float
+            Joint positions [rad or m].
+        qdot : sequence of n float
+            Joint velocities [rad/s or m/s].
+
+        Returns
+        -------
+        numpy.ndarray, shape (n, n)
+            The Coriolis/centripetal matrix [kg m^2/s].
+
+        Raises
+        ------
+        ModelError
+            An argument not n finite numbers.
+        """
         return np.array(self.C(self._vec("q", q), self._vec("qdot", qdot)))
 
     def eval_G(self, q) -> np.ndarray:
-        """G(q) as a NumPy array, shape (n,); ModelError on a wrong length."""
+        """G(q) as a NumPy array.
+
+        Parameters
+        ----------
+        q : sequence of n float
+            Joint positions [rad or m].
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,)
+            The gravity torques [N m or N].
+
+        Raises
+        ------
+        ModelError
+            ``q`` not n finite numbers.
+        """
         return np.array(self.G(self._vec("q", q))).ravel()
 
     def eval_F(self, qdot) -> np.ndarray:
-        """F(qdot) as a NumPy array, shape (n,); ModelError on a wrong length."""
+        """F(qdot) as a NumPy array.
+
+        Parameters
+        ----------
+        qdot : sequence of n float
+            Joint velocities [rad/s or m/s].
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,)
+            The friction torques [N m or N].
+
+        Raises
+        ------
+        ModelError
+            ``qdot`` not n finite numbers.
+        """
         return np.array(self.F(self._vec("qdot", qdot))).ravel()
 
     def eval_forward(self, q, qdot, tau, De=None) -> np.ndarray:
@@ -409,6 +461,7 @@ class RobotModel:
         Returns
         -------
         numpy.ndarray, shape (n,)
+            The joint accelerations [rad/s^2 or m/s^2].
 
         Raises
         ------
@@ -420,7 +473,29 @@ class RobotModel:
                                      de)).ravel()
 
     def eval_inverse(self, q, qdot, qddot, De=None) -> np.ndarray:
-        """tau = M qddot + C qdot + G + F + De, eq. (1); shape (n,); ModelError on wrong lengths."""
+        """tau = M qddot + C qdot + G + F + De, eq. (1).
+
+        Parameters
+        ----------
+        q : sequence of n float
+            Joint positions [rad or m].
+        qdot : sequence of n float
+            Joint velocities [rad/s or m/s].
+        qddot : sequence of n float
+            Joint accelerations [rad/s^2 or m/s^2].
+        De : sequence of n float, optional
+            Disturbance torques [N m or N] (default zero).
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,)
+            The joint torques [N m or N] that produce ``qddot``.
+
+        Raises
+        ------
+        ModelError
+            An argument not n finite numbers.
+        """
         de = np.zeros(self.n) if De is None else self._vec("De", De)
         return np.array(self.inverse(self._vec("q", q), self._vec("qdot", qdot), self._vec("qddot", qddot),
                                      de)).ravel()
@@ -443,7 +518,20 @@ class RobotModel:
         return np.where(np.isfinite(lo), lo, -math.pi), np.where(np.isfinite(hi), hi, math.pi)
 
     def with_tool_payload(self, mass: float, com: Sequence[float] = (0.0, 0.0, 0.0)) -> "RobotModel":
-        """See :func:`with_tool_payload`."""
+        """The same arm with a point mass at ``com`` in its flange frame (:func:`with_tool_payload`).
+
+        Parameters
+        ----------
+        mass : float
+            Payload mass [kg], >= 0.
+        com : sequence of 3 float
+            Payload position in the flange frame [m].
+
+        Returns
+        -------
+        RobotModel
+            A new model: the payload merged into the last body, the dynamics derived again.
+        """
         return with_tool_payload(self, mass, com)
 
     # -- symbolic pieces -------------------------------------------------------------------
@@ -469,6 +557,7 @@ class RobotModel:
         Returns
         -------
         RobotModel
+            A new model with the same dynamics and limits and the other friction.
 
         Raises
         ------
@@ -576,6 +665,7 @@ class RobotModel:
         Returns
         -------
         str
+            ``"rnea"`` or ``"matrix"``.
         """
         return _rnea.resolve_nominal(self, "auto")
 
@@ -641,6 +731,18 @@ def solve_spd(M: ca.SX, rhs: ca.SX) -> ca.SX:
 
     The LDL^T factorisation (no pivoting) is valid because M is symmetric positive definite
     (Property 1); it keeps the generated code free of a generic QR.
+
+    Parameters
+    ----------
+    M : casadi.SX, shape (n, n)
+        Symmetric positive definite matrix (an inertia matrix [kg m^2]).
+    rhs : casadi.SX, shape (n, 1)
+        The right-hand side (torques [N m] for the forward dynamics).
+
+    Returns
+    -------
+    casadi.SX, shape (n, 1)
+        ``x = M^-1 rhs`` as an expression (accelerations [rad/s^2] for torques).
     """
     n = M.shape[0]
     if n == 1:
@@ -775,6 +877,7 @@ def planar_arm(masses: Sequence[float], lengths: Sequence[float], *, gravity: Se
     Returns
     -------
     RobotModel
+        The arm with its derived M, C, G (Christoffel C: Property 2 holds) and its chain.
 
     Raises
     ------
@@ -1053,6 +1156,7 @@ def dh_chain(links: Sequence[DHLink], gravity: Sequence[float] = (0.0, 0.0, -9.8
     Returns
     -------
     SerialChain
+        The chain of the DH table's joints and bodies, with the base and tool transforms.
 
     Raises
     ------
@@ -1245,6 +1349,7 @@ def with_tool_payload(model: RobotModel, mass: float, com: Sequence[float] = (0.
     Returns
     -------
     RobotModel
+        A new model: the payload merged into the last body, the dynamics derived again.
 
     Raises
     ------
