@@ -101,10 +101,12 @@ def is_stdout(path) -> bool:
     Parameters
     ----------
     path : str or path-like
+        An output path as given (``"-"``, a file name or a Path).
 
     Returns
     -------
     bool
+        True only for the string ``"-"``.
     """
     return isinstance(path, str) and path == STDOUT
 
@@ -154,6 +156,7 @@ def output_dir(path, what: str = "out", create: bool = True) -> Path:
     Parameters
     ----------
     path : str or path-like
+        The directory to use.
     what : str
         The argument or option for the message.
     create : bool
@@ -162,6 +165,7 @@ def output_dir(path, what: str = "out", create: bool = True) -> Path:
     Returns
     -------
     pathlib.Path
+        ``path`` as a Path (now an existing directory unless ``create`` is False).
 
     Raises
     ------
@@ -206,6 +210,7 @@ def output_subdir(root, rel, what: str = "out") -> Path:
     Returns
     -------
     pathlib.Path
+        ``root / rel``, every directory of it existing.
 
     Raises
     ------
@@ -411,7 +416,9 @@ def write_text(path, text: str, *, what: str = "path", newline: str | None = Non
     Parameters
     ----------
     path : str or path-like
+        The output file, or ``"-"`` for standard output.
     text : str
+        The whole content to write.
     what : str
         The argument or option for messages.
     newline : str, optional
@@ -438,6 +445,7 @@ def read_bounded(path, what: str = "path", limit: int = MAX_FILE_BYTES, errors: 
     Parameters
     ----------
     path : str or path-like
+        The input file.
     what : str
         The argument for the message.
     limit : int
@@ -448,6 +456,7 @@ def read_bounded(path, what: str = "path", limit: int = MAX_FILE_BYTES, errors: 
     Returns
     -------
     bytes
+        The file's whole content.
 
     Raises
     ------

@@ -201,16 +201,38 @@ def _flags(parser: argparse.ArgumentParser) -> dict:
 
 
 def flag_name(dest: str) -> str:
-    """The option of a dest: ``"plot_dir"`` -> ``"--plot-dir"``."""
+    """The option of a dest: ``"plot_dir"`` -> ``"--plot-dir"``.
+
+    Parameters
+    ----------
+    dest : str
+        An ``argparse`` destination name.
+
+    Returns
+    -------
+    str
+        The long option spelling, underscores as dashes.
+    """
     return "--" + dest.replace("_", "-")
 
 
 class Append(argparse.Action):
-    """The one form of a repeatable option in every command: the flag repeated, ``--robot A --robot
-    B``, the values in order (also when the default is not a list: the conflict check re-parses
+    """The one form of a repeatable option in every command: the flag repeated, ``--robot A --robot B``.
+
+    The values are kept in order (also when the default is not a list: the conflict check re-parses
     with a marker default).  ``use="--new V (repeatable)"`` marks an old spelling kept for one
     release (``nargs="+"``: its values extend the list): using it prints one warning line.  (Not
-    named ``deprecated``: Python 3.13's ``argparse.Action`` has an attribute of that name.)"""
+    named ``deprecated``: Python 3.13's ``argparse.Action`` has an attribute of that name.)
+
+    Parameters
+    ----------
+    *args
+        Passed to :class:`argparse.Action` (the option strings).
+    use : str, optional
+        The new spelling to name in the warning; None (default) for a current option.
+    **kwargs
+        Passed to :class:`argparse.Action` (``dest``, ``nargs``, ``default``, ``help``, ...).
+    """
 
     def __init__(self, *args, use: str | None = None, **kwargs):
         super().__init__(*args, **kwargs)
@@ -225,8 +247,20 @@ class Append(argparse.Action):
 
 
 class Deprecated(argparse.Action):
-    """An old spelling of a one-value option, kept for one release: stores the value on the new
-    option's dest and prints one warning line naming ``use`` (the new spelling)."""
+    """An old spelling of a one-value option, kept for one release.
+
+    It stores the value on the new option's dest and prints one warning line naming ``use`` (the
+    new spelling).
+
+    Parameters
+    ----------
+    *args
+        Passed to :class:`argparse.Action` (the option strings).
+    use : str
+        The new spelling, named in the warning.
+    **kwargs
+        Passed to :class:`argparse.Action` (``dest`` of the new option, ``help``, ...).
+    """
 
     def __init__(self, *args, use: str, **kwargs):
         super().__init__(*args, **kwargs)
@@ -319,7 +353,18 @@ class _Parser(argparse.ArgumentParser):
 
 
 def choices_text(registry) -> str:
-    """``"a, b or c"`` from a registry's public names (for help texts)."""
+    """``"a, b or c"`` from a registry's public names (for help texts).
+
+    Parameters
+    ----------
+    registry : fnnsmc_cg.registry.Registry
+        The registry whose :meth:`~fnnsmc_cg.registry.Registry.names` are listed.
+
+    Returns
+    -------
+    str
+        The names joined by commas and a final "or".
+    """
     names = registry.names()
     return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " or " + names[-1]
 
@@ -339,7 +384,13 @@ MAX_TS = 0.1
 
 
 def add_robot_options(parser) -> None:
-    """Declare ``--root`` and ``--tip`` (the chain of a URDF given to ``--robot``)."""
+    """Declare ``--root`` and ``--tip`` (the chain of a URDF given to ``--robot``).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The (sub-command's) parser the option is added to.
+    """
     parser.add_argument("--root", default=None, metavar="LINK",
                         help="with a URDF --robot: the base link of the controlled chain (default: the tree's root)")
     parser.add_argument("--tip", default=None, metavar="LINK",
@@ -391,7 +442,15 @@ def robot_option(args, *, default=None):
 
 
 def add_Ts_option(parser, default_help: str = "the controller's own, 0.001") -> None:
-    """Declare ``--Ts SECONDS`` (the controller's sample time, a run-time parameter)."""
+    """Declare ``--Ts SECONDS`` (the controller's sample time, a run-time parameter).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The (sub-command's) parser the option is added to.
+    default_help : str
+        What the help text says the default is.
+    """
     parser.add_argument("--Ts", type=float, default=None, metavar="SECONDS",
                         help=f"the controller's sample time [s], 0 < Ts <= {MAX_TS:g}: its run-time parameter Ts, "
                              f"nothing rebuilt, the gains kept (default: {default_help})")
@@ -400,6 +459,11 @@ def add_Ts_option(parser, default_help: str = "the controller's own, 0.001") -> 
 def Ts_option(args):
     """``--Ts`` checked: None (not given) or a finite number in [:data:`symbolic.bounds.MIN_TS`,
     :data:`MAX_TS`] [s].
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (``Ts``: a float or None).
 
     Raises
     ------
@@ -424,6 +488,13 @@ def sample_params(ctrl, Ts):
     (``ctrl.param_vector(Ts=...)``, range-checked with every cross-entry constraint such as AF's
     ``Ts <= T_f``); the controller and its gains are not rebuilt.
 
+    Parameters
+    ----------
+    ctrl : symbolic.control.controller.Controller
+        The built controller.
+    Ts : float or None
+        The sample time [s] from ``--Ts`` (:func:`Ts_option`); None: the controller's own.
+
     Raises
     ------
     ConfigError
@@ -440,7 +511,13 @@ def sample_params(ctrl, Ts):
 
 
 def add_params_option(parser) -> None:
-    """Declare ``--params FILE`` (a run-time parameter file, :mod:`fnnsmc_cg.params_file`)."""
+    """Declare ``--params FILE`` (a run-time parameter file, :mod:`fnnsmc_cg.params_file`).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The (sub-command's) parser the option is added to.
+    """
     parser.add_argument("--params", default=None, metavar="FILE",
                         help="the controller's run-time parameters from a TOML file (fnnsmc-cg params writes one), "
                              "nothing rebuilt; a file for another robot, controller or model is refused; a parameter "
@@ -455,6 +532,7 @@ def file_params(args, ctrl, controller_name: str, robot, Ts):
     args : argparse.Namespace
         ``params`` (a path or None).
     ctrl : Controller
+        The built controller the parameters are for.
     controller_name : str
         Its registry name (the file's ``for.controller``).
     robot : str, RobotSpec or None
@@ -501,7 +579,13 @@ def _n_sub_text(text: str) -> str:
 
 
 def add_n_sub_option(parser) -> None:
-    """Declare ``--n-sub N|auto`` (the plant's RK4 sub-steps per sample)."""
+    """Declare ``--n-sub N|auto`` (the plant's RK4 sub-steps per sample).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The (sub-command's) parser the option is added to.
+    """
     parser.add_argument("--n-sub", dest="n_sub", default="auto", metavar="N|auto", type=_n_sub_text,
                         help="RK4 sub-steps of the simulated plant per sample: an integer >= 1, or auto (default): "
                              "the smallest that keeps the plant's modes inside RK4's stability region with a 20%% "
@@ -529,6 +613,7 @@ def n_sub_option(args, plant, Ts: float, *, command: str, out=None) -> int:
     Returns
     -------
     int
+        The RK4 sub-steps per sample (>= 1).
 
     Raises
     ------

@@ -81,6 +81,7 @@ def rpy_matrix(rpy: Sequence[float]) -> np.ndarray:
     Returns
     -------
     numpy.ndarray, shape (3, 3)
+        The rotation matrix.
     """
     r, p, y = (float(v) for v in rpy)
     cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
@@ -103,6 +104,7 @@ def transform(xyz: Sequence[float] = (0.0, 0.0, 0.0), rpy: Sequence[float] = (0.
     Returns
     -------
     numpy.ndarray, shape (4, 4)
+        The 4x4 homogeneous transform ``[R p; 0 1]``.
     """
     T = np.eye(4)
     T[:3, :3] = rpy_matrix(rpy)
@@ -125,6 +127,7 @@ def check_model_value(name: str, value, unit: str) -> np.ndarray:
     Returns
     -------
     numpy.ndarray
+        ``value`` as a float array, checked.
 
     Raises
     ------
@@ -171,6 +174,7 @@ def check_inertia_tensor(name: str, value, *, warn: bool = True) -> np.ndarray:
     Returns
     -------
     numpy.ndarray, shape (3, 3)
+        The inertia tensor [kg m^2] (a diagonal matrix for a 3-vector).
 
     Raises
     ------
@@ -199,7 +203,15 @@ def check_inertia_tensor(name: str, value, *, warn: bool = True) -> np.ndarray:
 
 
 def warn_degrees(name: str, value: float) -> None:
-    """Warn (:class:`RobotModelWarning`) when an angle [rad] exceeds 2 pi in magnitude: likely degrees."""
+    """Warn (:class:`RobotModelWarning`) when an angle exceeds 2 pi in magnitude: likely degrees.
+
+    Parameters
+    ----------
+    name : str
+        The angle's name for the warning.
+    value : float
+        The angle [rad].
+    """
     if abs(value) > 2 * math.pi + 1e-9:
         warnings.warn(f"{name}: {value} rad is more than 2 pi in magnitude; angles are in radians "
                       f"(did you give degrees? {value} deg = {math.radians(value):.6g} rad)",
@@ -329,6 +341,7 @@ class Body:
         Returns
         -------
         Body
+            One body of the summed mass, the combined centre of mass and inertia.
         """
         R, p = T[:3, :3], T[:3, 3]
         c1 = np.asarray(self.com)
@@ -433,6 +446,7 @@ class SerialChain:
         Returns
         -------
         SerialChain
+            A new chain whose last body carries the payload.
 
         Raises
         ------
@@ -513,6 +527,7 @@ def chain_poses(chain: SerialChain, q) -> list:
     Parameters
     ----------
     chain : SerialChain
+        The kinematic tree (joints, bodies, base and tool transforms, gravity).
     q : casadi.SX, shape (n, 1)
         Joint variables [rad or m].
 
@@ -557,6 +572,7 @@ def chain_energies(chain: SerialChain, q, qdot=None) -> tuple:
     Parameters
     ----------
     chain : SerialChain
+        The kinematic tree (joints, bodies, base and tool transforms, gravity).
     q : casadi.SX, shape (n, 1)
         Joint variables.
     qdot : casadi.SX, optional
