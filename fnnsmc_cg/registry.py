@@ -218,6 +218,11 @@ class Registry:
     def unregister(self, name: str) -> Entry:
         """Remove the entry ``name`` (the inverse of :meth:`register`).
 
+        Parameters
+        ----------
+        name : str
+            A registered name.
+
         Returns
         -------
         Entry
@@ -257,6 +262,16 @@ class Registry:
     def get(self, name: str) -> Entry:
         """The entry of ``name``.
 
+        Parameters
+        ----------
+        name : str
+            A registered name (public or not).
+
+        Returns
+        -------
+        Entry
+            Its entry.
+
         Raises
         ------
         ConfigError or the registry's ``exc``
@@ -266,11 +281,35 @@ class Registry:
         return self._entries[name]
 
     def build(self, name: str, /, *args, **kwargs):
-        """``get(name).builder(*args, **kwargs)``."""
+        """``get(name).builder(*args, **kwargs)``.
+
+        Parameters
+        ----------
+        name : str
+            A registered name.
+        *args, **kwargs
+            Passed to the entry's builder.
+
+        Returns
+        -------
+        object
+            What the builder returns (a Controller, a RobotModel, ...).
+        """
         return self.get(name).builder(*args, **kwargs)
 
     def names(self, public_only: bool = True) -> tuple:
-        """Registered names in registration order (the public ones unless ``public_only=False``)."""
+        """Registered names in registration order.
+
+        Parameters
+        ----------
+        public_only : bool
+            Only the public ones (default); False adds the hidden entries.
+
+        Returns
+        -------
+        tuple of str
+            The names.
+        """
         return tuple(e.name for e in self._entries.values() if e.public or not public_only)
 
     def select(self, where: Callable | None = None, *, public_only: bool = True, attr: str = "name") -> tuple:
@@ -289,6 +328,7 @@ class Registry:
         Returns
         -------
         tuple
+            The ``attr`` values of the matching entries, each once, in registration order.
         """
         out = []
         for e in self._entries.values():
@@ -309,15 +349,38 @@ class Registry:
         Returns
         -------
         Names
+            A live tuple-like view: it runs :meth:`select` again at every use.
         """
         return Names(lambda: self.select(where, public_only=public_only, attr=attr), f"{self.kind} {attr}s")
 
     def find(self, where: Callable) -> Entry | None:
-        """The first entry (public or not, in registration order) with ``where(entry)`` true, or None."""
+        """The first entry (public or not, in registration order) with ``where(entry)`` true, or None.
+
+        Parameters
+        ----------
+        where : callable
+            ``where(entry) -> bool``.
+
+        Returns
+        -------
+        Entry or None
+            The first match, None when no entry matches.
+        """
         return next((e for e in self._entries.values() if where(e)), None)
 
     def label(self, name: str) -> str:
-        """The report label of ``name``."""
+        """The report label of ``name``.
+
+        Parameters
+        ----------
+        name : str
+            A registered name.
+
+        Returns
+        -------
+        str
+            Its ``label`` (``"FNN-SMC"`` for ``"fnnsmc"``).
+        """
         return self.get(name).label
 
     def labels(self) -> dict:
@@ -325,7 +388,18 @@ class Registry:
         return {e.name: e.label for e in self._entries.values()}
 
     def help(self, names=None) -> str:
-        """A help text: ``"pid (PID of Sec. IV.A), af (...)"`` for ``names`` (default: the public ones)."""
+        """A help text: ``"pid (PID of Sec. IV.A), af (...)"``.
+
+        Parameters
+        ----------
+        names : sequence of str, optional
+            The names to list (default: the public ones).
+
+        Returns
+        -------
+        str
+            Each name with its description, comma separated.
+        """
         names = self.names() if names is None else names
         return ", ".join(f"{n} ({self._entries[n].description})" for n in names)
 

@@ -168,6 +168,7 @@ def register_format(suffix: str, label: str, loader: Callable, *, extra: str | N
     Returns
     -------
     RobotFormat
+        The registered format (also in :data:`ROBOT_FORMATS`).
 
     Raises
     ------
@@ -196,6 +197,11 @@ def register_format(suffix: str, label: str, loader: Callable, *, extra: str | N
 def unregister_format(suffix: str) -> None:
     """Remove a registered robot file format (for tests and plug-ins that add one for a while).
 
+    Parameters
+    ----------
+    suffix : str
+        The file suffix with its dot (``".sdf"``), any case.
+
     Raises
     ------
     ConfigError
@@ -221,7 +227,18 @@ def robot_suffixes() -> tuple:
 
 
 def is_robot_file(spec) -> bool:
-    """Whether ``spec`` (a str or path) ends in a registered robot file suffix."""
+    """Whether ``spec`` (a str or path) ends in a registered robot file suffix.
+
+    Parameters
+    ----------
+    spec : object
+        What was given as a robot (a name, a path, a model, ...).
+
+    Returns
+    -------
+    bool
+        True for a str or path-like whose suffix is in :data:`ROBOT_FORMATS` (any case).
+    """
     return isinstance(spec, (str, os.PathLike)) and Path(os.fspath(spec)).suffix.lower() in ROBOT_FORMATS
 
 
@@ -316,6 +333,7 @@ def robot_spec_of(model):
     Parameters
     ----------
     model : RobotModel
+        A model (resolved by :func:`resolve_robot`, or built in code).
 
     Returns
     -------
@@ -352,10 +370,12 @@ def joint_names(model) -> tuple:
     Parameters
     ----------
     model : RobotModel
+        The arm (its ``parameters`` and chain give the names).
 
     Returns
     -------
     tuple of str, length ``model.n``
+        One name per controlled joint.
     """
     params = getattr(model, "parameters", None)
     names = params.get("joint_names") if isinstance(params, Mapping) else None
@@ -375,17 +395,31 @@ def joint_labels(model) -> tuple:
     Parameters
     ----------
     model : RobotModel
+        The arm (its ``parameters`` and chain give the names).
 
     Returns
     -------
     tuple of str, length ``model.n``
+        One label per controlled joint, ``"<number> (<name>)"``.
     """
     return tuple(f"{i + 1} ({name})" for i, name in enumerate(joint_names(model)))
 
 
 def joints_line(model) -> str:
-    """The one line every command prints about the controlled joints:
-    ``"z1: 6 controlled joints: 1 (joint1), 2 (joint2), ..."``."""
+    """The one line every command prints about the controlled joints.
+
+    For example ``"z1: 6 controlled joints: 1 (joint1), 2 (joint2), ..."``.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The arm.
+
+    Returns
+    -------
+    str
+        The model's name, its joint count and :func:`joint_labels`.
+    """
     return f"{model.name}: {model.n} controlled joint{'s' if model.n != 1 else ''}: {', '.join(joint_labels(model))}"
 
 

@@ -353,6 +353,7 @@ class Scenario:
         Returns
         -------
         str
+            The robot's name.
         """
         if self.robot is None:
             return "paper_arm"
@@ -651,10 +652,12 @@ def canonical_robot(value):
     Parameters
     ----------
     value : str, path-like, RobotSpec, RobotModel or None
+        The robot as given to a scenario.
 
     Returns
     -------
     str, RobotSpec, RobotModel or None
+        The spec the robot was made from, or ``value`` itself.
     """
     if isinstance(value, robot.RobotModel):
         spec = robot_spec_of(value)
@@ -667,8 +670,20 @@ def canonical_robot(value):
 
 
 def robot_value(value):
-    """A scenario's robot as the value of the TOML key ``robot``: a name, a path, or
-    ``{file, root, tip}`` (a RobotModel built in code: its name, for reports only)."""
+    """A scenario's robot as the value of the TOML key ``robot``.
+
+    A name, a path, or ``{file, root, tip}`` (a RobotModel built in code: its name, for reports only).
+
+    Parameters
+    ----------
+    value : str, RobotSpec, RobotModel or None
+        The scenario's robot (:func:`canonical_robot`).
+
+    Returns
+    -------
+    str, dict or None
+        What ``robot =`` holds in the scenario's TOML.
+    """
     if isinstance(value, RobotSpec):
         return value.to_toml_value()
     if isinstance(value, robot.RobotModel):
@@ -718,6 +733,8 @@ def with_base(data: Mapping, *, base_dir=None, _seen: tuple = ()) -> dict:
         The parsed scenario TOML.
     base_dir : str or path-like, optional
         The scenario file's directory.
+    _seen : tuple
+        Internal: the base files and names already visited (the cycle check); leave empty.
 
     Returns
     -------
@@ -1239,10 +1256,13 @@ def same_dynamics(a: "robot.RobotModel", b: "robot.RobotModel") -> bool:
     Parameters
     ----------
     a, b : RobotModel
+        One model.
+        The other model.
 
     Returns
     -------
     bool
+        True when the two cannot be told apart at the test points.
     """
     if a.n != b.n or any(getattr(a, k) != getattr(b, k) for k in ("q_min", "q_max", "qdot_max", "tau_max")):
         return False

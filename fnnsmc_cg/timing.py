@@ -68,8 +68,23 @@ GCC_LARGE_FLAGS = ("-fno-tree-slp-vectorize",)
 
 
 def c_flags(ctrl, cc: str) -> tuple:
-    """The harness flags for ``ctrl``'s step with the compiler ``cc`` (:data:`C_FLAGS`, and for gcc
-    on a step of more than :data:`GCC_LARGE_STEP` instructions :data:`GCC_LARGE_FLAGS`)."""
+    """The harness flags for ``ctrl``'s step with the compiler ``cc``.
+
+    :data:`C_FLAGS`, and for gcc on a step of more than :data:`GCC_LARGE_STEP` instructions
+    :data:`GCC_LARGE_FLAGS` too.
+
+    Parameters
+    ----------
+    ctrl : symbolic.control.controller.Controller
+        The controller whose step the harness compiles (its instruction count decides).
+    cc : str
+        The compiler's name (``"gcc"``, ``"clang"``).
+
+    Returns
+    -------
+    tuple of str
+        The compiler flags.
+    """
     large = cc == "gcc" and ctrl.step.n_instructions() > GCC_LARGE_STEP
     return C_FLAGS + (GCC_LARGE_FLAGS if large else ())
 #: Recorded samples the C harness cycles through (2 s of the closed loop at 1 kHz).
@@ -82,6 +97,7 @@ def stat(samples) -> dict:
     Parameters
     ----------
     samples : sequence of float
+        The repeated measurements (any one unit: ns, us, s).
 
     Returns
     -------
@@ -321,6 +337,7 @@ def c_step_ns(ctrl, scenario="nominal", *, plant=None, rounds: int = 5, reps: in
     Parameters
     ----------
     ctrl : Controller
+        The built controller whose step is timed.
     scenario : Scenario or str
         The closed loop whose recorded inputs (2 s) the harness cycles through.
     plant : RobotModel, optional
@@ -382,6 +399,7 @@ def python_step_us(ctrl, scenario="nominal", *, rounds: int = 7, number: int = 2
     Parameters
     ----------
     ctrl : Controller
+        The built controller whose step is timed.
     scenario : Scenario or str
         Where the (fixed) inputs come from: the reference at t = 0.5 s, q 0.01 rad off.
     rounds, number : int
@@ -427,7 +445,9 @@ def rollout_ms(controller="fnnsmc", scenario="nominal", *, rounds: int = 5, nump
     Parameters
     ----------
     controller : Controller or str
+        The controller (built, or a preset name).
     scenario : Scenario or str
+        The closed loop run (a Scenario or a scenario name).
     rounds : int
         Interleaved rounds of the compiled and VM backends (one warm-up call each first).
     numpy_rounds : int, optional
@@ -511,7 +531,9 @@ def build_times(controller="fnnsmc", scenario="nominal", *, rounds: int = 3) -> 
     controller : str
         A controller preset.
     scenario : str
+        The scenario whose loop is built (a scenario name).
     rounds : int
+        Repetitions of each measurement (>= 1).
 
     Returns
     -------
@@ -555,6 +577,7 @@ def paper_times(rounds: int = 1) -> dict:
     Parameters
     ----------
     rounds : int
+        Repetitions of the cold and the warm run (>= 1; each is a whole ``fnnsmc-cg paper``).
 
     Returns
     -------
