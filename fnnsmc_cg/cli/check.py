@@ -29,7 +29,13 @@ fnnsmc-cg check --list-models                    # the registered robots"""
 
 
 def add_arguments(c) -> None:
-    """Declare the options of ``fnnsmc-cg check`` on the argparse parser ``c``."""
+    """Declare the options of ``fnnsmc-cg check`` on the argparse parser ``c``.
+
+    Parameters
+    ----------
+    c : argparse.ArgumentParser
+        The ``check`` sub-command's parser.
+    """
     c.add_argument("--robot", "--model", dest="robot", default="paper", metavar="ROBOT",
                    help=f"{robot_help()} (default: paper; --model is an alias); see --list-models")
     common.add_robot_options(c)
@@ -107,16 +113,18 @@ def run(args) -> int:
     sample count) raise the toolkit's errors before any check runs, which the CLI turns into one
     stderr line and exit code 2.
 
+    ``--controller NAME`` adds the closed-loop checks of :func:`fnnsmc_cg.loop_checks.loop_checks`
+    (the controller with its default gains on ``--robot``, in its default scenario); ``--strict``
+    returns :data:`~fnnsmc_cg.loop_checks.EXIT_UNVERIFIED` (4) when any result does not hold.
+    With ``--Ts``, one more row: ``plant_rk4_stability`` (:func:`rk4_result`), whether the plant's
+    RK4 step of ``Ts`` (one sub-step) is inside RK4's stability region, and the ``n_sub`` that is.
+
     Parameters
     ----------
     args : argparse.Namespace
         The parsed ``check`` arguments: ``robot`` (str), ``json`` (path or None), ``samples``
         (int or None), ``list_models`` (bool), ``controller``, ``compensation`` (str or None),
         ``gain`` (list of str or None), ``d_e``, ``xi_0`` (float or None).
-
-    ``--controller NAME`` adds the closed-loop checks of :func:`fnnsmc_cg.loop_checks.loop_checks`
-    (the controller with its default gains on ``--robot``, in its default scenario); ``--strict``
-    returns :data:`~fnnsmc_cg.loop_checks.EXIT_UNVERIFIED` (4) when any result does not hold.
 
     Returns
     -------
@@ -132,9 +140,6 @@ def run(args) -> int:
         ``--controller``, ``--compensation``, ``--gain``, ``--d-e`` or ``--xi0`` (or one of the last four
         without ``--controller``); a bad ``--Ts``, ``--root`` or ``--tip``; ``--list-models`` with another
         option is rejected by the CLI before this runs.
-
-    With ``--Ts``, one more row: ``plant_rk4_stability`` (:func:`rk4_result`), whether the plant's
-    RK4 step of ``Ts`` (one sub-step) is inside RK4's stability region, and the ``n_sub`` that is.
     """
     if args.list_models:
         print("\n".join(MODEL_NAMES))
@@ -186,6 +191,7 @@ def rk4_result(model, Ts: float):
     Parameters
     ----------
     model : RobotModel
+        The simulated arm (the plant).
     Ts : float
         [s].
 

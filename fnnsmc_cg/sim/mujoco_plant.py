@@ -220,6 +220,7 @@ def load_model(model: RobotModel, timestep: float, *, friction: bool = True):
     Parameters
     ----------
     model : RobotModel
+        The arm to build in MuJoCo.
     timestep : float
         [s], > 0.
     friction : bool
@@ -228,6 +229,7 @@ def load_model(model: RobotModel, timestep: float, *, friction: bool = True):
     Returns
     -------
     mujoco.MjModel
+        The compiled MuJoCo model of the arm.
 
     Raises
     ------
@@ -409,6 +411,11 @@ def refuse_effects(sc) -> None:
     """The MuJoCo plant runs the ideal loop: a scenario with sensing, actuation, model-error or
     hard-stop effects (:mod:`fnnsmc_cg.sim.effects`) is refused, never run without them.
 
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario to run on the MuJoCo plant.
+
     Raises
     ------
     ConfigError
@@ -488,7 +495,9 @@ class MujocoRollout:
     Parameters
     ----------
     controller : Controller or str
+        The controller (built, or a preset name).
     scenario : Scenario or str
+        The scenario (or its name).
     duration : float, optional
         [s] (default: the scenario's).
     n_sub : int, optional
@@ -538,6 +547,7 @@ class MujocoRollout:
         Parameters
         ----------
         theta : array-like, shape (3,)
+            ``[payload [kg], friction_scale, disturbance_scale]``.
 
         Returns
         -------

@@ -470,7 +470,15 @@ class RunSpec:
         return np.concatenate([x0, self.effects.initial_aux(self.sc.q0, self.sc.qdot0)])
 
     def fill_t(self, t: np.ndarray, a: int) -> None:
-        """The per-sample input of samples ``a .. a + K - 1``: the times, then the noise numbers."""
+        """The per-sample input of samples ``a .. a + K - 1``: the times, then the noise numbers.
+
+        Parameters
+        ----------
+        t : numpy.ndarray, shape (K,) or (K, nt)
+            Written in place: the times [s] (and, with noise, the standard normal numbers).
+        a : int
+            The first sample of the chunk.
+        """
         K = t.shape[0]
         if t.ndim == 1:
             t[:] = np.arange(a, a + K) * self.Ts
@@ -879,8 +887,19 @@ class _EffectsNumpy:
 
 
 class FunctionRunner:
-    """``"c"`` and ``"vm"``: the chunk Function (:func:`chunk_function`), called through its buffer
-    so that the outputs are written in place."""
+    """``"c"`` and ``"vm"``: the chunk Function (:func:`chunk_function`), called through its buffer.
+
+    The outputs are written in place.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        The chunk of ``K`` samples (compiled or in the VM).
+    K : int
+        Samples per chunk.
+    run : RunSpec
+        The run: controller, scenario, sample time, samples and effects (what :func:`simulate` resolved).
+    """
 
     def __init__(self, fn: ca.Function, K: int, run: RunSpec):
         self.fn, self.K, self.run = fn, K, run
@@ -1021,8 +1040,25 @@ def _first_bad(x_a: np.ndarray, outs, m: int, n: int, E: float, T: float, log_na
 
 
 def drive(runner, run: RunSpec, ran: str) -> SimulationResult:
-    """Run the chunks of ``runner`` over the run: record (or stream the metrics of) every sample,
-    stop at the first sample that diverged, and build the result as run by the backend ``ran``."""
+    """Run the chunks of ``runner`` over the run and build the result.
+
+    Every sample is recorded (or its metrics streamed); the run stops at the first sample that
+    diverged; the result says it was run by the backend ``ran``.
+
+    Parameters
+    ----------
+    runner : FunctionRunner or a NumPy runner
+        Runs ``K`` samples at a time (``runner.K``).
+    run : RunSpec
+        The run: controller, scenario, sample time, samples and effects (what :func:`simulate` resolved).
+    ran : str
+        The backend that ran (``"c"``, ``"vm"``, ``"numpy"``), recorded in the result.
+
+    Returns
+    -------
+    SimulationResult
+        The recorded run (or its metrics), cut at a diverged sample.
+    """
     ctrl, N, Ts, K = run.ctrl, run.N, run.Ts, runner.K
     n, n_log = ctrl.n, ctrl.n_log
     E, T = run.error_bound, run.torque_bound
@@ -1163,7 +1199,22 @@ def _memo_chunk(run: RunSpec, plant, K: int, backend: str):
 
 
 def chunk_for(run: RunSpec, plant, K: int) -> ca.Function:
-    """The chunk Function of ``K`` samples of the run's closed loop on ``plant`` (default the scenario's)."""
+    """The chunk Function of ``K`` samples of the run's closed loop on ``plant``.
+
+    Parameters
+    ----------
+    run : RunSpec
+        The run: controller, scenario, sample time, samples and effects (what :func:`simulate` resolved).
+    plant : RobotModel or None
+        The simulated arm (None: the scenario's).
+    K : int
+        Samples per chunk.
+
+    Returns
+    -------
+    casadi.Function
+        ``K`` closed-loop samples in one call (:func:`chunk_function`).
+    """
     plant = _plant_of(run.sc) if plant is None else check_model("plant", plant, run.ctrl.n)
     reference = run.sc.reference_function()
     with_params = run.params is not None
@@ -1184,15 +1235,39 @@ def _effects_tag(run: RunSpec) -> str:
 
 
 def compile_loop(sample: ca.Function) -> CompiledLoop:
-    """The compiled loop over ``sample`` (:class:`codegen.rollout.CompiledLoop`; one name for the
-    tests to count compiles by)."""
+    """The compiled loop over ``sample`` (one name for the tests to count compiles by).
+
+    Parameters
+    ----------
+    sample : casadi.Function
+        The closed-loop sample (:func:`sample_for`).
+
+    Returns
+    -------
+    codegen.rollout.CompiledLoop
+        The sample compiled into a C loop.
+    """
     return CompiledLoop(sample)
 
 
 def sample_for(run: RunSpec, plant) -> ca.Function:
-    """The run's closed-loop sample on ``plant`` (default the scenario's) with the reference
-    ``[q_des; qdot_des]`` as a fifth output, common subexpressions merged (the same values bit for
-    bit): ``(t, x, state[, params]) -> (x_next, state_next, tau, log, ref)``."""
+    """The run's closed-loop sample on ``plant`` with the reference as a fifth output.
+
+    ``(t, x, state[, params]) -> (x_next, state_next, tau, log, ref)`` with ``ref = [q_des;
+    qdot_des]``, common subexpressions merged (the same values bit for bit).
+
+    Parameters
+    ----------
+    run : RunSpec
+        The run: controller, scenario, sample time, samples and effects (what :func:`simulate` resolved).
+    plant : RobotModel or None
+        The simulated arm (None: the scenario's).
+
+    Returns
+    -------
+    casadi.Function
+        One sample of the closed loop.
+    """
     plant = _plant_of(run.sc) if plant is None else check_model("plant", plant, run.ctrl.n)
     reference = run.sc.reference_function()
     with_params = run.params is not None

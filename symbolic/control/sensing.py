@@ -204,7 +204,20 @@ class LoopEffects:
         return tuple(out)
 
     def initial_aux(self, q0, qdot0) -> np.ndarray:
-        """The added state at the start: the delay buffers hold ``Q_r(q0)``, ``qdot0``; the actuator's are 0."""
+        """The added state at the start: the delay buffers hold ``Q_r(q0)``, ``qdot0``; the actuator's are 0.
+
+        Parameters
+        ----------
+        q0 : array_like, shape (n,)
+            Initial joint positions [rad or m].
+        qdot0 : array_like, shape (n,)
+            Initial joint velocities [rad/s or m/s].
+
+        Returns
+        -------
+        numpy.ndarray
+            The measurement delay buffers, then the actuator's (delay buffer and lag, 0 N m).
+        """
         q0, qdot0 = np.asarray(q0, float), np.asarray(qdot0, float)
         y0 = quantise(q0, self.resolution)
         out = []
@@ -231,7 +244,24 @@ class LoopEffects:
 
     # -- the symbolic pieces (closed_loop_sample) ----------------------------------------------
     def measure(self, q, qd, w, aux):
-        """``(q_seen, qdot_seen, aux_next_measurement)`` of one sample (SX)."""
+        """``(q_seen, qdot_seen, aux_next_measurement)`` of one sample (SX).
+
+        Parameters
+        ----------
+        q : casadi.SX, shape (n, 1)
+            The plant's joint positions [rad or m].
+        qd : casadi.SX, shape (n, 1)
+            The plant's joint velocities [rad/s or m/s].
+        w : casadi.SX, shape (n, 1)
+            This sample's standard normal numbers (the noise rows of the time input).
+        aux : casadi.SX
+            The measurement part of the added state (the delay buffers).
+
+        Returns
+        -------
+        tuple of casadi.SX
+            What the controller sees (noise, quantisation, delay applied) and the buffers' next value.
+        """
         n = self.n
         y = []
         for i in range(n):
@@ -263,7 +293,22 @@ class LoopEffects:
         return ca.vertcat(*q_seen), ca.vertcat(*qd_seen), nxt_q + nxt_qd
 
     def actuate(self, u, Ts, aux):
-        """``(tau_applied, aux_next_actuation)`` of one sample (SX); ``aux`` is the actuation part."""
+        """``(tau_applied, aux_next_actuation)`` of one sample (SX); ``aux`` is the actuation part.
+
+        Parameters
+        ----------
+        u : casadi.SX, shape (n, 1)
+            The controller's command [N m or N].
+        Ts : casadi.SX or float
+            Sample time [s] (the lag's ``exp(-Ts / T_a)``).
+        aux : casadi.SX
+            The actuation part of the added state (delay buffer, lag state).
+
+        Returns
+        -------
+        tuple of casadi.SX
+            The torque the plant gets (quantised, delayed, lagged) and the actuation state's next value.
+        """
         n = self.n
         out, nxt_d, nxt_l = [], [], []
         off = 0
@@ -292,7 +337,20 @@ class LoopEffects:
 
 
 def quantise(v, resolution) -> np.ndarray:
-    """``r floor(v / r + 1/2)`` per entry where ``r > 0`` (NumPy; the symbolic sample uses the same formula)."""
+    """``r floor(v / r + 1/2)`` per entry where ``r > 0`` (NumPy; the symbolic sample uses the same formula).
+
+    Parameters
+    ----------
+    v : array_like
+        The values [rad, m or N m].
+    resolution : array_like
+        The step ``r`` per entry, in the units of ``v`` (broadcast); 0 leaves the entry as it is.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``v`` rounded to the nearest multiple of ``r``.
+    """
     v = np.array(v, dtype=float)
     for i, r in enumerate(resolution):
         if r > 0:
@@ -309,21 +367,66 @@ def _key(seed) -> list:
 
 
 def noise_block(seed, block: int, n: int) -> np.ndarray:
-    """The standard normal numbers of samples ``[block NOISE_BLOCK, (block + 1) NOISE_BLOCK)``, shape (NOISE_BLOCK, n),
-    from ``numpy.random.default_rng([*key, block])`` (``seed``: an int, or a tuple of ints)."""
+    """The standard normal numbers of samples ``[block NOISE_BLOCK, (block + 1) NOISE_BLOCK)``.
+
+    Drawn from ``numpy.random.default_rng([*key, block])``.
+
+    Parameters
+    ----------
+    seed : int or tuple of int
+        The run's noise seed.
+    block : int
+        The block index (>= 0).
+    n : int
+        Numbers per sample (the joints).
+
+    Returns
+    -------
+    numpy.ndarray, shape (NOISE_BLOCK, n)
+        One row per sample of the block.
+    """
     return np.random.default_rng([*_key(seed), int(block)]).standard_normal((NOISE_BLOCK, n))
 
 
 def noise_rows(seed: int, a: int, m: int, n: int) -> np.ndarray:
-    """The standard normal numbers of the samples ``a`` to ``a + m - 1``, shape (m, n) (:func:`noise_block`)."""
+    """The standard normal numbers of the samples ``a`` to ``a + m - 1`` (:func:`noise_block`).
+
+    Parameters
+    ----------
+    seed : int
+        The run's noise seed.
+    a : int
+        The first sample (>= 0).
+    m : int
+        Number of samples.
+    n : int
+        Numbers per sample (the joints).
+
+    Returns
+    -------
+    numpy.ndarray, shape (m, n)
+        One row per sample, the same numbers whatever chunk asks for them.
+    """
     out = np.empty((m, n))
     noise_into(out, seed, a)
     return out
 
 
 def noise_into(out: np.ndarray, seed: int, a: int) -> None:
-    """Write the standard normal numbers of the samples ``a`` to ``a + m - 1`` into ``out`` (m, n), which may be
-    a strided view (the noise rows of a loop's time input); the numbers of :func:`noise_block`."""
+    """Write the standard normal numbers of the samples ``a`` to ``a + m - 1`` into ``out``.
+
+    ``out`` may be a strided view (the noise rows of a loop's time input); the numbers are those of
+    :func:`noise_block`.
+
+    Parameters
+    ----------
+    out : numpy.ndarray, shape (m, n)
+        Written in place.
+    seed : int
+        The run's noise seed.
+    a : int
+        The first sample (>= 0).
+    """
     m, n = out.shape
     key = tuple(_key(seed))
     k = a
@@ -389,8 +492,17 @@ def default_stop_gains(model, q0, h: float) -> tuple:
 
 
 class StoppedPlant:
-    """A plant with the one-sided spring-damper stops of :class:`LoopEffects` (module docstring)
-    added to the joint torque: ``n`` and ``forward(q, qdot, tau, De)`` like a RobotModel."""
+    """A plant with the one-sided spring-damper stops of :class:`LoopEffects` added to the joint torque.
+
+    ``n`` and ``forward(q, qdot, tau, De)`` like a RobotModel (module docstring).
+
+    Parameters
+    ----------
+    plant : RobotModel
+        The arm without stops.
+    effects : LoopEffects
+        Gives the stop positions and the spring and damper gains (``hard_stop``).
+    """
 
     def __init__(self, plant, effects: LoopEffects):
         self.plant, self.effects, self.n = plant, effects, plant.n

@@ -201,6 +201,7 @@ class LyapunovBounds:
         Returns
         -------
         numpy.ndarray, shape (n,)
+            The switching gain of each joint [N m].
         """
         return np.broadcast_to(np.asarray(self.Ks, float), (self.n,)).copy()
 
@@ -263,6 +264,7 @@ class LyapunovBounds:
         Returns
         -------
         numpy.ndarray, shape (n,)
+            The field's value for each joint (a scalar repeated n times).
 
         Raises
         ------
@@ -283,6 +285,7 @@ class LyapunovBounds:
         Returns
         -------
         numpy.ndarray, shape (n,)
+            ``k_r`` of each joint [N m].
         """
         sign = -1.0 if self.robust_term == "printed" else 1.0
         if self.robust_gain is None:
@@ -316,6 +319,7 @@ class LyapunovBounds:
         Returns
         -------
         LyapunovBounds
+            ``self``, unchanged.
 
         Raises
         ------
@@ -358,6 +362,7 @@ class LyapunovBounds:
         Returns
         -------
         LyapunovBounds
+            The bounds of the controller under test (validated).
 
         Raises
         ------
@@ -792,6 +797,7 @@ def search_counterexample(variant: str, bounds: LyapunovBounds | None = None, sa
     Returns
     -------
     SearchResult
+        The largest margin found [W], the maximiser and the search's counts.
 
     Raises
     ------
