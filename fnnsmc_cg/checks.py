@@ -306,8 +306,6 @@ def format_table(results: Sequence[CheckResult]) -> str:
 def write_json(results: Sequence[CheckResult], path, extra: dict | None = None) -> Path:
     """Write ``{"results": [{"name", "holds", "method", "samples", "figures", "counterexample", "detail"}]}``.
 
-    ``extra`` adds further top-level keys (``check --controller``: ``"controller"``, :meth:`ChainSetup.summary`).
-
     The toolkit's one JSON rule (:mod:`symbolic.jsonable`): NumPy values become plain numbers and
     lists, non-finite floats the strings ``"inf"``, ``"-inf"``, ``"nan"``.
 
@@ -317,6 +315,8 @@ def write_json(results: Sequence[CheckResult], path, extra: dict | None = None) 
         The results to write.
     path : str or path-like
         Output file (overwritten).
+    extra : dict, optional
+        Further top-level keys (``check --controller``: ``"controller"``, :meth:`ChainSetup.summary`).
 
     Returns
     -------
@@ -459,6 +459,7 @@ def prepare_chain(robot, controller: str, *, compensation: str | None = None, ga
     Returns
     -------
     ChainSetup
+        The built controller with its gains, bounds and sample count, ready for :func:`run_chain`.
 
     Raises
     ------
@@ -512,9 +513,11 @@ def run_chain(setup: ChainSetup, samples: int | None = None, *, seed: int = 0) -
     Parameters
     ----------
     setup : ChainSetup
+        What :func:`prepare_chain` built.
     samples : int, optional
         Random samples per search (None: 4000), checked as for :func:`run_checks`.
     seed : int
+        Seed of the random samples of the searches.
 
     Returns
     -------

@@ -30,6 +30,7 @@ def exit_with_parent(parent_pid: int) -> None:
     Returns
     -------
     None
+        Nothing: a daemon thread polls the parent and ends this process (exit 1) when it is gone.
     """
     if os.getppid() != parent_pid:          # the parent died before we got here
         os._exit(1)

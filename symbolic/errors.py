@@ -65,7 +65,18 @@ def _fmt(value) -> str:
 
 
 def has_non_number(value) -> bool:
-    """Whether a (nested) list/tuple holds a bool, a string or None (NumPy would convert them silently)."""
+    """Whether a (nested) list/tuple holds a bool, a string or None (NumPy would convert them silently).
+
+    Parameters
+    ----------
+    value : object
+        The value to inspect (lists and tuples are searched recursively).
+
+    Returns
+    -------
+    bool
+        True when some entry is a bool, a str or None.
+    """
     stack = [value]
     while stack:
         item = stack.pop()
@@ -528,6 +539,7 @@ def check_duration(name: str, value, Ts: float | None = None, max_samples: int |
     Returns
     -------
     float
+        ``value`` as a float [s].
 
     Raises
     ------

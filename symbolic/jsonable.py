@@ -95,6 +95,7 @@ def dumps(obj, **kw) -> str:
     Returns
     -------
     str
+        The JSON text (no NaN or inf: they are strings by :func:`jsonable`).
     """
     return json.dumps(jsonable(obj), allow_nan=False, **kw)
 

@@ -30,7 +30,13 @@ fnnsmc-cg bench --paper --json bench.json                      # also fnnsmc-cg 
 
 
 def add_arguments(s) -> None:
-    """Declare the options of ``fnnsmc-cg bench`` on the argparse parser ``s``."""
+    """Declare the options of ``fnnsmc-cg bench`` on the argparse parser ``s``.
+
+    Parameters
+    ----------
+    s : argparse.ArgumentParser
+        The ``bench`` sub-command's parser.
+    """
     s.add_argument("--quick", action="store_true", help="the paper preset only, fewer repeats (under a minute)")
     s.add_argument("--json", metavar="FILE", help="write every figure (medians, spreads, the machine) as JSON")
     s.add_argument("--rule", dest="rules", type=int, action=common.Append, default=None, metavar="K",

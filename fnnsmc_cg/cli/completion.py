@@ -33,7 +33,13 @@ fnnsmc-cg completion bash    # the same; save it as ~/.local/share/bash-completi
 
 
 def add_arguments(c) -> None:
-    """Declare the options of ``fnnsmc-cg completion`` on the argparse parser ``c``."""
+    """Declare the options of ``fnnsmc-cg completion`` on the argparse parser ``c``.
+
+    Parameters
+    ----------
+    c : argparse.ArgumentParser
+        The ``completion`` sub-command's parser.
+    """
     c.add_argument("shell", nargs="?", choices=SHELLS, default="bash", help="the shell the script is for (default bash)")
 
 

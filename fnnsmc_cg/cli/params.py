@@ -24,7 +24,13 @@ fnnsmc-cg params --robot ur5 --controller ct --params ur5_ct.toml --out ur5_ct.t
 
 
 def add_arguments(p) -> None:
-    """Declare the options of ``fnnsmc-cg params`` on the argparse parser ``p``."""
+    """Declare the options of ``fnnsmc-cg params`` on the argparse parser ``p``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The ``params`` sub-command's parser.
+    """
     p.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: paper)")
     common.add_robot_options(p)
     p.add_argument("--controller", default="fnnsmc", help=f"{CONTROLLERS.help()} (default: fnnsmc)")

@@ -92,7 +92,13 @@ def _joint_of(signal: str, plant) -> str:
 
 
 def add_arguments(s) -> None:
-    """Declare the options of ``fnnsmc-cg simulate`` on the argparse parser ``s``."""
+    """Declare the options of ``fnnsmc-cg simulate`` on the argparse parser ``s``.
+
+    Parameters
+    ----------
+    s : argparse.ArgumentParser
+        The ``simulate`` sub-command's parser.
+    """
     s.add_argument("--controller", required=True, help=CONTROLLERS.help())
     s.add_argument("--scenario", default=None,
                    help=f"{SCENARIOS.help()}, or a TOML file (default: nominal; sine with --robot)")
@@ -139,7 +145,13 @@ _EFFECT_OPTIONS = (
 
 
 def add_effect_arguments(s) -> None:
-    """Declare the sensing, actuation, model-error and hard-stop options (module docstring) on ``s``."""
+    """Declare the sensing, actuation, model-error and hard-stop options (module docstring) on ``s``.
+
+    Parameters
+    ----------
+    s : argparse.ArgumentParser
+        The ``simulate`` (or ``sweep``) sub-command's parser.
+    """
     g = s.add_argument_group("sensing and actuation (per joint: one number, or a comma-separated list)")
     for opt, _, _, per_joint, _, text in _EFFECT_OPTIONS:
         g.add_argument(opt, default=None, metavar="V[,V...]" if per_joint else "V", help=text)
@@ -160,7 +172,23 @@ def _number(option: str, text: str, kind):
 
 
 def effect_overrides(args) -> dict:
-    """The effect options of ``args`` as table overrides ``{"sensing": {...}, ...}`` (checked: ConfigError names the option)."""
+    """The effect options of ``args`` as table overrides ``{"sensing": {...}, ...}``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments (the options of :func:`add_effect_arguments`).
+
+    Returns
+    -------
+    dict
+        Per scenario table (``sensing``, ``actuation``, ``model_error``, ``limits``) the keys the options gave.
+
+    Raises
+    ------
+    ConfigError
+        A bad value (naming the option).
+    """
     out: dict = {}
     for opt, table, key, per_joint, kind, _ in _EFFECT_OPTIONS:
         text = getattr(args, opt[2:].replace("-", "_"), None)
@@ -187,7 +215,20 @@ def effect_overrides(args) -> dict:
 
 
 def apply_overrides(sc: Scenario, overrides: dict) -> Scenario:
-    """``sc`` with the option overrides merged into its effect tables (an option wins over the file's key)."""
+    """``sc`` with the option overrides merged into its effect tables (an option wins over the file's key).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario to run.
+    overrides : dict
+        What :func:`effect_overrides` returned.
+
+    Returns
+    -------
+    Scenario
+        ``sc`` itself when there are none, else a copy with the merged tables.
+    """
     from fnnsmc_cg.sim.effects import with_effect_tables
 
     try:
@@ -203,7 +244,19 @@ def apply_overrides(sc: Scenario, overrides: dict) -> Scenario:
 
 
 def limit_lines(violations) -> list:
-    """One summary line per limit violation (joint by name, limit, first time and value, farthest value)."""
+    """One summary line per limit violation (joint by name, limit, first time and value, farthest value).
+
+    Parameters
+    ----------
+    violations : sequence of dict
+        The run's limit violations (:class:`fnnsmc_cg.sim.metrics.LimitWatch`): ``index``, ``joint``,
+        ``limit``, ``bound``, ``t``, ``value``, ``peak``, ``t_peak``.
+
+    Returns
+    -------
+    list of str
+        One line per violation, units in brackets.
+    """
     unit = {"q_min": "rad or m", "q_max": "rad or m", "qdot_max": "rad/s or m/s"}
     out = []
     for v in violations:

@@ -71,7 +71,18 @@ def plant_models(sc: Scenario) -> tuple:
 
 
 def scenario_payload(sc: Scenario) -> float:
-    """The scenario's own payload [kg] in the meaning of :func:`plant_models`."""
+    """The scenario's own payload [kg] in the meaning of :func:`plant_models`.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario.
+
+    Returns
+    -------
+    float
+        Per link on the paper arm (``payload``), at the flange on another arm (``tool_mass``) [kg].
+    """
     return float(sc.payload if sc.robot is None else sc.tool_mass)
 
 

@@ -654,7 +654,17 @@ class LimitWatch:
         self.on = bool(np.isfinite(self.lo).any() or np.isfinite(self.hi).any() or np.isfinite(self.vmax).any())
 
     def add(self, k_start: int, x_first, X_rest) -> None:
-        """The states ``x_k`` of samples ``k_start ..``: ``x_first`` (2n,) then the rows of ``X_rest`` (m, 2n)."""
+        """Take the states ``x_k`` of samples ``k_start ..`` into the watch.
+
+        Parameters
+        ----------
+        k_start : int
+            The sample of ``x_first``.
+        x_first : numpy.ndarray, shape (2n,)
+            The state ``[q; qdot]`` at ``k_start`` [rad or m, rad/s or m/s].
+        X_rest : numpy.ndarray, shape (m, 2n)
+            The states of the next ``m`` samples, one per row.
+        """
         if not self.on:
             return
         n = self.n

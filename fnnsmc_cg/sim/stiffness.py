@@ -43,7 +43,18 @@ SAMPLES = 32
 
 
 def rk4_factor(z) -> np.ndarray:
-    """``|R(z)|`` of classic RK4 (one step's amplification of the mode ``x' = lambda x``, ``z = h lambda``)."""
+    """``|R(z)|`` of classic RK4: one step's amplification of the mode ``x' = lambda x``, ``z = h lambda``.
+
+    Parameters
+    ----------
+    z : complex or array_like of complex
+        ``h lambda``: step [s] times eigenvalue [1/s].
+
+    Returns
+    -------
+    numpy.ndarray
+        ``|1 + z + z^2/2 + z^3/6 + z^4/24|`` per entry (stable where <= 1).
+    """
     z = np.asarray(z, dtype=complex)
     return np.abs(1 + z + z ** 2 / 2 + z ** 3 / 6 + z ** 4 / 24)
 
@@ -98,6 +109,7 @@ def plant_modes(model, *, samples: int = SAMPLES, seed: int = 0) -> PlantModes:
     Returns
     -------
     PlantModes
+        The eigenvalues [1/s] at each sampled state, with the poses and velocities.
 
     Raises
     ------
@@ -194,6 +206,7 @@ def rk4_check(model, Ts: float, n_sub: int, *, modes: PlantModes | None = None) 
     Returns
     -------
     RK4Check
+        Whether the sub-step passes (``ok``), the smallest ``n_sub`` that does (``needed``), the fastest mode.
 
     Raises
     ------
@@ -213,6 +226,15 @@ def rk4_check(model, Ts: float, n_sub: int, *, modes: PlantModes | None = None) 
 
 def auto_n_sub(model, Ts: float, *, modes: PlantModes | None = None) -> int:
     """The smallest ``n_sub`` that keeps the plant's modes inside RK4's region with the margin.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The plant.
+    Ts : float
+        Sample time [s], > 0.
+    modes : PlantModes, optional
+        Precomputed :func:`plant_modes` of ``model`` (default: computed).
 
     Raises
     ------

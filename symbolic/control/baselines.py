@@ -154,6 +154,7 @@ def af_basis_expr(gains: AFGains, i: int, s_i, sdot_i) -> ca.SX:
     Parameters
     ----------
     gains : AFGains
+        Gains of the AF controller (centres, widths, learning rates per joint).
     i : int
         Joint index, ``0 <= i < gains.n``.
     s_i : casadi.SX, scalar
@@ -191,6 +192,7 @@ def af_initial_consequents(gains: AFGains) -> np.ndarray:
     Parameters
     ----------
     gains : AFGains
+        Gains of the AF controller (centres, widths, learning rates per joint).
 
     Returns
     -------

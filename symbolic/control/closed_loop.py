@@ -48,6 +48,7 @@ def rk4_hold(plant: RobotModel, disturbance: ca.Function, t, x, tau, Ts: float, 
     Parameters
     ----------
     plant : RobotModel
+        The simulated arm (its forward dynamics ``forward(q, qdot, tau, De)``).
     disturbance : casadi.Function
         ``(t) -> De``, evaluated at the stage times (see the module docstring).
     t, x, tau : casadi.SX

@@ -225,6 +225,7 @@ def linearize_plant(model: RobotModel, q, qdot=None, tau=None, De=None) -> Plant
     Returns
     -------
     PlantLinearization
+        ``A``, ``B``, ``E`` of ``d(dx)/dt = A dx + B dtau + E dDe`` (``x = [q; qdot]``) and the operating point.
 
     Raises
     ------
@@ -533,6 +534,8 @@ def linearize_controller(controller: Controller, q, qdot=None, q_des=None, qdot_
     Returns
     -------
     ControllerLinearization
+        The Jacobians ``Dy``, ``Dz``, ``Dr`` of the torque and ``Fy``, ``Fz``, ``Fr`` of the dynamic
+        state's update.
 
     Raises
     ------
@@ -574,9 +577,24 @@ def _controller_lin(controller: Controller, idx: tuple, state: np.ndarray, out: 
 
 
 def newton_step(Dz: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """The Newton step ``dz`` of ``Dz dz = r``: ``solve`` when ``Dz`` is square and regular, else the
-    minimum-norm least-squares step (a singular ``Dz``, e.g. an integrator whose gain is 0 on one joint,
-    leaves the entries without effect unchanged)."""
+    """The Newton step ``dz`` of ``Dz dz = r``.
+
+    ``solve`` when ``Dz`` is square and regular, else the minimum-norm least-squares step (a
+    singular ``Dz``, e.g. an integrator whose gain is 0 on one joint, leaves the entries without
+    effect unchanged).
+
+    Parameters
+    ----------
+    Dz : numpy.ndarray, shape (m, k)
+        The Jacobian of the residual.
+    r : numpy.ndarray, shape (m,)
+        The residual's negative (the right-hand side).
+
+    Returns
+    -------
+    numpy.ndarray, shape (k,)
+        The step.
+    """
     if Dz.shape[0] == Dz.shape[1] and np.linalg.matrix_rank(Dz) == Dz.shape[0]:
         return np.linalg.solve(Dz, r)
     return np.linalg.lstsq(Dz, r, rcond=None)[0]

@@ -57,6 +57,7 @@ def c_name(text: str, default: str = "urdf_arm") -> str:
     Returns
     -------
     str
+        A valid C identifier (``default`` when nothing usable is left).
     """
     s = re.sub(r"[^A-Za-z0-9]+", "_", str(text or ""))
     s = re.sub(r"_+", "_", s).strip("_")
@@ -242,7 +243,18 @@ def urdf_chain(path, *, root: str | None = None, tip: str | None = None,
                              f"or fixed)")
 
     def path_to(link):
-        """Joints from root down to ``link`` (ModelError if link is not below root)."""
+        """Joints from root down to ``link`` (ModelError if link is not below root).
+
+        Parameters
+        ----------
+        link : str
+            A link name of the URDF.
+
+        Returns
+        -------
+        list
+            The joints on the path, root first.
+        """
         out = []
         lk = link
         while lk != root:
@@ -286,7 +298,17 @@ def urdf_chain(path, *, root: str | None = None, tip: str | None = None,
     T = np.eye(4)                    # pose of the current link in the current body's (or root's) frame
 
     def merge_subtree(link, T_link, skip):
-        """Merge ``link``'s inertial and its off-path subtree (joints locked at 0) into ``body``."""
+        """Merge ``link``'s inertial and its off-path subtree (joints locked at 0) into ``body``.
+
+        Parameters
+        ----------
+        link : str
+            The link whose inertial is merged.
+        T_link : numpy.ndarray, shape (4, 4)
+            Its pose in the current body's frame.
+        skip : str or None
+            The child joint on the chain's path (not merged).
+        """
         nonlocal body, has_inertial
         stack = [(link, T_link)]
         while stack:

@@ -80,6 +80,14 @@ class Poly(Mapping):
     such as ``"q_0"``, ``"cos(q_0)"``, ``"sin(q_0)"``, ``"qdot_1"``); values are
     ``fractions.Fraction``.  Exponents of ``sin(q_i)`` are 0 or 1 (``sin^2 = 1 - cos^2`` applied),
     zero coefficients are never stored, so the zero polynomial is the empty mapping.
+
+    Parameters
+    ----------
+    variables : sequence of str
+        The variable names, one per exponent position.
+    packed : dict
+        Monomial -> coefficient with each monomial's exponents packed into one integer (the
+        internal form :func:`to_poly` builds; read through the mapping interface).
     """
 
     __slots__ = ("variables", "_packed", "_terms")
@@ -696,6 +704,7 @@ def to_poly(expr, angles=None, *, max_terms: int | None = DEFAULT_MAX_TERMS,
     Returns
     -------
     Poly
+        The canonical form: the zero polynomial exactly when ``expr`` is identically 0.
 
     Raises
     ------
@@ -759,6 +768,7 @@ def flatten(polys) -> list:
     Returns
     -------
     list of Poly
+        The polynomials, row by row.
     """
     return [p for row in polys for p in row]
 

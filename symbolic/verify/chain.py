@@ -68,6 +68,7 @@ def chain_symbols(network: FNNSMCNetwork) -> JointGainSymbols:
     Returns
     -------
     JointGainSymbols
+        Fresh per-joint gain symbols over proof symbols of the network's sizes.
 
     Raises
     ------
@@ -115,15 +116,19 @@ def check_controller_matches_chain(gains: FNNSMCGains, network: FNNSMCNetwork, m
     Parameters
     ----------
     gains : FNNSMCGains
+        The controller's gains.
     network : FNNSMCNetwork
+        The controller's FNN (its sizes and output layer).
     model : RobotModel
         The arm (its nominal model is the controller's).
     compensation : {"paper", "full"}
+        The controller's compensation.
     nominal : {"auto", "matrix", "rnea"}
         How the controller forms its nominal terms (as built).
     samples : int
         Random points, >= 1.
     seed : int
+        Seed of the random points.
     name : str, optional
         Result name (default ``lyapunov_<compensation>:step_controller_matches_chain``).
 
@@ -239,6 +244,7 @@ def controller_chain_checks(gains: FNNSMCGains, network: FNNSMCNetwork, model: R
     samples : int, optional
         Random samples per search (default 4000).
     seed : int
+        Seed of the random samples of the searches.
     final_claims : bool
         False: the steps and the gain condition only (no search).
 
