@@ -6,7 +6,7 @@ Two registries, one place each to extend:
   test arms, the Puma 560 and the robot files shipped under ``symbolic/model/shipped/``);
 * :data:`ROBOT_FORMATS`, the robot file formats ``--robot`` reads, by file suffix: ``.toml`` (a
   robot description file, :func:`symbolic.model.toml_file.load_robot_file`) and ``.urdf``
-  (:func:`symbolic.model.urdf.from_urdf`, optional extra ``fnnsmc-cg[urdf]``).  A new format is one
+  (:func:`symbolic.model.urdf.from_urdf`, optional: :data:`symbolic.model.urdf.URDF_EXTRA`).  A new format is one
   :func:`register_format` call: the CLI help, the error messages and scenario files follow.
 
 :func:`resolve_robot` turns what a user writes into a :class:`symbolic.model.robot.RobotModel`;

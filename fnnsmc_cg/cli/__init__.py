@@ -1,7 +1,7 @@
-"""The ``fnnsmc-cg`` command line: ``check``, ``codegen``, ``simulate``, ``linearize``, ``paper``, ``bench``, ``sweep``.
+"""The ``fnnsmc-cg`` command line: check, generate C for, simulate and analyse the FNN-SMC of robot arms.
 
 Each sub-command has its own module in this package, ``fnnsmc_cg.cli.<command>`` (``check``,
-``codegen``, ``simulate``, ``linearize``, ``paper``, ``bench``, ``sweep``, ``completion``), with ``add_arguments(parser)``
+``codegen``, ``simulate``, ``linearize``, ``paper``, ``bench``, ``sweep``, ``params``, ``completion``), with ``add_arguments(parser)``
 (its options) and ``run(args)`` (its handler, which calls the library: :mod:`fnnsmc_cg.checks`,
 :mod:`fnnsmc_cg.export`, :mod:`fnnsmc_cg.sim.simulate`, :mod:`fnnsmc_cg.linearize`,
 :mod:`fnnsmc_cg.report.paper`, :mod:`fnnsmc_cg.timing`, :mod:`fnnsmc_cg.sim.sweep`), registered in

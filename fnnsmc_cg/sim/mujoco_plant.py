@@ -1,7 +1,7 @@
 """MuJoCo as an independent plant: the same arm in MuJoCo, closed by the compiled controller step.
 
 ``fnnsmc-cg simulate --plant mujoco`` and ``fnnsmc-cg sweep --plant mujoco`` (optional extra
-``pip install fnnsmc-cg[mujoco]``; importing :mod:`fnnsmc_cg` never imports ``mujoco``).
+:data:`MUJOCO_EXTRA`, ``pip install 'mujoco>=3.3'``; importing :mod:`fnnsmc_cg` never imports ``mujoco``).
 
 The model
 ---------

@@ -1,6 +1,6 @@
 """URDF front end: a URDF file to the internal :class:`~symbolic.model.chain.SerialChain`, and back.
 
-Parsing uses ``yourdfpy`` (optional extra ``pip install fnnsmc-cg[urdf]``), imported lazily, with
+Parsing uses ``yourdfpy`` (:data:`URDF_EXTRA`; ``pip install ".[urdf]"`` in a checkout), imported lazily, with
 every mesh and scene graph switched off.  :func:`urdf_chain` does the tree work:
 
 * the chain runs from ``root`` (default: the tree's root link) to ``tip`` (default: the leaf end of
@@ -366,7 +366,7 @@ def from_urdf(path, *, root: str | None = None, tip: str | None = None,
 
     Fixed joints are merged into their parent body, including fixed branches hanging off the chain
     (sensors, fingers, flanges); inertial origins may carry rpy; axes may be any unit vector.
-    Parsed with ``yourdfpy`` (optional extra: ``pip install fnnsmc-cg[urdf]``), meshes never loaded.
+    Parsed with ``yourdfpy`` (:data:`URDF_EXTRA`; ``pip install ".[urdf]"`` in a checkout), meshes never loaded.
     See :func:`symbolic.model.urdf.urdf_chain` for the details.
 
     Parameters
@@ -396,7 +396,7 @@ def from_urdf(path, *, root: str | None = None, tip: str | None = None,
         Unreadable file, floating/planar/mimic joints, ambiguous branches without ``tip``, moving
         bodies without inertia, unknown ``root``/``tip``, bad gravity or name.
     ImportError
-        ``yourdfpy`` is not installed (the message names ``pip install fnnsmc-cg[urdf]``).
+        ``yourdfpy`` is not installed (the message names :data:`URDF_EXTRA`, ``pip install 'yourdfpy>=0.0.56'``).
     """
     chain, urdf_friction = urdf_chain(path, root=root, tip=tip, gravity=gravity, name=name)
     if isinstance(friction, str) and friction == "urdf":
