@@ -187,6 +187,31 @@ def test_subcommand_help_prints_description_and_examples(capsys):
     assert "zero-order" in out and "``" not in out
 
 
+_MARKUP = re.compile(r"``|:(func|class|meth|mod|data|attr|ref|doc):`|\*\*")
+
+
+def help_markup(parser) -> list:
+    """``["<command>: <line>"]`` for every line of the top-level help and each sub-command's help that
+    shows reStructuredText markup (double backquotes, roles, bold) instead of plain text."""
+    found = [f"fnnsmc-cg: {line.strip()}" for line in parser.format_help().splitlines() if _MARKUP.search(line)]
+    for name, sub in _subparsers(parser).items():
+        found += [f"{name}: {line.strip()}" for line in sub.format_help().splitlines() if _MARKUP.search(line)]
+    return found
+
+
+def test_help_shows_no_markup():
+    from fnnsmc_cg.cli import build_parser
+
+    assert help_markup(build_parser()) == []
+
+
+def test_help_markup_check_can_fail():
+    p = argparse.ArgumentParser(prog="x", description="plain")
+    sub = p.add_subparsers(dest="command").add_parser("run", description="see :func:`f` and ``x``")
+    sub.add_argument("--a", help="plain help")
+    assert help_markup(p) == ["run: see :func:`f` and ``x``"]
+
+
 # ---- docstring examples -----------------------------------------------------------------------
 
 def _modules_with_examples() -> list:
