@@ -734,7 +734,7 @@ def with_base(data: Mapping, *, base_dir=None, _seen: tuple = ()) -> dict:
     base_dir : str or path-like, optional
         The scenario file's directory.
     _seen : tuple
-        Internal: the base files and names already visited (the cycle check); leave empty.
+        Internal: the bases already visited on the way here (the cycle and depth checks); leave empty.
 
     Returns
     -------

@@ -154,7 +154,7 @@ def af_basis_expr(gains: AFGains, i: int, s_i, sdot_i) -> ca.SX:
     Parameters
     ----------
     gains : AFGains
-        Gains of the AF controller (centres, widths, learning rates per joint).
+        The AF controller's parameters (slopes, membership ranges, initial-table slopes, adaptation rates, bounds).
     i : int
         Joint index, ``0 <= i < gains.n``.
     s_i : casadi.SX, scalar
@@ -192,7 +192,7 @@ def af_initial_consequents(gains: AFGains) -> np.ndarray:
     Parameters
     ----------
     gains : AFGains
-        Gains of the AF controller (centres, widths, learning rates per joint).
+        The AF controller's parameters (slopes, membership ranges, initial-table slopes, adaptation rates, bounds).
 
     Returns
     -------

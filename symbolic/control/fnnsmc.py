@@ -771,7 +771,7 @@ class FNNSMCValues:
         Returns
         -------
         tuple of str
-            The used field names, in the order of the run-time parameters.
+            The used field names, in the order of the gain fields.
         """
         need = {"Lambda", "Kp", "Ks", "P", "eps", "Ts"}
         if gains.sgn != "sign":

@@ -588,7 +588,7 @@ def newton_step(Dz: np.ndarray, r: np.ndarray) -> np.ndarray:
     Dz : numpy.ndarray, shape (m, k)
         The Jacobian of the residual.
     r : numpy.ndarray, shape (m,)
-        The residual's negative (the right-hand side).
+        The right-hand side: the torque residual ``tau* - tau`` [N m] still to remove.
 
     Returns
     -------

@@ -306,8 +306,8 @@ def urdf_chain(path, *, root: str | None = None, tip: str | None = None,
             The link whose inertial is merged.
         T_link : numpy.ndarray, shape (4, 4)
             Its pose in the current body's frame.
-        skip : str or None
-            The child joint on the chain's path (not merged).
+        skip : collection of str
+            The names of the chain's path joints: their children are bodies of their own, not merged.
         """
         nonlocal body, has_inertial
         stack = [(link, T_link)]
