@@ -436,4 +436,6 @@ def test_docs_build_without_warnings(tmp_path):
     elapsed = time.perf_counter() - t0
     assert proc.returncode == 0, proc.stderr[-4000:]
     assert (tmp_path / "html" / "cli.html").exists() and (tmp_path / "html" / "api.html").exists()
+    gallery = (tmp_path / "html" / "gallery.html").read_text(encoding="utf-8")
+    assert gallery.count('src="_images/fig_') == 4 and "Made by <code" in gallery
     print(f"docs build: {elapsed:.1f} s")

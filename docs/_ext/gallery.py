@@ -144,9 +144,10 @@ def render(entries: list, duration, backend: str, seconds: float, cached: bool) 
                f" **These runs are shorter than the paper's** ({DURATION_ENV}={duration:g} was set for this build.)")
     lines = ["# Gallery: the paper's figures", "",
              "Made by this documentation build, not copied in: `docs/_ext/gallery.py` runs the same simulations "
-             f"as `{command}` (every controller in every scenario, backend `{backend}`) and draws them with "
+             f"as `{command}` for its figures (PID, AF and FNN-SMC in the nominal, payload and disturbance scenarios, "
+             f"backend `{backend}`) and draws them with "
              "`fnnsmc_cg.report.plots`, so they show what the code of this version does. "
-             f"Making them took {seconds:.1f} s{' (an earlier build with the same sources; reused)' if cached else ''}."
+             f"Making them took {seconds:.1f} s{' (in an earlier build of the same sources; reused here)' if cached else ''}."
              f"{shorter} `{command} --out DIR` writes the same files to `DIR/`, with `report.md` judging "
              "each of the paper's claims; [Reproduce the paper](tutorials/reproduce.md) explains them.", ""]
     for e in entries:
