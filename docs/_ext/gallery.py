@@ -76,7 +76,8 @@ def figures(out_dir: str, duration=None, backend: str = BACKEND) -> list:
     list of dict
         One entry per figure, in the order of the report: ``file`` (the PNG's name), ``scenario``
         (a scenario name, or None for the internals), ``controllers`` (their labels), ``duration``
-        (the simulated time [s]) and ``samples`` (per run).
+        (the simulated time [s]), ``samples`` (per run) and ``backend`` (the one that ran: ``"vm"`` when
+        the C compiler is missing, :func:`~fnnsmc_cg.sim.simulate.simulate`'s fallback).
     """
     import numpy as np
 
@@ -99,10 +100,12 @@ def figures(out_dir: str, duration=None, backend: str = BACKEND) -> list:
         name = f"fig_{sc}.png"
         save_png(plot_comparison(shown, torque_ylim=(lo - pad, hi + pad), title=title), out / name)
         entries.append({"file": name, "scenario": sc, "controllers": [label(c) for c in COMPARED],
-                        "duration": float(shown[0].duration), "samples": int(shown[0].t.size)})
+                        "duration": float(shown[0].duration), "samples": int(shown[0].t.size),
+                        "backend": shown[0].backend})
     save_png(plot_fnnsmc_internals(internals), out / "fig_fnnsmc_internals.png")
     entries.append({"file": "fig_fnnsmc_internals.png", "scenario": None, "controllers": [label("fnnsmc")],
-                    "duration": float(internals[0].duration), "samples": int(internals[0].t.size)})
+                    "duration": float(internals[0].duration), "samples": int(internals[0].t.size),
+                    "backend": internals[0].backend})
     return entries
 
 
@@ -197,7 +200,7 @@ def generate(app) -> None:
         seconds = time.perf_counter() - t0
         meta.write_text(json.dumps({"key": key, "entries": entries, "seconds": seconds}, indent=1),
                         encoding="utf-8")
-    text = render(entries, duration, BACKEND, seconds, cached)
+    text = render(entries, duration, entries[0].get("backend", BACKEND), seconds, cached)
     out = src / PAGE
     old = out.read_text(encoding="utf-8") if out.exists() else None
     if old != text:
