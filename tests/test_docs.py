@@ -212,6 +212,32 @@ def test_help_markup_check_can_fail():
     assert help_markup(p) == ["run: see :func:`f` and ``x``"]
 
 
+# ---- the version, written once ---------------------------------------------------------------
+
+def version_mismatches(version: str, citation: str, changelog: str) -> list:
+    """Where CITATION.cff or CHANGELOG.md disagree with the package's one version source."""
+    bad = []
+    m = re.search(r"^version:\s*\"?([^\"\s]+)\"?\s*$", citation, re.M)
+    if not m or m.group(1) != version:
+        bad.append(f"CITATION.cff: version {m.group(1) if m else None!r}, the package {version!r}")
+    if not re.search(rf"^## {re.escape(version)}\b", changelog, re.M):
+        bad.append(f"CHANGELOG.md: no section ## {version}")
+    return bad
+
+
+def test_citation_and_changelog_name_the_package_version():
+    from symbolic.version import __version__
+
+    assert version_mismatches(__version__, (ROOT / "CITATION.cff").read_text(encoding="utf-8"),
+                              (ROOT / "CHANGELOG.md").read_text(encoding="utf-8")) == []
+
+
+def test_version_check_can_fail():
+    assert version_mismatches("0.2.0", "cff-version: 1.2.0\nversion: 0.1.0\n", "## 0.1.0\n") == [
+        "CITATION.cff: version '0.1.0', the package '0.2.0'", "CHANGELOG.md: no section ## 0.2.0"]
+    assert version_mismatches("0.1.0", 'version: "0.1.0"\n', "# Changelog\n\n## 0.1.0\n- first\n") == []
+
+
 # ---- docstring examples -----------------------------------------------------------------------
 
 def _modules_with_examples() -> list:
