@@ -759,7 +759,8 @@ class FNNSMCValues:
 
     @staticmethod
     def needed(gains: FNNSMCGains, with_network: bool) -> tuple:
-        """The fields a step uses: the FNN's only with a network, ``eta``'s only for ``k_r = gamma eta``, ``phi`` only with a boundary layer.
+        """The fields a step uses: the FNN's only with a network, ``eta``'s only for ``k_r = gamma eta``,
+        ``phi`` only with a boundary layer.
 
         Parameters
         ----------

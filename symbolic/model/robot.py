@@ -11,7 +11,8 @@ gradient of the potential energy.  Three families of arms:
 * :func:`dh_arm` - general serial arms with revolute and prismatic joints from standard or modified
   Denavit-Hartenberg parameters, each link with mass, centre of mass, inertia tensor and optional
   motor (armature) inertia (Corke's conventions);
-* :func:`symbolic.model.urdf.from_urdf` - a serial chain out of a URDF file (optional: :data:`symbolic.model.urdf.URDF_EXTRA`);
+* :func:`symbolic.model.urdf.from_urdf` - a serial chain out of a URDF file (needs yourdfpy:
+  :data:`symbolic.model.urdf.URDF_EXTRA`);
 * :func:`from_chain` - any :class:`~symbolic.model.chain.SerialChain`, the one internal form the
   front ends above compile to (:mod:`symbolic.model.chain`), and :meth:`RobotModel.from_expressions`
   for M, C, G typed in by the user;
