@@ -324,6 +324,20 @@ def test_gallery_cache_key_follows_the_sources(tmp_path):
     assert gallery.source_key(str(tmp_path), None) != key
 
 
+def test_gallery_duration_is_checked_as_the_papers(monkeypatch):
+    from symbolic.errors import ConfigError
+
+    gallery = _ext("gallery")
+    monkeypatch.delenv(gallery.DURATION_ENV, raising=False)
+    assert gallery._duration() is None
+    monkeypatch.setenv(gallery.DURATION_ENV, "5")
+    assert gallery._duration() == 5.0
+    for bad in ("2", "x"):  # before the disturbance of Sec. IV.B starts; not a number
+        monkeypatch.setenv(gallery.DURATION_ENV, bad)
+        with pytest.raises(ConfigError, match=gallery.DURATION_ENV):
+            gallery._duration()
+
+
 @pytest.mark.slow
 def test_gallery_figures_are_the_paper_runs(tmp_path):
     gallery = _ext("gallery")

@@ -168,8 +168,17 @@ def render(entries: list, duration, backend: str, seconds: float, cached: bool) 
 
 
 def _duration():
+    """``FNNSMC_GALLERY_DURATION`` checked as ``fnnsmc-cg paper --duration`` is (None when unset)."""
+    from fnnsmc_cg.report.paper import check_paper_duration
+    from symbolic.errors import ConfigError
+
     text = os.environ.get(DURATION_ENV)
-    return None if not text else float(text)
+    if not text:
+        return None
+    try:
+        return check_paper_duration(float(text))
+    except (ValueError, ConfigError) as err:
+        raise ConfigError(f"{DURATION_ENV}: {err}") from None
 
 
 def generate(app) -> None:
