@@ -329,13 +329,13 @@ def test_gallery_duration_is_checked_as_the_papers(monkeypatch):
 
     gallery = _ext("gallery")
     monkeypatch.delenv(gallery.DURATION_ENV, raising=False)
-    assert gallery._duration() is None
+    assert gallery.duration_from_env() is None
     monkeypatch.setenv(gallery.DURATION_ENV, "5")
-    assert gallery._duration() == 5.0
+    assert gallery.duration_from_env() == 5.0
     for bad in ("2", "x"):  # before the disturbance of Sec. IV.B starts; not a number
         monkeypatch.setenv(gallery.DURATION_ENV, bad)
         with pytest.raises(ConfigError, match=gallery.DURATION_ENV):
-            gallery._duration()
+            gallery.duration_from_env()
 
 
 @pytest.mark.slow

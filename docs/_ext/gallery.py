@@ -167,7 +167,7 @@ def render(entries: list, duration, backend: str, seconds: float, cached: bool) 
     return "\n".join(lines)
 
 
-def _duration():
+def duration_from_env():
     """``FNNSMC_GALLERY_DURATION`` checked as ``fnnsmc-cg paper --duration`` is (None when unset)."""
     from fnnsmc_cg.report.paper import check_paper_duration
     from symbolic.errors import ConfigError
@@ -193,7 +193,7 @@ def generate(app) -> None:
 
     src = pathlib.Path(app.srcdir)
     root = str(src.parent)
-    duration = _duration()
+    duration = duration_from_env()
     fig_dir = src / FIG_DIR
     key = source_key(root, duration)
     meta = fig_dir / "key.json"
