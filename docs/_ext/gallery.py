@@ -168,7 +168,18 @@ def render(entries: list, duration, backend: str, seconds: float, cached: bool) 
 
 
 def duration_from_env():
-    """``FNNSMC_GALLERY_DURATION`` checked as ``fnnsmc-cg paper --duration`` is (None when unset)."""
+    """``FNNSMC_GALLERY_DURATION`` checked as ``fnnsmc-cg paper --duration`` is.
+
+    Returns
+    -------
+    float or None
+        Seconds per run; None when the variable is unset or empty (the scenarios' own durations).
+
+    Raises
+    ------
+    symbolic.errors.ConfigError
+        Not a number, or not a duration the paper's runs accept (more than 3 s), naming the variable.
+    """
     from fnnsmc_cg.report.paper import check_paper_duration
     from symbolic.errors import ConfigError
 
