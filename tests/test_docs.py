@@ -29,7 +29,7 @@ README = ROOT / "README.md"
 DOCS = ROOT / "docs"
 MAX_README_LINES = 250
 #: Pages the docs build writes itself (``docs/_ext``), not in the repository: links to them are fine.
-GENERATED = {DOCS / "cli.rst", DOCS / "api" / "index.rst", DOCS / "bench-latest.md"}
+GENERATED = {DOCS / "cli.rst", DOCS / "api" / "index.rst", DOCS / "bench-latest.md", DOCS / "gallery.md"}
 #: The quick start's two commands; CI (``.ci/run``) runs the second one's test command.
 QUICK_START = (
     "python3 -m venv .venv && . .venv/bin/activate && pip install . && fnnsmc-cg paper",
@@ -187,6 +187,57 @@ def test_subcommand_help_prints_description_and_examples(capsys):
     assert "zero-order" in out and "``" not in out
 
 
+_MARKUP = re.compile(r"``|:(func|class|meth|mod|data|attr|ref|doc):`|\*\*")
+
+
+def help_markup(parser) -> list:
+    """``["<command>: <line>"]`` for every line of the top-level help and each sub-command's help that
+    shows reStructuredText markup (double backquotes, roles, bold) instead of plain text."""
+    found = [f"fnnsmc-cg: {line.strip()}" for line in parser.format_help().splitlines() if _MARKUP.search(line)]
+    for name, sub in _subparsers(parser).items():
+        found += [f"{name}: {line.strip()}" for line in sub.format_help().splitlines() if _MARKUP.search(line)]
+    return found
+
+
+def test_help_shows_no_markup():
+    from fnnsmc_cg.cli import build_parser
+
+    assert help_markup(build_parser()) == []
+
+
+def test_help_markup_check_can_fail():
+    p = argparse.ArgumentParser(prog="x", description="plain")
+    sub = p.add_subparsers(dest="command").add_parser("run", description="see :func:`f` and ``x``")
+    sub.add_argument("--a", help="plain help")
+    assert help_markup(p) == ["run: see :func:`f` and ``x``"]
+
+
+# ---- the version, written once ---------------------------------------------------------------
+
+def version_mismatches(version: str, citation: str, changelog: str) -> list:
+    """Where CITATION.cff or CHANGELOG.md disagree with the package's one version source."""
+    bad = []
+    m = re.search(r"^version:\s*\"?([^\"\s]+)\"?\s*$", citation, re.M)
+    if not m or m.group(1) != version:
+        bad.append(f"CITATION.cff: version {m.group(1) if m else None!r}, the package {version!r}")
+    if not re.search(rf"^## {re.escape(version)}\b", changelog, re.M):
+        bad.append(f"CHANGELOG.md: no section ## {version}")
+    return bad
+
+
+def test_citation_and_changelog_name_the_package_version():
+    from symbolic.version import __version__
+
+    assert version_mismatches(__version__, (ROOT / "CITATION.cff").read_text(encoding="utf-8"),
+                              (ROOT / "CHANGELOG.md").read_text(encoding="utf-8")) == []
+
+
+def test_version_check_can_fail():
+    assert version_mismatches("0.2.0", "cff-version: 1.2.0\nversion: 0.1.0\n", "## 0.1.0\n") == [
+        "CITATION.cff: version '0.1.0', the package '0.2.0'", "CHANGELOG.md: no section ## 0.2.0"]
+    assert version_mismatches("0.1.0", 'version: "0.1.0"\n', "# Changelog\n\n## 0.1.0\n- first\n") == []
+
+
 # ---- docstring examples -----------------------------------------------------------------------
 
 def _modules_with_examples() -> list:
@@ -224,18 +275,78 @@ def test_doctest_runner_can_fail(tmp_path, monkeypatch):
     assert run_doctests(importlib.import_module("bad_example_mod")).failed == 1
 
 
-def test_benchmark_page_is_generated_from_the_bench_json(tmp_path):
+def _ext(name: str):
+    """A module of ``docs/_ext`` (the docs build's own extensions), imported by name."""
     sys.path.insert(0, str(DOCS / "_ext"))
     try:
-        benchpage = importlib.import_module("benchpage")
+        return importlib.import_module(name)
     finally:
         sys.path.remove(str(DOCS / "_ext"))
+
+
+def test_benchmark_page_is_generated_from_the_bench_json(tmp_path):
+    benchpage = _ext("benchpage")
     doc = json.loads((DOCS / "_data" / "bench.json").read_text(encoding="utf-8"))
     page = benchpage.render(str(DOCS / "_data" / "bench.json"), str(ROOT))
     assert "`docs/_data/bench.json`" in page and f"machine: {doc['machine']['cpu']}" in page
     median = doc["step"]["c"]["gcc"]["api"]["median"]
     assert f"| C API step (checks), gcc -O2 [ns] | {median:.3g} [" in page
     assert "No benchmark file" in benchpage.render(str(tmp_path / "none.json"), str(ROOT))
+
+
+# ---- the gallery: the paper's figures, drawn by the docs build ------------------------------------
+
+_ENTRY = {"file": "fig_nominal.png", "scenario": "nominal", "controllers": ["PID", "AF", "FNN-SMC"],
+          "duration": 10.0, "samples": 10000}
+
+
+def test_gallery_captions_name_the_command_and_the_settings():
+    gallery = _ext("gallery")
+    internals = {**_ENTRY, "file": "fig_fnnsmc_internals.png", "scenario": None, "controllers": ["FNN-SMC"]}
+    page = gallery.render([_ENTRY, internals], None, "c", 2.5, cached=False)
+    assert page.count("```{figure} _gallery/") == 2
+    assert "Made by `fnnsmc-cg paper` (10 s per run, 10000 samples, backend `c`): `fig_nominal.png`" in page
+    assert "shorter than the paper's" not in page and "Making them took 2.5 s." in page
+    short = gallery.render([{**_ENTRY, "duration": 4.0, "samples": 4000}], 4.0, "vm", 1.0, cached=True)
+    assert "`fnnsmc-cg paper --backend vm --duration 4`" in short and "shorter than the paper's" in short
+    assert "(4 s per run, 4000 samples, backend `vm`)" in short and "reused" in short
+
+
+def test_gallery_cache_key_follows_the_sources(tmp_path):
+    gallery = _ext("gallery")
+    (tmp_path / "symbolic").mkdir()
+    src = tmp_path / "symbolic" / "m.py"
+    src.write_text("X = 1\n", encoding="utf-8")
+    key = gallery.source_key(str(tmp_path), None)
+    assert gallery.source_key(str(tmp_path), None) == key
+    assert gallery.source_key(str(tmp_path), 4.0) != key        # the settings
+    src.write_text("X = 2\n", encoding="utf-8")                 # a source
+    assert gallery.source_key(str(tmp_path), None) != key
+
+
+def test_gallery_duration_is_checked_as_the_papers(monkeypatch):
+    from symbolic.errors import ConfigError
+
+    gallery = _ext("gallery")
+    monkeypatch.delenv(gallery.DURATION_ENV, raising=False)
+    assert gallery.duration_from_env() is None
+    monkeypatch.setenv(gallery.DURATION_ENV, "5")
+    assert gallery.duration_from_env() == 5.0
+    for bad in ("2", "x"):  # before the disturbance of Sec. IV.B starts; not a number
+        monkeypatch.setenv(gallery.DURATION_ENV, bad)
+        with pytest.raises(ConfigError, match=gallery.DURATION_ENV):
+            gallery.duration_from_env()
+
+
+@pytest.mark.slow
+def test_gallery_figures_are_the_paper_runs(tmp_path):
+    gallery = _ext("gallery")
+    entries = gallery.figures(str(tmp_path), duration=3.5)
+    assert [e["file"] for e in entries] == ["fig_nominal.png", "fig_payload.png", "fig_disturbance.png",
+                                            "fig_fnnsmc_internals.png"]
+    assert all(e["samples"] == 3500 and e["duration"] == pytest.approx(3.5) for e in entries)
+    for e in entries:
+        assert (tmp_path / e["file"]).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def _python_blocks(path: pathlib.Path) -> list:
@@ -256,6 +367,99 @@ def test_readme_python_example_runs_as_shown():
     assert "lyapunov_corrected_robust_term" not in failing
 
 
+# ---- numpydoc validation ([tool.numpydoc_validation] in pyproject.toml) -------------------------
+
+#: TEMPORARY (LEAD: remove this set after merging the branches that own these files): files other
+#: helpers were editing while docs3 zeroed the numpydoc gaps; their owners zero their own.
+NUMPYDOC_PENDING_ELSEWHERE = {
+    "fnnsmc_cg/tuning.py", "fnnsmc_cg/loop_checks.py", "fnnsmc_cg/presets.py", "fnnsmc_cg/params_file.py",
+    "fnnsmc_cg/cli/tune.py", "fnnsmc_cg/cli/codegen.py", "fnnsmc_cg/cli/sweep.py", "fnnsmc_cg/cli/linearize.py",
+    "fnnsmc_cg/export.py", "fnnsmc_cg/sim/sweep.py", "fnnsmc_cg/sim/effects.py", "fnnsmc_cg/report/claims.py",
+    "fnnsmc_cg/report/paper.py",
+}
+NUMPYDOC_PENDING_DIRS = ("codegen/", "fnnsmc_cg/tune/", "fnnsmc_cg/linearize/")
+
+
+def numpydoc_findings(paths, config_dir=ROOT) -> list:
+    """``["file:line: CODE name: message"]`` for the checks and exclusions of ``config_dir``'s
+    ``pyproject.toml`` (what ``numpydoc lint FILE.py`` reports)."""
+    import warnings
+
+    from numpydoc.hooks import validate_docstrings
+
+    config = validate_docstrings.parse_config(config_dir)
+    found = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # numpydoc's "Unknown section" notes on free-form sections
+        for path in paths:
+            for where, name, code, message in validate_docstrings.process_file(str(path), config):
+                found.append(f"{os.path.relpath(where, ROOT)}: {code} {name}: {message}")
+    return found
+
+
+def _package_files() -> list:
+    files = []
+    for pkg in ("symbolic", "codegen", "fnnsmc_cg"):
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            rel = path.relative_to(ROOT).as_posix()
+            if rel not in NUMPYDOC_PENDING_ELSEWHERE and not rel.startswith(NUMPYDOC_PENDING_DIRS):
+                files.append(path)
+    return files
+
+
+@pytest.mark.slow
+def test_numpydoc_validation_finds_no_gaps():
+    pytest.importorskip("numpydoc", reason="the docs extra is not installed (pip install '.[docs]')")
+    files = _package_files()
+    assert len(files) > 60
+    assert numpydoc_findings(files) == []
+
+
+def test_numpydoc_validation_can_fail(tmp_path):
+    pytest.importorskip("numpydoc", reason="the docs extra is not installed (pip install '.[docs]')")
+    mod = tmp_path / "undocumented_mod.py"
+    mod.write_text(textwrap.dedent('''
+        def scale(x, gain, extra):
+            """Scale ``x``.
+
+            Parameters
+            ----------
+            x : float
+                The value [m].
+            gain : float
+            unknown : int
+                Not a parameter.
+
+            Returns
+            -------
+            float
+            """
+            return gain * x
+
+
+        def _private(y):
+            """Not public: not checked."""
+
+
+        class Arm:
+            """An arm."""
+
+            def step(self, dt):
+                """One step."""
+
+            def _helper(self, z):
+                """Not public."""
+    '''), encoding="utf-8")
+    found = [f.split(": ", 1)[1] for f in numpydoc_findings([mod])]
+    assert sorted(found) == sorted([
+        "PR01 undocumented_mod.scale: Parameters {'extra'} not documented",
+        "PR02 undocumented_mod.scale: Unknown parameters {'unknown'}",
+        "PR07 undocumented_mod.scale: Parameter \"gain\" has no description",
+        "RT03 undocumented_mod.scale: Return value has no description",
+        "PR01 undocumented_mod.Arm.step: Parameters {'dt'} not documented",
+    ])
+
+
 # ---- the Sphinx build -------------------------------------------------------------------------
 
 @pytest.mark.slow
@@ -272,4 +476,6 @@ def test_docs_build_without_warnings(tmp_path):
     elapsed = time.perf_counter() - t0
     assert proc.returncode == 0, proc.stderr[-4000:]
     assert (tmp_path / "html" / "cli.html").exists() and (tmp_path / "html" / "api.html").exists()
+    gallery = (tmp_path / "html" / "gallery.html").read_text(encoding="utf-8")
+    assert gallery.count('src="_images/fig_') == 4 and "Made by <code" in gallery
     print(f"docs build: {elapsed:.1f} s")

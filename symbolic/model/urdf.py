@@ -1,6 +1,6 @@
 """URDF front end: a URDF file to the internal :class:`~symbolic.model.chain.SerialChain`, and back.
 
-Parsing uses ``yourdfpy`` (optional extra ``pip install fnnsmc-cg[urdf]``), imported lazily, with
+Parsing uses ``yourdfpy`` (:data:`URDF_EXTRA`; ``pip install ".[urdf]"`` in a checkout), imported lazily, with
 every mesh and scene graph switched off.  :func:`urdf_chain` does the tree work:
 
 * the chain runs from ``root`` (default: the tree's root link) to ``tip`` (default: the leaf end of
@@ -57,6 +57,7 @@ def c_name(text: str, default: str = "urdf_arm") -> str:
     Returns
     -------
     str
+        A valid C identifier (``default`` when nothing usable is left).
     """
     s = re.sub(r"[^A-Za-z0-9]+", "_", str(text or ""))
     s = re.sub(r"_+", "_", s).strip("_")
@@ -242,7 +243,18 @@ def urdf_chain(path, *, root: str | None = None, tip: str | None = None,
                              f"or fixed)")
 
     def path_to(link):
-        """Joints from root down to ``link`` (ModelError if link is not below root)."""
+        """Joints from root down to ``link`` (ModelError if link is not below root).
+
+        Parameters
+        ----------
+        link : str
+            A link name of the URDF.
+
+        Returns
+        -------
+        list
+            The joints on the path, root first.
+        """
         out = []
         lk = link
         while lk != root:
@@ -286,7 +298,17 @@ def urdf_chain(path, *, root: str | None = None, tip: str | None = None,
     T = np.eye(4)                    # pose of the current link in the current body's (or root's) frame
 
     def merge_subtree(link, T_link, skip):
-        """Merge ``link``'s inertial and its off-path subtree (joints locked at 0) into ``body``."""
+        """Merge ``link``'s inertial and its off-path subtree (joints locked at 0) into ``body``.
+
+        Parameters
+        ----------
+        link : str
+            The link whose inertial is merged.
+        T_link : numpy.ndarray, shape (4, 4)
+            Its pose in the current body's frame.
+        skip : collection of str
+            The names of the chain's path joints: their children are bodies of their own, not merged.
+        """
         nonlocal body, has_inertial
         stack = [(link, T_link)]
         while stack:
@@ -344,7 +366,7 @@ def from_urdf(path, *, root: str | None = None, tip: str | None = None,
 
     Fixed joints are merged into their parent body, including fixed branches hanging off the chain
     (sensors, fingers, flanges); inertial origins may carry rpy; axes may be any unit vector.
-    Parsed with ``yourdfpy`` (optional extra: ``pip install fnnsmc-cg[urdf]``), meshes never loaded.
+    Parsed with ``yourdfpy`` (:data:`URDF_EXTRA`; ``pip install ".[urdf]"`` in a checkout), meshes never loaded.
     See :func:`symbolic.model.urdf.urdf_chain` for the details.
 
     Parameters
@@ -374,7 +396,7 @@ def from_urdf(path, *, root: str | None = None, tip: str | None = None,
         Unreadable file, floating/planar/mimic joints, ambiguous branches without ``tip``, moving
         bodies without inertia, unknown ``root``/``tip``, bad gravity or name.
     ImportError
-        ``yourdfpy`` is not installed (the message names ``pip install fnnsmc-cg[urdf]``).
+        ``yourdfpy`` is not installed (the message names :data:`URDF_EXTRA`, ``pip install 'yourdfpy>=0.0.56'``).
     """
     chain, urdf_friction = urdf_chain(path, root=root, tip=tip, gravity=gravity, name=name)
     if isinstance(friction, str) and friction == "urdf":
