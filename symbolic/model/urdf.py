@@ -73,7 +73,7 @@ def _load(path):
     if not os.path.isfile(p):
         raise ModelError(f"path: expected an existing URDF file, got {p!r}")
     try:
-        # lazy: an optional extra (fnnsmc-cg[urdf]); its import alone takes ~3 s (trimesh, scipy)
+        # lazy: an optional extra (pip install ".[urdf]"); its import alone takes ~3 s (trimesh, scipy)
         import yourdfpy
     except ImportError as err:
         raise ImportError(f"from_urdf needs the URDF parser yourdfpy: {URDF_EXTRA}") from err
