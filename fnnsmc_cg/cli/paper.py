@@ -35,16 +35,19 @@ def add_arguments(pp) -> None:
                          f"{' and '.join(presets.CONTROLLERS.select(lambda e: e.numpy is not None, attr='label'))}, "
                          "so it is not offered here)")
     pp.add_argument("--duration", type=float, default=None, help="seconds per run (default: 10)")
+    pp.add_argument("--no-flips", dest="flips", action="store_false",
+                    help="skip the search for the parameter values at which the claims' verdicts change (about "
+                         "250 batched runs; the verdicts and numbers are the same without it)")
 
 
 def run(args) -> int:
-    """``fnnsmc-cg paper [--out DIR] [--backend c|vm] [--duration S]``: run
+    """``fnnsmc-cg paper [--out DIR] [--backend c|vm] [--duration S] [--no-flips]``: run
     :func:`fnnsmc_cg.report.paper.run_paper`, print a summary.
 
     Parameters
     ----------
     args : argparse.Namespace
-        ``out``, ``backend``, ``duration`` (seconds or None).
+        ``out``, ``backend``, ``duration`` (seconds or None), ``flips`` (False with ``--no-flips``).
 
     Returns
     -------
@@ -63,7 +66,8 @@ def run(args) -> int:
         sys.stderr.write(f"paper: {msg}\n")
         sys.stderr.flush()
 
-    job = paper.run_paper(args.out, backend=args.backend, duration=args.duration, log=log)
+    job = paper.run_paper(args.out, backend=args.backend, duration=args.duration, log=log,
+                          flips=getattr(args, "flips", True))
     print(f"wrote {job.n_files} files to {job.out} in {job.timings['total']:.1f} s")
     for cl in job.claims:
         verdict = ", ".join(f"{k}: {'yes' if v else 'no'}" for k, v in cl.verdicts.items())

@@ -11,7 +11,11 @@ Runs, in order:
    ``fig_<scenario>.png``, ``fig_fnnsmc_internals.png``;
 4. the linearised analysis (python-control) -> a report section;
 5. ``report.md``: every claim of the paper, the numbers, and whether it holds under the stated
-   parameters.  A claim that does not reproduce is reported as not reproduced.
+   parameters.  A claim that does not reproduce is reported as not reproduced.  Each claim states
+   the conditions it was tested under and, from a small targeted search on the batched compiled
+   loop (:func:`fnnsmc_cg.report.claims.find_flips`, made after the studies unless ``flips=False``),
+   the value of one named parameter at which each verdict changes, or the range searched without
+   a change (``claims.json``: ``conditions``, ``flips``).
 
 With two cores the work is shared by two processes: a second one starts with the linearised
 analysis and then takes the parts of the checks and the figures, and this one takes back whatever it
@@ -37,7 +41,7 @@ import shutil
 import sys
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
@@ -53,8 +57,9 @@ from fnnsmc_cg.lifetime import exit_with_parent
 from fnnsmc_cg.export import build_bundle
 from fnnsmc_cg.checks import check_parts, format_table, run_check_part
 from fnnsmc_cg.checks import write_json as write_checks_json
-from fnnsmc_cg.report.claims import (AFTER, COMPARED, CONTROLLERS, SCENARIOS, T_SWITCH, Claim, evaluate_claims, fmt,
-                                     fmt_joints, label, norm_rms)
+from fnnsmc_cg.report.claims import (AFTER, COMPARED, CONTROLLERS, INTEGRATOR, SCENARIOS, T_SWITCH, Claim,
+                                     conditions_text, evaluate_claims, find_flips, fmt, fmt_joints, gains_text, label,
+                                     norm_rms)
 from fnnsmc_cg.sim.metrics import METRIC_NAMES, compute_metrics
 from fnnsmc_cg.sim.simulate import MAX_SAMPLES, simulate
 
@@ -77,6 +82,8 @@ class PaperRun:
     sensitivity: list = field(default_factory=list)  # rows of the learning-rate study
     robust: list = field(default_factory=list)       # rows of the printed-vs-corrected (20) comparison
     compensation: list = field(default_factory=list)  # rows of the paper-vs-full compensation comparison
+    flips: dict | None = None                        # claim key -> flip entries (find_flips), None: not searched
+    flip_stats: dict = field(default_factory=dict)   # runs, batched calls and seconds of the flip search
     timings: dict = field(default_factory=dict)
     files: list = field(default_factory=list)
     n_files: int = 0                                 # files written, the bundle and plots included
@@ -357,6 +364,7 @@ def _report(run: PaperRun, lin_section: str | None, bundle_note: str) -> str:
                    f"({verdict}) | {cl.numbers} |")
     out += ["", f"{sum(c.holds for c in run.claims)} of {len(run.claims)} claims hold under the stated parameters.",
             ""]
+    out += _conditions_section(run)
     for sc in SCENARIOS:
         out += [f"## Scenario `{sc}`", "", _metrics_table(run, sc), ""]
         if sc == "disturbance":
@@ -388,7 +396,7 @@ def _report(run: PaperRun, lin_section: str | None, bundle_note: str) -> str:
 
 
 def run_paper(out="paper_out", *, backend: str = "c", duration: float | None = None,
-              log: Callable[[str], None] | None = None) -> PaperRun:
+              log: Callable[[str], None] | None = None, flips: bool = True) -> PaperRun:
     """Run the whole job into the directory ``out`` (created); see the module docstring.
 
     Parameters
@@ -401,6 +409,10 @@ def run_paper(out="paper_out", *, backend: str = "c", duration: float | None = N
         Seconds per run, > 3 s (:func:`check_paper_duration`; default: the scenarios' 10 s).
     log : callable, optional
         ``log(message)`` for progress lines.
+    flips : bool
+        Search the parameter values at which the verdicts change
+        (:func:`fnnsmc_cg.report.claims.find_flips`; about 250 batched runs, default True); False
+        leaves the claims' ``flips`` out (the verdicts and numbers are the same either way).
 
     Returns
     -------
@@ -425,7 +437,7 @@ def run_paper(out="paper_out", *, backend: str = "c", duration: float | None = N
         raise ConfigError(f"out: expected a directory, got the file {str(out)!r}")
     with _Staging(out) as stage:
         staged = stage.path
-        run = _run_into(staged, backend, duration, log)
+        run = _run_into(staged, backend, duration, log, flips)
         run.n_files = sum(1 for p in staged.rglob("*") if p.is_file())
         stage.commit()
     run.out = out
@@ -433,7 +445,7 @@ def run_paper(out="paper_out", *, backend: str = "c", duration: float | None = N
     return run
 
 
-def _run_into(out: Path, backend: str, duration, log) -> PaperRun:
+def _run_into(out: Path, backend: str, duration, log, flips: bool = True) -> PaperRun:
     """The whole job of :func:`run_paper`, writing into the (staging) directory ``out``.
 
     Two processes share the work (:func:`_background`): the second one starts with the linearised
@@ -461,6 +473,8 @@ def _run_into(out: Path, backend: str, duration, log) -> PaperRun:
         log("figures: queued for the second process; the jobs it has not started are taken back after the studies")
         fig_jobs = [_Job(pool, _figure_job, *spec) for spec in _figure_specs(run)]
         _run_studies(run, backend, duration, log)
+        if flips:
+            _search_flips(run, backend, duration, log)
         here = [job for job in reversed(check_jobs) if job.take_back()]
         waiting = [job for job in fig_jobs if job.pending()]
         if len(waiting) >= _MIN_FIGURES_TAKEN_BACK:  # worth this process's matplotlib import
@@ -477,7 +491,11 @@ def _run_into(out: Path, backend: str, duration, log) -> PaperRun:
         sum(job.seconds for job in here)
     run.files.append(write_checks_json(run.checks, out / "checks.json"))
     (out / "checks.txt").write_text(format_table(run.checks) + "\n")
-    run.claims = evaluate_claims(run.metrics, run.checks)
+    run.claims = evaluate_claims(run.metrics, run.checks, duration=duration)
+    if run.flips is not None:  # the searched ones from the main phase, the analytic ones (no runs) now
+        rest, _ = find_flips([c for c in run.claims if c.key not in run.flips], run.metrics)
+        done = {c.key: c.flips for c in rest}
+        run.claims = [replace(c, flips=run.flips.get(c.key, done.get(c.key))) for c in run.claims]
     run.timings["total"] = time.perf_counter() - t_all
 
     p = out / "report.md"
@@ -725,6 +743,41 @@ def _run_studies(run: PaperRun, backend: str, duration, log) -> None:
     with _timed(run, "compensation study"):
         log("study: FNN-SMC with the full compensation ...")
         run.compensation = compensation_study(backend=backend, duration=duration, paper=fnnsmc_runs)
+
+
+def _search_flips(run: PaperRun, backend: str, duration, log) -> None:
+    """The flip search of the claims judged on the runs (:func:`fnnsmc_cg.report.claims.find_flips`)
+    into ``run.flips`` (made before the machine checks are in: those claims need no runs)."""
+    log("flips: the parameter values at which the verdicts change (batched runs) ...")
+    with _timed(run, "flip search"):
+        found, run.flip_stats = find_flips(evaluate_claims(run.metrics, [], duration=duration), run.metrics,
+                                           backend=backend, duration=duration)
+    run.flips = {c.key: c.flips for c in found}
+    log(f"flips: {run.flip_stats['runs']} runs in {run.flip_stats['calls']} batched calls, "
+        f"{run.flip_stats['seconds']:.2f} s")
+
+
+def _conditions_section(run: PaperRun) -> list:
+    """The report's lines on each claim's conditions and flips."""
+    out = ["### Conditions and flips", "",
+           "Each verdict above holds for the conditions stated here (`claims.json`: `conditions`, with every "
+           f"gain per claim). Every simulated claim: Ts = {presets.TS:g} s, {INTEGRATOR}, the presets' gains:", ""]
+    out += [f"- {line}" for line in gains_text(CONTROLLERS)]
+    out += ["", "Where a flip is given, a targeted search varied one named parameter (all else as stated, only the "
+                "runs it changes rerun, judged by the same test) on a grid over the range and bisected the change "
+                "nearest to the tested value; 'no flip found' means no change on the grid and its bisection, "
+                "not that none exists between grid points. 'Fragile' marks a change within 25% of the tested value "
+                "(a factor 1.25 on a log grid)." if run.flips is not None else
+                "The flip search was skipped (`--no-flips`).", "",
+            "| claim | tested under | flips (value of one parameter at which the verdict changes) |", "|---|---|---|"]
+    for cl in run.claims:
+        flips = "<br>".join(f["text"] for f in (cl.flips or ())) or "-"
+        out.append(f"| {cl.key} | {conditions_text(cl.conditions, gains=False)} | {flips} |")
+    if run.flip_stats:
+        st = run.flip_stats
+        out += ["", f"Flip search: {st['runs']} runs of the batched compiled loop in {st['calls']} calls, "
+                    f"{st['seconds']:.2f} s."]
+    return out + [""]
 
 
 def _write_bundle(where: Path) -> str:
