@@ -58,6 +58,12 @@ def test_paper_end_to_end(tmp_path, monkeypatch):
     found = json.loads((out / "claims.json").read_text())["claims"]
     assert [c["key"] for c in found] == list(claims.CLAIMS)
     assert all(isinstance(c["holds"], bool) and c["verdicts"] for c in found)
+    # every claim states its conditions; every one has flip entries (searched, or analytic for the proofs)
+    assert all(c["conditions"]["basis"] in ("simulation", "machine check") and c["flips"] for c in found)
+    by = {c["key"]: c for c in found}
+    assert by["payload_tracking"]["conditions"]["scenarios"]["payload"]["duration_s"] == 3.5
+    assert {f["parameter"] for f in by["payload_tracking"]["flips"]} == {"payload"}
+    assert all(f["text"].startswith(f["against"] + ":") for c in found for f in c["flips"])
     # metrics.json by the one JSON rule: numbers or "inf"/"-inf"/"nan", never null
     doc = json.loads((out / "metrics.json").read_text())
     values = [v for sc in doc["metrics"].values() for c in sc.values() for w in c.values() for vs in w.values()
@@ -70,6 +76,7 @@ def test_paper_end_to_end(tmp_path, monkeypatch):
     assert len(rows) == 3 * 4 * 2 * len(METRIC_NAMES) * 2
     report = (out / "report.md").read_text()
     assert "## Claims of the paper" in report and "learning rate" in report
+    assert "### Conditions and flips" in report and "| payload_tracking | `payload` (payload 2 kg per link" in report
     assert report.count("| FNN-SMC, Theta_w = ") == 2 and "Theta_w = 10 (paper)" in report
     assert "## The robust term (20) as printed, in simulation" in report
     assert report.count("not reproduced") + report.count("**holds**") >= len(found)
@@ -78,6 +85,17 @@ def test_paper_end_to_end(tmp_path, monkeypatch):
     import re
     for link in re.findall(r"\]\(([^)]+\.png)\)", report):  # every linked figure exists
         assert (out / link).is_file(), link
+
+
+def test_cli_paper_no_flips_reaches_run_paper(monkeypatch, tmp_path):
+    from types import SimpleNamespace
+
+    seen = []
+    fake = SimpleNamespace(n_files=0, out=tmp_path, timings={"total": 0.0}, claims=[], metrics={})
+    monkeypatch.setattr(paper, "run_paper", lambda *a, **k: seen.append(k["flips"]) or fake)
+    assert cli.main(["paper", "--out", str(tmp_path), "--no-flips"]) == 0
+    assert cli.main(["paper", "--out", str(tmp_path)]) == 0
+    assert seen == [False, True]
 
 
 def test_paper_bad_duration(capsys):
