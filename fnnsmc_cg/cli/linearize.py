@@ -28,7 +28,8 @@ the largest stable sample time, and the predicted error under the scenario's dis
 EXAMPLES = """\
 fnnsmc-cg linearize --controller fnnsmc --discrete              # the sampled loop at 1 ms
 fnnsmc-cg linearize --controller pid --at 0.5,-0.3 --json lin.json --plot-dir lin_plots
-fnnsmc-cg linearize --robot puma560 --controller fnnsmc --Ts 0.002 --gain Kp=80"""
+fnnsmc-cg linearize --robot puma560 --controller fnnsmc --Ts 0.002 --gain Kp=80
+fnnsmc-cg linearize --controller pid --discrete --n-sub auto --friction viscous  # the plant map the simulator runs"""
 
 
 def add_arguments(lz) -> None:
@@ -47,9 +48,16 @@ def add_arguments(lz) -> None:
     lz.add_argument("--scenario", default=None, metavar="SCENARIO",
                     help="the disturbance of the prediction and the reference of the along-trajectory analysis "
                          "(name or TOML; default: disturbance on the paper arm, sine on another)")
-    lz.add_argument("--friction", choices=("smooth", "none"), default="smooth",
-                    help="Coulomb friction in the linear models: smooth replaces sign(qdot) by tanh(qdot/0.01) "
-                         "(default), none drops it (it has no slope at rest)")
+    lz.add_argument("--friction", choices=("smooth", "none", "viscous"), default="smooth",
+                    help="friction in the linear models: smooth replaces sign(qdot) by tanh(qdot/0.01) "
+                         "(default), none drops all friction, viscous keeps only the viscous damping (what the "
+                         "simulated sign model linearises to: its jump has no slope)")
+    lz.add_argument("--n-sub", dest="n_sub", default=None, metavar="N|auto", type=_n_sub_arg,
+                    help="sampled models on the plant map the simulator runs, N RK4 sub-steps per sample with the "
+                         "torque held (auto: as simulate picks it, printed); a plant mode RK4 cannot integrate at "
+                         "that N shows as a sampled mode outside the unit circle. Default: the exact zero-order "
+                         "hold of the continuous plant (equal to the RK4 map to about (h |lambda|)^5 / 120 inside "
+                         "RK4's stability region)")
     lz.add_argument("--discrete", action="store_true", help="the sampled loop at the controller's Ts")
     lz.add_argument("--json", metavar="FILE",
                     help="write poles, margins, sensitivity peaks, the largest stable Ts and the state-space "
@@ -59,6 +67,20 @@ def add_arguments(lz) -> None:
                          "PNG files into this directory (created if missing)")
     lz.add_argument("--plot", dest="plot_dir", action=common.Deprecated, use="--plot-dir DIR", metavar="DIR",
                     help=argparse.SUPPRESS)  # the 0.1 spelling, kept one release
+
+
+def _n_sub_arg(text: str) -> str:
+    """``--n-sub``'s argparse type: ``auto`` or an integer in [1, MAX_N_SUB] (as simulate's), checked at parse time."""
+    from fnnsmc_cg.sim.stiffness import MAX_N_SUB
+    text = text.strip()
+    if text != "auto":
+        try:
+            ok = 1 <= int(text) <= MAX_N_SUB
+        except ValueError:
+            ok = False
+        if not ok:
+            raise argparse.ArgumentTypeError(f"expected auto or an integer in [1, {MAX_N_SUB}], got {text!r}")
+    return text
 
 
 def run(args) -> int:
@@ -71,7 +93,10 @@ def run(args) -> int:
     ``scenario`` (None: ``disturbance`` on the paper arm, ``sine`` on another; its switched-on
     sinusoid is the predicted disturbance, its reference the along-trajectory analysis), ``at``
     ("q1,q2,..." or None: :func:`fnnsmc_cg.linearize.default_point`), ``friction`` (smooth | none), ``discrete``
-    (bool), ``json`` (path or None), ``plot_dir`` (directory or None).  For a controller with a robust term (FNN-SMC) the main
+    (bool), ``n_sub`` (None: the exact ZOH; ``"auto"`` or an integer text: the sampled models on the
+    simulator's RK4 map, :meth:`fnnsmc_cg.linearize.LinearLoop.with_n_sub`, resolved and checked by
+    :func:`fnnsmc_cg.cli.n_sub_option` for the arm at the controller's Ts), ``json`` (path or None),
+    ``plot_dir`` (directory or None).  For a controller with a robust term (FNN-SMC) the main
     analysis keeps its small-signal slope and the JSON key ``robust_dropped`` holds the same
     analysis without it (the large-signal model).  The JSON is written by
     :func:`symbolic.jsonable.write_json` (infinite margins as ``"inf"``).
@@ -109,14 +134,17 @@ def run(args) -> int:
     if sc_name is None:
         sc_name = linearization.default_scenario(model, "disturbance")
     sc = get_scenario(sc_name, robot=None if on_paper_arm else model)
-    loop = linearization.linearize_loop(ctrl_obj, q, friction, model=model, params=params)
+    n_sub = None if getattr(args, "n_sub", None) is None else \
+        common.n_sub_option(args, model, ctrl_obj.Ts, command="linearize")
+    loop = linearization.linearize_loop(ctrl_obj, q, friction, model=model, params=params).with_n_sub(n_sub)
     summary = linearization.loop_summary(loop, discrete=discrete, scenario=sc)
     summary["along_reference"] = linearization.along_reference(ctrl_obj, friction, model, sc, params)
     labels = joint_labels(model)
     _label_joints(summary, labels)
     linearization.print_summary(summary, loop, discrete)
     if linearization.has_robust_term(ctrl_obj):
-        loop_d = linearization.linearize_loop(ctrl_obj, q, friction, robust="drop", model=model, params=params)
+        loop_d = linearization.linearize_loop(ctrl_obj, q, friction, robust="drop", model=model,
+                                              params=params).with_n_sub(n_sub)
         summary["robust_dropped"] = linearization.loop_summary(loop_d, discrete=discrete, scenario=sc)
         _label_joints(summary["robust_dropped"], labels)
         print()

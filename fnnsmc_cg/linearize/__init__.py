@@ -68,7 +68,7 @@ from fnnsmc_cg.linearize.models import (ALONG_POINTS, CONTROLLER_CHOICES, FEEDBA
                                         LOOP_CONVENTION, REFERENCE_PERIOD, ROBUST_CHOICES, LinearLoop, closed_labels,
                                         closed_matrices, controller_ss, default_point, default_scenario, linear_plant,
                                         linear_plant_along, linearize_loop, linearize_loop_along, parse_at, plant_model,
-                                        plant_ss, robust_slope, zoh)
+                                        plant_map, plant_ss, rk4_hold, robust_slope, zoh)
 from fnnsmc_cg.linearize.nonlinear import closed_loop_system, equilibrium
 from fnnsmc_cg.linearize.plots import (plot_bode, plot_nyquist, plot_overview, plot_poles, plot_sensitivity,
                                        save_overview, save_plots)
@@ -100,6 +100,8 @@ __all__ = [
     "closed_labels",
     "closed_matrices",
     "zoh",
+    "rk4_hold",
+    "plant_map",
     "default_scenario",
     # nonlinear
     "closed_loop_system",

@@ -15,7 +15,7 @@ import numpy as np
 
 from symbolic.errors import ConfigError, check_positive
 
-from fnnsmc_cg.linearize.models import LinearLoop, signal_names, zoh
+from fnnsmc_cg.linearize.models import LinearLoop, plant_map, signal_names
 from fnnsmc_cg.linearize.sampled import discrete_loop, sampled_delay_margin
 
 __all__ = [
@@ -288,7 +288,7 @@ def _open_loop(loop: LinearLoop, Ts: float | None):
         Ak, By, Cz, Dy = loop.ctrl_lin.continuous()
     else:
         Ts = float(check_positive("Ts", Ts, ConfigError))
-        Ap, Bp = zoh(Ap, Bp, Ts)
+        Ap, Bp = plant_map(Ap, Bp, Ts, loop.n_sub)
         Ak, By, Cz, Dy = loop.ctrl_lin.discrete(None if Ts == loop.ctrl_lin.Ts else Ts)
     nz = Ak.shape[0]
     A = np.block([[Ap, np.zeros((2 * n, nz))], [By, Ak]])

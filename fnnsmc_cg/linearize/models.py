@@ -46,6 +46,8 @@ __all__ = [
     "closed_labels",
     "closed_matrices",
     "zoh",
+    "rk4_hold",
+    "plant_map",
     "LinearLoop",
     "linearize_loop",
     "linearize_loop_along",
@@ -54,7 +56,7 @@ __all__ = [
 ]
 
 #: ``--friction``: ``smooth`` = tanh Coulomb model, ``none`` = no friction.
-FRICTION_CHOICES = ("smooth", "none")
+FRICTION_CHOICES = ("smooth", "none", "viscous")
 #: The controller presets this package linearises by name, ``pid, fnnsmc``: a live view of the registry
 #: (``presets.LINEARIZED``, the entries registered with ``linearize=True``, so the CLI's help needs no
 #: python-control import; their labels: ``presets.CONTROLLERS.label(name)``).  Any built Controller
@@ -68,7 +70,7 @@ REFERENCE_PERIOD = 2.0 * math.pi / paper_data.REFERENCE_OMEGA
 #: and the spread of :func:`~fnnsmc_cg.linearize.disturbance.predict_disturbance`).
 ALONG_POINTS = 40
 
-_FRICTION_MODEL = {"smooth": "tanh", "none": "none"}
+_FRICTION_MODEL = {"smooth": "tanh", "none": "none", "viscous": "tanh"}
 #: model -> {friction choice: the model with that friction} (:func:`plant_model`).
 _SMOOTHED: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
@@ -170,15 +172,20 @@ def plant_model(friction: str = "smooth", model: RobotModel | None = None) -> Ro
 
     Parameters
     ----------
-    friction : {"smooth", "none"}
-        ``smooth``: ``Fc tanh(qdot / width)`` (slope ``Fc / width`` at rest); ``none``: no friction.
+    friction : {"smooth", "none", "viscous"}
+        ``smooth``: ``Fc tanh(qdot / width) + Fv qdot`` (slope ``Fc / width + Fv`` at rest); ``none``:
+        no friction; ``viscous``: ``Fv qdot`` only, the Coulomb level set to 0 (what the simulated
+        ``sign`` model's Jacobian is: its jump has no slope; the controller's Coulomb feed-forward
+        is then linearised without a slope too), so the linear plant keeps the viscous damping that
+        sets the RK4 stiffness of an arm with light links.
     model : RobotModel, optional
         Default ``presets.get_model("paper")``.
 
     Returns
     -------
     RobotModel
-        A copy of ``model`` with friction model ``"tanh"`` (``smooth``) or ``"none"``.
+        A copy of ``model`` with friction model ``"tanh"`` (``smooth``), ``"none"``, or ``"tanh"``
+        with zero Coulomb levels (``viscous``).
 
     Raises
     ------
@@ -191,7 +198,10 @@ def plant_model(friction: str = "smooth", model: RobotModel | None = None) -> Ro
     model = preset_model("paper") if model is None else check_model("model", model)
     memo = _SMOOTHED.setdefault(model, {})
     if friction not in memo:   # one copy per model and choice, so its Jacobian Function is built once
-        memo[friction] = model.with_friction(_FRICTION_MODEL[friction])
+        fr = _FRICTION_MODEL[friction]
+        if friction == "viscous":
+            fr = replace(model.friction, coulomb=(0.0,) * model.n, model=fr)
+        memo[friction] = model.with_friction(fr)
     return memo[friction]
 
 
@@ -497,8 +507,64 @@ def zoh(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple:
     return E[:m, :m], E[:m, m:]
 
 
+def rk4_hold(A: np.ndarray, B: np.ndarray, Ts: float, n_sub: int) -> tuple:
+    """``(Ad, Bd)`` of the plant map the simulator runs: ``n_sub`` RK4 steps of ``xdot = A x + B u`` over ``Ts``, ``u`` held.
+
+    RK4 on a linear system is its degree-4 Taylor polynomial: one step of ``h = Ts / n_sub`` on
+    the augmented ``[x; u]' = [[A, B], [0, 0]] [x; u]`` (``u`` held) is
+    ``R(h M) = I + h M + (h M)^2 / 2 + (h M)^3 / 6 + (h M)^4 / 24`` with ``M = [[A, B], [0, 0]]``,
+    and the sample is ``R(h M)^n_sub = [[Ad, Bd], [0, I]]``.  At an equilibrium this is the
+    Jacobian of :func:`symbolic.control.closed_loop.rk4_hold` (every RK4 stage is evaluated at
+    the point, so the stages' Jacobians are the polynomial's).  Inside RK4's stability region it
+    differs from :func:`zoh` by about ``n_sub (h |lambda|)^5 / 120``; outside, a plant mode maps
+    to ``|z| > 1`` (the simulation diverges while the exact discretisation does not).
+
+    Parameters
+    ----------
+    A : numpy.ndarray, shape (m, m)
+    B : numpy.ndarray, shape (m, p)
+    Ts : float
+        Sample time [s], > 0.
+    n_sub : int
+        RK4 sub-steps per sample, >= 1.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``Ad`` (m, m), ``Bd`` (m, p).
+    """
+    m, p = B.shape
+    Z = np.zeros((m + p, m + p))
+    Z[:m, :m], Z[:m, m:] = A, B
+    Z *= Ts / n_sub
+    Z2 = Z @ Z
+    R = np.eye(m + p) + Z + Z2 / 2.0 + (Z2 @ Z) / 6.0 + (Z2 @ Z2) / 24.0
+    E = np.linalg.matrix_power(R, int(n_sub))
+    return E[:m, :m], E[:m, m:]
+
+
+def plant_map(A: np.ndarray, B: np.ndarray, Ts: float, n_sub: int | None = None) -> tuple:
+    """The sampled plant ``(Ad, Bd)``: the exact ZOH (:func:`zoh`, ``n_sub`` None) or the simulator's RK4 map (:func:`rk4_hold`).
+
+    Parameters
+    ----------
+    A : numpy.ndarray, shape (m, m)
+    B : numpy.ndarray, shape (m, p)
+    Ts : float
+        Sample time [s], > 0.
+    n_sub : int, optional
+        None: exact zero-order hold; an integer: ``n_sub`` RK4 sub-steps per sample.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``Ad`` (m, m), ``Bd`` (m, p).
+    """
+    return zoh(A, B, Ts) if n_sub is None else rk4_hold(A, B, Ts, n_sub)
+
+
 def closed_matrices(plant_lin: linear.PlantLinearization, ctrl_lin: linear.ControllerLinearization,
-                    Ts: float | None = None) -> tuple:
+                    Ts: float | None = None, n_sub: int | None = None) -> tuple:
     """``(A, B, C, D)`` of the closed loop, continuous or sampled (ZOH plant, controller as implemented).
 
     States ``[x; z]``, inputs ``[De; r]``, outputs ``[e; tau; q]`` (:func:`closed_labels`)::
@@ -506,8 +572,9 @@ def closed_matrices(plant_lin: linear.PlantLinearization, ctrl_lin: linear.Contr
         continuous:  [x; z]' = [[A + B Dy, B Dz], [Fy/Ts, (Fz - I)/Ts]] [x; z] + [[E, B Dr], [0, Fr/Ts]] [De; r]
         sampled:     [x; z]+ = [[Ad + Bd Dy, Bd Dz], [Fy, Fz]] [x; z] + [[Ed, Bd Dr], [0, Fr]] [De; r]
 
-    with ``(Ad, [Bd, Ed])`` the ZOH plant (``De`` held over the sample) and, for ``Ts`` other than
-    the controller's, its forward-Euler rate redone at ``Ts``.
+    with ``(Ad, [Bd, Ed])`` the ZOH plant (``De`` held over the sample; with ``n_sub`` the
+    simulator's RK4 map, :func:`rk4_hold`) and, for ``Ts`` other than the controller's, its
+    forward-Euler rate redone at ``Ts``.
 
     Parameters
     ----------
@@ -515,6 +582,8 @@ def closed_matrices(plant_lin: linear.PlantLinearization, ctrl_lin: linear.Contr
     ctrl_lin : ControllerLinearization
     Ts : float, optional
         None: continuous time; a number: the sampled loop [s].
+    n_sub : int, optional
+        None: the exact ZOH plant; an integer: ``n_sub`` RK4 sub-steps per sample (:func:`plant_map`).
 
     Returns
     -------
@@ -524,7 +593,7 @@ def closed_matrices(plant_lin: linear.PlantLinearization, ctrl_lin: linear.Contr
     n = plant_lin.n
     Ap, Bp, Ep = plant_lin.A, plant_lin.B, plant_lin.E
     if Ts is not None:
-        Ap, BE = zoh(Ap, np.hstack([Bp, Ep]), Ts)
+        Ap, BE = plant_map(Ap, np.hstack([Bp, Ep]), Ts, n_sub)
         Bp, Ep = BE[:, :n], BE[:, n:]
     Ak, Bk, Ck, Dk = _ctrl_matrices(ctrl_lin, Ts)
     nz, m = Ak.shape[0], 2 * n
@@ -594,6 +663,10 @@ class LinearLoop:
     point_source : str
         Where ``operating_point`` comes from: ``"given"``, or the default of :func:`default_point`
         (``"middle of the joint ranges"`` / ``"zeros (no joint limits)"``).
+    n_sub : int or None
+        How every sampled model discretises the plant: None (default) the exact zero-order hold of
+        the continuous plant (:func:`zoh`); an integer the map the simulator runs, ``n_sub`` RK4
+        sub-steps per sample (:func:`rk4_hold`; :meth:`with_n_sub`).
     """
 
     controller: str
@@ -614,6 +687,72 @@ class LinearLoop:
     nominal: RobotModel | None = None
     params: np.ndarray | None = None
     point_source: str = "given"
+    n_sub: int | None = None
+
+    def __post_init__(self):
+        if self.n_sub is not None and (isinstance(self.n_sub, bool) or not isinstance(self.n_sub, (int, np.integer))
+                                       or self.n_sub < 1):
+            raise ConfigError(f"n_sub: expected None (exact ZOH) or an integer >= 1, got {self.n_sub!r}")
+        if self.n_sub is not None:
+            object.__setattr__(self, "n_sub", int(self.n_sub))
+
+    def with_n_sub(self, n_sub: int | None) -> "LinearLoop":
+        """The same loop with its sampled models on the simulator's RK4 map (or the exact ZOH).
+
+        Parameters
+        ----------
+        n_sub : int or None
+            RK4 sub-steps per sample (>= 1), or None for the exact zero-order hold.
+
+        Returns
+        -------
+        LinearLoop
+            A new loop (nothing recomputed until asked).
+
+        Raises
+        ------
+        ConfigError
+            ``n_sub`` not None nor an integer >= 1.
+
+        Examples
+        --------
+        Inside RK4's stability region the two discretisations agree closely:
+
+        >>> import numpy as np
+        >>> from fnnsmc_cg.linearize import linearize_loop
+        >>> loop = linearize_loop("pid")
+        >>> A0, A1 = loop.matrices(loop.Ts)[0], loop.with_n_sub(1).matrices(loop.Ts)[0]
+        >>> bool(np.max(np.abs(A1 - A0)) < 1e-9)
+        True
+        """
+        return replace(self, n_sub=n_sub)
+
+    def plant_sampled_matrices(self, Ts: float) -> tuple:
+        """``(Ad, Bd, Ed)`` of the sampled plant at ``Ts`` (torque and ``De`` inputs held): :func:`plant_map` with :attr:`n_sub`.
+
+        Parameters
+        ----------
+        Ts : float
+            Sample time [s], > 0.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``Ad`` (2n, 2n), ``Bd`` (2n, n), ``Ed`` (2n, n).
+        """
+        n = self.n
+        Ad, BE = plant_map(self.plant_lin.A, np.hstack([self.plant_lin.B, self.plant_lin.E]), Ts, self.n_sub)
+        return Ad, BE[:, :n], BE[:, n:]
+
+    def discretisation(self) -> str:
+        """How the sampled models discretise the plant, as text.
+
+        Returns
+        -------
+        str
+            ``"exact ZOH"`` or ``"RK4, n_sub = N (the simulator's map)"``.
+        """
+        return "exact ZOH" if self.n_sub is None else f"RK4, n_sub = {self.n_sub} (the simulator's map)"
 
     def __repr__(self) -> str:
         q = ", ".join(f"{v:.4g}" for v in self.operating_point)
@@ -640,7 +779,7 @@ class LinearLoop:
         c = self._cache()
         key = ("closed", None if Ts is None else float(Ts))
         if key not in c:
-            mats = closed_matrices(self.plant_lin, self.ctrl_lin, Ts)
+            mats = closed_matrices(self.plant_lin, self.ctrl_lin, Ts, self.n_sub)
             for m in mats:
                 m.setflags(write=False)
             c[key] = mats
@@ -727,7 +866,12 @@ class LinearLoop:
         control.StateSpace
             Inputs ``tau[i], De[i]``, outputs ``q[i], qdot[i]``, ``dt`` = :attr:`Ts` [s].
         """
-        return control.c2d(self.plant, self.Ts, method="zoh", name="plant_d", copy_names=True)
+        if self.n_sub is None:
+            return control.c2d(self.plant, self.Ts, method="zoh", name="plant_d", copy_names=True)
+        Ad, Bd, Ed = self.plant_sampled_matrices(self.Ts)
+        P = self.plant
+        return control.ss(Ad, np.hstack([Bd, Ed]), P.C, P.D, self.Ts, states=P.state_labels, inputs=P.input_labels,
+                          outputs=P.output_labels, name="plant_d")
 
     def feedback_systems(self, Ts: float | None = None) -> tuple:
         """``(plant, controller)`` for ``control.feedback(plant, controller, sign=FEEDBACK_SIGN)``.
@@ -787,8 +931,12 @@ class LinearLoop:
         lin = self.plant_lin
         P = control.ss(lin.A, lin.B, np.eye(2 * n), np.zeros((2 * n, n)), states=signal_names("q", n) + signal_names("qdot", n),
                        inputs=signal_names("tau", n), outputs=signal_names("q", n) + signal_names("qdot", n), name="plant_u")
-        if Ts is not None:
+        if Ts is not None and self.n_sub is None:
             P = control.c2d(P, Ts, method="zoh", name="plant_u_d", copy_names=True)
+        elif Ts is not None:
+            Ad, Bd, _ = self.plant_sampled_matrices(Ts)
+            P = control.ss(Ad, Bd, P.C, P.D, Ts, states=P.state_labels, inputs=P.input_labels,
+                           outputs=P.output_labels, name="plant_u_d")
         return P, controller_ss(self.ctrl_lin, Ts=Ts, reference=False, name="ctrl_y" if Ts is None else "ctrl_y_d")
 
     @cached_property
@@ -847,11 +995,11 @@ class LinearLoop:
         n = self.n
         Ap, Bp, Ep = self.plant_lin.A, self.plant_lin.B, self.plant_lin.E
         if Ts is not None:
-            Ap, BE = zoh(Ap, np.hstack([Bp, Ep]), Ts)
-            Bp, Ep = BE[:, :n], BE[:, n:]
+            Ap, Bp, Ep = self.plant_sampled_matrices(Ts)
         Ak, Bk, Ck, Dk = _ctrl_matrices(self.ctrl_lin, Ts)
         lst = lambda M: np.asarray(M, float).tolist()  # noqa: E731
-        return {
+        extra = {} if self.n_sub is None or Ts is None else {"plant_discretisation": self.discretisation()}
+        return extra | {
             "dt": 0.0 if Ts is None else float(Ts), "states": st, "inputs": ins, "outputs": outs,
             "A": lst(A), "B": lst(B), "C": lst(C), "D": lst(D),
             "convention": LOOP_CONVENTION, "feedback_sign": FEEDBACK_SIGN,
@@ -931,7 +1079,8 @@ def _ff_correction(nom: RobotModel | None, plant: RobotModel, qdot: np.ndarray):
     if fr.model == "none":
         return np.zeros(plant.n), np.zeros(plant.n)
     fc = np.asarray(fr.coulomb, float)
-    want = fc * _dphi(plant.friction.model, plant.friction.width, qdot)    # smoothed like the plant
+    # smoothed like the plant; a plant without Coulomb friction (choice "viscous"): no slope, as sign
+    want = fc * _dphi(plant.friction.model, plant.friction.width, qdot) if np.any(plant.friction.coulomb) else 0.0 * fc
     have = fc * _dphi(fr.model, fr.width, qdot)                            # what CasADi differentiated
     return want + np.asarray(fr.viscous, float), want - have
 

@@ -79,7 +79,7 @@ def _torque(loop: LinearLoop, t, q, qdot, qd, qdd, qddd, state, smooth: bool):
     if not smooth:
         return tau, state_next
     nom = loop.nominal
-    if nom is not None and nom.friction.model != "none":
+    if nom is not None and nom.friction.model != "none" and any(loop.model.friction.coulomb):
         fc = ca.DM(nom.friction.coulomb)
         plant_fr = loop.model.friction
         tau = tau + fc * (_phi(plant_fr.model, plant_fr.width, qdot) - _phi(nom.friction.model, nom.friction.width,

@@ -207,7 +207,7 @@ def _disturbance_text() -> str:
 
 
 def linearization_report_section(*, controllers: Sequence[str] = CONTROLLER_CHOICES, at=None,
-                                 frictions: Sequence[str] = FRICTION_CHOICES, simulations: Mapping | None = None,
+                                 frictions: Sequence[str] = ("smooth", "none"), simulations: Mapping | None = None,
                                  simulate: Callable | None = None, plot_dir=None, heading: str = "##",
                                  link_prefix: str = "") -> str:
     """The markdown section of the ``fnnsmc-cg paper`` report on the linearised loops.

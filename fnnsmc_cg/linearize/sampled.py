@@ -4,6 +4,13 @@ The sampled loop is the plant discretised by zero-order hold at ``Ts`` (``contro
 discrete controller as implemented: ``tau_k`` from the measured state at ``t_k`` (no extra delay),
 forward-Euler integrators ``z_{k+1} = z_k + Ts zdot_k``.  The largest stable ``Ts`` is found by a
 log-spaced scan and bisection on the spectral radius of the discrete closed loop.
+
+A loop with ``n_sub`` set (:meth:`~fnnsmc_cg.linearize.models.LinearLoop.with_n_sub`) has the plant
+map the simulator runs instead of the exact ZOH: ``n_sub`` RK4 sub-steps per sample
+(:func:`~fnnsmc_cg.linearize.models.rk4_hold`), with ``n_sub`` fixed as ``Ts`` varies, as in a
+simulation, so the largest stable ``Ts`` then includes RK4's own stability limit.  The exact delay
+margin (:func:`sampled_delay_margin`) keeps the exact ZOH: a fractional input delay splits the
+sample, which the simulator's map does not model.
 """
 from __future__ import annotations
 
@@ -14,7 +21,7 @@ import numpy as np
 
 from symbolic.errors import ConfigError, check_positive
 
-from fnnsmc_cg.linearize.models import LinearLoop, zoh
+from fnnsmc_cg.linearize.models import LinearLoop, plant_map, zoh
 
 __all__ = ["discrete_loop", "spectral_radius", "max_stable_Ts", "sampled_delay_margin", "NEUTRAL_TOL", "has_neutral_mode",
            "stable_Ts_limit"]
@@ -48,8 +55,9 @@ def discrete_loop(loop: LinearLoop, Ts: float | None = None) -> control.StateSpa
 
 
 def _zoh(loop: LinearLoop, Ts: float):
-    """``(Ad, Bd)`` of the plant (torque inputs) by zero-order hold at ``Ts``."""
-    return zoh(loop.plant_lin.A, loop.plant_lin.B, Ts)
+    """``(Ad, Bd)`` of the plant (torque inputs) at ``Ts``: the exact zero-order hold, or the RK4 map
+    with the loop's ``n_sub`` (:func:`~fnnsmc_cg.linearize.models.plant_map`)."""
+    return plant_map(loop.plant_lin.A, loop.plant_lin.B, Ts, loop.n_sub)
 
 
 def _rho(loop: LinearLoop, Ad: np.ndarray, Bd: np.ndarray, Ts: float) -> float:
@@ -99,9 +107,16 @@ def spectral_radius(loop: LinearLoop, Ts: float) -> float:
 
 def _scan_points(loop: LinearLoop, Ts_min: float, Ts_max: float, per_octave: int) -> list:
     """``[(T, Ad, Bd)]`` on the log-spaced scan, sorted by ``T``: the ZOH plant at ``2 T`` is the one
-    at ``T`` squared in the augmented form ``[[Ad, Bd], [0, I]]``."""
+    at ``T`` squared in the augmented form ``[[Ad, Bd], [0, I]]`` (the RK4 map of a loop with ``n_sub``:
+    computed at each ``T``)."""
     m, nu = 2 * loop.n, loop.n
     pts = []
+    if loop.n_sub is not None:   # RK4 with a fixed n_sub: the map at 2 T is not the one at T squared
+        k = 0
+        while (T := Ts_min * 2.0 ** (k / per_octave)) <= Ts_max * (1 + 1e-12):
+            pts.append((T, *_zoh(loop, T)))
+            k += 1
+        return pts
     for j in range(per_octave):
         T = Ts_min * 2.0 ** (j / per_octave)
         Ad, Bd = _zoh(loop, T)

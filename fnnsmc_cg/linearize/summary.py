@@ -48,7 +48,8 @@ def _friction(loop: LinearLoop) -> dict:
             "slope_at_point": pl.friction_slope.tolist(),
             "controller_feedforward_slope": None if ff is None else ff.tolist(),
             "note": ("Coulomb sign(qdot) is not differentiable at qdot = 0; "
-                     + ("linearised as Fc tanh(qdot/width), slope Fc/width at rest"
+                     + ("Coulomb dropped, viscous damping kept (the sign model's Jacobian)"
+                        if loop.friction == "viscous" else "linearised as Fc tanh(qdot/width), slope Fc/width at rest"
                         if pl.friction == "tanh" else "friction dropped")
                      + ("; the controller's feed-forward F_R is smoothed the same way" if ff is not None else ""))}
 
@@ -123,8 +124,10 @@ def loop_summary(loop: LinearLoop, *, discrete: bool = False, max_Ts: float | No
         the grid's end), ``tracking`` (bandwidth per joint), ``max_stable_Ts`` [s] (neutral modes allowed when the
         loop has some),
         ``disturbance_gain`` (``e_amplitude`` [rad]; null without a disturbance), ``model`` (the
-        closed loop's ``A, B, C, D``, labels, ``convention``, ``feedback_sign``) and, when
-        ``discrete``, ``spectral_radius``.
+        closed loop's ``A, B, C, D``, labels, ``convention``, ``feedback_sign``),
+        ``plant_discretisation`` (how every sampled model discretises the plant:
+        :meth:`~fnnsmc_cg.linearize.models.LinearLoop.discretisation`) and, when ``discrete``,
+        ``spectral_radius``; with ``loop.n_sub`` set, ``rk4_vs_exact`` (:func:`rk4_vs_exact`).
 
     Raises
     ------
@@ -164,9 +167,60 @@ def loop_summary(loop: LinearLoop, *, discrete: bool = False, max_Ts: float | No
             "e_amplitude": disturbance_gain(loop, term.omega, term.amplitude, Ts=Ts).tolist()},
         "model": loop.to_dict(Ts),
     }
+    out["plant_discretisation"] = loop.discretisation()
     if discrete:
         out["spectral_radius"] = float(np.max(np.abs(poles)))
+    if loop.n_sub is not None:
+        out["rk4_vs_exact"] = rk4_vs_exact(loop)
     return out
+
+
+def rk4_vs_exact(loop: LinearLoop, Ts: float | None = None) -> dict:
+    """The sampled loop with the simulator's RK4 plant map against the one with the exact ZOH.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        A loop with ``n_sub`` set (:meth:`~fnnsmc_cg.linearize.models.LinearLoop.with_n_sub`).
+    Ts : float, optional
+        Sample time [s] (default ``loop.Ts``).
+
+    Returns
+    -------
+    dict
+        ``n_sub``, ``Ts`` [s], ``spectral_radius_rk4`` and ``spectral_radius_exact`` of the closed
+        loop, ``max_pole_shift`` (largest distance of an RK4 pole from its nearest exact one, in the
+        z-plane), ``plant_map_difference`` (largest entry of ``|Ad_rk4 - Ad_zoh|`` and
+        ``|Bd_rk4 - Bd_zoh|`` relative to the largest entry of the ZOH matrices), the plant's own
+        ``plant_spectral_radius_rk4`` and ``plant_spectral_radius_exact``, and
+        ``rk4_unstable_modes``: the decaying plant modes (``Re lambda < 0``, ``|exp(lambda Ts)| < 1``)
+        that RK4 maps outside the unit circle (``|R(h lambda)|^n_sub > 1``), as ``[re, im]`` [1/s].
+
+    Raises
+    ------
+    ConfigError
+        ``loop.n_sub`` is None.
+    """
+    if loop.n_sub is None:
+        raise ConfigError("loop: expected a loop with n_sub set (LinearLoop.with_n_sub), got n_sub = None")
+    Ts = loop.Ts if Ts is None else float(Ts)
+    exact = loop.with_n_sub(None)
+    z_rk, z_ex = np.linalg.eigvals(loop.matrices(Ts)[0]), np.linalg.eigvals(exact.matrices(Ts)[0])
+    shift = float(max(np.min(np.abs(z_ex - z)) for z in z_rk)) if z_rk.size else 0.0
+    Ar, Br, _ = loop.plant_sampled_matrices(Ts)
+    Ae, Be, _ = exact.plant_sampled_matrices(Ts)
+    scale = max(float(np.max(np.abs(Ae))), float(np.max(np.abs(Be))))
+    diff = max(float(np.max(np.abs(Ar - Ae))), float(np.max(np.abs(Br - Be)))) / scale
+    lam = np.linalg.eigvals(loop.plant_lin.A)
+    hz = lam * Ts / loop.n_sub
+    grow = np.abs(1 + hz + hz ** 2 / 2 + hz ** 3 / 6 + hz ** 4 / 24) ** loop.n_sub
+    bad = lam[(lam.real < 0) & (grow > 1.0)]
+    return {"n_sub": loop.n_sub, "Ts": Ts, "spectral_radius_rk4": float(np.max(np.abs(z_rk))),
+            "rk4_unstable_modes": [[float(v.real), float(v.imag)] for v in bad],
+            "spectral_radius_exact": float(np.max(np.abs(z_ex))), "max_pole_shift": shift,
+            "plant_map_difference": diff,
+            "plant_spectral_radius_rk4": float(np.max(np.abs(np.linalg.eigvals(Ar)))),
+            "plant_spectral_radius_exact": float(np.max(np.abs(np.linalg.eigvals(Ae))))}
 
 
 def _fmt_pole(p: complex) -> str:
@@ -218,7 +272,10 @@ def print_summary(summary: dict, loop: LinearLoop, discrete: bool) -> None:
     print(f"operating point: q* = {np.array2string(loop.operating_point, precision=4)} rad{src}, qdot* = 0, "
           f"tau* = {np.array2string(loop.plant_lin.tau, precision=4)} N m (regulation, q_des = q*); controller state "
           + ", ".join(f"{k} = {v:.4g}" for k, v in summary["operating_point"]["controller_state"].items()))
-    if fr["model"] == "tanh":
+    if fr["choice"] == "viscous":
+        print("friction: viscous damping only (Coulomb dropped: the sign model's jump has no slope); slope "
+              + ", ".join(f"{v:.3g}" for v in fr["slope_at_point"]) + " N m s/rad")
+    elif fr["model"] == "tanh":
         print(f"friction: smooth Fc tanh(qdot/{fr['width']:g}) (sign is not differentiable at rest); slope at rest "
               + ", ".join(f"{v:.3g}" for v in fr["slope_at_point"]) + " N m s/rad")
     else:
@@ -263,8 +320,19 @@ def print_summary(summary: dict, loop: LinearLoop, discrete: bool) -> None:
     print("tracking bandwidth (|e_i/q_des_i| = -3 dB): "
           + ", ".join(_fmt(v, ".4g", "rad/s") for v in tr["w_B"]) + "; |q_i/q_des_i| >= -3 dB up to "
           + ", ".join(_fmt(v, ".4g", "rad/s") for v in tr["w_BT"]))
-    print(f"largest stable sample time (ZOH plant, controller as implemented): {summary['max_stable_Ts']:.4g} s "
+    plant = "ZOH plant" if loop.n_sub is None else f"RK4 plant map, n_sub = {loop.n_sub} fixed"
+    print(f"largest stable sample time ({plant}, controller as implemented): {summary['max_stable_Ts']:.4g} s "
           f"(controller Ts = {loop.Ts:g} s)")
+    rk = summary.get("rk4_vs_exact")
+    if rk is not None:
+        print(f"sampled plant: RK4 with n_sub = {rk['n_sub']} (the simulator's map) against the exact ZOH at Ts = "
+              f"{rk['Ts']:g} s: plant |z|max {rk['plant_spectral_radius_rk4']:.6g} vs "
+              f"{rk['plant_spectral_radius_exact']:.6g}, closed loop |z|max {rk['spectral_radius_rk4']:.6g} vs "
+              f"{rk['spectral_radius_exact']:.6g}, largest pole shift {rk['max_pole_shift']:.3g}, plant map "
+              f"difference {rk['plant_map_difference']:.3g} (relative)"
+              + (f"; RK4 UNSTABLE for {len(rk['rk4_unstable_modes'])} decaying plant mode(s) (fastest "
+                 f"{max(abs(complex(*m)) for m in rk['rk4_unstable_modes']):.4g} 1/s): the simulation diverges "
+                 "where the exact discretisation decays" if rk["rk4_unstable_modes"] else ""))
     dg = summary["disturbance_gain"]
     if dg is not None:
         print(f"predicted e amplitude for De = {dg['amplitude']} sin({dg['omega']:g} t): "
