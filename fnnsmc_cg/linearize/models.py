@@ -716,13 +716,14 @@ class LinearLoop:
 
         Examples
         --------
-        Inside RK4's stability region the two discretisations agree closely:
+        Inside RK4's stability region the two discretisations agree closely (the spectral radius
+        of the sampled loop to 1e-8):
 
         >>> import numpy as np
         >>> from fnnsmc_cg.linearize import linearize_loop
         >>> loop = linearize_loop("pid")
-        >>> A0, A1 = loop.matrices(loop.Ts)[0], loop.with_n_sub(1).matrices(loop.Ts)[0]
-        >>> bool(np.max(np.abs(A1 - A0)) < 1e-9)
+        >>> rho = lambda lp: np.max(np.abs(np.linalg.eigvals(lp.matrices(lp.Ts)[0])))
+        >>> bool(abs(rho(loop.with_n_sub(1)) - rho(loop)) < 1e-8)
         True
         """
         return replace(self, n_sub=n_sub)

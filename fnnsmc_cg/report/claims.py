@@ -141,6 +141,7 @@ class Evidence:
         Returns
         -------
         Metrics
+            The run's per-joint metrics over that window.
 
         Raises
         ------
@@ -182,6 +183,7 @@ class Evidence:
         Returns
         -------
         float
+            The RMS of the error norm [rad].
         """
         return norm_rms(self.m(scenario, controller, window))
 
@@ -213,6 +215,7 @@ def label(controller: str) -> str:
     Returns
     -------
     str
+        The label (``"PID"``, ``"AF"``, ``"FNN-SMC"``, ...).
     """
     return CONTROLLER_REGISTRY.label(controller)
 
@@ -230,6 +233,7 @@ def fmt(x: float, unit: str = "") -> str:
     Returns
     -------
     str
+        E.g. ``"0.1235 rad"``, or ``"never"``.
     """
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "never"
@@ -249,12 +253,24 @@ def fmt_joints(values, unit: str = "") -> str:
     Returns
     -------
     str
+        The values joined by ``" / "``.
     """
     return " / ".join(fmt(v, unit) for v in values)
 
 
 def _better_every_joint(fnn, other) -> bool:
-    """Strictly smaller on every joint (a tie, or inf against inf, is no evidence of "better")."""
+    """Strictly smaller on every joint (a tie, or inf against inf, is no evidence of "better").
+
+    Parameters
+    ----------
+    fnn, other : sequence of float
+        Per-joint values of FNN-SMC and of what it is compared with.
+
+    Returns
+    -------
+    bool
+        ``fnn[j] < other[j]`` for every joint ``j``.
+    """
     return all(a < b for a, b in zip(fnn, other))
 
 
@@ -416,6 +432,7 @@ class FlipSpec:
         Returns
         -------
         list of float
+            The grid values, the tested value and its two neighbours (:meth:`near`) among them.
         """
         points = self.points if points is None else points
         g = np.geomspace(self.lo, self.hi, points) if self.log else np.linspace(self.lo, self.hi, points)
@@ -438,7 +455,20 @@ class FlipSpec:
 
 
 def _paper_value(parameter: str, scenario: str) -> float:
-    """The value of a flip parameter in the paper's run of ``scenario``."""
+    """The value of a flip parameter in the paper's run of ``scenario``.
+
+    Parameters
+    ----------
+    parameter : str
+        A name of :data:`FLIP_PARAMETERS`.
+    scenario : str
+        A scenario of :data:`SCENARIOS`.
+
+    Returns
+    -------
+    float
+        Its payload [kg], the preset's Theta_w, or 1 (the disturbance scale).
+    """
     from fnnsmc_cg.scenarios import get_scenario
     if parameter == "payload":
         return float(get_scenario(scenario).payload)
@@ -463,7 +493,20 @@ _DISTURBANCE = (FlipSpec("disturbance_scale", 0.0, 4.0, ("disturbance",)),)
 
 def _claim(key: str, source: str, text: str, *, scenarios: tuple = SCENARIOS, controllers: tuple | None = None,
            flips: tuple = ()):
-    """Register the decorated judge as the claim ``key`` of :data:`CLAIMS` (the arguments of :class:`ClaimTest`)."""
+    """Register the decorated judge as the claim ``key`` of :data:`CLAIMS`.
+
+    Parameters
+    ----------
+    key, source, text : str
+        As :class:`ClaimTest`'s.
+    scenarios, controllers, flips
+        As :class:`ClaimTest`'s.
+
+    Returns
+    -------
+    callable
+        The decorator (it returns the judge unchanged).
+    """
     def register(judge):
         CLAIMS[key] = ClaimTest(key, source, text, judge, scenarios, controllers, flips)
         return judge
@@ -473,7 +516,18 @@ def _claim(key: str, source: str, text: str, *, scenarios: tuple = SCENARIOS, co
 @_claim("faster_convergence", "Sec. IV.A, Fig. 4", "converges to the desired trajectory more quickly than PID and AF",
         scenarios=("nominal",), flips=_THETA_NOMINAL)
 def faster_convergence(ev: Evidence):
-    """Settling time of FNN-SMC smaller on every joint (nominal)."""
+    """Settling time of FNN-SMC smaller on every joint (nominal).
+
+    Parameters
+    ----------
+    ev : Evidence
+        The metrics (and machine checks) of the paper's runs.
+
+    Returns
+    -------
+    tuple or None
+        ``(test, verdicts, numbers)``: the test as run, the verdict per comparison, the numbers.
+    """
     st = ev.per_joint("nominal", "settling_time")
     return (f"settling time (|e| stays below {ev.m('nominal', 'fnnsmc').band:g} rad to the end) of FNN-SMC smaller "
             "on every joint",
@@ -485,7 +539,18 @@ def faster_convergence(ev: Evidence):
         "the scheme with adaptation weights effectively improves the performance of the closed loop",
         controllers=("fnnsmc", "smc"), flips=_THETA_ALL)
 def adaptation_improves(ev: Evidence):
-    """The FNN against its own ablation: RMS of ||e|| at least 1 - EFFECTIVE below, in every scenario."""
+    """The FNN against its own ablation: RMS of ||e|| at least 1 - EFFECTIVE below, in every scenario.
+
+    Parameters
+    ----------
+    ev : Evidence
+        The metrics (and machine checks) of the paper's runs.
+
+    Returns
+    -------
+    tuple or None
+        ``(test, verdicts, numbers)``: the test as run, the verdict per comparison, the numbers.
+    """
     abl = {sc: (ev.norm_rms(sc, "fnnsmc"), ev.norm_rms(sc, "smc")) for sc in SCENARIOS}
     return (f"RMS of ||e|| of FNN-SMC at least {1 - EFFECTIVE:.0%} below the SMC ablation's (FNN off) in every "
             "scenario",
@@ -496,7 +561,18 @@ def adaptation_improves(ev: Evidence):
 @_claim("better_tracking", "Sec. IV.A, Fig. 4", "achieves tracking performance better than PID and AF",
         scenarios=("nominal",), flips=_THETA_NOMINAL)
 def better_tracking(ev: Evidence):
-    """RMS tracking error of FNN-SMC smaller on every joint (nominal, whole run)."""
+    """RMS tracking error of FNN-SMC smaller on every joint (nominal, whole run).
+
+    Parameters
+    ----------
+    ev : Evidence
+        The metrics (and machine checks) of the paper's runs.
+
+    Returns
+    -------
+    tuple or None
+        ``(test, verdicts, numbers)``: the test as run, the verdict per comparison, the numbers.
+    """
     rms = ev.per_joint("nominal", "rms_error")
     return ("RMS tracking error of FNN-SMC smaller on every joint (nominal, whole run)",
             {label(c): _better_every_joint(rms["fnnsmc"], rms[c]) for c in BASELINES},
@@ -507,7 +583,18 @@ def better_tracking(ev: Evidence):
         "+2 kg payload: responses and tracking error norm significantly better than PID and AF",
         scenarios=("payload",), flips=(_PAYLOAD, replace(_PAYLOAD, fixed=(("Theta_w", 1e4),))))
 def payload_tracking(ev: Evidence):
-    """RMS of ||e|| of FNN-SMC at least SIGNIFICANT times smaller (payload)."""
+    """RMS of ||e|| of FNN-SMC at least SIGNIFICANT times smaller (payload).
+
+    Parameters
+    ----------
+    ev : Evidence
+        The metrics (and machine checks) of the paper's runs.
+
+    Returns
+    -------
+    tuple or None
+        ``(test, verdicts, numbers)``: the test as run, the verdict per comparison, the numbers.
+    """
     nr = {c: ev.norm_rms("payload", c) for c in COMPARED}
     return (f"RMS of ||e|| of FNN-SMC at least {SIGNIFICANT:g}x smaller",
             {label(c): nr["fnnsmc"] * SIGNIFICANT <= nr[c] for c in BASELINES},
@@ -518,7 +605,18 @@ def payload_tracking(ev: Evidence):
 @_claim("payload_torques", "Sec. IV.B, Fig. 6", "+2 kg payload: control torques less and smoother than PID and AF",
         scenarios=("payload",), flips=(_PAYLOAD,))
 def payload_torques(ev: Evidence):
-    """RMS torque and chattering index of FNN-SMC both smaller on every joint (payload)."""
+    """RMS torque and chattering index of FNN-SMC both smaller on every joint (payload).
+
+    Parameters
+    ----------
+    ev : Evidence
+        The metrics (and machine checks) of the paper's runs.
+
+    Returns
+    -------
+    tuple or None
+        ``(test, verdicts, numbers)``: the test as run, the verdict per comparison, the numbers.
+    """
     rt = ev.per_joint("payload", "rms_torque")
     ch = ev.per_joint("payload", "chattering_index")
     return ("RMS torque (less) and chattering index mean|tau_k - tau_k-1| (smoother) of FNN-SMC both smaller on "
@@ -530,7 +628,18 @@ def payload_torques(ev: Evidence):
 
 
 def _after_switch_on(ev: Evidence) -> dict:
-    """``{controller: (nominal, disturbance, increase)}`` of the RMS of ||e|| over t >= T_SWITCH [rad]."""
+    """The RMS of ||e|| over t >= T_SWITCH, nominal against disturbance, per compared controller.
+
+    Parameters
+    ----------
+    ev : Evidence
+        The metrics of the paper's runs.
+
+    Returns
+    -------
+    dict
+        ``{controller: (nominal, disturbance, increase)}`` [rad].
+    """
     d = {}
     for c in COMPARED:
         nom, dis = ev.norm_rms("nominal", c, AFTER), ev.norm_rms("disturbance", c, AFTER)
@@ -542,7 +651,18 @@ def _after_switch_on(ev: Evidence) -> dict:
         f"disturbance after {T_SWITCH:g} s: PID seriously affected, FNN-SMC only slightly",
         scenarios=("nominal", "disturbance"), flips=_DISTURBANCE)
 def disturbance_sensitivity(ev: Evidence):
-    """The increase of the RMS of ||e|| after the switch-on smaller for FNN-SMC than for PID."""
+    """The increase of the RMS of ||e|| after the switch-on smaller for FNN-SMC than for PID.
+
+    Parameters
+    ----------
+    ev : Evidence
+        The metrics (and machine checks) of the paper's runs.
+
+    Returns
+    -------
+    tuple or None
+        ``(test, verdicts, numbers)``: the test as run, the verdict per comparison, the numbers.
+    """
     d = _after_switch_on(ev)
     return (f"increase of the RMS of ||e|| over t >= {T_SWITCH:g} s from the nominal to the disturbance run "
             "smaller for FNN-SMC than for PID",
@@ -555,7 +675,18 @@ def disturbance_sensitivity(ev: Evidence):
         "under the disturbance, control performance and robustness better than PID and AF",
         scenarios=("nominal", "disturbance"), flips=_DISTURBANCE)
 def disturbance_tracking(ev: Evidence):
-    """RMS of ||e|| after the switch-on of FNN-SMC smaller (disturbance)."""
+    """RMS of ||e|| after the switch-on of FNN-SMC smaller (disturbance).
+
+    Parameters
+    ----------
+    ev : Evidence
+        The metrics (and machine checks) of the paper's runs.
+
+    Returns
+    -------
+    tuple or None
+        ``(test, verdicts, numbers)``: the test as run, the verdict per comparison, the numbers.
+    """
     d = _after_switch_on(ev)
     return (f"RMS of ||e|| over t >= {T_SWITCH:g} s of FNN-SMC smaller",
             {label(c): d["fnnsmc"][1] < d[c][1] for c in BASELINES},
@@ -565,7 +696,18 @@ def disturbance_tracking(ev: Evidence):
 @_claim("chattering_removed", "Abstract, Sec. V", "the FNN removes the chattering of the SMC control effort",
         controllers=("fnnsmc", "smc"), flips=_THETA_ALL)
 def chattering_removed(ev: Evidence):
-    """(a) little torque energy above the cut-off, (b) less chattering than the ablation, everywhere."""
+    """(a) little torque energy above the cut-off, (b) less chattering than the ablation, everywhere.
+
+    Parameters
+    ----------
+    ev : Evidence
+        The metrics (and machine checks) of the paper's runs.
+
+    Returns
+    -------
+    tuple or None
+        ``(test, verdicts, numbers)``: the test as run, the verdict per comparison, the numbers.
+    """
     hf = {sc: ev.m(sc, "fnnsmc").hf_energy_fraction for sc in SCENARIOS}
     chf = {sc: ev.m(sc, "fnnsmc").chattering_index for sc in SCENARIOS}
     chs = {sc: ev.m(sc, "smc").chattering_index for sc in SCENARIOS}
@@ -583,7 +725,18 @@ def chattering_removed(ev: Evidence):
         "with the robust term (20) and the laws (22), Vdot <= -s^T Kp s (stability, convergence)",
         scenarios=(), controllers=("fnnsmc",))
 def lyapunov_proof(ev: Evidence):
-    """The machine check of the final inequality with (20) as printed (and, for comparison, corrected)."""
+    """The machine check of the final inequality with (20) as printed (and, for comparison, corrected).
+
+    Parameters
+    ----------
+    ev : Evidence
+        The metrics (and machine checks) of the paper's runs.
+
+    Returns
+    -------
+    tuple or None
+        ``(test, verdicts, numbers)``: the test as run, the verdict per comparison, the numbers.
+    """
     pr, co = ev.checks.get("lyapunov_printed_robust_term"), ev.checks.get("lyapunov_corrected_robust_term")
     if pr is None or co is None:
         return None
@@ -597,7 +750,18 @@ def lyapunov_proof(ev: Evidence):
 @_claim("gain_condition", "eq. (20), Sec. IV.A", f"K_s = d_e + xi_0, with the paper's K_s = {paper_data.KS[0]:g}",
         scenarios=("nominal",), controllers=("fnnsmc",))
 def gain_condition(ev: Evidence):
-    """The printed-equation check K_s >= sup ||De|| for the simulated De of eq. (29)."""
+    """The printed-equation check K_s >= sup ||De|| for the simulated De of eq. (29).
+
+    Parameters
+    ----------
+    ev : Evidence
+        The metrics (and machine checks) of the paper's runs.
+
+    Returns
+    -------
+    tuple or None
+        ``(test, verdicts, numbers)``: the test as run, the verdict per comparison, the numbers.
+    """
     ks = ev.checks.get("printed_eq:Ks_bound")
     if ks is None:
         return None
@@ -660,12 +824,34 @@ INTEGRATOR = "RK4 with n_sub sub-steps per sample, the torque held over the samp
 
 @functools.lru_cache(maxsize=None)
 def _preset(name: str):
-    """The preset controller ``name``, built once (its facts are read by the conditions and the flip search)."""
+    """The preset controller ``name``, built once (its facts are read by the conditions and the flip search).
+
+    Parameters
+    ----------
+    name : str
+        A registered controller name.
+
+    Returns
+    -------
+    Controller
+        ``presets.get_controller(name)``.
+    """
     return presets.get_controller(name)
 
 
 def _plain(v):
-    """A preset value as plain JSON data (tuples of numbers as lists of floats)."""
+    """A preset value as plain JSON data (tuples of numbers as lists of floats).
+
+    Parameters
+    ----------
+    v : object
+        A number, a string, None or a sequence of them.
+
+    Returns
+    -------
+    object
+        The same value as float, str, bool, None or list.
+    """
     if isinstance(v, (tuple, list, np.ndarray)):
         return [_plain(x) for x in v]
     if isinstance(v, (bool, str)) or v is None:
@@ -674,7 +860,18 @@ def _plain(v):
 
 
 def _term_text(term) -> str:
-    """One disturbance term as text: ``[25, 50] sin(15 t) from t = 3 s`` [N m]."""
+    """One disturbance term as text: ``[25, 50] sin(15 t) from t = 3 s`` [N m].
+
+    Parameters
+    ----------
+    term : DisturbanceTerm
+        A term of a scenario's ``disturbances``.
+
+    Returns
+    -------
+    str
+        Its amplitude, shape and window.
+    """
     amp = "[" + ", ".join(f"{a:g}" for a in term.amplitude) + "]" if len(set(term.amplitude)) > 1 \
         else f"{term.amplitude[0]:g}"
     w = "t" if term.omega == 1 else f"{term.omega:g} t"
@@ -747,6 +944,7 @@ def conditions_text(cond: dict, *, gains: bool = True) -> str:
     Returns
     -------
     str
+        The scenarios, the controllers and the sampling, ``"; "``-separated.
     """
     parts = []
     for name, sc in cond["scenarios"].items():
@@ -789,6 +987,18 @@ def gains_text(controllers) -> list:
 
 
 def _short(v) -> str:
+    """A gain as short text: one number when every joint has the same value.
+
+    Parameters
+    ----------
+    v : object
+        A value of :func:`_plain`.
+
+    Returns
+    -------
+    str
+        E.g. ``"5"``, ``"(70, 50)"``.
+    """
     if isinstance(v, list):
         return "(" + ", ".join(_short(x) for x in v) + ")" if len(set(map(repr, v))) > 1 else _short(v[0]) if v else "()"
     return f"{v:g}" if isinstance(v, float) else str(v)
@@ -797,9 +1007,22 @@ def _short(v) -> str:
 # -- flip search -----------------------------------------------------------------------------------
 
 class _FlipRunner:
-    """The batched runs of the flip searches: one :class:`~fnnsmc_cg.sim.batch.BatchRollout` per
-    (controller, scenario), every parameter set run once (cached), the paper's metrics for the runs
-    a parameter does not change."""
+    """The batched runs of the flip searches.
+
+    One :class:`~fnnsmc_cg.sim.batch.BatchRollout` per (controller, scenario), every parameter set
+    run once (cached), the paper's metrics for the runs a parameter does not change.
+
+    Parameters
+    ----------
+    metrics : mapping
+        The paper's ``(scenario, controller, window) -> Metrics``.
+    backend : {"c", "vm"}
+        Backend of the batched runs.
+    duration : float or None
+        Seconds per run [s].
+    n_sub : int or None
+        RK4 sub-steps per sample.
+    """
 
     def __init__(self, metrics: dict, backend: str, duration, n_sub):
         self.metrics, self.backend, self.duration, self.n_sub = metrics, backend, duration, n_sub
@@ -807,6 +1030,18 @@ class _FlipRunner:
         self.runs, self.calls = 0, 0
 
     def rollout(self, c: str, sc: str):
+        """The batched loop of controller ``c`` in scenario ``sc`` (built once).
+
+        Parameters
+        ----------
+        c, sc : str
+            Controller and scenario names.
+
+        Returns
+        -------
+        BatchRollout
+            The compiled loop (cached on disk, so a second paper run compiles nothing).
+        """
         from fnnsmc_cg.sim.batch import BatchRollout
         if (c, sc) not in self.rollouts:
             self.rollouts[(c, sc)] = BatchRollout(c, sc, duration=self.duration, n_sub=self.n_sub,
@@ -815,13 +1050,35 @@ class _FlipRunner:
 
     @staticmethod
     def takes(c: str, name: str) -> bool:
-        """Whether the parameter ``name`` changes the runs of controller ``c``."""
+        """Whether the parameter ``name`` changes the runs of controller ``c``.
+
+        Parameters
+        ----------
+        c : str
+            Controller name.
+        name : str
+            A name of :data:`FLIP_PARAMETERS`.
+
+        Returns
+        -------
+        bool
+            True for a plant input; for Theta_w, whether ``c`` has it as a run-time parameter.
+        """
         if name != "Theta_w":
             return True  # plant inputs: every run
         ctrl = _preset(c)
         return ctrl.has_params and "Theta_w" in ctrl.param_names
 
     def _run(self, c: str, sc: str, settings: list) -> None:
+        """Run the parameter sets ``settings`` of ``c`` in ``sc`` in one batched call (into the cache).
+
+        Parameters
+        ----------
+        c, sc : str
+            Controller and scenario names.
+        settings : list of tuple
+            Cache keys (:meth:`own`): ``((name, value), ...)``.
+        """
         from fnnsmc_cg.sim.simulate import DIVERGED_ERROR, DIVERGED_TORQUE
         ro = self.rollout(c, sc)
         theta = np.empty((len(settings), 3))
@@ -848,13 +1105,40 @@ class _FlipRunner:
                 self.cache[(sc, c, s)] = _LazyWindows(res.t, e, tau, res.Ts)
 
     def own(self, c: str, sc: str, setting: dict) -> tuple | None:
-        """The part of ``setting`` that changes the runs of ``c`` in ``sc`` (a cache key), or None
-        when that is the paper's own run (its metrics are the paper's)."""
+        """The part of ``setting`` that changes the runs of ``c`` in ``sc``.
+
+        Parameters
+        ----------
+        c, sc : str
+            Controller and scenario names.
+        setting : dict
+            Parameter name -> value.
+
+        Returns
+        -------
+        tuple or None
+            A cache key, or None when that is the paper's own run (its metrics are the paper's).
+        """
         key = tuple(sorted((k, v) for k, v in setting.items() if self.takes(c, k)))
         return None if all(v == _paper_value(k, sc) for k, v in key) else key
 
     def verdicts(self, test: ClaimTest, spec: FlipSpec, values) -> list:
-        """The claim's verdicts at each value of ``spec.parameter`` (the spec's fixed ones held)."""
+        """The claim's verdicts at each value of ``spec.parameter`` (the spec's fixed ones held).
+
+        Parameters
+        ----------
+        test : ClaimTest
+            The claim (its judge).
+        spec : FlipSpec
+            The search.
+        values : sequence of float
+            Values of ``spec.parameter``.
+
+        Returns
+        -------
+        list of dict
+            The judge's verdicts at each value.
+        """
         settings = [{**dict(spec.fixed), spec.parameter: float(v)} for v in values]
         names = {spec.parameter, *dict(spec.fixed)}
         changed = [c for c in test.controller_names() if any(self.takes(c, nm) for nm in names)]
@@ -877,14 +1161,35 @@ class _FlipRunner:
 
 
 class _LazyWindows(dict):
-    """``window -> Metrics`` of one batched run, each computed when a judge first reads it (the
-    signals dropped once both windows are in)."""
+    """``window -> Metrics`` of one batched run, each computed when a judge first reads it.
+
+    The signals are dropped once both windows are in.
+
+    Parameters
+    ----------
+    t, e, tau : numpy.ndarray
+        Sample times [s], error [rad], torque [N m] of the run.
+    Ts : float
+        Sample time [s].
+    """
 
     def __init__(self, t, e, tau, Ts):
         super().__init__()
         self.signals = (t, e, tau, Ts)
 
     def __missing__(self, window):
+        """Compute the metrics of ``window`` and keep them.
+
+        Parameters
+        ----------
+        window : tuple or None
+            None (the whole run) or :data:`AFTER`.
+
+        Returns
+        -------
+        Metrics
+            The run's metrics over that window.
+        """
         t, e, tau, Ts = self.signals
         m = self[window] = metrics_from_signals(t, e, tau, Ts, window=window)
         if len(self) == 2:
@@ -893,19 +1198,54 @@ class _LazyWindows(dict):
 
 
 class _Replaced(dict):
-    """The paper's metrics with the runs of ``runs`` (``(scenario, controller) -> window -> Metrics``) replaced."""
+    """The paper's metrics with the runs of ``runs`` replaced.
+
+    Parameters
+    ----------
+    metrics : mapping
+        The paper's ``(scenario, controller, window) -> Metrics``.
+    runs : mapping
+        ``(scenario, controller) -> window -> Metrics`` of the batched runs.
+    """
 
     def __init__(self, metrics: dict, runs: dict):
         super().__init__()
         self.metrics, self.runs = metrics, runs
 
     def __missing__(self, key):
+        """The metrics of one entry: the batched run's, else the paper's.
+
+        Parameters
+        ----------
+        key : tuple
+            ``(scenario, controller, window)``.
+
+        Returns
+        -------
+        Metrics
+            The entry's metrics.
+        """
         sc, c, w = key
         return self.runs[(sc, c)][w] if (sc, c) in self.runs else self.metrics[key]
 
 
 def _between(a: float, b: float, k: int, log: bool) -> list:
-    """``k`` points strictly between ``a`` and ``b``, in order from ``a`` to ``b``."""
+    """``k`` points strictly between ``a`` and ``b``, in order from ``a`` to ``b``.
+
+    Parameters
+    ----------
+    a, b : float
+        The bracket's ends.
+    k : int
+        Points wanted.
+    log : bool
+        Geometric spacing (when both ends are > 0), else linear.
+
+    Returns
+    -------
+    list of float
+        The points, from ``a`` towards ``b``.
+    """
     if log and a > 0 and b > 0:
         return [float(v) for v in np.geomspace(a, b, k + 2)[1:-1]]
     return [float(v) for v in np.linspace(a, b, k + 2)[1:-1]]
@@ -913,7 +1253,28 @@ def _between(a: float, b: float, k: int, log: bool) -> list:
 
 def _search(test: ClaimTest, claim: Claim, spec: FlipSpec, runner: _FlipRunner, grid: int | None, rounds: int,
             split: int) -> list:
-    """The flip entries of one :class:`FlipSpec`: one per verdict of the claim."""
+    """The flip entries of one :class:`FlipSpec`: one per verdict of the claim.
+
+    Parameters
+    ----------
+    test : ClaimTest
+        The claim's test (its judge).
+    claim : Claim
+        The claim as judged on the paper's runs.
+    spec : FlipSpec
+        The search.
+    runner : _FlipRunner
+        Makes (and caches) the batched runs; anything with its ``verdicts`` method.
+    grid : int or None
+        Grid points (None: ``spec.points``).
+    rounds, split : int
+        Bisection rounds and interior points per round.
+
+    Returns
+    -------
+    list of dict
+        One entry per verdict (:func:`find_flips`).
+    """
     pts = spec.grid(grid)
     t0 = spec.tested()
     i0 = pts.index(t0)
@@ -978,6 +1339,8 @@ def flip_text(e: dict) -> str:
     Returns
     -------
     str
+        ``"<against>: holds at <parameter> = <tested>; fails above <parameter> = <value> (bracket ...)"``
+        or ``"...; no flip found in [lo, hi]"``.
     """
     u = f" {e['unit']}" if e.get("unit") else ""
     held = "".join(f", {k} = {v:g}" for k, v in (e.get("held") or {}).items())
@@ -1000,7 +1363,18 @@ def flip_text(e: dict) -> str:
 
 
 def _analytic_flips(claim: Claim) -> tuple:
-    """The flips that need no search: the gain condition's K_s, the proof's structural finding."""
+    """The flips that need no search: the gain condition's K_s, the proof's structural finding.
+
+    Parameters
+    ----------
+    claim : Claim
+        A claim.
+
+    Returns
+    -------
+    tuple of dict
+        Its analytic flip entries (empty for the other claims).
+    """
     if claim.key == "gain_condition":
         d_e = float(np.linalg.norm(paper_data.DE_AMPLITUDE))
         e = {"parameter": "Ks", "unit": "N m", "meaning": "robust gain of eq. (20) (with xi_0 = 0)",
