@@ -108,6 +108,13 @@ def test_report_section_has_both_numbers(disturbance_runs):
     assert md.startswith("## Linearised closed loops")
     assert "| pid | none | 0 |" in md and "| fnnsmc | none, drop, learned | 1 |" in md
     assert "max stable Ts" in md and "tanh(qdot/0.01)" in md
+    # every margin of the table is continuous and says whether it stands for the loop sampled at Ts:
+    # PID joint 1 (w_c Ts = 1.09, PM 113.7 deg continuous against 66.6 deg sampled) is flagged
+    assert "every one of this table is of the continuous-time loop" in md
+    pid1 = next(row for row in md.splitlines() if row.startswith("|  | | | |  | 1 |") and "113.7" in row)
+    assert "**NOT VALID** at Ts = 0.001 s: w_c Ts = 1.09 > 0.3; PM 113.7 deg vs 66.63 deg sampled" in pid1
+    stab = [row for row in md.splitlines() if row.count("|") == 19 and row.startswith(("| pid", "| fnnsmc", "|  |"))]
+    assert stab and all(row.rstrip(" |").split("|")[-1].strip().startswith(("yes", "**NOT VALID**")) for row in stab)
     assert "| pid | smooth | -0.00" in md and "| fnnsmc | none, drop |" in md  # both frictions, both models
     # the prose is built from the named defaults and the scenario
     assert f"frozen at {L.SPREAD_POINTS} points of one period" in md

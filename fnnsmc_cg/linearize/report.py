@@ -21,8 +21,8 @@ from fnnsmc_cg.scenarios import get_scenario
 from fnnsmc_cg.linearize.disturbance import (FIT_DELAY, PREDICTION_SCENARIO, SPREAD_POINTS, other_frequencies,
                                              reference_frequencies, switched_term, predict_disturbance,
                                              trajectory_spread)
-from fnnsmc_cg.linearize.margins import (MARGIN_GRID, closed_loop_poles, damping, joint_margins, sensitivity, to_db,
-                                         tracking_bandwidth)
+from fnnsmc_cg.linearize.margins import (MARGIN_GRID, MATERIAL, WC_TS_MAX, closed_loop_poles, damping, joint_margins,
+                                         sampled_validity, sensitivity, to_db, tracking_bandwidth)
 from fnnsmc_cg.linearize.models import (ALONG_POINTS, CONTROLLER_CHOICES, FRICTION_CHOICES, REFERENCE_PERIOD,
                                         LinearLoop, linearized_controller, has_robust_log, preset_model, linearize_loop,
                                         parse_at, plant_model)
@@ -37,8 +37,8 @@ _PREDICTION_FRICTIONS = ("none", "smooth")
 _STABILITY_HEAD = (
     "| controller | model | slowest pole [rad/s] | fastest pole [rad/s] | min damping | joint | GM up [dB] "
     "| GM down [dB] | PM [deg] | delay margin [s] | crossover [rad/s] | disk GM [dB] | disk PM [deg] "
-    "| tracking bandwidth [rad/s] | Ms | Mt | max stable Ts [s] |",
-    "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    "| tracking bandwidth [rad/s] | Ms | Mt | max stable Ts [s] | continuous margins valid for the sampled loop? |",
+    "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
 )
 _SPREAD_HEAD = ("| controller | model | slowest pole [rad/s] | fastest pole [rad/s] | max stable Ts [s] |",
                 "|---|---|---|---|---|")
@@ -76,7 +76,10 @@ def _stability_rows(name: str, label: str, loop: LinearLoop) -> list:
     wb = tracking_bandwidth(loop).w_B
     rows = []
     edge = lambda at_edge: " (grid end)" if at_edge else ""  # noqa: E731
-    for m in joint_margins(loop):
+    sampled = joint_margins(loop, loop.Ts, exact_delay=False)
+    for m, sm in zip(joint_margins(loop), sampled):
+        v = sampled_validity(m, sm, loop.Ts)
+        valid = "yes" if v["valid"] else "**NOT VALID** at Ts = " + f"{loop.Ts:g} s: " + "; ".join(v["reasons"])
         up = "inf" if not math.isfinite(m.gain_margin_upper) else f"{to_db(m.gain_margin_upper):+.3g}"
         lo = "none" if m.gain_margin_lower == 0 else f"{to_db(m.gain_margin_lower):+.3g}"
         wc = ", ".join(f"{w:.4g}" for w in m.w_gain_crossover) or "-"
@@ -86,7 +89,7 @@ def _stability_rows(name: str, label: str, loop: LinearLoop) -> list:
                 if m.joint == 0 else " | | ")
         dg = "inf" if not math.isfinite(m.disk_gain_margin_db) else f"{m.disk_gain_margin_db:.3g}"
         rows.append(f"| {head} | {m.joint} | {up} | {lo} | {m.phase_margin_deg:.4g} | {m.delay_margin_s:.3g} | "
-                    f"{wc} | {dg} | {m.disk_phase_margin_deg:.3g} | {wb[m.joint]:.4g} | {tail} |")
+                    f"{wc} | {dg} | {m.disk_phase_margin_deg:.3g} | {wb[m.joint]:.4g} | {tail} | {valid} |")
     return rows
 
 
@@ -169,7 +172,13 @@ def _intro_text(q) -> str:
         "FNN-SMC: W, delta, rho frozen at the preset's initial values ('learned': at the end of the disturbance "
         "run); Ks sgn(s) has zero derivative and drops out; 'keep' keeps the slope gamma eta / eps of gamma eta "
         "s/||s||_eps at s = 0 (small-signal model, valid for |s| << eps), 'drop' removes tau_s (large-signal "
-        "model, |s| >> eps, where the term saturates at gamma eta). Margins: loop broken at each joint's torque "
+        "model, |s| >> eps, where the term saturates at gamma eta). Margins (every one of this table is of the "
+        "continuous-time loop; the last column compares each joint's with the loop sampled at Ts, ZOH plant and "
+        "controller as implemented, and flags it NOT VALID where w_c Ts > "
+        f"{WC_TS_MAX:g} or a continuous figure exceeds the sampled one by more than "
+        f"{MATERIAL['phase_margin_deg']:g} deg / {MATERIAL['gain_margin_db']:g} dB / "
+        f"{MATERIAL['delay_margin_rel']:.0%} (delay); `fnnsmc-cg linearize "
+        "--discrete` prints the sampled ones): loop broken at each joint's torque "
         "input, the other loop closed (L = -tau_c/u, negative feedback); GM up / down: factors by which that loop "
         "gain may rise / fall; delay margin = PM / crossover; crossovers are searched on "
         f"{MARGIN_GRID[0]:g} .. {MARGIN_GRID[1]:g} rad/s only. Disk GM / PM: balanced disk margin "
