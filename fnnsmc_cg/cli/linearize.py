@@ -26,10 +26,9 @@ gain, phase, delay and disk margins with the loop broken at each joint's torque,
 the largest stable sample time, and the predicted error under the scenario's disturbance."""
 #: Examples of ``fnnsmc-cg linearize`` (the help's epilog; each line is parsed by ``tests/test_docs.py``).
 EXAMPLES = """\
-fnnsmc-cg linearize --controller fnnsmc --discrete              # the sampled loop at 1 ms
+fnnsmc-cg linearize --controller fnnsmc --discrete --n-sub auto  # the sampled loop at 1 ms on the simulator's RK4 map
 fnnsmc-cg linearize --controller pid --at 0.5,-0.3 --json lin.json --plot-dir lin_plots
-fnnsmc-cg linearize --robot puma560 --controller fnnsmc --Ts 0.002 --gain Kp=80
-fnnsmc-cg linearize --controller pid --discrete --n-sub auto --friction viscous  # the plant map the simulator runs"""
+fnnsmc-cg linearize --robot puma560 --controller fnnsmc --Ts 0.002 --gain Kp=80"""
 
 
 def add_arguments(lz) -> None:

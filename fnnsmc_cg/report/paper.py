@@ -437,7 +437,8 @@ def run_paper(out="paper_out", *, backend: str = "c", duration: float | None = N
         raise ConfigError(f"out: expected a directory, got the file {str(out)!r}")
     with _Staging(out) as stage:
         staged = stage.path
-        run = _run_into(staged, backend, duration, log, flips)
+        # flips passed only when off: _run_into(out, backend, duration, log) stays the call of the default job
+        run = _run_into(staged, backend, duration, log, **({} if flips else {"flips": False}))
         run.n_files = sum(1 for p in staged.rglob("*") if p.is_file())
         stage.commit()
     run.out = out
