@@ -32,7 +32,13 @@ fnnsmc-cg linearize --robot puma560 --controller fnnsmc --Ts 0.002 --gain Kp=80"
 
 
 def add_arguments(lz) -> None:
-    """Declare the options of ``fnnsmc-cg linearize`` on the argparse parser ``lz``."""
+    """Declare the options of ``fnnsmc-cg linearize`` on the argparse parser ``lz``.
+
+    Parameters
+    ----------
+    lz : argparse.ArgumentParser
+        The sub-command's parser.
+    """
     lz.add_argument("--controller", default="pid",
                     help=f"{CONTROLLERS.help(LINEARIZED)} (default: pid)")
     lz.add_argument("--at", default=None, metavar="q1,q2,...", help="operating point [rad] (default: the middle of the joint ranges when the robot has limits, "
@@ -69,7 +75,23 @@ def add_arguments(lz) -> None:
 
 
 def _n_sub_arg(text: str) -> str:
-    """``--n-sub``'s argparse type: ``auto`` or an integer in [1, MAX_N_SUB] (as simulate's), checked at parse time."""
+    """``--n-sub``'s argparse type: ``auto`` or an integer in [1, MAX_N_SUB] (as simulate's), checked at parse time.
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+
+    Returns
+    -------
+    str
+        ``text`` stripped.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        Neither ``auto`` nor an integer in range (argparse: one line, exit 2).
+    """
     from fnnsmc_cg.sim.stiffness import MAX_N_SUB
     text = text.strip()
     if text != "auto":

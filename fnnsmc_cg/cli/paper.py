@@ -28,7 +28,13 @@ fnnsmc-cg paper --backend vm                     # the runs in the CasADi VM"""
 
 
 def add_arguments(pp) -> None:
-    """Declare the options of ``fnnsmc-cg paper`` on the argparse parser ``pp``."""
+    """Declare the options of ``fnnsmc-cg paper`` on the argparse parser ``pp``.
+
+    Parameters
+    ----------
+    pp : argparse.ArgumentParser
+        The sub-command's parser.
+    """
     pp.add_argument("--out", default="paper_out", metavar="DIR", help="output directory (default: paper_out)")
     pp.add_argument("--backend", choices=("c", "vm"), default="c",
                     help="simulation backend (numpy implements only "  # the kinds registered with numpy=

@@ -459,6 +459,7 @@ def expm(M: np.ndarray) -> np.ndarray:
     Parameters
     ----------
     M : numpy.ndarray, shape (m, m)
+        The matrix.
 
     Returns
     -------
@@ -491,7 +492,9 @@ def zoh(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple:
     Parameters
     ----------
     A : numpy.ndarray, shape (m, m)
+        State matrix of ``xdot = A x + B u`` [1/s].
     B : numpy.ndarray, shape (m, p)
+        Input matrix.
     Ts : float
         Sample time [s], > 0.
 
@@ -522,7 +525,9 @@ def rk4_hold(A: np.ndarray, B: np.ndarray, Ts: float, n_sub: int) -> tuple:
     Parameters
     ----------
     A : numpy.ndarray, shape (m, m)
+        State matrix of ``xdot = A x + B u`` [1/s].
     B : numpy.ndarray, shape (m, p)
+        Input matrix.
     Ts : float
         Sample time [s], > 0.
     n_sub : int
@@ -549,7 +554,9 @@ def plant_map(A: np.ndarray, B: np.ndarray, Ts: float, n_sub: int | None = None)
     Parameters
     ----------
     A : numpy.ndarray, shape (m, m)
+        State matrix of ``xdot = A x + B u`` [1/s].
     B : numpy.ndarray, shape (m, p)
+        Input matrix.
     Ts : float
         Sample time [s], > 0.
     n_sub : int, optional
@@ -579,7 +586,9 @@ def closed_matrices(plant_lin: linear.PlantLinearization, ctrl_lin: linear.Contr
     Parameters
     ----------
     plant_lin : PlantLinearization
+        The plant's Jacobians.
     ctrl_lin : ControllerLinearization
+        The controller step's Jacobians.
     Ts : float, optional
         None: continuous time; a number: the sampled loop [s].
     n_sub : int, optional

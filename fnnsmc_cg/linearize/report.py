@@ -68,7 +68,22 @@ def _model_label(friction: str, robust: str, learned: bool, robust_term: bool) -
 
 
 def _stability_rows(name: str, label: str, loop: LinearLoop) -> list:
-    """One row per joint: the loop's poles, damping, margins, Ms, Mt and largest stable Ts."""
+    """One row per joint: the loop's poles, damping, margins, Ms, Mt, largest stable Ts and sampled validity.
+
+    Parameters
+    ----------
+    name : str
+        The controller's name (first column).
+    label : str
+        The model's label (friction, robust term, learned).
+    loop : LinearLoop
+        The linearised loop.
+
+    Returns
+    -------
+    list of str
+        Markdown table rows, one per joint.
+    """
     p = closed_loop_poles(loop)
     zmin = min(z for _, _, z in damping(loop))
     sens = sensitivity(loop)

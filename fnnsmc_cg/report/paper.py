@@ -458,7 +458,26 @@ def _run_into(out: Path, backend: str, duration, log, flips: bool = True) -> Pap
     :data:`_MIN_FIGURES_TAKEN_BACK` of them are still waiting (its first figure costs this process
     the matplotlib import, about as long as a figure).  Which process ran a job changes nothing in
     what it computed: each job is a pure function of its arguments (the check searches have their
-    own seeds, the figures their data).
+    own seeds, the figures their data).  The flip search (``flips``) runs in this process after
+    the studies, before anything is taken back.
+
+    Parameters
+    ----------
+    out : Path
+        The (staging) output directory.
+    backend : {"c", "vm"}
+        Simulation backend.
+    duration : float or None
+        Seconds per run [s].
+    log : callable
+        ``log(message)`` for progress lines.
+    flips : bool
+        Search the flips of the claims (:func:`fnnsmc_cg.report.claims.find_flips`).
+
+    Returns
+    -------
+    PaperRun
+        Everything the job produced (paths inside ``out``).
     """
     run = PaperRun(out=out)
     t_all = time.perf_counter()
@@ -747,8 +766,21 @@ def _run_studies(run: PaperRun, backend: str, duration, log) -> None:
 
 
 def _search_flips(run: PaperRun, backend: str, duration, log) -> None:
-    """The flip search of the claims judged on the runs (:func:`fnnsmc_cg.report.claims.find_flips`)
-    into ``run.flips`` (made before the machine checks are in: those claims need no runs)."""
+    """The flip search of the claims judged on the runs (:func:`fnnsmc_cg.report.claims.find_flips`).
+
+    Made before the machine checks are in (the claims judged on them need no runs).
+
+    Parameters
+    ----------
+    run : PaperRun
+        The job so far (its metrics); ``run.flips`` and ``run.flip_stats`` are set.
+    backend : {"c", "vm"}
+        Backend of the batched runs.
+    duration : float or None
+        Seconds per run [s].
+    log : callable
+        ``log(message)`` for progress lines.
+    """
     log("flips: the parameter values at which the verdicts change (batched runs) ...")
     with _timed(run, "flip search"):
         found, run.flip_stats = find_flips(evaluate_claims(run.metrics, [], duration=duration), run.metrics,
@@ -759,7 +791,18 @@ def _search_flips(run: PaperRun, backend: str, duration, log) -> None:
 
 
 def _conditions_section(run: PaperRun) -> list:
-    """The report's lines on each claim's conditions and flips."""
+    """The report's lines on each claim's conditions and flips.
+
+    Parameters
+    ----------
+    run : PaperRun
+        The job (its claims, flips and flip statistics).
+
+    Returns
+    -------
+    list of str
+        Markdown lines.
+    """
     out = ["### Conditions and flips", "",
            "Each verdict above holds for the conditions stated here (`claims.json`: `conditions`, with every "
            f"gain per claim). Every simulated claim: Ts = {presets.TS:g} s, {INTEGRATOR}, the presets' gains:", ""]
