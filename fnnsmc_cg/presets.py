@@ -45,6 +45,7 @@ __all__ = [
     "numpy_controller",
     "FOR_ANY_ROBOT",
     "VARIANT_NAMES",
+    "ABLATIONS", "ABLATION_NAMES", "ablation_of",
     "get_controller",
     "PAPER_ROBOTS",
     "controller_for",
@@ -462,6 +463,99 @@ CONTROLLERS.register("ct", "computed torque", paper_ct, "computed torque with th
                      for_robot=tuning.model_ct, linearize=True)
 CONTROLLERS.register("fnnsmc_printed", "FNN-SMC (printed eq. 20)", _fnnsmc_printed,
                      "the FNN-SMC with the robust term of eq. 20 exactly as printed", public=False, kind="fnnsmc")
+
+#: Ablations of the FNN-SMC, one term of (17) ``tau = tau_s + Kp s + f_hat + P sigma + nominal``
+#: (``tau_s = k_r s/||s|| + Ks sgn(s)``, eq. 20) switched off each; name -> ``(base, settings,
+#: label, description)``.  ``base`` is the controller whose *step* the ablation runs and ``settings`` the
+#: run-time parameters it sets (``Controller.param_vector`` names: a group name sets every joint), so
+#: an ablation compiles nothing beyond its base: a sweep evaluates it on its base's compiled loop
+#: with those parameters per run (:mod:`fnnsmc_cg.sim.sweep`).  ``base`` None: the term is not a
+#: run-time parameter of the paper's step, and the ablation is its own step (built here).
+#:
+#: * ``smc`` (registered above): without the FNN, ``f_hat = 0`` (its own step: no network state).
+#: * ``fnnsmc_no_robust``: without the robust term ``k_r s/||s||`` of (20) (``k_r = gamma eta =
+#:   2.5 N m`` in the paper), ``robust_gain = 0``.  ``k_r`` is ``gamma * eta`` of the run-time
+#:   ``gamma`` and alphas, and ``alpha_w`` is also the projection radius of ``W`` and ``gamma`` the
+#:   leakage of (22): zeroing those would change the adaptation too, so the ablation is the step built
+#:   with ``robust_gain`` as its own run-time parameter, 0 (the Lyapunov chain of (24)-(28) needs
+#:   ``k_r >= gamma eta``: this ablation knowingly breaks it; the warning is not repeated).
+#: * ``fnnsmc_no_integral``: without the integral term ``P sigma`` of (17), ``P = 0``.
+#: * ``fnnsmc_no_switching``: "without the sliding term": without the switching (sliding-mode) term
+#:   ``Ks sgn(s)`` of (20), ``Ks = 0``.  The sliding *surface* ``s = edot + Lambda e`` stays: every
+#:   other term (``Kp s``, the FNN's input, ``sigma = int s``, the adaptive laws) is defined on it,
+#:   so ``Lambda = 0`` would turn ``P sigma`` into a position feedback and remove the position term of
+#:   ``Kp s``: another controller, not one term fewer.  ``Kp s`` is the law's linear feedback
+#:   (``Kp > 0`` is required) and is not ablated.
+ABLATIONS = {
+    "fnnsmc_no_robust": (None, (("robust_gain", 0.0),), "FNN-SMC w/o robust term", "ablation: the FNN-SMC without the robust term k_r s/||s|| "
+                                                         "of eq. 20 (robust_gain = 0)"),
+    "fnnsmc_no_integral": ("fnnsmc", (("P", 0.0),), "FNN-SMC w/o integral term", "ablation: the FNN-SMC without the integral term P sigma of "
+                                                    "eq. 17 (P = 0)"),
+    "fnnsmc_no_switching": ("fnnsmc", (("Ks", 0.0),), "FNN-SMC w/o switching term", "ablation: the FNN-SMC without the switching (sliding-mode) "
+                                                      "term Ks sgn(s) of eq. 20 (Ks = 0)"),
+}
+
+
+def ablation_of(name: str) -> tuple:
+    """The base controller and the run-time settings of the ablation ``name`` (:data:`ABLATIONS`).
+
+    Parameters
+    ----------
+    name : str
+        A controller name.
+
+    Returns
+    -------
+    (str, tuple of (str, float))
+        ``(base, settings)``: the controller whose step runs and the parameters set on it; for a
+        name that is not an ablation with a base (any other controller, or ``fnnsmc_no_robust``),
+        ``(name, ())``.
+    """
+    base, settings, _, _ = ABLATIONS.get(name, (None, (), "", ""))
+    return (name, ()) if base is None else (base, tuple(settings))
+
+
+def _with_settings(ctrl: Controller, settings) -> Controller:
+    """``ctrl`` with the run-time parameters ``settings`` as its defaults: the same step (nothing rebuilt)."""
+    import dataclasses
+
+    return dataclasses.replace(ctrl, p0=ctrl.param_vector(dict(settings)))
+
+
+def _ablation_builders(name: str):
+    """``(builder, for_robot)`` of the ablation ``name``: its base's, then the settings (or, for
+    ``fnnsmc_no_robust``, the FNN-SMC built with ``robust_gain`` 0)."""
+    import warnings
+
+    base, settings, _, _ = ABLATIONS[name]
+    if base is None:
+        def builder(Ts: float = TS, **kw):
+            kw.setdefault("name", f"paper_{name}")
+            with warnings.catch_warnings():          # k_r = 0 < gamma eta: the point of the ablation
+                warnings.filterwarnings("ignore", message="robust_gain: min")
+                return paper_fnnsmc(Ts, **dict(settings), **kw)
+
+        def for_robot(model, Ts: float, **kw):
+            kw.setdefault("name", f"{model.name}_{name}")
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", message="robust_gain: min")
+                return tuning.model_fnnsmc(model, Ts, **dict(settings), **kw)
+        return builder, for_robot
+    entry = CONTROLLERS.get(base)
+
+    def builder(Ts: float = TS, **kw):
+        return _with_settings(entry.builder(Ts=Ts, **kw), settings)
+
+    def for_robot(model, Ts: float, **kw):
+        return _with_settings(entry.for_robot(model, Ts, **kw), settings)
+    return builder, for_robot
+
+
+for _name, (_base, _settings, _label, _text) in ABLATIONS.items():
+    _b, _fr = _ablation_builders(_name)
+    CONTROLLERS.register(_name, _label, _b, _text, public=False, for_robot=_fr, kind="fnnsmc")
+del _name, _base, _settings, _label, _text, _b, _fr
+
 #: The public controllers (``pid, af, fnnsmc, smc, ct``): a live view of :data:`CONTROLLERS`, like
 #: the lists below, so each also lists controllers registered after import.
 CONTROLLER_NAMES = CONTROLLERS.view()
@@ -470,9 +564,13 @@ LINEARIZED = CONTROLLERS.view(lambda e: e.linearize)
 #: The controller kinds with a NumPy twin (registered with ``numpy=``: ``pid, fnnsmc``).
 NUMPY_KINDS = CONTROLLERS.view(lambda e: e.numpy is not None, attr="kind")
 #: The controllers with default gains for any arm (registered with ``for_robot=``: ``pid, fnnsmc, smc, ct``).
-FOR_ANY_ROBOT = CONTROLLERS.view(lambda e: e.for_robot is not None, public_only=False)
+#: (The ablations, :data:`ABLATION_NAMES`, have them too: their base's.)
+FOR_ANY_ROBOT = CONTROLLERS.view(lambda e: e.for_robot is not None and e.name not in ABLATIONS, public_only=False)
 #: Further presets get_controller accepts (not public): the FNN-SMC with eq. (20) exactly as printed.
-VARIANT_NAMES = CONTROLLERS.view(lambda e: not e.public, public_only=False)
+VARIANT_NAMES = CONTROLLERS.view(lambda e: not e.public and e.name not in ABLATIONS, public_only=False)
+#: The ablations of the FNN-SMC one term each (:data:`ABLATIONS`; not public: ``--controller`` takes
+#: them, the comparison, the bundles and the CLI's lists of the comparison do not include them).
+ABLATION_NAMES = CONTROLLERS.view(lambda e: e.name in ABLATIONS, public_only=False)
 
 
 def numpy_kinds() -> tuple:

@@ -59,7 +59,8 @@ def test_adding_a_controller_is_one_registry_entry(tmp_path, capsys):
         assert doc["controller"] == "pd" and doc["controller_name"] == "paper_pd"
         capsys.readouterr()
         assert main(["simulate", "--controller", "pdx", "--duration", "0.5"]) == 2
-        assert "controller: expected one of pid, af, fnnsmc, smc, ct, fnnsmc_printed, pd" in capsys.readouterr().err
+        assert ("controller: expected one of pid, af, fnnsmc, smc, ct, fnnsmc_printed, fnnsmc_no_robust, "
+                "fnnsmc_no_integral, fnnsmc_no_switching, pd") in capsys.readouterr().err
     assert "pd" not in presets.CONTROLLERS and "pd" not in presets.CONTROLLER_NAMES
 
 
