@@ -31,6 +31,33 @@ effect options of ``fnnsmc-cg simulate`` (``SweepSpec.effects``), hold for every
 (key ``(noise_seed, seed, run)``) and a noise factor drawn in ``--noise-scale LO:HI`` (a dimension
 that compiles nothing: the numbers are inputs), written to the CSV as ``noise_scale``.
 
+Sweep dimensions (``--param NAME=SPEC``, :class:`Dimension`, repeatable): any run-time parameter of
+the controllers (``Theta_w``, ``Kp`` for every joint or ``Kp[1]`` for one, learning rates and bounds
+included: nothing is rebuilt, the values are the per-run ``params`` of the compiled loop) and the
+effect keys of :data:`EFFECT_DIMS` (``sensing.encoder``, ``actuation.lag``, ``model_error.inertial``,
+...: constants of the compiled loop, so each distinct value compiles, or finds in the cache, one
+loop).  ``SPEC`` is ``LO:HI`` (uniform per run), ``LO:HI:log`` (log-uniform), ``LO:HI:K`` or
+``LO:HI:log:K`` (a grid of ``K`` levels, linear or log-spaced) or ``V1,V2,...`` (a grid of these
+levels).  Random dimensions are drawn per run from ``numpy.random.default_rng([seed, run, 2])``
+(one number per dimension, in the order given), like the payload; grid dimensions are crossed: the
+sweep runs its ``runs`` draws in every *cell* of the grid (the product of the levels), the same
+draws in every cell (common random numbers: run ``r`` has the same payload, initial offset, noise
+numbers and random parameters in every cell), so runs are paired across cells and controllers.
+An effect dimension must be a grid (a random effect would compile a loop per run).  A parameter
+dimension applies to the controllers that have the parameter (the others run their own value:
+``summary.json`` says which).
+
+Ablations (:data:`fnnsmc_cg.presets.ABLATIONS`): an ablation with a base runs on its base's compiled
+loop with its settings as parameters (``fnnsmc_no_integral`` is the ``fnnsmc`` loop with ``P = 0``),
+so it compiles nothing; a ``--params`` file of the base applies to its ablations.
+
+Paired statistics (:func:`paired_stats`): per grid cell, payload band and joint, every controller
+against a reference (default the first): the median of the per-run differences of the RMS error
+(``A - reference``, pairs of the same run), the fraction of runs where ``A < reference`` and a
+percentile bootstrap 95 % interval of the median difference (:data:`BOOTSTRAP` resamples, seeded by
+``default_rng([seed, 3, cell, band, controller, joint])``).  ``summary.json`` names every randomised
+input (:func:`random_inputs`) and holds the paired table.
+
 The command's options and handler are :mod:`fnnsmc_cg.cli.sweep`; this module is the library.
 """
 from __future__ import annotations
@@ -65,7 +92,10 @@ from fnnsmc_cg.sim.simulate import DIVERGED_ERROR, DIVERGED_TORQUE
 
 __all__ = ["PLANTS", "BLOCK", "OUTPUT_NAMES", "MAX_RUNS", "MAX_WORKERS", "TABLE_METRICS", "QUANTILES", "EXECUTORS",
            "SweepSpec", "SweepResult", "parse_range", "draw_run", "run_sweep", "quantile_table", "plot_sweep",
-           "connect_client", "SCHEDULER_TIMEOUT", "CONNECT_GRACE", "WORKER_TIMEOUT", "BLOCK_TIMEOUT"]
+           "connect_client", "SCHEDULER_TIMEOUT", "CONNECT_GRACE", "WORKER_TIMEOUT", "BLOCK_TIMEOUT",
+           "EFFECT_DIMS", "MAX_LEVELS", "MAX_CELLS", "MAX_LOOPS", "BOOTSTRAP", "Dimension", "parse_dimension",
+           "rollout_for", "run_block", "controller_rollout", "check_dimensions", "random_inputs", "paired_stats",
+           "paired_table", "payload_bands"]
 
 #: Runs per task (one call of the compiled loop's ``map`` per chunk of samples).
 BLOCK = 8
@@ -83,6 +113,177 @@ PLANTS = ("toolkit", "mujoco")
 MAX_RUNS = 1_000_000
 #: Local worker processes at most (also never more than the CPU count and the blocks to run).
 MAX_WORKERS = 256
+
+
+#: The effect keys a sweep dimension may vary (``TABLE.KEY`` of :mod:`fnnsmc_cg.sim.effects`; one
+#: value for every joint): constants of the compiled loop, one loop per distinct value.
+EFFECT_DIMS = ("sensing.encoder", "sensing.noise", "sensing.delay", "sensing.velocity_time_constant",
+               "sensing.velocity_bandwidth", "actuation.lag", "actuation.delay", "actuation.torque_step",
+               "model_error.inertial", "model_error.friction", "model_error.seed")
+#: Levels of one grid dimension at most.
+MAX_LEVELS = 100
+#: Cells of the grid (the product of the levels) at most.
+MAX_CELLS = 10_000
+#: Distinct compiled loops per controller at most (the product of the effect dimensions' levels):
+#: each compiles once (a few seconds) or is found in the compile cache.
+MAX_LOOPS = 64
+#: Bootstrap resamples of the paired statistics.
+BOOTSTRAP = 2000
+_NAME = __import__("re").compile(r"^([A-Za-z_][A-Za-z0-9_]*)(\[[0-9]+\])?$|^[a-z_]+\.[a-z_]+$")
+
+
+def _level(v: float) -> float:
+    """A grid level rounded to 12 significant digits (``geomspace(10, 1e4, 4)`` gives 10, 100, 1000, 1e4)."""
+    return float(f"{v:.12g}")
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """One sweep dimension (``--param NAME=SPEC``; module docstring).
+
+    Attributes
+    ----------
+    name : str
+        A controller run-time parameter (``Theta_w``, a group ``Kp`` for every joint, or ``Kp[1]``)
+        or an effect key of :data:`EFFECT_DIMS`.
+    lo, hi : float
+        The range (for a grid: its smallest and largest level).
+    log : bool
+        Log spacing (draws log-uniform, grid levels geometric); needs ``lo > 0``.
+    levels : tuple of float or None
+        The grid levels (None: a random dimension, drawn per run).
+    """
+
+    name: str
+    lo: float
+    hi: float
+    log: bool = False
+    levels: tuple | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not _NAME.match(self.name):
+            raise ConfigError(f"--param: expected NAME (a parameter such as Theta_w or Kp[0], or an effect key such "
+                              f"as sensing.encoder) before '=', got {self.name!r}")
+        if self.name == "Ts":
+            raise ConfigError("--param Ts: the sample time is not a sweep dimension (the plant is integrated over it: "
+                              "another loop); use --Ts")
+        if "." in self.name and self.name not in EFFECT_DIMS:
+            raise ConfigError(f"--param {self.name}: unknown effect key; expected one of {', '.join(EFFECT_DIMS)} "
+                              f"(or a controller parameter)")
+        if self.levels is not None:
+            lv = tuple(float(v) for v in self.levels)
+            if not lv or len(lv) > MAX_LEVELS:
+                raise ConfigError(f"--param {self.name}: expected 1 to {MAX_LEVELS} levels, got {len(lv)}")
+            if any(math.isnan(v) for v in lv):
+                raise ConfigError(f"--param {self.name}: expected numbers, got nan")
+            if len(set(lv)) != len(lv):
+                raise ConfigError(f"--param {self.name}: expected distinct levels, got {', '.join(f'{v:g}' for v in lv)}")
+            object.__setattr__(self, "levels", lv)
+        elif self.effect:
+            raise ConfigError(f"--param {self.name}: an effect is compiled into the loop, so it cannot be drawn per "
+                              f"run; give levels (V1,V2,... or LO:HI:K)")
+        if self.log and not self.lo > 0:
+            raise ConfigError(f"--param {self.name}: log spacing needs LO > 0, got {self.lo:g}")
+
+    @property
+    def effect(self) -> bool:
+        """Whether the dimension is an effect key (compiled into the loop)."""
+        return "." in self.name
+
+    @property
+    def grid(self) -> bool:
+        """Whether the dimension is a grid (crossed with the runs) rather than drawn per run."""
+        return self.levels is not None
+
+    def value(self, u: float) -> float:
+        """The value of a random dimension at the uniform number ``u`` in [0, 1).
+
+        Parameters
+        ----------
+        u : float
+            A uniform draw.
+
+        Returns
+        -------
+        float
+            ``lo + (hi - lo) u``, or log-uniform with :attr:`log`.
+        """
+        if self.log:
+            return float(math.exp(math.log(self.lo) + (math.log(self.hi) - math.log(self.lo)) * u))
+        return float(self.lo + (self.hi - self.lo) * u)
+
+    def describe(self) -> str:
+        """A one-line description (``Theta_w: grid 10, 100, 1000, 10000``; ``Kp: log-uniform [10, 100]``).
+
+        Returns
+        -------
+        str
+            The name, the kind of sampling and the values.
+        """
+        if self.grid:
+            return f"{self.name}: grid {', '.join(f'{v:g}' for v in self.levels)}"
+        return f"{self.name}: {'log-uniform' if self.log else 'uniform'} [{self.lo:g}, {self.hi:g}]"
+
+
+def parse_dimension(text) -> Dimension:
+    """``"NAME=SPEC"`` (``--param``) -> :class:`Dimension` (module docstring for ``SPEC``).
+
+    Parameters
+    ----------
+    text : str or Dimension
+        ``Theta_w=1:1e4:log``, ``Theta_w=10:1e4:log:4``, ``P=0,500,1000``, ``sensing.encoder=1024,4096``.
+
+    Returns
+    -------
+    Dimension
+
+    Raises
+    ------
+    ConfigError
+        No ``=``, a bad name, numbers that do not parse, ``LO > HI``, a non-finite range, a bad level
+        count, log spacing with ``LO <= 0``, a random effect.
+    """
+    if isinstance(text, Dimension):
+        return text
+    if not isinstance(text, str) or "=" not in text:
+        raise ConfigError(f"--param: expected NAME=LO:HI, NAME=LO:HI:log, NAME=LO:HI[:log]:K or NAME=V1,V2,..., "
+                          f"got {text!r}")
+    name, spec = (part.strip() for part in text.split("=", 1))
+    opt = f"--param {name}"
+    try:
+        if "," in spec:
+            levels = tuple(float(v) for v in spec.split(","))
+            return Dimension(name, min(levels), max(levels), levels=levels)
+        parts = spec.split(":")
+        log = "log" in parts[2:]
+        rest = [p for p in parts[2:] if p != "log"]
+        if len(parts) == 1:
+            v = float(parts[0])
+            return Dimension(name, v, v, levels=(v,))
+        if len(rest) > 1 or parts.count("log") > 1:
+            raise ValueError
+        lo, hi = float(parts[0]), float(parts[1])
+        count = None
+        if rest:
+            count = int(rest[0])
+    except ValueError:
+        raise ConfigError(f"{opt}: expected LO:HI, LO:HI:log, LO:HI[:log]:K (K levels) or V1,V2,..., got {spec!r}") \
+            from None
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise ConfigError(f"{opt}: expected a finite range, got {spec!r} (give infinite values as levels: V1,V2)")
+    if lo > hi:
+        raise ConfigError(f"{opt}: expected LO <= HI, got LO = {lo:g} > HI = {hi:g}")
+    if log and not lo > 0:
+        raise ConfigError(f"{opt}: log spacing needs LO > 0, got {lo:g}")
+    if count is None:
+        return Dimension(name, lo, hi, log=log)
+    if not 1 <= count <= MAX_LEVELS:
+        raise ConfigError(f"{opt}: expected 1 to {MAX_LEVELS} levels, got {count}")
+    if count == 1:
+        levels = (lo,)
+    else:
+        levels = np.geomspace(lo, hi, count) if log else np.linspace(lo, hi, count)
+    return Dimension(name, lo, hi, log=log, levels=tuple(dict.fromkeys(_level(v) for v in levels)))
 
 
 def parse_range(option: str, text, minimum: float | None = None) -> tuple:
@@ -170,6 +371,16 @@ class SweepSpec:
         With measurement noise: range of a factor of the noise standard deviation per run (default
         1:1), drawn from ``numpy.random.default_rng([seed, run, 1])``; every run has its own noise
         numbers (key ``(noise_seed, seed, run)``), so a sweep is also a Monte Carlo over them.
+    dims : tuple of Dimension
+        Sweep dimensions (``--param``; strings are parsed by :func:`parse_dimension`); grid
+        dimensions are crossed (:attr:`n_cells` cells of ``runs`` runs each), random ones drawn per run.
+    reference : str or None
+        The controller the paired statistics compare every other one with (None: the first).
+    bands : tuple of float or None
+        Edges of the payload bands of the paired statistics [kg], increasing (None: four equal
+        bands of the payload range, or one band when the payload is fixed).
+    bootstrap : int
+        Bootstrap resamples of the paired statistics (>= 100; default :data:`BOOTSTRAP`).
     """
 
     controllers: tuple
@@ -188,6 +399,10 @@ class SweepSpec:
     effects: tuple = ()
     noise_scale: tuple = (1.0, 1.0)
     params: tuple = ()
+    dims: tuple = ()
+    reference: str | None = None
+    bands: tuple | None = None
+    bootstrap: int = BOOTSTRAP
 
     def __post_init__(self):
         if isinstance(self.controllers, str):
@@ -219,6 +434,97 @@ class SweepSpec:
         object.__setattr__(self, "noise_scale", parse_range("noise_scale", self.noise_scale, 0.0))
         eff = tuple((str(t), str(k), tuple(v) if isinstance(v, list) else v) for t, k, v in self.effects)
         object.__setattr__(self, "effects", eff)
+        if isinstance(self.dims, (str, Dimension)):
+            object.__setattr__(self, "dims", (self.dims,))
+        dims = tuple(parse_dimension(d) for d in self.dims)
+        names = [d.name for d in dims]
+        for nm in names:
+            if names.count(nm) > 1:
+                raise ConfigError(f"--param {nm}: given more than once")
+        object.__setattr__(self, "dims", dims)
+        cells = 1
+        for d in self.grid_dims:
+            cells *= len(d.levels)
+            if cells > MAX_CELLS:
+                raise ConfigError(f"--param: expected at most {MAX_CELLS} grid cells (the product of the levels), got "
+                                  f"more with {', '.join(x.name for x in self.grid_dims)}")
+        loops = math.prod(len(d.levels) for d in dims if d.effect)
+        if loops > MAX_LOOPS:
+            raise ConfigError(f"--param: the effect dimensions make {loops} compiled loops per controller; expected at "
+                              f"most {MAX_LOOPS} (MAX_LOOPS)")
+        if any(d.effect for d in dims) and self.plant == "mujoco":
+            raise ConfigError("--param: the MuJoCo plant runs without the sensing, actuation and model-error effects; "
+                              "sweep them with --plant toolkit")
+        if self.runs * cells > MAX_RUNS:
+            raise ConfigError(f"runs: expected at most {MAX_RUNS} runs per controller (MAX_RUNS: the per-run metrics "
+                              f"are kept in memory), got {self.runs} x {cells} grid cells")
+        if self.reference is not None and self.reference not in self.controllers:
+            raise ConfigError(f"reference: expected one of the sweep's controllers ({', '.join(self.controllers)}), "
+                              f"got {self.reference!r}")
+        if self.bands is not None:
+            b = tuple(float(v) for v in self.bands)
+            if len(b) < 2 or not all(math.isfinite(v) for v in b) or any(x >= y for x, y in zip(b, b[1:])):
+                raise ConfigError(f"bands: expected two or more finite, increasing payload edges [kg], got {self.bands!r}")
+            object.__setattr__(self, "bands", b)
+        check_int("bootstrap", self.bootstrap, 100, ConfigError)
+
+    @property
+    def grid_dims(self) -> tuple:
+        """The grid dimensions, in the order given (crossed; the last varies fastest)."""
+        return tuple(d for d in self.dims if d.grid)
+
+    @property
+    def random_dims(self) -> tuple:
+        """The dimensions drawn per run, in the order given."""
+        return tuple(d for d in self.dims if not d.grid)
+
+    @property
+    def n_cells(self) -> int:
+        """Cells of the grid (1 without grid dimensions)."""
+        return math.prod(len(d.levels) for d in self.grid_dims)
+
+    @property
+    def total_runs(self) -> int:
+        """Runs per controller: ``runs`` in each of the :attr:`n_cells` cells."""
+        return self.runs * self.n_cells
+
+    def cell_values(self, cell: int) -> dict:
+        """The grid levels of cell ``cell``: ``{name: value}`` (mixed radix, the last dimension fastest).
+
+        Parameters
+        ----------
+        cell : int
+            ``0 <= cell < n_cells``.
+
+        Returns
+        -------
+        dict
+            One entry per grid dimension.
+        """
+        out, rest = {}, int(cell)
+        for d in reversed(self.grid_dims):
+            rest, i = divmod(rest, len(d.levels))
+            out[d.name] = d.levels[i]
+        return {d.name: out[d.name] for d in self.grid_dims}
+
+    def cell_spec(self, cell: int) -> "SweepSpec":
+        """The sweep of one cell's compiled loop: the cell's effect levels added to :attr:`effects`, no dimensions.
+
+        Parameters
+        ----------
+        cell : int
+            ``0 <= cell < n_cells``.
+
+        Returns
+        -------
+        SweepSpec
+            Equal for cells with the same effect levels (so they share the loop).
+        """
+        from dataclasses import replace
+
+        extra = tuple((d.name.split(".")[0], d.name.split(".")[1], _effect_value(d.name, v))
+                      for d, v in zip(self.grid_dims, self.cell_values(cell).values()) if d.effect)
+        return replace(self, effects=self.effects + extra, dims=(), reference=None, bands=None)
 
     def effect_overrides(self) -> dict:
         """:attr:`effects` as ``{table: {key: value}}``."""
@@ -231,6 +537,34 @@ class SweepSpec:
     def scenario_name(self) -> str:
         """The scenario actually run (``nominal``, or ``sine`` with a robot, when none is given)."""
         return self.scenario or ("nominal" if self.robot is None else "sine")
+
+
+def _effect_value(name: str, v: float):
+    """An effect level as the table wants it: a whole number for the integer keys."""
+    if name in ("sensing.delay", "actuation.delay", "model_error.seed") and float(v).is_integer():
+        return int(v)
+    return float(v)
+
+
+def draw_dims(spec: SweepSpec, run: int) -> dict:
+    """The values of the random dimensions of run ``run`` (``default_rng([seed, run, 2])``, in order).
+
+    Parameters
+    ----------
+    spec : SweepSpec
+    run : int
+        Run index within a cell, >= 0.
+
+    Returns
+    -------
+    dict
+        ``{name: value}``; empty without random dimensions.
+    """
+    dims = spec.random_dims
+    if not dims:
+        return {}
+    u = np.random.default_rng([spec.seed, run, 2]).random(len(dims))
+    return {d.name: d.value(float(x)) for d, x in zip(dims, u)}
 
 
 def draw_run(spec: SweepSpec, run: int, theta0, q0) -> tuple:
@@ -302,39 +636,199 @@ def _columns(n: int) -> list:
     return [f"{name}[{j}]" for name in METRIC_NAMES for j in range(n)]
 
 
+def _param_index(ctrl, name: str) -> list:
+    """The entries of ``ctrl``'s parameter vector a dimension or setting ``name`` sets (a group: every joint)."""
+    names = tuple(ctrl.param_names) if ctrl.has_params else ()
+    if name in names:
+        return [names.index(name)]
+    return [i for i, nm in enumerate(names) if nm.startswith(name + "[")]
+
+
+#: Per process: (controller, cell spec) -> (rollout, p0, {dimension: indices}).
+_PLANS: dict = {}
+
+
+def controller_rollout(controller: str, spec: SweepSpec, cell: int = 0) -> tuple:
+    """The compiled loop a controller of the sweep runs on in grid cell ``cell``, and its parameters.
+
+    An ablation with a base (:func:`fnnsmc_cg.presets.ablation_of`) runs on its base's loop with
+    its settings; every other controller on its own (:func:`rollout_for`).
+
+    Parameters
+    ----------
+    controller : str
+        A controller of the sweep.
+    spec : SweepSpec
+    cell : int
+        Grid cell (its effect levels choose the loop).
+
+    Returns
+    -------
+    (BatchRollout, numpy.ndarray or None, dict)
+        The loop, the controller's parameter vector (None: a step without run-time parameters) and,
+        per parameter dimension that applies to it, the indices it sets.
+    """
+    from fnnsmc_cg.presets import CONTROLLERS, ablation_of
+
+    cs = spec.cell_spec(cell)
+    key = (controller, CONTROLLERS.get(controller), cs, tuple(d.name for d in spec.dims))
+    if key not in _PLANS:
+        base, settings = ablation_of(controller)
+        ro = rollout_for(base, cs)
+        ctrl = ro.ctrl
+        p0 = None
+        if ctrl.has_params:
+            p0 = np.array(ctrl.p0, dtype=float)
+            for name, value in settings:
+                p0[_param_index(ctrl, name)] = value
+        index = {d.name: _param_index(ctrl, d.name) for d in spec.dims if not d.effect}
+        _PLANS[key] = (ro, p0, {k: v for k, v in index.items() if v})
+    return _PLANS[key]
+
+
+def check_dimensions(spec: SweepSpec) -> dict:
+    """Check the sweep's dimensions before any work (nothing is compiled).
+
+    Every parameter dimension must be a parameter of at least one controller, with every value
+    (range ends or levels) inside that controller's valid range; every effect level must be a
+    valid value of its key.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+
+    Returns
+    -------
+    dict
+        ``{dimension name: [controllers it applies to]}`` (effects: every controller).
+
+    Raises
+    ------
+    ConfigError
+        An unknown name (the message lists the valid ones), a value out of a controller's range,
+        or a bad effect level (one line).
+    """
+    from fnnsmc_cg.presets import ablation_of, controller_for
+    from fnnsmc_cg.sim.effects import scenario_controller
+
+    sc = get_scenario(spec.scenario_name, robot=spec.robot)
+    arm = spec.robot if spec.robot is not None else sc.robot
+    ctrls = {}
+    for c in spec.controllers:
+        base, settings = ablation_of(c)
+        ctrl = scenario_controller(controller_for(base, arm), sc)
+        ctrls[c] = ctrl
+    applies: dict = {}
+    for d in spec.dims:
+        if d.effect:
+            table, key = d.name.split(".")
+            for v in d.levels:
+                try:
+                    with_effect_tables(sc, {**spec.effect_overrides(),
+                                            table: {**spec.effect_overrides().get(table, {}), key: _effect_value(d.name, v)}})
+                except ConfigError as err:
+                    raise ConfigError(f"--param {d.name}={v:g}: {str(err).split(': ', 1)[-1]}") from None
+            applies[d.name] = list(spec.controllers)
+            continue
+        hit = [c for c, ctrl in ctrls.items() if _param_index(ctrl, d.name)]
+        if not hit:
+            valid = []
+            for ctrl in ctrls.values():
+                for nm in (ctrl.param_names if ctrl.has_params else ()):
+                    if nm == "Ts":
+                        continue
+                    valid += [nm.split("[")[0], nm] if "[" in nm else [nm]
+            raise ConfigError(f"--param {d.name}: not a run-time parameter of {', '.join(spec.controllers)}; valid: "
+                              f"{', '.join(dict.fromkeys(valid))}, or an effect {', '.join(EFFECT_DIMS)}")
+        for c in hit:
+            ctrl = ctrls[c]
+            for i in _param_index(ctrl, d.name):
+                lo, hi = float(ctrl.param_lo[i]), float(ctrl.param_hi[i])
+                opn = bool(ctrl.param_lo_open[i]) if len(ctrl.param_lo_open) else False
+                for v in (d.levels if d.grid else (d.lo, d.hi)):
+                    if v > hi or v < lo or (opn and v == lo):
+                        raise ConfigError(f"--param {d.name}: {v:g} is outside the range of {ctrl.param_names[i]} of "
+                                          f"{c}: {'(' if opn else '['}{lo:g}, {hi:g}]")
+        applies[d.name] = hit
+    return applies
+
+
+def _noisy(spec: SweepSpec) -> bool:
+    """Whether some cell of the sweep has measurement noise (then the CSV has the noise_scale column)."""
+    sc = get_scenario(spec.scenario_name, robot=spec.robot)
+    seen = set()
+    for cell in range(spec.n_cells):
+        cs = spec.cell_spec(cell)
+        if cs.effects in seen:
+            continue
+        seen.add(cs.effects)
+        se = with_effect_tables(sc, cs.effect_overrides()).sensing
+        if se is not None and se.noise and any(se.noise):
+            return True
+    return False
+
+
 def run_block(controller: str, spec: SweepSpec, runs) -> list:
     """Simulate the runs ``runs`` of ``controller`` and return one row of values per run.
 
     Parameters
     ----------
     controller : str
+        A controller of the sweep.
     spec : SweepSpec
+        The sweep.
     runs : sequence of int
-        Run indices.
+        Run indices over all cells (``cell * spec.runs + r``; without grid dimensions the run ``r``).
 
     Returns
     -------
     list of list of float
-        Per run: ``[payload, friction_scale, disturbance_scale, q0[0..n-1], diverged, max_abs_error,
-        every metric per joint]`` (the CSV's columns after ``controller, seed, run``).  A run
+        Per run: ``[payload, friction_scale, disturbance_scale, q0[0..n-1], (noise_scale), (the
+        dimensions' values), diverged, max_abs_error, every metric per joint]`` (the CSV's columns
+        after ``controller, seed, (cell), run``).  A run
         diverged (1.0) when a sample is not finite, a joint's error exceeds
         :data:`fnnsmc_cg.sim.simulate.DIVERGED_ERROR` or a torque :data:`~fnnsmc_cg.sim.simulate.DIVERGED_TORQUE`
         (the bounds of :func:`~fnnsmc_cg.sim.simulate.simulate`); its metrics are then ``inf``
         (unbounded, as :func:`~fnnsmc_cg.sim.metrics.compute_metrics` reports a diverged run).
     """
-    ro = rollout_for(controller, spec)
+    runs = [int(g) for g in runs]
+    out = {}
+    by_cell: dict = {}
+    for g in runs:
+        by_cell.setdefault(g // spec.runs, []).append(g)
+    noisy = _noisy(spec) if spec.dims else None
+    for cell, glob in by_cell.items():
+        for g, row in zip(glob, _run_cell(controller, spec, cell, [g % spec.runs for g in glob], noisy)):
+            out[g] = row
+    return [out[g] for g in runs]
+
+
+def _run_cell(controller: str, spec: SweepSpec, cell: int, runs: list, noisy) -> list:
+    """The rows of the runs ``runs`` (indices within the cell) of one grid cell."""
+    if spec.dims:
+        ro, p0, index = controller_rollout(controller, spec, cell)
+    else:                      # no dimensions: the sweep as before (an ablation on its base's loop)
+        ro, p0, index = controller_rollout(controller, spec, 0)
     n = ro.ctrl.n
     draws = [draw_run(spec, r, ro.theta0, ro.scenario.q0) for r in runs]
     theta = np.array([d[0] for d in draws])
     x0 = np.array([np.r_[d[1], ro.scenario.qdot0] for d in draws])
+    cell_vals = spec.cell_values(cell)
+    dim_vals = [{**cell_vals, **draw_dims(spec, r)} for r in runs]
+    params = None
+    if p0 is not None and (index or not np.array_equal(p0, ro.ctrl.p0)):
+        params = np.tile(p0, (len(runs), 1))
+        for b, vals in enumerate(dim_vals):
+            for name, idx in index.items():
+                params[b, idx] = vals[name]
+    lo, hi = spec.noise_scale
+    scale = [lo + (hi - lo) * float(np.random.default_rng([spec.seed, r, 1]).random()) for r in runs]
     if ro.nt > 1:        # measurement noise: its own numbers and a drawn scale per run
-        lo, hi = spec.noise_scale
-        scale = [lo + (hi - lo) * float(np.random.default_rng([spec.seed, r, 1]).random()) for r in runs]
-        res = ro.run(theta=theta, x0=x0, noise_keys=[(ro.effects.noise_seed, spec.seed, r) for r in runs],
-                     noise_scale=scale)
+        res = ro.run(theta=theta, x0=x0, params=params,
+                     noise_keys=[(ro.effects.noise_seed, spec.seed, r) for r in runs], noise_scale=scale)
     else:
-        scale = None
-        res = ro.run(theta=theta, x0=x0)
+        res = ro.run(theta=theta, x0=x0, params=params)
+    with_noise = (ro.nt > 1) if noisy is None else noisy
     rows, ok, tails = [], [], []
     with np.errstate(all="ignore"):       # a diverged run's inf/nan is reported, not an error
         for b in range(len(runs)):
@@ -342,7 +836,8 @@ def run_block(controller: str, spec: SweepSpec, runs) -> list:
             finite = bool(np.all(np.isfinite(e)) and np.all(np.isfinite(res.tau[b])))
             max_err = float(np.max(np.abs(e))) if finite else math.inf
             diverged = not finite or max_err > DIVERGED_ERROR or float(np.max(np.abs(res.tau[b]))) > DIVERGED_TORQUE
-            rows.append([*theta[b], *draws[b][1], *([] if scale is None else [scale[b]]), float(diverged), max_err])
+            rows.append([*theta[b], *draws[b][1], *([scale[b]] if with_noise else []),
+                         *(dim_vals[b][d.name] for d in spec.dims), float(diverged), max_err])
             tails.append([math.inf] * (len(METRIC_NAMES) * n))
             if not diverged:
                 ok.append(b)
@@ -521,6 +1016,15 @@ class SweepResult:
         Wall time of building / compiling the closed loops in this process [s].
     executor : str
         The executor that ran the blocks.
+    per_run_metrics : dict
+        ``{controller: {column: array of total_runs}}``: the kept columns (payload, diverged, the
+        table's metrics per joint), run ``cell * runs + r`` at index ``cell * runs + r``.
+    applies : dict
+        ``{dimension: [controllers it applies to]}`` (:func:`check_dimensions`).
+    paired : list of dict
+        The paired statistics (:func:`paired_stats`).
+    random_inputs : list of dict
+        Every randomised input of the sweep (:func:`random_inputs`).
     """
 
     spec: SweepSpec
@@ -532,6 +1036,9 @@ class SweepResult:
     build_time: float
     executor: str
     per_run_metrics: dict = field(default_factory=dict)
+    applies: dict = field(default_factory=dict)
+    paired: list = field(default_factory=list)
+    random_inputs: list = field(default_factory=list)
 
 
 def _quantiles(v: np.ndarray) -> dict:
@@ -609,27 +1116,38 @@ def _run_sweep(spec: SweepSpec, *, executor, workers, scheduler, client, out, pr
         pool.wait_for_workers()
         # build (and compile) in this process: checks the settings before any worker starts, and
         # the forked local workers inherit the result
-        rollouts = {c: rollout_for(c, spec) for c in spec.controllers}
+        applies = check_dimensions(spec) if spec.dims else {}
+        # every distinct loop of every controller (one per effect level), before the workers fork
+        loops = {}
+        for cell in range(spec.n_cells):
+            cs = spec.cell_spec(cell)
+            for c in spec.controllers:
+                if (c, cs) not in loops:
+                    loops[(c, cs)] = controller_rollout(c, spec, cell)[0]
         build_time = time.perf_counter() - t0
-        first = next(iter(rollouts.values()))
+        first = next(iter(loops.values()))
         n = first.ctrl.n
-        head = ["controller", "seed", "run", "payload", "friction_scale", "disturbance_scale",
-                *[f"q0[{j}]" for j in range(n)], *(["noise_scale"] if first.nt > 1 else []), "diverged",
-                "max_abs_error", *_columns(n)]
+        noisy = _noisy(spec) if spec.dims else first.nt > 1
+        lead = ["controller", "seed", *(["cell"] if spec.grid_dims else []), "run"]
+        head = [*lead, "payload", "friction_scale", "disturbance_scale",
+                *[f"q0[{j}]" for j in range(n)], *(["noise_scale"] if noisy else []), *(d.name for d in spec.dims),
+                "diverged", "max_abs_error", *_columns(n)]
         # the columns kept in memory (a few floats per run) for the quantile table and the plot
-        keep = {k: head.index(k) - 3 for k in ["payload", "diverged", "max_abs_error",
-                                                *(f"{m}[{j}]" for m in TABLE_METRICS for j in range(n))]}
-        kept = {c: {k: np.empty(spec.runs) for k in keep} for c in spec.controllers}
+        keep = {k: head.index(k) - len(lead) for k in ["payload", "diverged", "max_abs_error",
+                                                        *(f"{m}[{j}]" for m in TABLE_METRICS for j in range(n))]}
+        total = spec.total_runs
+        kept = {c: {k: np.empty(total) for k in keep} for c in spec.controllers}
         out_dir = None if out is None else Path(out)
         if out_dir is not None:
             outputs.output_dir(out_dir, "out")
         csv_path = None if out_dir is None else out_dir / "sweep.csv"
         show = sys.stderr.isatty() if progress is None else progress
         from tqdm import tqdm  # progress bar: only imported for a sweep
-        bar = tqdm(total=spec.runs * len(spec.controllers), disable=not show, unit="run", desc="sweep",
+        bar = tqdm(total=total * len(spec.controllers), disable=not show, unit="run", desc="sweep",
                    file=sys.stderr)
-        blocks = iter([(c, list(range(a, min(a + BLOCK, spec.runs)))) for c in spec.controllers
-                       for a in range(0, spec.runs, BLOCK)])
+        # blocks never cross a cell (one loop per block)
+        blocks = iter([(c, list(range(k * spec.runs + a, k * spec.runs + min(a + BLOCK, spec.runs))))
+                       for c in spec.controllers for k in range(spec.n_cells) for a in range(0, spec.runs, BLOCK)])
         fh = None if csv_path is None else files.enter_context(outputs.atomic_open(csv_path, "w", newline=""))
         writer = None if fh is None else csv.writer(fh)
         if writer:
@@ -646,11 +1164,13 @@ def _run_sweep(spec: SweepSpec, *, executor, workers, scheduler, client, out, pr
                 nxt = next(blocks, None)
                 if nxt is not None:
                     pending.append((nxt, ex.submit(run_block, nxt[0], spec, nxt[1])))
-                for r, row in zip(runs, rows):
+                for g, row in zip(runs, rows):
                     for k, i in keep.items():
-                        kept[c][k][r] = row[i]
+                        kept[c][k][g] = row[i]
                     if writer:
-                        writer.writerow([c, spec.seed, r, *(repr(float(v)) for v in row)])
+                        cell, r = divmod(g, spec.runs)
+                        writer.writerow([c, spec.seed, *([cell] if spec.grid_dims else []), r,
+                                         *(repr(float(v)) for v in row)])
                 bar.update(len(runs))
     finally:
         pool.close()
@@ -662,10 +1182,12 @@ def _run_sweep(spec: SweepSpec, *, executor, workers, scheduler, client, out, pr
         k = kept[c]
         table[c] = {"diverged": int(k["diverged"].sum()),
                     **{f"{m}[{j}]": _quantiles(k[f"{m}[{j}]"]) for m in TABLE_METRICS for j in range(n)}}
-    elapsed = time.perf_counter() - t0
     result = SweepResult(spec=spec, table=table, csv_path=csv_path, json_path=None, plot_path=None,
-                         elapsed=elapsed, build_time=build_time, executor=pool.description,
-                         per_run_metrics=kept)
+                         elapsed=0.0, build_time=build_time, executor=pool.description,
+                         per_run_metrics=kept, applies=applies)
+    result.paired = paired_stats(result)
+    result.random_inputs = random_inputs(spec, noisy, first)
+    elapsed = result.elapsed = time.perf_counter() - t0
     if out_dir is not None:
         doc = {"settings": {**asdict(spec), "scenario": spec.scenario_name, "executor": executor,
                             "workers": workers, "scheduler": scheduler, "block": BLOCK,
@@ -674,11 +1196,218 @@ def _run_sweep(spec: SweepSpec, *, executor, workers, scheduler, client, out, pr
                                                 else "kg point mass at the flange"),
                             "diverged_error": DIVERGED_ERROR, "diverged_torque": DIVERGED_TORQUE},
                "samples_per_run": first.N, "Ts": first.Ts, "elapsed_s": elapsed, "build_s": build_time,
-               "quantiles": table}
+               "random_inputs": result.random_inputs,
+               "dimensions": [{"name": d.name, "kind": "effect (compiled)" if d.effect else "run-time parameter",
+                               "sampling": d.describe(), "applies_to": applies.get(d.name, [])} for d in spec.dims],
+               "cells": [spec.cell_values(k) for k in range(spec.n_cells)] if spec.grid_dims else None,
+               "quantiles": table, "paired": result.paired}
         result.json_path = write_json(out_dir / "summary.json", doc) or out_dir / "summary.json"
         if plot:
             result.plot_path = plot_sweep(result, out_dir / "sweep.png")
     return result
+
+
+def payload_bands(spec: SweepSpec) -> tuple:
+    """The payload bands of the paired statistics: ``((lo, hi), ...)`` [kg].
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        Its :attr:`~SweepSpec.bands`, else four equal bands of its payload range (one band for a
+        fixed payload or the scenario's own).
+
+    Returns
+    -------
+    tuple of (float, float)
+        A run belongs to ``[lo, hi)``, the last band to ``[lo, hi]``.
+    """
+    if spec.bands is not None:
+        e = spec.bands
+    elif spec.payload is not None and spec.payload[1] > spec.payload[0]:
+        e = tuple(_level(v) for v in np.linspace(spec.payload[0], spec.payload[1], 5))
+    else:
+        return ((-math.inf, math.inf),)
+    return tuple(zip(e[:-1], e[1:]))
+
+
+def _in_band(p: np.ndarray, band: tuple, last: bool) -> np.ndarray:
+    lo, hi = band
+    return (p >= lo) & ((p <= hi) if last else (p < hi))
+
+
+def paired_stats(result: SweepResult, metric: str = "rms_error") -> list:
+    """Paired statistics of every controller against the reference, per grid cell, payload band and joint.
+
+    Runs are paired by their index (same cell, same draws: payload, friction, disturbance, initial
+    offset, noise numbers, random parameters).  For a controller A and the reference R on the pairs
+    of a cell and band: ``d = metric_A - metric_R`` per run (a diverged run's metric is ``inf``; a
+    pair where both diverged has no difference and is left out of the median and the interval, and
+    counted).
+
+    Parameters
+    ----------
+    result : SweepResult
+        A finished sweep (its :attr:`~SweepResult.per_run_metrics`).
+    metric : str
+        A metric of :data:`TABLE_METRICS` (default the RMS tracking error).
+
+    Returns
+    -------
+    list of dict
+        One row per cell, band, controller other than the reference, joint: ``cell`` (the grid
+        levels), ``band`` ``[lo, hi]`` [kg], ``controller``, ``reference``, ``joint`` (1-based),
+        ``n`` (pairs), ``median`` and ``median_reference`` (of each one's metric), ``median_diff``
+        (of ``d``), ``ci95`` (percentile bootstrap of ``median_diff``, ``spec.bootstrap`` resamples,
+        ``default_rng([seed, 3, cell, band, controller, joint])``), ``frac_below`` (fraction of the
+        pairs with ``A < R``), ``both_diverged``; and one row per cell, band and joint for the
+        reference itself (``median`` only).
+
+    Raises
+    ------
+    ConfigError
+        ``metric`` is not one of :data:`TABLE_METRICS`.
+    """
+    check_choice("metric", metric, TABLE_METRICS, ConfigError)
+    spec, kept = result.spec, result.per_run_metrics
+    ref = spec.reference or spec.controllers[0]
+    n = sum(1 for k in kept[ref] if k.startswith(f"{metric}["))
+    bands = payload_bands(spec)
+    rows = []
+    for cell in range(spec.n_cells):
+        sl = slice(cell * spec.runs, (cell + 1) * spec.runs)
+        payload = kept[ref]["payload"][sl]
+        cv = spec.cell_values(cell)
+        for bi, band in enumerate(bands):
+            mask = _in_band(payload, band, bi == len(bands) - 1)
+            bl = [None if not math.isfinite(band[0]) else band[0], None if not math.isfinite(band[1]) else band[1]]
+            for j in range(n):
+                r = kept[ref][f"{metric}[{j}]"][sl][mask]
+                rows.append({"cell": cv, "band": bl, "controller": ref, "reference": ref, "joint": j + 1,
+                             "n": int(r.size), "median": float(np.median(r)) if r.size else math.nan})
+                for ci, c in enumerate(spec.controllers):
+                    if c == ref:
+                        continue
+                    a = kept[c][f"{metric}[{j}]"][sl][mask]
+                    with np.errstate(invalid="ignore"):
+                        d = a - r
+                    both = ~np.isfinite(a) & ~np.isfinite(r)
+                    dd = d[~both]
+                    row = {"cell": cv, "band": bl, "controller": c, "reference": ref, "joint": j + 1,
+                           "n": int(a.size), "median": float(np.median(a)) if a.size else math.nan,
+                           "median_reference": float(np.median(r)) if r.size else math.nan,
+                           "median_diff": math.nan, "ci95": [math.nan, math.nan],
+                           "frac_below": float(np.mean(a < r)) if a.size else math.nan,
+                           "both_diverged": int(both.sum())}
+                    if dd.size:
+                        rng = np.random.default_rng([spec.seed, 3, cell, bi, ci, j])
+                        idx = rng.integers(0, dd.size, (spec.bootstrap, dd.size))
+                        boot = np.median(dd[idx], axis=1)
+                        lo, hi = np.quantile(boot, [0.025, 0.975], method="inverted_cdf")
+                        row.update(median_diff=float(np.median(dd)), ci95=[float(lo), float(hi)])
+                    rows.append(row)
+    return rows
+
+
+def paired_table(result: SweepResult, joint: int | None = None) -> str:
+    """The paired statistics as Markdown: one row per cell, payload band, controller and joint.
+
+    Parameters
+    ----------
+    result : SweepResult
+        A finished sweep.
+    joint : int, optional
+        Only this joint (1-based); None: every joint.
+
+    Returns
+    -------
+    str
+        Columns: the grid levels, band [kg], controller, joint, runs, median RMS [rad], median of the
+        paired difference against the reference with its bootstrap 95 % interval, and the fraction of
+        runs below the reference; no trailing newline.
+    """
+    rows = result.paired or paired_stats(result)
+    grid = [d.name for d in result.spec.grid_dims]
+    ref = result.spec.reference or result.spec.controllers[0]
+    head = [*grid, "payload [kg]", "controller", "joint", "runs", "median RMS [rad]",
+            f"median diff vs {ref} [95 % CI]", f"runs below {ref}"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        if joint is not None and r["joint"] != joint:
+            continue
+        b = r["band"]
+        band = "all" if b[0] is None and b[1] is None else f"{b[0]:g}-{b[1]:g}"
+        if r["controller"] == r["reference"]:
+            diff, below = "(reference)", ""
+        else:
+            lo, hi = r["ci95"]
+            diff = f"{r['median_diff']:+.3g} [{lo:+.3g}, {hi:+.3g}]"
+            below = f"{100 * r['frac_below']:.0f} %"
+        lines.append("| " + " | ".join([*(f"{r['cell'][g]:g}" for g in grid), band, r["controller"], str(r["joint"]),
+                                         str(r["n"]), f"{r['median']:.4g}", diff, below]) + " |")
+    return "\n".join(lines)
+
+
+def random_inputs(spec: SweepSpec, noisy: bool, rollout=None) -> list:
+    """Every randomised input of the sweep, named: what it is, how it is drawn, from which generator.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep.
+    noisy : bool
+        Whether some cell has measurement noise.
+    rollout : BatchRollout, optional
+        A loop of the sweep (for the scenario's own payload and model error).
+
+    Returns
+    -------
+    list of dict
+        ``{"name", "random" (bool), "sampling", "generator"}`` per input; a fixed input is listed
+        with ``random`` False (so the reader sees it was not varied).
+    """
+    out = []
+
+    def add(name, lo, hi, unit, draw):
+        rnd = hi > lo
+        out.append({"name": name, "random": bool(rnd),
+                    "sampling": f"uniform [{lo:g}, {hi:g}]{unit}" if rnd else f"fixed {lo:g}{unit}",
+                    "generator": f"numpy.random.default_rng([seed, run]), draw {draw}" if rnd else None})
+    p0 = float(rollout.theta0[0]) if rollout is not None else 0.0
+    pl = spec.payload or (p0, p0)
+    add("payload", pl[0], pl[1], " kg", 0)
+    add("friction_scale", *spec.friction_scale, "", 1)
+    add("disturbance_scale", *spec.disturbance_scale, "", 2)
+    out.append({"name": "q0 offset", "random": spec.q0_spread > 0,
+                "sampling": f"uniform [-{spec.q0_spread:g}, {spec.q0_spread:g}] rad per joint" if spec.q0_spread > 0
+                else "fixed 0 rad", "generator": "numpy.random.default_rng([seed, run]), draws 3..3+n-1"
+                if spec.q0_spread > 0 else None})
+    if noisy:
+        seed = rollout.effects.noise_seed if rollout is not None and rollout.effects is not None else 0
+        out.append({"name": "measurement noise numbers", "random": True,
+                    "sampling": "Gaussian, the [sensing] noise standard deviation times noise_scale",
+                    "generator": f"symbolic.control.sensing.noise_into, key (noise_seed = {seed}, seed, run)"})
+        lo, hi = spec.noise_scale
+        out.append({"name": "noise_scale", "random": hi > lo,
+                    "sampling": f"uniform [{lo:g}, {hi:g}]" if hi > lo else f"fixed {lo:g}",
+                    "generator": "numpy.random.default_rng([seed, run, 1])" if hi > lo else None})
+    me = [d for d in spec.grid_dims if d.name.startswith("model_error.")]
+    sc = rollout.scenario if rollout is not None else None
+    mes = getattr(sc, "model_error", None)
+    if mes is not None or me:
+        seeds = next((d.levels for d in me if d.name == "model_error.seed"), None)
+        out.append({"name": "model error draws", "random": True,
+                    "sampling": "relative errors uniform in [-inertial, inertial] and [-friction, friction] per "
+                                "parameter (symbolic.model.mismatch.with_model_error)",
+                    "generator": (f"model_error.seed in the grid: {', '.join(f'{v:g}' for v in seeds)}" if seeds else
+                                  f"model_error.seed = {mes.seed if mes is not None else 0}: one mismatched plant for "
+                                  f"every run (vary it with --param model_error.seed=0,1,2)")})
+    for k, d in enumerate(spec.random_dims):
+        out.append({"name": d.name, "random": d.hi > d.lo, "sampling": d.describe(),
+                    "generator": f"numpy.random.default_rng([seed, run, 2]), draw {k}"})
+    for d in spec.grid_dims:
+        out.append({"name": d.name, "random": False, "sampling": d.describe() + " (crossed: every run in every level)",
+                    "generator": None})
+    return out
 
 
 def quantile_table(result: SweepResult) -> str:
@@ -693,7 +1422,7 @@ def quantile_table(result: SweepResult) -> str:
     str
         Columns controller, metric, q05, median, q95, max, diverged runs; no trailing newline.
     """
-    lines = [f"| controller | metric | 5 % | median | 95 % | max | diverged / {result.spec.runs} |",
+    lines = [f"| controller | metric | 5 % | median | 95 % | max | diverged / {result.spec.total_runs} |",
              "|---|---|---|---|---|---|---|"]
     for c, tab in result.table.items():
         for key, q in tab.items():
