@@ -20,13 +20,19 @@ __all__ = ["add_arguments", "run"]
 DESCRIPTION = """\
 Monte Carlo robustness sweep: each run draws a payload, friction and disturbance scales and
 an initial offset from its own seeded generator; every controller runs on the same draws on one
-compiled batch loop. Writes sweep.csv (streamed, one row per run), summary.json (every setting and
-the quantiles) and sweep.png; prints the quantile table."""
+compiled batch loop. --param NAME=SPEC adds a dimension: any run-time parameter (nothing rebuilt)
+or an effect key (one compiled loop per level), drawn per run or crossed as a grid. Writes sweep.csv
+(streamed, one row per run), summary.json (every setting, every randomised input, the quantiles and
+the paired statistics) and sweep.png; prints the quantile table and the paired table (every
+controller against the reference, per cell and payload band: median difference, bootstrap 95 %
+interval, fraction of runs below)."""
 #: Examples of ``fnnsmc-cg sweep`` (the help's epilog; each line is parsed by ``tests/test_docs.py``).
 EXAMPLES = """\
 fnnsmc-cg sweep --controller fnnsmc --controller pid --runs 300 --payload 0:5 --seed 1
 fnnsmc-cg sweep --controller fnnsmc --robot ur5 --runs 100 --friction-scale 0.5:1.5 --q0-spread 0.05
-fnnsmc-cg sweep --controller fnnsmc --runs 100000 --payload 0:5 --executor dask --scheduler tcp://HEAD:8786"""
+fnnsmc-cg sweep --controller fnnsmc --runs 100000 --payload 0:5 --executor dask --scheduler tcp://HEAD:8786
+fnnsmc-cg sweep --controller fnnsmc --controller fnnsmc_no_integral --controller pid --runs 40 --payload 0:4 --param Theta_w=10:1e4:log:4
+fnnsmc-cg sweep --controller fnnsmc --runs 50 --param Kp=20:80 --param sensing.encoder=1024,4096,65536 --bands 0,2,4"""
 
 
 def add_arguments(s) -> None:
@@ -62,6 +68,19 @@ def add_arguments(s) -> None:
     s.add_argument("--out", default="sweep_out", metavar="DIR", help="output directory (default sweep_out)")
     s.add_argument("--no-plot", action="store_true", help="do not write sweep.png")
     add_effect_arguments(s)
+    g = s.add_argument_group("dimensions and paired statistics")
+    g.add_argument("--param", action=common.Append, default=None, metavar="NAME=SPEC",
+                   help="a sweep dimension (repeatable): NAME a run-time parameter of the controllers (Theta_w; Kp for "
+                        "every joint or Kp[1] for one) or an effect key (" + ", ".join(sweep.EFFECT_DIMS) + "); SPEC "
+                        "LO:HI (uniform per run), LO:HI:log (log-uniform), LO:HI:K or LO:HI:log:K (a grid of K "
+                        "levels), or V1,V2,... (a grid of these levels; an effect must be a grid: one compiled loop "
+                        "per level). Grids are crossed: --runs draws in every cell, the same draws in each")
+    g.add_argument("--reference", default=None, metavar="NAME",
+                   help="the controller the paired statistics compare the others with (default: the first --controller)")
+    g.add_argument("--bands", default=None, metavar="E0,E1,...",
+                   help="payload band edges [kg] of the paired statistics (default: four equal bands of --payload)")
+    g.add_argument("--bootstrap", type=int, default=sweep.BOOTSTRAP, metavar="N",
+                   help=f"bootstrap resamples of the paired intervals (default {sweep.BOOTSTRAP})")
     s.add_argument("--noise-scale", default="1", metavar="LO:HI",
                    help="with --noise (or the scenario's [sensing] noise): range of a factor of the noise per run "
                         "(default 1); every run has its own noise numbers")
@@ -108,7 +127,8 @@ def run(args) -> int:
     args : argparse.Namespace
         ``controller`` (list), ``robot``, ``scenario``, ``runs``, ``payload``, ``friction_scale``,
         ``disturbance_scale`` (``LO:HI`` strings), ``q0_spread``, ``seed``, ``duration``, ``workers``,
-        ``executor``, ``scheduler``, ``out``, ``no_plot``, ``plant`` (``toolkit`` or ``mujoco``), ``root``/``tip`` (a URDF's chain), ``Ts`` (the
+        ``executor``, ``scheduler``, ``out``, ``no_plot``, ``plant`` (``toolkit`` or ``mujoco``), ``root``/``tip`` (a URDF's chain), ``param``
+        (``NAME=SPEC`` dimensions), ``reference``, ``bands``, ``bootstrap``, ``Ts`` (the
         controllers' run-time parameter), ``n_sub`` (``auto``: chosen for the scenario's nominal plant
         and printed; the payload and friction draws move the plant's modes little against the 20 %
         margin).
@@ -132,7 +152,16 @@ def run(args) -> int:
     noise_scale = sweep.parse_range("--noise-scale", getattr(args, "noise_scale", "1"), 0.0)
     sc = apply_overrides(get_scenario(args.scenario or ("nominal" if robot is None else "sine"), robot=robot),
                          overrides)   # checked (and the options named) before any work
-    if noise_scale != (1.0, 1.0) and not (sc.sensing is not None and sc.sensing.noise and any(sc.sensing.noise)):
+    dims = tuple(sweep.parse_dimension(t) for t in (getattr(args, "param", None) or ()))
+    bands = None
+    if getattr(args, "bands", None) is not None:
+        try:
+            bands = tuple(float(v) for v in args.bands.split(","))
+        except ValueError:
+            raise ConfigError(f"--bands: expected payload edges E0,E1,... [kg], got {args.bands!r}") from None
+    noise_dim = any(d.name == "sensing.noise" and any(v > 0 for v in d.levels) for d in dims)
+    if noise_scale != (1.0, 1.0) and not noise_dim and \
+            not (sc.sensing is not None and sc.sensing.noise and any(sc.sensing.noise)):
         raise ConfigError("--noise-scale: the sweep has no measurement noise to scale; give --noise (or a "
                           "scenario with [sensing] noise)")
     effects = tuple((t, k, tuple(v) if isinstance(v, list) else v) for t, keys in overrides.items()
@@ -140,28 +169,42 @@ def run(args) -> int:
     if effects and getattr(args, "plant", "toolkit") == "mujoco":
         raise ConfigError("--plant mujoco: the MuJoCo plant runs without the sensing, actuation, model-error and "
                           "hard-stop effects; drop them or use --plant toolkit")
-    plant = sc.plant()
-    print(joints_line(plant))
-    from fnnsmc_cg.presets import TS
-    n_sub = common.n_sub_option(args, plant, TS if Ts is None else Ts, command="sweep")  # the nominal plant's
     params = _file_params(args, robot, sc)
-    spec = sweep.SweepSpec(controllers=tuple(args.controller), robot=robot, scenario=args.scenario, Ts=Ts, n_sub=n_sub,
+    spec = sweep.SweepSpec(controllers=tuple(args.controller), robot=robot, scenario=args.scenario, Ts=Ts, n_sub=None,
                            params=params,
                            runs=args.runs,
                            payload=None if args.payload is None else sweep.parse_range("--payload", args.payload, 0.0),
                            friction_scale=sweep.parse_range("--friction-scale", args.friction_scale, 0.0),
                            disturbance_scale=sweep.parse_range("--disturbance-scale", args.disturbance_scale),
                            q0_spread=args.q0_spread, seed=args.seed, duration=args.duration, effects=effects,
-                           noise_scale=noise_scale, plant=getattr(args, "plant", "toolkit"))
+                           noise_scale=noise_scale, plant=getattr(args, "plant", "toolkit"), dims=dims,
+                           reference=getattr(args, "reference", None), bands=bands,
+                           bootstrap=getattr(args, "bootstrap", sweep.BOOTSTRAP))
+    if dims:
+        sweep.check_dimensions(spec)      # names and ranges, before the gate and any compilation
+    plant = sc.plant()
+    print(joints_line(plant))
+    from dataclasses import replace
+
+    from fnnsmc_cg.presets import TS
+    n_sub = common.n_sub_option(args, plant, TS if Ts is None else Ts, command="sweep")  # the nominal plant's
+    spec = replace(spec, n_sub=n_sub)
     if args.q0_spread < 0 or not math.isfinite(args.q0_spread):
         raise ConfigError(f"--q0-spread: expected a finite number >= 0 [rad], got {args.q0_spread}")
     _gate(args, params)
     res = sweep.run_sweep(spec, executor=args.executor, workers=args.workers, scheduler=args.scheduler, out=args.out,
                           plot=not args.no_plot)
-    print(f"sweep: {spec.runs} runs x {', '.join(spec.controllers)} in {spec.scenario_name}"
+    print(f"sweep: {spec.runs} runs{f' x {spec.n_cells} grid cells' if spec.grid_dims else ''} x {', '.join(spec.controllers)} in {spec.scenario_name}"
           f"{' on ' + str(spec.robot) if spec.robot else ''}"
           f"{' (MuJoCo plant)' if spec.plant == 'mujoco' else ''}, seed {spec.seed}, {res.executor}: {res.elapsed:.2f} s wall "
           f"({res.build_time:.2f} s building)")
+    for item in res.random_inputs:
+        if item["random"]:
+            print(f"random input: {item['name']}: {item['sampling']} ({item['generator']})")
+    for d in spec.grid_dims:
+        print(f"grid: {d.describe()} ({spec.n_cells} cells x {spec.runs} runs)")
     print(sweep.quantile_table(res))
+    if len(spec.controllers) > 1 or spec.grid_dims:
+        print(sweep.paired_table(res))
     print("wrote " + ", ".join(str(p) for p in (res.csv_path, res.json_path, res.plot_path) if p is not None))
     return 0

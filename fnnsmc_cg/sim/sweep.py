@@ -45,7 +45,8 @@ draws in every cell (common random numbers: run ``r`` has the same payload, init
 numbers and random parameters in every cell), so runs are paired across cells and controllers.
 An effect dimension must be a grid (a random effect would compile a loop per run).  A parameter
 dimension applies to the controllers that have the parameter (the others run their own value:
-``summary.json`` says which).
+``summary.json`` says which); it never undoes an ablation's own setting (``--param P=0:1000`` leaves
+``P = 0`` in ``fnnsmc_no_integral``).
 
 Ablations (:data:`fnnsmc_cg.presets.ABLATIONS`): an ablation with a base runs on its base's compiled
 loop with its settings as parameters (``fnnsmc_no_integral`` is the ``fnnsmc`` loop with ``P = 0``),
@@ -250,25 +251,29 @@ def parse_dimension(text) -> Dimension:
                           f"got {text!r}")
     name, spec = (part.strip() for part in text.split("=", 1))
     opt = f"--param {name}"
+    Dimension(name, 0.0, 0.0, levels=(0.0,))           # the name first (one message for a bad name)
+    levels = count = None
+    log = False
     try:
         if "," in spec:
             levels = tuple(float(v) for v in spec.split(","))
-            return Dimension(name, min(levels), max(levels), levels=levels)
-        parts = spec.split(":")
-        log = "log" in parts[2:]
-        rest = [p for p in parts[2:] if p != "log"]
-        if len(parts) == 1:
-            v = float(parts[0])
-            return Dimension(name, v, v, levels=(v,))
-        if len(rest) > 1 or parts.count("log") > 1:
-            raise ValueError
-        lo, hi = float(parts[0]), float(parts[1])
-        count = None
-        if rest:
-            count = int(rest[0])
+        else:
+            parts = spec.split(":")
+            log = "log" in parts[2:]
+            rest = [p for p in parts[2:] if p != "log"]
+            if len(parts) == 1:
+                levels = (float(parts[0]),)
+            else:
+                if len(rest) > 1 or parts.count("log") > 1:
+                    raise ValueError
+                lo, hi = float(parts[0]), float(parts[1])
+                if rest:
+                    count = int(rest[0])
     except ValueError:
         raise ConfigError(f"{opt}: expected LO:HI, LO:HI:log, LO:HI[:log]:K (K levels) or V1,V2,..., got {spec!r}") \
             from None
+    if levels is not None:
+        return Dimension(name, min(levels), max(levels), levels=levels)
     if not (math.isfinite(lo) and math.isfinite(hi)):
         raise ConfigError(f"{opt}: expected a finite range, got {spec!r} (give infinite values as levels: V1,V2)")
     if lo > hi:
@@ -677,11 +682,14 @@ def controller_rollout(controller: str, spec: SweepSpec, cell: int = 0) -> tuple
         ro = rollout_for(base, cs)
         ctrl = ro.ctrl
         p0 = None
+        fixed: set = set()
         if ctrl.has_params:
             p0 = np.array(ctrl.p0, dtype=float)
             for name, value in settings:
                 p0[_param_index(ctrl, name)] = value
-        index = {d.name: _param_index(ctrl, d.name) for d in spec.dims if not d.effect}
+                fixed |= set(_param_index(ctrl, name))
+        # an ablation's own settings win over a dimension (P = 0 stays 0 in fnnsmc_no_integral)
+        index = {d.name: [i for i in _param_index(ctrl, d.name) if i not in fixed] for d in spec.dims if not d.effect}
         _PLANS[key] = (ro, p0, {k: v for k, v in index.items() if v})
     return _PLANS[key]
 
@@ -713,11 +721,12 @@ def check_dimensions(spec: SweepSpec) -> dict:
 
     sc = get_scenario(spec.scenario_name, robot=spec.robot)
     arm = spec.robot if spec.robot is not None else sc.robot
-    ctrls = {}
+    ctrls, fixed = {}, {}
     for c in spec.controllers:
         base, settings = ablation_of(c)
         ctrl = scenario_controller(controller_for(base, arm), sc)
         ctrls[c] = ctrl
+        fixed[c] = {i for name, _ in settings for i in _param_index(ctrl, name)}
     applies: dict = {}
     for d in spec.dims:
         if d.effect:
@@ -730,8 +739,10 @@ def check_dimensions(spec: SweepSpec) -> dict:
                     raise ConfigError(f"--param {d.name}={v:g}: {str(err).split(': ', 1)[-1]}") from None
             applies[d.name] = list(spec.controllers)
             continue
-        hit = [c for c, ctrl in ctrls.items() if _param_index(ctrl, d.name)]
-        if not hit:
+        known = [c for c, ctrl in ctrls.items() if _param_index(ctrl, d.name)]
+        # an ablation's own settings win: a dimension of only those entries does not apply to it
+        hit = [c for c in known if set(_param_index(ctrls[c], d.name)) - fixed[c]]
+        if not known:
             valid = []
             for ctrl in ctrls.values():
                 for nm in (ctrl.param_names if ctrl.has_params else ()):
@@ -742,7 +753,7 @@ def check_dimensions(spec: SweepSpec) -> dict:
                               f"{', '.join(dict.fromkeys(valid))}, or an effect {', '.join(EFFECT_DIMS)}")
         for c in hit:
             ctrl = ctrls[c]
-            for i in _param_index(ctrl, d.name):
+            for i in set(_param_index(ctrl, d.name)) - fixed[c]:
                 lo, hi = float(ctrl.param_lo[i]), float(ctrl.param_hi[i])
                 opn = bool(ctrl.param_lo_open[i]) if len(ctrl.param_lo_open) else False
                 for v in (d.levels if d.grid else (d.lo, d.hi)):
@@ -1402,10 +1413,11 @@ def random_inputs(spec: SweepSpec, noisy: bool, rollout=None) -> list:
                                   f"model_error.seed = {mes.seed if mes is not None else 0}: one mismatched plant for "
                                   f"every run (vary it with --param model_error.seed=0,1,2)")})
     for k, d in enumerate(spec.random_dims):
-        out.append({"name": d.name, "random": d.hi > d.lo, "sampling": d.describe(),
+        out.append({"name": d.name, "random": d.hi > d.lo, "sampling": d.describe().split(": ", 1)[1],
                     "generator": f"numpy.random.default_rng([seed, run, 2]), draw {k}"})
     for d in spec.grid_dims:
-        out.append({"name": d.name, "random": False, "sampling": d.describe() + " (crossed: every run in every level)",
+        out.append({"name": d.name, "random": False,
+                    "sampling": d.describe().split(": ", 1)[1] + " (crossed: every run in every level)",
                     "generator": None})
     return out
 
