@@ -216,3 +216,23 @@ def test_cli_refuses_an_unknown_parameter_in_one_line_before_any_work(tmp_path, 
     err = cap.err.strip().splitlines()
     assert len(err) == 1 and "--param Thetaw: not a run-time parameter of fnnsmc; valid: " in err[0]
     assert "Theta_w" in err[0] and cap.out == "" and not out.exists()
+
+
+def test_a_dimension_can_be_limited_to_one_controller():
+    spec = SweepSpec(("fnnsmc", "pid"), runs=2, dims=("Kp@fnnsmc=50,100", "Kd=100:600"))
+    assert check_dimensions(spec) == {"Kp@fnnsmc": ["fnnsmc"], "Kd": ["pid"]}
+    assert check_dimensions(SweepSpec(("fnnsmc", "pid"), runs=2, dims=("Kp=50,100",))) == {"Kp": ["fnnsmc", "pid"]}
+    with pytest.raises(ConfigError, match="--param Kp@pid: 'pid' is not one of the sweep's controllers"):
+        check_dimensions(SweepSpec(("fnnsmc",), runs=2, dims=("Kp@pid=1,2",)))
+    with pytest.raises(ConfigError, match="--param Kd@fnnsmc: not a run-time parameter of fnnsmc"):
+        check_dimensions(SweepSpec(("fnnsmc", "pid"), runs=2, dims=("Kd@fnnsmc=1,2",)))
+    with pytest.raises(ConfigError, match="optionally @CONTROLLER"):
+        parse_dimension("sensing.delay@pid=1,2")
+
+
+@pytest.mark.slow
+def test_a_limited_dimension_leaves_the_other_controllers_alone():
+    res = run_sweep(SweepSpec(("fnnsmc", "pid"), runs=1, payload=(2.0, 2.0), duration=DURATION,
+                              dims=("Kp@fnnsmc=50,100",)), workers=1, plot=False)
+    f, p = (res.per_run_metrics[c]["rms_error[0]"] for c in ("fnnsmc", "pid"))
+    assert f[0] != f[1] and p[0] == p[1]

@@ -71,7 +71,8 @@ def add_arguments(s) -> None:
     g = s.add_argument_group("dimensions and paired statistics")
     g.add_argument("--param", action=common.Append, default=None, metavar="NAME=SPEC",
                    help="a sweep dimension (repeatable): NAME a run-time parameter of the controllers (Theta_w; Kp for "
-                        "every joint or Kp[1] for one) or an effect key (" + ", ".join(sweep.EFFECT_DIMS) + "); SPEC "
+                        "every joint or Kp[1] for one; NAME@CONTROLLER for one controller only, e.g. Kp@fnnsmc, as the PID's Kp is "
+                        "another gain) or an effect key (" + ", ".join(sweep.EFFECT_DIMS) + "); SPEC "
                         "LO:HI (uniform per run), LO:HI:log (log-uniform), LO:HI:K or LO:HI:log:K (a grid of K "
                         "levels), or V1,V2,... (a grid of these levels; an effect must be a grid: one compiled loop "
                         "per level). Grids are crossed: --runs draws in every cell, the same draws in each")

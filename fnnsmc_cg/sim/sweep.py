@@ -45,7 +45,8 @@ draws in every cell (common random numbers: run ``r`` has the same payload, init
 numbers and random parameters in every cell), so runs are paired across cells and controllers.
 An effect dimension must be a grid (a random effect would compile a loop per run).  A parameter
 dimension applies to the controllers that have the parameter (the others run their own value:
-``summary.json`` says which); it never undoes an ablation's own setting (``--param P=0:1000`` leaves
+``summary.json`` says which; ``NAME@CONTROLLER`` limits it to one: ``Kp@fnnsmc``, since PID's ``Kp``
+is another gain); it never undoes an ablation's own setting (``--param P=0:1000`` leaves
 ``P = 0`` in ``fnnsmc_no_integral``).
 
 Ablations (:data:`fnnsmc_cg.presets.ABLATIONS`): an ablation with a base runs on its base's compiled
@@ -162,10 +163,13 @@ class Dimension:
     levels: tuple | None = None
 
     def __post_init__(self):
-        if not isinstance(self.name, str) or not _NAME.match(self.name):
-            raise ConfigError(f"--param: expected NAME (a parameter such as Theta_w or Kp[0], or an effect key such "
-                              f"as sensing.encoder) before '=', got {self.name!r}")
-        if self.name == "Ts":
+        if not isinstance(self.name, str) or not _NAME.match(self.param) or \
+                (self.only is not None and not _NAME.match(self.only)) or \
+                (self.only is not None and "." in self.param):
+            raise ConfigError(f"--param: expected NAME (a parameter such as Theta_w or Kp[0], optionally @CONTROLLER "
+                              f"for one controller only, or an effect key such as sensing.encoder) before '=', got "
+                              f"{self.name!r}")
+        if self.param == "Ts":
             raise ConfigError("--param Ts: the sample time is not a sweep dimension (the plant is integrated over it: "
                               "another loop); use --Ts")
         if "." in self.name and self.name not in EFFECT_DIMS:
@@ -185,6 +189,16 @@ class Dimension:
                               f"run; give levels (V1,V2,... or LO:HI:K)")
         if self.log and not self.lo > 0:
             raise ConfigError(f"--param {self.name}: log spacing needs LO > 0, got {self.lo:g}")
+
+    @property
+    def param(self) -> str:
+        """The parameter or effect key (the name without its ``@CONTROLLER``)."""
+        return self.name.split("@", 1)[0] if isinstance(self.name, str) else ""
+
+    @property
+    def only(self) -> str | None:
+        """The one controller the dimension applies to (``Kp@fnnsmc``), or None: every one that has it."""
+        return self.name.split("@", 1)[1] if isinstance(self.name, str) and "@" in self.name else None
 
     @property
     def effect(self) -> bool:
@@ -689,7 +703,8 @@ def controller_rollout(controller: str, spec: SweepSpec, cell: int = 0) -> tuple
                 p0[_param_index(ctrl, name)] = value
                 fixed |= set(_param_index(ctrl, name))
         # an ablation's own settings win over a dimension (P = 0 stays 0 in fnnsmc_no_integral)
-        index = {d.name: [i for i in _param_index(ctrl, d.name) if i not in fixed] for d in spec.dims if not d.effect}
+        index = {d.name: [i for i in _param_index(ctrl, d.param) if i not in fixed] for d in spec.dims
+                 if not d.effect and d.only in (None, controller)}
         _PLANS[key] = (ro, p0, {k: v for k, v in index.items() if v})
     return _PLANS[key]
 
@@ -739,9 +754,12 @@ def check_dimensions(spec: SweepSpec) -> dict:
                     raise ConfigError(f"--param {d.name}={v:g}: {str(err).split(': ', 1)[-1]}") from None
             applies[d.name] = list(spec.controllers)
             continue
-        known = [c for c, ctrl in ctrls.items() if _param_index(ctrl, d.name)]
+        if d.only is not None and d.only not in ctrls:
+            raise ConfigError(f"--param {d.name}: {d.only!r} is not one of the sweep's controllers "
+                              f"({', '.join(spec.controllers)})")
+        known = [c for c, ctrl in ctrls.items() if _param_index(ctrl, d.param) and d.only in (None, c)]
         # an ablation's own settings win: a dimension of only those entries does not apply to it
-        hit = [c for c in known if set(_param_index(ctrls[c], d.name)) - fixed[c]]
+        hit = [c for c in known if set(_param_index(ctrls[c], d.param)) - fixed[c]]
         if not known:
             valid = []
             for ctrl in ctrls.values():
@@ -749,11 +767,12 @@ def check_dimensions(spec: SweepSpec) -> dict:
                     if nm == "Ts":
                         continue
                     valid += [nm.split("[")[0], nm] if "[" in nm else [nm]
-            raise ConfigError(f"--param {d.name}: not a run-time parameter of {', '.join(spec.controllers)}; valid: "
+            raise ConfigError(f"--param {d.name}: not a run-time parameter of {d.only or ', '.join(spec.controllers)}; "
+                              f"valid: "
                               f"{', '.join(dict.fromkeys(valid))}, or an effect {', '.join(EFFECT_DIMS)}")
         for c in hit:
             ctrl = ctrls[c]
-            for i in set(_param_index(ctrl, d.name)) - fixed[c]:
+            for i in set(_param_index(ctrl, d.param)) - fixed[c]:
                 lo, hi = float(ctrl.param_lo[i]), float(ctrl.param_hi[i])
                 opn = bool(ctrl.param_lo_open[i]) if len(ctrl.param_lo_open) else False
                 for v in (d.levels if d.grid else (d.lo, d.hi)):
