@@ -28,11 +28,9 @@ controller against the reference, per cell and payload band: median difference, 
 interval, fraction of runs below)."""
 #: Examples of ``fnnsmc-cg sweep`` (the help's epilog; each line is parsed by ``tests/test_docs.py``).
 EXAMPLES = """\
-fnnsmc-cg sweep --controller fnnsmc --controller pid --runs 300 --payload 0:5 --seed 1
 fnnsmc-cg sweep --controller fnnsmc --robot ur5 --runs 100 --friction-scale 0.5:1.5 --q0-spread 0.05
-fnnsmc-cg sweep --controller fnnsmc --runs 100000 --payload 0:5 --executor dask --scheduler tcp://HEAD:8786
 fnnsmc-cg sweep --controller fnnsmc --controller fnnsmc_no_integral --controller pid --runs 40 --payload 0:4 --param Theta_w=10:1e4:log:4
-fnnsmc-cg sweep --controller fnnsmc --runs 50 --param Kp=20:80 --param sensing.encoder=1024,4096,65536 --bands 0,2,4"""
+fnnsmc-cg sweep --controller fnnsmc --runs 100000 --payload 0:5 --executor dask --scheduler tcp://HEAD:8786"""
 
 
 def add_arguments(s) -> None:
