@@ -55,10 +55,21 @@ SWEEPS = {
 
 
 def run_all(workers: int, keep=None) -> tuple:
-    """Run every sweep of :data:`SWEEPS`; returns ``({key: summary.json}, CPU seconds, wall seconds)``.
+    """Run every sweep of :data:`SWEEPS`.
 
-    ``keep``: a JSON file; when it exists, the summaries are read from it instead (the page's
-    text changed, not its data), else they are written there after the runs."""
+    Parameters
+    ----------
+    workers : int
+        ``--workers`` of each sweep.
+    keep : path-like, optional
+        A JSON file: when it exists, the summaries are read from it instead (the page's text
+        changed, not its data), else they are written there after the runs.
+
+    Returns
+    -------
+    (dict, float, float)
+        ``{key: summary.json}``, CPU seconds (this process and its children), wall seconds.
+    """
     if keep is not None and Path(keep).exists():
         saved = from_jsonable(json.loads(Path(keep).read_text()))
         return saved["docs"], saved["cpu"], saved["wall"]
@@ -89,7 +100,26 @@ def _rows(doc, joint=1):
 
 
 def _get(doc, controller, band=None, joint=1, **cell):
-    """The paired row of a controller (the reference's row for the reference) in a cell and band."""
+    """The paired row of a controller (the reference's row for the reference) in a cell and band.
+
+    Parameters
+    ----------
+    doc : dict
+        A sweep's summary.
+    controller : str
+        The controller.
+    band : (float, float), optional
+        The payload band (None: any, for a sweep of one band).
+    joint : int
+        1-based joint.
+    **cell
+        The grid levels of the cell.
+
+    Returns
+    -------
+    dict
+        The row of ``doc["paired"]``.
+    """
     for r in _rows(doc, joint):
         if r["controller"] != controller:
             continue
@@ -114,7 +144,28 @@ def _fmt_band(b) -> str:
 
 
 def matrix(doc, joint: int, variants, cell_key="Theta_w", cells=THETA_W, extra=None) -> str:
-    """Compact table: rows (cell, band), columns the variants: median RMS and its paired change vs fnnsmc."""
+    """Compact table: rows (cell, band), columns the variants: median RMS and its paired change vs fnnsmc.
+
+    Parameters
+    ----------
+    doc : dict
+        A sweep's summary.
+    joint : int
+        1-based joint.
+    variants : sequence of str
+        The columns (the first is the reference, fnnsmc).
+    cell_key : str
+        The grid dimension of the rows.
+    cells : sequence of float
+        Its levels.
+    extra : dict, optional
+        Further grid levels that select the cell.
+
+    Returns
+    -------
+    str
+        Markdown.
+    """
     head = [cell_key, "payload", "runs", *(CONTROLLERS.get(v).label for v in variants)]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for c in cells:
@@ -131,7 +182,20 @@ def matrix(doc, joint: int, variants, cell_key="Theta_w", cells=THETA_W, extra=N
 
 
 def full_table(doc, joint: int) -> str:
-    """Every paired row of joint ``joint``: median, difference vs fnnsmc [95 % CI], runs below."""
+    """Every paired row of joint ``joint``: median, difference vs fnnsmc [95 % CI], runs below.
+
+    Parameters
+    ----------
+    doc : dict
+        The main sweep's summary.
+    joint : int
+        1-based joint.
+
+    Returns
+    -------
+    str
+        Markdown.
+    """
     head = ["Theta_w", "payload", "variant", "runs", "median RMS [rad]", "median diff vs FNN-SMC [95 % CI]",
             "runs below FNN-SMC"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -147,7 +211,18 @@ def full_table(doc, joint: int) -> str:
 
 
 def point_table(docs) -> str:
-    """The single runs at 3.5 and 4 kg: joint-1 RMS of FNN-SMC, SMC and PID per Theta_w and tau_max."""
+    """The single runs at 3.5 and 4 kg: joint-1 RMS of FNN-SMC, SMC and PID per Theta_w and tau_max.
+
+    Parameters
+    ----------
+    docs : dict
+        Every sweep's summary.
+
+    Returns
+    -------
+    str
+        Markdown.
+    """
     lines = ["| payload | Theta_w | tau_max [N m] | FNN-SMC | SMC (FNN off) | PID |", "|---|---|---|---|---|---|"]
     for key, pl in (("at_3.5", 3.5), ("at_4", 4.0)):
         for tw in (10.0, 1e4):
@@ -158,7 +233,18 @@ def point_table(docs) -> str:
 
 
 def threshold_table(doc) -> str:
-    """FNN-SMC joint-1 RMS at 3.5 kg, Theta_w = 10, per Kp, P and sigma_max (PID for comparison)."""
+    """FNN-SMC joint-1 RMS at 3.5 kg, Theta_w = 10, per Kp, P and sigma_max (PID for comparison).
+
+    Parameters
+    ----------
+    doc : dict
+        The threshold sweep's summary.
+
+    Returns
+    -------
+    str
+        Markdown.
+    """
     pid = _get(doc, "pid", None, 1)["median"]
     lines = ["| Kp (FNN-SMC) | P | sigma_max = 2 | sigma_max = 1000 |", "|---|---|---|---|"]
     for kp in (50.0, 100.0, 200.0):
@@ -170,7 +256,20 @@ def threshold_table(doc) -> str:
 
 
 def _check(ok: bool, detail=None) -> None:
-    """A direction the conclusion states, checked against the data (raises, also under ``python -O``)."""
+    """A direction the conclusion states, checked against the data (raises, also under ``python -O``).
+
+    Parameters
+    ----------
+    ok : bool
+        The check.
+    detail : object, optional
+        The numbers, for the message.
+
+    Raises
+    ------
+    RuntimeError
+        ``ok`` is false.
+    """
     if not ok:
         raise RuntimeError(f"attribution: the data no longer say what the conclusion states ({detail!r}); "
                            f"rewrite the conclusion")
@@ -185,7 +284,23 @@ def _vs(pid, tws) -> str:
 
 
 def conclusion(docs) -> tuple:
-    """The conclusion's sentences, each checked against the data; returns (paragraphs, readme lines)."""
+    """The conclusion's sentences, each direction checked against the data.
+
+    Parameters
+    ----------
+    docs : dict
+        Every sweep's summary.
+
+    Returns
+    -------
+    (list of str, list of str)
+        The page's paragraphs and the README's lines.
+
+    Raises
+    ------
+    RuntimeError
+        A stated direction the data no longer show.
+    """
     m, hi_band = docs["main"], (3.4, 4.0)
     facts = {}
 
@@ -298,6 +413,22 @@ def conclusion(docs) -> tuple:
 
 
 def page(docs, cpu: float, wall: float, workers: int) -> str:
+    """The page's Markdown.
+
+    Parameters
+    ----------
+    docs : dict
+        Every sweep's summary.
+    cpu, wall : float
+        CPU and wall seconds of the sweeps.
+    workers : int
+        Their ``--workers``.
+
+    Returns
+    -------
+    str
+        ``docs/attribution.md``.
+    """
     m = docs["main"]
     ri = "\n".join(f"- **{i['name']}**: {i['sampling']}" + (f" (`{i['generator']}`)" if i["generator"] else "")
                    for i in m["random_inputs"])
@@ -398,7 +529,18 @@ draws), 60 runs per cell, seed 2. Its randomised inputs:
 
 
 def main_(argv=None) -> int:
-    """Run the sweeps and write the page; returns 0."""
+    """Run the sweeps and write the page.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments (default ``sys.argv``).
+
+    Returns
+    -------
+    int
+        0.
+    """
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="docs/attribution.md")
     ap.add_argument("--workers", type=int, default=2)

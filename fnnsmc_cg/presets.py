@@ -91,6 +91,7 @@ def get_model(name: str) -> robot.RobotModel:
     Returns
     -------
     RobotModel
+        The model of that name.
 
     Raises
     ------
@@ -258,6 +259,7 @@ def paper_fnnsmc_gains(network: FNNSMCNetwork | None = None, Ts: float = TS, **o
     Returns
     -------
     FNNSMCGains
+        The Section IV.A gains with the overrides.
 
     Raises
     ------
@@ -389,6 +391,7 @@ def paper_af(Ts: float = TS, name: str = "paper_af", limits: SafetyLimits = SAFE
     Returns
     -------
     Controller
+        The AF preset.
 
     Raises
     ------
@@ -428,6 +431,7 @@ def paper_ct(Ts: float = TS, *, model=None, name: str = "paper_ct", limits: Safe
     Returns
     -------
     Controller
+        The computed-torque preset.
 
     Raises
     ------
@@ -516,7 +520,20 @@ def ablation_of(name: str) -> tuple:
 
 
 def _with_settings(ctrl: Controller, settings) -> Controller:
-    """``ctrl`` with the run-time parameters ``settings`` as its defaults: the same step (nothing rebuilt)."""
+    """``ctrl`` with the run-time parameters ``settings`` as its defaults: the same step (nothing rebuilt).
+
+    Parameters
+    ----------
+    ctrl : Controller
+        A built controller.
+    settings : sequence of (str, float)
+        Parameter (or group) names and values.
+
+    Returns
+    -------
+    Controller
+        ``ctrl`` with those entries of ``p0`` replaced (checked against the ranges).
+    """
     import dataclasses
 
     return dataclasses.replace(ctrl, p0=ctrl.param_vector(dict(settings)))
@@ -524,7 +541,18 @@ def _with_settings(ctrl: Controller, settings) -> Controller:
 
 def _ablation_builders(name: str):
     """``(builder, for_robot)`` of the ablation ``name``: its base's, then the settings (or, for
-    ``fnnsmc_no_robust``, the FNN-SMC built with ``robust_gain`` 0)."""
+    ``fnnsmc_no_robust``, the FNN-SMC built with ``robust_gain`` 0).
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`ABLATIONS`.
+
+    Returns
+    -------
+    (callable, callable)
+        The registry entry's ``builder(Ts=..., **options)`` and ``for_robot(model, Ts, **options)``.
+    """
     import warnings
 
     base, settings, _, _ = ABLATIONS[name]
@@ -675,6 +703,7 @@ def controller_for(name: str, robot=None, /, Ts: float = TS, **options) -> Contr
     Returns
     -------
     Controller
+        The preset, or the rule's controller for the arm.
 
     Raises
     ------

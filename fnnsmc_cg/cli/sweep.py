@@ -34,7 +34,13 @@ fnnsmc-cg sweep --controller fnnsmc --runs 100000 --payload 0:5 --executor dask 
 
 
 def add_arguments(s) -> None:
-    """Declare the options of ``fnnsmc-cg sweep`` on the argparse parser ``s``."""
+    """Declare the options of ``fnnsmc-cg sweep`` on the argparse parser ``s``.
+
+    Parameters
+    ----------
+    s : argparse.ArgumentParser
+        The sub-command's parser.
+    """
     s.add_argument("--controller", action=common.Append, required=True, metavar="NAME",
                    help=f"{CONTROLLERS.help()}; repeat to compare controllers on the same draws")
     s.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: the scenario's arm)")
@@ -87,7 +93,15 @@ def add_arguments(s) -> None:
 
 def _gate(args, params=()) -> None:
     """The quick closed-loop checks of each controller with its default gains on the nominal arm
-    (:func:`fnnsmc_cg.loop_checks.gate`, cached): one stderr line when one fails, no change of the exit code."""
+    (:func:`fnnsmc_cg.loop_checks.gate`, cached): one stderr line when one fails, no change of the exit code.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The command's options (``controller``, ``robot``, ``scenario``).
+    params : tuple of (str, tuple of float)
+        ``--params``: that controller's values.
+    """
     from fnnsmc_cg.loop_checks import gate
     from fnnsmc_cg.presets import controller_for
     from fnnsmc_cg.scenarios import get_scenario
@@ -101,7 +115,22 @@ def _gate(args, params=()) -> None:
 
 def _file_params(args, robot, sc) -> tuple:
     """``--params FILE``: ``((controller, values),)`` for the one of ``--controller`` the file is for
-    (checked against that controller on the arm; ``--Ts`` then overrides its Ts), or ``()``."""
+    (checked against that controller on the arm; ``--Ts`` then overrides its Ts), or ``()``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The command's options.
+    robot : str or None
+        ``--robot``.
+    sc : Scenario
+        The sweep's scenario.
+
+    Returns
+    -------
+    tuple
+        ``((controller, values),)`` or ``()``.
+    """
     if getattr(args, "params", None) is None:
         return ()
     from fnnsmc_cg.params_file import file_controller

@@ -97,7 +97,7 @@ __all__ = ["PLANTS", "BLOCK", "OUTPUT_NAMES", "MAX_RUNS", "MAX_WORKERS", "TABLE_
            "connect_client", "SCHEDULER_TIMEOUT", "CONNECT_GRACE", "WORKER_TIMEOUT", "BLOCK_TIMEOUT",
            "EFFECT_DIMS", "MAX_LEVELS", "MAX_CELLS", "MAX_LOOPS", "BOOTSTRAP", "Dimension", "parse_dimension",
            "rollout_for", "run_block", "controller_rollout", "check_dimensions", "random_inputs", "paired_stats",
-           "paired_table", "payload_bands"]
+           "paired_table", "payload_bands", "draw_dims"]
 
 #: Runs per task (one call of the compiled loop's ``map`` per chunk of samples).
 BLOCK = 8
@@ -135,7 +135,18 @@ _NAME = __import__("re").compile(r"^([A-Za-z_][A-Za-z0-9_]*)(\[[0-9]+\])?$|^[a-z
 
 
 def _level(v: float) -> float:
-    """A grid level rounded to 12 significant digits (``geomspace(10, 1e4, 4)`` gives 10, 100, 1000, 1e4)."""
+    """A grid level rounded to 12 significant digits (``geomspace(10, 1e4, 4)`` gives 10, 100, 1000, 1e4).
+
+    Parameters
+    ----------
+    v : float
+        A computed level.
+
+    Returns
+    -------
+    float
+        ``v`` to 12 significant digits.
+    """
     return float(f"{v:.12g}")
 
 
@@ -251,6 +262,7 @@ def parse_dimension(text) -> Dimension:
     Returns
     -------
     Dimension
+        The parsed dimension (a grid when ``SPEC`` gives levels or a count).
 
     Raises
     ------
@@ -320,6 +332,7 @@ def parse_range(option: str, text, minimum: float | None = None) -> tuple:
     Returns
     -------
     (float, float)
+        ``(LO, HI)``.
 
     Raises
     ------
@@ -559,7 +572,20 @@ class SweepSpec:
 
 
 def _effect_value(name: str, v: float):
-    """An effect level as the table wants it: a whole number for the integer keys."""
+    """An effect level as the table wants it: a whole number for the integer keys.
+
+    Parameters
+    ----------
+    name : str
+        The effect key (``sensing.delay``).
+    v : float
+        The level.
+
+    Returns
+    -------
+    int or float
+        ``int(v)`` for a whole level of a delay or seed, else ``float(v)``.
+    """
     if name in ("sensing.delay", "actuation.delay", "model_error.seed") and float(v).is_integer():
         return int(v)
     return float(v)
@@ -571,6 +597,7 @@ def draw_dims(spec: SweepSpec, run: int) -> dict:
     Parameters
     ----------
     spec : SweepSpec
+        The sweep.
     run : int
         Run index within a cell, >= 0.
 
@@ -592,6 +619,7 @@ def draw_run(spec: SweepSpec, run: int, theta0, q0) -> tuple:
     Parameters
     ----------
     spec : SweepSpec
+        The sweep.
     run : int
         Run index, >= 0.
     theta0 : array-like, shape (3,)
@@ -626,6 +654,7 @@ def rollout_for(controller: str, spec: SweepSpec) -> BatchRollout:
     controller : str
         A controller preset.
     spec : SweepSpec
+        The sweep.
 
     Returns
     -------
@@ -656,7 +685,20 @@ def _columns(n: int) -> list:
 
 
 def _param_index(ctrl, name: str) -> list:
-    """The entries of ``ctrl``'s parameter vector a dimension or setting ``name`` sets (a group: every joint)."""
+    """The entries of ``ctrl``'s parameter vector a dimension or setting ``name`` sets (a group: every joint).
+
+    Parameters
+    ----------
+    ctrl : Controller
+        A built controller.
+    name : str
+        A parameter (``Kp[1]``) or group (``Kp``) name.
+
+    Returns
+    -------
+    list of int
+        The indices into ``ctrl.param_names`` (empty: not a parameter of ``ctrl``).
+    """
     names = tuple(ctrl.param_names) if ctrl.has_params else ()
     if name in names:
         return [names.index(name)]
@@ -678,6 +720,7 @@ def controller_rollout(controller: str, spec: SweepSpec, cell: int = 0) -> tuple
     controller : str
         A controller of the sweep.
     spec : SweepSpec
+        The sweep.
     cell : int
         Grid cell (its effect levels choose the loop).
 
@@ -719,6 +762,7 @@ def check_dimensions(spec: SweepSpec) -> dict:
     Parameters
     ----------
     spec : SweepSpec
+        The sweep.
 
     Returns
     -------
@@ -784,7 +828,18 @@ def check_dimensions(spec: SweepSpec) -> dict:
 
 
 def _noisy(spec: SweepSpec) -> bool:
-    """Whether some cell of the sweep has measurement noise (then the CSV has the noise_scale column)."""
+    """Whether some cell of the sweep has measurement noise (then the CSV has the noise_scale column).
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep.
+
+    Returns
+    -------
+    bool
+        True when the scenario, the effect options or a ``sensing.noise`` level give noise somewhere.
+    """
     sc = get_scenario(spec.scenario_name, robot=spec.robot)
     seen = set()
     for cell in range(spec.n_cells):
@@ -834,7 +889,26 @@ def run_block(controller: str, spec: SweepSpec, runs) -> list:
 
 
 def _run_cell(controller: str, spec: SweepSpec, cell: int, runs: list, noisy) -> list:
-    """The rows of the runs ``runs`` (indices within the cell) of one grid cell."""
+    """The rows of the runs ``runs`` (indices within the cell) of one grid cell.
+
+    Parameters
+    ----------
+    controller : str
+        A controller of the sweep.
+    spec : SweepSpec
+        The sweep.
+    cell : int
+        The grid cell.
+    runs : list of int
+        Run indices within the cell.
+    noisy : bool or None
+        Whether the CSV has the noise_scale column (None: whether this loop has noise).
+
+    Returns
+    -------
+    list of list of float
+        The rows of :func:`run_block`.
+    """
     if spec.dims:
         ro, p0, index = controller_rollout(controller, spec, cell)
     else:                      # no dimensions: the sweep as before (an ablation on its base's loop)
@@ -896,7 +970,18 @@ BLOCK_TIMEOUT = 900.0
 
 
 def _seconds(text) -> float:
-    """``"10s"`` or a number -> seconds."""
+    """``"10s"`` or a number -> seconds.
+
+    Parameters
+    ----------
+    text : str or float
+        A duration.
+
+    Returns
+    -------
+    float
+        Seconds.
+    """
     text = str(text).strip()
     return float(text[:-1]) if text.endswith("s") else float(text)
 
@@ -922,6 +1007,7 @@ def connect_client(distributed, address: str):
     Returns
     -------
     distributed.Client
+        A connected client.
 
     Raises
     ------
@@ -950,7 +1036,19 @@ def connect_client(distributed, address: str):
 
 class _Executors:
     """The Executor of a sweep: :meth:`connect` (the dask client, before any work, so an unreachable
-    scheduler is reported at once), then ``with ... as ex`` (and its cleanup)."""
+    scheduler is reported at once), then ``with ... as ex`` (and its cleanup).
+
+    Parameters
+    ----------
+    kind : {"local", "dask"}
+        The executor.
+    workers : int
+        Local processes, or LocalCluster workers.
+    scheduler : str or None
+        A dask scheduler's address.
+    client : distributed.Client, optional
+        An existing dask client (not closed here).
+    """
 
     def __init__(self, kind: str, workers: int, scheduler: str | None, client=None):
         self.kind, self.workers, self.scheduler = kind, workers, scheduler
@@ -991,7 +1089,25 @@ class _Executors:
                               f"({_first_line(err)})") from None
 
     def result(self, fut, what: str):
-        """``fut.result()``; for dask with the deadline :data:`BLOCK_TIMEOUT` (one line on expiry)."""
+        """``fut.result()``; for dask with the deadline :data:`BLOCK_TIMEOUT` (one line on expiry).
+
+        Parameters
+        ----------
+        fut : concurrent.futures.Future
+            A submitted block.
+        what : str
+            What the block is, for the message.
+
+        Returns
+        -------
+        object
+            The block's result.
+
+        Raises
+        ------
+        ConfigError
+            A dask block not done within :data:`BLOCK_TIMEOUT`.
+        """
         if self.kind != "dask":
             return fut.result()
         try:
@@ -1084,7 +1200,9 @@ def run_sweep(spec: SweepSpec, *, executor: str = "local", workers: int = 1, sch
     Parameters
     ----------
     spec : SweepSpec
+        The sweep.
     executor : {"local", "dask"}
+        Local processes or a dask client.
     workers : int
         Processes (local) or LocalCluster workers (dask without ``scheduler``), >= 1.
     scheduler : str, optional
@@ -1101,6 +1219,7 @@ def run_sweep(spec: SweepSpec, *, executor: str = "local", workers: int = 1, sch
     Returns
     -------
     SweepResult
+        The table, the paired statistics, the per-run metrics and the paths written.
 
     Raises
     ------
@@ -1126,7 +1245,20 @@ def run_sweep(spec: SweepSpec, *, executor: str = "local", workers: int = 1, sch
 
 
 def _run_sweep(spec: SweepSpec, *, executor, workers, scheduler, client, out, progress, plot) -> SweepResult:
-    """The body of :func:`run_sweep` (inside its unit of outputs)."""
+    """The body of :func:`run_sweep` (inside its unit of outputs).
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep.
+    executor, workers, scheduler, client, out, progress, plot
+        As :func:`run_sweep`.
+
+    Returns
+    -------
+    SweepResult
+        As :func:`run_sweep`.
+    """
     t0 = time.perf_counter()
     if executor not in EXECUTORS:
         raise ConfigError(f"executor: expected one of {', '.join(EXECUTORS)}, got {executor!r}")
@@ -1447,6 +1579,7 @@ def quantile_table(result: SweepResult) -> str:
     Parameters
     ----------
     result : SweepResult
+        A finished sweep.
 
     Returns
     -------
@@ -1471,13 +1604,16 @@ def plot_sweep(result: SweepResult, path=None, fig=None):
     Parameters
     ----------
     result : SweepResult
+        A finished sweep.
     path : path-like, optional
         Write a PNG there (:func:`fnnsmc_cg.report.plots.save_png`) and return the path; else return the Figure.
     fig : matplotlib.figure.Figure, optional
+        A figure to draw into (default a new one).
 
     Returns
     -------
     pathlib.Path or matplotlib.figure.Figure
+        The PNG written, or the figure.
     """
     from matplotlib.figure import Figure  # matplotlib: only for the sweep's figure
 
