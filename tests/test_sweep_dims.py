@@ -79,6 +79,7 @@ def test_random_dimensions_depend_on_seed_and_run_only_and_leave_the_payload_dra
                                   draw_run(plain, 9, (0, 1, 1), (0.1, -0.1))[0])   # adding a dimension moves no payload
 
 
+@pytest.mark.slow
 def test_ablations_are_settings_on_the_base_step():
     base = presets.get_controller("fnnsmc")
     for name, group, value in (("fnnsmc_no_integral", "P", 0.0), ("fnnsmc_no_switching", "Ks", 0.0)):
@@ -96,6 +97,7 @@ def test_ablations_are_settings_on_the_base_step():
     assert "fnnsmc_no_integral" in presets.ABLATION_NAMES and "fnnsmc_no_integral" not in presets.CONTROLLER_NAMES
 
 
+@pytest.mark.slow
 def test_check_dimensions_names_the_valid_parameters_and_the_ranges():
     spec = SweepSpec(("fnnsmc", "pid"), runs=2, dims=("Theta_w=10,1e4", "Kd=100:600", "sensing.encoder=4096"))
     assert check_dimensions(spec) == {"Theta_w": ["fnnsmc"], "Kd": ["pid"], "sensing.encoder": ["fnnsmc", "pid"]}
@@ -218,6 +220,7 @@ def test_cli_refuses_an_unknown_parameter_in_one_line_before_any_work(tmp_path, 
     assert "Theta_w" in err[0] and cap.out == "" and not out.exists()
 
 
+@pytest.mark.slow
 def test_a_dimension_can_be_limited_to_one_controller():
     spec = SweepSpec(("fnnsmc", "pid"), runs=2, dims=("Kp@fnnsmc=50,100", "Kd=100:600"))
     assert check_dimensions(spec) == {"Kp@fnnsmc": ["fnnsmc"], "Kd": ["pid"]}

@@ -740,7 +740,8 @@ def controller_rollout(controller: str, spec: SweepSpec, cell: int = 0) -> tuple
         ctrl = ro.ctrl
         p0 = None
         fixed: set = set()
-        if ctrl.has_params:
+        # parameters per run only where something sets them (else the loop's own defaults, as before)
+        if (settings or any(not d.effect for d in spec.dims)) and ctrl.has_params:
             p0 = np.array(ctrl.p0, dtype=float)
             for name, value in settings:
                 p0[_param_index(ctrl, name)] = value
