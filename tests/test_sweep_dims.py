@@ -57,6 +57,8 @@ def test_cells_are_crossed_and_effect_cells_share_a_loop_spec():
     assert spec.cell_values(4) == {"Theta_w": 100.0, "sensing.delay": 1.0}     # the last dimension fastest
     assert spec.cell_spec(1).effects == (("sensing", "delay", 1),)
     assert spec.cell_spec(1) == spec.cell_spec(4) != spec.cell_spec(2)        # Theta_w does not choose the loop
+    with pytest.raises(ConfigError, match="sweep dimensions need --plant toolkit"):
+        SweepSpec(("fnnsmc",), runs=3, plant="mujoco", dims=("Theta_w=10,100",))
     with pytest.raises(ConfigError, match="given more than once"):
         SweepSpec(("fnnsmc",), runs=3, dims=("P=0,1", "P=2,3"))
     with pytest.raises(ConfigError, match="compiled loops per controller"):

@@ -484,9 +484,10 @@ class SweepSpec:
         if loops > MAX_LOOPS:
             raise ConfigError(f"--param: the effect dimensions make {loops} compiled loops per controller; expected at "
                               f"most {MAX_LOOPS} (MAX_LOOPS)")
-        if any(d.effect for d in dims) and self.plant == "mujoco":
-            raise ConfigError("--param: the MuJoCo plant runs without the sensing, actuation and model-error effects; "
-                              "sweep them with --plant toolkit")
+        if dims and self.plant == "mujoco":
+            raise ConfigError("--param: the MuJoCo plant runs run by run without the sensing, actuation and "
+                              "model-error effects and without parameters per run; sweep dimensions need "
+                              "--plant toolkit")
         if self.runs * cells > MAX_RUNS:
             raise ConfigError(f"runs: expected at most {MAX_RUNS} runs per controller (MAX_RUNS: the per-run metrics "
                               f"are kept in memory), got {self.runs} x {cells} grid cells")
@@ -735,7 +736,9 @@ def controller_rollout(controller: str, spec: SweepSpec, cell: int = 0) -> tuple
     cs = spec.cell_spec(cell)
     key = (controller, CONTROLLERS.get(controller), cs, tuple(d.name for d in spec.dims))
     if key not in _PLANS:
-        base, settings = ablation_of(controller)
+        # the MuJoCo plant takes no parameters per run: an ablation runs its own step there (its
+        # builder's defaults hold the settings), and parameter dimensions are refused (SweepSpec)
+        base, settings = ablation_of(controller) if spec.plant != "mujoco" else (controller, ())
         ro = rollout_for(base, cs)
         ctrl = ro.ctrl
         p0 = None
@@ -928,11 +931,12 @@ def _run_cell(controller: str, spec: SweepSpec, cell: int, runs: list, noisy) ->
                 params[b, idx] = vals[name]
     lo, hi = spec.noise_scale
     scale = [lo + (hi - lo) * float(np.random.default_rng([spec.seed, r, 1]).random()) for r in runs]
+    extra = {} if params is None else {"params": params}     # (the MuJoCo plant takes none)
     if ro.nt > 1:        # measurement noise: its own numbers and a drawn scale per run
-        res = ro.run(theta=theta, x0=x0, params=params,
+        res = ro.run(theta=theta, x0=x0, **extra,
                      noise_keys=[(ro.effects.noise_seed, spec.seed, r) for r in runs], noise_scale=scale)
     else:
-        res = ro.run(theta=theta, x0=x0, params=params)
+        res = ro.run(theta=theta, x0=x0, **extra)
     with_noise = (ro.nt > 1) if noisy is None else noisy
     rows, ok, tails = [], [], []
     with np.errstate(all="ignore"):       # a diverged run's inf/nan is reported, not an error
