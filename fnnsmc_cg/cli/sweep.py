@@ -33,6 +33,10 @@ fnnsmc-cg sweep --controller fnnsmc --controller fnnsmc_no_integral --controller
 fnnsmc-cg sweep --controller fnnsmc --runs 100000 --payload 0:5 --executor dask --scheduler tcp://HEAD:8786"""
 
 
+#: The paired table is printed up to this many rows (a large grid's is only in ``summary.json``).
+PRINTED_PAIRED_ROWS = 400
+
+
 def add_arguments(s) -> None:
     """Declare the options of ``fnnsmc-cg sweep`` on the argparse parser ``s``.
 
@@ -233,6 +237,10 @@ def run(args) -> int:
         print(f"grid: {d.describe()} ({spec.n_cells} cells x {spec.runs} runs)")
     print(sweep.quantile_table(res))
     if len(spec.controllers) > 1 or spec.grid_dims:
-        print(sweep.paired_table(res))
+        if len(res.paired) <= PRINTED_PAIRED_ROWS:
+            print(sweep.paired_table(res))
+        else:
+            print(f"paired statistics: {len(res.paired)} rows (more than {PRINTED_PAIRED_ROWS}: not printed), in "
+                  f"summary.json under 'paired' (fnnsmc_cg.sim.sweep.paired_table formats them)")
     print("wrote " + ", ".join(str(p) for p in (res.csv_path, res.json_path, res.plot_path) if p is not None))
     return 0

@@ -831,6 +831,9 @@ def check_dimensions(spec: SweepSpec) -> dict:
     return applies
 
 
+_NOISY: dict = {}
+
+
 def _noisy(spec: SweepSpec) -> bool:
     """Whether some cell of the sweep has measurement noise (then the CSV has the noise_scale column).
 
@@ -844,17 +847,24 @@ def _noisy(spec: SweepSpec) -> bool:
     bool
         True when the scenario, the effect options or a ``sensing.noise`` level give noise somewhere.
     """
+    if spec in _NOISY:
+        return _NOISY[spec]
+    import itertools
+
     sc = get_scenario(spec.scenario_name, robot=spec.robot)
-    seen = set()
-    for cell in range(spec.n_cells):
-        cs = spec.cell_spec(cell)
-        if cs.effects in seen:
-            continue
-        seen.add(cs.effects)
-        se = with_effect_tables(sc, cs.effect_overrides()).sensing
+    eff = [d for d in spec.grid_dims if d.effect]
+    out = False
+    for levels in itertools.product(*(d.levels for d in eff)):   # the distinct loops only
+        over = spec.effect_overrides()
+        for d, v in zip(eff, levels):
+            table, key = d.name.split(".")
+            over.setdefault(table, {})[key] = _effect_value(d.name, v)
+        se = with_effect_tables(sc, over).sensing
         if se is not None and se.noise and any(se.noise):
-            return True
-    return False
+            out = True
+            break
+    _NOISY[spec] = out
+    return out
 
 
 def run_block(controller: str, spec: SweepSpec, runs) -> list:
@@ -1272,7 +1282,7 @@ def _run_sweep(spec: SweepSpec, *, executor, workers, scheduler, client, out, pr
         raise ConfigError(f"workers: expected at most {MAX_WORKERS}, got {workers}")
     if scheduler is None and client is None:    # local processes or a LocalCluster: never more than cores or
         # blocks to run (the results do not change)
-        workers = min(workers, os.cpu_count() or 1, len(spec.controllers) * -(-spec.runs // BLOCK))
+        workers = min(workers, os.cpu_count() or 1, len(spec.controllers) * spec.n_cells * -(-spec.runs // BLOCK))
     if (scheduler is not None or client is not None) and executor != "dask":
         raise ConfigError(f"scheduler: only with --executor dask, got the executor {executor!r}")
     pool = _Executors(executor, workers, scheduler, client)
