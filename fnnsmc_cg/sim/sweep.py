@@ -706,7 +706,7 @@ def _param_index(ctrl, name: str) -> list:
     return [i for i, nm in enumerate(names) if nm.startswith(name + "[")]
 
 
-#: Per process: (controller, cell spec) -> (rollout, p0, {dimension: indices}).
+#: Per process: (controller, cell spec, the loop) -> (p0, {dimension: indices}).
 _PLANS: dict = {}
 
 
@@ -734,12 +734,12 @@ def controller_rollout(controller: str, spec: SweepSpec, cell: int = 0) -> tuple
     from fnnsmc_cg.presets import CONTROLLERS, ablation_of
 
     cs = spec.cell_spec(cell)
-    key = (controller, CONTROLLERS.get(controller), cs, tuple(d.name for d in spec.dims))
+    # the MuJoCo plant takes no parameters per run: an ablation runs its own step there (its
+    # builder's defaults hold the settings), and parameter dimensions are refused (SweepSpec)
+    base, settings = ablation_of(controller) if spec.plant != "mujoco" else (controller, ())
+    ro = rollout_for(base, cs)            # its own cache: built once per process
+    key = (controller, CONTROLLERS.get(controller), cs, tuple(d.name for d in spec.dims), id(ro))
     if key not in _PLANS:
-        # the MuJoCo plant takes no parameters per run: an ablation runs its own step there (its
-        # builder's defaults hold the settings), and parameter dimensions are refused (SweepSpec)
-        base, settings = ablation_of(controller) if spec.plant != "mujoco" else (controller, ())
-        ro = rollout_for(base, cs)
         ctrl = ro.ctrl
         p0 = None
         fixed: set = set()
@@ -752,8 +752,8 @@ def controller_rollout(controller: str, spec: SweepSpec, cell: int = 0) -> tuple
         # an ablation's own settings win over a dimension (P = 0 stays 0 in fnnsmc_no_integral)
         index = {d.name: [i for i in _param_index(ctrl, d.param) if i not in fixed] for d in spec.dims
                  if not d.effect and d.only in (None, controller)}
-        _PLANS[key] = (ro, p0, {k: v for k, v in index.items() if v})
-    return _PLANS[key]
+        _PLANS[key] = (p0, {k: v for k, v in index.items() if v})
+    return (ro, *_PLANS[key])
 
 
 def check_dimensions(spec: SweepSpec) -> dict:
