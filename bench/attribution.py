@@ -359,7 +359,7 @@ def conclusion(docs) -> tuple:
     rob_top, rob_rest = rob_cells[0], max(c[0] for c in rob_cells if c[2] != rob_cells[0][2] or c[1] != rob_cells[0][1]
                                           if c[2] != (3.0, 3.4))
     _check(max(sw) < 5 and rob_rest < 10, (max(sw), rob_rest))
-    fnn10_hi = _get(m, "fnnsmc", hi_band, 1, Theta_w=10.0)["median"]
+    fnn10_hi = _get(m, "fnnsmc", hi_band, 1, Theta_w=THETA_W[0])["median"]
     pid_frac = {tw: 100 * pid[tw][1]["frac_below"] for tw in THETA_W}
     par = [
         f"**The FNN carries the robustness once it learns fast enough.** At the paper's Theta_w = 10 the SMC "
