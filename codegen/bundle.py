@@ -74,7 +74,7 @@ from codegen.spdx import with_spdx
 
 __all__ = ["PRECISIONS", "STATE_MEANINGS", "Bundle", "bundle_sources", "write_bundle",
            "kernel_function", "state_check_function", "state_project_function", "gravity_function",
-           "FAILSAFE_MODES", "firmware_controller", "kernel_unit", "bundle_banner", "bundle_digests",
+           "FAILSAFE_MODES", "FIRMWARE_LIMIT_MAX", "firmware_controller", "kernel_unit", "bundle_banner", "bundle_digests",
            "toolkit_version",
            "reduce_trig_arguments", "fast_exponentials", "c_guards", "c_literal"]
 
@@ -314,33 +314,63 @@ def bundle_banner(controller: Controller, precision: str, origin: str, digests: 
     return "; ".join(parts) + ". Do not edit: regenerate."
 
 
-def firmware_controller(controller: Controller) -> Controller:
-    """``controller`` with the firmware's tighter ranges: a ``tau_max[i]`` with a finite default must
-    stay finite.
+#: Upper bound of each safety-layer limit in a firmware bundle (issue 24, items 4 and 6), in the
+#: limit's own unit; a limit whose toolkit default is inf ("off") gets this value as its bundle
+#: default, and inf is outside the bundle's range (ERR_PARAM), so one corrupted float word cannot
+#: switch a limit off.  Each is far above what an arm can use and far below what the arithmetic
+#: of a single-precision step bears (FLT_MAX = 3.4e38, gains <= GAIN_MAX = 1e6):
+#:
+#: * ``tau_max`` 1e6 [N m or N]: two orders above the largest industrial joint (~1e4 N m); the
+#:   torque before saturation is at most a few gains times a signal (~1e22), the saturated one
+#:   feeds the next sample's rate limit.
+#: * ``dtau_max`` 1e12 [N m/s]: with the rate limit at dtau_max Ts per sample, 1e12 never binds for
+#:   Ts >= 2e-6 s within +-tau_max (a swing of 2e6 N m): the same as off; tau_prev +- dtau_max Ts
+#:   <= 1e6 + 1e11, finite.
+#: * ``e_max`` 1e4 [rad or m]: the tracking-error plausibility bound (adaptation and integration
+#:   paused above it); 1e4 rad is 1,600 turns.  Lambda e in s stays <= 1e10.
+#: * ``sigma_max`` / ``int_e_max`` 1e6 [rad or rad s]: the integrator's bound; the integral term
+#:   P sigma (Ki int_e) <= 1e12 before the saturation.
+FIRMWARE_LIMIT_MAX = {"tau_max": 1e6, "dtau_max": 1e12, "e_max": 1e4, "sigma_max": 1e6, "int_e_max": 1e6}
 
-    In the toolkit ``tau_max = inf`` switches the saturation off (the simulations of the paper); in
-    firmware one corrupted float word would do the same, so the bundle's check rejects it
-    (``ERR_PARAM``) for every joint whose default limit is finite (the robot's or the preset's).
-    A joint without a known limit (default inf) keeps inf legal and the header says so.
+
+def firmware_controller(controller: Controller) -> Controller:
+    """``controller`` with the firmware's tighter ranges: every safety-layer limit finite and bounded.
+
+    In the toolkit a limit set to inf is off (``tau_max = inf`` switches the saturation off in the
+    simulations of the paper); in firmware one corrupted float word would do the same, so the
+    bundle's check rejects inf (``ERR_PARAM``) for ``tau_max``, ``dtau_max``, ``e_max``,
+    ``sigma_max`` and ``int_e_max``, bounds each by :data:`FIRMWARE_LIMIT_MAX` (a value above it
+    is ERR_PARAM as well), and a default of inf (a joint without a known torque limit, the rate
+    limit off, no plausibility bound) becomes that bound: the largest value the step's arithmetic
+    is known to bear (the fuzz target's ranges property checks it), for a limit that is off in
+    effect but cannot be switched off by a corrupted word.
 
     Parameters
     ----------
     controller : Controller
-        Any controller; one without ``tau_max`` is returned as it is.
+        Any controller; one without these limits is returned as it is.
 
     Returns
     -------
     Controller
-        Its ``param_finite`` true for the ``tau_max`` entries.
-
+        Its ``param_finite`` true, ``param_hi`` at most :data:`FIRMWARE_LIMIT_MAX` and ``p0`` at most
+        that bound for the limits' entries.
     """
-    p0 = np.asarray(controller.p0, dtype=float)
-    idx = [i for i, nm in enumerate(controller.param_names) if nm.split("[", 1)[0] == "tau_max" and np.isfinite(p0[i])]
+    names = [nm.split("[", 1)[0] for nm in controller.param_names]
+    idx = [i for i, nm in enumerate(names) if nm in FIRMWARE_LIMIT_MAX]
     if not idx:
         return controller
     fin = np.array(_param_finite(controller), dtype=bool)
-    fin[idx] = True
-    return dataclasses.replace(controller, param_finite=fin)
+    hi = np.array(controller.param_hi, dtype=float)
+    p0 = np.array(controller.p0, dtype=float)
+    for i in idx:
+        top = FIRMWARE_LIMIT_MAX[names[i]]
+        fin[i] = True
+        hi[i] = min(hi[i], top)
+        p0[i] = min(p0[i], top)
+    meanings = {k: (text.replace(" (inf = off)", ""), unit) if k in FIRMWARE_LIMIT_MAX else (text, unit)
+                for k, (text, unit) in dict(controller.param_meanings).items()}
+    return dataclasses.replace(controller, param_finite=fin, param_hi=hi, p0=p0, param_meanings=meanings)
 
 
 def _renamed(controller: Controller, name: str) -> Controller:
@@ -1280,7 +1310,7 @@ def _safety_doc(controller: Controller) -> str:
     if "tau_max" in groups:
         parts.append("per-joint torque saturation |tau_i| <= tau_max[i]")
     if "dtau_max" in groups:
-        parts.append("rate limit |tau_i,k - tau_i,k-1| <= dtau_max[i] Ts (inf = off)")
+        parts.append("rate limit |tau_i,k - tau_i,k-1| <= dtau_max[i] Ts")
     if "sigma_max" in groups or "int_e_max" in groups:
         parts.append("the integral state bounded (anti-windup)")
     if "e_max" in groups:

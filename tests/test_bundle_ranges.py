@@ -23,7 +23,11 @@ CASES = [  # (entry, value, expected status)
     ("alpha_delta", "1e20f", 4), ("alpha_rho", "1e20f", 4), ("eps", "1e-23f", 4), ("Ts", "1.0f", 4),
     ("Ts", "1e30f", 4), ("alpha_delta", "1e9f", 0), ("alpha_rho", "1e9f", 0), ("alpha_w", "1e9f", 0),
     ("eps", "1e-12f", 0), ("Ts", "0.1f", 0),
-    ("tau_max[0]", "INFINITY", 4), ("tau_max[1]", "3e38f", 0),      # firmware: the saturation cannot be off
+    ("tau_max[0]", "INFINITY", 4), ("tau_max[1]", "3e38f", 4),      # firmware: the saturation cannot be off
+    ("tau_max[1]", "1e6f", 0), ("dtau_max[0]", "INFINITY", 4), ("dtau_max[0]", "1e12f", 0),
+    ("e_max[0]", "INFINITY", 4), ("e_max[1]", "1e4f", 0), ("sigma_max[0]", "INFINITY", 4),
+    ("sigma_max[1]", "1e6f", 0),                                   # every limit finite (FIRMWARE_LIMIT_MAX)
+    ("delta_min[0]", "1.5e21f", 4), ("delta_max[1]", "1e4f", 0),   # the centre box (the fuzz counterexample)
 ]
 
 
@@ -61,10 +65,10 @@ int main(void) {{
         assert want != 0 or finite == "1", row
 
 
-def test_a_firmware_bundle_keeps_finite_torque_limits_finite():
+def test_a_firmware_bundle_keeps_every_limit_finite():
     import dataclasses
 
-    from codegen.bundle import firmware_controller
+    from codegen.bundle import FIRMWARE_LIMIT_MAX, firmware_controller
     c = preset_controller("pid")
     i0, i1 = c.param_index("tau_max[0]"), c.param_index("tau_max[1]")
     assert firmware_controller(c).param_finite[i0]
@@ -72,4 +76,11 @@ def test_a_firmware_bundle_keeps_finite_torque_limits_finite():
     p0 = c.p0.copy()
     p0[i1] = float("inf")                                           # a joint without a known limit
     f = firmware_controller(dataclasses.replace(c, p0=p0))
-    assert f.param_finite[i0] and not f.param_finite[i1]
+    assert f.param_finite[i0] and f.param_finite[i1]                # inf is not a firmware value
+    assert f.p0[i1] == FIRMWARE_LIMIT_MAX["tau_max"] and f.p0[i0] == c.p0[i0]
+    for i, name in enumerate(f.param_names):                        # every limit finite and bounded
+        base = name.split("[")[0]
+        if base in FIRMWARE_LIMIT_MAX:
+            assert f.param_finite[i] and f.param_hi[i] <= FIRMWARE_LIMIT_MAX[base] and f.p0[i] <= f.param_hi[i]
+            assert "inf" not in f.param_meanings[base][0]
+    assert {"dtau_max", "e_max", "int_e_max"} <= {nm.split("[")[0] for nm in f.param_names}

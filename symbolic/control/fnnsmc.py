@@ -673,12 +673,21 @@ RHO_MIN_LO = 1e-6
 #: (>= alpha_w^2 when it acts), 1e-12 at the bound, a normal float; at alpha_w = 3.4e-28 (found by
 #: the fuzz target) ||W||^2 underflowed to 0 in float and the step failed (status 2).
 ALPHA_W_LO = 1e-6
-#: Valid ranges (lo, lo_open) of each; the upper bound is +inf and every one must be finite.
+#: Bound of the centre box, ``-CENTRE_MAX <= delta_min[j], delta_max[j] <= CENTRE_MAX`` [FNN input
+#: unit: rad or rad/s].  The projection moves every centre into the box, and a membership squares
+#: its distance to the input, (x - delta)^2 / rho^2, whose widths' gradient carries (x - delta)^2 /
+#: rho^3: with |delta| <= 1e4 and plausible inputs (|x| up to ~1e5 for s = edot + Lambda e at the
+#: largest gains) (x - delta)^2 <= 1.3e10, and 1.3e10 / rho_min^3 <= 1.3e28 < FLT_MAX = 3.4e38.  The
+#: box was unbounded before: delta_min[0] = 1.5e21 (found by the fuzz target, issue 24) put every
+#: centre there, (x - delta)^2 = 2.2e42 overflowed single precision and the step failed (status 2)
+#: with every entry inside its range.  1e4 rad/s is two orders above any joint speed of an arm.
+CENTRE_MAX = 1e4
+#: Valid ranges (lo, lo_open) of each; every one must be finite.
 _PARAM_RANGES = {"Lambda": (0.0, True), "Kp": (0.0, True), "Ks": (0.0, False), "P": (0.0, False),
                  "Theta_w": (0.0, True), "Theta_delta": (0.0, True), "Theta_rho": (0.0, True), "gamma": (0.0, True),
                  "robust_gain": (0.0, False), "alpha_w": (ALPHA_W_LO, False), "alpha_delta": (0.0, True),
-                 "alpha_rho": (0.0, True), "rho_min": (RHO_MIN_LO, False), "delta_min": (-math.inf, False),
-                 "delta_max": (-math.inf, False), "eps": (1e-12, False), "phi": (0.0, True), "Ts": (0.0, True)}
+                 "alpha_rho": (0.0, True), "rho_min": (RHO_MIN_LO, False), "delta_min": (-CENTRE_MAX, False),
+                 "delta_max": (-CENTRE_MAX, False), "eps": (1e-12, False), "phi": (0.0, True), "Ts": (0.0, True)}
 #: Upper bounds of the ranges (+inf where absent).  The projection radii: eta of (20) squares and
 #: sums them, (alpha_w^2 + alpha_delta^2 + alpha_rho^2) / 4, which at alpha = 1e20 overflows single
 #: precision (3.4e38) and makes a step at rest fail; 1e9 keeps eta below 1e18.  eps >= 1e-12 (the
@@ -688,6 +697,7 @@ _PARAM_RANGES = {"Lambda": (0.0, True), "Kp": (0.0, True), "Ks": (0.0, False), "
 #: eps <= 1e6: eps^2 in ||s||_eps a finite float (at eps = 4.7e33, found by the fuzz target, it
 #: overflowed and the step failed, status 2).
 _PARAM_HI = {"alpha_w": 1e9, "alpha_delta": 1e9, "alpha_rho": 1e9, "Ts": TS_MAX, "eps": 1e6,
+             "delta_min": CENTRE_MAX, "delta_max": CENTRE_MAX,
              **dict.fromkeys(("Lambda", "Kp", "Ks", "P", "Theta_w", "Theta_delta", "Theta_rho", "gamma",
                               "robust_gain"), GAIN_MAX)}
 
