@@ -85,3 +85,22 @@ def test_prefix_needs_preset_or_robot(tmp_path, capsys):
     code = cli.main(["codegen", "--prefix", "arm", "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "--prefix: goes with --preset or --robot" in err[0]
+
+
+@pytest.mark.slow
+def test_controller_only_writes_the_four_controller_sources(tmp_path, capsys):
+    assert cli.main(["codegen", "--preset", "pid", "--controller-only", "--prefix", "j0",
+                     "--out", str(tmp_path / "only")]) == 0
+    capsys.readouterr()
+    full = build_bundle("pid", "double", prefix="j0")
+    written = {p.name: p.read_text() for p in (tmp_path / "only").iterdir()}
+    assert sorted(written) == sorted(full.controller_files) == ["j0.c", "j0.h", "j0_kernel.c", "j0_kernel.h"]
+    for name, text in written.items():                 # the same files as in the whole bundle
+        assert text == full.files[name], name
+
+
+def test_controller_only_needs_a_preset_or_a_robot(tmp_path, capsys):
+    assert cli.main(["codegen", "--controller-only", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert "--controller-only: goes with --preset or --robot" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x").exists()

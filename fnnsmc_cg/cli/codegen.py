@@ -51,6 +51,10 @@ def add_arguments(g) -> None:
                    help="with --preset or --robot: the C symbol prefix of the API and the controller's file names "
                         "(NAME_step, NAME.h; a C identifier; default: the controller's name), so two bundles "
                         "link into one program")
+    g.add_argument("--controller-only", action="store_true",
+                   help="with --preset or --robot: write only the controller's sources (<ctrl>.h, <ctrl>.c, "
+                        "<ctrl>_kernel.h/.c: what firmware needs; Bundle.controller_only), no simulation, PIL, fuzz "
+                        "or bench harness")
     common.add_n_sub_option(g)
     g.add_argument("--require-verified", action="store_true",
                    help=f"write nothing (exit {EXIT_UNVERIFIED}) when a closed-loop check of the bundle fails")
@@ -95,8 +99,10 @@ def run(args) -> int:
         ``out`` (output directory), ``robot``/``root``/``tip``, ``controller``, ``scenario``, ``Ts``
         (the bundle's default run-time parameter Ts, :func:`fnnsmc_cg.export.with_sample_time`) and
         ``n_sub`` (``main.c``'s plant sub-steps; ``auto`` picks them for the plant; ``--Ts`` and a
-        given ``--n-sub`` only with ``--preset`` or ``--robot``) and ``prefix`` (the C symbol prefix, a C
-        identifier; only with ``--preset`` or ``--robot``).
+        given ``--n-sub`` only with ``--preset`` or ``--robot``), ``prefix`` (the C symbol prefix, a C
+        identifier; only with ``--preset`` or ``--robot``) and ``controller_only`` (write
+        :meth:`codegen.bundle.Bundle.controller_only`: the controller's four sources; only with
+        ``--preset`` or ``--robot``).
 
     Every bundle carries ``verification.json`` (the quick closed-loop checks of exactly its
     controller, gains and plant, :func:`fnnsmc_cg.export.verification_record`) and a line in its
@@ -121,6 +127,7 @@ def run(args) -> int:
     Ts = common.Ts_option(args)
     require = bool(getattr(args, "require_verified", False))
     prefix = getattr(args, "prefix", None)
+    only = bool(getattr(args, "controller_only", False))
     if prefix is not None:
         check_c_name("prefix", prefix, ConfigError)
     if robot is None and (getattr(args, "controller", None) or getattr(args, "scenario", None)):
@@ -137,14 +144,14 @@ def run(args) -> int:
             _gate(f"{controller} on {Path(str(robot)).name}", bundle, require)
         except _Unverified:
             return EXIT_UNVERIFIED
-        paths = bundle.write(Path(args.out))
+        paths = (bundle.controller_only() if only else bundle).write(Path(args.out))
         print(f"wrote {len(paths)} files of the {controller} bundle for {robot} ({bundle.controller}, {precision}) "
               f"to {args.out}")
         return 0
     if args.preset is None and args.precision is None:
-        if Ts is not None or str(args.n_sub) != "auto" or args.params is not None or prefix is not None:
+        if Ts is not None or str(args.n_sub) != "auto" or args.params is not None or prefix is not None or only:
             opt = ("--Ts" if Ts is not None else "--params" if args.params else "--prefix" if prefix is not None
-                   else "--n-sub")
+                   else "--controller-only" if only else "--n-sub")
             raise ConfigError(f"{opt}: goes with --preset or --robot (the checked-in set is written with the "
                               "presets' own)")
         print(joints_line(export.get_scenario(export.BUNDLE_SCENARIO).plant()))
@@ -163,7 +170,7 @@ def run(args) -> int:
         _gate(preset, bundle, require)
     except _Unverified:
         return EXIT_UNVERIFIED
-    paths = bundle.write(Path(args.out))
+    paths = (bundle.controller_only() if only else bundle).write(Path(args.out))
     print(f"wrote {len(paths)} files of the {preset} bundle ({bundle.controller}, {precision}) to {args.out}")
     return 0
 
