@@ -1,12 +1,15 @@
 """The embedded C bundle: controller API over caller-owned structs, generated plant, closed-loop main.
 
 :func:`bundle_sources` returns the files of one bundle (one controller, one precision) as text;
-:func:`write_bundle` writes them.  For a controller named ``<ctrl>`` (``controller.name``):
+:func:`write_bundle` writes them.  For a controller named ``<ctrl>`` (``controller.name``), in the
+folders of :data:`BUNDLE_FOLDERS` (the controller's sources alone in ``controller/``: what
+firmware needs, :meth:`Bundle.controller_only`; the harnesses in ``sim/``, ``bench/``, ``fuzz/``,
+``pil/``; the ``Makefile``, ``pil.mk`` and ``verification.json`` at the top):
 
 ================================  ==============================================================
 file                              content
 ================================  ==============================================================
-``<ctrl>.h``, ``<ctrl>.c``        the API: ``<ctrl>_params_default(params*)``,
+``controller/<ctrl>.h``, ``.c``   the API: ``<ctrl>_params_default(params*)``,
                                   ``<ctrl>_init(state*)``, ``<ctrl>_step(const params*, const
                                   in*, state*, out*)`` returning a status code;
                                   ``<ctrl>_params_apply(next*, active*, state*)`` (a parameter
@@ -18,19 +21,19 @@ file                              content
                                   default), state slots (meaning, unit), FNN rules and log
                                   documented.  Bad parameters, non-finite inputs, out-of-range
                                   states and non-finite results each have their status code.
-``<ctrl>_kernel.c``, ``.h``       CasADi's code of the step as ``<ctrl>_kernel`` (the parameters
+``controller/<ctrl>_kernel.c``    CasADi's code of the step as ``<ctrl>_kernel`` (the parameters
                                   an input; the state range check its fourth output ``ok``) and
                                   of the check alone as ``<ctrl>_kernel_state_check`` (the error
                                   path of a failing kernel, the fuzzer's oracle; :func:`kernel_unit`),
                                   and the projection ``<ctrl>_kernel_state_project`` (``params_apply``).
-``sim_kernels.c``, ``.h``         CasADi's code of the plant's ``<plant>_forward`` and the
+``sim/sim_kernels.c``, ``.h``     CasADi's code of the plant's ``<plant>_forward`` and the
                                   scenario's ``<scenario>_reference`` and ``<scenario>_disturbance``.
-``main.c``                        the closed loop in C alone (controller, plant, RK4, CSV).
-``bench.c``                       host nanoseconds per step (``make bench``).
-``fuzz.c``                        the libFuzzer harness of the step (``make fuzz``,
+``sim/main.c``                    the closed loop in C alone (controller, plant, RK4, CSV).
+``bench/bench.c``                 host nanoseconds per step (``make bench``).
+``fuzz/fuzz.c``                   the libFuzzer harness of the step (``make fuzz``,
                                   :mod:`codegen.fuzz`).
-``arm_stub.c``                    a firmware stub, only to measure the Cortex-M4F footprint.
-``pil_*``, ``pil.mk``             float bundles: processor-in-the-loop (:mod:`codegen.pil`).
+``bench/arm_stub.c``              a firmware stub, only to measure the Cortex-M4F footprint.
+``pil/pil_*``, ``pil.mk``         float bundles: processor-in-the-loop (:mod:`codegen.pil`).
 ``Makefile``                      ``all``, ``run``, ``sanitize``, ``arm``, ``arm-toolchain``,
                                   ``bench``, ``fuzz``, ``pil``, ``clean``.
 ================================  ==============================================================
@@ -72,7 +75,8 @@ from codegen.pil import pil_sources
 from codegen.precision import to_single_precision
 from codegen.spdx import with_spdx
 
-__all__ = ["PRECISIONS", "STATE_MEANINGS", "Bundle", "bundle_sources", "write_bundle",
+__all__ = ["PRECISIONS", "STATE_MEANINGS", "BUNDLE_FOLDERS", "BundleFiles", "bundle_folder", "bundle_path",
+           "Bundle", "bundle_sources", "write_bundle",
            "kernel_function", "state_check_function", "state_project_function", "gravity_function",
            "FAILSAFE_MODES", "FIRMWARE_LIMIT_MAX", "firmware_controller", "kernel_unit", "bundle_banner", "bundle_digests",
            "toolkit_version",
@@ -885,6 +889,154 @@ def _c_string(text: str) -> str:
     return escape.c_string(text)
 
 
+#: The bundle's folders (issue 24, item 6): the controller's sources alone in ``controller/``
+#: (what firmware needs), each harness in its own; the Makefiles, ``verification.json`` and files
+#: not named here at the top.
+BUNDLE_FOLDERS = {"controller": "the controller's API and kernel: <ctrl>.h, <ctrl>.c, <ctrl>_kernel.h/.c",
+                  "sim": "the C-only closed loop: main.c and the plant's and scenario's sim_kernels.c/.h",
+                  "bench": "host timing (bench.c) and the Cortex-M4F footprint stub (arm_stub.c)",
+                  "fuzz": "the libFuzzer harness fuzz.c",
+                  "pil": "processor-in-the-loop sources (pil_*.c/.h/.ld; pil.mk stays at the top)"}
+
+
+def bundle_folder(name: str, controller: str) -> str:
+    """The folder of the bundle file ``name`` (a base name) of the controller ``controller``.
+
+    Parameters
+    ----------
+    name : str
+        A file name without folder (``"main.c"``, ``"paper_fnnsmc.h"``).
+    controller : str
+        The controller's name (its files' prefix).
+
+    Returns
+    -------
+    str
+        A key of :data:`BUNDLE_FOLDERS`, or ``""`` for the top (``Makefile``, ``pil.mk``,
+        ``verification.json`` and any other file).
+    """
+    if name in (f"{controller}.h", f"{controller}.c", f"{controller}_kernel.h", f"{controller}_kernel.c"):
+        return "controller"
+    if name in ("main.c", "sim_kernels.c", "sim_kernels.h"):
+        return "sim"
+    if name in ("bench.c", "arm_stub.c"):
+        return "bench"
+    if name == "fuzz.c":
+        return "fuzz"
+    if name.startswith("pil_"):
+        return "pil"
+    return ""
+
+
+def bundle_path(name: str, controller: str) -> str:
+    """``folder/name`` of the bundle file ``name`` (:func:`bundle_folder`; ``name`` itself at the top).
+
+    Parameters
+    ----------
+    name : str
+        A file name without folder.
+    controller : str
+        The controller's name.
+
+    Returns
+    -------
+    str
+        The file's path relative to the bundle directory.
+    """
+    folder = bundle_folder(name, controller)
+    return f"{folder}/{name}" if folder else name
+
+
+class BundleFiles(Mapping):
+    """A bundle's files: relative path -> text, in the order written; a file may also be looked up by
+    its base name when that is unique (``files["main.c"]`` is ``files["sim/main.c"]``).
+
+    Parameters
+    ----------
+    files : mapping of str to str
+        Relative path -> content.
+    """
+
+    def __init__(self, files: Mapping[str, str]):
+        self._files = dict(files)
+        names: dict[str, list[str]] = {}
+        for path in self._files:
+            names.setdefault(Path(path).name, []).append(path)
+        self._by_name = {k: v[0] for k, v in names.items() if len(v) == 1}
+
+    def __getitem__(self, key: str) -> str:
+        """The text of the file at path ``key``, or of the one file whose base name is ``key``.
+
+        Parameters
+        ----------
+        key : str
+            A relative path, or a unique base name.
+
+        Returns
+        -------
+        str
+            The file's content.
+
+        Raises
+        ------
+        KeyError
+            No such file (or an ambiguous base name).
+        """
+        if key in self._files:
+            return self._files[key]
+        return self._files[self._by_name[key]]
+
+    def __iter__(self):
+        """The relative paths, in the order written.
+
+        Returns
+        -------
+        iterator of str
+            The paths.
+        """
+        return iter(self._files)
+
+    def __len__(self) -> int:
+        """The number of files.
+
+        Returns
+        -------
+        int
+            How many files the bundle has.
+        """
+        return len(self._files)
+
+    def path(self, key: str) -> str:
+        """The relative path of the file ``key`` (a path or a unique base name).
+
+        Parameters
+        ----------
+        key : str
+            A relative path, or a unique base name.
+
+        Returns
+        -------
+        str
+            Its path relative to the bundle directory.
+
+        Raises
+        ------
+        KeyError
+            No such file.
+        """
+        return key if key in self._files else self._by_name[key]
+
+    def __repr__(self) -> str:
+        """``BundleFiles([...paths...])``.
+
+        Returns
+        -------
+        str
+            The paths.
+        """
+        return f"BundleFiles({list(self._files)!r})"
+
+
 @dataclass(frozen=True)
 class Bundle:
     """The files of one embedded bundle.
@@ -895,24 +1047,42 @@ class Bundle:
         Controller name, the prefix of the API symbols.
     precision : {"double", "float"}
         ``casadi_real`` of the generated code.
-    files : mapping of str to str
-        File name -> content, in the order written.
+    files : BundleFiles
+        Relative path (``controller/<ctrl>.h``, ``sim/main.c``, ``Makefile``: :data:`BUNDLE_FOLDERS`)
+        -> content, in the order written; a plain mapping given is wrapped (a unique base name
+        looks a file up too).
     """
 
     controller: str
     precision: str
     files: Mapping[str, str]
 
+    def __post_init__(self):
+        if not isinstance(self.files, BundleFiles):
+            object.__setattr__(self, "files", BundleFiles(self.files))
+
     @property
     def controller_files(self) -> tuple:
         """The names of the files firmware needs: ``<ctrl>.h``, ``<ctrl>.c``, ``<ctrl>_kernel.c``/``.h``
-        (the simulation, PIL, fuzz and bench harnesses are the rest)."""
+        (the simulation, PIL, fuzz and bench harnesses are the rest), base names as in ``controller/``.
+
+        Returns
+        -------
+        tuple of str
+            The base names present in the bundle.
+        """
         ctrl = self.controller
         return tuple(nm for nm in (f"{ctrl}.h", f"{ctrl}.c", f"{ctrl}_kernel.h", f"{ctrl}_kernel.c") if nm in self.files)
 
     def controller_only(self) -> "Bundle":
-        """This bundle with the controller's files alone (:attr:`controller_files`): what to drop into
-        a firmware project (``Bundle.controller_only().write(dir)``)."""
+        """This bundle with the controller's files alone (:attr:`controller_files`), flat: what to drop
+        into a firmware project (``Bundle.controller_only().write(dir)`` writes ``dir/<ctrl>.h`` ...).
+
+        Returns
+        -------
+        Bundle
+            The four files under their base names.
+        """
         return Bundle(controller=self.controller, precision=self.precision,
                       files={nm: self.files[nm] for nm in self.controller_files})
 
@@ -1492,7 +1662,8 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     if precision == "float":
         files.update(pil_sources(files[f"{ctrl}.h"], controller=ctrl, banner=banner, duration=duration))
     files = with_spdx(files, kernel_units=(*kfiles, *sfiles))
-    return Bundle(controller=ctrl, precision=precision, files=files)
+    return Bundle(controller=ctrl, precision=precision,
+                  files={bundle_path(name, ctrl): text for name, text in files.items()})
 
 
 def write_bundle(out_dir, controller: Controller, plant: RobotModel, reference: ca.Function,

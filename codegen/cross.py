@@ -24,7 +24,7 @@ from typing import Mapping
 from symbolic.errors import CompilerError, ConfigError
 
 __all__ = ["ARM_CC", "ARM_PACKAGES", "SizeRow", "CrossReport", "arm_toolchain_available", "install_arm_toolchain",
-           "cross_build", "main"]
+           "cross_build", "controller_name", "readme_row", "main"]
 
 ARM_CC = "arm-none-eabi-gcc"
 ARM_PACKAGES = ("gcc-arm-none-eabi", "libnewlib-arm-none-eabi")
@@ -102,10 +102,28 @@ def install_arm_toolchain() -> None:
                                 f"{(err.stderr or err.stdout).strip()}") from None
 
 
-def _controller_name(bundle_dir: Path) -> str:
-    kernels = sorted(bundle_dir.glob("*_kernel.c"))
+def controller_name(bundle_dir) -> str:
+    """The controller's name of a bundle directory (its one ``controller/<ctrl>_kernel.c``).
+
+    Parameters
+    ----------
+    bundle_dir : path-like
+        A bundle directory.
+
+    Returns
+    -------
+    str
+        ``<ctrl>``.
+
+    Raises
+    ------
+    ConfigError
+        Not exactly one ``controller/<ctrl>_kernel.c``.
+    """
+    bundle_dir = Path(bundle_dir)
+    kernels = sorted((bundle_dir / "controller").glob("*_kernel.c"))
     if len(kernels) != 1:
-        raise ConfigError(f"bundle_dir: expected a bundle directory with one <ctrl>_kernel.c, got {str(bundle_dir)!r}")
+        raise ConfigError(f"bundle_dir: expected a bundle directory with one controller/<ctrl>_kernel.c, got {str(bundle_dir)!r}")
     return kernels[0].name[: -len("_kernel.c")]
 
 
@@ -131,10 +149,10 @@ def cross_build(bundle_dir, build_dir=None) -> CrossReport:
     CompilerError
         The toolchain is missing or the build fails (with the compiler's message).
     ConfigError
-        ``bundle_dir`` does not hold exactly one ``<ctrl>_kernel.c``.
+        ``bundle_dir`` does not hold exactly one ``controller/<ctrl>_kernel.c``.
     """
     bundle_dir = Path(bundle_dir).resolve()
-    ctrl = _controller_name(bundle_dir)
+    ctrl = controller_name(bundle_dir)
     if not arm_toolchain_available():
         raise CompilerError(f"{ARM_CC}: not found on PATH; install it with `make -C {bundle_dir} arm-toolchain` "
                             f"or `python -m codegen.cross --install {bundle_dir}`")
@@ -239,7 +257,7 @@ def main(argv=None) -> int:
         print("|---|---|---|---|---|---|")
         for d in args.bundle_dir:
             path = Path(d)
-            print(readme_row("/".join(path.resolve().parts[-2:]), cross_build(path), _controller_name(path)))
+            print(readme_row("/".join(path.resolve().parts[-2:]), cross_build(path), controller_name(path)))
         return 0
     if len(args.bundle_dir) != 1:
         p.error("expected one BUNDLE_DIR without --table")
@@ -249,7 +267,7 @@ def main(argv=None) -> int:
     print("|---|---|---|---|")
     for name, row in rep.sizes.items():
         print(f"| {name} | {row.text} | {row.data} | {row.bss} |")
-    ctrl = _controller_name(Path(args.bundle_dir))
+    ctrl = controller_name(Path(args.bundle_dir))
     check = rep.stack.get(ctrl + "_kernel_state_check")
     print(f"stack: {ctrl}_step {rep.stack.get(ctrl + '_step')} B + {ctrl}_kernel {rep.stack.get(ctrl + '_kernel')} B"
           + (f" (or {ctrl}_kernel_state_check {check} B, the larger counts)" if check is not None else "")

@@ -1,6 +1,6 @@
 """Coverage-guided fuzzing of a bundle's C step: libFuzzer with AddressSanitizer and UBSan (clang).
 
-Every bundle ships ``fuzz.c`` (the harness, see its comment for how the fuzzer's bytes become the
+Every bundle ships ``fuzz/fuzz.c`` (the harness, see its comment for how the fuzzer's bytes become the
 inputs, the incoming state and the parameters) and the Makefile target ``fuzz``::
 
     make -C BUNDLE fuzz FUZZ_SECONDS=60          # clang -fsanitize=fuzzer,address,undefined
@@ -99,7 +99,7 @@ def run_fuzzer(bundle_dir, *, seconds: float = 10.0, runs: int = -1, cc: str = "
     Parameters
     ----------
     bundle_dir : str or path-like
-        A written bundle (with its ``fuzz.c`` and ``Makefile``).
+        A written bundle (with its ``fuzz/fuzz.c`` and ``Makefile``).
     seconds : float
         Time limit of the fuzzing [s], >= 1 (libFuzzer's ``-max_total_time``, whole seconds).
     runs : int
@@ -122,13 +122,13 @@ def run_fuzzer(bundle_dir, *, seconds: float = 10.0, runs: int = -1, cc: str = "
     Raises
     ------
     ConfigError
-        ``bundle_dir`` has no ``fuzz.c``/``Makefile``, or ``seconds``/``runs``/``seed`` out of range.
+        ``bundle_dir`` has no ``fuzz/fuzz.c``/``Makefile``, or ``seconds``/``runs``/``seed`` out of range.
     CompilerError
         The compiler or make is missing, or the build failed (with the compiler's message).
     """
     d = Path(bundle_dir)
-    if not (d / "fuzz.c").is_file() or not (d / "Makefile").is_file():
-        raise ConfigError(f"bundle_dir: expected a bundle with fuzz.c and a Makefile, got {str(d)!r}")
+    if not (d / "fuzz" / "fuzz.c").is_file() or not (d / "Makefile").is_file():
+        raise ConfigError(f"bundle_dir: expected a bundle with fuzz/fuzz.c and a Makefile, got {str(d)!r}")
     seconds = check_scalar("seconds", seconds, ConfigError)
     if not seconds >= 1:
         raise ConfigError(f"seconds: expected a time >= 1 s, got {seconds}")

@@ -77,7 +77,9 @@ def misra_counts(bundle_dir, controller: str | None = None) -> dict[str, int]:
     Parameters
     ----------
     bundle_dir : str or path-like
-        A bundle with ``<ctrl>.c``, ``<ctrl>.h``, ``<ctrl>_kernel.c`` and ``<ctrl>_kernel.h``.
+        A bundle (its ``controller/`` folder is read) or a controller-only directory
+        (``codegen --controller-only``), with ``<ctrl>.c``, ``<ctrl>.h``, ``<ctrl>_kernel.c`` and
+        ``<ctrl>_kernel.h``.
     controller : str, optional
         ``<ctrl>`` (default: the one ``*_kernel.h`` of the directory).
 
@@ -94,6 +96,8 @@ def misra_counts(bundle_dir, controller: str | None = None) -> dict[str, int]:
         cppcheck is missing or fails.
     """
     d = Path(bundle_dir)
+    if (d / "controller").is_dir():       # a whole bundle: its controller/ folder (else a flat controller-only one)
+        d = d / "controller"
     if controller is None:
         heads = sorted(p.name[:-len("_kernel.h")] for p in d.glob("*_kernel.h"))
         heads = [h for h in heads if h != "sim"]

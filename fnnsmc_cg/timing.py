@@ -280,6 +280,7 @@ def _build_harnesses(ctrl, sc, plant, workdir: Path, ccs: dict, samples: int = C
     write_bundle(bdir, ctrl, arm, sc.reference_function(), sc.disturbance_function(), q0=sc.q0, qdot0=sc.qdot0,
                  duration=sc.duration, n_sub=DEFAULT_N_SUB, precision="double", scenario=sc.name,
                  origin="fnnsmc-cg bench")
+    bdir = bdir / "controller"                       # the controller's sources (codegen.bundle.BUNDLE_FOLDERS)
     header = (bdir / f"{ctrl.name}.h").read_text()
     has_params = re.search(rf"\b{ctrl.name}_params_default\s*\(", header) is not None  # the params struct API
     api = _API_MAIN % dict(name=ctrl.name, NAME=ctrl.name.upper(), k=len(rec["t"]), tables=tables,

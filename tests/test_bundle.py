@@ -61,8 +61,9 @@ def test_regenerated_bundle_is_byte_identical(preset, precision, tmp_path, capsy
     rc = cli_main(["codegen", "--preset", preset, "--precision", precision, "--out", str(tmp_path / "b")])
     assert rc == 0
     checked = GENERATED / preset / precision
-    new = sorted(p.name for p in (tmp_path / "b").iterdir())
-    assert new == sorted(p.name for p in checked.iterdir())
+    new = sorted(str(p.relative_to(tmp_path / "b")) for p in (tmp_path / "b").rglob("*") if p.is_file())
+    assert new == sorted(str(p.relative_to(checked)) for p in checked.rglob("*") if p.is_file())
+    assert any(n.startswith("controller/") for n in new) and "Makefile" in new     # the folders of the layout
     for name in new:
         assert (tmp_path / "b" / name).read_bytes() == (checked / name).read_bytes(), \
             f"generated/{preset}/{precision}/{name} is stale: run fnnsmc-cg codegen --preset {preset} " \
@@ -117,11 +118,12 @@ def test_float_trajectory_drift(preset, built):
 
 def _objects(bundle: Path, tmp: Path, flags):
     objs = []
-    for c in sorted(bundle.glob("*.c")):
-        if c.name in ("arm_stub.c", "bench.c", "fuzz.c") or c.name.startswith("pil_"):  # not of the controller
+    for c in sorted(bundle.rglob("*.c")):
+        if c.parent.name in ("bench", "fuzz", "pil"):  # the harnesses: not of the controller or the loop
             continue
         o = tmp / (c.stem + ".o")
-        subprocess.run([CC, *flags, "-c", str(c), "-o", str(o)], check=True, cwd=bundle, capture_output=True)
+        subprocess.run([CC, *flags, "-Icontroller", "-Isim", "-c", str(c), "-o", str(o)], check=True, cwd=bundle,
+                       capture_output=True)
         objs.append(o)
     return objs
 
@@ -148,13 +150,13 @@ def test_float_objects_call_no_double_math(preset, tmp_path):
 def test_controller_has_no_heap_io_or_mutable_globals(preset, precision, tmp_path):
     bundle = GENERATED / preset / precision
     ctrl = preset_controller(preset).name
-    srcs = [bundle / f"{ctrl}.c", bundle / f"{ctrl}_kernel.c"]
+    srcs = [bundle / "controller" / f"{ctrl}.c", bundle / "controller" / f"{ctrl}_kernel.c"]
     text = "\n".join(s.read_text() for s in srcs)
     for word in ("malloc", "calloc", "realloc", "free(", "printf", "FILE", "stdio.h"):
         assert word not in text, word
     for src in srcs:
         o = tmp_path / (src.stem + ".o")
-        subprocess.run([CC, *STRICT_O0, "-c", src.name, "-o", str(o)], check=True, cwd=bundle, capture_output=True)
+        subprocess.run([CC, *STRICT_O0, "-c", src.name, "-o", str(o)], check=True, cwd=src.parent, capture_output=True)
         kinds = {kind for kind, _ in _nm(o, "--defined-only")}
         # T/t code, R/r read-only data (CasADi's static const tables, the initial state); no
         # B/b/D/d/C/G/g/S/s (bss, data, common, small data) = no mutable global or static state
@@ -163,7 +165,7 @@ def test_controller_has_no_heap_io_or_mutable_globals(preset, precision, tmp_pat
 
 def test_header_documents_sizes_and_layout():
     c = preset_controller("paper")
-    h = (GENERATED / "paper" / "double" / f"{c.name}.h").read_text()
+    h = (GENERATED / "paper" / "double" / "controller" / f"{c.name}.h").read_text()
     U = c.name.upper()
     assert f"#define {U}_N_STATE {c.n_state} " in h and f"#define {U}_N_LOG {c.n_log} " in h
     assert f"#define {U}_N {c.n} " in h
@@ -431,13 +433,14 @@ def test_a_step_that_is_not_sx_keeps_the_check_before_kernel_statuses(tmp_path):
         d = tmp_path / tag
         bundle_sources(ctrl, sc.plant(), sc.reference_function(), sc.disturbance_function(), q0=sc.q0,
                        qdot0=sc.qdot0, duration=1.0, n_sub=1).write(d)
-        src = (d / f"{c.name}.c").read_text()
+        src = (d / "controller" / f"{c.name}.c").read_text()
         step_body = src[src.index(f"{c.name}_status {c.name}_step("):]
         assert "res[3] = &ok;" in step_body
         assert ("kernel_failed(params, pv, state, out)" in step_body) == (tag == "mx"), tag
         assert f"{c.name}_kernel_state_check(" not in step_body, tag  # one kernel call per step
         (d / "ab.c").write_text(_AB_HARNESS % dict(c=c.name, C=c.name.upper()))
-        subprocess.run([CC, *STRICT_O0, "-o", "ab", "ab.c", f"{c.name}.c", f"{c.name}_kernel.c", "-lm"], check=True,
+        subprocess.run([CC, *STRICT_O0, "-Icontroller", "-o", "ab", "ab.c", f"controller/{c.name}.c",
+                        f"controller/{c.name}_kernel.c", "-lm"], check=True,
                        cwd=d, capture_output=True)
         rows[tag] = subprocess.run(["./ab"], cwd=d, check=True, capture_output=True, text=True).stdout.splitlines()
     assert rows["sx"] == rows["mx"]

@@ -91,7 +91,8 @@ int main(void) {{
     return 0;
 }}
 """)
-        subprocess.run([CC, "-std=c99", "-O1", "t.c", f"{c.name}.c", f"{c.name}_kernel.c", "-o", "t", "-lm"], cwd=d,
+        subprocess.run([CC, "-std=c99", "-O1", "-Icontroller", "t.c", f"controller/{c.name}.c",
+                        f"controller/{c.name}_kernel.c", "-o", "t", "-lm"], cwd=d,
                        check=True, capture_output=True)
         out = subprocess.run(["./t"], cwd=d, check=True, capture_output=True, text=True).stdout.strip()
         assert out == ("0" if tag == "no_t" else "1"), tag
@@ -102,13 +103,14 @@ int main(void) {{
 def test_prefix_renames_the_api_and_the_files(tmp_path):
     c = preset_controller("paper")
     b = _bundle(c, prefix="arm_ctl")
-    assert {"arm_ctl.h", "arm_ctl.c", "arm_ctl_kernel.c", "arm_ctl_kernel.h"} <= set(b.files)
-    assert not any(c.name in text for name, text in b.files.items() if name.startswith("arm_ctl"))
+    assert {"controller/arm_ctl.h", "controller/arm_ctl.c", "controller/arm_ctl_kernel.c",
+            "controller/arm_ctl_kernel.h"} <= set(b.files)
+    assert not any(c.name in text for name, text in b.files.items() if name.startswith("controller/arm_ctl"))
     h = b.files["arm_ctl.h"]
     assert "arm_ctl_status arm_ctl_step(const arm_ctl_params *params" in h and "ARM_CTL_N_STATE" in h
     b.write(tmp_path)
     subprocess.run([CC, "-std=c99", "-O1", "-Wall", "-Wextra", "-Werror", "-c", "arm_ctl.c", "arm_ctl_kernel.c"],
-                   cwd=tmp_path, check=True, capture_output=True)
+                   cwd=tmp_path / "controller", check=True, capture_output=True)
     # the same numbers as the unprefixed kernel
     k0, k1 = _bundle(c).files[f"{c.name}_kernel.c"], b.files["arm_ctl_kernel.c"]
     assert k1 == k0.replace(c.name, "arm_ctl").replace(c.name.upper(), "ARM_CTL")
@@ -130,7 +132,7 @@ def test_banner_names_versions_and_input_digests_and_every_file_has_an_spdx_line
     for name, text in b.files.items():
         lines = text.split("\n")[:2]
         assert any("SPDX-License-Identifier: MIT" in ln for ln in lines), name
-        if not name.endswith(("_kernel.c", "_kernel.h")) and not name.startswith("sim_kernels"):
+        if not name.endswith(("_kernel.c", "_kernel.h")) and not name.startswith("sim/sim_kernels"):
             assert digests["controller"] in lines[0], name                      # the banner on every file we render
     # the digests follow their inputs: another default parameter changes "parameters" only
     p0 = c.p0.copy()

@@ -155,8 +155,8 @@ def apply_rows(c, bundle: Path, precision: str, tmp: Path):
     """Compile the harness against ``bundle`` and return (same-set row, case rows)."""
     (tmp / "apply.c").write_text(_harness(c, precision))
     exe = tmp / "apply"
-    subprocess.run([CC, "-std=c99", "-O1", "-Wall", "-Wextra", "-Werror", "-I", str(bundle), "apply.c",
-                    str(bundle / f"{c.name}.c"), str(bundle / f"{c.name}_kernel.c"), "-o", str(exe), "-lm"],
+    subprocess.run([CC, "-std=c99", "-O1", "-Wall", "-Wextra", "-Werror", "-I", str(bundle / "controller"), "apply.c",
+                    str(bundle / "controller" / f"{c.name}.c"), str(bundle / "controller" / f"{c.name}_kernel.c"), "-o", str(exe), "-lm"],
                    check=True, cwd=tmp, capture_output=True)
     lines = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.splitlines()
     same = lines[0].split("\t")

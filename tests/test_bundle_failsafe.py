@@ -195,8 +195,8 @@ def failsafe_rows(preset: str, precision: str, tmp: Path):
     bundle = GENERATED / preset / precision
     (tmp / "failsafe.c").write_text(_harness(c, precision))
     exe = tmp / "failsafe"
-    subprocess.run([CC, "-std=c99", "-O1", "-Wall", "-Wextra", "-Werror", "-I", str(bundle), "failsafe.c",
-                    str(bundle / f"{c.name}.c"), str(bundle / f"{c.name}_kernel.c"), "-o", str(exe), "-lm"],
+    subprocess.run([CC, "-std=c99", "-O1", "-Wall", "-Wextra", "-Werror", "-I", str(bundle / "controller"), "failsafe.c",
+                    str(bundle / "controller" / f"{c.name}.c"), str(bundle / "controller" / f"{c.name}_kernel.c"), "-o", str(exe), "-lm"],
                    check=True, cwd=tmp, capture_output=True)
     out = subprocess.run([str(exe)], cwd=tmp, capture_output=True, text=True, check=True).stdout
     rows = []
@@ -338,8 +338,8 @@ int main(void) {{
     return 0;
 }}
 """)
-    subprocess.run([CC, "-std=c99", "-O0", "-I", str(bundle), "pc.c", str(bundle / f"{c.name}.c"),
-                    str(bundle / f"{c.name}_kernel.c"), "-o", "pc", "-lm"], check=True, cwd=tmp_path,
+    subprocess.run([CC, "-std=c99", "-O0", "-I", str(bundle / "controller"), "pc.c", str(bundle / "controller" / f"{c.name}.c"),
+                    str(bundle / "controller" / f"{c.name}_kernel.c"), "-o", "pc", "-lm"], check=True, cwd=tmp_path,
                    capture_output=True)
     statuses = [int(s) for s in subprocess.run(["./pc"], cwd=tmp_path, capture_output=True, text=True,
                                                check=True).stdout.split()]

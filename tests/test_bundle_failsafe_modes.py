@@ -79,8 +79,8 @@ int main(void) {{
 }}
 """
     (tmp / "fs.c").write_text(src)
-    subprocess.run([CC, "-std=c99", "-O1", "-Wall", "-Wextra", "-I", str(bundle), "fs.c", str(bundle / f"{ctrl}.c"),
-                    str(bundle / f"{ctrl}_kernel.c"), "-o", "fs", "-lm"], check=True, cwd=tmp, capture_output=True)
+    subprocess.run([CC, "-std=c99", "-O1", "-Wall", "-Wextra", "-I", str(bundle / "controller"), "fs.c", str(bundle / "controller" / f"{ctrl}.c"),
+                    str(bundle / "controller" / f"{ctrl}_kernel.c"), "-o", "fs", "-lm"], check=True, cwd=tmp, capture_output=True)
     out = subprocess.run(["./fs"], cwd=tmp, check=True, capture_output=True, text=True).stdout.split("\n")
     rows = [ln.split() for ln in out if ln]
     n = c.n
@@ -113,6 +113,6 @@ def test_each_failsafe_mode_gives_its_torque(tmp_path, preset, precision):
 
 def test_the_default_is_gravity_with_a_model_and_zero_without():
     for preset, want in (("paper", "2.0f"), ("pid", "0.0f")):
-        h = (GENERATED / preset / "float" / f"paper_{'fnnsmc' if preset == 'paper' else 'pid'}.c").read_text()
+        h = (GENERATED / preset / "float" / "controller" / f"paper_{'fnnsmc' if preset == 'paper' else 'pid'}.c").read_text()
         init = h[h.index("_p0 = {"):h.index("};", h.index("_p0 = {"))]
         assert init.rstrip().endswith(want), init[-40:]

@@ -56,8 +56,8 @@ int main(void) {{
     return 0;
 }}
 """)
-    subprocess.run([CC, "-std=c99", "-O1", "-I", str(bundle), "r.c", str(bundle / f"{c.name}.c"),
-                    str(bundle / f"{c.name}_kernel.c"), "-o", "r", "-lm"], check=True, cwd=tmp_path, capture_output=True)
+    subprocess.run([CC, "-std=c99", "-O1", "-I", str(bundle / "controller"), "r.c", str(bundle / "controller" / f"{c.name}.c"),
+                    str(bundle / "controller" / f"{c.name}_kernel.c"), "-o", "r", "-lm"], check=True, cwd=tmp_path, capture_output=True)
     rows = subprocess.run(["./r"], cwd=tmp_path, check=True, capture_output=True, text=True).stdout.split("\n")
     for (name, value, want), row in zip(CASES, rows):
         _, _, status, finite = row.split()

@@ -92,11 +92,11 @@ def test_the_controller_kernels_reduce_their_trig_and_the_sim_kernels_do_not():
     from pathlib import Path
     root = Path(__file__).resolve().parents[1] / "generated" / "paper"
     for precision, fn in (("float", "sinf"), ("double", "sin")):
-        kernel = (root / precision / "paper_fnnsmc_kernel.c").read_text()
+        kernel = (root / precision / "controller" / "paper_fnnsmc_kernel.c").read_text()
         calls = re.findall(r"=(?:sin|cos)f?\(([^;]*)\);", kernel)
         assert calls and all(c.startswith("casadi_trig_arg(") for c in calls)
         assert f"={fn}(a" not in kernel
-        sim = (root / precision / "sim_kernels.c").read_text()
+        sim = (root / precision / "sim" / "sim_kernels.c").read_text()
         assert "casadi_trig_arg" not in sim
 
 

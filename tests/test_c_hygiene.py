@@ -26,11 +26,22 @@ def _bundle(preset="paper", precision="float"):
     return c, GENERATED / preset / precision
 
 
+def _at(bundle: Path, name: str) -> Path:
+    """The bundle file ``name`` in its folder (controller/, sim/, ...: codegen.bundle.BUNDLE_FOLDERS)."""
+    (path,) = bundle.rglob(name)
+    return path
+
+
+def _inc(bundle: Path) -> list:
+    return ["-I", str(bundle / "controller"), "-I", str(bundle / "sim")]
+
+
 def _compile(cc, bundle: Path, tmp: Path, flags, names):
     objs = []
     for name in names:
         o = tmp / (Path(name).stem + f"-{Path(cc).name}.o")
-        r = subprocess.run([cc, *flags, "-c", str(bundle / name), "-o", str(o)], capture_output=True, text=True)
+        r = subprocess.run([cc, *flags, *_inc(bundle), "-c", str(_at(bundle, name)), "-o", str(o)],
+                           capture_output=True, text=True)
         assert r.returncode == 0, (cc, name, r.stderr[-2000:])
         objs.append(o)
     return objs
@@ -66,7 +77,7 @@ int main() {{
     return s;
 }}
 """)
-    r = subprocess.run([GXX, "-std=c++11", "-Wall", "-Werror", "-I", str(bundle), "h.cpp", *map(str, objs),
+    r = subprocess.run([GXX, "-std=c++11", "-Wall", "-Werror", *_inc(bundle), "h.cpp", *map(str, objs),
                         "-o", "h", "-lm"], cwd=tmp_path, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-2000:]
     run = subprocess.run([str(tmp_path / "h")], capture_output=True, text=True)
@@ -76,7 +87,7 @@ int main() {{
 def _preprocess(flags, text: str, bundle: Path, tmp: Path):
     src = tmp / "t.c"
     src.write_text(text)
-    return subprocess.run([GCC, *flags, "-E", "-I", str(bundle), str(src), "-o", str(tmp / "t.i")],
+    return subprocess.run([GCC, *flags, "-E", *_inc(bundle), str(src), "-o", str(tmp / "t.i")],
                           capture_output=True, text=True)
 
 
@@ -89,7 +100,7 @@ def test_headers_guarded_and_leak_no_casadi_macros(precision, tmp_path):
     r = _preprocess(["-std=c99"], body, bundle, tmp_path)
     assert r.returncode == 0, r.stderr
     for h in headers:
-        text = (bundle / h).read_text()
+        text = _at(bundle, h).read_text()
         guard = re.search(r"^#ifndef (\w+_H)\n#define \1$", text, re.M)
         assert guard and text.rstrip().endswith(f"#endif /* {guard.group(1)} */"), h
         assert 'extern "C"' in text, h
@@ -115,7 +126,7 @@ def test_kernel_sources_include_their_header_and_have_no_null_guards():
     for preset, precision in (("paper", "float"), ("paper", "double"), ("pid", "double")):
         c, bundle = _bundle(preset, precision)
         for stem in (f"{c}_kernel", "sim_kernels"):
-            src = (bundle / f"{stem}.c").read_text()
+            src = _at(bundle, f"{stem}.c").read_text()
             assert f'#include "{stem}.h"' in src, stem
             assert not re.search(r"arg\[\w+\]\s*\?", src), stem
             assert not re.search(r"if \(res\[\w+\]\s*!=\s*0\)", src), stem

@@ -17,8 +17,8 @@ CC = shutil.which("gcc") or shutil.which("cc")
 _TWO = """#include <math.h>
 #include <stdio.h>
 #include <string.h>
-#include "a/{A}.h"
-#include "b/{B}.h"
+#include "a/controller/{A}.h"
+#include "b/controller/{B}.h"
 int main(void) {{
     {A}_params pa; {A}_state sa; {A}_in ia; {A}_out oa;
     {B}_params pb; {B}_state sb; {B}_in ib; {B}_out ob;
@@ -42,7 +42,8 @@ def _link_two(tmp_path, a, b, pa, pb):
     b.write(tmp_path / "b")
     n = int(re.search(rf"#define {pa.upper()}_N (\d+)", a.files[f"{pa}.h"]).group(1))
     (tmp_path / "two.c").write_text(_TWO.format(A=pa, B=pb, N=n))
-    srcs = ["two.c", f"a/{pa}.c", f"a/{pa}_kernel.c", f"b/{pb}.c", f"b/{pb}_kernel.c"]
+    srcs = ["two.c", f"a/controller/{pa}.c", f"a/controller/{pa}_kernel.c", f"b/controller/{pb}.c",
+            f"b/controller/{pb}_kernel.c"]
     return subprocess.run([CC, "-std=c99", "-O1", "-Wall", "-Werror", *srcs, "-o", "two", "-lm"], cwd=tmp_path,
                           capture_output=True, text=True)
 
@@ -54,11 +55,11 @@ def test_two_prefixed_bundles_link_into_one_program(tmp_path, capsys):
     assert cli.main(["codegen", "--preset", "paper", "--precision", "float", "--prefix", "arm_left",
                      "--out", str(tmp_path / "cli")]) == 0
     capsys.readouterr()
-    files = {p.name for p in (tmp_path / "cli").iterdir()}
-    assert {"arm_left.h", "arm_left.c", "arm_left_kernel.c", "arm_left_kernel.h"} <= files
-    assert "--prefix arm_left" in (tmp_path / "cli" / "arm_left.h").read_text().split("\n", 1)[0]
+    files = {p.name for p in (tmp_path / "cli" / "controller").iterdir()}
+    assert {"arm_left.h", "arm_left.c", "arm_left_kernel.c", "arm_left_kernel.h"} == files
+    assert "--prefix arm_left" in (tmp_path / "cli" / "controller" / "arm_left.h").read_text().split("\n", 1)[0]
     a = build_bundle("paper", "float", prefix="arm_left")
-    assert a.files["arm_left.h"] == (tmp_path / "cli" / "arm_left.h").read_text()
+    assert a.files["arm_left.h"] == (tmp_path / "cli" / "controller" / "arm_left.h").read_text()
     b = build_bundle("paper", "float", prefix="arm_right")
     r = _link_two(tmp_path, a, b, "arm_left", "arm_right")
     assert r.returncode == 0, r.stderr

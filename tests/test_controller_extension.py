@@ -176,7 +176,7 @@ def test_codegen_header_documents_every_parameter(pd_g, robot, tmp_path, capsys)
     assert main(["codegen", "--robot", robot, "--controller", NAME, "--out", str(out)]) == 0
     ctrl = "planar3_pd_g" if robot == ROBOT else "paper_pd_g"
     n = 3 if robot == ROBOT else 2
-    h = (out / f"{ctrl}.h").read_text()
+    h = (out / "controller" / f"{ctrl}.h").read_text()
     assert f"(kind pd_g)" in h
     last = n - 1
     for line in (f"Kp[0] .. Kp[{last}]: proportional gain [N m/rad]; valid [0.0, inf)",

@@ -44,21 +44,22 @@ def test_the_harness_finds_a_planted_bug(fuzzer, tmp_path):
     ctrl = preset_controller("pid").name
     d = tmp_path / "pid"
     shutil.copytree(GENERATED / "pid" / "double", d)
-    src = (d / f"{ctrl}.c").read_text()
+    src = (d / "controller" / f"{ctrl}.c").read_text()
     planted = src.replace("        out->tau[i] = 0;", "        out->tau[i] = 1;")
     assert planted != src
-    (d / f"{ctrl}.c").write_text(planted)
+    (d / "controller" / f"{ctrl}.c").write_text(planted)
     rep = run_fuzzer(d, seconds=20, flags=FLAGS)
     assert rep.crashed and rep.crash_file is not None, rep.output
     assert (d / rep.crash_file).is_file()
 
 
 def test_run_fuzzer_bad_arguments(tmp_path):
-    with pytest.raises(ConfigError, match="bundle_dir: expected a bundle with fuzz.c"):
+    with pytest.raises(ConfigError, match="bundle_dir: expected a bundle with fuzz/fuzz.c"):
         run_fuzzer(tmp_path)
     d = tmp_path / "b"
     d.mkdir()
-    (d / "fuzz.c").write_text("")
+    (d / "fuzz").mkdir()
+    (d / "fuzz" / "fuzz.c").write_text("")
     (d / "Makefile").write_text("")
     with pytest.raises(ConfigError, match="seconds: expected a time >= 1 s"):
         run_fuzzer(d, seconds=0.5)

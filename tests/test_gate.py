@@ -54,7 +54,7 @@ def test_codegen_writes_the_record_and_the_banner(failing_gate, tmp_path, capsys
     assert main(["codegen", "--preset", "pid", "--out", str(out)]) == 0
     doc = json.loads((out / export.VERIFICATION_FILE).read_text())
     assert doc["key"] == "ab" * 32 and doc["failed"] == ["loop:plant_rk4"] and not doc["all_hold"]
-    head = (out / "paper_pid.h").read_text().splitlines()[0]
+    head = (out / "controller" / "paper_pid.h").read_text().splitlines()[0]
     assert "FAILED loop:plant_rk4" in head and "held loop:sampled_stability" in head
     assert "warning: writing the bundle pid" in capsys.readouterr().err
 
@@ -149,6 +149,6 @@ def test_an_arm_whose_default_gains_fail_end_to_end(tmp_path, monkeypatch, capsy
                  "--require-verified"]) == lc.EXIT_UNVERIFIED
     assert not out.exists() and "refusing to write" in capsys.readouterr().err
     assert main(["codegen", "--robot", str(arm), "--controller", "pid", "--out", str(out), "--n-sub", "1"]) == 0
-    head = next(out.glob("*_pid.h")).read_text().splitlines()[0]
+    head = next(out.glob("controller/*_pid.h")).read_text().splitlines()[0]
     assert "FAILED" in head and "loop:plant_rk4" in head
     assert "loop:plant_rk4" in json.loads((out / export.VERIFICATION_FILE).read_text())["failed"]

@@ -38,7 +38,7 @@ def test_misra_counts_do_not_grow(bundle):
 @pytest.mark.slow
 def test_a_new_finding_fails_the_check(tmp_path):
     """The mutation: an unused macro and a goto added to the PID's wrapper."""
-    src = ROOT / "generated" / "pid" / "float"
+    src = ROOT / "generated" / "pid" / "float" / "controller"
     for name in ("paper_pid.c", "paper_pid.h", "paper_pid_kernel.c", "paper_pid_kernel.h"):
         shutil.copyfile(src / name, tmp_path / name)
     c = tmp_path / "paper_pid.c"

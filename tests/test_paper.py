@@ -53,7 +53,7 @@ def test_paper_end_to_end(tmp_path, monkeypatch):
     assert code == 0
     for name in ("report.md", "metrics.csv", "metrics.json", "claims.json", "checks.json",
                  "fig_nominal.png", "fig_payload.png", "fig_disturbance.png", "fig_fnnsmc_internals.png",
-                 "c/main.c", "c/Makefile"):
+                 "c/sim/main.c", "c/Makefile"):
         assert (out / name).is_file(), name
     found = json.loads((out / "claims.json").read_text())["claims"]
     assert [c["key"] for c in found] == list(claims.CLAIMS)

@@ -40,7 +40,7 @@ needs_pil = pytest.mark.skipif(
 
 
 def _header() -> str:
-    return (BUNDLE / f"{CTRL}.h").read_text()
+    return (BUNDLE / "controller" / f"{CTRL}.h").read_text()
 
 
 def test_step_signature_of_the_checked_in_header():
@@ -109,7 +109,7 @@ def test_bad_arguments(header, kwargs, match):
 
 
 def test_write_pil_needs_a_bundle(tmp_path, capsys):
-    with pytest.raises(ConfigError, match="bundle_dir: expected a bundle directory with one <ctrl>.h"):
+    with pytest.raises(ConfigError, match="bundle_dir: expected a bundle directory with one controller/<ctrl>.h"):
         write_pil(tmp_path)
     assert main([str(tmp_path / "missing")]) == 2
     assert "bundle_dir: expected a bundle directory" in capsys.readouterr().err
@@ -288,7 +288,7 @@ def test_without_the_angle_reduction_the_time_depends_on_the_angle(tmp_path):
     """The mutation of the bounded-time check: the kernel's sin/cos called on the raw angle."""
     bundle = tmp_path / "bundle"
     shutil.copytree(BUNDLE, bundle, ignore=shutil.ignore_patterns("build"))
-    kernel = bundle / "paper_fnnsmc_kernel.c"
+    kernel = bundle / "controller" / "paper_fnnsmc_kernel.c"
     text = kernel.read_text()
     assert "sinf(casadi_trig_arg(" in text
     kernel.write_text(re.sub(r"(sinf|cosf)\(casadi_trig_arg\((a\d+)\)\)", r"\1(\2)", text)

@@ -200,7 +200,7 @@ def test_bundle_runs_the_simulated_estimator(tmp_path):
     ctrl = scenario_controller(resolve_controller("pid"), sc)
     write_bundle(tmp_path, ctrl, sc.plant(), sc.reference_function(), sc.disturbance_function(), q0=sc.q0,
                  qdot0=sc.qdot0, duration=sc.duration, n_sub=1, precision="double", scenario=sc.name)
-    h = (tmp_path / f"{ctrl.name}.h").read_text()
+    h = (tmp_path / "controller" / f"{ctrl.name}.h").read_text()
     assert "velocity estimator" in h and "T_v" in h
     subprocess.run(["make", "--no-print-directory"], check=True, cwd=tmp_path, capture_output=True)
     subprocess.run(["build/sim", "build/trajectory.csv"], check=True, cwd=tmp_path, capture_output=True)

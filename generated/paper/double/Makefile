@@ -27,9 +27,13 @@ ARM_CFLAGS ?= -std=c99 -O2 -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-s
 	-ffunction-sections -fdata-sections -fstack-usage -Wall -Wextra -Wpedantic -Wdouble-promotion -Werror
 ARM_LDFLAGS ?= --specs=nosys.specs -Wl,--gc-sections
 
-CTRL_SRC = paper_fnnsmc.c paper_fnnsmc_kernel.c
-SIM_SRC = sim_kernels.c main.c
-HEADERS = paper_fnnsmc.h paper_fnnsmc_kernel.h sim_kernels.h
+# Layout: controller/ the controller's sources alone (what firmware needs: paper_fnnsmc.h/.c,
+# paper_fnnsmc_kernel.h/.c), sim/ the C-only closed loop, bench/ the timing and footprint harnesses,
+# fuzz/ the libFuzzer harness, pil/ the processor-in-the-loop sources (pil.mk at the top).
+CTRL_SRC = controller/paper_fnnsmc.c controller/paper_fnnsmc_kernel.c
+SIM_SRC = sim/sim_kernels.c sim/main.c
+HEADERS = controller/paper_fnnsmc.h controller/paper_fnnsmc_kernel.h sim/sim_kernels.h
+INCLUDES = -Icontroller -Isim
 
 FUZZ_CC ?= clang
 FUZZ_FLAGS ?= -std=c99 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
@@ -42,38 +46,38 @@ all: $(BUILD)/sim
 
 $(BUILD)/sim: $(CTRL_SRC) $(SIM_SRC) $(HEADERS)
 	mkdir -p $(BUILD)
-	$(CC) $(CFLAGS) $(LDFLAGS) -o $@ $(CTRL_SRC) $(SIM_SRC) $(LDLIBS)
+	$(CC) $(CFLAGS) $(INCLUDES) $(LDFLAGS) -o $@ $(CTRL_SRC) $(SIM_SRC) $(LDLIBS)
 
 run: $(BUILD)/sim
 	$(BUILD)/sim $(BUILD)/trajectory.csv
 
 $(BUILD)/sim-asan: $(CTRL_SRC) $(SIM_SRC) $(HEADERS)
 	mkdir -p $(BUILD)
-	$(CC) $(SAN_FLAGS) -o $@ $(CTRL_SRC) $(SIM_SRC) $(LDLIBS)
+	$(CC) $(SAN_FLAGS) $(INCLUDES) -o $@ $(CTRL_SRC) $(SIM_SRC) $(LDLIBS)
 
 sanitize: $(BUILD)/sim-asan
 	$(BUILD)/sim-asan $(BUILD)/trajectory-asan.csv
 
-arm: $(CTRL_SRC) $(HEADERS) arm_stub.c
+arm: $(CTRL_SRC) $(HEADERS) bench/arm_stub.c
 	mkdir -p $(BUILD)/arm
-	$(ARM_CC) $(ARM_CFLAGS) -c paper_fnnsmc.c -o $(BUILD)/arm/paper_fnnsmc.o
-	$(ARM_CC) $(ARM_CFLAGS) -c paper_fnnsmc_kernel.c -o $(BUILD)/arm/paper_fnnsmc_kernel.o
-	$(ARM_CC) $(ARM_CFLAGS) -c arm_stub.c -o $(BUILD)/arm/arm_stub.o
+	$(ARM_CC) $(ARM_CFLAGS) -c controller/paper_fnnsmc.c -o $(BUILD)/arm/paper_fnnsmc.o
+	$(ARM_CC) $(ARM_CFLAGS) -c controller/paper_fnnsmc_kernel.c -o $(BUILD)/arm/paper_fnnsmc_kernel.o
+	$(ARM_CC) $(ARM_CFLAGS) -Icontroller -c bench/arm_stub.c -o $(BUILD)/arm/arm_stub.o
 	$(ARM_CC) $(ARM_CFLAGS) $(ARM_LDFLAGS) -o $(BUILD)/arm/paper_fnnsmc.elf $(BUILD)/arm/paper_fnnsmc.o \
 		$(BUILD)/arm/paper_fnnsmc_kernel.o $(BUILD)/arm/arm_stub.o -lm
 	$(ARM_SIZE) $(BUILD)/arm/paper_fnnsmc.o $(BUILD)/arm/paper_fnnsmc_kernel.o $(BUILD)/arm/paper_fnnsmc.elf
 	cat $(BUILD)/arm/*.su
 
-$(BUILD)/bench: $(CTRL_SRC) bench.c $(HEADERS)
+$(BUILD)/bench: $(CTRL_SRC) bench/bench.c $(HEADERS)
 	mkdir -p $(BUILD)
-	$(CC) $(CFLAGS) $(LDFLAGS) -o $@ $(CTRL_SRC) bench.c $(LDLIBS)
+	$(CC) $(CFLAGS) -Icontroller $(LDFLAGS) -o $@ $(CTRL_SRC) bench/bench.c $(LDLIBS)
 
 bench: $(BUILD)/bench
 	$(BUILD)/bench
 
-$(BUILD)/fuzz: $(CTRL_SRC) fuzz.c $(HEADERS)
+$(BUILD)/fuzz: $(CTRL_SRC) fuzz/fuzz.c $(HEADERS)
 	mkdir -p $(BUILD)
-	$(FUZZ_CC) $(FUZZ_FLAGS) -o $@ $(CTRL_SRC) fuzz.c $(LDLIBS)
+	$(FUZZ_CC) $(FUZZ_FLAGS) -Icontroller -o $@ $(CTRL_SRC) fuzz/fuzz.c $(LDLIBS)
 
 fuzz: $(BUILD)/fuzz
 	mkdir -p $(BUILD)/corpus

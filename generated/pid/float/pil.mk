@@ -38,6 +38,11 @@ PIL_ARM_CFLAGS ?= -std=c99 -O2 -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fp
 QEMU ?= qemu-system-arm
 PIL_TIMEOUT ?= timeout 600
 
+# The bundle's folders (controller/, sim/, pil/) are searched for the sources and headers named here.
+vpath %.c controller sim pil
+vpath %.h controller sim pil
+vpath %.ld pil
+PIL_INCLUDES = -Icontroller -Isim -Ipil
 CTRL_SRC = paper_pid.c paper_pid_kernel.c
 HEADERS = paper_pid.h paper_pid_kernel.h sim_kernels.h pil_format.h
 TARGET_SRC = pil_main.c pil_startup.c pil_semihost.c
@@ -57,29 +62,29 @@ pil: $(PIL)/record $(PIL)/compare $(PIL)/pil.elf
 
 $(PIL)/host/%.o: %.c $(HEADERS)
 	@mkdir -p $(PIL)/host
-	$(CC) $(CFLAGS) -c $< -o $@
+	$(CC) $(CFLAGS) $(PIL_INCLUDES) -c $< -o $@
 
 $(PIL)/host/main_recorded.o: main.c $(HEADERS)
 	@mkdir -p $(PIL)/host
-	$(CC) $(CFLAGS) -Dpaper_pid_step=pil_recorded_step -c main.c -o $@
+	$(CC) $(CFLAGS) $(PIL_INCLUDES) -Dpaper_pid_step=pil_recorded_step -c $< -o $@
 
 $(PIL)/host/pil_record.o: pil_record.c $(HEADERS)
 	@mkdir -p $(PIL)/host
-	$(CC) $(CFLAGS) -DPIL_INPUTS='"$(PIL)/inputs.bin"' -DPIL_HOST_OUT='"$(PIL)/host_out.bin"' -c pil_record.c -o $@
+	$(CC) $(CFLAGS) $(PIL_INCLUDES) -DPIL_INPUTS='"$(PIL)/inputs.bin"' -DPIL_HOST_OUT='"$(PIL)/host_out.bin"' -c $< -o $@
 
 $(PIL)/record: $(PIL)/host/main_recorded.o $(PIL)/host/pil_record.o $(HOST_OBJ)
 	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS)
 
 $(PIL)/compare: pil_compare.c $(HEADERS)
 	@mkdir -p $(PIL)
-	$(CC) $(CFLAGS) -o $@ pil_compare.c $(LDLIBS)
+	$(CC) $(CFLAGS) $(PIL_INCLUDES) -o $@ $< $(LDLIBS)
 
 $(PIL)/arm/%.o: %.c $(HEADERS) pil_target.h
 	@mkdir -p $(PIL)/arm
-	$(ARM_CC) $(PIL_ARM_CFLAGS) $(TARGET_DEFS) -c $< -o $@
+	$(ARM_CC) $(PIL_ARM_CFLAGS) $(PIL_INCLUDES) $(TARGET_DEFS) -c $< -o $@
 
 $(PIL)/pil.elf: $(TARGET_OBJ) pil_mps2_an386.ld
-	$(ARM_CC) $(PIL_ARM_CFLAGS) -nostartfiles -Wl,--gc-sections -T pil_mps2_an386.ld -o $@ $(TARGET_OBJ) -lm
+	$(ARM_CC) $(PIL_ARM_CFLAGS) -nostartfiles -Wl,--gc-sections -T $(filter %.ld,$^) -o $@ $(TARGET_OBJ) -lm
 
 clean-pil:
 	rm -rf $(PIL)
