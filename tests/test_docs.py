@@ -479,3 +479,19 @@ def test_docs_build_without_warnings(tmp_path):
     gallery = (tmp_path / "html" / "gallery.html").read_text(encoding="utf-8")
     assert gallery.count('src="_images/fig_') == 4 and "Made by <code" in gallery
     print(f"docs build: {elapsed:.1f} s")
+
+
+def test_readme_attribution_figures_come_from_the_generated_page():
+    """The README's figures on which term carries the robustness are the ones ``python -m
+    bench.attribution`` wrote into docs/attribution.md (a changed page or a retyped README fails)."""
+    import re
+
+    line = next(l for l in README.read_text(encoding="utf-8").splitlines() if "attribution.md" in l)
+    page = (DOCS / "attribution.md").read_text(encoding="utf-8")
+    figures = re.findall(r"\+\d+ to \+\d+ %", line)
+    assert len(figures) == 2, line
+    for f in figures:
+        assert f in page, f"README figure {f!r} is not on docs/attribution.md"
+    assert "+1 to +2 %" not in page  # the mutation below must not be on the page
+    mutated = line.replace(figures[0], "+1 to +2 %")
+    assert not all(f in page for f in re.findall(r"\+\d+ to \+\d+ %", mutated))
