@@ -82,6 +82,7 @@ def install_arm_toolchain() -> None:
     Returns
     -------
     None
+        Nothing: on return the packages are installed (or the toolchain already was).
 
     Raises
     ------

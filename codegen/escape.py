@@ -151,6 +151,7 @@ def check_one_line(what: str, text) -> str:
     what : str
         The argument's name for the error message.
     text : str
+        The value to check (anything: a non-string is refused).
 
     Returns
     -------

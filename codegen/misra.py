@@ -123,7 +123,20 @@ def misra_counts(bundle_dir, controller: str | None = None) -> dict[str, int]:
 
 
 def record_text(counts: Mapping[str, int], title: str) -> str:
-    """The deviation record of ``counts``: one row per rule (rule, count, where, why), then the total."""
+    """The deviation record of ``counts``: one row per rule (rule, count, where, why), then the total.
+
+    Parameters
+    ----------
+    counts : mapping of str to int
+        Rule (``"10.3"``) -> number of findings, as :func:`misra_counts` returns it.
+    title : str
+        What was checked (the bundle directory), written in the record's first line.
+
+    Returns
+    -------
+    str
+        The record's text, ``#`` comment lines and one row per rule, ending in a newline.
+    """
     lines = [f"# MISRA C:2012 deviation record: {title}",
              "# cppcheck --addon=misra --std=c99 on the controller's four files (codegen.misra); a count that",
              "# grows, or a rule not listed, fails CI (tests/test_misra.py).",
@@ -136,12 +149,37 @@ def record_text(counts: Mapping[str, int], title: str) -> str:
 
 
 def parse_record(text: str) -> dict[str, int]:
-    """Rule -> recorded count of a record written by :func:`record_text`."""
+    """Rule -> recorded count of a record written by :func:`record_text`.
+
+    Parameters
+    ----------
+    text : str
+        The record file's text (comment lines are skipped).
+
+    Returns
+    -------
+    dict of str to int
+        Rule -> the count recorded for it.
+    """
     return {m.group("rule"): int(m.group("count")) for m in _RECORD_ROW.finditer(text)}
 
 
 def check_counts(counts: Mapping[str, int], recorded: Mapping[str, int]) -> list[str]:
-    """The rules whose count grew past the record or that the record lacks (empty: the check passes)."""
+    """The rules whose count grew past the record or that the record lacks (empty: the check passes).
+
+    Parameters
+    ----------
+    counts : mapping of str to int
+        Rule -> number of findings now (:func:`misra_counts`).
+    recorded : mapping of str to int
+        Rule -> the count the deviation record allows (:func:`parse_record`).
+
+    Returns
+    -------
+    list of str
+        One line per problem: a rule not in the record, a count above its recorded one, or a recorded
+        rule without a reason in :data:`DEVIATIONS`; empty when the check passes.
+    """
     bad = []
     for rule, n in counts.items():
         if rule not in recorded:
@@ -154,7 +192,19 @@ def check_counts(counts: Mapping[str, int], recorded: Mapping[str, int]) -> list
 
 
 def main(argv=None) -> int:
-    """``python -m codegen.misra BUNDLE_DIR [--record FILE | --write FILE]``: 0 ok, 1 a count grew, 2 bad input."""
+    """``python -m codegen.misra BUNDLE_DIR [--record FILE | --write FILE]``: 0 ok, 1 a count grew, 2 bad input.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The command-line arguments after the program name; None reads :data:`sys.argv`.
+
+    Returns
+    -------
+    int
+        The exit code: 0 the counts are within the record (or none was given), 1 a count grew or a rule
+        is missing from the record, 2 bad input (no bundle, cppcheck failed).
+    """
     ap = argparse.ArgumentParser(prog="python -m codegen.misra", description=__doc__.split("\n", 1)[0])
     ap.add_argument("bundle_dir")
     g = ap.add_mutually_exclusive_group()

@@ -138,7 +138,20 @@ class StepSignature:
         return "params" in self.roles
 
     def call(self, function: str, args: Mapping[str, str]) -> str:
-        """``function(...)`` with ``args[role]`` for each parameter, in declaration order."""
+        """``function(...)`` with ``args[role]`` for each parameter, in declaration order.
+
+        Parameters
+        ----------
+        function : str
+            The C function to call (``<ctrl>_step`` or a wrapper with the same parameters).
+        args : mapping of str to str
+            The C expression to pass for each role of :attr:`roles` (``"in"``, ``"out"``, ...).
+
+        Returns
+        -------
+        str
+            The C call expression, without a trailing semicolon.
+        """
         return f"{function}({', '.join(args[r] for r in self.roles)})"
 
 

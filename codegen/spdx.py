@@ -21,7 +21,20 @@ _HASH_COMMENT = ("Makefile", ".mk")
 
 
 def spdx_line(name: str, license: str = LICENSE) -> str:
-    """The SPDX line of the file ``name`` (``#`` comment for make files, C comment otherwise)."""
+    """The SPDX line of the file ``name`` (``#`` comment for make files, C comment otherwise).
+
+    Parameters
+    ----------
+    name : str
+        The file's name in the bundle (``Makefile``, ``pil.mk``, ``paper.c``, ...).
+    license : str, optional
+        The SPDX licence expression; default :data:`LICENSE`.
+
+    Returns
+    -------
+    str
+        One comment line, ending in a newline.
+    """
     if name == "Makefile" or name.endswith(_HASH_COMMENT):
         return f"# SPDX-License-Identifier: {license}\n"
     return f"/* SPDX-License-Identifier: {license} */\n"

@@ -31,7 +31,13 @@ fnnsmc-cg codegen --robot ur5 --controller fnnsmc --out ur5_fnnsmc && make -C ur
 
 
 def add_arguments(g) -> None:
-    """Declare the options of ``fnnsmc-cg codegen`` on the argparse parser ``g``."""
+    """Declare the options of ``fnnsmc-cg codegen`` on the argparse parser ``g``.
+
+    Parameters
+    ----------
+    g : argparse.ArgumentParser
+        The ``codegen`` sub-command's parser.
+    """
     g.add_argument("--preset", default=None,
                    help=f"bundle preset: paper (the FNN-SMC), {', '.join(CONTROLLERS.names())} "
                         "(default: every checked-in bundle)")
@@ -92,6 +98,11 @@ def run(args) -> int:
     default :data:`~fnnsmc_cg.export.ROBOT_CONTROLLER`, ``--scenario`` default
     :data:`~fnnsmc_cg.export.ROBOT_SCENARIO`).
 
+    Every bundle carries ``verification.json`` (the quick closed-loop checks of exactly its
+    controller, gains and plant, :func:`fnnsmc_cg.export.verification_record`) and a line in its
+    banner; a failed check prints one line on stderr, and with ``--require-verified`` nothing is
+    written and the exit code is :data:`~fnnsmc_cg.loop_checks.EXIT_UNVERIFIED`.
+
     Parameters
     ----------
     args : argparse.Namespace
@@ -100,14 +111,9 @@ def run(args) -> int:
         (the bundle's default run-time parameter Ts, :func:`fnnsmc_cg.export.with_sample_time`) and
         ``n_sub`` (``main.c``'s plant sub-steps; ``auto`` picks them for the plant; ``--Ts`` and a
         given ``--n-sub`` only with ``--preset`` or ``--robot``), ``prefix`` (the C symbol prefix, a C
-        identifier; only with ``--preset`` or ``--robot``) and ``controller_only`` (write
+        identifier; only with ``--preset`` or ``--robot``), ``controller_only`` (write
         :meth:`codegen.bundle.Bundle.controller_only`: the controller's four sources; only with
-        ``--preset`` or ``--robot``).
-
-    Every bundle carries ``verification.json`` (the quick closed-loop checks of exactly its
-    controller, gains and plant, :func:`fnnsmc_cg.export.verification_record`) and a line in its
-    banner; a failed check prints one line on stderr, and with ``--require-verified`` nothing is
-    written and the exit code is :data:`~fnnsmc_cg.loop_checks.EXIT_UNVERIFIED`.
+        ``--preset`` or ``--robot``) and ``require_verified`` (write nothing when a check fails).
 
     Returns
     -------
