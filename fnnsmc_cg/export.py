@@ -90,6 +90,7 @@ def bundle_verification(bundle: Bundle) -> dict | None:
     Parameters
     ----------
     bundle : codegen.bundle.Bundle
+        A bundle built by :func:`build_bundle` or :func:`build_robot_bundle` (its ``files`` are read).
 
     Returns
     -------
@@ -108,6 +109,7 @@ def bundle_failures(bundle: Bundle) -> list:
     Parameters
     ----------
     bundle : codegen.bundle.Bundle
+        A bundle built by :func:`build_bundle` or :func:`build_robot_bundle` (its ``files`` are read).
 
     Returns
     -------
@@ -197,6 +199,8 @@ def with_sample_time(controller, Ts):
     Returns
     -------
     Controller
+        A copy with ``Ts``, its default parameter vector ``p0`` and ``params["Ts"]`` set to ``Ts``
+        (``controller`` itself when ``Ts`` is None).
 
     Raises
     ------
@@ -221,12 +225,16 @@ def with_params(controller, params):
     Parameters
     ----------
     controller : Controller
+        A controller with run-time parameters (:attr:`~symbolic.control.controller.Controller.param_names`).
     params : array_like or None
-        Checked against the ranges; None: ``controller`` unchanged.
+        The full parameter vector, in the order of ``controller.param_names`` and in each entry's unit;
+        checked against the ranges; None: ``controller`` unchanged.
 
     Returns
     -------
     Controller
+        A copy whose ``p0`` is ``params`` (and whose ``Ts`` is ``params``' entry ``Ts`` when it has
+        one, :func:`with_sample_time`); ``controller`` itself when ``params`` is None.
 
     Raises
     ------
@@ -331,6 +339,8 @@ def build_robot_bundle(robot, controller: str = ROBOT_CONTROLLER, scenario: str 
     Returns
     -------
     codegen.bundle.Bundle
+        The file names and contents (:func:`codegen.bundle.bundle_sources`: controller, plant,
+        ``main.c``, Makefile, ...), :data:`VERIFICATION_FILE` among them (its line in every banner).
 
     Raises
     ------

@@ -147,6 +147,8 @@ def nominal_model(controller: Controller, plant: RobotModel) -> RobotModel:
     Returns
     -------
     RobotModel
+        ``plant`` itself when the controller names no model or the plant's, else the paper arm or the
+        registered robot of that name.
 
     Raises
     ------
@@ -696,12 +698,17 @@ def verification_key(controller: Controller, plant: RobotModel, scenario: Scenar
     Parameters
     ----------
     controller : Controller
+        The controller checked (its step Function and initial state are hashed).
     plant : RobotModel
+        The simulated arm (its forward and inverse dynamics are hashed).
     scenario : Scenario
+        The loop closed (reference, initial state, duration, payload, friction, tool and disturbances).
     params : array_like, optional
         Run-time parameters (default ``controller.p0``).
     n_sub : int
+        RK4 sub-steps per sample of the plant.
     quick : bool
+        The gate's quick set (:data:`QUICK_CHECKS`) rather than every check: a separate key.
 
     Returns
     -------
@@ -805,6 +812,7 @@ def verification_doc(results: Sequence[CheckResult], key: str, *, controller: Co
     Parameters
     ----------
     results : sequence of CheckResult
+        The results of :func:`loop_checks` (or :func:`cached_loop_checks`) for that key.
     key : str
         :func:`verification_key` of exactly that model, controller and parameters.
     controller, plant, scenario : optional
@@ -833,6 +841,8 @@ def short_verdict(r: CheckResult) -> str:
     Returns
     -------
     str
+        The check's main figure in words (``"disk margin 0.42, Ms 1.9"``); ``r.detail`` for a check
+        without its own wording or with figures missing.
     """
     f = r.figures
     try:
@@ -868,6 +878,7 @@ def gate_line(results: Sequence[CheckResult], command: str) -> str | None:
     Parameters
     ----------
     results : sequence of CheckResult
+        The gate's results (:func:`cached_loop_checks`).
     command : str
         The command's name (``"simulate"``).
 
@@ -890,7 +901,9 @@ def banner_line(results: Sequence[CheckResult], key: str) -> str:
     Parameters
     ----------
     results : sequence of CheckResult
+        The results recorded in the bundle's ``verification.json``.
     key : str
+        Their :func:`verification_key` (64 hex digits; the first 16 are printed).
 
     Returns
     -------
