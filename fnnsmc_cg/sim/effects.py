@@ -134,7 +134,19 @@ class Sensing:
         return {"filter": self.velocity_time_constant, "observer": self.velocity_bandwidth}.get(self.velocity)
 
     def resolution(self, joint_types: str) -> tuple:
-        """The resolution per joint [rad or m]: ``2 pi / counts`` for a revolute joint, the metres as given else."""
+        """The resolution per joint [rad or m]: ``2 pi / counts`` for a revolute joint, the metres as given else.
+
+        Parameters
+        ----------
+        joint_types : str
+            One letter per joint: ``"R"`` revolute (``encoder`` in counts per revolution), anything else
+            prismatic (``encoder`` in metres).
+
+        Returns
+        -------
+        tuple of float
+            The quantisation step per joint [rad or m]; 0.0 for an exact joint (no encoder, or 0 counts).
+        """
         if self.encoder is None:
             return (0.0,) * self.n
         return tuple(0.0 if c == 0 else (2.0 * math.pi / c if jt == "R" else c)
@@ -217,7 +229,28 @@ def _table(data: Mapping, key: str, allowed: tuple) -> dict | None:
 
 def effects_from_dict(data: Mapping, n: int) -> dict:
     """The ``[sensing]``, ``[actuation]``, ``[model_error]``, ``[limits]`` tables of a scenario as
-    Scenario fields ``{"sensing": Sensing or None, ...}`` (module docstring; ConfigError names the key)."""
+    Scenario fields ``{"sensing": Sensing or None, ...}`` (module docstring; ConfigError names the key).
+
+    Parameters
+    ----------
+    data : mapping
+        The scenario file's top-level tables (other keys are ignored); each effect table maps its
+        keys to numbers or per-joint lists in the units of the module docstring.
+    n : int
+        The arm's joint count (per-joint lists must have that length).
+
+    Returns
+    -------
+    dict
+        ``{"sensing": Sensing, "actuation": Actuation, "model_error": ModelErrorSpec, "limits":
+        JointLimits}``, None for a table the data lacks.
+
+    Raises
+    ------
+    ConfigError
+        A table that is not a table, an unknown key (named as ``table.key``), or a value its
+        dataclass refuses.
+    """
     out = {}
     t = _table(data, "sensing", _SENSING_KEYS)
     out["sensing"] = None if t is None else Sensing(n=n, **t)
@@ -231,7 +264,19 @@ def effects_from_dict(data: Mapping, n: int) -> dict:
 
 
 def effects_to_dict(sc) -> dict:
-    """The effect tables of a scenario as plain data (the inverse of :func:`effects_from_dict`)."""
+    """The effect tables of a scenario as plain data (the inverse of :func:`effects_from_dict`).
+
+    Parameters
+    ----------
+    sc : Scenario
+        A scenario (any object with the attributes of :data:`EFFECT_TABLES`, None where off).
+
+    Returns
+    -------
+    dict
+        Table name -> ``{key: number, bool, str or list}`` for each table that is set, with the keys left
+        at None omitted (what a scenario TOML holds).
+    """
     out = {}
     for key in EFFECT_TABLES:
         v = getattr(sc, key, None)
@@ -249,7 +294,21 @@ def effects_to_dict(sc) -> dict:
 
 def joint_limits(sc, plant) -> tuple:
     """``(names, q_min, q_max, qdot_max)`` of the plant (the robot description's, overridden by
-    ``[limits]``); a limit is ``-inf`` / ``inf`` where unknown."""
+    ``[limits]``); a limit is ``-inf`` / ``inf`` where unknown.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario; its ``limits`` table (None: none) overrides the robot's limits list by list.
+    plant : RobotModel
+        The simulated arm (its chain's joint names and the limits of its description).
+
+    Returns
+    -------
+    tuple
+        ``names`` (tuple of str, the joints' names, ``joint1`` ... without a chain), ``q_min`` and
+        ``q_max`` [rad or m] and ``qdot_max`` [rad/s or m/s], each a tuple of float per joint.
+    """
     n = plant.n
     names = tuple(j.name for j in plant.chain.joints) if plant.chain is not None else \
         tuple(f"joint{i + 1}" for i in range(n))
@@ -262,6 +321,30 @@ def joint_limits(sc, plant) -> tuple:
 
 def loop_effects(sc, plant, Ts: float, n_sub: int, duration_samples: int) -> LoopEffects | None:
     """The :class:`~symbolic.control.sensing.LoopEffects` of a scenario on ``plant`` (None when all off).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario with its ``sensing``, ``actuation`` and ``limits`` tables (``model_error`` acts
+        on the plant instead, :meth:`Scenario.plant`).
+    plant : RobotModel
+        The simulated arm (joint count and types, limits, the mass matrix for the hard stops' gains).
+    Ts : float
+        The controller's sample time [s].
+    n_sub : int
+        RK4 sub-steps of the plant per sample (the hard stop's stability warning uses ``Ts / n_sub``).
+    duration_samples : int
+        The run's length in samples; a sensing or actuation delay must be shorter.
+
+    Returns
+    -------
+    LoopEffects or None
+        The effects of the loop, or None when none is active.
+
+    Warns
+    -----
+    RuntimeWarning
+        A hard stop whose stiffness and damping are near RK4's stability limit at the sub-step.
 
     Raises
     ------
@@ -310,7 +393,21 @@ def loop_effects(sc, plant, Ts: float, n_sub: int, duration_samples: int) -> Loo
 def scenario_controller(ctrl, sc):
     """``ctrl`` behind the velocity estimator of the scenario's ``[sensing]`` (``ctrl`` itself for the
     exact velocity): what both the simulation and the bundle run
-    (:func:`symbolic.control.estimator.with_velocity_estimator`)."""
+    (:func:`symbolic.control.estimator.with_velocity_estimator`).
+
+    Parameters
+    ----------
+    ctrl : Controller
+        The controller as built (it reads the velocity it is given).
+    sc : Scenario
+        The scenario; its ``sensing.velocity`` (``exact``, ``difference``, ``filter`` with ``T_v`` [s]
+        or ``observer`` with ``omega_v`` [rad/s]) picks the estimator.
+
+    Returns
+    -------
+    Controller
+        The controller with the estimator's state appended to its own, or ``ctrl`` itself.
+    """
     se = getattr(sc, "sensing", None)
     if se is None or se.velocity == "exact":
         return ctrl
@@ -319,7 +416,26 @@ def scenario_controller(ctrl, sc):
 
 def with_effect_tables(sc, overrides: Mapping):
     """``sc`` with ``overrides`` (``{"sensing": {key: value}, ...}``) merged into its effect tables
-    (a given key wins over the scenario's); ConfigError names the bad key."""
+    (a given key wins over the scenario's); ConfigError names the bad key.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario (a frozen dataclass; it is not changed).
+    overrides : mapping
+        Table name (one of :data:`EFFECT_TABLES`) -> ``{key: value}`` in the units of the module
+        docstring (the options of ``simulate`` and ``sweep``); empty or None: ``sc`` unchanged.
+
+    Returns
+    -------
+    Scenario
+        A copy of ``sc`` with the merged tables, or ``sc`` itself without overrides.
+
+    Raises
+    ------
+    ConfigError
+        An unknown table or key, or a value the table refuses.
+    """
     from dataclasses import replace
 
     if not overrides:
