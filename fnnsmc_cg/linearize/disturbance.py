@@ -54,6 +54,16 @@ _MIN_FIT_WINDOW = 0.5
 def switched_term(sc: Scenario):
     """The scenario's one disturbance term that is switched on after t = 0 (the paper's: after 3 s).
 
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario whose ``disturbances`` are searched.
+
+    Returns
+    -------
+    DisturbanceTerm
+        The term with ``start > 0``: ``amplitude`` [N m] per joint, ``omega`` [rad/s], ``start`` [s].
+
     Raises
     ------
     ConfigError
@@ -93,12 +103,37 @@ def prediction_term(scenario=PREDICTION_SCENARIO):
 
 
 def reference_frequencies(sc: Scenario) -> list:
-    """The distinct frequencies of the scenario's reference [rad/s] (the paper's: pi)."""
+    """The distinct frequencies of the scenario's reference [rad/s] (the paper's: pi).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario (the sinusoid terms of its reference, every joint).
+
+    Returns
+    -------
+    list of float
+        The positive angular frequencies [rad/s], ascending, each once.
+    """
     return sorted({s.omega for r in sc.reference for s in r.terms if s.omega > 0})
 
 
 def other_frequencies(sc: Scenario, term) -> tuple:
-    """The frequencies of the scenario's other sinusoidal disturbances [rad/s] (the paper's: 1, eq. 29)."""
+    """The frequencies of the scenario's other sinusoidal disturbances [rad/s] (the paper's: 1, eq. 29).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario whose ``disturbances`` are read.
+    term : DisturbanceTerm
+        The term the prediction is about (:func:`switched_term`), left out (by identity).
+
+    Returns
+    -------
+    tuple of float
+        The angular frequencies [rad/s] of the other ``sin`` terms with ``omega > 0``, in the
+        scenario's order (repeats kept).
+    """
     return tuple(d.omega for d in sc.disturbances if d is not term and d.kind == "sin" and d.omega > 0)
 
 

@@ -780,6 +780,8 @@ def tracking_bandwidth(loop: LinearLoop, Ts: float | None = None, *, n_grid: int
     Returns
     -------
     Tracking
+        ``T_ii`` and ``S_ii`` on the grid, the bandwidths ``w_B`` and ``w_BT`` [rad/s] and the peak
+        ``|T_ii|`` per joint.
 
     Raises
     ------

@@ -76,7 +76,20 @@ _SMOOTHED: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
 def signal_names(prefix: str, n: int) -> list:
-    """The signal labels ``["<prefix>[0]", ..., "<prefix>[n-1]"]`` of the python-control systems."""
+    """The signal labels ``["<prefix>[0]", ..., "<prefix>[n-1]"]`` of the python-control systems.
+
+    Parameters
+    ----------
+    prefix : str
+        The signal's name (``"q"``, ``"tau"``, ``"De"``, ...).
+    n : int
+        The number of joints.
+
+    Returns
+    -------
+    list of str
+        ``n`` labels, indexed from 0 like the arrays.
+    """
     return [f"{prefix}[{i}]" for i in range(n)]
 
 
@@ -213,12 +226,44 @@ def _paper_names() -> frozenset:
 
 @lru_cache(maxsize=None)
 def preset_model(name: str) -> RobotModel:
-    """``presets.get_model(name)``, built once (a RobotModel is immutable)."""
+    """``presets.get_model(name)``, built once (a RobotModel is immutable).
+
+    Parameters
+    ----------
+    name : str
+        A registered robot (:data:`fnnsmc_cg.presets.MODEL_NAMES`).
+
+    Returns
+    -------
+    RobotModel
+        The model of that name, the same object on every call.
+
+    Raises
+    ------
+    ModelError
+        Unknown name.
+    """
     return presets.get_model(name)
 
 
 def linearized_controller(controller) -> Controller:
-    """A built controller as given, or the preset of that name (one :data:`CONTROLLER_CHOICES`)."""
+    """A built controller as given, or the preset of that name (one :data:`CONTROLLER_CHOICES`).
+
+    Parameters
+    ----------
+    controller : Controller or str
+        A built controller, or the name of a linearisable preset.
+
+    Returns
+    -------
+    Controller
+        ``controller`` itself, or the preset built on the paper arm.
+
+    Raises
+    ------
+    ConfigError
+        A name not in :data:`CONTROLLER_CHOICES`.
+    """
     if isinstance(controller, Controller):
         return controller
     check_choice("controller", controller, CONTROLLER_CHOICES, ConfigError)
@@ -801,6 +846,8 @@ class LinearLoop:
         Returns
         -------
         tuple of list of str
+            The state labels (plant ``q[i], qdot[i]`` then the controller's states), the input labels
+            ``De[i], q_des[i], qdot_des[i], qddot_des[i]`` and the output labels ``e[i], tau[i], q[i]``.
         """
         return closed_labels(self.ctrl_lin, self.n)
 
@@ -832,6 +879,8 @@ class LinearLoop:
         Returns
         -------
         control.StateSpace
+            The plant (1) linearised at the loop's point: states and outputs ``q[i], qdot[i]``
+            [rad, rad/s], inputs ``tau[i], De[i]`` [N m]; ``dt = 0``.
         """
         return plant_ss(self.plant_lin, outputs="state", disturbance=True)
 
@@ -843,6 +892,8 @@ class LinearLoop:
         Returns
         -------
         control.StateSpace
+            The controller linearised at the loop's point, continuous time: inputs ``q[i], qdot[i],
+            q_des[i], qdot_des[i], qddot_des[i]``, outputs ``tau[i]`` [N m].
 
         Examples
         --------
@@ -1022,12 +1073,34 @@ class LinearLoop:
 
 
 def robust_names(n: int) -> list:
-    """The log labels of the robust term ``tau_s`` of eq. (20): ``["tau_s[0]", ...]``."""
+    """The log labels of the robust term ``tau_s`` of eq. (20): ``["tau_s[0]", ...]``.
+
+    Parameters
+    ----------
+    n : int
+        The number of joints.
+
+    Returns
+    -------
+    list of str
+        ``n`` labels ``tau_s[i]``, as the controllers name them in their log.
+    """
     return [f"tau_s[{i}]" for i in range(n)]
 
 
 def has_robust_log(ctrl_obj: Controller) -> bool:
-    """Whether the controller logs its robust term ``tau_s`` per joint (FNN-SMC and SMC do)."""
+    """Whether the controller logs its robust term ``tau_s`` per joint (FNN-SMC and SMC do).
+
+    Parameters
+    ----------
+    ctrl_obj : Controller
+        A built controller (its ``log_names`` are read).
+
+    Returns
+    -------
+    bool
+        True when every ``tau_s[i]`` of :func:`robust_names` is in the log (``--robust drop`` applies).
+    """
     return all(nm in ctrl_obj.log_names for nm in robust_names(ctrl_obj.n))
 
 
@@ -1194,7 +1267,18 @@ def linearize_loop(controller="pid", at=None, friction: str = "smooth", *, model
 
 
 def reference_period(sc) -> float:
-    """One period of the scenario's slowest reference sinusoid [s] (the paper's: 2 s)."""
+    """One period of the scenario's slowest reference sinusoid [s] (the paper's: 2 s).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario (the angular frequencies ``omega`` [rad/s] of its reference's sinusoid terms).
+
+    Returns
+    -------
+    float
+        ``2 pi / omega_min`` [s]; :data:`REFERENCE_PERIOD` for a reference without a sinusoid.
+    """
     w = [s.omega for r in sc.reference for s in r.terms if s.omega > 0]
     return 2.0 * math.pi / min(w) if w else REFERENCE_PERIOD
 

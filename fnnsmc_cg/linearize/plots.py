@@ -49,6 +49,9 @@ def plot_bode(loop: LinearLoop, joint: int, ax=None, Ts: float | None = None, la
         Magnitude and phase axes (default: a new Agg figure).
     Ts : float, optional
         None: continuous time (up to 1e5 rad/s); a number: the sampled loop [s] (up to ``pi / Ts``).
+    label : str, optional
+        The joint's label in the title (:func:`fnnsmc_cg.robot_formats.joint_labels`: ``"1 (joint1)"``);
+        default its number from 1.
 
     Returns
     -------
@@ -333,6 +336,9 @@ def save_plots(loop: LinearLoop, directory, *, discrete: bool = False, labels=No
     discrete : bool
         Plot the sampled loop at ``loop.Ts`` instead of the continuous-time one (the pole map in
         the z-plane with the unit circle).
+    labels : sequence of str, optional
+        One label per joint for the Bode and Nyquist titles (:func:`fnnsmc_cg.robot_formats.joint_labels`);
+        default the joints' numbers from 1.
 
     Returns
     -------

@@ -145,6 +145,8 @@ def has_neutral_mode(loop: LinearLoop) -> bool:
     Returns
     -------
     bool
+        True when an eigenvalue of the continuous closed loop's ``A`` has modulus at most
+        :data:`NEUTRAL_TOL` [1/s] (an integrator without effect, or an adaptive law at zero error).
     """
     return bool(np.any(np.abs(np.linalg.eigvals(loop.matrices(None)[0])) <= NEUTRAL_TOL))
 

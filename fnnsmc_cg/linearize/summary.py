@@ -356,6 +356,7 @@ def has_robust_term(ctrl_obj) -> bool:
     Returns
     -------
     bool
+        True when every ``tau_s[i]`` is in the controller's log (FNN-SMC and SMC).
     """
     return has_robust_log(ctrl_obj)
 
