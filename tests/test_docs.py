@@ -370,14 +370,10 @@ def test_readme_python_example_runs_as_shown():
 # ---- numpydoc validation ([tool.numpydoc_validation] in pyproject.toml) -------------------------
 
 #: TEMPORARY (LEAD: remove this set after merging the branches that own these files): files other
-#: helpers were editing while docs3 zeroed the numpydoc gaps; their owners zero their own.
-NUMPYDOC_PENDING_ELSEWHERE = {
-    "fnnsmc_cg/tuning.py", "fnnsmc_cg/loop_checks.py", "fnnsmc_cg/presets.py", "fnnsmc_cg/params_file.py",
-    "fnnsmc_cg/cli/tune.py", "fnnsmc_cg/cli/codegen.py", "fnnsmc_cg/cli/sweep.py", "fnnsmc_cg/cli/linearize.py",
-    "fnnsmc_cg/export.py", "fnnsmc_cg/sim/sweep.py", "fnnsmc_cg/sim/effects.py", "fnnsmc_cg/report/claims.py",
-    "fnnsmc_cg/report/paper.py",
-}
-NUMPYDOC_PENDING_DIRS = ("codegen/", "fnnsmc_cg/tune/", "fnnsmc_cg/linearize/")
+#: helpers were editing while docs3 and docs4 zeroed the numpydoc gaps (everything else is validated); their
+#: owners zero their own.
+NUMPYDOC_PENDING_ELSEWHERE = {"fnnsmc_cg/params_file.py", "fnnsmc_cg/cli/tune.py"}
+NUMPYDOC_PENDING_DIRS = ("fnnsmc_cg/tune/",)
 
 
 def numpydoc_findings(paths, config_dir=ROOT) -> list:
