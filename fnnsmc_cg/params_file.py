@@ -21,6 +21,11 @@ controller, kind, robot, joint list or model hash, an unknown key or parameter, 
 the controller's, a value of the wrong length, or one outside its range
 (:meth:`~symbolic.control.controller.Controller.param_vector`).  A parameter the file does not
 list keeps the controller's default (``p0``): a file may hold only the gains a user changed.
+
+A file written by ``fnnsmc-cg tune`` also has the tables ``[tune]`` (objective, constraints,
+method, what each start reached) and ``[verification]`` (the verdicts of the checks run on exactly
+these values: :data:`RECORD_TABLES`); reading accepts them (each must be a table) and leaves their
+content to the reader (:func:`read_record`), so a tuned file is accepted by every ``--params``.
 """
 from __future__ import annotations
 
@@ -40,12 +45,16 @@ if sys.version_info >= (3, 11):  # pragma: no cover - version switch
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["file_controller", "design_model", "model_hash", "params_text", "write_params", "read_overrides", "read_params", "FOR_KEYS", "PARAM_KEYS"]
+__all__ = ["file_controller", "design_model", "model_hash", "params_text", "write_params", "read_overrides", "read_params",
+           "read_record", "toml_table", "params_sha256", "FOR_KEYS", "PARAM_KEYS", "RECORD_TABLES"]
 
 #: The keys of the file's ``[for]`` table (all required).
 FOR_KEYS = ("controller", "kind", "robot", "joints", "model_sha256")
 #: The keys of a ``[params.<group>]`` table (``value`` required; ``unit`` and ``meaning`` checked when given).
 PARAM_KEYS = ("value", "unit", "meaning")
+#: Tables a file may carry besides ``[for]`` and ``[params.*]``: the record of how the values were
+#: made (``tune``) and the checks run on them (``verification``).
+RECORD_TABLES = ("tune", "verification")
 
 
 def design_model(robot):
@@ -107,6 +116,74 @@ def _string(s: str) -> str:
     return json.dumps(str(s), ensure_ascii=False)
 
 
+def _value(v) -> str:
+    """A TOML value: string, bool, int, float, a list of them or of tables (inline tables)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)) and not isinstance(v, bool):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        if math.isnan(float(v)):
+            return "nan"
+        return _number(float(v))
+    if isinstance(v, str):
+        return _string(v)
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{_key(k)} = {_value(x)}" for k, x in v.items() if x is not None) + "}"
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    if v is None:
+        return _string("none")
+    return _string(str(v))
+
+
+def _key(k: str) -> str:
+    """A TOML key: bare when it can be, else quoted."""
+    k = str(k)
+    return k if k and all(c.isalnum() or c in "_-" for c in k) else _string(k)
+
+
+def toml_table(name: str, table: dict) -> str:
+    """A ``[name]`` table as TOML text (values: :func:`_value`; a nested dict is a sub-table ``[name.key]``).
+
+    Parameters
+    ----------
+    name : str
+        The table's name (``"tune"``).
+    table : dict
+        Key -> value (str, bool, number, list, dict); None values are left out.
+
+    Returns
+    -------
+    str
+        Ending in a newline.
+    """
+    lines, subs = [f"[{name}]"], []
+    for k, v in table.items():
+        if v is None:
+            continue
+        if isinstance(v, dict) and v and all(not isinstance(x, dict) for x in v.values()) and len(v) > 3:
+            subs.append(toml_table(f"{name}.{_key(k)}", v))
+        else:
+            lines.append(f"{_key(k)} = {_value(v)}")
+    return "\n".join(lines) + "\n" + "".join("\n" + t for t in subs)
+
+
+def params_sha256(params) -> str:
+    """SHA-256 of a parameter vector (its float64 bytes): ties a ``[verification]`` table to its values.
+
+    Parameters
+    ----------
+    params : array_like
+
+    Returns
+    -------
+    str
+        64 hex digits.
+    """
+    return hashlib.sha256(np.ascontiguousarray(np.asarray(params, dtype="<f8")).tobytes()).hexdigest()
+
+
 def _groups(controller) -> dict:
     """group -> list of indices into ``param_names`` (a scalar parameter: its own name, no ``[i]``)."""
     out: dict = {}
@@ -115,7 +192,7 @@ def _groups(controller) -> dict:
     return out
 
 
-def params_text(controller, controller_name: str, model, params=None) -> str:
+def params_text(controller, controller_name: str, model, params=None, records=None) -> str:
     """The TOML text of a parameter file.
 
     Parameters
@@ -128,6 +205,8 @@ def params_text(controller, controller_name: str, model, params=None) -> str:
         The robot the controller is for.
     params : array_like, optional
         The values (default ``controller.p0``); checked against the ranges.
+    records : dict, optional
+        ``{table: dict}`` for the tables of :data:`RECORD_TABLES` (:func:`toml_table`), after the parameters.
 
     Returns
     -------
@@ -153,11 +232,23 @@ def params_text(controller, controller_name: str, model, params=None) -> str:
         scalar = len(idx) == 1 and controller.param_names[idx[0]] == g
         value = _number(p[idx[0]]) if scalar else "[" + ", ".join(_number(p[i]) for i in idx) + "]"
         lines += ["", f"[params.{g}]", f"value = {value}", f"unit = {_string(unit)}", f"meaning = {_string(meaning)}"]
-    return "\n".join(lines) + "\n"
+    text = "\n".join(lines) + "\n"
+    for name, table in (records or {}).items():
+        if name not in RECORD_TABLES:
+            raise ConfigError(f"records: expected tables of {', '.join(RECORD_TABLES)}, got {name!r}")
+        text += "\n" + toml_table(name, table)
+    return text
 
 
-def write_params(path, controller, controller_name: str, model, params=None) -> Path:
+def write_params(path, controller, controller_name: str, model, params=None, records=None) -> Path:
     """Write :func:`params_text` to ``path`` atomically.
+
+    Parameters
+    ----------
+    path : path-like
+        The file (``-`` is not accepted: a parameter file is a file).
+    controller, controller_name, model, params, records
+        As :func:`params_text`.
 
     Returns
     -------
@@ -165,7 +256,7 @@ def write_params(path, controller, controller_name: str, model, params=None) -> 
         The path written.
     """
     path = Path(path)
-    text = params_text(controller, controller_name, model, params)
+    text = params_text(controller, controller_name, model, params, records)
     with atomic_open(path, "w", what="--write-params", encoding="utf-8") as fh:
         fh.write(text)
     return path
@@ -225,9 +316,13 @@ def read_overrides(path, controller, controller_name: str, model, option: str = 
     """
     where = f"{option} {path}"
     doc = _load(path, option)
-    extra = sorted(set(doc) - {"for", "params"})
+    extra = sorted(set(doc) - {"for", "params", *RECORD_TABLES})
     if extra:
-        raise ConfigError(f"{where}: unknown key {extra[0]!r}; expected the tables [for] and [params.<name>]")
+        raise ConfigError(f"{where}: unknown key {extra[0]!r}; expected the tables [for] and [params.<name>] "
+                          f"(and {', '.join(f'[{t}]' for t in RECORD_TABLES)})")
+    for t in RECORD_TABLES:
+        if t in doc and not isinstance(doc[t], dict):
+            raise ConfigError(f"{where}: {t}: expected a table [{t}], got {type(doc[t]).__name__}")
     tgt = doc.get("for")
     if not isinstance(tgt, dict):
         raise ConfigError(f"{where}: expected a [for] table ({', '.join(FOR_KEYS)})")
@@ -289,3 +384,26 @@ def read_params(path, controller, controller_name: str, model, option: str = "--
     numpy.ndarray, shape (n_params,)
     """
     return controller.param_vector(read_overrides(path, controller, controller_name, model, option))
+
+
+def read_record(path, option: str = "--params") -> dict:
+    """The record tables of a parameter file (:data:`RECORD_TABLES` that it has), as parsed.
+
+    Parameters
+    ----------
+    path : path-like
+    option : str
+        The option named in the messages.
+
+    Returns
+    -------
+    dict
+        ``{"tune": {...}, "verification": {...}}`` (only those present).
+
+    Raises
+    ------
+    ConfigError
+        Unreadable or not TOML.
+    """
+    doc = _load(path, option)
+    return {t: doc[t] for t in RECORD_TABLES if isinstance(doc.get(t), dict)}

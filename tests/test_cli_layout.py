@@ -138,7 +138,7 @@ def command_module_problems(commands, cli_dir: Path) -> list:
 
 
 def test_every_command_has_its_own_module():
-    assert list(cli._HANDLERS) == ["check", "codegen", "simulate", "linearize", "paper", "bench", "sweep", "params",
+    assert list(cli._HANDLERS) == ["check", "codegen", "simulate", "linearize", "paper", "bench", "sweep", "params", "tune",
                                   "completion"]
     assert command_module_problems(cli._HANDLERS, CLI_DIR) == []
     for command in cli._HANDLERS:

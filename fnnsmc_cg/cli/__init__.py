@@ -55,6 +55,7 @@ _HANDLERS = {
     "bench": "time the controller step, the closed loop and the build, side by side",
     "sweep": "Monte Carlo robustness sweep over plant variations and initial states",
     "params": "write a controller's run-time parameters as a TOML file for --params",
+    "tune": "choose the run-time parameters by optimisation over the closed loop, verified, as a --params file",
     "completion": "print a bash completion script (generated from these parsers)",
 }
 
@@ -92,6 +93,7 @@ _OUTPUTS = {
     "bench": {"json": "file"},
     "sweep": {"out": "dir"},
     "params": {"out": ("file", (".toml",))},
+    "tune": {"out": ("file", (".toml",))},
 }
 
 

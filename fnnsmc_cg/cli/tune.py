@@ -1,0 +1,238 @@
+"""``fnnsmc-cg tune``: its options and its handler; the search is :mod:`fnnsmc_cg.tune`.
+
+Exit codes: 0 a feasible result, written and verified; :data:`EXIT_UNVERIFIED` (4) a feasible
+result written whose verification (the full closed-loop checks, the chain) has a check that does
+not hold (the file's ``[verification]`` says which); :data:`EXIT_INFEASIBLE` (5) no candidate met
+every constraint: nothing is written, one line names the constraints that could not be met;
+130 after Ctrl-C (the best feasible point so far written and said so, or nothing when there is
+none); 2 bad input, before any work.
+"""
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+
+from symbolic.errors import ConfigError
+
+from fnnsmc_cg import cli as common
+from fnnsmc_cg.cli import robot_help
+from fnnsmc_cg.presets import CONTROLLERS
+
+__all__ = ["add_arguments", "run", "EXIT_INFEASIBLE", "records"]
+
+#: Exit code when no candidate met every constraint (nothing written).
+EXIT_INFEASIBLE = 5
+
+#: What ``fnnsmc-cg tune --help`` says the command does (its description).
+DESCRIPTION = """\
+Choose the run-time parameters of --controller on --robot by optimisation over the compiled closed
+loop, starting from the default rule (or --params FILE): the tracking error (RMS or ISE) over the
+scenarios and the payload grid plus a chattering penalty, subject to the peak torque within
+tau_max, the sampled disk margin (6 dB / 35 deg) and Ms <= 2 along the reference, stability at
+--ts-factor x Ts and, for the FNN-SMC, the Lyapunov gain conditions. CMA-ES over the population in
+one compiled call, and Ipopt on a smooth surrogate (CasADi derivatives), several starts within
+--budget. The result is re-checked in full and written with the verdicts as a parameter file for
+--params. Exit 0 verified, 4 written but a check fails, 5 infeasible (nothing written)."""
+#: Examples of ``fnnsmc-cg tune`` (the help's epilog; each line is parsed by ``tests/test_docs.py``).
+EXAMPLES = """\
+fnnsmc-cg tune --controller fnnsmc --budget 60 --out fnnsmc_tuned.toml        # the paper arm
+fnnsmc-cg tune --robot ur5 --controller ct --payload 0:3 --budget 120 --starts 2 --out ur5_ct.toml
+fnnsmc-cg tune --robot panda --controller fnnsmc --method es --executor local --workers 2 --out panda.toml"""
+
+
+def add_arguments(p) -> None:
+    """Declare the options of ``fnnsmc-cg tune`` on the argparse parser ``p``."""
+    from fnnsmc_cg.tune import METHODS, OBJECTIVES
+    from fnnsmc_cg.tune import problem as pr
+    p.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: paper)")
+    common.add_robot_options(p)
+    p.add_argument("--controller", required=True, metavar="NAME", help=CONTROLLERS.help())
+    p.add_argument("--scenario", action=common.Append, default=None, metavar="S",
+                   help="a scenario of the objective, name or TOML file (repeatable; default nominal on the paper "
+                        "arm, sine on another); its disturbances and sensing effects count; the first one's "
+                        "reference gives the operating points of the margins")
+    p.add_argument("--payload", default=None, metavar="LO:HI",
+                   help=f"payload grid [kg] of the objective: LO, the middle and HI ({pr.PAYLOAD_POINTS} points; "
+                        "paper arm: added to each link, another arm: at the flange; default each scenario's own)")
+    common.add_Ts_option(p)
+    common.add_n_sub_option(p)
+    common.add_params_option(p)
+    p.add_argument("--duration", type=float, default=pr.DURATION, metavar="SECONDS",
+                   help=f"simulated time of each scenario while tuning (default {pr.DURATION:g})")
+    p.add_argument("--objective", choices=OBJECTIVES, default="rms",
+                   help="rms: RMS tracking error over joints and samples [rad]; ise: sum ||e||^2 Ts [rad^2 s] "
+                        "(mean over scenarios and payloads; default rms)")
+    p.add_argument("--chatter-weight", type=float, default=pr.CHATTER_WEIGHT, metavar="W",
+                   help="weight of the chattering term mean |tau_k - tau_k-1| / tau_max (per sample, relative) in "
+                        f"the objective [rad] (default {pr.CHATTER_WEIGHT:g})")
+    p.add_argument("--max-chatter", type=float, default=None, metavar="RATIO",
+                   help="constraint: chattering at most RATIO x the start's (default: none)")
+    p.add_argument("--disk-min", type=float, default=pr.disk_alpha(), metavar="ALPHA",
+                   help=f"constraint: balanced disk margin alpha >= ALPHA at every operating point (default "
+                        f"{pr.disk_alpha():.4g}: +-{pr.DISK_GAIN_DB:g} dB and {pr.DISK_PHASE_DEG:g} deg)")
+    p.add_argument("--ms-max", type=float, default=pr.MS_MAX, metavar="MS",
+                   help=f"constraint: input sensitivity peak Ms <= MS (default {pr.MS_MAX:g})")
+    p.add_argument("--ts-factor", type=float, default=pr.TS_FACTOR, metavar="F",
+                   help=f"constraint: the linear loop also stable at F x Ts (default {pr.TS_FACTOR:g})")
+    p.add_argument("--chain-ks", action="store_true",
+                   help="FNN-SMC: also require Ks >= d_e + xi_0 (the chain's (27); d_e from the scenarios' "
+                        "disturbances, xi_0 = 0.1 N m)")
+    p.add_argument("--bound", action=common.Append, default=None, metavar="GROUP=LO:HI",
+                   help="absolute bounds of every entry of a tuned group, e.g. Kp=10:500 (repeatable)")
+    p.add_argument("--span", type=float, default=10.0, metavar="FACTOR",
+                   help="every tuned gain within a factor 1/FACTOR..FACTOR of the start (default 10)")
+    p.add_argument("--method", choices=METHODS, default="both",
+                   help="es: CMA-ES; ipopt: Ipopt on the smooth surrogate (tanh relay, no saturation), its "
+                        "result re-evaluated on the real step; both (default): CMA-ES, then Ipopt from its best")
+    p.add_argument("--starts", type=int, default=1, metavar="K",
+                   help="searches from K points: the start and K-1 random points in half the box (default 1)")
+    p.add_argument("--budget", type=float, default=60.0, metavar="SECONDS",
+                   help="wall time of the search [s], > 0 (default 60; the build and the final checks come on "
+                        "top); Ctrl-C stops it early and keeps the best feasible point")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random starts and of CMA-ES (default 0)")
+    p.add_argument("--workers", type=int, default=1, help="processes for the simulations (default 1)")
+    p.add_argument("--executor", choices=("local", "dask"), default="local",
+                   help="local (default): this process, or a process pool of --workers; dask: a dask.distributed "
+                        "client of --scheduler, else a LocalCluster of --workers processes")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="a running dask scheduler (with --executor dask)")
+    p.add_argument("--out", required=True, metavar="FILE", help="the parameter file to write (TOML)")
+
+
+def _scenarios(args, robot) -> tuple:
+    names = args.scenario if args.scenario is not None else ["nominal" if robot is None else "sine"]
+    if not names or any(not str(s).strip() for s in names):
+        raise ConfigError("--scenario: expected at least one scenario name or TOML file, got an empty set")
+    return tuple(dict.fromkeys(names))
+
+
+def records(result) -> dict:
+    """The ``[tune]`` and ``[verification]`` tables of a result (:func:`fnnsmc_cg.params_file.params_text`).
+
+    Parameters
+    ----------
+    result : fnnsmc_cg.tune.TuneResult
+
+    Returns
+    -------
+    dict
+    """
+    from fnnsmc_cg.params_file import model_hash, params_sha256
+    spec, b, s0 = result.spec, result.best, result.start
+    tune = {"objective": spec.objective, "objective_value": b.objective, "start_objective": s0.objective,
+            "error": b.error, "start_error": s0.error, "chatter": b.chatter, "start_chatter": s0.chatter,
+            "chatter_weight": spec.chatter_weight, "rms_joint": [float(x) for x in b.rms_joint],
+            "start_rms_joint": [float(x) for x in s0.rms_joint],
+            "scenarios": list(spec.scenarios), "payload": list(spec.payload) if spec.payload else "scenario's own",
+            "duration": spec.duration, "method": result.method, "budget_s": round(result.search_seconds, 3),
+            "build_s": round(result.build_seconds, 3), "evaluations": result.evaluations,
+            "interrupted": result.interrupted, "feasible": result.feasible,
+            "constraints": {k: float(v) for k, v in b.g.items()},
+            "bounds": {"disk_min": spec.disk_min, "Ms_max": spec.ms_max, "ts_factor": spec.ts_factor,
+                       "peak_torque": "max |tau| <= 0.999 tau_max", "chain_Ks": spec.chain_ks,
+                       "max_chatter": spec.max_chatter if spec.max_chatter is not None else "none"},
+            "linear": {k: float(v) for k, v in b.linear.items()},
+            **result.variables.to_dict(), "z": [float(x) for x in b.z],
+            "starts": [r.to_dict() for r in result.starts]}
+    checks = [{"name": r.name, "holds": bool(r.holds), "method": r.method, "detail": str(r.detail)[:400]}
+              for r in result.verification]
+    sims = [{"scenario": nm, "duration": d["duration"], **row} for nm, d in result.simulation.items() for row in d["runs"]]
+    ver = {"verdict": "verified" if result.verified else "NOT verified: " + ", ".join(
+               r.name for r in result.verification if not r.holds),
+           "params_sha256": params_sha256(b.params), "model_sha256": model_hash(result.model),
+           "seconds": round(result.verify_seconds, 3), "checks": checks, "simulation": sims}
+    return {"tune": tune, "verification": ver}
+
+
+def run(args) -> int:
+    """``fnnsmc-cg tune ... --out FILE``: search, verify, write (see the module docstring for the exit codes).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options of :func:`add_arguments`.
+
+    Returns
+    -------
+    int
+        0, :data:`~fnnsmc_cg.loop_checks.EXIT_UNVERIFIED`, :data:`EXIT_INFEASIBLE` or 130.
+
+    Raises
+    ------
+    ConfigError
+        Bad input (a budget <= 0, no scenario, a params file for another arm or controller, bounds
+        that leave no candidate, bad ranges): before any work.
+    ModelError
+        A robot that cannot be built.
+    """
+    from fnnsmc_cg.loop_checks import EXIT_UNVERIFIED
+    from fnnsmc_cg.params_file import design_model, write_params
+    from fnnsmc_cg.presets import TS
+    from fnnsmc_cg.sim.sweep import parse_range
+    from fnnsmc_cg.tune import TuneSpec, parse_bound, tune, verify
+    from fnnsmc_cg.tune.driver import disturbance_bound
+    from fnnsmc_cg.tune.problem import build_controller, scenario_for
+
+    if not (math.isfinite(args.budget) and args.budget > 0):
+        raise ConfigError(f"--budget: expected a number of seconds > 0, got {args.budget!r}")
+    if args.starts is None or args.starts < 1:
+        raise ConfigError(f"--starts: expected an integer >= 1, got {args.starts}")
+    if args.workers is None or args.workers < 1:
+        raise ConfigError(f"--workers: expected an integer >= 1, got {args.workers}")
+    CONTROLLERS.get(args.controller)
+    robot = common.robot_option(args)
+    Ts = common.Ts_option(args)
+    scen = _scenarios(args, robot)
+    payload = None if args.payload is None else parse_range("--payload", args.payload, 0.0)
+    bounds = tuple(parse_bound(b) for b in (args.bound or ()))
+    spec = TuneSpec(args.controller, robot, scen, payload=payload, Ts=Ts, duration=args.duration,
+                    objective=args.objective, chatter_weight=args.chatter_weight, max_chatter=args.max_chatter,
+                    disk_min=args.disk_min, ms_max=args.ms_max, ts_factor=args.ts_factor, chain_ks=args.chain_ks)
+    ctrl = build_controller(spec)
+    if ctrl.kind not in ("fnnsmc",) and args.chain_ks:
+        raise ConfigError(f"--chain-ks: only the FNN-SMC has the chain's Ks condition, got {args.controller!r}")
+    for s in scen:
+        scenario_for(spec, s)                        # a bad scenario: one line now
+    sc0 = scenario_for(spec, scen[0])
+    n_sub = common.n_sub_option(args, sc0.plant(), TS if Ts is None else Ts, command="tune")
+    import dataclasses
+    spec = dataclasses.replace(spec, n_sub=n_sub, d_e=disturbance_bound(spec))
+    start = common.file_params(args, ctrl, args.controller, robot, Ts)
+    result = tune(spec, start_params=start, budget=args.budget, starts=args.starts, method=args.method, seed=args.seed,
+                  executor=args.executor, workers=args.workers, scheduler=args.scheduler, span=args.span,
+                  bounds=bounds)
+    _print_starts(result)
+    if not result.feasible:
+        failed = ", ".join(f"{k} ({v:+.3g})" for k, v in result.failed_constraints())
+        print(f"tune: infeasible: no candidate of {result.evaluations} met every constraint; the best one fails "
+              f"{failed}; nothing written to {args.out}", file=sys.stderr)
+        return 130 if result.interrupted else EXIT_INFEASIBLE
+    verify(result, quick=result.interrupted)
+    path = write_params(args.out, ctrl, args.controller, design_model(robot), result.best.params,
+                        records=records(result))
+    s0, b = result.start, result.best
+    print(f"tune: {args.controller} on {result.model.name}: objective {s0.objective:.5g} -> "
+          f"{b.objective:.5g} (error {s0.error:.4g} -> {b.error:.4g}, worst joint RMS "
+          f"{np.max(s0.rms_joint):.4g} -> {np.max(b.rms_joint):.4g} rad over {spec.duration:g} s); "
+          f"{result.evaluations} evaluations in {result.search_seconds:.1f} s (+{result.build_seconds:.1f} s build, "
+          f"{result.verify_seconds:.1f} s checks)")
+    bad = [r for r in result.verification if not r.holds]
+    print(f"verification: {'every check holds' if not bad else 'does NOT hold: ' + ', '.join(r.name for r in bad)}")
+    if result.interrupted:
+        print(f"interrupted (Ctrl-C): wrote the best feasible point found so far to {path}")
+        return 130
+    print(f"wrote {path}")
+    return EXIT_UNVERIFIED if bad else 0
+
+
+def _print_starts(result) -> None:
+    print("| start | method | iterations | evaluations | seconds | objective | error | feasible | worst constraint |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in result.starts:
+        d = r.to_dict()
+        if "objective" not in d:
+            continue
+        print(f"| {d['start']} | {d['method']} | {d['iterations']} | {d['evaluations']} | {d['seconds']:.1f} | "
+              f"{d['objective']:.5g} | {d['error']:.4g} | {'yes' if d['feasible'] else 'no'} | "
+              f"{d['worst_constraint']} {d['worst_value']:+.3g} |")

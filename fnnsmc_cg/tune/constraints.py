@@ -1,0 +1,218 @@
+"""The constraints of ``fnnsmc-cg tune``: each a number ``g`` with ``g <= 0`` where it holds.
+
+Scaled so that ``g = 1`` is a violation as large as the bound itself:
+
+``peak_torque``
+    ``peak / TAU_FRACTION - 1`` (:mod:`~fnnsmc_cg.tune.objective`): ``max |tau_j| <= 0.999
+    tau_max_j`` in every scenario and payload (a diverged run: inf).
+``stability``
+    ``rho - 1``: the sampled linearised loop (:func:`fnnsmc_cg.linearize.linearize_loop_along`,
+    the same frozen-time loops as :func:`fnnsmc_cg.loop_checks.sampled_stability_check`) at
+    ``points`` operating points over one period of the first scenario's reference; ``rho`` the
+    largest spectral radius.
+``Ts_limit``
+    ``rho(ts_factor Ts) - 1``: the same loops stable at ``ts_factor`` x the sample time.
+``disk_margin``
+    ``1 - alpha / disk_min``: the smallest balanced disk margin ``alpha = 1 / max_w |S_j - 1/2|``
+    over the joints (each loop broken at joint j with the others closed,
+    :func:`fnnsmc_cg.linearize.broken_loop`, the sampled frequency response up to ``pi / Ts``)
+    and the points; ``disk_min`` = :func:`~fnnsmc_cg.tune.problem.disk_alpha` (+-6 dB and 35 deg).
+``Ms``
+    ``Ms / ms_max - 1``: the largest input sensitivity peak (:func:`fnnsmc_cg.linearize.sensitivity`).
+``lyapunov_kr`` (FNN-SMC)
+    ``1 - min(k_r) / (max(gamma) eta)`` (the chain's gain condition, eq. 20 and
+    :class:`symbolic.verify.counterexample.LyapunovBounds`).
+``lyapunov_Ks`` (FNN-SMC with ``chain_ks``)
+    ``1 - min(Ks) / (d_e + xi_0)`` (the chain's (27)).
+``chatter`` (with ``max_chatter``)
+    ``chatter / (max_chatter chatter_start) - 1``.
+
+The margins here are computed on a frequency grid of :data:`GRID` points (the search's); the
+verdicts written into the file are those of :func:`fnnsmc_cg.loop_checks.loop_checks` and
+:func:`fnnsmc_cg.loop_checks.robustness_check` at the same bounds (:mod:`fnnsmc_cg.tune.driver`).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from symbolic.errors import ConfigError
+
+__all__ = ["GRID", "CONSTRAINTS", "LinearSetup", "linear_setup", "linear_constraints", "lyapunov_constraints",
+           "fnnsmc_gains", "violation"]
+
+#: Frequencies of the search's margin computation (log-spaced to pi / Ts).
+GRID = 160
+#: Every constraint name, in report order.
+CONSTRAINTS = ("peak_torque", "stability", "Ts_limit", "disk_margin", "Ms", "lyapunov_kr", "lyapunov_Ks", "chatter",
+               "ranges")
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class LinearSetup:
+    """What the linear constraints need, built once: controller, plant, scenario, times, nominal model.
+
+    Attributes
+    ----------
+    ctrl : Controller
+    plant : RobotModel
+    scenario : Scenario
+    times : numpy.ndarray
+        Operating points [s] along the reference.
+    nominal : RobotModel or None
+    omega : numpy.ndarray
+        The frequency grid [rad/s].
+    """
+
+    ctrl: object
+    plant: object
+    scenario: object
+    times: np.ndarray
+    nominal: object
+    omega: np.ndarray
+
+
+def linear_setup(spec, ctrl) -> LinearSetup:
+    """The :class:`LinearSetup` of ``spec`` (the first scenario's reference, ``spec.points`` points).
+
+    Parameters
+    ----------
+    spec : TuneSpec
+    ctrl : Controller
+
+    Returns
+    -------
+    LinearSetup
+    """
+    from fnnsmc_cg.linearize.margins import MARGIN_GRID
+    from fnnsmc_cg.linearize.models import reference_period
+    from fnnsmc_cg.loop_checks import nominal_model
+    from fnnsmc_cg.tune.problem import scenario_for
+
+    sc = scenario_for(spec, spec.scenarios[0])
+    plant = sc.plant()            # the scenario's arm, as fnnsmc_cg.loop_checks linearises it
+    times = np.arange(spec.points) * (reference_period(sc) / spec.points)
+    omega = np.logspace(math.log10(MARGIN_GRID[0]), math.log10(math.pi / ctrl.Ts * 0.999), GRID)
+    return LinearSetup(ctrl, plant, sc, times, nominal_model(ctrl, plant) if ctrl.feedforward else None, omega)
+
+
+def _disk(lz, loop, Ts: float, omega: np.ndarray) -> float:
+    """The smallest balanced disk margin over the joints of one loop on the grid ``omega``."""
+    alpha = math.inf
+    for j in range(loop.n):
+        H = lz.frequency_response(lz.broken_loop(loop, j, Ts), omega)[:, 0, 0]
+        with np.errstate(all="ignore"):
+            d = np.abs(1.0 / (1.0 + H) - 0.5)
+        dmax = float(np.max(np.where(np.isfinite(d), d, np.inf)))
+        alpha = min(alpha, 1.0 / dmax if dmax > 0 else math.inf)
+    return alpha
+
+
+def linear_constraints(setup: LinearSetup, spec, p) -> dict:
+    """``stability``, ``Ts_limit``, ``disk_margin``, ``Ms`` of the parameters ``p`` (and the raw figures).
+
+    Parameters
+    ----------
+    setup : LinearSetup
+    spec : TuneSpec
+        Its ``disk_min``, ``ms_max``, ``ts_factor``.
+    p : array_like, shape (n_params,)
+
+    Returns
+    -------
+    dict
+        ``{"g": {name: g}, "rho": .., "rho_Ts": .., "disk": .., "Ms": ..}``; a loop that cannot be
+        linearised (no equilibrium) violates all four (g = 1).
+    """
+    from fnnsmc_cg import linearize as lz
+    ctrl = setup.ctrl
+    Ts = ctrl.Ts
+    try:
+        loops = lz.linearize_loop_along(ctrl, setup.times, model=setup.plant, scenario=setup.scenario,
+                                        params=np.asarray(p, float), nominal=setup.nominal)
+    except (ConfigError, np.linalg.LinAlgError, RuntimeError):
+        return {"g": {"stability": 1.0, "Ts_limit": 1.0, "disk_margin": 1.0, "Ms": 1.0},
+                "rho": math.inf, "rho_Ts": math.inf, "disk": 0.0, "Ms": math.inf}
+    rho = max(lz.spectral_radius(lp, Ts) for lp in loops)
+    rho2 = max(lz.spectral_radius(lp, spec.ts_factor * Ts) for lp in loops)
+    if rho < 1.0:
+        disk = min(_disk(lz, lp, Ts, setup.omega) for lp in loops)
+        Ms = max(lz.sensitivity(lp, omega=setup.omega, Ts=Ts).Ms for lp in loops)
+    else:   # no margins of an unstable loop: the violation grows with the spectral radius
+        disk, Ms = 0.0, math.inf
+    g = {"stability": rho - 1.0 + 1e-9, "Ts_limit": rho2 - 1.0 + 1e-9, "disk_margin": 1.0 - disk / spec.disk_min,
+         "Ms": (Ms / spec.ms_max - 1.0) if math.isfinite(Ms) else 1.0 + max(rho - 1.0, 0.0)}
+    if not math.isfinite(g["disk_margin"]):
+        g["disk_margin"] = 1.0
+    return {"g": g, "rho": float(rho), "rho_Ts": float(rho2), "disk": float(disk), "Ms": float(Ms)}
+
+
+def fnnsmc_gains(ctrl, p):
+    """The :class:`symbolic.control.fnnsmc.FNNSMCGains` of a built FNN-SMC with the run-time ``p``.
+
+    Parameters
+    ----------
+    ctrl : Controller
+        An FNN-SMC (``kind == "fnnsmc"``).
+    p : array_like, shape (n_params,)
+
+    Returns
+    -------
+    FNNSMCGains
+    """
+    from symbolic.control.fnnsmc import FNNSMCGains
+    P = ctrl.params
+    groups = ctrl.param_groups()
+    fields = {}
+    for f in dataclasses.fields(FNNSMCGains):
+        value = P[f.name]
+        if f.name in groups:
+            vals = [float(p[i]) for i, nm in enumerate(ctrl.param_names) if nm.split("[", 1)[0] == f.name]
+            value = tuple(vals) if isinstance(value, tuple) else vals[0]
+        fields[f.name] = value
+    return FNNSMCGains(**fields)
+
+
+def lyapunov_constraints(spec, ctrl, p) -> dict:
+    """``lyapunov_kr`` (and ``lyapunov_Ks`` with ``spec.chain_ks``) of an FNN-SMC; {} for another kind.
+
+    Parameters
+    ----------
+    spec : TuneSpec
+    ctrl : Controller
+    p : array_like, shape (n_params,)
+
+    Returns
+    -------
+    dict of str to float
+    """
+    if ctrl.kind != "fnnsmc":
+        return {}
+    from symbolic.verify.counterexample import LyapunovBounds
+    b = LyapunovBounds.from_gains(fnnsmc_gains(ctrl, p), d_e=spec.d_e, xi_0=spec.xi_0)
+    need = b.gamma_max * b.eta
+    out = {"lyapunov_kr": (1.0 - b.k_min / need) if need > 0 else (0.0 if b.k_min >= 0 else 1.0)}
+    if spec.chain_ks:
+        out["lyapunov_Ks"] = 1.0 - b.Ks_min / b.Ks_required if b.Ks_required > 0 else 0.0
+    return out
+
+
+def violation(g: dict) -> float:
+    """The total violation ``sum max(g, 0)`` (inf when any is not finite).
+
+    Parameters
+    ----------
+    g : dict of str to float
+
+    Returns
+    -------
+    float
+    """
+    tot = 0.0
+    for v in g.values():
+        if not math.isfinite(v):
+            return math.inf
+        tot += max(v, 0.0)
+    return tot

@@ -1,0 +1,604 @@
+"""``tune()``: search, re-evaluate on the real step, verify, and the record written into the file.
+
+The loop (:func:`tune`):
+
+1. The start: the controller of the default rule (:func:`~fnnsmc_cg.tune.problem.build_controller`)
+   or a given parameter vector; the decision variables around it
+   (:func:`~fnnsmc_cg.tune.variables.make_variables`); the compiled closed loops of every scenario
+   (built or found in the compile cache once); the start evaluated.
+2. ``starts`` searches, each from its own point (start 0: the start itself, z = 0; start k: a
+   uniform draw in half the box from ``numpy.random.default_rng([seed, k])``), each with its share
+   of the remaining ``budget``: CMA-ES (:func:`~fnnsmc_cg.tune.solvers.cmaes`) and/or Ipopt on the
+   smooth surrogate (:func:`~fnnsmc_cg.tune.solvers.ipopt_surrogate`), whose proposal is evaluated
+   on the real step with every constraint (and, when it is not better, the points 1/2 and 1/4 of
+   the way from the incumbent towards it).
+3. Every candidate ever evaluated is ranked by feasibility first (:func:`~fnnsmc_cg.tune.solvers.rank_key`);
+   the best feasible one is the result.  Ctrl-C stops the search: the best feasible point found so
+   far is the result (``interrupted`` set).
+4. The result's verification (:func:`verify`): the closed-loop checks
+   (:func:`fnnsmc_cg.loop_checks.loop_checks`, full mode), the margins against the tune's own
+   bounds (:func:`fnnsmc_cg.loop_checks.robustness_check` with ``disk_min`` and ``ms_max``), for
+   the FNN-SMC the Lyapunov chain (:func:`fnnsmc_cg.checks.run_chain`), and the simulation of every
+   scenario over its full duration.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from symbolic.errors import ConfigError, check_choice, check_int
+
+from fnnsmc_cg.tune import constraints as cons
+from fnnsmc_cg.tune.objective import evaluate_block, merge, rollouts
+from fnnsmc_cg.tune.problem import TuneSpec, build_controller, scenario_for
+from fnnsmc_cg.tune.solvers import cmaes, ipopt_surrogate, rank_key
+from fnnsmc_cg.tune.variables import SPAN, make_variables
+
+__all__ = ["METHODS", "EXECUTORS", "Candidate", "StartReport", "TuneResult", "Evaluator", "tune", "verify",
+           "disturbance_bound"]
+
+#: ``--method``: the derivative-free search, the gradient method on the surrogate, or both (ES then Ipopt).
+METHODS = ("es", "ipopt", "both")
+#: ``--executor``: this process (or forked local processes with ``workers > 1``), or a dask client.
+EXECUTORS = ("local", "dask")
+#: Share of each start's time for Ipopt with ``--method both``.
+IPOPT_SHARE = 0.25
+#: Points between the incumbent (0) and Ipopt's proposal (1) evaluated on the real step.
+BACKTRACK = (1.0, 0.75, 0.5, 0.35, 0.25, 0.125)
+#: Samples of the surrogate's horizon (Ipopt).
+SURROGATE_HORIZON = 400
+
+
+@dataclass(frozen=True, eq=False)
+class Candidate:
+    """One evaluated point: ``z``, its parameters, objective, figures and constraints.
+
+    Attributes
+    ----------
+    z : numpy.ndarray
+    params : numpy.ndarray
+    objective, error, chatter, peak : float
+    rms_joint : numpy.ndarray
+        Worst RMS error per joint over the cases [rad].
+    g : dict of str to float
+        Every constraint (``<= 0`` holds).
+    linear : dict
+        The raw linear figures (``rho``, ``rho_Ts``, ``disk``, ``Ms``).
+    """
+
+    z: np.ndarray
+    params: np.ndarray
+    objective: float
+    error: float
+    chatter: float
+    peak: float
+    rms_joint: np.ndarray
+    g: dict
+    linear: dict
+
+    @property
+    def violation(self) -> float:
+        """Total violation (:func:`~fnnsmc_cg.tune.constraints.violation`)."""
+        return cons.violation(self.g)
+
+    @property
+    def feasible(self) -> bool:
+        """Every constraint holds."""
+        return self.violation <= 0
+
+    @property
+    def worst(self) -> tuple:
+        """``(name, g)`` of the largest constraint value."""
+        k = max(self.g, key=lambda nm: self.g[nm])
+        return k, float(self.g[k])
+
+    def key(self) -> tuple:
+        """The rank (:func:`~fnnsmc_cg.tune.solvers.rank_key`)."""
+        return rank_key(self.objective, self.violation)
+
+
+@dataclass
+class StartReport:
+    """What one start reached.
+
+    Attributes
+    ----------
+    index : int
+    method : str
+    z0 : numpy.ndarray
+    best : Candidate or None
+    iterations, evaluations : int
+    seconds : float
+    note : str
+        Ipopt's status, or why a method did not run.
+    """
+
+    index: int
+    method: str
+    z0: np.ndarray
+    best: Candidate | None = None
+    iterations: int = 0
+    evaluations: int = 0
+    seconds: float = 0.0
+    note: str = ""
+
+    def to_dict(self) -> dict:
+        """A row of the ``[tune]`` table's ``starts``.
+
+        Returns
+        -------
+        dict
+        """
+        b = self.best
+        d = {"start": self.index, "method": self.method, "iterations": self.iterations,
+             "evaluations": self.evaluations, "seconds": round(self.seconds, 3)}
+        if b is not None:
+            w = b.worst
+            d |= {"objective": b.objective, "error": b.error, "feasible": b.feasible, "worst_constraint": w[0],
+                  "worst_value": w[1]}
+        if self.note:
+            d["note"] = self.note
+        return d
+
+
+@dataclass
+class TuneResult:
+    """A finished (or interrupted) tune.
+
+    Attributes
+    ----------
+    spec : TuneSpec
+    controller : Controller
+        The start controller (its ``p0`` the start).
+    variables : Variables
+    start : Candidate
+        The start evaluated.
+    best : Candidate
+        The best candidate (feasible when :attr:`feasible`).
+    starts : list of StartReport
+    method : str
+    interrupted : bool
+        Ctrl-C stopped the search.
+    build_seconds, search_seconds : float
+    verification : list of CheckResult
+        Filled by :func:`verify`.
+    simulation : dict
+        The full-duration runs of :func:`verify`: per scenario and payload, RMS per joint, peak ratio.
+    """
+
+    spec: TuneSpec
+    controller: object
+    variables: object
+    start: Candidate
+    best: Candidate
+    starts: list
+    method: str
+    interrupted: bool = False
+    build_seconds: float = 0.0
+    search_seconds: float = 0.0
+    evaluations: int = 0
+    verification: list = field(default_factory=list)
+    simulation: dict = field(default_factory=dict)
+    verify_seconds: float = 0.0
+    model: object = None
+
+    @property
+    def feasible(self) -> bool:
+        """The best candidate meets every constraint."""
+        return self.best.feasible
+
+    @property
+    def verified(self) -> bool:
+        """Every verification result holds (False before :func:`verify`)."""
+        return bool(self.verification) and all(r.holds for r in self.verification)
+
+    def failed_constraints(self) -> list:
+        """The constraints the best candidate does not meet, ``(name, g)``, worst first.
+
+        Returns
+        -------
+        list of (str, float)
+        """
+        return sorted(((k, v) for k, v in self.best.g.items() if not v <= 0), key=lambda kv: -kv[1])
+
+
+def disturbance_bound(spec: TuneSpec) -> float:
+    """``d_e``: the largest ``sum_k ||amplitude_k||`` of the scenarios' disturbance terms [N m].
+
+    Parameters
+    ----------
+    spec : TuneSpec
+
+    Returns
+    -------
+    float
+    """
+    return max(float(sum(np.linalg.norm(np.asarray(d.amplitude, float)) for d in scenario_for(spec, s).disturbances))
+               for s in spec.scenarios)
+
+
+class _Pool:
+    """Where candidate blocks are simulated: this process, forked local processes, or a dask client."""
+
+    def __init__(self, kind: str, workers: int, scheduler: str | None):
+        self.kind, self.workers, self.scheduler = kind, workers, scheduler
+        self.executor = self.client = self.cluster = None
+
+    def __enter__(self):
+        import concurrent.futures as cf
+        import multiprocessing
+        if self.kind == "local" and self.workers > 1:
+            from fnnsmc_cg.lifetime import exit_with_parent
+            ctx = multiprocessing.get_context("fork") if "fork" in multiprocessing.get_all_start_methods() else None
+            self.executor = cf.ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=exit_with_parent,
+                                                   initargs=(os.getpid(),))
+        elif self.kind == "dask":
+            try:
+                import distributed
+            except ImportError:
+                raise ImportError("--executor dask needs dask.distributed: pip install 'dask[distributed]>=2024.1'") \
+                    from None
+            from fnnsmc_cg.sim.sweep import connect_client
+            if self.scheduler:
+                self.client = connect_client(distributed, self.scheduler)
+            else:
+                self.cluster = distributed.LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                                        dashboard_address=None)
+                self.client = distributed.Client(self.cluster)
+            self.executor = self.client.get_executor()
+        return self
+
+    def map_blocks(self, spec, P):
+        if self.executor is None:
+            return evaluate_block(spec, P)
+        k = min(len(P), self.workers if self.kind == "local" else max(self.workers, 2))
+        cuts = [len(P) * i // k for i in range(k + 1)]
+        futs = [self.executor.submit(evaluate_block, spec, P[a:b]) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+        return merge(f.result() for f in futs)
+
+    def __exit__(self, *exc):
+        if self.kind == "local" and self.executor is not None:
+            self.executor.shutdown(wait=True, cancel_futures=True)
+        if self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+        return False
+
+
+class Evaluator:
+    """Candidates ``z`` -> :class:`Candidate` (simulation, linear and Lyapunov constraints), the best kept.
+
+    Parameters
+    ----------
+    spec : TuneSpec
+    ctrl : Controller
+    variables : Variables
+    pool : object
+        Has ``map_blocks(spec, P) -> Evaluation``.
+    chatter_start : float or None
+        The start's chattering (for ``spec.max_chatter``).
+    """
+
+    def __init__(self, spec, ctrl, variables, pool, chatter_start=None):
+        self.spec, self.ctrl, self.variables, self.pool = spec, ctrl, variables, pool
+        self.setup = cons.linear_setup(spec, ctrl)
+        self.chatter_start = chatter_start
+        self.best: Candidate | None = None        # over every candidate evaluated
+        self.local: Candidate | None = None       # over the current start's
+        self.evaluations = 0
+
+    def candidates(self, Z) -> list:
+        """Evaluate the rows of ``Z``.
+
+        Parameters
+        ----------
+        Z : array_like, shape (B, size)
+
+        Returns
+        -------
+        list of Candidate
+        """
+        Z = np.atleast_2d(np.asarray(Z, float))
+        P = np.array([self.variables.params(z) for z in Z])
+        ok = []
+        for p in P:
+            try:
+                self.ctrl.check_params(p)
+                ok.append(True)
+            except ConfigError:
+                ok.append(False)
+        Pc = np.where(np.array(ok)[:, None], P, self.variables.p_start)
+        ev = self.pool.map_blocks(self.spec, Pc)
+        w = self.spec.chatter_weight
+        f = ev.objective(w)
+        out = []
+        for i, (z, p) in enumerate(zip(Z, P)):
+            lin = cons.linear_constraints(self.setup, self.spec, p)
+            g = {"peak_torque": (ev.peak[i] / 0.999 - 1.0) if math.isfinite(ev.peak[i]) else 100.0}
+            g |= lin["g"]
+            g |= cons.lyapunov_constraints(self.spec, self.ctrl, p)
+            if self.spec.max_chatter is not None and self.chatter_start:
+                g["chatter"] = (ev.chatter[i] / (self.spec.max_chatter * self.chatter_start) - 1.0) \
+                    if math.isfinite(ev.chatter[i]) else 100.0
+            g["ranges"] = 0.0 if ok[i] else 1.0
+            c = Candidate(z=z.copy(), params=p, objective=float(f[i]) if ok[i] else math.inf, error=float(ev.error[i]),
+                          chatter=float(ev.chatter[i]), peak=float(ev.peak[i]), rms_joint=ev.rms_joint[i].copy(),
+                          g=g, linear={k: lin[k] for k in ("rho", "rho_Ts", "disk", "Ms")})
+            out.append(c)
+            if self.best is None or c.key() < self.best.key():
+                self.best = c
+            if self.local is None or c.key() < self.local.key():
+                self.local = c
+        self.evaluations += len(out)
+        return out
+
+    def __call__(self, Z):
+        """``(f, v)`` of the rows of ``Z`` for :func:`~fnnsmc_cg.tune.solvers.cmaes`.
+
+        Parameters
+        ----------
+        Z : array_like, shape (B, size)
+
+        Returns
+        -------
+        (numpy.ndarray, numpy.ndarray)
+        """
+        cs = self.candidates(Z)
+        f = np.array([c.objective for c in cs])
+        v = np.array([min(c.violation, 1e6) for c in cs])
+        return np.where(np.isfinite(f), f, 1e6), v
+
+
+def _progress(show: bool, budget: float):
+    """``(line, close)``: print one line per iteration (through tqdm's bar on a TTY)."""
+    if show:
+        from tqdm import tqdm
+        bar = tqdm(total=round(budget), unit="s", desc="tune", file=sys.stderr, leave=False,
+                   bar_format="{desc}: {n:.0f}/{total:.0f} s |{bar}| {postfix}")
+        t0 = time.perf_counter()
+
+        def line(text):
+            bar.n = min(bar.total, time.perf_counter() - t0)
+            bar.set_postfix_str(text[-40:], refresh=False)
+            bar.refresh()
+            tqdm.write(text, file=sys.stderr)
+        return line, bar.close
+
+    def plain(text):
+        print(text, file=sys.stderr, flush=True)
+    return plain, lambda: None
+
+
+def _line(start: int, it: int, ev: Evaluator, f, v) -> str:
+    b = ev.best
+    nm, gv = b.worst
+    pop_feasible = int(np.sum(np.asarray(v) <= 0))
+    state = "feasible" if b.feasible else "infeasible"
+    return (f"start {start} iter {it}: best {b.objective:.5g} ({state}, error {b.error:.4g}), worst constraint "
+            f"{nm} {gv:+.3g}; {pop_feasible}/{len(f)} of this generation feasible; {ev.evaluations} evaluated")
+
+
+def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int = 1, method: str = "both",
+         seed: int = 0, executor: str = "local", workers: int = 1, scheduler: str | None = None,
+         span: float = SPAN, bounds=(), progress: bool | None = None, popsize: int | None = None) -> TuneResult:
+    """Search the run-time parameters of ``spec.controller`` (see the module docstring).
+
+    Parameters
+    ----------
+    spec : TuneSpec
+    start_params : array_like, optional
+        The start (default the rule's ``p0``), e.g. a ``--params`` file's values.
+    budget : float
+        Wall time of the search [s], > 0 (the build before and :func:`verify` after are not counted).
+    starts : int
+        Searches, >= 1.
+    method : {"es", "ipopt", "both"}
+    seed : int
+    executor : {"local", "dask"}
+    workers : int
+        Local processes or dask workers for the simulations, >= 1.
+    scheduler : str, optional
+        A dask scheduler address.
+    span : float
+        Box half-width factor (:func:`~fnnsmc_cg.tune.variables.make_variables`).
+    bounds : sequence of (str, float, float)
+        Absolute bounds of groups.
+    progress : bool, optional
+        Through tqdm on stderr (default: when stderr is a TTY); plain lines otherwise.
+    popsize : int, optional
+        CMA-ES lambda.
+
+    Returns
+    -------
+    TuneResult
+
+    Raises
+    ------
+    ConfigError
+        A budget <= 0, bad starts/method/executor/workers, bounds that leave no candidate, bad settings.
+    """
+    if isinstance(budget, bool) or not isinstance(budget, (int, float)) or not math.isfinite(budget) or budget <= 0:
+        raise ConfigError(f"--budget: expected a number of seconds > 0, got {budget!r}")
+    starts = check_int("starts", starts, 1, ConfigError)
+    check_choice("method", method, METHODS, ConfigError)
+    check_choice("executor", executor, EXECUTORS, ConfigError)
+    workers = check_int("workers", workers, 1, ConfigError)
+    if scheduler is not None and executor != "dask":
+        raise ConfigError(f"--scheduler: only with --executor dask, got the executor {executor!r}")
+    t0 = time.perf_counter()
+    ctrl = build_controller(spec)
+    p_start = ctrl.p0 if start_params is None else ctrl.check_params(start_params)
+    variables = make_variables(ctrl, p_start, span=span, bounds=bounds)
+    if spec.Ts is not None and abs(float(p_start[ctrl.param_index("Ts")]) - spec.Ts) > 0:
+        p_start = np.array(p_start, float)
+        p_start[ctrl.param_index("Ts")] = spec.Ts
+        variables = make_variables(ctrl, p_start, span=span, bounds=bounds)
+    show = sys.stderr.isatty() if progress is None else bool(progress)
+    line, close = _progress(show, budget)
+    interrupted = False
+    reports: list = []
+    with _Pool(executor, workers, scheduler) as pool:
+        rollouts(spec)                                  # build / compile in this process (workers fork after)
+        ev = Evaluator(spec, ctrl, variables, pool)
+        first = ev.candidates(np.zeros((1, variables.size)))[0]
+        ev.chatter_start = first.chatter if math.isfinite(first.chatter) else None
+        if spec.max_chatter is not None:                # the start's own chatter constraint: now defined
+            ev.best = ev.local = None
+            first = ev.candidates(np.zeros((1, variables.size)))[0]
+        build = time.perf_counter() - t0
+        line(f"start point: objective {first.objective:.5g} (error {first.error:.4g}), "
+             f"{'feasible' if first.feasible else 'infeasible: ' + first.worst[0] + f' {first.worst[1]:+.3g}'}; "
+             f"built in {build:.1f} s; {variables.size} variables ({', '.join(variables.names)})")
+        t_search = time.perf_counter()
+        deadline = t_search + budget
+        try:
+            for k in range(starts):
+                rng = np.random.default_rng([seed, k])
+                z0 = np.zeros(variables.size) if k == 0 else 0.5 * (variables.lower + (variables.upper - variables.lower)
+                                                                    * rng.random(variables.size))
+                z0 = np.clip(z0, variables.lower, variables.upper)
+                rep = StartReport(index=k, method=method, z0=z0)
+                reports.append(rep)
+                ts = time.perf_counter()
+                share = (deadline - ts) / (starts - k)
+                ev.local = None
+                ev_count = ev.evaluations
+                if method in ("es", "both"):
+                    es_deadline = ts + share * (1 - IPOPT_SHARE if method == "both" else 1.0)
+
+                    def on_it(it, _best, f, v, _k=k):
+                        line(_line(_k, it, ev, f, v))
+                    res = cmaes(ev, z0, variables.lower, variables.upper, seed=seed * 1000 + k, deadline=es_deadline,
+                                popsize=popsize, on_iteration=on_it)
+                    rep.iterations = res["iterations"]
+                if method in ("ipopt", "both") and time.perf_counter() < ts + share:
+                    x_from = ev.local.z if ev.local is not None else z0
+                    rep.note = _ipopt_step(spec, ev, variables, x_from, max_wall=max(1.0, ts + share - time.perf_counter()),
+                                           line=line, start=k)
+                rep.best = ev.local
+                rep.evaluations = ev.evaluations - ev_count
+                rep.seconds = time.perf_counter() - ts
+                if time.perf_counter() >= deadline:
+                    break
+        except KeyboardInterrupt:
+            interrupted = True
+            if reports and reports[-1].best is None:
+                reports[-1].best = ev.local
+            line("interrupted (Ctrl-C): keeping the best point found so far")
+        finally:
+            close()
+        best = ev.best if ev.best is not None else first
+        best = min([r.best for r in reports if r.best is not None] + [best, first], key=lambda c: c.key())
+        from fnnsmc_cg.params_file import design_model
+        return TuneResult(spec=spec, controller=ctrl, variables=variables, start=first, best=best, starts=reports,
+                          method=method, interrupted=interrupted, build_seconds=build,
+                          search_seconds=time.perf_counter() - t_search, evaluations=ev.evaluations,
+                          model=design_model(spec.robot))
+
+
+def _ipopt_step(spec, ev: Evaluator, variables, x_from, *, max_wall: float, line, start: int) -> str:
+    """Ipopt on the surrogate from ``x_from``; its proposal (and two points towards it) on the real step."""
+    from fnnsmc_cg.sim.batch import BatchRollout
+    try:
+        sur = build_controller(spec, sgn="tanh")
+    except (ConfigError, TypeError) as err:
+        return f"ipopt not run: no smooth surrogate of {spec.controller} ({str(err).splitlines()[0]})"
+    real = list(ev.ctrl.param_names)
+    missing = [nm for nm in real if nm not in sur.param_names]
+    if missing:
+        return f"ipopt not run: the surrogate has no parameter {missing[0]}"
+
+    def embed(p):         # the surrogate's vector: the real entries by name, its own defaults for the rest (phi)
+        import casadi as ca
+        return ca.vertcat(*[p[real.index(nm)] if nm in real else ca.DM(float(sur.p0[i]))
+                            for i, nm in enumerate(sur.param_names)])
+    ro0, th = rollouts(spec)[0]
+    ro = BatchRollout(sur, ro0.scenario, n_sub=spec.n_sub, backend="vm")
+    p_fixed = variables.p_start.copy()
+    n = ev.ctrl.n
+    tau_idx = [ev.ctrl.param_index(f"tau_max[{j}]") for j in range(n)] if "tau_max[0]" in ev.ctrl.param_names else []
+    tau_scale = p_fixed[tau_idx] if tau_idx else np.ones(n)
+    tau_scale = np.where(np.isfinite(tau_scale), tau_scale, 1.0)
+    if tau_idx:
+        p_fixed[tau_idx] = np.inf                      # no saturation in the surrogate
+    try:
+        r = ipopt_surrogate(ro, variables, p_fixed, x_from, theta=th, horizon=SURROGATE_HORIZON,
+                            chatter_weight=spec.chatter_weight, tau_scale=tau_scale, max_wall=max_wall, embed=embed,
+                            max_iter=100)
+    except (RuntimeError, ValueError) as err:
+        return f"ipopt failed: {str(err).splitlines()[0][:120]}"
+    inc = ev.local.z if ev.local is not None else np.asarray(x_from, float)
+    trial = np.array([inc + a * (r["x"] - inc) for a in BACKTRACK])
+    cs = ev.candidates(trial)
+    c = cs[0]
+    line(f"start {start} ipopt: {r['status']} after {r['iterations']} iterations ({r['seconds']:.1f} s), surrogate "
+         f"{r['f']:.4g}; on the real step {c.objective:.5g} ({'feasible' if c.feasible else 'infeasible: ' + c.worst[0]})"
+         f"; best now {ev.best.objective:.5g}")
+    return f"ipopt {r['status']}, {r['iterations']} iterations, surrogate objective {r['f']:.4g}, real {c.objective:.4g}"
+
+
+def verify(result: TuneResult, *, chain_samples: int = 1000, quick: bool = False) -> TuneResult:
+    """The full checks of the result's parameters (see the module docstring), into ``result``.
+
+    Parameters
+    ----------
+    result : TuneResult
+    chain_samples : int
+        Random samples per search of the FNN-SMC chain's final claims.
+    quick : bool
+        Only the quick closed-loop checks (no simulation, no chain): after Ctrl-C.
+
+    Returns
+    -------
+    TuneResult
+        ``result`` with :attr:`~TuneResult.verification` and :attr:`~TuneResult.simulation` filled.
+    """
+    from fnnsmc_cg import checks
+    from fnnsmc_cg.loop_checks import loop_checks, robustness_check
+    from fnnsmc_cg.robot_formats import PAPER_ROBOTS
+    from fnnsmc_cg.sim.batch import BatchRollout
+    from fnnsmc_cg.scenarios import get_scenario
+
+    t0 = time.perf_counter()
+    spec, ctrl, p = result.spec, result.controller, result.best.params
+    robot = spec.robot
+    paper = robot is None or (isinstance(robot, str) and robot in PAPER_ROBOTS)
+    sc = scenario_for(spec, spec.scenarios[0])
+    full = get_scenario(spec.scenarios[0]) if paper else get_scenario(spec.scenarios[0], robot=robot)
+    out = loop_checks(ctrl, full, params=p, n_sub=spec.n_sub or 1, quick=quick)
+    stab = next(r for r in out if r.name == "loop:sampled_stability")
+    mine = robustness_check(stab, disk_min=spec.disk_min, ms_max=spec.ms_max)
+    out.append(dataclasses.replace(mine, name="tune:margins"))
+    if ctrl.kind in checks.CHAIN_KINDS and not quick:
+        setup = checks.prepare_chain("paper" if robot is None else robot, spec.controller, d_e=spec.d_e, xi_0=spec.xi_0)
+        setup = dataclasses.replace(setup, controller=ctrl, params=np.asarray(p, float))
+        out += checks.run_chain(setup, chain_samples)
+    sim = {}
+    for name in spec.scenarios:
+        s_full = get_scenario(name) if paper else get_scenario(name, robot=robot)
+        ro = BatchRollout(ctrl, s_full, n_sub=spec.n_sub)
+        th = np.array([[m, *ro.theta0[1:]] for m in spec.payloads(float(ro.theta0[0]))])
+        res = ro.run(theta=th, params=np.tile(p, (th.shape[0], 1)))
+        start = ro.run(theta=th, params=np.tile(result.start.params, (th.shape[0], 1)))
+        tau_max = np.array([p[ctrl.param_index(f"tau_max[{j}]")] for j in range(ctrl.n)])
+        rows = []
+        for k in range(th.shape[0]):
+            mt, m0 = res.metrics(k), start.metrics(k)
+            rows.append({"payload": float(th[k, 0]), "rms_error": list(mt.rms_error),
+                         "start_rms_error": list(m0.rms_error),
+                         "peak_torque_ratio": float(np.max(np.array(mt.max_torque) / tau_max)),
+                         "chattering_index": list(mt.chattering_index),
+                         "start_chattering_index": list(m0.chattering_index)})
+        sim[name] = {"duration": float(s_full.duration), "runs": rows}
+    del sc
+    result.verification = out
+    result.simulation = sim
+    result.verify_seconds = time.perf_counter() - t0
+    return result

@@ -1,0 +1,171 @@
+"""The objective of ``fnnsmc-cg tune`` and the constraints read from the simulations.
+
+A population of candidates is simulated on the compiled closed loop in one call per scenario
+(:class:`fnnsmc_cg.sim.batch.BatchRollout` with one parameter column per run: ``B`` candidates x
+``K`` payloads of the grid are ``B K`` runs of one compiled loop), and for each candidate:
+
+``error``
+    ``--objective rms``: the RMS tracking error over all joints and samples [rad]; ``ise``: the
+    integral of the squared error ``sum_k ||e_k||^2 Ts`` [rad^2 s]; the mean over the cases
+    (scenario x payload).
+``chatter``
+    ``mean_{j,k} |tau_j,k - tau_j,k-1| / tau_max_j`` (the chattering index of
+    :mod:`fnnsmc_cg.sim.metrics` relative to each joint's limit, [-] per sample), mean over the cases.
+``objective``
+    ``error + chatter_weight * chatter`` (:data:`~fnnsmc_cg.tune.problem.CHATTER_WEIGHT` rad).
+``peak``
+    ``max_{case, j, k} |tau_j,k| / tau_max_j``: the constraint ``peak <= TAU_FRACTION`` (a torque
+    held at its saturation violates it); a run that diverged (non-finite, or an error beyond
+    :data:`fnnsmc_cg.sim.simulate.DIVERGED_ERROR`) has ``peak = inf``.
+
+The closed loops are built once per process (:func:`rollouts`; a forked worker inherits them,
+a dask worker builds and compiles them into its own cache on first use).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from fnnsmc_cg.tune.problem import TuneSpec, build_controller, scenario_for
+
+__all__ = ["Evaluation", "rollouts", "evaluate_block", "merge"]
+
+#: Closed loops built in this process: spec -> [(BatchRollout, payload grid)].
+_ROLLOUTS: dict = {}
+
+
+def rollouts(spec: TuneSpec) -> list:
+    """The closed loops of ``spec``, one per scenario, with their payload grids (built once per process).
+
+    Parameters
+    ----------
+    spec : TuneSpec
+
+    Returns
+    -------
+    list of (BatchRollout, numpy.ndarray)
+        Per scenario: the compiled loop and the ``theta`` rows of its payload grid.
+    """
+    if spec not in _ROLLOUTS:
+        from fnnsmc_cg.sim.batch import BatchRollout
+        ctrl = build_controller(spec)
+        out = []
+        for name in spec.scenarios:
+            ro = BatchRollout(ctrl, scenario_for(spec, name), n_sub=spec.n_sub)
+            th = np.array([[m, *ro.theta0[1:]] for m in spec.payloads(float(ro.theta0[0]))])
+            out.append((ro, th))
+        _ROLLOUTS[spec] = out
+    return _ROLLOUTS[spec]
+
+
+@dataclass(frozen=True, eq=False)
+class Evaluation:
+    """The simulated figures of ``B`` candidates.
+
+    Attributes
+    ----------
+    error : numpy.ndarray, shape (B,)
+        RMS [rad] or ISE [rad^2 s] (mean over the cases).
+    chatter : numpy.ndarray, shape (B,)
+        Relative chattering per sample [-] (mean over the cases).
+    peak : numpy.ndarray, shape (B,)
+        Largest ``|tau| / tau_max`` over the cases (inf: diverged).
+    rms_joint : numpy.ndarray, shape (B, n)
+        Worst RMS error per joint over the cases [rad].
+    runs : int
+        Simulated runs.
+    """
+
+    error: np.ndarray
+    chatter: np.ndarray
+    peak: np.ndarray
+    rms_joint: np.ndarray
+    runs: int
+
+    def objective(self, weight: float) -> np.ndarray:
+        """``error + weight * chatter`` (inf for a diverged candidate).
+
+        Parameters
+        ----------
+        weight : float
+            [rad] (or [rad^2 s] with ISE).
+
+        Returns
+        -------
+        numpy.ndarray, shape (B,)
+        """
+        with np.errstate(invalid="ignore"):
+            f = self.error + weight * self.chatter
+        return np.where(np.isfinite(f) & np.isfinite(self.peak), f, np.inf)
+
+
+def evaluate_block(spec: TuneSpec, P) -> Evaluation:
+    """Simulate the candidates ``P`` (rows of run-time parameters) in every case of ``spec``.
+
+    Parameters
+    ----------
+    spec : TuneSpec
+    P : array_like, shape (B, n_params)
+
+    Returns
+    -------
+    Evaluation
+    """
+    from fnnsmc_cg.sim.simulate import DIVERGED_ERROR
+    P = np.atleast_2d(np.asarray(P, float))
+    B = P.shape[0]
+    loops = rollouts(spec)
+    ctrl = loops[0][0].ctrl
+    n = ctrl.n
+    tau_idx = [ctrl.param_index(f"tau_max[{j}]") for j in range(n)] if f"tau_max[0]" in ctrl.param_names else None
+    err = np.zeros(B)
+    chat = np.zeros(B)
+    peak = np.zeros(B)
+    rms_j = np.zeros((B, n))
+    cases = runs = 0
+    for ro, th in loops:
+        K = th.shape[0]
+        res = ro.run(theta=np.tile(th, (B, 1)), params=np.repeat(P, K, axis=0))
+        Ts = res.Ts
+        for b in range(B):
+            tmax = P[b, tau_idx] if tau_idx is not None else np.full(n, np.inf)
+            tscale = np.where(np.isfinite(tmax), tmax, 1.0)
+            for k in range(K):
+                r = b * K + k
+                e = res.q_des - res.q[r]
+                u = res.tau[r]
+                with np.errstate(all="ignore"):
+                    bad = not (np.all(np.isfinite(e)) and np.all(np.isfinite(u))) or np.max(np.abs(e)) > DIVERGED_ERROR
+                if bad:
+                    err[b] = chat[b] = peak[b] = math.inf
+                    rms_j[b] = math.inf
+                    continue
+                e2 = e ** 2
+                err[b] += math.sqrt(float(e2.mean())) if spec.objective == "rms" else float(e2.sum() * Ts)
+                chat[b] += float((np.abs(np.diff(u, axis=0)) / tscale).mean())
+                pk = np.max(np.abs(u), axis=0) / np.where(np.isfinite(tmax), tmax, np.inf)
+                peak[b] = max(peak[b], float(np.max(pk)))
+                rms_j[b] = np.maximum(rms_j[b], np.sqrt(e2.mean(axis=0)))
+            runs += K
+        cases += K
+    runs = B * cases
+    return Evaluation(error=err / cases, chatter=chat / cases, peak=peak, rms_joint=rms_j, runs=runs)
+
+
+def merge(parts) -> Evaluation:
+    """Evaluations of consecutive blocks of candidates as one.
+
+    Parameters
+    ----------
+    parts : sequence of Evaluation
+
+    Returns
+    -------
+    Evaluation
+    """
+    parts = list(parts)
+    return Evaluation(error=np.concatenate([p.error for p in parts]), chatter=np.concatenate([p.chatter for p in parts]),
+                      peak=np.concatenate([p.peak for p in parts]),
+                      rms_joint=np.concatenate([p.rms_joint for p in parts]), runs=sum(p.runs for p in parts))

@@ -1,0 +1,188 @@
+"""The tuning problem as data: what is tuned, on which arm, over which scenarios (picklable).
+
+:class:`TuneSpec` holds every setting of ``fnnsmc-cg tune`` that a worker needs to rebuild the
+closed loops (robot, controller, sample time, scenarios, payload grid, horizon), and the
+constraint bounds.  :func:`build_controller` builds the start controller (the default rule of
+:func:`fnnsmc_cg.presets.controller_for`, which is the paper preset on the paper arm and
+:mod:`fnnsmc_cg.tuning` on another arm: an improved rule plugs in there).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from symbolic.errors import ConfigError, check_choice
+
+__all__ = ["OBJECTIVES", "DURATION", "PAYLOAD_POINTS", "CHATTER_WEIGHT", "DISK_GAIN_DB", "DISK_PHASE_DEG", "MS_MAX",
+           "TS_FACTOR", "TAU_FRACTION", "disk_alpha", "TuneSpec", "build_controller", "scenario_for"]
+
+#: ``--objective``: RMS tracking error [rad] or the integral of squared error [rad^2 s].
+OBJECTIVES = ("rms", "ise")
+#: Simulated time of each scenario while tuning [s] (``--duration``).
+DURATION = 4.0
+#: Payloads of the grid of ``--payload LO:HI`` (LO, the middle, HI).
+PAYLOAD_POINTS = 3
+#: Weight of the chattering term [rad]: objective = error + weight * mean_ij |tau_ij,k - tau_ij,k-1| / tau_max_j.
+CHATTER_WEIGHT = 10.0
+#: The margins every operating point must keep: balanced disk margin for +-6 dB and 35 deg.
+DISK_GAIN_DB = 6.0
+DISK_PHASE_DEG = 35.0
+#: Largest input sensitivity peak (MIMO, all loops closed).
+MS_MAX = 2.0
+#: Sample-time limit: the linear loop also stable at TS_FACTOR x Ts (a margin on the sampling).
+TS_FACTOR = 1.5
+#: Peak-torque constraint: max |tau_j| <= TAU_FRACTION tau_max_j (a torque on its saturation violates it).
+TAU_FRACTION = 0.999
+
+
+def disk_alpha(gain_db: float = DISK_GAIN_DB, phase_deg: float = DISK_PHASE_DEG) -> float:
+    """The smallest balanced (skew 0) disk margin ``alpha`` that guarantees both margins.
+
+    A balanced disk of size alpha guarantees gains in ``[(1 - a/2)/(1 + a/2), (1 + a/2)/(1 - a/2)]``
+    and phases up to ``2 atan(a/2)``.
+
+    Parameters
+    ----------
+    gain_db : float
+        Required gain margin [dB], > 0.
+    phase_deg : float
+        Required phase margin [deg], in (0, 180).
+
+    Returns
+    -------
+    float
+        ``max(alpha_gain, alpha_phase)``: 0.6646 for 6 dB and 35 deg.
+    """
+    g = 10 ** (gain_db / 20.0)
+    a_gain = 2 * (g - 1) / (g + 1)
+    a_phase = 2 * math.tan(math.radians(phase_deg) / 2)
+    return max(a_gain, a_phase)
+
+
+@dataclass(frozen=True)
+class TuneSpec:
+    """Every setting of a tune (picklable for the workers).
+
+    Attributes
+    ----------
+    controller : str
+        A controller of :data:`fnnsmc_cg.presets.CONTROLLERS`.
+    robot : str, RobotSpec or None
+        ``--robot`` (None: the paper arm).
+    scenarios : tuple of str
+        Scenario names or TOML paths (default ``nominal`` on the paper arm, ``sine`` on another).
+    payload : (float, float) or None
+        Payload range [kg] of the grid (None: each scenario's own payload).
+    Ts : float or None
+        Sample time [s] (None: the controller's).
+    n_sub : int or None
+        RK4 sub-steps per sample (None: the simulator's default).
+    duration : float
+        Simulated time per scenario [s].
+    objective : {"rms", "ise"}
+    chatter_weight : float
+        [rad], >= 0 (:data:`CHATTER_WEIGHT`).
+    max_chatter : float or None
+        Chattering at most this times the start's (None: no such constraint).
+    disk_min : float
+        Balanced disk margin alpha at least (:func:`disk_alpha`).
+    ms_max : float
+    ts_factor : float
+    chain_ks : bool
+        FNN-SMC: require ``Ks_i >= d_e + xi_0`` (the chain's (27)) as a constraint.
+    d_e, xi_0 : float
+        The chain's bounds [N m] (d_e: from the scenarios' disturbance amplitudes).
+    points : int
+        Operating points along the reference for the linear constraints.
+    """
+
+    controller: str
+    robot: object = None
+    scenarios: tuple = ()
+    payload: tuple | None = None
+    Ts: float | None = None
+    n_sub: int | None = None
+    duration: float = DURATION
+    objective: str = "rms"
+    chatter_weight: float = CHATTER_WEIGHT
+    max_chatter: float | None = None
+    disk_min: float = disk_alpha()
+    ms_max: float = MS_MAX
+    ts_factor: float = TS_FACTOR
+    chain_ks: bool = False
+    d_e: float = 0.0
+    xi_0: float = 0.1
+    points: int = 8
+
+    def __post_init__(self):
+        check_choice("objective", self.objective, OBJECTIVES, ConfigError)
+        if not self.scenarios:
+            raise ConfigError("--scenario: expected at least one scenario, got an empty set")
+        for name, v, lo in (("--duration", self.duration, 0.0), ("--chatter-weight", self.chatter_weight, None),
+                            ("--disk-min", self.disk_min, None), ("--ms-max", self.ms_max, 1.0),
+                            ("--ts-factor", self.ts_factor, 1.0)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 or \
+                    (lo is not None and v <= lo):
+                raise ConfigError(f"{name}: expected a finite number > {lo if lo is not None else 0:g}"
+                                  f"{'' if lo else ' (or 0)'}, got {v!r}")
+        if self.max_chatter is not None and not (math.isfinite(self.max_chatter) and self.max_chatter > 0):
+            raise ConfigError(f"--max-chatter: expected a number > 0, got {self.max_chatter!r}")
+
+    def payloads(self, own: float) -> np.ndarray:
+        """The payload grid [kg] (``own``: the scenario's payload when no range is given).
+
+        Parameters
+        ----------
+        own : float
+            The scenario's payload [kg].
+
+        Returns
+        -------
+        numpy.ndarray
+        """
+        if self.payload is None:
+            return np.array([own])
+        lo, hi = self.payload
+        return np.array([lo]) if hi == lo else np.linspace(lo, hi, PAYLOAD_POINTS)
+
+
+def build_controller(spec: TuneSpec, **options):
+    """The start controller: :func:`fnnsmc_cg.presets.controller_for` at ``spec.Ts``.
+
+    Parameters
+    ----------
+    spec : TuneSpec
+    **options
+        Builder options (``sgn="tanh"`` for the gradient method's surrogate).
+
+    Returns
+    -------
+    Controller
+    """
+    from fnnsmc_cg.presets import TS, controller_for
+    return controller_for(spec.controller, spec.robot, Ts=TS if spec.Ts is None else spec.Ts, **options)
+
+
+def scenario_for(spec: TuneSpec, name):
+    """The scenario ``name`` on the spec's arm, at the tuning horizon.
+
+    Parameters
+    ----------
+    spec : TuneSpec
+    name : str
+        Name or TOML path.
+
+    Returns
+    -------
+    Scenario
+    """
+    from fnnsmc_cg.robot_formats import PAPER_ROBOTS
+    from fnnsmc_cg.scenarios import get_scenario
+    robot = spec.robot
+    if robot is None or (isinstance(robot, str) and robot in PAPER_ROBOTS):
+        sc = get_scenario(name)
+    else:
+        sc = get_scenario(name, robot=robot)
+    return sc.with_duration(spec.duration)

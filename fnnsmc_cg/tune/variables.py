@@ -1,0 +1,248 @@
+"""The decision variables of ``fnnsmc-cg tune``: a compact, scaled set of a controller's run-time gains.
+
+A candidate is a vector ``z`` of logarithms: one *bandwidth scale* ``b_j = exp(z_j)`` per joint
+and one *group scale* ``r_g = exp(z_{n+g})`` per tuned parameter group ``g``.  Its parameters are
+those of the start ``p_start`` (the default rule's, :func:`fnnsmc_cg.presets.controller_for`, or a
+``--params`` file) with every entry of a tuned group multiplied::
+
+    p[g][j] = p_start[g][j] * b_j ** k_g * r_g        (a per-joint group, exponent k_g)
+    p[g]    = p_start[g] * r_g                        (a scalar group)
+
+The exponents ``k_g`` (:data:`GROUP_EXPONENTS`) are how the rule's gains scale with the target
+bandwidth ``w`` (``Kp = m w^2`` and ``Kd = 2 m w`` for PID: 2 and 1; ``Lambda = w/2``, ``Kp = 2 m
+w``, ``P = m w^2``, ``Ks ~ m w`` for the FNN-SMC): ``b_j`` moves joint j's bandwidth with the
+ratios of the rule kept, ``r_g`` changes one ratio for every joint (the damping of the PID, the
+FNN's learning rate ``Theta_w``, the switching gain ``Ks``).  Box bounds: ``|z| <= ln(span)``
+(default :data:`SPAN` = 10, i.e. every gain within a factor 10 of the start), intersected with
+the user's absolute bounds of a group (``--bound Kp=LO:HI``) and with the controller's own valid
+ranges.  Groups whose start is 0 (the rule's CT ``Ki = 0``) or that are not gains (``Ts``, the
+safety limits, the FNN's centres) are not tuned.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from symbolic.errors import ConfigError
+
+__all__ = ["GROUP_EXPONENTS", "SPAN", "Variables", "parse_bound", "make_variables"]
+
+#: Controller kind -> {group: bandwidth exponent k_g}: the tuned groups and how they scale with w.
+GROUP_EXPONENTS = {
+    "fnnsmc": {"Lambda": 1, "Kp": 1, "P": 2, "Ks": 1, "Theta_w": 0},
+    "smc": {"Lambda": 1, "Kp": 1, "P": 2, "Ks": 1},
+    "ct": {"Kp": 2, "Kd": 1, "Ki": 3},
+    "pid": {"Kp": 2, "Kd": 1, "Ki": 3},
+}
+#: Default half-width of the box of every scale: a factor [1/SPAN, SPAN] around the start.
+SPAN = 10.0
+
+
+def parse_bound(text: str) -> tuple:
+    """``"GROUP=LO:HI"`` -> ``(group, lo, hi)`` (absolute bounds of each entry of a group).
+
+    Parameters
+    ----------
+    text : str
+        As given to ``--bound``.
+
+    Returns
+    -------
+    (str, float, float)
+
+    Raises
+    ------
+    ConfigError
+        Not ``NAME=LO:HI`` with finite numbers ``0 < LO <= HI`` (one line naming ``--bound``).
+    """
+    name, sep, rng = str(text).partition("=")
+    lo_s, sep2, hi_s = rng.partition(":")
+    try:
+        if not (sep and sep2 and name.strip()):
+            raise ValueError
+        lo, hi = float(lo_s), float(hi_s)
+    except ValueError:
+        raise ConfigError(f"--bound: expected GROUP=LO:HI (e.g. Kp=10:500), got {text!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
+        raise ConfigError(f"--bound {text}: expected finite numbers 0 < LO <= HI, got LO = {lo:g}, HI = {hi:g}")
+    return name.strip(), lo, hi
+
+
+@dataclass(frozen=True, eq=False)
+class Variables:
+    """The map ``z -> params`` of one controller (see the module docstring).
+
+    Attributes
+    ----------
+    names : tuple of str
+        One per entry of ``z``: ``"b[j]"`` (joint j's bandwidth scale) and ``"r[<group>]"``.
+    groups : tuple of str
+        The tuned parameter groups, in the controller's order.
+    exponents : dict of str to int
+        ``k_g`` per tuned group.
+    index : dict of str to numpy.ndarray
+        Group -> its indices into the controller's parameter vector.
+    p_start : numpy.ndarray, shape (n_params,)
+        The parameters at ``z = 0``.
+    lower, upper : numpy.ndarray, shape (n_z,)
+        The box of ``z``.
+    n : int
+        Joints.
+    """
+
+    names: tuple
+    groups: tuple
+    exponents: dict
+    index: dict
+    p_start: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    n: int
+    per_joint: dict = field(default_factory=dict)
+    p_lo: np.ndarray | None = None
+    p_hi: np.ndarray | None = None
+
+    @property
+    def size(self) -> int:
+        """The number of decision variables ``n + len(groups)``."""
+        return len(self.names)
+
+    def params(self, z) -> np.ndarray:
+        """The run-time parameter vector of the candidate ``z``.
+
+        Parameters
+        ----------
+        z : array_like, shape (size,)
+            Log scales (clipped to the box).
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_params,)
+        """
+        z = np.clip(np.asarray(z, float), self.lower, self.upper)
+        p = self.p_start.copy()
+        b = np.exp(z[:self.n])
+        for g_i, g in enumerate(self.groups):
+            idx = self.index[g]
+            r = math.exp(z[self.n + g_i])
+            if self.per_joint[g]:
+                p[idx] = self.p_start[idx] * b ** self.exponents[g] * r
+            else:
+                p[idx] = self.p_start[idx] * r
+        if self.p_lo is not None:
+            p = np.minimum(np.maximum(p, self.p_lo), self.p_hi)
+        return p
+
+    def params_symbolic(self, z, p_fixed):
+        """:meth:`params` on a CasADi expression ``z`` (for the gradient method).
+
+        Parameters
+        ----------
+        z : casadi.MX or casadi.SX, shape (size, 1)
+        p_fixed : numpy.ndarray, shape (n_params,)
+            The entries not tuned (normally :attr:`p_start`).
+
+        Returns
+        -------
+        casadi expression, shape (n_params, 1)
+        """
+        import casadi as ca
+        entries = [ca.DM(float(v)) if math.isfinite(v) else ca.DM(v) for v in p_fixed]
+        for g_i, g in enumerate(self.groups):
+            for k, i in enumerate(self.index[g]):
+                scale = ca.exp(z[self.n + g_i])
+                if self.per_joint[g]:
+                    scale = scale * ca.exp(self.exponents[g] * z[k])
+                v = float(self.p_start[i]) * scale
+                if self.p_lo is not None and (math.isfinite(self.p_lo[i]) or math.isfinite(self.p_hi[i])):
+                    v = ca.fmin(ca.fmax(v, float(self.p_lo[i])), float(self.p_hi[i]))
+                entries[int(i)] = v
+        return ca.vertcat(*entries)
+
+    def to_dict(self) -> dict:
+        """Names, groups, exponents and the box (for the ``[tune]`` table).
+
+        Returns
+        -------
+        dict
+        """
+        return {"variables": list(self.names), "groups": list(self.groups),
+                "exponents": [int(self.exponents[g]) for g in self.groups],
+                "lower": [float(v) for v in self.lower], "upper": [float(v) for v in self.upper]}
+
+
+def make_variables(ctrl, p_start, *, span: float = SPAN, bounds=()) -> Variables:
+    """The decision variables of ``ctrl`` around ``p_start``.
+
+    Parameters
+    ----------
+    ctrl : Controller
+        Its ``kind`` selects :data:`GROUP_EXPONENTS` (another kind: every per-joint group with a
+        positive start, exponent 0); ``param_names``, ``param_lo``/``param_hi`` the ranges.
+    p_start : array_like, shape (n_params,)
+        The parameters at ``z = 0``.
+    span : float
+        Every scale within ``[1/span, span]``, > 1.
+    bounds : sequence of (str, float, float)
+        Absolute bounds ``(group, lo, hi)`` of the entries of a tuned group (:func:`parse_bound`).
+
+    Returns
+    -------
+    Variables
+
+    Raises
+    ------
+    ConfigError
+        ``span <= 1``, a bound for a group that is not tuned, or bounds that leave no candidate:
+        the box of a scale empty (one line naming ``--bound`` and the group).
+    """
+    if not (isinstance(span, (int, float)) and math.isfinite(span) and span > 1):
+        raise ConfigError(f"--span: expected a number > 1, got {span!r}")
+    p_start = np.asarray(ctrl.check_params(p_start), float)
+    n = ctrl.n
+    table = GROUP_EXPONENTS.get(ctrl.kind)
+    index = {}
+    for i, nm in enumerate(ctrl.param_names):
+        index.setdefault(nm.split("[", 1)[0], []).append(i)
+    if table is None:
+        table = {g: 0 for g, idx in index.items() if len(idx) == n and g not in ("tau_max", "dtau_max", "e_max")}
+    groups = tuple(g for g in index if g in table and np.all(p_start[index[g]] > 0)
+                   and np.all(np.isfinite(p_start[index[g]])))
+    if not groups:
+        raise ConfigError(f"controller: {ctrl.name!r} has no positive run-time gains to tune")
+    per_joint = {g: len(index[g]) == n and ctrl.param_names[index[g][0]] != g for g in groups}
+    L = math.log(span)
+    lower = np.full(n + len(groups), -L)
+    upper = np.full(n + len(groups), L)
+    bmap = {}
+    for g, lo, hi in bounds:
+        if g not in groups:
+            raise ConfigError(f"--bound {g}={lo:g}:{hi:g}: {g!r} is not a tuned group of {ctrl.name}; expected one of "
+                              f"{', '.join(groups)}")
+        bmap[g] = (lo, hi)
+    for g_i, g in enumerate(groups):
+        idx = np.array(index[g])
+        lo = np.maximum(ctrl.param_lo[idx], bmap.get(g, (0.0, math.inf))[0])
+        hi = np.minimum(ctrl.param_hi[idx], bmap.get(g, (0.0, math.inf))[1])
+        # the group scale alone must be able to put every entry inside [lo, hi] (the bandwidth scales
+        # then move within what is left): the range of log(lo/p0) .. log(hi/p0) over the entries
+        with np.errstate(divide="ignore"):
+            r_lo = float(np.max(np.log(np.maximum(lo, 1e-300) / p_start[idx])))
+            r_hi = float(np.min(np.log(hi / p_start[idx])))
+        lower[n + g_i] = max(lower[n + g_i], r_lo)
+        upper[n + g_i] = min(upper[n + g_i], r_hi)
+        if lower[n + g_i] > upper[n + g_i]:
+            where = f"--bound {g}={bmap[g][0]:g}:{bmap[g][1]:g}" if g in bmap else f"the range of {g}"
+            raise ConfigError(f"{where}: leaves no candidate: the start has {g} = "
+                              f"{np.round(p_start[idx], 6).tolist()}, a factor 1/{span:g}..{span:g} around it "
+                              "does not reach the bounds for every entry")
+    p_lo = np.full(len(p_start), -math.inf)
+    p_hi = np.full(len(p_start), math.inf)
+    for g, (lo, hi) in bmap.items():
+        p_lo[index[g]], p_hi[index[g]] = lo, hi
+    names = tuple([f"b[{j}]" for j in range(n)] + [f"r[{g}]" for g in groups])
+    return Variables(names=names, groups=groups, exponents={g: int(table[g]) for g in groups},
+                     index={g: np.array(index[g]) for g in groups}, p_start=p_start, lower=lower, upper=upper,
+                     n=n, per_joint=per_joint, p_lo=p_lo, p_hi=p_hi)
