@@ -6,7 +6,7 @@ Scaled so that ``g = 1`` is a violation as large as the bound itself:
     ``peak / TAU_FRACTION - 1`` (:mod:`~fnnsmc_cg.tune.objective`): ``max |tau_j| <= 0.999
     tau_max_j`` in every scenario and payload (a diverged run: inf).
 ``stability``
-    ``rho - 1``: the sampled linearised loop (:func:`fnnsmc_cg.linearize.linearize_loop_along`,
+    ``rho - 1`` (an unstable loop: ``1 + 10 (rho - 1)``, so that it ranks after every stable one): the sampled linearised loop (:func:`fnnsmc_cg.linearize.linearize_loop_along`,
     the same frozen-time loops as :func:`fnnsmc_cg.loop_checks.sampled_stability_check`) at
     ``points`` operating points over one period of the first scenario's reference; ``rho`` the
     largest spectral radius.
@@ -18,7 +18,7 @@ Scaled so that ``g = 1`` is a violation as large as the bound itself:
     :func:`fnnsmc_cg.linearize.broken_loop`, the sampled frequency response up to ``pi / Ts``)
     and the points; ``disk_min`` = :func:`~fnnsmc_cg.tune.problem.disk_alpha` (+-6 dB and 35 deg).
 ``Ms``
-    ``Ms / ms_max - 1``: the largest input sensitivity peak (:func:`fnnsmc_cg.linearize.sensitivity`).
+    ``1 - ms_max / Ms``: the largest input sensitivity peak (:func:`fnnsmc_cg.linearize.sensitivity`).
 ``lyapunov_kr`` (FNN-SMC)
     ``1 - min(k_r) / (max(gamma) eta)`` (the chain's gain condition, eq. 20 and
     :class:`symbolic.verify.counterexample.LyapunovBounds`).
@@ -142,8 +142,11 @@ def linear_constraints(setup: LinearSetup, spec, p) -> dict:
         Ms = max(lz.sensitivity(lp, omega=setup.omega, Ts=Ts).Ms for lp in loops)
     else:   # no margins of an unstable loop: the violation grows with the spectral radius
         disk, Ms = 0.0, math.inf
-    g = {"stability": rho - 1.0 + 1e-9, "Ts_limit": rho2 - 1.0 + 1e-9, "disk_margin": 1.0 - disk / spec.disk_min,
-         "Ms": (Ms / spec.ms_max - 1.0) if math.isfinite(Ms) else 1.0 + max(rho - 1.0, 0.0)}
+    # each g in (-inf, 1) for a stable loop, >= 1 for an unstable one (which ranks after every stable one)
+    unstable = 1.0 + 10.0 * max(rho - 1.0, 0.0)
+    g = {"stability": (rho - 1.0 + 1e-9) if rho < 1.0 else unstable, "Ts_limit": rho2 - 1.0 + 1e-9,
+         "disk_margin": 1.0 - disk / spec.disk_min,
+         "Ms": (1.0 - spec.ms_max / Ms) if math.isfinite(Ms) else unstable}
     if not math.isfinite(g["disk_margin"]):
         g["disk_margin"] = 1.0
     return {"g": g, "rho": float(rho), "rho_Ts": float(rho2), "disk": float(disk), "Ms": float(Ms)}

@@ -52,7 +52,7 @@ IPOPT_SHARE = 0.25
 #: Points between the incumbent (0) and Ipopt's proposal (1) evaluated on the real step.
 BACKTRACK = (1.0, 0.75, 0.5, 0.35, 0.25, 0.125)
 #: Samples of the surrogate's horizon (Ipopt).
-SURROGATE_HORIZON = 400
+SURROGATE_HORIZON = 300
 
 
 @dataclass(frozen=True, eq=False)

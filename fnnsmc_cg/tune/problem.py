@@ -21,7 +21,7 @@ __all__ = ["OBJECTIVES", "DURATION", "PAYLOAD_POINTS", "CHATTER_WEIGHT", "DISK_G
 #: ``--objective``: RMS tracking error [rad] or the integral of squared error [rad^2 s].
 OBJECTIVES = ("rms", "ise")
 #: Simulated time of each scenario while tuning [s] (``--duration``).
-DURATION = 4.0
+DURATION = 2.0
 #: Payloads of the grid of ``--payload LO:HI`` (LO, the middle, HI).
 PAYLOAD_POINTS = 3
 #: Weight of the chattering term [rad]: objective = error + weight * mean_ij |tau_ij,k - tau_ij,k-1| / tau_max_j.

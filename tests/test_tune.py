@@ -1,0 +1,184 @@
+"""``fnnsmc-cg tune`` (:mod:`fnnsmc_cg.tune`): bad input stops before any work in one line; the
+decision variables map to the start at z = 0 and stay in their box; the search's margins agree with
+the project's exact sampled margins (and a gain mutation makes a constraint fail); CMA-ES solves a
+constrained test problem; an impossible constraint is an infeasible result (exit 5, nothing
+written); a tuned file carries its record and is accepted by ``simulate --params``; Ctrl-C keeps the
+best feasible point."""
+import math
+import tomllib
+
+import numpy as np
+import pytest
+
+from fnnsmc_cg import cli
+from fnnsmc_cg.params_file import design_model, params_text, read_overrides, read_record, write_params
+from fnnsmc_cg.presets import controller_for
+from fnnsmc_cg.tune import TuneSpec, disk_alpha, make_variables, parse_bound
+from fnnsmc_cg.tune.solvers import cmaes, rank_key
+from symbolic.errors import ConfigError
+
+
+@pytest.fixture(scope="module")
+def fnnsmc():
+    return controller_for("fnnsmc", None)
+
+
+def _main(capsys, *argv):
+    code = cli.main(["tune", *argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+# -- bad input: one line, exit 2, before any work -------------------------------------------------
+@pytest.mark.parametrize("argv, match", [
+    (["--budget", "0"], "--budget: expected a number of seconds > 0"),
+    (["--budget", "-3"], "--budget: expected a number of seconds > 0"),
+    (["--budget", "nan"], "--budget"),
+    (["--scenario", " "], "--scenario"),
+    (["--bound", "Kp=1e6:1e7"], "leaves no candidate"),
+    (["--bound", "Kp=5:1"], "0 < LO <= HI"),
+    (["--bound", "Nope=1:2"], "not a tuned group"),
+    (["--span", "1"], "--span: expected a number > 1"),
+    (["--starts", "0"], "--starts"),
+    (["--payload", "3:1"], "--payload"),
+])
+def test_bad_input_one_line_exit_2(tmp_path, capsys, argv, match):
+    out_file = tmp_path / "t.toml"
+    code, out, err = _main(capsys, "--controller", "fnnsmc", *argv, "--out", str(out_file))
+    assert code == 2, err
+    assert match in err and err.count("\n") == 1, err
+    assert not out_file.exists()
+
+
+def test_params_file_for_another_arm_is_refused(tmp_path, capsys):
+    other = write_params(tmp_path / "pid.toml", controller_for("pid", None), "pid", design_model(None))
+    code, _out, err = _main(capsys, "--controller", "fnnsmc", "--params", str(other), "--out", str(tmp_path / "t.toml"))
+    assert code == 2 and "for another controller" in err and err.count("\n") == 1
+
+
+def test_tune_spec_refuses_an_empty_scenario_set():
+    with pytest.raises(ConfigError, match="empty set"):
+        TuneSpec("fnnsmc", None, ())
+
+
+# -- the decision variables ------------------------------------------------------------------------
+def test_variables_start_exponents_and_box(fnnsmc):
+    v = make_variables(fnnsmc, fnnsmc.p0)
+    assert v.names[:2] == ("b[0]", "b[1]") and "r[Kp]" in v.names and "r[Ts]" not in v.names
+    assert np.array_equal(v.params(np.zeros(v.size)), fnnsmc.p0)
+    z = np.zeros(v.size)
+    z[0] = math.log(2.0)                       # joint 0's bandwidth x 2: Lambda, Kp x 2, P x 4, joint 1 unchanged
+    p = v.params(z)
+    for g, k in (("Lambda", 1), ("Kp", 1), ("P", 2)):
+        i0, i1 = fnnsmc.param_index(f"{g}[0]"), fnnsmc.param_index(f"{g}[1]")
+        assert p[i0] == pytest.approx(fnnsmc.p0[i0] * 2.0 ** k, rel=1e-12) and p[i1] == fnnsmc.p0[i1]
+    assert p[fnnsmc.param_index("Theta_w")] == fnnsmc.p0[fnnsmc.param_index("Theta_w")]
+    far = v.params(np.full(v.size, 100.0))    # clipped to the box: every gain within x10 (P within x10^3)
+    i = fnnsmc.param_index("Kp[0]")
+    assert far[i] == pytest.approx(fnnsmc.p0[i] * 100.0, rel=1e-9)
+    vb = make_variables(fnnsmc, fnnsmc.p0, bounds=[parse_bound("Kp=40:60")])
+    assert np.all(vb.params(np.full(vb.size, 100.0))[vb.index["Kp"]] <= 60.0)
+
+
+def test_disk_alpha_gives_the_margins():
+    a = disk_alpha(6.0, 35.0)
+    gm_db = 20 * math.log10((1 + a / 2) / (1 - a / 2))
+    pm = math.degrees(2 * math.atan(a / 2))
+    assert gm_db == pytest.approx(6.0, abs=1e-9) and pm >= 35.0
+    assert disk_alpha(1.0, 60.0) == pytest.approx(2 * math.tan(math.radians(30)), rel=1e-12)
+
+
+# -- the solver -----------------------------------------------------------------------------------
+def test_cmaes_constrained_quadratic():
+    # min |x - (1, 2, 3)|^2 subject to x0 + x1 + x2 <= 3 in the box [-5, 5]: the projection (0, 1, 2)
+    target = np.array([1.0, 2.0, 3.0])
+
+    def evaluate(X):
+        return np.sum((X - target) ** 2, axis=1), np.maximum(X.sum(axis=1) - 3.0, 0.0)
+    res = cmaes(evaluate, np.zeros(3), -5 * np.ones(3), 5 * np.ones(3), seed=1, max_iter=300)
+    assert res["v"] <= 0
+    np.testing.assert_allclose(res["x"], [0.0, 1.0, 2.0], atol=0.05)
+    assert rank_key(1.0, 0.0) < rank_key(0.0, 1e-9)   # any feasible point ranks before any infeasible one
+
+
+# -- the constraints: agree with the project's exact margins; a mutation fails ------------------
+@pytest.mark.slow
+def test_linear_constraints_match_the_exact_margins_and_can_fail(fnnsmc):
+    from fnnsmc_cg import linearize as lz
+    from fnnsmc_cg.tune import constraints as C
+    spec = TuneSpec("fnnsmc", None, ("nominal",))
+    st = C.linear_setup(spec, fnnsmc)
+    r = C.linear_constraints(st, spec, fnnsmc.p0)
+    loops = lz.linearize_loop_along(fnnsmc, st.times, model=st.plant, scenario=st.scenario, params=fnnsmc.p0,
+                                    nominal=st.nominal)
+    exact = min(m.disk_margin for lp in loops for m in lz.joint_margins(lp, fnnsmc.Ts, exact_delay=False))
+    assert r["disk"] == pytest.approx(exact, rel=0.02)              # the grid against the zoomed search
+    assert r["g"]["stability"] < 0 and r["g"]["disk_margin"] > 0     # the paper preset: 0.53 < 0.66
+    v = make_variables(fnnsmc, fnnsmc.p0)
+    z = np.zeros(v.size)
+    z[v.names.index("r[Kp]")] = math.log(10.0)                       # Kp x 10: the sampled loop goes unstable
+    bad = C.linear_constraints(st, spec, v.params(z))
+    assert bad["g"]["stability"] > 0 and bad["rho"] > 1
+
+
+def test_lyapunov_constraint_can_fail(fnnsmc):
+    from fnnsmc_cg.tune.constraints import lyapunov_constraints
+    spec = TuneSpec("fnnsmc", None, ("nominal",), chain_ks=True, d_e=0.5 * math.sqrt(2))
+    g = lyapunov_constraints(spec, fnnsmc, fnnsmc.p0)
+    assert g["lyapunov_kr"] <= 0 and g["lyapunov_Ks"] > 0            # Ks = 0.09 < d_e + xi_0 = 0.81
+    p = fnnsmc.param_vector(Ks=1.0)
+    assert lyapunov_constraints(spec, fnnsmc, p)["lyapunov_Ks"] <= 0
+
+
+# -- the file ---------------------------------------------------------------------------------------
+def test_record_tables_round_trip_and_are_checked(tmp_path, fnnsmc):
+    model = design_model(None)
+    rec = {"tune": {"objective": "rms", "starts": [{"start": 0, "feasible": True}], "constraints": {"a": 1.0}},
+           "verification": {"verdict": "verified", "checks": [{"name": "x", "holds": True}]}}
+    path = write_params(tmp_path / "t.toml", fnnsmc, "fnnsmc", model, records=rec)
+    assert read_overrides(path, fnnsmc, "fnnsmc", model)
+    back = read_record(path)
+    assert back["tune"]["starts"] == [{"start": 0, "feasible": True}] and back["verification"]["verdict"] == "verified"
+    bad = tmp_path / "bad.toml"
+    bad.write_text('tune = "not a table"\n' + params_text(fnnsmc, "fnnsmc", model))
+    with pytest.raises(ConfigError, match="expected a table"):
+        read_overrides(bad, fnnsmc, "fnnsmc", model)
+    with pytest.raises(ConfigError, match="expected tables of"):
+        params_text(fnnsmc, "fnnsmc", model, records={"other": {}})
+
+
+# -- end to end (paper arm, short horizon, tiny budget) --------------------------------------------
+@pytest.mark.slow
+def test_infeasible_is_a_result_nothing_written(tmp_path, capsys):
+    out_file = tmp_path / "t.toml"
+    code, out, err = _main(capsys, "--controller", "fnnsmc", "--duration", "0.5", "--budget", "0.5", "--method", "es",
+                           "--ms-max", "1.0001", "--out", str(out_file))
+    assert code == 5, err
+    assert "infeasible" in err and "Ms" in err and not out_file.exists()
+
+
+@pytest.mark.slow
+def test_tuned_file_is_written_verified_and_accepted(tmp_path, capsys):
+    out_file = tmp_path / "t.toml"
+    code, out, err = _main(capsys, "--controller", "fnnsmc", "--duration", "0.5", "--budget", "1", "--method", "both",
+                           "--disk-min", "0.4", "--ms-max", "3", "--out", str(out_file))
+    assert code in (0, 4), err                 # 4: the paper preset's Ks is below the chain's bound (a finding)
+    doc = tomllib.loads(out_file.read_text())
+    assert doc["tune"]["feasible"] is True and doc["tune"]["objective_value"] <= doc["tune"]["start_objective"]
+    names = {c["name"] for c in doc["verification"]["checks"]}
+    assert {"loop:sampled_stability", "tune:margins", "lyapunov_paper:gain_condition"} <= names
+    assert doc["verification"]["verdict"].startswith("verified" if code == 0 else "NOT verified")
+    assert cli.main(["simulate", "--controller", "fnnsmc", "--params", str(out_file), "--duration", "0.2"]) == 0
+
+
+@pytest.mark.slow
+def test_ctrl_c_keeps_the_best_feasible_point(monkeypatch):
+    from fnnsmc_cg.tune import driver
+
+    def interrupted(evaluate, x0, lower, upper, **kw):
+        evaluate(np.array([x0, np.full_like(x0, 0.05)]))
+        raise KeyboardInterrupt
+    monkeypatch.setattr(driver, "cmaes", interrupted)
+    spec = TuneSpec("fnnsmc", None, ("nominal",), duration=0.3, disk_min=0.4, ms_max=3.0)
+    res = driver.tune(spec, budget=5, method="es", progress=False)
+    assert res.interrupted and res.feasible and res.evaluations == 3
