@@ -39,6 +39,7 @@ def _main(capsys, *argv):
     (["--bound", "Kp=5:1"], "0 < LO <= HI"),
     (["--bound", "Nope=1:2"], "not a tuned group"),
     (["--span", "1"], "--span: expected a number > 1"),
+    (["--bound", "Kp=1e6:1e7", "--variables", "bandwidth"], "leaves no candidate"),
     (["--starts", "0"], "--starts"),
     (["--payload", "3:1"], "--payload"),
 ])
@@ -62,8 +63,21 @@ def test_tune_spec_refuses_an_empty_scenario_set():
 
 
 # -- the decision variables ------------------------------------------------------------------------
-def test_variables_start_exponents_and_box(fnnsmc):
+def test_variables_joint_structure(fnnsmc):
     v = make_variables(fnnsmc, fnnsmc.p0)
+    assert v.names[0] == "s[Lambda[0]]" and "s[Theta_w]" in v.names and not any("Ts" in nm for nm in v.names)
+    assert np.array_equal(v.params(np.zeros(v.size)), fnnsmc.p0)
+    z = np.zeros(v.size)
+    z[v.names.index("s[Kp[1]]")] = math.log(3.0)          # one entry alone
+    p = v.params(z)
+    assert p[fnnsmc.param_index("Kp[1]")] == pytest.approx(3.0 * fnnsmc.p0[fnnsmc.param_index("Kp[1]")], rel=1e-12)
+    assert np.count_nonzero(p != fnnsmc.p0) == 1
+    far = v.params(np.full(v.size, 100.0))                 # clipped to the box: x100 (SPAN)
+    assert far[fnnsmc.param_index("Kp[0]")] == pytest.approx(100 * fnnsmc.p0[fnnsmc.param_index("Kp[0]")], rel=1e-9)
+
+
+def test_variables_start_exponents_and_box(fnnsmc):
+    v = make_variables(fnnsmc, fnnsmc.p0, structure="bandwidth", span=10)
     assert v.names[:2] == ("b[0]", "b[1]") and "r[Kp]" in v.names and "r[Ts]" not in v.names
     assert np.array_equal(v.params(np.zeros(v.size)), fnnsmc.p0)
     z = np.zeros(v.size)
@@ -76,7 +90,7 @@ def test_variables_start_exponents_and_box(fnnsmc):
     far = v.params(np.full(v.size, 100.0))    # clipped to the box: every gain within x10 (P within x10^3)
     i = fnnsmc.param_index("Kp[0]")
     assert far[i] == pytest.approx(fnnsmc.p0[i] * 100.0, rel=1e-9)
-    vb = make_variables(fnnsmc, fnnsmc.p0, bounds=[parse_bound("Kp=40:60")])
+    vb = make_variables(fnnsmc, fnnsmc.p0, bounds=[parse_bound("Kp=40:60")], structure="bandwidth")
     assert np.all(vb.params(np.full(vb.size, 100.0))[vb.index["Kp"]] <= 60.0)
 
 
@@ -114,7 +128,7 @@ def test_linear_constraints_match_the_exact_margins_and_can_fail(fnnsmc):
     exact = min(m.disk_margin for lp in loops for m in lz.joint_margins(lp, fnnsmc.Ts, exact_delay=False))
     assert r["disk"] == pytest.approx(exact, rel=0.02)              # the grid against the zoomed search
     assert r["g"]["stability"] < 0 and r["g"]["disk_margin"] > 0     # the paper preset: 0.53 < 0.66
-    v = make_variables(fnnsmc, fnnsmc.p0)
+    v = make_variables(fnnsmc, fnnsmc.p0, structure="bandwidth")
     z = np.zeros(v.size)
     z[v.names.index("r[Kp]")] = math.log(10.0)                       # Kp x 10: the sampled loop goes unstable
     bad = C.linear_constraints(st, spec, v.params(z))

@@ -46,6 +46,7 @@ def add_arguments(p) -> None:
     """Declare the options of ``fnnsmc-cg tune`` on the argparse parser ``p``."""
     from fnnsmc_cg.tune import METHODS, OBJECTIVES
     from fnnsmc_cg.tune import problem as pr
+    from fnnsmc_cg.tune.variables import SPAN, STRUCTURES
     p.add_argument("--robot", default=None, metavar="ROBOT", help=f"{robot_help()} (default: paper)")
     common.add_robot_options(p)
     p.add_argument("--controller", required=True, metavar="NAME", help=CONTROLLERS.help())
@@ -81,8 +82,11 @@ def add_arguments(p) -> None:
                         "disturbances, xi_0 = 0.1 N m)")
     p.add_argument("--bound", action=common.Append, default=None, metavar="GROUP=LO:HI",
                    help="absolute bounds of every entry of a tuned group, e.g. Kp=10:500 (repeatable)")
-    p.add_argument("--span", type=float, default=10.0, metavar="FACTOR",
-                   help="every tuned gain within a factor 1/FACTOR..FACTOR of the start (default 10)")
+    p.add_argument("--span", type=float, default=SPAN, metavar="FACTOR",
+                   help=f"every tuned gain within a factor 1/FACTOR..FACTOR of the start (default {SPAN:g})")
+    p.add_argument("--variables", choices=STRUCTURES, default="joint",
+                   help="joint (default): one log scale per gain of each joint and per scalar gain; bandwidth: "
+                        "one scale per joint (the rule's ratios kept) and one per gain group")
     p.add_argument("--method", choices=METHODS, default="both",
                    help="es: CMA-ES; ipopt: Ipopt on the smooth surrogate (tanh relay, no saturation), its "
                         "result re-evaluated on the real step; both (default): CMA-ES, then Ipopt from its best")
@@ -201,7 +205,7 @@ def run(args) -> int:
     start = common.file_params(args, ctrl, args.controller, robot, Ts)
     result = tune(spec, start_params=start, budget=args.budget, starts=args.starts, method=args.method, seed=args.seed,
                   executor=args.executor, workers=args.workers, scheduler=args.scheduler, span=args.span,
-                  bounds=bounds)
+                  bounds=bounds, structure=args.variables)
     _print_starts(result)
     if not result.feasible:
         failed = ", ".join(f"{k} ({v:+.3g})" for k, v in result.failed_constraints())

@@ -13,10 +13,9 @@ Scaled so that ``g = 1`` is a violation as large as the bound itself:
 ``Ts_limit``
     ``rho(ts_factor Ts) - 1``: the same loops stable at ``ts_factor`` x the sample time.
 ``disk_margin``
-    ``1 - alpha / disk_min``: the smallest balanced disk margin ``alpha = 1 / max_w |S_j - 1/2|``
-    over the joints (each loop broken at joint j with the others closed,
-    :func:`fnnsmc_cg.linearize.broken_loop`, the sampled frequency response up to ``pi / Ts``)
-    and the points; ``disk_min`` = :func:`~fnnsmc_cg.tune.problem.disk_alpha` (+-6 dB and 35 deg).
+    ``1 - alpha / disk_min``: the smallest balanced disk margin ``alpha = 1 / max_w |S_jj - 1/2|``
+    over the joints (the loop broken at joint j with the others closed has the sensitivity
+    ``S_jj``, :func:`margins_on_grid`; the sampled frequency response up to ``pi / Ts``) and the points; ``disk_min`` = :func:`~fnnsmc_cg.tune.problem.disk_alpha` (+-6 dB and 35 deg).
 ``Ms``
     ``1 - ms_max / Ms``: the largest input sensitivity peak (:func:`fnnsmc_cg.linearize.sensitivity`).
 ``lyapunov_kr`` (FNN-SMC)
@@ -40,11 +39,11 @@ import numpy as np
 
 from symbolic.errors import ConfigError
 
-__all__ = ["GRID", "CONSTRAINTS", "LinearSetup", "linear_setup", "linear_constraints", "lyapunov_constraints",
+__all__ = ["GRID", "CONSTRAINTS", "LinearSetup", "linear_setup", "linear_constraints", "margins_on_grid", "lyapunov_constraints",
            "fnnsmc_gains", "violation"]
 
 #: Frequencies of the search's margin computation (log-spaced to pi / Ts).
-GRID = 160
+GRID = 120
 #: Every constraint name, in report order.
 CONSTRAINTS = ("peak_torque", "stability", "Ts_limit", "disk_margin", "Ms", "lyapunov_kr", "lyapunov_Ks", "chatter",
                "ranges")
@@ -98,16 +97,36 @@ def linear_setup(spec, ctrl) -> LinearSetup:
     return LinearSetup(ctrl, plant, sc, times, nominal_model(ctrl, plant) if ctrl.feedforward else None, omega)
 
 
-def _disk(lz, loop, Ts: float, omega: np.ndarray) -> float:
-    """The smallest balanced disk margin over the joints of one loop on the grid ``omega``."""
-    alpha = math.inf
-    for j in range(loop.n):
-        H = lz.frequency_response(lz.broken_loop(loop, j, Ts), omega)[:, 0, 0]
-        with np.errstate(all="ignore"):
-            d = np.abs(1.0 / (1.0 + H) - 0.5)
-        dmax = float(np.max(np.where(np.isfinite(d), d, np.inf)))
-        alpha = min(alpha, 1.0 / dmax if dmax > 0 else math.inf)
-    return alpha
+def margins_on_grid(lz, loop, Ts: float, omega: np.ndarray) -> tuple:
+    """``(alpha, Ms)`` of one sampled loop from one MIMO frequency response on the grid ``omega``.
+
+    With the input loop ``L`` (:func:`fnnsmc_cg.linearize.input_loop`) and ``S = (I + L)^-1``:
+    ``Ms = max_w sigma_max(S)`` and, since the loop broken at input j with the others closed has
+    the sensitivity ``S_jj`` (``S_jj = 1 / (1 + l_j)``), the balanced disk margin of joint j is
+    ``1 / max_w |S_jj - 1/2|``; ``alpha`` is the smallest over the joints.
+
+    Parameters
+    ----------
+    lz : module
+        :mod:`fnnsmc_cg.linearize`.
+    loop : LinearLoop
+    Ts : float
+        [s].
+    omega : numpy.ndarray
+        [rad/s], below ``pi / Ts``.
+
+    Returns
+    -------
+    (float, float)
+    """
+    L = lz.frequency_response(lz.input_loop(loop, Ts), omega)
+    n = loop.n
+    with np.errstate(all="ignore"):
+        S = np.linalg.inv(np.eye(n)[None] + L)
+        Ms = float(np.max(np.linalg.svd(S, compute_uv=False)[:, 0]))
+        d = np.abs(np.diagonal(S, axis1=1, axis2=2) - 0.5)
+    dmax = float(np.max(d)) if np.all(np.isfinite(d)) else math.inf
+    return (1.0 / dmax if dmax > 0 else math.inf), (Ms if math.isfinite(Ms) else math.inf)
 
 
 def linear_constraints(setup: LinearSetup, spec, p) -> dict:
@@ -138,8 +157,9 @@ def linear_constraints(setup: LinearSetup, spec, p) -> dict:
     rho = max(lz.spectral_radius(lp, Ts) for lp in loops)
     rho2 = max(lz.spectral_radius(lp, spec.ts_factor * Ts) for lp in loops)
     if rho < 1.0:
-        disk = min(_disk(lz, lp, Ts, setup.omega) for lp in loops)
-        Ms = max(lz.sensitivity(lp, omega=setup.omega, Ts=Ts).Ms for lp in loops)
+        figs = [margins_on_grid(lz, lp, Ts, setup.omega) for lp in loops]
+        disk = min(a for a, _ in figs)
+        Ms = max(m for _, m in figs)
     else:   # no margins of an unstable loop: the violation grows with the spectral radius
         disk, Ms = 0.0, math.inf
     # each g in (-inf, 1) for a stable loop, >= 1 for an unstable one (which ranks after every stable one)

@@ -387,7 +387,8 @@ def _line(start: int, it: int, ev: Evaluator, f, v) -> str:
 
 def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int = 1, method: str = "both",
          seed: int = 0, executor: str = "local", workers: int = 1, scheduler: str | None = None,
-         span: float = SPAN, bounds=(), progress: bool | None = None, popsize: int | None = None) -> TuneResult:
+         span: float = SPAN, bounds=(), progress: bool | None = None, popsize: int | None = None,
+         structure: str = "joint") -> TuneResult:
     """Search the run-time parameters of ``spec.controller`` (see the module docstring).
 
     Parameters
@@ -414,6 +415,8 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
         Through tqdm on stderr (default: when stderr is a TTY); plain lines otherwise.
     popsize : int, optional
         CMA-ES lambda.
+    structure : {"joint", "bandwidth"}
+        The decision variables (:func:`~fnnsmc_cg.tune.variables.make_variables`).
 
     Returns
     -------
@@ -435,11 +438,11 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
     t0 = time.perf_counter()
     ctrl = build_controller(spec)
     p_start = ctrl.p0 if start_params is None else ctrl.check_params(start_params)
-    variables = make_variables(ctrl, p_start, span=span, bounds=bounds)
+    variables = make_variables(ctrl, p_start, span=span, bounds=bounds, structure=structure)
     if spec.Ts is not None and abs(float(p_start[ctrl.param_index("Ts")]) - spec.Ts) > 0:
         p_start = np.array(p_start, float)
         p_start[ctrl.param_index("Ts")] = spec.Ts
-        variables = make_variables(ctrl, p_start, span=span, bounds=bounds)
+        variables = make_variables(ctrl, p_start, span=span, bounds=bounds, structure=structure)
     show = sys.stderr.isatty() if progress is None else bool(progress)
     line, close = _progress(show, budget)
     interrupted = False

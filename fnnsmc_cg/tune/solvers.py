@@ -44,7 +44,7 @@ def rank_key(f: float, v: float) -> tuple:
     return (0, f) if v <= 0 else (1, v)
 
 
-def cmaes(evaluate, x0, lower, upper, *, sigma0: float = 0.5, popsize: int | None = None, seed: int = 0,
+def cmaes(evaluate, x0, lower, upper, *, sigma0: float = 0.7, popsize: int | None = None, seed: int = 0,
           deadline: float = math.inf, max_iter: int = 1000, on_iteration=None) -> dict:
     """Minimise with CMA-ES in the box ``[lower, upper]`` (see the module docstring).
 

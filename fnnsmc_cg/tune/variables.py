@@ -1,22 +1,29 @@
 """The decision variables of ``fnnsmc-cg tune``: a compact, scaled set of a controller's run-time gains.
 
-A candidate is a vector ``z`` of logarithms: one *bandwidth scale* ``b_j = exp(z_j)`` per joint
-and one *group scale* ``r_g = exp(z_{n+g})`` per tuned parameter group ``g``.  Its parameters are
-those of the start ``p_start`` (the default rule's, :func:`fnnsmc_cg.presets.controller_for`, or a
-``--params`` file) with every entry of a tuned group multiplied::
+A candidate is a vector ``z`` of logarithms of scale factors of the tuned gains around the start
+``p_start`` (the default rule's, :func:`fnnsmc_cg.presets.controller_for`, or a ``--params`` file):
+``log p_e = log p_start,e + (A z)_e`` for every tuned entry ``e``.  Two structures
+(``--variables``):
 
-    p[g][j] = p_start[g][j] * b_j ** k_g * r_g        (a per-joint group, exponent k_g)
-    p[g]    = p_start[g] * r_g                        (a scalar group)
+``joint`` (default)
+    One scale per entry of a per-joint gain group (``s[Kp[2]]``) and one per scalar group
+    (``s[Theta_w]``): ``A = I``.
+``bandwidth``
+    One *bandwidth scale* ``b_j`` per joint and one *group scale* ``r_g`` per group::
 
-The exponents ``k_g`` (:data:`GROUP_EXPONENTS`) are how the rule's gains scale with the target
-bandwidth ``w`` (``Kp = m w^2`` and ``Kd = 2 m w`` for PID: 2 and 1; ``Lambda = w/2``, ``Kp = 2 m
-w``, ``P = m w^2``, ``Ks ~ m w`` for the FNN-SMC): ``b_j`` moves joint j's bandwidth with the
-ratios of the rule kept, ``r_g`` changes one ratio for every joint (the damping of the PID, the
-FNN's learning rate ``Theta_w``, the switching gain ``Ks``).  Box bounds: ``|z| <= ln(span)``
-(default :data:`SPAN` = 10, i.e. every gain within a factor 10 of the start), intersected with
-the user's absolute bounds of a group (``--bound Kp=LO:HI``) and with the controller's own valid
-ranges.  Groups whose start is 0 (the rule's CT ``Ki = 0``) or that are not gains (``Ts``, the
-safety limits, the FNN's centres) are not tuned.
+        p[g][j] = p_start[g][j] * b_j ** k_g * r_g        (a per-joint group, exponent k_g)
+        p[g]    = p_start[g] * r_g                        (a scalar group)
+
+    The exponents ``k_g`` (:data:`GROUP_EXPONENTS`) are how the rule's gains scale with the target
+    bandwidth ``w`` (``Kp = m w^2`` and ``Kd = 2 m w`` for PID: 2 and 1; ``Lambda = w/2``, ``Kp = 2 m
+    w``, ``P = m w^2``, ``Ks ~ m w`` for the FNN-SMC): ``b_j`` moves joint j's bandwidth with the
+    ratios of the rule kept, ``r_g`` changes one ratio for every joint.  Fewer variables (n + groups),
+    but it cannot move one gain of one joint alone.
+
+Box bounds: ``|z| <= ln(span)`` (default :data:`SPAN`), intersected with the user's absolute bounds
+of a group (``--bound Kp=LO:HI``) and the controller's own valid ranges.  Groups whose start is 0
+(the rule's CT ``Ki = 0``) or that are not gains (``Ts``, the safety limits, the FNN's centres)
+are not tuned.
 """
 from __future__ import annotations
 
@@ -27,7 +34,7 @@ import numpy as np
 
 from symbolic.errors import ConfigError
 
-__all__ = ["GROUP_EXPONENTS", "SPAN", "Variables", "parse_bound", "make_variables"]
+__all__ = ["GROUP_EXPONENTS", "SPAN", "STRUCTURES", "Variables", "parse_bound", "make_variables"]
 
 #: Controller kind -> {group: bandwidth exponent k_g}: the tuned groups and how they scale with w.
 GROUP_EXPONENTS = {
@@ -36,8 +43,11 @@ GROUP_EXPONENTS = {
     "ct": {"Kp": 2, "Kd": 1, "Ki": 3},
     "pid": {"Kp": 2, "Kd": 1, "Ki": 3},
 }
-#: Default half-width of the box of every scale: a factor [1/SPAN, SPAN] around the start.
-SPAN = 10.0
+#: Default half-width of the box of every scale: a factor [1/SPAN, SPAN] around the start (the rule
+#: can be far off: on the Z1's wrist the sampled disk margin needs Kp x 30-100).
+SPAN = 100.0
+#: ``--variables``: one scale per gain entry, or per joint (a bandwidth) and per group.
+STRUCTURES = ("joint", "bandwidth")
 
 
 def parse_bound(text: str) -> tuple:
@@ -103,6 +113,9 @@ class Variables:
     per_joint: dict = field(default_factory=dict)
     p_lo: np.ndarray | None = None
     p_hi: np.ndarray | None = None
+    entries: np.ndarray | None = None
+    A: np.ndarray | None = None
+    structure: str = "joint"
 
     @property
     def size(self) -> int:
@@ -123,14 +136,7 @@ class Variables:
         """
         z = np.clip(np.asarray(z, float), self.lower, self.upper)
         p = self.p_start.copy()
-        b = np.exp(z[:self.n])
-        for g_i, g in enumerate(self.groups):
-            idx = self.index[g]
-            r = math.exp(z[self.n + g_i])
-            if self.per_joint[g]:
-                p[idx] = self.p_start[idx] * b ** self.exponents[g] * r
-            else:
-                p[idx] = self.p_start[idx] * r
+        p[self.entries] = self.p_start[self.entries] * np.exp(self.A @ z)
         if self.p_lo is not None:
             p = np.minimum(np.maximum(p, self.p_lo), self.p_hi)
         return p
@@ -149,16 +155,13 @@ class Variables:
         casadi expression, shape (n_params, 1)
         """
         import casadi as ca
-        entries = [ca.DM(float(v)) if math.isfinite(v) else ca.DM(v) for v in p_fixed]
-        for g_i, g in enumerate(self.groups):
-            for k, i in enumerate(self.index[g]):
-                scale = ca.exp(z[self.n + g_i])
-                if self.per_joint[g]:
-                    scale = scale * ca.exp(self.exponents[g] * z[k])
-                v = float(self.p_start[i]) * scale
-                if self.p_lo is not None and (math.isfinite(self.p_lo[i]) or math.isfinite(self.p_hi[i])):
-                    v = ca.fmin(ca.fmax(v, float(self.p_lo[i])), float(self.p_hi[i]))
-                entries[int(i)] = v
+        entries = [ca.DM(float(v)) for v in p_fixed]
+        logs = ca.mtimes(ca.DM(self.A), z)
+        for r, i in enumerate(self.entries):
+            v = float(self.p_start[i]) * ca.exp(logs[r])
+            if self.p_lo is not None and (math.isfinite(self.p_lo[i]) or math.isfinite(self.p_hi[i])):
+                v = ca.fmin(ca.fmax(v, float(self.p_lo[i])), float(self.p_hi[i]))
+            entries[int(i)] = v
         return ca.vertcat(*entries)
 
     def to_dict(self) -> dict:
@@ -168,12 +171,12 @@ class Variables:
         -------
         dict
         """
-        return {"variables": list(self.names), "groups": list(self.groups),
+        return {"structure": self.structure, "variables": list(self.names), "groups": list(self.groups),
                 "exponents": [int(self.exponents[g]) for g in self.groups],
                 "lower": [float(v) for v in self.lower], "upper": [float(v) for v in self.upper]}
 
 
-def make_variables(ctrl, p_start, *, span: float = SPAN, bounds=()) -> Variables:
+def make_variables(ctrl, p_start, *, span: float = SPAN, bounds=(), structure: str = "joint") -> Variables:
     """The decision variables of ``ctrl`` around ``p_start``.
 
     Parameters
@@ -187,6 +190,9 @@ def make_variables(ctrl, p_start, *, span: float = SPAN, bounds=()) -> Variables
         Every scale within ``[1/span, span]``, > 1.
     bounds : sequence of (str, float, float)
         Absolute bounds ``(group, lo, hi)`` of the entries of a tuned group (:func:`parse_bound`).
+    structure : {"joint", "bandwidth"}
+        ``"joint"``: one log scale per entry of a per-joint group and per scalar group;
+        ``"bandwidth"``: the compact form of the module docstring.
 
     Returns
     -------
@@ -195,11 +201,13 @@ def make_variables(ctrl, p_start, *, span: float = SPAN, bounds=()) -> Variables
     Raises
     ------
     ConfigError
-        ``span <= 1``, a bound for a group that is not tuned, or bounds that leave no candidate:
-        the box of a scale empty (one line naming ``--bound`` and the group).
+        ``span <= 1``, an unknown structure, a bound for a group that is not tuned, or bounds that
+        leave no candidate (one line naming ``--bound`` and the group).
     """
     if not (isinstance(span, (int, float)) and math.isfinite(span) and span > 1):
         raise ConfigError(f"--span: expected a number > 1, got {span!r}")
+    if structure not in STRUCTURES:
+        raise ConfigError(f"--variables: expected one of {', '.join(STRUCTURES)}, got {structure!r}")
     p_start = np.asarray(ctrl.check_params(p_start), float)
     n = ctrl.n
     table = GROUP_EXPONENTS.get(ctrl.kind)
@@ -213,36 +221,58 @@ def make_variables(ctrl, p_start, *, span: float = SPAN, bounds=()) -> Variables
     if not groups:
         raise ConfigError(f"controller: {ctrl.name!r} has no positive run-time gains to tune")
     per_joint = {g: len(index[g]) == n and ctrl.param_names[index[g][0]] != g for g in groups}
-    L = math.log(span)
-    lower = np.full(n + len(groups), -L)
-    upper = np.full(n + len(groups), L)
     bmap = {}
     for g, lo, hi in bounds:
         if g not in groups:
             raise ConfigError(f"--bound {g}={lo:g}:{hi:g}: {g!r} is not a tuned group of {ctrl.name}; expected one of "
                               f"{', '.join(groups)}")
         bmap[g] = (lo, hi)
+    entries = [i for g in groups for i in index[g]]
+    if structure == "joint":
+        names = [f"s[{ctrl.param_names[i]}]" for i in entries]
+        A = np.eye(len(entries))
+    else:
+        names = [f"b[{j}]" for j in range(n)] + [f"r[{g}]" for g in groups]
+        A = np.zeros((len(entries), n + len(groups)))
+        r = 0
+        for g_i, g in enumerate(groups):
+            for k, _i in enumerate(index[g]):
+                if per_joint[g]:
+                    A[r, k] = table[g]
+                A[r, n + g_i] = 1.0
+                r += 1
+    L = math.log(span)
+    lower = np.full(len(names), -L)
+    upper = np.full(len(names), L)
+    # the entries' own ranges and the user's bounds: the box of each variable that alone moves an
+    # entry (every entry in "joint"; the group scale in "bandwidth", the joints' scales then move
+    # within what is left, the bounds enforced by clipping)
+    r = 0
     for g_i, g in enumerate(groups):
         idx = np.array(index[g])
         lo = np.maximum(ctrl.param_lo[idx], bmap.get(g, (0.0, math.inf))[0])
         hi = np.minimum(ctrl.param_hi[idx], bmap.get(g, (0.0, math.inf))[1])
-        # the group scale alone must be able to put every entry inside [lo, hi] (the bandwidth scales
-        # then move within what is left): the range of log(lo/p0) .. log(hi/p0) over the entries
         with np.errstate(divide="ignore"):
-            r_lo = float(np.max(np.log(np.maximum(lo, 1e-300) / p_start[idx])))
-            r_hi = float(np.min(np.log(hi / p_start[idx])))
-        lower[n + g_i] = max(lower[n + g_i], r_lo)
-        upper[n + g_i] = min(upper[n + g_i], r_hi)
-        if lower[n + g_i] > upper[n + g_i]:
+            zlo = np.log(np.maximum(lo, 1e-300) / p_start[idx])
+            zhi = np.log(hi / p_start[idx])
+        cols = range(r, r + len(idx)) if structure == "joint" else [n + g_i]
+        if structure == "joint":
+            lower[r:r + len(idx)] = np.maximum(lower[r:r + len(idx)], zlo)
+            upper[r:r + len(idx)] = np.minimum(upper[r:r + len(idx)], zhi)
+        else:
+            lower[n + g_i] = max(lower[n + g_i], float(np.max(zlo)))
+            upper[n + g_i] = min(upper[n + g_i], float(np.min(zhi)))
+        if any(lower[c] > upper[c] for c in cols):
             where = f"--bound {g}={bmap[g][0]:g}:{bmap[g][1]:g}" if g in bmap else f"the range of {g}"
             raise ConfigError(f"{where}: leaves no candidate: the start has {g} = "
                               f"{np.round(p_start[idx], 6).tolist()}, a factor 1/{span:g}..{span:g} around it "
                               "does not reach the bounds for every entry")
+        r += len(idx)
     p_lo = np.full(len(p_start), -math.inf)
     p_hi = np.full(len(p_start), math.inf)
     for g, (lo, hi) in bmap.items():
         p_lo[index[g]], p_hi[index[g]] = lo, hi
-    names = tuple([f"b[{j}]" for j in range(n)] + [f"r[{g}]" for g in groups])
-    return Variables(names=names, groups=groups, exponents={g: int(table[g]) for g in groups},
+    return Variables(names=tuple(names), groups=groups, exponents={g: int(table[g]) for g in groups},
                      index={g: np.array(index[g]) for g in groups}, p_start=p_start, lower=lower, upper=upper,
-                     n=n, per_joint=per_joint, p_lo=p_lo, p_hi=p_hi)
+                     n=n, per_joint=per_joint, p_lo=p_lo, p_hi=p_hi, entries=np.array(entries), A=A,
+                     structure=structure)
