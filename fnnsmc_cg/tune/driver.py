@@ -70,6 +70,9 @@ class Candidate:
         Every constraint (``<= 0`` holds).
     linear : dict
         The raw linear figures (``rho``, ``rho_Ts``, ``disk``, ``Ms``).
+    simulated : bool
+        False for a candidate that fails a constraint of the linear loop or the Lyapunov conditions:
+        it is not simulated (its objective would never be used), its figures are NaN.
     """
 
     z: np.ndarray
@@ -81,6 +84,7 @@ class Candidate:
     rms_joint: np.ndarray
     g: dict
     linear: dict
+    simulated: bool = True
 
     @property
     def violation(self) -> float:
@@ -294,12 +298,16 @@ class Evaluator:
         self.local: Candidate | None = None       # over the current start's
         self.evaluations = 0
 
-    def candidates(self, Z) -> list:
+    def candidates(self, Z, simulate_all: bool = False) -> list:
         """Evaluate the rows of ``Z``.
 
         Parameters
         ----------
         Z : array_like, shape (B, size)
+            Candidates (log scales).
+        simulate_all : bool
+            Simulate also the candidates that fail a constraint without simulation (the start: its
+            figures are reported).
 
         Returns
         -------
@@ -314,23 +322,39 @@ class Evaluator:
                 ok.append(True)
             except ConfigError:
                 ok.append(False)
-        Pc = np.where(np.array(ok)[:, None], P, self.variables.p_start)
-        ev = self.pool.map_blocks(self.spec, Pc)
-        w = self.spec.chatter_weight
-        f = ev.objective(w)
-        out = []
-        for i, (z, p) in enumerate(zip(Z, P)):
-            lin = cons.linear_constraints(self.setup, self.spec, p)
-            g = {"peak_torque": (ev.peak[i] / 0.999 - 1.0) if math.isfinite(ev.peak[i]) else 100.0}
-            g |= lin["g"]
-            g |= cons.lyapunov_constraints(self.spec, self.ctrl, p)
-            if self.spec.max_chatter is not None and self.chatter_start:
-                g["chatter"] = (ev.chatter[i] / (self.spec.max_chatter * self.chatter_start) - 1.0) \
-                    if math.isfinite(ev.chatter[i]) else 100.0
+        # the constraints that need no simulation first; under feasibility-first ranking the
+        # objective of an infeasible candidate is never used, so only the others are simulated
+        pre, lins = [], []
+        for i, p in enumerate(P):
+            lin = cons.linear_constraints(self.setup, self.spec, p) if ok[i] else {
+                "g": {"stability": 1.0, "Ts_limit": 1.0, "disk_margin": 1.0, "Ms": 1.0},
+                "rho": math.inf, "rho_Ts": math.inf, "disk": 0.0, "Ms": math.inf}
+            g = dict(lin["g"])
+            if ok[i]:
+                g |= cons.lyapunov_constraints(self.spec, self.ctrl, p)
             g["ranges"] = 0.0 if ok[i] else 1.0
-            c = Candidate(z=z.copy(), params=p, objective=float(f[i]) if ok[i] else math.inf, error=float(ev.error[i]),
-                          chatter=float(ev.chatter[i]), peak=float(ev.peak[i]), rms_joint=ev.rms_joint[i].copy(),
-                          g=g, linear={k: lin[k] for k in ("rho", "rho_Ts", "disk", "Ms")})
+            pre.append(g)
+            lins.append(lin)
+        run = [i for i, g in enumerate(pre) if (simulate_all and ok[i]) or cons.violation(g) <= 0]
+        ev = self.pool.map_blocks(self.spec, P[run]) if run else None
+        f = ev.objective(self.spec.chatter_weight) if run else None
+        out = []
+        n = self.ctrl.n
+        for i, (z, p) in enumerate(zip(Z, P)):
+            g = {"peak_torque": 0.0, **pre[i]}
+            if i in run:
+                k = run.index(i)
+                g["peak_torque"] = (ev.peak[k] / 0.999 - 1.0) if math.isfinite(ev.peak[k]) else 100.0
+                if self.spec.max_chatter is not None and self.chatter_start:
+                    g["chatter"] = (ev.chatter[k] / (self.spec.max_chatter * self.chatter_start) - 1.0) \
+                        if math.isfinite(ev.chatter[k]) else 100.0
+                fig = dict(objective=float(f[k]), error=float(ev.error[k]), chatter=float(ev.chatter[k]),
+                           peak=float(ev.peak[k]), rms_joint=ev.rms_joint[k].copy())
+            else:            # not simulated: infeasible without it
+                fig = dict(objective=math.inf, error=math.nan, chatter=math.nan, peak=math.nan,
+                           rms_joint=np.full(n, math.nan))
+            c = Candidate(z=z.copy(), params=p, g=g, linear={k2: lins[i][k2] for k2 in ("rho", "rho_Ts", "disk", "Ms")},
+                          simulated=i in run, **fig)
             out.append(c)
             if self.best is None or c.key() < self.best.key():
                 self.best = c
@@ -450,11 +474,11 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
     with _Pool(executor, workers, scheduler) as pool:
         rollouts(spec)                                  # build / compile in this process (workers fork after)
         ev = Evaluator(spec, ctrl, variables, pool)
-        first = ev.candidates(np.zeros((1, variables.size)))[0]
+        first = ev.candidates(np.zeros((1, variables.size)), simulate_all=True)[0]
         ev.chatter_start = first.chatter if math.isfinite(first.chatter) else None
         if spec.max_chatter is not None:                # the start's own chatter constraint: now defined
             ev.best = ev.local = None
-            first = ev.candidates(np.zeros((1, variables.size)))[0]
+            first = ev.candidates(np.zeros((1, variables.size)), simulate_all=True)[0]
         build = time.perf_counter() - t0
         line(f"start point: objective {first.objective:.5g} (error {first.error:.4g}), "
              f"{'feasible' if first.feasible else 'infeasible: ' + first.worst[0] + f' {first.worst[1]:+.3g}'}; "
