@@ -45,7 +45,18 @@ def _z1_path() -> str | None:
 
 
 def _robot(arm: str):
-    """``(cli args, robot for the library, scenario)`` of an arm name."""
+    """``(cli args, robot for the library, scenario)`` of an arm name.
+
+    Parameters
+    ----------
+    arm : str
+        ``paper``, ``z1`` or a shipped robot.
+
+    Returns
+    -------
+    tuple or None
+        None when the arm's data is not installed.
+    """
     from fnnsmc_cg.robot_formats import RobotSpec
     if arm == "paper":
         return [], None, "nominal"
@@ -104,6 +115,7 @@ def main(argv=None) -> int:
     Parameters
     ----------
     argv : list of str, optional
+        The command line (default ``sys.argv[1:]``).
 
     Returns
     -------

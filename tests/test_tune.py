@@ -127,7 +127,7 @@ def test_linear_constraints_match_the_exact_margins_and_can_fail(fnnsmc):
                                     nominal=st.nominal)
     exact = min(m.disk_margin for lp in loops for m in lz.joint_margins(lp, fnnsmc.Ts, exact_delay=False))
     assert r["disk"] == pytest.approx(exact, rel=0.02)              # the grid against the zoomed search
-    assert r["g"]["stability"] < 0 and r["g"]["disk_margin"] > 0     # the paper preset: 0.53 < 0.66
+    assert r["g"]["stability"] < 0 and max(r["g"]["disk_margin[0]"], r["g"]["disk_margin[1]"]) > 0     # the paper preset: 0.53 < 0.66
     v = make_variables(fnnsmc, fnnsmc.p0, structure="bandwidth")
     z = np.zeros(v.size)
     z[v.names.index("r[Kp]")] = math.log(10.0)                       # Kp x 10: the sampled loop goes unstable

@@ -43,7 +43,13 @@ fnnsmc-cg tune --robot panda --controller fnnsmc --method es --executor local --
 
 
 def add_arguments(p) -> None:
-    """Declare the options of ``fnnsmc-cg tune`` on the argparse parser ``p``."""
+    """Declare the options of ``fnnsmc-cg tune`` on the argparse parser ``p``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The sub-command's parser.
+    """
     from fnnsmc_cg.tune import METHODS, OBJECTIVES
     from fnnsmc_cg.tune import problem as pr
     from fnnsmc_cg.tune.variables import SPAN, STRUCTURES
@@ -117,10 +123,12 @@ def records(result) -> dict:
     Parameters
     ----------
     result : fnnsmc_cg.tune.TuneResult
+        Verified (:func:`fnnsmc_cg.tune.verify`).
 
     Returns
     -------
     dict
+        ``{"tune": {...}, "verification": {...}}``.
     """
     from fnnsmc_cg.params_file import model_hash, params_sha256
     spec, b, s0 = result.spec, result.best, result.start

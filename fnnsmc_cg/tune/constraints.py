@@ -15,7 +15,9 @@ Scaled so that ``g = 1`` is a violation as large as the bound itself:
 ``disk_margin``
     ``1 - alpha / disk_min``: the smallest balanced disk margin ``alpha = 1 / max_w |S_jj - 1/2|``
     over the joints (the loop broken at joint j with the others closed has the sensitivity
-    ``S_jj``, :func:`margins_on_grid`; the sampled frequency response up to ``pi / Ts``) and the points; ``disk_min`` = :func:`~fnnsmc_cg.tune.problem.disk_alpha` (+-6 dB and 35 deg).
+    ``S_jj``, :func:`margins_on_grid`; the sampled frequency response up to ``pi / Ts``) and the points;
+    one constraint per joint, ``disk_margin[j]`` (so that the total violation sees every joint, not
+    only the worst); ``disk_min`` = :func:`~fnnsmc_cg.tune.problem.disk_alpha` (+-6 dB and 35 deg).
 ``Ms``
     ``1 - ms_max / Ms``: the largest input sensitivity peak (:func:`fnnsmc_cg.linearize.sensitivity`).
 ``lyapunov_kr`` (FNN-SMC)
@@ -45,7 +47,7 @@ __all__ = ["GRID", "CONSTRAINTS", "LinearSetup", "linear_setup", "linear_constra
 #: Frequencies of the search's margin computation (log-spaced to pi / Ts).
 GRID = 120
 #: Every constraint name, in report order.
-CONSTRAINTS = ("peak_torque", "stability", "Ts_limit", "disk_margin", "Ms", "lyapunov_kr", "lyapunov_Ks", "chatter",
+CONSTRAINTS = ("peak_torque", "stability", "Ts_limit", "disk_margin[j]", "Ms", "lyapunov_kr", "lyapunov_Ks", "chatter",
                "ranges")
 
 
@@ -79,11 +81,14 @@ def linear_setup(spec, ctrl) -> LinearSetup:
     Parameters
     ----------
     spec : TuneSpec
+        The settings (its first scenario, ``points``).
     ctrl : Controller
+        The start controller.
 
     Returns
     -------
     LinearSetup
+        Built once per tune.
     """
     from fnnsmc_cg.linearize.margins import MARGIN_GRID
     from fnnsmc_cg.linearize.models import reference_period
@@ -110,6 +115,7 @@ def margins_on_grid(lz, loop, Ts: float, omega: np.ndarray) -> tuple:
     lz : module
         :mod:`fnnsmc_cg.linearize`.
     loop : LinearLoop
+        One frozen-time loop.
     Ts : float
         [s].
     omega : numpy.ndarray
@@ -117,7 +123,8 @@ def margins_on_grid(lz, loop, Ts: float, omega: np.ndarray) -> tuple:
 
     Returns
     -------
-    (float, float)
+    (numpy.ndarray, float)
+        The balanced disk margin of each joint, shape (n,), and Ms.
     """
     L = lz.frequency_response(lz.input_loop(loop, Ts), omega)
     n = loop.n
@@ -125,8 +132,8 @@ def margins_on_grid(lz, loop, Ts: float, omega: np.ndarray) -> tuple:
         S = np.linalg.inv(np.eye(n)[None] + L)
         Ms = float(np.max(np.linalg.svd(S, compute_uv=False)[:, 0]))
         d = np.abs(np.diagonal(S, axis1=1, axis2=2) - 0.5)
-    dmax = float(np.max(d)) if np.all(np.isfinite(d)) else math.inf
-    return (1.0 / dmax if dmax > 0 else math.inf), (Ms if math.isfinite(Ms) else math.inf)
+    dj = np.max(d, axis=0) if np.all(np.isfinite(d)) else np.full(n, math.inf)
+    return np.where(dj > 0, 1.0 / dj, math.inf), (Ms if math.isfinite(Ms) else math.inf)
 
 
 def linear_constraints(setup: LinearSetup, spec, p) -> dict:
@@ -135,9 +142,11 @@ def linear_constraints(setup: LinearSetup, spec, p) -> dict:
     Parameters
     ----------
     setup : LinearSetup
+        From :func:`linear_setup`.
     spec : TuneSpec
         Its ``disk_min``, ``ms_max``, ``ts_factor``.
     p : array_like, shape (n_params,)
+        The candidate's run-time parameters.
 
     Returns
     -------
@@ -152,23 +161,24 @@ def linear_constraints(setup: LinearSetup, spec, p) -> dict:
         loops = lz.linearize_loop_along(ctrl, setup.times, model=setup.plant, scenario=setup.scenario,
                                         params=np.asarray(p, float), nominal=setup.nominal)
     except (ConfigError, np.linalg.LinAlgError, RuntimeError):
-        return {"g": {"stability": 1.0, "Ts_limit": 1.0, "disk_margin": 1.0, "Ms": 1.0},
+        return {"g": {"stability": 1.0, "Ts_limit": 1.0, **{f"disk_margin[{j}]": 1.0 for j in range(ctrl.n)}, "Ms": 1.0},
                 "rho": math.inf, "rho_Ts": math.inf, "disk": 0.0, "Ms": math.inf}
     rho = max(lz.spectral_radius(lp, Ts) for lp in loops)
     rho2 = max(lz.spectral_radius(lp, spec.ts_factor * Ts) for lp in loops)
+    n = ctrl.n
     if rho < 1.0:
         figs = [margins_on_grid(lz, lp, Ts, setup.omega) for lp in loops]
-        disk = min(a for a, _ in figs)
+        dj = np.min(np.array([a for a, _ in figs]), axis=0)
         Ms = max(m for _, m in figs)
     else:   # no margins of an unstable loop: the violation grows with the spectral radius
-        disk, Ms = 0.0, math.inf
+        dj, Ms = np.zeros(n), math.inf
+    disk = float(np.min(dj))
     # each g in (-inf, 1) for a stable loop, >= 1 for an unstable one (which ranks after every stable one)
     unstable = 1.0 + 10.0 * max(rho - 1.0, 0.0)
     g = {"stability": (rho - 1.0 + 1e-9) if rho < 1.0 else unstable, "Ts_limit": rho2 - 1.0 + 1e-9,
-         "disk_margin": 1.0 - disk / spec.disk_min,
+         **{f"disk_margin[{j}]": float(1.0 - dj[j] / spec.disk_min) if math.isfinite(dj[j]) else -1.0
+            for j in range(n)},
          "Ms": (1.0 - spec.ms_max / Ms) if math.isfinite(Ms) else unstable}
-    if not math.isfinite(g["disk_margin"]):
-        g["disk_margin"] = 1.0
     return {"g": g, "rho": float(rho), "rho_Ts": float(rho2), "disk": float(disk), "Ms": float(Ms)}
 
 
@@ -180,10 +190,12 @@ def fnnsmc_gains(ctrl, p):
     ctrl : Controller
         An FNN-SMC (``kind == "fnnsmc"``).
     p : array_like, shape (n_params,)
+        Its run-time parameters.
 
     Returns
     -------
     FNNSMCGains
+        The gains of ``ctrl.params`` with the run-time groups replaced.
     """
     from symbolic.control.fnnsmc import FNNSMCGains
     P = ctrl.params
@@ -204,12 +216,16 @@ def lyapunov_constraints(spec, ctrl, p) -> dict:
     Parameters
     ----------
     spec : TuneSpec
+        ``d_e``, ``xi_0``, ``chain_ks``.
     ctrl : Controller
+        The controller.
     p : array_like, shape (n_params,)
+        Its run-time parameters.
 
     Returns
     -------
     dict of str to float
+        Constraint name -> g.
     """
     if ctrl.kind != "fnnsmc":
         return {}
@@ -228,10 +244,12 @@ def violation(g: dict) -> float:
     Parameters
     ----------
     g : dict of str to float
+        Constraint values.
 
     Returns
     -------
     float
+        0 when every constraint holds.
     """
     tot = 0.0
     for v in g.values():

@@ -37,7 +37,7 @@ from symbolic.errors import ConfigError, check_choice, check_int
 from fnnsmc_cg.tune import constraints as cons
 from fnnsmc_cg.tune.objective import evaluate_block, merge, rollouts
 from fnnsmc_cg.tune.problem import TuneSpec, build_controller, scenario_for
-from fnnsmc_cg.tune.solvers import cmaes, ipopt_surrogate, rank_key
+from fnnsmc_cg.tune.solvers import cmaes, ipopt_surrogate, rank_key, restore
 from fnnsmc_cg.tune.variables import SPAN, make_variables
 
 __all__ = ["METHODS", "EXECUTORS", "Candidate", "StartReport", "TuneResult", "Evaluator", "tune", "verify",
@@ -47,6 +47,8 @@ __all__ = ["METHODS", "EXECUTORS", "Candidate", "StartReport", "TuneResult", "Ev
 METHODS = ("es", "ipopt", "both")
 #: ``--executor``: this process (or forked local processes with ``workers > 1``), or a dask client.
 EXECUTORS = ("local", "dask")
+#: Largest share of each start's search time for the feasibility restoration of an infeasible start.
+RESTORE_SHARE = 0.6
 #: Share of each start's time for Ipopt with ``--method both``.
 IPOPT_SHARE = 0.25
 #: Points between the incumbent (0) and Ipopt's proposal (1) evaluated on the real step.
@@ -138,6 +140,7 @@ class StartReport:
         Returns
         -------
         dict
+            ``start``, ``method``, ``iterations``, ``evaluations``, ``seconds`` and the best candidate's figures.
         """
         b = self.best
         d = {"start": self.index, "method": self.method, "iterations": self.iterations,
@@ -208,6 +211,7 @@ class TuneResult:
         Returns
         -------
         list of (str, float)
+            Empty when the best candidate is feasible.
         """
         return sorted(((k, v) for k, v in self.best.g.items() if not v <= 0), key=lambda kv: -kv[1])
 
@@ -218,17 +222,29 @@ def disturbance_bound(spec: TuneSpec) -> float:
     Parameters
     ----------
     spec : TuneSpec
+        Its scenarios.
 
     Returns
     -------
     float
+        ``d_e`` of the chain's (5) [N m] (0 without disturbances).
     """
     return max(float(sum(np.linalg.norm(np.asarray(d.amplitude, float)) for d in scenario_for(spec, s).disturbances))
                for s in spec.scenarios)
 
 
 class _Pool:
-    """Where candidate blocks are simulated: this process, forked local processes, or a dask client."""
+    """Where candidate blocks are simulated: this process, forked local processes, or a dask client.
+
+    Parameters
+    ----------
+    kind : {"local", "dask"}
+        The executor.
+    workers : int
+        Processes (local: 1 is this process) or LocalCluster workers.
+    scheduler : str or None
+        A dask scheduler's address.
+    """
 
     def __init__(self, kind: str, workers: int, scheduler: str | None):
         self.kind, self.workers, self.scheduler = kind, workers, scheduler
@@ -282,8 +298,11 @@ class Evaluator:
     Parameters
     ----------
     spec : TuneSpec
+        The settings.
     ctrl : Controller
+        The start controller.
     variables : Variables
+        The map ``z -> params``.
     pool : object
         Has ``map_blocks(spec, P) -> Evaluation``.
     chatter_start : float or None
@@ -312,6 +331,7 @@ class Evaluator:
         Returns
         -------
         list of Candidate
+            One per row, in order (the best so far kept in :attr:`best` and :attr:`local`).
         """
         Z = np.atleast_2d(np.asarray(Z, float))
         P = np.array([self.variables.params(z) for z in Z])
@@ -327,7 +347,8 @@ class Evaluator:
         pre, lins = [], []
         for i, p in enumerate(P):
             lin = cons.linear_constraints(self.setup, self.spec, p) if ok[i] else {
-                "g": {"stability": 1.0, "Ts_limit": 1.0, "disk_margin": 1.0, "Ms": 1.0},
+                "g": {"stability": 1.0, "Ts_limit": 1.0, **{f"disk_margin[{j}]": 1.0 for j in range(self.ctrl.n)},
+                      "Ms": 1.0},
                 "rho": math.inf, "rho_Ts": math.inf, "disk": 0.0, "Ms": math.inf}
             g = dict(lin["g"])
             if ok[i]:
@@ -369,10 +390,12 @@ class Evaluator:
         Parameters
         ----------
         Z : array_like, shape (B, size)
+            Candidates.
 
         Returns
         -------
         (numpy.ndarray, numpy.ndarray)
+            Objectives (1e6 where not simulated) and total violations.
         """
         cs = self.candidates(Z)
         f = np.array([c.objective for c in cs])
@@ -381,7 +404,20 @@ class Evaluator:
 
 
 def _progress(show: bool, budget: float):
-    """``(line, close)``: print one line per iteration (through tqdm's bar on a TTY)."""
+    """``(line, close)``: print one line per iteration (through tqdm's bar on a TTY).
+
+    Parameters
+    ----------
+    show : bool
+        A tqdm bar (a TTY) or plain lines.
+    budget : float
+        The bar's length [s].
+
+    Returns
+    -------
+    (callable, callable)
+        ``line(text)`` and ``close()``.
+    """
     if show:
         from tqdm import tqdm
         bar = tqdm(total=round(budget), unit="s", desc="tune", file=sys.stderr, leave=False,
@@ -418,6 +454,7 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
     Parameters
     ----------
     spec : TuneSpec
+        The settings.
     start_params : array_like, optional
         The start (default the rule's ``p0``), e.g. a ``--params`` file's values.
     budget : float
@@ -425,7 +462,9 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
     starts : int
         Searches, >= 1.
     method : {"es", "ipopt", "both"}
+        :data:`METHODS`.
     seed : int
+        Of the random starts and of CMA-ES.
     executor : {"local", "dask"}
     workers : int
         Local processes or dask workers for the simulations, >= 1.
@@ -445,6 +484,7 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
     Returns
     -------
     TuneResult
+        The best candidate, the start and what each start reached (not verified yet: :func:`verify`).
 
     Raises
     ------
@@ -499,6 +539,15 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
                 ev_count = ev.evaluations
                 if method in ("es", "both"):
                     es_deadline = ts + share * (1 - IPOPT_SHARE if method == "both" else 1.0)
+                    c0 = first if not np.any(z0) else ev.candidates(z0[None, :])[0]
+                    if c0.violation > 0:                          # an infeasible start: restore first
+                        def on_pass(it, best, _k=k):
+                            line(f"start {_k} restoration pass {it}: violation {best['v']:.4g} "
+                                 f"({'feasible' if best['v'] <= 0 else 'infeasible'}); {ev.evaluations} evaluated")
+                        rs = restore(ev, z0, variables.lower, variables.upper,
+                                     deadline=ts + RESTORE_SHARE * (es_deadline - ts), on_pass=on_pass)
+                        z0 = rs["x"]
+                        rep.note = f"restoration: {rs['passes']} passes, violation {rs['v']:.4g}"
 
                     def on_it(it, _best, f, v, _k=k):
                         line(_line(_k, it, ev, f, v))
@@ -507,7 +556,7 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
                     rep.iterations = res["iterations"]
                 if method in ("ipopt", "both") and time.perf_counter() < ts + share:
                     x_from = ev.local.z if ev.local is not None else z0
-                    rep.note = _ipopt_step(spec, ev, variables, x_from, max_wall=max(1.0, ts + share - time.perf_counter()),
+                    rep.note = (rep.note + "; " if rep.note else "") + _ipopt_step(spec, ev, variables, x_from, max_wall=max(1.0, ts + share - time.perf_counter()),
                                            line=line, start=k)
                 rep.best = ev.local
                 rep.evaluations = ev.evaluations - ev_count
@@ -531,7 +580,30 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
 
 
 def _ipopt_step(spec, ev: Evaluator, variables, x_from, *, max_wall: float, line, start: int) -> str:
-    """Ipopt on the surrogate from ``x_from``; its proposal (and two points towards it) on the real step."""
+    """Ipopt on the surrogate from ``x_from``; its proposal (and the points of :data:`BACKTRACK`) on the real step.
+
+    Parameters
+    ----------
+    spec : TuneSpec
+        The settings.
+    ev : Evaluator
+        Evaluates the proposals on the real step.
+    variables : Variables
+        The map ``z -> params``.
+    x_from : numpy.ndarray
+        Ipopt's initial point.
+    max_wall : float
+        Ipopt's wall-time limit [s].
+    line : callable
+        Prints one progress line.
+    start : int
+        The start's index (for the line).
+
+    Returns
+    -------
+    str
+        What Ipopt did (the start's note).
+    """
     from fnnsmc_cg.sim.batch import BatchRollout
     try:
         sur = build_controller(spec, sgn="tanh")
@@ -577,6 +649,7 @@ def verify(result: TuneResult, *, chain_samples: int = 1000, quick: bool = False
     Parameters
     ----------
     result : TuneResult
+        From :func:`tune` (feasible).
     chain_samples : int
         Random samples per search of the FNN-SMC chain's final claims.
     quick : bool

@@ -42,6 +42,7 @@ def rollouts(spec: TuneSpec) -> list:
     Parameters
     ----------
     spec : TuneSpec
+        The settings (hashable: the key of the cache).
 
     Returns
     -------
@@ -95,6 +96,7 @@ class Evaluation:
         Returns
         -------
         numpy.ndarray, shape (B,)
+            The objective per candidate.
         """
         with np.errstate(invalid="ignore"):
             f = self.error + weight * self.chatter
@@ -107,11 +109,14 @@ def evaluate_block(spec: TuneSpec, P) -> Evaluation:
     Parameters
     ----------
     spec : TuneSpec
+        The settings (the closed loops of :func:`rollouts`).
     P : array_like, shape (B, n_params)
+        One candidate's run-time parameters per row.
 
     Returns
     -------
     Evaluation
+        The figures of the ``B`` candidates.
     """
     from fnnsmc_cg.sim.simulate import DIVERGED_ERROR
     P = np.atleast_2d(np.asarray(P, float))
@@ -160,10 +165,12 @@ def merge(parts) -> Evaluation:
     Parameters
     ----------
     parts : sequence of Evaluation
+        In candidate order.
 
     Returns
     -------
     Evaluation
+        The rows of every part, in order.
     """
     parts = list(parts)
     return Evaluation(error=np.concatenate([p.error for p in parts]), chatter=np.concatenate([p.chatter for p in parts]),

@@ -141,6 +141,7 @@ class TuneSpec:
         Returns
         -------
         numpy.ndarray
+            One or :data:`PAYLOAD_POINTS` payloads [kg].
         """
         if self.payload is None:
             return np.array([own])
@@ -154,12 +155,14 @@ def build_controller(spec: TuneSpec, **options):
     Parameters
     ----------
     spec : TuneSpec
+        Its controller, robot and ``Ts``.
     **options
         Builder options (``sgn="tanh"`` for the gradient method's surrogate).
 
     Returns
     -------
     Controller
+        The rule's controller (the paper preset on the paper arm).
     """
     from fnnsmc_cg.presets import TS, controller_for
     return controller_for(spec.controller, spec.robot, Ts=TS if spec.Ts is None else spec.Ts, **options)
@@ -171,12 +174,14 @@ def scenario_for(spec: TuneSpec, name):
     Parameters
     ----------
     spec : TuneSpec
+        Its robot and ``duration``.
     name : str
         Name or TOML path.
 
     Returns
     -------
     Scenario
+        Of ``spec.duration`` seconds.
     """
     from fnnsmc_cg.robot_formats import PAPER_ROBOTS
     from fnnsmc_cg.scenarios import get_scenario

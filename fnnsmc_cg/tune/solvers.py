@@ -23,7 +23,10 @@ import time
 
 import numpy as np
 
-__all__ = ["rank_key", "cmaes", "ipopt_surrogate"]
+__all__ = ["RESTORE_FACTORS", "rank_key", "restore", "cmaes", "ipopt_surrogate"]
+
+#: Factors tried on each variable by :func:`restore` (one batch per variable).
+RESTORE_FACTORS = (1 / 30, 1 / 10, 1 / 3, 1 / 1.5, 1.5, 3.0, 10.0, 30.0, 100.0)
 
 
 def rank_key(f: float, v: float) -> tuple:
@@ -44,6 +47,64 @@ def rank_key(f: float, v: float) -> tuple:
     return (0, f) if v <= 0 else (1, v)
 
 
+def restore(evaluate, x0, lower, upper, *, factors=RESTORE_FACTORS, deadline: float = math.inf,
+            max_passes: int = 4, on_pass=None) -> dict:
+    """Feasibility restoration by coordinate search: each variable in turn tried at ``x_i + log(f)``
+    for every factor ``f`` (one batch), the best by rank kept, until a feasible point is found.
+
+    The constraints that make the default rule infeasible on a real arm are mostly per joint (the
+    disk margin of the loop broken at joint j depends mostly on joint j's gains: on the Z1 the
+    wrist's ``Kp`` must grow 30-100 x), which a coordinate search finds in a few batches where a
+    population method in 25 dimensions spends its budget; CMA-ES then continues from its point.
+
+    Parameters
+    ----------
+    evaluate : callable
+        ``evaluate(Z) -> (f, v)`` as for :func:`cmaes`.
+    x0 : array_like, shape (d,)
+        The start.
+    lower, upper : array_like, shape (d,)
+        The box.
+    factors : sequence of float
+        Multiplicative steps tried per variable.
+    deadline : float
+        ``time.perf_counter()`` value at which to stop.
+    max_passes : int
+        Passes over all variables at most.
+    on_pass : callable, optional
+        ``on_pass(pass_index, best) -> None`` after each pass.
+
+    Returns
+    -------
+    dict
+        ``x``, ``f``, ``v`` (the best point), ``passes``, ``evaluations``.
+    """
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    x = np.clip(np.asarray(x0, float), lower, upper)
+    f0, v0 = evaluate(x[None, :])
+    best = {"x": x.copy(), "f": float(f0[0]), "v": float(v0[0]), "passes": 0, "evaluations": 1}
+    steps = np.log(np.asarray(factors, float))
+    for it in range(1, max_passes + 1):
+        improved = False
+        for i in range(x.size):
+            if best["v"] <= 0 or time.perf_counter() >= deadline:
+                break
+            Z = np.repeat(best["x"][None, :], steps.size, axis=0)
+            Z[:, i] = np.clip(Z[:, i] + steps, lower[i], upper[i])
+            f, v = evaluate(Z)
+            best["evaluations"] += steps.size
+            k = min(range(steps.size), key=lambda j: rank_key(float(f[j]), float(v[j])))
+            if rank_key(float(f[k]), float(v[k])) < rank_key(best["f"], best["v"]):
+                best.update(x=Z[k].copy(), f=float(f[k]), v=float(v[k]))
+                improved = True
+        best["passes"] = it
+        if on_pass is not None:
+            on_pass(it, best)
+        if best["v"] <= 0 or not improved or time.perf_counter() >= deadline:
+            break
+    return best
+
+
 def cmaes(evaluate, x0, lower, upper, *, sigma0: float = 0.7, popsize: int | None = None, seed: int = 0,
           deadline: float = math.inf, max_iter: int = 1000, on_iteration=None) -> dict:
     """Minimise with CMA-ES in the box ``[lower, upper]`` (see the module docstring).
@@ -61,9 +122,11 @@ def cmaes(evaluate, x0, lower, upper, *, sigma0: float = 0.7, popsize: int | Non
     popsize : int, optional
         lambda (default ``4 + floor(3 ln d)``).
     seed : int
+        Of the samples.
     deadline : float
         ``time.perf_counter()`` value at which to stop (after the generation that passes it).
     max_iter : int
+        Generations at most.
     on_iteration : callable, optional
         ``on_iteration(it, best) -> None`` after each generation (``best`` as returned).
 
@@ -150,11 +213,13 @@ def ipopt_surrogate(rollout, variables, p_fixed, x0, *, theta=None, horizon: int
     horizon : int
         Samples (at most the rollout's).
     chatter_weight : float
+        Weight of the squared relative torque steps.
     tau_scale : array_like, shape (n,), optional
         Torque scale of the penalty [N m] (default 1).
     max_wall : float
         Ipopt's ``max_wall_time`` [s].
     max_iter : int
+        Ipopt iterations at most.
     embed : callable, optional
         ``embed(p) -> p_surrogate``: the surrogate controller's parameter vector from the real one's
         (a surrogate with a run-time parameter more, e.g. the ``tanh`` width ``phi``); default the identity.

@@ -61,6 +61,7 @@ def parse_bound(text: str) -> tuple:
     Returns
     -------
     (str, float, float)
+        The group and its bounds.
 
     Raises
     ------
@@ -133,6 +134,7 @@ class Variables:
         Returns
         -------
         numpy.ndarray, shape (n_params,)
+            The start with the tuned entries scaled.
         """
         z = np.clip(np.asarray(z, float), self.lower, self.upper)
         p = self.p_start.copy()
@@ -147,12 +149,14 @@ class Variables:
         Parameters
         ----------
         z : casadi.MX or casadi.SX, shape (size, 1)
+            Symbolic log scales.
         p_fixed : numpy.ndarray, shape (n_params,)
             The entries not tuned (normally :attr:`p_start`).
 
         Returns
         -------
         casadi expression, shape (n_params, 1)
+            The parameter vector as a function of ``z``.
         """
         import casadi as ca
         entries = [ca.DM(float(v)) for v in p_fixed]
@@ -170,6 +174,7 @@ class Variables:
         Returns
         -------
         dict
+            ``structure``, ``variables``, ``groups``, ``exponents``, ``lower``, ``upper``.
         """
         return {"structure": self.structure, "variables": list(self.names), "groups": list(self.groups),
                 "exponents": [int(self.exponents[g]) for g in self.groups],
@@ -197,6 +202,7 @@ def make_variables(ctrl, p_start, *, span: float = SPAN, bounds=(), structure: s
     Returns
     -------
     Variables
+        The map ``z -> params`` and its box.
 
     Raises
     ------
