@@ -65,10 +65,12 @@ def design_model(robot):
     Parameters
     ----------
     robot : str, path-like, RobotSpec, RobotModel or None
+        The arm as given to ``--robot``.
 
     Returns
     -------
     RobotModel
+        The model whose hash a parameter file carries.
     """
     from fnnsmc_cg.robot_formats import PAPER_ROBOTS, resolve_robot
     if robot is None or (isinstance(robot, str) and robot in PAPER_ROBOTS):
@@ -83,6 +85,7 @@ def model_hash(model) -> str:
     Parameters
     ----------
     model : RobotModel
+        The arm.
 
     Returns
     -------
@@ -98,26 +101,74 @@ def model_hash(model) -> str:
 
 
 def _target(controller, controller_name: str, model) -> dict:
-    """The ``[for]`` table of ``controller`` (registry name ``controller_name``) on ``model``."""
+    """The ``[for]`` table of ``controller`` (registry name ``controller_name``) on ``model``.
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller.
+    controller_name : str
+        Its registry name.
+    model : RobotModel
+        The arm.
+
+    Returns
+    -------
+    dict
+        The keys of :data:`FOR_KEYS`.
+    """
     from fnnsmc_cg.robot_formats import joint_names
     return {"controller": str(controller_name), "kind": str(controller.kind), "robot": str(model.name),
             "joints": [str(j) for j in joint_names(model)], "model_sha256": model_hash(model)}
 
 
 def _number(v: float) -> str:
-    """A float as TOML (``inf``, ``-inf``; ``repr`` round-trips every finite double)."""
+    """A float as TOML (``inf``, ``-inf``; ``repr`` round-trips every finite double).
+
+    Parameters
+    ----------
+    v : float
+        The number.
+
+    Returns
+    -------
+    str
+        Its TOML text.
+    """
     if math.isinf(v):
         return "inf" if v > 0 else "-inf"
     return repr(float(v))
 
 
 def _string(s: str) -> str:
-    """A TOML basic string (JSON's escapes are TOML's: quotes, backslashes, control characters)."""
+    """A TOML basic string (JSON's escapes are TOML's: quotes, backslashes, control characters).
+
+    Parameters
+    ----------
+    s : str
+        The text.
+
+    Returns
+    -------
+    str
+        Quoted and escaped.
+    """
     return json.dumps(str(s), ensure_ascii=False)
 
 
 def _value(v) -> str:
-    """A TOML value: string, bool, int, float, a list of them or of tables (inline tables)."""
+    """A TOML value: string, bool, int, float, a list of them or of tables (inline tables).
+
+    Parameters
+    ----------
+    v : object
+        The value (None: the string ``"none"``; anything else: its ``str``).
+
+    Returns
+    -------
+    str
+        Its TOML text.
+    """
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, (int, np.integer)) and not isinstance(v, bool):
@@ -138,7 +189,18 @@ def _value(v) -> str:
 
 
 def _key(k: str) -> str:
-    """A TOML key: bare when it can be, else quoted."""
+    """A TOML key: bare when it can be, else quoted.
+
+    Parameters
+    ----------
+    k : str
+        The key.
+
+    Returns
+    -------
+    str
+        Its TOML text.
+    """
     k = str(k)
     return k if k and all(c.isalnum() or c in "_-" for c in k) else _string(k)
 
@@ -175,6 +237,7 @@ def params_sha256(params) -> str:
     Parameters
     ----------
     params : array_like
+        The run-time parameter vector.
 
     Returns
     -------
@@ -185,7 +248,18 @@ def params_sha256(params) -> str:
 
 
 def _groups(controller) -> dict:
-    """group -> list of indices into ``param_names`` (a scalar parameter: its own name, no ``[i]``)."""
+    """group -> list of indices into ``param_names`` (a scalar parameter: its own name, no ``[i]``).
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller.
+
+    Returns
+    -------
+    dict of str to list of int
+        In the order of ``param_names``.
+    """
     out: dict = {}
     for i, nm in enumerate(controller.param_names):
         out.setdefault(nm.split("[", 1)[0], []).append(i)
@@ -211,6 +285,7 @@ def params_text(controller, controller_name: str, model, params=None, records=No
     Returns
     -------
     str
+        The file's text.
 
     Raises
     ------
@@ -263,7 +338,25 @@ def write_params(path, controller, controller_name: str, model, params=None, rec
 
 
 def _load(path, option: str) -> dict:
-    """The TOML document of ``path`` (one line naming ``option`` when it cannot be read or parsed)."""
+    """The TOML document of ``path`` (one line naming ``option`` when it cannot be read or parsed).
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    option : str
+        The option named in the messages.
+
+    Returns
+    -------
+    dict
+        The parsed document.
+
+    Raises
+    ------
+    ConfigError
+        Unreadable, or not TOML.
+    """
     where = f"{option} {path}"
     try:
         return tomllib.loads(Path(path).read_text(encoding="utf-8"))
@@ -275,6 +368,13 @@ def _load(path, option: str) -> dict:
 
 def file_controller(path, option: str = "--params") -> str:
     """The controller a parameter file is for (its ``for.controller``), before it is read in full.
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    option : str
+        The option named in the messages.
 
     Raises
     ------
@@ -294,7 +394,9 @@ def read_overrides(path, controller, controller_name: str, model, option: str = 
     Parameters
     ----------
     path : path-like
+        The file.
     controller : Controller
+        The controller it must be for.
     controller_name : str
         Its registry name.
     model : RobotModel
@@ -379,9 +481,20 @@ def read_params(path, controller, controller_name: str, model, option: str = "--
     """The run-time parameter vector of the file ``path`` (:func:`read_overrides`; the defaults for
     the groups it leaves out).
 
+    Parameters
+    ----------
+    path, controller, controller_name, model, option
+        As :func:`read_overrides`.
+
     Returns
     -------
     numpy.ndarray, shape (n_params,)
+        The controller's full parameter vector.
+
+    Raises
+    ------
+    ConfigError
+        As :func:`read_overrides`.
     """
     return controller.param_vector(read_overrides(path, controller, controller_name, model, option))
 
@@ -392,6 +505,7 @@ def read_record(path, option: str = "--params") -> dict:
     Parameters
     ----------
     path : path-like
+        The file.
     option : str
         The option named in the messages.
 

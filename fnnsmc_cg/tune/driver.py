@@ -522,7 +522,7 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
         build = time.perf_counter() - t0
         line(f"start point: objective {first.objective:.5g} (error {first.error:.4g}), "
              f"{'feasible' if first.feasible else 'infeasible: ' + first.worst[0] + f' {first.worst[1]:+.3g}'}; "
-             f"built in {build:.1f} s; {variables.size} variables ({', '.join(variables.names)})")
+             f"built in {build:.1f} s; {variables.size} variables ({variables.names[0]} .. {variables.names[-1]})")
         t_search = time.perf_counter()
         deadline = t_search + budget
         try:
