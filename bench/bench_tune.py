@@ -131,6 +131,7 @@ def main(argv=None) -> int:
     ap.add_argument("--budget", type=float, default=100.0)
     ap.add_argument("--starts", type=int, default=1)
     ap.add_argument("--extra", default="", help="extra tune options for every case (one string)")
+    ap.add_argument("--fallback", default="", help="tune options of a second run when the first is infeasible (exit 5)")
     ap.add_argument("--heldout", action="store_true")
     ap.add_argument("--runs", type=int, default=24)
     ap.add_argument("--out", default="bench_tune_out")
@@ -155,8 +156,16 @@ def main(argv=None) -> int:
         code = cli.main(["tune", *args, "--controller", name, "--budget", str(a.budget), "--starts", str(a.starts),
                          *extra, "--out", str(path)])
         wall = time.perf_counter() - t0
-        ctrl = controller_for(name, robot)
         entry = {"case": case, "exit": code, "tune_s": wall, "options": extra}
+        if code == 5 and a.fallback:
+            entry["first"] = {"exit": code, "tune_s": wall, "options": list(extra)}
+            extra = extra + a.fallback.split()
+            t0 = time.perf_counter()
+            code = cli.main(["tune", *args, "--controller", name, "--budget", str(a.budget), "--starts", str(a.starts),
+                             *extra, "--out", str(path)])
+            wall = time.perf_counter() - t0
+            entry.update(exit=code, tune_s=wall, options=extra)
+        ctrl = controller_for(name, robot)
         entry["default"] = _measure(ctrl, robot, scenario, None)
         if code in (0, 4, 130) and path.exists():
             p = read_params(path, ctrl, name, design_model(robot))
@@ -179,7 +188,7 @@ def main(argv=None) -> int:
             m = e.get(label)
             if m is None:
                 continue
-            print(f"| {e['case']} | {e['exit']} | {e['tune_s']:.0f} | {label} | {max(m['rms']):.4g} | "
+            print(f"| {e['case']} {' '.join(e['options'])} | {e['exit']} | {e['tune_s']:.0f} | {label} | {max(m['rms']):.4g} | "
                   f"{m['peak_ratio']:.3g} | {m['chatter']:.4g} | {m['stable']} | "
                   f"{(m['disk'] if m['disk'] is not None else float('nan')):.3g} | "
                   f"{(m['Ms'] if m['Ms'] is not None else float('nan')):.3g} |")

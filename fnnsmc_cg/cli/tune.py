@@ -247,4 +247,4 @@ def _print_starts(result) -> None:
             continue
         print(f"| {d['start']} | {d['method']} | {d['iterations']} | {d['evaluations']} | {d['seconds']:.1f} | "
               f"{d['objective']:.5g} | {d['error']:.4g} | {'yes' if d['feasible'] else 'no'} | "
-              f"{d['worst_constraint']} {d['worst_value']:+.3g} |")
+              f"{d['worst_constraint']} {d['worst_value']:+.3g} |" + (f" {d['note']}" if d.get("note") else ""))

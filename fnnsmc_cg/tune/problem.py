@@ -95,7 +95,8 @@ class TuneSpec:
     d_e, xi_0 : float
         The chain's bounds [N m] (d_e: from the scenarios' disturbance amplitudes).
     points : int
-        Operating points along the reference for the linear constraints.
+        Operating points along one period of the reference for the linear constraints (the
+        verification then checks 40, :func:`fnnsmc_cg.loop_checks.loop_checks`).
     """
 
     controller: str
@@ -114,7 +115,7 @@ class TuneSpec:
     chain_ks: bool = False
     d_e: float = 0.0
     xi_0: float = 0.1
-    points: int = 8
+    points: int = 4
 
     def __post_init__(self):
         check_choice("objective", self.objective, OBJECTIVES, ConfigError)

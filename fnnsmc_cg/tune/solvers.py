@@ -26,7 +26,7 @@ import numpy as np
 __all__ = ["RESTORE_FACTORS", "rank_key", "restore", "cmaes", "ipopt_surrogate"]
 
 #: Factors tried on each variable by :func:`restore` (one batch per variable).
-RESTORE_FACTORS = (1 / 30, 1 / 10, 1 / 3, 1 / 1.5, 1.5, 3.0, 10.0, 30.0, 100.0)
+RESTORE_FACTORS = (1 / 10, 1 / 3, 3.0, 10.0, 30.0, 100.0)
 
 
 def rank_key(f: float, v: float) -> tuple:
@@ -84,15 +84,20 @@ def restore(evaluate, x0, lower, upper, *, factors=RESTORE_FACTORS, deadline: fl
     f0, v0 = evaluate(x[None, :])
     best = {"x": x.copy(), "f": float(f0[0]), "v": float(v0[0]), "passes": 0, "evaluations": 1}
     steps = np.log(np.asarray(factors, float))
+    inert = set()                  # variables that changed nothing in a pass: not tried again
     for it in range(1, max_passes + 1):
         improved = False
         for i in range(x.size):
             if best["v"] <= 0 or time.perf_counter() >= deadline:
                 break
+            if i in inert:
+                continue
             Z = np.repeat(best["x"][None, :], steps.size, axis=0)
             Z[:, i] = np.clip(Z[:, i] + steps, lower[i], upper[i])
             f, v = evaluate(Z)
             best["evaluations"] += steps.size
+            if np.ptp(v) == 0 and float(v[0]) == best["v"]:
+                inert.add(i)
             k = min(range(steps.size), key=lambda j: rank_key(float(f[j]), float(v[j])))
             if rank_key(float(f[k]), float(v[k])) < rank_key(best["f"], best["v"]):
                 best.update(x=Z[k].copy(), f=float(f[k]), v=float(v[k]))
