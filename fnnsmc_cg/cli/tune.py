@@ -29,8 +29,8 @@ EXIT_INFEASIBLE = 5
 DESCRIPTION = """\
 Choose the run-time parameters of --controller on --robot by optimisation over the compiled closed
 loop, starting from the default rule (or --params FILE): the tracking error (RMS or ISE) over the
-scenarios and the payload grid plus a chattering penalty, subject to the peak torque within
-tau_max, the sampled disk margin (6 dB / 35 deg) and Ms <= 2 along the reference, stability at
+scenarios and the payload grid plus a chattering penalty, subject to the torque within tau_max
+(at its clamp in at most 1 % of the samples), the sampled disk margin (6 dB / 35 deg) and Ms <= 2 along the reference, stability at
 --ts-factor x Ts and, for the FNN-SMC, the Lyapunov gain conditions. CMA-ES over the population in
 one compiled call, and Ipopt on a smooth surrogate (CasADi derivatives), several starts within
 --budget. The result is re-checked in full and written with the verdicts as a parameter file for
@@ -142,7 +142,7 @@ def records(result) -> dict:
             "interrupted": result.interrupted, "feasible": result.feasible,
             "constraints": {k: float(v) for k, v in b.g.items()},
             "bounds": {"disk_min": spec.disk_min, "Ms_max": spec.ms_max, "ts_factor": spec.ts_factor,
-                       "peak_torque": "max |tau| <= 0.999 tau_max", "chain_Ks": spec.chain_ks,
+                       "peak_torque": "|tau_j| >= 0.999 tau_max_j in at most 1 % of the samples", "chain_Ks": spec.chain_ks,
                        "max_chatter": spec.max_chatter if spec.max_chatter is not None else "none"},
             "linear": {k: float(v) for k, v in b.linear.items()},
             **result.variables.to_dict(), "z": [float(x) for x in b.z],

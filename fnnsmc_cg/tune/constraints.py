@@ -3,8 +3,10 @@
 Scaled so that ``g = 1`` is a violation as large as the bound itself:
 
 ``peak_torque``
-    ``peak / TAU_FRACTION - 1`` (:mod:`~fnnsmc_cg.tune.objective`): ``max |tau_j| <= 0.999
-    tau_max_j`` in every scenario and payload (a diverged run: inf).
+    ``saturated / SATURATION_FRACTION - 1`` (:mod:`~fnnsmc_cg.tune.objective`): the controller
+    clamps at ``tau_max``, so its peak ``|tau_j| <= tau_max_j`` always holds on the output; what can
+    fail is the time at the clamp: at most 1 % of the samples of every scenario and payload (the
+    first transient may touch it; a diverged run: 100).
 ``stability``
     ``rho - 1`` (an unstable loop: ``1 + 10 (rho - 1)``, so that it ranks after every stable one): the sampled linearised loop (:func:`fnnsmc_cg.linearize.linearize_loop_along`,
     the same frozen-time loops as :func:`fnnsmc_cg.loop_checks.sampled_stability_check`) at

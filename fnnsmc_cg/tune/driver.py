@@ -36,7 +36,7 @@ from symbolic.errors import ConfigError, check_choice, check_int
 
 from fnnsmc_cg.tune import constraints as cons
 from fnnsmc_cg.tune.objective import evaluate_block, merge, rollouts
-from fnnsmc_cg.tune.problem import TuneSpec, build_controller, scenario_for
+from fnnsmc_cg.tune.problem import SATURATION_FRACTION, TuneSpec, build_controller, scenario_for
 from fnnsmc_cg.tune.solvers import cmaes, ipopt_surrogate, rank_key, restore
 from fnnsmc_cg.tune.variables import SPAN, make_variables
 
@@ -53,7 +53,7 @@ RESTORE_SHARE = 0.6
 IPOPT_SHARE = 0.25
 #: Points between the incumbent (0) and Ipopt's proposal (1) evaluated on the real step.
 BACKTRACK = (1.0, 0.75, 0.5, 0.35, 0.25, 0.125)
-#: Samples of the surrogate's horizon (Ipopt).
+#: Samples of the surrogate's horizon (Ipopt; half of it above 3 joints).
 SURROGATE_HORIZON = 300
 
 
@@ -365,7 +365,8 @@ class Evaluator:
             g = {"peak_torque": 0.0, **pre[i]}
             if i in run:
                 k = run.index(i)
-                g["peak_torque"] = (ev.peak[k] / 0.999 - 1.0) if math.isfinite(ev.peak[k]) else 100.0
+                g["peak_torque"] = (ev.saturated[k] / SATURATION_FRACTION - 1.0) if math.isfinite(ev.saturated[k]) \
+                    else 100.0
                 if self.spec.max_chatter is not None and self.chatter_start:
                     g["chatter"] = (ev.chatter[k] / (self.spec.max_chatter * self.chatter_start) - 1.0) \
                         if math.isfinite(ev.chatter[k]) else 100.0
@@ -628,7 +629,8 @@ def _ipopt_step(spec, ev: Evaluator, variables, x_from, *, max_wall: float, line
     if tau_idx:
         p_fixed[tau_idx] = np.inf                      # no saturation in the surrogate
     try:
-        r = ipopt_surrogate(ro, variables, p_fixed, x_from, theta=th, horizon=SURROGATE_HORIZON,
+        horizon = SURROGATE_HORIZON if n <= 3 else SURROGATE_HORIZON // 2     # reverse mode through n-joint RNEA
+        r = ipopt_surrogate(ro, variables, p_fixed, x_from, theta=th, horizon=horizon,
                             chatter_weight=spec.chatter_weight, tau_scale=tau_scale, max_wall=max_wall, embed=embed,
                             max_iter=100)
     except (RuntimeError, ValueError) as err:

@@ -14,9 +14,13 @@ A population of candidates is simulated on the compiled closed loop in one call 
 ``objective``
     ``error + chatter_weight * chatter`` (:data:`~fnnsmc_cg.tune.problem.CHATTER_WEIGHT` rad).
 ``peak``
-    ``max_{case, j, k} |tau_j,k| / tau_max_j``: the constraint ``peak <= TAU_FRACTION`` (a torque
-    held at its saturation violates it); a run that diverged (non-finite, or an error beyond
-    :data:`fnnsmc_cg.sim.simulate.DIVERGED_ERROR`) has ``peak = inf``.
+    ``max_{case, j, k} |tau_j,k| / tau_max_j`` (reported; the controller clamps at ``tau_max``, so
+    the peak never exceeds 1 on its output).
+``saturated``
+    The largest fraction (over the cases) of samples at which a joint's torque is at its clamp
+    (``|tau_j| >= TAU_FRACTION tau_max_j``): the constraint is ``saturated <= SATURATION_FRACTION``
+    (1 %: the clamp may catch the first transient, never the motion); a run that diverged
+    (non-finite, or an error beyond :data:`fnnsmc_cg.sim.simulate.DIVERGED_ERROR`) has ``inf``.
 
 The closed loops are built once per process (:func:`rollouts`; a forked worker inherits them,
 a dask worker builds and compiles them into its own cache on first use).
@@ -28,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fnnsmc_cg.tune.problem import TuneSpec, build_controller, scenario_for
+from fnnsmc_cg.tune.problem import TAU_FRACTION, TuneSpec, build_controller, scenario_for
 
 __all__ = ["Evaluation", "rollouts", "evaluate_block", "merge"]
 
@@ -73,6 +77,8 @@ class Evaluation:
         Relative chattering per sample [-] (mean over the cases).
     peak : numpy.ndarray, shape (B,)
         Largest ``|tau| / tau_max`` over the cases (inf: diverged).
+    saturated : numpy.ndarray, shape (B,)
+        Largest fraction of samples at the torque clamp over the cases (inf: diverged).
     rms_joint : numpy.ndarray, shape (B, n)
         Worst RMS error per joint over the cases [rad].
     runs : int
@@ -84,6 +90,7 @@ class Evaluation:
     peak: np.ndarray
     rms_joint: np.ndarray
     runs: int
+    saturated: np.ndarray | None = None
 
     def objective(self, weight: float) -> np.ndarray:
         """``error + weight * chatter`` (inf for a diverged candidate).
@@ -128,6 +135,7 @@ def evaluate_block(spec: TuneSpec, P) -> Evaluation:
     err = np.zeros(B)
     chat = np.zeros(B)
     peak = np.zeros(B)
+    sat = np.zeros(B)
     rms_j = np.zeros((B, n))
     cases = runs = 0
     for ro, th in loops:
@@ -144,7 +152,7 @@ def evaluate_block(spec: TuneSpec, P) -> Evaluation:
                 with np.errstate(all="ignore"):
                     bad = not (np.all(np.isfinite(e)) and np.all(np.isfinite(u))) or np.max(np.abs(e)) > DIVERGED_ERROR
                 if bad:
-                    err[b] = chat[b] = peak[b] = math.inf
+                    err[b] = chat[b] = peak[b] = sat[b] = math.inf
                     rms_j[b] = math.inf
                     continue
                 e2 = e ** 2
@@ -152,11 +160,13 @@ def evaluate_block(spec: TuneSpec, P) -> Evaluation:
                 chat[b] += float((np.abs(np.diff(u, axis=0)) / tscale).mean())
                 pk = np.max(np.abs(u), axis=0) / np.where(np.isfinite(tmax), tmax, np.inf)
                 peak[b] = max(peak[b], float(np.max(pk)))
+                at = np.any(np.abs(u) >= TAU_FRACTION * np.where(np.isfinite(tmax), tmax, np.inf), axis=1)
+                sat[b] = max(sat[b], float(np.mean(at)))
                 rms_j[b] = np.maximum(rms_j[b], np.sqrt(e2.mean(axis=0)))
             runs += K
         cases += K
     runs = B * cases
-    return Evaluation(error=err / cases, chatter=chat / cases, peak=peak, rms_joint=rms_j, runs=runs)
+    return Evaluation(error=err / cases, chatter=chat / cases, peak=peak, rms_joint=rms_j, runs=runs, saturated=sat)
 
 
 def merge(parts) -> Evaluation:
@@ -175,4 +185,5 @@ def merge(parts) -> Evaluation:
     parts = list(parts)
     return Evaluation(error=np.concatenate([p.error for p in parts]), chatter=np.concatenate([p.chatter for p in parts]),
                       peak=np.concatenate([p.peak for p in parts]),
-                      rms_joint=np.concatenate([p.rms_joint for p in parts]), runs=sum(p.runs for p in parts))
+                      rms_joint=np.concatenate([p.rms_joint for p in parts]), runs=sum(p.runs for p in parts),
+                      saturated=np.concatenate([p.saturated for p in parts]))

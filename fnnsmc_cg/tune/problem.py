@@ -16,7 +16,7 @@ import numpy as np
 from symbolic.errors import ConfigError, check_choice
 
 __all__ = ["OBJECTIVES", "DURATION", "PAYLOAD_POINTS", "CHATTER_WEIGHT", "DISK_GAIN_DB", "DISK_PHASE_DEG", "MS_MAX",
-           "TS_FACTOR", "TAU_FRACTION", "disk_alpha", "TuneSpec", "build_controller", "scenario_for"]
+           "TS_FACTOR", "TAU_FRACTION", "SATURATION_FRACTION", "disk_alpha", "TuneSpec", "build_controller", "scenario_for"]
 
 #: ``--objective``: RMS tracking error [rad] or the integral of squared error [rad^2 s].
 OBJECTIVES = ("rms", "ise")
@@ -33,8 +33,10 @@ DISK_PHASE_DEG = 35.0
 MS_MAX = 2.0
 #: Sample-time limit: the linear loop also stable at TS_FACTOR x Ts (a margin on the sampling).
 TS_FACTOR = 1.5
-#: Peak-torque constraint: max |tau_j| <= TAU_FRACTION tau_max_j (a torque on its saturation violates it).
+#: A torque with |tau_j| >= TAU_FRACTION tau_max_j is at its clamp.
 TAU_FRACTION = 0.999
+#: Torque constraint: at most this fraction of the samples of any case at the clamp.
+SATURATION_FRACTION = 0.01
 
 
 def disk_alpha(gain_db: float = DISK_GAIN_DB, phase_deg: float = DISK_PHASE_DEG) -> float:
