@@ -14,7 +14,7 @@ from fnnsmc_cg import cli
 from fnnsmc_cg.params_file import design_model, params_text, read_overrides, read_record, write_params
 from fnnsmc_cg.presets import controller_for
 from fnnsmc_cg.tune import TuneSpec, disk_alpha, make_variables, parse_bound
-from fnnsmc_cg.tune.solvers import cmaes, rank_key
+from fnnsmc_cg.tune.solvers import cmaes, rank_key, restore
 from symbolic.errors import ConfigError
 
 
@@ -30,18 +30,21 @@ def _main(capsys, *argv):
 
 
 # -- bad input: one line, exit 2, before any work -------------------------------------------------
+SLOW = pytest.mark.slow       # these build the controller first (about 0.2-0.6 s)
+
+
 @pytest.mark.parametrize("argv, match", [
     (["--budget", "0"], "--budget: expected a number of seconds > 0"),
     (["--budget", "-3"], "--budget: expected a number of seconds > 0"),
     (["--budget", "nan"], "--budget"),
     (["--scenario", " "], "--scenario"),
-    (["--bound", "Kp=1e6:1e7"], "leaves no candidate"),
     (["--bound", "Kp=5:1"], "0 < LO <= HI"),
-    (["--bound", "Nope=1:2"], "not a tuned group"),
-    (["--span", "1"], "--span: expected a number > 1"),
-    (["--bound", "Kp=1e6:1e7", "--variables", "bandwidth"], "leaves no candidate"),
     (["--starts", "0"], "--starts"),
     (["--payload", "3:1"], "--payload"),
+    pytest.param(["--bound", "Kp=1e6:1e7"], "leaves no candidate", marks=SLOW),
+    pytest.param(["--bound", "Nope=1:2"], "not a tuned group", marks=SLOW),
+    pytest.param(["--span", "1"], "--span: expected a number > 1", marks=SLOW),
+    pytest.param(["--bound", "Kp=1e6:1e7", "--variables", "bandwidth"], "leaves no candidate", marks=SLOW),
 ])
 def test_bad_input_one_line_exit_2(tmp_path, capsys, argv, match):
     out_file = tmp_path / "t.toml"
@@ -51,10 +54,20 @@ def test_bad_input_one_line_exit_2(tmp_path, capsys, argv, match):
     assert not out_file.exists()
 
 
+@pytest.mark.slow
 def test_params_file_for_another_arm_is_refused(tmp_path, capsys):
     other = write_params(tmp_path / "pid.toml", controller_for("pid", None), "pid", design_model(None))
     code, _out, err = _main(capsys, "--controller", "fnnsmc", "--params", str(other), "--out", str(tmp_path / "t.toml"))
     assert code == 2 and "for another controller" in err and err.count("\n") == 1
+
+
+def test_variables_refuse_bounds_without_a_candidate(fnnsmc):
+    with pytest.raises(ConfigError, match="leaves no candidate"):
+        make_variables(fnnsmc, fnnsmc.p0, bounds=[("Kp", 1e6, 1e7)])
+    with pytest.raises(ConfigError, match="not a tuned group"):
+        make_variables(fnnsmc, fnnsmc.p0, bounds=[("Ts", 1e-3, 1e-3)])
+    with pytest.raises(ConfigError, match="--span"):
+        make_variables(fnnsmc, fnnsmc.p0, span=0.5)
 
 
 def test_tune_spec_refuses_an_empty_scenario_set():
@@ -103,6 +116,7 @@ def test_disk_alpha_gives_the_margins():
 
 
 # -- the solver -----------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_cmaes_constrained_quadratic():
     # min |x - (1, 2, 3)|^2 subject to x0 + x1 + x2 <= 3 in the box [-5, 5]: the projection (0, 1, 2)
     target = np.array([1.0, 2.0, 3.0])
@@ -113,6 +127,18 @@ def test_cmaes_constrained_quadratic():
     assert res["v"] <= 0
     np.testing.assert_allclose(res["x"], [0.0, 1.0, 2.0], atol=0.05)
     assert rank_key(1.0, 0.0) < rank_key(0.0, 1e-9)   # any feasible point ranks before any infeasible one
+
+
+def test_restore_finds_a_per_coordinate_feasible_point():
+    # each coordinate must reach log(20) (a gain x20, beyond the first steps); inert coordinate 3
+    need = math.log(20.0)
+
+    def evaluate(X):
+        return np.zeros(len(X)), np.sum(np.maximum(need - X[:, :3], 0.0), axis=1)
+    res = restore(evaluate, np.zeros(4), -5 * np.ones(4), 5 * np.ones(4))
+    assert res["v"] == 0 and np.all(res["x"][:3] >= need) and res["x"][3] == 0.0
+    stuck = restore(evaluate, np.zeros(4), -5 * np.ones(4), np.full(4, 1.0))   # the box forbids it: stays infeasible
+    assert stuck["v"] > 0
 
 
 # -- the constraints: agree with the project's exact margins; a mutation fails ------------------
