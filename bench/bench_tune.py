@@ -179,6 +179,8 @@ def main(argv=None) -> int:
                                     **_heldout(name, robot, scenario, p, a.runs, payload, 7)}
         doc[case] = entry
         rows.append(entry)
+        if a.json:                                   # after each case: a cut-off bench keeps what it measured
+            Path(a.json).write_text(json.dumps(doc, indent=1, default=float))
         print(json.dumps({k: entry[k] for k in ("case", "exit", "tune_s")}), flush=True)
     print("\n| case | exit | tune [s] | | max joint RMS [rad] | peak / tau_max | chattering [N m/sample] | "
           "stable | disk margin | Ms |")

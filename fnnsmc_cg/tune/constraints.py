@@ -8,7 +8,8 @@ Scaled so that ``g = 1`` is a violation as large as the bound itself:
     fail is the time at the clamp: at most 1 % of the samples of every scenario and payload (the
     first transient may touch it; a diverged run: 100).
 ``stability``
-    ``rho - 1`` (an unstable loop: ``1 + 10 (rho - 1)``, so that it ranks after every stable one): the sampled linearised loop (:func:`fnnsmc_cg.linearize.linearize_loop_along`,
+    ``rho - 1 - NEUTRAL_TOL`` (modes within :data:`fnnsmc_cg.loop_checks.NEUTRAL_TOL` of the unit
+    circle are neutral, as in the checks: an integrator with zero gain; an unstable loop: ``1 + 10 (rho - 1)``, so that it ranks after every stable one): the sampled linearised loop (:func:`fnnsmc_cg.linearize.linearize_loop_along`,
     the same frozen-time loops as :func:`fnnsmc_cg.loop_checks.sampled_stability_check`) at
     ``points`` operating points over one period of the first scenario's reference; ``rho`` the
     largest spectral radius.
@@ -42,6 +43,8 @@ import math
 import numpy as np
 
 from symbolic.errors import ConfigError
+
+from fnnsmc_cg.loop_checks import NEUTRAL_TOL
 
 __all__ = ["GRID", "CONSTRAINTS", "LinearSetup", "linear_setup", "linear_constraints", "margins_on_grid", "lyapunov_constraints",
            "fnnsmc_gains", "violation"]
@@ -168,16 +171,19 @@ def linear_constraints(setup: LinearSetup, spec, p) -> dict:
     rho = max(lz.spectral_radius(lp, Ts) for lp in loops)
     rho2 = max(lz.spectral_radius(lp, spec.ts_factor * Ts) for lp in loops)
     n = ctrl.n
-    if rho < 1.0:
+    if rho <= 1.0 + NEUTRAL_TOL:
         figs = [margins_on_grid(lz, lp, Ts, setup.omega) for lp in loops]
         dj = np.min(np.array([a for a, _ in figs]), axis=0)
         Ms = max(m for _, m in figs)
     else:   # no margins of an unstable loop: the violation grows with the spectral radius
         dj, Ms = np.zeros(n), math.inf
     disk = float(np.min(dj))
-    # each g in (-inf, 1) for a stable loop, >= 1 for an unstable one (which ranks after every stable one)
+    # each g in (-inf, 1) for a stable loop, >= 1 for an unstable one (which ranks after every stable one);
+    # a mode within NEUTRAL_TOL of the unit circle is neutral, as in fnnsmc_cg.loop_checks (CT's or PID's
+    # integrator with Ki = 0: eigenvalue 1 exactly, neither decaying nor growing)
     unstable = 1.0 + 10.0 * max(rho - 1.0, 0.0)
-    g = {"stability": (rho - 1.0 + 1e-9) if rho < 1.0 else unstable, "Ts_limit": rho2 - 1.0 + 1e-9,
+    g = {"stability": (rho - 1.0 - NEUTRAL_TOL) if rho <= 1.0 + NEUTRAL_TOL else unstable,
+         "Ts_limit": rho2 - 1.0 - NEUTRAL_TOL,
          **{f"disk_margin[{j}]": float(1.0 - dj[j] / spec.disk_min) if math.isfinite(dj[j]) else -1.0
             for j in range(n)},
          "Ms": (1.0 - spec.ms_max / Ms) if math.isfinite(Ms) else unstable}
