@@ -41,6 +41,7 @@ SLOW = pytest.mark.slow       # these build the controller first (about 0.2-0.6 
     (["--bound", "Kp=5:1"], "0 < LO <= HI"),
     (["--starts", "0"], "--starts"),
     (["--payload", "3:1"], "--payload"),
+    (["--points", "0"], "--points"),
     pytest.param(["--bound", "Kp=1e6:1e7"], "leaves no candidate", marks=SLOW),
     pytest.param(["--bound", "Nope=1:2"], "not a tuned group", marks=SLOW),
     pytest.param(["--span", "1"], "--span: expected a number > 1", marks=SLOW),

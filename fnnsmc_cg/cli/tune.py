@@ -83,6 +83,9 @@ def add_arguments(p) -> None:
                    help=f"constraint: input sensitivity peak Ms <= MS (default {pr.MS_MAX:g})")
     p.add_argument("--ts-factor", type=float, default=pr.TS_FACTOR, metavar="F",
                    help=f"constraint: the linear loop also stable at F x Ts (default {pr.TS_FACTOR:g})")
+    p.add_argument("--points", type=int, default=4, metavar="N",
+                   help="operating points over one period of the reference for the margins in the search (default "
+                        "4; the final check uses 40: more points cost linearly, and catch more of the reference)")
     p.add_argument("--chain-ks", action="store_true",
                    help="FNN-SMC: also require Ks >= d_e + xi_0 (the chain's (27); d_e from the scenarios' "
                         "disturbances, xi_0 = 0.1 N m)")
@@ -190,6 +193,8 @@ def run(args) -> int:
         raise ConfigError(f"--budget: expected a number of seconds > 0, got {args.budget!r}")
     if args.starts is None or args.starts < 1:
         raise ConfigError(f"--starts: expected an integer >= 1, got {args.starts}")
+    if args.points is None or not 1 <= args.points <= 200:
+        raise ConfigError(f"--points: expected an integer in [1, 200], got {args.points}")
     if args.workers is None or args.workers < 1:
         raise ConfigError(f"--workers: expected an integer >= 1, got {args.workers}")
     CONTROLLERS.get(args.controller)
@@ -200,7 +205,8 @@ def run(args) -> int:
     bounds = tuple(parse_bound(b) for b in (args.bound or ()))
     spec = TuneSpec(args.controller, robot, scen, payload=payload, Ts=Ts, duration=args.duration,
                     objective=args.objective, chatter_weight=args.chatter_weight, max_chatter=args.max_chatter,
-                    disk_min=args.disk_min, ms_max=args.ms_max, ts_factor=args.ts_factor, chain_ks=args.chain_ks)
+                    disk_min=args.disk_min, ms_max=args.ms_max, ts_factor=args.ts_factor, chain_ks=args.chain_ks,
+                    points=args.points)
     ctrl = build_controller(spec)
     if ctrl.kind not in ("fnnsmc",) and args.chain_ks:
         raise ConfigError(f"--chain-ks: only the FNN-SMC has the chain's Ks condition, got {args.controller!r}")
