@@ -369,11 +369,7 @@ def test_readme_python_example_runs_as_shown():
 
 # ---- numpydoc validation ([tool.numpydoc_validation] in pyproject.toml) -------------------------
 
-#: TEMPORARY (LEAD: remove this set after merging the branches that own these files): files other
-#: helpers were editing while docs3 and docs4 zeroed the numpydoc gaps (everything else is validated); their
-#: owners zero their own.
-NUMPYDOC_PENDING_ELSEWHERE = {"fnnsmc_cg/params_file.py", "fnnsmc_cg/cli/tune.py"}
-NUMPYDOC_PENDING_DIRS = ("fnnsmc_cg/tune/",)
+
 
 
 def numpydoc_findings(paths, config_dir=ROOT) -> list:
@@ -397,9 +393,7 @@ def _package_files() -> list:
     files = []
     for pkg in ("symbolic", "codegen", "fnnsmc_cg"):
         for path in sorted((ROOT / pkg).rglob("*.py")):
-            rel = path.relative_to(ROOT).as_posix()
-            if rel not in NUMPYDOC_PENDING_ELSEWHERE and not rel.startswith(NUMPYDOC_PENDING_DIRS):
-                files.append(path)
+            files.append(path)
     return files
 
 
