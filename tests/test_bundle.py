@@ -195,7 +195,7 @@ _SUMMARY = re.compile(r"^build/sim: (\d+) samples \((\S+) s\) -> build/trajector
 @pytest.mark.slow
 @pytest.mark.parametrize("preset,precision", CHECKED_IN, ids=IDS)
 def test_run_prints_the_tracking_summary_of_its_csv(preset, precision, built):
-    """main.c's one-line summary (issue 27) equals the RMS and max |q - q_des| of the CSV it wrote."""
+    """main.c's one-line summary (issue 27), joints numbered from 1 (issue 22), equals the RMS and max |q - q_des| of the CSV it wrote."""
     d = built[(preset, precision)]
     text = (d / "build" / "stdout.txt").read_text()
     m = _SUMMARY.match(text)
@@ -205,7 +205,7 @@ def test_run_prints_the_tracking_summary_of_its_csv(preset, precision, built):
     e = rows[:, [header.index(f"q[{i}]") for i in range(n)]] - rows[:, [header.index(f"q_des[{i}]") for i in range(n)]]
     assert int(m.group(1)) == rows.shape[0] and float(m.group(2)) == pytest.approx(rows[-1, 0] + rows[1, 0])
     joints = re.findall(r"joint (\d+) rms (\S+) max (\S+?)[;\n]", m.group(3))
-    assert [int(j) for j, _, _ in joints] == list(range(n))
+    assert [int(j) for j, _, _ in joints] == list(range(1, n + 1))  # numbered from 1, as every command does
     np.testing.assert_allclose([float(r) for _, r, _ in joints], np.sqrt(np.mean(e ** 2, axis=0)), rtol=1e-3)
     np.testing.assert_allclose([float(x) for _, _, x in joints], np.max(np.abs(e), axis=0), rtol=1e-3)
 

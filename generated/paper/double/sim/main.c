@@ -217,7 +217,7 @@ int main(int argc, char **argv)
     printf("%s: %ld samples (%g s) -> %s; tracking e = q - q_des:", argv[0], n_samples,
            (double)n_samples * (double)TS, path);
     for (i = 0; i < N; ++i) {
-        printf(" joint %d rms %.3e max %.3e%s", i,
+        printf(" joint %d rms %.3e max %.3e%s", i + 1,
                n_samples > 0 ? (double)sqrt((real)(e_sq[i] / (double)n_samples)) : 0.0,
                e_max[i], i + 1 < N ? ";" : "\n");
     }
