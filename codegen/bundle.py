@@ -71,6 +71,7 @@ from symbolic.model.robot import RobotModel
 from symbolic import outputs
 
 from codegen import escape
+from codegen import measured
 from codegen.pil import pil_sources
 from codegen.precision import to_single_precision
 from codegen.spdx import with_spdx
@@ -1504,7 +1505,7 @@ def _eq17_doc(controller: Controller) -> str:
 def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Function, disturbance: ca.Function,
                    *, q0, qdot0, duration: float, n_sub: int, precision: str = "double",
                    scenario: str = "nominal", origin: str = "", verification: str = "",
-                   prefix: str | None = None) -> Bundle:
+                   prefix: str | None = None, pil_record: Mapping | None = None) -> Bundle:
     """All files of the embedded bundle for one controller and one precision.
 
     Parameters
@@ -1536,6 +1537,11 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     prefix : str, optional
         The C symbol prefix of the API and the file names (``<prefix>_step``, ``<prefix>.h``; a C
         identifier); None: ``controller.name``.
+    pil_record : mapping, optional
+        The PIL measurement record (:func:`codegen.measured.load_record`) whose entry for exactly this
+        bundle's code (:func:`codegen.measured.record_key`) the header's execution-time clause
+        states; None: the checked-in record.  No entry: the header says "not measured" and names
+        the command.
 
     Returns
     -------
@@ -1619,7 +1625,7 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
         log_defines=log_defines, rule_doc=_rule_doc(controller), c_guards=c_guards(f"{ctrl}.h"),
         state_check_doc=_state_check_doc(check_fn), safety_doc=_safety_doc(controller),
         order_doc=_order_doc(controller),
-        eq17_doc=_eq17_doc(controller), **failsafe, **_t_parts(uses_t), **params))
+        eq17_doc=_eq17_doc(controller), pil_doc=measured.PLACEHOLDER, **failsafe, **_t_parts(uses_t), **params))
     sat = [(i, j) for j, nm in enumerate(controller.log_names) for i in range(n) if nm == f"sat[{i}]"]
     sat_bits = ["    out->sat = 0;"] + [f"    out->sat |= (uint32_t)(out->log[{j}] != 0) << {i};" for i, j in sat]
     state_check = _state_check_c(check_fn, kernel, ctrl, CTRL)
@@ -1659,6 +1665,13 @@ def bundle_sources(controller: Controller, plant: RobotModel, reference: ca.Func
     files["fuzz.c"] = _render("fuzz.c.in", dict(common, fuzz_state_check=fuzz_check, fuzz_set_param=set_param))
     files["arm_stub.c"] = _render("arm_stub.c.in", common)
     files["Makefile"] = _render("Makefile.in", dict(common, banner=escape.makefile_comment(banner_text, "origin")))
+    # the execution-time clause: the checked-in PIL record's entry for exactly this code (codegen.measured)
+    keyed = {k: files[k] for k in (f"{ctrl}.h", f"{ctrl}.c", *kfiles, *sfiles, "main.c")}
+    key = measured.record_key(precision, ctrl, keyed, pil_sources(files[f"{ctrl}.h"], controller=ctrl,
+                                                                  duration=duration), banner)
+    entry = measured.lookup(key, pil_record)
+    files[f"{ctrl}.h"] = files[f"{ctrl}.h"].replace(
+        measured.PLACEHOLDER, measured.header_clause(key, entry, has_pil=precision == "float"))
     if precision == "float":
         files.update(pil_sources(files[f"{ctrl}.h"], controller=ctrl, banner=banner, duration=duration))
     files = with_spdx(files, kernel_units=(*kfiles, *sfiles))

@@ -13,6 +13,10 @@ Each table sits between two markers that name what it measures and the command t
   high-water mark with huge joint angles.  These do not depend on the recorded duration (QEMU's
   ``-icount`` is deterministic), so a fresh run gives the same numbers.
 
+``python -m codegen.tables --record DIR...`` measures each bundle by PIL and rewrites the checked-in
+record whose entry a controller header's execution-time clause states (:mod:`codegen.measured`;
+regenerate the bundles afterwards so their headers state it).
+
 ``python -m codegen.tables --update README`` re-measures every marked table and rewrites it in
 place (atomically); ``--check`` exits 1 when a table differs from a fresh measurement (nothing
 written); ``--only sizes`` restricts either to one kind.  The bundle folders in a marker are
@@ -211,7 +215,7 @@ def update(readme, *, only: str | None = None, check: bool = False) -> list:
 
 
 def main(argv=None) -> int:
-    """``python -m codegen.tables --update README [--only KIND] [--check]``, or ``KIND DIR...`` to print one table.
+    """``python -m codegen.tables --update README [--only KIND] [--check]``, ``--record DIR...``, or ``KIND DIR...``.
 
     Parameters
     ----------
@@ -229,8 +233,20 @@ def main(argv=None) -> int:
     ap.add_argument("--update", metavar="README", help="re-measure and rewrite the marked tables of README")
     ap.add_argument("--only", choices=tuple(TABLE_KINDS), help="with --update: one kind of table")
     ap.add_argument("--check", action="store_true", help="with --update: compare only, exit 1 when one differs")
+    ap.add_argument("--record", action="store_true",
+                    help="DIR...: measure each bundle by PIL and rewrite the record its header's "
+                         "execution-time clause states (codegen.measured); regenerate the bundles afterwards")
+    ap.add_argument("--record-file", metavar="JSON", help="with --record: the record (default the package's)")
     a = ap.parse_args(argv)
     try:
+        if a.record:
+            if a.update or not a.args:
+                raise ConfigError("args: expected --record DIR... (bundle directories), without --update")
+            from codegen.measured import record_bundles
+            for e in record_bundles(a.args, path=a.record_file):
+                print(f"{e['bundle']}: key {e['key']}, worst-case step {e['worst']['instructions']:,} instructions, "
+                      f"step stack {e['stack']['step_huge_angles']:,} B ({e['command']})")
+            return 0
         if a.update:
             if a.args:
                 raise ConfigError("args: --update takes no KIND DIR... (the README's markers name them)")

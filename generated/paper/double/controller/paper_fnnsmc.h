@@ -14,6 +14,14 @@
  * paper_fnnsmc: discrete-time fnnsmc controller step, 74 states, 2 joints
  * Precision: double.  Default sample time PAPER_FNNSMC_TS seconds (the parameter Ts).
  *
+ * Execution time: worst-case step measured by PIL: 110,049 instructions at q = 100 rad (QEMU
+ * mps2-an386 7.2.22, arm-none-eabi-gcc 12.2.1,
+ * `python -m codegen.pil . && make -f pil.mk pil PIL_DURATION=0.2`, 2026-12-24; the most of one
+ * step with every joint at q = 0.5, 100, 250, 10000 rad (109,110, 110,049, 92,528, 91,595) and of
+ * the 200 steps of the recorded closed loop (90,829 to 108,819); step stack 2,392 B with huge
+ * angles, libm included).  QEMU counts instructions, not cycles.
+ * PIL record key sha256 a9544c0db9072443 (codegen/templates/pil_measured.json).
+ *
  * The caller owns every struct: no heap, no global or static mutable data, re-entrant (two
  * controllers are two paper_fnnsmc_state objects; one paper_fnnsmc_params may serve several).
  *

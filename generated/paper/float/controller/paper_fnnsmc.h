@@ -14,6 +14,13 @@
  * paper_fnnsmc: discrete-time fnnsmc controller step, 74 states, 2 joints
  * Precision: float.  Default sample time PAPER_FNNSMC_TS seconds (the parameter Ts).
  *
+ * Execution time: worst-case step measured by PIL: 4,590 instructions at q = 100 rad (QEMU
+ * mps2-an386 7.2.22, arm-none-eabi-gcc 12.2.1, `make -f pil.mk pil PIL_DURATION=0.2`, 2026-12-24;
+ * the most of one step with every joint at q = 0.5, 100, 250, 10000 rad (4,583, 4,590, 4,451,
+ * 4,345) and of the 200 steps of the recorded closed loop (4,445 to 4,483); step stack 1,184 B with
+ * huge angles, libm included).  QEMU counts instructions, not cycles.
+ * PIL record key sha256 064e0f9ff6a29914 (codegen/templates/pil_measured.json).
+ *
  * The caller owns every struct: no heap, no global or static mutable data, re-entrant (two
  * controllers are two paper_fnnsmc_state objects; one paper_fnnsmc_params may serve several).
  *

@@ -14,6 +14,14 @@
  * paper_pid: discrete-time pid controller step, 4 states, 2 joints
  * Precision: double.  Default sample time PAPER_PID_TS seconds (the parameter Ts).
  *
+ * Execution time: worst-case step measured by PIL: 8,204 instructions at q = 0.5 rad (QEMU
+ * mps2-an386 7.2.22, arm-none-eabi-gcc 12.2.1,
+ * `python -m codegen.pil . && make -f pil.mk pil PIL_DURATION=0.2`, 2026-12-24; the most of one
+ * step with every joint at q = 0.5, 100, 250, 10000 rad (8,204, 8,196, 8,196, 8,196) and of the 200
+ * steps of the recorded closed loop (7,573 to 8,198); step stack 508 B with huge angles, libm
+ * included).  QEMU counts instructions, not cycles.
+ * PIL record key sha256 08e5be2d3009a9b9 (codegen/templates/pil_measured.json).
+ *
  * The caller owns every struct: no heap, no global or static mutable data, re-entrant (two
  * controllers are two paper_pid_state objects; one paper_pid_params may serve several).
  *

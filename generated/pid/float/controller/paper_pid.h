@@ -14,6 +14,13 @@
  * paper_pid: discrete-time pid controller step, 4 states, 2 joints
  * Precision: float.  Default sample time PAPER_PID_TS seconds (the parameter Ts).
  *
+ * Execution time: worst-case step measured by PIL: 768 instructions at q = 0.5 rad (QEMU mps2-an386
+ * 7.2.22, arm-none-eabi-gcc 12.2.1, `make -f pil.mk pil PIL_DURATION=0.2`, 2026-12-24; the most of
+ * one step with every joint at q = 0.5, 100, 250, 10000 rad (768, 768, 768, 768) and of the 200
+ * steps of the recorded closed loop (763 to 764); step stack 208 B with huge angles, libm
+ * included).  QEMU counts instructions, not cycles.
+ * PIL record key sha256 7545c4f6f98db13b (codegen/templates/pil_measured.json).
+ *
  * The caller owns every struct: no heap, no global or static mutable data, re-entrant (two
  * controllers are two paper_pid_state objects; one paper_pid_params may serve several).
  *
