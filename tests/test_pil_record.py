@@ -101,7 +101,10 @@ def test_checked_in_headers_state_their_entry(label):
     header = _header(label)
     key = measured.header_key(header)
     entry = measured.lookup(key)
-    assert entry is not None and entry["bundle"] == label, (label, key)
+    assert entry is not None and entry["bundle"] == label, (
+        f"{label}: no PIL record entry for key {key}; after a change of the generated code run "
+        f"python -m codegen.tables --record generated/paper/float generated/paper/double generated/pid/float "
+        f"generated/pid/double, then fnnsmc-cg codegen --out generated")
     assert measured.header_clause(key, entry, has_pil=label.endswith("float")) in header
     flat = _flat(header)
     assert f"worst-case step measured by PIL: {entry['worst']['instructions']:,} instructions" in flat
