@@ -161,7 +161,7 @@ def records(result) -> dict:
 
 
 def run(args) -> int:
-    """``fnnsmc-cg tune ... --out FILE``: search, verify, write (see the module docstring for the exit codes).
+    """Run ``fnnsmc-cg tune --out FILE``: search, verify, write (see the module docstring for the exit codes).
 
     Parameters
     ----------

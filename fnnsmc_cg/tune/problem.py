@@ -24,7 +24,7 @@ OBJECTIVES = ("rms", "ise")
 DURATION = 2.0
 #: Payloads of the grid of ``--payload LO:HI`` (LO, the middle, HI).
 PAYLOAD_POINTS = 3
-#: Weight of the chattering term [rad]: objective = error + weight * mean_ij |tau_ij,k - tau_ij,k-1| / tau_max_j.
+#: Weight of the chattering term [rad]: ``objective = error + weight * mean_ij abs(tau_ij,k - tau_ij,k-1) / tau_max_j``.
 CHATTER_WEIGHT = 10.0
 #: The margins every operating point must keep: balanced disk margin for +-6 dB and 35 deg.
 DISK_GAIN_DB = 6.0
@@ -33,7 +33,7 @@ DISK_PHASE_DEG = 35.0
 MS_MAX = 2.0
 #: Sample-time limit: the linear loop also stable at TS_FACTOR x Ts (a margin on the sampling).
 TS_FACTOR = 1.5
-#: A torque with |tau_j| >= TAU_FRACTION tau_max_j is at its clamp.
+#: A torque with ``abs(tau_j) >= TAU_FRACTION * tau_max_j`` is at its clamp.
 TAU_FRACTION = 0.999
 #: Torque constraint: at most this fraction of the samples of any case at the clamp.
 SATURATION_FRACTION = 0.01
