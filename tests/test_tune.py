@@ -162,6 +162,37 @@ def test_linear_constraints_match_the_exact_margins_and_can_fail(fnnsmc):
     assert bad["g"]["stability"] > 0 and bad["rho"] > 1
 
 
+@pytest.mark.slow
+def test_active_set_point_changes_the_verdict_verification_agrees(fnnsmc):
+    """The search's set at t = 0.5 s only (Ms 1.77 there, 2.64 at t = 0): the preset passes the search
+    with Ms <= 2.2 and fails the verification's 40 points; the active set adds t = 0 (and 1 s) and
+    the search's verdict becomes the verification's.  Without it (``add = 0``) the gap stays."""
+    import dataclasses
+    from fnnsmc_cg.linearize.models import reference_period
+    from fnnsmc_cg.loop_checks import FULL_POINTS, robustness_check, sampled_stability_check
+    from fnnsmc_cg.tune import driver
+    from fnnsmc_cg.tune.problem import build_controller
+    spec = TuneSpec("fnnsmc", None, ("nominal",), duration=0.05, disk_min=0.6, ms_max=2.2)
+    ctrl = build_controller(spec)
+    v = make_variables(ctrl, ctrl.p0)
+    with driver._Pool("local", 1, None) as pool:
+        runs = {}
+        for add in (0, 2):
+            ev = driver.Evaluator(spec, ctrl, v, pool)
+            ev.setup = dataclasses.replace(ev.setup, times=np.array([0.5]))
+            c = ev.candidates(np.zeros((1, v.size)))[0]
+            assert c.feasible and c.linear["Ms"] == pytest.approx(1.771, abs=0.01)   # passes the search
+            T = np.arange(FULL_POINTS) * (reference_period(ev.setup.scenario) / FULL_POINTS)
+            runs[add] = (ev.refine(T, add), ev)
+    stab = sampled_stability_check(ctrl, ev.setup.plant, ev.setup.scenario, ctrl.p0, points=FULL_POINTS)
+    assert not robustness_check(stab, disk_min=spec.disk_min, ms_max=spec.ms_max).holds     # fails verification
+    assert runs[0][0] == 0 and runs[0][1].best.feasible                       # without the active set: the gap
+    added, ev = runs[2]
+    assert added == 2 and 0.0 in ev.added and not ev.best.feasible
+    assert ev.best.g["Ms"] > 0 and ev.best.linear["Ms"] == pytest.approx(stab.figures["Ms"], rel=1e-3)
+    assert ev.best.linear["binding"]["Ms_t"] in (0.0, 1.0)
+
+
 def test_lyapunov_constraint_can_fail(fnnsmc):
     from fnnsmc_cg.tune.constraints import lyapunov_constraints
     spec = TuneSpec("fnnsmc", None, ("nominal",), chain_ks=True, d_e=0.5 * math.sqrt(2))

@@ -83,6 +83,9 @@ def add_arguments(p) -> None:
                    help=f"constraint: input sensitivity peak Ms <= MS (default {pr.MS_MAX:g})")
     p.add_argument("--ts-factor", type=float, default=pr.TS_FACTOR, metavar="F",
                    help=f"constraint: the linear loop also stable at F x Ts (default {pr.TS_FACTOR:g})")
+    p.add_argument("--active-set", type=int, default=2, metavar="K",
+                   help="every 2 generations check the incumbent at the final check's 40 points and add the K worst "
+                        "to the search's (default 2; 0: the --points only)")
     p.add_argument("--points", type=int, default=4, metavar="N",
                    help="operating points over one period of the reference for the margins in the search (default "
                         "4; the final check uses 40: more points cost linearly, and catch more of the reference)")
@@ -147,7 +150,9 @@ def records(result) -> dict:
             "bounds": {"disk_min": spec.disk_min, "Ms_max": spec.ms_max, "ts_factor": spec.ts_factor,
                        "peak_torque": "|tau_j| >= 0.999 tau_max_j in at most 1 % of the samples", "chain_Ks": spec.chain_ks,
                        "max_chatter": spec.max_chatter if spec.max_chatter is not None else "none"},
-            "linear": {k: float(v) for k, v in b.linear.items()},
+            "linear": {k: float(v) for k, v in b.linear.items() if k != "binding"},
+            "binding": dict(b.linear.get("binding") or {}),
+            "operating_points": [float(t) for t in result.active_times],
             **result.variables.to_dict(), "z": [float(x) for x in b.z],
             "starts": [r.to_dict() for r in result.starts]}
     checks = [{"name": r.name, "holds": bool(r.holds), "method": r.method, "detail": str(r.detail)[:400]}
@@ -195,6 +200,8 @@ def run(args) -> int:
         raise ConfigError(f"--starts: expected an integer >= 1, got {args.starts}")
     if args.points is None or not 1 <= args.points <= 200:
         raise ConfigError(f"--points: expected an integer in [1, 200], got {args.points}")
+    if args.active_set is None or args.active_set < 0:
+        raise ConfigError(f"--active-set: expected an integer >= 0, got {args.active_set}")
     if args.workers is None or args.workers < 1:
         raise ConfigError(f"--workers: expected an integer >= 1, got {args.workers}")
     CONTROLLERS.get(args.controller)
@@ -219,7 +226,7 @@ def run(args) -> int:
     start = common.file_params(args, ctrl, args.controller, robot, Ts)
     result = tune(spec, start_params=start, budget=args.budget, starts=args.starts, method=args.method, seed=args.seed,
                   executor=args.executor, workers=args.workers, scheduler=args.scheduler, span=args.span,
-                  bounds=bounds, structure=args.variables)
+                  bounds=bounds, structure=args.variables, active_add=args.active_set)
     _print_starts(result)
     if not result.feasible:
         failed = ", ".join(f"{k} ({v:+.3g})" for k, v in result.failed_constraints())

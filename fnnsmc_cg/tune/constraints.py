@@ -46,7 +46,8 @@ from symbolic.errors import ConfigError
 
 from fnnsmc_cg.loop_checks import NEUTRAL_TOL
 
-__all__ = ["GRID", "CONSTRAINTS", "LinearSetup", "linear_setup", "linear_constraints", "margins_on_grid", "lyapunov_constraints",
+__all__ = ["GRID", "CONSTRAINTS", "LinearSetup", "linear_setup", "linear_constraints", "point_figures", "merge_figures",
+           "constraints_from_figures", "worst_points", "margins_on_grid", "lyapunov_constraints",
            "fnnsmc_gains", "violation"]
 
 #: Frequencies of the search's margin computation (log-spaced to pi / Ts).
@@ -70,6 +71,8 @@ class LinearSetup:
     nominal : RobotModel or None
     omega : numpy.ndarray
         The frequency grid [rad/s].
+    ts_factor : float
+        The ``Ts_limit`` constraint's factor on the sample time.
     """
 
     ctrl: object
@@ -78,6 +81,7 @@ class LinearSetup:
     times: np.ndarray
     nominal: object
     omega: np.ndarray
+    ts_factor: float = 1.5
 
 
 def linear_setup(spec, ctrl) -> LinearSetup:
@@ -104,7 +108,8 @@ def linear_setup(spec, ctrl) -> LinearSetup:
     plant = sc.plant()            # the scenario's arm, as fnnsmc_cg.loop_checks linearises it
     times = np.arange(spec.points) * (reference_period(sc) / spec.points)
     omega = np.logspace(math.log10(MARGIN_GRID[0]), math.log10(math.pi / ctrl.Ts * 0.999), GRID)
-    return LinearSetup(ctrl, plant, sc, times, nominal_model(ctrl, plant) if ctrl.feedforward else None, omega)
+    return LinearSetup(ctrl, plant, sc, times, nominal_model(ctrl, plant) if ctrl.feedforward else None, omega,
+                       float(spec.ts_factor))
 
 
 def margins_on_grid(lz, loop, Ts: float, omega: np.ndarray) -> tuple:
@@ -141,8 +146,108 @@ def margins_on_grid(lz, loop, Ts: float, omega: np.ndarray) -> tuple:
     return np.where(dj > 0, 1.0 / dj, math.inf), (Ms if math.isfinite(Ms) else math.inf)
 
 
+def point_figures(setup: LinearSetup, p, times=None) -> dict | None:
+    """The raw linear figures of the parameters ``p`` at each operating point of ``times``.
+
+    Parameters
+    ----------
+    setup : LinearSetup
+        From :func:`linear_setup`.
+    p : array_like, shape (n_params,)
+        The candidate's run-time parameters.
+    times : array_like, optional
+        Operating points [s] (default ``setup.times``).
+
+    Returns
+    -------
+    dict or None
+        ``{"t": (P,), "rho": (P,), "rho_Ts": (P,), "disk": (P, n), "Ms": (P,)}`` per point (``disk``
+        the balanced disk margin of each joint; 0 and inf at an unstable point), or None when the
+        loop cannot be linearised (no equilibrium).
+    """
+    from fnnsmc_cg import linearize as lz
+    ctrl = setup.ctrl
+    Ts = ctrl.Ts
+    t = np.asarray(setup.times if times is None else times, float)
+    try:
+        loops = lz.linearize_loop_along(ctrl, t, model=setup.plant, scenario=setup.scenario,
+                                        params=np.asarray(p, float), nominal=setup.nominal)
+    except (ConfigError, np.linalg.LinAlgError, RuntimeError):
+        return None
+    P, n = len(loops), ctrl.n
+    rho = np.array([lz.spectral_radius(lp, Ts) for lp in loops])
+    rho2 = np.array([lz.spectral_radius(lp, setup.ts_factor * Ts) for lp in loops]) if setup.ts_factor else rho
+    disk, Ms = np.zeros((P, n)), np.full(P, math.inf)
+    for i, lp in enumerate(loops):
+        if rho[i] <= 1.0 + NEUTRAL_TOL:
+            disk[i], Ms[i] = margins_on_grid(lz, lp, Ts, setup.omega)
+    return {"t": t, "rho": rho, "rho_Ts": rho2, "disk": disk, "Ms": Ms}
+
+
+def merge_figures(a: dict | None, b: dict | None) -> dict | None:
+    """The figures of two sets of operating points as one set (the points of both).
+
+    Parameters
+    ----------
+    a, b : dict or None
+        From :func:`point_figures` (None: not linearisable).
+
+    Returns
+    -------
+    dict or None
+        The concatenation; None when either is None.
+    """
+    if a is None or b is None:
+        return None
+    return {k: np.concatenate([a[k], b[k]]) for k in a}
+
+
+def constraints_from_figures(fig: dict | None, spec, n: int) -> dict:
+    """``stability``, ``Ts_limit``, ``disk_margin[j]``, ``Ms`` (and the raw worst figures) of a set of points.
+
+    Parameters
+    ----------
+    fig : dict or None
+        From :func:`point_figures` or :func:`merge_figures`.
+    spec : TuneSpec
+        Its ``disk_min``, ``ms_max``.
+    n : int
+        Joints.
+
+    Returns
+    -------
+    dict
+        ``{"g": {name: g}, "rho": .., "rho_Ts": .., "disk": .., "Ms": .., "binding": {...}}``;
+        ``binding`` names the operating point [s] and joint of the smallest disk margin and the point of
+        the largest Ms.  A loop that cannot be linearised violates all four (g = 1).
+    """
+    if fig is None or len(fig["rho"]) == 0:
+        return {"g": {"stability": 1.0, "Ts_limit": 1.0, **{f"disk_margin[{j}]": 1.0 for j in range(n)}, "Ms": 1.0},
+                "rho": math.inf, "rho_Ts": math.inf, "disk": 0.0, "Ms": math.inf, "binding": {}}
+    rho, rho2 = float(np.max(fig["rho"])), float(np.max(fig["rho_Ts"]))
+    if rho <= 1.0 + NEUTRAL_TOL:
+        dj = np.min(fig["disk"], axis=0)
+        Ms = float(np.max(fig["Ms"]))
+        i_d, j_d = np.unravel_index(int(np.argmin(fig["disk"])), fig["disk"].shape)
+        binding = {"disk_t": float(fig["t"][i_d]), "disk_joint": int(j_d), "Ms_t": float(fig["t"][int(np.argmax(fig["Ms"]))])}
+    else:   # no margins of an unstable loop: the violation grows with the spectral radius
+        dj, Ms = np.zeros(n), math.inf
+        binding = {"rho_t": float(fig["t"][int(np.argmax(fig["rho"]))])}
+    disk = float(np.min(dj))
+    # each g in (-inf, 1) for a stable loop, >= 1 for an unstable one (which ranks after every stable one);
+    # a mode within NEUTRAL_TOL of the unit circle is neutral, as in fnnsmc_cg.loop_checks (CT's or PID's
+    # integrator with Ki = 0: eigenvalue 1 exactly, neither decaying nor growing)
+    unstable = 1.0 + 10.0 * max(rho - 1.0, 0.0)
+    g = {"stability": (rho - 1.0 - NEUTRAL_TOL) if rho <= 1.0 + NEUTRAL_TOL else unstable,
+         "Ts_limit": rho2 - 1.0 - NEUTRAL_TOL,
+         **{f"disk_margin[{j}]": float(1.0 - dj[j] / spec.disk_min) if math.isfinite(dj[j]) else -1.0
+            for j in range(n)},
+         "Ms": (1.0 - spec.ms_max / Ms) if math.isfinite(Ms) else unstable}
+    return {"g": g, "rho": rho, "rho_Ts": rho2, "disk": disk, "Ms": Ms, "binding": binding}
+
+
 def linear_constraints(setup: LinearSetup, spec, p) -> dict:
-    """``stability``, ``Ts_limit``, ``disk_margin``, ``Ms`` of the parameters ``p`` (and the raw figures).
+    """``stability``, ``Ts_limit``, ``disk_margin``, ``Ms`` of the parameters ``p`` at ``setup.times``.
 
     Parameters
     ----------
@@ -156,38 +261,58 @@ def linear_constraints(setup: LinearSetup, spec, p) -> dict:
     Returns
     -------
     dict
-        ``{"g": {name: g}, "rho": .., "rho_Ts": .., "disk": .., "Ms": ..}``; a loop that cannot be
-        linearised (no equilibrium) violates all four (g = 1).
+        :func:`constraints_from_figures` of :func:`point_figures`, with the per-point figures
+        under ``"points"`` (for the active set, :func:`worst_points`).
     """
-    from fnnsmc_cg import linearize as lz
-    ctrl = setup.ctrl
-    Ts = ctrl.Ts
-    try:
-        loops = lz.linearize_loop_along(ctrl, setup.times, model=setup.plant, scenario=setup.scenario,
-                                        params=np.asarray(p, float), nominal=setup.nominal)
-    except (ConfigError, np.linalg.LinAlgError, RuntimeError):
-        return {"g": {"stability": 1.0, "Ts_limit": 1.0, **{f"disk_margin[{j}]": 1.0 for j in range(ctrl.n)}, "Ms": 1.0},
-                "rho": math.inf, "rho_Ts": math.inf, "disk": 0.0, "Ms": math.inf}
-    rho = max(lz.spectral_radius(lp, Ts) for lp in loops)
-    rho2 = max(lz.spectral_radius(lp, spec.ts_factor * Ts) for lp in loops)
-    n = ctrl.n
-    if rho <= 1.0 + NEUTRAL_TOL:
-        figs = [margins_on_grid(lz, lp, Ts, setup.omega) for lp in loops]
-        dj = np.min(np.array([a for a, _ in figs]), axis=0)
-        Ms = max(m for _, m in figs)
-    else:   # no margins of an unstable loop: the violation grows with the spectral radius
-        dj, Ms = np.zeros(n), math.inf
-    disk = float(np.min(dj))
-    # each g in (-inf, 1) for a stable loop, >= 1 for an unstable one (which ranks after every stable one);
-    # a mode within NEUTRAL_TOL of the unit circle is neutral, as in fnnsmc_cg.loop_checks (CT's or PID's
-    # integrator with Ki = 0: eigenvalue 1 exactly, neither decaying nor growing)
-    unstable = 1.0 + 10.0 * max(rho - 1.0, 0.0)
-    g = {"stability": (rho - 1.0 - NEUTRAL_TOL) if rho <= 1.0 + NEUTRAL_TOL else unstable,
-         "Ts_limit": rho2 - 1.0 - NEUTRAL_TOL,
-         **{f"disk_margin[{j}]": float(1.0 - dj[j] / spec.disk_min) if math.isfinite(dj[j]) else -1.0
-            for j in range(n)},
-         "Ms": (1.0 - spec.ms_max / Ms) if math.isfinite(Ms) else unstable}
-    return {"g": g, "rho": float(rho), "rho_Ts": float(rho2), "disk": float(disk), "Ms": float(Ms)}
+    fig = point_figures(setup, p)
+    out = constraints_from_figures(fig, spec, setup.ctrl.n)
+    out["points"] = fig
+    return out
+
+
+def worst_points(setup: LinearSetup, spec, p, current: dict | None, candidates, add: int) -> tuple:
+    """The operating points of ``candidates`` that change the verdict of ``p`` most: the active set's step.
+
+    Each point of ``candidates`` not in ``setup.times`` is scored by how much it raises the total
+    violation of the linear constraints of ``p`` when added to the current points (``current``,
+    the figures of ``p`` there); the ``add`` points with the largest positive increase are returned.
+
+    Parameters
+    ----------
+    setup : LinearSetup
+        The current set (``setup.times``).
+    spec : TuneSpec
+        The bounds.
+    p : array_like, shape (n_params,)
+        The incumbent's parameters.
+    current : dict or None
+        :func:`point_figures` of ``p`` at ``setup.times``.
+    candidates : array_like
+        The verification's operating points [s].
+    add : int
+        At most this many points.
+
+    Returns
+    -------
+    (numpy.ndarray, dict or None)
+        The points to add [s] (possibly empty) and the figures of ``p`` at every candidate point.
+    """
+    have = np.asarray(setup.times, float)
+    new = np.array([t for t in np.asarray(candidates, float) if not np.any(np.isclose(t, have, rtol=0, atol=1e-9))])
+    if new.size == 0 or add <= 0:
+        return np.zeros(0), None
+    fig = point_figures(setup, p, new)
+    n = setup.ctrl.n
+    v0 = violation(constraints_from_figures(current, spec, n)["g"])
+    if fig is None:
+        return np.zeros(0), None
+    gain = []
+    for i in range(new.size):
+        one = {k: fig[k][i:i + 1] for k in fig}
+        gain.append(violation(constraints_from_figures(merge_figures(current, one), spec, n)["g"]) - v0)
+    gain = np.array(gain)
+    order = [i for i in np.argsort(-gain) if gain[i] > 1e-12][:add]
+    return new[sorted(order)], fig
 
 
 def fnnsmc_gains(ctrl, p):

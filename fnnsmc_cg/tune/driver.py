@@ -34,6 +34,8 @@ import numpy as np
 
 from symbolic.errors import ConfigError, check_choice, check_int
 
+from fnnsmc_cg.linearize.models import reference_period
+from fnnsmc_cg.loop_checks import FULL_POINTS
 from fnnsmc_cg.tune import constraints as cons
 from fnnsmc_cg.tune.objective import evaluate_block, merge, rollouts
 from fnnsmc_cg.tune.problem import SATURATION_FRACTION, TuneSpec, build_controller, scenario_for
@@ -55,6 +57,12 @@ IPOPT_SHARE = 0.25
 BACKTRACK = (1.0, 0.75, 0.5, 0.35, 0.25, 0.125)
 #: Samples of the surrogate's horizon (Ipopt; half of it above 3 joints).
 SURROGATE_HORIZON = 300
+#: Candidates kept and ranked again when the active set of operating points grows.
+ARCHIVE = 8
+#: Active set: every ACTIVE_EVERY generations the incumbent is checked at the verification's points ...
+ACTIVE_EVERY = 2
+#: ... and at most this many of the worst join the search's points.
+ACTIVE_ADD = 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,6 +83,9 @@ class Candidate:
     simulated : bool
         False for a candidate that fails a constraint of the linear loop or the Lyapunov conditions:
         it is not simulated (its objective would never be used), its figures are NaN.
+    points : dict or None
+        The per-point linear figures (:func:`~fnnsmc_cg.tune.constraints.point_figures`) at the
+        operating points it was evaluated at (the active set's, :meth:`Evaluator.refine`).
     """
 
     z: np.ndarray
@@ -87,6 +98,7 @@ class Candidate:
     g: dict
     linear: dict
     simulated: bool = True
+    points: dict | None = None
 
     @property
     def violation(self) -> float:
@@ -177,6 +189,8 @@ class TuneResult:
         Filled by :func:`verify`.
     simulation : dict
         The full-duration runs of :func:`verify`: per scenario and payload, RMS per joint, peak ratio.
+    active_times : tuple of float
+        The search's operating points at the end [s] (``spec.points`` and those the active set added).
     """
 
     spec: TuneSpec
@@ -194,6 +208,7 @@ class TuneResult:
     simulation: dict = field(default_factory=dict)
     verify_seconds: float = 0.0
     model: object = None
+    active_times: tuple = ()
 
     @property
     def feasible(self) -> bool:
@@ -315,6 +330,8 @@ class Evaluator:
         self.chatter_start = chatter_start
         self.best: Candidate | None = None        # over every candidate evaluated
         self.local: Candidate | None = None       # over the current start's
+        self.archive: list = []                   # the ARCHIVE best, ranked again when the active set grows
+        self.added: list = []                     # operating points [s] the active set added
         self.evaluations = 0
 
     def candidates(self, Z, simulate_all: bool = False) -> list:
@@ -347,9 +364,7 @@ class Evaluator:
         pre, lins = [], []
         for i, p in enumerate(P):
             lin = cons.linear_constraints(self.setup, self.spec, p) if ok[i] else {
-                "g": {"stability": 1.0, "Ts_limit": 1.0, **{f"disk_margin[{j}]": 1.0 for j in range(self.ctrl.n)},
-                      "Ms": 1.0},
-                "rho": math.inf, "rho_Ts": math.inf, "disk": 0.0, "Ms": math.inf}
+                **cons.constraints_from_figures(None, self.spec, self.ctrl.n), "points": None}
             g = dict(lin["g"])
             if ok[i]:
                 g |= cons.lyapunov_constraints(self.spec, self.ctrl, p)
@@ -375,15 +390,92 @@ class Evaluator:
             else:            # not simulated: infeasible without it
                 fig = dict(objective=math.inf, error=math.nan, chatter=math.nan, peak=math.nan,
                            rms_joint=np.full(n, math.nan))
-            c = Candidate(z=z.copy(), params=p, g=g, linear={k2: lins[i][k2] for k2 in ("rho", "rho_Ts", "disk", "Ms")},
-                          simulated=i in run, **fig)
+            c = Candidate(z=z.copy(), params=p, g=g,
+                          linear={k2: lins[i][k2] for k2 in ("rho", "rho_Ts", "disk", "Ms", "binding")},
+                          simulated=i in run, points=lins[i]["points"] if ok[i] else None, **fig)
             out.append(c)
-            if self.best is None or c.key() < self.best.key():
-                self.best = c
-            if self.local is None or c.key() < self.local.key():
-                self.local = c
+            self._keep(c)
         self.evaluations += len(out)
         return out
+
+    def _keep(self, c) -> None:
+        if self.best is None or c.key() < self.best.key():
+            self.best = c
+        if self.local is None or c.key() < self.local.key():
+            self.local = c
+        self.archive = sorted([*self.archive, c], key=lambda a: a.key())[:ARCHIVE]
+
+    def rescore(self, c: Candidate, times, fig_new=None) -> Candidate:
+        """``c`` with its linear constraints over its own points and those of ``times`` (the simulation kept).
+
+        Parameters
+        ----------
+        c : Candidate
+            An evaluated candidate.
+        times : array_like
+            Operating points [s]; those ``c`` was not linearised at are added.
+        fig_new : dict, optional
+            :func:`~fnnsmc_cg.tune.constraints.point_figures` of ``c`` at exactly those missing points
+            (computed when not given).
+
+        Returns
+        -------
+        Candidate
+            The same point, ranked under the larger set (its violation can only grow).
+        """
+        if c.points is None:
+            return c
+        have = c.points["t"]
+        missing = np.array([t for t in np.asarray(times, float) if not np.any(np.isclose(t, have, rtol=0, atol=1e-9))])
+        if missing.size == 0:
+            return c
+        if fig_new is None:
+            fig_new = cons.point_figures(self.setup, c.params, missing)
+        merged = cons.merge_figures(c.points, fig_new)
+        lin = cons.constraints_from_figures(merged, self.spec, self.ctrl.n)
+        g = {**c.g, **lin["g"]}
+        return dataclasses.replace(c, g=g, points=merged,
+                                   linear={k: lin[k] for k in ("rho", "rho_Ts", "disk", "Ms", "binding")})
+
+    def refine(self, verify_times, add: int) -> int:
+        """One step of the active set: the incumbent checked at ``verify_times``, the worst points added.
+
+        The incumbent (:attr:`best`) is linearised at every point of ``verify_times`` (the
+        verification's, :data:`fnnsmc_cg.loop_checks.FULL_POINTS`); the ``add`` points that raise its
+        violation most (:func:`~fnnsmc_cg.tune.constraints.worst_points`) join the search's set, and
+        the kept candidates (:attr:`archive`, the incumbent among them) are ranked again under it.
+
+        Parameters
+        ----------
+        verify_times : array_like
+            The verification's operating points [s].
+        add : int
+            Points added at most.
+
+        Returns
+        -------
+        int
+            Points added (0: the incumbent's verdict is the same at every point).
+        """
+        inc = self.best
+        if inc is None or inc.points is None or add <= 0:
+            return 0
+        pts, fig = cons.worst_points(self.setup, self.spec, inc.params, inc.points, verify_times, add)
+        if pts.size == 0:
+            return 0
+        sel = [int(np.argmin(np.abs(fig["t"] - t))) for t in pts]
+        fig_inc = {k: v[sel] for k, v in fig.items()}
+        self.setup = dataclasses.replace(self.setup, times=np.concatenate([self.setup.times, pts]))
+        times = self.setup.times
+        kept = [self.rescore(c, times, fig_inc if c is inc else None) for c in self.archive]
+        if not any(c is inc for c in self.archive):
+            kept.append(self.rescore(inc, times, fig_inc))
+        loc = next((k for c, k in zip(self.archive, kept) if c is self.local), None)
+        self.archive = sorted(kept, key=lambda a: a.key())[:ARCHIVE]
+        self.best = self.archive[0]
+        self.local = loc if loc is not None else (self.rescore(self.local, times) if self.local is not None else None)
+        self.added.extend(float(t) for t in pts)
+        return int(pts.size)
 
     def __call__(self, Z):
         """``(f, v)`` of the rows of ``Z`` for :func:`~fnnsmc_cg.tune.solvers.cmaes`.
@@ -449,7 +541,7 @@ def _line(start: int, it: int, ev: Evaluator, f, v) -> str:
 def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int = 1, method: str = "both",
          seed: int = 0, executor: str = "local", workers: int = 1, scheduler: str | None = None,
          span: float = SPAN, bounds=(), progress: bool | None = None, popsize: int | None = None,
-         structure: str = "joint") -> TuneResult:
+         structure: str = "joint", active_add: int = ACTIVE_ADD) -> TuneResult:
     """Search the run-time parameters of ``spec.controller`` (see the module docstring).
 
     Parameters
@@ -481,6 +573,11 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
         CMA-ES lambda.
     structure : {"joint", "bandwidth"}
         The decision variables (:func:`~fnnsmc_cg.tune.variables.make_variables`).
+    active_add : int
+        The active set of operating points: every :data:`ACTIVE_EVERY` generations (and after a
+        restoration) the incumbent is linearised at the verification's
+        :data:`~fnnsmc_cg.loop_checks.FULL_POINTS` points and at most this many of the worst join
+        the search's ``spec.points`` (:meth:`Evaluator.refine`); 0 keeps the search's points fixed.
 
     Returns
     -------
@@ -498,6 +595,7 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
     check_choice("method", method, METHODS, ConfigError)
     check_choice("executor", executor, EXECUTORS, ConfigError)
     workers = check_int("workers", workers, 1, ConfigError)
+    active_add = check_int("active_add", active_add, 0, ConfigError)
     if scheduler is not None and executor != "dask":
         raise ConfigError(f"--scheduler: only with --executor dask, got the executor {executor!r}")
     t0 = time.perf_counter()
@@ -515,6 +613,14 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
     with _Pool(executor, workers, scheduler) as pool:
         rollouts(spec)                                  # build / compile in this process (workers fork after)
         ev = Evaluator(spec, ctrl, variables, pool)
+        verify_times = np.arange(FULL_POINTS) * (reference_period(ev.setup.scenario) / FULL_POINTS)
+
+        def active(tag: str) -> None:
+            k_add = ev.refine(verify_times, active_add)
+            if k_add:
+                line(f"{tag}: active set +{k_add} operating points (now {len(ev.setup.times)} of {FULL_POINTS}: "
+                     f"t = {', '.join(f'{t:.3g}' for t in ev.added[-k_add:])} s); best now "
+                     f"{'feasible' if ev.best.feasible else 'infeasible: ' + ev.best.worst[0]}")
         first = ev.candidates(np.zeros((1, variables.size)), simulate_all=True)[0]
         ev.chatter_start = first.chatter if math.isfinite(first.chatter) else None
         if spec.max_chatter is not None:                # the start's own chatter constraint: now defined
@@ -549,9 +655,13 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
                                      deadline=ts + RESTORE_SHARE * (es_deadline - ts), on_pass=on_pass)
                         z0 = rs["x"]
                         rep.note = f"restoration: {rs['passes']} passes, violation {rs['v']:.4g}"
+                        active(f"start {k} restoration")
+                        z0 = ev.local.z if ev.local is not None else z0
 
                     def on_it(it, _best, f, v, _k=k):
                         line(_line(_k, it, ev, f, v))
+                        if it % ACTIVE_EVERY == 0:
+                            active(f"start {_k} iter {it}")
                     res = cmaes(ev, z0, variables.lower, variables.upper, seed=seed * 1000 + k, deadline=es_deadline,
                                 popsize=popsize, on_iteration=on_it)
                     rep.iterations = res["iterations"]
@@ -571,13 +681,20 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
             line("interrupted (Ctrl-C): keeping the best point found so far")
         finally:
             close()
+        if not interrupted:
+            active("final")
         best = ev.best if ev.best is not None else first
+        if ev.added:   # every candidate ranked under the final set (their violation only grows)
+            first = ev.rescore(first, ev.setup.times)
+            for r in reports:
+                if r.best is not None:
+                    r.best = ev.rescore(r.best, ev.setup.times)
         best = min([r.best for r in reports if r.best is not None] + [best, first], key=lambda c: c.key())
         from fnnsmc_cg.params_file import design_model
         return TuneResult(spec=spec, controller=ctrl, variables=variables, start=first, best=best, starts=reports,
                           method=method, interrupted=interrupted, build_seconds=build,
                           search_seconds=time.perf_counter() - t_search, evaluations=ev.evaluations,
-                          model=design_model(spec.robot))
+                          model=design_model(spec.robot), active_times=tuple(float(t) for t in ev.setup.times))
 
 
 def _ipopt_step(spec, ev: Evaluator, variables, x_from, *, max_wall: float, line, start: int) -> str:
