@@ -193,6 +193,31 @@ def test_active_set_point_changes_the_verdict_verification_agrees(fnnsmc):
     assert ev.best.linear["binding"]["Ms_t"] in (0.0, 1.0)
 
 
+@pytest.mark.slow
+def test_diagnosis_binding_joint_and_pd_reference(fnnsmc):
+    """The paper preset: Ms 2.64 at t = 0 on joint 2, peaking at Nyquist (joint 2's crossover w_c Ts
+    1.1); a PD with the same crossovers on the same sampled plant has Ms > 2 too (structural); the PD
+    at a low bandwidth meets the bounds (the reference can pass), and with Ms <= 3 nothing binds."""
+    import dataclasses
+    from fnnsmc_cg.linearize.models import reference_period
+    from fnnsmc_cg.presets import controller_for as cf
+    from fnnsmc_cg.tune import constraints as C
+    from fnnsmc_cg.tune.diagnose import diagnose, pd_margins
+    spec = TuneSpec("fnnsmc", None, ("nominal",))
+    st = C.linear_setup(spec, fnnsmc)
+    T = np.arange(40) * (reference_period(st.scenario) / 40)
+    d = diagnose(st, spec, fnnsmc.p0, T)
+    assert d.t_Ms == 0.0 and d.joint_Ms == 1 and d.w_peak_Ts > 3.0 and d.crossover_Ts[1] > 1.0
+    assert d.Ms == pytest.approx(2.64, abs=0.01) and d.pd_Ms > 2 and d.structural
+    assert "STRUCTURAL (sampling" in d.sentence(2.0, spec.disk_min)
+    pid = cf("pid", None)
+    disk, Ms = pd_margins(st, pid, 0.0, np.full(2, 0.05 / fnnsmc.Ts / 2.058))
+    assert Ms < 1.9 and disk > 0.9 and 0.1 < d.pd_limit_Ts < 1.0 and d.cause == "sampling"
+    assert pd_margins(st, pid, 0.0, np.full(2, 0.6 / fnnsmc.Ts / 2.058))[1] > 2.0
+    loose = diagnose(st, dataclasses.replace(spec, ms_max=3.0, disk_min=0.5), fnnsmc.p0, T)
+    assert not loose.structural and loose.cause == "controller"
+
+
 def test_lyapunov_constraint_can_fail(fnnsmc):
     from fnnsmc_cg.tune.constraints import lyapunov_constraints
     spec = TuneSpec("fnnsmc", None, ("nominal",), chain_ks=True, d_e=0.5 * math.sqrt(2))
@@ -227,6 +252,7 @@ def test_infeasible_is_a_result_nothing_written(tmp_path, capsys):
                            "--ms-max", "1.0001", "--out", str(out_file))
     assert code == 5, err
     assert "infeasible" in err and "Ms" in err and not out_file.exists()
+    assert "binding: Ms" in err and "a PD with the same crossovers" in err and len(err.strip().splitlines()[-1]) > 0
 
 
 @pytest.mark.slow

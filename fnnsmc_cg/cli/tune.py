@@ -230,8 +230,9 @@ def run(args) -> int:
     _print_starts(result)
     if not result.feasible:
         failed = ", ".join(f"{k} ({v:+.3g})" for k, v in result.failed_constraints())
+        why = _why(result)
         print(f"tune: infeasible: no candidate of {result.evaluations} met every constraint; the best one fails "
-              f"{failed}; nothing written to {args.out}", file=sys.stderr)
+              f"{failed}{'; ' + why if why else ''}; nothing written to {args.out}", file=sys.stderr)
         return 130 if result.interrupted else EXIT_INFEASIBLE
     verify(result, quick=result.interrupted)
     path = write_params(args.out, ctrl, args.controller, design_model(robot), result.best.params,
@@ -249,6 +250,35 @@ def run(args) -> int:
         return 130
     print(f"wrote {path}")
     return EXIT_UNVERIFIED if bad else 0
+
+
+def _why(result) -> str:
+    """The diagnosis sentence of an infeasible result whose margins fail (:mod:`fnnsmc_cg.tune.diagnose`).
+
+    Parameters
+    ----------
+    result : fnnsmc_cg.tune.TuneResult
+        Infeasible.
+
+    Returns
+    -------
+    str
+        The sentence, or "" when no margin constraint fails or the loop cannot be diagnosed (unstable).
+    """
+    from fnnsmc_cg.linearize.models import reference_period
+    from fnnsmc_cg.loop_checks import FULL_POINTS
+    from fnnsmc_cg.tune import constraints as cons
+    from fnnsmc_cg.tune.diagnose import diagnose
+    if not any(k == "Ms" or k.startswith("disk_margin") for k, _ in result.failed_constraints()):
+        return ""
+    spec = result.spec
+    setup = cons.linear_setup(spec, result.controller)
+    T = np.arange(FULL_POINTS) * (reference_period(setup.scenario) / FULL_POINTS)
+    try:
+        d = diagnose(setup, spec, result.best.params, T)
+    except ConfigError:
+        return ""
+    return d.sentence(spec.ms_max, spec.disk_min)
 
 
 def _print_starts(result) -> None:

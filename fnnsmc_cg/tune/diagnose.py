@@ -13,9 +13,12 @@ sensitivity ``Ms`` (and of its smallest disk margin), measures
   PD), and the largest common crossover ``w_c Ts`` at which that PD still meets both bounds.
 
 The limit is called **structural** when the PD with the candidate's crossovers fails the same bound
-on the same sampled plant too: at that bandwidth the one-sample delay and the zero-order hold leave
-no room, whatever the controller's other terms.  Otherwise the gap is the controller's own (its
-feed-forward inner loops, its sliding gain's high-frequency gain), and a lower bandwidth is open.
+on the same sampled plant too; its cause is ``sampling`` when the PD meets the bounds at a low
+bandwidth (:data:`LOW_CROSSOVER`; at the candidate's, the one-sample delay and the zero-order hold
+leave no room), ``coupling`` when it fails there too (the MIMO input sensitivity, in torque units, of
+per-joint loops on an arm whose joints' inertias differ by orders of magnitude and couple).
+Otherwise the gap is the controller's own (its feed-forward inner loops, its sliding gain's
+high-frequency gain), and a PD shows that these crossovers are open.
 """
 from __future__ import annotations
 
@@ -26,12 +29,14 @@ import numpy as np
 
 from symbolic.errors import ConfigError
 
-__all__ = ["PD_CROSSOVER", "Diagnosis", "diagnose", "pd_margins"]
+__all__ = ["PD_CROSSOVER", "LOW_CROSSOVER", "Diagnosis", "diagnose", "pd_margins"]
 
 #: ``w_c / w`` of the critically damped PD ``(2 w s + w^2) / s^2``: ``x^2 - 4 x - 1 = 0``, ``x = (w_c / w)^2``.
 PD_CROSSOVER = math.sqrt(2.0 + math.sqrt(5.0))
 #: Frequencies of the diagnosis's response (log-spaced to pi / Ts).
 GRID = 400
+#: ``w_c Ts`` of the low-bandwidth PD reference (where the delay costs about 1.7 deg).
+LOW_CROSSOVER = 0.02
 
 
 @dataclasses.dataclass(frozen=True)
@@ -61,9 +66,19 @@ class Diagnosis:
     pd_Ms, pd_disk : float
         The PD with the same crossovers at ``t_Ms``: its Ms and smallest disk margin.
     pd_limit_Ts : float
-        The largest common ``w_c Ts`` at which the PD meets both bounds (0: none on the grid).
+        The largest common ``w_c Ts`` at which the PD meets both bounds (0: none from
+        :data:`LOW_CROSSOVER` up).
+    pd_low_Ms, pd_low_disk : float
+        The PD with every joint at ``w_c Ts =`` :data:`LOW_CROSSOVER` (far below where sampling costs
+        margin): what the arm's inertia coupling alone leaves for decentralised loops.
     structural : bool
         The PD with the same crossovers fails a bound the candidate fails.
+    cause : str
+        ``"coupling"`` (the PD fails even at :data:`LOW_CROSSOVER`: no bandwidth helps a per-joint
+        law; Ms is measured in torque units across joints of very different inertia), ``"sampling"``
+        (the PD fails at the candidate's crossovers but not at a low one: the one-sample delay and the
+        ZOH at that bandwidth), or ``"controller"`` (the PD meets the bounds at these crossovers: the
+        controller's own terms, e.g. its feed-forward inner loops or its sliding gain).
     """
 
     t_Ms: float
@@ -78,7 +93,10 @@ class Diagnosis:
     pd_Ms: float
     pd_disk: float
     pd_limit_Ts: float
+    pd_low_Ms: float
+    pd_low_disk: float
     structural: bool
+    cause: str
 
     def sentence(self, ms_max: float, disk_min: float) -> str:
         """One sentence for the infeasible line.
@@ -101,12 +119,14 @@ class Diagnosis:
                 f"{self.w_peak_Ts:.2f}, joint {j + 1}'s crossover w_c Ts = {wc:.3g}, |L| at Nyquist "
                 f"{self.nyquist_gain[j]:.2g}), disk margin {self.disk:.3g} at t = {self.t_disk:.3g} s on joint "
                 f"{self.joint_disk + 1}")
+        lim = (f"up to w_c Ts = {self.pd_limit_Ts:.3g}" if self.pd_limit_Ts > 0 else
+               f"at no w_c Ts >= {LOW_CROSSOVER:g} (there: Ms {self.pd_low_Ms:.3g}, disk margin {self.pd_low_disk:.3g})")
         pd = (f"a PD with the same crossovers on the same sampled plant has Ms {self.pd_Ms:.3g}, disk margin "
-              f"{self.pd_disk:.3g}; it meets Ms <= {ms_max:g} and disk >= {disk_min:.3g} up to w_c Ts = "
-              f"{self.pd_limit_Ts:.3g}")
-        if self.structural:
-            return f"STRUCTURAL (sampling: one-sample delay and ZOH at this bandwidth): {head}; {pd}"
-        return f"not structural (the controller's own terms): {head}; {pd}"
+              f"{self.pd_disk:.3g}, and meets Ms <= {ms_max:g} and disk >= {disk_min:.3g} {lim}")
+        label = {"coupling": "STRUCTURAL (the arm's inertia coupling: per-joint loops miss the bounds at any bandwidth)",
+                 "sampling": "STRUCTURAL (sampling: the one-sample delay and ZOH at this bandwidth)",
+                 "controller": "not structural (the controller's own terms)"}[self.cause]
+        return f"{label}: {head}; {pd}"
 
 
 def _loop_figures(lz, loop, Ts: float, omega: np.ndarray) -> tuple:
@@ -218,8 +238,9 @@ def diagnose(setup, spec, params, times) -> Diagnosis:
     def ok(x):
         d, m = pd_margins(setup, pid, t, np.full(n, x / Ts / PD_CROSSOVER), omega=om)
         return d >= spec.disk_min and m <= spec.ms_max
+    low_disk, low_Ms = pd_margins(setup, pid, t, np.full(n, LOW_CROSSOVER / Ts / PD_CROSSOVER), omega=om)
     lo, hi = 0.0, None
-    for x in (0.02, 0.05, 0.1, 0.2, 0.4, 0.8):
+    for x in (LOW_CROSSOVER, 0.05, 0.1, 0.2, 0.4, 0.8):
         if ok(x):
             lo = x
         else:
@@ -231,6 +252,9 @@ def diagnose(setup, spec, params, times) -> Diagnosis:
             lo, hi = (mid, hi) if ok(mid) else (lo, mid)
     Ms_c, disk_c = float(fig["Ms"][i]), float(fig["disk"][i_d, j_d])
     structural = bool((Ms_c > spec.ms_max and pd_Ms > spec.ms_max) or (disk_c < spec.disk_min and pd_disk < spec.disk_min))
+    low_fails = bool((Ms_c > spec.ms_max and low_Ms > spec.ms_max) or (disk_c < spec.disk_min and low_disk < spec.disk_min))
+    cause = "coupling" if structural and low_fails else ("sampling" if structural else "controller")
     return Diagnosis(t_Ms=t, Ms=Ms_c, joint_Ms=joint, w_peak_Ts=float(om[k] * Ts), t_disk=float(fig["t"][i_d]),
                      disk=disk_c, joint_disk=int(j_d), crossover_Ts=tuple(wc), nyquist_gain=nyq, pd_Ms=float(pd_Ms),
-                     pd_disk=float(pd_disk), pd_limit_Ts=float(lo), structural=structural)
+                     pd_disk=float(pd_disk), pd_limit_Ts=float(lo), pd_low_Ms=float(low_Ms),
+                     pd_low_disk=float(low_disk), structural=structural, cause=cause)
