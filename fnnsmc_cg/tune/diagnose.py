@@ -64,21 +64,25 @@ class Diagnosis:
     nyquist_gain : tuple of float
         Per joint ``|L_jj(e^{j pi})|``.
     pd_Ms, pd_disk : float
-        The PD with the same crossovers at ``t_Ms``: its Ms and smallest disk margin.
+        Ideal PD loops (:func:`pd_margins`, scaled like the controller: computed torque by M(q),
+        the others per joint) on ``M(q)`` at ``t_Ms`` with the candidate's crossovers.
     pd_limit_Ts : float
-        The largest common ``w_c Ts`` at which the PD meets both bounds (0: none from
-        :data:`LOW_CROSSOVER` up).
+        The largest ``w_c Ts`` at which the scalar sampled PD meets both bounds: the sampling limit.
     pd_low_Ms, pd_low_disk : float
-        The PD with every joint at ``w_c Ts =`` :data:`LOW_CROSSOVER` (far below where sampling costs
-        margin): what the arm's inertia coupling alone leaves for decentralised loops.
+        The same ideal loops with every joint at ``w_c Ts =`` :data:`LOW_CROSSOVER`.
+    scalar_Ms, scalar_disk : float
+        The scalar sampled PD at the binding joint's crossover (sampling alone).
+    scaled : bool
+        The ideal loops are inertia-scaled (computed torque).
     structural : bool
-        The PD with the same crossovers fails a bound the candidate fails.
+        ``cause`` is not ``"controller"``.
     cause : str
-        ``"coupling"`` (the PD fails even at :data:`LOW_CROSSOVER`: no bandwidth helps a per-joint
-        law; Ms is measured in torque units across joints of very different inertia), ``"sampling"``
-        (the PD fails at the candidate's crossovers but not at a low one: the one-sample delay and the
-        ZOH at that bandwidth), or ``"controller"`` (the PD meets the bounds at these crossovers: the
-        controller's own terms, e.g. its feed-forward inner loops or its sliding gain).
+        ``"sampling"`` (the scalar sampled PD at the binding joint's crossover fails the bound: the
+        one-sample derivative and the ZOH at that bandwidth), ``"coupling"`` (it passes, but the
+        ideal loops on ``M(q)`` with the candidate's crossovers fail: per-joint bandwidths that
+        differ, on an inertia whose joints couple; Ms is measured in torque units), or
+        ``"controller"`` (the ideal loops meet the bounds: the controller's own terms, e.g. its
+        feed-forward inner loops, the frozen FNN or its sliding gain).
     """
 
     t_Ms: float
@@ -95,6 +99,9 @@ class Diagnosis:
     pd_limit_Ts: float
     pd_low_Ms: float
     pd_low_disk: float
+    scalar_Ms: float
+    scalar_disk: float
+    scaled: bool
     structural: bool
     cause: str
 
@@ -119,13 +126,14 @@ class Diagnosis:
                 f"{self.w_peak_Ts:.2f}, joint {j + 1}'s crossover w_c Ts = {wc:.3g}, |L| at Nyquist "
                 f"{self.nyquist_gain[j]:.2g}), disk margin {self.disk:.3g} at t = {self.t_disk:.3g} s on joint "
                 f"{self.joint_disk + 1}")
-        lim = (f"up to w_c Ts = {self.pd_limit_Ts:.3g}" if self.pd_limit_Ts > 0 else
-               f"at no w_c Ts >= {LOW_CROSSOVER:g} (there: Ms {self.pd_low_Ms:.3g}, disk margin {self.pd_low_disk:.3g})")
-        pd = (f"a PD with the same crossovers on the same sampled plant has Ms {self.pd_Ms:.3g}, disk margin "
-              f"{self.pd_disk:.3g}, and meets Ms <= {ms_max:g} and disk >= {disk_min:.3g} {lim}")
-        label = {"coupling": "STRUCTURAL (the arm's inertia coupling: per-joint loops miss the bounds at any bandwidth)",
-                 "sampling": "STRUCTURAL (sampling: the one-sample delay and ZOH at this bandwidth)",
-                 "controller": "not structural (the controller's own terms)"}[self.cause]
+        kind = "inertia-scaled" if self.scaled else "per-joint"
+        pd = (f"a sampled PD alone at that crossover has Ms {self.scalar_Ms:.3g} (it meets Ms <= {ms_max:g} and disk "
+              f">= {disk_min:.3g} up to w_c Ts = {self.pd_limit_Ts:.3g}); ideal {kind} PD loops on this M(q) with "
+              f"the same crossovers have Ms {self.pd_Ms:.3g}, disk margin {self.pd_disk:.3g} (all at w_c Ts = "
+              f"{LOW_CROSSOVER:g}: Ms {self.pd_low_Ms:.3g})")
+        label = {"coupling": "STRUCTURAL (inertia coupling with these per-joint bandwidths)",
+                 "sampling": "STRUCTURAL (sampling: the one-sample derivative and the ZOH at this bandwidth)",
+                 "controller": "not structural (the controller's own terms: ideal PD loops meet the bounds)"}[self.cause]
         return f"{label}: {head}; {pd}"
 
 
@@ -144,19 +152,28 @@ def _disk_Ms(S: np.ndarray) -> tuple:
     return float(np.min(1.0 / d)), Ms
 
 
-def pd_margins(setup, pid, q_t: float, w, *, omega=None) -> tuple:
-    """``(disk, Ms)`` of a critically damped PD per joint at bandwidth ``w`` on the setup's sampled plant.
+def pd_margins(M, w, Ts: float, *, scaled: bool, omega=None) -> tuple:
+    """``(disk, Ms)`` of ideal PD loops on the sampled double integrators of the inertia ``M``.
+
+    Each joint j has the critically damped PD ``c_j(z) = w_j^2 + 2 w_j (1 - z^-1) / Ts`` (backward
+    difference, as the controllers differentiate) on the ZOH-sampled unit double integrator
+    ``G(z) = Ts^2 (z + 1) / (2 (z - 1)^2)``.  ``scaled``: the law is scaled by the inertia (computed
+    torque, exact model: ``L = M diag(c_j G) M^-1``, so ``S = M diag(s_j) M^-1``); otherwise per joint
+    with the inertia it sees with the others free (``L = diag(m_j c_j) G M^-1``, ``m_j = 1 /
+    (M^-1)_jj``).  With one ``w`` for every joint the scaled loop's ``S`` is the scalar ``s(z)`` times
+    ``I``: what sampling alone costs.  Gravity, friction and the nominal model's terms are left out
+    (exactly cancelled): what remains is the delay of sampling and the inertia coupling.
 
     Parameters
     ----------
-    setup : LinearSetup
-        The tune's plant, scenario and sample time (:func:`~fnnsmc_cg.tune.constraints.linear_setup`).
-    pid : Controller
-        A ``pid`` controller for the same arm and sample time (its gains replaced here).
-    q_t : float
-        The operating point [s] along the reference.
+    M : array_like, shape (n, n)
+        The inertia matrix at the operating point [kg m^2].
     w : array_like, shape (n,)
-        Per-joint ``w`` [rad/s] (crossover ``PD_CROSSOVER w``).
+        Per-joint ``w`` [rad/s] (crossover :data:`PD_CROSSOVER` x ``w``).
+    Ts : float
+        Sample time [s].
+    scaled : bool
+        Inertia-scaled (computed torque) or per-joint loops.
     omega : numpy.ndarray, optional
         Frequencies [rad/s] (default :data:`GRID` log-spaced to pi / Ts).
 
@@ -165,23 +182,49 @@ def pd_margins(setup, pid, q_t: float, w, *, omega=None) -> tuple:
     (float, float)
         The smallest balanced disk margin over the joints and Ms (0 and inf for an unstable loop).
     """
-    from fnnsmc_cg import linearize as lz
-    Ts, n = pid.Ts, pid.n
-    loop0 = lz.linearize_loop_along(pid, np.array([q_t]), model=setup.plant, scenario=setup.scenario)[0]
-    M = np.asarray(setup.plant.M(loop0.operating_point), float)
-    m = 1.0 / np.diag(np.linalg.inv(M))           # the inertia each joint sees with the others free
+    M = np.asarray(M, float)
+    n = M.shape[0]
     w = np.asarray(w, float)
-    p = np.array(pid.p0, float)
-    for j in range(n):
-        p[pid.param_index(f"Kp[{j}]")] = m[j] * w[j] ** 2
-        p[pid.param_index(f"Kd[{j}]")] = 2.0 * m[j] * w[j]
-        p[pid.param_index(f"Ki[{j}]")] = 1e-3 * m[j] * w[j] ** 3      # ~0: a PD (Ki = 0 has no equilibrium)
-    loop = lz.linearize_loop_along(pid, np.array([q_t]), model=setup.plant, scenario=setup.scenario, params=p)[0]
-    if lz.spectral_radius(loop, Ts) >= 1.0:
+    om = np.logspace(-1, math.log10(math.pi / Ts * 0.999), GRID) if omega is None else np.asarray(omega, float)
+    z = np.exp(1j * om * Ts)
+    G = Ts ** 2 * (z + 1) / (2 * (z - 1) ** 2)
+    c = w[None, :] ** 2 + 2 * w[None, :] * (1 - 1 / z[:, None]) / Ts          # (K, n)
+    Minv = np.linalg.inv(M)
+    if scaled:
+        sj = 1.0 / (1.0 + c * G[:, None])
+        S = np.einsum("ij,kj,jl->kil", M, sj, Minv)
+        # stability of each scalar loop: the characteristic polynomial (z-1)^2 + Ts^2/2 (z+1) c(z) z / z
+        stable = all(_scalar_stable(wj, Ts) for wj in w)
+    else:
+        m = 1.0 / np.diag(Minv)
+        L = (m[None, :, None] * c[:, :, None]) * G[:, None, None] * Minv[None]
+        with np.errstate(all="ignore"):
+            S = np.linalg.inv(np.eye(n)[None] + L)
+        stable = _mimo_stable(M, m, w, Ts)
+    if not stable:
         return 0.0, math.inf
-    om = np.logspace(-1, math.log10(math.pi / Ts * 0.999), GRID) if omega is None else omega
-    _, S = _loop_figures(lz, loop, Ts, om)
     return _disk_Ms(S)
+
+
+def _scalar_stable(w: float, Ts: float) -> bool:
+    # z (z - 1)^2 + Ts^2 / 2 (z + 1) (w^2 z + 2 w (z - 1) / Ts) = 0
+    a = np.polyadd(np.polymul([1, 0], [1, -2, 1]),
+                   0.5 * Ts ** 2 * np.polymul([1, 1], [w ** 2 + 2 * w / Ts, -2 * w / Ts]))
+    return bool(np.max(np.abs(np.roots(a))) < 1.0)
+
+
+def _mimo_stable(M, m, w, Ts) -> bool:
+    # state (q_k, q_{k-1}, v_k) of the sampled loop: the discrete PD on the ZOH double integrator M^-1 u
+    n = M.shape[0]
+    Minv = np.linalg.inv(M)
+    Kp, Kd = np.diag(m * w ** 2), np.diag(2 * m * w)
+    # u_k = -Kp q_k - Kd (q_k - q_{k-1}) / Ts ; q_{k+1} = q_k + Ts v_k + Ts^2/2 M^-1 u_k ; v_{k+1} = v_k + Ts M^-1 u_k
+    Ku_q, Ku_qm = -(Kp + Kd / Ts), Kd / Ts
+    I, Z = np.eye(n), np.zeros((n, n))
+    A = np.block([[I + 0.5 * Ts ** 2 * Minv @ Ku_q, 0.5 * Ts ** 2 * Minv @ Ku_qm, Ts * I],
+                  [I, Z, Z],
+                  [Ts * Minv @ Ku_q, Ts * Minv @ Ku_qm, I]])
+    return bool(np.max(np.abs(np.linalg.eigvals(A))) < 1.0)
 
 
 def diagnose(setup, spec, params, times) -> Diagnosis:
@@ -230,31 +273,36 @@ def diagnose(setup, spec, params, times) -> Diagnosis:
         above = np.where(np.abs(L[:, j, j]) >= 1.0)[0]
         wc.append(float(om[above[-1]] * Ts) if above.size else math.nan)
     nyq = tuple(float(abs(L[-1, j, j])) for j in range(n))
-    from fnnsmc_cg.presets import controller_for
-    pid = controller_for("pid", spec.robot, Ts=Ts)
-    wc_fill = np.array([x if math.isfinite(x) else 0.01 for x in wc])
-    pd_disk, pd_Ms = pd_margins(setup, pid, t, wc_fill / Ts / PD_CROSSOVER, omega=om)
+    M = np.asarray(setup.plant.M(loop.operating_point), float)
+    scaled = ctrl.kind == "ct"
+    w = np.array([x if math.isfinite(x) else LOW_CROSSOVER for x in wc]) / Ts / PD_CROSSOVER
+    pd_disk, pd_Ms = pd_margins(M, w, Ts, scaled=scaled, omega=om)
+    low_disk, low_Ms = pd_margins(M, np.full(n, LOW_CROSSOVER / Ts / PD_CROSSOVER), Ts, scaled=scaled, omega=om)
+    one = np.eye(1)
+    s_disk, s_Ms = pd_margins(one, w[joint:joint + 1], Ts, scaled=True, omega=om)
 
     def ok(x):
-        d, m = pd_margins(setup, pid, t, np.full(n, x / Ts / PD_CROSSOVER), omega=om)
+        d, m = pd_margins(one, [x / Ts / PD_CROSSOVER], Ts, scaled=True, omega=om)
         return d >= spec.disk_min and m <= spec.ms_max
-    low_disk, low_Ms = pd_margins(setup, pid, t, np.full(n, LOW_CROSSOVER / Ts / PD_CROSSOVER), omega=om)
     lo, hi = 0.0, None
-    for x in (LOW_CROSSOVER, 0.05, 0.1, 0.2, 0.4, 0.8):
+    for x in (LOW_CROSSOVER, 0.05, 0.1, 0.2, 0.4, 0.8, 1.6):
         if ok(x):
             lo = x
         else:
             hi = x
             break
     if hi is not None and lo > 0:
-        for _ in range(5):
+        for _ in range(6):
             mid = math.sqrt(lo * hi)
             lo, hi = (mid, hi) if ok(mid) else (lo, mid)
     Ms_c, disk_c = float(fig["Ms"][i]), float(fig["disk"][i_d, j_d])
-    structural = bool((Ms_c > spec.ms_max and pd_Ms > spec.ms_max) or (disk_c < spec.disk_min and pd_disk < spec.disk_min))
-    low_fails = bool((Ms_c > spec.ms_max and low_Ms > spec.ms_max) or (disk_c < spec.disk_min and low_disk < spec.disk_min))
-    cause = "coupling" if structural and low_fails else ("sampling" if structural else "controller")
+
+    def fails(d, m):
+        return bool((Ms_c > spec.ms_max and m > spec.ms_max) or (disk_c < spec.disk_min and d < spec.disk_min))
+    cause = "sampling" if fails(s_disk, s_Ms) else ("coupling" if fails(pd_disk, pd_Ms) else "controller")
+    structural = cause != "controller"
     return Diagnosis(t_Ms=t, Ms=Ms_c, joint_Ms=joint, w_peak_Ts=float(om[k] * Ts), t_disk=float(fig["t"][i_d]),
                      disk=disk_c, joint_disk=int(j_d), crossover_Ts=tuple(wc), nyquist_gain=nyq, pd_Ms=float(pd_Ms),
                      pd_disk=float(pd_disk), pd_limit_Ts=float(lo), pd_low_Ms=float(low_Ms),
-                     pd_low_disk=float(low_disk), structural=structural, cause=cause)
+                     pd_low_disk=float(low_disk), scalar_Ms=float(s_Ms), scalar_disk=float(s_disk), scaled=scaled,
+                     structural=structural, cause=cause)
