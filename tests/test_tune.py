@@ -200,7 +200,6 @@ def test_diagnosis_binding_joint_and_pd_reference(fnnsmc):
     at a low bandwidth meets the bounds (the reference can pass), and with Ms <= 3 nothing binds."""
     import dataclasses
     from fnnsmc_cg.linearize.models import reference_period
-    from fnnsmc_cg.presets import controller_for as cf
     from fnnsmc_cg.tune import constraints as C
     from fnnsmc_cg.tune.diagnose import diagnose, pd_margins
     spec = TuneSpec("fnnsmc", None, ("nominal",))
@@ -210,10 +209,14 @@ def test_diagnosis_binding_joint_and_pd_reference(fnnsmc):
     assert d.t_Ms == 0.0 and d.joint_Ms == 1 and d.w_peak_Ts > 3.0 and d.crossover_Ts[1] > 1.0
     assert d.Ms == pytest.approx(2.64, abs=0.01) and d.pd_Ms > 2 and d.structural
     assert "STRUCTURAL (sampling" in d.sentence(2.0, spec.disk_min)
-    pid = cf("pid", None)
-    disk, Ms = pd_margins(st, pid, 0.0, np.full(2, 0.05 / fnnsmc.Ts / 2.058))
-    assert Ms < 1.9 and disk > 0.9 and 0.1 < d.pd_limit_Ts < 1.0 and d.cause == "sampling"
-    assert pd_margins(st, pid, 0.0, np.full(2, 0.6 / fnnsmc.Ts / 2.058))[1] > 2.0
+    one, Ts = np.eye(1), fnnsmc.Ts
+    disk, Ms = pd_margins(one, [0.05 / Ts / 2.058], Ts, scaled=True)        # the scalar sampled PD at w_c Ts 0.05
+    assert Ms < 1.3 and disk > 1.0 and 0.3 < d.pd_limit_Ts < 1.0 and d.cause == "sampling" and d.scalar_Ms > 2
+    assert pd_margins(one, [1.1 / Ts / 2.058], Ts, scaled=True)[1] > 2.0   # and at joint 2's 1.1: it fails too
+    M = np.array([[1.0, 0.0], [0.0, 0.01]])                                  # uncoupled: equal to the scalar loops
+    assert pd_margins(M, [20.0, 200.0], Ts, scaled=False)[1] == pytest.approx(
+        max(pd_margins(one, [w], Ts, scaled=True)[1] for w in (20.0, 200.0)), rel=1e-6)
+    assert not pd_margins(one, [3.0 / Ts], Ts, scaled=True)[1] < math.inf  # far past Nyquist: unstable
     loose = diagnose(st, dataclasses.replace(spec, ms_max=3.0, disk_min=0.5), fnnsmc.p0, T)
     assert not loose.structural and loose.cause == "controller"
 
@@ -252,7 +255,8 @@ def test_infeasible_is_a_result_nothing_written(tmp_path, capsys):
                            "--ms-max", "1.0001", "--out", str(out_file))
     assert code == 5, err
     assert "infeasible" in err and "Ms" in err and not out_file.exists()
-    assert "binding: Ms" in err and "a PD with the same crossovers" in err and len(err.strip().splitlines()[-1]) > 0
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("tune: infeasible") and "binding: Ms" in last and "a sampled PD alone" in last and "STRUCTURAL" in last
 
 
 @pytest.mark.slow

@@ -143,7 +143,7 @@ def records(result) -> dict:
             "chatter_weight": spec.chatter_weight, "rms_joint": [float(x) for x in b.rms_joint],
             "start_rms_joint": [float(x) for x in s0.rms_joint],
             "scenarios": list(spec.scenarios), "payload": list(spec.payload) if spec.payload else "scenario's own",
-            "duration": spec.duration, "method": result.method, "budget_s": round(result.search_seconds, 3),
+            "duration": spec.duration, "method": result.method, "search_s": round(result.search_seconds, 3),
             "build_s": round(result.build_seconds, 3), "evaluations": result.evaluations,
             "interrupted": result.interrupted, "feasible": result.feasible,
             "constraints": {k: float(v) for k, v in b.g.items()},
@@ -194,6 +194,8 @@ def run(args) -> int:
     from fnnsmc_cg.tune.driver import disturbance_bound
     from fnnsmc_cg.tune.problem import build_controller, scenario_for
 
+    import time
+    t_started = time.perf_counter()
     if not (math.isfinite(args.budget) and args.budget > 0):
         raise ConfigError(f"--budget: expected a number of seconds > 0, got {args.budget!r}")
     if args.starts is None or args.starts < 1:
@@ -226,7 +228,7 @@ def run(args) -> int:
     start = common.file_params(args, ctrl, args.controller, robot, Ts)
     result = tune(spec, start_params=start, budget=args.budget, starts=args.starts, method=args.method, seed=args.seed,
                   executor=args.executor, workers=args.workers, scheduler=args.scheduler, span=args.span,
-                  bounds=bounds, structure=args.variables, active_add=args.active_set)
+                  bounds=bounds, structure=args.variables, active_add=args.active_set, started=t_started)
     _print_starts(result)
     if not result.feasible:
         failed = ", ".join(f"{k} ({v:+.3g})" for k, v in result.failed_constraints())

@@ -43,7 +43,7 @@ from fnnsmc_cg.tune.solvers import cmaes, ipopt_surrogate, rank_key, restore
 from fnnsmc_cg.tune.variables import SPAN, make_variables
 
 __all__ = ["METHODS", "EXECUTORS", "Candidate", "StartReport", "TuneResult", "Evaluator", "tune", "verify",
-           "disturbance_bound"]
+           "verify_estimate", "disturbance_bound"]
 
 #: ``--method``: the derivative-free search, the gradient method on the surrogate, or both (ES then Ipopt).
 METHODS = ("es", "ipopt", "both")
@@ -53,10 +53,20 @@ EXECUTORS = ("local", "dask")
 RESTORE_SHARE = 0.6
 #: Share of each start's time for Ipopt with ``--method both``.
 IPOPT_SHARE = 0.25
+#: Ipopt runs only with this much of its start's time left [s] ...
+IPOPT_MIN_S = 3.0
+#: ... and its wall-time limit is this share of what is left (building the NLP and evaluating its proposals on the real step take the rest).
+IPOPT_WALL_SHARE = 0.6
 #: Points between the incumbent (0) and Ipopt's proposal (1) evaluated on the real step.
 BACKTRACK = (1.0, 0.75, 0.5, 0.35, 0.25, 0.125)
 #: Samples of the surrogate's horizon (Ipopt; half of it above 3 joints).
 SURROGATE_HORIZON = 300
+#: Smallest share of ``--budget`` for the search, whatever the build and the checks' estimate take.
+MIN_SEARCH_SHARE = 0.2
+#: :func:`verify_estimate`: the full checks' linearisations cost about this many 40-point passes ...
+VERIFY_LINEAR_PASSES = 6.0
+#: ... and the Lyapunov chain of an FNN-SMC about this long [s].
+VERIFY_CHAIN_S = 2.0
 #: Candidates kept and ranked again when the active set of operating points grows.
 ARCHIVE = 8
 #: Active set: every ACTIVE_EVERY generations the incumbent is checked at the verification's points ...
@@ -229,6 +239,40 @@ class TuneResult:
             Empty when the best candidate is feasible.
         """
         return sorted(((k, v) for k, v in self.best.g.items() if not v <= 0), key=lambda kv: -kv[1])
+
+
+def verify_estimate(spec: TuneSpec, ctrl, t_first: float, t_lin: float) -> float:
+    """The expected wall time of :func:`verify` [s], from two timings of this tune.
+
+    :func:`verify` runs the closed-loop checks at 40 points (with the largest stable ``Ts`` at each
+    and the nonlinear confirmation: about :data:`VERIFY_LINEAR_PASSES` x one 40-point linearisation
+    ``t_lin``), the chain of an FNN-SMC (:data:`VERIFY_CHAIN_S`) and, per scenario, the start's and the
+    result's simulations over the full duration (2 x ``t_first`` x full / tuning duration).
+
+    Parameters
+    ----------
+    spec : TuneSpec
+        Its scenarios and duration.
+    ctrl : Controller
+        Its kind.
+    t_first : float
+        Wall time of the start's evaluation (every case over ``spec.duration``) [s].
+    t_lin : float
+        Wall time of one linearisation at the 40 points [s].
+
+    Returns
+    -------
+    float
+        Seconds.
+    """
+    from fnnsmc_cg import checks
+    from fnnsmc_cg.robot_formats import PAPER_ROBOTS
+    from fnnsmc_cg.scenarios import get_scenario
+    paper = spec.robot is None or (isinstance(spec.robot, str) and spec.robot in PAPER_ROBOTS)
+    full = sum(float((get_scenario(nm) if paper else get_scenario(nm, robot=spec.robot)).duration) for nm in spec.scenarios)
+    sims = 2.0 * t_first * full / max(spec.duration * len(spec.scenarios), 1e-9)
+    chain = VERIFY_CHAIN_S if ctrl.kind in checks.CHAIN_KINDS else 0.0
+    return VERIFY_LINEAR_PASSES * t_lin + sims + chain
 
 
 def disturbance_bound(spec: TuneSpec) -> float:
@@ -541,7 +585,7 @@ def _line(start: int, it: int, ev: Evaluator, f, v) -> str:
 def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int = 1, method: str = "both",
          seed: int = 0, executor: str = "local", workers: int = 1, scheduler: str | None = None,
          span: float = SPAN, bounds=(), progress: bool | None = None, popsize: int | None = None,
-         structure: str = "joint", active_add: int = ACTIVE_ADD) -> TuneResult:
+         structure: str = "joint", active_add: int = ACTIVE_ADD, started: float | None = None) -> TuneResult:
     """Search the run-time parameters of ``spec.controller`` (see the module docstring).
 
     Parameters
@@ -551,7 +595,9 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
     start_params : array_like, optional
         The start (default the rule's ``p0``), e.g. a ``--params`` file's values.
     budget : float
-        Wall time of the search [s], > 0 (the build before and :func:`verify` after are not counted).
+        Wall time of the whole tune [s], > 0: from ``started`` (or this call) through the search and
+        :func:`verify` after it (its time estimated by :func:`verify_estimate` and kept free); the
+        search gets at least :data:`MIN_SEARCH_SHARE` of it.
     starts : int
         Searches, >= 1.
     method : {"es", "ipopt", "both"}
@@ -573,6 +619,8 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
         CMA-ES lambda.
     structure : {"joint", "bandwidth"}
         The decision variables (:func:`~fnnsmc_cg.tune.variables.make_variables`).
+    started : float, optional
+        ``time.perf_counter()`` at which the caller's tune began (the CLI's parsing and build count).
     active_add : int
         The active set of operating points: every :data:`ACTIVE_EVERY` generations (and after a
         restoration) the incumbent is linearised at the verification's
@@ -621,17 +669,28 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
                 line(f"{tag}: active set +{k_add} operating points (now {len(ev.setup.times)} of {FULL_POINTS}: "
                      f"t = {', '.join(f'{t:.3g}' for t in ev.added[-k_add:])} s); best now "
                      f"{'feasible' if ev.best.feasible else 'infeasible: ' + ev.best.worst[0]}")
+        t_ev = time.perf_counter()
         first = ev.candidates(np.zeros((1, variables.size)), simulate_all=True)[0]
+        t_first = time.perf_counter() - t_ev
         ev.chatter_start = first.chatter if math.isfinite(first.chatter) else None
         if spec.max_chatter is not None:                # the start's own chatter constraint: now defined
             ev.best = ev.local = None
             first = ev.candidates(np.zeros((1, variables.size)), simulate_all=True)[0]
+        t_lin = time.perf_counter()
+        active("start point")                           # the start's worst points: the set's seed, and a timing
+        t_lin = time.perf_counter() - t_lin
+        first = ev.rescore(first, ev.setup.times)
         build = time.perf_counter() - t0
+        reserve = verify_estimate(spec, ctrl, t_first, t_lin)
         line(f"start point: objective {first.objective:.5g} (error {first.error:.4g}), "
              f"{'feasible' if first.feasible else 'infeasible: ' + first.worst[0] + f' {first.worst[1]:+.3g}'}; "
              f"built in {build:.1f} s; {variables.size} variables ({variables.names[0]} .. {variables.names[-1]})")
         t_search = time.perf_counter()
-        deadline = t_search + budget
+        # --budget is the whole tune: what was spent before (the CLI's start, the build) and the final checks' estimate
+        origin = t0 if started is None else min(float(started), t0)
+        deadline = max(origin + budget - reserve, t_search + MIN_SEARCH_SHARE * budget)
+        line(f"budget {budget:g} s: {t_search - origin:.1f} s spent before the search, about {reserve:.1f} s kept for "
+             f"the final checks, {deadline - t_search:.1f} s of search")
         try:
             for k in range(starts):
                 rng = np.random.default_rng([seed, k])
@@ -665,9 +724,9 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
                     res = cmaes(ev, z0, variables.lower, variables.upper, seed=seed * 1000 + k, deadline=es_deadline,
                                 popsize=popsize, on_iteration=on_it)
                     rep.iterations = res["iterations"]
-                if method in ("ipopt", "both") and time.perf_counter() < ts + share:
+                if method in ("ipopt", "both") and time.perf_counter() + IPOPT_MIN_S < ts + share:
                     x_from = ev.local.z if ev.local is not None else z0
-                    rep.note = (rep.note + "; " if rep.note else "") + _ipopt_step(spec, ev, variables, x_from, max_wall=max(1.0, ts + share - time.perf_counter()),
+                    rep.note = (rep.note + "; " if rep.note else "") + _ipopt_step(spec, ev, variables, x_from, max_wall=max(1.0, IPOPT_WALL_SHARE * (ts + share - time.perf_counter())),
                                            line=line, start=k)
                 rep.best = ev.local
                 rep.evaluations = ev.evaluations - ev_count

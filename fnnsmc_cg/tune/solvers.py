@@ -85,11 +85,13 @@ def restore(evaluate, x0, lower, upper, *, factors=RESTORE_FACTORS, deadline: fl
     best = {"x": x.copy(), "f": float(f0[0]), "v": float(v0[0]), "passes": 0, "evaluations": 1}
     steps = np.log(np.asarray(factors, float))
     inert = set()                  # variables that changed nothing in a pass: not tried again
+    t_batch = 0.0
     for it in range(1, max_passes + 1):
         improved = False
         for i in range(x.size):
-            if best["v"] <= 0 or time.perf_counter() >= deadline:
+            if best["v"] <= 0 or time.perf_counter() + t_batch >= deadline:
                 break
+            t_b = time.perf_counter()
             if i in inert:
                 continue
             Z = np.repeat(best["x"][None, :], steps.size, axis=0)
@@ -102,10 +104,11 @@ def restore(evaluate, x0, lower, upper, *, factors=RESTORE_FACTORS, deadline: fl
             if rank_key(float(f[k]), float(v[k])) < rank_key(best["f"], best["v"]):
                 best.update(x=Z[k].copy(), f=float(f[k]), v=float(v[k]))
                 improved = True
+            t_batch = time.perf_counter() - t_b
         best["passes"] = it
         if on_pass is not None:
             on_pass(it, best)
-        if best["v"] <= 0 or not improved or time.perf_counter() >= deadline:
+        if best["v"] <= 0 or not improved or time.perf_counter() + t_batch >= deadline:
             break
     return best
 
@@ -129,7 +132,8 @@ def cmaes(evaluate, x0, lower, upper, *, sigma0: float = 0.7, popsize: int | Non
     seed : int
         Of the samples.
     deadline : float
-        ``time.perf_counter()`` value at which to stop (after the generation that passes it).
+        ``time.perf_counter()`` value at which to stop: no generation starts that the last one's time
+        says would end after it.
     max_iter : int
         Generations at most.
     on_iteration : callable, optional
@@ -161,7 +165,11 @@ def cmaes(evaluate, x0, lower, upper, *, sigma0: float = 0.7, popsize: int | Non
     best = {"x": m.copy(), "f": math.inf, "v": math.inf, "iterations": 0, "evaluations": 0}
     f0, v0 = evaluate(m[None, :])
     best.update(f=float(f0[0]), v=float(v0[0]), evaluations=1)
+    t_gen = 0.0
     for it in range(1, max_iter + 1):
+        if it > 1 and time.perf_counter() + t_gen > deadline:     # the next generation would end after it
+            break
+        t_it = time.perf_counter()
         evals, B = np.linalg.eigh(C)
         D = np.sqrt(np.maximum(evals, 1e-20))
         Y = rng.standard_normal((lam, d)) * D @ B.T          # rows ~ N(0, C)
@@ -190,6 +198,7 @@ def cmaes(evaluate, x0, lower, upper, *, sigma0: float = 0.7, popsize: int | Non
         best["iterations"] = it
         if on_iteration is not None:
             on_iteration(it, best, f, v)
+        t_gen = time.perf_counter() - t_it
         if time.perf_counter() >= deadline or sigma * float(np.max(D)) < 1e-4:
             break
     return best
