@@ -31,7 +31,8 @@ Scaled so that ``g = 1`` is a violation as large as the bound itself:
 ``chatter`` (with ``max_chatter``)
     ``chatter / (max_chatter chatter_start) - 1``.
 
-The margins here are computed on a frequency grid of :data:`GRID` points (the search's); the
+Both margin bounds are tightened by :data:`GRID_SAFETY` in the search.  The margins here are
+computed on a frequency grid of :data:`GRID` points (the search's); the
 verdicts written into the file are those of :func:`fnnsmc_cg.loop_checks.loop_checks` and
 :func:`fnnsmc_cg.loop_checks.robustness_check` at the same bounds (:mod:`fnnsmc_cg.tune.driver`).
 """
@@ -46,12 +47,15 @@ from symbolic.errors import ConfigError
 
 from fnnsmc_cg.loop_checks import NEUTRAL_TOL
 
-__all__ = ["GRID", "CONSTRAINTS", "LinearSetup", "linear_setup", "linear_constraints", "point_figures", "merge_figures",
+__all__ = ["GRID", "GRID_SAFETY", "CONSTRAINTS", "LinearSetup", "linear_setup", "linear_constraints", "point_figures", "merge_figures",
            "constraints_from_figures", "worst_points", "margins_on_grid", "lyapunov_constraints",
            "fnnsmc_gains", "violation"]
 
 #: Frequencies of the search's margin computation (log-spaced to pi / Ts).
 GRID = 120
+#: The search's margin bounds are tightened by this fraction: its frequency grid misses the exact peak by
+#: up to ~1e-5 relative (paper arm, Ms 2.69999912 on the grid, 2.70000804 exact), which failed ``tune:margins``.
+GRID_SAFETY = 1e-3
 #: Every constraint name, in report order.
 CONSTRAINTS = ("peak_torque", "stability", "Ts_limit", "disk_margin[j]", "Ms", "lyapunov_kr", "lyapunov_Ks", "chatter",
                "ranges")
@@ -240,9 +244,9 @@ def constraints_from_figures(fig: dict | None, spec, n: int) -> dict:
     unstable = 1.0 + 10.0 * max(rho - 1.0, 0.0)
     g = {"stability": (rho - 1.0 - NEUTRAL_TOL) if rho <= 1.0 + NEUTRAL_TOL else unstable,
          "Ts_limit": rho2 - 1.0 - NEUTRAL_TOL,
-         **{f"disk_margin[{j}]": float(1.0 - dj[j] / spec.disk_min) if math.isfinite(dj[j]) else -1.0
-            for j in range(n)},
-         "Ms": (1.0 - spec.ms_max / Ms) if math.isfinite(Ms) else unstable}
+         **{f"disk_margin[{j}]": float(1.0 - dj[j] / (spec.disk_min * (1 + GRID_SAFETY))) if math.isfinite(dj[j])
+            else -1.0 for j in range(n)},
+         "Ms": (1.0 - spec.ms_max * (1 - GRID_SAFETY) / Ms) if math.isfinite(Ms) else unstable}
     return {"g": g, "rho": rho, "rho_Ts": rho2, "disk": disk, "Ms": Ms, "binding": binding}
 
 
