@@ -74,10 +74,17 @@ class Diagnosis:
         The scalar sampled PD at the binding joint's crossover (sampling alone).
     scaled : bool
         The ideal loops are inertia-scaled (computed torque).
+    no_ff_friction, no_friction : tuple of float or None
+        ``(disk, Ms)`` of the candidate at the binding points with the nominal model's friction
+        removed (the controller's friction feed-forward), and with the plant's removed too (None: no
+        friction, or not linearisable).
     structural : bool
         ``cause`` is not ``"controller"``.
     cause : str
-        ``"sampling"`` (the scalar sampled PD at the binding joint's crossover fails the bound: the
+        ``"friction"`` (without the plant's and the nominal model's friction the candidate meets the
+        bounds: at a velocity reversal the linearised Coulomb slope ``Fc / width`` is a large damping,
+        and the controller's feed-forward of it acts one sample late: an inner loop of gain near 1
+        that no feedback gain removes), ``"sampling"`` (the scalar sampled PD at the binding joint's crossover fails the bound: the
         one-sample derivative and the ZOH at that bandwidth), ``"coupling"`` (it passes, but the
         ideal loops on ``M(q)`` with the candidate's crossovers fail: per-joint bandwidths that
         differ, on an inertia whose joints couple; Ms is measured in torque units), or
@@ -102,6 +109,8 @@ class Diagnosis:
     scalar_Ms: float
     scalar_disk: float
     scaled: bool
+    no_ff_friction: tuple | None
+    no_friction: tuple | None
     structural: bool
     cause: str
 
@@ -131,10 +140,37 @@ class Diagnosis:
               f">= {disk_min:.3g} up to w_c Ts = {self.pd_limit_Ts:.3g}); ideal {kind} PD loops on this M(q) with "
               f"the same crossovers have Ms {self.pd_Ms:.3g}, disk margin {self.pd_disk:.3g} (all at w_c Ts = "
               f"{LOW_CROSSOVER:g}: Ms {self.pd_low_Ms:.3g})")
-        label = {"coupling": "STRUCTURAL (inertia coupling with these per-joint bandwidths)",
+        fr = ""
+        if self.no_friction is not None:
+            fr = (f"; without the controller's friction feed-forward Ms {self.no_ff_friction[1]:.3g}, disk margin "
+                  f"{self.no_ff_friction[0]:.3g}, without any friction Ms {self.no_friction[1]:.3g}, disk margin "
+                  f"{self.no_friction[0]:.3g}")
+        label = {"friction": "STRUCTURAL (friction at a velocity reversal, fed forward one sample late)",
+                 "coupling": "STRUCTURAL (inertia coupling with these per-joint bandwidths)",
                  "sampling": "STRUCTURAL (sampling: the one-sample derivative and the ZOH at this bandwidth)",
                  "controller": "not structural (the controller's own terms: ideal PD loops meet the bounds)"}[self.cause]
-        return f"{label}: {head}; {pd}"
+        return f"{label}: {head}{fr}; {pd}"
+
+
+def _without_friction(setup, params, times, *, plant: bool):
+    """``(disk, Ms)`` at ``times`` with the nominal model's friction (and the plant's) removed; None without friction."""
+    from fnnsmc_cg.tune import constraints as cons
+
+    def bare(m):
+        f = m.friction
+        if f.model == "none" or not (any(f.viscous) or any(f.coulomb)):
+            return None
+        return m.with_friction(dataclasses.replace(f, viscous=tuple(0.0 for _ in f.viscous),
+                                                   coulomb=tuple(0.0 for _ in f.coulomb)))
+    nom = None if setup.nominal is None else bare(setup.nominal)
+    pl = bare(setup.plant) if plant else setup.plant
+    if pl is None or (setup.nominal is not None and nom is None) or (setup.nominal is None and not plant):
+        return None
+    fig = cons.point_figures(dataclasses.replace(setup, plant=pl, nominal=nom if setup.nominal is not None else None),
+                             params, times)
+    if fig is None or not np.all(np.isfinite(fig["Ms"])):
+        return (0.0, math.inf)
+    return float(np.min(fig["disk"])), float(np.max(fig["Ms"]))
 
 
 def _loop_figures(lz, loop, Ts: float, omega: np.ndarray) -> tuple:
@@ -296,13 +332,20 @@ def diagnose(setup, spec, params, times) -> Diagnosis:
             mid = math.sqrt(lo * hi)
             lo, hi = (mid, hi) if ok(mid) else (lo, mid)
     Ms_c, disk_c = float(fig["Ms"][i]), float(fig["disk"][i_d, j_d])
+    tt = np.array(sorted({t, float(fig["t"][i_d])}))
+    nf = _without_friction(setup, params, tt, plant=False)
+    nf_all = _without_friction(setup, params, tt, plant=True)
 
     def fails(d, m):
         return bool((Ms_c > spec.ms_max and m > spec.ms_max) or (disk_c < spec.disk_min and d < spec.disk_min))
-    cause = "sampling" if fails(s_disk, s_Ms) else ("coupling" if fails(pd_disk, pd_Ms) else "controller")
+    if nf_all is not None and not fails(*nf_all):
+        cause = "friction"
+    else:
+        cause = "sampling" if fails(s_disk, s_Ms) else ("coupling" if fails(pd_disk, pd_Ms) else "controller")
     structural = cause != "controller"
     return Diagnosis(t_Ms=t, Ms=Ms_c, joint_Ms=joint, w_peak_Ts=float(om[k] * Ts), t_disk=float(fig["t"][i_d]),
                      disk=disk_c, joint_disk=int(j_d), crossover_Ts=tuple(wc), nyquist_gain=nyq, pd_Ms=float(pd_Ms),
                      pd_disk=float(pd_disk), pd_limit_Ts=float(lo), pd_low_Ms=float(low_Ms),
                      pd_low_disk=float(low_disk), scalar_Ms=float(s_Ms), scalar_disk=float(s_disk), scaled=scaled,
+                     no_ff_friction=nf, no_friction=nf_all,
                      structural=structural, cause=cause)
