@@ -338,7 +338,9 @@ def diagnose(setup, spec, params, times) -> Diagnosis:
 
     def fails(d, m):
         return bool((Ms_c > spec.ms_max and m > spec.ms_max) or (disk_c < spec.disk_min and d < spec.disk_min))
-    if nf_all is not None and not fails(*nf_all):
+    if not fails(0.0, math.inf):                   # the candidate meets both bounds: nothing binds
+        cause = "controller"
+    elif nf_all is not None and not fails(*nf_all):
         cause = "friction"
     else:
         cause = "sampling" if fails(s_disk, s_Ms) else ("coupling" if fails(pd_disk, pd_Ms) else "controller")
