@@ -221,6 +221,39 @@ def test_diagnosis_binding_joint_and_pd_reference(fnnsmc):
     assert not loose.structural and loose.cause == "controller"
 
 
+_ERD = __import__("pathlib").Path(__import__("sys").prefix) / "lib/python3.11/site-packages/cmeel.prefix/share/example-robot-data/robots"
+_Z1 = _ERD / "z1_description/urdf/z1.urdf"
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not _Z1.exists(), reason="example-robot-data not installed")
+def test_diagnosis_friction_cause_on_the_z1():
+    """The Z1's CT (the rule's gains): Ms 61 at t = 3.93 s on joint 5, where the linearised Coulomb slope
+    and its feed-forward one sample late make an inner loop of gain ~0.98; without the friction the
+    same gains meet Ms <= 2 (the cause: friction).  Mutation: the frictionless arm has no friction cause."""
+    import dataclasses
+    from fnnsmc_cg.linearize.models import reference_period
+    from fnnsmc_cg.robot_formats import RobotSpec
+    from fnnsmc_cg.tune import constraints as C
+    from fnnsmc_cg.tune.diagnose import diagnose
+    from fnnsmc_cg.tune.problem import build_controller
+    spec = TuneSpec("ct", RobotSpec(str(_Z1), tip="link06"), ("sine",), duration=0.1)
+    ctrl = build_controller(spec)
+    st = C.linear_setup(spec, ctrl)
+    T = np.arange(40) * (reference_period(st.scenario) / 40)
+    d = diagnose(st, spec, ctrl.p0, T)
+    assert d.cause == "friction" and d.joint_Ms == 4 and d.Ms > 20 and max(d.nyquist_gain) > 0.9
+    assert d.no_friction[1] < spec.ms_max and d.no_friction[0] > spec.disk_min
+    assert "STRUCTURAL (friction" in d.sentence(spec.ms_max, spec.disk_min)
+
+    def bare(m):
+        f = m.friction
+        return m.with_friction(dataclasses.replace(f, viscous=(0.0,) * len(f.viscous), coulomb=(0.0,) * len(f.coulomb)))
+    clean = dataclasses.replace(st, plant=bare(st.plant), nominal=bare(st.nominal))
+    d2 = diagnose(clean, spec, ctrl.p0, T)
+    assert d2.cause != "friction" and d2.no_friction is None and d2.Ms < 2
+
+
 def test_lyapunov_constraint_can_fail(fnnsmc):
     from fnnsmc_cg.tune.constraints import lyapunov_constraints
     spec = TuneSpec("fnnsmc", None, ("nominal",), chain_ks=True, d_e=0.5 * math.sqrt(2))
