@@ -105,8 +105,9 @@ def add_arguments(p) -> None:
     p.add_argument("--starts", type=int, default=1, metavar="K",
                    help="searches from K points: the start and K-1 random points in half the box (default 1)")
     p.add_argument("--budget", type=float, default=60.0, metavar="SECONDS",
-                   help="wall time of the search [s], > 0 (default 60; the build and the final checks come on "
-                        "top); Ctrl-C stops it early and keeps the best feasible point")
+                   help="wall time of the whole tune [s], > 0 (default 60): the build, the search and the final "
+                        "checks (their time estimated and kept free); Ctrl-C stops it early and keeps the best "
+                        "feasible point")
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts and of CMA-ES (default 0)")
     p.add_argument("--workers", type=int, default=1, help="processes for the simulations (default 1)")
     p.add_argument("--executor", choices=("local", "dask"), default="local",
