@@ -63,10 +63,13 @@ BACKTRACK = (1.0, 0.75, 0.5, 0.35, 0.25, 0.125)
 SURROGATE_HORIZON = 300
 #: Smallest share of ``--budget`` for the search, whatever the build and the checks' estimate take.
 MIN_SEARCH_SHARE = 0.2
-#: :func:`verify_estimate`: the full checks' linearisations cost about this many 40-point passes ...
-VERIFY_LINEAR_PASSES = 6.0
-#: ... and the Lyapunov chain of an FNN-SMC about this long [s].
-VERIFY_CHAIN_S = 2.0
+#: :func:`verify_estimate`: the full closed-loop checks cost about this many 40-point linearisations
+#: (measured on the Panda's FNN-SMC: 4.96 s against 0.30 s) ...
+VERIFY_LINEAR_PASSES = 17.0
+#: ... the Lyapunov chain of an FNN-SMC about this long per joint [s] (Panda: 7.35 s for 7 joints) ...
+VERIFY_CHAIN_S = 1.0
+#: ... and building the full-duration rollouts this share of the tune's own build.
+VERIFY_BUILD_SHARE = 0.5
 #: Candidates kept and ranked again when the active set of operating points grows.
 ARCHIVE = 8
 #: Active set: every ACTIVE_EVERY generations the incumbent is checked at the verification's points ...
@@ -241,13 +244,14 @@ class TuneResult:
         return sorted(((k, v) for k, v in self.best.g.items() if not v <= 0), key=lambda kv: -kv[1])
 
 
-def verify_estimate(spec: TuneSpec, ctrl, t_first: float, t_lin: float) -> float:
+def verify_estimate(spec: TuneSpec, ctrl, t_first: float, t_lin: float, build: float = 0.0) -> float:
     """The expected wall time of :func:`verify` [s], from two timings of this tune.
 
     :func:`verify` runs the closed-loop checks at 40 points (with the largest stable ``Ts`` at each
     and the nonlinear confirmation: about :data:`VERIFY_LINEAR_PASSES` x one 40-point linearisation
-    ``t_lin``), the chain of an FNN-SMC (:data:`VERIFY_CHAIN_S`) and, per scenario, the start's and the
-    result's simulations over the full duration (2 x ``t_first`` x full / tuning duration).
+    ``t_lin``), the chain of an FNN-SMC (:data:`VERIFY_CHAIN_S` per joint) and, per scenario, the
+    start's and the result's simulations over the full duration (2 x ``t_first`` x full / tuning
+    duration, plus :data:`VERIFY_BUILD_SHARE` x ``build`` for their rollouts).
 
     Parameters
     ----------
@@ -259,6 +263,8 @@ def verify_estimate(spec: TuneSpec, ctrl, t_first: float, t_lin: float) -> float
         Wall time of the start's evaluation (every case over ``spec.duration``) [s].
     t_lin : float
         Wall time of one linearisation at the 40 points [s].
+    build : float
+        Wall time of the tune's build (controller, compiled rollouts, the start's evaluation) [s].
 
     Returns
     -------
@@ -271,8 +277,8 @@ def verify_estimate(spec: TuneSpec, ctrl, t_first: float, t_lin: float) -> float
     paper = spec.robot is None or (isinstance(spec.robot, str) and spec.robot in PAPER_ROBOTS)
     full = sum(float((get_scenario(nm) if paper else get_scenario(nm, robot=spec.robot)).duration) for nm in spec.scenarios)
     sims = 2.0 * t_first * full / max(spec.duration * len(spec.scenarios), 1e-9)
-    chain = VERIFY_CHAIN_S if ctrl.kind in checks.CHAIN_KINDS else 0.0
-    return VERIFY_LINEAR_PASSES * t_lin + sims + chain
+    chain = VERIFY_CHAIN_S * ctrl.n if ctrl.kind in checks.CHAIN_KINDS else 0.0
+    return VERIFY_LINEAR_PASSES * t_lin + sims + VERIFY_BUILD_SHARE * build + chain
 
 
 def disturbance_bound(spec: TuneSpec) -> float:
@@ -681,7 +687,7 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
         t_lin = time.perf_counter() - t_lin
         first = ev.rescore(first, ev.setup.times)
         build = time.perf_counter() - t0
-        reserve = verify_estimate(spec, ctrl, t_first, t_lin)
+        reserve = verify_estimate(spec, ctrl, t_first, t_lin, build)
         line(f"start point: objective {first.objective:.5g} (error {first.error:.4g}), "
              f"{'feasible' if first.feasible else 'infeasible: ' + first.worst[0] + f' {first.worst[1]:+.3g}'}; "
              f"built in {build:.1f} s; {variables.size} variables ({variables.names[0]} .. {variables.names[-1]})")
