@@ -53,9 +53,10 @@ __all__ = ["GRID", "GRID_SAFETY", "CONSTRAINTS", "LinearSetup", "linear_setup", 
 
 #: Frequencies of the search's margin computation (log-spaced to pi / Ts).
 GRID = 120
-#: The search's margin bounds are tightened by this fraction: its frequency grid misses the exact peak by
-#: up to ~1e-5 relative (paper arm, Ms 2.69999912 on the grid, 2.70000804 exact), which failed ``tune:margins``.
-GRID_SAFETY = 1e-3
+#: The search's margin bounds are tightened by this fraction: its frequency grid misses the exact peak
+#: (paper arm: Ms 2.69999912 on the grid, 2.70000804 exact; Panda FNN-SMC: a disk margin >= 0.3018 on the
+#: grid at every point, 0.2991 exact; Ms 3.967 and 3.993), which failed ``tune:margins``; the tests allow the grid 2 %.
+GRID_SAFETY = 0.01
 #: Every constraint name, in report order.
 CONSTRAINTS = ("peak_torque", "stability", "Ts_limit", "disk_margin[j]", "Ms", "lyapunov_kr", "lyapunov_Ks", "chatter",
                "ranges")
