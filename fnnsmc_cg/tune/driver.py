@@ -68,8 +68,12 @@ MIN_SEARCH_SHARE = 0.2
 VERIFY_LINEAR_PASSES = 17.0
 #: ... the Lyapunov chain of an FNN-SMC about this long per joint [s] (Panda: 7.35 s for 7 joints) ...
 VERIFY_CHAIN_S = 1.0
-#: ... and building the full-duration rollouts this share of the tune's own build.
+#: ... and building the full-duration rollouts this share of the tune's own build; the sum times
+#: VERIFY_MARGIN plus VERIFY_FIXED_S (writing the file) is kept (Panda: 18.1 s of checks against 15.2 s
+#: estimated without them).
 VERIFY_BUILD_SHARE = 0.5
+VERIFY_MARGIN = 1.15
+VERIFY_FIXED_S = 1.0
 #: Candidates kept and ranked again when the active set of operating points grows.
 ARCHIVE = 8
 #: Active set: every ACTIVE_EVERY generations the incumbent is checked at the verification's points ...
@@ -251,7 +255,8 @@ def verify_estimate(spec: TuneSpec, ctrl, t_first: float, t_lin: float, build: f
     and the nonlinear confirmation: about :data:`VERIFY_LINEAR_PASSES` x one 40-point linearisation
     ``t_lin``), the chain of an FNN-SMC (:data:`VERIFY_CHAIN_S` per joint) and, per scenario, the
     start's and the result's simulations over the full duration (2 x ``t_first`` x full / tuning
-    duration, plus :data:`VERIFY_BUILD_SHARE` x ``build`` for their rollouts).
+    duration, plus :data:`VERIFY_BUILD_SHARE` x ``build`` for their rollouts); the sum times
+    :data:`VERIFY_MARGIN`, plus :data:`VERIFY_FIXED_S`.
 
     Parameters
     ----------
@@ -278,7 +283,7 @@ def verify_estimate(spec: TuneSpec, ctrl, t_first: float, t_lin: float, build: f
     full = sum(float((get_scenario(nm) if paper else get_scenario(nm, robot=spec.robot)).duration) for nm in spec.scenarios)
     sims = 2.0 * t_first * full / max(spec.duration * len(spec.scenarios), 1e-9)
     chain = VERIFY_CHAIN_S * ctrl.n if ctrl.kind in checks.CHAIN_KINDS else 0.0
-    return VERIFY_LINEAR_PASSES * t_lin + sims + VERIFY_BUILD_SHARE * build + chain
+    return VERIFY_MARGIN * (VERIFY_LINEAR_PASSES * t_lin + sims + VERIFY_BUILD_SHARE * build + chain) + VERIFY_FIXED_S
 
 
 def disturbance_bound(spec: TuneSpec) -> float:
