@@ -162,6 +162,98 @@ def test_linear_constraints_match_the_exact_margins_and_can_fail(fnnsmc):
     assert bad["g"]["stability"] > 0 and bad["rho"] > 1
 
 
+@pytest.mark.slow
+def test_active_set_point_changes_the_verdict_verification_agrees(fnnsmc):
+    """The search's set at t = 0.5 s only (Ms 1.77 there, 2.64 at t = 0): the preset passes the search
+    with Ms <= 2.2 and fails the verification's 40 points; the active set adds t = 0 (and 1 s) and
+    the search's verdict becomes the verification's.  Without it (``add = 0``) the gap stays."""
+    import dataclasses
+    from fnnsmc_cg.linearize.models import reference_period
+    from fnnsmc_cg.loop_checks import FULL_POINTS, robustness_check, sampled_stability_check
+    from fnnsmc_cg.tune import driver
+    from fnnsmc_cg.tune.problem import build_controller
+    spec = TuneSpec("fnnsmc", None, ("nominal",), duration=0.05, disk_min=0.6, ms_max=2.2)
+    ctrl = build_controller(spec)
+    v = make_variables(ctrl, ctrl.p0)
+    with driver._Pool("local", 1, None) as pool:
+        runs = {}
+        for add in (0, 2):
+            ev = driver.Evaluator(spec, ctrl, v, pool)
+            ev.setup = dataclasses.replace(ev.setup, times=np.array([0.5]))
+            c = ev.candidates(np.zeros((1, v.size)))[0]
+            assert c.feasible and c.linear["Ms"] == pytest.approx(1.771, abs=0.01)   # passes the search
+            T = np.arange(FULL_POINTS) * (reference_period(ev.setup.scenario) / FULL_POINTS)
+            runs[add] = (ev.refine(T, add), ev)
+    stab = sampled_stability_check(ctrl, ev.setup.plant, ev.setup.scenario, ctrl.p0, points=FULL_POINTS)
+    assert not robustness_check(stab, disk_min=spec.disk_min, ms_max=spec.ms_max).holds     # fails verification
+    assert runs[0][0] == 0 and runs[0][1].best.feasible                       # without the active set: the gap
+    added, ev = runs[2]
+    assert added == 2 and 0.0 in ev.added and not ev.best.feasible
+    assert ev.best.g["Ms"] > 0 and ev.best.linear["Ms"] == pytest.approx(stab.figures["Ms"], rel=1e-3)
+    assert ev.best.linear["binding"]["Ms_t"] in (0.0, 1.0)
+
+
+@pytest.mark.slow
+def test_diagnosis_binding_joint_and_pd_reference(fnnsmc):
+    """The paper preset: Ms 2.64 at t = 0 on joint 2, peaking at Nyquist (joint 2's crossover w_c Ts
+    1.1); a PD with the same crossovers on the same sampled plant has Ms > 2 too (structural); the PD
+    at a low bandwidth meets the bounds (the reference can pass), and with Ms <= 3 nothing binds."""
+    import dataclasses
+    from fnnsmc_cg.linearize.models import reference_period
+    from fnnsmc_cg.tune import constraints as C
+    from fnnsmc_cg.tune.diagnose import diagnose, pd_margins
+    spec = TuneSpec("fnnsmc", None, ("nominal",))
+    st = C.linear_setup(spec, fnnsmc)
+    T = np.arange(40) * (reference_period(st.scenario) / 40)
+    d = diagnose(st, spec, fnnsmc.p0, T)
+    assert d.t_Ms == 0.0 and d.joint_Ms == 1 and d.w_peak_Ts > 3.0 and d.crossover_Ts[1] > 1.0
+    assert d.Ms == pytest.approx(2.64, abs=0.01) and d.pd_Ms > 2 and d.structural
+    assert "STRUCTURAL (sampling" in d.sentence(2.0, spec.disk_min)
+    one, Ts = np.eye(1), fnnsmc.Ts
+    disk, Ms = pd_margins(one, [0.05 / Ts / 2.058], Ts, scaled=True)        # the scalar sampled PD at w_c Ts 0.05
+    assert Ms < 1.3 and disk > 1.0 and 0.3 < d.pd_limit_Ts < 1.0 and d.cause == "sampling" and d.scalar_Ms > 2
+    assert pd_margins(one, [1.1 / Ts / 2.058], Ts, scaled=True)[1] > 2.0   # and at joint 2's 1.1: it fails too
+    M = np.array([[1.0, 0.0], [0.0, 0.01]])                                  # uncoupled: equal to the scalar loops
+    assert pd_margins(M, [20.0, 200.0], Ts, scaled=False)[1] == pytest.approx(
+        max(pd_margins(one, [w], Ts, scaled=True)[1] for w in (20.0, 200.0)), rel=1e-6)
+    assert not pd_margins(one, [3.0 / Ts], Ts, scaled=True)[1] < math.inf  # far past Nyquist: unstable
+    loose = diagnose(st, dataclasses.replace(spec, ms_max=3.0, disk_min=0.5), fnnsmc.p0, T)
+    assert not loose.structural and loose.cause == "controller"
+
+
+_ERD = __import__("pathlib").Path(__import__("sys").prefix) / "lib/python3.11/site-packages/cmeel.prefix/share/example-robot-data/robots"
+_Z1 = _ERD / "z1_description/urdf/z1.urdf"
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not _Z1.exists(), reason="example-robot-data not installed")
+def test_diagnosis_friction_cause_on_the_z1():
+    """The Z1's CT (the rule's gains): Ms 61 at t = 3.93 s on joint 5, where the linearised Coulomb slope
+    and its feed-forward one sample late make an inner loop of gain ~0.98; without the friction the
+    same gains meet Ms <= 2 (the cause: friction).  Mutation: the frictionless arm has no friction cause."""
+    import dataclasses
+    from fnnsmc_cg.linearize.models import reference_period
+    from fnnsmc_cg.robot_formats import RobotSpec
+    from fnnsmc_cg.tune import constraints as C
+    from fnnsmc_cg.tune.diagnose import diagnose
+    from fnnsmc_cg.tune.problem import build_controller
+    spec = TuneSpec("ct", RobotSpec(str(_Z1), tip="link06"), ("sine",), duration=0.1)
+    ctrl = build_controller(spec)
+    st = C.linear_setup(spec, ctrl)
+    T = np.arange(40) * (reference_period(st.scenario) / 40)
+    d = diagnose(st, spec, ctrl.p0, T)
+    assert d.cause == "friction" and d.joint_Ms == 4 and d.Ms > 20 and max(d.nyquist_gain) > 0.9
+    assert d.no_friction[1] < spec.ms_max and d.no_friction[0] > spec.disk_min
+    assert "STRUCTURAL (friction" in d.sentence(spec.ms_max, spec.disk_min)
+
+    def bare(m):
+        f = m.friction
+        return m.with_friction(dataclasses.replace(f, viscous=(0.0,) * len(f.viscous), coulomb=(0.0,) * len(f.coulomb)))
+    clean = dataclasses.replace(st, plant=bare(st.plant), nominal=bare(st.nominal))
+    d2 = diagnose(clean, spec, ctrl.p0, T)
+    assert d2.cause != "friction" and d2.no_friction is None and d2.Ms < 2
+
+
 def test_lyapunov_constraint_can_fail(fnnsmc):
     from fnnsmc_cg.tune.constraints import lyapunov_constraints
     spec = TuneSpec("fnnsmc", None, ("nominal",), chain_ks=True, d_e=0.5 * math.sqrt(2))
@@ -196,6 +288,8 @@ def test_infeasible_is_a_result_nothing_written(tmp_path, capsys):
                            "--ms-max", "1.0001", "--out", str(out_file))
     assert code == 5, err
     assert "infeasible" in err and "Ms" in err and not out_file.exists()
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("tune: infeasible") and "binding: Ms" in last and "a sampled PD alone" in last and "STRUCTURAL" in last
 
 
 @pytest.mark.slow

@@ -83,6 +83,9 @@ def add_arguments(p) -> None:
                    help=f"constraint: input sensitivity peak Ms <= MS (default {pr.MS_MAX:g})")
     p.add_argument("--ts-factor", type=float, default=pr.TS_FACTOR, metavar="F",
                    help=f"constraint: the linear loop also stable at F x Ts (default {pr.TS_FACTOR:g})")
+    p.add_argument("--active-set", type=int, default=2, metavar="K",
+                   help="every 2 generations check the incumbent at the final check's 40 points and add the K worst "
+                        "to the search's (default 2; 0: the --points only)")
     p.add_argument("--points", type=int, default=4, metavar="N",
                    help="operating points over one period of the reference for the margins in the search (default "
                         "4; the final check uses 40: more points cost linearly, and catch more of the reference)")
@@ -102,8 +105,9 @@ def add_arguments(p) -> None:
     p.add_argument("--starts", type=int, default=1, metavar="K",
                    help="searches from K points: the start and K-1 random points in half the box (default 1)")
     p.add_argument("--budget", type=float, default=60.0, metavar="SECONDS",
-                   help="wall time of the search [s], > 0 (default 60; the build and the final checks come on "
-                        "top); Ctrl-C stops it early and keeps the best feasible point")
+                   help="wall time of the whole tune [s], > 0 (default 60): the build, the search and the final "
+                        "checks (their time estimated and kept free); Ctrl-C stops it early and keeps the best "
+                        "feasible point")
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts and of CMA-ES (default 0)")
     p.add_argument("--workers", type=int, default=1, help="processes for the simulations (default 1)")
     p.add_argument("--executor", choices=("local", "dask"), default="local",
@@ -140,14 +144,16 @@ def records(result) -> dict:
             "chatter_weight": spec.chatter_weight, "rms_joint": [float(x) for x in b.rms_joint],
             "start_rms_joint": [float(x) for x in s0.rms_joint],
             "scenarios": list(spec.scenarios), "payload": list(spec.payload) if spec.payload else "scenario's own",
-            "duration": spec.duration, "method": result.method, "budget_s": round(result.search_seconds, 3),
+            "duration": spec.duration, "method": result.method, "search_s": round(result.search_seconds, 3),
             "build_s": round(result.build_seconds, 3), "evaluations": result.evaluations,
             "interrupted": result.interrupted, "feasible": result.feasible,
             "constraints": {k: float(v) for k, v in b.g.items()},
             "bounds": {"disk_min": spec.disk_min, "Ms_max": spec.ms_max, "ts_factor": spec.ts_factor,
                        "peak_torque": "|tau_j| >= 0.999 tau_max_j in at most 1 % of the samples", "chain_Ks": spec.chain_ks,
                        "max_chatter": spec.max_chatter if spec.max_chatter is not None else "none"},
-            "linear": {k: float(v) for k, v in b.linear.items()},
+            "linear": {k: float(v) for k, v in b.linear.items() if k != "binding"},
+            "binding": dict(b.linear.get("binding") or {}),
+            "operating_points": [float(t) for t in result.active_times],
             **result.variables.to_dict(), "z": [float(x) for x in b.z],
             "starts": [r.to_dict() for r in result.starts]}
     checks = [{"name": r.name, "holds": bool(r.holds), "method": r.method, "detail": str(r.detail)[:400]}
@@ -189,12 +195,16 @@ def run(args) -> int:
     from fnnsmc_cg.tune.driver import disturbance_bound
     from fnnsmc_cg.tune.problem import build_controller, scenario_for
 
+    import time
+    t_started = time.perf_counter()
     if not (math.isfinite(args.budget) and args.budget > 0):
         raise ConfigError(f"--budget: expected a number of seconds > 0, got {args.budget!r}")
     if args.starts is None or args.starts < 1:
         raise ConfigError(f"--starts: expected an integer >= 1, got {args.starts}")
     if args.points is None or not 1 <= args.points <= 200:
         raise ConfigError(f"--points: expected an integer in [1, 200], got {args.points}")
+    if args.active_set is None or args.active_set < 0:
+        raise ConfigError(f"--active-set: expected an integer >= 0, got {args.active_set}")
     if args.workers is None or args.workers < 1:
         raise ConfigError(f"--workers: expected an integer >= 1, got {args.workers}")
     CONTROLLERS.get(args.controller)
@@ -219,12 +229,13 @@ def run(args) -> int:
     start = common.file_params(args, ctrl, args.controller, robot, Ts)
     result = tune(spec, start_params=start, budget=args.budget, starts=args.starts, method=args.method, seed=args.seed,
                   executor=args.executor, workers=args.workers, scheduler=args.scheduler, span=args.span,
-                  bounds=bounds, structure=args.variables)
+                  bounds=bounds, structure=args.variables, active_add=args.active_set, started=t_started)
     _print_starts(result)
     if not result.feasible:
         failed = ", ".join(f"{k} ({v:+.3g})" for k, v in result.failed_constraints())
+        why = _why(result)
         print(f"tune: infeasible: no candidate of {result.evaluations} met every constraint; the best one fails "
-              f"{failed}; nothing written to {args.out}", file=sys.stderr)
+              f"{failed}{'; ' + why if why else ''}; nothing written to {args.out}", file=sys.stderr)
         return 130 if result.interrupted else EXIT_INFEASIBLE
     verify(result, quick=result.interrupted)
     path = write_params(args.out, ctrl, args.controller, design_model(robot), result.best.params,
@@ -242,6 +253,35 @@ def run(args) -> int:
         return 130
     print(f"wrote {path}")
     return EXIT_UNVERIFIED if bad else 0
+
+
+def _why(result) -> str:
+    """The diagnosis sentence of an infeasible result whose margins fail (:mod:`fnnsmc_cg.tune.diagnose`).
+
+    Parameters
+    ----------
+    result : fnnsmc_cg.tune.TuneResult
+        Infeasible.
+
+    Returns
+    -------
+    str
+        The sentence, or "" when no margin constraint fails or the loop cannot be diagnosed (unstable).
+    """
+    from fnnsmc_cg.linearize.models import reference_period
+    from fnnsmc_cg.loop_checks import FULL_POINTS
+    from fnnsmc_cg.tune import constraints as cons
+    from fnnsmc_cg.tune.diagnose import diagnose
+    if not any(k == "Ms" or k.startswith("disk_margin") for k, _ in result.failed_constraints()):
+        return ""
+    spec = result.spec
+    setup = cons.linear_setup(spec, result.controller)
+    T = np.arange(FULL_POINTS) * (reference_period(setup.scenario) / FULL_POINTS)
+    try:
+        d = diagnose(setup, spec, result.best.params, T)
+    except ConfigError:
+        return ""
+    return d.sentence(spec.ms_max, spec.disk_min)
 
 
 def _print_starts(result) -> None:

@@ -34,6 +34,8 @@ import numpy as np
 
 from symbolic.errors import ConfigError, check_choice, check_int
 
+from fnnsmc_cg.linearize.models import reference_period
+from fnnsmc_cg.loop_checks import FULL_POINTS
 from fnnsmc_cg.tune import constraints as cons
 from fnnsmc_cg.tune.objective import evaluate_block, merge, rollouts
 from fnnsmc_cg.tune.problem import SATURATION_FRACTION, TuneSpec, build_controller, scenario_for
@@ -41,7 +43,7 @@ from fnnsmc_cg.tune.solvers import cmaes, ipopt_surrogate, rank_key, restore
 from fnnsmc_cg.tune.variables import SPAN, make_variables
 
 __all__ = ["METHODS", "EXECUTORS", "Candidate", "StartReport", "TuneResult", "Evaluator", "tune", "verify",
-           "disturbance_bound"]
+           "verify_estimate", "disturbance_bound"]
 
 #: ``--method``: the derivative-free search, the gradient method on the surrogate, or both (ES then Ipopt).
 METHODS = ("es", "ipopt", "both")
@@ -51,10 +53,33 @@ EXECUTORS = ("local", "dask")
 RESTORE_SHARE = 0.6
 #: Share of each start's time for Ipopt with ``--method both``.
 IPOPT_SHARE = 0.25
+#: Ipopt runs only with this much of its start's time left [s] ...
+IPOPT_MIN_S = 3.0
+#: ... and its wall-time limit is this share of what is left (building the NLP and evaluating its proposals on the real step take the rest).
+IPOPT_WALL_SHARE = 0.6
 #: Points between the incumbent (0) and Ipopt's proposal (1) evaluated on the real step.
 BACKTRACK = (1.0, 0.75, 0.5, 0.35, 0.25, 0.125)
 #: Samples of the surrogate's horizon (Ipopt; half of it above 3 joints).
 SURROGATE_HORIZON = 300
+#: Smallest share of ``--budget`` for the search, whatever the build and the checks' estimate take.
+MIN_SEARCH_SHARE = 0.2
+#: :func:`verify_estimate`: the full closed-loop checks cost about this many 40-point linearisations
+#: (measured on the Panda's FNN-SMC: 4.96 s against 0.30 s) ...
+VERIFY_LINEAR_PASSES = 17.0
+#: ... the Lyapunov chain of an FNN-SMC about this long per joint [s] (Panda: 7.35 s for 7 joints) ...
+VERIFY_CHAIN_S = 1.0
+#: ... and building the full-duration rollouts this share of the tune's own build; the sum times
+#: VERIFY_MARGIN plus VERIFY_FIXED_S (writing the file) is kept (Panda: 18.1 s of checks against 15.2 s
+#: estimated without them).
+VERIFY_BUILD_SHARE = 0.5
+VERIFY_MARGIN = 1.15
+VERIFY_FIXED_S = 1.0
+#: Candidates kept and ranked again when the active set of operating points grows.
+ARCHIVE = 8
+#: Active set: every ACTIVE_EVERY generations the incumbent is checked at the verification's points ...
+ACTIVE_EVERY = 2
+#: ... and at most this many of the worst join the search's points.
+ACTIVE_ADD = 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,6 +100,9 @@ class Candidate:
     simulated : bool
         False for a candidate that fails a constraint of the linear loop or the Lyapunov conditions:
         it is not simulated (its objective would never be used), its figures are NaN.
+    points : dict or None
+        The per-point linear figures (:func:`~fnnsmc_cg.tune.constraints.point_figures`) at the
+        operating points it was evaluated at (the active set's, :meth:`Evaluator.refine`).
     """
 
     z: np.ndarray
@@ -87,6 +115,7 @@ class Candidate:
     g: dict
     linear: dict
     simulated: bool = True
+    points: dict | None = None
 
     @property
     def violation(self) -> float:
@@ -177,6 +206,8 @@ class TuneResult:
         Filled by :func:`verify`.
     simulation : dict
         The full-duration runs of :func:`verify`: per scenario and payload, RMS per joint, peak ratio.
+    active_times : tuple of float
+        The search's operating points at the end [s] (``spec.points`` and those the active set added).
     """
 
     spec: TuneSpec
@@ -194,6 +225,7 @@ class TuneResult:
     simulation: dict = field(default_factory=dict)
     verify_seconds: float = 0.0
     model: object = None
+    active_times: tuple = ()
 
     @property
     def feasible(self) -> bool:
@@ -214,6 +246,44 @@ class TuneResult:
             Empty when the best candidate is feasible.
         """
         return sorted(((k, v) for k, v in self.best.g.items() if not v <= 0), key=lambda kv: -kv[1])
+
+
+def verify_estimate(spec: TuneSpec, ctrl, t_first: float, t_lin: float, build: float = 0.0) -> float:
+    """The expected wall time of :func:`verify` [s], from two timings of this tune.
+
+    :func:`verify` runs the closed-loop checks at 40 points (with the largest stable ``Ts`` at each
+    and the nonlinear confirmation: about :data:`VERIFY_LINEAR_PASSES` x one 40-point linearisation
+    ``t_lin``), the chain of an FNN-SMC (:data:`VERIFY_CHAIN_S` per joint) and, per scenario, the
+    start's and the result's simulations over the full duration (2 x ``t_first`` x full / tuning
+    duration, plus :data:`VERIFY_BUILD_SHARE` x ``build`` for their rollouts); the sum times
+    :data:`VERIFY_MARGIN`, plus :data:`VERIFY_FIXED_S`.
+
+    Parameters
+    ----------
+    spec : TuneSpec
+        Its scenarios and duration.
+    ctrl : Controller
+        Its kind.
+    t_first : float
+        Wall time of the start's evaluation (every case over ``spec.duration``) [s].
+    t_lin : float
+        Wall time of one linearisation at the 40 points [s].
+    build : float
+        Wall time of the tune's build (controller, compiled rollouts, the start's evaluation) [s].
+
+    Returns
+    -------
+    float
+        Seconds.
+    """
+    from fnnsmc_cg import checks
+    from fnnsmc_cg.robot_formats import PAPER_ROBOTS
+    from fnnsmc_cg.scenarios import get_scenario
+    paper = spec.robot is None or (isinstance(spec.robot, str) and spec.robot in PAPER_ROBOTS)
+    full = sum(float((get_scenario(nm) if paper else get_scenario(nm, robot=spec.robot)).duration) for nm in spec.scenarios)
+    sims = 2.0 * t_first * full / max(spec.duration * len(spec.scenarios), 1e-9)
+    chain = VERIFY_CHAIN_S * ctrl.n if ctrl.kind in checks.CHAIN_KINDS else 0.0
+    return VERIFY_MARGIN * (VERIFY_LINEAR_PASSES * t_lin + sims + VERIFY_BUILD_SHARE * build + chain) + VERIFY_FIXED_S
 
 
 def disturbance_bound(spec: TuneSpec) -> float:
@@ -315,6 +385,8 @@ class Evaluator:
         self.chatter_start = chatter_start
         self.best: Candidate | None = None        # over every candidate evaluated
         self.local: Candidate | None = None       # over the current start's
+        self.archive: list = []                   # the ARCHIVE best, ranked again when the active set grows
+        self.added: list = []                     # operating points [s] the active set added
         self.evaluations = 0
 
     def candidates(self, Z, simulate_all: bool = False) -> list:
@@ -347,9 +419,7 @@ class Evaluator:
         pre, lins = [], []
         for i, p in enumerate(P):
             lin = cons.linear_constraints(self.setup, self.spec, p) if ok[i] else {
-                "g": {"stability": 1.0, "Ts_limit": 1.0, **{f"disk_margin[{j}]": 1.0 for j in range(self.ctrl.n)},
-                      "Ms": 1.0},
-                "rho": math.inf, "rho_Ts": math.inf, "disk": 0.0, "Ms": math.inf}
+                **cons.constraints_from_figures(None, self.spec, self.ctrl.n), "points": None}
             g = dict(lin["g"])
             if ok[i]:
                 g |= cons.lyapunov_constraints(self.spec, self.ctrl, p)
@@ -375,15 +445,92 @@ class Evaluator:
             else:            # not simulated: infeasible without it
                 fig = dict(objective=math.inf, error=math.nan, chatter=math.nan, peak=math.nan,
                            rms_joint=np.full(n, math.nan))
-            c = Candidate(z=z.copy(), params=p, g=g, linear={k2: lins[i][k2] for k2 in ("rho", "rho_Ts", "disk", "Ms")},
-                          simulated=i in run, **fig)
+            c = Candidate(z=z.copy(), params=p, g=g,
+                          linear={k2: lins[i][k2] for k2 in ("rho", "rho_Ts", "disk", "Ms", "binding")},
+                          simulated=i in run, points=lins[i]["points"] if ok[i] else None, **fig)
             out.append(c)
-            if self.best is None or c.key() < self.best.key():
-                self.best = c
-            if self.local is None or c.key() < self.local.key():
-                self.local = c
+            self._keep(c)
         self.evaluations += len(out)
         return out
+
+    def _keep(self, c) -> None:
+        if self.best is None or c.key() < self.best.key():
+            self.best = c
+        if self.local is None or c.key() < self.local.key():
+            self.local = c
+        self.archive = sorted([*self.archive, c], key=lambda a: a.key())[:ARCHIVE]
+
+    def rescore(self, c: Candidate, times, fig_new=None) -> Candidate:
+        """``c`` with its linear constraints over its own points and those of ``times`` (the simulation kept).
+
+        Parameters
+        ----------
+        c : Candidate
+            An evaluated candidate.
+        times : array_like
+            Operating points [s]; those ``c`` was not linearised at are added.
+        fig_new : dict, optional
+            :func:`~fnnsmc_cg.tune.constraints.point_figures` of ``c`` at exactly those missing points
+            (computed when not given).
+
+        Returns
+        -------
+        Candidate
+            The same point, ranked under the larger set (its violation can only grow).
+        """
+        if c.points is None:
+            return c
+        have = c.points["t"]
+        missing = np.array([t for t in np.asarray(times, float) if not np.any(np.isclose(t, have, rtol=0, atol=1e-9))])
+        if missing.size == 0:
+            return c
+        if fig_new is None:
+            fig_new = cons.point_figures(self.setup, c.params, missing)
+        merged = cons.merge_figures(c.points, fig_new)
+        lin = cons.constraints_from_figures(merged, self.spec, self.ctrl.n)
+        g = {**c.g, **lin["g"]}
+        return dataclasses.replace(c, g=g, points=merged,
+                                   linear={k: lin[k] for k in ("rho", "rho_Ts", "disk", "Ms", "binding")})
+
+    def refine(self, verify_times, add: int) -> int:
+        """One step of the active set: the incumbent checked at ``verify_times``, the worst points added.
+
+        The incumbent (:attr:`best`) is linearised at every point of ``verify_times`` (the
+        verification's, :data:`fnnsmc_cg.loop_checks.FULL_POINTS`); the ``add`` points that raise its
+        violation most (:func:`~fnnsmc_cg.tune.constraints.worst_points`) join the search's set, and
+        the kept candidates (:attr:`archive`, the incumbent among them) are ranked again under it.
+
+        Parameters
+        ----------
+        verify_times : array_like
+            The verification's operating points [s].
+        add : int
+            Points added at most.
+
+        Returns
+        -------
+        int
+            Points added (0: the incumbent's verdict is the same at every point).
+        """
+        inc = self.best
+        if inc is None or inc.points is None or add <= 0:
+            return 0
+        pts, fig = cons.worst_points(self.setup, self.spec, inc.params, inc.points, verify_times, add)
+        if pts.size == 0:
+            return 0
+        sel = [int(np.argmin(np.abs(fig["t"] - t))) for t in pts]
+        fig_inc = {k: v[sel] for k, v in fig.items()}
+        self.setup = dataclasses.replace(self.setup, times=np.concatenate([self.setup.times, pts]))
+        times = self.setup.times
+        kept = [self.rescore(c, times, fig_inc if c is inc else None) for c in self.archive]
+        if not any(c is inc for c in self.archive):
+            kept.append(self.rescore(inc, times, fig_inc))
+        loc = next((k for c, k in zip(self.archive, kept) if c is self.local), None)
+        self.archive = sorted(kept, key=lambda a: a.key())[:ARCHIVE]
+        self.best = self.archive[0]
+        self.local = loc if loc is not None else (self.rescore(self.local, times) if self.local is not None else None)
+        self.added.extend(float(t) for t in pts)
+        return int(pts.size)
 
     def __call__(self, Z):
         """``(f, v)`` of the rows of ``Z`` for :func:`~fnnsmc_cg.tune.solvers.cmaes`.
@@ -449,7 +596,7 @@ def _line(start: int, it: int, ev: Evaluator, f, v) -> str:
 def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int = 1, method: str = "both",
          seed: int = 0, executor: str = "local", workers: int = 1, scheduler: str | None = None,
          span: float = SPAN, bounds=(), progress: bool | None = None, popsize: int | None = None,
-         structure: str = "joint") -> TuneResult:
+         structure: str = "joint", active_add: int = ACTIVE_ADD, started: float | None = None) -> TuneResult:
     """Search the run-time parameters of ``spec.controller`` (see the module docstring).
 
     Parameters
@@ -459,7 +606,9 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
     start_params : array_like, optional
         The start (default the rule's ``p0``), e.g. a ``--params`` file's values.
     budget : float
-        Wall time of the search [s], > 0 (the build before and :func:`verify` after are not counted).
+        Wall time of the whole tune [s], > 0: from ``started`` (or this call) through the search and
+        :func:`verify` after it (its time estimated by :func:`verify_estimate` and kept free); the
+        search gets at least :data:`MIN_SEARCH_SHARE` of it.
     starts : int
         Searches, >= 1.
     method : {"es", "ipopt", "both"}
@@ -481,6 +630,13 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
         CMA-ES lambda.
     structure : {"joint", "bandwidth"}
         The decision variables (:func:`~fnnsmc_cg.tune.variables.make_variables`).
+    started : float, optional
+        ``time.perf_counter()`` at which the caller's tune began (the CLI's parsing and build count).
+    active_add : int
+        The active set of operating points: every :data:`ACTIVE_EVERY` generations (and after a
+        restoration) the incumbent is linearised at the verification's
+        :data:`~fnnsmc_cg.loop_checks.FULL_POINTS` points and at most this many of the worst join
+        the search's ``spec.points`` (:meth:`Evaluator.refine`); 0 keeps the search's points fixed.
 
     Returns
     -------
@@ -498,6 +654,7 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
     check_choice("method", method, METHODS, ConfigError)
     check_choice("executor", executor, EXECUTORS, ConfigError)
     workers = check_int("workers", workers, 1, ConfigError)
+    active_add = check_int("active_add", active_add, 0, ConfigError)
     if scheduler is not None and executor != "dask":
         raise ConfigError(f"--scheduler: only with --executor dask, got the executor {executor!r}")
     t0 = time.perf_counter()
@@ -515,17 +672,36 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
     with _Pool(executor, workers, scheduler) as pool:
         rollouts(spec)                                  # build / compile in this process (workers fork after)
         ev = Evaluator(spec, ctrl, variables, pool)
+        verify_times = np.arange(FULL_POINTS) * (reference_period(ev.setup.scenario) / FULL_POINTS)
+
+        def active(tag: str) -> None:
+            k_add = ev.refine(verify_times, active_add)
+            if k_add:
+                line(f"{tag}: active set +{k_add} operating points (now {len(ev.setup.times)} of {FULL_POINTS}: "
+                     f"t = {', '.join(f'{t:.3g}' for t in ev.added[-k_add:])} s); best now "
+                     f"{'feasible' if ev.best.feasible else 'infeasible: ' + ev.best.worst[0]}")
+        t_ev = time.perf_counter()
         first = ev.candidates(np.zeros((1, variables.size)), simulate_all=True)[0]
+        t_first = time.perf_counter() - t_ev
         ev.chatter_start = first.chatter if math.isfinite(first.chatter) else None
         if spec.max_chatter is not None:                # the start's own chatter constraint: now defined
             ev.best = ev.local = None
             first = ev.candidates(np.zeros((1, variables.size)), simulate_all=True)[0]
+        t_lin = time.perf_counter()
+        active("start point")                           # the start's worst points: the set's seed, and a timing
+        t_lin = time.perf_counter() - t_lin
+        first = ev.rescore(first, ev.setup.times)
         build = time.perf_counter() - t0
+        reserve = verify_estimate(spec, ctrl, t_first, t_lin, build)
         line(f"start point: objective {first.objective:.5g} (error {first.error:.4g}), "
              f"{'feasible' if first.feasible else 'infeasible: ' + first.worst[0] + f' {first.worst[1]:+.3g}'}; "
              f"built in {build:.1f} s; {variables.size} variables ({variables.names[0]} .. {variables.names[-1]})")
         t_search = time.perf_counter()
-        deadline = t_search + budget
+        # --budget is the whole tune: what was spent before (the CLI's start, the build) and the final checks' estimate
+        origin = t0 if started is None else min(float(started), t0)
+        deadline = max(origin + budget - reserve, t_search + MIN_SEARCH_SHARE * budget)
+        line(f"budget {budget:g} s: {t_search - origin:.1f} s spent before the search, about {reserve:.1f} s kept for "
+             f"the final checks, {deadline - t_search:.1f} s of search")
         try:
             for k in range(starts):
                 rng = np.random.default_rng([seed, k])
@@ -549,15 +725,19 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
                                      deadline=ts + RESTORE_SHARE * (es_deadline - ts), on_pass=on_pass)
                         z0 = rs["x"]
                         rep.note = f"restoration: {rs['passes']} passes, violation {rs['v']:.4g}"
+                        active(f"start {k} restoration")
+                        z0 = ev.local.z if ev.local is not None else z0
 
                     def on_it(it, _best, f, v, _k=k):
                         line(_line(_k, it, ev, f, v))
+                        if it % ACTIVE_EVERY == 0:
+                            active(f"start {_k} iter {it}")
                     res = cmaes(ev, z0, variables.lower, variables.upper, seed=seed * 1000 + k, deadline=es_deadline,
                                 popsize=popsize, on_iteration=on_it)
                     rep.iterations = res["iterations"]
-                if method in ("ipopt", "both") and time.perf_counter() < ts + share:
+                if method in ("ipopt", "both") and time.perf_counter() + IPOPT_MIN_S < ts + share:
                     x_from = ev.local.z if ev.local is not None else z0
-                    rep.note = (rep.note + "; " if rep.note else "") + _ipopt_step(spec, ev, variables, x_from, max_wall=max(1.0, ts + share - time.perf_counter()),
+                    rep.note = (rep.note + "; " if rep.note else "") + _ipopt_step(spec, ev, variables, x_from, max_wall=max(1.0, IPOPT_WALL_SHARE * (ts + share - time.perf_counter())),
                                            line=line, start=k)
                 rep.best = ev.local
                 rep.evaluations = ev.evaluations - ev_count
@@ -571,13 +751,20 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
             line("interrupted (Ctrl-C): keeping the best point found so far")
         finally:
             close()
+        if not interrupted:
+            active("final")
         best = ev.best if ev.best is not None else first
+        if ev.added:   # every candidate ranked under the final set (their violation only grows)
+            first = ev.rescore(first, ev.setup.times)
+            for r in reports:
+                if r.best is not None:
+                    r.best = ev.rescore(r.best, ev.setup.times)
         best = min([r.best for r in reports if r.best is not None] + [best, first], key=lambda c: c.key())
         from fnnsmc_cg.params_file import design_model
         return TuneResult(spec=spec, controller=ctrl, variables=variables, start=first, best=best, starts=reports,
                           method=method, interrupted=interrupted, build_seconds=build,
                           search_seconds=time.perf_counter() - t_search, evaluations=ev.evaluations,
-                          model=design_model(spec.robot))
+                          model=design_model(spec.robot), active_times=tuple(float(t) for t in ev.setup.times))
 
 
 def _ipopt_step(spec, ev: Evaluator, variables, x_from, *, max_wall: float, line, start: int) -> str:
