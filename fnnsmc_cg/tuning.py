@@ -97,7 +97,7 @@ __all__ = ["INERTIA_SAMPLES", "BANDWIDTH", "CROSSOVER_FRACTION", "PAPER_BANDWIDT
            "CHECK_POINTS", "NEUTRAL_TOL", "SAMPLE_FRACTION", "DAMPING_FRACTION", "COUPLED_DAMPING_LIMIT",
            "INTEGRAL_FRACTION", "TORQUE_CHECK_ERROR", "SWITCH_FRACTION", "PHI", "THETA_FRACTION", "ALPHA_FRACTION",
            "FNN_RULES", "E_MAX", "safety_limits", "GainRule", "TorqueBudget", "inertia_bounds", "design_reference",
-           "predicted_torque", "torque_budget", "friction_feedforward", "coulomb_feedforward", "nominal_model",
+           "predicted_torque", "torque_budget", "friction_feedforward", "coulomb_feedforward", "FRICTION_FF", "nominal_model",
            "gain_rule", "loop_radius", "rule_check",
            "model_pid", "model_ct", "model_fnnsmc_network", "model_fnnsmc_gains", "model_fnnsmc", "model_smc"]
 
@@ -591,7 +591,12 @@ def torque_budget(model, w, *, model_based: bool = False, feedforward: bool = Tr
     return TorqueBudget(f(lim / TORQUE_MARGIN), f(ref_peak), f(peak), f(wk), tuple(bool(x) for x in wk < w0))
 
 
-def nominal_model(model, Ts: float):
+#: The choices of the friction feed-forward of :func:`nominal_model` (``friction_ff``): the rule's,
+#: the rule's viscous part without any Coulomb part, or none at all.
+FRICTION_FF = ("rule", "viscous", "none")
+
+
+def nominal_model(model, Ts: float, friction_ff: str = "rule"):
     """The nominal model of the rule's model-based controllers (CT, FNN-SMC, SMC): the arm with the
     viscous feed-forward dropped where :func:`friction_feedforward` says so and the Coulomb one where
     :func:`coulomb_feedforward` does.
@@ -602,13 +607,27 @@ def nominal_model(model, Ts: float):
         The arm.
     Ts : float
         Sample time [s].
+    friction_ff : {"rule", "viscous", "none"}
+        The feed-forward (:data:`FRICTION_FF`): the rule's (default); ``"viscous"`` the rule's viscous
+        part with every joint's Coulomb part dropped; ``"none"`` no friction feed-forward.
 
     Returns
     -------
     RobotModel
         ``model`` itself when nothing is dropped.
+
+    Raises
+    ------
+    ConfigError
+        ``friction_ff`` not one of :data:`FRICTION_FF`.
     """
+    if friction_ff not in FRICTION_FF:
+        raise ConfigError(f"friction_ff: expected one of {', '.join(FRICTION_FF)}, got {friction_ff!r}")
     ff, cf = friction_feedforward(model, Ts), coulomb_feedforward(model, Ts)
+    if friction_ff != "rule" and model.friction.model != "none":
+        cf = tuple("dropped" if np.any(c) else "none" for c in np.asarray(model.friction.coulomb, float))
+        if friction_ff == "none":
+            ff = tuple("dropped" if np.any(v) else "none" for v in np.asarray(model.friction.viscous, float))
     if "dropped" not in ff + cf:
         return model
     fv = tuple(0.0 if f == "dropped" else v for f, v in zip(ff, model.friction.viscous))
@@ -929,7 +948,7 @@ def model_pid(model, Ts: float, *, bandwidth: float | None = None, name: str | N
 
 
 def model_ct(model, Ts: float, *, bandwidth: float | None = None, name: str | None = None,
-             limits: SafetyLimits | None = None, verify: bool = True) -> Controller:
+             limits: SafetyLimits | None = None, verify: bool = True, friction_ff: str = "rule") -> Controller:
     """Computed torque with the model as its nominal model and ``Kp = w^2``, ``Kd = 2 w`` per joint.
 
     Parameters
@@ -947,13 +966,15 @@ def model_ct(model, Ts: float, *, bandwidth: float | None = None, name: str | No
     verify : bool
         Run the closed-loop check (:func:`rule_check`) and lower w by BACKOFF until it
         passes (default); False returns the unchecked first candidate (for analysis).
+    friction_ff : {"rule", "viscous", "none"}
+        The nominal model's friction feed-forward (:func:`nominal_model`; default the rule's).
 
     Returns
     -------
     Controller
         The rule's controller for ``model`` (checked on its sampled loop unless ``verify=False``).
     """
-    nominal = nominal_model(model, Ts)
+    nominal = nominal_model(model, Ts, friction_ff)
 
     def build(scale):
         w = np.asarray(gain_rule(model, Ts, bandwidth, model_based=True, scale=scale).w)
@@ -1037,7 +1058,7 @@ def model_fnnsmc_gains(model, network: FNNSMCNetwork, Ts: float, *, bandwidth: f
 
 def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensation: str = "paper",
                  name: str | None = None, limits: SafetyLimits | None = None, verify: bool = True,
-                 **overrides) -> Controller:
+                 friction_ff: str = "rule", **overrides) -> Controller:
     """FNN-SMC (Section III) with the per-joint FNN and the gains of the rule, for any arm.
 
     Parameters
@@ -1056,6 +1077,8 @@ def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensati
         Safety-layer defaults (default :func:`safety_limits`).
     verify : bool
         Check the sampled loop and back off (default), as :func:`model_pid`.
+    friction_ff : {"rule", "viscous", "none"}
+        The nominal model's friction feed-forward (:func:`nominal_model`; default the rule's).
     **overrides
         FNNSMCGains fields.
 
@@ -1065,7 +1088,7 @@ def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensati
         The rule's controller for ``model`` (checked on its sampled loop unless ``verify=False``).
     """
     mb = compensation == "full"
-    nominal = nominal_model(model, Ts)
+    nominal = nominal_model(model, Ts, friction_ff)
 
     def build(scale):
         net = model_fnnsmc_network(model, Ts, bandwidth=bandwidth, model_based=mb, scale=scale,

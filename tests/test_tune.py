@@ -317,3 +317,33 @@ def test_ctrl_c_keeps_the_best_feasible_point(monkeypatch):
     spec = TuneSpec("fnnsmc", None, ("nominal",), duration=0.3, disk_min=0.4, ms_max=3.0)
     res = driver.tune(spec, budget=5, method="es", progress=False)
     assert res.interrupted and res.feasible and res.evaluations == 3
+
+
+# -- --friction-feedforward: a built choice of the controller's nominal model ---------------------
+@pytest.mark.slow
+def test_friction_feedforward_choice_builds_the_controller_without_coulomb():
+    from fnnsmc_cg.robot_formats import resolve_robot
+    from fnnsmc_cg.tune.problem import build_controller
+    model = resolve_robot("tests/data/paper_arm.urdf")          # Coulomb 0.8, 0.5 N m, no viscous
+    fc = np.asarray(model.friction.coulomb, float)
+    q, qd = np.zeros(model.n), np.array([0.3, -0.2])
+    spec = lambda ff: TuneSpec("ct", "tests/data/paper_arm.urdf", ("sine",), friction_feedforward=ff)  # noqa: E731
+    tau = {}
+    for ff in ("rule", "viscous", "none"):
+        c = build_controller(spec(ff))
+        tau[ff] = np.array(c.step(0.0, q, qd, q, qd, np.zeros(model.n), [], c.param_vector())[0]).ravel()
+    np.testing.assert_allclose(tau["rule"] - tau["viscous"], fc * np.sign(qd), atol=1e-9)
+    np.testing.assert_allclose(tau["viscous"], tau["none"], atol=1e-12)      # no viscous friction to keep
+    with pytest.raises(ConfigError, match="--friction-feedforward viscous: the paper arm"):
+        build_controller(TuneSpec("ct", None, ("nominal",), friction_feedforward="viscous"))
+
+
+def test_friction_feedforward_bad_value_one_line_exit_2(tmp_path, capsys):
+    out_file = tmp_path / "t.toml"
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["tune", "--controller", "ct", "--friction-feedforward", "coulomb", "--out", str(out_file)])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "--friction-feedforward" in err and "coulomb" in err and err.count("\n") == 1, err
+    assert not out_file.exists()
+    with pytest.raises(ConfigError, match="--friction-feedforward: expected one of rule, viscous, none"):
+        TuneSpec("ct", None, ("nominal",), friction_feedforward="auto")

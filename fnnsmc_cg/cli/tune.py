@@ -20,10 +20,16 @@ from fnnsmc_cg import cli as common
 from fnnsmc_cg.cli import robot_help
 from fnnsmc_cg.presets import CONTROLLERS
 
-__all__ = ["add_arguments", "run", "EXIT_INFEASIBLE", "records"]
+__all__ = ["add_arguments", "run", "EXIT_INFEASIBLE", "records", "FRICTION_CHOICES", "AUTO_FRICTION",
+           "friction_choices"]
 
 #: Exit code when no candidate met every constraint (nothing written).
 EXIT_INFEASIBLE = 5
+#: ``--friction-feedforward``'s values: the built choices of :data:`fnnsmc_cg.tune.problem.FRICTION_FEEDFORWARD`
+#: and ``auto`` (:data:`AUTO_FRICTION`, each a separate search, the best feasible kept).
+FRICTION_CHOICES = ("rule", "viscous", "none", "auto")
+#: The built choices ``--friction-feedforward auto`` searches, in order.
+AUTO_FRICTION = ("rule", "viscous")
 
 #: What ``fnnsmc-cg tune --help`` says the command does (its description).
 DESCRIPTION = """\
@@ -89,6 +95,13 @@ def add_arguments(p) -> None:
     p.add_argument("--points", type=int, default=4, metavar="N",
                    help="operating points over one period of the reference for the margins in the search (default "
                         "4; the final check uses 40: more points cost linearly, and catch more of the reference)")
+    p.add_argument("--friction-feedforward", choices=FRICTION_CHOICES, default="auto",
+                   help="the controller's friction feed-forward, a design choice of its built nominal model (CT and "
+                        "FNN-SMC on an arm with friction): rule (the default rule's), viscous (the rule's viscous "
+                        "part, no Coulomb part: it acts one sample late at velocity reversals), none; auto (default): "
+                        "rule and viscous as separate searches, each with its share of --budget, the best feasible "
+                        "kept. A file tuned without the rule's feed-forward records it in [for]: the other commands "
+                        "build the rule's controller and refuse it")
     p.add_argument("--chain-ks", action="store_true",
                    help="FNN-SMC: also require Ks >= d_e + xi_0 (the chain's (27); d_e from the scenarios' "
                         "disturbances, xi_0 = 0.1 N m)")
@@ -147,6 +160,7 @@ def records(result) -> dict:
             "duration": spec.duration, "method": result.method, "search_s": round(result.search_seconds, 3),
             "build_s": round(result.build_seconds, 3), "evaluations": result.evaluations,
             "interrupted": result.interrupted, "feasible": result.feasible,
+            "friction_feedforward": spec.friction_feedforward,
             "constraints": {k: float(v) for k, v in b.g.items()},
             "bounds": {"disk_min": spec.disk_min, "Ms_max": spec.ms_max, "ts_factor": spec.ts_factor,
                        "peak_torque": "|tau_j| >= 0.999 tau_max_j in at most 1 % of the samples", "chain_Ks": spec.chain_ks,
@@ -188,13 +202,14 @@ def run(args) -> int:
         A robot that cannot be built.
     """
     from fnnsmc_cg.loop_checks import EXIT_UNVERIFIED
-    from fnnsmc_cg.params_file import design_model, write_params
+    from fnnsmc_cg.params_file import design_model
     from fnnsmc_cg.presets import TS
     from fnnsmc_cg.sim.sweep import parse_range
     from fnnsmc_cg.tune import TuneSpec, parse_bound, tune, verify
     from fnnsmc_cg.tune.driver import disturbance_bound
     from fnnsmc_cg.tune.problem import build_controller, scenario_for
 
+    import dataclasses
     import time
     t_started = time.perf_counter()
     if not (math.isfinite(args.budget) and args.budget > 0):
@@ -217,6 +232,8 @@ def run(args) -> int:
                     objective=args.objective, chatter_weight=args.chatter_weight, max_chatter=args.max_chatter,
                     disk_min=args.disk_min, ms_max=args.ms_max, ts_factor=args.ts_factor, chain_ks=args.chain_ks,
                     points=args.points)
+    choices = friction_choices(args.friction_feedforward, spec)
+    spec = dataclasses.replace(spec, friction_feedforward=choices[0])
     ctrl = build_controller(spec)
     if ctrl.kind not in ("fnnsmc",) and args.chain_ks:
         raise ConfigError(f"--chain-ks: only the FNN-SMC has the chain's Ks condition, got {args.controller!r}")
@@ -224,13 +241,33 @@ def run(args) -> int:
         scenario_for(spec, s)                        # a bad scenario: one line now
     sc0 = scenario_for(spec, scen[0])
     n_sub = common.n_sub_option(args, sc0.plant(), TS if Ts is None else Ts, command="tune")
-    import dataclasses
     spec = dataclasses.replace(spec, n_sub=n_sub, d_e=disturbance_bound(spec))
     start = common.file_params(args, ctrl, args.controller, robot, Ts)
-    result = tune(spec, start_params=start, budget=args.budget, starts=args.starts, method=args.method, seed=args.seed,
-                  executor=args.executor, workers=args.workers, scheduler=args.scheduler, span=args.span,
-                  bounds=bounds, structure=args.variables, active_add=args.active_set, started=t_started)
-    _print_starts(result)
+    results = []
+    for i, choice in enumerate(choices):
+        now = time.perf_counter()
+        origin = t_started if i == 0 else now
+        share = (t_started + args.budget - now) / (len(choices) - i) + (now - origin)
+        sp = dataclasses.replace(spec, friction_feedforward=choice)
+        if len(choices) > 1:
+            print(f"friction feed-forward {choice}: a search of {share:.0f} s")
+        r = tune(sp, start_params=start, budget=max(share, 1e-3), starts=args.starts, method=args.method,
+                 seed=args.seed, executor=args.executor, workers=args.workers, scheduler=args.scheduler,
+                 span=args.span, bounds=bounds, structure=args.variables, active_add=args.active_set, started=origin)
+        results.append(r)
+        _print_starts(r)
+        if r.interrupted:
+            break
+    result = min(results, key=lambda r: (not r.feasible, r.best.objective))
+    ctrl = result.controller
+    if len(results) > 1:
+        print("| friction feed-forward | feasible | objective | worst joint RMS [rad] | worst constraint |")
+        print("|---|---|---|---|---|")
+        for r in results:
+            worst = r.failed_constraints()
+            print(f"| {r.spec.friction_feedforward} | {'yes' if r.feasible else 'no'} | {r.best.objective:.5g} | "
+                  f"{np.max(r.best.rms_joint):.4g} | {(worst[0][0] + f' {worst[0][1]:+.3g}') if worst else '-'} |")
+        print(f"friction feed-forward: kept {result.spec.friction_feedforward}")
     if not result.feasible:
         failed = ", ".join(f"{k} ({v:+.3g})" for k, v in result.failed_constraints())
         why = _why(result)
@@ -238,8 +275,7 @@ def run(args) -> int:
               f"{failed}{'; ' + why if why else ''}; nothing written to {args.out}", file=sys.stderr)
         return 130 if result.interrupted else EXIT_INFEASIBLE
     verify(result, quick=result.interrupted)
-    path = write_params(args.out, ctrl, args.controller, design_model(robot), result.best.params,
-                        records=records(result))
+    path = _write(args.out, ctrl, args.controller, design_model(robot), result, results)
     s0, b = result.start, result.best
     print(f"tune: {args.controller} on {result.model.name}: objective {s0.objective:.5g} -> "
           f"{b.objective:.5g} (error {s0.error:.4g} -> {b.error:.4g}, worst joint RMS "
@@ -253,6 +289,93 @@ def run(args) -> int:
         return 130
     print(f"wrote {path}")
     return EXIT_UNVERIFIED if bad else 0
+
+
+def friction_choices(option: str, spec) -> tuple:
+    """The built friction feed-forwards that ``--friction-feedforward option`` searches.
+
+    Parameters
+    ----------
+    option : str
+        One of :data:`FRICTION_CHOICES`.
+    spec : fnnsmc_cg.tune.TuneSpec
+        The controller and robot.
+
+    Returns
+    -------
+    tuple of str
+        ``(option,)`` for a built choice; for ``auto`` :data:`AUTO_FRICTION` where the controller has a
+        friction feed-forward with a Coulomb part to drop, else ``("rule",)``.
+
+    Raises
+    ------
+    ConfigError
+        A value not in :data:`FRICTION_CHOICES`, or a built choice other than ``rule`` where there is
+        no such choice (:func:`fnnsmc_cg.tune.problem.check_friction_choice`).
+    """
+    import dataclasses
+    from fnnsmc_cg.params_file import design_model
+    from fnnsmc_cg.tune.problem import FRICTION_KINDS, check_friction_choice
+    if option not in FRICTION_CHOICES:
+        raise ConfigError(f"--friction-feedforward: expected one of {', '.join(FRICTION_CHOICES)}, got {option!r}")
+    if option != "auto":
+        check_friction_choice(dataclasses.replace(spec, friction_feedforward=option))
+        return (option,)
+    from fnnsmc_cg.robot_formats import PAPER_ROBOTS
+    robot = spec.robot
+    if robot is None or (isinstance(robot, str) and robot in PAPER_ROBOTS) or \
+            CONTROLLERS.get(spec.controller).kind not in FRICTION_KINDS:
+        return ("rule",)
+    fr = design_model(robot).friction
+    if fr.model == "none" or not np.any(np.asarray(fr.coulomb, float)):
+        return ("rule",)
+    return AUTO_FRICTION
+
+
+def _write(out, ctrl, name: str, model, result, results):
+    """Write the tuned file; a controller without the rule's friction feed-forward says so in ``[for]``.
+
+    The other commands build the rule's controller: ``for.friction_feedforward`` is a key their reading
+    does not accept, so they refuse the file in one line instead of running other gains on another loop.
+
+    Parameters
+    ----------
+    out : path-like
+        ``--out``.
+    ctrl : Controller
+        The controller tuned (its nominal model's feed-forward is ``result.spec.friction_feedforward``).
+    name : str
+        Its registry name.
+    model : RobotModel
+        The design model (:func:`fnnsmc_cg.params_file.design_model`).
+    result : fnnsmc_cg.tune.TuneResult
+        The verified result kept.
+    results : list of fnnsmc_cg.tune.TuneResult
+        Every search (one per friction feed-forward tried), for the record.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+    """
+    from pathlib import Path
+
+    from symbolic.outputs import atomic_open
+    from fnnsmc_cg.params_file import params_text
+    rec = records(result)
+    rec["tune"]["friction_feedforward_tried"] = [
+        {"choice": r.spec.friction_feedforward, "feasible": bool(r.feasible), "objective": float(r.best.objective),
+         "worst_rms_joint": float(np.max(r.best.rms_joint))} for r in results]
+    text = params_text(ctrl, name, model, result.best.params, records=rec)
+    choice = result.spec.friction_feedforward
+    if choice != "rule":
+        head, sep, rest = text.partition("\nmodel_sha256 = ")
+        line, nl, tail = rest.partition("\n")
+        text = f"{head}{sep}{line}\nfriction_feedforward = \"{choice}\"{nl}{tail}"
+    path = Path(out)
+    with atomic_open(path, "w", what="--out", encoding="utf-8") as fh:
+        fh.write(text)
+    return path
 
 
 def _why(result) -> str:

@@ -16,7 +16,8 @@ import numpy as np
 from symbolic.errors import ConfigError, check_choice
 
 __all__ = ["OBJECTIVES", "DURATION", "PAYLOAD_POINTS", "CHATTER_WEIGHT", "DISK_GAIN_DB", "DISK_PHASE_DEG", "MS_MAX",
-           "TS_FACTOR", "TAU_FRACTION", "SATURATION_FRACTION", "disk_alpha", "TuneSpec", "build_controller", "scenario_for"]
+           "TS_FACTOR", "TAU_FRACTION", "SATURATION_FRACTION", "disk_alpha", "TuneSpec", "build_controller", "scenario_for",
+           "FRICTION_FEEDFORWARD", "FRICTION_KINDS", "check_friction_choice"]
 
 #: ``--objective``: RMS tracking error [rad] or the integral of squared error [rad^2 s].
 OBJECTIVES = ("rms", "ise")
@@ -37,6 +38,10 @@ TS_FACTOR = 1.5
 TAU_FRACTION = 0.999
 #: Torque constraint: at most this fraction of the samples of any case at the clamp.
 SATURATION_FRACTION = 0.01
+#: The built choices of the controller's friction feed-forward (:func:`fnnsmc_cg.tuning.nominal_model`).
+FRICTION_FEEDFORWARD = ("rule", "viscous", "none")
+#: The controller kinds whose built nominal model has a friction feed-forward to choose.
+FRICTION_KINDS = ("ct", "fnnsmc")
 
 
 def disk_alpha(gain_db: float = DISK_GAIN_DB, phase_deg: float = DISK_PHASE_DEG) -> float:
@@ -99,6 +104,9 @@ class TuneSpec:
     points : int
         Operating points along one period of the reference for the linear constraints (the
         verification then checks 40, :func:`fnnsmc_cg.loop_checks.loop_checks`).
+    friction_feedforward : {"rule", "viscous", "none"}
+        The controller's friction feed-forward, a design choice of its built nominal model
+        (:func:`fnnsmc_cg.tuning.nominal_model`): the rule's (default), without its Coulomb part, or none.
     """
 
     controller: str
@@ -118,9 +126,13 @@ class TuneSpec:
     d_e: float = 0.0
     xi_0: float = 0.1
     points: int = 4
+    friction_feedforward: str = "rule"
 
     def __post_init__(self):
         check_choice("objective", self.objective, OBJECTIVES, ConfigError)
+        if self.friction_feedforward not in FRICTION_FEEDFORWARD:
+            raise ConfigError(f"--friction-feedforward: expected one of {', '.join(FRICTION_FEEDFORWARD)} (one "
+                              f"built controller), got {self.friction_feedforward!r}")
         if not self.scenarios:
             raise ConfigError("--scenario: expected at least one scenario, got an empty set")
         for name, v, lo in (("--duration", self.duration, 0.0), ("--chatter-weight", self.chatter_weight, None),
@@ -168,7 +180,38 @@ def build_controller(spec: TuneSpec, **options):
         The rule's controller (the paper preset on the paper arm).
     """
     from fnnsmc_cg.presets import TS, controller_for
+    if spec.friction_feedforward != "rule":
+        check_friction_choice(spec)
+        options = {"friction_ff": spec.friction_feedforward, **options}
     return controller_for(spec.controller, spec.robot, Ts=TS if spec.Ts is None else spec.Ts, **options)
+
+
+def check_friction_choice(spec: TuneSpec) -> None:
+    """Refuse a friction feed-forward other than the rule's where the controller has no such choice.
+
+    Parameters
+    ----------
+    spec : TuneSpec
+        Its controller, robot and ``friction_feedforward``.
+
+    Raises
+    ------
+    ConfigError
+        ``friction_feedforward`` is not ``"rule"`` on the paper arm (its presets are fixed) or for a
+        controller without a built nominal model's friction feed-forward (only CT and the FNN-SMC have one).
+    """
+    from fnnsmc_cg.presets import CONTROLLERS
+    from fnnsmc_cg.robot_formats import PAPER_ROBOTS
+    if spec.friction_feedforward == "rule":
+        return
+    robot = spec.robot
+    if robot is None or (isinstance(robot, str) and robot in PAPER_ROBOTS):
+        raise ConfigError(f"--friction-feedforward {spec.friction_feedforward}: the paper arm's presets are fixed; "
+                          "expected rule or auto with the paper arm")
+    kind = CONTROLLERS.get(spec.controller).kind
+    if kind not in FRICTION_KINDS:
+        raise ConfigError(f"--friction-feedforward {spec.friction_feedforward}: only {', '.join(FRICTION_KINDS)} have a "
+                          f"friction feed-forward, got {spec.controller!r}; expected rule or auto")
 
 
 def scenario_for(spec: TuneSpec, name):
