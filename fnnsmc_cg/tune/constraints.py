@@ -113,8 +113,12 @@ def linear_setup(spec, ctrl) -> LinearSetup:
     plant = sc.plant()            # the scenario's arm, as fnnsmc_cg.loop_checks linearises it
     times = np.arange(spec.points) * (reference_period(sc) / spec.points)
     omega = np.logspace(math.log10(MARGIN_GRID[0]), math.log10(math.pi / ctrl.Ts * 0.999), GRID)
-    return LinearSetup(ctrl, plant, sc, times, nominal_model(ctrl, plant) if ctrl.feedforward else None, omega,
-                       float(spec.ts_factor))
+    nom = nominal_model(ctrl, plant) if ctrl.feedforward else None
+    if nom is not None and spec.friction_feedforward != "rule" and nom.friction.model != "none":
+        # the controller was built without the Coulomb feed-forward (fnnsmc_cg.tuning.nominal_model's
+        # friction_ff): its linearisation gets no Coulomb slope (the viscous part is in its step)
+        nom = nom.with_friction(dataclasses.replace(nom.friction, coulomb=(0.0,) * len(nom.friction.coulomb)))
+    return LinearSetup(ctrl, plant, sc, times, nom, omega, float(spec.ts_factor))
 
 
 def margins_on_grid(lz, loop, Ts: float, omega: np.ndarray) -> tuple:
