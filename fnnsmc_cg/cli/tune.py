@@ -258,7 +258,7 @@ def run(args) -> int:
         _print_starts(r)
         if r.interrupted:
             break
-    result = min(results, key=lambda r: (not r.feasible, r.best.objective))
+    result = min(results, key=lambda r: (not r.feasible, r.best.objective, max(r.best.g.values(), default=0.0)))
     ctrl = result.controller
     if len(results) > 1:
         print("| friction feed-forward | feasible | objective | worst joint RMS [rad] | worst constraint |")
