@@ -336,6 +336,13 @@ def test_friction_feedforward_choice_builds_the_controller_without_coulomb():
     np.testing.assert_allclose(tau["viscous"], tau["none"], atol=1e-12)      # no viscous friction to keep
     with pytest.raises(ConfigError, match="--friction-feedforward viscous: the paper arm"):
         build_controller(TuneSpec("ct", None, ("nominal",), friction_feedforward="viscous"))
+    from fnnsmc_cg.cli.tune import AUTO_FRICTION, friction_choices
+    assert friction_choices("auto", spec("rule")) == AUTO_FRICTION == ("rule", "viscous")
+    assert friction_choices("auto", TuneSpec("pid", "tests/data/paper_arm.urdf", ("sine",))) == ("rule",)
+    assert friction_choices("auto", TuneSpec("ct", None, ("nominal",))) == ("rule",)
+    assert friction_choices("none", spec("rule")) == ("none",)
+    with pytest.raises(ConfigError, match="only ct, fnnsmc have a friction feed-forward"):
+        friction_choices("viscous", TuneSpec("pid", "tests/data/paper_arm.urdf", ("sine",)))
 
 
 def test_friction_feedforward_bad_value_one_line_exit_2(tmp_path, capsys):
@@ -347,3 +354,18 @@ def test_friction_feedforward_bad_value_one_line_exit_2(tmp_path, capsys):
     assert not out_file.exists()
     with pytest.raises(ConfigError, match="--friction-feedforward: expected one of rule, viscous, none"):
         TuneSpec("ct", None, ("nominal",), friction_feedforward="auto")
+
+
+def test_a_file_tuned_without_the_rule_feedforward_is_refused_by_the_consumers(tmp_path, fnnsmc):
+    from fnnsmc_cg.cli.tune import mark_friction
+    model = design_model(None)
+    text = params_text(fnnsmc, "fnnsmc", model)
+    assert mark_friction(text, "rule") == text
+    marked = mark_friction(text, "viscous")
+    assert tomllib.loads(marked)["for"]["friction_feedforward"] == "viscous"
+    (tmp_path / "ok.toml").write_text(text)
+    (tmp_path / "v.toml").write_text(marked)
+    read_overrides(tmp_path / "ok.toml", fnnsmc, "fnnsmc", model)
+    with pytest.raises(ConfigError, match="unknown key for.friction_feedforward") as exc:
+        read_overrides(tmp_path / "v.toml", fnnsmc, "fnnsmc", model)
+    assert "\n" not in str(exc.value)

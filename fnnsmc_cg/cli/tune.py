@@ -21,7 +21,7 @@ from fnnsmc_cg.cli import robot_help
 from fnnsmc_cg.presets import CONTROLLERS
 
 __all__ = ["add_arguments", "run", "EXIT_INFEASIBLE", "records", "FRICTION_CHOICES", "AUTO_FRICTION",
-           "friction_choices"]
+           "friction_choices", "mark_friction"]
 
 #: Exit code when no candidate met every constraint (nothing written).
 EXIT_INFEASIBLE = 5
@@ -332,6 +332,37 @@ def friction_choices(option: str, spec) -> tuple:
     return AUTO_FRICTION
 
 
+def mark_friction(text: str, choice: str) -> str:
+    """A parameter file's text with ``for.friction_feedforward = choice`` when ``choice`` is not the rule's.
+
+    Parameters
+    ----------
+    text : str
+        The file (:func:`fnnsmc_cg.params_file.params_text`), its ``[for]`` table ending in ``model_sha256``.
+    choice : str
+        The controller's friction feed-forward (:data:`fnnsmc_cg.tune.problem.FRICTION_FEEDFORWARD`).
+
+    Returns
+    -------
+    str
+        ``text`` itself for ``"rule"``; else with the key after ``for.model_sha256``, which the other
+        commands' reading refuses in one line (they build the rule's controller).
+
+    Raises
+    ------
+    ConfigError
+        ``text`` has no ``[for]`` table with ``model_sha256``.
+    """
+    if choice == "rule":
+        return text
+    head, sep, rest = text.partition("\n[for]\n")
+    block, sha, tail = rest.partition("\nmodel_sha256 = ")
+    if not sep or not sha:
+        raise ConfigError("params file: expected a [for] table with model_sha256 to mark the friction feed-forward")
+    line, nl, after = tail.partition("\n")
+    return f"{head}{sep}{block}{sha}{line}\nfriction_feedforward = \"{choice}\"{nl}{after}"
+
+
 def _write(out, ctrl, name: str, model, result, results):
     """Write the tuned file; a controller without the rule's friction feed-forward says so in ``[for]``.
 
@@ -366,12 +397,8 @@ def _write(out, ctrl, name: str, model, result, results):
     rec["tune"]["friction_feedforward_tried"] = [
         {"choice": r.spec.friction_feedforward, "feasible": bool(r.feasible), "objective": float(r.best.objective),
          "worst_rms_joint": float(np.max(r.best.rms_joint))} for r in results]
-    text = params_text(ctrl, name, model, result.best.params, records=rec)
-    choice = result.spec.friction_feedforward
-    if choice != "rule":
-        head, sep, rest = text.partition("\nmodel_sha256 = ")
-        line, nl, tail = rest.partition("\n")
-        text = f"{head}{sep}{line}\nfriction_feedforward = \"{choice}\"{nl}{tail}"
+    text = mark_friction(params_text(ctrl, name, model, result.best.params, records=rec),
+                         result.spec.friction_feedforward)
     path = Path(out)
     with atomic_open(path, "w", what="--out", encoding="utf-8") as fh:
         fh.write(text)
