@@ -133,9 +133,10 @@ def _tau_max(controller: Controller, p: np.ndarray) -> np.ndarray | None:
 def nominal_model(controller: Controller, plant: RobotModel) -> RobotModel:
     """The controller's nominal model (where its feed-forward ``M_R, C_R, G_R, F_R`` comes from).
 
-    ``controller.params["model"]`` names it: the plant itself when the names agree (a controller
-    built for the arm by :func:`fnnsmc_cg.presets.controller_for`), the paper arm for the paper's
-    presets, else a registered robot of that name.
+    :attr:`Controller.nominal` where the builder recorded it (the default-gain rule's arm, which
+    may drop part of the friction feed-forward); otherwise ``controller.params["model"]`` names it:
+    the plant itself when the names agree, the paper arm for the paper's presets, else a registered
+    robot of that name.
 
     Parameters
     ----------
@@ -158,6 +159,8 @@ def nominal_model(controller: Controller, plant: RobotModel) -> RobotModel:
     from fnnsmc_cg import presets
     from fnnsmc_cg.robot_formats import PAPER_ROBOTS, resolve_robot
 
+    if isinstance(getattr(controller, "nominal", None), RobotModel):
+        return controller.nominal                   # what the builder built the feed-forward from
     name = (controller.params or {}).get("model")
     if not isinstance(name, str) or name == plant.name:
         return plant

@@ -222,3 +222,25 @@ def test_third_party_arms(spec):
     if path == Z1:
         assert arm.n == (6 if tip else 7) and r.friction_ff[5] == "dropped" and r.coulomb_ff[5] == "dropped"
     assert unstable_rule_loops(arm, ("ct", "fnnsmc")) == []
+
+
+@pytest.mark.slow
+def test_the_checks_read_the_nominal_model_the_controller_was_built_from():
+    """``loop_checks.nominal_model`` returns ``Controller.nominal`` (the built feed-forward's model):
+    a SCARA CT built without the Coulomb part of its friction feed-forward is analysed without it.
+    Mutation: a controller that does not record its nominal model falls back to the plant, whose
+    Coulomb friction the controller does not feed forward."""
+    import dataclasses
+
+    from fnnsmc_cg import loop_checks, presets, tuning
+
+    arm = presets.get_model("scara") if "scara" in presets.PAPER_ROBOTS else None
+    if arm is None:
+        from fnnsmc_cg.robot_formats import resolve_robot
+        arm = resolve_robot("scara")
+    ctrl = tuning.model_ct(arm, 1e-3, friction_ff="viscous", verify=False)
+    nom = loop_checks.nominal_model(ctrl, arm)
+    assert nom is ctrl.nominal
+    assert max(abs(c) for c in nom.friction.coulomb) == 0.0 < max(arm.friction.coulomb)
+    unrecorded = dataclasses.replace(ctrl, nominal=None)
+    assert max(loop_checks.nominal_model(unrecorded, arm).friction.coulomb) > 0.0

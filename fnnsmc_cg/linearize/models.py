@@ -1131,8 +1131,12 @@ def _nominal_model(ctrl_obj: Controller, model: RobotModel, nominal) -> RobotMod
     """The controller's nominal model (the one its ``F_R`` comes from), None without ``F_R``."""
     if nominal is not None:
         return check_model("nominal", nominal)
+    if _FF_TERM not in getattr(ctrl_obj, "feedforward", ()):
+        return None
+    if isinstance(getattr(ctrl_obj, "nominal", None), RobotModel):
+        return ctrl_obj.nominal                     # what the builder built F_R from
     name = (ctrl_obj.params or {}).get("model")
-    if _FF_TERM not in getattr(ctrl_obj, "feedforward", ()) or not isinstance(name, str):
+    if not isinstance(name, str):
         return None
     if name == model.name:
         return model

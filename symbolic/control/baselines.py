@@ -499,6 +499,6 @@ def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "
     ok = ca.logic_and(all_true(ca.fabs(z) <= sf.int_max), all_true(is_finite(tau_prev)))
     return make_controller(name, "ct", sym, safe.tau, ca.vertcat(z_next, safe.tau), ca.vertcat(e, edot, safe.sat),
                            np.zeros(2 * n), names, log_names, gains.Ts, params, pb, ok,
-                           feedforward=("M_R", "C_R", "G_R", "F_R"),
+                           feedforward=("M_R", "C_R", "G_R", "F_R"), nominal=model,
                            state_project=ca.vertcat(clamp(z, -sf.int_max, sf.int_max), tau_prev),
                            gravity=clamp(model.G(sym.q), -sf.tau_max, sf.tau_max))

@@ -176,6 +176,11 @@ class Controller:
         The nominal-model terms (of :data:`FEEDFORWARD_TERMS`) the torque contains as feed-forward:
         ``("M_R", "C_R", "G_R", "F_R")`` for the FNN-SMC, SMC and computed torque, ``()`` for PID
         and AF.  With ``"F_R"`` the linearisation smooths the controller's friction like the plant's.
+    nominal : RobotModel or None
+        The nominal model the feed-forward ``M_R, C_R, G_R, F_R`` was built from, as its builder
+        passed it (for example the default-gain rule's arm with a friction feed-forward dropped);
+        None where the controller has no nominal model or its builder did not say (the checks then
+        resolve ``params["model"]`` by name).
     """
 
     name: str
@@ -199,6 +204,7 @@ class Controller:
     param_order: tuple = ()
     param_meanings: Mapping = field(default_factory=dict)
     feedforward: tuple = ()
+    nominal: object = None
 
     @property
     def has_params(self) -> bool:
@@ -639,7 +645,8 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
                     x0: Sequence[float], state_names: Sequence[str], log_names: Sequence[str], Ts: float,
                     params: Mapping | None = None, pb: ParamBuilder | None = None,
                     state_ok: ca.SX | None = None, feedforward: Sequence[str] = (),
-                    state_project: ca.SX | None = None, gravity: ca.SX | None = None) -> Controller:
+                    state_project: ca.SX | None = None, gravity: ca.SX | None = None,
+                    nominal=None) -> Controller:
     """Wrap the step expressions into a :class:`Controller` and check their shapes.
 
     Parameters
@@ -678,6 +685,8 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
     gravity : casadi.SX, shape (n, 1), optional
         The nominal gravity torque at ``sym.q`` through the saturation (a function of ``sym.q`` and
         the parameters only; :attr:`Controller.gravity`); None: no nominal model.
+    nominal : RobotModel, optional
+        The nominal model the feed-forward was built from (:attr:`Controller.nominal`).
 
     Returns
     -------
@@ -736,7 +745,7 @@ def make_controller(name: str, kind: str, sym: StepSymbols, tau: ca.SX, state_ne
                       param_lo_open=np.array(pb.lo_open, dtype=bool), state_check=check, state_project=project,
                       gravity=grav,
                       param_finite=np.array(pb.finite, dtype=bool), param_order=tuple(pb.order),
-                      param_meanings=dict(pb.meanings), feedforward=feedforward)
+                      param_meanings=dict(pb.meanings), feedforward=feedforward, nominal=nominal)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -1292,7 +1292,8 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
     x0.append(np.zeros(n))                                             # tau_prev
     return make_controller(name, kind, sym, safe.tau, state_next, log, np.concatenate(x0), names,
                            fnnsmc_log_names(n), gains.Ts, params, pb, ok, feedforward=("M_R", "C_R", "G_R", "F_R"),
-                           state_project=project, gravity=clamp(model.G(sym.q), -sf.tau_max, sf.tau_max))
+                           state_project=project, gravity=clamp(model.G(sym.q), -sf.tau_max, sf.tau_max),
+                           nominal=model)
 
 
 def fnnsmc_controller(gains: FNNSMCGains, network: FNNSMCNetwork, model: RobotModel | None = None,
