@@ -436,7 +436,8 @@ class ChainSetup:
 
 
 def prepare_chain(robot, controller: str, *, compensation: str | None = None, gains: Sequence[str] | None = None,
-                  d_e: float | None = None, xi_0: float = CHAIN_XI_0, samples: int | None = None) -> ChainSetup:
+                  d_e: float | None = None, xi_0: float = CHAIN_XI_0, samples: int | None = None,
+                  build: dict | None = None) -> ChainSetup:
     """Check a ``check --controller`` request and build the controller (no check runs yet).
 
     Parameters
@@ -455,6 +456,10 @@ def prepare_chain(robot, controller: str, *, compensation: str | None = None, ga
         Approximation-error bound (11) [N m], >= 0 (default :data:`CHAIN_XI_0`, an assumption).
     samples : int, optional
         Checked as for :func:`run_checks` (so that a bad count stops before the controller is built).
+
+    build : dict, optional
+        Further options of the controller's builder (``friction_ff`` from a parameter file:
+        :func:`fnnsmc_cg.params_file.build_options`).
 
     Returns
     -------
@@ -482,7 +487,7 @@ def prepare_chain(robot, controller: str, *, compensation: str | None = None, ga
         d_e, source = _disturbance_bound(robot)
     else:
         d_e, source = float(check_nonnegative("d_e", d_e, ConfigError)), "given"
-    options = {} if compensation is None else {"compensation": compensation}
+    options = ({} if compensation is None else {"compensation": compensation}) | dict(build or {})
     model = resolve_robot(robot)
     if compensation is not None:
         import inspect

@@ -353,7 +353,9 @@ def build_robot_bundle(robot, controller: str = ROBOT_CONTROLLER, scenario: str 
         check_c_name("prefix", prefix, ConfigError)
     sc = get_scenario(ROBOT_SCENARIO if scenario is None else scenario, robot=robot)
     # the velocity estimator of the scenario's [sensing] runs in the bundle's step too
-    ctrl = with_sample_time(_file_params(scenario_controller(presets.controller_for(controller, robot), sc), params,
+    from fnnsmc_cg.params_file import build_options
+    build = {} if params is None else build_options(params, controller, robot)
+    ctrl = with_sample_time(_file_params(scenario_controller(presets.controller_for(controller, robot, **build), sc), params,
                                          controller, robot), Ts)
     origin = f"fnnsmc-cg codegen --robot {sc.robot_name} --controller {controller} --scenario {sc.name}"
     n_sub = DEFAULT_N_SUB if n_sub is None else n_sub

@@ -50,6 +50,13 @@ __all__ = ["file_controller", "design_model", "model_hash", "params_text", "writ
 
 #: The keys of the file's ``[for]`` table (all required).
 FOR_KEYS = ("controller", "kind", "robot", "joints", "model_sha256")
+#: Optional ``[for]`` keys that say how the controller was built (``fnnsmc-cg tune
+#: --friction-feedforward``): the commands that read the file build the same controller.
+BUILD_KEYS = ("friction_feedforward",)
+#: The values of ``for.friction_feedforward`` (``"rule"``, the default, is never written).
+FRICTION_FEEDFORWARD = ("rule", "viscous", "none")
+#: The controllers whose rule builder takes ``friction_ff``.
+FRICTION_FEEDFORWARD_KINDS = ("ct", "fnnsmc")
 #: The keys of a ``[params.<group>]`` table (``value`` required; ``unit`` and ``meaning`` checked when given).
 PARAM_KEYS = ("value", "unit", "meaning")
 #: Tables a file may carry besides ``[for]`` and ``[params.*]``: the record of how the values were
@@ -388,6 +395,49 @@ def file_controller(path, option: str = "--params") -> str:
     return name
 
 
+def build_options(path, controller_name: str, robot=None, option: str = "--params") -> dict:
+    """The builder options a parameter file asks for (``for.friction_feedforward``), before any build.
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    controller_name : str
+        The controller the command builds (its registry name).
+    robot : str, path-like, RobotModel or None
+        The arm the command builds it for (None: the paper arm).
+    option : str
+        The option named in the messages.
+
+    Returns
+    -------
+    dict
+        ``{"friction_ff": value}`` for :func:`fnnsmc_cg.presets.controller_for` when the file names a
+        friction feed-forward other than the rule's, else ``{}``.
+
+    Raises
+    ------
+    ConfigError
+        An unreadable file, a value not in :data:`FRICTION_FEEDFORWARD`, or one given for a controller
+        or an arm whose builder has no such choice (the paper's presets, PID, AF, SMC): one line.
+    """
+    doc = _load(path, option)
+    tgt = doc.get("for") if isinstance(doc.get("for"), dict) else {}
+    value = tgt.get("friction_feedforward", "rule")
+    if value not in FRICTION_FEEDFORWARD:
+        raise ConfigError(f"{option} {path}: for.friction_feedforward: expected one of "
+                          f"{', '.join(FRICTION_FEEDFORWARD)}, got {value!r}")
+    if value == "rule":
+        return {}
+    from fnnsmc_cg.robot_formats import PAPER_ROBOTS
+    if controller_name not in FRICTION_FEEDFORWARD_KINDS or robot is None or (
+            isinstance(robot, str) and robot in PAPER_ROBOTS):
+        raise ConfigError(f"{option} {path}: for.friction_feedforward = {value!r} applies to the rule's "
+                          f"{' and '.join(FRICTION_FEEDFORWARD_KINDS)} for an arm other than the paper's, not "
+                          f"{controller_name!r} on {robot if robot is not None else 'the paper arm'}")
+    return {"friction_ff": value}
+
+
 def read_overrides(path, controller, controller_name: str, model, option: str = "--params") -> dict:
     """The parameter groups of the file ``path``, checked against ``controller`` on ``model``.
 
@@ -428,9 +478,13 @@ def read_overrides(path, controller, controller_name: str, model, option: str = 
     tgt = doc.get("for")
     if not isinstance(tgt, dict):
         raise ConfigError(f"{where}: expected a [for] table ({', '.join(FOR_KEYS)})")
-    unknown = sorted(set(tgt) - set(FOR_KEYS))
+    unknown = sorted(set(tgt) - set(FOR_KEYS) - set(BUILD_KEYS))
     if unknown:
-        raise ConfigError(f"{where}: unknown key for.{unknown[0]}; expected {', '.join(FOR_KEYS)}")
+        raise ConfigError(f"{where}: unknown key for.{unknown[0]}; expected {', '.join(FOR_KEYS + BUILD_KEYS)}")
+    built = str((controller.params or {}).get("friction_ff", "rule"))
+    if tgt.get("friction_feedforward", "rule") != built:
+        raise ConfigError(f"{where}: the file is for the controller built with for.friction_feedforward = "
+                          f"{tgt.get('friction_feedforward', 'rule')!r}, this run built {built!r}")
     want = _target(controller, controller_name, model)
     for k in FOR_KEYS:
         if k not in tgt:

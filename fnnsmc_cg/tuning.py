@@ -75,6 +75,7 @@ a starting point that tracks reasonably, not an optimum.  Measured figures are i
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import weakref
 from dataclasses import dataclass, replace
@@ -980,7 +981,15 @@ def model_ct(model, Ts: float, *, bandwidth: float | None = None, name: str | No
         w = np.asarray(gain_rule(model, Ts, bandwidth, model_based=True, scale=scale).w)
         gains = CTGains(Kp=tuple(w ** 2), Kd=tuple(2 * w), Ts=Ts)
         return ct_controller(gains, model=nominal, name=name or f"{model.name}_ct", limits=limits or safety_limits(model))
-    return _checked(build, model, Ts, "ct", nominal, verify)
+    return _built_with(_checked(build, model, Ts, "ct", nominal, verify), friction_ff)
+
+
+def _built_with(ctrl: Controller, friction_ff: str) -> Controller:
+    """``ctrl`` with ``params["friction_ff"]`` recorded when it is not the rule's (the parameter files
+    of :mod:`fnnsmc_cg.params_file` compare it with their ``for.friction_feedforward``)."""
+    if friction_ff == "rule":
+        return ctrl
+    return dataclasses.replace(ctrl, params={**ctrl.params, "friction_ff": friction_ff})
 
 
 def model_fnnsmc_network(model, Ts: float, *, bandwidth: float | None = None, m: int = FNN_RULES,
@@ -1097,7 +1106,7 @@ def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensati
                                    compensation=compensation, **overrides)
         return fnnsmc_controller(gains, net, model=nominal, name=name or f"{model.name}_fnnsmc", compensation=compensation,
                                      limits=limits or safety_limits(model))
-    return _checked(build, model, Ts, "fnnsmc", nominal, verify)
+    return _built_with(_checked(build, model, Ts, "fnnsmc", nominal, verify), friction_ff)
 
 
 def model_smc(model, Ts: float, *, bandwidth: float | None = None, compensation: str = "paper",

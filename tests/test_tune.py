@@ -356,8 +356,12 @@ def test_friction_feedforward_bad_value_one_line_exit_2(tmp_path, capsys):
         TuneSpec("ct", None, ("nominal",), friction_feedforward="auto")
 
 
-def test_a_file_tuned_without_the_rule_feedforward_is_refused_by_the_consumers(tmp_path, fnnsmc):
+def test_a_file_tuned_without_the_rule_feedforward_is_read_for_the_same_build_only(tmp_path, fnnsmc):
+    """A file marked ``for.friction_feedforward = "viscous"`` builds that controller in the consumers
+    (``params_file.build_options``) and is refused, in one line, by a controller built otherwise or
+    on the paper arm (whose preset has no such choice)."""
     from fnnsmc_cg.cli.tune import mark_friction
+    from fnnsmc_cg.params_file import build_options
     model = design_model(None)
     text = params_text(fnnsmc, "fnnsmc", model)
     assert mark_friction(text, "rule") == text
@@ -366,6 +370,31 @@ def test_a_file_tuned_without_the_rule_feedforward_is_refused_by_the_consumers(t
     (tmp_path / "ok.toml").write_text(text)
     (tmp_path / "v.toml").write_text(marked)
     read_overrides(tmp_path / "ok.toml", fnnsmc, "fnnsmc", model)
-    with pytest.raises(ConfigError, match="unknown key for.friction_feedforward") as exc:
+    assert build_options(tmp_path / "ok.toml", "fnnsmc", None) == {}
+    with pytest.raises(ConfigError, match="this run built 'rule'") as exc:
         read_overrides(tmp_path / "v.toml", fnnsmc, "fnnsmc", model)
     assert "\n" not in str(exc.value)
+    with pytest.raises(ConfigError, match="not 'fnnsmc' on the paper arm"):
+        build_options(tmp_path / "v.toml", "fnnsmc", None)
+    with pytest.raises(ConfigError, match="applies to the rule's ct and fnnsmc"):
+        build_options(tmp_path / "v.toml", "pid", "scara")
+    assert build_options(tmp_path / "v.toml", "ct", "scara") == {"friction_ff": "viscous"}
+
+
+@pytest.mark.slow
+def test_simulate_builds_the_controller_a_marked_file_was_tuned_for(tmp_path):
+    """``simulate --params`` with a file marked ``viscous`` runs the controller built without the
+    Coulomb feed-forward (SCARA CT): accepted, and the rule's build refuses the same file."""
+    from fnnsmc_cg import presets
+    from fnnsmc_cg.cli import main
+    from fnnsmc_cg.cli.tune import mark_friction
+    from fnnsmc_cg.params_file import design_model as dm
+    arm = dm("scara")
+    ctrl = presets.controller_for("ct", "scara", friction_ff="viscous")
+    assert ctrl.params["friction_ff"] == "viscous"
+    f = tmp_path / "v.toml"
+    f.write_text(mark_friction(params_text(ctrl, "ct", arm), "viscous"))
+    assert main(["simulate", "--robot", "scara", "--controller", "ct", "--params", str(f), "--duration", "0.05",
+                 "--no-log"]) in (0, 5)
+    with pytest.raises(ConfigError, match="this run built 'rule'"):
+        read_overrides(f, presets.controller_for("ct", "scara"), "ct", arm)

@@ -34,7 +34,7 @@ from symbolic.errors import CompilerError, ConfigError, ModelError
 __all__ = ["main", "build_parser", "command_module", "check_output_path", "check_no_empty_values", "output_option",
            "names_file", "robot_help", "choices_text", "EXIT_USAGE", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE",
            "add_robot_options", "robot_option", "add_Ts_option", "Ts_option", "MAX_TS", "add_n_sub_option",
-           "n_sub_option", "sample_params", "add_params_option", "file_params", "Append", "Deprecated", "flag_name"]
+           "n_sub_option", "sample_params", "add_params_option", "file_params", "build_options", "Append", "Deprecated", "flag_name"]
 
 #: Exit code of bad input and of a failed read or write (one line on stderr).
 EXIT_USAGE = 2
@@ -524,6 +524,36 @@ def add_params_option(parser) -> None:
                         help="the controller's run-time parameters from a TOML file (fnnsmc-cg params writes one), "
                              "nothing rebuilt; a file for another robot, controller or model is refused; a parameter "
                              "it leaves out keeps its default; --Ts overrides the file's Ts")
+
+
+def build_options(args, controller_name: str, robot) -> dict:
+    """The builder options ``--params FILE`` asks for (``{}`` without ``--params``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``params`` (a path or None).
+    controller_name : str
+        The controller the command builds.
+    robot : str, path-like, RobotModel or None
+        The arm it builds it for (None: the paper arm).
+
+    Returns
+    -------
+    dict
+        Keyword arguments for :func:`fnnsmc_cg.presets.controller_for`
+        (:func:`fnnsmc_cg.params_file.build_options`).
+
+    Raises
+    ------
+    ConfigError
+        One line naming ``--params``.
+    """
+    path = getattr(args, "params", None)
+    if path is None:
+        return {}
+    from fnnsmc_cg.params_file import build_options as file_build_options
+    return file_build_options(path, controller_name, robot)
 
 
 def file_params(args, ctrl, controller_name: str, robot, Ts):

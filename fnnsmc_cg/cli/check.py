@@ -81,7 +81,7 @@ def _prepare_chain(args, robot):
         return None
     setup = checks.prepare_chain(robot, args.controller, compensation=args.compensation, gains=args.gain,
                                  d_e=args.d_e, xi_0=CHAIN_XI_0 if args.xi_0 is None else args.xi_0,
-                                 samples=args.samples)
+                                 samples=args.samples, build=common.build_options(args, args.controller, robot))
     if getattr(args, "params", None) is None:
         return setup
     import dataclasses   # --params: the file's values are the controller's defaults, then --gain over them

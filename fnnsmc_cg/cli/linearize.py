@@ -148,7 +148,8 @@ def run(args) -> int:
     q = None if args.at is None else linearization.parse_at(args.at, model.n)   # None: default_point
     print(joints_line(model))
     # --Ts: the run-time parameter (the same step and gains, nothing rebuilt; export.with_sample_time)
-    ctrl_obj = presets.controller_for(controller, None if on_paper_arm else model)
+    ctrl_obj = presets.controller_for(controller, None if on_paper_arm else model,
+                                      **common.build_options(args, controller, None if on_paper_arm else model))
     ctrl_obj = with_sample_time(with_params(ctrl_obj, common.file_params(args, ctrl_obj, controller, robot, None)), Ts)
     params = linearization.parse_gains(ctrl_obj, getattr(args, "gain", None))
     sc_name = getattr(args, "scenario", None)

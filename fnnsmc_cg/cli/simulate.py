@@ -324,7 +324,8 @@ def run(args) -> int:
     overrides = effect_overrides(args)
     scenario = args.scenario or ("nominal" if robot is None else "sine")
     sc = apply_overrides(get_scenario(scenario, robot=robot), overrides)
-    ctrl = controller_for(args.controller, robot if robot is not None else sc.robot)
+    arm = robot if robot is not None else sc.robot
+    ctrl = controller_for(args.controller, arm, **common.build_options(args, args.controller, robot))
     params = common.file_params(args, ctrl, args.controller, robot if robot is not None else sc.robot, Ts)
     plant = sc.plant()
     print(joints_line(plant))

@@ -144,6 +144,10 @@ def _file_params(args, robot, sc) -> tuple:
         raise ConfigError(f"--params {args.params}: the file is for the controller {name!r}, not one of the sweep's "
                           f"--controller ({', '.join(dict.fromkeys(args.controller))})")
     arm = robot if robot is not None else sc.robot
+    if common.build_options(args, name, robot):
+        raise ConfigError(f"--params {args.params}: for.friction_feedforward: sweep builds the rule's controllers; "
+                          "a file tuned with another friction feed-forward runs with simulate, check, linearize "
+                          "and codegen")
     p = common.file_params(args, controller_for(name, arm), name, arm, None)
     return ((name, tuple(float(v) for v in p)),)
 

@@ -345,8 +345,9 @@ def mark_friction(text: str, choice: str) -> str:
     Returns
     -------
     str
-        ``text`` itself for ``"rule"``; else with the key after ``for.model_sha256``, which the other
-        commands' reading refuses in one line (they build the rule's controller).
+        ``text`` itself for ``"rule"``; else with the key after ``for.model_sha256``: simulate, check,
+        linearize and codegen then build that controller (:func:`fnnsmc_cg.params_file.build_options`);
+        sweep refuses the file in one line.
 
     Raises
     ------
@@ -366,8 +367,8 @@ def mark_friction(text: str, choice: str) -> str:
 def _write(out, ctrl, name: str, model, result, results):
     """Write the tuned file; a controller without the rule's friction feed-forward says so in ``[for]``.
 
-    The other commands build the rule's controller: ``for.friction_feedforward`` is a key their reading
-    does not accept, so they refuse the file in one line instead of running other gains on another loop.
+    The other commands read ``for.friction_feedforward`` and build the same controller (sweep refuses
+    the file in one line); a controller built otherwise refuses it, so tuned gains never run on another loop.
 
     Parameters
     ----------
