@@ -45,7 +45,7 @@ if sys.version_info >= (3, 11):  # pragma: no cover - version switch
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["file_controller", "design_model", "model_hash", "params_text", "write_params", "read_overrides", "read_params",
+__all__ = ["file_controller", "build_options", "design_model", "model_hash", "params_text", "write_params", "read_overrides", "read_params",
            "read_record", "toml_table", "params_sha256", "FOR_KEYS", "PARAM_KEYS", "RECORD_TABLES"]
 
 #: The keys of the file's ``[for]`` table (all required).
