@@ -456,7 +456,6 @@ def prepare_chain(robot, controller: str, *, compensation: str | None = None, ga
         Approximation-error bound (11) [N m], >= 0 (default :data:`CHAIN_XI_0`, an assumption).
     samples : int, optional
         Checked as for :func:`run_checks` (so that a bad count stops before the controller is built).
-
     build : dict, optional
         Further options of the controller's builder (``friction_ff`` from a parameter file:
         :func:`fnnsmc_cg.params_file.build_options`).

@@ -326,7 +326,7 @@ def run(args) -> int:
     sc = apply_overrides(get_scenario(scenario, robot=robot), overrides)
     arm = robot if robot is not None else sc.robot
     ctrl = controller_for(args.controller, arm, **common.build_options(args, args.controller, robot))
-    params = common.file_params(args, ctrl, args.controller, robot if robot is not None else sc.robot, Ts)
+    params = common.file_params(args, ctrl, args.controller, arm, Ts)
     plant = sc.plant()
     print(joints_line(plant))
     n_sub = common.n_sub_option(args, plant, ctrl.Ts if Ts is None else Ts, command="simulate")
