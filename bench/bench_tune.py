@@ -123,7 +123,7 @@ def main(argv=None) -> int:
         0.
     """
     from fnnsmc_cg import cli
-    from fnnsmc_cg.params_file import design_model, read_params
+    from fnnsmc_cg.params_file import build_options, design_model, read_params
     from fnnsmc_cg.presets import controller_for
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -168,10 +168,16 @@ def main(argv=None) -> int:
         ctrl = controller_for(name, robot)
         entry["default"] = _measure(ctrl, robot, scenario, None)
         if code in (0, 4, 130) and path.exists():
-            p = read_params(path, ctrl, name, design_model(robot))
-            entry["tuned"] = _measure(ctrl, robot, scenario, p)
+            built = build_options(path, name, robot)     # the controller the file is for (for.*)
+            tuned_ctrl = controller_for(name, robot, **built) if built else ctrl
+            p = read_params(path, tuned_ctrl, name, design_model(robot))
+            entry["tuned"] = _measure(tuned_ctrl, robot, scenario, p)
+            entry["built"] = built
             entry["record"] = tomllib.loads(path.read_text())["tune"]
-            if a.heldout:
+            if a.heldout and built:
+                entry["heldout"] = None
+                print(f"{case}: held-out sweep skipped (the file is for a controller built with {built})")
+            elif a.heldout:
                 tune_payload = entry["record"].get("payload")
                 hi = float(tune_payload[1]) if isinstance(tune_payload, list) else (0.0 if arm != "paper" else 0.0)
                 payload = (hi + 0.5, hi + 2.0) if arm == "paper" else (hi + 0.2, hi + 1.0)
