@@ -45,18 +45,29 @@ if sys.version_info >= (3, 11):  # pragma: no cover - version switch
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["file_controller", "build_options", "design_model", "model_hash", "params_text", "write_params", "read_overrides", "read_params",
-           "read_record", "toml_table", "params_sha256", "FOR_KEYS", "PARAM_KEYS", "RECORD_TABLES"]
+__all__ = ["file_controller", "build_options", "build_choices", "design_model", "model_hash", "params_text", "write_params", "read_overrides", "read_params",
+           "read_record", "toml_table", "params_sha256", "FOR_KEYS", "PARAM_KEYS", "RECORD_TABLES", "BUILD_KEYS",
+           "BUILD_OPTIONS", "COMPENSATION", "COMPENSATION_KINDS"]
 
 #: The keys of the file's ``[for]`` table (all required).
 FOR_KEYS = ("controller", "kind", "robot", "joints", "model_sha256")
 #: Optional ``[for]`` keys that say how the controller was built (``fnnsmc-cg tune
-#: --friction-feedforward``): the commands that read the file build the same controller.
-BUILD_KEYS = ("friction_feedforward",)
+#: --friction-feedforward``, ``--compensation``): the commands that read the file build the same
+#: controller (:func:`build_options`); each is written only when it is not the default (:data:`BUILD_OPTIONS`).
+BUILD_KEYS = ("friction_feedforward", "compensation")
 #: The values of ``for.friction_feedforward`` (``"rule"``, the default, is never written).
 FRICTION_FEEDFORWARD = ("rule", "viscous", "none")
 #: The controllers whose rule builder takes ``friction_ff``.
 FRICTION_FEEDFORWARD_KINDS = ("ct", "fnnsmc")
+#: The values of ``for.compensation``: the FNN-SMC / SMC law's model compensation (eq. 17 as printed,
+#: ``"paper"``, the default, never written; or the full nominal compensation).
+COMPENSATION = ("paper", "full")
+#: The controllers whose builder takes ``compensation`` (on every arm, the paper's presets included).
+COMPENSATION_KINDS = ("fnnsmc", "smc")
+#: Per :data:`BUILD_KEYS` entry: ``(builder keyword, which is also the Controller.params key; default;
+#: the values; the controllers that have the choice; whether the paper arm's presets have it)``.
+BUILD_OPTIONS = {"friction_feedforward": ("friction_ff", "rule", FRICTION_FEEDFORWARD, FRICTION_FEEDFORWARD_KINDS, False),
+                 "compensation": ("compensation", "paper", COMPENSATION, COMPENSATION_KINDS, True)}
 #: The keys of a ``[params.<group>]`` table (``value`` required; ``unit`` and ``meaning`` checked when given).
 PARAM_KEYS = ("value", "unit", "meaning")
 #: Tables a file may carry besides ``[for]`` and ``[params.*]``: the record of how the values were
@@ -273,8 +284,45 @@ def _groups(controller) -> dict:
     return out
 
 
+def build_choices(controller) -> dict:
+    """The build choices of ``controller`` that are not the default, as ``[for]`` keys and values.
+
+    Read from ``controller.params`` (:data:`BUILD_OPTIONS`: ``friction_ff`` recorded by
+    :func:`fnnsmc_cg.tuning.model_ct` / ``model_fnnsmc`` when not the rule's, ``compensation`` by the
+    FNN-SMC and SMC builders).
+
+    Parameters
+    ----------
+    controller : Controller
+        A built controller.
+
+    Returns
+    -------
+    dict of str to str
+        ``{build key: value}`` in the order of :data:`BUILD_KEYS`, only those that differ from the
+        default (``{}`` for the rule's controller with the paper's compensation).
+
+    Raises
+    ------
+    ConfigError
+        A recorded value that is not one of the key's values (a builder out of step with this module).
+    """
+    params = controller.params if isinstance(controller.params, dict) else {}
+    out = {}
+    for key in BUILD_KEYS:
+        param, default, values, _, _ = BUILD_OPTIONS[key]
+        v = str(params.get(param, default))
+        if v not in values:
+            raise ConfigError(f"controller: {controller.name!r} records {param} = {v!r}; expected one of "
+                              f"{', '.join(values)} (for.{key})")
+        if v != default:
+            out[key] = v
+    return out
+
+
 def params_text(controller, controller_name: str, model, params=None, records=None) -> str:
-    """The TOML text of a parameter file.
+    """The TOML text of a parameter file; its ``[for]`` table has every build choice of the controller
+    that is not the default (:func:`build_choices`: ``for.friction_feedforward``, ``for.compensation``).
 
     Parameters
     ----------
@@ -309,6 +357,8 @@ def params_text(controller, controller_name: str, model, params=None, records=No
     for k in FOR_KEYS:
         v = t[k]
         lines.append(f"{k} = " + ("[" + ", ".join(_string(j) for j in v) + "]" if isinstance(v, list) else _string(v)))
+    for k, v in build_choices(controller).items():
+        lines.append(f"{k} = {_string(v)}")
     for g, idx in _groups(controller).items():
         meaning, unit = controller.param_meanings.get(g, ("", ""))
         scalar = len(idx) == 1 and controller.param_names[idx[0]] == g
@@ -396,7 +446,7 @@ def file_controller(path, option: str = "--params") -> str:
 
 
 def build_options(path, controller_name: str, robot=None, option: str = "--params") -> dict:
-    """The builder options a parameter file asks for (``for.friction_feedforward``), before any build.
+    """The builder options a parameter file asks for (its :data:`BUILD_KEYS`), before any build.
 
     Parameters
     ----------
@@ -412,30 +462,36 @@ def build_options(path, controller_name: str, robot=None, option: str = "--param
     Returns
     -------
     dict
-        ``{"friction_ff": value}`` for :func:`fnnsmc_cg.presets.controller_for` when the file names a
-        friction feed-forward other than the rule's, else ``{}``.
+        Keyword arguments for :func:`fnnsmc_cg.presets.controller_for`: ``friction_ff`` when the file
+        names a friction feed-forward other than the rule's, ``compensation`` when it names the full
+        compensation; ``{}`` for a file of the default build.
 
     Raises
     ------
     ConfigError
-        An unreadable file, a value not in :data:`FRICTION_FEEDFORWARD`, or one given for a controller
-        or an arm whose builder has no such choice (the paper's presets, PID, AF, SMC): one line.
+        An unreadable file, a value not among the key's (:data:`BUILD_OPTIONS`), or one given for a
+        controller or an arm whose builder has no such choice (a friction feed-forward for the paper's
+        presets, PID, AF, SMC; a compensation for PID, AF, CT): one line.
     """
+    from fnnsmc_cg.robot_formats import PAPER_ROBOTS
     doc = _load(path, option)
     tgt = doc.get("for") if isinstance(doc.get("for"), dict) else {}
-    value = tgt.get("friction_feedforward", "rule")
-    if value not in FRICTION_FEEDFORWARD:
-        raise ConfigError(f"{option} {path}: for.friction_feedforward: expected one of "
-                          f"{', '.join(FRICTION_FEEDFORWARD)}, got {value!r}")
-    if value == "rule":
-        return {}
-    from fnnsmc_cg.robot_formats import PAPER_ROBOTS
-    if controller_name not in FRICTION_FEEDFORWARD_KINDS or robot is None or (
-            isinstance(robot, str) and robot in PAPER_ROBOTS):
-        raise ConfigError(f"{option} {path}: for.friction_feedforward = {value!r} applies to the rule's "
-                          f"{' and '.join(FRICTION_FEEDFORWARD_KINDS)} for an arm other than the paper's, not "
-                          f"{controller_name!r} on {robot if robot is not None else 'the paper arm'}")
-    return {"friction_ff": value}
+    paper_arm = robot is None or (isinstance(robot, str) and robot in PAPER_ROBOTS)
+    out = {}
+    for key in BUILD_KEYS:
+        param, default, values, kinds, on_paper_arm = BUILD_OPTIONS[key]
+        value = tgt.get(key, default)
+        if value not in values:
+            raise ConfigError(f"{option} {path}: for.{key}: expected one of {', '.join(values)}, got {value!r}")
+        if value == default:
+            continue
+        if controller_name not in kinds or (paper_arm and not on_paper_arm):
+            which = ' and '.join(kinds) if on_paper_arm else \
+                f"the rule's {' and '.join(kinds)} for an arm other than the paper's"
+            raise ConfigError(f"{option} {path}: for.{key} = {value!r} applies to {which}, not {controller_name!r} on "
+                              f"{robot if robot is not None else 'the paper arm'}")
+        out[param] = value
+    return out
 
 
 def read_overrides(path, controller, controller_name: str, model, option: str = "--params") -> dict:
@@ -481,10 +537,12 @@ def read_overrides(path, controller, controller_name: str, model, option: str = 
     unknown = sorted(set(tgt) - set(FOR_KEYS) - set(BUILD_KEYS))
     if unknown:
         raise ConfigError(f"{where}: unknown key for.{unknown[0]}; expected {', '.join(FOR_KEYS + BUILD_KEYS)}")
-    built = str((controller.params or {}).get("friction_ff", "rule"))
-    if tgt.get("friction_feedforward", "rule") != built:
-        raise ConfigError(f"{where}: the file is for the controller built with for.friction_feedforward = "
-                          f"{tgt.get('friction_feedforward', 'rule')!r}, this run built {built!r}")
+    for key in BUILD_KEYS:
+        param, default, _, _, _ = BUILD_OPTIONS[key]
+        built = str((controller.params or {}).get(param, default))
+        if tgt.get(key, default) != built:
+            raise ConfigError(f"{where}: the file is for the controller built with for.{key} = "
+                              f"{tgt.get(key, default)!r}, this run built {built!r}")
     want = _target(controller, controller_name, model)
     for k in FOR_KEYS:
         if k not in tgt:

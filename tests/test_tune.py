@@ -360,13 +360,17 @@ def test_a_file_tuned_without_the_rule_feedforward_is_read_for_the_same_build_on
     """A file marked ``for.friction_feedforward = "viscous"`` builds that controller in the consumers
     (``params_file.build_options``) and is refused, in one line, by a controller built otherwise or
     on the paper arm (whose preset has no such choice)."""
-    from fnnsmc_cg.cli.tune import mark_friction
+    import dataclasses
+
     from fnnsmc_cg.params_file import build_options
     model = design_model(None)
     text = params_text(fnnsmc, "fnnsmc", model)
-    assert mark_friction(text, "rule") == text
-    marked = mark_friction(text, "viscous")
+    assert "friction_feedforward" not in text and "compensation =" not in text     # the defaults: never written
+    # params_text writes the build key from the controller's params (the file text as tune writes it)
+    marked = params_text(dataclasses.replace(fnnsmc, params={**fnnsmc.params, "friction_ff": "viscous"}), "fnnsmc",
+                         model)
     assert tomllib.loads(marked)["for"]["friction_feedforward"] == "viscous"
+    assert "\nmodel_sha256 = " in marked.split("friction_feedforward")[0].split("\n[for]\n")[1]   # after the hash
     (tmp_path / "ok.toml").write_text(text)
     (tmp_path / "v.toml").write_text(marked)
     read_overrides(tmp_path / "ok.toml", fnnsmc, "fnnsmc", model)
@@ -387,13 +391,13 @@ def test_simulate_builds_the_controller_a_marked_file_was_tuned_for(tmp_path):
     Coulomb feed-forward (SCARA CT): accepted, and the rule's build refuses the same file."""
     from fnnsmc_cg import presets
     from fnnsmc_cg.cli import main
-    from fnnsmc_cg.cli.tune import mark_friction
     from fnnsmc_cg.params_file import design_model as dm
     arm = dm("scara")
     ctrl = presets.controller_for("ct", "scara", friction_ff="viscous")
     assert ctrl.params["friction_ff"] == "viscous"
     f = tmp_path / "v.toml"
-    f.write_text(mark_friction(params_text(ctrl, "ct", arm), "viscous"))
+    f.write_text(params_text(ctrl, "ct", arm))
+    assert 'friction_feedforward = "viscous"' in f.read_text()
     assert main(["simulate", "--robot", "scara", "--controller", "ct", "--params", str(f), "--duration", "0.05",
                  "--no-log"]) in (0, 5)
     with pytest.raises(ConfigError, match="this run built 'rule'"):

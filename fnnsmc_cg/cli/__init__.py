@@ -527,7 +527,8 @@ def add_params_option(parser) -> None:
 
 
 def build_options(args, controller_name: str, robot) -> dict:
-    """The builder options ``--params FILE`` asks for (``{}`` without ``--params``).
+    """The builder options ``--params FILE`` asks for (``{}`` without ``--params``): its ``[for]`` build
+    keys (``friction_feedforward``, ``compensation``), so that the command builds the controller the file is for.
 
     Parameters
     ----------
@@ -547,13 +548,20 @@ def build_options(args, controller_name: str, robot) -> dict:
     Raises
     ------
     ConfigError
-        One line naming ``--params``.
+        One line naming ``--params``; also when the command's own ``--compensation`` (``check``) is
+        not the file's ``for.compensation`` (the file's gains are for the controller built its way).
     """
     path = getattr(args, "params", None)
     if path is None:
         return {}
     from fnnsmc_cg.params_file import build_options as file_build_options
-    return file_build_options(path, controller_name, robot)
+    options = file_build_options(path, controller_name, robot)
+    given = getattr(args, "compensation", None)
+    if given is not None and given != options.get("compensation", "paper"):
+        raise ConfigError(f"--compensation {given}: the file --params {path} is for the controller built with "
+                          f"for.compensation = {options.get('compensation', 'paper')!r}; drop --compensation or "
+                          "give the file's")
+    return options
 
 
 def file_params(args, ctrl, controller_name: str, robot, Ts):

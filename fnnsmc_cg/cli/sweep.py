@@ -95,7 +95,7 @@ def add_arguments(s) -> None:
                         "(default 1); every run has its own noise numbers")
 
 
-def _gate(args, params=()) -> None:
+def _gate(args, params=(), build=()) -> None:
     """The quick closed-loop checks of each controller with its default gains on the nominal arm
     (:func:`fnnsmc_cg.loop_checks.gate`, cached): one stderr line when one fails, no change of the exit code.
 
@@ -105,6 +105,8 @@ def _gate(args, params=()) -> None:
         The command's options (``controller``, ``robot``, ``scenario``).
     params : tuple of (str, tuple of float)
         ``--params``: that controller's values.
+    build : tuple of (str, tuple of (str, str))
+        ``--params``: that controller's builder options (:attr:`fnnsmc_cg.sim.sweep.SweepSpec.build`).
     """
     from fnnsmc_cg.loop_checks import gate
     from fnnsmc_cg.presets import controller_for
@@ -113,13 +115,14 @@ def _gate(args, params=()) -> None:
 
     sc = get_scenario(args.scenario or ("nominal" if args.robot is None else "sine"), robot=args.robot)
     for name in dict.fromkeys(args.controller):
-        gate(controller_for(name, args.robot if args.robot is not None else sc.robot), sc, "sweep",
-             params=dict(params).get(name), n_sub=DEFAULT_N_SUB)   # --params: that controller's values
+        gate(controller_for(name, args.robot if args.robot is not None else sc.robot, **dict(dict(build).get(name, ()))),
+             sc, "sweep", params=dict(params).get(name), n_sub=DEFAULT_N_SUB)   # --params: that controller's values
 
 
 def _file_params(args, robot, sc) -> tuple:
-    """``--params FILE``: ``((controller, values),)`` for the one of ``--controller`` the file is for
-    (checked against that controller on the arm; ``--Ts`` then overrides its Ts), or ``()``.
+    """``--params FILE``: the values and the build of the one of ``--controller`` the file is for
+    (built as its ``[for]`` build keys say, :func:`fnnsmc_cg.cli.build_options`, and checked against
+    that controller on the arm; ``--Ts`` then overrides its Ts).
 
     Parameters
     ----------
@@ -132,11 +135,18 @@ def _file_params(args, robot, sc) -> tuple:
 
     Returns
     -------
-    tuple
-        ``((controller, values),)`` or ``()``.
+    (tuple, tuple)
+        ``((controller, values),)`` and ``((controller, ((keyword, value), ...)),)`` for
+        :class:`fnnsmc_cg.sim.sweep.SweepSpec`'s ``params`` and ``build`` (the second ``()`` for a file
+        of the default build), or ``((), ())`` without ``--params``.
+
+    Raises
+    ------
+    ConfigError
+        A file for none of the sweep's controllers, or one :func:`fnnsmc_cg.cli.file_params` refuses: one line.
     """
     if getattr(args, "params", None) is None:
-        return ()
+        return (), ()
     from fnnsmc_cg.params_file import file_controller
     from fnnsmc_cg.presets import controller_for
     name = file_controller(args.params)
@@ -144,12 +154,9 @@ def _file_params(args, robot, sc) -> tuple:
         raise ConfigError(f"--params {args.params}: the file is for the controller {name!r}, not one of the sweep's "
                           f"--controller ({', '.join(dict.fromkeys(args.controller))})")
     arm = robot if robot is not None else sc.robot
-    if common.build_options(args, name, robot):
-        raise ConfigError(f"--params {args.params}: for.friction_feedforward: sweep builds the rule's controllers; "
-                          "a file tuned with another friction feed-forward runs with simulate, check, linearize "
-                          "and codegen")
-    p = common.file_params(args, controller_for(name, arm), name, arm, None)
-    return ((name, tuple(float(v) for v in p)),)
+    options = common.build_options(args, name, robot)
+    p = common.file_params(args, controller_for(name, arm, **options), name, arm, None)
+    return ((name, tuple(float(v) for v in p)),), (((name, tuple(options.items())),) if options else ())
 
 
 def run(args) -> int:
@@ -205,9 +212,9 @@ def run(args) -> int:
     if effects and getattr(args, "plant", "toolkit") == "mujoco":
         raise ConfigError("--plant mujoco: the MuJoCo plant runs without the sensing, actuation, model-error and "
                           "hard-stop effects; drop them or use --plant toolkit")
-    params = _file_params(args, robot, sc)
+    params, build = _file_params(args, robot, sc)
     spec = sweep.SweepSpec(controllers=tuple(args.controller), robot=robot, scenario=args.scenario, Ts=Ts, n_sub=None,
-                           params=params,
+                           params=params, build=build,
                            runs=args.runs,
                            payload=None if args.payload is None else sweep.parse_range("--payload", args.payload, 0.0),
                            friction_scale=sweep.parse_range("--friction-scale", args.friction_scale, 0.0),
@@ -227,7 +234,7 @@ def run(args) -> int:
     spec = replace(spec, n_sub=n_sub)
     if args.q0_spread < 0 or not math.isfinite(args.q0_spread):
         raise ConfigError(f"--q0-spread: expected a finite number >= 0 [rad], got {args.q0_spread}")
-    _gate(args, params)
+    _gate(args, params, build)
     res = sweep.run_sweep(spec, executor=args.executor, workers=args.workers, scheduler=args.scheduler, out=args.out,
                           plot=not args.no_plot)
     print(f"sweep: {spec.runs} runs{f' x {spec.n_cells} grid cells' if spec.grid_dims else ''} x {', '.join(spec.controllers)} in {spec.scenario_name}"

@@ -21,7 +21,7 @@ from fnnsmc_cg.cli import robot_help
 from fnnsmc_cg.presets import CONTROLLERS
 
 __all__ = ["add_arguments", "run", "EXIT_INFEASIBLE", "records", "FRICTION_CHOICES", "AUTO_FRICTION",
-           "friction_choices", "mark_friction"]
+           "friction_choices", "COMPENSATION_CHOICES", "AUTO_COMPENSATION", "compensation_choices", "build_choices"]
 
 #: Exit code when no candidate met every constraint (nothing written).
 EXIT_INFEASIBLE = 5
@@ -30,6 +30,11 @@ EXIT_INFEASIBLE = 5
 FRICTION_CHOICES = ("rule", "viscous", "none", "auto")
 #: The built choices ``--friction-feedforward auto`` searches, in order.
 AUTO_FRICTION = ("rule", "viscous")
+#: ``--compensation``'s values: the built choices of :data:`fnnsmc_cg.tune.problem.COMPENSATION` and
+#: ``auto`` (:data:`AUTO_COMPENSATION`, each a separate search, the best feasible kept).
+COMPENSATION_CHOICES = ("paper", "full", "auto")
+#: The built choices ``--compensation auto`` searches, in order.
+AUTO_COMPENSATION = ("paper", "full")
 
 #: What ``fnnsmc-cg tune --help`` says the command does (its description).
 DESCRIPTION = """\
@@ -100,8 +105,14 @@ def add_arguments(p) -> None:
                         "FNN-SMC on an arm with friction): rule (the default rule's), viscous (the rule's viscous "
                         "part, no Coulomb part: it acts one sample late at velocity reversals), none; auto (default): "
                         "rule and viscous as separate searches, each with its share of --budget, the best feasible "
-                        "kept. A file tuned without the rule's feed-forward records it in [for]: the other commands "
-                        "build the rule's controller and refuse it")
+                        "kept. A file tuned without the rule's feed-forward records it in [for]: simulate, check, "
+                        "linearize, codegen and sweep build that controller")
+    p.add_argument("--compensation", choices=COMPENSATION_CHOICES, default="paper",
+                   help="the FNN-SMC / SMC law's model compensation, a built choice: paper (default: eq. 17 as "
+                        "printed, its nominal term -M_R Lambda qdot - C_R Lambda q), full (M_R (qdd_d + Lambda e') + "
+                        "C_R (qd_d + Lambda e) + G_R + F_R, with the rule's gains for it), auto: both as separate "
+                        "searches. With --friction-feedforward auto too, every pair is a search, --budget split "
+                        "equally. A file tuned with full records for.compensation: the other commands build it")
     p.add_argument("--chain-ks", action="store_true",
                    help="FNN-SMC: also require Ks >= d_e + xi_0 (the chain's (27); d_e from the scenarios' "
                         "disturbances, xi_0 = 0.1 N m)")
@@ -160,7 +171,7 @@ def records(result) -> dict:
             "duration": spec.duration, "method": result.method, "search_s": round(result.search_seconds, 3),
             "build_s": round(result.build_seconds, 3), "evaluations": result.evaluations,
             "interrupted": result.interrupted, "feasible": result.feasible,
-            "friction_feedforward": spec.friction_feedforward,
+            "friction_feedforward": spec.friction_feedforward, "compensation": spec.compensation,
             "constraints": {k: float(v) for k, v in b.g.items()},
             "bounds": {"disk_min": spec.disk_min, "Ms_max": spec.ms_max, "ts_factor": spec.ts_factor,
                        "peak_torque": "|tau_j| >= 0.999 tau_max_j in at most 1 % of the samples", "chain_Ks": spec.chain_ks,
@@ -232,8 +243,8 @@ def run(args) -> int:
                     objective=args.objective, chatter_weight=args.chatter_weight, max_chatter=args.max_chatter,
                     disk_min=args.disk_min, ms_max=args.ms_max, ts_factor=args.ts_factor, chain_ks=args.chain_ks,
                     points=args.points)
-    choices = friction_choices(args.friction_feedforward, spec)
-    spec = dataclasses.replace(spec, friction_feedforward=choices[0])
+    choices = build_choices(args.compensation, args.friction_feedforward, spec)
+    spec = dataclasses.replace(spec, compensation=choices[0][0], friction_feedforward=choices[0][1])
     ctrl = build_controller(spec)
     if ctrl.kind not in ("fnnsmc",) and args.chain_ks:
         raise ConfigError(f"--chain-ks: only the FNN-SMC has the chain's Ks condition, got {args.controller!r}")
@@ -244,13 +255,13 @@ def run(args) -> int:
     spec = dataclasses.replace(spec, n_sub=n_sub, d_e=disturbance_bound(spec))
     start = common.file_params(args, ctrl, args.controller, robot, Ts)
     results = []
-    for i, choice in enumerate(choices):
+    for i, (comp, choice) in enumerate(choices):
         now = time.perf_counter()
         origin = t_started if i == 0 else now
         share = (t_started + args.budget - now) / (len(choices) - i) + (now - origin)
-        sp = dataclasses.replace(spec, friction_feedforward=choice)
+        sp = dataclasses.replace(spec, compensation=comp, friction_feedforward=choice)
         if len(choices) > 1:
-            print(f"friction feed-forward {choice}: a search of {share:.0f} s")
+            print(f"{_build_label(sp)}: a search of {share:.0f} s")
         r = tune(sp, start_params=start, budget=max(share, 1e-3), starts=args.starts, method=args.method,
                  seed=args.seed, executor=args.executor, workers=args.workers, scheduler=args.scheduler,
                  span=args.span, bounds=bounds, structure=args.variables, active_add=args.active_set, started=origin)
@@ -261,13 +272,14 @@ def run(args) -> int:
     result = min(results, key=lambda r: (not r.feasible, r.best.objective, max(r.best.g.values(), default=0.0)))
     ctrl = result.controller
     if len(results) > 1:
-        print("| friction feed-forward | feasible | objective | worst joint RMS [rad] | worst constraint |")
-        print("|---|---|---|---|---|")
+        print("| compensation | friction feed-forward | feasible | objective | worst joint RMS [rad] | worst constraint |")
+        print("|---|---|---|---|---|---|")
         for r in results:
             worst = r.failed_constraints()
-            print(f"| {r.spec.friction_feedforward} | {'yes' if r.feasible else 'no'} | {r.best.objective:.5g} | "
-                  f"{np.max(r.best.rms_joint):.4g} | {(worst[0][0] + f' {worst[0][1]:+.3g}') if worst else '-'} |")
-        print(f"friction feed-forward: kept {result.spec.friction_feedforward}")
+            print(f"| {r.spec.compensation} | {r.spec.friction_feedforward} | {'yes' if r.feasible else 'no'} | "
+                  f"{r.best.objective:.5g} | {np.max(r.best.rms_joint):.4g} | "
+                  f"{(worst[0][0] + f' {worst[0][1]:+.3g}') if worst else '-'} |")
+        print(f"kept {_build_label(result.spec)}")
     if not result.feasible:
         failed = ", ".join(f"{k} ({v:+.3g})" for k, v in result.failed_constraints())
         why = _why(result)
@@ -332,43 +344,90 @@ def friction_choices(option: str, spec) -> tuple:
     return AUTO_FRICTION
 
 
-def mark_friction(text: str, choice: str) -> str:
-    """A parameter file's text with ``for.friction_feedforward = choice`` when ``choice`` is not the rule's.
+def compensation_choices(option: str, spec) -> tuple:
+    """The built compensations that ``--compensation option`` searches.
 
     Parameters
     ----------
-    text : str
-        The file (:func:`fnnsmc_cg.params_file.params_text`), its ``[for]`` table ending in ``model_sha256``.
-    choice : str
-        The controller's friction feed-forward (:data:`fnnsmc_cg.tune.problem.FRICTION_FEEDFORWARD`).
+    option : str
+        One of :data:`COMPENSATION_CHOICES`.
+    spec : fnnsmc_cg.tune.TuneSpec
+        The controller.
 
     Returns
     -------
-    str
-        ``text`` itself for ``"rule"``; else with the key after ``for.model_sha256``: simulate, check,
-        linearize and codegen then build that controller (:func:`fnnsmc_cg.params_file.build_options`);
-        sweep refuses the file in one line.
+    tuple of str
+        ``(option,)`` for a built choice; for ``auto`` :data:`AUTO_COMPENSATION` for a controller with
+        a model compensation (the FNN-SMC, the SMC), else ``("paper",)``.
 
     Raises
     ------
     ConfigError
-        ``text`` has no ``[for]`` table with ``model_sha256``.
+        A value not in :data:`COMPENSATION_CHOICES`, or ``full`` for a controller without the choice
+        (:func:`fnnsmc_cg.tune.problem.check_compensation_choice`).
     """
-    if choice == "rule":
-        return text
-    head, sep, rest = text.partition("\n[for]\n")
-    block, sha, tail = rest.partition("\nmodel_sha256 = ")
-    if not sep or not sha:
-        raise ConfigError("params file: expected a [for] table with model_sha256 to mark the friction feed-forward")
-    line, nl, after = tail.partition("\n")
-    return f"{head}{sep}{block}{sha}{line}\nfriction_feedforward = \"{choice}\"{nl}{after}"
+    import dataclasses
+    from fnnsmc_cg.tune.problem import COMPENSATION_KINDS, check_compensation_choice
+    if option not in COMPENSATION_CHOICES:
+        raise ConfigError(f"--compensation: expected one of {', '.join(COMPENSATION_CHOICES)}, got {option!r}")
+    if option != "auto":
+        check_compensation_choice(dataclasses.replace(spec, compensation=option))
+        return (option,)
+    return AUTO_COMPENSATION if CONTROLLERS.get(spec.controller).kind in COMPENSATION_KINDS else ("paper",)
+
+
+def build_choices(compensation: str, friction: str, spec) -> tuple:
+    """The built controllers a tune searches, one search each: every pair of
+    :func:`compensation_choices` and :func:`friction_choices` (compensation first).
+
+    ``run`` gives each pair an equal share of what is left of ``--budget`` when its search starts,
+    so ``auto`` for both (four searches on an arm with Coulomb friction) costs no more wall time,
+    each search getting a quarter.
+
+    Parameters
+    ----------
+    compensation : str
+        ``--compensation`` (:data:`COMPENSATION_CHOICES`).
+    friction : str
+        ``--friction-feedforward`` (:data:`FRICTION_CHOICES`).
+    spec : fnnsmc_cg.tune.TuneSpec
+        The controller and robot.
+
+    Returns
+    -------
+    tuple of (str, str)
+        ``(compensation, friction feed-forward)`` pairs, in search order.
+
+    Raises
+    ------
+    ConfigError
+        As :func:`compensation_choices` and :func:`friction_choices`.
+    """
+    return tuple((c, f) for c in compensation_choices(compensation, spec) for f in friction_choices(friction, spec))
+
+
+def _build_label(spec) -> str:
+    """``"compensation full, friction feed-forward viscous"``: a search's built choices, for the printout.
+
+    Parameters
+    ----------
+    spec : fnnsmc_cg.tune.TuneSpec
+        The search's spec.
+
+    Returns
+    -------
+    str
+        The label.
+    """
+    return f"compensation {spec.compensation}, friction feed-forward {spec.friction_feedforward}"
 
 
 def _write(out, ctrl, name: str, model, result, results):
-    """Write the tuned file; a controller without the rule's friction feed-forward says so in ``[for]``.
+    """Write the tuned file; a controller built otherwise than the default says so in ``[for]``
+    (``for.friction_feedforward``, ``for.compensation``: :func:`fnnsmc_cg.params_file.params_text`).
 
-    The other commands read ``for.friction_feedforward`` and build the same controller (sweep refuses
-    the file in one line); a controller built otherwise refuses it, so tuned gains never run on another loop.
+    The other commands read those keys and build the same controller; a controller built otherwise
+    refuses the file, so tuned gains never run on another loop.
 
     Parameters
     ----------
@@ -383,7 +442,7 @@ def _write(out, ctrl, name: str, model, result, results):
     result : fnnsmc_cg.tune.TuneResult
         The verified result kept.
     results : list of fnnsmc_cg.tune.TuneResult
-        Every search (one per friction feed-forward tried), for the record.
+        Every search (one per compensation and friction feed-forward tried), for the record.
 
     Returns
     -------
@@ -396,10 +455,9 @@ def _write(out, ctrl, name: str, model, result, results):
     from fnnsmc_cg.params_file import params_text
     rec = records(result)
     rec["tune"]["friction_feedforward_tried"] = [
-        {"choice": r.spec.friction_feedforward, "feasible": bool(r.feasible), "objective": float(r.best.objective),
-         "worst_rms_joint": float(np.max(r.best.rms_joint))} for r in results]
-    text = mark_friction(params_text(ctrl, name, model, result.best.params, records=rec),
-                         result.spec.friction_feedforward)
+        {"choice": r.spec.friction_feedforward, "compensation": r.spec.compensation, "feasible": bool(r.feasible),
+         "objective": float(r.best.objective), "worst_rms_joint": float(np.max(r.best.rms_joint))} for r in results]
+    text = params_text(ctrl, name, model, result.best.params, records=rec)    # [for] has its build choices
     path = Path(out)
     with atomic_open(path, "w", what="--out", encoding="utf-8") as fh:
         fh.write(text)

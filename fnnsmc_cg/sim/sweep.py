@@ -399,6 +399,11 @@ class SweepSpec:
     params : tuple of (str, tuple of float)
         ``(controller, run-time parameters)``: that controller's defaults replaced (``--params FILE``,
         :func:`fnnsmc_cg.export.with_params`; ``Ts`` above overrides the vector's Ts).
+    build : tuple of (str, tuple of (str, str))
+        ``(controller, ((keyword, value), ...))``: that controller built with these builder options
+        (:func:`fnnsmc_cg.presets.controller_for`; a ``--params FILE``'s ``[for]`` build keys,
+        :func:`fnnsmc_cg.params_file.build_options`: ``friction_ff``, ``compensation``), by
+        :meth:`build_options`; an ablation of it runs on the loop so built.
     noise_scale : (float, float)
         With measurement noise: range of a factor of the noise standard deviation per run (default
         1:1), drawn from ``numpy.random.default_rng([seed, run, 1])``; every run has its own noise
@@ -431,6 +436,7 @@ class SweepSpec:
     effects: tuple = ()
     noise_scale: tuple = (1.0, 1.0)
     params: tuple = ()
+    build: tuple = ()
     dims: tuple = ()
     reference: str | None = None
     bands: tuple | None = None
@@ -464,6 +470,17 @@ class SweepSpec:
         if self.n_sub is not None:
             check_int("n_sub", self.n_sub, 1, ConfigError)
         object.__setattr__(self, "noise_scale", parse_range("noise_scale", self.noise_scale, 0.0))
+        if isinstance(self.build, dict):
+            object.__setattr__(self, "build", tuple(self.build.items()))
+        try:
+            build = tuple((str(c), tuple((str(k), str(v)) for k, v in (opts.items() if isinstance(opts, dict) else opts)))
+                          for c, opts in self.build)
+        except (TypeError, ValueError):
+            raise ConfigError(f"build: expected (controller, ((keyword, value), ...)) pairs, got {self.build!r}") from None
+        unknown = [c for c, _ in build if c not in self.controllers]
+        if unknown:
+            raise ConfigError(f"build: {unknown[0]!r} is not one of the sweep's controllers ({', '.join(self.controllers)})")
+        object.__setattr__(self, "build", tuple((c, o) for c, o in build if o))
         eff = tuple((str(t), str(k), tuple(v) if isinstance(v, list) else v) for t, k, v in self.effects)
         object.__setattr__(self, "effects", eff)
         if isinstance(self.dims, (str, Dimension)):
@@ -500,6 +517,21 @@ class SweepSpec:
                 raise ConfigError(f"bands: expected two or more finite, increasing payload edges [kg], got {self.bands!r}")
             object.__setattr__(self, "bands", b)
         check_int("bootstrap", self.bootstrap, 100, ConfigError)
+
+    def build_options(self, controller: str) -> dict:
+        """The builder options of ``controller`` (:attr:`build`; ``{}``: the default build).
+
+        Parameters
+        ----------
+        controller : str
+            A controller of the sweep (or an ablation's base).
+
+        Returns
+        -------
+        dict
+            Keyword arguments for :func:`fnnsmc_cg.presets.controller_for`.
+        """
+        return dict(dict(self.build).get(controller, ()))
 
     @property
     def grid_dims(self) -> tuple:
@@ -666,12 +698,13 @@ def rollout_for(controller: str, spec: SweepSpec) -> BatchRollout:
 
     # keyed by the registry entry too: a name registered again with another builder is built again
     key = (controller, CONTROLLERS.get(controller), spec.robot, spec.scenario_name, spec.duration, spec.plant, spec.Ts,
-           spec.n_sub, spec.effects, spec.params)
+           spec.n_sub, spec.effects, spec.params, spec.build)
     if key not in _ROLLOUTS:
         from fnnsmc_cg.export import with_params, with_sample_time
 
         sc = with_effect_tables(get_scenario(spec.scenario_name, robot=spec.robot), spec.effect_overrides())
-        ctrl = with_params(controller_for(controller, spec.robot if spec.robot is not None else sc.robot),
+        ctrl = with_params(controller_for(controller, spec.robot if spec.robot is not None else sc.robot,
+                                          **spec.build_options(controller)),
                            dict(spec.params).get(controller))
         if spec.plant == "mujoco":
             from fnnsmc_cg.sim.mujoco_plant import MujocoRollout  # MuJoCo (optional extra): only for that plant
@@ -787,7 +820,7 @@ def check_dimensions(spec: SweepSpec) -> dict:
     ctrls, fixed = {}, {}
     for c in spec.controllers:
         base, settings = ablation_of(c)
-        ctrl = scenario_controller(controller_for(base, arm), sc)
+        ctrl = scenario_controller(controller_for(base, arm, **spec.build_options(base)), sc)
         ctrls[c] = ctrl
         fixed[c] = {i for name, _ in settings for i in _param_index(ctrl, name)}
     applies: dict = {}

@@ -866,7 +866,8 @@ def verify(result: TuneResult, *, chain_samples: int = 1000, quick: bool = False
     mine = robustness_check(stab, disk_min=spec.disk_min, ms_max=spec.ms_max)
     out.append(dataclasses.replace(mine, name="tune:margins"))
     if ctrl.kind in checks.CHAIN_KINDS and not quick:
-        setup = checks.prepare_chain("paper" if robot is None else robot, spec.controller, d_e=spec.d_e, xi_0=spec.xi_0)
+        setup = checks.prepare_chain("paper" if robot is None else robot, spec.controller, d_e=spec.d_e, xi_0=spec.xi_0,
+                                     compensation=spec.compensation)   # the chain of the law the tune built
         setup = dataclasses.replace(setup, controller=ctrl, params=np.asarray(p, float))
         out += checks.run_chain(setup, chain_samples)
     sim = {}

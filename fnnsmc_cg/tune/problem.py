@@ -17,7 +17,8 @@ from symbolic.errors import ConfigError, check_choice
 
 __all__ = ["OBJECTIVES", "DURATION", "PAYLOAD_POINTS", "CHATTER_WEIGHT", "DISK_GAIN_DB", "DISK_PHASE_DEG", "MS_MAX",
            "TS_FACTOR", "TAU_FRACTION", "SATURATION_FRACTION", "disk_alpha", "TuneSpec", "build_controller", "scenario_for",
-           "FRICTION_FEEDFORWARD", "FRICTION_KINDS", "check_friction_choice"]
+           "FRICTION_FEEDFORWARD", "FRICTION_KINDS", "check_friction_choice", "COMPENSATION", "COMPENSATION_KINDS",
+           "check_compensation_choice"]
 
 #: ``--objective``: RMS tracking error [rad] or the integral of squared error [rad^2 s].
 OBJECTIVES = ("rms", "ise")
@@ -42,6 +43,11 @@ SATURATION_FRACTION = 0.01
 FRICTION_FEEDFORWARD = ("rule", "viscous", "none")
 #: The controller kinds whose built nominal model has a friction feed-forward to choose.
 FRICTION_KINDS = ("ct", "fnnsmc")
+#: The built choices of the FNN-SMC / SMC law's model compensation
+#: (:func:`symbolic.control.fnnsmc.fnnsmc_controller`): eq. (17) as printed, or the full nominal one.
+COMPENSATION = ("paper", "full")
+#: The controller kinds whose builder takes ``compensation``.
+COMPENSATION_KINDS = ("fnnsmc", "smc")
 
 
 def disk_alpha(gain_db: float = DISK_GAIN_DB, phase_deg: float = DISK_PHASE_DEG) -> float:
@@ -107,6 +113,10 @@ class TuneSpec:
     friction_feedforward : {"rule", "viscous", "none"}
         The controller's friction feed-forward, a design choice of its built nominal model
         (:func:`fnnsmc_cg.tuning.nominal_model`): the rule's (default), without its Coulomb part, or none.
+    compensation : {"paper", "full"}
+        The FNN-SMC / SMC law's model compensation, a built choice: eq. (17) as printed (default) or
+        ``M_R (qdd_d + Lambda e') + C_R (qd_d + Lambda e) + G_R + F_R`` (the rule's gains for it:
+        :func:`fnnsmc_cg.tuning.gain_rule`).
     """
 
     controller: str
@@ -127,9 +137,13 @@ class TuneSpec:
     xi_0: float = 0.1
     points: int = 4
     friction_feedforward: str = "rule"
+    compensation: str = "paper"
 
     def __post_init__(self):
         check_choice("objective", self.objective, OBJECTIVES, ConfigError)
+        if self.compensation not in COMPENSATION:
+            raise ConfigError(f"--compensation: expected one of {', '.join(COMPENSATION)} (one built controller), "
+                              f"got {self.compensation!r}")
         if self.friction_feedforward not in FRICTION_FEEDFORWARD:
             raise ConfigError(f"--friction-feedforward: expected one of {', '.join(FRICTION_FEEDFORWARD)} (one "
                               f"built controller), got {self.friction_feedforward!r}")
@@ -177,12 +191,22 @@ def build_controller(spec: TuneSpec, **options):
     Returns
     -------
     Controller
-        The rule's controller (the paper preset on the paper arm).
+        The rule's controller (the paper preset on the paper arm), built with the spec's friction
+        feed-forward and compensation.
+
+    Raises
+    ------
+    ConfigError
+        A friction feed-forward or compensation the controller has no such choice of
+        (:func:`check_friction_choice`, :func:`check_compensation_choice`).
     """
     from fnnsmc_cg.presets import TS, controller_for
     if spec.friction_feedforward != "rule":
         check_friction_choice(spec)
         options = {"friction_ff": spec.friction_feedforward, **options}
+    if spec.compensation != "paper":
+        check_compensation_choice(spec)
+        options = {"compensation": spec.compensation, **options}
     return controller_for(spec.controller, spec.robot, Ts=TS if spec.Ts is None else spec.Ts, **options)
 
 
@@ -212,6 +236,29 @@ def check_friction_choice(spec: TuneSpec) -> None:
     if kind not in FRICTION_KINDS:
         raise ConfigError(f"--friction-feedforward {spec.friction_feedforward}: only {', '.join(FRICTION_KINDS)} have a "
                           f"friction feed-forward, got {spec.controller!r}; expected rule or auto")
+
+
+def check_compensation_choice(spec: TuneSpec) -> None:
+    """Refuse a compensation other than the paper's for a controller without that choice.
+
+    Parameters
+    ----------
+    spec : TuneSpec
+        Its controller and ``compensation``.
+
+    Raises
+    ------
+    ConfigError
+        ``compensation`` is not ``"paper"`` for a controller other than the FNN-SMC and the SMC
+        (:data:`COMPENSATION_KINDS`; on every arm, the paper's presets included).
+    """
+    from fnnsmc_cg.presets import CONTROLLERS
+    if spec.compensation == "paper":
+        return
+    kind = CONTROLLERS.get(spec.controller).kind
+    if kind not in COMPENSATION_KINDS:
+        raise ConfigError(f"--compensation {spec.compensation}: only {', '.join(COMPENSATION_KINDS)} have a model "
+                          f"compensation to choose, got {spec.controller!r}; expected paper or auto")
 
 
 def scenario_for(spec: TuneSpec, name):
