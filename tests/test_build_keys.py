@@ -155,3 +155,22 @@ def test_tune_builds_the_full_compensation():
     q, qd, qdd = np.array([0.3, -0.2]), np.array([0.1, 0.4]), np.zeros(2)
     step = lambda c: np.array(c.step(0.0, q, qd, q, qd, qdd, c.x0, c.p0)[0]).ravel()  # noqa: E731
     assert not np.allclose(step(paper), step(full))        # zero error: the nominal terms differ
+
+
+@pytest.mark.slow
+def test_tune_full_compensation_writes_the_key_and_verifies_its_own_chain(tmp_path, capsys):
+    """``tune --compensation full`` (paper arm, tiny budget): the file says ``for.compensation =
+    "full"``, its verification ran the full compensation's chain, and simulate builds it from the file."""
+    out_file = tmp_path / "t.toml"
+    code = cli.main(["tune", "--controller", "fnnsmc", "--compensation", "full", "--duration", "0.5", "--budget", "1",
+                     "--method", "es", "--disk-min", "0.4", "--ms-max", "3", "--out", str(out_file)])
+    err = capsys.readouterr().err
+    assert code in (0, 4), err
+    doc = tomllib.loads(out_file.read_text())
+    assert doc["for"]["compensation"] == "full" and doc["tune"]["compensation"] == "full"
+    assert [t["compensation"] for t in doc["tune"]["friction_feedforward_tried"]] == ["full"]
+    names = {c["name"] for c in doc["verification"]["checks"]}
+    assert "lyapunov_full:gain_condition" in names and not any(n.startswith("lyapunov_paper") for n in names)
+    assert cli.main(["simulate", "--controller", "fnnsmc", "--params", str(out_file), "--backend", "vm",
+                     "--duration", "0.05", "--no-log"]) in (0, 5)
+    assert cli.main(["simulate", "--controller", "smc", "--params", str(out_file), "--duration", "0.05"]) == 2

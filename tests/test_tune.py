@@ -387,8 +387,8 @@ def test_a_file_tuned_without_the_rule_feedforward_is_read_for_the_same_build_on
 
 @pytest.mark.slow
 def test_simulate_builds_the_controller_a_marked_file_was_tuned_for(tmp_path):
-    """``simulate --params`` with a file marked ``viscous`` runs the controller built without the
-    Coulomb feed-forward (SCARA CT): accepted, and the rule's build refuses the same file."""
+    """``simulate --params`` and ``sweep --params`` with a file marked ``viscous`` run the controller
+    built without the Coulomb feed-forward (SCARA CT): accepted, and the rule's build refuses the same file."""
     from fnnsmc_cg import presets
     from fnnsmc_cg.cli import main
     from fnnsmc_cg.params_file import design_model as dm
@@ -402,3 +402,6 @@ def test_simulate_builds_the_controller_a_marked_file_was_tuned_for(tmp_path):
                  "--no-log"]) in (0, 5)
     with pytest.raises(ConfigError, match="this run built 'rule'"):
         read_overrides(f, presets.controller_for("ct", "scara"), "ct", arm)
+    # sweep builds it too (it refused such a file before)
+    assert main(["sweep", "--robot", "scara", "--controller", "ct", "--params", str(f), "--runs", "1", "--duration",
+                 "0.05", "--no-plot", "--out", str(tmp_path / "sw")]) == 0
