@@ -174,3 +174,25 @@ def test_tune_full_compensation_writes_the_key_and_verifies_its_own_chain(tmp_pa
     assert cli.main(["simulate", "--controller", "fnnsmc", "--params", str(out_file), "--backend", "vm",
                      "--duration", "0.05", "--no-log"]) in (0, 5)
     assert cli.main(["simulate", "--controller", "smc", "--params", str(out_file), "--duration", "0.05"]) == 2
+
+
+@pytest.mark.slow
+def test_tune_starts_from_a_file_of_any_searched_build(tmp_path):
+    """``tune --compensation auto --params FILE`` with a file tuned with full: its values are the start
+    (read against the full build); ``--compensation paper`` refuses the same file in one line."""
+    import argparse
+
+    from fnnsmc_cg.cli.tune import build_choices as tune_choices, start_params
+    from fnnsmc_cg.tune.problem import build_controller
+    full = controller_for("fnnsmc", None, compensation="full")
+    p = full.param_vector(Kp=[70.0, 45.0])
+    f = tmp_path / "full.toml"
+    f.write_text(params_text(full, "fnnsmc", design_model(None), p))
+    args = argparse.Namespace(params=str(f), controller="fnnsmc")
+    spec = TuneSpec("fnnsmc", None, ("nominal",))
+    choices = tune_choices("auto", "auto", spec)
+    assert choices == (("paper", "rule"), ("full", "rule"))
+    paper = build_controller(spec)
+    np.testing.assert_array_equal(start_params(args, spec, choices, paper, None, None), p)
+    with pytest.raises(ConfigError, match="this run built 'paper'"):
+        start_params(args, spec, tune_choices("paper", "auto", spec), paper, None, None)

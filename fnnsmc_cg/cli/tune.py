@@ -21,7 +21,8 @@ from fnnsmc_cg.cli import robot_help
 from fnnsmc_cg.presets import CONTROLLERS
 
 __all__ = ["add_arguments", "run", "EXIT_INFEASIBLE", "records", "FRICTION_CHOICES", "AUTO_FRICTION",
-           "friction_choices", "COMPENSATION_CHOICES", "AUTO_COMPENSATION", "compensation_choices", "build_choices"]
+           "friction_choices", "COMPENSATION_CHOICES", "AUTO_COMPENSATION", "compensation_choices", "build_choices",
+           "start_params"]
 
 #: Exit code when no candidate met every constraint (nothing written).
 EXIT_INFEASIBLE = 5
@@ -253,7 +254,7 @@ def run(args) -> int:
     sc0 = scenario_for(spec, scen[0])
     n_sub = common.n_sub_option(args, sc0.plant(), TS if Ts is None else Ts, command="tune")
     spec = dataclasses.replace(spec, n_sub=n_sub, d_e=disturbance_bound(spec))
-    start = common.file_params(args, ctrl, args.controller, robot, Ts)
+    start = start_params(args, spec, choices, ctrl, robot, Ts)
     results = []
     for i, (comp, choice) in enumerate(choices):
         now = time.perf_counter()
@@ -342,6 +343,45 @@ def friction_choices(option: str, spec) -> tuple:
     if fr.model == "none" or not np.any(np.asarray(fr.coulomb, float)):
         return ("rule",)
     return AUTO_FRICTION
+
+
+def start_params(args, spec, choices, ctrl, robot, Ts):
+    """The start of every search: ``--params FILE``'s values (read against the searched build the
+    file names, :func:`fnnsmc_cg.cli.build_options`, else against the first one), or the rule's.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``params`` (a path or None) and ``controller``.
+    spec : fnnsmc_cg.tune.TuneSpec
+        The tune (its first search's build).
+    choices : tuple of (str, str)
+        The searched ``(compensation, friction feed-forward)`` pairs (:func:`build_choices`).
+    ctrl : Controller
+        The controller of ``choices[0]``, already built.
+    robot : str, RobotSpec or None
+        ``--robot`` (:func:`fnnsmc_cg.cli.robot_option`; None: the paper arm).
+    Ts : float or None
+        ``--Ts`` (:func:`fnnsmc_cg.cli.Ts_option`).
+
+    Returns
+    -------
+    numpy.ndarray or None
+        The start vector (None: the rule's defaults at the controller's Ts).
+
+    Raises
+    ------
+    ConfigError
+        The file is for none of the searched builds, another arm or controller: one line naming ``--params``.
+    """
+    import dataclasses
+    from fnnsmc_cg.tune.problem import build_controller
+    if getattr(args, "params", None) is not None:
+        opts = common.build_options(args, args.controller, robot)
+        want = (opts.get("compensation", "paper"), opts.get("friction_ff", "rule"))
+        if want in choices and want != choices[0]:       # e.g. --compensation auto and a file tuned with full
+            ctrl = build_controller(dataclasses.replace(spec, compensation=want[0], friction_feedforward=want[1]))
+    return common.file_params(args, ctrl, args.controller, robot, Ts)
 
 
 def compensation_choices(option: str, spec) -> tuple:
