@@ -188,7 +188,7 @@ def test_tune_starts_from_a_file_of_any_searched_build(tmp_path):
     p = full.param_vector(Kp=[70.0, 45.0])
     f = tmp_path / "full.toml"
     f.write_text(params_text(full, "fnnsmc", design_model(None), p))
-    args = argparse.Namespace(params=str(f), controller="fnnsmc")
+    args = argparse.Namespace(params=str(f), controller="fnnsmc", compensation="auto", friction_feedforward="auto")
     spec = TuneSpec("fnnsmc", None, ("nominal",))
     choices = tune_choices("auto", "auto", spec)
     assert choices == (("paper", "rule"), ("full", "rule"))

@@ -347,7 +347,7 @@ def friction_choices(option: str, spec) -> tuple:
 
 def start_params(args, spec, choices, ctrl, robot, Ts):
     """The start of every search: ``--params FILE``'s values (read against the searched build the
-    file names, :func:`fnnsmc_cg.cli.build_options`, else against the first one), or the rule's.
+    file names, :func:`fnnsmc_cg.params_file.build_options`, else against the first one), or the rule's.
 
     Parameters
     ----------
@@ -375,9 +375,10 @@ def start_params(args, spec, choices, ctrl, robot, Ts):
         The file is for none of the searched builds, another arm or controller: one line naming ``--params``.
     """
     import dataclasses
+    from fnnsmc_cg.params_file import build_options
     from fnnsmc_cg.tune.problem import build_controller
     if getattr(args, "params", None) is not None:
-        opts = common.build_options(args, args.controller, robot)
+        opts = build_options(args.params, args.controller, robot)     # tune's own --compensation may be auto
         want = (opts.get("compensation", "paper"), opts.get("friction_ff", "rule"))
         if want in choices and want != choices[0]:       # e.g. --compensation auto and a file tuned with full
             ctrl = build_controller(dataclasses.replace(spec, compensation=want[0], friction_feedforward=want[1]))
