@@ -94,13 +94,14 @@ def _ci(x: np.ndarray, rng) -> tuple:
     return float(x.mean()), float(np.quantile(boots, 0.025)), float(np.quantile(boots, 0.975))
 
 
-def _heldout(name: str, robot, scenario: str, params, runs: int, payload: tuple, seed: int) -> dict:
+def _heldout(name: str, robot, scenario: str, params, runs: int, payload: tuple, seed: int, built=None) -> dict:
     from fnnsmc_cg.sim.sweep import SweepSpec, run_sweep
     rng = np.random.default_rng(0)
     out = {}
     for label, p in (("default", None), ("tuned", params)):
         spec = SweepSpec(controllers=(name,), robot=robot, scenario=scenario, runs=runs, payload=payload,
-                         q0_spread=0.02, seed=seed, params=() if p is None else ((name, tuple(float(v) for v in p)),))
+                         q0_spread=0.02, seed=seed, params=() if p is None else ((name, tuple(float(v) for v in p)),),
+                         build=((name, tuple((built or {}).items())),) if p is not None and built else ())
         res = run_sweep(spec, workers=1, progress=False, plot=False)
         kept = res.per_run_metrics[name]
         n = sum(1 for k in kept if k.startswith("rms_error["))
@@ -174,15 +175,12 @@ def main(argv=None) -> int:
             entry["tuned"] = _measure(tuned_ctrl, robot, scenario, p)
             entry["built"] = built
             entry["record"] = tomllib.loads(path.read_text())["tune"]
-            if a.heldout and built:
-                entry["heldout"] = None
-                print(f"{case}: held-out sweep skipped (the file is for a controller built with {built})")
-            elif a.heldout:
+            if a.heldout:
                 tune_payload = entry["record"].get("payload")
                 hi = float(tune_payload[1]) if isinstance(tune_payload, list) else (0.0 if arm != "paper" else 0.0)
                 payload = (hi + 0.5, hi + 2.0) if arm == "paper" else (hi + 0.2, hi + 1.0)
                 entry["heldout"] = {"payload": payload, "seed": 7,
-                                    **_heldout(name, robot, scenario, p, a.runs, payload, 7)}
+                                    **_heldout(name, robot, scenario, p, a.runs, payload, 7, built)}
         doc[case] = entry
         rows.append(entry)
         if a.json:                                   # after each case: a cut-off bench keeps what it measured

@@ -196,3 +196,14 @@ def test_tune_starts_from_a_file_of_any_searched_build(tmp_path):
     np.testing.assert_array_equal(start_params(args, spec, choices, paper, None, None), p)
     with pytest.raises(ConfigError, match="this run built 'paper'"):
         start_params(args, spec, tune_choices("paper", "auto", spec), paper, None, None)
+
+
+@pytest.mark.slow
+def test_params_command_rewrites_a_file_of_another_build(tmp_path, fnnsmc):
+    """``params --params FILE`` builds the controller the file is for (before: it built the paper law and
+    refused a ``for.compensation = "full"`` file); the rewritten file keeps the build key."""
+    f = tmp_path / "full.toml"
+    f.write_text(params_text(_full(fnnsmc), "fnnsmc", design_model(None)))
+    out = tmp_path / "again.toml"
+    assert cli.main(["params", "--controller", "fnnsmc", "--params", str(f), "--out", str(out)]) == 0
+    assert tomllib.loads(out.read_text())["for"]["compensation"] == "full"

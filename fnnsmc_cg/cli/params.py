@@ -63,7 +63,7 @@ def run(args) -> int:
     robot = common.robot_option(args)
     Ts = common.Ts_option(args)
     CONTROLLERS.get(args.controller)
-    ctrl = controller_for(args.controller, robot)
+    ctrl = controller_for(args.controller, robot, **common.build_options(args, args.controller, robot))
     values = common.file_params(args, ctrl, args.controller, robot, Ts)
     model = design_model(robot)
     path = write_params(args.out, ctrl, args.controller, model, values)
