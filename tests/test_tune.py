@@ -405,3 +405,17 @@ def test_simulate_builds_the_controller_a_marked_file_was_tuned_for(tmp_path):
     # sweep builds it too (it refused such a file before)
     assert main(["sweep", "--robot", "scara", "--controller", "ct", "--params", str(f), "--runs", "1", "--duration",
                  "0.05", "--no-plot", "--out", str(tmp_path / "sw")]) == 0
+
+
+def test_diagnosis_coupling_is_no_floor_for_a_law_with_M_R_terms():
+    """Per-joint PD loops are a lower bound of a per-joint law's Ms (PID), not of the FNN-SMC / SMC, whose
+    M_R Lambda e' is inertia-scaled (the Panda FNN-SMC: the PD floor is Ms 4.0, a 300 s tune reaches 1.88):
+    for them a coupling verdict is ``coupling_law``, not structural.  Mutation: every other branch."""
+    from fnnsmc_cg.tune.diagnose import classify
+    common = dict(binds=True, friction_free_meets=False, scalar_fails=False, pd_fails=True)
+    assert classify("pid", **common) == "coupling"
+    assert classify("fnnsmc", **common) == "coupling_law" and classify("smc", **common) == "coupling_law"
+    assert classify("fnnsmc", **{**common, "pd_fails": False}) == "controller"
+    assert classify("fnnsmc", **{**common, "scalar_fails": True}) == "sampling"
+    assert classify("ct", **{**common, "friction_free_meets": True}) == "friction"
+    assert classify("fnnsmc", **{**common, "binds": False}) == "controller"

@@ -16,7 +16,9 @@ The limit is called **structural** when the PD with the candidate's crossovers f
 on the same sampled plant too; its cause is ``sampling`` when the PD meets the bounds at a low
 bandwidth (:data:`LOW_CROSSOVER`; at the candidate's, the one-sample delay and the zero-order hold
 leave no room), ``coupling`` when it fails there too (the MIMO input sensitivity, in torque units, of
-per-joint loops on an arm whose joints' inertias differ by orders of magnitude and couple).
+per-joint loops on an arm whose joints' inertias differ by orders of magnitude and couple).  For a law
+with M_R-scaled terms (:data:`M_R_SCALED`) that PD is no lower bound: the cause is then
+``coupling_law``, not called structural.
 Otherwise the gap is the controller's own (its feed-forward inner loops, its sliding gain's
 high-frequency gain), and a PD shows that these crossovers are open.
 """
@@ -29,12 +31,17 @@ import numpy as np
 
 from symbolic.errors import ConfigError
 
-__all__ = ["PD_CROSSOVER", "LOW_CROSSOVER", "Diagnosis", "diagnose", "pd_margins"]
+__all__ = ["PD_CROSSOVER", "LOW_CROSSOVER", "M_R_SCALED", "classify", "Diagnosis", "diagnose", "pd_margins"]
 
 #: ``w_c / w`` of the critically damped PD ``(2 w s + w^2) / s^2``: ``x^2 - 4 x - 1 = 0``, ``x = (w_c / w)^2``.
 PD_CROSSOVER = math.sqrt(2.0 + math.sqrt(5.0))
 #: Frequencies of the diagnosis's response (log-spaced to pi / Ts).
 GRID = 400
+#: Controller kinds whose law has M_R-scaled terms besides per-joint torque gains (the FNN-SMC / SMC's
+#: ``M_R Lambda e'`` in either compensation): per-joint PD loops are no lower bound of their Ms, so an
+#: inertia-coupling verdict is not called structural for them (the Panda's FNN-SMC: per-joint PD loops
+#: cannot go below Ms 4.0, a 300 s tune reaches 1.88).
+M_R_SCALED = ("fnnsmc", "smc")
 #: ``w_c Ts`` of the low-bandwidth PD reference (where the delay costs about 1.7 deg).
 LOW_CROSSOVER = 0.02
 
@@ -79,7 +86,7 @@ class Diagnosis:
         removed (the controller's friction feed-forward), and with the plant's removed too (None: no
         friction, or not linearisable).
     structural : bool
-        ``cause`` is not ``"controller"``.
+        ``cause`` is neither ``"controller"`` nor ``"coupling_law"``.
     cause : str
         ``"friction"`` (without the plant's and the nominal model's friction the candidate meets the
         bounds: at a velocity reversal the linearised Coulomb slope ``Fc / width`` is a large damping,
@@ -87,7 +94,8 @@ class Diagnosis:
         that no feedback gain removes), ``"sampling"`` (the scalar sampled PD at the binding joint's crossover fails the bound: the
         one-sample derivative and the ZOH at that bandwidth), ``"coupling"`` (it passes, but the
         ideal loops on ``M(q)`` with the candidate's crossovers fail: per-joint bandwidths that
-        differ, on an inertia whose joints couple; Ms is measured in torque units), or
+        differ, on an inertia whose joints couple; Ms is measured in torque units), ``"coupling_law"``
+        (the same for a law with M_R-scaled terms, :data:`M_R_SCALED`: not a lower bound), or
         ``"controller"`` (the ideal loops meet the bounds: the controller's own terms, e.g. its
         feed-forward inner loops, the frozen FNN or its sliding gain).
     """
@@ -147,9 +155,46 @@ class Diagnosis:
                   f"{self.no_friction[0]:.3g}")
         label = {"friction": "STRUCTURAL (friction at a velocity reversal, fed forward one sample late)",
                  "coupling": "STRUCTURAL (inertia coupling with these per-joint bandwidths)",
+                 "coupling_law": ("not proven structural (ideal per-joint PD loops with these crossovers fail too, "
+                                  "but this law's M_R-scaled terms are no per-joint PD: a longer --budget or "
+                                  "--compensation full may meet the bounds)"),
                  "sampling": "STRUCTURAL (sampling: the one-sample derivative and the ZOH at this bandwidth)",
                  "controller": "not structural (the controller's own terms: ideal PD loops meet the bounds)"}[self.cause]
         return f"{label}: {head}{fr}; {pd}"
+
+
+def classify(kind: str, *, binds: bool, friction_free_meets: bool, scalar_fails: bool, pd_fails: bool) -> str:
+    """The cause of an infeasible candidate from the diagnosis's comparisons (see the module docstring).
+
+    Parameters
+    ----------
+    kind : str
+        The controller's kind (:attr:`Controller.kind`).
+    binds : bool
+        The candidate fails a margin bound at its binding points.
+    friction_free_meets : bool
+        Without the plant's and the nominal model's friction the candidate meets both bounds.
+    scalar_fails : bool
+        A scalar sampled PD at the binding joint's crossover fails the bounds (sampling).
+    pd_fails : bool
+        Ideal PD loops on M(q) with the candidate's crossovers fail the bounds.
+
+    Returns
+    -------
+    str
+        ``"controller"`` (nothing binds, or ideal PD loops meet the bounds), ``"friction"``,
+        ``"sampling"``, ``"coupling"``, or ``"coupling_law"`` (the coupling verdict for a law with
+        M_R-scaled terms, :data:`M_R_SCALED`, for which the per-joint PD is no lower bound).
+    """
+    if not binds:                                  # the candidate meets both bounds: nothing binds
+        return "controller"
+    if friction_free_meets:
+        return "friction"
+    if scalar_fails:
+        return "sampling"
+    if pd_fails:
+        return "coupling_law" if kind in M_R_SCALED else "coupling"
+    return "controller"
 
 
 def _without_friction(setup, params, times, *, plant: bool):
@@ -338,13 +383,10 @@ def diagnose(setup, spec, params, times) -> Diagnosis:
 
     def fails(d, m):
         return bool((Ms_c > spec.ms_max and m > spec.ms_max) or (disk_c < spec.disk_min and d < spec.disk_min))
-    if not fails(0.0, math.inf):                   # the candidate meets both bounds: nothing binds
-        cause = "controller"
-    elif nf_all is not None and not fails(*nf_all):
-        cause = "friction"
-    else:
-        cause = "sampling" if fails(s_disk, s_Ms) else ("coupling" if fails(pd_disk, pd_Ms) else "controller")
-    structural = cause != "controller"
+    cause = classify(ctrl.kind, binds=fails(0.0, math.inf),
+                     friction_free_meets=nf_all is not None and not fails(*nf_all),
+                     scalar_fails=fails(s_disk, s_Ms), pd_fails=fails(pd_disk, pd_Ms))
+    structural = cause not in ("controller", "coupling_law")
     return Diagnosis(t_Ms=t, Ms=Ms_c, joint_Ms=joint, w_peak_Ts=float(om[k] * Ts), t_disk=float(fig["t"][i_d]),
                      disk=disk_c, joint_disk=int(j_d), crossover_Ts=tuple(wc), nyquist_gain=nyq, pd_Ms=float(pd_Ms),
                      pd_disk=float(pd_disk), pd_limit_Ts=float(lo), pd_low_Ms=float(low_Ms),
