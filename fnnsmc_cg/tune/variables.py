@@ -20,6 +20,13 @@ A candidate is a vector ``z`` of logarithms of scale factors of the tuned gains 
     ratios of the rule kept, ``r_g`` changes one ratio for every joint.  Fewer variables (n + groups),
     but it cannot move one gain of one joint alone.
 
+Opt-in groups (:data:`OPTIONAL_GROUPS`): a group of the controller that is not tuned by default
+(the FNN-SMC's adaptation rates ``Theta_delta``, ``Theta_rho``, the leakage ``gamma`` of (22), which
+also sets the robust gain ``k_r = gamma eta`` of (20), and the norm's regularisation ``eps``)
+becomes a decision variable when ``--bound GROUP=LO:HI`` names it, within those bounds and the
+span.  On the paper arm they move little alone (nominal 10 s, the preset with one of them x100 or
+/100: joint 1's RMS within 3 %, chattering within 1 %), so the default keeps the smaller set.
+
 Box bounds: ``|z| <= ln(span)`` (default :data:`SPAN`), intersected with the user's absolute bounds
 of a group (``--bound Kp=LO:HI``) and the controller's own valid ranges.  Groups whose start is 0
 (the rule's CT ``Ki = 0``) or that are not gains (``Ts``, the safety limits, the FNN's centres)
@@ -34,7 +41,7 @@ import numpy as np
 
 from symbolic.errors import ConfigError
 
-__all__ = ["GROUP_EXPONENTS", "SPAN", "STRUCTURES", "Variables", "parse_bound", "make_variables"]
+__all__ = ["GROUP_EXPONENTS", "OPTIONAL_GROUPS", "SPAN", "STRUCTURES", "Variables", "parse_bound", "make_variables"]
 
 #: Controller kind -> {group: bandwidth exponent k_g}: the tuned groups and how they scale with w.
 GROUP_EXPONENTS = {
@@ -42,6 +49,13 @@ GROUP_EXPONENTS = {
     "smc": {"Lambda": 1, "Kp": 1, "P": 2, "Ks": 1},
     "ct": {"Kp": 2, "Kd": 1, "Ki": 3},
     "pid": {"Kp": 2, "Kd": 1, "Ki": 3},
+}
+#: Controller kind -> {group: exponent}: groups tuned only when a ``--bound GROUP=LO:HI`` names them.
+#: ``gamma`` keeps the chain's ``k_r >= max(gamma) eta`` by construction when ``k_r = gamma eta`` (no
+#: ``robust_gain``); with a ``robust_gain`` the ``lyapunov_kr`` constraint holds it.
+OPTIONAL_GROUPS = {
+    "fnnsmc": {"Theta_delta": 0, "Theta_rho": 0, "gamma": 0, "eps": 0},
+    "smc": {"gamma": 0, "eps": 0},
 }
 #: Default half-width of the box of every scale: a factor [1/SPAN, SPAN] around the start (the rule
 #: can be far off: on the Z1's wrist the sampled disk margin needs Kp x 30-100).
@@ -194,7 +208,8 @@ def make_variables(ctrl, p_start, *, span: float = SPAN, bounds=(), structure: s
     span : float
         Every scale within ``[1/span, span]``, > 1.
     bounds : sequence of (str, float, float)
-        Absolute bounds ``(group, lo, hi)`` of the entries of a tuned group (:func:`parse_bound`).
+        Absolute bounds ``(group, lo, hi)`` of the entries of a tuned group (:func:`parse_bound`); a
+        bound on a group of :data:`OPTIONAL_GROUPS` adds that group to the tuned ones.
     structure : {"joint", "bandwidth"}
         ``"joint"``: one log scale per entry of a per-joint group and per scalar group;
         ``"bandwidth"``: the compact form of the module docstring.
@@ -222,6 +237,9 @@ def make_variables(ctrl, p_start, *, span: float = SPAN, bounds=(), structure: s
         index.setdefault(nm.split("[", 1)[0], []).append(i)
     if table is None:
         table = {g: 0 for g, idx in index.items() if len(idx) == n and g not in ("tau_max", "dtau_max", "e_max")}
+    optional = OPTIONAL_GROUPS.get(ctrl.kind, {})
+    asked = {g for g, _lo, _hi in bounds}
+    table = {**table, **{g: k for g, k in optional.items() if g in asked and g not in table}}
     groups = tuple(g for g in index if g in table and np.all(p_start[index[g]] > 0)
                    and np.all(np.isfinite(p_start[index[g]])))
     if not groups:
@@ -231,7 +249,7 @@ def make_variables(ctrl, p_start, *, span: float = SPAN, bounds=(), structure: s
     for g, lo, hi in bounds:
         if g not in groups:
             raise ConfigError(f"--bound {g}={lo:g}:{hi:g}: {g!r} is not a tuned group of {ctrl.name}; expected one of "
-                              f"{', '.join(groups)}")
+                              f"{', '.join(groups + tuple(k for k in optional if k in index and k not in groups))}")
         bmap[g] = (lo, hi)
     entries = [i for g in groups for i in index[g]]
     if structure == "joint":

@@ -1,0 +1,48 @@
+"""Opt-in tuned groups of ``fnnsmc-cg tune`` (:data:`fnnsmc_cg.tune.variables.OPTIONAL_GROUPS`): a
+``--bound`` on a group that is not tuned by default (the FNN-SMC's ``Theta_delta``, ``Theta_rho``,
+``gamma``, ``eps``) adds it to the decision variables, within those bounds; without one the default
+set is unchanged; a group that is neither tuned nor optional is still refused in one line."""
+import math
+
+import numpy as np
+import pytest
+
+from fnnsmc_cg.presets import controller_for
+from fnnsmc_cg.tune import make_variables, parse_bound
+from fnnsmc_cg.tune.variables import GROUP_EXPONENTS, OPTIONAL_GROUPS
+from symbolic.errors import ConfigError
+
+
+@pytest.fixture(scope="module")
+def fnnsmc():
+    return controller_for("fnnsmc", None)
+
+
+def test_default_set_has_no_optional_group(fnnsmc):
+    v = make_variables(fnnsmc, fnnsmc.p0)
+    assert set(v.groups) == set(GROUP_EXPONENTS["fnnsmc"])
+    assert not set(v.groups) & set(OPTIONAL_GROUPS["fnnsmc"])
+
+
+@pytest.mark.parametrize("structure", ["joint", "bandwidth"])
+def test_a_bound_opts_a_group_in(fnnsmc, structure):
+    v = make_variables(fnnsmc, fnnsmc.p0, bounds=[parse_bound("Theta_delta=1:1000"), parse_bound("gamma=1e-5:1e-2")],
+                       structure=structure)
+    assert "Theta_delta" in v.groups and "gamma" in v.groups and "Theta_rho" not in v.groups
+    assert np.array_equal(v.params(np.zeros(v.size)), fnnsmc.p0)
+    name = "s[Theta_delta]" if structure == "joint" else "r[Theta_delta]"
+    i = v.names.index(name)
+    z = np.zeros(v.size)
+    z[i] = math.log(7.0)
+    p = v.params(z)
+    k = fnnsmc.param_index("Theta_delta")
+    assert p[k] == pytest.approx(70.0, rel=1e-12)
+    assert np.count_nonzero(p != fnnsmc.p0) == 1
+    z[i] = 50.0                                           # far out: the bound 1000 (not the span 100 x 10)
+    assert v.params(z)[k] == pytest.approx(1000.0, rel=1e-9)
+    assert v.upper[i] == pytest.approx(math.log(100.0), rel=1e-12)    # ln(1000 / 10)
+
+
+def test_a_group_neither_tuned_nor_optional_is_refused(fnnsmc):
+    with pytest.raises(ConfigError, match="not a tuned group.*Theta_delta"):
+        make_variables(fnnsmc, fnnsmc.p0, bounds=[("alpha_w", 1.0, 10.0)])
