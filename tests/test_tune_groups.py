@@ -46,3 +46,26 @@ def test_a_bound_opts_a_group_in(fnnsmc, structure):
 def test_a_group_neither_tuned_nor_optional_is_refused(fnnsmc):
     with pytest.raises(ConfigError, match="not a tuned group.*Theta_delta"):
         make_variables(fnnsmc, fnnsmc.p0, bounds=[("alpha_w", 1.0, 10.0)])
+
+
+@pytest.mark.slow
+def test_objective_rms_max_is_the_worst_joint(fnnsmc):
+    """``--objective rms_max``: the worst joint's RMS, not the RMS over the joints (a mutation that
+    computes either for the other fails); the per-joint figures are the same simulation's."""
+    from fnnsmc_cg.tune import TuneSpec
+    from fnnsmc_cg.tune.objective import evaluate_block
+    P = np.vstack([fnnsmc.p0, fnnsmc.p0])
+    P[1, fnnsmc.param_index("Kp[1]")] *= 0.2                  # joint 2 worse: the two objectives differ
+    ev = {o: evaluate_block(TuneSpec("fnnsmc", None, ("nominal",), duration=0.05, objective=o), P)
+          for o in ("rms", "rms_max")}
+    rj = ev["rms"].rms_joint
+    assert np.allclose(ev["rms_max"].rms_joint, rj, rtol=0, atol=0)
+    assert np.allclose(ev["rms_max"].error, rj.max(axis=1), rtol=1e-12)
+    assert np.allclose(ev["rms"].error, np.sqrt((rj ** 2).mean(axis=1)), rtol=1e-12)
+    assert np.all(ev["rms_max"].error > ev["rms"].error * 1.001)
+
+
+def test_objective_choice_is_checked():
+    from fnnsmc_cg.tune import TuneSpec
+    with pytest.raises(ConfigError, match="objective"):
+        TuneSpec("fnnsmc", None, ("nominal",), objective="max")

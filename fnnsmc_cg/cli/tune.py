@@ -75,7 +75,8 @@ def add_arguments(p) -> None:
     p.add_argument("--duration", type=float, default=pr.DURATION, metavar="SECONDS",
                    help=f"simulated time of each scenario while tuning (default {pr.DURATION:g})")
     p.add_argument("--objective", choices=OBJECTIVES, default="rms",
-                   help="rms: RMS tracking error over joints and samples [rad]; ise: sum ||e||^2 Ts [rad^2 s] "
+                   help="rms: RMS tracking error over joints and samples [rad]; rms_max: the worst joint's RMS [rad]; "
+                        "ise: sum ||e||^2 Ts [rad^2 s] "
                         "(mean over scenarios and payloads; default rms)")
     p.add_argument("--chatter-weight", type=float, default=pr.CHATTER_WEIGHT, metavar="W",
                    help="weight of the chattering term mean |tau_k - tau_k-1| / tau_max (per sample, relative) in "

@@ -5,9 +5,11 @@ A population of candidates is simulated on the compiled closed loop in one call 
 ``K`` payloads of the grid are ``B K`` runs of one compiled loop), and for each candidate:
 
 ``error``
-    ``--objective rms``: the RMS tracking error over all joints and samples [rad]; ``ise``: the
-    integral of the squared error ``sum_k ||e_k||^2 Ts`` [rad^2 s]; the mean over the cases
-    (scenario x payload).
+    ``--objective rms``: the RMS tracking error over all joints and samples [rad]; ``rms_max``: the
+    largest per-joint RMS error ``max_j sqrt(mean_k e_j,k^2)`` [rad] (a per-joint target such as
+    "every joint's RMS at most a third of the preset's": with ``rms`` the search may trade one
+    joint's error for another's); ``ise``: the integral of the squared error
+    ``sum_k ||e_k||^2 Ts`` [rad^2 s]; the mean over the cases (scenario x payload).
 ``chatter``
     ``mean_{j,k} |tau_j,k - tau_j,k-1| / tau_max_j`` (the chattering index of
     :mod:`fnnsmc_cg.sim.metrics` relative to each joint's limit, [-] per sample), mean over the cases.
@@ -72,7 +74,7 @@ class Evaluation:
     Attributes
     ----------
     error : numpy.ndarray, shape (B,)
-        RMS [rad] or ISE [rad^2 s] (mean over the cases).
+        RMS, worst joint's RMS [rad] or ISE [rad^2 s] (mean over the cases).
     chatter : numpy.ndarray, shape (B,)
         Relative chattering per sample [-] (mean over the cases).
     peak : numpy.ndarray, shape (B,)
@@ -156,7 +158,12 @@ def evaluate_block(spec: TuneSpec, P) -> Evaluation:
                     rms_j[b] = math.inf
                     continue
                 e2 = e ** 2
-                err[b] += math.sqrt(float(e2.mean())) if spec.objective == "rms" else float(e2.sum() * Ts)
+                if spec.objective == "rms":
+                    err[b] += math.sqrt(float(e2.mean()))
+                elif spec.objective == "rms_max":
+                    err[b] += math.sqrt(float(np.max(e2.mean(axis=0))))
+                else:
+                    err[b] += float(e2.sum() * Ts)
                 chat[b] += float((np.abs(np.diff(u, axis=0)) / tscale).mean())
                 pk = np.max(np.abs(u), axis=0) / np.where(np.isfinite(tmax), tmax, np.inf)
                 peak[b] = max(peak[b], float(np.max(pk)))

@@ -19,8 +19,9 @@ __all__ = ["OBJECTIVES", "DURATION", "PAYLOAD_POINTS", "CHATTER_WEIGHT", "DISK_G
            "TS_FACTOR", "TAU_FRACTION", "SATURATION_FRACTION", "disk_alpha", "TuneSpec", "build_controller", "scenario_for",
            "FRICTION_FEEDFORWARD", "FRICTION_KINDS", "check_friction_choice"]
 
-#: ``--objective``: RMS tracking error [rad] or the integral of squared error [rad^2 s].
-OBJECTIVES = ("rms", "ise")
+#: ``--objective``: RMS tracking error over the joints [rad], the worst joint's RMS [rad], or the
+#: integral of squared error [rad^2 s].
+OBJECTIVES = ("rms", "rms_max", "ise")
 #: Simulated time of each scenario while tuning [s] (``--duration``).
 DURATION = 2.0
 #: Payloads of the grid of ``--payload LO:HI`` (LO, the middle, HI).
@@ -88,7 +89,7 @@ class TuneSpec:
         RK4 sub-steps per sample (None: the simulator's default).
     duration : float
         Simulated time per scenario [s].
-    objective : {"rms", "ise"}
+    objective : {"rms", "rms_max", "ise"}
     chatter_weight : float
         [rad], >= 0 (:data:`CHATTER_WEIGHT`).
     max_chatter : float or None
