@@ -69,3 +69,34 @@ def test_objective_choice_is_checked():
     from fnnsmc_cg.tune import TuneSpec
     with pytest.raises(ConfigError, match="objective"):
         TuneSpec("fnnsmc", None, ("nominal",), objective="max")
+
+
+@pytest.mark.slow
+def test_chatter_per_joint_bounds_every_joint(fnnsmc):
+    """``--chatter-per-joint``: ``g = max_j chatter_j / (R chatter_start_j) - 1`` (the report's per-joint
+    index), where the mean bound lets one joint chatter more: with joint 2's Kp x0.3 one joint's index
+    rises and the other's falls, and the per-joint g is the larger ratio's (a mutation that keeps the
+    mean fails)."""
+    import dataclasses
+
+    from fnnsmc_cg.tune import TuneSpec, driver
+    spec = TuneSpec("fnnsmc", None, ("nominal",), duration=0.05, max_chatter=1.0, disk_min=0.1, ms_max=10.0)
+    v = make_variables(fnnsmc, fnnsmc.p0)
+    z = np.zeros((1, v.size))
+    z[0, v.names.index("s[Kp[1]]")] = math.log(0.3)
+    with driver._Pool("local", 1, None) as pool:
+        g = {}
+        for per_joint in (False, True):
+            s = dataclasses.replace(spec, chatter_per_joint=per_joint)
+            ev = driver.Evaluator(s, fnnsmc, v, pool)
+            ev.setup = dataclasses.replace(ev.setup, times=np.array([0.5]))
+            c0 = ev.candidates(np.zeros((1, v.size)), simulate_all=True)[0]
+            ev.chatter_start_joint = c0.chatter_joint
+            ev.chatter_start = c0.chatter
+            c = ev.candidates(z, simulate_all=True)[0]
+            assert np.mean(c.chatter_joint) == pytest.approx(c.chatter, rel=1e-12)
+            g[per_joint] = c.g["chatter"]
+            ratio = c.chatter_joint / c0.chatter_joint
+    assert g[False] == pytest.approx(c.chatter / c0.chatter - 1.0, rel=1e-9)
+    assert g[True] == pytest.approx(float(ratio.max()) - 1.0, rel=1e-9)
+    assert ratio.min() < 1.0 < ratio.max() and g[True] > g[False]

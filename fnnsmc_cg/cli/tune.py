@@ -83,6 +83,9 @@ def add_arguments(p) -> None:
                         f"the objective [rad] (default {pr.CHATTER_WEIGHT:g})")
     p.add_argument("--max-chatter", type=float, default=None, metavar="RATIO",
                    help="constraint: chattering at most RATIO x the start's (default: none)")
+    p.add_argument("--chatter-per-joint", action="store_true",
+                   help="with --max-chatter: every joint's chattering at most RATIO x that joint's at the start "
+                        "(default: their mean)")
     p.add_argument("--disk-min", type=float, default=pr.disk_alpha(), metavar="ALPHA",
                    help=f"constraint: balanced disk margin alpha >= ALPHA at every operating point (default "
                         f"{pr.disk_alpha():.4g}: +-{pr.DISK_GAIN_DB:g} dB and {pr.DISK_PHASE_DEG:g} deg)")
@@ -165,7 +168,8 @@ def records(result) -> dict:
             "constraints": {k: float(v) for k, v in b.g.items()},
             "bounds": {"disk_min": spec.disk_min, "Ms_max": spec.ms_max, "ts_factor": spec.ts_factor,
                        "peak_torque": "|tau_j| >= 0.999 tau_max_j in at most 1 % of the samples", "chain_Ks": spec.chain_ks,
-                       "max_chatter": spec.max_chatter if spec.max_chatter is not None else "none"},
+                       "max_chatter": spec.max_chatter if spec.max_chatter is not None else "none",
+                       "chatter_per_joint": bool(spec.chatter_per_joint)},
             "linear": {k: float(v) for k, v in b.linear.items() if k != "binding"},
             "binding": dict(b.linear.get("binding") or {}),
             "operating_points": [float(t) for t in result.active_times],
@@ -231,7 +235,7 @@ def run(args) -> int:
     bounds = tuple(parse_bound(b) for b in (args.bound or ()))
     spec = TuneSpec(args.controller, robot, scen, payload=payload, Ts=Ts, duration=args.duration,
                     objective=args.objective, chatter_weight=args.chatter_weight, max_chatter=args.max_chatter,
-                    disk_min=args.disk_min, ms_max=args.ms_max, ts_factor=args.ts_factor, chain_ks=args.chain_ks,
+                    chatter_per_joint=args.chatter_per_joint, disk_min=args.disk_min, ms_max=args.ms_max, ts_factor=args.ts_factor, chain_ks=args.chain_ks,
                     points=args.points)
     choices = friction_choices(args.friction_feedforward, spec)
     spec = dataclasses.replace(spec, friction_feedforward=choices[0])

@@ -29,7 +29,10 @@ Scaled so that ``g = 1`` is a violation as large as the bound itself:
 ``lyapunov_Ks`` (FNN-SMC with ``chain_ks``)
     ``1 - min(Ks) / (d_e + xi_0)`` (the chain's (27)).
 ``chatter`` (with ``max_chatter``)
-    ``chatter / (max_chatter chatter_start) - 1``.
+    ``chatter / (max_chatter chatter_start) - 1`` (the mean over the joints); with
+    ``chatter_per_joint``, ``max_j chatter_j / (max_chatter chatter_start_j) - 1``: every joint's
+    index no larger than ``max_chatter`` x its own at the start (the report's per-joint
+    ``chattering_index``; the mean when a joint has no chattering at the start).
 
 Both margin bounds are tightened by :data:`GRID_SAFETY` in the search.  The margins here are
 computed on a frequency grid of :data:`GRID` points (the search's); the

@@ -93,6 +93,8 @@ class Candidate:
     objective, error, chatter, peak : float
     rms_joint : numpy.ndarray
         Worst RMS error per joint over the cases [rad].
+    chatter_joint : numpy.ndarray or None
+        Relative chattering per joint (:class:`~fnnsmc_cg.tune.objective.Evaluation`).
     g : dict of str to float
         Every constraint (``<= 0`` holds).
     linear : dict
@@ -116,6 +118,7 @@ class Candidate:
     linear: dict
     simulated: bool = True
     points: dict | None = None
+    chatter_joint: np.ndarray | None = None
 
     @property
     def violation(self) -> float:
@@ -377,12 +380,15 @@ class Evaluator:
         Has ``map_blocks(spec, P) -> Evaluation``.
     chatter_start : float or None
         The start's chattering (for ``spec.max_chatter``).
+    chatter_start_joint : numpy.ndarray or None
+        The start's chattering per joint (for ``spec.chatter_per_joint``).
     """
 
     def __init__(self, spec, ctrl, variables, pool, chatter_start=None):
         self.spec, self.ctrl, self.variables, self.pool = spec, ctrl, variables, pool
         self.setup = cons.linear_setup(spec, ctrl)
         self.chatter_start = chatter_start
+        self.chatter_start_joint = None
         self.best: Candidate | None = None        # over every candidate evaluated
         self.local: Candidate | None = None       # over the current start's
         self.archive: list = []                   # the ARCHIVE best, ranked again when the active set grows
@@ -440,8 +446,13 @@ class Evaluator:
                 if self.spec.max_chatter is not None and self.chatter_start:
                     g["chatter"] = (ev.chatter[k] / (self.spec.max_chatter * self.chatter_start) - 1.0) \
                         if math.isfinite(ev.chatter[k]) else 100.0
+                    if self.spec.chatter_per_joint and self.chatter_start_joint is not None:
+                        cj = ev.chatter_joint[k]
+                        g["chatter"] = float(np.max(cj / (self.spec.max_chatter * self.chatter_start_joint)) - 1.0) \
+                            if np.all(np.isfinite(cj)) else 100.0
                 fig = dict(objective=float(f[k]), error=float(ev.error[k]), chatter=float(ev.chatter[k]),
-                           peak=float(ev.peak[k]), rms_joint=ev.rms_joint[k].copy())
+                           peak=float(ev.peak[k]), rms_joint=ev.rms_joint[k].copy(),
+                           chatter_joint=ev.chatter_joint[k].copy())
             else:            # not simulated: infeasible without it
                 fig = dict(objective=math.inf, error=math.nan, chatter=math.nan, peak=math.nan,
                            rms_joint=np.full(n, math.nan))
@@ -684,6 +695,8 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
         first = ev.candidates(np.zeros((1, variables.size)), simulate_all=True)[0]
         t_first = time.perf_counter() - t_ev
         ev.chatter_start = first.chatter if math.isfinite(first.chatter) else None
+        cj0 = first.chatter_joint
+        ev.chatter_start_joint = cj0 if cj0 is not None and np.all(np.isfinite(cj0)) and np.all(cj0 > 0) else None
         if spec.max_chatter is not None:                # the start's own chatter constraint: now defined
             ev.best = ev.local = None
             first = ev.candidates(np.zeros((1, variables.size)), simulate_all=True)[0]

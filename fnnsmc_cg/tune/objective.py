@@ -12,7 +12,11 @@ A population of candidates is simulated on the compiled closed loop in one call 
     ``sum_k ||e_k||^2 Ts`` [rad^2 s]; the mean over the cases (scenario x payload).
 ``chatter``
     ``mean_{j,k} |tau_j,k - tau_j,k-1| / tau_max_j`` (the chattering index of
-    :mod:`fnnsmc_cg.sim.metrics` relative to each joint's limit, [-] per sample), mean over the cases.
+    :mod:`fnnsmc_cg.sim.metrics` relative to each joint's limit, [-] per sample), mean over the cases;
+    ``chatter_joint`` the same per joint (``mean_k``): the report's per-joint ``chattering_index``
+    divided by ``tau_max_j``.  With equal limits, ``chatter`` is the report's index averaged over the
+    joints, so a bound on it alone lets one joint chatter more while another chatters less
+    (``--chatter-per-joint`` bounds every joint).
 ``objective``
     ``error + chatter_weight * chatter`` (:data:`~fnnsmc_cg.tune.problem.CHATTER_WEIGHT` rad).
 ``peak``
@@ -85,6 +89,9 @@ class Evaluation:
         Worst RMS error per joint over the cases [rad].
     runs : int
         Simulated runs.
+    chatter_joint : numpy.ndarray, shape (B, n), or None
+        Relative chattering per sample of each joint [-] (mean over the cases); ``chatter`` is its
+        mean over the joints.
     """
 
     error: np.ndarray
@@ -93,6 +100,7 @@ class Evaluation:
     rms_joint: np.ndarray
     runs: int
     saturated: np.ndarray | None = None
+    chatter_joint: np.ndarray | None = None
 
     def objective(self, weight: float) -> np.ndarray:
         """``error + weight * chatter`` (inf for a diverged candidate).
@@ -139,6 +147,7 @@ def evaluate_block(spec: TuneSpec, P) -> Evaluation:
     peak = np.zeros(B)
     sat = np.zeros(B)
     rms_j = np.zeros((B, n))
+    chat_j = np.zeros((B, n))
     cases = runs = 0
     for ro, th in loops:
         K = th.shape[0]
@@ -155,7 +164,7 @@ def evaluate_block(spec: TuneSpec, P) -> Evaluation:
                     bad = not (np.all(np.isfinite(e)) and np.all(np.isfinite(u))) or np.max(np.abs(e)) > DIVERGED_ERROR
                 if bad:
                     err[b] = chat[b] = peak[b] = sat[b] = math.inf
-                    rms_j[b] = math.inf
+                    rms_j[b] = chat_j[b] = math.inf
                     continue
                 e2 = e ** 2
                 if spec.objective == "rms":
@@ -164,7 +173,9 @@ def evaluate_block(spec: TuneSpec, P) -> Evaluation:
                     err[b] += math.sqrt(float(np.max(e2.mean(axis=0))))
                 else:
                     err[b] += float(e2.sum() * Ts)
-                chat[b] += float((np.abs(np.diff(u, axis=0)) / tscale).mean())
+                cj = (np.abs(np.diff(u, axis=0)) / tscale).mean(axis=0)
+                chat[b] += float(cj.mean())
+                chat_j[b] += cj
                 pk = np.max(np.abs(u), axis=0) / np.where(np.isfinite(tmax), tmax, np.inf)
                 peak[b] = max(peak[b], float(np.max(pk)))
                 at = np.any(np.abs(u) >= TAU_FRACTION * np.where(np.isfinite(tmax), tmax, np.inf), axis=1)
@@ -173,7 +184,8 @@ def evaluate_block(spec: TuneSpec, P) -> Evaluation:
             runs += K
         cases += K
     runs = B * cases
-    return Evaluation(error=err / cases, chatter=chat / cases, peak=peak, rms_joint=rms_j, runs=runs, saturated=sat)
+    return Evaluation(error=err / cases, chatter=chat / cases, peak=peak, rms_joint=rms_j, runs=runs, saturated=sat,
+                      chatter_joint=chat_j / cases)
 
 
 def merge(parts) -> Evaluation:
@@ -193,4 +205,5 @@ def merge(parts) -> Evaluation:
     return Evaluation(error=np.concatenate([p.error for p in parts]), chatter=np.concatenate([p.chatter for p in parts]),
                       peak=np.concatenate([p.peak for p in parts]),
                       rms_joint=np.concatenate([p.rms_joint for p in parts]), runs=sum(p.runs for p in parts),
-                      saturated=np.concatenate([p.saturated for p in parts]))
+                      saturated=np.concatenate([p.saturated for p in parts]),
+                      chatter_joint=np.concatenate([p.chatter_joint for p in parts]))

@@ -94,6 +94,9 @@ class TuneSpec:
         [rad], >= 0 (:data:`CHATTER_WEIGHT`).
     max_chatter : float or None
         Chattering at most this times the start's (None: no such constraint).
+    chatter_per_joint : bool
+        ``max_chatter`` bounds every joint's chattering by that joint's at the start (the report's
+        per-joint index), not their mean.
     disk_min : float
         Balanced disk margin alpha at least (:func:`disk_alpha`).
     ms_max : float
@@ -120,6 +123,7 @@ class TuneSpec:
     objective: str = "rms"
     chatter_weight: float = CHATTER_WEIGHT
     max_chatter: float | None = None
+    chatter_per_joint: bool = False
     disk_min: float = disk_alpha()
     ms_max: float = MS_MAX
     ts_factor: float = TS_FACTOR
