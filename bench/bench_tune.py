@@ -16,9 +16,18 @@ default and tuned parameters on the full scenario (10 s; the tune saw ``--durati
 Arms: ``paper``, ``z1`` (example-robot-data's Unitree Z1 URDF with its friction, ``--tip link06``: 6
 joints; skipped when example-robot-data is missing), ``panda`` and any shipped robot name.
 
+``--floor FRAC`` (paper arm, nominal 10 s): the least chattering of *any* torque sequence whose
+RMS error is at most FRAC x the preset's, per joint (or, ``--floor-rms max``, at most FRAC x the
+preset's worst joint on every joint), relative to the preset's per-joint chattering index: an
+optimal-control problem over the torque samples (:func:`chattering_floor`, Ipopt), with the exact
+plant, the disturbance known in advance and no feedback structure.  No controller of any kind
+reaches a chattering ratio below it at that RMS; a ratio above 1 proves a target "RMS <= FRAC x the
+preset's with no more chattering" out of reach.
+
 Usage (from the repository root)::
 
     python -m bench.bench_tune --case paper:fnnsmc --case z1:fnnsmc --case z1:ct --budget 100 --heldout
+    python -m bench.bench_tune --floor 1 --floor 0.45 --floor 0.3333 --floor 0.25
 """
 from __future__ import annotations
 
@@ -81,9 +90,121 @@ def _measure(ctrl, robot, scenario: str, params) -> dict:
     st = sampled_stability_check(ctrl, sc.plant(), sc, p, points=5 * QUICK_POINTS, margins="spread")
     f = st.figures
     return {"rms": [float(x) for x in m.rms_error], "peak_ratio": float(np.max(np.array(m.max_torque) / tau_max)),
-            "chatter": float(np.mean(m.chattering_index)), "stable": bool(st.holds),
+            "chatter": float(np.mean(m.chattering_index)), "chatter_joint": [float(x) for x in m.chattering_index],
+            "stable": bool(st.holds),
             "rho": f.get("worst_spectral_radius"), "disk": f.get("disk_margin"), "Ms": f.get("Ms"),
             "diverged": res.diverged is not None}
+
+
+#: The paper preset's nominal (10 s) figures (``fnnsmc-cg paper``'s metrics.csv): RMS error [rad] and
+#: chattering index [N m per sample] per joint.
+PRESET_RMS = (0.02372101753911064, 0.015968626365971673)
+PRESET_CHATTER = (0.0848439844045567, 0.043135670892028875)
+
+
+def chattering_floor(frac: float, *, transient: float = 0.3, rms: str = "joint", chatter: str = "joint",
+                     rms_ref=PRESET_RMS, chatter_ref=PRESET_CHATTER, n_sub: int = 4) -> dict:
+    """The least chattering of any torque sequence with RMS error <= ``frac`` x the reference's (paper arm, nominal).
+
+    The torque samples ``tau_0 .. tau_{N-1}`` (zero-order held, ``Ts`` = 1 ms, over the nominal
+    scenario's 10 s) are decision variables of an optimal-control problem on the exact plant (RK4,
+    ``n_sub`` sub-steps per sample; its Coulomb ``sign`` friction smoothed as ``tanh(qdot / 0.01)``),
+    with the disturbance ``De = 0.5 sin t`` known in advance and ``q(0) = [0.1, -0.1]``, ``qdot(0) = 0``.
+    Minimised: ``z`` with ``mean_k |tau_j,k - tau_j,k-1| <= z chatter_ref_j`` for every joint
+    (``chatter="joint"``) or their sum (``"mean"``), subject to ``RMS_j <= frac rms_ref_j``
+    (``rms="joint"``) or ``<= frac max(rms_ref)`` (``"max"``).  From ``transient`` s on the arm is
+    held on the reference with the inverse-dynamics torque (its own variation on ``[transient, 10)``
+    counted exactly): a restriction, so ``z`` is an upper bound of the true floor (measured: 0.882 at
+    0.3 s, 0.852 at 1 s for ``frac = 1/3``).  The first sample's torque is free (the index counts the
+    jumps between samples).
+
+    Parameters
+    ----------
+    frac : float
+        RMS bound relative to the reference, > 0.
+    transient : float
+        Optimised window [s], in (0, 10).
+    rms : {"joint", "max"}
+        Each joint against its own reference RMS, or every joint against the worst.
+    chatter : {"joint", "mean"}
+        Bound each joint's chattering index or their sum.
+    rms_ref, chatter_ref : sequence of float
+        Reference RMS [rad] and chattering index [N m per sample] per joint (default: the preset's).
+    n_sub : int
+        RK4 sub-steps per sample.
+
+    Returns
+    -------
+    dict
+        ``z`` (the chattering ratio), ``solved`` (Ipopt's verdict), ``rms`` and ``chatter`` per joint
+        of the optimum, its ``peak`` torque [N m] and ``seconds``.
+    """
+    import dataclasses
+
+    import casadi as ca
+
+    from fnnsmc_cg.scenarios import get_scenario
+    model = get_scenario("nominal").plant()
+    smooth = model.with_friction(dataclasses.replace(model.friction, model="tanh", width=0.01))
+    Ts, NT = 1e-3, 10000
+    N = int(round(transient / Ts))
+    x, u, tk = ca.MX.sym("x", 4), ca.MX.sym("u", 2), ca.MX.sym("t")
+
+    def rhs(xx, tt):
+        return ca.vertcat(xx[2:], smooth.forward(xx[:2], xx[2:], u, 0.5 * ca.sin(tt) * ca.DM.ones(2)))
+    h, xx, tt = Ts / n_sub, x, tk
+    for _ in range(n_sub):
+        k1 = rhs(xx, tt)
+        k2 = rhs(xx + h / 2 * k1, tt + h / 2)
+        k3 = rhs(xx + h / 2 * k2, tt + h / 2)
+        k4 = rhs(xx + h * k3, tt + h)
+        xx, tt = xx + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), tt + h
+    step = ca.Function("step", [x, u, tk], [xx]).expand()
+    t = np.arange(NT) * Ts
+    qd = np.vstack([0.5 * np.sin(np.pi * t)] * 2)
+    vd = np.vstack([0.5 * np.pi * np.cos(np.pi * t)] * 2)
+    ad = np.vstack([-0.5 * np.pi ** 2 * np.sin(np.pi * t)] * 2)
+    tau_id = np.array([np.array(model.inverse(qd[:, k], vd[:, k], ad[:, k], 0.5 * np.sin(t[k]) * np.ones(2))).ravel()
+                       for k in range(NT)]).T
+    tail = np.abs(np.diff(tau_id[:, N:], axis=1)).sum(axis=1)
+    rms_ref, chatter_ref = np.asarray(rms_ref, float), np.asarray(chatter_ref, float)
+    bound = frac * rms_ref if rms == "joint" else np.full(2, frac * rms_ref.max())
+    opti = ca.Opti()
+    X, U, S, z = opti.variable(4, N + 1), opti.variable(2, N), opti.variable(2, N), opti.variable()
+    opti.subject_to(X[:, 0] == ca.DM([0.1, -0.1, 0.0, 0.0]))
+    opti.subject_to(X[:, 1:] == step.map(N)(X[:, :-1], U, ca.DM(t[:N]).T))
+    opti.subject_to(X[:, N] == ca.DM(np.r_[qd[:, N], vd[:, N]]))
+    dU = ca.horzcat(U, ca.DM(tau_id[:, N]))
+    dU = dU[:, 1:] - dU[:, :-1]
+    opti.subject_to(ca.vec(S - dU) >= 0)
+    opti.subject_to(ca.vec(S + dU) >= 0)
+    opti.subject_to(opti.bounded(-2000.0, ca.vec(U), 2000.0))
+    E = X[:2, :N] - qd[:, :N]
+    for j in range(2):
+        opti.subject_to(ca.sumsqr(E[j, :]) <= bound[j] ** 2 * NT)
+        if chatter == "joint":
+            opti.subject_to((ca.sum2(S[j, :]) + tail[j]) / (NT - 1) <= z * chatter_ref[j])
+    if chatter == "mean":
+        opti.subject_to((ca.sum(ca.vec(S)) + tail.sum()) / (NT - 1) <= z * chatter_ref.sum())
+    opti.minimize(z)
+    w = np.clip(t[:N + 1] / min(transient, 0.05), 0.0, 1.0)
+    blend = 3 * w ** 2 - 2 * w ** 3
+    opti.set_initial(X[:2, :], np.array([[0.1], [-0.1]]) * (1 - blend) + qd[:, :N + 1] * blend)
+    opti.set_initial(X[2:, :], vd[:, :N + 1] * blend)
+    opti.set_initial(U, tau_id[:, :N])
+    opti.set_initial(z, 2.0)
+    opti.solver("ipopt", {"print_time": False}, {"max_iter": 500, "print_level": 0, "tol": 1e-8, "sb": "yes"})
+    t0 = time.perf_counter()
+    try:
+        st, solved = opti.solve(), True
+    except RuntimeError:
+        st, solved = opti.debug, False
+    Uv = np.array(st.value(U)).reshape(2, -1)
+    e = np.array(st.value(X))[:2, :N] - qd[:, :N]
+    full = np.hstack([Uv, tau_id[:, N:]])
+    return {"frac": frac, "z": float(st.value(z)), "solved": solved, "rms": np.sqrt((e ** 2).sum(axis=1) / NT).tolist(),
+            "rms_bound": bound.tolist(), "chatter": np.abs(np.diff(full, axis=1)).mean(axis=1).tolist(),
+            "peak": float(np.abs(Uv).max()), "seconds": time.perf_counter() - t0}
 
 
 def _ci(x: np.ndarray, rng) -> tuple:
@@ -136,7 +257,22 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=24)
     ap.add_argument("--out", default="bench_tune_out")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--floor", action="append", type=float, default=None, metavar="FRAC",
+                    help="the paper arm's chattering floor at RMS <= FRAC x the preset's (repeatable; no tune)")
+    ap.add_argument("--floor-rms", choices=("joint", "max"), default="joint")
+    ap.add_argument("--floor-chatter", choices=("joint", "mean"), default="joint")
+    ap.add_argument("--floor-transient", type=float, default=0.3)
     a = ap.parse_args(argv)
+    if a.floor:
+        print("| RMS bound (x preset) | chattering floor (x preset) | solved | RMS [rad] | chattering [N m/sample] | "
+              "peak [N m] | s |")
+        print("|---|---|---|---|---|---|---|")
+        for frac in a.floor:
+            r = chattering_floor(frac, transient=a.floor_transient, rms=a.floor_rms, chatter=a.floor_chatter)
+            print(f"| {frac:.4g} ({a.floor_rms}) | {r['z']:.4f} ({a.floor_chatter}) | {r['solved']} | "
+                  f"{', '.join(f'{v:.5f}' for v in r['rms'])} | {', '.join(f'{v:.4f}' for v in r['chatter'])} | "
+                  f"{r['peak']:.0f} | {r['seconds']:.1f} |", flush=True)
+        return 0
     out_dir = Path(a.out)
     out_dir.mkdir(parents=True, exist_ok=True)
     rows, doc = [], {}
