@@ -384,11 +384,11 @@ class Evaluator:
         The start's chattering per joint (for ``spec.chatter_per_joint``).
     """
 
-    def __init__(self, spec, ctrl, variables, pool, chatter_start=None):
+    def __init__(self, spec, ctrl, variables, pool, chatter_start=None, chatter_start_joint=None):
         self.spec, self.ctrl, self.variables, self.pool = spec, ctrl, variables, pool
         self.setup = cons.linear_setup(spec, ctrl)
         self.chatter_start = chatter_start
-        self.chatter_start_joint = None
+        self.chatter_start_joint = chatter_start_joint
         self.best: Candidate | None = None        # over every candidate evaluated
         self.local: Candidate | None = None       # over the current start's
         self.archive: list = []                   # the ARCHIVE best, ranked again when the active set grows
