@@ -24,8 +24,9 @@ Opt-in groups (:data:`OPTIONAL_GROUPS`): a group of the controller that is not t
 (the FNN-SMC's adaptation rates ``Theta_delta``, ``Theta_rho``, the leakage ``gamma`` of (22), which
 also sets the robust gain ``k_r = gamma eta`` of (20), and the norm's regularisation ``eps``)
 becomes a decision variable when ``--bound GROUP=LO:HI`` names it, within those bounds and the
-span.  On the paper arm they move little alone (nominal 10 s, the preset with one of them x100 or
-/100: joint 1's RMS within 3 %, chattering within 1 %), so the default keeps the smaller set.
+span.  On the paper arm they move little alone (nominal 10 s, the preset with ``Theta_delta`` or
+``Theta_rho`` x100 or /100, ``gamma`` /1000 or ``eps`` x10 or x100: each joint's RMS within 3 %,
+its chattering within 2 %), so the default keeps the smaller set.
 
 Box bounds: ``|z| <= ln(span)`` (default :data:`SPAN`), intersected with the user's absolute bounds
 of a group (``--bound Kp=LO:HI``) and the controller's own valid ranges.  Groups whose start is 0
