@@ -20,8 +20,9 @@ __all__ = ["OBJECTIVES", "DURATION", "PAYLOAD_POINTS", "CHATTER_WEIGHT", "DISK_G
            "FRICTION_FEEDFORWARD", "FRICTION_KINDS", "check_friction_choice", "COMPENSATION", "COMPENSATION_KINDS",
            "check_compensation_choice"]
 
-#: ``--objective``: RMS tracking error [rad] or the integral of squared error [rad^2 s].
-OBJECTIVES = ("rms", "ise")
+#: ``--objective``: RMS tracking error over the joints [rad], the worst joint's RMS [rad], or the
+#: integral of squared error [rad^2 s].
+OBJECTIVES = ("rms", "rms_max", "ise")
 #: Simulated time of each scenario while tuning [s] (``--duration``).
 DURATION = 2.0
 #: Payloads of the grid of ``--payload LO:HI`` (LO, the middle, HI).
@@ -94,11 +95,14 @@ class TuneSpec:
         RK4 sub-steps per sample (None: the simulator's default).
     duration : float
         Simulated time per scenario [s].
-    objective : {"rms", "ise"}
+    objective : {"rms", "rms_max", "ise"}
     chatter_weight : float
         [rad], >= 0 (:data:`CHATTER_WEIGHT`).
     max_chatter : float or None
         Chattering at most this times the start's (None: no such constraint).
+    chatter_per_joint : bool
+        ``max_chatter`` bounds every joint's chattering by that joint's at the start (the report's
+        per-joint index), not their mean.
     disk_min : float
         Balanced disk margin alpha at least (:func:`disk_alpha`).
     ms_max : float
@@ -129,6 +133,7 @@ class TuneSpec:
     objective: str = "rms"
     chatter_weight: float = CHATTER_WEIGHT
     max_chatter: float | None = None
+    chatter_per_joint: bool = False
     disk_min: float = disk_alpha()
     ms_max: float = MS_MAX
     ts_factor: float = TS_FACTOR
