@@ -86,7 +86,7 @@ import numpy as np
 from symbolic.control.baselines import CTGains, ct_controller, smc_controller
 from symbolic.control.controller import Controller, PIDGains, SafetyLimits, pid_controller
 from symbolic.control.fnn import FNNConfig, evenly_spaced_centres, widths_for_overlap
-from symbolic.control.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller
+from symbolic.control.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller, friction_at_joints
 from symbolic.control import linear
 from symbolic.errors import ConfigError, check_choice, check_instance, check_int, check_model, check_scalar
 from scipy.linalg import expm
@@ -98,7 +98,7 @@ __all__ = ["INERTIA_SAMPLES", "BANDWIDTH", "CROSSOVER_FRACTION", "PAPER_BANDWIDT
            "CHECK_POINTS", "NEUTRAL_TOL", "SAMPLE_FRACTION", "DAMPING_FRACTION", "COUPLED_DAMPING_LIMIT",
            "INTEGRAL_FRACTION", "TORQUE_CHECK_ERROR", "SWITCH_FRACTION", "PHI", "THETA_FRACTION", "ALPHA_FRACTION",
            "FNN_RULES", "E_MAX", "safety_limits", "GainRule", "TorqueBudget", "inertia_bounds", "design_reference",
-           "predicted_torque", "torque_budget", "friction_feedforward", "coulomb_feedforward", "FRICTION_FF", "nominal_model",
+           "predicted_torque", "torque_budget", "friction_feedforward", "coulomb_feedforward", "FRICTION_FF", "friction_at", "nominal_model",
            "gain_rule", "loop_radius", "rule_check",
            "model_pid", "model_ct", "model_fnnsmc_network", "model_fnnsmc_gains", "model_fnnsmc", "model_smc"]
 
@@ -593,8 +593,31 @@ def torque_budget(model, w, *, model_based: bool = False, feedforward: bool = Tr
 
 
 #: The choices of the friction feed-forward of :func:`nominal_model` (``friction_ff``): the rule's,
-#: the rule's viscous part without any Coulomb part, or none at all.
-FRICTION_FF = ("rule", "viscous", "none")
+#: the rule's viscous part without any Coulomb part, none at all, or the arm's whole friction on the
+#: reference velocity (``F_R(qdot_des)``, outside the loop: :func:`friction_at`).
+FRICTION_FF = ("rule", "viscous", "none", "reference")
+
+
+def friction_at(friction_ff: str) -> str:
+    """Where the controllers built with ``friction_ff`` evaluate ``F_R`` (their builders' ``friction_at``).
+
+    Parameters
+    ----------
+    friction_ff : {"rule", "viscous", "none", "reference"}
+        The choice (:data:`FRICTION_FF`).
+
+    Returns
+    -------
+    str
+        ``"reference"`` for ``"reference"``, else ``"measured"`` (the paper's ``F_R(qdot)``).
+
+    Raises
+    ------
+    ConfigError
+        ``friction_ff`` not one of :data:`FRICTION_FF`.
+    """
+    check_choice("friction_ff", friction_ff, FRICTION_FF, ConfigError)
+    return "reference" if friction_ff == "reference" else "measured"
 
 
 def nominal_model(model, Ts: float, friction_ff: str = "rule"):
@@ -608,9 +631,11 @@ def nominal_model(model, Ts: float, friction_ff: str = "rule"):
         The arm.
     Ts : float
         Sample time [s].
-    friction_ff : {"rule", "viscous", "none"}
+    friction_ff : {"rule", "viscous", "none", "reference"}
         The feed-forward (:data:`FRICTION_FF`): the rule's (default); ``"viscous"`` the rule's viscous
-        part with every joint's Coulomb part dropped; ``"none"`` no friction feed-forward.
+        part with every joint's Coulomb part dropped; ``"none"`` no friction feed-forward;
+        ``"reference"`` the whole friction (``model`` itself: on the reference velocity it adds no
+        loop path, so nothing needs dropping; the builders then take ``friction_at="reference"``).
 
     Returns
     -------
@@ -624,6 +649,8 @@ def nominal_model(model, Ts: float, friction_ff: str = "rule"):
     """
     if friction_ff not in FRICTION_FF:
         raise ConfigError(f"friction_ff: expected one of {', '.join(FRICTION_FF)}, got {friction_ff!r}")
+    if friction_ff == "reference":
+        return model
     ff, cf = friction_feedforward(model, Ts), coulomb_feedforward(model, Ts)
     if friction_ff != "rule" and model.friction.model != "none":
         cf = tuple("dropped" if np.any(c) else "none" for c in np.asarray(model.friction.coulomb, float))
@@ -816,6 +843,9 @@ def loop_radius(controller: Controller, model, *, nominal=None, scenario=None, p
                                             tau_star=np.array([pl.tau for pl in pls]), params=params)
     fc = np.zeros(model.n) if nominal is None or nominal.friction.model == "none" else np.asarray(
         nominal.friction.coulomb, float)
+    # a joint whose F_R is on the reference velocity has no feed-forward slope in the loop
+    fc = fc * np.array([f == "measured" for f in friction_at_joints(
+        (controller.params or {}).get("friction_at", "measured"), model.n)])
     Ts = controller.Ts if params is None else float(np.asarray(params, float)[list(controller.param_names).index("Ts")])
     n = model.n
     out = []
@@ -967,8 +997,9 @@ def model_ct(model, Ts: float, *, bandwidth: float | None = None, name: str | No
     verify : bool
         Run the closed-loop check (:func:`rule_check`) and lower w by BACKOFF until it
         passes (default); False returns the unchecked first candidate (for analysis).
-    friction_ff : {"rule", "viscous", "none"}
-        The nominal model's friction feed-forward (:func:`nominal_model`; default the rule's).
+    friction_ff : {"rule", "viscous", "none", "reference"}
+        The nominal model's friction feed-forward (:func:`nominal_model`; default the rule's;
+        ``"reference"``: the whole ``F_R`` on the desired velocity, :func:`friction_at`).
 
     Returns
     -------
@@ -976,11 +1007,13 @@ def model_ct(model, Ts: float, *, bandwidth: float | None = None, name: str | No
         The rule's controller for ``model`` (checked on its sampled loop unless ``verify=False``).
     """
     nominal = nominal_model(model, Ts, friction_ff)
+    at = friction_at(friction_ff)
 
     def build(scale):
         w = np.asarray(gain_rule(model, Ts, bandwidth, model_based=True, scale=scale).w)
         gains = CTGains(Kp=tuple(w ** 2), Kd=tuple(2 * w), Ts=Ts)
-        return ct_controller(gains, model=nominal, name=name or f"{model.name}_ct", limits=limits or safety_limits(model))
+        return ct_controller(gains, model=nominal, name=name or f"{model.name}_ct", limits=limits or safety_limits(model),
+                             friction_at=at)
     return _built_with(_checked(build, model, Ts, "ct", nominal, verify), friction_ff)
 
 
@@ -1086,8 +1119,9 @@ def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensati
         Safety-layer defaults (default :func:`safety_limits`).
     verify : bool
         Check the sampled loop and back off (default), as :func:`model_pid`.
-    friction_ff : {"rule", "viscous", "none"}
-        The nominal model's friction feed-forward (:func:`nominal_model`; default the rule's).
+    friction_ff : {"rule", "viscous", "none", "reference"}
+        The nominal model's friction feed-forward (:func:`nominal_model`; default the rule's;
+        ``"reference"``: the whole ``F_R`` on the desired velocity, :func:`friction_at`).
     **overrides
         FNNSMCGains fields.
 
@@ -1098,6 +1132,7 @@ def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensati
     """
     mb = compensation == "full"
     nominal = nominal_model(model, Ts, friction_ff)
+    at = friction_at(friction_ff)
 
     def build(scale):
         net = model_fnnsmc_network(model, Ts, bandwidth=bandwidth, model_based=mb, scale=scale,
@@ -1105,7 +1140,7 @@ def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensati
         gains = model_fnnsmc_gains(model, net, Ts, bandwidth=bandwidth, model_based=mb, scale=scale,
                                    compensation=compensation, **overrides)
         return fnnsmc_controller(gains, net, model=nominal, name=name or f"{model.name}_fnnsmc", compensation=compensation,
-                                     limits=limits or safety_limits(model))
+                                 limits=limits or safety_limits(model), friction_at=at)
     return _built_with(_checked(build, model, Ts, "fnnsmc", nominal, verify), friction_ff)
 
 

@@ -27,7 +27,7 @@ __all__ = ["add_arguments", "run", "EXIT_INFEASIBLE", "records", "FRICTION_CHOIC
 EXIT_INFEASIBLE = 5
 #: ``--friction-feedforward``'s values: the built choices of :data:`fnnsmc_cg.tune.problem.FRICTION_FEEDFORWARD`
 #: and ``auto`` (:data:`AUTO_FRICTION`, each a separate search, the best feasible kept).
-FRICTION_CHOICES = ("rule", "viscous", "none", "auto")
+FRICTION_CHOICES = ("rule", "viscous", "none", "reference", "auto")
 #: The built choices ``--friction-feedforward auto`` searches, in order.
 AUTO_FRICTION = ("rule", "viscous")
 
@@ -98,7 +98,8 @@ def add_arguments(p) -> None:
     p.add_argument("--friction-feedforward", choices=FRICTION_CHOICES, default="auto",
                    help="the controller's friction feed-forward, a design choice of its built nominal model (CT and "
                         "FNN-SMC on an arm with friction): rule (the default rule's), viscous (the rule's viscous "
-                        "part, no Coulomb part: it acts one sample late at velocity reversals), none; auto (default): "
+                        "part, no Coulomb part: it acts one sample late at velocity reversals), none, reference (the "
+                        "whole friction on the desired velocity, outside the loop); auto (default): "
                         "rule and viscous as separate searches, each with its share of --budget, the best feasible "
                         "kept. A file tuned without the rule's feed-forward records it in [for]: the other commands "
                         "build the rule's controller and refuse it")

@@ -19,6 +19,7 @@ from symbolic.bounds import MAX_ABS
 from symbolic.control import linear
 from symbolic import paper_data
 from symbolic.control.controller import Controller
+from symbolic.control.fnnsmc import friction_at_joints
 from symbolic.errors import (ConfigError, ModelError, check_choice, check_finite, check_model, check_positive,
                              check_vector)
 from symbolic.errors import has_non_number
@@ -705,7 +706,8 @@ class LinearLoop:
     ff_friction_slope : numpy.ndarray or None, shape (n,)
         ``dF_R/dqdot`` of the controller's Coulomb feed-forward in the model [N m s/rad]: smoothed
         exactly like the plant's friction (``Fc_R / width`` at rest for ``smooth``, 0 for ``none``);
-        None when the controller has no ``F_R`` (PID).
+        0 for a joint whose ``F_R`` is on the reference velocity (``params["friction_at"]``); None when
+        the controller has no ``F_R`` (PID).
     controller_obj : Controller
         The linearised controller.
     model : RobotModel
@@ -1158,8 +1160,11 @@ def _dphi(model: str, width: float, v: np.ndarray) -> np.ndarray:
     return np.zeros_like(v)
 
 
-def _ff_correction(nom: RobotModel | None, plant: RobotModel, qdot: np.ndarray):
-    """``(slope in the model, correction to the controller's Dy)`` of ``F_R`` at ``qdot`` [N m s/rad]."""
+def _ff_correction(nom: RobotModel | None, plant: RobotModel, qdot: np.ndarray, friction_at="measured"):
+    """``(slope in the model, correction to the controller's Dy)`` of ``F_R`` at ``qdot`` [N m s/rad].
+
+    Joints whose ``F_R`` is on the reference velocity (the controller's ``friction_at``) have neither:
+    their feed-forward does not depend on the measured velocity."""
     if nom is None:
         return None, None
     fr = nom.friction
@@ -1169,7 +1174,8 @@ def _ff_correction(nom: RobotModel | None, plant: RobotModel, qdot: np.ndarray):
     # smoothed like the plant; a plant without Coulomb friction (choice "viscous"): no slope, as sign
     want = fc * _dphi(plant.friction.model, plant.friction.width, qdot) if np.any(plant.friction.coulomb) else 0.0 * fc
     have = fc * _dphi(fr.model, fr.width, qdot)                            # what CasADi differentiated
-    return want + np.asarray(fr.viscous, float), want - have
+    measured = np.array([f == "measured" for f in friction_at_joints(friction_at, plant.n)])
+    return np.where(measured, want + np.asarray(fr.viscous, float), 0.0), np.where(measured, want - have, 0.0)
 
 
 def _with_ff(cl: linear.ControllerLinearization, corr) -> linear.ControllerLinearization:
@@ -1183,7 +1189,7 @@ def _with_ff(cl: linear.ControllerLinearization, corr) -> linear.ControllerLinea
 
 def _loop(ctrl_obj: Controller, m: RobotModel, pl: linear.PlantLinearization, cl: linear.ControllerLinearization,
           friction: str, frozen: str, robust: str, t, nom, params=None) -> LinearLoop:
-    slope, corr = _ff_correction(nom, m, pl.qdot)
+    slope, corr = _ff_correction(nom, m, pl.qdot, (ctrl_obj.params or {}).get("friction_at", "measured"))
     cl = _with_ff(cl, corr)
     if robust == "drop":
         cl = _drop_robust(cl)

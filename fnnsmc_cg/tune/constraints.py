@@ -114,9 +114,11 @@ def linear_setup(spec, ctrl) -> LinearSetup:
     times = np.arange(spec.points) * (reference_period(sc) / spec.points)
     omega = np.logspace(math.log10(MARGIN_GRID[0]), math.log10(math.pi / ctrl.Ts * 0.999), GRID)
     nom = nominal_model(ctrl, plant) if ctrl.feedforward else None
-    if nom is not None and spec.friction_feedforward != "rule" and nom.friction.model != "none":
+    if nom is not None and spec.friction_feedforward in ("viscous", "none") and nom.friction.model != "none":
         # the controller was built without the Coulomb feed-forward (fnnsmc_cg.tuning.nominal_model's
-        # friction_ff): its linearisation gets no Coulomb slope (the viscous part is in its step)
+        # friction_ff): its linearisation gets no Coulomb slope (the viscous part is in its step).
+        # "reference" keeps the whole F_R, on qdot_des: the linearisation reads the controller's
+        # params["friction_at"] and gives those joints no feed-forward slope on qdot
         nom = nom.with_friction(dataclasses.replace(nom.friction, coulomb=(0.0,) * len(nom.friction.coulomb)))
     return LinearSetup(ctrl, plant, sc, times, nom, omega, float(spec.ts_factor))
 

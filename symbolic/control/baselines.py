@@ -23,7 +23,8 @@ from symbolic.control.controller import all_true
 from symbolic.errors import (ConfigError, check_instance, check_int, check_model, check_nonnegative, check_positive,
                              check_vector)
 from symbolic.control.fnn import evenly_spaced_centres, widths_for_overlap
-from symbolic.control.fnnsmc import LAMBDA_MEANING, FNNSMCGains, build_sliding_controller, from_rowmajor, rowmajor
+from symbolic.control.fnnsmc import (LAMBDA_MEANING, FNNSMCGains, build_sliding_controller, check_friction_at,
+                                     friction_velocity, from_rowmajor, rowmajor)
 from symbolic.model.rnea import rnea_mcg
 from symbolic.model.robot import RobotModel, paper_arm
 
@@ -338,7 +339,8 @@ def af_controller(gains: AFGains, name: str = "af", limits: SafetyLimits | None 
 # plain SMC (FNN-SMC ablation)
 
 def smc_controller(gains: FNNSMCGains, model: RobotModel | None = None, name: str = "smc",
-                   compensation: str = "paper", nominal: str = "auto", limits: SafetyLimits | None = None) -> Controller:
+                   compensation: str = "paper", nominal: str = "auto", limits: SafetyLimits | None = None,
+                   friction_at="measured") -> Controller:
     """The FNN-SMC law (17), (20) with the FNN switched off: ``f_hat = W r = 0``, no adaptation.
 
     Same gains, nominal terms, robust term (including ``gamma eta s/||s||_eps``) and integral of
@@ -361,6 +363,9 @@ def smc_controller(gains: FNNSMCGains, model: RobotModel | None = None, name: st
         recursive Newton-Euler for a derived model with a chain and n >= 3).
     limits : SafetyLimits, optional
         Defaults of the safety parameters, as :func:`symbolic.control.fnnsmc.fnnsmc_controller`.
+    friction_at : {"measured", "reference"} or sequence of them
+        Where ``F_R`` is evaluated, as :func:`symbolic.control.fnnsmc.fnnsmc_controller` (default
+        ``"measured"``).
 
     Returns
     -------
@@ -374,9 +379,10 @@ def smc_controller(gains: FNNSMCGains, model: RobotModel | None = None, name: st
         ``model`` is not a RobotModel; ``nominal="rnea"`` for a model without a chain.
     ConfigError
         ``gains`` is not an FNNSMCGains or has another joint count than ``model`` (the message names
-        the gains and the joint count), bad ``name``, ``compensation`` or ``nominal``.
+        the gains and the joint count), bad ``name``, ``compensation``, ``nominal`` or ``friction_at``.
     """
-    return build_sliding_controller(gains, None, model, name, "smc", compensation, nominal, limits)
+    return build_sliding_controller(gains, None, model, name, "smc", compensation, nominal, limits,
+                                    friction_at=friction_at)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -422,11 +428,14 @@ class CTGains:
 
 
 def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "ct",
-                  nominal: str = "auto", limits: SafetyLimits | None = None) -> Controller:
+                  nominal: str = "auto", limits: SafetyLimits | None = None, friction_at="measured") -> Controller:
     """Computed torque with the nominal model::
 
         tau = M_R(q) (qddot_des + Kd edot + Kp e + Ki z) + C_R(q, qdot) qdot + G_R(q) + F_R(qdot),
         z_{k+1} = z_k + Ts e_k   (z = int e dt; Ki = 0 in the preset)
+
+    (``F_R(qdot_des)`` instead with ``friction_at="reference"``: the friction feed-forward on the
+    desired velocity, outside the feedback loop.)
 
     ``model`` defaults to the derived paper arm with sign friction.  State ``int_e[i]`` (kept even
     when ``Ki = 0`` so the state is never empty); log ``e[i]``, ``edot[i]``.  With
@@ -448,6 +457,9 @@ def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "
     limits : SafetyLimits, optional
         Defaults of the safety parameters (None: ``tau_max`` from ``model.tau_max`` when it has
         one, else off; ``int_e_max = tau_max / Ki`` (inf for ``Ki = 0``); the rest off).
+    friction_at : {"measured", "reference"} or sequence of them
+        Where ``F_R`` is evaluated (:data:`symbolic.control.fnnsmc.FRICTION_AT`, all joints or one per
+        joint; default ``"measured"``).  Recorded as ``params["friction_at"]`` when not ``"measured"``.
 
     Returns
     -------
@@ -464,7 +476,7 @@ def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "
         ``model`` is not a RobotModel; ``nominal="rnea"`` for a model without a chain.
     ConfigError
         ``gains`` is not a CTGains or has another joint count than ``model`` (the message names the
-        gains and the joint count), bad ``name`` or ``nominal``.
+        gains and the joint count), bad ``name``, ``nominal`` or ``friction_at``.
     """
     check_instance("gains", gains, CTGains)
     model = paper_arm() if model is None else check_model("model", model)
@@ -473,6 +485,7 @@ def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "
         raise ConfigError(f"Kp, Kd, Ki: expected {model.n} {'entry' if model.n == 1 else 'entries'} each (one per "
                           f"joint of the {model.n}-joint model {model.name!r}), got {n}")
     form = resolve_nominal(model, nominal)
+    friction_at = check_friction_at(friction_at, n)
     sym = step_symbols(n, 2 * n)
     pb = ParamBuilder()
     Kp = pb.add("Kp", gains.Kp, lo=0.0, hi=GAIN_MAX, meaning=("proportional gain", "1/s^2"))
@@ -484,11 +497,12 @@ def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "
     edot = sym.qdot_des - sym.qdot
     z, tau_prev = sym.state[:n], sym.state[n:]
     v = sym.qddot_des + Kd * edot + Kp * e + Ki * z
+    F_R = model.F(friction_velocity(friction_at, sym.qdot, sym.qdot_des))
     if form == "matrix":
         tau = ca.mtimes(model.M(sym.q), v) + ca.mtimes(model.C(sym.q, sym.qdot), sym.qdot) + model.G(sym.q) \
-            + model.F(sym.qdot)
+            + F_R
     else:
-        tau = rnea_mcg(model.chain, sym.q, v, sym.qdot) + model.F(sym.qdot)
+        tau = rnea_mcg(model.chain, sym.q, v, sym.qdot) + F_R
     safe = safety_layer(sf, tau, tau_prev, e, Ts)
     z_next = ca.if_else(safe.pause, z, clamp(z + Ts * e, -sf.int_max, sf.int_max))
     names = [f"int_e[{i}]" for i in range(n)] + [f"tau_prev[{i}]" for i in range(n)]
@@ -496,6 +510,8 @@ def ct_controller(gains: CTGains, model: RobotModel | None = None, name: str = "
     params = {"Kp": gains.Kp, "Kd": gains.Kd, "Ki": gains.Ki, "Ts": gains.Ts, "model": model.name}
     if form == "rnea":
         params["nominal"] = form
+    if friction_at != "measured":
+        params["friction_at"] = friction_at
     ok = ca.logic_and(all_true(ca.fabs(z) <= sf.int_max), all_true(is_finite(tau_prev)))
     return make_controller(name, "ct", sym, safe.tau, ca.vertcat(z_next, safe.tau), ca.vertcat(e, edot, safe.sat),
                            np.zeros(2 * n), names, log_names, gains.Ts, params, pb, ok,

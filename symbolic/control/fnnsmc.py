@@ -122,6 +122,10 @@ __all__ = [
     "SGN_MODES",
     "COMPENSATIONS",
     "NOMINAL_FORMS",
+    "FRICTION_AT",
+    "check_friction_at",
+    "friction_at_joints",
+    "friction_velocity",
     "JOINT_GAINS",
     "SCALAR_OR_JOINT_GAINS",
     "LAMBDA_MEANING",
@@ -631,6 +635,102 @@ def _check_col(name, v, n):
         raise ConfigError(f"{name}: expected shape ({n}, 1), got shape {tuple(v.shape)}")
 
 
+#: Where the nominal friction ``F_R`` of (17) (and of the computed torque) is evaluated:
+#: ``"measured"`` (the paper's ``F_R(qdot)``) or ``"reference"`` (``F_R(qdot_des)``, the industrial
+#: feed-forward outside the feedback loop).  A builder's ``friction_at`` is one of them or one per joint.
+FRICTION_AT = ("measured", "reference")
+
+
+def check_friction_at(friction_at, n: int):
+    """A builder's ``friction_at`` checked and normalised.
+
+    Parameters
+    ----------
+    friction_at : str or sequence of str
+        One of :data:`FRICTION_AT` for every joint, or one per joint.
+    n : int
+        The joint count.
+
+    Returns
+    -------
+    str or tuple of str
+        The one value when every joint has it, else the per-joint tuple (length ``n``).
+
+    Raises
+    ------
+    ConfigError
+        A value not in :data:`FRICTION_AT`, or a sequence of another length than ``n``.
+    """
+    if isinstance(friction_at, str):
+        return check_choice("friction_at", friction_at, FRICTION_AT, ConfigError)
+    try:
+        vals = tuple(friction_at)
+    except TypeError:
+        raise ConfigError(f"friction_at: expected one of {', '.join(FRICTION_AT)} or one per joint, "
+                          f"got {friction_at!r}") from None
+    if len(vals) != n:
+        raise ConfigError(f"friction_at: expected one of {', '.join(FRICTION_AT)} or {n} of them (one per joint), "
+                          f"got {len(vals)}")
+    for v in vals:
+        check_choice("friction_at", v, FRICTION_AT, ConfigError)
+    return vals[0] if len(set(vals)) == 1 else vals
+
+
+def friction_at_joints(friction_at, n: int) -> tuple:
+    """Per joint, where ``F_R`` is evaluated.
+
+    Parameters
+    ----------
+    friction_at : str or sequence of str
+        As :func:`check_friction_at` (e.g. a controller's ``params.get("friction_at", "measured")``).
+    n : int
+        The joint count.
+
+    Returns
+    -------
+    tuple of str
+        ``n`` entries of :data:`FRICTION_AT`.
+
+    Raises
+    ------
+    ConfigError
+        As :func:`check_friction_at`.
+    """
+    v = check_friction_at(friction_at, n)
+    return (v,) * n if isinstance(v, str) else v
+
+
+def friction_velocity(friction_at, qdot, qdot_des):
+    """The velocity the nominal friction is evaluated at: ``qdot``, ``qdot_des`` or per joint either.
+
+    ``F_R`` is diagonal (joint i's friction depends on joint i's velocity only), so a per-joint choice
+    is ``F_R`` of the mixed vector.
+
+    Parameters
+    ----------
+    friction_at : str or sequence of str
+        As :func:`check_friction_at`.
+    qdot, qdot_des : casadi.SX, shape (n, 1)
+        Measured and desired joint velocity [rad/s].
+
+    Returns
+    -------
+    casadi.SX, shape (n, 1)
+        The velocity [rad/s] (``qdot`` itself for ``"measured"``, so the paper's expressions are unchanged).
+
+    Raises
+    ------
+    ConfigError
+        As :func:`check_friction_at`.
+    """
+    joints = friction_at_joints(friction_at, qdot.shape[0])
+    if all(f == "measured" for f in joints):
+        return qdot
+    if all(f == "reference" for f in joints):
+        return qdot_des
+    return ca.vertcat(*[qdot_des[i] if f == "reference" else qdot[i] for i, f in enumerate(joints)])
+
+
 def _check_setup(gains, network, model, compensation, network_optional: bool = True):
     """Types, the compensation choice, and every per-joint size against the arm; returns the model.
 
@@ -851,7 +951,7 @@ class FNNSMCValues:
 def fnnsmc_torque_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, q, qdot, q_des, qdot_des, qddot_des,
                        sigma, W=None, delta=None, rho=None, *, model: RobotModel | None = None,
                        compensation: str = "paper", nominal: str = "auto",
-                       values: FNNSMCValues | None = None) -> FNNSMCTerms:
+                       values: FNNSMCValues | None = None, friction_at="measured") -> FNNSMCTerms:
     """The FNN-SMC torque (17) with (12), (13), (18), (20) as SX expressions of its arguments.
 
     The adaptive parameters are plain arguments, so they can be symbols (the step), numbers
@@ -882,6 +982,9 @@ def fnnsmc_torque_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, q, qdo
     values : FNNSMCValues, optional
         The gains as the expressions use them (default: ``FNNSMCValues.from_gains(gains)``, the
         numbers; the step passes the run-time parameter symbols).
+    friction_at : {"measured", "reference"} or sequence of them
+        Where ``F_R`` is evaluated (:data:`FRICTION_AT`, all joints or one per joint): ``"measured"``
+        (default, (17) as printed: ``F_R(qdot)``) or ``"reference"`` (``F_R(qdot_des)``, outside the loop).
 
     Returns
     -------
@@ -894,11 +997,12 @@ def fnnsmc_torque_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, q, qdo
         ``model`` is not a RobotModel; ``nominal="rnea"`` for a model without a chain.
     ConfigError
         Gains of another joint count than the model (naming the gains), a network with another
-        output count, wrong shapes, an unknown ``compensation`` or ``nominal``.
+        output count, wrong shapes, an unknown ``compensation``, ``nominal`` or ``friction_at``.
     """
     model = _check_setup(gains, network, model, compensation)
     form = resolve_nominal(model, nominal)
     n = model.n
+    friction_at = check_friction_at(friction_at, n)
     for vname, v in (("q", q), ("qdot", qdot), ("q_des", q_des), ("qdot_des", qdot_des),
                      ("qddot_des", qddot_des), ("sigma", sigma)):
         _check_col(vname, v, n)
@@ -934,14 +1038,15 @@ def fnnsmc_torque_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, q, qdo
         kr = _joints(gv.robust_gain, n) if gains.robust_gain is not None else _joints(gv.gamma, n) * gv.eta
         robust = sign_robust * (kr * unit)
     tau_s = robust + gv.Ks * sgn_expr(s, gains.sgn, gv.phi)  # (20)
+    F_R = model.F(friction_velocity(friction_at, qdot, qdot_des))
     if form == "matrix":
         M_R = model.M(q)
         C_R = model.C(q, qdot)
         if compensation == "paper":
-            nominal = model.F(qdot) + model.G(q) - ca.mtimes(M_R, lam * qdot) - ca.mtimes(C_R, lam * q)
+            nominal = F_R + model.G(q) - ca.mtimes(M_R, lam * qdot) - ca.mtimes(C_R, lam * q)
         else:   # M_R (q''_d + Lambda e') + C_R (q'_d + Lambda e) + G_R + F_R: (17) plus the nominal part of (16)
             nominal = (ca.mtimes(M_R, qddot_des + lam * edot) + ca.mtimes(C_R, qdot_des + lam * e) + model.G(q)
-                       + model.F(qdot))
+                       + F_R)
         kinetic = 0.5 * ca.mtimes([s.T, M_R, s])
     else:   # the same terms as one recursive Newton-Euler pass each (symbolic.model.rnea), no matrix formed
         M_R = None
@@ -950,7 +1055,7 @@ def fnnsmc_torque_expr(gains: FNNSMCGains, network: FNNSMCNetwork | None, q, qdo
             mcg = dyn.mcg(-(lam * qdot), qdot, -(lam * q))
         else:                          # M_R (q''_d + Lambda e') + C_R(q, qdot) (q'_d + Lambda e) + G_R
             mcg = dyn.mcg(qddot_des + lam * edot, qdot, qdot_des + lam * e)
-        nominal = model.F(qdot) + mcg
+        nominal = F_R + mcg
         kinetic = dyn.kinetic_energy(s)
     tau = tau_s + gv.Kp * s + f_hat + gv.P * sigma + nominal      # (17)
     V = kinetic + 0.5 * ca.dot(sigma, gv.P * sigma)
@@ -1086,7 +1191,8 @@ def fnnsmc_project_expr(W, delta, rho, gv: FNNSMCValues, lo, hi, m: int) -> tupl
 
 
 def fnnsmc_torque_function(gains: FNNSMCGains, network: FNNSMCNetwork, model: RobotModel | None = None,
-                           name: str = "fnnsmc", compensation: str = "paper", nominal: str = "auto") -> ca.Function:
+                           name: str = "fnnsmc", compensation: str = "paper", nominal: str = "auto",
+                           friction_at="measured") -> ca.Function:
     """``<name>_torque(q, qdot, q_des, qdot_des, qddot_des, sigma, W, delta, rho) -> (tau, s, tau_s, f_hat)``.
 
     The law (17) with the adaptive parameters as inputs (freeze them to linearise).
@@ -1105,6 +1211,8 @@ def fnnsmc_torque_function(gains: FNNSMCGains, network: FNNSMCNetwork, model: Ro
         Nominal terms of (17) (module docstring).
     nominal : {"auto", "matrix", "rnea"}
         How they are formed (module docstring).
+    friction_at : {"measured", "reference"} or sequence of them
+        Where ``F_R`` is evaluated, as :func:`fnnsmc_torque_expr` (default ``"measured"``).
 
     Returns
     -------
@@ -1128,7 +1236,7 @@ def fnnsmc_torque_function(gains: FNNSMCGains, network: FNNSMCNetwork, model: Ro
     delta = ca.SX.sym("delta", cfg.n_in, cfg.m)
     rho = ca.SX.sym("rho", cfg.n_in, cfg.m)
     t = fnnsmc_torque_expr(gains, network, q, qdot, qd, qdd, qddd, sigma, W, delta, rho, model=model,
-                           compensation=compensation, nominal=nominal)
+                           compensation=compensation, nominal=nominal, friction_at=friction_at)
     return ca.Function(f"{name}_torque", [q, qdot, qd, qdd, qddd, sigma, W, delta, rho],
                        [t.tau, t.s, t.tau_s, t.f_hat],
                        ["q", "qdot", "q_des", "qdot_des", "qddot_des", "sigma", "W", "delta", "rho"],
@@ -1186,7 +1294,7 @@ def _gains_params(gains: FNNSMCGains) -> dict:
 
 def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, model: RobotModel | None,
                              name: str, kind: str, compensation: str = "paper", nominal: str = "auto",
-                             limits: SafetyLimits | None = None) -> Controller:
+                             limits: SafetyLimits | None = None, friction_at="measured") -> Controller:
     """The FNN-SMC step (``network`` given) or its FNN-free ablation (``network=None``).
 
     Parameters
@@ -1208,14 +1316,16 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
     limits : SafetyLimits, optional
         Defaults of the safety parameters (None: ``tau_max`` from ``model.tau_max`` when it has
         one, else off; ``sigma_max = tau_max / P``; the rest off).
+    friction_at : {"measured", "reference"} or sequence of them
+        Where ``F_R`` is evaluated (:data:`FRICTION_AT`; default ``"measured"``, (17) as printed).
 
     Returns
     -------
     Controller
         State and log as in the module docstring; ``params`` holds every gain field, ``eta``,
         ``model``, ``compensation``, ``nominal="rnea"`` when the recursions are used (absent: the
-        matrix form, so the paper preset's parameters are unchanged) and (with a network) its
-        structure.
+        matrix form, so the paper preset's parameters are unchanged), ``friction_at`` when it is
+        not ``"measured"`` and (with a network) its structure.
 
     Raises
     ------
@@ -1223,11 +1333,13 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
         ``model`` is not a RobotModel; ``nominal="rnea"`` without a chain.
     ConfigError
         Wrong argument types, gains or network of another joint count than the model (the message
-        names the gains and the joint count), initial parameters outside the projection set.
+        names the gains and the joint count), initial parameters outside the projection set, a bad
+        ``friction_at``.
     """
     model = _check_setup(gains, network, model, compensation)
     form = resolve_nominal(model, nominal)
     n = model.n
+    friction_at = check_friction_at(friction_at, n)
     names = fnnsmc_state_names(n, network)
     sym = step_symbols(n, len(names))
     sigma = sym.state[0:n]
@@ -1256,7 +1368,8 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
     pb = ParamBuilder()
     gv = FNNSMCValues.declare(gains, pb, network is not None)
     terms = fnnsmc_torque_expr(gains, network, sym.q, sym.qdot, sym.q_des, sym.qdot_des, sym.qddot_des, sigma,
-                               W, delta, rho, model=model, compensation=compensation, nominal=form, values=gv)
+                               W, delta, rho, model=model, compensation=compensation, nominal=form, values=gv,
+                               friction_at=friction_at)
     sf = declare_safety(pb, limits, n, model_tau_max=model.tau_max, int_gain=gains.P, int_name="sigma_max")
     safe = safety_layer(sf, terms.tau, tau_prev, terms.e, gv.Ts)
     # paused: the adaptive laws' rates gated to 0 (one select per entry, the state kept bit for bit
@@ -1285,6 +1398,8 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
     params = _gains_params(gains) | {"model": model.name, "compensation": compensation}
     if form == "rnea":
         params["nominal"] = form
+    if friction_at != "measured":
+        params["friction_at"] = friction_at
     if network is not None:
         params |= {"inputs": network.inputs, "m": network.fnn.m, "structure": network.fnn.structure,
                    "N": network.fnn.N, "rule_weights": network.fnn.rule_weights, "delta0": network.delta0,
@@ -1298,7 +1413,7 @@ def build_sliding_controller(gains: FNNSMCGains, network: FNNSMCNetwork | None, 
 
 def fnnsmc_controller(gains: FNNSMCGains, network: FNNSMCNetwork, model: RobotModel | None = None,
                       name: str = "fnnsmc", compensation: str = "paper", nominal: str = "auto",
-                      limits: SafetyLimits | None = None) -> Controller:
+                      limits: SafetyLimits | None = None, friction_at="measured") -> Controller:
     """The FNN-SMC of Section III as one discrete step (see the module docstring).
 
     Parameters
@@ -1322,6 +1437,10 @@ def fnnsmc_controller(gains: FNNSMCGains, network: FNNSMCNetwork, model: RobotMo
     limits : SafetyLimits, optional
         Defaults of the safety layer's parameters (None: ``tau_max`` from ``model.tau_max`` when it
         has one, else off; ``sigma_max = tau_max / P``; the rate limit and ``e_max`` off).
+    friction_at : {"measured", "reference"} or sequence of them
+        Where ``F_R`` is evaluated (:data:`FRICTION_AT`): ``"measured"`` (default, (17) as printed,
+        ``F_R(qdot)``), ``"reference"`` (``F_R(qdot_des)``: a feed-forward outside the feedback loop), or
+        one per joint.  Recorded as ``params["friction_at"]`` when not ``"measured"``.
 
     Returns
     -------
@@ -1335,9 +1454,10 @@ def fnnsmc_controller(gains: FNNSMCGains, network: FNNSMCNetwork, model: RobotMo
         ``model`` is not a RobotModel; ``nominal="rnea"`` for a model without a chain.
     ConfigError
         Mismatched sizes (the message names the gain or the network and the arm's joint count),
-        initial parameters outside the projection set, bad name, compensation or nominal.
+        initial parameters outside the projection set, bad name, compensation, nominal or friction_at.
     """
     if network is None:
         raise ConfigError("network: expected an FNNSMCNetwork, got None (use baselines.smc_controller "
                           "for the FNN-free ablation)")
-    return build_sliding_controller(gains, network, model, name, "fnnsmc", compensation, nominal, limits)
+    return build_sliding_controller(gains, network, model, name, "fnnsmc", compensation, nominal, limits,
+                                    friction_at=friction_at)
