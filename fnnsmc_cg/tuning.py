@@ -59,7 +59,11 @@ other :class:`~symbolic.model.robot.RobotModel` the controllers get gains by one
    1, 3-6) that joint's viscous feed-forward is dropped (:attr:`GainRule.friction_ff` says so); the
    Coulomb relay ``Fc sgn(qdot)`` is dropped where its one-sample velocity step ``Ts Fc max_q (M^-1)_ii``
    exceeds COULOMB_FRACTION times the reference's peak speed (:func:`coulomb_feedforward`: the z1's
-   joint 6 and gripper; :attr:`GainRule.coulomb_ff`).
+   joint 6 and gripper; :attr:`GainRule.coulomb_ff`).  A joint whose measured-velocity feed-forward
+   (either part) is dropped gets its whole friction ``F_R`` on the reference velocity instead
+   (``F_R(qdot_des)``, outside the feedback loop: :func:`rule_friction_at`); the other joints keep
+   (17)'s ``F_R(qdot)``.  (On the z1 this took the rule's CT from 0.153 to 0.011 rad worst-joint RMS on
+   ``sine``, the FNN-SMC from 0.326 to 0.093; arms where nothing is dropped are unchanged.)
 8. **Closed-loop check before returning** (:func:`rule_check`).  Every rule controller's sampled
    linearised loop (:func:`loop_radius`: the ZOH plant and the controller's step as implemented,
    from :mod:`symbolic.control.linear` only, the same loop as :mod:`fnnsmc_cg.linearize` builds) must
@@ -86,7 +90,7 @@ import numpy as np
 from symbolic.control.baselines import CTGains, ct_controller, smc_controller
 from symbolic.control.controller import Controller, PIDGains, SafetyLimits, pid_controller
 from symbolic.control.fnn import FNNConfig, evenly_spaced_centres, widths_for_overlap
-from symbolic.control.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller, friction_at_joints
+from symbolic.control.fnnsmc import FNNSMCGains, FNNSMCNetwork, check_friction_at, fnnsmc_controller, friction_at_joints
 from symbolic.control import linear
 from symbolic.errors import ConfigError, check_choice, check_instance, check_int, check_model, check_scalar
 from scipy.linalg import expm
@@ -98,7 +102,8 @@ __all__ = ["INERTIA_SAMPLES", "BANDWIDTH", "CROSSOVER_FRACTION", "PAPER_BANDWIDT
            "CHECK_POINTS", "NEUTRAL_TOL", "SAMPLE_FRACTION", "DAMPING_FRACTION", "COUPLED_DAMPING_LIMIT",
            "INTEGRAL_FRACTION", "TORQUE_CHECK_ERROR", "SWITCH_FRACTION", "PHI", "THETA_FRACTION", "ALPHA_FRACTION",
            "FNN_RULES", "E_MAX", "safety_limits", "GainRule", "TorqueBudget", "inertia_bounds", "design_reference",
-           "predicted_torque", "torque_budget", "friction_feedforward", "coulomb_feedforward", "FRICTION_FF", "friction_at", "nominal_model",
+           "predicted_torque", "torque_budget", "friction_feedforward", "coulomb_feedforward", "FRICTION_FF", "rule_friction_at", "friction_at",
+           "nominal_model",
            "gain_rule", "loop_radius", "rule_check",
            "model_pid", "model_ct", "model_fnnsmc_network", "model_fnnsmc_gains", "model_fnnsmc", "model_smc"]
 
@@ -593,37 +598,73 @@ def torque_budget(model, w, *, model_based: bool = False, feedforward: bool = Tr
 
 
 #: The choices of the friction feed-forward of :func:`nominal_model` (``friction_ff``): the rule's,
-#: the rule's viscous part without any Coulomb part, none at all, or the arm's whole friction on the
-#: reference velocity (``F_R(qdot_des)``, outside the loop: :func:`friction_at`).
+#: the rule's viscous part without any Coulomb part (on the measured velocity), none at all, or the
+#: arm's whole friction on the reference velocity (``F_R(qdot_des)``, outside the loop:
+#: :func:`friction_at`).
 FRICTION_FF = ("rule", "viscous", "none", "reference")
 
 
-def friction_at(friction_ff: str) -> str:
+def rule_friction_at(model, Ts: float):
+    """Where the rule's model-based controllers evaluate each joint's ``F_R``: ``"reference"``
+    (``qdot_des``) where :func:`friction_feedforward` or :func:`coulomb_feedforward` drops the
+    measured-velocity feed-forward, ``"measured"`` (``qdot``, (17)) elsewhere.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The arm.
+    Ts : float
+        Sample time [s], > 0.
+
+    Returns
+    -------
+    str or tuple of str
+        ``"measured"`` when no joint's feed-forward is dropped (every arm without friction), else
+        one entry of :data:`symbolic.control.fnnsmc.FRICTION_AT` per joint (one string when all agree).
+    """
+    ff, cf = friction_feedforward(model, Ts), coulomb_feedforward(model, Ts)
+    return check_friction_at(tuple("reference" if "dropped" in (a, b) else "measured" for a, b in zip(ff, cf)),
+                             model.n)
+
+
+def friction_at(friction_ff: str, model=None, Ts: float | None = None):
     """Where the controllers built with ``friction_ff`` evaluate ``F_R`` (their builders' ``friction_at``).
 
     Parameters
     ----------
     friction_ff : {"rule", "viscous", "none", "reference"}
         The choice (:data:`FRICTION_FF`).
+    model : RobotModel, optional
+        The arm (needed for ``"rule"``).
+    Ts : float, optional
+        Sample time [s] (needed for ``"rule"``).
 
     Returns
     -------
-    str
-        ``"reference"`` for ``"reference"``, else ``"measured"`` (the paper's ``F_R(qdot)``).
+    str or tuple of str
+        ``"reference"`` for ``"reference"``; :func:`rule_friction_at` for ``"rule"``; else
+        ``"measured"`` (the paper's ``F_R(qdot)``).
 
     Raises
     ------
     ConfigError
-        ``friction_ff`` not one of :data:`FRICTION_FF`.
+        ``friction_ff`` not one of :data:`FRICTION_FF`; ``"rule"`` without ``model`` and ``Ts``.
     """
     check_choice("friction_ff", friction_ff, FRICTION_FF, ConfigError)
+    if friction_ff == "rule":
+        if model is None or Ts is None:
+            raise ConfigError("friction_at: the rule's choice depends on the arm; expected model and Ts, got "
+                              f"model={model!r}, Ts={Ts!r}")
+        return rule_friction_at(model, Ts)
     return "reference" if friction_ff == "reference" else "measured"
 
 
 def nominal_model(model, Ts: float, friction_ff: str = "rule"):
-    """The nominal model of the rule's model-based controllers (CT, FNN-SMC, SMC): the arm with the
-    viscous feed-forward dropped where :func:`friction_feedforward` says so and the Coulomb one where
-    :func:`coulomb_feedforward` does.
+    """The nominal model of the rule's model-based controllers (CT, FNN-SMC, SMC): for the rule's
+    own choice the arm itself (its joints whose measured-velocity feed-forward
+    :func:`friction_feedforward` or :func:`coulomb_feedforward` drops get it on the reference velocity,
+    :func:`rule_friction_at`); for ``"viscous"`` and ``"none"`` (on the measured velocity) the arm with
+    those parts dropped.
 
     Parameters
     ----------
@@ -632,10 +673,11 @@ def nominal_model(model, Ts: float, friction_ff: str = "rule"):
     Ts : float
         Sample time [s].
     friction_ff : {"rule", "viscous", "none", "reference"}
-        The feed-forward (:data:`FRICTION_FF`): the rule's (default); ``"viscous"`` the rule's viscous
-        part with every joint's Coulomb part dropped; ``"none"`` no friction feed-forward;
-        ``"reference"`` the whole friction (``model`` itself: on the reference velocity it adds no
-        loop path, so nothing needs dropping; the builders then take ``friction_at="reference"``).
+        The feed-forward (:data:`FRICTION_FF`): the rule's (default; ``model`` itself, with
+        :func:`rule_friction_at`); ``"viscous"`` the viscous part :func:`friction_feedforward` keeps,
+        every joint's Coulomb part dropped; ``"none"`` no friction feed-forward; ``"reference"`` the
+        whole friction (``model`` itself: on the reference velocity it adds no loop path, so nothing
+        needs dropping; the builders then take ``friction_at="reference"``).
 
     Returns
     -------
@@ -649,13 +691,12 @@ def nominal_model(model, Ts: float, friction_ff: str = "rule"):
     """
     if friction_ff not in FRICTION_FF:
         raise ConfigError(f"friction_ff: expected one of {', '.join(FRICTION_FF)}, got {friction_ff!r}")
-    if friction_ff == "reference":
+    if friction_ff in ("reference", "rule") or model.friction.model == "none":
         return model
-    ff, cf = friction_feedforward(model, Ts), coulomb_feedforward(model, Ts)
-    if friction_ff != "rule" and model.friction.model != "none":
-        cf = tuple("dropped" if np.any(c) else "none" for c in np.asarray(model.friction.coulomb, float))
-        if friction_ff == "none":
-            ff = tuple("dropped" if np.any(v) else "none" for v in np.asarray(model.friction.viscous, float))
+    ff = friction_feedforward(model, Ts)
+    cf = tuple("dropped" if np.any(c) else "none" for c in np.asarray(model.friction.coulomb, float))
+    if friction_ff == "none":
+        ff = tuple("dropped" if np.any(v) else "none" for v in np.asarray(model.friction.viscous, float))
     if "dropped" not in ff + cf:
         return model
     fv = tuple(0.0 if f == "dropped" else v for f, v in zip(ff, model.friction.viscous))
@@ -1007,7 +1048,7 @@ def model_ct(model, Ts: float, *, bandwidth: float | None = None, name: str | No
         The rule's controller for ``model`` (checked on its sampled loop unless ``verify=False``).
     """
     nominal = nominal_model(model, Ts, friction_ff)
-    at = friction_at(friction_ff)
+    at = friction_at(friction_ff, model, Ts)
 
     def build(scale):
         w = np.asarray(gain_rule(model, Ts, bandwidth, model_based=True, scale=scale).w)
@@ -1132,7 +1173,7 @@ def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensati
     """
     mb = compensation == "full"
     nominal = nominal_model(model, Ts, friction_ff)
-    at = friction_at(friction_ff)
+    at = friction_at(friction_ff, model, Ts)
 
     def build(scale):
         net = model_fnnsmc_network(model, Ts, bandwidth=bandwidth, model_based=mb, scale=scale,
@@ -1161,6 +1202,7 @@ def model_smc(model, Ts: float, *, bandwidth: float | None = None, compensation:
     """
     mb = compensation == "full"
     nominal = nominal_model(model, Ts)
+    at = rule_friction_at(model, Ts)
 
     def build(scale):
         net = model_fnnsmc_network(model, Ts, bandwidth=bandwidth, model_based=mb, scale=scale,
@@ -1168,5 +1210,5 @@ def model_smc(model, Ts: float, *, bandwidth: float | None = None, compensation:
         gains = model_fnnsmc_gains(model, net, Ts, bandwidth=bandwidth, model_based=mb, scale=scale,
                                    compensation=compensation, **overrides)
         return smc_controller(gains, model=nominal, name=name or f"{model.name}_smc", compensation=compensation,
-                              limits=limits or safety_limits(model))
+                              limits=limits or safety_limits(model), friction_at=at)
     return _checked(build, model, Ts, "smc", nominal, verify)

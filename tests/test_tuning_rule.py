@@ -144,8 +144,12 @@ def test_coulomb_feedforward_dropped_where_its_one_sample_step_exceeds_the_speed
     assert tuning.coulomb_feedforward(arm, 1e-3) == ("kept", "dropped")
     assert tuning.coulomb_feedforward(arm, 1e-4) == ("kept", "kept")
     assert tuning.coulomb_feedforward(robot.paper_arm().with_friction("none"), 1e-3) == ("none", "none")
-    nominal = tuning.nominal_model(arm, 1e-3)
-    assert nominal.friction.coulomb == (1.0, 0.0) and arm.friction.coulomb == (1.0, 200.0)
+    # the rule: the dropped joint's whole friction on the reference velocity, the other's on the measured
+    assert tuning.nominal_model(arm, 1e-3) is arm
+    assert tuning.rule_friction_at(arm, 1e-3) == ("measured", "reference")
+    assert tuning.rule_friction_at(arm, 1e-4) == "measured"
+    # "viscous": (the kept viscous part) on the measured velocity, no Coulomb part
+    assert tuning.nominal_model(arm, 1e-3, "viscous").friction.coulomb == (0.0, 0.0)
 
 
 @pytest.mark.slow
