@@ -691,10 +691,15 @@ def nominal_model(model, Ts: float, friction_ff: str = "rule"):
     """
     if friction_ff not in FRICTION_FF:
         raise ConfigError(f"friction_ff: expected one of {', '.join(FRICTION_FF)}, got {friction_ff!r}")
-    if friction_ff in ("reference", "rule") or model.friction.model == "none":
+    if friction_ff == "reference" or model.friction.model == "none":
         return model
     ff = friction_feedforward(model, Ts)
-    cf = tuple("dropped" if np.any(c) else "none" for c in np.asarray(model.friction.coulomb, float))
+    if friction_ff == "rule":        # dropped on the measured velocity only (none: rule_friction_at moves them)
+        cf = coulomb_feedforward(model, Ts)
+        measured = [a == "measured" for a in friction_at_joints(rule_friction_at(model, Ts), model.n)]
+        ff, cf = (tuple(f if m else "kept" for f, m in zip(x, measured)) for x in (ff, cf))
+    else:
+        cf = tuple("dropped" if np.any(c) else "none" for c in np.asarray(model.friction.coulomb, float))
     if friction_ff == "none":
         ff = tuple("dropped" if np.any(v) else "none" for v in np.asarray(model.friction.viscous, float))
     if "dropped" not in ff + cf:

@@ -227,11 +227,14 @@ _Z1 = _ERD / "z1_description/urdf/z1.urdf"
 
 @pytest.mark.slow
 @pytest.mark.skipif(not _Z1.exists(), reason="example-robot-data not installed")
-def test_diagnosis_friction_cause_on_the_z1():
-    """The Z1's CT (the rule's gains): Ms 61 at t = 3.93 s on joint 5, where the linearised Coulomb slope
+def test_diagnosis_friction_cause_on_the_z1(monkeypatch):
+    """The Z1's CT (the rule's gains, its friction feed-forward on the measured velocity on every
+    joint, as (17)): Ms 61 at t = 3.93 s on joint 5, where the linearised Coulomb slope
     and its feed-forward one sample late make an inner loop of gain ~0.98; without the friction the
     same gains meet Ms <= 2 (the cause: friction).  Mutation: the frictionless arm has no friction cause."""
     import dataclasses
+    from fnnsmc_cg import tuning
+    monkeypatch.setattr(tuning, "rule_friction_at", lambda model, Ts: "measured")   # not the rule's reference form
     from fnnsmc_cg.linearize.models import reference_period
     from fnnsmc_cg.robot_formats import RobotSpec
     from fnnsmc_cg.tune import constraints as C
