@@ -198,3 +198,20 @@ def test_rule_reference_builds_the_whole_friction_on_the_desired_velocity(tmp_pa
     assert "\n" not in str(exc.value)
     with pytest.raises(ConfigError, match="this run built 'viscous'"):
         read_overrides(f, presets.controller_for("ct", "scara", friction_ff="viscous"), "ct", arm)
+
+
+@pytest.mark.slow
+def test_auto_tries_reference_unless_the_rule_is_that_already(monkeypatch):
+    """``--friction-feedforward auto``: rule, reference, viscous; without reference where the rule
+    already evaluates every joint's friction on the reference velocity (mutation-tested by the
+    monkeypatched rule)."""
+    from fnnsmc_cg import tuning
+    from fnnsmc_cg.cli.tune import friction_choices
+    from fnnsmc_cg.tune import TuneSpec
+    spec = TuneSpec("ct", "tests/data/paper_arm.urdf", ("sine",))
+    assert friction_choices("auto", spec) == ("rule", "reference", "viscous")
+    assert friction_choices("reference", spec) == ("reference",)
+    monkeypatch.setattr(tuning, "rule_friction_at", lambda model, Ts: "reference")
+    assert friction_choices("auto", spec) == ("rule", "viscous")
+    with pytest.raises(ConfigError, match="--friction-feedforward reference: the paper arm"):
+        friction_choices("reference", TuneSpec("ct", None, ("nominal",)))

@@ -28,8 +28,9 @@ EXIT_INFEASIBLE = 5
 #: ``--friction-feedforward``'s values: the built choices of :data:`fnnsmc_cg.tune.problem.FRICTION_FEEDFORWARD`
 #: and ``auto`` (:data:`AUTO_FRICTION`, each a separate search, the best feasible kept).
 FRICTION_CHOICES = ("rule", "viscous", "none", "reference", "auto")
-#: The built choices ``--friction-feedforward auto`` searches, in order.
-AUTO_FRICTION = ("rule", "viscous")
+#: The built choices ``--friction-feedforward auto`` searches, in order (``reference`` skipped where the
+#: rule already puts every joint's friction on the reference velocity: the same controller).
+AUTO_FRICTION = ("rule", "reference", "viscous")
 
 #: What ``fnnsmc-cg tune --help`` says the command does (its description).
 DESCRIPTION = """\
@@ -306,7 +307,8 @@ def friction_choices(option: str, spec) -> tuple:
     -------
     tuple of str
         ``(option,)`` for a built choice; for ``auto`` :data:`AUTO_FRICTION` where the controller has a
-        friction feed-forward with a Coulomb part to drop, else ``("rule",)``.
+        friction feed-forward with a Coulomb part (without ``reference`` where the rule's is that
+        already), else ``("rule",)``.
 
     Raises
     ------
@@ -327,10 +329,14 @@ def friction_choices(option: str, spec) -> tuple:
     if robot is None or (isinstance(robot, str) and robot in PAPER_ROBOTS) or \
             CONTROLLERS.get(spec.controller).kind not in FRICTION_KINDS:
         return ("rule",)
-    fr = design_model(robot).friction
+    arm = design_model(robot)
+    fr = arm.friction
     if fr.model == "none" or not np.any(np.asarray(fr.coulomb, float)):
         return ("rule",)
-    return AUTO_FRICTION
+    from fnnsmc_cg.presets import TS
+    from fnnsmc_cg.tuning import rule_friction_at
+    same = rule_friction_at(arm, TS if spec.Ts is None else spec.Ts) == "reference"
+    return tuple(c for c in AUTO_FRICTION if not (same and c == "reference"))
 
 
 def mark_friction(text: str, choice: str) -> str:
