@@ -54,7 +54,7 @@ FOR_KEYS = ("controller", "kind", "robot", "joints", "model_sha256")
 #: --friction-feedforward``): the commands that read the file build the same controller.
 BUILD_KEYS = ("friction_feedforward",)
 #: The values of ``for.friction_feedforward`` (``"rule"``, the default, is never written).
-FRICTION_FEEDFORWARD = ("rule", "viscous", "none", "reference")
+FRICTION_FEEDFORWARD = ("rule", "measured", "viscous", "none", "reference")
 #: The controllers whose rule builder takes ``friction_ff``.
 FRICTION_FEEDFORWARD_KINDS = ("ct", "fnnsmc")
 #: The keys of a ``[params.<group>]`` table (``value`` required; ``unit`` and ``meaning`` checked when given).

@@ -59,11 +59,15 @@ other :class:`~symbolic.model.robot.RobotModel` the controllers get gains by one
    1, 3-6) that joint's viscous feed-forward is dropped (:attr:`GainRule.friction_ff` says so); the
    Coulomb relay ``Fc sgn(qdot)`` is dropped where its one-sample velocity step ``Ts Fc max_q (M^-1)_ii``
    exceeds COULOMB_FRACTION times the reference's peak speed (:func:`coulomb_feedforward`: the z1's
-   joint 6 and gripper; :attr:`GainRule.coulomb_ff`).  A joint whose measured-velocity feed-forward
-   (either part) is dropped gets its whole friction ``F_R`` on the reference velocity instead
-   (``F_R(qdot_des)``, outside the feedback loop: :func:`rule_friction_at`); the other joints keep
-   (17)'s ``F_R(qdot)``.  (On the z1 this took the rule's CT from 0.153 to 0.011 rad worst-joint RMS on
-   ``sine``, the FNN-SMC from 0.326 to 0.093; arms where nothing is dropped are unchanged.)
+   joint 6 and gripper; :attr:`GainRule.coulomb_ff`).  That is the paper's (17), ``F_R(qdot)``, kept
+   as the choice ``friction_ff="measured"``.  The rule itself evaluates the whole friction on the
+   reference velocity instead (``F_R(qdot_des)``, outside the feedback loop: :func:`rule_friction_at`),
+   where nothing needs dropping: even a kept measured-velocity feed-forward costs margin (its
+   linearised Coulomb slope, one sample late, cancels the plant's own; the Panda's CT had Ms 45, its
+   FNN-SMC 142, the SCARA's 3.5 and 7.8; on the reference 1.65, 5.0, 1.16, 1.59), and the friction
+   is cancelled along the motion (worst-joint RMS on ``sine``: z1 CT 0.153 -> 0.011 rad, FNN-SMC
+   0.326 -> 0.093; SCARA CT 0.0086 -> 0.0030, FNN-SMC 0.0156 -> 0.0048; Panda unchanged at 0.0035 and
+   0.051).  Arms without friction are unchanged.
 8. **Closed-loop check before returning** (:func:`rule_check`).  Every rule controller's sampled
    linearised loop (:func:`loop_radius`: the ZOH plant and the controller's step as implemented,
    from :mod:`symbolic.control.linear` only, the same loop as :mod:`fnnsmc_cg.linearize` builds) must
@@ -597,34 +601,38 @@ def torque_budget(model, w, *, model_based: bool = False, feedforward: bool = Tr
     return TorqueBudget(f(lim / TORQUE_MARGIN), f(ref_peak), f(peak), f(wk), tuple(bool(x) for x in wk < w0))
 
 
-#: The choices of the friction feed-forward of :func:`nominal_model` (``friction_ff``): the rule's,
-#: the rule's viscous part without any Coulomb part (on the measured velocity), none at all, or the
-#: arm's whole friction on the reference velocity (``F_R(qdot_des)``, outside the loop:
-#: :func:`friction_at`).
-FRICTION_FF = ("rule", "viscous", "none", "reference")
+#: The choices of the friction feed-forward of :func:`nominal_model` (``friction_ff``): the rule's
+#: (:func:`rule_friction_at`: the whole friction on the reference velocity), ``"measured"`` (the
+#: paper's (17) ``F_R(qdot)``, with the parts :func:`friction_feedforward` and
+#: :func:`coulomb_feedforward` drop), ``"viscous"`` (that viscous part, no Coulomb part), ``"none"``,
+#: or ``"reference"`` (the whole friction on the reference velocity, ``F_R(qdot_des)``: the rule's own
+#: on an arm with friction, named).
+FRICTION_FF = ("rule", "measured", "viscous", "none", "reference")
 
 
 def rule_friction_at(model, Ts: float):
-    """Where the rule's model-based controllers evaluate each joint's ``F_R``: ``"reference"``
-    (``qdot_des``) where :func:`friction_feedforward` or :func:`coulomb_feedforward` drops the
-    measured-velocity feed-forward, ``"measured"`` (``qdot``, (17)) elsewhere.
+    """Where the rule's model-based controllers evaluate ``F_R``: on the reference velocity
+    (``qdot_des``, outside the feedback loop) on an arm with friction, where nothing of it needs
+    dropping (module docstring, item 7).
 
     Parameters
     ----------
     model : RobotModel
         The arm.
     Ts : float
-        Sample time [s], > 0.
+        Sample time [s], > 0 (the choice does not depend on it; kept for a per-joint rule).
 
     Returns
     -------
     str or tuple of str
-        ``"measured"`` when no joint's feed-forward is dropped (every arm without friction), else
-        one entry of :data:`symbolic.control.fnnsmc.FRICTION_AT` per joint (one string when all agree).
+        ``"reference"`` for an arm with friction, ``"measured"`` (the paper's (17); nothing to feed
+        forward) without; a builder's ``friction_at`` (:data:`symbolic.control.fnnsmc.FRICTION_AT`).
     """
-    ff, cf = friction_feedforward(model, Ts), coulomb_feedforward(model, Ts)
-    return check_friction_at(tuple("reference" if "dropped" in (a, b) else "measured" for a, b in zip(ff, cf)),
-                             model.n)
+    check_model("model", model)
+    check_scalar("Ts", Ts, ConfigError, "positive")
+    fr = model.friction
+    has = fr.model != "none" and (np.any(np.asarray(fr.coulomb, float)) or np.any(np.asarray(fr.viscous, float)))
+    return "reference" if has else "measured"
 
 
 def friction_at(friction_ff: str, model=None, Ts: float | None = None):
@@ -632,7 +640,7 @@ def friction_at(friction_ff: str, model=None, Ts: float | None = None):
 
     Parameters
     ----------
-    friction_ff : {"rule", "viscous", "none", "reference"}
+    friction_ff : {"rule", "measured", "viscous", "none", "reference"}
         The choice (:data:`FRICTION_FF`).
     model : RobotModel, optional
         The arm (needed for ``"rule"``).
@@ -660,11 +668,10 @@ def friction_at(friction_ff: str, model=None, Ts: float | None = None):
 
 
 def nominal_model(model, Ts: float, friction_ff: str = "rule"):
-    """The nominal model of the rule's model-based controllers (CT, FNN-SMC, SMC): for the rule's
-    own choice the arm itself (its joints whose measured-velocity feed-forward
-    :func:`friction_feedforward` or :func:`coulomb_feedforward` drops get it on the reference velocity,
-    :func:`rule_friction_at`); for ``"viscous"`` and ``"none"`` (on the measured velocity) the arm with
-    those parts dropped.
+    """The nominal model of the rule's model-based controllers (CT, FNN-SMC, SMC): the arm with the
+    parts of its friction feed-forward dropped that act on the measured velocity and that
+    :func:`friction_feedforward` (viscous) or :func:`coulomb_feedforward` (Coulomb) drop; the parts on
+    the reference velocity (:func:`rule_friction_at`, ``"reference"``) are all kept.
 
     Parameters
     ----------
@@ -672,9 +679,10 @@ def nominal_model(model, Ts: float, friction_ff: str = "rule"):
         The arm.
     Ts : float
         Sample time [s].
-    friction_ff : {"rule", "viscous", "none", "reference"}
-        The feed-forward (:data:`FRICTION_FF`): the rule's (default; ``model`` itself, with
-        :func:`rule_friction_at`); ``"viscous"`` the viscous part :func:`friction_feedforward` keeps,
+    friction_ff : {"rule", "measured", "viscous", "none", "reference"}
+        The feed-forward (:data:`FRICTION_FF`): the rule's (default; :func:`rule_friction_at`: ``model``
+        itself on an arm with friction, on the reference velocity); ``"measured"`` (17)'s ``F_R(qdot)``
+        with the dropped parts; ``"viscous"`` the viscous part :func:`friction_feedforward` keeps,
         every joint's Coulomb part dropped; ``"none"`` no friction feed-forward; ``"reference"`` the
         whole friction (``model`` itself: on the reference velocity it adds no loop path, so nothing
         needs dropping; the builders then take ``friction_at="reference"``).
@@ -694,9 +702,9 @@ def nominal_model(model, Ts: float, friction_ff: str = "rule"):
     if friction_ff == "reference" or model.friction.model == "none":
         return model
     ff = friction_feedforward(model, Ts)
-    if friction_ff == "rule":        # dropped on the measured velocity only (none: rule_friction_at moves them)
+    if friction_ff in ("rule", "measured"):      # dropped on the joints on the measured velocity only
         cf = coulomb_feedforward(model, Ts)
-        measured = [a == "measured" for a in friction_at_joints(rule_friction_at(model, Ts), model.n)]
+        measured = [a == "measured" for a in friction_at_joints(friction_at(friction_ff, model, Ts), model.n)]
         ff, cf = (tuple(f if m else "kept" for f, m in zip(x, measured)) for x in (ff, cf))
     else:
         cf = tuple("dropped" if np.any(c) else "none" for c in np.asarray(model.friction.coulomb, float))
@@ -1043,9 +1051,9 @@ def model_ct(model, Ts: float, *, bandwidth: float | None = None, name: str | No
     verify : bool
         Run the closed-loop check (:func:`rule_check`) and lower w by BACKOFF until it
         passes (default); False returns the unchecked first candidate (for analysis).
-    friction_ff : {"rule", "viscous", "none", "reference"}
-        The nominal model's friction feed-forward (:func:`nominal_model`; default the rule's;
-        ``"reference"``: the whole ``F_R`` on the desired velocity, :func:`friction_at`).
+    friction_ff : {"rule", "measured", "viscous", "none", "reference"}
+        The nominal model's friction feed-forward (:func:`nominal_model`; default the rule's, on the
+        desired velocity; ``"measured"``: the paper's ``F_R(qdot)``; :func:`friction_at`).
 
     Returns
     -------
@@ -1165,9 +1173,9 @@ def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensati
         Safety-layer defaults (default :func:`safety_limits`).
     verify : bool
         Check the sampled loop and back off (default), as :func:`model_pid`.
-    friction_ff : {"rule", "viscous", "none", "reference"}
-        The nominal model's friction feed-forward (:func:`nominal_model`; default the rule's;
-        ``"reference"``: the whole ``F_R`` on the desired velocity, :func:`friction_at`).
+    friction_ff : {"rule", "measured", "viscous", "none", "reference"}
+        The nominal model's friction feed-forward (:func:`nominal_model`; default the rule's, on the
+        desired velocity; ``"measured"``: the paper's ``F_R(qdot)``; :func:`friction_at`).
     **overrides
         FNNSMCGains fields.
 

@@ -90,7 +90,7 @@ def test_bad_friction_at_is_refused_in_one_line(arm):
     assert fnnsmc.check_friction_at(("reference", "reference"), 2) == "reference"
     assert fnnsmc.friction_at_joints("measured", 3) == ("measured",) * 3
     from fnnsmc_cg import tuning
-    with pytest.raises(ConfigError, match="friction_ff: expected one of rule, viscous, none, reference"):
+    with pytest.raises(ConfigError, match="friction_ff: expected one of rule, measured, viscous, none, reference"):
         tuning.friction_at("desired")
 
 
@@ -201,17 +201,20 @@ def test_rule_reference_builds_the_whole_friction_on_the_desired_velocity(tmp_pa
 
 
 @pytest.mark.slow
-def test_auto_tries_reference_unless_the_rule_is_that_already(monkeypatch):
-    """``--friction-feedforward auto``: rule, reference, viscous; without reference where the rule
-    already evaluates every joint's friction on the reference velocity (mutation-tested by the
-    monkeypatched rule)."""
+def test_the_rule_is_the_reference_form_and_measured_is_the_papers():
+    """On an arm with friction the rule's controller is the reference form (the same step as
+    ``friction_ff="reference"``); ``"measured"`` builds (17)'s F_R(qdot) with the rule's drops; the
+    tune's choices: ``auto`` is rule then viscous, ``measured`` refused on the paper arm."""
     from fnnsmc_cg import tuning
     from fnnsmc_cg.cli.tune import friction_choices
     from fnnsmc_cg.tune import TuneSpec
+    arm = _arm()
+    rule, ref, meas = (tuning.model_ct(arm, 1e-3, friction_ff=f, verify=False) for f in ("rule", "reference", "measured"))
+    assert rule.params["friction_at"] == "reference" and "friction_at" not in meas.params
+    np.testing.assert_array_equal(_tau(rule), _tau(ref))
+    np.testing.assert_allclose(_tau(rule) - _tau(meas), _F(arm, QD_DES) - _F(arm, QD), atol=1e-12)
     spec = TuneSpec("ct", "tests/data/paper_arm.urdf", ("sine",))
-    assert friction_choices("auto", spec) == ("rule", "reference", "viscous")
-    assert friction_choices("reference", spec) == ("reference",)
-    monkeypatch.setattr(tuning, "rule_friction_at", lambda model, Ts: "reference")
     assert friction_choices("auto", spec) == ("rule", "viscous")
-    with pytest.raises(ConfigError, match="--friction-feedforward reference: the paper arm"):
-        friction_choices("reference", TuneSpec("ct", None, ("nominal",)))
+    assert friction_choices("measured", spec) == ("measured",)
+    with pytest.raises(ConfigError, match="--friction-feedforward measured: the paper arm"):
+        friction_choices("measured", TuneSpec("ct", None, ("nominal",)))

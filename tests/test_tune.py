@@ -227,20 +227,18 @@ _Z1 = _ERD / "z1_description/urdf/z1.urdf"
 
 @pytest.mark.slow
 @pytest.mark.skipif(not _Z1.exists(), reason="example-robot-data not installed")
-def test_diagnosis_friction_cause_on_the_z1(monkeypatch):
+def test_diagnosis_friction_cause_on_the_z1():
     """The Z1's CT (the rule's gains, its friction feed-forward on the measured velocity on every
     joint, as (17)): Ms 61 at t = 3.93 s on joint 5, where the linearised Coulomb slope
     and its feed-forward one sample late make an inner loop of gain ~0.98; without the friction the
     same gains meet Ms <= 2 (the cause: friction).  Mutation: the frictionless arm has no friction cause."""
     import dataclasses
-    from fnnsmc_cg import tuning
-    monkeypatch.setattr(tuning, "rule_friction_at", lambda model, Ts: "measured")   # not the rule's reference form
     from fnnsmc_cg.linearize.models import reference_period
     from fnnsmc_cg.robot_formats import RobotSpec
     from fnnsmc_cg.tune import constraints as C
     from fnnsmc_cg.tune.diagnose import diagnose
     from fnnsmc_cg.tune.problem import build_controller
-    spec = TuneSpec("ct", RobotSpec(str(_Z1), tip="link06"), ("sine",), duration=0.1)
+    spec = TuneSpec("ct", RobotSpec(str(_Z1), tip="link06"), ("sine",), duration=0.1, friction_feedforward="measured")
     ctrl = build_controller(spec)
     st = C.linear_setup(spec, ctrl)
     T = np.arange(40) * (reference_period(st.scenario) / 40)
@@ -340,7 +338,7 @@ def test_friction_feedforward_choice_builds_the_controller_without_coulomb():
     with pytest.raises(ConfigError, match="--friction-feedforward viscous: the paper arm"):
         build_controller(TuneSpec("ct", None, ("nominal",), friction_feedforward="viscous"))
     from fnnsmc_cg.cli.tune import AUTO_FRICTION, friction_choices
-    assert friction_choices("auto", spec("rule")) == AUTO_FRICTION == ("rule", "reference", "viscous")
+    assert friction_choices("auto", spec("rule")) == AUTO_FRICTION == ("rule", "viscous")
     assert friction_choices("auto", TuneSpec("pid", "tests/data/paper_arm.urdf", ("sine",))) == ("rule",)
     assert friction_choices("auto", TuneSpec("ct", None, ("nominal",))) == ("rule",)
     assert friction_choices("none", spec("rule")) == ("none",)
@@ -355,7 +353,7 @@ def test_friction_feedforward_bad_value_one_line_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err
     assert exc.value.code == 2 and "--friction-feedforward" in err and "coulomb" in err and err.count("\n") == 1, err
     assert not out_file.exists()
-    with pytest.raises(ConfigError, match="--friction-feedforward: expected one of rule, viscous, none"):
+    with pytest.raises(ConfigError, match="--friction-feedforward: expected one of rule, measured, viscous, none, reference"):
         TuneSpec("ct", None, ("nominal",), friction_feedforward="auto")
 
 

@@ -144,10 +144,12 @@ def test_coulomb_feedforward_dropped_where_its_one_sample_step_exceeds_the_speed
     assert tuning.coulomb_feedforward(arm, 1e-3) == ("kept", "dropped")
     assert tuning.coulomb_feedforward(arm, 1e-4) == ("kept", "kept")
     assert tuning.coulomb_feedforward(robot.paper_arm().with_friction("none"), 1e-3) == ("none", "none")
-    # the rule: the dropped joint's whole friction on the reference velocity, the other's on the measured
-    assert tuning.nominal_model(arm, 1e-3) is arm
-    assert tuning.rule_friction_at(arm, 1e-3) == ("measured", "reference")
-    assert tuning.rule_friction_at(arm, 1e-4) == "measured"
+    # the rule: the whole friction on the reference velocity, nothing dropped
+    assert tuning.nominal_model(arm, 1e-3) is arm and tuning.rule_friction_at(arm, 1e-3) == "reference"
+    assert tuning.rule_friction_at(robot.paper_arm().with_friction("none"), 1e-3) == "measured"
+    # "measured" (the paper's F_R(qdot)): the Coulomb part dropped where it acts too late
+    assert tuning.nominal_model(arm, 1e-3, "measured").friction.coulomb == (1.0, 0.0)
+    assert tuning.friction_at("measured", arm, 1e-3) == "measured"
     # "viscous": (the kept viscous part) on the measured velocity, no Coulomb part
     assert tuning.nominal_model(arm, 1e-3, "viscous").friction.coulomb == (0.0, 0.0)
 

@@ -27,10 +27,11 @@ __all__ = ["add_arguments", "run", "EXIT_INFEASIBLE", "records", "FRICTION_CHOIC
 EXIT_INFEASIBLE = 5
 #: ``--friction-feedforward``'s values: the built choices of :data:`fnnsmc_cg.tune.problem.FRICTION_FEEDFORWARD`
 #: and ``auto`` (:data:`AUTO_FRICTION`, each a separate search, the best feasible kept).
-FRICTION_CHOICES = ("rule", "viscous", "none", "reference", "auto")
-#: The built choices ``--friction-feedforward auto`` searches, in order (``reference`` skipped where the
-#: rule already puts every joint's friction on the reference velocity: the same controller).
-AUTO_FRICTION = ("rule", "reference", "viscous")
+FRICTION_CHOICES = ("rule", "measured", "viscous", "none", "reference", "auto")
+#: The built choices ``--friction-feedforward auto`` searches, in order (the rule's is on the reference
+#: velocity; ``measured``, the paper's F_R(qdot), has Ms 45-142 at the rule's gains on the Panda and
+#: the z1 and is not tried).
+AUTO_FRICTION = ("rule", "viscous")
 
 #: What ``fnnsmc-cg tune --help`` says the command does (its description).
 DESCRIPTION = """\
@@ -98,9 +99,10 @@ def add_arguments(p) -> None:
                         "4; the final check uses 40: more points cost linearly, and catch more of the reference)")
     p.add_argument("--friction-feedforward", choices=FRICTION_CHOICES, default="auto",
                    help="the controller's friction feed-forward, a design choice of its built nominal model (CT and "
-                        "FNN-SMC on an arm with friction): rule (the default rule's), viscous (the rule's viscous "
-                        "part, no Coulomb part: it acts one sample late at velocity reversals), none, reference (the "
-                        "whole friction on the desired velocity, outside the loop); auto (default): "
+                        "FNN-SMC on an arm with friction): rule (the default rule's: the whole friction on the desired "
+                        "velocity, outside the loop), measured (the paper's F_R(qdot) with the parts the rule "
+                        "drops), viscous (that viscous part, no Coulomb part: it acts one sample late at velocity "
+                        "reversals), none, reference (the rule's, named); auto (default): "
                         "rule and viscous as separate searches, each with its share of --budget, the best feasible "
                         "kept. A file tuned without the rule's feed-forward records it in [for]: the other commands "
                         "build the rule's controller and refuse it")
@@ -307,8 +309,7 @@ def friction_choices(option: str, spec) -> tuple:
     -------
     tuple of str
         ``(option,)`` for a built choice; for ``auto`` :data:`AUTO_FRICTION` where the controller has a
-        friction feed-forward with a Coulomb part (without ``reference`` where the rule's is that
-        already), else ``("rule",)``.
+        friction feed-forward with a Coulomb part, else ``("rule",)``.
 
     Raises
     ------
@@ -329,14 +330,10 @@ def friction_choices(option: str, spec) -> tuple:
     if robot is None or (isinstance(robot, str) and robot in PAPER_ROBOTS) or \
             CONTROLLERS.get(spec.controller).kind not in FRICTION_KINDS:
         return ("rule",)
-    arm = design_model(robot)
-    fr = arm.friction
+    fr = design_model(robot).friction
     if fr.model == "none" or not np.any(np.asarray(fr.coulomb, float)):
         return ("rule",)
-    from fnnsmc_cg.presets import TS
-    from fnnsmc_cg.tuning import rule_friction_at
-    same = rule_friction_at(arm, TS if spec.Ts is None else spec.Ts) == "reference"
-    return tuple(c for c in AUTO_FRICTION if not (same and c == "reference"))
+    return AUTO_FRICTION
 
 
 def mark_friction(text: str, choice: str) -> str:

@@ -39,7 +39,7 @@ TAU_FRACTION = 0.999
 #: Torque constraint: at most this fraction of the samples of any case at the clamp.
 SATURATION_FRACTION = 0.01
 #: The built choices of the controller's friction feed-forward (:func:`fnnsmc_cg.tuning.nominal_model`).
-FRICTION_FEEDFORWARD = ("rule", "viscous", "none", "reference")
+FRICTION_FEEDFORWARD = ("rule", "measured", "viscous", "none", "reference")
 #: The controller kinds whose built nominal model has a friction feed-forward to choose.
 FRICTION_KINDS = ("ct", "fnnsmc")
 
@@ -104,10 +104,11 @@ class TuneSpec:
     points : int
         Operating points along one period of the reference for the linear constraints (the
         verification then checks 40, :func:`fnnsmc_cg.loop_checks.loop_checks`).
-    friction_feedforward : {"rule", "viscous", "none", "reference"}
+    friction_feedforward : {"rule", "measured", "viscous", "none", "reference"}
         The controller's friction feed-forward, a design choice of its built nominal model
-        (:func:`fnnsmc_cg.tuning.nominal_model`): the rule's (default), without its Coulomb part, none,
-        or the whole friction on the desired velocity.
+        (:func:`fnnsmc_cg.tuning.nominal_model`): the rule's (default; on the desired velocity), the
+        paper's on the measured velocity, its viscous part only, none, or the whole friction on the
+        desired velocity.
     """
 
     controller: str
