@@ -148,6 +148,7 @@ def test_linearisation_gives_the_reference_form_no_feedforward_slope(arm, monkey
     fd_r = _fd_dqdot(ctrl_r, loop_r.ctrl_lin.state, q)
     np.testing.assert_allclose(dy_r, fd_r, rtol=1e-6, atol=1e-4)
     np.testing.assert_allclose(loop_r.ff_friction_slope, 0.0)
+    assert any("F_R on the reference velocity (joints 1, 2)" in n for n in loop_r.notes)
     assert np.all(np.diag(dy_m - dy_r) > 40.0)        # Fc/width = 80, 50 N m s/rad plus Fv in the measured form
     # mutation: the reference form corrected like the measured one
     monkeypatch.setattr(models, "friction_at_joints", lambda at, n: ("measured",) * n)

@@ -1189,7 +1189,8 @@ def _with_ff(cl: linear.ControllerLinearization, corr) -> linear.ControllerLinea
 
 def _loop(ctrl_obj: Controller, m: RobotModel, pl: linear.PlantLinearization, cl: linear.ControllerLinearization,
           friction: str, frozen: str, robust: str, t, nom, params=None) -> LinearLoop:
-    slope, corr = _ff_correction(nom, m, pl.qdot, (ctrl_obj.params or {}).get("friction_at", "measured"))
+    at = (ctrl_obj.params or {}).get("friction_at", "measured")
+    slope, corr = _ff_correction(nom, m, pl.qdot, at)
     cl = _with_ff(cl, corr)
     if robust == "drop":
         cl = _drop_robust(cl)
@@ -1198,8 +1199,13 @@ def _loop(ctrl_obj: Controller, m: RobotModel, pl: linear.PlantLinearization, cl
         notes.append(f"smooth friction Fc tanh(qdot/{pl.friction_width:g}): slope at the point "
                      + ", ".join(f"{v:.4g}" for v in pl.friction_slope) + " N m s/rad")
     if slope is not None:
-        notes.append("controller feed-forward F_R smoothed like the plant: slope "
-                     + ", ".join(f"{v:.4g}" for v in slope) + " N m s/rad")
+        ref = [i for i, f in enumerate(friction_at_joints(at, m.n)) if f == "reference"]
+        if ref:
+            notes.append("controller feed-forward F_R on the reference velocity (joints "
+                         + ", ".join(str(i + 1) for i in ref) + "): no slope on the measured velocity")
+        if len(ref) < m.n:
+            notes.append("controller feed-forward F_R smoothed like the plant: slope "
+                         + ", ".join(f"{v:.4g}" for v in slope) + " N m s/rad")
     return LinearLoop(controller=ctrl_obj.name, kind=ctrl_obj.kind, n=m.n, Ts=ctrl_obj.Ts, operating_point=pl.q.copy(),
                       friction=friction, plant_lin=pl, ctrl_lin=cl, frozen=frozen, robust=robust, t=t,
                       notes=tuple(notes), ff_friction_slope=slope, controller_obj=ctrl_obj, model=m, nominal=nom,
