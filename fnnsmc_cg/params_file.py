@@ -56,7 +56,7 @@ FOR_KEYS = ("controller", "kind", "robot", "joints", "model_sha256")
 #: controller (:func:`build_options`); each is written only when it is not the default (:data:`BUILD_OPTIONS`).
 BUILD_KEYS = ("friction_feedforward", "compensation")
 #: The values of ``for.friction_feedforward`` (``"rule"``, the default, is never written).
-FRICTION_FEEDFORWARD = ("rule", "viscous", "none")
+FRICTION_FEEDFORWARD = ("rule", "measured", "viscous", "none", "reference")
 #: The controllers whose rule builder takes ``friction_ff``.
 FRICTION_FEEDFORWARD_KINDS = ("ct", "fnnsmc")
 #: The values of ``for.compensation``: the FNN-SMC / SMC law's model compensation (eq. 17 as printed,

@@ -59,7 +59,15 @@ other :class:`~symbolic.model.robot.RobotModel` the controllers get gains by one
    1, 3-6) that joint's viscous feed-forward is dropped (:attr:`GainRule.friction_ff` says so); the
    Coulomb relay ``Fc sgn(qdot)`` is dropped where its one-sample velocity step ``Ts Fc max_q (M^-1)_ii``
    exceeds COULOMB_FRACTION times the reference's peak speed (:func:`coulomb_feedforward`: the z1's
-   joint 6 and gripper; :attr:`GainRule.coulomb_ff`).
+   joint 6 and gripper; :attr:`GainRule.coulomb_ff`).  That is the paper's (17), ``F_R(qdot)``, kept
+   as the choice ``friction_ff="measured"``.  The rule itself evaluates the whole friction on the
+   reference velocity instead (``F_R(qdot_des)``, outside the feedback loop: :func:`rule_friction_at`),
+   where nothing needs dropping: even a kept measured-velocity feed-forward costs margin (its
+   linearised Coulomb slope, one sample late, cancels the plant's own; the Panda's CT had Ms 45, its
+   FNN-SMC 142, the SCARA's 3.5 and 7.8; on the reference 1.65, 5.0, 1.16, 1.59), and the friction
+   is cancelled along the motion (worst-joint RMS on ``sine``: z1 CT 0.153 -> 0.011 rad, FNN-SMC
+   0.326 -> 0.093; SCARA CT 0.0086 -> 0.0030, FNN-SMC 0.0156 -> 0.0048; Panda unchanged at 0.0035 and
+   0.051).  Arms without friction are unchanged.
 8. **Closed-loop check before returning** (:func:`rule_check`).  Every rule controller's sampled
    linearised loop (:func:`loop_radius`: the ZOH plant and the controller's step as implemented,
    from :mod:`symbolic.control.linear` only, the same loop as :mod:`fnnsmc_cg.linearize` builds) must
@@ -86,7 +94,7 @@ import numpy as np
 from symbolic.control.baselines import CTGains, ct_controller, smc_controller
 from symbolic.control.controller import Controller, PIDGains, SafetyLimits, pid_controller
 from symbolic.control.fnn import FNNConfig, evenly_spaced_centres, widths_for_overlap
-from symbolic.control.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller
+from symbolic.control.fnnsmc import FNNSMCGains, FNNSMCNetwork, check_friction_at, fnnsmc_controller, friction_at_joints
 from symbolic.control import linear
 from symbolic.errors import ConfigError, check_choice, check_instance, check_int, check_model, check_scalar
 from scipy.linalg import expm
@@ -98,7 +106,8 @@ __all__ = ["INERTIA_SAMPLES", "BANDWIDTH", "CROSSOVER_FRACTION", "PAPER_BANDWIDT
            "CHECK_POINTS", "NEUTRAL_TOL", "SAMPLE_FRACTION", "DAMPING_FRACTION", "COUPLED_DAMPING_LIMIT",
            "INTEGRAL_FRACTION", "TORQUE_CHECK_ERROR", "SWITCH_FRACTION", "PHI", "THETA_FRACTION", "ALPHA_FRACTION",
            "FNN_RULES", "E_MAX", "safety_limits", "GainRule", "TorqueBudget", "inertia_bounds", "design_reference",
-           "predicted_torque", "torque_budget", "friction_feedforward", "coulomb_feedforward", "FRICTION_FF", "nominal_model",
+           "predicted_torque", "torque_budget", "friction_feedforward", "coulomb_feedforward", "FRICTION_FF", "rule_friction_at", "friction_at",
+           "nominal_model",
            "gain_rule", "loop_radius", "rule_check",
            "model_pid", "model_ct", "model_fnnsmc_network", "model_fnnsmc_gains", "model_fnnsmc", "model_smc"]
 
@@ -592,15 +601,77 @@ def torque_budget(model, w, *, model_based: bool = False, feedforward: bool = Tr
     return TorqueBudget(f(lim / TORQUE_MARGIN), f(ref_peak), f(peak), f(wk), tuple(bool(x) for x in wk < w0))
 
 
-#: The choices of the friction feed-forward of :func:`nominal_model` (``friction_ff``): the rule's,
-#: the rule's viscous part without any Coulomb part, or none at all.
-FRICTION_FF = ("rule", "viscous", "none")
+#: The choices of the friction feed-forward of :func:`nominal_model` (``friction_ff``): the rule's
+#: (:func:`rule_friction_at`: the whole friction on the reference velocity), ``"measured"`` (the
+#: paper's (17) ``F_R(qdot)``, with the parts :func:`friction_feedforward` and
+#: :func:`coulomb_feedforward` drop), ``"viscous"`` (that viscous part, no Coulomb part), ``"none"``,
+#: or ``"reference"`` (the whole friction on the reference velocity, ``F_R(qdot_des)``: the rule's own
+#: on an arm with friction, named).
+FRICTION_FF = ("rule", "measured", "viscous", "none", "reference")
+
+
+def rule_friction_at(model, Ts: float):
+    """Where the rule's model-based controllers evaluate ``F_R``: on the reference velocity
+    (``qdot_des``, outside the feedback loop) on an arm with friction, where nothing of it needs
+    dropping (module docstring, item 7).
+
+    Parameters
+    ----------
+    model : RobotModel
+        The arm.
+    Ts : float
+        Sample time [s], > 0 (the choice does not depend on it; kept for a per-joint rule).
+
+    Returns
+    -------
+    str or tuple of str
+        ``"reference"`` for an arm with friction, ``"measured"`` (the paper's (17); nothing to feed
+        forward) without; a builder's ``friction_at`` (:data:`symbolic.control.fnnsmc.FRICTION_AT`).
+    """
+    check_model("model", model)
+    check_scalar("Ts", Ts, ConfigError, "positive")
+    fr = model.friction
+    has = fr.model != "none" and (np.any(np.asarray(fr.coulomb, float)) or np.any(np.asarray(fr.viscous, float)))
+    return "reference" if has else "measured"
+
+
+def friction_at(friction_ff: str, model=None, Ts: float | None = None):
+    """Where the controllers built with ``friction_ff`` evaluate ``F_R`` (their builders' ``friction_at``).
+
+    Parameters
+    ----------
+    friction_ff : {"rule", "measured", "viscous", "none", "reference"}
+        The choice (:data:`FRICTION_FF`).
+    model : RobotModel, optional
+        The arm (needed for ``"rule"``).
+    Ts : float, optional
+        Sample time [s] (needed for ``"rule"``).
+
+    Returns
+    -------
+    str or tuple of str
+        ``"reference"`` for ``"reference"``; :func:`rule_friction_at` for ``"rule"``; else
+        ``"measured"`` (the paper's ``F_R(qdot)``).
+
+    Raises
+    ------
+    ConfigError
+        ``friction_ff`` not one of :data:`FRICTION_FF`; ``"rule"`` without ``model`` and ``Ts``.
+    """
+    check_choice("friction_ff", friction_ff, FRICTION_FF, ConfigError)
+    if friction_ff == "rule":
+        if model is None or Ts is None:
+            raise ConfigError("friction_at: the rule's choice depends on the arm; expected model and Ts, got "
+                              f"model={model!r}, Ts={Ts!r}")
+        return rule_friction_at(model, Ts)
+    return "reference" if friction_ff == "reference" else "measured"
 
 
 def nominal_model(model, Ts: float, friction_ff: str = "rule"):
     """The nominal model of the rule's model-based controllers (CT, FNN-SMC, SMC): the arm with the
-    viscous feed-forward dropped where :func:`friction_feedforward` says so and the Coulomb one where
-    :func:`coulomb_feedforward` does.
+    parts of its friction feed-forward dropped that act on the measured velocity and that
+    :func:`friction_feedforward` (viscous) or :func:`coulomb_feedforward` (Coulomb) drop; the parts on
+    the reference velocity (:func:`rule_friction_at`, ``"reference"``) are all kept.
 
     Parameters
     ----------
@@ -608,9 +679,13 @@ def nominal_model(model, Ts: float, friction_ff: str = "rule"):
         The arm.
     Ts : float
         Sample time [s].
-    friction_ff : {"rule", "viscous", "none"}
-        The feed-forward (:data:`FRICTION_FF`): the rule's (default); ``"viscous"`` the rule's viscous
-        part with every joint's Coulomb part dropped; ``"none"`` no friction feed-forward.
+    friction_ff : {"rule", "measured", "viscous", "none", "reference"}
+        The feed-forward (:data:`FRICTION_FF`): the rule's (default; :func:`rule_friction_at`: ``model``
+        itself on an arm with friction, on the reference velocity); ``"measured"`` (17)'s ``F_R(qdot)``
+        with the dropped parts; ``"viscous"`` the viscous part :func:`friction_feedforward` keeps,
+        every joint's Coulomb part dropped; ``"none"`` no friction feed-forward; ``"reference"`` the
+        whole friction (``model`` itself: on the reference velocity it adds no loop path, so nothing
+        needs dropping; the builders then take ``friction_at="reference"``).
 
     Returns
     -------
@@ -624,11 +699,17 @@ def nominal_model(model, Ts: float, friction_ff: str = "rule"):
     """
     if friction_ff not in FRICTION_FF:
         raise ConfigError(f"friction_ff: expected one of {', '.join(FRICTION_FF)}, got {friction_ff!r}")
-    ff, cf = friction_feedforward(model, Ts), coulomb_feedforward(model, Ts)
-    if friction_ff != "rule" and model.friction.model != "none":
+    if friction_ff == "reference" or model.friction.model == "none":
+        return model
+    ff = friction_feedforward(model, Ts)
+    if friction_ff in ("rule", "measured"):      # dropped on the joints on the measured velocity only
+        cf = coulomb_feedforward(model, Ts)
+        measured = [a == "measured" for a in friction_at_joints(friction_at(friction_ff, model, Ts), model.n)]
+        ff, cf = (tuple(f if m else "kept" for f, m in zip(x, measured)) for x in (ff, cf))
+    else:
         cf = tuple("dropped" if np.any(c) else "none" for c in np.asarray(model.friction.coulomb, float))
-        if friction_ff == "none":
-            ff = tuple("dropped" if np.any(v) else "none" for v in np.asarray(model.friction.viscous, float))
+    if friction_ff == "none":
+        ff = tuple("dropped" if np.any(v) else "none" for v in np.asarray(model.friction.viscous, float))
     if "dropped" not in ff + cf:
         return model
     fv = tuple(0.0 if f == "dropped" else v for f, v in zip(ff, model.friction.viscous))
@@ -816,6 +897,9 @@ def loop_radius(controller: Controller, model, *, nominal=None, scenario=None, p
                                             tau_star=np.array([pl.tau for pl in pls]), params=params)
     fc = np.zeros(model.n) if nominal is None or nominal.friction.model == "none" else np.asarray(
         nominal.friction.coulomb, float)
+    # a joint whose F_R is on the reference velocity has no feed-forward slope in the loop
+    fc = fc * np.array([f == "measured" for f in friction_at_joints(
+        (controller.params or {}).get("friction_at", "measured"), model.n)])
     Ts = controller.Ts if params is None else float(np.asarray(params, float)[list(controller.param_names).index("Ts")])
     n = model.n
     out = []
@@ -967,8 +1051,9 @@ def model_ct(model, Ts: float, *, bandwidth: float | None = None, name: str | No
     verify : bool
         Run the closed-loop check (:func:`rule_check`) and lower w by BACKOFF until it
         passes (default); False returns the unchecked first candidate (for analysis).
-    friction_ff : {"rule", "viscous", "none"}
-        The nominal model's friction feed-forward (:func:`nominal_model`; default the rule's).
+    friction_ff : {"rule", "measured", "viscous", "none", "reference"}
+        The nominal model's friction feed-forward (:func:`nominal_model`; default the rule's, on the
+        desired velocity; ``"measured"``: the paper's ``F_R(qdot)``; :func:`friction_at`).
 
     Returns
     -------
@@ -976,11 +1061,13 @@ def model_ct(model, Ts: float, *, bandwidth: float | None = None, name: str | No
         The rule's controller for ``model`` (checked on its sampled loop unless ``verify=False``).
     """
     nominal = nominal_model(model, Ts, friction_ff)
+    at = friction_at(friction_ff, model, Ts)
 
     def build(scale):
         w = np.asarray(gain_rule(model, Ts, bandwidth, model_based=True, scale=scale).w)
         gains = CTGains(Kp=tuple(w ** 2), Kd=tuple(2 * w), Ts=Ts)
-        return ct_controller(gains, model=nominal, name=name or f"{model.name}_ct", limits=limits or safety_limits(model))
+        return ct_controller(gains, model=nominal, name=name or f"{model.name}_ct", limits=limits or safety_limits(model),
+                             friction_at=at)
     return _built_with(_checked(build, model, Ts, "ct", nominal, verify), friction_ff)
 
 
@@ -1086,8 +1173,9 @@ def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensati
         Safety-layer defaults (default :func:`safety_limits`).
     verify : bool
         Check the sampled loop and back off (default), as :func:`model_pid`.
-    friction_ff : {"rule", "viscous", "none"}
-        The nominal model's friction feed-forward (:func:`nominal_model`; default the rule's).
+    friction_ff : {"rule", "measured", "viscous", "none", "reference"}
+        The nominal model's friction feed-forward (:func:`nominal_model`; default the rule's, on the
+        desired velocity; ``"measured"``: the paper's ``F_R(qdot)``; :func:`friction_at`).
     **overrides
         FNNSMCGains fields.
 
@@ -1098,6 +1186,7 @@ def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensati
     """
     mb = compensation == "full"
     nominal = nominal_model(model, Ts, friction_ff)
+    at = friction_at(friction_ff, model, Ts)
 
     def build(scale):
         net = model_fnnsmc_network(model, Ts, bandwidth=bandwidth, model_based=mb, scale=scale,
@@ -1105,7 +1194,7 @@ def model_fnnsmc(model, Ts: float, *, bandwidth: float | None = None, compensati
         gains = model_fnnsmc_gains(model, net, Ts, bandwidth=bandwidth, model_based=mb, scale=scale,
                                    compensation=compensation, **overrides)
         return fnnsmc_controller(gains, net, model=nominal, name=name or f"{model.name}_fnnsmc", compensation=compensation,
-                                     limits=limits or safety_limits(model))
+                                 limits=limits or safety_limits(model), friction_at=at)
     return _built_with(_checked(build, model, Ts, "fnnsmc", nominal, verify), friction_ff)
 
 
@@ -1126,6 +1215,7 @@ def model_smc(model, Ts: float, *, bandwidth: float | None = None, compensation:
     """
     mb = compensation == "full"
     nominal = nominal_model(model, Ts)
+    at = rule_friction_at(model, Ts)
 
     def build(scale):
         net = model_fnnsmc_network(model, Ts, bandwidth=bandwidth, model_based=mb, scale=scale,
@@ -1133,5 +1223,5 @@ def model_smc(model, Ts: float, *, bandwidth: float | None = None, compensation:
         gains = model_fnnsmc_gains(model, net, Ts, bandwidth=bandwidth, model_based=mb, scale=scale,
                                    compensation=compensation, **overrides)
         return smc_controller(gains, model=nominal, name=name or f"{model.name}_smc", compensation=compensation,
-                              limits=limits or safety_limits(model))
+                              limits=limits or safety_limits(model), friction_at=at)
     return _checked(build, model, Ts, "smc", nominal, verify)

@@ -228,7 +228,8 @@ _Z1 = _ERD / "z1_description/urdf/z1.urdf"
 @pytest.mark.slow
 @pytest.mark.skipif(not _Z1.exists(), reason="example-robot-data not installed")
 def test_diagnosis_friction_cause_on_the_z1():
-    """The Z1's CT (the rule's gains): Ms 61 at t = 3.93 s on joint 5, where the linearised Coulomb slope
+    """The Z1's CT (the rule's gains, its friction feed-forward on the measured velocity on every
+    joint, as (17)): Ms 61 at t = 3.93 s on joint 5, where the linearised Coulomb slope
     and its feed-forward one sample late make an inner loop of gain ~0.98; without the friction the
     same gains meet Ms <= 2 (the cause: friction).  Mutation: the frictionless arm has no friction cause."""
     import dataclasses
@@ -237,7 +238,7 @@ def test_diagnosis_friction_cause_on_the_z1():
     from fnnsmc_cg.tune import constraints as C
     from fnnsmc_cg.tune.diagnose import diagnose
     from fnnsmc_cg.tune.problem import build_controller
-    spec = TuneSpec("ct", RobotSpec(str(_Z1), tip="link06"), ("sine",), duration=0.1)
+    spec = TuneSpec("ct", RobotSpec(str(_Z1), tip="link06"), ("sine",), duration=0.1, friction_feedforward="measured")
     ctrl = build_controller(spec)
     st = C.linear_setup(spec, ctrl)
     T = np.arange(40) * (reference_period(st.scenario) / 40)
@@ -352,7 +353,7 @@ def test_friction_feedforward_bad_value_one_line_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err
     assert exc.value.code == 2 and "--friction-feedforward" in err and "coulomb" in err and err.count("\n") == 1, err
     assert not out_file.exists()
-    with pytest.raises(ConfigError, match="--friction-feedforward: expected one of rule, viscous, none"):
+    with pytest.raises(ConfigError, match="--friction-feedforward: expected one of rule, measured, viscous, none, reference"):
         TuneSpec("ct", None, ("nominal",), friction_feedforward="auto")
 
 

@@ -28,8 +28,10 @@ __all__ = ["add_arguments", "run", "EXIT_INFEASIBLE", "records", "FRICTION_CHOIC
 EXIT_INFEASIBLE = 5
 #: ``--friction-feedforward``'s values: the built choices of :data:`fnnsmc_cg.tune.problem.FRICTION_FEEDFORWARD`
 #: and ``auto`` (:data:`AUTO_FRICTION`, each a separate search, the best feasible kept).
-FRICTION_CHOICES = ("rule", "viscous", "none", "auto")
-#: The built choices ``--friction-feedforward auto`` searches, in order.
+FRICTION_CHOICES = ("rule", "measured", "viscous", "none", "reference", "auto")
+#: The built choices ``--friction-feedforward auto`` searches, in order (the rule's is on the reference
+#: velocity; ``measured``, the paper's F_R(qdot), has Ms 45-142 at the rule's gains on the Panda and
+#: the z1 and is not tried).
 AUTO_FRICTION = ("rule", "viscous")
 #: ``--compensation``'s values: the built choices of :data:`fnnsmc_cg.tune.problem.COMPENSATION` and
 #: ``auto`` (:data:`AUTO_COMPENSATION`, each a separate search, the best feasible kept).
@@ -107,8 +109,10 @@ def add_arguments(p) -> None:
                         "4; the final check uses 40: more points cost linearly, and catch more of the reference)")
     p.add_argument("--friction-feedforward", choices=FRICTION_CHOICES, default="auto",
                    help="the controller's friction feed-forward, a design choice of its built nominal model (CT and "
-                        "FNN-SMC on an arm with friction): rule (the default rule's), viscous (the rule's viscous "
-                        "part, no Coulomb part: it acts one sample late at velocity reversals), none; auto (default): "
+                        "FNN-SMC on an arm with friction): rule (the default rule's: the whole friction on the desired "
+                        "velocity, outside the loop), measured (the paper's F_R(qdot) with the parts the rule "
+                        "drops), viscous (that viscous part, no Coulomb part: it acts one sample late at velocity "
+                        "reversals), none, reference (the rule's, named); auto (default): "
                         "rule and viscous as separate searches, each with its share of --budget, the best feasible "
                         "kept. A file tuned without the rule's feed-forward records it in [for]: simulate, check, "
                         "linearize, codegen and sweep build that controller")
@@ -323,7 +327,7 @@ def friction_choices(option: str, spec) -> tuple:
     -------
     tuple of str
         ``(option,)`` for a built choice; for ``auto`` :data:`AUTO_FRICTION` where the controller has a
-        friction feed-forward with a Coulomb part to drop, else ``("rule",)``.
+        friction feed-forward with a Coulomb part, else ``("rule",)``.
 
     Raises
     ------

@@ -41,7 +41,7 @@ TAU_FRACTION = 0.999
 #: Torque constraint: at most this fraction of the samples of any case at the clamp.
 SATURATION_FRACTION = 0.01
 #: The built choices of the controller's friction feed-forward (:func:`fnnsmc_cg.tuning.nominal_model`).
-FRICTION_FEEDFORWARD = ("rule", "viscous", "none")
+FRICTION_FEEDFORWARD = ("rule", "measured", "viscous", "none", "reference")
 #: The controller kinds whose built nominal model has a friction feed-forward to choose.
 FRICTION_KINDS = ("ct", "fnnsmc")
 #: The built choices of the FNN-SMC / SMC law's model compensation
@@ -114,9 +114,11 @@ class TuneSpec:
     points : int
         Operating points along one period of the reference for the linear constraints (the
         verification then checks 40, :func:`fnnsmc_cg.loop_checks.loop_checks`).
-    friction_feedforward : {"rule", "viscous", "none"}
+    friction_feedforward : {"rule", "measured", "viscous", "none", "reference"}
         The controller's friction feed-forward, a design choice of its built nominal model
-        (:func:`fnnsmc_cg.tuning.nominal_model`): the rule's (default), without its Coulomb part, or none.
+        (:func:`fnnsmc_cg.tuning.nominal_model`): the rule's (default; on the desired velocity), the
+        paper's on the measured velocity, its viscous part only, none, or the whole friction on the
+        desired velocity.
     compensation : {"paper", "full"}
         The FNN-SMC / SMC law's model compensation, a built choice: eq. (17) as printed (default) or
         ``M_R (qdd_d + Lambda e') + C_R (qd_d + Lambda e) + G_R + F_R`` (the rule's gains for it:
