@@ -184,14 +184,15 @@ def test_rule_reference_builds_the_whole_friction_on_the_desired_velocity(tmp_pa
     ``for.friction_feedforward = "reference"`` builds it in the consumers (``build_options``) and the
     rule's build refuses it in one line (SCARA CT, a shipped arm with friction)."""
     from fnnsmc_cg import presets, tuning
-    from fnnsmc_cg.cli.tune import mark_friction
     from fnnsmc_cg.params_file import build_options, design_model, params_text, read_overrides
     arm = design_model("scara")
     ctrl = presets.controller_for("ct", "scara", friction_ff="reference")
     assert ctrl.params["friction_ff"] == "reference" and ctrl.params["friction_at"] == "reference"
     assert tuning.nominal_model(arm, ctrl.Ts, "reference") is arm
     f = tmp_path / "r.toml"
-    f.write_text(mark_friction(params_text(ctrl, "ct", arm), "reference"))
+    text = params_text(ctrl, "ct", arm)                  # params_text writes the build keys itself
+    assert 'friction_feedforward = "reference"' in text
+    f.write_text(text)
     assert build_options(f, "ct", "scara") == {"friction_ff": "reference"}
     read_overrides(f, ctrl, "ct", arm)
     with pytest.raises(ConfigError, match="this run built 'rule'") as exc:

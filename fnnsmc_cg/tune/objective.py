@@ -27,6 +27,11 @@ A population of candidates is simulated on the compiled closed loop in one call 
     (``|tau_j| >= TAU_FRACTION tau_max_j``): the constraint is ``saturated <= SATURATION_FRACTION``
     (1 %: the clamp may catch the first transient, never the motion); a run that diverged
     (non-finite, or an error beyond :data:`fnnsmc_cg.sim.simulate.DIVERGED_ERROR`) has ``inf``.
+``limits``
+    The largest :func:`limit_ratio` over the cases: how far the runs go toward the plant's position and
+    speed limits (the robot description's, or a scenario's ``[limits]``; ``fnnsmc-cg simulate`` exits 5
+    past them).  The constraint is ``limits <= 1``: a tuned Z1 CT whose first transient drove joint 4 to
+    3.45 rad/s against its 3.14 rad/s limit passed every other constraint.
 
 The closed loops are built once per process (:func:`rollouts`; a forked worker inherits them,
 a dask worker builds and compiles them into its own cache on first use).
@@ -44,6 +49,8 @@ __all__ = ["Evaluation", "rollouts", "evaluate_block", "merge"]
 
 #: Closed loops built in this process: spec -> [(BatchRollout, payload grid)].
 _ROLLOUTS: dict = {}
+#: Their joint limits: spec -> [(q_min, q_max, qdot_max) per scenario] (:func:`joint_limits`).
+_LIMITS: dict = {}
 
 
 def rollouts(spec: TuneSpec) -> list:
@@ -61,14 +68,69 @@ def rollouts(spec: TuneSpec) -> list:
     """
     if spec not in _ROLLOUTS:
         from fnnsmc_cg.sim.batch import BatchRollout
+        from fnnsmc_cg.sim.effects import joint_limits as scenario_limits
         ctrl = build_controller(spec)
-        out = []
+        out, lims = [], []
         for name in spec.scenarios:
-            ro = BatchRollout(ctrl, scenario_for(spec, name), n_sub=spec.n_sub)
+            sc = scenario_for(spec, name)
+            ro = BatchRollout(ctrl, sc, n_sub=spec.n_sub)
             th = np.array([[m, *ro.theta0[1:]] for m in spec.payloads(float(ro.theta0[0]))])
             out.append((ro, th))
+            lims.append(tuple(np.array(v, float) for v in scenario_limits(sc, sc.plant())[1:]))
         _ROLLOUTS[spec] = out
+        _LIMITS[spec] = lims
     return _ROLLOUTS[spec]
+
+
+def joint_limits(spec: TuneSpec) -> list:
+    """The position and speed limits of each scenario's plant (:func:`fnnsmc_cg.sim.effects.joint_limits`:
+    the robot description's, overridden by a scenario's ``[limits]``), as :func:`rollouts` built them.
+
+    Parameters
+    ----------
+    spec : TuneSpec
+        The settings.
+
+    Returns
+    -------
+    list of (numpy.ndarray, numpy.ndarray, numpy.ndarray)
+        Per scenario ``(q_min, q_max, qdot_max)``, each (n,) [rad, rad/s]; +-inf where unknown.
+    """
+    rollouts(spec)
+    return _LIMITS[spec]
+
+
+def limit_ratio(q, qdot, q_min, q_max, qdot_max) -> float:
+    """How far a run goes toward its joint limits: ``<= 1`` within them.
+
+    ``max(|qdot_j| / qdot_max_j, 1 + (q_j - q_max_j) / span_j, 1 + (q_min_j - q_j) / span_j)`` over the
+    samples and joints, ``span_j = q_max_j - q_min_j`` (a position past its limit by 1 % of the range
+    gives 1.01); an unknown (infinite) limit does not count.
+
+    Parameters
+    ----------
+    q, qdot : numpy.ndarray, shape (N, n)
+        Positions [rad] and speeds [rad/s] of one run.
+    q_min, q_max, qdot_max : numpy.ndarray, shape (n,)
+        The limits [rad, rad/s].
+
+    Returns
+    -------
+    float
+        The ratio [-] (0 with no finite limit; inf for a non-finite run).
+    """
+    q, qdot = np.asarray(q, float), np.asarray(qdot, float)
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qdot))):
+        return math.inf
+    r = 0.0
+    vm = np.isfinite(qdot_max) & (qdot_max > 0)
+    if np.any(vm):
+        r = max(r, float(np.max(np.abs(qdot[:, vm]) / qdot_max[vm])))
+    pm = np.isfinite(q_min) & np.isfinite(q_max) & (q_max > q_min)
+    if np.any(pm):
+        span = q_max[pm] - q_min[pm]
+        r = max(r, float(np.max(1.0 + (q[:, pm] - q_max[pm]) / span)), float(np.max(1.0 + (q_min[pm] - q[:, pm]) / span)))
+    return r
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,6 +154,9 @@ class Evaluation:
     chatter_joint : numpy.ndarray, shape (B, n), or None
         Relative chattering per sample of each joint [-] (mean over the cases); ``chatter`` is its
         mean over the joints.
+    limits : numpy.ndarray, shape (B,), or None
+        Largest :func:`limit_ratio` over the cases [-] (``<= 1``: every run within its joints'
+        position and speed limits; inf: diverged).
     """
 
     error: np.ndarray
@@ -101,6 +166,7 @@ class Evaluation:
     runs: int
     saturated: np.ndarray | None = None
     chatter_joint: np.ndarray | None = None
+    limits: np.ndarray | None = None
 
     def objective(self, weight: float) -> np.ndarray:
         """``error + weight * chatter`` (inf for a diverged candidate).
@@ -148,8 +214,9 @@ def evaluate_block(spec: TuneSpec, P) -> Evaluation:
     sat = np.zeros(B)
     rms_j = np.zeros((B, n))
     chat_j = np.zeros((B, n))
+    lim = np.zeros(B)
     cases = runs = 0
-    for ro, th in loops:
+    for (ro, th), (q_lo, q_hi, v_hi) in zip(loops, joint_limits(spec)):
         K = th.shape[0]
         res = ro.run(theta=np.tile(th, (B, 1)), params=np.repeat(P, K, axis=0))
         Ts = res.Ts
@@ -163,9 +230,10 @@ def evaluate_block(spec: TuneSpec, P) -> Evaluation:
                 with np.errstate(all="ignore"):
                     bad = not (np.all(np.isfinite(e)) and np.all(np.isfinite(u))) or np.max(np.abs(e)) > DIVERGED_ERROR
                 if bad:
-                    err[b] = chat[b] = peak[b] = sat[b] = math.inf
+                    err[b] = chat[b] = peak[b] = sat[b] = lim[b] = math.inf
                     rms_j[b] = chat_j[b] = math.inf
                     continue
+                lim[b] = max(lim[b], limit_ratio(res.q[r], res.qdot[r], q_lo, q_hi, v_hi))
                 e2 = e ** 2
                 if spec.objective == "rms":
                     err[b] += math.sqrt(float(e2.mean()))
@@ -185,7 +253,7 @@ def evaluate_block(spec: TuneSpec, P) -> Evaluation:
         cases += K
     runs = B * cases
     return Evaluation(error=err / cases, chatter=chat / cases, peak=peak, rms_joint=rms_j, runs=runs, saturated=sat,
-                      chatter_joint=chat_j / cases)
+                      chatter_joint=chat_j / cases, limits=lim)
 
 
 def merge(parts) -> Evaluation:
@@ -206,4 +274,5 @@ def merge(parts) -> Evaluation:
                       peak=np.concatenate([p.peak for p in parts]),
                       rms_joint=np.concatenate([p.rms_joint for p in parts]), runs=sum(p.runs for p in parts),
                       saturated=np.concatenate([p.saturated for p in parts]),
-                      chatter_joint=np.concatenate([p.chatter_joint for p in parts]))
+                      chatter_joint=np.concatenate([p.chatter_joint for p in parts]),
+                      limits=np.concatenate([p.limits for p in parts]))
