@@ -420,3 +420,17 @@ def test_diagnosis_coupling_is_no_floor_for_a_law_with_M_R_terms():
     assert classify("fnnsmc", **{**common, "scalar_fails": True}) == "sampling"
     assert classify("ct", **{**common, "friction_free_meets": True}) == "friction"
     assert classify("fnnsmc", **{**common, "binds": False}) == "controller"
+
+
+def test_diagnosis_sentence_of_a_controller_without_friction_feedforward():
+    """A PID on an arm with friction has no friction feed-forward (``no_ff_friction`` None) but a
+    friction-free comparison: the sentence says the latter (it raised TypeError before)."""
+    import dataclasses
+    from fnnsmc_cg.tune.diagnose import Diagnosis
+    fields = {f.name: 0.0 for f in dataclasses.fields(Diagnosis)}
+    fields.update(joint_Ms=0, joint_disk=0, crossover_Ts=(0.1,), nyquist_gain=(0.5,), scaled=False,
+                  no_ff_friction=None, no_friction=(0.9, 1.5), structural=True, cause="friction")
+    text = Diagnosis(**fields).sentence(2.0, 0.66)
+    assert "without any friction Ms 1.5, disk margin 0.9" in text and "feed-forward Ms" not in text
+    both = Diagnosis(**{**fields, "no_ff_friction": (0.4, 3.0)}).sentence(2.0, 0.66)
+    assert "without the controller's friction feed-forward Ms 3, disk margin 0.4, without any friction Ms 1.5" in both

@@ -149,10 +149,12 @@ class Diagnosis:
               f"the same crossovers have Ms {self.pd_Ms:.3g}, disk margin {self.pd_disk:.3g} (all at w_c Ts = "
               f"{LOW_CROSSOVER:g}: Ms {self.pd_low_Ms:.3g})")
         fr = ""
-        if self.no_friction is not None:
+        if self.no_ff_friction is not None:          # a controller with a friction feed-forward
             fr = (f"; without the controller's friction feed-forward Ms {self.no_ff_friction[1]:.3g}, disk margin "
-                  f"{self.no_ff_friction[0]:.3g}, without any friction Ms {self.no_friction[1]:.3g}, disk margin "
-                  f"{self.no_friction[0]:.3g}")
+                  f"{self.no_ff_friction[0]:.3g}")
+        if self.no_friction is not None:
+            fr += f"{'; without' if not fr else ', without'} any friction Ms {self.no_friction[1]:.3g}, disk margin " \
+                  f"{self.no_friction[0]:.3g}"
         label = {"friction": "STRUCTURAL (friction at a velocity reversal, fed forward one sample late)",
                  "coupling": "STRUCTURAL (inertia coupling with these per-joint bandwidths)",
                  "coupling_law": ("not proven structural (ideal per-joint PD loops with these crossovers fail too, "

@@ -57,6 +57,11 @@ IPOPT_SHARE = 0.25
 IPOPT_MIN_S = 3.0
 #: ... and its wall-time limit is this share of what is left (building the NLP and evaluating its proposals on the real step take the rest).
 IPOPT_WALL_SHARE = 0.6
+#: Controller kinds with a relay ``sgn(s)``, whose gradient surrogate is the controller built with
+#: ``sgn="tanh"``; the others (CT, PID, AF) have none to smooth, and their surrogate is the controller
+#: itself without its torque clamp (before, CT and PID had no surrogate and the 25 % of the search
+#: kept for Ipopt went unused).
+RELAY_KINDS = ("fnnsmc", "smc")
 #: Points between the incumbent (0) and Ipopt's proposal (1) evaluated on the real step.
 BACKTRACK = (1.0, 0.75, 0.5, 0.35, 0.25, 0.125)
 #: Samples of the surrogate's horizon (Ipopt; half of it above 3 joints).
@@ -808,10 +813,13 @@ def _ipopt_step(spec, ev: Evaluator, variables, x_from, *, max_wall: float, line
         What Ipopt did (the start's note).
     """
     from fnnsmc_cg.sim.batch import BatchRollout
-    try:
-        sur = build_controller(spec, sgn="tanh")
-    except (ConfigError, TypeError) as err:
-        return f"ipopt not run: no smooth surrogate of {spec.controller} ({str(err).splitlines()[0]})"
+    if ev.ctrl.kind not in RELAY_KINDS:               # no relay to smooth: the surrogate is the controller itself
+        sur = ev.ctrl
+    else:
+        try:
+            sur = build_controller(spec, sgn="tanh")
+        except (ConfigError, TypeError) as err:
+            return f"ipopt not run: no smooth surrogate of {spec.controller} ({str(err).splitlines()[0]})"
     real = list(ev.ctrl.param_names)
     missing = [nm for nm in real if nm not in sur.param_names]
     if missing:
