@@ -100,3 +100,18 @@ def test_chatter_per_joint_bounds_every_joint(fnnsmc):
     assert g[False] == pytest.approx(c.chatter / c0.chatter - 1.0, rel=1e-9)
     assert g[True] == pytest.approx(float(ratio.max()) - 1.0, rel=1e-9)
     assert ratio.min() < 1.0 < ratio.max() and g[True] > g[False]
+
+
+def test_e_max_is_an_opt_in_group_per_joint(fnnsmc):
+    """``--bound e_max=LO:HI`` tunes the safety layer's error bound per joint (adaptation and the integral
+    held above it: on the paper arm, below the initial 0.1 rad error, it holds the learning through the
+    first transient); without the bound it stays the preset's 3 rad."""
+    assert "e_max" not in make_variables(fnnsmc, fnnsmc.p0).groups
+    v = make_variables(fnnsmc, fnnsmc.p0, bounds=[parse_bound("e_max=0.01:3")])
+    assert "e_max" in v.groups and v.per_joint["e_max"]
+    z = np.zeros(v.size)
+    z[v.names.index("s[e_max[1]]")] = math.log(0.02)
+    p = v.params(z)
+    assert p[fnnsmc.param_index("e_max[1]")] == pytest.approx(0.06, rel=1e-12)
+    assert p[fnnsmc.param_index("e_max[0]")] == 3.0
+    assert v.upper[v.names.index("s[e_max[0]]")] == pytest.approx(0.0, abs=1e-12)     # the bound 3 = the start

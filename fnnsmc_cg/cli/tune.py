@@ -132,9 +132,10 @@ def add_arguments(p) -> None:
     p.add_argument("--variables", choices=STRUCTURES, default="joint",
                    help="joint (default): one log scale per gain of each joint and per scalar gain; bandwidth: "
                         "one scale per joint (the rule's ratios kept) and one per gain group")
-    p.add_argument("--method", choices=METHODS, default="both",
-                   help="es: CMA-ES; ipopt: Ipopt on the smooth surrogate (tanh relay, no saturation), its "
-                        "result re-evaluated on the real step; both (default): CMA-ES, then Ipopt from its best")
+    p.add_argument("--method", choices=METHODS, default="es",
+                   help="es (default): CMA-ES; ipopt: Ipopt on the smooth surrogate (tanh relay, no saturation), its "
+                        "result re-evaluated on the real step; both: CMA-ES, then Ipopt from its best (a quarter "
+                        "of the search; its proposals have failed a margin on the real step in every case measured)")
     p.add_argument("--starts", type=int, default=1, metavar="K",
                    help="searches from K points: the start and K-1 random points in half the box (default 1)")
     p.add_argument("--budget", type=float, default=60.0, metavar="SECONDS",

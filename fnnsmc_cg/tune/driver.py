@@ -611,7 +611,7 @@ def _line(start: int, it: int, ev: Evaluator, f, v) -> str:
             f"{nm} {gv:+.3g}; {pop_feasible}/{len(f)} of this generation feasible; {ev.evaluations} evaluated")
 
 
-def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int = 1, method: str = "both",
+def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int = 1, method: str = "es",
          seed: int = 0, executor: str = "local", workers: int = 1, scheduler: str | None = None,
          span: float = SPAN, bounds=(), progress: bool | None = None, popsize: int | None = None,
          structure: str = "joint", active_add: int = ACTIVE_ADD, started: float | None = None) -> TuneResult:
@@ -630,7 +630,9 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
     starts : int
         Searches, >= 1.
     method : {"es", "ipopt", "both"}
-        :data:`METHODS`.
+        :data:`METHODS` (default ``"es"``: Ipopt's surrogate proposals have no margin constraints, and
+        every one measured failed a margin on the real step: the paper arm's PID and FNN-SMC, the Z1's
+        FNN-SMC, the Panda's).
     seed : int
         Of the random starts and of CMA-ES.
     executor : {"local", "dask"}
