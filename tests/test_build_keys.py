@@ -124,8 +124,8 @@ def test_tune_build_choices_pair_compensation_and_friction():
     from fnnsmc_cg.cli.tune import AUTO_COMPENSATION, build_choices as tune_choices, compensation_choices
     scara = lambda c: TuneSpec(c, "scara", ("sine",))          # noqa: E731 - SCARA: Coulomb friction
     assert AUTO_COMPENSATION == ("paper", "full")
-    assert tune_choices("auto", "auto", scara("fnnsmc")) == (("paper", "rule"), ("paper", "viscous"),
-                                                             ("full", "rule"), ("full", "viscous"))
+    assert tune_choices("auto", "auto", scara("fnnsmc")) == (("paper", "rule"), ("full", "rule"))
+    assert tune_choices("auto", "viscous", scara("fnnsmc")) == (("paper", "viscous"), ("full", "viscous"))
     assert tune_choices("full", "rule", scara("fnnsmc")) == (("full", "rule"),)
     assert tune_choices("auto", "rule", scara("smc")) == (("paper", "rule"), ("full", "rule"))
     assert compensation_choices("auto", scara("ct")) == ("paper",)             # no compensation to choose

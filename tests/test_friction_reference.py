@@ -206,7 +206,7 @@ def test_rule_reference_builds_the_whole_friction_on_the_desired_velocity(tmp_pa
 def test_the_rule_is_the_reference_form_and_measured_is_the_papers():
     """On an arm with friction the rule's controller is the reference form (the same step as
     ``friction_ff="reference"``); ``"measured"`` builds (17)'s F_R(qdot) with the rule's drops; the
-    tune's choices: ``auto`` is rule then viscous, ``measured`` refused on the paper arm."""
+    tune's choices: ``auto`` is the rule's, ``measured`` refused on the paper arm."""
     from fnnsmc_cg import tuning
     from fnnsmc_cg.cli.tune import friction_choices
     from fnnsmc_cg.tune import TuneSpec
@@ -216,7 +216,7 @@ def test_the_rule_is_the_reference_form_and_measured_is_the_papers():
     np.testing.assert_array_equal(_tau(rule), _tau(ref))
     np.testing.assert_allclose(_tau(rule) - _tau(meas), _F(arm, QD_DES) - _F(arm, QD), atol=1e-12)
     spec = TuneSpec("ct", "tests/data/paper_arm.urdf", ("sine",))
-    assert friction_choices("auto", spec) == ("rule", "viscous")
+    assert friction_choices("auto", spec) == ("rule",)
     assert friction_choices("measured", spec) == ("measured",)
     with pytest.raises(ConfigError, match="--friction-feedforward measured: the paper arm"):
         friction_choices("measured", TuneSpec("ct", None, ("nominal",)))

@@ -338,7 +338,7 @@ def test_friction_feedforward_choice_builds_the_controller_without_coulomb():
     with pytest.raises(ConfigError, match="--friction-feedforward viscous: the paper arm"):
         build_controller(TuneSpec("ct", None, ("nominal",), friction_feedforward="viscous"))
     from fnnsmc_cg.cli.tune import AUTO_FRICTION, friction_choices
-    assert friction_choices("auto", spec("rule")) == AUTO_FRICTION == ("rule", "viscous")
+    assert friction_choices("auto", spec("rule")) == AUTO_FRICTION == ("rule",)
     assert friction_choices("auto", TuneSpec("pid", "tests/data/paper_arm.urdf", ("sine",))) == ("rule",)
     assert friction_choices("auto", TuneSpec("ct", None, ("nominal",))) == ("rule",)
     assert friction_choices("none", spec("rule")) == ("none",)

@@ -29,10 +29,14 @@ EXIT_INFEASIBLE = 5
 #: ``--friction-feedforward``'s values: the built choices of :data:`fnnsmc_cg.tune.problem.FRICTION_FEEDFORWARD`
 #: and ``auto`` (:data:`AUTO_FRICTION`, each a separate search, the best feasible kept).
 FRICTION_CHOICES = ("rule", "measured", "viscous", "none", "reference", "auto")
-#: The built choices ``--friction-feedforward auto`` searches, in order (the rule's is on the reference
-#: velocity; ``measured``, the paper's F_R(qdot), has Ms 45-142 at the rule's gains on the Panda and
-#: the z1 and is not tried).
-AUTO_FRICTION = ("rule", "viscous")
+#: The built choices ``--friction-feedforward auto`` searches, in order: the rule's alone, on the
+#: reference velocity (outside the loop).  ``viscous`` was the escape from the measured-velocity
+#: feed-forward's loop path before the rule moved to the reference velocity; with the budget split
+#: between the two it lost every case measured (the Z1's CT 0.226 against 0.047 rad over 2 s, its
+#: FNN-SMC infeasible against 0.016, the Panda's CT), and each extra search halves the others'
+#: time.  ``measured``, the paper's F_R(qdot), has Ms 45-142 at the rule's gains on the Panda and
+#: the Z1 and is not tried.
+AUTO_FRICTION = ("rule",)
 #: ``--compensation``'s values: the built choices of :data:`fnnsmc_cg.tune.problem.COMPENSATION` and
 #: ``auto`` (:data:`AUTO_COMPENSATION`, each a separate search, the best feasible kept).
 COMPENSATION_CHOICES = ("paper", "full", "auto")
@@ -113,8 +117,7 @@ def add_arguments(p) -> None:
                         "velocity, outside the loop), measured (the paper's F_R(qdot) with the parts the rule "
                         "drops), viscous (that viscous part, no Coulomb part: it acts one sample late at velocity "
                         "reversals), none, reference (the rule's, named); auto (default): "
-                        "rule and viscous as separate searches, each with its share of --budget, the best feasible "
-                        "kept. A file tuned without the rule's feed-forward records it in [for]: simulate, check, "
+                        "the rule's. A file tuned without the rule's feed-forward records it in [for]: simulate, check, "
                         "linearize, codegen and sweep build that controller")
     p.add_argument("--compensation", choices=COMPENSATION_CHOICES, default="paper",
                    help="the FNN-SMC / SMC law's model compensation, a built choice: paper (default: eq. 17 as "
