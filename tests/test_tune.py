@@ -434,3 +434,20 @@ def test_diagnosis_sentence_of_a_controller_without_friction_feedforward():
     assert "without any friction Ms 1.5, disk margin 0.9" in text and "feed-forward Ms" not in text
     both = Diagnosis(**{**fields, "no_ff_friction": (0.4, 3.0)}).sentence(2.0, 0.66)
     assert "without the controller's friction feed-forward Ms 3, disk margin 0.4, without any friction Ms 1.5" in both
+
+
+def test_chain_ks_raises_the_start_to_the_chains_bound(fnnsmc):
+    """``--chain-ks``: the start's ``Ks`` raised to ``d_e + xi_0`` (the preset's 0.09 N m is below the
+    bound 0.1 + d_e), so the search's box (a factor ``span`` around the start) contains it, and the
+    start's ``lyapunov_Ks`` holds; without ``chain_ks`` the start is the preset's.  Mutation: a start left
+    below the bound has ``lyapunov_Ks`` > 0."""
+    from fnnsmc_cg.tune.constraints import lyapunov_constraints
+    from fnnsmc_cg.tune.driver import chain_ks_start
+    spec = TuneSpec("fnnsmc", None, ("nominal",), chain_ks=True, d_e=0.5)
+    p = chain_ks_start(spec, fnnsmc, fnnsmc.p0)
+    ks = [fnnsmc.param_index(f"Ks[{j}]") for j in range(fnnsmc.n)]
+    assert np.all(p[ks] == pytest.approx(0.6)) and np.all(fnnsmc.p0[ks] < 0.6)
+    assert lyapunov_constraints(spec, fnnsmc, p)["lyapunov_Ks"] <= 0 < lyapunov_constraints(spec, fnnsmc, fnnsmc.p0)["lyapunov_Ks"]
+    other = np.delete(np.arange(len(p)), ks)
+    assert np.array_equal(p[other], fnnsmc.p0[other])
+    assert np.array_equal(chain_ks_start(TuneSpec("fnnsmc", None, ("nominal",), d_e=0.5), fnnsmc, fnnsmc.p0), fnnsmc.p0)

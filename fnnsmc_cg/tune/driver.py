@@ -42,7 +42,7 @@ from fnnsmc_cg.tune.problem import SATURATION_FRACTION, TuneSpec, build_controll
 from fnnsmc_cg.tune.solvers import cmaes, ipopt_surrogate, rank_key, restore
 from fnnsmc_cg.tune.variables import SPAN, make_variables
 
-__all__ = ["METHODS", "EXECUTORS", "Candidate", "StartReport", "TuneResult", "Evaluator", "tune", "verify",
+__all__ = ["METHODS", "EXECUTORS", "Candidate", "StartReport", "TuneResult", "Evaluator", "tune", "verify", "chain_ks_start",
            "verify_estimate", "disturbance_bound"]
 
 #: ``--method``: the derivative-free search, the gradient method on the surrogate, or both (ES then Ipopt).
@@ -611,6 +611,33 @@ def _line(start: int, it: int, ev: Evaluator, f, v) -> str:
             f"{nm} {gv:+.3g}; {pop_feasible}/{len(f)} of this generation feasible; {ev.evaluations} evaluated")
 
 
+def chain_ks_start(spec: TuneSpec, ctrl, p_start) -> np.ndarray:
+    """The start with every ``Ks_j`` raised to the chain's ``d_e + xi_0`` when ``spec.chain_ks`` asks for
+    (27): the search's box is a factor ``span`` around the start, and the rule's ``Ks`` (like the paper
+    preset's 0.09 N m against 0.81) can lie further below the bound than that (the Z1's FNN-SMC: the
+    best candidate of a 110 s tune stopped at ``min(Ks)`` = 0.076 of the bound, the box's edge).
+
+    Parameters
+    ----------
+    spec : TuneSpec
+        Its ``chain_ks``, ``d_e`` and ``xi_0`` [N m].
+    ctrl : Controller
+        The tuned controller (``Ks[j]`` among its parameters for the FNN-SMC).
+    p_start : array_like, shape (n_params,)
+        The start.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``p_start``, with ``Ks_j = max(Ks_j, d_e + xi_0)`` under ``chain_ks``.
+    """
+    p = np.array(p_start, float)
+    idx = [i for i, nm in enumerate(ctrl.param_names) if nm.startswith("Ks[")]
+    if spec.chain_ks and idx:
+        p[idx] = np.maximum(p[idx], spec.d_e + spec.xi_0)
+    return p
+
+
 def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int = 1, method: str = "es",
          seed: int = 0, executor: str = "local", workers: int = 1, scheduler: str | None = None,
          span: float = SPAN, bounds=(), progress: bool | None = None, popsize: int | None = None,
@@ -679,7 +706,7 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
         raise ConfigError(f"--scheduler: only with --executor dask, got the executor {executor!r}")
     t0 = time.perf_counter()
     ctrl = build_controller(spec)
-    p_start = ctrl.p0 if start_params is None else ctrl.check_params(start_params)
+    p_start = chain_ks_start(spec, ctrl, ctrl.p0 if start_params is None else ctrl.check_params(start_params))
     variables = make_variables(ctrl, p_start, span=span, bounds=bounds, structure=structure)
     if spec.Ts is not None and abs(float(p_start[ctrl.param_index("Ts")]) - spec.Ts) > 0:
         p_start = np.array(p_start, float)
