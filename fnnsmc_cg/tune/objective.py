@@ -45,7 +45,7 @@ import numpy as np
 
 from fnnsmc_cg.tune.problem import TAU_FRACTION, TuneSpec, build_controller, scenario_for
 
-__all__ = ["Evaluation", "rollouts", "evaluate_block", "merge"]
+__all__ = ["Evaluation", "rollouts", "joint_limits", "limit_ratio", "evaluate_block", "merge"]
 
 #: Closed loops built in this process: spec -> [(BatchRollout, payload grid)].
 _ROLLOUTS: dict = {}
