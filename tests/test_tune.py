@@ -451,3 +451,19 @@ def test_chain_ks_raises_the_start_to_the_chains_bound(fnnsmc):
     other = np.delete(np.arange(len(p)), ks)
     assert np.array_equal(p[other], fnnsmc.p0[other])
     assert np.array_equal(chain_ks_start(TuneSpec("fnnsmc", None, ("nominal",), d_e=0.5), fnnsmc, fnnsmc.p0), fnnsmc.p0)
+
+
+def test_chain_ks_widens_the_boundary_layer_with_the_raise():
+    """With a boundary layer (``sgn="sat"``: a run-time ``phi``), the raised start keeps every joint's
+    relay slope ``Ks_j / phi`` at most the start's: ``phi`` grows by the largest raise.  Mutation: ``phi``
+    left alone makes the slope of the most raised joint steeper."""
+    from fnnsmc_cg.presets import paper_fnnsmc
+    from fnnsmc_cg.tune.driver import chain_ks_start
+    ctrl = paper_fnnsmc(sgn="sat")
+    spec = TuneSpec("fnnsmc", None, ("nominal",), chain_ks=True, d_e=0.5)
+    ks = [ctrl.param_index(f"Ks[{j}]") for j in range(ctrl.n)]
+    k = ctrl.param_index("phi")
+    p = chain_ks_start(spec, ctrl, ctrl.p0)
+    slope0, slope = ctrl.p0[ks] / ctrl.p0[k], p[ks] / p[k]
+    assert np.all(slope <= slope0 * (1 + 1e-12)) and np.any(np.isclose(slope, slope0, rtol=1e-12))
+    assert p[k] == pytest.approx(ctrl.p0[k] * float(np.max(0.6 / ctrl.p0[ks])), rel=1e-12)

@@ -629,12 +629,22 @@ def chain_ks_start(spec: TuneSpec, ctrl, p_start) -> np.ndarray:
     Returns
     -------
     numpy.ndarray
-        ``p_start``, with ``Ks_j = max(Ks_j, d_e + xi_0)`` under ``chain_ks``.
+        ``p_start``, with ``Ks_j = max(Ks_j, d_e + xi_0)`` under ``chain_ks``, and a boundary layer
+        ``phi`` (``sgn="sat"`` or ``"tanh"``) widened by the largest factor a ``Ks_j`` was raised by, so
+        that the relay's slope ``Ks_j / phi`` in the linear loop is nowhere steeper than at the start
+        (without it, the Z1's FNN-SMC start with ``Ks`` raised 1300x on its wrist was unstable, spectral
+        radius 1.34, and the search found no stable candidate in 110 s).
     """
     p = np.array(p_start, float)
     idx = [i for i, nm in enumerate(ctrl.param_names) if nm.startswith("Ks[")]
     if spec.chain_ks and idx:
+        old = p[idx].copy()
         p[idx] = np.maximum(p[idx], spec.d_e + spec.xi_0)
+        if "phi" in ctrl.param_names and np.all(old > 0):
+            # the boundary layer Ks sat(s / phi) (or tanh) has the slope Ks_j / phi in the linear loop:
+            # widen phi with the largest raise, so that no joint's slope is steeper than at the start
+            k = ctrl.param_index("phi")
+            p[k] = p[k] * float(np.max(p[idx] / old))
     return p
 
 

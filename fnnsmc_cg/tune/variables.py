@@ -58,8 +58,8 @@ GROUP_EXPONENTS = {
 #: ``gamma`` keeps the chain's ``k_r >= max(gamma) eta`` by construction when ``k_r = gamma eta`` (no
 #: ``robust_gain``); with a ``robust_gain`` the ``lyapunov_kr`` constraint holds it.
 OPTIONAL_GROUPS = {
-    "fnnsmc": {"Theta_delta": 0, "Theta_rho": 0, "gamma": 0, "eps": 0, "e_max": 0},
-    "smc": {"gamma": 0, "eps": 0},
+    "fnnsmc": {"Theta_delta": 0, "Theta_rho": 0, "gamma": 0, "eps": 0, "e_max": 0, "phi": 0},
+    "smc": {"gamma": 0, "eps": 0, "phi": 0},
 }
 #: Default half-width of the box of every scale: a factor [1/SPAN, SPAN] around the start (the rule
 #: can be far off: on the Z1's wrist the sampled disk margin needs Kp x 30-100).
