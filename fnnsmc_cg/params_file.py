@@ -37,6 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fnnsmc_cg.tuning import FRICTION_FF
+from symbolic.control.fnnsmc import COMPENSATIONS
 from symbolic.errors import ConfigError
 from symbolic.outputs import atomic_open
 
@@ -55,13 +57,15 @@ FOR_KEYS = ("controller", "kind", "robot", "joints", "model_sha256")
 #: --friction-feedforward``, ``--compensation``): the commands that read the file build the same
 #: controller (:func:`build_options`); each is written only when it is not the default (:data:`BUILD_OPTIONS`).
 BUILD_KEYS = ("friction_feedforward", "compensation")
-#: The values of ``for.friction_feedforward`` (``"rule"``, the default, is never written).
-FRICTION_FEEDFORWARD = ("rule", "measured", "viscous", "none", "reference")
+#: The values of ``for.friction_feedforward`` (``"rule"``, the default, is never written): the
+#: builder's choices, :data:`fnnsmc_cg.tuning.FRICTION_FF`.
+FRICTION_FEEDFORWARD = FRICTION_FF
 #: The controllers whose rule builder takes ``friction_ff``.
 FRICTION_FEEDFORWARD_KINDS = ("ct", "fnnsmc")
 #: The values of ``for.compensation``: the FNN-SMC / SMC law's model compensation (eq. 17 as printed,
-#: ``"paper"``, the default, never written; or the full nominal compensation).
-COMPENSATION = ("paper", "full")
+#: ``"paper"``, the default, never written; or the full nominal compensation): the builder's
+#: :data:`symbolic.control.fnnsmc.COMPENSATIONS`.
+COMPENSATION = COMPENSATIONS
 #: The controllers whose builder takes ``compensation`` (on every arm, the paper's presets included).
 COMPENSATION_KINDS = ("fnnsmc", "smc")
 #: Per :data:`BUILD_KEYS` entry: ``(builder keyword, which is also the Controller.params key; default;

@@ -330,8 +330,7 @@ def friction_choices(option: str, spec) -> tuple:
     Returns
     -------
     tuple of str
-        ``(option,)`` for a built choice; for ``auto`` :data:`AUTO_FRICTION` where the controller has a
-        friction feed-forward with a Coulomb part, else ``("rule",)``.
+        ``(option,)`` for a built choice; :data:`AUTO_FRICTION` (the rule's) for ``auto``.
 
     Raises
     ------
@@ -340,22 +339,13 @@ def friction_choices(option: str, spec) -> tuple:
         no such choice (:func:`fnnsmc_cg.tune.problem.check_friction_choice`).
     """
     import dataclasses
-    from fnnsmc_cg.params_file import design_model
-    from fnnsmc_cg.tune.problem import FRICTION_KINDS, check_friction_choice
+    from fnnsmc_cg.tune.problem import check_friction_choice
     if option not in FRICTION_CHOICES:
         raise ConfigError(f"--friction-feedforward: expected one of {', '.join(FRICTION_CHOICES)}, got {option!r}")
-    if option != "auto":
-        check_friction_choice(dataclasses.replace(spec, friction_feedforward=option))
-        return (option,)
-    from fnnsmc_cg.robot_formats import PAPER_ROBOTS
-    robot = spec.robot
-    if robot is None or (isinstance(robot, str) and robot in PAPER_ROBOTS) or \
-            CONTROLLERS.get(spec.controller).kind not in FRICTION_KINDS:
-        return ("rule",)
-    fr = design_model(robot).friction
-    if fr.model == "none" or not np.any(np.asarray(fr.coulomb, float)):
-        return ("rule",)
-    return AUTO_FRICTION
+    if option == "auto":
+        return AUTO_FRICTION              # the rule's: valid for every controller and arm
+    check_friction_choice(dataclasses.replace(spec, friction_feedforward=option))
+    return (option,)
 
 
 def start_params(args, spec, choices, ctrl, robot, Ts):
@@ -435,8 +425,7 @@ def build_choices(compensation: str, friction: str, spec) -> tuple:
     :func:`compensation_choices` and :func:`friction_choices` (compensation first).
 
     ``run`` gives each pair an equal share of what is left of ``--budget`` when its search starts,
-    so ``auto`` for both (four searches on an arm with Coulomb friction) costs no more wall time,
-    each search getting a quarter.
+    so ``--compensation auto`` (two searches) costs no more wall time, each search getting half.
 
     Parameters
     ----------

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fnnsmc_cg.params_file import COMPENSATION, COMPENSATION_KINDS, FRICTION_FEEDFORWARD
+from fnnsmc_cg.params_file import FRICTION_FEEDFORWARD_KINDS as FRICTION_KINDS
 from symbolic.errors import ConfigError, check_choice
 
 __all__ = ["OBJECTIVES", "DURATION", "PAYLOAD_POINTS", "CHATTER_WEIGHT", "DISK_GAIN_DB", "DISK_PHASE_DEG", "MS_MAX",
@@ -40,15 +42,9 @@ TS_FACTOR = 1.5
 TAU_FRACTION = 0.999
 #: Torque constraint: at most this fraction of the samples of any case at the clamp.
 SATURATION_FRACTION = 0.01
-#: The built choices of the controller's friction feed-forward (:func:`fnnsmc_cg.tuning.nominal_model`).
-FRICTION_FEEDFORWARD = ("rule", "measured", "viscous", "none", "reference")
-#: The controller kinds whose built nominal model has a friction feed-forward to choose.
-FRICTION_KINDS = ("ct", "fnnsmc")
-#: The built choices of the FNN-SMC / SMC law's model compensation
-#: (:func:`symbolic.control.fnnsmc.fnnsmc_controller`): eq. (17) as printed, or the full nominal one.
-COMPENSATION = ("paper", "full")
-#: The controller kinds whose builder takes ``compensation``.
-COMPENSATION_KINDS = ("fnnsmc", "smc")
+# The built choices and the controller kinds that have them, as parameter files record them
+# (:data:`fnnsmc_cg.params_file.BUILD_OPTIONS`): the friction feed-forward of the built nominal model
+# (:func:`fnnsmc_cg.tuning.nominal_model`) and the FNN-SMC / SMC law's model compensation.
 
 
 def disk_alpha(gain_db: float = DISK_GAIN_DB, phase_deg: float = DISK_PHASE_DEG) -> float:
