@@ -49,7 +49,7 @@ else:  # pragma: no cover
 
 __all__ = ["file_controller", "build_options", "build_choices", "design_model", "model_hash", "params_text", "write_params", "read_overrides", "read_params",
            "read_record", "toml_table", "params_sha256", "FOR_KEYS", "PARAM_KEYS", "RECORD_TABLES", "BUILD_KEYS",
-           "BUILD_OPTIONS", "COMPENSATION", "COMPENSATION_KINDS"]
+           "BUILD_OPTIONS", "FRICTION_FEEDFORWARD", "FRICTION_FEEDFORWARD_KINDS", "COMPENSATION", "COMPENSATION_KINDS"]
 
 #: The keys of the file's ``[for]`` table (all required).
 FOR_KEYS = ("controller", "kind", "robot", "joints", "model_sha256")

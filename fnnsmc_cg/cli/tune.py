@@ -18,6 +18,7 @@ from symbolic.errors import ConfigError
 
 from fnnsmc_cg import cli as common
 from fnnsmc_cg.cli import robot_help
+from fnnsmc_cg.params_file import FRICTION_FEEDFORWARD
 from fnnsmc_cg.presets import CONTROLLERS
 
 __all__ = ["add_arguments", "run", "EXIT_INFEASIBLE", "records", "FRICTION_CHOICES", "AUTO_FRICTION",
@@ -26,9 +27,9 @@ __all__ = ["add_arguments", "run", "EXIT_INFEASIBLE", "records", "FRICTION_CHOIC
 
 #: Exit code when no candidate met every constraint (nothing written).
 EXIT_INFEASIBLE = 5
-#: ``--friction-feedforward``'s values: the built choices of :data:`fnnsmc_cg.tune.problem.FRICTION_FEEDFORWARD`
+#: ``--friction-feedforward``'s values: the built choices of :data:`fnnsmc_cg.params_file.FRICTION_FEEDFORWARD`
 #: and ``auto`` (:data:`AUTO_FRICTION`, each a separate search, the best feasible kept).
-FRICTION_CHOICES = ("rule", "measured", "viscous", "none", "reference", "auto")
+FRICTION_CHOICES = FRICTION_FEEDFORWARD + ("auto",)
 #: The built choices ``--friction-feedforward auto`` searches, in order: the rule's alone, on the
 #: reference velocity (outside the loop).  ``viscous`` was the escape from the measured-velocity
 #: feed-forward's loop path before the rule moved to the reference velocity; with the budget split

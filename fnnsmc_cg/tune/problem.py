@@ -13,13 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fnnsmc_cg.params_file import COMPENSATION, COMPENSATION_KINDS, FRICTION_FEEDFORWARD
-from fnnsmc_cg.params_file import FRICTION_FEEDFORWARD_KINDS as FRICTION_KINDS
+from fnnsmc_cg.params_file import COMPENSATION, COMPENSATION_KINDS, FRICTION_FEEDFORWARD, FRICTION_FEEDFORWARD_KINDS
 from symbolic.errors import ConfigError, check_choice
 
 __all__ = ["OBJECTIVES", "DURATION", "PAYLOAD_POINTS", "CHATTER_WEIGHT", "DISK_GAIN_DB", "DISK_PHASE_DEG", "MS_MAX",
            "TS_FACTOR", "TAU_FRACTION", "SATURATION_FRACTION", "disk_alpha", "TuneSpec", "build_controller", "scenario_for",
-           "FRICTION_FEEDFORWARD", "FRICTION_KINDS", "check_friction_choice", "COMPENSATION", "COMPENSATION_KINDS",
+           "FRICTION_FEEDFORWARD", "FRICTION_FEEDFORWARD_KINDS", "check_friction_choice", "COMPENSATION", "COMPENSATION_KINDS",
            "check_compensation_choice"]
 
 #: ``--objective``: RMS tracking error over the joints [rad], the worst joint's RMS [rad], or the
@@ -236,8 +235,8 @@ def check_friction_choice(spec: TuneSpec) -> None:
         raise ConfigError(f"--friction-feedforward {spec.friction_feedforward}: the paper arm's presets are fixed; "
                           "expected rule or auto with the paper arm")
     kind = CONTROLLERS.get(spec.controller).kind
-    if kind not in FRICTION_KINDS:
-        raise ConfigError(f"--friction-feedforward {spec.friction_feedforward}: only {', '.join(FRICTION_KINDS)} have a "
+    if kind not in FRICTION_FEEDFORWARD_KINDS:
+        raise ConfigError(f"--friction-feedforward {spec.friction_feedforward}: only {', '.join(FRICTION_FEEDFORWARD_KINDS)} have a "
                           f"friction feed-forward, got {spec.controller!r}; expected rule or auto")
 
 
