@@ -137,7 +137,8 @@ def chattering_floor(frac: float, *, transient: float = 0.3, rms: str = "joint",
     -------
     dict
         ``z`` (the chattering ratio), ``solved`` (Ipopt's verdict), ``rms`` and ``chatter`` per joint
-        of the optimum, its ``peak`` torque [N m] and ``seconds``.
+        of the optimum, its ``peak`` torque [N m], ``seconds``, and the optimal ``tau`` [N m] and
+        tracking ``error`` [rad] over the optimised window (arrays, shape (2, transient / Ts)).
     """
     import dataclasses
 
@@ -204,7 +205,8 @@ def chattering_floor(frac: float, *, transient: float = 0.3, rms: str = "joint",
     full = np.hstack([Uv, tau_id[:, N:]])
     return {"frac": frac, "z": float(st.value(z)), "solved": solved, "rms": np.sqrt((e ** 2).sum(axis=1) / NT).tolist(),
             "rms_bound": bound.tolist(), "chatter": np.abs(np.diff(full, axis=1)).mean(axis=1).tolist(),
-            "peak": float(np.abs(Uv).max()), "seconds": time.perf_counter() - t0}
+            "peak": float(np.abs(Uv).max()), "seconds": time.perf_counter() - t0,
+            "tau": Uv, "error": e}
 
 
 def _ci(x: np.ndarray, rng) -> tuple:

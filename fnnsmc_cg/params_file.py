@@ -10,6 +10,7 @@ its value (a list for a per-joint group), its unit and its meaning::
     robot = "paper_arm"              # the model's name
     joints = ["joint1", "joint2"]
     model_sha256 = "..."             # model_hash(): forward and inverse dynamics, serialised
+    format = 2                       # FORMAT (absent: 1)
 
     [params.Kp]
     value = [60.0, 60.0]
@@ -19,7 +20,8 @@ its value (a list for a per-joint group), its unit and its meaning::
 Reading (:func:`read_params`) refuses, in one line naming ``--params``, a file for another
 controller, kind, robot, joint list or model hash, an unknown key or parameter, a unit that is not
 the controller's, a value of the wrong length, or one outside its range
-(:meth:`~symbolic.control.controller.Controller.param_vector`).  A parameter the file does not
+(:meth:`~symbolic.control.controller.Controller.param_vector`), a format it cannot read, or a
+format-1 file whose controller has changed since (:data:`FORMAT`).  A parameter the file does not
 list keeps the controller's default (``p0``): a file may hold only the gains a user changed.
 
 A file written by ``fnnsmc-cg tune`` also has the tables ``[tune]`` (objective, constraints,
@@ -49,7 +51,7 @@ else:  # pragma: no cover
 
 __all__ = ["file_controller", "build_options", "build_choices", "design_model", "model_hash", "params_text", "write_params", "read_overrides", "read_params",
            "read_record", "toml_table", "params_sha256", "FOR_KEYS", "PARAM_KEYS", "RECORD_TABLES", "BUILD_KEYS",
-           "BUILD_OPTIONS", "FRICTION_FEEDFORWARD", "FRICTION_FEEDFORWARD_KINDS", "COMPENSATION", "COMPENSATION_KINDS"]
+           "BUILD_OPTIONS", "FRICTION_FEEDFORWARD", "FRICTION_FEEDFORWARD_KINDS", "COMPENSATION", "COMPENSATION_KINDS", "FORMAT"]
 
 #: The keys of the file's ``[for]`` table (all required).
 FOR_KEYS = ("controller", "kind", "robot", "joints", "model_sha256")
@@ -72,6 +74,13 @@ COMPENSATION_KINDS = ("fnnsmc", "smc")
 #: the values; the controllers that have the choice; whether the paper arm's presets have it)``.
 BUILD_OPTIONS = {"friction_feedforward": ("friction_ff", "rule", FRICTION_FEEDFORWARD, FRICTION_FEEDFORWARD_KINDS, False),
                  "compensation": ("compensation", "paper", COMPENSATION, COMPENSATION_KINDS, True)}
+#: The file format, ``for.format`` (written in every file; a file without it is format 1).  Format 2
+#: began when the rule's friction feed-forward moved to the desired velocity on arms with friction
+#: (``friction_at = "reference"``): a format-1 file for such a controller, without
+#: ``for.friction_feedforward``, was tuned on the measured velocity and is refused in one line
+#: (add ``friction_feedforward = "measured"`` to keep that controller, or ``format = 2`` to load its
+#: values into the new one), instead of loading silently into another law.
+FORMAT = 2
 #: The keys of a ``[params.<group>]`` table (``value`` required; ``unit`` and ``meaning`` checked when given).
 PARAM_KEYS = ("value", "unit", "meaning")
 #: Tables a file may carry besides ``[for]`` and ``[params.*]``: the record of how the values were
@@ -361,6 +370,7 @@ def params_text(controller, controller_name: str, model, params=None, records=No
     for k in FOR_KEYS:
         v = t[k]
         lines.append(f"{k} = " + ("[" + ", ".join(_string(j) for j in v) + "]" if isinstance(v, list) else _string(v)))
+    lines.append(f"format = {FORMAT}")
     for k, v in build_choices(controller).items():
         lines.append(f"{k} = {_string(v)}")
     for g, idx in _groups(controller).items():
@@ -538,9 +548,19 @@ def read_overrides(path, controller, controller_name: str, model, option: str = 
     tgt = doc.get("for")
     if not isinstance(tgt, dict):
         raise ConfigError(f"{where}: expected a [for] table ({', '.join(FOR_KEYS)})")
-    unknown = sorted(set(tgt) - set(FOR_KEYS) - set(BUILD_KEYS))
+    unknown = sorted(set(tgt) - set(FOR_KEYS) - set(BUILD_KEYS) - {"format"})
     if unknown:
-        raise ConfigError(f"{where}: unknown key for.{unknown[0]}; expected {', '.join(FOR_KEYS + BUILD_KEYS)}")
+        raise ConfigError(f"{where}: unknown key for.{unknown[0]}; expected "
+                          f"{', '.join(FOR_KEYS + ('format',) + BUILD_KEYS)}")
+    fmt = tgt.get("format", 1)
+    if not isinstance(fmt, int) or isinstance(fmt, bool) or not 1 <= fmt <= FORMAT:
+        raise ConfigError(f"{where}: for.format: expected an integer from 1 to {FORMAT} (a newer fnnsmc-cg writes "
+                          f"a format this one cannot read), got {fmt!r}")
+    if fmt < 2 and "friction_feedforward" not in tgt and "friction_at" in (controller.params or {}):
+        raise ConfigError(f"{where}: a format-1 file (no for.format), written when the rule's friction feed-forward "
+                          f"was on the measured velocity; this run builds it on the desired velocity: add "
+                          f"friction_feedforward = \"measured\" to its [for] table to keep the controller it was "
+                          f"tuned for, or format = {FORMAT} to load its values into this one (or tune again)")
     for key in BUILD_KEYS:
         param, default, _, _, _ = BUILD_OPTIONS[key]
         built = str((controller.params or {}).get(param, default))

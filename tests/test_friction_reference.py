@@ -220,3 +220,43 @@ def test_the_rule_is_the_reference_form_and_measured_is_the_papers():
     assert friction_choices("measured", spec) == ("measured",)
     with pytest.raises(ConfigError, match="--friction-feedforward measured: the paper arm"):
         friction_choices("measured", TuneSpec("ct", None, ("nominal",)))
+
+
+@pytest.mark.slow
+def test_format_1_file_of_an_arm_with_friction_is_refused_not_loaded_into_the_new_law(tmp_path):
+    """``for.format`` (:data:`fnnsmc_cg.params_file.FORMAT`): every written file has ``format = 2``;
+    a file without it (format 1, written when the rule's friction feed-forward was on the measured
+    velocity) for the rule's reference-form controller, and without ``for.friction_feedforward``, is
+    refused in one line; with ``friction_feedforward = "measured"`` it builds and loads the measured
+    law, with ``format = 2`` it loads into the rule's. A format-1 file of a controller without the
+    reference form (the paper arm's) still loads; a format above 2 or not an integer is refused."""
+    from fnnsmc_cg import presets
+    from fnnsmc_cg.params_file import FORMAT, build_options, design_model, params_text, read_overrides
+    assert FORMAT == 2
+    arm = design_model("scara")
+    rule = presets.controller_for("ct", "scara")
+    assert rule.params["friction_at"] == "reference"
+    text = params_text(rule, "ct", arm)
+    assert "\nformat = 2\n" in text
+    f = tmp_path / "v.toml"
+    f.write_text(text)
+    read_overrides(f, rule, "ct", arm)
+    old = text.replace("format = 2\n", "")
+    f.write_text(old)
+    with pytest.raises(ConfigError, match=r"format-1 file .* friction_feedforward = \"measured\"") as exc:
+        read_overrides(f, rule, "ct", arm)
+    assert "\n" not in str(exc.value)
+    f.write_text(old.replace("[for]\n", '[for]\nfriction_feedforward = "measured"\n'))
+    built = build_options(f, "ct", "scara")
+    assert built == {"friction_ff": "measured"}
+    read_overrides(f, presets.controller_for("ct", "scara", **built), "ct", arm)
+    f.write_text(old.replace("[for]\n", "[for]\nformat = 2\n"))
+    read_overrides(f, rule, "ct", arm)
+    for bad in ("3", '"2"', "0", "true"):
+        f.write_text(old.replace("[for]\n", f"[for]\nformat = {bad}\n"))
+        with pytest.raises(ConfigError, match="for.format: expected an integer from 1 to 2"):
+            read_overrides(f, rule, "ct", arm)
+    paper = presets.controller_for("fnnsmc", None)
+    pm = design_model(None)
+    f.write_text(params_text(paper, "fnnsmc", pm).replace("format = 2\n", ""))
+    read_overrides(f, paper, "fnnsmc", pm)

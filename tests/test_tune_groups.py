@@ -45,7 +45,7 @@ def test_a_bound_opts_a_group_in(fnnsmc, structure):
 
 def test_a_group_neither_tuned_nor_optional_is_refused(fnnsmc):
     with pytest.raises(ConfigError, match="not a tuned group.*Theta_delta"):
-        make_variables(fnnsmc, fnnsmc.p0, bounds=[("alpha_w", 1.0, 10.0)])
+        make_variables(fnnsmc, fnnsmc.p0, bounds=[("alpha_delta", 1.0, 10.0)])
 
 
 @pytest.mark.slow
@@ -115,3 +115,18 @@ def test_e_max_is_an_opt_in_group_per_joint(fnnsmc):
     assert p[fnnsmc.param_index("e_max[1]")] == pytest.approx(0.06, rel=1e-12)
     assert p[fnnsmc.param_index("e_max[0]")] == 3.0
     assert v.upper[v.names.index("s[e_max[0]]")] == pytest.approx(0.0, abs=1e-12)     # the bound 3 = the start
+
+
+@pytest.mark.parametrize("group, per_joint", [("sigma_max", True), ("alpha_w", False)])
+def test_integral_bound_and_projection_radius_are_opt_in(fnnsmc, group, per_joint):
+    """``--bound sigma_max=LO:HI`` (the integral's anti-windup bound, per joint) and ``alpha_w`` (the
+    projection radius of W, a scalar) are tuned only when named, within the bound."""
+    assert group not in make_variables(fnnsmc, fnnsmc.p0).groups
+    v = make_variables(fnnsmc, fnnsmc.p0, bounds=[parse_bound(f"{group}=0.01:1000")])
+    assert group in v.groups and v.per_joint[group] is per_joint
+    name = f"s[{group}[1]]" if per_joint else f"s[{group}]"
+    z = np.zeros(v.size)
+    z[v.names.index(name)] = math.log(0.5)
+    p = v.params(z)
+    where = f"{group}[1]" if per_joint else group
+    assert p[fnnsmc.param_index(where)] == pytest.approx(0.5 * fnnsmc.p0[fnnsmc.param_index(where)], rel=1e-12)

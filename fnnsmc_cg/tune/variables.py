@@ -23,7 +23,9 @@ A candidate is a vector ``z`` of logarithms of scale factors of the tuned gains 
 Opt-in groups (:data:`OPTIONAL_GROUPS`): a group of the controller that is not tuned by default
 (the FNN-SMC's adaptation rates ``Theta_delta``, ``Theta_rho``, the leakage ``gamma`` of (22), which
 also sets the robust gain ``k_r = gamma eta`` of (20), the norm's regularisation ``eps``, and the
-safety layer's ``e_max``, above which adaptation and the integral are held) becomes a decision
+safety layer's ``e_max``, above which adaptation and the integral are held, its anti-windup bound
+``sigma_max`` of the integral, and the projection radius ``alpha_w`` of ``W``, which also enters ``eta``
+of (20) and so ``k_r``) becomes a decision
 variable when ``--bound GROUP=LO:HI`` names it, within those bounds and the span.  ``e_max`` below
 the initial error holds the learning through the first transient: on the paper arm, with the other
 groups of the paper-target run, 0.437x -> 0.409x the preset's worst-joint RMS at the same per-joint
@@ -58,7 +60,8 @@ GROUP_EXPONENTS = {
 #: ``gamma`` keeps the chain's ``k_r >= max(gamma) eta`` by construction when ``k_r = gamma eta`` (no
 #: ``robust_gain``); with a ``robust_gain`` the ``lyapunov_kr`` constraint holds it.
 OPTIONAL_GROUPS = {
-    "fnnsmc": {"Theta_delta": 0, "Theta_rho": 0, "gamma": 0, "eps": 0, "e_max": 0, "phi": 0},
+    "fnnsmc": {"Theta_delta": 0, "Theta_rho": 0, "gamma": 0, "eps": 0, "e_max": 0, "phi": 0, "sigma_max": 0,
+               "alpha_w": 0},
     "smc": {"gamma": 0, "eps": 0, "phi": 0},
 }
 #: Default half-width of the box of every scale: a factor [1/SPAN, SPAN] around the start (the rule
