@@ -28,6 +28,16 @@ Usage (from the repository root)::
 
     python -m bench.bench_tune --case paper:fnnsmc --case z1:fnnsmc --case z1:ct --budget 100 --heldout
     python -m bench.bench_tune --floor 1 --floor 0.45 --floor 0.3333 --floor 0.25
+
+The paper target (``paper:fnnsmc``: the tuned worst-joint RMS at most a third of the preset's, each
+joint's chattering index at most the preset's, ``|tau| <= 2000 N m``) is judged and printed after
+the case; ``--first-stage OPTS`` tunes with ``OPTS`` added (relaxed margins: the preset itself has
+Ms 2.64), then again from that file under the issue's margins::
+
+    python -m bench.bench_tune --budget 200 --heldout --first-stage "--disk-min 0.5 --ms-max 2.7" \
+      --case "paper:fnnsmc=--duration,10,--span,1e4,--objective,rms_max,--max-chatter,1,--chatter-per-joint,\
+    --bound,Theta_delta=1e-3:1e5,--bound,Theta_rho=1e-3:1e5,--bound,gamma=1e-7:1,--bound,eps=1e-4:1,\
+    --bound,e_max=0.005:3,--bound,alpha_w=1:1e4,--seed,3"
 """
 from __future__ import annotations
 
@@ -256,6 +266,9 @@ def main(argv=None) -> int:
     ap.add_argument("--starts", type=int, default=1)
     ap.add_argument("--extra", default="", help="extra tune options for every case (one string)")
     ap.add_argument("--fallback", default="", help="tune options of a second run when the first is infeasible (exit 5)")
+    ap.add_argument("--first-stage", default="", metavar="OPTS",
+                    help="tune options of a first stage only (one string, e.g. relaxed margins); the case is then "
+                         "tuned again from the first stage's file (--params) without them, with the same budget")
     ap.add_argument("--heldout", action="store_true")
     ap.add_argument("--runs", type=int, default=24)
     ap.add_argument("--out", default="bench_tune_out")
@@ -293,7 +306,7 @@ def main(argv=None) -> int:
         path = out_dir / f"{arm}_{name}.toml"
         t0 = time.perf_counter()
         code = cli.main(["tune", *args, "--controller", name, "--budget", str(a.budget), "--starts", str(a.starts),
-                         *extra, "--out", str(path)])
+                         *extra, *a.first_stage.split(), "--out", str(path)])
         wall = time.perf_counter() - t0
         entry = {"case": case, "exit": code, "tune_s": wall, "options": extra}
         if code == 5 and a.fallback:
@@ -304,6 +317,15 @@ def main(argv=None) -> int:
                              *extra, "--out", str(path)])
             wall = time.perf_counter() - t0
             entry.update(exit=code, tune_s=wall, options=extra)
+        if a.first_stage and code in (0, 4) and path.exists():
+            first = out_dir / f"{arm}_{name}_stage1.toml"
+            path.replace(first)
+            entry["first"] = {"exit": code, "tune_s": wall, "options": extra + a.first_stage.split()}
+            t0 = time.perf_counter()
+            code = cli.main(["tune", *args, "--controller", name, "--budget", str(a.budget), "--starts", str(a.starts),
+                             *extra, "--params", str(first), "--out", str(path)])
+            wall = time.perf_counter() - t0
+            entry.update(exit=code, tune_s=wall, second_from=str(first))
         ctrl = controller_for(name, robot)
         entry["default"] = _measure(ctrl, robot, scenario, None)
         if code in (0, 4, 130) and path.exists():
@@ -319,6 +341,17 @@ def main(argv=None) -> int:
                 payload = (hi + 0.5, hi + 2.0) if arm == "paper" else (hi + 0.2, hi + 1.0)
                 entry["heldout"] = {"payload": payload, "seed": 7,
                                     **_heldout(name, robot, scenario, p, a.runs, payload, 7, built)}
+        if arm == "paper" and name == "fnnsmc" and "tuned" in entry:
+            t = entry["tuned"]
+            entry["paper_target"] = {"rms_ratio": max(t["rms"]) / max(PRESET_RMS),
+                                     "chatter_ratio": [c / c0 for c, c0 in zip(t["chatter_joint"], PRESET_CHATTER)],
+                                     "peak_torque_ratio": t["peak_ratio"]}
+            pt = entry["paper_target"]
+            pt["met"] = bool(pt["rms_ratio"] <= 1 / 3 and max(pt["chatter_ratio"]) <= 1 + 1e-6 and t["peak_ratio"] <= 1)
+            print(f"paper target (worst-joint RMS <= 1/3 of the preset's, each joint's chattering <= the preset's, "
+                  f"|tau| <= 2000 N m): RMS ratio {pt['rms_ratio']:.3f}, chattering ratios "
+                  f"{', '.join(f'{c:.6f}' for c in pt['chatter_ratio'])}, peak {t['peak_ratio']:.3f} of tau_max: "
+                  f"{'met' if pt['met'] else 'NOT met'}", flush=True)
         doc[case] = entry
         rows.append(entry)
         if a.json:                                   # after each case: a cut-off bench keeps what it measured

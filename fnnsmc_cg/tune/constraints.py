@@ -10,6 +10,9 @@ Scaled so that ``g = 1`` is a violation as large as the bound itself:
 ``joint_limits``
     ``limits - 1`` (:func:`fnnsmc_cg.tune.objective.limit_ratio`): every run of every scenario and
     payload within the plant's position and speed limits (a diverged run: 100).
+``tracking``
+    ``hold - 1`` (:func:`fnnsmc_cg.tune.objective.hold_ratio`): every run tracks at least as well
+    as holding the start pose would (a diverged run: 100).
 ``stability``
     ``rho - 1 - NEUTRAL_TOL`` (modes within :data:`fnnsmc_cg.loop_checks.NEUTRAL_TOL` of the unit
     circle are neutral, as in the checks: an integrator with zero gain; an unstable loop: ``1 + 10 (rho - 1)``, so that it ranks after every stable one): the sampled linearised loop (:func:`fnnsmc_cg.linearize.linearize_loop_along`,
@@ -64,7 +67,7 @@ GRID = 120
 #: grid at every point, 0.2991 exact; Ms 3.967 and 3.993), which failed ``tune:margins``; the tests allow the grid 2 %.
 GRID_SAFETY = 0.01
 #: Every constraint name, in report order.
-CONSTRAINTS = ("peak_torque", "joint_limits", "stability", "Ts_limit", "disk_margin[j]", "Ms", "lyapunov_kr", "lyapunov_Ks", "chatter",
+CONSTRAINTS = ("peak_torque", "joint_limits", "tracking", "stability", "Ts_limit", "disk_margin[j]", "Ms", "lyapunov_kr", "lyapunov_Ks", "chatter",
                "ranges")
 
 

@@ -443,13 +443,15 @@ class Evaluator:
         out = []
         n = self.ctrl.n
         for i, (z, p) in enumerate(zip(Z, P)):
-            g = {"peak_torque": 0.0, "joint_limits": 0.0, **pre[i]}
+            g = {"peak_torque": 0.0, "joint_limits": 0.0, "tracking": 0.0, **pre[i]}
             if i in run:
                 k = run.index(i)
                 g["peak_torque"] = (ev.saturated[k] / SATURATION_FRACTION - 1.0) if math.isfinite(ev.saturated[k]) \
                     else 100.0
                 if ev.limits is not None:
                     g["joint_limits"] = (ev.limits[k] - 1.0) if math.isfinite(ev.limits[k]) else 100.0
+                if ev.hold is not None:
+                    g["tracking"] = (ev.hold[k] - 1.0) if math.isfinite(ev.hold[k]) else 100.0
                 if self.spec.max_chatter is not None and self.chatter_start:
                     g["chatter"] = (ev.chatter[k] / (self.spec.max_chatter * self.chatter_start) - 1.0) \
                         if math.isfinite(ev.chatter[k]) else 100.0

@@ -32,6 +32,12 @@ A population of candidates is simulated on the compiled closed loop in one call 
     speed limits (the robot description's, or a scenario's ``[limits]``; ``fnnsmc-cg simulate`` exits 5
     past them).  The constraint is ``limits <= 1``: a tuned Z1 CT whose first transient drove joint 4 to
     3.45 rad/s against its 3.14 rad/s limit passed every other constraint.
+``hold``
+    The largest :func:`hold_ratio` over the cases: the run's RMS tracking error over that of holding
+    the start pose (``q = q(0)`` throughout).  The constraint ``tracking`` is ``hold <= 1``: a
+    candidate whose loop tracks worse than standing still is no solution, whatever its linear
+    margins say (on the paper arm, from the preset under the issue's margins with a wide ``--span``,
+    the search's first feasible point had 3.5 rad RMS error against the reference's 0.35 rad).
 
 The closed loops are built once per process (:func:`rollouts`; a forked worker inherits them,
 a dask worker builds and compiles them into its own cache on first use).
@@ -45,7 +51,7 @@ import numpy as np
 
 from fnnsmc_cg.tune.problem import TAU_FRACTION, TuneSpec, build_controller, scenario_for
 
-__all__ = ["Evaluation", "rollouts", "joint_limits", "limit_ratio", "evaluate_block", "merge"]
+__all__ = ["Evaluation", "rollouts", "joint_limits", "limit_ratio", "hold_ratio", "evaluate_block", "merge"]
 
 #: Closed loops built in this process: spec -> [(BatchRollout, payload grid)].
 _ROLLOUTS: dict = {}
@@ -157,6 +163,9 @@ class Evaluation:
     limits : numpy.ndarray, shape (B,), or None
         Largest :func:`limit_ratio` over the cases [-] (``<= 1``: every run within its joints'
         position and speed limits; inf: diverged).
+    hold : numpy.ndarray, shape (B,), or None
+        Largest :func:`hold_ratio` over the cases [-] (``<= 1``: every run tracks at least as well as
+        holding the start pose would; inf: diverged).
     """
 
     error: np.ndarray
@@ -167,6 +176,7 @@ class Evaluation:
     saturated: np.ndarray | None = None
     chatter_joint: np.ndarray | None = None
     limits: np.ndarray | None = None
+    hold: np.ndarray | None = None
 
     def objective(self, weight: float) -> np.ndarray:
         """``error + weight * chatter`` (inf for a diverged candidate).
@@ -184,6 +194,29 @@ class Evaluation:
         with np.errstate(invalid="ignore"):
             f = self.error + weight * self.chatter
         return np.where(np.isfinite(f) & np.isfinite(self.peak), f, np.inf)
+
+
+def hold_ratio(q_des, q) -> float:
+    """RMS tracking error of a run over that of holding its start pose: ``rms(q_des - q) / rms(q_des - q(0))``.
+
+    Both RMS over every joint and sample.  ``> 1``: the loop tracks worse than a controller that kept
+    the arm at ``q(0)``.
+
+    Parameters
+    ----------
+    q_des, q : array_like, shape (N, n)
+        The reference and the run's joint positions [rad].
+
+    Returns
+    -------
+    float
+        The ratio; 0 when the reference never leaves the start pose (nothing to track).
+    """
+    q_des, q = np.asarray(q_des, float), np.asarray(q, float)
+    hold = float(np.sqrt(np.mean((q_des - q[:1]) ** 2)))
+    if hold == 0.0:
+        return 0.0
+    return float(np.sqrt(np.mean((q_des - q) ** 2))) / hold
 
 
 def evaluate_block(spec: TuneSpec, P) -> Evaluation:
@@ -215,6 +248,7 @@ def evaluate_block(spec: TuneSpec, P) -> Evaluation:
     rms_j = np.zeros((B, n))
     chat_j = np.zeros((B, n))
     lim = np.zeros(B)
+    hold = np.zeros(B)
     cases = runs = 0
     for (ro, th), (q_lo, q_hi, v_hi) in zip(loops, joint_limits(spec)):
         K = th.shape[0]
@@ -230,10 +264,11 @@ def evaluate_block(spec: TuneSpec, P) -> Evaluation:
                 with np.errstate(all="ignore"):
                     bad = not (np.all(np.isfinite(e)) and np.all(np.isfinite(u))) or np.max(np.abs(e)) > DIVERGED_ERROR
                 if bad:
-                    err[b] = chat[b] = peak[b] = sat[b] = lim[b] = math.inf
+                    err[b] = chat[b] = peak[b] = sat[b] = lim[b] = hold[b] = math.inf
                     rms_j[b] = chat_j[b] = math.inf
                     continue
                 lim[b] = max(lim[b], limit_ratio(res.q[r], res.qdot[r], q_lo, q_hi, v_hi))
+                hold[b] = max(hold[b], hold_ratio(res.q_des, res.q[r]))
                 e2 = e ** 2
                 if spec.objective == "rms":
                     err[b] += math.sqrt(float(e2.mean()))
@@ -253,7 +288,7 @@ def evaluate_block(spec: TuneSpec, P) -> Evaluation:
         cases += K
     runs = B * cases
     return Evaluation(error=err / cases, chatter=chat / cases, peak=peak, rms_joint=rms_j, runs=runs, saturated=sat,
-                      chatter_joint=chat_j / cases, limits=lim)
+                      chatter_joint=chat_j / cases, limits=lim, hold=hold)
 
 
 def merge(parts) -> Evaluation:
@@ -275,4 +310,5 @@ def merge(parts) -> Evaluation:
                       rms_joint=np.concatenate([p.rms_joint for p in parts]), runs=sum(p.runs for p in parts),
                       saturated=np.concatenate([p.saturated for p in parts]),
                       chatter_joint=np.concatenate([p.chatter_joint for p in parts]),
-                      limits=np.concatenate([p.limits for p in parts]))
+                      limits=np.concatenate([p.limits for p in parts]),
+                      hold=np.concatenate([p.hold for p in parts]))
