@@ -20,9 +20,10 @@ joints; skipped when example-robot-data is missing), ``panda`` and any shipped r
 RMS error is at most FRAC x the preset's, per joint (or, ``--floor-rms max``, at most FRAC x the
 preset's worst joint on every joint), relative to the preset's per-joint chattering index: an
 optimal-control problem over the torque samples (:func:`chattering_floor`, Ipopt), with the exact
-plant, the disturbance known in advance and no feedback structure.  No controller of any kind
-reaches a chattering ratio below it at that RMS; a ratio above 1 proves a target "RMS <= FRAC x the
-preset's with no more chattering" out of reach.
+plant, the disturbance known in advance and no feedback structure.  The arm is held on the
+reference after the optimised window (``--floor-transient``), so the figure is an upper bound of the
+true floor (0.3 s -> 1 s moves it by about 3 %): a ratio well below 1 shows a target "RMS <= FRAC x
+the preset's with no more chattering" within physics' reach, and no controller goes far below it.
 
 Usage (from the repository root)::
 

@@ -338,10 +338,15 @@ CHAIN_XI_0 = 0.1
 
 
 def _fnnsmc_parts(ctrl, params) -> tuple:
-    """``(FNNSMCGains, FNNSMCNetwork)`` of a built FNN-SMC, with the run-time ``params`` as its gains."""
+    """``(FNNSMCGains, FNNSMCNetwork)`` of a built FNN-SMC, with the run-time ``params`` as its gains
+    (None: the controller's run-time defaults ``p0``, which ``--params FILE`` sets to the file's values
+    through :func:`fnnsmc_cg.export.with_params`; the builder's record ``ctrl.params`` keeps the gains
+    it was built with)."""
     from symbolic.control.fnn import FNNConfig
     from symbolic.control.fnnsmc import FNNSMCGains, FNNSMCNetwork
 
+    if params is None and ctrl.has_params:
+        params = ctrl.p0
     P = ctrl.params
     groups = ctrl.param_groups()
     fields = {}

@@ -274,3 +274,24 @@ def test_fuzzed_keys_one_error_or_a_vector(tmp_path_factory, pid, ops):
     else:
         assert p.shape == ctrl.p0.shape
         ctrl.check_params(p)
+
+
+@pytest.mark.slow
+def test_check_chain_uses_the_files_gains(tmp_path, fnnsmc):
+    """``check --controller fnnsmc --params FILE``: the Lyapunov chain is that of the file's gains, not
+    the preset's (it ran the preset's: the paper preset's Ks = 0.09 fails (27)'s d_e + xi_0 = 0.81,
+    a file with Ks = 1 N m meets it). Mutation: the chain built from the builder's record
+    (``ctrl.params``) instead of the run-time defaults fails."""
+    from fnnsmc_cg import checks
+    from fnnsmc_cg.cli import build_parser
+    from fnnsmc_cg.cli.check import _prepare_chain
+    ctrl, model = fnnsmc
+    f = write_params(tmp_path / "ks.toml", ctrl, "fnnsmc", model, ctrl.param_vector(Ks=[1.0, 1.0]))
+    figures = {}
+    for label, extra in (("preset", []), ("file", ["--params", str(f)])):
+        args = build_parser().parse_args(["check", "--controller", "fnnsmc", "--samples", "20", *extra])
+        setup = _prepare_chain(args, "paper")
+        res = {r.name: r for r in checks.run_chain(setup, 20)}
+        figures[label] = (res["lyapunov_paper:gain_condition"].holds, res["lyapunov_paper:gain_condition"].figures)
+    assert figures["preset"][0] is False and figures["preset"][1]["Ks_min"] == pytest.approx(0.09)
+    assert figures["file"][0] is True and figures["file"][1]["Ks_min"] == pytest.approx(1.0)
