@@ -4,6 +4,7 @@ the project's exact sampled margins (and a gain mutation makes a constraint fail
 constrained test problem; an impossible constraint is an infeasible result (exit 5, nothing
 written); a tuned file carries its record and is accepted by ``simulate --params``; Ctrl-C keeps the
 best feasible point."""
+import dataclasses
 import math
 import tomllib
 
@@ -467,3 +468,30 @@ def test_chain_ks_widens_the_boundary_layer_with_the_raise():
     slope0, slope = ctrl.p0[ks] / ctrl.p0[k], p[ks] / p[k]
     assert np.all(slope <= slope0 * (1 + 1e-12)) and np.any(np.isclose(slope, slope0, rtol=1e-12))
     assert p[k] == pytest.approx(ctrl.p0[k] * float(np.max(0.6 / ctrl.p0[ks])), rel=1e-12)
+
+
+@pytest.mark.slow
+def test_relax_margins_phase_runs_under_the_starts_margins_and_is_judged_under_the_real_ones(monkeypatch):
+    """``--relax-margins``: the paper preset fails only Ms (2.64 > 2); the first search runs with the
+    bounds relaxed to the start's own margins (the preset feasible there), the second under the real
+    ones, and the result is judged under the real ones (every point evaluated fails Ms <= 2, so the
+    tune is infeasible). Mutations: the relaxed bounds left on, or the phase's best kept as the
+    evaluator's best, make the result "feasible" with Ms 2.64."""
+    from fnnsmc_cg.tune import driver
+    seen = []
+
+    def fake(evaluate, x0, lower, upper, **kw):
+        seen.append(evaluate.margin_spec)
+        evaluate(np.array([x0]))
+        return {"iterations": 1}
+    monkeypatch.setattr(driver, "cmaes", fake)
+    spec = TuneSpec("fnnsmc", None, ("nominal",), duration=0.3, relax_margins=True)
+    res = driver.tune(spec, budget=20, method="es", progress=False)
+    assert len(seen) == 2 and seen[1] is None
+    assert seen[0].ms_max == pytest.approx(2.64 * 1.02, rel=2e-3) and seen[0].disk_min < spec.disk_min
+    assert "relaxed phase" in res.starts[0].note and "infeasible: Ms" in res.starts[0].note
+    assert not res.feasible and res.best.worst[0] == "Ms"
+    # without the option: no relaxed phase (restoration first, as before)
+    seen.clear()
+    res = driver.tune(dataclasses.replace(spec, relax_margins=False), budget=20, method="es", progress=False)
+    assert seen == [None] and "relaxed" not in (res.starts[0].note or "")

@@ -129,6 +129,10 @@ def add_arguments(p) -> None:
     p.add_argument("--chain-ks", action="store_true",
                    help="FNN-SMC: also require Ks >= d_e + xi_0 (the chain's (27); d_e from the scenarios' "
                         "disturbances, xi_0 = 0.1 N m)")
+    p.add_argument("--relax-margins", action="store_true",
+                   help="a start that fails only the margin bounds is first searched under its own margins (half "
+                        "of its time), then under --disk-min/--ms-max from that phase's best (instead of restoring "
+                        "feasibility first)")
     p.add_argument("--bound", action=common.Append, default=None, metavar="GROUP=LO:HI",
                    help="absolute bounds of every entry of a tuned group, e.g. Kp=10:500 (repeatable)")
     p.add_argument("--span", type=float, default=SPAN, metavar="FACTOR",
@@ -189,6 +193,7 @@ def records(result) -> dict:
             "constraints": {k: float(v) for k, v in b.g.items()},
             "bounds": {"disk_min": spec.disk_min, "Ms_max": spec.ms_max, "ts_factor": spec.ts_factor,
                        "peak_torque": "|tau_j| >= 0.999 tau_max_j in at most 1 % of the samples", "chain_Ks": spec.chain_ks,
+                       "relax_margins": bool(spec.relax_margins),
                        "max_chatter": spec.max_chatter if spec.max_chatter is not None else "none",
                        "chatter_per_joint": bool(spec.chatter_per_joint)},
             "linear": {k: float(v) for k, v in b.linear.items() if k != "binding"},
@@ -257,6 +262,7 @@ def run(args) -> int:
     spec = TuneSpec(args.controller, robot, scen, payload=payload, Ts=Ts, duration=args.duration,
                     objective=args.objective, chatter_weight=args.chatter_weight, max_chatter=args.max_chatter,
                     chatter_per_joint=args.chatter_per_joint, disk_min=args.disk_min, ms_max=args.ms_max, ts_factor=args.ts_factor, chain_ks=args.chain_ks,
+                    relax_margins=bool(getattr(args, "relax_margins", False)),
                     points=args.points)
     choices = build_choices(args.compensation, args.friction_feedforward, spec)
     spec = dataclasses.replace(spec, compensation=choices[0][0], friction_feedforward=choices[0][1])

@@ -51,6 +51,14 @@ METHODS = ("es", "ipopt", "both")
 EXECUTORS = ("local", "dask")
 #: Largest share of each start's search time for the feasibility restoration of an infeasible start.
 RESTORE_SHARE = 0.6
+#: With ``--relax-margins``: share of an infeasible start's search time for the phase under its own
+#: margins (disk margin and Ms relaxed to the start's, with :data:`RELAX_SLACK`), before the search under
+#: the real bounds continues from that phase's best.  On the paper arm, whose preset has disk margin
+#: 0.527 and Ms 2.64, a search that restores feasibility first ends next to the Ms bound and infeasible,
+#: while one that first tunes under the preset's own margins lands inside the real bounds.
+RELAX_SHARE = 0.5
+#: The relaxed bounds: the start's disk margin x (1 - RELAX_SLACK), its Ms x (1 + RELAX_SLACK).
+RELAX_SLACK = 0.02
 #: Share of each start's time for Ipopt with ``--method both``.
 IPOPT_SHARE = 0.25
 #: Ipopt runs only with this much of its start's time left [s] ...
@@ -370,6 +378,69 @@ class _Pool:
         return False
 
 
+def _relaxed_phase(ev, spec, variables, z0, c0, deadline, seed, popsize, line, k) -> tuple:
+    """``--relax-margins``: search from ``z0`` with the margin bounds relaxed to the start's own, then
+    evaluate that phase's best under the real bounds (:data:`RELAX_SHARE`).
+
+    Runs only when the start fails nothing but the margins (``disk_margin[j]``, ``Ms``); the phase's
+    candidates are dropped from the evaluator's best and archive afterwards (they were ranked under
+    other bounds), and its best is evaluated again under the real ones.
+
+    Parameters
+    ----------
+    ev : Evaluator
+        The evaluator (its :attr:`~Evaluator.margin_spec` set during the phase).
+    spec : TuneSpec
+        The settings (the real bounds).
+    variables : Variables
+        The decision variables.
+    z0 : numpy.ndarray
+        The start.
+    c0 : Candidate
+        Its evaluation under the real bounds.
+    deadline : float
+        ``time.perf_counter()`` at which the phase ends.
+    seed, popsize : int or None
+        For :func:`~fnnsmc_cg.tune.solvers.cmaes`.
+    line : callable
+        Progress output, one string a call.
+    k : int
+        The start's index (for the messages).
+
+    Returns
+    -------
+    tuple
+        ``(z, candidate under the real bounds, note)``; ``z0``, ``c0`` and a note saying why when the
+        phase did not run.
+    """
+    failing = [nm for nm, g in c0.g.items() if g > 0]
+    disk, Ms = c0.linear.get("disk"), c0.linear.get("Ms")
+    if not failing or any(not (nm.startswith("disk_margin") or nm == "Ms") for nm in failing) \
+            or disk is None or Ms is None or not (math.isfinite(disk) and math.isfinite(Ms)) or disk <= 0:
+        return z0, c0, f"no relaxed phase: the start fails {', '.join(failing) or 'nothing'}, not only the margins"
+    relaxed = dataclasses.replace(spec, disk_min=min(spec.disk_min, disk * (1 - RELAX_SLACK)),
+                                  ms_max=max(spec.ms_max, Ms * (1 + RELAX_SLACK)))
+    line(f"start {k} relaxed phase: disk margin >= {relaxed.disk_min:.4g}, Ms <= {relaxed.ms_max:.4g} (the start's "
+         f"{disk:.4g} / {Ms:.4g}), then the real bounds {spec.disk_min:.4g} / {spec.ms_max:.4g}")
+    saved = (ev.best, ev.local, ev.archive)
+    ev.margin_spec, ev.best, ev.local, ev.archive = relaxed, None, None, []
+    try:
+        def on_it(it, _best, f, v):
+            line(_line(k, it, ev, f, v).replace(f"start {k} ", f"start {k} relaxed ", 1))
+        res = cmaes(ev, z0, variables.lower, variables.upper, seed=seed, deadline=deadline, popsize=popsize,
+                    on_iteration=on_it)
+        z = ev.local.z if ev.local is not None and ev.local.feasible else z0
+    finally:
+        ev.margin_spec = None
+        ev.best, ev.local, ev.archive = saved
+    c = ev.candidates(z[None, :])[0]
+    note = (f"relaxed phase (disk >= {relaxed.disk_min:.4g}, Ms <= {relaxed.ms_max:.4g}): {res['iterations']} "
+            f"iterations, its best {'feasible' if c.feasible else 'infeasible: ' + c.worst[0]} under the real bounds")
+    line(f"start {k} after the relaxed phase: {'feasible' if c.feasible else 'infeasible: ' + c.worst[0] + f' {c.worst[1]:+.3g}'}"
+         f" under the real bounds (objective {c.objective:.5g})")
+    return z, c, note
+
+
 class Evaluator:
     """Candidates ``z`` -> :class:`Candidate` (simulation, linear and Lyapunov constraints), the best kept.
 
@@ -399,6 +470,13 @@ class Evaluator:
         self.archive: list = []                   # the ARCHIVE best, ranked again when the active set grows
         self.added: list = []                     # operating points [s] the active set added
         self.evaluations = 0
+        self.margin_spec = None                   # the relaxed margin bounds of a --relax-margins phase
+
+    @property
+    def bounds(self):
+        """The settings the linear constraints are computed with: :attr:`margin_spec` in a relaxed phase
+        (only its margin bounds differ; the simulations always use :attr:`spec`), else :attr:`spec`."""
+        return self.spec if self.margin_spec is None else self.margin_spec
 
     def candidates(self, Z, simulate_all: bool = False) -> list:
         """Evaluate the rows of ``Z``.
@@ -429,8 +507,8 @@ class Evaluator:
         # objective of an infeasible candidate is never used, so only the others are simulated
         pre, lins = [], []
         for i, p in enumerate(P):
-            lin = cons.linear_constraints(self.setup, self.spec, p) if ok[i] else {
-                **cons.constraints_from_figures(None, self.spec, self.ctrl.n), "points": None}
+            lin = cons.linear_constraints(self.setup, self.bounds, p) if ok[i] else {
+                **cons.constraints_from_figures(None, self.bounds, self.ctrl.n), "points": None}
             g = dict(lin["g"])
             if ok[i]:
                 g |= cons.lyapunov_constraints(self.spec, self.ctrl, p)
@@ -507,7 +585,7 @@ class Evaluator:
         if fig_new is None:
             fig_new = cons.point_figures(self.setup, c.params, missing)
         merged = cons.merge_figures(c.points, fig_new)
-        lin = cons.constraints_from_figures(merged, self.spec, self.ctrl.n)
+        lin = cons.constraints_from_figures(merged, self.bounds, self.ctrl.n)
         g = {**c.g, **lin["g"]}
         return dataclasses.replace(c, g=g, points=merged,
                                    linear={k: lin[k] for k in ("rho", "rho_Ts", "disk", "Ms", "binding")})
@@ -535,7 +613,7 @@ class Evaluator:
         inc = self.best
         if inc is None or inc.points is None or add <= 0:
             return 0
-        pts, fig = cons.worst_points(self.setup, self.spec, inc.params, inc.points, verify_times, add)
+        pts, fig = cons.worst_points(self.setup, self.bounds, inc.params, inc.points, verify_times, add)
         if pts.size == 0:
             return 0
         sel = [int(np.argmin(np.abs(fig["t"] - t))) for t in pts]
@@ -778,6 +856,10 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
                 if method in ("es", "both"):
                     es_deadline = ts + share * (1 - IPOPT_SHARE if method == "both" else 1.0)
                     c0 = first if not np.any(z0) else ev.candidates(z0[None, :])[0]
+                    if c0.violation > 0 and spec.relax_margins:   # first under the start's own margins
+                        z0, c0, note = _relaxed_phase(ev, spec, variables, z0, c0, ts + RELAX_SHARE * (es_deadline - ts),
+                                                      seed * 1000 + k, popsize, line, k)
+                        rep.note = note
                     if c0.violation > 0:                          # an infeasible start: restore first
                         def on_pass(it, best, _k=k):
                             line(f"start {_k} restoration pass {it}: violation {best['v']:.4g} "
@@ -785,7 +867,8 @@ def tune(spec: TuneSpec, *, start_params=None, budget: float = 60.0, starts: int
                         rs = restore(ev, z0, variables.lower, variables.upper,
                                      deadline=ts + RESTORE_SHARE * (es_deadline - ts), on_pass=on_pass)
                         z0 = rs["x"]
-                        rep.note = f"restoration: {rs['passes']} passes, violation {rs['v']:.4g}"
+                        rep.note = ((rep.note + "; ") if rep.note else "") + \
+                            f"restoration: {rs['passes']} passes, violation {rs['v']:.4g}"
                         active(f"start {k} restoration")
                         z0 = ev.local.z if ev.local is not None else z0
 

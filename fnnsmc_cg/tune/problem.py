@@ -104,6 +104,10 @@ class TuneSpec:
     ts_factor : float
     chain_ks : bool
         FNN-SMC: require ``Ks_i >= d_e + xi_0`` (the chain's (27)) as a constraint.
+    relax_margins : bool
+        A start that fails only the margins (``disk_min``, ``ms_max``) is first searched with the
+        bounds relaxed to its own margins (``--relax-margins``; :data:`fnnsmc_cg.tune.driver.RELAX_SHARE`
+        of the start's time), then from that phase's best under the real bounds.
     d_e, xi_0 : float
         The chain's bounds [N m] (d_e: from the scenarios' disturbance amplitudes).
     points : int
@@ -135,6 +139,7 @@ class TuneSpec:
     ms_max: float = MS_MAX
     ts_factor: float = TS_FACTOR
     chain_ks: bool = False
+    relax_margins: bool = False
     d_e: float = 0.0
     xi_0: float = 0.1
     points: int = 4
