@@ -106,7 +106,7 @@ class TuneSpec:
         FNN-SMC: require ``Ks_i >= d_e + xi_0`` (the chain's (27)) as a constraint.
     relax_margins : bool
         A start that fails only the margins (``disk_min``, ``ms_max``) is first searched with the
-        bounds relaxed to its own margins (``--relax-margins``; :data:`fnnsmc_cg.tune.driver.RELAX_SHARE`
+        bounds relaxed to its own margins (``--relax-margins``; ``fnnsmc_cg.tune.driver.RELAX_SHARE``
         of the start's time), then from that phase's best under the real bounds.
     d_e, xi_0 : float
         The chain's bounds [N m] (d_e: from the scenarios' disturbance amplitudes).
