@@ -54,8 +54,8 @@ RESTORE_SHARE = 0.6
 #: With ``--relax-margins``: share of an infeasible start's search time for the phase under its own
 #: margins (disk margin and Ms relaxed to the start's, with :data:`RELAX_SLACK`), before the search under
 #: the real bounds continues from that phase's best.  On the paper arm, whose preset has disk margin
-#: 0.527 and Ms 2.64, a search that restores feasibility first ends next to the Ms bound and infeasible,
-#: while one that first tunes under the preset's own margins lands inside the real bounds.
+#: 0.527 and Ms 2.64, the search that restores feasibility first ended infeasible next to the Ms bound
+#: (seed 3); with the relaxed phase seed 3 ended feasible, seed 1 did not (docs/tutorials/tuning.md).
 RELAX_SHARE = 0.5
 #: The relaxed bounds: the start's disk margin x (1 - RELAX_SLACK), its Ms x (1 + RELAX_SLACK).
 RELAX_SLACK = 0.02
