@@ -27,6 +27,7 @@ from typing import Callable, Sequence
 from symbolic import paper_data as paper
 from symbolic.model import robot
 from symbolic.verify.checkresult import CheckResult
+from symbolic.control.fnnsmc import COMPENSATIONS
 from symbolic.errors import ConfigError, check_int
 from symbolic.jsonable import dumps
 from symbolic.jsonable import write_json as write_json_file
@@ -330,8 +331,9 @@ def write_json(results: Sequence[CheckResult], path, extra: dict | None = None) 
 # ---------------------------------------------------------------------------------------------
 # the Lyapunov chain of a built controller (``check --controller NAME``)
 
-#: The compensations of (17) that ``check --compensation`` takes (the FNN-SMC's).
-COMPENSATION_CHOICES = ("paper", "full")
+#: The compensations of (17) that ``check --compensation`` takes: the FNN-SMC builder's
+#: (:data:`symbolic.control.fnnsmc.COMPENSATIONS`).
+COMPENSATION_CHOICES = COMPENSATIONS
 #: Default ``xi_0`` of (11) for a controller's chain [N m]: the FNN's approximation error bound, an
 #: assumption (the paper gives none; the paper reproduction's chain takes the same 0.1).
 CHAIN_XI_0 = 0.1

@@ -94,7 +94,7 @@ import numpy as np
 from symbolic.control.baselines import CTGains, ct_controller, smc_controller
 from symbolic.control.controller import Controller, PIDGains, SafetyLimits, pid_controller
 from symbolic.control.fnn import FNNConfig, evenly_spaced_centres, widths_for_overlap
-from symbolic.control.fnnsmc import FNNSMCGains, FNNSMCNetwork, check_friction_at, fnnsmc_controller, friction_at_joints
+from symbolic.control.fnnsmc import FNNSMCGains, FNNSMCNetwork, fnnsmc_controller, measured_joints
 from symbolic.control import linear
 from symbolic.errors import ConfigError, check_choice, check_instance, check_int, check_model, check_scalar
 from scipy.linalg import expm
@@ -704,7 +704,7 @@ def nominal_model(model, Ts: float, friction_ff: str = "rule"):
     ff = friction_feedforward(model, Ts)
     if friction_ff in ("rule", "measured"):      # dropped on the joints on the measured velocity only
         cf = coulomb_feedforward(model, Ts)
-        measured = [a == "measured" for a in friction_at_joints(friction_at(friction_ff, model, Ts), model.n)]
+        measured = measured_joints(friction_at(friction_ff, model, Ts), model.n)
         ff, cf = (tuple(f if m else "kept" for f, m in zip(x, measured)) for x in (ff, cf))
     else:
         cf = tuple("dropped" if np.any(c) else "none" for c in np.asarray(model.friction.coulomb, float))
@@ -898,8 +898,7 @@ def loop_radius(controller: Controller, model, *, nominal=None, scenario=None, p
     fc = np.zeros(model.n) if nominal is None or nominal.friction.model == "none" else np.asarray(
         nominal.friction.coulomb, float)
     # a joint whose F_R is on the reference velocity has no feed-forward slope in the loop
-    fc = fc * np.array([f == "measured" for f in friction_at_joints(
-        (controller.params or {}).get("friction_at", "measured"), model.n)])
+    fc = fc * measured_joints((controller.params or {}).get("friction_at", "measured"), model.n)
     Ts = controller.Ts if params is None else float(np.asarray(params, float)[list(controller.param_names).index("Ts")])
     n = model.n
     out = []

@@ -151,7 +151,7 @@ def test_linearisation_gives_the_reference_form_no_feedforward_slope(arm, monkey
     assert any("F_R on the reference velocity (joints 1, 2)" in n for n in loop_r.notes)
     assert np.all(np.diag(dy_m - dy_r) > 40.0)        # Fc/width = 80, 50 N m s/rad plus Fv in the measured form
     # mutation: the reference form corrected like the measured one
-    monkeypatch.setattr(models, "friction_at_joints", lambda at, n: ("measured",) * n)
+    monkeypatch.setattr(models, "measured_joints", lambda at, n: np.ones(n, dtype=bool))
     mutated = models.linearize_loop(ctrl_r, q, model=arm, nominal=arm).ctrl_lin.Dy[:, N:]
     assert not np.allclose(mutated, fd_r, rtol=1e-6, atol=1e-4)
 
@@ -171,7 +171,7 @@ def test_the_rule_loop_radius_skips_the_reference_joints(arm, monkeypatch):
     np.testing.assert_allclose(r_ref, tuning.loop_radius(ref, arm, nominal=None, points=4), rtol=1e-12)
     assert not np.allclose(tuning.loop_radius(meas, arm, nominal=arm, points=4),
                            tuning.loop_radius(meas, arm, nominal=None, points=4), rtol=1e-9)
-    monkeypatch.setattr(tuning, "friction_at_joints", lambda at, n: ("measured",) * n)
+    monkeypatch.setattr(tuning, "measured_joints", lambda at, n: np.ones(n, dtype=bool))
     assert not np.allclose(tuning.loop_radius(ref, arm, nominal=arm, points=4), r_ref, rtol=1e-9)
 
 

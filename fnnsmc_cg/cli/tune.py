@@ -18,7 +18,7 @@ from symbolic.errors import ConfigError
 
 from fnnsmc_cg import cli as common
 from fnnsmc_cg.cli import robot_help
-from fnnsmc_cg.params_file import FRICTION_FEEDFORWARD
+from fnnsmc_cg.params_file import COMPENSATION, FRICTION_FEEDFORWARD
 from fnnsmc_cg.presets import CONTROLLERS
 
 __all__ = ["add_arguments", "run", "EXIT_INFEASIBLE", "records", "FRICTION_CHOICES", "AUTO_FRICTION",
@@ -38,11 +38,11 @@ FRICTION_CHOICES = FRICTION_FEEDFORWARD + ("auto",)
 #: time.  ``measured``, the paper's F_R(qdot), has Ms 45-142 at the rule's gains on the Panda and
 #: the Z1 and is not tried.
 AUTO_FRICTION = ("rule",)
-#: ``--compensation``'s values: the built choices of :data:`fnnsmc_cg.tune.problem.COMPENSATION` and
+#: ``--compensation``'s values: the built choices of :data:`fnnsmc_cg.params_file.COMPENSATION` and
 #: ``auto`` (:data:`AUTO_COMPENSATION`, each a separate search, the best feasible kept).
-COMPENSATION_CHOICES = ("paper", "full", "auto")
-#: The built choices ``--compensation auto`` searches, in order.
-AUTO_COMPENSATION = ("paper", "full")
+COMPENSATION_CHOICES = COMPENSATION + ("auto",)
+#: The built choices ``--compensation auto`` searches, in order: every one.
+AUTO_COMPENSATION = COMPENSATION
 
 #: What ``fnnsmc-cg tune --help`` says the command does (its description).
 DESCRIPTION = """\
@@ -262,7 +262,7 @@ def run(args) -> int:
     spec = TuneSpec(args.controller, robot, scen, payload=payload, Ts=Ts, duration=args.duration,
                     objective=args.objective, chatter_weight=args.chatter_weight, max_chatter=args.max_chatter,
                     chatter_per_joint=args.chatter_per_joint, disk_min=args.disk_min, ms_max=args.ms_max, ts_factor=args.ts_factor, chain_ks=args.chain_ks,
-                    relax_margins=bool(getattr(args, "relax_margins", False)),
+                    relax_margins=args.relax_margins,
                     points=args.points)
     choices = build_choices(args.compensation, args.friction_feedforward, spec)
     spec = dataclasses.replace(spec, compensation=choices[0][0], friction_feedforward=choices[0][1])

@@ -19,7 +19,7 @@ from symbolic.bounds import MAX_ABS
 from symbolic.control import linear
 from symbolic import paper_data
 from symbolic.control.controller import Controller
-from symbolic.control.fnnsmc import friction_at_joints
+from symbolic.control.fnnsmc import friction_at_joints, measured_joints
 from symbolic.errors import (ConfigError, ModelError, check_choice, check_finite, check_model, check_positive,
                              check_vector)
 from symbolic.errors import has_non_number
@@ -1174,7 +1174,7 @@ def _ff_correction(nom: RobotModel | None, plant: RobotModel, qdot: np.ndarray, 
     # smoothed like the plant; a plant without Coulomb friction (choice "viscous"): no slope, as sign
     want = fc * _dphi(plant.friction.model, plant.friction.width, qdot) if np.any(plant.friction.coulomb) else 0.0 * fc
     have = fc * _dphi(fr.model, fr.width, qdot)                            # what CasADi differentiated
-    measured = np.array([f == "measured" for f in friction_at_joints(friction_at, plant.n)])
+    measured = measured_joints(friction_at, plant.n)
     return np.where(measured, want + np.asarray(fr.viscous, float), 0.0), np.where(measured, want - have, 0.0)
 
 

@@ -125,6 +125,7 @@ __all__ = [
     "FRICTION_AT",
     "check_friction_at",
     "friction_at_joints",
+    "measured_joints",
     "friction_velocity",
     "JOINT_GAINS",
     "SCALAR_OR_JOINT_GAINS",
@@ -698,6 +699,30 @@ def friction_at_joints(friction_at, n: int) -> tuple:
     """
     v = check_friction_at(friction_at, n)
     return (v,) * n if isinstance(v, str) else v
+
+
+def measured_joints(friction_at, n: int) -> np.ndarray:
+    """Which joints evaluate ``F_R`` on the measured velocity (the only ones whose feed-forward has a
+    slope in the feedback loop).
+
+    Parameters
+    ----------
+    friction_at : str or sequence of str
+        As :func:`check_friction_at` (e.g. a controller's ``params.get("friction_at", "measured")``).
+    n : int
+        The joint count.
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (n,)
+        True where the joint's entry is ``"measured"``.
+
+    Raises
+    ------
+    ConfigError
+        As :func:`check_friction_at`.
+    """
+    return np.array([f == "measured" for f in friction_at_joints(friction_at, n)], dtype=bool)
 
 
 def friction_velocity(friction_at, qdot, qdot_des):
